@@ -52,6 +52,27 @@ class SimConfig(_Section):
     camera_height_px: int = 1024
     camera_rate_hz: float = 5.0
     jpeg_quality: int = Field(85, ge=10, le=100)
+    camera_hfov_deg: float = Field(70.0, gt=10, lt=170)
+    camera_k1: float = Field(0.0, description="radial distortion k1 of the rendered image (plumb_bob)")
+    camera_k2: float = 0.0
+    image_noise_sigma: float = Field(2.5, ge=0, description="sensor noise, grey levels (0-255)")
+    degrade_from_s: float | None = Field(None, description="camera degrades from this log time on")
+    degrade_kind: str = Field("noise", pattern="^(noise|dark)$")
+    degrade_strength: float = Field(1.0, ge=0, description="noise: sigma in units of 255 (1 = unit variance "
+                                                             "on [0,1] channels); dark: brightness loss 0..1")
+    max_range_m: float = Field(80.0, gt=1)
+    range_sigma_m: float = Field(0.015, ge=0)
+    range_quantum_m: float = Field(0.01, ge=0)
+    dropout_prob: float = Field(0.003, ge=0, le=1)
+    mixed_pixel_prob: float = Field(0.5, ge=0, le=1)
+    vegetation_jitter_m: float = Field(0.04, ge=0)
+    laser_height_m: float = 0.7
+    odom_scale_sigma: float = Field(0.005, ge=0, description="per-log odometry scale error")
+    odom_yaw_bias_sigma_radps: float = Field(0.002, ge=0)
+    odom_speed_noise_mps: float = Field(0.03, ge=0)
+    odom_yaw_rate_noise_radps: float = Field(0.004, ge=0)
+    groundtruth_radius_m: float = Field(80.0, gt=0)
+    spawn_radius_m: float = Field(110.0, gt=20)
 
 
 class MotionConfig(_Section):
@@ -77,28 +98,48 @@ class EgomotionConfig(_Section):
 
 
 class TrackerConfig(_Section):
-    """Sample-based JPDA (Frank et al. 2003)."""
+    """Sample-based JPDA (Frank et al. 2003); see trackstamp.tracking for exact meanings."""
 
     n_particles: int = Field(200, ge=10)
-    gate_m: float = Field(1.5, gt=0)
-    p_detection: float = Field(0.9, gt=0, le=1)
+    # association (tracking/association.py)
+    gate_m: float = Field(1.5, gt=0, description="gate radius around a track's mean position")
+    gate_spread_factor: float = Field(2.0, ge=0, description="gate grows by this times the particle RMS spread")
+    p_detection: float = Field(0.9, gt=0, lt=1)
     clutter_density_per_m2: float = Field(0.01, gt=0)
-    measurement_sigma_m: float = 0.2
-    accel_sigma_mps2: float = 2.0
-    turn_rate_sigma_radps: float = 0.5
-    max_missed_s: float = 1.0
-    init_p_dynamic: float = 0.6
+    measurement_sigma_m: float = Field(0.25, gt=0, description="segment-centroid noise")
+    max_events: int = Field(20000, ge=1, description="joint events per cluster before the cheap-JPDA fallback")
+    ess_fraction: float = Field(0.5, gt=0, le=1, description="resample when ESS < this * n_particles")
+    # motion model (tracking/motion_model.py)
+    accel_sigma_mps2: float = Field(2.0, ge=0, description="speed random walk, m/s per sqrt(s)")
+    turn_accel_sigma_radps2: float = Field(1.0, ge=0, description="turn-rate random walk, rad/s per sqrt(s)")
+    position_sigma_mps: float = Field(0.1, ge=0, description="position jitter, m per sqrt(s)")
+    max_speed_mps: float = Field(20.0, gt=0)
+    max_turn_rate_radps: float = Field(2.0, gt=0)
+    # initiation
+    init_p_dynamic: float = Field(0.6, ge=0, le=1, description="segment mean P(dynamic) to start a track")
+    init_min_points: int = Field(3, ge=1)
+    init_exclusion_m: float = Field(0.8, ge=0, description="no new track this close to a track or another new one")
+    init_explained_beta: float = Field(0.1, ge=0, le=1, description="a segment with sum_t beta_tj above this is explained")
+    init_position_sigma_m: float = Field(0.1, ge=0)
+    init_speed_slow_mps: float = Field(2.5, gt=0, description="half the particles: speed uniform in a disc of this radius")
+    init_speed_max_mps: float = Field(12.0, gt=0, description="the other half: disc of this radius")
+    # observations, HMM input and deletion (tracking/tracker.py)
+    assoc_min_beta: float = Field(0.3, ge=0, le=1, description="best beta_tj needed to count a track as updated")
+    redetect_p_dynamic: float = Field(0.6, ge=0, le=1, description="segment mean P(dynamic) for Y = Redetected")
+    max_missed_s: float = Field(1.0, gt=0)
+    delete_p_persistent: float = Field(0.05, ge=0, le=1)
+    max_unpersistent_s: float = Field(3.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
     random_state: int = 0
 
 
 class PersistencyConfig(_Section):
     """2-state HMM of eq. (1); A comes from the design profile."""
 
-    c1: float = 0.8
-    c2: float = 0.6
-    prior_persistent: float = 0.5
-    threshold: float = 0.5
-    min_scans: int = Field(10, ge=1)
+    c1: float = Field(0.8, gt=0, lt=1)
+    c2: float = Field(0.6, gt=0, lt=1)
+    prior_persistent: float = Field(0.5, gt=0, lt=1)
+    threshold: float = Field(0.5, gt=0, lt=1, description="a finished track is persistent when its persistency reaches this")
+    min_scans: int = Field(10, ge=1, description="persistency = max P(Persistent) over HMM steps k >= this")
 
 
 class StampConfig(_Section):

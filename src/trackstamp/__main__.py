@@ -1,0 +1,3 @@
+from trackstamp.cli import run
+
+run()

@@ -1,0 +1,122 @@
+"""ICP benchmark: our 2D point-to-point ICP against small_gicp's point-to-point ICP (z = 0).
+
+Pairs come from synthetic tracks (``trackstamp.stamps.synthetic``) of cars, pedestrians and
+bikes: segment k+gap is aligned onto segment k, starting from the centroid-to-centroid
+translation, and compared with the true object motion between the two scans. Both methods get
+the same pairs, start, correspondence gate and iteration budget; times include building the
+KD-tree (ours) or the clouds and tree (small_gicp). Pairs need 10 points a side (small_gicp's
+minimum), so pedestrians' leg segments are mostly left out.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from trackstamp.bench.core import BenchResult, register
+from trackstamp.geometry.icp import icp_2d
+from trackstamp.records import Pose2D, wrap_angle
+from trackstamp.stamps.synthetic import synthetic_track
+
+MAX_CORRESPONDENCE_M = 0.5
+MAX_ITERATIONS = 50
+#: small_gicp refuses (and writes to stderr about) clouds below 10 points, so pairs need 10.
+MIN_POINTS = 10
+
+
+def make_pairs(n_tracks: int, seed: int = 0, gap: int = 1, min_points: int = MIN_POINTS
+               ) -> list[tuple[np.ndarray, np.ndarray, Pose2D, Pose2D]]:
+    """(source (N, 2), target (M, 2), initial, true target_T_source) from synthetic tracks."""
+    rng = np.random.default_rng(seed)
+    pairs = []
+    kinds = ("car", "pedestrian", "bike")
+    for i in range(n_tracks):
+        tr = synthetic_track(kinds[i % 3], rng, n_scans=20, dt_s=0.05)
+        for k in range(len(tr.segments_odom) - gap):
+            src, tgt = tr.segments_odom[k + gap], tr.segments_odom[k]
+            if src.shape[0] < min_points or tgt.shape[0] < min_points:
+                continue
+            true = tr.odom_T_object[k].compose(tr.odom_T_object[k + gap].inverse())
+            d = tgt.mean(axis=0) - src.mean(axis=0)
+            pairs.append((src, tgt, Pose2D(float(d[0]), float(d[1]), 0.0), true))
+    return pairs
+
+
+def _errors(est: Pose2D, true: Pose2D, src: np.ndarray) -> tuple[float, float]:
+    """(mean displacement (m) of the source points between estimate and truth, |yaw error|).
+
+    Displacement at the points, not of the transform's origin: segments sit metres from the
+    odom origin, where a small rotation error would read as a large translation error."""
+    d = est.apply(src) - true.apply(src)
+    return (float(np.mean(np.hypot(d[:, 0], d[:, 1]))),
+            float(abs(wrap_angle(est.yaw_rad - true.yaw_rad))))
+
+
+def run_ours(pairs) -> tuple[float, np.ndarray, np.ndarray]:
+    """(seconds per pair, (P, 2) [translation, rotation] errors, (P,) converged)."""
+    out = []
+    t0 = time.perf_counter()
+    for src, tgt, init, _ in pairs:
+        out.append(icp_2d(src, tgt, init, max_iterations=MAX_ITERATIONS,
+                          max_correspondence_m=MAX_CORRESPONDENCE_M))
+    dt = (time.perf_counter() - t0) / len(pairs)
+    err = np.array([_errors(r.target_T_source, p[3], p[0]) for r, p in zip(out, pairs, strict=True)])
+    return dt, err, np.array([r.converged for r in out])
+
+
+def run_small_gicp(pairs) -> tuple[float, np.ndarray, np.ndarray]:
+    import small_gicp
+
+    def z(p: np.ndarray) -> np.ndarray:
+        return np.column_stack([p, np.zeros(p.shape[0])])
+
+    inits = []
+    for _, _, init, _ in pairs:
+        m = np.eye(4)
+        m[:2, :2] = init.as_matrix()[:2, :2]
+        m[:2, 3] = [init.x_m, init.y_m]
+        inits.append(m)
+    srcs = [z(p[0]) for p in pairs]
+    tgts = [z(p[1]) for p in pairs]
+    out = []
+    t0 = time.perf_counter()
+    for s3, t3, m in zip(srcs, tgts, inits, strict=True):
+        tc = small_gicp.PointCloud(t3)
+        sc = small_gicp.PointCloud(s3)
+        tree = small_gicp.KdTree(tc)
+        out.append(small_gicp.align(tc, sc, tree, init_T_target_source=m, registration_type="ICP",
+                                    max_correspondence_distance=MAX_CORRESPONDENCE_M,
+                                    max_iterations=MAX_ITERATIONS, num_threads=1))
+    dt = (time.perf_counter() - t0) / len(pairs)
+    err = []
+    for r, p in zip(out, pairs, strict=True):
+        t = r.T_target_source
+        est = Pose2D(float(t[0, 3]), float(t[1, 3]), float(np.arctan2(t[1, 0], t[0, 0])))
+        err.append(_errors(est, p[3], p[0]))
+    return dt, np.array(err), np.array([r.converged for r in out])
+
+
+@register("icp.pairs")
+def bench_icp(quick: bool) -> list[BenchResult]:
+    pairs = make_pairs(6 if quick else 30, seed=0, gap=2)
+    run_ours(pairs[:5])  # warm up
+    run_small_gicp(pairs[:5])
+    t_ours, e_ours, c_ours = min((run_ours(pairs) for _ in range(3)), key=lambda x: x[0])
+    t_peer, e_peer, c_peer = min((run_small_gicp(pairs) for _ in range(3)), key=lambda x: x[0])
+    peer = "small_gicp ICP (z=0)"
+    return [
+        BenchResult("icp.pairs", "time per segment pair", "us", t_ours * 1e6, peer, t_peer * 1e6,
+                    target=t_peer * 1e6, lower_is_better=True),
+        BenchResult("icp.pairs", "median point displacement error", "m", float(np.median(e_ours[:, 0])),
+                    peer, float(np.median(e_peer[:, 0])), lower_is_better=True),
+        BenchResult("icp.pairs", "median rotation error", "deg",
+                    float(np.degrees(np.median(e_ours[:, 1]))), peer,
+                    float(np.degrees(np.median(e_peer[:, 1]))), lower_is_better=True),
+        BenchResult("icp.pairs", "90th pct point displacement error", "m",
+                    float(np.percentile(e_ours[:, 0], 90)), peer,
+                    float(np.percentile(e_peer[:, 0], 90)), lower_is_better=True),
+        BenchResult("icp.pairs", "converged fraction", "1", float(c_ours.mean()), peer,
+                    float(c_peer.mean())),
+        BenchResult("icp.pairs", "number of pairs", "1", float(len(pairs))),
+    ]

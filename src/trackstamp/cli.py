@@ -1,0 +1,218 @@
+"""The command line: a thin typer shell over the library (Contract 4).
+
+Bad input (InputError, bad options) prints one line on stderr and exits 2; nothing below this
+module prints. Long work shows rich progress on stderr unless ``--quiet``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.logging import RichHandler
+from rich.table import Table
+
+from trackstamp import __version__
+from trackstamp.config import TrackstampConfig, load_config
+from trackstamp.errors import InputError
+
+app = typer.Typer(
+    name="trackstamp",
+    help=(
+        "Track-based self-supervised classification of dynamic obstacles (bike, pedestrian, car)\n"
+        "from a 2D laser and a camera, after Katz et al.\n\n"
+        "Examples:\n\n"
+        "  trackstamp demo --out demo_out\n\n"
+        "  trackstamp simulate --out campus_log --duration-s 120 --seed 3\n\n"
+        "  trackstamp inspect campus_log\n\n"
+        "  trackstamp inspect my.bag --scan-topic /front/scan --pose-topic /odometry\n\n"
+        "  trackstamp bench --quick --json bench.json\n\n"
+        "  trackstamp dump-config > my_config.yaml"
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+err_console = Console(stderr=True)
+out_console = Console()
+_state = {"quiet": False}
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"trackstamp {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars or info logs.")] = False,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Debug logs.")] = False,
+) -> None:
+    """trackstamp command line."""
+    _state["quiet"] = quiet
+    level = logging.WARNING if quiet else (logging.DEBUG if verbose else logging.INFO)
+    logging.basicConfig(level=level, format="%(message)s", datefmt="[%X]", force=True,
+                        handlers=[RichHandler(console=err_console, show_path=False)])
+
+
+def fail(message: str) -> typer.Exit:
+    """One line on stderr, exit status 2."""
+    err_console.print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
+    return typer.Exit(code=2)
+
+
+@contextmanager
+def input_errors():
+    """Turn InputError into one line on stderr and exit status 2."""
+    try:
+        yield
+    except InputError as e:
+        raise fail(str(e)) from None
+
+
+@contextmanager
+def progress_bar(description: str, total: float | None = 1.0):
+    """A rich progress bar on stderr (or nothing with --quiet); yields ``update(fraction)``."""
+    if _state["quiet"]:
+        yield lambda _fraction: None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=err_console, transient=True) as prog:
+        task = prog.add_task(description, total=total)
+        yield lambda fraction: prog.update(task, completed=fraction * (total or 1.0))
+
+
+def _config(path: Path | None) -> TrackstampConfig:
+    with input_errors():
+        return load_config(path)
+
+
+def _with_topics(cfg: TrackstampConfig, scan_topic: str | None, pose_topic: str | None,
+                 image_topic: str | None) -> TrackstampConfig:
+    over = {k: v for k, v in (("scan", scan_topic), ("pose", pose_topic), ("image", image_topic)) if v}
+    return cfg.updated({"reader": {"topics": over}}) if over else cfg
+
+
+ScanTopic = Annotated[str | None, typer.Option("--scan-topic", help="Laser topic (default /scan).")]
+PoseTopic = Annotated[str | None, typer.Option("--pose-topic", help="Ego pose topic (Odometry or PoseStamped).")]
+ImageTopic = Annotated[str | None, typer.Option("--image-topic", help="Camera image topic.")]
+ConfigOpt = Annotated[Path | None, typer.Option("--config", help="YAML file overriding the defaults.")]
+
+
+@app.command("dump-config")
+def dump_config(config: ConfigOpt = None) -> None:
+    """Print the (default, or given) configuration as YAML.
+
+    Example: trackstamp dump-config > my.yaml
+    """
+    typer.echo(_config(config).to_yaml(), nl=False)
+
+
+@app.command()
+def inspect(
+    log: Annotated[Path, typer.Argument(help="ROS 1 .bag, ROS 2 bag folder or .mcap file.")],
+    scan_topic: ScanTopic = None,
+    pose_topic: PoseTopic = None,
+    image_topic: ImageTopic = None,
+    config: ConfigOpt = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON instead of tables.")] = False,
+) -> None:
+    """Topics, types, counts, rates, duration, and how they map onto Contract 1.
+
+    Example: trackstamp inspect my.bag --scan-topic /front/scan
+    """
+    from trackstamp.io.inspect import inspect_log
+
+    cfg = _with_topics(_config(config), scan_topic, pose_topic, image_topic)
+    with input_errors():
+        info = inspect_log(log, cfg.reader)
+    if json_out:
+        typer.echo(json.dumps(info.to_json(), indent=2))
+        if info.problems:
+            raise fail(info.problems[0])
+        return
+    out_console.print(f"[bold]{info.path}[/]  ({info.kind}, {info.duration_s:.1f} s)")
+    t = Table("topic", "type", "count", "rate [Hz]")
+    for ti in info.topics:
+        t.add_row(ti.topic, ti.msgtype, str(ti.count), f"{ti.rate_hz:.1f}")
+    out_console.print(t)
+    r = Table("Contract 1 role", "topic", "status", "what the pipeline does")
+    for ri in info.roles:
+        r.add_row(ri.role, ri.topic or "-", "[green]ok[/]" if ri.status == "ok" else "[yellow]missing[/]",
+                  ri.consequence)
+    out_console.print(r)
+    if info.problems:
+        raise fail(info.problems[0])
+
+
+@app.command()
+def simulate(
+    out: Annotated[Path, typer.Option("--out", help="Bag folder to write (must not exist or be empty).")],
+    scenario: Annotated[str, typer.Option(help="campus | crowded | design")] = "campus",
+    duration_s: Annotated[float, typer.Option("--duration-s", help="Length of the log [s].")] = 600.0,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    config: ConfigOpt = None,
+    no_camera: Annotated[bool, typer.Option("--no-camera", help="Laser only.")] = False,
+    preview: Annotated[Path | None, typer.Option("--preview", help="Also draw one moment to this PNG.")] = None,
+) -> None:
+    """Write a simulated street log (ROS 2 bag, MCAP) with groundtruth.parquet inside.
+
+    Example: trackstamp simulate --out campus_log --duration-s 120 --seed 3 --preview campus.png
+    """
+    from trackstamp.sim import simulate_log
+
+    cfg = _config(config)
+    if duration_s <= 0:
+        raise fail(f"--duration-s must be positive, got {duration_s}")
+    with input_errors(), progress_bar(f"simulating {scenario}") as update:
+        summary = simulate_log(out, scenario=scenario, duration_s=duration_s, seed=seed, config=cfg.sim,
+                               camera=not no_camera, preview=preview, progress=update)
+    typer.echo(f"wrote {summary.out} ({summary.n_scans} scans, {summary.n_images} images)")
+
+
+@app.command()
+def bench(
+    quick: Annotated[bool, typer.Option("--quick", help="Small sizes, a few seconds each.")] = False,
+    json_path: Annotated[Path | None, typer.Option("--json", help="Write the results as JSON.")] = None,
+    only: Annotated[list[str] | None, typer.Option("--only", help="Run benchmarks whose name contains this.")] = None,
+) -> None:
+    """Speed and memory benchmarks, each against its peer where there is one.
+
+    Example: trackstamp bench --quick --json bench.json
+    """
+    from trackstamp.bench import run_all
+    from trackstamp.io.atomic import write_text_atomic
+
+    with input_errors(), progress_bar("benchmarks", total=None) as _update:
+        results = run_all(quick, only, progress=lambda name: logging.getLogger("trackstamp.bench").info(name))
+    t = Table("name", "metric", "unit", "ours", "peer", "peer value", "ratio", "target", "meets")
+    for r in results:
+        fmt = (lambda v: "-" if v is None else f"{v:.4g}")
+        t.add_row(r.name, r.metric, r.unit, fmt(r.ours), r.peer or "-", fmt(r.peer_value), fmt(r.ratio),
+                  fmt(r.target), "-" if r.meets is None else ("yes" if r.meets else "no"))
+    out_console.print(t)
+    if json_path is not None:
+        write_text_atomic(json_path, json.dumps([r.to_json() for r in results], indent=2))
+
+
+def run() -> None:  # pragma: no cover - console entry point wrapper
+    try:
+        app()
+    except KeyboardInterrupt:
+        sys.exit(130)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    run()

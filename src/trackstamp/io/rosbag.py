@@ -1,0 +1,413 @@
+"""Reading robot logs (Contract 1) on ``rosbags.highlevel.AnyReader``, as a stream of Frames.
+
+ROS 1 bags, ROS 2 bags (MCAP or SQLite storage) and single ``.mcap`` files. Messages are read
+once, in log order; a scan is held back only until a pose at or after its stamp has arrived,
+so memory stays bounded whatever the log's length. Every contract violation raises
+``InputError`` naming the file, the topic and the message index.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from trackstamp.config import ReaderConfig
+from trackstamp.errors import InputError
+from trackstamp.io.images import COMPRESSED_FORMATS, RAW_ENCODINGS, compressed_format
+from trackstamp.io.logsource import open_any_reader
+from trackstamp.io.tf import TransformTree
+from trackstamp.records import (
+    Calibration,
+    CameraImage,
+    CameraModel,
+    Frame,
+    LaserScan,
+    Pose2D,
+    Transform3D,
+    wrap_angle,
+)
+
+log = logging.getLogger(__name__)
+
+LASER_TYPE = "sensor_msgs/msg/LaserScan"
+ODOM_TYPE = "nav_msgs/msg/Odometry"
+POSE_TYPE = "geometry_msgs/msg/PoseStamped"
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+COMPRESSED_TYPE = "sensor_msgs/msg/CompressedImage"
+IMAGE_TYPE = "sensor_msgs/msg/Image"
+CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
+
+
+def stamp_to_s(stamp: object) -> float:
+    """A ``builtin_interfaces/Time`` (sec, nanosec) as float seconds."""
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def frame_name(frame_id: str) -> str:
+    return frame_id.lstrip("/")
+
+
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+@dataclass(frozen=True)
+class TopicRoles:
+    """Which connections of the log fill which role of Contract 1 (None: absent)."""
+
+    laser: object
+    pose: object | None
+    pose_kind: str  # "odometry" | "pose" | "tf" | "none"
+    tf: object | None
+    tf_static: list
+    image: object | None
+    camera_info: object | None
+
+
+@dataclass(frozen=True)
+class _PoseSample:
+    stamp_s: float
+    pose: Pose2D
+
+
+class PoseInterpolator:
+    """Linear interpolation of (x, y) and shortest-arc yaw between pose samples."""
+
+    def __init__(self, max_gap_s: float) -> None:
+        self.max_gap_s = max_gap_s
+        self._samples: deque[_PoseSample] = deque()
+
+    def add(self, stamp_s: float, pose: Pose2D) -> None:
+        if self._samples and stamp_s == self._samples[-1].stamp_s:
+            self._samples[-1] = _PoseSample(stamp_s, pose)
+            return
+        self._samples.append(_PoseSample(stamp_s, pose))
+
+    @property
+    def latest_s(self) -> float:
+        return self._samples[-1].stamp_s if self._samples else -math.inf
+
+    def covers(self, stamp_s: float) -> bool:
+        return bool(self._samples) and self._samples[-1].stamp_s >= stamp_s
+
+    def at(self, stamp_s: float) -> Pose2D | None:
+        """The pose at ``stamp_s``; None when the nearest samples are farther than max_gap_s."""
+        s = self._samples
+        if not s:
+            return None
+        while len(s) >= 3 and s[1].stamp_s <= stamp_s:
+            s.popleft()
+        if stamp_s <= s[0].stamp_s:
+            return s[0].pose if s[0].stamp_s - stamp_s <= self.max_gap_s else None
+        after = next((b for b in s if b.stamp_s >= stamp_s), None)
+        before = s[0]
+        for b in s:
+            if b.stamp_s <= stamp_s:
+                before = b
+            else:
+                break
+        if after is None:
+            # Past the last sample: extrapolate at constant velocity over a short gap.
+            if stamp_s - before.stamp_s > self.max_gap_s:
+                return None
+            if len(s) < 2:
+                return before.pose
+            before, after = s[-2], s[-1]
+        elif after.stamp_s - before.stamp_s > 2 * self.max_gap_s:
+            return None
+        if after.stamp_s == before.stamp_s:
+            return after.pose
+        a = (stamp_s - before.stamp_s) / (after.stamp_s - before.stamp_s)
+        p, q = before.pose, after.pose
+        dyaw = float(wrap_angle(q.yaw_rad - p.yaw_rad))
+        return Pose2D(p.x_m + a * (q.x_m - p.x_m), p.y_m + a * (q.y_m - p.y_m),
+                      float(wrap_angle(p.yaw_rad + a * dyaw)))
+
+
+class LogReader:
+    """A log opened for reading. Use as a context manager; ``frames()`` streams Frames."""
+
+    def __init__(self, path: Path | str, config: ReaderConfig | None = None) -> None:
+        self.path = Path(path)
+        self.config = config or ReaderConfig()
+        self._reader = None
+        self.roles: TopicRoles | None = None
+        self.calibration: Calibration | None = None
+
+    # -- opening -------------------------------------------------------------------------
+    def __enter__(self) -> LogReader:
+        self._reader = open_any_reader(self.path)
+        try:
+            self.roles = self._resolve_roles()
+            self.calibration = self._read_calibration()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._reader is not None:
+            try:
+                self._reader.close()
+            finally:
+                self._reader = None
+
+    @property
+    def reader(self):
+        if self._reader is None:
+            raise RuntimeError("LogReader used outside its context")
+        return self._reader
+
+    def connections_on(self, topic: str) -> list:
+        return [c for c in self.reader.connections if c.topic == topic]
+
+    def _single(self, topic: str, types: tuple[str, ...], role: str, required: bool):
+        conns = self.connections_on(topic)
+        if not conns:
+            if required:
+                lasers = sorted({c.topic for c in self.reader.connections if c.msgtype == LASER_TYPE})
+                hint = f"; LaserScan topics here: {', '.join(lasers)} (choose one with --scan-topic)" if lasers else \
+                    "; the log has no sensor_msgs/msg/LaserScan topic"
+                raise InputError(f"no {role} topic{hint}", path=self.path, topic=topic)
+            return None
+        bad = [c for c in conns if c.msgtype not in types]
+        if bad:
+            raise InputError(f"{role} topic has type {bad[0].msgtype}, expected {' or '.join(types)}",
+                             path=self.path, topic=topic)
+        return conns[0]
+
+    def _resolve_roles(self) -> TopicRoles:
+        t = self.config.topics
+        laser = self._single(t.scan, (LASER_TYPE,), "laser", required=True)
+        pose = self._single(t.pose, (ODOM_TYPE, POSE_TYPE), "ego pose", required=False)
+        tf = self._single(t.tf, (TF_TYPE,), "tf", required=False)
+        tf_static = [c for c in self.connections_on(t.tf_static) if c.msgtype == TF_TYPE]
+        pose_kind = "none"
+        if pose is not None:
+            pose_kind = "odometry" if pose.msgtype == ODOM_TYPE else "pose"
+        elif tf is not None:
+            pose_kind = "tf"
+        image = None
+        if self.config.decode_images:
+            image = self._single(t.image, (COMPRESSED_TYPE, IMAGE_TYPE), "image", required=False)
+            if image is None:
+                image = self._single(t.image_raw, (COMPRESSED_TYPE, IMAGE_TYPE), "image", required=False)
+        info = self._single(t.camera_info, (CAMERA_INFO_TYPE,), "camera info", required=False)
+        return TopicRoles(laser, pose, pose_kind, tf, tf_static, image, info)
+
+    def _read_calibration(self) -> Calibration:
+        roles = self.roles
+        tree = TransformTree()
+        for conn in roles.tf_static:
+            for i, (_, _, raw) in enumerate(self.reader.messages(connections=[conn])):
+                msg = self._deserialize(raw, conn, i)
+                for tr in msg.transforms:
+                    tree.add(frame_name(tr.header.frame_id), frame_name(tr.child_frame_id),
+                             _transform_from_msg(tr.transform, self.path, conn.topic, i))
+        laser_frame = self._first_frame_id(roles.laser) or "laser"
+        base = self.config.topics.base_frame
+        base_T_laser = tree.lookup(base, laser_frame)
+        camera = None
+        base_T_camera = None
+        if roles.camera_info is not None:
+            for i, (_, _, raw) in enumerate(self.reader.messages(connections=[roles.camera_info])):
+                camera = _camera_model(self._deserialize(raw, roles.camera_info, i), self.path,
+                                       roles.camera_info.topic, i)
+                break
+            if camera is not None:
+                base_T_camera = tree.lookup(base, camera.frame_id) or tree.lookup(
+                    base, self.config.topics.camera_frame)
+        return Calibration(
+            base_T_laser=base_T_laser or Transform3D.identity(),
+            base_T_camera=base_T_camera,
+            camera=camera,
+            laser_mount_known=base_T_laser is not None,
+        )
+
+    def _first_frame_id(self, conn) -> str | None:
+        for i, (_, _, raw) in enumerate(self.reader.messages(connections=[conn])):
+            return frame_name(self._deserialize(raw, conn, i).header.frame_id)
+        return None
+
+    def _deserialize(self, raw: bytes, conn, index: int):
+        try:
+            return self.reader.deserialize(raw, conn.msgtype)
+        except Exception as e:  # rosbags raises assorted errors for corrupt payloads
+            raise InputError(f"cannot decode {conn.msgtype} ({type(e).__name__})",
+                             path=self.path, topic=conn.topic, index=index) from None
+
+    # -- streaming -----------------------------------------------------------------------
+    @property
+    def has_pose(self) -> bool:
+        return self.roles is not None and self.roles.pose_kind != "none"
+
+    def frames(self) -> Iterator[Frame]:
+        """Frames in scan-stamp order; see the module docstring for the buffering rule."""
+        roles = self.roles
+        conns = [roles.laser]
+        if roles.pose is not None:
+            conns.append(roles.pose)
+        elif roles.tf is not None:
+            conns.append(roles.tf)
+        if roles.image is not None:
+            conns.append(roles.image)
+        poses = PoseInterpolator(self.config.pose_max_gap_s)
+        pending: deque[tuple[int, LaserScan, float]] = deque()
+        images: deque[CameraImage] = deque()
+        counters = {id(c): 0 for c in conns}
+        last_scan_s = -math.inf
+        last_pose_s = -math.inf
+        tf_pose_seen = False
+        t = self.config.topics
+
+        def emit(index: int, scan: LaserScan) -> Frame:
+            image = None
+            while images and images[0].stamp_s <= scan.stamp_s:
+                image = images.popleft()
+            pose = poses.at(scan.stamp_s) if self.has_pose else None
+            return Frame(index=index, scan=scan, odom_T_base=pose, image=image)
+
+        messages = self.reader.messages(connections=conns)
+        while True:
+            try:
+                item = next(messages)
+            except StopIteration:
+                break
+            except Exception as e:
+                raise InputError(f"log is truncated or corrupt ({type(e).__name__}: {e})",
+                                 path=self.path) from None
+            conn, log_time_ns, raw = item
+            i = counters[id(conn)]
+            counters[id(conn)] = i + 1
+            msg = self._deserialize(raw, conn, i)
+            log_s = log_time_ns * 1e-9
+            if conn is roles.laser:
+                scan = _laser_scan(msg, self.path, conn.topic, i)
+                if scan.stamp_s <= last_scan_s:
+                    what = "repeated" if scan.stamp_s == last_scan_s else "going backwards"
+                    raise InputError(f"scan stamp {what} ({scan.stamp_s:.6f} s after {last_scan_s:.6f} s)",
+                                     path=self.path, topic=conn.topic, index=i)
+                last_scan_s = scan.stamp_s
+                pending.append((i, scan, log_s))
+            elif conn is roles.image:
+                img = _camera_image(msg, conn, self.path, i)
+                if img is not None:
+                    images.append(img)
+            else:
+                for stamp_s, pose in _poses_from(msg, roles.pose_kind, t.odom_frame, t.base_frame,
+                                                 self.path, conn.topic, i):
+                    if stamp_s < last_pose_s:
+                        raise InputError(f"pose stamp going backwards ({stamp_s:.6f} s after "
+                                         f"{last_pose_s:.6f} s)", path=self.path, topic=conn.topic, index=i)
+                    last_pose_s = stamp_s
+                    tf_pose_seen = True
+                    poses.add(stamp_s, pose)
+            # Release scans the pose stream has caught up with (or given up on).
+            while pending:
+                idx, scan, scan_log_s = pending[0]
+                if self.has_pose and not poses.covers(scan.stamp_s) and \
+                        log_s - scan_log_s <= self.config.pose_max_gap_s:
+                    break
+                pending.popleft()
+                yield emit(idx, scan)
+        while pending:
+            idx, scan, _ = pending.popleft()
+            yield emit(idx, scan)
+        if roles.pose_kind == "tf" and not tf_pose_seen:
+            log.warning("%s: no %s->%s transform on %s: poses unavailable", self.path,
+                        t.odom_frame, t.base_frame, t.tf)
+
+
+def open_log(path: Path | str, config: ReaderConfig | None = None) -> LogReader:
+    """Open a log (see LogReader); use ``with open_log(p) as log: for f in log.frames(): ...``."""
+    return LogReader(path, config)
+
+
+# -- message conversion ------------------------------------------------------------------------
+def _laser_scan(msg, path: Path, topic: str, index: int) -> LaserScan:
+    stamp = stamp_to_s(msg.header.stamp)
+    ang_min, inc = float(msg.angle_min), float(msg.angle_increment)
+    if not (math.isfinite(stamp) and math.isfinite(ang_min) and math.isfinite(inc)) or inc == 0:
+        raise InputError("scan has non-finite stamp or angles, or zero angle increment",
+                         path=path, topic=topic, index=index)
+    ranges = np.asarray(msg.ranges, dtype=np.float64).copy()
+    rmin = float(msg.range_min) if math.isfinite(msg.range_min) else 0.0
+    rmax = float(msg.range_max) if math.isfinite(msg.range_max) and msg.range_max > 0 else math.inf
+    bad = ~np.isfinite(ranges) | (ranges <= 0) | (ranges < rmin) | (ranges > rmax)
+    ranges[bad] = np.inf
+    return LaserScan(stamp, ang_min, inc, ranges, rmin, rmax, frame_name(msg.header.frame_id) or "laser")
+
+
+def _transform_from_msg(tr, path: Path, topic: str, index: int) -> Transform3D:
+    t = (tr.translation.x, tr.translation.y, tr.translation.z)
+    q = (tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w)
+    if not all(math.isfinite(v) for v in (*t, *q)):
+        raise InputError("non-finite transform", path=path, topic=topic, index=index)
+    try:
+        return Transform3D.from_translation_quaternion(t, q)
+    except ValueError as e:
+        raise InputError(str(e), path=path, topic=topic, index=index) from None
+
+
+def _pose2d(position, orientation, path: Path, topic: str, index: int) -> Pose2D:
+    vals = (position.x, position.y, orientation.x, orientation.y, orientation.z, orientation.w)
+    if not all(math.isfinite(v) for v in vals):
+        raise InputError("non-finite pose", path=path, topic=topic, index=index)
+    return Pose2D(float(position.x), float(position.y),
+                  yaw_from_quaternion(orientation.x, orientation.y, orientation.z, orientation.w))
+
+
+def _poses_from(msg, kind: str, odom_frame: str, base_frame: str, path: Path, topic: str,
+                index: int) -> list[tuple[float, Pose2D]]:
+    if kind == "odometry":
+        return [(stamp_to_s(msg.header.stamp), _pose2d(msg.pose.pose.position, msg.pose.pose.orientation,
+                                                        path, topic, index))]
+    if kind == "pose":
+        return [(stamp_to_s(msg.header.stamp), _pose2d(msg.pose.position, msg.pose.orientation,
+                                                        path, topic, index))]
+    out = []
+    for tr in msg.transforms:
+        if frame_name(tr.header.frame_id) == odom_frame and frame_name(tr.child_frame_id) == base_frame:
+            out.append((stamp_to_s(tr.header.stamp),
+                        _pose2d(tr.transform.translation, tr.transform.rotation, path, topic, index)))
+    return out
+
+
+def _camera_model(msg, path: Path, topic: str, index: int) -> CameraModel:
+    try:
+        return CameraModel(
+            width_px=int(msg.width), height_px=int(msg.height),
+            K_px=np.asarray(msg.k, dtype=np.float64).reshape(3, 3),
+            D=np.asarray(msg.d, dtype=np.float64) if len(msg.d) else np.zeros(5),
+            distortion_model=str(msg.distortion_model or "plumb_bob"),
+            frame_id=frame_name(msg.header.frame_id) or "camera_optical",
+        )
+    except ValueError as e:
+        raise InputError(f"bad camera info ({e})", path=path, topic=topic, index=index) from None
+
+
+def _camera_image(msg, conn, path: Path, index: int) -> CameraImage | None:
+    stamp = stamp_to_s(msg.header.stamp)
+    source = f"{path}, topic {conn.topic}, message {index}"
+    if conn.msgtype == COMPRESSED_TYPE:
+        fmt = compressed_format(str(msg.format))
+        if fmt not in COMPRESSED_FORMATS:
+            log.warning("%s: unsupported compressed format %r, image skipped", source, msg.format)
+            return None
+        return CameraImage(stamp, fmt, bytes(msg.data), frame_id=frame_name(msg.header.frame_id),
+                           source=source)
+    enc = str(msg.encoding).lower()
+    if enc not in RAW_ENCODINGS:
+        log.warning("%s: unsupported image encoding %r, image skipped", source, msg.encoding)
+        return None
+    return CameraImage(stamp, enc, bytes(msg.data), width_px=int(msg.width), height_px=int(msg.height),
+                       step=int(msg.step), frame_id=frame_name(msg.header.frame_id), source=source)

@@ -1,0 +1,260 @@
+"""Sample-based joint probabilistic data association (Frank et al. 2003; Schulz et al. 2003).
+
+Pure functions of arrays plus a thin collaborator class :class:`SampleJPDA`.
+
+Definitions (T tracks of P weighted particles, M segment centroids z_j in odom):
+
+- particle likelihood ``l_tj(p) = N(z_j; x_tp, sigma^2 I)`` (x_tp the particle's position);
+- particle-averaged likelihood ``L_tj = sum_p w_tp l_tj(p)``: the predicted measurement
+  density of track t at z_j, the sample estimate of the integral in JPDA's event likelihood;
+- gate: track t may explain segment j when the centroid lies within
+  ``gate_m + gate_spread_factor * s_t`` of the track's mean position, s_t = the RMS spread of
+  its particles (a coasting track's gate opens as it grows uncertain);
+- clusters: connected components of the bipartite track-segment gate graph; joint events of
+  different clusters are independent, so each cluster is solved alone;
+- joint event theta (each track takes at most one segment, each segment at most one track)
+  has ``P(theta) ∝ prod_{t->j} P_D L_tj / lambda * prod_{t->0} (1 - P_D)`` with ``lambda`` the
+  clutter density (per m^2) and P_D the detection probability;
+- marginals ``beta_tj = sum_{theta: t->j} P(theta)``, ``beta_t0 = sum_{theta: t->0} P(theta)``;
+  ``beta_t0 + sum_j beta_tj = 1`` per track;
+- particle update: the posterior is the mixture ``beta_t0 p(x) + sum_j beta_tj p(x | z_j)``,
+  so weights become ``w_tp (beta_t0 + sum_j beta_tj l_tj(p) / L_tj)`` (already normalised);
+  this is Schulz et al.'s ``sum_j beta_tj l_tj(p)`` plus the missed-detection term, written
+  with each component normalised so that the mixture weights are exactly the betas;
+- systematic resampling of a track when its effective sample size 1 / sum w^2 falls below
+  ``ess_fraction * P``.
+
+Event enumeration is exact within a cluster while the number of joint events stays at or below
+``max_events``; a bigger cluster (a crowd packed inside one gate) falls back to Fitzgerald's
+"cheap JPDA" approximation ``beta_tj = G_tj / (S_t + S_j - G_tj + B)`` with
+``G_tj = P_D L_tj / lambda``, ``S_t = sum_j G_tj``, ``S_j = sum_t G_tj``, ``B = 1 - P_D``, which
+keeps the competition between tracks for a segment without enumerating. Clusters of one track
+(the common case) have the closed form ``beta_tj ∝ G_tj``, ``beta_t0 ∝ B``, computed for all of
+them at once.
+
+Written by hand: Stone Soup's JPDA works on Python objects per hypothesis (tens of ms per scan
+for 20 targets); a 37.5 Hz laser needs the whole association in a few ms.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+logger = logging.getLogger(__name__)
+
+
+def gate_segments(track_pos_m: np.ndarray, track_spread_m: np.ndarray, centroids_m: np.ndarray,
+                  gate_m: float, gate_spread_factor: float = 2.0) -> np.ndarray:
+    """(T, M) bool: segment j's centroid within ``gate_m + factor * spread_t`` of track t's
+    mean position. ``track_pos_m`` (T, 2), ``track_spread_m`` (T,), ``centroids_m`` (M, 2)."""
+    if track_pos_m.shape[0] == 0 or centroids_m.shape[0] == 0:
+        return np.zeros((track_pos_m.shape[0], centroids_m.shape[0]), dtype=bool)
+    d2 = ((track_pos_m[:, None, :] - centroids_m[None, :, :]) ** 2).sum(-1)
+    radius = gate_m + gate_spread_factor * np.asarray(track_spread_m)
+    return d2 <= (radius ** 2)[:, None]
+
+
+def particle_likelihoods(particles_xy_m: np.ndarray, centroids_m: np.ndarray, track_idx: np.ndarray,
+                         seg_idx: np.ndarray, sigma_m: float) -> np.ndarray:
+    """(K, P) ``l_tj(p)`` for the K gated pairs (track_idx[k], seg_idx[k]).
+    ``particles_xy_m`` (T, P, 2)."""
+    diff = particles_xy_m[track_idx] - centroids_m[seg_idx][:, None, :]
+    d2 = (diff ** 2).sum(-1)
+    return np.exp(-0.5 * d2 / sigma_m ** 2) / (2.0 * np.pi * sigma_m ** 2)
+
+
+def gate_clusters(gated: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """Connected components of the bipartite gate graph: (n, track_label (T,), seg_label (M,)).
+    Segments gated by no track get their own singleton labels."""
+    t, m = gated.shape
+    ti, sj = np.nonzero(gated)
+    graph = coo_matrix((np.ones(ti.size), (ti, t + sj)), shape=(t + m, t + m))
+    n, labels = connected_components(graph, directed=False)
+    return int(n), labels[:t], labels[t:]
+
+
+def _enumerate_cluster(g: np.ndarray, b: float, max_events: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Exact marginals for one cluster. ``g`` (n, m) event factors G_tj (0 where not gated).
+
+    Builds all joint events track by track, as arrays (events x tracks): a loop over the n
+    tracks of the cluster, never over events. Returns (beta (n, m), beta0 (n,)), or None when
+    the events would exceed ``max_events``.
+    """
+    n, m = g.shape
+    gated = g > 0
+    assign = np.zeros((1, 0), dtype=np.int64)  # (E, t) segment index per track, -1 = none
+    used = np.zeros((1, m), dtype=bool)
+    logw = np.zeros(1)
+    logg = np.log(np.where(gated, g, 1.0))
+    logb = np.log(b) if b > 0 else -np.inf
+    for t in range(n):
+        opts = np.flatnonzero(gated[t])
+        # option "no segment" keeps every event
+        parts_a = [np.column_stack([assign, np.full(len(assign), -1)])]
+        parts_u = [used]
+        parts_w = [logw + logb]
+        for j in opts:
+            ok = ~used[:, j]
+            if not ok.any():
+                continue
+            a = np.column_stack([assign[ok], np.full(int(ok.sum()), j)])
+            u = used[ok].copy()
+            u[:, j] = True
+            parts_a.append(a)
+            parts_u.append(u)
+            parts_w.append(logw[ok] + logg[t, j])
+        assign = np.concatenate(parts_a)
+        used = np.concatenate(parts_u)
+        logw = np.concatenate(parts_w)
+        if len(assign) > max_events:
+            return None
+    w = np.exp(logw - logw.max())
+    w /= w.sum()
+    beta = np.zeros((n, m))
+    rows = np.broadcast_to(np.arange(n), assign.shape)
+    hit = assign >= 0
+    np.add.at(beta, (rows[hit], assign[hit]), np.broadcast_to(w[:, None], assign.shape)[hit])
+    beta0 = (w[:, None] * (assign < 0)).sum(axis=0)
+    return beta, beta0
+
+
+def cheap_jpda(g: np.ndarray, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """Fitzgerald's approximation for (n, m) factors G: (beta (n, m), beta0 (n,)), renormalised
+    per track."""
+    s_t = g.sum(axis=1, keepdims=True)
+    s_j = g.sum(axis=0, keepdims=True)
+    beta = np.where(g > 0, g / (s_t + s_j - g + b), 0.0)
+    beta0 = np.full(g.shape[0], b) / (s_t[:, 0] + b)
+    total = beta.sum(axis=1) + beta0
+    return beta / total[:, None], beta0 / total
+
+
+def joint_association_probabilities(
+    mean_likelihood: np.ndarray, gated: np.ndarray, p_detection: float, clutter_density_per_m2: float,
+    max_events: int = 20000,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Marginal association probabilities over gated clusters.
+
+    ``mean_likelihood`` (T, M) the particle-averaged L_tj (only gated entries are read),
+    ``gated`` (T, M) bool. Returns beta (T, M), beta0 (T,), exact (T,) bool (False where the
+    track's cluster was too big and the cheap-JPDA fallback was used).
+    """
+    t, m = gated.shape
+    beta = np.zeros((t, m))
+    beta0 = np.ones(t)
+    exact = np.ones(t, dtype=bool)
+    if t == 0 or m == 0:
+        return beta, beta0, exact
+    b = 1.0 - p_detection
+    g = np.where(gated, p_detection * mean_likelihood / clutter_density_per_m2, 0.0)
+    n, track_label, seg_label = gate_clusters(gated)
+    tracks_per_cluster = np.bincount(track_label, minlength=n)
+    # single-track clusters: closed form, all at once
+    single = tracks_per_cluster[track_label] == 1
+    if single.any():
+        gs = g[single]
+        denom = gs.sum(axis=1) + b
+        beta[single] = gs / denom[:, None]
+        beta0[single] = b / denom
+    for c in np.flatnonzero(tracks_per_cluster > 1):  # loop over multi-track clusters only
+        ti = np.flatnonzero(track_label == c)
+        sj = np.flatnonzero(seg_label == c)
+        gc = g[np.ix_(ti, sj)]
+        res = _enumerate_cluster(gc, b, max_events)
+        if res is None:
+            logger.debug("cluster of %d tracks, %d segments: cheap-JPDA fallback", ti.size, sj.size)
+            res = cheap_jpda(gc, b)
+            exact[ti] = False
+        beta[np.ix_(ti, sj)] = res[0]
+        beta0[ti] = res[1]
+    return beta, beta0, exact
+
+
+def systematic_resample(particles: np.ndarray, weights: np.ndarray, rng: np.random.Generator,
+                        ess_fraction: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Resample (systematically) the tracks whose ESS < ``ess_fraction * P``.
+
+    ``particles`` (T, P, D), ``weights`` (T, P) normalised. Returns new particles, weights and
+    the (T,) bool mask of resampled tracks. One ``searchsorted`` over all tracks: row r's
+    cumulative weights are offset by r so that the rows do not mix.
+    """
+    t, p = weights.shape
+    ess = 1.0 / np.maximum((weights ** 2).sum(axis=1), 1e-300)
+    mask = ess < ess_fraction * p
+    if not mask.any():
+        return particles, weights, mask
+    w = weights[mask]
+    r = w.shape[0]
+    cum = np.cumsum(w, axis=1)
+    cum[:, -1] = 1.0
+    offsets = np.arange(r)[:, None]
+    u = (rng.random((r, 1)) + np.arange(p)[None, :]) / p
+    idx = np.searchsorted((cum + offsets).ravel(), (u + offsets).ravel(), side="right")
+    idx = np.clip(idx - np.repeat(np.arange(r) * p, p), 0, p - 1).reshape(r, p)
+    particles = particles.copy()
+    weights = weights.copy()
+    particles[mask] = np.take_along_axis(particles[mask], idx[..., None], axis=1)
+    weights[mask] = 1.0 / p
+    return particles, weights, mask
+
+
+@dataclass(frozen=True)
+class AssociationResult:
+    """The association of one scan: beta (T, M), beta0 (T,), exact (T,) bool, gated (T, M) and
+    the updated, possibly resampled particles (T, P, 5) and weights (T, P)."""
+
+    beta: np.ndarray
+    beta0: np.ndarray
+    exact: np.ndarray
+    gated: np.ndarray
+    particles: np.ndarray
+    weights: np.ndarray
+
+
+class SampleJPDA:
+    """The tracker's associator collaborator: gate, cluster, JPDA marginals, particle update."""
+
+    def __init__(self, p_detection: float = 0.9, clutter_density_per_m2: float = 0.01,
+                 measurement_sigma_m: float = 0.2, gate_m: float = 1.5,
+                 gate_spread_factor: float = 2.0, max_events: int = 20000,
+                 ess_fraction: float = 0.5) -> None:
+        self.p_detection = p_detection
+        self.clutter_density_per_m2 = clutter_density_per_m2
+        self.measurement_sigma_m = measurement_sigma_m
+        self.gate_m = gate_m
+        self.gate_spread_factor = gate_spread_factor
+        self.max_events = max_events
+        self.ess_fraction = ess_fraction
+
+    def associate(self, particles: np.ndarray, weights: np.ndarray, centroids_m: np.ndarray,
+                  rng: np.random.Generator) -> AssociationResult:
+        """``particles`` (T, P, 5) predicted, ``weights`` (T, P), ``centroids_m`` (M, 2) odom."""
+        t, p = weights.shape
+        m = centroids_m.shape[0]
+        pos = np.einsum("tp,tpk->tk", weights, particles[..., :2])
+        spread = np.sqrt(np.einsum("tp,tp->t", weights, ((particles[..., :2] - pos[:, None]) ** 2).sum(-1)))
+        gated = gate_segments(pos, spread, centroids_m, self.gate_m, self.gate_spread_factor)
+        ti, sj = np.nonzero(gated)
+        mean_l = np.zeros((t, m))
+        if ti.size:
+            lik = particle_likelihoods(particles[..., :2], centroids_m, ti, sj, self.measurement_sigma_m)
+            lbar = np.einsum("kp,kp->k", weights[ti], lik)
+            # a gated pair whose likelihood underflows is not a possible association
+            ok = lbar > 1e-300
+            gated[ti[~ok], sj[~ok]] = False
+            ti, sj, lik, lbar = ti[ok], sj[ok], lik[ok], lbar[ok]
+            mean_l[ti, sj] = lbar
+        beta, beta0, exact = joint_association_probabilities(
+            mean_l, gated, self.p_detection, self.clutter_density_per_m2, self.max_events)
+        factor = np.repeat(beta0[:, None], p, axis=1)
+        if ti.size:
+            np.add.at(factor, ti, beta[ti, sj][:, None] * lik / lbar[:, None])
+        new_w = weights * factor
+        new_w /= new_w.sum(axis=1, keepdims=True)
+        parts, new_w, _ = systematic_resample(particles, new_w, rng, self.ess_fraction)
+        return AssociationResult(beta, beta0, exact, gated, parts, new_w)

@@ -1,0 +1,155 @@
+"""Track persistency: the 2-state HMM forward filter of the paper's eq. (1).
+
+States (index order everywhere): 0 = Persistent, 1 = Unpersistent. Observations: ``True`` =
+Redetected (the track was associated, at this scan, with a segment the motion detector flags
+dynamic), ``False`` = NonRedetected. The observation model is eq. (4),
+``B = [[C1, 1 - C1], [1 - C2, C2]]`` (rows: state, columns: Redetected, NonRedetected), and
+
+    P(X_k = j | Y_1..k) ∝ B[j, Y_k] * sum_i A[i, j] P(X_{k-1} = i | Y_1..k-1),
+
+with ``P(X_1) ∝ B[:, Y_1] * pi`` at the first step. ``A`` is learned by counting transitions of
+the annotated truth ("is the tracked thing a moving object at step k") with add-one smoothing,
+as the paper does after Torralba et al. (2003).
+
+Written by hand: a two-state forward filter is a few lines of arithmetic, and the tracker needs
+it incremental and vectorised over all tracks at once, which HMM libraries (hmmlearn) do not do.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+PERSISTENT, UNPERSISTENT = 0, 1
+
+DEFAULT_TRANSITION_MATRIX: np.ndarray = np.array([[0.995, 0.005], [0.005, 0.995]])
+"""Placeholder ``A`` (rows: from state, columns: to state; Persistent first).
+
+PLACEHOLDER pending the design profile: the shipped value must be learned with
+:func:`learn_transition_matrix` from the annotated tracks of the simulator's ``design``
+scenario (issue 5, item 6, builds the profile). The placeholder reflects what counting gives
+on tracks scanned at 37.5 Hz: a track's truth changes state (an object stops or starts) a few
+times per thousand scans, so A is close to the identity.
+"""
+
+
+def observation_matrix(c1: float = 0.8, c2: float = 0.6) -> np.ndarray:
+    """Eq. (4): ``B[i, l] = P(Y = l | X = i)``, rows Persistent/Unpersistent, columns
+    Redetected/NonRedetected."""
+    if not (0.0 < c1 < 1.0 and 0.0 < c2 < 1.0):
+        raise ValueError(f"C1, C2 must lie in (0, 1), got {c1}, {c2}")
+    return np.array([[c1, 1.0 - c1], [1.0 - c2, c2]])
+
+
+def _check_stochastic(m: np.ndarray, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    m = np.asarray(m, dtype=np.float64)
+    if m.shape != shape or not np.all(np.isfinite(m)) or np.any(m < 0):
+        raise ValueError(f"{name}: expected a non-negative finite array of shape {shape}, got {m.shape}")
+    if not np.allclose(m.sum(axis=-1), 1.0, atol=1e-9):
+        raise ValueError(f"{name}: rows must sum to 1")
+    return m
+
+
+def transition_counts_from_tracks(state_sequences: Iterable[np.ndarray]) -> np.ndarray:
+    """(2, 2) int counts ``n[i, j]`` of transitions i -> j between consecutive steps.
+
+    ``state_sequences``: one (K,) bool array per annotated track, ``True`` where the tracked
+    thing is a moving object at step k (state Persistent), ``False`` otherwise. A track of a
+    static clutter blob is all ``False``; a pedestrian who stops for a while is ``True`` then
+    ``False`` then ``True``. Sequences shorter than 2 contribute nothing.
+    """
+    counts = np.zeros((2, 2), dtype=np.int64)
+    for seq in state_sequences:
+        s = np.asarray(seq, dtype=bool).ravel()
+        if s.size < 2:
+            continue
+        # state index: 0 = Persistent (True), 1 = Unpersistent (False)
+        idx = np.where(s, PERSISTENT, UNPERSISTENT)
+        np.add.at(counts, (idx[:-1], idx[1:]), 1)
+    return counts
+
+
+def learn_transition_matrix(state_sequences: Iterable[np.ndarray], pseudo_count: float = 1.0) -> np.ndarray:
+    """(2, 2) row-stochastic ``A[i, j] = P(X_k = j | X_{k-1} = i)`` by counting transitions in
+    annotated truth sequences (see :func:`transition_counts_from_tracks`), with add-one
+    (``pseudo_count``) smoothing so that unseen transitions keep a small probability."""
+    counts = transition_counts_from_tracks(state_sequences).astype(np.float64) + pseudo_count
+    return counts / counts.sum(axis=1, keepdims=True)
+
+
+def forward_filter(
+    observations: np.ndarray,
+    transition_matrix: np.ndarray = DEFAULT_TRANSITION_MATRIX,
+    observation_model: np.ndarray | None = None,
+    prior: np.ndarray | tuple[float, float] = (0.5, 0.5),
+) -> np.ndarray:
+    """(K,) ``P(X_k = Persistent | Y_1..k)`` for one track's (K,) bool observation sequence
+    (``True`` = Redetected), by eq. (1)."""
+    a = _check_stochastic(transition_matrix, "transition_matrix", (2, 2))
+    b = _check_stochastic(observation_matrix() if observation_model is None else observation_model,
+                          "observation_model", (2, 2))
+    pi = _check_stochastic(np.asarray(prior, dtype=np.float64), "prior", (2,))
+    y = np.asarray(observations, dtype=bool).ravel()
+    out = np.empty(y.size)
+    p = None
+    for k in range(y.size):  # a recursion over time: inherently sequential, 2 states
+        p = initial_update(y[k:k + 1], b, pi)[0] if p is None else forward_update(
+            np.array([p]), y[k:k + 1], a, b)[0]
+        out[k] = p
+    return out
+
+
+def initial_update(observations: np.ndarray, observation_model: np.ndarray,
+                   prior: np.ndarray | tuple[float, float] = (0.5, 0.5)) -> np.ndarray:
+    """(T,) P(Persistent) after the first observation of T new tracks: ∝ B[:, Y_1] * pi."""
+    b = np.asarray(observation_model, dtype=np.float64)
+    pi = np.asarray(prior, dtype=np.float64)
+    col = np.where(np.asarray(observations, dtype=bool), 0, 1)
+    num = b[PERSISTENT, col] * pi[PERSISTENT]
+    return num / (num + b[UNPERSISTENT, col] * pi[UNPERSISTENT])
+
+
+def forward_update(p_persistent: np.ndarray, observations: np.ndarray,
+                   transition_matrix: np.ndarray, observation_model: np.ndarray) -> np.ndarray:
+    """One step of eq. (1) for T tracks at once: (T,) P(Persistent | Y_1..k-1) and (T,) bool
+    Y_k -> (T,) P(Persistent | Y_1..k)."""
+    a = np.asarray(transition_matrix, dtype=np.float64)
+    b = np.asarray(observation_model, dtype=np.float64)
+    p = np.asarray(p_persistent, dtype=np.float64)
+    pred_p = p * a[PERSISTENT, PERSISTENT] + (1.0 - p) * a[UNPERSISTENT, PERSISTENT]
+    col = np.where(np.asarray(observations, dtype=bool), 0, 1)
+    num = b[PERSISTENT, col] * pred_p
+    return num / (num + b[UNPERSISTENT, col] * (1.0 - pred_p))
+
+
+class HMMPersistency:
+    """The tracker's persistency collaborator: holds A, B and pi, updates all tracks at once.
+
+    ``min_steps`` and ``threshold`` define a finished track's verdict: its ``persistency`` is
+    the maximum of P(Persistent) over steps ``k >= min_steps`` (the final value is useless: a
+    track ends after ``max_missed_s`` of NonRedetected scans, which drives it down however
+    persistent the track was), and it is ``persistent`` when that reaches ``threshold``.
+    """
+
+    def __init__(self, transition_matrix: np.ndarray = DEFAULT_TRANSITION_MATRIX, c1: float = 0.8,
+                 c2: float = 0.6, prior_persistent: float = 0.5, threshold: float = 0.5,
+                 min_steps: int = 10) -> None:
+        self.transition_matrix = _check_stochastic(transition_matrix, "transition_matrix", (2, 2))
+        self.observation_model = observation_matrix(c1, c2)
+        self.prior = np.array([prior_persistent, 1.0 - prior_persistent])
+        self.threshold = float(threshold)
+        self.min_steps = int(min_steps)
+
+    @classmethod
+    def from_config(cls, cfg, transition_matrix: np.ndarray | None = None) -> HMMPersistency:
+        """From a ``PersistencyConfig``; ``transition_matrix`` from the design profile."""
+        a = DEFAULT_TRANSITION_MATRIX if transition_matrix is None else np.asarray(transition_matrix)
+        return cls(a, c1=cfg.c1, c2=cfg.c2, prior_persistent=cfg.prior_persistent,
+                   threshold=cfg.threshold, min_steps=cfg.min_scans)
+
+    def initial(self, observations: np.ndarray) -> np.ndarray:
+        return initial_update(observations, self.observation_model, self.prior)
+
+    def update(self, p_persistent: np.ndarray, observations: np.ndarray) -> np.ndarray:
+        return forward_update(p_persistent, observations, self.transition_matrix, self.observation_model)

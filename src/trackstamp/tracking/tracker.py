@@ -1,0 +1,365 @@
+"""Multi-target tracker: sample-based JPDA over segments, with HMM persistency (paper §4.1.2).
+
+Stone Soup style: the motion model, associator, initiator, deleter and persistency filter are
+collaborators handed to :class:`Tracker`; :meth:`Tracker.from_config` builds the defaults.
+All tracks' particles live in one (T, P, 5) array in the fixed odom frame, so prediction,
+association and the HMM update run once per scan for every track together.
+
+Per scan (``step``):
+
+1. tracks unobserved for more than ``max_missed_s`` are dropped *before* anything else, so
+   after a time gap tracks coast and are dropped, never jump onto far-away segments;
+2. every particle is predicted to the scan's stamp (a repeated stamp predicts nothing);
+3. segment centroids (base_link) are mapped into odom with ``odom_T_base`` and associated
+   (:class:`~trackstamp.tracking.association.SampleJPDA`);
+4. a track is *updated* by its most probable segment j* = argmax_j beta_tj when
+   beta_tj* >= ``assoc_min_beta``; it then emits a :class:`~trackstamp.records.TrackObservation`;
+5. the HMM observation of every live track is Y_k = Redetected when it was updated by a segment
+   whose mean P(dynamic) >= ``redetect_p_dynamic``, NonRedetected otherwise (not updated, or
+   updated by a static-looking segment); the forward filter advances all tracks at once;
+6. the deleter drops tracks (see :class:`PersistencyDeleter`);
+7. new tracks start from segments with mean P(dynamic) >= ``min_p_dynamic`` and at least
+   ``min_points`` returns that no track explains (sum_t beta_tj < ``explained_beta`` and no
+   track mean within ``exclusion_m``); their first HMM observation is Redetected.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from trackstamp.records import Pose2D, Segment, TrackObservation
+from trackstamp.tracking.association import SampleJPDA
+from trackstamp.tracking.motion_model import STATE_DIM, CoordinatedTurnModel, weighted_mean_state
+from trackstamp.tracking.persistency import HMMPersistency
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrackSummary:
+    """One track, for ``tracks.parquet``.
+
+    ``n_scans`` counts the scans where a segment updated the track; ``persistency`` is the
+    maximum of P(Persistent) over HMM steps k >= ``min_steps`` (the last value for a track that
+    never reached ``min_steps``), ``persistent`` is ``persistency >= threshold`` for a track of
+    at least ``min_steps`` HMM steps. ``max_speed_mps`` is the largest estimated speed at an
+    update after the track's first ``min_steps`` steps (0 before).
+    """
+
+    track_id: int
+    t_start_s: float
+    t_end_s: float
+    n_scans: int
+    n_steps: int
+    persistency: float
+    persistent: bool
+    max_speed_mps: float
+
+
+class DynamicSegmentInitiator:
+    """Starts tracks from dynamic segments that no track explains (see module docstring, 7).
+
+    Particles: position = centroid + N(0, position_sigma_m^2 I); velocity uniform over a disc
+    of radius ``speed_slow_mps`` for half the particles (pedestrians, bikes) and
+    ``speed_max_mps`` for the other half (cars); turn rate 0.
+    """
+
+    def __init__(self, n_particles: int = 200, min_p_dynamic: float = 0.6, min_points: int = 3,
+                 exclusion_m: float = 0.8, explained_beta: float = 0.1, position_sigma_m: float = 0.1,
+                 speed_slow_mps: float = 2.5, speed_max_mps: float = 12.0) -> None:
+        self.n_particles = n_particles
+        self.min_p_dynamic = min_p_dynamic
+        self.min_points = min_points
+        self.exclusion_m = exclusion_m
+        self.explained_beta = explained_beta
+        self.position_sigma_m = position_sigma_m
+        self.speed_slow_mps = speed_slow_mps
+        self.speed_max_mps = speed_max_mps
+
+    def select(self, centroids_m: np.ndarray, mean_p_dynamic: np.ndarray, n_points: np.ndarray,
+               beta_sum: np.ndarray, track_pos_m: np.ndarray) -> np.ndarray:
+        """Indices of the segments that start tracks. All (M,) / (M, 2) arrays; ``track_pos_m``
+        (T, 2) mean positions of the live tracks. Among candidates closer than ``exclusion_m``
+        to each other (two legs, a split car), the one with most points wins."""
+        cand = (mean_p_dynamic >= self.min_p_dynamic) & (n_points >= self.min_points)
+        cand &= beta_sum < self.explained_beta
+        if track_pos_m.shape[0] and cand.any():
+            d2 = ((centroids_m[:, None, :] - track_pos_m[None]) ** 2).sum(-1).min(axis=1)
+            cand &= d2 >= self.exclusion_m ** 2
+        idx = np.flatnonzero(cand)
+        if idx.size <= 1:
+            return idx
+        idx = idx[np.argsort(-n_points[idx], kind="stable")]
+        c = centroids_m[idx]
+        close = ((c[:, None] - c[None]) ** 2).sum(-1) < self.exclusion_m ** 2
+        keep = np.ones(idx.size, dtype=bool)
+        for i in range(idx.size):  # a handful of candidates per scan
+            if keep[i]:
+                keep[i + 1:] &= ~close[i, i + 1:]
+        return np.sort(idx[keep])
+
+    def particles(self, centroids_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """(N, P, 5) initial particles for N new tracks at (N, 2) centroids (odom)."""
+        n, p = centroids_m.shape[0], self.n_particles
+        out = np.zeros((n, p, STATE_DIM))
+        out[..., :2] = centroids_m[:, None, :] + self.position_sigma_m * rng.standard_normal((n, p, 2))
+        radius = np.where(np.arange(p) % 2 == 0, self.speed_slow_mps, self.speed_max_mps)
+        out[..., 3] = radius[None, :] * np.sqrt(rng.random((n, p)))
+        out[..., 2] = rng.uniform(-np.pi, np.pi, (n, p))
+        return out
+
+
+class PersistencyDeleter:
+    """Decides which tracks end.
+
+    A track is deleted when (a) no segment updated it for more than ``max_missed_s``; or (b) it
+    has at least ``min_steps`` HMM steps, never became persistent, and P(Persistent) fell below
+    ``p_delete`` (a false detection of a static thing: it keeps being seen, never redetected as
+    dynamic); or (c) it was persistent once (established) and P(Persistent) has stayed below
+    ``p_delete`` for more than ``max_unpersistent_s`` (a moving object that became static: a
+    short stop, e.g. a pedestrian waiting, keeps its track).
+    """
+
+    def __init__(self, max_missed_s: float = 1.0, p_delete: float = 0.05, min_steps: int = 10,
+                 max_unpersistent_s: float = 3.0) -> None:
+        self.max_missed_s = max_missed_s
+        self.p_delete = p_delete
+        self.min_steps = min_steps
+        self.max_unpersistent_s = max_unpersistent_s
+
+    def missed(self, stamp_s: float, t_last_update_s: np.ndarray) -> np.ndarray:
+        """(T,) bool: rule (a)."""
+        return (stamp_s - t_last_update_s) > self.max_missed_s
+
+    def unpersistent(self, stamp_s: float, n_steps: np.ndarray, p_persistent: np.ndarray,
+                     ever_persistent: np.ndarray, low_since_s: np.ndarray) -> np.ndarray:
+        """(T,) bool: rules (b) and (c). ``low_since_s`` = stamp since which P has been below
+        ``p_delete`` (NaN when it is not)."""
+        low = p_persistent < self.p_delete
+        never = low & ~ever_persistent & (n_steps >= self.min_steps)
+        with np.errstate(invalid="ignore"):
+            stale = low & ever_persistent & ((stamp_s - low_since_s) > self.max_unpersistent_s)
+        return never | stale
+
+
+class Tracker:
+    """Sample-based JPDA multi-target tracker with HMM persistency; see the module docstring.
+
+    ``step(stamp_s, segments, odom_T_base)`` -> the TrackObservations of this scan.
+    """
+
+    def __init__(self, motion_model: CoordinatedTurnModel, associator: SampleJPDA,
+                 initiator: DynamicSegmentInitiator, deleter: PersistencyDeleter,
+                 persistency: HMMPersistency, assoc_min_beta: float = 0.3,
+                 redetect_p_dynamic: float = 0.6, random_state: int | None = 0) -> None:
+        self.motion_model = motion_model
+        self.associator = associator
+        self.initiator = initiator
+        self.deleter = deleter
+        self.persistency = persistency
+        self.assoc_min_beta = assoc_min_beta
+        self.redetect_p_dynamic = redetect_p_dynamic
+        self.random_state = random_state
+        self._rng = np.random.default_rng(random_state)
+        self._next_id = 0
+        self._last_stamp_s: float | None = None
+        p = initiator.n_particles
+        self._particles = np.zeros((0, p, STATE_DIM))
+        self._weights = np.zeros((0, p))
+        self._ids = np.zeros(0, dtype=np.int64)
+        self._t_start = np.zeros(0)
+        self._t_last_update = np.zeros(0)
+        self._t_last_step = np.zeros(0)
+        self._n_scans = np.zeros(0, dtype=np.int64)
+        self._n_steps = np.zeros(0, dtype=np.int64)
+        self._p = np.zeros(0)
+        self._p_max = np.zeros(0)
+        self._low_since = np.zeros(0)
+        self._max_speed = np.zeros(0)
+        self._finished: list[TrackSummary] = []
+
+    @classmethod
+    def from_config(cls, cfg, persistency_cfg, transition_matrix: np.ndarray | None = None) -> Tracker:
+        """Defaults from a ``TrackerConfig`` and ``PersistencyConfig``; ``transition_matrix``
+        (2, 2) from the design profile (the placeholder default when None)."""
+        motion = CoordinatedTurnModel(cfg.accel_sigma_mps2, cfg.turn_accel_sigma_radps2,
+                                      cfg.position_sigma_mps, cfg.max_speed_mps, cfg.max_turn_rate_radps)
+        assoc = SampleJPDA(cfg.p_detection, cfg.clutter_density_per_m2, cfg.measurement_sigma_m,
+                           cfg.gate_m, cfg.gate_spread_factor, cfg.max_events, cfg.ess_fraction)
+        init = DynamicSegmentInitiator(cfg.n_particles, cfg.init_p_dynamic, cfg.init_min_points,
+                                       cfg.init_exclusion_m, cfg.init_explained_beta,
+                                       cfg.init_position_sigma_m, cfg.init_speed_slow_mps,
+                                       cfg.init_speed_max_mps)
+        deleter = PersistencyDeleter(cfg.max_missed_s, cfg.delete_p_persistent,
+                                     persistency_cfg.min_scans, cfg.max_unpersistent_s)
+        hmm = HMMPersistency.from_config(persistency_cfg, transition_matrix)
+        return cls(motion, assoc, init, deleter, hmm, cfg.assoc_min_beta, cfg.redetect_p_dynamic,
+                   cfg.random_state)
+
+    # --- state views -------------------------------------------------------------------------
+    @property
+    def n_tracks(self) -> int:
+        return int(self._ids.size)
+
+    @property
+    def track_ids(self) -> np.ndarray:
+        return self._ids.copy()
+
+    def state_estimates(self) -> tuple[np.ndarray, np.ndarray]:
+        """(T, 2) mean positions and (T, 2) mean velocities of the live tracks, odom frame."""
+        return weighted_mean_state(self._particles, self._weights)
+
+    @property
+    def tracks(self) -> list[TrackSummary]:
+        """Summaries of the live tracks (as they would be if they ended now)."""
+        return [self._summary(i) for i in range(self.n_tracks)]
+
+    def finished_tracks(self, include_live: bool = False) -> list[TrackSummary]:
+        """Summaries of the ended tracks (and of the live ones with ``include_live``), by id."""
+        out = list(self._finished) + (self.tracks if include_live else [])
+        return sorted(out, key=lambda s: s.track_id)
+
+    def finish(self) -> list[TrackSummary]:
+        """End every live track (end of log); returns all summaries by id."""
+        self._remove(np.ones(self.n_tracks, dtype=bool))
+        return self.finished_tracks()
+
+    def _summary(self, i: int) -> TrackSummary:
+        steps = int(self._n_steps[i])
+        enough = steps >= self.persistency.min_steps
+        pers = float(self._p_max[i]) if enough else float(self._p[i])
+        return TrackSummary(int(self._ids[i]), float(self._t_start[i]), float(self._t_last_update[i]),
+                            int(self._n_scans[i]), steps, pers,
+                            bool(enough and pers >= self.persistency.threshold), float(self._max_speed[i]))
+
+    def _remove(self, mask: np.ndarray) -> None:
+        for i in np.flatnonzero(mask):
+            self._finished.append(self._summary(int(i)))
+        keep = ~mask
+        for name in ("_particles", "_weights", "_ids", "_t_start", "_t_last_update", "_t_last_step",
+                     "_n_scans", "_n_steps", "_p", "_p_max", "_low_since", "_max_speed"):
+            setattr(self, name, getattr(self, name)[keep])
+
+    # --- the scan step -----------------------------------------------------------------------
+    def step(self, stamp_s: float, segments: list[Segment], odom_T_base: Pose2D) -> list[TrackObservation]:
+        """Advance to ``stamp_s`` with this scan's segments (points in base_link) and the ego
+        pose; returns one TrackObservation per track updated by a segment (new tracks too)."""
+        stamp_s = float(stamp_s)
+        if self._last_stamp_s is not None and stamp_s < self._last_stamp_s:
+            logger.warning("stamp %.6f before previous %.6f: treated as repeated", stamp_s, self._last_stamp_s)
+        dt = 0.0 if self._last_stamp_s is None else max(0.0, stamp_s - self._last_stamp_s)
+        self._last_stamp_s = max(stamp_s, self._last_stamp_s or stamp_s)
+
+        # 1. drop tracks unobserved too long (before they could jump after a gap)
+        if self.n_tracks:
+            missed = self.deleter.missed(stamp_s, self._t_last_update)
+            if missed.any():
+                self._remove(missed)
+
+        m = len(segments)
+        if m:
+            counts = np.fromiter((s.n_points for s in segments), dtype=np.int64, count=m)
+            nonempty = counts > 0
+            pts = np.concatenate([s.points_base_m for s in segments])
+            pdyn = np.concatenate([s.p_dynamic for s in segments])
+            starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+            safe = np.maximum(counts, 1)
+            if pts.shape[0]:
+                sums = np.add.reduceat(pts, np.minimum(starts, pts.shape[0] - 1), axis=0)
+                psum = np.add.reduceat(pdyn, np.minimum(starts, pts.shape[0] - 1))
+            else:
+                sums, psum = np.zeros((m, 2)), np.zeros(m)
+            sums[~nonempty] = 0.0
+            psum[~nonempty] = 0.0
+            centroids = odom_T_base.apply(sums / safe[:, None])
+            mean_pdyn = psum / safe
+            centroids[~nonempty] = np.inf  # an empty segment gates nothing and starts nothing
+        else:
+            counts = np.zeros(0, dtype=np.int64)
+            centroids = np.zeros((0, 2))
+            mean_pdyn = np.zeros(0)
+
+        observations: list[TrackObservation] = []
+        beta_sum = np.zeros(m)
+        t = self.n_tracks
+        if t:
+            # 2. predict; 3. associate
+            self._particles = self.motion_model.predict(self._particles, dt, self._rng)
+            finite = np.isfinite(centroids).all(axis=1)
+            res = self.associator.associate(self._particles, self._weights,
+                                            np.where(finite[:, None], centroids, 1e12), self._rng)
+            self._particles, self._weights = res.particles, res.weights
+            beta = res.beta
+            beta_sum = beta.sum(axis=0)
+            # 4. the most probable segment per track
+            if m:
+                best = np.argmax(beta, axis=1)
+                best_beta = beta[np.arange(t), best]
+            else:
+                best = np.zeros(t, dtype=np.int64)
+                best_beta = np.zeros(t)
+            updated = best_beta >= self.assoc_min_beta
+            redetected = updated & (mean_pdyn[best] >= self.redetect_p_dynamic if m else False)
+            # 5. HMM, all tracks at once
+            self._p = self.persistency.update(self._p, redetected)
+            self._n_steps += 1
+            self._t_last_step[:] = stamp_s
+            self._after_hmm(stamp_s)
+            self._t_last_update[updated] = stamp_s
+            self._n_scans[updated] += 1
+            _, vel = self.state_estimates()
+            speed = np.hypot(vel[:, 0], vel[:, 1])
+            est = updated & (self._n_steps >= self.persistency.min_steps)
+            self._max_speed[est] = np.maximum(self._max_speed[est], speed[est])
+            for i in np.flatnonzero(updated):
+                observations.append(TrackObservation(
+                    stamp_s=stamp_s, track_id=int(self._ids[i]), segment=segments[int(best[i])],
+                    odom_T_base=odom_T_base, speed_mps=float(speed[i]),
+                    redetected=bool(redetected[i]), persistency=float(self._p[i])))
+            # 6. delete
+            gone = self.deleter.unpersistent(stamp_s, self._n_steps, self._p,
+                                             self._p_max >= self.persistency.threshold, self._low_since)
+            if gone.any():
+                self._remove(gone)
+
+        # 7. initiate
+        if m:
+            pos, _ = self.state_estimates()
+            new = self.initiator.select(np.where(np.isfinite(centroids), centroids, 1e12), mean_pdyn,
+                                        counts, beta_sum, pos)
+            if new.size:
+                observations.extend(self._initiate(stamp_s, new, centroids, segments, odom_T_base))
+        return observations
+
+    def _after_hmm(self, stamp_s: float) -> None:
+        enough = self._n_steps >= self.persistency.min_steps
+        self._p_max = np.where(enough, np.maximum(self._p_max, self._p), self._p_max)
+        low = self._p < self.deleter.p_delete
+        self._low_since = np.where(low, np.where(np.isnan(self._low_since), stamp_s, self._low_since), np.nan)
+
+    def _initiate(self, stamp_s: float, new: np.ndarray, centroids: np.ndarray, segments: list[Segment],
+                  odom_T_base: Pose2D) -> list[TrackObservation]:
+        n = new.size
+        parts = self.initiator.particles(centroids[new], self._rng)
+        p = parts.shape[1]
+        ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
+        self._next_id += n
+        p0 = self.persistency.initial(np.ones(n, dtype=bool))
+        self._particles = np.concatenate([self._particles, parts])
+        self._weights = np.concatenate([self._weights, np.full((n, p), 1.0 / p)])
+        self._ids = np.concatenate([self._ids, ids])
+        self._t_start = np.concatenate([self._t_start, np.full(n, stamp_s)])
+        self._t_last_update = np.concatenate([self._t_last_update, np.full(n, stamp_s)])
+        self._t_last_step = np.concatenate([self._t_last_step, np.full(n, stamp_s)])
+        self._n_scans = np.concatenate([self._n_scans, np.ones(n, dtype=np.int64)])
+        self._n_steps = np.concatenate([self._n_steps, np.ones(n, dtype=np.int64)])
+        self._p = np.concatenate([self._p, p0])
+        self._p_max = np.concatenate([self._p_max, np.zeros(n)])
+        self._low_since = np.concatenate([self._low_since, np.full(n, np.nan)])
+        self._max_speed = np.concatenate([self._max_speed, np.zeros(n)])
+        return [TrackObservation(stamp_s=stamp_s, track_id=int(i), segment=segments[int(j)],
+                                 odom_T_base=odom_T_base, speed_mps=0.0, redetected=True,
+                                 persistency=float(pp)) for i, j, pp in zip(ids, new, p0, strict=True)]

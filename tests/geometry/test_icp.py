@@ -1,0 +1,118 @@
+"""ICP: generate a shape, move it by a known transform, recover the transform; failures say so."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from trackstamp.geometry.icp import IcpResult, icp_2d, kabsch_2d
+from trackstamp.records import Pose2D
+
+
+def l_shape(rng: np.random.Generator, n: int = 120, length: float = 4.5, width: float = 1.8,
+            noise: float = 0.01) -> np.ndarray:
+    """Points on the two near sides of a box (a car seen from a corner), with range noise."""
+    n1 = int(n * length / (length + width))
+    a = np.column_stack([rng.uniform(0, length, n1), np.zeros(n1)])
+    b = np.column_stack([np.zeros(n - n1), rng.uniform(0, width, n - n1)])
+    return np.vstack([a, b]) + rng.normal(0, noise, (n, 2))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
+def test_recovers_known_transform(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    print("seed", seed)
+    target = l_shape(rng) + np.array([10.0, -3.0])
+    true = Pose2D(rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-0.2, 0.2))
+    # source = true^-1 applied to target points (subsampled, with fresh noise)
+    pick = rng.choice(target.shape[0], 80, replace=False)
+    source = true.inverse().apply(target[pick]) + rng.normal(0, 0.005, (80, 2))
+    res = icp_2d(source, target, max_correspondence_m=1.0)
+    assert isinstance(res, IcpResult)
+    assert res.converged, res.reason
+    est = res.target_T_source
+    assert abs(est.x_m - true.x_m) < 0.02 and abs(est.y_m - true.y_m) < 0.02
+    assert abs(est.yaw_rad - true.yaw_rad) < 0.01
+    assert res.rmse_m < 0.03
+    assert res.n_inliers == 80 and res.inlier_fraction == 1.0
+    assert res.reason == ""
+
+
+def test_initial_guess_and_tree_reuse() -> None:
+    rng = np.random.default_rng(7)
+    target = l_shape(rng)
+    true = Pose2D(2.0, 1.0, 0.5)  # too far for identity start with a 0.5 m gate
+    source = true.inverse().apply(target)
+    bad = icp_2d(source, target)
+    assert not bad.converged or abs(bad.target_T_source.x_m - 2.0) > 0.1
+    tree = cKDTree(target)
+    res = icp_2d(source, target, Pose2D(1.9, 1.1, 0.45), target_tree=tree)
+    assert res.converged
+    np.testing.assert_allclose(res.target_T_source.as_array(), true.as_array(), atol=1e-6)
+
+
+def test_outliers_rejected() -> None:
+    rng = np.random.default_rng(11)
+    target = l_shape(rng)
+    true = Pose2D(0.1, -0.05, 0.05)
+    source = true.inverse().apply(target[:100])
+    source = np.vstack([source, rng.uniform(5, 8, (10, 2))])  # 10 far outliers
+    res = icp_2d(source, target, max_correspondence_m=0.3)
+    assert res.converged
+    assert res.n_inliers == 100
+    assert res.inlier_fraction == pytest.approx(100 / 110)
+    np.testing.assert_allclose(res.target_T_source.as_array(), true.as_array(), atol=1e-6)
+
+
+def test_kabsch_matches_svd() -> None:
+    rng = np.random.default_rng(3)
+    p = rng.normal(size=(30, 2))
+    q = Pose2D(0.4, -1.0, 2.5).apply(p) + rng.normal(0, 0.05, (30, 2))
+    r, t = kabsch_2d(p, q)
+    pc, qc = p.mean(0), q.mean(0)
+    u, _, vt = np.linalg.svd((p - pc).T @ (q - qc))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    r_svd = vt.T @ np.diag([1.0, d]) @ u.T
+    np.testing.assert_allclose(r, r_svd, atol=1e-12)
+    np.testing.assert_allclose(t, qc - r_svd @ pc, atol=1e-12)
+
+
+def test_too_few_points_fails() -> None:
+    res = icp_2d(np.array([[0.0, 0.0], [1.0, 0.0]]), np.random.default_rng(0).normal(size=(20, 2)))
+    assert not res.converged and "too few points" in res.reason
+    assert res.n_iterations == 0
+
+
+def test_no_overlap_fails() -> None:
+    rng = np.random.default_rng(5)
+    target = l_shape(rng)
+    res = icp_2d(target + 50.0, target)
+    assert not res.converged and "too few inliers" in res.reason
+    assert res.n_inliers == 0 and res.rmse_m == float("inf")
+
+
+def test_collinear_is_degenerate() -> None:
+    x = np.linspace(0, 3, 30)
+    line = np.column_stack([x, 0.5 * x])
+    rng = np.random.default_rng(2)
+    res = icp_2d(line + 0.01, np.vstack([line, rng.normal(size=(10, 2))]))
+    assert not res.converged and "collinear" in res.reason
+    same = icp_2d(np.zeros((5, 2)), l_shape(rng))
+    assert not same.converged and "coincide" in same.reason
+
+
+def test_iteration_budget_reported() -> None:
+    rng = np.random.default_rng(9)
+    target = l_shape(rng)
+    source = Pose2D(0.3, 0.2, 0.15).inverse().apply(target)
+    res = icp_2d(source, target, max_iterations=1)
+    assert not res.converged and "no convergence" in res.reason
+    assert res.n_iterations == 1
+
+
+def test_bad_shapes_raise() -> None:
+    with pytest.raises(ValueError):
+        icp_2d(np.zeros((5, 3)), np.zeros((5, 2)))
+    nan = np.full((5, 2), np.nan)
+    assert not icp_2d(nan, np.random.default_rng(0).normal(size=(5, 2))).converged
