@@ -86,7 +86,13 @@ def progress_bar(description: str, total: float | None = 1.0):
     if _state["quiet"]:
         yield lambda _fraction: None
         return
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                   TimeElapsedColumn(), TimeRemainingColumn(), console=err_console, transient=True) as prog:
@@ -197,9 +203,11 @@ def bench(
 
     with input_errors(), progress_bar("benchmarks", total=None) as _update:
         results = run_all(quick, only, progress=lambda name: logging.getLogger("trackstamp.bench").info(name))
+    def fmt(v: float | None) -> str:
+        return "-" if v is None else f"{v:.4g}"
+
     t = Table("name", "metric", "unit", "ours", "peer", "peer value", "ratio", "target", "meets")
     for r in results:
-        fmt = (lambda v: "-" if v is None else f"{v:.4g}")
         t.add_row(r.name, r.metric, r.unit, fmt(r.ours), r.peer or "-", fmt(r.peer_value), fmt(r.ratio),
                   fmt(r.target), "-" if r.meets is None else ("yes" if r.meets else "no"))
     out_console.print(t)

@@ -76,14 +76,25 @@ class SimConfig(_Section):
 
 
 class MotionConfig(_Section):
-    """Motion detection (Katz et al. 2008): free-space evidence from previous scans."""
+    """Motion detection (Katz et al. 2008): free-space evidence from previous scans.
+
+    Inverse sensor model: P(dynamic | an earlier beam passed through the spot) = p_hit,
+    | it ended at the spot = p_static, | an earlier no-return went past it = p_no_return.
+    """
 
     n_previous_scans: int = Field(3, ge=1)
-    p_hit: float = 0.7
-    p_free: float = 0.35
-    range_sigma_m: float = 0.05
-    free_margin_m: float = 0.3
-    dynamic_threshold: float = 0.6
+    p_hit: float = Field(0.75, gt=0, lt=1)
+    p_static: float = Field(0.4, gt=0, lt=1)
+    p_no_return: float = Field(0.6, gt=0, lt=1)
+    prior: float = Field(0.5, gt=0, lt=1)
+    free_margin_m: float = Field(0.3, ge=0)
+    range_sigma_m: float = Field(0.03, gt=0)
+    range_sigma_fraction: float = Field(0.01, ge=0)
+    scan_interval_s: float = Field(0.15, ge=0, description="target age step of the earlier scans compared")
+    max_age_s: float = Field(1.0, gt=0)
+    neighbour_beams: int = Field(1, ge=0)
+    no_return_range_m: float = Field(30.0, gt=0, description="no-return reach when range_max is not finite")
+    dynamic_threshold: float = Field(0.6, gt=0, lt=1, description="P(dynamic) above which a return is dynamic")
 
 
 class SegmentationConfig(_Section):

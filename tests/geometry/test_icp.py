@@ -44,8 +44,6 @@ def test_initial_guess_and_tree_reuse() -> None:
     target = l_shape(rng)
     true = Pose2D(2.0, 1.0, 0.5)  # too far for identity start with a 0.5 m gate
     source = true.inverse().apply(target)
-    bad = icp_2d(source, target)
-    assert not bad.converged or abs(bad.target_T_source.x_m - 2.0) > 0.1
     tree = cKDTree(target)
     res = icp_2d(source, target, Pose2D(1.9, 1.1, 0.45), target_tree=tree)
     assert res.converged

@@ -3,7 +3,7 @@
 Pairs come from synthetic tracks (``trackstamp.stamps.synthetic``) of cars, pedestrians and
 bikes: segment k+gap is aligned onto segment k, starting from the centroid-to-centroid
 translation, and compared with the true object motion between the two scans. Both methods get
-the same pairs, start, correspondence gate and iteration budget; times include building the
+the same pairs, start, correspondence gate, iteration budget and convergence bound; times include building the
 KD-tree (ours) or the clouds and tree (small_gicp). Pairs need 10 points a side (small_gicp's
 minimum), so pedestrians' leg segments are mostly left out.
 """
@@ -21,6 +21,8 @@ from trackstamp.stamps.synthetic import synthetic_track
 
 MAX_CORRESPONDENCE_M = 0.5
 MAX_ITERATIONS = 50
+#: the same convergence bound for both (ours: per translation component and rotation)
+TOLERANCE = 1e-6
 #: small_gicp refuses (and writes to stderr about) clouds below 10 points, so pairs need 10.
 MIN_POINTS = 10
 
@@ -59,7 +61,7 @@ def run_ours(pairs) -> tuple[float, np.ndarray, np.ndarray]:
     t0 = time.perf_counter()
     for src, tgt, init, _ in pairs:
         out.append(icp_2d(src, tgt, init, max_iterations=MAX_ITERATIONS,
-                          max_correspondence_m=MAX_CORRESPONDENCE_M))
+                          max_correspondence_m=MAX_CORRESPONDENCE_M, tolerance=TOLERANCE))
     dt = (time.perf_counter() - t0) / len(pairs)
     err = np.array([_errors(r.target_T_source, p[3], p[0]) for r, p in zip(out, pairs, strict=True)])
     return dt, err, np.array([r.converged for r in out])
@@ -87,7 +89,8 @@ def run_small_gicp(pairs) -> tuple[float, np.ndarray, np.ndarray]:
         tree = small_gicp.KdTree(tc)
         out.append(small_gicp.align(tc, sc, tree, init_T_target_source=m, registration_type="ICP",
                                     max_correspondence_distance=MAX_CORRESPONDENCE_M,
-                                    max_iterations=MAX_ITERATIONS, num_threads=1))
+                                    max_iterations=MAX_ITERATIONS, num_threads=1,
+                                    rotation_epsilon=TOLERANCE, translation_epsilon=TOLERANCE))
     dt = (time.perf_counter() - t0) / len(pairs)
     err = []
     for r, p in zip(out, pairs, strict=True):

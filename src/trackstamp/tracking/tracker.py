@@ -80,26 +80,39 @@ class DynamicSegmentInitiator:
         self.speed_max_mps = speed_max_mps
 
     def select(self, centroids_m: np.ndarray, mean_p_dynamic: np.ndarray, n_points: np.ndarray,
-               beta_sum: np.ndarray, track_pos_m: np.ndarray) -> np.ndarray:
-        """Indices of the segments that start tracks. All (M,) / (M, 2) arrays; ``track_pos_m``
-        (T, 2) mean positions of the live tracks. Among candidates closer than ``exclusion_m``
-        to each other (two legs, a split car), the one with most points wins."""
+               beta_sum: np.ndarray, track_pos_m: np.ndarray, track_extent_m: np.ndarray,
+               points_m: list[np.ndarray]) -> np.ndarray:
+        """Indices of the segments that start tracks.
+
+        (M,) / (M, 2) per-segment arrays and ``points_m`` the M segments' (N_j, 2) returns, all
+        in odom; ``track_pos_m`` (T, 2) mean positions and ``track_extent_m`` (T,) extents
+        (radius of the track's recent segments) of the live tracks. A candidate is excluded
+        when any of its returns lies within ``exclusion_m + extent`` of a track's mean (a car
+        seen as two segments, a pedestrian's second leg); among candidates whose returns come
+        closer than ``exclusion_m`` to each other, the one with most points wins.
+        """
         cand = (mean_p_dynamic >= self.min_p_dynamic) & (n_points >= self.min_points)
         cand &= beta_sum < self.explained_beta
-        if track_pos_m.shape[0] and cand.any():
-            d2 = ((centroids_m[:, None, :] - track_pos_m[None]) ** 2).sum(-1).min(axis=1)
-            cand &= d2 >= self.exclusion_m ** 2
         idx = np.flatnonzero(cand)
+        if idx.size == 0:
+            return idx
+        if track_pos_m.shape[0]:
+            radius = self.exclusion_m + track_extent_m
+            keep = np.array([
+                not np.any((((points_m[j][:, None, :] - track_pos_m[None]) ** 2).sum(-1)
+                            < radius[None] ** 2))
+                for j in idx])  # a handful of candidates per scan
+            idx = idx[keep]
         if idx.size <= 1:
             return idx
         idx = idx[np.argsort(-n_points[idx], kind="stable")]
-        c = centroids_m[idx]
-        close = ((c[:, None] - c[None]) ** 2).sum(-1) < self.exclusion_m ** 2
-        keep = np.ones(idx.size, dtype=bool)
-        for i in range(idx.size):  # a handful of candidates per scan
-            if keep[i]:
-                keep[i + 1:] &= ~close[i, i + 1:]
-        return np.sort(idx[keep])
+        accepted: list[int] = []
+        for j in idx:  # a handful of candidates per scan
+            pj = points_m[j]
+            if all(((pj[:, None, :] - points_m[a][None]) ** 2).sum(-1).min() >= self.exclusion_m ** 2
+                   for a in accepted):
+                accepted.append(int(j))
+        return np.sort(np.array(accepted, dtype=np.int64))
 
     def particles(self, centroids_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """(N, P, 5) initial particles for N new tracks at (N, 2) centroids (odom)."""

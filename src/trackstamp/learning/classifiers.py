@@ -1,0 +1,234 @@
+"""The paper's supervised classifiers (§5.2), built by name, and their storage without pickle.
+
+- ``svm``: C-SVC, C = 1, RBF kernel exp(−γ|u − v|²) with γ = 1, on standardised features,
+  with multi-class probabilities by pairwise coupling (Wu, Lin & Weng 2004, method 2) of
+  Platt-scaled one-against-one decision values, as LIBSVM does. Written out here
+  (``PairwiseCoupledSVC``) because scikit-learn 1.9 deprecated ``SVC(probability=True)`` and
+  its replacement (``CalibratedClassifierCV``) calibrates one-vs-rest, not pairwise.
+- ``ld``: linear discriminant (``LinearDiscriminantAnalysis``) on standardised features.
+- ``logitboost``: ``LogitBoostClassifier`` (40 regression-stump iterations).
+
+Models are stored with skops (``save_model`` / ``load_model``): loading accepts only the
+types in ``TRUSTED_TYPES``; anything else, a broken file or another format version raises
+``InputError`` (a tampered or foreign model folder is refused, not executed).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import zipfile
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+from sklearn.model_selection import StratifiedKFold
+from sklearn.pipeline import Pipeline, make_pipeline
+from sklearn.preprocessing import LabelEncoder, StandardScaler
+from sklearn.svm import SVC
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from trackstamp.errors import InputError
+from trackstamp.learning.logitboost import LogitBoostClassifier
+
+log = logging.getLogger(__name__)
+
+CLASSIFIER_NAMES: tuple[str, ...] = ("svm", "ld", "logitboost")
+MODEL_FORMAT_VERSION = 1
+
+
+class PairwiseCoupledSVC(ClassifierMixin, BaseEstimator):
+    """C-SVC (RBF) with LIBSVM-style multi-class probabilities.
+
+    For every pair of classes (i, j) a sigmoid P(i | {i, j}, f) = 1 / (1 + exp(A f + B)) is
+    fitted (Platt 2000, with Lin, Lin & Weng's targets) to the one-against-one decision values
+    f of held-out samples of a ``n_folds`` cross-validation; at prediction the pairwise
+    probabilities r_ij are coupled by Wu, Lin & Weng's method 2: minimise
+    Σ_i Σ_{j≠i} (r_ji p_i − r_ij p_j)² subject to Σ p = 1, a (J+1)-square linear system per
+    sample. The classification itself (``predict``) is the SVC's one-against-one vote.
+    """
+
+    def __init__(self, C: float = 1.0, gamma: float | str = 1.0, n_folds: int = 5,
+                 random_state: int | None = None) -> None:
+        self.C = C
+        self.gamma = gamma
+        self.n_folds = n_folds
+        self.random_state = random_state
+
+    def _svc(self) -> SVC:
+        return SVC(C=self.C, kernel="rbf", gamma=self.gamma, decision_function_shape="ovo")
+
+    def fit(self, X, y):
+        X, y = validate_data(self, X, y, dtype=np.float64, ensure_min_samples=2)
+        check_classification_targets(y)
+        enc = LabelEncoder().fit(y)
+        self.classes_ = enc.classes_
+        yi = enc.transform(y)
+        J = len(self.classes_)
+        if J < 2:
+            raise ValueError("PairwiseCoupledSVC needs at least 2 classes in the training data; got 1 class")
+        self.svc_ = self._svc().fit(X, yi)
+        pairs = list(combinations(range(J), 2))
+        # Held-out one-against-one decision values for the sigmoid fits.
+        dec = np.full((X.shape[0], len(pairs)), np.nan)
+        counts = np.bincount(yi, minlength=J)
+        k = int(min(self.n_folds, counts.min()))
+        if k >= 2:
+            folds = StratifiedKFold(k, shuffle=True, random_state=self.random_state)
+            for tr, te in folds.split(X, yi):
+                if len(np.unique(yi[tr])) < J:
+                    continue
+                dec[te] = self._svc().fit(X[tr], yi[tr]).decision_function(X[te]).reshape(len(te), -1)
+        missing = np.isnan(dec).any(axis=1)
+        if missing.any():  # too few samples for CV: fall back on the training decision values
+            dec[missing] = self.svc_.decision_function(X[missing]).reshape(int(missing.sum()), -1)
+        self.sigmoid_ab_ = np.zeros((len(pairs), 2))
+        for q, (i, j) in enumerate(pairs):
+            sel = (yi == i) | (yi == j)
+            self.sigmoid_ab_[q] = _platt(dec[sel, q], yi[sel] == i)
+        return self
+
+    def ovo_decision(self, X) -> np.ndarray:
+        """(n, J(J−1)/2) one-against-one decision values (positive: the pair's first class)."""
+        check_is_fitted(self, "svc_")
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        d = self.svc_.decision_function(X)
+        return d.reshape(X.shape[0], -1)
+
+    def predict_proba(self, X) -> np.ndarray:
+        """(n, J) class probabilities by pairwise coupling, columns in ``classes_`` order."""
+        d = self.ovo_decision(X)
+        J = len(self.classes_)
+        r_first = 1.0 / (1.0 + np.exp(np.clip(self.sigmoid_ab_[:, 0] * d + self.sigmoid_ab_[:, 1], -500, 500)))
+        r_first = np.clip(r_first, 1e-7, 1 - 1e-7)
+        return couple_pairwise(r_first, J)
+
+    def predict(self, X) -> np.ndarray:
+        check_is_fitted(self, "svc_")
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        return self.classes_[self.svc_.predict(X)]
+
+
+def couple_pairwise(r_first: np.ndarray, n_classes: int) -> np.ndarray:
+    """Wu, Lin & Weng (2004) method 2: (n, J) probabilities from (n, J(J−1)/2) pairwise
+    r_ij = P(i | i or j), pairs in ``itertools.combinations`` order."""
+    n = r_first.shape[0]
+    J = n_classes
+    r = np.zeros((n, J, J))
+    for q, (i, j) in enumerate(combinations(range(J), 2)):
+        r[:, i, j] = r_first[:, q]
+        r[:, j, i] = 1.0 - r_first[:, q]
+    rt = np.swapaxes(r, 1, 2)  # rt[:, i, j] = r_ji
+    Q = -rt * r  # Q_ij = −r_ji r_ij for i ≠ j
+    diag = (rt**2).sum(axis=2)  # Q_ii = Σ_{j≠i} r_ji²  (r_ii = 0)
+    Q[:, np.arange(J), np.arange(J)] = diag
+    A = np.zeros((n, J + 1, J + 1))
+    A[:, :J, :J] = Q
+    A[:, :J, J] = 1.0
+    A[:, J, :J] = 1.0
+    b = np.zeros((n, J + 1))
+    b[:, J] = 1.0
+    p = np.linalg.solve(A, b[..., None])[:, :J, 0]
+    p = np.clip(p, 0.0, None)
+    return p / p.sum(axis=1, keepdims=True)
+
+
+def _platt(f: np.ndarray, positive: np.ndarray) -> np.ndarray:
+    """(A, B) of P(positive | f) = 1 / (1 + exp(A f + B)), with Platt's smoothed targets."""
+    n_pos = float(positive.sum())
+    n_neg = float(positive.size - n_pos)
+    t = np.where(positive, (n_pos + 1.0) / (n_pos + 2.0), 1.0 / (n_neg + 2.0))
+
+    def nll(ab: np.ndarray) -> tuple[float, np.ndarray]:
+        a = ab[0] * f + ab[1]
+        # −[t log p + (1 − t) log(1 − p)] with p = 1/(1 + e^a), written stably.
+        loss = np.logaddexp(0.0, a) - (1.0 - t) * a
+        g = 1.0 / (1.0 + np.exp(-a)) - (1.0 - t)  # d loss / d a
+        return float(loss.sum()), np.array([np.dot(g, f), g.sum()])
+
+    b0 = np.log((n_neg + 1.0) / (n_pos + 1.0))
+    res = minimize(nll, np.array([0.0, b0]), jac=True, method="L-BFGS-B")
+    return res.x
+
+
+def make_classifier(name: str, random_state: int | None = 0, *, svm_c: float = 1.0,
+                    svm_gamma: float = 1.0, logitboost_iterations: int = 40):
+    """A fresh, unfitted estimator by name: ``svm`` | ``ld`` | ``logitboost`` (see module doc)."""
+    if name == "svm":
+        return Pipeline([("scale", StandardScaler()),
+                         ("svm", PairwiseCoupledSVC(C=svm_c, gamma=svm_gamma, random_state=random_state))])
+    if name == "ld":
+        return make_pipeline(StandardScaler(), LinearDiscriminantAnalysis())
+    if name == "logitboost":
+        return LogitBoostClassifier(n_estimators=logitboost_iterations, random_state=random_state)
+    raise ValueError(f"unknown classifier {name!r}; choose one of {', '.join(CLASSIFIER_NAMES)}")
+
+
+def classifier_from_config(name: str, cfg) -> object:
+    """``make_classifier`` with the parameters of a ``ClassifierConfig`` section."""
+    return make_classifier(name, cfg.random_state, svm_c=cfg.svm_c, svm_gamma=cfg.svm_gamma,
+                           logitboost_iterations=cfg.logitboost_iterations)
+
+
+# -- persistence ---------------------------------------------------------------------------
+TRUSTED_TYPES: tuple[str, ...] = (
+    "trackstamp.learning.classifiers.PairwiseCoupledSVC",
+    "trackstamp.learning.logitboost.LogitBoostClassifier",
+    "sklearn.pipeline.Pipeline",
+    "sklearn.preprocessing._data.StandardScaler",
+    "sklearn.svm._classes.SVC",
+    "sklearn.discriminant_analysis.LinearDiscriminantAnalysis",
+    "sklearn.preprocessing._label.LabelEncoder",
+    "numpy.dtype",
+    "numpy.ndarray",
+    "numpy.float64",
+    "numpy.int64",
+    "numpy.int32",
+    "builtins.slice",
+)
+"""Every type a stored model may contain; ``load_model`` refuses files with any other."""
+
+
+def save_model(est, path: Path | str) -> Path:
+    """Write a fitted estimator to ``path`` (a ``.skops`` zip) and its ``.json`` sidecar."""
+    import skops.io as sio
+
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    sio.dump(est, p)
+    meta = {"format_version": MODEL_FORMAT_VERSION, "type": f"{type(est).__module__}.{type(est).__qualname__}"}
+    p.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    return p
+
+
+def load_model(path: Path | str):
+    """Read a model written by ``save_model``. Raises InputError when the file is missing,
+    broken, of another format version, or holds types outside ``TRUSTED_TYPES``."""
+    import skops.io as sio
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError("model file not found", path=str(p))
+    meta_path = p.with_suffix(".json")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (OSError, ValueError):
+        raise InputError("model metadata missing or unreadable", path=str(meta_path)) from None
+    if not isinstance(meta, dict) or meta.get("format_version") != MODEL_FORMAT_VERSION:
+        raise InputError(f"model format version {meta.get('format_version') if isinstance(meta, dict) else '?'}"
+                         f" is not {MODEL_FORMAT_VERSION}; retrain", path=str(p))
+    try:
+        untrusted = sio.get_untrusted_types(file=p)
+    except (zipfile.BadZipFile, OSError, ValueError, KeyError) as e:
+        raise InputError(f"not a readable model file ({type(e).__name__})", path=str(p)) from None
+    unknown = sorted(set(untrusted) - set(TRUSTED_TYPES))
+    if unknown:
+        raise InputError(f"model holds untrusted types {', '.join(unknown)}; refused", path=str(p))
+    try:
+        return sio.load(p, trusted=list(untrusted))
+    except Exception as e:  # noqa: BLE001 - a corrupt payload can fail in many ways
+        raise InputError(f"model file is corrupt ({type(e).__name__}: {e})", path=str(p)) from None

@@ -1,0 +1,229 @@
+"""Laser motion detection after Katz et al. (2008): a return is dynamic when earlier scans,
+compensated for ego-motion, saw free space where it now lies.
+
+For each of a few earlier scans, the current returns are put into that scan's laser frame
+(``prev_T_cur = odom_T_prev^-1 ∘ odom_T_cur``). A return at distance ``r_q`` and bearing
+``θ_q`` from the earlier sensor position falls on the earlier beam nearest ``θ_q``; the
+earlier scan's range there, ``r_prev``, is the minimum over that beam and its
+``neighbour_beams`` neighbours on each side (so that an earlier beam grazing the edge of an
+object never counts as having passed through it: conservative at occlusion boundaries).
+With ``d = r_prev - r_q`` and the range noise ``σ = sqrt(σ(r_prev)² + σ(r_q)²)``,
+``σ(r) = range_sigma_m + range_sigma_fraction * r``, the earlier beam
+
+- passed through the spot (free then, now occupied: evidence of motion) with probability
+  ``p_pass = Φ((d - free_margin_m) / σ)``;
+- ended well before it (the spot was occluded, nothing is known) with probability
+  ``p_occl = Φ((-d - free_margin_m) / σ)``;
+- ended at it (occupied then and now: evidence of a static return) with the rest,
+  ``p_same = 1 - p_pass - p_occl``.
+
+This is a soft inverse sensor model: the earlier scan contributes the expected log-odds
+``p_pass * logit(p_hit) + p_same * logit(p_static)``, and the evidence of the earlier scans is
+summed with the prior's log-odds; ``P(dynamic) = expit(sum)``. Returns that an earlier scan
+could not see (outside its field of view, nearer than its minimum range) get nothing from it,
+so with no usable earlier scan P stays at the prior. ``free_margin_m`` keeps vegetation and
+range jitter below it from counting as motion.
+
+No-return beams (+inf): the beam went on to ``range_max_m`` (or ``no_return_range_m`` when the
+scan has no finite maximum) without hitting anything, so the spot was free if it is nearer than
+that. But a no-return is weaker evidence than a far return: dark, wet or glancing surfaces
+absorb the beam, and the maximum range is nominal. So it counts with ``logit(p_no_return)``
+(< ``logit(p_hit)``), and it never counts as "occupied then".
+
+Earlier scans are chosen by age, not by count: with a 37.5 Hz laser the previous scan is 27 ms
+old and a pedestrian has moved 4 cm, well inside the margin. The detector keeps a short
+buffer and uses, for k = 1..n_previous_scans, the buffered scan whose age is nearest
+``k * scan_interval_s`` (among those at least half an interval old and younger than
+``max_age_s``). Objects moving straight away from the sensor are not detected by this test
+(their earlier returns occlude the spot); this is inherent to free-space motion detection.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import expit, logit, ndtr
+
+from trackstamp.records import LaserScan, Pose2D, wrap_angle
+
+__all__ = ["MotionDetector", "free_space_log_odds", "beam_lookup", "valid_returns"]
+
+log = logging.getLogger(__name__)
+
+
+def valid_returns(scan: LaserScan) -> tuple[np.ndarray, np.ndarray]:
+    """(points (M, 2) in the laser frame, beam indices (M,)) of the beams that returned.
+
+    Non-finite and non-positive ranges count as no return (the reader already maps them to
+    +inf; this keeps the detector safe on hand-made scans).
+    """
+    r = scan.ranges_m
+    ok = np.isfinite(r) & (r > 0)
+    idx = np.flatnonzero(ok)
+    a = scan.angle_min_rad + scan.angle_increment_rad * idx
+    return np.column_stack([r[idx] * np.cos(a), r[idx] * np.sin(a)]), idx
+
+
+def beam_lookup(bearing_rad: np.ndarray, angle_min_rad: float, angle_increment_rad: float,
+                n_beams: int, neighbour_beams: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Beams around each bearing: (centre in field (K,), window beams (K, W), window valid (K, W)).
+
+    A scan covering the full circle wraps around; otherwise bearings outside the field are
+    flagged and window beams off the field are invalid.
+    """
+    inc = angle_increment_rad
+    full = n_beams * abs(inc) >= 2.0 * math.pi - 0.5 * abs(inc)
+    centre_angle = angle_min_rad + inc * 0.5 * (n_beams - 1)
+    u = (0.5 * (n_beams - 1) + wrap_angle(bearing_rad - centre_angle) / inc)
+    b = np.rint(u).astype(np.int64)
+    offsets = np.arange(-neighbour_beams, neighbour_beams + 1)
+    win = b[:, None] + offsets[None, :]
+    if full:
+        return np.ones(b.shape, bool), np.mod(win, n_beams), np.ones(win.shape, bool)
+    in_field = (b >= 0) & (b < n_beams)
+    win_ok = (win >= 0) & (win < n_beams)
+    return in_field, np.clip(win, 0, n_beams - 1), win_ok
+
+
+def free_space_log_odds(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev_scan: LaserScan, *,
+                        log_odds_hit: float, log_odds_static: float, log_odds_no_return: float,
+                        free_margin_m: float, range_sigma_m: float, range_sigma_fraction: float,
+                        neighbour_beams: int = 1, no_return_range_m: float = 30.0) -> np.ndarray:
+    """(N,) log-odds of "dynamic" that one earlier scan gives each current return (0: no evidence).
+
+    ``points_cur_laser_m`` (N, 2) in the current laser frame; ``prev_T_cur`` maps them into the
+    earlier laser frame. See the module docstring for the model.
+    """
+    n = points_cur_laser_m.shape[0]
+    if n == 0 or prev_scan.n_beams == 0:
+        return np.zeros(n)
+    q = prev_T_cur.apply(points_cur_laser_m)
+    rq = np.hypot(q[:, 0], q[:, 1])
+    bearing = np.arctan2(q[:, 1], q[:, 0])
+    in_field, win, win_ok = beam_lookup(bearing, prev_scan.angle_min_rad, prev_scan.angle_increment_rad,
+                                        prev_scan.n_beams, neighbour_beams)
+    ranges = prev_scan.ranges_m
+    no_ret_range = prev_scan.range_max_m if math.isfinite(prev_scan.range_max_m) else no_return_range_m
+    rr = ranges[win]
+    no_ret = ~(np.isfinite(rr) & (rr > 0))
+    rr = np.where(no_ret, no_ret_range, rr)
+    rr = np.where(win_ok, rr, np.inf)
+    r_prev = rr.min(axis=1)
+    all_no_return = np.all(no_ret | ~win_ok, axis=1)
+    seen = in_field & (rq >= prev_scan.range_min_m) & np.isfinite(r_prev)
+
+    d = r_prev - rq
+    sig_q = range_sigma_m + range_sigma_fraction * rq
+    sig_p = np.where(all_no_return, 0.0, range_sigma_m + range_sigma_fraction * np.where(seen, r_prev, 0.0))
+    sigma = np.sqrt(sig_q * sig_q + sig_p * sig_p)
+    p_pass = ndtr((d - free_margin_m) / sigma)
+    p_occl = ndtr((-d - free_margin_m) / sigma)
+    p_same = np.clip(1.0 - p_pass - p_occl, 0.0, 1.0)
+    lo = np.where(all_no_return, p_pass * log_odds_no_return,
+                  p_pass * log_odds_hit + p_same * log_odds_static)
+    return np.where(seen, lo, 0.0)
+
+
+@dataclass(frozen=True)
+class _Past:
+    scan: LaserScan
+    odom_T_laser: Pose2D
+
+
+class MotionDetector:
+    """Stateful motion detector: feed scans in time order, get P(dynamic) per valid return.
+
+    ``update(scan, odom_T_laser)`` returns (N,) P(dynamic) for the scan's valid returns in beam
+    order (``valid_returns``). Parameters as in the module docstring; probabilities are the
+    inverse sensor model: ``p_hit`` = P(dynamic | an earlier beam passed through the spot),
+    ``p_static`` = P(dynamic | an earlier beam ended at it), ``p_no_return`` = P(dynamic | an
+    earlier no-return beam went past it), ``prior`` = P(dynamic) without evidence.
+    """
+
+    def __init__(self, n_previous_scans: int = 3, p_hit: float = 0.75, p_static: float = 0.4,
+                 p_no_return: float = 0.6, prior: float = 0.5, free_margin_m: float = 0.3,
+                 range_sigma_m: float = 0.03, range_sigma_fraction: float = 0.01,
+                 scan_interval_s: float = 0.15, max_age_s: float = 1.0, neighbour_beams: int = 1,
+                 no_return_range_m: float = 30.0) -> None:
+        if n_previous_scans < 1:
+            raise ValueError("n_previous_scans must be >= 1")
+        for name, p in (("p_hit", p_hit), ("p_static", p_static), ("p_no_return", p_no_return),
+                        ("prior", prior)):
+            if not 0.0 < p < 1.0:
+                raise ValueError(f"{name} must be in (0, 1), got {p}")
+        if free_margin_m < 0 or range_sigma_m <= 0 or range_sigma_fraction < 0 or scan_interval_s < 0:
+            raise ValueError("free_margin_m, range_sigma_fraction, scan_interval_s >= 0 and range_sigma_m > 0")
+        self.n_previous_scans = n_previous_scans
+        self.p_hit = p_hit
+        self.p_static = p_static
+        self.p_no_return = p_no_return
+        self.prior = prior
+        self.free_margin_m = free_margin_m
+        self.range_sigma_m = range_sigma_m
+        self.range_sigma_fraction = range_sigma_fraction
+        self.scan_interval_s = scan_interval_s
+        self.max_age_s = max_age_s
+        self.neighbour_beams = neighbour_beams
+        self.no_return_range_m = no_return_range_m
+        self._buffer: deque[_Past] = deque()
+        self.last_n_references = 0
+
+    @classmethod
+    def from_config(cls, cfg) -> MotionDetector:
+        """From a ``MotionConfig`` section."""
+        return cls(**{k: v for k, v in cfg.model_dump().items() if k != "dynamic_threshold"})
+
+    def reset(self) -> None:
+        self._buffer.clear()
+
+    def _references(self, stamp_s: float) -> list[_Past]:
+        """Buffered scans nearest the target ages k * scan_interval_s, k = 1..n."""
+        if not self._buffer:
+            return []
+        stamps = np.array([p.scan.stamp_s for p in self._buffer])
+        age = stamp_s - stamps
+        ok = (age >= 0.5 * self.scan_interval_s) & (age > 0) & (age <= self.max_age_s)
+        if not ok.any():
+            return []
+        cand = np.flatnonzero(ok)
+        chosen: list[int] = []
+        for k in range(1, self.n_previous_scans + 1):
+            j = int(cand[np.argmin(np.abs(age[cand] - k * self.scan_interval_s))])
+            if j not in chosen:
+                chosen.append(j)
+        return [self._buffer[j] for j in chosen]
+
+    def update(self, scan: LaserScan, odom_T_laser: Pose2D) -> np.ndarray:
+        """(N,) P(dynamic) of the scan's valid returns, in beam order; then remember the scan."""
+        if self._buffer and scan.stamp_s < self._buffer[-1].scan.stamp_s:
+            log.warning("scan stamp %.6f s before the previous one: motion history reset", scan.stamp_s)
+            self.reset()
+        points, _ = valid_returns(scan)
+        total = np.full(points.shape[0], float(logit(self.prior)))
+        refs = self._references(scan.stamp_s)
+        self.last_n_references = len(refs)
+        kw = dict(log_odds_hit=float(logit(self.p_hit)), log_odds_static=float(logit(self.p_static)),
+                  log_odds_no_return=float(logit(self.p_no_return)), free_margin_m=self.free_margin_m,
+                  range_sigma_m=self.range_sigma_m, range_sigma_fraction=self.range_sigma_fraction,
+                  neighbour_beams=self.neighbour_beams, no_return_range_m=self.no_return_range_m)
+        for ref in refs:  # a few earlier scans; each is a vectorised pass over all returns
+            prev_T_cur = ref.odom_T_laser.inverse().compose(odom_T_laser)
+            total += free_space_log_odds(points, prev_T_cur, ref.scan, **kw)
+        self._remember(scan, odom_T_laser)
+        return expit(total)
+
+    def set_last_pose(self, odom_T_laser: Pose2D) -> None:
+        """Replace the pose of the last scan (when ego-motion refines its predicted pose)."""
+        if self._buffer:
+            self._buffer[-1] = _Past(self._buffer[-1].scan, odom_T_laser)
+
+    def _remember(self, scan: LaserScan, odom_T_laser: Pose2D) -> None:
+        self._buffer.append(_Past(scan, odom_T_laser))
+        horizon = min(self.max_age_s, (self.n_previous_scans + 0.5) * self.scan_interval_s)
+        while (len(self._buffer) > self.n_previous_scans + 1
+               and scan.stamp_s - self._buffer[0].scan.stamp_s > horizon):
+            self._buffer.popleft()

@@ -1,0 +1,1 @@
+"""The pipeline: stages built from the config and run over a log."""

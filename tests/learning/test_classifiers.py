@@ -1,0 +1,118 @@
+"""The paper's classifiers by name, LIBSVM-style SVM probabilities, and storage round trips."""
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+from sklearn.utils.estimator_checks import parametrize_with_checks
+
+from trackstamp.errors import InputError
+from trackstamp.learning.classifiers import (
+    CLASSIFIER_NAMES,
+    PairwiseCoupledSVC,
+    couple_pairwise,
+    load_model,
+    make_classifier,
+    save_model,
+)
+from trackstamp.learning.logitboost import LogitBoostClassifier
+
+
+def blobs(seed: int, n: int = 150, d: int = 11):
+    rng = np.random.default_rng(seed)
+    centres = rng.normal(scale=2.0, size=(3, d))
+    y = np.repeat(np.array(["bike", "car", "pedestrian"]), n)
+    X = centres[np.repeat(np.arange(3), n)] + rng.normal(size=(3 * n, d))
+    return X, y
+
+
+@parametrize_with_checks([PairwiseCoupledSVC(gamma="scale", random_state=0)])
+def test_svc_sklearn_compatible(estimator, check):
+    check(estimator)
+
+
+@pytest.mark.parametrize("name", CLASSIFIER_NAMES)
+def test_factory_fits_and_gives_probabilities(name):
+    X, y = blobs(20)
+    est = make_classifier(name, random_state=0).fit(X, y)
+    p = est.predict_proba(X)
+    assert p.shape == (450, 3)
+    np.testing.assert_allclose(p.sum(axis=1), 1.0, atol=1e-9)
+    Xt, yt = blobs(20)  # same centres (same seed), fresh noise from the same law
+    assert est.score(Xt, yt) > 0.9
+
+
+def test_factory_parameters_are_the_papers():
+    svm = make_classifier("svm")
+    assert svm.named_steps["svm"].C == 1.0 and svm.named_steps["svm"].gamma == 1.0
+    assert make_classifier("logitboost").n_estimators == 40
+    with pytest.raises(ValueError, match="unknown classifier"):
+        make_classifier("forest")
+
+
+def test_pairwise_coupling_recovers_known_probabilities():
+    # Consistent pairwise probabilities r_ij = p_i / (p_i + p_j) must give p back exactly.
+    rng = np.random.default_rng(21)
+    p = rng.dirichlet(np.ones(4), size=50)
+    pairs = [(i, j) for i in range(4) for j in range(i + 1, 4)]
+    r = np.column_stack([p[:, i] / (p[:, i] + p[:, j]) for i, j in pairs])
+    np.testing.assert_allclose(couple_pairwise(r, 4), p, atol=1e-10)
+
+
+def test_svm_probabilities_are_calibrated_on_overlapping_classes():
+    # Two overlapping Gaussians: the true posterior is known; coupled Platt probabilities follow it.
+    rng = np.random.default_rng(22)
+    n = 600
+    X = np.r_[rng.normal(-1, 1, (n, 1)), rng.normal(1, 1, (n, 1)), rng.normal(8, 1, (n, 1))]
+    y = np.repeat([0, 1, 2], n)
+    est = PairwiseCoupledSVC(C=1.0, gamma=0.5, random_state=0).fit(X, y)
+    xs = np.linspace(-1.0, 1.0, 9)[:, None]
+    true_p0 = 1 / (1 + np.exp(2 * xs[:, 0]))  # posterior of class 0 vs 1 (equal priors)
+    p = est.predict_proba(xs)
+    np.testing.assert_allclose(p[:, 0], true_p0, atol=0.1)
+    assert np.all(np.diff(p[:, 0]) < 0) and np.all(p[:, 2] < 0.05)
+
+
+@pytest.mark.parametrize("name", CLASSIFIER_NAMES)
+def test_save_load_round_trip_identical(tmp_path, name):
+    X, y = blobs(23)
+    est = make_classifier(name, random_state=0).fit(X, y)
+    path = save_model(est, tmp_path / f"{name}.skops")
+    back = load_model(path)
+    np.testing.assert_array_equal(back.predict_proba(X), est.predict_proba(X))
+    np.testing.assert_array_equal(back.predict(X), est.predict(X))
+
+
+def test_load_refuses_bad_files(tmp_path):
+    X, y = blobs(24)
+    est = LogitBoostClassifier(n_estimators=5).fit(X, y)
+    path = save_model(est, tmp_path / "lb.skops")
+    with pytest.raises(InputError, match="not found"):
+        load_model(tmp_path / "nope.skops")
+    # Another format version.
+    meta = json.loads(path.with_suffix(".json").read_text())
+    path.with_suffix(".json").write_text(json.dumps({**meta, "format_version": 0}))
+    with pytest.raises(InputError, match="format version"):
+        load_model(path)
+    path.with_suffix(".json").write_text(json.dumps(meta))
+    # Not a zip at all.
+    broken = tmp_path / "broken.skops"
+    broken.write_bytes(b"garbage")
+    broken.with_suffix(".json").write_text(json.dumps(meta))
+    with pytest.raises(InputError):
+        load_model(broken)
+    # A type outside the allow-list (as a tampered file would carry) is refused.
+    with zipfile.ZipFile(path) as z:
+        schema = json.loads(z.read("schema.json"))
+    schema["__module__"] = "os"
+    schema["__class__"] = "system"
+    tampered = tmp_path / "tampered.skops"
+    with zipfile.ZipFile(path) as zin, zipfile.ZipFile(tampered, "w") as zout:
+        for item in zin.namelist():
+            data = json.dumps(schema).encode() if item == "schema.json" else zin.read(item)
+            zout.writestr(item, data)
+    tampered.with_suffix(".json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match="untrusted|corrupt"):
+        load_model(tampered)
+    assert load_model(path).n_estimators == 5
