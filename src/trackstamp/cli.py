@@ -188,6 +188,182 @@ def simulate(
     typer.echo(f"wrote {summary.out} ({summary.n_scans} scans, {summary.n_images} images)")
 
 
+GtOpt = Annotated[Path | None, typer.Option("--groundtruth", help="Contract 2 ground truth (parquet/csv).")]
+ProfileOpt = Annotated[Path | None, typer.Option("--profile", help="Design profile JSON (default: shipped).")]
+
+
+def _profile(path: Path | None):
+    from trackstamp.learning.profile import DesignProfile, load_default_profile
+
+    with input_errors():
+        return load_default_profile() if path is None else DesignProfile.from_json(path)
+
+
+@app.command("run")
+def run_cmd(
+    log: Annotated[Path, typer.Argument(help="ROS 1 .bag, ROS 2 bag folder or .mcap file.")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder (Contract 3).")] = Path("trackstamp_out"),
+    profile: ProfileOpt = None,
+    groundtruth: GtOpt = None,
+    config: ConfigOpt = None,
+    model: Annotated[Path | None, typer.Option("--model", help="Use the trained models of this folder "
+                                                              "(a previous run's model/) instead of training.")] = None,
+    scan_topic: ScanTopic = None,
+    pose_topic: PoseTopic = None,
+    image_topic: ImageTopic = None,
+    no_camera: Annotated[bool, typer.Option("--no-camera", help="Ignore images: laser only.")] = False,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace a non-empty output folder.")] = False,
+) -> None:
+    """The whole pipeline on one log: tracks, self-supervised labels, classifiers, outputs.
+
+    Examples:
+
+      trackstamp run campus_log --out run1 --groundtruth campus_log/groundtruth.parquet
+
+      trackstamp run my.bag --scan-topic /front/scan --pose-topic /odometry --out run2
+
+      trackstamp run other_log --model run1/model --out run3
+    """
+    from trackstamp.evaluation.run_metrics import evaluate_run_dir
+    from trackstamp.experiments.run_report import write_run_report
+    from trackstamp.pipeline.run import run_log
+
+    cfg = _with_topics(_config(config), scan_topic, pose_topic, image_topic)
+    prof = _profile(profile)
+    if groundtruth is None and (log / "groundtruth.parquet").is_file():
+        groundtruth = log / "groundtruth.parquet"
+    with input_errors(), progress_bar(f"running on {log.name}") as update:
+        summary = run_log(log, out, config=cfg, profile=prof, groundtruth=groundtruth, model_dir=model,
+                          use_camera=not no_camera, progress=update, reporter=write_run_report,
+                          evaluator=evaluate_run_dir, overwrite=overwrite)
+    _print_run_summary(summary)
+
+
+def _print_run_summary(summary) -> None:
+    t = Table("run", "value")
+    t.add_row("output", str(summary.out_dir))
+    t.add_row("scans", str(summary.n_frames))
+    t.add_row("tracks (persistent)", f"{summary.n_tracks} ({summary.n_persistent})")
+    t.add_row("samples (with ROI)", f"{summary.n_samples} ({summary.n_samples_with_roi})")
+    t.add_row("track labels", ", ".join(f"{k} {v}" for k, v in summary.label_counts.items()))
+    t.add_row("time", f"{summary.timings_s.get('total_s', 0.0):.1f} s")
+    if summary.metrics:
+        m = summary.metrics
+        mov = m["tracking"].get("moving") or {}
+        if mov.get("mota") is not None:
+            t.add_row("MOTA / IDF1 (moving)", f"{mov['mota']:.3f} / {mov['idf1']:.3f}")
+        ul = m["labels"]["moving_persistent"]["accuracy"]
+        if ul is not None:
+            t.add_row("unsupervised label accuracy", f"{100 * ul:.2f} %")
+        for name in ("persistent", "general"):
+            acc = m["samples"][name]["fused"]["accuracy"]
+            if acc is not None:
+                t.add_row(f"sample accuracy ({name})", f"{100 * acc:.2f} %")
+    for n in summary.notes:
+        t.add_row("note", n)
+    out_console.print(t)
+
+
+@app.command()
+def evaluate(
+    run_dir: Annotated[Path, typer.Argument(help="Output folder of 'trackstamp run'.")],
+    groundtruth: Annotated[Path, typer.Option("--groundtruth", help="Contract 2 ground truth.")],
+    config: ConfigOpt = None,
+    max_range_m: Annotated[float | None, typer.Option("--max-range-m", help="Evaluate within this range.")] = None,
+    fov_deg: Annotated[float | None, typer.Option("--fov-deg", help="Evaluate within this field of view "
+                                                                    "(e.g. 80 for KITTI's camera).")] = None,
+) -> None:
+    """Tracking (CLEAR MOT), persistency, labelling and classification figures → metrics.json.
+
+    Example: trackstamp evaluate run1 --groundtruth campus_log/groundtruth.parquet --max-range-m 30
+    """
+    from trackstamp.evaluation.run_metrics import evaluate_run_dir
+    from trackstamp.io.groundtruth import read_groundtruth
+    from trackstamp.io.outputs import write_json
+
+    cfg = _config(config)
+    over = {k: v for k, v in (("max_range_m", max_range_m), ("fov_deg", fov_deg)) if v is not None}
+    if over:
+        cfg = cfg.updated({"evaluation": over})
+    with input_errors():
+        gt = read_groundtruth(groundtruth)
+        metrics = evaluate_run_dir(run_dir, gt, cfg)
+    write_json(metrics, run_dir / "metrics.json")
+    t = Table("figure", "value")
+    for name, block in (("all objects", metrics["tracking"]["all"]), ("moving objects", metrics["tracking"]["moving"])):
+        if block:
+            t.add_row(f"MOTA / MOTP / IDF1 ({name})",
+                      f"{block['mota']:.3f} / {block['motp']:.3f} / {block['idf1']:.3f}")
+    acc = metrics["labels"]["moving_persistent"]["accuracy"]
+    t.add_row("unsupervised label accuracy", "-" if acc is None else f"{100 * acc:.2f} %")
+    for name in ("persistent", "general"):
+        a = metrics["samples"][name]["fused"]["accuracy"]
+        t.add_row(f"sample accuracy ({name})", "-" if a is None else f"{100 * a:.2f} %")
+    out_console.print(t)
+    typer.echo(f"wrote {run_dir / 'metrics.json'}")
+
+
+PAPER_FIGURES = {
+    "unsupervised label accuracy": "92.81 % (design) / 96.22 % (in CV)",
+    "sample accuracy (persistent), laser": "94.51 % (SVM, UL)",
+    "sample accuracy (persistent), vision": "92.95 % (LogitBoost, UL)",
+    "sample accuracy (persistent), fused": "96.49 %",
+    "sample accuracy (general), fused": "95.78 %",
+}
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option("--out", help="Folder for the log, the run and the report.")] = Path("demo_out"),
+    duration_s: Annotated[float, typer.Option("--duration-s", help="Simulated minutes x 60.")] = 600.0,
+    seed: Annotated[int, typer.Option(help="Simulator seed (never a design seed).")] = 2026,
+    config: ConfigOpt = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing demo folder.")] = False,
+) -> None:
+    """Simulate the default campus scenario, run the pipeline, evaluate, and compare with the paper.
+
+    Example: trackstamp demo --out demo_out
+    """
+    from trackstamp.evaluation.run_metrics import evaluate_run_dir
+    from trackstamp.experiments.run_report import write_run_report
+    from trackstamp.pipeline.run import run_log
+    from trackstamp.sim import simulate_log
+
+    cfg = _config(config)
+    sim_cfg = cfg.sim.model_copy(update={"camera_width_px": min(cfg.sim.camera_width_px, 640),
+                                         "camera_height_px": min(cfg.sim.camera_height_px, 512)})
+    log_dir, run_dir = out / "log", out / "run"
+    with input_errors():
+        if out.exists() and any(out.iterdir()):
+            if not overwrite:
+                raise InputError("demo folder exists and is not empty (use --overwrite)", path=out)
+            import shutil
+
+            shutil.rmtree(log_dir, ignore_errors=True)
+        with progress_bar("simulating 'campus'") as update:
+            simulate_log(log_dir, scenario="campus", duration_s=duration_s, seed=seed, config=sim_cfg,
+                         progress=update)
+        with progress_bar("running the pipeline") as update:
+            summary = run_log(log_dir, run_dir, config=cfg, profile=_profile(None),
+                              groundtruth=log_dir / "groundtruth.parquet", progress=update,
+                              reporter=write_run_report, evaluator=evaluate_run_dir, overwrite=True)
+    _print_run_summary(summary)
+    m = summary.metrics or {}
+    t = Table("figure", "trackstamp", "paper")
+    acc = m.get("labels", {}).get("moving_persistent", {}).get("accuracy")
+    t.add_row("unsupervised label accuracy", "-" if acc is None else f"{100 * acc:.2f} %",
+              PAPER_FIGURES["unsupervised label accuracy"])
+    for name in ("persistent", "general"):
+        blk = m.get("samples", {}).get(name, {})
+        for sensor in ("laser", "vision", "fused"):
+            key = f"sample accuracy ({name}), {sensor}"
+            if key in PAPER_FIGURES:
+                a = blk.get(sensor, {}).get("accuracy")
+                t.add_row(key, "-" if a is None else f"{100 * a:.2f} %", PAPER_FIGURES[key])
+    out_console.print(t)
+    typer.echo(f"report: {run_dir / 'report.md'}")
+
+
 @app.command()
 def bench(
     quick: Annotated[bool, typer.Option("--quick", help="Small sizes, a few seconds each.")] = False,

@@ -128,18 +128,21 @@ class TrackerConfig(_Section):
     max_turn_rate_radps: float = Field(2.0, gt=0)
     # initiation
     init_p_dynamic: float = Field(0.6, ge=0, le=1, description="segment mean P(dynamic) to start a track")
-    init_min_points: int = Field(3, ge=1)
+    init_min_points: int = Field(2, ge=1, description="returns of a candidate and its close neighbours")
     init_exclusion_m: float = Field(0.8, ge=0, description="no new track this close to a track or another new one")
     init_explained_beta: float = Field(0.1, ge=0, le=1, description="a segment with sum_t beta_tj above this is explained")
     init_position_sigma_m: float = Field(0.1, ge=0)
     init_speed_slow_mps: float = Field(2.5, gt=0, description="half the particles: speed uniform in a disc of this radius")
     init_speed_max_mps: float = Field(12.0, gt=0, description="the other half: disc of this radius")
     # observations, HMM input and deletion (tracking/tracker.py)
+    group_m: float = Field(0.8, ge=0, description="neighbouring segments closer than this form one measurement (0: off)")
     assoc_min_beta: float = Field(0.3, ge=0, le=1, description="best beta_tj needed to count a track as updated")
     redetect_p_dynamic: float = Field(0.6, ge=0, le=1, description="segment mean P(dynamic) for Y = Redetected")
     max_missed_s: float = Field(1.0, gt=0)
     delete_p_persistent: float = Field(0.05, ge=0, le=1)
     max_unpersistent_s: float = Field(3.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
+    duplicate_m: float = Field(0.5, ge=0, description="of two tracks this close with similar velocity, the younger is deleted")
+    duplicate_speed_mps: float = Field(1.0, ge=0)
     random_state: int = 0
 
 
@@ -183,6 +186,8 @@ class SamplesConfig(_Section):
     object_height_prior_m: float = 1.8
     roi_min_px: int = 16
     roi_size_px: int = 64
+    min_interval_s: float = Field(0.5, ge=0, description="a track is sampled at most this often")
+    laser_sample_interval_s: float = Field(0.2, gt=0, description="sample rate without a camera")
 
 
 class OnlineConfig(_Section):

@@ -5,6 +5,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from sklearn.svm import SVC
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from trackstamp.errors import InputError
@@ -60,17 +61,19 @@ def test_pairwise_coupling_recovers_known_probabilities():
     np.testing.assert_allclose(couple_pairwise(r, 4), p, atol=1e-10)
 
 
-def test_svm_probabilities_are_calibrated_on_overlapping_classes():
-    # Two overlapping Gaussians: the true posterior is known; coupled Platt probabilities follow it.
+@pytest.mark.filterwarnings("ignore:The `probability` parameter was deprecated:FutureWarning")
+def test_svm_probabilities_match_libsvm():
+    # LIBSVM's own Platt + pairwise coupling (SVC(probability=True), deprecated in sklearn 1.9)
+    # is the reference; ours differs only by the random CV folds of the sigmoid fits.
     rng = np.random.default_rng(22)
     n = 600
     X = np.r_[rng.normal(-1, 1, (n, 1)), rng.normal(1, 1, (n, 1)), rng.normal(8, 1, (n, 1))]
     y = np.repeat([0, 1, 2], n)
-    est = PairwiseCoupledSVC(C=1.0, gamma=0.5, random_state=0).fit(X, y)
-    xs = np.linspace(-1.0, 1.0, 9)[:, None]
-    true_p0 = 1 / (1 + np.exp(2 * xs[:, 0]))  # posterior of class 0 vs 1 (equal priors)
-    p = est.predict_proba(xs)
-    np.testing.assert_allclose(p[:, 0], true_p0, atol=0.1)
+    ours = PairwiseCoupledSVC(C=1.0, gamma=0.5, random_state=0).fit(X, y)
+    ref = SVC(C=1.0, gamma=0.5, probability=True, random_state=0).fit(X, y)
+    xs = np.linspace(-3.0, 10.0, 27)[:, None]
+    np.testing.assert_allclose(ours.predict_proba(xs), ref.predict_proba(xs), atol=0.03)
+    p = ours.predict_proba(np.linspace(-1, 1, 9)[:, None])
     assert np.all(np.diff(p[:, 0]) < 0) and np.all(p[:, 2] < 0.05)
 
 

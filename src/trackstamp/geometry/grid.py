@@ -48,7 +48,6 @@ def evidence_counts(hits_xy: np.ndarray, hit_scan: np.ndarray, origins_xy: np.nd
     scan = np.asarray(hit_scan, dtype=np.int64)
     origins = np.asarray(origins_xy, dtype=np.float64).reshape(-1, 2)
     n_scans = origins.shape[0]
-    n2 = n_cells * n_cells
     occ = np.zeros((n_cells, n_cells), dtype=np.int64)
     free = np.zeros((n_cells, n_cells), dtype=np.int64)
     if hits.shape[0] == 0:
@@ -57,23 +56,27 @@ def evidence_counts(hits_xy: np.ndarray, hit_scan: np.ndarray, origins_xy: np.nd
         raise ValueError("hit_scan must give a scan index in [0, n_scans) for every hit")
 
     ij, inside = cell_ij(hits, res_m, n_cells)
-    hit_cell = ij[:, 0] * n_cells + ij[:, 1]
-    # occupied evidence: once per (scan, cell)
-    occ_mark = np.zeros(n_scans * n2, dtype=bool)
-    occ_mark[scan[inside] * n2 + hit_cell[inside]] = True
-    occ = occ_mark.reshape(n_scans, n2).sum(axis=0).reshape(n_cells, n_cells)
     if not inside.any():
         return occ, free
+    # work in the box of cells holding returns, grown by one cell: (bw, bh) cells from (i0, j0)
+    i0, j0 = np.maximum(ij[inside].min(axis=0) - 1, 0)
+    i1, j1 = np.minimum(ij[inside].max(axis=0) + 2, n_cells)
+    bw, bh = int(i1 - i0), int(j1 - j0)
+    nb = bw * bh
+    hit_local = (ij[:, 0] - i0) * bh + (ij[:, 1] - j0)
+    # occupied evidence: once per (scan, cell)
+    occ_mark = np.zeros(n_scans * nb, dtype=bool)
+    occ_mark[scan[inside] * nb + hit_local[inside]] = True
+    occ_box = occ_mark.reshape(n_scans, nb).sum(axis=0)
+    occ[i0:i1, j0:j1] = occ_box.reshape(bw, bh)
 
-    # free evidence: sample the part of each beam inside the hit cells' box, before the hit
-    lo_ij = ij[inside].min(axis=0) - 1
-    hi_ij = ij[inside].max(axis=0) + 2
-    lo = (np.maximum(lo_ij, 0) - n_cells / 2) * res_m
-    hi = (np.minimum(hi_ij, n_cells) - n_cells / 2) * res_m
+    # free evidence: sample each beam from where it enters the box up to its return
+    lo = (np.array([i0, j0]) - n_cells / 2) * res_m
+    hi = (np.array([i1, j1]) - n_cells / 2) * res_m
     o = origins[scan]
     d = hits - o
     rng_m = np.hypot(d[:, 0], d[:, 1])
-    ok = rng_m > 0
+    ok = inside & (rng_m > 0)
     with np.errstate(divide="ignore", invalid="ignore"):
         u = d / rng_m[:, None]
         inv = 1.0 / u
@@ -88,16 +91,16 @@ def evidence_counts(hits_xy: np.ndarray, hit_scan: np.ndarray, origins_xy: np.nd
         return occ, free
     beam = np.repeat(np.arange(hits.shape[0]), n_samp)
     first = np.cumsum(n_samp) - n_samp
-    k = np.arange(total) - first[beam]
-    s = t_enter[beam] + k * step
+    s = t_enter[beam] + (np.arange(total) - first[beam]) * step
     pts = o[beam] + u[beam] * s[:, None]
-    sij, sin = cell_ij(pts, res_m, n_cells)
-    scell = sij[:, 0] * n_cells + sij[:, 1]
-    keep = sin & (scell != hit_cell[beam])
-    free_mark = np.zeros(n_scans * n2, dtype=bool)
-    free_mark[scan[beam[keep]] * n2 + scell[keep]] = True
+    si = np.floor(pts[:, 0] / res_m + n_cells / 2).astype(np.int64) - i0
+    sj = np.floor(pts[:, 1] / res_m + n_cells / 2).astype(np.int64) - j0
+    sloc = si * bh + sj
+    keep = (si >= 0) & (si < bw) & (sj >= 0) & (sj < bh) & (sloc != hit_local[beam])
+    free_mark = np.zeros(n_scans * nb, dtype=bool)
+    free_mark[scan[beam[keep]] * nb + sloc[keep]] = True
     free_mark &= ~occ_mark
-    free = free_mark.reshape(n_scans, n2).sum(axis=0).reshape(n_cells, n_cells)
+    free[i0:i1, j0:j1] = free_mark.reshape(n_scans, nb).sum(axis=0).reshape(bw, bh)
     return occ, free
 
 

@@ -27,22 +27,29 @@ def atomic_path(target: Path | str) -> Iterator[Path]:
 
 
 @contextlib.contextmanager
-def atomic_dir(target: Path | str) -> Iterator[Path]:
+def atomic_dir(target: Path | str, replace: bool = False) -> Iterator[Path]:
     """Yield a temporary directory next to ``target``; rename onto it when the block succeeds.
 
-    ``target`` must not exist or be an empty directory.
+    ``target`` must not exist or be an empty directory, unless ``replace``: then the old
+    folder is swapped out only once the new one is complete.
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    old = target.with_name(f".{target.name}.old")
     try:
         yield tmp
-        if target.exists():
+        if target.exists() and replace and any(target.iterdir()):
+            shutil.rmtree(old, ignore_errors=True)
+            os.replace(target, old)
+        elif target.exists():
             target.rmdir()
         os.replace(tmp, target)
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+        if old.exists():
+            shutil.rmtree(old, ignore_errors=True)
 
 
 def write_text_atomic(target: Path | str, text: str) -> Path:

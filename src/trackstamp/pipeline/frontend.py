@@ -86,14 +86,19 @@ class FrontEnd:
         self.buffers: dict[int, TrackBuffer] = {}
         self._last_laser_sample_s = -np.inf
         self._last_sample_s: dict[int, float] = {}
-        self._last_odom_T_laser: Pose2D | None = None
+        self._last_odom_T_base = Pose2D.identity()
+        self.n_pose_gaps = 0
         self.uses_camera = roi_cutter is not None
 
     def _pose(self, frame: Frame) -> tuple[Pose2D, bool]:
+        """The log's pose; else the odometry's prediction; else (a gap in the log's poses) the
+        last pose held."""
         if frame.odom_T_base is not None:
+            self._last_odom_T_base = frame.odom_T_base
             return frame.odom_T_base, False
         if self.odometry is None:
-            raise RuntimeError("frame without pose and no odometry collaborator")
+            self.n_pose_gaps += 1
+            return self._last_odom_T_base, False
         return self.odometry.predict(frame.scan.stamp_s).compose(self.laser_T_base), True
 
     def process(self, frame: Frame) -> FrameResult:

@@ -24,6 +24,7 @@ import pandas as pd
 from trackstamp.records import Pose2D, Segment
 
 _SIZES = {"car": (4.4, 1.8), "bike": (1.8, 0.6)}
+_MAX_TURN = {"pedestrian": 1.5, "bike": 0.8, "car": 0.5}
 _SPEEDS = {"pedestrian": (0.8, 1.8), "bike": (3.0, 6.0), "car": (5.0, 10.0)}
 
 
@@ -117,8 +118,8 @@ def make_scene(
     stop_fraction: float = 0.0,
     trajectories: list[dict] | None = None,
 ) -> SyntheticScene:
-    """Simulate ``duration_s`` of scans. Targets bounce inside the area (odom frame, relative to
-    the ego start) with piecewise-constant turn rates; ``stop_fraction`` of the targets stand
+    """Simulate ``duration_s`` of scans. Targets wander with piecewise-constant turn rates and
+    steer back (bounded turn rate per class) into the area (odom frame, x relative to the ego); ``stop_fraction`` of the targets stand
     still for the middle third of the run. ``trajectories`` overrides the random targets: each
     a dict with ``label``, ``xy0`` (2,), ``vel`` (2,) (straight lines, no bouncing)."""
     rng = np.random.default_rng(seed)
@@ -140,6 +141,7 @@ def make_scene(
     is_ped = np.array([lab == "pedestrian" for lab in labels], dtype=bool)
     sizes = np.array([_SIZES.get(lab, (0.5, 0.5)) for lab in labels])
     turn = np.zeros(n)
+    max_turn = np.array([_MAX_TURN[lab] for lab in labels])
     stops = rng.random(n) < stop_fraction
     phase = rng.uniform(0, 2 * np.pi, n)
     # static world: two walls far away and bushes
@@ -158,17 +160,21 @@ def make_scene(
         moving = ~(stops & (k > n_steps / 3) & (k < 2 * n_steps / 3))
         if k:
             if bounce:
+                # wander: piecewise-constant turn rates; steer back smoothly (bounded turn rate)
+                # towards the area's centre when outside it, as a driver or walker would
                 change = rng.random(n) < dt / 3.0
-                turn = np.where(change, rng.normal(0, 0.3, n), turn)
-                c, s = np.cos(turn * dt), np.sin(turn * dt)
+                turn = np.where(change, rng.normal(0, 0.15, n), turn)
+                centre = np.array([np.mean(area_x_m) + ego.x_m, np.mean(area_y_m)])
+                lo = np.array([area_x_m[0] + ego.x_m, area_y_m[0]])
+                hi = np.array([area_x_m[1] + ego.x_m, area_y_m[1]])
+                outside = np.any((pos < lo) | (pos > hi), axis=1)
+                hd = np.arctan2(vel[:, 1], vel[:, 0])
+                to_c = np.arctan2(centre[1] - pos[:, 1], centre[0] - pos[:, 0])
+                err = (to_c - hd + np.pi) % (2 * np.pi) - np.pi
+                w = np.where(outside, np.clip(2.0 * err, -max_turn, max_turn), np.clip(turn, -max_turn, max_turn))
+                c, s = np.cos(w * dt), np.sin(w * dt)
                 vel = np.column_stack([c * vel[:, 0] - s * vel[:, 1], s * vel[:, 0] + c * vel[:, 1]])
             pos = pos + vel * dt * moving[:, None]
-            if bounce:
-                ox = ego.x_m
-                lo = np.array([area_x_m[0] + ox, area_y_m[0]])
-                hi = np.array([area_x_m[1] + ox, area_y_m[1]])
-                out = (pos < lo) & (vel < 0) | (pos > hi) & (vel > 0)
-                vel = np.where(out, -vel, vel)
         yaw = np.arctan2(vel[:, 1], vel[:, 0])
         phase = phase + moving * np.hypot(vel[:, 0], vel[:, 1]) * dt / 0.7 * np.pi
         origin = np.array([ego.x_m, ego.y_m])

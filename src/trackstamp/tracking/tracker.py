@@ -10,7 +10,8 @@ Per scan (``step``):
 1. tracks unobserved for more than ``max_missed_s`` are dropped *before* anything else, so
    after a time gap tracks coast and are dropped, never jump onto far-away segments;
 2. every particle is predicted to the scan's stamp (a repeated stamp predicts nothing);
-3. segment centroids (base_link) are mapped into odom with ``odom_T_base`` and associated
+3. neighbouring segments are merged into measurements (:func:`group_segments`), their
+   centroids (base_link) are mapped into odom with ``odom_T_base`` and associated
    (:class:`~trackstamp.tracking.association.SampleJPDA`);
 4. a track is *updated* by its most probable segment j* = argmax_j beta_tj when
    beta_tj* >= ``assoc_min_beta``; it then emits a :class:`~trackstamp.records.TrackObservation`;
@@ -36,6 +37,42 @@ from trackstamp.tracking.motion_model import STATE_DIM, CoordinatedTurnModel, we
 from trackstamp.tracking.persistency import HMMPersistency
 
 logger = logging.getLogger(__name__)
+
+
+def group_segments(segments: list[Segment], group_m: float) -> list[Segment]:
+    """Merge neighbouring segments into one measurement each: consecutive segments (ordered by
+    their first beam) whose facing ends are closer than ``group_m`` join, transitively.
+
+    Why: at the paper's 0.3 m segmentation a distant car seen at a grazing angle breaks into
+    several segments and a pedestrian's legs into two; the tracker's one-measurement-per-target
+    model needs one measurement per object. A merged measurement is a Segment of the union of
+    the returns (points in beam order), so the TrackObservation still carries real returns.
+    ``group_m <= 0`` returns the segments unchanged.
+    """
+    if group_m <= 0 or len(segments) < 2:
+        return list(segments)
+    segs = [sg for sg in segments if sg.n_points > 0]
+    if len(segs) < 2:
+        return segs
+    first_beam = np.fromiter((sg.beam_indices[0] for sg in segs), dtype=np.int64, count=len(segs))
+    order = np.argsort(first_beam, kind="stable")
+    segs = [segs[i] for i in order]
+    first = np.array([sg.points_base_m[0] for sg in segs])
+    last = np.array([sg.points_base_m[-1] for sg in segs])
+    link = ((first[1:] - last[:-1]) ** 2).sum(-1) < group_m ** 2
+    label = np.concatenate([[0], np.cumsum(~link)])
+    out: list[Segment] = []
+    bounds = np.flatnonzero(np.diff(np.concatenate([[-1], label, [label[-1] + 1]])))
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):  # loop over groups
+        if b - a == 1:
+            out.append(segs[a])
+            continue
+        part = segs[a:b]
+        out.append(Segment(stamp_s=part[0].stamp_s,
+                           points_base_m=np.concatenate([sg.points_base_m for sg in part]),
+                           beam_indices=np.concatenate([sg.beam_indices for sg in part]),
+                           p_dynamic=np.concatenate([sg.p_dynamic for sg in part])))
+    return out
 
 
 @dataclass(frozen=True)
@@ -67,7 +104,7 @@ class DynamicSegmentInitiator:
     ``speed_max_mps`` for the other half (cars); turn rate 0.
     """
 
-    def __init__(self, n_particles: int = 200, min_p_dynamic: float = 0.6, min_points: int = 3,
+    def __init__(self, n_particles: int = 200, min_p_dynamic: float = 0.6, min_points: int = 2,
                  exclusion_m: float = 0.8, explained_beta: float = 0.1, position_sigma_m: float = 0.1,
                  speed_slow_mps: float = 2.5, speed_max_mps: float = 12.0) -> None:
         self.n_particles = n_particles
@@ -89,10 +126,12 @@ class DynamicSegmentInitiator:
         (radius of the track's recent segments) of the live tracks. A candidate is excluded
         when any of its returns lies within ``exclusion_m + extent`` of a track's mean (a car
         seen as two segments, a pedestrian's second leg); among candidates whose returns come
-        closer than ``exclusion_m`` to each other, the one with most points wins.
+        closer than ``exclusion_m`` to each other, the one with most points wins, and the
+        returns of the others count towards its ``min_points`` (two one-return legs of a
+        distant pedestrian make two points).
         """
-        cand = (mean_p_dynamic >= self.min_p_dynamic) & (n_points >= self.min_points)
-        cand &= beta_sum < self.explained_beta
+        cand = (mean_p_dynamic >= self.min_p_dynamic) & (beta_sum < self.explained_beta)
+        cand &= n_points > 0
         idx = np.flatnonzero(cand)
         if idx.size == 0:
             return idx
@@ -103,16 +142,22 @@ class DynamicSegmentInitiator:
                             < radius[None] ** 2))
                 for j in idx])  # a handful of candidates per scan
             idx = idx[keep]
-        if idx.size <= 1:
+        if idx.size == 0:
             return idx
         idx = idx[np.argsort(-n_points[idx], kind="stable")]
         accepted: list[int] = []
+        support: list[int] = []
         for j in idx:  # a handful of candidates per scan
             pj = points_m[j]
-            if all(((pj[:, None, :] - points_m[a][None]) ** 2).sum(-1).min() >= self.exclusion_m ** 2
-                   for a in accepted):
+            for a_i, a in enumerate(accepted):
+                if ((pj[:, None, :] - points_m[a][None]) ** 2).sum(-1).min() < self.exclusion_m ** 2:
+                    support[a_i] += int(n_points[j])  # the second leg counts for the first
+                    break
+            else:
                 accepted.append(int(j))
-        return np.sort(np.array(accepted, dtype=np.int64))
+                support.append(int(n_points[j]))
+        ok = np.array(support) >= self.min_points
+        return np.sort(np.array(accepted, dtype=np.int64)[ok])
 
     def particles(self, centroids_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """(N, P, 5) initial particles for N new tracks at (N, 2) centroids (odom)."""
@@ -133,15 +178,33 @@ class PersistencyDeleter:
     ``p_delete`` (a false detection of a static thing: it keeps being seen, never redetected as
     dynamic); or (c) it was persistent once (established) and P(Persistent) has stayed below
     ``p_delete`` for more than ``max_unpersistent_s`` (a moving object that became static: a
-    short stop, e.g. a pedestrian waiting, keeps its track).
+    short stop, e.g. a pedestrian waiting, keeps its track); or (d) it duplicates an older
+    track (:meth:`duplicates`).
     """
 
     def __init__(self, max_missed_s: float = 1.0, p_delete: float = 0.05, min_steps: int = 10,
-                 max_unpersistent_s: float = 3.0) -> None:
+                 max_unpersistent_s: float = 3.0, duplicate_m: float = 0.5,
+                 duplicate_speed_mps: float = 1.0) -> None:
         self.max_missed_s = max_missed_s
         self.p_delete = p_delete
         self.min_steps = min_steps
         self.max_unpersistent_s = max_unpersistent_s
+        self.duplicate_m = duplicate_m
+        self.duplicate_speed_mps = duplicate_speed_mps
+
+    def duplicates(self, pos_m: np.ndarray, vel_mps: np.ndarray, t_start_s: np.ndarray) -> np.ndarray:
+        """(T,) bool: rule (d), the younger of two tracks that have coalesced onto one object
+        (mean positions within ``duplicate_m`` and velocities within ``duplicate_speed_mps``)."""
+        t = pos_m.shape[0]
+        if t < 2:
+            return np.zeros(t, dtype=bool)
+        close = (((pos_m[:, None] - pos_m[None]) ** 2).sum(-1) < self.duplicate_m ** 2)
+        close &= (((vel_mps[:, None] - vel_mps[None]) ** 2).sum(-1) < self.duplicate_speed_mps ** 2)
+        order = np.lexsort((np.arange(t), t_start_s))  # older first
+        rank = np.empty(t, dtype=np.int64)
+        rank[order] = np.arange(t)
+        younger = rank[:, None] > rank[None, :]
+        return np.any(close & younger, axis=1)
 
     def missed(self, stamp_s: float, t_last_update_s: np.ndarray) -> np.ndarray:
         """(T,) bool: rule (a)."""
@@ -167,7 +230,8 @@ class Tracker:
     def __init__(self, motion_model: CoordinatedTurnModel, associator: SampleJPDA,
                  initiator: DynamicSegmentInitiator, deleter: PersistencyDeleter,
                  persistency: HMMPersistency, assoc_min_beta: float = 0.3,
-                 redetect_p_dynamic: float = 0.6, random_state: int | None = 0) -> None:
+                 redetect_p_dynamic: float = 0.6, group_m: float = 0.8,
+                 random_state: int | None = 0) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -175,6 +239,7 @@ class Tracker:
         self.persistency = persistency
         self.assoc_min_beta = assoc_min_beta
         self.redetect_p_dynamic = redetect_p_dynamic
+        self.group_m = group_m
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
         self._next_id = 0
@@ -192,6 +257,7 @@ class Tracker:
         self._p_max = np.zeros(0)
         self._low_since = np.zeros(0)
         self._max_speed = np.zeros(0)
+        self._extent = np.zeros(0)
         self._finished: list[TrackSummary] = []
 
     @classmethod
@@ -207,10 +273,11 @@ class Tracker:
                                        cfg.init_position_sigma_m, cfg.init_speed_slow_mps,
                                        cfg.init_speed_max_mps)
         deleter = PersistencyDeleter(cfg.max_missed_s, cfg.delete_p_persistent,
-                                     persistency_cfg.min_scans, cfg.max_unpersistent_s)
+                                     persistency_cfg.min_scans, cfg.max_unpersistent_s,
+                                     cfg.duplicate_m, cfg.duplicate_speed_mps)
         hmm = HMMPersistency.from_config(persistency_cfg, transition_matrix)
         return cls(motion, assoc, init, deleter, hmm, cfg.assoc_min_beta, cfg.redetect_p_dynamic,
-                   cfg.random_state)
+                   cfg.group_m, cfg.random_state)
 
     # --- state views -------------------------------------------------------------------------
     @property
@@ -253,13 +320,15 @@ class Tracker:
             self._finished.append(self._summary(int(i)))
         keep = ~mask
         for name in ("_particles", "_weights", "_ids", "_t_start", "_t_last_update", "_t_last_step",
-                     "_n_scans", "_n_steps", "_p", "_p_max", "_low_since", "_max_speed"):
+                     "_n_scans", "_n_steps", "_p", "_p_max", "_low_since", "_max_speed", "_extent"):
             setattr(self, name, getattr(self, name)[keep])
 
     # --- the scan step -----------------------------------------------------------------------
     def step(self, stamp_s: float, segments: list[Segment], odom_T_base: Pose2D) -> list[TrackObservation]:
         """Advance to ``stamp_s`` with this scan's segments (points in base_link) and the ego
-        pose; returns one TrackObservation per track updated by a segment (new tracks too)."""
+        pose; returns one TrackObservation per track updated by a segment (new tracks too).
+        Neighbouring segments are first merged into measurements (:func:`group_segments`);
+        an observation's ``segment`` is the measurement that updated the track."""
         stamp_s = float(stamp_s)
         if self._last_stamp_s is not None and stamp_s < self._last_stamp_s:
             logger.warning("stamp %.6f before previous %.6f: treated as repeated", stamp_s, self._last_stamp_s)
@@ -272,6 +341,7 @@ class Tracker:
             if missed.any():
                 self._remove(missed)
 
+        segments = group_segments(segments, self.group_m)
         m = len(segments)
         if m:
             counts = np.fromiter((s.n_points for s in segments), dtype=np.int64, count=m)
@@ -287,13 +357,20 @@ class Tracker:
                 sums, psum = np.zeros((m, 2)), np.zeros(m)
             sums[~nonempty] = 0.0
             psum[~nonempty] = 0.0
-            centroids = odom_T_base.apply(sums / safe[:, None])
+            centroids_base = sums / safe[:, None]
+            centroids = odom_T_base.apply(centroids_base)
             mean_pdyn = psum / safe
+            # radius of each segment: its farthest return from its centroid
+            d = np.hypot(*(pts - np.repeat(centroids_base, counts, axis=0)).T) if pts.shape[0] else pts[:, 0]
+            radius = np.zeros(m)
+            if pts.shape[0]:
+                radius[nonempty] = np.maximum.reduceat(d, starts[nonempty])
             centroids[~nonempty] = np.inf  # an empty segment gates nothing and starts nothing
         else:
             counts = np.zeros(0, dtype=np.int64)
             centroids = np.zeros((0, 2))
             mean_pdyn = np.zeros(0)
+            radius = np.zeros(0)
 
         observations: list[TrackObservation] = []
         beta_sum = np.zeros(m)
@@ -323,7 +400,10 @@ class Tracker:
             self._after_hmm(stamp_s)
             self._t_last_update[updated] = stamp_s
             self._n_scans[updated] += 1
-            _, vel = self.state_estimates()
+            if m:
+                self._extent = np.where(updated, np.maximum(0.95 * self._extent, radius[best]),
+                                        self._extent)
+            pos, vel = self.state_estimates()
             speed = np.hypot(vel[:, 0], vel[:, 1])
             est = updated & (self._n_steps >= self.persistency.min_steps)
             self._max_speed[est] = np.maximum(self._max_speed[est], speed[est])
@@ -335,16 +415,21 @@ class Tracker:
             # 6. delete
             gone = self.deleter.unpersistent(stamp_s, self._n_steps, self._p,
                                              self._p_max >= self.persistency.threshold, self._low_since)
+            gone |= self.deleter.duplicates(pos, vel, self._t_start)
             if gone.any():
                 self._remove(gone)
 
         # 7. initiate
         if m:
             pos, _ = self.state_estimates()
+            pts_odom = odom_T_base.apply(pts)
+            ends = starts + counts
+            points_m = [pts_odom[a:b] for a, b in zip(starts, ends, strict=True)]
             new = self.initiator.select(np.where(np.isfinite(centroids), centroids, 1e12), mean_pdyn,
-                                        counts, beta_sum, pos)
+                                        counts, beta_sum, pos, np.minimum(self._extent, 3.0), points_m)
             if new.size:
                 observations.extend(self._initiate(stamp_s, new, centroids, segments, odom_T_base))
+                self._extent[-new.size:] = radius[new]
         return observations
 
     def _after_hmm(self, stamp_s: float) -> None:
@@ -373,6 +458,7 @@ class Tracker:
         self._p_max = np.concatenate([self._p_max, np.zeros(n)])
         self._low_since = np.concatenate([self._low_since, np.full(n, np.nan)])
         self._max_speed = np.concatenate([self._max_speed, np.zeros(n)])
+        self._extent = np.concatenate([self._extent, np.zeros(n)])
         return [TrackObservation(stamp_s=stamp_s, track_id=int(i), segment=segments[int(j)],
                                  odom_T_base=odom_T_base, speed_mps=0.0, redetected=True,
                                  persistency=float(pp)) for i, j, pp in zip(ids, new, p0, strict=True)]

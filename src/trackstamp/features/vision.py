@@ -1,0 +1,482 @@
+"""The 940 generic vision features of a camera ROI (paper §5.1), as a scikit-learn transformer.
+
+The paper lists the families but not their sizes; ours, for an ROI resized to 64 × 64 RGB
+(``roi_size_px``) and grey = ITU-R 601 luma in [0, 1]:
+
+=====================  =====  ==============================================================
+block                  size   definition
+=====================  =====  ==============================================================
+``pyramid_stats``        84   steerable pyramid (Simoncelli & Freeman 1995; pyrtools
+                              ``SteerablePyramidFreq``, height 3, order 3 = 4 orientations)
+                              of grey: 14 bands (high-pass residual, 3 × 4 oriented,
+                              low-pass residual) × (mean, std, skewness, kurtosis, min, max)
+``pyramid_energy``       48   mean |coefficient| of the 12 oriented bands in each 2 × 2
+                              quadrant of the ROI
+``hist_rgb``             64   3D histogram of RGB, 4 × 4 × 4 bins, normalised to sum 1
+``hist_hsv``             64   3D histogram of HSV (OpenCV ranges), 4 × 4 × 4, sum 1
+``haar``                275   Haar-like features (Viola & Jones 2004) from the integral image:
+                              5 kinds (two-rectangle left−right and top−bottom,
+                              three-rectangle horizontal and vertical centre−sides, four-
+                              rectangle diagonal) in every window of 1 × 1, 2 × 2, 3 × 3,
+                              4 × 4 and 5 × 5 grids over the ROI (55 windows); each is the
+                              mean-intensity difference divided by the ROI's grey std
+``canny_grid``           64   Canny edges (thresholds 50/150 on 8-bit grey): fraction of edge
+                              pixels in each cell of an 8 × 8 grid
+``canny_count``           1   number of edge pixels / number of pixels
+``hough_lines``           5   probabilistic Hough lines on the edges (``cv2.HoughLinesP``,
+                              ≥ 30 % of the ROI side long): count, and count per orientation
+                              bin (0°, 45°, 90°, 135° ± 22.5°)
+``sift_bow``            160   dense SIFT (``cv2.SIFT`` on the ROI at half size: 5 × 5 grid of
+                              keypoints, support a quarter of the side) coded
+                              against a 160-word vocabulary learned on the training ROIs
+                              (``MiniBatchKMeans``): normalised word histogram
+``phog``                168   pyramid HOG (Bosch et al. 2007; ``skimage.feature.hog``,
+                              8 unsigned orientations, one L2-Hys-normalised cell per block)
+                              at 1 × 1, 2 × 2 and 4 × 4 cells: 8 × (1 + 4 + 16)
+``mser``                  7   MSER regions (``cv2.MSER``): count, area mean / std / min / max
+                              (as fractions of the ROI), mean bounding-box aspect
+                              (min side / max side), fraction of the ROI covered
+=====================  =====  ==============================================================
+
+Total 84 + 48 + 64 + 64 + 275 + 64 + 1 + 5 + 160 + 168 + 7 = **940**.
+
+Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
+image, Haar sums as one sparse product with the integral images, histograms by one
+``bincount``). The steerable pyramid is computed for the whole batch with FFTs and the
+frequency masks pyrtools builds for the ROI size (taken from one pyrtools pyramid), giving
+pyrtools' coefficients (checked in the tests) without rebuilding its masks per ROI; if that
+pyrtools internals are not available, it falls back on one pyrtools call per ROI. Large
+batches are split across processes with joblib (BLAS limited to one thread each).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+
+import cv2
+import numpy as np
+import scipy.sparse as sp
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.utils.validation import check_is_fitted
+
+log = logging.getLogger(__name__)
+
+PYR_HEIGHT = 3
+PYR_ORDER = 3
+HAAR_GRIDS = (1, 2, 3, 4, 5)
+HAAR_KINDS = ("lr", "tb", "h3", "v3", "diag")
+CANNY_GRID = 8
+PHOG_CELLS = (1, 2, 4)
+PHOG_ORIENTATIONS = 8
+SIFT_GRID = 5
+SIFT_SUPPORT = 0.25
+DEFAULT_N_WORDS = 160
+
+
+def feature_blocks(n_words: int = DEFAULT_N_WORDS) -> tuple[tuple[str, int], ...]:
+    """The (name, size) of every feature block, in output order (see the module docstring)."""
+    n_bands = PYR_HEIGHT * (PYR_ORDER + 1) + 2
+    return (
+        ("pyramid_stats", n_bands * 6),
+        ("pyramid_energy", PYR_HEIGHT * (PYR_ORDER + 1) * 4),
+        ("hist_rgb", 64),
+        ("hist_hsv", 64),
+        ("haar", len(HAAR_KINDS) * sum(g * g for g in HAAR_GRIDS)),
+        ("canny_grid", CANNY_GRID * CANNY_GRID),
+        ("canny_count", 1),
+        ("hough_lines", 5),
+        ("sift_bow", int(n_words)),
+        ("phog", PHOG_ORIENTATIONS * sum(c * c for c in PHOG_CELLS)),
+        ("mser", 7),
+    )
+
+
+def feature_names(n_words: int = DEFAULT_N_WORDS) -> list[str]:
+    return [f"{name}_{i}" for name, size in feature_blocks(n_words) for i in range(size)]
+
+
+# -- ROI preparation -----------------------------------------------------------------------
+def prepare_rois(rois: Sequence[np.ndarray], size_px: int) -> np.ndarray:
+    """(n, s, s, 3) uint8: each ROI (h, w, 3) RGB (or (h, w) grey) resized to s × s."""
+    out = np.zeros((len(rois), size_px, size_px, 3), dtype=np.uint8)
+    for i, r in enumerate(rois):
+        a = np.asarray(r)
+        if a.ndim == 2:
+            a = np.repeat(a[..., None], 3, axis=2)
+        if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] == 0 or a.shape[1] == 0:
+            raise ValueError(f"ROI {i}: expected a non-empty (h, w, 3) image, got shape {a.shape}")
+        if a.dtype != np.uint8:
+            a = np.clip(a, 0, 255).astype(np.uint8)
+        if a.shape[:2] == (size_px, size_px):
+            out[i] = a
+        else:
+            shrink = a.shape[0] >= size_px and a.shape[1] >= size_px
+            out[i] = cv2.resize(np.ascontiguousarray(a), (size_px, size_px),
+                                interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+    return out
+
+
+def _stacked(batch: np.ndarray, code: int) -> np.ndarray:
+    """Per-pixel colour conversion of a whole batch as one tall image."""
+    n, s = batch.shape[0], batch.shape[1]
+    return cv2.cvtColor(batch.reshape(n * s, s, 3), code).reshape(n, s, s, -1)
+
+
+# -- steerable pyramid ---------------------------------------------------------------------
+class _BatchSteerable:
+    """pyrtools' SteerablePyramidFreq (real, given height/order) applied to a batch by FFT.
+
+    The masks and crops are pyrtools' own, taken from one pyramid of the ROI size.
+    """
+
+    def __init__(self, size_px: int, height: int = PYR_HEIGHT, order: int = PYR_ORDER) -> None:
+        import pyrtools as pt
+
+        ref = pt.pyramids.SteerablePyramidFreq(np.zeros((size_px, size_px)), height=height, order=order)
+        self.height, self.order, self.n_or = height, order, order + 1
+        self.hi0 = np.asarray(ref._hi0mask).reshape(size_px, size_px)
+        self.lo0 = np.asarray(ref._lo0mask).reshape(size_px, size_px)
+        self.himasks = [np.asarray(m) for m in ref._himasks]
+        self.anglemasks = [[np.asarray(a) for a in lev] for lev in ref._anglemasks]
+        self.lomasks = [np.asarray(m) for m in ref._lomasks]
+        self.crops = []
+        dims = np.array([size_px, size_px])
+        for _ in range(height):
+            ctr = np.ceil((dims + 0.5) / 2).astype(int)
+            lodims = np.ceil((dims - 0.5) / 2).astype(int)
+            loctr = np.ceil((lodims + 0.5) / 2).astype(int)
+            lostart = ctr - loctr
+            loend = lostart + lodims
+            self.crops.append((lostart, loend))
+            dims = lodims
+        self.phase = (-1j) ** order
+
+    def bands(self, grey: np.ndarray) -> list[np.ndarray]:
+        """Bands of a (n, s, s) batch, in pyrtools' key order: highpass, (0,0)…, lowpass."""
+        ax = (-2, -1)
+        imdft = np.fft.fftshift(np.fft.fft2(grey, axes=ax), axes=ax)
+        out = [np.real(np.fft.ifft2(np.fft.ifftshift(imdft * self.hi0, axes=ax), axes=ax))]
+        lodft = imdft * self.lo0
+        for i in range(self.height):
+            hm = self.himasks[i]
+            for b in range(self.n_or):
+                banddft = self.phase * lodft * self.anglemasks[i][b] * hm
+                out.append(np.real(np.fft.ifft2(np.fft.ifftshift(banddft, axes=ax), axes=ax)))
+            (r0, c0), (r1, c1) = self.crops[i]
+            lodft = lodft[:, r0:r1, c0:c1] * self.lomasks[i]
+        out.append(np.real(np.fft.ifft2(np.fft.ifftshift(lodft, axes=ax), axes=ax)))
+        return out
+
+
+def _pyrtools_bands(grey: np.ndarray) -> list[np.ndarray]:
+    """Fallback: one pyrtools pyramid per ROI, bands stacked over the batch."""
+    import pyrtools as pt
+
+    per = [list(pt.pyramids.SteerablePyramidFreq(g, height=PYR_HEIGHT, order=PYR_ORDER).pyr_coeffs.values())
+           for g in grey]
+    return [np.stack([p[k] for p in per]) for k in range(len(per[0]))]
+
+
+def _pyramid_features(bands: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    stats = []
+    for b in bands:
+        flat = b.reshape(b.shape[0], -1)
+        mu = flat.mean(axis=1)
+        c = flat - mu[:, None]
+        c2 = c * c
+        var = c2.mean(axis=1)
+        sd = np.sqrt(var)
+        ok = sd > 1e-9
+        safe = np.where(ok, sd, 1.0)
+        skew = np.where(ok, np.einsum("ij,ij->i", c2, c) / flat.shape[1] / safe**3, 0.0)
+        kurt = np.where(ok, np.einsum("ij,ij->i", c2, c2) / flat.shape[1] / safe**4, 0.0)
+        stats.append(np.column_stack([mu, sd, skew, kurt, flat.min(axis=1), flat.max(axis=1)]))
+    energy = []
+    for b in bands[1:-1]:
+        n, h, w = b.shape
+        q = np.abs(b).reshape(n, 2, h // 2, 2, w // 2).mean(axis=(2, 4))
+        energy.append(q.reshape(n, 4))
+    return np.hstack(stats), np.hstack(energy)
+
+
+# -- histograms ----------------------------------------------------------------------------
+def _hist3d(img: np.ndarray, maxes: tuple[float, float, float]) -> np.ndarray:
+    """(n, 64) normalised 4 × 4 × 4 histograms of a (n, s, s, 3) uint8 batch."""
+    n = img.shape[0]
+    q = np.empty(img.shape[:3], dtype=np.int64)
+    q[...] = 0
+    for c in range(3):
+        qc = (img[..., c].astype(np.int64) * 4) // int(maxes[c] + 1)
+        q = q * 4 + np.clip(qc, 0, 3)
+    idx = q.reshape(n, -1) + (np.arange(n) * 64)[:, None]
+    h = np.bincount(idx.ravel(), minlength=n * 64).reshape(n, 64).astype(np.float64)
+    return h / h.sum(axis=1, keepdims=True)
+
+
+# -- Haar ----------------------------------------------------------------------------------
+def _haar_operator(size_px: int) -> sp.csr_matrix:
+    """Sparse (n_haar, (s+1)²) map from a flattened integral image to the Haar features
+    (each a difference of rectangle mean intensities)."""
+    s1 = size_px + 1
+    rows, cols, vals = [], [], []
+    f = 0
+
+    def rect(y0: float, x0: float, y1: float, x1: float, weight: float) -> None:
+        yy0, xx0, yy1, xx1 = (int(round(v)) for v in (y0, x0, y1, x1))
+        area = max(1, (yy1 - yy0) * (xx1 - xx0))
+        w = weight / area
+        for (yy, xx), sgn in (((yy1, xx1), 1.0), ((yy0, xx1), -1.0), ((yy1, xx0), -1.0), ((yy0, xx0), 1.0)):
+            rows.append(f)
+            cols.append(yy * s1 + xx)
+            vals.append(sgn * w)
+
+    for g in HAAR_GRIDS:
+        step = size_px / g
+        for gy in range(g):
+            for gx in range(g):
+                y0, x0 = gy * step, gx * step
+                y1, x1 = y0 + step, x0 + step
+                ym, xm = (y0 + y1) / 2, (x0 + x1) / 2
+                yt, yt2 = y0 + step / 3, y0 + 2 * step / 3
+                xt, xt2 = x0 + step / 3, x0 + 2 * step / 3
+                for kind in HAAR_KINDS:
+                    if kind == "lr":
+                        rect(y0, x0, y1, xm, 1.0)
+                        rect(y0, xm, y1, x1, -1.0)
+                    elif kind == "tb":
+                        rect(y0, x0, ym, x1, 1.0)
+                        rect(ym, x0, y1, x1, -1.0)
+                    elif kind == "h3":
+                        rect(y0, xt, y1, xt2, 1.0)
+                        rect(y0, x0, y1, xt, -0.5)
+                        rect(y0, xt2, y1, x1, -0.5)
+                    elif kind == "v3":
+                        rect(yt, x0, yt2, x1, 1.0)
+                        rect(y0, x0, yt, x1, -0.5)
+                        rect(yt2, x0, y1, x1, -0.5)
+                    else:
+                        rect(y0, x0, ym, xm, 0.5)
+                        rect(ym, xm, y1, x1, 0.5)
+                        rect(y0, xm, ym, x1, -0.5)
+                        rect(ym, x0, y1, xm, -0.5)
+                    f += 1
+    return sp.csr_matrix((vals, (rows, cols)), shape=(f, s1 * s1))
+
+
+def _haar_features(grey: np.ndarray, op: sp.csr_matrix) -> np.ndarray:
+    n, s, _ = grey.shape
+    ii = np.zeros((n, s + 1, s + 1))
+    ii[:, 1:, 1:] = grey.cumsum(axis=1).cumsum(axis=2)
+    feats = (op @ ii.reshape(n, -1).T).T
+    sd = grey.reshape(n, -1).std(axis=1)
+    return feats / np.maximum(sd, 1e-3)[:, None]
+
+
+# -- per-ROI OpenCV / scikit-image parts ---------------------------------------------------
+def _grid_keypoints(size_px: int) -> list:
+    step = size_px / SIFT_GRID
+    return [cv2.KeyPoint(float((i + 0.5) * step), float((j + 0.5) * step), size_px * SIFT_SUPPORT)
+            for j in range(SIFT_GRID) for i in range(SIFT_GRID)]
+
+
+def _dense_sift(grey8: np.ndarray) -> np.ndarray:
+    """(n, 25, 128) float32 dense SIFT descriptors, computed on the ROI at half size (keypoint
+    support = a quarter of the ROI side, as 16 px at 64 px): OpenCV's SIFT cost is mostly its
+    scale-space set-up, which halving the image halves."""
+    sift = cv2.SIFT_create()
+    half = max(16, grey8.shape[1] // 2)
+    kps = _grid_keypoints(half)
+    out = np.zeros((grey8.shape[0], len(kps), 128), dtype=np.float32)
+    for i, g in enumerate(grey8):
+        if g.shape[0] != half:
+            g = cv2.resize(g, (half, half), interpolation=cv2.INTER_AREA)
+        _, d = sift.compute(g, kps)
+        if d is not None and d.shape[0] == len(kps):
+            out[i] = d
+    return out
+
+
+def _per_roi_features(grey8: np.ndarray) -> np.ndarray:
+    """Canny grid + count, Hough lines, PHOG and MSER for a (n, s, s) uint8 grey batch."""
+    from skimage.feature import hog
+
+    n, s, _ = grey8.shape
+    n_out = CANNY_GRID * CANNY_GRID + 1 + 5 + PHOG_ORIENTATIONS * sum(c * c for c in PHOG_CELLS) + 7
+    out = np.zeros((n, n_out))
+    mser = cv2.MSER_create(5, max(8, s * s // 400), s * s // 2)
+    cell = s // CANNY_GRID
+    min_line = max(4, int(0.3 * s))
+    g01 = grey8.astype(np.float64) / 255.0
+    for i in range(n):
+        g = grey8[i]
+        col = 0
+        edges = cv2.Canny(g, 50, 150) > 0
+        out[i, col:col + CANNY_GRID**2] = edges[: cell * CANNY_GRID, : cell * CANNY_GRID].reshape(
+            CANNY_GRID, cell, CANNY_GRID, cell).mean(axis=(1, 3)).ravel()
+        col += CANNY_GRID**2
+        out[i, col] = edges.mean()
+        col += 1
+        lines = cv2.HoughLinesP(edges.astype(np.uint8) * 255, 1, np.pi / 180, threshold=max(8, s // 4),
+                                minLineLength=min_line, maxLineGap=2)
+        if lines is not None:
+            seg = lines.reshape(-1, 4).astype(np.float64)
+            ang = np.mod(np.arctan2(seg[:, 3] - seg[:, 1], seg[:, 2] - seg[:, 0]), np.pi)
+            b = np.floor(np.mod(ang + np.pi / 8, np.pi) / (np.pi / 4)).astype(int) % 4
+            out[i, col] = seg.shape[0]
+            out[i, col + 1:col + 5] = np.bincount(b, minlength=4)
+        col += 5
+        if g01[i].std() > 0:
+            for c in PHOG_CELLS:
+                k = PHOG_ORIENTATIONS * c * c
+                ppc = s // c
+                out[i, col:col + k] = hog(g01[i], orientations=PHOG_ORIENTATIONS, pixels_per_cell=(ppc, ppc),
+                                          cells_per_block=(1, 1), block_norm="L2-Hys", feature_vector=True)
+                col += k
+        else:
+            col += PHOG_ORIENTATIONS * sum(c * c for c in PHOG_CELLS)
+        regions, boxes = mser.detectRegions(g)
+        if len(regions):
+            areas = np.array([len(r) for r in regions], dtype=np.float64) / (s * s)
+            bx = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+            aspect = np.minimum(bx[:, 2], bx[:, 3]) / np.maximum(np.maximum(bx[:, 2], bx[:, 3]), 1.0)
+            cover = np.zeros(s * s, dtype=bool)
+            allpts = np.concatenate(regions).reshape(-1, 2)
+            cover[allpts[:, 1] * s + allpts[:, 0]] = True
+            out[i, col:col + 7] = (len(regions), areas.mean(), areas.std(), areas.min(), areas.max(),
+                                   aspect.mean(), cover.mean())
+    return out
+
+
+# -- the transformer -----------------------------------------------------------------------
+class VisionFeatures(TransformerMixin, BaseEstimator):
+    """ROIs (list of (h, w, 3) uint8 RGB) → (n, 940) float features (see module docstring).
+
+    ``fit`` learns the SIFT visual vocabulary (MiniBatchKMeans with ``n_words`` words on at most
+    ``max_descriptors`` dense descriptors of the training ROIs; with fewer descriptors than
+    words the vocabulary is smaller and the missing word columns stay 0). ``transform`` runs
+    on ``n_jobs`` processes when there are at least ``parallel_min_rois`` ROIs.
+    """
+
+    def __init__(self, roi_size_px: int = 64, n_words: int = DEFAULT_N_WORDS, max_descriptors: int = 20000,
+                 n_jobs: int = 2, parallel_min_rois: int = 400, random_state: int | None = 0) -> None:
+        self.roi_size_px = roi_size_px
+        self.n_words = n_words
+        self.max_descriptors = max_descriptors
+        self.n_jobs = n_jobs
+        self.parallel_min_rois = parallel_min_rois
+        self.random_state = random_state
+
+    @property
+    def n_features_out(self) -> int:
+        return sum(size for _, size in feature_blocks(self.n_words))
+
+    def get_feature_names_out(self, input_features=None) -> np.ndarray:
+        return np.asarray(feature_names(self.n_words), dtype=object)
+
+    def fit(self, rois: Sequence[np.ndarray], y=None):
+        from sklearn.cluster import MiniBatchKMeans
+
+        s = int(self.roi_size_px)
+        if s < 16 or s % 8 != 0:
+            raise ValueError(f"roi_size_px must be a multiple of 8 and >= 16, got {self.roi_size_px}")
+        batch = prepare_rois(list(rois), s)
+        grey8 = _stacked(batch, cv2.COLOR_RGB2GRAY)[..., 0]
+        desc = _dense_sift(grey8).reshape(-1, 128).astype(np.float64)
+        desc = desc[desc.any(axis=1)]  # blank patches carry no appearance
+        rng = np.random.default_rng(self.random_state)
+        if desc.shape[0] > self.max_descriptors:
+            desc = desc[rng.choice(desc.shape[0], self.max_descriptors, replace=False)]
+        k = int(min(self.n_words, desc.shape[0]))
+        if k >= 1:
+            km = MiniBatchKMeans(n_clusters=k, random_state=self.random_state, n_init=3,
+                                 batch_size=min(2048, max(256, desc.shape[0])))
+            km.fit(desc)
+            words = km.cluster_centers_
+        else:
+            words = np.zeros((0, 128))
+        self.vocabulary_ = words
+        self.n_features_out_ = self.n_features_out
+        self.n_features_in_ = 1
+        return self
+
+    def transform(self, rois: Sequence[np.ndarray]) -> np.ndarray:
+        check_is_fitted(self, "vocabulary_")
+        rois = list(rois)
+        n = len(rois)
+        if n == 0:
+            return np.zeros((0, self.n_features_out_))
+        if self.n_jobs and self.n_jobs > 1 and n >= self.parallel_min_rois:
+            from joblib import Parallel, delayed
+
+            chunks = np.array_split(np.arange(n), int(self.n_jobs))
+            parts = Parallel(n_jobs=int(self.n_jobs))(
+                delayed(_transform_worker)(self._params(), self.vocabulary_, [rois[i] for i in c])
+                for c in chunks if len(c))
+            return np.vstack(parts)
+        return _extract(self._params(), self.vocabulary_, rois)
+
+    def _params(self) -> dict:
+        return {"roi_size_px": int(self.roi_size_px), "n_words": int(self.n_words)}
+
+
+def _transform_worker(params: dict, vocabulary: np.ndarray, rois: list) -> np.ndarray:
+    from threadpoolctl import threadpool_limits
+
+    cv2.setNumThreads(1)
+    with threadpool_limits(1):
+        return _extract(params, vocabulary, rois)
+
+
+_CACHE: dict[tuple[str, int], object] = {}
+
+
+def _cached(kind: str, size: int):
+    key = (kind, size)
+    if key not in _CACHE:
+        if kind == "pyr":
+            try:
+                _CACHE[key] = _BatchSteerable(size)
+            except (AttributeError, IndexError, ValueError) as e:  # pyrtools internals changed
+                log.warning("batched steerable pyramid unavailable (%s); using pyrtools per ROI", e)
+                _CACHE[key] = None
+        else:
+            _CACHE[key] = _haar_operator(size)
+    return _CACHE[key]
+
+
+def _extract(params: dict, vocabulary: np.ndarray, rois: list, chunk: int = 256) -> np.ndarray:
+    """The features of a list of ROIs, in chunks to bound memory."""
+    s = params["roi_size_px"]
+    parts = []
+    for start in range(0, len(rois), chunk):
+        batch = prepare_rois(rois[start:start + chunk], s)
+        parts.append(_extract_batch(batch, vocabulary, params["n_words"]))
+    return np.vstack(parts)
+
+
+def _extract_batch(batch: np.ndarray, vocabulary: np.ndarray, n_words: int) -> np.ndarray:
+    n, s = batch.shape[0], batch.shape[1]
+    grey8 = _stacked(batch, cv2.COLOR_RGB2GRAY)[..., 0]
+    grey = grey8.astype(np.float64) / 255.0
+    pyr = _cached("pyr", s)
+    bands = pyr.bands(grey) if pyr is not None else _pyrtools_bands(grey)
+    pstats, penergy = _pyramid_features(bands)
+    hsv = _stacked(batch, cv2.COLOR_RGB2HSV)
+    h_rgb = _hist3d(batch, (255, 255, 255))
+    h_hsv = _hist3d(hsv, (179, 255, 255))
+    haar = _haar_features(grey, _cached("haar", s))
+    per = _per_roi_features(grey8)
+    n_canny = CANNY_GRID * CANNY_GRID + 1 + 5
+    bow = np.zeros((n, n_words))
+    if vocabulary.shape[0]:
+        desc = _dense_sift(grey8).astype(np.float64)
+        flat = desc.reshape(-1, 128)
+        d2 = (flat**2).sum(1)[:, None] - 2.0 * flat @ vocabulary.T + (vocabulary**2).sum(1)[None, :]
+        word = np.argmin(d2, axis=1).reshape(n, -1)
+        has = desc.any(axis=2)
+        idx = (word + (np.arange(n) * n_words)[:, None])[has]
+        counts = np.bincount(idx, minlength=n * n_words).reshape(n, n_words).astype(np.float64)
+        bow = counts / desc.shape[1]
+    out = np.hstack([pstats, penergy, h_rgb, h_hsv, haar, per[:, :n_canny], bow, per[:, n_canny:]])
+    return np.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0)

@@ -1,0 +1,126 @@
+"""``trackstamp design``: learn the design profile from a small annotated set (paper §4.1.3, §4.4).
+
+From each annotated log: the front end's tracks, their true objects (Contract 2 rule), the
+stamp features of the persistent ones. Then:
+
+- the HMM transition matrix A, by counting transitions of "this track follows a moving object"
+  along every track's observations (eq. 1);
+- the stamp-feature subset (all 511 subsets, EM / hierarchical / spectral; the best EM one),
+  the scaler and the class prototypes that name clusters;
+- the fusion weights P(M_k | f) of eq. (10), from cross-validated laser and vision posteriors
+  on the design samples with their true labels (folds split by track).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from trackstamp.config import TrackstampConfig
+from trackstamp.evaluation.truth import observation_truth, track_truth
+from trackstamp.io.groundtruth import read_groundtruth
+from trackstamp.learning.profile import DesignProfile, learn_profile
+from trackstamp.pipeline.run import StreamResult, sample_table, stream_log
+from trackstamp.tracking.persistency import learn_transition_matrix
+
+log = logging.getLogger(__name__)
+
+
+def moving_sequences(observations: pd.DataFrame, obs_truth: pd.DataFrame, moving_speed_mps: float = 0.3
+                     ) -> list[np.ndarray]:
+    """Per track, in time order: does the observed segment belong to a moving object?"""
+    df = pd.DataFrame({"track_id": observations["track_id"].to_numpy(), "t_s": observations["t_s"].to_numpy(),
+                       "moving": (obs_truth["gt_speed_mps"].fillna(0.0).to_numpy() > moving_speed_mps)})
+    df = df.sort_values(["track_id", "t_s"], kind="stable")
+    return [g["moving"].to_numpy(dtype=bool) for _, g in df.groupby("track_id", sort=True)]
+
+
+def design_profile(logs: Sequence[Path], groundtruths: Sequence[Path], config: TrackstampConfig,
+                   bootstrap: DesignProfile, *, progress: Callable[[float], None] | None = None,
+                   provenance: dict | None = None) -> DesignProfile:
+    feats, labels, seqs = [], [], []
+    streams: list[tuple[StreamResult, pd.DataFrame, pd.DataFrame]] = []
+    for i, (log_path, gt_path) in enumerate(zip(logs, groundtruths, strict=True)):
+        gt = read_groundtruth(gt_path)
+        stream = stream_log(Path(log_path), config, bootstrap,
+                            progress=None if progress is None else
+                            (lambda f, i=i: progress((i + 0.9 * f) / len(logs))))
+        obs_truth = observation_truth(stream.observations, gt)
+        ttruth = track_truth(stream.observations, obs_truth).set_index("track_id")
+        seqs.extend(moving_sequences(stream.observations, obs_truth))
+        f = stream.collector.feature_frame()
+        t = ttruth.reindex(f.index)
+        keep = t["gt_label"].notna().to_numpy() & t["gt_moving"].to_numpy(dtype=bool)
+        f = f[keep]
+        f.index = pd.Index([f"{i}:{tid}" for tid in f.index], name="track_id")
+        feats.append(f)
+        labels.append(t.loc[keep, "gt_label"].to_numpy(dtype=object))
+        streams.append((stream, obs_truth, ttruth))
+    features = pd.concat(feats) if feats else pd.DataFrame()
+    y = np.concatenate(labels) if labels else np.zeros(0, dtype=object)
+    if len(features) < 6 or len(np.unique(y)) < 2:
+        from trackstamp.errors import InputError
+
+        raise InputError(f"design set too small: {len(features)} labelled persistent tracks with a stamp "
+                         f"({len(np.unique(y))} classes); give longer or more annotated logs")
+    A = learn_transition_matrix(seqs)
+    log.info("design: %d labelled tracks, A = %s", len(features), np.round(A, 3).tolist())
+    weights = fusion_weights(streams, config)
+    prov = {"n_tracks": int(len(features)), "class_counts": {c: int((y == c).sum()) for c in np.unique(y)},
+            "logs": [str(p) for p in logs], **(provenance or {})}
+    return learn_profile(features, y, transition_matrix=A, fusion_weights=weights, provenance=prov,
+                         random_state=config.clustering.random_state)
+
+
+def fusion_weights(streams, config: TrackstampConfig) -> dict[str, float]:
+    """P(M_k | f) from out-of-fold posteriors of the laser SVM and vision LogitBoost trained on
+    the design samples' true labels (3 folds by track)."""
+    from trackstamp.features.vision import VisionFeatures
+    from trackstamp.learning.classifiers import classifier_from_config
+    from trackstamp.learning.fusion import learn_model_weights
+    from trackstamp.pipeline.classify import expand_proba
+
+    Xl, y, groups, has_roi, rois = [], [], [], [], []
+    for i, (stream, _obs_truth, ttruth) in enumerate(streams):
+        tracks = stream.collector.summary_frame()
+        samples, X_laser = sample_table(stream, tracks)
+        lab = ttruth["gt_label"].reindex(samples["track_id"]).to_numpy(dtype=object)
+        ok = pd.notna(lab)
+        Xl.append(X_laser[ok])
+        y.append(lab[ok])
+        groups.append(np.array([f"{i}:{t}" for t in samples["track_id"].to_numpy()[ok]], dtype=object))
+        roi = samples["has_roi"].to_numpy()[ok]
+        has_roi.append(roi)
+        rois.extend(stream.samples.rois(np.flatnonzero(ok)[roi]))
+    if not y:
+        return {"laser": 0.5, "vision": 0.5}
+    Xl_a, y_a, g_a, roi_a = np.concatenate(Xl), np.concatenate(y), np.concatenate(groups), np.concatenate(has_roi)
+    if len(np.unique(y_a)) < 2 or roi_a.sum() < 10:
+        return {"laser": 1.0, "vision": 0.0} if roi_a.sum() < 10 else {"laser": 0.5, "vision": 0.5}
+    vf = VisionFeatures(roi_size_px=config.samples.roi_size_px, random_state=config.classifier.random_state)
+    Xv_roi = vf.fit(rois).transform(rois)
+    Xv_a = np.full((len(y_a), Xv_roi.shape[1]), np.nan)
+    Xv_a[roi_a] = Xv_roi
+    uniq = np.unique(g_a)
+    rng = np.random.default_rng(config.evaluation.random_state)
+    fold_of = dict(zip(uniq.tolist(), rng.permutation(len(uniq)) % 3, strict=True))
+    fold = np.array([fold_of[g] for g in g_a])
+    p_laser = np.full((len(y_a), 3), np.nan)
+    p_vision = np.full((len(y_a), 3), np.nan)
+    for k in range(3):
+        tr, te = fold != k, fold == k
+        if len(np.unique(y_a[tr])) < 2 or not te.any():
+            continue
+        p_laser[te] = expand_proba(classifier_from_config("svm", config.classifier).fit(Xl_a[tr], y_a[tr]),
+                                   Xl_a[te])
+        trv, tev = tr & roi_a, te & roi_a
+        if len(np.unique(y_a[trv])) >= 2 and tev.any():
+            est = classifier_from_config("logitboost", config.classifier).fit(Xv_a[trv], y_a[trv])
+            p_vision[tev] = expand_proba(est, Xv_a[tev])
+    have = ~np.isnan(p_laser).any(axis=1)
+    w = learn_model_weights([p_laser[have], p_vision[have]], y_a[have])
+    return {"laser": float(w[0]), "vision": float(w[1])}

@@ -1,0 +1,73 @@
+"""Track labelling without supervision (paper §4.2–4.4): stamps of persistent tracks, their 9
+features, and EM clusters named by the design profile's prototypes."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pandas as pd
+
+from trackstamp.config import StampConfig
+from trackstamp.pipeline.frontend import TrackBuffer
+from trackstamp.stamps.build import StampResult, build_stamp
+from trackstamp.stamps.features import FEATURE_NAMES, stamp_features
+from trackstamp.tracking.tracker import TrackSummary
+
+log = logging.getLogger(__name__)
+
+
+class StampCollector:
+    """Called when a track ends: keeps its summary and, if persistent, its stamp features.
+
+    The per-scan points of the track are dropped afterwards; only ``keep_examples`` full
+    StampResults are kept (the longest tracks), for the report's pictures.
+    """
+
+    def __init__(self, stamp_config: StampConfig, keep_examples: int = 6) -> None:
+        self.cfg = stamp_config
+        self.keep_examples = keep_examples
+        self.summaries: list[TrackSummary] = []
+        self.features: dict[int, np.ndarray] = {}
+        self.n_stamp_failures = 0
+        self.examples: list[tuple[TrackSummary, StampResult]] = []
+
+    def __call__(self, summary: TrackSummary, buffer: TrackBuffer | None) -> None:
+        self.summaries.append(summary)
+        if not summary.persistent or buffer is None or not buffer.points_odom_m:
+            return
+        c = self.cfg
+        result = build_stamp(buffer.points_odom_m, np.asarray(buffer.sensor_odom_m), summary.max_speed_mps,
+                             summary.track_id, res0_m=c.res0_m, n_levels=c.n_levels, size_cells=c.size_cells,
+                             threshold=c.threshold, p_occupied=c.p_occupied, p_free=c.p_free,
+                             icp_max_iterations=c.icp_max_iterations,
+                             icp_max_correspondence_m=c.icp_max_correspondence_m)
+        if not result.ok:
+            self.n_stamp_failures += 1
+            log.debug("track %d: no stamp (%s)", summary.track_id, result.reason)
+            return
+        self.features[summary.track_id] = stamp_features(result.stamp)
+        self._keep(summary, result)
+
+    def _keep(self, summary: TrackSummary, result: StampResult) -> None:
+        self.examples.append((summary, result))
+        self.examples.sort(key=lambda e: -e[1].n_used)
+        del self.examples[self.keep_examples:]
+
+    def feature_frame(self) -> pd.DataFrame:
+        """(n persistent tracks with a stamp, 9) indexed by track_id."""
+        ids = sorted(self.features)
+        return pd.DataFrame(np.array([self.features[i] for i in ids]).reshape(-1, len(FEATURE_NAMES)),
+                            columns=list(FEATURE_NAMES), index=pd.Index(ids, name="track_id"))
+
+    def summary_frame(self) -> pd.DataFrame:
+        s = sorted(self.summaries, key=lambda t: t.track_id)
+        return pd.DataFrame({
+            "track_id": np.array([t.track_id for t in s], dtype=np.int64),
+            "t_start_s": np.array([t.t_start_s for t in s]),
+            "t_end_s": np.array([t.t_end_s for t in s]),
+            "n_scans": np.array([t.n_scans for t in s], dtype=np.int64),
+            "persistency": np.array([t.persistency for t in s]),
+            "persistent": np.array([t.persistent for t in s], dtype=bool),
+            "max_speed_mps": np.array([t.max_speed_mps for t in s]),
+        })

@@ -1,0 +1,244 @@
+"""``trackstamp run``: the whole method on one log, in the paper's order.
+
+1. Stream the log: track moving objects, keep per-track segments until the track ends, then
+   build its stamp (persistent tracks only); take samples (segment + ROI) at camera frames.
+2. Label the persistent tracks without supervision: EM on the profile's stamp-feature subset,
+   clusters named by the profile's prototypes.
+3. Train the laser SVM and the vision LogitBoost on the samples of the self-labelled tracks
+   (or load trained models with ``model_dir``).
+4. Classify every sample, persistent or not (the paper's general samples), fuse laser and
+   vision by Bayesian averaging, and combine each track's samples into its label.
+5. Write Contract 3 (tables, config, models; metrics with ground truth; the report through
+   ``reporter``), all inside a temporary folder renamed into place at the end.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from trackstamp.config import TrackstampConfig
+from trackstamp.errors import InputError
+from trackstamp.features.laser import FEATURE_NAMES as LASER_FEATURES
+from trackstamp.features.laser import laser_features_batch
+from trackstamp.io.atomic import atomic_dir
+from trackstamp.io.groundtruth import read_groundtruth
+from trackstamp.io.outputs import P_COLUMNS, write_json, write_table
+from trackstamp.io.rosbag import open_log
+from trackstamp.learning.profile import DesignProfile
+from trackstamp.learning.unsupervised import label_tracks
+from trackstamp.pipeline.build import make_front_end
+from trackstamp.pipeline.classify import SupervisedModels, combine_track_posteriors
+from trackstamp.pipeline.labelling import StampCollector
+from trackstamp.pipeline.tables import ObservationRows, SampleRows
+from trackstamp.records import LABELS
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class StreamResult:
+    """What the streaming pass leaves: tables of rows, the stamps, and the calibration."""
+
+    observations: pd.DataFrame
+    samples: SampleRows
+    collector: StampCollector
+    sensor_xy_base_m: np.ndarray
+    n_frames: int
+    n_images: int
+    pose_source: str
+
+
+@dataclass
+class RunSummary:
+    out_dir: Path
+    n_frames: int
+    n_tracks: int
+    n_persistent: int
+    n_samples: int
+    n_samples_with_roi: int
+    label_counts: dict[str, int]
+    timings_s: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    metrics: dict | None = None
+    stamp_examples: list = field(default_factory=list)
+
+
+def stream_log(log_path: Path, config: TrackstampConfig, profile: DesignProfile, *,
+               use_camera: bool = True, progress: Callable[[float], None] | None = None) -> StreamResult:
+    """Step 1: the front end over the whole log, bounded memory."""
+    with open_log(log_path, config.reader) as lg:
+        collector = StampCollector(config.stamp)
+        fe = make_front_end(config, lg.calibration, profile.transition_matrix, has_pose=lg.has_pose,
+                            use_camera=use_camera and lg.roles.image is not None, on_track_end=collector)
+        obs, samples = ObservationRows(), SampleRows()
+        total = max(1, int(lg.roles.laser.msgcount))
+        n_frames = n_images = 0
+        for frame in lg.frames():
+            result = fe.process(frame)
+            obs.add(result)
+            samples.add(result)
+            n_frames += 1
+            n_images += frame.image is not None
+            if progress is not None and n_frames % 200 == 0:
+                progress(min(1.0, n_frames / total))
+        fe.finish()
+        if fe.n_pose_gaps:
+            log.warning("%d scans had no pose (gaps in the pose topic): last pose held", fe.n_pose_gaps)
+        sensor = lg.calibration.base_T_laser.matrix[:2, 3].copy()
+        pose_source = lg.roles.pose_kind if lg.has_pose else "scan registration"
+    return StreamResult(obs.frame(), samples, collector, sensor, n_frames, n_images, pose_source)
+
+
+def unsupervised_track_labels(features: pd.DataFrame, profile: DesignProfile,
+                              config: TrackstampConfig) -> pd.Series:
+    """Step 2: label_unsupervised per persistent track with a stamp (index track_id)."""
+    if len(features) < len(LABELS):
+        log.warning("only %d persistent tracks with a stamp: too few to cluster", len(features))
+        return pd.Series(dtype=object, name="label_unsupervised")
+    labels, _ = label_tracks(features, profile, n_components=config.clustering.n_classes,
+                             random_state=config.clustering.random_state)
+    return pd.Series(np.asarray(labels, dtype=object), index=features.index, name="label_unsupervised")
+
+
+def sample_table(stream: StreamResult, tracks: pd.DataFrame) -> tuple[pd.DataFrame, np.ndarray]:
+    """The samples' identity columns and their (n, 11) laser features."""
+    s = stream.samples
+    df = s.frame()
+    X = laser_features_batch(s.points_base_m, stream.sensor_xy_base_m, df["speed_mps"].to_numpy(),
+                             df["max_speed_mps"].to_numpy()) if len(s) else np.zeros((0, len(LASER_FEATURES)))
+    pers = tracks.set_index("track_id")["persistent"]
+    df.insert(2, "persistent", pers.reindex(df["track_id"]).fillna(False).to_numpy(dtype=bool))
+    return df, X
+
+
+def train_models(samples: pd.DataFrame, X_laser: np.ndarray, stream: StreamResult, ul: pd.Series,
+                 profile: DesignProfile, config: TrackstampConfig) -> tuple[SupervisedModels, np.ndarray | None]:
+    """Step 3: laser and vision classifiers on the self-labelled samples. Returns the models and
+    the vision features of every sample with an ROI (rows of ``samples`` where has_roi)."""
+    from trackstamp.features.vision import VisionFeatures
+
+    y = ul.reindex(samples["track_id"]).to_numpy(dtype=object)
+    train = samples["persistent"].to_numpy() & pd.notna(y)
+    has_roi = samples["has_roi"].to_numpy()
+    weights = dict(profile.fusion_weights) if profile.fusion_weights else {"laser": 0.5, "vision": 0.5}
+    models = SupervisedModels(weights=weights)
+    X_vision_all = None
+    vf = None
+    roi_idx = np.flatnonzero(has_roi)
+    if roi_idx.size:
+        fit_idx = np.flatnonzero(has_roi & train)
+        vf = VisionFeatures(roi_size_px=config.samples.roi_size_px, random_state=config.classifier.random_state)
+        vf.fit(stream.samples.rois(fit_idx if fit_idx.size else roi_idx))
+        X_vision_all = vf.transform(stream.samples.rois(roi_idx))
+    Xv_train = yv_train = None
+    if X_vision_all is not None:
+        pos = np.searchsorted(roi_idx, np.flatnonzero(has_roi & train))
+        Xv_train, yv_train = X_vision_all[pos], y[has_roi & train]
+    models.fit(X_laser[train], y[train], Xv_train, yv_train, config.classifier, vision_features=vf)
+    return models, X_vision_all
+
+
+def classify_samples(samples: pd.DataFrame, X_laser: np.ndarray, X_vision_roi: np.ndarray | None,
+                     models: SupervisedModels) -> pd.DataFrame:
+    """Step 4: p_laser_*, p_vision_* (NaN without ROI), fused p_*, label per sample."""
+    n = len(samples)
+    p_laser = models.predict_laser(X_laser) if n else None
+    p_vision_full = None
+    if models.vision_ is not None and X_vision_roi is not None:
+        p_vision_full = np.full((n, len(LABELS)), np.nan)
+        p_vision_full[samples["has_roi"].to_numpy()] = models.predict_vision(X_vision_roi)
+    fused = models.fuse(p_laser, p_vision_full, n)
+    out = samples.copy()
+    for j, c in enumerate(LABELS):
+        out[f"p_laser_{c}"] = p_laser[:, j] if p_laser is not None else np.nan
+        out[f"p_vision_{c}"] = p_vision_full[:, j] if p_vision_full is not None else np.nan
+    for j, col in enumerate(P_COLUMNS):
+        out[col] = fused[:, j]
+    out["label"] = np.array(LABELS, dtype=object)[np.argmax(fused, axis=1)] if n else np.array([], dtype=object)
+    return out
+
+
+def run_log(log_path: Path | str, out_dir: Path | str, *, config: TrackstampConfig, profile: DesignProfile,
+            groundtruth: Path | str | None = None, model_dir: Path | str | None = None,
+            use_camera: bool = True, progress: Callable[[float], None] | None = None,
+            reporter: Callable[[Path, RunSummary], None] | None = None,
+            evaluator: Callable[[Path, pd.DataFrame, TrackstampConfig], dict] | None = None,
+            overwrite: bool = False) -> RunSummary:
+    """The whole pipeline on one log (see the module docstring)."""
+    log_path, out_dir = Path(log_path), Path(out_dir)
+    if out_dir.exists() and (not out_dir.is_dir() or (any(out_dir.iterdir()) and not overwrite)):
+        raise InputError("output folder exists and is not empty (use --overwrite)", path=out_dir)
+    gt = read_groundtruth(groundtruth) if groundtruth is not None else None
+    loaded = SupervisedModels.load(Path(model_dir)) if model_dir is not None else None
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    stream = stream_log(log_path, config, profile, use_camera=use_camera, progress=progress)
+    timings["front_end_s"] = time.perf_counter() - t0
+
+    t = time.perf_counter()
+    tracks = stream.collector.summary_frame()
+    features = stream.collector.feature_frame()
+    ul = unsupervised_track_labels(features, profile, config)
+    timings["unsupervised_labels_s"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    samples, X_laser = sample_table(stream, tracks)
+    if loaded is None:
+        models, X_vision = train_models(samples, X_laser, stream, ul, profile, config)
+    else:
+        models = loaded
+        X_vision = None
+        roi_idx = np.flatnonzero(samples["has_roi"].to_numpy())
+        if models.vision_features_ is not None and roi_idx.size:
+            X_vision = models.vision_features_.transform(stream.samples.rois(roi_idx))
+    timings["train_s"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    samples = classify_samples(samples, X_laser, X_vision, models)
+    for j, name in enumerate(LASER_FEATURES):
+        samples[name] = X_laser[:, j]
+    track_ids = tracks["track_id"].to_numpy()
+    p_tracks = combine_track_posteriors(samples["track_id"].to_numpy(), samples[list(P_COLUMNS)].to_numpy(),
+                                        track_ids, models.prior_)
+    timings["classify_s"] = time.perf_counter() - t
+
+    tracks = tracks.merge(features.reset_index(), on="track_id", how="left")
+    tracks["label_unsupervised"] = ul.reindex(tracks["track_id"]).to_numpy(dtype=object)
+    for j, col in enumerate(P_COLUMNS):
+        tracks[col] = p_tracks[:, j]
+    tracks["label"] = np.array(LABELS, dtype=object)[np.argmax(p_tracks, axis=1)] if len(tracks) else []
+    obs = stream.observations
+    by_track = tracks.set_index("track_id")
+    for col in ("label", *P_COLUMNS):
+        obs[col] = by_track[col].reindex(obs["track_id"]).to_numpy()
+
+    summary = RunSummary(
+        out_dir=out_dir, n_frames=stream.n_frames, n_tracks=len(tracks), n_persistent=int(tracks["persistent"].sum()),
+        n_samples=len(samples), n_samples_with_roi=int(samples["has_roi"].sum()) if len(samples) else 0,
+        label_counts={c: int((tracks["label"] == c).sum()) for c in LABELS}, timings_s=timings,
+        notes=list(models.notes_) + [f"pose source: {stream.pose_source}"],
+        stamp_examples=list(stream.collector.examples),
+    )
+    with atomic_dir(out_dir, replace=overwrite) as tmp:
+        write_table(tracks, tmp / "tracks.parquet")
+        write_table(obs, tmp / "observations.parquet")
+        write_table(samples, tmp / "samples.parquet")
+        (tmp / "config.yaml").write_text(config.to_yaml())
+        profile.to_json(tmp / "profile.json")
+        models.save(tmp / "model")
+        if gt is not None and evaluator is not None:
+            summary.metrics = evaluator(tmp, gt, config)
+            write_json(summary.metrics, tmp / "metrics.json")
+        summary.timings_s["total_s"] = time.perf_counter() - t0
+        write_json({"timings_s": summary.timings_s, "notes": summary.notes,
+                    "n_frames": summary.n_frames, "n_images": stream.n_images}, tmp / "run.json")
+        if reporter is not None:
+            reporter(tmp, summary)
+    return summary

@@ -1,0 +1,109 @@
+"""Accumulating the run's rows while the log streams: observations and samples.
+
+Rows are appended to column lists (cheap) and turned into DataFrames once at the end. ROI
+crops are kept JPEG-encoded (a few kB each), so a long log costs its tables, not its images.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from trackstamp.pipeline.frontend import FrameResult
+
+
+@dataclass
+class ObservationRows:
+    t_s: list[float] = field(default_factory=list)
+    track_id: list[int] = field(default_factory=list)
+    x_m: list[float] = field(default_factory=list)
+    y_m: list[float] = field(default_factory=list)
+    n_points: list[int] = field(default_factory=list)
+    speed_mps: list[float] = field(default_factory=list)
+    persistency: list[float] = field(default_factory=list)
+    redetected: list[bool] = field(default_factory=list)
+    has_image: list[bool] = field(default_factory=list)
+    points_x_m: list[np.ndarray] = field(default_factory=list)
+    points_y_m: list[np.ndarray] = field(default_factory=list)
+
+    def add(self, result: FrameResult) -> None:
+        for o in result.observations:
+            p = o.segment.points_base_m
+            c = p.mean(axis=0)
+            self.t_s.append(o.stamp_s)
+            self.track_id.append(o.track_id)
+            self.x_m.append(float(c[0]))
+            self.y_m.append(float(c[1]))
+            self.n_points.append(int(p.shape[0]))
+            self.speed_mps.append(float(o.speed_mps))
+            self.persistency.append(float(o.persistency))
+            self.redetected.append(bool(o.redetected))
+            self.has_image.append(result.has_image)
+            self.points_x_m.append(p[:, 0].astype(np.float32))
+            self.points_y_m.append(p[:, 1].astype(np.float32))
+
+    def frame(self) -> pd.DataFrame:
+        return pd.DataFrame({
+            "t_s": np.asarray(self.t_s, dtype=np.float64),
+            "track_id": np.asarray(self.track_id, dtype=np.int64),
+            "x_m": np.asarray(self.x_m), "y_m": np.asarray(self.y_m),
+            "n_points": np.asarray(self.n_points, dtype=np.int64),
+            "speed_mps": np.asarray(self.speed_mps), "persistency": np.asarray(self.persistency),
+            "redetected": np.asarray(self.redetected, dtype=bool),
+            "has_image": np.asarray(self.has_image, dtype=bool),
+            "points_x_m": pd.Series(self.points_x_m, dtype=object),
+            "points_y_m": pd.Series(self.points_y_m, dtype=object),
+        })
+
+
+@dataclass
+class SampleRows:
+    """One row per sample; ``laser_points`` kept for the laser features, ROIs as JPEG bytes."""
+
+    t_s: list[float] = field(default_factory=list)
+    track_id: list[int] = field(default_factory=list)
+    speed_mps: list[float] = field(default_factory=list)
+    max_speed_mps: list[float] = field(default_factory=list)
+    points_base_m: list[np.ndarray] = field(default_factory=list)
+    roi_jpeg: list[bytes | None] = field(default_factory=list)
+    roi_box: list[tuple[int, int, int, int] | None] = field(default_factory=list)
+
+    def add(self, result: FrameResult) -> None:
+        for s in result.samples:
+            self.t_s.append(s.stamp_s)
+            self.track_id.append(s.track_id)
+            self.speed_mps.append(s.speed_mps)
+            self.max_speed_mps.append(s.max_speed_mps)
+            self.points_base_m.append(s.points_base_m.astype(np.float32))
+            if s.roi_rgb is not None:
+                ok, buf = cv2.imencode(".jpg", cv2.cvtColor(s.roi_rgb, cv2.COLOR_RGB2BGR),
+                                       [cv2.IMWRITE_JPEG_QUALITY, 95])
+                self.roi_jpeg.append(buf.tobytes() if ok else None)
+            else:
+                self.roi_jpeg.append(None)
+            self.roi_box.append(s.roi_box)
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    def rois(self, index: np.ndarray) -> list[np.ndarray]:
+        """Decoded RGB crops of the given samples (which must have one)."""
+        out = []
+        for i in index:
+            bgr = cv2.imdecode(np.frombuffer(self.roi_jpeg[i], np.uint8), cv2.IMREAD_COLOR)
+            out.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+        return out
+
+    def frame(self) -> pd.DataFrame:
+        boxes = np.array([b if b is not None else (-1, -1, -1, -1) for b in self.roi_box], dtype=np.int64)
+        boxes = boxes.reshape(-1, 4)
+        return pd.DataFrame({
+            "t_s": np.asarray(self.t_s, dtype=np.float64),
+            "track_id": np.asarray(self.track_id, dtype=np.int64),
+            "speed_mps": np.asarray(self.speed_mps), "max_speed_mps": np.asarray(self.max_speed_mps),
+            "has_roi": np.array([r is not None for r in self.roi_jpeg], dtype=bool),
+            "roi_x0": boxes[:, 0], "roi_y0": boxes[:, 1], "roi_x1": boxes[:, 2], "roi_y1": boxes[:, 3],
+        })

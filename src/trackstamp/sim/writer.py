@@ -1,0 +1,136 @@
+"""Write the simulated log as a ROS 2 bag (MCAP storage) with standard messages (Contract 1).
+
+Uses rosbags' Writer and a ROS 2 Humble typestore; nothing here reads the clock, so the same
+messages give byte-identical files.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from trackstamp.records import CameraModel, Pose2D, Transform3D
+
+SCAN_TOPIC = "/scan"
+ODOM_TOPIC = "/odom"
+TF_STATIC_TOPIC = "/tf_static"
+IMAGE_TOPIC = "/camera/image/compressed"
+CAMERA_INFO_TOPIC = "/camera/camera_info"
+
+
+class BagWriter:
+    """A context manager writing the five topics; stamps are integer nanoseconds."""
+
+    def __init__(self, path: Path, camera: bool) -> None:
+        self.path = Path(path)
+        self.ts = get_typestore(Stores.ROS2_HUMBLE)
+        self.T = self.ts.types
+        self.camera = camera
+        self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.counts: dict[str, int] = {}
+
+    def __enter__(self) -> BagWriter:
+        self.writer.open()
+        add = self.writer.add_connection
+        ts = self.ts
+        self.c_scan = add(SCAN_TOPIC, "sensor_msgs/msg/LaserScan", typestore=ts)
+        self.c_odom = add(ODOM_TOPIC, "nav_msgs/msg/Odometry", typestore=ts)
+        self.c_tf = add(TF_STATIC_TOPIC, "tf2_msgs/msg/TFMessage", typestore=ts)
+        if self.camera:
+            self.c_img = add(IMAGE_TOPIC, "sensor_msgs/msg/CompressedImage", typestore=ts)
+            self.c_info = add(CAMERA_INFO_TOPIC, "sensor_msgs/msg/CameraInfo", typestore=ts)
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.writer.close()
+        else:
+            self.writer.abort() if hasattr(self.writer, "abort") else None
+
+    # ----------------------------------------------------------------------------- helpers
+    def _header(self, stamp_ns: int, frame_id: str):
+        T = self.T
+        return T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](sec=int(stamp_ns // 1_000_000_000),
+                                                  nanosec=int(stamp_ns % 1_000_000_000)),
+            frame_id=frame_id)
+
+    def _write(self, conn, stamp_ns: int, msg, topic: str) -> None:
+        self.writer.write(conn, int(stamp_ns), self.ts.serialize_cdr(msg, msg.__msgtype__))
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    def _transform(self, stamp_ns: int, parent: str, child: str, tf: Transform3D):
+        T = self.T
+        t, q = tf.as_translation_quaternion()
+        return T["geometry_msgs/msg/TransformStamped"](
+            header=self._header(stamp_ns, parent), child_frame_id=child,
+            transform=T["geometry_msgs/msg/Transform"](
+                translation=T["geometry_msgs/msg/Vector3"](x=float(t[0]), y=float(t[1]), z=float(t[2])),
+                rotation=T["geometry_msgs/msg/Quaternion"](x=float(q[0]), y=float(q[1]), z=float(q[2]),
+                                                          w=float(q[3]))))
+
+    # ----------------------------------------------------------------------------- messages
+    def write_tf_static(self, stamp_ns: int, base_T_laser: Transform3D, base_T_camera: Transform3D | None,
+                        base_frame: str = "base_link") -> None:
+        tfs = [self._transform(stamp_ns, base_frame, "laser", base_T_laser)]
+        if base_T_camera is not None:
+            tfs.append(self._transform(stamp_ns, base_frame, "camera_optical", base_T_camera))
+        self._write(self.c_tf, stamp_ns, self.T["tf2_msgs/msg/TFMessage"](transforms=tfs), TF_STATIC_TOPIC)
+
+    def write_scan(self, stamp_ns: int, ranges_m: np.ndarray, angle_min: float, angle_inc: float,
+                   scan_time_s: float, range_min: float, range_max: float) -> None:
+        n = len(ranges_m)
+        msg = self.T["sensor_msgs/msg/LaserScan"](
+            header=self._header(stamp_ns, "laser"), angle_min=float(angle_min),
+            angle_max=float(angle_min + angle_inc * (n - 1)), angle_increment=float(angle_inc),
+            time_increment=0.0,  # every beam is simulated at the header stamp
+            scan_time=float(scan_time_s), range_min=float(range_min), range_max=float(range_max),
+            ranges=np.asarray(ranges_m, dtype=np.float32), intensities=np.zeros(0, dtype=np.float32))
+        self._write(self.c_scan, stamp_ns, msg, SCAN_TOPIC)
+
+    def write_odom(self, stamp_ns: int, pose: Pose2D, v_mps: float, w_radps: float,
+                   pose_var: tuple[float, float, float], twist_var: tuple[float, float]) -> None:
+        T = self.T
+        cov = np.zeros(36)
+        cov[0], cov[7], cov[35] = pose_var
+        cov[14] = cov[21] = cov[28] = 1e-6
+        tcov = np.zeros(36)
+        tcov[0], tcov[35] = twist_var
+        tcov[7] = tcov[14] = tcov[21] = tcov[28] = 1e-6
+        msg = T["nav_msgs/msg/Odometry"](
+            header=self._header(stamp_ns, "odom"), child_frame_id="base_link",
+            pose=T["geometry_msgs/msg/PoseWithCovariance"](
+                pose=T["geometry_msgs/msg/Pose"](
+                    position=T["geometry_msgs/msg/Point"](x=float(pose.x_m), y=float(pose.y_m), z=0.0),
+                    orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=float(np.sin(pose.yaw_rad / 2)),
+                                                                 w=float(np.cos(pose.yaw_rad / 2)))),
+                covariance=cov),
+            twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                twist=T["geometry_msgs/msg/Twist"](
+                    linear=T["geometry_msgs/msg/Vector3"](x=float(v_mps), y=0.0, z=0.0),
+                    angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=float(w_radps))),
+                covariance=tcov))
+        self._write(self.c_odom, stamp_ns, msg, ODOM_TOPIC)
+
+    def write_image(self, stamp_ns: int, jpeg: bytes, frame_id: str = "camera_optical") -> None:
+        msg = self.T["sensor_msgs/msg/CompressedImage"](
+            header=self._header(stamp_ns, frame_id), format="jpeg",
+            data=np.frombuffer(jpeg, dtype=np.uint8))
+        self._write(self.c_img, stamp_ns, msg, IMAGE_TOPIC)
+
+    def write_camera_info(self, stamp_ns: int, cam: CameraModel) -> None:
+        T = self.T
+        k = cam.K_px
+        p = np.zeros((3, 4))
+        p[:, :3] = k
+        d = np.zeros(5)
+        d[: min(5, len(cam.D))] = cam.D[:5]
+        msg = T["sensor_msgs/msg/CameraInfo"](
+            header=self._header(stamp_ns, cam.frame_id), height=int(cam.height_px), width=int(cam.width_px),
+            distortion_model=cam.distortion_model, d=d, k=k.ravel().astype(np.float64),
+            r=np.eye(3).ravel(), p=p.ravel(), binning_x=0, binning_y=0,
+            roi=T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
+        self._write(self.c_info, stamp_ns, msg, CAMERA_INFO_TOPIC)

@@ -1,0 +1,262 @@
+"""The stamp of a track (paper §4.2): ICP-aligned segments -> multi-level occupancy grid.
+
+1. Alignment (§4.2.1). The first usable segment (>= ``min_points`` returns, not collinear) is
+   the reference and fixes the reference frame (its odom frame). Every later segment, in time
+   order, is aligned by ICP onto the accumulated reference (all returns aligned so far, thinned
+   to one point per ``res0_m / 3`` cell so the KD-tree stays small); the start is the previous
+   segment's alignment shifted by the centroid motion between the two segments. A segment whose
+   ICP fails is recorded with its reason and left out of the grid (counted, not hidden).
+2. Stamp frame. The principal axis of the accumulated aligned returns (PCA: eigenvector of the
+   largest eigenvalue of their covariance) is the stamp's x axis; the origin is their centroid.
+3. Grids (§4.2.2, eq. 5). For each level l = 0..L-1 an ``size_cells / 2**l`` square grid of
+   ``res0_m * 2**l`` cells (80x80 at 0.15 m, 40x40 at 0.3 m, 20x20 at 0.6 m: all 12 m wide),
+   filled by ``trackstamp.geometry.grid.occupancy_grid`` with each used segment as one scan and
+   its laser origin moved by the same alignment, thresholded at ``threshold``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from trackstamp.geometry.grid import occupancy_grid
+from trackstamp.geometry.icp import IcpResult, degeneracy, icp_2d
+from trackstamp.records import Pose2D, Stamp
+
+log = logging.getLogger(__name__)
+
+#: Second ICP stage: correspondence gate max(FINE_GATE_MIN_M, FINE_GATE_RMSE_FACTOR * rmse).
+FINE_GATE_MIN_M = 0.1
+FINE_GATE_RMSE_FACTOR = 3.0
+
+
+@dataclass(frozen=True)
+class StampResult:
+    """A built stamp with what went into it.
+
+    ``stamp`` is None when no segment could seed the reference (then ``reason`` says why).
+    Per input segment k: ``icp_results[k]`` (None for the reference segment and for segments
+    skipped before ICP), ``ref_T_odom[k]`` the alignment into the reference frame (None unless
+    used), ``used[k]`` whether it went into the grid, ``skipped[k]`` why not ("" if used).
+    ``aligned_ref[k]`` (N_k, 2) the segment's returns in the reference frame (empty if not
+    used). ``stamp_T_ref`` maps the reference frame onto the stamp (principal-axis) frame.
+    """
+
+    stamp: Stamp | None
+    track_id: int
+    segments_odom: tuple[np.ndarray, ...]
+    sensor_origins_odom: np.ndarray
+    icp_results: tuple[IcpResult | None, ...]
+    ref_T_odom: tuple[Pose2D | None, ...]
+    aligned_ref: tuple[np.ndarray, ...]
+    used: np.ndarray
+    skipped: tuple[str, ...]
+    reference_index: int
+    stamp_T_ref: Pose2D
+    principal_axis_ref: np.ndarray
+    centroid_ref_m: np.ndarray
+    reason: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.stamp is not None
+
+    @property
+    def n_used(self) -> int:
+        return int(self.used.sum())
+
+    @property
+    def n_failed(self) -> int:
+        return int(len(self.used) - self.used.sum())
+
+    def aligned_stamp_frame(self) -> list[np.ndarray]:
+        """The used segments' returns in the stamp frame, (N_k, 2) each."""
+        return [self.stamp_T_ref.apply(a) for a, u in zip(self.aligned_ref, self.used, strict=True)
+                if u]
+
+
+def _smoothed_centroids(segs: tuple[np.ndarray, ...], times: np.ndarray,
+                        min_points: int) -> np.ndarray:
+    """(K, 2) a smooth (quadratic in time) least-squares fit of the segments' centroids.
+
+    The motion prior for ICP. Raw centroids jump when a face of the object comes into or out
+    of view, exactly along the direction a single visible face leaves unconstrained; the fit
+    spreads those jumps over the track instead of feeding them to ICP as motion.
+    """
+    ok = np.array([s.shape[0] >= min_points for s in segs])
+    cents = np.array([s.mean(axis=0) if s.shape[0] else (np.nan, np.nan) for s in segs])
+    if ok.sum() < 3:
+        return np.where(np.isfinite(cents), cents, 0.0)
+    deg = 2 if ok.sum() >= 6 else 1
+    t = times - times[ok].mean()
+    scale = max(float(np.abs(t[ok]).max()), 1e-9)
+    v = np.vander(t / scale, deg + 1)
+    coef, *_ = np.linalg.lstsq(v[ok], cents[ok], rcond=None)
+    return v @ coef
+
+
+def _principal_frame(points_xy: np.ndarray) -> tuple[Pose2D, np.ndarray, np.ndarray]:
+    """(stamp_T_ref, unit major axis (2,), centroid (2,)) of an (N, 2) set."""
+    c = points_xy.mean(axis=0)
+    d = points_xy - c
+    cov = d.T @ d / max(points_xy.shape[0], 1)
+    w, v = np.linalg.eigh(cov)
+    axis = v[:, int(np.argmax(w))]
+    if axis[0] < 0 or (axis[0] == 0 and axis[1] < 0):  # a fixed sign, for reproducible pictures
+        axis = -axis
+    yaw = float(np.arctan2(axis[1], axis[0]))
+    ref_T_stamp = Pose2D(float(c[0]), float(c[1]), yaw)
+    return ref_T_stamp.inverse(), axis, c
+
+
+def build_stamp(
+    segments_odom: list[np.ndarray],
+    sensor_origins_odom: np.ndarray,
+    max_speed_mps: float,
+    track_id: int = -1,
+    *,
+    res0_m: float = 0.15,
+    n_levels: int = 3,
+    size_cells: int = 80,
+    threshold: float = 0.5,
+    p_occupied: float = 0.7,
+    p_free: float = 0.4,
+    icp_max_iterations: int = 50,
+    icp_max_correspondence_m: float = 0.5,
+    icp_tolerance: float = 1e-4,
+    min_points: int = 3,
+    stamps_s: np.ndarray | None = None,
+) -> StampResult:
+    """Build the stamp of one track from its segments in a fixed frame.
+
+    ``segments_odom[k]`` (N_k, 2) are the returns of the k-th segment of the track, in time
+    order, in a fixed frame (odom); ``sensor_origins_odom`` (K, 2) the laser position at each
+    segment's scan in the same frame. ``max_speed_mps`` is stored on the stamp (9th feature).
+    Raises ValueError for malformed input (count mismatch, bad shapes, non-finite values,
+    ``size_cells`` not divisible by ``2**(n_levels-1)``); a track with no usable segment gives a
+    result with ``stamp=None`` and a reason.
+    """
+    segs = tuple(np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in segments_odom)
+    origins = np.asarray(sensor_origins_odom, dtype=np.float64).reshape(-1, 2)
+    k_seg = len(segs)
+    if origins.shape[0] != k_seg:
+        raise ValueError(f"build_stamp: {k_seg} segments but {origins.shape[0]} sensor origins")
+    if size_cells % (2 ** (n_levels - 1)) != 0 or n_levels < 1:
+        raise ValueError(f"size_cells {size_cells} must be divisible by 2**(n_levels-1)")
+    if not np.all(np.isfinite(origins)) or not all(np.all(np.isfinite(s)) for s in segs):
+        raise ValueError("build_stamp: non-finite segment point or sensor origin")
+    times = (np.arange(k_seg, dtype=np.float64) if stamps_s is None
+             else np.asarray(stamps_s, dtype=np.float64).reshape(-1))
+    if times.shape != (k_seg,) or not np.all(np.isfinite(times)):
+        raise ValueError(f"build_stamp: stamps_s must be {k_seg} finite times")
+    if not np.isfinite(max_speed_mps) or max_speed_mps < 0:
+        raise ValueError(f"build_stamp: max_speed_mps must be finite and >= 0, got {max_speed_mps}")
+
+    icp_results: list[IcpResult | None] = [None] * k_seg
+    poses: list[Pose2D | None] = [None] * k_seg
+    aligned: list[np.ndarray] = [np.empty((0, 2))] * k_seg
+    skipped = ["not reached"] * k_seg
+    used = np.zeros(k_seg, dtype=bool)
+
+    # seed: the first segment with enough non-collinear returns
+    ref_idx = -1
+    for k, s in enumerate(segs):
+        if s.shape[0] < min_points:
+            skipped[k] = f"too few points ({s.shape[0]} < {min_points})"
+            continue
+        why = degeneracy(s)
+        if why:
+            skipped[k] = why
+            continue
+        ref_idx = k
+        break
+    empty = StampResult(None, track_id, segs, origins, tuple(icp_results), tuple(poses),
+                        tuple(aligned), used, tuple(skipped), ref_idx, Pose2D.identity(),
+                        np.array([1.0, 0.0]), np.zeros(2),
+                        reason=f"no segment with >= {min_points} non-collinear points")
+    if ref_idx < 0:
+        return empty
+
+    # the accumulated reference, thinned to one point per voxel: a bitmap of voxels around the
+    # reference segment (returns beyond it are outside any stamp level anyway)
+    voxel = res0_m / 3.0
+    half = int(np.ceil(size_cells * res0_m / voxel))
+    vox_origin = segs[ref_idx].mean(axis=0) - half * voxel
+    taken = np.zeros((2 * half, 2 * half), dtype=bool)
+
+    def add_to_reference(pts: np.ndarray) -> np.ndarray:
+        vij = np.floor((pts - vox_origin) / voxel).astype(np.int64)
+        inside = np.all((vij >= 0) & (vij < 2 * half), axis=1)
+        vij = vij[inside]
+        new = ~taken[vij[:, 0], vij[:, 1]]
+        taken[vij[new, 0], vij[new, 1]] = True
+        return pts[inside][new]
+
+    poses[ref_idx] = Pose2D.identity()
+    aligned[ref_idx] = segs[ref_idx]
+    used[ref_idx] = True
+    skipped[ref_idx] = ""
+    ref_pts = add_to_reference(segs[ref_idx])
+    prev_pose = poses[ref_idx]
+    motion = _smoothed_centroids(segs, times, min_points)
+    prev_centroid = motion[ref_idx]
+    for k in range(ref_idx + 1, k_seg):
+        s = segs[k]
+        if s.shape[0] < min_points:
+            skipped[k] = f"too few points ({s.shape[0]} < {min_points})"
+            continue
+        c = motion[k]
+        d = c - prev_centroid
+        init = prev_pose.compose(Pose2D(-float(d[0]), -float(d[1]), 0.0))
+        res = icp_2d(s, ref_pts, init, max_iterations=icp_max_iterations,
+                     max_correspondence_m=icp_max_correspondence_m, tolerance=icp_tolerance,
+                     min_inliers=min_points)
+        if res.converged:
+            fine_gate = max(FINE_GATE_MIN_M, FINE_GATE_RMSE_FACTOR * res.rmse_m)
+            if fine_gate < icp_max_correspondence_m:
+                fine = icp_2d(s, ref_pts, res.target_T_source, max_iterations=icp_max_iterations,
+                              max_correspondence_m=fine_gate, tolerance=icp_tolerance,
+                              min_inliers=min_points)
+                if fine.converged:
+                    res = fine
+        icp_results[k] = res
+        if not res.converged:
+            skipped[k] = f"icp: {res.reason}"
+            continue
+        pose = res.target_T_source
+        poses[k] = pose
+        a = pose.apply(s)
+        aligned[k] = a
+        used[k] = True
+        skipped[k] = ""
+        fresh = add_to_reference(a)
+        if fresh.shape[0]:
+            ref_pts = np.vstack([ref_pts, fresh])
+        prev_pose, prev_centroid = pose, c
+
+    all_pts = np.vstack([aligned[k] for k in range(k_seg) if used[k]])
+    stamp_T_ref, axis, centroid = _principal_frame(all_pts)
+    idx_used = np.flatnonzero(used)
+    hits = stamp_T_ref.apply(all_pts)
+    hit_scan = np.repeat(np.arange(idx_used.size), [aligned[k].shape[0] for k in idx_used])
+    pose_arr = np.array([poses[k].as_array() for k in idx_used])  # (U, 3) x, y, yaw
+    cy, sy = np.cos(pose_arr[:, 2]), np.sin(pose_arr[:, 2])
+    o = origins[idx_used]
+    origins_ref = np.column_stack([cy * o[:, 0] - sy * o[:, 1] + pose_arr[:, 0],
+                                   sy * o[:, 0] + cy * o[:, 1] + pose_arr[:, 1]])
+    origins_stamp = stamp_T_ref.apply(origins_ref)
+    levels, log_odds = [], []
+    for lvl in range(n_levels):
+        occ, lo = occupancy_grid(hits, hit_scan, origins_stamp, res0_m * 2**lvl,
+                                 size_cells // 2**lvl, p_occupied=p_occupied, p_free=p_free,
+                                 threshold=threshold)
+        levels.append(occ)
+        log_odds.append(lo)
+    stamp = Stamp(track_id, tuple(levels), tuple(log_odds), float(res0_m), float(max_speed_mps))
+    n_fail = k_seg - int(used.sum())
+    if n_fail:
+        log.debug("track %s: %d of %d segments left out of the stamp", track_id, n_fail, k_seg)
+    return StampResult(stamp, track_id, segs, origins, tuple(icp_results), tuple(poses),
+                       tuple(aligned), used, tuple(skipped), ref_idx, stamp_T_ref, axis, centroid)
