@@ -303,6 +303,34 @@ def evaluate(
     typer.echo(f"wrote {run_dir / 'metrics.json'}")
 
 
+@app.command()
+def design(
+    logs: Annotated[list[Path], typer.Argument(help="Annotated design logs.")],
+    groundtruth: Annotated[list[Path] | None, typer.Option("--groundtruth", help="Ground truth of each log, "
+                                                         "in the same order (default: inside each bag).")] = None,
+    out: Annotated[Path, typer.Option("--out", help="Profile JSON to write.")] = Path("profile.json"),
+    config: ConfigOpt = None,
+    bootstrap: ProfileOpt = None,
+) -> None:
+    """Learn the design profile (feature subset, prototypes, HMM matrix, fusion weights).
+
+    Example: trackstamp design design_log --out my_profile.json
+    """
+    from trackstamp.pipeline.design import design_profile
+
+    cfg = _config(config)
+    gts = list(groundtruth or [])
+    if not gts:
+        gts = [p / "groundtruth.parquet" for p in logs]
+    if len(gts) != len(logs):
+        raise fail(f"{len(logs)} logs but {len(gts)} --groundtruth files")
+    prof0 = _profile(bootstrap)
+    with input_errors(), progress_bar("learning the design profile") as update:
+        prof = design_profile(logs, gts, cfg, prof0, progress=update)
+        prof.to_json(out)
+    typer.echo(f"wrote {out}: subset {', '.join(prof.feature_subset)}")
+
+
 PAPER_FIGURES = {
     "unsupervised label accuracy": "92.81 % (design) / 96.22 % (in CV)",
     "sample accuracy (persistent), laser": "94.51 % (SVM, UL)",

@@ -140,7 +140,7 @@ class TrackerConfig(_Section):
     redetect_p_dynamic: float = Field(0.6, ge=0, le=1, description="segment mean P(dynamic) for Y = Redetected")
     max_missed_s: float = Field(1.0, gt=0)
     delete_p_persistent: float = Field(0.05, ge=0, le=1)
-    max_unpersistent_s: float = Field(3.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
+    max_unpersistent_s: float = Field(1.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
     duplicate_m: float = Field(0.5, ge=0, description="of two tracks this close with similar velocity, the younger is deleted")
     duplicate_speed_mps: float = Field(1.0, ge=0)
     random_state: int = 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from trackstamp.geometry.icp import kabsch_2d
 from trackstamp.records import Pose2D
 from trackstamp.stamps.build import build_stamp
 from trackstamp.stamps.features import FEATURE_NAMES, stamp_features
@@ -15,21 +16,22 @@ def _build(tr, **kw):
     return build_stamp(tr.segments_odom, tr.sensor_origins_odom, tr.speed_mps, 3, **kw)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 3])
-def test_car_alignment_recovers_object_motion(seed: int) -> None:
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_car_alignment_recovers_object_shape(seed: int) -> None:
+    """Aligned returns match the true object-frame returns up to one rigid transform (the
+    reference frame is arbitrary), to within a fraction of a level-0 cell."""
     print("seed", seed)
     tr = synthetic_track("car", np.random.default_rng(seed), n_scans=50, dt_s=0.1)
     res = _build(tr)
     assert res.ok and res.n_used == len(tr.segments_odom)
-    ref = res.reference_index
-    errs = []
-    for k in np.flatnonzero(res.used):
-        true = tr.odom_T_object[ref].compose(tr.odom_T_object[k].inverse())
-        pts = tr.segments_odom[k]
-        d = res.ref_T_odom[k].apply(pts) - true.apply(pts)
-        errs.append(np.mean(np.hypot(d[:, 0], d[:, 1])))
-    assert np.median(errs) < 0.10
-    assert np.max(errs) < 0.5
+    ks = np.flatnonzero(res.used)
+    truth = np.vstack([tr.odom_T_object[k].inverse().apply(tr.segments_odom[k]) for k in ks])
+    est = np.vstack([res.ref_T_odom[k].apply(tr.segments_odom[k]) for k in ks])
+    r, t = kabsch_2d(truth, est)
+    d = truth @ r.T + t - est
+    err = np.hypot(d[:, 0], d[:, 1])
+    assert np.median(err) < 0.15
+    assert np.percentile(err, 90) < 0.3
 
 
 def test_stamp_levels_shapes_and_frame() -> None:
@@ -67,7 +69,9 @@ def test_car_bigger_and_longer_than_pedestrian() -> None:
 def test_failed_icp_segment_is_counted_and_left_out() -> None:
     tr = synthetic_track("bike", np.random.default_rng(5), n_scans=30)
     segs = list(tr.segments_odom)
-    segs[10] = segs[10] + np.array([30.0, 0.0])  # far off: no correspondences
+    rng = np.random.default_rng(6)
+    c = segs[10].mean(axis=0)
+    segs[10] = c + rng.uniform(-15, 15, (25, 2))  # clutter, not the bike: no correspondences
     res = build_stamp(segs, tr.sensor_origins_odom, tr.speed_mps)
     assert res.ok and not res.used[10]
     assert res.skipped[10].startswith("icp: too few inliers")

@@ -19,6 +19,7 @@ from trackstamp.records import Calibration, Frame, Pose2D, TrackObservation
 from trackstamp.tracking.tracker import TrackSummary
 
 log = logging.getLogger(__name__)
+_STAMP_EPS_S = 1e-6
 
 
 @dataclass
@@ -132,12 +133,12 @@ class FrontEnd:
         if self.uses_camera:
             if frame.image is None:
                 return []
-        elif t - self._last_laser_sample_s < self.laser_sample_interval_s:
+        elif t - self._last_laser_sample_s < self.laser_sample_interval_s - _STAMP_EPS_S:
             return []
         else:
             self._last_laser_sample_s = t
         chosen = [o for o in observations
-                  if t - self._last_sample_s.get(o.track_id, -np.inf) >= self.sample_min_interval_s]
+                  if t - self._last_sample_s.get(o.track_id, -np.inf) >= self.sample_min_interval_s - _STAMP_EPS_S]
         if not chosen:
             return []
         image_rgb = None

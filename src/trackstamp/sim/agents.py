@@ -294,20 +294,13 @@ class Traffic:
         n_st = 0
         for i in ids:
             r = self.routes[i]
-            p = r.points_m
-            d = np.diff(p, axis=0)
-            seg_h = np.arctan2(d[:, 1], d[:, 0])
-            vh = np.empty(len(p))
-            vh[0], vh[-1] = seg_h[0], seg_h[-1]
-            if len(p) > 2:
-                vh[1:-1] = np.arctan2(np.sin(seg_h[:-1]) + np.sin(seg_h[1:]), np.cos(seg_h[:-1]) + np.cos(seg_h[1:]))
-            pts.append(p)
+            pts.append(r.points_m)
             ss.append(r.s_m + off)
-            hs.append(vh)
+            hs.append(r.heading_rad)
             vm.append(r.vmax_mps)
             offs.append(off)
             starts.append(n_pts)
-            n_pts += len(p)
+            n_pts += len(r.points_m)
             ends.append(n_pts)
             st_s.append(r.stop_s_m + off)
             st_node.append(r.stop_node)
@@ -330,12 +323,13 @@ class Traffic:
         self._st_end = np.array(st_end)
         self._dirty = False
 
-    def _lookup(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _lookup(self, s: np.ndarray, sel: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Vertex index (into the concatenated arrays) and fraction for arc lengths ``s`` of the
-        active agents (in ``self._ids`` order)."""
-        g = self._off + np.clip(s, 0.0, self._len)
+        active agents (in ``self._ids`` order, or the subset ``sel`` of them)."""
+        sel = slice(None) if sel is None else sel
+        g = self._off[sel] + np.clip(s, 0.0, self._len[sel])
         idx = np.searchsorted(self._S, g, side="right") - 1
-        idx = np.clip(idx, self._start, self._end - 2)
+        idx = np.clip(idx, self._start[sel], self._end[sel] - 2)
         seg = self._S[idx + 1] - self._S[idx]
         frac = np.clip((g - self._S[idx]) / np.where(seg > 0, seg, 1.0), 0.0, 1.0)
         return idx, frac
@@ -413,8 +407,8 @@ class Traffic:
                     if ge < g_lead[e]:
                         g_lead[e], v_lead[e] = ge, 0.0
             # IDM
-            idx_a, _ = self._lookup(s[veh] + np.maximum(6.0, vv * vv / 3.0))
-            idx_c, _ = self._lookup(s[veh])
+            idx_a, _ = self._lookup(s[veh] + np.maximum(6.0, vv * vv / 3.0), veh)
+            idx_c, _ = self._lookup(s[veh], veh)
             vmax = np.minimum(self._V[idx_a], self._V[idx_c + 1])
             v0 = np.minimum(f["v0"][ids[veh]], vmax)
             a, b = f["amax"][ids[veh]], f["bcomf"][ids[veh]]
@@ -543,6 +537,8 @@ class AgentShapes:
     circ_c_m: np.ndarray
     circ_r_m: np.ndarray
     circ_owner: np.ndarray
+    seg_row: np.ndarray
+    circ_row: np.ndarray
 
 
 def agent_shapes(snap: Snapshot, traffic_fields: dict[str, np.ndarray], keep: np.ndarray) -> AgentShapes:
@@ -550,12 +546,13 @@ def agent_shapes(snap: Snapshot, traffic_fields: dict[str, np.ndarray], keep: np
     cars as chamfered rectangles; bikes as a thin frame box plus the rider's two legs
     (pedalling); pedestrians as two legs with a gait (or one blob)."""
     f = traffic_fields
+    rows = np.flatnonzero(keep)
     ids = snap.ids[keep]
     kind = snap.kind[keep]
     x, y, h, s, v = snap.x_m[keep], snap.y_m[keep], snap.yaw_rad[keep], snap.s_m[keep], snap.v_mps[keep]
     L, W = f["length"][ids], f["width"][ids]
     c, sn = np.cos(h), np.sin(h)
-    seg0, seg1, sego, cc, cr, co = [], [], [], [], [], []
+    seg0, seg1, sego, cc, cr, co, segr, circr = [], [], [], [], [], [], [], []
 
     m = kind == CAR
     if m.any():
@@ -563,6 +560,7 @@ def agent_shapes(snap: Snapshot, traffic_fields: dict[str, np.ndarray], keep: np
         seg0.append(o.reshape(-1, 2))
         seg1.append(np.roll(o, -1, axis=1).reshape(-1, 2))
         sego.append(np.repeat(ids[m], 8))
+        segr.append(np.repeat(rows[m], 8))
 
     m = kind == BIKE
     if m.any():
@@ -577,6 +575,7 @@ def agent_shapes(snap: Snapshot, traffic_fields: dict[str, np.ndarray], keep: np
         seg0.append(o.reshape(-1, 2))
         seg1.append(np.roll(o, -1, axis=1).reshape(-1, 2))
         sego.append(np.repeat(ids[m], 4))
+        segr.append(np.repeat(rows[m], 4))
         ph = f["phase0"][ids[m]] + 2 * np.pi * s[m] / CRANK_DEV_M
         amp = np.where(f["sub"][ids[m]] == 0, 0.15, 0.0)
         lxs = np.stack([0.05 + amp * np.sin(ph), 0.05 - amp * np.sin(ph)], axis=1) - np.where(
@@ -585,6 +584,7 @@ def agent_shapes(snap: Snapshot, traffic_fields: dict[str, np.ndarray], keep: np
         cc.append(np.stack([x[m][:, None] + cm * lxs - sm * lys, y[m][:, None] + sm * lxs + cm * lys], axis=2).reshape(-1, 2))
         cr.append(np.full(2 * int(m.sum()), 0.065))
         co.append(np.repeat(ids[m], 2))
+        circr.append(np.repeat(rows[m], 2))
 
     m = (kind == PED) & (f["sub"][ids] == 0)
     if m.any():
@@ -597,14 +597,17 @@ def agent_shapes(snap: Snapshot, traffic_fields: dict[str, np.ndarray], keep: np
         cc.append(np.stack([x[m][:, None] + cm * lxs - sm * lys, y[m][:, None] + sm * lxs + cm * lys], axis=2).reshape(-1, 2))
         cr.append(np.repeat(f["leg_r"][ids[m]], 2))
         co.append(np.repeat(ids[m], 2))
+        circr.append(np.repeat(rows[m], 2))
     m = (kind == PED) & (f["sub"][ids] == 1)
     if m.any():
         cc.append(np.column_stack([x[m], y[m]]))
         cr.append(f["leg_r"][ids[m]])
         co.append(ids[m])
+        circr.append(rows[m])
 
     def cat(parts, shape):
         return np.concatenate(parts) if parts else np.zeros(shape)
 
     return AgentShapes(cat(seg0, (0, 2)), cat(seg1, (0, 2)), cat(sego, (0,)).astype(np.int64),
-                       cat(cc, (0, 2)), cat(cr, (0,)), cat(co, (0,)).astype(np.int64))
+                       cat(cc, (0, 2)), cat(cr, (0,)), cat(co, (0,)).astype(np.int64),
+                       cat(segr, (0,)).astype(np.int64), cat(circr, (0,)).astype(np.int64))

@@ -70,6 +70,18 @@ def cast_rays(spec: LaserSpec, seg_p0: np.ndarray, seg_p1: np.ndarray, seg_id: n
     Returns ``ranges_m`` (n_beams,) with +inf where nothing lies within ``max_range_m``, and
     ``hit_id`` (n_beams,) the id of the primitive hit (NO_HIT for none).
     """
+    r, h = cast_rays_batch(spec, 1, seg_p0, seg_p1, seg_id, np.zeros(len(seg_p0), dtype=np.int64),
+                           circ_c, circ_r, circ_id, np.zeros(len(circ_c), dtype=np.int64))
+    return r[0], h[0]
+
+
+def cast_rays_batch(spec: LaserSpec, n_scans: int, seg_p0: np.ndarray, seg_p1: np.ndarray,
+                    seg_id: np.ndarray, seg_scan: np.ndarray, circ_c: np.ndarray, circ_r: np.ndarray,
+                    circ_id: np.ndarray, circ_scan: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``cast_rays`` for ``n_scans`` scans at once: every primitive carries the index of the
+    scan it belongs to (``seg_scan``, ``circ_scan``) and is given in that scan's laser frame.
+    Returns (n_scans, n_beams) ranges and hit ids."""
+    n = spec.n_beams
     ca = np.cos(spec.angles_rad)
     sa = np.sin(spec.angles_rad)
     beams_all, t_all, id_all = [], [], []
@@ -91,8 +103,8 @@ def cast_rays(spec: LaserSpec, seg_p0: np.ndarray, seg_p1: np.ndarray, seg_id: n
         den = np.where(good, den, 1.0)
         t = (p0[:, 0] * e[:, 1] - p0[:, 1] * e[:, 0]) / den
         s = (uy * p0[:, 0] - ux * p0[:, 1]) / den
-        good &= (t > 0) & (s >= -1e-9) & (s <= 1 + 1e-9)
-        beams_all.append(beam[good])
+        good &= (t > 0) & (s >= -1e-9) & (s <= 1 + 1e-9) & (t <= spec.max_range_m)
+        beams_all.append(beam[good] + n * seg_scan[prim[good]])
         t_all.append(t[good])
         id_all.append(seg_id[prim[good]])
     if len(circ_c):
@@ -110,61 +122,62 @@ def cast_rays(spec: LaserSpec, seg_p0: np.ndarray, seg_p1: np.ndarray, seg_id: n
         disc = circ_r[prim] ** 2 - cross ** 2
         good = disc >= 0
         t = proj - np.sqrt(np.maximum(disc, 0.0))
-        good &= t > 0
-        beams_all.append(beam[good])
+        good &= (t > 0) & (t <= spec.max_range_m)
+        beams_all.append(beam[good] + n * circ_scan[prim[good]])
         t_all.append(t[good])
         id_all.append(circ_id[prim[good]])
-    ranges = np.full(spec.n_beams, np.inf)
-    hit = np.full(spec.n_beams, NO_HIT, dtype=np.int64)
-    if not beams_all:
-        return ranges, hit
-    beam = np.concatenate(beams_all)
-    t = np.concatenate(t_all)
-    ids = np.concatenate(id_all)
-    keep = t <= spec.max_range_m
-    beam, t, ids = beam[keep], t[keep], ids[keep]
-    if len(beam) == 0:
-        return ranges, hit
-    order = np.lexsort((t, beam))
-    b = beam[order]
-    first = np.r_[True, b[1:] != b[:-1]]
-    sel = order[first]
-    ranges[beam[sel]] = t[sel]
-    hit[beam[sel]] = ids[sel]
-    return ranges, hit
+    ranges = np.full(n_scans * n, np.inf)
+    hit = np.full(n_scans * n, NO_HIT, dtype=np.int64)
+    if beams_all:
+        key = np.concatenate(beams_all)
+        t = np.concatenate(t_all)
+        ids = np.concatenate(id_all)
+        if len(key):
+            order = np.lexsort((t, key))
+            k = key[order]
+            first = np.r_[True, k[1:] != k[:-1]]
+            sel = order[first]
+            ranges[key[sel]] = t[sel]
+            hit[key[sel]] = ids[sel]
+    return ranges.reshape(n_scans, n), hit.reshape(n_scans, n)
 
 
 def apply_sensor_model(ranges_m: np.ndarray, hit_id: np.ndarray, spec: LaserSpec,
                        rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Measured ranges from exact ones: mixed pixels, Gaussian noise, quantisation, dropouts.
+    """Measured ranges from exact ones ((n,) or (B, n) arrays): mixed pixels, Gaussian noise,
+    quantisation, dropouts.
 
     Mixed pixels: where neighbouring beams hit different objects more than 0.3 m apart, the
     beam on the far side of the edge returns, with probability ``mixed_pixel_prob``, a range
     between the two (its footprint straddles the edge); its id becomes MIXED. Dropouts grow
     with range (weak returns): p = dropout_prob * (1 + 4 (r / max_range)^2).
-    Returns (measured ranges, ids).
+    Returns (measured ranges, ids) of the input's shape.
     """
-    r = ranges_m.copy()
-    ids = hit_id.copy()
-    n = len(r)
+    shape = ranges_m.shape
+    r = np.atleast_2d(ranges_m).copy()
+    ids = np.atleast_2d(hit_id).copy()
+    hid = np.atleast_2d(hit_id)
+    b, n = r.shape
     if spec.mixed_pixel_prob > 0 and n > 1:
-        a, b = r[:-1], r[1:]
-        both = np.isfinite(a) & np.isfinite(b) & (hit_id[:-1] != hit_id[1:]) & (np.abs(a - b) > 0.3)
-        edge = np.flatnonzero(both & (rng.random(n - 1) < spec.mixed_pixel_prob))
+        a, c = r[:, :-1], r[:, 1:]
+        fin = np.isfinite(a) & np.isfinite(c)
+        jump = np.abs(np.subtract(a, c, out=np.zeros_like(a), where=fin)) > 0.3
+        both = fin & (hid[:, :-1] != hid[:, 1:]) & jump
+        row, edge = np.nonzero(both & (rng.random((b, n - 1)) < spec.mixed_pixel_prob))
         if len(edge):
-            far = np.where(a[edge] > b[edge], edge, edge + 1)
-            near = np.where(a[edge] > b[edge], edge + 1, edge)
+            far = np.where(a[row, edge] > c[row, edge], edge, edge + 1)
+            near = np.where(a[row, edge] > c[row, edge], edge + 1, edge)
             w = rng.uniform(0.15, 0.85, len(edge))
-            r[far] = r[near] + w * (r[far] - r[near])
-            ids[far] = MIXED
+            r[row, far] = r[row, near] + w * (r[row, far] - r[row, near])
+            ids[row, far] = MIXED
     finite = np.isfinite(r)
-    noise = rng.normal(0.0, spec.range_sigma_m, n)
+    noise = rng.normal(0.0, spec.range_sigma_m, r.shape)
     r = np.where(finite, r + noise, r)
     if spec.range_quantum_m > 0:
         r = np.where(finite, np.round(r / spec.range_quantum_m) * spec.range_quantum_m, r)
     p_drop = spec.dropout_prob * (1 + 4 * (np.where(finite, r, 0.0) / spec.max_range_m) ** 2)
-    drop = finite & (rng.random(n) < p_drop)
-    out = (r > spec.max_range_m) | (r < spec.min_range_m)
+    drop = finite & (rng.random(r.shape) < p_drop)
+    out = finite & ((r > spec.max_range_m) | (r < spec.min_range_m))
     r = np.where(drop | out, np.inf, r)
     ids = np.where(drop | out, NO_HIT, ids)
-    return r, ids
+    return r.reshape(shape), ids.reshape(shape)

@@ -36,13 +36,22 @@ class Route:
     stop_node: np.ndarray
     stop_axis: np.ndarray
     s_m: np.ndarray = field(init=False)
+    heading_rad: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         d = np.linalg.norm(np.diff(self.points_m, axis=0), axis=1)
         keep = np.r_[True, d > 1e-6]
         self.points_m = self.points_m[keep]
         self.vmax_mps = self.vmax_mps[keep]
-        self.s_m = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(self.points_m, axis=0), axis=1))]
+        seg = np.diff(self.points_m, axis=0)
+        self.s_m = np.r_[0.0, np.cumsum(np.linalg.norm(seg, axis=1))]
+        # heading at the vertices: mean direction of the two segments meeting there
+        seg_h = np.arctan2(seg[:, 1], seg[:, 0])
+        vh = np.empty(len(self.points_m))
+        vh[0], vh[-1] = seg_h[0], seg_h[-1]
+        if len(vh) > 2:
+            vh[1:-1] = np.arctan2(np.sin(seg_h[:-1]) + np.sin(seg_h[1:]), np.cos(seg_h[:-1]) + np.cos(seg_h[1:]))
+        self.heading_rad = vh
 
     @property
     def length_m(self) -> float:

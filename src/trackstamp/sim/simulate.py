@@ -23,7 +23,7 @@ from trackstamp.errors import InputError
 from trackstamp.records import Pose2D
 from trackstamp.sim import ego as ego_mod
 from trackstamp.sim.agents import BIKE, CAR, EGO, LABEL_OF_KIND, PED, Population, Snapshot, Traffic, agent_shapes, interpolate
-from trackstamp.sim.laser import LaserSpec, apply_sensor_model, cast_rays
+from trackstamp.sim.laser import LaserSpec, apply_sensor_model, cast_rays_batch
 from trackstamp.sim.scene import Scene, make_scene
 from trackstamp.sim.writer import BagWriter
 
@@ -118,42 +118,69 @@ def to_local(pose: Pose2D, xy: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ScanResult:
+    """Scans of one batch: measured ``ranges_m`` (B, n) and ids of what each beam hit
+    (agent id, STATIC_ID0 + primitive, laser.MIXED or laser.NO_HIT); the exact ranges too."""
+
     ranges_m: np.ndarray
     hit_id: np.ndarray
     exact_m: np.ndarray
     exact_id: np.ndarray
 
 
-def make_scan(world: World, snap: Snapshot, base: Pose2D) -> ScanResult:
-    """One laser scan at the snapshot's instant, laser mounted at ``ego.LASER_X_M``."""
+def _to_local_rows(xy: np.ndarray, px: np.ndarray, py: np.ndarray, pyaw: np.ndarray) -> np.ndarray:
+    c, s = np.cos(pyaw), np.sin(pyaw)
+    dx, dy = xy[:, 0] - px, xy[:, 1] - py
+    return np.column_stack([c * dx + s * dy, -s * dx + c * dy])
+
+
+def make_scans(world: World, snaps: list[Snapshot], bases: list[Pose2D]) -> ScanResult:
+    """Laser scans at the snapshots' instants (one per snapshot), cast in one batch."""
     sc, spec = world.scene, world.spec
-    laser = base.compose(Pose2D(ego_mod.LASER_X_M, 0.0, 0.0))
-    lxy = np.array([laser.x_m, laser.y_m])
-    si, ci = sc.laser_primitives_near(lxy, spec.max_range_m)
-    s0 = to_local(laser, sc.seg_p0_m[si])
-    s1 = to_local(laser, sc.seg_p1_m[si])
-    sid = si + STATIC_ID0
+    nb = len(snaps)
+    lasers = [b.compose(Pose2D(ego_mod.LASER_X_M, 0.0, 0.0)) for b in bases]
+    lx = np.array([p.x_m for p in lasers])
+    ly = np.array([p.y_m for p in lasers])
+    lyaw = np.array([p.yaw_rad for p in lasers])
+    si_l, ci_l = zip(*[sc.laser_primitives_near(np.array([lx[b], ly[b]]), spec.max_range_m) for b in range(nb)],
+                     strict=True)
+    s_scan = np.repeat(np.arange(nb), [len(x) for x in si_l])
+    c_scan = np.repeat(np.arange(nb), [len(x) for x in ci_l])
+    si = np.concatenate(si_l)
+    ci = np.concatenate(ci_l)
     cc = sc.circ_c_m[ci]
     cr = sc.circ_r_m[ci]
     cid = ci + STATIC_ID0 + len(sc.seg_p0_m)
     jit = sc.circ_jitter[ci]
     if jit.any():  # leaves move: vegetation returns jitter from scan to scan
-        nj = int(jit.sum())
         cc = cc.copy()
-        cc[jit] += world.veg_rng.normal(0.0, world.cfg.vegetation_jitter_m, (nj, 2))
+        cc[jit] += world.veg_rng.normal(0.0, world.cfg.vegetation_jitter_m, (int(jit.sum()), 2))
         keep = ~jit | (world.veg_rng.random(len(ci)) > 0.25)
-        cc, cr, cid = cc[keep], cr[keep], cid[keep]
-    cc = to_local(laser, cc)
-    d = np.hypot(snap.x_m - lxy[0], snap.y_m - lxy[1])
-    near = (snap.kind != EGO) & (d < spec.max_range_m + 13.0)
-    ash = agent_shapes(snap, world.traffic.f, near)
-    seg0 = np.vstack([s0, to_local(laser, ash.seg_p0_m)])
-    seg1 = np.vstack([s1, to_local(laser, ash.seg_p1_m)])
-    segid = np.concatenate([sid, ash.seg_owner])
-    circ = np.vstack([cc, to_local(laser, ash.circ_c_m)])
+        cc, cr, cid, c_scan = cc[keep], cr[keep], cid[keep], c_scan[keep]
+    # agents of every scan in one merged snapshot
+    n_rows = [len(sn.ids) for sn in snaps]
+    row_scan = np.repeat(np.arange(nb), n_rows)
+    merged = Snapshot(0.0, np.concatenate([sn.ids for sn in snaps]), np.concatenate([sn.kind for sn in snaps]),
+                      np.concatenate([sn.x_m for sn in snaps]), np.concatenate([sn.y_m for sn in snaps]),
+                      np.concatenate([sn.yaw_rad for sn in snaps]), np.concatenate([sn.v_mps for sn in snaps]),
+                      np.concatenate([sn.s_m for sn in snaps]))
+    d = np.hypot(merged.x_m - lx[row_scan], merged.y_m - ly[row_scan])
+    near = (merged.kind != EGO) & (d < spec.max_range_m + 13.0)
+    ash = agent_shapes(merged, world.traffic.f, near)
+    a_s_scan = row_scan[ash.seg_row]
+    a_c_scan = row_scan[ash.circ_row]
+    seg_scan = np.concatenate([s_scan, a_s_scan])
+    seg0w = np.vstack([sc.seg_p0_m[si], ash.seg_p0_m])
+    seg1w = np.vstack([sc.seg_p1_m[si], ash.seg_p1_m])
+    circ_scan = np.concatenate([c_scan, a_c_scan])
+    circw = np.vstack([cc, ash.circ_c_m])
+    px, py, pyaw = lx[seg_scan], ly[seg_scan], lyaw[seg_scan]
+    seg0 = _to_local_rows(seg0w, px, py, pyaw)
+    seg1 = _to_local_rows(seg1w, px, py, pyaw)
+    circ = _to_local_rows(circw, lx[circ_scan], ly[circ_scan], lyaw[circ_scan])
+    segid = np.concatenate([si + STATIC_ID0, ash.seg_owner])
     circr = np.concatenate([cr, ash.circ_r_m])
     circid = np.concatenate([cid, ash.circ_owner])
-    exact, eid = cast_rays(spec, seg0, seg1, segid, circ, circr, circid)
+    exact, eid = cast_rays_batch(spec, nb, seg0, seg1, segid, seg_scan, circ, circr, circid, circ_scan)
     meas, mid = apply_sensor_model(exact, eid, spec, world.laser_rng)
     return ScanResult(meas, mid, exact, eid)
 
@@ -226,32 +253,41 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
     img_ns = T0_NS + 20_000_000 + cam_period_ns * np.arange(max(n_images, 0), dtype=np.int64)
     events = [(int(t), 0, k) for k, t in enumerate(scan_ns)] + [(int(t), 1, j) for j, t in enumerate(img_ns)]
     events.sort()
-    preview_t_ns = T0_NS + int(min(duration_s, 0.5 * duration_s) * 1e9)
+    preview_t_ns = T0_NS + int(0.5 * duration_s * 1e9)
     preview_done = preview is None
 
     gt_parts: list[dict[str, np.ndarray]] = []
     gt_t: list[np.ndarray] = []
     seen: dict[int, int] = {}
     prev = traffic.snapshot()
-    cur_snap = prev
     last_base: Pose2D | None = None
     last_t = 0.0
     next_progress = 0.0
     ev = 0
+    window_steps = 5
     with BagWriter(bag_dir, camera=renderer is not None) as bag:
         bag.write_tf_static(T0_NS, b_T_l, b_T_c if renderer else None)
         while ev < len(events):
-            traffic.step()
-            cur_snap = traffic.snapshot()
-            t_hi = cur_snap.t_s
-            while ev < len(events) and (events[ev][0] - T0_NS) * 1e-9 < t_hi - 1e-12:
-                t_ns, typ, idx = events[ev]
-                ev += 1
+            # advance the traffic by a window, collecting the events inside it
+            batch: list[tuple[int, int, int, Snapshot, Pose2D]] = []
+            for _ in range(window_steps):
+                traffic.step()
+                cur = traffic.snapshot()
+                while ev < len(events) and (events[ev][0] - T0_NS) * 1e-9 < cur.t_s - 1e-12:
+                    t_ns, typ, idx = events[ev]
+                    ev += 1
+                    snap = interpolate(prev, cur, (t_ns - T0_NS) * 1e-9)
+                    batch.append((t_ns, typ, idx, snap, ego_base_pose(snap, traffic)))
+                prev = cur
+                if ev >= len(events):
+                    break
+            scan_items = [b for b in batch if b[1] == 0]
+            scans = make_scans(world, [b[3] for b in scan_items], [b[4] for b in scan_items]) if scan_items else None
+            k_scan = 0
+            for t_ns, typ, _idx, snap, base in batch:
                 t = (t_ns - T0_NS) * 1e-9
-                snap = interpolate(prev, cur_snap, t)
-                base = ego_base_pose(snap, traffic)
                 if typ == 0:
-                    scan = make_scan(world, snap, base)
+                    ranges = scans.ranges_m[k_scan]
                     if last_base is None:
                         v_true, w_true, dt = 0.0, 0.0, 0.0
                     else:
@@ -263,18 +299,19 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
                     last_base, last_t = base, t
                     bag.write_odom(t_ns, pose, vm, wm, tuple(odom.var), (cfg.odom_speed_noise_mps ** 2,
                                                                        cfg.odom_yaw_rate_noise_radps ** 2))
-                    bag.write_scan(t_ns, scan.ranges_m, spec.angle_min_rad, spec.angle_increment_rad,
+                    bag.write_scan(t_ns, ranges, spec.angle_min_rad, spec.angle_increment_rad,
                                    1.0 / spec.rate_hz, spec.min_range_m, spec.max_range_m)
                     rows = groundtruth_rows(world, snap, base)
                     gt_parts.append(rows)
                     gt_t.append(np.full(len(rows["object_id"]), _stamp_s(t_ns)))
                     for oid, kd in zip(rows["object_id"].tolist(), rows["kind"].tolist(), strict=True):
                         seen.setdefault(oid, kd)
-                    if not preview_done and t_ns >= preview_t_ns:
+                    if preview is not None and not preview_done and t_ns >= preview_t_ns:
                         from trackstamp.sim.preview import write_preview
 
-                        write_preview(preview, world, snap, base, scan, rows, renderer, b_T_l, b_T_c)
+                        write_preview(preview, world, snap, base, scans, k_scan, rows, renderer)
                         preview_done = True
+                    k_scan += 1
                 else:
                     jpeg = renderer.render_jpeg(snap, base, t)
                     bag.write_image(t_ns, jpeg)
@@ -282,12 +319,7 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
                 if progress is not None and t >= next_progress * duration_s:
                     progress(min(1.0, t / duration_s))
                     next_progress += 0.01
-            prev = cur_snap
         counts = dict(bag.counts)
-    if not preview_done:
-        from trackstamp.sim.preview import write_preview
-
-        write_preview(preview, world, snap, base, scan, rows, renderer, b_T_l, b_T_c)
     df = _groundtruth_frame(gt_parts, gt_t)
     _write_groundtruth(df, bag_dir / "groundtruth.parquet")
     if progress is not None:

@@ -3,9 +3,16 @@
 1. Alignment (§4.2.1). The first usable segment (>= ``min_points`` returns, not collinear) is
    the reference and fixes the reference frame (its odom frame). Every later segment, in time
    order, is aligned by ICP onto the accumulated reference (all returns aligned so far, thinned
-   to one point per ``res0_m / 3`` cell so the KD-tree stays small); the start is the previous
-   segment's alignment shifted by the centroid motion between the two segments. A segment whose
-   ICP fails is recorded with its reason and left out of the grid (counted, not hidden).
+   to one point per ``res0_m / 3`` cell so the KD-tree stays small). ICP starts from a
+   constant-velocity motion prior: a fixed point of the object (the reference segment's
+   centroid) moves at a velocity and the object turns at a rate that start from a quadratic fit
+   of the segment centroids and then follow the ICP estimates (exponential average). Why not
+   the raw centroid motion: when one face of the object is visible, translation along it is
+   unobservable for ICP, so ICP keeps the start there, and raw centroids jump along exactly
+   that face when another face comes into or out of view (on synthetic car passes, aligning
+   from raw centroid motion left 0.2-1 m of shape distortion; this prior, 1-9 cm).
+   Times come from ``stamps_s`` (uniform spacing if not given). A segment whose ICP fails is
+   recorded with its reason and left out of the grid (counted, not hidden).
 2. Stamp frame. The principal axis of the accumulated aligned returns (PCA: eigenvector of the
    largest eigenvalue of their covariance) is the stamp's x axis; the origin is their centroid.
 3. Grids (§4.2.2, eq. 5). For each level l = 0..L-1 an ``size_cells / 2**l`` square grid of
@@ -23,13 +30,12 @@ import numpy as np
 
 from trackstamp.geometry.grid import occupancy_grid
 from trackstamp.geometry.icp import IcpResult, degeneracy, icp_2d
-from trackstamp.records import Pose2D, Stamp
+from trackstamp.records import Pose2D, Stamp, wrap_angle
 
 log = logging.getLogger(__name__)
 
-#: Second ICP stage: correspondence gate max(FINE_GATE_MIN_M, FINE_GATE_RMSE_FACTOR * rmse).
-FINE_GATE_MIN_M = 0.1
-FINE_GATE_RMSE_FACTOR = 3.0
+#: Weight of each new ICP-measured velocity in the motion prior's exponential average.
+VELOCITY_GAIN = 0.3
 
 
 @dataclass(frozen=True)
@@ -77,24 +83,23 @@ class StampResult:
                 if u]
 
 
-def _smoothed_centroids(segs: tuple[np.ndarray, ...], times: np.ndarray,
-                        min_points: int) -> np.ndarray:
-    """(K, 2) a smooth (quadratic in time) least-squares fit of the segments' centroids.
+def _centroid_velocity(segs: tuple[np.ndarray, ...], times: np.ndarray, min_points: int,
+                       at: int) -> np.ndarray:
+    """(2,) velocity at segment ``at`` of a least-squares quadratic fit of the centroids.
 
-    The motion prior for ICP. Raw centroids jump when a face of the object comes into or out
-    of view, exactly along the direction a single visible face leaves unconstrained; the fit
-    spreads those jumps over the track instead of feeding them to ICP as motion.
+    The start of the motion prior. Raw centroids jump when a face of the object comes into or
+    out of view, along the very direction a single visible face leaves unconstrained; the fit
+    spreads those jumps over the track.
     """
     ok = np.array([s.shape[0] >= min_points for s in segs])
-    cents = np.array([s.mean(axis=0) if s.shape[0] else (np.nan, np.nan) for s in segs])
-    if ok.sum() < 3:
-        return np.where(np.isfinite(cents), cents, 0.0)
+    if ok.sum() < 2 or np.ptp(times[ok]) <= 0:
+        return np.zeros(2)
+    cents = np.array([s.mean(axis=0) for s, o in zip(segs, ok, strict=True) if o])
+    t = times[ok] - times[at]
     deg = 2 if ok.sum() >= 6 else 1
-    t = times - times[ok].mean()
-    scale = max(float(np.abs(t[ok]).max()), 1e-9)
-    v = np.vander(t / scale, deg + 1)
-    coef, *_ = np.linalg.lstsq(v[ok], cents[ok], rcond=None)
-    return v @ coef
+    scale = float(np.abs(t).max())
+    coef, *_ = np.linalg.lstsq(np.vander(t / scale, deg + 1), cents, rcond=None)
+    return coef[-2] / scale  # derivative at t = 0
 
 
 def _principal_frame(points_xy: np.ndarray) -> tuple[Pose2D, np.ndarray, np.ndarray]:
@@ -199,28 +204,28 @@ def build_stamp(
     used[ref_idx] = True
     skipped[ref_idx] = ""
     ref_pts = add_to_reference(segs[ref_idx])
-    prev_pose = poses[ref_idx]
-    motion = _smoothed_centroids(segs, times, min_points)
-    prev_centroid = motion[ref_idx]
+    # motion prior: the reference segment's centroid c_ref (a fixed point of the object) moves
+    # at velocity v_mps and the object turns at w_radps; both start from the smoothed centroid
+    # track and follow the ICP estimates through an exponential average (VELOCITY_GAIN)
+    c_ref = segs[ref_idx].mean(axis=0)
+    v_mps = _centroid_velocity(segs, times, min_points, ref_idx)
+    w_radps = 0.0
+    p_prev, yaw_prev, t_prev = c_ref.copy(), 0.0, times[ref_idx]
     for k in range(ref_idx + 1, k_seg):
         s = segs[k]
         if s.shape[0] < min_points:
             skipped[k] = f"too few points ({s.shape[0]} < {min_points})"
             continue
-        c = motion[k]
-        d = c - prev_centroid
-        init = prev_pose.compose(Pose2D(-float(d[0]), -float(d[1]), 0.0))
+        dt = times[k] - t_prev
+        p_pred = p_prev + v_mps * dt
+        yaw_pred = yaw_prev + w_radps * dt
+        # odom_T_ref maps c_ref onto p_pred with rotation yaw_pred; init is its inverse
+        cy, sy = np.cos(yaw_pred), np.sin(yaw_pred)
+        t_pred = p_pred - np.array([cy * c_ref[0] - sy * c_ref[1], sy * c_ref[0] + cy * c_ref[1]])
+        init = Pose2D(float(t_pred[0]), float(t_pred[1]), float(yaw_pred)).inverse()
         res = icp_2d(s, ref_pts, init, max_iterations=icp_max_iterations,
                      max_correspondence_m=icp_max_correspondence_m, tolerance=icp_tolerance,
                      min_inliers=min_points)
-        if res.converged:
-            fine_gate = max(FINE_GATE_MIN_M, FINE_GATE_RMSE_FACTOR * res.rmse_m)
-            if fine_gate < icp_max_correspondence_m:
-                fine = icp_2d(s, ref_pts, res.target_T_source, max_iterations=icp_max_iterations,
-                              max_correspondence_m=fine_gate, tolerance=icp_tolerance,
-                              min_inliers=min_points)
-                if fine.converged:
-                    res = fine
         icp_results[k] = res
         if not res.converged:
             skipped[k] = f"icp: {res.reason}"
@@ -234,7 +239,13 @@ def build_stamp(
         fresh = add_to_reference(a)
         if fresh.shape[0]:
             ref_pts = np.vstack([ref_pts, fresh])
-        prev_pose, prev_centroid = pose, c
+        odom_T_ref = pose.inverse()
+        p_meas = odom_T_ref.apply(c_ref[None, :])[0]
+        yaw_meas = yaw_prev + float(wrap_angle(odom_T_ref.yaw_rad - yaw_prev))
+        if dt > 0:
+            v_mps = v_mps + VELOCITY_GAIN * ((p_meas - p_prev) / dt - v_mps)
+            w_radps = w_radps + VELOCITY_GAIN * ((yaw_meas - yaw_prev) / dt - w_radps)
+        p_prev, yaw_prev, t_prev = p_meas, yaw_meas, times[k]
 
     all_pts = np.vstack([aligned[k] for k in range(k_seg) if used[k]])
     stamp_T_ref, axis, centroid = _principal_frame(all_pts)

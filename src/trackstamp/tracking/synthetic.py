@@ -198,8 +198,10 @@ def make_scene(
         which = np.argmin(allr, axis=0)
         rng_m = allr[which, np.arange(n_beams)]
         obj = np.full(n_beams, -1)
-        obj[which == 0] = box_ids[np.maximum(i_box[which == 0], 0)]
-        obj[which == 1] = leg_owner[np.maximum(i_leg[which == 1], 0)]
+        if box_ids.size:
+            obj[which == 0] = box_ids[np.maximum(i_box[which == 0], 0)]
+        if leg_owner.size:
+            obj[which == 1] = leg_owner[np.maximum(i_leg[which == 1], 0)]
         bush_hit = np.where(which == 2, i_bush, -1)
         valid = np.isfinite(rng_m) & (rng_m < 80.0) & (rng.random(n_beams) >= p_drop_return)
         rng_m = rng_m + range_sigma_m * rng.standard_normal(n_beams)

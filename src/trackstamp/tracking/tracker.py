@@ -183,7 +183,7 @@ class PersistencyDeleter:
     """
 
     def __init__(self, max_missed_s: float = 1.0, p_delete: float = 0.05, min_steps: int = 10,
-                 max_unpersistent_s: float = 3.0, duplicate_m: float = 0.5,
+                 max_unpersistent_s: float = 1.0, duplicate_m: float = 0.5,
                  duplicate_speed_mps: float = 1.0) -> None:
         self.max_missed_s = max_missed_s
         self.p_delete = p_delete

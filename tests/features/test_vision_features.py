@@ -1,0 +1,141 @@
+"""Vision features: the 940 breakdown, each block on images with known content, no NaNs."""
+
+import numpy as np
+import pyrtools as pt
+import pytest
+from sklearn.exceptions import NotFittedError
+
+from trackstamp.features.vision import (
+    DEFAULT_N_WORDS,
+    VisionFeatures,
+    _BatchSteerable,
+    feature_blocks,
+    feature_names,
+)
+
+
+def block(features: np.ndarray, name: str) -> np.ndarray:
+    start = 0
+    for n, size in feature_blocks():
+        if n == name:
+            return features[..., start:start + size]
+        start += size
+    raise KeyError(name)
+
+
+def textured_rois(seed: int, n: int) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        h, w = int(rng.integers(24, 160)), int(rng.integers(24, 160))
+        base = rng.integers(0, 255, 3)
+        img = np.clip(base + rng.normal(0, 40, (h, w, 3)), 0, 255).astype(np.uint8)
+        out.append(img)
+    return out
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    return VisionFeatures(random_state=0).fit(textured_rois(40, 40))
+
+
+def test_breakdown_sums_to_940():
+    sizes = dict(feature_blocks())
+    assert sum(sizes.values()) == 940
+    assert len(feature_names()) == 940 and len(set(feature_names())) == 940
+    assert sizes["sift_bow"] == DEFAULT_N_WORDS
+    assert VisionFeatures().n_features_out == 940
+
+
+def test_transform_shape_and_finite(fitted):
+    X = fitted.transform(textured_rois(41, 7))
+    assert X.shape == (7, 940) and X.dtype == np.float64
+    assert np.all(np.isfinite(X))
+    assert fitted.get_feature_names_out().shape == (940,)
+
+
+def test_blank_and_tiny_rois_have_no_nan(fitted):
+    rois = [np.zeros((30, 30, 3), np.uint8), np.full((5, 3, 3), 200, np.uint8),
+            np.zeros((1, 1, 3), np.uint8), np.full((64, 64), 90, np.uint8)]
+    X = fitted.transform(rois)
+    assert np.all(np.isfinite(X))
+    np.testing.assert_allclose(block(X[0], "hist_rgb")[0], 1.0)  # all pixels in the darkest bin
+    assert block(X[0], "canny_count")[0] == 0 and block(X[0], "mser")[0] == 0
+    assert np.all(block(X[0], "haar") == 0)
+    with pytest.raises(ValueError):
+        fitted.transform([np.zeros((0, 5, 3), np.uint8)])
+
+
+def test_batched_pyramid_equals_pyrtools():
+    rng = np.random.default_rng(42)
+    grey = rng.random((3, 64, 64))
+    bands = _BatchSteerable(64).bands(grey)
+    for i in range(3):
+        ref = list(pt.pyramids.SteerablePyramidFreq(grey[i], height=3, order=3).pyr_coeffs.values())
+        assert len(ref) == len(bands) == 14
+        for b, r in zip(bands, ref, strict=True):
+            np.testing.assert_allclose(b[i], r, atol=1e-10)
+
+
+def test_colour_histograms_of_pure_colours(fitted):
+    red = np.zeros((64, 64, 3), np.uint8)
+    red[..., 0] = 255
+    X = fitted.transform([red])
+    rgb = block(X[0], "hist_rgb")
+    assert rgb[3 * 16 + 0 * 4 + 0] == pytest.approx(1.0)
+    hsv = block(X[0], "hist_hsv")  # hue 0, full saturation and value
+    assert hsv[0 * 16 + 3 * 4 + 3] == pytest.approx(1.0)
+
+
+def test_haar_left_right_edge(fitted):
+    img = np.zeros((64, 64, 3), np.uint8)
+    img[:, :32] = 255
+    haar = block(fitted.transform([img])[0], "haar")
+    # First feature: whole-ROI left-minus-right mean difference (1) over the grey std (0.5).
+    assert haar[0] == pytest.approx(2.0, rel=1e-3)
+    assert haar[1] == pytest.approx(0.0, abs=1e-9)  # top-bottom: no difference
+
+
+def test_edges_lines_and_mser_on_a_square(fitted):
+    img = np.zeros((64, 64, 3), np.uint8)
+    img[12:52, 12:52] = 255
+    X = fitted.transform([img])[0]
+    assert block(X, "canny_count")[0] > 0.05
+    lines = block(X, "hough_lines")
+    assert lines[0] >= 2 and lines[1] >= 1 and lines[3] >= 1  # horizontal and vertical sides
+    assert lines[2] == 0 and lines[4] == 0
+    mser = block(X, "mser")
+    assert mser[0] >= 1 and 0.2 < mser[4] < 0.6  # the square covers 39 % of the ROI
+
+
+def test_sift_words_and_determinism():
+    rois = textured_rois(43, 30)
+    a = VisionFeatures(random_state=3).fit(rois)
+    b = VisionFeatures(random_state=3).fit(rois)
+    np.testing.assert_array_equal(a.vocabulary_, b.vocabulary_)
+    assert a.vocabulary_.shape == (DEFAULT_N_WORDS, 128)
+    bow = block(a.transform(rois[:5]), "sift_bow")
+    np.testing.assert_allclose(bow.sum(axis=1), 1.0)
+
+
+def test_tiny_training_set_smaller_vocabulary():
+    vf = VisionFeatures().fit([np.full((40, 40, 3), 128, np.uint8), textured_rois(44, 1)[0]])
+    assert vf.vocabulary_.shape[0] <= 25
+    assert vf.transform(textured_rois(45, 2)).shape == (2, 940)
+
+
+def test_parallel_equals_serial(fitted):
+    rois = textured_rois(46, 12)
+    serial = fitted.transform(rois)
+    par = VisionFeatures(random_state=0, n_jobs=2, parallel_min_rois=2)
+    par.vocabulary_ = fitted.vocabulary_
+    par.n_features_out_ = 940
+    par.n_features_in_ = 1
+    np.testing.assert_allclose(par.transform(rois), serial)
+
+
+def test_unfitted_raises():
+    with pytest.raises(NotFittedError):
+        VisionFeatures().transform([np.zeros((8, 8, 3), np.uint8)])
+    with pytest.raises(ValueError):
+        VisionFeatures(roi_size_px=20).fit([np.zeros((8, 8, 3), np.uint8)])

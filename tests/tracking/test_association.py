@@ -1,0 +1,117 @@
+"""Sample-based JPDA: marginals against brute-force enumeration, normalisation, resampling."""
+
+from itertools import permutations
+
+import numpy as np
+import pytest
+
+from trackstamp.tracking.association import (
+    SampleJPDA,
+    cheap_jpda,
+    gate_clusters,
+    joint_association_probabilities,
+    systematic_resample,
+)
+from trackstamp.tracking.motion_model import predict
+
+
+def _brute_marginals(g: np.ndarray, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """Enumerate every feasible joint event of one cluster by permutation."""
+    n, m = g.shape
+    beta = np.zeros((n, m))
+    beta0 = np.zeros(n)
+    total = 0.0
+    options = list(range(-1, m))
+    seen = set()
+    for combo in permutations(options * n, n):
+        if combo in seen:
+            continue
+        seen.add(combo)
+        used = [j for j in combo if j >= 0]
+        if len(used) != len(set(used)):
+            continue
+        if any(j >= 0 and g[t, j] <= 0 for t, j in enumerate(combo)):
+            continue
+        w = np.prod([g[t, j] if j >= 0 else b for t, j in enumerate(combo)])
+        total += w
+        for t, j in enumerate(combo):
+            if j >= 0:
+                beta[t, j] += w
+            else:
+                beta0[t] += w
+    return beta / total, beta0 / total
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_marginals_equal_brute_force_and_sum_to_one(seed):
+    rng = np.random.default_rng(seed)
+    t, m = 3, 4
+    lik = rng.uniform(0.05, 3.0, (t, m))
+    gated = rng.random((t, m)) < 0.7
+    gated[:, 0] = True  # one segment shared by all tracks: one cluster
+    pd_, lam = 0.9, 0.05
+    beta, beta0, exact = joint_association_probabilities(lik, gated, pd_, lam)
+    assert exact.all()
+    g = np.where(gated, pd_ * lik / lam, 0.0)
+    bb, bb0 = _brute_marginals(g, 1 - pd_)
+    np.testing.assert_allclose(beta, bb, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(beta0, bb0, rtol=1e-10)
+    np.testing.assert_allclose(beta.sum(1) + beta0, 1.0)
+    assert np.all(beta[~gated] == 0)
+
+
+def test_clusters_are_independent_and_fallback_is_normalised():
+    gated = np.array([[1, 1, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]], dtype=bool)
+    n, tl, sl = gate_clusters(gated)
+    assert tl[0] == tl[1] != tl[2] and sl[3] not in tl
+    lik = np.ones((3, 4))
+    beta, beta0, exact = joint_association_probabilities(lik, gated, 0.9, 0.1, max_events=2)
+    assert not exact[0] and not exact[1] and exact[2]  # cluster {0,1} too big for 2 events
+    np.testing.assert_allclose(beta.sum(1) + beta0, 1.0)
+    b, b0 = cheap_jpda(np.array([[9.0, 9.0], [0.0, 9.0]]), 0.1)
+    np.testing.assert_allclose(b.sum(1) + b0, 1.0)
+    assert b[0, 0] > b[0, 1]  # track 0 yields the contested segment to track 1
+
+
+def test_systematic_resample_rows_independent():
+    rng = np.random.default_rng(11)
+    t, p = 4, 1000
+    parts = np.zeros((t, p, 5))
+    parts[..., 0] = np.arange(p)[None, :] + 1000 * np.arange(t)[:, None]
+    w = np.full((t, p), 1e-9)
+    w[:, 7] = 1.0
+    w[2] = 1.0  # this track has a perfect ESS: not resampled
+    w /= w.sum(1, keepdims=True)
+    new, nw, mask = systematic_resample(parts, w, rng)
+    np.testing.assert_array_equal(mask, [True, True, False, True])
+    for r in (0, 1, 3):
+        assert np.all(new[r, :, 0] == 1000 * r + 7)
+    np.testing.assert_array_equal(new[2], parts[2])
+    np.testing.assert_allclose(nw.sum(1), 1.0)
+
+
+def test_particle_update_moves_cloud_to_measurement():
+    rng = np.random.default_rng(12)
+    parts = np.zeros((2, 500, 5))
+    parts[0, :, :2] = rng.normal([0, 0], 0.5, (500, 2))
+    parts[1, :, :2] = rng.normal([10, 0], 0.5, (500, 2))
+    w = np.full((2, 500), 1 / 500)
+    z = np.array([[0.3, 0.2], [10.0, -0.4], [50.0, 50.0]])
+    res = SampleJPDA(measurement_sigma_m=0.2).associate(parts, w, z, rng)
+    mean = np.einsum("tp,tpk->tk", res.weights, res.particles[..., :2])
+    assert np.hypot(*(mean[0] - z[0])) < 0.15 and np.hypot(*(mean[1] - z[1])) < 0.15
+    assert res.beta[0, 0] > 0.9 and res.beta[1, 1] > 0.9 and np.all(res.beta[:, 2] == 0)
+    np.testing.assert_allclose(res.beta.sum(1) + res.beta0, 1.0)
+
+
+def test_predict_vectorised_coordinated_turn():
+    rng = np.random.default_rng(13)
+    p = np.zeros((3, 4, 5))
+    p[..., 3] = 2.0  # 2 m/s heading 0
+    p[1, :, 4] = 0.5  # turning
+    out = predict(p, 1.0, rng, accel_sigma_mps2=0, turn_accel_sigma_radps2=0, position_sigma_mps=0)
+    np.testing.assert_allclose(out[0, :, 0], 2.0)
+    r = 2.0 / 0.5
+    np.testing.assert_allclose(out[1, :, 0], r * np.sin(0.5))
+    np.testing.assert_allclose(out[1, :, 1], r * (1 - np.cos(0.5)))
+    np.testing.assert_allclose(predict(p, 0.0, rng), p)

@@ -1,0 +1,141 @@
+"""The tracker on synthetic scenes: known trajectories -> segments -> tracks, CLEAR MOT."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from trackstamp.config import PersistencyConfig, TrackerConfig
+from trackstamp.records import Pose2D, Segment
+from trackstamp.tracking.synthetic import clear_mot, make_scene
+from trackstamp.tracking.tracker import Tracker, group_segments
+
+
+def _run(scene, **over):
+    tr = Tracker.from_config(TrackerConfig(**over), PersistencyConfig())
+    rows, all_obs = [], []
+    for s in scene.scans:
+        obs = tr.step(s.stamp_s, s.segments, s.odom_T_base)
+        all_obs.extend(obs)
+        for o in obs:
+            c = o.segment.centroid_base_m
+            rows.append((o.stamp_s, o.track_id, c[0], c[1], o.persistency, o.redetected, o.speed_mps))
+    df = pd.DataFrame(rows, columns=["t_s", "track_id", "x_m", "y_m", "persistency", "redetected", "speed_mps"])
+    return tr, df, all_obs
+
+
+def test_crossing_pedestrians_keep_identity():
+    seed = 101
+    trajs = [dict(label="pedestrian", xy0=(8.0, -4.0), vel=(0.6, 1.2)),
+             dict(label="pedestrian", xy0=(12.0, -4.0), vel=(-0.6, 1.2))]
+    scene = make_scene(duration_s=7.0, seed=seed, trajectories=trajs, n_bushes=0, n_noisy_bushes=0)
+    tr, obs, _ = _run(scene)
+    m = clear_mot(obs, scene.groundtruth)
+    assert m["num_switches"] == 0, (seed, m)
+    assert m["mota"] > 0.9, (seed, m)
+    summ = tr.finish()
+    assert sum(s.persistent for s in summ) == 2
+
+
+def test_one_track_per_target_and_persistency():
+    seed = 202
+    trajs = [dict(label="car", xy0=(15.0, -10.0), vel=(0.0, 7.0)),
+             dict(label="bike", xy0=(6.0, 8.0), vel=(2.5, -3.0)),
+             dict(label="pedestrian", xy0=(9.0, 3.0), vel=(-0.2, -1.3))]
+    # a noisy bush: static, but the motion detector flags it now and then
+    scene = make_scene(duration_s=5.0, seed=seed, trajectories=trajs, n_bushes=1, n_noisy_bushes=1,
+                       p_flag_noisy=0.05)
+    tr, obs, all_obs = _run(scene)
+    m = clear_mot(obs[obs.track_id.isin({s.track_id for s in tr.finished_tracks(include_live=True)
+                                        if s.persistent})], scene.groundtruth)
+    assert m["mota"] > 0.85 and m["num_switches"] <= 1, (seed, m)
+    summ = tr.finish()
+    ids = [s.track_id for s in summ]
+    assert ids == sorted(set(ids))
+    # every track began on a segment the motion detector flagged dynamic
+    first = {}
+    for o in all_obs:
+        first.setdefault(o.track_id, o)
+    assert all(o.segment.mean_p_dynamic >= 0.6 and o.redetected for o in first.values())
+    # moving targets' tracks end persistent; tracks of the static bush do not
+    bush_tracks = [s for s in summ if s.n_scans >= 3 and s.track_id not in _moving_track_ids(obs, scene)]
+    moving = [s for s in summ if s.track_id in _moving_track_ids(obs, scene)]
+    assert moving and all(s.persistent for s in moving if s.n_scans > 30)
+    assert all(not s.persistent for s in bush_tracks), bush_tracks
+    # speed estimate of the car
+    car = obs[obs.track_id == _moving_track_ids(obs, scene, label="car").pop()]
+    assert abs(car["speed_mps"].iloc[-20:].mean() - 7.0) < 1.0
+
+
+def _moving_track_ids(obs, scene, label=None):
+    gt = scene.groundtruth if label is None else scene.groundtruth[scene.groundtruth.label == label]
+    mg = obs.merge(gt, on="t_s", suffixes=("", "_gt"))
+    near = np.hypot(mg.x_m - mg.x_m_gt, mg.y_m - mg.y_m_gt) < 3.0
+    counts = mg[near].groupby("track_id").size()
+    return set(counts[counts > 10].index)
+
+
+def test_static_clutter_persistency_falls_and_track_is_deleted():
+    tr = Tracker.from_config(TrackerConfig(), PersistencyConfig())
+    rng = np.random.default_rng(303)
+    pose = Pose2D.identity()
+    p_hist = []
+    for k in range(80):
+        pts = np.array([[6.0, 1.0]]) + rng.normal(0, 0.05, (4, 2))
+        pdyn = np.full(4, 0.9 if k == 0 else 0.1)  # flagged dynamic once, then static
+        obs = tr.step(k / 37.5, [Segment(k / 37.5, pts, np.arange(4), pdyn)], pose)
+        p_hist.extend(o.persistency for o in obs)
+    assert p_hist[0] == pytest.approx(2 / 3)
+    assert p_hist[-1] < p_hist[0] and min(p_hist) < 0.05
+    assert tr.n_tracks == 0  # deleted: never persistent and P(Persistent) fell low
+    (s,) = tr.finished_tracks()
+    assert not s.persistent and s.n_steps >= 10
+
+
+def test_deleted_after_max_missed_and_time_gap_never_teleports():
+    cfg = TrackerConfig(max_missed_s=0.5)
+    tr = Tracker.from_config(cfg, PersistencyConfig())
+    pose = Pose2D.identity()
+    x = 5.0
+    for k in range(40):  # a pedestrian walking at 1.2 m/s, always flagged dynamic
+        x += 1.2 / 37.5
+        tr.step(k / 37.5, [Segment(k / 37.5, np.array([[x, 0.0], [x, 0.1]]), np.arange(2), np.full(2, 0.9))], pose)
+    assert tr.n_tracks == 1
+    tid = int(tr.track_ids[0])
+    # the object vanishes: the track coasts, then is dropped after max_missed_s
+    t = 40 / 37.5
+    for k in range(10):
+        tr.step(t + k / 37.5, [], pose)
+    assert tr.n_tracks == 1
+    for k in range(10, 30):
+        tr.step(t + k / 37.5, [], pose)
+    assert tr.n_tracks == 0 and tr.finished_tracks()[0].track_id == tid
+    # a 2 s gap: an old track must not jump onto a segment far from where it was
+    tr2 = Tracker.from_config(cfg, PersistencyConfig())
+    tr2.step(0.0, [Segment(0.0, np.array([[5.0, 0.0], [5.0, 0.1]]), np.arange(2), np.full(2, 0.9))], pose)
+    obs = tr2.step(2.0, [Segment(2.0, np.array([[5.5, 0.0], [5.5, 0.1]]), np.arange(2), np.full(2, 0.9))], pose)
+    assert [o.track_id for o in obs] == [1]  # a new track, not track 0
+    # repeated stamp and empty scans are harmless
+    tr2.step(2.0, [], pose)
+    tr2.step(2.0, [Segment(2.0, np.zeros((0, 2)), np.zeros(0), np.zeros(0))], pose)
+
+
+def test_crowd_of_twenty_mot():
+    seed = 404
+    scene = make_scene(n_targets=20, duration_s=6.0, seed=seed)
+    tr, obs, _ = _run(scene)
+    pers = {s.track_id for s in tr.finish() if s.persistent}
+    gt = scene.groundtruth[scene.groundtruth.moving]
+    m = clear_mot(obs[obs.track_id.isin(pers)], gt)
+    # a hard scene (20 targets in 25 x 36 m, cars fragmenting at range): a regression floor
+    assert m["mota"] > 0.6 and m["idf1"] > 0.55, (seed, m)
+
+
+def test_group_segments_merges_neighbours_only():
+    a = Segment(0.0, np.array([[5.0, 0.0], [5.0, 0.1]]), np.array([10, 11]), np.full(2, 0.9))
+    b = Segment(0.0, np.array([[5.0, 0.5], [5.0, 0.6]]), np.array([14, 15]), np.full(2, 0.1))
+    c = Segment(0.0, np.array([[5.0, 3.0]]), np.array([30]), np.full(1, 0.9))
+    out = group_segments([c, b, a], 0.8)
+    assert len(out) == 2
+    np.testing.assert_array_equal(out[0].beam_indices, [10, 11, 14, 15])
+    assert out[0].mean_p_dynamic == pytest.approx(0.5)
+    assert group_segments([a, b, c], 0.0) == [a, b, c]
