@@ -58,8 +58,8 @@ class SimConfig(_Section):
     image_noise_sigma: float = Field(2.5, ge=0, description="sensor noise, grey levels (0-255)")
     degrade_from_s: float | None = Field(None, description="camera degrades from this log time on")
     degrade_kind: str = Field("noise", pattern="^(noise|dark)$")
-    degrade_strength: float = Field(1.0, ge=0, description="noise: sigma in units of 255 (1 = unit variance "
-                                                             "on [0,1] channels); dark: brightness loss 0..1")
+    degrade_strength: float = Field(0.3, ge=0, description="noise: extra sigma on [0,1] channels (1 = unit "
+                                                             "variance); dark: brightness loss 0..1")
     max_range_m: float = Field(80.0, gt=1)
     range_sigma_m: float = Field(0.015, ge=0)
     range_quantum_m: float = Field(0.01, ge=0)
@@ -103,9 +103,21 @@ class SegmentationConfig(_Section):
 
 
 class EgomotionConfig(_Section):
-    n_reference_scans: int = Field(5, ge=1)
-    max_iterations: int = 30
-    max_correspondence_m: float = 0.5
+    """Scan-to-local-map ICP odometry, used when the log has no pose."""
+
+    n_reference_scans: int = Field(5, ge=1, description="keyframes in the local map")
+    max_iterations: int = Field(60, ge=1)
+    max_correspondence_m: float = Field(0.3, gt=0)
+    coarse_correspondence_m: float = Field(1.0, gt=0)
+    tolerance: float = Field(1e-5, gt=0)
+    dynamic_threshold: float = Field(0.6, gt=0, lt=1, description="returns above it are left out")
+    keyframe_distance_m: float = Field(0.5, gt=0)
+    keyframe_angle_rad: float = Field(0.1, gt=0)
+    min_inlier_fraction: float = Field(0.4, ge=0, le=1)
+    min_inliers: int = Field(20, ge=3)
+    max_rmse_m: float = Field(0.15, gt=0)
+    voxel_m: float = Field(0.05, ge=0)
+    max_prediction_s: float = Field(1.0, gt=0)
 
 
 class TrackerConfig(_Section):
@@ -157,43 +169,73 @@ class PersistencyConfig(_Section):
 
 
 class StampConfig(_Section):
-    res0_m: float = Field(0.15, gt=0)
-    n_levels: int = Field(3, ge=1)
-    size_cells: int = Field(80, ge=4)
-    threshold: float = Field(0.5, gt=0, lt=1)
-    p_occupied: float = 0.7
-    p_free: float = 0.4
-    icp_max_iterations: int = 50
-    icp_max_correspondence_m: float = 0.5
+    """Stamps (§4.2): ICP alignment + multi-level occupancy grid; ``build_stamp`` keywords."""
+
+    res0_m: float = Field(0.15, gt=0, description="finest cell size (Res0)")
+    n_levels: int = Field(3, ge=1, description="L levels, each cell twice the finer one")
+    size_cells: int = Field(80, ge=4, description="cells per side at level 0 (80, 40, 20)")
+    threshold: float = Field(0.5, gt=0, lt=1, description="Thres on the cell posterior")
+    p_occupied: float = Field(0.7, gt=0.5, lt=1, description="sensor model: cell with a return")
+    p_free: float = Field(0.4, gt=0, lt=0.5, description="sensor model: cell a beam crossed")
+    icp_max_iterations: int = Field(50, ge=1)
+    icp_max_correspondence_m: float = Field(0.5, gt=0)
+    icp_tolerance: float = Field(1e-4, gt=0, description="ICP increment bound (m and rad)")
+    min_points: int = Field(3, ge=3, description="segments with fewer returns are skipped")
+
+    def build_kwargs(self) -> dict:
+        """Keyword arguments of ``trackstamp.stamps.build.build_stamp``."""
+        return self.model_dump()
 
 
 class ClusteringConfig(_Section):
+    """Unsupervised labels and the subset search (§4.4)."""
+
     method: str = Field("em", pattern="^(em|hierarchical|spectral|vbgmm)$")
-    n_classes: int = 3
-    n_init: int = 10
-    spectral_k: int = 5
+    n_classes: int = Field(3, ge=2)
+    n_init: int = Field(3, ge=1, description="EM starts of each kind (k-means and random)")
+    spectral_k: int = Field(5, ge=1, description="K of the local scale (Zelnik-Manor & Perona)")
+    max_components: int = Field(8, ge=2, description="VB-GMM upper bound on the classes")
+    n_jobs: int = Field(2, ge=1, description="subset-search worker processes")
     random_state: int = 0
 
 
 class ClassifierConfig(_Section):
-    logitboost_iterations: int = 40
-    svm_c: float = 1.0
-    svm_gamma: float = 1.0
+    """§5.2–5.3: SVM on laser, LogitBoost on vision, Bayesian averaging (learning/classifiers.py,
+    learning/fusion.py)."""
+
+    laser_model: str = Field("svm", pattern="^(svm|ld|logitboost)$")
+    vision_model: str = Field("logitboost", pattern="^(svm|ld|logitboost)$")
+    logitboost_iterations: int = Field(40, ge=1)
+    logitboost_max_z: float = Field(4.0, gt=0, description="clip of the working response")
+    svm_c: float = Field(1.0, gt=0)
+    svm_gamma: float = Field(1.0, gt=0)
+    fusion_weights: str = Field("accuracy", pattern="^(accuracy|likelihood)$",
+                                description="how P(M_k) is learned on the design set")
+    use_speed_features: bool = Field(True, description="False: drop speed and max_speed (Table 8)")
     random_state: int = 0
 
 
 class SamplesConfig(_Section):
-    object_height_prior_m: float = 1.8
-    roi_min_px: int = 16
-    roi_size_px: int = 64
+    """§5.1 samples: ROI from a segment (geometry/camera.py) and vision features (features/vision.py)."""
+
+    object_height_prior_m: float = Field(1.8, gt=0, description="class-independent ROI height")
+    roi_margin: float = Field(0.15, ge=0, description="ROI growth, fraction of its size per side")
+    roi_min_px: int = Field(16, ge=1, description="smaller ROIs are dropped (laser-only sample)")
+    roi_size_px: int = Field(64, ge=16, description="ROIs are resized to this square before features")
+    sift_words: int = Field(160, ge=1, description="visual vocabulary size (160 gives 940 features)")
+    vision_n_jobs: int = Field(2, ge=1)
     min_interval_s: float = Field(0.5, ge=0, description="a track is sampled at most this often")
     laser_sample_interval_s: float = Field(0.2, gt=0, description="sample rate without a camera")
 
 
 class OnlineConfig(_Section):
+    """Online retraining (pipeline/online.py): retrain every N new persistent tracks or T s of log time."""
+
     enabled: bool = False
-    every_n_tracks: int = 20
-    every_s: float = 60.0
+    every_n_tracks: int = Field(20, ge=1)
+    every_s: float = Field(60.0, gt=0)
+    min_tracks: int = Field(6, ge=1, description="persistent tracks with a stamp before the first training")
+    window_s: float | None = Field(None, gt=0, description="train on the last window_s seconds of samples only")
 
 
 class EvaluationConfig(_Section):

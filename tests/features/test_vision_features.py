@@ -11,6 +11,7 @@ from trackstamp.features.vision import (
     _BatchSteerable,
     feature_blocks,
     feature_names,
+    phog_batch,
 )
 
 
@@ -74,7 +75,24 @@ def test_batched_pyramid_equals_pyrtools():
         ref = list(pt.pyramids.SteerablePyramidFreq(grey[i], height=3, order=3).pyr_coeffs.values())
         assert len(ref) == len(bands) == 14
         for b, r in zip(bands, ref, strict=True):
-            np.testing.assert_allclose(b[i], r, atol=1e-10)
+            assert b[i].shape == r.shape
+            np.testing.assert_allclose(b[i], r, atol=1e-5 * max(1.0, np.abs(r).max()))
+
+
+def test_batched_phog_equals_skimage_hog():
+    from skimage.feature import hog
+
+    rng = np.random.default_rng(47)
+    grey = rng.random((3, 64, 64))
+    grey[1] = 0.0
+    grey[1, 20:40, 10:50] = 1.0  # a bar: exact 0° / 90° gradients on the bin edges
+    grey[2] = np.add.outer(np.arange(64), np.arange(64)) / 128.0  # a 45° ramp
+    got = phog_batch(grey)
+    for i in range(3):
+        ref = np.concatenate([hog(grey[i], orientations=8, pixels_per_cell=(64 // c, 64 // c),
+                                  cells_per_block=(1, 1), block_norm="L2-Hys") for c in (1, 2, 4)])
+        # Same bins and cells; scikit-image accumulates in single precision (~1e-6).
+        np.testing.assert_allclose(got[i], ref, atol=1e-5)
 
 
 def test_colour_histograms_of_pure_colours(fitted):
@@ -100,7 +118,7 @@ def test_edges_lines_and_mser_on_a_square(fitted):
     img = np.zeros((64, 64, 3), np.uint8)
     img[12:52, 12:52] = 255
     X = fitted.transform([img])[0]
-    assert block(X, "canny_count")[0] > 0.05
+    assert block(X, "canny_count")[0] == pytest.approx(4 * 40 / 64**2, rel=0.1)
     lines = block(X, "hough_lines")
     assert lines[0] >= 2 and lines[1] >= 1 and lines[3] >= 1  # horizontal and vertical sides
     assert lines[2] == 0 and lines[4] == 0
@@ -130,7 +148,6 @@ def test_parallel_equals_serial(fitted):
     par = VisionFeatures(random_state=0, n_jobs=2, parallel_min_rois=2)
     par.vocabulary_ = fitted.vocabulary_
     par.n_features_out_ = 940
-    par.n_features_in_ = 1
     np.testing.assert_allclose(par.transform(rois), serial)
 
 

@@ -4,7 +4,13 @@ import cv2
 import numpy as np
 import pytest
 
-from trackstamp.geometry.camera import RoiBox, crop_roi, project_base_points, project_points, segment_roi
+from trackstamp.geometry.camera import (
+    RoiBox,
+    crop_roi,
+    project_base_points,
+    project_points,
+    segment_roi,
+)
 from trackstamp.records import CameraModel, Transform3D
 
 K = np.array([[500.0, 0.0, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, 1.0]])

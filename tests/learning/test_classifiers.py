@@ -119,3 +119,22 @@ def test_load_refuses_bad_files(tmp_path):
     with pytest.raises(InputError, match="untrusted|corrupt"):
         load_model(tampered)
     assert load_model(path).n_estimators == 5
+
+
+def test_from_config_section():
+    from trackstamp.config import TrackstampConfig
+    from trackstamp.learning.classifiers import classifier_from_config
+
+    cfg = TrackstampConfig().updated({"classifier": {"svm_gamma": 0.5, "logitboost_iterations": 7}}).classifier
+    assert classifier_from_config("svm", cfg).named_steps["svm"].gamma == 0.5
+    assert classifier_from_config("logitboost", cfg).n_estimators == 7
+
+
+def test_vision_vocabulary_round_trip(tmp_path):
+    from trackstamp.features.vision import VisionFeatures
+
+    rng = np.random.default_rng(25)
+    rois = [rng.integers(0, 255, (40, 30, 3), dtype=np.uint8) for _ in range(8)]
+    vf = VisionFeatures(n_words=20, random_state=0).fit(rois)
+    back = load_model(save_model(vf, tmp_path / "vision.skops"))
+    np.testing.assert_array_equal(back.transform(rois), vf.transform(rois))

@@ -42,11 +42,13 @@ Total 84 + 48 + 64 + 64 + 275 + 64 + 1 + 5 + 160 + 168 + 7 = **940**.
 
 Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
 image, Haar sums as one sparse product with the integral images, histograms by one
-``bincount``). The steerable pyramid is computed for the whole batch with FFTs and the
-frequency masks pyrtools builds for the ROI size (taken from one pyrtools pyramid), giving
-pyrtools' coefficients (checked in the tests) without rebuilding its masks per ROI; if that
-pyrtools internals are not available, it falls back on one pyrtools call per ROI. Large
-batches are split across processes with joblib (BLAS limited to one thread each).
+``bincount``). Two blocks are computed for the whole batch by hand rather than by a library
+call per ROI, and the tests check they equal the library: the steerable pyramid (FFTs with the
+frequency masks pyrtools builds for the ROI size, taken once from one pyrtools pyramid; if
+those pyrtools internals are missing it falls back on one pyrtools call per ROI) and PHOG
+(equal to ``skimage.feature.hog`` per level). Calling the libraries per 64 × 64 ROI cost
+~2 ms each, mostly set-up. Large batches are split across processes with joblib (BLAS limited
+to one thread each).
 """
 
 from __future__ import annotations
@@ -127,20 +129,24 @@ def _stacked(batch: np.ndarray, code: int) -> np.ndarray:
 class _BatchSteerable:
     """pyrtools' SteerablePyramidFreq (real, given height/order) applied to a batch by FFT.
 
-    The masks and crops are pyrtools' own, taken from one pyramid of the ROI size.
+    The masks and crops are pyrtools' own, taken from one pyramid of the ROI size, moved once
+    into unshifted FFT order (so no fftshift per ROI) and pre-multiplied per band; the FFTs
+    run in single precision (scipy.fft), which changes coefficients by ~1e-6 of their range.
     """
 
     def __init__(self, size_px: int, height: int = PYR_HEIGHT, order: int = PYR_ORDER) -> None:
         import pyrtools as pt
 
         ref = pt.pyramids.SteerablePyramidFreq(np.zeros((size_px, size_px)), height=height, order=order)
-        self.height, self.order, self.n_or = height, order, order + 1
-        self.hi0 = np.asarray(ref._hi0mask).reshape(size_px, size_px)
-        self.lo0 = np.asarray(ref._lo0mask).reshape(size_px, size_px)
-        self.himasks = [np.asarray(m) for m in ref._himasks]
-        self.anglemasks = [[np.asarray(a) for a in lev] for lev in ref._anglemasks]
-        self.lomasks = [np.asarray(m) for m in ref._lomasks]
-        self.crops = []
+        self.height, self.n_or = height, order + 1
+        phase = (-1j) ** order
+        u = np.fft.ifftshift
+        self.hi0 = u(np.asarray(ref._hi0mask).reshape(size_px, size_px)).astype(np.complex64)
+        self.lo0 = u(np.asarray(ref._lo0mask).reshape(size_px, size_px)).astype(np.complex64)
+        self.bandmasks = [[u(phase * np.asarray(a) * np.asarray(ref._himasks[i])).astype(np.complex64)
+                           for a in ref._anglemasks[i]] for i in range(height)]
+        self.lomasks = [u(np.asarray(m)).astype(np.complex64) for m in ref._lomasks]
+        self.crops = []  # per level: unshifted row/col indices of the kept (central) frequencies
         dims = np.array([size_px, size_px])
         for _ in range(height):
             ctr = np.ceil((dims + 0.5) / 2).astype(int)
@@ -148,25 +154,27 @@ class _BatchSteerable:
             loctr = np.ceil((lodims + 0.5) / 2).astype(int)
             lostart = ctr - loctr
             loend = lostart + lodims
-            self.crops.append((lostart, loend))
+            idx = [np.fft.fftshift(np.arange(d)) for d in dims]
+            rows = idx[0][lostart[0]:loend[0]][np.fft.ifftshift(np.arange(lodims[0]))]
+            cols = idx[1][lostart[1]:loend[1]][np.fft.ifftshift(np.arange(lodims[1]))]
+            self.crops.append((rows, cols))
             dims = lodims
-        self.phase = (-1j) ** order
 
     def bands(self, grey: np.ndarray) -> list[np.ndarray]:
         """Bands of a (n, s, s) batch, in pyrtools' key order: highpass, (0,0)…, lowpass."""
+        from scipy import fft
+
         ax = (-2, -1)
-        imdft = np.fft.fftshift(np.fft.fft2(grey, axes=ax), axes=ax)
-        out = [np.real(np.fft.ifft2(np.fft.ifftshift(imdft * self.hi0, axes=ax), axes=ax))]
+        imdft = fft.fft2(grey.astype(np.float32), axes=ax)
+        out = [fft.ifft2(imdft * self.hi0, axes=ax).real]
         lodft = imdft * self.lo0
         for i in range(self.height):
-            hm = self.himasks[i]
-            for b in range(self.n_or):
-                banddft = self.phase * lodft * self.anglemasks[i][b] * hm
-                out.append(np.real(np.fft.ifft2(np.fft.ifftshift(banddft, axes=ax), axes=ax)))
-            (r0, c0), (r1, c1) = self.crops[i]
-            lodft = lodft[:, r0:r1, c0:c1] * self.lomasks[i]
-        out.append(np.real(np.fft.ifft2(np.fft.ifftshift(lodft, axes=ax), axes=ax)))
-        return out
+            for bm in self.bandmasks[i]:
+                out.append(fft.ifft2(lodft * bm, axes=ax).real)
+            rows, cols = self.crops[i]
+            lodft = lodft[:, rows[:, None], cols[None, :]] * self.lomasks[i]
+        out.append(fft.ifft2(lodft, axes=ax).real)
+        return [b.astype(np.float64) for b in out]
 
 
 def _pyrtools_bands(grey: np.ndarray) -> list[np.ndarray]:
@@ -273,6 +281,48 @@ def _haar_features(grey: np.ndarray, op: sp.csr_matrix) -> np.ndarray:
     return feats / np.maximum(sd, 1e-3)[:, None]
 
 
+# -- PHOG ----------------------------------------------------------------------------------
+def phog_batch(grey01: np.ndarray, cells: Sequence[int] = PHOG_CELLS,
+               orientations: int = PHOG_ORIENTATIONS, eps: float = 1e-5) -> np.ndarray:
+    """(n, orientations · Σ c²) pyramid HOG of a (n, s, s) float batch.
+
+    Level c is ``skimage.feature.hog(img, orientations, pixels_per_cell=(s/c, s/c),
+    cells_per_block=(1, 1), block_norm="L2-Hys")``, computed here for the whole batch at once
+    (the tests check it equals scikit-image): central-difference gradients (0 on the border),
+    unsigned orientation in degrees binned by ``>=`` bin edges as scikit-image does, magnitudes
+    averaged per cell, each cell L2-Hys normalised. Coarser cells average the finest ones.
+    """
+    n, s, _ = grey01.shape
+    g_row = np.zeros_like(grey01)
+    g_col = np.zeros_like(grey01)
+    g_row[:, 1:-1, :] = grey01[:, 2:, :] - grey01[:, :-2, :]
+    g_col[:, :, 1:-1] = grey01[:, :, 2:] - grey01[:, :, :-2]
+    mag = np.hypot(g_col, g_row)
+    ori = np.rad2deg(np.arctan2(g_row, g_col)) % 180
+    width = 180.0 / orientations
+    b = np.zeros(ori.shape, dtype=np.int64)
+    for i in range(1, orientations):
+        b += ori >= width * i
+    finest = max(cells)
+    if s % finest:
+        raise ValueError(f"ROI side {s} not divisible by {finest} cells")
+    cp = s // finest
+    rows = np.arange(s) // cp
+    cell_id = (rows[:, None] * finest + rows[None, :])  # (s, s) finest cell of each pixel
+    idx = (np.arange(n)[:, None, None] * finest * finest + cell_id[None]) * orientations + b
+    fine = np.bincount(idx.ravel(), weights=mag.ravel(), minlength=n * finest * finest * orientations)
+    fine = fine.reshape(n, finest, finest, orientations) / (cp * cp)
+    out = []
+    for c in cells:
+        k = finest // c
+        h = fine.reshape(n, c, k, c, k, orientations).mean(axis=(2, 4))
+        v = h / np.sqrt((h * h).sum(axis=3, keepdims=True) + eps**2)
+        v = np.minimum(v, 0.2)
+        v = v / np.sqrt((v * v).sum(axis=3, keepdims=True) + eps**2)
+        out.append(v.reshape(n, -1))
+    return np.hstack(out)
+
+
 # -- per-ROI OpenCV / scikit-image parts ---------------------------------------------------
 def _grid_keypoints(size_px: int) -> list:
     step = size_px / SIFT_GRID
@@ -298,16 +348,13 @@ def _dense_sift(grey8: np.ndarray) -> np.ndarray:
 
 
 def _per_roi_features(grey8: np.ndarray) -> np.ndarray:
-    """Canny grid + count, Hough lines, PHOG and MSER for a (n, s, s) uint8 grey batch."""
-    from skimage.feature import hog
-
+    """Canny grid + count, Hough lines and MSER for a (n, s, s) uint8 grey batch."""
     n, s, _ = grey8.shape
-    n_out = CANNY_GRID * CANNY_GRID + 1 + 5 + PHOG_ORIENTATIONS * sum(c * c for c in PHOG_CELLS) + 7
+    n_out = CANNY_GRID * CANNY_GRID + 1 + 5 + 7
     out = np.zeros((n, n_out))
     mser = cv2.MSER_create(5, max(8, s * s // 400), s * s // 2)
     cell = s // CANNY_GRID
     min_line = max(4, int(0.3 * s))
-    g01 = grey8.astype(np.float64) / 255.0
     for i in range(n):
         g = grey8[i]
         col = 0
@@ -326,15 +373,6 @@ def _per_roi_features(grey8: np.ndarray) -> np.ndarray:
             out[i, col] = seg.shape[0]
             out[i, col + 1:col + 5] = np.bincount(b, minlength=4)
         col += 5
-        if g01[i].std() > 0:
-            for c in PHOG_CELLS:
-                k = PHOG_ORIENTATIONS * c * c
-                ppc = s // c
-                out[i, col:col + k] = hog(g01[i], orientations=PHOG_ORIENTATIONS, pixels_per_cell=(ppc, ppc),
-                                          cells_per_block=(1, 1), block_norm="L2-Hys", feature_vector=True)
-                col += k
-        else:
-            col += PHOG_ORIENTATIONS * sum(c * c for c in PHOG_CELLS)
         regions, boxes = mser.detectRegions(g)
         if len(regions):
             areas = np.array([len(r) for r in regions], dtype=np.float64) / (s * s)
@@ -367,6 +405,12 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
         self.parallel_min_rois = parallel_min_rois
         self.random_state = random_state
 
+    @classmethod
+    def from_config(cls, samples_cfg, random_state: int | None = 0) -> VisionFeatures:
+        """From a ``SamplesConfig`` section."""
+        return cls(roi_size_px=samples_cfg.roi_size_px, n_words=samples_cfg.sift_words,
+                   n_jobs=samples_cfg.vision_n_jobs, random_state=random_state)
+
     @property
     def n_features_out(self) -> int:
         return sum(size for _, size in feature_blocks(self.n_words))
@@ -389,15 +433,17 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
             desc = desc[rng.choice(desc.shape[0], self.max_descriptors, replace=False)]
         k = int(min(self.n_words, desc.shape[0]))
         if k >= 1:
+            from threadpoolctl import threadpool_limits
+
             km = MiniBatchKMeans(n_clusters=k, random_state=self.random_state, n_init=3,
                                  batch_size=min(2048, max(256, desc.shape[0])))
-            km.fit(desc)
+            with threadpool_limits(1):  # small BLAS calls: threads only add overhead here
+                km.fit(desc)
             words = km.cluster_centers_
         else:
             words = np.zeros((0, 128))
         self.vocabulary_ = words
         self.n_features_out_ = self.n_features_out
-        self.n_features_in_ = 1
         return self
 
     def transform(self, rois: Sequence[np.ndarray]) -> np.ndarray:
@@ -478,5 +524,6 @@ def _extract_batch(batch: np.ndarray, vocabulary: np.ndarray, n_words: int) -> n
         idx = (word + (np.arange(n) * n_words)[:, None])[has]
         counts = np.bincount(idx, minlength=n * n_words).reshape(n, n_words).astype(np.float64)
         bow = counts / desc.shape[1]
-    out = np.hstack([pstats, penergy, h_rgb, h_hsv, haar, per[:, :n_canny], bow, per[:, n_canny:]])
+    phog = phog_batch(grey)
+    out = np.hstack([pstats, penergy, h_rgb, h_hsv, haar, per[:, :n_canny], bow, phog, per[:, n_canny:]])
     return np.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0)

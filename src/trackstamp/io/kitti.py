@@ -80,11 +80,12 @@ def read_velodyne(path: Path | str) -> np.ndarray:
     """(N, 4) float32 x, y, z (m, Velodyne frame), reflectance."""
     p = Path(path)
     try:
+        size = p.stat().st_size
         raw = np.fromfile(p, dtype=np.float32)
     except OSError as e:
         raise InputError(f"cannot read Velodyne file ({e.strerror})", path=p) from None
-    if raw.size % 4:
-        raise InputError(f"Velodyne file size {raw.size * 4} bytes is not a multiple of 16", path=p)
+    if size % 16:
+        raise InputError(f"Velodyne file size {size} bytes is not a multiple of 16", path=p)
     return raw.reshape(-1, 4)
 
 

@@ -156,7 +156,7 @@ def _platt(f: np.ndarray, positive: np.ndarray) -> np.ndarray:
 
 
 def make_classifier(name: str, random_state: int | None = 0, *, svm_c: float = 1.0,
-                    svm_gamma: float = 1.0, logitboost_iterations: int = 40):
+                    svm_gamma: float = 1.0, logitboost_iterations: int = 40, logitboost_max_z: float = 4.0):
     """A fresh, unfitted estimator by name: ``svm`` | ``ld`` | ``logitboost`` (see module doc)."""
     if name == "svm":
         return Pipeline([("scale", StandardScaler()),
@@ -164,20 +164,23 @@ def make_classifier(name: str, random_state: int | None = 0, *, svm_c: float = 1
     if name == "ld":
         return make_pipeline(StandardScaler(), LinearDiscriminantAnalysis())
     if name == "logitboost":
-        return LogitBoostClassifier(n_estimators=logitboost_iterations, random_state=random_state)
+        return LogitBoostClassifier(n_estimators=logitboost_iterations, max_z=logitboost_max_z,
+                                    random_state=random_state)
     raise ValueError(f"unknown classifier {name!r}; choose one of {', '.join(CLASSIFIER_NAMES)}")
 
 
 def classifier_from_config(name: str, cfg) -> object:
     """``make_classifier`` with the parameters of a ``ClassifierConfig`` section."""
     return make_classifier(name, cfg.random_state, svm_c=cfg.svm_c, svm_gamma=cfg.svm_gamma,
-                           logitboost_iterations=cfg.logitboost_iterations)
+                           logitboost_iterations=cfg.logitboost_iterations,
+                           logitboost_max_z=cfg.logitboost_max_z)
 
 
 # -- persistence ---------------------------------------------------------------------------
 TRUSTED_TYPES: tuple[str, ...] = (
     "trackstamp.learning.classifiers.PairwiseCoupledSVC",
     "trackstamp.learning.logitboost.LogitBoostClassifier",
+    "trackstamp.features.vision.VisionFeatures",
     "sklearn.pipeline.Pipeline",
     "sklearn.preprocessing._data.StandardScaler",
     "sklearn.svm._classes.SVC",

@@ -86,7 +86,10 @@ class LogitBoostClassifier(ClassifierMixin, BaseEstimator):
         onehot_t = sp.csr_matrix(
             (np.ones(n * d), (cols.ravel(), np.repeat(np.arange(n), d))), shape=(d * n_bins, n)
         )
-        thr_valid = np.arange(n_bins)[None, :] < np.array([t.size for t in thresholds])[:, None]
+        # A split after bin b is valid when both sides hold samples (fixed over iterations).
+        counts = np.bincount(cols.ravel(), minlength=d * n_bins).reshape(d, n_bins).cumsum(axis=1)
+        ok = (counts > 0) & (counts < n)
+        ok &= np.arange(n_bins)[None, :] < np.array([t.size for t in thresholds])[:, None]
         thr_table = np.full((d, n_bins), np.inf)
         for f, t in enumerate(thresholds):
             thr_table[f, : t.size] = t
@@ -98,20 +101,16 @@ class LogitBoostClassifier(ClassifierMixin, BaseEstimator):
         for m in range(M):
             w = np.maximum(p * (1.0 - p), _W_FLOOR)
             z = np.clip((ystar - p) / w, -self.max_z, self.max_z)
-            rhs = np.column_stack([w, w * z, np.ones(n)])
-            hist = (onehot_t @ rhs).reshape(d, n_bins, 2 * J + 1)
-            cum = np.cumsum(hist, axis=1)
-            tot = cum[:, -1, :]
-            W_l, S_l, C_l = cum[..., :J], cum[..., J:2 * J], cum[..., 2 * J]
-            W_r, S_r = tot[:, None, :J] - W_l, tot[:, None, J:2 * J] - S_l
-            C_r = tot[:, None, 2 * J] - C_l
-            ok = thr_valid & (C_l > 0.5) & (C_r > 0.5)
+            rhs = np.column_stack([w, w * z])
+            cum = np.cumsum((onehot_t @ rhs).reshape(d, n_bins, 2 * J), axis=1)
+            w_tot, s_tot = w.sum(axis=0), (w * z).sum(axis=0)
+            W_l, S_l = cum[..., :J], cum[..., J:]
+            W_r, S_r = w_tot - W_l, s_tot - S_l
             with np.errstate(divide="ignore", invalid="ignore"):
-                gain = S_l**2 / W_l + S_r**2 / W_r
-            gain = np.where(ok[..., None], gain, -np.inf)
+                gain = S_l * S_l / W_l + S_r * S_r / W_r
+            gain[~ok] = -np.inf
             flat = gain.reshape(d * n_bins, J)
             best = np.argmax(flat, axis=0)  # (J,)
-            w_tot, s_tot = tot[0, :J], tot[0, J:2 * J]
             const = s_tot / w_tot
             fm = np.empty((n, J))
             for j in range(J):

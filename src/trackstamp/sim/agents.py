@@ -58,7 +58,7 @@ class Traffic:
     the current state; ``interpolate(prev, cur, t)`` a state between two steps."""
 
     FIELDS_F = ("length", "width", "height", "v0", "amax", "bcomf", "T", "s0", "s", "v", "leg_r",
-                "hip", "frame_w", "phase0", "pause", "lateral")
+                "hip", "frame_w", "phase0", "pause", "lateral", "wait")
     FIELDS_I = ("kind", "sub", "leader", "ignore_light", "born_step")
 
     def __init__(self, scene: Scene, rng: np.random.Generator, population: Population,
@@ -70,7 +70,7 @@ class Traffic:
         self.t = 0.0
         self.k = 0
         self.spawn_r = spawn_radius_m
-        self.despawn_r = spawn_radius_m + 25.0
+        self.despawn_r = spawn_radius_m + 45.0
         self.cap = 0
         self.n = 0
         self.f: dict[str, np.ndarray] = {}
@@ -82,7 +82,7 @@ class Traffic:
         self.ego_v0_next_change = 0.0
         self.ego_stop_s = np.nan
         self.ego_stop_until = -1.0
-        self.ego_next_stop_t = float(rng.uniform(40.0, 120.0))
+        self.ego_next_stop_t = float(rng.uniform(60.0, 180.0))
         self._spawn_ego(duration_s)
         self._fill_initial()
         self._rebuild()
@@ -211,7 +211,7 @@ class Traffic:
             i = self._new_id()
             self._vehicle_params(i, kind)
             lat = "curb" if (kind == BIKE and self.f["sub"][i] == 0) else "lane"
-            self.routes[i] = self.scene.vehicle_route(self.rng, i0, j0, d0, frac, lat, 1500.0)
+            self.routes[i] = self.scene.vehicle_route(self.rng, i0, j0, d0, frac, lat, 1000.0)
             self.f["s"][i] = 0.0
             self.f["v"][i] = self.f["v0"][i] * self.rng.uniform(0.3, 0.9)
             self.active[i] = True
@@ -225,7 +225,7 @@ class Traffic:
         for _ in range(25):
             ci, cj, q = int(rng.integers(sc.nx)), int(rng.integers(sc.ny)), int(rng.integers(4))
             start = sc.corner_xy(ci, cj, q)
-            if not r_min - 60 <= np.linalg.norm(start - ego_xy) <= self.spawn_r + 60:
+            if not r_min - 40 <= np.linalg.norm(start - ego_xy) <= self.spawn_r + 20:
                 continue
             route_seed = int(rng.integers(2**62))
             s_start = float(rng.uniform(0.0, 80.0))
@@ -235,7 +235,7 @@ class Traffic:
             centre = float(rng.uniform(-half, half))
             lats = centre + 0.55 * (np.arange(n_members) - (n_members - 1) / 2)
             lats = np.clip(lats, -sw / 2 - 0.2, sw / 2 + 0.2)
-            r0 = sc.pedestrian_route(np.random.default_rng(route_seed), ci, cj, q, float(lats[0]), 600.0)
+            r0 = sc.pedestrian_route(np.random.default_rng(route_seed), ci, cj, q, float(lats[0]), 450.0)
             if s_start >= r0.length_m - 5:
                 continue
             p = _route_point(r0, s_start)
@@ -246,7 +246,7 @@ class Traffic:
                 i = self._new_id()
                 self._ped_params(i)
                 route = r0 if m == 0 else sc.pedestrian_route(np.random.default_rng(route_seed), ci, cj, q,
-                                                               float(lats[m]), 600.0)
+                                                               float(lats[m]), 450.0)
                 self.routes[i] = route
                 self.f["s"][i] = s_start + (rng.uniform(-0.6, 0.6) if m else 0.0)
                 self.f["v"][i] = self.f["v0"][i]
@@ -380,9 +380,14 @@ class Traffic:
             ext_lat = sdh * L[None, :] / 2 + cdh * W[None, :] / 2
             corr = (dx > 0) & (dx < 60.0) & (np.abs(dy) < W[veh, None] / 2 + ext_lat + 0.35)
             corr[np.arange(len(veh)), veh] = False
+            # deadlock breaker: after waiting long for a crossing vehicle, edge through
+            impatient = f["wait"][ids[veh]] > 6.0
+            if impatient.any():
+                crossing = (np.cos(dh) < 0.8) & (kind[None, :] != PED)
+                corr &= ~(impatient[:, None] & crossing)
             # mutual conflicts between vehicles (crossing paths): the lower id goes first
             cvv = corr[:, veh]
-            mutual = cvv & cvv.T & (np.cos(dh[:, veh]) < 0.7)
+            mutual = cvv & cvv.T & (np.cos(dh[:, veh]) < 0.95)
             low = ids[veh][:, None] < ids[veh][None, :]
             cvv = cvv & ~(mutual & low)
             corr[:, veh] = cvv
@@ -409,13 +414,17 @@ class Traffic:
             # IDM
             idx_a, _ = self._lookup(s[veh] + np.maximum(6.0, vv * vv / 3.0), veh)
             idx_c, _ = self._lookup(s[veh], veh)
-            vmax = np.minimum(self._V[idx_a], self._V[idx_c + 1])
+            vmax = np.minimum(self._V[idx_a], self._V[idx_c])
             v0 = np.minimum(f["v0"][ids[veh]], vmax)
             a, b = f["amax"][ids[veh]], f["bcomf"][ids[veh]]
             s_star = f["s0"][ids[veh]] + vv * f["T"][ids[veh]] + vv * (vv - v_lead) / (2 * np.sqrt(a * b))
             free = np.maximum(a * (1 - (vv / np.maximum(v0, 0.1)) ** 4), -3.0)
             inter = np.where(np.isfinite(g_lead), -a * (np.maximum(s_star, 0.0) / np.maximum(g_lead, 0.1)) ** 2, 0.0)
             acc[veh] = np.clip(free + inter, -8.0, a)
+            blocked = (vv < 0.2) & np.isfinite(g_lead) & ~use_stop
+            wv = f["wait"][ids[veh]]
+            # impatience lasts until the vehicle is really under way again
+            f["wait"][ids[veh]] = np.where(blocked, wv + dt, np.where((wv > 6.0) & (vv < 3.0), wv, 0.0))
 
         if len(ped):
             pid = ids[ped]
@@ -455,7 +464,7 @@ class Traffic:
     def _ego_behaviour(self) -> None:
         f, rng = self.f, self.rng
         if self.t >= self.ego_v0_next_change:
-            f["v0"][0] = rng.choice([rng.uniform(5.0, 8.0), rng.uniform(8.0, 11.1)], p=[0.35, 0.65])
+            f["v0"][0] = rng.choice([rng.uniform(6.0, 8.5), rng.uniform(8.5, 11.1)], p=[0.3, 0.7])
             self.ego_v0_next_change = self.t + rng.uniform(15.0, 50.0)
         if np.isnan(self.ego_stop_s) and self.t >= self.ego_next_stop_t:
             v = f["v"][0]
@@ -463,10 +472,10 @@ class Traffic:
             self.ego_stop_until = -1.0
         if np.isfinite(self.ego_stop_s):
             if f["v"][0] < 0.05 and self.ego_stop_until < 0:
-                self.ego_stop_until = self.t + rng.uniform(4.0, 18.0)
+                self.ego_stop_until = self.t + rng.uniform(3.0, 12.0)
             if 0 <= self.ego_stop_until <= self.t:
                 self.ego_stop_s = np.nan
-                self.ego_next_stop_t = self.t + rng.uniform(50.0, 150.0)
+                self.ego_next_stop_t = self.t + rng.uniform(80.0, 200.0)
 
     def _despawn_and_spawn(self) -> None:
         f, ids = self.f, self._ids

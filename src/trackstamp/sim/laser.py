@@ -95,15 +95,15 @@ def cast_rays_batch(spec: LaserSpec, n_scans: int, seg_p0: np.ndarray, seg_p1: n
         i0, cnt = _beam_ranges(lo, hi, spec)
         cnt = np.where(ok, cnt, 0)
         prim, beam = _pairs(i0, cnt)
-        p0 = seg_p0[prim]
-        e = seg_p1[prim] - p0
-        ux, uy = ca[beam], sa[beam]
-        den = ux * e[:, 1] - uy * e[:, 0]
+        # the beam lies inside the segment's angular extent, so the ray meets the segment's
+        # line within the segment; only the range t = (p0 x e) / (u x e) is needed
+        e = seg_p1 - seg_p0
+        cr_p0e = seg_p0[:, 0] * e[:, 1] - seg_p0[:, 1] * e[:, 0]
+        ex, ey = e[prim, 0], e[prim, 1]
+        den = ca[beam] * ey - sa[beam] * ex
         good = np.abs(den) > 1e-12
-        den = np.where(good, den, 1.0)
-        t = (p0[:, 0] * e[:, 1] - p0[:, 1] * e[:, 0]) / den
-        s = (uy * p0[:, 0] - ux * p0[:, 1]) / den
-        good &= (t > 0) & (s >= -1e-9) & (s <= 1 + 1e-9) & (t <= spec.max_range_m)
+        t = cr_p0e[prim] / np.where(good, den, 1.0)
+        good &= (t > 0) & (t <= spec.max_range_m)
         beams_all.append(beam[good] + n * seg_scan[prim[good]])
         t_all.append(t[good])
         id_all.append(seg_id[prim[good]])

@@ -83,6 +83,7 @@ class Scene:
     light_cycle_s: np.ndarray  # (nx, ny)
     light_green_s: np.ndarray
     light_offset_s: np.ndarray
+    has_light: np.ndarray  # (nx, ny) bool: signalised; others are give-way (always "green")
     seg_p0_m: np.ndarray
     seg_p1_m: np.ndarray
     seg_kind: np.ndarray
@@ -141,7 +142,7 @@ class Scene:
         ph = (t_s + self.light_offset_s.ravel()[node]) % cyc
         green_x = ph < g
         green_y = (ph >= g + 2.0) & (ph < 2.0 * g + 2.0)
-        return np.where(axis == 0, green_x, green_y)
+        return np.where(axis == 0, green_x, green_y) | ~self.has_light.ravel()[node]
 
     # --------------------------------------------------------------------------- vehicle routes
     def vehicle_route(self, rng: np.random.Generator, i: int, j: int, d: int, frac: float,
@@ -380,6 +381,7 @@ def make_scene(rng: np.random.Generator, n_streets: int = 6, block_m: tuple[floa
     cyc_g = rng.uniform(12.0, 28.0, (nx, ny))
     light_cycle = 2 * cyc_g + 4.0
     light_offset = rng.uniform(0, 100.0, (nx, ny))
+    has_light = rng.random((nx, ny)) < 0.4
 
     seg0: list[np.ndarray] = []
     seg1: list[np.ndarray] = []
@@ -584,7 +586,7 @@ def make_scene(rng: np.random.Generator, n_streets: int = 6, block_m: tuple[floa
 
     return Scene(
         xs_m=xs, ys_m=ys, lane_w_x=lane_x, lane_w_y=lane_y, hw_x=hw_x, hw_y=hw_y, sw_x=sw_x, sw_y=sw_y,
-        light_cycle_s=light_cycle, light_green_s=cyc_g, light_offset_s=light_offset,
+        light_cycle_s=light_cycle, light_green_s=cyc_g, light_offset_s=light_offset, has_light=has_light,
         seg_p0_m=s0, seg_p1_m=s1, seg_kind=kinds,
         circ_c_m=np.vstack(circ_c), circ_r_m=np.concatenate(circ_r), circ_kind=np.concatenate(circ_k),
         circ_jitter=np.concatenate(circ_j),

@@ -126,3 +126,31 @@ def synthetic_track(kind: str, rng: np.random.Generator, *, n_scans: int = 40,
         yaw = yaw + turn * dt_s
     return SyntheticTrack(kind, segs, np.array(origins).reshape(-1, 2), poses, v,
                           np.array(stamps))
+
+
+def synthetic_feature_table(n_per_class: int | dict[str, int], seed: int = 0, *,
+                            n_scans: int = 40, dt_s: float = 0.1):
+    """(features DataFrame with the 9 ``FEATURE_NAMES`` columns, labels (n,) str) of stamps
+    built from synthetic tracks: ``n_per_class`` tracks of each of car, pedestrian, bike (or a
+    dict kind -> count), in a shuffled order, seeded."""
+    import pandas as pd
+
+    from trackstamp.stamps.build import build_stamp
+    from trackstamp.stamps.features import FEATURE_NAMES, stamp_features
+
+    rng = np.random.default_rng(seed)
+    counts = (n_per_class if isinstance(n_per_class, dict)
+              else dict.fromkeys(("bike", "pedestrian", "car"), n_per_class))
+    kinds = [k for k, n in counts.items() for _ in range(n)]
+    kinds = [kinds[i] for i in rng.permutation(len(kinds))]
+    rows, labels = [], []
+    for kind in kinds:
+        tr = synthetic_track(kind, rng, n_scans=n_scans, dt_s=dt_s)
+        res = build_stamp(tr.segments_odom, tr.sensor_origins_odom, tr.speed_mps,
+                          stamps_s=tr.stamps_s)
+        if not res.ok:
+            continue
+        rows.append(stamp_features(res.stamp))
+        labels.append(kind)
+    return pd.DataFrame(np.array(rows).reshape(-1, len(FEATURE_NAMES)),
+                        columns=list(FEATURE_NAMES)), np.array(labels)

@@ -138,8 +138,8 @@ class DynamicSegmentInitiator:
         if track_pos_m.shape[0]:
             radius = self.exclusion_m + track_extent_m
             keep = np.array([
-                not np.any((((points_m[j][:, None, :] - track_pos_m[None]) ** 2).sum(-1)
-                            < radius[None] ** 2))
+                not np.any(((points_m[j][:, None, :] - track_pos_m[None]) ** 2).sum(-1)
+                            < radius[None] ** 2)
                 for j in idx])  # a handful of candidates per scan
             idx = idx[keep]
         if idx.size == 0:
@@ -192,13 +192,18 @@ class PersistencyDeleter:
         self.duplicate_m = duplicate_m
         self.duplicate_speed_mps = duplicate_speed_mps
 
-    def duplicates(self, pos_m: np.ndarray, vel_mps: np.ndarray, t_start_s: np.ndarray) -> np.ndarray:
-        """(T,) bool: rule (d), the younger of two tracks that have coalesced onto one object
-        (mean positions within ``duplicate_m`` and velocities within ``duplicate_speed_mps``)."""
+    def duplicates(self, pos_m: np.ndarray, vel_mps: np.ndarray, t_start_s: np.ndarray,
+                   extent_m: np.ndarray | None = None) -> np.ndarray:
+        """(T,) bool: rule (d), the younger of two tracks that have coalesced onto one object:
+        mean positions within ``max(duplicate_m, min(extent_i, extent_j))`` (two tracks on one
+        car's two sides are a car's half-length apart) and velocities within
+        ``duplicate_speed_mps``."""
         t = pos_m.shape[0]
         if t < 2:
             return np.zeros(t, dtype=bool)
-        close = (((pos_m[:, None] - pos_m[None]) ** 2).sum(-1) < self.duplicate_m ** 2)
+        ext = np.zeros(t) if extent_m is None else np.asarray(extent_m)
+        radius = np.maximum(self.duplicate_m, np.minimum(ext[:, None], ext[None, :]))
+        close = (((pos_m[:, None] - pos_m[None]) ** 2).sum(-1) < radius ** 2)
         close &= (((vel_mps[:, None] - vel_mps[None]) ** 2).sum(-1) < self.duplicate_speed_mps ** 2)
         order = np.lexsort((np.arange(t), t_start_s))  # older first
         rank = np.empty(t, dtype=np.int64)
@@ -415,7 +420,7 @@ class Tracker:
             # 6. delete
             gone = self.deleter.unpersistent(stamp_s, self._n_steps, self._p,
                                              self._p_max >= self.persistency.threshold, self._low_since)
-            gone |= self.deleter.duplicates(pos, vel, self._t_start)
+            gone |= self.deleter.duplicates(pos, vel, self._t_start, np.minimum(self._extent, 3.0))
             if gone.any():
                 self._remove(gone)
 

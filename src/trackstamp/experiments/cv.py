@@ -1,0 +1,383 @@
+"""Five-fold cross-validation by track (paper §5.2, §6): Tables 2, 3, 5–8, Fig. 8 and Table 4's times.
+
+One set of folds serves every table: the folds split the *tracks* (``StratifiedGroupKFold``
+on ``track_uid``, stratified by the track's true label), so no track has samples on both
+sides. In each fold, as the paper does:
+
+1. **Unsupervised labels inside the fold**: EM on the stamp features of the training fold's
+   persistent tracks only, clusters named by the profile's prototypes (``labeller``). The
+   clustering accuracy is that of these labels against the tracks' true labels.
+2. Classifiers trained on the training fold's persistent-track samples, once with the
+   unsupervised labels (UL: each sample gets its track's label) and once with the true
+   labels (TL: each sample's own true label; samples on no labelled object are left out).
+   Laser models train on all those samples, vision models on those with an ROI.
+3. Accuracy always against the **true** labels of the test fold's samples:
+   - *persistent* (Tables 2, 3, 5, 6): samples of persistent tracks with a stamp;
+   - *general* (Tables 7, 8): samples of every track, persistent or not.
+   Both restricted to samples with a camera ROI, since the paper's samples are laser +
+   vision feature points; the general figure including the out-of-view samples (fused =
+   laser alone there) is reported too.
+4. Combined = Bayesian averaging (eq. 10) of the laser SVM and vision LogitBoost, both UL,
+   with the profile's constant model weights. "No speed" (Table 8) drops the laser features
+   ``speed`` and ``max_speed`` from the laser SVM.
+5. Fig. 8: a share of the ROIs (the same nested sets in train and test) is corrupted;
+   *supervised*: vision LogitBoost trained once on clean training data with true labels,
+   tested on the corrupted test fold; *self-supervised*: retrained on the corrupted
+   training fold with the fold's unsupervised labels, tested on the corrupted test fold.
+   As in the paper's Fig. 8 the figure is the vision classifier on general samples; the
+   combined classifier's curve is also computed.
+
+Folds run in parallel (joblib, ``n_jobs``) with BLAS limited to one thread per worker.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from functools import partial
+
+import numpy as np
+import pandas as pd
+
+from trackstamp.records import LABELS
+
+log = logging.getLogger(__name__)
+
+CLASSIFIERS: tuple[str, ...] = ("logitboost", "svm", "ld")
+SENSORS: tuple[str, ...] = ("laser", "vision")
+MIN_PER_CLASS = 5
+DEFAULT_SHARES: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+
+
+def track_folds(track_uid: np.ndarray, strata: np.ndarray, n_folds: int = 5, random_state: int = 0
+                ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(train_rows, test_rows) per fold over the rows given: whole tracks on one side only.
+
+    ``strata``: a label per row (the track's true label, or anything for none), for class
+    balance across folds. Uses ``StratifiedGroupKFold`` (shuffled, seeded).
+    """
+    from sklearn.model_selection import GroupKFold, StratifiedGroupKFold
+
+    track_uid = np.asarray(track_uid)
+    strata = np.asarray([str(s) for s in strata])
+    n_groups = np.unique(track_uid).size
+    if n_groups < n_folds:
+        raise ValueError(f"{n_groups} tracks cannot make {n_folds} folds")
+    _, counts = np.unique(strata, return_counts=True)
+    if counts.min() >= n_folds:
+        splitter = StratifiedGroupKFold(n_splits=n_folds, shuffle=True, random_state=random_state)
+    else:  # a rare stratum cannot be spread over every fold
+        splitter = GroupKFold(n_splits=n_folds, shuffle=True, random_state=random_state)
+    return [(tr, te) for tr, te in splitter.split(np.zeros(len(track_uid)), strata, groups=track_uid)]
+
+
+def profile_labeller(features: pd.DataFrame, *, profile, n_components: int = 3, random_state: int = 0
+                     ) -> np.ndarray:
+    """The pipeline's unsupervised labels (EM on the profile's subset, prototype names)."""
+    from trackstamp.learning.unsupervised import label_tracks
+
+    labels, _ = label_tracks(features, profile, n_components=n_components, random_state=random_state)
+    return np.asarray(labels, dtype=object)
+
+
+@dataclass
+class CVSettings:
+    n_folds: int = 5
+    random_state: int = 0
+    shares: tuple[float, ...] = DEFAULT_SHARES
+    classifiers: tuple[str, ...] = CLASSIFIERS
+    n_jobs: int = 2
+    corruption_seed: int = 9_000
+
+
+@dataclass
+class FoldResult:
+    fold: int
+    accuracy: dict[str, float] = field(default_factory=dict)
+    confusion: dict[str, np.ndarray] = field(default_factory=dict)
+    fig8: dict[str, list[float]] = field(default_factory=dict)
+    timings_s: dict[str, float] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+    train_tracks: np.ndarray | None = None
+    test_tracks: np.ndarray | None = None
+
+
+# -- small helpers -----------------------------------------------------------------------
+def _fit(name: str, X: np.ndarray, y: np.ndarray, cfg):
+    """A classifier on (X, y), classes with fewer than MIN_PER_CLASS samples left out;
+    None when fewer than two classes remain."""
+    from trackstamp.learning.classifiers import classifier_from_config
+
+    y = np.asarray(y, dtype=object)
+    classes, counts = np.unique(y.astype(str), return_counts=True)
+    keep_cls = classes[counts >= MIN_PER_CLASS]
+    keep = np.isin(y.astype(str), keep_cls)
+    if keep_cls.size < 2:
+        return None
+    return classifier_from_config(name, cfg).fit(X[keep], y[keep].astype(str))
+
+
+def _proba(est, X: np.ndarray, prior: np.ndarray) -> np.ndarray:
+    from trackstamp.pipeline.classify import expand_proba
+
+    if est is None:
+        return np.tile(prior, (X.shape[0], 1))
+    return expand_proba(est, X)
+
+
+def _argmax_labels(p: np.ndarray) -> np.ndarray:
+    return np.array(LABELS, dtype=object)[np.argmax(p, axis=1)] if len(p) else np.zeros(0, dtype=object)
+
+
+def _accuracy(y_true: np.ndarray, p: np.ndarray) -> float:
+    return float(np.mean(_argmax_labels(p) == np.asarray(y_true, dtype=object))) if len(p) else float("nan")
+
+
+def _confusion(y_true: np.ndarray, p: np.ndarray) -> np.ndarray:
+    pred = _argmax_labels(p)
+    y = np.asarray(y_true, dtype=object)
+    return np.array([[np.sum((y == a) & (pred == b)) for b in LABELS] for a in LABELS], dtype=np.int64)
+
+
+def _prior(y: np.ndarray) -> np.ndarray:
+    c = np.array([(np.asarray(y, dtype=object) == k).sum() for k in LABELS], dtype=np.float64)
+    return (c + 1.0) / (c.sum() + len(LABELS))
+
+
+# -- one fold ----------------------------------------------------------------------------
+def run_fold(fold: int, train_rows: np.ndarray, test_rows: np.ndarray, samples: pd.DataFrame,
+             X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.ndarray | None,
+             stamp_features: pd.DataFrame, track_gt: pd.Series, labeller: Callable[[pd.DataFrame], np.ndarray],
+             weights: Sequence[float], cfg, settings: CVSettings) -> FoldResult:
+    """Everything one fold contributes (see the module docstring)."""
+    from threadpoolctl import threadpool_limits
+
+    from trackstamp.features.laser import FEATURE_NAMES as LASER_NAMES
+    from trackstamp.features.laser import SPEED_FEATURES
+    from trackstamp.learning.fusion import bayesian_average
+
+    with threadpool_limits(1):
+        res = FoldResult(fold)
+        w = np.asarray(weights, dtype=np.float64)
+        uid = samples["track_uid"].to_numpy()
+        train_tracks = np.unique(uid[train_rows])
+        res.train_tracks, res.test_tracks = train_tracks, np.unique(uid[test_rows])
+
+        # 1. unsupervised labels of the training fold's persistent tracks, inside the fold
+        feats = stamp_features[stamp_features.index.isin(train_tracks)]
+        t = time.perf_counter()
+        ul_tracks = pd.Series(labeller(feats) if len(feats) >= len(LABELS) else np.full(len(feats), None),
+                              index=feats.index, dtype=object)
+        res.timings_s["em_labelling_s"] = time.perf_counter() - t
+        gt_of = track_gt.reindex(feats.index).to_numpy(dtype=object)
+        have = pd.notna(gt_of)
+        res.accuracy["clustering"] = float(np.mean(ul_tracks.to_numpy()[have] == gt_of[have])) if have.any() \
+            else float("nan")
+        res.counts["train_stamp_tracks"] = int(len(feats))
+
+        gt = samples["gt_label"].to_numpy(dtype=object)
+        has_gt = pd.notna(gt)
+        has_roi = samples["has_roi"].to_numpy(dtype=bool)
+        stamped = samples["has_stamp"].to_numpy(dtype=bool)
+        tr_mask = np.zeros(len(samples), dtype=bool)
+        tr_mask[train_rows] = True
+        te_mask = np.zeros(len(samples), dtype=bool)
+        te_mask[test_rows] = True
+        ul = ul_tracks.reindex(uid).to_numpy(dtype=object)
+        ul_ok = pd.notna(ul)
+        res.accuracy["clustering_samples"] = float(np.mean(ul[tr_mask & ul_ok & has_gt] == gt[tr_mask & ul_ok & has_gt])) \
+            if (tr_mask & ul_ok & has_gt).any() else float("nan")
+
+        train_sets = {"UL": (tr_mask & stamped & ul_ok, ul), "TL": (tr_mask & stamped & has_gt, gt)}
+        test_pers = te_mask & stamped & has_gt & has_roi
+        test_gen = te_mask & has_gt & has_roi
+        test_all = te_mask & has_gt
+        res.counts.update(test_persistent=int(test_pers.sum()), test_general=int(test_gen.sum()),
+                          test_all=int(test_all.sum()), train_ul=int(train_sets["UL"][0].sum()))
+
+        # 2-3. Table 2: every classifier on every sensor, UL and TL
+        models: dict[str, object] = {}
+        priors = {k: _prior(v[1][v[0]]) for k, v in train_sets.items()}
+        for lab, (m, y) in train_sets.items():
+            for sensor in SENSORS:
+                X = X_laser if sensor == "laser" else X_vision
+                mm = m if sensor == "laser" else (m & has_roi)
+                for name in settings.classifiers:
+                    t = time.perf_counter()
+                    est = _fit(name, X[mm], y[mm], cfg)
+                    t_fit = time.perf_counter() - t
+                    t = time.perf_counter()
+                    p = _proba(est, X[test_pers], priors[lab])
+                    t_inf = (time.perf_counter() - t) / max(1, int(test_pers.sum()))
+                    key = f"{name}_{sensor}_{lab}"
+                    models[key] = est
+                    res.accuracy[key] = _accuracy(gt[test_pers], p)
+                    res.timings_s[f"{key}_train_s"] = t_fit
+                    res.timings_s[f"{key}_infer_per_sample_s"] = t_inf
+
+        # 4. Table 3, 5, 6 (persistent) and 7, 8 (general): laser SVM UL + vision LogitBoost UL
+        laser_ul, vision_ul = models.get("svm_laser_UL"), models.get("logitboost_vision_UL")
+        if laser_ul is None and "svm" not in settings.classifiers:
+            laser_ul = _fit("svm", X_laser[train_sets["UL"][0]], ul[train_sets["UL"][0]], cfg)
+        if vision_ul is None and "logitboost" not in settings.classifiers:
+            vm = train_sets["UL"][0] & has_roi
+            vision_ul = _fit("logitboost", X_vision[vm], ul[vm], cfg)
+        speed_cols = [i for i, n in enumerate(LASER_NAMES) if n not in SPEED_FEATURES]
+        m_ul = train_sets["UL"][0]
+        t = time.perf_counter()
+        laser_ns = _fit("svm", X_laser[m_ul][:, speed_cols], ul[m_ul], cfg)
+        res.timings_s["svm_laser_no_speed_UL_train_s"] = time.perf_counter() - t
+        pr = priors["UL"]
+
+        def fused(rows: np.ndarray, laser_est=laser_ul, cols=None, Xv=X_vision, vis=vision_ul) -> np.ndarray:
+            Xl = X_laser[rows] if cols is None else X_laser[rows][:, cols]
+            pl = _proba(laser_est, Xl, pr)
+            pv = np.full((int(rows.sum()), len(LABELS)), np.nan)
+            r = has_roi[rows]
+            if vis is not None and r.any():
+                pv[r] = _proba(vis, Xv[rows][r], pr)
+            return bayesian_average([pl, pv], w)
+
+        for key, rows in (("combined_UL", test_pers), ("combined_general", test_gen),
+                          ("combined_general_all", test_all)):
+            p = fused(rows)
+            res.accuracy[key] = _accuracy(gt[rows], p)
+            res.confusion[key] = _confusion(gt[rows], p)
+        p = fused(test_gen, laser_ns, speed_cols)
+        res.accuracy["no_speed_combined_general"] = _accuracy(gt[test_gen], p)
+        res.confusion["no_speed_combined_general"] = _confusion(gt[test_gen], p)
+        for key, est, X in (("svm_laser_UL_general", laser_ul, X_laser), ("logitboost_vision_UL_general", vision_ul,
+                                                                           X_vision)):
+            res.accuracy[key] = _accuracy(gt[test_gen], _proba(est, X[test_gen], pr))
+
+        # 5. Fig. 8
+        if X_corrupt is not None:
+            _fig8(res, samples, X_laser, X_vision, X_corrupt, models, laser_ul, train_sets, test_gen, has_roi, gt,
+                  priors, w, cfg, settings)
+        return res
+
+
+def _fig8(res: FoldResult, samples, X_laser, X_vision, X_corrupt, models, laser_ul, train_sets, test_gen,
+          has_roi, gt, priors, w, cfg, settings: CVSettings) -> None:
+    from trackstamp.experiments.corruption import corrupted_mask, corruption_order, mix_features
+    from trackstamp.learning.fusion import bayesian_average
+
+    order = corruption_order(len(samples), settings.corruption_seed)
+    sup = models.get("logitboost_vision_TL")
+    if sup is None:
+        m, y = train_sets["TL"]
+        sup = _fit("logitboost", X_vision[m & has_roi], y[m & has_roi], cfg)
+    laser_tl = models.get("svm_laser_TL")
+    if laser_tl is None:
+        m, y = train_sets["TL"]
+        laser_tl = _fit("svm", X_laser[m], y[m], cfg)
+    self0 = models.get("logitboost_vision_UL")
+    m_ul, ul = train_sets["UL"]
+    m_ul = m_ul & has_roi
+    rows = test_gen
+    pl_ul = _proba(laser_ul, X_laser[rows], priors["UL"])
+    pl_tl = _proba(laser_tl, X_laser[rows], priors["TL"])
+    out = {"supervised": [], "self_supervised": [], "combined_supervised": [], "combined_self_supervised": []}
+    for share in settings.shares:
+        Xmix = mix_features(X_vision, X_corrupt, corrupted_mask(len(samples), share, order))
+        if share == 0.0 and self0 is not None:
+            est = self0
+        else:
+            t = time.perf_counter()
+            est = _fit("logitboost", Xmix[m_ul], ul[m_ul], cfg)
+            res.timings_s[f"fig8_retrain_{share:.2f}_s"] = time.perf_counter() - t
+        p_sup = _proba(sup, Xmix[rows], priors["TL"])
+        p_self = _proba(est, Xmix[rows], priors["UL"])
+        out["supervised"].append(_accuracy(gt[rows], p_sup))
+        out["self_supervised"].append(_accuracy(gt[rows], p_self))
+        out["combined_supervised"].append(_accuracy(gt[rows], bayesian_average([pl_tl, p_sup], w)))
+        out["combined_self_supervised"].append(_accuracy(gt[rows], bayesian_average([pl_ul, p_self], w)))
+    res.fig8 = out
+
+
+# -- all folds ---------------------------------------------------------------------------
+@dataclass
+class CVResult:
+    folds: list[FoldResult]
+    settings: CVSettings
+
+    def mean_sd(self, key: str, scale: float = 100.0) -> list[float]:
+        """[mean, sd] over folds of an accuracy (percent by default; sd with ddof=1 as Matlab's std)."""
+        v = np.array([f.accuracy.get(key, np.nan) for f in self.folds], dtype=np.float64)
+        v = v[np.isfinite(v)]
+        if v.size == 0:
+            return [float("nan"), float("nan")]
+        return [float(scale * v.mean()), float(scale * v.std(ddof=1)) if v.size > 1 else 0.0]
+
+    def confusion(self, key: str) -> np.ndarray:
+        """Counts summed over folds (rows true, columns predicted, LABELS order)."""
+        return sum((f.confusion[key] for f in self.folds if key in f.confusion),
+                   np.zeros((len(LABELS), len(LABELS)), dtype=np.int64))
+
+    def precision_recall(self, key: str) -> dict[str, dict[str, list[float]]]:
+        """Per class [mean, sd] (percent) over folds of precision and recall."""
+        out: dict[str, dict[str, list[float]]] = {}
+        for i, c in enumerate(LABELS):
+            prec, rec = [], []
+            for f in self.folds:
+                cm = f.confusion.get(key)
+                if cm is None:
+                    continue
+                if cm[:, i].sum():
+                    prec.append(cm[i, i] / cm[:, i].sum())
+                if cm[i, :].sum():
+                    rec.append(cm[i, i] / cm[i, :].sum())
+            out[c] = {"precision": _ms(prec), "recall": _ms(rec)}
+        return out
+
+    def fig8(self, key: str) -> list[list[float]]:
+        rows = np.array([f.fig8[key] for f in self.folds if f.fig8], dtype=np.float64)
+        if rows.size == 0:
+            return []
+        return [_ms(rows[:, j]) for j in range(rows.shape[1])]
+
+    def timing(self, key: str) -> list[float]:
+        v = [f.timings_s[key] for f in self.folds if key in f.timings_s]
+        return _ms(v, scale=1.0)
+
+
+def _ms(v, scale: float = 100.0) -> list[float]:
+    v = np.asarray(v, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return [float("nan"), float("nan")]
+    return [float(scale * v.mean()), float(scale * v.std(ddof=1)) if v.size > 1 else 0.0]
+
+
+def run_cv(ds, *, config, profile=None, settings: CVSettings | None = None,
+           labeller: Callable[[pd.DataFrame], np.ndarray] | None = None,
+           weights: Sequence[float] | None = None) -> CVResult:
+    """The cross-validation over an ``EvalDataset`` (see the module docstring).
+
+    ``labeller(features_df) -> labels`` makes the unsupervised labels of the training fold's
+    tracks (default: ``profile_labeller`` with ``profile``); ``weights`` = (laser, vision)
+    P(M_k) (default: the profile's fusion weights).
+    """
+    from joblib import Parallel, delayed
+
+    settings = settings or CVSettings(n_folds=config.evaluation.n_folds, random_state=config.evaluation.random_state)
+    if labeller is None:
+        labeller = partial(profile_labeller, profile=profile, n_components=config.clustering.n_classes,
+                           random_state=config.clustering.random_state)
+    if weights is None:
+        fw = dict(getattr(profile, "fusion_weights", None) or {"laser": 0.5, "vision": 0.5})
+        weights = (fw.get("laser", 0.5), fw.get("vision", 0.5))
+    s = ds.samples
+    track_gt = ds.tracks.set_index("track_uid")["gt_label"]
+    strata = s["track_gt_label"].fillna("none").to_numpy()
+    folds = track_folds(s["track_uid"].to_numpy(), strata, settings.n_folds, settings.random_state)
+    args = (s, ds.X_laser, ds.X_vision, ds.X_vision_corrupt, ds.stamp_features, track_gt, labeller,
+            tuple(weights), config.classifier, settings)
+    if settings.n_jobs == 1:
+        results = [run_fold(k, tr, te, *args) for k, (tr, te) in enumerate(folds)]
+    else:
+        results = Parallel(n_jobs=settings.n_jobs)(delayed(run_fold)(k, tr, te, *args)
+                                                   for k, (tr, te) in enumerate(folds))
+    return CVResult(list(results), settings)

@@ -1,0 +1,434 @@
+"""``trackstamp reproduce``: the paper's tables and figures on held-out simulated logs.
+
+Order: the evaluation set (``dataset``: simulate, stream once, cache) → Fig. 6 (``fig6``) →
+the cross-validation that yields Tables 2–8 and Fig. 8 (``cv``) → the online-retraining
+experiment (``online``) → ``report.md``, ``figures/*.png``, ``results.json`` (exact schema,
+``RESULTS_KEYS``) and ``extras.json`` (everything else measured).
+
+All accuracies are in **percent** (as the paper prints them), [mean, sd] over the 5 folds.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from trackstamp.experiments import paper
+from trackstamp.experiments.dataset import DatasetSpec
+from trackstamp.records import LABELS
+
+log = logging.getLogger(__name__)
+
+RESULTS_KEYS: dict[str, tuple[str, ...] | None] = {
+    "fig6": ("em_best_accuracy", "hierarchical_best_accuracy", "spectral_best_accuracy", "max_speed_only_accuracy",
+             "best_subsets"),
+    "table2": None,  # "<classifier>_<sensor>_<UL|TL>"
+    "table3": ("laser_svm_ul", "vision_logitboost_ul", "combined_ul"),
+    "table7": ("combined_general",),
+    "table8": ("no_speed_combined_general",),
+    "fig8": ("corrupted_share", "supervised", "self_supervised"),
+    "timings_s": None,
+}
+"""The top-level keys of results.json and, where fixed, the keys inside each."""
+
+
+@dataclass(frozen=True)
+class ReproducePlan:
+    dataset: DatasetSpec
+    shares: tuple[float, ...]
+    online_duration_s: float
+    online_degrade_from_s: float
+    online_window_s: float
+    online_every_n_tracks: int
+    online_every_s: float
+    online_bin_s: float
+    fig6_n_init: int = 5
+
+
+DEFAULT_PLAN = ReproducePlan(DatasetSpec(seeds=(3001, 3002), duration_s=600.0), (0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
+                             online_duration_s=360.0, online_degrade_from_s=180.0, online_window_s=120.0,
+                             online_every_n_tracks=8, online_every_s=30.0, online_bin_s=30.0)
+QUICK_PLAN = ReproducePlan(DatasetSpec(seeds=(3001,), duration_s=240.0), (0.0, 0.5, 1.0),
+                           online_duration_s=150.0, online_degrade_from_s=75.0, online_window_s=60.0,
+                           online_every_n_tracks=4, online_every_s=20.0, online_bin_s=25.0, fig6_n_init=2)
+
+
+def check_results_schema(results: dict) -> None:
+    """Raise ValueError unless ``results`` has exactly the results.json schema."""
+    if set(results) != set(RESULTS_KEYS):
+        raise ValueError(f"results.json keys {sorted(results)} != {sorted(RESULTS_KEYS)}")
+    for k, sub in RESULTS_KEYS.items():
+        if sub is not None and set(results[k]) != set(sub):
+            raise ValueError(f"results.json[{k!r}] keys {sorted(results[k])} != {sorted(sub)}")
+    for k, v in results["table2"].items():
+        c, s, lab = k.split("_")
+        if c not in ("logitboost", "svm", "ld") or s not in ("laser", "vision") or lab not in ("UL", "TL"):
+            raise ValueError(f"table2 key {k!r}")
+        if len(v) != 2:
+            raise ValueError(f"table2[{k!r}] must be [mean, sd]")
+    f8 = results["fig8"]
+    if not (len(f8["corrupted_share"]) == len(f8["supervised"]) == len(f8["self_supervised"])):
+        raise ValueError("fig8 lists differ in length")
+
+
+def build_results(fig6: dict, cv, timings_s: dict) -> dict:
+    """results.json from the Fig. 6 search, the CV result and the timings."""
+    from trackstamp.experiments import tables
+
+    res = {
+        "fig6": {k: fig6[k] for k in RESULTS_KEYS["fig6"]},
+        "table2": tables.table2(cv),
+        "table3": tables.table3(cv),
+        "table7": {"combined_general": cv.mean_sd("combined_general")},
+        "table8": {"no_speed_combined_general": cv.mean_sd("no_speed_combined_general")},
+        "fig8": tables.fig8(cv),
+        "timings_s": timings_s,
+    }
+    check_results_schema(res)
+    return res
+
+
+def _pct(v) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, (list, tuple)):
+        return "–" if v[0] is None or not np.isfinite(v[0]) else f"{v[0]:.2f} ± {v[1]:.2f} %"
+    return "–" if not np.isfinite(v) else f"{v:.2f} %"
+
+
+def summary_rows(results: dict) -> list[tuple[str, str, str]]:
+    """(figure, ours, paper) rows for the command line's summary table."""
+    f6, t3 = results["fig6"], results["table3"]
+    rows = [("Fig. 6: EM best subset accuracy", _pct(f6["em_best_accuracy"]), "92.81 %"),
+            ("Fig. 6: EM on max speed only", _pct(f6["max_speed_only_accuracy"]), "63.69 %"),
+            ("Fig. 6: hierarchical / spectral best", f"{_pct(f6['hierarchical_best_accuracy'])} / "
+             f"{_pct(f6['spectral_best_accuracy'])}", "below EM (plot)")]
+    for k, name in (("svm_laser_UL", "Table 2: SVM laser UL"), ("logitboost_vision_UL", "Table 2: LogitBoost vision UL"),
+                    ("svm_laser_TL", "Table 2: SVM laser TL"), ("logitboost_vision_TL", "Table 2: LogitBoost vision TL")):
+        if k in results["table2"]:
+            p = paper.TABLE2[k]
+            rows.append((name, _pct(results["table2"][k]), f"{p[0]:.2f} ± {p[1]:.2f} %"))
+    rows.append(("Table 3: combined UL", _pct(t3["combined_ul"]), "96.49 ± 0.50 %"))
+    rows.append(("Table 7: combined, general samples", _pct(results["table7"]["combined_general"]), "95.78 ± 0.09 %"))
+    rows.append(("Table 8: general, no speed features", _pct(results["table8"]["no_speed_combined_general"]),
+                 "94.46 ± 0.84 %"))
+    f8 = results["fig8"]
+    if f8["self_supervised"]:
+        ss = [m for m, _ in f8["self_supervised"]]
+        su = [m for m, _ in f8["supervised"]]
+        rows.append(("Fig. 8: self-supervised vision, worst level", _pct(float(np.nanmin(ss))), "> 90 %"))
+        rows.append(("Fig. 8: supervised vision at 100 % corrupted", _pct(su[-1]), "~30-40 % (plot)"))
+    t = results["timings_s"]
+    if "total_s" in t:
+        rows.append(("reproduce wall time", f"{t['total_s']:.0f} s", "–"))
+    return rows
+
+
+def _load_profile():
+    from trackstamp.learning.profile import load_default_profile
+
+    return load_default_profile()
+
+
+def reproduce(out_dir: Path, *, quick: bool = False, config=None, progress: Callable[[float], None] | None = None,
+              work_dir: Path | None = None, plan: ReproducePlan | None = None, profile=None,
+              online: bool = True) -> dict:
+    """Run every experiment; write ``out_dir/report.md``, ``figures/``, ``results.json``.
+
+    ``work_dir`` (default ``out_dir/work``) keeps the simulated logs and the cached evaluation
+    set, so a second run reuses them. Returns the results.json dict.
+    """
+    from trackstamp.config import TrackstampConfig
+    from trackstamp.experiments.cv import CVSettings, run_cv
+    from trackstamp.experiments.dataset import build_dataset
+    from trackstamp.experiments.fig6 import run_fig6
+    from trackstamp.io.outputs import write_json
+
+    t_start = time.perf_counter()
+    out_dir = Path(out_dir)
+    fig_dir = out_dir / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    work_dir = Path(work_dir) if work_dir is not None else out_dir / "work"
+    config = config or TrackstampConfig()
+    plan = plan or (QUICK_PLAN if quick else DEFAULT_PLAN)
+    profile = profile or _load_profile()
+    step = _Progress(progress, {"dataset": 0.45, "fig6": 0.08, "cv": 0.3, "online": 0.15, "report": 0.02})
+    timings: dict = {}
+    notes: list[str] = []
+
+    t = time.perf_counter()
+    ds, examples = build_dataset(work_dir, plan.dataset, config=config, profile=profile)
+    timings["dataset_s"] = time.perf_counter() - t
+    step("dataset")
+    logs = ds.info.get("logs", [])
+    timings["simulate_s"] = float(sum(p.get("simulate_s", 0.0) for p in logs))
+    timings["stream_s"] = float(sum(p.get("stream_s", 0.0) for p in logs))
+    for k, v in ds.info.get("timings_s", {}).items():
+        timings[k] = v
+
+    t = time.perf_counter()
+    fig6 = run_fig6(ds.tracks, n_jobs=2, n_init=plan.fig6_n_init, random_state=config.clustering.random_state,
+                    spectral_k=config.clustering.spectral_k)
+    timings["fig6_s"] = time.perf_counter() - t
+    step("fig6")
+
+    t = time.perf_counter()
+    settings = CVSettings(n_folds=config.evaluation.n_folds, random_state=config.evaluation.random_state,
+                          shares=plan.shares, n_jobs=2)
+    cv = run_cv(ds, config=config, profile=profile, settings=settings)
+    timings["cv_s"] = time.perf_counter() - t
+    step("cv")
+
+    from trackstamp.experiments import tables
+
+    for k, v in tables.timings(cv).items():
+        timings[f"table4_{k}"] = v
+    timings["table4_vision_features_per_roi_s"] = ds.info.get("timings_s", {}).get("vision_per_roi_s")
+
+    online_res = None
+    if online:
+        t = time.perf_counter()
+        try:
+            from trackstamp.experiments.online import run_online_experiment
+
+            online_res = run_online_experiment(
+                work_dir, config=config, profile=profile, duration_s=plan.online_duration_s,
+                degrade_from_s=plan.online_degrade_from_s, window_s=plan.online_window_s,
+                every_n_tracks=plan.online_every_n_tracks, every_s=plan.online_every_s, bin_s=plan.online_bin_s)
+        except Exception as e:  # noqa: BLE001 - the other experiments' results must still be written
+            log.warning("online experiment failed: %s: %s", type(e).__name__, e)
+            notes.append(f"online experiment failed: {type(e).__name__}: {e}")
+        timings["online_s"] = time.perf_counter() - t
+    step("online")
+
+    timings["total_s"] = time.perf_counter() - t_start
+    results = build_results(fig6, cv, timings)
+    extras = _extras(ds, fig6, cv, online_res, plan, quick)
+    write_report(out_dir, results, extras, ds, fig6, cv, online_res, examples, plan, quick, notes)
+    timings["total_s"] = time.perf_counter() - t_start
+    write_json(results, out_dir / "results.json")
+    write_json(extras, out_dir / "extras.json")
+    step("report")
+    return results
+
+
+class _Progress:
+    def __init__(self, cb, weights: dict[str, float]) -> None:
+        self.cb, self.weights, self.done = cb, weights, 0.0
+
+    def __call__(self, name: str) -> None:
+        self.done += self.weights.get(name, 0.0)
+        if self.cb is not None:
+            self.cb(min(1.0, self.done))
+
+
+def _extras(ds, fig6: dict, cv, online_res, plan: ReproducePlan, quick: bool) -> dict:
+    from trackstamp.experiments import tables
+
+    ex = {
+        "units": "accuracies in percent, [mean, sd] over folds",
+        "quick": quick,
+        "dataset": {k: v for k, v in ds.info.items() if k != "logs"} | {"logs": ds.info.get("logs", [])},
+        "fig6": {k: v for k, v in fig6.items() if k not in ("table", "curves")},
+        "clustering_in_cv": cv.mean_sd("clustering"),
+        "clustering_in_cv_samples": cv.mean_sd("clustering_samples"),
+        "table5_confusion_counts": cv.confusion("combined_UL").tolist(),
+        "table6_precision_recall": cv.precision_recall("combined_UL"),
+        "table7_confusion_counts": cv.confusion("combined_general").tolist(),
+        "table8_precision_recall_all": cv.precision_recall("combined_general"),
+        "table8_precision_recall_no_speed": cv.precision_recall("no_speed_combined_general"),
+        "table8_confusion_no_speed_counts": cv.confusion("no_speed_combined_general").tolist(),
+        "general_including_out_of_view": cv.mean_sd("combined_general_all"),
+        "laser_svm_ul_general": cv.mean_sd("svm_laser_UL_general"),
+        "vision_logitboost_ul_general": cv.mean_sd("logitboost_vision_UL_general"),
+        "fig8_combined_supervised": cv.fig8("combined_supervised"),
+        "fig8_combined_self_supervised": cv.fig8("combined_self_supervised"),
+        "table4": tables.timings(cv),
+        "fold_counts": [f.counts for f in cv.folds],
+        "labels": list(LABELS),
+    }
+    if online_res is not None:
+        ex["online"] = {k: v for k, v in online_res.items() if k != "curves"}
+    return ex
+
+
+def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv, online_res, examples,
+                 plan: ReproducePlan, quick: bool, notes: list[str]) -> Path:
+    from trackstamp.experiments import tables
+    from trackstamp.experiments.fig6 import plot_fig6
+    from trackstamp.experiments.fig8 import plot_fig8
+    from trackstamp.experiments.run_report import plot_confusion
+
+    fig_dir = out_dir / "figures"
+    info = ds.info
+    spec = plan.dataset
+    L = ["# trackstamp reproduce: the paper's tables and figures, ours beside theirs", "",
+         f"{'Quick' if quick else 'Default'} run. Accuracies are in **percent**, mean / σ over the 5 folds of a "
+         "cross-validation split **by track** (no track on both sides), always against the **true** labels "
+         "(the Contract 2 rule: a segment belongs to the object whose box, grown by 0.3 m, holds most of its "
+         "returns).", "",
+         "## The data", "",
+         f"Held-out simulated logs: scenario `{spec.scenario}`, seeds {list(spec.seeds)} (not design seeds; the design "
+         f"profile comes from the `design` preset only), {spec.duration_s:.0f} s each, camera "
+         f"{spec.camera_width_px}×{spec.camera_height_px} at 5 Hz. The paper: {paper.DATA['log']}.", "",
+         "| | ours | paper |", "|---|---|---|",
+         f"| tracks | {info.get('n_tracks')} | 364 |",
+         f"| persistent tracks (with a stamp) | {info.get('n_persistent')} ({info.get('n_stamps')}) | 171 |",
+         f"| samples (with a camera ROI) | {info.get('n_samples')} ({info.get('n_samples_roi')}) | 2822 |",
+         "| samples by true class (bike / pedestrian / car) | "
+         + " / ".join(str(info.get("class_counts_samples", {}).get(c, 0)) for c in LABELS) + " | bikes ≈ 6 % |", ""]
+    if quick:
+        L += ["Quick run: one shorter log (fewer tracks and samples than the default run, so wider σ); all 511 "
+              "subsets are still searched, with fewer EM initialisations; fewer corruption levels in Fig. 8.", ""]
+    # Fig. 6
+    plot_fig6(fig6["curves"], fig_dir / "fig6.png", f"{fig6['n_tracks']} persistent moving tracks")
+    f6 = results["fig6"]
+    L += ["## Fig. 6: stamp-feature subset selection", "",
+          f"All {fig6['n_subsets']} subsets × EM / hierarchical / locally scaled spectral (K = 5), on the stamp "
+          f"features of the evaluation set's {fig6['n_tracks']} persistent tracks of moving labelled objects "
+          f"({fig6['class_counts']}); clusters matched to labels (Hungarian). Search time {fig6['search_s']:.1f} s.", "",
+          "![Fig. 6](figures/fig6.png)", "",
+          "| figure | ours | paper |", "|---|---|---|",
+          f"| EM, best subset | {_pct(f6['em_best_accuracy'])} | 92.81 % |",
+          f"| hierarchical, best subset | {_pct(f6['hierarchical_best_accuracy'])} | below EM (plot) |",
+          f"| spectral (LS), best subset | {_pct(f6['spectral_best_accuracy'])} | slightly below EM |",
+          f"| EM, max speed alone | {_pct(f6['max_speed_only_accuracy'])} | 63.69 % |", "",
+          "Best EM subsets (ours): " + "; ".join(
+              f"{{{', '.join(s)}}} {a:.2f} %" for s, a in zip(f6["best_subsets"], fig6["best_subset_accuracies"],
+                                                             strict=False)),
+          "", "Paper: Comb1 = {max AspRatio, max Compact, min NumCells, MaxSpeed}, Comb2 = {max AspRatio, min Connect, "
+          "min NumCells, MaxSpeed}.", ""]
+    L += _table1_and_pictures(ds, examples, fig_dir)
+    # Tables 2-8
+    L += tables.tables_markdown(cv)
+    for key, title in (("combined_UL", "combined, persistent samples"), ("combined_general", "combined, general samples"),
+                       ("no_speed_combined_general", "combined, general, no speed features")):
+        p = fig_dir / f"confusion_{key}.png"
+        plot_confusion(cv.confusion(key), title, p)
+        L += ["", f"![{title}](figures/{p.name})"]
+    L += ["", "## Table 4: computation times (ours, this 2-core machine, one BLAS thread per fold worker)", "",
+          "| | training, per training set (s) | inference, per sample (s) | paper training | paper inference |",
+          "|---|---|---|---|---|"]
+    t4 = extras["table4"]
+    L += [f"| Unsupervised labelling (EM) | {_s(t4['em_labelling_s'])} | – | 25.18 / 9.87 | – |",
+          f"| SVM for laser (UL) | {_s(t4['svm_laser_train_s'])} | {_s(t4['svm_laser_infer_per_sample_s'], 6)} | "
+          "0.44 / 0.03 | 0.02 / 0.01 |",
+          f"| LogitBoost for vision (UL) | {_s(t4['logitboost_vision_train_s'])} | "
+          f"{_s(t4['logitboost_vision_infer_per_sample_s'], 6)} | 21.65 / 0.62 | 0.41 / 0.02 |",
+          f"| vision features (940), per ROI | – | {_s([results['timings_s'].get('table4_vision_features_per_roi_s') or float('nan'), 0.0], 4)} | – | – |",
+          "", "The paper's times are Matlab's; its vision inference time includes the feature extraction.", ""]
+    # Fig. 8
+    f8 = results["fig8"]
+    curves = {"supervised": f8["supervised"], "self_supervised": f8["self_supervised"],
+              "combined_supervised": extras["fig8_combined_supervised"],
+              "combined_self_supervised": extras["fig8_combined_self_supervised"]}
+    plot_fig8(f8["corrupted_share"], curves, fig_dir / "fig8.png", "general samples, 5-fold CV")
+    L += ["## Fig. 8: corrupted camera", "",
+          "A share of the ROIs (the same nested sets in training and test folds) gets i.i.d. N(0, 1) noise on each "
+          "RGB channel scaled to [0, 1], clipped, before the vision features (applied to the 64 × 64 ROI crops the "
+          "pipeline keeps: the harsher case). (i) *Supervised*: vision LogitBoost trained once on clean data with "
+          "true labels, tested on corrupted data; (ii) *self-supervised*: retrained on the corrupted training fold "
+          "with the fold's own unsupervised (stamp) labels. As in the paper's Fig. 8, the figure in results.json is "
+          "the **vision** classifier on general samples; the dotted curves add the laser SVM by Bayesian averaging "
+          "(combined).", "", "![Fig. 8](figures/fig8.png)", "",
+          "| corrupted | supervised (vision) | self-supervised (vision) | supervised, combined | self-supervised, combined |",
+          "|---|---|---|---|---|"]
+    for i, s in enumerate(f8["corrupted_share"]):
+        def cell(v, i=i):
+            return _pct(v[i]) if i < len(v) else "–"
+        L.append(f"| {s:.0f} % | {cell(f8['supervised'])} | {cell(f8['self_supervised'])} | "
+                 f"{cell(extras['fig8_combined_supervised'])} | {cell(extras['fig8_combined_self_supervised'])} |")
+    L += ["", f"Paper: {paper.FIG8}.", ""]
+    # online
+    L += _online_section(online_res, fig_dir)
+    # timings
+    t = results["timings_s"]
+    L += ["## Wall times of this run (s)", "", "| step | s |", "|---|---|"]
+    for k, v in t.items():
+        if isinstance(v, (int, float)) and v is not None:
+            L.append(f"| {k} | {v:.3g} |")
+    if notes:
+        L += ["", "## Notes", ""] + [f"- {n}" for n in notes]
+    path = out_dir / "report.md"
+    path.write_text("\n".join(L) + "\n")
+    return path
+
+
+def _s(ms, digits: int = 3) -> str:
+    if ms is None or ms[0] is None or not np.isfinite(ms[0]):
+        return "–"
+    return f"{ms[0]:.{digits}g} / {ms[1]:.{digits}g}" if digits > 3 else f"{ms[0]:.3f} / {ms[1]:.3f}"
+
+
+def _table1_and_pictures(ds, examples, fig_dir: Path) -> list[str]:
+    """Table 1 (stamp features of a car and a pedestrian) and Fig. 3–5 pictures when available."""
+    from trackstamp.stamps.features import FEATURE_NAMES
+
+    L = ["## Table 1 and Fig. 3–5: stamps", ""]
+    tr = ds.tracks[ds.tracks["has_stamp"] & ds.tracks["gt_moving"]]
+    picked = []
+    for c in ("car", "pedestrian", "bike"):
+        g = tr[tr["gt_label"] == c]
+        if len(g):
+            picked.append((c, g.sort_values("n_scans").iloc[len(g) // 2]))
+    if picked:
+        L += ["Stamp features of the median-length persistent track of each class (ours; the paper's Table 1 shows a "
+              "car and a pedestrian):", "", "| feature | " + " | ".join(c for c, _ in picked) + " |",
+              "|---|" + "---|" * len(picked)]
+        for f in FEATURE_NAMES:
+            L.append(f"| {f} | " + " | ".join(f"{row[f]:.3g}" for _, row in picked) + " |")
+        L.append("")
+    try:
+        from trackstamp.experiments.fig_stamps import plot_track_stamp
+        from trackstamp.stamps.features import stamp_features
+    except ImportError:
+        return L + ["(stamp pictures: `experiments/fig_stamps.py` not available)", ""]
+    drawn = 0
+    for i, (summary, res) in enumerate(examples[:4]):
+        try:
+            p = fig_dir / f"stamp_{i}.png"
+            plot_track_stamp(res, stamp_features(res.stamp), p)
+            L += [f"![stamp of track {summary.track_id}](figures/{p.name})", ""]
+            drawn += 1
+        except Exception as e:  # noqa: BLE001 - a picture must never sink the report
+            log.warning("stamp picture %d skipped: %s", i, e)
+    if not drawn:
+        old = sorted(fig_dir.glob("stamp_*.png"))
+        L += [f"![stamp](figures/{p.name})" for p in old] + [""]
+    return L
+
+
+def _online_section(res, fig_dir: Path) -> list[str]:
+    L = ["## Online retraining with a degrading camera", ""]
+    if res is None:
+        return L + ["Not run (see the notes).", ""]
+    from trackstamp.experiments.online import plot_online
+
+    plot_online(res, fig_dir / "online.png")
+    L += [f"One held-out `campus` log (seed {res['seed']}, {res['duration_s']:.0f} s); the camera gets "
+          f"`{res['degrade_kind']}` from {res['degrade_from_s']:.0f} s on. *Online*: retrained in the background "
+          f"(every few new persistent tracks or {res['bin_s']:.0f}-ish s of log time) on the last "
+          f"{res['window_s']:.0f} s of self-labelled samples; *trained once*: no retraining after the degradation. "
+          "Each sample is classified on arrival with the models current then.", "", "![online](figures/online.png)", "",
+          "| run | retrains | vision before / after | fused before / after | front-end frame time p99, fit running / idle (ms) |",
+          "|---|---|---|---|---|"]
+    for name, r in res["runs"].items():
+        def p(v):
+            return "–" if v is None else f"{100 * v:.1f} %"
+
+        fb, fi = r["frame_time_fit_running"], r["frame_time_no_fit"]
+        ms = (f"{1e3 * fb['p99_s']:.1f} / {1e3 * fi['p99_s']:.1f}" if fb["p99_s"] is not None and fi["p99_s"]
+              is not None else "–")
+        L.append(f"| {name} | {r['n_retrains']} | {p(r['vision_before'])} / {p(r['vision_after'])} | "
+                 f"{p(r['fused_before'])} / {p(r['fused_after'])} | {ms} |")
+    return L + [""]
+
+
+def load_results(path: Path) -> dict:
+    return json.loads(Path(path).read_text())

@@ -1,0 +1,202 @@
+"""Clustering of stamp features (paper §4.4): EM, hierarchical, locally scaled spectral, VB-EM.
+
+All methods go through scikit-learn; the one piece written here is the locally scaled affinity
+of Zelnik-Manor & Perona (2004), which scikit-learn does not offer: each point gets its own
+scale ``sigma_i`` = distance to its K-th nearest neighbour (K = 5 in the paper), and
+``A_ij = exp(-d_ij^2 / (sigma_i sigma_j))`` (``A_ii = 0``), fed to ``SpectralClustering`` as a
+precomputed affinity.
+
+``cluster(X, method, ...)`` is the uniform entry point; ``cluster_accuracy`` scores clusters
+against true labels after matching clusters to classes one-to-one (Hungarian algorithm on the
+contingency table), the paper's "number of matches between the cluster index and the true
+label".
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial.distance import cdist
+from sklearn.base import BaseEstimator, ClusterMixin
+from sklearn.cluster import AgglomerativeClustering, SpectralClustering
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.mixture import BayesianGaussianMixture, GaussianMixture
+from threadpoolctl import threadpool_limits
+
+METHODS: tuple[str, ...] = ("em", "hierarchical", "spectral", "vbgmm")
+"""Method names accepted by ``cluster``; the paper's subset search uses the first three."""
+
+
+def local_scale_affinity(x: np.ndarray, k_neighbors: int = 5) -> np.ndarray:
+    """(n, n) Zelnik-Manor & Perona affinity of the rows of ``x`` (n, d).
+
+    ``sigma_i`` is the Euclidean distance from point i to its ``k_neighbors``-th nearest other
+    point (clipped to n - 1 when there are fewer points); a zero scale (duplicate points) is
+    raised to 1e-9 times the largest scale (or 1) so the affinity stays finite.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim == 1:
+        x = x[:, None]
+    n = x.shape[0]
+    d = cdist(x, x)
+    if n < 2:
+        return np.zeros((n, n))
+    kk = min(int(k_neighbors), n - 1)
+    sigma = np.partition(d, kk, axis=1)[:, kk]  # column 0 of the sorted row is the point itself
+    floor = 1e-9 * (sigma.max() if sigma.max() > 0 else 1.0)
+    sigma = np.maximum(sigma, floor)
+    a = np.exp(-(d * d) / np.outer(sigma, sigma))
+    np.fill_diagonal(a, 0.0)
+    return a
+
+
+class LocallyScaledSpectralClustering(ClusterMixin, BaseEstimator):
+    """Spectral clustering on the locally scaled affinity (Zelnik-Manor & Perona 2004)."""
+
+    def __init__(self, n_clusters: int = 3, k_neighbors: int = 5, random_state: int | None = 0):
+        self.n_clusters = n_clusters
+        self.k_neighbors = k_neighbors
+        self.random_state = random_state
+
+    def fit(self, X, y=None):
+        x = np.asarray(X, dtype=np.float64)
+        self.affinity_matrix_ = local_scale_affinity(x, self.k_neighbors)
+        sc = SpectralClustering(n_clusters=self.n_clusters, affinity="precomputed",
+                                random_state=self.random_state)
+        with warnings.catch_warnings():
+            # with local scales, well separated groups have affinities that underflow to 0
+            # between them: a disconnected graph is then the ideal case, not a failure
+            warnings.filterwarnings("ignore", message="Graph is not fully connected",
+                                    category=UserWarning)
+            # sklearn retries with LOBPCG by itself when ARPACK fails: a slower, correct path
+            warnings.filterwarnings("ignore", message="ARPACK has failed",
+                                    category=RuntimeWarning)
+            # k-means on the embedding of tied points may find fewer distinct centres
+            warnings.filterwarnings("ignore", category=ConvergenceWarning)
+            self.labels_ = sc.fit_predict(self.affinity_matrix_)
+        return self
+
+
+def cluster(X: np.ndarray, method: str, n_clusters: int = 3, random_state: int = 0, *,
+            n_init: int = 3, spectral_k: int = 5, max_components: int = 8) -> np.ndarray:
+    """(n,) int cluster labels of the rows of ``X`` (n, d) by ``method`` (see ``METHODS``).
+
+    * ``em``: GaussianMixture, full covariances, ``n_init`` k-means and ``n_init`` random
+      initialisations, best likelihood kept (``fit_em``).
+    * ``hierarchical``: agglomerative clustering, Ward linkage.
+    * ``spectral``: ``LocallyScaledSpectralClustering`` with K = ``spectral_k``.
+    * ``vbgmm``: BayesianGaussianMixture (Dirichlet process prior, up to ``max_components``,
+      full covariances); the number of clusters it keeps is its estimate of the number of
+      classes (``n_clusters`` is ignored), see ``estimate_n_classes``.
+
+    Runs with one BLAS thread: on small problems BLAS threads only add contention.
+    """
+    with threadpool_limits(1):
+        return cluster_unlimited(X, method, n_clusters, random_state, n_init=n_init,
+                                 spectral_k=spectral_k, max_components=max_components)
+
+
+def cluster_unlimited(X: np.ndarray, method: str, n_clusters: int = 3, random_state: int = 0, *,
+                      n_init: int = 3, spectral_k: int = 5, max_components: int = 8
+                      ) -> np.ndarray:
+    """``cluster`` without its single-BLAS-thread guard (for callers that set it once)."""
+    x = np.asarray(X, dtype=np.float64)
+    if x.ndim == 1:
+        x = x[:, None]
+    if x.shape[0] < n_clusters:
+        raise ValueError(f"cluster: {x.shape[0]} points cannot make {n_clusters} clusters")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("cluster: features must be finite")
+    if method == "em":
+        return fit_em(x, n_clusters, random_state, n_init=n_init).predict(x)
+    if method == "hierarchical":
+        return AgglomerativeClustering(n_clusters=n_clusters, linkage="ward").fit_predict(x)
+    if method == "spectral":
+        return LocallyScaledSpectralClustering(n_clusters, spectral_k, random_state).fit(x).labels_
+    if method == "vbgmm":
+        return _vbgmm(x, max_components, n_init, random_state).predict(x)
+    raise ValueError(f"unknown clustering method {method!r}; choose from {METHODS}")
+
+
+def fit_em(x: np.ndarray, n_components: int = 3, random_state: int = 0, *, n_init: int = 3
+           ) -> GaussianMixture:
+    """EM for a full-covariance Gaussian mixture from several starts: ``n_init`` k-means and
+    ``n_init`` random-data initialisations; the fit with the best likelihood bound is kept
+    (k-means starts alone split elongated clusters across their long axis).
+
+    Features with few distinct values (cell counts of small stamps) make k-means starts find
+    fewer distinct clusters than asked, and some starts stop at ``max_iter``; both are normal
+    here (the best start is kept), so those sklearn ConvergenceWarnings are silenced.
+    """
+    best = None
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=ConvergenceWarning)
+        for init in ("kmeans", "random_from_data"):
+            gm = GaussianMixture(n_components=n_components, covariance_type="full",
+                                 n_init=n_init, init_params=init, reg_covar=1e-4, max_iter=200,
+                                 random_state=random_state).fit(x)
+            if best is None or gm.lower_bound_ > best.lower_bound_:
+                best = gm
+    return best
+
+
+def _vbgmm(x: np.ndarray, max_components: int, n_init: int, random_state: int
+           ) -> BayesianGaussianMixture:
+    bg = BayesianGaussianMixture(
+        n_components=min(max_components, x.shape[0]), covariance_type="full",
+        weight_concentration_prior_type="dirichlet_process", weight_concentration_prior=0.01,
+        n_init=n_init, max_iter=500, reg_covar=1e-4, random_state=random_state)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=ConvergenceWarning)
+        return bg.fit(x)
+
+
+def estimate_n_classes(X: np.ndarray, max_components: int = 8, random_state: int = 0,
+                       n_init: int = 3, min_weight: float | None = None) -> int:
+    """Number of classes found by the variational Bayesian mixture (the paper's future work):
+    components whose weight exceeds ``min_weight`` (default ``1 / (2 * max_components)``) and
+    that own at least one point."""
+    x = np.asarray(X, dtype=np.float64)
+    if x.ndim == 1:
+        x = x[:, None]
+    with threadpool_limits(1):
+        bg = _vbgmm(x, max_components, n_init, random_state)
+    thr = 1.0 / (2 * max_components) if min_weight is None else min_weight
+    owned = np.bincount(bg.predict(x), minlength=bg.n_components) > 0
+    return int(np.sum((bg.weights_ > thr) & owned))
+
+
+def match_clusters(true_labels, cluster_labels) -> dict:
+    """One-to-one map cluster id -> class maximising agreements (Hungarian algorithm).
+
+    Clusters left without a class (more clusters than classes) are absent from the map."""
+    t = np.asarray(true_labels)
+    c = np.asarray(cluster_labels)
+    classes, ti = np.unique(t, return_inverse=True)
+    clusters, ci = np.unique(c, return_inverse=True)
+    table = np.zeros((clusters.size, classes.size), dtype=np.int64)
+    np.add.at(table, (ci, ti), 1)
+    rows, cols = linear_sum_assignment(-table)
+    return {_py(clusters[r]): _py(classes[k]) for r, k in zip(rows, cols, strict=True)}
+
+
+def _py(v):
+    """A numpy scalar as the plain Python value (str, int, ...)."""
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def cluster_accuracy(true_labels, cluster_labels) -> float:
+    """Fraction of points whose cluster is matched (one-to-one, Hungarian) to their class."""
+    t = np.asarray(true_labels)
+    c = np.asarray(cluster_labels)
+    if t.shape != c.shape or t.size == 0:
+        raise ValueError("cluster_accuracy needs two label arrays of the same non-zero length")
+    classes, ti = np.unique(t, return_inverse=True)
+    _, ci = np.unique(c, return_inverse=True)
+    table = np.zeros((ci.max() + 1, classes.size), dtype=np.int64)
+    np.add.at(table, (ci, ti), 1)
+    rows, cols = linear_sum_assignment(-table)
+    hits = int(table[rows, cols].sum())
+    return hits / t.size

@@ -1,0 +1,270 @@
+"""The design profile: what the small annotated design set fixes for every later run (§4.4).
+
+A JSON file holding the chosen stamp-feature subset, the feature scaler, one prototype per
+class in the scaled subset space (to name unsupervised clusters), the HMM transition matrix
+(learned by the tracking stage's ``learn_transition_matrix``), room for the fusion weights,
+the class shares of the design set, a summary of the subset search, and provenance (scenario,
+seeds, number of tracks). ``learn_profile`` builds one from annotated design tracks;
+``load_default_profile`` reads the one shipped in the package (``trackstamp/data``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from trackstamp.errors import InputError
+from trackstamp.io.atomic import atomic_path
+from trackstamp.learning.selection import (
+    SEARCH_METHODS,
+    best_subset,
+    subset_accuracy,
+    subset_search,
+    summary,
+)
+from trackstamp.records import LABELS
+from trackstamp.stamps.features import FEATURE_NAMES
+
+PROFILE_VERSION = 1
+DEFAULT_PROFILE_NAME = "default_profile.json"
+
+
+@dataclass(frozen=True)
+class DesignProfile:
+    """Design-set choices. Vectors are tuples in ``feature_subset`` order.
+
+    ``prototypes[label]`` is the mean of that class's design tracks after scaling with
+    ``(x - scaler_mean) / scaler_scale``; ``transition_matrix[i][j] = P(X_k = j | X_{k-1} = i)``
+    over (Persistent, Unpersistent); ``fusion_weights`` maps model names to P(M_k | f).
+    """
+
+    feature_subset: tuple[str, ...]
+    scaler_mean: tuple[float, ...]
+    scaler_scale: tuple[float, ...]
+    prototypes: dict[str, tuple[float, ...]]
+    transition_matrix: tuple[tuple[float, float], tuple[float, float]]
+    fusion_weights: dict[str, float] = field(default_factory=dict)
+    class_fractions: dict[str, float] = field(default_factory=dict)
+    selection: dict = field(default_factory=dict)
+    provenance: dict = field(default_factory=dict)
+    version: int = PROFILE_VERSION
+
+    def __post_init__(self) -> None:
+        sub = tuple(str(s) for s in self.feature_subset)
+        object.__setattr__(self, "feature_subset", sub)
+        if not sub or len(set(sub)) != len(sub) or any(s not in FEATURE_NAMES for s in sub):
+            raise ValueError(f"profile: feature_subset must be distinct names of {FEATURE_NAMES}")
+        k = len(sub)
+        mean = tuple(float(v) for v in self.scaler_mean)
+        scale = tuple(float(v) for v in self.scaler_scale)
+        if len(mean) != k or len(scale) != k:
+            raise ValueError("profile: scaler_mean and scaler_scale need one value per feature")
+        if not all(math.isfinite(v) for v in mean) or not all(math.isfinite(v) and v > 0
+                                                                 for v in scale):
+            raise ValueError("profile: scaler values must be finite, scales positive")
+        object.__setattr__(self, "scaler_mean", mean)
+        object.__setattr__(self, "scaler_scale", scale)
+        protos = {str(c): tuple(float(v) for v in p) for c, p in dict(self.prototypes).items()}
+        if not protos or any(c not in LABELS for c in protos):
+            raise ValueError(f"profile: prototypes must be keyed by labels of {LABELS}")
+        if any(len(p) != k or not all(math.isfinite(v) for v in p) for p in protos.values()):
+            raise ValueError("profile: each prototype needs one finite value per feature")
+        object.__setattr__(self, "prototypes", protos)
+        a = np.asarray(self.transition_matrix, dtype=np.float64)
+        if a.shape != (2, 2) or not np.all(np.isfinite(a)) or np.any(a < 0) or not np.allclose(
+                a.sum(axis=1), 1.0, atol=1e-6):
+            raise ValueError("profile: transition_matrix must be a (2, 2) row-stochastic matrix")
+        object.__setattr__(self, "transition_matrix",
+                           (tuple(a[0].tolist()), tuple(a[1].tolist())))
+        object.__setattr__(self, "fusion_weights",
+                           {str(m): float(w) for m, w in dict(self.fusion_weights).items()})
+        object.__setattr__(self, "class_fractions",
+                           {str(m): float(w) for m, w in dict(self.class_fractions).items()})
+
+    # -- use ---------------------------------------------------------------------------------
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The classes with a prototype, in ``LABELS`` order."""
+        return tuple(c for c in LABELS if c in self.prototypes)
+
+    def prototype_matrix(self) -> np.ndarray:
+        """(n_labels, k) prototypes in ``labels`` order."""
+        return np.array([self.prototypes[c] for c in self.labels])
+
+    def transform(self, features: pd.DataFrame | np.ndarray) -> np.ndarray:
+        """(n, k) scaled subset features. A DataFrame is indexed by name (it may hold all 9
+        features); an array must already hold the subset's columns in order."""
+        if isinstance(features, pd.DataFrame):
+            missing = [c for c in self.feature_subset if c not in features.columns]
+            if missing:
+                raise ValueError(f"features lack the profile's columns {missing}")
+            x = features.loc[:, list(self.feature_subset)].to_numpy(dtype=np.float64)
+        else:
+            x = np.asarray(features, dtype=np.float64).reshape(-1, len(self.feature_subset))
+        return (x - np.array(self.scaler_mean)) / np.array(self.scaler_scale)
+
+    def transition_array(self) -> np.ndarray:
+        return np.array(self.transition_matrix)
+
+    def with_updates(self, **changes) -> DesignProfile:
+        """A copy with fields replaced (e.g. ``fusion_weights`` once they are learned)."""
+        return replace(self, **changes)
+
+    # -- files -------------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["feature_subset"] = list(self.feature_subset)
+        d["scaler_mean"] = list(self.scaler_mean)
+        d["scaler_scale"] = list(self.scaler_scale)
+        d["prototypes"] = {c: list(p) for c, p in self.prototypes.items()}
+        d["transition_matrix"] = [list(r) for r in self.transition_matrix]
+        return _jsonable(d)
+
+    @staticmethod
+    def from_dict(d: Mapping) -> DesignProfile:
+        known = {"feature_subset", "scaler_mean", "scaler_scale", "prototypes",
+                 "transition_matrix", "fusion_weights", "class_fractions", "selection",
+                 "provenance", "version"}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"profile: unknown fields {sorted(unknown)}")
+        if int(d.get("version", PROFILE_VERSION)) > PROFILE_VERSION:
+            raise ValueError(f"profile: version {d['version']} is newer than {PROFILE_VERSION}")
+        return DesignProfile(**{k: d[k] for k in d})
+
+    def to_json(self, path: Path | str) -> Path:
+        """Write atomically (temporary file, then rename); returns the path."""
+        path = Path(path)
+        text = json.dumps(self.to_dict(), indent=2, sort_keys=False) + "\n"
+        with atomic_path(path) as tmp:
+            tmp.write_text(text)
+        return path
+
+    @staticmethod
+    def from_json(path: Path | str) -> DesignProfile:
+        """Read a profile; a missing, unreadable or invalid file raises InputError."""
+        path = Path(path)
+        if not path.is_file():
+            raise InputError("design profile not found", path=path)
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise InputError(f"not a readable JSON design profile ({e})", path=path) from None
+        if not isinstance(data, dict):
+            raise InputError("a design profile must be a JSON object", path=path)
+        try:
+            return DesignProfile.from_dict(data)
+        except (TypeError, ValueError) as e:
+            raise InputError(f"invalid design profile: {e}", path=path) from None
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def default_profile_path() -> Path:
+    """Where the packaged default profile lives (``trackstamp/data/default_profile.json``)."""
+    return Path(str(resources.files("trackstamp") / "data" / DEFAULT_PROFILE_NAME))
+
+
+def load_default_profile() -> DesignProfile:
+    """The profile shipped in the package, learned from the ``design`` scenario.
+
+    Raises InputError if it has not been generated (``trackstamp design`` writes one)."""
+    path = default_profile_path()
+    if not path.is_file():
+        raise InputError("the packaged default design profile is missing; build one with "
+                         "`trackstamp design LOG --groundtruth GT --out PROFILE`", path=path)
+    return DesignProfile.from_json(path)
+
+
+def class_prototypes(z: np.ndarray, labels: np.ndarray) -> dict[str, tuple[float, ...]]:
+    """Per-class means of scaled features ``z`` (n, k), for the classes of ``LABELS`` present."""
+    return {c: tuple(z[labels == c].mean(axis=0).tolist()) for c in LABELS if np.any(labels == c)}
+
+
+def learn_profile(
+    features: pd.DataFrame,
+    true_labels: Sequence[str] | np.ndarray,
+    transition_matrix: np.ndarray,
+    *,
+    method: str = "em",
+    methods: Sequence[str] = SEARCH_METHODS,
+    search_table: pd.DataFrame | None = None,
+    n_jobs: int = 2,
+    random_state: int = 0,
+    n_init: int = 3,
+    fusion_weights: Mapping[str, float] | None = None,
+    provenance: Mapping | None = None,
+) -> DesignProfile:
+    """Learn a profile from annotated design tracks.
+
+    ``features`` (one row per persistent design track) holds the 9 ``FEATURE_NAMES`` columns;
+    ``true_labels`` their classes (tracks of other classes are dropped). Runs the subset search
+    (or takes ``search_table`` from ``subset_search``), keeps the best ``method`` subset (ties:
+    fewer features), fits the scaler on that subset over the design tracks, and takes the class
+    means as prototypes. Raises ValueError if a class of ``LABELS`` has no track, or features
+    are not finite.
+    """
+    y = np.asarray(true_labels).astype(str)
+    if y.shape != (len(features),):
+        raise ValueError(f"learn_profile: {len(features)} tracks but {y.shape} labels")
+    keep = np.isin(y, LABELS)
+    feats = features.loc[keep].reset_index(drop=True)
+    y = y[keep]
+    missing = [c for c in LABELS if not np.any(y == c)]
+    if missing:
+        raise ValueError(f"learn_profile: the design set has no track of class {missing}; "
+                         f"all of {LABELS} are needed to name clusters")
+    table = search_table if search_table is not None else subset_search(
+        feats, y, methods=methods, random_state=random_state, n_init=n_init, n_jobs=n_jobs)
+    subset, acc = best_subset(table, method)
+    x = feats.loc[:, list(subset)].to_numpy(dtype=np.float64)
+    mean = x.mean(axis=0)
+    scale = x.std(axis=0)
+    scale = np.where(scale > 1e-12, scale, 1.0)
+    z = (x - mean) / scale
+    summ = summary(table)
+    sel = {
+        "method": method,
+        "accuracy": acc,
+        "per_method": {r["method"]: {"best_accuracy": r["best_accuracy"],
+                                     "best_subset": list(r["best_subset"]),
+                                     "median_accuracy": r["median_accuracy"],
+                                     "max_speed_only": r["max_speed_only"]}
+                       for _, r in summ.iterrows()},
+        "max_speed_only": (subset_accuracy(table, ("max_speed",), method)
+                           if "max_speed" in FEATURE_NAMES else None),
+        "n_subsets": int((table["method"] == method).sum()),
+    }
+    prov = {"n_tracks": int(len(y)), "random_state": int(random_state)}
+    prov.update(dict(provenance or {}))
+    counts = {c: float(np.mean(y == c)) for c in LABELS}
+    return DesignProfile(
+        feature_subset=tuple(subset),
+        scaler_mean=tuple(mean.tolist()),
+        scaler_scale=tuple(scale.tolist()),
+        prototypes=class_prototypes(z, y),
+        transition_matrix=np.asarray(transition_matrix, dtype=np.float64),
+        fusion_weights=dict(fusion_weights or {}),
+        class_fractions=counts,
+        selection=_jsonable(sel),
+        provenance=_jsonable(prov),
+    )

@@ -1,0 +1,76 @@
+"""Unsupervised track labels (paper §4.4): EM on the profile's stamp-feature subset.
+
+The persistent tracks of a log are scaled with the design profile's scaler and clustered by a
+full-covariance Gaussian mixture (``fit_em``, several starts). Each component is named after a
+class by matching component means to the profile's class prototypes (Hungarian algorithm on
+squared distances in the scaled space), so that three clusters get three different names.
+When a log lacks some class (a road with cars only), one-to-one matching would force a wrong
+name on a component that sits far from its matched prototype; a component whose matched
+prototype is more than ``RENAME_RATIO`` times farther than its nearest prototype therefore
+takes the nearest one's name instead (components may then share a name). A track's class
+posterior is the sum of its component responsibilities per name.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import linear_sum_assignment
+from threadpoolctl import threadpool_limits
+
+from trackstamp.errors import InputError
+from trackstamp.learning.clustering import fit_em
+from trackstamp.learning.profile import DesignProfile
+from trackstamp.records import LABELS
+
+log = logging.getLogger(__name__)
+
+#: distance ratio (matched / nearest prototype) above which a component takes the nearest name
+RENAME_RATIO = 2.0
+
+
+def name_components(means: np.ndarray, profile: DesignProfile) -> list[str]:
+    """A class name for each (C, k) component mean in the profile's scaled subset space."""
+    protos = profile.prototype_matrix()
+    names = profile.labels
+    d2 = ((means[:, None, :] - protos[None, :, :]) ** 2).sum(axis=2)  # (C, P)
+    rows, cols = linear_sum_assignment(d2)
+    out = [names[int(np.argmin(d2[c]))] for c in range(means.shape[0])]  # default: nearest
+    for r, c in zip(rows, cols, strict=True):
+        nearest = float(d2[r].min())
+        if np.sqrt(d2[r, c]) <= RENAME_RATIO * np.sqrt(nearest) + 1e-12:
+            out[r] = names[c]
+    return out
+
+
+def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components: int = 3,
+                 random_state: int = 0, n_init: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """(labels (n,) object array of class names, posteriors (n, 3) in ``LABELS`` order).
+
+    ``features``: one row per persistent track with (at least) the profile's subset columns.
+    Rows with a missing or non-finite value get label None and NaN posteriors. Raises
+    InputError when fewer tracks than ``n_components`` have finite features (nothing to
+    cluster into that many groups), naming how many there are.
+    """
+    z = profile.transform(features)
+    ok = np.all(np.isfinite(z), axis=1)
+    n_ok = int(ok.sum())
+    if n_ok < n_components:
+        raise InputError(f"{n_ok} persistent tracks with stamp features; at least "
+                         f"{n_components} are needed to cluster them into {n_components} groups")
+    with threadpool_limits(1):
+        gm = fit_em(z[ok], n_components, random_state, n_init=n_init)
+        resp = gm.predict_proba(z[ok])
+    names = name_components(gm.means_, profile)
+    post = np.full((z.shape[0], len(LABELS)), np.nan)
+    p_ok = np.zeros((n_ok, len(LABELS)))
+    for c, name in enumerate(names):
+        p_ok[:, LABELS.index(name)] += resp[:, c]
+    post[ok] = p_ok
+    labels = np.full(z.shape[0], None, dtype=object)
+    labels[ok] = np.array(LABELS, dtype=object)[np.argmax(p_ok, axis=1)]
+    log.debug("EM components named %s; counts %s", names,
+              {c: int(np.sum(labels[ok] == c)) for c in LABELS})
+    return labels, post

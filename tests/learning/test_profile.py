@@ -1,0 +1,99 @@
+"""Design profile: learned from synthetic annotated tracks, JSON round trip, bad files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from trackstamp.errors import InputError
+from trackstamp.learning.profile import DesignProfile, learn_profile, load_default_profile
+from trackstamp.learning.selection import subset_search
+from trackstamp.stamps.features import FEATURE_NAMES
+from trackstamp.stamps.synthetic import synthetic_feature_table
+
+A = np.array([[0.95, 0.05], [0.3, 0.7]])
+NAMES = ("max_asp_ratio", "min_num_cells", "max_num_cells", "max_speed")
+
+
+@pytest.fixture(scope="module")
+def design():
+    seed = 21
+    print("seed", seed)
+    feats, labels = synthetic_feature_table({"bike": 10, "pedestrian": 15, "car": 15}, seed=seed,
+                                            n_scans=30)
+    table = subset_search(feats, labels, names=NAMES, n_jobs=1)
+    return feats, labels, table
+
+
+def test_learn_profile(design) -> None:
+    feats, labels, table = design
+    prof = learn_profile(feats, labels, A, search_table=table,
+                         provenance={"scenario": "synthetic", "seed": 21})
+    assert set(prof.feature_subset) <= set(NAMES)
+    assert prof.selection["accuracy"] > 0.9
+    assert prof.labels == ("bike", "pedestrian", "car")
+    z = prof.transform(feats)
+    np.testing.assert_allclose(z.mean(axis=0), 0.0, atol=1e-9)
+    for c in prof.labels:
+        np.testing.assert_allclose(prof.prototypes[c], z[labels == c].mean(axis=0))
+    # cars have more cells than pedestrians in any subset holding a cell count
+    np.testing.assert_allclose(prof.transition_array(), A)
+    assert prof.provenance["scenario"] == "synthetic" and prof.provenance["n_tracks"] == 40
+    assert sum(prof.class_fractions.values()) == pytest.approx(1.0)
+
+
+def test_json_round_trip(design, tmp_path) -> None:
+    feats, labels, table = design
+    prof = learn_profile(feats, labels, A, search_table=table, fusion_weights={"laser": 0.6})
+    p = prof.to_json(tmp_path / "sub" / "profile.json")
+    assert p.is_file() and not list(p.parent.glob(".*.tmp"))
+    back = DesignProfile.from_json(p)
+    assert back == prof
+    assert back.fusion_weights == {"laser": 0.6}
+    upd = back.with_updates(fusion_weights={"laser": 0.5, "vision": 0.5})
+    assert upd.fusion_weights["vision"] == 0.5 and back.fusion_weights == {"laser": 0.6}
+
+
+def test_learn_profile_runs_its_own_search(design) -> None:
+    feats, labels, _ = design
+    small = feats.loc[:, list(FEATURE_NAMES)]
+    prof = learn_profile(small, labels, A, methods=("em",), n_jobs=1)
+    assert prof.selection["n_subsets"] == 511
+
+
+def test_missing_class_is_an_error(design) -> None:
+    feats, labels, table = design
+    keep = labels != "bike"
+    with pytest.raises(ValueError, match="bike"):
+        learn_profile(feats[keep].reset_index(drop=True), labels[keep], A, search_table=table)
+
+
+def test_bad_files(tmp_path, design) -> None:
+    with pytest.raises(InputError, match="not found"):
+        DesignProfile.from_json(tmp_path / "none.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(InputError, match="JSON"):
+        DesignProfile.from_json(bad)
+    feats, labels, table = design
+    d = learn_profile(feats, labels, A, search_table=table).to_dict()
+    d["transition_matrix"] = [[0.5, 0.6], [0.1, 0.9]]
+    bad.write_text(json.dumps(d))
+    with pytest.raises(InputError, match="row-stochastic"):
+        DesignProfile.from_json(bad)
+    d["transition_matrix"] = A.tolist()
+    d["feature_subset"] = ["nope"]
+    bad.write_text(json.dumps(d))
+    with pytest.raises(InputError, match="feature_subset"):
+        DesignProfile.from_json(bad)
+
+
+def test_default_profile_loads_or_says_it_is_missing() -> None:
+    try:
+        prof = load_default_profile()
+    except InputError as e:
+        assert "missing" in str(e)
+    else:
+        assert set(prof.feature_subset) <= set(FEATURE_NAMES)

@@ -1,0 +1,98 @@
+"""Subset search: on synthetic stamp features of 3 classes, the search finds discriminative
+subsets; table layout, curves and helpers are exact."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from trackstamp.learning.selection import (
+    all_subsets,
+    best_subset,
+    best_subsets,
+    sorted_error_curves,
+    standardise,
+    subset_accuracy,
+    subset_search,
+    summary,
+)
+from trackstamp.stamps.features import FEATURE_NAMES
+from trackstamp.stamps.synthetic import synthetic_feature_table
+
+
+@pytest.fixture(scope="module")
+def design():
+    seed = 11
+    print("seed", seed)
+    return synthetic_feature_table({"bike": 12, "pedestrian": 20, "car": 20}, seed=seed,
+                                   n_scans=30)
+
+
+def test_all_subsets() -> None:
+    s = all_subsets()
+    assert len(s) == 511 and len(set(s)) == 511
+    assert s[0] == ("min_asp_ratio",) and s[-1] == FEATURE_NAMES
+    assert [len(x) for x in s] == sorted(len(x) for x in s)
+
+
+def test_standardise() -> None:
+    x = np.array([[1.0, 5.0], [3.0, 5.0]])
+    z, m, sc = standardise(x)
+    np.testing.assert_allclose(z, [[-1, 0], [1, 0]])
+    np.testing.assert_allclose(m, [2, 5])
+    np.testing.assert_allclose(sc, [1, 1])
+
+
+def test_search_on_four_features(design) -> None:
+    feats, labels = design
+    names = ("max_asp_ratio", "max_compact", "min_num_cells", "max_speed")
+    tab = subset_search(feats, labels, names=names, n_jobs=2)
+    assert len(tab) == 15 * 3
+    assert list(tab.columns) == ["subset", "n_features", "method", "accuracy", "error"]
+    assert set(tab["method"]) == {"em", "hierarchical", "spectral"}
+    np.testing.assert_allclose(tab["accuracy"] + tab["error"], 1.0)
+    s, acc = best_subset(tab, "em")
+    assert acc > 0.9
+    assert set(s) <= set(names)
+    assert subset_accuracy(tab, ("max_speed",), "em") <= acc
+    curves = sorted_error_curves(tab)
+    for m, c in curves.items():
+        assert len(c) == 15 and np.all(np.diff(c) >= 0), m
+    top = best_subsets(tab, "em", 3)
+    assert len(top) == 3 and top["accuracy"].is_monotonic_decreasing
+    summ = summary(tab)
+    assert set(summ["method"]) == {"em", "hierarchical", "spectral"}
+    # same input, same result: the search is reproducible
+    tab2 = subset_search(feats, labels, names=names, n_jobs=1)
+    np.testing.assert_array_equal(tab["accuracy"].to_numpy(), tab2["accuracy"].to_numpy())
+
+
+def test_subset_accuracy_is_order_free() -> None:
+    tab = pd.DataFrame({"subset": [("a",), ("a", "b")], "n_features": [1, 2],
+                        "method": ["em", "em"], "accuracy": [0.5, 0.9], "error": [0.5, 0.1]})
+    assert subset_accuracy(tab, ("b", "a")) == 0.9
+    with pytest.raises(KeyError):
+        subset_accuracy(tab, ("c",))
+
+
+def test_bad_input(design) -> None:
+    feats, labels = design
+    with pytest.raises(ValueError, match="single class"):
+        subset_search(feats, np.full(len(labels), "car"), names=("max_speed",))
+    with pytest.raises(ValueError, match="fewer than"):
+        subset_search(feats.iloc[:2], labels[:2], names=("max_speed",))
+    bad = feats.copy()
+    bad.iloc[0, 0] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        subset_search(bad, labels, names=("min_asp_ratio",))
+    with pytest.raises(ValueError, match="missing"):
+        subset_search(feats.drop(columns="max_speed"), labels)
+
+
+@pytest.mark.slow
+def test_full_search_511_subsets(design) -> None:
+    feats, labels = design
+    tab = subset_search(feats, labels)
+    assert len(tab) == 1533
+    assert best_subset(tab, "em")[1] > 0.9

@@ -1,0 +1,71 @@
+"""Unsupervised labels: EM on the profile's subset recovers the classes of synthetic tracks,
+and names clusters by the profile's prototypes even when classes are missing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trackstamp.errors import InputError
+from trackstamp.learning.clustering import cluster_accuracy
+from trackstamp.learning.profile import DesignProfile, learn_profile
+from trackstamp.learning.selection import subset_search
+from trackstamp.learning.unsupervised import label_tracks, name_components
+from trackstamp.records import LABELS
+from trackstamp.stamps.synthetic import synthetic_feature_table
+
+A = np.array([[0.9, 0.1], [0.2, 0.8]])
+NAMES = ("max_asp_ratio", "max_compact", "min_num_cells", "max_speed")
+
+
+@pytest.fixture(scope="module")
+def profile() -> DesignProfile:
+    seed = 31
+    print("design seed", seed)
+    feats, labels = synthetic_feature_table({"bike": 10, "pedestrian": 15, "car": 15},
+                                            seed=seed, n_scans=30)
+    table = subset_search(feats, labels, names=NAMES, n_jobs=1, methods=("em",))
+    return learn_profile(feats, labels, A, search_table=table, methods=("em",))
+
+
+@pytest.fixture(scope="module")
+def held_out():
+    seed = 32
+    print("held-out seed", seed)
+    return synthetic_feature_table({"bike": 12, "pedestrian": 30, "car": 30}, seed=seed,
+                                   n_scans=30)
+
+
+def test_em_labels_recover_classes(profile, held_out) -> None:
+    feats, truth = held_out
+    labels, post = label_tracks(feats, profile)
+    assert labels.shape == (len(truth),) and post.shape == (len(truth), 3)
+    np.testing.assert_allclose(post.sum(axis=1), 1.0)
+    acc = float(np.mean(labels == truth))
+    assert acc > 0.9, acc  # the names are right, not just the partition
+    assert cluster_accuracy(truth, labels) == pytest.approx(acc)
+    np.testing.assert_array_equal(labels, np.array(LABELS, dtype=object)[post.argmax(axis=1)])
+
+
+def test_one_class_log_gets_that_class(profile, held_out) -> None:
+    feats, truth = held_out
+    cars = feats[truth == "car"].reset_index(drop=True)
+    labels, _ = label_tracks(cars, profile)
+    assert np.mean(labels == "car") > 0.9
+
+
+def test_non_finite_rows_and_too_few_tracks(profile, held_out) -> None:
+    feats, _ = held_out
+    f = feats.copy()
+    f.loc[0, profile.feature_subset[0]] = np.nan
+    labels, post = label_tracks(f, profile)
+    assert labels[0] is None and np.all(np.isnan(post[0]))
+    assert all(isinstance(x, str) for x in labels[1:])
+    with pytest.raises(InputError, match="2 persistent tracks"):
+        label_tracks(feats.iloc[:2], profile)
+
+
+def test_name_components_one_to_one(profile) -> None:
+    protos = profile.prototype_matrix()
+    order = [2, 0, 1]
+    assert name_components(protos[order] + 0.01, profile) == [profile.labels[i] for i in order]

@@ -1,0 +1,46 @@
+"""Rebuild the shipped design profile (src/trackstamp/data/default_profile.json), reproducibly.
+
+Simulates the ``design`` scenario (its own seed space, used for nothing else), runs
+``trackstamp design`` on it and writes the profile into the package. Usage:
+
+    python tools/make_default_profile.py [--minutes 10] [--logs 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+from trackstamp.config import TrackstampConfig
+from trackstamp.learning.profile import load_default_profile
+from trackstamp.pipeline.design import design_profile
+from trackstamp.sim import simulate_log
+
+OUT = Path(__file__).resolve().parents[1] / "src" / "trackstamp" / "data" / "default_profile.json"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--logs", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=OUT)
+    args = ap.parse_args()
+    cfg = TrackstampConfig()
+    sim_cfg = cfg.sim.model_copy(update={"camera_width_px": 640, "camera_height_px": 512})
+    with tempfile.TemporaryDirectory() as tmp:
+        logs = []
+        for seed in range(args.logs):
+            p = Path(tmp) / f"design_{seed}"
+            simulate_log(p, scenario="design", duration_s=60.0 * args.minutes, seed=seed, config=sim_cfg)
+            logs.append(p)
+        prof = design_profile(logs, [p / "groundtruth.parquet" for p in logs], cfg, load_default_profile(),
+                              provenance={"scenario": "design", "seeds": list(range(args.logs)),
+                                          "minutes_per_log": args.minutes,
+                                          "camera_px": [sim_cfg.camera_width_px, sim_cfg.camera_height_px]})
+    prof.to_json(args.out)
+    print(f"wrote {args.out}: subset {prof.feature_subset}")
+
+
+if __name__ == "__main__":
+    main()
