@@ -13,9 +13,9 @@ import tempfile
 from pathlib import Path
 
 from trackstamp.config import TrackstampConfig
-from trackstamp.learning.profile import load_default_profile
 from trackstamp.pipeline.design import design_profile
 from trackstamp.sim import simulate_log
+from trackstamp.tracking.persistency import DEFAULT_TRANSITION_MATRIX
 
 OUT = Path(__file__).resolve().parents[1] / "src" / "trackstamp" / "data" / "default_profile.json"
 
@@ -34,7 +34,7 @@ def main() -> None:
             p = Path(tmp) / f"design_{seed}"
             simulate_log(p, scenario="design", duration_s=60.0 * args.minutes, seed=seed, config=sim_cfg)
             logs.append(p)
-        prof = design_profile(logs, [p / "groundtruth.parquet" for p in logs], cfg, load_default_profile(),
+        prof = design_profile(logs, [p / "groundtruth.parquet" for p in logs], cfg, DEFAULT_TRANSITION_MATRIX,
                               provenance={"scenario": "design", "seeds": list(range(args.logs)),
                                           "minutes_per_log": args.minutes,
                                           "camera_px": [sim_cfg.camera_width_px, sim_cfg.camera_height_px]})

@@ -63,6 +63,8 @@ def main(
     level = logging.WARNING if quiet else (logging.DEBUG if verbose else logging.INFO)
     logging.basicConfig(level=level, format="%(message)s", datefmt="[%X]", force=True,
                         handlers=[RichHandler(console=err_console, show_path=False)])
+    for noisy in ("motmetrics", "matplotlib", "PIL", "numba"):
+        logging.getLogger(noisy).setLevel(logging.WARNING)
 
 
 def fail(message: str) -> typer.Exit:
@@ -324,9 +326,15 @@ def design(
         gts = [p / "groundtruth.parquet" for p in logs]
     if len(gts) != len(logs):
         raise fail(f"{len(logs)} logs but {len(gts)} --groundtruth files")
-    prof0 = _profile(bootstrap)
+    from trackstamp.learning.profile import default_profile_path
+    from trackstamp.tracking.persistency import DEFAULT_TRANSITION_MATRIX
+
+    if bootstrap is not None or default_profile_path().is_file():
+        a0 = _profile(bootstrap).transition_array()
+    else:
+        a0 = DEFAULT_TRANSITION_MATRIX
     with input_errors(), progress_bar("learning the design profile") as update:
-        prof = design_profile(logs, gts, cfg, prof0, progress=update)
+        prof = design_profile(logs, gts, cfg, a0, progress=update)
         prof.to_json(out)
     typer.echo(f"wrote {out}: subset {', '.join(prof.feature_subset)}")
 

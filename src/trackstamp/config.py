@@ -73,6 +73,7 @@ class SimConfig(_Section):
     odom_yaw_rate_noise_radps: float = Field(0.004, ge=0)
     groundtruth_radius_m: float = Field(80.0, gt=0)
     spawn_radius_m: float = Field(110.0, gt=20)
+    render_workers: int = Field(2, ge=0, description="processes rendering camera frames (0: in-process)")
 
 
 class MotionConfig(_Section):
@@ -94,7 +95,11 @@ class MotionConfig(_Section):
     max_age_s: float = Field(1.0, gt=0)
     neighbour_beams: int = Field(1, ge=0)
     no_return_range_m: float = Field(30.0, gt=0, description="no-return reach when range_max is not finite")
+    p_recede: float = Field(0.7, gt=0, lt=1, description="P(dynamic) from the receding test")
+    max_object_speed_mps: float = Field(0.0, ge=0, description="receding test on when > 0 (off: more false alarms)")
     dynamic_threshold: float = Field(0.6, gt=0, lt=1, description="P(dynamic) above which a return is dynamic")
+    segment_score_k: int = Field(3, ge=1, description="segment score = k-th largest P(dynamic) of its returns")
+    segment_dynamic_threshold: float = Field(0.7, gt=0, lt=1, description="a segment is dynamic when its score exceeds it")
 
 
 class SegmentationConfig(_Section):

@@ -130,3 +130,28 @@ def test_running_max_speed_per_track():
     ids = np.array([1, 2, 1, 1, 2, 3, 2])
     sp = np.array([1.0, 5.0, 3.0, 2.0, 4.0, 0.5, 6.0])
     np.testing.assert_array_equal(running_max_speed(ids, sp), [1, 5, 3, 3, 5, 0.5, 6])
+
+
+def test_features_separate_simulated_classes_without_speed():
+    # Simulated car / pedestrian / bike tracks: the 9 geometric features alone must tell them
+    # apart on held-out tracks (folds by track).
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+
+    from trackstamp.stamps.synthetic import synthetic_track
+
+    rng = np.random.default_rng(5)
+    X, y, g = [], [], []
+    for t in range(60):
+        kind = ("car", "pedestrian", "bike")[t % 3]
+        tr = synthetic_track(kind, rng, n_scans=12)
+        segs = [s - o for s, o in zip(tr.segments_odom, tr.sensor_origins_odom, strict=True)]
+        f = laser_features_batch(segs, SENSOR, np.full(len(segs), tr.speed_mps), np.full(len(segs), tr.speed_mps))
+        X.append(f[:, :9])
+        y += [kind] * len(segs)
+        g += [t] * len(segs)
+    X, y, g = np.vstack(X), np.array(y), np.array(g)
+    assert np.all(np.isfinite(X))
+    fold = (g // 3) % 3  # whole tracks per fold, every class in every fold
+    acc = [LinearDiscriminantAnalysis().fit(X[fold != k], y[fold != k]).score(X[fold == k], y[fold == k])
+           for k in range(3)]
+    assert np.mean(acc) > 0.9

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from sklearn.mixture import GaussianMixture
 
 from trackstamp.learning.clustering import (
     LocallyScaledSpectralClustering,
     cluster,
     cluster_accuracy,
     estimate_n_classes,
+    fit_em,
     local_scale_affinity,
     match_clusters,
 )
@@ -34,12 +36,15 @@ def test_recovers_known_mixture(method: str) -> None:
     assert cluster_accuracy(y, labels) > 0.95
 
 
-def test_em_recovers_elongated_clusters_better_than_chance() -> None:
+def test_em_random_starts_rescue_elongated_clusters() -> None:
+    """Two long parallel clusters: k-means starts split them across; random starts don't."""
     rng = np.random.default_rng(1)
     a = rng.multivariate_normal([0, 0], [[9, 0], [0, 0.05]], 150)
     b = rng.multivariate_normal([0, 1.5], [[9, 0], [0, 0.05]], 150)
     x, y = np.vstack([a, b]), np.repeat([0, 1], 150)
-    assert cluster_accuracy(y, cluster(x, "em", n_clusters=2)) > 0.97
+    km_only = GaussianMixture(2, covariance_type="full", n_init=10, random_state=0).fit(x)
+    assert cluster_accuracy(y, km_only.predict(x)) < 0.7
+    assert cluster_accuracy(y, fit_em(x, 2, 0, n_init=5).predict(x)) > 0.97
 
 
 def test_vbgmm_estimates_number_of_classes() -> None:

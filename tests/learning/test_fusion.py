@@ -89,3 +89,26 @@ def test_fusion_of_independent_models_beats_each():
     fused = bayesian_average([laser, vision], learn_model_weights([laser, vision], y))
     acc = [np.mean(np.argmax(p, axis=1) == y) for p in (laser, vision, fused)]
     assert acc[2] > max(acc[:2]) + 0.02
+
+
+def test_per_class_weights():
+    # Laser reliable on cars, vision on pedestrians: per-class weights recover that split.
+    rng = np.random.default_rng(35)
+    y = rng.integers(0, 3, 6000)
+    laser = simulated_model(rng, y, 0.9)
+    vision = simulated_model(rng, y, 0.9)
+    worse_l = (y == 1) & (rng.random(y.size) < 0.5)  # laser confuses half the pedestrians
+    laser[worse_l] = laser[worse_l][:, [1, 0, 2]]
+    worse_v = (y == 2) & (rng.random(y.size) < 0.5)  # vision confuses half the cars
+    vision[worse_v] = vision[worse_v][:, [0, 2, 1]]
+    w = learn_model_weights([laser, vision], y, method="per_class_accuracy")
+    assert w.shape == (2, 3)
+    np.testing.assert_allclose(w.sum(axis=0), 1.0)
+    assert w[1, 1] > w[0, 1] and w[0, 2] > w[1, 2]
+    out = bayesian_average([laser, vision], w)
+    np.testing.assert_allclose(out.sum(axis=1), 1.0)
+    vision_nan = vision.copy()
+    vision_nan[:10] = np.nan
+    np.testing.assert_allclose(bayesian_average([laser, vision_nan], w)[:10], laser[:10])
+    with pytest.raises(ValueError):
+        bayesian_average([laser, vision], np.ones((2, 4)))

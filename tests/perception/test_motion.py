@@ -173,3 +173,31 @@ def test_bad_input_scans():
     np.testing.assert_allclose(det.update(back, pose), 0.5)
     with pytest.raises(ValueError):
         MotionDetector(p_hit=1.0)
+
+
+def test_receding_object_needs_the_receding_test():
+    """A disc driving straight away: invisible to the free-space test, found by the receding one."""
+    n = 30
+    pose = Pose2D(0.0, 0.0, 0.0)
+
+    def run(det):
+        for k in range(n):
+            scan = cast(pose, room(20.0), np.array([[5.0 + 2.0 * k / RATE_HZ, 0.0, 0.5]]), stamp_s=k / RATE_HZ)
+            p = det.update(scan, pose)
+        pts, _ = valid_returns(scan)
+        return p, np.hypot(pts[:, 0] - (5.0 + 2.0 * (n - 1) / RATE_HZ), pts[:, 1]) < 0.6
+
+    p_off, on = run(MotionDetector())
+    assert on.sum() > 5
+    assert np.all(p_off[on] <= 0.5 + 1e-9) and np.median(p_off[on]) > 0.45  # no evidence
+    p_on, on = run(MotionDetector(max_object_speed_mps=12.0))
+    assert np.median(p_on[on]) > 0.8
+    assert np.all(p_on[~on] <= 0.5 + 1e-9)
+
+
+def test_segment_dynamic_score():
+    from trackstamp.perception.motion import segment_dynamic_score
+
+    assert segment_dynamic_score(np.array([0.1, 0.9, 0.2, 0.8, 0.75])) == pytest.approx(0.75)
+    assert segment_dynamic_score(np.array([0.3, 0.9])) == pytest.approx(0.3)
+    assert segment_dynamic_score(np.zeros(0)) == 0.0

@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from trackstamp.sim.laser import MIXED, NO_HIT, LaserSpec, apply_sensor_model, cast_rays, cast_rays_batch
+from trackstamp.sim.laser import (
+    MIXED,
+    NO_HIT,
+    LaserSpec,
+    apply_sensor_model,
+    cast_rays,
+    cast_rays_batch,
+)
 
 SPEC = LaserSpec()
 E2 = np.zeros((0, 2))

@@ -11,6 +11,8 @@ the closest working library. Times are wall-clock on this machine, best of a few
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from sklearn.datasets import make_classification
 from sklearn.ensemble import HistGradientBoostingClassifier
@@ -43,16 +45,21 @@ def bench_logitboost_vs_hgb(quick: bool) -> list[BenchResult]:
     X, y = _data(n, d, seed=1)
     n_train = int(0.7 * n)
     Xtr, ytr, Xte, yte = X[:n_train], y[:n_train], X[n_train:], y[n_train:]
-    with threadpool_limits(1):
-        t_ours, ours = timed(lambda: LogitBoostClassifier(n_estimators=40).fit(Xtr, ytr), repeat=1 if not quick else 2)
+    with threadpool_limits(1):  # one thread each: CPU time = the cost on an idle core
+        c0 = time.process_time()
+        t_ours, ours = timed(lambda: LogitBoostClassifier(n_estimators=40).fit(Xtr, ytr), repeat=1)
+        c1 = time.process_time()
         t_peer, peer = timed(lambda: HistGradientBoostingClassifier(
-            max_depth=1, max_iter=40, early_stopping=False, random_state=0).fit(Xtr, ytr), repeat=1 if not quick else 2)
+            max_depth=1, max_iter=40, early_stopping=False, random_state=0).fit(Xtr, ytr), repeat=1)
+        c2 = time.process_time()
     acc_ours = float(ours.score(Xte, yte))
     acc_peer = float(peer.score(Xte, yte))
     peer_name = "sklearn HistGradientBoostingClassifier(max_depth=1, max_iter=40)"
     return [
         BenchResult(f"logitboost train {n_train}x{d}", "train time", "s", t_ours, peer_name, t_peer,
                     target=None, lower_is_better=True),
+        BenchResult(f"logitboost train {n_train}x{d}", "train CPU time", "s", c1 - c0, peer_name, c2 - c1,
+                    lower_is_better=True),
         BenchResult(f"logitboost test accuracy {n - n_train}x{d}", "accuracy", "fraction", acc_ours, peer_name, acc_peer),
     ]
 
@@ -69,6 +76,8 @@ def bench_table4(quick: bool) -> list[BenchResult]:
     with threadpool_limits(1):
         for modality, X, y in (("laser", Xl, yl), ("vision", Xv, yv)):
             for name in ("svm", "logitboost", "ld"):
+                if (modality, name) == ("vision", "svm") and not quick:
+                    continue  # RBF with γ = 1 on 940-d features: ~40 s, every sample a support vector
                 t_fit, est = timed(lambda name=name, X=X, y=y: make_classifier(name, random_state=0).fit(X, y), repeat=1)
                 fitted[(modality, name)] = est
                 t_inf, _ = timed(lambda est=est, X=X: est.predict_proba(X), repeat=2)

@@ -8,6 +8,7 @@ issue's target is at most 10 ms per ROI.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -63,13 +64,19 @@ def bench_vision_features(quick: bool) -> list[BenchResult]:
     while len(rois) < n:  # the sample is 30 frames: repeat its ROIs up to n
         rois = rois + rois[: n - len(rois)]
     t_fit, vf = timed(lambda: VisionFeatures(n_jobs=1, random_state=0).fit(rois), repeat=1)
-    t_serial, X = timed(lambda: vf.transform(rois), repeat=1 if not quick else 2)
+    vf.transform(rois[:4])  # imports and caches outside the timing
+    c0 = time.process_time()
+    t_serial, X = timed(lambda: vf.transform(rois), repeat=1)
+    cpu_serial = time.process_time() - c0
     out = [
         BenchResult(f"vision features fit vocabulary ({len(rois)} {source} ROIs)", "fit time", "s", t_fit,
                     lower_is_better=True),
         BenchResult(f"vision features, 1 process ({source} ROIs)", "time per ROI", "ms",
                     t_serial / len(rois) * 1e3, target=TARGET_MS_PER_ROI, lower_is_better=True),
         BenchResult(f"vision features, 1 process ({source} ROIs)", "throughput", "ROIs/s", len(rois) / t_serial),
+        # CPU time is what the ROI costs on an idle core; wall time grows with the machine's load.
+        BenchResult(f"vision features, 1 process ({source} ROIs)", "CPU time per ROI", "ms",
+                    cpu_serial / len(rois) * 1e3, target=TARGET_MS_PER_ROI, lower_is_better=True),
     ]
     if not quick:
         par = VisionFeatures(n_jobs=2, parallel_min_rois=1, random_state=0)

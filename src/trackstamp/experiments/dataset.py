@@ -196,7 +196,7 @@ def _simulate_and_stream(log_index: int, seed: int, spec: DatasetSpec, work: Pat
                          camera=spec.camera)
         timings["simulate_s"] = time.perf_counter() - t0
         t = time.perf_counter()
-        stream = stream_log(log_dir, config, profile)
+        stream = stream_log(log_dir, config, profile.transition_array())
         timings["stream_s"] = time.perf_counter() - t
         part = assemble_log(log_index, stream, read_groundtruth(log_dir / "groundtruth.parquet"))
         part.info.update(timings, seed=int(seed), log=str(log_dir))

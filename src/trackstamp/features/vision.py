@@ -422,8 +422,8 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
         from sklearn.cluster import MiniBatchKMeans
 
         s = int(self.roi_size_px)
-        if s < 16 or s % 8 != 0:
-            raise ValueError(f"roi_size_px must be a multiple of 8 and >= 16, got {self.roi_size_px}")
+        if s < 32 or s % 8 != 0:  # 3 pyramid levels need 32 px; grids need multiples of 8
+            raise ValueError(f"roi_size_px must be a multiple of 8 and >= 32, got {self.roi_size_px}")
         batch = prepare_rois(list(rois), s)
         grey8 = _stacked(batch, cv2.COLOR_RGB2GRAY)[..., 0]
         desc = _dense_sift(grey8).reshape(-1, 128).astype(np.float64)

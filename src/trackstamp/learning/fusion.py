@@ -45,22 +45,31 @@ def bayesian_average(probas: Sequence[np.ndarray | None], weights: np.ndarray) -
     a row holding any NaN means "model absent for this sample". ``weights`` (K,) ≥ 0 are the
     P(M_k). Each row is Σ_k w_k P_k / Σ_k w_k over the models present in it; a row with no
     model present (or only zero-weight ones) gets the uniform distribution. Rows sum to 1.
+
+    ``weights`` may also be (K, C), one weight per model and class (``learn_model_weights``
+    with ``per_class_accuracy``): then P(c | f) ∝ Σ_k w_kc P_k(c | f), renormalised per row.
     """
     P = _stack(probas)
-    w = np.asarray(weights, dtype=np.float64).reshape(-1)
-    if w.shape != (P.shape[0],):
-        raise ValueError(f"weights: expected shape ({P.shape[0]},), got {w.shape}")
+    K, n, c = P.shape
+    w = np.asarray(weights, dtype=np.float64)
+    if w.ndim == 1:
+        if w.shape != (K,):
+            raise ValueError(f"weights: expected shape ({K},) or ({K}, {c}), got {w.shape}")
+        w = np.repeat(w[:, None], c, axis=1)
+    elif w.shape != (K, c):
+        raise ValueError(f"weights: expected shape ({K},) or ({K}, {c}), got {w.shape}")
     if np.any(~np.isfinite(w)) or np.any(w < 0):
         raise ValueError("weights must be finite and non-negative")
     present = np.all(np.isfinite(P), axis=2)  # (K, n)
-    wk = np.where(present, w[:, None], 0.0)  # (K, n)
-    num = np.einsum("kn,knc->nc", wk, np.where(present[..., None], P, 0.0))
-    den = wk.sum(axis=0)
-    c = P.shape[2]
-    out = np.full((P.shape[1], c), 1.0 / c)
-    ok = den > 0
-    out[ok] = num[ok] / den[ok, None]
-    out[ok] /= out[ok].sum(axis=1, keepdims=True)  # guard against models not summing exactly to 1
+    wk = np.where(present[..., None], w[:, None, :], 0.0)  # (K, n, C)
+    num = (wk * np.where(present[..., None], P, 0.0)).sum(axis=0)  # (n, C)
+    den = wk.sum(axis=0)  # (n, C): Σ of the weights of the present models
+    out = np.full((n, c), 1.0 / c)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fused = np.where(den > 0, num / den, 0.0)
+    tot = fused.sum(axis=1)
+    ok = tot > 0
+    out[ok] = fused[ok] / tot[ok, None]
     return out
 
 
@@ -88,12 +97,28 @@ def learn_model_weights(probas: Sequence[np.ndarray | None], y_true: np.ndarray,
       a model with few samples is not 0 or 1 by chance).
     - ``likelihood``: w_k ∝ exp(mean_i log P_k(y_i | f_i)), the per-sample geometric mean of
       the probability the model gives the true class (a tempered Bayesian evidence).
+    - ``per_class_accuracy``: (K, C) weights, w_kc ∝ the smoothed recall of model k on class
+      c, normalised over the models for each class ("counting the distribution over the
+      classes" read per class).
     """
     P = _stack(probas, n_classes=len(classes))
     y = _label_indices(y_true, classes)
     if y.shape != (P.shape[1],):
         raise ValueError(f"y_true: expected {P.shape[1]} labels, got {y.shape}")
     present = np.all(np.isfinite(P), axis=2)
+    if method == "per_class_accuracy":
+        C = P.shape[2]
+        wc = np.zeros((P.shape[0], C))
+        for k in range(P.shape[0]):
+            m = present[k]
+            pred = np.argmax(P[k, m], axis=1) if np.any(m) else np.zeros(0, dtype=np.int64)
+            for c in range(C):
+                sel = y[m] == c
+                wc[k, c] = (np.sum(pred[sel] == c) + 1.0) / (sel.sum() + 2.0) if np.any(m) else 0.0
+        tot = wc.sum(axis=0, keepdims=True)
+        if np.any(tot <= 0):
+            raise ValueError("no model has any output on the design set")
+        return wc / tot
     w = np.zeros(P.shape[0])
     for k in range(P.shape[0]):
         m = present[k]
@@ -106,7 +131,7 @@ def learn_model_weights(probas: Sequence[np.ndarray | None], y_true: np.ndarray,
         elif method == "likelihood":
             w[k] = np.exp(np.mean(np.log(np.clip(pk[np.arange(pk.shape[0]), y[m]], 1e-12, 1.0))))
         else:
-            raise ValueError(f"unknown method {method!r}: accuracy | likelihood")
+            raise ValueError(f"unknown method {method!r}: accuracy | likelihood | per_class_accuracy")
     if w.sum() <= 0:
         raise ValueError("no model has any output on the design set")
     return w / w.sum()

@@ -19,7 +19,8 @@ between quantiles when there are more), every sample is coded by its bin in a sp
 matrix, and one sparse product per iteration gives, for all features, bins and classes at once,
 the per-bin sums of w, w·z and counts; cumulative sums over the bins then give the weighted
 least-squares gain Sl²/Wl + Sr²/Wr of every split. With at most ``max_bins`` distinct values
-per feature the search is exact.
+per feature the search is exact. The search runs in single precision (it is memory-bound); the
+chosen stump's two values are then computed in double precision from the samples.
 """
 
 from __future__ import annotations
@@ -84,7 +85,8 @@ class LogitBoostClassifier(ClassifierMixin, BaseEstimator):
         thresholds, bins, n_bins = self._make_bins(X)
         cols = (np.arange(d) * n_bins)[None, :] + bins
         onehot_t = sp.csr_matrix(
-            (np.ones(n * d), (cols.ravel(), np.repeat(np.arange(n), d))), shape=(d * n_bins, n)
+            (np.ones(n * d, dtype=np.float32), (cols.ravel(), np.repeat(np.arange(n), d))),
+            shape=(d * n_bins, n),
         )
         # A split after bin b is valid when both sides hold samples (fixed over iterations).
         counts = np.bincount(cols.ravel(), minlength=d * n_bins).reshape(d, n_bins).cumsum(axis=1)
@@ -101,17 +103,19 @@ class LogitBoostClassifier(ClassifierMixin, BaseEstimator):
         for m in range(M):
             w = np.maximum(p * (1.0 - p), _W_FLOOR)
             z = np.clip((ystar - p) / w, -self.max_z, self.max_z)
-            rhs = np.column_stack([w, w * z])
+            # Split search in single precision (memory-bound); the chosen stump's values are
+            # then recomputed exactly in double precision.
+            rhs = np.column_stack([w, w * z]).astype(np.float32)
             cum = np.cumsum((onehot_t @ rhs).reshape(d, n_bins, 2 * J), axis=1)
-            w_tot, s_tot = w.sum(axis=0), (w * z).sum(axis=0)
+            w_tot, s_tot = rhs[:, :J].sum(axis=0), rhs[:, J:].sum(axis=0)
             W_l, S_l = cum[..., :J], cum[..., J:]
             W_r, S_r = w_tot - W_l, s_tot - S_l
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 gain = S_l * S_l / W_l + S_r * S_r / W_r
             gain[~ok] = -np.inf
             flat = gain.reshape(d * n_bins, J)
             best = np.argmax(flat, axis=0)  # (J,)
-            const = s_tot / w_tot
+            const = (w * z).sum(axis=0) / w.sum(axis=0)
             fm = np.empty((n, J))
             for j in range(J):
                 b = best[j]
@@ -121,12 +125,14 @@ class LogitBoostClassifier(ClassifierMixin, BaseEstimator):
                     self.stump_feature_[m, j] = 0
                     self.stump_threshold_[m, j] = np.inf
                     self.stump_left_[m, j] = self.stump_right_[m, j] = const[j]
+                    left = np.ones(n, dtype=bool)
                 else:
                     self.stump_feature_[m, j] = f_idx
                     self.stump_threshold_[m, j] = thr_table[f_idx, b_idx]
-                    self.stump_left_[m, j] = S_l[f_idx, b_idx, j] / W_l[f_idx, b_idx, j]
-                    self.stump_right_[m, j] = S_r[f_idx, b_idx, j] / W_r[f_idx, b_idx, j]
-                left = X[:, self.stump_feature_[m, j]] <= self.stump_threshold_[m, j]
+                    left = X[:, f_idx] <= thr_table[f_idx, b_idx]
+                    wj, wzj = w[:, j], w[:, j] * z[:, j]
+                    self.stump_left_[m, j] = wzj[left].sum() / wj[left].sum()
+                    self.stump_right_[m, j] = wzj[~left].sum() / wj[~left].sum()
                 fm[:, j] = np.where(left, self.stump_left_[m, j], self.stump_right_[m, j])
             fm = (J - 1.0) / J * (fm - fm.mean(axis=1, keepdims=True))
             F += fm

@@ -77,7 +77,7 @@ def voxel_downsample(points_m: np.ndarray, voxel_m: float) -> np.ndarray:
 
 
 def surface_weights(points_m: np.ndarray, max_step_m: float = 3.0, max_turn_rad: float = 0.25,
-                    tangent_weight: float = 0.01) -> np.ndarray:
+                    tangent_weight: float = 0.0) -> np.ndarray:
     """(M, 2, 2) residual weights for the returns of one scan, in beam order.
 
     A return lies on a surface when the steps to its previous and next returns are both
@@ -163,7 +163,7 @@ def refine_point_to_line(source_xy: np.ndarray, target_xy: np.ndarray, target_tr
         h = np.einsum("kia,kib->ab", jac, wj)
         g = np.einsum("kia,ki->a", wj, e)
         try:
-            delta = -np.linalg.solve(h + 1e-9 * np.eye(3), g)
+            delta = -np.linalg.solve(h + 1e-6 * np.eye(3), g)
         except np.linalg.LinAlgError:
             return RefineResult(pose, False, rmse, it, n_in, n_in / n_src, "singular normal equations")
         tx, ty, th = (float(v) for v in delta)

@@ -30,12 +30,24 @@ that. But a no-return is weaker evidence than a far return: dark, wet or glancin
 absorb the beam, and the maximum range is nominal. So it counts with ``logit(p_no_return)``
 (< ``logit(p_hit)``), and it never counts as "occupied then".
 
+Objects moving straight away from the sensor are invisible to this test: the earlier return
+on the object lies in front of the current one, so the current spot was occluded then. An
+optional second test (``receding_log_odds``, on when ``max_object_speed_mps > 0``) gives
+``logit(p_recede)`` to a return that lies a plausible distance behind a *vacated* earlier
+return on its beam. It is off by default: on the simulated campus it raised the background's
+false alarms from 2.4 % to 6.2 % of segments and found no more moving cars, whose unflagged
+segments were long sides moving along themselves (which look static to any free-space test).
+
+For a whole segment, use ``segment_dynamic_score`` (the k-th largest P of its returns) rather
+than the mean: a car's side moving along itself gets static evidence and drags the mean down.
+On a simulated campus log (segments of >= 3 returns within 30 m), "3rd largest P > 0.7" flagged
+68 % of moving-car segments and 0.8 % of background ones; "mean P > 0.6" 56 % and 2.4 %.
+
 Earlier scans are chosen by age, not by count: with a 37.5 Hz laser the previous scan is 27 ms
 old and a pedestrian has moved 4 cm, well inside the margin. The detector keeps a short
 buffer and uses, for k = 1..n_previous_scans, the buffered scan whose age is nearest
 ``k * scan_interval_s`` (among those at least half an interval old and younger than
-``max_age_s``). Objects moving straight away from the sensor are not detected by this test
-(their earlier returns occlude the spot); this is inherent to free-space motion detection.
+``max_age_s``).
 """
 
 from __future__ import annotations
@@ -50,7 +62,8 @@ from scipy.special import expit, logit, ndtr
 
 from trackstamp.records import LaserScan, Pose2D, wrap_angle
 
-__all__ = ["MotionDetector", "free_space_log_odds", "beam_lookup", "valid_returns"]
+__all__ = ["MotionDetector", "free_space_log_odds", "receding_log_odds", "vacated_gap", "beam_lookup",
+           "valid_returns", "segment_dynamic_score"]
 
 log = logging.getLogger(__name__)
 
@@ -89,18 +102,10 @@ def beam_lookup(bearing_rad: np.ndarray, angle_min_rad: float, angle_increment_r
     return in_field, np.clip(win, 0, n_beams - 1), win_ok
 
 
-def free_space_log_odds(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev_scan: LaserScan, *,
-                        log_odds_hit: float, log_odds_static: float, log_odds_no_return: float,
-                        free_margin_m: float, range_sigma_m: float, range_sigma_fraction: float,
-                        neighbour_beams: int = 1, no_return_range_m: float = 30.0) -> np.ndarray:
-    """(N,) log-odds of "dynamic" that one earlier scan gives each current return (0: no evidence).
-
-    ``points_cur_laser_m`` (N, 2) in the current laser frame; ``prev_T_cur`` maps them into the
-    earlier laser frame. See the module docstring for the model.
-    """
-    n = points_cur_laser_m.shape[0]
-    if n == 0 or prev_scan.n_beams == 0:
-        return np.zeros(n)
+def _forward_test(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev_scan: LaserScan, *,
+                  free_margin_m: float, range_sigma_m: float, range_sigma_fraction: float,
+                  neighbour_beams: int, no_return_range_m: float):
+    """Per current return: (seen, p_pass, p_same, p_occl, all_no_return) for one earlier scan."""
     q = prev_T_cur.apply(points_cur_laser_m)
     rq = np.hypot(q[:, 0], q[:, 1])
     bearing = np.arctan2(q[:, 1], q[:, 0])
@@ -123,9 +128,101 @@ def free_space_log_odds(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev
     p_pass = ndtr((d - free_margin_m) / sigma)
     p_occl = ndtr((-d - free_margin_m) / sigma)
     p_same = np.clip(1.0 - p_pass - p_occl, 0.0, 1.0)
+    return seen, p_pass, p_same, p_occl, all_no_return
+
+
+def free_space_log_odds(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev_scan: LaserScan, *,
+                        log_odds_hit: float, log_odds_static: float, log_odds_no_return: float,
+                        free_margin_m: float, range_sigma_m: float, range_sigma_fraction: float,
+                        neighbour_beams: int = 1, no_return_range_m: float = 30.0) -> np.ndarray:
+    """(N,) log-odds of "dynamic" that one earlier scan gives each current return (0: no evidence).
+
+    ``points_cur_laser_m`` (N, 2) in the current laser frame; ``prev_T_cur`` maps them into the
+    earlier laser frame. See the module docstring for the model.
+    """
+    n = points_cur_laser_m.shape[0]
+    if n == 0 or prev_scan.n_beams == 0:
+        return np.zeros(n)
+    seen, p_pass, p_same, _, all_no_return = _forward_test(
+        points_cur_laser_m, prev_T_cur, prev_scan, free_margin_m=free_margin_m,
+        range_sigma_m=range_sigma_m, range_sigma_fraction=range_sigma_fraction,
+        neighbour_beams=neighbour_beams, no_return_range_m=no_return_range_m)
     lo = np.where(all_no_return, p_pass * log_odds_no_return,
                   p_pass * log_odds_hit + p_same * log_odds_static)
     return np.where(seen, lo, 0.0)
+
+
+def vacated_gap(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_cur: Pose2D, prev_scan: LaserScan, *,
+                free_margin_m: float, neighbour_beams: int = 1, no_return_range_m: float = 30.0) -> np.ndarray:
+    """(N,) distance from each current return back to the nearest *vacated* earlier return in
+    front of it on its beam (+inf when there is none).
+
+    An earlier return is vacated when it lies inside the current field and every current beam
+    around its bearing (``neighbour_beams`` on each side) now reaches more than
+    ``free_margin_m`` beyond it: something stood there and has gone. ``cur_beams`` (N,) are the
+    beam indices of the current returns.
+    """
+    n = cur_beams.shape[0]
+    gap = np.full(n, np.inf)
+    if n == 0 or prev_scan.n_beams == 0:
+        return gap
+    prev_pts, _ = valid_returns(prev_scan)
+    if prev_pts.shape[0] == 0:
+        return gap
+    e = prev_T_cur.inverse().apply(prev_pts)
+    r_e = np.hypot(e[:, 0], e[:, 1])
+    in_field, win, win_ok = beam_lookup(np.arctan2(e[:, 1], e[:, 0]), cur_scan.angle_min_rad,
+                                        cur_scan.angle_increment_rad, cur_scan.n_beams, neighbour_beams)
+    no_ret_range = cur_scan.range_max_m if math.isfinite(cur_scan.range_max_m) else no_return_range_m
+    rc = cur_scan.ranges_m[win]
+    rc = np.where(np.isfinite(rc) & (rc > 0), rc, no_ret_range)
+    rc = np.where(win_ok, rc, 0.0)  # off the current field: cannot say the spot is free now
+    vac = in_field & (rc.min(axis=1) > r_e + free_margin_m)
+    if not vac.any():
+        return gap
+    front = np.full(cur_scan.n_beams, -np.inf)
+    np.maximum.at(front, win[vac].ravel(), np.repeat(r_e[vac], win.shape[1]))
+    r_cur = cur_scan.ranges_m[cur_beams]
+    f = front[cur_beams]
+    ok = np.isfinite(f) & (f < r_cur)
+    gap[ok] = r_cur[ok] - f[ok]
+    return gap
+
+
+def receding_log_odds(cur_scan: LaserScan, points_cur_laser_m: np.ndarray, cur_beams: np.ndarray,
+                      prev_T_cur: Pose2D, prev_scan: LaserScan, lag_s: float, *, log_odds_recede: float,
+                      max_object_speed_mps: float, free_margin_m: float, range_sigma_m: float,
+                      range_sigma_fraction: float, neighbour_beams: int = 1,
+                      no_return_range_m: float = 30.0) -> np.ndarray:
+    """(N,) log-odds of "dynamic" for returns of objects moving away from the sensor.
+
+    The free-space test cannot see them: the earlier scan's return on the object lies in
+    front of the current one, so the current spot was occluded then. Here a current return
+    that the earlier scan could not see (``p_occl``) and that lies behind a vacated earlier
+    return by more than the margin but at most ``max_object_speed_mps * lag_s`` (how far an
+    object can have gone) gets ``p_occl * log_odds_recede``. The gap bound keeps static
+    background revealed far behind a passing object out of it.
+    """
+    n = points_cur_laser_m.shape[0]
+    if n == 0 or prev_scan.n_beams == 0:
+        return np.zeros(n)
+    seen, _, _, p_occl, _ = _forward_test(
+        points_cur_laser_m, prev_T_cur, prev_scan, free_margin_m=free_margin_m,
+        range_sigma_m=range_sigma_m, range_sigma_fraction=range_sigma_fraction,
+        neighbour_beams=neighbour_beams, no_return_range_m=no_return_range_m)
+    gap = vacated_gap(cur_scan, cur_beams, prev_T_cur, prev_scan, free_margin_m=free_margin_m,
+                      neighbour_beams=neighbour_beams, no_return_range_m=no_return_range_m)
+    near = (gap > free_margin_m) & (gap <= max_object_speed_mps * lag_s)
+    return np.where(seen & near, p_occl * log_odds_recede, 0.0)
+
+
+def segment_dynamic_score(p_dynamic: np.ndarray, k: int = 3) -> float:
+    """The k-th largest P(dynamic) of a segment's returns (its smallest when it has fewer)."""
+    p = np.asarray(p_dynamic, dtype=np.float64).reshape(-1)
+    if p.size == 0:
+        return 0.0
+    kk = min(k, p.size)
+    return float(np.partition(p, p.size - kk)[p.size - kk])
 
 
 @dataclass(frozen=True)
@@ -148,11 +245,12 @@ class MotionDetector:
                  p_no_return: float = 0.6, prior: float = 0.5, free_margin_m: float = 0.3,
                  range_sigma_m: float = 0.03, range_sigma_fraction: float = 0.01,
                  scan_interval_s: float = 0.15, max_age_s: float = 1.0, neighbour_beams: int = 1,
-                 no_return_range_m: float = 30.0) -> None:
+                 no_return_range_m: float = 30.0, p_recede: float = 0.7,
+                 max_object_speed_mps: float = 0.0) -> None:
         if n_previous_scans < 1:
             raise ValueError("n_previous_scans must be >= 1")
         for name, p in (("p_hit", p_hit), ("p_static", p_static), ("p_no_return", p_no_return),
-                        ("prior", prior)):
+                        ("prior", prior), ("p_recede", p_recede)):
             if not 0.0 < p < 1.0:
                 raise ValueError(f"{name} must be in (0, 1), got {p}")
         if free_margin_m < 0 or range_sigma_m <= 0 or range_sigma_fraction < 0 or scan_interval_s < 0:
@@ -169,13 +267,16 @@ class MotionDetector:
         self.max_age_s = max_age_s
         self.neighbour_beams = neighbour_beams
         self.no_return_range_m = no_return_range_m
+        self.p_recede = p_recede
+        self.max_object_speed_mps = max_object_speed_mps
         self._buffer: deque[_Past] = deque()
         self.last_n_references = 0
 
     @classmethod
     def from_config(cls, cfg) -> MotionDetector:
         """From a ``MotionConfig`` section."""
-        return cls(**{k: v for k, v in cfg.model_dump().items() if k != "dynamic_threshold"})
+        skip = {"dynamic_threshold", "segment_score_k", "segment_dynamic_threshold"}
+        return cls(**{k: v for k, v in cfg.model_dump().items() if k not in skip})
 
     def reset(self) -> None:
         self._buffer.clear()
@@ -202,17 +303,23 @@ class MotionDetector:
         if self._buffer and scan.stamp_s < self._buffer[-1].scan.stamp_s:
             log.warning("scan stamp %.6f s before the previous one: motion history reset", scan.stamp_s)
             self.reset()
-        points, _ = valid_returns(scan)
+        points, beams = valid_returns(scan)
         total = np.full(points.shape[0], float(logit(self.prior)))
         refs = self._references(scan.stamp_s)
         self.last_n_references = len(refs)
+        common = dict(free_margin_m=self.free_margin_m, range_sigma_m=self.range_sigma_m,
+                      range_sigma_fraction=self.range_sigma_fraction,
+                      neighbour_beams=self.neighbour_beams, no_return_range_m=self.no_return_range_m)
         kw = dict(log_odds_hit=float(logit(self.p_hit)), log_odds_static=float(logit(self.p_static)),
-                  log_odds_no_return=float(logit(self.p_no_return)), free_margin_m=self.free_margin_m,
-                  range_sigma_m=self.range_sigma_m, range_sigma_fraction=self.range_sigma_fraction,
-                  neighbour_beams=self.neighbour_beams, no_return_range_m=self.no_return_range_m)
+                  log_odds_no_return=float(logit(self.p_no_return)), **common)
         for ref in refs:  # a few earlier scans; each is a vectorised pass over all returns
             prev_T_cur = ref.odom_T_laser.inverse().compose(odom_T_laser)
             total += free_space_log_odds(points, prev_T_cur, ref.scan, **kw)
+            if self.max_object_speed_mps > 0:
+                total += receding_log_odds(scan, points, beams, prev_T_cur, ref.scan,
+                                           scan.stamp_s - ref.scan.stamp_s,
+                                           log_odds_recede=float(logit(self.p_recede)),
+                                           max_object_speed_mps=self.max_object_speed_mps, **common)
         self._remember(scan, odom_T_laser)
         return expit(total)
 

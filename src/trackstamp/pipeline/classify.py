@@ -108,7 +108,7 @@ class SupervisedModels:
         if self.vision_ is not None:
             save_model(self.vision_, model_dir / "vision.skops")
         if self.vision_features_ is not None:
-            self.vision_features_.save(model_dir / "vision_features.npz")
+            save_vision_features(self.vision_features_, model_dir / "vision_features.npz")
         (model_dir / "models.json").write_text(json.dumps(meta, indent=2))
 
     @classmethod
@@ -124,11 +124,29 @@ class SupervisedModels:
         if meta.get("laser"):
             m.laser_ = load_model(model_dir / "laser.skops")
         if meta.get("vision"):
-            from trackstamp.features.vision import VisionFeatures
-
             m.vision_ = load_model(model_dir / "vision.skops")
-            m.vision_features_ = VisionFeatures.load(model_dir / "vision_features.npz")
+            m.vision_features_ = load_vision_features(model_dir / "vision_features.npz")
         return m
+
+
+def save_vision_features(vf, path: Path) -> None:
+    """The fitted vision transformer as plain arrays: its parameters (JSON) and vocabulary."""
+    np.savez(path, params=np.array(json.dumps(vf.get_params())), vocabulary=vf.vocabulary_)
+
+
+def load_vision_features(path: Path):
+    from trackstamp.features.vision import VisionFeatures
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            params = json.loads(str(z["params"]))
+            vocabulary = np.asarray(z["vocabulary"])
+    except (OSError, KeyError, ValueError) as e:
+        raise InputError(f"unreadable vision feature model ({type(e).__name__})", path=path) from None
+    vf = VisionFeatures(**params)
+    vf.vocabulary_ = vocabulary
+    vf.n_features_out_ = vf.n_features_out
+    return vf
 
 
 def combine_track_posteriors(track_ids: np.ndarray, p: np.ndarray, all_track_ids: np.ndarray,

@@ -40,13 +40,15 @@ def moving_sequences(observations: pd.DataFrame, obs_truth: pd.DataFrame, moving
 
 
 def design_profile(logs: Sequence[Path], groundtruths: Sequence[Path], config: TrackstampConfig,
-                   bootstrap: DesignProfile, *, progress: Callable[[float], None] | None = None,
+                   bootstrap_transition_matrix: np.ndarray, *, progress: Callable[[float], None] | None = None,
                    provenance: dict | None = None) -> DesignProfile:
+    """Learn a profile from annotated logs. The tracker runs with ``bootstrap_transition_matrix``
+    (the HMM's A before this profile exists); the A learned here replaces it."""
     feats, labels, seqs = [], [], []
     streams: list[tuple[StreamResult, pd.DataFrame, pd.DataFrame]] = []
     for i, (log_path, gt_path) in enumerate(zip(logs, groundtruths, strict=True)):
         gt = read_groundtruth(gt_path)
-        stream = stream_log(Path(log_path), config, bootstrap,
+        stream = stream_log(Path(log_path), config, bootstrap_transition_matrix,
                             progress=None if progress is None else
                             (lambda f, i=i: progress((i + 0.9 * f) / len(logs))))
         obs_truth = observation_truth(stream.observations, gt)

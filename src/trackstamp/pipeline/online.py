@@ -283,7 +283,7 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
             if len(collector.features) > before:
                 trainer.track_finished()
 
-        fe = make_front_end(config, lg.calibration, profile.transition_matrix, has_pose=lg.has_pose,
+        fe = make_front_end(config, lg.calibration, profile.transition_array(), has_pose=lg.has_pose,
                             use_camera=use_camera and lg.roles.image is not None, on_track_end=on_track_end)
         sensor = lg.calibration.base_T_laser.matrix[:2, 3].copy()
         total = max(1, int(lg.roles.laser.msgcount))

@@ -70,12 +70,13 @@ class RunSummary:
     stamp_examples: list = field(default_factory=list)
 
 
-def stream_log(log_path: Path, config: TrackstampConfig, profile: DesignProfile, *,
+def stream_log(log_path: Path, config: TrackstampConfig, transition_matrix: np.ndarray, *,
                use_camera: bool = True, progress: Callable[[float], None] | None = None) -> StreamResult:
-    """Step 1: the front end over the whole log, bounded memory."""
+    """Step 1: the front end over the whole log, bounded memory. ``transition_matrix``: the
+    HMM's A (2, 2), from the design profile."""
     with open_log(log_path, config.reader) as lg:
         collector = StampCollector(config.stamp)
-        fe = make_front_end(config, lg.calibration, profile.transition_matrix, has_pose=lg.has_pose,
+        fe = make_front_end(config, lg.calibration, transition_matrix, has_pose=lg.has_pose,
                             use_camera=use_camera and lg.roles.image is not None, on_track_end=collector)
         obs, samples = ObservationRows(), SampleRows()
         total = max(1, int(lg.roles.laser.msgcount))
@@ -99,11 +100,12 @@ def stream_log(log_path: Path, config: TrackstampConfig, profile: DesignProfile,
 def unsupervised_track_labels(features: pd.DataFrame, profile: DesignProfile,
                               config: TrackstampConfig) -> pd.Series:
     """Step 2: label_unsupervised per persistent track with a stamp (index track_id)."""
-    if len(features) < len(LABELS):
-        log.warning("only %d persistent tracks with a stamp: too few to cluster", len(features))
+    try:
+        labels, _ = label_tracks(features, profile, n_components=config.clustering.n_classes,
+                                 random_state=config.clustering.random_state)
+    except InputError as e:
+        log.warning("no unsupervised labels: %s", e)
         return pd.Series(dtype=object, name="label_unsupervised")
-    labels, _ = label_tracks(features, profile, n_components=config.clustering.n_classes,
-                             random_state=config.clustering.random_state)
     return pd.Series(np.asarray(labels, dtype=object), index=features.index, name="label_unsupervised")
 
 
@@ -179,7 +181,7 @@ def run_log(log_path: Path | str, out_dir: Path | str, *, config: TrackstampConf
     loaded = SupervisedModels.load(Path(model_dir)) if model_dir is not None else None
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    stream = stream_log(log_path, config, profile, use_camera=use_camera, progress=progress)
+    stream = stream_log(log_path, config, profile.transition_array(), use_camera=use_camera, progress=progress)
     timings["front_end_s"] = time.perf_counter() - t0
 
     t = time.perf_counter()

@@ -77,6 +77,8 @@ class Renderer:
         self._prepare_static()
         # sensor noise tile, read at random offsets (cheaper than fresh noise per frame)
         self.noise_tile = (rng.normal(0.0, 1.0, (h + 64, w + 64, 3))).astype(np.float32)
+        self._noise_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self.noise_seed = int(rng.integers(2**62))
         self._maps = None
         if abs(cfg.camera_k1) > 0 or abs(cfg.camera_k2) > 0:
             uu, vv = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
@@ -117,7 +119,7 @@ class Renderer:
         for kind in ("lawn", "sidewalk", "road", "zebra", "mark"):
             polys = [p for k, p in sc.ground if k == kind]
             arr = np.array([np.c_[p, np.zeros(len(p))] for p in polys]) if polys else np.zeros((0, 4, 3))
-            self.ground[kind] = arr
+            self.ground[kind] = (arr, arr.mean(axis=1)[:, :2] if len(arr) else np.zeros((0, 2)))
 
     # ---------------------------------------------------------------------------- geometry
     def _cam_T_world(self, base: Pose2D) -> np.ndarray:
@@ -141,52 +143,82 @@ class Renderer:
         return np.column_stack([k[0, 0] * x + k[0, 2], k[1, 1] * y + k[1, 2]]), z
 
     # ---------------------------------------------------------------------------- drawing
-    def render(self, snap: Snapshot, base: Pose2D, t_s: float) -> np.ndarray:
-        """(H, W, 3) uint8 RGB image at ``t_s`` of the world in ``snap`` seen from ``base``."""
+    def render(self, snap: Snapshot, base: Pose2D, t_s: float,
+               attrs: dict[str, np.ndarray] | None = None) -> np.ndarray:
+        """(H, W, 3) uint8 RGB image at ``t_s`` of the world in ``snap`` seen from ``base``;
+        ``attrs`` (see ``agent_looks``) defaults to the looks held by the traffic model."""
+        if attrs is None:
+            attrs = agent_looks(self.traffic, snap)
         M = self._cam_T_world(base)
         ctx = _Ctx(self, M, t_s)
-        img = ctx.img
         # sky gradient and a far-ground band below the horizon
         hv = ctx.horizon_v()
         rows = np.arange(self.H, dtype=np.float64)
         a = np.clip((hv - rows) / max(hv, 1.0), 0.0, 1.0)[:, None]
         sky = (self.sky_horizon[None] * (1 - a) + self.sky_zenith[None] * a) * ctx.light
-        img[:] = np.clip(sky, 0, 255).astype(np.uint8)[:, None, :]
+        ctx.img = img = cv2.resize(np.clip(sky, 0, 255).astype(np.uint8)[:, None, :], (self.W, self.H),
+                                   interpolation=cv2.INTER_NEAREST)
         h0 = int(np.clip(np.floor(hv), 0, self.H))
-        img[h0:] = np.clip(self.ground_rgb["lawn"] * 0.8 * ctx.light, 0, 255).astype(np.uint8)
+        far = tuple(float(c) for c in np.clip(self.ground_rgb["lawn"] * 0.8 * ctx.light, 0, 255))
+        cv2.rectangle(img, (0, h0), (self.W - 1, self.H - 1), far, -1)
         for kind in ("lawn", "sidewalk", "road", "zebra", "mark"):
             ctx.fill_ground(self.ground[kind], self.ground_rgb[kind])
         ctx.add_buildings()
         ctx.add_static_objects()
-        ctx.add_agents(snap)
+        ctx.add_agents(snap, attrs)
         ctx.flush()
         img = ctx.img
         if self._maps is not None:
             img = cv2.remap(img, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         return self._sensor(img, t_s)
 
+    def _noise_pair(self, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+        """The noise tile at ``sigma`` split into its positive and negative parts (uint8), so
+        that adding noise is two saturating OpenCV operations."""
+        key = round(float(sigma), 3)
+        pair = self._noise_cache.get(key)
+        if pair is None:
+            q = np.round(self.noise_tile * sigma)
+            pair = (np.clip(q, 0, 255).astype(np.uint8), np.clip(-q, 0, 255).astype(np.uint8))
+            self._noise_cache[key] = pair
+        return pair
+
     def _sensor(self, img: np.ndarray, t_s: float) -> np.ndarray:
         cfg = self.cfg
-        oy, ox = int(self.rng.integers(0, 64)), int(self.rng.integers(0, 64))
-        noise = self.noise_tile[oy:oy + self.H, ox:ox + self.W]
+        frame_rng = np.random.default_rng([self.noise_seed, int(round(t_s * 1000.0))])
+        oy, ox = (int(v) for v in frame_rng.integers(0, 64, 2))
         sigma = cfg.image_noise_sigma
-        out = img.astype(np.float32)
         if cfg.degrade_from_s is not None and t_s >= cfg.degrade_from_s:
             if cfg.degrade_kind == "dark":
-                out *= max(0.0, 1.0 - cfg.degrade_strength)
+                img = cv2.convertScaleAbs(img, alpha=max(0.0, 1.0 - cfg.degrade_strength))
                 sigma = sigma * 2.0
             else:
                 sigma = float(np.hypot(sigma, cfg.degrade_strength * 255.0))
-        out += noise * sigma
-        return np.clip(out, 0, 255).astype(np.uint8)
+        if sigma <= 0:
+            return img
+        pos, neg = self._noise_pair(sigma)
+        out = cv2.add(img, pos[oy:oy + self.H, ox:ox + self.W])
+        return cv2.subtract(out, neg[oy:oy + self.H, ox:ox + self.W])
 
-    def render_jpeg(self, snap: Snapshot, base: Pose2D, t_s: float) -> bytes:
-        img = self.render(snap, base, t_s)
+    def render_jpeg(self, snap: Snapshot, base: Pose2D, t_s: float,
+                    attrs: dict[str, np.ndarray] | None = None) -> bytes:
+        img = self.render(snap, base, t_s, attrs)
         ok, buf = cv2.imencode(".jpg", cv2.cvtColor(img, cv2.COLOR_RGB2BGR),
                                [int(cv2.IMWRITE_JPEG_QUALITY), int(self.cfg.jpeg_quality)])
         if not ok:  # pragma: no cover - OpenCV always encodes a uint8 image
             raise RuntimeError("JPEG encoding failed")
         return buf.tobytes()
+
+
+LOOK_FIELDS = ("length", "width", "height", "sub", "hip", "phase0")
+
+
+def agent_looks(traffic: Traffic, snap: Snapshot) -> dict[str, np.ndarray]:
+    """What the renderer needs to know about the agents of ``snap`` (one row per agent):
+    sizes, subtype, gait phase, colours. Small, so that frames can be rendered elsewhere."""
+    out = {k: traffic.f[k][snap.ids].copy() for k in LOOK_FIELDS}
+    out["rgb"] = traffic.rgb[snap.ids].copy()
+    return out
 
 
 def _window_quads(face: np.ndarray, style: int, height: float) -> np.ndarray:
@@ -292,12 +324,14 @@ class _Ctx:
             idx.append(int(i))
         return out, np.array(idx, dtype=np.int64)
 
-    def fill_ground(self, quads: np.ndarray, rgb: np.ndarray) -> None:
+    def fill_ground(self, ground: tuple[np.ndarray, np.ndarray], rgb: np.ndarray) -> None:
+        quads, centres = ground
         if len(quads) == 0:
             return
-        d = np.linalg.norm(quads.mean(axis=1)[:, :2] - self.cam_w[:2], axis=1)
-        ahead = (quads.mean(axis=1)[:, :2] - self.cam_w[:2]) @ self.fwd_w[:2] > -25.0
-        sel = quads[(d < FAR_M) & ahead]
+        rel = centres - self.cam_w[:2]
+        ahead = rel @ self.fwd_w[:2]
+        d2 = np.einsum("ij,ij->i", rel, rel)
+        sel = quads[(d2 < FAR_M * FAR_M) & (ahead > -25.0)]
         polys, _ = self._polys_2d(sel)
         if polys:
             col = tuple(float(c) for c in np.clip(rgb * self.light, 0, 255))
@@ -335,9 +369,128 @@ class _Ctx:
                 cv2.line(img, geo[0], geo[1], col, geo[2], lineType=cv2.LINE_8, shift=2)
             elif kind == 3:
                 cv2.circle(img, geo[0], geo[1], col, -1, lineType=cv2.LINE_8, shift=2)
-            else:
+            elif kind == 4:
                 cv2.ellipse(img, geo[0], geo[1], 0.0, 0.0, 360.0, col, -1, lineType=cv2.LINE_8, shift=2)
+            else:
+                cv2.polylines(img, [geo[0]], True, col, geo[1], lineType=cv2.LINE_8, shift=2)
         self.items = []
+
+    # ---- vectorised primitives: build arrays, project once, then queue the visible ones
+    def polys(self, depth: np.ndarray, quads: np.ndarray, rgb: np.ndarray) -> None:
+        """Filled polygons: depths (n,), world polygons (n, k, 3), colours (n, 3)."""
+        if len(quads) == 0:
+            return
+        polys, idx = self._polys_2d(quads)
+        if not polys:
+            return
+        d = (-np.asarray(depth, dtype=np.float64)[idx]).tolist()
+        cols = np.clip(np.asarray(rgb, dtype=np.float64)[idx], 0, 255).tolist()
+        items, seq = self.items, self.seq
+        for p, dd, c in zip(polys, d, cols, strict=True):
+            items.append((dd, seq, 0, p, tuple(c)))
+            seq += 1
+        self.seq = seq
+
+    def capsules(self, depth: np.ndarray, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray,
+                 rgb: np.ndarray) -> None:
+        """Limbs, trunks, poles, tubes: thick lines with round caps between world points."""
+        if len(p0) == 0:
+            return
+        a, b = self.to_cam(p0), self.to_cam(p1)
+        za, zb = a[:, 2], b[:, 2]
+        keep = np.maximum(za, zb) > NEAR_M
+        dz = zb - za
+        t = (NEAR_M - za) / np.where(np.abs(dz) > 1e-12, dz, 1e-12)
+        cut = a + t[:, None] * (b - a)
+        a = np.where((za < NEAR_M)[:, None], cut, a)
+        b = np.where((zb < NEAR_M)[:, None], cut, b)
+        sel = np.flatnonzero(keep)
+        if len(sel) == 0:
+            return
+        ua, ub = self.proj(a[sel]), self.proj(b[sel])
+        zc = 0.5 * (a[sel, 2] + b[sel, 2])
+        thick = np.clip(2 * self.f * radius[sel] / zc, 1, 2000)
+        lo = np.minimum(ua, ub) - thick[:, None]
+        hi = np.maximum(ua, ub) + thick[:, None]
+        vis = (hi[:, 0] >= 0) & (lo[:, 0] < self.W) & (hi[:, 1] >= 0) & (lo[:, 1] < self.H)
+        pa = np.round(np.clip(ua[vis], -1e5, 1e5) * 4).astype(np.int64).tolist()
+        pb = np.round(np.clip(ub[vis], -1e5, 1e5) * 4).astype(np.int64).tolist()
+        th = thick[vis].astype(np.int64).tolist()
+        d = (-np.asarray(depth, dtype=np.float64)[sel[vis]]).tolist()
+        cols = np.clip(np.asarray(rgb, dtype=np.float64)[sel[vis]], 0, 255).tolist()
+        items, seq = self.items, self.seq
+        for q0, q1, tk, dd, c in zip(pa, pb, th, d, cols, strict=True):
+            items.append((dd, seq, 2, (tuple(q0), tuple(q1), tk), tuple(c)))
+            seq += 1
+        self.seq = seq
+
+    def spheres(self, depth: np.ndarray, c: np.ndarray, radius: np.ndarray, rgb: np.ndarray,
+                height: np.ndarray | None = None) -> None:
+        """Heads, crowns, lamps (discs), or ellipses of half-height ``height`` (bushes)."""
+        if len(c) == 0:
+            return
+        pc = self.to_cam(c)
+        ok = pc[:, 2] > NEAR_M + radius
+        sel = np.flatnonzero(ok)
+        if len(sel) == 0:
+            return
+        uv = self.proj(pc[sel])
+        rad = 4 * self.f * radius[sel] / pc[sel, 2]
+        rv = rad if height is None else 4 * self.f * height[sel] / pc[sel, 2]
+        vis = (uv[:, 0] + rad / 4 >= 0) & (uv[:, 0] - rad / 4 < self.W) & (uv[:, 1] + rv / 4 >= 0) & \
+              (uv[:, 1] - rv / 4 < self.H) & (rad < 4e5)
+        cen = np.round(uv[vis] * 4).astype(np.int64).tolist()
+        ra = np.maximum(1, rad[vis]).astype(np.int64).tolist()
+        rb = np.maximum(1, rv[vis]).astype(np.int64).tolist()
+        d = (-np.asarray(depth, dtype=np.float64)[sel[vis]]).tolist()
+        cols = np.clip(np.asarray(rgb, dtype=np.float64)[sel[vis]], 0, 255).tolist()
+        items, seq = self.items, self.seq
+        if height is None:
+            for q, r_, dd, col in zip(cen, ra, d, cols, strict=True):
+                items.append((dd, seq, 3, (tuple(q), r_), tuple(col)))
+                seq += 1
+        else:
+            for q, r_, r2, dd, col in zip(cen, ra, rb, d, cols, strict=True):
+                items.append((dd, seq, 4, (tuple(q), (r_, r2)), tuple(col)))
+                seq += 1
+        self.seq = seq
+
+    def rings(self, depth: np.ndarray, rings: np.ndarray, thick: np.ndarray, rgb: np.ndarray) -> None:
+        """Closed outlines (bicycle tyres): (n, k, 3) world points."""
+        polys, idx = self._polys_2d(rings)
+        if not polys:
+            return
+        d = (-np.asarray(depth, dtype=np.float64)[idx]).tolist()
+        cols = np.clip(np.asarray(rgb, dtype=np.float64)[idx], 0, 255).tolist()
+        th = np.asarray(thick)[idx].astype(np.int64).tolist()
+        for p, dd, tk, c in zip(polys, d, th, cols, strict=True):
+            self.items.append((dd, self.seq, 5, (p, max(1, tk)), tuple(c)))
+            self.seq += 1
+
+    def boxes(self, depth: np.ndarray, corners: np.ndarray, face_rgb: np.ndarray) -> None:
+        """Boxes (m, 8, 3) with a colour per face (m, 6, 3); back faces culled, sun-shaded."""
+        if len(corners) == 0:
+            return
+        quads = corners[:, BOX_FACES]
+        centre = corners.mean(axis=1)
+        fc = quads.mean(axis=2)
+        nrm = np.cross(quads[:, :, 1] - quads[:, :, 0], quads[:, :, 2] - quads[:, :, 1])
+        nrm /= np.linalg.norm(nrm, axis=2, keepdims=True) + 1e-12
+        flip = np.einsum("mfi,mfi->mf", nrm, fc - centre[:, None]) < 0
+        nrm[flip] *= -1
+        vis = np.einsum("mfi,mfi->mf", nrm, self.cam_w[None, None] - fc) > 0
+        mi, fi = np.nonzero(vis)
+        cols = self.shade(face_rgb[mi, fi], nrm[mi, fi])
+        self.polys(np.asarray(depth)[mi], quads[mi, fi], cols)
+
+    def ground_ellipses(self, depth, x, y, yaw, a, b, rgb) -> None:
+        ang = np.linspace(0, 2 * np.pi, 9)[:-1]
+        c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+        ca, sa = np.cos(ang)[None], np.sin(ang)[None]
+        px = x[:, None] + a[:, None] * ca * c - b[:, None] * sa * s
+        py = y[:, None] + a[:, None] * ca * s + b[:, None] * sa * c
+        pts = np.stack([px, py, np.full_like(px, 0.02)], axis=2)
+        self.polys(depth, pts, np.broadcast_to(rgb, (len(x), 3)))
 
     # ---- scene parts
     def add_buildings(self) -> None:
@@ -345,74 +498,79 @@ class _Ctx:
         to_cam = r.f_centre - self.cam_w
         dist = np.linalg.norm(to_cam[:, :2], axis=1)
         facing = np.einsum("ij,ij->i", r.f_normal, -to_cam) > 0
-        # a face is in front if any corner is
         ahead = ((r.f_quads[:, :, :2] - self.cam_w[:2]) @ self.fwd_w[:2]).max(axis=1) > 0
         sel = np.flatnonzero(facing & ahead & (dist < FAR_M + 40))
         if len(sel) == 0:
             return
-        polys, idx = self._polys_2d(r.f_quads[sel])
-        cols = self.shade(r.f_rgb[sel[idx]], r.f_normal[sel[idx]])
-        for poly, k, col in zip(polys, sel[idx], cols, strict=True):
-            q = r.f_quads[k]
-            # painter's depth: the face's nearest point along the ground
-            d = _seg_point_dist(q[0, :2], q[1, :2], self.cam_w[:2])
-            self.add_poly(d + 0.5, poly, col)
-            win = r.f_windows[k]
-            if len(win) and d < 90:
-                wp, _ = self._polys_2d(win)
-                glass = np.array([60, 75, 95]) if r.f_style[k] != 1 else np.array([70, 95, 120])
-                gl = np.clip(glass * (0.8 + 0.4 * (k % 3) / 2) * self.light, 0, 255)
-                self.add_multi(d + 0.49, wp, gl)
+        q = r.f_quads[sel]
+        # painter's depth: the face's nearest point on the ground
+        a, b = q[:, 0, :2], q[:, 1, :2]
+        e = b - a
+        tt = np.clip(np.einsum("ij,ij->i", self.cam_w[:2] - a, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-12),
+                     0, 1)
+        dmin = np.linalg.norm(a + tt[:, None] * e - self.cam_w[:2], axis=1)
+        self.polys(dmin + 0.5, q, self.shade(r.f_rgb[sel], r.f_normal[sel]))
+        near = np.flatnonzero(dmin < 90)
+        wins = [r.f_windows[sel[k]] for k in near]
+        counts = np.array([len(w) for w in wins], dtype=np.int64)
+        if counts.sum() == 0:
+            return
+        allw = np.concatenate([w for w in wins if len(w)])
+        owner = np.repeat(near, counts)
+        style = r.f_style[sel[owner]]
+        glass = np.where((style == 1)[:, None], np.array([70, 95, 120]), np.array([60, 75, 95]))
+        glass = glass * (0.8 + 0.2 * (sel[owner] % 3))[:, None] * self.light
+        self.polys(dmin[owner] + 0.49, allw, glass)
 
     def add_static_objects(self) -> None:
         sc = self.r.scene
-        f = self.f
-        # walls
+        light = self.light
         if len(sc.walls):
             w = sc.walls
-            mid = (w[:, :2] + w[:, 2:4]) / 2
-            near = self._near(mid, 80)
-            for i in near:
-                q = np.array([[w[i, 0], w[i, 1], 0], [w[i, 2], w[i, 3], 0], [w[i, 2], w[i, 3], w[i, 4]],
-                              [w[i, 0], w[i, 1], w[i, 4]]])
-                polys, _ = self._polys_2d(q[None])
-                if polys:
-                    e = q[1] - q[0]
-                    nrm = np.array([e[1], -e[0], 0.0]) / (np.linalg.norm(e) + 1e-9)
-                    if np.dot(nrm, self.cam_w - q[0]) < 0:
-                        nrm = -nrm
-                    col = self.shade(np.array([150, 140, 130]) * (0.8 + 0.3 * (i % 4) / 3), nrm)
-                    self.add_poly(_seg_point_dist(q[0, :2], q[1, :2], self.cam_w[:2]), polys[0], col)
-        # trees: trunk and crown
+            near = self._near((w[:, :2] + w[:, 2:4]) / 2, 80)
+            if len(near):
+                w = w[near]
+                z = np.zeros(len(w))
+                q = np.stack([np.c_[w[:, 0], w[:, 1], z], np.c_[w[:, 2], w[:, 3], z], np.c_[w[:, 2], w[:, 3], w[:, 4]],
+                              np.c_[w[:, 0], w[:, 1], w[:, 4]]], axis=1)
+                e = q[:, 1] - q[:, 0]
+                nrm = np.c_[e[:, 1], -e[:, 0], z] / (np.linalg.norm(e, axis=1, keepdims=True) + 1e-9)
+                flip = np.einsum("ij,ij->i", nrm, self.cam_w - q[:, 0]) < 0
+                nrm[flip] *= -1
+                base = np.array([150, 140, 130]) * (0.8 + 0.1 * (near % 4))[:, None]
+                dd = np.linalg.norm((w[:, :2] + w[:, 2:4]) / 2 - self.cam_w[:2], axis=1)
+                self.polys(dd, q, self.shade(base, nrm))
         if len(sc.trees):
-            t = sc.trees
-            for i in self._near(t[:, :2], 90):
-                x, y, tr, th, cr = t[i]
-                d = self._dist(x, y)
-                self._cylinder(d, np.array([x, y, 0.0]), np.array([x, y, th]), tr, np.array([95, 75, 55]))
-                for k, (ox, oy, oz, s) in enumerate(((0, 0, 0.9, 1.0), (0.35, 0.2, 0.6, 0.75), (-0.3, -0.25, 0.5, 0.7))):
-                    c = np.array([x + ox * cr, y + oy * cr, th + oz * cr])
-                    col = sc.tree_rgb[i] * (0.85 + 0.15 * k) * (0.7 if self.r.overcast else 1.0)
-                    self._sphere(d - 0.01 * k, c, cr * s, np.clip(col * self.light, 0, 255))
+            t = sc.trees[self._near(sc.trees[:, :2], 90)]
+            rgbs = sc.tree_rgb[self._near(sc.trees[:, :2], 90)]
+            if len(t):
+                n = len(t)
+                d = np.hypot(t[:, 0] - self.cam_w[0], t[:, 1] - self.cam_w[1])
+                z = np.zeros(n)
+                self.capsules(d, np.c_[t[:, 0], t[:, 1], z], np.c_[t[:, 0], t[:, 1], t[:, 3]], t[:, 2],
+                              np.broadcast_to(np.array([95, 75, 55]) * 0.9 * light, (n, 3)))
+                offs = np.array([[0, 0, 0.9, 1.0], [0.35, 0.2, 0.6, 0.75], [-0.3, -0.25, 0.5, 0.7]])
+                dim = 0.7 if self.r.overcast else 1.0
+                for k, (ox, oy, oz, sc_) in enumerate(offs):
+                    c = np.c_[t[:, 0] + ox * t[:, 4], t[:, 1] + oy * t[:, 4], t[:, 3] + oz * t[:, 4]]
+                    self.spheres(d - 0.01 * (k + 1), c, t[:, 4] * sc_, rgbs * (0.85 + 0.15 * k) * dim * light)
         if len(sc.poles):
-            p = sc.poles
-            for i in self._near(p[:, :2], 70):
-                x, y, pr, ph = p[i]
-                d = self._dist(x, y)
-                self._cylinder(d, np.array([x, y, 0.0]), np.array([x, y, ph]), pr, np.array([110, 112, 115]))
-                if ph > 4.5:
-                    self._sphere(d - 0.01, np.array([x, y, ph]), 0.18, np.clip(np.array([230, 228, 210]) * self.light, 0, 255))
+            p = sc.poles[self._near(sc.poles[:, :2], 70)]
+            if len(p):
+                n = len(p)
+                d = np.hypot(p[:, 0] - self.cam_w[0], p[:, 1] - self.cam_w[1])
+                self.capsules(d, np.c_[p[:, 0], p[:, 1], np.zeros(n)], np.c_[p[:, 0], p[:, 1], p[:, 3]], p[:, 2],
+                              np.broadcast_to(np.array([110, 112, 115]) * light, (n, 3)))
+                lamp = p[:, 3] > 4.5
+                self.spheres(d[lamp] - 0.01, p[lamp][:, [0, 1, 3]], np.full(int(lamp.sum()), 0.18),
+                             np.broadcast_to(np.array([230, 228, 210]) * light, (int(lamp.sum()), 3)))
         if len(sc.bushes):
-            b = sc.bushes
-            for i in self._near(b[:, :2], 70):
-                x, y, br, bh = b[i]
-                d = self._dist(x, y)
-                c = self.to_cam(np.array([[x, y, bh / 2]]))[0]
-                if c[2] < NEAR_M:
-                    continue
-                uv = self.proj(c)
-                ax = (int(max(1, 4 * f * br / c[2])), int(max(1, 4 * f * bh / 2 / c[2])))
-                self.add_ellipse(d, (int(uv[0] * 4), int(uv[1] * 4)), ax, np.clip(sc.bush_rgb[i] * self.light, 0, 255))
+            idx = self._near(sc.bushes[:, :2], 70)
+            b = sc.bushes[idx]
+            if len(b):
+                d = np.hypot(b[:, 0] - self.cam_w[0], b[:, 1] - self.cam_w[1])
+                self.spheres(d, np.c_[b[:, 0], b[:, 1], b[:, 3] / 2], b[:, 2], sc.bush_rgb[idx] * light,
+                             height=b[:, 3] / 2)
         if len(sc.parked):
             pk = sc.parked
             near = self._near(pk[:, :2], 90)
@@ -426,252 +584,221 @@ class _Ctx:
         dist = np.hypot(d[:, 0], d[:, 1])
         return np.flatnonzero((dist < radius) & (ahead > -3.0))
 
-    def _dist(self, x: float, y: float) -> float:
-        return float(np.hypot(x - self.cam_w[0], y - self.cam_w[1]))
-
-    def _cylinder(self, depth: float, p0: np.ndarray, p1: np.ndarray, radius: float, rgb: np.ndarray,
-                  shade: bool = True) -> None:
-        """A vertical-ish cylinder as a thick line between its end points (round caps)."""
-        c = self.to_cam(np.vstack([p0, p1]))
-        if c[:, 2].max() < NEAR_M:
-            return
-        if c[:, 2].min() < NEAR_M:
-            a, b = c
-            tt = (NEAR_M - a[2]) / (b[2] - a[2])
-            if a[2] < NEAR_M:
-                a = a + tt * (b - a)
-            else:
-                b = a + tt * (b - a)
-            c = np.vstack([a, b])
-        uv = self.proj(c)
-        zc = float(c[:, 2].mean())
-        thick = int(max(1, 2 * self.f * radius / zc))
-        col = np.clip(rgb * (0.9 if shade else 1.0) * self.light, 0, 255) if shade else rgb
-        self.add_line(depth, (int(uv[0, 0] * 4), int(uv[0, 1] * 4)), (int(uv[1, 0] * 4), int(uv[1, 1] * 4)),
-                      thick, col)
-
-    def _sphere(self, depth: float, c: np.ndarray, radius: float, rgb: np.ndarray) -> None:
-        pc = self.to_cam(c[None])[0]
-        if pc[2] < NEAR_M + radius:
-            return
-        uv = self.proj(pc)
-        if not (-200 < uv[0] < self.W + 200 and -200 < uv[1] < self.H + 200):
-            return
-        self.add_circle(depth, (int(uv[0] * 4), int(uv[1] * 4)), int(4 * self.f * radius / pc[2]), rgb)
-
     def _cars(self, x, y, yaw, length, width, height, rgb, sub) -> None:
-        """Cars, vans and trucks: body box, glass cabin (or cab + cargo box), wheels, lights."""
+        """Cars, vans and trucks: body box, glass cabin (or cab + cargo box), wheels, lights,
+        a shadow; all cars at once."""
         n = len(x)
-        dist = np.hypot(x - self.cam_w[0], y - self.cam_w[1])
-        truck = sub == 2
-        van = sub == 1
-        body_top = np.where(truck, 1.1, 0.25 + 0.48 * height)
-        body_top = np.where(van, 0.25 + 0.45 * height, body_top)
+        if n == 0:
+            return
+        light = self.light
+        d = np.hypot(x - self.cam_w[0], y - self.cam_w[1])
+        truck, van = sub == 2, sub == 1
+        body_top = np.where(truck, 1.1, np.where(van, 0.25 + 0.45 * height, 0.25 + 0.48 * height))
         body = _box_corners(x, y, np.full(n, 0.25), body_top, yaw, length, width)
         cab_len = np.where(truck, np.minimum(2.2, 0.25 * length), np.where(van, 0.8 * length, 0.5 * length))
         cab_shift = np.where(truck, length / 2 - cab_len / 2, np.where(van, 0.05 * length, -0.06 * length))
-        cab_w = np.where(truck, width, 0.88 * width)
-        cab_top = np.where(truck, 2.8, height)
-        cx = x + np.cos(yaw) * cab_shift
-        cy = y + np.sin(yaw) * cab_shift
-        cab = _box_corners(cx, cy, body_top, cab_top, yaw, cab_len, cab_w)
-        cargo_len = np.maximum(0.5, length - cab_len - 0.2)
-        kx = x - np.cos(yaw) * (length / 2 - cargo_len / 2)
-        ky = y - np.sin(yaw) * (length / 2 - cargo_len / 2)
-        cargo = _box_corners(kx, ky, np.full(n, 1.0), height, yaw, cargo_len, width)
-        shadow = _box_corners(x, y, np.full(n, 0.02), np.full(n, 0.02), yaw, length * 1.05, width * 1.1)[:, :4]
-        glass = np.array([55, 70, 85])
-        for i in range(n):
-            d = float(dist[i])
-            sp, _ = self._polys_2d(shadow[i][None])
-            if sp:
-                self.add_poly(d + 0.3, sp[0], np.clip(self.r.ground_rgb["road"] * 0.45 * self.light, 0, 255))
-            self._box(d, body[i], rgb[i])
-            if truck[i]:
-                self._box(d - 0.01, cargo[i], np.array([200, 200, 195]) * (0.8 + 0.2 * (i % 3)))
-                self._box(d - 0.02, cab[i], rgb[i], glass_sides=(5,), glass=glass)
-            else:
-                self._box(d - 0.01, cab[i], rgb[i], glass_sides=(2, 3, 4, 5), glass=glass)
-            self._wheels(d - 0.03, x[i], y[i], yaw[i], length[i], width[i])
-            self._lights(d - 0.04, body[i], body_top[i])
-
-    def _box(self, depth: float, corners: np.ndarray, rgb: np.ndarray, glass_sides=(), glass=None) -> None:
-        quads = corners[BOX_FACES]
-        centre = corners.mean(axis=0)
-        fc = quads.mean(axis=1)
-        nrm = np.cross(quads[:, 1] - quads[:, 0], quads[:, 2] - quads[:, 1])
-        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-12
-        out = np.einsum("ij,ij->i", nrm, fc - centre) < 0
-        nrm[out] = -nrm[out]
-        vis = np.einsum("ij,ij->i", nrm, self.cam_w - fc) > 0
-        sel = np.flatnonzero(vis)
-        polys, idx = self._polys_2d(quads[sel])
-        for poly, k in zip(polys, sel[idx], strict=True):
-            base = glass if (k in glass_sides and glass is not None) else rgb
-            col = self.shade(np.asarray(base, dtype=np.float64), nrm[k])
-            if k == 0 and glass is not None:
-                col = np.clip(col * 1.05, 0, 255)
-            self.add_poly(depth, poly, col)
-
-    def _wheels(self, depth, x, y, yaw, length, width) -> None:
-        r = 0.33
-        ang = np.linspace(0, 2 * np.pi, 11)[:-1]
         c, s = np.cos(yaw), np.sin(yaw)
-        fwd = np.array([c, s, 0.0])
-        left = np.array([-s, c, 0.0])
-        side = 1.0 if np.dot(left, self.cam_w - np.array([x, y, 0])) > 0 else -1.0
-        for ax in (length / 2 - 0.85, -(length / 2 - 0.8)):
-            centre = np.array([x, y, r]) + fwd * ax + left * side * (width / 2 + 0.01)
-            ring = centre + np.outer(np.cos(ang), fwd) * r + np.outer(np.sin(ang), [0, 0, 1.0]) * r
-            polys, _ = self._polys_2d(ring[None])
-            if polys:
-                self.add_poly(depth, polys[0], np.array([25, 25, 28]) * self.light)
-            hub = centre + left * side * 0.005
-            ring2 = hub + np.outer(np.cos(ang), fwd) * r * 0.5 + np.outer(np.sin(ang), [0, 0, 1.0]) * r * 0.5
-            polys, _ = self._polys_2d(ring2[None])
-            if polys:
-                self.add_poly(depth - 0.001, polys[0], np.array([150, 150, 155]) * self.light)
-
-    def _lights(self, depth, body, top) -> None:
-        # front face corners 3, 0 (bottom) ; rear 1, 2
-        for (a, b), col in (((3, 0), (235, 235, 220)), ((1, 2), (200, 30, 30))):
-            p0, p1 = body[a], body[b]
-            e = p1 - p0
-            z0 = top - 0.22
+        cab = _box_corners(x + c * cab_shift, y + s * cab_shift, body_top, np.where(truck, 2.8, height), yaw,
+                           cab_len, np.where(truck, width, 0.88 * width))
+        cargo_len = np.maximum(0.5, length - cab_len - 0.2)
+        ko = length / 2 - cargo_len / 2
+        cargo = _box_corners(x - c * ko, y - s * ko, np.full(n, 1.0), height, yaw, cargo_len, width)
+        shadow = _box_corners(x, y, np.full(n, 0.02), np.full(n, 0.02), yaw, length * 1.05, width * 1.1)[:, :4]
+        self.polys(d + 0.3, shadow, np.broadcast_to(self.r.ground_rgb["road"] * 0.45 * light, (n, 3)))
+        body_rgb = np.repeat(rgb[:, None], 6, axis=1)
+        self.boxes(d, body, body_rgb)
+        glass = np.array([55, 70, 85], dtype=np.float64)
+        cab_rgb = body_rgb.copy()
+        cab_rgb[~truck, 2:] = glass
+        cab_rgb[truck, 5] = glass
+        if truck.any():
+            cg = np.repeat((np.array([200, 200, 195]) * (0.8 + 0.1 * (np.flatnonzero(truck) % 3))[:, None])[:, None],
+                           6, axis=1)
+            self.boxes(d[truck] - 0.005, cargo[truck], cg)
+        self.boxes(d - 0.01, cab, cab_rgb)
+        # wheels on the side facing the camera
+        fwd = np.c_[c, s, np.zeros(n)]
+        left = np.c_[-s, c, np.zeros(n)]
+        side = np.sign(np.einsum("ij,ij->i", left, self.cam_w - np.c_[x, y, np.zeros(n)]))
+        side[side == 0] = 1.0
+        rw = 0.33
+        axles = np.c_[length / 2 - 0.85, -(length / 2 - 0.8)]
+        centre = (np.c_[x, y, np.full(n, rw)][:, None] + fwd[:, None] * axles[:, :, None]
+                  + (left * (side * (width / 2 + 0.01))[:, None])[:, None])
+        ang = np.linspace(0, 2 * np.pi, 11)[:-1]
+        up = np.array([0.0, 0.0, 1.0])
+        ring = (centre[:, :, None] + np.cos(ang)[None, None, :, None] * fwd[:, None, None] * rw
+                + np.sin(ang)[None, None, :, None] * up * rw)
+        hub = (centre[:, :, None] + (left * (side * 0.005)[:, None])[:, None, None]
+               + np.cos(ang)[None, None, :, None] * fwd[:, None, None] * rw * 0.5
+               + np.sin(ang)[None, None, :, None] * up * rw * 0.5)
+        dw = np.repeat(d, 2)
+        self.polys(dw - 0.03, ring.reshape(-1, 10, 3), np.broadcast_to(np.array([25, 25, 28]) * light, (2 * n, 3)))
+        self.polys(dw - 0.031, hub.reshape(-1, 10, 3), np.broadcast_to(np.array([150, 150, 155]) * light, (2 * n, 3)))
+        # lights: two on the front face (white), two on the rear (red)
+        quads, cols, deps = [], [], []
+        for (ia, ib), col, sgn in (((3, 0), (235, 235, 220), 1.0), ((1, 2), (200, 30, 30), -1.0)):
+            nrm = fwd * sgn
+            facing = np.einsum("ij,ij->i", nrm, self.cam_w - (body[:, ia] + body[:, ib]) / 2) > 0
+            if not facing.any():
+                continue
+            p0, e = body[facing, ia], body[facing, ib] - body[facing, ia]
+            z0 = body_top[facing] - 0.22
             for t0 in (0.06, 0.76):
-                q = np.array([p0 + e * t0, p0 + e * (t0 + 0.18), p0 + e * (t0 + 0.18), p0 + e * t0])
-                q[:, 2] = [z0, z0, z0 + 0.12, z0 + 0.12]
-                mid = q.mean(axis=0)
-                nrm = np.cross(e, [0, 0, 1.0])
-                centre = body.mean(axis=0)
-                if np.dot(nrm, mid - centre) < 0:
-                    nrm = -nrm
-                if np.dot(nrm, self.cam_w - mid) <= 0:
-                    continue
-                polys, _ = self._polys_2d((q + nrm / (np.linalg.norm(nrm) + 1e-9) * 0.01)[None])
-                if polys:
-                    self.add_poly(depth, polys[0], np.clip(np.array(col) * self.light, 0, 255))
+                q = np.stack([p0 + e * t0, p0 + e * (t0 + 0.18), p0 + e * (t0 + 0.18), p0 + e * t0], axis=1)
+                q[:, :, 2] = np.c_[z0, z0, z0 + 0.12, z0 + 0.12]
+                q += nrm[facing][:, None] * 0.01
+                quads.append(q)
+                cols.append(np.broadcast_to(np.array(col) * light, (len(q), 3)))
+                deps.append(d[facing] - 0.04)
+        if quads:
+            self.polys(np.concatenate(deps), np.concatenate(quads), np.concatenate(cols))
 
-    def add_agents(self, snap: Snapshot) -> None:
-        f = self.r.traffic.f
-        rgb = self.r.traffic.rgb
+    def add_agents(self, snap: Snapshot, attrs: dict[str, np.ndarray]) -> None:
+        """Agents of ``snap``; ``attrs`` holds their looks, one row per snapshot row."""
         m = snap.kind != 0
         d = np.hypot(snap.x_m - self.cam_w[0], snap.y_m - self.cam_w[1])
         ahead = (snap.x_m - self.cam_w[0]) * self.fwd_w[0] + (snap.y_m - self.cam_w[1]) * self.fwd_w[1]
         m &= (d < 100) & (ahead > -8)
-        ids = snap.ids[m]
+        f = {k: v[m] for k, v in attrs.items() if k != "rgb"}
+        rgb = attrs["rgb"][m]
         kind = snap.kind[m]
+        rows = np.arange(int(m.sum()))
         x, y, h, v, s = snap.x_m[m], snap.y_m[m], snap.yaw_rad[m], snap.v_mps[m], snap.s_m[m]
         c = kind == CAR
         if c.any():
-            i = ids[c]
+            i = rows[c]
             self._cars(x[c], y[c], h[c], f["length"][i], f["width"][i], f["height"][i], rgb[i, 0], f["sub"][i])
-        for k in np.flatnonzero(kind == PED):
-            self._pedestrian(ids[k], x[k], y[k], h[k], v[k], s[k], f, rgb)
-        for k in np.flatnonzero(kind == BIKE):
-            self._bike(ids[k], x[k], y[k], h[k], s[k], f, rgb)
+        p = kind == PED
+        if p.any():
+            self._pedestrians(rows[p], x[p], y[p], h[p], v[p], s[p], f, rgb)
+        b = kind == BIKE
+        if b.any():
+            self._bikes(rows[b], x[b], y[b], h[b], s[b], f, rgb)
 
-    def _pedestrian(self, i, x, y, h, v, s, f, rgb) -> None:
-        H = f["height"][i]
-        d = self._dist(x, y)
-        c, sn = np.cos(h), np.sin(h)
-        fwd = np.array([c, sn, 0.0])
-        left = np.array([-sn, c, 0.0])
-        P = np.array([x, y, 0.0])
-        ph = f["phase0"][i] + 2 * np.pi * s / STRIDE_M
-        amp = 0.18 * np.clip(v / 1.3, 0.0, 1.25) * 1.6
-        hip_z, sh_z = 0.52 * H, 0.82 * H
-        hip = f["hip"][i]
-        top, legs, skin, hair = rgb[i, 0], rgb[i, 1], rgb[i, 2], rgb[i, 3]
+    def _pedestrians(self, i, x, y, h, v, s, f, rgb) -> None:
+        """Legs with gait, shoes, torso (long coat for some), swinging arms, hands, head, hair."""
+        n = len(i)
         light = self.light
-        # shadow
-        sp = self._ellipse_ground(P, 0.35, 0.25, h)
-        if sp is not None:
-            self.add_poly(d + 0.2, sp, np.clip(self.r.ground_rgb["sidewalk"] * 0.5 * light, 0, 255))
-        coat = f["sub"][i] == 1
-        for side, sgn in ((1, 1.0), (-1, -1.0)):
-            foot = P + fwd * (sgn * amp * np.sin(ph)) + left * side * hip
-            knee_top = P + left * side * hip * 0.8 + np.array([0, 0, hip_z])
-            self._cylinder(d + 0.01 * side, foot + np.array([0, 0, 0.05]), knee_top, 0.075, legs)
-            self._cylinder(d + 0.01 * side - 0.001, foot + fwd * 0.05, foot + fwd * 0.12 + np.array([0, 0, 0.05]), 0.05,
-                           np.array([30, 30, 30]))
-        torso_lo = P + np.array([0, 0, hip_z - (0.25 * H if coat else 0.0)])
-        self._cylinder(d, torso_lo, P + np.array([0, 0, sh_z - 0.05]), 0.19 if not coat else 0.22, top)
-        for side, sgn in ((1, -1.0), (-1, 1.0)):
-            sh = P + left * side * 0.2 + np.array([0, 0, sh_z - 0.05])
-            hand = sh + fwd * (sgn * 0.5 * amp * np.sin(ph)) + np.array([0, 0, -0.55]) + left * side * 0.04
-            self._cylinder(d - 0.01, sh, hand, 0.05, top * 0.9)
-            self._sphere(d - 0.011, hand, 0.045, np.clip(skin * light, 0, 255))
-        head = P + np.array([0, 0, H - 0.12])
-        self._cylinder(d - 0.02, P + np.array([0, 0, sh_z - 0.05]), head, 0.05, skin)
-        self._sphere(d - 0.021, head, 0.11, np.clip(skin * light, 0, 255))
-        self._sphere(d - 0.022, head + np.array([0, 0, 0.05]) - fwd * 0.02, 0.09, np.clip(hair * light, 0, 255))
+        H = f["height"][i]
+        d = np.hypot(x - self.cam_w[0], y - self.cam_w[1])
+        c, sn = np.cos(h), np.sin(h)
+        fwd = np.c_[c, sn, np.zeros(n)]
+        left = np.c_[-sn, c, np.zeros(n)]
+        up = np.array([0.0, 0.0, 1.0])
+        P = np.c_[x, y, np.zeros(n)]
+        ph = f["phase0"][i] + 2 * np.pi * s / STRIDE_M
+        amp = (0.18 * np.clip(v / 1.3, 0.0, 1.25) * 1.6 * np.sin(ph))[:, None]
+        hip_z, sh_z = (0.52 * H)[:, None], (0.82 * H)[:, None]
+        hip = f["hip"][i][:, None]
+        coat = (f["sub"][i] == 1)[:, None]
+        top, legs, skin, hair = rgb[i, 0] * light, rgb[i, 1] * light, rgb[i, 2] * light, rgb[i, 3] * light
+        near_left = np.einsum("ij,ij->i", left, self.cam_w - P) > 0
+        nl = np.where(near_left, -1.0, 1.0)[:, None]  # depth offset sign: far side drawn first
+        self.ground_ellipses(d + 0.2, x, y, h, np.full(n, 0.35), np.full(n, 0.25),
+                             self.r.ground_rgb["sidewalk"] * 0.5 * light)
+        p0s, p1s, rads, cols, deps = [], [], [], [], []
 
-    def _bike(self, i, x, y, h, s, f, rgb) -> None:
-        d = self._dist(x, y)
+        def cap(a, b, r, col, dd):
+            p0s.append(a)
+            p1s.append(b)
+            rads.append(np.broadcast_to(r, (n,)))
+            cols.append(np.broadcast_to(col, (n, 3)))
+            deps.append(dd)
+
+        for side in (1.0, -1.0):
+            foot = P + fwd * (side * amp) + left * (side * hip)
+            hip_top = P + left * (side * hip * 0.8) + up * hip_z
+            off = (0.01 * side * nl[:, 0])
+            cap(foot + up * 0.05, hip_top, 0.075, legs, d + off)
+            cap(foot + fwd * 0.05, foot + fwd * 0.12 + up * 0.05, 0.05, np.array([30, 30, 30]) * light, d + off - 0.001)
+        torso_lo = P + up * (hip_z - np.where(coat, 0.25 * H[:, None], 0.0))
+        neck = P + up * (sh_z - 0.05)
+        cap(torso_lo, neck, np.where(coat[:, 0], 0.22, 0.19), top, d)
+        head = P + up * (H[:, None] - 0.12)
+        cap(neck, head, 0.05, skin, d - 0.02)
+        hands, hand_d = [], []
+        for side in (1.0, -1.0):
+            sh = P + left * (side * 0.2) + up * (sh_z - 0.05)
+            hand = sh + fwd * (-side * 0.5 * amp) + up * -0.55 + left * (side * 0.04)
+            off = 0.012 * side * nl[:, 0]
+            cap(sh, hand, 0.05, top * 0.9, d + off)
+            hands.append(hand)
+            hand_d.append(d + off - 0.001)
+        self.capsules(np.concatenate(deps), np.concatenate(p0s), np.concatenate(p1s), np.concatenate(rads),
+                      np.concatenate(cols))
+        self.spheres(np.concatenate(hand_d), np.concatenate(hands), np.full(2 * n, 0.045), np.r_[skin, skin])
+        self.spheres(d - 0.021, head, np.full(n, 0.11), skin)
+        self.spheres(d - 0.022, head + up * 0.05 - fwd * 0.02, np.full(n, 0.09), hair)
+
+    def _bikes(self, i, x, y, h, s, f, rgb) -> None:
+        """Bicycles (tyres, tube frame) and motorbikes (filled wheels, body), each with a rider
+        whose legs follow the crank."""
+        n = len(i)
+        light = self.light
         L = f["length"][i]
         motor = f["sub"][i] == 1
+        d = np.hypot(x - self.cam_w[0], y - self.cam_w[1])
         c, sn = np.cos(h), np.sin(h)
-        fwd = np.array([c, sn, 0.0])
-        left = np.array([-sn, c, 0.0])
-        P = np.array([x, y, 0.0])
-        frame, top, legs, helmet = rgb[i, 0], rgb[i, 1], rgb[i, 2], rgb[i, 3]
-        light = self.light
-        wr = 0.34 if not motor else 0.31
-        wb = L / 2 - wr
-        rear, front = P - fwd * wb + np.array([0, 0, wr]), P + fwd * wb + np.array([0, 0, wr])
-        sp = self._ellipse_ground(P, L / 2, 0.3, h)
-        if sp is not None:
-            self.add_poly(d + 0.2, sp, np.clip(self.r.ground_rgb["road"] * 0.45 * light, 0, 255))
+        fwd = np.c_[c, sn, np.zeros(n)]
+        left = np.c_[-sn, c, np.zeros(n)]
+        up = np.array([0.0, 0.0, 1.0])
+        P = np.c_[x, y, np.zeros(n)]
+        frame, top, legs, helmet = rgb[i, 0] * light, rgb[i, 1] * light, rgb[i, 2] * light, rgb[i, 3] * light
+        wr = np.where(motor, 0.31, 0.34)
+        wb = (L / 2 - wr)[:, None]
+        rear, front = P - fwd * wb + up * wr[:, None], P + fwd * wb + up * wr[:, None]
+        self.ground_ellipses(d + 0.2, x, y, h, L / 2, np.full(n, 0.3), self.r.ground_rgb["road"] * 0.45 * light)
         ang = np.linspace(0, 2 * np.pi, 17)[:-1]
-        for centre in (rear, front):
-            ring = centre + np.outer(np.cos(ang), fwd) * wr + np.outer(np.sin(ang), [0, 0, 1.0]) * wr
-            polys, _ = self._polys_2d(ring[None])
-            if polys:
-                if motor:
-                    self.add_poly(d + 0.01, polys[0], np.array([25, 25, 25]) * light)
-                else:
-                    thick = max(4, int(4 * 2 * self.f * 0.02 / max(d, 1)))
-                    self.items.append((-(d + 0.01), self.seq, 5, (polys[0], thick), (30.0, 30.0, 30.0)))
-                    self.seq += 1
-        seat = P - fwd * 0.2 + np.array([0, 0, 0.95 if not motor else 0.8])
-        crank = P + np.array([0, 0, 0.3])
-        bar = front + np.array([0, 0, 0.55 if not motor else 0.5]) - fwd * 0.12
-        if motor:
-            body = _box_corners(np.array([x]), np.array([y]), np.array([0.35]), np.array([0.85]), np.array([h]),
-                                np.array([L * 0.6]), np.array([f["width"][i] * 0.6]))[0]
-            self._box(d, body, frame)
-        else:
-            for a, b in ((rear, crank), (crank, seat), (seat, rear), (crank, bar), (seat, bar - fwd * 0.05),
-                         (bar, front)):
-                self._cylinder(d, a, b, 0.018, frame)
-        # rider
-        ph = f["phase0"][i] + 2 * np.pi * s / CRANK_DEV_M
-        hip = seat + np.array([0, 0, 0.05])
-        shoulder = hip + fwd * (0.3 if not motor else 0.2) + np.array([0, 0, 0.55])
-        for side in (1, -1):
-            pedal = crank + (np.array([0, 0, 0.17 * np.sin(ph + (0 if side > 0 else np.pi))])
-                             + fwd * 0.17 * np.cos(ph + (0 if side > 0 else np.pi))) * (0.0 if motor else 1.0)
-            pedal = pedal + left * side * 0.15
-            if motor:
-                pedal = P + left * side * 0.3 + np.array([0, 0, 0.35])
-            knee = (hip + pedal) / 2 + fwd * 0.25 + left * side * 0.12
-            self._cylinder(d - 0.01 * side, hip + left * side * 0.1, knee, 0.07, legs)
-            self._cylinder(d - 0.01 * side, knee, pedal, 0.06, legs)
-            self._cylinder(d - 0.03, shoulder + left * side * 0.18, bar + left * side * 0.25, 0.045, top)
-        self._cylinder(d - 0.02, hip, shoulder, 0.17, top)
-        head = shoulder + np.array([0, 0, 0.22]) + fwd * 0.05
-        self._sphere(d - 0.04, head, 0.11, np.clip(rgb[i, 2] * 0.0 + np.array([205, 160, 125]) * light, 0, 255))
-        self._sphere(d - 0.041, head + np.array([0, 0, 0.04]), 0.125 if motor else 0.115,
-                     np.clip(helmet * light, 0, 255))
+        wheels = np.stack([rear, front], axis=1)  # (n, 2, 3)
+        ring = (wheels[:, :, None] + np.cos(ang)[None, None, :, None] * fwd[:, None, None] * wr[:, None, None, None]
+                + np.sin(ang)[None, None, :, None] * up * wr[:, None, None, None])
+        dd2 = np.repeat(d + 0.01, 2)
+        m2 = np.repeat(motor, 2)
+        ring = ring.reshape(-1, 16, 3)
+        self.polys(dd2[m2], ring[m2], np.broadcast_to(np.array([25, 25, 25]) * light, (int(m2.sum()), 3)))
+        thick = np.maximum(1, 2 * self.f * 0.025 / np.maximum(dd2[~m2], 1.0))
+        self.rings(dd2[~m2], ring[~m2], thick, np.broadcast_to(np.array([30, 30, 30]) * light, (int((~m2).sum()), 3)))
+        seat = P - fwd * 0.2 + up * np.where(motor, 0.8, 0.95)[:, None]
+        crank = P + up * 0.3
+        bar = front + up * np.where(motor, 0.5, 0.55)[:, None] - fwd * 0.12
+        p0s, p1s, rads, cols, deps = [], [], [], [], []
 
-    def _ellipse_ground(self, P, a, b, yaw):
-        ang = np.linspace(0, 2 * np.pi, 9)[:-1]
-        c, s = np.cos(yaw), np.sin(yaw)
-        pts = np.column_stack([P[0] + a * np.cos(ang) * c - b * np.sin(ang) * s,
-                               P[1] + a * np.cos(ang) * s + b * np.sin(ang) * c, np.full(8, 0.02)])
-        polys, _ = self._polys_2d(pts[None])
-        return polys[0] if polys else None
+        def cap(a, b, r, col, dd, sel=None):
+            sel = np.ones(n, dtype=bool) if sel is None else sel
+            p0s.append(a[sel])
+            p1s.append(b[sel])
+            rads.append(np.broadcast_to(r, (n,))[sel])
+            cols.append(np.broadcast_to(col, (n, 3))[sel])
+            deps.append(np.broadcast_to(dd, (n,))[sel])
+
+        bic = ~motor
+        for a, b in ((rear, crank), (crank, seat), (seat, rear), (crank, bar), (seat, bar - fwd * 0.05), (bar, front)):
+            cap(a, b, 0.018, frame, d, bic)
+        if motor.any():
+            mi = np.flatnonzero(motor)
+            body = _box_corners(x[mi], y[mi], np.full(len(mi), 0.35), np.full(len(mi), 0.85), h[mi], L[mi] * 0.6,
+                                f["width"][i[mi]] * 0.6)
+            self.boxes(d[mi], body, np.repeat((frame[mi] / max(light, 1e-6))[:, None], 6, axis=1))
+        ph = f["phase0"][i] + 2 * np.pi * s / CRANK_DEV_M
+        hip = seat + up * 0.05
+        shoulder = hip + fwd * np.where(motor, 0.2, 0.3)[:, None] + up * 0.55
+        near_left = np.einsum("ij,ij->i", left, self.cam_w - P) > 0
+        for side, phase in ((1.0, 0.0), (-1.0, np.pi)):
+            crank_off = (up * (0.17 * np.sin(ph + phase))[:, None] + fwd * (0.17 * np.cos(ph + phase))[:, None])
+            pedal = np.where(motor[:, None], P + left * (side * 0.3) + up * 0.35,
+                             crank + crank_off + left * (side * 0.15))
+            knee = (hip + pedal) / 2 + fwd * 0.25 + left * (side * 0.12)
+            off = np.where(near_left == (side > 0), -0.01, 0.01)
+            cap(hip + left * (side * 0.1), knee, 0.07, legs, d + off)
+            cap(knee, pedal, 0.06, legs, d + off - 0.001)
+            cap(shoulder + left * (side * 0.18), bar + left * (side * 0.25), 0.045, top, d - 0.03)
+        cap(hip, shoulder, 0.17, top, d - 0.02)
+        self.capsules(np.concatenate(deps), np.concatenate(p0s), np.concatenate(p1s), np.concatenate(rads),
+                      np.concatenate(cols))
+        head = shoulder + up * 0.22 + fwd * 0.05
+        self.spheres(d - 0.04, head, np.full(n, 0.11), np.broadcast_to(np.array([205, 160, 125]) * light, (n, 3)))
+        self.spheres(d - 0.041, head + up * 0.04, np.where(motor, 0.125, 0.115), helmet)
 
 
 def _seg_point_dist(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> float:

@@ -77,14 +77,24 @@ def cast_rays(spec: LaserSpec, seg_p0: np.ndarray, seg_p1: np.ndarray, seg_id: n
 
 def cast_rays_batch(spec: LaserSpec, n_scans: int, seg_p0: np.ndarray, seg_p1: np.ndarray,
                     seg_id: np.ndarray, seg_scan: np.ndarray, circ_c: np.ndarray, circ_r: np.ndarray,
-                    circ_id: np.ndarray, circ_scan: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                    circ_id: np.ndarray, circ_scan: np.ndarray,
+                    seg_one_sided: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``cast_rays`` for ``n_scans`` scans at once: every primitive carries the index of the
     scan it belongs to (``seg_scan``, ``circ_scan``) and is given in that scan's laser frame.
+
+    ``seg_one_sided`` marks edges of closed counter-clockwise outlines (buildings, cars): seen
+    from outside, their back faces are always hidden by their front faces, so they are skipped
+    (exact, and it halves the work).
     Returns (n_scans, n_beams) ranges and hit ids."""
     n = spec.n_beams
     ca = np.cos(spec.angles_rad)
     sa = np.sin(spec.angles_rad)
     beams_all, t_all, id_all = [], [], []
+    if len(seg_p0) and seg_one_sided is not None:
+        e = seg_p1 - seg_p0
+        back = seg_one_sided & (seg_p0[:, 0] * e[:, 1] - seg_p0[:, 1] * e[:, 0] >= 0)
+        keep = ~back
+        seg_p0, seg_p1, seg_id, seg_scan = seg_p0[keep], seg_p1[keep], seg_id[keep], seg_scan[keep]
     if len(seg_p0):
         a0 = np.arctan2(seg_p0[:, 1], seg_p0[:, 0])
         a1 = np.arctan2(seg_p1[:, 1], seg_p1[:, 0])

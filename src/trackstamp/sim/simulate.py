@@ -8,10 +8,13 @@ streams to disk; memory stays flat apart from the ground-truth table).
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import os
 import shutil
 import tempfile
+from collections import deque
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,9 +25,20 @@ from trackstamp.config import SimConfig
 from trackstamp.errors import InputError
 from trackstamp.records import Pose2D
 from trackstamp.sim import ego as ego_mod
-from trackstamp.sim.agents import BIKE, CAR, EGO, LABEL_OF_KIND, PED, Population, Snapshot, Traffic, agent_shapes, interpolate
+from trackstamp.sim.agents import (
+    BIKE,
+    CAR,
+    EGO,
+    LABEL_OF_KIND,
+    PED,
+    Population,
+    Snapshot,
+    Traffic,
+    agent_shapes,
+    interpolate,
+)
 from trackstamp.sim.laser import LaserSpec, apply_sensor_model, cast_rays_batch
-from trackstamp.sim.scene import Scene, make_scene
+from trackstamp.sim.scene import K_WALL, Scene, make_scene
 from trackstamp.sim.writer import BagWriter
 
 log = logging.getLogger(__name__)
@@ -180,7 +194,8 @@ def make_scans(world: World, snaps: list[Snapshot], bases: list[Pose2D]) -> Scan
     segid = np.concatenate([si + STATIC_ID0, ash.seg_owner])
     circr = np.concatenate([cr, ash.circ_r_m])
     circid = np.concatenate([cid, ash.circ_owner])
-    exact, eid = cast_rays_batch(spec, nb, seg0, seg1, segid, seg_scan, circ, circr, circid, circ_scan)
+    one_sided = np.concatenate([sc.seg_kind[si] != K_WALL, np.ones(len(ash.seg_owner), dtype=bool)])
+    exact, eid = cast_rays_batch(spec, nb, seg0, seg1, segid, seg_scan, circ, circr, circid, circ_scan, one_sided)
     meas, mid = apply_sensor_model(exact, eid, spec, world.laser_rng)
     return ScanResult(meas, mid, exact, eid)
 
@@ -243,7 +258,7 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
     b_T_c = ego_mod.base_T_camera()
     renderer = None
     if camera:
-        from trackstamp.sim.camera import Renderer
+        from trackstamp.sim.camera import Renderer, agent_looks
 
         renderer = Renderer(world.scene, traffic, cfg, b_T_c, rngs[5])
     n_scans = int(np.floor(duration_s * spec.rate_hz - 1e-9)) + 1
@@ -254,72 +269,91 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
     events = [(int(t), 0, k) for k, t in enumerate(scan_ns)] + [(int(t), 1, j) for j, t in enumerate(img_ns)]
     events.sort()
     preview_t_ns = T0_NS + int(0.5 * duration_s * 1e9)
-    preview_done = preview is None
 
     gt_parts: list[dict[str, np.ndarray]] = []
     gt_t: list[np.ndarray] = []
     seen: dict[int, int] = {}
-    prev = traffic.snapshot()
-    last_base: Pose2D | None = None
-    last_t = 0.0
-    next_progress = 0.0
-    ev = 0
+    state = {"last_base": None, "last_t": 0.0, "next_progress": 0.0, "preview_done": preview is None}
+    pool = _render_pool(renderer, cfg.render_workers)
+    pending: deque = deque()
     window_steps = 5
-    with BagWriter(bag_dir, camera=renderer is not None) as bag:
-        bag.write_tf_static(T0_NS, b_T_l, b_T_c if renderer else None)
-        while ev < len(events):
-            # advance the traffic by a window, collecting the events inside it
-            batch: list[tuple[int, int, int, Snapshot, Pose2D]] = []
-            for _ in range(window_steps):
-                traffic.step()
-                cur = traffic.snapshot()
-                while ev < len(events) and (events[ev][0] - T0_NS) * 1e-9 < cur.t_s - 1e-12:
-                    t_ns, typ, idx = events[ev]
-                    ev += 1
-                    snap = interpolate(prev, cur, (t_ns - T0_NS) * 1e-9)
-                    batch.append((t_ns, typ, idx, snap, ego_base_pose(snap, traffic)))
-                prev = cur
-                if ev >= len(events):
-                    break
-            scan_items = [b for b in batch if b[1] == 0]
-            scans = make_scans(world, [b[3] for b in scan_items], [b[4] for b in scan_items]) if scan_items else None
-            k_scan = 0
-            for t_ns, typ, _idx, snap, base in batch:
-                t = (t_ns - T0_NS) * 1e-9
-                if typ == 0:
-                    ranges = scans.ranges_m[k_scan]
-                    if last_base is None:
-                        v_true, w_true, dt = 0.0, 0.0, 0.0
-                    else:
-                        dt = t - last_t
-                        rel = last_base.inverse().compose(base)
-                        v_true = rel.x_m / dt if dt > 0 else 0.0
-                        w_true = rel.yaw_rad / dt if dt > 0 else 0.0
-                    pose, vm, wm = odom.update(dt, max(v_true, 0.0), w_true)
-                    last_base, last_t = base, t
-                    bag.write_odom(t_ns, pose, vm, wm, tuple(odom.var), (cfg.odom_speed_noise_mps ** 2,
-                                                                       cfg.odom_yaw_rate_noise_radps ** 2))
-                    bag.write_scan(t_ns, ranges, spec.angle_min_rad, spec.angle_increment_rad,
-                                   1.0 / spec.rate_hz, spec.min_range_m, spec.max_range_m)
-                    rows = groundtruth_rows(world, snap, base)
-                    gt_parts.append(rows)
-                    gt_t.append(np.full(len(rows["object_id"]), _stamp_s(t_ns)))
-                    for oid, kd in zip(rows["object_id"].tolist(), rows["kind"].tolist(), strict=True):
-                        seen.setdefault(oid, kd)
-                    if preview is not None and not preview_done and t_ns >= preview_t_ns:
-                        from trackstamp.sim.preview import write_preview
 
-                        write_preview(preview, world, snap, base, scans, k_scan, rows, renderer)
-                        preview_done = True
-                    k_scan += 1
+    def write_window(bag: BagWriter, batch, scans, jobs) -> None:
+        k_scan = 0
+        for t_ns, typ, idx, snap, base in batch:
+            t = (t_ns - T0_NS) * 1e-9
+            if typ == 0:
+                last_base = state["last_base"]
+                if last_base is None:
+                    v_true, w_true, dt = 0.0, 0.0, 0.0
                 else:
-                    jpeg = renderer.render_jpeg(snap, base, t)
-                    bag.write_image(t_ns, jpeg)
-                    bag.write_camera_info(t_ns, renderer.camera_model)
-                if progress is not None and t >= next_progress * duration_s:
-                    progress(min(1.0, t / duration_s))
-                    next_progress += 0.01
-        counts = dict(bag.counts)
+                    dt = t - state["last_t"]
+                    rel = last_base.inverse().compose(base)
+                    v_true = rel.x_m / dt if dt > 0 else 0.0
+                    w_true = rel.yaw_rad / dt if dt > 0 else 0.0
+                pose, vm, wm = odom.update(dt, max(v_true, 0.0), w_true)
+                state["last_base"], state["last_t"] = base, t
+                bag.write_odom(t_ns, pose, vm, wm, tuple(odom.var), (cfg.odom_speed_noise_mps ** 2,
+                                                                   cfg.odom_yaw_rate_noise_radps ** 2))
+                bag.write_scan(t_ns, scans.ranges_m[k_scan], spec.angle_min_rad, spec.angle_increment_rad,
+                               1.0 / spec.rate_hz, spec.min_range_m, spec.max_range_m)
+                rows = groundtruth_rows(world, snap, base)
+                gt_parts.append(rows)
+                gt_t.append(np.full(len(rows["object_id"]), _stamp_s(t_ns)))
+                for oid, kd in zip(rows["object_id"].tolist(), rows["kind"].tolist(), strict=True):
+                    seen.setdefault(oid, kd)
+                if not state["preview_done"] and t_ns >= preview_t_ns:
+                    from trackstamp.sim.preview import write_preview
+
+                    write_preview(preview, world, snap, base, scans, k_scan, rows, renderer)
+                    state["preview_done"] = True
+                k_scan += 1
+            else:
+                job = jobs[idx]
+                jpeg = job.result() if hasattr(job, "result") else job
+                bag.write_image(t_ns, jpeg)
+                bag.write_camera_info(t_ns, renderer.camera_model)
+            if progress is not None and t >= state["next_progress"] * duration_s:
+                progress(min(1.0, t / duration_s))
+                state["next_progress"] += 0.01
+
+    prev = traffic.snapshot()
+    ev = 0
+    try:
+        with BagWriter(bag_dir, camera=renderer is not None) as bag:
+            bag.write_tf_static(T0_NS, b_T_l, b_T_c if renderer else None)
+            while ev < len(events):
+                # advance the traffic by a window, collecting the events inside it
+                batch: list[tuple[int, int, int, Snapshot, Pose2D]] = []
+                jobs: dict[int, object] = {}
+                for _ in range(window_steps):
+                    traffic.step()
+                    cur = traffic.snapshot()
+                    while ev < len(events) and (events[ev][0] - T0_NS) * 1e-9 < cur.t_s - 1e-12:
+                        t_ns, typ, idx = events[ev]
+                        ev += 1
+                        snap = interpolate(prev, cur, (t_ns - T0_NS) * 1e-9)
+                        base = ego_base_pose(snap, traffic)
+                        batch.append((t_ns, typ, idx, snap, base))
+                        if typ == 1:
+                            t = (t_ns - T0_NS) * 1e-9
+                            looks = agent_looks(traffic, snap)
+                            jobs[idx] = (pool.submit(_render_job, snap, base, t, looks) if pool is not None
+                                         else renderer.render_jpeg(snap, base, t, looks))
+                    prev = cur
+                    if ev >= len(events):
+                        break
+                scan_items = [b for b in batch if b[1] == 0]
+                scans = make_scans(world, [b[3] for b in scan_items], [b[4] for b in scan_items]) if scan_items else None
+                pending.append((batch, scans, jobs))
+                while len(pending) > 4:
+                    write_window(bag, *pending.popleft())
+            while pending:
+                write_window(bag, *pending.popleft())
+            counts = dict(bag.counts)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
     df = _groundtruth_frame(gt_parts, gt_t)
     _write_groundtruth(df, bag_dir / "groundtruth.parquet")
     if progress is not None:
@@ -329,6 +363,24 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
              counts.get("/camera/image/compressed", 0), n_agents)
     return SimSummary(bag_dir, counts.get("/scan", 0), counts.get("/camera/image/compressed", 0), n_agents,
                       duration_s)
+
+
+_WORKER_RENDERER = None
+
+
+def _render_job(snap: Snapshot, base: Pose2D, t_s: float, looks: dict) -> bytes:
+    return _WORKER_RENDERER.render_jpeg(snap, base, t_s, looks)
+
+
+def _render_pool(renderer, n_workers: int):
+    """Worker processes (forked, so they share the scene and renderer built here) rendering
+    camera frames while this process casts the laser. Each frame's randomness depends only
+    on its stamp, so the output does not depend on the number of workers."""
+    global _WORKER_RENDERER
+    if renderer is None or n_workers <= 0 or "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    _WORKER_RENDERER = renderer
+    return ProcessPoolExecutor(max_workers=n_workers, mp_context=multiprocessing.get_context("fork"))
 
 
 def _groundtruth_frame(parts: list[dict[str, np.ndarray]], ts: list[np.ndarray]) -> pd.DataFrame:
