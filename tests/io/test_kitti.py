@@ -15,10 +15,15 @@ from trackstamp.features.vision import VisionFeatures
 from trackstamp.geometry.camera import RoiBox, crop_roi, project_base_points, segment_roi
 from trackstamp.io.kitti import KittiRaw, read_calib, read_velodyne, virtual_scan
 
-REPO = Path(__file__).resolve().parents[2]
-KITTI = REPO.parent / "shared" / "data" / "real" / "kitti_raw_2011_09_26"
 
-needs_kitti = pytest.mark.skipif(not KITTI.is_dir(), reason=f"KITTI sample not found at {KITTI}")
+
+@pytest.fixture
+def kitti(shared_data: Path) -> Path:
+    """The KITTI sample in ``../shared/data`` (skipped when absent)."""
+    path = shared_data / "real" / "kitti_raw_2011_09_26"
+    if not path.is_dir():
+        pytest.skip(f"KITTI sample not found at {path}")
+    return path
 
 
 def clusters(points: np.ndarray, gap_m: float = 0.3) -> list[np.ndarray]:
@@ -56,9 +61,8 @@ def test_bad_files(tmp_path):
         KittiRaw(tmp_path / "missing")
 
 
-@needs_kitti
-def test_camera_from_calib_projects_like_p2():
-    drive = KittiRaw(KITTI)
+def test_camera_from_calib_projects_like_p2(kitti):
+    drive = KittiRaw(kitti)
     c = drive.calib
     P = c["P2"] @ np.vstack([np.c_[c["R0_rect"], np.zeros(3)], [0, 0, 0, 1]]) @ np.vstack([c["Tr_velo_to_cam"], [0, 0, 0, 1]])
     rng = np.random.default_rng(50)
@@ -71,9 +75,8 @@ def test_camera_from_calib_projects_like_p2():
     assert valid.sum() > 50
 
 
-@needs_kitti
-def test_segments_rois_and_features_on_real_street():
-    drive = KittiRaw(KITTI)
+def test_segments_rois_and_features_on_real_street(kitti):
+    drive = KittiRaw(kitti)
     cal = drive.calibration
     obj_rois, bg_rois, frame_of, laser_rows = [], [], [], []
     for frame in drive.frames():

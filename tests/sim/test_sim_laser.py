@@ -134,3 +134,22 @@ def test_one_degree_mode():
     assert spec.angles_rad[-1] == pytest.approx(np.pi / 2)
     with pytest.raises(ValueError):
         LaserSpec.for_mode("2deg")
+
+
+def test_back_face_culling_is_exact():
+    """Closed counter-clockwise outlines seen from outside: skipping back faces changes nothing."""
+    from trackstamp.sim.scene import car_outlines
+
+    rng = np.random.default_rng(21)
+    n = 30
+    cx, cy = rng.uniform(2, 40, n), rng.uniform(-30, 30, n)
+    o = car_outlines(cx, cy, rng.uniform(-np.pi, np.pi, n), rng.uniform(1, 6, n), rng.uniform(0.5, 2.5, n))
+    p0 = o.reshape(-1, 2)
+    p1 = np.roll(o, -1, axis=1).reshape(-1, 2)
+    ids = np.repeat(np.arange(n), 8)
+    scan = np.zeros(len(p0), dtype=np.int64)
+    full = cast_rays_batch(SPEC, 1, p0, p1, ids, scan, E2, E1, EI, EI)
+    culled = cast_rays_batch(SPEC, 1, p0, p1, ids, scan, E2, E1, EI, EI, np.ones(len(p0), dtype=bool))
+    np.testing.assert_array_equal(full[0], culled[0])
+    np.testing.assert_array_equal(full[1], culled[1])
+    assert np.isfinite(full[0]).sum() > 50

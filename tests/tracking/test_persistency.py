@@ -12,6 +12,7 @@ from trackstamp.tracking.persistency import (
     learn_transition_matrix,
     observation_matrix,
     transition_counts_from_tracks,
+    truth_sequences,
 )
 
 
@@ -103,3 +104,19 @@ def test_bad_matrices_rejected():
         forward_filter(np.ones(3, dtype=bool), np.array([[0.5, 0.6], [0.5, 0.5]]))
     with pytest.raises(ValueError):
         observation_matrix(1.2, 0.5)
+
+
+def test_truth_sequences_from_observations_and_groundtruth():
+    import pandas as pd
+
+    t = np.arange(6) * 0.1
+    gt = pd.DataFrame({"t_s": np.r_[t, t], "object_id": [1] * 6 + [2] * 6, "label": "car",
+                       "x_m": np.r_[np.full(6, 10.0), np.full(6, 20.0)], "y_m": 0.0, "yaw_rad": 0.0,
+                       "length_m": 4.0, "width_m": 2.0,
+                       "speed_mps": np.r_[[5, 5, 5, 0, 0, 5], np.zeros(6)]})
+    obs = pd.DataFrame({"t_s": np.r_[t, t[:3]], "track_id": [7] * 6 + [8] * 3,
+                        "x_m": np.r_[np.full(6, 8.5), [20.0, 25.0, 20.0]], "y_m": 0.0})
+    seqs = truth_sequences(obs, gt)
+    np.testing.assert_array_equal(seqs[7], [True, True, True, False, False, True])
+    np.testing.assert_array_equal(seqs[8], [False, False, False])
+    np.testing.assert_array_equal(transition_counts_from_tracks(seqs.values()), [[2, 1], [1, 3]])

@@ -91,10 +91,15 @@ def bench_table4(quick: bool) -> list[BenchResult]:
                 out.append(BenchResult(f"{name} {modality} inference", "time per sample", "ms",
                                        t_inf / n * 1e3, paper if peer_inf else None, peer_inf, lower_is_better=True))
         # The training target: SVM (laser) + LogitBoost (vision) on 3,000 samples.
+        c0 = time.process_time()
         t_svm, _ = timed(lambda: make_classifier("svm", random_state=0).fit(Xl, yl), repeat=1)
         t_lb, _ = timed(lambda: make_classifier("logitboost", random_state=0).fit(Xv, yv), repeat=1)
+        cpu = time.process_time() - c0
         out.append(BenchResult(f"svm laser + logitboost vision train ({n} samples)", "train time", "s",
                                t_svm + t_lb, paper, PAPER_SVM_LASER_TRAIN_S + PAPER_LB_VISION_TRAIN_S,
+                               target=10.0, lower_is_better=True))
+        out.append(BenchResult(f"svm laser + logitboost vision train ({n} samples)", "train CPU time", "s",
+                               cpu, paper, PAPER_SVM_LASER_TRAIN_S + PAPER_LB_VISION_TRAIN_S,
                                target=10.0, lower_is_better=True))
         # Laser inference + fusion per sample (vision features excluded): target 1 ms.
         svm, lb = fitted[("laser", "svm")], fitted[("vision", "logitboost")]

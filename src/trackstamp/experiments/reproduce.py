@@ -120,9 +120,10 @@ def summary_rows(results: dict) -> list[tuple[str, str, str]]:
                  "94.46 ± 0.84 %"))
     f8 = results["fig8"]
     if f8["self_supervised"]:
-        ss = [m for m, _ in f8["self_supervised"]]
+        ss = np.array([m for m, _ in f8["self_supervised"]], dtype=np.float64)
         su = [m for m, _ in f8["supervised"]]
-        rows.append(("Fig. 8: self-supervised vision, worst level", _pct(float(np.nanmin(ss))), "> 90 %"))
+        worst = float(np.min(ss[np.isfinite(ss)])) if np.isfinite(ss).any() else float("nan")
+        rows.append(("Fig. 8: self-supervised vision, worst level", _pct(worst), "> 90 %"))
         rows.append(("Fig. 8: supervised vision at 100 % corrupted", _pct(su[-1]), "~30-40 % (plot)"))
     t = results["timings_s"]
     if "total_s" in t:

@@ -40,22 +40,21 @@ def plot_confusion(cm: np.ndarray, title: str, path: Path) -> Path:
 
 
 def plot_tracks(observations: pd.DataFrame, tracks: pd.DataFrame, path: Path) -> Path:
-    """Where the tracks were seen (base_link centroids), coloured by their label."""
+    """Where the tracks went (segment centroids in odom), coloured by their label."""
     fig, ax = plt.subplots(figsize=(6, 4.5))
     lab = tracks.set_index("track_id")["label"]
     pers = tracks.set_index("track_id")["persistent"]
     for tid, g in observations.groupby("track_id"):
         c = COLOURS.get(lab.get(tid), "grey")
-        ax.plot(g["y_m"], g["x_m"], "-", color=c, lw=1.2 if pers.get(tid, False) else 0.4,
+        ax.plot(g["x_odom_m"], g["y_odom_m"], "-", color=c, lw=1.2 if pers.get(tid, False) else 0.4,
                 alpha=0.8 if pers.get(tid, False) else 0.3)
     for k, c in COLOURS.items():
         ax.plot([], [], color=c, label=k)
-    ax.invert_xaxis()
-    ax.set_xlabel("y (left) [m]")
-    ax.set_ylabel("x (forward) [m]")
+    ax.set_xlabel("x (odom) [m]")
+    ax.set_ylabel("y (odom) [m]")
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(fontsize=8)
-    ax.set_title("tracks in base_link (thick: persistent)", fontsize=10)
+    ax.set_title("tracks in odom (thick: persistent)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -72,7 +71,7 @@ def write_run_report(run_dir: Path, summary) -> Path:
     fig_dir = run_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
     tracks = pd.read_parquet(run_dir / "tracks.parquet")
-    obs = pd.read_parquet(run_dir / "observations.parquet", columns=["t_s", "track_id", "x_m", "y_m"])
+    obs = pd.read_parquet(run_dir / "observations.parquet", columns=["t_s", "track_id", "x_odom_m", "y_odom_m"])
     lines = ["# trackstamp run", "",
              f"{summary.n_frames} scans, {summary.n_tracks} tracks ({summary.n_persistent} persistent), "
              f"{summary.n_samples} samples ({summary.n_samples_with_roi} with a camera ROI).", "",

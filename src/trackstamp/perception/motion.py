@@ -102,24 +102,49 @@ def beam_lookup(bearing_rad: np.ndarray, angle_min_rad: float, angle_increment_r
     return in_field, np.clip(win, 0, n_beams - 1), win_ok
 
 
-def _forward_test(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev_scan: LaserScan, *,
+def _forward_test(points_cur_laser_m: np.ndarray, prev_T_curs: list[Pose2D], prev_scans: list[LaserScan], *,
                   free_margin_m: float, range_sigma_m: float, range_sigma_fraction: float,
                   neighbour_beams: int, no_return_range_m: float):
-    """Per current return: (seen, p_pass, p_same, p_occl, all_no_return) for one earlier scan."""
-    q = prev_T_cur.apply(points_cur_laser_m)
-    rq = np.hypot(q[:, 0], q[:, 1])
-    bearing = np.arctan2(q[:, 1], q[:, 0])
-    in_field, win, win_ok = beam_lookup(bearing, prev_scan.angle_min_rad, prev_scan.angle_increment_rad,
-                                        prev_scan.n_beams, neighbour_beams)
-    ranges = prev_scan.ranges_m
-    no_ret_range = prev_scan.range_max_m if math.isfinite(prev_scan.range_max_m) else no_return_range_m
-    rr = ranges[win]
+    """For R earlier scans at once: (seen, p_pass, p_same, p_occl, all_no_return), each (R, N).
+
+    All earlier scans are handled in one vectorised pass (their ranges concatenated), so the
+    cost per scan is a few numpy calls on R*N elements, not R times as many small calls.
+    """
+    px, py = points_cur_laser_m[:, 0][None, :], points_cur_laser_m[:, 1][None, :]
+    pose = np.array([[t.x_m, t.y_m, t.yaw_rad] for t in prev_T_curs])  # (R, 3)
+    c, sn = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
+    qx = c * px - sn * py + pose[:, 0][:, None]
+    qy = sn * px + c * py + pose[:, 1][:, None]
+    rq = np.hypot(qx, qy)  # (R, N)
+    bearing = np.arctan2(qy, qx)
+
+    n_b = np.array([sc.n_beams for sc in prev_scans])
+    a0 = np.array([sc.angle_min_rad for sc in prev_scans])
+    inc = np.array([sc.angle_increment_rad for sc in prev_scans])
+    r_min = np.array([sc.range_min_m for sc in prev_scans])
+    r_nr = np.array([sc.range_max_m if math.isfinite(sc.range_max_m) else no_return_range_m
+                     for sc in prev_scans])
+    offset = np.concatenate([[0], np.cumsum(n_b)[:-1]])
+    ranges = np.concatenate([sc.ranges_m for sc in prev_scans])
+
+    full = n_b * np.abs(inc) >= 2.0 * math.pi - 0.5 * np.abs(inc)
+    centre = a0 + inc * 0.5 * (n_b - 1)
+    u = 0.5 * (n_b - 1)[:, None] + wrap_angle(bearing - centre[:, None]) / inc[:, None]
+    b = np.rint(u).astype(np.int64)
+    win = b[..., None] + np.arange(-neighbour_beams, neighbour_beams + 1)  # (R, N, W)
+    nn = n_b[:, None, None]
+    fl = full[:, None, None]
+    win_ok = fl | ((win >= 0) & (win < nn))
+    win = np.where(fl, np.mod(win, nn), np.clip(win, 0, nn - 1))
+    in_field = full[:, None] | ((b >= 0) & (b < n_b[:, None]))
+
+    rr = ranges[offset[:, None, None] + win]
     no_ret = ~(np.isfinite(rr) & (rr > 0))
-    rr = np.where(no_ret, no_ret_range, rr)
+    rr = np.where(no_ret, r_nr[:, None, None], rr)
     rr = np.where(win_ok, rr, np.inf)
-    r_prev = rr.min(axis=1)
-    all_no_return = np.all(no_ret | ~win_ok, axis=1)
-    seen = in_field & (rq >= prev_scan.range_min_m) & np.isfinite(r_prev)
+    r_prev = rr.min(axis=2)
+    all_no_return = np.all(no_ret | ~win_ok, axis=2)
+    seen = in_field & (rq >= r_min[:, None]) & np.isfinite(r_prev)
 
     d = r_prev - rq
     sig_q = range_sigma_m + range_sigma_fraction * rq
@@ -129,6 +154,14 @@ def _forward_test(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev_scan:
     p_occl = ndtr((-d - free_margin_m) / sigma)
     p_same = np.clip(1.0 - p_pass - p_occl, 0.0, 1.0)
     return seen, p_pass, p_same, p_occl, all_no_return
+
+
+def _free_space_from_test(test, log_odds_hit: float, log_odds_static: float,
+                          log_odds_no_return: float) -> np.ndarray:
+    seen, p_pass, p_same, _, all_no_return = test
+    lo = np.where(all_no_return, p_pass * log_odds_no_return,
+                  p_pass * log_odds_hit + p_same * log_odds_static)
+    return np.where(seen, lo, 0.0)
 
 
 def free_space_log_odds(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev_scan: LaserScan, *,
@@ -143,13 +176,10 @@ def free_space_log_odds(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev
     n = points_cur_laser_m.shape[0]
     if n == 0 or prev_scan.n_beams == 0:
         return np.zeros(n)
-    seen, p_pass, p_same, _, all_no_return = _forward_test(
-        points_cur_laser_m, prev_T_cur, prev_scan, free_margin_m=free_margin_m,
-        range_sigma_m=range_sigma_m, range_sigma_fraction=range_sigma_fraction,
-        neighbour_beams=neighbour_beams, no_return_range_m=no_return_range_m)
-    lo = np.where(all_no_return, p_pass * log_odds_no_return,
-                  p_pass * log_odds_hit + p_same * log_odds_static)
-    return np.where(seen, lo, 0.0)
+    test = _forward_test(points_cur_laser_m, [prev_T_cur], [prev_scan], free_margin_m=free_margin_m,
+                         range_sigma_m=range_sigma_m, range_sigma_fraction=range_sigma_fraction,
+                         neighbour_beams=neighbour_beams, no_return_range_m=no_return_range_m)
+    return _free_space_from_test(test, log_odds_hit, log_odds_static, log_odds_no_return)[0]
 
 
 def vacated_gap(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_cur: Pose2D, prev_scan: LaserScan, *,
@@ -206,10 +236,10 @@ def receding_log_odds(cur_scan: LaserScan, points_cur_laser_m: np.ndarray, cur_b
     n = points_cur_laser_m.shape[0]
     if n == 0 or prev_scan.n_beams == 0:
         return np.zeros(n)
-    seen, _, _, p_occl, _ = _forward_test(
-        points_cur_laser_m, prev_T_cur, prev_scan, free_margin_m=free_margin_m,
+    seen, _, _, p_occl, _ = (v[0] for v in _forward_test(
+        points_cur_laser_m, [prev_T_cur], [prev_scan], free_margin_m=free_margin_m,
         range_sigma_m=range_sigma_m, range_sigma_fraction=range_sigma_fraction,
-        neighbour_beams=neighbour_beams, no_return_range_m=no_return_range_m)
+        neighbour_beams=neighbour_beams, no_return_range_m=no_return_range_m))
     gap = vacated_gap(cur_scan, cur_beams, prev_T_cur, prev_scan, free_margin_m=free_margin_m,
                       neighbour_beams=neighbour_beams, no_return_range_m=no_return_range_m)
     near = (gap > free_margin_m) & (gap <= max_object_speed_mps * lag_s)
@@ -312,14 +342,18 @@ class MotionDetector:
                       neighbour_beams=self.neighbour_beams, no_return_range_m=self.no_return_range_m)
         kw = dict(log_odds_hit=float(logit(self.p_hit)), log_odds_static=float(logit(self.p_static)),
                   log_odds_no_return=float(logit(self.p_no_return)), **common)
-        for ref in refs:  # a few earlier scans; each is a vectorised pass over all returns
-            prev_T_cur = ref.odom_T_laser.inverse().compose(odom_T_laser)
-            total += free_space_log_odds(points, prev_T_cur, ref.scan, **kw)
+        refs = [r for r in refs if r.scan.n_beams > 0]
+        if refs and points.shape[0]:
+            prev_T_curs = [ref.odom_T_laser.inverse().compose(odom_T_laser) for ref in refs]
+            test = _forward_test(points, prev_T_curs, [r.scan for r in refs], **common)
+            total += _free_space_from_test(test, kw["log_odds_hit"], kw["log_odds_static"],
+                                           kw["log_odds_no_return"]).sum(axis=0)
             if self.max_object_speed_mps > 0:
-                total += receding_log_odds(scan, points, beams, prev_T_cur, ref.scan,
-                                           scan.stamp_s - ref.scan.stamp_s,
-                                           log_odds_recede=float(logit(self.p_recede)),
-                                           max_object_speed_mps=self.max_object_speed_mps, **common)
+                for ref, prev_T_cur in zip(refs, prev_T_curs, strict=True):
+                    total += receding_log_odds(scan, points, beams, prev_T_cur, ref.scan,
+                                               scan.stamp_s - ref.scan.stamp_s,
+                                               log_odds_recede=float(logit(self.p_recede)),
+                                               max_object_speed_mps=self.max_object_speed_mps, **common)
         self._remember(scan, odom_T_laser)
         return expit(total)
 

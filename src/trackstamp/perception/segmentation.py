@@ -5,8 +5,9 @@ edges join the points closer than ``d`` (the minimum spanning tree argument). We
 graph directly instead of calling ``scipy.cluster.hierarchy.linkage``, which needs the O(N²)
 condensed distance matrix and the whole dendrogram: on an ordered scan most edges join
 consecutive beams, so we first chain consecutive returns, then a ``cKDTree.query_pairs``
-finds the remaining (cross-chain) edges and ``scipy.sparse.csgraph.connected_components``
-merges the chains.
+finds the remaining (cross-chain) edges and the chains are merged by min-label propagation
+(the connected components of a graph of ~100 chains and a handful of edges; building a
+``scipy.sparse`` matrix for ``csgraph.connected_components`` costs more than that).
 
 Threshold convention: two returns are linked when their Euclidean distance is ``<= d``
 (inclusive), which is the convention of ``fcluster(Z, t=d, criterion="distance")`` (a flat
@@ -18,8 +19,6 @@ scipy's bit for bit, also for pairs exactly at the threshold.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from trackstamp.records import Pose2D, Segment
@@ -34,6 +33,36 @@ _RADIUS_SLACK = 1e-9
 def _pair_distance(points: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     d = points[i] - points[j]
     return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+
+
+def _cross_chain_edges_tree(p: np.ndarray, chain: np.ndarray, d: float) -> tuple[np.ndarray, np.ndarray]:
+    """Chain pairs joined by some point pair within ``d``: all pairs from a KD-tree."""
+    pairs = cKDTree(p).query_pairs(d * (1.0 + _RADIUS_SLACK) + 1e-12, output_type="ndarray")
+    if pairs.size == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    ci, cj = chain[pairs[:, 0]], chain[pairs[:, 1]]
+    cross = ci != cj
+    pairs, ci, cj = pairs[cross], ci[cross], cj[cross]
+    keep = _pair_distance(p, pairs[:, 0], pairs[:, 1]) <= d
+    return ci[keep], cj[keep]
+
+
+def _components(n_nodes: int, ci: np.ndarray, cj: np.ndarray) -> np.ndarray:
+    """(n_nodes,) smallest node id of each node's connected component (min-label propagation
+    with pointer jumping; the graphs here have a few edges, where this beats building a
+    scipy.sparse matrix for ``connected_components``)."""
+    lab = np.arange(n_nodes)
+    if ci.size == 0:
+        return lab
+    while True:
+        m = np.minimum(lab[ci], lab[cj])
+        new = lab.copy()
+        np.minimum.at(new, ci, m)
+        np.minimum.at(new, cj, m)
+        new = new[new]
+        if np.array_equal(new, lab):
+            return lab
+        lab = new
 
 
 def single_linkage_labels(points_m: np.ndarray, distance_threshold_m: float = 0.3,
@@ -66,30 +95,15 @@ def single_linkage_labels(points_m: np.ndarray, distance_threshold_m: float = 0.
     else:
         chain = np.arange(n, dtype=np.int64)
     n_chains = int(chain[-1]) + 1
+    if n_chains == 1:
+        return np.zeros(n, dtype=np.int64)
 
-    if n_chains > 1:
-        tree = cKDTree(p)
-        pairs = tree.query_pairs(distance_threshold_m * (1.0 + _RADIUS_SLACK) + 1e-12,
-                                 output_type="ndarray")
-        if pairs.size:
-            ci, cj = chain[pairs[:, 0]], chain[pairs[:, 1]]
-            cross = ci != cj
-            pairs, ci, cj = pairs[cross], ci[cross], cj[cross]
-            keep = _pair_distance(p, pairs[:, 0], pairs[:, 1]) <= distance_threshold_m
-            ci, cj = ci[keep], cj[keep]
-        else:
-            ci = cj = np.zeros(0, dtype=np.int64)
-        graph = coo_matrix((np.ones(ci.size, dtype=np.int8), (ci, cj)), shape=(n_chains, n_chains))
-        _, chain_label = connected_components(graph, directed=False)
-        labels = chain_label[chain]
-    else:
-        labels = chain
+    ci, cj = _cross_chain_edges_tree(p, chain, distance_threshold_m)
+    labels = _components(n_chains, ci, cj)[chain]
 
-    # Renumber in order of first appearance, so labels are deterministic.
-    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
-    rank = np.empty(first.size, dtype=np.int64)
-    rank[np.argsort(first, kind="stable")] = np.arange(first.size)
-    return rank[inverse.ravel()]
+    # Each label is the smallest chain id of its cluster and chain ids grow along the input, so
+    # ranking the labels numbers the clusters in order of their first point.
+    return np.unique(labels, return_inverse=True)[1].ravel().astype(np.int64)
 
 
 def segment_scan(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.ndarray | None,
@@ -115,13 +129,10 @@ def segment_scan(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.n
         p = base_T_laser.apply(p)
     labels = single_linkage_labels(p, distance_threshold_m, ordered=True)
     order = np.argsort(labels, kind="stable")  # stable: beam order kept inside each cluster
+    ps, bs, ds = p[order], bi[order], pd[order]
     counts = np.bincount(labels)
-    bounds = np.concatenate([[0], np.cumsum(counts)])
-    segments: list[Segment] = []
-    for k in range(counts.size):  # one iteration per cluster, not per point
-        if counts[k] < min_points:
-            continue
-        sel = order[bounds[k]:bounds[k + 1]]
-        segments.append(Segment(stamp_s=float(stamp_s), points_base_m=p[sel],
-                                beam_indices=bi[sel], p_dynamic=pd[sel]))
-    return segments
+    bounds = np.concatenate([[0], np.cumsum(counts)]).tolist()
+    t = float(stamp_s)
+    # one iteration per cluster (not per point); the records hold views of the sorted arrays
+    return [Segment(stamp_s=t, points_base_m=ps[b0:b1], beam_indices=bs[b0:b1], p_dynamic=ds[b0:b1])
+            for b0, b1 in zip(bounds[:-1], bounds[1:], strict=True) if b1 - b0 >= min_points]

@@ -21,6 +21,8 @@ class ObservationRows:
     track_id: list[int] = field(default_factory=list)
     x_m: list[float] = field(default_factory=list)
     y_m: list[float] = field(default_factory=list)
+    x_odom_m: list[float] = field(default_factory=list)
+    y_odom_m: list[float] = field(default_factory=list)
     n_points: list[int] = field(default_factory=list)
     speed_mps: list[float] = field(default_factory=list)
     persistency: list[float] = field(default_factory=list)
@@ -37,6 +39,9 @@ class ObservationRows:
             self.track_id.append(o.track_id)
             self.x_m.append(float(c[0]))
             self.y_m.append(float(c[1]))
+            c_odom = o.odom_T_base.apply(c[None, :])[0]
+            self.x_odom_m.append(float(c_odom[0]))
+            self.y_odom_m.append(float(c_odom[1]))
             self.n_points.append(int(p.shape[0]))
             self.speed_mps.append(float(o.speed_mps))
             self.persistency.append(float(o.persistency))
@@ -50,6 +55,7 @@ class ObservationRows:
             "t_s": np.asarray(self.t_s, dtype=np.float64),
             "track_id": np.asarray(self.track_id, dtype=np.int64),
             "x_m": np.asarray(self.x_m), "y_m": np.asarray(self.y_m),
+            "x_odom_m": np.asarray(self.x_odom_m), "y_odom_m": np.asarray(self.y_odom_m),
             "n_points": np.asarray(self.n_points, dtype=np.int64),
             "speed_mps": np.asarray(self.speed_mps), "persistency": np.asarray(self.persistency),
             "redetected": np.asarray(self.redetected, dtype=bool),

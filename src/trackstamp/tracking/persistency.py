@@ -70,6 +70,47 @@ def transition_counts_from_tracks(state_sequences: Iterable[np.ndarray]) -> np.n
     return counts
 
 
+def truth_sequences(observations, groundtruth, match_threshold_m: float = 1.0,
+                    moving_speed_mps: float = 0.3, n_steps: dict | None = None) -> dict[int, np.ndarray]:
+    """Per track, the annotated truth "is the tracked thing a moving object at step k".
+
+    ``observations``: a table with ``t_s, track_id, x_m, y_m`` (base_link, one row per scan a
+    segment updated the track: the tracker's TrackObservations); ``groundtruth``: Contract 2
+    (box centre, yaw, size and ``speed_mps`` in base_link at ``t_s``). At each observation the
+    truth is True when the observed centroid lies within ``match_threshold_m`` of a box (0 inside)
+    whose object moves faster than ``moving_speed_mps``. Returns {track_id: (K,) bool} in time
+    order, ready for :func:`learn_transition_matrix`. Scans where a track coasted carry no
+    observation; counting on updated scans only drops those steps (the truth rarely changes
+    while a track coasts).
+    """
+    import pandas as pd
+
+    obs = observations.sort_values(["track_id", "t_s"], kind="stable")
+    gt = groundtruth
+    gkey = np.round(gt["t_s"].to_numpy(np.float64) * 1e6).astype(np.int64)
+    okey = np.round(obs["t_s"].to_numpy(np.float64) * 1e6).astype(np.int64)
+    truth = np.zeros(len(obs), dtype=bool)
+    gidx = pd.Series(np.arange(len(gt))).groupby(gkey).indices
+    ox, oy = obs["x_m"].to_numpy(np.float64), obs["y_m"].to_numpy(np.float64)
+    gx, gy = gt["x_m"].to_numpy(np.float64), gt["y_m"].to_numpy(np.float64)
+    gyaw, gl, gw = (gt[c].to_numpy(np.float64) for c in ("yaw_rad", "length_m", "width_m"))
+    moving = gt["speed_mps"].to_numpy(np.float64) > moving_speed_mps
+    for key, oi in pd.Series(np.arange(len(obs))).groupby(okey).indices.items():  # per scan
+        gi = gidx.get(key)
+        if gi is None:
+            continue
+        c, s = np.cos(gyaw[gi]), np.sin(gyaw[gi])
+        dx = ox[oi][:, None] - gx[gi][None]
+        dy = oy[oi][:, None] - gy[gi][None]
+        lx = np.maximum(np.abs(c * dx + s * dy) - gl[gi] / 2, 0)
+        ly = np.maximum(np.abs(-s * dx + c * dy) - gw[gi] / 2, 0)
+        d = np.hypot(lx, ly)
+        j = np.argmin(d, axis=1)
+        truth[oi] = (d[np.arange(len(oi)), j] <= match_threshold_m) & moving[gi][j]
+    tid = obs["track_id"].to_numpy()
+    return {int(t): truth[tid == t] for t in np.unique(tid)}
+
+
 def learn_transition_matrix(state_sequences: Iterable[np.ndarray], pseudo_count: float = 1.0) -> np.ndarray:
     """(2, 2) row-stochastic ``A[i, j] = P(X_k = j | X_{k-1} = i)`` by counting transitions in
     annotated truth sequences (see :func:`transition_counts_from_tracks`), with add-one
