@@ -244,9 +244,12 @@ class OnlineConfig(_Section):
 
 
 class EvaluationConfig(_Section):
-    match_threshold_m: float = 1.0
-    max_range_m: float = 30.0
-    fov_deg: float | None = None
+    """CLEAR MOT against ground-truth boxes (evaluation/metrics.py) and the CV of the classifiers."""
+
+    match_threshold_m: float = Field(1.0, gt=0, description="largest hypothesis-to-box distance of a match")
+    max_range_m: float | None = Field(30.0, gt=0, description="evaluate only within this range of base_link")
+    fov_deg: float | None = Field(None, gt=0, le=360, description="evaluate only |bearing| <= fov/2")
+    moving_speed_mps: float = Field(0.3, ge=0, description="an object is moving above this ground speed")
     n_folds: int = 5
     random_state: int = 0
 

@@ -128,3 +128,27 @@ def test_without_speed_moving_is_none():
     assert m["moving"] is None and m["all"]["mota"] == pytest.approx(1.0)
     with pytest.raises(ValueError):
         evaluate_tracking(pd.DataFrame({"t_s": [0.0]}), gt)
+
+
+def test_per_class_false_positives_follow_hypothesis_labels():
+    gt = _scene(n_scans=20)
+    obs = _near_side_observations(gt)
+    ghost = pd.DataFrame(dict(t_s=gt.t_s.unique()[:10], track_id=99, x_m=-10.0, y_m=-10.0, persistent=False))
+    unlabelled = pd.concat([obs, ghost], ignore_index=True)
+    m = evaluate_tracking(unlabelled, gt)
+    assert m["all"]["num_false_positives"] == 10
+    assert m["per_class"]["pedestrian"]["num_false_positives"] == 0  # a track of no class
+    labels = dict(zip(gt.object_id, gt.label, strict=False))
+    obs = obs.assign(label=[labels[t] for t in obs.track_id])
+    labelled = pd.concat([obs, ghost.assign(label="pedestrian")], ignore_index=True)
+    m = evaluate_tracking(labelled, gt)
+    assert m["per_class"]["pedestrian"]["num_false_positives"] == 10
+    assert m["per_class"]["car"]["num_false_positives"] == 0
+    assert m["per_class"]["car"]["mota"] == pytest.approx(1.0)
+    # a car track labelled pedestrian is a miss for cars; for pedestrians it lies on a
+    # don't-care object (a car), so it is dropped, not counted twice
+    wrong = labelled.copy()
+    wrong.loc[wrong.track_id == 1, "label"] = "pedestrian"
+    m = evaluate_tracking(wrong, gt)
+    assert m["per_class"]["car"]["num_misses"] == 20
+    assert m["per_class"]["pedestrian"]["num_false_positives"] == 10

@@ -156,3 +156,13 @@ def test_unfitted_raises():
         VisionFeatures().transform([np.zeros((8, 8, 3), np.uint8)])
     with pytest.raises(ValueError):
         VisionFeatures(roi_size_px=20).fit([np.zeros((8, 8, 3), np.uint8)])
+
+
+def test_pyrtools_fallback_gives_the_same_features(fitted, monkeypatch):
+    import trackstamp.features.vision as vision
+
+    rois = textured_rois(48, 4)
+    fast = fitted.transform(rois)
+    monkeypatch.setitem(vision._CACHE, ("pyr", 64), None)  # as if pyrtools' internals were gone
+    slow = fitted.transform(rois)
+    np.testing.assert_allclose(slow, fast, rtol=1e-4, atol=1e-5)

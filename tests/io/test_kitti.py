@@ -16,7 +16,6 @@ from trackstamp.geometry.camera import RoiBox, crop_roi, project_base_points, se
 from trackstamp.io.kitti import KittiRaw, read_calib, read_velodyne, virtual_scan
 
 
-
 @pytest.fixture
 def kitti(shared_data: Path) -> Path:
     """The KITTI sample in ``../shared/data`` (skipped when absent)."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from perception_scenes import cast, room
+from tests.perception.perception_scenes import cast, room
 from scipy.spatial import cKDTree
 
 from trackstamp.perception.egomotion import (

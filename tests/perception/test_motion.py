@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from perception_scenes import cast, room
+from tests.perception.perception_scenes import cast, room
 from scipy.special import expit, logit
 
 from trackstamp.perception.motion import MotionDetector, free_space_log_odds, valid_returns

@@ -175,3 +175,32 @@ def test_class_mix_of_default_scenario():
     assert min(counts.values()) > 0
     assert 0.02 < frac_bike < 0.2, counts
     assert len(moving_ids) > 40
+
+
+def test_one_degree_mode_progress_and_preview(tmp_path):
+    out = tmp_path / "log"
+    seen = []
+    cfg = SimConfig(laser_mode="1deg", camera_width_px=160, camera_height_px=128)
+    s = simulate_log(out, duration_s=2.0, seed=2, config=cfg, preview=out / "preview.png", progress=seen.append)
+    assert s.n_scans == 150 and s.n_images == 10
+    assert seen[-1] == 1.0 and all(a <= b for a, b in zip(seen, seen[1:], strict=False)) and len(seen) > 5
+    assert (out / "preview.png").stat().st_size > 10_000
+    with AnyReader([out]) as r:
+        c = next(c for c in r.connections if c.topic == "/scan")
+        _, _, raw = next(r.messages(connections=[c]))
+        m = r.deserialize(raw, c.msgtype)
+        assert len(m.ranges) == 181 and m.angle_increment == pytest.approx(np.pi / 180)
+
+
+def test_odometry_drifts_like_dead_reckoning():
+    from trackstamp.sim.ego import Odometry
+
+    rng = np.random.default_rng(12)
+    odo = Odometry(rng, scale_sigma=0.005, yaw_bias_sigma_radps=0.002)
+    for _ in range(1000):  # 100 m straight at 10 m/s
+        pose, vm, _ = odo.update(0.01, 10.0, 0.0)
+    err = np.hypot(pose.x_m - 100.0, pose.y_m)
+    assert 0.01 < err < 3.0  # drifts, but by metres over 100 m, not tens
+    still = Odometry(np.random.default_rng(1))
+    p0 = still.update(0.1, 0.0, 0.0)[0]
+    assert (p0.x_m, p0.y_m, p0.yaw_rad) == (0.0, 0.0, 0.0)  # standing still reads zero

@@ -17,6 +17,9 @@ of the box centre for objects and of the centroid for hypotheses.
 row: an object that stops for a while is don't-care while it stands. Without a
 ``speed_mps`` column the moving figures are None.
 
+Per class: when the observations carry a non-null ``label`` column, a class's subset holds only
+the hypotheses of that label; without labels, per-class figures leave false positives out.
+
 Persistency is scored per track: the truth is "the track follows a moving object" when more
 than half of its (evaluated) observations lie within the match threshold of a moving object's
 box (nearest box); the prediction is the track's *final* ``persistent`` flag. Written by hand
@@ -74,8 +77,9 @@ def _clean(value: object) -> object:
 class _Subset:
     """One evaluated subset: an accumulator fed frame by frame."""
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, keep_unmatched: bool = True) -> None:
         self.name = name
+        self.keep_unmatched = keep_unmatched
         self.acc = mm.MOTAccumulator(auto_id=False)
         self.n_frames_used = 0
 
@@ -92,6 +96,8 @@ class _Subset:
             near_s = dist_subset.min(axis=1) if dist_subset.shape[1] else inf
             near_dc = dist_dontcare.min(axis=1) if dist_dontcare.shape[1] else inf
             keep = (hyp_in_view | (near_s <= threshold)) & ~((near_dc <= threshold) & (near_dc < near_s))
+            if not self.keep_unmatched:
+                keep &= near_s <= threshold
             hyp_ids, dist_subset = hyp_ids[keep], dist_subset[keep]
         if hyp_ids.size == 0 and len(obj_ids) == 0:
             return
@@ -167,7 +173,13 @@ def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
         masks[f"class:{lab}"] = g_view & (g_label == lab)
         if has_speed:
             masks[f"moving:{lab}"] = g_view & (g_label == lab) & g_moving
-    subsets = {name: _Subset(name) for name in masks}
+    # Per class: hypotheses carry a class when observations have a non-null ``label``; then
+    # only that class's hypotheses enter its subset. Without labels a false track has no
+    # class, so per-class figures leave false positives out (misses, switches, MOTP count).
+    o_label = obs["label"].astype(object).to_numpy() if "label" in obs.columns else None
+    labelled = o_label is not None and bool(pd.notna(o_label).any())
+    subsets = {name: _Subset(name, keep_unmatched=not name.startswith(("class:", "moving:")) or labelled)
+               for name in masks}
 
     obs_order = np.argsort(obs_key, kind="stable")
     gt_order = np.argsort(gt_key, kind="stable")
@@ -193,7 +205,10 @@ def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
         hyp_ids = o_tid[oi]
         for name, mask in masks.items():
             sel = mask[gi]
-            subsets[name].update(f, hyp_ids, o_view[oi], dist[:, sel], dist[:, ~sel],
+            h = np.ones(oi.size, dtype=bool)
+            if labelled and name.startswith(("class:", "moving:")):
+                h = o_label[oi] == name.split(":", 1)[1]
+            subsets[name].update(f, hyp_ids[h], o_view[oi][h], dist[h][:, sel], dist[h][:, ~sel],
                                  [g_ids[j] for j in gi[sel]], match_threshold_m)
 
     blocks = _summaries(list(subsets.values()))

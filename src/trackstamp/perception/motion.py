@@ -340,14 +340,12 @@ class MotionDetector:
         common = dict(free_margin_m=self.free_margin_m, range_sigma_m=self.range_sigma_m,
                       range_sigma_fraction=self.range_sigma_fraction,
                       neighbour_beams=self.neighbour_beams, no_return_range_m=self.no_return_range_m)
-        kw = dict(log_odds_hit=float(logit(self.p_hit)), log_odds_static=float(logit(self.p_static)),
-                  log_odds_no_return=float(logit(self.p_no_return)), **common)
         refs = [r for r in refs if r.scan.n_beams > 0]
         if refs and points.shape[0]:
             prev_T_curs = [ref.odom_T_laser.inverse().compose(odom_T_laser) for ref in refs]
             test = _forward_test(points, prev_T_curs, [r.scan for r in refs], **common)
-            total += _free_space_from_test(test, kw["log_odds_hit"], kw["log_odds_static"],
-                                           kw["log_odds_no_return"]).sum(axis=0)
+            total += _free_space_from_test(test, float(logit(self.p_hit)), float(logit(self.p_static)),
+                                           float(logit(self.p_no_return))).sum(axis=0)
             if self.max_object_speed_mps > 0:
                 for ref, prev_T_cur in zip(refs, prev_T_curs, strict=True):
                     total += receding_log_odds(scan, points, beams, prev_T_cur, ref.scan,

@@ -47,6 +47,7 @@ class SupervisedModels:
     laser_name: str = "svm"
     vision_name: str = "logitboost"
     weights: dict[str, float] = field(default_factory=lambda: {"laser": 0.5, "vision": 0.5})
+    laser_columns: list[int] | None = None
     laser_: object | None = None
     vision_: object | None = None
     vision_features_: object | None = None
@@ -61,7 +62,7 @@ class SupervisedModels:
         if y_laser.size:
             counts = np.array([(y_laser == c).sum() for c in LABELS], dtype=np.float64)
             self.prior_ = (counts + 1.0) / (counts.sum() + len(LABELS))
-        self.laser_ = self._fit_one(self.laser_name, X_laser, y_laser, cfg, "laser")
+        self.laser_ = self._fit_one(self.laser_name, self._laser_view(X_laser), y_laser, cfg, "laser")
         self.vision_features_ = vision_features
         if X_vision is not None and y_vision is not None and len(y_vision):
             self.vision_ = self._fit_one(self.vision_name, X_vision, np.asarray(y_vision, dtype=object), cfg,
@@ -80,8 +81,12 @@ class SupervisedModels:
         est = classifier_from_config(name, cfg)
         return est.fit(X[keep], y[keep].astype(str))
 
+    def _laser_view(self, X: np.ndarray) -> np.ndarray:
+        return X if self.laser_columns is None else X[:, self.laser_columns]
+
     def predict_laser(self, X: np.ndarray) -> np.ndarray | None:
-        return None if self.laser_ is None else expand_proba(self.laser_, X)
+        """``X`` (n, 11) all laser features; the model sees its ``laser_columns``."""
+        return None if self.laser_ is None else expand_proba(self.laser_, self._laser_view(X))
 
     def predict_vision(self, X: np.ndarray) -> np.ndarray | None:
         return None if self.vision_ is None else expand_proba(self.vision_, X)
@@ -101,6 +106,7 @@ class SupervisedModels:
     def save(self, model_dir: Path) -> None:
         model_dir.mkdir(parents=True, exist_ok=True)
         meta = {"laser_name": self.laser_name, "vision_name": self.vision_name, "weights": self.weights,
+                "laser_columns": self.laser_columns,
                 "prior": self.prior_.tolist(), "labels": list(LABELS), "notes": self.notes_,
                 "laser": self.laser_ is not None, "vision": self.vision_ is not None}
         if self.laser_ is not None:
@@ -119,7 +125,7 @@ class SupervisedModels:
             meta = json.loads(meta_path.read_text())
         except (OSError, ValueError):
             raise InputError("not a model folder (no readable models.json)", path=model_dir) from None
-        m = cls(meta["laser_name"], meta["vision_name"], dict(meta["weights"]))
+        m = cls(meta["laser_name"], meta["vision_name"], dict(meta["weights"]), meta.get("laser_columns"))
         m.prior_ = np.asarray(meta["prior"], dtype=np.float64)
         if meta.get("laser"):
             m.laser_ = load_model(model_dir / "laser.skops")

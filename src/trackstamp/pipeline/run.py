@@ -120,6 +120,16 @@ def sample_table(stream: StreamResult, tracks: pd.DataFrame) -> tuple[pd.DataFra
     return df, X
 
 
+def laser_columns(config: TrackstampConfig) -> list[int]:
+    """The laser features the classifier uses: all 11, or without the two speed features
+    (the paper's Table 8 variant) when ``classifier.use_speed_features`` is off."""
+    from trackstamp.features.laser import SPEED_FEATURES
+
+    if config.classifier.use_speed_features:
+        return list(range(len(LASER_FEATURES)))
+    return [i for i, n in enumerate(LASER_FEATURES) if n not in SPEED_FEATURES]
+
+
 def train_models(samples: pd.DataFrame, X_laser: np.ndarray, stream: StreamResult, ul: pd.Series,
                  profile: DesignProfile, config: TrackstampConfig) -> tuple[SupervisedModels, np.ndarray | None]:
     """Step 3: laser and vision classifiers on the self-labelled samples. Returns the models and
@@ -130,13 +140,15 @@ def train_models(samples: pd.DataFrame, X_laser: np.ndarray, stream: StreamResul
     train = samples["persistent"].to_numpy() & pd.notna(y)
     has_roi = samples["has_roi"].to_numpy()
     weights = dict(profile.fusion_weights) if profile.fusion_weights else {"laser": 0.5, "vision": 0.5}
-    models = SupervisedModels(weights=weights)
+    c = config.classifier
+    models = SupervisedModels(laser_name=c.laser_model, vision_name=c.vision_model, weights=weights,
+                              laser_columns=laser_columns(config))
     X_vision_all = None
     vf = None
     roi_idx = np.flatnonzero(has_roi)
     if roi_idx.size:
         fit_idx = np.flatnonzero(has_roi & train)
-        vf = VisionFeatures(roi_size_px=config.samples.roi_size_px, random_state=config.classifier.random_state)
+        vf = VisionFeatures.from_config(config.samples, random_state=c.random_state)
         vf.fit(stream.samples.rois(fit_idx if fit_idx.size else roi_idx))
         X_vision_all = vf.transform(stream.samples.rois(roi_idx))
     Xv_train = yv_train = None

@@ -239,10 +239,14 @@ def simulate_log(out: Path, *, scenario: str = "campus", duration_s: float = 600
         raise InputError(f"cannot write here ({e.strerror})", path=out.parent) from None
     try:
         bag_dir = tmp / out.name
-        summary = _run(bag_dir, scenario, float(duration_s), int(seed), cfg, camera, preview, progress)
+        preview_tmp = tmp / "preview.png" if preview is not None else None
+        summary = _run(bag_dir, scenario, float(duration_s), int(seed), cfg, camera, preview_tmp, progress)
         if out.exists():
             out.rmdir()
         os.replace(bag_dir, out)
+        if preview is not None and preview_tmp.exists():
+            Path(preview).parent.mkdir(parents=True, exist_ok=True)
+            shutil.move(str(preview_tmp), str(preview))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return SimSummary(out, summary.n_scans, summary.n_images, summary.n_agents, summary.duration_s)
@@ -280,6 +284,8 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
 
     def write_window(bag: BagWriter, batch, scans, jobs) -> None:
         k_scan = 0
+        win_rows: list[dict[str, np.ndarray]] = []
+        win_t: list[np.ndarray] = []
         for t_ns, typ, idx, snap, base in batch:
             t = (t_ns - T0_NS) * 1e-9
             if typ == 0:
@@ -298,8 +304,8 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
                 bag.write_scan(t_ns, scans.ranges_m[k_scan], spec.angle_min_rad, spec.angle_increment_rad,
                                1.0 / spec.rate_hz, spec.min_range_m, spec.max_range_m)
                 rows = groundtruth_rows(world, snap, base)
-                gt_parts.append(rows)
-                gt_t.append(np.full(len(rows["object_id"]), _stamp_s(t_ns)))
+                win_rows.append(rows)
+                win_t.append(np.full(len(rows["object_id"]), _stamp_s(t_ns)))
                 for oid, kd in zip(rows["object_id"].tolist(), rows["kind"].tolist(), strict=True):
                     seen.setdefault(oid, kd)
                 if not state["preview_done"] and t_ns >= preview_t_ns:
@@ -316,6 +322,9 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
             if progress is not None and t >= state["next_progress"] * duration_s:
                 progress(min(1.0, t / duration_s))
                 state["next_progress"] += 0.01
+        if win_rows:  # one compact block per window keeps memory small over long logs
+            gt_parts.append({k: np.concatenate([r[k] for r in win_rows]) for k in win_rows[0]})
+            gt_t.append(np.concatenate(win_t))
 
     prev = traffic.snapshot()
     ev = 0

@@ -36,6 +36,7 @@ log = logging.getLogger(__name__)
 
 #: Weight of each new ICP-measured velocity in the motion prior's exponential average.
 VELOCITY_GAIN = 0.3
+YAW_PRIOR = "none"
 
 
 @dataclass(frozen=True)
@@ -242,9 +243,16 @@ def build_stamp(
         odom_T_ref = pose.inverse()
         p_meas = odom_T_ref.apply(c_ref[None, :])[0]
         yaw_meas = yaw_prev + float(wrap_angle(odom_T_ref.yaw_rad - yaw_prev))
+        v_old = v_mps
         if dt > 0:
             v_mps = v_mps + VELOCITY_GAIN * ((p_meas - p_prev) / dt - v_mps)
-            w_radps = w_radps + VELOCITY_GAIN * ((yaw_meas - yaw_prev) / dt - w_radps)
+            if YAW_PRIOR == "ema":
+                w_radps = w_radps + VELOCITY_GAIN * ((yaw_meas - yaw_prev) / dt - w_radps)
+            elif YAW_PRIOR == "heading":
+                sp_old, sp_new = float(np.hypot(*v_old)), float(np.hypot(*v_mps))
+                if min(sp_old, sp_new) > 1.0:
+                    dh = float(wrap_angle(np.arctan2(v_mps[1], v_mps[0]) - np.arctan2(v_old[1], v_old[0])))
+                    w_radps = w_radps + VELOCITY_GAIN * (dh / dt - w_radps)
         p_prev, yaw_prev, t_prev = p_meas, yaw_meas, times[k]
 
     all_pts = np.vstack([aligned[k] for k in range(k_seg) if used[k]])
