@@ -158,6 +158,8 @@ class TrackerConfig(_Section):
     max_missed_s: float = Field(1.0, gt=0)
     delete_p_persistent: float = Field(0.05, ge=0, le=1)
     max_unpersistent_s: float = Field(1.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
+    static_speed_mps: float = Field(0.0, ge=0, description="established tracks at least this fast get max_unpersistent_moving_s (0: off)")
+    max_unpersistent_moving_s: float = Field(5.0, ge=0)
     duplicate_m: float = Field(0.5, ge=0, description="of two tracks this close with similar velocity, the younger is deleted")
     duplicate_speed_mps: float = Field(1.0, ge=0)
     random_state: int = 0

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests.experiments.synthetic_set import nearest_prototype_labeller, synthetic_dataset
 
+from tests.experiments.synthetic_set import nearest_prototype_labeller, synthetic_dataset
 from trackstamp.config import TrackstampConfig
 from trackstamp.experiments.cv import CVSettings, run_cv, track_folds
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests.perception.perception_scenes import cast, room
 from scipy.spatial import cKDTree
 
+from tests.perception.perception_scenes import cast, room
 from trackstamp.perception.egomotion import (
     ScanOdometry,
     refine_point_to_line,

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests.perception.perception_scenes import cast, room
 from scipy.special import expit, logit
 
+from tests.perception.perception_scenes import cast, room
 from trackstamp.perception.motion import MotionDetector, free_space_log_odds, valid_returns
 from trackstamp.records import LaserScan, Pose2D
 

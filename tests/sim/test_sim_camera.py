@@ -35,9 +35,11 @@ def _world_with(kind_obj, seed=2):
     return world, rngs, tr, snap, base, int(ids[0])
 
 
-@pytest.mark.parametrize("kind,colour_slot,z", [(CAR, 0, 0.6), (PED, 0, 1.15), (BIKE, 1, 1.3)])
+@pytest.mark.parametrize("kind,colour_slot,z", [(CAR, 0, 0.6), (PED, 0, None), (BIKE, 1, 1.3)])
 def test_object_drawn_at_projected_centre(kind, colour_slot, z):
     world, rngs, tr, snap, base, oid = _world_with(kind)
+    if z is None:  # mid-torso of this walker
+        z = 0.67 * tr.f["height"][oid]
     # put the object 9 m ahead of base_link, facing across the view, in a unique colour
     x_b, y_b = 9.0, 0.3
     c, s = np.cos(base.yaw_rad), np.sin(base.yaw_rad)

@@ -153,3 +153,24 @@ def test_back_face_culling_is_exact():
     np.testing.assert_array_equal(full[0], culled[0])
     np.testing.assert_array_equal(full[1], culled[1])
     assert np.isfinite(full[0]).sum() > 50
+
+
+def test_fast_laserscan_serialisation_matches_rosbags():
+    from rosbags.typesys import Stores, get_typestore
+
+    from trackstamp.sim.writer import laserscan_cdr
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    rng = np.random.default_rng(2)
+    for frame, n in (("laser", 361), ("l", 181), ("base_laser_x", 7)):
+        r = rng.uniform(0, 80, n).astype(np.float32)
+        r[::5] = np.inf
+        msg = T["sensor_msgs/msg/LaserScan"](
+            header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=1700000001, nanosec=26666667),
+                                            frame_id=frame),
+            angle_min=-1.5, angle_max=1.5, angle_increment=0.01, time_increment=0.0, scan_time=0.0266,
+            range_min=0.1, range_max=80.0, ranges=r, intensities=np.zeros(0, dtype=np.float32))
+        ref = ts.serialize_cdr(msg, "sensor_msgs/msg/LaserScan")
+        ours = laserscan_cdr(1700000001, 26666667, frame, -1.5, 1.5, 0.01, 0.0, 0.0266, 0.1, 80.0, r)
+        assert bytes(ref) == ours

@@ -93,6 +93,10 @@ def test_deterministic_bytes(tmp_path):
     c = tmp_path / "c" / "log"
     simulate_log(c, duration_s=3.0, seed=8, config=SMALL)
     assert _hash_dir(a)["log.mcap"] != _hash_dir(c)["log.mcap"]
+    # rendering in worker processes or in-process makes no difference
+    d = tmp_path / "d" / "log"
+    simulate_log(d, duration_s=3.0, seed=7, config=SMALL.model_copy(update={"render_workers": 0}))
+    assert _hash_dir(a) == _hash_dir(d)
 
 
 def test_refuses_existing_output_and_unknown_scenario(tmp_path):

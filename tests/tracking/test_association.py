@@ -115,3 +115,22 @@ def test_predict_vectorised_coordinated_turn():
     np.testing.assert_allclose(out[1, :, 0], r * np.sin(0.5))
     np.testing.assert_allclose(out[1, :, 1], r * (1 - np.cos(0.5)))
     np.testing.assert_allclose(predict(p, 0.0, rng), p)
+
+
+@pytest.mark.parametrize("seed", [21, 22, 23])
+def test_gate_clusters_match_scipy_connected_components(seed):
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    rng = np.random.default_rng(seed)
+    t, m = 15, 30
+    gated = rng.random((t, m)) < 0.06
+    n, tl, sl = gate_clusters(gated)
+    ti, sj = np.nonzero(gated)
+    g = coo_matrix((np.ones(ti.size), (ti, t + sj)), shape=(t + m, t + m))
+    n_ref, ref = connected_components(g, directed=False)
+    assert n == n_ref
+    ours = np.concatenate([tl, sl])
+    # same partition: labels map one to one
+    pairs = set(zip(ours.tolist(), ref.tolist(), strict=True))
+    assert len(pairs) == n == len({a for a, _ in pairs}) == len({b for _, b in pairs})

@@ -113,6 +113,7 @@ def test_deleted_after_max_missed_and_time_gap_never_teleports():
     for k in range(10, 30):
         tr.step(t + k / 37.5, [], pose)
     assert tr.n_tracks == 0 and tr.finished_tracks()[0].track_id == tid
+    assert [x.track_id for x in tr.pop_finished()] == [tid] and tr.pop_finished() == []
     # a 2 s gap: an old track must not jump onto a segment far from where it was
     tr2 = Tracker.from_config(cfg, PersistencyConfig())
     tr2.step(0.0, [Segment(0.0, np.array([[5.0, 0.0], [5.0, 0.1]]), np.arange(2), np.full(2, 0.9))], pose)
@@ -143,3 +144,27 @@ def test_group_segments_merges_neighbours_only():
     np.testing.assert_array_equal(out[0].beam_indices, [10, 11, 14, 15])
     assert out[0].mean_p_dynamic == pytest.approx(0.5)
     assert group_segments([a, b, c], 0.0) == [a, b, c]
+
+
+def test_deleter_rules():
+    from trackstamp.tracking.tracker import PersistencyDeleter
+
+    d = PersistencyDeleter(max_missed_s=1.0, p_delete=0.05, min_steps=10, max_unpersistent_s=1.0,
+                           static_speed_mps=0.5, max_unpersistent_moving_s=5.0)
+    np.testing.assert_array_equal(d.missed(10.0, np.array([8.5, 9.5])), [True, False])
+    n_steps = np.array([5, 20, 20, 20, 20])
+    p = np.array([0.01, 0.01, 0.01, 0.01, 0.5])
+    ever = np.array([False, False, True, True, True])
+    low_since = np.array([9.9, 9.9, 7.0, 7.0, np.nan])
+    speed = np.array([0.0, 0.0, 0.1, 2.0, 0.0])
+    # (b) never persistent, enough steps; (c) established, low 3 s, slow; a fast one is kept
+    np.testing.assert_array_equal(d.unpersistent(10.0, n_steps, p, ever, low_since, speed),
+                                  [False, True, True, False, False])
+    np.testing.assert_array_equal(d.unpersistent(12.5, n_steps, p, ever, low_since, speed)[3], True)
+    pos = np.array([[0.0, 0.0], [0.3, 0.0], [1.6, 0.0], [10.0, 0.0]])
+    vel = np.array([[1.0, 0.0], [1.2, 0.0], [1.0, 0.0], [1.0, 0.0]])
+    t0 = np.array([0.0, 1.0, 2.0, 0.5])
+    np.testing.assert_array_equal(d.duplicates(pos, vel, t0), [False, True, False, False])
+    # with car-sized extents the track 1.6 m away on the same car is a duplicate too
+    np.testing.assert_array_equal(d.duplicates(pos, vel, t0, np.array([2.0, 2.0, 2.0, 2.0])),
+                                  [False, True, True, False])

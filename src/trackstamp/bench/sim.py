@@ -15,8 +15,8 @@ from trackstamp.bench.core import BenchResult, register
 @register("sim.log")
 def bench_sim(quick: bool) -> list[BenchResult]:
     from trackstamp.config import SimConfig
-    from trackstamp.sim import simulate_log
     from trackstamp.sim import ego as ego_mod
+    from trackstamp.sim import simulate_log
     from trackstamp.sim.camera import Renderer
     from trackstamp.sim.simulate import ego_base_pose, make_world
 
@@ -38,7 +38,7 @@ def bench_sim(quick: bool) -> list[BenchResult]:
         r = Renderer(world.scene, world.traffic, cfg, ego_mod.base_T_camera(), rngs[5])
         n = 6 if quick else 40
         dt = 0.0
-        for k in range(n):
+        for _k in range(n):
             for _ in range(5):
                 world.traffic.step()
             snap = world.traffic.snapshot()

@@ -208,8 +208,8 @@ def build_dataset(work_dir: Path, spec: DatasetSpec, *, config: TrackstampConfig
                   reuse: bool = True) -> tuple[EvalDataset, list]:
     """Simulate, stream and assemble the evaluation set (or load it from ``work_dir/dataset``).
 
-    Returns the dataset and the stamp examples of the logs (empty when loaded from cache;
-    the pictures made from them then already exist).
+    Returns the dataset and the stamp examples of the logs as (track_uid, TrackSummary,
+    StampResult) (empty when loaded from cache: the pictures made from them then exist).
     """
     from joblib import Parallel, delayed
 
@@ -234,7 +234,8 @@ def build_dataset(work_dir: Path, spec: DatasetSpec, *, config: TrackstampConfig
     ds = combine_parts(parts, config, corrupt=spec.corrupt)
     ds.info.update(spec=spec.as_dict(), logs_wall_s=t_logs)
     ds.save(folder)
-    examples = [e for p in parts for e in p.stamp_examples]
+    examples = [(i * UID_BASE + int(summ.track_id), summ, res) for i, p in enumerate(parts)
+                for summ, res in p.stamp_examples]
     return ds, examples
 
 

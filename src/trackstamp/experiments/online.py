@@ -61,9 +61,8 @@ def accuracy_over_time(s: pd.DataFrame, bin_s: float, t0_s: float) -> pd.DataFra
 def run_online_experiment(work_dir: Path, *, config, profile, duration_s: float = 300.0, degrade_from_s: float = 150.0,
                           seed: int = 4001, degrade_kind: str = "noise", window_s: float = 90.0,
                           every_n_tracks: int = 8, every_s: float = 30.0, bin_s: float = 30.0,
-                          camera_width_px: int = 640, camera_height_px: int = 512) -> dict:
+                          camera_width_px: int = 640, camera_height_px: int = 512, n_jobs: int = 2) -> dict:
     from trackstamp.io.groundtruth import read_groundtruth
-    from trackstamp.pipeline.online import run_online
     from trackstamp.sim import simulate_log
 
     work_dir = Path(work_dir)
@@ -81,20 +80,18 @@ def run_online_experiment(work_dir: Path, *, config, profile, duration_s: float 
     gt = read_groundtruth(log_dir / "groundtruth.parquet")
     online_cfg = config.online.model_copy(update={"every_n_tracks": every_n_tracks, "every_s": every_s})
     cfg = config.model_copy(update={"online": online_cfg})
-    t0_log = None
     out = {"seed": seed, "duration_s": duration_s, "degrade_from_s": degrade_from_s, "degrade_kind": degrade_kind,
            "window_s": window_s, "bin_s": bin_s, "simulate_s": t_sim, "runs": {}}
+    from joblib import Parallel, delayed
+
+    variants = {"online": {"window_s": window_s},
+                "trained_once": {"window_s": window_s, "freeze_after_s": _log_start(log_dir) + degrade_from_s}}
+    done = Parallel(n_jobs=n_jobs)(delayed(_one_run)(log_dir, work_dir / f"online_{name}", cfg, profile, kw)
+                                   for name, kw in variants.items())
+    t0_log = _log_start(log_dir)
     curves = {}
-    for name in ("online", "trained_once"):
-        run_dir = work_dir / f"online_{name}"
-        t = time.perf_counter()
-        kw = {"window_s": window_s}
-        if name == "trained_once":  # no retraining from the degradation onset on (log time)
-            kw["freeze_after_s"] = _log_start(log_dir) + degrade_from_s
-        summary = run_online(log_dir, run_dir, config=cfg, profile=profile, overwrite=True, **kw)
-        wall = time.perf_counter() - t
-        st = sample_truth(run_dir, gt)
-        t0_log = _log_start(log_dir) if t0_log is None else t0_log
+    for name, (summary, wall) in zip(variants, done, strict=True):
+        st = sample_truth(work_dir / f"online_{name}", gt)
         curve = accuracy_over_time(st, bin_s, t0_log)
         curves[name] = curve
         after = st[(st["t_s"] - t0_log >= degrade_from_s) & st["gt_label"].notna()]
@@ -104,6 +101,7 @@ def run_online_experiment(work_dir: Path, *, config, profile, duration_s: float 
             "retrain_fit_s": [r["fit_wall_s"] for r in summary["retrains"]],
             "frame_time_fit_running": summary["frame_time_fit_running"],
             "frame_time_no_fit": summary["frame_time_no_fit"],
+            "n_before": int(len(before)), "n_after": int(len(after)),
             "fused_before": float((before["label"] == before["gt_label"]).mean()) if len(before) else None,
             "fused_after": float((after["label"] == after["gt_label"]).mean()) if len(after) else None,
             "vision_after": _vision_acc(after), "vision_before": _vision_acc(before),
@@ -111,6 +109,15 @@ def run_online_experiment(work_dir: Path, *, config, profile, duration_s: float 
         }
     out["curves"] = curves
     return out
+
+
+def _one_run(log_dir: Path, run_dir: Path, cfg, profile, kw: dict) -> tuple[dict, float]:
+    """Worker: one online run (its own process; the retraining thread lives inside it)."""
+    from trackstamp.pipeline.online import run_online
+
+    t = time.perf_counter()
+    summary = run_online(log_dir, run_dir, config=cfg, profile=profile, overwrite=True, **kw)
+    return summary, time.perf_counter() - t
 
 
 def _vision_acc(s: pd.DataFrame) -> float | None:

@@ -52,11 +52,11 @@ class ReproducePlan:
 
 
 DEFAULT_PLAN = ReproducePlan(DatasetSpec(seeds=(3001, 3002), duration_s=600.0), (0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
-                             online_duration_s=360.0, online_degrade_from_s=180.0, online_window_s=120.0,
-                             online_every_n_tracks=8, online_every_s=30.0, online_bin_s=30.0)
-QUICK_PLAN = ReproducePlan(DatasetSpec(seeds=(3001,), duration_s=240.0), (0.0, 0.5, 1.0),
-                           online_duration_s=150.0, online_degrade_from_s=75.0, online_window_s=60.0,
-                           online_every_n_tracks=4, online_every_s=20.0, online_bin_s=25.0, fig6_n_init=2)
+                             online_duration_s=240.0, online_degrade_from_s=120.0, online_window_s=90.0,
+                             online_every_n_tracks=10, online_every_s=30.0, online_bin_s=20.0)
+QUICK_PLAN = ReproducePlan(DatasetSpec(seeds=(3001,), duration_s=150.0), (0.0, 0.5, 1.0),
+                           online_duration_s=90.0, online_degrade_from_s=45.0, online_window_s=40.0,
+                           online_every_n_tracks=4, online_every_s=15.0, online_bin_s=15.0, fig6_n_init=2)
 
 
 def check_results_schema(results: dict) -> None:
@@ -386,22 +386,43 @@ def _table1_and_pictures(ds, examples, fig_dir: Path) -> list[str]:
             L.append(f"| {f} | " + " | ".join(f"{row[f]:.3g}" for _, row in picked) + " |")
         L.append("")
     try:
-        from trackstamp.experiments.fig_stamps import plot_track_stamp
-        from trackstamp.stamps.features import stamp_features
+        from trackstamp.experiments.fig_stamps import plot_stamp_comparison, plot_track_stamp
+        from trackstamp.stamps.features import (
+            LEVEL_FEATURE_NAMES,
+            level_feature_table,
+            stamp_features,
+        )
     except ImportError:
         return L + ["(stamp pictures: `experiments/fig_stamps.py` not available)", ""]
-    drawn = 0
-    for i, (summary, res) in enumerate(examples[:4]):
-        try:
-            p = fig_dir / f"stamp_{i}.png"
+    label_of = ds.tracks.set_index("track_uid")["gt_label"]
+    chosen: dict[str, tuple] = {}
+    for uid, summary, res in examples:  # the longest stamps of each log, in that order
+        c = label_of.get(uid)
+        if c in LABELS and c not in chosen:
+            chosen[c] = (uid, summary, res)
+    drawn = []
+    try:
+        if chosen:
+            names = [c for c in ("car", "pedestrian", "bike") if c in chosen]
+            plot_stamp_comparison({c: chosen[c][2] for c in names}, fig_dir / "fig5_table1.png")
+            drawn.append(("Fig. 5 / Table 1: aligned segments and stamp levels", "fig5_table1.png"))
+            L += ["Table 1 (ours): per-level stamp features of the longest "
+                  + " and ".join(names) + " tracks among the kept examples:", "",
+                  "| track | level | " + " | ".join(LEVEL_FEATURE_NAMES) + " |", "|---|---|" + "---|" * 4]
+            for c in names:
+                for lvl, row in enumerate(level_feature_table(chosen[c][2].stamp)):
+                    L.append(f"| {c} | {lvl + 1} | " + " | ".join(f"{v:.2f}" for v in row) + " |")
+            L.append("")
+        for c, (uid, _summary, res) in chosen.items():
+            p = fig_dir / f"fig3_4_{c}.png"
             plot_track_stamp(res, stamp_features(res.stamp), p)
-            L += [f"![stamp of track {summary.track_id}](figures/{p.name})", ""]
-            drawn += 1
-        except Exception as e:  # noqa: BLE001 - a picture must never sink the report
-            log.warning("stamp picture %d skipped: %s", i, e)
-    if not drawn:
-        old = sorted(fig_dir.glob("stamp_*.png"))
-        L += [f"![stamp](figures/{p.name})" for p in old] + [""]
+            drawn.append((f"Fig. 3-4: {c} track {uid}: raw and aligned segments, stamp levels", p.name))
+    except Exception as e:  # noqa: BLE001 - a picture must never sink the report
+        log.warning("stamp pictures skipped: %s", e)
+    if not drawn and not examples:  # dataset from cache: the pictures of the first run
+        drawn = [(p.stem, p.name) for p in sorted(fig_dir.glob("fig*_*.png")) if not p.name.startswith(("fig6", "fig8"))]
+    for title, name in drawn:
+        L += [f"![{title}](figures/{name})", ""]
     return L
 
 

@@ -45,8 +45,9 @@ class IcpResult:
     not converged). ``rmse_m`` is the root-mean-square distance of the inlier pairs at that
     estimate (inf when there are none); ``n_inliers`` counts source points with a target point
     within ``max_correspondence_m``; ``inlier_fraction = n_inliers / n_source``.
-    ``converged`` is True only when the increment (each translation component in m and
-    sin of the rotation) fell below ``tolerance`` within
+    ``converged`` is True only when the increment (each translation component in m and the
+    rotation in rad) fell below ``tolerance``, or the correspondences repeated exactly (the
+    next increment would be zero), within
     ``max_iterations`` with at least ``min_inliers`` inliers; otherwise ``reason`` says why
     (it is ``""`` when converged).
     """
@@ -206,10 +207,18 @@ def icp_2d(
     src_h = np.empty((n_src, 3))
     src_h[:, :2] = src
     src_h[:, 2] = 1.0
+    prev_pairs = None
     for n_it in range(1, int(max_iterations) + 1):
         moved = src_h @ _affine_t(yaw, tx, ty)
         dist, idx = nearest(moved)
         inl = dist < np.inf
+        pairs = np.where(inl, idx, -1)
+        if prev_pairs is not None and np.array_equal(pairs, prev_pairs):
+            # the same pairs as the last step, whose exact solution is the current estimate:
+            # the next increment would be zero
+            converged = True
+            break
+        prev_pairs = pairs
         n_in = int(np.count_nonzero(inl))
         if n_in == n_src:
             p, q = moved, tgt[idx]
@@ -232,8 +241,8 @@ def icp_2d(
     if not converged:
         dist, _ = nearest(src_h @ _affine_t(yaw, tx, ty))
         inl = dist < np.inf
-    # when converged the last increment is below tolerance, so the last pairs' distances are
-    # those at the final estimate to within it: no extra query
+    # when converged, the last pairs' distances are those at the final estimate (to within the
+    # tolerance, or exactly when the pairs repeated): no extra query
     n_in = int(np.count_nonzero(inl))
     rmse = float(np.sqrt(np.mean(dist[inl] ** 2))) if n_in else float("inf")
     if not converged:

@@ -103,7 +103,7 @@ def fusion_weights(streams, config: TrackstampConfig) -> dict[str, float]:
     Xl_a, y_a, g_a, roi_a = np.concatenate(Xl), np.concatenate(y), np.concatenate(groups), np.concatenate(has_roi)
     if len(np.unique(y_a)) < 2 or roi_a.sum() < 10:
         return {"laser": 1.0, "vision": 0.0} if roi_a.sum() < 10 else {"laser": 0.5, "vision": 0.5}
-    vf = VisionFeatures(roi_size_px=config.samples.roi_size_px, random_state=config.classifier.random_state)
+    vf = VisionFeatures.from_config(config.samples, random_state=config.classifier.random_state)
     Xv_roi = vf.fit(rois).transform(rois)
     Xv_a = np.full((len(y_a), Xv_roi.shape[1]), np.nan)
     Xv_a[roi_a] = Xv_roi
@@ -117,12 +117,12 @@ def fusion_weights(streams, config: TrackstampConfig) -> dict[str, float]:
         tr, te = fold != k, fold == k
         if len(np.unique(y_a[tr])) < 2 or not te.any():
             continue
-        p_laser[te] = expand_proba(classifier_from_config("svm", config.classifier).fit(Xl_a[tr], y_a[tr]),
-                                   Xl_a[te])
+        laser = classifier_from_config(config.classifier.laser_model, config.classifier)
+        p_laser[te] = expand_proba(laser.fit(Xl_a[tr], y_a[tr]), Xl_a[te])
         trv, tev = tr & roi_a, te & roi_a
         if len(np.unique(y_a[trv])) >= 2 and tev.any():
-            est = classifier_from_config("logitboost", config.classifier).fit(Xv_a[trv], y_a[trv])
+            est = classifier_from_config(config.classifier.vision_model, config.classifier).fit(Xv_a[trv], y_a[trv])
             p_vision[tev] = expand_proba(est, Xv_a[tev])
     have = ~np.isnan(p_laser).any(axis=1)
-    w = learn_model_weights([p_laser[have], p_vision[have]], y_a[have])
+    w = learn_model_weights([p_laser[have], p_vision[have]], y_a[have], method=config.classifier.fusion_weights)
     return {"laser": float(w[0]), "vision": float(w[1])}

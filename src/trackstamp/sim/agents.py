@@ -30,9 +30,9 @@ CRANK_DEV_M = 4.5  # distance ridden per crank turn
 class Population:
     """Target numbers of agents of each class inside the spawn ring, and behaviour knobs."""
 
-    n_cars: int = 14
-    n_bikes: int = 3
-    n_peds: int = 30
+    n_cars: int = 18
+    n_bikes: int = 4
+    n_peds: int = 26
     p_group: float = 0.25
     p_ignore_light_ped: float = 0.15
     ped_pause_rate_hz: float = 1.0 / 80.0
@@ -493,10 +493,11 @@ class Traffic:
         n_bike = int(np.sum(near & (kind == BIKE)))
         n_ped = int(np.sum(near & (kind == PED)))
         r_min = 0.55 * self.spawn_r
-        if self.k % 3 == 0:
+        every = max(1, int(round(0.3 / self.dt)))  # a spawn attempt about every 0.3 s
+        if self.k % every == 0:
             if n_car < self.pop.n_cars:
                 self._spawn_vehicle(CAR, r_min)
-            if n_bike < self.pop.n_bikes and self.rng.random() < 0.3:
+            if n_bike < self.pop.n_bikes and self.rng.random() < 0.3 * every * self.dt / 0.3:
                 self._spawn_vehicle(BIKE, r_min)
             if n_ped < self.pop.n_peds:
                 self._spawn_pedestrians(r_min)

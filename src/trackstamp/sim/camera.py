@@ -114,6 +114,12 @@ class Renderer:
         self.f_windows = windows
         self.f_style = np.array(styles)
         self.f_centre = self.f_quads.mean(axis=1)
+        counts = np.array([len(w) for w in windows], dtype=np.int64)
+        self.w_quads = np.concatenate([w for w in windows if len(w)]) if counts.sum() else np.zeros((0, 4, 3))
+        self.w_owner = np.repeat(np.arange(len(windows)), counts)
+        glass = np.where((self.f_style[self.w_owner] == 1)[:, None], np.array([70.0, 95, 120]),
+                         np.array([60.0, 75, 95]))
+        self.w_rgb = glass * (0.8 + 0.2 * (self.w_owner % 3))[:, None]
         # ground polygons grouped by kind
         self.ground = {}
         for kind in ("lawn", "sidewalk", "road", "zebra", "mark"):
@@ -166,6 +172,7 @@ class Renderer:
         ctx.add_buildings()
         ctx.add_static_objects()
         ctx.add_agents(snap, attrs)
+        ctx.draw_car_queue()
         ctx.flush()
         img = ctx.img
         if self._maps is not None:
@@ -269,6 +276,7 @@ class _Ctx:
         self.W, self.H = r.W, r.H
         self.img = np.empty((r.H, r.W, 3), dtype=np.uint8)
         self.items: list[tuple] = []
+        self.car_queue: list[tuple] = []
         self.seq = 0
         self.light = r.level * (1.0 + 0.06 * np.sin(2 * np.pi * t_s / 75.0 + r.light_phase))
 
@@ -510,17 +518,13 @@ class _Ctx:
                      0, 1)
         dmin = np.linalg.norm(a + tt[:, None] * e - self.cam_w[:2], axis=1)
         self.polys(dmin + 0.5, q, self.shade(r.f_rgb[sel], r.f_normal[sel]))
-        near = np.flatnonzero(dmin < 90)
-        wins = [r.f_windows[sel[k]] for k in near]
-        counts = np.array([len(w) for w in wins], dtype=np.int64)
-        if counts.sum() == 0:
-            return
-        allw = np.concatenate([w for w in wins if len(w)])
-        owner = np.repeat(near, counts)
-        style = r.f_style[sel[owner]]
-        glass = np.where((style == 1)[:, None], np.array([70, 95, 120]), np.array([60, 75, 95]))
-        glass = glass * (0.8 + 0.2 * (sel[owner] % 3))[:, None] * self.light
-        self.polys(dmin[owner] + 0.49, allw, glass)
+        # windows of the faces drawn within 90 m, from one flat array of all windows
+        depth_of_face = np.full(len(r.f_quads), np.inf)
+        depth_of_face[sel] = dmin
+        w_depth = depth_of_face[r.w_owner]
+        wsel = np.flatnonzero(w_depth < 90)
+        if len(wsel):
+            self.polys(w_depth[wsel] + 0.49, r.w_quads[wsel], r.w_rgb[wsel] * self.light)
 
     def add_static_objects(self) -> None:
         sc = self.r.scene
@@ -541,8 +545,8 @@ class _Ctx:
                 dd = np.linalg.norm((w[:, :2] + w[:, 2:4]) / 2 - self.cam_w[:2], axis=1)
                 self.polys(dd, q, self.shade(base, nrm))
         if len(sc.trees):
-            t = sc.trees[self._near(sc.trees[:, :2], 90)]
-            rgbs = sc.tree_rgb[self._near(sc.trees[:, :2], 90)]
+            tn = self._near(sc.trees[:, :2], 90)
+            t, rgbs = sc.trees[tn], sc.tree_rgb[tn]
             if len(t):
                 n = len(t)
                 d = np.hypot(t[:, 0] - self.cam_w[0], t[:, 1] - self.cam_w[1])
@@ -575,8 +579,15 @@ class _Ctx:
             pk = sc.parked
             near = self._near(pk[:, :2], 90)
             if len(near):
-                self._cars(pk[near, 0], pk[near, 1], pk[near, 2], pk[near, 3], pk[near, 4], pk[near, 5],
-                           sc.parked_rgb[near], np.zeros(len(near), dtype=np.int64))
+                self.car_queue.append((pk[near, 0], pk[near, 1], pk[near, 2], pk[near, 3], pk[near, 4], pk[near, 5],
+                                       sc.parked_rgb[near], np.zeros(len(near), dtype=np.int64)))
+
+    def draw_car_queue(self) -> None:
+        """Parked and moving cars in one vectorised call (the per-call overhead dominates)."""
+        if self.car_queue:
+            parts = list(zip(*self.car_queue, strict=True))
+            self._cars(*(np.concatenate(p) for p in parts))
+            self.car_queue = []
 
     def _near(self, xy: np.ndarray, radius: float) -> np.ndarray:
         d = xy - self.cam_w[:2]
@@ -668,7 +679,8 @@ class _Ctx:
         c = kind == CAR
         if c.any():
             i = rows[c]
-            self._cars(x[c], y[c], h[c], f["length"][i], f["width"][i], f["height"][i], rgb[i, 0], f["sub"][i])
+            self.car_queue.append((x[c], y[c], h[c], f["length"][i], f["width"][i], f["height"][i], rgb[i, 0],
+                                   f["sub"][i]))
         p = kind == PED
         if p.any():
             self._pedestrians(rows[p], x[p], y[p], h[p], v[p], s[p], f, rgb)

@@ -75,7 +75,7 @@ def write_preview(path: Path, world, snap, base, scans, k_scan: int, rows: dict,
         ax2.set_ylim(img.shape[0], 0)
         ax2.set_title("camera with projected scan (colour = range) and GT centres (+)", fontsize=9)
         ax2.axis("off")
-    fig.tight_layout()
+    fig.tight_layout(pad=1.5)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, metadata={"Software": None})

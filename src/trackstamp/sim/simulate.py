@@ -11,6 +11,7 @@ import logging
 import multiprocessing
 import os
 import shutil
+import sys
 import tempfile
 from collections import deque
 from collections.abc import Callable
@@ -47,7 +48,7 @@ T0_NS = 1_700_000_000 * 1_000_000_000
 """Stamp of the log start (a fixed date, never the wall clock: output must be reproducible)."""
 STATIC_ID0 = 1_000_000
 """Ids of static primitives in hit arrays start here; agents have ids below."""
-SIM_DT_S = 0.1
+SIM_DT_S = 0.2
 REAR_AXLE_TO_CENTRE_M = 1.4
 
 
@@ -61,9 +62,10 @@ class Scenario:
 
 
 SCENARIOS: dict[str, Scenario] = {
-    "campus": Scenario(Population(n_cars=14, n_bikes=3, n_peds=30), 0),
-    "crowded": Scenario(Population(n_cars=10, n_bikes=9, n_peds=75, p_group=0.35), 2_000_000),
-    "design": Scenario(Population(n_cars=14, n_bikes=3, n_peds=30), 1_000_000),
+    # target numbers inside the spawn ring; campus gives ~6-10 % bike samples (the paper: 6 %)
+    "campus": Scenario(Population(n_cars=18, n_bikes=4, n_peds=26), 0),
+    "crowded": Scenario(Population(n_cars=10, n_bikes=12, n_peds=75, p_group=0.35), 2_000_000),
+    "design": Scenario(Population(n_cars=18, n_bikes=4, n_peds=26), 1_000_000),
 }
 
 
@@ -222,8 +224,11 @@ def simulate_log(out: Path, *, scenario: str = "campus", duration_s: float = 600
                  config: SimConfig | None = None, camera: bool = True, preview: Path | None = None,
                  progress: Callable[[float], None] | None = None) -> SimSummary:
     """Simulate ``duration_s`` seconds of ``scenario`` and write a ROS 2 bag (MCAP) at ``out``
-    with ``groundtruth.parquet`` inside. Deterministic in its arguments. Refuses an existing,
-    non-empty ``out``; writes to a temporary sibling and renames at the end."""
+    with ``groundtruth.parquet`` inside. Deterministic in its arguments (byte-identical files).
+    Refuses an existing, non-empty ``out``; writes to a temporary sibling and renames at the
+    end. The arguments win over ``config.scenario/duration_s/seed``; the camera is on when
+    ``camera`` and ``config.camera`` both are. ``preview`` gets a PNG of the middle of the log;
+    ``progress(fraction)`` is called about every 1 %."""
     cfg = config or SimConfig()
     out = Path(out)
     if scenario not in SCENARIOS:
@@ -261,7 +266,7 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
     b_T_l = ego_mod.base_T_laser(cfg.laser_height_m)
     b_T_c = ego_mod.base_T_camera()
     renderer = None
-    if camera:
+    if camera and cfg.camera:
         from trackstamp.sim.camera import Renderer, agent_looks
 
         renderer = Renderer(world.scene, traffic, cfg, b_T_c, rngs[5])
@@ -280,7 +285,7 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
     state = {"last_base": None, "last_t": 0.0, "next_progress": 0.0, "preview_done": preview is None}
     pool = _render_pool(renderer, cfg.render_workers)
     pending: deque = deque()
-    window_steps = 5
+    window_steps = max(1, int(round(0.6 / SIM_DT_S)))
 
     def write_window(bag: BagWriter, batch, scans, jobs) -> None:
         k_scan = 0
@@ -377,19 +382,26 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
 _WORKER_RENDERER = None
 
 
+def _init_render_worker(renderer) -> None:
+    global _WORKER_RENDERER
+    _WORKER_RENDERER = renderer
+
+
 def _render_job(snap: Snapshot, base: Pose2D, t_s: float, looks: dict) -> bytes:
     return _WORKER_RENDERER.render_jpeg(snap, base, t_s, looks)
 
 
 def _render_pool(renderer, n_workers: int):
-    """Worker processes (forked, so they share the scene and renderer built here) rendering
-    camera frames while this process casts the laser. Each frame's randomness depends only
-    on its stamp, so the output does not depend on the number of workers."""
-    global _WORKER_RENDERER
-    if renderer is None or n_workers <= 0 or "fork" not in multiprocessing.get_all_start_methods():
+    """Worker processes rendering camera frames while this process casts the laser. Each
+    frame's randomness depends only on its stamp, so the output does not depend on the number
+    of workers. Forked where that is safe (Python < 3.12 warns about forking threaded
+    processes), else spawned with the renderer pickled once per worker."""
+    if renderer is None or n_workers <= 0:
         return None
-    _WORKER_RENDERER = renderer
-    return ProcessPoolExecutor(max_workers=n_workers, mp_context=multiprocessing.get_context("fork"))
+    methods = multiprocessing.get_all_start_methods()
+    method = "fork" if ("fork" in methods and sys.version_info < (3, 12)) else "spawn"
+    return ProcessPoolExecutor(max_workers=n_workers, mp_context=multiprocessing.get_context(method),
+                               initializer=_init_render_worker, initargs=(renderer,))
 
 
 def _groundtruth_frame(parts: list[dict[str, np.ndarray]], ts: list[np.ndarray]) -> pd.DataFrame:

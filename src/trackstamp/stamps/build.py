@@ -5,8 +5,8 @@
    order, is aligned by ICP onto the accumulated reference (all returns aligned so far, thinned
    to one point per ``res0_m / 3`` cell so the KD-tree stays small). ICP starts from a
    constant-velocity motion prior: a fixed point of the object (the reference segment's
-   centroid) moves at a velocity and the object turns at a rate that start from a quadratic fit
-   of the segment centroids and then follow the ICP estimates (exponential average). Why not
+   centroid) moves at a velocity that starts from a quadratic fit of the segment centroids and
+   then follows the ICP estimates (exponential average); rotation is predicted unchanged. Why not
    the raw centroid motion: when one face of the object is visible, translation along it is
    unobservable for ICP, so ICP keeps the start there, and raw centroids jump along exactly
    that face when another face comes into or out of view (on synthetic car passes, aligning
@@ -36,7 +36,6 @@ log = logging.getLogger(__name__)
 
 #: Weight of each new ICP-measured velocity in the motion prior's exponential average.
 VELOCITY_GAIN = 0.3
-YAW_PRIOR = "none"
 
 
 @dataclass(frozen=True)
@@ -206,11 +205,13 @@ def build_stamp(
     skipped[ref_idx] = ""
     ref_pts = add_to_reference(segs[ref_idx])
     # motion prior: the reference segment's centroid c_ref (a fixed point of the object) moves
-    # at velocity v_mps and the object turns at w_radps; both start from the smoothed centroid
-    # track and follow the ICP estimates through an exponential average (VELOCITY_GAIN)
+    # at velocity v_mps, which starts from the smoothed centroid track and follows the ICP
+    # estimates through an exponential average (VELOCITY_GAIN). The rotation prior is "no
+    # turn since the last scan": ICP corrects rotation every scan, whereas feeding ICP's
+    # rotation back as a turn rate ran away (a spiral) on far, small segments whose rotation
+    # is barely observable.
     c_ref = segs[ref_idx].mean(axis=0)
     v_mps = _centroid_velocity(segs, times, min_points, ref_idx)
-    w_radps = 0.0
     p_prev, yaw_prev, t_prev = c_ref.copy(), 0.0, times[ref_idx]
     for k in range(ref_idx + 1, k_seg):
         s = segs[k]
@@ -219,11 +220,10 @@ def build_stamp(
             continue
         dt = times[k] - t_prev
         p_pred = p_prev + v_mps * dt
-        yaw_pred = yaw_prev + w_radps * dt
-        # odom_T_ref maps c_ref onto p_pred with rotation yaw_pred; init is its inverse
-        cy, sy = np.cos(yaw_pred), np.sin(yaw_pred)
+        # odom_T_ref maps c_ref onto p_pred with rotation yaw_prev; init is its inverse
+        cy, sy = np.cos(yaw_prev), np.sin(yaw_prev)
         t_pred = p_pred - np.array([cy * c_ref[0] - sy * c_ref[1], sy * c_ref[0] + cy * c_ref[1]])
-        init = Pose2D(float(t_pred[0]), float(t_pred[1]), float(yaw_pred)).inverse()
+        init = Pose2D(float(t_pred[0]), float(t_pred[1]), float(yaw_prev)).inverse()
         res = icp_2d(s, ref_pts, init, max_iterations=icp_max_iterations,
                      max_correspondence_m=icp_max_correspondence_m, tolerance=icp_tolerance,
                      min_inliers=min_points)
@@ -242,18 +242,10 @@ def build_stamp(
             ref_pts = np.vstack([ref_pts, fresh])
         odom_T_ref = pose.inverse()
         p_meas = odom_T_ref.apply(c_ref[None, :])[0]
-        yaw_meas = yaw_prev + float(wrap_angle(odom_T_ref.yaw_rad - yaw_prev))
-        v_old = v_mps
         if dt > 0:
             v_mps = v_mps + VELOCITY_GAIN * ((p_meas - p_prev) / dt - v_mps)
-            if YAW_PRIOR == "ema":
-                w_radps = w_radps + VELOCITY_GAIN * ((yaw_meas - yaw_prev) / dt - w_radps)
-            elif YAW_PRIOR == "heading":
-                sp_old, sp_new = float(np.hypot(*v_old)), float(np.hypot(*v_mps))
-                if min(sp_old, sp_new) > 1.0:
-                    dh = float(wrap_angle(np.arctan2(v_mps[1], v_mps[0]) - np.arctan2(v_old[1], v_old[0])))
-                    w_radps = w_radps + VELOCITY_GAIN * (dh / dt - w_radps)
-        p_prev, yaw_prev, t_prev = p_meas, yaw_meas, times[k]
+        p_prev, t_prev = p_meas, times[k]
+        yaw_prev = yaw_prev + float(wrap_angle(odom_T_ref.yaw_rad - yaw_prev))
 
     all_pts = np.vstack([aligned[k] for k in range(k_seg) if used[k]])
     stamp_T_ref, axis, centroid = _principal_frame(all_pts)

@@ -42,8 +42,6 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 logger = logging.getLogger(__name__)
 
@@ -69,13 +67,28 @@ def particle_likelihoods(particles_xy_m: np.ndarray, centroids_m: np.ndarray, tr
 
 
 def gate_clusters(gated: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
-    """Connected components of the bipartite gate graph: (n, track_label (T,), seg_label (M,)).
-    Segments gated by no track get their own singleton labels."""
+    """Connected components of the bipartite gate graph: (n, track_label (T,), seg_label (M,)),
+    labels 0..n-1. Segments gated by no track get their own singleton labels.
+
+    Two tracks are neighbours when they share a gated segment; components of that small (T, T)
+    graph come from min-label propagation (a few vectorised passes, as many as the widest
+    cluster's diameter), cheaper here than building a scipy sparse graph every scan.
+    """
     t, m = gated.shape
-    ti, sj = np.nonzero(gated)
-    graph = coo_matrix((np.ones(ti.size), (ti, t + sj)), shape=(t + m, t + m))
-    n, labels = connected_components(graph, directed=False)
-    return int(n), labels[:t], labels[t:]
+    g = gated.astype(np.float64)
+    shared = (g @ g.T) > 0
+    np.fill_diagonal(shared, True)
+    label = np.arange(t)
+    while True:
+        new = np.where(shared, label[None, :], t).min(axis=1)
+        if np.array_equal(new, label):
+            break
+        label = new
+    has = gated.any(axis=0)
+    first = np.argmax(gated, axis=0)
+    raw_seg = np.where(has, label[first] if t else 0, t + np.arange(m))
+    _, inv = np.unique(np.concatenate([label, raw_seg]), return_inverse=True)
+    return int(inv.max() + 1) if inv.size else 0, inv[:t], inv[t:]
 
 
 def _enumerate_cluster(g: np.ndarray, b: float, max_events: int) -> tuple[np.ndarray, np.ndarray] | None:

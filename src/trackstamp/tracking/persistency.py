@@ -23,14 +23,16 @@ import numpy as np
 
 PERSISTENT, UNPERSISTENT = 0, 1
 
-DEFAULT_TRANSITION_MATRIX: np.ndarray = np.array([[0.995, 0.005], [0.005, 0.995]])
-"""Placeholder ``A`` (rows: from state, columns: to state; Persistent first).
+DEFAULT_TRANSITION_MATRIX: np.ndarray = np.array([[0.9926, 0.0074], [0.0026, 0.9974]])
+"""Default ``A`` (rows: from state, columns: to state; Persistent first).
 
-PLACEHOLDER pending the design profile: the shipped value must be learned with
-:func:`learn_transition_matrix` from the annotated tracks of the simulator's ``design``
-scenario (issue 5, item 6, builds the profile). The placeholder reflects what counting gives
-on tracks scanned at 37.5 Hz: a track's truth changes state (an object stops or starts) a few
-times per thousand scans, so A is close to the identity.
+PLACEHOLDER pending the design profile (issue 5, item 6, builds it and chooses the design
+seed): the value here was learned with :func:`truth_sequences` + :func:`learn_transition_matrix`
+on the front end's tracks (MotionDetector, segment_scan, Tracker defaults) over 120 s of the
+simulator's ``design`` scenario, seed 0 (1064 tracks; transition counts
+[[8978, 66], [44, 16975]]). A is close to the identity because a track's truth changes state
+(an object stops or starts, a track slides off its object) a few times per thousand scans at
+37.5 Hz. The profile's learned matrix should be passed to ``Tracker.from_config``.
 """
 
 

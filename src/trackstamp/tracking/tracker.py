@@ -178,19 +178,25 @@ class PersistencyDeleter:
     ``p_delete`` (a false detection of a static thing: it keeps being seen, never redetected as
     dynamic); or (c) it was persistent once (established) and P(Persistent) has stayed below
     ``p_delete`` for more than ``max_unpersistent_s`` (a moving object that became static: a
-    short stop, e.g. a pedestrian waiting, keeps its track); or (d) it duplicates an older
+    short stop, e.g. a pedestrian waiting, keeps its track) -- with ``static_speed_mps > 0``
+    this applies to tracks estimated slower than that, and a faster one (a car driving along its
+    own length, whose returns the motion detector does not flag) gets
+    ``max_unpersistent_moving_s``; or (d) it duplicates an older
     track (:meth:`duplicates`).
     """
 
     def __init__(self, max_missed_s: float = 1.0, p_delete: float = 0.05, min_steps: int = 10,
                  max_unpersistent_s: float = 1.0, duplicate_m: float = 0.5,
-                 duplicate_speed_mps: float = 1.0) -> None:
+                 duplicate_speed_mps: float = 1.0, static_speed_mps: float = 0.0,
+                 max_unpersistent_moving_s: float = 5.0) -> None:
         self.max_missed_s = max_missed_s
         self.p_delete = p_delete
         self.min_steps = min_steps
         self.max_unpersistent_s = max_unpersistent_s
         self.duplicate_m = duplicate_m
         self.duplicate_speed_mps = duplicate_speed_mps
+        self.static_speed_mps = static_speed_mps
+        self.max_unpersistent_moving_s = max_unpersistent_moving_s
 
     def duplicates(self, pos_m: np.ndarray, vel_mps: np.ndarray, t_start_s: np.ndarray,
                    extent_m: np.ndarray | None = None) -> np.ndarray:
@@ -216,13 +222,19 @@ class PersistencyDeleter:
         return (stamp_s - t_last_update_s) > self.max_missed_s
 
     def unpersistent(self, stamp_s: float, n_steps: np.ndarray, p_persistent: np.ndarray,
-                     ever_persistent: np.ndarray, low_since_s: np.ndarray) -> np.ndarray:
+                     ever_persistent: np.ndarray, low_since_s: np.ndarray,
+                     speed_mps: np.ndarray | None = None) -> np.ndarray:
         """(T,) bool: rules (b) and (c). ``low_since_s`` = stamp since which P has been below
-        ``p_delete`` (NaN when it is not)."""
+        ``p_delete`` (NaN when it is not); ``speed_mps`` (T,) the tracks' estimated speeds."""
         low = p_persistent < self.p_delete
         never = low & ~ever_persistent & (n_steps >= self.min_steps)
         with np.errstate(invalid="ignore"):
-            stale = low & ever_persistent & ((stamp_s - low_since_s) > self.max_unpersistent_s)
+            low_for = stamp_s - low_since_s
+            stale = low & ever_persistent & (low_for > self.max_unpersistent_s)
+            if speed_mps is not None and self.static_speed_mps > 0:
+                # a track still moving keeps going (longer) on static-looking segments
+                moving = np.asarray(speed_mps) >= self.static_speed_mps
+                stale &= ~moving | (low_for > self.max_unpersistent_moving_s)
         return never | stale
 
 
@@ -265,6 +277,7 @@ class Tracker:
         self._extent = np.zeros(0)
         self._finished: list[TrackSummary] = []
         self._n_popped = 0
+        self._n_popped = 0
 
     @classmethod
     def from_config(cls, cfg, persistency_cfg, transition_matrix: np.ndarray | None = None) -> Tracker:
@@ -280,7 +293,8 @@ class Tracker:
                                        cfg.init_speed_max_mps)
         deleter = PersistencyDeleter(cfg.max_missed_s, cfg.delete_p_persistent,
                                      persistency_cfg.min_scans, cfg.max_unpersistent_s,
-                                     cfg.duplicate_m, cfg.duplicate_speed_mps)
+                                     cfg.duplicate_m, cfg.duplicate_speed_mps,
+                                     cfg.static_speed_mps, cfg.max_unpersistent_moving_s)
         hmm = HMMPersistency.from_config(persistency_cfg, transition_matrix)
         return cls(motion, assoc, init, deleter, hmm, cfg.assoc_min_beta, cfg.redetect_p_dynamic,
                    cfg.group_m, cfg.random_state)
@@ -314,6 +328,13 @@ class Tracker:
         """Summaries of the ended tracks (and of the live ones with ``include_live``), by id."""
         out = list(self._finished) + (self.tracks if include_live else [])
         return sorted(out, key=lambda s: s.track_id)
+
+    def pop_finished(self) -> list[TrackSummary]:
+        """The tracks that ended since the last call, in the order they ended (a streaming
+        consumer's view; ``finished_tracks`` still lists every ended track)."""
+        out = self._finished[self._n_popped:]
+        self._n_popped = len(self._finished)
+        return out
 
     def finish(self) -> list[TrackSummary]:
         """End every live track (end of log); returns all summaries by id."""
@@ -427,7 +448,8 @@ class Tracker:
                     redetected=bool(redetected[i]), persistency=float(self._p[i])))
             # 6. delete
             gone = self.deleter.unpersistent(stamp_s, self._n_steps, self._p,
-                                             self._p_max >= self.persistency.threshold, self._low_since)
+                                             self._p_max >= self.persistency.threshold, self._low_since,
+                                             speed)
             gone |= self.deleter.duplicates(pos, vel, self._t_start, np.minimum(self._extent, 3.0))
             if gone.any():
                 self._remove(gone)
