@@ -164,9 +164,10 @@ def test_class_mix_of_default_scenario():
     tr = world.traffic
     counts = {CAR: 0, BIKE: 0, PED: 0}
     moving_ids = set()
-    for k in range(2400):
+    per_s = int(round(1.0 / tr.dt))
+    for k in range(240 * per_s):
         tr.step()
-        if k % 10 == 0:
+        if k % per_s == 0:
             snap = tr.snapshot()
             base = ego_base_pose(snap, tr)
             rows = groundtruth_rows(world, snap, base)
