@@ -123,6 +123,7 @@ class EgomotionConfig(_Section):
     max_rmse_m: float = Field(0.15, gt=0)
     voxel_m: float = Field(0.05, ge=0)
     max_prediction_s: float = Field(1.0, gt=0)
+    gap_s: float = Field(0.25, gt=0, description="after a longer gap also try 'no motion' as the initial guess")
 
 
 class TrackerConfig(_Section):

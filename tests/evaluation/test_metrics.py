@@ -152,3 +152,20 @@ def test_per_class_false_positives_follow_hypothesis_labels():
     m = evaluate_tracking(wrong, gt)
     assert m["per_class"]["car"]["num_misses"] == 20
     assert m["per_class"]["pedestrian"]["num_false_positives"] == 10
+
+
+def test_sensor_origin_and_occluded_objects_are_dont_care():
+    gt = _scene(n_scans=20)
+    obs = _near_side_observations(gt)
+    # a sensor 5 m ahead of base_link looking forward: the pedestrian at x=5, y<0 is beside it
+    from trackstamp.records import Pose2D
+
+    m = evaluate_tracking(obs, gt, fov_deg=60.0, base_T_sensor=Pose2D(5.0, 0.0, 0.0))
+    assert m["per_class"]["pedestrian"] is None or m["per_class"]["pedestrian"]["num_objects"] == 0
+    assert m["all"]["mota"] == pytest.approx(1.0)
+    # occluded: no returns on object 2; without its track it is no miss when n_returns says so
+    gt2 = gt.assign(n_returns=np.where(gt.object_id == 2, 0, 10))
+    obs2 = obs[obs.track_id != 2]
+    assert evaluate_tracking(obs2, gt)["all"]["num_misses"] == 20
+    m2 = evaluate_tracking(obs2, gt2)
+    assert m2["all"]["num_misses"] == 0 and m2["all"]["mota"] == pytest.approx(1.0)

@@ -149,9 +149,9 @@ def test_datmo_against_motion_capture(shared_data, bag, max_end_frac, max_yaw_de
 
 @pytest.mark.slow
 def test_simulated_log_with_odom_withheld(tmp_path):
-    """Simulated campus drive, /odom not used. Truth: cars standing still in the ground truth
-    give the true ego motion between the first and last scan of their stop (their box in
-    base_link at both times). The simulator's /odom is scored the same way, for reference."""
+    """Simulated campus drive, /odom not used. Truth: objects standing still in the ground
+    truth (speed 0) give the true ego motion between the first and last scan of their stop
+    (their box pose in base_link at both times)."""
     sim = pytest.importorskip("trackstamp.sim", reason="simulator not available")
     import pandas as pd
 
@@ -162,7 +162,7 @@ def test_simulated_log_with_odom_withheld(tmp_path):
     quiet = SimConfig(odom_scale_sigma=0.0, odom_yaw_bias_sigma_radps=0.0, odom_speed_noise_mps=0.0,
                       odom_yaw_rate_noise_radps=0.0)
     out = tmp_path / "log"
-    sim.simulate_log(out, scenario="campus", duration_s=20.0, seed=seed, camera=False, config=quiet)
+    sim.simulate_log(out, scenario="campus", duration_s=30.0, seed=seed, camera=False, config=quiet)
     with open_log(out) as log:
         b_T_l = log.calibration.base_T_laser.to_pose2d()
         frames = list(log.frames())
@@ -170,7 +170,7 @@ def test_simulated_log_with_odom_withheld(tmp_path):
     gt = pd.read_parquet(out / "groundtruth.parquet")
     index = {int(round(f.stamp_s * 1e6)): i for i, f in enumerate(frames)}
     checks = []
-    for _, g in gt[gt.label == "car"].sort_values("t_s").groupby("object_id"):
+    for _, g in gt.sort_values("t_s").groupby("object_id"):
         still = np.flatnonzero(g.speed_mps.to_numpy() == 0.0)
         for run in np.split(still, np.flatnonzero(np.diff(still) != 1) + 1):
             if run.size < 20:
@@ -187,8 +187,29 @@ def test_simulated_log_with_odom_withheld(tmp_path):
                 checks.append((dist, np.hypot(ours.x_m - true.x_m, ours.y_m - true.y_m),
                                abs(float(wrap_angle(ours.yaw_rad - true.yaw_rad)))))
     if not checks:
-        pytest.skip(f"seed {seed}: no car stood still while the ego drove > 3 m")
+        pytest.skip(f"seed {seed}: no object stood still while the ego drove > 3 m")
     c = np.array(checks)
     assert odo.n_failures <= 0.02 * len(frames)
     assert np.all(c[:, 1] / c[:, 0] < 0.01)
     assert np.all(np.rad2deg(c[:, 2]) < 0.5)
+
+
+def test_bad_scans_repeated_stamps_and_gaps():
+    rng = np.random.default_rng(8)
+    walls, pillars = _world(rng)
+    odo = ScanOdometry()
+    poses = [Pose2D(-15.0 + 0.08 * k, -15.0, 0.0) for k in range(10)]
+    scans = [cast(p, walls, pillars, stamp_s=k / RATE_HZ) for k, p in enumerate(poses)]
+    for s in scans[:6]:
+        odo.update(s, None)
+    again = odo.update(scans[5], None)  # repeated stamp: same pose, velocity kept
+    assert odo.last_converged
+    assert again.x_m - poses[5].x_m + poses[0].x_m == pytest.approx(0.0, abs=0.02)
+    empty = LaserScan(scans[6].stamp_s, -1.0, 0.01, np.zeros(0))
+    odo.update(empty, None)
+    assert not odo.last_converged
+    # a 5 s gap: the prediction stops after max_prediction_s, registration still recovers
+    late = cast(poses[9], walls, pillars, stamp_s=5.0)
+    pose = odo.update(late, None)
+    assert odo.last_converged
+    assert pose.x_m == pytest.approx(poses[9].x_m - poses[0].x_m, abs=0.05)  # odom = first laser frame

@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 
 from trackstamp.geometry.boxes import distance_points_to_boxes
-from trackstamp.records import LABELS
+from trackstamp.records import LABELS, Pose2D
 
 __all__ = ["evaluate_tracking", "MOT_METRICS"]
 
@@ -55,7 +55,11 @@ def _time_keys(t_s: pd.Series) -> np.ndarray:
     return np.round(t_s.to_numpy(dtype=np.float64) * _TIME_KEY_SCALE).astype(np.int64)
 
 
-def _in_view(x: np.ndarray, y: np.ndarray, max_range_m: float | None, fov_deg: float | None) -> np.ndarray:
+def _in_view(x: np.ndarray, y: np.ndarray, max_range_m: float | None, fov_deg: float | None,
+             base_T_sensor: Pose2D | None = None) -> np.ndarray:
+    if base_T_sensor is not None and x.size:
+        local = base_T_sensor.inverse().apply(np.column_stack([x, y]))
+        x, y = local[:, 0], local[:, 1]
     ok = np.ones(x.shape, dtype=bool)
     if max_range_m is not None:
         ok &= np.hypot(x, y) <= max_range_m
@@ -119,18 +123,18 @@ def _summaries(subsets: list[_Subset]) -> dict[str, dict | None]:
         # motmetrics divides by zero counts on empty subsets (a class never seen): those
         # figures are reported as None below, the warnings carry no extra information.
         warnings.simplefilter("ignore", RuntimeWarning)
-        summary = mh.compute_many([s.acc for s in used], metrics=list(MOT_METRICS),
-                                  names=[s.name for s in used], generate_overall=False)
-    for s in used:
-        row = summary.loc[s.name]
-        out[s.name] = {m: _clean(row[m]) for m in MOT_METRICS}
+        # compute() per subset, not compute_many(): the latter logs timings on the root logger
+        for s in used:
+            row = mh.compute(s.acc, metrics=list(MOT_METRICS), name=s.name, return_dataframe=False)
+            out[s.name] = {m: _clean(row[m]) for m in MOT_METRICS}
     return out
 
 
 def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
                       match_threshold_m: float = 1.0, max_range_m: float | None = None,
                       fov_deg: float | None = None, moving_speed_mps: float = 0.3,
-                      tracks: pd.DataFrame | None = None) -> dict:
+                      tracks: pd.DataFrame | None = None, base_T_sensor: Pose2D | None = None,
+                      min_returns: int = 1) -> dict:
     """CLEAR MOT and persistency figures of a run against Contract 2 ground truth.
 
     ``observations``: one row per track and scan (``t_s, track_id, x_m, y_m`` in base_link,
@@ -139,6 +143,10 @@ def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
     ``persistent`` column for the persistency figures.
     Returns a plain dict: ``all``, ``moving``, ``per_class`` {label: ...}, ``moving_per_class``,
     ``persistency``, and the settings used. Each figure block holds ``MOT_METRICS``.
+    ``base_T_sensor``: measure the field of view and range from this sensor pose in base_link
+    (e.g. a laser on the front bumper) instead of base_link's origin. When the ground truth
+    has an ``n_returns`` column (laser returns in the object's grown box at that scan), objects
+    with fewer than ``min_returns`` are don't-care: fully occluded objects are not misses.
     """
     obs = observations
     gt = groundtruth
@@ -156,13 +164,15 @@ def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
 
     o_x, o_y = obs["x_m"].to_numpy(float), obs["y_m"].to_numpy(float)
     o_tid = obs["track_id"].to_numpy()
-    o_view = _in_view(o_x, o_y, max_range_m, fov_deg)
+    o_view = _in_view(o_x, o_y, max_range_m, fov_deg, base_T_sensor)
     g_xy = gt[["x_m", "y_m"]].to_numpy(float)
     g_yaw, g_len, g_wid = (gt[c].to_numpy(float) for c in ("yaw_rad", "length_m", "width_m"))
     g_label = gt["label"].astype(str).to_numpy()
     g_ids = gt["object_id"].tolist()
     g_known = np.isin(g_label, LABELS)
-    g_view = _in_view(g_xy[:, 0], g_xy[:, 1], max_range_m, fov_deg) & g_known
+    g_view = _in_view(g_xy[:, 0], g_xy[:, 1], max_range_m, fov_deg, base_T_sensor) & g_known
+    if "n_returns" in gt.columns:
+        g_view &= gt["n_returns"].to_numpy() >= min_returns
     g_moving = (gt["speed_mps"].to_numpy(float) > moving_speed_mps) if has_speed else np.zeros(len(gt), bool)
 
     # Subsets: name -> boolean mask over GT rows of the objects that count.
@@ -217,6 +227,8 @@ def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
         "max_range_m": None if max_range_m is None else float(max_range_m),
         "fov_deg": None if fov_deg is None else float(fov_deg),
         "moving_speed_mps": float(moving_speed_mps),
+        "base_T_sensor": None if base_T_sensor is None else [float(v) for v in base_T_sensor.as_array()],
+        "min_returns": int(min_returns) if "n_returns" in gt.columns else None,
         "n_scans": int(keys.size),
         "all": blocks["all"],
         "moving": blocks.get("moving"),

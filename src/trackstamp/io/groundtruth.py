@@ -14,6 +14,10 @@ from trackstamp.records import LABELS
 REQUIRED_FLOAT = ("t_s", "x_m", "y_m", "yaw_rad", "length_m", "width_m")
 OPTIONAL_FLOAT = ("speed_mps",)
 COLUMNS = ("t_s", "object_id", "label", "x_m", "y_m", "yaw_rad", "length_m", "width_m", "speed_mps")
+OPTIONAL_INT = ("n_returns",)
+"""``n_returns``: laser returns on the object in that scan (the simulator writes it); rows with
+0 are objects the laser could not see (occluded, behind it, out of range): evaluation can
+leave them out, as KITTI's don't-care regions."""
 
 
 def validate_groundtruth(df: pd.DataFrame, source: object = "<groundtruth>") -> pd.DataFrame:
@@ -59,7 +63,15 @@ def validate_groundtruth(df: pd.DataFrame, source: object = "<groundtruth>") -> 
     out = out[labels.isin(LABELS)]
     if "speed_mps" not in out.columns:
         out["speed_mps"] = np.nan
-    out = out[list(COLUMNS)].sort_values(["t_s", "object_id"], kind="stable").reset_index(drop=True)
+    extra = []
+    for col in OPTIONAL_INT:
+        if col in df.columns:
+            v = pd.to_numeric(df.loc[out.index, col], errors="coerce")
+            if v.isna().any() or (v < 0).any():
+                raise InputError(f"column {col}: must be non-negative integers", path=source)
+            out[col] = v.astype(np.int64)
+            extra.append(col)
+    out = out[[*COLUMNS, *extra]].sort_values(["t_s", "object_id"], kind="stable").reset_index(drop=True)
     return out
 
 

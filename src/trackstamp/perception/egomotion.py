@@ -188,7 +188,7 @@ class ScanOdometry:
                  tolerance: float = 1e-5, dynamic_threshold: float = 0.6,
                  keyframe_distance_m: float = 0.5, keyframe_angle_rad: float = 0.1,
                  min_inlier_fraction: float = 0.4, min_inliers: int = 20, max_rmse_m: float = 0.15,
-                 voxel_m: float = 0.05, max_prediction_s: float = 1.0,
+                 voxel_m: float = 0.05, max_prediction_s: float = 1.0, gap_s: float = 0.25,
                  initial_odom_T_laser: Pose2D | None = None) -> None:
         if n_reference_scans < 1:
             raise ValueError("n_reference_scans must be >= 1")
@@ -205,6 +205,7 @@ class ScanOdometry:
         self.max_rmse_m = max_rmse_m
         self.voxel_m = voxel_m
         self.max_prediction_s = max_prediction_s
+        self.gap_s = gap_s
         self.initial_odom_T_laser = initial_odom_T_laser or Pose2D.identity()
         self.reset()
 
@@ -264,6 +265,12 @@ class ScanOdometry:
             return self._finish(scan.stamp_s, est)
 
         est = self._register(scan.stamp_s, pts, predicted)
+        if self._last is not None and scan.stamp_s - self._last[0] > self.gap_s:
+            # after a gap constant velocity is a poor guess (the vehicle may have stopped):
+            # also try "no motion since the last scan" and keep the better fit
+            still = self._register(scan.stamp_s, pts, self._last[1])
+            if (still.converged, still.inlier_fraction, -still.rmse_m) > (est.converged, est.inlier_fraction, -est.rmse_m):
+                est = still
         if est.converged:
             kf_pose = self._keyframes[-1][0]
             rel = kf_pose.inverse().compose(est.odom_T_laser)

@@ -37,7 +37,9 @@ def _pair_distance(points: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarr
 
 def _cross_chain_edges_tree(p: np.ndarray, chain: np.ndarray, d: float) -> tuple[np.ndarray, np.ndarray]:
     """Chain pairs joined by some point pair within ``d``: all pairs from a KD-tree."""
-    pairs = cKDTree(p).query_pairs(d * (1.0 + _RADIUS_SLACK) + 1e-12, output_type="ndarray")
+    # an unbalanced, non-compact tree builds faster, and a scan has only a few hundred points
+    tree = cKDTree(p, leafsize=16, balanced_tree=False, compact_nodes=False)
+    pairs = tree.query_pairs(d * (1.0 + _RADIUS_SLACK) + 1e-12, output_type="ndarray")
     if pairs.size == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     ci, cj = chain[pairs[:, 0]], chain[pairs[:, 1]]

@@ -21,10 +21,12 @@ import numpy as np
 import pandas as pd
 
 from trackstamp.config import TrackstampConfig
+from trackstamp.errors import InputError
 from trackstamp.evaluation.truth import observation_truth, track_truth
 from trackstamp.io.groundtruth import read_groundtruth
 from trackstamp.learning.profile import DesignProfile, learn_profile
 from trackstamp.pipeline.run import StreamResult, sample_table, stream_log
+from trackstamp.records import LABELS
 from trackstamp.tracking.persistency import learn_transition_matrix
 
 log = logging.getLogger(__name__)
@@ -64,11 +66,11 @@ def design_profile(logs: Sequence[Path], groundtruths: Sequence[Path], config: T
         streams.append((stream, obs_truth, ttruth))
     features = pd.concat(feats) if feats else pd.DataFrame()
     y = np.concatenate(labels) if labels else np.zeros(0, dtype=object)
-    if len(features) < 6 or len(np.unique(y)) < 2:
-        from trackstamp.errors import InputError
-
-        raise InputError(f"design set too small: {len(features)} labelled persistent tracks with a stamp "
-                         f"({len(np.unique(y))} classes); give longer or more annotated logs")
+    missing = [c for c in LABELS if not np.any(y == c)]
+    if len(features) < 3 * len(LABELS) or missing:
+        raise InputError(f"design set too small: {len(features)} labelled moving persistent tracks with a stamp"
+                         f"{', none of class ' + ', '.join(missing) if missing else ''}; "
+                         "give longer or more annotated logs")
     A = learn_transition_matrix(seqs)
     log.info("design: %d labelled tracks, A = %s", len(features), np.round(A, 3).tolist())
     weights = fusion_weights(streams, config)

@@ -29,9 +29,11 @@ class TrackBuffer:
     track_id: int
     points_odom_m: list[np.ndarray] = field(default_factory=list)
     sensor_odom_m: list[np.ndarray] = field(default_factory=list)
+    stamps_s: list[float] = field(default_factory=list)
     max_speed_mps: float = 0.0
 
     def add(self, obs: TrackObservation, odom_T_laser: Pose2D) -> None:
+        self.stamps_s.append(float(obs.stamp_s))
         self.points_odom_m.append(obs.odom_T_base.apply(obs.segment.points_base_m))
         self.sensor_odom_m.append(np.array([odom_T_laser.x_m, odom_T_laser.y_m]))
         self.max_speed_mps = max(self.max_speed_mps, float(obs.speed_mps))

@@ -36,12 +36,8 @@ class StampCollector:
         self.summaries.append(summary)
         if not summary.persistent or buffer is None or not buffer.points_odom_m:
             return
-        c = self.cfg
         result = build_stamp(buffer.points_odom_m, np.asarray(buffer.sensor_odom_m), summary.max_speed_mps,
-                             summary.track_id, res0_m=c.res0_m, n_levels=c.n_levels, size_cells=c.size_cells,
-                             threshold=c.threshold, p_occupied=c.p_occupied, p_free=c.p_free,
-                             icp_max_iterations=c.icp_max_iterations,
-                             icp_max_correspondence_m=c.icp_max_correspondence_m)
+                             summary.track_id, stamps_s=np.asarray(buffer.stamps_s), **self.cfg.build_kwargs())
         if not result.ok:
             self.n_stamp_failures += 1
             log.debug("track %d: no stamp (%s)", summary.track_id, result.reason)

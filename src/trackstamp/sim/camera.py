@@ -279,6 +279,11 @@ class _Ctx:
         self.car_queue: list[tuple] = []
         self.seq = 0
         self.light = r.level * (1.0 + 0.06 * np.sin(2 * np.pi * t_s / 75.0 + r.light_phase))
+        kx = 8.0 * (r.W / 2) / r.K[0, 0]
+        ky = 8.0 * (r.H / 2) / r.K[1, 1]
+        # clip planes a x + b y + c z + d >= 0: near, right, left, bottom, top (8x the view)
+        self.planes = np.array([[0, 0, 1, -NEAR_M], [-1, 0, kx, 0], [1, 0, kx, 0], [0, -1, ky, 0], [0, 1, ky, 0]],
+                               dtype=np.float64)
 
     def horizon_v(self) -> float:
         d = self.fwd_w.copy()
@@ -303,29 +308,29 @@ class _Ctx:
 
     # ---- polygons
     def _polys_2d(self, q_world: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
-        """Project (n, k, 3) polygons, clipping at the near plane; returns int32 pixel polygons
-        and the indices of the input polygons they came from (culled ones dropped)."""
+        """Project (n, k, 3) polygons, clipped to the view frustum (near plane and sides with a
+        margin, so that no projected vertex lands absurdly far off the image); returns int32
+        pixel polygons (2 fractional bits) and the indices of the polygons kept."""
         if len(q_world) == 0:
             return [], np.zeros(0, dtype=np.int64)
         pc = self.to_cam(q_world)
-        z = pc[..., 2]
-        zmin, zmax = z.min(axis=1), z.max(axis=1)
-        keep = zmax > NEAR_M
+        vals = pc @ self.planes[:, :3].T + self.planes[:, 3]  # (n, k, 5)
+        outside_one = (vals < 0).all(axis=1).any(axis=1)
+        inside = (vals >= 0).all(axis=(1, 2))
         out, idx = [], []
-        inside = np.flatnonzero(keep & (zmin >= NEAR_M))
-        if len(inside):
-            uv = self.proj(pc[inside])
+        sel = np.flatnonzero(inside)
+        if len(sel):
+            uv = self.proj(pc[sel])
             u, v = uv[..., 0], uv[..., 1]
             vis = ~((u.max(1) < 0) | (u.min(1) >= self.W) | (v.max(1) < 0) | (v.min(1) >= self.H))
-            uv = np.clip(uv[vis], -1e5, 1e5)
-            pix = np.round(uv * 4).astype(np.int32)  # 2 bits of sub-pixel precision
+            pix = np.round(uv[vis] * 4).astype(np.int32)
             out.extend(list(pix))
-            idx.extend(inside[vis].tolist())
-        for i in np.flatnonzero(keep & (zmin < NEAR_M)):
-            poly = _clip_near(pc[i])
+            idx.extend(sel[vis].tolist())
+        for i in np.flatnonzero(~inside & ~outside_one):
+            poly = _clip_planes(pc[i], self.planes)
             if len(poly) < 3:
                 continue
-            uv = np.clip(self.proj(poly), -1e5, 1e5)
+            uv = self.proj(poly)
             if uv[:, 0].max() < 0 or uv[:, 0].min() >= self.W or uv[:, 1].max() < 0 or uv[:, 1].min() >= self.H:
                 continue
             out.append(np.round(uv * 4).astype(np.int32))
@@ -343,7 +348,11 @@ class _Ctx:
         polys, _ = self._polys_2d(sel)
         if polys:
             col = tuple(float(c) for c in np.clip(rgb * self.light, 0, 255))
-            cv2.fillPoly(self.img, polys, col, lineType=cv2.LINE_8, shift=2)
+            # one call per polygon: a single fillPoly over overlapping polygons (road pieces
+            # meeting at intersections) fills by the even-odd rule and leaves holes
+            img = self.img
+            for p in polys:
+                cv2.fillConvexPoly(img, p, col, lineType=cv2.LINE_8, shift=2)
 
     def add_poly(self, depth: float, poly: np.ndarray, rgb) -> None:
         self.items.append((-depth, self.seq, 0, poly, tuple(float(c) for c in rgb)))
@@ -405,13 +414,15 @@ class _Ctx:
         if len(p0) == 0:
             return
         a, b = self.to_cam(p0), self.to_cam(p1)
-        za, zb = a[:, 2], b[:, 2]
-        keep = np.maximum(za, zb) > NEAR_M
-        dz = zb - za
-        t = (NEAR_M - za) / np.where(np.abs(dz) > 1e-12, dz, 1e-12)
-        cut = a + t[:, None] * (b - a)
-        a = np.where((za < NEAR_M)[:, None], cut, a)
-        b = np.where((zb < NEAR_M)[:, None], cut, b)
+        keep = np.ones(len(a), dtype=bool)
+        for pl in self.planes:  # clip the segments to the frustum, plane by plane
+            va = a @ pl[:3] + pl[3]
+            vb = b @ pl[:3] + pl[3]
+            keep &= (va >= 0) | (vb >= 0)
+            den = np.where(np.abs(va - vb) > 1e-12, va - vb, 1e-12)
+            cut = a + (va / den)[:, None] * (b - a)
+            a = np.where((va < 0)[:, None], cut, a)
+            b = np.where((vb < 0)[:, None], cut, b)
         sel = np.flatnonzero(keep)
         if len(sel) == 0:
             return
@@ -421,8 +432,8 @@ class _Ctx:
         lo = np.minimum(ua, ub) - thick[:, None]
         hi = np.maximum(ua, ub) + thick[:, None]
         vis = (hi[:, 0] >= 0) & (lo[:, 0] < self.W) & (hi[:, 1] >= 0) & (lo[:, 1] < self.H)
-        pa = np.round(np.clip(ua[vis], -1e5, 1e5) * 4).astype(np.int64).tolist()
-        pb = np.round(np.clip(ub[vis], -1e5, 1e5) * 4).astype(np.int64).tolist()
+        pa = np.round(ua[vis] * 4).astype(np.int64).tolist()
+        pb = np.round(ub[vis] * 4).astype(np.int64).tolist()
         th = thick[vis].astype(np.int64).tolist()
         d = (-np.asarray(depth, dtype=np.float64)[sel[vis]]).tolist()
         cols = np.clip(np.asarray(rgb, dtype=np.float64)[sel[vis]], 0, 255).tolist()
@@ -819,16 +830,20 @@ def _seg_point_dist(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> float:
     return float(np.linalg.norm(a + t * e - p))
 
 
-def _clip_near(poly: np.ndarray) -> np.ndarray:
-    """Sutherland-Hodgman clip of a camera-frame polygon (k, 3) to z >= NEAR_M."""
-    out = []
-    n = len(poly)
-    for i in range(n):
-        a, b = poly[i], poly[(i + 1) % n]
-        ina, inb = a[2] >= NEAR_M, b[2] >= NEAR_M
-        if ina:
-            out.append(a)
-        if ina != inb:
-            t = (NEAR_M - a[2]) / (b[2] - a[2])
-            out.append(a + t * (b - a))
-    return np.array(out) if out else np.zeros((0, 3))
+def _clip_planes(poly: np.ndarray, planes: np.ndarray) -> np.ndarray:
+    """Sutherland-Hodgman clip of a camera-frame polygon (k, 3) to the half-spaces
+    ``a x + b y + c z + d >= 0`` of ``planes`` (m, 4)."""
+    for pl in planes:
+        if len(poly) == 0:
+            break
+        v = poly @ pl[:3] + pl[3]
+        out = []
+        n = len(poly)
+        for i in range(n):
+            j = (i + 1) % n
+            if v[i] >= 0:
+                out.append(poly[i])
+            if (v[i] >= 0) != (v[j] >= 0):
+                out.append(poly[i] + (v[i] / (v[i] - v[j])) * (poly[j] - poly[i]))
+        poly = np.array(out) if out else np.zeros((0, 3))
+    return poly
