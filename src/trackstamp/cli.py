@@ -41,7 +41,7 @@ app = typer.Typer(
 )
 
 err_console = Console(stderr=True)
-out_console = Console()
+out_console = Console(width=None if sys.stdout.isatty() else 160)
 _state = {"quiet": False}
 
 

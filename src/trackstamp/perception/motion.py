@@ -38,10 +38,13 @@ return on its beam. It is off by default: on the simulated campus it raised the 
 false alarms from 2.4 % to 6.2 % of segments and found no more moving cars, whose unflagged
 segments were long sides moving along themselves (which look static to any free-space test).
 
-For a whole segment, use ``segment_dynamic_score`` (the k-th largest P of its returns) rather
-than the mean: a car's side moving along itself gets static evidence and drags the mean down.
-On a simulated campus log (segments of >= 3 returns within 30 m), "3rd largest P > 0.7" flagged
-68 % of moving-car segments and 0.8 % of background ones; "mean P > 0.6" 56 % and 2.4 %.
+For a whole segment, the mean P is dragged down on cars, whose long sides move along
+themselves and get static evidence; ``segment_dynamic_score`` (the k-th largest P of its
+returns) is better there, the mean better on 3-6-return pedestrians. Measured on a simulated
+campus log (30 s, seed 123; segments of >= 3 returns within 30 m, truth by the Contract 2
+rule), share of segments flagged: "mean P > 0.6": moving cars 68 %, pedestrians 52 %, bikes
+95 %; "3rd largest P > 0.7": 79 %, 34 %, 95 %; either rule: 79 %, 53 %, 97 %; background
+(no object) 0.0 % with every rule (2.4 % / 0.8 % / 2.4 % on an earlier simulator version).
 
 Earlier scans are chosen by age, not by count: with a 37.5 Hz laser the previous scan is 27 ms
 old and a pedestrian has moved 4 cm, well inside the margin. The detector keeps a short
