@@ -251,9 +251,10 @@ def _print_run_summary(summary) -> None:
     t.add_row("time", f"{summary.timings_s.get('total_s', 0.0):.1f} s")
     if summary.metrics:
         m = summary.metrics
-        mov = m["tracking"].get("moving") or {}
-        if mov.get("mota") is not None:
-            t.add_row("MOTA / IDF1 (moving)", f"{mov['mota']:.3f} / {mov['idf1']:.3f}")
+        for key, name in (("tracking", "all tracks"), ("tracking_confirmed", "persistent tracks")):
+            mov = (m.get(key) or {}).get("moving") or {}
+            if mov.get("mota") is not None:
+                t.add_row(f"MOTA / IDF1, moving objects ({name})", f"{mov['mota']:.3f} / {mov['idf1']:.3f}")
         ul = m["labels"]["moving_persistent"]["accuracy"]
         if ul is not None:
             t.add_row("unsupervised label accuracy", f"{100 * ul:.2f} %")
@@ -292,7 +293,10 @@ def evaluate(
         metrics = evaluate_run_dir(run_dir, gt, cfg)
     write_json(metrics, run_dir / "metrics.json")
     t = Table("figure", "value")
-    for name, block in (("all objects", metrics["tracking"]["all"]), ("moving objects", metrics["tracking"]["moving"])):
+    blocks = [(f"{obj}, {hyp}", metrics[key][sub]) for key, hyp in (("tracking", "all tracks"),
+              ("tracking_confirmed", "persistent tracks")) for sub, obj in (("all", "all objects"),
+                                                                            ("moving", "moving objects"))]
+    for name, block in blocks:
         if block:
             t.add_row(f"MOTA / MOTP / IDF1 ({name})",
                       f"{block['mota']:.3f} / {block['motp']:.3f} / {block['idf1']:.3f}")

@@ -78,6 +78,10 @@ def test_perfect_tracker_scores_one_though_centroids_are_far_from_centres():
     assert m["per_class"]["pedestrian"]["mota"] == pytest.approx(1.0)
     assert m["per_class"]["bike"] is None
     assert m["persistency"]["precision"] == 1.0 and m["persistency"]["recall"] == 1.0
+    # Contract 2 allows string ids (motmetrics itself only takes numbers)
+    m_str = evaluate_tracking(obs.assign(track_id=obs.track_id.map(lambda i: f"t{i}")),
+                              gt.assign(object_id=gt.object_id.map(lambda i: f"obj{i}")))
+    assert m_str["all"]["mota"] == pytest.approx(1.0) and m_str["all"]["num_unique_objects"] == 4
 
 
 def test_id_swap_and_false_positives_are_counted():
@@ -169,3 +173,16 @@ def test_sensor_origin_and_occluded_objects_are_dont_care():
     assert evaluate_tracking(obs2, gt)["all"]["num_misses"] == 20
     m2 = evaluate_tracking(obs2, gt2)
     assert m2["all"]["num_misses"] == 0 and m2["all"]["mota"] == pytest.approx(1.0)
+
+
+def test_persistent_only_drops_unpersistent_tracks():
+    gt = _scene(n_scans=20)
+    obs = _near_side_observations(gt)
+    ghost = pd.DataFrame(dict(t_s=gt.t_s.unique()[:10], track_id=99, x_m=-10.0, y_m=-10.0, persistent=False))
+    obs = pd.concat([obs, ghost], ignore_index=True)
+    assert evaluate_tracking(obs, gt)["all"]["num_false_positives"] == 10
+    m = evaluate_tracking(obs, gt, persistent_only=True)
+    assert m["all"]["num_false_positives"] == 0
+    # the parked car's track is not persistent either: its object becomes a miss
+    assert m["all"]["num_misses"] == 20
+    assert m["persistency"]["n_tracks"] == 5 and m["persistency"]["fraction_static_persistent"] == 0.0

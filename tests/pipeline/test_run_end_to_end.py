@@ -67,8 +67,16 @@ def test_contract_3_outputs(run_dir):
     assert cfg.sim.camera_width_px == 320
     with_roi = samples["has_roi"].to_numpy()
     assert with_roi.any()
-    assert samples.loc[with_roi, "p_vision_car"].notna().all()
     assert samples.loc[~with_roi, "p_vision_car"].isna().all()
+    import json
+
+    models = json.loads((run_dir / "model" / "models.json").read_text())
+    if models["vision"]:
+        assert samples.loc[with_roi, "p_vision_car"].notna().all()
+    else:  # too few self-labelled ROIs in a short log: said so, and the fused posterior is the laser's
+        assert any(n.startswith("vision:") for n in models["notes"])
+        laser = samples[[f"p_laser_{c}" for c in LABELS]].to_numpy()
+        np.testing.assert_allclose(samples[list(P_COLUMNS)].to_numpy(), laser, atol=1e-9)
 
 
 def test_model_reuse_gives_same_sample_posteriors(run_dir, sim_log):

@@ -174,3 +174,32 @@ def test_fast_laserscan_serialisation_matches_rosbags():
         ref = ts.serialize_cdr(msg, "sensor_msgs/msg/LaserScan")
         ours = laserscan_cdr(1700000001, 26666667, frame, -1.5, 1.5, 0.01, 0.0, 0.0266, 0.1, 80.0, r)
         assert bytes(ref) == ours
+
+
+def test_fast_odometry_serialisation_matches_rosbags():
+    from rosbags.typesys import Stores, get_typestore
+
+    from trackstamp.sim.writer import odometry_cdr
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    rng = np.random.default_rng(9)
+    for frame, child in (("odom", "base_link"), ("o", "b"), ("map_frame", "base")):
+        cov, tcov = rng.normal(size=36), rng.normal(size=36)
+        pos, q, lin, ang = rng.normal(size=3), rng.normal(size=4), rng.normal(size=3), rng.normal(size=3)
+        v3 = T["geometry_msgs/msg/Vector3"]
+        msg = T["nav_msgs/msg/Odometry"](
+            header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=1700000002, nanosec=5),
+                                            frame_id=frame),
+            child_frame_id=child,
+            pose=T["geometry_msgs/msg/PoseWithCovariance"](
+                pose=T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=pos[0], y=pos[1], z=pos[2]),
+                                                 orientation=T["geometry_msgs/msg/Quaternion"](
+                                                     x=q[0], y=q[1], z=q[2], w=q[3])),
+                covariance=cov),
+            twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                twist=T["geometry_msgs/msg/Twist"](linear=v3(x=lin[0], y=lin[1], z=lin[2]),
+                                                   angular=v3(x=ang[0], y=ang[1], z=ang[2])),
+                covariance=tcov))
+        ref = bytes(ts.serialize_cdr(msg, "nav_msgs/msg/Odometry"))
+        assert ref == odometry_cdr(1700000002, 5, frame, child, pos, q, cov, lin, ang, tcov)

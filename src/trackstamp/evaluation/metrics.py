@@ -134,7 +134,7 @@ def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
                       match_threshold_m: float = 1.0, max_range_m: float | None = None,
                       fov_deg: float | None = None, moving_speed_mps: float = 0.3,
                       tracks: pd.DataFrame | None = None, base_T_sensor: Pose2D | None = None,
-                      min_returns: int = 1) -> dict:
+                      min_returns: int = 1, persistent_only: bool = False) -> dict:
     """CLEAR MOT and persistency figures of a run against Contract 2 ground truth.
 
     ``observations``: one row per track and scan (``t_s, track_id, x_m, y_m`` in base_link,
@@ -147,6 +147,8 @@ def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
     (e.g. a laser on the front bumper) instead of base_link's origin. When the ground truth
     has an ``n_returns`` column (laser returns in the object's grown box at that scan), objects
     with fewer than ``min_returns`` are don't-care: fully occluded objects are not misses.
+    ``persistent_only``: the hypotheses are the observations of tracks that end persistent
+    (the tracks the rest of the pipeline uses); persistency figures still use every track.
     """
     obs = observations
     gt = groundtruth
@@ -157,18 +159,25 @@ def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
         if col not in gt.columns:
             raise ValueError(f"groundtruth: missing column {col!r}")
     has_speed = "speed_mps" in gt.columns
+    o_hyp = np.ones(len(obs), dtype=bool)  # observations used as hypotheses
+    if persistent_only:
+        final = _final_persistent(obs, tracks)
+        if final is None:
+            raise ValueError("persistent_only needs a persistent column (observations or tracks)")
+        o_hyp = obs["track_id"].isin(final.index[final.astype(bool).to_numpy()]).to_numpy()
 
     obs_key = _time_keys(obs["t_s"]) if len(obs) else np.zeros(0, np.int64)
     gt_key = _time_keys(gt["t_s"]) if len(gt) else np.zeros(0, np.int64)
     keys = np.union1d(obs_key, gt_key)
 
     o_x, o_y = obs["x_m"].to_numpy(float), obs["y_m"].to_numpy(float)
-    o_tid = obs["track_id"].to_numpy()
+    # motmetrics casts ids to float: hand it integer codes (ids may be strings, Contract 2)
+    o_tid = pd.factorize(obs["track_id"])[0].astype(np.int64)
     o_view = _in_view(o_x, o_y, max_range_m, fov_deg, base_T_sensor)
     g_xy = gt[["x_m", "y_m"]].to_numpy(float)
     g_yaw, g_len, g_wid = (gt[c].to_numpy(float) for c in ("yaw_rad", "length_m", "width_m"))
     g_label = gt["label"].astype(str).to_numpy()
-    g_ids = gt["object_id"].tolist()
+    g_ids = pd.factorize(gt["object_id"])[0].tolist()
     g_known = np.isin(g_label, LABELS)
     g_view = _in_view(g_xy[:, 0], g_xy[:, 1], max_range_m, fov_deg, base_T_sensor) & g_known
     if "n_returns" in gt.columns:
@@ -215,9 +224,9 @@ def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
         hyp_ids = o_tid[oi]
         for name, mask in masks.items():
             sel = mask[gi]
-            h = np.ones(oi.size, dtype=bool)
+            h = o_hyp[oi]
             if labelled and name.startswith(("class:", "moving:")):
-                h = o_label[oi] == name.split(":", 1)[1]
+                h = h & (o_label[oi] == name.split(":", 1)[1])
             subsets[name].update(f, hyp_ids[h], o_view[oi][h], dist[h][:, sel], dist[h][:, ~sel],
                                  [g_ids[j] for j in gi[sel]], match_threshold_m)
 
@@ -234,19 +243,26 @@ def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
         "moving": blocks.get("moving"),
         "per_class": {lab: blocks[f"class:{lab}"] for lab in LABELS},
         "moving_per_class": {lab: blocks.get(f"moving:{lab}") for lab in LABELS},
+        "persistent_only": bool(persistent_only),
         "persistency": _persistency(obs, obs_evaluated, obs_near_moving, tracks),
     }
     return result
 
 
+def _final_persistent(obs: pd.DataFrame, tracks: pd.DataFrame | None) -> pd.Series | None:
+    """Each track's final ``persistent`` flag (tracks table first, else the last observation)."""
+    if tracks is not None and "persistent" in tracks.columns:
+        return tracks.set_index("track_id")["persistent"]
+    if "persistent" in obs.columns and len(obs):
+        return obs.sort_values("t_s", kind="stable").groupby("track_id")["persistent"].last()
+    return None
+
+
 def _persistency(obs: pd.DataFrame, evaluated: np.ndarray, near_moving: np.ndarray,
                  tracks: pd.DataFrame | None) -> dict | None:
     """Track-level precision / recall of the final ``persistent`` flag against "moving"."""
-    if tracks is not None and "persistent" in tracks.columns:
-        final = tracks.set_index("track_id")["persistent"]
-    elif "persistent" in obs.columns and len(obs):
-        final = obs.sort_values("t_s", kind="stable").groupby("track_id")["persistent"].last()
-    else:
+    final = _final_persistent(obs, tracks)
+    if final is None:
         return None
     df = pd.DataFrame({"track_id": obs["track_id"].to_numpy(), "moving": near_moving})[evaluated]
     if df.empty:

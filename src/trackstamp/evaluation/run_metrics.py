@@ -7,12 +7,15 @@ against true labels, over the rows that have one (a segment on no labelled objec
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
 from trackstamp.evaluation.metrics import evaluate_tracking
 from trackstamp.evaluation.truth import observation_truth, track_truth
-from trackstamp.records import LABELS
+from trackstamp.records import LABELS, Pose2D
 
 
 def classification_scores(y_true: np.ndarray, y_pred: np.ndarray) -> dict:
@@ -36,14 +39,22 @@ def classification_scores(y_true: np.ndarray, y_pred: np.ndarray) -> dict:
 
 def evaluate_run_tables(tracks: pd.DataFrame, observations: pd.DataFrame, samples: pd.DataFrame,
                         groundtruth: pd.DataFrame, *, match_threshold_m: float = 1.0,
-                        max_range_m: float | None = None, fov_deg: float | None = None) -> dict:
+                        max_range_m: float | None = None, fov_deg: float | None = None,
+                        moving_speed_mps: float = 0.3, base_T_sensor: Pose2D | None = None) -> dict:
+    """All figures of a run. Tracking is scored twice: every track (``tracking``) and only the
+    tracks confirmed persistent (``tracking_confirmed``, the tracker's output as a user sees it).
+    The field of view and range are measured from ``base_T_sensor`` (the laser); ground-truth
+    rows with ``n_returns`` 0 (fully occluded) are don't-care."""
     obs_truth = observation_truth(observations, groundtruth)
-    ttruth = track_truth(observations, obs_truth)
+    ttruth = track_truth(observations, obs_truth, moving_speed_mps=moving_speed_mps)
     tr = tracks.merge(ttruth, on="track_id", how="left")
 
-    mot = evaluate_tracking(observations[["t_s", "track_id", "x_m", "y_m"]], groundtruth,
-                            match_threshold_m=match_threshold_m, max_range_m=max_range_m,
-                            fov_deg=fov_deg, tracks=tracks[["track_id", "persistent"]])
+    kw = dict(match_threshold_m=match_threshold_m, max_range_m=max_range_m, fov_deg=fov_deg,
+              moving_speed_mps=moving_speed_mps, tracks=tracks[["track_id", "persistent"]],
+              base_T_sensor=base_T_sensor)
+    hyp = observations[["t_s", "track_id", "x_m", "y_m"]]
+    mot = evaluate_tracking(hyp, groundtruth, **kw)
+    mot_confirmed = evaluate_tracking(hyp, groundtruth, persistent_only=True, **kw)
 
     labelled = tr["label_unsupervised"].notna() & tr["gt_label"].notna()
     moving_pers = labelled & tr["persistent"] & tr["gt_moving"]
@@ -77,8 +88,9 @@ def evaluate_run_tables(tracks: pd.DataFrame, observations: pd.DataFrame, sample
                 pred = np.array(LABELS, dtype=object)[np.argmax(np.nan_to_num(p[have_p], nan=-1), axis=1)]
                 block[sensor] = classification_scores(s.loc[mask, "gt_label"].to_numpy()[have_p], pred)
         sample_cls[name] = block
-    return {"tracking": mot, "labels": labels, "tracks": track_cls, "samples": sample_cls,
-            "settings": {"match_threshold_m": match_threshold_m, "max_range_m": max_range_m, "fov_deg": fov_deg}}
+    return {"tracking": mot, "tracking_confirmed": mot_confirmed, "labels": labels, "tracks": track_cls, "samples": sample_cls,
+            "settings": {"match_threshold_m": match_threshold_m, "max_range_m": max_range_m, "fov_deg": fov_deg,
+                         "moving_speed_mps": moving_speed_mps}}
 
 
 def evaluate_run_dir(run_dir, groundtruth: pd.DataFrame, config) -> dict:
@@ -86,8 +98,14 @@ def evaluate_run_dir(run_dir, groundtruth: pd.DataFrame, config) -> dict:
     from trackstamp.io.outputs import read_run_table
 
     ev = config.evaluation
+    info = {}
+    run_json = Path(run_dir) / "run.json"
+    if run_json.is_file():
+        info = json.loads(run_json.read_text())
+    mount = Pose2D(*info["base_T_laser_2d"]) if "base_T_laser_2d" in info else None
+    fov = ev.fov_deg if ev.fov_deg is not None else info.get("laser_fov_deg")
     return evaluate_run_tables(read_run_table(run_dir, "tracks.parquet"),
                                read_run_table(run_dir, "observations.parquet"),
                                read_run_table(run_dir, "samples.parquet"), groundtruth,
                                match_threshold_m=ev.match_threshold_m, max_range_m=ev.max_range_m,
-                               fov_deg=ev.fov_deg)
+                               fov_deg=fov, moving_speed_mps=ev.moving_speed_mps, base_T_sensor=mount)

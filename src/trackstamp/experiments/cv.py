@@ -175,7 +175,17 @@ def run_fold(fold: int, train_rows: np.ndarray, test_rows: np.ndarray, samples: 
         have = pd.notna(gt_of)
         res.accuracy["clustering"] = float(np.mean(ul_tracks.to_numpy()[have] == gt_of[have])) if have.any() \
             else float("nan")
+        if have.sum() >= 2:
+            from trackstamp.learning.clustering import cluster_accuracy
+
+            named = ul_tracks.to_numpy()[have]
+            ok = pd.notna(named)
+            # the clusters' quality apart from their naming: best one-to-one match to the truth
+            res.accuracy["clustering_matched"] = float(cluster_accuracy(gt_of[have][ok].astype(str),
+                                                                         named[ok].astype(str))) if ok.any() \
+                else float("nan")
         res.counts["train_stamp_tracks"] = int(len(feats))
+        res.counts["train_stamp_tracks_labelled"] = int(have.sum())
 
         gt = samples["gt_label"].to_numpy(dtype=object)
         has_gt = pd.notna(gt)

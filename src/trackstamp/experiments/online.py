@@ -81,7 +81,8 @@ def run_online_experiment(work_dir: Path, *, config, profile, duration_s: float 
     online_cfg = config.online.model_copy(update={"every_n_tracks": every_n_tracks, "every_s": every_s})
     cfg = config.model_copy(update={"online": online_cfg})
     out = {"seed": seed, "duration_s": duration_s, "degrade_from_s": degrade_from_s, "degrade_kind": degrade_kind,
-           "window_s": window_s, "bin_s": bin_s, "simulate_s": t_sim, "runs": {}}
+           "window_s": window_s, "bin_s": bin_s, "every_n_tracks": every_n_tracks, "every_s": every_s,
+           "simulate_s": t_sim, "runs": {}}
     from joblib import Parallel, delayed
 
     variants = {"online": {"window_s": window_s},

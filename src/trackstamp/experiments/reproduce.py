@@ -54,8 +54,8 @@ class ReproducePlan:
 DEFAULT_PLAN = ReproducePlan(DatasetSpec(seeds=(3001, 3002), duration_s=600.0), (0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
                              online_duration_s=240.0, online_degrade_from_s=120.0, online_window_s=90.0,
                              online_every_n_tracks=10, online_every_s=30.0, online_bin_s=20.0)
-QUICK_PLAN = ReproducePlan(DatasetSpec(seeds=(3001,), duration_s=150.0), (0.0, 0.5, 1.0),
-                           online_duration_s=90.0, online_degrade_from_s=45.0, online_window_s=40.0,
+QUICK_PLAN = ReproducePlan(DatasetSpec(seeds=(3001,), duration_s=120.0), (0.0, 0.5, 1.0),
+                           online_duration_s=80.0, online_degrade_from_s=40.0, online_window_s=40.0,
                            online_every_n_tracks=4, online_every_s=15.0, online_bin_s=15.0, fig6_n_init=2)
 
 
@@ -239,6 +239,7 @@ def _extras(ds, fig6: dict, cv, online_res, plan: ReproducePlan, quick: bool) ->
         "fig6": {k: v for k, v in fig6.items() if k not in ("table", "curves")},
         "clustering_in_cv": cv.mean_sd("clustering"),
         "clustering_in_cv_samples": cv.mean_sd("clustering_samples"),
+        "clustering_in_cv_hungarian": cv.mean_sd("clustering_matched"),
         "table5_confusion_counts": cv.confusion("combined_UL").tolist(),
         "table6_precision_recall": cv.precision_recall("combined_UL"),
         "table7_confusion_counts": cv.confusion("combined_general").tolist(),
@@ -318,11 +319,12 @@ def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv,
           "|---|---|---|---|---|"]
     t4 = extras["table4"]
     L += [f"| Unsupervised labelling (EM) | {_s(t4['em_labelling_s'])} | – | 25.18 / 9.87 | – |",
-          f"| SVM for laser (UL) | {_s(t4['svm_laser_train_s'])} | {_s(t4['svm_laser_infer_per_sample_s'], 6)} | "
+          f"| SVM for laser (UL) | {_s(t4['svm_laser_train_s'])} | {_ms(t4['svm_laser_infer_per_sample_s'])} | "
           "0.44 / 0.03 | 0.02 / 0.01 |",
           f"| LogitBoost for vision (UL) | {_s(t4['logitboost_vision_train_s'])} | "
-          f"{_s(t4['logitboost_vision_infer_per_sample_s'], 6)} | 21.65 / 0.62 | 0.41 / 0.02 |",
-          f"| vision features (940), per ROI | – | {_s([results['timings_s'].get('table4_vision_features_per_roi_s') or float('nan'), 0.0], 4)} | – | – |",
+          f"{_ms(t4['logitboost_vision_infer_per_sample_s'])} | 21.65 / 0.62 | 0.41 / 0.02 |",
+          f"| vision features (940), per ROI | – | "
+          f"{_ms([results['timings_s'].get('table4_vision_features_per_roi_s') or float('nan'), 0.0])} | – | – |",
           "", "The paper's times are Matlab's; its vision inference time includes the feature extraction.", ""]
     # Fig. 8
     f8 = results["fig8"]
@@ -361,10 +363,17 @@ def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv,
     return path
 
 
-def _s(ms, digits: int = 3) -> str:
+def _s(ms) -> str:
     if ms is None or ms[0] is None or not np.isfinite(ms[0]):
         return "–"
-    return f"{ms[0]:.{digits}g} / {ms[1]:.{digits}g}" if digits > 3 else f"{ms[0]:.3f} / {ms[1]:.3f}"
+    return f"{ms[0]:.3f} / {ms[1]:.3f}"
+
+
+def _ms(ms) -> str:
+    """Seconds as milliseconds (per-sample inference)."""
+    if ms is None or ms[0] is None or not np.isfinite(ms[0]):
+        return "–"
+    return f"{1e3 * ms[0]:.3f} / {1e3 * ms[1]:.3f} ms"
 
 
 def _table1_and_pictures(ds, examples, fig_dir: Path) -> list[str]:
@@ -435,7 +444,7 @@ def _online_section(res, fig_dir: Path) -> list[str]:
     plot_online(res, fig_dir / "online.png")
     L += [f"One held-out `campus` log (seed {res['seed']}, {res['duration_s']:.0f} s); the camera gets "
           f"`{res['degrade_kind']}` from {res['degrade_from_s']:.0f} s on. *Online*: retrained in the background "
-          f"(every few new persistent tracks or {res['bin_s']:.0f}-ish s of log time) on the last "
+          f"(every {res['every_n_tracks']} new persistent tracks or {res['every_s']:.0f} s of log time) on the last "
           f"{res['window_s']:.0f} s of self-labelled samples; *trained once*: no retraining after the degradation. "
           "Each sample is classified on arrival with the models current then.", "", "![online](figures/online.png)", "",
           "| run | retrains | vision before / after | fused before / after | front-end frame time p99, fit running / idle (ms) |",

@@ -82,11 +82,12 @@ def write_run_report(run_dir: Path, summary) -> Path:
     m = summary.metrics
     if m:
         lines += ["## Against ground truth", "", "| figure | value |", "|---|---|"]
-        for name in ("all", "moving"):
-            b = m["tracking"].get(name)
-            if b:
-                lines.append(f"| MOTA / MOTP / IDF1 ({name} objects) | {b['mota']:.3f} / {b['motp']:.3f} / "
-                             f"{b['idf1']:.3f} |")
+        for key, hyp in (("tracking", "all tracks"), ("tracking_confirmed", "persistent tracks")):
+            for name in ("all", "moving"):
+                b = (m.get(key) or {}).get(name)
+                if b:
+                    lines.append(f"| MOTA / MOTP / IDF1 ({name} objects, {hyp}) | {b['mota']:.3f} / "
+                                 f"{b['motp']:.3f} / {b['idf1']:.3f} |")
         lines.append(f"| unsupervised labels, moving persistent tracks | "
                      f"{_pct(m['labels']['moving_persistent']['accuracy'])} |")
         for name in ("persistent", "general"):

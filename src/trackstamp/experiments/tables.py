@@ -85,7 +85,10 @@ def tables_markdown(cv: CVResult) -> list[str]:
         L.append(f"| {c} | " + " | ".join(cells) + " |")
     L += ["", f"Clustering (unsupervised label) accuracy inside the CV, training-fold persistent tracks: "
           f"**{fmt(cv.mean_sd('clustering'))}** (paper {fmt(paper.CLUSTERING_IN_CV)}); "
-          f"per training sample: {fmt(cv.mean_sd('clustering_samples'))}.", "",
+          f"per training sample: {fmt(cv.mean_sd('clustering_samples'))}; the same clusters matched to the "
+          f"true labels one-to-one (Hungarian) instead of named by the profile's prototypes: "
+          f"{fmt(cv.mean_sd('clustering_matched'))}. Only tracks on a labelled object count; EM itself runs on "
+          f"every persistent track of the training fold, as the system must.", "",
           "Bold: ours; in brackets: the paper's.", ""]
     L += ["## Table 3: combined classifier, persistent samples (%)", "", "| | ours | paper |", "|---|---|---|"]
     for k, name in (("svm_laser_UL", "SVM for laser (UL)"), ("logitboost_vision_UL", "LogitBoost for vision (UL)"),

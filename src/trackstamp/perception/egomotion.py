@@ -3,21 +3,24 @@
 The local map is the union of the last ``n_reference_scans`` keyframes (scans kept when the
 laser has moved ``keyframe_distance_m`` or turned ``keyframe_angle_rad`` since the last one),
 in the odometry frame, with dynamic returns left out. Each new scan is aligned onto it in two
-stages, started from a constant-velocity prediction:
+stages, started from a constant-velocity prediction (after a gap longer than ``gap_s`` also
+from "no motion", keeping the better fit):
 
-1. coarse: point-to-point ICP (``trackstamp.geometry.icp.icp_2d``) with a wide correspondence
-   gate (``coarse_correspondence_m``), which pulls in a poor prediction;
-2. fine: a point-to-line refinement (``refine_point_to_line``, below) with the gate
-   ``max_correspondence_m``.
+1. coarse: point-to-line refinement (``refine_point_to_line``, below) with a wide
+   correspondence gate (``coarse_correspondence_m``); if it fails, point-to-point ICP
+   (``trackstamp.geometry.icp.icp_2d``), whose basin is wider;
+2. fine: the same refinement with the gate ``max_correspondence_m``.
 
-Why the second, hand-written stage: point-to-point ICP "sticks" on surfaces sampled by a
-scanning laser. Beams at the same angles hit a wall parallel to the motion at the same places
-in the sensor frame, so matching returns to the nearest earlier *return* rewards zero motion
-along the wall. Measured on a simulated street (37.5 Hz, 361 beams), scan-to-previous-scan
-point-to-point ICP underestimated the distance driven by ~60 %. The refinement measures each
-residual along the local surface normal of the map (``W = n nᵀ + ε I`` from a PCA of the map
-point's neighbours; ``W = I`` on blobs such as poles and trunks, which do constrain motion
-along the street), i.e. point-to-line ICP (Censi 2008) with a point-to-point fallback.
+Why a hand-written point-to-line stage instead of ``icp_2d`` alone: point-to-point ICP
+"sticks" on surfaces sampled by a scanning laser. Beams at the same angles hit a wall
+parallel to the motion at the same places in the sensor frame, so matching returns to the
+nearest earlier *return* rewards zero motion along the wall. On a corridor test (two long
+walls, two short cross walls, 0.12 m step) ``icp_2d`` found 0.007 m, the refinement 0.115 m;
+on a simulated street, scan-to-previous-scan odometry with ``icp_2d`` underestimated the
+distance driven by ~60 %. The refinement weighs each residual by ``W = n nᵀ`` on
+surfaces (``n`` the normal of the chord between a map return's neighbours in beam order) and
+``W = I`` on isolated returns, corners and poles, i.e. point-to-line ICP (Censi 2008) with a
+point-to-point fallback.
 
 Moving objects are kept out twice: their returns are dropped when the motion detector's
 P(dynamic) is given, and correspondences farther than the gate are rejected (plus a Huber

@@ -66,7 +66,7 @@ from scipy.special import expit, logit, ndtr
 from trackstamp.records import LaserScan, Pose2D, wrap_angle
 
 __all__ = ["MotionDetector", "free_space_log_odds", "receding_log_odds", "vacated_gap", "beam_lookup",
-           "valid_returns", "segment_dynamic_score"]
+           "valid_returns", "segment_dynamic_score", "window_ranges"]
 
 log = logging.getLogger(__name__)
 
@@ -105,14 +105,47 @@ def beam_lookup(bearing_rad: np.ndarray, angle_min_rad: float, angle_increment_r
     return in_field, np.clip(win, 0, n_beams - 1), win_ok
 
 
+def window_ranges(scan: LaserScan, neighbour_beams: int, no_return_range_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per beam of ``scan``: (the minimum range over it and its ``neighbour_beams`` neighbours
+    on each side (n,), whether all of those are no-returns (n,)).
+
+    No-returns count as the scan's ``range_max_m`` (``no_return_range_m`` if it is not
+    finite). A full-circle scan wraps around; elsewhere neighbours off the field are left out.
+    Computed once per scan and reused for every later scan it is compared with.
+    """
+    r = scan.ranges_m
+    n = r.shape[0]
+    if n == 0:
+        return np.zeros(0), np.zeros(0, dtype=bool)
+    no_ret = ~(np.isfinite(r) & (r > 0))
+    r_nr = scan.range_max_m if math.isfinite(scan.range_max_m) else no_return_range_m
+    rr = np.where(no_ret, r_nr, r)
+    w = neighbour_beams
+    if w == 0:
+        return rr, no_ret
+    inc = abs(scan.angle_increment_rad)
+    if n * inc >= 2.0 * math.pi - 0.5 * inc:
+        idx = np.arange(-w, n + w) % n
+        rp, nrp = rr[idx], no_ret[idx]
+    else:
+        rp = np.concatenate([np.full(w, np.inf), rr, np.full(w, np.inf)])
+        nrp = np.concatenate([np.ones(w, bool), no_ret, np.ones(w, bool)])
+    win = np.lib.stride_tricks.sliding_window_view
+    return win(rp, 2 * w + 1).min(axis=1), win(nrp, 2 * w + 1).all(axis=1)
+
+
 def _forward_test(points_cur_laser_m: np.ndarray, prev_T_curs: list[Pose2D], prev_scans: list[LaserScan], *,
                   free_margin_m: float, range_sigma_m: float, range_sigma_fraction: float,
-                  neighbour_beams: int, no_return_range_m: float):
+                  neighbour_beams: int, no_return_range_m: float,
+                  windows: list[tuple[np.ndarray, np.ndarray]] | None = None):
     """For R earlier scans at once: (seen, p_pass, p_same, p_occl, all_no_return), each (R, N).
 
-    All earlier scans are handled in one vectorised pass (their ranges concatenated), so the
-    cost per scan is a few numpy calls on R*N elements, not R times as many small calls.
+    All earlier scans are handled in one vectorised pass (their per-beam window ranges, see
+    ``window_ranges``, concatenated), so the cost per scan is a few numpy calls on R*N
+    elements. ``windows``: the earlier scans' ``window_ranges``, if already computed.
     """
+    if windows is None:
+        windows = [window_ranges(sc, neighbour_beams, no_return_range_m) for sc in prev_scans]
     px, py = points_cur_laser_m[:, 0][None, :], points_cur_laser_m[:, 1][None, :]
     pose = np.array([[t.x_m, t.y_m, t.yaw_rad] for t in prev_T_curs])  # (R, 3)
     c, sn = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
@@ -125,28 +158,20 @@ def _forward_test(points_cur_laser_m: np.ndarray, prev_T_curs: list[Pose2D], pre
     a0 = np.array([sc.angle_min_rad for sc in prev_scans])
     inc = np.array([sc.angle_increment_rad for sc in prev_scans])
     r_min = np.array([sc.range_min_m for sc in prev_scans])
-    r_nr = np.array([sc.range_max_m if math.isfinite(sc.range_max_m) else no_return_range_m
-                     for sc in prev_scans])
     offset = np.concatenate([[0], np.cumsum(n_b)[:-1]])
-    ranges = np.concatenate([sc.ranges_m for sc in prev_scans])
+    r_win = np.concatenate([w[0] for w in windows])
+    nr_win = np.concatenate([w[1] for w in windows])
 
     full = n_b * np.abs(inc) >= 2.0 * math.pi - 0.5 * np.abs(inc)
     centre = a0 + inc * 0.5 * (n_b - 1)
     u = 0.5 * (n_b - 1)[:, None] + wrap_angle(bearing - centre[:, None]) / inc[:, None]
     b = np.rint(u).astype(np.int64)
-    win = b[..., None] + np.arange(-neighbour_beams, neighbour_beams + 1)  # (R, N, W)
-    nn = n_b[:, None, None]
-    fl = full[:, None, None]
-    win_ok = fl | ((win >= 0) & (win < nn))
-    win = np.where(fl, np.mod(win, nn), np.clip(win, 0, nn - 1))
-    in_field = full[:, None] | ((b >= 0) & (b < n_b[:, None]))
-
-    rr = ranges[offset[:, None, None] + win]
-    no_ret = ~(np.isfinite(rr) & (rr > 0))
-    rr = np.where(no_ret, r_nr[:, None, None], rr)
-    rr = np.where(win_ok, rr, np.inf)
-    r_prev = rr.min(axis=2)
-    all_no_return = np.all(no_ret | ~win_ok, axis=2)
+    nn = n_b[:, None]
+    fl = full[:, None]
+    in_field = fl | ((b >= 0) & (b < nn))
+    b = offset[:, None] + np.where(fl, np.mod(b, nn), np.clip(b, 0, nn - 1))
+    r_prev = r_win[b]
+    all_no_return = nr_win[b]
     seen = in_field & (rq >= r_min[:, None]) & np.isfinite(r_prev)
 
     d = r_prev - rq
@@ -262,6 +287,7 @@ def segment_dynamic_score(p_dynamic: np.ndarray, k: int = 3) -> float:
 class _Past:
     scan: LaserScan
     odom_T_laser: Pose2D
+    windows: tuple[np.ndarray, np.ndarray]
 
 
 class MotionDetector:
@@ -346,7 +372,8 @@ class MotionDetector:
         refs = [r for r in refs if r.scan.n_beams > 0]
         if refs and points.shape[0]:
             prev_T_curs = [ref.odom_T_laser.inverse().compose(odom_T_laser) for ref in refs]
-            test = _forward_test(points, prev_T_curs, [r.scan for r in refs], **common)
+            test = _forward_test(points, prev_T_curs, [r.scan for r in refs],
+                                 windows=[r.windows for r in refs], **common)
             total += _free_space_from_test(test, float(logit(self.p_hit)), float(logit(self.p_static)),
                                            float(logit(self.p_no_return))).sum(axis=0)
             if self.max_object_speed_mps > 0:
@@ -361,10 +388,12 @@ class MotionDetector:
     def set_last_pose(self, odom_T_laser: Pose2D) -> None:
         """Replace the pose of the last scan (when ego-motion refines its predicted pose)."""
         if self._buffer:
-            self._buffer[-1] = _Past(self._buffer[-1].scan, odom_T_laser)
+            last = self._buffer[-1]
+            self._buffer[-1] = _Past(last.scan, odom_T_laser, last.windows)
 
     def _remember(self, scan: LaserScan, odom_T_laser: Pose2D) -> None:
-        self._buffer.append(_Past(scan, odom_T_laser))
+        self._buffer.append(_Past(scan, odom_T_laser,
+                                  window_ranges(scan, self.neighbour_beams, self.no_return_range_m)))
         horizon = min(self.max_age_s, (self.n_previous_scans + 0.5) * self.scan_interval_s)
         while (len(self._buffer) > self.n_previous_scans + 1
                and scan.stamp_s - self._buffer[0].scan.stamp_s > horizon):

@@ -50,6 +50,8 @@ class StreamResult:
     samples: SampleRows
     collector: StampCollector
     sensor_xy_base_m: np.ndarray
+    base_T_laser_2d: tuple[float, float, float]
+    laser_fov_deg: float
     n_frames: int
     n_images: int
     pose_source: str
@@ -81,7 +83,11 @@ def stream_log(log_path: Path, config: TrackstampConfig, transition_matrix: np.n
         obs, samples = ObservationRows(), SampleRows()
         total = max(1, int(lg.roles.laser.msgcount))
         n_frames = n_images = 0
+        fov_deg = 360.0
         for frame in lg.frames():
+            if n_frames == 0:
+                sc = frame.scan
+                fov_deg = min(360.0, float(np.degrees(abs(sc.angle_increment_rad) * sc.n_beams)))
             result = fe.process(frame)
             obs.add(result)
             samples.add(result)
@@ -93,8 +99,9 @@ def stream_log(log_path: Path, config: TrackstampConfig, transition_matrix: np.n
         if fe.n_pose_gaps:
             log.warning("%d scans had no pose (gaps in the pose topic): last pose held", fe.n_pose_gaps)
         sensor = lg.calibration.base_T_laser.matrix[:2, 3].copy()
+        mount = tuple(float(v) for v in lg.calibration.base_T_laser.to_pose2d().as_array())
         pose_source = lg.roles.pose_kind if lg.has_pose else "scan registration"
-    return StreamResult(obs.frame(), samples, collector, sensor, n_frames, n_images, pose_source)
+    return StreamResult(obs.frame(), samples, collector, sensor, mount, fov_deg, n_frames, n_images, pose_source)
 
 
 def unsupervised_track_labels(features: pd.DataFrame, profile: DesignProfile,
@@ -247,12 +254,14 @@ def run_log(log_path: Path | str, out_dir: Path | str, *, config: TrackstampConf
         (tmp / "config.yaml").write_text(config.to_yaml())
         profile.to_json(tmp / "profile.json")
         models.save(tmp / "model")
+        summary.timings_s["total_s"] = time.perf_counter() - t0
+        write_json({"timings_s": summary.timings_s, "notes": summary.notes,
+                    "n_frames": summary.n_frames, "n_images": stream.n_images,
+                    "base_T_laser_2d": list(stream.base_T_laser_2d), "laser_fov_deg": stream.laser_fov_deg},
+                   tmp / "run.json")
         if gt is not None and evaluator is not None:
             summary.metrics = evaluator(tmp, gt, config)
             write_json(summary.metrics, tmp / "metrics.json")
-        summary.timings_s["total_s"] = time.perf_counter() - t0
-        write_json({"timings_s": summary.timings_s, "notes": summary.notes,
-                    "n_frames": summary.n_frames, "n_images": stream.n_images}, tmp / "run.json")
         if reporter is not None:
             reporter(tmp, summary)
     return summary

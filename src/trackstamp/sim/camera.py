@@ -654,9 +654,13 @@ class _Ctx:
         hub = (centre[:, :, None] + (left * (side * 0.005)[:, None])[:, None, None]
                + np.cos(ang)[None, None, :, None] * fwd[:, None, None] * rw * 0.5
                + np.sin(ang)[None, None, :, None] * up * rw * 0.5)
-        dw = np.repeat(d, 2)
-        self.polys(dw - 0.03, ring.reshape(-1, 10, 3), np.broadcast_to(np.array([25, 25, 28]) * light, (2 * n, 3)))
-        self.polys(dw - 0.031, hub.reshape(-1, 10, 3), np.broadcast_to(np.array([150, 150, 155]) * light, (2 * n, 3)))
+        # seen from the side the wheels are drawn over the body; seen from nearly in front or
+        # behind (grazing side), under it, so only their lower parts show below the bumpers
+        to_cam = self.cam_w[None, :2] - np.c_[x, y]
+        graze = np.abs(np.einsum("ij,ij->i", left[:, :2], to_cam)) / (np.linalg.norm(to_cam, axis=1) + 1e-9)
+        dw = np.repeat(d + np.where(graze < 0.35, 0.05, -0.03), 2)
+        self.polys(dw, ring.reshape(-1, 10, 3), np.broadcast_to(np.array([25, 25, 28]) * light, (2 * n, 3)))
+        self.polys(dw - 0.001, hub.reshape(-1, 10, 3), np.broadcast_to(np.array([150, 150, 155]) * light, (2 * n, 3)))
         # lights: two on the front face (white), two on the rear (red)
         quads, cols, deps = [], [], []
         for (ia, ib), col, sgn in (((3, 0), (235, 235, 220), 1.0), ((1, 2), (200, 30, 30), -1.0)):

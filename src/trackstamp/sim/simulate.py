@@ -1,8 +1,10 @@
 """``simulate_log``: one simulated drive written as a ROS 2 bag with its ground truth.
 
-The loop: the traffic model steps at 10 Hz; between two steps every laser scan and camera frame
-that falls in the interval is made from the interpolated state, and written at once (the log
-streams to disk; memory stays flat apart from the ground-truth table).
+The loop: the traffic model steps at 5 Hz (``SIM_DT_S``); every laser scan and camera frame
+between two steps is made from the interpolated state. Scans are cast in batches of a 0.6 s
+window, camera frames are rendered by worker processes meanwhile, and everything is written
+in time order as soon as it is ready (the log streams to disk; memory grows only with the
+ground-truth table, about 25 MB per simulated minute).
 """
 
 from __future__ import annotations
@@ -277,7 +279,9 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
     img_ns = T0_NS + 20_000_000 + cam_period_ns * np.arange(max(n_images, 0), dtype=np.int64)
     events = [(int(t), 0, k) for k, t in enumerate(scan_ns)] + [(int(t), 1, j) for j, t in enumerate(img_ns)]
     events.sort()
+    # the preview shows a busy moment: from mid-log on, the first scan with 3 agents close ahead
     preview_t_ns = T0_NS + int(0.5 * duration_s * 1e9)
+    preview_late_ns = T0_NS + int(0.9 * duration_s * 1e9)
 
     gt_parts: list[dict[str, np.ndarray]] = []
     gt_t: list[np.ndarray] = []
@@ -313,7 +317,9 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
                 win_t.append(np.full(len(rows["object_id"]), _stamp_s(t_ns)))
                 for oid, kd in zip(rows["object_id"].tolist(), rows["kind"].tolist(), strict=True):
                     seen.setdefault(oid, kd)
-                if not state["preview_done"] and t_ns >= preview_t_ns:
+                busy = int(np.sum((rows["x_m"] > 3) & (rows["x_m"] < 30) & (np.abs(rows["y_m"]) < 15)))
+                if not state["preview_done"] and t_ns >= preview_t_ns and (busy >= 3 or t_ns >= preview_late_ns
+                                                                           or t_ns >= scan_ns[-1]):
                     from trackstamp.sim.preview import write_preview
 
                     write_preview(preview, world, snap, base, scans, k_scan, rows, renderer)
@@ -360,7 +366,7 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
                 scan_items = [b for b in batch if b[1] == 0]
                 scans = make_scans(world, [b[3] for b in scan_items], [b[4] for b in scan_items]) if scan_items else None
                 pending.append((batch, scans, jobs))
-                while len(pending) > 4:
+                while len(pending) > 16:  # let the render workers run ahead
                     write_window(bag, *pending.popleft())
             while pending:
                 write_window(bag, *pending.popleft())

@@ -37,6 +37,29 @@ def laserscan_cdr(sec: int, nanosec: int, frame_id: str, angle_min: float, angle
     return b"\x00\x01\x00\x00" + body + np.ascontiguousarray(ranges, dtype="<f4").tobytes() + struct.pack("<I", 0)
 
 
+def _cdr_string(buf: bytearray, text: str) -> None:
+    """Append a CDR string (uint32 length with the terminating NUL, bytes, NUL), 4-aligned."""
+    buf.extend(b"\x00" * ((-len(buf)) % 4))
+    raw = text.encode() + b"\x00"
+    buf.extend(struct.pack("<I", len(raw)))
+    buf.extend(raw)
+
+
+def odometry_cdr(sec: int, nanosec: int, frame_id: str, child_frame_id: str, position, orientation_xyzw,
+                 pose_cov: np.ndarray, linear, angular, twist_cov: np.ndarray) -> bytes:
+    """nav_msgs/msg/Odometry in little-endian CDR, byte for byte rosbags' ``serialize_cdr``
+    (checked in the tests); float64 fields are 8-aligned from the start of the payload."""
+    buf = bytearray(struct.pack("<iI", sec, nanosec))
+    _cdr_string(buf, frame_id)
+    _cdr_string(buf, child_frame_id)
+    buf.extend(b"\x00" * ((-len(buf)) % 8))
+    buf.extend(struct.pack("<7d", *position, *orientation_xyzw))
+    buf.extend(np.ascontiguousarray(pose_cov, dtype="<f8").tobytes())
+    buf.extend(struct.pack("<6d", *linear, *angular))
+    buf.extend(np.ascontiguousarray(twist_cov, dtype="<f8").tobytes())
+    return b"\x00\x01\x00\x00" + bytes(buf)
+
+
 class BagWriter:
     """A context manager writing the five topics; stamps are integer nanoseconds."""
 
@@ -107,27 +130,18 @@ class BagWriter:
 
     def write_odom(self, stamp_ns: int, pose: Pose2D, v_mps: float, w_radps: float,
                    pose_var: tuple[float, float, float], twist_var: tuple[float, float]) -> None:
-        T = self.T
         cov = np.zeros(36)
         cov[0], cov[7], cov[35] = pose_var
         cov[14] = cov[21] = cov[28] = 1e-6
         tcov = np.zeros(36)
         tcov[0], tcov[35] = twist_var
         tcov[7] = tcov[14] = tcov[21] = tcov[28] = 1e-6
-        msg = T["nav_msgs/msg/Odometry"](
-            header=self._header(stamp_ns, "odom"), child_frame_id="base_link",
-            pose=T["geometry_msgs/msg/PoseWithCovariance"](
-                pose=T["geometry_msgs/msg/Pose"](
-                    position=T["geometry_msgs/msg/Point"](x=float(pose.x_m), y=float(pose.y_m), z=0.0),
-                    orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=float(np.sin(pose.yaw_rad / 2)),
-                                                                 w=float(np.cos(pose.yaw_rad / 2)))),
-                covariance=cov),
-            twist=T["geometry_msgs/msg/TwistWithCovariance"](
-                twist=T["geometry_msgs/msg/Twist"](
-                    linear=T["geometry_msgs/msg/Vector3"](x=float(v_mps), y=0.0, z=0.0),
-                    angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=float(w_radps))),
-                covariance=tcov))
-        self._write(self.c_odom, stamp_ns, msg, ODOM_TOPIC)
+        data = odometry_cdr(int(stamp_ns // 1_000_000_000), int(stamp_ns % 1_000_000_000), "odom", "base_link",
+                            (float(pose.x_m), float(pose.y_m), 0.0),
+                            (0.0, 0.0, float(np.sin(pose.yaw_rad / 2)), float(np.cos(pose.yaw_rad / 2))), cov,
+                            (float(v_mps), 0.0, 0.0), (0.0, 0.0, float(w_radps)), tcov)
+        self.writer.write(self.c_odom, int(stamp_ns), data)
+        self.counts[ODOM_TOPIC] = self.counts.get(ODOM_TOPIC, 0) + 1
 
     def write_image(self, stamp_ns: int, jpeg: bytes, frame_id: str = "camera_optical") -> None:
         msg = self.T["sensor_msgs/msg/CompressedImage"](

@@ -277,7 +277,6 @@ class Tracker:
         self._extent = np.zeros(0)
         self._finished: list[TrackSummary] = []
         self._n_popped = 0
-        self._n_popped = 0
 
     @classmethod
     def from_config(cls, cfg, persistency_cfg, transition_matrix: np.ndarray | None = None) -> Tracker:
@@ -316,13 +315,6 @@ class Tracker:
     def tracks(self) -> list[TrackSummary]:
         """Summaries of the live tracks (as they would be if they ended now)."""
         return [self._summary(i) for i in range(self.n_tracks)]
-
-    def pop_finished(self) -> list[TrackSummary]:
-        """The tracks ended since the last call, in the order they ended (the streaming
-        pipeline's hook: it builds their stamps and forgets them)."""
-        out = self._finished[self._n_popped:]
-        self._n_popped = len(self._finished)
-        return out
 
     def finished_tracks(self, include_live: bool = False) -> list[TrackSummary]:
         """Summaries of the ended tracks (and of the live ones with ``include_live``), by id."""
