@@ -71,7 +71,7 @@ def test_bag_topics_types_counts(log_dir):
 def test_groundtruth_contract(log_dir):
     df = pd.read_parquet(log_dir / "groundtruth.parquet")
     assert list(df.columns) == ["t_s", "object_id", "label", "x_m", "y_m", "yaw_rad", "length_m", "width_m",
-                                "speed_mps"]
+                                "speed_mps", "n_returns"]
     assert df.t_s.dtype == np.float64 and df.object_id.dtype == np.int64
     assert set(df.label) <= {"bike", "pedestrian", "car"}
     assert (df.length_m > 0).all() and (df.width_m > 0).all()
@@ -209,3 +209,26 @@ def test_odometry_drifts_like_dead_reckoning():
     still = Odometry(np.random.default_rng(1))
     p0 = still.update(0.1, 0.0, 0.0)[0]
     assert (p0.x_m, p0.y_m, p0.yaw_rad) == (0.0, 0.0, 0.0)  # standing still reads zero
+
+
+def test_n_returns_counts_the_returns_inside_each_box(log_dir):
+    """``n_returns`` is what the laser saw of each object: the scan's returns inside its box."""
+    from trackstamp.geometry.boxes import points_in_boxes
+    from trackstamp.io.rosbag import open_log
+
+    gt = pd.read_parquet(log_dir / "groundtruth.parquet")
+    checked = 0
+    with open_log(log_dir) as lg:
+        base_T_laser = lg.calibration.base_T_laser.to_pose2d()
+        for frame in lg.frames():
+            rows = gt[gt.t_s == frame.stamp_s]
+            if rows.empty or frame.index % 10:
+                continue
+            pts = base_T_laser.apply(frame.scan.points_laser())
+            inside = points_in_boxes(pts, rows[["x_m", "y_m"]].to_numpy(), rows.yaw_rad.to_numpy(),
+                                     rows.length_m.to_numpy(), rows.width_m.to_numpy(), margin_m=0.1).sum(axis=0)
+            n = rows.n_returns.to_numpy()
+            assert np.all(n <= inside + 1)  # mixed pixels may fall just outside
+            assert np.all(inside[n == 0] <= 2)  # unseen objects: at most a stray return of a neighbour
+            checked += int((n > 0).sum())
+    assert checked > 20

@@ -239,8 +239,7 @@ def build_dataset(work_dir: Path, spec: DatasetSpec, *, config: TrackstampConfig
     return ds, examples
 
 
-def combine_parts(parts: Sequence[LogPart], config: TrackstampConfig, *, corrupt: bool = True,
-                  vision_n_jobs: int = 2) -> EvalDataset:
+def combine_parts(parts: Sequence[LogPart], config: TrackstampConfig, *, corrupt: bool = True) -> EvalDataset:
     """Stack the logs' parts and add the vision features (see the module docstring)."""
     from trackstamp.experiments.corruption import corrupt_rois
     from trackstamp.features.vision import VisionFeatures
@@ -250,8 +249,7 @@ def combine_parts(parts: Sequence[LogPart], config: TrackstampConfig, *, corrupt
     X_laser = np.vstack([p.X_laser for p in parts]) if parts else np.zeros((0, 11))
     rois = [r for p in parts for r in p.rois]
     has_roi = samples["has_roi"].to_numpy(dtype=bool)
-    vf = VisionFeatures(roi_size_px=config.samples.roi_size_px, random_state=config.classifier.random_state,
-                        n_jobs=vision_n_jobs)
+    vf = VisionFeatures.from_config(config.samples, random_state=config.classifier.random_state)
     n_vis = vf.n_features_out
     X_vision = np.full((len(samples), n_vis), np.nan, dtype=np.float32)
     X_corrupt = np.full((len(samples), n_vis), np.nan, dtype=np.float32) if corrupt else None

@@ -315,7 +315,7 @@ def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv,
         plot_confusion(cv.confusion(key), title, p)
         L += ["", f"![{title}](figures/{p.name})"]
     L += ["", "## Table 4: computation times (ours, this 2-core machine, one BLAS thread per fold worker)", "",
-          "| | training, per training set (s) | inference, per sample (s) | paper training | paper inference |",
+          "| | training, per training set (s) | inference, per sample | paper training (s) | paper inference (s) |",
           "|---|---|---|---|---|"]
     t4 = extras["table4"]
     L += [f"| Unsupervised labelling (EM) | {_s(t4['em_labelling_s'])} | – | 25.18 / 9.87 | – |",

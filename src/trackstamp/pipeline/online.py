@@ -200,7 +200,7 @@ class _Fitter:
     def __call__(self, snap: _Snapshot):
         from trackstamp.features.vision import VisionFeatures
         from trackstamp.pipeline.classify import SupervisedModels
-        from trackstamp.pipeline.run import unsupervised_track_labels
+        from trackstamp.pipeline.run import laser_columns, unsupervised_track_labels
 
         cfg = self.config
         ul = unsupervised_track_labels(snap.features, self.profile, cfg)
@@ -211,13 +211,14 @@ class _Fitter:
             train &= snap.t_s >= snap.t_s.max() - self.window_s
         weights = dict(self.profile.fusion_weights) if getattr(self.profile, "fusion_weights", None) \
             else {"laser": 0.5, "vision": 0.5}
-        models = SupervisedModels(weights=weights)
+        c = cfg.classifier
+        models = SupervisedModels(laser_name=c.laser_model, vision_name=c.vision_model, weights=weights,
+                                  laser_columns=laser_columns(cfg))
         st = self.state
         roi_rows = np.flatnonzero(snap.has_roi & train)
         vf = st.vf
         if vf is None and roi_rows.size:
-            vf = VisionFeatures(roi_size_px=cfg.samples.roi_size_px, random_state=cfg.classifier.random_state,
-                                n_jobs=1)
+            vf = VisionFeatures.from_config(cfg.samples, random_state=c.random_state).set_params(n_jobs=1)
             vf.fit(self.samples.rois(roi_rows))
         Xv = yv = None
         if vf is not None and roi_rows.size:
@@ -289,6 +290,7 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
         total = max(1, int(lg.roles.laser.msgcount))
         frame_s_busy, frame_s_idle = [], []
         n_frames = n_images = 0
+        fov_deg = 360.0
 
         def snapshot() -> _Snapshot:
             n = len(samples)
@@ -299,6 +301,9 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
 
         try:
             for frame in lg.frames():
+                if n_frames == 0:
+                    sc = frame.scan
+                    fov_deg = min(360.0, float(np.degrees(abs(sc.angle_increment_rad) * sc.n_beams)))
                 tf = time.perf_counter()
                 busy = trainer.busy
                 result = fe.process(frame)
@@ -321,9 +326,12 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
         finally:
             trainer.close()
         pose_source = lg.roles.pose_kind if lg.has_pose else "scan registration"
+        mount = tuple(float(v) for v in lg.calibration.base_T_laser.to_pose2d().as_array())
     t_stream = time.perf_counter() - t0
 
-    stream = StreamResult(obs.frame(), samples, collector, sensor, n_frames, n_images, pose_source)
+    stream = StreamResult(observations=obs.frame(), samples=samples, collector=collector, sensor_xy_base_m=sensor,
+                          base_T_laser_2d=mount, laser_fov_deg=fov_deg, n_frames=n_frames, n_images=n_images,
+                          pose_source=pose_source)
     tracks = collector.summary_frame()
     features = collector.feature_frame()
     ul = unsupervised_track_labels(features, profile, config)

@@ -217,6 +217,16 @@ def groundtruth_rows(world: World, snap: Snapshot, base: Pose2D) -> dict[str, np
             "speed_mps": snap.v_mps[m]}
 
 
+def returns_per_object(hit_id: np.ndarray, ranges_m: np.ndarray, object_ids: np.ndarray) -> np.ndarray:
+    """How many of a scan's returns (finite measured ranges) fell on each object: 0 means the
+    laser could not see it (occluded, behind the laser, beyond range)."""
+    ids, counts = np.unique(hit_id[np.isfinite(ranges_m)], return_counts=True)
+    if ids.size == 0:
+        return np.zeros(len(object_ids), dtype=np.int64)
+    pos = np.clip(np.searchsorted(ids, object_ids), 0, ids.size - 1)
+    return np.where(ids[pos] == object_ids, counts[pos], 0).astype(np.int64)
+
+
 def _stamp_s(ns: int) -> float:
     """Seconds exactly as a reader computes them from a header stamp (sec + 1e-9 nanosec)."""
     return float(ns // 1_000_000_000) + 1e-9 * float(ns % 1_000_000_000)
@@ -313,6 +323,8 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
                 bag.write_scan(t_ns, scans.ranges_m[k_scan], spec.angle_min_rad, spec.angle_increment_rad,
                                1.0 / spec.rate_hz, spec.min_range_m, spec.max_range_m)
                 rows = groundtruth_rows(world, snap, base)
+                rows["n_returns"] = returns_per_object(scans.hit_id[k_scan], scans.ranges_m[k_scan],
+                                                       rows["object_id"])
                 win_rows.append(rows)
                 win_t.append(np.full(len(rows["object_id"]), _stamp_s(t_ns)))
                 for oid, kd in zip(rows["object_id"].tolist(), rows["kind"].tolist(), strict=True):
@@ -411,7 +423,7 @@ def _render_pool(renderer, n_workers: int):
 
 
 def _groundtruth_frame(parts: list[dict[str, np.ndarray]], ts: list[np.ndarray]) -> pd.DataFrame:
-    cols = ("object_id", "kind", "x_m", "y_m", "yaw_rad", "length_m", "width_m", "speed_mps")
+    cols = ("object_id", "kind", "x_m", "y_m", "yaw_rad", "length_m", "width_m", "speed_mps", "n_returns")
     cat = {c: (np.concatenate([p[c] for p in parts]) if parts else np.zeros(0)) for c in cols}
     kinds = cat["kind"].astype(np.int64)
     labels = np.array(["", "car", "bike", "pedestrian"], dtype=object)[kinds]
@@ -422,6 +434,7 @@ def _groundtruth_frame(parts: list[dict[str, np.ndarray]], ts: list[np.ndarray])
         "x_m": cat["x_m"].astype(np.float64), "y_m": cat["y_m"].astype(np.float64),
         "yaw_rad": cat["yaw_rad"].astype(np.float64), "length_m": cat["length_m"].astype(np.float64),
         "width_m": cat["width_m"].astype(np.float64), "speed_mps": cat["speed_mps"].astype(np.float64),
+        "n_returns": cat["n_returns"].astype(np.int64),
     })
 
 
