@@ -98,3 +98,22 @@ def test_bad_input_exit_2_one_line(tmp_path, case):
     assert_one_line_error(res, *needles)
     if case in ("nolaser", "wrongtype"):
         assert "/odom" in res.stdout  # the topics are still listed, to choose from
+
+
+@pytest.mark.parametrize("case", ["backwards", "nan_pose"])
+def test_run_on_a_broken_log_writes_nothing(tmp_path, case):
+    import numpy as np
+
+    if case == "backwards":
+        msgs = standard_messages(n_scans=6, images=None, scan_stamps=[0.1, 0.2, 0.3, 0.25, 0.5, 0.6])
+        needles = ["topic /scan", "message 3", "backwards"]
+    else:
+        msgs = standard_messages(n_scans=6, images=None,
+                                 pose_fn=lambda k, t: (np.inf if k == 5 else t, 0.0, 0.0))
+        needles = ["topic /odom", "message 5", "non-finite pose"]
+    log = write_ros2(tmp_path / "log", msgs)
+    out = tmp_path / "out"
+    res = cli("run", str(log), "--out", str(out))
+    assert_one_line_error(res, str(log), *needles)
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["log"]

@@ -217,3 +217,22 @@ def test_leg_tracker_several_lasers(shared_data):
         _, frames = _frames(bag, scan=topic)
         counts[topic] = len(frames)
     assert counts == {"/left_scan": 435, "/rear_scan": 435, "/right_scan": 434}
+
+
+def test_pose_from_tf_odom_to_base_link(tmp_path):
+    """Without /odom, the ego pose comes from TF odom->base_link on /tf (other frames ignored)."""
+    from tests.io.bags import tf_msg
+
+    msgs = [m for m in standard_messages(n_scans=10, images=None) if m[0] != "/odom"]
+    for k in range(40):
+        t = 0.001 + k * 0.025
+        yaw = 0.1 * t
+        msgs.append(("/tf", "tf2_msgs/msg/TFMessage", t,
+                     tf_msg(t, "odom", "base_link", (3.0 * t, 1.0, 0.0), (0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)))))
+        msgs.append(("/tf", "tf2_msgs/msg/TFMessage", t, tf_msg(t, "map", "odom", (50.0, 50.0, 0.0))))
+    msgs.sort(key=lambda m: m[2])
+    _, frames = _frames(write_ros2(tmp_path / "log", msgs))
+    stamps = np.array([f.stamp_s for f in frames])
+    np.testing.assert_allclose([f.odom_T_base.x_m for f in frames], 3.0 * stamps, atol=1e-6)
+    np.testing.assert_allclose([f.odom_T_base.y_m for f in frames], 1.0, atol=1e-9)
+    np.testing.assert_allclose([f.odom_T_base.yaw_rad for f in frames], 0.1 * stamps, atol=1e-6)
