@@ -215,6 +215,8 @@ def run_cmd(
     image_topic: ImageTopic = None,
     no_camera: Annotated[bool, typer.Option("--no-camera", help="Ignore images: laser only.")] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace a non-empty output folder.")] = False,
+    online: Annotated[bool, typer.Option("--online", help="Retrain the classifiers in the background as "
+                                                          "tracks complete (see the config's online section).")] = False,
 ) -> None:
     """The whole pipeline on one log: tracks, self-supervised labels, classifiers, outputs.
 
@@ -234,6 +236,16 @@ def run_cmd(
     prof = _profile(profile)
     if groundtruth is None and (log / "groundtruth.parquet").is_file():
         groundtruth = log / "groundtruth.parquet"
+    if online:
+        from trackstamp.pipeline.online import run_online
+
+        if model is not None:
+            raise fail("--online trains its own models; it cannot take --model")
+        with input_errors(), progress_bar(f"running online on {log.name}") as update:
+            res = run_online(log, out, config=cfg, profile=prof, progress=update, use_camera=not no_camera,
+                             overwrite=overwrite, groundtruth=groundtruth)
+        typer.echo(f"wrote {out}: {len(res['retrains'])} retrainings in the background")
+        return
     with input_errors(), progress_bar(f"running on {log.name}") as update:
         summary = run_log(log, out, config=cfg, profile=prof, groundtruth=groundtruth, model_dir=model,
                           use_camera=not no_camera, progress=update, reporter=write_run_report,
@@ -402,6 +414,34 @@ def demo(
                 t.add_row(key, "-" if a is None else f"{100 * a:.2f} %", PAPER_FIGURES[key])
     out_console.print(t)
     typer.echo(f"report: {run_dir / 'report.md'}")
+
+
+@app.command()
+def reproduce(
+    out: Annotated[Path, typer.Option("--out", help="Folder for report.md, figures/ and results.json.")] = Path(
+        "reproduce_out"),
+    quick: Annotated[bool, typer.Option("--quick", help="Fewer and shorter logs (about 3 minutes).")] = False,
+    config: ConfigOpt = None,
+) -> None:
+    """The paper's tables and figures on held-out simulated logs, ours beside theirs.
+
+    Examples:
+
+      trackstamp reproduce --quick --out quick_report
+
+      trackstamp reproduce --out full_report
+    """
+    from trackstamp.experiments.reproduce import reproduce as run_reproduce
+    from trackstamp.experiments.reproduce import summary_rows
+
+    cfg = _config(config)
+    with input_errors(), progress_bar("reproducing the paper") as update:
+        results = run_reproduce(out, quick=quick, config=cfg, progress=update)
+    t = Table("figure", "trackstamp", "paper")
+    for row in summary_rows(results):
+        t.add_row(*row)
+    out_console.print(t)
+    typer.echo(f"report: {out / 'report.md'}")
 
 
 @app.command()
