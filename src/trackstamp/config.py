@@ -103,8 +103,16 @@ class MotionConfig(_Section):
 
 
 class SegmentationConfig(_Section):
+    """Single-linkage segmentation at 0.3 m (paper §4.1.2), and the range the front end uses."""
+
     distance_threshold_m: float = Field(0.3, gt=0)
     min_points: int = Field(1, ge=1)
+    max_range_m: float = Field(
+        45.0, gt=0,
+        description="segments whose nearest return is farther from the laser are dropped (neither "
+                    "tracked nor used to start tracks): beyond it a pedestrian gives 1-2 returns at "
+                    "0.5 deg, too few to track or to stamp, and the evaluation stops at 30 m; it "
+                    "leaves 15 m for a track to start before an object enters the evaluated range")
 
 
 class EgomotionConfig(_Section):

@@ -339,3 +339,64 @@ class Stamp:
     log_odds: tuple[np.ndarray, ...]
     res0_m: float
     max_speed_mps: float
+
+
+@dataclass(frozen=True)
+class SegmentBatch:
+    """All segments of one scan as flat arrays (the segmenter's output, the tracker's input).
+
+    ``points_base_m`` (N, 2) base_link, ``beam_indices`` (N,), ``p_dynamic`` (N,): the returns
+    grouped by segment (beam order inside each); segment j is rows ``bounds[j]:bounds[j + 1]``
+    of them, ``bounds`` (M + 1,) non-decreasing from 0 to N. Segments are ordered by their first
+    return. Why: a scan has ~100 segments, most static background; building a ``Segment``
+    record for each costs more than tracking them, so records are made only on demand
+    (:meth:`segment`), for the few segments that update a track.
+    """
+
+    stamp_s: float
+    points_base_m: np.ndarray
+    beam_indices: np.ndarray
+    p_dynamic: np.ndarray
+    bounds: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "points_base_m", _as_float_array(self.points_base_m, (2,), "points_base_m"))
+        n = self.points_base_m.shape[0]
+        bi = np.asarray(self.beam_indices, dtype=np.int64)
+        pd = np.asarray(self.p_dynamic, dtype=np.float64)
+        b = np.asarray(self.bounds, dtype=np.int64)
+        if bi.shape != (n,) or pd.shape != (n,):
+            raise ValueError("SegmentBatch: beam_indices and p_dynamic must have one entry per point")
+        if b.ndim != 1 or b.size < 1 or b[0] != 0 or b[-1] != n or np.any(np.diff(b) < 0):
+            raise ValueError("SegmentBatch: bounds must rise from 0 to the number of points")
+        object.__setattr__(self, "beam_indices", bi)
+        object.__setattr__(self, "p_dynamic", pd)
+        object.__setattr__(self, "bounds", b)
+
+    def __len__(self) -> int:
+        return int(self.bounds.size - 1)
+
+    @property
+    def counts(self) -> np.ndarray:
+        """(M,) returns per segment."""
+        return np.diff(self.bounds)
+
+    def segment(self, j: int) -> Segment:
+        """Segment j as a record (views of the batch's arrays)."""
+        a, b = int(self.bounds[j]), int(self.bounds[j + 1])
+        return Segment(stamp_s=self.stamp_s, points_base_m=self.points_base_m[a:b],
+                       beam_indices=self.beam_indices[a:b], p_dynamic=self.p_dynamic[a:b])
+
+    def to_list(self) -> list[Segment]:
+        return [self.segment(j) for j in range(len(self))]
+
+    @classmethod
+    def from_segments(cls, segments: list[Segment], stamp_s: float) -> SegmentBatch:
+        """The batch of a list of Segments (in the list's order)."""
+        if not segments:
+            return cls(float(stamp_s), np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0), np.zeros(1, np.int64))
+        counts = [s.n_points for s in segments]
+        return cls(float(stamp_s), np.concatenate([s.points_base_m for s in segments]),
+                   np.concatenate([s.beam_indices for s in segments]),
+                   np.concatenate([s.p_dynamic for s in segments]),
+                   np.concatenate([[0], np.cumsum(counts)]))

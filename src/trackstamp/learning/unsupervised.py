@@ -14,10 +14,13 @@ posterior is the sum of its component responsibilities per name.
 from __future__ import annotations
 
 import logging
+import warnings
 
 import numpy as np
 import pandas as pd
 from scipy.optimize import linear_sum_assignment
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.mixture import GaussianMixture
 from threadpoolctl import threadpool_limits
 
 from trackstamp.errors import InputError
@@ -45,8 +48,29 @@ def name_components(means: np.ndarray, profile: DesignProfile) -> list[str]:
     return out
 
 
+def seeded_em(z: np.ndarray, profile: DesignProfile, random_state: int = 0) -> GaussianMixture:
+    """EM started from the profile: one component per profile class, its mean at the class
+    prototype, its weight the class's share of the design set (a class absent from
+    ``class_fractions`` gets an equal share). Component k then stands for ``profile.labels[k]``.
+
+    Why: a free EM start with a rare class (bikes, 4-10 % of tracks) often spends a component
+    on splitting a frequent class; the prototypes are what names clusters anyway.
+    """
+    protos = profile.prototype_matrix()
+    w = np.array([profile.class_fractions.get(c, 0.0) for c in profile.labels], dtype=np.float64)
+    w = np.where(w > 0, w, 1.0 / len(w))
+    w = np.clip(w, 0.02, None)
+    w /= w.sum()
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=ConvergenceWarning)
+        return GaussianMixture(n_components=protos.shape[0], covariance_type="full", means_init=protos,
+                               weights_init=w, reg_covar=1e-4, max_iter=200,
+                               random_state=random_state).fit(z)
+
+
 def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components: int = 3,
-                 random_state: int = 0, n_init: int = 3) -> tuple[np.ndarray, np.ndarray]:
+                 random_state: int = 0, n_init: int = 3, init: str = "prototypes"
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """(labels (n,) object array of class names, posteriors (n, 3) in ``LABELS`` order).
 
     ``features``: one row per persistent track with (at least) the profile's subset columns.
@@ -60,8 +84,12 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
     if n_ok < n_components:
         raise InputError(f"{n_ok} persistent tracks with stamp features; at least "
                          f"{n_components} are needed to cluster them into {n_components} groups")
+    if init not in ("prototypes", "free"):
+        raise ValueError(f"label_tracks: init must be 'prototypes' or 'free', got {init!r}")
+    seeded = init == "prototypes" and len(profile.labels) == n_components
     with threadpool_limits(1):
-        gm = fit_em(z[ok], n_components, random_state, n_init=n_init)
+        gm = (seeded_em(z[ok], profile, random_state) if seeded
+              else fit_em(z[ok], n_components, random_state, n_init=n_init))
         resp = gm.predict_proba(z[ok])
     names = name_components(gm.means_, profile)
     post = np.full((z.shape[0], len(LABELS)), np.nan)

@@ -21,9 +21,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from trackstamp.records import Pose2D, Segment
+from trackstamp.records import Pose2D, Segment, SegmentBatch
 
-__all__ = ["single_linkage_labels", "segment_scan"]
+__all__ = ["single_linkage_labels", "segment_scan", "segment_batch"]
 
 # query_pairs is run at a slightly larger radius and the pairs are then filtered with the exact
 # pdist-style distance, so that rounding inside the tree never drops a pair at the threshold.
@@ -108,16 +108,20 @@ def single_linkage_labels(points_m: np.ndarray, distance_threshold_m: float = 0.
     return np.unique(labels, return_inverse=True)[1].ravel().astype(np.int64)
 
 
-def segment_scan(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.ndarray | None,
-                 stamp_s: float, distance_threshold_m: float = 0.3, min_points: int = 1,
-                 base_T_laser: Pose2D | None = None) -> list[Segment]:
-    """Cluster one scan's returns into Segments (points in base_link, each in beam order).
+def segment_batch(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.ndarray | None,
+                  stamp_s: float, distance_threshold_m: float = 0.3, min_points: int = 1,
+                  base_T_laser: Pose2D | None = None, max_range_m: float = np.inf,
+                  origin_base_m: np.ndarray | None = None) -> SegmentBatch:
+    """Cluster one scan's returns into a :class:`~trackstamp.records.SegmentBatch` (base_link).
 
     ``points_m`` (N, 2): the valid returns in beam order, in base_link, or in the laser frame
     when ``base_T_laser`` is given (they are then moved into base_link first).
     ``beam_indices`` (N,): each return's beam index in the scan. ``p_dynamic`` (N,): the motion
     detector's P(dynamic) per return, or None (0.5 everywhere). Clusters with fewer than
-    ``min_points`` returns are dropped. Segments are ordered by their first return.
+    ``min_points`` returns are dropped, and so are clusters whose nearest return lies farther
+    than ``max_range_m`` from ``origin_base_m`` (the sensor in base_link; the laser's position
+    when ``base_T_laser`` is given, else base_link's origin). Segments are ordered by their
+    first return, each in beam order. Everything is vectorised: no per-segment Python work.
     """
     p = np.asarray(points_m, dtype=np.float64).reshape(-1, 2)
     n = p.shape[0]
@@ -125,16 +129,32 @@ def segment_scan(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.n
     pd = np.full(n, 0.5) if p_dynamic is None else np.asarray(p_dynamic, dtype=np.float64).reshape(-1)
     if bi.shape != (n,) or pd.shape != (n,):
         raise ValueError(f"segment_scan: {n} points but {bi.shape[0]} beam indices and {pd.shape[0]} p_dynamic")
+    t = float(stamp_s)
     if n == 0:
-        return []
+        return SegmentBatch(t, np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0), np.zeros(1, np.int64))
+    if origin_base_m is None:
+        origin_base_m = (np.zeros(2) if base_T_laser is None
+                         else np.array([base_T_laser.x_m, base_T_laser.y_m]))
     if base_T_laser is not None:
         p = base_T_laser.apply(p)
     labels = single_linkage_labels(p, distance_threshold_m, ordered=True)
     order = np.argsort(labels, kind="stable")  # stable: beam order kept inside each cluster
     ps, bs, ds = p[order], bi[order], pd[order]
     counts = np.bincount(labels)
-    bounds = np.concatenate([[0], np.cumsum(counts)]).tolist()
-    t = float(stamp_s)
-    # one iteration per cluster (not per point); the records hold views of the sorted arrays
-    return [Segment(stamp_s=t, points_base_m=ps[b0:b1], beam_indices=bs[b0:b1], p_dynamic=ds[b0:b1])
-            for b0, b1 in zip(bounds[:-1], bounds[1:], strict=True) if b1 - b0 >= min_points]
+    keep = counts >= min_points
+    if np.isfinite(max_range_m):
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        r = np.hypot(ps[:, 0] - origin_base_m[0], ps[:, 1] - origin_base_m[1])
+        keep &= np.minimum.reduceat(r, starts) <= max_range_m
+    if not keep.all():
+        rows = np.repeat(keep, counts)
+        ps, bs, ds, counts = ps[rows], bs[rows], ds[rows], counts[keep]
+    return SegmentBatch(t, ps, bs, ds, np.concatenate([[0], np.cumsum(counts)]))
+
+
+def segment_scan(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.ndarray | None,
+                 stamp_s: float, distance_threshold_m: float = 0.3, min_points: int = 1,
+                 base_T_laser: Pose2D | None = None) -> list[Segment]:
+    """:func:`segment_batch` as a list of Segment records (same arguments, no range limit)."""
+    return segment_batch(points_m, beam_indices, p_dynamic, stamp_s, distance_threshold_m, min_points,
+                         base_T_laser).to_list()

@@ -10,7 +10,7 @@ import numpy as np
 from trackstamp.config import TrackstampConfig
 from trackstamp.geometry.camera import crop_roi, segment_roi
 from trackstamp.perception.motion import MotionDetector
-from trackstamp.perception.segmentation import segment_scan
+from trackstamp.perception.segmentation import segment_batch
 from trackstamp.pipeline.frontend import FrontEnd
 from trackstamp.records import Calibration
 from trackstamp.tracking.tracker import Tracker
@@ -43,7 +43,9 @@ def make_odometry(config: TrackstampConfig):
 def make_front_end(config: TrackstampConfig, calibration: Calibration, transition_matrix: np.ndarray,
                    *, has_pose: bool, use_camera: bool, on_track_end=None) -> FrontEnd:
     seg = config.segmentation
-    segmenter = partial(_segment, distance_threshold_m=seg.distance_threshold_m, min_points=seg.min_points)
+    laser = calibration.base_T_laser.to_pose2d()
+    segmenter = partial(_segment, distance_threshold_m=seg.distance_threshold_m, min_points=seg.min_points,
+                        max_range_m=seg.max_range_m, origin_base_m=np.array([laser.x_m, laser.y_m]))
     tracker = Tracker.from_config(config.tracker, config.persistency, transition_matrix)
     return FrontEnd(
         calibration,
@@ -58,6 +60,9 @@ def make_front_end(config: TrackstampConfig, calibration: Calibration, transitio
     )
 
 
-def _segment(points_base_m, beam_indices, p_dynamic, stamp_s, *, distance_threshold_m, min_points):
-    return segment_scan(points_base_m, beam_indices, p_dynamic, stamp_s,
-                        distance_threshold_m=distance_threshold_m, min_points=min_points)
+def _segment(points_base_m, beam_indices, p_dynamic, stamp_s, *, distance_threshold_m, min_points,
+             max_range_m, origin_base_m):
+    """The scan's segments as a SegmentBatch (records made only for the segments tracks use)."""
+    return segment_batch(points_base_m, beam_indices, p_dynamic, stamp_s,
+                         distance_threshold_m=distance_threshold_m, min_points=min_points,
+                         max_range_m=max_range_m, origin_base_m=origin_base_m)

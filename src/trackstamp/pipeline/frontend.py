@@ -66,7 +66,8 @@ class FrameResult:
 class FrontEnd:
     """Stone Soup style: the detector, segmenter, tracker and ROI cutter are handed in.
 
-    ``segmenter(points_base_m, beam_indices, p_dynamic, stamp_s) -> list[Segment]``;
+    ``segmenter(points_base_m, beam_indices, p_dynamic, stamp_s) -> SegmentBatch | list[Segment]``
+    (whatever ``tracker.step`` takes);
     ``roi_cutter(points_base_m, image_rgb) -> (crop, box) | None``; ``odometry`` (used only
     when a frame has no pose) has ``update(scan, p_dynamic) -> odom_T_laser``.
     """

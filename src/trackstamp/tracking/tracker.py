@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trackstamp.records import Pose2D, Segment, TrackObservation
+from trackstamp.records import Pose2D, Segment, SegmentBatch, TrackObservation
 from trackstamp.tracking.association import SampleJPDA
 from trackstamp.tracking.motion_model import STATE_DIM, CoordinatedTurnModel, weighted_mean_state
 from trackstamp.tracking.persistency import HMMPersistency
@@ -39,40 +39,61 @@ from trackstamp.tracking.persistency import HMMPersistency
 logger = logging.getLogger(__name__)
 
 
-def group_segments(segments: list[Segment], group_m: float) -> list[Segment]:
+def group_batch(batch: SegmentBatch, group_m: float) -> SegmentBatch:
     """Merge neighbouring segments into one measurement each: consecutive segments (ordered by
     their first beam) whose facing ends are closer than ``group_m`` join, transitively.
 
     Why: at the paper's 0.3 m segmentation a distant car seen at a grazing angle breaks into
     several segments and a pedestrian's legs into two; the tracker's one-measurement-per-target
-    model needs one measurement per object. A merged measurement is a Segment of the union of
-    the returns (points in beam order), so the TrackObservation still carries real returns.
-    ``group_m <= 0`` returns the segments unchanged.
+    model needs one measurement per object. A merged measurement holds the union of the
+    returns (segment after segment), so a TrackObservation still carries real returns. Empty
+    segments are dropped. ``group_m <= 0`` only drops the empty ones. All array work: the
+    segments are blocks of the batch's arrays, merging joins neighbouring blocks.
     """
+    counts = batch.counts
+    if counts.size and np.all(counts > 0) and (group_m <= 0 or counts.size < 2):
+        return batch
+    first_row = batch.bounds[:-1]
+    nonempty = counts > 0
+    order = np.flatnonzero(nonempty)
+    order = order[np.argsort(batch.beam_indices[first_row[order]], kind="stable")]
+    pts, cnt = batch.points_base_m, counts[order]
+    if not np.array_equal(order, np.arange(counts.size)):
+        # reorder the blocks: rows of block order[k] in sequence
+        starts = first_row[order]
+        rows = np.repeat(starts - np.concatenate([[0], np.cumsum(cnt)[:-1]]), cnt) + np.arange(cnt.sum())
+        pts, beams, pdyn = pts[rows], batch.beam_indices[rows], batch.p_dynamic[rows]
+    else:
+        beams, pdyn = batch.beam_indices, batch.p_dynamic
+    bounds = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
+    if group_m > 0 and cnt.size >= 2:
+        first, last = pts[bounds[:-1]], pts[bounds[1:] - 1]
+        link = ((first[1:] - last[:-1]) ** 2).sum(-1) < group_m ** 2
+        bounds = np.concatenate([[0], bounds[1:-1][~link], [bounds[-1]]])
+    return SegmentBatch(batch.stamp_s, pts, beams, pdyn, bounds)
+
+
+def group_segments(segments: list[Segment], group_m: float) -> list[Segment]:
+    """:func:`group_batch` on a list of Segments, as a list (``group_m <= 0``: unchanged)."""
     if group_m <= 0 or len(segments) < 2:
         return list(segments)
-    segs = [sg for sg in segments if sg.n_points > 0]
-    if len(segs) < 2:
-        return segs
-    first_beam = np.fromiter((sg.beam_indices[0] for sg in segs), dtype=np.int64, count=len(segs))
-    order = np.argsort(first_beam, kind="stable")
-    segs = [segs[i] for i in order]
-    first = np.array([sg.points_base_m[0] for sg in segs])
-    last = np.array([sg.points_base_m[-1] for sg in segs])
-    link = ((first[1:] - last[:-1]) ** 2).sum(-1) < group_m ** 2
-    label = np.concatenate([[0], np.cumsum(~link)])
-    out: list[Segment] = []
-    bounds = np.flatnonzero(np.diff(np.concatenate([[-1], label, [label[-1] + 1]])))
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):  # loop over groups
-        if b - a == 1:
-            out.append(segs[a])
-            continue
-        part = segs[a:b]
-        out.append(Segment(stamp_s=part[0].stamp_s,
-                           points_base_m=np.concatenate([sg.points_base_m for sg in part]),
-                           beam_indices=np.concatenate([sg.beam_indices for sg in part]),
-                           p_dynamic=np.concatenate([sg.p_dynamic for sg in part])))
-    return out
+    stamp = segments[0].stamp_s
+    return group_batch(SegmentBatch.from_segments(segments, stamp), group_m).to_list()
+
+
+class _Blocks:
+    """``blocks[j]``: rows ``bounds[j]:bounds[j + 1]`` of ``array`` (segment j's returns), made
+    only when asked for (the initiator looks at a handful of candidates per scan)."""
+
+    def __init__(self, array: np.ndarray, bounds: np.ndarray) -> None:
+        self.array = array
+        self.bounds = bounds
+
+    def __getitem__(self, j) -> np.ndarray:
+        return self.array[self.bounds[j]:self.bounds[j + 1]]
+
+    def __len__(self) -> int:
+        return int(self.bounds.size - 1)
 
 
 @dataclass(frozen=True)
@@ -350,7 +371,8 @@ class Tracker:
             setattr(self, name, getattr(self, name)[keep])
 
     # --- the scan step -----------------------------------------------------------------------
-    def step(self, stamp_s: float, segments: list[Segment], odom_T_base: Pose2D) -> list[TrackObservation]:
+    def step(self, stamp_s: float, segments: list[Segment] | SegmentBatch,
+             odom_T_base: Pose2D) -> list[TrackObservation]:
         """Advance to ``stamp_s`` with this scan's segments (points in base_link) and the ego
         pose; returns one TrackObservation per track updated by a segment (new tracks too).
         Neighbouring segments are first merged into measurements (:func:`group_segments`);
@@ -367,33 +389,22 @@ class Tracker:
             if missed.any():
                 self._remove(missed)
 
-        segments = group_segments(segments, self.group_m)
-        m = len(segments)
+        if not isinstance(segments, SegmentBatch):
+            segments = SegmentBatch.from_segments(list(segments), stamp_s)
+        batch = group_batch(segments, self.group_m)  # non-empty segments only
+        m = len(batch)
+        counts = batch.counts
+        pts = batch.points_base_m
+        starts = batch.bounds[:-1]
         if m:
-            counts = np.fromiter((s.n_points for s in segments), dtype=np.int64, count=m)
-            nonempty = counts > 0
-            pts = np.concatenate([s.points_base_m for s in segments])
-            pdyn = np.concatenate([s.p_dynamic for s in segments])
-            starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-            safe = np.maximum(counts, 1)
-            if pts.shape[0]:
-                sums = np.add.reduceat(pts, np.minimum(starts, pts.shape[0] - 1), axis=0)
-                psum = np.add.reduceat(pdyn, np.minimum(starts, pts.shape[0] - 1))
-            else:
-                sums, psum = np.zeros((m, 2)), np.zeros(m)
-            sums[~nonempty] = 0.0
-            psum[~nonempty] = 0.0
-            centroids_base = sums / safe[:, None]
+            sums = np.add.reduceat(pts, starts, axis=0)
+            centroids_base = sums / counts[:, None]
             centroids = odom_T_base.apply(centroids_base)
-            mean_pdyn = psum / safe
+            mean_pdyn = np.add.reduceat(batch.p_dynamic, starts) / counts
             # radius of each segment: its farthest return from its centroid
-            d = np.hypot(*(pts - np.repeat(centroids_base, counts, axis=0)).T) if pts.shape[0] else pts[:, 0]
-            radius = np.zeros(m)
-            if pts.shape[0]:
-                radius[nonempty] = np.maximum.reduceat(d, starts[nonempty])
-            centroids[~nonempty] = np.inf  # an empty segment gates nothing and starts nothing
+            d = np.hypot(*(pts - np.repeat(centroids_base, counts, axis=0)).T)
+            radius = np.maximum.reduceat(d, starts)
         else:
-            counts = np.zeros(0, dtype=np.int64)
             centroids = np.zeros((0, 2))
             mean_pdyn = np.zeros(0)
             radius = np.zeros(0)
@@ -404,9 +415,7 @@ class Tracker:
         if t:
             # 2. predict; 3. associate
             self._particles = self.motion_model.predict(self._particles, dt, self._rng)
-            finite = np.isfinite(centroids).all(axis=1)
-            res = self.associator.associate(self._particles, self._weights,
-                                            np.where(finite[:, None], centroids, 1e12), self._rng)
+            res = self.associator.associate(self._particles, self._weights, centroids, self._rng)
             self._particles, self._weights = res.particles, res.weights
             beta = res.beta
             beta_sum = beta.sum(axis=0)
@@ -435,7 +444,7 @@ class Tracker:
             self._max_speed[est] = np.maximum(self._max_speed[est], speed[est])
             for i in np.flatnonzero(updated):
                 observations.append(TrackObservation(
-                    stamp_s=stamp_s, track_id=int(self._ids[i]), segment=segments[int(best[i])],
+                    stamp_s=stamp_s, track_id=int(self._ids[i]), segment=batch.segment(int(best[i])),
                     odom_T_base=odom_T_base, speed_mps=float(speed[i]),
                     redetected=bool(redetected[i]), persistency=float(self._p[i])))
             # 6. delete
@@ -449,13 +458,11 @@ class Tracker:
         # 7. initiate
         if m:
             pos, _ = self.state_estimates()
-            pts_odom = odom_T_base.apply(pts)
-            ends = starts + counts
-            points_m = [pts_odom[a:b] for a, b in zip(starts, ends, strict=True)]
-            new = self.initiator.select(np.where(np.isfinite(centroids), centroids, 1e12), mean_pdyn,
-                                        counts, beta_sum, pos, np.minimum(self._extent, 3.0), points_m)
+            points_m = _Blocks(odom_T_base.apply(pts), batch.bounds)
+            new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos,
+                                        np.minimum(self._extent, 3.0), points_m)
             if new.size:
-                observations.extend(self._initiate(stamp_s, new, centroids, segments, odom_T_base))
+                observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base))
                 self._extent[-new.size:] = radius[new]
         return observations
 
@@ -465,7 +472,7 @@ class Tracker:
         low = self._p < self.deleter.p_delete
         self._low_since = np.where(low, np.where(np.isnan(self._low_since), stamp_s, self._low_since), np.nan)
 
-    def _initiate(self, stamp_s: float, new: np.ndarray, centroids: np.ndarray, segments: list[Segment],
+    def _initiate(self, stamp_s: float, new: np.ndarray, centroids: np.ndarray, batch: SegmentBatch,
                   odom_T_base: Pose2D) -> list[TrackObservation]:
         n = new.size
         parts = self.initiator.particles(centroids[new], self._rng)
@@ -486,6 +493,6 @@ class Tracker:
         self._low_since = np.concatenate([self._low_since, np.full(n, np.nan)])
         self._max_speed = np.concatenate([self._max_speed, np.zeros(n)])
         self._extent = np.concatenate([self._extent, np.zeros(n)])
-        return [TrackObservation(stamp_s=stamp_s, track_id=int(i), segment=segments[int(j)],
+        return [TrackObservation(stamp_s=stamp_s, track_id=int(i), segment=batch.segment(int(j)),
                                  odom_T_base=odom_T_base, speed_mps=0.0, redetected=True,
                                  persistency=float(pp)) for i, j, pp in zip(ids, new, p0, strict=True)]
