@@ -7,7 +7,6 @@ per simulated minute shows that the streaming front end keeps only its tables, n
 from __future__ import annotations
 
 import json
-import resource
 import subprocess
 import sys
 import tempfile
@@ -18,17 +17,27 @@ from trackstamp.bench.core import BenchResult, register
 from trackstamp.config import SimConfig
 from trackstamp.sim import simulate_log
 
+_CHILD = """
+import resource, sys
+from trackstamp.cli import app
+try:
+    app(sys.argv[1:])
+except SystemExit as e:
+    if e.code:
+        raise
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
 
 def _run_child(log: Path, out: Path) -> tuple[float, float, dict]:
     """(wall s, peak RSS MB, run.json) of ``trackstamp run`` in a fresh child process."""
     t0 = time.perf_counter()
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    subprocess.run([sys.executable, "-m", "trackstamp", "-q", "run", str(log), "--out", str(out)],
-                   check=True, capture_output=True, text=True)
+    res = subprocess.run([sys.executable, "-c", _CHILD, "-q", "run", str(log), "--out", str(out)],
+                         check=True, capture_output=True, text=True)
     wall = time.perf_counter() - t0
-    peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    peak_mb = int(res.stdout.strip().splitlines()[-1]) / 1024.0
     info = json.loads((out / "run.json").read_text())
-    return wall, max(peak_kb, before) / 1024.0, info
+    return wall, peak_mb, info
 
 
 @register("pipeline.run")

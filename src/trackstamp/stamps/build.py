@@ -36,6 +36,8 @@ log = logging.getLogger(__name__)
 
 #: Weight of each new ICP-measured velocity in the motion prior's exponential average.
 VELOCITY_GAIN = 0.3
+#: Shortest time span over which an ICP-measured velocity feeds the motion prior.
+VELOCITY_BASELINE_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -132,6 +134,7 @@ def build_stamp(
     icp_max_correspondence_m: float = 0.5,
     icp_tolerance: float = 1e-4,
     min_points: int = 3,
+    icp_fallback_previous: bool = True,
     stamps_s: np.ndarray | None = None,
 ) -> StampResult:
     """Build the stamp of one track from its segments in a fixed frame.
@@ -213,6 +216,9 @@ def build_stamp(
     c_ref = segs[ref_idx].mean(axis=0)
     v_mps = _centroid_velocity(segs, times, min_points, ref_idx)
     p_prev, yaw_prev, t_prev = c_ref.copy(), 0.0, times[ref_idx]
+    last_aligned: np.ndarray | None = segs[ref_idx]
+    hist_t: list[float] = [float(times[ref_idx])]
+    hist_p: list[np.ndarray] = [c_ref.copy()]
     for k in range(ref_idx + 1, k_seg):
         s = segs[k]
         if s.shape[0] < min_points:
@@ -227,6 +233,14 @@ def build_stamp(
         res = icp_2d(s, ref_pts, init, max_iterations=icp_max_iterations,
                      max_correspondence_m=icp_max_correspondence_m, tolerance=icp_tolerance,
                      min_inliers=min_points)
+        if not res.converged and icp_fallback_previous and last_aligned is not None:
+            # the accumulated reference may not hold the face now in view (a car seen from
+            # the front, then from its side): align onto the last aligned segment instead
+            res2 = icp_2d(s, last_aligned, init, max_iterations=icp_max_iterations,
+                          max_correspondence_m=icp_max_correspondence_m, tolerance=icp_tolerance,
+                          min_inliers=min_points)
+            if res2.converged:
+                res = res2
         icp_results[k] = res
         if not res.converged:
             skipped[k] = f"icp: {res.reason}"
@@ -237,13 +251,20 @@ def build_stamp(
         aligned[k] = a
         used[k] = True
         skipped[k] = ""
+        last_aligned = a
         fresh = add_to_reference(a)
         if fresh.shape[0]:
             ref_pts = np.vstack([ref_pts, fresh])
         odom_T_ref = pose.inverse()
         p_meas = odom_T_ref.apply(c_ref[None, :])[0]
-        if dt > 0:
-            v_mps = v_mps + VELOCITY_GAIN * ((p_meas - p_prev) / dt - v_mps)
+        # velocity measured over at least VELOCITY_BASELINE_S: over one scan period (13-33 ms)
+        # a few centimetres of ICP slip along a single visible face read as metres per second
+        j = int(np.searchsorted(hist_t, times[k] - VELOCITY_BASELINE_S, side="right")) - 1
+        if j >= 0 and times[k] > hist_t[j]:
+            v_meas = (p_meas - hist_p[j]) / (times[k] - hist_t[j])
+            v_mps = v_mps + VELOCITY_GAIN * (v_meas - v_mps)
+        hist_t.append(float(times[k]))
+        hist_p.append(p_meas)
         p_prev, t_prev = p_meas, times[k]
         yaw_prev = yaw_prev + float(wrap_angle(odom_T_ref.yaw_rad - yaw_prev))
 
