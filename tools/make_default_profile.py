@@ -37,7 +37,14 @@ def main() -> None:
         prof = design_profile(logs, [p / "groundtruth.parquet" for p in logs], cfg, DEFAULT_TRANSITION_MATRIX,
                               provenance={"scenario": "design", "seeds": list(range(args.logs)),
                                           "minutes_per_log": args.minutes,
-                                          "camera_px": [sim_cfg.camera_width_px, sim_cfg.camera_height_px]})
+                                          "camera_px": [sim_cfg.camera_width_px, sim_cfg.camera_height_px],
+                                          "command": (f"python tools/make_default_profile.py --minutes {args.minutes:g}"
+                                                      f" --logs {args.logs}"),
+                                          "bootstrap_transition_matrix": DEFAULT_TRANSITION_MATRIX.tolist(),
+                                          "stamp_config": cfg.stamp.model_dump(),
+                                          "clustering_config": cfg.clustering.model_dump()})
+    prov_logs = [f"design seed {s} ({args.minutes:g} min, simulated in a temporary folder)" for s in range(args.logs)]
+    prof = prof.with_updates(provenance={**prof.provenance, "logs": prov_logs})
     prof.to_json(args.out)
     print(f"wrote {args.out}: subset {prof.feature_subset}")
 

@@ -97,6 +97,8 @@ class MotionConfig(_Section):
     no_return_range_m: float = Field(30.0, gt=0, description="no-return reach when range_max is not finite")
     p_recede: float = Field(0.7, gt=0, lt=1, description="P(dynamic) from the receding test")
     max_object_speed_mps: float = Field(0.0, ge=0, description="receding test on when > 0 (off: more false alarms)")
+    mixed_pixel_jump_m: float = Field(0.3, ge=0, description="a return this far beyond one neighbour and before the "
+                                      "other is a mixed pixel: no motion evidence (0: off)")
     dynamic_threshold: float = Field(0.6, gt=0, lt=1, description="P(dynamic) above which a return is dynamic")
     segment_score_k: int = Field(3, ge=1, description="segment score = k-th largest P(dynamic) of its returns")
     segment_dynamic_threshold: float = Field(0.7, gt=0, lt=1, description="a segment is dynamic when its score exceeds it")
@@ -164,10 +166,12 @@ class TrackerConfig(_Section):
     group_m: float = Field(0.8, ge=0, description="neighbouring segments closer than this form one measurement (0: off)")
     assoc_min_beta: float = Field(0.3, ge=0, le=1, description="best beta_tj needed to count a track as updated")
     redetect_p_dynamic: float = Field(0.6, ge=0, le=1, description="segment mean P(dynamic) for Y = Redetected")
+    redetect_min_speed_mps: float = Field(0.3, ge=0, description="Y = Redetected also needs the track's estimated "
+                                          "speed at least this (a track that does not move is no moving object)")
     max_missed_s: float = Field(1.0, gt=0)
     delete_p_persistent: float = Field(0.05, ge=0, le=1)
     max_unpersistent_s: float = Field(1.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
-    static_speed_mps: float = Field(0.0, ge=0, description="established tracks at least this fast get max_unpersistent_moving_s (0: off)")
+    static_speed_mps: float = Field(0.5, ge=0, description="established tracks at least this fast get max_unpersistent_moving_s (0: off)")
     max_unpersistent_moving_s: float = Field(5.0, ge=0)
     duplicate_m: float = Field(0.5, ge=0, description="of two tracks this close with similar velocity, the younger is deleted")
     duplicate_speed_mps: float = Field(1.0, ge=0)
@@ -197,10 +201,21 @@ class StampConfig(_Section):
     icp_max_correspondence_m: float = Field(0.5, gt=0)
     icp_tolerance: float = Field(1e-4, gt=0, description="ICP increment bound (m and rad)")
     min_points: int = Field(3, ge=3, description="segments with fewer returns are skipped")
+    icp_fallback_previous: bool = Field(True, description="a segment the accumulated reference "
+                                        "cannot hold is aligned onto the last aligned segment")
+    max_speed_source: str = Field("robust", pattern="^(robust|tracker)$",
+                                  description="9th feature: robust (stamps/speed.py) or the "
+                                  "tracker's largest per-update speed")
+    speed_window_s: float = Field(2.0, gt=0, description="robust max speed: time span of a speed")
+    speed_quantile: float = Field(0.9, ge=0, le=1, description="robust max speed: percentile")
 
     def build_kwargs(self) -> dict:
         """Keyword arguments of ``trackstamp.stamps.build.build_stamp``."""
-        return self.model_dump()
+        return self.model_dump(exclude={"max_speed_source", "speed_window_s", "speed_quantile"})
+
+    def speed_kwargs(self) -> dict:
+        """Keyword arguments of ``trackstamp.stamps.speed.robust_max_speed``."""
+        return {"window_s": self.speed_window_s, "quantile": self.speed_quantile}
 
 
 class ClusteringConfig(_Section):

@@ -69,3 +69,28 @@ def test_name_components_one_to_one(profile) -> None:
     protos = profile.prototype_matrix()
     order = [2, 0, 1]
     assert name_components(protos[order] + 0.01, profile) == [profile.labels[i] for i in order]
+
+
+def test_seeded_em_finds_a_rare_class() -> None:
+    """Three Gaussian groups, the first 5 % of the points: EM seeded at the profile's
+    prototypes recovers and names it; the free EM is the alternative, also scored."""
+    seed = 41
+    print("seed", seed)
+    rng = np.random.default_rng(seed)
+    means = np.array([[0.0, 3.0], [-2.0, -1.0], [2.0, -1.0]])
+    n = np.array([8, 76, 76])
+    y = np.repeat(np.array(LABELS, dtype=object), n)
+    x = np.vstack([rng.normal(m, 0.6, size=(k, 2)) for m, k in zip(means, n, strict=True)])
+    import pandas as pd
+
+    feats = pd.DataFrame(x, columns=["max_asp_ratio", "max_speed"])
+    prof = DesignProfile(("max_asp_ratio", "max_speed"), (0.0, 0.0), (1.0, 1.0),
+                         {c: tuple(m) for c, m in zip(LABELS, means + 0.3, strict=True)}, A,
+                         class_fractions={"bike": 0.05, "pedestrian": 0.475, "car": 0.475})
+    labels, _ = label_tracks(feats, prof, init="prototypes")
+    assert np.mean(labels == y) > 0.95
+    assert np.mean(labels[y == "bike"] == "bike") > 0.8
+    free, _ = label_tracks(feats, prof, init="free")
+    assert free.shape == labels.shape
+    with pytest.raises(ValueError, match="init"):
+        label_tracks(feats, prof, init="kmeans")

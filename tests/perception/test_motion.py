@@ -201,3 +201,42 @@ def test_segment_dynamic_score():
     assert segment_dynamic_score(np.array([0.1, 0.9, 0.2, 0.8, 0.75])) == pytest.approx(0.75)
     assert segment_dynamic_score(np.array([0.3, 0.9])) == pytest.approx(0.3)
     assert segment_dynamic_score(np.zeros(0)) == 0.0
+
+
+def test_mixed_pixels_get_no_evidence():
+    """A beam straddling a pillar's edge returns a range between the pillar and the wall behind
+    (a mixed pixel), at random scans: the free-space test alone calls it dynamic."""
+    from trackstamp.perception.motion import mixed_pixels
+
+    seed = 21
+    rng = np.random.default_rng(seed)
+    n = 60
+    poses = [Pose2D(0.0, 0.0, 0.0)] * n
+    wall = np.array([[12.0, -20.0, 12.0, 20.0]])
+    pillar = np.array([[6.0, 1.0, 0.3]])
+    # neighbour_beams=0: from a still sensor the +-1 beam guard would hide the edge; from a
+    # moving one (the logs) the edge's bearing shifts between the scans compared
+    det = MotionDetector(prior=0.5, neighbour_beams=0)
+    det_off = MotionDetector(prior=0.5, neighbour_beams=0, mixed_pixel_jump_m=0.0)
+    flagged_on = flagged_off = 0
+    for k in range(n):
+        scan = cast(poses[k], wall, pillar, stamp_s=k / RATE_HZ, noise_m=0.01, rng=rng)
+        r = scan.ranges_m.copy()
+        mixed_now = k % 4 == 3  # (the earlier scans compared, ~6, 11, 17 scans back, have none)
+        if mixed_now:  # a mixed pixel beside the pillar, part way to the wall
+            edge = int(np.flatnonzero(r < 8.0).max()) + 1
+            w = rng.uniform(0.3, 0.7)
+            r[edge] = w * r[edge - 1] + (1 - w) * r[edge + 1]
+        scan = LaserScan(scan.stamp_s, scan.angle_min_rad, scan.angle_increment_rad, r,
+                         scan.range_min_m, scan.range_max_m)
+        p_on, p_off = det.update(scan, poses[k]), det_off.update(scan, poses[k])
+        if mixed_now and k > 17:
+            _, beams = valid_returns(scan)
+            mp = mixed_pixels(scan, 0.3)
+            i = int(np.flatnonzero(beams == edge)[0])
+            near_pillar = np.abs(beams - edge) <= 10
+            assert mp[i] and mp[near_pillar].sum() == 1  # (the grazing ends of the wall are flagged too)
+            flagged_on += int(p_on[i] > 0.6)
+            flagged_off += int(p_off[i] > 0.6)
+            assert np.all(p_on < 0.6)
+    assert flagged_off >= 8 and flagged_on == 0

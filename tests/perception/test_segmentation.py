@@ -94,3 +94,29 @@ def test_segment_scan_records_and_frames():
     assert segment_scan(np.zeros((0, 2)), np.zeros(0), np.zeros(0), 0.0) == []
     with pytest.raises(ValueError):
         segment_scan(pts, beams[:-1], pdyn, 0.0)
+
+
+def test_segment_batch_matches_records_and_drops_far_segments():
+    seed = 8
+    rng = np.random.default_rng(seed)
+    near = np.array([3.0, 0.0]) + rng.normal(0, 0.02, (5, 2))
+    mid = np.array([20.0, 1.0]) + rng.normal(0, 0.02, (4, 2))
+    far = np.array([60.0, -2.0]) + rng.normal(0, 0.02, (3, 2))
+    pts = np.vstack([near, mid, far])
+    beams = np.arange(12)
+    pdyn = rng.random(12)
+    from trackstamp.perception.segmentation import segment_batch
+
+    batch = segment_batch(pts, beams, pdyn, 3.0)
+    recs = segment_scan(pts, beams, pdyn, 3.0)
+    assert len(batch) == len(recs) == 3
+    for j, s in enumerate(recs):
+        np.testing.assert_array_equal(batch.segment(j).points_base_m, s.points_base_m)
+        np.testing.assert_array_equal(batch.segment(j).p_dynamic, s.p_dynamic)
+    # range measured from the sensor origin: the 60 m cluster goes, so does the 20 m one from 50 m back
+    lim = segment_batch(pts, beams, pdyn, 3.0, max_range_m=45.0)
+    assert len(lim) == 2 and lim.counts.tolist() == [5, 4]
+    np.testing.assert_array_equal(lim.beam_indices, beams[:9])
+    shifted = segment_batch(pts, beams, pdyn, 3.0, max_range_m=45.0, origin_base_m=np.array([-30.0, 0.0]))
+    assert shifted.counts.tolist() == [5]
+    assert len(segment_batch(np.zeros((0, 2)), np.zeros(0), None, 0.0)) == 0

@@ -125,3 +125,27 @@ def test_identity_reference_frame() -> None:
     tr = synthetic_track("bike", np.random.default_rng(8), n_scans=12)
     res = _build(tr)
     assert res.ref_T_odom[res.reference_index] == Pose2D.identity()
+
+
+@pytest.mark.parametrize("seed", [0, 4])
+def test_end_on_approach_with_few_returns_stays_aligned(seed) -> None:
+    """A car front (1.3 m, slightly curved) approaching end-on at 4.5 m/s, 37.5 scans/s, with
+    3-4 returns at first and 1-2 for a few scans: a few centimetres of ICP slip along the face
+    over one scan period must not derail the motion prior (seed 4 used to keep 2 of 200)."""
+    print("seed", seed)
+    rng = np.random.default_rng(seed)
+    dt, n, v = 1 / 37.5, 200, 4.5
+    sizes = [4, 3, 3, 2, 1, 2, 2, 1] + list(rng.integers(3, 9, n - 8))
+    segs, ts = [], []
+    for k in range(n):
+        y = 30.0 - v * k * dt
+        xs = np.sort(rng.uniform(-0.65, 0.65, int(sizes[k])))
+        ys = y + 0.25 * (xs / 0.65) ** 2
+        segs.append(np.column_stack([xs + 2.0, ys]) + rng.normal(0, 0.03, (xs.size, 2)))
+        ts.append(k * dt)
+    r = build_stamp(segs, np.zeros((n, 2)), 4.5, stamps_s=np.array(ts))
+    n_big = sum(s.shape[0] >= 3 for s in segs)
+    assert r.n_used >= 0.95 * n_big, (r.n_used, n_big)
+    pts = np.vstack(r.aligned_stamp_frame())
+    extent = np.percentile(pts, 98, axis=0) - np.percentile(pts, 2, axis=0)
+    assert extent[0] < 1.5 and extent[1] < 0.45, extent  # the face, not a smear along the path

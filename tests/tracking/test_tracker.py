@@ -168,3 +168,42 @@ def test_deleter_rules():
     # with car-sized extents the track 1.6 m away on the same car is a duplicate too
     np.testing.assert_array_equal(d.duplicates(pos, vel, t0, np.array([2.0, 2.0, 2.0, 2.0])),
                                   [False, True, True, False])
+
+
+def test_static_spot_flagged_at_random_scans_never_becomes_persistent():
+    """A static spot the motion detector flags at half the scans (a pole beside dropouts, mixed
+    pixels): with the speed condition on Y_k its track stays unpersistent; without it, it
+    becomes persistent. A target walking at 1.2 m/s flagged as often does become persistent."""
+    seed = 304
+    out = {}
+    for v_min in (0.0, 0.3):
+        rng = np.random.default_rng(seed)
+        tr = Tracker.from_config(TrackerConfig(redetect_min_speed_mps=v_min), PersistencyConfig())
+        pose = Pose2D.identity()
+        for k in range(150):
+            t = k / 37.5
+            flag = rng.random() < 0.5
+            spot = np.array([[8.0, 2.0]]) + rng.normal(0, 0.03, (2, 2))
+            walker = np.array([[6.0, -4.0 + 1.2 * t]]) + rng.normal(0, 0.03, (3, 2))
+            segs = [Segment(t, walker, np.arange(3), np.full(3, 0.9 if rng.random() < 0.5 or k == 0 else 0.3)),
+                    Segment(t, spot, np.arange(10, 12), np.full(2, 0.9 if flag or k == 0 else 0.3))]
+            tr.step(t, segs, pose)
+        s = tr.finish()
+        near_spot = [x for x in s if x.n_scans > 50 and x.max_speed_mps < 0.5]
+        moving = [x for x in s if x.max_speed_mps > 0.8]
+        out[v_min] = (any(x.persistent for x in near_spot), any(x.persistent for x in moving))
+    assert out[0.0] == (True, True)
+    assert out[0.3] == (False, True)
+
+
+def test_batch_input_equals_list_input():
+    from trackstamp.records import SegmentBatch
+
+    scene = make_scene(n_targets=6, duration_s=3.0, seed=305)
+    tr_a = Tracker.from_config(TrackerConfig(), PersistencyConfig())
+    tr_b = Tracker.from_config(TrackerConfig(), PersistencyConfig())
+    for s in scene.scans:
+        oa = tr_a.step(s.stamp_s, s.segments, s.odom_T_base)
+        ob = tr_b.step(s.stamp_s, SegmentBatch.from_segments(s.segments, s.stamp_s), s.odom_T_base)
+        assert [(o.track_id, o.segment.n_points) for o in oa] == [(o.track_id, o.segment.n_points) for o in ob]
+    assert len(tr_a.finish()) == len(tr_b.finish()) > 0

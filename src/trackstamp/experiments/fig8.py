@@ -28,7 +28,7 @@ def plot_fig8(shares_pct: list[float], curves: dict[str, list[list[float]]], pat
         ax.errorbar(x, a[:, 0], yerr=a[:, 1], label=label, color=colour, ls=ls, marker="o", ms=4, capsize=3)
     ax.axhline(0.9, color="grey", lw=0.8, ls="--")
     ax.set_xlim(-20, 120)
-    ax.set_ylim(0.2, 1.0)
+    ax.set_ylim(0.0, 1.0)
     ax.set_xlabel("Corrupted data (in %)")
     ax.set_ylabel("Accuracy")
     ax.legend(fontsize=8, loc="lower left")

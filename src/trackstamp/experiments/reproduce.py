@@ -55,7 +55,7 @@ DEFAULT_PLAN = ReproducePlan(DatasetSpec(seeds=(3001, 3002), duration_s=600.0), 
                              online_duration_s=240.0, online_degrade_from_s=120.0, online_window_s=90.0,
                              online_every_n_tracks=10, online_every_s=30.0, online_bin_s=20.0)
 QUICK_PLAN = ReproducePlan(DatasetSpec(seeds=(3001,), duration_s=120.0), (0.0, 0.5, 1.0),
-                           online_duration_s=80.0, online_degrade_from_s=40.0, online_window_s=40.0,
+                           online_duration_s=70.0, online_degrade_from_s=35.0, online_window_s=35.0,
                            online_every_n_tracks=4, online_every_s=15.0, online_bin_s=15.0, fig6_n_init=2)
 
 

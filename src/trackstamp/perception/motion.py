@@ -46,6 +46,19 @@ rule), share of segments flagged: "mean P > 0.6": moving cars 68 %, pedestrians 
 95 %; "3rd largest P > 0.7": 79 %, 34 %, 95 %; either rule: 79 %, 53 %, 97 %; background
 (no object) 0.0 % with every rule (2.4 % / 0.8 % / 2.4 % on an earlier simulator version).
 
+Mixed pixels: a beam whose footprint straddles a depth edge returns a range between the near
+and the far surface (a SICK trait, and the simulator's), a lone point in space that earlier
+beams saw free, so the free-space test calls it dynamic, at random scans, on the same edge: on
+the simulated campus these made most static tracks that became persistent (1-2 return
+segments, "redetected" at 30-60 % of scans). A return lying more than ``mixed_pixel_jump_m``
+beyond one neighbour beam and more than that before the other (a no-return counts as far) is
+taken for a mixed pixel and gets no evidence: P(dynamic) = prior (``mixed_pixel_jump_m`` 0:
+off). A true object seen by one beam between a nearer and a farther surface loses that scan's
+evidence only. The same rule also catches returns on a surface seen at a grazing angle, whose
+range jumps by more than ``mixed_pixel_jump_m`` from beam to beam: there a small error in
+bearing (beam quantisation, ego-pose noise) moves the expected range by more than the margin,
+so the free-space test is unreliable, and giving them no evidence is intended.
+
 Earlier scans are chosen by age, not by count: with a 37.5 Hz laser the previous scan is 27 ms
 old and a pedestrian has moved 4 cm, well inside the margin. The detector keeps a short
 buffer and uses, for k = 1..n_previous_scans, the buffered scan whose age is nearest
@@ -66,7 +79,7 @@ from scipy.special import expit, logit, ndtr
 from trackstamp.records import LaserScan, Pose2D, wrap_angle
 
 __all__ = ["MotionDetector", "free_space_log_odds", "receding_log_odds", "vacated_gap", "beam_lookup",
-           "valid_returns", "segment_dynamic_score", "window_ranges"]
+           "valid_returns", "segment_dynamic_score", "window_ranges", "mixed_pixels"]
 
 log = logging.getLogger(__name__)
 
@@ -274,6 +287,25 @@ def receding_log_odds(cur_scan: LaserScan, points_cur_laser_m: np.ndarray, cur_b
     return np.where(seen & near, p_occl * log_odds_recede, 0.0)
 
 
+def mixed_pixels(scan: LaserScan, jump_m: float) -> np.ndarray:
+    """(M,) bool over the scan's valid returns (``valid_returns`` order): mixed-pixel candidates,
+    i.e. returns more than ``jump_m`` beyond one neighbour beam's range and more than ``jump_m``
+    before the other's (no-returns count as infinitely far; the first and last beams have
+    one neighbour and are never flagged)."""
+    r = scan.ranges_m
+    ok = np.isfinite(r) & (r > 0)
+    idx = np.flatnonzero(ok)
+    if jump_m <= 0 or r.size < 3:
+        return np.zeros(idx.size, dtype=bool)
+    rr = np.where(ok, r, np.inf)
+    lo = np.minimum(rr[:-2], rr[2:])
+    hi = np.maximum(rr[:-2], rr[2:])
+    mid = rr[1:-1]
+    flag = np.zeros(r.size, dtype=bool)
+    flag[1:-1] = (mid > lo + jump_m) & (mid < hi - jump_m)
+    return flag[idx]
+
+
 def segment_dynamic_score(p_dynamic: np.ndarray, k: int = 3) -> float:
     """The k-th largest P(dynamic) of a segment's returns (its smallest when it has fewer)."""
     p = np.asarray(p_dynamic, dtype=np.float64).reshape(-1)
@@ -305,7 +337,7 @@ class MotionDetector:
                  range_sigma_m: float = 0.03, range_sigma_fraction: float = 0.01,
                  scan_interval_s: float = 0.15, max_age_s: float = 1.0, neighbour_beams: int = 1,
                  no_return_range_m: float = 30.0, p_recede: float = 0.7,
-                 max_object_speed_mps: float = 0.0) -> None:
+                 max_object_speed_mps: float = 0.0, mixed_pixel_jump_m: float = 0.3) -> None:
         if n_previous_scans < 1:
             raise ValueError("n_previous_scans must be >= 1")
         for name, p in (("p_hit", p_hit), ("p_static", p_static), ("p_no_return", p_no_return),
@@ -328,6 +360,7 @@ class MotionDetector:
         self.no_return_range_m = no_return_range_m
         self.p_recede = p_recede
         self.max_object_speed_mps = max_object_speed_mps
+        self.mixed_pixel_jump_m = mixed_pixel_jump_m
         self._buffer: deque[_Past] = deque()
         self.last_n_references = 0
 
@@ -382,6 +415,8 @@ class MotionDetector:
                                                scan.stamp_s - ref.scan.stamp_s,
                                                log_odds_recede=float(logit(self.p_recede)),
                                                max_object_speed_mps=self.max_object_speed_mps, **common)
+        if self.mixed_pixel_jump_m > 0 and points.shape[0]:
+            total[mixed_pixels(scan, self.mixed_pixel_jump_m)] = float(logit(self.prior))
         self._remember(scan, odom_T_laser)
         return expit(total)
 

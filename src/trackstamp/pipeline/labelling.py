@@ -12,6 +12,7 @@ from trackstamp.config import StampConfig
 from trackstamp.pipeline.frontend import TrackBuffer
 from trackstamp.stamps.build import StampResult, build_stamp
 from trackstamp.stamps.features import FEATURE_NAMES, stamp_features
+from trackstamp.stamps.speed import robust_max_speed
 from trackstamp.tracking.tracker import TrackSummary
 
 log = logging.getLogger(__name__)
@@ -36,7 +37,7 @@ class StampCollector:
         self.summaries.append(summary)
         if not summary.persistent or buffer is None or not buffer.points_odom_m:
             return
-        result = build_stamp(buffer.points_odom_m, np.asarray(buffer.sensor_odom_m), summary.max_speed_mps,
+        result = build_stamp(buffer.points_odom_m, np.asarray(buffer.sensor_odom_m), self.max_speed(summary, buffer),
                              summary.track_id, stamps_s=np.asarray(buffer.stamps_s), **self.cfg.build_kwargs())
         if not result.ok:
             self.n_stamp_failures += 1
@@ -44,6 +45,16 @@ class StampCollector:
             return
         self.features[summary.track_id] = stamp_features(result.stamp)
         self._keep(summary, result)
+
+    def max_speed(self, summary: TrackSummary, buffer: TrackBuffer) -> float:
+        """The 9th stamp feature, "max speed of the track" (§4.3). With ``max_speed_source``
+        "robust" (default): a high percentile of the speeds of the track's own segment
+        centroids over ``speed_window_s`` spans (``stamps.speed.robust_max_speed``); the
+        tracker's per-update maximum reached 14 m/s on pedestrians walking at 1.4 m/s.
+        "tracker": the tracker's largest per-update speed estimate."""
+        if self.cfg.max_speed_source == "tracker":
+            return float(summary.max_speed_mps)
+        return robust_max_speed(buffer.points_odom_m, np.asarray(buffer.stamps_s), **self.cfg.speed_kwargs())
 
     def _keep(self, summary: TrackSummary, result: StampResult) -> None:
         self.examples.append((summary, result))

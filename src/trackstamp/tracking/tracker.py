@@ -16,8 +16,14 @@ Per scan (``step``):
 4. a track is *updated* by its most probable segment j* = argmax_j beta_tj when
    beta_tj* >= ``assoc_min_beta``; it then emits a :class:`~trackstamp.records.TrackObservation`;
 5. the HMM observation of every live track is Y_k = Redetected when it was updated by a segment
-   whose mean P(dynamic) >= ``redetect_p_dynamic``, NonRedetected otherwise (not updated, or
-   updated by a static-looking segment); the forward filter advances all tracks at once;
+   whose mean P(dynamic) >= ``redetect_p_dynamic`` *and* the track's estimated speed (norm of
+   its particles' mean velocity, after this scan's update) is at least
+   ``redetect_min_speed_mps``; NonRedetected otherwise (not updated, updated by a
+   static-looking segment, or a track that does not move). Why the speed: the motion
+   detector's false alarms on static things (thin poles beside dropouts, mixed pixels, range
+   noise at 30+ m) repeat at random scans on the same spot, and a track on such a spot keeps a
+   mean velocity near 0, whereas "persistent" means "a moving object"; a tracked thing that
+   stops is NonRedetected, as its truth says. The forward filter advances all tracks at once;
 6. the deleter drops tracks (see :class:`PersistencyDeleter`);
 7. new tracks start from segments with mean P(dynamic) >= ``min_p_dynamic`` and at least
    ``min_points`` returns that no track explains (sum_t beta_tj < ``explained_beta`` and no
@@ -269,7 +275,7 @@ class Tracker:
                  initiator: DynamicSegmentInitiator, deleter: PersistencyDeleter,
                  persistency: HMMPersistency, assoc_min_beta: float = 0.3,
                  redetect_p_dynamic: float = 0.6, group_m: float = 0.8,
-                 random_state: int | None = 0) -> None:
+                 random_state: int | None = 0, redetect_min_speed_mps: float = 0.0) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -277,6 +283,7 @@ class Tracker:
         self.persistency = persistency
         self.assoc_min_beta = assoc_min_beta
         self.redetect_p_dynamic = redetect_p_dynamic
+        self.redetect_min_speed_mps = redetect_min_speed_mps
         self.group_m = group_m
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
@@ -317,7 +324,7 @@ class Tracker:
                                      cfg.static_speed_mps, cfg.max_unpersistent_moving_s)
         hmm = HMMPersistency.from_config(persistency_cfg, transition_matrix)
         return cls(motion, assoc, init, deleter, hmm, cfg.assoc_min_beta, cfg.redetect_p_dynamic,
-                   cfg.group_m, cfg.random_state)
+                   cfg.group_m, cfg.random_state, cfg.redetect_min_speed_mps)
 
     # --- state views -------------------------------------------------------------------------
     @property
@@ -427,7 +434,10 @@ class Tracker:
                 best = np.zeros(t, dtype=np.int64)
                 best_beta = np.zeros(t)
             updated = best_beta >= self.assoc_min_beta
+            pos, vel = self.state_estimates()
+            speed = np.hypot(vel[:, 0], vel[:, 1])
             redetected = updated & (mean_pdyn[best] >= self.redetect_p_dynamic if m else False)
+            redetected &= speed >= self.redetect_min_speed_mps
             # 5. HMM, all tracks at once
             self._p = self.persistency.update(self._p, redetected)
             self._n_steps += 1
@@ -438,8 +448,6 @@ class Tracker:
             if m:
                 self._extent = np.where(updated, np.maximum(0.95 * self._extent, radius[best]),
                                         self._extent)
-            pos, vel = self.state_estimates()
-            speed = np.hypot(vel[:, 0], vel[:, 1])
             est = updated & (self._n_steps >= self.persistency.min_steps)
             self._max_speed[est] = np.maximum(self._max_speed[est], speed[est])
             for i in np.flatnonzero(updated):
