@@ -166,6 +166,9 @@ class TrackerConfig(_Section):
     group_m: float = Field(0.8, ge=0, description="neighbouring segments closer than this form one measurement (0: off)")
     assoc_min_beta: float = Field(0.3, ge=0, le=1, description="best beta_tj needed to count a track as updated")
     redetect_p_dynamic: float = Field(0.6, ge=0, le=1, description="segment mean P(dynamic) for Y = Redetected")
+    redetect_kth: int = Field(3, ge=1, description="a segment is also dynamic when its k-th largest P(dynamic) ...")
+    redetect_kth_p_dynamic: float = Field(0.7, gt=0, le=1, description="... reaches this (1: off); a car's long "
+                                          "sides moving along themselves drag its mean P down")
     redetect_min_speed_mps: float = Field(0.3, ge=0, description="Y = Redetected also needs the track's estimated "
                                           "speed at least this (a track that does not move is no moving object)")
     max_missed_s: float = Field(1.0, gt=0)
@@ -224,6 +227,9 @@ class ClusteringConfig(_Section):
     method: str = Field("em", pattern="^(em|hierarchical|spectral|vbgmm)$")
     n_classes: int = Field(3, ge=2)
     n_init: int = Field(3, ge=1, description="EM starts of each kind (k-means and random)")
+    em_init: str = Field("free", pattern="^(free|prototypes)$",
+                         description="unsupervised labels: free EM starts, or one start at the "
+                                     "profile's prototypes (label_tracks init=)")
     spectral_k: int = Field(5, ge=1, description="K of the local scale (Zelnik-Manor & Perona)")
     max_components: int = Field(8, ge=2, description="VB-GMM upper bound on the classes")
     n_jobs: int = Field(2, ge=1, description="subset-search worker processes")

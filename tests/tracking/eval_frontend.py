@@ -5,7 +5,8 @@ Streams each log through :func:`trackstamp.pipeline.run.stream_log` (the very fr
 field of view with :func:`trackstamp.evaluation.metrics.evaluate_tracking` as ``trackstamp
 run`` does (box distance, 1 m, fully occluded rows don't-care), for confirmed (persistent)
 tracks and for all tracks. CPU time per scan of each stage (motion detection, segmentation,
-tracker) is measured by wrapping the front end's collaborators.
+tracker, the whole ``FrontEnd.process`` and, inside it, the stamp collector called when tracks
+end) is measured by wrapping the front end's collaborators.
 
 Run: ``/work/venv/bin/python tests/tracking/eval_frontend.py LOG [LOG ...] [--set JSON]``
 (JSON: config overrides, e.g. ``'{"tracker": {"max_missed_s": 2}}'``).
@@ -58,6 +59,9 @@ def evaluate_log(log: Path, config: TrackstampConfig, transition_matrix: np.ndar
         fe.tracker.step = timers["tracker"]
         timers["process"] = _Timer(fe.process)
         fe.process = timers["process"]
+        if fe.on_track_end is not None:  # the stamp collector (back end), called inside process
+            timers["track_end"] = _Timer(fe.on_track_end)
+            fe.on_track_end = timers["track_end"]
         return fe
 
     run_mod.make_front_end = instrumented
@@ -94,9 +98,13 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("logs", nargs="+", type=Path)
     ap.add_argument("--set", default="{}", help="JSON config overrides")
+    ap.add_argument("--transition", default=None,
+                    help="HMM A as JSON [[a, b], [c, d]] (default: the shipped design profile's)")
     args = ap.parse_args()
     cfg = TrackstampConfig().updated(json.loads(args.set))
-    a = load_default_profile().transition_array()
+    a = (load_default_profile().transition_array() if args.transition is None
+         else np.array(json.loads(args.transition), dtype=np.float64))
+    print(f"A = {a.tolist()}", flush=True)
     for log in args.logs:
         r = evaluate_log(log, cfg, a)
         p = r["persistency"] or {}
@@ -108,6 +116,7 @@ def main() -> None:
               f"stat {p.get('fraction_static_persistent', float('nan')):.3f} "
               f"prec {p.get('precision') or float('nan'):.3f} | ms/scan motion {ms['motion']:.2f} "
               f"seg {ms['segment']:.2f} track {ms['tracker']:.2f} process {ms['process']:.2f} "
+              f"(of which stamps {ms.get('track_end', 0.0):.2f}) "
               f"stream {r['stream_total_ms_per_scan_cpu']:.2f} | tracks {r['n_tracks']} pers {r['n_persistent']}",
               flush=True)
 

@@ -23,7 +23,7 @@ from threadpoolctl import threadpool_limits
 from trackstamp.bench.core import BenchResult, register
 from trackstamp.perception.egomotion import ScanOdometry
 from trackstamp.perception.motion import MotionDetector, valid_returns
-from trackstamp.perception.segmentation import segment_scan, single_linkage_labels
+from trackstamp.perception.segmentation import segment_batch, segment_scan, single_linkage_labels
 from trackstamp.records import LaserScan, Pose2D
 
 RATE_HZ = 37.5
@@ -100,6 +100,7 @@ def bench_segmentation(quick: bool) -> list[BenchResult]:
         ours = _cpu_per_item_ms(lambda p: single_linkage_labels(p, 0.3), pts)
         peer = _cpu_per_item_ms(lambda p: fcluster(linkage(p, method="single"), t=0.3, criterion="distance"), pts)
         records = _cpu_per_item_ms(lambda r: segment_scan(r[0], r[1], None, 0.0), returns)
+        batch = _cpu_per_item_ms(lambda r: segment_batch(r[0], r[1], None, 0.0), returns)
     n_pts = float(np.mean([p.shape[0] for p in pts]))
     n_seg = float(np.mean([len(segment_scan(r[0], r[1], None, 0.0)) for r in returns[:20]]))
     peer_name = "scipy.cluster.hierarchy linkage(single) + fcluster(0.3, distance)"
@@ -108,6 +109,9 @@ def bench_segmentation(quick: bool) -> list[BenchResult]:
                     "ms", ours, peer_name, peer, target=SEGMENTATION_TARGET_MS, lower_is_better=True),
         BenchResult(f"segment_scan with Segment records ({n_seg:.0f} per scan)", "time per scan", "ms",
                     records, None, None, target=SEGMENTATION_TARGET_MS, lower_is_better=True),
+        BenchResult("segment_batch (the front end's segmenter: arrays, records on demand)", "time per scan",
+                    "ms", batch, "segment_scan with records", records, target=SEGMENTATION_TARGET_MS,
+                    lower_is_better=True),
     ]
 
 

@@ -69,10 +69,14 @@ def seeded_em(z: np.ndarray, profile: DesignProfile, random_state: int = 0) -> G
 
 
 def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components: int = 3,
-                 random_state: int = 0, n_init: int = 3, init: str = "prototypes"
+                 random_state: int = 0, n_init: int = 3, init: str = "free"
                  ) -> tuple[np.ndarray, np.ndarray]:
     """(labels (n,) object array of class names, posteriors (n, 3) in ``LABELS`` order).
 
+    ``init``: "free" (default; the paper's EM: several k-means and random starts, the best
+    likelihood kept, then components named by the prototypes) or "prototypes" (``seeded_em``:
+    one start at the profile's prototypes and class shares). On held-out simulated logs
+    neither was consistently better (per-log accuracies differ by +-15 points either way).
     ``features``: one row per persistent track with (at least) the profile's subset columns.
     Rows with a missing or non-finite value get label None and NaN posteriors. Raises
     InputError when fewer tracks than ``n_components`` have finite features (nothing to

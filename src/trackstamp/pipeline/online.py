@@ -252,12 +252,12 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
     from trackstamp.features.laser import laser_features_batch
     from trackstamp.io.atomic import atomic_dir
     from trackstamp.io.outputs import P_COLUMNS, write_json, write_table
-    from trackstamp.io.rosbag import open_log
-    from trackstamp.pipeline.build import make_front_end
-    from trackstamp.pipeline.classify import combine_track_posteriors
-    from trackstamp.pipeline.labelling import StampCollector
-    from trackstamp.pipeline.run import StreamResult, sample_table, unsupervised_track_labels
-    from trackstamp.pipeline.tables import ObservationRows, SampleRows
+    from trackstamp.pipeline.run import (
+        finish_tables,
+        sample_table,
+        stream_log,
+        unsupervised_track_labels,
+    )
 
     log_path, out_dir = Path(log_path), Path(out_dir)
     if out_dir.exists() and (not out_dir.is_dir() or (any(out_dir.iterdir()) and not overwrite)):
@@ -271,71 +271,56 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
         gt = read_groundtruth(groundtruth)
     t0 = time.perf_counter()
     uniform = np.full(len(LABELS), 1.0 / len(LABELS))
-    with open_log(log_path, config.reader) as lg:
-        collector = StampCollector(config.stamp)
-        samples, obs, state = SampleRows(), ObservationRows(), _OnlineState()
-        fitter = _Fitter(samples, state, profile, config, window_s)
-        trainer = OnlineTrainer(fitter, every_n_tracks=oc.every_n_tracks, every_s=oc.every_s,
-                                min_tracks=getattr(oc, "min_tracks", 6))
+    state = _OnlineState()
+    holder: dict = {}
+    frame_s_busy, frame_s_idle = [], []
+    clock = {"last": time.perf_counter(), "busy": False}
 
-        def on_track_end(summary, buffer):
-            before = len(collector.features)
-            collector(summary, buffer)
-            if len(collector.features) > before:
-                trainer.track_finished()
+    def on_track_end(summary, has_stamp: bool) -> None:
+        if has_stamp and "trainer" in holder:
+            holder["trainer"].track_finished()
 
-        fe = make_front_end(config, lg.calibration, profile.transition_array(), has_pose=lg.has_pose,
-                            use_camera=use_camera and lg.roles.image is not None, on_track_end=on_track_end)
-        sensor = lg.calibration.base_T_laser.matrix[:2, 3].copy()
-        total = max(1, int(lg.roles.laser.msgcount))
-        frame_s_busy, frame_s_idle = [], []
-        n_frames = n_images = 0
-        fov_deg = 360.0
+    def on_frame(result, live, first: int) -> None:
+        if "trainer" not in holder:  # built at the first frame: the fitter reads the live rows
+            holder["trainer"] = OnlineTrainer(_Fitter(live.samples, state, profile, config, window_s),
+                                              every_n_tracks=oc.every_n_tracks, every_s=oc.every_s,
+                                              min_tracks=getattr(oc, "min_tracks", 6))
+        trainer = holder["trainer"]
+        if result.samples:
+            _classify_new(result.samples, first, live.sensor_xy_base_m, live.samples, state, trainer.current,
+                          uniform, laser_features_batch)
+        if freeze_after_s is not None and result.stamp_s >= freeze_after_s:
+            trainer.freeze()
 
         def snapshot() -> _Snapshot:
-            n = len(samples)
-            return _Snapshot(collector.feature_frame(), np.asarray(samples.track_id[:n], dtype=np.int64),
-                             np.asarray(samples.t_s[:n], dtype=np.float64),
-                             np.array([r is not None for r in samples.roi_jpeg[:n]], dtype=bool),
+            n = len(live.samples)
+            return _Snapshot(live.collector.feature_frame(), np.asarray(live.samples.track_id[:n], dtype=np.int64),
+                             np.asarray(live.samples.t_s[:n], dtype=np.float64),
+                             np.array([r is not None for r in live.samples.roi_jpeg[:n]], dtype=bool),
                              np.vstack(state.X_laser[:n]) if n else np.zeros((0, len(LASER_FEATURES))), n)
 
-        try:
-            for frame in lg.frames():
-                if n_frames == 0:
-                    sc = frame.scan
-                    fov_deg = min(360.0, float(np.degrees(abs(sc.angle_increment_rad) * sc.n_beams)))
-                tf = time.perf_counter()
-                busy = trainer.busy
-                result = fe.process(frame)
-                obs.add(result)
-                first = len(samples)
-                samples.add(result)
-                if result.samples:
-                    _classify_new(result.samples, first, sensor, samples, state, trainer.current, uniform,
-                                  laser_features_batch)
-                if freeze_after_s is not None and result.stamp_s >= freeze_after_s:
-                    trainer.freeze()
-                trainer.maybe_retrain(result.stamp_s, snapshot)
-                (frame_s_busy if busy else frame_s_idle).append(time.perf_counter() - tf)
-                n_frames += 1
-                n_images += frame.image is not None
-                if progress is not None and n_frames % 200 == 0:
-                    progress(min(1.0, n_frames / total))
-            fe.finish()
-            trainer.wait()
-        finally:
-            trainer.close()
-        pose_source = lg.roles.pose_kind if lg.has_pose else "scan registration"
-        mount = tuple(float(v) for v in lg.calibration.base_T_laser.to_pose2d().as_array())
-    t_stream = time.perf_counter() - t0
+        trainer.maybe_retrain(result.stamp_s, snapshot)
+        now = time.perf_counter()
+        (frame_s_busy if clock["busy"] else frame_s_idle).append(now - clock["last"])
+        clock["last"], clock["busy"] = now, trainer.busy
 
-    stream = StreamResult(observations=obs.frame(), samples=samples, collector=collector, sensor_xy_base_m=sensor,
-                          base_T_laser_2d=mount, laser_fov_deg=fov_deg, n_frames=n_frames, n_images=n_images,
-                          pose_source=pose_source)
-    tracks = collector.summary_frame()
-    features = collector.feature_frame()
+    try:
+        stream = stream_log(log_path, config, profile.transition_array(), use_camera=use_camera, progress=progress,
+                            on_frame=on_frame, on_track_end=on_track_end)
+        if "trainer" in holder:
+            holder["trainer"].wait()
+    finally:
+        if "trainer" in holder:
+            holder["trainer"].close()
+    t_stream = time.perf_counter() - t0
+    if "trainer" not in holder:
+        raise InputError("log has no laser scans", path=log_path)
+    trainer = holder["trainer"]
+    n_frames, n_images = stream.n_frames, stream.n_images
+
+    features = stream.collector.feature_frame()
     ul = unsupervised_track_labels(features, profile, config)
-    table, X_laser = sample_table(stream, tracks)
+    table, X_laser = sample_table(stream, stream.collector.summary_frame())
     n = len(table)
     for j, c in enumerate(LABELS):
         table[f"p_laser_{c}"] = np.array([r[j] for r in state.p_laser]) if n else np.zeros(0)
@@ -349,16 +334,7 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
         table[name] = X_laser[:, j]
     version, models = trainer.current
     prior = models.prior_ if models is not None else uniform
-    p_tracks = combine_track_posteriors(table["track_id"].to_numpy(), fused, tracks["track_id"].to_numpy(), prior)
-    tracks = tracks.merge(features.reset_index(), on="track_id", how="left")
-    tracks["label_unsupervised"] = ul.reindex(tracks["track_id"]).to_numpy(dtype=object)
-    for j, col in enumerate(P_COLUMNS):
-        tracks[col] = p_tracks[:, j]
-    tracks["label"] = np.array(LABELS, dtype=object)[np.argmax(p_tracks, axis=1)] if len(tracks) else []
-    observations = stream.observations
-    by_track = tracks.set_index("track_id")
-    for col in ("label", *P_COLUMNS):
-        observations[col] = by_track[col].reindex(observations["track_id"]).to_numpy()
+    tracks, observations = finish_tables(stream, features, ul, table, prior)
 
     def stats(v: list[float]) -> dict:
         a = np.asarray(v, dtype=np.float64)

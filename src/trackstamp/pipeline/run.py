@@ -35,9 +35,11 @@ from trackstamp.learning.profile import DesignProfile
 from trackstamp.learning.unsupervised import label_tracks
 from trackstamp.pipeline.build import make_front_end
 from trackstamp.pipeline.classify import SupervisedModels, combine_track_posteriors
+from trackstamp.pipeline.frontend import FrameResult
 from trackstamp.pipeline.labelling import StampCollector
 from trackstamp.pipeline.tables import ObservationRows, SampleRows
 from trackstamp.records import LABELS
+from trackstamp.tracking.tracker import TrackSummary
 
 log = logging.getLogger(__name__)
 
@@ -72,15 +74,39 @@ class RunSummary:
     stamp_examples: list = field(default_factory=list)
 
 
+@dataclass
+class LiveStream:
+    """The rows and stamps gathered so far while a log streams (what ``on_frame`` hooks see)."""
+
+    collector: StampCollector
+    observations: ObservationRows
+    samples: SampleRows
+    sensor_xy_base_m: np.ndarray
+
+
 def stream_log(log_path: Path, config: TrackstampConfig, transition_matrix: np.ndarray, *,
-               use_camera: bool = True, progress: Callable[[float], None] | None = None) -> StreamResult:
+               use_camera: bool = True, progress: Callable[[float], None] | None = None,
+               on_frame: Callable[[FrameResult, LiveStream, int], None] | None = None,
+               on_track_end: Callable[[TrackSummary, bool], None] | None = None,
+               keep_examples: int = 6) -> StreamResult:
     """Step 1: the front end over the whole log, bounded memory. ``transition_matrix``: the
-    HMM's A (2, 2), from the design profile."""
+    HMM's A (2, 2), from the design profile. ``on_frame(result, live, first_new_sample)`` runs
+    after each frame's rows are added; ``on_track_end(summary, has_stamp)`` after each ended
+    track's stamp is built (the online trainer's hooks)."""
+    live = None
+
+    def track_end(summary: TrackSummary, buffer) -> None:
+        before = len(live.collector.features)
+        live.collector(summary, buffer)
+        if on_track_end is not None:
+            on_track_end(summary, len(live.collector.features) > before)
+
     with open_log(log_path, config.reader) as lg:
-        collector = StampCollector(config.stamp)
+        sensor = lg.calibration.base_T_laser.matrix[:2, 3].copy()
+        live = LiveStream(StampCollector(config.stamp, keep_examples=keep_examples), ObservationRows(), SampleRows(),
+                          sensor)
         fe = make_front_end(config, lg.calibration, transition_matrix, has_pose=lg.has_pose,
-                            use_camera=use_camera and lg.roles.image is not None, on_track_end=collector)
-        obs, samples = ObservationRows(), SampleRows()
+                            use_camera=use_camera and lg.roles.image is not None, on_track_end=track_end)
         total = max(1, int(lg.roles.laser.msgcount))
         n_frames = n_images = 0
         fov_deg = 360.0
@@ -89,8 +115,11 @@ def stream_log(log_path: Path, config: TrackstampConfig, transition_matrix: np.n
                 sc = frame.scan
                 fov_deg = min(360.0, float(np.degrees(abs(sc.angle_increment_rad) * sc.n_beams)))
             result = fe.process(frame)
-            obs.add(result)
-            samples.add(result)
+            first = len(live.samples)
+            live.observations.add(result)
+            live.samples.add(result)
+            if on_frame is not None:
+                on_frame(result, live, first)
             n_frames += 1
             n_images += frame.image is not None
             if progress is not None and n_frames % 200 == 0:
@@ -98,10 +127,29 @@ def stream_log(log_path: Path, config: TrackstampConfig, transition_matrix: np.n
         fe.finish()
         if fe.n_pose_gaps:
             log.warning("%d scans had no pose (gaps in the pose topic): last pose held", fe.n_pose_gaps)
-        sensor = lg.calibration.base_T_laser.matrix[:2, 3].copy()
         mount = tuple(float(v) for v in lg.calibration.base_T_laser.to_pose2d().as_array())
         pose_source = lg.roles.pose_kind if lg.has_pose else "scan registration"
-    return StreamResult(obs.frame(), samples, collector, sensor, mount, fov_deg, n_frames, n_images, pose_source)
+    return StreamResult(live.observations.frame(), live.samples, live.collector, sensor, mount, fov_deg, n_frames,
+                        n_images, pose_source)
+
+
+def finish_tables(stream: StreamResult, features: pd.DataFrame, ul: pd.Series, samples: pd.DataFrame,
+                  prior: np.ndarray) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Step 4's end: the tracks table (summary, stamp features, UL, the label combined from
+    the samples' fused ``p_*``) and the observations carrying their track's label."""
+    tracks = stream.collector.summary_frame()
+    p_tracks = combine_track_posteriors(samples["track_id"].to_numpy(), samples[list(P_COLUMNS)].to_numpy(),
+                                        tracks["track_id"].to_numpy(), prior)
+    tracks = tracks.merge(features.reset_index(), on="track_id", how="left")
+    tracks["label_unsupervised"] = ul.reindex(tracks["track_id"]).to_numpy(dtype=object)
+    for j, col in enumerate(P_COLUMNS):
+        tracks[col] = p_tracks[:, j]
+    tracks["label"] = np.array(LABELS, dtype=object)[np.argmax(p_tracks, axis=1)] if len(tracks) else []
+    obs = stream.observations
+    by_track = tracks.set_index("track_id")
+    for col in ("label", *P_COLUMNS):
+        obs[col] = by_track[col].reindex(obs["track_id"]).to_numpy()
+    return tracks, obs
 
 
 def unsupervised_track_labels(features: pd.DataFrame, profile: DesignProfile,
@@ -225,20 +273,8 @@ def run_log(log_path: Path | str, out_dir: Path | str, *, config: TrackstampConf
     samples = classify_samples(samples, X_laser, X_vision, models)
     for j, name in enumerate(LASER_FEATURES):
         samples[name] = X_laser[:, j]
-    track_ids = tracks["track_id"].to_numpy()
-    p_tracks = combine_track_posteriors(samples["track_id"].to_numpy(), samples[list(P_COLUMNS)].to_numpy(),
-                                        track_ids, models.prior_)
+    tracks, obs = finish_tables(stream, features, ul, samples, models.prior_)
     timings["classify_s"] = time.perf_counter() - t
-
-    tracks = tracks.merge(features.reset_index(), on="track_id", how="left")
-    tracks["label_unsupervised"] = ul.reindex(tracks["track_id"]).to_numpy(dtype=object)
-    for j, col in enumerate(P_COLUMNS):
-        tracks[col] = p_tracks[:, j]
-    tracks["label"] = np.array(LABELS, dtype=object)[np.argmax(p_tracks, axis=1)] if len(tracks) else []
-    obs = stream.observations
-    by_track = tracks.set_index("track_id")
-    for col in ("label", *P_COLUMNS):
-        obs[col] = by_track[col].reindex(obs["track_id"]).to_numpy()
 
     summary = RunSummary(
         out_dir=out_dir, n_frames=stream.n_frames, n_tracks=len(tracks), n_persistent=int(tracks["persistent"].sum()),

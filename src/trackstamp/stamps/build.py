@@ -11,8 +11,14 @@
    unobservable for ICP, so ICP keeps the start there, and raw centroids jump along exactly
    that face when another face comes into or out of view (on synthetic car passes, aligning
    from raw centroid motion left 0.2-1 m of shape distortion; this prior, 1-9 cm).
-   Times come from ``stamps_s`` (uniform spacing if not given). A segment whose ICP fails is
-   recorded with its reason and left out of the grid (counted, not hidden).
+   An ICP velocity feeds the average only when measured over at least
+   ``VELOCITY_BASELINE_S`` (0.5 s): over one scan period, a few centimetres of ICP slip along
+   a single visible face read as metres per second, and on far cars approaching end-on with
+   3-4 returns the prior then lost the object for good (2 of 274 segments used; now 249).
+   With ``icp_fallback_previous``, a segment that does not fit the accumulated reference
+   (fewer than ``min_points`` inliers: a face not yet in it) is aligned onto the last aligned
+   segment instead. Times come from ``stamps_s`` (uniform spacing if not given). A segment
+   whose ICP fails is recorded with its reason and left out of the grid (counted, not hidden).
 2. Stamp frame. The principal axis of the accumulated aligned returns (PCA: eigenvector of the
    largest eigenvalue of their covariance) is the stamp's x axis; the origin is their centroid.
 3. Grids (§4.2.2, eq. 5). For each level l = 0..L-1 an ``size_cells / 2**l`` square grid of

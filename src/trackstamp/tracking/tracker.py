@@ -15,8 +15,10 @@ Per scan (``step``):
    (:class:`~trackstamp.tracking.association.SampleJPDA`);
 4. a track is *updated* by its most probable segment j* = argmax_j beta_tj when
    beta_tj* >= ``assoc_min_beta``; it then emits a :class:`~trackstamp.records.TrackObservation`;
-5. the HMM observation of every live track is Y_k = Redetected when it was updated by a segment
-   whose mean P(dynamic) >= ``redetect_p_dynamic`` *and* the track's estimated speed (norm of
+5. the HMM observation of every live track is Y_k = Redetected when it was updated by a
+   *dynamic* segment (mean P(dynamic) >= ``redetect_p_dynamic``, or its ``redetect_kth``-th
+   largest P(dynamic) >= ``redetect_kth_p_dynamic``: a car's long sides, moving along
+   themselves, get static evidence and drag the mean down) *and* the track's estimated speed (norm of
    its particles' mean velocity, after this scan's update) is at least
    ``redetect_min_speed_mps``; NonRedetected otherwise (not updated, updated by a
    static-looking segment, or a track that does not move). Why the speed: the motion
@@ -87,6 +89,16 @@ def group_segments(segments: list[Segment], group_m: float) -> list[Segment]:
     return group_batch(SegmentBatch.from_segments(segments, stamp), group_m).to_list()
 
 
+def kth_largest_per_segment(values: np.ndarray, bounds: np.ndarray, k: int) -> np.ndarray:
+    """(M,) the k-th largest of each segment's values (its smallest when it has fewer than k);
+    segment j is ``values[bounds[j]:bounds[j + 1]]``, all non-empty. One lexsort, no loop."""
+    counts = np.diff(bounds)
+    seg = np.repeat(np.arange(counts.size), counts)
+    order = np.lexsort((values, seg))  # by segment, ascending values inside
+    pos = bounds[1:] - np.minimum(k, counts)
+    return values[order][pos]
+
+
 class _Blocks:
     """``blocks[j]``: rows ``bounds[j]:bounds[j + 1]`` of ``array`` (segment j's returns), made
     only when asked for (the initiator looks at a handful of candidates per scan)."""
@@ -145,7 +157,7 @@ class DynamicSegmentInitiator:
 
     def select(self, centroids_m: np.ndarray, mean_p_dynamic: np.ndarray, n_points: np.ndarray,
                beta_sum: np.ndarray, track_pos_m: np.ndarray, track_extent_m: np.ndarray,
-               points_m: list[np.ndarray]) -> np.ndarray:
+               points_m: list[np.ndarray], dynamic: np.ndarray | None = None) -> np.ndarray:
         """Indices of the segments that start tracks.
 
         (M,) / (M, 2) per-segment arrays and ``points_m`` the M segments' (N_j, 2) returns, all
@@ -155,9 +167,12 @@ class DynamicSegmentInitiator:
         seen as two segments, a pedestrian's second leg); among candidates whose returns come
         closer than ``exclusion_m`` to each other, the one with most points wins, and the
         returns of the others count towards its ``min_points`` (two one-return legs of a
-        distant pedestrian make two points).
+        distant pedestrian make two points). ``dynamic`` (M,) bool: segments the tracker's
+        rule calls dynamic, also candidates.
         """
         cand = (mean_p_dynamic >= self.min_p_dynamic) & (beta_sum < self.explained_beta)
+        if dynamic is not None:  # the tracker's segment rule (mean or k-th largest P), if given
+            cand |= np.asarray(dynamic, dtype=bool) & (beta_sum < self.explained_beta)
         cand &= n_points > 0
         idx = np.flatnonzero(cand)
         if idx.size == 0:
@@ -275,7 +290,8 @@ class Tracker:
                  initiator: DynamicSegmentInitiator, deleter: PersistencyDeleter,
                  persistency: HMMPersistency, assoc_min_beta: float = 0.3,
                  redetect_p_dynamic: float = 0.6, group_m: float = 0.8,
-                 random_state: int | None = 0, redetect_min_speed_mps: float = 0.0) -> None:
+                 random_state: int | None = 0, redetect_min_speed_mps: float = 0.0,
+                 redetect_kth: int = 3, redetect_kth_p_dynamic: float = 1.0) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -284,6 +300,8 @@ class Tracker:
         self.assoc_min_beta = assoc_min_beta
         self.redetect_p_dynamic = redetect_p_dynamic
         self.redetect_min_speed_mps = redetect_min_speed_mps
+        self.redetect_kth = redetect_kth
+        self.redetect_kth_p_dynamic = redetect_kth_p_dynamic
         self.group_m = group_m
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
@@ -324,7 +342,8 @@ class Tracker:
                                      cfg.static_speed_mps, cfg.max_unpersistent_moving_s)
         hmm = HMMPersistency.from_config(persistency_cfg, transition_matrix)
         return cls(motion, assoc, init, deleter, hmm, cfg.assoc_min_beta, cfg.redetect_p_dynamic,
-                   cfg.group_m, cfg.random_state, cfg.redetect_min_speed_mps)
+                   cfg.group_m, cfg.random_state, cfg.redetect_min_speed_mps, cfg.redetect_kth,
+                   cfg.redetect_kth_p_dynamic)
 
     # --- state views -------------------------------------------------------------------------
     @property
@@ -408,12 +427,17 @@ class Tracker:
             centroids_base = sums / counts[:, None]
             centroids = odom_T_base.apply(centroids_base)
             mean_pdyn = np.add.reduceat(batch.p_dynamic, starts) / counts
+            dynamic = mean_pdyn >= self.redetect_p_dynamic
+            if self.redetect_kth_p_dynamic < 1.0:
+                dynamic |= kth_largest_per_segment(batch.p_dynamic, batch.bounds, self.redetect_kth) \
+                    >= self.redetect_kth_p_dynamic
             # radius of each segment: its farthest return from its centroid
             d = np.hypot(*(pts - np.repeat(centroids_base, counts, axis=0)).T)
             radius = np.maximum.reduceat(d, starts)
         else:
             centroids = np.zeros((0, 2))
             mean_pdyn = np.zeros(0)
+            dynamic = np.zeros(0, dtype=bool)
             radius = np.zeros(0)
 
         observations: list[TrackObservation] = []
@@ -436,7 +460,7 @@ class Tracker:
             updated = best_beta >= self.assoc_min_beta
             pos, vel = self.state_estimates()
             speed = np.hypot(vel[:, 0], vel[:, 1])
-            redetected = updated & (mean_pdyn[best] >= self.redetect_p_dynamic if m else False)
+            redetected = updated & (dynamic[best] if m else False)
             redetected &= speed >= self.redetect_min_speed_mps
             # 5. HMM, all tracks at once
             self._p = self.persistency.update(self._p, redetected)
