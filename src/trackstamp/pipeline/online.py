@@ -251,12 +251,13 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
     from trackstamp.features.laser import FEATURE_NAMES as LASER_FEATURES
     from trackstamp.features.laser import laser_features_batch
     from trackstamp.io.atomic import atomic_dir
-    from trackstamp.io.outputs import P_COLUMNS, write_json, write_table
+    from trackstamp.io.outputs import P_COLUMNS, write_json
     from trackstamp.pipeline.run import (
         finish_tables,
         sample_table,
         stream_log,
         unsupervised_track_labels,
+        write_run_tables,
     )
 
     log_path, out_dir = Path(log_path), Path(out_dir)
@@ -351,13 +352,7 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
         "stream_s": t_stream,
     }
     with atomic_dir(out_dir, replace=overwrite) as tmp:
-        write_table(tracks, tmp / "tracks.parquet")
-        write_table(observations, tmp / "observations.parquet")
-        write_table(table, tmp / "samples.parquet")
-        (tmp / "config.yaml").write_text(config.to_yaml())
-        profile.to_json(tmp / "profile.json")
-        if models is not None:
-            models.save(tmp / "model")
+        write_run_tables(tmp, tracks, observations, table, config, profile, models)
         if gt is not None:
             from trackstamp.evaluation.run_metrics import evaluate_run_dir
 

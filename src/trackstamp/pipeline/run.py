@@ -235,6 +235,18 @@ def classify_samples(samples: pd.DataFrame, X_laser: np.ndarray, X_vision_roi: n
     return out
 
 
+def write_run_tables(folder: Path, tracks: pd.DataFrame, observations: pd.DataFrame, samples: pd.DataFrame,
+                     config: TrackstampConfig, profile: DesignProfile, models: SupervisedModels | None) -> None:
+    """Contract 3's tables, the resolved config, the profile used and the models, into ``folder``."""
+    write_table(tracks, folder / "tracks.parquet")
+    write_table(observations, folder / "observations.parquet")
+    write_table(samples, folder / "samples.parquet")
+    (folder / "config.yaml").write_text(config.to_yaml())
+    profile.to_json(folder / "profile.json")
+    if models is not None:
+        models.save(folder / "model")
+
+
 def run_log(log_path: Path | str, out_dir: Path | str, *, config: TrackstampConfig, profile: DesignProfile,
             groundtruth: Path | str | None = None, model_dir: Path | str | None = None,
             use_camera: bool = True, progress: Callable[[float], None] | None = None,
@@ -285,12 +297,7 @@ def run_log(log_path: Path | str, out_dir: Path | str, *, config: TrackstampConf
         stamp_examples=list(stream.collector.examples),
     )
     with atomic_dir(out_dir, replace=overwrite) as tmp:
-        write_table(tracks, tmp / "tracks.parquet")
-        write_table(obs, tmp / "observations.parquet")
-        write_table(samples, tmp / "samples.parquet")
-        (tmp / "config.yaml").write_text(config.to_yaml())
-        profile.to_json(tmp / "profile.json")
-        models.save(tmp / "model")
+        write_run_tables(tmp, tracks, obs, samples, config, profile, models)
         summary.timings_s["total_s"] = time.perf_counter() - t0
         write_json({"timings_s": summary.timings_s, "notes": summary.notes,
                     "n_frames": summary.n_frames, "n_images": stream.n_images,
