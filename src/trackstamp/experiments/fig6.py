@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from trackstamp.experiments.plotting import finish_figure
+
 log = logging.getLogger(__name__)
 
 METHOD_TITLES = {"em": "EM", "hierarchical": "Hierarchical Clust.", "spectral": "Spectral Clust. (LS)"}
@@ -89,10 +91,4 @@ def plot_fig6(curves: dict[str, np.ndarray], path: Path, title: str = "") -> Pat
     ax.set_ylabel("Error")
     ax.set_ylim(0, max(0.5, max((float(np.max(c)) for c in curves.values()), default=0.5)))
     ax.legend()
-    ax.grid(alpha=0.3)
-    if title:
-        ax.set_title(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return finish_figure(fig, ax, path, title)

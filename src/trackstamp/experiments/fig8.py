@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from trackstamp.experiments.plotting import finish_figure
+
 
 def plot_fig8(shares_pct: list[float], curves: dict[str, list[list[float]]], path: Path, title: str = "") -> Path:
     """``curves``: name → [[mean, sd] (percent) per share]; error bars = sd over the folds."""
@@ -32,10 +34,4 @@ def plot_fig8(shares_pct: list[float], curves: dict[str, list[list[float]]], pat
     ax.set_xlabel("Corrupted data (in %)")
     ax.set_ylabel("Accuracy")
     ax.legend(fontsize=8, loc="lower left")
-    ax.grid(alpha=0.3)
-    if title:
-        ax.set_title(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return finish_figure(fig, ax, path, title)
