@@ -52,7 +52,7 @@ from trackstamp.perception.motion import valid_returns
 from trackstamp.records import LaserScan, Pose2D, wrap_angle
 
 __all__ = ["ScanOdometry", "OdometryEstimate", "voxel_downsample", "surface_weights",
-           "refine_point_to_line", "RefineResult"]
+           "refine_point_to_line"]
 
 log = logging.getLogger(__name__)
 
@@ -110,31 +110,17 @@ def surface_weights(points_m: np.ndarray, max_step_m: float = 3.0, max_turn_rad:
     return w
 
 
-@dataclass(frozen=True)
-class RefineResult:
-    """Outcome of ``refine_point_to_line``: ``target_T_source`` and how well it fits.
-
-    ``rmse_m`` is sqrt(mean eᵀWe) over the inliers (the distance along the normal on surfaces).
-    """
-
-    target_T_source: Pose2D
-    converged: bool
-    rmse_m: float
-    n_iterations: int
-    n_inliers: int
-    inlier_fraction: float
-    reason: str = ""
-
-
 def refine_point_to_line(source_xy: np.ndarray, target_xy: np.ndarray, target_tree: cKDTree,
                          target_weights: np.ndarray, initial: Pose2D, *, max_iterations: int = 30,
                          max_correspondence_m: float = 0.3, tolerance: float = 1e-5,
-                         min_inliers: int = 10, huber_m: float = 0.1) -> RefineResult:
+                         min_inliers: int = 10, huber_m: float = 0.1) -> IcpResult:
     """Gauss-Newton on sum of Huber(eᵀ W e), e = target_T_source(p) - nearest target point.
 
     Each iteration re-finds correspondences (within ``max_correspondence_m``) and solves the
     3x3 normal equations of a small rotation about the moved points' centroid plus a
-    translation. Converged when the step is below ``tolerance`` (m and rad).
+    translation. Converged when the step is below ``tolerance`` (m and rad). Returns the same
+    outcome record as point-to-point ICP; its ``rmse_m`` is sqrt(mean eᵀWe) over the inliers
+    (the distance along the normal on surfaces).
     """
     src = np.asarray(source_xy, dtype=np.float64)
     n_src = src.shape[0]
@@ -146,7 +132,7 @@ def refine_point_to_line(source_xy: np.ndarray, target_xy: np.ndarray, target_tr
         ok = np.isfinite(dist)
         n_in = int(ok.sum())
         if n_in < max(min_inliers, 3):
-            return RefineResult(pose, False, math.inf, it, n_in, n_in / max(n_src, 1),
+            return IcpResult(pose, False, math.inf, it, n_in, n_in / max(n_src, 1),
                                 f"too few inliers ({n_in}) within {max_correspondence_m} m")
         mv = moved[ok]
         e = mv - target_xy[j[ok]]
@@ -168,15 +154,15 @@ def refine_point_to_line(source_xy: np.ndarray, target_xy: np.ndarray, target_tr
         try:
             delta = -np.linalg.solve(h + 1e-6 * np.eye(3), g)
         except np.linalg.LinAlgError:
-            return RefineResult(pose, False, rmse, it, n_in, n_in / n_src, "singular normal equations")
+            return IcpResult(pose, False, rmse, it, n_in, n_in / n_src, "singular normal equations")
         tx, ty, th = (float(v) for v in delta)
         cs, sn = math.cos(th), math.sin(th)
         # new point = R (p - c) + c + t: the left increment as a Pose2D
         inc = Pose2D(c[0] - (cs * c[0] - sn * c[1]) + tx, c[1] - (sn * c[0] + cs * c[1]) + ty, th)
         pose = inc.compose(pose)
         if abs(tx) < tolerance and abs(ty) < tolerance and abs(th) < tolerance:
-            return RefineResult(pose, True, rmse, it, n_in, n_in / n_src)
-    return RefineResult(pose, False, rmse, max_iterations, n_in, n_in / max(n_src, 1),
+            return IcpResult(pose, True, rmse, it, n_in, n_in / n_src)
+    return IcpResult(pose, False, rmse, max_iterations, n_in, n_in / max(n_src, 1),
                         f"no convergence within {max_iterations} iterations")
 
 
@@ -289,7 +275,7 @@ class ScanOdometry:
         if pts.shape[0] < self.min_inliers:
             return OdometryEstimate(stamp_s, predicted, False, reason=f"too few static returns ({pts.shape[0]})")
         kw = dict(max_iterations=self.max_iterations, tolerance=self.tolerance, min_inliers=self.min_inliers)
-        res: IcpResult | RefineResult = refine_point_to_line(
+        res: IcpResult = refine_point_to_line(
             pts, self._target, self._tree, self._weights, predicted,
             max_correspondence_m=self.coarse_correspondence_m, **kw)
         if not res.converged:
