@@ -321,7 +321,8 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
 
     features = stream.collector.feature_frame()
     ul = unsupervised_track_labels(features, profile, config)
-    table, X_laser = sample_table(stream, stream.collector.summary_frame())
+    summaries = stream.collector.summary_frame()
+    table, X_laser = sample_table(stream, summaries)
     n = len(table)
     for j, c in enumerate(LABELS):
         table[f"p_laser_{c}"] = np.array([r[j] for r in state.p_laser]) if n else np.zeros(0)
@@ -335,7 +336,7 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
         table[name] = X_laser[:, j]
     version, models = trainer.current
     prior = models.prior_ if models is not None else uniform
-    tracks, observations = finish_tables(stream, features, ul, table, prior)
+    tracks, observations = finish_tables(stream, summaries, features, ul, table, prior)
 
     def stats(v: list[float]) -> dict:
         a = np.asarray(v, dtype=np.float64)

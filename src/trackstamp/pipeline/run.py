@@ -133,11 +133,11 @@ def stream_log(log_path: Path, config: TrackstampConfig, transition_matrix: np.n
                         n_images, pose_source)
 
 
-def finish_tables(stream: StreamResult, features: pd.DataFrame, ul: pd.Series, samples: pd.DataFrame,
-                  prior: np.ndarray) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Step 4's end: the tracks table (summary, stamp features, UL, the label combined from
-    the samples' fused ``p_*``) and the observations carrying their track's label."""
-    tracks = stream.collector.summary_frame()
+def finish_tables(stream: StreamResult, tracks: pd.DataFrame, features: pd.DataFrame, ul: pd.Series,
+                  samples: pd.DataFrame, prior: np.ndarray) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Step 4's end: the tracks table (``tracks``, the collector's summaries, joined with the
+    stamp features, UL and the label combined from the samples' fused ``p_*``) and the
+    observations carrying their track's label."""
     p_tracks = combine_track_posteriors(samples["track_id"].to_numpy(), samples[list(P_COLUMNS)].to_numpy(),
                                         tracks["track_id"].to_numpy(), prior)
     tracks = tracks.merge(features.reset_index(), on="track_id", how="left")
@@ -286,7 +286,7 @@ def run_log(log_path: Path | str, out_dir: Path | str, *, config: TrackstampConf
     samples = classify_samples(samples, X_laser, X_vision, models)
     for j, name in enumerate(LASER_FEATURES):
         samples[name] = X_laser[:, j]
-    tracks, obs = finish_tables(stream, features, ul, samples, models.prior_)
+    tracks, obs = finish_tables(stream, tracks, features, ul, samples, models.prior_)
     timings["classify_s"] = time.perf_counter() - t
 
     summary = RunSummary(
