@@ -92,7 +92,6 @@ class FrontEnd:
         self._last_sample_s: dict[int, float] = {}
         self._last_odom_T_base = Pose2D.identity()
         self.n_pose_gaps = 0
-        self.uses_camera = roi_cutter is not None
 
     def _pose(self, frame: Frame) -> tuple[Pose2D, bool]:
         """The log's pose; else the odometry's prediction; else (a gap in the log's poses) the
@@ -133,7 +132,7 @@ class FrontEnd:
         """At a camera frame (or, laser-only, every ``laser_sample_interval_s``) one sample per
         tracked segment; a track is sampled at most every ``sample_min_interval_s``."""
         t = frame.scan.stamp_s
-        if self.uses_camera:
+        if self.roi_cutter is not None:
             if frame.image is None:
                 return []
         elif t - self._last_laser_sample_s < self.laser_sample_interval_s - _STAMP_EPS_S:
@@ -145,7 +144,7 @@ class FrontEnd:
         if not chosen:
             return []
         image_rgb = None
-        if self.uses_camera and frame.image is not None:
+        if self.roi_cutter is not None and frame.image is not None:
             try:
                 image_rgb = frame.image.decode()
             except ValueError as e:
