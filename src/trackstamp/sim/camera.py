@@ -703,17 +703,19 @@ class _Ctx:
         if b.any():
             self._bikes(rows[b], x[b], y[b], h[b], s[b], f, rgb)
 
+    def _body_frame(self, x, y, h):
+        """Per agent: camera distance (n,), forward, left (n, 3), up (3,) and ground point (n, 3)."""
+        n = len(x)
+        c, sn = np.cos(h), np.sin(h)
+        return (np.hypot(x - self.cam_w[0], y - self.cam_w[1]), np.c_[c, sn, np.zeros(n)],
+                np.c_[-sn, c, np.zeros(n)], np.array([0.0, 0.0, 1.0]), np.c_[x, y, np.zeros(n)])
+
     def _pedestrians(self, i, x, y, h, v, s, f, rgb) -> None:
         """Legs with gait, shoes, torso (long coat for some), swinging arms, hands, head, hair."""
         n = len(i)
         light = self.light
         H = f["height"][i]
-        d = np.hypot(x - self.cam_w[0], y - self.cam_w[1])
-        c, sn = np.cos(h), np.sin(h)
-        fwd = np.c_[c, sn, np.zeros(n)]
-        left = np.c_[-sn, c, np.zeros(n)]
-        up = np.array([0.0, 0.0, 1.0])
-        P = np.c_[x, y, np.zeros(n)]
+        d, fwd, left, up, P = self._body_frame(x, y, h)
         ph = f["phase0"][i] + 2 * np.pi * s / STRIDE_M
         amp = (0.18 * np.clip(v / 1.3, 0.0, 1.25) * 1.6 * np.sin(ph))[:, None]
         hip_z, sh_z = (0.52 * H)[:, None], (0.82 * H)[:, None]
@@ -765,12 +767,7 @@ class _Ctx:
         light = self.light
         L = f["length"][i]
         motor = f["sub"][i] == 1
-        d = np.hypot(x - self.cam_w[0], y - self.cam_w[1])
-        c, sn = np.cos(h), np.sin(h)
-        fwd = np.c_[c, sn, np.zeros(n)]
-        left = np.c_[-sn, c, np.zeros(n)]
-        up = np.array([0.0, 0.0, 1.0])
-        P = np.c_[x, y, np.zeros(n)]
+        d, fwd, left, up, P = self._body_frame(x, y, h)
         frame, top, legs, helmet = rgb[i, 0] * light, rgb[i, 1] * light, rgb[i, 2] * light, rgb[i, 3] * light
         wr = np.where(motor, 0.31, 0.34)
         wb = (L / 2 - wr)[:, None]
