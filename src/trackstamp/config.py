@@ -96,7 +96,12 @@ class MotionConfig(_Section):
     neighbour_beams: int = Field(1, ge=0)
     no_return_range_m: float = Field(30.0, gt=0, description="no-return reach when range_max is not finite")
     p_recede: float = Field(0.7, gt=0, lt=1, description="P(dynamic) from the receding test")
-    max_object_speed_mps: float = Field(0.0, ge=0, description="receding test on when > 0 (off: more false alarms)")
+    max_object_speed_mps: float = Field(15.0, ge=0, description="receding test (objects moving away along the "
+                                        "beams) on when > 0: how far an object can go between scans")
+    recede_tolerance_m: float = Field(0.1, ge=0, description="receding test: the earlier scans' gaps must fit "
+                                      "gap = v * lag within this plus recede_tolerance_fraction * gap")
+    recede_tolerance_fraction: float = Field(0.05, ge=0)
+    min_receding_scans: int = Field(2, ge=1, description="receding test: earlier scans that must support it")
     mixed_pixel_jump_m: float = Field(0.3, ge=0, description="a return this far beyond one neighbour and before the "
                                       "other is a mixed pixel: no motion evidence (0: off)")
     dynamic_threshold: float = Field(0.6, gt=0, lt=1, description="P(dynamic) above which a return is dynamic")
@@ -164,6 +169,9 @@ class TrackerConfig(_Section):
     init_speed_max_mps: float = Field(12.0, gt=0, description="the other half: disc of this radius")
     # observations, HMM input and deletion (tracking/tracker.py)
     group_m: float = Field(0.8, ge=0, description="neighbouring segments closer than this form one measurement (0: off)")
+    split_margin_m: float = Field(0.0, ge=0, description="a measurement with returns this close to the predicted "
+                                  "means of two or more tracks is split among them by nearest track (0: off)")
+    split_min_scans: int = Field(5, ge=1, description="tracks updated at least this often take part in the split")
     assoc_min_beta: float = Field(0.3, ge=0, le=1, description="best beta_tj needed to count a track as updated")
     redetect_p_dynamic: float = Field(0.6, ge=0, le=1, description="segment mean P(dynamic) for Y = Redetected")
     redetect_kth: int = Field(3, ge=1, description="a segment is also dynamic when its k-th largest P(dynamic) ...")
@@ -171,8 +179,16 @@ class TrackerConfig(_Section):
                                           "sides moving along themselves drag its mean P down")
     redetect_min_speed_mps: float = Field(0.3, ge=0, description="Y = Redetected also needs the track's estimated "
                                           "speed at least this (a track that does not move is no moving object)")
+    redetect_displacement_m: float = Field(0.0, ge=0, description="Y = Redetected also when the updating segment's "
+                                           "centroid lies this far from the track's centroid redetect_window_s "
+                                           "earlier (0: off)")
+    redetect_window_s: float = Field(1.0, gt=0, description="time span of that displacement")
+    redetect_max_radius_m: float = Field(1e9, gt=0, description="... counted only for segments of at most this "
+                                         "radius (a wall's visible part slides as the ego moves)")
     max_missed_s: float = Field(1.0, gt=0)
     delete_p_persistent: float = Field(0.05, ge=0, le=1)
+    delete_min_age_s: float = Field(0.0, ge=0, description="a never-persistent track is deleted for low P only once "
+                                    "this old")
     max_unpersistent_s: float = Field(1.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
     static_speed_mps: float = Field(0.5, ge=0, description="established tracks at least this fast get max_unpersistent_moving_s (0: off)")
     max_unpersistent_moving_s: float = Field(5.0, ge=0)
@@ -206,6 +222,11 @@ class StampConfig(_Section):
     min_points: int = Field(3, ge=3, description="segments with fewer returns are skipped")
     icp_fallback_previous: bool = Field(True, description="a segment the accumulated reference "
                                         "cannot hold is aligned onto the last aligned segment")
+    alignment: str = Field("sharpest", pattern="^(icp|motion|sharpest)$",
+                           description="segments aligned by ICP, by the track's smoothed motion "
+                           "(stamps/motion.py; every segment, also 1-2 returns), or both and "
+                           "the stamp with fewer level-0 cells kept")
+    motion_window_s: float = Field(1.0, gt=0, description="motion alignment: smoothing window")
     max_speed_source: str = Field("robust", pattern="^(robust|tracker)$",
                                   description="9th feature: robust (stamps/speed.py) or the "
                                   "tracker's largest per-update speed")
@@ -227,9 +248,17 @@ class ClusteringConfig(_Section):
     method: str = Field("em", pattern="^(em|hierarchical|spectral|vbgmm)$")
     n_classes: int = Field(3, ge=2)
     n_init: int = Field(3, ge=1, description="EM starts of each kind (k-means and random)")
-    em_init: str = Field("free", pattern="^(free|prototypes)$",
-                         description="unsupervised labels: free EM starts, or one start at the "
-                                     "profile's prototypes (label_tracks init=)")
+    em_init: str = Field("anchored", pattern="^(free|prototypes|anchored)$",
+                         description="unsupervised labels: free EM starts, one start at the "
+                                     "profile's prototypes, or MAP EM anchored to the profile's "
+                                     "class Gaussians (label_tracks init=)")
+    prior_strength: float = Field(100.0, ge=0, description="anchored EM: the profile's class "
+                                  "Gaussians count as this many tracks per component")
+    subset_selection: str = Field("transfer", pattern="^(insample|transfer)$",
+                                  description="design: subset by in-sample accuracy (the paper) or "
+                                  "by leave-one-log-out transfer of the anchored mixture")
+    log_features: list[str] = Field(["min_num_cells", "max_num_cells", "max_speed"],
+                                    description="design: features taken as log(1 + x) before scaling")
     spectral_k: int = Field(5, ge=1, description="K of the local scale (Zelnik-Manor & Perona)")
     max_components: int = Field(8, ge=2, description="VB-GMM upper bound on the classes")
     n_jobs: int = Field(2, ge=1, description="subset-search worker processes")

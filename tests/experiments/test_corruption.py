@@ -7,6 +7,7 @@ import pytest
 from scipy import stats
 
 from trackstamp.experiments.corruption import (
+    corrupt_native_roi,
     corrupt_roi,
     corrupt_rois,
     corrupted_mask,
@@ -66,3 +67,40 @@ def test_corruption_shares_are_nested_prefixes():
     assert mix_features(X, Y, masks[2]).sum() == 100
     with pytest.raises(ValueError):
         corrupted_mask(10, 1.5, order[:10])
+
+
+def test_native_corruption_is_averaged_by_the_resize_of_a_large_roi():
+    """Noise added at camera resolution on a 256 px ROI, then area-resized to 64 px: the
+    same mean as noise on the 64 px crop (the censored normal's), a quarter of the spread
+    (16 camera pixels per crop pixel: sd / 4); a small ROI is enlarged, so its noise stays."""
+    seed = 8
+    rng = np.random.default_rng(seed)
+    image = np.full((300, 300, 3), 128, dtype=np.uint8)
+    big = corrupt_native_roi(image, (10, 20, 266, 276), 64, rng, jpeg_quality=None).astype(np.float64) / 255
+    crop = corrupt_roi(np.full((64, 64, 3), 128, dtype=np.uint8), rng).astype(np.float64) / 255
+    assert big.shape == crop.shape == (64, 64, 3)
+    assert big.mean() == pytest.approx(crop.mean(), abs=0.02)
+    assert big.std() == pytest.approx(crop.std() / 4.0, rel=0.15)
+    small = corrupt_native_roi(image, (0, 0, 32, 48), 64, rng, jpeg_quality=None).astype(np.float64) / 255
+    assert small.shape == (64, 64, 3) and small.std() > 0.5 * crop.std()
+    stored = corrupt_native_roi(image, (10, 20, 266, 276), 64, rng)  # through the pipeline's JPEG
+    assert stored.shape == (64, 64, 3) and stored.dtype == np.uint8
+    assert stored.astype(np.float64).mean() / 255 == pytest.approx(big.mean(), abs=0.03)
+
+
+def test_native_corruption_follows_the_image_content():
+    """A dark and a bright half: each corrupted ROI keeps its side's (censored) mean."""
+    rng = np.random.default_rng(9)
+    image = np.zeros((100, 200, 3), dtype=np.uint8)
+    image[:, 100:] = 230
+    dark = corrupt_native_roi(image, (0, 0, 100, 100), 64, rng, jpeg_quality=None).mean() / 255
+    bright = corrupt_native_roi(image, (100, 0, 200, 100), 64, rng, jpeg_quality=None).mean() / 255
+    assert dark == pytest.approx(_censored_mean(0.0), abs=0.02)
+    assert bright == pytest.approx(_censored_mean(230 / 255), abs=0.02)
+
+
+def _censored_mean(x: float) -> float:
+    """E[clip(x + N(0, 1), 0, 1)]."""
+    a, b = -x, 1.0 - x  # the noise values that land on 0 and on 1
+    return float(x * (stats.norm.cdf(b) - stats.norm.cdf(a)) + stats.norm.pdf(a) - stats.norm.pdf(b)
+                 + stats.norm.sf(b))

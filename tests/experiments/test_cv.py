@@ -76,3 +76,19 @@ def test_accuracy_is_against_true_labels_not_the_unsupervised_ones():
     assert res.mean_sd("clustering")[0] < 50.0
     assert res.mean_sd("ld_laser_UL")[0] < 50.0
     assert res.mean_sd("ld_laser_TL")[0] > 90.0
+
+
+def test_parallel_fold_parts_give_the_sequential_result_and_the_diagnostic_curve():
+    """Folds split into Tables / Fig. 8 tasks on two workers: same figures as one process;
+    the true-label retraining diagnostic equals the supervised model on clean data (share 0)."""
+    ds = synthetic_dataset(seed=13)
+    kw = dict(config=TrackstampConfig(), labeller=nearest_prototype_labeller, weights=(0.5, 0.5))
+    one = run_cv(ds, settings=CVSettings(shares=(0.0, 1.0), classifiers=("ld",), n_jobs=1), **kw)
+    two = run_cv(ds, settings=CVSettings(shares=(0.0, 1.0), classifiers=("ld",), n_jobs=2), **kw)
+    for key in ("clustering", "ld_vision_UL", "combined_UL", "combined_general", "no_speed_combined_general"):
+        assert one.mean_sd(key) == pytest.approx(two.mean_sd(key)), key
+    for curve in ("supervised", "self_supervised", "retrained_true_labels_diagnostic"):
+        assert np.allclose(one.fig8(curve), two.fig8(curve)), curve
+    diag, sup = two.fig8("retrained_true_labels_diagnostic"), two.fig8("supervised")
+    assert np.allclose(diag[0], sup[0])  # share 0: the same model on the same data
+    assert diag[1][0] < diag[0][0]  # the corrupted features carry less

@@ -50,3 +50,11 @@ def cast(odom_T_laser: Pose2D, segments: np.ndarray, discs: np.ndarray, *, stamp
 def room(half_size_m: float = 10.0) -> np.ndarray:
     h = half_size_m
     return np.array([[-h, -h, h, -h], [h, -h, h, h], [h, h, -h, h], [-h, h, -h, -h]], float)
+
+
+def box_outline(cx: float, cy: float, yaw: float, length: float, width: float) -> np.ndarray:
+    """The four sides (4, 4: x0 y0 x1 y1) of a ``length`` x ``width`` box centred at (cx, cy)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    local = np.array([[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]]) * np.array([length, width])
+    corners = local @ np.array([[c, s], [-s, c]]) + np.array([cx, cy])
+    return np.hstack([corners, np.roll(corners, -1, axis=0)])

@@ -6,8 +6,16 @@ import numpy as np
 import pytest
 from scipy.special import expit, logit
 
-from tests.perception.perception_scenes import cast, room
-from trackstamp.perception.motion import MotionDetector, free_space_log_odds, valid_returns
+from tests.perception.perception_scenes import box_outline, cast, room
+from trackstamp.config import TrackstampConfig
+from trackstamp.perception.motion import (
+    MotionDetector,
+    free_space_log_odds,
+    mixed_pixels,
+    receding_log_odds,
+    vacated_gaps,
+    valid_returns,
+)
 from trackstamp.records import LaserScan, Pose2D
 
 RATE_HZ = 37.5
@@ -187,7 +195,7 @@ def test_receding_object_needs_the_receding_test():
         pts, _ = valid_returns(scan)
         return p, np.hypot(pts[:, 0] - (5.0 + 2.0 * (n - 1) / RATE_HZ), pts[:, 1]) < 0.6
 
-    p_off, on = run(MotionDetector())
+    p_off, on = run(MotionDetector(max_object_speed_mps=0.0))
     assert on.sum() > 5
     assert np.all(p_off[on] <= 0.5 + 1e-9) and np.median(p_off[on]) > 0.45  # no evidence
     p_on, on = run(MotionDetector(max_object_speed_mps=12.0))
@@ -240,3 +248,120 @@ def test_mixed_pixels_get_no_evidence():
             flagged_off += int(p_off[i] > 0.6)
             assert np.all(p_on < 0.6)
     assert flagged_off >= 8 and flagged_on == 0
+
+
+def _street_with_lead_car(det, seed, n=40, v_ego=8.0, v_lead=10.0):
+    """The ego drives down a street between two long walls (seen at grazing incidence ahead)
+    behind a car driving away in its lane; returns P and masks (car, walls) of the last scan."""
+    rng = np.random.default_rng(seed)
+    walls = np.array([[-50.0, 6.0, 200.0, 6.0], [-50.0, -5.0, 200.0, -5.0]])
+    for k in range(n):
+        t = k / RATE_HZ
+        pose = Pose2D(v_ego * t, 0.3 * np.sin(t), 0.02 * np.sin(2 * t))
+        car_x = 12.2 + v_lead * t
+        scan = cast(pose, np.vstack([walls, box_outline(car_x, 0.0, 0.0, 4.4, 1.8)]), np.zeros((0, 3)),
+                    stamp_s=t, noise_m=0.015, rng=rng)
+        p = det.update(scan, pose)
+    pts = pose.apply(valid_returns(scan)[0])
+    on_car = (np.abs(pts[:, 1]) < 1.0) & (pts[:, 0] > car_x - 2.4)
+    return p, on_car, ~on_car
+
+
+@pytest.mark.parametrize("seed", [31, 32])
+def test_lead_car_receding_is_flagged_grazing_walls_are_not(seed):
+    p_off, car, _ = _street_with_lead_car(MotionDetector(max_object_speed_mps=0.0), seed)
+    assert car.sum() >= 10
+    assert np.median(p_off[car]) < 0.55  # the free-space test alone cannot see it
+    p, car, walls = _street_with_lead_car(MotionDetector.from_config(TrackstampConfig().motion), seed)  # default
+    assert np.median(p[car]) > 0.8
+    assert walls.sum() > 200 and np.mean(p[walls] > 0.6) < 0.005
+
+
+@pytest.mark.parametrize("speed_mps", [1.5, 2.5])
+def test_pedestrian_walking_straight_away_is_flagged(speed_mps):
+    seed = 7
+    rng = np.random.default_rng(seed)
+    pose = Pose2D(0.0, 0.0, 0.0)
+
+    def run(det):
+        for k in range(40):
+            c = 4.0 + speed_mps * k / RATE_HZ
+            scan = cast(pose, room(20.0), np.array([[c, 0.5, 0.25]]), stamp_s=k / RATE_HZ, noise_m=0.015, rng=rng)
+            p = det.update(scan, pose)
+        pts, _ = valid_returns(scan)
+        return p, np.hypot(pts[:, 0] - c, pts[:, 1] - 0.5) < 0.4
+
+    p_off, on = run(MotionDetector(max_object_speed_mps=0.0))
+    assert on.sum() >= 5 and np.median(p_off[on]) < 0.5
+    p, on = run(MotionDetector(max_object_speed_mps=15.0))
+    assert np.median(p[on]) > 0.7
+    assert np.mean(p[~on] > 0.6) == 0.0
+
+
+@pytest.mark.parametrize("seed", [41, 42])
+def test_background_revealed_behind_crossing_pedestrians_is_not_receding(seed):
+    """Pedestrians crossing 1 m in front of a wall: the wall they uncover lies behind earlier
+    returns that are now vacated, within any speed bound, but the gap does not grow with the
+    earlier scan's age. One-scan evidence calls it receding; the trail fit does not."""
+    rng = np.random.default_rng(seed)
+    wall = np.array([[12.0, -20.0, 12.0, 20.0]])
+    dets = {"fit": MotionDetector(max_object_speed_mps=15.0),
+            "one_scan": MotionDetector(max_object_speed_mps=15.0, min_receding_scans=1, recede_tolerance_m=1e3)}
+    on_wall = {k: [] for k in dets}
+    for k in range(45):
+        t = k / RATE_HZ
+        pose = Pose2D(2.0 * t, 0.0, 0.0)
+        peds = np.array([[11.0, -3 + 1.5 * t, 0.25], [10.5, 4 - 1.4 * t, 0.25], [11.2, 1.0 + 1.2 * t, 0.3]])
+        scan = cast(pose, wall, peds, stamp_s=t, noise_m=0.015, rng=rng)
+        wall_pts = pose.apply(valid_returns(scan)[0])[:, 0] > 11.8
+        for name, det in dets.items():
+            p = det.update(scan, pose)
+            if k > 20:
+                on_wall[name].append(p[wall_pts])
+    frac = {k: np.mean(np.concatenate(v) > 0.6) for k, v in on_wall.items()}
+    assert frac["one_scan"] > 0.04
+    assert frac["fit"] < 0.01
+
+
+def test_mixed_pixel_is_never_a_vacated_front():
+    """An earlier scan's mixed pixel (between a pillar's edge and the wall) is gone in the
+    current scan: counted as vacated it would put the wall behind it 'receding'."""
+    prev = cast(Pose2D.identity(), np.array([[12.0, -20.0, 12.0, 20.0]]), np.array([[6.0, 1.0, 0.3]]),
+                stamp_s=0.0)
+    r = prev.ranges_m.copy()
+    edge = int(np.flatnonzero(r < 8.0).max()) + 1
+    r[edge] = 0.5 * (r[edge - 1] + r[edge + 1])
+    prev = LaserScan(0.0, prev.angle_min_rad, prev.angle_increment_rad, r, prev.range_min_m, prev.range_max_m)
+    cur = cast(Pose2D.identity(), np.array([[12.0, -20.0, 12.0, 20.0]]), np.array([[6.0, 1.0, 0.3]]),
+               stamp_s=0.1)
+    pts, beams = valid_returns(cur)
+    prev_pts, _ = valid_returns(prev)
+    kw = dict(free_margin_m=0.3, neighbour_beams=0)
+    all_ok = vacated_gaps(cur, beams, [Pose2D.identity()], [prev_pts], [np.ones(len(prev_pts), bool)], **kw)
+    i = int(np.flatnonzero(beams == edge)[0])
+    assert np.isfinite(all_ok[0, i]) and all_ok[0, i] > 2.0
+    assert np.isfinite(all_ok[0]).sum() == 1
+    front_ok = ~mixed_pixels(prev, 0.3)
+    assert not front_ok[int(np.flatnonzero(valid_returns(prev)[1] == edge)[0])]
+    assert np.all(np.isinf(vacated_gaps(cur, beams, [Pose2D.identity()], [prev_pts], [front_ok], **kw)))
+
+
+def test_receding_log_odds_needs_a_trail_of_one_speed():
+    lags = np.array([0.15, 0.3, 0.45])
+    v = 4.0
+    gaps = np.column_stack([
+        v * lags,  # a receding object: every earlier scan, one speed
+        [0.8, 0.8, 0.8],  # revealed background: the same gap at every age
+        [np.inf, np.inf, v * 0.45],  # one earlier scan only
+        [np.inf, 1.5 * 0.3, 1.5 * 0.45],  # slow walker: the last scan too recent to clear the margin
+        v * lags,  # receding, but the oldest scan saw the spot occupied at this range
+        [0.6, 1.2, 9.0],  # the oldest gap beyond max_object_speed * lag: two consistent scans remain
+    ])
+    seen = np.ones(gaps.shape, bool)
+    p_occl = np.where(np.isfinite(gaps), 1.0, 0.0)
+    p_same = np.zeros(gaps.shape)
+    p_same[0, 3] = 0.9
+    p_same[2, 4] = 0.9
+    lo = receding_log_odds(gaps, lags, seen, p_occl, p_same, log_odds_recede=1.0, max_object_speed_mps=15.0,
+                           free_margin_m=0.3, recede_tolerance_m=0.1, recede_tolerance_fraction=0.05)
+    np.testing.assert_allclose(lo, [3.0, 0.0, 0.0, 2.0, 0.0, 2.0])

@@ -25,9 +25,14 @@ sides. In each fold, as the paper does:
    tested on the corrupted test fold; *self-supervised*: retrained on the corrupted
    training fold with the fold's unsupervised labels, tested on the corrupted test fold.
    As in the paper's Fig. 8 the figure is the vision classifier on general samples; the
-   combined classifier's curve is also computed.
+   combined classifier's curve is also computed, and a diagnostic that is not the paper's
+   (``FIG8_CURVES``): the retraining with the *true* labels, which separates what the
+   unsupervised labels cost from what the corrupted ROIs still carry.
 
-Folds run in parallel (joblib, ``n_jobs``) with BLAS limited to one thread per worker.
+Folds run in parallel (joblib, ``n_jobs``) with BLAS limited to one thread per worker; each
+fold's Tables part and Fig. 8 part are separate tasks (``FOLD_PARTS``), so that five folds keep
+two workers busy. The features are computed once, before the CV (``dataset``); a fold only
+indexes rows.
 """
 
 from __future__ import annotations
@@ -73,12 +78,14 @@ def track_folds(track_uid: np.ndarray, strata: np.ndarray, n_folds: int = 5, ran
     return [(tr, te) for tr, te in splitter.split(np.zeros(len(track_uid)), strata, groups=track_uid)]
 
 
-def profile_labeller(features: pd.DataFrame, *, profile, n_components: int = 3, random_state: int = 0
-                     ) -> np.ndarray:
-    """The pipeline's unsupervised labels (EM on the profile's subset, prototype names)."""
+def profile_labeller(features: pd.DataFrame, *, profile, n_components: int = 3, random_state: int = 0,
+                     **label_kw) -> np.ndarray:
+    """The pipeline's unsupervised labels (``learning.unsupervised.label_tracks`` on the
+    profile's subset, prototype names); ``label_kw`` (e.g. ``n_init``, ``init``) as the
+    pipeline passes them from ``config.clustering``."""
     from trackstamp.learning.unsupervised import label_tracks
 
-    labels, _ = label_tracks(features, profile, n_components=n_components, random_state=random_state)
+    labels, _ = label_tracks(features, profile, n_components=n_components, random_state=random_state, **label_kw)
     return np.asarray(labels, dtype=object)
 
 
@@ -147,163 +154,231 @@ def _prior(y: np.ndarray) -> np.ndarray:
 
 
 # -- one fold ----------------------------------------------------------------------------
+FOLD_PARTS: tuple[str, ...] = ("tables", "fig8")
+"""A fold's work comes in two independent parts, run as separate joblib tasks so that the two
+workers stay busy (5 whole folds on 2 workers would leave one idle for the last fold)."""
+
+
+@dataclass
+class _Fold:
+    """What both parts of a fold share: masks over the samples and the fold's labels."""
+
+    res: FoldResult
+    gt: np.ndarray
+    has_roi: np.ndarray
+    ul: np.ndarray
+    train_sets: dict[str, tuple[np.ndarray, np.ndarray]]
+    test_pers: np.ndarray
+    test_gen: np.ndarray
+    test_all: np.ndarray
+    priors: dict[str, np.ndarray]
+
+
+def _fold_context(fold: int, train_rows: np.ndarray, test_rows: np.ndarray, samples: pd.DataFrame,
+                  stamp_features: pd.DataFrame, track_gt: pd.Series,
+                  labeller: Callable[[pd.DataFrame], np.ndarray]) -> _Fold:
+    """Step 1 of the module docstring: the fold's unsupervised labels, and the sample masks."""
+    res = FoldResult(fold)
+    uid = samples["track_uid"].to_numpy()
+    train_tracks = np.unique(uid[train_rows])
+    res.train_tracks, res.test_tracks = train_tracks, np.unique(uid[test_rows])
+
+    # unsupervised labels of the training fold's persistent tracks, inside the fold
+    feats = stamp_features[stamp_features.index.isin(train_tracks)]
+    t = time.perf_counter()
+    ul_tracks = pd.Series(labeller(feats) if len(feats) >= len(LABELS) else np.full(len(feats), None),
+                          index=feats.index, dtype=object)
+    res.timings_s["em_labelling_s"] = time.perf_counter() - t
+    gt_of = track_gt.reindex(feats.index).to_numpy(dtype=object)
+    have = pd.notna(gt_of)
+    res.accuracy["clustering"] = float(np.mean(ul_tracks.to_numpy()[have] == gt_of[have])) if have.any() \
+        else float("nan")
+    if have.sum() >= 2:
+        from trackstamp.learning.clustering import cluster_accuracy
+
+        named = ul_tracks.to_numpy()[have]
+        ok = pd.notna(named)
+        # the clusters' quality apart from their naming: best one-to-one match to the truth
+        res.accuracy["clustering_matched"] = float(cluster_accuracy(gt_of[have][ok].astype(str),
+                                                                     named[ok].astype(str))) if ok.any() \
+            else float("nan")
+    res.counts["train_stamp_tracks"] = int(len(feats))
+    res.counts["train_stamp_tracks_labelled"] = int(have.sum())
+
+    gt = samples["gt_label"].to_numpy(dtype=object)
+    has_gt = pd.notna(gt)
+    has_roi = samples["has_roi"].to_numpy(dtype=bool)
+    stamped = samples["has_stamp"].to_numpy(dtype=bool)
+    tr_mask = np.zeros(len(samples), dtype=bool)
+    tr_mask[train_rows] = True
+    te_mask = np.zeros(len(samples), dtype=bool)
+    te_mask[test_rows] = True
+    ul = ul_tracks.reindex(uid).to_numpy(dtype=object)
+    ul_ok = pd.notna(ul)
+
+    def label_acc(m: np.ndarray) -> float:
+        m = m & ul_ok & has_gt
+        return float(np.mean(ul[m] == gt[m])) if m.any() else float("nan")
+
+    res.accuracy["clustering_samples"] = label_acc(tr_mask)
+    # the labels the vision classifiers learn from (training samples with an ROI): their
+    # accuracy caps what any vision classifier trained on them can reach (Fig. 8)
+    res.accuracy["clustering_samples_roi"] = label_acc(tr_mask & stamped & has_roi)
+
+    train_sets = {"UL": (tr_mask & stamped & ul_ok, ul), "TL": (tr_mask & stamped & has_gt, gt)}
+    test_pers = te_mask & stamped & has_gt & has_roi
+    test_gen = te_mask & has_gt & has_roi
+    test_all = te_mask & has_gt
+    res.counts.update(test_persistent=int(test_pers.sum()), test_general=int(test_gen.sum()),
+                      test_all=int(test_all.sum()), train_ul=int(train_sets["UL"][0].sum()))
+    priors = {k: _prior(v[1][v[0]]) for k, v in train_sets.items()}
+    return _Fold(res, gt, has_roi, ul, train_sets, test_pers, test_gen, test_all, priors)
+
+
 def run_fold(fold: int, train_rows: np.ndarray, test_rows: np.ndarray, samples: pd.DataFrame,
              X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.ndarray | None,
              stamp_features: pd.DataFrame, track_gt: pd.Series, labeller: Callable[[pd.DataFrame], np.ndarray],
-             weights: Sequence[float], cfg, settings: CVSettings) -> FoldResult:
-    """Everything one fold contributes (see the module docstring)."""
+             weights: Sequence[float], cfg, settings: CVSettings, parts: Sequence[str] = FOLD_PARTS) -> FoldResult:
+    """Everything one fold contributes (see the module docstring), or only some ``parts``
+    (``"tables"``: Tables 2–8; ``"fig8"``: Fig. 8); ``merge_parts`` joins the pieces."""
     from threadpoolctl import threadpool_limits
 
+    with threadpool_limits(1):
+        ctx = _fold_context(fold, train_rows, test_rows, samples, stamp_features, track_gt, labeller)
+        w = np.asarray(weights, dtype=np.float64)
+        if "tables" in parts:
+            _tables(ctx, X_laser, X_vision, w, cfg, settings)
+        if "fig8" in parts and X_corrupt is not None:
+            _fig8(ctx, X_laser, X_vision, X_corrupt, w, cfg, settings)
+        return ctx.res
+
+
+def merge_parts(pieces: Sequence[FoldResult]) -> FoldResult:
+    """One FoldResult from the parts of one fold (the labels part is identical in each)."""
+    out = pieces[0]
+    for p in pieces[1:]:
+        if p.fold != out.fold:
+            raise ValueError(f"cannot merge fold {p.fold} into fold {out.fold}")
+        out.accuracy.update(p.accuracy)
+        out.confusion.update(p.confusion)
+        out.fig8.update(p.fig8)
+        out.timings_s.update(p.timings_s)
+        out.counts.update(p.counts)
+    return out
+
+
+def _tables(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, w: np.ndarray, cfg,
+            settings: CVSettings) -> None:
+    """Steps 2–4 of the module docstring: Tables 2, 3, 5–8."""
     from trackstamp.features.laser import FEATURE_NAMES as LASER_NAMES
     from trackstamp.features.laser import SPEED_FEATURES
     from trackstamp.learning.fusion import bayesian_average
 
-    with threadpool_limits(1):
-        res = FoldResult(fold)
-        w = np.asarray(weights, dtype=np.float64)
-        uid = samples["track_uid"].to_numpy()
-        train_tracks = np.unique(uid[train_rows])
-        res.train_tracks, res.test_tracks = train_tracks, np.unique(uid[test_rows])
+    res, gt, has_roi, ul = ctx.res, ctx.gt, ctx.has_roi, ctx.ul
+    train_sets, test_pers, test_gen, test_all, priors = (ctx.train_sets, ctx.test_pers, ctx.test_gen,
+                                                         ctx.test_all, ctx.priors)
+    # Table 2: every classifier on every sensor, UL and TL
+    models: dict[str, object] = {}
+    for lab, (m, y) in train_sets.items():
+        for sensor in SENSORS:
+            X = X_laser if sensor == "laser" else X_vision
+            mm = m if sensor == "laser" else (m & has_roi)
+            for name in settings.classifiers:
+                t = time.perf_counter()
+                est = _fit(name, X[mm], y[mm], cfg)
+                t_fit = time.perf_counter() - t
+                t = time.perf_counter()
+                p = _proba(est, X[test_pers], priors[lab])
+                t_inf = (time.perf_counter() - t) / max(1, int(test_pers.sum()))
+                key = f"{name}_{sensor}_{lab}"
+                models[key] = est
+                res.accuracy[key] = _accuracy(gt[test_pers], p)
+                res.timings_s[f"{key}_train_s"] = t_fit
+                res.timings_s[f"{key}_infer_per_sample_s"] = t_inf
 
-        # 1. unsupervised labels of the training fold's persistent tracks, inside the fold
-        feats = stamp_features[stamp_features.index.isin(train_tracks)]
-        t = time.perf_counter()
-        ul_tracks = pd.Series(labeller(feats) if len(feats) >= len(LABELS) else np.full(len(feats), None),
-                              index=feats.index, dtype=object)
-        res.timings_s["em_labelling_s"] = time.perf_counter() - t
-        gt_of = track_gt.reindex(feats.index).to_numpy(dtype=object)
-        have = pd.notna(gt_of)
-        res.accuracy["clustering"] = float(np.mean(ul_tracks.to_numpy()[have] == gt_of[have])) if have.any() \
-            else float("nan")
-        if have.sum() >= 2:
-            from trackstamp.learning.clustering import cluster_accuracy
+    # Table 3, 5, 6 (persistent) and 7, 8 (general): laser SVM UL + vision LogitBoost UL
+    laser_ul, vision_ul = models.get("svm_laser_UL"), models.get("logitboost_vision_UL")
+    if laser_ul is None and "svm" not in settings.classifiers:
+        laser_ul = _fit("svm", X_laser[train_sets["UL"][0]], ul[train_sets["UL"][0]], cfg)
+    if vision_ul is None and "logitboost" not in settings.classifiers:
+        vm = train_sets["UL"][0] & has_roi
+        vision_ul = _fit("logitboost", X_vision[vm], ul[vm], cfg)
+    speed_cols = [i for i, n in enumerate(LASER_NAMES) if n not in SPEED_FEATURES]
+    m_ul = train_sets["UL"][0]
+    t = time.perf_counter()
+    laser_ns = _fit("svm", X_laser[m_ul][:, speed_cols], ul[m_ul], cfg)
+    res.timings_s["svm_laser_no_speed_UL_train_s"] = time.perf_counter() - t
+    pr = priors["UL"]
 
-            named = ul_tracks.to_numpy()[have]
-            ok = pd.notna(named)
-            # the clusters' quality apart from their naming: best one-to-one match to the truth
-            res.accuracy["clustering_matched"] = float(cluster_accuracy(gt_of[have][ok].astype(str),
-                                                                         named[ok].astype(str))) if ok.any() \
-                else float("nan")
-        res.counts["train_stamp_tracks"] = int(len(feats))
-        res.counts["train_stamp_tracks_labelled"] = int(have.sum())
+    def fused(rows: np.ndarray, laser_est=laser_ul, cols=None, Xv=X_vision, vis=vision_ul) -> np.ndarray:
+        Xl = X_laser[rows] if cols is None else X_laser[rows][:, cols]
+        pl = _proba(laser_est, Xl, pr)
+        pv = np.full((int(rows.sum()), len(LABELS)), np.nan)
+        r = has_roi[rows]
+        if vis is not None and r.any():
+            pv[r] = _proba(vis, Xv[rows][r], pr)
+        return bayesian_average([pl, pv], w)
 
-        gt = samples["gt_label"].to_numpy(dtype=object)
-        has_gt = pd.notna(gt)
-        has_roi = samples["has_roi"].to_numpy(dtype=bool)
-        stamped = samples["has_stamp"].to_numpy(dtype=bool)
-        tr_mask = np.zeros(len(samples), dtype=bool)
-        tr_mask[train_rows] = True
-        te_mask = np.zeros(len(samples), dtype=bool)
-        te_mask[test_rows] = True
-        ul = ul_tracks.reindex(uid).to_numpy(dtype=object)
-        ul_ok = pd.notna(ul)
-        res.accuracy["clustering_samples"] = float(np.mean(ul[tr_mask & ul_ok & has_gt] == gt[tr_mask & ul_ok & has_gt])) \
-            if (tr_mask & ul_ok & has_gt).any() else float("nan")
-
-        train_sets = {"UL": (tr_mask & stamped & ul_ok, ul), "TL": (tr_mask & stamped & has_gt, gt)}
-        test_pers = te_mask & stamped & has_gt & has_roi
-        test_gen = te_mask & has_gt & has_roi
-        test_all = te_mask & has_gt
-        res.counts.update(test_persistent=int(test_pers.sum()), test_general=int(test_gen.sum()),
-                          test_all=int(test_all.sum()), train_ul=int(train_sets["UL"][0].sum()))
-
-        # 2-3. Table 2: every classifier on every sensor, UL and TL
-        models: dict[str, object] = {}
-        priors = {k: _prior(v[1][v[0]]) for k, v in train_sets.items()}
-        for lab, (m, y) in train_sets.items():
-            for sensor in SENSORS:
-                X = X_laser if sensor == "laser" else X_vision
-                mm = m if sensor == "laser" else (m & has_roi)
-                for name in settings.classifiers:
-                    t = time.perf_counter()
-                    est = _fit(name, X[mm], y[mm], cfg)
-                    t_fit = time.perf_counter() - t
-                    t = time.perf_counter()
-                    p = _proba(est, X[test_pers], priors[lab])
-                    t_inf = (time.perf_counter() - t) / max(1, int(test_pers.sum()))
-                    key = f"{name}_{sensor}_{lab}"
-                    models[key] = est
-                    res.accuracy[key] = _accuracy(gt[test_pers], p)
-                    res.timings_s[f"{key}_train_s"] = t_fit
-                    res.timings_s[f"{key}_infer_per_sample_s"] = t_inf
-
-        # 4. Table 3, 5, 6 (persistent) and 7, 8 (general): laser SVM UL + vision LogitBoost UL
-        laser_ul, vision_ul = models.get("svm_laser_UL"), models.get("logitboost_vision_UL")
-        if laser_ul is None and "svm" not in settings.classifiers:
-            laser_ul = _fit("svm", X_laser[train_sets["UL"][0]], ul[train_sets["UL"][0]], cfg)
-        if vision_ul is None and "logitboost" not in settings.classifiers:
-            vm = train_sets["UL"][0] & has_roi
-            vision_ul = _fit("logitboost", X_vision[vm], ul[vm], cfg)
-        speed_cols = [i for i, n in enumerate(LASER_NAMES) if n not in SPEED_FEATURES]
-        m_ul = train_sets["UL"][0]
-        t = time.perf_counter()
-        laser_ns = _fit("svm", X_laser[m_ul][:, speed_cols], ul[m_ul], cfg)
-        res.timings_s["svm_laser_no_speed_UL_train_s"] = time.perf_counter() - t
-        pr = priors["UL"]
-
-        def fused(rows: np.ndarray, laser_est=laser_ul, cols=None, Xv=X_vision, vis=vision_ul) -> np.ndarray:
-            Xl = X_laser[rows] if cols is None else X_laser[rows][:, cols]
-            pl = _proba(laser_est, Xl, pr)
-            pv = np.full((int(rows.sum()), len(LABELS)), np.nan)
-            r = has_roi[rows]
-            if vis is not None and r.any():
-                pv[r] = _proba(vis, Xv[rows][r], pr)
-            return bayesian_average([pl, pv], w)
-
-        for key, rows in (("combined_UL", test_pers), ("combined_general", test_gen),
-                          ("combined_general_all", test_all)):
-            p = fused(rows)
-            res.accuracy[key] = _accuracy(gt[rows], p)
-            res.confusion[key] = _confusion(gt[rows], p)
-        p = fused(test_gen, laser_ns, speed_cols)
-        res.accuracy["no_speed_combined_general"] = _accuracy(gt[test_gen], p)
-        res.confusion["no_speed_combined_general"] = _confusion(gt[test_gen], p)
-        for key, est, X in (("svm_laser_UL_general", laser_ul, X_laser), ("logitboost_vision_UL_general", vision_ul,
-                                                                           X_vision)):
-            res.accuracy[key] = _accuracy(gt[test_gen], _proba(est, X[test_gen], pr))
-
-        # 5. Fig. 8
-        if X_corrupt is not None:
-            _fig8(res, samples, X_laser, X_vision, X_corrupt, models, laser_ul, train_sets, test_gen, has_roi, gt,
-                  priors, w, cfg, settings)
-        return res
+    for key, rows in (("combined_UL", test_pers), ("combined_general", test_gen),
+                      ("combined_general_all", test_all)):
+        p = fused(rows)
+        res.accuracy[key] = _accuracy(gt[rows], p)
+        res.confusion[key] = _confusion(gt[rows], p)
+    p = fused(test_gen, laser_ns, speed_cols)
+    res.accuracy["no_speed_combined_general"] = _accuracy(gt[test_gen], p)
+    res.confusion["no_speed_combined_general"] = _confusion(gt[test_gen], p)
+    for key, est, X in (("svm_laser_UL_general", laser_ul, X_laser), ("logitboost_vision_UL_general", vision_ul,
+                                                                       X_vision)):
+        res.accuracy[key] = _accuracy(gt[test_gen], _proba(est, X[test_gen], pr))
 
 
-def _fig8(res: FoldResult, samples, X_laser, X_vision, X_corrupt, models, laser_ul, train_sets, test_gen,
-          has_roi, gt, priors, w, cfg, settings: CVSettings) -> None:
+FIG8_CURVES: tuple[str, ...] = ("supervised", "self_supervised", "combined_supervised", "combined_self_supervised",
+                                "retrained_true_labels_diagnostic")
+"""Per corruption share: ``supervised`` (vision, trained once, clean, true labels),
+``self_supervised`` (vision, retrained on the corrupted training fold with the fold's
+unsupervised labels), their ``combined_*`` versions (with the laser SVM, eq. 10), and a
+**diagnostic** that is not the paper's: the vision classifier retrained on the corrupted
+training fold with the **true** labels (same rows as *supervised*), i.e. what the retraining
+reaches when the labels are perfect; the gap to ``self_supervised`` is the cost of the
+unsupervised labels, the gap to 100 % the information the corrupted ROIs still carry."""
+
+
+def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.ndarray, w: np.ndarray, cfg,
+          settings: CVSettings) -> None:
+    """Step 5 of the module docstring (and the diagnostic curve of ``FIG8_CURVES``)."""
     from trackstamp.experiments.corruption import corrupted_mask, corruption_order, mix_features
     from trackstamp.learning.fusion import bayesian_average
 
-    order = corruption_order(len(samples), settings.corruption_seed)
-    sup = models.get("logitboost_vision_TL")
-    if sup is None:
-        m, y = train_sets["TL"]
-        sup = _fit("logitboost", X_vision[m & has_roi], y[m & has_roi], cfg)
-    laser_tl = models.get("svm_laser_TL")
-    if laser_tl is None:
-        m, y = train_sets["TL"]
-        laser_tl = _fit("svm", X_laser[m], y[m], cfg)
-    self0 = models.get("logitboost_vision_UL")
-    m_ul, ul = train_sets["UL"]
+    res, gt, has_roi, priors = ctx.res, ctx.gt, ctx.has_roi, ctx.priors
+    n = len(gt)
+    order = corruption_order(n, settings.corruption_seed)
+    m_tl, y_tl = ctx.train_sets["TL"]
+    m_tl = m_tl & has_roi
+    m_ul, ul = ctx.train_sets["UL"]
     m_ul = m_ul & has_roi
-    rows = test_gen
+    t = time.perf_counter()
+    sup = _fit("logitboost", X_vision[m_tl], y_tl[m_tl], cfg)
+    res.timings_s["fig8_supervised_train_s"] = time.perf_counter() - t
+    laser_tl = _fit("svm", X_laser[ctx.train_sets["TL"][0]], y_tl[ctx.train_sets["TL"][0]], cfg)
+    laser_ul = _fit("svm", X_laser[ctx.train_sets["UL"][0]], ul[ctx.train_sets["UL"][0]], cfg)
+    rows = ctx.test_gen
     pl_ul = _proba(laser_ul, X_laser[rows], priors["UL"])
     pl_tl = _proba(laser_tl, X_laser[rows], priors["TL"])
-    out = {"supervised": [], "self_supervised": [], "combined_supervised": [], "combined_self_supervised": []}
+    out: dict[str, list[float]] = {k: [] for k in FIG8_CURVES}
     for share in settings.shares:
-        Xmix = mix_features(X_vision, X_corrupt, corrupted_mask(len(samples), share, order))
-        if share == 0.0 and self0 is not None:
-            est = self0
-        else:
-            t = time.perf_counter()
-            est = _fit("logitboost", Xmix[m_ul], ul[m_ul], cfg)
-            res.timings_s[f"fig8_retrain_{share:.2f}_s"] = time.perf_counter() - t
+        Xmix = mix_features(X_vision, X_corrupt, corrupted_mask(n, share, order))
+        t = time.perf_counter()
+        est = _fit("logitboost", Xmix[m_ul], ul[m_ul], cfg)
+        res.timings_s[f"fig8_retrain_{share:.2f}_s"] = time.perf_counter() - t
+        # the diagnostic: at share 0 the retrained-on-true-labels model is the supervised one
+        est_tl = sup if share == 0.0 else _fit("logitboost", Xmix[m_tl], y_tl[m_tl], cfg)
         p_sup = _proba(sup, Xmix[rows], priors["TL"])
         p_self = _proba(est, Xmix[rows], priors["UL"])
         out["supervised"].append(_accuracy(gt[rows], p_sup))
         out["self_supervised"].append(_accuracy(gt[rows], p_self))
         out["combined_supervised"].append(_accuracy(gt[rows], bayesian_average([pl_tl, p_sup], w)))
         out["combined_self_supervised"].append(_accuracy(gt[rows], bayesian_average([pl_ul, p_self], w)))
+        out["retrained_true_labels_diagnostic"].append(_accuracy(gt[rows], _proba(est_tl, Xmix[rows], priors["TL"])))
     res.fig8 = out
 
 
@@ -374,8 +449,9 @@ def run_cv(ds, *, config, profile=None, settings: CVSettings | None = None,
 
     settings = settings or CVSettings(n_folds=config.evaluation.n_folds, random_state=config.evaluation.random_state)
     if labeller is None:
-        labeller = partial(profile_labeller, profile=profile, n_components=config.clustering.n_classes,
-                           random_state=config.clustering.random_state)
+        c = config.clustering  # the same call as the pipeline's (pipeline.run.unsupervised_track_labels)
+        labeller = partial(profile_labeller, profile=profile, n_components=c.n_classes, random_state=c.random_state,
+                           n_init=c.n_init, init=c.em_init)
     if weights is None:
         fw = dict(getattr(profile, "fusion_weights", None) or {"laser": 0.5, "vision": 0.5})
         weights = (fw.get("laser", 0.5), fw.get("vision", 0.5))
@@ -387,7 +463,11 @@ def run_cv(ds, *, config, profile=None, settings: CVSettings | None = None,
             tuple(weights), config.classifier, settings)
     if settings.n_jobs == 1:
         results = [run_fold(k, tr, te, *args) for k, (tr, te) in enumerate(folds)]
-    else:
-        results = Parallel(n_jobs=settings.n_jobs)(delayed(run_fold)(k, tr, te, *args)
-                                                   for k, (tr, te) in enumerate(folds))
+    else:  # each fold's parts as separate tasks, the longer Fig. 8 parts first
+        parts = ("fig8", "tables") if ds.X_vision_corrupt is not None else ("tables",)
+        tasks = [(k, p) for p in parts for k in range(len(folds))]
+        pieces = Parallel(n_jobs=settings.n_jobs)(delayed(run_fold)(k, *folds[k], *args, parts=(p,))
+                                                  for k, p in tasks)
+        results = [merge_parts([r for (k2, _), r in zip(tasks, pieces, strict=True) if k2 == k])
+                   for k in range(len(folds))]
     return CVResult(list(results), settings)

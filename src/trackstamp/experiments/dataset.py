@@ -18,17 +18,28 @@ learned part is the SIFT bag-of-words vocabulary (k-means on descriptors), which
 labels; a per-fold vocabulary would mean re-extracting every ROI five times for a label-free
 quantity, and the paper, too, extracts its 940 features once per ROI before the
 cross-validation. The corrupted features (Fig. 8) are extracted with the same vocabulary from
-every ROI corrupted once (``corruption.corrupt_rois``); each corruption level then mixes clean
-and corrupted rows.
+every ROI corrupted once, at camera resolution before the pipeline's resize and JPEG storage
+(``corruption.corrupt_native_roi``: a second pass over the log's images, decoding only the
+frames that have an ROI); each corruption level then mixes clean and corrupted rows.
 
 The cache is ``samples.parquet``, ``tracks.parquet``, ``arrays.npz`` and ``dataset.json`` in
-the work folder; ``build_dataset`` reuses it when the recorded settings match.
+the work folder; ``build_dataset`` reuses it when the recorded key matches: the spec, the
+configuration, the profile's HMM transition matrix and a hash of the package's source outside
+``experiments`` (``stream_key``), so a changed front end or simulator is never read from a stale
+cache. The simulated logs are kept too (``logs/``), each with the hash of the simulator's
+source and settings beside it (``<log>.key``); a log is re-simulated only when that changes.
+
+Cost: simulating and streaming the logs is most of ``reproduce``'s time; the logs of a set run in
+parallel (``n_jobs`` processes, BLAS and OpenCV limited to one thread each, the simulator's
+camera rendered in-process so two logs do not start four render processes on two cores).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
+import shutil
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -44,7 +55,7 @@ log = logging.getLogger(__name__)
 
 UID_BASE = 1_000_000
 CORRUPTION_SEED = 8_000
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -69,8 +80,9 @@ class DatasetSpec:
 class EvalDataset:
     """Per-sample arrays (rows aligned) and the per-track table; see the module docstring.
 
-    ``samples`` columns: log, t_s, track_id, track_uid, persistent, has_stamp, has_roi,
-    gt_label (None: the segment is on no labelled object), track_gt_label, track_gt_moving.
+    ``samples`` columns: log, t_s, track_id, track_uid, persistent, has_roi, gt_label (None:
+    the segment is on no labelled object), has_stamp, track_gt_label, track_gt_moving,
+    roi_w_px, roi_h_px (the ROI box in the full image, before the resize; 0 without ROI).
     ``X_laser`` (n, 11); ``X_vision`` / ``X_vision_corrupt`` (n, 940) float32, NaN rows
     without ROI (``X_vision_corrupt`` None when not built). ``tracks`` columns: track_uid,
     log, track_id, n_scans, persistent, has_stamp, gt_label, gt_purity, gt_moving and the 9
@@ -127,6 +139,42 @@ class LogPart:
     tracks: pd.DataFrame
     info: dict
     stamp_examples: list = field(default_factory=list)
+    roi_t_s: np.ndarray | None = None
+    """(n_roi,) the stamps of the ROIs (``rois`` order)."""
+    roi_boxes: np.ndarray | None = None
+    """(n_roi, 4) their boxes in the camera image, x0, y0, x1, y1 in pixels."""
+    rois_corrupt: list[np.ndarray] | None = None
+    """The same ROIs corrupted at camera resolution (``native_corrupted_rois``), or None."""
+
+
+def native_corrupted_rois(log_dir: Path, t_s: np.ndarray, boxes: np.ndarray, config: TrackstampConfig,
+                          seed: int) -> list[np.ndarray]:
+    """The ROIs (``t_s`` (n,) sample stamps = scan stamps, ``boxes`` (n, 4) x0, y0, x1, y1 in
+    pixels, in stream order) cut again from the log's camera images with the noise of Fig. 8
+    added at camera resolution (``corrupt_native_roi``); reproducible from ``seed``."""
+    from trackstamp.experiments.corruption import corrupt_native_roi
+    from trackstamp.io.rosbag import open_log
+
+    t_s = np.asarray(t_s, dtype=np.float64)
+    boxes = np.asarray(boxes, dtype=np.int64).reshape(-1, 4)
+    want: dict[float, list[int]] = {}
+    for i, t in enumerate(t_s.tolist()):
+        want.setdefault(t, []).append(i)
+    out: list[np.ndarray | None] = [None] * len(t_s)
+    rng = np.random.default_rng(seed)
+    size = config.samples.roi_size_px
+    with open_log(log_dir, config.reader) as lg:
+        for frame in lg.frames():
+            rows = want.get(frame.scan.stamp_s)
+            if rows is None or frame.image is None:
+                continue
+            img = frame.image.decode()
+            for i in rows:
+                out[i] = corrupt_native_roi(img, tuple(boxes[i]), size, rng)
+    missing = [i for i, r in enumerate(out) if r is None]
+    if missing:
+        raise RuntimeError(f"{len(missing)} ROIs not found again in {log_dir} (first at t = {t_s[missing[0]]})")
+    return out
 
 
 def assemble_log(log_index: int, stream, groundtruth: pd.DataFrame) -> LogPart:
@@ -145,6 +193,8 @@ def assemble_log(log_index: int, stream, groundtruth: pd.DataFrame) -> LogPart:
                         "gt_label": obs_truth["gt_label"].to_numpy(dtype=object)})
     key = key.drop_duplicates(["t_s", "track_id"])
     s = samples[["t_s", "track_id", "persistent", "has_roi"]].merge(key, on=["t_s", "track_id"], how="left")
+    if len(s) != len(samples):
+        raise RuntimeError("sample rows duplicated by the truth merge")
     s["gt_label"] = s["gt_label"].astype(object).where(s["gt_label"].notna(), None)
     tids = s["track_id"].to_numpy()
     s.insert(0, "log", np.int64(log_index))
@@ -153,8 +203,12 @@ def assemble_log(log_index: int, stream, groundtruth: pd.DataFrame) -> LogPart:
     tl = ttruth["gt_label"].reindex(tids).to_numpy(dtype=object)
     s["track_gt_label"] = pd.Series(tl, dtype=object).where(pd.notna(tl), None).to_numpy()
     s["track_gt_moving"] = ttruth["gt_moving"].reindex(tids).fillna(False).to_numpy(dtype=bool)
+    roi = s["has_roi"].to_numpy(dtype=bool)
+    s["roi_w_px"] = np.where(roi, samples["roi_x1"].to_numpy() - samples["roi_x0"].to_numpy(), 0).astype(np.int64)
+    s["roi_h_px"] = np.where(roi, samples["roi_y1"].to_numpy() - samples["roi_y0"].to_numpy(), 0).astype(np.int64)
     idx = np.flatnonzero(s["has_roi"].to_numpy())
     rois = stream.samples.rois(idx)
+    boxes = samples[["roi_x0", "roi_y0", "roi_x1", "roi_y1"]].to_numpy()[idx]
 
     tr = summary[["track_id", "n_scans", "persistent"]].copy()
     tr.insert(0, "log", np.int64(log_index))
@@ -171,34 +225,90 @@ def assemble_log(log_index: int, stream, groundtruth: pd.DataFrame) -> LogPart:
     info = {"n_frames": int(stream.n_frames), "n_images": int(stream.n_images), "n_tracks": int(len(tr)),
             "n_persistent": int(tr["persistent"].sum()), "n_stamps": int(tr["has_stamp"].sum()),
             "n_samples": int(len(s)), "n_samples_roi": int(len(idx))}
-    return LogPart(s, X_laser, rois, tr, info, list(stream.collector.examples))
+    return LogPart(s, X_laser, rois, tr, info, list(stream.collector.examples), roi_t_s=s["t_s"].to_numpy()[idx],
+                   roi_boxes=boxes)
+
+
+def source_hash(*subpackages: str, exclude: tuple[str, ...] = ()) -> str:
+    """sha256 of the package's ``.py`` files under ``subpackages`` (all when none), minus
+    ``exclude`` (relative folder names): the code a cached result was made with."""
+    import trackstamp
+
+    root = Path(trackstamp.__file__).resolve().parent
+    files = sorted(f for sub in (subpackages or ("",)) for f in (root / sub).rglob("*.py")
+                   if not any(f.relative_to(root).parts[0] == e for e in exclude))
+    h = hashlib.sha256()
+    for f in files:
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def stream_key(spec: DatasetSpec, config: TrackstampConfig, profile) -> str:
+    """What the evaluation set depends on: spec, configuration, HMM A and the code."""
+    h = hashlib.sha256(json.dumps(spec.as_dict(), sort_keys=True).encode())
+    h.update(config.model_dump_json().encode())
+    h.update(np.asarray(profile.transition_array(), dtype=np.float64).tobytes())
+    h.update(source_hash(exclude=("experiments", "bench", "cli.py")).encode())
+    for f in ("dataset.py", "corruption.py"):  # the experiments' code that makes the set
+        h.update((Path(__file__).resolve().parent / f).read_bytes())
+    return h.hexdigest()
+
+
+def simulated_log(work: Path, *, scenario: str, seed: int, duration_s: float, sim_cfg, camera: bool = True,
+                  name: str | None = None) -> Path:
+    """The log folder ``work/logs/<name>``, simulated unless it exists with the same simulator
+    source and settings (``<name>.key`` beside it); a stale log is replaced."""
+    from trackstamp.sim import simulate_log
+
+    name = name or f"{scenario}_{seed}_{int(duration_s)}s{'' if camera else '_nocam'}"
+    log_dir = Path(work) / "logs" / name
+    key_file = log_dir.with_name(name + ".key")
+    # rendering workers do not change the bytes written (the simulator's contract)
+    key = hashlib.sha256(json.dumps([scenario, int(seed), float(duration_s), bool(camera),
+                                     sim_cfg.model_dump(exclude={"render_workers"})], sort_keys=True,
+                                    default=str).encode())
+    key.update(source_hash("sim").encode())
+    key = key.hexdigest()
+    if (log_dir / "groundtruth.parquet").is_file() and key_file.is_file() and key_file.read_text() == key:
+        return log_dir
+    if log_dir.exists():
+        log.info("simulated log %s is stale: simulating again", log_dir)
+        shutil.rmtree(log_dir)
+    simulate_log(log_dir, scenario=scenario, duration_s=duration_s, seed=seed, config=sim_cfg, camera=camera)
+    key_file.write_text(key)
+    return log_dir
 
 
 def _simulate_and_stream(log_index: int, seed: int, spec: DatasetSpec, work: Path, config: TrackstampConfig,
-                         profile) -> LogPart:
+                         profile, render_workers: int | None = None) -> LogPart:
     """Worker: simulate one log (unless cached on disk), stream it, assemble its part."""
     import cv2
     from threadpoolctl import threadpool_limits
 
     from trackstamp.io.groundtruth import read_groundtruth
     from trackstamp.pipeline.run import stream_log
-    from trackstamp.sim import simulate_log
 
     cv2.setNumThreads(1)
     with threadpool_limits(1):
-        log_dir = work / "logs" / f"{spec.scenario}_{seed}_{int(spec.duration_s)}s{'' if spec.camera else '_nocam'}"
         timings = {}
         t0 = time.perf_counter()
-        if not (log_dir / "groundtruth.parquet").is_file():
-            sim_cfg = config.sim.model_copy(update={"camera_width_px": spec.camera_width_px,
-                                                    "camera_height_px": spec.camera_height_px})
-            simulate_log(log_dir, scenario=spec.scenario, duration_s=spec.duration_s, seed=seed, config=sim_cfg,
-                         camera=spec.camera)
+        upd = {"camera_width_px": spec.camera_width_px, "camera_height_px": spec.camera_height_px}
+        if render_workers is not None:
+            upd["render_workers"] = int(render_workers)
+        log_dir = simulated_log(work, scenario=spec.scenario, seed=seed, duration_s=spec.duration_s,
+                                sim_cfg=config.sim.model_copy(update=upd), camera=spec.camera)
         timings["simulate_s"] = time.perf_counter() - t0
         t = time.perf_counter()
         stream = stream_log(log_dir, config, profile.transition_array())
         timings["stream_s"] = time.perf_counter() - t
         part = assemble_log(log_index, stream, read_groundtruth(log_dir / "groundtruth.parquet"))
+        if spec.corrupt and spec.camera:
+            t = time.perf_counter()
+            part.rois_corrupt = native_corrupted_rois(log_dir, part.roi_t_s, part.roi_boxes, config,
+
+                                                      seed=CORRUPTION_SEED + 1000 * log_index)
+            timings["corrupt_rois_s"] = time.perf_counter() - t
         part.info.update(timings, seed=int(seed), log=str(log_dir))
         return part
 
@@ -214,10 +324,11 @@ def build_dataset(work_dir: Path, spec: DatasetSpec, *, config: TrackstampConfig
     from joblib import Parallel, delayed
 
     folder = Path(work_dir) / "dataset"
+    key = stream_key(spec, config, profile)
     if reuse and (folder / "dataset.json").is_file():
         try:
             ds = EvalDataset.load(folder)
-            if ds.info.get("spec") == spec.as_dict():
+            if ds.info.get("key") == key:
                 log.info("evaluation set loaded from %s", folder)
                 return ds, []
         except (OSError, ValueError, KeyError) as e:
@@ -225,14 +336,16 @@ def build_dataset(work_dir: Path, spec: DatasetSpec, *, config: TrackstampConfig
     if progress:
         progress(f"simulating and streaming {len(spec.seeds)} logs of {spec.duration_s:.0f} s")
     t0 = time.perf_counter()
-    parts: Sequence[LogPart] = Parallel(n_jobs=min(n_jobs, len(spec.seeds)))(
-        delayed(_simulate_and_stream)(i, seed, spec, Path(work_dir), config, profile)
+    n_par = min(n_jobs, len(spec.seeds))
+    parts: Sequence[LogPart] = Parallel(n_jobs=n_par)(
+        delayed(_simulate_and_stream)(i, seed, spec, Path(work_dir), config, profile,
+                                      render_workers=0 if n_par > 1 else None)
         for i, seed in enumerate(spec.seeds))
     t_logs = time.perf_counter() - t0
     if progress:
         progress("vision features")
     ds = combine_parts(parts, config, corrupt=spec.corrupt)
-    ds.info.update(spec=spec.as_dict(), logs_wall_s=t_logs)
+    ds.info.update(spec=spec.as_dict(), key=key, logs_wall_s=t_logs)
     ds.save(folder)
     examples = [(i * UID_BASE + int(summ.track_id), summ, res) for i, p in enumerate(parts)
                 for summ, res in p.stamp_examples]
@@ -254,6 +367,7 @@ def combine_parts(parts: Sequence[LogPart], config: TrackstampConfig, *, corrupt
     X_vision = np.full((len(samples), n_vis), np.nan, dtype=np.float32)
     X_corrupt = np.full((len(samples), n_vis), np.nan, dtype=np.float32) if corrupt else None
     timings: dict[str, float] = {}
+    native = False
     if rois:
         t = time.perf_counter()
         vf.fit(rois)
@@ -264,9 +378,13 @@ def combine_parts(parts: Sequence[LogPart], config: TrackstampConfig, *, corrupt
         timings["vision_per_roi_s"] = timings["vision_transform_s"] / len(rois)
         if corrupt:
             t = time.perf_counter()
-            X_corrupt[has_roi] = vf.transform(corrupt_rois(rois, CORRUPTION_SEED))
+            native = all(p.rois_corrupt is not None for p in parts)
+            noisy = [r for p in parts for r in p.rois_corrupt] if native else corrupt_rois(rois, CORRUPTION_SEED)
+            X_corrupt[has_roi] = vf.transform(noisy)
             timings["vision_corrupt_s"] = time.perf_counter() - t
+
     info = {"logs": [p.info for p in parts], "timings_s": timings, "n_samples": int(len(samples)),
+            "fig8_corruption": None if not corrupt else ("camera_resolution" if rois and native else "crop"),
             "n_samples_roi": int(has_roi.sum()), "n_tracks": int(len(tracks)),
             "n_persistent": int(tracks["persistent"].sum()), "n_stamps": int(tracks["has_stamp"].sum()),
             "class_counts_samples": {c: int((samples["gt_label"] == c).sum()) for c in LABELS}}

@@ -19,7 +19,8 @@ def plot_fig8(shares_pct: list[float], curves: dict[str, list[list[float]]], pat
 
     styles = {"supervised": ("Supervised", "tab:red", "-"), "self_supervised": ("Self-supervised", "tab:blue", "-"),
               "combined_supervised": ("Supervised, combined with laser", "tab:red", ":"),
-              "combined_self_supervised": ("Self-supervised, combined with laser", "tab:blue", ":")}
+              "combined_self_supervised": ("Self-supervised, combined with laser", "tab:blue", ":"),
+              "retrained_true_labels_diagnostic": ("Diagnostic: retrained on true labels", "tab:green", "--")}
     fig, ax = plt.subplots(figsize=(6, 4))
     x = np.asarray(shares_pct, dtype=np.float64)
     for name, ms in curves.items():

@@ -62,20 +62,18 @@ def run_online_experiment(work_dir: Path, *, config, profile, duration_s: float 
                           seed: int = 4001, degrade_kind: str = "noise", window_s: float = 90.0,
                           every_n_tracks: int = 8, every_s: float = 30.0, bin_s: float = 30.0,
                           camera_width_px: int = 640, camera_height_px: int = 512, n_jobs: int = 2) -> dict:
+    from trackstamp.experiments.dataset import simulated_log
     from trackstamp.io.groundtruth import read_groundtruth
-    from trackstamp.sim import simulate_log
 
     work_dir = Path(work_dir)
-    log_dir = work_dir / "logs" / f"online_{seed}_{int(duration_s)}s_{degrade_kind}_{int(degrade_from_s)}"
     t = time.perf_counter()
     sim_fields = type(config.sim).model_fields
     if "degrade_from_s" not in sim_fields:
         raise RuntimeError("the simulator has no camera degradation option (SimConfig.degrade_from_s)")
-    if not (log_dir / "groundtruth.parquet").is_file():
-        sim_cfg = config.sim.model_copy(update={"degrade_from_s": float(degrade_from_s), "degrade_kind": degrade_kind,
-                                                "camera_width_px": camera_width_px,
-                                                "camera_height_px": camera_height_px})
-        simulate_log(log_dir, scenario="campus", duration_s=duration_s, seed=seed, config=sim_cfg)
+    sim_cfg = config.sim.model_copy(update={"degrade_from_s": float(degrade_from_s), "degrade_kind": degrade_kind,
+                                            "camera_width_px": camera_width_px, "camera_height_px": camera_height_px})
+    log_dir = simulated_log(work_dir, scenario="campus", seed=seed, duration_s=duration_s, sim_cfg=sim_cfg,
+                            name=f"online_{seed}_{int(duration_s)}s_{degrade_kind}_{int(degrade_from_s)}")
     t_sim = time.perf_counter() - t
     gt = read_groundtruth(log_dir / "groundtruth.parquet")
     online_cfg = config.online.model_copy(update={"every_n_tracks": every_n_tracks, "every_s": every_s})

@@ -48,7 +48,9 @@ class ReproducePlan:
     online_every_n_tracks: int
     online_every_s: float
     online_bin_s: float
-    fig6_n_init: int = 5
+    fig6_n_init: int | None = None
+    """EM starts of each kind in the Fig. 6 search; None: ``config.clustering.n_init``, the
+    same EM as the unsupervised labeller's."""
 
 
 DEFAULT_PLAN = ReproducePlan(DatasetSpec(seeds=(3001, 3002), duration_s=600.0), (0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
@@ -171,10 +173,12 @@ def reproduce(out_dir: Path, *, quick: bool = False, config=None, progress: Call
     timings["simulate_s"] = float(sum(p.get("simulate_s", 0.0) for p in logs))
     timings["stream_s"] = float(sum(p.get("stream_s", 0.0) for p in logs))
     for k, v in ds.info.get("timings_s", {}).items():
-        timings[k] = v
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            timings[k] = v
 
     t = time.perf_counter()
-    fig6 = run_fig6(ds.tracks, n_jobs=2, n_init=plan.fig6_n_init, random_state=config.clustering.random_state,
+    n_init = plan.fig6_n_init if plan.fig6_n_init is not None else config.clustering.n_init
+    fig6 = run_fig6(ds.tracks, n_jobs=2, n_init=n_init, random_state=config.clustering.random_state,
                     spectral_k=config.clustering.spectral_k)
     timings["fig6_s"] = time.perf_counter() - t
     step("fig6")
@@ -251,6 +255,8 @@ def _extras(ds, fig6: dict, cv, online_res, plan: ReproducePlan, quick: bool) ->
         "vision_logitboost_ul_general": cv.mean_sd("logitboost_vision_UL_general"),
         "fig8_combined_supervised": cv.fig8("combined_supervised"),
         "fig8_combined_self_supervised": cv.fig8("combined_self_supervised"),
+        "fig8_diagnostic_retrained_true_labels": cv.fig8("retrained_true_labels_diagnostic"),
+        "fig8_ul_label_accuracy_train_roi": cv.mean_sd("clustering_samples_roi"),
         "table4": tables.timings(cv),
         "fold_counts": [f.counts for f in cv.folds],
         "labels": list(LABELS),
@@ -330,23 +336,33 @@ def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv,
     f8 = results["fig8"]
     curves = {"supervised": f8["supervised"], "self_supervised": f8["self_supervised"],
               "combined_supervised": extras["fig8_combined_supervised"],
-              "combined_self_supervised": extras["fig8_combined_self_supervised"]}
+              "combined_self_supervised": extras["fig8_combined_self_supervised"],
+              "retrained_true_labels_diagnostic": extras["fig8_diagnostic_retrained_true_labels"]}
     plot_fig8(f8["corrupted_share"], curves, fig_dir / "fig8.png", "general samples, 5-fold CV")
     L += ["## Fig. 8: corrupted camera", "",
           "A share of the ROIs (the same nested sets in training and test folds) gets i.i.d. N(0, 1) noise on each "
-          "RGB channel scaled to [0, 1], clipped, before the vision features (applied to the 64 × 64 ROI crops the "
-          "pipeline keeps: the harsher case). (i) *Supervised*: vision LogitBoost trained once on clean data with "
+          "RGB channel scaled to [0, 1], clipped, before the vision features: added to the ROI at camera resolution, "
+          "then resized to the pipeline's 64 × 64 crop and stored as its JPEG, as if the camera had delivered the "
+          "noisy ROI" + ("" if extras.get("dataset", {}).get("fig8_corruption", "camera_resolution") == "camera_resolution"
+                         else " (this set: added to the 64 × 64 crops, the harsher case)")
+          + ". (i) *Supervised*: vision LogitBoost trained once on clean data with "
           "true labels, tested on corrupted data; (ii) *self-supervised*: retrained on the corrupted training fold "
           "with the fold's own unsupervised (stamp) labels. As in the paper's Fig. 8, the figure in results.json is "
           "the **vision** classifier on general samples; the dotted curves add the laser SVM by Bayesian averaging "
-          "(combined).", "", "![Fig. 8](figures/fig8.png)", "",
-          "| corrupted | supervised (vision) | self-supervised (vision) | supervised, combined | self-supervised, combined |",
-          "|---|---|---|---|---|"]
+          "(combined). The green dashed curve is a **diagnostic, not the paper's**: the same retraining on the "
+          "corrupted training fold but with the **true** labels, i.e. the self-supervised curve with perfect labels. "
+          "The self-supervised curve cannot exceed the accuracy of the labels it learns from: "
+          f"{_pct(extras['fig8_ul_label_accuracy_train_roi'])} of the training ROIs' unsupervised labels are right "
+          "(samples on a labelled object).", "", "![Fig. 8](figures/fig8.png)", "",
+          "| corrupted | supervised (vision) | self-supervised (vision) | supervised, combined | self-supervised, combined "
+          "| diagnostic: retrained on true labels (vision) |",
+          "|---|---|---|---|---|---|"]
     for i, s in enumerate(f8["corrupted_share"]):
         def cell(v, i=i):
             return _pct(v[i]) if i < len(v) else "–"
         L.append(f"| {s:.0f} % | {cell(f8['supervised'])} | {cell(f8['self_supervised'])} | "
-                 f"{cell(extras['fig8_combined_supervised'])} | {cell(extras['fig8_combined_self_supervised'])} |")
+                 f"{cell(extras['fig8_combined_supervised'])} | {cell(extras['fig8_combined_self_supervised'])} | "
+                 f"{cell(extras['fig8_diagnostic_retrained_true_labels'])} |")
     L += ["", f"Paper: {paper.FIG8}.", ""]
     # online
     L += _online_section(online_res, fig_dir)

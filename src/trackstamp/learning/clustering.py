@@ -200,3 +200,127 @@ def cluster_accuracy(true_labels, cluster_labels) -> float:
     rows, cols = linear_sum_assignment(-table)
     hits = int(table[rows, cols].sum())
     return hits / t.size
+
+
+class AnchoredGaussianMixture(BaseEstimator):
+    """EM for a full-covariance Gaussian mixture whose components are anchored to known classes.
+
+    Maximum a posteriori EM: component c has a Normal-inverse-Wishart prior centred on
+    ``means_prior[c]`` (C, d) and ``covariances_prior[c]`` (C, d, d), worth
+    ``prior_strength`` tracks (tau); the mixing weights start at ``weights_prior`` (C,) and get
+    a Dirichlet prior worth ``weight_prior_strength`` tracks. With responsibilities r_ic, the
+    M-step is, with N_c = sum_i r_ic, xbar_c the weighted mean and S_c the weighted scatter:
+
+    * mu_c = (N_c xbar_c + tau mu0_c) / (N_c + tau)
+    * Sigma_c = (S_c + tau Sigma0_c + N_c tau / (N_c + tau) (xbar_c - mu0_c)(xbar_c - mu0_c)^T)
+      / (N_c + tau) + reg_covar I
+    * w_c = (N_c + tau_w w0_c) / (N + tau_w)
+
+    tau = 0 is plain EM started at the prior (which, on held-out logs, often spends a component
+    on splitting a frequent class and loses a rare one); tau -> inf keeps the prior's classes.
+    Component c keeps standing for the class of its prior, so no naming step is needed.
+    Written here because scikit-learn's mixtures take one prior shared by all components.
+    """
+
+    def __init__(self, means_prior, covariances_prior, weights_prior=None, prior_strength: float = 100.0,
+                 weight_prior_strength: float = 0.0, max_iter: int = 200, tol: float = 1e-6,
+                 reg_covar: float = 1e-4):
+        self.means_prior = means_prior
+        self.covariances_prior = covariances_prior
+        self.weights_prior = weights_prior
+        self.prior_strength = prior_strength
+        self.weight_prior_strength = weight_prior_strength
+        self.max_iter = max_iter
+        self.tol = tol
+        self.reg_covar = reg_covar
+
+    def _priors(self, d: int):
+        mu0 = np.asarray(self.means_prior, dtype=np.float64)
+        cov0 = np.asarray(self.covariances_prior, dtype=np.float64)
+        c = mu0.shape[0]
+        if mu0.shape != (c, d) or cov0.shape != (c, d, d):
+            raise ValueError(f"AnchoredGaussianMixture: priors must be ({c}, {d}) means and "
+                             f"({c}, {d}, {d}) covariances for {d} features")
+        w0 = (np.full(c, 1.0 / c) if self.weights_prior is None
+              else np.asarray(self.weights_prior, dtype=np.float64).reshape(c))
+        if np.any(w0 <= 0) or not np.all(np.isfinite(w0)):
+            raise ValueError("AnchoredGaussianMixture: prior weights must be positive")
+        if not self.prior_strength >= 0 or not self.weight_prior_strength >= 0:
+            raise ValueError("AnchoredGaussianMixture: prior strengths must be >= 0")
+        return mu0, cov0 + self.reg_covar * np.eye(d), w0 / w0.sum()
+
+    def _log_joint(self, x: np.ndarray) -> np.ndarray:
+        """(n, C) log w_c + log N(x_i; mu_c, Sigma_c)."""
+        n, d = x.shape
+        out = np.empty((n, self.means_.shape[0]))
+        for c in range(self.means_.shape[0]):
+            chol = np.linalg.cholesky(self.covariances_[c])
+            y = np.linalg.solve(chol, (x - self.means_[c]).T)
+            out[:, c] = (np.log(self.weights_[c]) - 0.5 * (y * y).sum(axis=0)
+                         - np.log(np.diag(chol)).sum() - 0.5 * d * np.log(2 * np.pi))
+        return out
+
+    def fit(self, X, y=None):
+        x = np.asarray(X, dtype=np.float64)
+        if x.ndim != 2 or x.shape[0] < 1 or not np.all(np.isfinite(x)):
+            raise ValueError("AnchoredGaussianMixture: X must be a non-empty finite (n, d) array")
+        mu0, cov0, w0 = self._priors(x.shape[1])
+        tau, tau_w = float(self.prior_strength), float(self.weight_prior_strength)
+        self.means_, self.covariances_, self.weights_ = mu0.copy(), cov0.copy(), w0.copy()
+        eye = np.eye(x.shape[1])
+        prev = -np.inf
+        self.converged_ = False
+        for it in range(1, self.max_iter + 1):
+            lj = self._log_joint(x)
+            norm = np.logaddexp.reduce(lj, axis=1)
+            r = np.exp(lj - norm[:, None])
+            bound = float(norm.mean())
+            self.n_iter_ = it
+            if abs(bound - prev) < self.tol:
+                self.converged_ = True
+                break
+            prev = bound
+            nk = r.sum(axis=0)
+            xbar = (r.T @ x) / np.maximum(nk, 1e-12)[:, None]
+            for c in range(mu0.shape[0]):
+                dx = x - xbar[c]
+                scatter = (r[:, c:c + 1] * dx).T @ dx
+                dm = (xbar[c] - mu0[c])[:, None]
+                denom = nk[c] + tau
+                if denom <= 1e-12:  # no point and no prior: keep the start
+                    continue
+                self.means_[c] = (nk[c] * xbar[c] + tau * mu0[c]) / denom
+                self.covariances_[c] = ((scatter + tau * cov0[c] + (nk[c] * tau / denom) * (dm @ dm.T))
+                                        / denom + self.reg_covar * eye)
+            w = (nk + tau_w * w0) / (nk.sum() + tau_w)
+            self.weights_ = np.maximum(w, 1e-12) / np.maximum(w, 1e-12).sum()
+        self.lower_bound_ = prev if not self.converged_ else bound
+        return self
+
+    def predict_proba(self, X) -> np.ndarray:
+        lj = self._log_joint(np.asarray(X, dtype=np.float64))
+        return np.exp(lj - np.logaddexp.reduce(lj, axis=1)[:, None])
+
+    def predict(self, X) -> np.ndarray:
+        return np.argmax(self.predict_proba(X), axis=1)
+
+
+def class_gaussians(z: np.ndarray, labels, classes, reg: float = 1e-3
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(means (C, d), covariances (C, d, d), shares (C,)) of the rows of ``z`` (n, d) per class
+    of ``classes`` (labels equal to the class name); the priors of
+    ``AnchoredGaussianMixture``. A covariance gets ``reg`` on its diagonal; a class with fewer
+    than 2 rows gets the covariance of all rows (the identity if there are fewer than 2)."""
+    x = np.asarray(z, dtype=np.float64)
+    y = np.asarray(labels, dtype=object)
+    d = x.shape[1]
+    pooled = np.cov(x.T).reshape(d, d) if x.shape[0] >= 2 else np.eye(d)
+    means, covs, shares = [], [], []
+    for c in classes:
+        m = y == c
+        if not m.any():
+            raise ValueError(f"class_gaussians: no row of class {c!r}")
+        means.append(x[m].mean(axis=0))
+        covs.append((np.cov(x[m].T).reshape(d, d) if m.sum() >= 2 else pooled) + reg * np.eye(d))
+        shares.append(m.mean())
+    return np.array(means), np.array(covs), np.array(shares)

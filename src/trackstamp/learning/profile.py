@@ -4,7 +4,8 @@ A JSON file holding the chosen stamp-feature subset, the feature scaler, one pro
 class in the scaled subset space (to name unsupervised clusters), the HMM transition matrix
 (learned by the tracking stage's ``learn_transition_matrix``), room for the fusion weights,
 the class shares of the design set, a summary of the subset search, and provenance (scenario,
-seeds, number of tracks). ``learn_profile`` builds one from annotated design tracks;
+seeds, number of tracks). Optionally the per-class covariances in the scaled space (the
+anchors of ``AnchoredGaussianMixture``) and the features taken as log(1 + x) before scaling. ``learn_profile`` builds one from annotated design tracks;
 ``load_default_profile`` reads the one shipped in the package (``trackstamp/data``).
 """
 
@@ -22,12 +23,15 @@ import pandas as pd
 
 from trackstamp.errors import InputError
 from trackstamp.io.atomic import atomic_path
+from trackstamp.learning.clustering import class_gaussians
 from trackstamp.learning.selection import (
     SEARCH_METHODS,
     best_subset,
+    log_columns,
     subset_accuracy,
     subset_search,
     summary,
+    transfer_search,
 )
 from trackstamp.records import LABELS
 from trackstamp.stamps.features import FEATURE_NAMES
@@ -43,6 +47,9 @@ class DesignProfile:
     ``prototypes[label]`` is the mean of that class's design tracks after scaling with
     ``(x - scaler_mean) / scaler_scale``; ``transition_matrix[i][j] = P(X_k = j | X_{k-1} = i)``
     over (Persistent, Unpersistent); ``fusion_weights`` maps model names to P(M_k | f).
+    ``class_covariances[label]`` (k x k nested lists) is that class's covariance in the same
+    scaled space (empty: not learned); ``log_features`` are the subset's features replaced by
+    log(1 + x) before scaling.
     """
 
     feature_subset: tuple[str, ...]
@@ -54,6 +61,8 @@ class DesignProfile:
     class_fractions: dict[str, float] = field(default_factory=dict)
     selection: dict = field(default_factory=dict)
     provenance: dict = field(default_factory=dict)
+    class_covariances: dict[str, tuple[tuple[float, ...], ...]] = field(default_factory=dict)
+    log_features: tuple[str, ...] = ()
     version: int = PROFILE_VERSION
 
     def __post_init__(self) -> None:
@@ -77,6 +86,20 @@ class DesignProfile:
         if any(len(p) != k or not all(math.isfinite(v) for v in p) for p in protos.values()):
             raise ValueError("profile: each prototype needs one finite value per feature")
         object.__setattr__(self, "prototypes", protos)
+        covs = {}
+        for c, m in dict(self.class_covariances).items():
+            a = np.asarray(m, dtype=np.float64)
+            if str(c) not in protos or a.shape != (k, k) or not np.all(np.isfinite(a)) or not np.allclose(a, a.T):
+                raise ValueError("profile: class_covariances need a finite symmetric k x k matrix per "
+                                 "prototype class")
+            if np.linalg.eigvalsh(a).min() <= 0:
+                raise ValueError(f"profile: class covariance of {c} is not positive definite")
+            covs[str(c)] = tuple(tuple(r) for r in a.tolist())
+        object.__setattr__(self, "class_covariances", covs)
+        logf = tuple(str(n) for n in self.log_features)
+        if any(n not in sub for n in logf):
+            raise ValueError("profile: log_features must be features of the subset")
+        object.__setattr__(self, "log_features", logf)
         a = np.asarray(self.transition_matrix, dtype=np.float64)
         if a.shape != (2, 2) or not np.all(np.isfinite(a)) or np.any(a < 0) or not np.allclose(
                 a.sum(axis=1), 1.0, atol=1e-6):
@@ -98,6 +121,14 @@ class DesignProfile:
         """(n_labels, k) prototypes in ``labels`` order."""
         return np.array([self.prototypes[c] for c in self.labels])
 
+    @property
+    def has_class_covariances(self) -> bool:
+        return all(c in self.class_covariances for c in self.labels)
+
+    def covariance_array(self) -> np.ndarray:
+        """(n_labels, k, k) class covariances in ``labels`` order (KeyError if not learned)."""
+        return np.array([self.class_covariances[c] for c in self.labels], dtype=np.float64)
+
     def transform(self, features: pd.DataFrame | np.ndarray) -> np.ndarray:
         """(n, k) scaled subset features. A DataFrame is indexed by name (it may hold all 9
         features); an array must already hold the subset's columns in order."""
@@ -108,6 +139,8 @@ class DesignProfile:
             x = features.loc[:, list(self.feature_subset)].to_numpy(dtype=np.float64)
         else:
             x = np.asarray(features, dtype=np.float64).reshape(-1, len(self.feature_subset))
+        if self.log_features:
+            x = log_columns(x, self.feature_subset, self.log_features)
         return (x - np.array(self.scaler_mean)) / np.array(self.scaler_scale)
 
     def transition_array(self) -> np.ndarray:
@@ -125,13 +158,15 @@ class DesignProfile:
         d["scaler_scale"] = list(self.scaler_scale)
         d["prototypes"] = {c: list(p) for c, p in self.prototypes.items()}
         d["transition_matrix"] = [list(r) for r in self.transition_matrix]
+        d["class_covariances"] = {c: [list(r) for r in m] for c, m in self.class_covariances.items()}
+        d["log_features"] = list(self.log_features)
         return _jsonable(d)
 
     @staticmethod
     def from_dict(d: Mapping) -> DesignProfile:
         known = {"feature_subset", "scaler_mean", "scaler_scale", "prototypes",
                  "transition_matrix", "fusion_weights", "class_fractions", "selection",
-                 "provenance", "version"}
+                 "provenance", "version", "class_covariances", "log_features"}
         unknown = set(d) - known
         if unknown:
             raise ValueError(f"profile: unknown fields {sorted(unknown)}")
@@ -213,37 +248,65 @@ def learn_profile(
     n_init: int = 3,
     fusion_weights: Mapping[str, float] | None = None,
     provenance: Mapping | None = None,
+    selection: str = "insample",
+    groups: Sequence | np.ndarray | None = None,
+    log_features: Sequence[str] = (),
+    prior_strength: float = 100.0,
 ) -> DesignProfile:
     """Learn a profile from annotated design tracks.
 
     ``features`` (one row per persistent design track) holds the 9 ``FEATURE_NAMES`` columns;
-    ``true_labels`` their classes (tracks of other classes are dropped). Runs the subset search
-    (or takes ``search_table`` from ``subset_search``), keeps the best ``method`` subset (ties:
-    fewer features), fits the scaler on that subset over the design tracks, and takes the class
-    means as prototypes. Raises ValueError if a class of ``LABELS`` has no track, or features
-    are not finite.
+    ``true_labels`` their classes; tracks of no class of ``LABELS`` (None, "": on no moving
+    object) are left out of the class statistics (and, with ``selection="insample"``, of
+    everything). ``selection``:
+
+    * "insample": the paper's search (``subset_search``, or ``search_table``), the best
+      ``method`` subset (ties: fewer features);
+    * "transfer": ``transfer_search`` over ``groups`` (the log of each track), the best subset
+      by leave-one-log-out accuracy of the anchored mixture (``prior_strength``).
+
+    ``log_features`` (those of the chosen subset are kept) are taken as log(1 + x) before the
+    scaler, which is fitted on the labelled tracks; prototypes are the class means and
+    ``class_covariances`` the class covariances in that scaled space. Raises ValueError if a
+    class of ``LABELS`` has no track, or features are not finite.
     """
-    y = np.asarray(true_labels).astype(str)
-    if y.shape != (len(features),):
-        raise ValueError(f"learn_profile: {len(features)} tracks but {y.shape} labels")
-    keep = np.isin(y, LABELS)
+    y_all = np.asarray(true_labels, dtype=object)
+    if y_all.shape != (len(features),):
+        raise ValueError(f"learn_profile: {len(features)} tracks but {y_all.shape} labels")
+    keep = np.isin(y_all, LABELS)
     feats = features.loc[keep].reset_index(drop=True)
-    y = y[keep]
+    y = y_all[keep].astype(str)
     missing = [c for c in LABELS if not np.any(y == c)]
     if missing:
         raise ValueError(f"learn_profile: the design set has no track of class {missing}; "
                          f"all of {LABELS} are needed to name clusters")
-    table = search_table if search_table is not None else subset_search(
-        feats, y, methods=methods, random_state=random_state, n_init=n_init, n_jobs=n_jobs)
+    if selection == "transfer":
+        if groups is None:
+            raise ValueError("learn_profile: selection='transfer' needs the log (group) of each track")
+        table = search_table if search_table is not None else transfer_search(
+            features.reset_index(drop=True), y_all, np.asarray(groups), prior_strength=prior_strength,
+            log_features=tuple(log_features), n_jobs=n_jobs)
+        method = "anchored_em"
+    elif selection == "insample":
+        searched = feats.copy()
+        cols = [n for n in FEATURE_NAMES if n in searched.columns]
+        searched[cols] = log_columns(searched[cols].to_numpy(dtype=np.float64), cols, tuple(log_features))
+        table = search_table if search_table is not None else subset_search(
+            searched, y, methods=methods, random_state=random_state, n_init=n_init, n_jobs=n_jobs)
+    else:
+        raise ValueError(f"learn_profile: selection must be 'insample' or 'transfer', got {selection!r}")
     subset, acc = best_subset(table, method)
-    x = feats.loc[:, list(subset)].to_numpy(dtype=np.float64)
+    logf = tuple(n for n in subset if n in tuple(log_features))
+    x = log_columns(feats.loc[:, list(subset)].to_numpy(dtype=np.float64), subset, logf)
     mean = x.mean(axis=0)
     scale = x.std(axis=0)
     scale = np.where(scale > 1e-12, scale, 1.0)
     z = (x - mean) / scale
+    _, covs, _ = class_gaussians(z, y, LABELS)
     summ = summary(table)
     sel = {
         "method": method,
+        "selection": selection,
         "accuracy": acc,
         "per_method": {r["method"]: {"best_accuracy": r["best_accuracy"],
                                      "best_subset": list(r["best_subset"]),
@@ -254,6 +317,8 @@ def learn_profile(
                            if "max_speed" in FEATURE_NAMES else None),
         "n_subsets": int((table["method"] == method).sum()),
     }
+    if selection == "transfer":
+        sel["prior_strength"] = float(prior_strength)
     prov = {"n_tracks": int(len(y)), "random_state": int(random_state)}
     prov.update(dict(provenance or {}))
     counts = {c: float(np.mean(y == c)) for c in LABELS}
@@ -267,4 +332,6 @@ def learn_profile(
         class_fractions=counts,
         selection=_jsonable(sel),
         provenance=_jsonable(prov),
+        class_covariances={c: covs[i].tolist() for i, c in enumerate(LABELS)},
+        log_features=logf,
     )

@@ -5,6 +5,14 @@ the 2**9 - 1 = 511 subsets is clustered by each method into ``n_clusters`` group
 against the true labels with clusters matched to classes one-to-one (Hungarian). The fits run
 in ``n_jobs`` joblib processes in a few large batches, each with one BLAS thread
 (``threadpool_limits(1)``): BLAS threads make these small fits many times slower here.
+
+``transfer_search`` scores a subset instead by how well what one part of the design set
+teaches carries over to another part (leave one log out): the class Gaussians of the other
+logs anchor an ``AnchoredGaussianMixture`` fitted on the left-out log's tracks, which is how
+unsupervised labels are made on a new log. In-sample accuracy rewards subsets on which one
+log's three clusters happen to fall on its classes; on held-out logs that choice was unstable.
+Count and speed features can be taken as log(1 + x) first (``log_features``): cell counts and
+speeds are skewed (car stamps span 20-180 cells), and Gaussian components fit their logs better.
 """
 
 from __future__ import annotations
@@ -18,12 +26,30 @@ import pandas as pd
 from joblib import Parallel, delayed
 from threadpoolctl import threadpool_limits
 
-from trackstamp.learning.clustering import cluster_accuracy, cluster_unlimited
+from trackstamp.learning.clustering import (
+    AnchoredGaussianMixture,
+    class_gaussians,
+    cluster_accuracy,
+    cluster_unlimited,
+)
+from trackstamp.records import LABELS
 from trackstamp.stamps.features import FEATURE_NAMES
 
 log = logging.getLogger(__name__)
 
 SEARCH_METHODS: tuple[str, ...] = ("em", "hierarchical", "spectral")
+#: Features taken as log(1 + x) before scaling when a profile uses log features.
+LOG_FEATURES: tuple[str, ...] = ("min_num_cells", "max_num_cells", "max_speed")
+
+
+def log_columns(x: np.ndarray, names: Sequence[str], log_features: Sequence[str]) -> np.ndarray:
+    """A copy of ``x`` (n, len(names)) with the columns named in ``log_features`` replaced by
+    log(1 + x) (those features are counts and speeds, >= 0)."""
+    out = np.array(x, dtype=np.float64, copy=True)
+    for j, n in enumerate(names):
+        if n in log_features:
+            out[:, j] = np.log1p(np.maximum(out[:, j], 0.0))
+    return out
 
 
 def all_subsets(names: Sequence[str] = FEATURE_NAMES) -> list[tuple[str, ...]]:
@@ -140,3 +166,77 @@ def summary(table: pd.DataFrame) -> pd.DataFrame:
         rows.append({"method": m, "best_accuracy": a, "best_subset": s,
                      "median_accuracy": med, "max_speed_only": speed})
     return pd.DataFrame(rows)
+
+
+def _transfer_batch(x: np.ndarray, y: np.ndarray, groups: np.ndarray, cols_list: list[tuple[int, ...]],
+                    prior_strength: float, classes: tuple[str, ...]) -> list[float]:
+    out = []
+    uniq = np.unique(groups)
+    labelled = np.isin(y, classes)
+    with threadpool_limits(1):
+        for cols in cols_list:
+            hits = total = 0
+            for g in uniq:
+                tr, te = groups != g, groups == g
+                xs = x[:, list(cols)]
+                mean = xs[tr & labelled].mean(axis=0)
+                scale = xs[tr & labelled].std(axis=0)
+                scale = np.where(scale > 1e-12, scale, 1.0)
+                z = (xs - mean) / scale
+                trl = tr & labelled
+                if any(not np.any(y[trl] == c) for c in classes) or not np.any(te & labelled):
+                    continue
+                mu, cov, w = class_gaussians(z[trl], y[trl], classes)
+                gm = AnchoredGaussianMixture(mu, cov, w, prior_strength=prior_strength).fit(z[te])
+                pred = np.asarray(classes, dtype=object)[gm.predict(z[te])]
+                sc = labelled[te]
+                hits += int(np.sum(pred[sc] == y[te][sc]))
+                total += int(sc.sum())
+            out.append(hits / total if total else float("nan"))
+    return out
+
+
+def transfer_search(features: pd.DataFrame, true_labels, groups, *, prior_strength: float = 100.0,
+                    log_features: Sequence[str] = LOG_FEATURES, n_jobs: int = 2,
+                    names: Sequence[str] = FEATURE_NAMES, classes: Sequence[str] = LABELS
+                    ) -> pd.DataFrame:
+    """Leave-one-group-out accuracy of every subset (module doc): same columns as
+    ``subset_search`` with method "anchored_em"; ``accuracy`` pools the left-out tracks of all
+    folds.
+
+    ``features`` (n, names) one row per persistent track; ``true_labels`` (n,) a class of
+    ``classes`` or anything else (None, "") for a track on no moving object: such tracks take
+    part in the mixture fits, as on a new log, but are neither class statistics nor scored.
+    ``groups`` (n,) the log of each track (at least two logs). Raises ValueError when there are
+    fewer than two groups, a class has no track, or features are not finite.
+    """
+    missing = [c for c in names if c not in features.columns]
+    if missing:
+        raise ValueError(f"transfer_search: missing feature columns {missing}")
+    x = log_columns(features.loc[:, list(names)].to_numpy(dtype=np.float64), names, log_features)
+    y = np.asarray(true_labels, dtype=object)
+    g = np.asarray(groups)
+    if y.shape != (x.shape[0],) or g.shape != (x.shape[0],):
+        raise ValueError(f"transfer_search: {x.shape[0]} tracks but labels {y.shape}, groups {g.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("transfer_search: non-finite feature values (tracks without a stamp?)")
+    if np.unique(g).size < 2:
+        raise ValueError("transfer_search: needs tracks from at least two logs (groups)")
+    absent = [c for c in classes if not np.any(y == c)]
+    if absent:
+        raise ValueError(f"transfer_search: no track of class {absent}")
+    subsets = all_subsets(names)
+    index = {n: i for i, n in enumerate(names)}
+    cols = [tuple(index[n] for n in s) for s in subsets]
+    n_batches = max(1, int(n_jobs)) * 4
+    batches = [cols[i::n_batches] for i in range(n_batches)]
+    results = Parallel(n_jobs=n_jobs)(
+        delayed(_transfer_batch)(x, y, g, b, prior_strength, tuple(classes)) for b in batches)
+    acc = np.empty(len(cols))
+    for i, r in enumerate(results):
+        acc[i::n_batches] = r
+    table = pd.DataFrame([(s, len(s), "anchored_em") for s in subsets],
+                         columns=["subset", "n_features", "method"])
+    table["accuracy"] = acc
+    table["error"] = 1.0 - acc
+    return table

@@ -9,6 +9,15 @@ name on a component that sits far from its matched prototype; a component whose 
 prototype is more than ``RENAME_RATIO`` times farther than its nearest prototype therefore
 takes the nearest one's name instead (components may then share a name). A track's class
 posterior is the sum of its component responsibilities per name.
+
+With ``init="anchored"`` (the default of the config) the mixture is instead an
+``AnchoredGaussianMixture``: MAP EM whose component k has a prior at the profile's class k
+(prototype mean and class covariance, worth ``prior_strength`` tracks), so component k keeps
+standing for class k and no naming step is needed. Measured on the design scenario, leave one
+log out (the profile learned on two logs, labels made on the third, all its persistent tracks
+clustered): free EM + naming 65 %, EM started at the prototypes 71-81 %, anchored (strength
+100) 84-87 %; free EM on a log with ~40 % of its persistent tracks on parked cars and clutter
+spends components on those and on splitting pedestrians, and loses the bikes.
 """
 
 from __future__ import annotations
@@ -24,7 +33,7 @@ from sklearn.mixture import GaussianMixture
 from threadpoolctl import threadpool_limits
 
 from trackstamp.errors import InputError
-from trackstamp.learning.clustering import fit_em
+from trackstamp.learning.clustering import AnchoredGaussianMixture, fit_em
 from trackstamp.learning.profile import DesignProfile
 from trackstamp.records import LABELS
 
@@ -69,14 +78,15 @@ def seeded_em(z: np.ndarray, profile: DesignProfile, random_state: int = 0) -> G
 
 
 def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components: int = 3,
-                 random_state: int = 0, n_init: int = 3, init: str = "free"
-                 ) -> tuple[np.ndarray, np.ndarray]:
+                 random_state: int = 0, n_init: int = 3, init: str = "anchored",
+                 prior_strength: float = 100.0) -> tuple[np.ndarray, np.ndarray]:
     """(labels (n,) object array of class names, posteriors (n, 3) in ``LABELS`` order).
 
-    ``init``: "free" (default; the paper's EM: several k-means and random starts, the best
-    likelihood kept, then components named by the prototypes) or "prototypes" (``seeded_em``:
-    one start at the profile's prototypes and class shares). On held-out simulated logs
-    neither was consistently better (per-log accuracies differ by +-15 points either way).
+    ``init``: "free" (the paper's EM: several k-means and random starts, the best
+    likelihood kept, then components named by the prototypes), "prototypes" (``seeded_em``:
+    one start at the profile's prototypes and class shares) or "anchored" (default; module doc; needs a
+    profile with class covariances and ``n_components`` equal to its classes, else it falls
+    back to "free" with a warning).
     ``features``: one row per persistent track with (at least) the profile's subset columns.
     Rows with a missing or non-finite value get label None and NaN posteriors. Raises
     InputError when fewer tracks than ``n_components`` have finite features (nothing to
@@ -88,14 +98,23 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
     if n_ok < n_components:
         raise InputError(f"{n_ok} persistent tracks with stamp features; at least "
                          f"{n_components} are needed to cluster them into {n_components} groups")
-    if init not in ("prototypes", "free"):
-        raise ValueError(f"label_tracks: init must be 'prototypes' or 'free', got {init!r}")
+    if init not in ("prototypes", "free", "anchored"):
+        raise ValueError(f"label_tracks: init must be 'free', 'prototypes' or 'anchored', got {init!r}")
+    if init == "anchored" and not (profile.has_class_covariances and len(profile.labels) == n_components):
+        log.warning("the design profile has no class covariances for %d classes: free EM instead of "
+                    "the anchored mixture", n_components)
+        init = "free"
     seeded = init == "prototypes" and len(profile.labels) == n_components
     with threadpool_limits(1):
-        gm = (seeded_em(z[ok], profile, random_state) if seeded
-              else fit_em(z[ok], n_components, random_state, n_init=n_init))
+        if init == "anchored":
+            w = np.array([max(profile.class_fractions.get(c, 0.0), 0.02) for c in profile.labels])
+            gm = AnchoredGaussianMixture(profile.prototype_matrix(), profile.covariance_array(), w,
+                                         prior_strength=prior_strength).fit(z[ok])
+        else:
+            gm = (seeded_em(z[ok], profile, random_state) if seeded
+                  else fit_em(z[ok], n_components, random_state, n_init=n_init))
         resp = gm.predict_proba(z[ok])
-    names = name_components(gm.means_, profile)
+    names = (list(profile.labels) if init == "anchored" else name_components(gm.means_, profile))
     post = np.full((z.shape[0], len(LABELS)), np.nan)
     p_ok = np.zeros((n_ok, len(LABELS)))
     for c, name in enumerate(names):

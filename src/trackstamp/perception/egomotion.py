@@ -48,7 +48,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from trackstamp.geometry.icp import IcpResult, icp_2d
-from trackstamp.perception.motion import valid_returns
+from trackstamp.perception.motion import (
+    beam_lookup,
+    free_space_log_odds,
+    mixed_pixels,
+    valid_returns,
+)
+from trackstamp.perception.segmentation import single_linkage_labels
 from trackstamp.records import LaserScan, Pose2D, wrap_angle
 
 __all__ = ["ScanOdometry", "OdometryEstimate", "voxel_downsample", "surface_weights",
@@ -70,13 +76,18 @@ class OdometryEstimate:
     reason: str = ""
 
 
-def voxel_downsample(points_m: np.ndarray, voxel_m: float) -> np.ndarray:
-    """One point (the first) per ``voxel_m`` square cell; order kept. ``voxel_m <= 0``: unchanged."""
+def _voxel_indices(points_m: np.ndarray, voxel_m: float) -> np.ndarray:
+    """Indices of the first point in each ``voxel_m`` square cell, ascending."""
     if voxel_m <= 0 or points_m.shape[0] == 0:
-        return points_m
+        return np.arange(points_m.shape[0])
     cells = np.floor(points_m / voxel_m).astype(np.int64)
     _, first = np.unique(cells, axis=0, return_index=True)
-    return points_m[np.sort(first)]
+    return np.sort(first)
+
+
+def voxel_downsample(points_m: np.ndarray, voxel_m: float) -> np.ndarray:
+    """One point (the first) per ``voxel_m`` square cell; order kept. ``voxel_m <= 0``: unchanged."""
+    return points_m[_voxel_indices(points_m, voxel_m)]
 
 
 def surface_weights(points_m: np.ndarray, max_step_m: float = 3.0, max_turn_rad: float = 0.25,
@@ -118,13 +129,16 @@ def refine_point_to_line(source_xy: np.ndarray, target_xy: np.ndarray, target_tr
 
     Each iteration re-finds correspondences (within ``max_correspondence_m``) and solves the
     3x3 normal equations of a small rotation about the moved points' centroid plus a
-    translation. Converged when the step is below ``tolerance`` (m and rad). Returns the same
+    translation. Converged when the step is below ``tolerance`` (m and rad), or when the pose
+    comes back to within ``tolerance`` of the one two iterations before (a correspondence
+    flipping back and forth). Returns the same
     outcome record as point-to-point ICP; its ``rmse_m`` is sqrt(mean eᵀWe) over the inliers
     (the distance along the normal on surfaces).
     """
     src = np.asarray(source_xy, dtype=np.float64)
     n_src = src.shape[0]
     pose = initial
+    before: Pose2D | None = None
     n_in, rmse = 0, math.inf
     for it in range(1, max_iterations + 1):
         moved = pose.apply(src)
@@ -159,9 +173,15 @@ def refine_point_to_line(source_xy: np.ndarray, target_xy: np.ndarray, target_tr
         cs, sn = math.cos(th), math.sin(th)
         # new point = R (p - c) + c + t: the left increment as a Pose2D
         inc = Pose2D(c[0] - (cs * c[0] - sn * c[1]) + tx, c[1] - (sn * c[0] + cs * c[1]) + ty, th)
-        pose = inc.compose(pose)
+        two_ago, before, pose = before, pose, inc.compose(pose)
         if abs(tx) < tolerance and abs(ty) < tolerance and abs(th) < tolerance:
             return IcpResult(pose, True, rmse, it, n_in, n_in / n_src)
+        if two_ago is not None:
+            # a 2-cycle: one correspondence flips back and forth and the pose alternates between
+            # two states (a fraction of a millimetre apart); the fit is as good as it gets
+            d = two_ago.inverse().compose(pose)
+            if abs(d.x_m) < tolerance and abs(d.y_m) < tolerance and abs(d.yaw_rad) < tolerance:
+                return IcpResult(pose, True, rmse, it, n_in, n_in / n_src)
     return IcpResult(pose, False, rmse, max_iterations, n_in, n_in / max(n_src, 1),
                         f"no convergence within {max_iterations} iterations")
 
@@ -178,6 +198,10 @@ class ScanOdometry:
                  keyframe_distance_m: float = 0.5, keyframe_angle_rad: float = 0.1,
                  min_inlier_fraction: float = 0.4, min_inliers: int = 20, max_rmse_m: float = 0.15,
                  voxel_m: float = 0.05, max_prediction_s: float = 1.0, gap_s: float = 0.25,
+                 mixed_pixel_jump_m: float = 0.0, object_distance_m: float = 0.0,
+                 object_min_dynamic: int = 2, object_max_extent_m: float = 8.0,
+                 map_free_margin_m: float = 0.0, huber_m: float = 0.1, range_sigma_m: float = 0.03,
+                 range_sigma_fraction: float = 0.01, neighbour_beams: int = 1, retry_all_returns: bool = False,
                  initial_odom_T_laser: Pose2D | None = None) -> None:
         if n_reference_scans < 1:
             raise ValueError("n_reference_scans must be >= 1")
@@ -195,6 +219,16 @@ class ScanOdometry:
         self.voxel_m = voxel_m
         self.max_prediction_s = max_prediction_s
         self.gap_s = gap_s
+        self.mixed_pixel_jump_m = mixed_pixel_jump_m
+        self.object_distance_m = object_distance_m
+        self.object_min_dynamic = object_min_dynamic
+        self.object_max_extent_m = object_max_extent_m
+        self.map_free_margin_m = map_free_margin_m
+        self.huber_m = huber_m
+        self.range_sigma_m = range_sigma_m
+        self.range_sigma_fraction = range_sigma_fraction
+        self.neighbour_beams = neighbour_beams
+        self.retry_all_returns = retry_all_returns
         self.initial_odom_T_laser = initial_odom_T_laser or Pose2D.identity()
         self.reset()
 
@@ -235,13 +269,16 @@ class ScanOdometry:
 
     def update(self, scan: LaserScan, p_dynamic: np.ndarray | None = None) -> Pose2D:
         """Register ``scan`` (valid returns; those with P(dynamic) > threshold left out)."""
-        pts, _ = valid_returns(scan)
+        pts, beams = valid_returns(scan)
         if p_dynamic is not None:
             p_dynamic = np.asarray(p_dynamic, dtype=np.float64).reshape(-1)
             if p_dynamic.shape[0] != pts.shape[0]:
                 raise ValueError(f"p_dynamic has {p_dynamic.shape[0]} entries for {pts.shape[0]} returns")
-            pts = pts[p_dynamic <= self.dynamic_threshold]
-        pts = voxel_downsample(pts, self.voxel_m)
+        every = _voxel_indices(pts, self.voxel_m)
+        use = np.flatnonzero(self.static_mask(scan, pts, p_dynamic))
+        use = use[_voxel_indices(pts[use], self.voxel_m)]
+        pts_all, beams_all = pts[every], beams[every]
+        pts, beams = pts[use], beams[use]
         self.n_updates += 1
         predicted = self.predict(scan.stamp_s)
 
@@ -260,6 +297,21 @@ class ScanOdometry:
             still = self._register(scan.stamp_s, pts, self._last[1])
             if (still.converged, still.inlier_fraction, -still.rmse_m) > (est.converged, est.inlier_fraction, -est.rmse_m):
                 est = still
+        if not est.converged and self.retry_all_returns and pts_all.shape[0] > pts.shape[0]:
+            # when the pose went wrong, the motion detector (fed the prediction) flags static
+            # returns too, and fewer returns make the next failure likelier: retry with them all
+            retry = self._register(scan.stamp_s, pts_all, predicted)
+            if retry.converged:
+                est, pts, beams = retry, pts_all, beams_all
+        if est.converged and self.map_free_margin_m > 0:
+            behind = self._vacate(scan, est.odom_T_laser, beams)
+            if behind.any():
+                # returns behind map points that this scan sees through: something left them
+                # (a receding car) or they were hidden; neither has a counterpart in the map
+                pts = pts[~behind]
+                again = self._register(scan.stamp_s, pts, est.odom_T_laser, coarse=False)
+                if again.converged:
+                    est = again
         if est.converged:
             kf_pose = self._keyframes[-1][0]
             rel = kf_pose.inverse().compose(est.odom_T_laser)
@@ -271,22 +323,68 @@ class ScanOdometry:
             log.debug("scan %.3f s: registration failed (%s); using the prediction", scan.stamp_s, est.reason)
         return self._finish(scan.stamp_s, est)
 
-    def _register(self, stamp_s: float, pts: np.ndarray, predicted: Pose2D) -> OdometryEstimate:
+    def static_mask(self, scan: LaserScan, pts: np.ndarray, p_dynamic: np.ndarray | None) -> np.ndarray:
+        """(M,) bool over the scan's valid returns: those used for registration."""
+        keep = np.ones(pts.shape[0], dtype=bool)
+        if p_dynamic is not None:
+            dyn = p_dynamic > self.dynamic_threshold
+            keep &= ~dyn
+            if self.object_distance_m > 0 and dyn.any():
+                lab = single_linkage_labels(pts, self.object_distance_m, ordered=True)
+                n_dyn = np.bincount(lab, weights=dyn.astype(np.float64))
+                lo = np.full((n_dyn.size, 2), np.inf)
+                hi = np.full((n_dyn.size, 2), -np.inf)
+                np.minimum.at(lo, lab, pts)
+                np.maximum.at(hi, lab, pts)
+                ext = np.hypot(*(hi - lo).T)
+                bad = (n_dyn >= self.object_min_dynamic) & (ext <= self.object_max_extent_m)
+                keep &= ~bad[lab]
+        if self.mixed_pixel_jump_m > 0:
+            keep &= ~mixed_pixels(scan, self.mixed_pixel_jump_m)
+        return keep
+
+    def _vacate(self, scan: LaserScan, odom_T_laser: Pose2D, beams: np.ndarray) -> np.ndarray:
+        """Drop the map points that ``scan`` (at ``odom_T_laser``) sees through, and return (M,)
+        bool over ``beams`` (the beams of the returns registered): those returns lie behind one."""
+        laser_T_odom = odom_T_laser.inverse()
+        hit = np.zeros(scan.n_beams, dtype=bool)
+        changed = False
+        for i, (pose, pts, w) in enumerate(self._keyframes):
+            q = laser_T_odom.apply(pts)
+            p_pass = free_space_log_odds(q, Pose2D.identity(), scan, log_odds_hit=1.0, log_odds_static=0.0,
+                                         log_odds_no_return=1.0, free_margin_m=self.map_free_margin_m,
+                                         range_sigma_m=self.range_sigma_m,
+                                         range_sigma_fraction=self.range_sigma_fraction,
+                                         neighbour_beams=self.neighbour_beams)
+            gone = p_pass > 0.5
+            if gone.any():
+                in_field, win, win_ok = beam_lookup(np.arctan2(q[gone, 1], q[gone, 0]), scan.angle_min_rad,
+                                                    scan.angle_increment_rad, scan.n_beams, self.neighbour_beams)
+                hit[win[in_field[:, None] & win_ok]] = True
+                self._keyframes[i] = (pose, pts[~gone], w[~gone])
+                changed = True
+        if changed:
+            self._rebuild_map()
+        return hit[beams]
+
+    def _register(self, stamp_s: float, pts: np.ndarray, predicted: Pose2D, coarse: bool = True) -> OdometryEstimate:
         if pts.shape[0] < self.min_inliers:
             return OdometryEstimate(stamp_s, predicted, False, reason=f"too few static returns ({pts.shape[0]})")
         kw = dict(max_iterations=self.max_iterations, tolerance=self.tolerance, min_inliers=self.min_inliers)
-        res: IcpResult = refine_point_to_line(
-            pts, self._target, self._tree, self._weights, predicted,
-            max_correspondence_m=self.coarse_correspondence_m, **kw)
-        if not res.converged:
-            # the point-to-line basin is narrower: fall back on point-to-point for the coarse step
-            res = icp_2d(pts, self._target, predicted, max_correspondence_m=self.coarse_correspondence_m,
-                         target_tree=self._tree, **kw)
-        start = res.target_T_source if res.converged else predicted
+        start = predicted
+        if coarse:
+            res: IcpResult = refine_point_to_line(
+                pts, self._target, self._tree, self._weights, predicted,
+                max_correspondence_m=self.coarse_correspondence_m, huber_m=self.huber_m, **kw)
+            if not res.converged:
+                # the point-to-line basin is narrower: fall back on point-to-point for the coarse step
+                res = icp_2d(pts, self._target, predicted, max_correspondence_m=self.coarse_correspondence_m,
+                             target_tree=self._tree, **kw)
+            start = res.target_T_source if res.converged else predicted
         res = refine_point_to_line(pts, self._target, self._tree, self._weights, start,
                                    max_iterations=self.max_iterations,
                                    max_correspondence_m=self.max_correspondence_m,
-                                   tolerance=self.tolerance, min_inliers=self.min_inliers)
+                                   tolerance=self.tolerance, min_inliers=self.min_inliers, huber_m=self.huber_m)
         ok = (res.converged and res.inlier_fraction >= self.min_inlier_fraction
               and res.rmse_m <= self.max_rmse_m)
         reason = res.reason
@@ -300,6 +398,9 @@ class ScanOdometry:
         """Keep a keyframe: its returns in odom with their surface weights (from beam order)."""
         pts = odom_T_laser.apply(pts_laser)
         self._keyframes.append((odom_T_laser, pts, surface_weights(pts)))
+        self._rebuild_map()
+
+    def _rebuild_map(self) -> None:
         self._target = np.concatenate([k[1] for k in self._keyframes])
         self._weights = np.concatenate([k[2] for k in self._keyframes])
         self._tree = cKDTree(self._target)

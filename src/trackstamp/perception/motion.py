@@ -31,12 +31,32 @@ absorb the beam, and the maximum range is nominal. So it counts with ``logit(p_n
 (< ``logit(p_hit)``), and it never counts as "occupied then".
 
 Objects moving straight away from the sensor are invisible to this test: the earlier return
-on the object lies in front of the current one, so the current spot was occluded then. An
-optional second test (``receding_log_odds``, on when ``max_object_speed_mps > 0``) gives
-``logit(p_recede)`` to a return that lies a plausible distance behind a *vacated* earlier
-return on its beam. It is off by default: on the simulated campus it raised the background's
-false alarms from 2.4 % to 6.2 % of segments and found no more moving cars, whose unflagged
-segments were long sides moving along themselves (which look static to any free-space test).
+on the object lies in front of the current one, so the current spot was occluded then (the
+lead car driving ahead in the ego's lane, a pedestrian walking away). A second test
+(``receding_log_odds``, on when ``max_object_speed_mps > 0``) looks for the trail such an
+object leaves: on the current return's beam, each earlier scan r has a *vacated* return (the
+current beams around its bearing now reach beyond it) ``gap_r`` in front of it, with
+``gap_r = v * lag_r`` for one speed ``v`` over all the earlier scans (evidence kept over a few
+scans, not one pair). A first version judged each earlier scan alone (any vacated return up to
+``max_object_speed_mps * lag`` in front); on the simulated campus it flagged 1.7 % of the
+returns on buildings, walls and parked cars (0.02 % without it) and took the confirmed false
+positives from 409 to 1876.
+Measured with ``tests/tracking/diagnose_false_tracks.py``, which replays the simulator for
+what each beam hit, the vacated earlier returns on static things were mostly mixed pixels
+(a lone point between an edge and the wall behind, gone in the next scan) and the background
+revealed behind objects crossing the beams (the occluder's gap does not grow with the lag),
+then vegetation; grazing walls were few. So mixed pixels never count as vacated, the gaps
+must fit one speed within ``recede_tolerance_m + recede_tolerance_fraction * gap`` over at
+least ``min_receding_scans`` earlier scans, and an earlier scan that saw the spot occupied
+(when the fitted motion says it should have been clear) vetoes it. Measured on simulated
+120 s logs (returns within 30 m with P > 0.6, without the test / one-scan version / this one):
+buildings, walls and parked cars 0.02 / 1.7 / 0.02 % (campus seed 12), 0.31 / 3.3 / 0.33 %
+(crowded seed 5); vegetation 19.6 / 31.0 / 20.2 %; moving agents 22 / 44 / 41 %, 52 / 64 / 60 %.
+Confirmed moving MOTA of the front end without / with it: campus seeds 12, 77, 31: 0.351 /
+0.557, 0.440 / 0.652, 0.386 / 0.613; crowded seeds 12, 5: 0.505 / 0.547, 0.422 / 0.501
+(``tests/tracking/eval_frontend.py``), so it is on by default. Most of the false positives it
+still adds are second tracks on moving objects (a walker's two legs apart along the beam, both
+now dynamic), a matter for track initiation.
 
 For a whole segment, the mean P is dragged down on cars, whose long sides move along
 themselves and get static evidence; ``segment_dynamic_score`` (the k-th largest P of its
@@ -78,7 +98,7 @@ from scipy.special import expit, logit, ndtr
 
 from trackstamp.records import LaserScan, Pose2D, wrap_angle
 
-__all__ = ["MotionDetector", "free_space_log_odds", "receding_log_odds", "vacated_gap", "beam_lookup",
+__all__ = ["MotionDetector", "free_space_log_odds", "receding_log_odds", "vacated_gaps", "beam_lookup",
            "valid_returns", "segment_dynamic_score", "window_ranges", "mixed_pixels"]
 
 log = logging.getLogger(__name__)
@@ -223,68 +243,94 @@ def free_space_log_odds(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev
     return _free_space_from_test(test, log_odds_hit, log_odds_static, log_odds_no_return)[0]
 
 
-def vacated_gap(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_cur: Pose2D, prev_scan: LaserScan, *,
-                free_margin_m: float, neighbour_beams: int = 1, no_return_range_m: float = 30.0) -> np.ndarray:
-    """(N,) distance from each current return back to the nearest *vacated* earlier return in
-    front of it on its beam (+inf when there is none).
+def vacated_gaps(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_curs: list[Pose2D],
+                 prev_points_laser_m: list[np.ndarray], prev_front_ok: list[np.ndarray], *,
+                 free_margin_m: float, neighbour_beams: int = 1,
+                 no_return_range_m: float = 30.0) -> np.ndarray:
+    """(R, N) distance from each current return back to the nearest *vacated* return of each
+    of R earlier scans in front of it on its beam (+inf when there is none).
 
     An earlier return is vacated when it lies inside the current field and every current beam
     around its bearing (``neighbour_beams`` on each side) now reaches more than
     ``free_margin_m`` beyond it: something stood there and has gone. ``cur_beams`` (N,) are the
-    beam indices of the current returns.
+    beam indices of the current returns; ``prev_points_laser_m[r]`` (M_r, 2) the valid returns
+    of earlier scan r in its own laser frame, ``prev_front_ok[r]`` (M_r,) which of them may
+    count as vacated (mixed pixels may not: a lone point between two surfaces that the next
+    beam passes looks vacated and would make the surface behind it recede). All R scans in
+    one vectorised pass.
     """
+    n_ref = len(prev_T_curs)
     n = cur_beams.shape[0]
-    gap = np.full(n, np.inf)
-    if n == 0 or prev_scan.n_beams == 0:
+    gap = np.full((n_ref, n), np.inf)
+    if n == 0 or n_ref == 0 or cur_scan.n_beams == 0:
         return gap
-    prev_pts, _ = valid_returns(prev_scan)
-    if prev_pts.shape[0] == 0:
+    sizes = np.array([p.shape[0] for p in prev_points_laser_m])
+    if sizes.sum() == 0:
         return gap
-    e = prev_T_cur.inverse().apply(prev_pts)
-    r_e = np.hypot(e[:, 0], e[:, 1])
-    in_field, win, win_ok = beam_lookup(np.arctan2(e[:, 1], e[:, 0]), cur_scan.angle_min_rad,
+    ref_id = np.repeat(np.arange(n_ref), sizes)
+    pts = np.concatenate(prev_points_laser_m)
+    ok = np.concatenate(prev_front_ok)
+    cur_T_prev = np.array([[t.x_m, t.y_m, t.yaw_rad] for t in (p.inverse() for p in prev_T_curs)])[ref_id]
+    c, sn = np.cos(cur_T_prev[:, 2]), np.sin(cur_T_prev[:, 2])
+    ex = c * pts[:, 0] - sn * pts[:, 1] + cur_T_prev[:, 0]
+    ey = sn * pts[:, 0] + c * pts[:, 1] + cur_T_prev[:, 1]
+    r_e = np.hypot(ex, ey)
+    in_field, win, win_ok = beam_lookup(np.arctan2(ey, ex), cur_scan.angle_min_rad,
                                         cur_scan.angle_increment_rad, cur_scan.n_beams, neighbour_beams)
     no_ret_range = cur_scan.range_max_m if math.isfinite(cur_scan.range_max_m) else no_return_range_m
     rc = cur_scan.ranges_m[win]
     rc = np.where(np.isfinite(rc) & (rc > 0), rc, no_ret_range)
     rc = np.where(win_ok, rc, 0.0)  # off the current field: cannot say the spot is free now
-    vac = in_field & (rc.min(axis=1) > r_e + free_margin_m)
+    vac = ok & in_field & (rc.min(axis=1) > r_e + free_margin_m)
     if not vac.any():
         return gap
-    front = np.full(cur_scan.n_beams, -np.inf)
-    np.maximum.at(front, win[vac].ravel(), np.repeat(r_e[vac], win.shape[1]))
-    r_cur = cur_scan.ranges_m[cur_beams]
-    f = front[cur_beams]
-    ok = np.isfinite(f) & (f < r_cur)
-    gap[ok] = r_cur[ok] - f[ok]
+    nb = cur_scan.n_beams
+    front = np.full(n_ref * nb, -np.inf)
+    np.maximum.at(front, (ref_id[vac][:, None] * nb + win[vac]).ravel(), np.repeat(r_e[vac], win.shape[1]))
+    f = front.reshape(n_ref, nb)[:, cur_beams]
+    r_cur = cur_scan.ranges_m[cur_beams][None, :]
+    hit = np.isfinite(f) & (f < r_cur)
+    gap[hit] = np.broadcast_to(r_cur, f.shape)[hit] - f[hit]
     return gap
 
 
-def receding_log_odds(cur_scan: LaserScan, points_cur_laser_m: np.ndarray, cur_beams: np.ndarray,
-                      prev_T_cur: Pose2D, prev_scan: LaserScan, lag_s: float, *, log_odds_recede: float,
-                      max_object_speed_mps: float, free_margin_m: float, range_sigma_m: float,
-                      range_sigma_fraction: float, neighbour_beams: int = 1,
-                      no_return_range_m: float = 30.0) -> np.ndarray:
+def receding_log_odds(gaps_m: np.ndarray, lags_s: np.ndarray, seen: np.ndarray, p_occl: np.ndarray,
+                      p_same: np.ndarray, *, log_odds_recede: float, max_object_speed_mps: float,
+                      free_margin_m: float, recede_tolerance_m: float, recede_tolerance_fraction: float,
+                      min_receding_scans: int = 2) -> np.ndarray:
     """(N,) log-odds of "dynamic" for returns of objects moving away from the sensor.
 
-    The free-space test cannot see them: the earlier scan's return on the object lies in
-    front of the current one, so the current spot was occluded then. Here a current return
-    that the earlier scan could not see (``p_occl``) and that lies behind a vacated earlier
-    return by more than the margin but at most ``max_object_speed_mps * lag_s`` (how far an
-    object can have gone) gets ``p_occl * log_odds_recede``. The gap bound keeps static
-    background revealed far behind a passing object out of it.
+    ``gaps_m`` (R, N) from ``vacated_gaps``; ``lags_s`` (R,) the earlier scans' ages; ``seen``,
+    ``p_occl``, ``p_same`` (R, N) from the free-space test. Earlier scan r *supports* a current
+    return when the return is behind a vacated earlier return by more than the margin and at
+    most ``max_object_speed_mps * lag_r`` (how far an object can have gone). A receding object
+    leaves a trail: its earlier returns on the beam lie at ``r - v * lag_r``, one speed ``v``
+    for every earlier scan. So the return is receding only when at least
+    ``min_receding_scans`` earlier scans support it, their gaps fit ``gap_r = v * lag_r`` (the
+    least-squares ``v`` through the origin) within ``recede_tolerance_m +
+    recede_tolerance_fraction * gap_r`` each, and no earlier scan saw the spot occupied at the
+    same range (``p_same > 0.5``: then it is static background revealed by something that
+    passed in front of it). Background revealed behind
+    an object crossing the beams fails the fit (the occluder's gap does not grow with the
+    lag), as do mixed pixels, vegetation and one-scan coincidences. (An earlier scan too recent
+    for the fitted motion to have cleared the margin, ``v * lag_r <= free_margin_m +
+    recede_tolerance_m``, may see the spot occupied without contradiction.) Each supporting scan then
+    gives ``p_occl * log_odds_recede``.
     """
-    n = points_cur_laser_m.shape[0]
-    if n == 0 or prev_scan.n_beams == 0:
-        return np.zeros(n)
-    seen, _, _, p_occl, _ = (v[0] for v in _forward_test(
-        points_cur_laser_m, [prev_T_cur], [prev_scan], free_margin_m=free_margin_m,
-        range_sigma_m=range_sigma_m, range_sigma_fraction=range_sigma_fraction,
-        neighbour_beams=neighbour_beams, no_return_range_m=no_return_range_m))
-    gap = vacated_gap(cur_scan, cur_beams, prev_T_cur, prev_scan, free_margin_m=free_margin_m,
-                      neighbour_beams=neighbour_beams, no_return_range_m=no_return_range_m)
-    near = (gap > free_margin_m) & (gap <= max_object_speed_mps * lag_s)
-    return np.where(seen & near, p_occl * log_odds_recede, 0.0)
+    lags = np.asarray(lags_s, dtype=np.float64)[:, None]
+    g = np.where(np.isfinite(gaps_m), gaps_m, 0.0)
+    sup = seen & np.isfinite(gaps_m) & (gaps_m > free_margin_m) & (gaps_m <= max_object_speed_mps * lags)
+    n_sup = sup.sum(axis=0)
+    w = np.where(sup, lags, 0.0)
+    den = (w * w).sum(axis=0)
+    v = np.where(den > 0, (w * g).sum(axis=0) / np.where(den > 0, den, 1.0), 0.0)
+    resid = np.abs(g - v[None, :] * lags)
+    fits = np.where(sup, resid <= recede_tolerance_m + recede_tolerance_fraction * g, True).all(axis=0)
+    # an earlier scan that saw the spot occupied contradicts the motion only when the fitted
+    # speed says the object should have been clearly nearer then (a slow walker is not)
+    static_seen = (seen & (p_same > 0.5) & (v[None, :] * lags > free_margin_m + recede_tolerance_m)).any(axis=0)
+    accept = (n_sup >= min_receding_scans) & fits & ~static_seen
+    return np.where(accept, (np.where(sup, p_occl, 0.0)).sum(axis=0) * log_odds_recede, 0.0)
 
 
 def mixed_pixels(scan: LaserScan, jump_m: float) -> np.ndarray:
@@ -320,6 +366,8 @@ class _Past:
     scan: LaserScan
     odom_T_laser: Pose2D
     windows: tuple[np.ndarray, np.ndarray]
+    points_laser_m: np.ndarray | None = None  # valid returns (receding test only)
+    front_ok: np.ndarray | None = None  # which of them may count as vacated (not mixed pixels)
 
 
 class MotionDetector:
@@ -337,9 +385,11 @@ class MotionDetector:
                  range_sigma_m: float = 0.03, range_sigma_fraction: float = 0.01,
                  scan_interval_s: float = 0.15, max_age_s: float = 1.0, neighbour_beams: int = 1,
                  no_return_range_m: float = 30.0, p_recede: float = 0.7,
-                 max_object_speed_mps: float = 0.0, mixed_pixel_jump_m: float = 0.3) -> None:
-        if n_previous_scans < 1:
-            raise ValueError("n_previous_scans must be >= 1")
+                 max_object_speed_mps: float = 15.0, recede_tolerance_m: float = 0.1,
+                 recede_tolerance_fraction: float = 0.05, min_receding_scans: int = 2,
+                 mixed_pixel_jump_m: float = 0.3) -> None:
+        if n_previous_scans < 1 or min_receding_scans < 1:
+            raise ValueError("n_previous_scans and min_receding_scans must be >= 1")
         for name, p in (("p_hit", p_hit), ("p_static", p_static), ("p_no_return", p_no_return),
                         ("prior", prior), ("p_recede", p_recede)):
             if not 0.0 < p < 1.0:
@@ -360,6 +410,9 @@ class MotionDetector:
         self.no_return_range_m = no_return_range_m
         self.p_recede = p_recede
         self.max_object_speed_mps = max_object_speed_mps
+        self.recede_tolerance_m = recede_tolerance_m
+        self.recede_tolerance_fraction = recede_tolerance_fraction
+        self.min_receding_scans = min_receding_scans
         self.mixed_pixel_jump_m = mixed_pixel_jump_m
         self._buffer: deque[_Past] = deque()
         self.last_n_references = 0
@@ -410,25 +463,34 @@ class MotionDetector:
             total += _free_space_from_test(test, float(logit(self.p_hit)), float(logit(self.p_static)),
                                            float(logit(self.p_no_return))).sum(axis=0)
             if self.max_object_speed_mps > 0:
-                for ref, prev_T_cur in zip(refs, prev_T_curs, strict=True):
-                    total += receding_log_odds(scan, points, beams, prev_T_cur, ref.scan,
-                                               scan.stamp_s - ref.scan.stamp_s,
-                                               log_odds_recede=float(logit(self.p_recede)),
-                                               max_object_speed_mps=self.max_object_speed_mps, **common)
-        if self.mixed_pixel_jump_m > 0 and points.shape[0]:
-            total[mixed_pixels(scan, self.mixed_pixel_jump_m)] = float(logit(self.prior))
-        self._remember(scan, odom_T_laser)
+                gaps = vacated_gaps(scan, beams, prev_T_curs, [r.points_laser_m for r in refs],
+                                    [r.front_ok for r in refs], free_margin_m=self.free_margin_m,
+                                    neighbour_beams=self.neighbour_beams,
+                                    no_return_range_m=self.no_return_range_m)
+                seen, _, p_same, p_occl, _ = test
+                total += receding_log_odds(
+                    gaps, np.array([scan.stamp_s - r.scan.stamp_s for r in refs]), seen, p_occl, p_same,
+                    log_odds_recede=float(logit(self.p_recede)), max_object_speed_mps=self.max_object_speed_mps,
+                    free_margin_m=self.free_margin_m, recede_tolerance_m=self.recede_tolerance_m,
+                    recede_tolerance_fraction=self.recede_tolerance_fraction,
+                    min_receding_scans=self.min_receding_scans)
+        mixed = mixed_pixels(scan, self.mixed_pixel_jump_m)
+        if points.shape[0]:
+            total[mixed] = float(logit(self.prior))
+        self._remember(scan, odom_T_laser, points, ~mixed)
         return expit(total)
 
     def set_last_pose(self, odom_T_laser: Pose2D) -> None:
         """Replace the pose of the last scan (when ego-motion refines its predicted pose)."""
         if self._buffer:
             last = self._buffer[-1]
-            self._buffer[-1] = _Past(last.scan, odom_T_laser, last.windows)
+            self._buffer[-1] = _Past(last.scan, odom_T_laser, last.windows, last.points_laser_m, last.front_ok)
 
-    def _remember(self, scan: LaserScan, odom_T_laser: Pose2D) -> None:
+    def _remember(self, scan: LaserScan, odom_T_laser: Pose2D, points_laser_m: np.ndarray,
+                  front_ok: np.ndarray) -> None:
         self._buffer.append(_Past(scan, odom_T_laser,
-                                  window_ranges(scan, self.neighbour_beams, self.no_return_range_m)))
+                                  window_ranges(scan, self.neighbour_beams, self.no_return_range_m),
+                                  points_laser_m, front_ok))
         horizon = min(self.max_age_s, (self.n_previous_scans + 0.5) * self.scan_interval_s)
         while (len(self._buffer) > self.n_previous_scans + 1
                and scan.stamp_s - self._buffer[0].scan.stamp_s > horizon):

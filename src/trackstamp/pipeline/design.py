@@ -5,8 +5,9 @@ stamp features of the persistent ones. Then:
 
 - the HMM transition matrix A, by counting transitions of "this track follows a moving object"
   along every track's observations (eq. 1);
-- the stamp-feature subset (all 511 subsets, EM / hierarchical / spectral; the best EM one),
-  the scaler and the class prototypes that name clusters;
+- the stamp-feature subset (all 511 subsets; by default chosen by leave-one-log-out transfer
+  of the anchored mixture, ``clustering.subset_selection``; "insample": the paper's best EM
+  subset of EM / hierarchical / spectral), the scaler, the class prototypes and covariances;
 - the fusion weights P(M_k | f) of eq. (10), from cross-validated laser and vision posteriors
   on the design samples with their true labels (folds split by track).
 """
@@ -46,7 +47,7 @@ def design_profile(logs: Sequence[Path], groundtruths: Sequence[Path], config: T
                    provenance: dict | None = None) -> DesignProfile:
     """Learn a profile from annotated logs. The tracker runs with ``bootstrap_transition_matrix``
     (the HMM's A before this profile exists); the A learned here replaces it."""
-    feats, labels, seqs = [], [], []
+    feats, labels, groups, seqs = [], [], [], []
     streams: list[tuple[StreamResult, pd.DataFrame, pd.DataFrame]] = []
     for i, (log_path, gt_path) in enumerate(zip(logs, groundtruths, strict=True)):
         gt = read_groundtruth(gt_path)
@@ -58,26 +59,36 @@ def design_profile(logs: Sequence[Path], groundtruths: Sequence[Path], config: T
         seqs.extend(moving_sequences(stream.observations, obs_truth))
         f = stream.collector.feature_frame()
         t = ttruth.reindex(f.index)
-        keep = t["gt_label"].notna().to_numpy() & t["gt_moving"].to_numpy(dtype=bool)
-        f = f[keep]
+        # every persistent track with a stamp takes part (as on a new log); only those on a
+        # moving object carry a class
+        keep = t["gt_label"].notna().to_numpy() & t["gt_moving"].fillna(False).to_numpy(dtype=bool)
         f.index = pd.Index([f"{i}:{tid}" for tid in f.index], name="track_id")
         feats.append(f)
-        labels.append(t.loc[keep, "gt_label"].to_numpy(dtype=object))
+        labels.append(np.where(keep, t["gt_label"].to_numpy(dtype=object), None))
+        groups.append(np.full(len(f), i))
         streams.append((stream, obs_truth, ttruth))
     features = pd.concat(feats) if feats else pd.DataFrame()
     y = np.concatenate(labels) if labels else np.zeros(0, dtype=object)
+    g = np.concatenate(groups) if groups else np.zeros(0, dtype=np.int64)
     missing = [c for c in LABELS if not np.any(y == c)]
-    if len(features) < 3 * len(LABELS) or missing:
-        raise InputError(f"design set too small: {len(features)} labelled moving persistent tracks with a stamp"
+    n_lab = int(np.isin(y, LABELS).sum())
+    if n_lab < 3 * len(LABELS) or missing:
+        raise InputError(f"design set too small: {n_lab} labelled moving persistent tracks with a stamp"
                          f"{', none of class ' + ', '.join(missing) if missing else ''}; "
                          "give longer or more annotated logs")
     A = learn_transition_matrix(seqs)
-    log.info("design: %d labelled tracks, A = %s", len(features), np.round(A, 3).tolist())
+    log.info("design: %d labelled tracks of %d, A = %s", n_lab, len(features), np.round(A, 3).tolist())
     weights = fusion_weights(streams, config)
-    prov = {"n_tracks": int(len(features)), "class_counts": {c: int((y == c).sum()) for c in np.unique(y)},
+    prov = {"n_tracks": n_lab, "n_persistent_tracks_with_stamp": int(len(features)),
+            "class_counts": {c: int((y == c).sum()) for c in LABELS},
             "logs": [str(p) for p in logs], **(provenance or {})}
+    c = config.clustering
+    selection = c.subset_selection if len(logs) >= 2 else "insample"
+    if selection != c.subset_selection:
+        log.warning("design: one log only, the subset is chosen in-sample (transfer needs two logs)")
     return learn_profile(features, y, transition_matrix=A, fusion_weights=weights, provenance=prov,
-                         random_state=config.clustering.random_state)
+                         random_state=c.random_state, n_init=c.n_init, n_jobs=c.n_jobs, selection=selection,
+                         groups=g, log_features=tuple(c.log_features), prior_strength=c.prior_strength)
 
 
 def fusion_weights(streams, config: TrackstampConfig) -> dict[str, float]:

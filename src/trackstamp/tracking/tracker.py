@@ -46,6 +46,9 @@ from trackstamp.tracking.persistency import HMMPersistency
 
 logger = logging.getLogger(__name__)
 
+_HISTORY_SLOTS = 6
+"""Centroids kept per track for the displacement part of Y_k (see ``Tracker._record``)."""
+
 
 def group_batch(batch: SegmentBatch, group_m: float) -> SegmentBatch:
     """Merge neighbouring segments into one measurement each: consecutive segments (ordered by
@@ -79,6 +82,39 @@ def group_batch(batch: SegmentBatch, group_m: float) -> SegmentBatch:
         link = ((first[1:] - last[:-1]) ** 2).sum(-1) < group_m ** 2
         bounds = np.concatenate([[0], bounds[1:-1][~link], [bounds[-1]]])
     return SegmentBatch(batch.stamp_s, pts, beams, pdyn, bounds)
+
+
+def split_claimed(batch: SegmentBatch, track_pos_base_m: np.ndarray, margin_m: float) -> SegmentBatch:
+    """Split each measurement that two or more tracks claim among them: track t claims
+    measurement j when one of j's returns lies within ``margin_m`` of its (predicted) mean
+    position; the returns of a measurement claimed by several tracks are partitioned by their
+    nearest claiming track, one sub-measurement per track that gets returns.
+
+    Why: two pedestrians walking 0.55 m apart are one segment (0.3 m single linkage; the
+    tracker's grouping joins them further), and one measurement can update one track only, so
+    the second member's track starves. Its own returns keep each track on its own person.
+    ``track_pos_base_m`` (T, 2) in base_link, like the batch. All array work: (T, N) distances.
+    """
+    t = track_pos_base_m.shape[0]
+    m = len(batch)
+    if t < 2 or m == 0:
+        return batch
+    pts = batch.points_base_m
+    counts = batch.counts
+    seg = np.repeat(np.arange(m), counts)
+    d2 = ((track_pos_base_m[:, None, :] - pts[None]) ** 2).sum(-1)  # (T, N)
+    claims = np.minimum.reduceat(d2, batch.bounds[:-1], axis=1) <= margin_m ** 2  # (T, M)
+    multi = claims.sum(axis=0) >= 2
+    if not multi.any():
+        return batch
+    d2 = np.where(claims[:, seg], d2, np.inf)
+    owner = np.where(multi[seg], np.argmin(d2, axis=0), -1)
+    key = seg * (t + 1) + owner + 1
+    order = np.argsort(key, kind="stable")  # measurement after measurement, beam order inside
+    key = key[order]
+    starts = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+    bounds = np.concatenate([starts, [key.size]]).astype(np.int64)
+    return SegmentBatch(batch.stamp_s, pts[order], batch.beam_indices[order], batch.p_dynamic[order], bounds)
 
 
 def group_segments(segments: list[Segment], group_m: float) -> list[Segment]:
@@ -230,7 +266,7 @@ class PersistencyDeleter:
     def __init__(self, max_missed_s: float = 1.0, p_delete: float = 0.05, min_steps: int = 10,
                  max_unpersistent_s: float = 1.0, duplicate_m: float = 0.5,
                  duplicate_speed_mps: float = 1.0, static_speed_mps: float = 0.0,
-                 max_unpersistent_moving_s: float = 5.0) -> None:
+                 max_unpersistent_moving_s: float = 5.0, min_age_s: float = 0.0) -> None:
         self.max_missed_s = max_missed_s
         self.p_delete = p_delete
         self.min_steps = min_steps
@@ -239,6 +275,7 @@ class PersistencyDeleter:
         self.duplicate_speed_mps = duplicate_speed_mps
         self.static_speed_mps = static_speed_mps
         self.max_unpersistent_moving_s = max_unpersistent_moving_s
+        self.min_age_s = min_age_s
 
     def duplicates(self, pos_m: np.ndarray, vel_mps: np.ndarray, t_start_s: np.ndarray,
                    extent_m: np.ndarray | None = None) -> np.ndarray:
@@ -265,11 +302,16 @@ class PersistencyDeleter:
 
     def unpersistent(self, stamp_s: float, n_steps: np.ndarray, p_persistent: np.ndarray,
                      ever_persistent: np.ndarray, low_since_s: np.ndarray,
-                     speed_mps: np.ndarray | None = None) -> np.ndarray:
+                     speed_mps: np.ndarray | None = None,
+                     t_start_s: np.ndarray | None = None) -> np.ndarray:
         """(T,) bool: rules (b) and (c). ``low_since_s`` = stamp since which P has been below
-        ``p_delete`` (NaN when it is not); ``speed_mps`` (T,) the tracks' estimated speeds."""
+        ``p_delete`` (NaN when it is not); ``speed_mps`` (T,) the tracks' estimated speeds;
+        ``t_start_s`` (T,) their first stamps: rule (b) waits until a track is ``min_age_s``
+        old (time for the displacement evidence of Y_k to build up)."""
         low = p_persistent < self.p_delete
         never = low & ~ever_persistent & (n_steps >= self.min_steps)
+        if t_start_s is not None and self.min_age_s > 0:
+            never &= (stamp_s - np.asarray(t_start_s)) >= self.min_age_s
         with np.errstate(invalid="ignore"):
             low_for = stamp_s - low_since_s
             stale = low & ever_persistent & (low_for > self.max_unpersistent_s)
@@ -291,7 +333,10 @@ class Tracker:
                  persistency: HMMPersistency, assoc_min_beta: float = 0.3,
                  redetect_p_dynamic: float = 0.6, group_m: float = 0.8,
                  random_state: int | None = 0, redetect_min_speed_mps: float = 0.0,
-                 redetect_kth: int = 3, redetect_kth_p_dynamic: float = 1.0) -> None:
+                 redetect_kth: int = 3, redetect_kth_p_dynamic: float = 1.0,
+                 redetect_displacement_m: float = 0.0, redetect_window_s: float = 1.0,
+                 redetect_max_radius_m: float = np.inf, split_margin_m: float = 0.0,
+                 split_min_scans: int = 5) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -302,6 +347,11 @@ class Tracker:
         self.redetect_min_speed_mps = redetect_min_speed_mps
         self.redetect_kth = redetect_kth
         self.redetect_kth_p_dynamic = redetect_kth_p_dynamic
+        self.redetect_displacement_m = redetect_displacement_m
+        self.redetect_window_s = redetect_window_s
+        self.redetect_max_radius_m = redetect_max_radius_m
+        self.split_margin_m = split_margin_m
+        self.split_min_scans = split_min_scans
         self.group_m = group_m
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
@@ -321,6 +371,9 @@ class Tracker:
         self._low_since = np.zeros(0)
         self._max_speed = np.zeros(0)
         self._extent = np.zeros(0)
+        # measured centroids (odom) at updates, one slot per window / (slots - 2) at most
+        self._hist_xy = np.zeros((0, _HISTORY_SLOTS, 2))
+        self._hist_t = np.zeros((0, _HISTORY_SLOTS))
         self._finished: list[TrackSummary] = []
         self._n_popped = 0
 
@@ -339,11 +392,13 @@ class Tracker:
         deleter = PersistencyDeleter(cfg.max_missed_s, cfg.delete_p_persistent,
                                      persistency_cfg.min_scans, cfg.max_unpersistent_s,
                                      cfg.duplicate_m, cfg.duplicate_speed_mps,
-                                     cfg.static_speed_mps, cfg.max_unpersistent_moving_s)
+                                     cfg.static_speed_mps, cfg.max_unpersistent_moving_s,
+                                     cfg.delete_min_age_s)
         hmm = HMMPersistency.from_config(persistency_cfg, transition_matrix)
         return cls(motion, assoc, init, deleter, hmm, cfg.assoc_min_beta, cfg.redetect_p_dynamic,
                    cfg.group_m, cfg.random_state, cfg.redetect_min_speed_mps, cfg.redetect_kth,
-                   cfg.redetect_kth_p_dynamic)
+                   cfg.redetect_kth_p_dynamic, cfg.redetect_displacement_m, cfg.redetect_window_s,
+                   cfg.redetect_max_radius_m, cfg.split_margin_m, cfg.split_min_scans)
 
     # --- state views -------------------------------------------------------------------------
     @property
@@ -393,7 +448,8 @@ class Tracker:
             self._finished.append(self._summary(int(i)))
         keep = ~mask
         for name in ("_particles", "_weights", "_ids", "_t_start", "_t_last_update", "_t_last_step",
-                     "_n_scans", "_n_steps", "_p", "_p_max", "_low_since", "_max_speed", "_extent"):
+                     "_n_scans", "_n_steps", "_p", "_p_max", "_low_since", "_max_speed", "_extent",
+                     "_hist_xy", "_hist_t"):
             setattr(self, name, getattr(self, name)[keep])
 
     # --- the scan step -----------------------------------------------------------------------
@@ -418,6 +474,12 @@ class Tracker:
         if not isinstance(segments, SegmentBatch):
             segments = SegmentBatch.from_segments(list(segments), stamp_s)
         batch = group_batch(segments, self.group_m)  # non-empty segments only
+        if self.n_tracks:  # 2. predict (before the split, which needs the predicted means)
+            self._particles = self.motion_model.predict(self._particles, dt, self._rng)
+            if self.split_margin_m > 0 and len(batch):
+                est = self._n_scans >= self.split_min_scans
+                pos, _ = self.state_estimates()
+                batch = split_claimed(batch, odom_T_base.inverse().apply(pos[est]), self.split_margin_m)
         m = len(batch)
         counts = batch.counts
         pts = batch.points_base_m
@@ -444,8 +506,7 @@ class Tracker:
         beta_sum = np.zeros(m)
         t = self.n_tracks
         if t:
-            # 2. predict; 3. associate
-            self._particles = self.motion_model.predict(self._particles, dt, self._rng)
+            # 3. associate
             res = self.associator.associate(self._particles, self._weights, centroids, self._rng)
             self._particles, self._weights = res.particles, res.weights
             beta = res.beta
@@ -461,6 +522,11 @@ class Tracker:
             pos, vel = self.state_estimates()
             speed = np.hypot(vel[:, 0], vel[:, 1])
             redetected = updated & (dynamic[best] if m else False)
+            if m and self.redetect_displacement_m > 0:
+                z = centroids[best]
+                moved = self._displacement(stamp_s, z) >= self.redetect_displacement_m
+                redetected |= updated & moved & (radius[best] <= self.redetect_max_radius_m)
+                self._record(stamp_s, z, updated)
             redetected &= speed >= self.redetect_min_speed_mps
             # 5. HMM, all tracks at once
             self._p = self.persistency.update(self._p, redetected)
@@ -482,7 +548,7 @@ class Tracker:
             # 6. delete
             gone = self.deleter.unpersistent(stamp_s, self._n_steps, self._p,
                                              self._p_max >= self.persistency.threshold, self._low_since,
-                                             speed)
+                                             speed, self._t_start)
             gone |= self.deleter.duplicates(pos, vel, self._t_start, np.minimum(self._extent, 3.0))
             if gone.any():
                 self._remove(gone)
@@ -497,6 +563,29 @@ class Tracker:
                 observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base))
                 self._extent[-new.size:] = radius[new]
         return observations
+
+    def _displacement(self, stamp_s: float, z_m: np.ndarray) -> np.ndarray:
+        """(T,) distance from (T, 2) measured centroids ``z_m`` to each track's newest recorded
+        centroid at least ``redetect_window_s`` old (NaN for a track younger than that)."""
+        t = self._hist_t
+        old = t <= stamp_s - self.redetect_window_s  # NaN slots compare False
+        k = np.argmax(np.where(old, t, -np.inf), axis=1)
+        ref = self._hist_xy[np.arange(t.shape[0]), k]
+        d = np.hypot(*(z_m - ref).T)
+        return np.where(old.any(axis=1), d, np.nan)
+
+    def _record(self, stamp_s: float, z_m: np.ndarray, updated: np.ndarray) -> None:
+        """Write the updated tracks' centroids into their oldest slot when their newest is at
+        least ``redetect_window_s / (slots - 2)`` old (slots then span more than a window)."""
+        t = self._hist_t
+        newest = np.nanmax(np.where(np.isnan(t), -np.inf, t), axis=1)
+        write = updated & (stamp_s - newest >= self.redetect_window_s / (_HISTORY_SLOTS - 2))
+        if not write.any():
+            return
+        rows = np.flatnonzero(write)
+        k = np.argmin(np.where(np.isnan(t[rows]), -np.inf, t[rows]), axis=1)
+        self._hist_t[rows, k] = stamp_s
+        self._hist_xy[rows, k] = z_m[rows]
 
     def _after_hmm(self, stamp_s: float) -> None:
         enough = self._n_steps >= self.persistency.min_steps
@@ -525,6 +614,12 @@ class Tracker:
         self._low_since = np.concatenate([self._low_since, np.full(n, np.nan)])
         self._max_speed = np.concatenate([self._max_speed, np.zeros(n)])
         self._extent = np.concatenate([self._extent, np.zeros(n)])
+        hist_t = np.full((n, _HISTORY_SLOTS), np.nan)
+        hist_t[:, 0] = stamp_s
+        hist_xy = np.zeros((n, _HISTORY_SLOTS, 2))
+        hist_xy[:, 0] = centroids[new]
+        self._hist_t = np.concatenate([self._hist_t, hist_t])
+        self._hist_xy = np.concatenate([self._hist_xy, hist_xy])
         return [TrackObservation(stamp_s=stamp_s, track_id=int(i), segment=batch.segment(int(j)),
                                  odom_T_base=odom_T_base, speed_mps=0.0, redetected=True,
                                  persistency=float(pp)) for i, j, pp in zip(ids, new, p0, strict=True)]
