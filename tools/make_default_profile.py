@@ -1,7 +1,10 @@
 """Rebuild the shipped design profile (src/trackstamp/data/default_profile.json), reproducibly.
 
 Simulates the ``design`` scenario (its own seed space, used for nothing else), runs
-``trackstamp design`` on it and writes the profile into the package. Usage:
+``trackstamp design`` on it and writes the profile into the package. With the default config
+the feature subset is chosen by leave-one-log-out transfer (``clustering.subset_selection``),
+so give at least two logs; the profile stores the class covariances that anchor the EM of
+unsupervised labels. Usage:
 
     python tools/make_default_profile.py [--minutes 10] [--logs 2]
 """

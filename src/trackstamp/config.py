@@ -97,7 +97,7 @@ class MotionConfig(_Section):
     no_return_range_m: float = Field(30.0, gt=0, description="no-return reach when range_max is not finite")
     p_recede: float = Field(0.7, gt=0, lt=1, description="P(dynamic) from the receding test")
     max_object_speed_mps: float = Field(15.0, ge=0, description="receding test (objects moving away along the "
-                                        "beams) on when > 0: how far an object can go between scans")
+                                        "beams) on when > 0; the fastest object it allows (0: off)")
     recede_tolerance_m: float = Field(0.1, ge=0, description="receding test: the earlier scans' gaps must fit "
                                       "gap = v * lag within this plus recede_tolerance_fraction * gap")
     recede_tolerance_fraction: float = Field(0.05, ge=0)
@@ -139,6 +139,13 @@ class EgomotionConfig(_Section):
     voxel_m: float = Field(0.05, ge=0)
     max_prediction_s: float = Field(1.0, gt=0)
     gap_s: float = Field(0.25, gt=0, description="after a longer gap also try 'no motion' as the initial guess")
+    huber_m: float = Field(0.1, gt=0, description="Huber threshold on the whitened residual")
+    map_free_margin_m: float = Field(0.3, ge=0, description="map points a scan sees through by more than this "
+                                     "are dropped, and its returns behind them left out (0: off)")
+    range_sigma_m: float = Field(0.03, gt=0, description="range noise of that free-space test")
+    range_sigma_fraction: float = Field(0.01, ge=0)
+    neighbour_beams: int = Field(1, ge=0, description="beams each side whose minimum range that test uses")
+    retry_all_returns: bool = Field(True, description="on failure, retry with the returns flagged dynamic too")
 
 
 class TrackerConfig(_Section):
@@ -183,6 +190,8 @@ class TrackerConfig(_Section):
                                            "centroid lies this far from the track's centroid redetect_window_s "
                                            "earlier (0: off)")
     redetect_window_s: float = Field(1.0, gt=0, description="time span of that displacement")
+    redetect_vacated_m: float = Field(0.0, ge=0, description="... and only when no return of the scan lies within "
+                                      "this of the earlier centroid nor in front of it (0: not checked)")
     redetect_max_radius_m: float = Field(1e9, gt=0, description="... counted only for segments of at most this "
                                          "radius (a wall's visible part slides as the ego moves)")
     max_missed_s: float = Field(1.0, gt=0)

@@ -93,3 +93,51 @@ def test_bad_input() -> None:
         cluster(np.zeros((5, 2)), "kmeans")
     with pytest.raises(ValueError, match="finite"):
         cluster(np.full((5, 2), np.nan), "em")
+
+
+def test_anchored_mixture_adapts_to_a_shifted_log_and_keeps_class_order() -> None:
+    """Priors from a 'design' mixture; a 'new log' whose classes moved by half a unit and whose
+    rare class is 5 %: each component follows its class and keeps its index."""
+    from trackstamp.learning.clustering import AnchoredGaussianMixture, class_gaussians
+
+    seed = 8
+    print("seed", seed)
+    rng = np.random.default_rng(seed)
+    centres = np.array([[0.0, 3.0], [3.0, 0.0], [-3.0, -1.0]])
+    y_design = np.repeat(np.array(["a", "b", "c"], dtype=object), 100)
+    x_design = centres[np.repeat(np.arange(3), 100)] + rng.normal(0, 0.7, (300, 2))
+    mu, cov, w = class_gaussians(x_design, y_design, ("a", "b", "c"))
+    np.testing.assert_allclose(mu, centres, atol=0.2)
+    counts = np.array([10, 120, 70])
+    k = np.repeat(np.arange(3), counts)
+    shift = np.array([0.5, -0.5])
+    x_new = centres[k] + shift + rng.normal(0, 0.7, (counts.sum(), 2))
+    gm = AnchoredGaussianMixture(mu, cov, w, prior_strength=20.0).fit(x_new)
+    assert gm.converged_
+    acc = float(np.mean(gm.predict(x_new) == k))
+    assert acc > 0.95, acc
+    assert np.linalg.norm(gm.means_[1] - (centres[1] + shift)) < 0.25  # followed the shift
+    np.testing.assert_allclose(gm.weights_, counts / counts.sum(), atol=0.05)
+    np.testing.assert_allclose(gm.predict_proba(x_new).sum(axis=1), 1.0)
+    # an overwhelming prior keeps the design means
+    stiff = AnchoredGaussianMixture(mu, cov, w, prior_strength=1e9).fit(x_new)
+    np.testing.assert_allclose(stiff.means_, mu, atol=1e-3)
+
+
+def test_anchored_mixture_and_class_gaussians_bad_input() -> None:
+    from trackstamp.learning.clustering import AnchoredGaussianMixture, class_gaussians
+
+    mu, cov = np.zeros((2, 2)), np.stack([np.eye(2)] * 2)
+    with pytest.raises(ValueError, match="priors"):
+        AnchoredGaussianMixture(mu, cov).fit(np.zeros((5, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        AnchoredGaussianMixture(mu, cov).fit(np.full((5, 2), np.nan))
+    with pytest.raises(ValueError, match="weights"):
+        AnchoredGaussianMixture(mu, cov, weights_prior=[1.0, 0.0]).fit(np.zeros((5, 2)))
+    with pytest.raises(ValueError, match="no row"):
+        class_gaussians(np.zeros((4, 2)), ["a"] * 4, ("a", "b"))
+    # a class with one row borrows the covariance of all rows
+    x = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [5.0, 5.0]])
+    _, c, s = class_gaussians(x, ["a", "a", "a", "b"], ("a", "b"), reg=0.0)
+    np.testing.assert_allclose(c[1], np.cov(x.T))
+    np.testing.assert_allclose(s, [0.75, 0.25])

@@ -97,3 +97,43 @@ def test_default_profile_loads_or_says_it_is_missing() -> None:
         assert "missing" in str(e)
     else:
         assert set(prof.feature_subset) <= set(FEATURE_NAMES)
+
+
+def test_transfer_profile_with_log_features_and_covariances(design, tmp_path) -> None:
+    """Three synthetic 'logs': the transfer search picks a subset, the profile stores the class
+    covariances and applies log(1 + x) to its count/speed features, and survives JSON."""
+    feats, labels, _ = design
+    groups = np.arange(len(labels)) % 3
+    names = ("max_asp_ratio", "min_num_cells", "max_speed")
+    from trackstamp.learning.selection import transfer_search
+
+    table = transfer_search(feats, labels, groups, names=names, n_jobs=1)
+    prof = learn_profile(feats, labels, A, selection="transfer", groups=groups, search_table=table,
+                         log_features=("min_num_cells", "max_speed"))
+    assert prof.selection["method"] == "anchored_em" and prof.has_class_covariances
+    assert set(prof.log_features) <= set(prof.feature_subset)
+    cov = prof.covariance_array()
+    assert cov.shape == (3, len(prof.feature_subset), len(prof.feature_subset))
+    z = prof.transform(feats)
+    x = feats.loc[:, list(prof.feature_subset)].to_numpy(dtype=float)
+    for j, n in enumerate(prof.feature_subset):
+        raw = np.log1p(x[:, j]) if n in prof.log_features else x[:, j]
+        np.testing.assert_allclose(z[:, j], (raw - prof.scaler_mean[j]) / prof.scaler_scale[j])
+    np.testing.assert_allclose(z.mean(axis=0), 0.0, atol=1e-9)
+    back = DesignProfile.from_json(prof.to_json(tmp_path / "p.json"))
+    assert back == prof
+    with pytest.raises(ValueError, match="groups|group"):
+        learn_profile(feats, labels, A, selection="transfer")
+
+
+def test_bad_covariances_and_log_features(design) -> None:
+    feats, labels, table = design
+    prof = learn_profile(feats, labels, A, search_table=table)
+    k = len(prof.feature_subset)
+    bad = {c: (-np.eye(k)).tolist() for c in prof.labels}
+    with pytest.raises(ValueError, match="positive definite"):
+        prof.with_updates(class_covariances=bad)
+    with pytest.raises(ValueError, match="symmetric"):
+        prof.with_updates(class_covariances={"car": np.ones((k + 1, k + 1)).tolist()})
+    with pytest.raises(ValueError, match="log_features"):
+        prof.with_updates(log_features=("not_a_feature",))

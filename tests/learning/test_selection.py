@@ -96,3 +96,50 @@ def test_full_search_511_subsets(design) -> None:
     tab = subset_search(feats, labels)
     assert len(tab) == 1533
     assert best_subset(tab, "em")[1] > 0.9
+
+
+def test_transfer_search_prefers_features_that_carry_over() -> None:
+    """Three 'logs': feature f0 separates the classes in every log; f1 separates them too but
+    its class means swap from log to log (it does not transfer); f2 is noise."""
+    from trackstamp.learning.selection import transfer_search
+
+    seed = 17
+    print("seed", seed)
+    rng = np.random.default_rng(seed)
+    rows, ys, gs = [], [], []
+    classes = ("bike", "pedestrian", "car")
+    for g in range(3):
+        perm = np.roll(np.arange(3), g)
+        for c in range(3):
+            n = 8 if c == 0 else 25
+            f0 = 3.0 * c + rng.normal(0, 0.4, n)
+            f1 = 3.0 * perm[c] + rng.normal(0, 0.4, n)
+            rows.append(np.column_stack([f0, f1, rng.normal(0, 1, n)]))
+            ys += [classes[c]] * n
+            gs += [g] * n
+        rows.append(rng.normal(10, 0.5, (5, 3)))  # tracks on no moving object
+        ys += [None] * 5
+        gs += [g] * 5
+    names = ("min_asp_ratio", "max_asp_ratio", "min_compact")
+    feats = pd.DataFrame(np.vstack(rows), columns=list(names))
+    table = transfer_search(feats, np.array(ys, dtype=object), np.array(gs), names=names,
+                            log_features=(), n_jobs=1, prior_strength=50.0)
+    assert len(table) == 7 and set(table["method"]) == {"anchored_em"}
+    best = table.sort_values("accuracy", ascending=False).iloc[0]
+    assert best["subset"] == ("min_asp_ratio",) and best["accuracy"] > 0.95
+    only_f1 = table[table["subset"] == ("max_asp_ratio",)]["accuracy"].iloc[0]
+    assert only_f1 < 0.6
+    with pytest.raises(ValueError, match="two logs"):
+        transfer_search(feats, np.array(ys, dtype=object), np.zeros(len(ys)), names=names, n_jobs=1)
+    no_bike = np.array([None if v == "bike" else v for v in ys], dtype=object)
+    with pytest.raises(ValueError, match="no track of class"):
+        transfer_search(feats, no_bike, np.array(gs), names=names, n_jobs=1)
+
+
+def test_log_columns() -> None:
+    from trackstamp.learning.selection import log_columns
+
+    x = np.array([[0.0, 3.0], [np.e - 1, 4.0]])
+    out = log_columns(x, ("a", "b"), ("a",))
+    np.testing.assert_allclose(out, [[0.0, 3.0], [1.0, 4.0]])
+    assert x[1, 0] == np.e - 1  # the input is not changed

@@ -94,3 +94,20 @@ def test_seeded_em_finds_a_rare_class() -> None:
     assert free.shape == labels.shape
     with pytest.raises(ValueError, match="init"):
         label_tracks(feats, prof, init="kmeans")
+
+
+def test_anchored_and_free_and_fallback(profile, held_out, caplog) -> None:
+    """The default (anchored) mixture recovers the classes with component k = class k; a
+    profile without covariances falls back to free EM and says so."""
+    feats, truth = held_out
+    assert profile.has_class_covariances
+    labels, post = label_tracks(feats, profile, init="anchored")
+    assert float(np.mean(labels == truth)) > 0.9
+    np.testing.assert_allclose(post.sum(axis=1), 1.0)
+    bare = profile.with_updates(class_covariances={})
+    with caplog.at_level("WARNING", logger="trackstamp.learning.unsupervised"):
+        lab2, _ = label_tracks(feats, bare, init="anchored")
+    assert "free EM" in caplog.text
+    assert float(np.mean(lab2 == truth)) > 0.8
+    with pytest.raises(ValueError, match="init"):
+        label_tracks(feats, profile, init="nonsense")

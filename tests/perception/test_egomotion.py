@@ -213,3 +213,4 @@ def test_bad_scans_repeated_stamps_and_gaps():
     pose = odo.update(late, None)
     assert odo.last_converged
     assert pose.x_m == pytest.approx(poses[9].x_m - poses[0].x_m, abs=0.05)  # odom = first laser frame
+

@@ -207,3 +207,76 @@ def test_batch_input_equals_list_input():
         ob = tr_b.step(s.stamp_s, SegmentBatch.from_segments(s.segments, s.stamp_s), s.odom_T_base)
         assert [(o.track_id, o.segment.n_points) for o in oa] == [(o.track_id, o.segment.n_points) for o in ob]
     assert len(tr_a.finish()) == len(tr_b.finish()) > 0
+
+
+def _walkers(seed, p_flag, n_scans=225, rate=37.5):
+    """A pedestrian walking straight away from the laser at 1.2 m/s (3 returns on its back)
+    flagged dynamic at ``p_flag`` of the scans, and a static post 2 m to its side flagged as
+    often (2 returns) in front of a wall that always returns (the post's place stays occupied)."""
+    rng = np.random.default_rng(seed)
+    pose = Pose2D.identity()
+    for k in range(n_scans):
+        t = k / rate
+        walker = np.array([[5.0 + 1.2 * t, -0.1], [5.0 + 1.2 * t, 0.0], [5.0 + 1.2 * t, 0.1]])
+        walker = walker + rng.normal(0, 0.02, walker.shape)
+        post = np.array([[8.0, 2.0], [8.0, 2.1]]) + rng.normal(0, 0.02, (2, 2))
+        flag_w = k == 0 or rng.random() < p_flag
+        flag_p = k == 0 or rng.random() < p_flag
+        segs = [Segment(t, walker, np.arange(3), np.full(3, 0.9 if flag_w else 0.3)),
+                Segment(t, post, np.arange(10, 12), np.full(2, 0.9 if flag_p else 0.3))]
+        yield t, segs, pose
+
+
+@pytest.mark.parametrize("seed", [501, 502])
+def test_walker_flagged_at_a_third_of_scans_stays_persistent(seed):
+    """Y_k with the displacement evidence: a pedestrian the motion detector flags at only 35 %
+    of the scans (walking straight away from the laser) is redetected by its own displacement
+    from where it was 1 s ago, a place now seen empty, so its P(Persistent) stays high; without
+    that evidence (the paper's B needs > 61 % redetections) it stays low. A static post flagged
+    as often stays unpersistent either way: its centroid does not move."""
+    out = {}
+    for disp in (0.0, 0.5):
+        cfg = TrackerConfig(redetect_displacement_m=disp, redetect_window_s=1.0, redetect_vacated_m=0.3,
+                            delete_min_age_s=1.5)
+        tr = Tracker.from_config(cfg, PersistencyConfig())
+        p_walker = []
+        for t, segs, pose in _walkers(seed, 0.35):
+            obs = tr.step(t, segs, pose)
+            p_walker += [o.persistency for o in obs if t > 2.0 and np.hypot(
+                *(o.segment.centroid_base_m - [5.0 + 1.2 * t, 0.0])) < 0.5]
+        s = tr.finish()
+        moving = [x for x in s if x.max_speed_mps > 0.8 and x.n_scans > 50]
+        post = [x for x in s if x.n_scans > 20 and x.max_speed_mps < 0.8]
+        out[disp] = (np.mean(np.array(p_walker) >= 0.5), any(x.persistent for x in moving),
+                     any(x.persistent for x in post))
+    assert out[0.5][0] > 0.9 and out[0.5][1], out
+    assert out[0.0][0] < 0.5, out
+    assert not out[0.5][2] and not out[0.0][2], out
+
+
+def test_vacated_spots():
+    from trackstamp.tracking.tracker import vacated
+
+    pts = np.array([[5.0, 0.0], [5.0, 0.1], [3.0, 2.0]])
+    spots = np.array([[5.05, 0.05],   # a return within 0.3 m: occupied
+                      [8.0, -3.0],    # nothing near, nothing in front: empty
+                      [6.0, 4.0]])    # behind the return at (3, 2) on the same bearing: hidden
+    np.testing.assert_array_equal(vacated(spots, pts, 0.3), [False, True, False])
+    assert vacated(spots, np.zeros((0, 2)), 0.3).all()
+
+
+def test_split_claimed_partitions_by_nearest_track():
+    from trackstamp.records import SegmentBatch
+    from trackstamp.tracking.tracker import split_claimed
+
+    a = np.array([[5.0, -0.3], [5.0, -0.2], [5.0, 0.2], [5.0, 0.3]])  # two people, one segment
+    far = np.array([[9.0, 4.0], [9.0, 4.1]])
+    batch = SegmentBatch.from_segments([Segment(0.0, a, np.arange(4), np.full(4, 0.9)),
+                                        Segment(0.0, far, np.arange(20, 22), np.full(2, 0.1))], 0.0)
+    out = split_claimed(batch, np.array([[5.1, -0.25], [5.1, 0.25], [20.0, 0.0]]), 0.3)
+    assert len(out) == 3
+    np.testing.assert_array_equal(out.counts, [2, 2, 2])
+    np.testing.assert_allclose(out.segment(0).centroid_base_m, [5.0, -0.25])
+    np.testing.assert_allclose(out.segment(1).centroid_base_m, [5.0, 0.25])
+    # one claiming track: unchanged
+    assert split_claimed(batch, np.array([[5.1, -0.25], [20.0, 0.0]]), 0.3) is batch

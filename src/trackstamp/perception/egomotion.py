@@ -22,12 +22,35 @@ surfaces (``n`` the normal of the chord between a map return's neighbours in bea
 ``W = I`` on isolated returns, corners and poles, i.e. point-to-line ICP (Censi 2008) with a
 point-to-point fallback.
 
-Moving objects are kept out twice: their returns are dropped when the motion detector's
-P(dynamic) is given, and correspondences farther than the gate are rejected (plus a Huber
-weight inside it). A registration that does not converge, keeps too few inliers or leaves a
-large residual is a failure: the pose is then the prediction, ``last_converged`` is False, and
-the scan does not enter the map. Registering against keyframes rather than the previous scan
-keeps drift from growing with the scan rate: error accumulates once per keyframe.
+Moving objects are kept out three times: their returns are dropped when the motion detector's
+P(dynamic) is given; correspondences farther than the gate are rejected (plus a Huber weight
+inside it); and the map is kept consistent with the rays of each registered scan (the
+free-space test of ``perception.motion`` run the other way round, margin
+``map_free_margin_m``): map points the scan sees through are dropped, and the scan's returns
+behind them (on those beams) are left out and the fine stage is run again without them.
+The motion detector cannot flag what moves along its own beams or along itself -- a lead car
+pulling away, the long side of a passing bus -- and a keyframe keeps such an object where it
+was; with the map test its old returns leave the map as soon as it has moved on. On a
+simulated campus drive (seed 12) a lead car starting from a stop while the ego crept after it
+had turned the estimate by 1.9 deg within a second; that heading error alone then drifts
+the position by 3.3 % of every metre driven after it.
+
+A registration that does not converge, keeps too few inliers or leaves a large residual is a
+failure: the pose is then the prediction, ``last_converged`` is False, and the scan does not
+enter the map. Failures feed on themselves: the motion detector, given the predicted pose,
+then flags static returns as dynamic, leaving fewer to register. So a failed registration is
+tried again with all returns (``retry_all_returns``). Most failures were not failures at all:
+Gauss-Newton ended in a 2-cycle (one correspondence flipping, the pose alternating between two
+states 0.01-0.3 mm apart) and hit ``max_iterations``; that now counts as converged (32 -> 2
+failures in 2250 scans of a simulated ``design`` drive). Registering against keyframes rather
+than the previous scan keeps drift from growing with the scan rate: error accumulates once
+per keyframe.
+
+A tighter Huber threshold (0.03 m, about 1.4 x the residual noise) halved the pose jitter on
+simulated drives, but from a standstill in a street (walls along the motion, few cross
+structures) the estimate then stayed at "no motion" while the car drove off: the isolated
+returns, matched point to point, reward zero motion (as above) and the surfaces across the
+motion, whose residuals grow, are capped. It is left at 0.1 m.
 
 Typical use without a pose source, so that motion detection can use the predicted pose::
 
@@ -51,10 +74,8 @@ from trackstamp.geometry.icp import IcpResult, icp_2d
 from trackstamp.perception.motion import (
     beam_lookup,
     free_space_log_odds,
-    mixed_pixels,
     valid_returns,
 )
-from trackstamp.perception.segmentation import single_linkage_labels
 from trackstamp.records import LaserScan, Pose2D, wrap_angle
 
 __all__ = ["ScanOdometry", "OdometryEstimate", "voxel_downsample", "surface_weights",
@@ -198,10 +219,8 @@ class ScanOdometry:
                  keyframe_distance_m: float = 0.5, keyframe_angle_rad: float = 0.1,
                  min_inlier_fraction: float = 0.4, min_inliers: int = 20, max_rmse_m: float = 0.15,
                  voxel_m: float = 0.05, max_prediction_s: float = 1.0, gap_s: float = 0.25,
-                 mixed_pixel_jump_m: float = 0.0, object_distance_m: float = 0.0,
-                 object_min_dynamic: int = 2, object_max_extent_m: float = 8.0,
-                 map_free_margin_m: float = 0.0, huber_m: float = 0.1, range_sigma_m: float = 0.03,
-                 range_sigma_fraction: float = 0.01, neighbour_beams: int = 1, retry_all_returns: bool = False,
+                 huber_m: float = 0.1, map_free_margin_m: float = 0.3, range_sigma_m: float = 0.03,
+                 range_sigma_fraction: float = 0.01, neighbour_beams: int = 1, retry_all_returns: bool = True,
                  initial_odom_T_laser: Pose2D | None = None) -> None:
         if n_reference_scans < 1:
             raise ValueError("n_reference_scans must be >= 1")
@@ -219,10 +238,6 @@ class ScanOdometry:
         self.voxel_m = voxel_m
         self.max_prediction_s = max_prediction_s
         self.gap_s = gap_s
-        self.mixed_pixel_jump_m = mixed_pixel_jump_m
-        self.object_distance_m = object_distance_m
-        self.object_min_dynamic = object_min_dynamic
-        self.object_max_extent_m = object_max_extent_m
         self.map_free_margin_m = map_free_margin_m
         self.huber_m = huber_m
         self.range_sigma_m = range_sigma_m
@@ -275,7 +290,7 @@ class ScanOdometry:
             if p_dynamic.shape[0] != pts.shape[0]:
                 raise ValueError(f"p_dynamic has {p_dynamic.shape[0]} entries for {pts.shape[0]} returns")
         every = _voxel_indices(pts, self.voxel_m)
-        use = np.flatnonzero(self.static_mask(scan, pts, p_dynamic))
+        use = np.arange(pts.shape[0]) if p_dynamic is None else np.flatnonzero(p_dynamic <= self.dynamic_threshold)
         use = use[_voxel_indices(pts[use], self.voxel_m)]
         pts_all, beams_all = pts[every], beams[every]
         pts, beams = pts[use], beams[use]
@@ -322,26 +337,6 @@ class ScanOdometry:
             self.n_failures += 1
             log.debug("scan %.3f s: registration failed (%s); using the prediction", scan.stamp_s, est.reason)
         return self._finish(scan.stamp_s, est)
-
-    def static_mask(self, scan: LaserScan, pts: np.ndarray, p_dynamic: np.ndarray | None) -> np.ndarray:
-        """(M,) bool over the scan's valid returns: those used for registration."""
-        keep = np.ones(pts.shape[0], dtype=bool)
-        if p_dynamic is not None:
-            dyn = p_dynamic > self.dynamic_threshold
-            keep &= ~dyn
-            if self.object_distance_m > 0 and dyn.any():
-                lab = single_linkage_labels(pts, self.object_distance_m, ordered=True)
-                n_dyn = np.bincount(lab, weights=dyn.astype(np.float64))
-                lo = np.full((n_dyn.size, 2), np.inf)
-                hi = np.full((n_dyn.size, 2), -np.inf)
-                np.minimum.at(lo, lab, pts)
-                np.maximum.at(hi, lab, pts)
-                ext = np.hypot(*(hi - lo).T)
-                bad = (n_dyn >= self.object_min_dynamic) & (ext <= self.object_max_extent_m)
-                keep &= ~bad[lab]
-        if self.mixed_pixel_jump_m > 0:
-            keep &= ~mixed_pixels(scan, self.mixed_pixel_jump_m)
-        return keep
 
     def _vacate(self, scan: LaserScan, odom_T_laser: Pose2D, beams: np.ndarray) -> np.ndarray:
         """Drop the map points that ``scan`` (at ``odom_T_laser``) sees through, and return (M,)

@@ -305,17 +305,18 @@ def receding_log_odds(gaps_m: np.ndarray, lags_s: np.ndarray, seen: np.ndarray, 
     return when the return is behind a vacated earlier return by more than the margin and at
     most ``max_object_speed_mps * lag_r`` (how far an object can have gone). A receding object
     leaves a trail: its earlier returns on the beam lie at ``r - v * lag_r``, one speed ``v``
-    for every earlier scan. So the return is receding only when at least
-    ``min_receding_scans`` earlier scans support it, their gaps fit ``gap_r = v * lag_r`` (the
-    least-squares ``v`` through the origin) within ``recede_tolerance_m +
-    recede_tolerance_fraction * gap_r`` each, and no earlier scan saw the spot occupied at the
-    same range (``p_same > 0.5``: then it is static background revealed by something that
-    passed in front of it). Background revealed behind
-    an object crossing the beams fails the fit (the occluder's gap does not grow with the
-    lag), as do mixed pixels, vegetation and one-scan coincidences. (An earlier scan too recent
-    for the fitted motion to have cleared the margin, ``v * lag_r <= free_margin_m +
-    recede_tolerance_m``, may see the spot occupied without contradiction.) Each supporting scan then
-    gives ``p_occl * log_odds_recede``.
+    for every earlier scan. So the return is receding only when
+
+    - at least ``min_receding_scans`` earlier scans support it;
+    - their gaps fit ``gap_r = v * lag_r`` (``v`` the least-squares fit through the origin)
+      within ``recede_tolerance_m + recede_tolerance_fraction * gap_r`` each: background
+      revealed behind an object crossing the beams fails (the occluder's gap does not grow
+      with the lag), as do vegetation and one-scan coincidences;
+    - no earlier scan saw the spot occupied (``p_same > 0.5``) when the fitted motion says it
+      should have been clear then (``v * lag_r > free_margin_m + recede_tolerance_m``; a slow
+      walker may be seen at the same range by the most recent scan).
+
+    Each supporting scan then gives ``p_occl * log_odds_recede``.
     """
     lags = np.asarray(lags_s, dtype=np.float64)[:, None]
     g = np.where(np.isfinite(gaps_m), gaps_m, 0.0)
@@ -326,8 +327,6 @@ def receding_log_odds(gaps_m: np.ndarray, lags_s: np.ndarray, seen: np.ndarray, 
     v = np.where(den > 0, (w * g).sum(axis=0) / np.where(den > 0, den, 1.0), 0.0)
     resid = np.abs(g - v[None, :] * lags)
     fits = np.where(sup, resid <= recede_tolerance_m + recede_tolerance_fraction * g, True).all(axis=0)
-    # an earlier scan that saw the spot occupied contradicts the motion only when the fitted
-    # speed says the object should have been clearly nearer then (a slow walker is not)
     static_seen = (seen & (p_same > 0.5) & (v[None, :] * lags > free_margin_m + recede_tolerance_m)).any(axis=0)
     accept = (n_sup >= min_receding_scans) & fits & ~static_seen
     return np.where(accept, (np.where(sup, p_occl, 0.0)).sum(axis=0) * log_odds_recede, 0.0)

@@ -10,7 +10,9 @@ Per scan (``step``):
 1. tracks unobserved for more than ``max_missed_s`` are dropped *before* anything else, so
    after a time gap tracks coast and are dropped, never jump onto far-away segments;
 2. every particle is predicted to the scan's stamp (a repeated stamp predicts nothing);
-3. neighbouring segments are merged into measurements (:func:`group_segments`), their
+3. neighbouring segments are merged into measurements (:func:`group_segments`); with
+   ``split_margin_m > 0`` a measurement that two or more tracks claim is split among them
+   (:func:`split_claimed`); their
    centroids (base_link) are mapped into odom with ``odom_T_base`` and associated
    (:class:`~trackstamp.tracking.association.SampleJPDA`);
 4. a track is *updated* by its most probable segment j* = argmax_j beta_tj when
@@ -25,7 +27,15 @@ Per scan (``step``):
    detector's false alarms on static things (thin poles beside dropouts, mixed pixels, range
    noise at 30+ m) repeat at random scans on the same spot, and a track on such a spot keeps a
    mean velocity near 0, whereas "persistent" means "a moving object"; a tracked thing that
-   stops is NonRedetected, as its truth says. The forward filter advances all tracks at once;
+   stops is NonRedetected, as its truth says. With ``redetect_displacement_m > 0`` an updated
+   track is also Redetected when the updating segment's centroid lies at least that far from
+   the track's centroid recorded ``redetect_window_s`` earlier and that earlier place is seen
+   empty now (:func:`vacated`: no return near it, none in front of it): the motion detector's
+   free-space test cannot see an object walking straight away from the laser, its returns fall
+   where it stood a moment ago, and such a pedestrian is flagged in about half the scans, fewer
+   than the > 61 % the paper's B needs. B and the HMM are unchanged, only the observation is
+   completed. ``delete_min_age_s`` keeps a never-persistent track that long before rule (b)
+   can drop it, so that this evidence has time to come. The forward filter advances all tracks at once;
 6. the deleter drops tracks (see :class:`PersistencyDeleter`);
 7. new tracks start from segments with mean P(dynamic) >= ``min_p_dynamic`` and at least
    ``min_points`` returns that no track explains (sum_t beta_tj < ``explained_beta`` and no
@@ -115,6 +125,29 @@ def split_claimed(batch: SegmentBatch, track_pos_base_m: np.ndarray, margin_m: f
     starts = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
     bounds = np.concatenate([starts, [key.size]]).astype(np.int64)
     return SegmentBatch(batch.stamp_s, pts[order], batch.beam_indices[order], batch.p_dynamic[order], bounds)
+
+
+def vacated(spots_base_m: np.ndarray, points_base_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """(K,) bool: no return of the scan lies within ``radius_m`` of spot k, and none lies in
+    front of it on its bearing (seen from base_link's origin: within
+    ``max(0.5 deg, radius_m / range)`` and nearer than its range minus ``radius_m``), i.e. the
+    place a track was is seen empty, not hidden. Why: a static thing's segment centroid can
+    slide (a wall's visible stretch as the ego moves, a bush seen from a new side), but its old
+    place still returns the laser; a walking pedestrian's old place is empty. No-return beams are
+    no returns, so they count as empty. ``spots_base_m`` (K, 2), ``points_base_m`` (N, 2)."""
+    k = spots_base_m.shape[0]
+    if k == 0 or points_base_m.shape[0] == 0:
+        return np.ones(k, dtype=bool)
+    diff = points_base_m[None] - spots_base_m[:, None]  # (K, N, 2)
+    near = ((diff ** 2).sum(-1) < radius_m ** 2).any(axis=1)
+    r_s = np.hypot(*spots_base_m.T)
+    a_s = np.arctan2(spots_base_m[:, 1], spots_base_m[:, 0])
+    r_p = np.hypot(*points_base_m.T)
+    a_p = np.arctan2(points_base_m[:, 1], points_base_m[:, 0])
+    da = np.abs((a_p[None] - a_s[:, None] + np.pi) % (2 * np.pi) - np.pi)
+    half = np.maximum(np.radians(0.5), radius_m / np.maximum(r_s, radius_m))
+    hidden = ((da < half[:, None]) & (r_p[None] < (r_s - radius_m)[:, None])).any(axis=1)
+    return ~near & ~hidden
 
 
 def group_segments(segments: list[Segment], group_m: float) -> list[Segment]:
@@ -336,7 +369,7 @@ class Tracker:
                  redetect_kth: int = 3, redetect_kth_p_dynamic: float = 1.0,
                  redetect_displacement_m: float = 0.0, redetect_window_s: float = 1.0,
                  redetect_max_radius_m: float = np.inf, split_margin_m: float = 0.0,
-                 split_min_scans: int = 5) -> None:
+                 split_min_scans: int = 5, redetect_vacated_m: float = 0.0) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -352,6 +385,7 @@ class Tracker:
         self.redetect_max_radius_m = redetect_max_radius_m
         self.split_margin_m = split_margin_m
         self.split_min_scans = split_min_scans
+        self.redetect_vacated_m = redetect_vacated_m
         self.group_m = group_m
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
@@ -398,7 +432,8 @@ class Tracker:
         return cls(motion, assoc, init, deleter, hmm, cfg.assoc_min_beta, cfg.redetect_p_dynamic,
                    cfg.group_m, cfg.random_state, cfg.redetect_min_speed_mps, cfg.redetect_kth,
                    cfg.redetect_kth_p_dynamic, cfg.redetect_displacement_m, cfg.redetect_window_s,
-                   cfg.redetect_max_radius_m, cfg.split_margin_m, cfg.split_min_scans)
+                   cfg.redetect_max_radius_m, cfg.split_margin_m, cfg.split_min_scans,
+                   cfg.redetect_vacated_m)
 
     # --- state views -------------------------------------------------------------------------
     @property
@@ -524,8 +559,12 @@ class Tracker:
             redetected = updated & (dynamic[best] if m else False)
             if m and self.redetect_displacement_m > 0:
                 z = centroids[best]
-                moved = self._displacement(stamp_s, z) >= self.redetect_displacement_m
-                redetected |= updated & moved & (radius[best] <= self.redetect_max_radius_m)
+                disp, ref = self._displacement(stamp_s, z)
+                moved = updated & (disp >= self.redetect_displacement_m) & (radius[best] <= self.redetect_max_radius_m)
+                if self.redetect_vacated_m > 0 and moved.any():
+                    k = np.flatnonzero(moved)
+                    moved[k] = vacated(odom_T_base.inverse().apply(ref[k]), pts, self.redetect_vacated_m)
+                redetected |= moved
                 self._record(stamp_s, z, updated)
             redetected &= speed >= self.redetect_min_speed_mps
             # 5. HMM, all tracks at once
@@ -566,13 +605,14 @@ class Tracker:
 
     def _displacement(self, stamp_s: float, z_m: np.ndarray) -> np.ndarray:
         """(T,) distance from (T, 2) measured centroids ``z_m`` to each track's newest recorded
-        centroid at least ``redetect_window_s`` old (NaN for a track younger than that)."""
+        centroid at least ``redetect_window_s`` old (NaN for a track younger than that), and
+        (T, 2) those recorded centroids (odom)."""
         t = self._hist_t
         old = t <= stamp_s - self.redetect_window_s  # NaN slots compare False
         k = np.argmax(np.where(old, t, -np.inf), axis=1)
         ref = self._hist_xy[np.arange(t.shape[0]), k]
         d = np.hypot(*(z_m - ref).T)
-        return np.where(old.any(axis=1), d, np.nan)
+        return np.where(old.any(axis=1), d, np.nan), ref
 
     def _record(self, stamp_s: float, z_m: np.ndarray, updated: np.ndarray) -> None:
         """Write the updated tracks' centroids into their oldest slot when their newest is at
