@@ -295,6 +295,8 @@ class SamplesConfig(_Section):
 
     object_height_prior_m: float = Field(1.8, gt=0, description="class-independent ROI height")
     roi_margin: float = Field(0.15, ge=0, description="ROI growth, fraction of its size per side")
+    object_min_width_m: float = Field(0.8, ge=0, description="class-independent ROI width prior (0: the "
+                                      "segment's own extent only, which drops most far pedestrians' ROIs)")
     roi_min_px: int = Field(16, ge=1, description="smaller ROIs are dropped (laser-only sample)")
     roi_size_px: int = Field(64, ge=16, description="ROIs are resized to this square before features")
     sift_words: int = Field(160, ge=1, description="visual vocabulary size (160 gives 940 features)")

@@ -116,3 +116,17 @@ def test_crop_roi_shapes_and_content():
         crop_roi(img, RoiBox(700, 10, 720, 30))
     with pytest.raises(ValueError):
         RoiBox(5, 5, 5, 10)
+
+
+def test_width_prior_keeps_a_narrow_far_segment():
+    leg = np.array([[20.0, 0.1], [20.02, 0.15]])  # a pedestrian's leg at 20 m: about 2 px wide
+    assert segment_roi(leg, 0.8, forward_camera(), CAMERA, margin=0.0) is None
+    r = segment_roi(leg, 0.8, forward_camera(), CAMERA, margin=0.0, min_width_m=0.8)
+    assert r is not None
+    # 0.8 m across the line of sight at 20 m: 500 * 0.8 / 20 = 20 px, centred on the segment.
+    assert abs(r.width_px - 20) <= 2
+    assert abs(0.5 * (r.x0 + r.x1) - (320 - 500 * 0.125 / 20)) <= 1.5
+    wide = np.column_stack([np.full(5, 10.0), np.linspace(-1.0, 1.0, 5)])
+    a = segment_roi(wide, 0.8, forward_camera(), CAMERA, margin=0.0)
+    b = segment_roi(wide, 0.8, forward_camera(), CAMERA, margin=0.0, min_width_m=0.8)
+    assert a == b  # a segment wider than the prior keeps its own box

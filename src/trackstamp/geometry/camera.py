@@ -92,7 +92,7 @@ def project_base_points(points_base_m: np.ndarray, base_T_camera: Transform3D,
 
 def segment_roi(points_base_m: np.ndarray, laser_height_m: float, base_T_camera: Transform3D,
                 camera: CameraModel, *, height_prior_m: float = 1.8, ground_z_m: float = 0.0,
-                margin: float = 0.15, min_size_px: int = 16) -> RoiBox | None:
+                margin: float = 0.15, min_size_px: int = 16, min_width_m: float = 0.0) -> RoiBox | None:
     """The ROI of a laser segment, or None when it is out of view or smaller than ``min_size_px``.
 
     ``points_base_m`` (N, 2) are the segment's returns in base_link, lying in the laser plane at
@@ -101,10 +101,18 @@ def segment_roi(points_base_m: np.ndarray, laser_height_m: float, base_T_camera:
     is the bounding box of their projections (points behind the camera dropped), grown by
     ``margin`` × its width/height on each side, then clipped to the image. Because the box
     comes from projecting a fixed metric height, its pixel size scales as 1/range.
+    ``min_width_m``: a class-independent width prior: two more points ``min_width_m / 2`` either
+    side of the segment's centroid, across the camera's line of sight, so a segment narrower
+    than an object (a pedestrian's leg, one return) still gets a box the object fits in.
     """
     pts = np.asarray(points_base_m, dtype=np.float64).reshape(-1, 2)
     if pts.shape[0] == 0:
         return None
+    if min_width_m > 0:
+        c = pts.mean(axis=0)
+        sight = c - base_T_camera.matrix[:2, 3]
+        across = np.array([-sight[1], sight[0]]) / max(float(np.hypot(*sight)), _MIN_DEPTH_M)
+        pts = np.vstack([pts, c + 0.5 * min_width_m * across, c - 0.5 * min_width_m * across])
     n = pts.shape[0]
     zs = np.array([laser_height_m, ground_z_m, ground_z_m + height_prior_m], dtype=np.float64)
     p3 = np.column_stack([np.repeat(pts, 3, axis=0), np.tile(zs, n)])
