@@ -151,7 +151,9 @@ def test_datmo_against_motion_capture(shared_data, bag, max_end_frac, max_yaw_de
 def test_simulated_log_with_odom_withheld(tmp_path):
     """Simulated campus drive, /odom not used. Truth: objects standing still in the ground
     truth (speed 0) give the true ego motion between the first and last scan of their stop
-    (their box pose in base_link at both times)."""
+    (their box pose in base_link at both times); then the simulator's true path over the
+    whole drive (103 m). Measured: stretches of 4.8 and 16.4 m 0.76 and 0.29 % (1.33 and
+    0.31 % before the map was kept consistent with the rays), the whole drive 0.25 %."""
     sim = pytest.importorskip("trackstamp.sim", reason="simulator not available")
     import pandas as pd
 
@@ -192,6 +194,45 @@ def test_simulated_log_with_odom_withheld(tmp_path):
     assert odo.n_failures <= 0.02 * len(frames)
     assert np.all(c[:, 1] / c[:, 0] < 0.01)
     assert np.all(np.rad2deg(c[:, 2]) < 0.5)
+
+    # the whole drive against the true path (the traffic model replayed; /odom is no truth:
+    # it is integrated from the true motion and still ends some % off)
+    truth = [p.compose(b_T_l) for p in _true_base_poses("campus", 30.0, seed, quiet,
+                                                      [f.stamp_s for f in frames])]
+    path, end_err, yaw_err = _errors(est, truth)
+    step = np.hypot(*np.diff(np.array([[t.x_m, t.y_m] for t in truth]), axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(step)])
+    windows = []
+    for i in range(len(frames)):  # every stretch of 50 m: error / length
+        j = int(np.searchsorted(cum, cum[i] + 50.0))
+        if j >= len(frames):
+            break
+        ours, true = est[i].inverse().compose(est[j]), truth[i].inverse().compose(truth[j])
+        windows.append(np.hypot(ours.x_m - true.x_m, ours.y_m - true.y_m) / (cum[j] - cum[i]))
+    assert path > 80
+    assert end_err / path < 0.005  # measured 0.25 % over 103 m
+    assert np.rad2deg(yaw_err) < 1.0
+    assert max(windows) < 0.01
+
+
+def _true_base_poses(scenario, duration_s, seed, cfg, stamps_s):
+    """The ego's true base_link poses at ``stamps_s``: the simulator's traffic replayed (it is
+    deterministic in its seed) and interpolated exactly as ``simulate_log`` does."""
+    from trackstamp.sim import simulate as sim_mod
+    from trackstamp.sim.agents import interpolate
+
+    world, _ = sim_mod.make_world(scenario, duration_s, seed, cfg)
+    traffic = world.traffic
+    rel = np.asarray(stamps_s) - sim_mod.T0_NS * 1e-9
+    prev, out, k = traffic.snapshot(), [], 0
+    while k < rel.size:
+        traffic.step()
+        cur = traffic.snapshot()
+        while k < rel.size and rel[k] < cur.t_s - 1e-12:
+            out.append(sim_mod.ego_base_pose(interpolate(prev, cur, float(rel[k])), traffic))
+            k += 1
+        prev = cur
+    return out
 
 
 def test_bad_scans_repeated_stamps_and_gaps():

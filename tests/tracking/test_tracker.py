@@ -280,3 +280,32 @@ def test_split_claimed_partitions_by_nearest_track():
     np.testing.assert_allclose(out.segment(1).centroid_base_m, [5.0, 0.25])
     # one claiming track: unchanged
     assert split_claimed(batch, np.array([[5.1, -0.25], [20.0, 0.0]]), 0.3) is batch
+
+
+@pytest.mark.parametrize("seed", [601, 602])
+def test_two_pedestrians_walking_abreast_tracked_as_two_with_split(seed):
+    """Two pedestrians walking away from the laser close in and then walk abreast 0.55 m apart:
+    their returns make one segment. With ``split_margin_m`` the measurement is split by nearest
+    track and both tracks live on, each on its own person; without it one track is left for
+    the two (or both sit on the merged centroid between them)."""
+    out = {}
+    for margin in (0.0, 0.3):
+        rng = np.random.default_rng(seed)
+        tr = Tracker.from_config(TrackerConfig(split_margin_m=margin, duplicate_m=0.3), PersistencyConfig())
+        pose = Pose2D.identity()
+        for k in range(225):
+            t = k / 37.5
+            x = 6.0 + 1.2 * t
+            y_b = max(0.55, 2.0 - 0.8 * t)
+            legs = np.array([-0.15, 0.0, 0.15])
+            a = np.column_stack([np.full(3, x), legs]) + rng.normal(0, 0.02, (3, 2))
+            b = np.column_stack([np.full(3, x), y_b + legs]) + rng.normal(0, 0.02, (3, 2))
+            pts = np.concatenate([a, b])
+            cut = np.flatnonzero(np.diff(pts[:, 1]) > 0.3) + 1  # 0.3 m single linkage
+            segs = [Segment(t, p, i, np.full(len(p), 0.9))
+                    for p, i in zip(np.split(pts, cut), np.split(np.arange(6), cut), strict=True)]
+            tr.step(t, segs, pose)
+        pos, _ = tr.state_estimates()
+        out[margin] = [int((np.hypot(pos[:, 0] - x, pos[:, 1] - y) < 0.2).sum()) for y in (0.0, y_b)]
+    assert out[0.3] == [1, 1], out
+    assert out[0.0] != [1, 1], out

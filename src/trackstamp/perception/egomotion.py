@@ -211,6 +211,10 @@ class ScanOdometry:
     """Scan-to-local-map odometry; ``update`` returns ``odom_T_laser`` for each scan in order.
 
     The odometry frame is the first scan's laser frame composed with ``initial_odom_T_laser``.
+    ``map_free_margin_m`` (0: off), ``range_sigma_m``, ``range_sigma_fraction`` and
+    ``neighbour_beams`` parametrise the map's free-space test (as in ``MotionDetector``);
+    ``huber_m`` is the refinement's Huber threshold; ``retry_all_returns`` retries a failed
+    registration with the returns flagged dynamic too (module docstring).
     """
 
     def __init__(self, n_reference_scans: int = 5, max_iterations: int = 60,
