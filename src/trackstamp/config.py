@@ -176,6 +176,9 @@ class TrackerConfig(_Section):
     init_speed_max_mps: float = Field(12.0, gt=0, description="the other half: disc of this radius")
     # observations, HMM input and deletion (tracking/tracker.py)
     group_m: float = Field(0.8, ge=0, description="neighbouring segments closer than this form one measurement (0: off)")
+    group_lag: int = Field(1, ge=1, description="grouping also joins segments up to this many places apart in beam "
+                           "order (a background return between a pedestrian's legs; 1: consecutive only)")
+    group_lag_m: float = Field(0.8, gt=0, description="... when their end returns are closer than this")
     split_margin_m: float = Field(0.0, ge=0, description="a measurement with returns this close to the predicted "
                                   "means of two or more tracks is split among them by nearest track (0: off)")
     split_min_scans: int = Field(5, ge=1, description="tracks updated at least this often take part in the split")
@@ -203,6 +206,8 @@ class TrackerConfig(_Section):
     max_unpersistent_moving_s: float = Field(5.0, ge=0)
     duplicate_m: float = Field(0.5, ge=0, description="of two tracks this close with similar velocity, the younger is deleted")
     duplicate_speed_mps: float = Field(1.0, ge=0)
+    shadow_m: float = Field(0.0, ge=0, description="a never-persistent track this close to an older once-persistent "
+                            "track is deleted, whatever its velocity (0: off)")
     random_state: int = 0
 
 

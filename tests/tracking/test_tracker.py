@@ -309,3 +309,82 @@ def test_two_pedestrians_walking_abreast_tracked_as_two_with_split(seed):
         out[margin] = [int((np.hypot(pos[:, 0] - x, pos[:, 1] - y) < 0.2).sum()) for y in (0.0, y_b)]
     assert out[0.3] == [1, 1], out
     assert out[0.0] != [1, 1], out
+
+
+def test_group_lag_joins_legs_around_a_background_return():
+    """A beam between a pedestrian's legs hits the wall behind: in beam order leg, background,
+    leg. Consecutive grouping keeps the legs apart; ``lag=2`` joins them (and only them)."""
+    from trackstamp.records import SegmentBatch
+    from trackstamp.tracking.tracker import group_batch
+
+    rng = np.random.default_rng(701)
+    leg1 = np.array([[17.0, 0.0], [17.0, 0.15]]) + rng.normal(0, 0.01, (2, 2))
+    wall = np.array([[25.0, 0.35]])
+    leg2 = np.array([[17.4, 0.45], [17.4, 0.6]]) + rng.normal(0, 0.01, (2, 2))
+    far = np.array([[10.0, 5.0], [10.0, 5.1]])
+    segs = [Segment(0.0, leg1, np.array([100, 101]), np.full(2, 0.9)),
+            Segment(0.0, wall, np.array([102]), np.full(1, 0.1)),
+            Segment(0.0, leg2, np.array([103, 104]), np.full(2, 0.9)),
+            Segment(0.0, far, np.array([150, 151]), np.full(2, 0.1))]
+    batch = SegmentBatch.from_segments(segs, 0.0)
+    np.testing.assert_array_equal(group_batch(batch, 0.8).counts, [2, 1, 2, 2])
+    out = group_batch(batch, 0.8, lag=2)
+    np.testing.assert_array_equal(out.counts, [4, 1, 2])
+    np.testing.assert_array_equal(out.segment(0).beam_indices, [100, 101, 103, 104])
+    np.testing.assert_array_equal(out.segment(1).beam_indices, [102])
+    # lag 2 on segments that are all far apart changes nothing
+    spread = SegmentBatch.from_segments([Segment(0.0, leg1, np.array([100, 101]), np.full(2, 0.9)),
+                                         Segment(0.0, far, np.array([150, 151]), np.full(2, 0.1))], 0.0)
+    np.testing.assert_array_equal(group_batch(spread, 0.8, lag=3).counts, [2, 2])
+
+
+def test_shadowed_rule():
+    from trackstamp.tracking.tracker import PersistencyDeleter
+
+    d = PersistencyDeleter(shadow_m=1.0)
+    pos = np.array([[0.0, 0.0], [0.6, 0.0], [5.0, 0.0], [5.5, 0.0]])
+    t0 = np.array([0.0, 1.0, 2.0, 2.5])
+    est = np.array([True, False, False, False])
+    # track 1: young, never persistent, 0.6 m from established track 0; 3 is near 2, which is
+    # not established
+    np.testing.assert_array_equal(d.shadowed(pos, t0, est), [False, True, False, False])
+    assert not PersistencyDeleter().shadowed(pos, t0, est).any()
+
+
+def _striding_walker(seed, n_scans=225, rate=37.5):
+    """A pedestrian 15 m away crossing the beams at 1.3 m/s whose two legs (2 returns each,
+    flagged dynamic at 80 % of the scans) are apart along the beam by 0 to 0.9 m as it strides;
+    the beam between them hits a wall 25 m away, so in beam order: near leg, wall, far leg."""
+    rng = np.random.default_rng(seed)
+    pose = Pose2D.identity()
+    for k in range(n_scans):
+        t = k / rate
+        y = -2.0 + 1.3 * t
+        sep = 0.9 * abs(np.sin(np.pi * 0.9 * t))
+        b = np.arctan2(y, 15.0)
+        u = np.array([np.cos(b), np.sin(b)])
+        n = np.array([-u[1], u[0]])
+        c = 15.0 / np.cos(b) * u
+        near = c - sep / 2 * u + np.outer([-0.06, 0.06], n) + rng.normal(0, 0.02, (2, 2))
+        far = c + sep / 2 * u + np.outer([0.14, 0.26], n) + rng.normal(0, 0.02, (2, 2))
+        wall = 25.0 / np.cos(b) * u + 0.1 * n
+        flag = rng.random(2) < 0.8
+        segs = [Segment(t, near, np.array([100, 101]), np.full(2, 0.9 if flag[0] else 0.3)),
+                Segment(t, wall[None], np.array([102]), np.full(1, 0.05)),
+                Segment(t, far, np.array([103, 104]), np.full(2, 0.9 if flag[1] else 0.3))]
+        yield t, segs, pose
+
+
+@pytest.mark.parametrize("seed", [801, 802])
+def test_striding_walker_with_legs_as_two_segments_gets_one_track(seed):
+    """The far leg, not next to the near one in beam order, was a second measurement and
+    started a second track that became persistent (a false track on a moving object); grouping
+    over a few segments (``group_lag``) makes the legs one measurement: exactly one track."""
+    out = {}
+    for lag in (1, 3):
+        tr = Tracker.from_config(TrackerConfig(group_lag=lag), PersistencyConfig())
+        for t, segs, pose in _striding_walker(seed):
+            tr.step(t, segs, pose)
+        out[lag] = [(s.n_scans, s.persistent) for s in tr.finish()]
+    assert len(out[3]) == 1 and out[3][0][1] and out[3][0][0] > 200, out
+    assert sum(p for _, p in out[1]) >= 2, out  # the failure it fixes

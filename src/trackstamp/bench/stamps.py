@@ -12,6 +12,7 @@ import time
 import numpy as np
 
 from trackstamp.bench.core import BenchResult, register, timed
+from trackstamp.config import StampConfig
 from trackstamp.stamps.build import build_stamp
 from trackstamp.stamps.synthetic import synthetic_feature_table, synthetic_track
 
@@ -19,10 +20,11 @@ from trackstamp.stamps.synthetic import synthetic_feature_table, synthetic_track
 @register("stamps.build")
 def bench_stamp_build(quick: bool) -> list[BenchResult]:
     out = []
+    kw = StampConfig().build_kwargs()  # what the pipeline runs (alignment etc.)
     for kind in ("car", "bike", "pedestrian"):
         tr = synthetic_track(kind, np.random.default_rng(1), n_scans=100, dt_s=1 / 37.5)
         t, res = timed(lambda tr=tr: build_stamp(tr.segments_odom, tr.sensor_origins_odom,
-                                                 tr.speed_mps, stamps_s=tr.stamps_s),
+                                                 tr.speed_mps, stamps_s=tr.stamps_s, **kw),
                        repeat=3 if quick else 7)
         out.append(BenchResult("stamps.build", f"stamp of a 100-segment {kind} track "
                                f"({sum(len(s) for s in tr.segments_odom)} returns)", "ms",

@@ -451,7 +451,7 @@ def run_cv(ds, *, config, profile=None, settings: CVSettings | None = None,
     if labeller is None:
         c = config.clustering  # the same call as the pipeline's (pipeline.run.unsupervised_track_labels)
         labeller = partial(profile_labeller, profile=profile, n_components=c.n_classes, random_state=c.random_state,
-                           n_init=c.n_init, init=c.em_init)
+                           n_init=c.n_init, init=c.em_init, prior_strength=c.prior_strength)
     if weights is None:
         fw = dict(getattr(profile, "fusion_weights", None) or {"laser": 0.5, "vision": 0.5})
         weights = (fw.get("laser", 0.5), fw.get("vision", 0.5))

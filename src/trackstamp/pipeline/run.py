@@ -158,7 +158,7 @@ def unsupervised_track_labels(features: pd.DataFrame, profile: DesignProfile,
     try:
         c = config.clustering
         labels, _ = label_tracks(features, profile, n_components=c.n_classes, random_state=c.random_state,
-                                 n_init=c.n_init, init=c.em_init)
+                                 n_init=c.n_init, init=c.em_init, prior_strength=c.prior_strength)
     except InputError as e:
         log.warning("no unsupervised labels: %s", e)
         return pd.Series(dtype=object, name="label_unsupervised")

@@ -48,6 +48,8 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from trackstamp.records import Pose2D, Segment, SegmentBatch, TrackObservation
 from trackstamp.tracking.association import SampleJPDA
@@ -60,9 +62,16 @@ _HISTORY_SLOTS = 6
 """Centroids kept per track for the displacement part of Y_k (see ``Tracker._record``)."""
 
 
-def group_batch(batch: SegmentBatch, group_m: float) -> SegmentBatch:
+def group_batch(batch: SegmentBatch, group_m: float, lag: int = 1, lag_m: float | None = None) -> SegmentBatch:
     """Merge neighbouring segments into one measurement each: consecutive segments (ordered by
-    their first beam) whose facing ends are closer than ``group_m`` join, transitively.
+    their first beam) whose facing ends are closer than ``group_m`` join, transitively. With
+    ``lag >= 2`` also segments up to ``lag`` places apart in that order join when any of their
+    end returns (first or last of each) are closer than ``lag_m`` (default ``group_m``; a
+    walker's legs are at most ~0.5 m apart) and every segment between
+    them lies behind both (its nearest return farther from base_link than their farthest end
+    return plus ``group_m``): a beam passing between a pedestrian's legs hits the background
+    and makes a segment between the two legs, which then are not consecutive (and the second
+    leg starts a second track); a thing in front of two others is not seen between them.
 
     Why: at the paper's 0.3 m segmentation a distant car seen at a grazing angle breaks into
     several segments and a pedestrian's legs into two; the tracker's one-measurement-per-target
@@ -74,6 +83,8 @@ def group_batch(batch: SegmentBatch, group_m: float) -> SegmentBatch:
     counts = batch.counts
     if counts.size and np.all(counts > 0) and (group_m <= 0 or counts.size < 2):
         return batch
+    if lag >= 2 and group_m > 0:
+        return _group_lagged(batch, group_m, lag, group_m if lag_m is None else lag_m)
     first_row = batch.bounds[:-1]
     nonempty = counts > 0
     order = np.flatnonzero(nonempty)
@@ -92,6 +103,50 @@ def group_batch(batch: SegmentBatch, group_m: float) -> SegmentBatch:
         link = ((first[1:] - last[:-1]) ** 2).sum(-1) < group_m ** 2
         bounds = np.concatenate([[0], bounds[1:-1][~link], [bounds[-1]]])
     return SegmentBatch(batch.stamp_s, pts, beams, pdyn, bounds)
+
+
+def _group_lagged(batch: SegmentBatch, group_m: float, lag: int, lag_m: float) -> SegmentBatch:
+    """:func:`group_batch` with ``lag >= 2``: links between segments up to ``lag`` places apart
+    (by first beam), connected components, each component's returns segment after segment."""
+    base = group_batch(batch, 0.0)  # non-empty, beam order
+    m = len(base)
+    if m < 2:
+        return base
+    pts, bounds = base.points_base_m, base.bounds
+    ends = np.stack([pts[bounds[:-1]], pts[bounds[1:] - 1]], axis=1)  # (M, 2 ends, 2)
+    end_far = np.hypot(ends[..., 0], ends[..., 1]).max(axis=1)  # (M,)
+    near = np.minimum.reduceat(np.hypot(pts[:, 0], pts[:, 1]), bounds[:-1])  # (M,)
+    between_near = np.full(m, np.inf)  # nearest range of the segments between j and j + k
+    src, dst = [], []
+    for k in range(1, min(lag, m - 1) + 1):  # a few lags, each all pairs at once
+        a, b = ends[:-k], ends[k:]
+        d2 = ((a[:, :, None, :] - b[:, None, :, :]) ** 2).sum(-1).reshape(m - k, 4)
+        if k == 1:  # consecutive: facing ends, as without lag
+            hit = d2[:, 2] < group_m ** 2  # last of j vs first of j + 1
+        else:
+            between_near = np.minimum(between_near[:m - k], near[k - 1:m - 1])
+            behind = between_near > np.maximum(end_far[:-k], end_far[k:]) + group_m
+            hit = (d2.min(axis=1) < lag_m ** 2) & behind
+        i = np.flatnonzero(hit)
+        src.append(i)
+        dst.append(i + k)
+    if sum(i.size for i in src[1:]) == 0:  # no link beyond neighbours: the consecutive rule
+        return group_batch(base, group_m)
+    src, dst = np.concatenate(src), np.concatenate(dst)
+    graph = coo_matrix((np.ones(src.size), (src, dst)), shape=(m, m))
+    _, label = connected_components(graph, directed=False)
+    # components in order of their first segment; segments in beam order inside
+    first_seg = np.full(label.max() + 1, m)
+    np.minimum.at(first_seg, label, np.arange(m))
+    order = np.lexsort((np.arange(m), first_seg[label]))
+    cnt = base.counts[order]
+    starts = bounds[:-1][order]
+    rows = np.repeat(starts - np.concatenate([[0], np.cumsum(cnt)[:-1]]), cnt) + np.arange(cnt.sum())
+    lab = label[order]
+    new_b = np.concatenate([[0], np.cumsum(cnt)])
+    cut = np.concatenate([[True], lab[1:] != lab[:-1]])
+    out_bounds = np.concatenate([new_b[:-1][cut], [new_b[-1]]]).astype(np.int64)
+    return SegmentBatch(batch.stamp_s, pts[rows], base.beam_indices[rows], base.p_dynamic[rows], out_bounds)
 
 
 def split_claimed(batch: SegmentBatch, track_pos_base_m: np.ndarray, margin_m: float) -> SegmentBatch:
@@ -150,12 +205,12 @@ def vacated(spots_base_m: np.ndarray, points_base_m: np.ndarray, radius_m: float
     return ~near & ~hidden
 
 
-def group_segments(segments: list[Segment], group_m: float) -> list[Segment]:
+def group_segments(segments: list[Segment], group_m: float, lag: int = 1) -> list[Segment]:
     """:func:`group_batch` on a list of Segments, as a list (``group_m <= 0``: unchanged)."""
     if group_m <= 0 or len(segments) < 2:
         return list(segments)
     stamp = segments[0].stamp_s
-    return group_batch(SegmentBatch.from_segments(segments, stamp), group_m).to_list()
+    return group_batch(SegmentBatch.from_segments(segments, stamp), group_m, lag).to_list()
 
 
 def kth_largest_per_segment(values: np.ndarray, bounds: np.ndarray, k: int) -> np.ndarray:
@@ -293,13 +348,15 @@ class PersistencyDeleter:
     this applies to tracks estimated slower than that, and a faster one (a car driving along its
     own length, whose returns the motion detector does not flag) gets
     ``max_unpersistent_moving_s``; or (d) it duplicates an older
-    track (:meth:`duplicates`).
+    track (:meth:`duplicates`); or (e) with ``shadow_m > 0``, it was never persistent and lies
+    within ``shadow_m`` of an older established track, whatever its velocity (:meth:`shadowed`).
     """
 
     def __init__(self, max_missed_s: float = 1.0, p_delete: float = 0.05, min_steps: int = 10,
                  max_unpersistent_s: float = 1.0, duplicate_m: float = 0.5,
                  duplicate_speed_mps: float = 1.0, static_speed_mps: float = 0.0,
-                 max_unpersistent_moving_s: float = 5.0, min_age_s: float = 0.0) -> None:
+                 max_unpersistent_moving_s: float = 5.0, min_age_s: float = 0.0,
+                 shadow_m: float = 0.0) -> None:
         self.max_missed_s = max_missed_s
         self.p_delete = p_delete
         self.min_steps = min_steps
@@ -309,6 +366,22 @@ class PersistencyDeleter:
         self.static_speed_mps = static_speed_mps
         self.max_unpersistent_moving_s = max_unpersistent_moving_s
         self.min_age_s = min_age_s
+        self.shadow_m = shadow_m
+
+    def shadowed(self, pos_m: np.ndarray, t_start_s: np.ndarray, established: np.ndarray) -> np.ndarray:
+        """(T,) bool: rule (e), a never-persistent track whose mean lies within ``shadow_m`` of
+        an older established (once persistent) track's mean. Why: a walker's second leg, a
+        car's far end, is a second dynamic segment next to the object's track; a track started
+        on it has particles of any velocity, so rule (d)'s velocity test does not see it as a
+        duplicate until it has converged, by which time it has often become persistent too.
+        ``shadow_m <= 0``: never."""
+        t = pos_m.shape[0]
+        if t < 2 or self.shadow_m <= 0:
+            return np.zeros(t, dtype=bool)
+        est = np.asarray(established, dtype=bool)
+        close = ((pos_m[:, None] - pos_m[None]) ** 2).sum(-1) < self.shadow_m ** 2
+        older = np.asarray(t_start_s)[None, :] < np.asarray(t_start_s)[:, None]
+        return ~est & np.any(close & older & est[None, :], axis=1)
 
     def duplicates(self, pos_m: np.ndarray, vel_mps: np.ndarray, t_start_s: np.ndarray,
                    extent_m: np.ndarray | None = None) -> np.ndarray:
@@ -369,7 +442,8 @@ class Tracker:
                  redetect_kth: int = 3, redetect_kth_p_dynamic: float = 1.0,
                  redetect_displacement_m: float = 0.0, redetect_window_s: float = 1.0,
                  redetect_max_radius_m: float = np.inf, split_margin_m: float = 0.0,
-                 split_min_scans: int = 5, redetect_vacated_m: float = 0.0) -> None:
+                 split_min_scans: int = 5, redetect_vacated_m: float = 0.0, group_lag: int = 1,
+                 group_lag_m: float = 0.8) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -387,6 +461,8 @@ class Tracker:
         self.split_min_scans = split_min_scans
         self.redetect_vacated_m = redetect_vacated_m
         self.group_m = group_m
+        self.group_lag = group_lag
+        self.group_lag_m = group_lag_m
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
         self._next_id = 0
@@ -427,13 +503,13 @@ class Tracker:
                                      persistency_cfg.min_scans, cfg.max_unpersistent_s,
                                      cfg.duplicate_m, cfg.duplicate_speed_mps,
                                      cfg.static_speed_mps, cfg.max_unpersistent_moving_s,
-                                     cfg.delete_min_age_s)
+                                     cfg.delete_min_age_s, cfg.shadow_m)
         hmm = HMMPersistency.from_config(persistency_cfg, transition_matrix)
         return cls(motion, assoc, init, deleter, hmm, cfg.assoc_min_beta, cfg.redetect_p_dynamic,
                    cfg.group_m, cfg.random_state, cfg.redetect_min_speed_mps, cfg.redetect_kth,
                    cfg.redetect_kth_p_dynamic, cfg.redetect_displacement_m, cfg.redetect_window_s,
                    cfg.redetect_max_radius_m, cfg.split_margin_m, cfg.split_min_scans,
-                   cfg.redetect_vacated_m)
+                   cfg.redetect_vacated_m, cfg.group_lag, cfg.group_lag_m)
 
     # --- state views -------------------------------------------------------------------------
     @property
@@ -508,7 +584,7 @@ class Tracker:
 
         if not isinstance(segments, SegmentBatch):
             segments = SegmentBatch.from_segments(list(segments), stamp_s)
-        batch = group_batch(segments, self.group_m)  # non-empty segments only
+        batch = group_batch(segments, self.group_m, self.group_lag, self.group_lag_m)  # non-empty segments only
         if self.n_tracks:  # 2. predict (before the split, which needs the predicted means)
             self._particles = self.motion_model.predict(self._particles, dt, self._rng)
             if self.split_margin_m > 0 and len(batch):
@@ -589,6 +665,7 @@ class Tracker:
                                              self._p_max >= self.persistency.threshold, self._low_since,
                                              speed, self._t_start)
             gone |= self.deleter.duplicates(pos, vel, self._t_start, np.minimum(self._extent, 3.0))
+            gone |= self.deleter.shadowed(pos, self._t_start, self._p_max >= self.persistency.threshold)
             if gone.any():
                 self._remove(gone)
 
