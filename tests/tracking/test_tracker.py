@@ -379,7 +379,8 @@ def _striding_walker(seed, n_scans=225, rate=37.5):
 def test_striding_walker_with_legs_as_two_segments_gets_one_track(seed):
     """The far leg, not next to the near one in beam order, was a second measurement and
     started a second track that became persistent (a false track on a moving object); grouping
-    over a few segments (``group_lag``) makes the legs one measurement: exactly one track."""
+    over a few segments (``group_lag``, opt-in) makes the legs one measurement: exactly one
+    track."""
     out = {}
     for lag in (1, 3):
         tr = Tracker.from_config(TrackerConfig(group_lag=lag), PersistencyConfig())
