@@ -18,7 +18,7 @@ import pandas as pd
 from trackstamp.geometry.boxes import points_in_boxes
 from trackstamp.records import Segment
 
-__all__ = ["associate_segments", "associate_point_sets"]
+__all__ = ["associate_segments", "associate_point_sets", "associate_point_sets_to_boxes"]
 
 
 def associate_point_sets(point_sets_base_m: Sequence[np.ndarray], groundtruth_rows: pd.DataFrame,
@@ -28,20 +28,33 @@ def associate_point_sets(point_sets_base_m: Sequence[np.ndarray], groundtruth_ro
     ``groundtruth_rows``: the Contract 2 rows of the same scan (``object_id, x_m, y_m,
     yaw_rad, length_m, width_m``).
     """
+    gt = groundtruth_rows
+    if len(point_sets_base_m) == 0:
+        return []
+    if len(gt) == 0:
+        return [None] * len(point_sets_base_m)
+    return associate_point_sets_to_boxes(point_sets_base_m, gt[["x_m", "y_m"]].to_numpy(dtype=np.float64),
+                                         gt["yaw_rad"].to_numpy(), gt["length_m"].to_numpy(),
+                                         gt["width_m"].to_numpy(), gt["object_id"].tolist(),
+                                         margin_m=margin_m, min_fraction=min_fraction)
+
+
+def associate_point_sets_to_boxes(point_sets_base_m: Sequence[np.ndarray], centers_m: np.ndarray,
+                                  yaw_rad: np.ndarray, length_m: np.ndarray, width_m: np.ndarray,
+                                  ids: list, margin_m: float = 0.3, min_fraction: float = 0.5) -> list[object | None]:
+    """:func:`associate_point_sets` on plain arrays of the scan's boxes ((G, 2) centres, (G,)
+    yaw, length, width) and their ``ids`` (what a caller looping over many scans passes)."""
     n_sets = len(point_sets_base_m)
     if n_sets == 0:
         return []
-    if len(groundtruth_rows) == 0:
+    if len(ids) == 0:
         return [None] * n_sets
-    gt = groundtruth_rows
-    centers = gt[["x_m", "y_m"]].to_numpy(dtype=np.float64)
-    ids = gt["object_id"].tolist()
+    centers = centers_m
     sizes = np.array([np.asarray(p).reshape(-1, 2).shape[0] for p in point_sets_base_m])
     pts = np.concatenate([np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in point_sets_base_m])
     owner = np.repeat(np.arange(n_sets), sizes)
-    inside = points_in_boxes(pts, centers, gt["yaw_rad"].to_numpy(), gt["length_m"].to_numpy(),
-                             gt["width_m"].to_numpy(), margin_m=margin_m)
-    counts = np.zeros((n_sets, len(gt)), dtype=np.int64)
+    inside = points_in_boxes(pts, centers, yaw_rad, length_m, width_m, margin_m=margin_m)
+    counts = np.zeros((n_sets, len(ids)), dtype=np.int64)
     np.add.at(counts, owner, inside.astype(np.int64))
     # Tie-break by centre distance: subtract a fraction < 1 so it never beats a count difference.
     centroids = np.zeros((n_sets, 2))

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from joblib import Parallel, delayed
 
 from trackstamp.evaluation.metrics import evaluate_tracking
 from trackstamp.evaluation.truth import observation_truth, track_truth
@@ -53,8 +54,9 @@ def evaluate_run_tables(tracks: pd.DataFrame, observations: pd.DataFrame, sample
               moving_speed_mps=moving_speed_mps, tracks=tracks[["track_id", "persistent"]],
               base_T_sensor=base_T_sensor)
     hyp = observations[["t_s", "track_id", "x_m", "y_m"]]
-    mot = evaluate_tracking(hyp, groundtruth, **kw)
-    mot_confirmed = evaluate_tracking(hyp, groundtruth, persistent_only=True, **kw)
+    # the two scorings are independent and pure-Python heavy (motmetrics): one process each
+    mot, mot_confirmed = Parallel(n_jobs=2)(delayed(evaluate_tracking)(hyp, groundtruth, persistent_only=p, **kw)
+                                            for p in (False, True))
 
     labelled = tr["label_unsupervised"].notna() & tr["gt_label"].notna()
     moving_pers = labelled & tr["persistent"] & tr["gt_moving"]

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from trackstamp.evaluation.association import associate_point_sets
+from trackstamp.evaluation.association import associate_point_sets_to_boxes
 
 MOVING_SPEED_MPS = 0.3
 
@@ -40,7 +40,11 @@ def observation_truth(observations: pd.DataFrame, groundtruth: pd.DataFrame,
     obs = observations
     gt_t = _gt_stamp_index(groundtruth, obs["t_s"].to_numpy(dtype=np.float64), stamp_tolerance_s)
     ids: list[object | None] = [None] * len(obs)
-    by_stamp = {t: rows for t, rows in groundtruth.groupby("t_s", sort=False)}
+    g_order = np.argsort(groundtruth["t_s"].to_numpy(), kind="stable")
+    g_t = groundtruth["t_s"].to_numpy()[g_order]
+    g_xy = groundtruth[["x_m", "y_m"]].to_numpy(dtype=np.float64)[g_order]
+    g_box = [groundtruth[c].to_numpy(dtype=np.float64)[g_order] for c in ("yaw_rad", "length_m", "width_m")]
+    g_ids = groundtruth["object_id"].to_numpy(dtype=object)[g_order]
     px = obs["points_x_m"].to_numpy()
     py = obs["points_y_m"].to_numpy()
     order = np.argsort(gt_t, kind="stable")
@@ -48,10 +52,11 @@ def observation_truth(observations: pd.DataFrame, groundtruth: pd.DataFrame,
     if valid.size:
         splits = np.flatnonzero(np.diff(gt_t[valid])) + 1
         for group in np.split(valid, splits):
-            rows = by_stamp[gt_t[group[0]]]
+            lo, hi = np.searchsorted(g_t, gt_t[group[0]], side="left"), np.searchsorted(g_t, gt_t[group[0]], side="right")
             sets = [np.column_stack([np.asarray(px[i], dtype=np.float64), np.asarray(py[i], dtype=np.float64)])
                     for i in group]
-            for i, oid in zip(group.tolist(), associate_point_sets(sets, rows), strict=True):
+            owners = associate_point_sets_to_boxes(sets, g_xy[lo:hi], *(b[lo:hi] for b in g_box), g_ids[lo:hi].tolist())
+            for i, oid in zip(group.tolist(), owners, strict=True):
                 ids[i] = oid
     key = groundtruth.set_index(["t_s", "object_id"])
     labels = np.full(len(obs), None, dtype=object)
