@@ -499,17 +499,19 @@ class Tracker:
                                        cfg.init_exclusion_m, cfg.init_explained_beta,
                                        cfg.init_position_sigma_m, cfg.init_speed_slow_mps,
                                        cfg.init_speed_max_mps)
-        deleter = PersistencyDeleter(cfg.max_missed_s, cfg.delete_p_persistent,
-                                     persistency_cfg.min_scans, cfg.max_unpersistent_s,
-                                     cfg.duplicate_m, cfg.duplicate_speed_mps,
-                                     cfg.static_speed_mps, cfg.max_unpersistent_moving_s,
-                                     cfg.delete_min_age_s, cfg.shadow_m)
+        deleter = PersistencyDeleter(
+            max_missed_s=cfg.max_missed_s, p_delete=cfg.delete_p_persistent, min_steps=persistency_cfg.min_scans,
+            max_unpersistent_s=cfg.max_unpersistent_s, duplicate_m=cfg.duplicate_m,
+            duplicate_speed_mps=cfg.duplicate_speed_mps, static_speed_mps=cfg.static_speed_mps,
+            max_unpersistent_moving_s=cfg.max_unpersistent_moving_s, min_age_s=cfg.delete_min_age_s,
+            shadow_m=cfg.shadow_m)
         hmm = HMMPersistency.from_config(persistency_cfg, transition_matrix)
-        return cls(motion, assoc, init, deleter, hmm, cfg.assoc_min_beta, cfg.redetect_p_dynamic,
-                   cfg.group_m, cfg.random_state, cfg.redetect_min_speed_mps, cfg.redetect_kth,
-                   cfg.redetect_kth_p_dynamic, cfg.redetect_displacement_m, cfg.redetect_window_s,
-                   cfg.redetect_max_radius_m, cfg.split_margin_m, cfg.split_min_scans,
-                   cfg.redetect_vacated_m, cfg.group_lag, cfg.group_lag_m)
+        # by keyword: the options are many and of the same types, a shifted one would go unnoticed
+        options = ("assoc_min_beta", "redetect_p_dynamic", "group_m", "random_state", "redetect_min_speed_mps",
+                   "redetect_kth", "redetect_kth_p_dynamic", "redetect_displacement_m", "redetect_window_s",
+                   "redetect_max_radius_m", "split_margin_m", "split_min_scans", "redetect_vacated_m",
+                   "group_lag", "group_lag_m")
+        return cls(motion, assoc, init, deleter, hmm, **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
     @property
