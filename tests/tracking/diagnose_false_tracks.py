@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from diagnose_misses import stream_recording  # sibling script (run from this folder's path)
 from scipy.optimize import linear_sum_assignment
 
 from trackstamp.config import SimConfig, TrackstampConfig
@@ -45,7 +46,6 @@ from trackstamp.geometry.boxes import distance_points_to_boxes
 from trackstamp.io.groundtruth import read_groundtruth
 from trackstamp.learning.profile import load_default_profile
 from trackstamp.perception.motion import segment_dynamic_score
-from trackstamp.pipeline import run as run_mod
 from trackstamp.sim import laser as sim_laser
 from trackstamp.sim import simulate as sim
 from trackstamp.sim.agents import interpolate
@@ -123,14 +123,9 @@ def diagnose(log: Path, scenario: str, seed: int, config: TrackstampConfig, a: n
     world_scene = sim.make_world(scenario, 1.0, seed, scfg)[0].scene
 
     scans: dict[float, tuple[int, np.ndarray]] = {}
-    batches: dict[float, object] = {}
-    orig = run_mod.make_front_end
     counter = {"k": 0}
 
-    def instrumented(*args, **kw):
-        fe = orig(*args, **kw)
-        seg, det = fe.segmenter, fe.motion_detector.update
-
+    def checked(det):
         def upd(scan, pose):
             k = counter["k"]
             counter["k"] += 1
@@ -139,21 +134,9 @@ def diagnose(log: Path, scenario: str, seed: int, config: TrackstampConfig, a: n
                 raise RuntimeError(f"replay differs from the log at scan {k}: wrong scenario/seed?")
             scans[round(float(scan.stamp_s), 6)] = (k, scan.ranges_m)
             return det(scan, pose)
+        return upd
 
-        def rec(points, beams, p_dyn, stamp_s):
-            out = seg(points, beams, p_dyn, stamp_s)
-            batches[round(float(stamp_s), 6)] = out
-            return out
-
-        fe.motion_detector.update = upd
-        fe.segmenter = rec
-        return fe
-
-    run_mod.make_front_end = instrumented
-    try:
-        stream = run_mod.stream_log(log, config, a, use_camera=False)
-    finally:
-        run_mod.make_front_end = orig
+    stream, batches = stream_recording(log, config, a, wrap_detector=checked)
     sx, sy = stream.sensor_xy_base_m
     tracks = stream.collector.summary_frame().set_index("track_id")["persistent"]
     obs = stream.observations

@@ -26,10 +26,14 @@ from trackstamp.evaluation.truth import MOVING_SPEED_MPS
 from trackstamp.geometry.boxes import distance_points_to_boxes
 from trackstamp.io.groundtruth import read_groundtruth
 from trackstamp.learning.profile import load_default_profile
+from trackstamp.perception.motion import segment_dynamic_score
 from trackstamp.pipeline import run as run_mod
 
 
-def diagnose(log: Path, config: TrackstampConfig, a: np.ndarray) -> pd.DataFrame:
+def stream_recording(log: Path, config: TrackstampConfig, a: np.ndarray, wrap_detector=None):
+    """The pipeline's laser-only stream over ``log``, with every scan's SegmentBatch kept by
+    stamp (rounded to the microsecond): ``(stream, batches)``. ``wrap_detector(update) ->
+    update`` may wrap the motion detector's ``update`` too."""
     batches: dict[float, object] = {}
     orig = run_mod.make_front_end
 
@@ -43,6 +47,8 @@ def diagnose(log: Path, config: TrackstampConfig, a: np.ndarray) -> pd.DataFrame
             return out
 
         fe.segmenter = rec
+        if wrap_detector is not None:
+            fe.motion_detector.update = wrap_detector(fe.motion_detector.update)
         return fe
 
     run_mod.make_front_end = instrumented
@@ -50,6 +56,11 @@ def diagnose(log: Path, config: TrackstampConfig, a: np.ndarray) -> pd.DataFrame
         stream = run_mod.stream_log(log, config, a, use_camera=False)
     finally:
         run_mod.make_front_end = orig
+    return stream, batches
+
+
+def diagnose(log: Path, config: TrackstampConfig, a: np.ndarray) -> pd.DataFrame:
+    stream, batches = stream_recording(log, config, a)
     tracks = stream.collector.summary_frame().set_index("track_id")["persistent"]
     obs = stream.observations
     obs = obs.assign(pers=tracks.reindex(obs["track_id"]).fillna(False).to_numpy(bool),
@@ -81,7 +92,7 @@ def diagnose(log: Path, config: TrackstampConfig, a: np.ndarray) -> pd.DataFrame
             n_seg = len(b.bounds) - 1
             cx = np.bincount(seg_id, pts[:, 0], n_seg) / np.maximum(np.bincount(seg_id, None, n_seg), 1)
             cy = np.bincount(seg_id, pts[:, 1], n_seg) / np.maximum(np.bincount(seg_id, None, n_seg), 1)
-            score = np.array([np.sort(b.p_dynamic[b.bounds[j]:b.bounds[j + 1]])[::-1][min(k, b.bounds[j + 1] - b.bounds[j]) - 1]
+            score = np.array([segment_dynamic_score(b.p_dynamic[b.bounds[j]:b.bounds[j + 1]], k)
                               for j in range(n_seg)])
             dc = distance_points_to_boxes(np.column_stack([cx, cy]), *box)  # (S, G)
             dp = distance_points_to_boxes(pts, *box, margin_m=0.0)  # (N, G)
