@@ -34,7 +34,7 @@ from trackstamp.learning.selection import (
     transfer_search,
 )
 from trackstamp.records import LABELS
-from trackstamp.stamps.features import FEATURE_NAMES
+from trackstamp.stamps.features import ALL_FEATURE_NAMES, FEATURE_NAMES
 
 PROFILE_VERSION = 1
 DEFAULT_PROFILE_NAME = "default_profile.json"
@@ -68,8 +68,8 @@ class DesignProfile:
     def __post_init__(self) -> None:
         sub = tuple(str(s) for s in self.feature_subset)
         object.__setattr__(self, "feature_subset", sub)
-        if not sub or len(set(sub)) != len(sub) or any(s not in FEATURE_NAMES for s in sub):
-            raise ValueError(f"profile: feature_subset must be distinct names of {FEATURE_NAMES}")
+        if not sub or len(set(sub)) != len(sub) or any(s not in ALL_FEATURE_NAMES for s in sub):
+            raise ValueError(f"profile: feature_subset must be distinct names of {ALL_FEATURE_NAMES}")
         k = len(sub)
         mean = tuple(float(v) for v in self.scaler_mean)
         scale = tuple(float(v) for v in self.scaler_scale)
@@ -252,10 +252,13 @@ def learn_profile(
     groups: Sequence | np.ndarray | None = None,
     log_features: Sequence[str] = (),
     prior_strength: float = 100.0,
+    feature_names: Sequence[str] = FEATURE_NAMES,
 ) -> DesignProfile:
     """Learn a profile from annotated design tracks.
 
-    ``features`` (one row per persistent design track) holds the 9 ``FEATURE_NAMES`` columns;
+    ``features`` (one row per persistent design track) holds the ``feature_names`` columns
+    (default the paper's 9 ``FEATURE_NAMES``; any of ``ALL_FEATURE_NAMES``), whose subsets are
+    searched;
     ``true_labels`` their classes; tracks of no class of ``LABELS`` (None, "": on no moving
     object) are left out of the class statistics (and, with ``selection="insample"``, of
     everything). ``selection``:
@@ -285,14 +288,15 @@ def learn_profile(
             raise ValueError("learn_profile: selection='transfer' needs the log (group) of each track")
         table = search_table if search_table is not None else transfer_search(
             features.reset_index(drop=True), y_all, np.asarray(groups), prior_strength=prior_strength,
-            log_features=tuple(log_features), n_jobs=n_jobs)
+            log_features=tuple(log_features), n_jobs=n_jobs, names=tuple(feature_names))
         method = "anchored_em"
     elif selection == "insample":
         searched = feats.copy()
-        cols = [n for n in FEATURE_NAMES if n in searched.columns]
+        cols = [n for n in feature_names if n in searched.columns]
         searched[cols] = log_columns(searched[cols].to_numpy(dtype=np.float64), cols, tuple(log_features))
         table = search_table if search_table is not None else subset_search(
-            searched, y, methods=methods, random_state=random_state, n_init=n_init, n_jobs=n_jobs)
+            searched, y, methods=methods, random_state=random_state, n_init=n_init, n_jobs=n_jobs,
+            names=tuple(feature_names))
     else:
         raise ValueError(f"learn_profile: selection must be 'insample' or 'transfer', got {selection!r}")
     subset, acc = best_subset(table, method)

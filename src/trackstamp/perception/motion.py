@@ -88,6 +88,7 @@ buffer and uses, for k = 1..n_previous_scans, the buffered scan whose age is nea
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from collections import deque
@@ -99,9 +100,35 @@ from scipy.special import expit, logit, ndtr
 from trackstamp.records import LaserScan, Pose2D, wrap_angle
 
 __all__ = ["MotionDetector", "free_space_log_odds", "receding_log_odds", "vacated_gaps", "beam_lookup",
-           "valid_returns", "segment_dynamic_score", "window_ranges", "mixed_pixels"]
+           "valid_returns", "segment_dynamic_score", "window_ranges", "mixed_pixels", "beam_trig"]
 
 log = logging.getLogger(__name__)
+_TWO_PI = 2.0 * math.pi
+
+
+@functools.lru_cache(maxsize=16)
+def beam_trig(angle_min_rad: float, angle_increment_rad: float, n_beams: int) -> tuple[np.ndarray, np.ndarray]:
+    """(cos, sin) of the beam angles (n_beams,), read-only; cached, as a log keeps one geometry."""
+    a = angle_min_rad + angle_increment_rad * np.arange(n_beams)
+    c, s = np.cos(a), np.sin(a)
+    c.flags.writeable = False
+    s.flags.writeable = False
+    return c, s
+
+
+def _returned(r: np.ndarray) -> np.ndarray:
+    """(n,) bool: the beam returned (finite, positive range)."""
+    return np.isfinite(r) & (r > 0)
+
+
+def _points_of(scan: LaserScan, idx: np.ndarray) -> np.ndarray:
+    """(M, 2) laser-frame points of beams ``idx`` (same values as ``r * cos(angle)``...)."""
+    c, s = beam_trig(float(scan.angle_min_rad), float(scan.angle_increment_rad), scan.n_beams)
+    r = scan.ranges_m[idx]
+    out = np.empty((idx.size, 2))
+    np.multiply(r, c[idx], out=out[:, 0])
+    np.multiply(r, s[idx], out=out[:, 1])
+    return out
 
 
 def valid_returns(scan: LaserScan) -> tuple[np.ndarray, np.ndarray]:
@@ -110,11 +137,31 @@ def valid_returns(scan: LaserScan) -> tuple[np.ndarray, np.ndarray]:
     Non-finite and non-positive ranges count as no return (the reader already maps them to
     +inf; this keeps the detector safe on hand-made scans).
     """
-    r = scan.ranges_m
-    ok = np.isfinite(r) & (r > 0)
-    idx = np.flatnonzero(ok)
-    a = scan.angle_min_rad + scan.angle_increment_rad * idx
-    return np.column_stack([r[idx] * np.cos(a), r[idx] * np.sin(a)]), idx
+    idx = np.flatnonzero(_returned(scan.ranges_m))
+    return _points_of(scan, idx), idx
+
+
+def _wrap(x: np.ndarray) -> np.ndarray:
+    """``records.wrap_angle`` (same values): the modulo, the costly part, only when some
+    angle is outside [-pi, pi) (with ``t = x + pi`` in [0, 2 pi), ``t % 2 pi`` is ``t``)."""
+    t = np.asarray(x) + np.pi
+    if t.size and t.min() >= 0.0 and t.max() < _TWO_PI:
+        t -= np.pi
+        return t
+    return t % _TWO_PI - np.pi
+
+
+def _is_full(n_beams, angle_increment_rad):
+    inc = np.abs(angle_increment_rad)
+    return n_beams * inc >= 2.0 * math.pi - 0.5 * inc
+
+
+def _centre_beam(bearing_rad: np.ndarray, angle_min_rad, angle_increment_rad, n_beams) -> np.ndarray:
+    """The beam nearest each bearing, unwrapped and unclipped (int64, same shape)."""
+    inc = angle_increment_rad
+    centre_angle = angle_min_rad + inc * 0.5 * (n_beams - 1)
+    u = 0.5 * (n_beams - 1) + _wrap(bearing_rad - centre_angle) / inc
+    return np.rint(u).astype(np.int64)
 
 
 def beam_lookup(bearing_rad: np.ndarray, angle_min_rad: float, angle_increment_rad: float,
@@ -124,11 +171,8 @@ def beam_lookup(bearing_rad: np.ndarray, angle_min_rad: float, angle_increment_r
     A scan covering the full circle wraps around; otherwise bearings outside the field are
     flagged and window beams off the field are invalid.
     """
-    inc = angle_increment_rad
-    full = n_beams * abs(inc) >= 2.0 * math.pi - 0.5 * abs(inc)
-    centre_angle = angle_min_rad + inc * 0.5 * (n_beams - 1)
-    u = (0.5 * (n_beams - 1) + wrap_angle(bearing_rad - centre_angle) / inc)
-    b = np.rint(u).astype(np.int64)
+    full = bool(_is_full(n_beams, angle_increment_rad))
+    b = _centre_beam(bearing_rad, angle_min_rad, angle_increment_rad, n_beams)
     offsets = np.arange(-neighbour_beams, neighbour_beams + 1)
     win = b[:, None] + offsets[None, :]
     if full:
@@ -136,6 +180,29 @@ def beam_lookup(bearing_rad: np.ndarray, angle_min_rad: float, angle_increment_r
     in_field = (b >= 0) & (b < n_beams)
     win_ok = (win >= 0) & (win < n_beams)
     return in_field, np.clip(win, 0, n_beams - 1), win_ok
+
+
+def _sliding(values: np.ndarray, w: int, full: bool, pad, op) -> np.ndarray:
+    """``op`` (np.minimum / np.logical_and) over each beam and its ``w`` neighbours on each
+    side: wrapping around on a full circle, else with ``pad`` beyond the field's ends."""
+    n = values.shape[0]
+    if w == 0:
+        return values.copy()
+    if full:
+        ext = values[np.arange(-w, n + w) % n]  # any w, even >= n
+    else:
+        ext = np.empty(n + 2 * w, dtype=values.dtype)
+        ext[:w] = pad
+        ext[w:w + n] = values
+        ext[w + n:] = pad
+    out = ext[:n].copy()
+    for k in range(1, 2 * w + 1):
+        op(out, ext[k:k + n], out=out)
+    return out
+
+
+def _no_return_reach(scan: LaserScan, no_return_range_m: float) -> float:
+    return scan.range_max_m if math.isfinite(scan.range_max_m) else no_return_range_m
 
 
 def window_ranges(scan: LaserScan, neighbour_beams: int, no_return_range_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -147,82 +214,117 @@ def window_ranges(scan: LaserScan, neighbour_beams: int, no_return_range_m: floa
     Computed once per scan and reused for every later scan it is compared with.
     """
     r = scan.ranges_m
-    n = r.shape[0]
-    if n == 0:
+    if r.shape[0] == 0:
         return np.zeros(0), np.zeros(0, dtype=bool)
-    no_ret = ~(np.isfinite(r) & (r > 0))
-    r_nr = scan.range_max_m if math.isfinite(scan.range_max_m) else no_return_range_m
-    rr = np.where(no_ret, r_nr, r)
-    w = neighbour_beams
-    if w == 0:
-        return rr, no_ret
-    inc = abs(scan.angle_increment_rad)
-    if n * inc >= 2.0 * math.pi - 0.5 * inc:
-        idx = np.arange(-w, n + w) % n
-        rp, nrp = rr[idx], no_ret[idx]
-    else:
-        rp = np.concatenate([np.full(w, np.inf), rr, np.full(w, np.inf)])
-        nrp = np.concatenate([np.ones(w, bool), no_ret, np.ones(w, bool)])
-    win = np.lib.stride_tricks.sliding_window_view
-    return win(rp, 2 * w + 1).min(axis=1), win(nrp, 2 * w + 1).all(axis=1)
+    no_ret = ~_returned(r)
+    rr = np.where(no_ret, _no_return_reach(scan, no_return_range_m), r)
+    full = bool(_is_full(r.shape[0], scan.angle_increment_rad))
+    return (_sliding(rr, neighbour_beams, full, np.inf, np.minimum),
+            _sliding(no_ret, neighbour_beams, full, True, np.logical_and))
+
+
+@dataclass(frozen=True)
+class _BeamTable:
+    """Per beam of an earlier scan, what the forward test looks up: window range, its range
+    noise (0 where the whole window is no-return), whether it is all no-return."""
+
+    r_win: np.ndarray
+    sig_win: np.ndarray
+    nr_win: np.ndarray
+
+
+def _beam_table(windows: tuple[np.ndarray, np.ndarray], range_sigma_m: float,
+                range_sigma_fraction: float) -> _BeamTable:
+    r_win, nr_win = windows
+    return _BeamTable(r_win, np.where(nr_win, 0.0, range_sigma_m + range_sigma_fraction * r_win), nr_win)
+
+
+def _pose_rows(poses: list[Pose2D]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(cos yaw, sin yaw, x, y), each (R,), of R poses."""
+    pose = np.array([[t.x_m, t.y_m, t.yaw_rad] for t in poses])
+    return np.cos(pose[:, 2]), np.sin(pose[:, 2]), pose[:, 0], pose[:, 1]
 
 
 def _forward_test(points_cur_laser_m: np.ndarray, prev_T_curs: list[Pose2D], prev_scans: list[LaserScan], *,
                   free_margin_m: float, range_sigma_m: float, range_sigma_fraction: float,
                   neighbour_beams: int, no_return_range_m: float,
-                  windows: list[tuple[np.ndarray, np.ndarray]] | None = None):
+                  windows: list[tuple[np.ndarray, np.ndarray]] | None = None,
+                  tables: list[_BeamTable] | None = None):
     """For R earlier scans at once: (seen, p_pass, p_same, p_occl, all_no_return), each (R, N).
 
-    All earlier scans are handled in one vectorised pass (their per-beam window ranges, see
+    All earlier scans are handled in one vectorised pass (their per-beam lookup tables, see
     ``window_ranges``, concatenated), so the cost per scan is a few numpy calls on R*N
-    elements. ``windows``: the earlier scans' ``window_ranges``, if already computed.
+    elements. ``windows`` / ``tables``: the earlier scans' ``window_ranges`` / beam tables, if
+    already computed. Only the ``seen`` entries of the probabilities are meaningful.
     """
-    if windows is None:
-        windows = [window_ranges(sc, neighbour_beams, no_return_range_m) for sc in prev_scans]
+    if tables is None:
+        if windows is None:
+            windows = [window_ranges(sc, neighbour_beams, no_return_range_m) for sc in prev_scans]
+        tables = [_beam_table(w, range_sigma_m, range_sigma_fraction) for w in windows]
     px, py = points_cur_laser_m[:, 0][None, :], points_cur_laser_m[:, 1][None, :]
-    pose = np.array([[t.x_m, t.y_m, t.yaw_rad] for t in prev_T_curs])  # (R, 3)
-    c, sn = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
-    qx = c * px - sn * py + pose[:, 0][:, None]
-    qy = sn * px + c * py + pose[:, 1][:, None]
+    c, sn, tx, ty = (v[:, None] for v in _pose_rows(prev_T_curs))
+    qx = c * px - sn * py + tx
+    qy = sn * px + c * py + ty
     rq = np.hypot(qx, qy)  # (R, N)
     bearing = np.arctan2(qy, qx)
 
-    n_b = np.array([sc.n_beams for sc in prev_scans])
-    a0 = np.array([sc.angle_min_rad for sc in prev_scans])
-    inc = np.array([sc.angle_increment_rad for sc in prev_scans])
-    r_min = np.array([sc.range_min_m for sc in prev_scans])
-    offset = np.concatenate([[0], np.cumsum(n_b)[:-1]])
-    r_win = np.concatenate([w[0] for w in windows])
-    nr_win = np.concatenate([w[1] for w in windows])
-
-    full = n_b * np.abs(inc) >= 2.0 * math.pi - 0.5 * np.abs(inc)
-    centre = a0 + inc * 0.5 * (n_b - 1)
-    u = 0.5 * (n_b - 1)[:, None] + wrap_angle(bearing - centre[:, None]) / inc[:, None]
-    b = np.rint(u).astype(np.int64)
-    nn = n_b[:, None]
-    fl = full[:, None]
-    in_field = fl | ((b >= 0) & (b < nn))
-    b = offset[:, None] + np.where(fl, np.mod(b, nn), np.clip(b, 0, nn - 1))
-    r_prev = r_win[b]
-    all_no_return = nr_win[b]
-    seen = in_field & (rq >= r_min[:, None]) & np.isfinite(r_prev)
+    n_list = [sc.n_beams for sc in prev_scans]
+    one_geometry = all(sc.n_beams == n_list[0] and sc.angle_min_rad == prev_scans[0].angle_min_rad
+                       and sc.angle_increment_rad == prev_scans[0].angle_increment_rad for sc in prev_scans)
+    if one_geometry:  # the usual case: scalars instead of (R, 1) columns
+        sc0 = prev_scans[0]
+        n_b, a0, inc = n_list[0], sc0.angle_min_rad, sc0.angle_increment_rad
+        full = bool(_is_full(n_b, inc))
+        b = _centre_beam(bearing, a0, inc, n_b)
+        if full:
+            in_field = np.ones(b.shape, bool)
+            b = np.mod(b, n_b)
+        else:
+            bc = np.clip(b, 0, n_b - 1)
+            in_field = bc == b
+            b = bc
+        if len(prev_scans) > 1:
+            b += (n_b * np.arange(len(prev_scans)))[:, None]
+    else:
+        n_b = np.array(n_list)
+        a0 = np.array([sc.angle_min_rad for sc in prev_scans])
+        inc = np.array([sc.angle_increment_rad for sc in prev_scans])
+        fl = _is_full(n_b, inc)[:, None]
+        nn = n_b[:, None]
+        b = _centre_beam(bearing, a0[:, None], inc[:, None], nn)
+        in_field = fl | ((b >= 0) & (b < nn))
+        offset = np.concatenate([[0], np.cumsum(n_b)[:-1]])
+        b = offset[:, None] + np.where(fl, np.mod(b, nn), np.clip(b, 0, nn - 1))
+    if len(tables) == 1:
+        r_prev, sig_p, all_no_return = tables[0].r_win[b], tables[0].sig_win[b], tables[0].nr_win[b]
+    else:
+        r_prev = np.concatenate([t.r_win for t in tables])[b]
+        sig_p = np.concatenate([t.sig_win for t in tables])[b]
+        all_no_return = np.concatenate([t.nr_win for t in tables])[b]
+    r_min = np.array([sc.range_min_m for sc in prev_scans])[:, None]
+    seen = in_field & (rq >= r_min) & np.isfinite(r_prev)
 
     d = r_prev - rq
     sig_q = range_sigma_m + range_sigma_fraction * rq
-    sig_p = np.where(all_no_return, 0.0, range_sigma_m + range_sigma_fraction * np.where(seen, r_prev, 0.0))
     sigma = np.sqrt(sig_q * sig_q + sig_p * sig_p)
-    p_pass = ndtr((d - free_margin_m) / sigma)
-    p_occl = ndtr((-d - free_margin_m) / sigma)
-    p_same = np.clip(1.0 - p_pass - p_occl, 0.0, 1.0)
+    z = np.empty((2,) + d.shape)
+    np.divide(d - free_margin_m, sigma, out=z[0])
+    np.divide(-d - free_margin_m, sigma, out=z[1])
+    p_pass, p_occl = ndtr(z)
+    p_same = 1.0 - p_pass - p_occl
+    np.maximum(p_same, 0.0, out=p_same)
+    np.minimum(p_same, 1.0, out=p_same)
     return seen, p_pass, p_same, p_occl, all_no_return
 
 
 def _free_space_from_test(test, log_odds_hit: float, log_odds_static: float,
                           log_odds_no_return: float) -> np.ndarray:
     seen, p_pass, p_same, _, all_no_return = test
-    lo = np.where(all_no_return, p_pass * log_odds_no_return,
-                  p_pass * log_odds_hit + p_same * log_odds_static)
-    return np.where(seen, lo, 0.0)
+    lo = p_pass * log_odds_hit
+    lo += p_same * log_odds_static
+    np.copyto(lo, p_pass * log_odds_no_return, where=all_no_return)
+    lo[~seen] = 0.0
+    return lo
 
 
 def free_space_log_odds(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev_scan: LaserScan, *,
@@ -243,10 +345,18 @@ def free_space_log_odds(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev
     return _free_space_from_test(test, log_odds_hit, log_odds_static, log_odds_no_return)[0]
 
 
+def _current_window_min(scan: LaserScan, neighbour_beams: int, no_return_range_m: float) -> np.ndarray:
+    """(n,) per beam of the current scan: the minimum range over it and its neighbours, no-returns
+    counted at their reach and beams off the field at 0 (there the spot cannot be said free)."""
+    r = scan.ranges_m
+    rr = np.where(_returned(r), r, _no_return_reach(scan, no_return_range_m))
+    return _sliding(rr, neighbour_beams, bool(_is_full(r.shape[0], scan.angle_increment_rad)), 0.0, np.minimum)
+
+
 def vacated_gaps(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_curs: list[Pose2D],
-                 prev_points_laser_m: list[np.ndarray], prev_front_ok: list[np.ndarray], *,
+                 prev_points_laser_m: list[np.ndarray], prev_front_ok: list[np.ndarray | None], *,
                  free_margin_m: float, neighbour_beams: int = 1,
-                 no_return_range_m: float = 30.0) -> np.ndarray:
+                 no_return_range_m: float = 30.0, cur_window_min_m: np.ndarray | None = None) -> np.ndarray:
     """(R, N) distance from each current return back to the nearest *vacated* return of each
     of R earlier scans in front of it on its beam (+inf when there is none).
 
@@ -255,43 +365,66 @@ def vacated_gaps(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_curs: list[P
     ``free_margin_m`` beyond it: something stood there and has gone. ``cur_beams`` (N,) are the
     beam indices of the current returns; ``prev_points_laser_m[r]`` (M_r, 2) the valid returns
     of earlier scan r in its own laser frame, ``prev_front_ok[r]`` (M_r,) which of them may
-    count as vacated (mixed pixels may not: a lone point between two surfaces that the next
-    beam passes looks vacated and would make the surface behind it recede). All R scans in
-    one vectorised pass.
+    count as vacated (None: all; mixed pixels may not: a lone point between two surfaces that
+    the next beam passes looks vacated and would make the surface behind it recede). All R
+    scans in one vectorised pass. ``cur_window_min_m``: ``_current_window_min`` of
+    ``cur_scan``, if already computed.
+
+    Each earlier return is looked up at its centre beam only (the window minimum of the current
+    ranges there is precomputed per beam); the fronts are gathered per centre beam and then
+    spread to the neighbours by a sliding maximum, which is the same as spreading every return.
     """
     n_ref = len(prev_T_curs)
     n = cur_beams.shape[0]
-    gap = np.full((n_ref, n), np.inf)
-    if n == 0 or n_ref == 0 or cur_scan.n_beams == 0:
-        return gap
-    sizes = np.array([p.shape[0] for p in prev_points_laser_m])
-    if sizes.sum() == 0:
-        return gap
+    nb = cur_scan.n_beams
+    if n == 0 or n_ref == 0 or nb == 0:
+        return np.full((n_ref, n), np.inf)
+    sizes = [p.shape[0] for p in prev_points_laser_m]
+    if sum(sizes) == 0:
+        return np.full((n_ref, n), np.inf)
     ref_id = np.repeat(np.arange(n_ref), sizes)
     pts = np.concatenate(prev_points_laser_m)
-    ok = np.concatenate(prev_front_ok)
-    cur_T_prev = np.array([[t.x_m, t.y_m, t.yaw_rad] for t in (p.inverse() for p in prev_T_curs)])[ref_id]
-    c, sn = np.cos(cur_T_prev[:, 2]), np.sin(cur_T_prev[:, 2])
-    ex = c * pts[:, 0] - sn * pts[:, 1] + cur_T_prev[:, 0]
-    ey = sn * pts[:, 0] + c * pts[:, 1] + cur_T_prev[:, 1]
+    c, sn, tx, ty = (v[ref_id] for v in _pose_rows([p.inverse() for p in prev_T_curs]))
+    ex = c * pts[:, 0] - sn * pts[:, 1] + tx
+    ey = sn * pts[:, 0] + c * pts[:, 1] + ty
     r_e = np.hypot(ex, ey)
-    in_field, win, win_ok = beam_lookup(np.arctan2(ey, ex), cur_scan.angle_min_rad,
-                                        cur_scan.angle_increment_rad, cur_scan.n_beams, neighbour_beams)
-    no_ret_range = cur_scan.range_max_m if math.isfinite(cur_scan.range_max_m) else no_return_range_m
-    rc = cur_scan.ranges_m[win]
-    rc = np.where(np.isfinite(rc) & (rc > 0), rc, no_ret_range)
-    rc = np.where(win_ok, rc, 0.0)  # off the current field: cannot say the spot is free now
-    vac = ok & in_field & (rc.min(axis=1) > r_e + free_margin_m)
-    if not vac.any():
-        return gap
-    nb = cur_scan.n_beams
+    full = bool(_is_full(nb, cur_scan.angle_increment_rad))
+    b = _centre_beam(np.arctan2(ey, ex), cur_scan.angle_min_rad, cur_scan.angle_increment_rad, nb)
+    if full:
+        b = np.mod(b, nb)
+        ok = None
+    else:
+        bc = np.clip(b, 0, nb - 1)
+        ok = bc == b
+        b = bc
+    if any(f is not None for f in prev_front_ok):
+        front_ok = np.concatenate([np.ones(s, bool) if f is None else f
+                                   for s, f in zip(sizes, prev_front_ok, strict=True)])
+        ok = front_ok if ok is None else ok & front_ok
+    if cur_window_min_m is None:
+        cur_window_min_m = _current_window_min(cur_scan, neighbour_beams, no_return_range_m)
+    vac = cur_window_min_m[b] > r_e + free_margin_m
+    if ok is not None:
+        vac &= ok
+    vac = np.flatnonzero(vac)
+    if vac.size == 0:
+        return np.full((n_ref, n), np.inf)
     front = np.full(n_ref * nb, -np.inf)
-    np.maximum.at(front, (ref_id[vac][:, None] * nb + win[vac]).ravel(), np.repeat(r_e[vac], win.shape[1]))
-    f = front.reshape(n_ref, nb)[:, cur_beams]
+    np.maximum.at(front, ref_id[vac] * nb + b[vac], r_e[vac])
+    front = front.reshape(n_ref, nb)
+    w = neighbour_beams
+    if w:
+        if full:
+            ext = front[:, np.arange(-w, nb + w) % nb]
+        else:
+            ext = np.full((n_ref, nb + 2 * w), -np.inf)
+            ext[:, w:w + nb] = front
+        front = ext[:, :nb].copy()
+        for k in range(1, 2 * w + 1):
+            np.maximum(front, ext[:, k:k + nb], out=front)
+    f = front[:, cur_beams]
     r_cur = cur_scan.ranges_m[cur_beams][None, :]
-    hit = np.isfinite(f) & (f < r_cur)
-    gap[hit] = np.broadcast_to(r_cur, f.shape)[hit] - f[hit]
-    return gap
+    return np.where(np.isfinite(f) & (f < r_cur), r_cur - f, np.inf)
 
 
 def receding_log_odds(gaps_m: np.ndarray, lags_s: np.ndarray, seen: np.ndarray, p_occl: np.ndarray,
@@ -332,23 +465,29 @@ def receding_log_odds(gaps_m: np.ndarray, lags_s: np.ndarray, seen: np.ndarray, 
     return np.where(accept, (np.where(sup, p_occl, 0.0)).sum(axis=0) * log_odds_recede, 0.0)
 
 
+
+
+def _mixed_beams(r: np.ndarray, ok: np.ndarray, jump_m: float) -> np.ndarray:
+    """(n,) bool per beam: mixed-pixel candidates (see ``mixed_pixels``); ``ok`` = ``_returned(r)``."""
+    flag = np.zeros(r.size, dtype=bool)
+    if jump_m <= 0 or r.size < 3:
+        return flag
+    rr = np.where(ok, r, np.inf)
+    lo = np.minimum(rr[:-2], rr[2:])
+    hi = np.maximum(rr[:-2], rr[2:])
+    mid = rr[1:-1]
+    flag[1:-1] = (mid > lo + jump_m) & (mid < hi - jump_m)
+    return flag
+
+
 def mixed_pixels(scan: LaserScan, jump_m: float) -> np.ndarray:
     """(M,) bool over the scan's valid returns (``valid_returns`` order): mixed-pixel candidates,
     i.e. returns more than ``jump_m`` beyond one neighbour beam's range and more than ``jump_m``
     before the other's (no-returns count as infinitely far; the first and last beams have
     one neighbour and are never flagged)."""
     r = scan.ranges_m
-    ok = np.isfinite(r) & (r > 0)
-    idx = np.flatnonzero(ok)
-    if jump_m <= 0 or r.size < 3:
-        return np.zeros(idx.size, dtype=bool)
-    rr = np.where(ok, r, np.inf)
-    lo = np.minimum(rr[:-2], rr[2:])
-    hi = np.maximum(rr[:-2], rr[2:])
-    mid = rr[1:-1]
-    flag = np.zeros(r.size, dtype=bool)
-    flag[1:-1] = (mid > lo + jump_m) & (mid < hi - jump_m)
-    return flag[idx]
+    ok = _returned(r)
+    return _mixed_beams(r, ok, jump_m)[ok]
 
 
 def segment_dynamic_score(p_dynamic: np.ndarray, k: int = 3) -> float:
@@ -360,13 +499,21 @@ def segment_dynamic_score(p_dynamic: np.ndarray, k: int = 3) -> float:
     return float(np.partition(p, p.size - kk)[p.size - kk])
 
 
+def _inverse_pose(p: Pose2D) -> tuple[float, float, float]:
+    """``p.inverse()`` as a tuple (the same arithmetic, without building a record)."""
+    c, s = math.cos(p.yaw_rad), math.sin(p.yaw_rad)
+    return (-c * p.x_m - s * p.y_m, s * p.x_m - c * p.y_m, -p.yaw_rad)
+
+
 @dataclass(frozen=True)
 class _Past:
     scan: LaserScan
     odom_T_laser: Pose2D
     windows: tuple[np.ndarray, np.ndarray]
-    points_laser_m: np.ndarray | None = None  # valid returns (receding test only)
-    front_ok: np.ndarray | None = None  # which of them may count as vacated (not mixed pixels)
+    points_laser_m: np.ndarray | None = None  # valid returns that may count as vacated (receding test only)
+    front_ok: np.ndarray | None = None  # unused: points_laser_m holds only those (not mixed pixels)
+    table: _BeamTable | None = None  # forward-test lookups per beam
+    laser_T_odom: tuple[float, float, float] | None = None  # odom_T_laser inverted, (x, y, yaw)
 
 
 class MotionDetector:
@@ -376,7 +523,9 @@ class MotionDetector:
     order (``valid_returns``). Parameters as in the module docstring; probabilities are the
     inverse sensor model: ``p_hit`` = P(dynamic | an earlier beam passed through the spot),
     ``p_static`` = P(dynamic | an earlier beam ended at it), ``p_no_return`` = P(dynamic | an
-    earlier no-return beam went past it), ``prior`` = P(dynamic) without evidence.
+    earlier no-return beam went past it), ``prior`` = P(dynamic) without evidence. After each
+    update, ``last_points_laser_m`` (N, 2) and ``last_beam_indices`` (N,) are that scan's valid
+    returns (the front end reuses them instead of projecting the scan again).
     """
 
     def __init__(self, n_previous_scans: int = 3, p_hit: float = 0.75, p_static: float = 0.4,
@@ -415,6 +564,8 @@ class MotionDetector:
         self.mixed_pixel_jump_m = mixed_pixel_jump_m
         self._buffer: deque[_Past] = deque()
         self.last_n_references = 0
+        self.last_points_laser_m = np.zeros((0, 2))
+        self.last_beam_indices = np.zeros(0, dtype=np.int64)
 
     @classmethod
     def from_config(cls, cfg) -> MotionDetector:
@@ -426,71 +577,104 @@ class MotionDetector:
         self._buffer.clear()
 
     def _references(self, stamp_s: float) -> list[_Past]:
-        """Buffered scans nearest the target ages k * scan_interval_s, k = 1..n."""
-        if not self._buffer:
+        """Buffered scans nearest the target ages k * scan_interval_s, k = 1..n (ties: the older)."""
+        buf = self._buffer
+        if not buf:
             return []
-        stamps = np.array([p.scan.stamp_s for p in self._buffer])
-        age = stamp_s - stamps
-        ok = (age >= 0.5 * self.scan_interval_s) & (age > 0) & (age <= self.max_age_s)
-        if not ok.any():
+        half, max_age = 0.5 * self.scan_interval_s, self.max_age_s
+        ages = [stamp_s - p.scan.stamp_s for p in buf]
+        cand = [j for j, a in enumerate(ages) if a >= half and a > 0 and a <= max_age]
+        if not cand:
             return []
-        cand = np.flatnonzero(ok)
         chosen: list[int] = []
         for k in range(1, self.n_previous_scans + 1):
-            j = int(cand[np.argmin(np.abs(age[cand] - k * self.scan_interval_s))])
+            target = k * self.scan_interval_s
+            j = min(cand, key=lambda i: abs(ages[i] - target))
             if j not in chosen:
                 chosen.append(j)
-        return [self._buffer[j] for j in chosen]
+        return [buf[j] for j in chosen]
 
     def update(self, scan: LaserScan, odom_T_laser: Pose2D) -> np.ndarray:
         """(N,) P(dynamic) of the scan's valid returns, in beam order; then remember the scan."""
         if self._buffer and scan.stamp_s < self._buffer[-1].scan.stamp_s:
             log.warning("scan stamp %.6f s before the previous one: motion history reset", scan.stamp_s)
             self.reset()
-        points, beams = valid_returns(scan)
-        total = np.full(points.shape[0], float(logit(self.prior)))
+        r = scan.ranges_m
+        ok = _returned(r)
+        beams = np.flatnonzero(ok)
+        points = _points_of(scan, beams)
+        self.last_points_laser_m, self.last_beam_indices = points, beams
+        prior = _logit(self.prior)
+        total = np.full(points.shape[0], prior)
         refs = self._references(scan.stamp_s)
         self.last_n_references = len(refs)
-        common = dict(free_margin_m=self.free_margin_m, range_sigma_m=self.range_sigma_m,
-                      range_sigma_fraction=self.range_sigma_fraction,
-                      neighbour_beams=self.neighbour_beams, no_return_range_m=self.no_return_range_m)
-        refs = [r for r in refs if r.scan.n_beams > 0]
+        refs = [p for p in refs if p.scan.n_beams > 0]
+        rr = np.where(ok, r, _no_return_reach(scan, self.no_return_range_m))
+        full = bool(_is_full(r.shape[0], scan.angle_increment_rad)) if r.shape[0] else False
+        w = self.neighbour_beams
         if refs and points.shape[0]:
-            prev_T_curs = [ref.odom_T_laser.inverse().compose(odom_T_laser) for ref in refs]
-            test = _forward_test(points, prev_T_curs, [r.scan for r in refs],
-                                 windows=[r.windows for r in refs], **common)
-            total += _free_space_from_test(test, float(logit(self.p_hit)), float(logit(self.p_static)),
-                                           float(logit(self.p_no_return))).sum(axis=0)
+            prev_T_curs = [self._prev_T_cur(p, odom_T_laser) for p in refs]
+            test = _forward_test(points, prev_T_curs, [p.scan for p in refs], free_margin_m=self.free_margin_m,
+                                 range_sigma_m=self.range_sigma_m, range_sigma_fraction=self.range_sigma_fraction,
+                                 neighbour_beams=w, no_return_range_m=self.no_return_range_m,
+                                 tables=[self._table(p) for p in refs])
+            total += _free_space_from_test(test, _logit(self.p_hit), _logit(self.p_static),
+                                           _logit(self.p_no_return)).sum(axis=0)
             if self.max_object_speed_mps > 0:
-                gaps = vacated_gaps(scan, beams, prev_T_curs, [r.points_laser_m for r in refs],
-                                    [r.front_ok for r in refs], free_margin_m=self.free_margin_m,
-                                    neighbour_beams=self.neighbour_beams,
-                                    no_return_range_m=self.no_return_range_m)
-                seen, _, p_same, p_occl, _ = test
-                total += receding_log_odds(
-                    gaps, np.array([scan.stamp_s - r.scan.stamp_s for r in refs]), seen, p_occl, p_same,
-                    log_odds_recede=float(logit(self.p_recede)), max_object_speed_mps=self.max_object_speed_mps,
-                    free_margin_m=self.free_margin_m, recede_tolerance_m=self.recede_tolerance_m,
-                    recede_tolerance_fraction=self.recede_tolerance_fraction,
-                    min_receding_scans=self.min_receding_scans)
-        mixed = mixed_pixels(scan, self.mixed_pixel_jump_m)
+                gaps = vacated_gaps(scan, beams, prev_T_curs, [p.points_laser_m for p in refs],
+                                    [p.front_ok for p in refs], free_margin_m=self.free_margin_m,
+                                    neighbour_beams=w, no_return_range_m=self.no_return_range_m,
+                                    cur_window_min_m=_sliding(rr, w, full, 0.0, np.minimum))
+                # Only returns with a vacated front in enough earlier scans can be receding.
+                cols = np.flatnonzero(np.isfinite(gaps).sum(axis=0) >= self.min_receding_scans)
+                if cols.size:
+                    seen, _, p_same, p_occl, _ = test
+                    total[cols] += receding_log_odds(
+                        gaps[:, cols], np.array([scan.stamp_s - p.scan.stamp_s for p in refs]), seen[:, cols],
+                        p_occl[:, cols], p_same[:, cols], log_odds_recede=_logit(self.p_recede),
+                        max_object_speed_mps=self.max_object_speed_mps, free_margin_m=self.free_margin_m,
+                        recede_tolerance_m=self.recede_tolerance_m,
+                        recede_tolerance_fraction=self.recede_tolerance_fraction,
+                        min_receding_scans=self.min_receding_scans)
+        mixed = _mixed_beams(r, ok, self.mixed_pixel_jump_m)[beams]
         if points.shape[0]:
-            total[mixed] = float(logit(self.prior))
-        self._remember(scan, odom_T_laser, points, ~mixed)
+            total[mixed] = prior
+        windows = ((_sliding(rr, w, full, np.inf, np.minimum), _sliding(~ok, w, full, True, np.logical_and))
+                   if r.shape[0] else (np.zeros(0), np.zeros(0, dtype=bool)))
+        self._remember(scan, odom_T_laser, points[~mixed], windows)
         return expit(total)
+
+    def _table(self, past: _Past) -> _BeamTable:
+        return past.table if past.table is not None else _beam_table(past.windows, self.range_sigma_m,
+                                                                     self.range_sigma_fraction)
+
+    @staticmethod
+    def _prev_T_cur(past: _Past, odom_T_laser: Pose2D) -> Pose2D:
+        """``past.odom_T_laser.inverse().compose(odom_T_laser)`` (same arithmetic as Pose2D)."""
+        x, y, yaw = past.laser_T_odom if past.laser_T_odom is not None else _inverse_pose(past.odom_T_laser)
+        c, s = math.cos(yaw), math.sin(yaw)
+        return Pose2D(x + c * odom_T_laser.x_m - s * odom_T_laser.y_m,
+                      y + s * odom_T_laser.x_m + c * odom_T_laser.y_m,
+                      float(wrap_angle(yaw + odom_T_laser.yaw_rad)))
 
     def set_last_pose(self, odom_T_laser: Pose2D) -> None:
         """Replace the pose of the last scan (when ego-motion refines its predicted pose)."""
         if self._buffer:
             last = self._buffer[-1]
-            self._buffer[-1] = _Past(last.scan, odom_T_laser, last.windows, last.points_laser_m, last.front_ok)
+            self._buffer[-1] = _Past(last.scan, odom_T_laser, last.windows, last.points_laser_m, last.front_ok,
+                                     last.table, _inverse_pose(odom_T_laser))
 
     def _remember(self, scan: LaserScan, odom_T_laser: Pose2D, points_laser_m: np.ndarray,
-                  front_ok: np.ndarray) -> None:
-        self._buffer.append(_Past(scan, odom_T_laser,
-                                  window_ranges(scan, self.neighbour_beams, self.no_return_range_m),
-                                  points_laser_m, front_ok))
+                  windows: tuple[np.ndarray, np.ndarray]) -> None:
+        self._buffer.append(_Past(scan, odom_T_laser, windows, points_laser_m, None,
+                                  _beam_table(windows, self.range_sigma_m, self.range_sigma_fraction),
+                                  _inverse_pose(odom_T_laser)))
         horizon = min(self.max_age_s, (self.n_previous_scans + 0.5) * self.scan_interval_s)
         while (len(self._buffer) > self.n_previous_scans + 1
                and scan.stamp_s - self._buffer[0].scan.stamp_s > horizon):
             self._buffer.popleft()
+
+
+@functools.lru_cache(maxsize=64)
+def _logit(p: float) -> float:
+    return float(logit(p))

@@ -32,10 +32,15 @@ class TrackBuffer:
     stamps_s: list[float] = field(default_factory=list)
     max_speed_mps: float = 0.0
 
-    def add(self, obs: TrackObservation, odom_T_laser: Pose2D) -> None:
+    def add(self, obs: TrackObservation, odom_T_laser: Pose2D, points_odom_m: np.ndarray | None = None,
+            sensor_odom_m: np.ndarray | None = None) -> None:
+        """Append one observation; ``points_odom_m`` / ``sensor_odom_m``: its points and the
+        sensor origin already in odom (the front end maps a whole scan's at once), else mapped here."""
         self.stamps_s.append(float(obs.stamp_s))
-        self.points_odom_m.append(obs.odom_T_base.apply(obs.segment.points_base_m))
-        self.sensor_odom_m.append(np.array([odom_T_laser.x_m, odom_T_laser.y_m]))
+        self.points_odom_m.append(obs.odom_T_base.apply(obs.segment.points_base_m) if points_odom_m is None
+                                  else points_odom_m)
+        self.sensor_odom_m.append(np.array([odom_T_laser.x_m, odom_T_laser.y_m]) if sensor_odom_m is None
+                                  else sensor_odom_m)
         self.max_speed_mps = max(self.max_speed_mps, float(obs.speed_mps))
 
 
@@ -113,20 +118,51 @@ class FrontEnd:
             odom_T_laser = self.odometry.update(scan, p_dynamic)
             self.motion_detector.set_last_pose(odom_T_laser)
             odom_T_base = odom_T_laser.compose(self.laser_T_base)
-        valid = scan.valid
-        points_base = self.base_T_laser.apply(scan.points_laser())
-        beams = np.flatnonzero(valid)
+        points_laser, beams = self._returns(scan)
+        points_base = self.base_T_laser.apply(points_laser)
         segments = self.segmenter(points_base, beams, p_dynamic, scan.stamp_s)
         observations = self.tracker.step(scan.stamp_s, segments, odom_T_base)
-        for obs in observations:
-            buf = self.buffers.get(obs.track_id)
-            if buf is None:
-                buf = self.buffers[obs.track_id] = TrackBuffer(obs.track_id)
-            buf.add(obs, odom_T_laser)
+        self._buffer(observations, odom_T_laser)
         samples = self._samples(frame, observations)
         self._flush_finished()
         return FrameResult(frame.index, scan.stamp_s, odom_T_base, observations, samples,
                            frame.image is not None, estimated)
+
+    def _returns(self, scan) -> tuple[np.ndarray, np.ndarray]:
+        """(points (M, 2) laser frame, beam indices (M,)) of the scan's returns: the motion
+        detector's own (``last_points_laser_m``, ``last_beam_indices``) when it has them for
+        this scan, else projected here."""
+        valid = scan.valid
+        beams = getattr(self.motion_detector, "last_beam_indices", None)
+        points = getattr(self.motion_detector, "last_points_laser_m", None)
+        if beams is not None and points is not None and beams.shape[0] == points.shape[0] \
+                and beams.shape[0] == np.count_nonzero(valid) and (beams.shape[0] == 0 or valid[beams].all()):
+            return points, beams
+        return scan.points_laser(), np.flatnonzero(valid)
+
+    def _buffer(self, observations: list[TrackObservation], odom_T_laser: Pose2D) -> None:
+        """Add the scan's observations to their tracks' buffers; their points are mapped into
+        odom in one call when they share the scan's pose (they do: the tracker passes it on).
+        Each buffer gets its own copy of its points; the sensor origin (never written) is shared."""
+        if not observations:
+            return
+        pose = observations[0].odom_T_base
+        shared = all(o.odom_T_base is pose for o in observations)
+        if shared:
+            sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
+            sizes = [o.segment.points_base_m.shape[0] for o in observations]
+            odom_pts = pose.apply(np.concatenate([o.segment.points_base_m for o in observations]))
+            ends = np.cumsum(sizes).tolist()
+        a = 0
+        for k, obs in enumerate(observations):
+            buf = self.buffers.get(obs.track_id)
+            if buf is None:
+                buf = self.buffers[obs.track_id] = TrackBuffer(obs.track_id)
+            if shared:
+                buf.add(obs, odom_T_laser, odom_pts[a:ends[k]].copy(), sensor)
+                a = ends[k]
+            else:
+                buf.add(obs, odom_T_laser)
 
     def _samples(self, frame: Frame, observations: list[TrackObservation]) -> list[SampleCandidate]:
         """At a camera frame (or, laser-only, every ``laser_sample_interval_s``) one sample per

@@ -44,8 +44,8 @@ import numpy as np
 
 from trackstamp.geometry.grid import occupancy_grid
 from trackstamp.geometry.icp import IcpResult, degeneracy, icp_2d
-from trackstamp.records import Pose2D, Stamp, wrap_angle
-from trackstamp.stamps.motion import motion_alignment
+from trackstamp.records import Pose2D, Stamp
+from trackstamp.stamps.motion import motion_poses
 
 log = logging.getLogger(__name__)
 
@@ -187,36 +187,92 @@ def build_stamp(
         raise ValueError(f"build_stamp: alignment must be one of {ALIGNMENTS}, got {alignment!r}")
     grid_kw = dict(res0_m=res0_m, n_levels=n_levels, size_cells=size_cells, threshold=threshold,
                    p_occupied=p_occupied, p_free=p_free)
-    found = []
-    if alignment in ("icp", "sharpest"):
-        found.append(_icp_alignment(segs, times, res0_m=res0_m, size_cells=size_cells,
-                                    icp_max_iterations=icp_max_iterations,
-                                    icp_max_correspondence_m=icp_max_correspondence_m,
-                                    icp_tolerance=icp_tolerance, min_points=min_points,
-                                    icp_fallback_previous=icp_fallback_previous))
+    mot = None
     if alignment in ("motion", "sharpest"):
-        found.append(_motion_alignment(segs, times, window_s=motion_window_s))
-    ok = [a for a in found if a[3].any()]
-    if not ok:
-        icp_results, poses, aligned, used, skipped, ref_idx, reason = found[0]
-        return StampResult(None, track_id, segs, origins, tuple(icp_results), tuple(poses),
-                           tuple(aligned), used, tuple(skipped), ref_idx, Pose2D.identity(),
-                           np.array([1.0, 0.0]), np.zeros(2), reason=reason)
-    best = min(ok, key=lambda a: _n_hit_cells(a[2], a[3], res0_m))  # first (ICP) on ties
-    return _finish(segs, origins, max_speed_mps, track_id, grid_kw, *best[:6])
+        mot = _motion_alignment(segs, times, window_s=motion_window_s, res0_m=res0_m)
+    icp = None
+    if alignment in ("icp", "sharpest"):
+        # the ICP alignment's distinct cells only grow segment by segment: once they exceed the
+        # motion alignment's, the motion stamp is the sharper one whatever follows
+        give_up = mot.n_cells if (alignment == "sharpest" and mot.used.any()) else None
+        icp = _icp_alignment(segs, times, res0_m=res0_m, size_cells=size_cells,
+                             icp_max_iterations=icp_max_iterations,
+                             icp_max_correspondence_m=icp_max_correspondence_m,
+                             icp_tolerance=icp_tolerance, min_points=min_points,
+                             icp_fallback_previous=icp_fallback_previous,
+                             give_up_above_cells=give_up)
+    if icp is not None and icp.used.any() and (mot is None or not mot.used.any()
+                                              or icp.n_cells <= mot.n_cells):  # ICP on ties
+        best = icp
+    elif mot is not None and mot.used.any():
+        best = mot
+    else:
+        a = icp if icp is not None else mot
+        return StampResult(None, track_id, segs, origins, tuple(a.icp_results), tuple(a.poses()),
+                           tuple(a.aligned), a.used, tuple(a.skipped), a.ref_idx,
+                           Pose2D.identity(), np.array([1.0, 0.0]), np.zeros(2), reason=a.reason)
+    return _finish(segs, origins, max_speed_mps, track_id, grid_kw, best)
 
 
-def _n_hit_cells(aligned: list[np.ndarray], used: np.ndarray, res0_m: float) -> int:
-    """Sharpness of an alignment: distinct level-0-sized cells holding aligned returns."""
-    pts = np.vstack([a for a, u in zip(aligned, used, strict=True) if u])
-    return int(np.unique(np.floor(pts / res0_m).astype(np.int64), axis=0).shape[0])
+@dataclass
+class _Alignment:
+    """One alignment of a track's segments, as ``StampResult`` reports it. ``pose_xyyaw``
+    (K, 3) holds ``ref_T_odom`` of every segment (rows of unused ones are ignored); the Pose2D
+    records are made only for the alignment that is kept. ``n_cells``: distinct level-0-sized
+    cells (``floor(p / res0_m)``) holding the used returns, the sharpness measure."""
+
+    icp_results: list
+    pose_xyyaw: np.ndarray
+    aligned: list
+    used: np.ndarray
+    skipped: list
+    ref_idx: int
+    reason: str
+    n_cells: int
+    icp_poses: list | None = None
+
+    def poses(self) -> list[Pose2D | None]:
+        if self.icp_poses is not None:
+            return self.icp_poses
+        return [Pose2D(*p) if u else None for p, u in zip(self.pose_xyyaw.tolist(), self.used, strict=True)]
+
+
+class _CellSet:
+    """The distinct ``res_m`` cells (``floor(p / res_m)``) of the points added so far: a bitmap
+    of ``2 half_cells`` cells a side around ``centre``, a set for points beyond it."""
+
+    def __init__(self, centre: np.ndarray, res_m: float, half_cells: int) -> None:
+        self.res_m = res_m
+        self.side = 2 * half_cells
+        self.base = np.floor(centre / res_m).astype(np.int64) - half_cells
+        self.bits = np.zeros(self.side * self.side, dtype=bool)
+        self.beyond: set[tuple[int, int]] = set()
+        self.n_inside = 0
+
+    @property
+    def n(self) -> int:
+        return self.n_inside + len(self.beyond)
+
+    def add(self, pts: np.ndarray) -> None:
+        ij = np.floor(pts / self.res_m).astype(np.int64) - self.base
+        inside = ((ij >= 0) & (ij < self.side)).all(axis=1)
+        if not inside.all():
+            self.beyond.update(map(tuple, np.unique(ij[~inside], axis=0).tolist()))
+            ij = ij[inside]
+        flat = ij[:, 0] * self.side + ij[:, 1]
+        fresh = flat[~self.bits[flat]]
+        if fresh.size:
+            self.bits[fresh] = True
+            self.n_inside += int(np.unique(fresh).size)
 
 
 def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, res0_m: float,
                    size_cells: int, icp_max_iterations: int, icp_max_correspondence_m: float,
-                   icp_tolerance: float, min_points: int, icp_fallback_previous: bool) -> tuple:
-    """Segments aligned by ICP onto the accumulated reference: (icp_results, poses, aligned,
-    used, skipped, reference index, reason if none could be used)."""
+                   icp_tolerance: float, min_points: int, icp_fallback_previous: bool,
+                   give_up_above_cells: int | None = None) -> _Alignment | None:
+    """Segments aligned by ICP onto the accumulated reference. None when the aligned returns
+    come to hold more than ``give_up_above_cells`` distinct cells (another alignment is
+    sharper whatever the remaining segments do)."""
     k_seg = len(segs)
 
     icp_results: list[IcpResult | None] = [None] * k_seg
@@ -224,6 +280,7 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, res0_m: f
     aligned: list[np.ndarray] = [np.empty((0, 2))] * k_seg
     skipped = ["not reached"] * k_seg
     used = np.zeros(k_seg, dtype=bool)
+    pose_arr = np.zeros((k_seg, 3))
 
     # seed: the first segment with enough non-collinear returns
     ref_idx = -1
@@ -238,8 +295,8 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, res0_m: f
         ref_idx = k
         break
     if ref_idx < 0:
-        return (icp_results, poses, aligned, used, skipped, ref_idx,
-                f"no segment with >= {min_points} non-collinear points")
+        return _Alignment(icp_results, pose_arr, aligned, used, skipped, ref_idx,
+                          f"no segment with >= {min_points} non-collinear points", 0, poses)
 
     # the accumulated reference, thinned to one point per voxel: a bitmap of voxels around the
     # reference segment (returns beyond it are outside any stamp level anyway)
@@ -256,43 +313,54 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, res0_m: f
         taken[vij[new, 0], vij[new, 1]] = True
         return pts[inside][new]
 
+    c_ref = segs[ref_idx].mean(axis=0)
+    cells = _CellSet(c_ref, res0_m, size_cells)
     poses[ref_idx] = Pose2D.identity()
     aligned[ref_idx] = segs[ref_idx]
     used[ref_idx] = True
     skipped[ref_idx] = ""
-    ref_pts = add_to_reference(segs[ref_idx])
+    cells.add(segs[ref_idx])
+    ref_parts = [add_to_reference(segs[ref_idx])]
+    ref_pts = ref_parts[0]
     # motion prior: the reference segment's centroid c_ref (a fixed point of the object) moves
     # at velocity v_mps, which starts from the smoothed centroid track and follows the ICP
     # estimates through an exponential average (VELOCITY_GAIN). The rotation prior is "no
     # turn since the last scan": ICP corrects rotation every scan, whereas feeding ICP's
     # rotation back as a turn rate ran away (a spiral) on far, small segments whose rotation
     # is barely observable.
-    c_ref = segs[ref_idx].mean(axis=0)
-    v_mps = _centroid_velocity(segs, times, min_points, ref_idx)
-    p_prev, yaw_prev, t_prev = c_ref.copy(), 0.0, times[ref_idx]
+    crx, cry = c_ref.tolist()
+    vx, vy = _centroid_velocity(segs, times, min_points, ref_idx).tolist()
+    px_prev, py_prev, yaw_prev, t_prev = crx, cry, 0.0, float(times[ref_idx])
     last_aligned: np.ndarray | None = segs[ref_idx]
-    hist_t: list[float] = [float(times[ref_idx])]
-    hist_p: list[np.ndarray] = [c_ref.copy()]
+    # positions of c_ref (odom) at the aligned segments' times, for the velocity baseline
+    hist_t = np.empty(k_seg)
+    hist_p = np.empty((k_seg, 2))
+    hist_t[0], hist_p[0] = t_prev, (crx, cry)
+    n_hist = 1
+    icp_kw = dict(max_iterations=icp_max_iterations, max_correspondence_m=icp_max_correspondence_m,
+                  tolerance=icp_tolerance, min_inliers=min_points)
+    two_pi = 2.0 * np.pi
     for k in range(ref_idx + 1, k_seg):
         s = segs[k]
         if s.shape[0] < min_points:
             skipped[k] = f"too few points ({s.shape[0]} < {min_points})"
             continue
-        dt = times[k] - t_prev
-        p_pred = p_prev + v_mps * dt
-        # odom_T_ref maps c_ref onto p_pred with rotation yaw_prev; init is its inverse
+        t_k = float(times[k])
+        dt = t_k - t_prev
+        # odom_T_ref maps c_ref onto the predicted position with rotation yaw_prev; the ICP
+        # start is its inverse
         cy, sy = np.cos(yaw_prev), np.sin(yaw_prev)
-        t_pred = p_pred - np.array([cy * c_ref[0] - sy * c_ref[1], sy * c_ref[0] + cy * c_ref[1]])
-        init = Pose2D(float(t_pred[0]), float(t_pred[1]), float(yaw_prev)).inverse()
-        res = icp_2d(s, ref_pts, init, max_iterations=icp_max_iterations,
-                     max_correspondence_m=icp_max_correspondence_m, tolerance=icp_tolerance,
-                     min_inliers=min_points)
+        tpx = px_prev + vx * dt - (cy * crx - sy * cry)
+        tpy = py_prev + vy * dt - (sy * crx + cy * cry)
+        init = Pose2D(-cy * tpx - sy * tpy, sy * tpx - cy * tpy, -yaw_prev)
+        if len(ref_parts) > 1:
+            ref_pts = np.concatenate(ref_parts)
+            ref_parts = [ref_pts]
+        res = icp_2d(s, ref_pts, init, **icp_kw)
         if not res.converged and icp_fallback_previous and last_aligned is not None:
             # the accumulated reference may not hold the face now in view (a car seen from
             # the front, then from its side): align onto the last aligned segment instead
-            res2 = icp_2d(s, last_aligned, init, max_iterations=icp_max_iterations,
-                          max_correspondence_m=icp_max_correspondence_m, tolerance=icp_tolerance,
-                          min_inliers=min_points)
+            res2 = icp_2d(s, last_aligned, init, **icp_kw)
             if res2.converged:
                 res = res2
         icp_results[k] = res
@@ -301,54 +369,87 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, res0_m: f
             continue
         pose = res.target_T_source
         poses[k] = pose
+        pose_arr[k] = (pose.x_m, pose.y_m, pose.yaw_rad)
         a = pose.apply(s)
         aligned[k] = a
         used[k] = True
         skipped[k] = ""
         last_aligned = a
+        cells.add(a)
+        if give_up_above_cells is not None and cells.n > give_up_above_cells:
+            return None
         fresh = add_to_reference(a)
         if fresh.shape[0]:
-            ref_pts = np.vstack([ref_pts, fresh])
-        odom_T_ref = pose.inverse()
-        p_meas = odom_T_ref.apply(c_ref[None, :])[0]
+            ref_parts.append(fresh)
+        # odom_T_ref = pose^-1, and where it puts c_ref
+        c, sn = np.cos(pose.yaw_rad), np.sin(pose.yaw_rad)
+        ix, iy, iyaw = -c * pose.x_m - sn * pose.y_m, sn * pose.x_m - c * pose.y_m, -pose.yaw_rad
+        ci, si = np.cos(iyaw), np.sin(iyaw)
+        pmx, pmy = ci * crx - si * cry + ix, si * crx + ci * cry + iy
         # velocity measured over at least VELOCITY_BASELINE_S: over one scan period (13-33 ms)
         # a few centimetres of ICP slip along a single visible face read as metres per second
-        j = int(np.searchsorted(hist_t, times[k] - VELOCITY_BASELINE_S, side="right")) - 1
-        if j >= 0 and times[k] > hist_t[j]:
-            v_meas = (p_meas - hist_p[j]) / (times[k] - hist_t[j])
-            v_mps = v_mps + VELOCITY_GAIN * (v_meas - v_mps)
-        hist_t.append(float(times[k]))
-        hist_p.append(p_meas)
-        p_prev, t_prev = p_meas, times[k]
-        yaw_prev = yaw_prev + float(wrap_angle(odom_T_ref.yaw_rad - yaw_prev))
+        j = int(np.searchsorted(hist_t[:n_hist], t_k - VELOCITY_BASELINE_S, side="right")) - 1
+        if j >= 0 and t_k > hist_t[j]:
+            span = t_k - hist_t[j]
+            vx += VELOCITY_GAIN * ((pmx - hist_p[j, 0]) / span - vx)
+            vy += VELOCITY_GAIN * ((pmy - hist_p[j, 1]) / span - vy)
+        hist_t[n_hist], hist_p[n_hist] = t_k, (pmx, pmy)
+        n_hist += 1
+        px_prev, py_prev, t_prev = pmx, pmy, t_k
+        yaw_prev = yaw_prev + float(((iyaw - yaw_prev) + np.pi) % two_pi - np.pi)
 
-    return icp_results, poses, aligned, used, skipped, ref_idx, ""
+    return _Alignment(icp_results, pose_arr, aligned, used, skipped, ref_idx, "", cells.n, poses)
 
 
-def _motion_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, window_s: float) -> tuple:
-    """Every non-empty segment aligned by the track's motion (``stamps.motion``), as
-    ``_icp_alignment`` returns it."""
+def _motion_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, window_s: float,
+                      res0_m: float) -> _Alignment:
+    """Every non-empty segment aligned by the track's motion (``stamps.motion``), all at once."""
     k_seg = len(segs)
-    poses = motion_alignment(segs, times, window_s=window_s)
-    used = np.array([p is not None for p in poses], dtype=bool)
+    keep, pos, heading = motion_poses(segs, times, window_s=window_s)
+    used = np.zeros(k_seg, dtype=bool)
+    used[keep] = True
     skipped = ["" if u else "no returns" for u in used]
-    aligned = [p.apply(s) if p is not None else np.empty((0, 2)) for p, s in zip(poses, segs, strict=True)]
-    ref_idx = int(np.flatnonzero(used)[0]) if used.any() else -1
-    return [None] * k_seg, poses, aligned, used, skipped, ref_idx, "" if used.any() else "no segment with returns"
+    aligned: list[np.ndarray] = [np.empty((0, 2))] * k_seg
+    pose_arr = np.zeros((k_seg, 3))
+    if keep.size == 0:
+        return _Alignment([None] * k_seg, pose_arr, aligned, used, skipped, -1,
+                          "no segment with returns", 0)
+    # ref_T_odom = (odom_T_object)^-1 of each kept segment, applied to all its returns at once
+    c, s = np.cos(heading), np.sin(heading)
+    inv = np.column_stack([-c * pos[:, 0] - s * pos[:, 1], s * pos[:, 0] - c * pos[:, 1], -heading])
+    pose_arr[keep] = inv
+    sizes = np.array([segs[k].shape[0] for k in keep.tolist()])
+    pts = np.concatenate([segs[k] for k in keep.tolist()])
+    which = np.repeat(np.arange(keep.size), sizes)
+    ci, si = np.cos(inv[:, 2])[which], np.sin(inv[:, 2])[which]
+    out = np.empty_like(pts)
+    out[:, 0] = ci * pts[:, 0] - si * pts[:, 1] + inv[which, 0]
+    out[:, 1] = si * pts[:, 0] + ci * pts[:, 1] + inv[which, 1]
+    for k, a in zip(keep.tolist(), np.split(out, np.cumsum(sizes)[:-1]), strict=True):
+        aligned[k] = a
+    return _Alignment([None] * k_seg, pose_arr, aligned, used, skipped, int(keep[0]), "",
+                      _n_cells(out, res0_m))
 
 
-def _finish(segs, origins, max_speed_mps, track_id, grid_kw, icp_results, poses, aligned, used,
-            skipped, ref_idx) -> StampResult:
+def _n_cells(pts: np.ndarray, res0_m: float) -> int:
+    """Distinct ``floor(p / res0_m)`` cells of (N, 2) points."""
+    ij = np.floor(pts / res0_m).astype(np.int64)
+    ij -= ij.min(axis=0)
+    return int(np.unique(ij[:, 0] * (int(ij[:, 1].max()) + 1) + ij[:, 1]).size)
+
+
+def _finish(segs, origins, max_speed_mps, track_id, grid_kw, al: _Alignment) -> StampResult:
     """Principal-axis frame and the occupancy grids of the aligned segments."""
     res0_m, n_levels, size_cells = grid_kw["res0_m"], grid_kw["n_levels"], grid_kw["size_cells"]
     p_occupied, p_free, threshold = grid_kw["p_occupied"], grid_kw["p_free"], grid_kw["threshold"]
     k_seg = len(segs)
-    all_pts = np.vstack([aligned[k] for k in range(k_seg) if used[k]])
-    stamp_T_ref, axis, centroid = _principal_frame(all_pts)
+    used, aligned = al.used, al.aligned
     idx_used = np.flatnonzero(used)
+    all_pts = np.concatenate([aligned[k] for k in idx_used.tolist()])
+    stamp_T_ref, axis, centroid = _principal_frame(all_pts)
     hits = stamp_T_ref.apply(all_pts)
-    hit_scan = np.repeat(np.arange(idx_used.size), [aligned[k].shape[0] for k in idx_used])
-    pose_arr = np.array([poses[k].as_array() for k in idx_used])  # (U, 3) x, y, yaw
+    hit_scan = np.repeat(np.arange(idx_used.size), [aligned[k].shape[0] for k in idx_used.tolist()])
+    pose_arr = al.pose_xyyaw[idx_used]  # (U, 3) x, y, yaw of ref_T_odom
     cy, sy = np.cos(pose_arr[:, 2]), np.sin(pose_arr[:, 2])
     o = origins[idx_used]
     origins_ref = np.column_stack([cy * o[:, 0] - sy * o[:, 1] + pose_arr[:, 0],
@@ -365,5 +466,6 @@ def _finish(segs, origins, max_speed_mps, track_id, grid_kw, icp_results, poses,
     n_fail = k_seg - int(used.sum())
     if n_fail:
         log.debug("track %s: %d of %d segments left out of the stamp", track_id, n_fail, k_seg)
-    return StampResult(stamp, track_id, segs, origins, tuple(icp_results), tuple(poses),
-                       tuple(aligned), used, tuple(skipped), ref_idx, stamp_T_ref, axis, centroid)
+    return StampResult(stamp, track_id, segs, origins, tuple(al.icp_results), tuple(al.poses()),
+                       tuple(aligned), used, tuple(al.skipped), al.ref_idx, stamp_T_ref, axis,
+                       centroid)

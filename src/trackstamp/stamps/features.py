@@ -21,13 +21,27 @@ An empty level (no occupied cell) gives NaN for all four: such a stamp carries n
 
 The stamp feature vector (eq. 8-9), in the order of ``FEATURE_NAMES``: min and max over the
 levels of asp_ratio, compact, connect, num_cells, then the track's max speed (m/s).
+
+Two extra track features (``EXTRA_FEATURE_NAMES``, not the paper's; ``motion_extents``): the
+object's visible extent across and along its direction of motion, in metres. Why: the paper's
+shape features are invariant to the stamp's orientation, so they cannot tell which face of the
+object the laser saw. On streets most objects move along the line of sight and are seen end-on:
+a car's rear is a 1.7-2.5 m line, a bike seen obliquely a 1.5-1.8 m line along its frame, and
+the two get the same aspect ratio and similar cell counts (measured on held-out campus logs: 42
+of 299 cars labelled bike, 16 of 51 bikes labelled car). The direction of motion says which face
+it is: a car's extent across its motion is its width (>= 1.65 m) whenever its front or rear is
+in view, a bike's never exceeds its handlebar and legs (~0.4 m); along its motion a bike shows
+at most its length (< 2.2 m), a car seen side-on its length (>= 3.6 m).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from trackstamp.records import Stamp
+from trackstamp.stamps.motion import local_linear_fit
 
 FEATURE_NAMES: tuple[str, ...] = (
     "min_asp_ratio", "max_asp_ratio", "min_compact", "max_compact",
@@ -36,6 +50,12 @@ FEATURE_NAMES: tuple[str, ...] = (
 """The 9 stamp features of eq. (9), in this fixed order (columns of tracks.parquet)."""
 
 LEVEL_FEATURE_NAMES: tuple[str, ...] = ("asp_ratio", "compact", "connect", "num_cells")
+
+EXTRA_FEATURE_NAMES: tuple[str, ...] = ("across_extent", "along_extent")
+"""Track features beyond the paper's 9 (``motion_extents``; metres)."""
+
+ALL_FEATURE_NAMES: tuple[str, ...] = FEATURE_NAMES + EXTRA_FEATURE_NAMES
+"""The paper's 9 stamp features, then the extra ones: the columns of a collector's feature frame."""
 
 
 def occupied_neighbours(grid: np.ndarray) -> np.ndarray:
@@ -93,3 +113,76 @@ def stamp_features(stamp: Stamp) -> np.ndarray:
 def stamp_features_dict(stamp: Stamp) -> dict[str, float]:
     """``stamp_features`` keyed by ``FEATURE_NAMES``."""
     return dict(zip(FEATURE_NAMES, stamp_features(stamp).tolist(), strict=True))
+
+
+def motion_extents(segments_odom: Sequence[np.ndarray], stamps_s: np.ndarray, *, window_s: float = 1.0,
+                   min_speed_mps: float = 0.3, min_points: int = 2, across_quantile: float = 0.5,
+                   along_quantile: float = 0.9) -> tuple[float, float]:
+    """(across_extent_m, along_extent_m) of a track: its visible extent across and along its
+    direction of motion (module doc: why).
+
+    Exact definition. ``segments_odom[k]`` (N_k, 2) are the k-th segment's returns in a fixed
+    frame at time ``stamps_s[k]`` (increasing).
+
+    * Direction of motion u_k: the velocity of a box-kernel local linear fit of the segment
+      centroids over ``window_s`` (``stamps.motion.local_linear_fit``, as the motion
+      alignment), normalised, where its speed is at least ``min_speed_mps``; a slower segment
+      takes the direction of the nearest earlier fast one (the first fast one if none is
+      earlier). A track never that fast uses the major principal axis of each segment instead.
+    * For every segment with at least ``min_points`` returns: a_k = max - min of the returns
+      projected on the normal of u_k (across), b_k = max - min projected on u_k (along).
+    * across_extent = the ``across_quantile`` (median) of the a_k; along_extent = the
+      ``along_quantile`` (0.9) of the b_k. The median across: an occasional segment merged with
+      a neighbour must not make a pedestrian wide; a high quantile along: the side of an object
+      is seen only on part of the track.
+
+    A track with no segment of ``min_points`` returns gets (0, 0). Raises ValueError for a
+    count mismatch or bad parameters.
+    """
+    t = np.asarray(stamps_s, dtype=np.float64).reshape(-1)
+    if t.shape[0] != len(segments_odom):
+        raise ValueError(f"motion_extents: {len(segments_odom)} segments but {t.shape[0]} stamps")
+    if not window_s > 0 or not 0 <= across_quantile <= 1 or not 0 <= along_quantile <= 1 or min_points < 2:
+        raise ValueError("motion_extents: need window_s > 0, quantiles in [0, 1], min_points >= 2")
+    segs = [np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in segments_odom]
+    sizes = np.array([s.shape[0] for s in segs], dtype=np.int64)
+    keep = np.flatnonzero(sizes > 0)
+    use = np.flatnonzero(sizes[keep] >= min_points)  # positions in ``keep``
+    if use.size == 0:
+        return 0.0, 0.0
+    cents = np.array([segs[k].mean(axis=0) for k in keep])
+    _, vel = local_linear_fit(t[keep], cents, window_s)
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    fast = speed >= min_speed_mps
+    if fast.any():
+        last = np.maximum.accumulate(np.where(fast, np.arange(keep.size), -1))
+        last = np.where(last < 0, int(np.flatnonzero(fast)[0]), last)
+        u = vel[last] / speed[last][:, None]
+    else:
+        u = np.array([_major_axis(segs[k]) for k in keep])
+    pts = np.vstack([segs[keep[i]] for i in use])
+    owner = np.repeat(np.arange(use.size), sizes[keep[use]])
+    uu = u[use][owner]
+    along = np.einsum("ij,ij->i", pts, uu)
+    across = pts[:, 1] * uu[:, 0] - pts[:, 0] * uu[:, 1]
+    a = _group_ptp(across, owner, use.size)
+    b = _group_ptp(along, owner, use.size)
+    return float(np.quantile(a, across_quantile)), float(np.quantile(b, along_quantile))
+
+
+def _major_axis(points: np.ndarray) -> np.ndarray:
+    """(2,) unit major principal axis of (N, 2) points (x axis for a single point)."""
+    if points.shape[0] < 2:
+        return np.array([1.0, 0.0])
+    d = points - points.mean(axis=0)
+    w, v = np.linalg.eigh(d.T @ d)
+    return v[:, int(np.argmax(w))]
+
+
+def _group_ptp(values: np.ndarray, owner: np.ndarray, n: int) -> np.ndarray:
+    """(n,) max - min of ``values`` per group ``owner`` (every group non-empty)."""
+    hi = np.full(n, -np.inf)
+    lo = np.full(n, np.inf)
+    np.maximum.at(hi, owner, values)
+    np.minimum.at(lo, owner, values)
+    return hi - lo

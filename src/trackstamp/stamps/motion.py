@@ -62,15 +62,15 @@ def local_linear_fit(t_s: np.ndarray, values: np.ndarray, window_s: float
     return fit, slope
 
 
-def motion_alignment(segments: tuple[np.ndarray, ...] | list[np.ndarray], stamps_s: np.ndarray, *,
-                     window_s: float = 1.0, min_speed_mps: float = 0.3) -> list[Pose2D | None]:
-    """Per segment, ``ref_T_odom`` placing its returns in the moving object frame (definition
-    in the module doc); None for an empty segment."""
+def motion_poses(segments: tuple[np.ndarray, ...] | list[np.ndarray], stamps_s: np.ndarray, *,
+                 window_s: float = 1.0, min_speed_mps: float = 0.3
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(keep (K,) indices of the non-empty segments, position (K, 2), heading (K,)) of the
+    object pose ``odom_T_object`` at each of them (definition in the module doc)."""
     sizes = np.array([s.shape[0] for s in segments], dtype=np.int64)
     keep = np.flatnonzero(sizes > 0)
-    out: list[Pose2D | None] = [None] * len(segments)
     if keep.size == 0:
-        return out
+        return keep, np.empty((0, 2)), np.empty(0)
     cents = np.array([segments[k].mean(axis=0) for k in keep])
     t = np.asarray(stamps_s, dtype=np.float64).reshape(-1)[keep]
     pos, vel = local_linear_fit(t, cents, window_s)
@@ -83,6 +83,16 @@ def motion_alignment(segments: tuple[np.ndarray, ...] | list[np.ndarray], stamps
         heading = heading[last]
     else:
         heading = np.zeros(keep.size)
-    for k, p, yaw in zip(keep.tolist(), pos, heading.tolist(), strict=True):
-        out[k] = Pose2D(float(p[0]), float(p[1]), float(yaw)).inverse()
+    return keep, pos, heading
+
+
+def motion_alignment(segments: tuple[np.ndarray, ...] | list[np.ndarray], stamps_s: np.ndarray, *,
+                     window_s: float = 1.0, min_speed_mps: float = 0.3) -> list[Pose2D | None]:
+    """Per segment, ``ref_T_odom`` placing its returns in the moving object frame (definition
+    in the module doc); None for an empty segment."""
+    keep, pos, heading = motion_poses(segments, stamps_s, window_s=window_s,
+                                      min_speed_mps=min_speed_mps)
+    out: list[Pose2D | None] = [None] * len(segments)
+    for k, p, yaw in zip(keep.tolist(), pos.tolist(), heading.tolist(), strict=True):
+        out[k] = Pose2D(p[0], p[1], yaw).inverse()
     return out

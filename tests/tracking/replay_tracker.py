@@ -1,0 +1,139 @@
+"""Experiment helper (not a test module): the tracker alone, replayed on recorded tracker input.
+
+The first run over a log records what the pipeline's tracker receives each scan (stamp, the
+segmenter's SegmentBatch, odom_T_base) to ``/tmp/trk_cache/<log>.pkl``, streaming the log as
+``trackstamp run`` does (laser only, :func:`trackstamp.pipeline.run.stream_log`). Later runs
+replay only ``Tracker.step`` on that input and score it exactly as ``eval_frontend.py`` does
+(confirmed tracks on moving objects within 30 m, box distance, 1 m), so a tracker change is
+measured in seconds and independently of changes to the motion detector upstream. Re-record
+(``--record``) after a change upstream of the tracker (motion detection, segmentation).
+
+Run: ``/work/venv/bin/python tests/tracking/replay_tracker.py LOG [LOG ...] [--set JSON] [--record]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pickle
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from trackstamp.config import TrackstampConfig
+from trackstamp.evaluation.metrics import evaluate_tracking
+from trackstamp.io.groundtruth import read_groundtruth
+from trackstamp.learning.profile import load_default_profile
+from trackstamp.pipeline import run as run_mod
+from trackstamp.records import Pose2D, SegmentBatch
+from trackstamp.tracking.tracker import Tracker
+
+CACHE = Path("/tmp/trk_cache")
+
+
+def record(log: Path, config: TrackstampConfig, a: np.ndarray) -> dict:
+    """Stream the log and keep every scan's tracker input."""
+    scans: list[tuple] = []
+    orig = run_mod.make_front_end
+
+    def instrumented(*args, **kw):
+        fe = orig(*args, **kw)
+        step = fe.tracker.step
+
+        def rec(stamp_s, segments, odom_T_base):
+            b = segments
+            scans.append((float(stamp_s), b.points_base_m, b.beam_indices, b.p_dynamic, b.bounds,
+                          odom_T_base.as_array()))
+            return step(stamp_s, segments, odom_T_base)
+
+        fe.tracker.step = rec
+        return fe
+
+    run_mod.make_front_end = instrumented
+    try:
+        stream = run_mod.stream_log(log, config, a, use_camera=False)
+    finally:
+        run_mod.make_front_end = orig
+    data = {"scans": scans, "sensor": np.asarray(stream.sensor_xy_base_m, dtype=np.float64),
+            "base_T_laser": tuple(stream.base_T_laser_2d)}
+    CACHE.mkdir(exist_ok=True)
+    with open(CACHE / f"{log.name}.pkl", "wb") as f:
+        pickle.dump(data, f, protocol=pickle.HIGHEST_PROTOCOL)
+    return data
+
+
+def load(log: Path, config: TrackstampConfig, a: np.ndarray, force: bool = False) -> dict:
+    path = CACHE / f"{log.name}.pkl"
+    if force or not path.exists():
+        return record(log, config, a)
+    with open(path, "rb") as f:
+        return pickle.load(f)
+
+
+def replay(data: dict, config: TrackstampConfig, a: np.ndarray) -> tuple[pd.DataFrame, pd.DataFrame, float]:
+    """(observations t_s, track_id, x_m, y_m (base_link centroid), redetected; tracks table;
+    tracker CPU ms per scan)."""
+    tracker = Tracker.from_config(config.tracker, config.persistency, a)
+    rows_t, rows_id, rows_x, rows_y, rows_r = [], [], [], [], []
+    cpu = 0.0
+    for stamp, pts, beams, pdyn, bounds, pose in data["scans"]:
+        batch = SegmentBatch(stamp, pts, beams, pdyn, bounds)
+        t0 = time.process_time()
+        obs = tracker.step(stamp, batch, Pose2D(*pose))
+        cpu += time.process_time() - t0
+        for o in obs:
+            c = o.segment.points_base_m.mean(axis=0)
+            rows_t.append(o.stamp_s)
+            rows_id.append(o.track_id)
+            rows_x.append(float(c[0]))
+            rows_y.append(float(c[1]))
+            rows_r.append(bool(o.redetected))
+    summaries = tracker.finish()
+    obs_df = pd.DataFrame({"t_s": np.asarray(rows_t, dtype=np.float64), "track_id": np.asarray(rows_id, np.int64),
+                           "x_m": rows_x, "y_m": rows_y, "redetected": rows_r})
+    tracks = pd.DataFrame({"track_id": [s.track_id for s in summaries],
+                           "persistent": np.array([s.persistent for s in summaries], dtype=bool),
+                           "n_scans": [s.n_scans for s in summaries],
+                           "t_start_s": [s.t_start_s for s in summaries],
+                           "t_end_s": [s.t_end_s for s in summaries]})
+    return obs_df, tracks, 1000 * cpu / max(len(data["scans"]), 1)
+
+
+def score(log: Path, data: dict, obs: pd.DataFrame, tracks: pd.DataFrame) -> dict:
+    gt = read_groundtruth(log / "groundtruth.parquet")
+    kw = dict(max_range_m=30.0, fov_deg=180.5, base_T_sensor=Pose2D(*data["base_T_laser"]),
+              tracks=tracks[["track_id", "persistent"]])
+    hyp = obs[["t_s", "track_id", "x_m", "y_m"]]
+    conf = evaluate_tracking(hyp, gt, persistent_only=True, **kw)
+    return conf
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("logs", nargs="+", type=Path)
+    ap.add_argument("--set", default="{}", help="JSON config overrides")
+    ap.add_argument("--record", action="store_true", help="re-record the tracker input")
+    args = ap.parse_args()
+    cfg = TrackstampConfig().updated(json.loads(args.set))
+    a = load_default_profile().transition_array()
+    tot = []
+    for log in args.logs:
+        data = load(log, TrackstampConfig(), a, args.record)
+        obs, tracks, ms = replay(data, cfg, a)
+        conf = score(log, data, obs, tracks)
+        mv, p = conf["moving"], conf["persistency"] or {}
+        tot.append((mv["mota"], mv["idf1"]))
+        print(f"{log.name:10s} MOTA {mv['mota']:.3f} IDF1 {mv['idf1']:.3f} miss {mv['num_misses']} "
+              f"fp {mv['num_false_positives']} sw {mv['num_switches']} of {mv['num_objects']} | pers mov "
+              f"{p.get('fraction_moving_persistent', float('nan')):.3f} stat "
+              f"{p.get('fraction_static_persistent', float('nan')):.3f} | track {ms:.2f} ms/scan | "
+              f"tracks {len(tracks)} pers {int(tracks['persistent'].sum())}", flush=True)
+    if len(tot) > 1:
+        m = np.mean(tot, axis=0)
+        print(f"mean       MOTA {m[0]:.3f} IDF1 {m[1]:.3f}")
+
+
+if __name__ == "__main__":
+    main()
