@@ -3,9 +3,11 @@
 Pairs come from synthetic tracks (``trackstamp.stamps.synthetic``) of cars, pedestrians and
 bikes: segment k+gap is aligned onto segment k, starting from the centroid-to-centroid
 translation, and compared with the true object motion between the two scans. Both methods get
-the same pairs, start, correspondence gate, iteration budget and convergence bound; times include building the
-KD-tree (ours) or the clouds and tree (small_gicp). Pairs need 10 points a side (small_gicp's
-minimum), so pedestrians' leg segments are mostly left out.
+the same pairs, start, correspondence gate, iteration budget and convergence bound; times include
+preparing the target (ours) or building the clouds and tree (small_gicp). Times are process CPU
+time (both run single-threaded), best of interleaved repeats: on the shared 2-core machine wall
+time is up to twice that while other jobs run, for both. Pairs need 10 points a side
+(small_gicp's minimum), so pedestrians' leg segments are mostly left out.
 """
 
 from __future__ import annotations
@@ -55,19 +57,21 @@ def _errors(est: Pose2D, true: Pose2D, src: np.ndarray) -> tuple[float, float]:
             float(abs(wrap_angle(est.yaw_rad - true.yaw_rad))))
 
 
-def run_ours(pairs) -> tuple[float, np.ndarray, np.ndarray]:
-    """(seconds per pair, (P, 2) [translation, rotation] errors, (P,) converged)."""
+def run_ours(pairs) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """(CPU seconds per pair, (P, 2) [translation, rotation] errors, (P,) converged,
+    (P,) iterations)."""
     out = []
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for src, tgt, init, _ in pairs:
         out.append(icp_2d(src, tgt, init, max_iterations=MAX_ITERATIONS,
                           max_correspondence_m=MAX_CORRESPONDENCE_M, tolerance=TOLERANCE))
-    dt = (time.perf_counter() - t0) / len(pairs)
+    dt = (time.process_time() - t0) / len(pairs)
     err = np.array([_errors(r.target_T_source, p[3], p[0]) for r, p in zip(out, pairs, strict=True)])
-    return dt, err, np.array([r.converged for r in out])
+    return (dt, err, np.array([r.converged for r in out]),
+            np.array([r.n_iterations for r in out]))
 
 
-def run_small_gicp(pairs) -> tuple[float, np.ndarray, np.ndarray]:
+def run_small_gicp(pairs) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     import small_gicp
 
     def z(p: np.ndarray) -> np.ndarray:
@@ -82,7 +86,7 @@ def run_small_gicp(pairs) -> tuple[float, np.ndarray, np.ndarray]:
     srcs = [z(p[0]) for p in pairs]
     tgts = [z(p[1]) for p in pairs]
     out = []
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for s3, t3, m in zip(srcs, tgts, inits, strict=True):
         tc = small_gicp.PointCloud(t3)
         sc = small_gicp.PointCloud(s3)
@@ -91,13 +95,14 @@ def run_small_gicp(pairs) -> tuple[float, np.ndarray, np.ndarray]:
                                     max_correspondence_distance=MAX_CORRESPONDENCE_M,
                                     max_iterations=MAX_ITERATIONS, num_threads=1,
                                     rotation_epsilon=TOLERANCE, translation_epsilon=TOLERANCE))
-    dt = (time.perf_counter() - t0) / len(pairs)
+    dt = (time.process_time() - t0) / len(pairs)
     err = []
     for r, p in zip(out, pairs, strict=True):
         t = r.T_target_source
         est = Pose2D(float(t[0, 3]), float(t[1, 3]), float(np.arctan2(t[1, 0], t[0, 0])))
         err.append(_errors(est, p[3], p[0]))
-    return dt, np.array(err), np.array([r.converged for r in out])
+    return (dt, np.array(err), np.array([r.converged for r in out]),
+            np.array([r.iterations for r in out]))
 
 
 @register("icp.pairs")
@@ -105,12 +110,18 @@ def bench_icp(quick: bool) -> list[BenchResult]:
     pairs = make_pairs(6 if quick else 30, seed=0, gap=2)
     run_ours(pairs[:5])  # warm up
     run_small_gicp(pairs[:5])
-    t_ours, e_ours, c_ours = min((run_ours(pairs) for _ in range(3)), key=lambda x: x[0])
-    t_peer, e_peer, c_peer = min((run_small_gicp(pairs) for _ in range(3)), key=lambda x: x[0])
+    ours, theirs = [], []
+    for _ in range(3 if quick else 5):  # interleaved, so both see the same machine load
+        ours.append(run_ours(pairs))
+        theirs.append(run_small_gicp(pairs))
+    t_ours, e_ours, c_ours, i_ours = min(ours, key=lambda x: x[0])
+    t_peer, e_peer, c_peer, i_peer = min(theirs, key=lambda x: x[0])
     peer = "small_gicp ICP (z=0)"
     return [
-        BenchResult("icp.pairs", "time per segment pair", "us", t_ours * 1e6, peer, t_peer * 1e6,
-                    target=t_peer * 1e6, lower_is_better=True),
+        BenchResult("icp.pairs", "CPU time per segment pair", "us", t_ours * 1e6, peer,
+                    t_peer * 1e6, target=t_peer * 1e6, lower_is_better=True),
+        BenchResult("icp.pairs", "mean iterations per pair", "1", float(i_ours.mean()), peer,
+                    float(i_peer.mean()), lower_is_better=True),
         BenchResult("icp.pairs", "median point displacement error", "m", float(np.median(e_ours[:, 0])),
                     peer, float(np.median(e_peer[:, 0])), lower_is_better=True),
         BenchResult("icp.pairs", "median rotation error", "deg",

@@ -55,34 +55,43 @@ def evidence_counts(hits_xy: np.ndarray, hit_scan: np.ndarray, origins_xy: np.nd
     if scan.shape != (hits.shape[0],) or scan.min() < 0 or scan.max() >= n_scans:
         raise ValueError("hit_scan must give a scan index in [0, n_scans) for every hit")
 
-    ij, inside = cell_ij(hits, res_m, n_cells)
+    # per-axis 1-D arrays throughout: gathers and reductions on (N, 2) arrays cost 2-3x more
+    hx, hy = hits[:, 0].copy(), hits[:, 1].copy()
+    half = n_cells / 2
+    ci = np.floor(hx / res_m + half).astype(np.int64)
+    cj = np.floor(hy / res_m + half).astype(np.int64)
+    inside = (ci >= 0) & (ci < n_cells) & (cj >= 0) & (cj < n_cells)
     if not inside.any():
         return occ, free
     # work in the box of cells holding returns, grown by one cell: (bw, bh) cells from (i0, j0)
-    i0, j0 = np.maximum(ij[inside].min(axis=0) - 1, 0)
-    i1, j1 = np.minimum(ij[inside].max(axis=0) + 2, n_cells)
-    bw, bh = int(i1 - i0), int(j1 - j0)
+    ci_in, cj_in = ci[inside], cj[inside]
+    i0, j0 = max(int(ci_in.min()) - 1, 0), max(int(cj_in.min()) - 1, 0)
+    i1, j1 = min(int(ci_in.max()) + 2, n_cells), min(int(cj_in.max()) + 2, n_cells)
+    bw, bh = i1 - i0, j1 - j0
     nb = bw * bh
-    hit_local = (ij[:, 0] - i0) * bh + (ij[:, 1] - j0)
+    hit_local = (ci - i0) * bh + (cj - j0)
+    scan_base = scan * nb
     # occupied evidence: once per (scan, cell)
     occ_mark = np.zeros(n_scans * nb, dtype=bool)
-    occ_mark[scan[inside] * nb + hit_local[inside]] = True
+    occ_mark[(scan_base + hit_local)[inside]] = True
     occ_box = occ_mark.reshape(n_scans, nb).sum(axis=0)
     occ[i0:i1, j0:j1] = occ_box.reshape(bw, bh)
 
-    # free evidence: sample each beam from where it enters the box up to its return
-    lo = (np.array([i0, j0]) - n_cells / 2) * res_m
-    hi = (np.array([i1, j1]) - n_cells / 2) * res_m
-    o = origins[scan]
-    d = hits - o
-    rng_m = np.hypot(d[:, 0], d[:, 1])
+    # free evidence: sample each beam from where it enters the box up to its return. (A
+    # beam's own return cell needs no exclusion here: it holds a return of that scan, and
+    # such cells are cleared from the free marks below.)
+    lox, loy = (i0 - half) * res_m, (j0 - half) * res_m
+    hix, hiy = (i1 - half) * res_m, (j1 - half) * res_m
+    ox, oy = origins[:, 0][scan], origins[:, 1][scan]
+    dx, dy = hx - ox, hy - oy
+    rng_m = np.hypot(dx, dy)
     ok = inside & (rng_m > 0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        u = d / rng_m[:, None]
-        inv = 1.0 / u
-        t1 = (lo - o) * inv
-        t2 = (hi - o) * inv
-    t_enter = np.nanmax(np.minimum(t1, t2), axis=1)
+        ux, uy = dx / rng_m, dy / rng_m
+        inv_x, inv_y = 1.0 / ux, 1.0 / uy
+        # entry parameter: the larger of the per-axis slab entries (NaN on an axis ignored)
+        t_enter = np.fmax(np.minimum((lox - ox) * inv_x, (hix - ox) * inv_x),
+                          np.minimum((loy - oy) * inv_y, (hiy - oy) * inv_y))
     t_enter = np.maximum(np.where(np.isfinite(t_enter), t_enter, 0.0), 0.0)
     step = 0.5 * res_m
     n_samp = np.where(ok, np.ceil((rng_m - t_enter) / step), 0).clip(min=0).astype(np.int64)
@@ -92,13 +101,12 @@ def evidence_counts(hits_xy: np.ndarray, hit_scan: np.ndarray, origins_xy: np.nd
     beam = np.repeat(np.arange(hits.shape[0]), n_samp)
     first = np.cumsum(n_samp) - n_samp
     s = t_enter[beam] + (np.arange(total) - first[beam]) * step
-    pts = o[beam] + u[beam] * s[:, None]
-    si = np.floor(pts[:, 0] / res_m + n_cells / 2).astype(np.int64) - i0
-    sj = np.floor(pts[:, 1] / res_m + n_cells / 2).astype(np.int64) - j0
-    sloc = si * bh + sj
-    keep = (si >= 0) & (si < bw) & (sj >= 0) & (sj < bh) & (sloc != hit_local[beam])
+    si = np.floor((ox[beam] + ux[beam] * s) / res_m + half).astype(np.int64) - i0
+    sj = np.floor((oy[beam] + uy[beam] * s) / res_m + half).astype(np.int64) - j0
+    # in the box: unsigned views turn the two-sided tests into one comparison each
+    keep = (si.view(np.uint64) < bw) & (sj.view(np.uint64) < bh)
     free_mark = np.zeros(n_scans * nb, dtype=bool)
-    free_mark[scan[beam[keep]] * nb + sloc[keep]] = True
+    free_mark[(scan_base[beam] + si * bh + sj)[keep]] = True
     free_mark &= ~occ_mark
     free[i0:i1, j0:j1] = free_mark.reshape(n_scans, nb).sum(axis=0).reshape(bw, bh)
     return occ, free

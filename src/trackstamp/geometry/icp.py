@@ -81,7 +81,7 @@ def kabsch_2d(p_xy: np.ndarray, q_xy: np.ndarray) -> tuple[np.ndarray, np.ndarra
     n = p_xy.shape[0]
     a = np.ones((n, 3))
     a[:, :2] = p_xy
-    b = np.ones((n, 3))
+    b = np.ones((n, 4))
     b[:, :2] = q_xy
     theta, tx, ty, _ = _kabsch_moments((a.T @ b).tolist())
     c, s = math.cos(theta), math.sin(theta)
@@ -90,10 +90,11 @@ def kabsch_2d(p_xy: np.ndarray, q_xy: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 def _kabsch_moments(m: list) -> tuple[float, float, float, float]:
     """(theta, tx, ty, strength) of the least-squares rigid ``q ≈ R(theta) p + t`` from the
-    moment matrix ``m = sum [p, 1]^T [q, 1]`` (3 x 3, as nested lists). ``strength`` =
+    moment matrix ``m = sum [p, 1]^T [q, z, 1]`` (3 x 4 as nested lists; the column of z, any
+    per-point value, is ignored). ``strength`` =
     ``hypot(H01 - H10, H00 + H11)`` (m^2): zero when the rotation is undetermined (all partners
     ``q`` in one point)."""
-    (pxqx, pxqy, px), (pyqx, pyqy, py), (qx, qy, n) = (r[:2] + r[-1:] for r in m)
+    (pxqx, pxqy, _, px), (pyqx, pyqy, _, py), (qx, qy, _, n) = m
     h00 = pxqx - px * qx / n
     h01 = pxqy - px * qy / n
     h10 = pyqx - py * qx / n
@@ -153,9 +154,9 @@ class IcpTarget:
             ox = oy = 0.0
         self.origin = (ox, oy)
         self.n = 0
-        self._xy = pts
+        self._xy = pts  # grows into a buffer on the first extend
         self._g = np.empty((4, n))
-        self._gram = [0.0] * 6  # sums of qx qx, qx qy, qx, qy qy, qy, 1 (about the origin)
+        self._gram: list | None = None  # g @ g^T as nested lists, when up to date
         self._tree: cKDTree | None = None
         self._fill(pts)
 
@@ -165,16 +166,9 @@ class IcpTarget:
         np.subtract(pts.T, ((self.origin[0],), (self.origin[1],)), out=blk[:2])
         blk[2] = np.einsum("ij,ij->j", blk[:2], blk[:2])
         blk[3] = 1.0
-        m = (blk @ blk.T).tolist()
-        add = (m[0][0], m[0][1], m[0][3], m[1][1], m[1][3], m[3][3])
-        self._gram = [u + v for u, v in zip(self._gram, add, strict=True)]
         self.n = n1
+        self._gram = None
         self._tree = None
-
-    @property
-    def finite(self) -> bool:
-        """Whether all points are finite."""
-        return all(math.isfinite(v) for v in self._gram)
 
     def extend(self, points_xy: np.ndarray) -> None:
         """Append (K, 2) points."""
@@ -183,12 +177,24 @@ class IcpTarget:
         if k == 0:
             return
         n0, n1 = self.n, self.n + k
-        if n1 > self._g.shape[1]:
-            g = np.empty((4, max(2 * self._g.shape[1], n1, 64)))
-            g[:, :n0] = self._g[:, :n0]
-            self._g = g
-        self._xy = np.concatenate([self._xy[:n0], pts])
+        if n1 > self._g.shape[1] or self._xy.shape[0] < self._g.shape[1]:
+            cap = max(2 * self._g.shape[1], n1, 64)
+            g, xy = np.empty((4, cap)), np.empty((cap, 2))
+            g[:, :n0], xy[:n0] = self._g[:, :n0], self._xy[:n0]
+            self._g, self._xy = g, xy
+        self._xy[n0:n1] = pts
         self._fill(pts)
+
+    def _moments(self) -> list:
+        if self._gram is None:
+            g = self.g
+            self._gram = (g @ g.T).tolist()
+        return self._gram
+
+    @property
+    def finite(self) -> bool:
+        """Whether all points are finite."""
+        return math.isfinite(sum(map(sum, self._moments())))
 
     @property
     def points_xy(self) -> np.ndarray:
@@ -211,8 +217,10 @@ class IcpTarget:
         n = self.n
         if n < 2:
             return "degenerate: fewer than 2 points"
-        sxx, sxy, sx, syy, sy, _ = (v / n for v in self._gram)
-        return _degeneracy_of(*_axis_stds(sxx - sx * sx, sxy - sx * sy, syy - sy * sy))
+        m = self._moments()
+        sx, sy = m[0][3] / n, m[1][3] / n
+        return _degeneracy_of(*_axis_stds(m[0][0] / n - sx * sx, m[0][1] / n - sx * sy,
+                                          m[1][1] / n - sy * sy))
 
 
 def icp_2d(
@@ -292,12 +300,10 @@ def icp_2d(
         a3 = a[:3, :2]
         s_h = s_t.T
 
-    def nearest() -> tuple[np.ndarray, np.ndarray, bool]:
+    def nearest(c: float, s: float, ux: float, uy: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """(squared distance (N,), partner index (N,), n_tgt where none within max_d, whether
-        all have one) at the current estimate, from the centred source: moved - o = R s + u."""
-        c, s = math.cos(yaw), math.sin(yaw)
-        ux = c * sx - s * sy + tx - ox
-        uy = s * sx + c * sy + ty - oy
+        all have one) with the centred source moved to ``R s + u`` (R = [[c, -s], [s, c]]),
+        in the target's centred frame."""
         if dense:
             a[0, 0] = a[1, 1] = -2.0 * c
             a[0, 1] = -2.0 * s
@@ -322,12 +328,17 @@ def icp_2d(
         dist, idx = tree.query(s_h @ a3, k=1, distance_upper_bound=max_d)
         return dist * dist, idx, bool(idx.max() < n_tgt)
 
+    # the estimate is kept both as (yaw, tx, ty), target_T_source in the given frames, and as
+    # (c, s, ux, uy): its rotation and the centred translation u = R s_mean + t - o
+    c, s = math.cos(yaw), math.sin(yaw)
+    ux, uy = c * sx - s * sy + tx - ox, s * sx + c * sy + ty - oy
     converged = False
     n_it = 0
     tol = float(tolerance)
+    two_pi = 2.0 * math.pi
     prev_key = b""
     for n_it in range(1, int(max_iterations) + 1):
-        d2, idx, all_in = nearest()
+        d2, idx, all_in = nearest(c, s, ux, uy)
         key = idx.tobytes()
         if key == prev_key:
             # the same pairs as the last step, whose exact solution is the current estimate:
@@ -355,12 +366,12 @@ def icp_2d(
         theta, ux, uy, strength = _kabsch_moments(mom)
         if strength < ROTATION_MIN_STRENGTH_M2 * n_in:
             return fail("inliers' partners coincide: rotation unobservable", n_it, n_in)
-        # the new absolute estimate, in the original frames: t = u + o - R s_mean
+        # the new absolute estimate, in the given frames: t = u + o - R s_mean
         c, s = math.cos(theta), math.sin(theta)
         tx_new = ux + ox - (c * sx - s * sy)
         ty_new = uy + oy - (s * sx + c * sy)
         # the increment new ∘ old^-1, for the convergence test
-        dth = math.remainder(theta - yaw, 2.0 * math.pi)
+        dth = math.remainder(theta - yaw, two_pi)
         cd, sd = math.cos(dth), math.sin(dth)
         dx = tx_new - (cd * tx - sd * ty)
         dy = ty_new - (sd * tx + cd * ty)
@@ -371,7 +382,7 @@ def icp_2d(
             break
 
     if not converged:
-        d2, idx, all_in = nearest()
+        d2, idx, all_in = nearest(c, s, ux, uy)
     # when converged, the last pairs' distances are those at the final estimate (to within the
     # tolerance, or exactly when the pairs repeated): no extra query
     if all_in:

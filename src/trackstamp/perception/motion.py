@@ -280,7 +280,7 @@ def _forward_test(points_cur_laser_m: np.ndarray, prev_T_curs: list[Pose2D], pre
             in_field = np.ones(b.shape, bool)
             b = np.mod(b, n_b)
         else:
-            bc = np.clip(b, 0, n_b - 1)
+            bc = np.minimum(np.maximum(b, 0), n_b - 1)  # np.clip's wrapper costs more than the work
             in_field = bc == b
             b = bc
         if len(prev_scans) > 1:
@@ -394,7 +394,7 @@ def vacated_gaps(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_curs: list[P
         b = np.mod(b, nb)
         ok = None
     else:
-        bc = np.clip(b, 0, nb - 1)
+        bc = np.minimum(np.maximum(b, 0), nb - 1)
         ok = bc == b
         b = bc
     if any(f is not None for f in prev_front_ok):

@@ -38,14 +38,15 @@
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from trackstamp.geometry.grid import occupancy_grid
-from trackstamp.geometry.icp import IcpResult, degeneracy, icp_2d
+from trackstamp.geometry.icp import IcpResult, IcpTarget, degeneracy, icp_2d
 from trackstamp.records import Pose2D, Stamp
-from trackstamp.stamps.motion import motion_poses
+from trackstamp.stamps.motion import motion_poses, segment_centroids
 
 log = logging.getLogger(__name__)
 
@@ -102,22 +103,22 @@ class StampResult:
                 if u]
 
 
-def _centroid_velocity(segs: tuple[np.ndarray, ...], times: np.ndarray, min_points: int,
+def _centroid_velocity(sizes: np.ndarray, cents: np.ndarray, times: np.ndarray, min_points: int,
                        at: int) -> np.ndarray:
-    """(2,) velocity at segment ``at`` of a least-squares quadratic fit of the centroids.
+    """(2,) velocity at segment ``at`` of a least-squares quadratic fit of the centroids
+    ``cents`` (K, 2) of the segments with ``sizes`` (K,) returns (rows of empty ones unused).
 
     The start of the motion prior. Raw centroids jump when a face of the object comes into or
     out of view, along the very direction a single visible face leaves unconstrained; the fit
     spreads those jumps over the track.
     """
-    ok = np.array([s.shape[0] >= min_points for s in segs])
+    ok = (sizes >= min_points) & (sizes > 0)
     if ok.sum() < 2 or np.ptp(times[ok]) <= 0:
         return np.zeros(2)
-    cents = np.array([s.mean(axis=0) for s, o in zip(segs, ok, strict=True) if o])
     t = times[ok] - times[at]
     deg = 2 if ok.sum() >= 6 else 1
     scale = float(np.abs(t).max())
-    coef, *_ = np.linalg.lstsq(np.vander(t / scale, deg + 1), cents, rcond=None)
+    coef, *_ = np.linalg.lstsq(np.vander(t / scale, deg + 1), cents[ok], rcond=None)
     return coef[-2] / scale  # derivative at t = 0
 
 
@@ -175,7 +176,7 @@ def build_stamp(
         raise ValueError(f"build_stamp: {k_seg} segments but {origins.shape[0]} sensor origins")
     if size_cells % (2 ** (n_levels - 1)) != 0 or n_levels < 1:
         raise ValueError(f"size_cells {size_cells} must be divisible by 2**(n_levels-1)")
-    if not np.all(np.isfinite(origins)) or not all(np.all(np.isfinite(s)) for s in segs):
+    if not (np.isfinite(origins).all() and (not segs or np.isfinite(np.concatenate(segs)).all())):
         raise ValueError("build_stamp: non-finite segment point or sensor origin")
     times = (np.arange(k_seg, dtype=np.float64) if stamps_s is None
              else np.asarray(stamps_s, dtype=np.float64).reshape(-1))
@@ -187,15 +188,20 @@ def build_stamp(
         raise ValueError(f"build_stamp: alignment must be one of {ALIGNMENTS}, got {alignment!r}")
     grid_kw = dict(res0_m=res0_m, n_levels=n_levels, size_cells=size_cells, threshold=threshold,
                    p_occupied=p_occupied, p_free=p_free)
+    keep, cents_kept = segment_centroids(segs)
+    sizes = np.array([s.shape[0] for s in segs], dtype=np.int64)
+    cents = np.zeros((k_seg, 2))
+    cents[keep] = cents_kept
     mot = None
     if alignment in ("motion", "sharpest"):
-        mot = _motion_alignment(segs, times, window_s=motion_window_s, res0_m=res0_m)
+        mot = _motion_alignment(segs, times, window_s=motion_window_s, res0_m=res0_m,
+                                centroids=(keep, cents_kept))
     icp = None
     if alignment in ("icp", "sharpest"):
         # the ICP alignment's distinct cells only grow segment by segment: once they exceed the
         # motion alignment's, the motion stamp is the sharper one whatever follows
         give_up = mot.n_cells if (alignment == "sharpest" and mot.used.any()) else None
-        icp = _icp_alignment(segs, times, res0_m=res0_m, size_cells=size_cells,
+        icp = _icp_alignment(segs, times, sizes, cents, res0_m=res0_m, size_cells=size_cells,
                              icp_max_iterations=icp_max_iterations,
                              icp_max_correspondence_m=icp_max_correspondence_m,
                              icp_tolerance=icp_tolerance, min_points=min_points,
@@ -244,7 +250,7 @@ class _CellSet:
     def __init__(self, centre: np.ndarray, res_m: float, half_cells: int) -> None:
         self.res_m = res_m
         self.side = 2 * half_cells
-        self.base = np.floor(centre / res_m).astype(np.int64) - half_cells
+        self.base = (np.floor(centre / res_m).astype(np.int64) - half_cells).tolist()
         self.bits = np.zeros(self.side * self.side, dtype=bool)
         self.beyond: set[tuple[int, int]] = set()
         self.n_inside = 0
@@ -254,19 +260,23 @@ class _CellSet:
         return self.n_inside + len(self.beyond)
 
     def add(self, pts: np.ndarray) -> None:
-        ij = np.floor(pts / self.res_m).astype(np.int64) - self.base
-        inside = ((ij >= 0) & (ij < self.side)).all(axis=1)
+        ci = np.floor(pts[:, 0] / self.res_m).astype(np.int64) - self.base[0]
+        cj = np.floor(pts[:, 1] / self.res_m).astype(np.int64) - self.base[1]
+        side = self.side
+        flat = ci * side + cj
+        inside = (ci.view(np.uint64) < side) & (cj.view(np.uint64) < side)
         if not inside.all():
-            self.beyond.update(map(tuple, np.unique(ij[~inside], axis=0).tolist()))
-            ij = ij[inside]
-        flat = ij[:, 0] * self.side + ij[:, 1]
+            out = ~inside
+            self.beyond.update(zip(ci[out].tolist(), cj[out].tolist(), strict=True))
+            flat = flat[inside]
         fresh = flat[~self.bits[flat]]
         if fresh.size:
             self.bits[fresh] = True
             self.n_inside += int(np.unique(fresh).size)
 
 
-def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, res0_m: float,
+def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, sizes: np.ndarray,
+                   cents: np.ndarray, *, res0_m: float,
                    size_cells: int, icp_max_iterations: int, icp_max_correspondence_m: float,
                    icp_tolerance: float, min_points: int, icp_fallback_previous: bool,
                    give_up_above_cells: int | None = None) -> _Alignment | None:
@@ -302,26 +312,33 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, res0_m: f
     # reference segment (returns beyond it are outside any stamp level anyway)
     voxel = res0_m / 3.0
     half = int(np.ceil(size_cells * res0_m / voxel))
-    vox_origin = segs[ref_idx].mean(axis=0) - half * voxel
-    taken = np.zeros((2 * half, 2 * half), dtype=bool)
+    c_ref = cents[ref_idx].copy()
+    vox_x0, vox_y0 = (c_ref - half * voxel).tolist()
+    side = 2 * half
+    taken = np.zeros(side * side, dtype=bool)
 
     def add_to_reference(pts: np.ndarray) -> np.ndarray:
-        vij = np.floor((pts - vox_origin) / voxel).astype(np.int64)
-        inside = np.all((vij >= 0) & (vij < 2 * half), axis=1)
-        vij = vij[inside]
-        new = ~taken[vij[:, 0], vij[:, 1]]
-        taken[vij[new, 0], vij[new, 1]] = True
-        return pts[inside][new]
+        """The points of ``pts`` (N, 2) in voxels not taken before this call (all of them)."""
+        vi = np.floor((pts[:, 0] - vox_x0) / voxel).astype(np.int64)
+        vj = np.floor((pts[:, 1] - vox_y0) / voxel).astype(np.int64)
+        flat = vi * side + vj
+        inside = (vi.view(np.uint64) < side) & (vj.view(np.uint64) < side)
+        if not inside.all():
+            pts, flat = pts[inside], flat[inside]
+        new = ~taken[flat]
+        taken[flat[new]] = True
+        return pts[new]
 
-    c_ref = segs[ref_idx].mean(axis=0)
-    cells = _CellSet(c_ref, res0_m, size_cells)
+    # distinct cells of the aligned returns, kept up to date only when they can end the ICP
+    # alignment early (else counted once at the end)
+    cells = _CellSet(c_ref, res0_m, size_cells) if give_up_above_cells is not None else None
     poses[ref_idx] = Pose2D.identity()
     aligned[ref_idx] = segs[ref_idx]
     used[ref_idx] = True
     skipped[ref_idx] = ""
-    cells.add(segs[ref_idx])
-    ref_parts = [add_to_reference(segs[ref_idx])]
-    ref_pts = ref_parts[0]
+    if cells is not None:
+        cells.add(segs[ref_idx])
+    reference = IcpTarget(add_to_reference(segs[ref_idx]))
     # motion prior: the reference segment's centroid c_ref (a fixed point of the object) moves
     # at velocity v_mps, which starts from the smoothed centroid track and follows the ICP
     # estimates through an exponential average (VELOCITY_GAIN). The rotation prior is "no
@@ -329,17 +346,15 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, res0_m: f
     # rotation back as a turn rate ran away (a spiral) on far, small segments whose rotation
     # is barely observable.
     crx, cry = c_ref.tolist()
-    vx, vy = _centroid_velocity(segs, times, min_points, ref_idx).tolist()
+    vx, vy = _centroid_velocity(sizes, cents, times, min_points, ref_idx).tolist()
     px_prev, py_prev, yaw_prev, t_prev = crx, cry, 0.0, float(times[ref_idx])
     last_aligned: np.ndarray | None = segs[ref_idx]
     # positions of c_ref (odom) at the aligned segments' times, for the velocity baseline
-    hist_t = np.empty(k_seg)
-    hist_p = np.empty((k_seg, 2))
-    hist_t[0], hist_p[0] = t_prev, (crx, cry)
-    n_hist = 1
+    hist_t, hist_px, hist_py = [t_prev], [crx], [cry]
+    n_before = 0
     icp_kw = dict(max_iterations=icp_max_iterations, max_correspondence_m=icp_max_correspondence_m,
                   tolerance=icp_tolerance, min_inliers=min_points)
-    two_pi = 2.0 * np.pi
+    two_pi = 2.0 * math.pi
     for k in range(ref_idx + 1, k_seg):
         s = segs[k]
         if s.shape[0] < min_points:
@@ -349,14 +364,11 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, res0_m: f
         dt = t_k - t_prev
         # odom_T_ref maps c_ref onto the predicted position with rotation yaw_prev; the ICP
         # start is its inverse
-        cy, sy = np.cos(yaw_prev), np.sin(yaw_prev)
+        cy, sy = math.cos(yaw_prev), math.sin(yaw_prev)
         tpx = px_prev + vx * dt - (cy * crx - sy * cry)
         tpy = py_prev + vy * dt - (sy * crx + cy * cry)
         init = Pose2D(-cy * tpx - sy * tpy, sy * tpx - cy * tpy, -yaw_prev)
-        if len(ref_parts) > 1:
-            ref_pts = np.concatenate(ref_parts)
-            ref_parts = [ref_pts]
-        res = icp_2d(s, ref_pts, init, **icp_kw)
+        res = icp_2d(s, reference, init, **icp_kw)
         if not res.converged and icp_fallback_previous and last_aligned is not None:
             # the accumulated reference may not hold the face now in view (a car seen from
             # the front, then from its side): align onto the last aligned segment instead
@@ -370,42 +382,51 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, res0_m: f
         pose = res.target_T_source
         poses[k] = pose
         pose_arr[k] = (pose.x_m, pose.y_m, pose.yaw_rad)
-        a = pose.apply(s)
+        c, sn = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+        a = s @ np.array([[c, sn], [-sn, c]]) + (pose.x_m, pose.y_m)  # pose.apply(s)
         aligned[k] = a
         used[k] = True
         skipped[k] = ""
         last_aligned = a
-        cells.add(a)
-        if give_up_above_cells is not None and cells.n > give_up_above_cells:
-            return None
-        fresh = add_to_reference(a)
-        if fresh.shape[0]:
-            ref_parts.append(fresh)
+        if cells is not None:
+            cells.add(a)
+            if cells.n > give_up_above_cells:
+                return None
+        reference.extend(add_to_reference(a))
         # odom_T_ref = pose^-1, and where it puts c_ref
-        c, sn = np.cos(pose.yaw_rad), np.sin(pose.yaw_rad)
         ix, iy, iyaw = -c * pose.x_m - sn * pose.y_m, sn * pose.x_m - c * pose.y_m, -pose.yaw_rad
-        ci, si = np.cos(iyaw), np.sin(iyaw)
+        ci, si = math.cos(iyaw), math.sin(iyaw)
         pmx, pmy = ci * crx - si * cry + ix, si * crx + ci * cry + iy
         # velocity measured over at least VELOCITY_BASELINE_S: over one scan period (13-33 ms)
         # a few centimetres of ICP slip along a single visible face read as metres per second
-        j = int(np.searchsorted(hist_t[:n_hist], t_k - VELOCITY_BASELINE_S, side="right")) - 1
+        # j: the last aligned segment at least VELOCITY_BASELINE_S before this one (times
+        # increase, so the count n_before of such segments only grows)
+        t_back = t_k - VELOCITY_BASELINE_S
+        if n_before and hist_t[n_before - 1] > t_back:
+            n_before = 0  # times went back (not in order): count again
+        while n_before < len(hist_t) and hist_t[n_before] <= t_back:
+            n_before += 1
+        j = n_before - 1
         if j >= 0 and t_k > hist_t[j]:
             span = t_k - hist_t[j]
-            vx += VELOCITY_GAIN * ((pmx - hist_p[j, 0]) / span - vx)
-            vy += VELOCITY_GAIN * ((pmy - hist_p[j, 1]) / span - vy)
-        hist_t[n_hist], hist_p[n_hist] = t_k, (pmx, pmy)
-        n_hist += 1
+            vx += VELOCITY_GAIN * ((pmx - hist_px[j]) / span - vx)
+            vy += VELOCITY_GAIN * ((pmy - hist_py[j]) / span - vy)
+        hist_t.append(t_k)
+        hist_px.append(pmx)
+        hist_py.append(pmy)
         px_prev, py_prev, t_prev = pmx, pmy, t_k
-        yaw_prev = yaw_prev + float(((iyaw - yaw_prev) + np.pi) % two_pi - np.pi)
+        yaw_prev = yaw_prev + (((iyaw - yaw_prev) + math.pi) % two_pi - math.pi)
 
-    return _Alignment(icp_results, pose_arr, aligned, used, skipped, ref_idx, "", cells.n, poses)
+    n_cells = cells.n if cells is not None else _n_cells(
+        np.concatenate([aligned[k] for k in np.flatnonzero(used).tolist()]), res0_m)
+    return _Alignment(icp_results, pose_arr, aligned, used, skipped, ref_idx, "", n_cells, poses)
 
 
 def _motion_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, window_s: float,
-                      res0_m: float) -> _Alignment:
+                      res0_m: float, centroids: tuple[np.ndarray, np.ndarray]) -> _Alignment:
     """Every non-empty segment aligned by the track's motion (``stamps.motion``), all at once."""
     k_seg = len(segs)
-    keep, pos, heading = motion_poses(segs, times, window_s=window_s)
+    keep, pos, heading = motion_poses(segs, times, window_s=window_s, centroids=centroids)
     used = np.zeros(k_seg, dtype=bool)
     used[keep] = True
     skipped = ["" if u else "no returns" for u in used]

@@ -117,7 +117,7 @@ def stamp_features_dict(stamp: Stamp) -> dict[str, float]:
 
 def motion_extents(segments_odom: Sequence[np.ndarray], stamps_s: np.ndarray, *, window_s: float = 1.0,
                    min_speed_mps: float = 0.3, min_points: int = 2, across_quantile: float = 0.5,
-                   along_quantile: float = 0.9) -> tuple[float, float]:
+                   along_quantile: float = 0.5) -> tuple[float, float]:
     """(across_extent_m, along_extent_m) of a track: its visible extent across and along its
     direction of motion (module doc: why).
 
@@ -131,10 +131,12 @@ def motion_extents(segments_odom: Sequence[np.ndarray], stamps_s: np.ndarray, *,
       earlier). A track never that fast uses the major principal axis of each segment instead.
     * For every segment with at least ``min_points`` returns: a_k = max - min of the returns
       projected on the normal of u_k (across), b_k = max - min projected on u_k (along).
-    * across_extent = the ``across_quantile`` (median) of the a_k; along_extent = the
-      ``along_quantile`` (0.9) of the b_k. The median across: an occasional segment merged with
-      a neighbour must not make a pedestrian wide; a high quantile along: the side of an object
-      is seen only on part of the track.
+    * across_extent = the ``across_quantile`` of the a_k, along_extent = the ``along_quantile``
+      of the b_k; both the median by default: an occasional segment merged with a neighbour
+      must not make a pedestrian wide or long. (Chosen on the design scenario, leave one log
+      out, anchored EM on {max_speed, across, along}: quantiles (across, along) (0.5, 0.5)
+      91.4 %, (0.5, 0.75) 90.1 %, (0.5, 0.9) 88.1 %, (0.5, 1.0) 85.3 %, (0.9, 0.9) 88.3 %;
+      ``min_points`` 3 instead of 2: 86.3 %.)
 
     A track with no segment of ``min_points`` returns gets (0, 0). Raises ValueError for a
     count mismatch or bad parameters.

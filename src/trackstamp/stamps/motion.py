@@ -62,16 +62,28 @@ def local_linear_fit(t_s: np.ndarray, values: np.ndarray, window_s: float
     return fit, slope
 
 
-def motion_poses(segments: tuple[np.ndarray, ...] | list[np.ndarray], stamps_s: np.ndarray, *,
-                 window_s: float = 1.0, min_speed_mps: float = 0.3
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(keep (K,) indices of the non-empty segments, position (K, 2), heading (K,)) of the
-    object pose ``odom_T_object`` at each of them (definition in the module doc)."""
+def segment_centroids(segments: tuple[np.ndarray, ...] | list[np.ndarray]
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """(keep (K,) indices of the non-empty segments, their centroids (K, 2)), in one pass."""
     sizes = np.array([s.shape[0] for s in segments], dtype=np.int64)
     keep = np.flatnonzero(sizes > 0)
     if keep.size == 0:
+        return keep, np.empty((0, 2))
+    pts = np.concatenate([segments[k] for k in keep.tolist()])
+    starts = np.cumsum(sizes[keep]) - sizes[keep]
+    return keep, np.add.reduceat(pts, starts, axis=0) / sizes[keep][:, None]
+
+
+def motion_poses(segments: tuple[np.ndarray, ...] | list[np.ndarray], stamps_s: np.ndarray, *,
+                 window_s: float = 1.0, min_speed_mps: float = 0.3,
+                 centroids: tuple[np.ndarray, np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(keep (K,) indices of the non-empty segments, position (K, 2), heading (K,)) of the
+    object pose ``odom_T_object`` at each of them (definition in the module doc).
+    ``centroids``: ``segment_centroids(segments)`` if already computed."""
+    keep, cents = segment_centroids(segments) if centroids is None else centroids
+    if keep.size == 0:
         return keep, np.empty((0, 2)), np.empty(0)
-    cents = np.array([segments[k].mean(axis=0) for k in keep])
     t = np.asarray(stamps_s, dtype=np.float64).reshape(-1)[keep]
     pos, vel = local_linear_fit(t, cents, window_s)
     speed = np.hypot(vel[:, 0], vel[:, 1])
