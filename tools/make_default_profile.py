@@ -3,8 +3,10 @@
 Simulates the ``design`` scenario (its own seed space, used for nothing else), runs
 ``trackstamp design`` on it and writes the profile into the package. With the default config
 the feature subset is chosen by leave-one-log-out transfer (``clustering.subset_selection``),
-so give at least two logs; the profile stores the class covariances that anchor the EM of
-unsupervised labels. Usage:
+so give at least two logs; the subsets searched are those of ``clustering.search_features``
+(the paper's 9 and the two motion-frame extents: 2047 subsets, ~3 min on 2 cores) and the
+one-standard-error rule picks among them (``clustering.subset_rule``). The profile stores the
+class covariances that anchor the EM of unsupervised labels. Usage:
 
     python tools/make_default_profile.py [--minutes 10] [--logs 2]
 """

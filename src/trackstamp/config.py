@@ -201,6 +201,8 @@ class TrackerConfig(_Section):
     delete_p_persistent: float = Field(0.05, ge=0, le=1)
     delete_min_age_s: float = Field(0.0, ge=0, description="a never-persistent track is deleted for low P only once "
                                     "this old")
+    delete_min_steps: int = Field(0, ge=0, description="a never-persistent track is deleted for low P only after "
+                                  "this many HMM steps (0: persistency.min_scans, the verdict's)")
     max_unpersistent_s: float = Field(1.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
     static_speed_mps: float = Field(0.5, ge=0, description="established tracks at least this fast get max_unpersistent_moving_s (0: off)")
     max_unpersistent_moving_s: float = Field(5.0, ge=0)
@@ -271,8 +273,16 @@ class ClusteringConfig(_Section):
     subset_selection: str = Field("transfer", pattern="^(insample|transfer)$",
                                   description="design: subset by in-sample accuracy (the paper) or "
                                   "by leave-one-log-out transfer of the anchored mixture")
-    log_features: list[str] = Field(["min_num_cells", "max_num_cells", "max_speed"],
+    log_features: list[str] = Field(["min_num_cells", "max_num_cells", "max_speed", "across_extent", "along_extent"],
                                     description="design: features taken as log(1 + x) before scaling")
+    search_features: list[str] = Field(["min_asp_ratio", "max_asp_ratio", "min_compact", "max_compact",
+                                        "min_connect", "max_connect", "min_num_cells", "max_num_cells",
+                                        "max_speed", "across_extent", "along_extent"],
+                                       description="design: the features whose subsets are searched (the "
+                                       "paper's 9 and the motion-frame extents, stamps/features.py)")
+    subset_rule: str = Field("one_se", pattern="^(best|one_se)$",
+                             description="design, transfer selection: the best subset, or the smallest "
+                             "within one standard error of the best (learning/selection.py)")
     spectral_k: int = Field(5, ge=1, description="K of the local scale (Zelnik-Manor & Perona)")
     max_components: int = Field(8, ge=2, description="VB-GMM upper bound on the classes")
     n_jobs: int = Field(2, ge=1, description="subset-search worker processes")
@@ -289,6 +299,10 @@ class ClassifierConfig(_Section):
     logitboost_max_z: float = Field(4.0, gt=0, description="clip of the working response")
     svm_c: float = Field(1.0, gt=0)
     svm_gamma: float = Field(1.0, gt=0)
+    svm_scaling: str = Field("symlog_minmax", pattern="^(symlog_minmax|minmax|standard)$",
+                             description="SVM feature scaling before the RBF kernel (learning/classifiers.py): "
+                             "symlog_minmax (ours: tails compressed, then LIBSVM's [-1, 1]), minmax (LIBSVM "
+                             "svm-scale), standard (z-scores, the previous default)")
     fusion_weights: str = Field("accuracy", pattern="^(accuracy|likelihood)$",
                                 description="how P(M_k) is learned on the design set")
     use_speed_features: bool = Field(True, description="False: drop speed and max_speed (Table 8)")

@@ -114,3 +114,48 @@ def test_bad_shapes_raise() -> None:
         icp_2d(np.zeros((5, 3)), np.zeros((5, 2)))
     nan = np.full((5, 2), np.nan)
     assert not icp_2d(nan, np.random.default_rng(0).normal(size=(5, 2))).converged
+
+
+def test_prepared_target_and_tree_path_match_plain_call() -> None:
+    """An IcpTarget (also one grown by extend), the KD-tree path and the dense path give the
+    same alignment: they are one algorithm with different nearest-neighbour machinery."""
+    from trackstamp.geometry import icp as icp_mod
+    from trackstamp.geometry.icp import IcpTarget
+
+    rng = np.random.default_rng(21)
+    target = l_shape(rng) + np.array([3.0, -1.2])
+    true = Pose2D(0.2, -0.1, 0.08)
+    source = true.inverse().apply(target[rng.choice(target.shape[0], 50, replace=False)])
+    source += rng.normal(0, 0.005, source.shape)
+    plain = icp_2d(source, target)
+    grown = IcpTarget(target[:30])
+    grown.extend(target[30:])
+    assert grown.n == target.shape[0] and grown.degeneracy() == ""
+    np.testing.assert_array_equal(grown.points_xy, target)
+    tree = icp_2d(source, target, target_tree=cKDTree(target))
+    for res in (plain, icp_2d(source, IcpTarget(target)), icp_2d(source, grown), tree):
+        assert res.converged, res.reason
+        np.testing.assert_allclose(res.target_T_source.as_array(), true.as_array(), atol=0.02)
+        np.testing.assert_allclose(res.target_T_source.as_array(),
+                                   plain.target_T_source.as_array(), atol=1e-9)
+        assert res.n_iterations == plain.n_iterations and res.n_inliers == plain.n_inliers
+        assert res.rmse_m == pytest.approx(plain.rmse_m, abs=1e-9)
+    # above the dense-matrix size the call builds its own tree: same answer
+    old = icp_mod.BRUTE_FORCE_MAX_PAIRS
+    try:
+        icp_mod.BRUTE_FORCE_MAX_PAIRS = 0
+        big = icp_2d(source, target)
+    finally:
+        icp_mod.BRUTE_FORCE_MAX_PAIRS = old
+    np.testing.assert_allclose(big.target_T_source.as_array(), plain.target_T_source.as_array(),
+                               atol=1e-9)
+
+
+def test_all_partners_in_one_point_is_a_failure() -> None:
+    """Three source returns that all pair with one target point leave the rotation free
+    (atan2(0, 0)): a failure that says so, not an arbitrary turn reported as converged."""
+    target = np.array([[0.0, 0.0], [0.4, 0.1], [0.8, 0.35]])
+    source = np.array([[0.35, 0.05], [0.45, 0.12], [0.41, 0.2]])  # all nearest to [0.4, 0.1]
+    res = icp_2d(source, target, max_correspondence_m=0.2, min_inliers=3)
+    assert not res.converged and "rotation unobservable" in res.reason
+    assert res.n_iterations == 1 and res.n_inliers == 3

@@ -77,13 +77,18 @@ def test_non_finite_ranges_are_no_returns(tmp_path):
         r[:3] = [np.nan, np.inf, -np.inf]
         r[3] = 0.0
         r[4] = 500.0  # beyond range_max
+        r[5] = 0.02  # below range_min (0.05)
+        r[6] = -1.0
+        r[7] = 0.05  # exactly range_min and range_max: kept
+        r[8] = 80.0
         return r
 
     _, frames = _frames(write_ros2(tmp_path / "log", standard_messages(n_scans=3, ranges_fn=breaks)))
     r = frames[0].scan.ranges_m
-    assert np.all(np.isinf(r[:5])) and np.all(r[:5] > 0)
-    assert np.isfinite(r[5:]).all()
-    assert frames[0].scan.points_laser().shape == (r.size - 5, 2)
+    assert np.all(np.isinf(r[:7])) and np.all(r[:7] > 0)
+    assert np.isfinite(r[7:]).all()
+    np.testing.assert_allclose(r[7:9], [0.05, 80.0], rtol=1e-6)
+    assert frames[0].scan.points_laser().shape == (r.size - 7, 2)
 
 
 def test_scans_without_pose_source_have_no_pose(tmp_path):

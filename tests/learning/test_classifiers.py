@@ -12,6 +12,7 @@ from trackstamp.errors import InputError
 from trackstamp.learning.classifiers import (
     CLASSIFIER_NAMES,
     PairwiseCoupledSVC,
+    SymLogMinMaxScaler,
     couple_pairwise,
     load_model,
     make_classifier,
@@ -28,7 +29,7 @@ def blobs(seed: int, n: int = 150, d: int = 11):
     return X, y
 
 
-@parametrize_with_checks([PairwiseCoupledSVC(gamma="scale", random_state=0)])
+@parametrize_with_checks([PairwiseCoupledSVC(gamma="scale", random_state=0), SymLogMinMaxScaler()])
 def test_svc_sklearn_compatible(estimator, check):
     check(estimator)
 
@@ -125,8 +126,10 @@ def test_from_config_section():
     from trackstamp.config import TrackstampConfig
     from trackstamp.learning.classifiers import classifier_from_config
 
-    cfg = TrackstampConfig().updated({"classifier": {"svm_gamma": 0.5, "logitboost_iterations": 7}}).classifier
+    cfg = TrackstampConfig().updated({"classifier": {"svm_gamma": 0.5, "logitboost_iterations": 7,
+                                                     "svm_scaling": "standard"}}).classifier
     assert classifier_from_config("svm", cfg).named_steps["svm"].gamma == 0.5
+    assert type(classifier_from_config("svm", cfg).named_steps["scale"]).__name__ == "StandardScaler"
     assert classifier_from_config("logitboost", cfg).n_estimators == 7
 
 
@@ -138,3 +141,33 @@ def test_vision_vocabulary_round_trip(tmp_path):
     vf = VisionFeatures(n_words=20, random_state=0).fit(rois)
     back = load_model(save_model(vf, tmp_path / "vision.skops"))
     np.testing.assert_array_equal(back.transform(rois), vf.transform(rois))
+
+
+def test_symlog_minmax_known_values():
+    # column 0: |x| 75th percentile of (0, 1, 3) is 2 -> z = ln(1 + x / 2), then to [-1, 1];
+    # column 1: all zero -> 0; column 2: signed, symmetric; log=False is LIBSVM's svm-scale.
+    X = np.array([[0.0, 0.0, -4.0], [1.0, 0.0, 0.0], [3.0, 0.0, 4.0]])
+    sc = SymLogMinMaxScaler().fit(X)
+    z = np.log1p(np.array([0.0, 1.0, 3.0]) / 2.0)
+    np.testing.assert_allclose(sc.scale_, [2.0, 1.0, 4.0])
+    np.testing.assert_allclose(sc.transform(X)[:, 0], 2.0 * z / z[-1] - 1.0)
+    np.testing.assert_array_equal(sc.transform(X)[:, 1], 0.0)
+    np.testing.assert_allclose(sc.transform(X)[:, 2], [-1.0, 0.0, 1.0])
+    lin = SymLogMinMaxScaler(log=False).fit(X)
+    np.testing.assert_allclose(lin.transform(np.array([[2.0, 5.0, 2.0]])), [[1.0 / 3.0, 0.0, 0.5]])
+
+
+def test_default_svm_scaling_recovers_log_scaled_classes():
+    # Classes that differ by a factor in size (log-normal features, as segment extents are)
+    # with gamma = 1 on 11 features: separable once the tails are compressed.
+    rng = np.random.default_rng(26)
+    n, d = 200, 11
+    y = np.repeat(np.array(["bike", "car", "pedestrian"]), n)
+    scale = np.repeat(np.array([1.0, 4.0, 0.25]), n)[:, None]
+    X = scale * rng.lognormal(0.0, 0.35, size=(3 * n, d))
+    Xt = scale * rng.lognormal(0.0, 0.35, size=(3 * n, d))
+    est = make_classifier("svm", random_state=0).fit(X, y)
+    assert isinstance(est.named_steps["scale"], SymLogMinMaxScaler)
+    assert est.score(Xt, y) > 0.97
+    with pytest.raises(ValueError, match="unknown svm scaling"):
+        make_classifier("svm", svm_scaling="zscore")

@@ -10,7 +10,7 @@ import pytest
 from trackstamp.errors import InputError
 from trackstamp.learning.profile import DesignProfile, learn_profile, load_default_profile
 from trackstamp.learning.selection import subset_search
-from trackstamp.stamps.features import FEATURE_NAMES
+from trackstamp.stamps.features import ALL_FEATURE_NAMES, FEATURE_NAMES
 from trackstamp.stamps.synthetic import synthetic_feature_table
 
 A = np.array([[0.95, 0.05], [0.3, 0.7]])
@@ -96,7 +96,7 @@ def test_default_profile_loads_or_says_it_is_missing() -> None:
     except InputError as e:
         assert "missing" in str(e)
     else:
-        assert set(prof.feature_subset) <= set(FEATURE_NAMES)
+        assert set(prof.feature_subset) <= set(ALL_FEATURE_NAMES)
 
 
 def test_transfer_profile_with_log_features_and_covariances(design, tmp_path) -> None:
@@ -137,3 +137,37 @@ def test_bad_covariances_and_log_features(design) -> None:
         prof.with_updates(class_covariances={"car": np.ones((k + 1, k + 1)).tolist()})
     with pytest.raises(ValueError, match="log_features"):
         prof.with_updates(log_features=("not_a_feature",))
+
+
+def test_profile_on_the_extra_extent_features_with_the_one_se_rule(design) -> None:
+    """The design search may use the motion-frame extents (``ALL_FEATURE_NAMES``); with the
+    one-standard-error rule the chosen subset is the smallest within one se of the best."""
+    from trackstamp.learning.selection import best_subset, transfer_search
+
+    feats, labels, _ = design
+    seed = 22
+    print("seed", seed)
+    rng = np.random.default_rng(seed)
+    f = feats.copy()
+    width = {"car": 1.8, "bike": 0.3, "pedestrian": 0.3}
+    length = {"car": 4.5, "bike": 1.7, "pedestrian": 0.3}
+    f["across_extent"] = [width[c] + rng.normal(0, 0.05) for c in labels]
+    f["along_extent"] = [length[c] + rng.normal(0, 0.1) for c in labels]
+    groups = np.arange(len(labels)) % 3
+    names = ("max_asp_ratio", "max_speed", "across_extent", "along_extent")
+    table = transfer_search(f, labels, groups, names=names, n_jobs=1)
+    prof = learn_profile(f, labels, A, selection="transfer", groups=groups, search_table=table,
+                         feature_names=names, subset_rule="one_se", log_features=("across_extent",))
+    best = best_subset(table, "anchored_em")[1]
+    se = np.sqrt(best * (1 - best) / len(labels))
+    assert prof.selection["accuracy"] >= best - se - 1e-12
+    assert prof.selection["subset_rule"] == "one_se" and prof.selection["best_accuracy"] == best
+    assert set(prof.feature_subset) & {"across_extent", "along_extent"}
+    assert len(prof.feature_subset) <= len(best_subset(table, "anchored_em")[0])
+    assert DesignProfile.from_dict(prof.to_dict()) == prof
+    with pytest.raises(ValueError, match="subset_rule"):
+        learn_profile(f, labels, A, selection="transfer", groups=groups, search_table=table,
+                      feature_names=names, subset_rule="worst")
+    with pytest.raises(ValueError, match="feature_subset"):
+        prof.with_updates(feature_subset=("max_speed", "not_a_feature"), scaler_mean=(0.0, 0.0),
+                          scaler_scale=(1.0, 1.0))

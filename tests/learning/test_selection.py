@@ -143,3 +143,22 @@ def test_log_columns() -> None:
     out = log_columns(x, ("a", "b"), ("a",))
     np.testing.assert_allclose(out, [[0.0, 3.0], [1.0, 4.0]])
     assert x[1, 0] == np.e - 1  # the input is not changed
+
+
+def test_one_standard_error_rule() -> None:
+    from trackstamp.learning.selection import best_subset_within_se
+
+    subsets = [("a",), ("a", "b"), ("c", "d"), ("a", "b", "c")]
+    tab = pd.DataFrame({"subset": subsets, "n_features": [1, 2, 2, 3], "method": "x",
+                        "accuracy": [0.80, 0.895, 0.91, 0.92], "error": 0.0})
+    # se at 0.92 on 400 tracks = 0.01357: 0.91 and 0.92 qualify, the smaller subset wins
+    assert best_subset_within_se(tab, "x", 400) == (("c", "d"), 0.91)
+    # on 40 000 tracks the se is 0.00136: only the best qualifies
+    assert best_subset_within_se(tab, "x", 40_000) == (("a", "b", "c"), 0.92)
+    # on 5 tracks (se 0.121) the one-feature subset is close enough
+    assert best_subset_within_se(tab, "x", 5)[0] == ("a",)
+    assert best_subset(tab, "x") == (("a", "b", "c"), 0.92)
+    with pytest.raises(KeyError):
+        best_subset_within_se(tab, "em", 10)
+    with pytest.raises(ValueError):
+        best_subset_within_se(tab, "x", 0)

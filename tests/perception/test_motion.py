@@ -365,3 +365,111 @@ def test_receding_log_odds_needs_a_trail_of_one_speed():
     lo = receding_log_odds(gaps, lags, seen, p_occl, p_same, log_odds_recede=1.0, max_object_speed_mps=15.0,
                            free_margin_m=0.3, recede_tolerance_m=0.1, recede_tolerance_fraction=0.05)
     np.testing.assert_allclose(lo, [3.0, 0.0, 0.0, 2.0, 0.0, 2.0])
+
+
+def _window_reference(scan: LaserScan, w: int, reach: float, pad_off_field: float):
+    """Per beam, by the definition: min range over the beam and its w neighbours on each side
+    (wrapping on a full circle, else off-field neighbours count as ``pad_off_field`` or are left
+    out when it is None), no-returns at ``reach``; and whether all of them are no-returns."""
+    r = scan.ranges_m
+    n = r.size
+    full = n * abs(scan.angle_increment_rad) >= 2 * np.pi - 0.5 * abs(scan.angle_increment_rad)
+    nr = ~(np.isfinite(r) & (r > 0))
+    rr = np.where(nr, reach, r)
+    mins, alls = np.empty(n), np.empty(n, bool)
+    for i in range(n):
+        vals, flags = [], []
+        for k in range(i - w, i + w + 1):
+            if full:
+                vals.append(rr[k % n])
+                flags.append(nr[k % n])
+            elif 0 <= k < n:
+                vals.append(rr[k])
+                flags.append(nr[k])
+            elif pad_off_field is not None:
+                vals.append(pad_off_field)
+        mins[i], alls[i] = min(vals), all(flags)
+    return mins, alls
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_window_ranges_match_their_definition_on_partial_and_full_scans(seed):
+    from trackstamp.perception.motion import window_ranges
+
+    rng = np.random.default_rng(seed)
+    for n, fov, w in [(361, np.pi, 1), (360, 2 * np.pi, 1), (360, 2 * np.pi, 3), (5, np.pi, 2), (4, 2 * np.pi, 3),
+                      (181, np.pi, 0)]:
+        r = rng.uniform(0.5, 20.0, n)
+        r[rng.random(n) < 0.2] = np.inf
+        inc = fov / (n - 1) if fov < 2 * np.pi else 2 * np.pi / n
+        scan = LaserScan(0.0, -0.5 * fov, inc, r, 0.05, 30.0)
+        got = window_ranges(scan, w, 30.0)
+        ref = _window_reference(scan, w, 30.0, None)
+        np.testing.assert_array_equal(got[0], ref[0])
+        np.testing.assert_array_equal(got[1], ref[1])
+
+
+def _vacated_reference(cur: LaserScan, cur_beams, prev_T_curs, prev_pts, w, margin):
+    """vacated_gaps by its definition, one earlier return at a time."""
+    n = cur.n_beams
+    full = n * abs(cur.angle_increment_rad) >= 2 * np.pi - 0.5 * abs(cur.angle_increment_rad)
+    wmin, _ = _window_reference(cur, w, cur.range_max_m, 0.0)
+    gap = np.full((len(prev_T_curs), cur_beams.size), np.inf)
+    for r_i, (pose, pts) in enumerate(zip(prev_T_curs, prev_pts, strict=True)):
+        front = np.full(n, -np.inf)
+        for q in pose.inverse().apply(pts):
+            rng_e = float(np.hypot(*q))
+            ang = (np.arctan2(q[1], q[0]) - (cur.angle_min_rad + cur.angle_increment_rad * 0.5 * (n - 1)) + np.pi) \
+                % (2 * np.pi) - np.pi
+            b = int(np.rint(0.5 * (n - 1) + ang / cur.angle_increment_rad))
+            if not full and not 0 <= b < n:
+                continue
+            b %= n
+            if wmin[b] > rng_e + margin:
+                for k in range(b - w, b + w + 1):
+                    if full or 0 <= k < n:
+                        front[k % n] = max(front[k % n], rng_e)
+        for j, beam in enumerate(cur_beams):
+            if np.isfinite(front[beam]) and front[beam] < cur.ranges_m[beam]:
+                gap[r_i, j] = cur.ranges_m[beam] - front[beam]
+    return gap
+
+
+@pytest.mark.parametrize("fov", [np.pi, 2 * np.pi])
+def test_vacated_gaps_match_their_definition(fov):
+    """Walkers in a room seen by three earlier scans from moving poses: the vectorised gaps (fronts
+    gathered per centre beam, then spread) equal the one-return-at-a-time definition, also
+    across the seam of a full-circle scan."""
+    rng = np.random.default_rng(21)
+    n = 181 if fov < 2 * np.pi else 180
+    poses = [Pose2D(0.3 * k, 0.1 * k, 0.05 * k) for k in range(4)]
+    walkers = rng.uniform(-6, 6, (12, 2))
+    vel = rng.normal(0, 8.0, (12, 2))
+    scans = []
+    for k, pose in enumerate(poses):
+        discs = np.column_stack([walkers + vel * 0.1 * k, np.full(12, 0.3)])
+        scans.append(cast(pose, room(), discs, stamp_s=0.1 * k, n_beams=n, fov_rad=fov, noise_m=0.01, rng=rng))
+    cur, cur_pose = scans[-1], poses[-1]
+    _, beams = valid_returns(cur)
+    prev_T_curs = [p.inverse().compose(cur_pose) for p in poses[:-1]]
+    prev_pts = [valid_returns(s)[0] for s in scans[:-1]]
+    for w in (0, 1, 2):
+        got = vacated_gaps(cur, beams, prev_T_curs, prev_pts, [None] * 3, free_margin_m=0.3, neighbour_beams=w)
+        ref = _vacated_reference(cur, beams, prev_T_curs, prev_pts, w, 0.3)
+        np.testing.assert_array_equal(got, ref)
+        assert np.isfinite(got).sum() > 5  # the walkers left vacated fronts
+
+
+def test_motion_detector_flags_a_walker_crossing_the_seam_of_a_full_circle_scan():
+    """A 360° scan: a pedestrian walking across the beams at the back (bearing ±180°, where the
+    beam indices wrap around) is flagged; the room's walls are not."""
+    det = MotionDetector()
+    n = 40
+    poses = [Pose2D(0.0, 0.0, 0.0)] * n
+    scenes = [(room(), np.array([[-4.0, -1.5 + 1.5 * k / RATE_HZ, 0.25]])) for k in range(n)]
+    p, pts = _run(det, poses, scenes, n_beams=720, fov_rad=2 * np.pi)
+    on_ped = np.hypot(pts[:, 0] + 4.0, pts[:, 1] - (-1.5 + 1.5 * (n - 1) / RATE_HZ)) < 0.35
+    on_wall = np.max(np.abs(pts), axis=1) > 9.8
+    assert on_ped.sum() >= 3
+    assert np.sort(p[on_ped])[-3:].min() > 0.8
+    assert np.mean(p[on_wall] > 0.6) < 0.01

@@ -81,3 +81,51 @@ def test_motion_alignment_bad_and_empty_input() -> None:
     # one 1-point segment: a one-cell stamp, not an error
     one = build_stamp([np.array([[4.0, 2.0]])], np.zeros((1, 2)), 0.0, 2, alignment="motion")
     assert one.ok and one.stamp.levels[0].sum() == 1
+
+
+@pytest.mark.parametrize("seed", [0, 7])
+def test_sharpest_stops_icp_once_it_cannot_win(seed: int) -> None:
+    """Pedestrians whose motion alignment is the sharper: "sharpest" ends the ICP alignment as
+    soon as its distinct cells outnumber the motion alignment's (they only grow), and keeps
+    exactly the stamp the "motion" alignment builds."""
+    from trackstamp.stamps import build as build_mod
+
+    print("seed", seed)
+    tr = synthetic_track("pedestrian", np.random.default_rng(seed), n_scans=80, dt_s=1 / 37.5)
+    args = (tr.segments_odom, tr.sensor_origins_odom, tr.speed_mps, 1)
+    best = build_stamp(*args, stamps_s=tr.stamps_s, alignment="sharpest")
+    mot = build_stamp(*args, stamps_s=tr.stamps_s, alignment="motion")
+    icp = build_stamp(*args, stamps_s=tr.stamps_s, alignment="icp")
+    assert best.ok and mot.ok and icp.ok
+    assert all(r is None for r in best.icp_results)  # the motion alignment won
+    for a, b in zip(best.stamp.levels, mot.stamp.levels, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+    def cells(res) -> int:
+        pts = np.vstack([a for a, u in zip(res.aligned_ref, res.used, strict=True) if u])
+        return len(set(map(tuple, np.floor(pts / 0.15).astype(int).tolist())))
+
+    assert cells(icp) > cells(mot)
+    segs = tuple(np.asarray(s, dtype=float) for s in tr.segments_odom)
+    sizes = np.array([len(s) for s in segs])
+    cents = np.array([s.mean(axis=0) if len(s) else np.zeros(2) for s in segs])
+    kw = dict(res0_m=0.15, size_cells=80, icp_max_iterations=50, icp_max_correspondence_m=0.5,
+              icp_tolerance=1e-4, min_points=3, icp_fallback_previous=True)
+    full = build_mod._icp_alignment(segs, tr.stamps_s, sizes, cents, **kw)
+    assert full is not None and full.n_cells == cells(icp)
+    assert build_mod._icp_alignment(segs, tr.stamps_s, sizes, cents, give_up_above_cells=cells(mot),
+                                    **kw) is None
+    assert build_mod._icp_alignment(segs, tr.stamps_s, sizes, cents, give_up_above_cells=cells(icp),
+                                    **kw) is not None
+
+
+def test_segment_centroids_match_per_segment_means() -> None:
+    from trackstamp.stamps.motion import segment_centroids
+
+    rng = np.random.default_rng(4)
+    segs = [rng.normal(size=(n, 2)) + 10 for n in (3, 0, 1, 7, 0)]
+    keep, cents = segment_centroids(segs)
+    np.testing.assert_array_equal(keep, [0, 2, 3])
+    np.testing.assert_allclose(cents, [segs[k].mean(axis=0) for k in keep], atol=1e-12)
+    keep, cents = segment_centroids([np.empty((0, 2))])
+    assert keep.size == 0 and cents.shape == (0, 2)

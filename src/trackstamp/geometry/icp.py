@@ -155,7 +155,7 @@ class IcpTarget:
         self.origin = (ox, oy)
         self.n = 0
         self._xy = pts  # grows into a buffer on the first extend
-        self._g = np.empty((4, n))
+        self._g = np.empty((4, n + 1))  # one spare column for the gate (``g_gated``)
         self._gram: list | None = None  # g @ g^T as nested lists, when up to date
         self._tree: cKDTree | None = None
         self._fill(pts)
@@ -177,8 +177,8 @@ class IcpTarget:
         if k == 0:
             return
         n0, n1 = self.n, self.n + k
-        if n1 > self._g.shape[1] or self._xy.shape[0] < self._g.shape[1]:
-            cap = max(2 * self._g.shape[1], n1, 64)
+        if n1 + 1 > self._g.shape[1] or self._xy.shape[0] < self._g.shape[1]:
+            cap = max(2 * self._g.shape[1], n1 + 1, 64)
             g, xy = np.empty((4, cap)), np.empty((cap, 2))
             g[:, :n0], xy[:n0] = self._g[:, :n0], self._xy[:n0]
             self._g, self._xy = g, xy
@@ -205,6 +205,15 @@ class IcpTarget:
     def g(self) -> np.ndarray:
         """(4, M) ``[q; |q|^2; 1]``, q the points minus ``origin``."""
         return self._g[:, : self.n]
+
+    def g_gated(self, max_d2: float) -> np.ndarray:
+        """(4, M + 1) ``g`` and a last column ``[0, 0, max_d2, 0]``: with the source factor
+        ``[s, 1, |s|^2]`` (the 1 meets ``max_d2``) it is a virtual partner at squared distance
+        exactly ``max_d2`` whatever the pose, so ``argmin`` lands on index M (no partner) just
+        when every real target point is farther than the gate (real ones win ties)."""
+        n = self.n
+        self._g[:, n] = (0.0, 0.0, max_d2, 0.0)
+        return self._g[:, : n + 1]
 
     def tree(self) -> cKDTree:
         """A cKDTree of the points (built on first use after a change)."""
@@ -293,7 +302,7 @@ def icp_2d(
     a = np.zeros((4, 4))  # A(pose), refilled in place
     if dense:
         f_src = f_t.T
-        rows = np.arange(n_src)
+        g_gate = tgt.g_gated(max_d2)
         a[2, 2] = a[3, 3] = 1.0
     else:
         tree = target_tree if target_tree is not None else tgt.tree()
@@ -301,9 +310,9 @@ def icp_2d(
         s_h = s_t.T
 
     def nearest(c: float, s: float, ux: float, uy: float) -> tuple[np.ndarray, np.ndarray, bool]:
-        """(squared distance (N,), partner index (N,), n_tgt where none within max_d, whether
-        all have one) with the centred source moved to ``R s + u`` (R = [[c, -s], [s, c]]),
-        in the target's centred frame."""
+        """(squared distances: (N, M + 1) matrix or (N,) to the partners, partner index (N,),
+        n_tgt where none within max_d, whether all have one) with the centred source moved to
+        ``R s + u`` (R = [[c, -s], [s, c]]), in the target's centred frame."""
         if dense:
             a[0, 0] = a[1, 1] = -2.0 * c
             a[0, 1] = -2.0 * s
@@ -313,13 +322,9 @@ def icp_2d(
             a[2, 0] = -2.0 * ux
             a[2, 1] = -2.0 * uy
             a[2, 3] = ux * ux + uy * uy
-            d2m = f_src @ (a @ g_tgt)
+            d2m = (f_src @ a) @ g_gate
             idx = d2m.argmin(axis=1)
-            d2 = d2m[rows, idx]
-            if d2.max() <= max_d2:
-                return d2, idx, True
-            idx[d2 > max_d2] = n_tgt
-            return d2, idx, False
+            return d2m, idx, bool(idx.max() < n_tgt)
         a3[0, 0] = a3[1, 1] = c
         a3[0, 1] = s
         a3[1, 0] = -s
@@ -385,6 +390,8 @@ def icp_2d(
         d2, idx, all_in = nearest(c, s, ux, uy)
     # when converged, the last pairs' distances are those at the final estimate (to within the
     # tolerance, or exactly when the pairs repeated): no extra query
+    if dense:
+        d2 = d2[np.arange(n_src), idx]
     if all_in:
         n_in = n_src
         rmse = math.sqrt(max(float(np.add.reduce(d2)), 0.0) / n_src)

@@ -30,7 +30,6 @@ from trackstamp.records import (
     LaserScan,
     Pose2D,
     Transform3D,
-    wrap_angle,
 )
 
 log = logging.getLogger(__name__)
@@ -68,6 +67,12 @@ class TopicRoles:
     tf_static: list
     image: object | None
     camera_info: object | None
+
+
+def _wrap(angle_rad: float) -> float:
+    """``records.wrap_angle`` of one float (the same value: Python's float ``%`` is numpy's),
+    without the numpy scalar round trip."""
+    return (float(angle_rad) + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -125,9 +130,8 @@ class PoseInterpolator:
             return after.pose
         a = (stamp_s - before.stamp_s) / (after.stamp_s - before.stamp_s)
         p, q = before.pose, after.pose
-        dyaw = float(wrap_angle(q.yaw_rad - p.yaw_rad))
-        return Pose2D(p.x_m + a * (q.x_m - p.x_m), p.y_m + a * (q.y_m - p.y_m),
-                      float(wrap_angle(p.yaw_rad + a * dyaw)))
+        dyaw = _wrap(q.yaw_rad - p.yaw_rad)
+        return Pose2D(p.x_m + a * (q.x_m - p.x_m), p.y_m + a * (q.y_m - p.y_m), _wrap(p.yaw_rad + a * dyaw))
 
 
 class LogReader:
@@ -339,11 +343,13 @@ def _laser_scan(msg, path: Path, topic: str, index: int) -> LaserScan:
     if not (math.isfinite(stamp) and math.isfinite(ang_min) and math.isfinite(inc)) or inc == 0:
         raise InputError("scan has non-finite stamp or angles, or zero angle increment",
                          path=path, topic=topic, index=index)
-    ranges = np.asarray(msg.ranges, dtype=np.float64).copy()
+    ranges = np.array(msg.ranges, dtype=np.float64)  # always a copy: the message's buffer stays untouched
     rmin = float(msg.range_min) if math.isfinite(msg.range_min) else 0.0
     rmax = float(msg.range_max) if math.isfinite(msg.range_max) and msg.range_max > 0 else math.inf
-    bad = ~np.isfinite(ranges) | (ranges <= 0) | (ranges < rmin) | (ranges > rmax)
-    ranges[bad] = np.inf
+    # good: positive, within [rmin, rmax] (NaN compares False; +inf, kept only when rmax is
+    # infinite, is a no-return anyway)
+    good = (ranges > 0) & (ranges >= rmin) & (ranges <= rmax)
+    ranges[~good] = np.inf
     return LaserScan(stamp, ang_min, inc, ranges, rmin, rmax, frame_name(msg.header.frame_id) or "laser")
 
 

@@ -27,6 +27,7 @@ from trackstamp.learning.clustering import class_gaussians
 from trackstamp.learning.selection import (
     SEARCH_METHODS,
     best_subset,
+    best_subset_within_se,
     log_columns,
     subset_accuracy,
     subset_search,
@@ -253,6 +254,7 @@ def learn_profile(
     log_features: Sequence[str] = (),
     prior_strength: float = 100.0,
     feature_names: Sequence[str] = FEATURE_NAMES,
+    subset_rule: str = "best",
 ) -> DesignProfile:
     """Learn a profile from annotated design tracks.
 
@@ -267,6 +269,10 @@ def learn_profile(
       ``method`` subset (ties: fewer features);
     * "transfer": ``transfer_search`` over ``groups`` (the log of each track), the best subset
       by leave-one-log-out accuracy of the anchored mixture (``prior_strength``).
+
+    ``subset_rule``: "best" (the highest accuracy; ties: fewer features) or "one_se" (the
+    smallest subset within one standard error of the best, ``selection.best_subset_within_se``,
+    the standard error from the number of labelled tracks).
 
     ``log_features`` (those of the chosen subset are kept) are taken as log(1 + x) before the
     scaler, which is fitted on the labelled tracks; prototypes are the class means and
@@ -299,7 +305,12 @@ def learn_profile(
             names=tuple(feature_names))
     else:
         raise ValueError(f"learn_profile: selection must be 'insample' or 'transfer', got {selection!r}")
-    subset, acc = best_subset(table, method)
+    if subset_rule == "best":
+        subset, acc = best_subset(table, method)
+    elif subset_rule == "one_se":
+        subset, acc = best_subset_within_se(table, method, int(len(y)))
+    else:
+        raise ValueError(f"learn_profile: subset_rule must be 'best' or 'one_se', got {subset_rule!r}")
     logf = tuple(n for n in subset if n in tuple(log_features))
     x = log_columns(feats.loc[:, list(subset)].to_numpy(dtype=np.float64), subset, logf)
     mean = x.mean(axis=0)
@@ -311,6 +322,9 @@ def learn_profile(
     sel = {
         "method": method,
         "selection": selection,
+        "subset_rule": subset_rule,
+        "best_accuracy": float(best_subset(table, method)[1]),
+        "searched_features": list(feature_names),
         "accuracy": acc,
         "per_method": {r["method"]: {"best_accuracy": r["best_accuracy"],
                                      "best_subset": list(r["best_subset"]),

@@ -11,8 +11,17 @@ teaches carries over to another part (leave one log out): the class Gaussians of
 logs anchor an ``AnchoredGaussianMixture`` fitted on the left-out log's tracks, which is how
 unsupervised labels are made on a new log. In-sample accuracy rewards subsets on which one
 log's three clusters happen to fall on its classes; on held-out logs that choice was unstable.
-Count and speed features can be taken as log(1 + x) first (``log_features``): cell counts and
-speeds are skewed (car stamps span 20-180 cells), and Gaussian components fit their logs better.
+Count, speed and extent features can be taken as log(1 + x) first (``log_features``): cell
+counts, speeds and extents are skewed (car stamps span 20-180 cells), and Gaussian components
+fit their logs better.
+
+``best_subset_within_se`` is the one-standard-error rule (Breiman et al. 1984, CART; Hastie et
+al., ESL §7.10) for choosing among many subsets scored on few logs: the smallest subset whose
+accuracy is within one binomial standard error of the best. Why: with the two motion-frame
+extents there are 2047 subsets; on the design scenario (3 logs, 648 labelled tracks) the
+transfer-best subset (7 features, 92.7 %) fell to 89.8 / 88.8 % on two held-out sets, the
+4-feature subset the rule picks (92.0 %) gave 91.2 / 90.4 %: the best of 2047 noisy scores is
+mostly luck.
 """
 
 from __future__ import annotations
@@ -39,7 +48,7 @@ log = logging.getLogger(__name__)
 
 SEARCH_METHODS: tuple[str, ...] = ("em", "hierarchical", "spectral")
 #: Features taken as log(1 + x) before scaling when a profile uses log features.
-LOG_FEATURES: tuple[str, ...] = ("min_num_cells", "max_num_cells", "max_speed")
+LOG_FEATURES: tuple[str, ...] = ("min_num_cells", "max_num_cells", "max_speed", "across_extent", "along_extent")
 
 
 def log_columns(x: np.ndarray, names: Sequence[str], log_features: Sequence[str]) -> np.ndarray:
@@ -140,6 +149,24 @@ def best_subsets(table: pd.DataFrame, method: str = "em", top: int = 5) -> pd.Da
 def best_subset(table: pd.DataFrame, method: str = "em") -> tuple[tuple[str, ...], float]:
     """(subset, accuracy) of the best subset for ``method``."""
     row = best_subsets(table, method, 1).iloc[0]
+    return tuple(row["subset"]), float(row["accuracy"])
+
+
+def best_subset_within_se(table: pd.DataFrame, method: str, n_scored: int) -> tuple[tuple[str, ...], float]:
+    """(subset, accuracy) by the one-standard-error rule (module doc): among the subsets of
+    ``method`` whose accuracy is at least best - sqrt(best (1 - best) / ``n_scored``), the one
+    with the fewest features (ties: higher accuracy, then search order). ``n_scored`` is the
+    number of tracks each accuracy was measured on."""
+    if n_scored < 1:
+        raise ValueError("best_subset_within_se: n_scored must be >= 1")
+    g = table[table["method"] == method].copy()
+    if g.empty:
+        raise KeyError(f"no row for method {method}")
+    g["order"] = np.arange(len(g))
+    best = float(g["accuracy"].max())
+    se = float(np.sqrt(best * (1.0 - best) / n_scored))
+    g = g[g["accuracy"] >= best - se - 1e-12]
+    row = g.sort_values(["n_features", "accuracy", "order"], ascending=[True, False, True]).iloc[0]
     return tuple(row["subset"]), float(row["accuracy"])
 
 

@@ -18,6 +18,14 @@ log out (the profile learned on two logs, labels made on the third, all its pers
 clustered): free EM + naming 65 %, EM started at the prototypes 71-81 %, anchored (strength
 100) 84-87 %; free EM on a log with ~40 % of its persistent tracks on parked cars and clutter
 spends components on those and on splitting pedestrians, and loses the bikes.
+
+What limits the labels is the features more than the mixture (measured on held-out campus
+logs, seeds 3001/3002, 579 moving persistent tracks): with the paper's 9 features 42 of 299 cars
+were labelled bike and 28 pedestrian, 29 of 51 bikes missed; those cars were end-on (their rear
+in view, the 1.7-2.5 m line a bike seen obliquely also makes) and far (25-40 m, 4-5 returns),
+and a supervised classifier trained on the design tracks' true labels reached only 83 % on
+the same 9 features. The profile's subset may therefore use the motion-frame extents
+(``stamps.features.motion_extents``, ``ALL_FEATURE_NAMES``): 79 -> 91 % on those logs.
 """
 
 from __future__ import annotations

@@ -97,7 +97,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import expit, logit, ndtr
 
-from trackstamp.records import LaserScan, Pose2D, wrap_angle
+from trackstamp.records import LaserScan, Pose2D
 
 __all__ = ["MotionDetector", "free_space_log_odds", "receding_log_odds", "vacated_gaps", "beam_lookup",
            "valid_returns", "segment_dynamic_score", "window_ranges", "mixed_pixels", "beam_trig"]
@@ -228,24 +228,45 @@ class _BeamTable:
     """Per beam of an earlier scan, what the forward test looks up: window range, its range
     noise (0 where the whole window is no-return), whether it is all no-return."""
 
-    r_win: np.ndarray
-    sig_win: np.ndarray
-    nr_win: np.ndarray
+    values: np.ndarray  # (2, n): window range, its range noise
+    nr_win: np.ndarray  # (n,) bool
 
 
 def _beam_table(windows: tuple[np.ndarray, np.ndarray], range_sigma_m: float,
                 range_sigma_fraction: float) -> _BeamTable:
     r_win, nr_win = windows
-    return _BeamTable(r_win, np.where(nr_win, 0.0, range_sigma_m + range_sigma_fraction * r_win), nr_win)
+    return _BeamTable(np.stack([r_win, np.where(nr_win, 0.0, range_sigma_m + range_sigma_fraction * r_win)]),
+                      nr_win)
 
 
-def _pose_rows(poses: list[Pose2D]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(cos yaw, sin yaw, x, y), each (R,), of R poses."""
-    pose = np.array([[t.x_m, t.y_m, t.yaw_rad] for t in poses])
+def _pose_tuple(p) -> tuple[float, float, float]:
+    return (p.x_m, p.y_m, p.yaw_rad) if isinstance(p, Pose2D) else tuple(p)
+
+
+def _pose_rows(poses) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(cos yaw, sin yaw, x, y), each (R,), of R poses (Pose2D records or (x, y, yaw) rows)."""
+    pose = np.array([_pose_tuple(t) for t in poses], dtype=np.float64).reshape(-1, 3)
     return np.cos(pose[:, 2]), np.sin(pose[:, 2]), pose[:, 0], pose[:, 1]
 
 
-def _forward_test(points_cur_laser_m: np.ndarray, prev_T_curs: list[Pose2D], prev_scans: list[LaserScan], *,
+def _inverse_pose(p) -> tuple[float, float, float]:
+    """``Pose2D.inverse`` of a Pose2D or an (x, y, yaw) row, as a row (the same arithmetic,
+    without building and validating a record)."""
+    x, y, yaw = _pose_tuple(p)
+    c, s = math.cos(yaw), math.sin(yaw)
+    return (-c * x - s * y, s * x - c * y, -yaw)
+
+
+def _compose_pose(a: tuple[float, float, float], b: Pose2D) -> tuple[float, float, float]:
+    """``Pose2D.compose`` of row ``a`` with ``b``, as a row (same arithmetic; the yaw wrap of
+    ``records.wrap_angle`` with Python floats, whose ``%`` is numpy's)."""
+    x, y, yaw = a
+    c, s = math.cos(yaw), math.sin(yaw)
+    return (x + c * b.x_m - s * b.y_m, y + s * b.x_m + c * b.y_m,
+            (yaw + b.yaw_rad + math.pi) % _TWO_PI - math.pi)
+
+
+def _forward_test(points_cur_laser_m: np.ndarray, prev_T_curs, prev_scans: list[LaserScan], *,
                   free_margin_m: float, range_sigma_m: float, range_sigma_fraction: float,
                   neighbour_beams: int, no_return_range_m: float,
                   windows: list[tuple[np.ndarray, np.ndarray]] | None = None,
@@ -263,8 +284,12 @@ def _forward_test(points_cur_laser_m: np.ndarray, prev_T_curs: list[Pose2D], pre
         tables = [_beam_table(w, range_sigma_m, range_sigma_fraction) for w in windows]
     px, py = points_cur_laser_m[:, 0][None, :], points_cur_laser_m[:, 1][None, :]
     c, sn, tx, ty = (v[:, None] for v in _pose_rows(prev_T_curs))
-    qx = c * px - sn * py + tx
-    qy = sn * px + c * py + ty
+    qx = c * px
+    qx -= sn * py
+    qx += tx
+    qy = sn * px
+    qy += c * py
+    qy += ty
     rq = np.hypot(qx, qy)  # (R, N)
     bearing = np.arctan2(qy, qx)
 
@@ -296,10 +321,9 @@ def _forward_test(points_cur_laser_m: np.ndarray, prev_T_curs: list[Pose2D], pre
         offset = np.concatenate([[0], np.cumsum(n_b)[:-1]])
         b = offset[:, None] + np.where(fl, np.mod(b, nn), np.clip(b, 0, nn - 1))
     if len(tables) == 1:
-        r_prev, sig_p, all_no_return = tables[0].r_win[b], tables[0].sig_win[b], tables[0].nr_win[b]
+        (r_prev, sig_p), all_no_return = tables[0].values[:, b], tables[0].nr_win[b]
     else:
-        r_prev = np.concatenate([t.r_win for t in tables])[b]
-        sig_p = np.concatenate([t.sig_win for t in tables])[b]
+        r_prev, sig_p = np.concatenate([t.values for t in tables], axis=1)[:, b]
         all_no_return = np.concatenate([t.nr_win for t in tables])[b]
     r_min = np.array([sc.range_min_m for sc in prev_scans])[:, None]
     seen = in_field & (rq >= r_min) & np.isfinite(r_prev)
@@ -353,7 +377,7 @@ def _current_window_min(scan: LaserScan, neighbour_beams: int, no_return_range_m
     return _sliding(rr, neighbour_beams, bool(_is_full(r.shape[0], scan.angle_increment_rad)), 0.0, np.minimum)
 
 
-def vacated_gaps(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_curs: list[Pose2D],
+def vacated_gaps(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_curs: list,
                  prev_points_laser_m: list[np.ndarray], prev_front_ok: list[np.ndarray | None], *,
                  free_margin_m: float, neighbour_beams: int = 1,
                  no_return_range_m: float = 30.0, cur_window_min_m: np.ndarray | None = None) -> np.ndarray:
@@ -363,7 +387,8 @@ def vacated_gaps(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_curs: list[P
     An earlier return is vacated when it lies inside the current field and every current beam
     around its bearing (``neighbour_beams`` on each side) now reaches more than
     ``free_margin_m`` beyond it: something stood there and has gone. ``cur_beams`` (N,) are the
-    beam indices of the current returns; ``prev_points_laser_m[r]`` (M_r, 2) the valid returns
+    beam indices of the current returns; ``prev_T_curs[r]`` a Pose2D or an (x, y, yaw) row;
+    ``prev_points_laser_m[r]`` (M_r, 2) the valid returns
     of earlier scan r in its own laser frame, ``prev_front_ok[r]`` (M_r,) which of them may
     count as vacated (None: all; mixed pixels may not: a lone point between two surfaces that
     the next beam passes looks vacated and would make the surface behind it recede). All R
@@ -384,7 +409,7 @@ def vacated_gaps(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_curs: list[P
         return np.full((n_ref, n), np.inf)
     ref_id = np.repeat(np.arange(n_ref), sizes)
     pts = np.concatenate(prev_points_laser_m)
-    c, sn, tx, ty = (v[ref_id] for v in _pose_rows([p.inverse() for p in prev_T_curs]))
+    c, sn, tx, ty = (v[ref_id] for v in _pose_rows([_inverse_pose(p) for p in prev_T_curs]))
     ex = c * pts[:, 0] - sn * pts[:, 1] + tx
     ey = sn * pts[:, 0] + c * pts[:, 1] + ty
     r_e = np.hypot(ex, ey)
@@ -497,12 +522,6 @@ def segment_dynamic_score(p_dynamic: np.ndarray, k: int = 3) -> float:
         return 0.0
     kk = min(k, p.size)
     return float(np.partition(p, p.size - kk)[p.size - kk])
-
-
-def _inverse_pose(p: Pose2D) -> tuple[float, float, float]:
-    """``p.inverse()`` as a tuple (the same arithmetic, without building a record)."""
-    c, s = math.cos(p.yaw_rad), math.sin(p.yaw_rad)
-    return (-c * p.x_m - s * p.y_m, s * p.x_m - c * p.y_m, -p.yaw_rad)
 
 
 @dataclass(frozen=True)
@@ -649,13 +668,10 @@ class MotionDetector:
                                                                      self.range_sigma_fraction)
 
     @staticmethod
-    def _prev_T_cur(past: _Past, odom_T_laser: Pose2D) -> Pose2D:
-        """``past.odom_T_laser.inverse().compose(odom_T_laser)`` (same arithmetic as Pose2D)."""
-        x, y, yaw = past.laser_T_odom if past.laser_T_odom is not None else _inverse_pose(past.odom_T_laser)
-        c, s = math.cos(yaw), math.sin(yaw)
-        return Pose2D(x + c * odom_T_laser.x_m - s * odom_T_laser.y_m,
-                      y + s * odom_T_laser.x_m + c * odom_T_laser.y_m,
-                      float(wrap_angle(yaw + odom_T_laser.yaw_rad)))
+    def _prev_T_cur(past: _Past, odom_T_laser: Pose2D) -> tuple[float, float, float]:
+        """``past.odom_T_laser.inverse().compose(odom_T_laser)`` as an (x, y, yaw) row."""
+        inv = past.laser_T_odom if past.laser_T_odom is not None else _inverse_pose(past.odom_T_laser)
+        return _compose_pose(inv, odom_T_laser)
 
     def set_last_pose(self, odom_T_laser: Pose2D) -> None:
         """Replace the pose of the last scan (when ego-motion refines its predicted pose)."""

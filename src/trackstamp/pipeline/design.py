@@ -5,9 +5,11 @@ stamp features of the persistent ones. Then:
 
 - the HMM transition matrix A, by counting transitions of "this track follows a moving object"
   along every track's observations (eq. 1);
-- the stamp-feature subset (all 511 subsets; by default chosen by leave-one-log-out transfer
-  of the anchored mixture, ``clustering.subset_selection``; "insample": the paper's best EM
-  subset of EM / hierarchical / spectral), the scaler, the class prototypes and covariances;
+- the stamp-feature subset (every subset of ``clustering.search_features``: by default the
+  paper's 9 and the two motion-frame extents, 2047 subsets; chosen by leave-one-log-out
+  transfer of the anchored mixture, ``clustering.subset_selection``, with the one-standard-error
+  rule ``clustering.subset_rule``; "insample": the paper's best EM subset of EM / hierarchical /
+  spectral), the scaler, the class prototypes and covariances;
 - the fusion weights P(M_k | f) of eq. (10), from cross-validated laser and vision posteriors
   on the design samples with their true labels (folds split by track).
 """
@@ -88,7 +90,9 @@ def design_profile(logs: Sequence[Path], groundtruths: Sequence[Path], config: T
         log.warning("design: one log only, the subset is chosen in-sample (transfer needs two logs)")
     return learn_profile(features, y, transition_matrix=A, fusion_weights=weights, provenance=prov,
                          random_state=c.random_state, n_init=c.n_init, n_jobs=c.n_jobs, selection=selection,
-                         groups=g, log_features=tuple(c.log_features), prior_strength=c.prior_strength)
+                         groups=g, log_features=tuple(c.log_features), prior_strength=c.prior_strength,
+                         feature_names=tuple(c.search_features),
+                         subset_rule=c.subset_rule if selection == "transfer" else "best")
 
 
 def fusion_weights(streams, config: TrackstampConfig) -> dict[str, float]:

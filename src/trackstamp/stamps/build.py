@@ -3,7 +3,8 @@
 1. Alignment (§4.2.1). The first usable segment (>= ``min_points`` returns, not collinear) is
    the reference and fixes the reference frame (its odom frame). Every later segment, in time
    order, is aligned by ICP onto the accumulated reference (all returns aligned so far, thinned
-   to one point per ``res0_m / 3`` cell so the KD-tree stays small). ICP starts from a
+   to one point per ``res0_m / 3`` cell so the target stays small; one
+   ``geometry.icp.IcpTarget`` grown segment by segment). ICP starts from a
    constant-velocity motion prior: a fixed point of the object (the reference segment's
    centroid) moves at a velocity that starts from a quadratic fit of the segment centroids and
    then follows the ICP estimates (exponential average); rotation is predicted unchanged. Why not
@@ -26,7 +27,11 @@
    ICP slips a few centimetres per 2-3-return segment and the stamp becomes a trail, and most
    of their segments cannot be aligned by ICP at all, so the motion alignment wins. Measured
    on the design scenario (3 x 8 min): stamps for 5-8 % more moving tracks; unsupervised label
-   accuracy, leave one log out, 84.7 -> 86.8 % with the anchored mixture.
+   accuracy, leave one log out, 84.7 -> 86.8 % with the anchored mixture. The motion
+   alignment (cheap) is made first; the ICP alignment stops as soon as its aligned returns
+   hold more distinct cells than the motion one's, since that count only grows and the
+   motion stamp is then kept whatever the remaining segments do (the same choice and stamp
+   as making both to the end, at a fraction of the ICP calls on such tracks).
 2. Stamp frame. The principal axis of the accumulated aligned returns (PCA: eigenvector of the
    largest eigenvalue of their covariance) is the stamp's x axis; the origin is their centroid.
 3. Grids (§4.2.2, eq. 5). For each level l = 0..L-1 an ``size_cells / 2**l`` square grid of

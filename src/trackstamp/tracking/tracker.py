@@ -500,7 +500,8 @@ class Tracker:
                                        cfg.init_position_sigma_m, cfg.init_speed_slow_mps,
                                        cfg.init_speed_max_mps)
         deleter = PersistencyDeleter(
-            max_missed_s=cfg.max_missed_s, p_delete=cfg.delete_p_persistent, min_steps=persistency_cfg.min_scans,
+            max_missed_s=cfg.max_missed_s, p_delete=cfg.delete_p_persistent,
+            min_steps=cfg.delete_min_steps or persistency_cfg.min_scans,
             max_unpersistent_s=cfg.max_unpersistent_s, duplicate_m=cfg.duplicate_m,
             duplicate_speed_mps=cfg.duplicate_speed_mps, static_speed_mps=cfg.static_speed_mps,
             max_unpersistent_moving_s=cfg.max_unpersistent_moving_s, min_age_s=cfg.delete_min_age_s,
