@@ -151,11 +151,19 @@ def test_prepared_target_and_tree_path_match_plain_call() -> None:
                                atol=1e-9)
 
 
-def test_all_partners_in_one_point_is_a_failure() -> None:
+def test_all_partners_in_one_point_keep_the_rotation() -> None:
     """Three source returns that all pair with one target point leave the rotation free
-    (atan2(0, 0)): a failure that says so, not an arbitrary turn reported as converged."""
+    (atan2(0, 0) of a zero moment matrix): the step keeps the start's rotation and moves the
+    centroid onto that point, instead of an arbitrary turn."""
     target = np.array([[0.0, 0.0], [0.4, 0.1], [0.8, 0.35]])
     source = np.array([[0.35, 0.05], [0.45, 0.12], [0.41, 0.2]])  # all nearest to [0.4, 0.1]
-    res = icp_2d(source, target, max_correspondence_m=0.2, min_inliers=3)
-    assert not res.converged and "rotation unobservable" in res.reason
-    assert res.n_iterations == 1 and res.n_inliers == 3
+    c = source.mean(axis=0)
+    for yaw0 in (0.0, 0.3):
+        # start: turned by yaw0 about the source centroid
+        t0 = c - Pose2D(0.0, 0.0, yaw0).apply(c[None])[0]
+        res = icp_2d(source, target, Pose2D(float(t0[0]), float(t0[1]), yaw0),
+                     max_correspondence_m=0.2)
+        assert res.converged, res.reason
+        assert res.target_T_source.yaw_rad == pytest.approx(yaw0, abs=1e-12)
+        np.testing.assert_allclose(res.target_T_source.apply(source).mean(axis=0), [0.4, 0.1],
+                                   atol=1e-12)

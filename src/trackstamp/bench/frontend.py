@@ -13,10 +13,11 @@ The log: the trackstamp simulator's ``crowded`` scenario has only about 4 moving
 returns per scan (measured on 120 s, seed 12), well below the issue's 15, so the scene comes
 from ``tracking.synthetic.make_scene``: 32 targets (pedestrians as two swinging legs, bikes and
 cars as boxes) wandering in the laser's 180° view 3-28 m ahead, two walls and bushes, the ego
-driving at 0.5 m/s (the scene's walls are fixed: faster, it would reach them within 30 s). Its returns are put back into 361-beam 0.5° scans and written, with the
-odometry and the laser mount, as a ROS 2 bag (MCAP) by the simulator's writer, so reading is
-measured on a real log file. The moving objects with returns per scan are counted from the
-scene's ground truth and reported.
+driving at 0.5 m/s (the scene's walls are fixed: faster, it would reach them within the log).
+Its returns are put back into 361-beam 0.5° scans and written, with the odometry and the laser
+mount, as a ROS 2 bag (MCAP) by the simulator's writer, so reading is measured on a real log
+file. The moving objects with returns per scan are counted from the scene's ground truth and
+reported (mean over the scans, in the result names).
 """
 
 from __future__ import annotations
@@ -108,7 +109,7 @@ def stream_front_end(path: Path, config: TrackstampConfig | None = None) -> dict
 
 @register("frontend.stream")
 def bench_frontend(quick: bool) -> list[BenchResult]:
-    duration, repeats = (8.0, 1) if quick else (30.0, 2)
+    duration, repeats = (8.0, 1) if quick else (20.0, 2)
     with tempfile.TemporaryDirectory() as tmp:
         log_path = Path(tmp) / "crowded"
         n_moving = write_crowded_log(log_path, duration)

@@ -48,7 +48,7 @@ BRUTE_FORCE_MAX_PAIRS = 60_000
 #: Rotation is unobservable when ``hypot(H01 - H10, H00 + H11)`` of the Kabsch moments is below
 #: this many m^2 per pair: all source points then pair with one target point (H is 0 up to
 #: rounding, ~1e-15 m^2 per pair; real pairings give >= 1e-6 m^2 per pair, mm spreads) and
-#: atan2(0, 0) would be an arbitrary turn reported as converged.
+#: atan2(0, 0) would be an arbitrary turn; the step then keeps the current rotation.
 ROTATION_MIN_STRENGTH_M2 = 1e-12
 
 
@@ -249,7 +249,8 @@ def icp_2d(
     ``initial`` is the starting ``target_T_source`` (identity if None). ``tolerance`` bounds the
     last increment's translation (m) and rotation (rad). Pass ``target_tree`` (a cKDTree of
     ``target_xy``) to reuse a tree across calls. Never raises on bad geometry: the result says
-    it did not converge and why.
+    it did not converge and why. A step where every inlier pairs with one and the same target
+    point (rotation unobservable) keeps the current rotation and moves their centroid onto it.
     """
     src = np.asarray(source_xy, dtype=np.float64)
     if src.ndim != 2 or src.shape[1] != 2:
@@ -343,7 +344,20 @@ def icp_2d(
     two_pi = 2.0 * math.pi
     prev_key = b""
     for n_it in range(1, int(max_iterations) + 1):
-        d2, idx, all_in = nearest(c, s, ux, uy)
+        if dense:  # nearest(), inlined: the hot path
+            a[0, 0] = a[1, 1] = -2.0 * c
+            a[0, 1] = -2.0 * s
+            a[1, 0] = 2.0 * s
+            a[0, 3] = 2.0 * (c * ux + s * uy)
+            a[1, 3] = 2.0 * (c * uy - s * ux)
+            a[2, 0] = -2.0 * ux
+            a[2, 1] = -2.0 * uy
+            a[2, 3] = ux * ux + uy * uy
+            d2 = (f_src @ a) @ g_gate
+            idx = d2.argmin(axis=1)
+            all_in = idx.max() < n_tgt
+        else:
+            d2, idx, all_in = nearest(c, s, ux, uy)
         key = idx.tobytes()
         if key == prev_key:
             # the same pairs as the last step, whose exact solution is the current estimate:
@@ -370,7 +384,14 @@ def icp_2d(
             mom = (p @ g_tgt.take(idx[inl], axis=1).T).tolist()
         theta, ux, uy, strength = _kabsch_moments(mom)
         if strength < ROTATION_MIN_STRENGTH_M2 * n_in:
-            return fail("inliers' partners coincide: rotation unobservable", n_it, n_in)
+            # every inlier pairs with one target point: any rotation fits as well, and
+            # atan2(0, 0) would turn the source arbitrarily. Keep the current rotation and move
+            # the inliers' centroid onto that point (the least-squares step closest to the
+            # current estimate, as ICP keeps the start along any unobservable direction)
+            (_, _, _, px), (_, _, _, py), (qx, qy, _, _) = mom
+            theta = yaw
+            ux = (qx - (c * px - s * py)) / n_in
+            uy = (qy - (s * px + c * py)) / n_in
         # the new absolute estimate, in the given frames: t = u + o - R s_mean
         c, s = math.cos(theta), math.sin(theta)
         tx_new = ux + ox - (c * sx - s * sy)

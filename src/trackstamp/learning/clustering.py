@@ -73,6 +73,10 @@ class LocallyScaledSpectralClustering(ClusterMixin, BaseEstimator):
             # sklearn retries with LOBPCG by itself when ARPACK fails: a slower, correct path
             warnings.filterwarnings("ignore", message="ARPACK has failed",
                                     category=RuntimeWarning)
+            # ... and LOBPCG, on tied points, may stop just short of its tolerance: its
+            # embedding is still the one k-means clusters (sklearn uses it all the same)
+            warnings.filterwarnings("ignore", message="Exited (at iteration|postprocessing)",
+                                    category=UserWarning)
             # k-means on the embedding of tied points may find fewer distinct centres
             warnings.filterwarnings("ignore", category=ConvergenceWarning)
             self.labels_ = sc.fit_predict(self.affinity_matrix_)

@@ -59,6 +59,9 @@ log = logging.getLogger(__name__)
 VELOCITY_GAIN = 0.3
 #: Shortest time span over which an ICP-measured velocity feeds the motion prior.
 VELOCITY_BASELINE_S = 0.5
+#: With ``alignment="sharpest"``, the ICP alignment's distinct cells are counted every this many
+#: used segments (batching the count; each check can end the ICP alignment early).
+CELL_CHECK_EVERY = 8
 #: Accepted values of ``build_stamp(alignment=...)``.
 ALIGNMENTS = ("icp", "motion", "sharpest")
 
@@ -335,8 +338,10 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, sizes: np.nd
         return pts[new]
 
     # distinct cells of the aligned returns, kept up to date only when they can end the ICP
-    # alignment early (else counted once at the end)
+    # alignment early (else counted once at the end), and then counted every CELL_CHECK_EVERY
+    # used segments: the count only grows, so a later check ends it with the same outcome
     cells = _CellSet(c_ref, res0_m, size_cells) if give_up_above_cells is not None else None
+    unchecked: list[np.ndarray] = []
     poses[ref_idx] = Pose2D.identity()
     aligned[ref_idx] = segs[ref_idx]
     used[ref_idx] = True
@@ -394,9 +399,12 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, sizes: np.nd
         skipped[k] = ""
         last_aligned = a
         if cells is not None:
-            cells.add(a)
-            if cells.n > give_up_above_cells:
-                return None
+            unchecked.append(a)
+            if len(unchecked) == CELL_CHECK_EVERY:
+                cells.add(np.concatenate(unchecked))
+                unchecked.clear()
+                if cells.n > give_up_above_cells:
+                    return None
         reference.extend(add_to_reference(a))
         # odom_T_ref = pose^-1, and where it puts c_ref
         ix, iy, iyaw = -c * pose.x_m - sn * pose.y_m, sn * pose.x_m - c * pose.y_m, -pose.yaw_rad
@@ -422,6 +430,10 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, sizes: np.nd
         px_prev, py_prev, t_prev = pmx, pmy, t_k
         yaw_prev = yaw_prev + (((iyaw - yaw_prev) + math.pi) % two_pi - math.pi)
 
+    if cells is not None and unchecked:
+        cells.add(np.concatenate(unchecked))
+        if cells.n > give_up_above_cells:
+            return None
     n_cells = cells.n if cells is not None else _n_cells(
         np.concatenate([aligned[k] for k in np.flatnonzero(used).tolist()]), res0_m)
     return _Alignment(icp_results, pose_arr, aligned, used, skipped, ref_idx, "", n_cells, poses)
