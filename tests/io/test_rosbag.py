@@ -241,3 +241,38 @@ def test_pose_from_tf_odom_to_base_link(tmp_path):
     np.testing.assert_allclose([f.odom_T_base.x_m for f in frames], 3.0 * stamps, atol=1e-6)
     np.testing.assert_allclose([f.odom_T_base.y_m for f in frames], 1.0, atol=1e-9)
     np.testing.assert_allclose([f.odom_T_base.yaw_rad for f in frames], 0.1 * stamps, atol=1e-6)
+
+
+@pytest.mark.parametrize("frame", ["l", "la", "las", "lase", "laser", "base_laser_link", ""])
+def test_hand_cdr_decoding_equals_rosbags(frame):
+    """The reader's hand decoders of LaserScan and Odometry give what rosbags' deserialiser
+    gives, for every string padding (frame ids of 1-15 bytes), with intensities present; a
+    truncated payload is left to rosbags (None)."""
+    from tests.io.bags import TS, T, laser_msg, odom_msg
+    from trackstamp.io.rosbag import _laser_scan, _laser_scan_cdr, _odometry_cdr, _poses_from
+
+    rng = np.random.default_rng(5)
+    ranges = rng.uniform(0.01, 90.0, 181).astype(np.float32)
+    ranges[::7] = np.nan
+    msg = laser_msg(12.345678901, ranges, frame=frame)
+    msg = T["sensor_msgs/msg/LaserScan"](**{**{k: getattr(msg, k) for k in msg.__dataclass_fields__},
+                                            "intensities": rng.uniform(0, 1, 181).astype(np.float32)})
+    raw = TS.serialize_cdr(msg, msg.__msgtype__)
+    ref = _laser_scan(TS.deserialize_cdr(raw, msg.__msgtype__), Path("x"), "/scan", 0)
+    got = _laser_scan_cdr(raw, Path("x"), "/scan", 0)
+    assert got is not None
+    assert (got.stamp_s, got.angle_min_rad, got.angle_increment_rad, got.range_min_m, got.range_max_m,
+            got.frame_id) == (ref.stamp_s, ref.angle_min_rad, ref.angle_increment_rad, ref.range_min_m,
+                              ref.range_max_m, ref.frame_id)
+    np.testing.assert_array_equal(got.ranges_m, ref.ranges_m)
+    assert _laser_scan_cdr(raw[:-8], Path("x"), "/scan", 0) is None
+
+    for child in ("b", "base_link", "base_footprint_x"):
+        om = odom_msg(3.5, 1.25, -2.5, 0.7)
+        om = T["nav_msgs/msg/Odometry"](header=T["std_msgs/msg/Header"](stamp=om.header.stamp, frame_id=frame),
+                                        child_frame_id=child, pose=om.pose, twist=om.twist)
+        raw = TS.serialize_cdr(om, om.__msgtype__)
+        ref = _poses_from(TS.deserialize_cdr(raw, om.__msgtype__), "odometry", "odom", "base_link", Path("x"),
+                          "/odom", 0)
+        assert _odometry_cdr(raw, Path("x"), "/odom", 0) == ref
+        assert _odometry_cdr(raw[:60], Path("x"), "/odom", 0) is None

@@ -4,12 +4,22 @@ ROS 1 bags, ROS 2 bags (MCAP or SQLite storage) and single ``.mcap`` files. Mess
 once, in log order; a scan is held back only until a pose at or after its stamp has arrived,
 so memory stays bounded whatever the log's length. Every contract violation raises
 ``InputError`` naming the file, the topic and the message index.
+
+The two messages of every scan, ``sensor_msgs/msg/LaserScan`` and ``nav_msgs/msg/Odometry``,
+are decoded by hand in ROS 2 logs (little-endian CDR, the mirror of the simulator's writer):
+rosbags' generic deserialiser builds a nested message object per message and took about
+13 µs per scan and 15 µs per odometry message, a tenth of the whole front end's budget; the
+hand decoder reads only the fields used, in about 2 µs. Anything else (ROS 1, big-endian or
+XCDR encapsulation, a payload too short for its declared lengths) goes through rosbags, so
+corrupt messages still raise the same errors; the decoded values are the same either way
+(compared on the simulated logs and in the tests).
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import struct
 from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -272,6 +282,7 @@ class LogReader:
         last_pose_s = -math.inf
         tf_pose_seen = False
         t = self.config.topics
+        cdr = bool(getattr(self.reader, "is2", False))  # ROS 2 payloads are CDR: hand decoding allowed
 
         def emit(index: int, scan: LaserScan) -> Frame:
             image = None
@@ -292,10 +303,15 @@ class LogReader:
             conn, log_time_ns, raw = item
             i = counters[id(conn)]
             counters[id(conn)] = i + 1
-            msg = self._deserialize(raw, conn, i)
             log_s = log_time_ns * 1e-9
+            fast = None
+            if cdr and conn is roles.laser:
+                fast = _laser_scan_cdr(raw, self.path, conn.topic, i)
+            elif cdr and conn is roles.pose and roles.pose_kind == "odometry":
+                fast = _odometry_cdr(raw, self.path, conn.topic, i)
+            msg = self._deserialize(raw, conn, i) if fast is None else None
             if conn is roles.laser:
-                scan = _laser_scan(msg, self.path, conn.topic, i)
+                scan = fast if fast is not None else _laser_scan(msg, self.path, conn.topic, i)
                 if scan.stamp_s <= last_scan_s:
                     what = "repeated" if scan.stamp_s == last_scan_s else "going backwards"
                     raise InputError(f"scan stamp {what} ({scan.stamp_s:.6f} s after {last_scan_s:.6f} s)",
@@ -307,8 +323,9 @@ class LogReader:
                 if img is not None:
                     images.append(img)
             else:
-                for stamp_s, pose in _poses_from(msg, roles.pose_kind, t.odom_frame, t.base_frame,
-                                                 self.path, conn.topic, i):
+                for stamp_s, pose in (fast if fast is not None else
+                                      _poses_from(msg, roles.pose_kind, t.odom_frame, t.base_frame,
+                                                  self.path, conn.topic, i)):
                     if stamp_s < last_pose_s:
                         raise InputError(f"pose stamp going backwards ({stamp_s:.6f} s after "
                                          f"{last_pose_s:.6f} s)", path=self.path, topic=conn.topic, index=i)
@@ -338,19 +355,81 @@ def open_log(path: Path | str, config: ReaderConfig | None = None) -> LogReader:
 
 # -- message conversion ------------------------------------------------------------------------
 def _laser_scan(msg, path: Path, topic: str, index: int) -> LaserScan:
-    stamp = stamp_to_s(msg.header.stamp)
-    ang_min, inc = float(msg.angle_min), float(msg.angle_increment)
+    return _make_scan(stamp_to_s(msg.header.stamp), msg.header.frame_id, msg.angle_min, msg.angle_increment,
+                      msg.ranges, msg.range_min, msg.range_max, path, topic, index)
+
+
+def _cdr_string_end(raw, rel: int) -> tuple[int, int] | None:
+    """(start, end) of the CDR string at payload offset ``rel`` (4-aligned first), as offsets
+    into ``raw`` without the terminating NUL; None if it does not fit."""
+    rel += (-rel) % 4
+    if 4 + rel + 4 > len(raw):
+        return None
+    (n,) = struct.unpack_from("<I", raw, 4 + rel)
+    start = 4 + rel + 4
+    if n == 0 or start + n > len(raw):
+        return None
+    return start, start + n - 1
+
+
+def _laser_scan_cdr(raw, path: Path, topic: str, index: int) -> LaserScan | None:
+    """A LaserScan decoded from little-endian CDR ``raw`` (see the module docstring); None when
+    the payload is not plain CDR_LE or is too short (then rosbags decodes it)."""
+    if len(raw) < 16 or raw[0] != 0 or raw[1] != 1:
+        return None
+    sec, nanosec = struct.unpack_from("<iI", raw, 4)
+    fid = _cdr_string_end(raw, 8)
+    if fid is None:
+        return None
+    rel = fid[1] + 1 - 4
+    rel += (-rel) % 4
+    o = 4 + rel
+    if o + 32 > len(raw):
+        return None
+    ang_min, _, inc, _, _, rmin, rmax, count = struct.unpack_from("<7fI", raw, o)
+    end = o + 32 + 4 * count  # then the intensities: a count and its floats must fit too
+    if end + 4 > len(raw) or end + 4 + 4 * struct.unpack_from("<I", raw, end)[0] > len(raw):
+        return None
+    ranges = np.frombuffer(raw, dtype="<f4", count=count, offset=o + 32)
+    frame_id = bytes(raw[fid[0]:fid[1]]).decode()
+    return _make_scan(float(sec) + 1e-9 * float(nanosec), frame_id, ang_min, inc, ranges, rmin, rmax,
+                      path, topic, index)
+
+
+def _odometry_cdr(raw, path: Path, topic: str, index: int) -> list[tuple[float, Pose2D]] | None:
+    """[(stamp, pose)] of a nav_msgs/Odometry decoded from little-endian CDR ``raw``; None when
+    not plain CDR_LE or too short (then rosbags decodes it)."""
+    if len(raw) < 16 or raw[0] != 0 or raw[1] != 1:
+        return None
+    sec, nanosec = struct.unpack_from("<iI", raw, 4)
+    fid = _cdr_string_end(raw, 8)
+    if fid is None:
+        return None
+    child = _cdr_string_end(raw, fid[1] + 1 - 4)
+    if child is None:
+        return None
+    rel = child[1] + 1 - 4
+    rel += (-rel) % 8
+    if 4 + rel + 56 > len(raw):
+        return None
+    x, y, _, qx, qy, qz, qw = struct.unpack_from("<7d", raw, 4 + rel)
+    return [(float(sec) + 1e-9 * float(nanosec), _pose2d_values(x, y, qx, qy, qz, qw, path, topic, index))]
+
+
+def _make_scan(stamp: float, frame_id: str, angle_min, angle_increment, ranges_raw, range_min, range_max,
+               path: Path, topic: str, index: int) -> LaserScan:
+    ang_min, inc = float(angle_min), float(angle_increment)
     if not (math.isfinite(stamp) and math.isfinite(ang_min) and math.isfinite(inc)) or inc == 0:
         raise InputError("scan has non-finite stamp or angles, or zero angle increment",
                          path=path, topic=topic, index=index)
-    ranges = np.array(msg.ranges, dtype=np.float64)  # always a copy: the message's buffer stays untouched
-    rmin = float(msg.range_min) if math.isfinite(msg.range_min) else 0.0
-    rmax = float(msg.range_max) if math.isfinite(msg.range_max) and msg.range_max > 0 else math.inf
+    ranges = np.array(ranges_raw, dtype=np.float64)  # always a copy: the message's buffer stays untouched
+    rmin = float(range_min) if math.isfinite(range_min) else 0.0
+    rmax = float(range_max) if math.isfinite(range_max) and range_max > 0 else math.inf
     # good: positive, within [rmin, rmax] (NaN compares False; +inf, kept only when rmax is
     # infinite, is a no-return anyway)
     good = (ranges > 0) & (ranges >= rmin) & (ranges <= rmax)
     ranges[~good] = np.inf
-    return LaserScan(stamp, ang_min, inc, ranges, rmin, rmax, frame_name(msg.header.frame_id) or "laser")
+    return LaserScan(stamp, ang_min, inc, ranges, rmin, rmax, frame_name(frame_id) or "laser")
 
 
 def _transform_from_msg(tr, path: Path, topic: str, index: int) -> Transform3D:
@@ -365,11 +444,14 @@ def _transform_from_msg(tr, path: Path, topic: str, index: int) -> Transform3D:
 
 
 def _pose2d(position, orientation, path: Path, topic: str, index: int) -> Pose2D:
-    vals = (position.x, position.y, orientation.x, orientation.y, orientation.z, orientation.w)
-    if not all(math.isfinite(v) for v in vals):
+    return _pose2d_values(position.x, position.y, orientation.x, orientation.y, orientation.z, orientation.w,
+                          path, topic, index)
+
+
+def _pose2d_values(x, y, qx, qy, qz, qw, path: Path, topic: str, index: int) -> Pose2D:
+    if not all(math.isfinite(v) for v in (x, y, qx, qy, qz, qw)):
         raise InputError("non-finite pose", path=path, topic=topic, index=index)
-    return Pose2D(float(position.x), float(position.y),
-                  yaw_from_quaternion(orientation.x, orientation.y, orientation.z, orientation.w))
+    return Pose2D(float(x), float(y), yaw_from_quaternion(qx, qy, qz, qw))
 
 
 def _poses_from(msg, kind: str, odom_frame: str, base_frame: str, path: Path, topic: str,

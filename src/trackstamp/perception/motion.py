@@ -84,6 +84,20 @@ old and a pedestrian has moved 4 cm, well inside the margin. The detector keeps 
 buffer and uses, for k = 1..n_previous_scans, the buffered scan whose age is nearest
 ``k * scan_interval_s`` (among those at least half an interval old and younger than
 ``max_age_s``).
+
+Speed (the front end's budget is 0.53 ms per scan for everything): what depends on one scan
+only is computed once, when it arrives, and kept with it (beam cos/sin per scan geometry,
+cached; per beam its window range, range noise and all-no-return flag; its returns that may
+count as vacated; its inverse pose), so a scan compared with three later ones is not prepared
+three times. The vacated test looks each earlier return up at its centre beam only, against
+the current scan's per-beam window minimum, and spreads the vacated fronts to the neighbour
+beams with a sliding maximum afterwards (the same result as spreading every return: the max
+over a window of a max is the max). The receding test runs only on the returns with a vacated
+front in at least ``min_receding_scans`` earlier scans (the others cannot pass it). Poses are
+composed as plain floats (no validated records per reference) and ``wrap_angle``'s modulo is
+skipped when every angle is already in [-pi, pi). All of it gives the same P(dynamic), bit
+for bit, as the straightforward version (checked on 120 s simulated logs) at about 60 % of
+its CPU time.
 """
 
 from __future__ import annotations
