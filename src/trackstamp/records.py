@@ -8,6 +8,7 @@ coordinates into odom.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -35,7 +36,7 @@ class Pose2D:
     yaw_rad: float
 
     def __post_init__(self) -> None:
-        if not np.all(np.isfinite([self.x_m, self.y_m, self.yaw_rad])):
+        if not (math.isfinite(self.x_m) and math.isfinite(self.y_m) and math.isfinite(self.yaw_rad)):
             raise ValueError(f"non-finite pose ({self.x_m}, {self.y_m}, {self.yaw_rad})")
 
     @staticmethod
