@@ -175,7 +175,8 @@ class TrackerConfig(_Section):
     init_speed_slow_mps: float = Field(2.5, gt=0, description="half the particles: speed uniform in a disc of this radius")
     init_speed_max_mps: float = Field(12.0, gt=0, description="the other half: disc of this radius")
     # observations, HMM input and deletion (tracking/tracker.py)
-    group_m: float = Field(0.8, ge=0, description="neighbouring segments closer than this form one measurement (0: off)")
+    group_m: float = Field(0.5, ge=0, description="neighbouring segments closer than this form one measurement (0: "
+                           "off; 0.8 merged pedestrians walking 0.55 m apart into one measurement)")
     group_lag: int = Field(1, ge=1, description="grouping also joins segments up to this many places apart in beam "
                            "order (a background return between a pedestrian's legs; 1: consecutive only)")
     group_lag_m: float = Field(0.8, gt=0, description="... when their end returns are closer than this")
@@ -201,8 +202,9 @@ class TrackerConfig(_Section):
     delete_p_persistent: float = Field(0.05, ge=0, le=1)
     delete_min_age_s: float = Field(0.0, ge=0, description="a never-persistent track is deleted for low P only once "
                                     "this old")
-    delete_min_steps: int = Field(0, ge=0, description="a never-persistent track is deleted for low P only after "
-                                  "this many HMM steps (0: persistency.min_scans, the verdict's)")
+    delete_min_steps: int = Field(60, ge=0, description="a never-persistent track is deleted for low P only after "
+                                  "this many HMM steps (0: persistency.min_scans, the verdict's); a re-acquired "
+                                  "pedestrian flagged in half the scans needs longer than the verdict's steps")
     max_unpersistent_s: float = Field(1.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
     static_speed_mps: float = Field(0.5, ge=0, description="established tracks at least this fast get max_unpersistent_moving_s (0: off)")
     max_unpersistent_moving_s: float = Field(5.0, ge=0)
@@ -220,7 +222,9 @@ class PersistencyConfig(_Section):
     c2: float = Field(0.6, gt=0, lt=1)
     prior_persistent: float = Field(0.5, gt=0, lt=1)
     threshold: float = Field(0.5, gt=0, lt=1, description="a finished track is persistent when its persistency reaches this")
-    min_scans: int = Field(10, ge=1, description="persistency = max P(Persistent) over HMM steps k >= this")
+    min_scans: int = Field(30, ge=1, description="persistency = max P(Persistent) over HMM steps k >= this (30: "
+                           "0.8 s at 37.5 Hz; a static thing's burst of false alarms in a new track's first "
+                           "~10 scans decided the verdict at 10)")
 
 
 class StampConfig(_Section):
@@ -299,6 +303,9 @@ class ClassifierConfig(_Section):
     logitboost_max_z: float = Field(4.0, gt=0, description="clip of the working response")
     svm_c: float = Field(1.0, gt=0)
     svm_gamma: float = Field(1.0, gt=0)
+    svm_gamma_vision: float | None = Field(None, gt=0, description="RBF gamma of an SVM on the 940 vision "
+                                           "features; None: 1 / n_features (LIBSVM's default). The paper's "
+                                           "gamma = 1 there gives kernel values ~0 (majority class only)")
     svm_scaling: str = Field("symlog_minmax", pattern="^(symlog_minmax|minmax|standard)$",
                              description="SVM feature scaling before the RBF kernel (learning/classifiers.py): "
                              "symlog_minmax (ours: tails compressed, then LIBSVM's [-1, 1]), minmax (LIBSVM "

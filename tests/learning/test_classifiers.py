@@ -130,7 +130,31 @@ def test_from_config_section():
                                                      "svm_scaling": "standard"}}).classifier
     assert classifier_from_config("svm", cfg).named_steps["svm"].gamma == 0.5
     assert type(classifier_from_config("svm", cfg).named_steps["scale"]).__name__ == "StandardScaler"
+    assert classifier_from_config("svm", cfg, "vision").named_steps["svm"].gamma == "auto"
+    cfg_v = TrackstampConfig().updated({"classifier": {"svm_gamma_vision": 0.01}}).classifier
+    assert classifier_from_config("svm", cfg_v, "vision").named_steps["svm"].gamma == 0.01
+    with pytest.raises(ValueError, match="sensor"):
+        classifier_from_config("svm", cfg, "radar")
     assert classifier_from_config("logitboost", cfg).n_estimators == 7
+
+
+def test_vision_gamma_default_is_not_degenerate():
+    # 3 classes in 300 dimensions, each feature carrying a little: gamma = 1 makes every kernel
+    # value ~0 between distinct samples (majority vote); gamma = 1 / n_features separates them.
+    from trackstamp.config import TrackstampConfig
+    from trackstamp.learning.classifiers import classifier_from_config
+
+    rng = np.random.default_rng(27)
+    d, n = 300, 120
+    centres = rng.normal(scale=0.5, size=(3, d))
+    y = np.repeat(np.array(["bike", "car", "pedestrian"]), [n // 2, 2 * n, n])
+    idx = np.repeat(np.arange(3), [n // 2, 2 * n, n])
+    X, Xt = (centres[idx] + rng.normal(size=(idx.size, d)) for _ in range(2))
+    cfg = TrackstampConfig().classifier
+    paper = make_classifier("svm", random_state=0, svm_gamma=1.0).fit(X, y)
+    assert np.mean(paper.predict(Xt) == "car") > 0.95  # degenerate: the majority class
+    ours = classifier_from_config("svm", cfg, "vision").fit(X, y)
+    assert ours.score(Xt, y) > 0.9
 
 
 def test_vision_vocabulary_round_trip(tmp_path):

@@ -10,7 +10,9 @@ sides. In each fold, as the paper does:
 2. Classifiers trained on the training fold's persistent-track samples, once with the
    unsupervised labels (UL: each sample gets its track's label) and once with the true
    labels (TL: each sample's own true label; samples on no labelled object are left out).
-   Laser models train on all those samples, vision models on those with an ROI.
+   Laser models train on all those samples, vision models on those with an ROI. The SVM's
+   γ is the sensor's (``classifier_from_config(name, cfg, sensor)``: the paper's γ = 1 on the
+   11 laser features, 1 / n_features on the 940 vision features, where γ = 1 is degenerate).
 3. Accuracy always against the **true** labels of the test fold's samples:
    - *persistent* (Tables 2, 3, 5, 6): samples of persistent tracks with a stamp;
    - *general* (Tables 7, 8): samples of every track, persistent or not.
@@ -112,9 +114,10 @@ class FoldResult:
 
 
 # -- small helpers -----------------------------------------------------------------------
-def _fit(name: str, X: np.ndarray, y: np.ndarray, cfg):
+def _fit(name: str, X: np.ndarray, y: np.ndarray, cfg, sensor: str = "laser"):
     """A classifier on (X, y), classes with fewer than MIN_PER_CLASS samples left out;
-    None when fewer than two classes remain."""
+    None when fewer than two classes remain. ``sensor`` picks the SVM's γ
+    (``classifier_from_config``)."""
     from trackstamp.learning.classifiers import classifier_from_config
 
     y = np.asarray(y, dtype=object)
@@ -123,7 +126,7 @@ def _fit(name: str, X: np.ndarray, y: np.ndarray, cfg):
     keep = np.isin(y.astype(str), keep_cls)
     if keep_cls.size < 2:
         return None
-    return classifier_from_config(name, cfg).fit(X[keep], y[keep].astype(str))
+    return classifier_from_config(name, cfg, sensor).fit(X[keep], y[keep].astype(str))
 
 
 def _proba(est, X: np.ndarray, prior: np.ndarray) -> np.ndarray:
@@ -285,7 +288,7 @@ def _tables(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, w: np.ndarray
             mm = m if sensor == "laser" else (m & has_roi)
             for name in settings.classifiers:
                 t = time.perf_counter()
-                est = _fit(name, X[mm], y[mm], cfg)
+                est = _fit(name, X[mm], y[mm], cfg, sensor)
                 t_fit = time.perf_counter() - t
                 t = time.perf_counter()
                 p = _proba(est, X[test_pers], priors[lab])

@@ -211,7 +211,7 @@ def svm_scaler(kind: str):
 
 
 def make_classifier(name: str, random_state: int | None = 0, *, svm_c: float = 1.0,
-                    svm_gamma: float = 1.0, svm_scaling: str = "symlog_minmax", logitboost_iterations: int = 40,
+                    svm_gamma: float | str = 1.0, svm_scaling: str = "symlog_minmax", logitboost_iterations: int = 40,
                     logitboost_max_z: float = 4.0):
     """A fresh, unfitted estimator by name: ``svm`` | ``ld`` | ``logitboost`` (see module doc)."""
     if name == "svm":
@@ -225,9 +225,23 @@ def make_classifier(name: str, random_state: int | None = 0, *, svm_c: float = 1
     raise ValueError(f"unknown classifier {name!r}; choose one of {', '.join(CLASSIFIER_NAMES)}")
 
 
-def classifier_from_config(name: str, cfg) -> object:
-    """``make_classifier`` with the parameters of a ``ClassifierConfig`` section."""
-    return make_classifier(name, cfg.random_state, svm_c=cfg.svm_c, svm_gamma=cfg.svm_gamma,
+def classifier_from_config(name: str, cfg, sensor: str = "laser") -> object:
+    """``make_classifier`` with the parameters of a ``ClassifierConfig`` section.
+
+    ``sensor`` (``laser`` | ``vision``) picks the SVM's γ: ``svm_gamma`` (the paper's 1) for
+    the 11 laser features; ``svm_gamma_vision`` for the 940 vision features, whose default
+    (None) is 1 / n_features, LIBSVM's own default (``SVC(gamma="auto")``). With γ = 1 on 940
+    scaled features the squared distance even between nearest neighbours is > 100, every
+    kernel value is < 1e-40 (exactly 0 for z-scores, below exp(−745)) and the SVM predicts
+    the majority class only: measured 72.0 / 72.1 % (UL / TL) on seeds 3001+3002, the share
+    of cars."""
+    if sensor not in ("laser", "vision"):
+        raise ValueError(f"sensor must be laser or vision, got {sensor!r}")
+    gamma = cfg.svm_gamma
+    if sensor == "vision":
+        gv = getattr(cfg, "svm_gamma_vision", None)
+        gamma = "auto" if gv is None else gv
+    return make_classifier(name, cfg.random_state, svm_c=cfg.svm_c, svm_gamma=gamma,
                            svm_scaling=getattr(cfg, "svm_scaling", "symlog_minmax"),
                            logitboost_iterations=cfg.logitboost_iterations,
                            logitboost_max_z=cfg.logitboost_max_z)
