@@ -59,18 +59,24 @@ def stream_recording(log: Path, config: TrackstampConfig, a: np.ndarray, wrap_de
     return stream, batches
 
 
+def _usec(t: pd.Series) -> np.ndarray:
+    return np.round(t.to_numpy(np.float64) * 1e6).astype(np.int64)
+
+
 def diagnose(log: Path, config: TrackstampConfig, a: np.ndarray) -> pd.DataFrame:
     stream, batches = stream_recording(log, config, a)
     tracks = stream.collector.summary_frame().set_index("track_id")["persistent"]
     obs = stream.observations
     obs = obs.assign(pers=tracks.reindex(obs["track_id"]).fillna(False).to_numpy(bool),
-                     key=obs["t_s"].round(6))
+                     key=_usec(obs["t_s"]))
     gt = read_groundtruth(log / "groundtruth.parquet")
     sx, sy = stream.sensor_xy_base_m
     r = np.hypot(gt["x_m"] - sx, gt["y_m"] - sy)
     ang = np.degrees(np.arctan2(gt["y_m"] - sy, gt["x_m"] - sx))
     sel = (gt["speed_mps"] > MOVING_SPEED_MPS) & (r <= 30) & (np.abs(ang) <= 90) & (gt["n_returns"] >= 1)
-    gt = gt[sel].assign(key=gt["t_s"].round(6))
+    gt = gt[sel].assign(key=_usec(gt["t_s"]))
+    # integer microseconds: pandas and Python round floats near 1.7e9 to 6 decimals differently
+    batches = {int(round(k * 1e6)): v for k, v in batches.items()}
     obs_by = dict(tuple(obs.groupby("key")))
     seg_thr = config.motion.segment_dynamic_threshold
     k = config.motion.segment_score_k

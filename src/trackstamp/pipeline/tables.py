@@ -32,16 +32,23 @@ class ObservationRows:
     points_y_m: list[np.ndarray] = field(default_factory=list)
 
     def add(self, result: FrameResult) -> None:
-        for o in result.observations:
+        obs = result.observations
+        if not obs:
+            return
+        c = np.array([o.segment.points_base_m.mean(axis=0) for o in obs])
+        pose = obs[0].odom_T_base
+        if all(o.odom_T_base is pose for o in obs):  # the tracker passes the scan's pose on
+            c_odom = pose.apply(c)
+        else:
+            c_odom = np.array([o.odom_T_base.apply(ci[None, :])[0] for o, ci in zip(obs, c, strict=True)])
+        self.t_s.extend(o.stamp_s for o in obs)
+        self.track_id.extend(o.track_id for o in obs)
+        self.x_m.extend(c[:, 0].tolist())
+        self.y_m.extend(c[:, 1].tolist())
+        self.x_odom_m.extend(c_odom[:, 0].tolist())
+        self.y_odom_m.extend(c_odom[:, 1].tolist())
+        for o in obs:
             p = o.segment.points_base_m
-            c = p.mean(axis=0)
-            self.t_s.append(o.stamp_s)
-            self.track_id.append(o.track_id)
-            self.x_m.append(float(c[0]))
-            self.y_m.append(float(c[1]))
-            c_odom = o.odom_T_base.apply(c[None, :])[0]
-            self.x_odom_m.append(float(c_odom[0]))
-            self.y_odom_m.append(float(c_odom[1]))
             self.n_points.append(int(p.shape[0]))
             self.speed_mps.append(float(o.speed_mps))
             self.persistency.append(float(o.persistency))

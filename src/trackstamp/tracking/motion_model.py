@@ -37,9 +37,9 @@ def predict(
     ``dt_s <= 0`` (a repeated stamp) returns an unchanged copy.
     """
     p = np.asarray(particles, dtype=np.float64)
-    out = p.copy()
     if not dt_s > 0:
-        return out
+        return p.copy()
+    out = np.empty_like(p)
     shape = p.shape[:-1]
     h0 = p[..., HEADING]
     v0 = p[..., SPEED]
@@ -56,11 +56,12 @@ def predict(
     w = 0.5 * (w0 + w1)
     dh = w * dt_s
     h1 = h0 + dh
-    small = np.abs(dh) < 1e-6
-    safe_w = np.where(small, 1.0, w)
-    # exact arc; its limit for w -> 0 is the straight line
-    dx = np.where(small, v * dt_s * np.cos(h0 + 0.5 * dh), v / safe_w * (np.sin(h1) - np.sin(h0)))
-    dy = np.where(small, v * dt_s * np.sin(h0 + 0.5 * dh), v / safe_w * (np.cos(h0) - np.cos(h1)))
+    # exact arc: v / w (sin h1 - sin h0, cos h0 - cos h1) = v dt sinc(dh / 2) (cos, sin)(h0 + dh / 2),
+    # which is also its limit for w -> 0 (the straight line); 3 trigonometric calls instead of 6
+    hm = h0 + 0.5 * dh
+    chord = v * dt_s * np.sinc(dh / (2.0 * np.pi))  # numpy's sinc(x) = sin(pi x) / (pi x)
+    dx = chord * np.cos(hm)
+    dy = chord * np.sin(hm)
     jitter = position_sigma_mps * sq
     out[..., X] = p[..., X] + dx + jitter * noise[2]
     out[..., Y] = p[..., Y] + dy + jitter * noise[3]

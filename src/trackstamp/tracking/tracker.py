@@ -674,7 +674,7 @@ class Tracker:
 
         # 7. initiate
         if m:
-            pos, _ = self.state_estimates()
+            pos = np.einsum("tp,tpk->tk", self._weights, self._particles[..., :2])  # means (no velocities)
             points_m = _Blocks(odom_T_base.apply(pts), batch.bounds)
             new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos,
                                         np.minimum(self._extent, 3.0), points_m)
