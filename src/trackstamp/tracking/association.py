@@ -106,24 +106,19 @@ def _enumerate_cluster(g: np.ndarray, b: float, max_events: int) -> tuple[np.nda
     logg = np.log(np.where(gated, g, 1.0))
     logb = np.log(b) if b > 0 else -np.inf
     for t in range(n):
+        # events extended by "no segment" (all kept), then by each gated option j on the
+        # events where j is still free; option-major order, as arrays
         opts = np.flatnonzero(gated[t])
-        # option "no segment" keeps every event
-        parts_a = [np.column_stack([assign, np.full(len(assign), -1)])]
-        parts_u = [used]
-        parts_w = [logw + logb]
-        for j in opts:
-            ok = ~used[:, j]
-            if not ok.any():
-                continue
-            a = np.column_stack([assign[ok], np.full(int(ok.sum()), j)])
-            u = used[ok].copy()
-            u[:, j] = True
-            parts_a.append(a)
-            parts_u.append(u)
-            parts_w.append(logw[ok] + logg[t, j])
-        assign = np.concatenate(parts_a)
-        used = np.concatenate(parts_u)
-        logw = np.concatenate(parts_w)
+        e = assign.shape[0]
+        ev = np.tile(np.arange(e), opts.size)
+        op = np.repeat(opts, e)
+        free = ~used[ev, op]
+        ev, op = ev[free], op[free]
+        src = np.concatenate([np.arange(e), ev])
+        assign = np.column_stack([assign[src], np.concatenate([np.full(e, -1), op])])
+        used = used[src]
+        used[np.arange(e, src.size), op] = True
+        logw = logw[src] + np.concatenate([np.full(e, logb), logg[t, op]])
         if len(assign) > max_events:
             return None
     w = np.exp(logw - logw.max())
