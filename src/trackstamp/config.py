@@ -205,6 +205,8 @@ class TrackerConfig(_Section):
     delete_min_steps: int = Field(60, ge=0, description="a never-persistent track is deleted for low P only after "
                                   "this many HMM steps (0: persistency.min_scans, the verdict's); a re-acquired "
                                   "pedestrian flagged in half the scans needs longer than the verdict's steps")
+    delete_min_steps_static: int = Field(0, ge=0, description="... for tracks estimated slower than "
+                                         "static_speed_mps (clutter; 0: delete_min_steps)")
     max_unpersistent_s: float = Field(1.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
     static_speed_mps: float = Field(0.5, ge=0, description="established tracks at least this fast get max_unpersistent_moving_s (0: off)")
     max_unpersistent_moving_s: float = Field(5.0, ge=0)

@@ -170,6 +170,52 @@ def test_deleter_rules():
                                   [False, True, True, False])
 
 
+def test_deleter_min_steps_static():
+    """Rule (b) waits ``min_steps`` for a moving-looking never-persistent track, only
+    ``min_steps_static`` for one slower than ``static_speed_mps``."""
+    from trackstamp.tracking.tracker import PersistencyDeleter
+
+    d = PersistencyDeleter(min_steps=60, min_steps_static=10, static_speed_mps=0.5)
+    n_steps = np.array([20, 20, 60])
+    p = np.full(3, 0.01)
+    never = np.zeros(3, dtype=bool)
+    speed = np.array([0.1, 1.3, 1.3])
+    np.testing.assert_array_equal(d.unpersistent(5.0, n_steps, p, never, np.full(3, 4.0), speed),
+                                  [True, False, True])
+    same = PersistencyDeleter(min_steps=60, static_speed_mps=0.5)  # default: one threshold
+    np.testing.assert_array_equal(same.unpersistent(5.0, n_steps, p, never, np.full(3, 4.0), speed),
+                                  [False, False, True])
+
+
+def test_early_burst_of_false_alarms_does_not_make_a_static_spot_persistent():
+    """A static spot flagged dynamic in the first 12 scans of its track (a burst of false
+    alarms), then rarely: with the verdict taken over steps >= 10 the burst alone makes the
+    track persistent; over steps >= 30 (the default) it does not. A walker flagged at 70 % of
+    the scans is persistent either way."""
+    seed = 305
+    out = {}
+    for min_scans in (10, 30):
+        rng = np.random.default_rng(seed)
+        # no speed condition on Y_k: the verdict rule alone (far clutter's centroid jitters fast)
+        tr = Tracker.from_config(TrackerConfig(redetect_min_speed_mps=0.0), PersistencyConfig(min_scans=min_scans))
+        pose = Pose2D.identity()
+        for k in range(150):
+            t = k / 37.5
+            spot = np.array([[8.0, 2.0]]) + rng.normal(0, 0.03, (2, 2))
+            walker = np.array([[6.0, -4.0 + 1.2 * t]]) + rng.normal(0, 0.03, (3, 2))
+            f_spot = k < 12 or rng.random() < 0.1
+            f_walk = k == 0 or rng.random() < 0.7
+            segs = [Segment(t, walker, np.arange(3), np.full(3, 0.9 if f_walk else 0.3)),
+                    Segment(t, spot, np.arange(10, 12), np.full(2, 0.9 if f_spot else 0.3))]
+            tr.step(t, segs, pose)
+        s = tr.finish()
+        spot_tracks = [x for x in s if x.n_scans > 12 and x.max_speed_mps < 0.8]
+        moving = [x for x in s if x.max_speed_mps > 0.8 and x.n_scans > 50]
+        out[min_scans] = (any(x.persistent for x in spot_tracks), any(x.persistent for x in moving))
+    assert out[10] == (True, True), out
+    assert out[30] == (False, True), out
+
+
 def test_static_spot_flagged_at_random_scans_never_becomes_persistent():
     """A static spot the motion detector flags at half the scans (a pole beside dropouts, mixed
     pixels): with the speed condition on Y_k its track stays unpersistent; without it, it

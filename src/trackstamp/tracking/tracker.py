@@ -340,7 +340,8 @@ class PersistencyDeleter:
     """Decides which tracks end.
 
     A track is deleted when (a) no segment updated it for more than ``max_missed_s``; or (b) it
-    has at least ``min_steps`` HMM steps, never became persistent, and P(Persistent) fell below
+    has at least ``min_steps`` HMM steps (``min_steps_static`` when its estimated speed is
+    below ``static_speed_mps``), never became persistent, and P(Persistent) fell below
     ``p_delete`` (a false detection of a static thing: it keeps being seen, never redetected as
     dynamic); or (c) it was persistent once (established) and P(Persistent) has stayed below
     ``p_delete`` for more than ``max_unpersistent_s`` (a moving object that became static: a
@@ -356,7 +357,7 @@ class PersistencyDeleter:
                  max_unpersistent_s: float = 1.0, duplicate_m: float = 0.5,
                  duplicate_speed_mps: float = 1.0, static_speed_mps: float = 0.0,
                  max_unpersistent_moving_s: float = 5.0, min_age_s: float = 0.0,
-                 shadow_m: float = 0.0) -> None:
+                 shadow_m: float = 0.0, min_steps_static: int | None = None) -> None:
         self.max_missed_s = max_missed_s
         self.p_delete = p_delete
         self.min_steps = min_steps
@@ -367,6 +368,7 @@ class PersistencyDeleter:
         self.max_unpersistent_moving_s = max_unpersistent_moving_s
         self.min_age_s = min_age_s
         self.shadow_m = shadow_m
+        self.min_steps_static = min_steps if min_steps_static is None else min_steps_static
 
     def shadowed(self, pos_m: np.ndarray, t_start_s: np.ndarray, established: np.ndarray) -> np.ndarray:
         """(T,) bool: rule (e), a never-persistent track whose mean lies within ``shadow_m`` of
@@ -415,7 +417,12 @@ class PersistencyDeleter:
         ``t_start_s`` (T,) their first stamps: rule (b) waits until a track is ``min_age_s``
         old (time for the displacement evidence of Y_k to build up)."""
         low = p_persistent < self.p_delete
-        never = low & ~ever_persistent & (n_steps >= self.min_steps)
+        need = self.min_steps
+        if speed_mps is not None and self.min_steps_static != self.min_steps:
+            # a track that does not move (clutter) goes at min_steps_static; a moving-looking one
+            # (a re-acquired walker flagged in half the scans) gets min_steps to be redetected
+            need = np.where(np.asarray(speed_mps) >= self.static_speed_mps, self.min_steps, self.min_steps_static)
+        never = low & ~ever_persistent & (n_steps >= need)
         if t_start_s is not None and self.min_age_s > 0:
             never &= (stamp_s - np.asarray(t_start_s)) >= self.min_age_s
         with np.errstate(invalid="ignore"):
@@ -502,6 +509,7 @@ class Tracker:
         deleter = PersistencyDeleter(
             max_missed_s=cfg.max_missed_s, p_delete=cfg.delete_p_persistent,
             min_steps=cfg.delete_min_steps or persistency_cfg.min_scans,
+            min_steps_static=cfg.delete_min_steps_static or cfg.delete_min_steps or persistency_cfg.min_scans,
             max_unpersistent_s=cfg.max_unpersistent_s, duplicate_m=cfg.duplicate_m,
             duplicate_speed_mps=cfg.duplicate_speed_mps, static_speed_mps=cfg.static_speed_mps,
             max_unpersistent_moving_s=cfg.max_unpersistent_moving_s, min_age_s=cfg.delete_min_age_s,
