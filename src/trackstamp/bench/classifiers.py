@@ -76,9 +76,10 @@ def bench_table4(quick: bool) -> list[BenchResult]:
     with threadpool_limits(1):
         for modality, X, y in (("laser", Xl, yl), ("vision", Xv, yv)):
             for name in ("svm", "logitboost", "ld"):
-                if (modality, name) == ("vision", "svm") and not quick:
-                    continue  # RBF with γ = 1 on 940-d features: ~40 s, every sample a support vector
-                t_fit, est = timed(lambda name=name, X=X, y=y: make_classifier(name, random_state=0).fit(X, y), repeat=1)
+                # the vision SVM's γ is 1 / n_features (ClassifierConfig.svm_gamma_vision's default)
+                gamma = "auto" if modality == "vision" else 1.0
+                t_fit, est = timed(lambda name=name, X=X, y=y, gamma=gamma: make_classifier(
+                    name, random_state=0, svm_gamma=gamma).fit(X, y), repeat=1)
                 fitted[(modality, name)] = est
                 t_inf, _ = timed(lambda est=est, X=X: est.predict_proba(X), repeat=2)
                 peer_fit = peer_inf = None

@@ -78,7 +78,7 @@ class SupervisedModels:
             self.notes_.append(f"{what}: fewer than two classes with {MIN_PER_CLASS}+ samples; not trained")
             log.warning("%s classifier not trained: fewer than two classes with %d+ samples", what, MIN_PER_CLASS)
             return None
-        est = classifier_from_config(name, cfg)
+        est = classifier_from_config(name, cfg, what)
         return est.fit(X[keep], y[keep].astype(str))
 
     def _laser_view(self, X: np.ndarray) -> np.ndarray:

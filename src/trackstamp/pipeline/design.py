@@ -138,7 +138,7 @@ def fusion_weights(streams, config: TrackstampConfig) -> dict[str, float]:
         p_laser[te] = expand_proba(laser.fit(Xl_a[tr], y_a[tr]), Xl_a[te])
         trv, tev = tr & roi_a, te & roi_a
         if len(np.unique(y_a[trv])) >= 2 and tev.any():
-            est = classifier_from_config(config.classifier.vision_model, config.classifier).fit(Xv_a[trv], y_a[trv])
+            est = classifier_from_config(config.classifier.vision_model, config.classifier, "vision").fit(Xv_a[trv], y_a[trv])
             p_vision[tev] = expand_proba(est, Xv_a[tev])
     have = ~np.isnan(p_laser).any(axis=1)
     w = learn_model_weights([p_laser[have], p_vision[have]], y_a[have], method=config.classifier.fusion_weights)
