@@ -10,7 +10,7 @@ Every experiment (Fig. 6, Tables 2–8, Fig. 8) reads one ``EvalDataset``:
   rule: ``evaluation.truth.observation_truth`` at the sample's scan and track), its track's
   true label and moving flag (``track_truth``), the 11 laser features, and the 940 vision
   features of its ROI, clean and corrupted (Fig. 8);
-- per track: persistent flag, true label, purity, moving flag, and the 9 stamp features
+- per track: persistent flag, true label, purity, moving flag, the 9 stamp features and the 2 motion extents
   (NaN without a stamp).
 
 Vision features: ``VisionFeatures`` is fitted **once on all clean ROIs of the set**. Its only
@@ -55,7 +55,7 @@ log = logging.getLogger(__name__)
 
 UID_BASE = 1_000_000
 CORRUPTION_SEED = 8_000
-CACHE_VERSION = 2
+CACHE_VERSION = 3  # 3: tracks carry the motion extents
 
 
 @dataclass(frozen=True)
@@ -85,8 +85,8 @@ class EvalDataset:
     roi_w_px, roi_h_px (the ROI box in the full image, before the resize; 0 without ROI).
     ``X_laser`` (n, 11); ``X_vision`` / ``X_vision_corrupt`` (n, 940) float32, NaN rows
     without ROI (``X_vision_corrupt`` None when not built). ``tracks`` columns: track_uid,
-    log, track_id, n_scans, persistent, has_stamp, gt_label, gt_purity, gt_moving and the 9
-    stamp features.
+    log, track_id, n_scans, persistent, has_stamp, gt_label, gt_purity, gt_moving, the 9
+    stamp features and the 2 motion extents (``ALL_FEATURE_NAMES``).
     """
 
     samples: pd.DataFrame
@@ -98,11 +98,11 @@ class EvalDataset:
 
     @property
     def stamp_features(self) -> pd.DataFrame:
-        """(persistent tracks with a stamp, 9) indexed by track_uid."""
-        from trackstamp.stamps.features import FEATURE_NAMES
+        """(persistent tracks with a stamp, 11: the paper's 9 and the 2 motion extents) by track_uid."""
+        from trackstamp.stamps.features import ALL_FEATURE_NAMES
 
         t = self.tracks[self.tracks["has_stamp"]]
-        return t.set_index("track_uid")[list(FEATURE_NAMES)]
+        return t.set_index("track_uid")[list(ALL_FEATURE_NAMES)]
 
     # -- cache ---------------------------------------------------------------------------
     def save(self, folder: Path) -> None:
@@ -181,7 +181,7 @@ def assemble_log(log_index: int, stream, groundtruth: pd.DataFrame) -> LogPart:
     """One streamed log (a ``pipeline.run.StreamResult``) and its ground truth → a LogPart."""
     from trackstamp.evaluation.truth import observation_truth, track_truth
     from trackstamp.pipeline.run import sample_table
-    from trackstamp.stamps.features import FEATURE_NAMES
+    from trackstamp.stamps.features import ALL_FEATURE_NAMES
 
     summary = stream.collector.summary_frame()
     feats = stream.collector.feature_frame()
@@ -220,7 +220,7 @@ def assemble_log(log_index: int, stream, groundtruth: pd.DataFrame) -> LogPart:
     tr["gt_purity"] = tt["gt_purity"].to_numpy(dtype=np.float64)
     tr["gt_moving"] = tt["gt_moving"].fillna(False).to_numpy(dtype=bool)
     f = feats.reindex(tr["track_id"].to_numpy())
-    for name in FEATURE_NAMES:
+    for name in ALL_FEATURE_NAMES:
         tr[name] = f[name].to_numpy(dtype=np.float64)
     info = {"n_frames": int(stream.n_frames), "n_images": int(stream.n_images), "n_tracks": int(len(tr)),
             "n_persistent": int(tr["persistent"].sum()), "n_stamps": int(tr["has_stamp"].sum()),

@@ -61,9 +61,16 @@ def particle_likelihoods(particles_xy_m: np.ndarray, centroids_m: np.ndarray, tr
                          seg_idx: np.ndarray, sigma_m: float) -> np.ndarray:
     """(K, P) ``l_tj(p)`` for the K gated pairs (track_idx[k], seg_idx[k]).
     ``particles_xy_m`` (T, P, 2)."""
-    diff = particles_xy_m[track_idx] - centroids_m[seg_idx][:, None, :]
-    d2 = (diff ** 2).sum(-1)
-    return np.exp(-0.5 * d2 / sigma_m ** 2) / (2.0 * np.pi * sigma_m ** 2)
+    c = centroids_m[seg_idx]
+    dx = particles_xy_m[track_idx, :, 0] - c[:, 0:1]
+    dy = particles_xy_m[track_idx, :, 1] - c[:, 1:2]
+    d2 = dx * dx  # dx^2 + dy^2, in place
+    d2 += dy * dy
+    d2 *= -0.5
+    d2 /= sigma_m ** 2
+    out = np.exp(d2, out=d2)
+    out /= 2.0 * np.pi * sigma_m ** 2
+    return out
 
 
 def gate_clusters(gated: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
@@ -87,17 +94,72 @@ def gate_clusters(gated: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
     has = gated.any(axis=0)
     first = np.argmax(gated, axis=0)
     raw_seg = np.where(has, label[first] if t else 0, t + np.arange(m))
-    _, inv = np.unique(np.concatenate([label, raw_seg]), return_inverse=True)
+    # rank of each label among the distinct labels (all in 0..t+m-1): np.unique's inverse
+    vals = np.concatenate([label, raw_seg])
+    present = np.zeros(t + m, dtype=bool)
+    present[vals] = True
+    rank = np.cumsum(present) - 1
+    inv = rank[vals]
     return int(inv.max() + 1) if inv.size else 0, inv[:t], inv[t:]
 
 
 def _enumerate_cluster(g: np.ndarray, b: float, max_events: int) -> tuple[np.ndarray, np.ndarray] | None:
     """Exact marginals for one cluster. ``g`` (n, m) event factors G_tj (0 where not gated).
 
-    Builds all joint events track by track, as arrays (events x tracks): a loop over the n
-    tracks of the cluster, never over events. Returns (beta (n, m), beta0 (n,)), or None when
-    the events would exceed ``max_events``.
+    Builds all joint events track by track, as arrays: a loop over the n tracks of the cluster,
+    never over events. Each track's step extends every event by "no segment" (all kept, in
+    order), then by each gated option j on the events where j is still free (option-major
+    order). An event is kept as its parent event and option per step plus the bitmask of its
+    used segments, so a step copies O(events), not the (events x tracks) assignment matrix;
+    the assignments are read back at the end by following the parents. Returns
+    (beta (n, m), beta0 (n,)), or None when the events would exceed ``max_events``.
     """
+    n, m = g.shape
+    if m > 63:  # more segments than bits in a mask: the matrix form
+        return _enumerate_cluster_matrix(g, b, max_events)
+    gated = g > 0
+    logg = np.log(np.where(gated, g, 1.0))
+    logb = np.log(b) if b > 0 else -np.inf
+    bit = np.left_shift(np.uint64(1), np.arange(m, dtype=np.uint64))
+    used = np.zeros(1, dtype=np.uint64)  # (E,) segments taken by each event
+    logw = np.zeros(1)
+    parents, options, sizes = [], [], []
+    for t in range(n):
+        opts = np.flatnonzero(gated[t])
+        e = used.size
+        ev = np.tile(np.arange(e), opts.size)
+        op = np.repeat(opts, e)
+        opbit = bit[op]
+        free = (used[ev] & opbit) == 0
+        ev, op, opbit = ev[free], op[free], opbit[free]
+        if e + ev.size > max_events:
+            return None
+        sizes.append(e)
+        parents.append(ev)
+        options.append(op)
+        used = np.concatenate([used, used[ev] | opbit])
+        logw = np.concatenate([logw + logb, logw[ev] + logg[t, op]])
+    w = np.exp(logw - logw.max())
+    w /= w.sum()
+    beta = np.empty((n, m))
+    beta0 = np.empty(n)
+    idx = np.arange(w.size)  # each final event's ancestor at the current step
+    for t in range(n - 1, -1, -1):
+        k = idx - sizes[t]
+        ext = k >= 0  # the event took an option at step t (else "no segment", parent = itself)
+        col = np.zeros(idx.size, dtype=np.int64)  # option + 1, 0 = no segment
+        col[ext] = options[t][k[ext]] + 1
+        idx[ext] = parents[t][k[ext]]
+        # sums in event order, as the matrix form's add.at / column sums
+        acc = np.bincount(col, weights=w, minlength=m + 1)
+        beta0[t] = acc[0]
+        beta[t] = acc[1:]
+    return beta, beta0
+
+
+def _enumerate_cluster_matrix(g: np.ndarray, b: float, max_events: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`_enumerate_cluster` with the (events x tracks) assignment matrix and (events x m)
+    used flags (same events, same order, same marginals); for clusters of more than 63 segments."""
     n, m = g.shape
     gated = g > 0
     assign = np.zeros((1, 0), dtype=np.int64)  # (E, t) segment index per track, -1 = none
@@ -206,8 +268,9 @@ def systematic_resample(particles: np.ndarray, weights: np.ndarray, rng: np.rand
     idx = np.clip(idx - np.repeat(np.arange(r) * p, p), 0, p - 1).reshape(r, p)
     particles = particles.copy()
     weights = weights.copy()
-    particles[mask] = np.take_along_axis(particles[mask], idx[..., None], axis=1)
-    weights[mask] = 1.0 / p
+    rows = np.flatnonzero(mask)
+    particles[rows] = particles[rows[:, None], idx]
+    weights[rows] = 1.0 / p
     return particles, weights, mask
 
 

@@ -46,26 +46,57 @@ def predict(
     w0 = p[..., TURN_RATE]
     noise = rng.standard_normal((4, *shape))
     sq = np.sqrt(dt_s)
-    v1 = v0 + accel_sigma_mps2 * sq * noise[0]
-    w1 = np.clip(w0 + turn_accel_sigma_radps2 * sq * noise[1], -max_turn_rate_radps, max_turn_rate_radps)
+    # in place, in the noise rows and a few temporaries: the same operations in the same order
+    # as the plain formulas in the comments (bit for bit), without an array per intermediate
+    v1 = noise[0]
+    v1 *= accel_sigma_mps2 * sq
+    v1 += v0  # v1 = v0 + accel_sigma * sqrt(dt) * n0
+    w1 = noise[1]
+    w1 *= turn_accel_sigma_radps2 * sq
+    w1 += w0
+    np.clip(w1, -max_turn_rate_radps, max_turn_rate_radps, out=w1)
     # a negative speed is the same motion with the heading reversed
     neg = v1 < 0
-    v1 = np.minimum(np.abs(v1), max_speed_mps)
-    h0 = np.where(neg, h0 + np.pi, h0)
-    v = 0.5 * (np.abs(v0) + v1)  # mean speed over the interval
-    w = 0.5 * (w0 + w1)
-    dh = w * dt_s
+    np.abs(v1, out=v1)
+    np.minimum(v1, max_speed_mps, out=v1)
+    h0 = h0.copy()
+    h0[neg] += np.pi
+    v = np.abs(v0)
+    v += v1
+    v *= 0.5  # mean speed over the interval
+    dh = w0 + w1
+    dh *= 0.5
+    dh *= dt_s  # dh = (mean turn rate) * dt
     h1 = h0 + dh
     # exact arc: v / w (sin h1 - sin h0, cos h0 - cos h1) = v dt sinc(dh / 2) (cos, sin)(h0 + dh / 2),
     # which is also its limit for w -> 0 (the straight line); 3 trigonometric calls instead of 6
-    hm = h0 + 0.5 * dh
-    chord = v * dt_s * np.sinc(dh / (2.0 * np.pi))  # numpy's sinc(x) = sin(pi x) / (pi x)
-    dx = chord * np.cos(hm)
-    dy = chord * np.sin(hm)
+    hm = 0.5 * dh
+    hm += h0
+    # chord = v dt sinc(dh / (2 pi)) with numpy's sinc(x) = sin(pi x) / (pi x), written out as np.sinc is
+    y = dh / (2.0 * np.pi)
+    y[y == 0] = 1.0e-20
+    y *= np.pi
+    chord = np.sin(y)
+    chord /= y
+    v *= dt_s
+    chord *= v
     jitter = position_sigma_mps * sq
-    out[..., X] = p[..., X] + dx + jitter * noise[2]
-    out[..., Y] = p[..., Y] + dy + jitter * noise[3]
-    out[..., HEADING] = (h1 + np.pi) % (2.0 * np.pi) - np.pi
+    dx = np.cos(hm)
+    dx *= chord
+    dx += p[..., X]
+    noise[2] *= jitter
+    dx += noise[2]
+    out[..., X] = dx  # x + chord cos(hm) + jitter n2
+    dy = np.sin(hm, out=hm)
+    dy *= chord
+    dy += p[..., Y]
+    noise[3] *= jitter
+    dy += noise[3]
+    out[..., Y] = dy
+    h1 += np.pi
+    np.remainder(h1, 2.0 * np.pi, out=h1)
+    h1 -= np.pi
+    out[..., HEADING] = h1
     out[..., SPEED] = v1
     out[..., TURN_RATE] = w1
     return out
@@ -95,6 +126,9 @@ def weighted_mean_state(particles: np.ndarray, weights: np.ndarray) -> tuple[np.
     """Per track: (T, 2) weighted mean position and (T, 2) weighted mean velocity (m/s) from
     (T, P, 5) particles and (T, P) normalised weights."""
     pos = np.einsum("tp,tpk->tk", weights, particles[..., :2])
-    vel = np.stack([particles[..., SPEED] * np.cos(particles[..., HEADING]),
-                    particles[..., SPEED] * np.sin(particles[..., HEADING])], axis=-1)
+    h = particles[..., HEADING]
+    s = particles[..., SPEED]
+    vel = np.empty((*h.shape, 2))
+    np.multiply(s, np.cos(h), out=vel[..., 0])
+    np.multiply(s, np.sin(h), out=vel[..., 1])
     return pos, np.einsum("tp,tpk->tk", weights, vel)
