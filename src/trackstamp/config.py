@@ -175,8 +175,9 @@ class TrackerConfig(_Section):
     init_speed_slow_mps: float = Field(2.5, gt=0, description="half the particles: speed uniform in a disc of this radius")
     init_speed_max_mps: float = Field(12.0, gt=0, description="the other half: disc of this radius")
     # observations, HMM input and deletion (tracking/tracker.py)
-    group_m: float = Field(0.5, ge=0, description="neighbouring segments closer than this form one measurement (0: "
-                           "off; 0.8 merged pedestrians walking 0.55 m apart into one measurement)")
+    group_m: float = Field(0.8, ge=0, description="neighbouring segments closer than this form one measurement (0: "
+                           "off; 0.5 splits pedestrians walking 0.55 m apart, +0.003 mean MOTA on simulated logs, "
+                           "but on the datmo bags the small car's track covered 17 instead of 48 % of its scans)")
     group_lag: int = Field(1, ge=1, description="grouping also joins segments up to this many places apart in beam "
                            "order (a background return between a pedestrian's legs; 1: consecutive only)")
     group_lag_m: float = Field(0.8, gt=0, description="... when their end returns are closer than this")

@@ -134,3 +134,83 @@ def test_gate_clusters_match_scipy_connected_components(seed):
     # same partition: labels map one to one
     pairs = set(zip(ours.tolist(), ref.tolist(), strict=True))
     assert len(pairs) == n == len({a for a, _ in pairs}) == len({b for _, b in pairs})
+
+
+def _count_matchings(gated: np.ndarray) -> int:
+    """Joint events (matchings of the gate graph, the empty one included), by recursion."""
+    def rec(t: int, used: frozenset) -> int:
+        if t == gated.shape[0]:
+            return 1
+        return rec(t + 1, used) + sum(rec(t + 1, used | {j}) for j in np.flatnonzero(gated[t]) if j not in used)
+    return rec(0, frozenset())
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_enumeration_bitmask_form_equals_matrix_form_bit_for_bit(seed):
+    """The parent-pointer enumeration gives exactly (==) the marginals of the (events x tracks)
+    matrix form, and gives up (None) exactly when the events exceed max_events, also when the
+    lower bound on the event count skips the enumeration."""
+    from trackstamp.tracking.association import (
+        _enumerate_cluster,
+        _enumerate_cluster_matrix,
+        _surely_too_many_events,
+    )
+    rng = np.random.default_rng(seed)
+    n_skipped = 0
+    for _ in range(150):
+        n, m = int(rng.integers(2, 7)), int(rng.integers(1, 9))
+        gated = rng.random((n, m)) < rng.uniform(0.2, 0.9)
+        g = np.where(gated, rng.lognormal(0.0, 2.0, (n, m)), 0.0)
+        max_events = int(rng.choice([5, 30, 200, 20000]))
+        a = _enumerate_cluster(g, 0.1, max_events)
+        b = _enumerate_cluster_matrix(g, 0.1, max_events)
+        count = _count_matchings(gated)
+        assert (a is None) == (b is None) == (count > max_events)
+        if _surely_too_many_events(gated, max_events):
+            assert count > max_events
+            n_skipped += 1
+        if a is not None:
+            assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert n_skipped > 0
+    # more than 63 segments: the matrix form is used (no bitmask)
+    g = np.zeros((2, 70))
+    g[0, [0, 65]] = 1.0
+    g[1, [65, 69]] = 2.0
+    a, b = _enumerate_cluster(g, 0.1, 100), _enumerate_cluster_matrix(g, 0.1, 100)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+
+
+def _predict_plain(p, dt, rng, a_sigma, w_sigma, pos_sigma, v_max, w_max):
+    """The motion model written as plain array formulas (the reference of the in-place form)."""
+    noise = rng.standard_normal((4, *p.shape[:-1]))
+    sq = np.sqrt(dt)
+    h0, v0, w0 = p[..., 2], p[..., 3], p[..., 4]
+    v1 = v0 + a_sigma * sq * noise[0]
+    w1 = np.clip(w0 + w_sigma * sq * noise[1], -w_max, w_max)
+    neg = v1 < 0
+    v1 = np.minimum(np.abs(v1), v_max)
+    h0 = np.where(neg, h0 + np.pi, h0)
+    v, w = 0.5 * (np.abs(v0) + v1), 0.5 * (w0 + w1)
+    dh = w * dt
+    chord = v * dt * np.sinc(dh / (2.0 * np.pi))
+    hm = h0 + 0.5 * dh
+    out = np.empty_like(p)
+    out[..., 0] = p[..., 0] + chord * np.cos(hm) + pos_sigma * sq * noise[2]
+    out[..., 1] = p[..., 1] + chord * np.sin(hm) + pos_sigma * sq * noise[3]
+    out[..., 2] = (h0 + dh + np.pi) % (2.0 * np.pi) - np.pi
+    out[..., 3], out[..., 4] = v1, w1
+    return out
+
+
+@pytest.mark.parametrize("dt", [0.0267, 1.5])
+def test_predict_in_place_equals_plain_formulas_bit_for_bit(dt):
+    rng = np.random.default_rng(31)
+    p = np.zeros((7, 50, 5))
+    p[..., :2] = rng.normal(0, 30, (7, 50, 2))
+    p[..., 2] = rng.uniform(-np.pi, np.pi, (7, 50))
+    p[..., 3] = rng.uniform(-1.0, 25.0, (7, 50))  # negative and over-limit speeds
+    p[..., 4] = rng.normal(0, 2.5, (7, 50))  # turn rates beyond the limit
+    p[0, :5, 4] = 0.0  # straight lines (the sinc at 0)
+    args = (2.0, 1.0, 0.1, 20.0, 2.0)
+    got = predict(p, dt, np.random.default_rng(5), *args)
+    assert np.array_equal(got, _predict_plain(p, dt, np.random.default_rng(5), *args))

@@ -435,3 +435,20 @@ def test_striding_walker_with_legs_as_two_segments_gets_one_track(seed):
         out[lag] = [(s.n_scans, s.persistent) for s in tr.finish()]
     assert len(out[3]) == 1 and out[3][0][1] and out[3][0][0] > 200, out
     assert sum(p for _, p in out[1]) >= 2, out  # the failure it fixes
+
+
+def test_kth_largest_threshold_by_counts_equals_sorting():
+    """The counting rule of the redetection test equals thresholding the sorted k-th largest
+    (NaNs sorting above numbers), on random segments with ties at the threshold and NaNs."""
+    from trackstamp.tracking.tracker import kth_largest_at_least, kth_largest_per_segment
+    rng = np.random.default_rng(21)
+    for trial in range(500):
+        counts = rng.integers(1, 8, int(rng.integers(1, 15)))
+        bounds = np.concatenate([[0], np.cumsum(counts)])
+        v = rng.choice([0.0, 0.3, 0.6, 0.7, 1.0], bounds[-1])
+        if trial % 2:
+            v[rng.random(v.size) < 0.2] = np.nan
+        k, thr = int(rng.integers(1, 6)), float(rng.choice([0.6, 0.65]))
+        with np.errstate(invalid="ignore"):
+            want = kth_largest_per_segment(v, bounds, k) >= thr
+        assert np.array_equal(kth_largest_at_least(v, bounds, k, thr), want)

@@ -103,6 +103,29 @@ def gate_clusters(gated: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
     return int(inv.max() + 1) if inv.size else 0, inv[:t], inv[t:]
 
 
+def _surely_too_many_events(gated: np.ndarray, max_events: int) -> bool:
+    """True when a lower bound on the number of joint events of an (n, m) gate matrix already
+    exceeds ``max_events`` (so the enumeration would give up; False says nothing).
+
+    The events are the matchings of the gate graph, a number that does not depend on the order
+    the tracks are taken in. Taken in some order, track t has at least ``deg_t - c_t`` free
+    options in every event of the tracks before it, c_t = the number of those earlier tracks
+    that share a segment with t (only they can have used one of t's segments, one each), so
+    ``prod_t (1 + max(0, deg_t - c_t))`` bounds the count from below. Tried for a few orders,
+    only when the plain upper bound ``prod_t (1 + deg_t)`` exceeds ``max_events``.
+    """
+    deg = gated.sum(axis=1)
+    if np.prod(deg + 1.0) <= max_events:
+        return False
+    gf = gated.astype(np.float64)
+    share = (gf @ gf.T) > 0
+    for order in (np.argsort(-deg, kind="stable"), np.argsort(deg, kind="stable"), np.arange(deg.size)):
+        c = np.tril(share[np.ix_(order, order)], -1).sum(axis=1)
+        if np.prod(1.0 + np.maximum(0, deg[order] - c)) > max_events:
+            return True
+    return False
+
+
 def _enumerate_cluster(g: np.ndarray, b: float, max_events: int) -> tuple[np.ndarray, np.ndarray] | None:
     """Exact marginals for one cluster. ``g`` (n, m) event factors G_tj (0 where not gated).
 
@@ -111,13 +134,16 @@ def _enumerate_cluster(g: np.ndarray, b: float, max_events: int) -> tuple[np.nda
     order), then by each gated option j on the events where j is still free (option-major
     order). An event is kept as its parent event and option per step plus the bitmask of its
     used segments, so a step copies O(events), not the (events x tracks) assignment matrix;
-    the assignments are read back at the end by following the parents. Returns
+    the assignments are read back at the end by following the parents. A cluster whose events
+    surely exceed ``max_events`` (:func:`_surely_too_many_events`) is not enumerated. Returns
     (beta (n, m), beta0 (n,)), or None when the events would exceed ``max_events``.
     """
     n, m = g.shape
     if m > 63:  # more segments than bits in a mask: the matrix form
         return _enumerate_cluster_matrix(g, b, max_events)
     gated = g > 0
+    if _surely_too_many_events(gated, max_events):
+        return None
     logg = np.log(np.where(gated, g, 1.0))
     logb = np.log(b) if b > 0 else -np.inf
     bit = np.left_shift(np.uint64(1), np.arange(m, dtype=np.uint64))
@@ -308,7 +334,11 @@ class SampleJPDA:
         t, p = weights.shape
         m = centroids_m.shape[0]
         pos = np.einsum("tp,tpk->tk", weights, particles[..., :2])
-        spread = np.sqrt(np.einsum("tp,tp->t", weights, ((particles[..., :2] - pos[:, None]) ** 2).sum(-1)))
+        dx = particles[..., 0] - pos[:, 0:1]
+        dy = particles[..., 1] - pos[:, 1:2]
+        d2 = dx * dx  # squared distance to the mean, dx^2 + dy^2
+        d2 += dy * dy
+        spread = np.sqrt(np.einsum("tp,tp->t", weights, d2))
         gated = gate_segments(pos, spread, centroids_m, self.gate_m, self.gate_spread_factor)
         ti, sj = np.nonzero(gated)
         mean_l = np.zeros((t, m))
@@ -317,8 +347,9 @@ class SampleJPDA:
             lbar = np.einsum("kp,kp->k", weights[ti], lik)
             # a gated pair whose likelihood underflows is not a possible association
             ok = lbar > 1e-300
-            gated[ti[~ok], sj[~ok]] = False
-            ti, sj, lik, lbar = ti[ok], sj[ok], lik[ok], lbar[ok]
+            if not ok.all():
+                gated[ti[~ok], sj[~ok]] = False
+                ti, sj, lik, lbar = ti[ok], sj[ok], lik[ok], lbar[ok]
             mean_l[ti, sj] = lbar
         beta, beta0, exact = joint_association_probabilities(
             mean_l, gated, self.p_detection, self.clutter_density_per_m2, self.max_events)

@@ -223,6 +223,26 @@ def kth_largest_per_segment(values: np.ndarray, bounds: np.ndarray, k: int) -> n
     return values[order][pos]
 
 
+def kth_largest_at_least(values: np.ndarray, bounds: np.ndarray, k: int, threshold: float) -> np.ndarray:
+    """(M,) bool: ``kth_largest_per_segment(values, bounds, k) >= threshold``, without sorting.
+
+    With q_j = min(k, n_j): segment j's k-th largest (its smallest when n_j < k) is the q_j-th
+    of its values in descending order, NaN sorting above every number (as the lexsort puts
+    them); that value is a number >= threshold exactly when fewer than q_j values are NaN and
+    at least q_j are NaN or >= threshold. Two counts per segment instead of a sort of the scan.
+    """
+    counts = np.diff(bounds)
+    starts = bounds[:-1]
+    q = np.minimum(k, counts)
+    nan = np.isnan(values)
+    high = (values >= threshold) | nan
+    n_high = np.add.reduceat(high.astype(np.int64), starts)
+    ok = n_high >= q
+    if nan.any():
+        ok &= np.add.reduceat(nan.astype(np.int64), starts) < q
+    return ok
+
+
 class _Blocks:
     """``blocks[j]``: rows ``bounds[j]:bounds[j + 1]`` of ``array`` (segment j's returns), made
     only when asked for (the initiator looks at a handful of candidates per scan)."""
@@ -613,8 +633,8 @@ class Tracker:
             mean_pdyn = np.add.reduceat(batch.p_dynamic, starts) / counts
             dynamic = mean_pdyn >= self.redetect_p_dynamic
             if self.redetect_kth_p_dynamic < 1.0:
-                dynamic |= kth_largest_per_segment(batch.p_dynamic, batch.bounds, self.redetect_kth) \
-                    >= self.redetect_kth_p_dynamic
+                dynamic |= kth_largest_at_least(batch.p_dynamic, batch.bounds, self.redetect_kth,
+                                                self.redetect_kth_p_dynamic)
             # radius of each segment: its farthest return from its centroid
             d = np.hypot(*(pts - np.repeat(centroids_base, counts, axis=0)).T)
             radius = np.maximum.reduceat(d, starts)
@@ -679,10 +699,12 @@ class Tracker:
             gone |= self.deleter.shadowed(pos, self._t_start, self._p_max >= self.persistency.threshold)
             if gone.any():
                 self._remove(gone)
+                pos = pos[~gone]  # the kept tracks' means (rows are independent)
 
         # 7. initiate
         if m:
-            pos = np.einsum("tp,tpk->tk", self._weights, self._particles[..., :2])  # means (no velocities)
+            if not t:
+                pos = np.zeros((0, 2))
             points_m = _Blocks(odom_T_base.apply(pts), batch.bounds)
             new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos,
                                         np.minimum(self._extent, 3.0), points_m)
