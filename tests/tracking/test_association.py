@@ -214,3 +214,26 @@ def test_predict_in_place_equals_plain_formulas_bit_for_bit(dt):
     args = (2.0, 1.0, 0.1, 20.0, 2.0)
     got = predict(p, dt, np.random.default_rng(5), *args)
     assert np.array_equal(got, _predict_plain(p, dt, np.random.default_rng(5), *args))
+
+
+def test_two_track_closed_form_equals_enumeration():
+    """Clusters of two tracks are solved in closed form; the marginals agree with the event
+    enumeration (and the brute force) to rounding, inside joint_association_probabilities too."""
+    from trackstamp.tracking.association import _enumerate_cluster, two_track_marginals
+    rng = np.random.default_rng(41)
+    for _ in range(200):
+        m = int(rng.integers(1, 7))
+        gated = rng.random((2, m)) < 0.7
+        gated[:, 0] = True  # one shared segment: one cluster
+        g = np.where(gated, rng.lognormal(0.0, 2.0, (2, m)), 0.0)
+        want = _enumerate_cluster(g, 0.1, 20000)
+        b1, b2, b10, b20 = two_track_marginals(g[:1], g[1:], 0.1)
+        np.testing.assert_allclose(np.vstack([b1, b2]), want[0], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(np.r_[b10, b20], want[1], rtol=1e-12)
+    lik = rng.uniform(0.05, 3.0, (2, 3))
+    gated = np.array([[1, 1, 0], [0, 1, 1]], dtype=bool)
+    beta, beta0, exact = joint_association_probabilities(lik, gated, 0.9, 0.05)
+    bb, bb0 = _brute_marginals(np.where(gated, 0.9 * lik / 0.05, 0.0), 0.1)
+    assert exact.all()
+    np.testing.assert_allclose(beta, bb, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(beta0, bb0, rtol=1e-10)

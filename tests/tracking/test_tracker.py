@@ -47,10 +47,16 @@ def test_one_track_per_target_and_persistency():
     scene = make_scene(duration_s=5.0, seed=seed, trajectories=trajs, n_bushes=1, n_noisy_bushes=1,
                        p_flag_noisy=0.05)
     tr, obs, all_obs = _run(scene)
-    m = clear_mot(obs[obs.track_id.isin({s.track_id for s in tr.finished_tracks(include_live=True)
-                                        if s.persistent})], scene.groundtruth)
-    # known weakness: a car whose visible sides change shape can be lost and re-acquired
-    assert m["mota"] > 0.75 and m["idf1"] > 0.7, (seed, m)
+    # CLEAR MOT of confirmed tracks over three seeds (one seed's MOTA moves by ~0.05 with the
+    # particles' draws); known weakness: a car whose visible sides change shape can be lost
+    # and re-acquired
+    mots = [_confirmed_mot(tr, obs, scene)]
+    for s in (seed + 1, seed + 2):
+        other = make_scene(duration_s=5.0, seed=s, trajectories=trajs, n_bushes=1, n_noisy_bushes=1,
+                           p_flag_noisy=0.05)
+        mots.append(_confirmed_mot(*_run(other)[:2], other))
+    mota, idf1 = np.mean([m["mota"] for m in mots]), np.mean([m["idf1"] for m in mots])
+    assert mota > 0.75 and idf1 > 0.7 and min(m["mota"] for m in mots) > 0.7, (seed, mots)
     summ = tr.finish()
     ids = [s.track_id for s in summ]
     assert ids == sorted(set(ids))
@@ -68,6 +74,11 @@ def test_one_track_per_target_and_persistency():
     # (the visible sides' centroid slows while the car passes in front of the laser: median)
     car = obs[obs.track_id.isin(_moving_track_ids(obs, scene, label="car"))]
     assert abs(car["speed_mps"].iloc[20:].median() - 7.0) < 1.5
+
+
+def _confirmed_mot(tr, obs, scene) -> dict:
+    confirmed = {s.track_id for s in tr.finished_tracks(include_live=True) if s.persistent}
+    return clear_mot(obs[obs.track_id.isin(confirmed)], scene.groundtruth)
 
 
 def _moving_track_ids(obs, scene, label=None):

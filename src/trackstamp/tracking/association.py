@@ -30,7 +30,8 @@ Event enumeration is exact within a cluster while the number of joint events sta
 ``G_tj = P_D L_tj / lambda``, ``S_t = sum_j G_tj``, ``S_j = sum_t G_tj``, ``B = 1 - P_D``, which
 keeps the competition between tracks for a segment without enumerating. Clusters of one track
 (the common case) have the closed form ``beta_tj ∝ G_tj``, ``beta_t0 ∝ B``, computed for all of
-them at once.
+them at once; so do clusters of two tracks (:func:`two_track_marginals`, equal to the
+enumeration to ~1e-14: a different summation order).
 
 Written by hand: Stone Soup's JPDA works on Python objects per hypothesis (tens of ms per scan
 for 20 targets); a 37.5 Hz laser needs the whole association in a few ms.
@@ -219,6 +220,21 @@ def _enumerate_cluster_matrix(g: np.ndarray, b: float, max_events: int) -> tuple
     return beta, beta0
 
 
+def two_track_marginals(g1: np.ndarray, g2: np.ndarray, b: float
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Exact marginals of K clusters of two tracks, in closed form: (K, m) factors ``g1``, ``g2``
+    of the first and second track (0 where not gated). The events are both missed (b^2), one
+    track on j (g_1j b or b g_2j), both on different segments (g_1j g_2k, j != k), so with
+    s = the row sums the total is W = b^2 + b (s1 + s2) + s1 s2 - sum_j g_1j g_2j and
+    beta_1j = g_1j (b + s2 - g_2j) / W, beta_10 = b (b + s2) / W (and symmetrically).
+    Returns (beta1 (K, m), beta2 (K, m), beta10 (K,), beta20 (K,))."""
+    s1, s2 = g1.sum(axis=1), g2.sum(axis=1)
+    w = b * b + b * (s1 + s2) + s1 * s2 - (g1 * g2).sum(axis=1)
+    beta1 = g1 * (b + s2[:, None] - g2) / w[:, None]
+    beta2 = g2 * (b + s1[:, None] - g1) / w[:, None]
+    return beta1, beta2, b * (b + s2) / w, b * (b + s1) / w
+
+
 def cheap_jpda(g: np.ndarray, b: float) -> tuple[np.ndarray, np.ndarray]:
     """Fitzgerald's approximation for (n, m) factors G: (beta (n, m), beta0 (n,)), renormalised
     per track."""
@@ -257,7 +273,22 @@ def joint_association_probabilities(
         denom = gs.sum(axis=1) + b
         beta[single] = gs / denom[:, None]
         beta0[single] = b / denom
-    for c in np.flatnonzero(tracks_per_cluster > 1):  # loop over multi-track clusters only
+    multi = tracks_per_cluster > 1
+    if b > 0 and (tracks_per_cluster == 2).any():
+        # two-track clusters: closed form, all at once (their events are few, never over max_events
+        # unless the gates hold hundreds of segments: those stay with the enumeration)
+        ta = np.flatnonzero(tracks_per_cluster[track_label] == 2)
+        ta = ta[np.argsort(track_label[ta], kind="stable")].reshape(-1, 2)  # the two tracks of each
+        g1, g2 = g[ta[:, 0]], g[ta[:, 1]]
+        d1, d2 = gated[ta[:, 0]].sum(axis=1), gated[ta[:, 1]].sum(axis=1)
+        n_events = (1 + d1) * (1 + d2) - (gated[ta[:, 0]] & gated[ta[:, 1]]).sum(axis=1)
+        ok = n_events <= max_events
+        ta, g1, g2 = ta[ok], g1[ok], g2[ok]
+        b1, b2, b10, b20 = two_track_marginals(g1, g2, b)
+        beta[ta[:, 0]], beta[ta[:, 1]] = b1, b2
+        beta0[ta[:, 0]], beta0[ta[:, 1]] = b10, b20
+        multi[track_label[ta[:, 0]]] = False
+    for c in np.flatnonzero(multi):  # loop over the other multi-track clusters
         ti = np.flatnonzero(track_label == c)
         sj = np.flatnonzero(seg_label == c)
         gc = g[np.ix_(ti, sj)]

@@ -94,7 +94,10 @@ def predict(
     dy += noise[3]
     out[..., Y] = dy
     h1 += np.pi
-    np.remainder(h1, 2.0 * np.pi, out=h1)
+    # (h1 + pi) % 2 pi - pi: the remainder is the identity on [0, 2 pi) (fmod is exact there),
+    # so only the headings that crossed +-pi are reduced
+    wrap = (h1 < 0.0) | (h1 >= 2.0 * np.pi)
+    h1[wrap] = np.remainder(h1[wrap], 2.0 * np.pi)
     h1 -= np.pi
     out[..., HEADING] = h1
     out[..., SPEED] = v1
