@@ -7,7 +7,7 @@ import pandas as pd
 
 from trackstamp.experiments.dataset import EvalDataset
 from trackstamp.records import LABELS
-from trackstamp.stamps.features import FEATURE_NAMES
+from trackstamp.stamps.features import ALL_FEATURE_NAMES
 
 
 def synthetic_dataset(seed: int, n_tracks: int = 45, per_track: int = 8, n_vision: int = 12,
@@ -33,11 +33,11 @@ def synthetic_dataset(seed: int, n_tracks: int = 45, per_track: int = 8, n_visio
     X_vision[~s["has_roi"].to_numpy()] = np.nan
     X_corrupt = X_vision + rng.normal(scale=3.0, size=X_vision.shape)
     tcode = np.array([LABELS.index(c) for c in cls])
-    stamp = rng.normal(size=(n_tracks, len(FEATURE_NAMES))) * 0.3 + 3.0 * tcode[:, None]
+    stamp = rng.normal(size=(n_tracks, len(ALL_FEATURE_NAMES))) * 0.3 + 3.0 * tcode[:, None]
     tracks = pd.DataFrame({"track_uid": uid, "log": np.arange(n_tracks) % 2, "track_id": np.arange(n_tracks),
                            "n_scans": 50, "persistent": persistent, "has_stamp": persistent,
                            "gt_label": pd.Series(cls, dtype=object), "gt_purity": 1.0, "gt_moving": True})
-    for i, name in enumerate(FEATURE_NAMES):
+    for i, name in enumerate(ALL_FEATURE_NAMES):
         tracks[name] = np.where(persistent, stamp[:, i], np.nan)
     return EvalDataset(s, X_laser, X_vision.astype(np.float32), X_corrupt.astype(np.float32), tracks, {})
 

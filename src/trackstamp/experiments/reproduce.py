@@ -181,6 +181,7 @@ def reproduce(out_dir: Path, *, quick: bool = False, config=None, progress: Call
     fig6 = run_fig6(ds.tracks, n_jobs=2, n_init=n_init, random_state=config.clustering.random_state,
                     spectral_k=config.clustering.spectral_k)
     timings["fig6_s"] = time.perf_counter() - t
+    fig6["shipped_labeller_accuracy"] = _shipped_labeller_accuracy(ds, config, profile)
     step("fig6")
 
     t = time.perf_counter()
@@ -231,6 +232,23 @@ class _Progress:
         self.done += self.weights.get(name, 0.0)
         if self.cb is not None:
             self.cb(min(1.0, self.done))
+
+
+def _shipped_labeller_accuracy(ds, config, profile) -> float:
+    """Percent of Fig. 6's tracks the pipeline's labeller gets right: EM anchored on the design
+    classes, on the profile's subset of all 11 stamp features (Fig. 6 searches the paper's 9
+    with free EM)."""
+    from trackstamp.experiments.cv import profile_labeller
+    from trackstamp.experiments.fig6 import fig6_tracks
+    from trackstamp.stamps.features import ALL_FEATURE_NAMES
+
+    feats, y = fig6_tracks(ds.tracks, ALL_FEATURE_NAMES)
+    if len(feats) < len(LABELS):
+        return float("nan")
+    c = config.clustering
+    ul = profile_labeller(feats, profile=profile, n_components=c.n_classes, random_state=c.random_state,
+                          n_init=c.n_init, init=c.em_init, prior_strength=c.prior_strength)
+    return float(100.0 * np.mean(ul == y))
 
 
 def _extras(ds, fig6: dict, cv, online_res, plan: ReproducePlan, quick: bool) -> dict:
@@ -312,6 +330,15 @@ def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv,
                                                              strict=False)),
           "", "Paper: Comb1 = {max AspRatio, max Compact, min NumCells, MaxSpeed}, Comb2 = {max AspRatio, min Connect, "
           "min NumCells, MaxSpeed}.", ""]
+    best_other = max(f6["hierarchical_best_accuracy"], f6["spectral_best_accuracy"])
+    if f6["em_best_accuracy"] < best_other:
+        L += [f"Free EM is not the best method here ({_pct(f6['em_best_accuracy'])} against {_pct(best_other)}): "
+              "it keeps the mixture of highest likelihood, not the one that matches the classes; on its best subsets "
+              "the three components split the cars and lump most bikes (under a tenth of the tracks) with cars and "
+              "pedestrians, and no method isolates the bikes on the paper's 9 features. The labels trackstamp uses are "
+              "not these: EM anchored on the design classes' means and covariances, on the shipped profile's subset "
+              "of the 9 features plus two motion extents (the object's spread across and along its direction of "
+              f"travel), gets {_pct(fig6.get('shipped_labeller_accuracy'))} of these same tracks right.", ""]
     L += _table1_and_pictures(ds, examples, fig_dir)
     # Tables 2-8
     L += tables.tables_markdown(cv)
