@@ -372,15 +372,25 @@ def _cdr_string_end(raw, rel: int) -> tuple[int, int] | None:
     return start, start + n - 1
 
 
-def _laser_scan_cdr(raw, path: Path, topic: str, index: int) -> LaserScan | None:
-    """A LaserScan decoded from little-endian CDR ``raw`` (see the module docstring); None when
-    the payload is not plain CDR_LE or is too short (then rosbags decodes it)."""
+def _cdr_header(raw) -> tuple[float, tuple[int, int]] | None:
+    """(stamp s, frame_id byte span) of a std_msgs/Header at the start of little-endian CDR
+    ``raw``; None when the payload is not plain CDR_LE or is too short."""
     if len(raw) < 16 or raw[0] != 0 or raw[1] != 1:
         return None
     sec, nanosec = struct.unpack_from("<iI", raw, 4)
     fid = _cdr_string_end(raw, 8)
     if fid is None:
         return None
+    return float(sec) + 1e-9 * float(nanosec), fid
+
+
+def _laser_scan_cdr(raw, path: Path, topic: str, index: int) -> LaserScan | None:
+    """A LaserScan decoded from little-endian CDR ``raw`` (see the module docstring); None when
+    the payload is not plain CDR_LE or is too short (then rosbags decodes it)."""
+    head = _cdr_header(raw)
+    if head is None:
+        return None
+    stamp_s, fid = head
     rel = fid[1] + 1 - 4
     rel += (-rel) % 4
     o = 4 + rel
@@ -392,19 +402,17 @@ def _laser_scan_cdr(raw, path: Path, topic: str, index: int) -> LaserScan | None
         return None
     ranges = np.frombuffer(raw, dtype="<f4", count=count, offset=o + 32)
     frame_id = bytes(raw[fid[0]:fid[1]]).decode()
-    return _make_scan(float(sec) + 1e-9 * float(nanosec), frame_id, ang_min, inc, ranges, rmin, rmax,
+    return _make_scan(stamp_s, frame_id, ang_min, inc, ranges, rmin, rmax,
                       path, topic, index)
 
 
 def _odometry_cdr(raw, path: Path, topic: str, index: int) -> list[tuple[float, Pose2D]] | None:
     """[(stamp, pose)] of a nav_msgs/Odometry decoded from little-endian CDR ``raw``; None when
     not plain CDR_LE or too short (then rosbags decodes it)."""
-    if len(raw) < 16 or raw[0] != 0 or raw[1] != 1:
+    head = _cdr_header(raw)
+    if head is None:
         return None
-    sec, nanosec = struct.unpack_from("<iI", raw, 4)
-    fid = _cdr_string_end(raw, 8)
-    if fid is None:
-        return None
+    stamp_s, fid = head
     child = _cdr_string_end(raw, fid[1] + 1 - 4)
     if child is None:
         return None
@@ -413,7 +421,7 @@ def _odometry_cdr(raw, path: Path, topic: str, index: int) -> list[tuple[float, 
     if 4 + rel + 56 > len(raw):
         return None
     x, y, _, qx, qy, qz, qw = struct.unpack_from("<7d", raw, 4 + rel)
-    return [(float(sec) + 1e-9 * float(nanosec), _pose2d_values(x, y, qx, qy, qz, qw, path, topic, index))]
+    return [(stamp_s, _pose2d_values(x, y, qx, qy, qz, qw, path, topic, index))]
 
 
 def _make_scan(stamp: float, frame_id: str, angle_min, angle_increment, ranges_raw, range_min, range_max,
