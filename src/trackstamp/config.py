@@ -201,13 +201,14 @@ class TrackerConfig(_Section):
                                          "radius (a wall's visible part slides as the ego moves)")
     max_missed_s: float = Field(1.0, gt=0)
     delete_p_persistent: float = Field(0.05, ge=0, le=1)
-    delete_min_age_s: float = Field(0.0, ge=0, description="a never-persistent track is deleted for low P only once "
-                                    "this old")
-    delete_min_steps: int = Field(60, ge=0, description="a never-persistent track is deleted for low P only after "
-                                  "this many HMM steps (0: persistency.min_scans, the verdict's); a re-acquired "
-                                  "pedestrian flagged in half the scans needs longer than the verdict's steps")
-    delete_min_steps_static: int = Field(0, ge=0, description="... for tracks estimated slower than "
-                                         "static_speed_mps (clutter; 0: delete_min_steps)")
+    delete_min_age_s: float = Field(1.56, ge=0, description="a never-persistent track is deleted for low P only "
+                                    "once this old, s since its first step (0: persistency.min_age_s, the "
+                                    "verdict's); a re-acquired pedestrian flagged in half the scans needs longer "
+                                    "than the verdict's age. 1.56 = 58.5 laser periods at 37.5 Hz: the 60th "
+                                    "HMM step, the simulated logs' tuned value; a duration, so the same on the "
+                                    "12.8 Hz datmo bags (the 21st step there)")
+    delete_min_age_static_s: float = Field(0.0, ge=0, description="... for tracks estimated slower than "
+                                           "static_speed_mps (clutter; 0: delete_min_age_s)")
     max_unpersistent_s: float = Field(1.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
     static_speed_mps: float = Field(0.5, ge=0, description="established tracks at least this fast get max_unpersistent_moving_s (0: off)")
     max_unpersistent_moving_s: float = Field(5.0, ge=0)
@@ -225,9 +226,11 @@ class PersistencyConfig(_Section):
     c2: float = Field(0.6, gt=0, lt=1)
     prior_persistent: float = Field(0.5, gt=0, lt=1)
     threshold: float = Field(0.5, gt=0, lt=1, description="a finished track is persistent when its persistency reaches this")
-    min_scans: int = Field(30, ge=1, description="persistency = max P(Persistent) over HMM steps k >= this (30: "
-                           "0.8 s at 37.5 Hz; a static thing's burst of false alarms in a new track's first "
-                           "~10 scans decided the verdict at 10)")
+    min_age_s: float = Field(0.76, gt=0, description="persistency = max P(Persistent) over the HMM steps at "
+                             "which the track is at least this old (s since its first step). 0.76 = 28.5 laser "
+                             "periods at 37.5 Hz: steps k >= 30 there, as tuned on the simulated logs (a static "
+                             "thing's burst of false alarms in a new track's first ~10 scans decided the "
+                             "verdict at k >= 10); k >= 11 on the 12.8 Hz datmo bags")
 
 
 class StampConfig(_Section):

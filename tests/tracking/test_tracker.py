@@ -160,18 +160,18 @@ def test_group_segments_merges_neighbours_only():
 def test_deleter_rules():
     from trackstamp.tracking.tracker import PersistencyDeleter
 
-    d = PersistencyDeleter(max_missed_s=1.0, p_delete=0.05, min_steps=10, max_unpersistent_s=1.0,
+    d = PersistencyDeleter(max_missed_s=1.0, p_delete=0.05, min_age_s=0.3, max_unpersistent_s=1.0,
                            static_speed_mps=0.5, max_unpersistent_moving_s=5.0)
     np.testing.assert_array_equal(d.missed(10.0, np.array([8.5, 9.5])), [True, False])
-    n_steps = np.array([5, 20, 20, 20, 20])
+    t_start = np.array([9.8, 9.0, 5.0, 5.0, 5.0])
     p = np.array([0.01, 0.01, 0.01, 0.01, 0.5])
     ever = np.array([False, False, True, True, True])
     low_since = np.array([9.9, 9.9, 7.0, 7.0, np.nan])
     speed = np.array([0.0, 0.0, 0.1, 2.0, 0.0])
-    # (b) never persistent, enough steps; (c) established, low 3 s, slow; a fast one is kept
-    np.testing.assert_array_equal(d.unpersistent(10.0, n_steps, p, ever, low_since, speed),
+    # (b) never persistent, old enough; (c) established, low 3 s, slow; a fast one is kept
+    np.testing.assert_array_equal(d.unpersistent(10.0, t_start, p, ever, low_since, speed),
                                   [False, True, True, False, False])
-    np.testing.assert_array_equal(d.unpersistent(12.5, n_steps, p, ever, low_since, speed)[3], True)
+    np.testing.assert_array_equal(d.unpersistent(12.5, t_start, p, ever, low_since, speed)[3], True)
     pos = np.array([[0.0, 0.0], [0.3, 0.0], [1.6, 0.0], [10.0, 0.0]])
     vel = np.array([[1.0, 0.0], [1.2, 0.0], [1.0, 0.0], [1.0, 0.0]])
     t0 = np.array([0.0, 1.0, 2.0, 0.5])
@@ -181,34 +181,58 @@ def test_deleter_rules():
                                   [False, True, True, False])
 
 
-def test_deleter_min_steps_static():
-    """Rule (b) waits ``min_steps`` for a moving-looking never-persistent track, only
-    ``min_steps_static`` for one slower than ``static_speed_mps``."""
+def test_deleter_min_age_static():
+    """Rule (b) waits ``min_age_s`` for a moving-looking never-persistent track, only
+    ``min_age_static_s`` for one slower than ``static_speed_mps``."""
     from trackstamp.tracking.tracker import PersistencyDeleter
 
-    d = PersistencyDeleter(min_steps=60, min_steps_static=10, static_speed_mps=0.5)
-    n_steps = np.array([20, 20, 60])
+    d = PersistencyDeleter(min_age_s=1.6, min_age_static_s=0.3, static_speed_mps=0.5)
+    t_start = np.array([4.5, 4.5, 3.4])
     p = np.full(3, 0.01)
     never = np.zeros(3, dtype=bool)
     speed = np.array([0.1, 1.3, 1.3])
-    np.testing.assert_array_equal(d.unpersistent(5.0, n_steps, p, never, np.full(3, 4.0), speed),
+    np.testing.assert_array_equal(d.unpersistent(5.0, t_start, p, never, np.full(3, 4.0), speed),
                                   [True, False, True])
-    same = PersistencyDeleter(min_steps=60, static_speed_mps=0.5)  # default: one threshold
-    np.testing.assert_array_equal(same.unpersistent(5.0, n_steps, p, never, np.full(3, 4.0), speed),
+    same = PersistencyDeleter(min_age_s=1.6, static_speed_mps=0.5)  # default: one threshold
+    np.testing.assert_array_equal(same.unpersistent(5.0, t_start, p, never, np.full(3, 4.0), speed),
                                   [False, False, True])
+
+
+def test_persistency_and_deletion_ages_are_durations_not_step_counts():
+    """The verdict's and rule (b)'s defaults are ages: on a 37.5 Hz laser they fall at HMM
+    steps 30 and 60 (the simulated logs' tuned values), on a 12.8 Hz one at the same durations
+    (steps 11 and 21), not at 2.3 s and 4.7 s. A static spot seen at every scan, flagged
+    dynamic at its first only: its track's verdict starts counting at the 30th / 11th step and
+    the track is dropped at the 60th / 21st."""
+    for rate_hz, verdict_step, delete_step in ((37.5, 30, 60), (12.8, 11, 21)):
+        tr = Tracker.from_config(TrackerConfig(), PersistencyConfig())
+        rng = np.random.default_rng(306)
+        pose = Pose2D.identity()
+        p_max = []
+        for k in range(200):
+            t = k / rate_hz
+            spot = np.array([[8.0, 2.0]]) + rng.normal(0, 0.02, (3, 2))
+            tr.step(t, [Segment(t, spot, np.arange(3), np.full(3, 0.9 if k == 0 else 0.1))], pose)
+            if not tr.n_tracks:
+                break
+            p_max.append(float(tr._p_max[0]))
+        s = tr.finish()
+        assert len(s) == 1 and s[0].n_steps == delete_step, (rate_hz, s)
+        assert not s[0].persistent
+        assert p_max[verdict_step - 2] == 0.0 and p_max[verdict_step - 1] > 0.0, (rate_hz, p_max)
 
 
 def test_early_burst_of_false_alarms_does_not_make_a_static_spot_persistent():
     """A static spot flagged dynamic in the first 12 scans of its track (a burst of false
-    alarms), then rarely: with the verdict taken over steps >= 10 the burst alone makes the
-    track persistent; over steps >= 30 (the default) it does not. A walker flagged at 70 % of
-    the scans is persistent either way."""
+    alarms), then rarely: with the verdict taken from age 0.23 s on (steps >= 10 at 37.5 Hz)
+    the burst alone makes the track persistent; from 0.76 s (steps >= 30, the default) it does
+    not. A walker flagged at 70 % of the scans is persistent either way."""
     seed = 305
     out = {}
-    for min_scans in (10, 30):
+    for min_scans, min_age_s in ((10, 0.23), (30, 0.76)):
         rng = np.random.default_rng(seed)
         # no speed condition on Y_k: the verdict rule alone (far clutter's centroid jitters fast)
-        tr = Tracker.from_config(TrackerConfig(redetect_min_speed_mps=0.0), PersistencyConfig(min_scans=min_scans))
+        tr = Tracker.from_config(TrackerConfig(redetect_min_speed_mps=0.0), PersistencyConfig(min_age_s=min_age_s))
         pose = Pose2D.identity()
         for k in range(150):
             t = k / 37.5
@@ -294,7 +318,7 @@ def test_walker_flagged_at_a_third_of_scans_stays_persistent(seed):
     out = {}
     for disp in (0.0, 0.5):
         cfg = TrackerConfig(redetect_displacement_m=disp, redetect_window_s=1.0, redetect_vacated_m=0.3,
-                            delete_min_age_s=1.5)
+                            delete_min_age_s=1.56)
         tr = Tracker.from_config(cfg, PersistencyConfig())
         p_walker = []
         for t, segs, pose in _walkers(seed, 0.35):

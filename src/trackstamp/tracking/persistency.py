@@ -169,27 +169,29 @@ def forward_update(p_persistent: np.ndarray, observations: np.ndarray,
 class HMMPersistency:
     """The tracker's persistency collaborator: holds A, B and pi, updates all tracks at once.
 
-    ``min_steps`` and ``threshold`` define a finished track's verdict: its ``persistency`` is
-    the maximum of P(Persistent) over steps ``k >= min_steps`` (the final value is useless: a
-    track ends after ``max_missed_s`` of NonRedetected scans, which drives it down however
-    persistent the track was), and it is ``persistent`` when that reaches ``threshold``.
+    ``min_age_s`` and ``threshold`` define a finished track's verdict: its ``persistency`` is
+    the maximum of P(Persistent) over the steps at which the track is at least ``min_age_s``
+    old (stamp minus its first step's stamp; the final value is useless: a track ends after
+    ``max_missed_s`` of NonRedetected scans, which drives it down however persistent the track
+    was), and it is ``persistent`` when that reaches ``threshold``. An age rather than a step
+    count: the same duration whatever the laser's rate (37.5 Hz simulated, 12.8 Hz datmo bags).
     """
 
     def __init__(self, transition_matrix: np.ndarray = DEFAULT_TRANSITION_MATRIX, c1: float = 0.8,
                  c2: float = 0.6, prior_persistent: float = 0.5, threshold: float = 0.5,
-                 min_steps: int = 10) -> None:
+                 min_age_s: float = 0.76) -> None:
         self.transition_matrix = _check_stochastic(transition_matrix, "transition_matrix", (2, 2))
         self.observation_model = observation_matrix(c1, c2)
         self.prior = np.array([prior_persistent, 1.0 - prior_persistent])
         self.threshold = float(threshold)
-        self.min_steps = int(min_steps)
+        self.min_age_s = float(min_age_s)
 
     @classmethod
     def from_config(cls, cfg, transition_matrix: np.ndarray | None = None) -> HMMPersistency:
         """From a ``PersistencyConfig``; ``transition_matrix`` from the design profile."""
         a = DEFAULT_TRANSITION_MATRIX if transition_matrix is None else np.asarray(transition_matrix)
         return cls(a, c1=cfg.c1, c2=cfg.c2, prior_persistent=cfg.prior_persistent,
-                   threshold=cfg.threshold, min_steps=cfg.min_scans)
+                   threshold=cfg.threshold, min_age_s=cfg.min_age_s)
 
     def initial(self, observations: np.ndarray) -> np.ndarray:
         return initial_update(observations, self.observation_model, self.prior)

@@ -34,8 +34,8 @@ Per scan (``step``):
    free-space test cannot see an object walking straight away from the laser, its returns fall
    where it stood a moment ago, and such a pedestrian is flagged in about half the scans, fewer
    than the > 61 % the paper's B needs. B and the HMM are unchanged, only the observation is
-   completed. ``delete_min_age_s`` keeps a never-persistent track that long before rule (b)
-   can drop it, so that this evidence has time to come. The forward filter advances all tracks at once;
+   completed. The deleter's ``min_age_s`` keeps a never-persistent track that long before
+   rule (b) can drop it, so that this evidence has time to come. The forward filter advances all tracks at once;
 6. the deleter drops tracks (see :class:`PersistencyDeleter`);
 7. new tracks start from segments with mean P(dynamic) >= ``min_p_dynamic`` and at least
    ``min_points`` returns that no track explains (sum_t beta_tj < ``explained_beta`` and no
@@ -262,11 +262,12 @@ class _Blocks:
 class TrackSummary:
     """One track, for ``tracks.parquet``.
 
-    ``n_scans`` counts the scans where a segment updated the track; ``persistency`` is the
-    maximum of P(Persistent) over HMM steps k >= ``min_steps`` (the last value for a track that
-    never reached ``min_steps``), ``persistent`` is ``persistency >= threshold`` for a track of
-    at least ``min_steps`` HMM steps. ``max_speed_mps`` is the largest estimated speed at an
-    update after the track's first ``min_steps`` steps (0 before).
+    ``n_scans`` counts the scans where a segment updated the track, ``n_steps`` its HMM steps;
+    ``persistency`` is the maximum of P(Persistent) over the HMM steps at which the track was at
+    least the persistency's ``min_age_s`` old (stamp minus ``t_start_s``; the last value for a
+    track whose last step came younger), ``persistent`` is ``persistency >= threshold`` for a
+    track that reached that age. ``max_speed_mps`` is the largest estimated speed at an update
+    from that age on (0 before).
     """
 
     track_id: int
@@ -360,8 +361,8 @@ class PersistencyDeleter:
     """Decides which tracks end.
 
     A track is deleted when (a) no segment updated it for more than ``max_missed_s``; or (b) it
-    has at least ``min_steps`` HMM steps (``min_steps_static`` when its estimated speed is
-    below ``static_speed_mps``), never became persistent, and P(Persistent) fell below
+    is at least ``min_age_s`` old (s since its first step; ``min_age_static_s`` when its
+    estimated speed is below ``static_speed_mps``), never became persistent, and P(Persistent) fell below
     ``p_delete`` (a false detection of a static thing: it keeps being seen, never redetected as
     dynamic); or (c) it was persistent once (established) and P(Persistent) has stayed below
     ``p_delete`` for more than ``max_unpersistent_s`` (a moving object that became static: a
@@ -373,14 +374,13 @@ class PersistencyDeleter:
     within ``shadow_m`` of an older established track, whatever its velocity (:meth:`shadowed`).
     """
 
-    def __init__(self, max_missed_s: float = 1.0, p_delete: float = 0.05, min_steps: int = 10,
+    def __init__(self, max_missed_s: float = 1.0, p_delete: float = 0.05, min_age_s: float = 1.56,
                  max_unpersistent_s: float = 1.0, duplicate_m: float = 0.5,
                  duplicate_speed_mps: float = 1.0, static_speed_mps: float = 0.0,
-                 max_unpersistent_moving_s: float = 5.0, min_age_s: float = 0.0,
-                 shadow_m: float = 0.0, min_steps_static: int | None = None) -> None:
+                 max_unpersistent_moving_s: float = 5.0, shadow_m: float = 0.0,
+                 min_age_static_s: float | None = None) -> None:
         self.max_missed_s = max_missed_s
         self.p_delete = p_delete
-        self.min_steps = min_steps
         self.max_unpersistent_s = max_unpersistent_s
         self.duplicate_m = duplicate_m
         self.duplicate_speed_mps = duplicate_speed_mps
@@ -388,7 +388,7 @@ class PersistencyDeleter:
         self.max_unpersistent_moving_s = max_unpersistent_moving_s
         self.min_age_s = min_age_s
         self.shadow_m = shadow_m
-        self.min_steps_static = min_steps if min_steps_static is None else min_steps_static
+        self.min_age_static_s = min_age_s if min_age_static_s is None else min_age_static_s
 
     def shadowed(self, pos_m: np.ndarray, t_start_s: np.ndarray, established: np.ndarray) -> np.ndarray:
         """(T,) bool: rule (e), a never-persistent track whose mean lies within ``shadow_m`` of
@@ -428,23 +428,20 @@ class PersistencyDeleter:
         """(T,) bool: rule (a)."""
         return (stamp_s - t_last_update_s) > self.max_missed_s
 
-    def unpersistent(self, stamp_s: float, n_steps: np.ndarray, p_persistent: np.ndarray,
+    def unpersistent(self, stamp_s: float, t_start_s: np.ndarray, p_persistent: np.ndarray,
                      ever_persistent: np.ndarray, low_since_s: np.ndarray,
-                     speed_mps: np.ndarray | None = None,
-                     t_start_s: np.ndarray | None = None) -> np.ndarray:
-        """(T,) bool: rules (b) and (c). ``low_since_s`` = stamp since which P has been below
-        ``p_delete`` (NaN when it is not); ``speed_mps`` (T,) the tracks' estimated speeds;
-        ``t_start_s`` (T,) their first stamps: rule (b) waits until a track is ``min_age_s``
-        old (time for the displacement evidence of Y_k to build up)."""
+                     speed_mps: np.ndarray | None = None) -> np.ndarray:
+        """(T,) bool: rules (b) and (c). ``t_start_s`` (T,) the tracks' first stamps (rule (b)
+        waits until a track is ``min_age_s`` old: time for the displacement evidence of Y_k to
+        build up); ``low_since_s`` = stamp since which P has been below ``p_delete`` (NaN when
+        it is not); ``speed_mps`` (T,) the tracks' estimated speeds."""
         low = p_persistent < self.p_delete
-        need = self.min_steps
-        if speed_mps is not None and self.min_steps_static != self.min_steps:
-            # a track that does not move (clutter) goes at min_steps_static; a moving-looking one
-            # (a re-acquired walker flagged in half the scans) gets min_steps to be redetected
-            need = np.where(np.asarray(speed_mps) >= self.static_speed_mps, self.min_steps, self.min_steps_static)
-        never = low & ~ever_persistent & (n_steps >= need)
-        if t_start_s is not None and self.min_age_s > 0:
-            never &= (stamp_s - np.asarray(t_start_s)) >= self.min_age_s
+        need = self.min_age_s
+        if speed_mps is not None and self.min_age_static_s != self.min_age_s:
+            # a track that does not move (clutter) goes at min_age_static_s; a moving-looking one
+            # (a re-acquired walker flagged in half the scans) gets min_age_s to be redetected
+            need = np.where(np.asarray(speed_mps) >= self.static_speed_mps, self.min_age_s, self.min_age_static_s)
+        never = low & ~ever_persistent & ((stamp_s - np.asarray(t_start_s)) >= need)
         with np.errstate(invalid="ignore"):
             low_for = stamp_s - low_since_s
             stale = low & ever_persistent & (low_for > self.max_unpersistent_s)
@@ -528,12 +525,11 @@ class Tracker:
                                        cfg.init_speed_max_mps)
         deleter = PersistencyDeleter(
             max_missed_s=cfg.max_missed_s, p_delete=cfg.delete_p_persistent,
-            min_steps=cfg.delete_min_steps or persistency_cfg.min_scans,
-            min_steps_static=cfg.delete_min_steps_static or cfg.delete_min_steps or persistency_cfg.min_scans,
+            min_age_s=cfg.delete_min_age_s or persistency_cfg.min_age_s,
+            min_age_static_s=cfg.delete_min_age_static_s or cfg.delete_min_age_s or persistency_cfg.min_age_s,
             max_unpersistent_s=cfg.max_unpersistent_s, duplicate_m=cfg.duplicate_m,
             duplicate_speed_mps=cfg.duplicate_speed_mps, static_speed_mps=cfg.static_speed_mps,
-            max_unpersistent_moving_s=cfg.max_unpersistent_moving_s, min_age_s=cfg.delete_min_age_s,
-            shadow_m=cfg.shadow_m)
+            max_unpersistent_moving_s=cfg.max_unpersistent_moving_s, shadow_m=cfg.shadow_m)
         hmm = HMMPersistency.from_config(persistency_cfg, transition_matrix)
         # by keyword: the options are many and of the same types, a shifted one would go unnoticed
         options = ("assoc_min_beta", "redetect_p_dynamic", "group_m", "random_state", "redetect_min_speed_mps",
@@ -579,7 +575,7 @@ class Tracker:
 
     def _summary(self, i: int) -> TrackSummary:
         steps = int(self._n_steps[i])
-        enough = steps >= self.persistency.min_steps
+        enough = (self._t_last_step[i] - self._t_start[i]) >= self.persistency.min_age_s
         pers = float(self._p_max[i]) if enough else float(self._p[i])
         return TrackSummary(int(self._ids[i]), float(self._t_start[i]), float(self._t_last_update[i]),
                             int(self._n_scans[i]), steps, pers,
@@ -684,7 +680,7 @@ class Tracker:
             if m:
                 self._extent = np.where(updated, np.maximum(0.95 * self._extent, radius[best]),
                                         self._extent)
-            est = updated & (self._n_steps >= self.persistency.min_steps)
+            est = updated & ((stamp_s - self._t_start) >= self.persistency.min_age_s)
             self._max_speed[est] = np.maximum(self._max_speed[est], speed[est])
             for i in np.flatnonzero(updated):
                 observations.append(TrackObservation(
@@ -692,9 +688,9 @@ class Tracker:
                     odom_T_base=odom_T_base, speed_mps=float(speed[i]),
                     redetected=bool(redetected[i]), persistency=float(self._p[i])))
             # 6. delete
-            gone = self.deleter.unpersistent(stamp_s, self._n_steps, self._p,
+            gone = self.deleter.unpersistent(stamp_s, self._t_start, self._p,
                                              self._p_max >= self.persistency.threshold, self._low_since,
-                                             speed, self._t_start)
+                                             speed)
             gone |= self.deleter.duplicates(pos, vel, self._t_start, np.minimum(self._extent, 3.0))
             gone |= self.deleter.shadowed(pos, self._t_start, self._p_max >= self.persistency.threshold)
             if gone.any():
@@ -738,7 +734,7 @@ class Tracker:
         self._hist_xy[rows, k] = z_m[rows]
 
     def _after_hmm(self, stamp_s: float) -> None:
-        enough = self._n_steps >= self.persistency.min_steps
+        enough = (stamp_s - self._t_start) >= self.persistency.min_age_s
         self._p_max = np.where(enough, np.maximum(self._p_max, self._p), self._p_max)
         low = self._p < self.deleter.p_delete
         self._low_since = np.where(low, np.where(np.isnan(self._low_since), stamp_s, self._low_since), np.nan)
