@@ -344,20 +344,7 @@ def icp_2d(
     two_pi = 2.0 * math.pi
     prev_key = b""
     for n_it in range(1, int(max_iterations) + 1):
-        if dense:  # nearest(), inlined: the hot path
-            a[0, 0] = a[1, 1] = -2.0 * c
-            a[0, 1] = -2.0 * s
-            a[1, 0] = 2.0 * s
-            a[0, 3] = 2.0 * (c * ux + s * uy)
-            a[1, 3] = 2.0 * (c * uy - s * ux)
-            a[2, 0] = -2.0 * ux
-            a[2, 1] = -2.0 * uy
-            a[2, 3] = ux * ux + uy * uy
-            d2 = (f_src @ a) @ g_gate
-            idx = d2.argmin(axis=1)
-            all_in = idx.max() < n_tgt
-        else:
-            d2, idx, all_in = nearest(c, s, ux, uy)
+        d2, idx, all_in = nearest(c, s, ux, uy)
         key = idx.tobytes()
         if key == prev_key:
             # the same pairs as the last step, whose exact solution is the current estimate:
