@@ -31,20 +31,19 @@ observations) and /tmp/segments_<log>.parquet.
 from __future__ import annotations
 
 import argparse
-import json
 import re
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from diagnose_misses import stream_recording  # sibling script (run from this folder's path)
+from frontend_harness import log_arguments  # sibling script
 from scipy.optimize import linear_sum_assignment
 
 from trackstamp.config import SimConfig, TrackstampConfig
 from trackstamp.evaluation.truth import MOVING_SPEED_MPS
 from trackstamp.geometry.boxes import distance_points_to_boxes
 from trackstamp.io.groundtruth import read_groundtruth
-from trackstamp.learning.profile import load_default_profile
 from trackstamp.perception.motion import segment_dynamic_score
 from trackstamp.sim import laser as sim_laser
 from trackstamp.sim import simulate as sim
@@ -263,14 +262,10 @@ def diagnose(log: Path, scenario: str, seed: int, config: TrackstampConfig, a: n
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("logs", nargs="+", type=Path)
-    ap.add_argument("--set", default="{}")
     ap.add_argument("--scenario", default=None)
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--grazing-deg", type=float, default=70.0)
-    args = ap.parse_args()
-    cfg = TrackstampConfig().updated(json.loads(args.set))
-    a = load_default_profile().transition_array()
+    args, cfg, a = log_arguments(ap)
     pd.set_option("display.width", 200)
     for log in args.logs:
         m = re.fullmatch(r"([a-z]+?)(\d+)", log.name)

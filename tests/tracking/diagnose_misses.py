@@ -13,21 +13,18 @@ Run: ``/work/venv/bin/python tests/tracking/diagnose_misses.py LOG [LOG ...] [--
 
 from __future__ import annotations
 
-import argparse
-import json
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from frontend_harness import instrumented_stream, log_arguments  # sibling script
 
 from trackstamp.config import TrackstampConfig
 from trackstamp.evaluation.truth import MOVING_SPEED_MPS
 from trackstamp.geometry.boxes import distance_points_to_boxes
 from trackstamp.io.groundtruth import read_groundtruth
-from trackstamp.learning.profile import load_default_profile
 from trackstamp.perception.motion import segment_dynamic_score
-from trackstamp.pipeline import run as run_mod
 
 
 def stream_recording(log: Path, config: TrackstampConfig, a: np.ndarray, wrap_detector=None):
@@ -35,10 +32,8 @@ def stream_recording(log: Path, config: TrackstampConfig, a: np.ndarray, wrap_de
     stamp (rounded to the microsecond): ``(stream, batches)``. ``wrap_detector(update) ->
     update`` may wrap the motion detector's ``update`` too."""
     batches: dict[float, object] = {}
-    orig = run_mod.make_front_end
 
-    def instrumented(*args, **kw):
-        fe = orig(*args, **kw)
+    def instrument(fe) -> None:
         seg = fe.segmenter
 
         def rec(points, beams, p_dyn, stamp_s):
@@ -49,13 +44,8 @@ def stream_recording(log: Path, config: TrackstampConfig, a: np.ndarray, wrap_de
         fe.segmenter = rec
         if wrap_detector is not None:
             fe.motion_detector.update = wrap_detector(fe.motion_detector.update)
-        return fe
 
-    run_mod.make_front_end = instrumented
-    try:
-        stream = run_mod.stream_log(log, config, a, use_camera=False)
-    finally:
-        run_mod.make_front_end = orig
+    stream = instrumented_stream(log, config, a, instrument)
     return stream, batches
 
 
@@ -74,7 +64,8 @@ def diagnose(log: Path, config: TrackstampConfig, a: np.ndarray) -> pd.DataFrame
     r = np.hypot(gt["x_m"] - sx, gt["y_m"] - sy)
     ang = np.degrees(np.arctan2(gt["y_m"] - sy, gt["x_m"] - sx))
     sel = (gt["speed_mps"] > MOVING_SPEED_MPS) & (r <= 30) & (np.abs(ang) <= 90) & (gt["n_returns"] >= 1)
-    gt = gt[sel].assign(key=_usec(gt["t_s"]))
+    gt = gt[sel]
+    gt = gt.assign(key=_usec(gt["t_s"]))
     # integer microseconds: pandas and Python round floats near 1.7e9 to 6 decimals differently
     batches = {int(round(k * 1e6)): v for k, v in batches.items()}
     obs_by = dict(tuple(obs.groupby("key")))
@@ -124,12 +115,7 @@ def diagnose(log: Path, config: TrackstampConfig, a: np.ndarray) -> pd.DataFrame
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("logs", nargs="+", type=Path)
-    ap.add_argument("--set", default="{}")
-    args = ap.parse_args()
-    cfg = TrackstampConfig().updated(json.loads(args.set))
-    a = load_default_profile().transition_array()
+    args, cfg, a = log_arguments()
     for log in args.logs:
         df = diagnose(log, cfg, a)
         print(f"== {log.name}: {len(df)} rows")

@@ -20,12 +20,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from frontend_harness import instrumented_stream, log_arguments  # sibling script
 
 from trackstamp.config import TrackstampConfig
 from trackstamp.evaluation.metrics import evaluate_tracking
 from trackstamp.io.groundtruth import read_groundtruth
-from trackstamp.learning.profile import load_default_profile
-from trackstamp.pipeline import run as run_mod
 from trackstamp.records import Pose2D
 
 
@@ -47,10 +46,8 @@ class _Timer:
 
 def evaluate_log(log: Path, config: TrackstampConfig, transition_matrix: np.ndarray) -> dict:
     timers: dict[str, _Timer] = {}
-    orig = run_mod.make_front_end
 
-    def instrumented(*a, **k):
-        fe = orig(*a, **k)
+    def instrument(fe) -> None:
         timers["motion"] = _Timer(fe.motion_detector.update)
         fe.motion_detector.update = timers["motion"]
         timers["segment"] = _Timer(fe.segmenter)
@@ -62,15 +59,10 @@ def evaluate_log(log: Path, config: TrackstampConfig, transition_matrix: np.ndar
         if fe.on_track_end is not None:  # the stamp collector (back end), called inside process
             timers["track_end"] = _Timer(fe.on_track_end)
             fe.on_track_end = timers["track_end"]
-        return fe
 
-    run_mod.make_front_end = instrumented
-    try:
-        t0 = time.process_time()
-        stream = run_mod.stream_log(log, config, transition_matrix, use_camera=False)
-        total = time.process_time() - t0
-    finally:
-        run_mod.make_front_end = orig
+    t0 = time.process_time()
+    stream = instrumented_stream(log, config, transition_matrix, instrument)
+    total = time.process_time() - t0
     n = max(stream.n_frames, 1)
     tracks = stream.collector.summary_frame()
     gt = read_groundtruth(log / "groundtruth.parquet")
@@ -96,14 +88,11 @@ def evaluate_log(log: Path, config: TrackstampConfig, transition_matrix: np.ndar
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("logs", nargs="+", type=Path)
-    ap.add_argument("--set", default="{}", help="JSON config overrides")
     ap.add_argument("--transition", default=None,
                     help="HMM A as JSON [[a, b], [c, d]] (default: the shipped design profile's)")
-    args = ap.parse_args()
-    cfg = TrackstampConfig().updated(json.loads(args.set))
-    a = (load_default_profile().transition_array() if args.transition is None
-         else np.array(json.loads(args.transition), dtype=np.float64))
+    args, cfg, a = log_arguments(ap)
+    if args.transition is not None:
+        a = np.array(json.loads(args.transition), dtype=np.float64)
     print(f"A = {a.tolist()}", flush=True)
     for log in args.logs:
         r = evaluate_log(log, cfg, a)

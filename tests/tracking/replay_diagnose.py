@@ -15,19 +15,17 @@ Run: ``/work/venv/bin/python tests/tracking/replay_diagnose.py LOG [LOG ...] [--
 
 from __future__ import annotations
 
-import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from frontend_harness import log_arguments  # sibling script
 from replay_tracker import load, replay  # sibling script
 
 from trackstamp.config import TrackstampConfig
 from trackstamp.evaluation.truth import MOVING_SPEED_MPS
 from trackstamp.geometry.boxes import distance_points_to_boxes
 from trackstamp.io.groundtruth import read_groundtruth
-from trackstamp.learning.profile import load_default_profile
 
 
 def _key(t: pd.Series) -> np.ndarray:
@@ -105,12 +103,7 @@ def diagnose(log: Path, cfg: TrackstampConfig, a: np.ndarray) -> tuple[pd.DataFr
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("logs", nargs="+", type=Path)
-    ap.add_argument("--set", default="{}")
-    args = ap.parse_args()
-    cfg = TrackstampConfig().updated(json.loads(args.set))
-    a = load_default_profile().transition_array()
+    args, cfg, a = log_arguments()
     pd.set_option("display.width", 200)
     for log in args.logs:
         cats, per, obs = diagnose(log, cfg, a)

@@ -14,19 +14,17 @@ Run: ``/work/venv/bin/python tests/tracking/replay_tracker.py LOG [LOG ...] [--s
 from __future__ import annotations
 
 import argparse
-import json
 import pickle
 import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from frontend_harness import instrumented_stream, log_arguments  # sibling script
 
 from trackstamp.config import TrackstampConfig
 from trackstamp.evaluation.metrics import evaluate_tracking
 from trackstamp.io.groundtruth import read_groundtruth
-from trackstamp.learning.profile import load_default_profile
-from trackstamp.pipeline import run as run_mod
 from trackstamp.records import Pose2D, SegmentBatch
 from trackstamp.tracking.tracker import Tracker
 
@@ -36,10 +34,8 @@ CACHE = Path("/tmp/trk_cache")
 def record(log: Path, config: TrackstampConfig, a: np.ndarray) -> dict:
     """Stream the log and keep every scan's tracker input."""
     scans: list[tuple] = []
-    orig = run_mod.make_front_end
 
-    def instrumented(*args, **kw):
-        fe = orig(*args, **kw)
+    def instrument(fe) -> None:
         step = fe.tracker.step
 
         def rec(stamp_s, segments, odom_T_base):
@@ -49,13 +45,8 @@ def record(log: Path, config: TrackstampConfig, a: np.ndarray) -> dict:
             return step(stamp_s, segments, odom_T_base)
 
         fe.tracker.step = rec
-        return fe
 
-    run_mod.make_front_end = instrumented
-    try:
-        stream = run_mod.stream_log(log, config, a, use_camera=False)
-    finally:
-        run_mod.make_front_end = orig
+    stream = instrumented_stream(log, config, a, instrument)
     data = {"scans": scans, "sensor": np.asarray(stream.sensor_xy_base_m, dtype=np.float64),
             "base_T_laser": tuple(stream.base_T_laser_2d)}
     CACHE.mkdir(exist_ok=True)
@@ -112,12 +103,8 @@ def score(log: Path, data: dict, obs: pd.DataFrame, tracks: pd.DataFrame) -> dic
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("logs", nargs="+", type=Path)
-    ap.add_argument("--set", default="{}", help="JSON config overrides")
     ap.add_argument("--record", action="store_true", help="re-record the tracker input")
-    args = ap.parse_args()
-    cfg = TrackstampConfig().updated(json.loads(args.set))
-    a = load_default_profile().transition_array()
+    args, cfg, a = log_arguments(ap)
     tot = []
     for log in args.logs:
         data = load(log, TrackstampConfig(), a, args.record)
