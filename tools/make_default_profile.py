@@ -8,7 +8,11 @@ so give at least two logs; the subsets searched are those of ``clustering.search
 one-standard-error rule picks among them (``clustering.subset_rule``). The profile stores the
 class covariances that anchor the EM of unsupervised labels. Usage:
 
-    python tools/make_default_profile.py [--minutes 10] [--logs 2]
+    python tools/make_default_profile.py [--minutes 10] [--logs 2] [--keep DIR]
+
+``--keep DIR`` simulates the design logs into DIR (or reuses them when DIR already holds them
+with the same scenario, seed and duration: the simulator is deterministic), so a rerun after a
+change of features or selection only streams them again.
 """
 
 from __future__ import annotations
@@ -30,14 +34,17 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--logs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--keep", type=Path, default=None, help="folder to keep (and reuse) the simulated logs in")
     args = ap.parse_args()
     cfg = TrackstampConfig()
     sim_cfg = cfg.sim.model_copy(update={"camera_width_px": 640, "camera_height_px": 512})
     with tempfile.TemporaryDirectory() as tmp:
         logs = []
         for seed in range(args.logs):
-            p = Path(tmp) / f"design_{seed}"
-            simulate_log(p, scenario="design", duration_s=60.0 * args.minutes, seed=seed, config=sim_cfg)
+            folder = Path(tmp) if args.keep is None else args.keep
+            p = folder / f"design_{seed}_{args.minutes:g}min"
+            if not (p / "groundtruth.parquet").is_file():
+                simulate_log(p, scenario="design", duration_s=60.0 * args.minutes, seed=seed, config=sim_cfg)
             logs.append(p)
         prof = design_profile(logs, [p / "groundtruth.parquet" for p in logs], cfg, DEFAULT_TRANSITION_MATRIX,
                               provenance={"scenario": "design", "seeds": list(range(args.logs)),
@@ -48,7 +55,7 @@ def main() -> None:
                                           "bootstrap_transition_matrix": DEFAULT_TRANSITION_MATRIX.tolist(),
                                           "stamp_config": cfg.stamp.model_dump(),
                                           "clustering_config": cfg.clustering.model_dump()})
-    prov_logs = [f"design seed {s} ({args.minutes:g} min, simulated in a temporary folder)" for s in range(args.logs)]
+    prov_logs = [f"design seed {s} ({args.minutes:g} min, simulated by this tool)" for s in range(args.logs)]
     prof = prof.with_updates(provenance={**prof.provenance, "logs": prov_logs})
     prof.to_json(args.out)
     print(f"wrote {args.out}: subset {prof.feature_subset}")

@@ -104,6 +104,10 @@ class MotionConfig(_Section):
     min_receding_scans: int = Field(2, ge=1, description="receding test: earlier scans that must support it")
     mixed_pixel_jump_m: float = Field(0.3, ge=0, description="a return this far beyond one neighbour and before the "
                                       "other is a mixed pixel: no motion evidence (0: off)")
+    pool_k: int = Field(0, ge=0, description="chain pooling: when the k-th largest P(dynamic) of a chain of returns "
+                        "(consecutive, closer than pool_gap_m) exceeds pool_min_p, all its returns get it (0: off)")
+    pool_gap_m: float = Field(0.3, gt=0)
+    pool_min_p: float = Field(0.6, gt=0, lt=1)
     dynamic_threshold: float = Field(0.6, gt=0, lt=1, description="P(dynamic) above which a return is dynamic")
     segment_score_k: int = Field(3, ge=1, description="segment score = k-th largest P(dynamic) of its returns")
     segment_dynamic_threshold: float = Field(0.7, gt=0, lt=1, description="a segment is dynamic when its score exceeds it")
@@ -171,6 +175,14 @@ class TrackerConfig(_Section):
     init_min_points: int = Field(2, ge=1, description="returns of a candidate and its close neighbours")
     init_exclusion_m: float = Field(0.8, ge=0, description="no new track this close to a track or another new one")
     init_explained_beta: float = Field(0.1, ge=0, le=1, description="a segment with sum_t beta_tj above this is explained")
+    init_centre_exclusion_m: float = Field(0.0, ge=0, description="a small track updated this scan excludes new "
+                                           "tracks only from segments whose centroid lies this close to its mean, "
+                                           "and a segment that updated a track starts none (0: off, the return "
+                                           "rule init_exclusion_m + extent for every track)")
+    init_centre_max_extent_m: float = Field(0.4, ge=0, description="... small: extent at most this (pedestrians)")
+    init_rule_dynamic: bool = Field(False, description="segments dynamic by the Redetected rule (mean or k-th "
+                                    "largest P(dynamic), see redetect_kth) also start tracks, not only those of "
+                                    "mean P >= init_p_dynamic")
     init_position_sigma_m: float = Field(0.1, ge=0)
     init_speed_slow_mps: float = Field(2.5, gt=0, description="half the particles: speed uniform in a disc of this radius")
     init_speed_max_mps: float = Field(12.0, gt=0, description="the other half: disc of this radius")
@@ -283,13 +295,16 @@ class ClusteringConfig(_Section):
     subset_selection: str = Field("transfer", pattern="^(insample|transfer)$",
                                   description="design: subset by in-sample accuracy (the paper) or "
                                   "by leave-one-log-out transfer of the anchored mixture")
-    log_features: list[str] = Field(["min_num_cells", "max_num_cells", "max_speed", "across_extent", "along_extent"],
+    log_features: list[str] = Field(["min_num_cells", "max_num_cells", "max_speed", "across_extent", "along_extent",
+                                     "median_range"],
                                     description="design: features taken as log(1 + x) before scaling")
     search_features: list[str] = Field(["min_asp_ratio", "max_asp_ratio", "min_compact", "max_compact",
                                         "min_connect", "max_connect", "min_num_cells", "max_num_cells",
-                                        "max_speed", "across_extent", "along_extent"],
+                                        "max_speed", "across_extent", "along_extent", "median_range"],
                                        description="design: the features whose subsets are searched (the "
-                                       "paper's 9 and the motion-frame extents, stamps/features.py)")
+                                       "paper's 9 and the motion-frame extents, stamps/features.py); a "
+                                       "covariate among them (median_range) is appended to every subset, "
+                                       "not searched (transfer selection)")
     subset_rule: str = Field("one_se", pattern="^(best|one_se)$",
                              description="design, transfer selection: the best subset, or the smallest "
                              "within one standard error of the best (learning/selection.py)")

@@ -141,3 +141,62 @@ def test_anchored_mixture_and_class_gaussians_bad_input() -> None:
     _, c, s = class_gaussians(x, ["a", "a", "a", "b"], ("a", "b"), reg=0.0)
     np.testing.assert_allclose(c[1], np.cov(x.T))
     np.testing.assert_allclose(s, [0.75, 0.25])
+
+
+def _extent_and_range(rng, label: np.ndarray, r_lo: np.ndarray, r_hi: np.ndarray) -> np.ndarray:
+    """(n, 2): an extent that shrinks with range for 'big' objects (1.8 m near, 0.6 m at 40 m),
+    a constant small one for 'small' objects, and the range itself (uniform in [r_lo, r_hi])."""
+    r = rng.uniform(r_lo, r_hi)
+    ext = np.where(label == "big", 1.95 - 0.034 * r, 0.3) + rng.normal(0, 0.08, r.size)
+    return np.column_stack([ext, r / 10.0])
+
+
+def test_anchored_mixture_conditions_on_covariates() -> None:
+    """Design: big objects at 5-40 m, small ones at 20-40 m. New log: the big ones far
+    (25-40 m, small-looking) and the small ones near (5-20 m). Conditioned on range, the big ones are
+    still recognised."""
+    from trackstamp.learning.clustering import AnchoredGaussianMixture, class_gaussians
+
+    seed = 44
+    print("seed", seed)
+    rng = np.random.default_rng(seed)
+    y_d = np.repeat(np.array(["big", "small"], dtype=object), 200)
+    x_d = _extent_and_range(rng, y_d, np.where(y_d == "big", 5.0, 20.0), 40.0)
+    mu, cov, w = class_gaussians(x_d, y_d, ("big", "small"))
+    y_n = np.repeat(np.array(["big", "small"], dtype=object), [60, 140])
+    x_n = _extent_and_range(rng, y_n, np.where(y_n == "big", 25.0, 5.0), np.where(y_n == "big", 40.0, 20.0))
+    truth = (y_n == "small").astype(int)
+    cond = AnchoredGaussianMixture(mu, cov, w, prior_strength=50.0, covariates=(1,)).fit(x_n)
+    joint = AnchoredGaussianMixture(mu, cov, w, prior_strength=50.0).fit(x_n)
+    acc_cond = float(np.mean(cond.predict(x_n) == truth))
+    acc_joint = float(np.mean(joint.predict(x_n) == truth))
+    assert acc_cond > 0.95, acc_cond
+    assert acc_joint > 0.9, acc_joint  # the joint model holds too here: the extents separate
+    np.testing.assert_allclose(cond.predict_proba(x_n).sum(axis=1), 1.0)
+    with pytest.raises(ValueError, match="covariates"):
+        AnchoredGaussianMixture(mu, cov, w, covariates=(0, 1)).fit(x_n)
+    with pytest.raises(ValueError, match="covariates"):
+        AnchoredGaussianMixture(mu, cov, w, covariates=(2,)).fit(x_n)
+
+
+def test_covariate_marginal_never_votes() -> None:
+    """Two classes with the same feature-given-covariate law f = 1 + 0.5 v + N(0, 0.2^2) but
+    covariates around 0 and around 3: conditioned on v the posterior is the prior weight
+    whatever v is; as joint evidence, v alone decides."""
+    from trackstamp.learning.clustering import AnchoredGaussianMixture
+
+    def joint(mv: float) -> tuple[np.ndarray, np.ndarray]:
+        b, sv, sf = 0.5, 1.0, 0.2
+        return (np.array([1.0 + b * mv, mv]),
+                np.array([[b * b * sv * sv + sf * sf, b * sv * sv], [b * sv * sv, sv * sv]]))
+
+    (m0, c0), (m1, c1) = joint(0.0), joint(3.0)
+    v = np.linspace(-2.0, 5.0, 15)
+    x = np.column_stack([1.0 + 0.5 * v, v])
+    probs = {}
+    for cv in ((1,), ()):
+        gm = AnchoredGaussianMixture(np.stack([m0, m1]), np.stack([c0, c1]), [0.3, 0.7], covariates=cv)
+        gm.means_, gm.covariances_, gm.weights_ = np.stack([m0, m1]), np.stack([c0, c1]), np.array([0.3, 0.7])
+        probs[cv] = gm.predict_proba(x)
+    np.testing.assert_allclose(probs[(1,)], np.tile([0.3, 0.7], (v.size, 1)), atol=1e-9)
+    assert probs[()][0, 0] > 0.9 and probs[()][-1, 1] > 0.9

@@ -171,3 +171,40 @@ def test_profile_on_the_extra_extent_features_with_the_one_se_rule(design) -> No
     with pytest.raises(ValueError, match="feature_subset"):
         prof.with_updates(feature_subset=("max_speed", "not_a_feature"), scaler_mean=(0.0, 0.0),
                           scaler_scale=(1.0, 1.0))
+
+
+def test_profile_with_the_range_covariate(design, tmp_path) -> None:
+    """A viewing-condition feature (``COVARIATE_NAMES``) among the searched names is appended
+    to every subset, not searched; the profile records it as a covariate, the anchored labels
+    condition on it and free EM leaves it out; a bad covariate list is refused."""
+    from trackstamp.learning.selection import transfer_search
+    from trackstamp.learning.unsupervised import label_tracks
+
+    feats, labels, _ = design
+    seed = 23
+    print("seed", seed)
+    rng = np.random.default_rng(seed)
+    f = feats.copy()
+    r = rng.uniform(5.0, 40.0, len(labels))
+    width = np.array([{"car": 1.9, "bike": 0.3, "pedestrian": 0.3}[c] for c in labels])
+    f["median_range"] = r
+    f["across_extent"] = np.where(width > 1, width - 0.03 * r, width) + rng.normal(0, 0.05, len(labels))
+    groups = np.arange(len(labels)) % 3
+    names = ("max_speed", "across_extent", "median_range")
+    table = transfer_search(f, labels, groups, names=names, n_jobs=1)
+    assert len(table) == 3 and all(tuple(c) == ("median_range",) for c in table["covariates"])
+    assert not any("median_range" in s for s in table["subset"])
+    prof = learn_profile(f, labels, A, selection="transfer", groups=groups, search_table=table,
+                         feature_names=names, log_features=("median_range",))
+    assert prof.covariate_features == ("median_range",) and prof.feature_subset[-1] == "median_range"
+    assert prof.covariate_indices == (len(prof.feature_subset) - 1,)
+    assert DesignProfile.from_json(prof.to_json(tmp_path / "cov.json")) == prof
+    lab, post = label_tracks(f, prof, init="anchored")
+    assert float(np.mean(lab == labels)) > 0.85
+    np.testing.assert_allclose(post.sum(axis=1), 1.0)
+    lab_free, _ = label_tracks(f, prof, init="free")
+    assert lab_free.shape == lab.shape
+    with pytest.raises(ValueError, match="covariate"):
+        prof.with_updates(covariate_features=("not_in_subset",))
+    with pytest.raises(ValueError, match="covariate"):
+        prof.with_updates(covariate_features=prof.feature_subset)

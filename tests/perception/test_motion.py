@@ -12,6 +12,7 @@ from trackstamp.perception.motion import (
     MotionDetector,
     free_space_log_odds,
     mixed_pixels,
+    pool_chains,
     receding_log_odds,
     vacated_gaps,
     valid_returns,
@@ -473,3 +474,72 @@ def test_motion_detector_flags_a_walker_crossing_the_seam_of_a_full_circle_scan(
     assert on_ped.sum() >= 3
     assert np.sort(p[on_ped])[-3:].min() > 0.8
     assert np.mean(p[on_wall] > 0.6) < 0.01
+
+
+def _pool_reference(points, lo, k, gap, min_lo):
+    """Straightforward version of ``pool_chains``: loop over chains."""
+    out = lo.copy()
+    start = 0
+    n = len(lo)
+    for i in range(1, n + 1):
+        if i == n or np.hypot(*(points[i] - points[i - 1])) >= gap:
+            if i - start >= k:
+                kth = np.sort(lo[start:i])[::-1][k - 1]
+                if kth > min_lo:
+                    out[start:i] = np.maximum(out[start:i], kth)
+            start = i
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_pool_chains_matches_its_definition(seed):
+    rng = np.random.default_rng(seed)
+    n = 300
+    steps = np.where(rng.random(n) < 0.15, rng.uniform(0.3, 2.0, n), rng.uniform(0.0, 0.29, n))
+    ang = rng.uniform(0, 2 * np.pi, n)
+    points = np.cumsum(np.column_stack([steps * np.cos(ang), steps * np.sin(ang)]), axis=0)
+    lo = rng.normal(0.0, 1.5, n)
+    for k in (1, 2, 3, 5):
+        got = pool_chains(points, lo, k=k, gap_m=0.3, min_log_odds=0.4)
+        np.testing.assert_array_equal(got, _pool_reference(points, lo, k, 0.3, 0.4))
+    np.testing.assert_array_equal(pool_chains(points, lo, k=0, gap_m=0.3, min_log_odds=0.4), lo)
+
+
+def _car_beside_ego(det, seed, n=40, v=5.0, dx=2.5, parked=False):
+    """The ego drives along a street (a wall on its left); a car drives beside it in the next
+    lane at the ego's speed (``dx`` ahead, so its right side and rear face are in view), or is
+    parked in that lane (``parked``: centred ``dx + 6.5`` m; the ego drives up beside it,
+    seeing its rear face, then its side, from changing angles). Returns the last scan's P and
+    masks (car, rest)."""
+    rng = np.random.default_rng(seed)
+    wall = np.array([[-50.0, 8.0, 200.0, 8.0]])
+    for k in range(n):
+        t = k / RATE_HZ
+        pose = Pose2D(v * t, 0.0, 0.0)
+        car_x = (dx + v * t) if not parked else dx + 6.5
+        scan = cast(pose, np.vstack([wall, box_outline(car_x, -3.0, 0.0, 4.4, 1.8)]), np.zeros((0, 3)),
+                    stamp_s=t, noise_m=0.015, rng=rng)
+        p = det.update(scan, pose)
+    pts = pose.apply(valid_returns(scan)[0])
+    on_car = (np.abs(pts[:, 1] + 3.0) < 1.0) & (np.abs(pts[:, 0] - car_x) < 2.3)
+    return p, on_car, ~on_car
+
+
+@pytest.mark.parametrize("seed", [41, 42])
+def test_car_beside_the_ego_at_its_speed_is_dynamic_with_chain_pooling(seed):
+    """Its long side moves along itself (static evidence); its rear face recedes. Pooling the
+    rigid chain makes the whole car dynamic; the wall stays static."""
+    p_off, car, rest = _car_beside_ego(MotionDetector(pool_k=0), seed)
+    assert car.sum() >= 15
+    assert np.mean(p_off[car] > 0.6) < 0.5  # the side looks still to the free-space test
+    p, car, rest = _car_beside_ego(MotionDetector(pool_k=3), seed)
+    assert np.mean(p[car] > 0.6) > 0.95
+    assert rest.sum() > 100 and np.mean(p[rest] > 0.6) == 0.0
+
+
+@pytest.mark.parametrize("seed", [43, 44])
+def test_parked_car_after_the_ego_passes_is_not_dynamic(seed):
+    p, car, rest = _car_beside_ego(MotionDetector(pool_k=3), seed, n=60, parked=True)
+    assert car.sum() >= 15
+    assert np.mean(p[car] > 0.6) == 0.0
+    assert np.mean(p[rest] > 0.6) == 0.0

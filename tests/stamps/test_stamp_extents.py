@@ -8,9 +8,11 @@ import pytest
 
 from trackstamp.stamps.features import (
     ALL_FEATURE_NAMES,
+    COVARIATE_NAMES,
     EXTRA_FEATURE_NAMES,
     FEATURE_NAMES,
     motion_extents,
+    track_range,
 )
 from trackstamp.stamps.synthetic import BOX_SIZE_M, synthetic_track
 
@@ -89,4 +91,23 @@ def test_static_track_uses_segment_axes_and_degenerate_input() -> None:
 
 def test_feature_name_lists() -> None:
     assert ALL_FEATURE_NAMES[:9] == FEATURE_NAMES and len(FEATURE_NAMES) == 9
-    assert ALL_FEATURE_NAMES[9:] == EXTRA_FEATURE_NAMES == ("across_extent", "along_extent")
+    assert ALL_FEATURE_NAMES[9:] == EXTRA_FEATURE_NAMES == ("across_extent", "along_extent", "median_range")
+    assert set(COVARIATE_NAMES) <= set(EXTRA_FEATURE_NAMES)
+
+
+def test_track_range_is_the_median_centroid_distance() -> None:
+    """Segments at known distances from a moving laser: the median of those distances."""
+    rng = np.random.default_rng(31)
+    sensor = np.column_stack([np.arange(7.0), np.zeros(7)])
+    dist = np.array([5.0, 6.0, 7.0, 30.0, 8.0, 9.0, 10.0])  # one far outlier: the median ignores it
+    segs = []
+    for s, d in zip(sensor, dist, strict=True):
+        pts = rng.normal(size=(4, 2)) * 0.2
+        pts -= pts.mean(axis=0)
+        segs.append(pts + s + np.array([0.0, d]))
+    segs.insert(3, np.empty((0, 2)))  # an empty segment is ignored
+    sensor = np.insert(sensor, 3, [100.0, 100.0], axis=0)
+    assert track_range(segs, sensor) == pytest.approx(8.0)
+    assert np.isnan(track_range([np.empty((0, 2))], np.zeros((1, 2))))
+    with pytest.raises(ValueError):
+        track_range(segs, sensor[:-1])

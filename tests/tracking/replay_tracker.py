@@ -14,6 +14,7 @@ Run: ``/work/venv/bin/python tests/tracking/replay_tracker.py LOG [LOG ...] [--s
 from __future__ import annotations
 
 import argparse
+import os
 import pickle
 import time
 from pathlib import Path
@@ -28,7 +29,8 @@ from trackstamp.io.groundtruth import read_groundtruth
 from trackstamp.records import Pose2D, SegmentBatch
 from trackstamp.tracking.tracker import Tracker
 
-CACHE = Path("/tmp/trk_cache")
+CACHE = Path(os.environ.get("TRK_CACHE", "/tmp/trk_cache"))
+"""Where recordings go (``--cache DIR`` or the environment's ``TRK_CACHE`` to keep one's own)."""
 
 
 def record(log: Path, config: TrackstampConfig, a: np.ndarray) -> dict:
@@ -49,7 +51,7 @@ def record(log: Path, config: TrackstampConfig, a: np.ndarray) -> dict:
     stream = instrumented_stream(log, config, a, instrument)
     data = {"scans": scans, "sensor": np.asarray(stream.sensor_xy_base_m, dtype=np.float64),
             "base_T_laser": tuple(stream.base_T_laser_2d)}
-    CACHE.mkdir(exist_ok=True)
+    CACHE.mkdir(parents=True, exist_ok=True)
     with open(CACHE / f"{log.name}.pkl", "wb") as f:
         pickle.dump(data, f, protocol=pickle.HIGHEST_PROTOCOL)
     return data
@@ -102,9 +104,13 @@ def score(log: Path, data: dict, obs: pd.DataFrame, tracks: pd.DataFrame) -> dic
 
 
 def main() -> None:
+    global CACHE
     ap = argparse.ArgumentParser()
     ap.add_argument("--record", action="store_true", help="re-record the tracker input")
+    ap.add_argument("--cache", type=Path, default=None, help=f"recordings folder (default {CACHE})")
     args, cfg, a = log_arguments(ap)
+    if args.cache is not None:
+        CACHE = args.cache
     tot = []
     for log in args.logs:
         data = load(log, TrackstampConfig(), a, args.record)

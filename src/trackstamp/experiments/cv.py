@@ -19,8 +19,9 @@ sides. In each fold, as the paper does:
    Both restricted to samples with a camera ROI, since the paper's samples are laser +
    vision feature points; the general figure including the out-of-view samples (fused =
    laser alone there) is reported too.
-4. Combined = Bayesian averaging (eq. 10) of the laser SVM and vision LogitBoost, both UL,
-   with the profile's constant model weights. "No speed" (Table 8) drops the laser features
+4. Combined = Bayesian averaging (eq. 10) of the laser SVM and the vision model of the
+   fusion (``classifier.vision_model``; the paper's LogitBoost by default), both UL, with the
+   profile's constant model weights. "No speed" (Table 8) drops the laser features
    ``speed`` and ``max_speed`` from the laser SVM.
 5. Fig. 8: a share of the ROIs (the same nested sets in train and test) is corrupted;
    *supervised*: vision LogitBoost trained once on clean training data with true labels,
@@ -299,13 +300,15 @@ def _tables(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, w: np.ndarray
                 res.timings_s[f"{key}_train_s"] = t_fit
                 res.timings_s[f"{key}_infer_per_sample_s"] = t_inf
 
-    # Table 3, 5, 6 (persistent) and 7, 8 (general): laser SVM UL + vision LogitBoost UL
-    laser_ul, vision_ul = models.get("svm_laser_UL"), models.get("logitboost_vision_UL")
+    # Table 3, 5, 6 (persistent) and 7, 8 (general): laser SVM UL + the vision model of the
+    # fusion (``cfg.vision_model``: the paper's LogitBoost by default), both UL
+    vision_name = getattr(cfg, "vision_model", "logitboost")
+    laser_ul, vision_ul = models.get("svm_laser_UL"), models.get(f"{vision_name}_vision_UL")
     if laser_ul is None and "svm" not in settings.classifiers:
         laser_ul = _fit("svm", X_laser[train_sets["UL"][0]], ul[train_sets["UL"][0]], cfg)
-    if vision_ul is None and "logitboost" not in settings.classifiers:
+    if vision_ul is None and vision_name not in settings.classifiers:
         vm = train_sets["UL"][0] & has_roi
-        vision_ul = _fit("logitboost", X_vision[vm], ul[vm], cfg)
+        vision_ul = _fit(vision_name, X_vision[vm], ul[vm], cfg, "vision")
     speed_cols = [i for i, n in enumerate(LASER_NAMES) if n not in SPEED_FEATURES]
     m_ul = train_sets["UL"][0]
     t = time.perf_counter()
@@ -330,9 +333,13 @@ def _tables(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, w: np.ndarray
     p = fused(test_gen, laser_ns, speed_cols)
     res.accuracy["no_speed_combined_general"] = _accuracy(gt[test_gen], p)
     res.confusion["no_speed_combined_general"] = _confusion(gt[test_gen], p)
-    for key, est, X in (("svm_laser_UL_general", laser_ul, X_laser), ("logitboost_vision_UL_general", vision_ul,
-                                                                       X_vision)):
+    general = [("svm_laser_UL_general", laser_ul, X_laser), ("fused_vision_UL_general", vision_ul, X_vision)]
+    if vision_name != "logitboost" and "logitboost_vision_UL" in models:
+        general.append(("logitboost_vision_UL_general", models["logitboost_vision_UL"], X_vision))
+    for key, est, X in general:
         res.accuracy[key] = _accuracy(gt[test_gen], _proba(est, X[test_gen], pr))
+    if vision_name == "logitboost":
+        res.accuracy["logitboost_vision_UL_general"] = res.accuracy["fused_vision_UL_general"]
 
 
 FIG8_CURVES: tuple[str, ...] = ("supervised", "self_supervised", "combined_supervised", "combined_self_supervised",
@@ -390,6 +397,8 @@ def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.n
 class CVResult:
     folds: list[FoldResult]
     settings: CVSettings
+    fusion_vision_model: str = "logitboost"
+    """The vision classifier of the combined figures (``classifier.vision_model``)."""
 
     def mean_sd(self, key: str, scale: float = 100.0) -> list[float]:
         """[mean, sd] over folds of an accuracy (percent by default; sd with ddof=1 as Matlab's std)."""
@@ -473,4 +482,4 @@ def run_cv(ds, *, config, profile=None, settings: CVSettings | None = None,
                                                   for k, p in tasks)
         results = [merge_parts([r for (k2, _), r in zip(tasks, pieces, strict=True) if k2 == k])
                    for k in range(len(folds))]
-    return CVResult(list(results), settings)
+    return CVResult(list(results), settings, getattr(config.classifier, "vision_model", "logitboost"))

@@ -55,7 +55,7 @@ log = logging.getLogger(__name__)
 
 UID_BASE = 1_000_000
 CORRUPTION_SEED = 8_000
-CACHE_VERSION = 3  # 3: tracks carry the motion extents
+CACHE_VERSION = 4  # 3: tracks carry the motion extents; 4: and the median range
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,7 @@ class EvalDataset:
     ``X_laser`` (n, 11); ``X_vision`` / ``X_vision_corrupt`` (n, 940) float32, NaN rows
     without ROI (``X_vision_corrupt`` None when not built). ``tracks`` columns: track_uid,
     log, track_id, n_scans, persistent, has_stamp, gt_label, gt_purity, gt_moving, the 9
-    stamp features and the 2 motion extents (``ALL_FEATURE_NAMES``).
+    stamp features, the 2 motion extents and the median range (``ALL_FEATURE_NAMES``).
     """
 
     samples: pd.DataFrame
@@ -98,7 +98,7 @@ class EvalDataset:
 
     @property
     def stamp_features(self) -> pd.DataFrame:
-        """(persistent tracks with a stamp, 11: the paper's 9 and the 2 motion extents) by track_uid."""
+        """(persistent tracks with a stamp, 12: the paper's 9, the 2 motion extents, the median range) by track_uid."""
         from trackstamp.stamps.features import ALL_FEATURE_NAMES
 
         t = self.tracks[self.tracks["has_stamp"]]

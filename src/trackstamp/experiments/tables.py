@@ -96,6 +96,11 @@ def tables_markdown(cv: CVResult) -> list[str]:
         pk = {"svm_laser_UL": "laser_svm_ul", "logitboost_vision_UL": "vision_logitboost_ul",
               "combined_UL": "combined_ul"}[k]
         L.append(f"| {name} | {fmt(cv.mean_sd(k))} | {fmt(paper.TABLE3[pk])} |")
+    fv = getattr(cv, "fusion_vision_model", "logitboost")
+    if fv != "logitboost":
+        L += ["", f"The combined classifier fuses the laser SVM with the vision **{fv}** "
+              f"(`classifier.vision_model`; {fv} for vision UL: {fmt(cv.mean_sd(f'{fv}_vision_UL'))}), not the "
+              "paper's LogitBoost, whose figure stays in the row above."]
     L += ["", "## Table 5: confusion matrix of the combined classifier, persistent samples (% of the true class, "
           "summed over the folds)", ""]
     L += _confusion_md(cv.confusion("combined_UL"), paper.TABLE5)
@@ -105,7 +110,9 @@ def tables_markdown(cv: CVResult) -> list[str]:
     L += ["", "## Table 7: combined classifier on general samples (all tracks, persistent or not)", "",
           f"Accuracy **{fmt(cv.mean_sd('combined_general'))}** (paper {fmt(paper.TABLE7['combined_general'])}); "
           f"laser SVM alone {fmt(cv.mean_sd('svm_laser_UL_general'))}, vision LogitBoost alone "
-          f"{fmt(cv.mean_sd('logitboost_vision_UL_general'))}; including the samples outside the camera's view "
+          f"{fmt(cv.mean_sd('logitboost_vision_UL_general'))}, the fused vision model "
+          f"({getattr(cv, 'fusion_vision_model', 'logitboost')}) alone "
+          f"{fmt(cv.mean_sd('fused_vision_UL_general'))}; including the samples outside the camera's view "
           f"(laser only there): {fmt(cv.mean_sd('combined_general_all'))}.", ""]
     L += _confusion_md(cv.confusion("combined_general"), paper.TABLE7["confusion"])
     L += ["", "## Table 8: general samples, with and without the two speed laser features", "",

@@ -45,6 +45,14 @@ DEGENERATE_SPREAD_M = 1e-6
 #: Up to this many source x target pairs (and no tree given), nearest neighbours come from the
 #: dense matrix of squared distances; above it from a cKDTree built for the call.
 BRUTE_FORCE_MAX_PAIRS = 60_000
+#: A target of at least this many points (and this many source x target pairs) is first cut
+#: to the box around the moved source at the start, widened by the gate and PRUNE_MARGIN_M
+#: (m), unless that keeps more than PRUNE_MAX_KEPT of it (``icp_2d``): the stamp builder's
+#: accumulated references hold the whole outline seen so far, a segment sees part of it.
+PRUNE_MIN_TARGET = 128
+PRUNE_MIN_PAIRS = 4_000
+PRUNE_MARGIN_M = 0.5
+PRUNE_MAX_KEPT = 0.75
 #: Rotation is unobservable when ``hypot(H01 - H10, H00 + H11)`` of the Kabsch moments is below
 #: this many m^2 per pair: all source points then pair with one target point (H is 0 up to
 #: rounding, ~1e-15 m^2 per pair; real pairings give >= 1e-6 m^2 per pair, mm spreads) and
@@ -127,6 +135,17 @@ def _degeneracy_of(major: float, minor: float) -> str:
     return ""
 
 
+def _degeneracy_of_sums(n: float, sx: float, sy: float, sxx: float, sxy: float, syy: float
+                        ) -> str:
+    """``_degeneracy_of`` the principal axes of n points given their sums (about any origin
+    near them): of x, y, x^2, xy and y^2."""
+    mx, my = sx / n, sy / n
+    cxx, cxy, cyy = sxx / n - mx * mx, sxy / n - mx * my, syy / n - my * my
+    mid = 0.5 * (cxx + cyy)
+    rad = math.hypot(0.5 * (cxx - cyy), cxy)
+    return _degeneracy_of(math.sqrt(max(mid + rad, 0.0)), math.sqrt(max(mid - rad, 0.0)))
+
+
 def degeneracy(points_xy: np.ndarray) -> str:
     """``""`` if the (N, 2) set constrains a rigid 2D alignment, else why not."""
     if points_xy.shape[0] < 2:
@@ -137,25 +156,27 @@ def degeneracy(points_xy: np.ndarray) -> str:
 class IcpTarget:
     """A target point set prepared once for any number of ``icp_2d`` calls, growable.
 
-    Holds ``g = [q; |q|^2; 1]`` (4, M), the points ``q`` about a fixed origin (the mean of the
-    first points given): its columns are both the dense squared distances' factor and, taken
-    at the partners, the Kabsch moments' side; ``g @ g^T`` gives the sums of the degeneracy
-    test. ``extend`` appends points into capacity-doubling buffers, so an accumulating
-    reference (the stamp builder's) costs O(new points) per segment, not O(all) per ICP call.
+    Holds ``g = [q; |q|^2; 1]`` (4, M) of the points ``q`` about a fixed origin (the first
+    point given: coordinates stay within the set's extent, so the dense squared distances and
+    the moment sums keep their precision however far the set is from the frame's origin), and
+    its transpose ``rows`` (M, 4), each with one spare column / row for the gate (``gated``).
+    ``g`` is the dense squared distances' factor (contiguous for the matrix product), ``rows``
+    taken at the partners the Kabsch moments' side; ``g @ g^T`` gives the sums of the
+    degeneracy test. ``extend`` appends points into capacity-doubling buffers, so an
+    accumulating reference (the stamp builder's) costs O(new points) per segment, not O(all)
+    per ICP call.
     """
 
     def __init__(self, points_xy: np.ndarray) -> None:
         pts = np.asarray(points_xy, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 2:
             raise ValueError(f"IcpTarget needs (M, 2) points, got {pts.shape}")
-        n = pts.shape[0]
-        ox, oy = (np.add.reduce(pts, axis=0) / n).tolist() if n else (0.0, 0.0)
-        if not (math.isfinite(ox) and math.isfinite(oy)):
-            ox = oy = 0.0
-        self.origin = (ox, oy)
+        self.origin = (0.0, 0.0)
         self.n = 0
         self._xy = pts  # grows into a buffer on the first extend
-        self._g = np.empty((4, n + 1))  # one spare column for the gate (``g_gated``)
+        cap = pts.shape[0] + 1  # one spare column / row for the gate
+        self._g = np.empty((4, cap))
+        self._rows = np.empty((cap, 4))
         self._gram: list | None = None  # g @ g^T as nested lists, when up to date
         self._tree: cKDTree | None = None
         self._fill(pts)
@@ -163,9 +184,22 @@ class IcpTarget:
     def _fill(self, pts: np.ndarray) -> None:
         n0, n1 = self.n, self.n + pts.shape[0]
         blk = self._g[:, n0:n1]
-        np.subtract(pts.T, ((self.origin[0],), (self.origin[1],)), out=blk[:2])
-        blk[2] = np.einsum("ij,ij->j", blk[:2], blk[:2])
+        q = blk[:2]
+        if n0 == 0 and n1:
+            ox, oy = pts[0].tolist()
+            if math.isfinite(ox) and math.isfinite(oy):
+                self.origin = (ox, oy)
+                np.subtract(pts.T, pts[:1].T, out=q)
+            else:
+                q[...] = pts.T
+        else:
+            np.subtract(pts.T, np.array(self.origin)[:, None], out=q)
+        np.multiply(q, q, out=blk[2:])
+        np.add(blk[2], blk[3], out=blk[2])
         blk[3] = 1.0
+        self._rows[n0:n1] = blk.T
+        self._g[:, n1] = 0.0  # the gate's column / row (``gated``)
+        self._rows[n1] = 0.0
         self.n = n1
         self._gram = None
         self._tree = None
@@ -177,24 +211,26 @@ class IcpTarget:
         if k == 0:
             return
         n0, n1 = self.n, self.n + k
-        if n1 + 1 > self._g.shape[1] or self._xy.shape[0] < self._g.shape[1]:
-            cap = max(2 * self._g.shape[1], n1 + 1, 64)
-            g, xy = np.empty((4, cap)), np.empty((cap, 2))
-            g[:, :n0], xy[:n0] = self._g[:, :n0], self._xy[:n0]
-            self._g, self._xy = g, xy
+        if n1 + 1 > self._rows.shape[0] or self._xy.shape[0] < self._rows.shape[0]:
+            cap = max(2 * self._rows.shape[0], n1 + 1, 64)
+            g, rows, xy = np.empty((4, cap)), np.empty((cap, 4)), np.empty((cap, 2))
+            g[:, :n0], rows[:n0], xy[:n0] = self._g[:, :n0], self._rows[:n0], self._xy[:n0]
+            self._g, self._rows, self._xy = g, rows, xy
         self._xy[n0:n1] = pts
         self._fill(pts)
 
     def _moments(self) -> list:
+        """``g @ g^T`` (4 x 4 nested lists): [0][3], [1][3] the coordinate sums, [3][3] the
+        count, [0][0], [0][1], [1][1] the second moments (about ``origin``)."""
         if self._gram is None:
-            g = self.g
-            self._gram = (g @ g.T).tolist()
+            g = self._g[:, : self.n]
+            self._gram = np.dot(g, g.T).tolist()
         return self._gram
 
     @property
     def finite(self) -> bool:
-        """Whether all points are finite."""
-        return math.isfinite(sum(map(sum, self._moments())))
+        """Whether all points are finite (the sum of the |q|^2, all >= 0, is finite)."""
+        return math.isfinite(self._moments()[2][3])
 
     @property
     def points_xy(self) -> np.ndarray:
@@ -206,14 +242,16 @@ class IcpTarget:
         """(4, M) ``[q; |q|^2; 1]``, q the points minus ``origin``."""
         return self._g[:, : self.n]
 
-    def g_gated(self, max_d2: float) -> np.ndarray:
-        """(4, M + 1) ``g`` and a last column ``[0, 0, max_d2, 0]``: with the source factor
-        ``[s, 1, |s|^2]`` (the 1 meets ``max_d2``) it is a virtual partner at squared distance
-        exactly ``max_d2`` whatever the pose, so ``argmin`` lands on index M (no partner) just
-        when every real target point is farther than the gate (real ones win ties)."""
+    def gated(self, max_d2: float) -> tuple[np.ndarray, np.ndarray]:
+        """(``g`` (4, M + 1), ``rows`` (M + 1, 4)) with a virtual last point
+        ``[0, 0, max_d2, 0]``: against the source factor ``[s, 1, sx^2, sy^2] A(pose)`` (the
+        1 meets ``max_d2``) it is at squared distance exactly ``max_d2`` whatever the pose, so
+        ``argmin`` lands on index M (no partner) just when every real target point is farther
+        than the gate (real ones win ties); in the moment sums its zeros leave out the
+        unpaired source points."""
         n = self.n
-        self._g[:, n] = (0.0, 0.0, max_d2, 0.0)
-        return self._g[:, : n + 1]
+        self._g[2, n] = self._rows[n, 2] = max_d2
+        return self._g[:, : n + 1], self._rows[: n + 1]
 
     def tree(self) -> cKDTree:
         """A cKDTree of the points (built on first use after a change)."""
@@ -226,10 +264,49 @@ class IcpTarget:
         n = self.n
         if n < 2:
             return "degenerate: fewer than 2 points"
-        m = self._moments()
-        sx, sy = m[0][3] / n, m[1][3] / n
-        return _degeneracy_of(*_axis_stds(m[0][0] / n - sx * sx, m[0][1] / n - sx * sy,
-                                          m[1][1] / n - sy * sy))
+        (qxx, qxy, _, qx), (_, qyy, _, qy) = self._moments()[:2]
+        return _degeneracy_of_sums(n, qx, qy, qxx, qxy, qyy)
+
+
+def _failed(tx: float, ty: float, yaw: float, n_src: int, reason: str, n_it: int,
+            n_in: int = 0, rmse: float = math.inf) -> IcpResult:
+    """The result of an alignment that did not converge, at its last estimate."""
+    return IcpResult(Pose2D(tx, ty, math.remainder(yaw, 2.0 * math.pi)), False, rmse, n_it,
+                     n_in, n_in / n_src if n_src else 0.0, reason)
+
+
+def _set_pose(a: np.ndarray, c: float, s: float, ux: float, uy: float) -> None:
+    """Fill the pose entries of A (5, 4): ``[s, 1, sx^2, sy^2] @ A @ [q; |q|^2; 1]`` is then
+    ``|R s + u - q|^2`` (R = [[c, -s], [s, c]]); the constant entries are set once."""
+    a[0, 0] = a[1, 1] = -2.0 * c
+    a[0, 1] = -2.0 * s
+    a[1, 0] = 2.0 * s
+    a[0, 3] = 2.0 * (c * ux + s * uy)  # 2 R^T u
+    a[1, 3] = 2.0 * (c * uy - s * ux)
+    a[2, 0] = -2.0 * ux
+    a[2, 1] = -2.0 * uy
+    a[2, 3] = ux * ux + uy * uy
+
+
+def _tree_partners(tree: cKDTree, sm: np.ndarray, a3: np.ndarray, c: float, s: float,
+                   tx: float, ty: float, max_d: float) -> np.ndarray:
+    """Partner index (N,) from the tree (tree.n where none within max_d) of the source
+    ``sm[:2]`` (about s0) moved by rotation (c, s) and translation (tx, ty) into the tree's
+    frame."""
+    a3[0, 0] = a3[1, 1] = c
+    a3[0, 1] = s
+    a3[1, 0] = -s
+    a3[2, 0] = tx
+    a3[2, 1] = ty
+    return tree.query(sm[:3].T @ a3, k=1, distance_upper_bound=max_d)[1]
+
+
+def _moved_box(sm: np.ndarray, c: float, s: float, ux: float, uy: float
+               ) -> tuple[list, list]:
+    """([min x, min y], [max x, max y]) of the source ``sm[:2]`` (about s0) moved to
+    ``R s + u``."""
+    p = np.dot(np.array(((c, -s, ux), (s, c, uy))), sm[:3])
+    return p.min(axis=1).tolist(), p.max(axis=1).tolist()
 
 
 def icp_2d(
@@ -261,90 +338,101 @@ def icp_2d(
     else:
         yaw, tx, ty = float(initial.yaw_rad), float(initial.x_m), float(initial.y_m)
     n_src, n_tgt = src.shape[0], tgt.n
-
-    def fail(reason: str, n_it: int, n_in: int = 0, rmse: float = float("inf")) -> IcpResult:
-        frac = n_in / n_src if n_src else 0.0
-        return IcpResult(Pose2D(tx, ty, math.remainder(yaw, 2.0 * math.pi)), False, rmse, n_it,
-                         n_in, frac, reason)
-
     if not tgt.finite:
-        return fail("non-finite input points", 0)
+        return _failed(tx, ty, yaw, n_src, "non-finite input points", 0)
     need = max(int(min_inliers), 2)
     if n_src < need or n_tgt < need:
         if not math.isfinite(float(src.sum())):
-            return fail("non-finite input points", 0)
-        return fail(f"too few points (source {n_src}, target {n_tgt}, need {need})", 0)
-    # the source about its mean (sx, sy): f_t (4, N) = [s; 1; |s|^2]
-    sx, sy = (np.add.reduce(src, axis=0) / n_src).tolist()
-    if not (math.isfinite(sx) and math.isfinite(sy)):
-        return fail("non-finite input points", 0)
-    f_t = np.empty((4, n_src))
-    s_c = f_t[:2]
-    np.subtract(src.T, ((sx,), (sy,)), out=s_c)
-    f_t[2] = 1.0
-    f_t[3] = np.einsum("ij,ij->j", s_c, s_c)
-    (cxx, cxy), (_, cyy) = (s_c @ s_c.T).tolist()
-    why = _degeneracy_of(*_axis_stds(cxx / n_src, cxy / n_src, cyy / n_src))
+            return _failed(tx, ty, yaw, n_src, "non-finite input points", 0)
+        return _failed(tx, ty, yaw, n_src,
+                       f"too few points (source {n_src}, target {n_tgt}, need {need})", 0)
+    # the source about its first point s0 (coordinates within the segment's extent, whatever
+    # the frame): sm (5, N) = [sx; sy; 1; sx^2; sy^2]. Transposed, it is the dense squared
+    # distances' source factor; times the partners' target rows, the moments of the pairs
+    sm = np.empty((5, n_src))
+    np.subtract(src.T, src[:1].T, out=sm[:2])
+    sm[2] = 1.0
+    np.multiply(sm[:2], sm[:2], out=sm[3:])
+    (sxx, sxy, sx), (_, syy, sy), _ = np.dot(sm[:3], sm[:3].T).tolist()
+    s0x, s0y = src[0].tolist()
+    if not math.isfinite(sxx + syy + s0x + s0y):  # squares >= 0: finite iff all points are
+        return _failed(tx, ty, yaw, n_src, "non-finite input points", 0)
+    why = _degeneracy_of_sums(n_src, sx, sy, sxx, sxy, syy)
     if why:
-        return fail(f"source {why}", 0)
+        return _failed(tx, ty, yaw, n_src, f"source {why}", 0)
     why = tgt.degeneracy()
     if why:
-        return fail(f"target {why}", 0)
+        return _failed(tx, ty, yaw, n_src, f"target {why}", 0)
     if target_tree is not None and target_tree.n != n_tgt:
         raise ValueError("target_tree does not hold target_xy")
-    s_t = f_t[:3]  # [s; 1]
     ox, oy = tgt.origin
-    # g_tgt (4, M) = [q; |q|^2; 1], q about the target's origin (ox, oy): squared distances are
-    # f_t^T @ A(pose) @ g_tgt, and the Kabsch moments s_t @ g_tgt[:, partners]^T
-    g_tgt = tgt.g
     max_d = float(max_correspondence_m)
     max_d2 = max_d * max_d
-    dense = target_tree is None and n_src * n_tgt <= BRUTE_FORCE_MAX_PAIRS
-    a = np.zeros((4, 4))  # A(pose), refilled in place
-    if dense:
-        f_src = f_t.T
-        g_gate = tgt.g_gated(max_d2)
-        a[2, 2] = a[3, 3] = 1.0
-    else:
-        tree = target_tree if target_tree is not None else tgt.tree()
-        a3 = a[:3, :2]
-        s_h = s_t.T
+    # g_tgt (4, M + 1) = [q; |q|^2; 1] about the target's origin (ox, oy) and the gate's
+    # virtual partner, rows (M + 1, 4) its transpose: squared distances are
+    # [s, 1, sx^2, sy^2] @ A(pose) @ g_tgt, the moments of the pairs sm @ rows[partners]
+    g_tgt, rows = tgt.gated(max_d2)
+    dot, cos, sin, atan2 = np.dot, math.cos, math.sin, math.atan2
+    f_src = sm.T
+    a = np.zeros((5, 4))  # A(pose), refilled in place
+    a[2, 2] = a[3, 3] = a[4, 3] = 1.0
+    a3 = np.zeros((3, 2))  # tree path: the moved source is [s, 1] @ a3, in the target's frame
 
-    def nearest(c: float, s: float, ux: float, uy: float) -> tuple[np.ndarray, np.ndarray, bool]:
-        """(squared distances: (N, M + 1) matrix or (N,) to the partners, partner index (N,),
-        n_tgt where none within max_d, whether all have one) with the centred source moved to
-        ``R s + u`` (R = [[c, -s], [s, c]]), in the target's centred frame."""
+    # the estimate is kept both as (yaw, tx, ty), target_T_source in the given frames, and as
+    # (c, s, ux, uy): its rotation and the translation u = R s0 + t - o between the source
+    # about s0 and the target about o
+    c, s = cos(yaw), sin(yaw)
+    ux, uy = c * s0x - s * s0y + tx - ox, s * s0x + c * s0y + ty - oy
+    # a large target is first cut to the box around the moved source at the start, widened by
+    # the gate and PRUNE_MARGIN_M: while the estimate moves no source point by more than the
+    # margin (bounded by |du|_1 + |dyaw| r_max), no target point outside the box can be within
+    # the gate, so the pairs are those of the whole target (the same in the same order: ties
+    # go the same way); beyond it the whole target is used from then on
+    g_use, take, n_virt = g_tgt, rows.take, n_tgt  # the target in use, its virtual index
+    sel = None
+    if target_tree is None and n_tgt >= PRUNE_MIN_TARGET and n_src * n_tgt >= PRUNE_MIN_PAIRS:
+        (pxl, pyl), (pxh, pyh) = _moved_box(sm, c, s, ux, uy)
+        pad = max_d + PRUNE_MARGIN_M
+        q = rows[:n_tgt, :2]
+        keep = np.flatnonzero(((q >= (pxl - pad, pyl - pad)) & (q <= (pxh + pad, pyh + pad)))
+                              .all(axis=1))
+        if keep.shape[0] <= PRUNE_MAX_KEPT * n_tgt:
+            sel = np.append(keep, n_tgt)  # the virtual partner stays last
+            g_use, take, n_virt = g_tgt.take(sel, axis=1), rows.take(sel, axis=0).take, keep.shape[0]
+            r_max = math.sqrt(float(np.max(sm[3] + sm[4])))
+            yaw0, ux0, uy0 = yaw, ux, uy
+    dense = target_tree is None and n_src * n_virt <= BRUTE_FORCE_MAX_PAIRS
+    if sel is not None and not dense:  # the tree holds the whole target
+        g_use, take, n_virt, sel = g_tgt, rows.take, n_tgt, None
+    converged = False
+    n_it = 0
+    tol = float(tolerance)
+    prev_key = b""
+    mom: list = []
+    for n_it in range(1, int(max_iterations) + 1):
+        if sel is not None and (abs(ux - ux0) + abs(uy - uy0)
+                                + abs(yaw - yaw0) * r_max > PRUNE_MARGIN_M):
+            # moved beyond the margin: the whole target from now on (the last pairs in its
+            # indices, for the repeat test)
+            if prev_key:
+                prev_key = sel.take(np.frombuffer(prev_key, dtype=np.intp)).tobytes()
+            g_use, take, n_virt, sel = g_tgt, rows.take, n_tgt, None
+            dense = n_src * n_tgt <= BRUTE_FORCE_MAX_PAIRS
+        # partners: index of each source point's nearest target point, n_virt (the virtual
+        # one) when none is within max_d
         if dense:
-            a[0, 0] = a[1, 1] = -2.0 * c
+            a[0, 0] = a[1, 1] = -2.0 * c  # as _set_pose, inlined (most of the call's time)
             a[0, 1] = -2.0 * s
             a[1, 0] = 2.0 * s
-            a[0, 3] = 2.0 * (c * ux + s * uy)  # 2 R^T u
+            a[0, 3] = 2.0 * (c * ux + s * uy)
             a[1, 3] = 2.0 * (c * uy - s * ux)
             a[2, 0] = -2.0 * ux
             a[2, 1] = -2.0 * uy
             a[2, 3] = ux * ux + uy * uy
-            d2m = (f_src @ a) @ g_gate
-            idx = d2m.argmin(axis=1)
-            return d2m, idx, bool(idx.max() < n_tgt)
-        a3[0, 0] = a3[1, 1] = c
-        a3[0, 1] = s
-        a3[1, 0] = -s
-        a3[2, 0] = ux + ox
-        a3[2, 1] = uy + oy
-        dist, idx = tree.query(s_h @ a3, k=1, distance_upper_bound=max_d)
-        return dist * dist, idx, bool(idx.max() < n_tgt)
-
-    # the estimate is kept both as (yaw, tx, ty), target_T_source in the given frames, and as
-    # (c, s, ux, uy): its rotation and the centred translation u = R s_mean + t - o
-    c, s = math.cos(yaw), math.sin(yaw)
-    ux, uy = c * sx - s * sy + tx - ox, s * sx + c * sy + ty - oy
-    converged = False
-    n_it = 0
-    tol = float(tolerance)
-    two_pi = 2.0 * math.pi
-    prev_key = b""
-    for n_it in range(1, int(max_iterations) + 1):
-        d2, idx, all_in = nearest(c, s, ux, uy)
+            idx = dot(dot(f_src, a), g_use).argmin(axis=1)
+        else:
+            idx = _tree_partners(target_tree if target_tree is not None else tgt.tree(), sm, a3,
+                                 c, s, ux + ox, uy + oy, max_d)
         key = idx.tobytes()
         if key == prev_key:
             # the same pairs as the last step, whose exact solution is the current estimate:
@@ -352,40 +440,41 @@ def icp_2d(
             converged = True
             break
         prev_key = key
-        if all_in:
-            n_in = n_src
-            mom = (s_t @ g_tgt.take(idx, axis=1).T).tolist()
-        else:
-            inl = idx < n_tgt
-            n_in = int(np.count_nonzero(inl))
+        # moments of the inlier pairs (the virtual partner's zeros drop the others): rows
+        # sx, sy, 1, sx^2, sy^2 of the source times columns qx, qy, |q|^2, 1 of the partners
+        mom = dot(sm, take(idx, axis=0)).tolist()
+        (pxqx, pxqy, _, px), (pyqx, pyqy, _, py), (qx, qy, _, n_in) = mom[:3]
+        if n_in < n_src:
+            n_in = int(n_in)
             if n_in < need:
-                return fail(f"too few inliers ({n_in} < {need}) within {max_correspondence_m} m",
-                            n_it, n_in)
-            p = s_t[:, inl]
-            (pxx, pxy, px), (_, pyy, py), _ = (p @ p.T).tolist()
-            mx, my = px / n_in, py / n_in
-            why = _degeneracy_of(*_axis_stds(pxx / n_in - mx * mx, pxy / n_in - mx * my,
-                                             pyy / n_in - my * my))
+                return _failed(tx, ty, yaw, n_src, f"too few inliers ({n_in} < {need}) within "
+                               f"{max_correspondence_m} m", n_it, n_in)
+            inl = idx < n_virt
+            why = _degeneracy_of_sums(n_in, px, py, mom[3][3], float(dot(sm[0, inl], sm[1, inl])),
+                                      mom[4][3])
             if why:
-                return fail(f"inliers {why}", n_it, n_in)
-            mom = (p @ g_tgt.take(idx[inl], axis=1).T).tolist()
-        theta, ux, uy, strength = _kabsch_moments(mom)
-        if strength < ROTATION_MIN_STRENGTH_M2 * n_in:
+                return _failed(tx, ty, yaw, n_src, f"inliers {why}", n_it, n_in)
+        # Kabsch in closed form (as ``_kabsch_moments``); the increment new ∘ old^-1 has
+        # rotation (cd, sd) and translation (dx, dy)
+        h_sin = pxqy - pyqx - (px * qy - py * qx) / n_in
+        h_cos = pxqx + pyqy - (px * qx + py * qy) / n_in
+        if math.hypot(h_sin, h_cos) >= ROTATION_MIN_STRENGTH_M2 * n_in:
+            theta = atan2(h_sin, h_cos)
+            cn, sn = cos(theta), sin(theta)
+            cd, sd = cn * c + sn * s, sn * c - cn * s
+            dth = atan2(sd, cd)
+            c, s = cn, sn
+        else:
             # every inlier pairs with one target point: any rotation fits as well, and
             # atan2(0, 0) would turn the source arbitrarily. Keep the current rotation and move
             # the inliers' centroid onto that point (the least-squares step closest to the
             # current estimate, as ICP keeps the start along any unobservable direction)
-            (_, _, _, px), (_, _, _, py), (qx, qy, _, _) = mom
-            theta = yaw
-            ux = (qx - (c * px - s * py)) / n_in
-            uy = (qy - (s * px + c * py)) / n_in
-        # the new absolute estimate, in the given frames: t = u + o - R s_mean
-        c, s = math.cos(theta), math.sin(theta)
-        tx_new = ux + ox - (c * sx - s * sy)
-        ty_new = uy + oy - (s * sx + c * sy)
-        # the increment new ∘ old^-1, for the convergence test
-        dth = math.remainder(theta - yaw, two_pi)
-        cd, sd = math.cos(dth), math.sin(dth)
+            cd, sd, dth = 1.0, 0.0, 0.0
+        ux = (qx - c * px + s * py) / n_in
+        uy = (qy - s * px - c * py) / n_in
+        # the new estimate in the given frames: t = u + o - R s0
+        tx_new = ux + ox - (c * s0x - s * s0y)
+        ty_new = uy + oy - (s * s0x + c * s0y)
         dx = tx_new - (cd * tx - sd * ty)
         dy = ty_new - (sd * tx + cd * ty)
         tx, ty = tx_new, ty_new
@@ -395,20 +484,32 @@ def icp_2d(
             break
 
     if not converged:
-        d2, idx, all_in = nearest(c, s, ux, uy)
-    # when converged, the last pairs' distances are those at the final estimate (to within the
-    # tolerance, or exactly when the pairs repeated): no extra query
-    if dense:
-        d2 = d2[np.arange(n_src), idx]
-    if all_in:
-        n_in = n_src
-        rmse = math.sqrt(max(float(np.add.reduce(d2)), 0.0) / n_src)
+        # the pairs at the final estimate
+        if sel is not None and (abs(ux - ux0) + abs(uy - uy0)
+                                + abs(yaw - yaw0) * r_max > PRUNE_MARGIN_M):
+            g_use, take, n_virt = g_tgt, rows.take, n_tgt
+            dense = n_src * n_tgt <= BRUTE_FORCE_MAX_PAIRS
+        if dense:
+            _set_pose(a, c, s, ux, uy)
+            idx = dot(dot(f_src, a), g_use).argmin(axis=1)
+        else:
+            idx = _tree_partners(target_tree if target_tree is not None else tgt.tree(), sm, a3,
+                                 c, s, ux + ox, uy + oy, max_d)
+        mom = dot(sm, take(idx, axis=0)).tolist()
+    # the inlier pairs' squared distances at the final estimate, summed from their moments:
+    # when converged these are the last solved pairs (exactly the pairs there when they
+    # repeated; else the estimate moved less than the tolerance since they were found)
+    (pxqx, pxqy, _, px), (pyqx, pyqy, _, py), (qx, qy, q2, n_in) = mom[:3]
+    n_in = int(n_in)
+    if n_in:
+        ssq = (mom[3][3] + mom[4][3] + q2 - (n_src - n_in) * max_d2 + n_in * (ux * ux + uy * uy)
+               + 2.0 * ((c * ux + s * uy) * px + (c * uy - s * ux) * py)
+               - 2.0 * (c * (pxqx + pyqy) + s * (pxqy - pyqx)) - 2.0 * (ux * qx + uy * qy))
+        rmse = math.sqrt(max(ssq, 0.0) / n_in)
     else:
-        inl = idx < n_tgt
-        n_in = int(np.count_nonzero(inl))
-        rmse = (math.sqrt(max(float(np.add.reduce(d2[inl])), 0.0) / n_in) if n_in
-                else float("inf"))
+        rmse = math.inf
     if not converged:
-        return fail(f"no convergence within {max_iterations} iterations", n_it, n_in, rmse)
+        return _failed(tx, ty, yaw, n_src, f"no convergence within {max_iterations} iterations",
+                       n_it, n_in, rmse)
     return IcpResult(Pose2D(tx, ty, math.remainder(yaw, 2.0 * math.pi)), True, rmse, n_it, n_in,
                      n_in / n_src, "")

@@ -224,11 +224,18 @@ class AnchoredGaussianMixture(BaseEstimator):
     on splitting a frequent class and loses a rare one); tau -> inf keeps the prior's classes.
     Component c keeps standing for the class of its prior, so no naming step is needed.
     Written here because scikit-learn's mixtures take one prior shared by all components.
+
+    ``covariates`` (column indices) are conditioning variables, not evidence: with x = (f, v),
+    f the features and v the covariates, the responsibilities use the conditional density
+    p(f | v, c) = N((f, v); mu_c, Sigma_c) / N(v; mu_c[v], Sigma_c[v, v]) instead of the joint,
+    so each class's features are modelled as a linear function of the covariates (how extents
+    shrink with range) while the covariates' own distribution never votes for a class. The
+    M-step is unchanged: the joint Gaussian's estimates also give the conditional's.
     """
 
     def __init__(self, means_prior, covariances_prior, weights_prior=None, prior_strength: float = 100.0,
                  weight_prior_strength: float = 0.0, max_iter: int = 200, tol: float = 1e-6,
-                 reg_covar: float = 1e-4):
+                 reg_covar: float = 1e-4, covariates: tuple[int, ...] = ()):
         self.means_prior = means_prior
         self.covariances_prior = covariances_prior
         self.weights_prior = weights_prior
@@ -237,6 +244,7 @@ class AnchoredGaussianMixture(BaseEstimator):
         self.max_iter = max_iter
         self.tol = tol
         self.reg_covar = reg_covar
+        self.covariates = covariates
 
     def _priors(self, d: int):
         mu0 = np.asarray(self.means_prior, dtype=np.float64)
@@ -254,14 +262,18 @@ class AnchoredGaussianMixture(BaseEstimator):
         return mu0, cov0 + self.reg_covar * np.eye(d), w0 / w0.sum()
 
     def _log_joint(self, x: np.ndarray) -> np.ndarray:
-        """(n, C) log w_c + log N(x_i; mu_c, Sigma_c)."""
+        """(n, C) log w_c + log N(x_i; mu_c, Sigma_c), less log N(v_i; mu_c[v], Sigma_c[v, v])
+        over the ``covariates`` v when there are any (class doc)."""
         n, d = x.shape
+        cv = [int(j) for j in self.covariates]
+        if any(not 0 <= j < d for j in cv) or len(set(cv)) != len(cv) or len(cv) >= d:
+            raise ValueError(f"AnchoredGaussianMixture: covariates {cv} must be distinct columns of "
+                             f"the {d} and leave at least one feature")
         out = np.empty((n, self.means_.shape[0]))
         for c in range(self.means_.shape[0]):
-            chol = np.linalg.cholesky(self.covariances_[c])
-            y = np.linalg.solve(chol, (x - self.means_[c]).T)
-            out[:, c] = (np.log(self.weights_[c]) - 0.5 * (y * y).sum(axis=0)
-                         - np.log(np.diag(chol)).sum() - 0.5 * d * np.log(2 * np.pi))
+            out[:, c] = np.log(self.weights_[c]) + _log_normal(x, self.means_[c], self.covariances_[c])
+            if cv:
+                out[:, c] -= _log_normal(x[:, cv], self.means_[c][cv], self.covariances_[c][np.ix_(cv, cv)])
         return out
 
     def fit(self, X, y=None):
@@ -307,6 +319,13 @@ class AnchoredGaussianMixture(BaseEstimator):
 
     def predict(self, X) -> np.ndarray:
         return np.argmax(self.predict_proba(X), axis=1)
+
+
+def _log_normal(x: np.ndarray, mean: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """(n,) log N(x_i; mean, cov) of the rows of ``x`` (n, d)."""
+    chol = np.linalg.cholesky(cov)
+    y = np.linalg.solve(chol, (x - mean).T)
+    return -0.5 * (y * y).sum(axis=0) - np.log(np.diag(chol)).sum() - 0.5 * x.shape[1] * np.log(2 * np.pi)
 
 
 def class_gaussians(z: np.ndarray, labels, classes, reg: float = 1e-3

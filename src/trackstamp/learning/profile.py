@@ -5,7 +5,9 @@ class in the scaled subset space (to name unsupervised clusters), the HMM transi
 (learned by the tracking stage's ``learn_transition_matrix``), room for the fusion weights,
 the class shares of the design set, a summary of the subset search, and provenance (scenario,
 seeds, number of tracks). Optionally the per-class covariances in the scaled space (the
-anchors of ``AnchoredGaussianMixture``) and the features taken as log(1 + x) before scaling. ``learn_profile`` builds one from annotated design tracks;
+anchors of ``AnchoredGaussianMixture``), the features taken as log(1 + x) before scaling, and the
+subset's covariates (viewing conditions the class Gaussians are conditioned on,
+``stamps.features.COVARIATE_NAMES``). ``learn_profile`` builds one from annotated design tracks;
 ``load_default_profile`` reads the one shipped in the package (``trackstamp/data``).
 """
 
@@ -35,7 +37,7 @@ from trackstamp.learning.selection import (
     transfer_search,
 )
 from trackstamp.records import LABELS
-from trackstamp.stamps.features import ALL_FEATURE_NAMES, FEATURE_NAMES
+from trackstamp.stamps.features import ALL_FEATURE_NAMES, COVARIATE_NAMES, FEATURE_NAMES
 
 PROFILE_VERSION = 1
 DEFAULT_PROFILE_NAME = "default_profile.json"
@@ -50,7 +52,8 @@ class DesignProfile:
     over (Persistent, Unpersistent); ``fusion_weights`` maps model names to P(M_k | f).
     ``class_covariances[label]`` (k x k nested lists) is that class's covariance in the same
     scaled space (empty: not learned); ``log_features`` are the subset's features replaced by
-    log(1 + x) before scaling.
+    log(1 + x) before scaling; ``covariate_features`` are features of the subset (the last ones)
+    that the anchored mixture conditions on instead of using as class evidence.
     """
 
     feature_subset: tuple[str, ...]
@@ -64,6 +67,7 @@ class DesignProfile:
     provenance: dict = field(default_factory=dict)
     class_covariances: dict[str, tuple[tuple[float, ...], ...]] = field(default_factory=dict)
     log_features: tuple[str, ...] = ()
+    covariate_features: tuple[str, ...] = ()
     version: int = PROFILE_VERSION
 
     def __post_init__(self) -> None:
@@ -101,6 +105,11 @@ class DesignProfile:
         if any(n not in sub for n in logf):
             raise ValueError("profile: log_features must be features of the subset")
         object.__setattr__(self, "log_features", logf)
+        covf = tuple(str(n) for n in self.covariate_features)
+        if any(n not in sub for n in covf) or len(set(covf)) != len(covf) or len(covf) >= len(sub):
+            raise ValueError("profile: covariate_features must be distinct features of the subset and leave "
+                             "at least one feature that is not a covariate")
+        object.__setattr__(self, "covariate_features", covf)
         a = np.asarray(self.transition_matrix, dtype=np.float64)
         if a.shape != (2, 2) or not np.all(np.isfinite(a)) or np.any(a < 0) or not np.allclose(
                 a.sum(axis=1), 1.0, atol=1e-6):
@@ -144,6 +153,11 @@ class DesignProfile:
             x = log_columns(x, self.feature_subset, self.log_features)
         return (x - np.array(self.scaler_mean)) / np.array(self.scaler_scale)
 
+    @property
+    def covariate_indices(self) -> tuple[int, ...]:
+        """Columns of ``transform``'s output that are covariates (``covariate_features``)."""
+        return tuple(self.feature_subset.index(n) for n in self.covariate_features)
+
     def transition_array(self) -> np.ndarray:
         return np.array(self.transition_matrix)
 
@@ -161,13 +175,15 @@ class DesignProfile:
         d["transition_matrix"] = [list(r) for r in self.transition_matrix]
         d["class_covariances"] = {c: [list(r) for r in m] for c, m in self.class_covariances.items()}
         d["log_features"] = list(self.log_features)
+        d["covariate_features"] = list(self.covariate_features)
         return _jsonable(d)
 
     @staticmethod
     def from_dict(d: Mapping) -> DesignProfile:
         known = {"feature_subset", "scaler_mean", "scaler_scale", "prototypes",
                  "transition_matrix", "fusion_weights", "class_fractions", "selection",
-                 "provenance", "version", "class_covariances", "log_features"}
+                 "provenance", "version", "class_covariances", "log_features",
+                 "covariate_features"}
         unknown = set(d) - known
         if unknown:
             raise ValueError(f"profile: unknown fields {sorted(unknown)}")
@@ -297,6 +313,8 @@ def learn_profile(
             log_features=tuple(log_features), n_jobs=n_jobs, names=tuple(feature_names))
         method = "anchored_em"
     elif selection == "insample":
+        # the paper's search: no covariates (free EM cannot condition on them)
+        feature_names = tuple(n for n in feature_names if n not in COVARIATE_NAMES)
         searched = feats.copy()
         cols = [n for n in feature_names if n in searched.columns]
         searched[cols] = log_columns(searched[cols].to_numpy(dtype=np.float64), cols, tuple(log_features))
@@ -311,6 +329,8 @@ def learn_profile(
         subset, acc = best_subset_within_se(table, method, int(len(y)))
     else:
         raise ValueError(f"learn_profile: subset_rule must be 'best' or 'one_se', got {subset_rule!r}")
+    covf = tuple(table["covariates"].iloc[0]) if "covariates" in table.columns and len(table) else ()
+    subset = tuple(subset) + tuple(n for n in covf if n not in subset)
     logf = tuple(n for n in subset if n in tuple(log_features))
     x = log_columns(feats.loc[:, list(subset)].to_numpy(dtype=np.float64), subset, logf)
     mean = x.mean(axis=0)
@@ -352,4 +372,5 @@ def learn_profile(
         provenance=_jsonable(prov),
         class_covariances={c: covs[i].tolist() for i, c in enumerate(LABELS)},
         log_features=logf,
+        covariate_features=covf,
     )

@@ -22,6 +22,11 @@ extents there are 2047 subsets; on the design scenario (3 logs, 648 labelled tra
 transfer-best subset (7 features, 92.7 %) fell to 89.8 / 88.8 % on two held-out sets, the
 4-feature subset the rule picks (92.0 %) gave 91.2 / 90.4 %: the best of 2047 noisy scores is
 mostly luck.
+
+Viewing-condition features (``stamps.features.COVARIATE_NAMES``: the median range) among the
+``names`` of ``transfer_search`` are not searched: they are appended to every subset as
+covariates of the anchored mixture (``AnchoredGaussianMixture`` ``covariates``: the class
+Gaussians are conditioned on them) and recorded in the table's ``covariates`` column.
 """
 
 from __future__ import annotations
@@ -42,13 +47,14 @@ from trackstamp.learning.clustering import (
     cluster_unlimited,
 )
 from trackstamp.records import LABELS
-from trackstamp.stamps.features import FEATURE_NAMES
+from trackstamp.stamps.features import COVARIATE_NAMES, FEATURE_NAMES
 
 log = logging.getLogger(__name__)
 
 SEARCH_METHODS: tuple[str, ...] = ("em", "hierarchical", "spectral")
 #: Features taken as log(1 + x) before scaling when a profile uses log features.
-LOG_FEATURES: tuple[str, ...] = ("min_num_cells", "max_num_cells", "max_speed", "across_extent", "along_extent")
+LOG_FEATURES: tuple[str, ...] = ("min_num_cells", "max_num_cells", "max_speed", "across_extent", "along_extent",
+                                 "median_range")
 
 
 def log_columns(x: np.ndarray, names: Sequence[str], log_features: Sequence[str]) -> np.ndarray:
@@ -196,16 +202,18 @@ def summary(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def _transfer_batch(x: np.ndarray, y: np.ndarray, groups: np.ndarray, cols_list: list[tuple[int, ...]],
-                    prior_strength: float, classes: tuple[str, ...]) -> list[float]:
+                    prior_strength: float, classes: tuple[str, ...], cov_cols: tuple[int, ...] = ()
+                    ) -> list[float]:
     out = []
     uniq = np.unique(groups)
     labelled = np.isin(y, classes)
     with threadpool_limits(1):
         for cols in cols_list:
             hits = total = 0
+            cov_idx = tuple(range(len(cols), len(cols) + len(cov_cols)))  # the covariates' columns in xs
             for g in uniq:
                 tr, te = groups != g, groups == g
-                xs = x[:, list(cols)]
+                xs = x[:, list(cols) + list(cov_cols)]
                 mean = xs[tr & labelled].mean(axis=0)
                 scale = xs[tr & labelled].std(axis=0)
                 scale = np.where(scale > 1e-12, scale, 1.0)
@@ -214,7 +222,8 @@ def _transfer_batch(x: np.ndarray, y: np.ndarray, groups: np.ndarray, cols_list:
                 if any(not np.any(y[trl] == c) for c in classes) or not np.any(te & labelled):
                     continue
                 mu, cov, w = class_gaussians(z[trl], y[trl], classes)
-                gm = AnchoredGaussianMixture(mu, cov, w, prior_strength=prior_strength).fit(z[te])
+                gm = AnchoredGaussianMixture(mu, cov, w, prior_strength=prior_strength,
+                                             covariates=cov_idx).fit(z[te])
                 pred = np.asarray(classes, dtype=object)[gm.predict(z[te])]
                 sc = labelled[te]
                 hits += int(np.sum(pred[sc] == y[te][sc]))
@@ -228,8 +237,9 @@ def transfer_search(features: pd.DataFrame, true_labels, groups, *, prior_streng
                     names: Sequence[str] = FEATURE_NAMES, classes: Sequence[str] = LABELS
                     ) -> pd.DataFrame:
     """Leave-one-group-out accuracy of every subset (module doc): same columns as
-    ``subset_search`` with method "anchored_em"; ``accuracy`` pools the left-out tracks of all
-    folds.
+    ``subset_search`` with method "anchored_em", and ``covariates`` (the tuple of the
+    ``COVARIATE_NAMES`` among ``names``, appended to every subset as covariates, not searched);
+    ``accuracy`` pools the left-out tracks of all folds.
 
     ``features`` (n, names) one row per persistent track; ``true_labels`` (n,) a class of
     ``classes`` or anything else (None, "") for a track on no moving object: such tracks take
@@ -252,18 +262,23 @@ def transfer_search(features: pd.DataFrame, true_labels, groups, *, prior_streng
     absent = [c for c in classes if not np.any(y == c)]
     if absent:
         raise ValueError(f"transfer_search: no track of class {absent}")
-    subsets = all_subsets(names)
+    covs = tuple(n for n in names if n in COVARIATE_NAMES)
+    searched = tuple(n for n in names if n not in COVARIATE_NAMES)
+    if not searched:
+        raise ValueError("transfer_search: no feature to search besides the covariates")
+    subsets = all_subsets(searched)
     index = {n: i for i, n in enumerate(names)}
     cols = [tuple(index[n] for n in s) for s in subsets]
+    cov_cols = tuple(index[n] for n in covs)
     n_batches = max(1, int(n_jobs)) * 4
     batches = [cols[i::n_batches] for i in range(n_batches)]
     results = Parallel(n_jobs=n_jobs)(
-        delayed(_transfer_batch)(x, y, g, b, prior_strength, tuple(classes)) for b in batches)
+        delayed(_transfer_batch)(x, y, g, b, prior_strength, tuple(classes), cov_cols) for b in batches)
     acc = np.empty(len(cols))
     for i, r in enumerate(results):
         acc[i::n_batches] = r
-    table = pd.DataFrame([(s, len(s), "anchored_em") for s in subsets],
-                         columns=["subset", "n_features", "method"])
+    table = pd.DataFrame([(s, len(s), "anchored_em", covs) for s in subsets],
+                         columns=["subset", "n_features", "method", "covariates"])
     table["accuracy"] = acc
     table["error"] = 1.0 - acc
     return table

@@ -51,9 +51,12 @@ log = logging.getLogger(__name__)
 RENAME_RATIO = 2.0
 
 
-def name_components(means: np.ndarray, profile: DesignProfile) -> list[str]:
-    """A class name for each (C, k) component mean in the profile's scaled subset space."""
+def name_components(means: np.ndarray, profile: DesignProfile, columns: list[int] | None = None) -> list[str]:
+    """A class name for each (C, k) component mean in the profile's scaled subset space
+    (restricted to ``columns`` of it when given)."""
     protos = profile.prototype_matrix()
+    if columns is not None:
+        protos = protos[:, columns]
     names = profile.labels
     d2 = ((means[:, None, :] - protos[None, :, :]) ** 2).sum(axis=2)  # (C, P)
     rows, cols = linear_sum_assignment(d2)
@@ -65,15 +68,19 @@ def name_components(means: np.ndarray, profile: DesignProfile) -> list[str]:
     return out
 
 
-def seeded_em(z: np.ndarray, profile: DesignProfile, random_state: int = 0) -> GaussianMixture:
+def seeded_em(z: np.ndarray, profile: DesignProfile, random_state: int = 0,
+              columns: list[int] | None = None) -> GaussianMixture:
     """EM started from the profile: one component per profile class, its mean at the class
     prototype, its weight the class's share of the design set (a class absent from
     ``class_fractions`` gets an equal share). Component k then stands for ``profile.labels[k]``.
 
     Why: a free EM start with a rare class (bikes, 4-10 % of tracks) often spends a component
     on splitting a frequent class; the prototypes are what names clusters anyway.
+    ``columns``: the columns of the subset space that ``z`` holds (default all).
     """
     protos = profile.prototype_matrix()
+    if columns is not None:
+        protos = protos[:, columns]
     w = np.array([profile.class_fractions.get(c, 0.0) for c in profile.labels], dtype=np.float64)
     w = np.where(w > 0, w, 1.0 / len(w))
     w = np.clip(w, 0.02, None)
@@ -113,16 +120,21 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
                     "the anchored mixture", n_components)
         init = "free"
     seeded = init == "prototypes" and len(profile.labels) == n_components
+    cov = profile.covariate_indices
     with threadpool_limits(1):
         if init == "anchored":
             w = np.array([max(profile.class_fractions.get(c, 0.0), 0.02) for c in profile.labels])
             gm = AnchoredGaussianMixture(profile.prototype_matrix(), profile.covariance_array(), w,
-                                         prior_strength=prior_strength).fit(z[ok])
+                                         prior_strength=prior_strength, covariates=cov).fit(z[ok])
+            resp = gm.predict_proba(z[ok])
         else:
-            gm = (seeded_em(z[ok], profile, random_state) if seeded
-                  else fit_em(z[ok], n_components, random_state, n_init=n_init))
-        resp = gm.predict_proba(z[ok])
-    names = (list(profile.labels) if init == "anchored" else name_components(gm.means_, profile))
+            # a plain mixture cannot condition on covariates: it clusters the other features
+            feat = [j for j in range(z.shape[1]) if j not in cov]
+            zf = z[ok][:, feat]
+            gm = (seeded_em(zf, profile, random_state, columns=feat) if seeded
+                  else fit_em(zf, n_components, random_state, n_init=n_init))
+            resp = gm.predict_proba(zf)
+    names = (list(profile.labels) if init == "anchored" else name_components(gm.means_, profile, columns=feat))
     post = np.full((z.shape[0], len(LABELS)), np.nan)
     p_ok = np.zeros((n_ok, len(LABELS)))
     for c, name in enumerate(names):

@@ -114,7 +114,7 @@ from scipy.special import expit, logit, ndtr
 from trackstamp.records import LaserScan, Pose2D
 
 __all__ = ["MotionDetector", "free_space_log_odds", "receding_log_odds", "vacated_gaps", "beam_lookup",
-           "valid_returns", "segment_dynamic_score", "window_ranges", "mixed_pixels", "beam_trig"]
+           "valid_returns", "segment_dynamic_score", "pool_chains", "window_ranges", "mixed_pixels", "beam_trig"]
 
 log = logging.getLogger(__name__)
 _TWO_PI = 2.0 * math.pi
@@ -529,6 +529,48 @@ def mixed_pixels(scan: LaserScan, jump_m: float) -> np.ndarray:
     return _mixed_beams(r, ok, jump_m)[ok]
 
 
+def pool_chains(points_m: np.ndarray, log_odds: np.ndarray, *, k: int, gap_m: float,
+                min_log_odds: float) -> np.ndarray:
+    """(N,) log-odds after pooling the evidence of rigid objects along the scan.
+
+    ``points_m`` (N, 2) are a scan's returns in beam order, ``log_odds`` (N,) their log-odds of
+    "dynamic". Consecutive returns closer than ``gap_m`` form a *chain* (the scan-order
+    approximation of the 0.3 m single-linkage segment). When a chain's ``k``-th largest
+    log-odds exceeds ``min_log_odds``, every return of the chain gets at least that value.
+
+    Why: the free-space test sees motion only where a surface moves along its normal. The long
+    side of a car driving past (or beside the ego at its speed) moves along itself: each of its
+    returns lies where the earlier scans saw the same side, so it gets *static* evidence, and
+    only the car's leading and trailing ends show the motion. One rigid object has one motion
+    state, so ``k`` confidently dynamic returns on it make the whole chain dynamic. Requiring
+    ``k`` of them (not one) keeps lone flagged returns on static things (a leaf, a range
+    outlier) from spreading to the rest of the bush, wall or parked car.
+    """
+    n = log_odds.shape[0]
+    if k <= 0 or n < k:
+        return log_odds
+    d = points_m[1:] - points_m[:-1]
+    d *= d
+    new = np.empty(n, dtype=bool)
+    new[0] = True
+    np.greater_equal(d[:, 0] + d[:, 1], gap_m * gap_m, out=new[1:])
+    chain = np.cumsum(new)
+    chain -= 1
+    n_conf = np.bincount(chain[log_odds > min_log_odds], minlength=int(chain[-1]) + 1)
+    good = n_conf >= k  # the k-th largest exceeds min_log_odds
+    if not good.any():
+        return log_odds
+    rows = np.flatnonzero(good[chain])
+    sub_c, sub_l = chain[rows], log_odds[rows]
+    order = np.lexsort((-sub_l, sub_c))  # by chain, then by decreasing log-odds
+    first = np.searchsorted(sub_c, np.flatnonzero(good))
+    kth = np.full(good.shape[0], -np.inf)
+    kth[good] = sub_l[order[first + k - 1]]
+    out = log_odds.copy()
+    out[rows] = np.maximum(sub_l, kth[sub_c])
+    return out
+
+
 def segment_dynamic_score(p_dynamic: np.ndarray, k: int = 3) -> float:
     """The k-th largest P(dynamic) of a segment's returns (its smallest when it has fewer)."""
     p = np.asarray(p_dynamic, dtype=np.float64).reshape(-1)
@@ -568,11 +610,12 @@ class MotionDetector:
                  no_return_range_m: float = 30.0, p_recede: float = 0.7,
                  max_object_speed_mps: float = 15.0, recede_tolerance_m: float = 0.1,
                  recede_tolerance_fraction: float = 0.05, min_receding_scans: int = 2,
-                 mixed_pixel_jump_m: float = 0.3) -> None:
+                 mixed_pixel_jump_m: float = 0.3, pool_k: int = 0, pool_gap_m: float = 0.3,
+                 pool_min_p: float = 0.6) -> None:
         if n_previous_scans < 1 or min_receding_scans < 1:
             raise ValueError("n_previous_scans and min_receding_scans must be >= 1")
         for name, p in (("p_hit", p_hit), ("p_static", p_static), ("p_no_return", p_no_return),
-                        ("prior", prior), ("p_recede", p_recede)):
+                        ("prior", prior), ("p_recede", p_recede), ("pool_min_p", pool_min_p)):
             if not 0.0 < p < 1.0:
                 raise ValueError(f"{name} must be in (0, 1), got {p}")
         if free_margin_m < 0 or range_sigma_m <= 0 or range_sigma_fraction < 0 or scan_interval_s < 0:
@@ -595,6 +638,9 @@ class MotionDetector:
         self.recede_tolerance_fraction = recede_tolerance_fraction
         self.min_receding_scans = min_receding_scans
         self.mixed_pixel_jump_m = mixed_pixel_jump_m
+        self.pool_k = pool_k
+        self.pool_gap_m = pool_gap_m
+        self.pool_min_p = pool_min_p
         self._buffer: deque[_Past] = deque()
         self.last_n_references = 0
         self.last_points_laser_m = np.zeros((0, 2))
@@ -672,6 +718,9 @@ class MotionDetector:
         mixed = _mixed_beams(r, ok, self.mixed_pixel_jump_m)[beams]
         if points.shape[0]:
             total[mixed] = prior
+            if self.pool_k > 0:
+                total = pool_chains(points, total, k=self.pool_k, gap_m=self.pool_gap_m,
+                                    min_log_odds=_logit(self.pool_min_p))
         windows = ((_sliding(rr, w, full, np.inf, np.minimum), _sliding(~ok, w, full, True, np.logical_and))
                    if r.shape[0] else (np.zeros(0), np.zeros(0, dtype=bool)))
         self._remember(scan, odom_T_laser, points[~mixed], windows)

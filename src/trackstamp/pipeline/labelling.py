@@ -1,6 +1,6 @@
 """Track labelling without supervision (paper §4.2–4.4): stamps of persistent tracks, their 9
-features (plus the two motion-frame extents, ``stamps.features.motion_extents``), and EM
-clusters named by the design profile's prototypes."""
+features (plus the two motion-frame extents, ``stamps.features.motion_extents``, and the median
+range, ``stamps.features.track_range``), and EM clusters named by the design profile's prototypes."""
 
 from __future__ import annotations
 
@@ -12,7 +12,12 @@ import pandas as pd
 from trackstamp.config import StampConfig
 from trackstamp.pipeline.frontend import TrackBuffer
 from trackstamp.stamps.build import StampResult, build_stamp
-from trackstamp.stamps.features import ALL_FEATURE_NAMES, motion_extents, stamp_features
+from trackstamp.stamps.features import (
+    ALL_FEATURE_NAMES,
+    motion_extents,
+    stamp_features,
+    track_range,
+)
 from trackstamp.stamps.speed import robust_max_speed
 from trackstamp.tracking.tracker import TrackSummary
 
@@ -21,7 +26,8 @@ log = logging.getLogger(__name__)
 
 class StampCollector:
     """Called when a track ends: keeps its summary and, if persistent, its stamp features
-    (``ALL_FEATURE_NAMES``: the paper's 9, then the extents across and along the motion).
+    (``ALL_FEATURE_NAMES``: the paper's 9, then the extents across and along the motion and the
+    median range).
 
     The per-scan points of the track are dropped afterwards; only ``keep_examples`` full
     StampResults are kept (the longest tracks), for the report's pictures.
@@ -46,7 +52,8 @@ class StampCollector:
             log.debug("track %d: no stamp (%s)", summary.track_id, result.reason)
             return
         extents = motion_extents(buffer.points_odom_m, np.asarray(buffer.stamps_s), window_s=self.cfg.motion_window_s)
-        self.features[summary.track_id] = np.concatenate([stamp_features(result.stamp), extents])
+        rng = track_range(buffer.points_odom_m, np.asarray(buffer.sensor_odom_m))
+        self.features[summary.track_id] = np.concatenate([stamp_features(result.stamp), extents, [rng]])
         self._keep(summary, result)
 
     def max_speed(self, summary: TrackSummary, buffer: TrackBuffer) -> float:
@@ -65,7 +72,7 @@ class StampCollector:
         del self.examples[self.keep_examples:]
 
     def feature_frame(self) -> pd.DataFrame:
-        """(n persistent tracks with a stamp, 11: ``ALL_FEATURE_NAMES``) indexed by track_id."""
+        """(n persistent tracks with a stamp, 12: ``ALL_FEATURE_NAMES``) indexed by track_id."""
         ids = sorted(self.features)
         return pd.DataFrame(np.array([self.features[i] for i in ids]).reshape(-1, len(ALL_FEATURE_NAMES)),
                             columns=list(ALL_FEATURE_NAMES), index=pd.Index(ids, name="track_id"))

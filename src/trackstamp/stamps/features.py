@@ -32,6 +32,14 @@ of 299 cars labelled bike, 16 of 51 bikes labelled car). The direction of motion
 it is: a car's extent across its motion is its width (>= 1.65 m) whenever its front or rear is
 in view, a bike's never exceeds its handlebar and legs (~0.4 m); along its motion a bike shows
 at most its length (< 2.2 m), a car seen side-on its length (>= 3.6 m).
+
+One viewing-condition feature (``COVARIATE_NAMES``, ``track_range``): the track's median range
+from the laser, in metres. It says nothing about the class by itself (an object may be near or
+far), but every shape feature depends on it: far away an object gives few returns (a car at
+35 m seen through a gap between parked cars shows 2-5), so its extents and cells shrink. The
+unsupervised labels therefore use it as a covariate only: each class Gaussian is conditioned
+on it (``learning.clustering.AnchoredGaussianMixture`` ``covariates``), so a small extent far
+away is less evidence against a car than the same extent near by.
 """
 
 from __future__ import annotations
@@ -51,8 +59,12 @@ FEATURE_NAMES: tuple[str, ...] = (
 
 LEVEL_FEATURE_NAMES: tuple[str, ...] = ("asp_ratio", "compact", "connect", "num_cells")
 
-EXTRA_FEATURE_NAMES: tuple[str, ...] = ("across_extent", "along_extent")
-"""Track features beyond the paper's 9 (``motion_extents``; metres)."""
+EXTRA_FEATURE_NAMES: tuple[str, ...] = ("across_extent", "along_extent", "median_range")
+"""Track features beyond the paper's 9 (``motion_extents``, ``track_range``; metres)."""
+
+COVARIATE_NAMES: tuple[str, ...] = ("median_range",)
+"""Features of the viewing conditions, not of the object: used only to condition the class
+models on (module doc), never searched as class evidence."""
 
 ALL_FEATURE_NAMES: tuple[str, ...] = FEATURE_NAMES + EXTRA_FEATURE_NAMES
 """The paper's 9 stamp features, then the extra ones: the columns of a collector's feature frame."""
@@ -170,6 +182,22 @@ def motion_extents(segments_odom: Sequence[np.ndarray], stamps_s: np.ndarray, *,
     a = _group_ptp(across, owner, use.size)
     b = _group_ptp(along, owner, use.size)
     return float(np.quantile(a, across_quantile)), float(np.quantile(b, along_quantile))
+
+
+def track_range(segments_odom: Sequence[np.ndarray], sensor_odom_m: np.ndarray) -> float:
+    """The track's median range (m): the median over its non-empty segments of the distance
+    from the laser (``sensor_odom_m`` (K, 2), its position at each segment's scan, same fixed
+    frame) to the centroid of the segment's returns (``segments_odom[k]`` (N_k, 2)). NaN for a
+    track without a return. Raises ValueError for a count mismatch."""
+    sensor = np.asarray(sensor_odom_m, dtype=np.float64).reshape(-1, 2)
+    if sensor.shape[0] != len(segments_odom):
+        raise ValueError(f"track_range: {len(segments_odom)} segments but {sensor.shape[0]} sensor positions")
+    segs = [np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in segments_odom]
+    keep = [k for k, s in enumerate(segs) if s.shape[0] > 0]
+    if not keep:
+        return float("nan")
+    cents = np.array([segs[k].mean(axis=0) for k in keep])
+    return float(np.median(np.hypot(*(cents - sensor[keep]).T)))
 
 
 def _major_axis(points: np.ndarray) -> np.ndarray:

@@ -290,8 +290,11 @@ class DynamicSegmentInitiator:
 
     def __init__(self, n_particles: int = 200, min_p_dynamic: float = 0.6, min_points: int = 2,
                  exclusion_m: float = 0.8, explained_beta: float = 0.1, position_sigma_m: float = 0.1,
-                 speed_slow_mps: float = 2.5, speed_max_mps: float = 12.0) -> None:
+                 speed_slow_mps: float = 2.5, speed_max_mps: float = 12.0, centre_exclusion_m: float = 0.0,
+                 centre_max_extent_m: float = 0.4) -> None:
         self.n_particles = n_particles
+        self.centre_exclusion_m = centre_exclusion_m
+        self.centre_max_extent_m = centre_max_extent_m
         self.min_p_dynamic = min_p_dynamic
         self.min_points = min_points
         self.exclusion_m = exclusion_m
@@ -302,7 +305,8 @@ class DynamicSegmentInitiator:
 
     def select(self, centroids_m: np.ndarray, mean_p_dynamic: np.ndarray, n_points: np.ndarray,
                beta_sum: np.ndarray, track_pos_m: np.ndarray, track_extent_m: np.ndarray,
-               points_m: list[np.ndarray], dynamic: np.ndarray | None = None) -> np.ndarray:
+               points_m: list[np.ndarray], dynamic: np.ndarray | None = None,
+               taken: np.ndarray | None = None, track_updated: np.ndarray | None = None) -> np.ndarray:
         """Indices of the segments that start tracks.
 
         (M,) / (M, 2) per-segment arrays and ``points_m`` the M segments' (N_j, 2) returns, all
@@ -314,20 +318,43 @@ class DynamicSegmentInitiator:
         returns of the others count towards its ``min_points`` (two one-return legs of a
         distant pedestrian make two points). ``dynamic`` (M,) bool: segments the tracker's
         rule calls dynamic, also candidates.
+
+        With ``centre_exclusion_m > 0`` (and ``taken`` (M,) bool, the segments that updated a
+        track this scan, and ``track_updated`` (T,) bool, given), a small track (extent at most
+        ``centre_max_extent_m``: a pedestrian, not a car) that was updated this scan excludes
+        only candidates whose *centroid* lies within ``centre_exclusion_m`` of its mean, and a
+        segment that updated a track is never a candidate. Why: the returns of a second
+        pedestrian walking 0.55 m beside the first (its own segment: a beam passing between
+        them hits the background) lie within ``exclusion_m + extent`` of the first one's track,
+        so the return rule never lets it have a track, whereas its centroid is 0.55 m from the
+        first's mean and a walker's own second leg lies within ~0.25 m of it. Large or coasting
+        tracks keep the return rule (a car's far side, a track whose segment is not seen).
         """
         cand = (mean_p_dynamic >= self.min_p_dynamic) & (beta_sum < self.explained_beta)
         if dynamic is not None:  # the tracker's segment rule (mean or k-th largest P), if given
             cand |= np.asarray(dynamic, dtype=bool) & (beta_sum < self.explained_beta)
         cand &= n_points > 0
+        centre = self.centre_exclusion_m > 0 and taken is not None and track_updated is not None
+        if centre:
+            cand &= ~np.asarray(taken, dtype=bool)
         idx = np.flatnonzero(cand)
         if idx.size == 0:
             return idx
         if track_pos_m.shape[0]:
             radius = self.exclusion_m + track_extent_m
+            if centre:
+                small = np.asarray(track_updated, dtype=bool) & (track_extent_m <= self.centre_max_extent_m)
+                d2c = ((centroids_m[idx][:, None, :] - track_pos_m[None]) ** 2).sum(-1)  # (K, T)
+                by_centre = np.any(small[None] & (d2c < self.centre_exclusion_m ** 2), axis=1)
+                by_returns = track_pos_m[~small]
+                radius = radius[~small]
+            else:
+                by_centre = np.zeros(idx.size, dtype=bool)
+                by_returns = track_pos_m
             keep = np.array([
-                not np.any(((points_m[j][:, None, :] - track_pos_m[None]) ** 2).sum(-1)
-                            < radius[None] ** 2)
-                for j in idx])  # a handful of candidates per scan
+                not by_centre[k] and not np.any(((points_m[j][:, None, :] - by_returns[None]) ** 2).sum(-1)
+                                                < radius[None] ** 2)
+                for k, j in enumerate(idx)])  # a handful of candidates per scan
             idx = idx[keep]
         if idx.size == 0:
             return idx
@@ -467,7 +494,7 @@ class Tracker:
                  redetect_displacement_m: float = 0.0, redetect_window_s: float = 1.0,
                  redetect_max_radius_m: float = np.inf, split_margin_m: float = 0.0,
                  split_min_scans: int = 5, redetect_vacated_m: float = 0.0, group_lag: int = 1,
-                 group_lag_m: float = 0.8) -> None:
+                 group_lag_m: float = 0.8, init_rule_dynamic: bool = False) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -487,6 +514,7 @@ class Tracker:
         self.group_m = group_m
         self.group_lag = group_lag
         self.group_lag_m = group_lag_m
+        self.init_rule_dynamic = init_rule_dynamic
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
         self._next_id = 0
@@ -522,7 +550,8 @@ class Tracker:
         init = DynamicSegmentInitiator(cfg.n_particles, cfg.init_p_dynamic, cfg.init_min_points,
                                        cfg.init_exclusion_m, cfg.init_explained_beta,
                                        cfg.init_position_sigma_m, cfg.init_speed_slow_mps,
-                                       cfg.init_speed_max_mps)
+                                       cfg.init_speed_max_mps, cfg.init_centre_exclusion_m,
+                                       cfg.init_centre_max_extent_m)
         deleter = PersistencyDeleter(
             max_missed_s=cfg.max_missed_s, p_delete=cfg.delete_p_persistent,
             min_age_s=cfg.delete_min_age_s or persistency_cfg.min_age_s,
@@ -535,7 +564,7 @@ class Tracker:
         options = ("assoc_min_beta", "redetect_p_dynamic", "group_m", "random_state", "redetect_min_speed_mps",
                    "redetect_kth", "redetect_kth_p_dynamic", "redetect_displacement_m", "redetect_window_s",
                    "redetect_max_radius_m", "split_margin_m", "split_min_scans", "redetect_vacated_m",
-                   "group_lag", "group_lag_m")
+                   "group_lag", "group_lag_m", "init_rule_dynamic")
         return cls(motion, assoc, init, deleter, hmm, **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
@@ -642,7 +671,9 @@ class Tracker:
 
         observations: list[TrackObservation] = []
         beta_sum = np.zeros(m)
+        taken = np.zeros(m, dtype=bool)  # segments that updated a track
         t = self.n_tracks
+        kept_updated = np.zeros(t, dtype=bool)
         if t:
             # 3. associate
             res = self.associator.associate(self._particles, self._weights, centroids, self._rng)
@@ -657,6 +688,9 @@ class Tracker:
                 best = np.zeros(t, dtype=np.int64)
                 best_beta = np.zeros(t)
             updated = best_beta >= self.assoc_min_beta
+            if m:
+                taken[best[updated]] = True
+            kept_updated = updated
             pos, vel = self.state_estimates()
             speed = np.hypot(vel[:, 0], vel[:, 1])
             redetected = updated & (dynamic[best] if m else False)
@@ -696,6 +730,7 @@ class Tracker:
             if gone.any():
                 self._remove(gone)
                 pos = pos[~gone]  # the kept tracks' means (rows are independent)
+                kept_updated = updated[~gone]
 
         # 7. initiate
         if m:
@@ -703,7 +738,8 @@ class Tracker:
                 pos = np.zeros((0, 2))
             points_m = _Blocks(odom_T_base.apply(pts), batch.bounds)
             new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos,
-                                        np.minimum(self._extent, 3.0), points_m)
+                                        np.minimum(self._extent, 3.0), points_m,
+                                        dynamic if self.init_rule_dynamic else None, taken, kept_updated)
             if new.size:
                 observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base))
                 self._extent[-new.size:] = radius[new]
