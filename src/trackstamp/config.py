@@ -292,6 +292,8 @@ class ClusteringConfig(_Section):
                                      "class Gaussians (label_tracks init=)")
     prior_strength: float = Field(100.0, ge=0, description="anchored EM: the profile's class "
                                   "Gaussians count as this many tracks per component")
+    min_posterior: float = Field(0.0, ge=0, le=1, description="unsupervised labels: a track whose "
+                                 "largest class posterior is below this stays unlabelled (0: label all)")
     subset_selection: str = Field("transfer", pattern="^(insample|transfer)$",
                                   description="design: subset by in-sample accuracy (the paper) or "
                                   "by leave-one-log-out transfer of the anchored mixture")

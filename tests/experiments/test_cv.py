@@ -92,3 +92,19 @@ def test_parallel_fold_parts_give_the_sequential_result_and_the_diagnostic_curve
     diag, sup = two.fig8("retrained_true_labels_diagnostic"), two.fig8("supervised")
     assert np.allclose(diag[0], sup[0])  # share 0: the same model on the same data
     assert diag[1][0] < diag[0][0]  # the corrupted features carry less
+
+
+@pytest.mark.parametrize("vision_model", ["ld", "logitboost"])
+def test_the_fusion_uses_the_configured_vision_model(vision_model):
+    """With all the weight on vision, the combined figure on persistent samples is exactly the
+    configured vision model's Table 2 figure (same rows, same posteriors)."""
+    ds = synthetic_dataset(seed=14)
+    cfg = TrackstampConfig()
+    cfg = cfg.model_copy(update={"classifier": cfg.classifier.model_copy(update={"vision_model": vision_model})})
+    settings = CVSettings(shares=(0.0,), classifiers=("ld", "logitboost"), n_jobs=1)
+    res = run_cv(ds, config=cfg, settings=settings, labeller=nearest_prototype_labeller, weights=(0.0, 1.0))
+    assert res.fusion_vision_model == vision_model
+    for f in res.folds:
+        assert f.accuracy["combined_UL"] == pytest.approx(f.accuracy[f"{vision_model}_vision_UL"])
+    assert np.isfinite(res.mean_sd("fused_vision_UL_general")[0])
+    assert np.isfinite(res.mean_sd("logitboost_vision_UL_general")[0])

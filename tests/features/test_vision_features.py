@@ -99,10 +99,38 @@ def test_colour_histograms_of_pure_colours(fitted):
     red = np.zeros((64, 64, 3), np.uint8)
     red[..., 0] = 255
     X = fitted.transform([red])
-    rgb = block(X[0], "hist_rgb")
-    assert rgb[3 * 16 + 0 * 4 + 0] == pytest.approx(1.0)
+    rgb = block(X[0], "hist_rgb")  # 3 bins per channel, R most significant
+    assert rgb.shape == (27,) and rgb[2 * 9 + 0 * 3 + 0] == pytest.approx(1.0)
     hsv = block(X[0], "hist_hsv")  # hue 0, full saturation and value
     assert hsv[0 * 16 + 3 * 4 + 3] == pytest.approx(1.0)
+
+
+def test_lowpass_block_is_pyrtools_residual_of_each_channel(fitted):
+    """The low-pass block is pyrtools' residual_lowpass of R, G, B in [0, 1]; a red left half
+    and a blue right half come back as a coarse picture of exactly that."""
+    img = np.zeros((64, 64, 3), np.uint8)
+    img[:, :32, 0] = 255
+    img[:, 32:, 2] = 255
+    low = block(fitted.transform([img])[0], "pyramid_lowpass").reshape(3, 8, 8)
+    for c in range(3):
+        ref = pt.pyramids.SteerablePyramidFreq(img[..., c] / 255.0, height=3, order=3).pyr_coeffs["residual_lowpass"]
+        np.testing.assert_allclose(low[c], ref, atol=1e-4 * max(1.0, np.abs(ref).max()))
+    assert np.all(low[0, :, :3] > low[0, :, 5:]) and np.all(low[2, :, 5:] > low[2, :, :3])
+    np.testing.assert_allclose(low[1], 0.0, atol=1e-4)
+
+
+def test_lowpass_survives_the_camera_corruption(fitted):
+    """Fig. 8's noise (N(0, 1) on [0, 1] channels, clipped) swamps single pixels, but the
+    low-pass picture of a bright object on a dark background keeps its shape."""
+    from trackstamp.experiments.corruption import corrupt_roi
+
+    img = np.full((64, 64, 3), 40, np.uint8)
+    img[8:56, 24:40] = 220  # an upright bright body in the middle
+    noisy = corrupt_roi(img, np.random.default_rng(7))
+    X = fitted.transform([img, noisy])
+    for x in X:
+        low = block(x, "pyramid_lowpass").reshape(3, 8, 8).mean(axis=0)
+        assert low[2:6, 3:5].min() > low[2:6, [0, 7]].max()  # middle columns brighter than the sides
 
 
 def test_haar_left_right_edge(fitted):
@@ -122,6 +150,9 @@ def test_edges_lines_and_mser_on_a_square(fitted):
     lines = block(X, "hough_lines")
     assert lines[0] >= 2 and lines[1] >= 1 and lines[3] >= 1  # horizontal and vertical sides
     assert lines[2] == 0 and lines[4] == 0
+    assert 0.3 <= lines[5] <= 40 / 64 + 0.05  # mean segment length / side: at most a side of the square
+    grid = block(X, "canny_grid").reshape(6, 6)  # cells of ~10.7 px: the square's sides cross the outer ring
+    assert np.all(grid[2:4, 2:4] == 0) and grid[1, 1:5].min() > 0 and grid[1:5, 1].min() > 0
     mser = block(X, "mser")
     assert mser[0] >= 1 and 0.2 < mser[4] < 0.6  # the square covers 39 % of the ROI
 
@@ -166,3 +197,15 @@ def test_pyrtools_fallback_gives_the_same_features(fitted, monkeypatch):
     monkeypatch.setitem(vision._CACHE, ("pyr", 64), None)  # as if pyrtools' internals were gone
     slow = fitted.transform(rois)
     np.testing.assert_allclose(slow, fast, rtol=1e-4, atol=1e-5)
+
+
+def test_older_layout_refuses_to_transform(fitted):
+    """A transformer restored with another feature layout (an older model folder) raises."""
+    from trackstamp.features.vision import LAYOUT_VERSION
+
+    old = VisionFeatures(layout=LAYOUT_VERSION - 1)
+    old.vocabulary_, old.n_features_out_ = fitted.vocabulary_, 940
+    with pytest.raises(ValueError, match="layout"):
+        old.transform(textured_rois(49, 1))
+    with pytest.raises(ValueError, match="layout"):
+        VisionFeatures(layout=LAYOUT_VERSION - 1).fit(textured_rois(49, 3))

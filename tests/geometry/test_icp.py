@@ -167,3 +167,39 @@ def test_all_partners_in_one_point_keep_the_rotation() -> None:
         assert res.target_T_source.yaw_rad == pytest.approx(yaw0, abs=1e-12)
         np.testing.assert_allclose(res.target_T_source.apply(source).mean(axis=0), [0.4, 0.1],
                                    atol=1e-12)
+
+
+def test_rmse_is_that_of_the_inlier_pairs_at_the_estimate() -> None:
+    """The residual (summed from the pairs' moments) equals the RMS nearest-neighbour distance
+    of the inlier source points at the returned estimate, computed directly."""
+    rng = np.random.default_rng(31)
+    target = l_shape(rng) + np.array([4.0, 2.0])
+    true = Pose2D(0.15, -0.1, 0.06)
+    source = true.inverse().apply(target[rng.choice(target.shape[0], 60, replace=False)])
+    source = np.vstack([source + rng.normal(0, 0.01, source.shape), [[20.0, 20.0], [21.0, 19.0]]])
+    res = icp_2d(source, target, max_correspondence_m=0.4, tolerance=1e-9)
+    assert res.converged, res.reason
+    d, _ = cKDTree(target).query(res.target_T_source.apply(source))
+    inl = d <= 0.4
+    assert res.n_inliers == int(inl.sum()) == 60
+    assert res.rmse_m == pytest.approx(float(np.sqrt(np.mean(d[inl] ** 2))), rel=1e-9)
+
+
+def test_far_from_the_origin_same_alignment_and_degeneracy() -> None:
+    """Sets kilometres from the frame's origin align as near it (coordinates are taken about
+    each set's first point), and coincident points there are still degenerate."""
+    rng = np.random.default_rng(41)
+    target = l_shape(rng)
+    true = Pose2D(0.2, 0.1, 0.05)
+    source = true.inverse().apply(target[rng.choice(target.shape[0], 70, replace=False)])
+    near = icp_2d(source, target)
+    shift = Pose2D(3000.0, -2000.0, 0.0)
+    far = icp_2d(shift.apply(source), shift.apply(target))
+    assert near.converged and far.converged
+    # target_T_source far = shift ∘ near ∘ shift^-1: the same rotation, source points moved alike
+    np.testing.assert_allclose(far.target_T_source.apply(shift.apply(source)),
+                               shift.apply(near.target_T_source.apply(source)), atol=1e-6)
+    assert far.n_iterations == near.n_iterations and far.rmse_m == pytest.approx(near.rmse_m,
+                                                                                  abs=1e-7)
+    same = icp_2d(np.full((6, 2), 3000.25), shift.apply(target))
+    assert not same.converged and "coincide" in same.reason

@@ -111,3 +111,20 @@ def test_anchored_and_free_and_fallback(profile, held_out, caplog) -> None:
     assert float(np.mean(lab2 == truth)) > 0.8
     with pytest.raises(ValueError, match="init"):
         label_tracks(feats, profile, init="nonsense")
+
+
+def test_min_posterior_leaves_unsure_tracks_unlabelled(profile, held_out) -> None:
+    """Tracks whose largest posterior is below the threshold get no label; the others keep theirs."""
+    feats, truth = held_out
+    labels, post = label_tracks(feats, profile)
+    f = feats.copy()
+    f.iloc[0] = (f.iloc[1] + f.iloc[-1]) / 2  # a track between two classes
+    lab_all, p_all = label_tracks(f, profile)
+    lab_sure, p_sure = label_tracks(f, profile, min_posterior=0.99999)
+    np.testing.assert_allclose(p_all, p_sure)
+    unsure = p_all.max(axis=1) < 0.99999
+    assert 0 < unsure.sum() < len(unsure)
+    assert all(v is None for v in lab_sure[unsure])
+    assert list(lab_sure[~unsure]) == list(lab_all[~unsure])
+    with pytest.raises(ValueError, match="min_posterior"):
+        label_tracks(feats, profile, min_posterior=1.5)

@@ -3,11 +3,19 @@
 Pairs come from synthetic tracks (``trackstamp.stamps.synthetic``) of cars, pedestrians and
 bikes: segment k+gap is aligned onto segment k, starting from the centroid-to-centroid
 translation, and compared with the true object motion between the two scans. Both methods get
-the same pairs, start, correspondence gate, iteration budget and convergence bound; times include
-preparing the target (ours) or building the clouds and tree (small_gicp). Times are process CPU
-time (both run single-threaded), best of interleaved repeats: on the shared 2-core machine wall
-time is up to twice that while other jobs run, for both. Pairs need 10 points a side
-(small_gicp's minimum), so pedestrians' leg segments are mostly left out.
+the same pairs, start, correspondence gate (0.5 m), iteration budget (50) and convergence bound
+(1e-6 m and rad on the last increment; ours per translation component, small_gicp on the norm
+of its increment's translation and rotation parts).
+
+What the times include, per pair: ours, the whole ``icp_2d`` call on the two (N, 2) arrays
+(preparing the target's factors, the source's, the degeneracy checks, the iterations, the
+result); small_gicp, building both ``PointCloud`` s and the target's ``KdTree`` and ``align``.
+Not included: making small_gicp's (N, 3) z = 0 copies (ours takes the (N, 2) arrays as they
+are). A second figure, ours only, times the calls with the target prepared beforehand
+(``IcpTarget``), as the stamp builder's growing reference is. Times are process CPU time (both
+run single-threaded), best of interleaved repeats: on the shared 2-core machine wall time is up
+to twice that while other jobs run, for both. Pairs need 10 points a side (small_gicp's
+minimum), so pedestrians' leg segments are mostly left out.
 """
 
 from __future__ import annotations
@@ -17,7 +25,7 @@ import time
 import numpy as np
 
 from trackstamp.bench.core import BenchResult, register
-from trackstamp.geometry.icp import icp_2d
+from trackstamp.geometry.icp import IcpTarget, icp_2d
 from trackstamp.records import Pose2D, wrap_angle
 from trackstamp.stamps.synthetic import synthetic_track
 
@@ -57,12 +65,13 @@ def _errors(est: Pose2D, true: Pose2D, src: np.ndarray) -> tuple[float, float]:
             float(abs(wrap_angle(est.yaw_rad - true.yaw_rad))))
 
 
-def run_ours(pairs) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+def run_ours(pairs, prepared: bool = False) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """(CPU seconds per pair, (P, 2) [translation, rotation] errors, (P,) converged,
-    (P,) iterations)."""
+    (P,) iterations). ``prepared``: the targets are made ``IcpTarget`` s before the clock."""
     out = []
+    targets = [IcpTarget(p[1]) if prepared else p[1] for p in pairs]
     t0 = time.process_time()
-    for src, tgt, init, _ in pairs:
+    for (src, _, init, _), tgt in zip(pairs, targets, strict=True):
         out.append(icp_2d(src, tgt, init, max_iterations=MAX_ITERATIONS,
                           max_correspondence_m=MAX_CORRESPONDENCE_M, tolerance=TOLERANCE))
     dt = (time.process_time() - t0) / len(pairs)
@@ -110,16 +119,19 @@ def bench_icp(quick: bool) -> list[BenchResult]:
     pairs = make_pairs(6 if quick else 30, seed=0, gap=2)
     run_ours(pairs[:5])  # warm up
     run_small_gicp(pairs[:5])
-    ours, theirs = [], []
+    ours, theirs, prepared = [], [], []
     for _ in range(3 if quick else 5):  # interleaved, so both see the same machine load
         ours.append(run_ours(pairs))
         theirs.append(run_small_gicp(pairs))
+        prepared.append(run_ours(pairs, prepared=True)[0])
     t_ours, e_ours, c_ours, i_ours = min(ours, key=lambda x: x[0])
     t_peer, e_peer, c_peer, i_peer = min(theirs, key=lambda x: x[0])
     peer = "small_gicp ICP (z=0)"
     return [
         BenchResult("icp.pairs", "CPU time per segment pair", "us", t_ours * 1e6, peer,
                     t_peer * 1e6, target=t_peer * 1e6, lower_is_better=True),
+        BenchResult("icp.pairs", "CPU time per pair, ours with the target prepared beforehand",
+                    "us", min(prepared) * 1e6, lower_is_better=True),
         BenchResult("icp.pairs", "mean iterations per pair", "1", float(i_ours.mean()), peer,
                     float(i_peer.mean()), lower_is_better=True),
         BenchResult("icp.pairs", "median point displacement error", "m", float(np.median(e_ours[:, 0])),

@@ -115,17 +115,45 @@ def bench_segmentation(quick: bool) -> list[BenchResult]:
     ]
 
 
+def _walker_tracks(seed: int = 7) -> tuple[np.ndarray, np.ndarray]:
+    """(start positions (20, 2), velocities (20, 2)) of ``_sequence``'s walkers (same draws)."""
+    rng = np.random.default_rng(seed)
+    _world(rng)
+    walkers0 = np.column_stack([rng.uniform(0, 200, 20), rng.uniform(-7, 7, 20)])
+    return walkers0, rng.normal(0, 1.2, (20, 2))
+
+
 @register("perception.motion")
 def bench_motion(quick: bool) -> list[BenchResult]:
+    """CPU per scan, and per-return precision / recall of ``P(dynamic) > 0.6`` for "on a walker
+    moving faster than 0.3 m/s" (returns within 0.1 m of its disc; the first scans, without a
+    full history, are left out)."""
     scans, poses = _sequence(80 if quick else 400)
     det = MotionDetector()
+    probs = []
     with threadpool_limits(1):
         t0 = time.process_time()
         for s, p in zip(scans, poses, strict=True):
-            det.update(s, p)
+            probs.append(det.update(s, p))
         ms = 1e3 * (time.process_time() - t0) / len(scans)
-    return [BenchResult(f"motion detection, {det.n_previous_scans} earlier scans, {N_BEAMS} beams",
-                        "time per scan", "ms", ms, None, None, target=MOTION_TARGET_MS, lower_is_better=True)]
+    w0, wv = _walker_tracks()
+    moving = np.hypot(*wv.T) > 0.3
+    flagged, on = [], []
+    for k in range(20, len(scans)):
+        pts = poses[k].apply(valid_returns(scans[k])[0])
+        w = w0 + wv * scans[k].stamp_s
+        d = np.hypot(pts[:, None, 0] - w[None, :, 0], pts[:, None, 1] - w[None, :, 1])
+        on.append((d[:, moving] < 0.35).any(axis=1))
+        flagged.append(probs[k] > 0.6)
+    on_a, fl_a = np.concatenate(on), np.concatenate(flagged)
+    precision = 100.0 * float((on_a & fl_a).sum()) / max(int(fl_a.sum()), 1)
+    recall = 100.0 * float((on_a & fl_a).sum()) / max(int(on_a.sum()), 1)
+    name = f"motion detection, {det.n_previous_scans} earlier scans, {N_BEAMS} beams"
+    return [BenchResult(name, "time per scan", "ms", ms, None, None, target=MOTION_TARGET_MS, lower_is_better=True),
+            BenchResult(f"{name}: returns on moving walkers", "precision of P > 0.6", "%", precision, None, None,
+                        target=None, lower_is_better=False),
+            BenchResult(f"{name}: returns on moving walkers", "recall of P > 0.6", "%", recall, None, None,
+                        target=None, lower_is_better=False)]
 
 
 @register("perception.egomotion")

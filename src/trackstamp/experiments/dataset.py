@@ -55,7 +55,7 @@ log = logging.getLogger(__name__)
 
 UID_BASE = 1_000_000
 CORRUPTION_SEED = 8_000
-CACHE_VERSION = 4  # 3: tracks carry the motion extents; 4: and the median range
+CACHE_VERSION = 5  # 3: tracks carry the motion extents; 4: and the median range; 5: vision low-pass block
 
 
 @dataclass(frozen=True)

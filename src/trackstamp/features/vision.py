@@ -10,22 +10,24 @@ block                  size   definition
                               ``SteerablePyramidFreq``, height 3, order 3 = 4 orientations)
                               of grey: 14 bands (high-pass residual, 3 × 4 oriented,
                               low-pass residual) × (mean, std, skewness, kurtosis, min, max)
-``pyramid_energy``       48   mean |coefficient| of the 12 oriented bands in each 2 × 2
-                              quadrant of the ROI
-``hist_rgb``             64   3D histogram of RGB, 4 × 4 × 4 bins, normalised to sum 1
+``pyramid_lowpass``     192   the low-pass residual coefficients (8 × 8 at 64 px) of the same
+                              steerable pyramid built on each of R, G and B in [0, 1], as
+                              pyrtools returns them (row-major, R then G then B)
+``hist_rgb``             27   3D histogram of RGB, 3 × 3 × 3 bins, normalised to sum 1
 ``hist_hsv``             64   3D histogram of HSV (OpenCV ranges), 4 × 4 × 4, sum 1
-``haar``                275   Haar-like features (Viola & Jones 2004) from the integral image:
+``haar``                195   Haar-like features (Viola & Jones 2004) from the integral image:
                               5 kinds (two-rectangle left−right and top−bottom,
                               three-rectangle horizontal and vertical centre−sides, four-
-                              rectangle diagonal) in every window of 1 × 1, 2 × 2, 3 × 3,
-                              4 × 4 and 5 × 5 grids over the ROI (55 windows); each is the
+                              rectangle diagonal) in every window of 1 × 1, 2 × 2, 3 × 3
+                              and 5 × 5 grids over the ROI (39 windows); each is the
                               mean-intensity difference divided by the ROI's grey std
-``canny_grid``           64   Canny edges (thresholds 50/150 on 8-bit grey): fraction of edge
-                              pixels in each cell of an 8 × 8 grid
+``canny_grid``           36   Canny edges (thresholds 50/150 on 8-bit grey): fraction of edge
+                              pixels in each cell of a 6 × 6 grid (cell of pixel row/column
+                              i: ⌊6 i / side⌋)
 ``canny_count``           1   number of edge pixels / number of pixels
-``hough_lines``           5   probabilistic Hough lines on the edges (``cv2.HoughLinesP``,
-                              ≥ 30 % of the ROI side long): count, and count per orientation
-                              bin (0°, 45°, 90°, 135° ± 22.5°)
+``hough_lines``           6   probabilistic Hough lines on the edges (``cv2.HoughLinesP``,
+                              ≥ 30 % of the ROI side long): count, count per orientation
+                              bin (0°, 45°, 90°, 135° ± 22.5°), mean length / ROI side
 ``sift_bow``            160   dense SIFT (``cv2.SIFT`` on the ROI at half size: 5 × 5 grid of
                               keypoints, support a quarter of the side) coded
                               against a 160-word vocabulary learned on the training ROIs
@@ -38,7 +40,16 @@ block                  size   definition
                               (min side / max side), fraction of the ROI covered
 =====================  =====  ==============================================================
 
-Total 84 + 48 + 64 + 64 + 275 + 64 + 1 + 5 + 160 + 168 + 7 = **940**.
+Total 84 + 192 + 27 + 64 + 195 + 36 + 1 + 6 + 160 + 168 + 7 = **940**.
+
+Why the low-pass coefficients (session 4; they replaced a block of oriented-band energies per
+quadrant, the 4 × 4 Haar grid, a 4-bin RGB histogram and an 8 × 8 Canny grid, which the
+LogitBoost rarely picked): they are the pyramid's own coarse picture of the ROI in colour, the
+object's silhouette and colours at 1/8 of the side. Every other block is built on pixels or
+gradients, which the camera corruption of Fig. 8 (N(0, 1) on every channel of [0, 1] pixels)
+destroys; the low-pass residual averages the noise away. Measured on seeds 3001+3002 (5-fold CV
+by track, LogitBoost trained on true labels, general samples): 100 %-corrupted ROIs 87.1 →
+89.6 %, clean 93.0 → 92.9 %.
 
 Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
 image, Haar sums as one sparse product with the integral images, histograms by one
@@ -66,36 +77,52 @@ log = logging.getLogger(__name__)
 
 PYR_HEIGHT = 3
 PYR_ORDER = 3
-HAAR_GRIDS = (1, 2, 3, 4, 5)
+HAAR_GRIDS = (1, 2, 3, 5)
 HAAR_KINDS = ("lr", "tb", "h3", "v3", "diag")
-CANNY_GRID = 8
+CANNY_GRID = 6
+RGB_BINS = 3
+HSV_BINS = 4
+N_HOUGH = 6
 PHOG_CELLS = (1, 2, 4)
 PHOG_ORIENTATIONS = 8
 SIFT_GRID = 5
 SIFT_SUPPORT = 0.25
 DEFAULT_N_WORDS = 160
+LAYOUT_VERSION = 2
+"""The feature layout computed here (1: session-3 blocks with ``pyramid_energy``; 2: with
+``pyramid_lowpass``). A fitted transformer of another layout refuses to transform."""
 
 
-def feature_blocks(n_words: int = DEFAULT_N_WORDS) -> tuple[tuple[str, int], ...]:
-    """The (name, size) of every feature block, in output order (see the module docstring)."""
+def feature_blocks(n_words: int = DEFAULT_N_WORDS, size_px: int = 64) -> tuple[tuple[str, int], ...]:
+    """The (name, size) of every feature block, in output order (see the module docstring);
+    ``size_px`` (the ROI side) sets the low-pass block's size (192 at 64 px)."""
     n_bands = PYR_HEIGHT * (PYR_ORDER + 1) + 2
     return (
         ("pyramid_stats", n_bands * 6),
-        ("pyramid_energy", PYR_HEIGHT * (PYR_ORDER + 1) * 4),
-        ("hist_rgb", 64),
-        ("hist_hsv", 64),
+        ("pyramid_lowpass", 3 * _lowpass_side(size_px) ** 2),
+        ("hist_rgb", RGB_BINS ** 3),
+        ("hist_hsv", HSV_BINS ** 3),
         ("haar", len(HAAR_KINDS) * sum(g * g for g in HAAR_GRIDS)),
         ("canny_grid", CANNY_GRID * CANNY_GRID),
         ("canny_count", 1),
-        ("hough_lines", 5),
+        ("hough_lines", N_HOUGH),
         ("sift_bow", int(n_words)),
         ("phog", PHOG_ORIENTATIONS * sum(c * c for c in PHOG_CELLS)),
         ("mser", 7),
     )
 
 
-def feature_names(n_words: int = DEFAULT_N_WORDS) -> list[str]:
-    return [f"{name}_{i}" for name, size in feature_blocks(n_words) for i in range(size)]
+def _lowpass_side(size_px: int, height: int = PYR_HEIGHT) -> int:
+    """Side of the steerable pyramid's low-pass residual of a size_px square (pyrtools: each
+    level keeps ⌈(d − 0.5) / 2⌉ frequencies)."""
+    d = int(size_px)
+    for _ in range(height):
+        d = int(np.ceil((d - 0.5) / 2))
+    return d
+
+
+def feature_names(n_words: int = DEFAULT_N_WORDS, size_px: int = 64) -> list[str]:
+    return [f"{name}_{i}" for name, size in feature_blocks(n_words, size_px) for i in range(size)]
 
 
 # -- ROI preparation -----------------------------------------------------------------------
@@ -176,6 +203,17 @@ class _BatchSteerable:
         out.append(fft.ifft2(lodft, axes=ax).real)
         return [b.astype(np.float64) for b in out]
 
+    def lowpass(self, img: np.ndarray) -> np.ndarray:
+        """The low-pass residual band alone (pyrtools' ``residual_lowpass``) of a (n, s, s) batch."""
+        from scipy import fft
+
+        ax = (-2, -1)
+        lodft = fft.fft2(img.astype(np.float32), axes=ax) * self.lo0
+        for i in range(self.height):
+            rows, cols = self.crops[i]
+            lodft = lodft[:, rows[:, None], cols[None, :]] * self.lomasks[i]
+        return fft.ifft2(lodft, axes=ax).real.astype(np.float64)
+
 
 def _pyrtools_bands(grey: np.ndarray) -> list[np.ndarray]:
     """Fallback: one pyrtools pyramid per ROI, bands stacked over the batch."""
@@ -186,7 +224,26 @@ def _pyrtools_bands(grey: np.ndarray) -> list[np.ndarray]:
     return [np.stack([p[k] for p in per]) for k in range(len(per[0]))]
 
 
-def _pyramid_features(bands: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+def _pyrtools_lowpass(img: np.ndarray) -> np.ndarray:
+    """Fallback: the low-pass residual of one pyrtools pyramid per image of a (n, s, s) batch."""
+    import pyrtools as pt
+
+    return np.stack([pt.pyramids.SteerablePyramidFreq(g, height=PYR_HEIGHT, order=PYR_ORDER)
+                     .pyr_coeffs["residual_lowpass"] for g in img])
+
+
+def _lowpass_rgb(batch: np.ndarray, pyr) -> np.ndarray:
+    """(n, 3 · l²) the low-pass residuals of R, G and B (in [0, 1]) of a (n, s, s, 3) uint8 batch."""
+    n = batch.shape[0]
+    rgb = batch.astype(np.float64) / 255.0
+    parts = []
+    for c in range(3):
+        ch = rgb[..., c]
+        parts.append((pyr.lowpass(ch) if pyr is not None else _pyrtools_lowpass(ch)).reshape(n, -1))
+    return np.hstack(parts)
+
+
+def _pyramid_features(bands: list[np.ndarray]) -> np.ndarray:
     stats = []
     for b in bands:
         flat = b.reshape(b.shape[0], -1)
@@ -200,25 +257,21 @@ def _pyramid_features(bands: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         skew = np.where(ok, np.einsum("ij,ij->i", c2, c) / flat.shape[1] / safe**3, 0.0)
         kurt = np.where(ok, np.einsum("ij,ij->i", c2, c2) / flat.shape[1] / safe**4, 0.0)
         stats.append(np.column_stack([mu, sd, skew, kurt, flat.min(axis=1), flat.max(axis=1)]))
-    energy = []
-    for b in bands[1:-1]:
-        n, h, w = b.shape
-        q = np.abs(b).reshape(n, 2, h // 2, 2, w // 2).mean(axis=(2, 4))
-        energy.append(q.reshape(n, 4))
-    return np.hstack(stats), np.hstack(energy)
+    return np.hstack(stats)
 
 
 # -- histograms ----------------------------------------------------------------------------
-def _hist3d(img: np.ndarray, maxes: tuple[float, float, float]) -> np.ndarray:
-    """(n, 64) normalised 4 × 4 × 4 histograms of a (n, s, s, 3) uint8 batch."""
+def _hist3d(img: np.ndarray, maxes: tuple[float, float, float], bins: int = 4) -> np.ndarray:
+    """(n, bins³) normalised bins × bins × bins histograms of a (n, s, s, 3) uint8 batch
+    (channel value v in bin ⌊bins · v / (max + 1)⌋; first channel most significant)."""
     n = img.shape[0]
-    q = np.empty(img.shape[:3], dtype=np.int64)
-    q[...] = 0
+    nb = bins ** 3
+    q = np.zeros(img.shape[:3], dtype=np.int64)
     for c in range(3):
-        qc = (img[..., c].astype(np.int64) * 4) // int(maxes[c] + 1)
-        q = q * 4 + np.clip(qc, 0, 3)
-    idx = q.reshape(n, -1) + (np.arange(n) * 64)[:, None]
-    h = np.bincount(idx.ravel(), minlength=n * 64).reshape(n, 64).astype(np.float64)
+        qc = (img[..., c].astype(np.int64) * bins) // int(maxes[c] + 1)
+        q = q * bins + np.clip(qc, 0, bins - 1)
+    idx = q.reshape(n, -1) + (np.arange(n) * nb)[:, None]
+    h = np.bincount(idx.ravel(), minlength=n * nb).reshape(n, nb).astype(np.float64)
     return h / h.sum(axis=1, keepdims=True)
 
 
@@ -350,29 +403,32 @@ def _dense_sift(grey8: np.ndarray) -> np.ndarray:
 def _per_roi_features(grey8: np.ndarray) -> np.ndarray:
     """Canny grid + count, Hough lines and MSER for a (n, s, s) uint8 grey batch."""
     n, s, _ = grey8.shape
-    n_out = CANNY_GRID * CANNY_GRID + 1 + 5 + 7
+    n_out = CANNY_GRID * CANNY_GRID + 1 + N_HOUGH + 7
     out = np.zeros((n, n_out))
     mser = cv2.MSER_create(5, max(8, s * s // 400), s * s // 2)
-    cell = s // CANNY_GRID
+    cell_1d = (np.arange(s) * CANNY_GRID) // s
+    cell_id = (cell_1d[:, None] * CANNY_GRID + cell_1d[None, :]).ravel()
+    cell_px = np.bincount(cell_id, minlength=CANNY_GRID**2).astype(np.float64)
     min_line = max(4, int(0.3 * s))
     for i in range(n):
         g = grey8[i]
         col = 0
         edges = cv2.Canny(g, 50, 150) > 0
-        out[i, col:col + CANNY_GRID**2] = edges[: cell * CANNY_GRID, : cell * CANNY_GRID].reshape(
-            CANNY_GRID, cell, CANNY_GRID, cell).mean(axis=(1, 3)).ravel()
+        out[i, col:col + CANNY_GRID**2] = np.bincount(cell_id, weights=edges.ravel(),
+                                                      minlength=CANNY_GRID**2) / cell_px
         col += CANNY_GRID**2
         out[i, col] = edges.mean()
         col += 1
         lines = cv2.HoughLinesP(edges.astype(np.uint8) * 255, 1, np.pi / 180, threshold=max(8, s // 4),
                                 minLineLength=min_line, maxLineGap=2)
-        if lines is not None:
+        if lines is not None and len(lines):
             seg = lines.reshape(-1, 4).astype(np.float64)
             ang = np.mod(np.arctan2(seg[:, 3] - seg[:, 1], seg[:, 2] - seg[:, 0]), np.pi)
             b = np.floor(np.mod(ang + np.pi / 8, np.pi) / (np.pi / 4)).astype(int) % 4
             out[i, col] = seg.shape[0]
             out[i, col + 1:col + 5] = np.bincount(b, minlength=4)
-        col += 5
+            out[i, col + 5] = np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]).mean() / s
+        col += N_HOUGH
         regions, boxes = mser.detectRegions(g)
         if len(regions):
             areas = np.array([len(r) for r in regions], dtype=np.float64) / (s * s)
@@ -393,17 +449,22 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
     ``fit`` learns the SIFT visual vocabulary (MiniBatchKMeans with ``n_words`` words on at most
     ``max_descriptors`` dense descriptors of the training ROIs; with fewer descriptors than
     words the vocabulary is smaller and the missing word columns stay 0). ``transform`` runs
-    on ``n_jobs`` processes when there are at least ``parallel_min_rois`` ROIs.
+    on ``n_jobs`` processes when there are at least ``parallel_min_rois`` ROIs. ``layout`` is
+    the feature layout the parameters were saved with (``LAYOUT_VERSION``): a transformer
+    restored from a model folder of another layout raises ValueError instead of computing
+    features its classifier was not trained on.
     """
 
     def __init__(self, roi_size_px: int = 64, n_words: int = DEFAULT_N_WORDS, max_descriptors: int = 20000,
-                 n_jobs: int = 2, parallel_min_rois: int = 400, random_state: int | None = 0) -> None:
+                 n_jobs: int = 2, parallel_min_rois: int = 400, random_state: int | None = 0,
+                 layout: int = LAYOUT_VERSION) -> None:
         self.roi_size_px = roi_size_px
         self.n_words = n_words
         self.max_descriptors = max_descriptors
         self.n_jobs = n_jobs
         self.parallel_min_rois = parallel_min_rois
         self.random_state = random_state
+        self.layout = layout
 
     @classmethod
     def from_config(cls, samples_cfg, random_state: int | None = 0) -> VisionFeatures:
@@ -413,14 +474,20 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
 
     @property
     def n_features_out(self) -> int:
-        return sum(size for _, size in feature_blocks(self.n_words))
+        return sum(size for _, size in feature_blocks(self.n_words, self.roi_size_px))
 
     def get_feature_names_out(self, input_features=None) -> np.ndarray:
-        return np.asarray(feature_names(self.n_words), dtype=object)
+        return np.asarray(feature_names(self.n_words, self.roi_size_px), dtype=object)
+
+    def _check_layout(self) -> None:
+        if self.layout != LAYOUT_VERSION:
+            raise ValueError(f"vision features of layout {self.layout}; this version computes layout "
+                             f"{LAYOUT_VERSION}: retrain the model")
 
     def fit(self, rois: Sequence[np.ndarray], y=None):
         from sklearn.cluster import MiniBatchKMeans
 
+        self._check_layout()
         s = int(self.roi_size_px)
         if s < 32 or s % 8 != 0:  # 3 pyramid levels need 32 px; grids need multiples of 8
             raise ValueError(f"roi_size_px must be a multiple of 8 and >= 32, got {self.roi_size_px}")
@@ -448,6 +515,7 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
 
     def transform(self, rois: Sequence[np.ndarray]) -> np.ndarray:
         check_is_fitted(self, "vocabulary_")
+        self._check_layout()
         rois = list(rois)
         n = len(rois)
         if n == 0:
@@ -507,13 +575,14 @@ def _extract_batch(batch: np.ndarray, vocabulary: np.ndarray, n_words: int) -> n
     grey = grey8.astype(np.float64) / 255.0
     pyr = _cached("pyr", s)
     bands = pyr.bands(grey) if pyr is not None else _pyrtools_bands(grey)
-    pstats, penergy = _pyramid_features(bands)
+    pstats = _pyramid_features(bands)
+    plow = _lowpass_rgb(batch, pyr)
     hsv = _stacked(batch, cv2.COLOR_RGB2HSV)
-    h_rgb = _hist3d(batch, (255, 255, 255))
-    h_hsv = _hist3d(hsv, (179, 255, 255))
+    h_rgb = _hist3d(batch, (255, 255, 255), RGB_BINS)
+    h_hsv = _hist3d(hsv, (179, 255, 255), HSV_BINS)
     haar = _haar_features(grey, _cached("haar", s))
     per = _per_roi_features(grey8)
-    n_canny = CANNY_GRID * CANNY_GRID + 1 + 5
+    n_canny = CANNY_GRID * CANNY_GRID + 1 + N_HOUGH
     bow = np.zeros((n, n_words))
     if vocabulary.shape[0]:
         desc = _dense_sift(grey8).astype(np.float64)
@@ -525,5 +594,5 @@ def _extract_batch(batch: np.ndarray, vocabulary: np.ndarray, n_words: int) -> n
         counts = np.bincount(idx, minlength=n * n_words).reshape(n, n_words).astype(np.float64)
         bow = counts / desc.shape[1]
     phog = phog_batch(grey)
-    out = np.hstack([pstats, penergy, h_rgb, h_hsv, haar, per[:, :n_canny], bow, phog, per[:, n_canny:]])
+    out = np.hstack([pstats, plow, h_rgb, h_hsv, haar, per[:, :n_canny], bow, phog, per[:, n_canny:]])
     return np.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0)

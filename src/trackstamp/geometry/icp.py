@@ -19,10 +19,19 @@ needed. The closed form is solved from the *original* source points to their cur
 Why the nearest neighbours are mostly not a KD-tree: a track segment (tens of points) against
 a segment or a track's accumulated reference (up to ~1000 points) is at most a few ten
 thousand pairs, and the whole matrix of squared distances is one matrix product,
-``[s, 1, |s|^2] @ A(pose) @ [q; |q|^2; 1]``, with both factors built once per call: per
+``[s, 1, sx^2, sy^2] @ A(pose) @ [q; |q|^2; 1]``, with both factors built once per call: per
 iteration it costs a few microseconds, where building a ``cKDTree`` costs 10-200 us and each
 query 20-100 us (measured here). Larger problems, or a caller's tree (egomotion reuses one per
 map), use ``cKDTree.query`` with ``distance_upper_bound``.
+
+Why the loop is written the way it is (its cost is numpy's per-call overhead, ~0.5-1 us a
+call, not arithmetic): per iteration there are five numpy calls (two products and an argmin
+for the partners, one ``take`` and one product for all the moments of the inlier pairs), the
+gate is a virtual target point at exactly the gate distance (no boolean masks), and the 2 x 2
+algebra is plain Python floats. Source and target are taken about their first point, not their
+mean (no reduction needed, and coordinates stay within the set's extent for precision far from
+the frame's origin). The residual is summed from the last pairs' moments at the final
+estimate, so the converged call ends without another distance matrix.
 """
 
 from __future__ import annotations
@@ -45,14 +54,6 @@ DEGENERATE_SPREAD_M = 1e-6
 #: Up to this many source x target pairs (and no tree given), nearest neighbours come from the
 #: dense matrix of squared distances; above it from a cKDTree built for the call.
 BRUTE_FORCE_MAX_PAIRS = 60_000
-#: A target of at least this many points (and this many source x target pairs) is first cut
-#: to the box around the moved source at the start, widened by the gate and PRUNE_MARGIN_M
-#: (m), unless that keeps more than PRUNE_MAX_KEPT of it (``icp_2d``): the stamp builder's
-#: accumulated references hold the whole outline seen so far, a segment sees part of it.
-PRUNE_MIN_TARGET = 128
-PRUNE_MIN_PAIRS = 4_000
-PRUNE_MARGIN_M = 0.5
-PRUNE_MAX_KEPT = 0.75
 #: Rotation is unobservable when ``hypot(H01 - H10, H00 + H11)`` of the Kabsch moments is below
 #: this many m^2 per pair: all source points then pair with one target point (H is 0 up to
 #: rounding, ~1e-15 m^2 per pair; real pairings give >= 1e-6 m^2 per pair, mm spreads) and
@@ -66,8 +67,10 @@ class IcpResult:
 
     ``target_T_source`` maps source points into the target frame (the last estimate, also when
     not converged). ``rmse_m`` is the root-mean-square distance of the inlier pairs at that
-    estimate (inf when there are none); ``n_inliers`` counts source points with a target point
-    within ``max_correspondence_m``; ``inlier_fraction = n_inliers / n_source``.
+    estimate (inf when there are none): when converged the pairs of the last step (found at
+    most ``tolerance`` away, or exactly there when they repeated), else the pairs found at the
+    estimate; ``n_inliers`` counts those source points with a target point within
+    ``max_correspondence_m``; ``inlier_fraction = n_inliers / n_source``.
     ``converged`` is True only when the increment (each translation component in m and the
     rotation in rad) fell below ``tolerance``, or the correspondences repeated exactly (the
     next increment would be zero), within
@@ -301,14 +304,6 @@ def _tree_partners(tree: cKDTree, sm: np.ndarray, a3: np.ndarray, c: float, s: f
     return tree.query(sm[:3].T @ a3, k=1, distance_upper_bound=max_d)[1]
 
 
-def _moved_box(sm: np.ndarray, c: float, s: float, ux: float, uy: float
-               ) -> tuple[list, list]:
-    """([min x, min y], [max x, max y]) of the source ``sm[:2]`` (about s0) moved to
-    ``R s + u``."""
-    p = np.dot(np.array(((c, -s, ux), (s, c, uy))), sm[:3])
-    return p.min(axis=1).tolist(), p.max(axis=1).tolist()
-
-
 def icp_2d(
     source_xy: np.ndarray,
     target_xy: np.ndarray | IcpTarget,
@@ -372,6 +367,7 @@ def icp_2d(
     # virtual partner, rows (M + 1, 4) its transpose: squared distances are
     # [s, 1, sx^2, sy^2] @ A(pose) @ g_tgt, the moments of the pairs sm @ rows[partners]
     g_tgt, rows = tgt.gated(max_d2)
+    take = rows.take
     dot, cos, sin, atan2 = np.dot, math.cos, math.sin, math.atan2
     f_src = sm.T
     a = np.zeros((5, 4))  # A(pose), refilled in place
@@ -383,42 +379,15 @@ def icp_2d(
     # about s0 and the target about o
     c, s = cos(yaw), sin(yaw)
     ux, uy = c * s0x - s * s0y + tx - ox, s * s0x + c * s0y + ty - oy
-    # a large target is first cut to the box around the moved source at the start, widened by
-    # the gate and PRUNE_MARGIN_M: while the estimate moves no source point by more than the
-    # margin (bounded by |du|_1 + |dyaw| r_max), no target point outside the box can be within
-    # the gate, so the pairs are those of the whole target (the same in the same order: ties
-    # go the same way); beyond it the whole target is used from then on
-    g_use, take, n_virt = g_tgt, rows.take, n_tgt  # the target in use, its virtual index
-    sel = None
-    if target_tree is None and n_tgt >= PRUNE_MIN_TARGET and n_src * n_tgt >= PRUNE_MIN_PAIRS:
-        (pxl, pyl), (pxh, pyh) = _moved_box(sm, c, s, ux, uy)
-        pad = max_d + PRUNE_MARGIN_M
-        q = rows[:n_tgt, :2]
-        keep = np.flatnonzero(((q >= (pxl - pad, pyl - pad)) & (q <= (pxh + pad, pyh + pad)))
-                              .all(axis=1))
-        if keep.shape[0] <= PRUNE_MAX_KEPT * n_tgt:
-            sel = np.append(keep, n_tgt)  # the virtual partner stays last
-            g_use, take, n_virt = g_tgt.take(sel, axis=1), rows.take(sel, axis=0).take, keep.shape[0]
-            r_max = math.sqrt(float(np.max(sm[3] + sm[4])))
-            yaw0, ux0, uy0 = yaw, ux, uy
-    dense = target_tree is None and n_src * n_virt <= BRUTE_FORCE_MAX_PAIRS
-    if sel is not None and not dense:  # the tree holds the whole target
-        g_use, take, n_virt, sel = g_tgt, rows.take, n_tgt, None
+    dense = target_tree is None and n_src * n_tgt <= BRUTE_FORCE_MAX_PAIRS
+    d2 = np.empty((n_src, n_tgt + 1) if dense else (0, 0))  # squared distances, refilled
     converged = False
     n_it = 0
     tol = float(tolerance)
     prev_key = b""
     mom: list = []
     for n_it in range(1, int(max_iterations) + 1):
-        if sel is not None and (abs(ux - ux0) + abs(uy - uy0)
-                                + abs(yaw - yaw0) * r_max > PRUNE_MARGIN_M):
-            # moved beyond the margin: the whole target from now on (the last pairs in its
-            # indices, for the repeat test)
-            if prev_key:
-                prev_key = sel.take(np.frombuffer(prev_key, dtype=np.intp)).tobytes()
-            g_use, take, n_virt, sel = g_tgt, rows.take, n_tgt, None
-            dense = n_src * n_tgt <= BRUTE_FORCE_MAX_PAIRS
-        # partners: index of each source point's nearest target point, n_virt (the virtual
+        # partners: index of each source point's nearest target point, n_tgt (the virtual
         # one) when none is within max_d
         if dense:
             a[0, 0] = a[1, 1] = -2.0 * c  # as _set_pose, inlined (most of the call's time)
@@ -429,7 +398,7 @@ def icp_2d(
             a[2, 0] = -2.0 * ux
             a[2, 1] = -2.0 * uy
             a[2, 3] = ux * ux + uy * uy
-            idx = dot(dot(f_src, a), g_use).argmin(axis=1)
+            idx = dot(dot(f_src, a), g_tgt, out=d2).argmin(axis=1)
         else:
             idx = _tree_partners(target_tree if target_tree is not None else tgt.tree(), sm, a3,
                                  c, s, ux + ox, uy + oy, max_d)
@@ -449,7 +418,7 @@ def icp_2d(
             if n_in < need:
                 return _failed(tx, ty, yaw, n_src, f"too few inliers ({n_in} < {need}) within "
                                f"{max_correspondence_m} m", n_it, n_in)
-            inl = idx < n_virt
+            inl = idx < n_tgt
             why = _degeneracy_of_sums(n_in, px, py, mom[3][3], float(dot(sm[0, inl], sm[1, inl])),
                                       mom[4][3])
             if why:
@@ -485,13 +454,9 @@ def icp_2d(
 
     if not converged:
         # the pairs at the final estimate
-        if sel is not None and (abs(ux - ux0) + abs(uy - uy0)
-                                + abs(yaw - yaw0) * r_max > PRUNE_MARGIN_M):
-            g_use, take, n_virt = g_tgt, rows.take, n_tgt
-            dense = n_src * n_tgt <= BRUTE_FORCE_MAX_PAIRS
         if dense:
             _set_pose(a, c, s, ux, uy)
-            idx = dot(dot(f_src, a), g_use).argmin(axis=1)
+            idx = dot(dot(f_src, a), g_tgt, out=d2).argmin(axis=1)
         else:
             idx = _tree_partners(target_tree if target_tree is not None else tgt.tree(), sm, a3,
                                  c, s, ux + ox, uy + oy, max_d)

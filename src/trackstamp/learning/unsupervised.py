@@ -94,7 +94,7 @@ def seeded_em(z: np.ndarray, profile: DesignProfile, random_state: int = 0,
 
 def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components: int = 3,
                  random_state: int = 0, n_init: int = 3, init: str = "anchored",
-                 prior_strength: float = 100.0) -> tuple[np.ndarray, np.ndarray]:
+                 prior_strength: float = 100.0, min_posterior: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(labels (n,) object array of class names, posteriors (n, 3) in ``LABELS`` order).
 
     ``init``: "free" (the paper's EM: several k-means and random starts, the best
@@ -103,7 +103,10 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
     profile with class covariances and ``n_components`` equal to its classes, else it falls
     back to "free" with a warning).
     ``features``: one row per persistent track with (at least) the profile's subset columns.
-    Rows with a missing or non-finite value get label None and NaN posteriors. Raises
+    ``min_posterior``: a track whose largest class posterior is below it is left unlabelled
+    (label None, its posteriors kept): too little evidence for a training label (0: label all,
+    the paper's choice). Rows with a missing or non-finite value get label None and NaN
+    posteriors. Raises
     InputError when fewer tracks than ``n_components`` have finite features (nothing to
     cluster into that many groups), naming how many there are.
     """
@@ -142,6 +145,12 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
     post[ok] = p_ok
     labels = np.full(z.shape[0], None, dtype=object)
     labels[ok] = np.array(LABELS, dtype=object)[np.argmax(p_ok, axis=1)]
+    if not 0.0 <= min_posterior <= 1.0:
+        raise ValueError(f"label_tracks: min_posterior must be in [0, 1], got {min_posterior}")
+    unsure = np.flatnonzero(ok)[p_ok.max(axis=1) < min_posterior]
+    labels[unsure] = None
+    if unsure.size:
+        log.info("%d of %d tracks left unlabelled (largest posterior < %.2f)", unsure.size, n_ok, min_posterior)
     log.debug("EM components named %s; counts %s", names,
               {c: int(np.sum(labels[ok] == c)) for c in LABELS})
     return labels, post
