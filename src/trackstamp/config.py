@@ -321,7 +321,12 @@ class ClassifierConfig(_Section):
     learning/fusion.py)."""
 
     laser_model: str = Field("svm", pattern="^(svm|ld|logitboost)$")
-    vision_model: str = Field("logitboost", pattern="^(svm|ld|logitboost)$")
+    vision_model: str = Field("logitboost", pattern="^(svm|ld|logitboost)$",
+                              description="the vision classifier fused with the laser (run, online, design "
+                              "weights and the CV's combined figures). logitboost: the paper's. svm: more "
+                              "accurate in the fusion on both held-out sets (5-fold CV by track, seeds "
+                              "3001+3002 / 3101+3102: combined 94.4 -> 96.5 / 95.6 -> 95.8 %, general 94.1 -> "
+                              "96.0 / 95.3 -> 95.5 %), but its training on 3,000 ROIs takes minutes, not <= 10 s")
     logitboost_iterations: int = Field(40, ge=1)
     logitboost_max_z: float = Field(4.0, gt=0, description="clip of the working response")
     svm_c: float = Field(1.0, gt=0)

@@ -34,6 +34,21 @@ def test_svc_sklearn_compatible(estimator, check):
     check(estimator)
 
 
+@pytest.mark.parametrize("gamma", [0.7, "auto"])
+def test_shared_gram_matrix_gives_the_same_svm(gamma):
+    """The held-out fits on one precomputed Gram matrix and the fits that evaluate their own
+    RBF kernel make the same sigmoids and probabilities (up to rounding)."""
+    X, y = blobs(23, n=120, d=40)
+    shared = PairwiseCoupledSVC(gamma=gamma, random_state=0).fit(X, y)
+    own = PairwiseCoupledSVC(gamma=gamma, random_state=0, gram_max_samples=0).fit(X, y)
+    np.testing.assert_allclose(shared.sigmoid_ab_, own.sigmoid_ab_, rtol=1e-5, atol=1e-6)
+    Xt, _ = blobs(24, n=50, d=40)
+    np.testing.assert_allclose(shared.predict_proba(Xt), own.predict_proba(Xt), atol=1e-6)
+    g = shared._gram(X[:5])
+    g_ref = np.exp(-shared._gamma_value(X[:5]) * ((X[:5, None, :] - X[None, :5, :]) ** 2).sum(-1))
+    np.testing.assert_allclose(g, g_ref, rtol=1e-10)
+
+
 @pytest.mark.parametrize("name", CLASSIFIER_NAMES)
 def test_factory_fits_and_gives_probabilities(name):
     X, y = blobs(20)

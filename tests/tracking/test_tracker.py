@@ -487,3 +487,83 @@ def test_kth_largest_threshold_by_counts_equals_sorting():
         with np.errstate(invalid="ignore"):
             want = kth_largest_per_segment(v, bounds, k) >= thr
         assert np.array_equal(kth_largest_at_least(v, bounds, k, thr), want)
+
+
+def _car_along_itself(seed, n_scans=150, rate=37.5):
+    """A car's 4 m side 12 m away, driving along itself at 5 m/s: the motion detector flags only
+    its front end (5 of 30 returns at P 0.9, the rest at 0.3: mean 0.4, 3rd largest 0.9)."""
+    rng = np.random.default_rng(seed)
+    pose = Pose2D.identity()
+    for k in range(n_scans):
+        t = k / rate
+        x = np.linspace(-2.0, 2.0, 30) + 5.0 * t - 5.0
+        pts = np.column_stack([x, np.full(30, 12.0)]) + rng.normal(0, 0.02, (30, 2))
+        p = np.full(30, 0.3)
+        p[-5:] = 0.9
+        yield t, [Segment(t, pts, np.arange(30), p)], pose
+
+
+@pytest.mark.parametrize("seed", [901, 902])
+def test_car_flagged_at_its_front_only_starts_a_track_with_init_rule_dynamic(seed):
+    """The Redetected rule calls the car dynamic (3rd largest P >= 0.7), the initiator's mean
+    rule (mean P >= 0.6) does not: with ``init_rule_dynamic`` the car gets one track that ends
+    persistent, without it none ever starts."""
+    out = {}
+    for on in (False, True):
+        tr = Tracker.from_config(TrackerConfig(init_rule_dynamic=on), PersistencyConfig())
+        for t, segs, pose in _car_along_itself(seed):
+            tr.step(t, segs, pose)
+        out[on] = [(s.n_scans, s.persistent) for s in tr.finish()]
+    assert out[False] == [], out
+    assert len(out[True]) == 1 and out[True][0][1] and out[True][0][0] > 140, out
+
+
+@pytest.mark.parametrize("seed", [911, 912])
+def test_second_walker_abreast_gets_a_track_with_centre_exclusion(seed):
+    """Two pedestrians walk away from the laser 0.55 m apart, each its own segment (a beam
+    between them hits the wall behind). The return rule (any return within 0.8 m + extent of a
+    track's mean) never lets the second one start a track; the centre rule (``init_centre_
+    exclusion_m``: centroid within 0.4 m of a small updated track's mean) gives each its own."""
+    out = {}
+    for centre in (0.0, 0.4):
+        rng = np.random.default_rng(seed)
+        tr = Tracker.from_config(TrackerConfig(init_centre_exclusion_m=centre, init_explained_beta=0.5),
+                                 PersistencyConfig())
+        pose = Pose2D.identity()
+        for k in range(150):
+            t = k / 37.5
+            x = 6.0 + 1.2 * t
+            legs = np.array([-0.1, 0.0, 0.1])
+            a = np.column_stack([np.full(3, x), legs]) + rng.normal(0, 0.02, (3, 2))
+            b = np.column_stack([np.full(3, x), 0.55 + legs]) + rng.normal(0, 0.02, (3, 2))
+            wall = np.array([[25.0, 0.55 * 25.0 / x / 2]])
+            segs = [Segment(t, a, np.arange(3), np.full(3, 0.9)), Segment(t, wall, np.array([3]), np.full(1, 0.1)),
+                    Segment(t, b, np.arange(4, 7), np.full(3, 0.9))]
+            tr.step(t, segs, pose)
+        pos, _ = tr.state_estimates()
+        out[centre] = [int((np.hypot(pos[:, 0] - x, pos[:, 1] - y) < 0.2).sum()) for y in (0.0, 0.55)]
+    assert out[0.4] == [1, 1], out
+    assert out[0.0] != [1, 1], out
+
+
+def test_centre_exclusion_keeps_a_walkers_second_leg_and_a_cars_far_side_out():
+    """The centre rule still excludes a segment whose centroid lies within
+    ``centre_exclusion_m`` of a small updated track (a walker's second leg), a segment that
+    updated a track, and anything near a large track by the return rule (a car's far side)."""
+    from trackstamp.tracking.tracker import DynamicSegmentInitiator
+
+    init = DynamicSegmentInitiator(centre_exclusion_m=0.4, centre_max_extent_m=0.4, explained_beta=0.5)
+    pts = [np.array([[5.0, 0.0], [5.0, 0.1]]),    # 0: updated the walker's track
+           np.array([[5.2, 0.25], [5.2, 0.3]]),   # 1: its second leg, centroid 0.29 m from the mean
+           np.array([[5.0, 0.6], [5.0, 0.7]]),    # 2: a second walker, 0.6 m from the mean
+           np.array([[12.0, 3.0], [12.2, 3.0]]),  # 3: 1.6 m from the car's mean: its far side
+           np.array([[20.0, 0.0], [20.0, 0.1]])]  # 4: alone
+    cen = np.array([p.mean(axis=0) for p in pts])
+    n = np.full(5, 2)
+    track_pos = np.array([[5.05, 0.1], [10.5, 3.0]])
+    ext = np.array([0.2, 2.0])
+    args = (cen, np.full(5, 0.9), n, np.zeros(5), track_pos, ext, pts)
+    taken = np.array([True, False, False, False, False])
+    np.testing.assert_array_equal(init.select(*args, taken=taken, track_updated=np.array([True, True])), [2, 4])
+    # without the centre rule the second walker is excluded too (and the taken segment by the return rule)
+    np.testing.assert_array_equal(DynamicSegmentInitiator(explained_beta=0.5).select(*args), [4])

@@ -61,17 +61,45 @@ class PairwiseCoupledSVC(ClassifierMixin, BaseEstimator):
     probabilities r_ij are coupled by Wu, Lin & Weng's method 2: minimise
     Σ_i Σ_{j≠i} (r_ji p_i − r_ij p_j)² subject to Σ p = 1, a (J+1)-square linear system per
     sample. The classification itself (``predict``) is the SVC's one-against-one vote.
+
+    The ``n_folds`` held-out fits all draw their kernel values from one RBF Gram matrix of the
+    training set, computed once with BLAS (``K = exp(−γ‖u − v‖²)``, LIBSVM's
+    ``kernel="precomputed"``), when there are at most ``gram_max_samples`` samples (its memory
+    is 8 n² bytes) and γ is a number or ``auto``; otherwise (and always for the final fit) each
+    fit evaluates its own kernel as before. Same SVMs up to
+    rounding; the gain is on wide features: LIBSVM evaluates the RBF kernel without BLAS, so
+    on the 940 vision features the five held-out fits were ~5/6 of the training time.
     """
 
     def __init__(self, C: float = 1.0, gamma: float | str = 1.0, n_folds: int = 5,
-                 random_state: int | None = None) -> None:
+                 random_state: int | None = None, gram_max_samples: int = 4000) -> None:
         self.C = C
         self.gamma = gamma
         self.n_folds = n_folds
         self.random_state = random_state
+        self.gram_max_samples = gram_max_samples
 
     def _svc(self) -> SVC:
         return SVC(C=self.C, kernel="rbf", gamma=self.gamma, decision_function_shape="ovo")
+
+    def _gamma_value(self, X: np.ndarray) -> float:
+        """γ as SVC resolves it (``auto``: 1 / n_features; a number as it is)."""
+        return 1.0 / X.shape[1] if self.gamma == "auto" else float(self.gamma)
+
+    def _gram(self, X: np.ndarray) -> np.ndarray:
+        """(n, n) RBF kernel matrix of ``X``."""
+        sq = np.einsum("ij,ij->i", X, X)
+        d2 = sq[:, None] + sq[None, :] - 2.0 * (X @ X.T)
+        np.maximum(d2, 0.0, out=d2)
+        d2 *= -self._gamma_value(X)
+        return np.exp(d2, out=d2)
+
+    def _heldout_fit_decision(self, X: np.ndarray, yi: np.ndarray, tr: np.ndarray, te: np.ndarray,
+                              gram: np.ndarray | None) -> np.ndarray:
+        if gram is None:
+            return self._svc().fit(X[tr], yi[tr]).decision_function(X[te])
+        svc = SVC(C=self.C, kernel="precomputed", decision_function_shape="ovo").fit(gram[np.ix_(tr, tr)], yi[tr])
+        return svc.decision_function(gram[np.ix_(te, tr)])
 
     def fit(self, X, y):
         X, y = validate_data(self, X, y, dtype=np.float64, ensure_min_samples=2)
@@ -90,10 +118,13 @@ class PairwiseCoupledSVC(ClassifierMixin, BaseEstimator):
         k = int(min(self.n_folds, counts.min()))
         if k >= 2:
             folds = StratifiedKFold(k, shuffle=True, random_state=self.random_state)
+            # γ = "scale" depends on each fold's variance: those fits evaluate their own kernel
+            gram = self._gram(X) if X.shape[0] <= self.gram_max_samples and self.gamma != "scale" else None
             for tr, te in folds.split(X, yi):
                 if len(np.unique(yi[tr])) < J:
                     continue
-                dec[te] = self._svc().fit(X[tr], yi[tr]).decision_function(X[te]).reshape(len(te), -1)
+                dec[te] = self._heldout_fit_decision(X, yi, tr, te, gram).reshape(len(te), -1)
+            del gram
         missing = np.isnan(dec).any(axis=1)
         if missing.any():  # too few samples for CV: fall back on the training decision values
             dec[missing] = self.svc_.decision_function(X[missing]).reshape(int(missing.sum()), -1)

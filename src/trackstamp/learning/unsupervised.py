@@ -26,6 +26,25 @@ in view, the 1.7-2.5 m line a bike seen obliquely also makes) and far (25-40 m, 
 and a supervised classifier trained on the design tracks' true labels reached only 83 % on
 the same 9 features. The profile's subset may therefore use the motion-frame extents
 (``stamps.features.motion_extents``, ``ALL_FEATURE_NAMES``): 79 -> 91 % on those logs.
+
+The profile's subset may end with covariates (``DesignProfile.covariate_features``: the median
+range, ``stamps.features.track_range``): the anchored mixture conditions each class Gaussian on
+them (``AnchoredGaussianMixture`` ``covariates``) instead of using them as evidence, so the
+extents and cell counts of a far, sparse track are compared with what that class shows at that
+range. The free and prototype-started mixtures cannot condition and cluster without them.
+Measured with the session-4 front end (profiles learned by the same transfer search and
+one-standard-error rule on the three design logs; persistent tracks of moving objects):
+design leave-one-log-out 92.0 -> 97.2 %, fresh campus seeds 5101-5103 92.9 -> 93.8 %,
+campus 3001/3002 (the reproduce set, streamed laser-only) 94.9 -> 95.8 %. Tried and not kept
+(no gain on held-out logs): other speed estimates (whole-track line fits, medians of local
+speeds), extents from segments with at least 3 or 5 returns or from higher quantiles, the
+number of returns as a feature or covariate, class prototypes from pure tracks only, several
+Gaussians per class, and M-step weights growing with a track's returns.
+
+``min_posterior`` leaves the tracks with too little evidence unlabelled instead (the labels
+train the supervised classifiers; a wrong training label costs more than a missing one). On
+the same held-out logs, threshold 0.9: 5101-5103 95.9 % of 94.1 % of the tracks, 3001/3002
+97.2 % of 96.4 %; 0.95: 97.0 % of 90.5 %, 97.1 % of 95.1 %. Default 0: every track labelled.
 """
 
 from __future__ import annotations
