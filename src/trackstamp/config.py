@@ -104,10 +104,10 @@ class MotionConfig(_Section):
     min_receding_scans: int = Field(2, ge=1, description="receding test: earlier scans that must support it")
     mixed_pixel_jump_m: float = Field(0.3, ge=0, description="a return this far beyond one neighbour and before the "
                                       "other is a mixed pixel: no motion evidence (0: off)")
-    pool_k: int = Field(0, ge=0, description="chain pooling: when the k-th largest P(dynamic) of a chain of returns "
+    pool_k: int = Field(3, ge=0, description="chain pooling: when the k-th largest P(dynamic) of a chain of returns "
                         "(consecutive, closer than pool_gap_m) exceeds pool_min_p, all its returns get it (0: off)")
     pool_gap_m: float = Field(0.3, gt=0)
-    pool_min_p: float = Field(0.6, gt=0, lt=1)
+    pool_min_p: float = Field(0.7, gt=0, lt=1)
     dynamic_threshold: float = Field(0.6, gt=0, lt=1, description="P(dynamic) above which a return is dynamic")
     segment_score_k: int = Field(3, ge=1, description="segment score = k-th largest P(dynamic) of its returns")
     segment_dynamic_threshold: float = Field(0.7, gt=0, lt=1, description="a segment is dynamic when its score exceeds it")
@@ -178,11 +178,16 @@ class TrackerConfig(_Section):
     init_centre_exclusion_m: float = Field(0.0, ge=0, description="a small track updated this scan excludes new "
                                            "tracks only from segments whose centroid lies this close to its mean, "
                                            "and a segment that updated a track starts none (0: off, the return "
-                                           "rule init_exclusion_m + extent for every track)")
+                                           "rule init_exclusion_m + extent for every track). 0.4 with "
+                                           "init_explained_beta 0.5: second walkers of a group get tracks, mean "
+                                           "MOTA +0.012 over init_rule_dynamic alone but crowded5 -0.01 (duplicate "
+                                           "tracks on one walker) and moving tracks ending persistent 0.77 -> 0.69")
     init_centre_max_extent_m: float = Field(0.4, ge=0, description="... small: extent at most this (pedestrians)")
-    init_rule_dynamic: bool = Field(False, description="segments dynamic by the Redetected rule (mean or k-th "
+    init_rule_dynamic: bool = Field(True, description="segments dynamic by the Redetected rule (mean or k-th "
                                     "largest P(dynamic), see redetect_kth) also start tracks, not only those of "
-                                    "mean P >= init_p_dynamic")
+                                    "mean P >= init_p_dynamic: a slow car's or a car's along-itself returns drag "
+                                    "its mean P below 0.6 (tracker replay, 5 held-out logs, 2 seeds: mean "
+                                    "confirmed moving MOTA 0.637 -> 0.655)")
     init_position_sigma_m: float = Field(0.1, ge=0)
     init_speed_slow_mps: float = Field(2.5, gt=0, description="half the particles: speed uniform in a disc of this radius")
     init_speed_max_mps: float = Field(12.0, gt=0, description="the other half: disc of this radius")
@@ -326,7 +331,8 @@ class ClassifierConfig(_Section):
                               "weights and the CV's combined figures). logitboost: the paper's. svm: more "
                               "accurate in the fusion on both held-out sets (5-fold CV by track, seeds "
                               "3001+3002 / 3101+3102: combined 94.4 -> 96.5 / 95.6 -> 95.8 %, general 94.1 -> "
-                              "96.0 / 95.3 -> 95.5 %), but its training on 3,000 ROIs takes minutes, not <= 10 s")
+                              "96.0 / 95.3 -> 95.5 %); training on 2,701 real ROIs 2.4 s CPU (LogitBoost 2.0), "
+                              "inference 0.5 ms per ROI")
     logitboost_iterations: int = Field(40, ge=1)
     logitboost_max_z: float = Field(4.0, gt=0, description="clip of the working response")
     svm_c: float = Field(1.0, gt=0)

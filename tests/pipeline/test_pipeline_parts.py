@@ -167,3 +167,28 @@ def test_atomic_dir_replaces_only_when_complete(tmp_path):
         (tmp / "new.txt").write_text("new")
     assert sorted(p.name for p in target.iterdir()) == ["new.txt"]
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
+
+
+@pytest.mark.parametrize("layout", [None, 1])
+def test_vision_model_of_an_older_layout_is_refused_at_load(tmp_path, layout):
+    """A model folder whose vision features were saved by an older layout (or before the layout
+    was recorded) gives an InputError naming the file, not silently different features."""
+    import json
+
+    from trackstamp.errors import InputError
+    from trackstamp.features.vision import VisionFeatures
+    from trackstamp.pipeline.classify import load_vision_features, save_vision_features
+
+    vf = VisionFeatures()
+    vf.vocabulary_ = np.zeros((4, 128))
+    path = tmp_path / "vision_features.npz"
+    save_vision_features(vf, path)
+    assert load_vision_features(path).layout == vf.layout
+    params = vf.get_params()
+    if layout is None:
+        params.pop("layout")
+    else:
+        params["layout"] = layout
+    np.savez(path, params=np.array(json.dumps(params)), vocabulary=vf.vocabulary_)
+    with pytest.raises(InputError, match="layout 1"):
+        load_vision_features(path)

@@ -60,11 +60,13 @@ def test_one_track_per_target_and_persistency():
     summ = tr.finish()
     ids = [s.track_id for s in summ]
     assert ids == sorted(set(ids))
-    # every track began on a segment the motion detector flagged dynamic
+    # every track began on a segment the motion detector flagged dynamic (the tracker's rule:
+    # mean P >= 0.6 or 3rd largest P >= 0.7, init_rule_dynamic)
     first = {}
     for o in all_obs:
         first.setdefault(o.track_id, o)
-    assert all(o.segment.mean_p_dynamic >= 0.6 and o.redetected for o in first.values())
+    assert all((o.segment.mean_p_dynamic >= 0.6 or np.sort(o.segment.p_dynamic)[-min(3, o.segment.p_dynamic.size)]
+                >= 0.7) and o.redetected for o in first.values())
     # moving targets' tracks end persistent; tracks of the static bush do not
     bush_tracks = [s for s in summ if s.n_scans >= 3 and s.track_id not in _moving_track_ids(obs, scene)]
     moving = [s for s in summ if s.track_id in _moving_track_ids(obs, scene)]

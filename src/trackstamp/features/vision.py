@@ -47,9 +47,12 @@ quadrant, the 4 × 4 Haar grid, a 4-bin RGB histogram and an 8 × 8 Canny grid, 
 LogitBoost rarely picked): they are the pyramid's own coarse picture of the ROI in colour, the
 object's silhouette and colours at 1/8 of the side. Every other block is built on pixels or
 gradients, which the camera corruption of Fig. 8 (N(0, 1) on every channel of [0, 1] pixels)
-destroys; the low-pass residual averages the noise away. Measured on seeds 3001+3002 (5-fold CV
-by track, LogitBoost trained on true labels, general samples): 100 %-corrupted ROIs 87.1 →
-89.6 %, clean 93.0 → 92.9 %.
+destroys; the low-pass residual averages the noise away. Measured with the 5-fold CV by track
+of ``experiments.cv`` (vision LogitBoost), old → new blocks, seeds 3001+3002 / 3101+3102:
+Table 2 trained on true labels 93.6 → 93.9 / 94.1 → 94.2 %, on unsupervised labels 91.9 → 93.2
+/ 91.1 → 89.4 % (σ 2.8 → 4.2 over the folds there); Fig. 8 self-supervised with every ROI
+corrupted 87.0 → 87.2 / 81.6 → 82.5 %; trained and tested on 100 %-corrupted ROIs with true
+labels 87.1 → 89.3 / 84.6 → 84.5 %. A small gain on the first set that the second does not confirm.
 
 Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
 image, Haar sums as one sparse product with the integral images, histograms by one

@@ -290,6 +290,10 @@ def learn_profile(
     smallest subset within one standard error of the best, ``selection.best_subset_within_se``,
     the standard error from the number of labelled tracks).
 
+    Covariates among ``feature_names`` (``stamps.features.COVARIATE_NAMES``: the median range)
+    are not searched: with "transfer" they are appended to every subset (``transfer_search``)
+    and to the chosen one, and recorded in ``covariate_features``; "insample" leaves them out.
+
     ``log_features`` (those of the chosen subset are kept) are taken as log(1 + x) before the
     scaler, which is fitted on the labelled tracks; prototypes are the class means and
     ``class_covariances`` the class covariances in that scaled space. Raises ValueError if a

@@ -32,19 +32,21 @@ range, ``stamps.features.track_range``): the anchored mixture conditions each cl
 them (``AnchoredGaussianMixture`` ``covariates``) instead of using them as evidence, so the
 extents and cell counts of a far, sparse track are compared with what that class shows at that
 range. The free and prototype-started mixtures cannot condition and cluster without them.
-Measured with the session-4 front end (profiles learned by the same transfer search and
-one-standard-error rule on the three design logs; persistent tracks of moving objects):
-design leave-one-log-out 92.0 -> 97.2 %, fresh campus seeds 5101-5103 92.9 -> 93.8 %,
-campus 3001/3002 (the reproduce set, streamed laser-only) 94.9 -> 95.8 %. Tried and not kept
-(no gain on held-out logs): other speed estimates (whole-track line fits, medians of local
+Measured with the session-4 front end on persistent tracks of moving objects (streams made
+with the previous profile's HMM A), previous default profile -> the one
+``tools/make_default_profile.py`` learns with the covariate (same transfer search and
+one-standard-error rule on the three design logs): fresh campus seeds 5101-5105 (240 s)
+93.5 -> 94.0 %, campus 3001/3002 (the reproduce logs, streamed laser-only) 94.9 -> 95.4 %;
+design leave-one-log-out of the chosen subset 97.1 % (without the covariate, on design tracks
+streamed by the same tree with the previous A: 93.3 %). Tried and not kept (no gain on held-out logs): other speed estimates (whole-track line fits, medians of local
 speeds), extents from segments with at least 3 or 5 returns or from higher quantiles, the
 number of returns as a feature or covariate, class prototypes from pure tracks only, several
 Gaussians per class, and M-step weights growing with a track's returns.
 
 ``min_posterior`` leaves the tracks with too little evidence unlabelled instead (the labels
 train the supervised classifiers; a wrong training label costs more than a missing one). On
-the same held-out logs, threshold 0.9: 5101-5103 95.9 % of 94.1 % of the tracks, 3001/3002
-97.2 % of 96.4 %; 0.95: 97.0 % of 90.5 %, 97.1 % of 95.1 %. Default 0: every track labelled.
+the same held-out logs, threshold 0.9: 5101-5105 95.5 % of 95.3 % of the tracks, 3001/3002
+96.9 % of 95.4 %; 0.95: 96.2 % of 93.7 %, 96.9 % of 94.3 %. Default 0: every track labelled.
 """
 
 from __future__ import annotations

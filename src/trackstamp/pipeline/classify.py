@@ -141,7 +141,7 @@ def save_vision_features(vf, path: Path) -> None:
 
 
 def load_vision_features(path: Path):
-    from trackstamp.features.vision import VisionFeatures
+    from trackstamp.features.vision import LAYOUT_VERSION, VisionFeatures
 
     try:
         with np.load(path, allow_pickle=False) as z:
@@ -149,6 +149,10 @@ def load_vision_features(path: Path):
             vocabulary = np.asarray(z["vocabulary"])
     except (OSError, KeyError, ValueError) as e:
         raise InputError(f"unreadable vision feature model ({type(e).__name__})", path=path) from None
+    params.setdefault("layout", 1)  # folders written before the layout was recorded
+    if params["layout"] != LAYOUT_VERSION:
+        raise InputError(f"vision feature model of layout {params['layout']}; this version computes "
+                         f"layout {LAYOUT_VERSION}: retrain (run without --model)", path=path)
     vf = VisionFeatures(**params)
     vf.vocabulary_ = vocabulary
     vf.n_features_out_ = vf.n_features_out
