@@ -103,7 +103,14 @@ cars, trunks, poles, stopped agents) flagged 0.32 -> 0.55 % of its returns on av
 parked-car chains with three spurious returns at P 0.6-0.7 spread to the whole facade; true
 moving ends are mostly at P > 0.85, so 0.7 keeps nearly all the recall (0.773 -> 0.770 there).
 A cap on the chain's extent (5-7 m, a car's size) cost recall on campus (cars chained to
-their surroundings) and was left out.
+their surroundings) and was left out. Confirmed moving MOTA (``tests/tracking/eval_frontend.py``)
+with the tracker starting tracks from mean P only: campus 12, 77, 31, crowded 12, 5 without ->
+with it 0.648 -> 0.712, 0.673 -> 0.699, 0.680 -> 0.710, 0.617 -> 0.637, 0.574 -> 0.540 (crowded
+5 lost to second tracks on moving walkers, 694 -> 1159 false observations); datmo overtakes
+RMS 0.28 -> 0.14 m. Since the tracker also starts tracks from segments whose 3rd largest P
+reaches 0.7 (``init_rule_dynamic``, the same test on segments instead of chains), tracking is
+identical with and without pooling; the pooled P still serves every other consumer of
+per-return P(dynamic) (scan odometry's static returns, the Redetected observation).
 
 Speed (the front end's budget is 0.53 ms per scan for everything): what depends on one scan
 only is computed once, when it arrives, and kept with it (beam cos/sin per scan geometry,
