@@ -186,8 +186,9 @@ class TrackerConfig(_Section):
     init_rule_dynamic: bool = Field(True, description="segments dynamic by the Redetected rule (mean or k-th "
                                     "largest P(dynamic), see redetect_kth) also start tracks, not only those of "
                                     "mean P >= init_p_dynamic: a slow car's or a car's along-itself returns drag "
-                                    "its mean P below 0.6 (tracker replay, 5 held-out logs, 2 seeds: mean "
-                                    "confirmed moving MOTA 0.637 -> 0.655)")
+                                    "its mean P below 0.6. Tracker replay, 5 held-out logs, 2 seeds, mean "
+                                    "confirmed moving MOTA: 0.637 -> 0.655 before the detector's chain pooling "
+                                    "(motion.pool_k), 0.655 -> 0.659 with it (pooling lifts such chains itself)")
     init_position_sigma_m: float = Field(0.1, ge=0)
     init_speed_slow_mps: float = Field(2.5, gt=0, description="half the particles: speed uniform in a disc of this radius")
     init_speed_max_mps: float = Field(12.0, gt=0, description="the other half: disc of this radius")
@@ -319,6 +320,11 @@ class ClusteringConfig(_Section):
     max_components: int = Field(8, ge=2, description="VB-GMM upper bound on the classes")
     n_jobs: int = Field(2, ge=1, description="subset-search worker processes")
     random_state: int = 0
+
+    def label_kwargs(self) -> dict:
+        """Keyword arguments of ``trackstamp.learning.unsupervised.label_tracks``."""
+        return {"n_components": self.n_classes, "random_state": self.random_state, "n_init": self.n_init,
+                "init": self.em_init, "prior_strength": self.prior_strength, "min_posterior": self.min_posterior}
 
 
 class ClassifierConfig(_Section):

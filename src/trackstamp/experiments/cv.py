@@ -81,14 +81,13 @@ def track_folds(track_uid: np.ndarray, strata: np.ndarray, n_folds: int = 5, ran
     return [(tr, te) for tr, te in splitter.split(np.zeros(len(track_uid)), strata, groups=track_uid)]
 
 
-def profile_labeller(features: pd.DataFrame, *, profile, n_components: int = 3, random_state: int = 0,
-                     **label_kw) -> np.ndarray:
+def profile_labeller(features: pd.DataFrame, *, profile, **label_kw) -> np.ndarray:
     """The pipeline's unsupervised labels (``learning.unsupervised.label_tracks`` on the
-    profile's subset, prototype names); ``label_kw`` (e.g. ``n_init``, ``init``) as the
-    pipeline passes them from ``config.clustering``."""
+    profile's subset, prototype names); ``label_kw`` as the pipeline passes them
+    (``config.clustering.label_kwargs()``)."""
     from trackstamp.learning.unsupervised import label_tracks
 
-    labels, _ = label_tracks(features, profile, n_components=n_components, random_state=random_state, **label_kw)
+    labels, _ = label_tracks(features, profile, **label_kw)
     return np.asarray(labels, dtype=object)
 
 
@@ -461,9 +460,8 @@ def run_cv(ds, *, config, profile=None, settings: CVSettings | None = None,
 
     settings = settings or CVSettings(n_folds=config.evaluation.n_folds, random_state=config.evaluation.random_state)
     if labeller is None:
-        c = config.clustering  # the same call as the pipeline's (pipeline.run.unsupervised_track_labels)
-        labeller = partial(profile_labeller, profile=profile, n_components=c.n_classes, random_state=c.random_state,
-                           n_init=c.n_init, init=c.em_init, prior_strength=c.prior_strength)
+        # the same call as the pipeline's (pipeline.run.unsupervised_track_labels)
+        labeller = partial(profile_labeller, profile=profile, **config.clustering.label_kwargs())
     if weights is None:
         fw = dict(getattr(profile, "fusion_weights", None) or {"laser": 0.5, "vision": 0.5})
         weights = (fw.get("laser", 0.5), fw.get("vision", 0.5))

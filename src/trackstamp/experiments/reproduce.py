@@ -245,9 +245,7 @@ def _shipped_labeller_accuracy(ds, config, profile) -> float:
     feats, y = fig6_tracks(ds.tracks, ALL_FEATURE_NAMES)
     if len(feats) < len(LABELS):
         return float("nan")
-    c = config.clustering
-    ul = profile_labeller(feats, profile=profile, n_components=c.n_classes, random_state=c.random_state,
-                          n_init=c.n_init, init=c.em_init, prior_strength=c.prior_strength)
+    ul = profile_labeller(feats, profile=profile, **config.clustering.label_kwargs())
     return float(100.0 * np.mean(ul == y))
 
 

@@ -156,9 +156,7 @@ def unsupervised_track_labels(features: pd.DataFrame, profile: DesignProfile,
                               config: TrackstampConfig) -> pd.Series:
     """Step 2: label_unsupervised per persistent track with a stamp (index track_id)."""
     try:
-        c = config.clustering
-        labels, _ = label_tracks(features, profile, n_components=c.n_classes, random_state=c.random_state,
-                                 n_init=c.n_init, init=c.em_init, prior_strength=c.prior_strength)
+        labels, _ = label_tracks(features, profile, **config.clustering.label_kwargs())
     except InputError as e:
         log.warning("no unsupervised labels: %s", e)
         return pd.Series(dtype=object, name="label_unsupervised")

@@ -37,9 +37,12 @@ Per scan (``step``):
    completed. The deleter's ``min_age_s`` keeps a never-persistent track that long before
    rule (b) can drop it, so that this evidence has time to come. The forward filter advances all tracks at once;
 6. the deleter drops tracks (see :class:`PersistencyDeleter`);
-7. new tracks start from segments with mean P(dynamic) >= ``min_p_dynamic`` and at least
+7. new tracks start from segments with mean P(dynamic) >= ``min_p_dynamic`` (with
+   ``init_rule_dynamic`` also those step 5's rule calls dynamic) and at least
    ``min_points`` returns that no track explains (sum_t beta_tj < ``explained_beta`` and no
-   track mean within ``exclusion_m``); their first HMM observation is Redetected.
+   track mean within ``exclusion_m``, or with the initiator's ``centre_exclusion_m`` the
+   centroid rule of :meth:`DynamicSegmentInitiator.select`); their first HMM observation is
+   Redetected.
 """
 
 from __future__ import annotations
