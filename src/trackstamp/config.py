@@ -188,7 +188,8 @@ class TrackerConfig(_Section):
                                     "mean P >= init_p_dynamic: a slow car's or a car's along-itself returns drag "
                                     "its mean P below 0.6. Tracker replay, 5 held-out logs, 2 seeds, mean "
                                     "confirmed moving MOTA: 0.637 -> 0.655 before the detector's chain pooling "
-                                    "(motion.pool_k), 0.655 -> 0.659 with it (pooling lifts such chains itself)")
+                                    "(motion.pool_k), 0.655 -> 0.659 with it (pooling lifts such chains itself; "
+                                    "eval_frontend, same tree: 0.656 -> 0.659, IDF1 0.670 -> 0.675)")
     init_position_sigma_m: float = Field(0.1, ge=0)
     init_speed_slow_mps: float = Field(2.5, gt=0, description="half the particles: speed uniform in a disc of this radius")
     init_speed_max_mps: float = Field(12.0, gt=0, description="the other half: disc of this radius")
