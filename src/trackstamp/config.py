@@ -338,8 +338,9 @@ class ClassifierConfig(_Section):
                               "weights and the CV's combined figures). logitboost: the paper's. svm: more "
                               "accurate in the fusion on both held-out sets (5-fold CV by track, seeds "
                               "3001+3002 / 3101+3102: combined 94.4 -> 96.5 / 95.6 -> 95.8 %, general 94.1 -> "
-                              "96.0 / 95.3 -> 95.5 %); training on 2,701 real ROIs 2.4 s CPU (LogitBoost 2.0), "
-                              "inference 0.5 ms per ROI")
+                              "96.0 / 95.3 -> 95.5 %), but lower in a self-trained run on the demo log "
+                              "(fused persistent 96.8 -> 95.9 %); training on 2,701 real ROIs 2.4 s CPU "
+                              "(LogitBoost 2.0), inference 0.5 ms per ROI")
     logitboost_iterations: int = Field(40, ge=1)
     logitboost_max_z: float = Field(4.0, gt=0, description="clip of the working response")
     svm_c: float = Field(1.0, gt=0)
