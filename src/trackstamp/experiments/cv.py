@@ -329,6 +329,13 @@ def _tables(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, w: np.ndarray
         p = fused(rows)
         res.accuracy[key] = _accuracy(gt[rows], p)
         res.confusion[key] = _confusion(gt[rows], p)
+    # the fusion with each other vision classifier Table 2 trained (e.g. the SVM beside the
+    # paper's LogitBoost): the same laser SVM, weights and rows, so the rows compare the models
+    for other in settings.classifiers:
+        if other != vision_name and f"{other}_vision_UL" in models:
+            for key, rows in (("combined_UL", test_pers), ("combined_general", test_gen)):
+                p = fused(rows, vis=models[f"{other}_vision_UL"])
+                res.accuracy[f"{key}_with_{other}_vision"] = _accuracy(gt[rows], p)
     p = fused(test_gen, laser_ns, speed_cols)
     res.accuracy["no_speed_combined_general"] = _accuracy(gt[test_gen], p)
     res.confusion["no_speed_combined_general"] = _confusion(gt[test_gen], p)
@@ -406,6 +413,10 @@ class CVResult:
         if v.size == 0:
             return [float("nan"), float("nan")]
         return [float(scale * v.mean()), float(scale * v.std(ddof=1)) if v.size > 1 else 0.0]
+
+    def accuracy_keys(self) -> set[str]:
+        """Every accuracy any fold recorded."""
+        return set().union(*(f.accuracy for f in self.folds)) if self.folds else set()
 
     def confusion(self, key: str) -> np.ndarray:
         """Counts summed over folds (rows true, columns predicted, LABELS order)."""

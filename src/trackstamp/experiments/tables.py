@@ -101,6 +101,13 @@ def tables_markdown(cv: CVResult) -> list[str]:
         L += ["", f"The combined classifier fuses the laser SVM with the vision **{fv}** "
               f"(`classifier.vision_model`; {fv} for vision UL: {fmt(cv.mean_sd(f'{fv}_vision_UL'))}), not the "
               "paper's LogitBoost, whose figure stays in the row above."]
+    others = sorted({k.split("_with_")[1][:-len("_vision")] for k in cv.accuracy_keys()
+                     if k.startswith("combined_UL_with_") and k.endswith("_vision")})
+    if others:
+        L += ["", "The same fusion with another vision classifier of Table 2 (same folds, laser SVM and "
+              "weights; `classifier.vision_model` chooses): " + "; ".join(
+                  f"{o}: persistent {fmt(cv.mean_sd(f'combined_UL_with_{o}_vision'))}, general "
+                  f"{fmt(cv.mean_sd(f'combined_general_with_{o}_vision'))}" for o in others) + "."]
     L += ["", "## Table 5: confusion matrix of the combined classifier, persistent samples (% of the true class, "
           "summed over the folds)", ""]
     L += _confusion_md(cv.confusion("combined_UL"), paper.TABLE5)
