@@ -4,11 +4,13 @@ Simulates the ``design`` scenario (its own seed space, used for nothing else), r
 ``trackstamp design`` on it and writes the profile into the package. With the default config
 the feature subset is chosen by leave-one-log-out transfer (``clustering.subset_selection``),
 so give at least two logs; the subsets searched are those of ``clustering.search_features``
-(the paper's 9 and the two motion-frame extents: 2047 subsets, ~3 min on 2 cores) and the
-one-standard-error rule picks among them (``clustering.subset_rule``). The profile stores the
-class covariances that anchor the EM of unsupervised labels. Usage:
+(the paper's 9 and the two motion-frame extents; the median range is a covariate appended to
+every subset: 2047 subsets, ~3 min on 2 cores) and the one-standard-error rule picks among them
+(``clustering.subset_rule``). Five logs, not three: with three, near-tied subsets swapped
+between reruns as the front end changed (the rule's standard error shrinks with more tracks).
+The profile stores the class covariances that anchor the EM of unsupervised labels. Usage:
 
-    python tools/make_default_profile.py [--minutes 10] [--logs 2] [--keep DIR]
+    python tools/make_default_profile.py [--minutes 8] [--logs 5] [--keep DIR]
 
 ``--keep DIR`` simulates the design logs into DIR (or reuses them when DIR already holds them
 with the same scenario, seed and duration: the simulator is deterministic), so a rerun after a
@@ -31,8 +33,8 @@ OUT = Path(__file__).resolve().parents[1] / "src" / "trackstamp" / "data" / "def
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--minutes", type=float, default=10.0)
-    ap.add_argument("--logs", type=int, default=2)
+    ap.add_argument("--minutes", type=float, default=8.0)
+    ap.add_argument("--logs", type=int, default=5)
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--keep", type=Path, default=None, help="folder to keep (and reuse) the simulated logs in")
     args = ap.parse_args()
