@@ -183,7 +183,11 @@ def test_datmo_other_car_track_against_motion_capture(shared_data, bag, max_rms_
     80 % bound (now 75 %): the car's first track leaves it at scan 106 (20 observations beyond 1 m before a new
     track takes the car at 119), where with the step counts it stayed on until 162, and a later
     track leaves it for 20 more; the runs part after a never-persistent track beside the car
-    (scans 41-100 with the step counts) is dropped at its 21st step instead of its 60th."""
+    (scans 41-100 with the step counts) is dropped at its 21st step instead of its 60th.
+    Session 4 (chain pooling in the motion detector: a car's side inherits its ends' motion
+    evidence; segments the Redetected rule calls dynamic also start tracks): RMS 0.002, 0.005,
+    0.083, 0.007, 0.24 m; within 1 m 100, 100, 80, 100, 96 %; coverage 56, 65, 100, 77, 51 %.
+    Overtakes' RMS moves 0.13-0.27 m between tracker seeds (0.20 mean over seeds 0-3)."""
     path = shared_data / "real" / "datmo" / f"{bag}.bag"
     if not path.is_file():
         pytest.skip(f"{path} missing")
