@@ -329,18 +329,19 @@ class ClusteringConfig(_Section):
 
 
 class ClassifierConfig(_Section):
-    """§5.2–5.3: SVM on laser, LogitBoost on vision, Bayesian averaging (learning/classifiers.py,
-    learning/fusion.py)."""
+    """§5.2–5.3: SVM on laser, a vision classifier (the paper's LogitBoost, or the SVM fused by
+    default), Bayesian averaging (learning/classifiers.py, learning/fusion.py)."""
 
     laser_model: str = Field("svm", pattern="^(svm|ld|logitboost)$")
-    vision_model: str = Field("logitboost", pattern="^(svm|ld|logitboost)$",
+    vision_model: str = Field("svm", pattern="^(svm|ld|logitboost)$",
                               description="the vision classifier fused with the laser (run, online, design "
-                              "weights and the CV's combined figures). logitboost: the paper's. svm: more "
-                              "accurate in the fusion on both held-out sets (5-fold CV by track, seeds "
-                              "3001+3002 / 3101+3102: combined 94.4 -> 96.5 / 95.6 -> 95.8 %, general 94.1 -> "
-                              "96.0 / 95.3 -> 95.5 %), but lower in a self-trained run on the demo log "
-                              "(fused persistent 96.8 -> 95.9 %); training on 2,701 real ROIs 2.4 s CPU "
-                              "(LogitBoost 2.0), inference 0.5 ms per ROI")
+                              "weights and the CV's combined figures). logitboost: the paper's (Table 2 "
+                              "reports it either way). svm: more accurate in the fusion in all three held-out "
+                              "comparisons (5-fold CV by track; combined, LogitBoost -> SVM: seeds 3001+3002 "
+                              "94.4 -> 96.5 and, with session 4's labels, 95.2 -> 95.9 %; seeds 3101+3102 "
+                              "95.6 -> 95.8 %), lower in a self-trained run on the demo log, scored mostly on "
+                              "its own training samples (fused persistent 96.8 -> 95.9 %); training on 2,701 "
+                              "real ROIs 2.4 s CPU (LogitBoost 2.0), inference 0.5 ms per ROI")
     logitboost_iterations: int = Field(40, ge=1)
     logitboost_max_z: float = Field(4.0, gt=0, description="clip of the working response")
     svm_c: float = Field(1.0, gt=0)
