@@ -109,6 +109,7 @@ def test_the_fusion_uses_the_configured_vision_model(vision_model):
     assert np.isfinite(res.mean_sd("fused_vision_UL_general")[0])
     assert np.isfinite(res.mean_sd("logitboost_vision_UL_general")[0])
     other = "ld" if vision_model == "logitboost" else "logitboost"
+    assert res.other_fusion_models() == [other]
     for f in res.folds:  # the alternative fusion row is the other model's figure, same rows
         assert f.accuracy[f"combined_UL_with_{other}_vision"] == pytest.approx(f.accuracy[f"{other}_vision_UL"])
         assert f"combined_UL_with_{vision_model}_vision" not in f.accuracy

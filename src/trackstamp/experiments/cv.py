@@ -414,9 +414,12 @@ class CVResult:
             return [float("nan"), float("nan")]
         return [float(scale * v.mean()), float(scale * v.std(ddof=1)) if v.size > 1 else 0.0]
 
-    def accuracy_keys(self) -> set[str]:
-        """Every accuracy any fold recorded."""
-        return set().union(*(f.accuracy for f in self.folds)) if self.folds else set()
+    def other_fusion_models(self) -> list[str]:
+        """The vision classifiers, besides ``fusion_vision_model``, whose fusion the folds also
+        scored (accuracies ``combined_UL_with_<name>_vision``, ``combined_general_with_<name>_vision``)."""
+        keys = set().union(*(f.accuracy for f in self.folds)) if self.folds else set()
+        pre, post = "combined_UL_with_", "_vision"
+        return sorted(k[len(pre):-len(post)] for k in keys if k.startswith(pre) and k.endswith(post))
 
     def confusion(self, key: str) -> np.ndarray:
         """Counts summed over folds (rows true, columns predicted, LABELS order)."""

@@ -268,8 +268,9 @@ def _extras(ds, fig6: dict, cv, online_res, plan: ReproducePlan, quick: bool) ->
         "table8_confusion_no_speed_counts": cv.confusion("no_speed_combined_general").tolist(),
         "general_including_out_of_view": cv.mean_sd("combined_general_all"),
         "fusion_vision_model": cv.fusion_vision_model,
-        "combined_with_other_vision_models": {k: cv.mean_sd(k) for k in sorted(cv.accuracy_keys())
-                                              if "_with_" in k and k.endswith("_vision")},
+        "combined_with_other_vision_models": {f"{k}_with_{o}_vision": cv.mean_sd(f"{k}_with_{o}_vision")
+                                              for o in cv.other_fusion_models()
+                                              for k in ("combined_UL", "combined_general")},
         "laser_svm_ul_general": cv.mean_sd("svm_laser_UL_general"),
         "vision_logitboost_ul_general": cv.mean_sd("logitboost_vision_UL_general"),
         "fig8_combined_supervised": cv.fig8("combined_supervised"),

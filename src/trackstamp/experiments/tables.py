@@ -101,8 +101,7 @@ def tables_markdown(cv: CVResult) -> list[str]:
         L += ["", f"The combined classifier fuses the laser SVM with the vision **{fv}** "
               f"(`classifier.vision_model`; {fv} for vision UL: {fmt(cv.mean_sd(f'{fv}_vision_UL'))}), not the "
               "paper's LogitBoost, whose figure stays in the row above."]
-    others = sorted({k.split("_with_")[1][:-len("_vision")] for k in cv.accuracy_keys()
-                     if k.startswith("combined_UL_with_") and k.endswith("_vision")})
+    others = cv.other_fusion_models()
     if others:
         L += ["", "The same fusion with another vision classifier of Table 2 (same folds, laser SVM and "
               "weights; `classifier.vision_model` chooses): " + "; ".join(

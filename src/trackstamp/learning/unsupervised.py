@@ -32,21 +32,21 @@ range, ``stamps.features.track_range``): the anchored mixture conditions each cl
 them (``AnchoredGaussianMixture`` ``covariates``) instead of using them as evidence, so the
 extents and cell counts of a far, sparse track are compared with what that class shows at that
 range. The free and prototype-started mixtures cannot condition and cluster without them.
-Measured with the session-4 front end on persistent tracks of moving objects (streams made
-with the previous profile's HMM A), previous default profile -> the one
-``tools/make_default_profile.py`` learns with the covariate (same transfer search and
-one-standard-error rule on the three design logs): fresh campus seeds 5101-5105 (240 s)
-93.5 -> 94.0 %, campus 3001/3002 (the reproduce logs, streamed laser-only) 94.9 -> 95.4 %;
-design leave-one-log-out of the chosen subset 97.1 % (without the covariate, on design tracks
-streamed by the same tree with the previous A: 93.3 %). Tried and not kept (no gain on held-out logs): other speed estimates (whole-track line fits, medians of local
-speeds), extents from segments with at least 3 or 5 returns or from higher quantiles, the
+Measured on persistent tracks of moving objects (features recorded with the session-4 front
+end before its last tracker change, relabelled with each profile), the previous default
+profile -> the shipped one (``tools/make_default_profile.py``: transfer search and
+one-standard-error rule on five design logs, the covariate appended): fresh campus seeds
+5101-5105 (240 s, 536 tracks) 93.5 -> 94.6 %, campus 3001/3002 (the reproduce logs, streamed
+laser-only, 474 tracks) 94.9 -> 96.6 %. Tried and not kept (no gain on held-out logs): other
+speed estimates (whole-track line fits, medians of local speeds), extents from segments with at least 3 or 5 returns or from higher quantiles, the
 number of returns as a feature or covariate, class prototypes from pure tracks only, several
 Gaussians per class, and M-step weights growing with a track's returns.
 
-``min_posterior`` leaves the tracks with too little evidence unlabelled instead (the labels
-train the supervised classifiers; a wrong training label costs more than a missing one). On
-the same held-out logs, threshold 0.9: 5101-5105 95.5 % of 95.3 % of the tracks, 3001/3002
-96.9 % of 95.4 %; 0.95: 96.2 % of 93.7 %, 96.9 % of 94.3 %. Default 0: every track labelled.
+``min_posterior`` leaves the tracks with too little evidence unlabelled instead. On the same
+held-out logs with the shipped profile, threshold 0.9: 5101-5105 96.8 % right of the 94.6 % of
+tracks labelled, 3001/3002 97.4 % of 95.6 %. It did not help the classifiers trained from the
+labels (reproduce CV, seeds 3001/3002, without -> with it: combined 95.2 -> 95.1 % with
+LogitBoost fused, 95.9 -> 95.7 % with the vision SVM), so the default is 0: every track labelled.
 """
 
 from __future__ import annotations
@@ -139,6 +139,8 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
                          f"{n_components} are needed to cluster them into {n_components} groups")
     if init not in ("prototypes", "free", "anchored"):
         raise ValueError(f"label_tracks: init must be 'free', 'prototypes' or 'anchored', got {init!r}")
+    if not 0.0 <= min_posterior <= 1.0:
+        raise ValueError(f"label_tracks: min_posterior must be in [0, 1], got {min_posterior}")
     if init == "anchored" and not (profile.has_class_covariances and len(profile.labels) == n_components):
         log.warning("the design profile has no class covariances for %d classes: free EM instead of "
                     "the anchored mixture", n_components)
@@ -166,8 +168,6 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
     post[ok] = p_ok
     labels = np.full(z.shape[0], None, dtype=object)
     labels[ok] = np.array(LABELS, dtype=object)[np.argmax(p_ok, axis=1)]
-    if not 0.0 <= min_posterior <= 1.0:
-        raise ValueError(f"label_tracks: min_posterior must be in [0, 1], got {min_posterior}")
     unsure = np.flatnonzero(ok)[p_ok.max(axis=1) < min_posterior]
     labels[unsure] = None
     if unsure.size:
