@@ -34,6 +34,13 @@ def test_stream_key_follows_spec_config_and_code():
     assert k != stream_key(DatasetSpec(seeds=(2,), duration_s=10.0), cfg, prof)
     seg = cfg.segmentation.model_copy(update={"distance_threshold_m": 0.5})
     assert k != stream_key(spec, cfg.model_copy(update={"segmentation": seg}), prof)
+    # the classifiers and the clustering work on the cached set: changing them keeps the set
+    clf = cfg.classifier.model_copy(update={"svm_c": 4.0, "vision_model": "logitboost"})
+    clu = cfg.clustering.model_copy(update={"min_posterior": 0.5})
+    assert k == stream_key(spec, cfg.model_copy(update={"classifier": clf, "clustering": clu}), prof)
+    # but the vision vocabulary's seed is part of the set
+    seeded = cfg.classifier.model_copy(update={"random_state": 7})
+    assert k != stream_key(spec, cfg.model_copy(update={"classifier": seeded}), prof)
     assert source_hash("sim") != source_hash("tracking")
 
 

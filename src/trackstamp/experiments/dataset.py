@@ -24,7 +24,8 @@ frames that have an ROI); each corruption level then mixes clean and corrupted r
 
 The cache is ``samples.parquet``, ``tracks.parquet``, ``arrays.npz`` and ``dataset.json`` in
 the work folder; ``build_dataset`` reuses it when the recorded key matches: the spec, the
-configuration, the profile's HMM transition matrix and a hash of the package's source outside
+configuration sections the stream reads (``STREAM_SECTIONS``; a classifier or clustering option
+keeps the set), the profile's HMM transition matrix and a hash of the package's source outside
 ``experiments`` (``stream_key``), so a changed front end or simulator is never read from a stale
 cache. The simulated logs are kept too (``logs/``), each with the hash of the simulator's
 source and settings beside it (``<log>.key``); a log is re-simulated only when that changes.
@@ -244,10 +245,17 @@ def source_hash(*subpackages: str, exclude: tuple[str, ...] = ()) -> str:
     return h.hexdigest()
 
 
+#: the configuration sections that making the set reads (the stream, the simulator, the vision
+#: vocabulary's seed); clustering, the classifiers, online and evaluation work on the cached set
+STREAM_SECTIONS = ("reader", "sim", "motion", "segmentation", "egomotion", "tracker", "persistency", "stamp",
+                   "samples")
+
+
 def stream_key(spec: DatasetSpec, config: TrackstampConfig, profile) -> str:
-    """What the evaluation set depends on: spec, configuration, HMM A and the code."""
+    """What the evaluation set depends on: spec, the stream's configuration sections, HMM A and the code."""
     h = hashlib.sha256(json.dumps(spec.as_dict(), sort_keys=True).encode())
-    h.update(config.model_dump_json().encode())
+    h.update(config.model_dump_json(include=set(STREAM_SECTIONS)).encode())
+    h.update(json.dumps({"vision_random_state": int(config.classifier.random_state)}).encode())
     h.update(np.asarray(profile.transition_array(), dtype=np.float64).tobytes())
     h.update(source_hash(exclude=("experiments", "bench", "cli.py")).encode())
     for f in ("dataset.py", "corruption.py"):  # the experiments' code that makes the set
