@@ -117,9 +117,8 @@ def test_bad_shapes_raise() -> None:
 
 
 def test_prepared_target_and_tree_path_match_plain_call() -> None:
-    """An IcpTarget (also one grown by extend), the KD-tree path and the dense path give the
-    same alignment: they are one algorithm with different nearest-neighbour machinery."""
-    from trackstamp.geometry import icp as icp_mod
+    """An IcpTarget (also one grown by extend) and a call given a cKDTree (only checked: the
+    compiled search needs none) give the same alignment as the plain call."""
     from trackstamp.geometry.icp import IcpTarget
 
     rng = np.random.default_rng(21)
@@ -140,15 +139,6 @@ def test_prepared_target_and_tree_path_match_plain_call() -> None:
                                    plain.target_T_source.as_array(), atol=1e-9)
         assert res.n_iterations == plain.n_iterations and res.n_inliers == plain.n_inliers
         assert res.rmse_m == pytest.approx(plain.rmse_m, abs=1e-9)
-    # above the dense-matrix size the call builds its own tree: same answer
-    old = icp_mod.BRUTE_FORCE_MAX_PAIRS
-    try:
-        icp_mod.BRUTE_FORCE_MAX_PAIRS = 0
-        big = icp_2d(source, target)
-    finally:
-        icp_mod.BRUTE_FORCE_MAX_PAIRS = old
-    np.testing.assert_allclose(big.target_T_source.as_array(), plain.target_T_source.as_array(),
-                               atol=1e-9)
 
 
 def test_all_partners_in_one_point_keep_the_rotation() -> None:
@@ -203,3 +193,10 @@ def test_far_from_the_origin_same_alignment_and_degeneracy() -> None:
                                                                                   abs=1e-7)
     same = icp_2d(np.full((6, 2), 3000.25), shift.apply(target))
     assert not same.converged and "coincide" in same.reason
+
+
+def test_tree_of_another_set_raises() -> None:
+    rng = np.random.default_rng(4)
+    target = l_shape(rng)
+    with pytest.raises(ValueError, match="target_tree"):
+        icp_2d(target, target, target_tree=cKDTree(target[:10]))

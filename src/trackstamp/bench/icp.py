@@ -8,8 +8,9 @@ the same pairs, start, correspondence gate (0.5 m), iteration budget (50) and co
 of its increment's translation and rotation parts).
 
 What the times include, per pair: ours, the whole ``icp_2d`` call on the two (N, 2) arrays
-(preparing the target's factors, the source's, the degeneracy checks, the iterations, the
-result); small_gicp, building both ``PointCloud`` s and the target's ``KdTree`` and ``align``.
+(the checks, building the target's search grid, the iterations, the result; compiled code
+already loaded: ``icp.first_call`` times loading or compiling it in a fresh process);
+small_gicp, building both ``PointCloud`` s and the target's ``KdTree`` and ``align``.
 Not included: making small_gicp's (N, 3) z = 0 copies (ours takes the (N, 2) arrays as they
 are). A second figure, ours only, times the calls with the target prepared beforehand
 (``IcpTarget``), as the stamp builder's growing reference is. Times are process CPU time (both
@@ -20,6 +21,10 @@ minimum), so pedestrians' leg segments are mostly left out.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -146,3 +151,42 @@ def bench_icp(quick: bool) -> list[BenchResult]:
                     float(c_peer.mean())),
         BenchResult("icp.pairs", "number of pairs", "1", float(len(pairs))),
     ]
+
+
+_FIRST_CALL = """
+import time
+c0 = time.process_time()
+import numpy as np
+from trackstamp.geometry.icp import icp_2d
+c1 = time.process_time()
+pts = np.random.default_rng(0).normal(size=(30, 2))
+assert icp_2d(pts + 0.01, pts).converged
+print(c1 - c0, time.process_time() - c1)
+"""
+
+
+def first_call_cpu_s(cache_dir: str | None = None) -> tuple[float, float]:
+    """(CPU s to import the ICP module (numba included), CPU s of the first ``icp_2d`` call)
+    in a fresh process; with ``cache_dir`` numba's cache is there (an empty folder: compile)."""
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run([sys.executable, "-c", _FIRST_CALL], capture_output=True, text=True,
+                         check=True, env=env, timeout=300)
+    imp, first = out.stdout.split()
+    return float(imp), float(first)
+
+
+@register("icp.first_call")
+def bench_first_call(quick: bool) -> list[BenchResult]:
+    first_call_cpu_s()  # the package's own cache is filled (compiled once if it was not)
+    imp, cached = first_call_cpu_s()
+    out = [BenchResult("icp.first_call", "import of geometry.icp (numba too), fresh process, "
+                       "CPU", "s", imp, lower_is_better=True),
+           BenchResult("icp.first_call", "first icp_2d call, compiled code from the disk cache, "
+                       "CPU", "s", cached, lower_is_better=True)]
+    if not quick:
+        with tempfile.TemporaryDirectory() as empty:
+            out.append(BenchResult("icp.first_call", "first icp_2d call, empty cache (compiles), "
+                                   "CPU", "s", first_call_cpu_s(empty)[1], lower_is_better=True))
+    return out

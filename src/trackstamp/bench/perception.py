@@ -97,6 +97,7 @@ def bench_segmentation(quick: bool) -> list[BenchResult]:
     returns = [valid_returns(s) for s in scans]
     pts = [r[0] for r in returns]
     with threadpool_limits(1):
+        single_linkage_labels(pts[0], 0.3)  # load (or compile) the compiled kernel outside the timing
         ours = _cpu_per_item_ms(lambda p: single_linkage_labels(p, 0.3), pts)
         peer = _cpu_per_item_ms(lambda p: fcluster(linkage(p, method="single"), t=0.3, criterion="distance"), pts)
         records = _cpu_per_item_ms(lambda r: segment_scan(r[0], r[1], None, 0.0), returns)

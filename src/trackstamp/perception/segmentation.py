@@ -1,70 +1,212 @@
 """Segmentation of a scan's returns: single-linkage agglomerative clustering at 0.3 m (paper §4.1.2).
 
 Single linkage cut at distance ``d`` is exactly the connected components of the graph whose
-edges join the points closer than ``d`` (the minimum spanning tree argument). We build that
-graph directly instead of calling ``scipy.cluster.hierarchy.linkage``, which needs the O(N²)
-condensed distance matrix and the whole dendrogram: on an ordered scan most edges join
-consecutive beams, so we first chain consecutive returns, then a ``cKDTree.query_pairs``
-finds the remaining (cross-chain) edges and the chains are merged by min-label propagation
-(the connected components of a graph of ~100 chains and a handful of edges; building a
-``scipy.sparse`` matrix for ``csgraph.connected_components`` costs more than that).
+edges join the points closer than ``d`` (the minimum spanning tree argument). We find those
+components by hand, compiled (numba, ``cache=True``), instead of with a library: scipy's
+``linkage`` + ``fcluster`` needs the O(N²) condensed distances and the whole dendrogram, and
+scikit-learn's ``DBSCAN(eps=d, min_samples=1)`` (the same components) costs its per-call
+overhead; on the bench's 349-return scans 0.65 and 2.3 ms, this 0.03-0.05 ms. (The numpy
+version before, chains of consecutive beams joined through a ``cKDTree``, was limited by the
+overhead of its ~25 numpy calls: ``segment_batch`` on held-out logs 0.37 -> 0.12-0.15 ms a
+scan, the same segments on all 13,500 scans of crowded5 and campus77.)
+
+The points are sorted into square cells of side just under ``d / sqrt(2)``, so all points of
+a cell are within ``d`` of each other and the cell is one node; two cells at most two cells
+apart (a 5 x 5 neighbourhood) are joined when some pair of their points is within ``d``
+(checked only while they are not yet joined, and not when their points' bounding boxes are
+farther apart; stopping at the first such pair), by union-find. No cell array is allocated:
+the occupied cells come from sorting the points' cell keys, so far returns cost nothing.
 
 Threshold convention: two returns are linked when their Euclidean distance is ``<= d``
 (inclusive), which is the convention of ``fcluster(Z, t=d, criterion="distance")`` (a flat
 cluster has no cophenetic distance *greater* than ``t``). Distances are computed as
 ``sqrt(dx*dx + dy*dy)`` like ``scipy.spatial.distance.pdist``, so the partition agrees with
-scipy's bit for bit, also for pairs exactly at the threshold.
+scipy's bit for bit, also for pairs exactly at the threshold. The cell side keeps a margin
+larger than the rounding of the cell keys, so that "same cell" really means
+"closer than d" and no pair within ``d`` is more than two cells apart (for any threshold
+above ~1e-13 of the points' extent, i.e. any real one).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy.spatial import cKDTree
+from numba import njit
 
 from trackstamp.records import Pose2D, Segment, SegmentBatch
 
 __all__ = ["single_linkage_labels", "segment_scan", "segment_batch"]
 
-# query_pairs is run at a slightly larger radius and the pairs are then filtered with the exact
-# pdist-style distance, so that rounding inside the tree never drops a pair at the threshold.
-_RADIUS_SLACK = 1e-9
+_EPS = float(np.finfo(np.float64).eps)
 
 
-def _pair_distance(points: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    d = points[i] - points[j]
-    return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+@njit(cache=True, error_model="numpy")
+def _find(parent, a):  # pragma: no cover - compiled
+    """Root of ``a`` in the union-find forest ``parent`` (path halving)."""
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]
+        a = parent[a]
+    return a
 
 
-def _cross_chain_edges_tree(p: np.ndarray, chain: np.ndarray, d: float) -> tuple[np.ndarray, np.ndarray]:
-    """Chain pairs joined by some point pair within ``d``: all pairs from a KD-tree."""
-    # an unbalanced, non-compact tree builds faster, and a scan has only a few hundred points
-    tree = cKDTree(p, leafsize=16, balanced_tree=False, compact_nodes=False)
-    pairs = tree.query_pairs(d * (1.0 + _RADIUS_SLACK) + 1e-12, output_type="ndarray")
-    if pairs.size == 0:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    ci, cj = chain[pairs[:, 0]], chain[pairs[:, 1]]
-    cross = ci != cj
-    pairs, ci, cj = pairs[cross], ci[cross], cj[cross]
-    keep = _pair_distance(p, pairs[:, 0], pairs[:, 1]) <= d
-    return ci[keep], cj[keep]
+@njit(cache=True, error_model="numpy")
+def _cells_linked(p, order, a0, a1, b0, b1, d):  # pragma: no cover - compiled
+    """Whether some point of ``order[a0:a1]`` and some of ``order[b0:b1]`` are within ``d``."""
+    for u in range(a0, a1):
+        i = order[u]
+        for v in range(b0, b1):
+            j = order[v]
+            dx, dy = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1]
+            if math.sqrt(dx * dx + dy * dy) <= d:
+                return True
+    return False
 
 
-def _components(n_nodes: int, ci: np.ndarray, cj: np.ndarray) -> np.ndarray:
-    """(n_nodes,) smallest node id of each node's connected component (min-label propagation
-    with pointer jumping; the graphs here have a few edges, where this beats building a
-    scipy.sparse matrix for ``connected_components``)."""
-    lab = np.arange(n_nodes)
-    if ci.size == 0:
-        return lab
-    while True:
-        m = np.minimum(lab[ci], lab[cj])
-        new = lab.copy()
-        np.minimum.at(new, ci, m)
-        np.minimum.at(new, cj, m)
-        new = new[new]
-        if np.array_equal(new, lab):
-            return lab
-        lab = new
+@njit(cache=True, error_model="numpy")
+def _clusters(p, d):  # pragma: no cover - compiled
+    """(labels (N,), order (N,), bounds (K + 1,)) of single linkage cut at ``d`` of the (N, 2)
+    finite points ``p`` (N >= 1): clusters numbered 0.. in order of their first point; cluster
+    k's points are ``order[bounds[k]:bounds[k + 1]]``, in increasing index."""
+    n = p.shape[0]
+    x0 = x1 = p[0, 0]
+    y0 = y1 = p[0, 1]
+    for i in range(1, n):
+        x0, x1 = min(x0, p[i, 0]), max(x1, p[i, 0])
+        y0, y1 = min(y0, p[i, 1]), max(y1, p[i, 1])
+    # cells of side h < d / sqrt(2) by more than the keys' rounding (in cells: a few eps of
+    # the extent over h), so points sharing a cell are closer than d and points within d are
+    # at most two cells apart (three cells apart, they are >= 2 h > d apart)
+    h0 = d / math.sqrt(2.0)
+    margin = min(1e-9 + 16.0 * _EPS * (max(x1 - x0, y1 - y0) / h0 + 1.0), 0.25)
+    h = h0 * (1.0 - margin)
+    ny = int((y1 - y0) / h) + 3  # two spare rows: offsets -2..2 never alias into a filled cell
+    keys = np.empty(n, np.int64)
+    for i in range(n):
+        keys[i] = int((p[i, 0] - x0) / h) * ny + int((p[i, 1] - y0) / h)
+    order = np.argsort(keys, kind="mergesort")  # stable: increasing index inside a cell
+    # the occupied cells in key order: key, first and end position in ``order``
+    ck = np.empty(n, np.int64)
+    c0 = np.empty(n + 1, np.int64)
+    m = 0
+    for u in range(n):
+        k = keys[order[u]]
+        if m == 0 or k != ck[m - 1]:
+            ck[m] = k
+            c0[m] = u
+            m += 1
+    c0[m] = n
+    ck = ck[:m]
+    # each cell's bounding box: cell pairs whose boxes are farther apart than d are skipped
+    box = np.empty((m, 4))
+    for a in range(m):
+        i = order[c0[a]]
+        bx0 = bx1 = p[i, 0]
+        by0 = by1 = p[i, 1]
+        for u in range(c0[a] + 1, c0[a + 1]):
+            i = order[u]
+            bx0, bx1 = min(bx0, p[i, 0]), max(bx1, p[i, 0])
+            by0, by1 = min(by0, p[i, 1]), max(by1, p[i, 1])
+        box[a, 0], box[a, 1], box[a, 2], box[a, 3] = bx0, bx1, by0, by1
+    d_box = d * (1.0 + 1e-9)  # the boxes' gap is a lower bound up to rounding
+    parent = np.arange(m)
+    first = np.zeros(3, np.int64)  # per column offset, the first cell not below the window
+    for a in range(m):
+        ka = ck[a]
+        # forward half of the 5 x 5 neighbourhood: (0, 1), (0, 2), then (1 or 2, -2..2); the
+        # windows' keys grow with a, so their first cells are found by moving forward
+        for dx in range(3):
+            lo = ka + 1 if dx == 0 else ka + dx * ny - 2
+            hi = ka + dx * ny + 2
+            b = first[dx]
+            while b < m and ck[b] < lo:
+                b += 1
+            first[dx] = b
+            while b < m and ck[b] <= hi:
+                gx = max(box[b, 0] - box[a, 1], box[a, 0] - box[b, 1], 0.0)
+                gy = max(box[b, 2] - box[a, 3], box[a, 2] - box[b, 3], 0.0)
+                if gx * gx + gy * gy <= d_box * d_box:
+                    ra, rb = _find(parent, a), _find(parent, b)
+                    if ra != rb and _cells_linked(p, order, c0[a], c0[a + 1], c0[b], c0[b + 1],
+                                                  d):
+                        parent[max(ra, rb)] = min(ra, rb)
+                b += 1
+    # labels in order of each cluster's first point, then a counting sort by label
+    cell_of = np.empty(n, np.int64)
+    for a in range(m):
+        for u in range(c0[a], c0[a + 1]):
+            cell_of[order[u]] = a
+    label_of_root = np.full(m, -1, np.int64)
+    labels = np.empty(n, np.int64)
+    n_labels = 0
+    for i in range(n):
+        r = _find(parent, cell_of[i])
+        if label_of_root[r] < 0:
+            label_of_root[r] = n_labels
+            n_labels += 1
+        labels[i] = label_of_root[r]
+    bounds = np.zeros(n_labels + 1, np.int64)
+    for i in range(n):
+        bounds[labels[i] + 1] += 1
+    for k in range(n_labels):
+        bounds[k + 1] += bounds[k]
+    fill = bounds[:-1].copy()
+    grouped = np.empty(n, np.int64)
+    for i in range(n):
+        grouped[fill[labels[i]]] = i
+        fill[labels[i]] += 1
+    return labels, grouped, bounds
+
+
+@njit(cache=True, error_model="numpy")
+def _segments(p, bi, pd, d, min_points, max_range, ox, oy):  # pragma: no cover - compiled
+    """(points (N', 2), beams (N',), p_dynamic (N',), bounds (K' + 1,)) of the clusters of
+    ``p`` (``_clusters``) with at least ``min_points`` points and a point within
+    ``max_range`` of (ox, oy), grouped by cluster in order of their first point."""
+    _, order, bounds = _clusters(p, d)
+    k_all = bounds.shape[0] - 1
+    keep = np.zeros(k_all, np.bool_)
+    n_out = 0
+    k_out = 0
+    for k in range(k_all):
+        if bounds[k + 1] - bounds[k] < min_points:
+            continue
+        near = not math.isfinite(max_range)  # no range limit
+        for u in range(bounds[k], bounds[k + 1]):
+            if near:
+                break
+            i = order[u]
+            near = math.hypot(p[i, 0] - ox, p[i, 1] - oy) <= max_range
+        if near:
+            keep[k] = True
+            n_out += bounds[k + 1] - bounds[k]
+            k_out += 1
+    ps = np.empty((n_out, 2))
+    bs = np.empty(n_out, np.int64)
+    ds = np.empty(n_out)
+    out_bounds = np.zeros(k_out + 1, np.int64)
+    v = 0
+    k_out = 0
+    for k in range(k_all):
+        if keep[k]:
+            for u in range(bounds[k], bounds[k + 1]):
+                i = order[u]
+                ps[v, 0], ps[v, 1], bs[v], ds[v] = p[i, 0], p[i, 1], bi[i], pd[i]
+                v += 1
+            k_out += 1
+            out_bounds[k_out] = v
+    return ps, bs, ds, out_bounds
+
+
+def _checked(points_m: np.ndarray, distance_threshold_m: float) -> np.ndarray:
+    p = np.ascontiguousarray(points_m, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"points_m must be (N, 2), got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise ValueError("points_m must be finite")
+    if not distance_threshold_m > 0 or not np.isfinite(distance_threshold_m):
+        raise ValueError("distance_threshold_m must be positive and finite")
+    return p
 
 
 def single_linkage_labels(points_m: np.ndarray, distance_threshold_m: float = 0.3,
@@ -72,40 +214,14 @@ def single_linkage_labels(points_m: np.ndarray, distance_threshold_m: float = 0.
     """(N,) int64 cluster labels of single-linkage clustering cut at ``distance_threshold_m``.
 
     Two points share a label iff a chain of points joins them with every step ``<= d``.
-    Labels are numbered 0.. in order of each cluster's first point. ``ordered=True`` uses the
-    input order (beam order of a scan) to chain consecutive points first; the result is the
-    same either way, only the work differs.
+    Labels are numbered 0.. in order of each cluster's first point. ``ordered`` (whether the
+    input is in beam order) is accepted for callers that pass it; the grid search does not
+    depend on the order.
     """
-    p = np.asarray(points_m, dtype=np.float64)
-    if p.ndim != 2 or p.shape[1] != 2:
-        raise ValueError(f"points_m must be (N, 2), got {p.shape}")
-    if not np.all(np.isfinite(p)):
-        raise ValueError("points_m must be finite")
-    if distance_threshold_m <= 0 or not np.isfinite(distance_threshold_m):
-        raise ValueError("distance_threshold_m must be positive and finite")
-    n = p.shape[0]
-    if n == 0:
+    p = _checked(points_m, distance_threshold_m)
+    if p.shape[0] == 0:
         return np.zeros(0, dtype=np.int64)
-    if n == 1:
-        return np.zeros(1, dtype=np.int64)
-
-    if ordered:
-        # Chains of consecutive returns closer than d: chain id increases at every gap.
-        idx = np.arange(n - 1)
-        gap = _pair_distance(p, idx, idx + 1) > distance_threshold_m
-        chain = np.concatenate([[0], np.cumsum(gap)]).astype(np.int64)
-    else:
-        chain = np.arange(n, dtype=np.int64)
-    n_chains = int(chain[-1]) + 1
-    if n_chains == 1:
-        return np.zeros(n, dtype=np.int64)
-
-    ci, cj = _cross_chain_edges_tree(p, chain, distance_threshold_m)
-    labels = _components(n_chains, ci, cj)[chain]
-
-    # Each label is the smallest chain id of its cluster and chain ids grow along the input, so
-    # ranking the labels numbers the clusters in order of their first point.
-    return np.unique(labels, return_inverse=True)[1].ravel().astype(np.int64)
+    return _clusters(p, float(distance_threshold_m))[0]
 
 
 def segment_batch(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.ndarray | None,
@@ -121,7 +237,7 @@ def segment_batch(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.
     ``min_points`` returns are dropped, and so are clusters whose nearest return lies farther
     than ``max_range_m`` from ``origin_base_m`` (the sensor in base_link; the laser's position
     when ``base_T_laser`` is given, else base_link's origin). Segments are ordered by their
-    first return, each in beam order. Everything is vectorised: no per-segment Python work.
+    first return, each in beam order (one compiled call: no per-segment Python work).
     """
     p = np.asarray(points_m, dtype=np.float64).reshape(-1, 2)
     n = p.shape[0]
@@ -137,19 +253,11 @@ def segment_batch(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.
                          else np.array([base_T_laser.x_m, base_T_laser.y_m]))
     if base_T_laser is not None:
         p = base_T_laser.apply(p)
-    labels = single_linkage_labels(p, distance_threshold_m, ordered=True)
-    order = np.argsort(labels, kind="stable")  # stable: beam order kept inside each cluster
-    ps, bs, ds = p[order], bi[order], pd[order]
-    counts = np.bincount(labels)
-    keep = counts >= min_points
-    if np.isfinite(max_range_m):
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        r = np.hypot(ps[:, 0] - origin_base_m[0], ps[:, 1] - origin_base_m[1])
-        keep &= np.minimum.reduceat(r, starts) <= max_range_m
-    if not keep.all():
-        rows = np.repeat(keep, counts)
-        ps, bs, ds, counts = ps[rows], bs[rows], ds[rows], counts[keep]
-    return SegmentBatch(t, ps, bs, ds, np.concatenate([[0], np.cumsum(counts)]))
+    ps, bs, ds, bounds = _segments(_checked(p, distance_threshold_m), np.ascontiguousarray(bi),
+                                   np.ascontiguousarray(pd), float(distance_threshold_m),
+                                   int(min_points), float(max_range_m),
+                                   float(origin_base_m[0]), float(origin_base_m[1]))
+    return SegmentBatch(t, ps, bs, ds, bounds)
 
 
 def segment_scan(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.ndarray | None,
