@@ -8,7 +8,11 @@ so give at least two logs; the subsets searched are those of ``clustering.search
 every subset: 2047 subsets, ~3 min on 2 cores) and the one-standard-error rule picks among them
 (``clustering.subset_rule``). Five logs, not three: with three, near-tied subsets swapped
 between reruns as the front end changed (the rule's standard error shrinks with more tracks).
-The profile stores the class covariances that anchor the EM of unsupervised labels. Usage:
+The profile stores the class covariances that anchor the EM of unsupervised labels, and
+``design_class_stats``: every class's mean and covariance over all stamp features (raw and with
+the log features), from which Fig. 6's design-start EM starts on any subset
+(``DesignProfile.design_class_gaussians``); a profile without them gives Fig. 6 free EM only.
+Usage:
 
     python tools/make_default_profile.py [--minutes 8] [--logs 5] [--keep DIR]
 
@@ -60,7 +64,8 @@ def main() -> None:
     prov_logs = [f"design seed {s} ({args.minutes:g} min, simulated by this tool)" for s in range(args.logs)]
     prof = prof.with_updates(provenance={**prof.provenance, "logs": prov_logs})
     prof.to_json(args.out)
-    print(f"wrote {args.out}: subset {prof.feature_subset}")
+    print(f"wrote {args.out}: subset {prof.feature_subset}; per-class statistics of "
+          f"{len(prof.design_class_stats.get('names', []))} features")
 
 
 if __name__ == "__main__":

@@ -108,6 +108,12 @@ class MotionConfig(_Section):
                         "(consecutive, closer than pool_gap_m) exceeds pool_min_p, all its returns get it (0: off)")
     pool_gap_m: float = Field(0.3, gt=0)
     pool_min_p: float = Field(0.7, gt=0, lt=1)
+    long_lags_s: list[float] = Field(default_factory=list, description="extra earlier scans compared, by age "
+                                     "(s, <= max_age_s), beyond the k * scan_interval_s ones: slow movers")
+    margin_per_rad_m: float = Field(1.5, ge=0, description="free margin added per radian the ego turned since "
+                                    "the earlier scan (odometry error grows in turns; 0: off)")
+    max_parallax_rad: float = Field(0.0, ge=0, description="an earlier scan that saw a return's spot from a direction "
+                                    "more than this off the current one gives it no evidence (0: off)")
     dynamic_threshold: float = Field(0.6, gt=0, lt=1, description="P(dynamic) above which a return is dynamic")
     segment_score_k: int = Field(3, ge=1, description="segment score = k-th largest P(dynamic) of its returns")
     segment_dynamic_threshold: float = Field(0.7, gt=0, lt=1, description="a segment is dynamic when its score exceeds it")
@@ -235,6 +241,18 @@ class TrackerConfig(_Section):
     duplicate_speed_mps: float = Field(1.0, ge=0)
     shadow_m: float = Field(0.0, ge=0, description="a never-persistent track this close to an older once-persistent "
                             "track is deleted, whatever its velocity (0: off)")
+    peel_m: float = Field(0.0, ge=0, description="returns of a measurement farther than this from the nearest "
+                          "pedestrian-sized track that claims it (a return within this of its mean) are peeled "
+                          "off as a measurement of their own, which may start a track: a second walker abreast "
+                          "(0: off; see tracker.peel_claimed). Tracks updated split_min_scans times take part. "
+                          "Tracker replay, 7 held-out logs x 3 seeds, with peel_max_extent_m 0.45, split_min_scans "
+                          "15, duplicate_m 0.35: mean confirmed moving MOTA 0.662 -> 0.671, IDF1 0.693 -> 0.699, "
+                          "misses -9 %, false positives +21 %, switches 24 -> 34, 2 of 7 logs worse, tracker CPU "
+                          "+~20 %; datmo box RMS not worse (overtakes 0.24 -> 0.18) but parallel's coverage "
+                          "77 -> 59 %: not a default")
+    peel_max_extent_m: float = Field(0.7, gt=0, description="... pedestrian-sized: extent at most this")
+    peel_max_speed_mps: float = Field(2.5, gt=0, description="... and estimated speed at most this")
+    peel_min_points: int = Field(2, ge=1, description="... a remainder of fewer returns stays with its track")
     random_state: int = 0
 
 
@@ -318,6 +336,14 @@ class ClusteringConfig(_Section):
                              description="design, transfer selection: the best subset, or the smallest "
                              "within one standard error of the best (learning/selection.py)")
     spectral_k: int = Field(5, ge=1, description="K of the local scale (Zelnik-Manor & Perona)")
+    fig6_design_start: bool = Field(True, description="Fig. 6: also run EM started from the design profile's "
+                                    "class Gaussians (experiments/fig6.py) and report it as the figure's EM; the "
+                                    "free EM stays a curve. Needs a profile with design_class_stats")
+    fig6_log_features: bool = Field(True, description="Fig. 6: take the log_features among the 9 (cell counts, "
+                                    "max speed) as log(1 + x) before the search's standardisation, for every method, "
+                                    "as the labeller does (the paper does not say how it scaled). Chosen on the design "
+                                    "tracks (3 design logs, 564 tracks, best subset raw -> log): hierarchical 79.3 -> "
+                                    "82.8, spectral 81.4 -> 83.0, design-start EM 83.7 -> 87.6, free EM 81.2 -> 79.3 %")
     max_components: int = Field(8, ge=2, description="VB-GMM upper bound on the classes")
     n_jobs: int = Field(2, ge=1, description="subset-search worker processes")
     random_state: int = 0
@@ -355,7 +381,9 @@ class ClassifierConfig(_Section):
                              "svm-scale), standard (z-scores, the previous default)")
     fusion_weights: str = Field("accuracy", pattern="^(accuracy|likelihood)$",
                                 description="how P(M_k) is learned on the design set")
-    use_speed_features: bool = Field(True, description="False: drop speed and max_speed (Table 8)")
+    use_speed_features: bool = Field(True, description="False: drop the laser features derived from the "
+                                     "track's velocity: speed, max_speed and the four heading extents "
+                                     "(features/laser.py SPEED_FEATURES; Table 8)")
     random_state: int = 0
 
 
@@ -370,6 +398,11 @@ class SamplesConfig(_Section):
     roi_size_px: int = Field(64, ge=16, description="ROIs are resized to this square before features")
     sift_words: int = Field(160, ge=1, description="visual vocabulary size (160 gives 940 features)")
     vision_n_jobs: int = Field(2, ge=1)
+    vision_denoise: bool = Field(False, description="blur ROIs whose colour noise is above vision_noise_threshold "
+                                 "before the vision features (features/vision.py smooth_noisy)")
+    vision_noise_threshold: float = Field(0.011, gt=0, description="colour noise level (half-resolution robust "
+                                          "std) above which an ROI is smoothed")
+    vision_noise_target: float = Field(0.01, gt=0, description="grey noise level the smoothing aims at")
     min_interval_s: float = Field(0.5, ge=0, description="a track is sampled at most this often")
     laser_sample_interval_s: float = Field(0.2, gt=0, description="sample rate without a camera")
 

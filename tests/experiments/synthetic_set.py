@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 
 from trackstamp.experiments.dataset import EvalDataset
+from trackstamp.features.laser import N_FEATURES as N_LASER_FEATURES
 from trackstamp.records import LABELS
 from trackstamp.stamps.features import ALL_FEATURE_NAMES
 
@@ -29,6 +30,9 @@ def synthetic_dataset(seed: int, n_tracks: int = 45, per_track: int = 8, n_visio
     s["gt_label"] = s["gt_label"].astype(object)
     code = np.array([LABELS.index(c) for c in s["track_gt_label"]])
     X_laser = rng.normal(size=(len(s), 11)) + 3.0 * code[:, None]
+    # the laser feature extensions from their own stream, so the draws below stay as they were
+    extra = np.random.default_rng([seed, 1]).normal(size=(len(s), N_LASER_FEATURES - 11)) + 3.0 * code[:, None]
+    X_laser = np.hstack([X_laser, extra])
     X_vision = rng.normal(size=(len(s), n_vision)) + 2.0 * code[:, None] * (np.arange(n_vision) < 3)
     X_vision[~s["has_roi"].to_numpy()] = np.nan
     X_corrupt = X_vision + rng.normal(scale=3.0, size=X_vision.shape)

@@ -4,8 +4,11 @@ import numpy as np
 import pytest
 
 from trackstamp.features.laser import (
+    EXTENSION_FEATURE_NAMES,
     FEATURE_NAMES,
     N_FEATURES,
+    N_PAPER_FEATURES,
+    PAPER_FEATURE_NAMES,
     laser_features,
     laser_features_batch,
     running_max_speed,
@@ -16,8 +19,10 @@ SENSOR = np.zeros(2)
 
 
 def test_names_and_order():
-    assert N_FEATURES == 11 and len(set(FEATURE_NAMES)) == 11
-    assert FEATURE_NAMES[0] == "n_points" and FEATURE_NAMES[-2:] == ("speed", "max_speed")
+    assert len(set(FEATURE_NAMES)) == N_FEATURES
+    assert FEATURE_NAMES[:N_PAPER_FEATURES] == PAPER_FEATURE_NAMES and N_PAPER_FEATURES == 11
+    assert FEATURE_NAMES[0] == "n_points" and PAPER_FEATURE_NAMES[-2:] == ("speed", "max_speed")
+    assert FEATURE_NAMES[N_PAPER_FEATURES:] == EXTENSION_FEATURE_NAMES
 
 
 def test_straight_line():
@@ -123,7 +128,7 @@ def test_bad_input():
         laser_features_batch([np.zeros((3, 2))], SENSOR, [0.0, 1.0], [0.0])
     with pytest.raises(ValueError):
         laser_features_batch([np.array([[np.nan, 0.0]])], SENSOR, [0.0], [0.0])
-    assert laser_features_batch([], SENSOR, [], []).shape == (0, 11)
+    assert laser_features_batch([], SENSOR, [], []).shape == (0, N_FEATURES)
 
 
 def test_running_max_speed_per_track():

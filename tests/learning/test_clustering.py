@@ -12,6 +12,7 @@ from trackstamp.learning.clustering import (
     cluster_accuracy,
     estimate_n_classes,
     fit_em,
+    fit_em_from,
     local_scale_affinity,
     match_clusters,
 )
@@ -200,3 +201,41 @@ def test_covariate_marginal_never_votes() -> None:
         probs[cv] = gm.predict_proba(x)
     np.testing.assert_allclose(probs[(1,)], np.tile([0.3, 0.7], (v.size, 1)), atol=1e-9)
     assert probs[()][0, 0] > 0.9 and probs[()][-1, 1] > 0.9
+
+
+def test_em_from_design_start_recovers_classes_in_their_order() -> None:
+    """EM started from class Gaussians of ANOTHER sample (a design set, shifted by 0.5 and with
+    other shares) re-estimates them on this one: component k ends on class k, and its means are
+    this sample's, not the start's."""
+    seed = 31
+    print("seed", seed)
+    x, y = mixture(seed, n_per=120)
+    xd, yd = mixture(seed + 1, n_per=40)
+    xd = xd + 0.5
+    classes = ("bike", "pedestrian", "car")
+    mu = np.array([xd[yd == c].mean(axis=0) for c in classes])
+    cov = np.array([np.cov(xd[yd == c].T) for c in classes])
+    gm = fit_em_from(x, mu, cov, np.array([0.1, 0.3, 0.6]))
+    pred = np.asarray(classes)[gm.predict(x)]
+    assert np.mean(pred == y) > 0.97
+    truth = np.array([x[y == c].mean(axis=0) for c in classes])
+    assert np.abs(gm.means_ - truth).max() < 0.25 < np.abs(mu - truth).max()
+    with pytest.raises(ValueError, match="covariances"):
+        fit_em_from(x, mu, cov[:, :2, :2], np.ones(3))
+    with pytest.raises(ValueError, match="covariances"):
+        fit_em_from(x[:, :2], mu, cov, np.ones(3))
+
+
+def test_em_from_singular_design_start() -> None:
+    """A start with a singular covariance (two exactly collinear features, as compactness and
+    connectivity are) still fits: the start gets reg_covar on its diagonal."""
+    seed = 32
+    print("seed", seed)
+    x, y = mixture(seed, n_per=60, d=2)
+    x3 = np.column_stack([x, 8.0 - x[:, 0]])
+    classes = ("bike", "pedestrian", "car")
+    mu = np.array([x3[y == c].mean(axis=0) for c in classes])
+    cov = np.array([np.cov(x3[y == c].T) for c in classes])
+    assert np.linalg.eigvalsh(cov[0]).min() < 1e-9
+    pred = np.asarray(classes)[fit_em_from(x3, mu, cov, np.ones(3)).predict(x3)]
+    assert np.mean(pred == y) > 0.95

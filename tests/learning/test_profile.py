@@ -208,3 +208,39 @@ def test_profile_with_the_range_covariate(design, tmp_path) -> None:
         prof.with_updates(covariate_features=("not_in_subset",))
     with pytest.raises(ValueError, match="covariate"):
         prof.with_updates(covariate_features=prof.feature_subset)
+
+
+def test_design_class_stats_cover_all_features(design, tmp_path) -> None:
+    """The profile keeps each class's mean and covariance over every feature it was given (not
+    only the subset), raw and with log features, and hands out any subset's Gaussians."""
+    feats, labels, table = design
+    prof = learn_profile(feats, labels, A, search_table=table, log_features=("min_num_cells", "max_speed"))
+    st = prof.design_class_stats
+    assert st["names"] == list(FEATURE_NAMES) and st["log"]["log_features"] == ["min_num_cells", "max_speed"]
+    names = ("max_speed", "min_asp_ratio")
+    mu, cov, w = prof.design_class_gaussians(names)
+    x = feats.loc[:, list(names)].to_numpy(float)
+    for i, c in enumerate(prof.labels):
+        np.testing.assert_allclose(mu[i], x[labels == c].mean(axis=0))
+        np.testing.assert_allclose(cov[i], np.cov(x[labels == c].T))
+        assert w[i] == pytest.approx(np.mean(labels == c))
+    mu_l, _, _ = prof.design_class_gaussians(names, log_features=("min_num_cells", "max_speed"))
+    for i, c in enumerate(prof.labels):
+        assert mu_l[i, 0] == pytest.approx(np.log1p(x[labels == c, 0]).mean())
+        assert mu_l[i, 1] == pytest.approx(mu[i, 1])
+    with pytest.raises(KeyError, match="log features"):
+        prof.design_class_gaussians(names, log_features=("min_asp_ratio",))
+    with pytest.raises(KeyError, match="lack"):
+        prof.design_class_gaussians(("across_extent",))
+    back = DesignProfile.from_json(prof.to_json(tmp_path / "p.json"))
+    assert back == prof
+    old = prof.with_updates(design_class_stats={})
+    with pytest.raises(KeyError, match="design_class_stats"):
+        old.design_class_gaussians(names)
+    bad = json.loads(json.dumps(st))
+    bad["raw"]["covariances"]["car"][0][0] = -5.0
+    with pytest.raises(ValueError, match="design_class_stats"):
+        prof.with_updates(design_class_stats=bad)
+    del bad["raw"]
+    with pytest.raises(ValueError, match="malformed"):
+        prof.with_updates(design_class_stats=bad)

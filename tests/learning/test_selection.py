@@ -8,9 +8,11 @@ import pandas as pd
 import pytest
 
 from trackstamp.learning.selection import (
+    DESIGN_EM,
     all_subsets,
     best_subset,
     best_subsets,
+    class_gaussian_accuracy,
     sorted_error_curves,
     standardise,
     subset_accuracy,
@@ -162,3 +164,54 @@ def test_one_standard_error_rule() -> None:
         best_subset_within_se(tab, "em", 10)
     with pytest.raises(ValueError):
         best_subset_within_se(tab, "x", 0)
+
+
+def test_design_start_em_in_the_search(design) -> None:
+    """With design class Gaussians (from another synthetic sample, in raw units) the search
+    adds "em_design": one row per subset, as accurate as free EM on discriminative subsets, and
+    the Gaussians are mapped through the search's standardisation (a design set equal to the
+    searched one gives its own partition back)."""
+    feats, labels = design
+    seed = 12
+    print("seed", seed)
+    dfeats, dlabels = synthetic_feature_table({"bike": 10, "pedestrian": 15, "car": 15}, seed=seed, n_scans=30)
+    names = ("max_asp_ratio", "min_num_cells", "max_speed")
+    classes = ("bike", "pedestrian", "car")
+
+    def gaussians(f, lab):
+        x = f.loc[:, list(names)].to_numpy(float)
+        return (np.array([x[lab == c].mean(axis=0) for c in classes]),
+                np.array([np.cov(x[lab == c].T) for c in classes]),
+                np.array([np.mean(lab == c) for c in classes]))
+
+    tab = subset_search(feats, labels, names=names, n_jobs=1, methods=("em", DESIGN_EM),
+                        design_gaussians=gaussians(dfeats, dlabels))
+    assert set(tab["method"]) == {"em", DESIGN_EM} and len(tab) == 7 * 2
+    s, acc = best_subset(tab, DESIGN_EM)
+    assert acc > 0.9 and acc >= best_subset(tab, "em")[1] - 0.05
+    own = subset_search(feats, labels, names=names, n_jobs=1, methods=(DESIGN_EM,),
+                        design_gaussians=gaussians(feats, labels))
+    assert subset_accuracy(own, names, DESIGN_EM) > 0.95
+    with pytest.raises(ValueError, match="design_gaussians"):
+        subset_search(feats, labels, names=names, n_jobs=1, methods=(DESIGN_EM,))
+    mu, cov, w = gaussians(dfeats, dlabels)
+    with pytest.raises(ValueError, match="design_gaussians must be"):
+        subset_search(feats, labels, names=names, n_jobs=1, methods=(DESIGN_EM,),
+                      design_gaussians=(mu[:, :2], cov, w))
+
+
+def test_class_gaussian_reference(design) -> None:
+    """The true-label class Gaussians classify the synthetic tracks at least as well as the
+    clusterings on discriminative subsets, one row per subset; an uninformative column alone
+    stays near the majority share."""
+    feats, labels = design
+    names = ("max_asp_ratio", "min_num_cells", "max_speed")
+    ref = class_gaussian_accuracy(feats, labels, names=names)
+    assert len(ref) == 7 and list(ref.columns) == ["subset", "n_features", "accuracy"]
+    tab = subset_search(feats, labels, names=names, n_jobs=1, methods=("em",))
+    assert ref["accuracy"].max() >= best_subset(tab, "em")[1] - 0.02
+    rng = np.random.default_rng(13)
+    noise = feats.assign(max_speed=rng.normal(size=len(feats)))
+    one = class_gaussian_accuracy(noise, labels, names=("max_speed",))
+    majority = max(np.mean(labels == c) for c in np.unique(labels))
+    assert one["accuracy"].iloc[0] < majority + 0.15

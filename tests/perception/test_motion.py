@@ -543,3 +543,118 @@ def test_parked_car_after_the_ego_passes_is_not_dynamic(seed):
     assert car.sum() >= 15
     assert np.mean(p[car] > 0.6) == 0.0
     assert np.mean(p[rest] > 0.6) == 0.0
+
+
+def _slow_car(det, seed, v=0.5, n=60):
+    """A static ego watches a car crossing 8 m ahead at ``v`` m/s in front of a far wall, beside a
+    parked car. Returns the last scan's P and masks (moving car, parked car, rest)."""
+    rng = np.random.default_rng(seed)
+    wall = np.array([[-30.0, 20.0, 30.0, 20.0]])
+    pose = Pose2D(0.0, 0.0, np.pi / 2)
+    for k in range(n):
+        t = k / RATE_HZ
+        segs = np.vstack([wall, box_outline(-1.0 + v * t, 8.0, 0.0, 4.4, 1.8),
+                          box_outline(-6.0, 8.0, 0.0, 4.4, 1.8)])
+        scan = cast(pose, segs, np.zeros((0, 3)), stamp_s=t, noise_m=0.015, rng=rng)
+        p = det.update(scan, pose)
+    pts = pose.apply(valid_returns(scan)[0])
+    cx = -1.0 + v * (n - 1) / RATE_HZ
+    near = np.abs(pts[:, 1] - 8.0) < 1.2
+    moving = near & (np.abs(pts[:, 0] - cx) < 2.5)
+    parked = near & (np.abs(pts[:, 0] + 6.0) < 2.5)
+    return p, moving, parked, ~(moving | parked)
+
+
+@pytest.mark.parametrize("seed", [61, 62])
+def test_slow_car_needs_a_longer_lag(seed):
+    """At 0.5 m/s a car moves less than the 0.3 m free margin within the default lags (0.15-0.45 s):
+    its leading face looks static. An earlier scan 0.9 s old saw that face's spot free."""
+    p, moving, parked, rest = _slow_car(MotionDetector(), seed)
+    assert moving.sum() >= 10 and parked.sum() >= 5
+    assert np.mean(p[moving] > 0.6) < 0.3
+    p2, moving, parked, rest = _slow_car(MotionDetector(long_lags_s=(0.9,)), seed)
+    assert np.mean(p2[moving] > 0.6) > 0.9  # the leading face, then the chain
+    assert np.mean(p2[parked] > 0.6) == 0.0
+    assert np.mean(p2[rest] > 0.6) == 0.0
+
+
+def _turning_with_sliding_odometry(det, seed, n=45, omega=0.6, speed=4.0, axle_m=1.4):
+    """The ego turns on a circle; its laser sits where the vehicle's centre follows the path
+    with its heading tangent there, so the laser point slides sideways by ``omega * axle_m``
+    while the odometry integrates it as a unicycle (no sideways motion): a pose error that grows
+    with the rotation, not the range. A room with pillars, all static. Returns the flagged share."""
+    rng = np.random.default_rng(seed)
+    radius = speed / omega
+    pillars = np.array([[4.0, 6.0, 0.3], [-3.0, 5.0, 0.4], [6.0, -4.0, 0.3], [-6.0, -6.0, 0.5]])
+    odom = np.zeros(3)
+    prev = None
+    flagged, total = 0, 0
+    for k in range(n):
+        t = k / RATE_HZ
+        h = omega * t
+        cx, cy = radius * np.sin(h) - 5.0, radius * (1.0 - np.cos(h)) - 5.0
+        true = Pose2D(cx - axle_m * np.cos(h), cy - axle_m * np.sin(h), h)
+        if prev is not None:
+            rel = prev.inverse().compose(true)
+            mid = odom[2] + 0.5 * rel.yaw_rad
+            odom = odom + np.array([rel.x_m * np.cos(mid), rel.x_m * np.sin(mid), rel.yaw_rad])
+        prev = true
+        scan = cast(true, room(12.0), pillars, stamp_s=t, noise_m=0.015, rng=rng)
+        p = det.update(scan, Pose2D(*odom))
+        if k >= n - 10:
+            flagged += int(np.sum(p > 0.6))
+            total += p.size
+    return flagged / total
+
+
+@pytest.mark.parametrize("seed", [71, 72])
+def test_margin_per_radian_absorbs_odometry_error_while_turning(seed):
+    plain = _turning_with_sliding_odometry(MotionDetector(long_lags_s=(0.9,), margin_per_rad_m=0.0), seed)
+    adapted = _turning_with_sliding_odometry(MotionDetector(long_lags_s=(0.9,), margin_per_rad_m=1.5), seed)
+    assert plain > 0.3
+    assert adapted < 0.1 * plain
+    off = _turning_with_sliding_odometry(MotionDetector(margin_per_rad_m=0.0), seed)
+    assert off > 0.1
+    assert _turning_with_sliding_odometry(MotionDetector(), seed) < 0.15 * off  # on by default
+
+
+def test_max_parallax_leaves_spots_seen_from_another_direction_without_evidence():
+    """Two scans 0.15 s apart, the laser moved 3 m sideways. A walker appears 2.2 m from the second
+    pose (seen 37 deg off from the first pose's direction to it) and another 15 m away (~10 deg):
+    the earlier beams passed through both spots. With ``max_parallax_rad`` 0.35 the near one gets
+    no evidence (the prior), the far one keeps it."""
+    a, b = Pose2D(0.0, 0.0, np.pi / 2), Pose2D(3.0, 0.0, np.pi / 2)
+    near, far = np.array([4.0, 2.0, 0.25]), np.array([6.0, 15.0, 0.25])
+
+    def run(**kw):
+        det = MotionDetector(n_previous_scans=1, max_object_speed_mps=0.0, pool_k=0, **kw)
+        det.update(cast(a, room(20.0), np.zeros((0, 3)), stamp_s=0.0), a)
+        scan = cast(b, room(20.0), np.vstack([near, far]), stamp_s=0.15)
+        p = det.update(scan, b)
+        pts = b.apply(valid_returns(scan)[0])
+        on = [np.hypot(*(pts - d[:2]).T) < d[2] + 0.05 for d in (near, far)]
+        return p, on
+
+    p, (on_near, on_far) = run()
+    assert on_near.sum() >= 5 and on_far.sum() >= 1
+    assert np.all(p[on_near] > 0.7) and np.all(p[on_far] > 0.7)
+    p, (on_near, on_far) = run(max_parallax_rad=0.35)
+    np.testing.assert_allclose(p[on_near], 0.5)
+    assert np.all(p[on_far] > 0.7)
+
+
+def test_lag_options_from_config_and_reference_choice():
+    cfg = TrackstampConfig().updated({"motion": {"n_previous_scans": 1, "long_lags_s": [0.45, 0.9],
+                                                 "margin_per_rad_m": 1.5, "max_parallax_rad": 0.35}})
+    det = MotionDetector.from_config(cfg.motion)
+    assert det.long_lags_s == (0.45, 0.9) and det.margin_per_rad_m == 1.5 and det.max_parallax_rad == 0.35
+    pose = Pose2D(0.0, 0.0, 0.0)
+    for k in range(60):  # 1.6 s at 37.5 Hz: the buffer keeps what the oldest lag needs, no more
+        det.update(cast(pose, room(), np.zeros((0, 3)), stamp_s=k / RATE_HZ), pose)
+    stamp = 60 / RATE_HZ
+    ages = sorted(stamp - p.scan.stamp_s for p in det._references(stamp))
+    np.testing.assert_allclose(ages, [0.16, 0.453, 0.907], atol=0.01)
+    assert stamp - det._buffer[0].scan.stamp_s < 0.9 + 0.2
+    with pytest.raises(ValueError):
+        MotionDetector(long_lags_s=(1.5,))  # beyond max_age_s
+    np.testing.assert_allclose(det._margins([(1.0, 0.0, 0.2), (2.0, 0.0, -0.1)]).ravel(), [0.6, 0.45])

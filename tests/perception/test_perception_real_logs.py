@@ -187,7 +187,10 @@ def test_datmo_other_car_track_against_motion_capture(shared_data, bag, max_rms_
     Session 4 (chain pooling in the motion detector: a car's side inherits its ends' motion
     evidence; segments the Redetected rule calls dynamic also start tracks): RMS 0.002, 0.005,
     0.083, 0.007, 0.24 m; within 1 m 100, 100, 80, 100, 96 %; coverage 56, 65, 100, 77, 51 %.
-    Overtakes' RMS moves 0.13-0.27 m between tracker seeds (0.20 mean over seeds 0-3)."""
+    Overtakes' RMS moves 0.13-0.27 m between tracker seeds (0.20 mean over seeds 0-3).
+    Session 5 (``motion.margin_per_rad_m`` 1.5: more free margin while the ego turns): RMS 0.002,
+    0.005, 0.083, 0.006, 0.248 m; within 1 m 100, 100, 80, 100, 99 %; coverage 56, 65, 100, 79,
+    67 %; overtakes over tracker seeds 0-3: mean RMS 0.205 -> 0.188 m, coverage 60 -> 69 %."""
     path = shared_data / "real" / "datmo" / f"{bag}.bag"
     if not path.is_file():
         pytest.skip(f"{path} missing")

@@ -569,3 +569,62 @@ def test_centre_exclusion_keeps_a_walkers_second_leg_and_a_cars_far_side_out():
     np.testing.assert_array_equal(init.select(*args, taken=taken, track_updated=np.array([True, True])), [2, 4])
     # without the centre rule the second walker is excluded too (and the taken segment by the return rule)
     np.testing.assert_array_equal(DynamicSegmentInitiator(explained_beta=0.5).select(*args), [4])
+
+
+def test_peel_claimed_peels_the_part_a_small_track_cannot_explain():
+    """A measurement holding two walkers abreast, claimed by the first one's (small) track:
+    the returns farther than ``peel_m`` from its mean are peeled off as a block of their own;
+    a large track (a car) keeps its whole measurement; two claiming tracks partition it."""
+    from trackstamp.records import SegmentBatch
+    from trackstamp.tracking.tracker import peel_claimed
+
+    two = np.array([[5.0, -0.1], [5.0, 0.0], [5.0, 0.1], [5.0, 0.45], [5.0, 0.55], [5.0, 0.65]])
+    car = np.array([[10.0, 3.0], [10.5, 3.0], [11.0, 3.0], [11.5, 3.0], [12.0, 3.0]])
+    batch = SegmentBatch.from_segments([Segment(0.0, two, np.arange(6), np.full(6, 0.9)),
+                                        Segment(0.0, car, np.arange(10, 15), np.full(5, 0.9))], 0.0)
+    tracks = np.array([[5.05, 0.0], [10.2, 3.0]])
+    out, peeled = peel_claimed(batch, tracks, np.array([True, False]), 0.35)
+    np.testing.assert_array_equal(out.counts, [3, 3, 5])
+    np.testing.assert_array_equal(peeled, [False, True, False])
+    np.testing.assert_allclose(out.segment(1).centroid_base_m, [5.0, 0.55])
+    # the car's track treated as small: its far returns would be peeled too; as large, not
+    out2, peeled2 = peel_claimed(batch, tracks, np.array([True, True]), 0.35)
+    assert peeled2.sum() == 2
+    # a remainder of fewer than min_points returns stays with its track
+    _, p3 = peel_claimed(batch, tracks, np.array([True, False]), 0.35, min_points=4)
+    assert not p3.any()
+    # a second track on the second walker: partitioned by nearest track, nothing peeled
+    out4, p4 = peel_claimed(batch, np.array([[5.05, 0.0], [5.05, 0.55], [10.2, 3.0]]),
+                            np.array([True, True, False]), 0.35)
+    np.testing.assert_array_equal(out4.counts, [3, 3, 5])
+    assert not p4.any()
+    # no track near: unchanged
+    b5, p5 = peel_claimed(batch, np.array([[30.0, 0.0]]), np.array([True]), 0.35)
+    assert b5 is batch and not p5.any()
+
+
+@pytest.mark.parametrize("seed", [931, 932])
+def test_second_walker_abreast_in_one_segment_gets_a_track_with_peel(seed):
+    """A walker is tracked alone; a second one joins it and walks 0.55 m abreast, their returns
+    one segment. Without peeling the second never gets a track; with ``peel_m`` its returns are
+    peeled off the first one's measurement and start its own track, and both live on."""
+    out = {}
+    for peel in (0.0, 0.4):
+        rng = np.random.default_rng(seed)
+        tr = Tracker.from_config(TrackerConfig(peel_m=peel, duplicate_m=0.35), PersistencyConfig())
+        pose = Pose2D.identity()
+        for k in range(225):
+            t = k / 37.5
+            x = 6.0 + 1.2 * t
+            legs = np.array([-0.1, 0.0, 0.1])
+            a = np.column_stack([np.full(3, x), legs]) + rng.normal(0, 0.02, (3, 2))
+            segs_pts = [a]
+            if k >= 60:  # the second walker appears beside the first, one segment with it
+                b = np.column_stack([np.full(3, x), 0.55 + legs]) + rng.normal(0, 0.02, (3, 2))
+                segs_pts = [np.concatenate([a, b])]
+            segs = [Segment(t, p, np.arange(len(p)), np.full(len(p), 0.9)) for p in segs_pts]
+            tr.step(t, segs, pose)
+        pos, _ = tr.state_estimates()
+        out[peel] = [int((np.hypot(pos[:, 0] - x, pos[:, 1] - y) < 0.2).sum()) for y in (0.0, 0.55)]
+    assert out[0.4] == [1, 1], out
+    assert out[0.0] != [1, 1], out

@@ -349,14 +349,18 @@ def _tables(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, w: np.ndarray
 
 
 FIG8_CURVES: tuple[str, ...] = ("supervised", "self_supervised", "combined_supervised", "combined_self_supervised",
-                                "retrained_true_labels_diagnostic")
-"""Per corruption share: ``supervised`` (vision, trained once, clean, true labels),
-``self_supervised`` (vision, retrained on the corrupted training fold with the fold's
-unsupervised labels), their ``combined_*`` versions (with the laser SVM, eq. 10), and a
-**diagnostic** that is not the paper's: the vision classifier retrained on the corrupted
-training fold with the **true** labels (same rows as *supervised*), i.e. what the retraining
-reaches when the labels are perfect; the gap to ``self_supervised`` is the cost of the
-unsupervised labels, the gap to 100 % the information the corrupted ROIs still carry."""
+                                "retrained_true_labels_diagnostic", "supervised_vision_model",
+                                "self_supervised_vision_model")
+"""Per corruption share: ``supervised`` (vision LogitBoost, the paper's, trained once, clean,
+true labels), ``self_supervised`` (vision LogitBoost, retrained on the corrupted training fold
+with the fold's unsupervised labels), their ``combined_*`` versions (with the laser SVM,
+eq. 10), a **diagnostic** that is not the paper's: the vision LogitBoost retrained on the
+corrupted training fold with the **true** labels (same rows as *supervised*), i.e. what the
+retraining reaches when the labels are perfect; the gap to ``self_supervised`` is the cost of
+the unsupervised labels, the gap to 100 % the information the corrupted ROIs still carry; and
+``supervised_vision_model`` / ``self_supervised_vision_model``: the same two curves as the
+paper's with the fusion's vision classifier (``classifier.vision_model``, the SVM by default;
+equal to the LogitBoost curves when that is LogitBoost)."""
 
 
 def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.ndarray, w: np.ndarray, cfg,
@@ -375,6 +379,8 @@ def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.n
     t = time.perf_counter()
     sup = _fit("logitboost", X_vision[m_tl], y_tl[m_tl], cfg)
     res.timings_s["fig8_supervised_train_s"] = time.perf_counter() - t
+    vm = getattr(cfg, "vision_model", "logitboost")
+    sup_vm = sup if vm == "logitboost" else _fit(vm, X_vision[m_tl], y_tl[m_tl], cfg, "vision")
     laser_tl = _fit("svm", X_laser[ctx.train_sets["TL"][0]], y_tl[ctx.train_sets["TL"][0]], cfg)
     laser_ul = _fit("svm", X_laser[ctx.train_sets["UL"][0]], ul[ctx.train_sets["UL"][0]], cfg)
     rows = ctx.test_gen
@@ -395,6 +401,9 @@ def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.n
         out["combined_supervised"].append(_accuracy(gt[rows], bayesian_average([pl_tl, p_sup], w)))
         out["combined_self_supervised"].append(_accuracy(gt[rows], bayesian_average([pl_ul, p_self], w)))
         out["retrained_true_labels_diagnostic"].append(_accuracy(gt[rows], _proba(est_tl, Xmix[rows], priors["TL"])))
+        est_vm = est if vm == "logitboost" else _fit(vm, Xmix[m_ul], ul[m_ul], cfg, "vision")
+        out["supervised_vision_model"].append(_accuracy(gt[rows], _proba(sup_vm, Xmix[rows], priors["TL"])))
+        out["self_supervised_vision_model"].append(_accuracy(gt[rows], _proba(est_vm, Xmix[rows], priors["UL"])))
     res.fig8 = out
 
 

@@ -8,7 +8,7 @@ Every experiment (Fig. 6, Tables 2–8, Fig. 8) reads one ``EvalDataset``:
 - per sample: the log, the track (``track_uid`` = log index × 1 000 000 + track id, unique
   across logs), persistent flag, whether it has a camera ROI, its true label (the Contract 2
   rule: ``evaluation.truth.observation_truth`` at the sample's scan and track), its track's
-  true label and moving flag (``track_truth``), the 11 laser features, and the 940 vision
+  true label and moving flag (``track_truth``), the laser features (``features.laser.FEATURE_NAMES``), and the 940 vision
   features of its ROI, clean and corrupted (Fig. 8);
 - per track: persistent flag, true label, purity, moving flag, the 9 stamp features and the 2 motion extents
   (NaN without a stamp).
@@ -26,7 +26,7 @@ The cache is ``samples.parquet``, ``tracks.parquet``, ``arrays.npz`` and ``datas
 the work folder; ``build_dataset`` reuses it when the recorded key matches: the spec, the
 configuration sections the stream reads (``STREAM_SECTIONS``; a classifier or clustering option
 keeps the set), the profile's HMM transition matrix and a hash of the package's source outside
-``experiments`` (``stream_key``), so a changed front end or simulator is never read from a stale
+``experiments`` and ``learning`` (``stream_key``), so a changed front end or simulator is never read from a stale
 cache. The simulated logs are kept too (``logs/``), each with the hash of the simulator's
 source and settings beside it (``<log>.key``); a log is re-simulated only when that changes.
 
@@ -84,7 +84,7 @@ class EvalDataset:
     ``samples`` columns: log, t_s, track_id, track_uid, persistent, has_roi, gt_label (None:
     the segment is on no labelled object), has_stamp, track_gt_label, track_gt_moving,
     roi_w_px, roi_h_px (the ROI box in the full image, before the resize; 0 without ROI).
-    ``X_laser`` (n, 11); ``X_vision`` / ``X_vision_corrupt`` (n, 940) float32, NaN rows
+    ``X_laser`` (n, ``features.laser.N_FEATURES``); ``X_vision`` / ``X_vision_corrupt`` (n, 940) float32, NaN rows
     without ROI (``X_vision_corrupt`` None when not built). ``tracks`` columns: track_uid,
     log, track_id, n_scans, persistent, has_stamp, gt_label, gt_purity, gt_moving, the 9
     stamp features, the 2 motion extents and the median range (``ALL_FEATURE_NAMES``).
@@ -257,7 +257,8 @@ def stream_key(spec: DatasetSpec, config: TrackstampConfig, profile) -> str:
     h.update(config.model_dump_json(include=set(STREAM_SECTIONS)).encode())
     h.update(json.dumps({"vision_random_state": int(config.classifier.random_state)}).encode())
     h.update(np.asarray(profile.transition_array(), dtype=np.float64).tobytes())
-    h.update(source_hash(exclude=("experiments", "bench", "cli.py")).encode())
+    # learning/ works on the streamed set (the stream reads only the profile's A, hashed above)
+    h.update(source_hash(exclude=("experiments", "bench", "cli.py", "learning")).encode())
     for f in ("dataset.py", "corruption.py"):  # the experiments' code that makes the set
         h.update((Path(__file__).resolve().parent / f).read_bytes())
     return h.hexdigest()
@@ -367,7 +368,9 @@ def combine_parts(parts: Sequence[LogPart], config: TrackstampConfig, *, corrupt
 
     samples = pd.concat([p.samples for p in parts], ignore_index=True)
     tracks = pd.concat([p.tracks for p in parts], ignore_index=True)
-    X_laser = np.vstack([p.X_laser for p in parts]) if parts else np.zeros((0, 11))
+    from trackstamp.features.laser import N_FEATURES as N_LASER
+
+    X_laser = np.vstack([p.X_laser for p in parts]) if parts else np.zeros((0, N_LASER))
     rois = [r for p in parts for r in p.rois]
     has_roi = samples["has_roi"].to_numpy(dtype=bool)
     vf = VisionFeatures.from_config(config.samples, random_state=config.classifier.random_state)

@@ -20,7 +20,9 @@ def plot_fig8(shares_pct: list[float], curves: dict[str, list[list[float]]], pat
     styles = {"supervised": ("Supervised", "tab:red", "-"), "self_supervised": ("Self-supervised", "tab:blue", "-"),
               "combined_supervised": ("Supervised, combined with laser", "tab:red", ":"),
               "combined_self_supervised": ("Self-supervised, combined with laser", "tab:blue", ":"),
-              "retrained_true_labels_diagnostic": ("Diagnostic: retrained on true labels", "tab:green", "--")}
+              "retrained_true_labels_diagnostic": ("Diagnostic: retrained on true labels", "tab:green", "--"),
+              "supervised_vision_model": ("Supervised, fusion's vision classifier", "tab:orange", "-."),
+              "self_supervised_vision_model": ("Self-supervised, fusion's vision classifier", "tab:cyan", "-.")}
     fig, ax = plt.subplots(figsize=(6, 4))
     x = np.asarray(shares_pct, dtype=np.float64)
     for name, ms in curves.items():

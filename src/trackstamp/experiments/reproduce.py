@@ -150,7 +150,7 @@ def reproduce(out_dir: Path, *, quick: bool = False, config=None, progress: Call
     from trackstamp.config import TrackstampConfig
     from trackstamp.experiments.cv import CVSettings, run_cv
     from trackstamp.experiments.dataset import build_dataset
-    from trackstamp.experiments.fig6 import run_fig6
+    from trackstamp.experiments.fig6 import fig6_options, run_fig6
     from trackstamp.io.outputs import write_json
 
     t_start = time.perf_counter()
@@ -179,7 +179,7 @@ def reproduce(out_dir: Path, *, quick: bool = False, config=None, progress: Call
     t = time.perf_counter()
     n_init = plan.fig6_n_init if plan.fig6_n_init is not None else config.clustering.n_init
     fig6 = run_fig6(ds.tracks, n_jobs=2, n_init=n_init, random_state=config.clustering.random_state,
-                    spectral_k=config.clustering.spectral_k)
+                    spectral_k=config.clustering.spectral_k, **fig6_options(config.clustering, profile))
     timings["fig6_s"] = time.perf_counter() - t
     fig6["shipped_labeller_accuracy"] = _shipped_labeller_accuracy(ds, config, profile)
     step("fig6")
@@ -289,7 +289,7 @@ def _extras(ds, fig6: dict, cv, online_res, plan: ReproducePlan, quick: bool) ->
 def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv, online_res, examples,
                  plan: ReproducePlan, quick: bool, notes: list[str]) -> Path:
     from trackstamp.experiments import tables
-    from trackstamp.experiments.fig6 import plot_fig6
+    from trackstamp.experiments.fig6 import fig6_markdown, plot_fig6
     from trackstamp.experiments.fig8 import plot_fig8
     from trackstamp.experiments.run_report import plot_confusion
 
@@ -322,25 +322,17 @@ def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv,
           f"features of the evaluation set's {fig6['n_tracks']} persistent tracks of moving labelled objects "
           f"({fig6['class_counts']}); clusters matched to labels (Hungarian). Search time {fig6['search_s']:.1f} s.", "",
           "![Fig. 6](figures/fig6.png)", "",
-          "| figure | ours | paper |", "|---|---|---|",
-          f"| EM, best subset | {_pct(f6['em_best_accuracy'])} | 92.81 % |",
-          f"| hierarchical, best subset | {_pct(f6['hierarchical_best_accuracy'])} | below EM (plot) |",
-          f"| spectral (LS), best subset | {_pct(f6['spectral_best_accuracy'])} | slightly below EM |",
-          f"| EM, max speed alone | {_pct(f6['max_speed_only_accuracy'])} | 63.69 % |", "",
-          "Best EM subsets (ours): " + "; ".join(
+          ]
+    L += fig6_markdown(fig6)
+    L += ["Best EM subsets (ours): " + "; ".join(
               f"{{{', '.join(s)}}} {a:.2f} %" for s, a in zip(f6["best_subsets"], fig6["best_subset_accuracies"],
                                                              strict=False)),
           "", "Paper: Comb1 = {max AspRatio, max Compact, min NumCells, MaxSpeed}, Comb2 = {max AspRatio, min Connect, "
           "min NumCells, MaxSpeed}.", ""]
-    best_other = max(f6["hierarchical_best_accuracy"], f6["spectral_best_accuracy"])
-    if f6["em_best_accuracy"] < best_other:
-        L += [f"Free EM is not the best method here ({_pct(f6['em_best_accuracy'])} against {_pct(best_other)}): "
-              "it keeps the mixture of highest likelihood, not the one that matches the classes; on its best subsets "
-              "the three components split the cars and lump most bikes (under a tenth of the tracks) with cars and "
-              "pedestrians, and no method isolates the bikes on the paper's 9 features. The labels trackstamp uses are "
-              "not these: EM anchored on the design classes' means and covariances, on the shipped profile's subset "
-              "of the 9 features plus two motion extents (the object's spread across and along its direction of "
-              f"travel), gets {_pct(fig6.get('shipped_labeller_accuracy'))} of these same tracks right.", ""]
+    L += ["The labels trackstamp uses are not Fig. 6's: EM anchored on the design classes' means and covariances, "
+          "on the shipped profile's subset of the 9 features plus two motion extents (the object's spread across and "
+          "along its direction of travel) and conditioned on the track's median range, gets "
+          f"{_pct(fig6.get('shipped_labeller_accuracy'))} of these same tracks right.", ""]
     L += _table1_and_pictures(ds, examples, fig_dir)
     # Tables 2-8
     L += tables.tables_markdown(cv)

@@ -1,8 +1,10 @@
-"""The 11 instantaneous laser features of a segment (paper §5.1, f_lsr1 … f_lsr11).
+"""The instantaneous laser features of a segment: the paper's 11 (§5.1, f_lsr1 … f_lsr11) and
+5 extensions of ours (columns 11–15).
 
 All are computed from one segment's returns in base_link, in beam order, plus the track's
-speed. The paper names the features; the exact definitions below are ours where it gives
-none (marked "ours"). With c the centroid, d_i = p_i − c the centred returns, N their number:
+speed, heading and running maxima. The paper names its features; the exact definitions below
+are ours where it gives none (marked "ours"). With c the centroid, d_i = p_i − c the centred
+returns, N their number:
 
  0 ``n_points``      N.
  1 ``norm_cov_x``    (1/N) Σ d_ix²   (m²): the point covariance in base_link X normalised by N
@@ -28,6 +30,39 @@ none (marked "ours"). With c the centroid, d_i = p_i − c the centred returns, 
  9 ``speed``         ‖v‖ (m/s), the track's speed at this scan (given).
 10 ``max_speed``     the track's running maximum of ``speed`` up to this scan (given).
 
+Extensions (ours, not the paper's). Why: the paper's 11 cannot tell a bike from a car or a
+pedestrian by its size once the view hides it (a bike from behind is as narrow as a walker, a
+car's rear as short as a bike's side); measured on the held-out campus logs (5-fold CV by
+track), the laser SVM with the paper's 11 features had a bike recall of ~45 % even on true
+labels. The heading h is the unit direction of the track's velocity in base_link when its speed
+is at least ``HEADING_MIN_SPEED_MPS``, else the last such direction (held in odom, so the
+ego's turning does not turn it), else none (the front end's ``FrontEnd._history``); without a
+heading the segment's major principal axis is used. With h⊥ = (−h_y, h_x):
+
+11 ``along_extent``      max_i p_i·h − min_i p_i·h (m): the segment's length along the heading.
+12 ``across_extent``     max_i p_i·h⊥ − min_i p_i·h⊥ (m): its width across the heading.
+13 ``max_along_extent``  the track's running maximum of ``along_extent`` over its
+                         observations so far, this scan included (every scan the tracker
+                         updated the track, not only the sampled ones).
+14 ``max_across_extent`` likewise of ``across_extent``.
+15 ``max_n_points``      likewise of ``n_points``.
+
+All are causal (past and current scans of the track only), in the spirit of the paper's running
+max speed, so the classifier stays instantaneous and usable online. The front end keeps the
+running maxima per track (``pipeline.frontend.TrackBuffer.history``, order ``HISTORY_NAMES``)
+and hands them to each sample; ``laser_features_batch`` takes them as ``history``.
+
+Measured (laser SVM, 5-fold CV by track, UL / TL, paper's 11 -> all 16): evaluation seeds
+3001+3002 92.6 / 92.8 -> 94.7 / 95.1 % (bike recall UL 43 -> 68 %); held-out seeds 3101+3102
+(600 s campus, not used for any choice) 91.7 / 92.3 -> 94.4 / 95.0 % (bike 66 -> 81 %); the
+fused laser + vision accuracy (persistent samples) 95.9 -> 97.5 % on 3001+3002 and 95.6 -> 97.1 %
+on 3101+3102. The heading speed (0.5 m/s, with the hold) was compared on 3001+3002 with 0 m/s
+(always the velocity, no hold) and 1 m/s: 94.7 / 94.9 / 95.1 % UL, within the folds' spread (± 3).
+
+Speed-derived features (``SPEED_FEATURES``): ``speed``, ``max_speed`` and the four heading
+extents 11–14 (the heading is the velocity's direction); Table 8's "without speed" variant
+drops all six. ``max_n_points`` uses no velocity and stays.
+
 A single return has all shape features 0 (no NaN). Segments of the batch are processed
 together: concatenated returns, per-segment sums by ``np.add.reduceat``, no Python loop.
 """
@@ -38,7 +73,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-FEATURE_NAMES: tuple[str, ...] = (
+PAPER_FEATURE_NAMES: tuple[str, ...] = (
     "n_points",
     "norm_cov_x",
     "norm_cov_y",
@@ -51,9 +86,30 @@ FEATURE_NAMES: tuple[str, ...] = (
     "speed",
     "max_speed",
 )
+EXTENSION_FEATURE_NAMES: tuple[str, ...] = (
+    "along_extent",
+    "across_extent",
+    "max_along_extent",
+    "max_across_extent",
+    "max_n_points",
+)
+FEATURE_NAMES: tuple[str, ...] = PAPER_FEATURE_NAMES + EXTENSION_FEATURE_NAMES
 N_FEATURES = len(FEATURE_NAMES)
-SPEED_FEATURES: tuple[str, ...] = ("speed", "max_speed")
-"""The two track-speed features, dropped for the paper's "no speed" variant (Table 8)."""
+N_PAPER_FEATURES = len(PAPER_FEATURE_NAMES)
+HISTORY_NAMES: tuple[str, ...] = ("max_along_extent", "max_across_extent", "max_n_points")
+"""The running maxima the front end keeps per track (``pipeline.frontend.TrackBuffer.history``)."""
+N_HISTORY = len(HISTORY_NAMES)
+HEADING_MIN_SPEED_MPS = 0.5
+"""Below this speed the track's velocity direction is not used as its heading (the last one is held)."""
+SPEED_FEATURES: tuple[str, ...] = ("speed", "max_speed", "along_extent", "across_extent", "max_along_extent",
+                                   "max_across_extent")
+"""The features derived from the track's velocity estimate, dropped for the paper's "no speed"
+variant (Table 8): its two speed features and the four extents along and across the heading
+(the heading is the velocity's direction). ``max_n_points`` does not use the velocity and stays."""
+LAYOUT_VERSION = 2
+"""The feature layout a saved laser model was trained on: 1 the paper's 11 features (models of
+earlier versions), 2 the 11 and the 5 extensions (``FEATURE_NAMES``). A model folder of another
+layout is refused at load (``pipeline.classify.SupervisedModels.load``)."""
 
 
 def _major_angle(a: np.ndarray, b: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -62,17 +118,33 @@ def _major_angle(a: np.ndarray, b: np.ndarray, d: np.ndarray) -> np.ndarray:
 
 
 def laser_features_batch(segments_points: Sequence[np.ndarray], sensor_xy_m: np.ndarray,
-                         speeds: np.ndarray, max_speeds: np.ndarray) -> np.ndarray:
-    """(n, 11) features (order ``FEATURE_NAMES``) of n segments.
+                         speeds: np.ndarray, max_speeds: np.ndarray, headings_base: np.ndarray | None = None,
+                         history: np.ndarray | None = None) -> np.ndarray:
+    """(n, ``N_FEATURES``) features (order ``FEATURE_NAMES``) of n segments.
 
     ``segments_points``: n arrays (N_i, 2), N_i ≥ 1, returns in base_link in beam order;
-    ``sensor_xy_m`` (2,) the laser's position in base_link; ``speeds``, ``max_speeds`` (n,).
+    ``sensor_xy_m`` (2,) the laser's position in base_link; ``speeds``, ``max_speeds`` (n,);
+    ``headings_base`` (n, 2) the tracks' headings in base_link (None or NaN rows: the principal
+    axis, see ``heading_extents_batch``); ``history`` (n, ``N_HISTORY``) the tracks' running
+    maxima of ``HISTORY_NAMES`` before and at this scan (None: this segment is its track's
+    only observation so far). The extensions are the maxima of ``history`` and this segment's own
+    values, so a history that missed this scan still gives a running maximum.
     """
     n = len(segments_points)
     speeds = np.asarray(speeds, dtype=np.float64).reshape(-1)
     max_speeds = np.asarray(max_speeds, dtype=np.float64).reshape(-1)
     if speeds.shape != (n,) or max_speeds.shape != (n,):
         raise ValueError(f"speeds and max_speeds need shape ({n},), got {speeds.shape}, {max_speeds.shape}")
+    if headings_base is None:
+        headings_base = np.full((n, 2), np.nan)
+    headings_base = np.asarray(headings_base, dtype=np.float64)
+    if headings_base.shape != (n, 2):
+        raise ValueError(f"headings_base needs shape ({n}, 2), got {headings_base.shape}")
+    if history is None:
+        history = np.zeros((n, N_HISTORY))
+    history = np.asarray(history, dtype=np.float64)
+    if history.shape != (n, N_HISTORY):
+        raise ValueError(f"history needs shape ({n}, {N_HISTORY}), got {history.shape}")
     out = np.zeros((n, N_FEATURES))
     if n == 0:
         return out
@@ -132,6 +204,11 @@ def laser_features_batch(segments_points: Sequence[np.ndarray], sensor_xy_m: np.
     out[:, 8] = _l_shape_error(d, seg, starts, counts, np.column_stack([sxx, sxy, syy]))
     out[:, 9] = speeds
     out[:, 10] = max_speeds
+
+    ext = heading_extents_batch(arrays, headings_base)
+    out[:, 11:13] = ext
+    own = np.column_stack([ext, cf])  # this scan's values of HISTORY_NAMES
+    out[:, 13:16] = np.maximum(history, own)
     return out
 
 
@@ -181,9 +258,50 @@ def _l_shape_error(d: np.ndarray, seg: np.ndarray, starts: np.ndarray, counts: n
 
 
 def laser_features(points_base_m: np.ndarray, sensor_xy_m: np.ndarray, speed_mps: float,
-                   max_speed_mps: float) -> np.ndarray:
-    """(11,) features of one segment (see ``laser_features_batch``)."""
-    return laser_features_batch([points_base_m], sensor_xy_m, np.array([speed_mps]), np.array([max_speed_mps]))[0]
+                   max_speed_mps: float, heading_base: np.ndarray | None = None,
+                   history: np.ndarray | None = None) -> np.ndarray:
+    """(``N_FEATURES``,) features of one segment (see ``laser_features_batch``)."""
+    return laser_features_batch([points_base_m], sensor_xy_m, np.array([speed_mps]), np.array([max_speed_mps]),
+                                None if heading_base is None else np.reshape(heading_base, (1, 2)),
+                                None if history is None else np.reshape(history, (1, N_HISTORY)))[0]
+
+
+def heading_extents_batch(segments_points: Sequence[np.ndarray], headings_base: np.ndarray) -> np.ndarray:
+    """(n, 2) extents (m) of n segments along and across their headings.
+
+    ``segments_points``: n arrays (N_i, 2), N_i ≥ 1, base_link; ``headings_base`` (n, 2): a
+    direction per segment in base_link (any non-zero length; normalised here). With h the unit
+    heading and h⊥ = (−h_y, h_x): along = max_i p_i·h − min_i p_i·h, across = max_i p_i·h⊥ −
+    min_i p_i·h⊥. A row whose heading is zero or not finite uses the segment's major principal
+    axis (the eigenvector of the larger eigenvalue of its scatter) instead.
+    """
+    n = len(segments_points)
+    out = np.zeros((n, 2))
+    if n == 0:
+        return out
+    arrays = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in segments_points]
+    counts = np.array([a.shape[0] for a in arrays], dtype=np.int64)
+    if np.any(counts == 0):
+        raise ValueError("heading extents need segments with at least one return")
+    pts = np.concatenate(arrays, axis=0)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    seg = np.repeat(np.arange(n), counts)
+    h = np.asarray(headings_base, dtype=np.float64).reshape(n, 2).copy()
+    norm = np.hypot(h[:, 0], h[:, 1])
+    bad = ~(np.isfinite(norm) & (norm > 0))
+    if np.any(bad):
+        c = np.add.reduceat(pts, starts, axis=0) / counts[:, None]
+        d = pts - c[seg]
+        theta = _major_angle(np.add.reduceat(d[:, 0] ** 2, starts), np.add.reduceat(d[:, 0] * d[:, 1], starts),
+                             np.add.reduceat(d[:, 1] ** 2, starts))
+        h[bad] = np.column_stack([np.cos(theta), np.sin(theta)])[bad]
+        norm[bad] = 1.0
+    h /= norm[:, None]
+    a = np.einsum("ij,ij->i", pts, h[seg])
+    b = pts[:, 1] * h[seg, 0] - pts[:, 0] * h[seg, 1]
+    out[:, 0] = np.maximum.reduceat(a, starts) - np.minimum.reduceat(a, starts)
+    out[:, 1] = np.maximum.reduceat(b, starts) - np.minimum.reduceat(b, starts)
+    return out
 
 
 def running_max_speed(track_ids: np.ndarray, speeds_mps: np.ndarray) -> np.ndarray:

@@ -91,6 +91,9 @@ PHOG_ORIENTATIONS = 8
 SIFT_GRID = 5
 SIFT_SUPPORT = 0.25
 DEFAULT_N_WORDS = 160
+NOISE_THRESHOLD = 0.011
+NOISE_TARGET = 0.01
+MAX_SMOOTH_PX = 6.0
 LAYOUT_VERSION = 2
 """The feature layout computed here (1: session-3 blocks with ``pyramid_energy``; 2: with
 ``pyramid_lowpass``). A fitted transformer of another layout refuses to transform."""
@@ -445,6 +448,65 @@ def _per_roi_features(grey8: np.ndarray) -> np.ndarray:
     return out
 
 
+# -- noise-adaptive smoothing -------------------------------------------------------------
+def _half_res_noise(img: np.ndarray) -> np.ndarray:
+    """(n,) robust noise std of a (n, s, s) float batch, measured on 2 × 2 block means:
+    1.4826 · median |r| / 6, with r the 3 × 3 residual of Immerkær (1996)
+    [[1, −2, 1], [−2, 4, −2], [1, −2, 1]] (zero on planes and ramps, L2 norm 6; the median
+    ignores the few pixels on edges). White noise of std σ per pixel measures σ / 2."""
+    n, s = img.shape[0], img.shape[1]
+    h = (s // 2) * 2
+    g2 = img[:, :h, :h].reshape(n, h // 2, 2, h // 2, 2).mean(axis=(2, 4))
+    r = (g2[:, :-2, :-2] - 2 * g2[:, :-2, 1:-1] + g2[:, :-2, 2:]
+         - 2 * g2[:, 1:-1, :-2] + 4 * g2[:, 1:-1, 1:-1] - 2 * g2[:, 1:-1, 2:]
+         + g2[:, 2:, :-2] - 2 * g2[:, 2:, 1:-1] + g2[:, 2:, 2:])
+    return 1.4826 * np.median(np.abs(r.reshape(n, -1)), axis=1) / 6.0
+
+
+def noise_level(batch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(grey, colour), each (n,): the noise of a (n, s, s, 3) uint8 RGB batch, measured at half
+    resolution (``_half_res_noise``), on the grey image (ITU-R 601 luma in [0, 1]) and on the two
+    opponent colour channels (R − G) / √2 and (R + G − 2B) / √6 (root sum of squares).
+
+    Half resolution because the pipeline enlarges small ROIs to the ROI size, which spreads
+    their noise over neighbouring pixels (then invisible to a 3 × 3 residual); 2 × 2 means make
+    it white again. The colour level tells noise from texture: scene texture is mostly the same
+    in R, G and B and cancels in the opponent channels, while independent noise per channel
+    (Fig. 8's corruption, a camera's colour noise) does not."""
+    rgb = batch.astype(np.float64) / 255.0
+    grey = _stacked(batch, cv2.COLOR_RGB2GRAY)[..., 0].astype(np.float64) / 255.0
+    c1 = (rgb[..., 0] - rgb[..., 1]) / np.sqrt(2.0)
+    c2 = (rgb[..., 0] + rgb[..., 1] - 2.0 * rgb[..., 2]) / np.sqrt(6.0)
+    return _half_res_noise(grey), np.hypot(_half_res_noise(c1), _half_res_noise(c2))
+
+
+def smoothing_sigma_px(grey_noise: np.ndarray, colour_noise: np.ndarray, threshold: float = NOISE_THRESHOLD,
+                       target: float = NOISE_TARGET, max_px: float = MAX_SMOOTH_PX) -> np.ndarray:
+    """(n,) the Gaussian blur (std in ROI pixels; 0 = none) for measured noise levels
+    (``noise_level``): none when the colour noise is at or below ``threshold``; else the blur
+    that brings white grey noise of the measured level down to ``target`` (a Gaussian of std t
+    half-resolution pixels divides white noise by 2 √π t, so t = σ̂ / (2 √π target), i.e.
+    σ̂ / (√π target) ROI pixels), at most ``max_px``."""
+    grey_noise = np.asarray(grey_noise, dtype=np.float64)
+    sig = np.minimum(float(max_px), grey_noise / (np.sqrt(np.pi) * float(target)))
+    return np.where(np.asarray(colour_noise, dtype=np.float64) > float(threshold), sig, 0.0)
+
+
+def smooth_noisy(batch: np.ndarray, threshold: float = NOISE_THRESHOLD, target: float = NOISE_TARGET,
+                 max_px: float = MAX_SMOOTH_PX) -> tuple[np.ndarray, np.ndarray]:
+    """The batch with every noisy ROI blurred (``smoothing_sigma_px``, ``cv2.GaussianBlur`` on the
+    three channels, reflected border), and the blur per ROI. A fixed, label-free step, the same for
+    every ROI: clean camera ROIs measure below the threshold and are returned unchanged."""
+    sig = smoothing_sigma_px(*noise_level(batch), threshold, target, max_px)
+    out = batch
+    todo = np.flatnonzero(sig > 0)
+    if todo.size:
+        out = batch.copy()
+        for i in todo:
+            out[i] = cv2.GaussianBlur(batch[i], (0, 0), float(sig[i]))
+    return out, sig
+
+
 # -- the transformer -----------------------------------------------------------------------
 class VisionFeatures(TransformerMixin, BaseEstimator):
     """ROIs (list of (h, w, 3) uint8 RGB) → (n, 940) float features (see module docstring).
@@ -460,7 +522,8 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
 
     def __init__(self, roi_size_px: int = 64, n_words: int = DEFAULT_N_WORDS, max_descriptors: int = 20000,
                  n_jobs: int = 2, parallel_min_rois: int = 400, random_state: int | None = 0,
-                 layout: int = LAYOUT_VERSION) -> None:
+                 layout: int = LAYOUT_VERSION, denoise: bool = False, noise_threshold: float = NOISE_THRESHOLD,
+                 noise_target: float = NOISE_TARGET) -> None:
         self.roi_size_px = roi_size_px
         self.n_words = n_words
         self.max_descriptors = max_descriptors
@@ -468,12 +531,18 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
         self.parallel_min_rois = parallel_min_rois
         self.random_state = random_state
         self.layout = layout
+        self.denoise = denoise
+        self.noise_threshold = noise_threshold
+        self.noise_target = noise_target
 
     @classmethod
     def from_config(cls, samples_cfg, random_state: int | None = 0) -> VisionFeatures:
         """From a ``SamplesConfig`` section."""
         return cls(roi_size_px=samples_cfg.roi_size_px, n_words=samples_cfg.sift_words,
-                   n_jobs=samples_cfg.vision_n_jobs, random_state=random_state)
+                   n_jobs=samples_cfg.vision_n_jobs, random_state=random_state,
+                   denoise=getattr(samples_cfg, "vision_denoise", False),
+                   noise_threshold=getattr(samples_cfg, "vision_noise_threshold", NOISE_THRESHOLD),
+                   noise_target=getattr(samples_cfg, "vision_noise_target", NOISE_TARGET))
 
     @property
     def n_features_out(self) -> int:
@@ -494,7 +563,7 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
         s = int(self.roi_size_px)
         if s < 32 or s % 8 != 0:  # 3 pyramid levels need 32 px; grids need multiples of 8
             raise ValueError(f"roi_size_px must be a multiple of 8 and >= 32, got {self.roi_size_px}")
-        batch = prepare_rois(list(rois), s)
+        batch = _maybe_smooth(prepare_rois(list(rois), s), self._params())
         grey8 = _stacked(batch, cv2.COLOR_RGB2GRAY)[..., 0]
         desc = _dense_sift(grey8).reshape(-1, 128).astype(np.float64)
         desc = desc[desc.any(axis=1)]  # blank patches carry no appearance
@@ -534,7 +603,14 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
         return _extract(self._params(), self.vocabulary_, rois)
 
     def _params(self) -> dict:
-        return {"roi_size_px": int(self.roi_size_px), "n_words": int(self.n_words)}
+        return {"roi_size_px": int(self.roi_size_px), "n_words": int(self.n_words), "denoise": bool(self.denoise),
+                "noise_threshold": float(self.noise_threshold), "noise_target": float(self.noise_target)}
+
+
+def _maybe_smooth(batch: np.ndarray, params: dict) -> np.ndarray:
+    if not params.get("denoise"):
+        return batch
+    return smooth_noisy(batch, params["noise_threshold"], params["noise_target"])[0]
 
 
 def _transform_worker(params: dict, vocabulary: np.ndarray, rois: list) -> np.ndarray:
@@ -567,7 +643,7 @@ def _extract(params: dict, vocabulary: np.ndarray, rois: list, chunk: int = 256)
     s = params["roi_size_px"]
     parts = []
     for start in range(0, len(rois), chunk):
-        batch = prepare_rois(rois[start:start + chunk], s)
+        batch = _maybe_smooth(prepare_rois(rois[start:start + chunk], s), params)
         parts.append(_extract_batch(batch, vocabulary, params["n_words"]))
     return np.vstack(parts)
 

@@ -146,6 +146,32 @@ def fit_em(x: np.ndarray, n_components: int = 3, random_state: int = 0, *, n_ini
     return best
 
 
+def fit_em_from(x: np.ndarray, means: np.ndarray, covariances: np.ndarray, weights: np.ndarray, *,
+                reg_covar: float = 1e-4, max_iter: int = 200) -> GaussianMixture:
+    """Plain maximum-likelihood EM (full covariances) from ONE given start: component c starts
+    at ``means[c]`` (C, d), ``covariances[c]`` (C, d, d) and weight ``weights[c]`` (C,).
+
+    Used for EM started from the design set's class Gaussians (``subset_search``'s "em_design"):
+    the start is the only thing the design set gives; every parameter is then re-estimated from
+    ``x`` (n, d) alone, so component c ends where the data's likelihood takes it (usually, not
+    necessarily, still on class c). ``reg_covar`` is added to the start's covariances too, so a
+    degenerate design class (tied cell counts) still gives an invertible start. Starts that stop
+    at ``max_iter`` are kept (their ConvergenceWarning is silenced, as in ``fit_em``)."""
+    x = np.asarray(x, dtype=np.float64)
+    mu = np.asarray(means, dtype=np.float64)
+    cov = np.asarray(covariances, dtype=np.float64)
+    c, d = mu.shape
+    if cov.shape != (c, d, d) or x.ndim != 2 or x.shape[1] != d:
+        raise ValueError(f"fit_em_from: {c} starts of {d} features need ({c}, {d}, {d}) covariances and (n, {d}) data")
+    w = np.clip(np.asarray(weights, dtype=np.float64).reshape(c), 1e-3, None)
+    cov = 0.5 * (cov + np.swapaxes(cov, 1, 2)) + reg_covar * np.eye(d)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=ConvergenceWarning)
+        return GaussianMixture(n_components=c, covariance_type="full", means_init=mu, weights_init=w / w.sum(),
+                               precisions_init=np.linalg.inv(cov), reg_covar=reg_covar, max_iter=max_iter,
+                               random_state=0).fit(x)
+
+
 def _vbgmm(x: np.ndarray, max_components: int, n_init: int, random_state: int
            ) -> BayesianGaussianMixture:
     bg = BayesianGaussianMixture(

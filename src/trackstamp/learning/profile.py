@@ -5,9 +5,12 @@ class in the scaled subset space (to name unsupervised clusters), the HMM transi
 (learned by the tracking stage's ``learn_transition_matrix``), room for the fusion weights,
 the class shares of the design set, a summary of the subset search, and provenance (scenario,
 seeds, number of tracks). Optionally the per-class covariances in the scaled space (the
-anchors of ``AnchoredGaussianMixture``), the features taken as log(1 + x) before scaling, and the
+anchors of ``AnchoredGaussianMixture``), the features taken as log(1 + x) before scaling, the
 subset's covariates (viewing conditions the class Gaussians are conditioned on,
-``stamps.features.COVARIATE_NAMES``). ``learn_profile`` builds one from annotated design tracks;
+``stamps.features.COVARIATE_NAMES``), and ``design_class_stats``: each class's mean and
+covariance over ALL stamp features (not only the subset), in raw units and with the log
+features taken as log(1 + x), so that an EM on any other subset can start from the design
+classes (Fig. 6's "em_design", ``design_class_gaussians``). ``learn_profile`` builds one from annotated design tracks;
 ``load_default_profile`` reads the one shipped in the package (``trackstamp/data``).
 """
 
@@ -68,6 +71,7 @@ class DesignProfile:
     class_covariances: dict[str, tuple[tuple[float, ...], ...]] = field(default_factory=dict)
     log_features: tuple[str, ...] = ()
     covariate_features: tuple[str, ...] = ()
+    design_class_stats: dict = field(default_factory=dict)
     version: int = PROFILE_VERSION
 
     def __post_init__(self) -> None:
@@ -110,6 +114,7 @@ class DesignProfile:
             raise ValueError("profile: covariate_features must be distinct features of the subset and leave "
                              "at least one feature that is not a covariate")
         object.__setattr__(self, "covariate_features", covf)
+        object.__setattr__(self, "design_class_stats", _check_class_stats(self.design_class_stats))
         a = np.asarray(self.transition_matrix, dtype=np.float64)
         if a.shape != (2, 2) or not np.all(np.isfinite(a)) or np.any(a < 0) or not np.allclose(
                 a.sum(axis=1), 1.0, atol=1e-6):
@@ -158,6 +163,31 @@ class DesignProfile:
         """Columns of ``transform``'s output that are covariates (``covariate_features``)."""
         return tuple(self.feature_subset.index(n) for n in self.covariate_features)
 
+    def design_class_gaussians(self, names: Sequence[str], log_features: Sequence[str] = ()
+                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(means (C, k), covariances (C, k, k), weights (C,)) of the design classes (``labels``
+        order) over the features ``names``, in raw units, or with the features of
+        ``log_features`` taken as log(1 + x) (these must be exactly the stored log block's
+        log features among ``names``). KeyError when the profile has no such statistics (an
+        older profile: rebuild it with tools/make_default_profile.py)."""
+        st = self.design_class_stats
+        if not st:
+            raise KeyError("the design profile has no per-class statistics of all features (design_class_stats)")
+        names = [str(n) for n in names]
+        missing = [n for n in names if n not in st["names"]]
+        if missing:
+            raise KeyError(f"design_class_stats lack the features {missing}")
+        logf = tuple(n for n in names if n in tuple(log_features))
+        block = st["raw"] if not logf else st["log"]
+        if logf and tuple(n for n in names if n in st["log"]["log_features"]) != logf:
+            raise KeyError(f"design_class_stats were taken with log features {st['log']['log_features']}, "
+                           f"not {list(logf)}")
+        idx = [st["names"].index(n) for n in names]
+        mu = np.array([np.asarray(block["means"][c])[idx] for c in self.labels])
+        cov = np.array([np.asarray(block["covariances"][c])[np.ix_(idx, idx)] for c in self.labels])
+        w = np.array([float(st["fractions"][c]) for c in self.labels])
+        return mu, cov, w / w.sum()
+
     def transition_array(self) -> np.ndarray:
         return np.array(self.transition_matrix)
 
@@ -183,7 +213,7 @@ class DesignProfile:
         known = {"feature_subset", "scaler_mean", "scaler_scale", "prototypes",
                  "transition_matrix", "fusion_weights", "class_fractions", "selection",
                  "provenance", "version", "class_covariances", "log_features",
-                 "covariate_features"}
+                 "covariate_features", "design_class_stats"}
         unknown = set(d) - known
         if unknown:
             raise ValueError(f"profile: unknown fields {sorted(unknown)}")
@@ -215,6 +245,67 @@ class DesignProfile:
             return DesignProfile.from_dict(data)
         except (TypeError, ValueError) as e:
             raise InputError(f"invalid design profile: {e}", path=path) from None
+
+
+def _check_class_stats(st: Mapping) -> dict:
+    """Validated copy of ``design_class_stats`` (empty allowed): {"names": [...], "fractions":
+    {class: share}, "raw" and "log": {"log_features": [...], "means": {class: (k,)},
+    "covariances": {class: (k, k)}}} with finite values and symmetric, positive semi-definite
+    covariances (compactness and connectivity are exactly collinear, so a covariance over all
+    features is singular)."""
+    if not st:
+        return {}
+    try:
+        names = [str(n) for n in st["names"]]
+        k = len(names)
+        out = {"names": names, "fractions": {str(c): float(v) for c, v in dict(st["fractions"]).items()}}
+        for b in ("raw", "log"):
+            blk = st[b]
+            means = {str(c): [float(v) for v in m] for c, m in dict(blk["means"]).items()}
+            covs = {}
+            for c, m in dict(blk["covariances"]).items():
+                a = np.asarray(m, dtype=np.float64)
+                if a.shape != (k, k) or not np.all(np.isfinite(a)) or not np.allclose(a, a.T) \
+                        or np.linalg.eigvalsh(a).min() < -1e-9 * max(1.0, float(np.abs(a).max())):
+                    raise ValueError(f"{b} covariance of {c} is not a finite symmetric PSD {k} x {k} matrix")
+                covs[str(c)] = a.tolist()
+            if set(means) != set(covs) or set(means) != set(out["fractions"]) \
+                    or any(len(m) != k or not all(math.isfinite(v) for v in m) for m in means.values()):
+                raise ValueError(f"{b} means need {k} finite values for each class of the fractions")
+            logf = [str(n) for n in blk.get("log_features", [])]
+            if any(n not in names for n in logf) or (b == "raw" and logf):
+                raise ValueError("log features must be among the names (none in the raw block)")
+            out[b] = {"log_features": logf, "means": means, "covariances": covs}
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"profile: design_class_stats malformed ({e})") from None
+    except ValueError as e:
+        raise ValueError(f"profile: design_class_stats: {e}") from None
+    return out
+
+
+def design_class_stats(features: pd.DataFrame, labels: np.ndarray, log_features: Sequence[str] = ()) -> dict:
+    """``DesignProfile.design_class_stats`` of labelled design tracks: per class of ``LABELS``
+    (all must be present), the mean and covariance (ddof 1) of every ``ALL_FEATURE_NAMES``
+    column of ``features``, raw and with ``log_features`` as log(1 + x), and the class shares;
+    rows with a non-finite value are left out."""
+    names = [n for n in ALL_FEATURE_NAMES if n in features.columns]
+    x = features.loc[:, names].to_numpy(dtype=np.float64)
+    y = np.asarray(labels, dtype=object)
+    ok = np.all(np.isfinite(x), axis=1)
+    x, y = x[ok], y[ok]
+    logf = [n for n in names if n in tuple(log_features)]
+    out: dict = {"names": names, "fractions": {c: float(np.mean(y == c)) for c in LABELS}}
+    for b, xb in (("raw", x), ("log", log_columns(x, names, tuple(logf)))):
+        means, covs = {}, {}
+        for c in LABELS:
+            m = y == c
+            if m.sum() < 2:
+                raise ValueError(f"design_class_stats: class {c} needs at least 2 tracks")
+            means[c] = xb[m].mean(axis=0).tolist()
+            cv = np.cov(xb[m].T).reshape(len(names), len(names))
+            covs[c] = (0.5 * (cv + cv.T)).tolist()
+        out[b] = {"log_features": logf if b == "log" else [], "means": means, "covariances": covs}
+    return out
 
 
 def _jsonable(v):
@@ -377,4 +468,5 @@ def learn_profile(
         class_covariances={c: covs[i].tolist() for i, c in enumerate(LABELS)},
         log_features=logf,
         covariate_features=covf,
+        design_class_stats=design_class_stats(feats, y, log_features),
     )

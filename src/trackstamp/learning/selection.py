@@ -45,6 +45,7 @@ from trackstamp.learning.clustering import (
     class_gaussians,
     cluster_accuracy,
     cluster_unlimited,
+    fit_em_from,
 )
 from trackstamp.records import LABELS
 from trackstamp.stamps.features import COVARIATE_NAMES, FEATURE_NAMES
@@ -52,6 +53,8 @@ from trackstamp.stamps.features import COVARIATE_NAMES, FEATURE_NAMES
 log = logging.getLogger(__name__)
 
 SEARCH_METHODS: tuple[str, ...] = ("em", "hierarchical", "spectral")
+#: EM started from the design set's class Gaussians (``subset_search`` ``design_gaussians``)
+DESIGN_EM = "em_design"
 #: Features taken as log(1 + x) before scaling when a profile uses log features.
 LOG_FEATURES: tuple[str, ...] = ("min_num_cells", "max_num_cells", "max_speed", "across_extent", "along_extent",
                                  "median_range")
@@ -83,13 +86,19 @@ def standardise(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _run_batch(z: np.ndarray, y: np.ndarray, tasks: list[tuple[tuple[int, ...], str]],
-               n_clusters: int, random_state: int, n_init: int, spectral_k: int
+               n_clusters: int, random_state: int, n_init: int, spectral_k: int, design=None
                ) -> list[float]:
     out = []
     with threadpool_limits(1):
         for cols, method in tasks:
-            labels = cluster_unlimited(z[:, list(cols)], method, n_clusters, random_state,
-                                       n_init=n_init, spectral_k=spectral_k)
+            c = list(cols)
+            if method == DESIGN_EM:
+                mu, cov, w = design
+                zz = z[:, c]
+                labels = fit_em_from(zz, mu[:, c], cov[np.ix_(range(mu.shape[0]), c, c)], w).predict(zz)
+            else:
+                labels = cluster_unlimited(z[:, c], method, n_clusters, random_state,
+                                           n_init=n_init, spectral_k=spectral_k)
             out.append(cluster_accuracy(y, labels))
     return out
 
@@ -97,7 +106,7 @@ def _run_batch(z: np.ndarray, y: np.ndarray, tasks: list[tuple[tuple[int, ...], 
 def subset_search(features: pd.DataFrame, true_labels, *,
                   methods: Sequence[str] = SEARCH_METHODS, n_clusters: int = 3,
                   random_state: int = 0, n_init: int = 3, spectral_k: int = 5, n_jobs: int = 2,
-                  names: Sequence[str] = FEATURE_NAMES) -> pd.DataFrame:
+                  names: Sequence[str] = FEATURE_NAMES, design_gaussians=None) -> pd.DataFrame:
     """Accuracy of every (subset, method): a DataFrame with columns ``subset`` (tuple of
     feature names), ``n_features``, ``method``, ``accuracy``, ``error`` (= 1 - accuracy),
     one row per pair, subsets in ``all_subsets`` order.
@@ -105,6 +114,13 @@ def subset_search(features: pd.DataFrame, true_labels, *,
     ``features`` holds the ``names`` columns (one row per track, finite values);
     ``true_labels`` (n,) the class of each track. Raises ValueError when there are fewer
     tracks than clusters, non-finite features, or a single class.
+
+    ``design_gaussians`` = (means (C, k), covariances (C, k, k), weights (C,)): class Gaussians
+    of a design set over the ``names`` columns, in the units of ``features`` (e.g.
+    ``DesignProfile.design_class_gaussians``). With them, method "em_design" (``DESIGN_EM``)
+    may be among ``methods``: on each subset, plain ML EM from ONE start, the design classes'
+    Gaussians restricted to the subset and mapped through the same standardisation
+    (``clustering.fit_em_from``); its clusters are matched to labels by Hungarian like the others.
     """
     missing = [c for c in names if c not in features.columns]
     if missing:
@@ -119,7 +135,18 @@ def subset_search(features: pd.DataFrame, true_labels, *,
         raise ValueError(f"subset_search: {x.shape[0]} tracks, fewer than {n_clusters} clusters")
     if np.unique(y).size < 2:
         raise ValueError("subset_search: the annotated tracks hold a single class")
-    z, _, _ = standardise(x)
+    z, zm, zs = standardise(x)
+    design = None
+    if DESIGN_EM in methods:
+        if design_gaussians is None:
+            raise ValueError(f"subset_search: method {DESIGN_EM!r} needs design_gaussians")
+        mu, cov, w = (np.asarray(a, dtype=np.float64) for a in design_gaussians)
+        k = len(names)
+        if mu.ndim != 2 or mu.shape[1] != k or cov.shape != (mu.shape[0], k, k) or w.shape != (mu.shape[0],):
+            raise ValueError(f"subset_search: design_gaussians must be ((C, {k}), (C, {k}, {k}), (C,)) arrays")
+        if mu.shape[0] != n_clusters:
+            raise ValueError(f"subset_search: {mu.shape[0]} design classes for {n_clusters} clusters")
+        design = ((mu - zm) / zs, cov / np.outer(zs, zs)[None], w)
     subsets = all_subsets(names)
     index = {n: i for i, n in enumerate(names)}
     tasks = [(tuple(index[n] for n in s), m) for s in subsets for m in methods]
@@ -127,7 +154,7 @@ def subset_search(features: pd.DataFrame, true_labels, *,
     n_batches = max(1, int(n_jobs)) * 4
     batches = [tasks[i::n_batches] for i in range(n_batches)]
     results = Parallel(n_jobs=n_jobs)(
-        delayed(_run_batch)(z, y, b, n_clusters, random_state, n_init, spectral_k)
+        delayed(_run_batch)(z, y, b, n_clusters, random_state, n_init, spectral_k, design)
         for b in batches)
     acc = np.empty(len(tasks))
     for i, r in enumerate(results):
@@ -137,6 +164,36 @@ def subset_search(features: pd.DataFrame, true_labels, *,
     table["accuracy"] = acc
     table["error"] = 1.0 - acc
     return table
+
+
+def class_gaussian_accuracy(features: pd.DataFrame, true_labels, *, names: Sequence[str] = FEATURE_NAMES,
+                            reg: float = 1e-3) -> pd.DataFrame:
+    """In-sample accuracy, on every subset of ``names``, of the Bayes rule of the class
+    Gaussians fitted to the TRUE labels (quadratic discriminant: per class mean, full covariance
+    + ``reg`` I and share, on the standardised features). Columns ``subset``, ``n_features``,
+    ``accuracy``.
+
+    It is what a mixture of one Gaussian per class gives when its EM converges on the true
+    classes, so it tells how far a Gaussian mixture can go on these features; it is a
+    supervised reference for Fig. 6, not a clustering (and not strictly an upper bound: it
+    maximises likelihood, not accuracy)."""
+    from trackstamp.learning.clustering import _log_normal
+
+    x = features.loc[:, list(names)].to_numpy(dtype=np.float64)
+    y = np.asarray(true_labels)
+    if y.shape != (x.shape[0],) or not np.all(np.isfinite(x)):
+        raise ValueError("class_gaussian_accuracy: one finite row per label needed")
+    z, _, _ = standardise(x)
+    classes = np.unique(y)
+    idx = {n: i for i, n in enumerate(names)}
+    rows = []
+    for s in all_subsets(names):
+        c = [idx[n] for n in s]
+        zz = z[:, c]
+        mu, cov, w = class_gaussians(zz, y, classes, reg=reg)
+        lj = np.column_stack([np.log(w[k]) + _log_normal(zz, mu[k], cov[k]) for k in range(len(classes))])
+        rows.append((s, len(s), float(np.mean(classes[np.argmax(lj, axis=1)] == y))))
+    return pd.DataFrame(rows, columns=["subset", "n_features", "accuracy"])
 
 
 def sorted_error_curves(table: pd.DataFrame) -> dict[str, np.ndarray]:

@@ -42,6 +42,15 @@ speed estimates (whole-track line fits, medians of local speeds), extents from s
 number of returns as a feature or covariate, class prototypes from pure tracks only, several
 Gaussians per class, and M-step weights growing with a track's returns.
 
+Session 5, logs streamed with that session's working tree, the same shipped profile: fresh campus
+seeds 5201-5210 (240 s each, 1040 tracks) 95.9 % (92.2-99.0 per log; with
+min_posterior 0.9: 98.0 % of the 94.8 % labelled); the reproduce logs 3001/3002 labelled
+log by log 96.1 % (463 / 482). A broad background component in the anchored EM (a fixed
+Gaussian over all tracks with 4-16 times their covariance and a learned weight, to absorb
+clutter and impure tracks) changed one track in 638: not kept. Of the remaining errors about
+half are impure tracks (the majority object holds under 60 % of the track), the rest slow or
+far cars (2-3 returns at 20-40 m) called pedestrian and a few end-on cars called bike.
+
 ``min_posterior`` leaves the tracks with too little evidence unlabelled instead. On the same
 held-out logs with the shipped profile, threshold 0.9: 5101-5105 96.8 % right of the 94.6 % of
 tracks labelled, 3001/3002 97.4 % of 95.6 %. It did not help the classifiers trained from the

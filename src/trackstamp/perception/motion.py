@@ -112,6 +112,56 @@ reaches 0.7 (``init_rule_dynamic``, the same test on segments instead of chains)
 identical with and without pooling; the pooled P still serves every other consumer of
 per-return P(dynamic) (scan odometry's static returns, the Redetected observation).
 
+Slow movers, occlusion, odometry error (session 5: ``margin_per_rad_m`` is on by default,
+``long_lags_s`` and ``max_parallax_rad`` are off because through the tracker they did not raise
+MOTA on held-out logs). Measured per return
+(``tests/perception/motion_returns.py``, 120 s simulated logs, returns within 30 m, P > 0.6):
+
+- Slow movers: a car at 0.3-0.6 m/s moves 5-27 cm within the default lags (0.15-0.45 s), less
+  than the free margin, so its leading face looks static; per-return recall on such cars is 0.27
+  (campus seed 12; 0.48 at 0.6-1 m/s). ``long_lags_s`` adds earlier scans by age (e.g. 0.9 s):
+  0.55 and 0.61 with one at 0.9 s.
+- Re-acquired walkers: in the first 10 scans after a walker reappears from behind an occluder,
+  70 % of its returns get no evidence at all (every earlier scan's beam ended on the occluder in
+  front: "occluded"), 27 % in scans 10-40 (17 % for walkers not re-acquired), so the mean P of
+  their returns reaches the track-start threshold (0.6) in 14 % and 50 % of those scans (crowded
+  seed 5). An earlier scan 0.9 s old often saw the spot before the occluder covered it: 22 % and
+  56 %, and 61 -> 71 % over scans 40-100.
+- Odometry error while turning: the simulator moves the vehicle's centre along its path with the
+  heading tangent there, so its rear axle (base_link) slides sideways at yaw rate x 1.4 m while the
+  odometry integrates a unicycle; relative poses are then off by up to 0.2 m per 0.27 s, and the
+  scenery flagged is concentrated in turns (crowded seed 5: 10 % of the static returns seen while
+  the ego turned > 0.2 rad in 0.75 s, 0.07 % when it drove straight). ``margin_per_rad_m`` adds
+  that much free margin per radian the ego turned since the earlier scan. At 1.5 m/rad, per-return
+  precision / recall / scenery flagged on campus 12, 77, 31, crowded 12, 5, campus 44: 0.957 /
+  0.731 / 0.34 % -> 0.959 / 0.730 / 0.32 %, 0.927 / 0.740 / 0.35 % -> 0.936 / 0.736 / 0.28 %,
+  0.871 / 0.705 / 0.79 % -> 0.906 / 0.703 / 0.44 %, 0.796 / 0.637 / 0.76 % -> 0.840 / 0.635 /
+  0.34 %, 0.908 / 0.769 / 0.52 % -> 0.950 / 0.766 / 0.15 %, 0.917 / 0.628 / 0.45 % -> 0.940 /
+  0.626 / 0.26 %: recall kept, scenery flagged nearly halved. Through
+  the tracker (confirmed moving MOTA; campus 12, 77, 31, crowded 12, 5 and campus 44, a log made
+  for this check) 0 -> 1.5 m/rad: 0.703 -> 0.681, 0.713 -> 0.731, 0.712 -> 0.776, 0.612 -> 0.637,
+  0.564 -> 0.547, 0.745 -> 0.807 (mean 0.675 -> 0.697); static-clutter tracks ending persistent
+  0.043 -> 0.024, 0.073 -> 0.038, 0.097 -> 0.064, 0.077 -> 0.054, 0.073 -> 0.018, 0.111 -> 0.054;
+  moving ones 0.766 -> 0.745, 0.768 -> 0.800, 0.864 -> 0.889, 0.791 -> 0.783, 0.647 -> 0.613,
+  0.754 -> 0.797. On the datmo overtakes bag (real odometry) the red car's box RMS over tracker
+  seeds 0-3: 0.205 -> 0.188 m mean, coverage 60 -> 69 % (seed 0: 0.240 -> 0.248 m, 51 -> 67 %);
+  the other datmo bags unchanged (0.002, 0.005, 0.083, 0.007 -> 0.006 m). So it is on by default.
+- Every added earlier scan costs on vegetation: the simulator drops 25 % of a bush's leaves at
+  random in every scan, so each earlier scan is one more independent chance that a beam passed
+  through where a leaf now is. Four earlier scans (0.15, 0.3, 0.45, 0.9 s): bushes flagged
+  0.20 -> 0.25 (campus 12); three at 0.15, 0.45, 0.9 s (``n_previous_scans`` 1, ``long_lags_s``
+  [0.45, 0.9]): 0.19, recall 0.731 -> 0.787 / 0.769 -> 0.811 (campus 12 / crowded 5), precision
+  0.957 -> 0.935 / 0.908 -> 0.891 (the loss: recently stopped agents and parked cars beside the
+  ego seen from 2-4 m further back). ``max_parallax_rad`` (no evidence from an earlier scan that
+  saw the spot from a direction more than that off the current one) removes the parked-car cases
+  but costs near walkers' recall (crowded 5: 0.811 -> 0.761 at 0.35 rad).
+- Through the tracker (``tests/tracking/eval_frontend.py``, confirmed moving MOTA, campus 12, 77,
+  31, crowded 12, 5): margin_per_rad_m 0: 0.703, 0.713, 0.712, 0.612, 0.564; with the 0.9 s lag
+  and margin_per_rad_m 1.5: 0.692, 0.726, 0.722, 0.616, 0.548 (moving tracks ending persistent
+  0.766, 0.768, 0.864, 0.791, 0.647 -> 0.750, 0.849, 0.848, 0.855, 0.686; static 0.043, 0.073,
+  0.097, 0.077, 0.073 -> 0.078, 0.082, 0.091, 0.063, 0.073); lags 0.15/0.45/0.9 s: 0.733, 0.692,
+  0.670, 0.625 (first four). The recall gained mostly shows as more tracks, false ones included.
+
 Speed (the front end's budget is 0.53 ms per scan for everything): what depends on one scan
 only is computed once, when it arrives, and kept with it (beam cos/sin per scan geometry,
 cached; per beam its window range, range noise and all-no-return flag; its returns that may
@@ -311,7 +361,7 @@ def _forward_test(points_cur_laser_m: np.ndarray, prev_T_curs, prev_scans: list[
                   free_margin_m: float, range_sigma_m: float, range_sigma_fraction: float,
                   neighbour_beams: int, no_return_range_m: float,
                   windows: list[tuple[np.ndarray, np.ndarray]] | None = None,
-                  tables: list[_BeamTable] | None = None):
+                  tables: list[_BeamTable] | None = None, max_parallax_rad: float = 0.0):
     """For R earlier scans at once: (seen, p_pass, p_same, p_occl, all_no_return), each (R, N).
 
     All earlier scans are handled in one vectorised pass (their per-beam lookup tables, see
@@ -368,6 +418,9 @@ def _forward_test(points_cur_laser_m: np.ndarray, prev_T_curs, prev_scans: list[
         all_no_return = np.concatenate([t.nr_win for t in tables])[b]
     r_min = np.array([sc.range_min_m for sc in prev_scans])[:, None]
     seen = in_field & (rq >= r_min) & np.isfinite(r_prev)
+    if max_parallax_rad > 0:  # the spot seen from too different a direction: no evidence
+        cur_bearing = np.arctan2(py, px) + np.array([_pose_tuple(t)[2] for t in prev_T_curs])[:, None]
+        seen &= np.abs(_wrap(bearing - cur_bearing)) <= max_parallax_rad
 
     d = r_prev - rq
     sig_q = range_sigma_m + range_sigma_fraction * rq
@@ -638,13 +691,17 @@ class MotionDetector:
                  max_object_speed_mps: float = 15.0, recede_tolerance_m: float = 0.1,
                  recede_tolerance_fraction: float = 0.05, min_receding_scans: int = 2,
                  mixed_pixel_jump_m: float = 0.3, pool_k: int = 3, pool_gap_m: float = 0.3,
-                 pool_min_p: float = 0.7) -> None:
+                 pool_min_p: float = 0.7, long_lags_s: tuple[float, ...] = (), margin_per_rad_m: float = 1.5,
+                 max_parallax_rad: float = 0.0) -> None:
         if n_previous_scans < 1 or min_receding_scans < 1:
             raise ValueError("n_previous_scans and min_receding_scans must be >= 1")
         for name, p in (("p_hit", p_hit), ("p_static", p_static), ("p_no_return", p_no_return),
                         ("prior", prior), ("p_recede", p_recede), ("pool_min_p", pool_min_p)):
             if not 0.0 < p < 1.0:
                 raise ValueError(f"{name} must be in (0, 1), got {p}")
+        long_lags_s = tuple(float(v) for v in long_lags_s)
+        if any(not 0 < v <= max_age_s for v in long_lags_s) or margin_per_rad_m < 0 or max_parallax_rad < 0:
+            raise ValueError("long_lags_s must lie in (0, max_age_s]; margin_per_rad_m, max_parallax_rad >= 0")
         if free_margin_m < 0 or range_sigma_m <= 0 or range_sigma_fraction < 0 or scan_interval_s < 0:
             raise ValueError("free_margin_m, range_sigma_fraction, scan_interval_s >= 0 and range_sigma_m > 0")
         self.n_previous_scans = n_previous_scans
@@ -668,6 +725,9 @@ class MotionDetector:
         self.pool_k = pool_k
         self.pool_gap_m = pool_gap_m
         self.pool_min_p = pool_min_p
+        self.long_lags_s = long_lags_s
+        self.margin_per_rad_m = margin_per_rad_m
+        self.max_parallax_rad = max_parallax_rad
         self._buffer: deque[_Past] = deque()
         self.last_n_references = 0
         self.last_points_laser_m = np.zeros((0, 2))
@@ -693,8 +753,8 @@ class MotionDetector:
         if not cand:
             return []
         chosen: list[int] = []
-        for k in range(1, self.n_previous_scans + 1):
-            target = k * self.scan_interval_s
+        targets = [k * self.scan_interval_s for k in range(1, self.n_previous_scans + 1)] + list(self.long_lags_s)
+        for target in targets:
             j = min(cand, key=lambda i: abs(ages[i] - target))
             if j not in chosen:
                 chosen.append(j)
@@ -720,10 +780,11 @@ class MotionDetector:
         w = self.neighbour_beams
         if refs and points.shape[0]:
             prev_T_curs = [self._prev_T_cur(p, odom_T_laser) for p in refs]
-            test = _forward_test(points, prev_T_curs, [p.scan for p in refs], free_margin_m=self.free_margin_m,
+            test = _forward_test(points, prev_T_curs, [p.scan for p in refs], free_margin_m=self._margins(prev_T_curs),
                                  range_sigma_m=self.range_sigma_m, range_sigma_fraction=self.range_sigma_fraction,
                                  neighbour_beams=w, no_return_range_m=self.no_return_range_m,
-                                 tables=[self._table(p) for p in refs])
+                                 tables=[self._table(p) for p in refs], max_parallax_rad=self.max_parallax_rad)
+            lags = np.array([scan.stamp_s - p.scan.stamp_s for p in refs])
             total += _free_space_from_test(test, _logit(self.p_hit), _logit(self.p_static),
                                            _logit(self.p_no_return)).sum(axis=0)
             if self.max_object_speed_mps > 0:
@@ -736,7 +797,7 @@ class MotionDetector:
                 if cols.size:
                     seen, _, p_same, p_occl, _ = test
                     total[cols] += receding_log_odds(
-                        gaps[:, cols], np.array([scan.stamp_s - p.scan.stamp_s for p in refs]), seen[:, cols],
+                        gaps[:, cols], lags, seen[:, cols],
                         p_occl[:, cols], p_same[:, cols], log_odds_recede=_logit(self.p_recede),
                         max_object_speed_mps=self.max_object_speed_mps, free_margin_m=self.free_margin_m,
                         recede_tolerance_m=self.recede_tolerance_m,
@@ -752,6 +813,14 @@ class MotionDetector:
                    if r.shape[0] else (np.zeros(0), np.zeros(0, dtype=bool)))
         self._remember(scan, odom_T_laser, points[~mixed], windows)
         return expit(total)
+
+    def _margins(self, prev_T_curs) -> float | np.ndarray:
+        """The free margin per earlier scan, (R, 1), or a float when it is the same for all:
+        ``free_margin_m`` plus ``margin_per_rad_m`` per radian the ego turned since that scan."""
+        if self.margin_per_rad_m == 0:
+            return self.free_margin_m
+        yaw = np.array([_pose_tuple(t)[2] for t in prev_T_curs], dtype=np.float64)
+        return (self.free_margin_m + self.margin_per_rad_m * np.abs(yaw))[:, None]
 
     def _table(self, past: _Past) -> _BeamTable:
         return past.table if past.table is not None else _beam_table(past.windows, self.range_sigma_m,
@@ -775,7 +844,8 @@ class MotionDetector:
         self._buffer.append(_Past(scan, odom_T_laser, windows, points_laser_m, None,
                                   _beam_table(windows, self.range_sigma_m, self.range_sigma_fraction),
                                   _inverse_pose(odom_T_laser)))
-        horizon = min(self.max_age_s, (self.n_previous_scans + 0.5) * self.scan_interval_s)
+        horizon = min(self.max_age_s, max((self.n_previous_scans + 0.5) * self.scan_interval_s,
+                                          max(self.long_lags_s, default=0.0) + 0.5 * self.scan_interval_s))
         while (len(self._buffer) > self.n_previous_scans + 1
                and scan.stamp_s - self._buffer[0].scan.stamp_s > horizon):
             self._buffer.popleft()

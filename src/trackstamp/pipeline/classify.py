@@ -85,7 +85,7 @@ class SupervisedModels:
         return X if self.laser_columns is None else X[:, self.laser_columns]
 
     def predict_laser(self, X: np.ndarray) -> np.ndarray | None:
-        """``X`` (n, 11) all laser features; the model sees its ``laser_columns``."""
+        """``X`` (n, ``features.laser.N_FEATURES``) all laser features; the model sees its ``laser_columns``."""
         return None if self.laser_ is None else expand_proba(self.laser_, self._laser_view(X))
 
     def predict_vision(self, X: np.ndarray) -> np.ndarray | None:
@@ -105,8 +105,12 @@ class SupervisedModels:
     # -- persistence -------------------------------------------------------------------------
     def save(self, model_dir: Path) -> None:
         model_dir.mkdir(parents=True, exist_ok=True)
+        from trackstamp.features.laser import FEATURE_NAMES as LASER_FEATURES
+        from trackstamp.features.laser import LAYOUT_VERSION as LASER_LAYOUT
+
         meta = {"laser_name": self.laser_name, "vision_name": self.vision_name, "weights": self.weights,
-                "laser_columns": self.laser_columns,
+                "laser_columns": self.laser_columns, "laser_layout": LASER_LAYOUT,
+                "laser_features": list(LASER_FEATURES),
                 "prior": self.prior_.tolist(), "labels": list(LABELS), "notes": self.notes_,
                 "laser": self.laser_ is not None, "vision": self.vision_ is not None}
         if self.laser_ is not None:
@@ -125,6 +129,7 @@ class SupervisedModels:
             meta = json.loads(meta_path.read_text())
         except (OSError, ValueError):
             raise InputError("not a model folder (no readable models.json)", path=model_dir) from None
+        _check_laser_layout(meta, meta_path)
         m = cls(meta["laser_name"], meta["vision_name"], dict(meta["weights"]), meta.get("laser_columns"))
         m.prior_ = np.asarray(meta["prior"], dtype=np.float64)
         if meta.get("laser"):
@@ -133,6 +138,24 @@ class SupervisedModels:
             m.vision_ = load_model(model_dir / "vision.skops")
             m.vision_features_ = load_vision_features(model_dir / "vision_features.npz")
         return m
+
+
+def _check_laser_layout(meta: dict, path: Path) -> None:
+    """Refuse a model folder whose laser features are not this version's (``features.laser.LAYOUT_VERSION``):
+    its ``laser_columns`` and laser model index another feature vector. Folders written before
+    the layout was recorded are layout 1 (the paper's 11 features)."""
+    from trackstamp.features.laser import FEATURE_NAMES as LASER_FEATURES
+    from trackstamp.features.laser import LAYOUT_VERSION as LASER_LAYOUT
+
+    layout = meta.get("laser_layout", 1)
+    names = meta.get("laser_features")
+    if layout != LASER_LAYOUT or (names is not None and list(names) != list(LASER_FEATURES)):
+        n = len(names) if names is not None else 11
+        raise InputError(f"laser model of feature layout {layout} ({n} features); this version computes layout "
+                         f"{LASER_LAYOUT} ({len(LASER_FEATURES)} features): retrain (run without --model)", path=path)
+    cols = meta.get("laser_columns")
+    if cols is not None and any(not isinstance(c, int) or not 0 <= c < len(LASER_FEATURES) for c in cols):
+        raise InputError(f"laser_columns {cols} outside the {len(LASER_FEATURES)} laser features", path=path)
 
 
 def save_vision_features(vf, path: Path) -> None:

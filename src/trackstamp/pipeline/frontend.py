@@ -4,7 +4,10 @@ Per scan: ego pose (from the log, or registered scans) → motion detection → 
 segmentation → SMC-JPDA tracking with HMM persistency. Per camera frame (or at the laser-only
 sample rate): a sample of every tracked segment, with its ROI cut from the image when the
 segment is in view. Finished tracks are handed to ``on_track_end`` at once, so their per-scan
-points are dropped and memory stays bounded by the number of live tracks.
+points are dropped and memory stays bounded by the number of live tracks. Every scan also
+updates, per observed track, what the laser feature extensions need (``features.laser``): the
+track's velocity in base_link, its heading (held while slow) and the running maxima of its
+extents and point count (``TrackBuffer.history``), so a sample's features are causal.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from trackstamp.features.laser import HEADING_MIN_SPEED_MPS, N_HISTORY, heading_extents_batch
 from trackstamp.records import Calibration, Frame, Pose2D, TrackObservation
 from trackstamp.tracking.tracker import TrackSummary
 
@@ -31,6 +35,12 @@ class TrackBuffer:
     sensor_odom_m: list[np.ndarray] = field(default_factory=list)
     stamps_s: list[float] = field(default_factory=list)
     max_speed_mps: float = 0.0
+    heading_odom: np.ndarray | None = None
+    """(2,) unit direction of the track's last velocity estimate at or above the heading speed
+    (odom), held while the track is slower; None before it first was."""
+    history: np.ndarray = field(default_factory=lambda: np.zeros(N_HISTORY))
+    """(``N_HISTORY``,) the running maxima of ``features.laser.HISTORY_NAMES`` over the track's
+    observations so far, this scan's included (``FrontEnd._history``)."""
 
     def add(self, obs: TrackObservation, odom_T_laser: Pose2D, points_odom_m: np.ndarray | None = None,
             sensor_odom_m: np.ndarray | None = None) -> None:
@@ -55,6 +65,13 @@ class SampleCandidate:
     max_speed_mps: float
     roi_rgb: np.ndarray | None
     roi_box: tuple[int, int, int, int] | None
+    velocity_base_mps: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
+    """(2,) the track's mean velocity after this scan's update, in base_link (NaN: unknown)."""
+    heading_base: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
+    """(2,) the heading of the laser features' extents, base_link (``FrontEnd._history``; NaN:
+    none yet, the features then use the segment's principal axis)."""
+    history: np.ndarray = field(default_factory=lambda: np.zeros(N_HISTORY))
+    """(``N_HISTORY``,) the track's running maxima (``TrackBuffer.history``) at this scan."""
 
 
 @dataclass(frozen=True)
@@ -66,6 +83,8 @@ class FrameResult:
     samples: list[SampleCandidate]
     has_image: bool
     pose_estimated: bool
+    velocities_base_mps: np.ndarray | None = None
+    """(len(observations), 2) each observed track's velocity in base_link (``FrontEnd.velocities``)."""
 
 
 class FrontEnd:
@@ -80,6 +99,7 @@ class FrontEnd:
     def __init__(self, calibration: Calibration, motion_detector, segmenter: Callable, tracker,
                  *, odometry=None, roi_cutter: Callable | None = None,
                  laser_sample_interval_s: float = 0.2, sample_min_interval_s: float = 0.0,
+                 heading_min_speed_mps: float = HEADING_MIN_SPEED_MPS,
                  on_track_end: Callable[[TrackSummary, TrackBuffer | None], None] | None = None) -> None:
         self.calibration = calibration
         self.base_T_laser = calibration.base_T_laser.to_pose2d()
@@ -91,6 +111,7 @@ class FrontEnd:
         self.roi_cutter = roi_cutter
         self.laser_sample_interval_s = laser_sample_interval_s
         self.sample_min_interval_s = sample_min_interval_s
+        self.heading_min_speed_mps = heading_min_speed_mps
         self.on_track_end = on_track_end
         self.buffers: dict[int, TrackBuffer] = {}
         self._last_laser_sample_s = -np.inf
@@ -122,11 +143,66 @@ class FrontEnd:
         points_base = self.base_T_laser.apply(points_laser)
         segments = self.segmenter(points_base, beams, p_dynamic, scan.stamp_s)
         observations = self.tracker.step(scan.stamp_s, segments, odom_T_base)
+        velocities = self.velocities(observations, odom_T_base)
         self._buffer(observations, odom_T_laser)
-        samples = self._samples(frame, observations)
+        headings, history = self._history(observations, velocities, odom_T_base)
+        samples = self._samples(frame, observations, velocities, headings, history)
         self._flush_finished()
         return FrameResult(frame.index, scan.stamp_s, odom_T_base, observations, samples,
-                           frame.image is not None, estimated)
+                           frame.image is not None, estimated, velocities)
+
+    def velocities(self, observations: list[TrackObservation], odom_T_base: Pose2D) -> np.ndarray:
+        """(n, 2) the observed tracks' mean velocities after this scan's update (the tracker's
+        ``state_estimates``, odom), rotated into base_link at this scan; NaN rows for a track the
+        tracker no longer holds (deleted at this scan) or a tracker without state estimates."""
+        out = np.full((len(observations), 2), np.nan)
+        if not observations or not hasattr(self.tracker, "state_estimates"):
+            return out
+        ids = np.asarray(self.tracker.track_ids, dtype=np.int64)
+        if ids.size == 0:
+            return out
+        _, vel_odom = self.tracker.state_estimates()
+        want = np.array([o.track_id for o in observations], dtype=np.int64)
+        order = np.argsort(ids)
+        pos = np.minimum(np.searchsorted(ids[order], want), ids.size - 1)
+        found = ids[order][pos] == want
+        c, s = np.cos(odom_T_base.yaw_rad), np.sin(odom_T_base.yaw_rad)
+        v = vel_odom[order[pos[found]]]
+        out[found] = np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]])
+        return out
+
+    def _history(self, observations: list[TrackObservation], velocities: np.ndarray,
+                 odom_T_base: Pose2D) -> tuple[np.ndarray, np.ndarray]:
+        """Per observation (after ``_buffer``): the heading of its laser extents (n, 2) base_link,
+        and its track's running maxima (n, ``N_HISTORY``) with this scan included.
+
+        The heading is the track's velocity when its speed is at least ``heading_min_speed_mps``,
+        else the last such velocity's direction (held in odom, so the ego's turning does not turn
+        it), else NaN (no heading yet: the extents use the segment's principal axis). Causal: only
+        this and earlier scans of the track are used, so a sample's features are known online.
+        """
+        n = len(observations)
+        if n == 0:
+            return np.zeros((0, 2)), np.zeros((0, N_HISTORY))
+        c, s = np.cos(odom_T_base.yaw_rad), np.sin(odom_T_base.yaw_rad)
+        bufs = [self.buffers[o.track_id] for o in observations]
+        held = np.array([b.heading_odom if b.heading_odom is not None else (np.nan, np.nan) for b in bufs])
+        held_base = np.column_stack([c * held[:, 0] + s * held[:, 1], -s * held[:, 0] + c * held[:, 1]])
+        speed = np.hypot(velocities[:, 0], velocities[:, 1])
+        fresh = speed >= self.heading_min_speed_mps  # NaN: False
+        headings = np.where(fresh[:, None], velocities, held_base)
+        pts = [o.segment.points_base_m for o in observations]
+        current = np.column_stack([heading_extents_batch(pts, headings),
+                                   np.array([p.shape[0] for p in pts], dtype=np.float64)])
+        v_odom = np.column_stack([c * velocities[:, 0] - s * velocities[:, 1],
+                                  s * velocities[:, 0] + c * velocities[:, 1]])
+        history = np.empty((n, N_HISTORY))
+        for k, b in enumerate(bufs):
+            if fresh[k]:
+                b.heading_odom = v_odom[k] / speed[k]
+            b.history = np.maximum(b.history, current[k])
+            history[k] = b.history
+        return headings, history
 
     def _returns(self, scan) -> tuple[np.ndarray, np.ndarray]:
         """(points (M, 2) laser frame, beam indices (M,)) of the scan's returns: the motion
@@ -164,9 +240,12 @@ class FrontEnd:
             else:
                 buf.add(obs, odom_T_laser)
 
-    def _samples(self, frame: Frame, observations: list[TrackObservation]) -> list[SampleCandidate]:
+    def _samples(self, frame: Frame, observations: list[TrackObservation], velocities: np.ndarray,
+                 headings: np.ndarray, history: np.ndarray) -> list[SampleCandidate]:
         """At a camera frame (or, laser-only, every ``laser_sample_interval_s``) one sample per
-        tracked segment; a track is sampled at most every ``sample_min_interval_s``."""
+        tracked segment; a track is sampled at most every ``sample_min_interval_s``.
+        ``velocities`` and ``headings`` (n, 2) base_link, ``history`` (n, N_HISTORY) per
+        observation (``velocities``, ``_history``)."""
         t = frame.scan.stamp_s
         if self.roi_cutter is not None:
             if frame.image is None:
@@ -175,7 +254,7 @@ class FrontEnd:
             return []
         else:
             self._last_laser_sample_s = t
-        chosen = [o for o in observations
+        chosen = [(o, k) for k, o in enumerate(observations)
                   if t - self._last_sample_s.get(o.track_id, -np.inf) >= self.sample_min_interval_s - _STAMP_EPS_S]
         if not chosen:
             return []
@@ -186,7 +265,7 @@ class FrontEnd:
             except ValueError as e:
                 log.warning("%s: image skipped", e)
         out = []
-        for o in chosen:
+        for o, k in chosen:
             self._last_sample_s[o.track_id] = t
             crop = box = None
             if image_rgb is not None:
@@ -194,7 +273,8 @@ class FrontEnd:
                 if cut is not None:
                     crop, box = cut
             out.append(SampleCandidate(t, o.track_id, o.segment.points_base_m, float(o.speed_mps),
-                                       self.buffers[o.track_id].max_speed_mps, crop, box))
+                                       self.buffers[o.track_id].max_speed_mps, crop, box,
+                                       velocities[k].copy(), headings[k].copy(), history[k].copy()))
         return out
 
     def _flush_finished(self) -> None:

@@ -249,11 +249,11 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
     """
     from trackstamp.errors import InputError
     from trackstamp.features.laser import FEATURE_NAMES as LASER_FEATURES
-    from trackstamp.features.laser import laser_features_batch
     from trackstamp.io.atomic import atomic_dir
     from trackstamp.io.outputs import P_COLUMNS, write_json
     from trackstamp.pipeline.run import (
         finish_tables,
+        sample_rows_features,
         sample_table,
         stream_log,
         unsupervised_track_labels,
@@ -289,7 +289,7 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
         trainer = holder["trainer"]
         if result.samples:
             _classify_new(result.samples, first, live.sensor_xy_base_m, live.samples, state, trainer.current,
-                          uniform, laser_features_batch)
+                          uniform, sample_rows_features)
         if freeze_after_s is not None and result.stamp_s >= freeze_after_s:
             trainer.freeze()
 
@@ -365,13 +365,12 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
 
 
 def _classify_new(new_samples, first: int, sensor_xy_m: np.ndarray, samples, state: _OnlineState,
-                  current: tuple[int, object | None], uniform: np.ndarray, laser_features_batch) -> None:
-    """Laser features, vision features and posteriors of one frame's new samples, with the
+                  current: tuple[int, object | None], uniform: np.ndarray, laser_features) -> None:
+    """Laser features (``laser_features(new_samples, sensor_xy_m)``: ``pipeline.run.sample_rows_features``,
+    the batch pipeline's), vision features and posteriors of one frame's new samples, with the
     models current now (read once: a swap in the middle cannot mix two versions)."""
     version, models = current
-    X = laser_features_batch([s.points_base_m for s in new_samples], sensor_xy_m,
-                             np.array([s.speed_mps for s in new_samples]),
-                             np.array([s.max_speed_mps for s in new_samples]))
+    X = laser_features(new_samples, sensor_xy_m)
     k = len(new_samples)
     nan = np.full((k, len(LABELS)), np.nan)
     p_laser, p_vision = nan.copy(), nan.copy()

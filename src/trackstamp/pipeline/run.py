@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,6 +26,7 @@ import pandas as pd
 from trackstamp.config import TrackstampConfig
 from trackstamp.errors import InputError
 from trackstamp.features.laser import FEATURE_NAMES as LASER_FEATURES
+from trackstamp.features.laser import N_FEATURES as N_LASER_FEATURES
 from trackstamp.features.laser import laser_features_batch
 from trackstamp.io.atomic import atomic_dir
 from trackstamp.io.groundtruth import read_groundtruth
@@ -163,20 +164,37 @@ def unsupervised_track_labels(features: pd.DataFrame, profile: DesignProfile,
     return pd.Series(np.asarray(labels, dtype=object), index=features.index, name="label_unsupervised")
 
 
+def sample_rows_features(rows: SampleRows | Sequence, sensor_xy_m: np.ndarray) -> np.ndarray:
+    """(n, ``N_FEATURES``) laser features of sample rows (a ``SampleRows``) or of a frame's
+    ``SampleCandidate`` list: the one call of the batch pipeline and of online retraining."""
+    if isinstance(rows, SampleRows):
+        pts, speed, max_speed, head, hist = (rows.points_base_m, rows.speed_mps, rows.max_speed_mps,
+                                             rows.heading_base, rows.history)
+    else:
+        pts = [r.points_base_m for r in rows]
+        speed, max_speed = [r.speed_mps for r in rows], [r.max_speed_mps for r in rows]
+        head, hist = [r.heading_base for r in rows], [r.history for r in rows]
+    if not len(pts):
+        return np.zeros((0, N_LASER_FEATURES))
+    return laser_features_batch(pts, sensor_xy_m, np.asarray(speed, dtype=np.float64),
+                                np.asarray(max_speed, dtype=np.float64), np.asarray(head, dtype=np.float64),
+                                np.asarray(hist, dtype=np.float64))
+
+
 def sample_table(stream: StreamResult, tracks: pd.DataFrame) -> tuple[pd.DataFrame, np.ndarray]:
-    """The samples' identity columns and their (n, 11) laser features."""
+    """The samples' identity columns and their (n, ``N_FEATURES``) laser features."""
     s = stream.samples
     df = s.frame()
-    X = laser_features_batch(s.points_base_m, stream.sensor_xy_base_m, df["speed_mps"].to_numpy(),
-                             df["max_speed_mps"].to_numpy()) if len(s) else np.zeros((0, len(LASER_FEATURES)))
+    X = sample_rows_features(s, stream.sensor_xy_base_m)
     pers = tracks.set_index("track_id")["persistent"]
     df.insert(2, "persistent", pers.reindex(df["track_id"]).fillna(False).to_numpy(dtype=bool))
     return df, X
 
 
 def laser_columns(config: TrackstampConfig) -> list[int]:
-    """The laser features the classifier uses: all 11, or without the two speed features
-    (the paper's Table 8 variant) when ``classifier.use_speed_features`` is off."""
+    """The laser features the classifier uses: all ``FEATURE_NAMES``, or without the
+    speed-derived ones (``SPEED_FEATURES``: speed, max speed and the heading extents; the
+    paper's Table 8 variant) when ``classifier.use_speed_features`` is off."""
     from trackstamp.features.laser import SPEED_FEATURES
 
     if config.classifier.use_speed_features:

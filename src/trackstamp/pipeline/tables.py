@@ -81,6 +81,9 @@ class SampleRows:
     speed_mps: list[float] = field(default_factory=list)
     max_speed_mps: list[float] = field(default_factory=list)
     points_base_m: list[np.ndarray] = field(default_factory=list)
+    velocity_base_mps: list[np.ndarray] = field(default_factory=list)
+    heading_base: list[np.ndarray] = field(default_factory=list)
+    history: list[np.ndarray] = field(default_factory=list)
     roi_jpeg: list[bytes | None] = field(default_factory=list)
     roi_box: list[tuple[int, int, int, int] | None] = field(default_factory=list)
 
@@ -91,6 +94,9 @@ class SampleRows:
             self.speed_mps.append(s.speed_mps)
             self.max_speed_mps.append(s.max_speed_mps)
             self.points_base_m.append(s.points_base_m.astype(np.float32))
+            self.velocity_base_mps.append(s.velocity_base_mps)
+            self.heading_base.append(s.heading_base)
+            self.history.append(s.history)
             if s.roi_rgb is not None:
                 ok, buf = cv2.imencode(".jpg", cv2.cvtColor(s.roi_rgb, cv2.COLOR_RGB2BGR),
                                        [cv2.IMWRITE_JPEG_QUALITY, 95])

@@ -185,6 +185,63 @@ def split_claimed(batch: SegmentBatch, track_pos_base_m: np.ndarray, margin_m: f
     return SegmentBatch(batch.stamp_s, pts[order], batch.beam_indices[order], batch.p_dynamic[order], bounds)
 
 
+def peel_claimed(batch: SegmentBatch, track_pos_base_m: np.ndarray, small: np.ndarray, peel_m: float,
+                 claim_m: float = 0.0, min_points: int = 2) -> tuple[SegmentBatch, np.ndarray]:
+    """Split measurements by the tracks that claim them and peel off what a small track cannot
+    explain: (the new batch, (M',) bool: block is a peeled remainder).
+
+    Track t claims measurement j when one of j's returns lies within ``max(peel_m, claim_m)``
+    of its (predicted) mean; each return of a claimed measurement goes to its nearest claiming
+    track, except that a return farther than ``peel_m`` from its nearest claiming track, when
+    that track is ``small`` (T,) bool (a pedestrian: no return of a walker lies farther than
+    ~0.35 m from its centre), is *remainder*. Remainder returns that are consecutive in the
+    measurement (beam order) form one block each; a measurement with fewer than
+    ``min_points`` remainder returns keeps them with their tracks. A measurement claimed by
+    one track with no remainder is unchanged; one claimed by several is partitioned as by
+    :func:`split_claimed`.
+
+    Why: two walkers 0.55 m abreast (simulated groups; people walking together) are one
+    segment (their inner legs are ~0.2 m apart, below the 0.3 m segmentation) and one
+    measurement: the first walker's track takes it and explains it, so the second walker
+    never gets a track. The remainder is a measurement of its own, which starts the second
+    walker's track (the initiator's ``peeled`` rule) and then updates it.
+    ``track_pos_base_m`` (T, 2) in base_link, like the batch. All array work: (T, N) distances.
+    """
+    t = track_pos_base_m.shape[0]
+    m = len(batch)
+    if t == 0 or m == 0:
+        return batch, np.zeros(m, dtype=bool)
+    pts = batch.points_base_m
+    counts = batch.counts
+    seg = np.repeat(np.arange(m), counts)
+    d2 = ((track_pos_base_m[:, None, :] - pts[None]) ** 2).sum(-1)  # (T, N)
+    claim = max(peel_m, claim_m)
+    claims = np.minimum.reduceat(d2, batch.bounds[:-1], axis=1) <= claim ** 2  # (T, M)
+    n_claims = claims.sum(axis=0)
+    if not n_claims.any():
+        return batch, np.zeros(m, dtype=bool)
+    d2 = np.where(claims[:, seg], d2, np.inf)
+    owner = np.argmin(d2, axis=0)  # (N,) nearest claiming track
+    dmin = d2[owner, np.arange(pts.shape[0])]
+    claimed = n_claims[seg] > 0
+    rest = claimed & np.asarray(small, dtype=bool)[owner] & (dmin > peel_m ** 2)
+    n_rest = np.bincount(seg[rest], minlength=m)
+    rest &= n_rest[seg] >= min_points
+    change = (n_claims >= 2) | (np.bincount(seg[rest], minlength=m) > 0)
+    if not change.any():
+        return batch, np.zeros(m, dtype=bool)
+    # group of each return: 0 unchanged measurement, 1 + owner, or T + 1 + remainder run
+    new_run = rest & ~np.concatenate([[False], rest[:-1] & (seg[1:] == seg[:-1])])
+    run = np.cumsum(new_run) - 1
+    group = np.where(change[seg], np.where(rest, t + 1 + run, owner + 1), 0)
+    order = np.lexsort((np.arange(seg.size), group, seg))  # measurement, group, beam order inside
+    sk, gk = seg[order], group[order]
+    starts = np.flatnonzero(np.concatenate([[True], (sk[1:] != sk[:-1]) | (gk[1:] != gk[:-1])]))
+    bounds = np.concatenate([starts, [sk.size]]).astype(np.int64)
+    out = SegmentBatch(batch.stamp_s, pts[order], batch.beam_indices[order], batch.p_dynamic[order], bounds)
+    return out, gk[starts] > t
+
+
 def vacated(spots_base_m: np.ndarray, points_base_m: np.ndarray, radius_m: float) -> np.ndarray:
     """(K,) bool: no return of the scan lies within ``radius_m`` of spot k, and none lies in
     front of it on its bearing (seen from base_link's origin: within
@@ -309,7 +366,9 @@ class DynamicSegmentInitiator:
     def select(self, centroids_m: np.ndarray, mean_p_dynamic: np.ndarray, n_points: np.ndarray,
                beta_sum: np.ndarray, track_pos_m: np.ndarray, track_extent_m: np.ndarray,
                points_m: list[np.ndarray], dynamic: np.ndarray | None = None,
-               taken: np.ndarray | None = None, track_updated: np.ndarray | None = None) -> np.ndarray:
+               taken: np.ndarray | None = None, track_updated: np.ndarray | None = None,
+               peeled: np.ndarray | None = None, track_small: np.ndarray | None = None,
+               peel_m: float = 0.0) -> np.ndarray:
         """Indices of the segments that start tracks.
 
         (M,) / (M, 2) per-segment arrays and ``points_m`` the M segments' (N_j, 2) returns, all
@@ -332,18 +391,45 @@ class DynamicSegmentInitiator:
         so the return rule never lets it have a track, whereas its centroid is 0.55 m from the
         first's mean and a walker's own second leg lies within ~0.25 m of it. Large or coasting
         tracks keep the return rule (a car's far side, a track whose segment is not seen).
+
+        ``peeled`` (M,) bool marks remainders of :func:`peel_claimed` (returns of a measurement
+        too far from the small track that claims it: a second walker abreast). Such a block is a
+        candidate when it is dynamic (by either rule) and updated no track, whatever the betas
+        (it lies ``peel_m`` or more from its track, whose own part is its best segment); it is
+        excluded when its centroid lies within ``peel_m`` of a track's mean, or one of its
+        returns within ``exclusion_m + extent`` of a track that is not ``track_small`` (T,).
         """
         cand = (mean_p_dynamic >= self.min_p_dynamic) & (beta_sum < self.explained_beta)
+        is_dyn = mean_p_dynamic >= self.min_p_dynamic
         if dynamic is not None:  # the tracker's segment rule (mean or k-th largest P), if given
             cand |= np.asarray(dynamic, dtype=bool) & (beta_sum < self.explained_beta)
+            is_dyn = is_dyn | np.asarray(dynamic, dtype=bool)
         cand &= n_points > 0
+        peel_idx = np.zeros(0, dtype=np.int64)
+        if peeled is not None and peel_m > 0:
+            peeled = np.asarray(peeled, dtype=bool)
+            cand &= ~peeled
+            pc = peeled & is_dyn & (n_points > 0)
+            if taken is not None:
+                pc &= ~np.asarray(taken, dtype=bool)
+            peel_idx = np.flatnonzero(pc)
+            if peel_idx.size and track_pos_m.shape[0]:
+                d2c = ((centroids_m[peel_idx][:, None, :] - track_pos_m[None]) ** 2).sum(-1)  # (K, T)
+                ok = ~np.any(d2c < peel_m ** 2, axis=1)
+                big = ~np.asarray(track_small, dtype=bool) if track_small is not None else np.ones(
+                    track_pos_m.shape[0], dtype=bool)
+                if big.any():
+                    rb = (self.exclusion_m + track_extent_m[big]) ** 2
+                    ok &= np.array([not np.any(((points_m[j][:, None, :] - track_pos_m[big][None]) ** 2).sum(-1)
+                                               < rb[None]) for j in peel_idx])  # a handful per scan
+                peel_idx = peel_idx[ok]
         centre = self.centre_exclusion_m > 0 and taken is not None and track_updated is not None
         if centre:
             cand &= ~np.asarray(taken, dtype=bool)
         idx = np.flatnonzero(cand)
-        if idx.size == 0:
+        if idx.size == 0 and peel_idx.size == 0:
             return idx
-        if track_pos_m.shape[0]:
+        if track_pos_m.shape[0] and idx.size:
             radius = self.exclusion_m + track_extent_m
             if centre:
                 small = np.asarray(track_updated, dtype=bool) & (track_extent_m <= self.centre_max_extent_m)
@@ -359,6 +445,7 @@ class DynamicSegmentInitiator:
                                                 < radius[None] ** 2)
                 for k, j in enumerate(idx)])  # a handful of candidates per scan
             idx = idx[keep]
+        idx = np.concatenate([idx, peel_idx]).astype(np.int64)
         if idx.size == 0:
             return idx
         idx = idx[np.argsort(-n_points[idx], kind="stable")]
@@ -497,7 +584,9 @@ class Tracker:
                  redetect_displacement_m: float = 0.0, redetect_window_s: float = 1.0,
                  redetect_max_radius_m: float = np.inf, split_margin_m: float = 0.0,
                  split_min_scans: int = 5, redetect_vacated_m: float = 0.0, group_lag: int = 1,
-                 group_lag_m: float = 0.8, init_rule_dynamic: bool = False) -> None:
+                 group_lag_m: float = 0.8, init_rule_dynamic: bool = False, peel_m: float = 0.0,
+                 peel_max_extent_m: float = 0.7, peel_max_speed_mps: float = 2.5,
+                 peel_min_points: int = 2) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -518,6 +607,10 @@ class Tracker:
         self.group_lag = group_lag
         self.group_lag_m = group_lag_m
         self.init_rule_dynamic = init_rule_dynamic
+        self.peel_m = peel_m
+        self.peel_max_extent_m = peel_max_extent_m
+        self.peel_max_speed_mps = peel_max_speed_mps
+        self.peel_min_points = peel_min_points
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
         self._next_id = 0
@@ -567,7 +660,8 @@ class Tracker:
         options = ("assoc_min_beta", "redetect_p_dynamic", "group_m", "random_state", "redetect_min_speed_mps",
                    "redetect_kth", "redetect_kth_p_dynamic", "redetect_displacement_m", "redetect_window_s",
                    "redetect_max_radius_m", "split_margin_m", "split_min_scans", "redetect_vacated_m",
-                   "group_lag", "group_lag_m", "init_rule_dynamic")
+                   "group_lag", "group_lag_m", "init_rule_dynamic", "peel_m", "peel_max_extent_m",
+                   "peel_max_speed_mps", "peel_min_points")
         return cls(motion, assoc, init, deleter, hmm, **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
@@ -644,9 +738,16 @@ class Tracker:
         if not isinstance(segments, SegmentBatch):
             segments = SegmentBatch.from_segments(list(segments), stamp_s)
         batch = group_batch(segments, self.group_m, self.group_lag, self.group_lag_m)  # non-empty segments only
+        peeled = None
         if self.n_tracks:  # 2. predict (before the split, which needs the predicted means)
             self._particles = self.motion_model.predict(self._particles, dt, self._rng)
-            if self.split_margin_m > 0 and len(batch):
+            if self.peel_m > 0 and len(batch):
+                est = self._n_scans >= self.split_min_scans
+                pos, vel = self.state_estimates()
+                batch, peeled = peel_claimed(batch, odom_T_base.inverse().apply(pos[est]),
+                                             self._small(vel)[est], self.peel_m, self.split_margin_m,
+                                             self.peel_min_points)
+            elif self.split_margin_m > 0 and len(batch):
                 est = self._n_scans >= self.split_min_scans
                 pos, _ = self.state_estimates()
                 batch = split_claimed(batch, odom_T_base.inverse().apply(pos[est]), self.split_margin_m)
@@ -733,20 +834,29 @@ class Tracker:
             if gone.any():
                 self._remove(gone)
                 pos = pos[~gone]  # the kept tracks' means (rows are independent)
+                vel = vel[~gone]
                 kept_updated = updated[~gone]
 
         # 7. initiate
         if m:
             if not t:
-                pos = np.zeros((0, 2))
+                pos, vel = np.zeros((0, 2)), np.zeros((0, 2))
             points_m = _Blocks(odom_T_base.apply(pts), batch.bounds)
             new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos,
                                         np.minimum(self._extent, 3.0), points_m,
-                                        dynamic if self.init_rule_dynamic else None, taken, kept_updated)
+                                        dynamic if self.init_rule_dynamic else None, taken, kept_updated,
+                                        peeled, self._small(vel), self.peel_m)
             if new.size:
                 observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base))
                 self._extent[-new.size:] = radius[new]
         return observations
+
+    def _small(self, vel_mps: np.ndarray) -> np.ndarray:
+        """(T,) bool: pedestrian-sized tracks for :func:`peel_claimed`: extent at most
+        ``peel_max_extent_m`` and estimated speed at most ``peel_max_speed_mps`` (a bike seen
+        from the side is as long as two walkers abreast, but faster)."""
+        speed = np.hypot(vel_mps[:, 0], vel_mps[:, 1])
+        return (self._extent <= self.peel_max_extent_m) & (speed <= self.peel_max_speed_mps)
 
     def _displacement(self, stamp_s: float, z_m: np.ndarray) -> np.ndarray:
         """(T,) distance from (T, 2) measured centroids ``z_m`` to each track's newest recorded
