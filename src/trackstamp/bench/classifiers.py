@@ -1,6 +1,6 @@
 """Classifier benchmarks: our LogitBoost against scikit-learn's stump boosting, and the
 paper's Table 4 (training time per whole set, inference time per sample) for SVM, LogitBoost
-and LD on laser-sized (11) and vision-sized (940) features.
+and LD on laser-sized (16: the paper's 11 and our 5) and vision-sized (940) features.
 
 Data are synthetic (``make_classification``: 3 classes, class-dependent informative
 features), generated the same for ours and the peer. The PyPI ``logitboost`` package, the
@@ -19,6 +19,7 @@ from sklearn.ensemble import HistGradientBoostingClassifier
 from threadpoolctl import threadpool_limits
 
 from trackstamp.bench.core import BenchResult, register, timed
+from trackstamp.features.laser import N_FEATURES
 from trackstamp.learning.classifiers import make_classifier
 from trackstamp.learning.fusion import bayesian_average, learn_model_weights
 from trackstamp.learning.logitboost import LogitBoostClassifier
@@ -68,7 +69,7 @@ def bench_logitboost_vs_hgb(quick: bool) -> list[BenchResult]:
 def bench_table4(quick: bool) -> list[BenchResult]:
     """Table 4 style: train per whole set (3000 samples, the issue's target), infer per sample."""
     n = 800 if quick else 3000
-    Xl, yl = _data(n, 11, seed=2)
+    Xl, yl = _data(n, N_FEATURES, seed=2)
     Xv, yv = _data(n, 200 if quick else 940, seed=3)
     out: list[BenchResult] = []
     paper = "paper Table 4 (Matlab)"

@@ -260,7 +260,7 @@ def classifier_from_config(name: str, cfg, sensor: str = "laser") -> object:
     """``make_classifier`` with the parameters of a ``ClassifierConfig`` section.
 
     ``sensor`` (``laser`` | ``vision``) picks the SVM's γ: ``svm_gamma`` (the paper's 1) for
-    the 11 laser features; ``svm_gamma_vision`` for the 940 vision features, whose default
+    the 16 laser features; ``svm_gamma_vision`` for the 940 vision features, whose default
     (None) is 1 / n_features, LIBSVM's own default (``SVC(gamma="auto")``). With γ = 1 on 940
     scaled features the squared distance even between nearest neighbours is > 100, every
     kernel value is < 1e-40 (exactly 0 for z-scores, below exp(−745)) and the SVM predicts
