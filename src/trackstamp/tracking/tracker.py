@@ -12,7 +12,9 @@ Per scan (``step``):
 2. every particle is predicted to the scan's stamp (a repeated stamp predicts nothing);
 3. neighbouring segments are merged into measurements (:func:`group_segments`); with
    ``split_margin_m > 0`` a measurement that two or more tracks claim is split among them
-   (:func:`split_claimed`); their
+   (:func:`split_claimed`); with ``peel_m > 0`` instead :func:`peel_claimed` also peels off the
+   returns of a measurement too far from the pedestrian-sized track that claims it (a second
+   walker abreast), as a measurement of its own that may start a track; their
    centroids (base_link) are mapped into odom with ``odom_T_base`` and associated
    (:class:`~trackstamp.tracking.association.SampleJPDA`);
 4. a track is *updated* by its most probable segment j* = argmax_j beta_tj when
