@@ -249,7 +249,9 @@ class TrackerConfig(_Section):
                           "15, duplicate_m 0.35: mean confirmed moving MOTA 0.662 -> 0.671, IDF1 0.693 -> 0.699, "
                           "misses -9 %, false positives +21 %, switches 24 -> 34, 2 of 7 logs worse, tracker CPU "
                           "+~20 %; datmo box RMS not worse (overtakes 0.24 -> 0.18) but parallel's coverage "
-                          "77 -> 59 %: not a default")
+                          "77 -> 59 %; peel_max_extent_m 0.6: mean 0.670 / 0.695. eval_frontend crowded5 on "
+                          "the 06:30 tree: 0.547 / 0.607 -> 0.593 / 0.650, stream 3.78 -> 4.19 ms/scan. Not a "
+                          "default: within ~2 sigma of the seed noise and worse on campus77, crowded41 and datmo")
     peel_max_extent_m: float = Field(0.7, gt=0, description="... pedestrian-sized: extent at most this")
     peel_max_speed_mps: float = Field(2.5, gt=0, description="... and estimated speed at most this")
     peel_min_points: int = Field(2, ge=1, description="... a remainder of fewer returns stays with its track")
@@ -399,7 +401,9 @@ class SamplesConfig(_Section):
     sift_words: int = Field(160, ge=1, description="visual vocabulary size (160 gives 940 features)")
     vision_n_jobs: int = Field(2, ge=1)
     vision_denoise: bool = Field(False, description="blur ROIs whose colour noise is above vision_noise_threshold "
-                                 "before the vision features (features/vision.py smooth_noisy)")
+                                 "before the vision features (features/vision.py smooth_noisy). Off: it lowered "
+                                 "Fig. 8's self-supervised accuracy on both held-out sets (100 %: 88.6 -> 87.1, "
+                                 "85.2 -> 82.9 %)")
     vision_noise_threshold: float = Field(0.011, gt=0, description="colour noise level (half-resolution robust "
                                           "std) above which an ROI is smoothed")
     vision_noise_target: float = Field(0.01, gt=0, description="grey noise level the smoothing aims at")

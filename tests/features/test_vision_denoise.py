@@ -120,3 +120,16 @@ def test_smoothing_brings_corrupted_features_back_towards_clean():
         dist[denoise] = {name: np.abs(block(X[1:], name) - block(X[:1], name)).sum(axis=1).mean()
                          for name in ("canny_count", "phog")}
     assert all(dist[True][k] < dist[False][k] for k in dist[True]), dist
+
+
+def test_denoise_option_survives_a_model_folder(tmp_path):
+    """The option is a parameter of the fitted transformer, so a saved model computes the same features."""
+    from trackstamp.pipeline.classify import load_vision_features, save_vision_features
+
+    vf = VisionFeatures(random_state=0, denoise=True, noise_threshold=0.02).fit(flat_scenes(40, 12))
+    save_vision_features(vf, tmp_path / "vision_features.npz")
+    back = load_vision_features(tmp_path / "vision_features.npz")
+    assert back.denoise is True and back.noise_threshold == 0.02
+    rng = np.random.default_rng(41)
+    rois = [corrupt_roi(r, rng) for r in flat_scenes(42, 3)]
+    np.testing.assert_array_equal(back.transform(rois), vf.transform(rois))

@@ -366,7 +366,8 @@ equal to the LogitBoost curves when that is LogitBoost)."""
 
 def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.ndarray, w: np.ndarray, cfg,
           settings: CVSettings) -> None:
-    """Step 5 of the module docstring (and the diagnostic curve of ``FIG8_CURVES``)."""
+    """Step 5 of the module docstring (and the diagnostic and fusion-vision-model curves of
+    ``FIG8_CURVES``; the latter's training time is ``fig8_vision_model_train_s``)."""
     from trackstamp.experiments.corruption import corrupted_mask, corruption_order, mix_features
     from trackstamp.learning.fusion import bayesian_average
 
@@ -381,7 +382,9 @@ def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.n
     sup = _fit("logitboost", X_vision[m_tl], y_tl[m_tl], cfg)
     res.timings_s["fig8_supervised_train_s"] = time.perf_counter() - t
     vm = getattr(cfg, "vision_model", "logitboost")
+    t = time.perf_counter()
     sup_vm = sup if vm == "logitboost" else _fit(vm, X_vision[m_tl], y_tl[m_tl], cfg, "vision")
+    res.timings_s["fig8_vision_model_train_s"] = time.perf_counter() - t
     laser_tl = _fit("svm", X_laser[ctx.train_sets["TL"][0]], y_tl[ctx.train_sets["TL"][0]], cfg)
     laser_ul = _fit("svm", X_laser[ctx.train_sets["UL"][0]], ul[ctx.train_sets["UL"][0]], cfg)
     rows = ctx.test_gen
@@ -402,7 +405,9 @@ def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.n
         out["combined_supervised"].append(_accuracy(gt[rows], bayesian_average([pl_tl, p_sup], w)))
         out["combined_self_supervised"].append(_accuracy(gt[rows], bayesian_average([pl_ul, p_self], w)))
         out["retrained_true_labels_diagnostic"].append(_accuracy(gt[rows], _proba(est_tl, Xmix[rows], priors["TL"])))
+        t = time.perf_counter()
         est_vm = est if vm == "logitboost" else _fit(vm, Xmix[m_ul], ul[m_ul], cfg, "vision")
+        res.timings_s["fig8_vision_model_train_s"] += time.perf_counter() - t
         out["supervised_vision_model"].append(_accuracy(gt[rows], _proba(sup_vm, Xmix[rows], priors["TL"])))
         out["self_supervised_vision_model"].append(_accuracy(gt[rows], _proba(est_vm, Xmix[rows], priors["UL"])))
     res.fig8 = out

@@ -276,6 +276,9 @@ def _extras(ds, fig6: dict, cv, online_res, plan: ReproducePlan, quick: bool) ->
         "fig8_combined_supervised": cv.fig8("combined_supervised"),
         "fig8_combined_self_supervised": cv.fig8("combined_self_supervised"),
         "fig8_diagnostic_retrained_true_labels": cv.fig8("retrained_true_labels_diagnostic"),
+        "fig8_vision_model": cv.fusion_vision_model,
+        "fig8_supervised_vision_model": cv.fig8("supervised_vision_model"),
+        "fig8_self_supervised_vision_model": cv.fig8("self_supervised_vision_model"),
         "fig8_ul_label_accuracy_train_roi": cv.mean_sd("clustering_samples_roi"),
         "table4": tables.timings(cv),
         "fold_counts": [f.counts for f in cv.folds],
@@ -359,6 +362,10 @@ def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv,
               "combined_supervised": extras["fig8_combined_supervised"],
               "combined_self_supervised": extras["fig8_combined_self_supervised"],
               "retrained_true_labels_diagnostic": extras["fig8_diagnostic_retrained_true_labels"]}
+    vm = extras.get("fig8_vision_model", "logitboost")
+    if vm != "logitboost":  # the fusion's vision classifier beside the paper's LogitBoost
+        curves["supervised_vision_model"] = extras["fig8_supervised_vision_model"]
+        curves["self_supervised_vision_model"] = extras["fig8_self_supervised_vision_model"]
     plot_fig8(f8["corrupted_share"], curves, fig_dir / "fig8.png", "general samples, 5-fold CV")
     L += ["## Fig. 8: corrupted camera", "",
           "A share of the ROIs (the same nested sets in training and test folds) gets i.i.d. N(0, 1) noise on each "
@@ -376,15 +383,21 @@ def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv,
           f"{_pct(extras['fig8_ul_label_accuracy_train_roi'])} of the training ROIs' unsupervised labels are right "
           "(samples on a labelled object).", "", "![Fig. 8](figures/fig8.png)", "",
           "| corrupted | supervised (vision) | self-supervised (vision) | supervised, combined | self-supervised, combined "
-          "| diagnostic: retrained on true labels (vision) |",
-          "|---|---|---|---|---|---|"]
+          "| diagnostic: retrained on true labels (vision) |"
+          + (f" supervised, {vm} | self-supervised, {vm} |" if vm != "logitboost" else ""),
+          "|---|---|---|---|---|---|" + ("---|---|" if vm != "logitboost" else "")]
     for i, s in enumerate(f8["corrupted_share"]):
         def cell(v, i=i):
             return _pct(v[i]) if i < len(v) else "–"
         L.append(f"| {s:.0f} % | {cell(f8['supervised'])} | {cell(f8['self_supervised'])} | "
                  f"{cell(extras['fig8_combined_supervised'])} | {cell(extras['fig8_combined_self_supervised'])} | "
-                 f"{cell(extras['fig8_diagnostic_retrained_true_labels'])} |")
-    L += ["", f"Paper: {paper.FIG8}.", ""]
+                 f"{cell(extras['fig8_diagnostic_retrained_true_labels'])} |"
+                 + (f" {cell(extras['fig8_supervised_vision_model'])} | {cell(extras['fig8_self_supervised_vision_model'])} |"
+                    if vm != "logitboost" else ""))
+    L += ["", f"Paper: {paper.FIG8}."
+          + (f" The last two columns (dash-dotted) are the same two curves with the fusion's vision classifier "
+             f"(`classifier.vision_model` = {vm}); results.json keeps the paper's LogitBoost." if vm != "logitboost"
+             else ""), ""]
     # online
     L += _online_section(online_res, fig_dir)
     # timings

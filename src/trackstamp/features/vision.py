@@ -54,6 +54,21 @@ Table 2 trained on true labels 93.6 → 93.9 / 94.1 → 94.2 %, on unsupervised 
 corrupted 87.0 → 87.2 / 81.6 → 82.5 %; trained and tested on 100 %-corrupted ROIs with true
 labels 87.1 → 89.3 / 84.6 → 84.5 %. A small gain on the first set that the second does not confirm.
 
+Noise-adaptive smoothing (option ``denoise``, config ``samples.vision_denoise``; **off** by
+default because it did not help on held-out data): before every block, an ROI whose colour
+noise (``noise_level``: robust MAD of a 3 × 3 residual on the opponent colour channels at half
+resolution, which cancels luminance texture) exceeds ``noise_threshold`` is blurred with a
+Gaussian sized from its grey noise level (``smoothing_sigma_px``); clean ROIs measure far below
+the threshold (simulated: colour level ≤ 0.006; 200 KITTI ROIs ≤ 0.010; Fig. 8's corrupted ROIs
+≥ 0.0125) and are left unchanged, so the option changes nothing on clean data. Measured with
+the 5-fold CV of ``experiments.cv`` on seeds 3001+3002 (6 shares 0–100 %), off → on: Fig. 8
+self-supervised LogitBoost 92.7/90.4/89.2/88.5/87.9/88.6 → 92.7/89.8/88.0/87.5/86.2/87.1 %, the
+retraining on true labels at 100 % 89.0 → 86.5 %, supervised at 100 % 22.0 → 29.7 %; Table 2
+unchanged (vision LogitBoost UL 93.3, SVM UL 94.9). Seeds 3101+3102 (shares 0 and 100 %):
+self-supervised LogitBoost at 100 % 85.2 → 82.9 %, SVM 86.2 → 85.3 %, true-label retraining
+85.8 → 83.8 %; Table 2 unchanged. Smoothing takes away more than it gives:
+the corrupted features without it still carry ~89 % (which of their parts the blur removes is not measured).
+
 Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
 image, Haar sums as one sparse product with the integral images, histograms by one
 ``bincount``). Two blocks are computed for the whole batch by hand rather than by a library
