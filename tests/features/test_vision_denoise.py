@@ -9,21 +9,12 @@ from trackstamp.features.vision import (
     NOISE_TARGET,
     NOISE_THRESHOLD,
     VisionFeatures,
-    feature_blocks,
+    block_columns,
     noise_level,
     prepare_rois,
     smooth_noisy,
     smoothing_sigma_px,
 )
-
-
-def block(features: np.ndarray, name: str) -> np.ndarray:
-    start = 0
-    for n, size in feature_blocks():
-        if n == name:
-            return features[..., start:start + size]
-        start += size
-    raise KeyError(name)
 
 
 def flat_scenes(seed: int, n: int, side: int = 64) -> list[np.ndarray]:
@@ -117,7 +108,7 @@ def test_smoothing_brings_corrupted_features_back_towards_clean():
     for denoise in (False, True):
         vf = VisionFeatures(random_state=0, denoise=denoise).fit(train)
         X = vf.transform([img] + noisy)
-        dist[denoise] = {name: np.abs(block(X[1:], name) - block(X[:1], name)).sum(axis=1).mean()
+        dist[denoise] = {name: np.abs(block_columns(X[1:], name) - block_columns(X[:1], name)).sum(axis=1).mean()
                          for name in ("canny_count", "phog")}
     assert all(dist[True][k] < dist[False][k] for k in dist[True]), dist
 

@@ -9,19 +9,11 @@ from trackstamp.features.vision import (
     DEFAULT_N_WORDS,
     VisionFeatures,
     _BatchSteerable,
+    block_columns,
     feature_blocks,
     feature_names,
     phog_batch,
 )
-
-
-def block(features: np.ndarray, name: str) -> np.ndarray:
-    start = 0
-    for n, size in feature_blocks():
-        if n == name:
-            return features[..., start:start + size]
-        start += size
-    raise KeyError(name)
 
 
 def textured_rois(seed: int, n: int) -> list[np.ndarray]:
@@ -60,9 +52,9 @@ def test_blank_and_tiny_rois_have_no_nan(fitted):
             np.zeros((1, 1, 3), np.uint8), np.full((64, 64), 90, np.uint8)]
     X = fitted.transform(rois)
     assert np.all(np.isfinite(X))
-    np.testing.assert_allclose(block(X[0], "hist_rgb")[0], 1.0)  # all pixels in the darkest bin
-    assert block(X[0], "canny_count")[0] == 0 and block(X[0], "mser")[0] == 0
-    assert np.all(block(X[0], "haar") == 0)
+    np.testing.assert_allclose(block_columns(X[0], "hist_rgb")[0], 1.0)  # all pixels in the darkest bin
+    assert block_columns(X[0], "canny_count")[0] == 0 and block_columns(X[0], "mser")[0] == 0
+    assert np.all(block_columns(X[0], "haar") == 0)
     with pytest.raises(ValueError):
         fitted.transform([np.zeros((0, 5, 3), np.uint8)])
 
@@ -99,9 +91,9 @@ def test_colour_histograms_of_pure_colours(fitted):
     red = np.zeros((64, 64, 3), np.uint8)
     red[..., 0] = 255
     X = fitted.transform([red])
-    rgb = block(X[0], "hist_rgb")  # 3 bins per channel, R most significant
+    rgb = block_columns(X[0], "hist_rgb")  # 3 bins per channel, R most significant
     assert rgb.shape == (27,) and rgb[2 * 9 + 0 * 3 + 0] == pytest.approx(1.0)
-    hsv = block(X[0], "hist_hsv")  # hue 0, full saturation and value
+    hsv = block_columns(X[0], "hist_hsv")  # hue 0, full saturation and value
     assert hsv[0 * 16 + 3 * 4 + 3] == pytest.approx(1.0)
 
 
@@ -111,7 +103,7 @@ def test_lowpass_block_is_pyrtools_residual_of_each_channel(fitted):
     img = np.zeros((64, 64, 3), np.uint8)
     img[:, :32, 0] = 255
     img[:, 32:, 2] = 255
-    low = block(fitted.transform([img])[0], "pyramid_lowpass").reshape(3, 8, 8)
+    low = block_columns(fitted.transform([img])[0], "pyramid_lowpass").reshape(3, 8, 8)
     for c in range(3):
         ref = pt.pyramids.SteerablePyramidFreq(img[..., c] / 255.0, height=3, order=3).pyr_coeffs["residual_lowpass"]
         np.testing.assert_allclose(low[c], ref, atol=1e-4 * max(1.0, np.abs(ref).max()))
@@ -129,14 +121,14 @@ def test_lowpass_survives_the_camera_corruption(fitted):
     noisy = corrupt_roi(img, np.random.default_rng(7))
     X = fitted.transform([img, noisy])
     for x in X:
-        low = block(x, "pyramid_lowpass").reshape(3, 8, 8).mean(axis=0)
+        low = block_columns(x, "pyramid_lowpass").reshape(3, 8, 8).mean(axis=0)
         assert low[2:6, 3:5].min() > low[2:6, [0, 7]].max()  # middle columns brighter than the sides
 
 
 def test_haar_left_right_edge(fitted):
     img = np.zeros((64, 64, 3), np.uint8)
     img[:, :32] = 255
-    haar = block(fitted.transform([img])[0], "haar")
+    haar = block_columns(fitted.transform([img])[0], "haar")
     # First feature: whole-ROI left-minus-right mean difference (1) over the grey std (0.5).
     assert haar[0] == pytest.approx(2.0, rel=1e-3)
     assert haar[1] == pytest.approx(0.0, abs=1e-9)  # top-bottom: no difference
@@ -146,14 +138,14 @@ def test_edges_lines_and_mser_on_a_square(fitted):
     img = np.zeros((64, 64, 3), np.uint8)
     img[12:52, 12:52] = 255
     X = fitted.transform([img])[0]
-    assert block(X, "canny_count")[0] == pytest.approx(4 * 40 / 64**2, rel=0.1)
-    lines = block(X, "hough_lines")
+    assert block_columns(X, "canny_count")[0] == pytest.approx(4 * 40 / 64**2, rel=0.1)
+    lines = block_columns(X, "hough_lines")
     assert lines[0] >= 2 and lines[1] >= 1 and lines[3] >= 1  # horizontal and vertical sides
     assert lines[2] == 0 and lines[4] == 0
     assert 0.3 <= lines[5] <= 40 / 64 + 0.05  # mean segment length / side: at most a side of the square
-    grid = block(X, "canny_grid").reshape(6, 6)  # cells of ~10.7 px: the square's sides cross the outer ring
+    grid = block_columns(X, "canny_grid").reshape(6, 6)  # cells of ~10.7 px: the square's sides cross the outer ring
     assert np.all(grid[2:4, 2:4] == 0) and grid[1, 1:5].min() > 0 and grid[1:5, 1].min() > 0
-    mser = block(X, "mser")
+    mser = block_columns(X, "mser")
     assert mser[0] >= 1 and 0.2 < mser[4] < 0.6  # the square covers 39 % of the ROI
 
 
@@ -163,7 +155,7 @@ def test_sift_words_and_determinism():
     b = VisionFeatures(random_state=3).fit(rois)
     np.testing.assert_array_equal(a.vocabulary_, b.vocabulary_)
     assert a.vocabulary_.shape == (DEFAULT_N_WORDS, 128)
-    bow = block(a.transform(rois[:5]), "sift_bow")
+    bow = block_columns(a.transform(rois[:5]), "sift_bow")
     np.testing.assert_allclose(bow.sum(axis=1), 1.0)
 
 

@@ -133,6 +133,16 @@ def feature_blocks(n_words: int = DEFAULT_N_WORDS, size_px: int = 64) -> tuple[t
     )
 
 
+def block_columns(features: np.ndarray, name: str) -> np.ndarray:
+    """The columns of block ``name`` (``feature_blocks``, default sizes) of (..., 940) features."""
+    start = 0
+    for n, size in feature_blocks():
+        if n == name:
+            return features[..., start:start + size]
+        start += size
+    raise KeyError(name)
+
+
 def _lowpass_side(size_px: int, height: int = PYR_HEIGHT) -> int:
     """Side of the steerable pyramid's low-pass residual of a size_px square (pyrtools: each
     level keeps ⌈(d − 0.5) / 2⌉ frequencies)."""
