@@ -112,6 +112,15 @@ earlier versions), 2 the 11 and the 5 extensions (``FEATURE_NAMES``). A model fo
 layout is refused at load (``pipeline.classify.SupervisedModels.load``)."""
 
 
+def _pack(segments_points: Sequence[np.ndarray], what: str) -> tuple[np.ndarray, np.ndarray]:
+    """(all returns stacked (sum N_i, 2), N_i per segment (n,)); a segment without returns is an error."""
+    arrays = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in segments_points]
+    counts = np.array([a.shape[0] for a in arrays], dtype=np.int64)
+    if np.any(counts == 0):
+        raise ValueError(f"{what} need segments with at least one return")
+    return np.concatenate(arrays, axis=0), counts
+
+
 def _major_angle(a: np.ndarray, b: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Angle of the eigenvector of the larger eigenvalue of the symmetric [[a, b], [b, d]]."""
     return 0.5 * np.arctan2(2.0 * b, a - d)
@@ -148,11 +157,7 @@ def laser_features_batch(segments_points: Sequence[np.ndarray], sensor_xy_m: np.
     out = np.zeros((n, N_FEATURES))
     if n == 0:
         return out
-    arrays = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in segments_points]
-    counts = np.array([a.shape[0] for a in arrays], dtype=np.int64)
-    if np.any(counts == 0):
-        raise ValueError("laser features need segments with at least one return")
-    pts = np.concatenate(arrays, axis=0)
+    pts, counts = _pack(segments_points, "laser features")
     if not np.all(np.isfinite(pts)):
         raise ValueError("laser features need finite returns")
     sensor = np.asarray(sensor_xy_m, dtype=np.float64).reshape(2)
@@ -205,7 +210,7 @@ def laser_features_batch(segments_points: Sequence[np.ndarray], sensor_xy_m: np.
     out[:, 9] = speeds
     out[:, 10] = max_speeds
 
-    ext = heading_extents_batch(arrays, headings_base)
+    ext = _heading_extents(pts, counts, headings_base)
     out[:, 11:13] = ext
     own = np.column_stack([ext, cf])  # this scan's values of HISTORY_NAMES
     out[:, 13:16] = np.maximum(history, own)
@@ -275,15 +280,15 @@ def heading_extents_batch(segments_points: Sequence[np.ndarray], headings_base: 
     min_i p_i·h⊥. A row whose heading is zero or not finite uses the segment's major principal
     axis (the eigenvector of the larger eigenvalue of its scatter) instead.
     """
-    n = len(segments_points)
+    if len(segments_points) == 0:
+        return np.zeros((0, 2))
+    return _heading_extents(*_pack(segments_points, "heading extents"), headings_base)
+
+
+def _heading_extents(pts: np.ndarray, counts: np.ndarray, headings_base: np.ndarray) -> np.ndarray:
+    """``heading_extents_batch`` of segments already packed (``_pack``)."""
+    n = len(counts)
     out = np.zeros((n, 2))
-    if n == 0:
-        return out
-    arrays = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in segments_points]
-    counts = np.array([a.shape[0] for a in arrays], dtype=np.int64)
-    if np.any(counts == 0):
-        raise ValueError("heading extents need segments with at least one return")
-    pts = np.concatenate(arrays, axis=0)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     seg = np.repeat(np.arange(n), counts)
     h = np.asarray(headings_base, dtype=np.float64).reshape(n, 2).copy()

@@ -252,6 +252,19 @@ def _all_finite(xy):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy")
+def _about_first_point(xy):  # pragma: no cover - compiled
+    """(xy - xy[0] (N, 2), its ``_degeneracy_code``) of (N, 2) points."""
+    n = xy.shape[0]
+    out = np.empty((n, 2))
+    sx = sy = sxx = sxy = syy = 0.0
+    for i in range(n):
+        a, b = xy[i, 0] - xy[0, 0], xy[i, 1] - xy[0, 1]
+        out[i, 0], out[i, 1] = a, b
+        sx, sy, sxx, sxy, syy = sx + a, sy + b, sxx + a * a, sxy + a * b, syy + b * b
+    return out, _degeneracy_code(float(n), sx, sy, sxx, sxy, syy)
+
+
+@njit(cache=True, error_model="numpy")
 def _icp_kernel(src, tgt, yaw, tx, ty, max_iterations, max_d, tol, need):  # pragma: no cover - compiled
     """The whole alignment of ``src`` (N, 2) onto ``tgt`` (M, 2) from ``target_T_source`` =
     (yaw, tx, ty): (outcome, degeneracy code, yaw, tx, ty, iterations, inliers, rmse) with
@@ -264,22 +277,10 @@ def _icp_kernel(src, tgt, yaw, tx, ty, max_iterations, max_d, tol, need):  # pra
         return _TOO_FEW_POINTS, 0, yaw, tx, ty, 0, 0, inf
     # both sets about their first point: sp = source - s0, tq = target - o
     s0x, s0y, ox, oy = src[0, 0], src[0, 1], tgt[0, 0], tgt[0, 1]
-    sp = np.empty((n_src, 2))
-    sx = sy = sxx = sxy = syy = 0.0
-    for i in range(n_src):
-        a, b = src[i, 0] - s0x, src[i, 1] - s0y
-        sp[i, 0], sp[i, 1] = a, b
-        sx, sy, sxx, sxy, syy = sx + a, sy + b, sxx + a * a, sxy + a * b, syy + b * b
-    code = _degeneracy_code(float(n_src), sx, sy, sxx, sxy, syy)
+    sp, code = _about_first_point(src)
     if code:
         return _SOURCE_DEGENERATE, code, yaw, tx, ty, 0, 0, inf
-    tq = np.empty((n_tgt, 2))
-    sx = sy = sxx = sxy = syy = 0.0
-    for j in range(n_tgt):
-        a, b = tgt[j, 0] - ox, tgt[j, 1] - oy
-        tq[j, 0], tq[j, 1] = a, b
-        sx, sy, sxx, sxy, syy = sx + a, sy + b, sxx + a * a, sxy + a * b, syy + b * b
-    code = _degeneracy_code(float(n_tgt), sx, sy, sxx, sxy, syy)
+    tq, code = _about_first_point(tgt)
     if code:
         return _TARGET_DEGENERATE, code, yaw, tx, ty, 0, 0, inf
     max_d2 = max_d * max_d
