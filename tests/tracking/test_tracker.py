@@ -365,31 +365,38 @@ def test_split_claimed_partitions_by_nearest_track():
     assert split_claimed(batch, np.array([[5.1, -0.25], [20.0, 0.0]]), 0.3) is batch
 
 
+def _track_counts_on_walkers(cfg: TrackerConfig, seed: int, scene) -> list[int]:
+    """Tracks within 0.2 m of each walker after 6 s (225 scans at 37.5 Hz) of walkers moving
+    along x at 1.2 m/s from x = 6 m. ``scene(k, t_s, x_m, rng)`` gives the scan's segments as
+    (returns (N, 2), beam indices (N,)) and the walkers' y (W,) at that scan."""
+    rng = np.random.default_rng(seed)
+    tr = Tracker.from_config(cfg, PersistencyConfig())
+    for k in range(225):
+        t = k / 37.5
+        x = 6.0 + 1.2 * t
+        parts, ys = scene(k, t, x, rng)
+        tr.step(t, [Segment(t, p, i, np.full(len(p), 0.9)) for p, i in parts], Pose2D.identity())
+    pos, _ = tr.state_estimates()
+    return [int((np.hypot(pos[:, 0] - x, pos[:, 1] - y) < 0.2).sum()) for y in ys]
+
+
 @pytest.mark.parametrize("seed", [601, 602])
 def test_two_pedestrians_walking_abreast_tracked_as_two_with_split(seed):
     """Two pedestrians walking away from the laser close in and then walk abreast 0.55 m apart:
     their returns make one segment. With ``split_margin_m`` the measurement is split by nearest
     track and both tracks live on, each on its own person; without it one track is left for
     the two (or both sit on the merged centroid between them)."""
-    out = {}
-    for margin in (0.0, 0.3):
-        rng = np.random.default_rng(seed)
-        tr = Tracker.from_config(TrackerConfig(split_margin_m=margin, duplicate_m=0.3), PersistencyConfig())
-        pose = Pose2D.identity()
-        for k in range(225):
-            t = k / 37.5
-            x = 6.0 + 1.2 * t
-            y_b = max(0.55, 2.0 - 0.8 * t)
-            legs = np.array([-0.15, 0.0, 0.15])
-            a = np.column_stack([np.full(3, x), legs]) + rng.normal(0, 0.02, (3, 2))
-            b = np.column_stack([np.full(3, x), y_b + legs]) + rng.normal(0, 0.02, (3, 2))
-            pts = np.concatenate([a, b])
-            cut = np.flatnonzero(np.diff(pts[:, 1]) > 0.3) + 1  # 0.3 m single linkage
-            segs = [Segment(t, p, i, np.full(len(p), 0.9))
-                    for p, i in zip(np.split(pts, cut), np.split(np.arange(6), cut), strict=True)]
-            tr.step(t, segs, pose)
-        pos, _ = tr.state_estimates()
-        out[margin] = [int((np.hypot(pos[:, 0] - x, pos[:, 1] - y) < 0.2).sum()) for y in (0.0, y_b)]
+    def scene(k, t, x, rng):
+        y_b = max(0.55, 2.0 - 0.8 * t)
+        legs = np.array([-0.15, 0.0, 0.15])
+        a = np.column_stack([np.full(3, x), legs]) + rng.normal(0, 0.02, (3, 2))
+        b = np.column_stack([np.full(3, x), y_b + legs]) + rng.normal(0, 0.02, (3, 2))
+        pts = np.concatenate([a, b])
+        cut = np.flatnonzero(np.diff(pts[:, 1]) > 0.3) + 1  # 0.3 m single linkage
+        return list(zip(np.split(pts, cut), np.split(np.arange(6), cut), strict=True)), (0.0, y_b)
+
+    out = {margin: _track_counts_on_walkers(TrackerConfig(split_margin_m=margin, duplicate_m=0.3), seed, scene)
+           for margin in (0.0, 0.3)}
     assert out[0.3] == [1, 1], out
     assert out[0.0] != [1, 1], out
 
@@ -608,23 +615,15 @@ def test_second_walker_abreast_in_one_segment_gets_a_track_with_peel(seed):
     """A walker is tracked alone; a second one joins it and walks 0.55 m abreast, their returns
     one segment. Without peeling the second never gets a track; with ``peel_m`` its returns are
     peeled off the first one's measurement and start its own track, and both live on."""
-    out = {}
-    for peel in (0.0, 0.4):
-        rng = np.random.default_rng(seed)
-        tr = Tracker.from_config(TrackerConfig(peel_m=peel, duplicate_m=0.35), PersistencyConfig())
-        pose = Pose2D.identity()
-        for k in range(225):
-            t = k / 37.5
-            x = 6.0 + 1.2 * t
-            legs = np.array([-0.1, 0.0, 0.1])
-            a = np.column_stack([np.full(3, x), legs]) + rng.normal(0, 0.02, (3, 2))
-            segs_pts = [a]
-            if k >= 60:  # the second walker appears beside the first, one segment with it
-                b = np.column_stack([np.full(3, x), 0.55 + legs]) + rng.normal(0, 0.02, (3, 2))
-                segs_pts = [np.concatenate([a, b])]
-            segs = [Segment(t, p, np.arange(len(p)), np.full(len(p), 0.9)) for p in segs_pts]
-            tr.step(t, segs, pose)
-        pos, _ = tr.state_estimates()
-        out[peel] = [int((np.hypot(pos[:, 0] - x, pos[:, 1] - y) < 0.2).sum()) for y in (0.0, 0.55)]
+    def scene(k, t, x, rng):
+        legs = np.array([-0.1, 0.0, 0.1])
+        pts = np.column_stack([np.full(3, x), legs]) + rng.normal(0, 0.02, (3, 2))
+        if k >= 60:  # the second walker appears beside the first, one segment with it
+            b = np.column_stack([np.full(3, x), 0.55 + legs]) + rng.normal(0, 0.02, (3, 2))
+            pts = np.concatenate([pts, b])
+        return [(pts, np.arange(len(pts)))], (0.0, 0.55)
+
+    out = {peel: _track_counts_on_walkers(TrackerConfig(peel_m=peel, duplicate_m=0.35), seed, scene)
+           for peel in (0.0, 0.4)}
     assert out[0.4] == [1, 1], out
     assert out[0.0] != [1, 1], out
