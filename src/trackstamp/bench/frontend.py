@@ -18,10 +18,19 @@ Its returns are put back into 361-beam 0.5° scans and written, with the odometr
 mount, as a ROS 2 bag (MCAP) by the simulator's writer, so reading is measured on a real log
 file. The moving objects with returns per scan are counted from the scene's ground truth and
 reported (mean over the scans, in the result names).
+
+Start-up (``frontend.first_scans``): the front end's kernels are compiled by numba on first
+use and cached on disk (``cache=True``, next to the modules), so a ``trackstamp run`` pays the
+compilation once per installation, later runs only load the cache. Measured in a fresh process
+(CPU seconds): the first scans of a 2 s crowded log, from the cache and with an empty cache
+(``NUMBA_CACHE_DIR`` an empty folder: everything compiles), against the same scans warm.
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -127,3 +136,46 @@ def bench_frontend(quick: bool) -> list[BenchResult]:
         out.append(BenchResult(f"front end stage: {stage}", "CPU per scan", "ms", ms[stage]))
     return out
 
+
+
+_FIRST_SCANS = """
+import sys, time
+from pathlib import Path
+from trackstamp.bench.frontend import stream_front_end
+c0 = time.process_time()
+first = stream_front_end(Path(sys.argv[1]))
+c1 = time.process_time()
+warm = stream_front_end(Path(sys.argv[1]))
+print(c1 - c0, warm["total"] * warm["n_scans"] / 1e3, warm["n_scans"])
+"""
+
+
+def first_scans_cpu_s(log_path: Path, cache_dir: str | None = None) -> tuple[float, float, int]:
+    """In a fresh process: (CPU s of the first pass over ``log_path`` (building the front end
+    included), CPU s of a second pass, number of scans); with ``cache_dir`` numba's cache is
+    there (an empty folder: every kernel compiles)."""
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run([sys.executable, "-c", _FIRST_SCANS, str(log_path)], capture_output=True, text=True,
+                         check=True, env=env, timeout=900)
+    first, warm, n = out.stdout.split()[-3:]
+    return float(first), float(warm), int(float(n))
+
+
+@register("frontend.first_scans")
+def bench_first_scans(quick: bool) -> list[BenchResult]:
+    with tempfile.TemporaryDirectory() as tmp:
+        log_path = Path(tmp) / "crowded"
+        write_crowded_log(log_path, 2.0)
+        first_scans_cpu_s(log_path)  # the package's own cache is filled (compiled once if it was not)
+        cached, warm, n = first_scans_cpu_s(log_path)
+        name = f"front end start-up, first {n} scans, fresh process"
+        out = [BenchResult(name, "CPU, compiled kernels loaded from the disk cache", "s", cached,
+                           lower_is_better=True),
+               BenchResult(name, "CPU, the same scans warm (second pass)", "s", warm, lower_is_better=True)]
+        if not quick:
+            with tempfile.TemporaryDirectory() as empty:
+                out.append(BenchResult(name, "CPU, empty cache (every kernel compiles)", "s",
+                                       first_scans_cpu_s(log_path, empty)[0], lower_is_better=True))
+    return out

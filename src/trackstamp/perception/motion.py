@@ -175,6 +175,18 @@ composed as plain floats (no validated records per reference) and ``wrap_angle``
 skipped when every angle is already in [-pi, pi). All of it gives the same P(dynamic), bit
 for bit, as the straightforward version (checked on 120 s simulated logs) at about 60 % of
 its CPU time.
+
+Compiled (numba, ``cache=True``; session 6): after the above, the cost was numpy's per-call
+overhead on arrays of a few hundred returns, so the per-scan tables (``_scan_kernel``), the
+forward test up to the normal CDF (``_forward_kernel``; scipy's ``ndtr`` stays one vectorised
+call, libm's erf differs from it in the last bit), the free-space sum, the vacated search,
+the receding test and the chain pooling are loops compiled by numba. Each does the numpy
+version's operations in its order, so P(dynamic) is the same bit for bit (compared per kernel
+on random scans in ``tests/perception/test_motion_compiled.py``, and over every scan of the
+held-out logs crowded seed 5 and campus seed 12, 120 s). On the bench's crowded log the
+detector went from 1.1-1.4 to 0.6-0.7 ms per scan (CPU, a loaded machine: see the report of
+``trackstamp bench --only frontend``). The numpy paths stay for scans of mixed beam geometry,
+``max_parallax_rad`` and explicit ``prev_front_ok``.
 """
 
 from __future__ import annotations
@@ -186,6 +198,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.special import expit, logit, ndtr
 
 from trackstamp.records import LaserScan, Pose2D
@@ -290,6 +303,53 @@ def _sliding(values: np.ndarray, w: int, full: bool, pad, op) -> np.ndarray:
     for k in range(1, 2 * w + 1):
         op(out, ext[k:k + n], out=out)
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def _scan_kernel(r, reach, w, full, jump, range_sigma_m, range_sigma_fraction):  # pragma: no cover - compiled
+    """What the detector derives from one scan's ranges alone, in one pass (the values of the
+    numpy helpers: minima and flags are exact): (returned (n,) ``_returned``; the window
+    minimum of the ranges, no-returns at ``reach``, beams off the field at 0 (the current
+    scan's, for ``vacated_gaps``); the same with no padding (``window_ranges``); all-no-return
+    windows; the beam table's (2, n) values (``_beam_table``); mixed-pixel beams
+    (``_mixed_beams``))."""
+    n = r.shape[0]
+    ok = np.empty(n, dtype=np.bool_)
+    rr = np.empty(n)
+    for b in range(n):
+        ok[b] = math.isfinite(r[b]) and r[b] > 0
+        rr[b] = r[b] if ok[b] else reach
+    cur_min = np.empty(n)
+    r_win = np.empty(n)
+    nr_win = np.empty(n, dtype=np.bool_)
+    values = np.empty((2, n))
+    for b in range(n):
+        lo = rr[b]
+        lo0 = rr[b]
+        none = not ok[b]
+        for o in range(-w, w + 1):
+            q = b + o
+            if full:
+                q = q % n
+            elif q < 0 or q >= n:
+                lo0 = 0.0 if lo0 > 0.0 else lo0  # off the field: the spot cannot be said free
+                continue
+            lo = min(lo, rr[q])
+            lo0 = min(lo0, rr[q])
+            none = none and not ok[q]
+        cur_min[b] = lo0
+        r_win[b] = lo
+        nr_win[b] = none
+        values[0, b] = lo
+        values[1, b] = 0.0 if none else range_sigma_m + range_sigma_fraction * lo
+    mixed = np.zeros(n, dtype=np.bool_)
+    if jump > 0 and n >= 3:
+        for b in range(1, n - 1):
+            a = r[b - 1] if ok[b - 1] else np.inf
+            c = r[b + 1] if ok[b + 1] else np.inf
+            mid = r[b] if ok[b] else np.inf
+            mixed[b] = mid > min(a, c) + jump and mid < max(a, c) - jump
+    return ok, cur_min, r_win, nr_win, values, mixed
 
 
 def _no_return_reach(scan: LaserScan, no_return_range_m: float) -> float:
@@ -435,6 +495,113 @@ def _forward_test(points_cur_laser_m: np.ndarray, prev_T_curs, prev_scans: list[
     return seen, p_pass, p_same, p_occl, all_no_return
 
 
+@njit(cache=True, error_model="numpy")
+def _range_and_beam(pose, r, x, y, centre_angle, inc, n_b):  # pragma: no cover - compiled
+    """Point (x, y) mapped by pose row r ((cos, sin, tx, ty)): its range and its nearest beam
+    (unwrapped, unclipped), as ``_pose_rows`` arithmetic, ``np.hypot`` and ``_centre_beam`` give."""
+    c, sn = pose[r, 0], pose[r, 1]
+    qx = c * x - sn * y + pose[r, 2]
+    qy = sn * x + c * y + pose[r, 3]
+    t = math.atan2(qy, qx) - centre_angle + math.pi  # _wrap: the modulo only off [0, 2 pi)
+    if t < 0.0 or t >= 2.0 * math.pi:
+        t = t % (2.0 * math.pi)
+    return math.hypot(qx, qy), np.int64(np.rint(0.5 * (n_b - 1) + (t - math.pi) / inc))
+
+
+@njit(cache=True, error_model="numpy")
+def _forward_kernel(points, pose, margin, values, nr_win, r_min, a0, inc, n_b, full,
+                    range_sigma_m, range_sigma_fraction):  # pragma: no cover - compiled
+    """``_forward_test`` for R earlier scans of one beam geometry, up to the normal CDF:
+    (seen (R, N), z (2, R, N) the arguments of p_pass and p_occl, all_no_return (R, N)).
+    ``pose`` (R, 4) rows (cos yaw, sin yaw, x, y) of prev_T_cur, ``margin`` (R,) the free
+    margins, ``values`` (2, R * n_b) / ``nr_win`` (R * n_b,) the beam tables side by side.
+    The operations of the numpy version in its order (the same values bit for bit)."""
+    n_ref, n = pose.shape[0], points.shape[0]
+    seen = np.empty((n_ref, n), dtype=np.bool_)
+    anr = np.empty((n_ref, n), dtype=np.bool_)
+    z = np.empty((2, n_ref, n))
+    centre_angle = a0 + inc * 0.5 * (n_b - 1)
+    for r in range(n_ref):
+        for i in range(n):
+            rq, b = _range_and_beam(pose, r, points[i, 0], points[i, 1], centre_angle, inc, n_b)
+            if full:
+                b = b % n_b
+                ok = True
+            else:
+                bc = min(max(b, 0), n_b - 1)
+                ok = bc == b
+                b = bc
+            b += n_b * r
+            r_prev = values[0, b]
+            sig_p = values[1, b]
+            anr[r, i] = nr_win[b]
+            seen[r, i] = ok and rq >= r_min[r] and math.isfinite(r_prev)
+            d = r_prev - rq
+            sig_q = range_sigma_m + range_sigma_fraction * rq
+            sigma = math.sqrt(sig_q * sig_q + sig_p * sig_p)
+            z[0, r, i] = (d - margin[r]) / sigma
+            z[1, r, i] = (-d - margin[r]) / sigma
+    return seen, z, anr
+
+
+@njit(cache=True, error_model="numpy")
+def _free_space_kernel(seen, p, anr, lo_hit, lo_static, lo_no_return, prior):  # pragma: no cover - compiled
+    """From the normal CDFs ``p`` (2, R, N) (p_pass, p_occl): p_same (R, N) and the prior's
+    log-odds plus the free-space evidence summed over the earlier scans (N,), as
+    ``_free_space_from_test`` and ``MotionDetector.update`` (same values bit for bit)."""
+    n_ref, n = seen.shape
+    p_same = np.empty((n_ref, n))
+    total = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for r in range(n_ref):
+            pp, po = p[0, r, i], p[1, r, i]
+            ps = min(max(1.0 - pp - po, 0.0), 1.0)
+            p_same[r, i] = ps
+            if not seen[r, i]:
+                lo = 0.0
+            elif anr[r, i]:
+                lo = pp * lo_no_return
+            else:
+                lo = pp * lo_hit + ps * lo_static
+            acc = lo if r == 0 else acc + lo
+        total[i] = prior + acc
+    return p_same, total
+
+
+def _one_geometry(scans: list[LaserScan]) -> bool:
+    """Whether the scans share one beam geometry (count, first angle, increment)."""
+    s0 = scans[0]
+    return all(sc.n_beams == s0.n_beams and sc.angle_min_rad == s0.angle_min_rad
+               and sc.angle_increment_rad == s0.angle_increment_rad for sc in scans)
+
+
+def _forward_evidence(points_cur_laser_m: np.ndarray, prev_T_curs, prev_scans: list[LaserScan],
+                      free_margin_m: float | np.ndarray, tables: list[_BeamTable], range_sigma_m: float,
+                      range_sigma_fraction: float, log_odds: tuple[float, float, float], prior: float):
+    """``_forward_test`` and the summed free-space evidence (``_free_space_from_test``) of R
+    earlier scans of one beam geometry, compiled (``_forward_kernel``, ``_free_space_kernel``)
+    around one call of scipy's normal CDF: (the test's five (R, N) arrays, (N,) ``prior`` plus
+    the evidence). The same values, bit for bit, as the numpy functions."""
+    n_ref = len(prev_scans)
+    c, sn, tx, ty = _pose_rows(prev_T_curs)
+    pose = np.column_stack([c, sn, tx, ty])
+    margin = np.broadcast_to(np.asarray(free_margin_m, dtype=np.float64).reshape(-1), (n_ref,)).copy()
+    values = tables[0].values if n_ref == 1 else np.concatenate([t.values for t in tables], axis=1)
+    nr_win = tables[0].nr_win if n_ref == 1 else np.concatenate([t.nr_win for t in tables])
+    sc0 = prev_scans[0]
+    r_min = np.array([sc.range_min_m for sc in prev_scans], dtype=np.float64)
+    seen, z, anr = _forward_kernel(np.ascontiguousarray(points_cur_laser_m, dtype=np.float64), pose, margin,
+                                   np.ascontiguousarray(values), np.ascontiguousarray(nr_win), r_min,
+                                   float(sc0.angle_min_rad), float(sc0.angle_increment_rad), int(sc0.n_beams),
+                                   bool(_is_full(sc0.n_beams, sc0.angle_increment_rad)),
+                                   float(range_sigma_m), float(range_sigma_fraction))
+    p = ndtr(z)
+    p_same, total = _free_space_kernel(seen, p, anr, float(log_odds[0]), float(log_odds[1]),
+                                       float(log_odds[2]), float(prior))
+    return (seen, p[0], p_same, p[1], anr), total
+
+
 def _free_space_from_test(test, log_odds_hit: float, log_odds_static: float,
                           log_odds_no_return: float) -> np.ndarray:
     seen, p_pass, p_same, _, all_no_return = test
@@ -471,6 +638,42 @@ def _current_window_min(scan: LaserScan, neighbour_beams: int, no_return_range_m
     return _sliding(rr, neighbour_beams, bool(_is_full(r.shape[0], scan.angle_increment_rad)), 0.0, np.minimum)
 
 
+@njit(cache=True, error_model="numpy")
+def _vacated_kernel(pts, bounds, pose, a0, inc, nb, full, window_min, margin, w, cur_beams,
+                    ranges):  # pragma: no cover - compiled
+    """``vacated_gaps`` with every earlier return allowed to count (``prev_front_ok`` all
+    None): ``pts`` the R scans' returns one after another, scan r's at ``bounds[r]:bounds[r+1]``,
+    ``pose`` (R, 4) rows (cos yaw, sin yaw, x, y) of cur_T_prev. The operations of the numpy
+    version in its order (maxima are exact), so the same values bit for bit."""
+    n_ref, n = pose.shape[0], cur_beams.shape[0]
+    front = np.full((n_ref, nb), -np.inf)
+    centre_angle = a0 + inc * 0.5 * (nb - 1)
+    for r in range(n_ref):
+        for k in range(bounds[r], bounds[r + 1]):
+            r_e, b = _range_and_beam(pose, r, pts[k, 0], pts[k, 1], centre_angle, inc, nb)
+            if full:
+                b = b % nb
+            elif b < 0 or b >= nb:
+                continue
+            if window_min[b] > r_e + margin and r_e > front[r, b]:
+                front[r, b] = r_e
+    out = np.empty((n_ref, n))
+    for r in range(n_ref):
+        for i in range(n):
+            beam = cur_beams[i]
+            f = -np.inf
+            for o in range(-w, w + 1):  # the sliding maximum over the neighbour beams
+                q = beam + o
+                if full:
+                    q = q % nb
+                elif q < 0 or q >= nb:
+                    continue
+                f = max(f, front[r, q])
+            rc = ranges[beam]
+            out[r, i] = rc - f if (math.isfinite(f) and f < rc) else np.inf
+    return out
+
+
 def vacated_gaps(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_curs: list,
                  prev_points_laser_m: list[np.ndarray], prev_front_ok: list[np.ndarray | None], *,
                  free_margin_m: float, neighbour_beams: int = 1,
@@ -501,6 +704,17 @@ def vacated_gaps(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_curs: list,
     sizes = [p.shape[0] for p in prev_points_laser_m]
     if sum(sizes) == 0:
         return np.full((n_ref, n), np.inf)
+    if all(f is None for f in prev_front_ok):  # the detector's case: compiled, the same values
+        if cur_window_min_m is None:
+            cur_window_min_m = _current_window_min(cur_scan, neighbour_beams, no_return_range_m)
+        c, sn, tx, ty = _pose_rows([_inverse_pose(p) for p in prev_T_curs])
+        return _vacated_kernel(np.concatenate(prev_points_laser_m), np.cumsum([0, *sizes]),
+                               np.column_stack([c, sn, tx, ty]), float(cur_scan.angle_min_rad),
+                               float(cur_scan.angle_increment_rad), int(nb),
+                               bool(_is_full(nb, cur_scan.angle_increment_rad)),
+                               np.ascontiguousarray(cur_window_min_m, dtype=np.float64), float(free_margin_m),
+                               int(neighbour_beams), np.ascontiguousarray(cur_beams, dtype=np.int64),
+                               np.ascontiguousarray(cur_scan.ranges_m, dtype=np.float64))
     ref_id = np.repeat(np.arange(n_ref), sizes)
     pts = np.concatenate(prev_points_laser_m)
     c, sn, tx, ty = (v[ref_id] for v in _pose_rows([_inverse_pose(p) for p in prev_T_curs]))
@@ -570,18 +784,51 @@ def receding_log_odds(gaps_m: np.ndarray, lags_s: np.ndarray, seen: np.ndarray, 
 
     Each supporting scan then gives ``p_occl * log_odds_recede``.
     """
-    lags = np.asarray(lags_s, dtype=np.float64)[:, None]
-    g = np.where(np.isfinite(gaps_m), gaps_m, 0.0)
-    sup = seen & np.isfinite(gaps_m) & (gaps_m > free_margin_m) & (gaps_m <= max_object_speed_mps * lags)
-    n_sup = sup.sum(axis=0)
-    w = np.where(sup, lags, 0.0)
-    den = (w * w).sum(axis=0)
-    v = np.where(den > 0, (w * g).sum(axis=0) / np.where(den > 0, den, 1.0), 0.0)
-    resid = np.abs(g - v[None, :] * lags)
-    fits = np.where(sup, resid <= recede_tolerance_m + recede_tolerance_fraction * g, True).all(axis=0)
-    static_seen = (seen & (p_same > 0.5) & (v[None, :] * lags > free_margin_m + recede_tolerance_m)).any(axis=0)
-    accept = (n_sup >= min_receding_scans) & fits & ~static_seen
-    return np.where(accept, (np.where(sup, p_occl, 0.0)).sum(axis=0) * log_odds_recede, 0.0)
+    gaps_m = np.asarray(gaps_m, dtype=np.float64)
+    return _receding_kernel(np.ascontiguousarray(gaps_m), np.ascontiguousarray(lags_s, dtype=np.float64).reshape(-1),
+                            np.ascontiguousarray(seen, dtype=bool), np.ascontiguousarray(p_occl, dtype=np.float64),
+                            np.ascontiguousarray(p_same, dtype=np.float64), float(log_odds_recede),
+                            float(max_object_speed_mps), float(free_margin_m), float(recede_tolerance_m),
+                            float(recede_tolerance_fraction), int(min_receding_scans))
+
+
+@njit(cache=True, error_model="numpy")
+def _receding_kernel(gaps, lags, seen, p_occl, p_same, lo_recede, v_max, margin, tol_m, tol_f,
+                     min_scans):  # pragma: no cover - compiled
+    """:func:`receding_log_odds` per return, the earlier scans summed in order (as numpy's
+    reduction over the first axis), so the same values bit for bit."""
+    n_ref, n = gaps.shape
+    out = np.zeros(n)
+    clear = margin + tol_m
+    for i in range(n):
+        n_sup = 0
+        den = 0.0
+        num = 0.0
+        occl = 0.0
+        for r in range(n_ref):
+            gp = gaps[r, i]
+            fin = math.isfinite(gp)
+            if seen[r, i] and fin and gp > margin and gp <= v_max * lags[r]:
+                n_sup += 1
+                wr = lags[r]
+                den += wr * wr
+                num += wr * gp
+                occl += p_occl[r, i]
+        if n_sup < min_scans:
+            continue
+        v = num / den if den > 0 else 0.0
+        ok = True
+        for r in range(n_ref):
+            gp = gaps[r, i]
+            g = gp if math.isfinite(gp) else 0.0
+            sup = seen[r, i] and math.isfinite(gp) and gp > margin and gp <= v_max * lags[r]
+            if sup and not abs(g - v * lags[r]) <= tol_m + tol_f * g:
+                ok = False
+            if seen[r, i] and p_same[r, i] > 0.5 and v * lags[r] > clear:
+                ok = False
+        if ok:
+            out[i] = occl * lo_recede
+    return out
 
 
 
@@ -629,25 +876,35 @@ def pool_chains(points_m: np.ndarray, log_odds: np.ndarray, *, k: int, gap_m: fl
     n = log_odds.shape[0]
     if k <= 0 or n < k:
         return log_odds
-    d = points_m[1:] - points_m[:-1]
-    d *= d
-    new = np.empty(n, dtype=bool)
-    new[0] = True
-    np.greater_equal(d[:, 0] + d[:, 1], gap_m * gap_m, out=new[1:])
-    chain = np.cumsum(new)
-    chain -= 1
-    n_conf = np.bincount(chain[log_odds > min_log_odds], minlength=int(chain[-1]) + 1)
-    good = n_conf >= k  # the k-th largest exceeds min_log_odds
-    if not good.any():
-        return log_odds
-    rows = np.flatnonzero(good[chain])
-    sub_c, sub_l = chain[rows], log_odds[rows]
-    order = np.lexsort((-sub_l, sub_c))  # by chain, then by decreasing log-odds
-    first = np.searchsorted(sub_c, np.flatnonzero(good))
-    kth = np.full(good.shape[0], -np.inf)
-    kth[good] = sub_l[order[first + k - 1]]
+    return _pool_kernel(np.ascontiguousarray(points_m, dtype=np.float64),
+                        np.ascontiguousarray(log_odds, dtype=np.float64), int(k), float(gap_m * gap_m),
+                        float(min_log_odds))
+
+
+@njit(cache=True, error_model="numpy")
+def _pool_kernel(points, log_odds, k, gap2, min_log_odds):  # pragma: no cover - compiled
+    """:func:`pool_chains` in one pass per chain (consecutive returns with squared gap below
+    ``gap2``): a chain with at least ``k`` log-odds above ``min_log_odds`` lifts its returns
+    to its ``k``-th largest."""
+    n = log_odds.shape[0]
     out = log_odds.copy()
-    out[rows] = np.maximum(sub_l, kth[sub_c])
+    a = 0
+    while a < n:
+        e = a + 1
+        while e < n:
+            dx = points[e, 0] - points[e - 1, 0]
+            dy = points[e, 1] - points[e - 1, 1]
+            if dx * dx + dy * dy >= gap2:
+                break
+            e += 1
+        n_conf = 0
+        for i in range(a, e):
+            n_conf += log_odds[i] > min_log_odds
+        if n_conf >= k:
+            kth = np.sort(log_odds[a:e])[e - a - k]
+            for i in range(a, e):
+                out[i] = max(log_odds[i], kth)
+        a = e
     return out
 
 
@@ -766,7 +1023,11 @@ class MotionDetector:
             log.warning("scan stamp %.6f s before the previous one: motion history reset", scan.stamp_s)
             self.reset()
         r = scan.ranges_m
-        ok = _returned(r)
+        full = bool(_is_full(r.shape[0], scan.angle_increment_rad)) if r.shape[0] else False
+        w = self.neighbour_beams
+        ok, cur_window_min, r_win, nr_win, table_values, mixed_beam = _scan_kernel(
+            np.ascontiguousarray(r), float(_no_return_reach(scan, self.no_return_range_m)), int(w), full,
+            float(self.mixed_pixel_jump_m), float(self.range_sigma_m), float(self.range_sigma_fraction))
         beams = np.flatnonzero(ok)
         points = _points_of(scan, beams)
         self.last_points_laser_m, self.last_beam_indices = points, beams
@@ -775,23 +1036,27 @@ class MotionDetector:
         refs = self._references(scan.stamp_s)
         self.last_n_references = len(refs)
         refs = [p for p in refs if p.scan.n_beams > 0]
-        rr = np.where(ok, r, _no_return_reach(scan, self.no_return_range_m))
-        full = bool(_is_full(r.shape[0], scan.angle_increment_rad)) if r.shape[0] else False
-        w = self.neighbour_beams
         if refs and points.shape[0]:
             prev_T_curs = [self._prev_T_cur(p, odom_T_laser) for p in refs]
-            test = _forward_test(points, prev_T_curs, [p.scan for p in refs], free_margin_m=self._margins(prev_T_curs),
-                                 range_sigma_m=self.range_sigma_m, range_sigma_fraction=self.range_sigma_fraction,
-                                 neighbour_beams=w, no_return_range_m=self.no_return_range_m,
-                                 tables=[self._table(p) for p in refs], max_parallax_rad=self.max_parallax_rad)
+            prev_scans = [p.scan for p in refs]
+            margins = self._margins(prev_T_curs)
+            tables = [self._table(p) for p in refs]
+            log_odds = (_logit(self.p_hit), _logit(self.p_static), _logit(self.p_no_return))
+            if self.max_parallax_rad <= 0 and _one_geometry(prev_scans):
+                test, total = _forward_evidence(points, prev_T_curs, prev_scans, margins, tables,
+                                                self.range_sigma_m, self.range_sigma_fraction, log_odds, prior)
+            else:
+                test = _forward_test(points, prev_T_curs, prev_scans, free_margin_m=margins,
+                                     range_sigma_m=self.range_sigma_m, range_sigma_fraction=self.range_sigma_fraction,
+                                     neighbour_beams=w, no_return_range_m=self.no_return_range_m,
+                                     tables=tables, max_parallax_rad=self.max_parallax_rad)
+                total += _free_space_from_test(test, *log_odds).sum(axis=0)
             lags = np.array([scan.stamp_s - p.scan.stamp_s for p in refs])
-            total += _free_space_from_test(test, _logit(self.p_hit), _logit(self.p_static),
-                                           _logit(self.p_no_return)).sum(axis=0)
             if self.max_object_speed_mps > 0:
                 gaps = vacated_gaps(scan, beams, prev_T_curs, [p.points_laser_m for p in refs],
                                     [p.front_ok for p in refs], free_margin_m=self.free_margin_m,
                                     neighbour_beams=w, no_return_range_m=self.no_return_range_m,
-                                    cur_window_min_m=_sliding(rr, w, full, 0.0, np.minimum))
+                                    cur_window_min_m=cur_window_min)
                 # Only returns with a vacated front in enough earlier scans can be receding.
                 cols = np.flatnonzero(np.isfinite(gaps).sum(axis=0) >= self.min_receding_scans)
                 if cols.size:
@@ -803,15 +1068,13 @@ class MotionDetector:
                         recede_tolerance_m=self.recede_tolerance_m,
                         recede_tolerance_fraction=self.recede_tolerance_fraction,
                         min_receding_scans=self.min_receding_scans)
-        mixed = _mixed_beams(r, ok, self.mixed_pixel_jump_m)[beams]
+        mixed = mixed_beam[beams]
         if points.shape[0]:
             total[mixed] = prior
             if self.pool_k > 0:
                 total = pool_chains(points, total, k=self.pool_k, gap_m=self.pool_gap_m,
                                     min_log_odds=_logit(self.pool_min_p))
-        windows = ((_sliding(rr, w, full, np.inf, np.minimum), _sliding(~ok, w, full, True, np.logical_and))
-                   if r.shape[0] else (np.zeros(0), np.zeros(0, dtype=bool)))
-        self._remember(scan, odom_T_laser, points[~mixed], windows)
+        self._remember(scan, odom_T_laser, points[~mixed], (r_win, nr_win), _BeamTable(table_values, nr_win))
         return expit(total)
 
     def _margins(self, prev_T_curs) -> float | np.ndarray:
@@ -840,9 +1103,10 @@ class MotionDetector:
                                      last.table, _inverse_pose(odom_T_laser))
 
     def _remember(self, scan: LaserScan, odom_T_laser: Pose2D, points_laser_m: np.ndarray,
-                  windows: tuple[np.ndarray, np.ndarray]) -> None:
-        self._buffer.append(_Past(scan, odom_T_laser, windows, points_laser_m, None,
-                                  _beam_table(windows, self.range_sigma_m, self.range_sigma_fraction),
+                  windows: tuple[np.ndarray, np.ndarray], table: _BeamTable | None = None) -> None:
+        if table is None:
+            table = _beam_table(windows, self.range_sigma_m, self.range_sigma_fraction)
+        self._buffer.append(_Past(scan, odom_T_laser, windows, points_laser_m, None, table,
                                   _inverse_pose(odom_T_laser)))
         horizon = min(self.max_age_s, max((self.n_previous_scans + 0.5) * self.scan_interval_s,
                                           max(self.long_lags_s, default=0.0) + 0.5 * self.scan_interval_s))

@@ -196,12 +196,13 @@ class FrontEnd:
                                    np.array([p.shape[0] for p in pts], dtype=np.float64)])
         v_odom = np.column_stack([c * velocities[:, 0] - s * velocities[:, 1],
                                   s * velocities[:, 0] + c * velocities[:, 1]])
-        history = np.empty((n, N_HISTORY))
-        for k, b in enumerate(bufs):
+        history = np.maximum(np.array([b.history for b in bufs]), current)
+        unit = np.zeros((n, 2))
+        unit[fresh] = v_odom[fresh] / speed[fresh, None]
+        for k, b in enumerate(bufs):  # each buffer keeps its row (never written in place)
             if fresh[k]:
-                b.heading_odom = v_odom[k] / speed[k]
-            b.history = np.maximum(b.history, current[k])
-            history[k] = b.history
+                b.heading_odom = unit[k]
+            b.history = history[k]
         return headings, history
 
     def _returns(self, scan) -> tuple[np.ndarray, np.ndarray]:

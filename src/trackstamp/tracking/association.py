@@ -35,14 +35,28 @@ enumeration to ~1e-14: a different summation order).
 
 Written by hand: Stone Soup's JPDA works on Python objects per hypothesis (tens of ms per scan
 for 20 targets); a 37.5 Hz laser needs the whole association in a few ms.
+
+Compiled (numba, ``cache=True``; session 6): ``SampleJPDA.associate`` runs its per-particle
+work (means and spreads, gate, likelihoods, weight update, ESS, systematic resampling) and the
+clusters with their one- and two-track closed forms as compiled loops; clusters of three or
+more tracks are still enumerated by the array code above. Every sum is taken in numpy's order
+(in order where numpy's loop is, pairwise as ``np.add.reduce`` over a contiguous row: see
+``_pairwise_sum``), and the two dot products whose order numpy picks per CPU (SIMD
+``einsum`` over contiguous rows) stay numpy calls, so the result is the numpy version's bit
+for bit (``tests/tracking/test_kernels_compiled.py`` keeps that version and compares them;
+the tracks of the held-out logs crowded seed 5 and campus seed 12 are identical). Measured on
+the bench's crowded log (~23 tracks of 200 particles): association 1.2-1.4 -> 0.4-0.45 ms per
+scan.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 logger = logging.getLogger(__name__)
 
@@ -255,51 +269,38 @@ def joint_association_probabilities(
     ``mean_likelihood`` (T, M) the particle-averaged L_tj (only gated entries are read),
     ``gated`` (T, M) bool. Returns beta (T, M), beta0 (T,), exact (T,) bool (False where the
     track's cluster was too big and the cheap-JPDA fallback was used).
+
+    The clusters and the closed forms of one- and two-track clusters are compiled
+    (``_closed_form_kernel``); bigger clusters are enumerated here, one call each. The same
+    values bit for bit as the numpy version (``tests/tracking/test_kernels_compiled.py``).
     """
     t, m = gated.shape
-    beta = np.zeros((t, m))
-    beta0 = np.ones(t)
-    exact = np.ones(t, dtype=bool)
     if t == 0 or m == 0:
-        return beta, beta0, exact
+        return np.zeros((t, m)), np.ones(t), np.ones(t, dtype=bool)
     b = 1.0 - p_detection
+    gated = np.ascontiguousarray(gated, dtype=bool)
     g = np.where(gated, p_detection * mean_likelihood / clutter_density_per_m2, 0.0)
-    n, track_label, seg_label = gate_clusters(gated)
-    tracks_per_cluster = np.bincount(track_label, minlength=n)
-    # single-track clusters: closed form, all at once
-    single = tracks_per_cluster[track_label] == 1
-    if single.any():
-        gs = g[single]
-        denom = gs.sum(axis=1) + b
-        beta[single] = gs / denom[:, None]
-        beta0[single] = b / denom
-    multi = tracks_per_cluster > 1
-    if b > 0 and (tracks_per_cluster == 2).any():
-        # two-track clusters: closed form, all at once (their events are few, never over max_events
-        # unless the gates hold hundreds of segments: those stay with the enumeration)
-        ta = np.flatnonzero(tracks_per_cluster[track_label] == 2)
-        ta = ta[np.argsort(track_label[ta], kind="stable")].reshape(-1, 2)  # the two tracks of each
-        g1, g2 = g[ta[:, 0]], g[ta[:, 1]]
-        d1, d2 = gated[ta[:, 0]].sum(axis=1), gated[ta[:, 1]].sum(axis=1)
-        n_events = (1 + d1) * (1 + d2) - (gated[ta[:, 0]] & gated[ta[:, 1]]).sum(axis=1)
-        ok = n_events <= max_events
-        ta, g1, g2 = ta[ok], g1[ok], g2[ok]
-        b1, b2, b10, b20 = two_track_marginals(g1, g2, b)
-        beta[ta[:, 0]], beta[ta[:, 1]] = b1, b2
-        beta0[ta[:, 0]], beta0[ta[:, 1]] = b10, b20
-        multi[track_label[ta[:, 0]]] = False
-    for c in np.flatnonzero(multi):  # loop over the other multi-track clusters
-        ti = np.flatnonzero(track_label == c)
-        sj = np.flatnonzero(seg_label == c)
-        gc = g[np.ix_(ti, sj)]
-        res = _enumerate_cluster(gc, b, max_events)
-        if res is None:
-            logger.debug("cluster of %d tracks, %d segments: cheap-JPDA fallback", ti.size, sj.size)
-            res = cheap_jpda(gc, b)
-            exact[ti] = False
-        beta[np.ix_(ti, sj)] = res[0]
-        beta0[ti] = res[1]
+    beta, beta0, track_label, seg_label, rest = _closed_form_kernel(g, gated, b, max_events)
+    exact = np.ones(t, dtype=bool)
+    for c in rest:  # the other multi-track clusters, by label
+        solve_cluster(g, track_label == c, seg_label == c, b, max_events, beta, beta0, exact)
     return beta, beta0, exact
+
+
+def solve_cluster(g: np.ndarray, tracks: np.ndarray, segments: np.ndarray, b: float, max_events: int,
+                  beta: np.ndarray, beta0: np.ndarray, exact: np.ndarray) -> None:
+    """The marginals of one cluster (``tracks`` (T,), ``segments`` (M,) bool) written into
+    ``beta``, ``beta0``: by enumeration, or cheap JPDA (``exact`` False) when its events are
+    too many. ``g`` (T, M) the event factors."""
+    ti, sj = np.flatnonzero(tracks), np.flatnonzero(segments)
+    gc = g[np.ix_(ti, sj)]
+    res = _enumerate_cluster(gc, b, max_events)
+    if res is None:
+        logger.debug("cluster of %d tracks, %d segments: cheap-JPDA fallback", ti.size, sj.size)
+        res = cheap_jpda(gc, b)
+        exact[ti] = False
+    beta[np.ix_(ti, sj)] = res[0]
+    beta0[ti] = res[1]
 
 
 def systematic_resample(particles: np.ndarray, weights: np.ndarray, rng: np.random.Generator,
@@ -329,6 +330,16 @@ def systematic_resample(particles: np.ndarray, weights: np.ndarray, rng: np.rand
     particles[rows] = particles[rows[:, None], idx]
     weights[rows] = 1.0 / p
     return particles, weights, mask
+
+
+def drop_underflow(gated: np.ndarray, ti: np.ndarray, sj: np.ndarray, lik: np.ndarray, lbar: np.ndarray):
+    """The gated pairs (ti, sj) with their likelihoods (K, P) and means (K,), without those
+    whose mean likelihood underflows (not a possible association; ungated in ``gated``)."""
+    ok = lbar > 1e-300
+    if ok.all():
+        return ti, sj, lik, lbar
+    gated[ti[~ok], sj[~ok]] = False
+    return ti[ok], sj[ok], lik[ok], lbar[ok]
 
 
 @dataclass(frozen=True)
@@ -361,33 +372,306 @@ class SampleJPDA:
 
     def associate(self, particles: np.ndarray, weights: np.ndarray, centroids_m: np.ndarray,
                   rng: np.random.Generator) -> AssociationResult:
-        """``particles`` (T, P, 5) predicted, ``weights`` (T, P), ``centroids_m`` (M, 2) odom."""
+        """``particles`` (T, P, 5) predicted, ``weights`` (T, P), ``centroids_m`` (M, 2) odom.
+
+        The per-particle work (means and spreads, gate, likelihoods, weight update, resampling)
+        is compiled (``_kernels``); the two SIMD dot products (``np.einsum`` over contiguous
+        rows, whose summation order numpy picks per CPU) stay numpy calls, so the result is
+        that of the numpy version (``tests/tracking/test_kernels_compiled.py``) bit for bit.
+        """
+        particles = np.ascontiguousarray(particles, dtype=np.float64)
+        weights = np.ascontiguousarray(weights, dtype=np.float64)
+        centroids_m = np.ascontiguousarray(centroids_m, dtype=np.float64).reshape(-1, 2)
         t, p = weights.shape
         m = centroids_m.shape[0]
-        pos = np.einsum("tp,tpk->tk", weights, particles[..., :2])
-        dx = particles[..., 0] - pos[:, 0:1]
-        dy = particles[..., 1] - pos[:, 1:2]
-        d2 = dx * dx  # squared distance to the mean, dx^2 + dy^2
-        d2 += dy * dy
+        pos, d2 = _mean_and_sq_dist_kernel(particles, weights)
         spread = np.sqrt(np.einsum("tp,tp->t", weights, d2))
-        gated = gate_segments(pos, spread, centroids_m, self.gate_m, self.gate_spread_factor)
+        gated = _gate_kernel(pos, spread, centroids_m, self.gate_m, self.gate_spread_factor)
         ti, sj = np.nonzero(gated)
         mean_l = np.zeros((t, m))
+        lik = lbar = None
         if ti.size:
-            lik = particle_likelihoods(particles[..., :2], centroids_m, ti, sj, self.measurement_sigma_m)
-            lbar = np.einsum("kp,kp->k", weights[ti], lik)
-            # a gated pair whose likelihood underflows is not a possible association
-            ok = lbar > 1e-300
-            if not ok.all():
-                gated[ti[~ok], sj[~ok]] = False
-                ti, sj, lik, lbar = ti[ok], sj[ok], lik[ok], lbar[ok]
+            sig2 = self.measurement_sigma_m ** 2
+            lik = _likelihoods_kernel(particles, centroids_m, ti, sj, sig2, 2.0 * np.pi * sig2)
+            ti, sj, lik, lbar = drop_underflow(gated, ti, sj, lik, np.einsum("kp,kp->k", weights[ti], lik))
             mean_l[ti, sj] = lbar
         beta, beta0, exact = joint_association_probabilities(
             mean_l, gated, self.p_detection, self.clutter_density_per_m2, self.max_events)
-        factor = np.repeat(beta0[:, None], p, axis=1)
-        if ti.size:
-            np.add.at(factor, ti, beta[ti, sj][:, None] * lik / lbar[:, None])
-        new_w = weights * factor
-        new_w /= new_w.sum(axis=1, keepdims=True)
-        parts, new_w, _ = systematic_resample(particles, new_w, rng, self.ess_fraction)
-        return AssociationResult(beta, beta0, exact, gated, parts, new_w)
+        if lik is None:
+            lik, lbar = np.zeros((0, p)), np.zeros(0)
+        new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, self.ess_fraction * p)
+        if mask.any():
+            r = int(np.count_nonzero(mask))
+            particles = _resample_kernel(particles, new_w, mask, rng.random((r, 1)))
+            new_w[mask] = 1.0 / p
+        return AssociationResult(beta, beta0, exact, gated, particles, new_w)
+
+
+# --- compiled kernels of SampleJPDA.associate --------------------------------------------------
+# Each one does the operations of the numpy version in its order (the same roundings; sums as
+# numpy does them: in order where numpy's loop runs in order, pairwise where it sums a
+# contiguous row), so that ``associate`` equals the numpy version bit for bit.
+
+
+@njit(cache=True, error_model="numpy")
+def _pairwise_block(a, lo, n):  # pragma: no cover - compiled
+    """numpy's pairwise sum of ``a[lo:lo + n]`` for ``n <= 128``: in order below 8, else eight
+    interleaved accumulators, combined as a tree, then the rest in order."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    end = n - n % 8
+    while i < end:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True, error_model="numpy")
+def _pairwise_sum(a, n):  # pragma: no cover - compiled
+    """``a[:n].sum()`` in numpy's order (``np.add.reduce`` over a contiguous row: 0 plus the
+    pairwise sum, halves cut at multiples of 8 down to blocks of at most 128). The halves are
+    walked with an explicit stack: numba's on-disk cache does not hold recursive functions."""
+    if n <= 128:
+        return 0.0 + _pairwise_block(a, 0, n)
+    task_lo = np.empty(256, dtype=np.int64)
+    task_n = np.empty(256, dtype=np.int64)
+    task_join = np.zeros(256, dtype=np.bool_)
+    res = np.empty(256)
+    n_task, n_res = 1, 0
+    task_lo[0], task_n[0], task_join[0] = 0, n, False
+    while n_task:
+        n_task -= 1
+        lo, m, join = task_lo[n_task], task_n[n_task], task_join[n_task]
+        if join:  # both halves done: left + right
+            n_res -= 1
+            res[n_res - 1] = res[n_res - 1] + res[n_res]
+        elif m <= 128:
+            res[n_res] = _pairwise_block(a, lo, m)
+            n_res += 1
+        else:
+            m2 = m // 2
+            m2 -= m2 % 8
+            task_lo[n_task], task_n[n_task], task_join[n_task] = lo, m, True
+            task_lo[n_task + 1], task_n[n_task + 1], task_join[n_task + 1] = lo + m2, m - m2, False
+            task_lo[n_task + 2], task_n[n_task + 2], task_join[n_task + 2] = lo, m2, False
+            n_task += 3
+    return 0.0 + res[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _mean_and_sq_dist_kernel(particles, weights):  # pragma: no cover - compiled
+    """(T, 2) weighted mean positions, (T, P) squared distance of each particle to its mean."""
+    t, p = weights.shape
+    pos = np.empty((t, 2))
+    d2 = np.empty((t, p))
+    for i in range(t):
+        ax = 0.0
+        ay = 0.0
+        for j in range(p):
+            ax += weights[i, j] * particles[i, j, 0]
+            ay += weights[i, j] * particles[i, j, 1]
+        pos[i, 0] = ax
+        pos[i, 1] = ay
+        for j in range(p):
+            dx = particles[i, j, 0] - ax
+            dy = particles[i, j, 1] - ay
+            d2[i, j] = dx * dx + dy * dy
+    return pos, d2
+
+
+@njit(cache=True, error_model="numpy")
+def _gate_kernel(pos, spread, centroids, gate_m, factor):  # pragma: no cover - compiled
+    """:func:`gate_segments`."""
+    t, m = pos.shape[0], centroids.shape[0]
+    out = np.zeros((t, m), dtype=np.bool_)
+    for i in range(t):
+        radius = gate_m + factor * spread[i]
+        r2 = radius * radius
+        for j in range(m):
+            dx = pos[i, 0] - centroids[j, 0]
+            dy = pos[i, 1] - centroids[j, 1]
+            out[i, j] = dx * dx + dy * dy <= r2
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _likelihoods_kernel(particles, centroids, ti, sj, sig2, norm):  # pragma: no cover - compiled
+    """:func:`particle_likelihoods` (``sig2`` = sigma^2, ``norm`` = 2 pi sigma^2)."""
+    k, p = ti.shape[0], particles.shape[1]
+    out = np.empty((k, p))
+    for q in range(k):
+        t, j = ti[q], sj[q]
+        cx, cy = centroids[j, 0], centroids[j, 1]
+        for i in range(p):
+            dx = particles[t, i, 0] - cx
+            dy = particles[t, i, 1] - cy
+            d2 = (dx * dx + dy * dy) * -0.5
+            out[q, i] = math.exp(d2 / sig2) / norm
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, ess_min):  # pragma: no cover - compiled
+    """Weights ``w (beta0 + sum_j beta_j l_j / L_j)``, normalised per track, and the (T,) bool
+    mask of the tracks whose effective sample size is below ``ess_min``."""
+    t, p = weights.shape
+    factor = np.empty((t, p))
+    for i in range(t):
+        factor[i, :] = beta0[i]
+    for q in range(ti.shape[0]):  # in pair order, as np.add.at
+        i = ti[q]
+        b = beta[i, sj[q]]
+        for j in range(p):
+            factor[i, j] += b * lik[q, j] / lbar[q]
+    new_w = np.empty((t, p))
+    sq = np.empty(p)
+    mask = np.zeros(t, dtype=np.bool_)
+    for i in range(t):
+        for j in range(p):
+            new_w[i, j] = weights[i, j] * factor[i, j]
+        s = _pairwise_sum(new_w[i], p)
+        for j in range(p):
+            new_w[i, j] /= s
+            sq[j] = new_w[i, j] * new_w[i, j]
+        ess = 1.0 / max(_pairwise_sum(sq, p), 1e-300)
+        mask[i] = ess < ess_min
+    return new_w, mask
+
+
+@njit(cache=True, error_model="numpy")
+def _resample_kernel(particles, weights, mask, u0):  # pragma: no cover - compiled
+    """:func:`systematic_resample`'s copy for the tracks in ``mask`` (``u0`` (R, 1) their
+    uniform draws): the rows' cumulative weights offset by the row number, searched as one
+    sorted array (side "right"), as the numpy version does."""
+    t, p = weights.shape
+    rows = np.flatnonzero(mask)
+    r = rows.shape[0]
+    cum = np.empty(r * p)
+    for k in range(r):
+        acc = 0.0
+        off = float(k)
+        for j in range(p):
+            acc += weights[rows[k], j]
+            cum[k * p + j] = (1.0 if j == p - 1 else acc) + off
+    out = particles.copy()
+    n = r * p
+    for k in range(r):
+        off = float(k)
+        for j in range(p):
+            v = (u0[k, 0] + float(j)) / p + off
+            lo, hi = 0, n
+            while lo < hi:
+                mid = (lo + hi) >> 1
+                if cum[mid] <= v:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            idx = min(max(lo - k * p, 0), p - 1)
+            out[rows[k], j, :] = particles[rows[k], idx, :]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _closed_form_kernel(g, gated, b, max_events):  # pragma: no cover - compiled
+    """Clusters (:func:`gate_clusters`' labels: tracks joined through shared segments, labelled
+    by the rank of their smallest track index among all labels, ungated segment j by t + j)
+    and the closed-form marginals of one-track clusters and of two-track ones (when ``b > 0``
+    and their events are at most ``max_events``): (beta (T, M), beta0 (T,), track_label (T,),
+    seg_label (M,), the labels of the clusters left to enumerate, ascending)."""
+    t, m = g.shape
+    parent = np.arange(t)
+    first = np.full(m, -1)
+    for i in range(t):  # union-find: tracks sharing a segment
+        for j in range(m):
+            if gated[i, j]:
+                if first[j] < 0:
+                    first[j] = i
+                else:
+                    a, c = i, first[j]
+                    while parent[a] != a:
+                        a = parent[a]
+                    while parent[c] != c:
+                        c = parent[c]
+                    if a != c:
+                        lo, hi = min(a, c), max(a, c)
+                        parent[hi] = lo
+    raw = np.empty(t + m, dtype=np.int64)
+    for i in range(t):  # the root is the component's smallest track index
+        a = i
+        while parent[a] != a:
+            a = parent[a]
+        raw[i] = a
+    for j in range(m):
+        raw[t + j] = raw[first[j]] if first[j] >= 0 else t + j
+    present = np.zeros(t + m, dtype=np.bool_)
+    for k in range(t + m):
+        present[raw[k]] = True
+    rank = np.cumsum(present) - 1
+    n = 0
+    for k in range(t + m):
+        raw[k] = rank[raw[k]]
+        n = max(n, raw[k] + 1)
+    track_label, seg_label = raw[:t], raw[t:]
+    size = np.zeros(n, dtype=np.int64)
+    other = np.full(n, -1)  # a two-track cluster: its first track
+    for i in range(t):
+        c = track_label[i]
+        if size[c] == 0:
+            other[c] = i
+        size[c] += 1
+    beta = np.zeros((t, m))
+    beta0 = np.ones(t)
+    done = size <= 1
+    for i in range(t):
+        if size[track_label[i]] == 1:
+            denom = _pairwise_sum(g[i], m) + b
+            for j in range(m):
+                beta[i, j] = g[i, j] / denom
+            beta0[i] = b / denom
+    if b > 0:
+        prod = np.empty(m)
+        for i1 in range(t):
+            c = track_label[i1]
+            if size[c] != 2 or other[c] != i1:
+                continue
+            i2 = i1 + 1
+            while track_label[i2] != c:
+                i2 += 1
+            d1 = 0
+            d2 = 0
+            both = 0
+            for j in range(m):
+                d1 += gated[i1, j]
+                d2 += gated[i2, j]
+                both += gated[i1, j] and gated[i2, j]
+            if (1 + d1) * (1 + d2) - both > max_events:
+                continue
+            s1 = _pairwise_sum(g[i1], m)
+            s2 = _pairwise_sum(g[i2], m)
+            for j in range(m):
+                prod[j] = g[i1, j] * g[i2, j]
+            w = b * b + b * (s1 + s2) + s1 * s2 - _pairwise_sum(prod, m)
+            for j in range(m):
+                beta[i1, j] = g[i1, j] * (b + s2 - g[i2, j]) / w
+                beta[i2, j] = g[i2, j] * (b + s1 - g[i1, j]) / w
+            beta0[i1] = b * (b + s2) / w
+            beta0[i2] = b * (b + s1) / w
+            done[c] = True
+    return beta, beta0, track_label.copy(), seg_label.copy(), np.flatnonzero(~done)

@@ -12,11 +12,21 @@ so the diffusion per second does not depend on the scan rate), then the particle
 speed and turn rate; a small isotropic position jitter ``position_sigma_mps * sqrt(dt)`` keeps
 particles diverse after resampling (roughening). Negative speeds are reflected into a reversed
 heading, and speed and turn rate are clipped to physical limits.
+
+Compiled (numba, ``cache=True``): :func:`predict` draws its noise with the generator as before
+(one (4, ...) standard-normal array: the same random stream) and runs the arithmetic in one
+loop over the particles; :func:`weighted_mean_state` likewise. Both do the numpy version's
+operations in its order and give its values bit for bit (``tests/tracking/test_kernels_compiled.py``).
+With ~23 tracks of 200 particles the prediction costs ~0.4 ms per scan, about 60 % of it the
+normal draws themselves (numba's generator draws the same numbers no faster).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 X, Y, HEADING, SPEED, TURN_RATE = range(5)
 STATE_DIM = 5
@@ -34,75 +44,56 @@ def predict(
 ) -> np.ndarray:
     """(..., 5) particles at t -> (..., 5) particles at t + dt_s (new array).
 
-    ``dt_s <= 0`` (a repeated stamp) returns an unchanged copy.
+    ``dt_s <= 0`` (a repeated stamp) returns an unchanged copy. The noise is drawn here, as one
+    (4, ...) standard-normal array (the random stream of the numpy version before it (``tests/tracking/test_kernels_compiled.py``)); the arithmetic
+    is one compiled pass over the particles (``_predict_kernel``).
     """
     p = np.asarray(particles, dtype=np.float64)
     if not dt_s > 0:
         return p.copy()
-    out = np.empty_like(p)
     shape = p.shape[:-1]
-    h0 = p[..., HEADING]
-    v0 = p[..., SPEED]
-    w0 = p[..., TURN_RATE]
     noise = rng.standard_normal((4, *shape))
+    n = int(np.prod(shape))
+    out = np.empty(p.shape)
     sq = np.sqrt(dt_s)
-    # in place, in the noise rows and a few temporaries: the same operations in the same order
-    # as the plain formulas in the comments (bit for bit), without an array per intermediate
-    v1 = noise[0]
-    v1 *= accel_sigma_mps2 * sq
-    v1 += v0  # v1 = v0 + accel_sigma * sqrt(dt) * n0
-    w1 = noise[1]
-    w1 *= turn_accel_sigma_radps2 * sq
-    w1 += w0
-    np.clip(w1, -max_turn_rate_radps, max_turn_rate_radps, out=w1)
-    # a negative speed is the same motion with the heading reversed
-    neg = v1 < 0
-    np.abs(v1, out=v1)
-    np.minimum(v1, max_speed_mps, out=v1)
-    h0 = h0.copy()
-    h0[neg] += np.pi
-    v = np.abs(v0)
-    v += v1
-    v *= 0.5  # mean speed over the interval
-    dh = w0 + w1
-    dh *= 0.5
-    dh *= dt_s  # dh = (mean turn rate) * dt
-    h1 = h0 + dh
-    # exact arc: v / w (sin h1 - sin h0, cos h0 - cos h1) = v dt sinc(dh / 2) (cos, sin)(h0 + dh / 2),
-    # which is also its limit for w -> 0 (the straight line); 3 trigonometric calls instead of 6
-    hm = 0.5 * dh
-    hm += h0
-    # chord = v dt sinc(dh / (2 pi)) with numpy's sinc(x) = sin(pi x) / (pi x), written out as np.sinc is
-    y = dh / (2.0 * np.pi)
-    y[y == 0] = 1.0e-20
-    y *= np.pi
-    chord = np.sin(y)
-    chord /= y
-    v *= dt_s
-    chord *= v
-    jitter = position_sigma_mps * sq
-    dx = np.cos(hm)
-    dx *= chord
-    dx += p[..., X]
-    noise[2] *= jitter
-    dx += noise[2]
-    out[..., X] = dx  # x + chord cos(hm) + jitter n2
-    dy = np.sin(hm, out=hm)
-    dy *= chord
-    dy += p[..., Y]
-    noise[3] *= jitter
-    dy += noise[3]
-    out[..., Y] = dy
-    h1 += np.pi
-    # (h1 + pi) % 2 pi - pi: the remainder is the identity on [0, 2 pi) (fmod is exact there),
-    # so only the headings that crossed +-pi are reduced
-    wrap = (h1 < 0.0) | (h1 >= 2.0 * np.pi)
-    h1[wrap] = np.remainder(h1[wrap], 2.0 * np.pi)
-    h1 -= np.pi
-    out[..., HEADING] = h1
-    out[..., SPEED] = v1
-    out[..., TURN_RATE] = w1
+    _predict_kernel(np.ascontiguousarray(p).reshape(n, STATE_DIM), noise.reshape(4, n), out.reshape(n, STATE_DIM),
+                    float(dt_s), accel_sigma_mps2 * sq, turn_accel_sigma_radps2 * sq, position_sigma_mps * sq,
+                    float(max_speed_mps), float(max_turn_rate_radps))
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def _predict_kernel(p, noise, out, dt_s, accel_step, turn_step, jitter, max_speed, max_turn):  # pragma: no cover
+    """Per particle, the operations of the numpy version before it (``tests/tracking/test_kernels_compiled.py``) in its order (the same rounding:
+    no fused or reordered arithmetic), so the result is the same bit for bit."""
+    two_pi = 2.0 * np.pi
+    for i in range(p.shape[0]):
+        h0 = p[i, 2]
+        v0 = p[i, 3]
+        w0 = p[i, 4]
+        v1 = noise[0, i] * accel_step + v0
+        w1 = noise[1, i] * turn_step + w0
+        w1 = min(max(w1, -max_turn), max_turn)
+        if v1 < 0:
+            h0 = h0 + np.pi
+        v1 = min(abs(v1), max_speed)
+        v = (abs(v0) + v1) * 0.5
+        dh = ((w0 + w1) * 0.5) * dt_s
+        h1 = h0 + dh
+        hm = 0.5 * dh + h0
+        y = dh / two_pi
+        if y == 0:
+            y = 1.0e-20
+        y = y * np.pi
+        chord = (math.sin(y) / y) * (v * dt_s)
+        out[i, 0] = (math.cos(hm) * chord + p[i, 0]) + noise[2, i] * jitter
+        out[i, 1] = (math.sin(hm) * chord + p[i, 1]) + noise[3, i] * jitter
+        h1 = h1 + np.pi
+        if h1 < 0.0 or h1 >= two_pi:  # np.remainder (Python's float modulo) on those that crossed +-pi
+            h1 = h1 % two_pi
+        out[i, 2] = h1 - np.pi
+        out[i, 3] = v1
+        out[i, 4] = w1
 
 
 class CoordinatedTurnModel:
@@ -127,11 +118,36 @@ class CoordinatedTurnModel:
 
 def weighted_mean_state(particles: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per track: (T, 2) weighted mean position and (T, 2) weighted mean velocity (m/s) from
-    (T, P, 5) particles and (T, P) normalised weights."""
-    pos = np.einsum("tp,tpk->tk", weights, particles[..., :2])
-    h = particles[..., HEADING]
-    s = particles[..., SPEED]
-    vel = np.empty((*h.shape, 2))
-    np.multiply(s, np.cos(h), out=vel[..., 0])
-    np.multiply(s, np.sin(h), out=vel[..., 1])
-    return pos, np.einsum("tp,tpk->tk", weights, vel)
+    (T, P, 5) particles and (T, P) normalised weights.
+
+    One compiled pass (``_weighted_mean_kernel``); the sums run over the particles in order,
+    as ``np.einsum("tp,tpk->tk", ...)`` does, so the values are those of
+    the numpy version (``tests/tracking/test_kernels_compiled.py``) bit for bit.
+    """
+    w = np.asarray(weights, dtype=np.float64)
+    lead = w.shape[:-1]
+    p = np.ascontiguousarray(particles, dtype=np.float64).reshape(-1, w.shape[-1], STATE_DIM)
+    pos = np.empty((p.shape[0], 2))
+    vel = np.empty((p.shape[0], 2))
+    _weighted_mean_kernel(p, np.ascontiguousarray(w).reshape(p.shape[:2]), pos, vel)
+    return pos.reshape(*lead, 2), vel.reshape(*lead, 2)
+
+
+@njit(cache=True, error_model="numpy")
+def _weighted_mean_kernel(p, w, pos, vel):  # pragma: no cover - compiled
+    for t in range(p.shape[0]):
+        ax = 0.0
+        ay = 0.0
+        avx = 0.0
+        avy = 0.0
+        for i in range(p.shape[1]):
+            wi = w[t, i]
+            ax += wi * p[t, i, 0]
+            ay += wi * p[t, i, 1]
+            s = p[t, i, 3]
+            avx += wi * (s * math.cos(p[t, i, 2]))
+            avy += wi * (s * math.sin(p[t, i, 2]))
+        pos[t, 0] = ax
+        pos[t, 1] = ay
+        vel[t, 0] = avx
+        vel[t, 1] = avy
