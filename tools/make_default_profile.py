@@ -5,9 +5,13 @@ Simulates the ``design`` scenario (its own seed space, used for nothing else), r
 the feature subset is chosen by leave-one-log-out transfer (``clustering.subset_selection``),
 so give at least two logs; the subsets searched are those of ``clustering.search_features``
 (the paper's 9 and the two motion-frame extents; the median range is a covariate appended to
-every subset: 2047 subsets, ~3 min on 2 cores) and the one-standard-error rule picks among them
-(``clustering.subset_rule``). Five logs, not three: with three, near-tied subsets swapped
-between reruns as the front end changed (the rule's standard error shrinks with more tracks).
+every subset: 2047 subsets, ~3 min on 2 cores) and the one-standard-error rule on the balanced
+accuracy (the mean of the class recalls: bikes, ~10 % of the tracks, count as much as cars)
+picks among them (``clustering.subset_rule``). Five logs, not three: with three, near-tied
+subsets swapped between reruns as the front end changed (the rule's standard error shrinks with
+more tracks). The chosen subset's leave-one-log-out scores, per class, are in the profile's
+``selection["transfer_scores"]``, and printed. Every random choice is seeded (simulator seeds,
+``clustering.random_state``, ``evaluation.random_state``).
 The profile stores the class covariances that anchor the EM of unsupervised labels, and
 ``design_class_stats``: every class's mean and covariance over all stamp features (raw and with
 the log features), from which Fig. 6's design-start EM starts on any subset
@@ -64,7 +68,10 @@ def main() -> None:
     prov_logs = [f"design seed {s} ({args.minutes:g} min, simulated by this tool)" for s in range(args.logs)]
     prof = prof.with_updates(provenance={**prof.provenance, "logs": prov_logs})
     prof.to_json(args.out)
-    print(f"wrote {args.out}: subset {prof.feature_subset}; per-class statistics of "
+    ts = prof.selection.get("transfer_scores", {})
+    rec = ", ".join(f"{c} {ts[f'recall_{c}']:.3f}" for c in ("bike", "pedestrian", "car") if f"recall_{c}" in ts)
+    print(f"wrote {args.out}: subset {prof.feature_subset} (rule {prof.selection.get('subset_rule')}; "
+          f"leave-one-log-out recall {rec or 'n/a'}); per-class statistics of "
           f"{len(prof.design_class_stats.get('names', []))} features")
 
 

@@ -110,8 +110,17 @@ class MotionConfig(_Section):
     pool_min_p: float = Field(0.7, gt=0, lt=1)
     long_lags_s: list[float] = Field(default_factory=list, description="extra earlier scans compared, by age "
                                      "(s, <= max_age_s), beyond the k * scan_interval_s ones: slow movers")
-    margin_per_rad_m: float = Field(1.5, ge=0, description="free margin added per radian the ego turned since "
-                                    "the earlier scan (odometry error grows in turns; 0: off)")
+    margin_per_rad_m: float = Field(0.5, ge=0, description="free margin added per radian the ego turned since "
+                                    "the earlier scan (0: off). Session 5 set 1.5 against /odom error in turns, "
+                                    "which was the simulator's ego slipping sideways (fixed in session 6: noiseless "
+                                    "/odom now exact, per 0.27 s error in turns 10-17 -> 0.2-0.4 cm mean). On "
+                                    "the fixed simulator (campus 12/77/31, crowded 5, 120 s) confirmed moving MOTA "
+                                    "0 / 0.5 / 1.5: 0.704/0.681/0.703/0.617 (mean 0.676), 0.741/0.656/0.707/"
+                                    "0.633 (0.684), 0.743/0.653/0.708/0.608 (0.678); static clutter ending "
+                                    "persistent mean 0.037 / 0.037 / 0.030, moving 0.707 / 0.742 / 0.720: 0.5 by "
+                                    "the mean, a gain within log-to-log noise; per return, scenery flagged 0.16 % "
+                                    "at 0 and 1.5 alike. Real odometry (datmo overtakes, tracker seed 0), 0 / 0.5 / "
+                                    "1.5: box RMS 0.230 / 0.135 / 0.248 m, coverage 64 / 70 / 67 %")
     max_parallax_rad: float = Field(0.0, ge=0, description="an earlier scan that saw a return's spot from a direction "
                                     "more than this off the current one gives it no evidence (0: off)")
     dynamic_threshold: float = Field(0.6, gt=0, lt=1, description="P(dynamic) above which a return is dynamic")
@@ -218,7 +227,11 @@ class TrackerConfig(_Section):
                                           "speed at least this (a track that does not move is no moving object)")
     redetect_displacement_m: float = Field(0.0, ge=0, description="Y = Redetected also when the updating segment's "
                                            "centroid lies this far from the track's centroid redetect_window_s "
-                                           "earlier (0: off)")
+                                           "earlier (0: off). Session 6, tracker replay, 6 held-out logs x 2 "
+                                           "seeds, 0.5 with redetect_vacated_m 0.3, redetect_max_radius_m 1: "
+                                           "misses -13 % but false positives x2.5, static tracks persistent "
+                                           "0.043 -> 0.141, mean MOTA 0.698 -> 0.631 (logs with the simulator's "
+                                           "odometry bug in turns; worth re-measuring once it is fixed)")
     redetect_window_s: float = Field(1.0, gt=0, description="time span of that displacement")
     redetect_vacated_m: float = Field(0.0, ge=0, description="... and only when no return of the scan lies within "
                                       "this of the earlier centroid nor in front of it (0: not checked)")
@@ -233,7 +246,13 @@ class TrackerConfig(_Section):
                                     "HMM step, the simulated logs' tuned value; a duration, so the same on the "
                                     "12.8 Hz datmo bags (the 21st step there)")
     delete_min_age_static_s: float = Field(0.0, ge=0, description="... for tracks estimated slower than "
-                                           "static_speed_mps (clutter; 0: delete_min_age_s)")
+                                           "static_speed_mps (clutter; 0: delete_min_age_s). Session 6, tracker "
+                                           "replay, 6 held-out logs x 2 seeds: delete_min_age_s 4 with this 1.56 "
+                                           "(moving-looking never-persistent tracks kept 4 s: most moving tracks "
+                                           "that end unpersistent are deleted by rule (b) at exactly 1.57 s) "
+                                           "mean MOTA 0.698 -> 0.704, IDF1 0.669 -> 0.675, moving persistent "
+                                           "0.774 -> 0.794, static 0.043 -> 0.047; campus77 -0.015, crowded12 "
+                                           "+0.031: within the noise, not a default")
     max_unpersistent_s: float = Field(1.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
     static_speed_mps: float = Field(0.5, ge=0, description="established tracks at least this fast get max_unpersistent_moving_s (0: off)")
     max_unpersistent_moving_s: float = Field(5.0, ge=0)
@@ -255,6 +274,18 @@ class TrackerConfig(_Section):
     peel_max_extent_m: float = Field(0.7, gt=0, description="... pedestrian-sized: extent at most this")
     peel_max_speed_mps: float = Field(2.5, gt=0, description="... and estimated speed at most this")
     peel_min_points: int = Field(2, ge=1, description="... a remainder of fewer returns stays with its track")
+    revive_s: float = Field(0.0, ge=0, description="an established (once persistent) track missed for max_missed_s "
+                            "is lost, not ended, for this long more: it takes part in no association, and a new "
+                            "track's segment within its revival gate revives it instead (same id, verdict, "
+                            "velocity particles): a walker back from behind an occluder (0: off). Tracker "
+                            "replay, 6 held-out logs (campus 12/77/31/44, crowded 12/5) x 2 seeds, revive_s 3: "
+                            "mean confirmed moving MOTA 0.698 -> 0.703, IDF1 0.669 -> 0.672, moving tracks "
+                            "persistent 0.774 -> 0.765, static 0.043 -> 0.044; 3 logs better (crowded12 +0.033, "
+                            "campus12 +0.016), 3 worse (campus31, crowded5 -0.010); validation (campus53, "
+                            "crowded41, 2 seeds) 0.739 -> 0.750, IDF1 0.754 -> 0.759, static persistent 0.027 "
+                            "-> 0.038. Within ~2 sigma of the seed noise: not a default")
+    revive_gate_m: float = Field(1.0, gt=0, description="... revival gate radius around the lost track's predicted mean")
+    revive_gate_mps: float = Field(0.5, ge=0, description="... which grows by this per second since the last update")
     random_state: int = 0
 
 
@@ -280,7 +311,15 @@ class StampConfig(_Section):
     size_cells: int = Field(80, ge=4, description="cells per side at level 0 (80, 40, 20)")
     threshold: float = Field(0.5, gt=0, lt=1, description="Thres on the cell posterior")
     p_occupied: float = Field(0.7, gt=0.5, lt=1, description="sensor model: cell with a return")
-    p_free: float = Field(0.4, gt=0, lt=0.5, description="sensor model: cell a beam crossed")
+    p_free: float = Field(0.3, gt=0, lt=0.5, description="sensor model: cell a beam crossed. 0.3 = "
+                          "1 - p_occupied: a cell is occupied only when more scans hit it than crossed it, "
+                          "which carves the returns an alignment error put in front of the outline. Two "
+                          "held-out campus logs (3101/3102, 522 moving tracks), p_free 0.4 -> 0.3: "
+                          "true-class-Gaussian ceiling of the 9 features 89.7/93.8 -> 90.4/94.2 %; Fig. 6 "
+                          "best subset per log, free EM 80.9/82.5 -> 79.8/84.2, hierarchical 83.7/86.7 -> "
+                          "85.1/86.2, spectral 83.3/85.8 -> 84.4/86.7 (both logs pooled: EM 83.0 -> 84.5, "
+                          "hierarchical 85.1 -> 84.9, spectral 83.3 -> 83.5). 0.2: ceiling 91.5/94.2 but a "
+                          "pedestrian stamp carved empty; 0.45/0.49: pooled ceiling 90.4/90.0")
     icp_max_iterations: int = Field(50, ge=1)
     icp_max_correspondence_m: float = Field(0.5, gt=0)
     icp_tolerance: float = Field(1e-4, gt=0, description="ICP increment bound (m and rad)")
@@ -290,7 +329,8 @@ class StampConfig(_Section):
     alignment: str = Field("sharpest", pattern="^(icp|motion|sharpest)$",
                            description="segments aligned by ICP, by the track's smoothed motion "
                            "(stamps/motion.py; every segment, also 1-2 returns), or both and "
-                           "the stamp with fewer level-0 cells kept")
+                           "ICP kept when its returns hold fewer level-0 cells than the motion alignment of the same "
+                           "segments (stamps/build.py _icp_is_sharper)")
     motion_window_s: float = Field(1.0, gt=0, description="motion alignment: smoothing window")
     max_speed_source: str = Field("robust", pattern="^(robust|tracker)$",
                                   description="9th feature: robust (stamps/speed.py) or the "
@@ -334,9 +374,17 @@ class ClusteringConfig(_Section):
                                        "paper's 9 and the motion-frame extents, stamps/features.py); a "
                                        "covariate among them (median_range) is appended to every subset, "
                                        "not searched (transfer selection)")
-    subset_rule: str = Field("one_se", pattern="^(best|one_se)$",
-                             description="design, transfer selection: the best subset, or the smallest "
-                             "within one standard error of the best (learning/selection.py)")
+    subset_rule: str = Field("balanced_one_se", pattern="^(best|one_se|balanced_one_se)$",
+                             description="design, transfer selection: the best subset, the smallest within "
+                             "one standard error of the best (one_se), or the same on the balanced accuracy, "
+                             "the mean of the class recalls (balanced_one_se; learning/selection.py). "
+                             "Measured (5 design logs, seeds 0-4, 924 labelled tracks, 79 bikes): one_se "
+                             "picks {max_asp_ratio, across, along} (leave-one-log-out bike recall 87.3 %, "
+                             "balanced 93.0 %), balanced_one_se {max_speed, across, along} (92.4 %, 94.2 %; "
+                             "pooled accuracy 95.0 vs 94.9 %); in a class-stratified bootstrap of the design "
+                             "tracks its pick repeats in 44 % of replicates, one_se's in 14 %. Held out "
+                             "(campus 3101+3102, 600 s, 569 moving persistent tracks, 37 bikes), unsupervised "
+                             "labels one_se -> balanced_one_se: 95.96 -> 96.14 %, bikes 86.5 -> 91.9 %")
     spectral_k: int = Field(5, ge=1, description="K of the local scale (Zelnik-Manor & Perona)")
     fig6_design_start: bool = Field(True, description="Fig. 6: also run EM started from the design profile's "
                                     "class Gaussians (experiments/fig6.py) and report it as the figure's EM; the "

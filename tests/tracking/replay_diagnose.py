@@ -11,10 +11,12 @@ Uses the recorded tracker input of ``replay_tracker.py`` (so it runs the tracker
    share of Redetected observations, and the share of tracks shorter than 15 updates.
 
 Run: ``/work/venv/bin/python tests/tracking/replay_diagnose.py LOG [LOG ...] [--set JSON]``
+(the tables go to ``$TRK_DIAG``, default /tmp/trk, as parquet per log)
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -113,9 +115,11 @@ def main() -> None:
                                                   med_redet=("redet", "median"),
                                                   short=("n", lambda s: (s < 15).mean()),
                                                   obs=("n", "sum")).round(3).to_string())
-        per.to_parquet(Path("/tmp/trk") / f"tracks_{log.name}.parquet")
-        obs.to_parquet(Path("/tmp/trk") / f"obs_{log.name}.parquet")
-        cats.to_parquet(Path("/tmp/trk") / f"cats_{log.name}.parquet")
+        out = Path(os.environ.get("TRK_DIAG", "/tmp/trk"))
+        out.mkdir(parents=True, exist_ok=True)
+        per.to_parquet(out / f"tracks_{log.name}.parquet")
+        obs.to_parquet(out / f"obs_{log.name}.parquet")
+        cats.to_parquet(out / f"cats_{log.name}.parquet")
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from trackstamp.config import TrackstampConfig
 from trackstamp.learning.profile import load_default_profile
 
 
-def _one(job: tuple[str, int, str]) -> tuple[str, int, float, float, int, int, int, float]:
+def _one(job: tuple[str, int, str]) -> tuple:
     log, seed, overrides = job
     with threadpool_limits(1):
         a = load_default_profile().transition_array()
@@ -31,9 +31,11 @@ def _one(job: tuple[str, int, str]) -> tuple[str, int, float, float, int, int, i
         cfg = cfg.updated({"tracker": {"random_state": seed}})
         data = load(Path(log), TrackstampConfig(), a)
         obs, tracks, ms = replay(data, cfg, a)
-        mv = score(Path(log), data, obs, tracks)["moving"]
+        conf = score(Path(log), data, obs, tracks)
+    mv, p = conf["moving"], conf["persistency"] or {}
     return (Path(log).name, seed, mv["mota"], mv["idf1"], mv["num_misses"], mv["num_false_positives"],
-            mv["num_switches"], ms)
+            mv["num_switches"], ms, *(np.nan if p.get(k) is None else p[k]
+                                      for k in ("fraction_moving_persistent", "fraction_static_persistent")))
 
 
 def main() -> None:
@@ -56,9 +58,10 @@ def main() -> None:
         allm.append(m)
         motas = " ".join(f"{r[0]:.3f}" for r in rows)
         print(f"{name:10s} MOTA {m[0]:.3f} ({motas}) IDF1 {m[1]:.3f} miss {m[2]:.0f} fp {m[3]:.0f} sw {m[4]:.0f} "
-              f"| track {m[5]:.2f} ms/scan", flush=True)
+              f"| pers mov {m[6]:.3f} stat {m[7]:.3f} | track {m[5]:.2f} ms/scan", flush=True)
     m = np.mean(allm, axis=0)
-    print(f"mean       MOTA {m[0]:.3f} IDF1 {m[1]:.3f} miss {m[2]:.0f} fp {m[3]:.0f} sw {m[4]:.0f} | track {m[5]:.2f}")
+    print(f"mean       MOTA {m[0]:.3f} IDF1 {m[1]:.3f} miss {m[2]:.0f} fp {m[3]:.0f} sw {m[4]:.0f} | pers mov "
+          f"{m[6]:.3f} stat {m[7]:.3f} | track {m[5]:.2f}")
 
 
 if __name__ == "__main__":

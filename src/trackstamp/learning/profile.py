@@ -31,6 +31,7 @@ from trackstamp.io.atomic import atomic_path
 from trackstamp.learning.clustering import class_gaussians
 from trackstamp.learning.selection import (
     SEARCH_METHODS,
+    best_balanced_subset_within_se,
     best_subset,
     best_subset_within_se,
     log_columns,
@@ -338,6 +339,14 @@ def load_default_profile() -> DesignProfile:
     return DesignProfile.from_json(path)
 
 
+def _transfer_row(table: pd.DataFrame, subset: Sequence[str], method: str) -> dict:
+    """The chosen subset's leave-one-log-out scores (accuracy, and per class when the table has them)."""
+    want = set(subset)
+    row = table[(table["method"] == method) & (table["subset"].map(set) == want)].iloc[0]
+    keys = ["accuracy", "balanced_accuracy", "worst_recall", "log_balanced"] + [f"recall_{c}" for c in LABELS]
+    return {k: (list(row[k]) if k == "log_balanced" else float(row[k])) for k in keys if k in table.columns}
+
+
 def class_prototypes(z: np.ndarray, labels: np.ndarray) -> dict[str, tuple[float, ...]]:
     """Per-class means of scaled features ``z`` (n, k), for the classes of ``LABELS`` present."""
     return {c: tuple(z[labels == c].mean(axis=0).tolist()) for c in LABELS if np.any(labels == c)}
@@ -377,9 +386,12 @@ def learn_profile(
     * "transfer": ``transfer_search`` over ``groups`` (the log of each track), the best subset
       by leave-one-log-out accuracy of the anchored mixture (``prior_strength``).
 
-    ``subset_rule``: "best" (the highest accuracy; ties: fewer features) or "one_se" (the
+    ``subset_rule``: "best" (the highest accuracy; ties: fewer features), "one_se" (the
     smallest subset within one standard error of the best, ``selection.best_subset_within_se``,
-    the standard error from the number of labelled tracks).
+    the standard error from the number of labelled tracks) or, with "transfer" only,
+    "balanced_one_se" (the same rule on the balanced accuracy, the mean of the class recalls,
+    ``selection.best_balanced_subset_within_se``). The chosen subset's leave-one-log-out
+    scores are recorded in ``selection["transfer_scores"]``.
 
     Covariates among ``feature_names`` (``stamps.features.COVARIATE_NAMES``: the median range)
     are not searched: with "transfer" they are appended to every subset (``transfer_search``)
@@ -422,8 +434,14 @@ def learn_profile(
         subset, acc = best_subset(table, method)
     elif subset_rule == "one_se":
         subset, acc = best_subset_within_se(table, method, int(len(y)))
+    elif subset_rule == "balanced_one_se":
+        if selection != "transfer":
+            raise ValueError("learn_profile: subset_rule 'balanced_one_se' needs selection='transfer'")
+        subset, _ = best_balanced_subset_within_se(table, method)
+        acc = subset_accuracy(table, subset, method)
     else:
-        raise ValueError(f"learn_profile: subset_rule must be 'best' or 'one_se', got {subset_rule!r}")
+        raise ValueError("learn_profile: subset_rule must be 'best', 'one_se' or 'balanced_one_se', "
+                         f"got {subset_rule!r}")
     covf = tuple(table["covariates"].iloc[0]) if "covariates" in table.columns and len(table) else ()
     subset = tuple(subset) + tuple(n for n in covf if n not in subset)
     logf = tuple(n for n in subset if n in tuple(log_features))
@@ -452,6 +470,9 @@ def learn_profile(
     }
     if selection == "transfer":
         sel["prior_strength"] = float(prior_strength)
+        sel["transfer_scores"] = _transfer_row(table, tuple(n for n in subset if n not in covf), method)
+        if "balanced_accuracy" in table.columns:
+            sel["best_balanced_accuracy"] = float(table.loc[table["method"] == method, "balanced_accuracy"].max())
     prov = {"n_tracks": int(len(y)), "random_state": int(random_state)}
     prov.update(dict(provenance or {}))
     counts = {c: float(np.mean(y == c)) for c in LABELS}

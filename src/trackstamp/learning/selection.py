@@ -23,6 +23,19 @@ transfer-best subset (7 features, 92.7 %) fell to 89.8 / 88.8 % on two held-out 
 4-feature subset the rule picks (92.0 %) gave 91.2 / 90.4 %: the best of 2047 noisy scores is
 mostly luck.
 
+``transfer_search`` also scores each subset per class (``transfer_scores``): the recall of
+every class pooled over the left-out logs, their mean (``balanced_accuracy``) and minimum, and
+the balanced accuracy on each left-out log. ``best_balanced_subset_within_se`` is the
+one-standard-error rule on the balanced accuracy. Why: bikes are ~10 % of the design tracks,
+so overall accuracy barely sees them; two near-tied subsets by overall accuracy (one with
+max_speed, one with max_asp_ratio in its place) swapped between reruns, and the one without
+speed labelled many bikes as pedestrians downstream. On 5 design logs (924 labelled tracks, 79
+bikes) the accuracy rule picks {max_asp_ratio, across_extent, along_extent} (+ median range;
+bike recall 87.3 %, balanced 93.0 %), the balanced rule {max_speed, across_extent,
+along_extent} (92.4 %, 94.2 %) at 0.1 point less pooled accuracy; over 100 class-stratified
+bootstrap resamples of the scored tracks the balanced rule repeats its pick in 44 %, the
+accuracy rule in 14 % (the most frequent pick of either rule: 44 % and 15 %).
+
 Viewing-condition features (``stamps.features.COVARIATE_NAMES``: the median range) among the
 ``names`` of ``transfer_search`` are not searched: they are appended to every subset as
 covariates of the anchored mixture (``AnchoredGaussianMixture`` ``covariates``: the class
@@ -233,6 +246,38 @@ def best_subset_within_se(table: pd.DataFrame, method: str, n_scored: int) -> tu
     return tuple(row["subset"]), float(row["accuracy"])
 
 
+def balanced_standard_error(row: pd.Series, classes: Sequence[str] = LABELS) -> float:
+    """Binomial standard error of a ``balanced_accuracy`` (the mean of the class recalls, each a
+    binomial proportion on its class's ``n_<class>`` tracks): sqrt(sum r (1 - r) / n) / C. The
+    smallest class dominates it, as it dominates the score's noise."""
+    r = np.array([float(row[f"recall_{c}"]) for c in classes])
+    n = np.array([float(row[f"n_{c}"]) for c in classes])
+    if np.any(n < 1) or not np.all(np.isfinite(r)):
+        raise ValueError("balanced_standard_error: every class needs scored tracks and a finite recall")
+    return float(np.sqrt(np.sum(r * (1.0 - r) / n)) / len(classes))
+
+
+def best_balanced_subset_within_se(table: pd.DataFrame, method: str = "anchored_em",
+                                   classes: Sequence[str] = LABELS) -> tuple[tuple[str, ...], float]:
+    """(subset, balanced accuracy) by the one-standard-error rule on the ``balanced_accuracy`` of
+    a ``transfer_search`` table (module doc): among the subsets whose balanced accuracy is at
+    least the best's minus its ``balanced_standard_error``, the one with the fewest features
+    (ties: higher balanced accuracy, then search order)."""
+    need = ["balanced_accuracy"] + [f"{k}_{c}" for c in classes for k in ("recall", "n")]
+    missing = [c for c in need if c not in table.columns]
+    if missing:
+        raise ValueError(f"best_balanced_subset_within_se: the table lacks {missing} (a transfer_search table has them)")
+    g = table[table["method"] == method].copy()
+    if g.empty:
+        raise KeyError(f"no row for method {method}")
+    g["order"] = np.arange(len(g))
+    top = g.sort_values(["balanced_accuracy", "n_features", "order"], ascending=[False, True, True]).iloc[0]
+    floor = float(top["balanced_accuracy"]) - balanced_standard_error(top, classes)
+    g = g[g["balanced_accuracy"] >= floor - 1e-12]
+    row = g.sort_values(["n_features", "balanced_accuracy", "order"], ascending=[True, False, True]).iloc[0]
+    return tuple(row["subset"]), float(row["balanced_accuracy"])
+
+
 def subset_accuracy(table: pd.DataFrame, subset: Sequence[str], method: str = "em") -> float:
     """Accuracy of one subset (any order of names) for ``method``; e.g. ("max_speed",) gives
     the paper's max-speed-only figure (63.69 % with EM)."""
@@ -260,13 +305,14 @@ def summary(table: pd.DataFrame) -> pd.DataFrame:
 
 def _transfer_batch(x: np.ndarray, y: np.ndarray, groups: np.ndarray, cols_list: list[tuple[int, ...]],
                     prior_strength: float, classes: tuple[str, ...], cov_cols: tuple[int, ...] = ()
-                    ) -> list[float]:
-    out = []
+                    ) -> np.ndarray:
+    """(len(cols_list), n) int8: per subset, the class index (in ``classes``) each labelled
+    track gets when its log is left out; -1 for tracks not scored (no class, or a fold skipped)."""
+    out = np.full((len(cols_list), x.shape[0]), -1, dtype=np.int8)
     uniq = np.unique(groups)
     labelled = np.isin(y, classes)
     with threadpool_limits(1):
-        for cols in cols_list:
-            hits = total = 0
+        for i, cols in enumerate(cols_list):
             cov_idx = tuple(range(len(cols), len(cols) + len(cov_cols)))  # the covariates' columns in xs
             for g in uniq:
                 tr, te = groups != g, groups == g
@@ -281,22 +327,64 @@ def _transfer_batch(x: np.ndarray, y: np.ndarray, groups: np.ndarray, cols_list:
                 mu, cov, w = class_gaussians(z[trl], y[trl], classes)
                 gm = AnchoredGaussianMixture(mu, cov, w, prior_strength=prior_strength,
                                              covariates=cov_idx).fit(z[te])
-                pred = np.asarray(classes, dtype=object)[gm.predict(z[te])]
-                sc = labelled[te]
-                hits += int(np.sum(pred[sc] == y[te][sc]))
-                total += int(sc.sum())
-            out.append(hits / total if total else float("nan"))
+                pred = gm.predict(z[te])
+                scored = np.flatnonzero(te & labelled)
+                out[i, scored] = pred[labelled[te]]
+    return out
+
+
+def transfer_scores(predictions: np.ndarray, y: np.ndarray, groups: np.ndarray,
+                    classes: Sequence[str] = LABELS) -> dict[str, np.ndarray]:
+    """Scores of leave-one-log-out predictions (``_transfer_batch``'s (m, n) class indices, -1:
+    not scored) against ``y`` (n,): per subset ``accuracy`` (pooled over the left-out logs),
+    ``recall_<class>`` (pooled), ``balanced_accuracy`` (their mean: every class counts the
+    same, however few its tracks), ``worst_recall`` (their minimum), and per left-out log
+    ``log_balanced`` ((m, n_logs): the balanced accuracy on that log alone; NaN when the log
+    lacks a class)."""
+    p = np.asarray(predictions)
+    y = np.asarray(y, dtype=object)
+    g = np.asarray(groups)
+    scored = p >= 0
+    truth = np.full(y.shape, -1, dtype=np.int64)
+    for k, c in enumerate(classes):
+        truth[y == c] = k
+    hit = scored & (p == truth[None, :])
+    n_scored = scored.sum(axis=1)
+    out: dict[str, np.ndarray] = {"accuracy": hit.sum(axis=1) / np.maximum(n_scored, 1)}
+    recalls = []
+    for k, c in enumerate(classes):
+        m = scored & (truth[None, :] == k)
+        r = hit.sum(axis=1, where=m) / np.maximum(m.sum(axis=1), 1)
+        out[f"recall_{c}"] = np.where(m.sum(axis=1) > 0, r, np.nan)
+        recalls.append(out[f"recall_{c}"])
+    rec = np.column_stack(recalls)
+    out["balanced_accuracy"] = rec.mean(axis=1)
+    out["worst_recall"] = rec.min(axis=1)
+    per_log = []
+    for lg in np.unique(g):
+        rl = []
+        for k in range(len(classes)):
+            m = scored & (truth[None, :] == k) & (g == lg)[None, :]
+            cnt = m.sum(axis=1)
+            rl.append(np.where(cnt > 0, (hit & m).sum(axis=1) / np.maximum(cnt, 1), np.nan))
+        per_log.append(np.column_stack(rl).mean(axis=1))
+    out["log_balanced"] = np.column_stack(per_log)
+    out["accuracy"] = np.where(n_scored > 0, out["accuracy"], np.nan)
     return out
 
 
 def transfer_search(features: pd.DataFrame, true_labels, groups, *, prior_strength: float = 100.0,
                     log_features: Sequence[str] = LOG_FEATURES, n_jobs: int = 2,
-                    names: Sequence[str] = FEATURE_NAMES, classes: Sequence[str] = LABELS
-                    ) -> pd.DataFrame:
+                    names: Sequence[str] = FEATURE_NAMES, classes: Sequence[str] = LABELS,
+                    return_predictions: bool = False):
     """Leave-one-group-out accuracy of every subset (module doc): same columns as
     ``subset_search`` with method "anchored_em", and ``covariates`` (the tuple of the
     ``COVARIATE_NAMES`` among ``names``, appended to every subset as covariates, not searched);
-    ``accuracy`` pools the left-out tracks of all folds.
+    ``accuracy`` pools the left-out tracks of all folds. Also the per-class scores of
+    ``transfer_scores`` (``balanced_accuracy``, ``worst_recall``, ``recall_<class>``,
+    ``log_balanced``: a tuple per row) and ``n_<class>``, the class's scored tracks. With
+    ``return_predictions``: (table, predictions), the (n_subsets, n) int8 class indices of
+    ``_transfer_batch`` in table row order.
 
     ``features`` (n, names) one row per persistent track; ``true_labels`` (n,) a class of
     ``classes`` or anything else (None, "") for a track on no moving object: such tracks take
@@ -331,11 +419,19 @@ def transfer_search(features: pd.DataFrame, true_labels, groups, *, prior_streng
     batches = [cols[i::n_batches] for i in range(n_batches)]
     results = Parallel(n_jobs=n_jobs)(
         delayed(_transfer_batch)(x, y, g, b, prior_strength, tuple(classes), cov_cols) for b in batches)
-    acc = np.empty(len(cols))
+    pred = np.empty((len(cols), x.shape[0]), dtype=np.int8)
     for i, r in enumerate(results):
-        acc[i::n_batches] = r
+        pred[i::n_batches] = r
+    sc = transfer_scores(pred, y, g, classes)
     table = pd.DataFrame([(s, len(s), "anchored_em", covs) for s in subsets],
                          columns=["subset", "n_features", "method", "covariates"])
-    table["accuracy"] = acc
-    table["error"] = 1.0 - acc
-    return table
+    table["accuracy"] = sc["accuracy"]
+    table["error"] = 1.0 - sc["accuracy"]
+    table["balanced_accuracy"] = sc["balanced_accuracy"]
+    table["worst_recall"] = sc["worst_recall"]
+    for c in classes:
+        table[f"recall_{c}"] = sc[f"recall_{c}"]
+    table["log_balanced"] = [tuple(r) for r in sc["log_balanced"].tolist()]
+    for c in classes:
+        table[f"n_{c}"] = ((pred >= 0) & (y == c)[None, :]).sum(axis=1)
+    return (table, pred) if return_predictions else table

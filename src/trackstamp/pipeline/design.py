@@ -8,8 +8,8 @@ stamp features of the persistent ones. Then:
 - the stamp-feature subset (every subset of ``clustering.search_features``: by default the
   paper's 9 and the two motion-frame extents, 2047 subsets; chosen by leave-one-log-out
   transfer of the anchored mixture, ``clustering.subset_selection``, with the one-standard-error
-  rule ``clustering.subset_rule``; "insample": the paper's best EM subset of EM / hierarchical /
-  spectral), the scaler, the class prototypes and covariances;
+  rule on the balanced accuracy, ``clustering.subset_rule``; "insample": the paper's best EM
+  subset of EM / hierarchical / spectral), the scaler, the class prototypes and covariances;
 - the fusion weights P(M_k | f) of eq. (10), from cross-validated laser and vision posteriors
   on the design samples with their true labels (folds split by track).
 """
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -44,11 +45,25 @@ def moving_sequences(observations: pd.DataFrame, obs_truth: pd.DataFrame, moving
     return [g["moving"].to_numpy(dtype=bool) for _, g in df.groupby("track_id", sort=True)]
 
 
-def design_profile(logs: Sequence[Path], groundtruths: Sequence[Path], config: TrackstampConfig,
-                   bootstrap_transition_matrix: np.ndarray, *, progress: Callable[[float], None] | None = None,
-                   provenance: dict | None = None) -> DesignProfile:
-    """Learn a profile from annotated logs. The tracker runs with ``bootstrap_transition_matrix``
-    (the HMM's A before this profile exists); the A learned here replaces it."""
+@dataclass(frozen=True)
+class DesignTracks:
+    """The design logs' persistent tracks with a stamp: ``features`` (one row per track, index
+    "log:track"), ``labels`` (the true class of a track on a moving object, else None),
+    ``groups`` (the log's index), and what the profile's other parts need: ``sequences``
+    (per track, moving or not along its observations) and ``streams`` ((stream, observation
+    truth, track truth) per log)."""
+
+    features: pd.DataFrame
+    labels: np.ndarray
+    groups: np.ndarray
+    sequences: list
+    streams: list
+
+
+def design_tracks(logs: Sequence[Path], groundtruths: Sequence[Path], config: TrackstampConfig,
+                  bootstrap_transition_matrix: np.ndarray, *, progress: Callable[[float], None] | None = None
+                  ) -> DesignTracks:
+    """Stream every annotated log through the front end and collect its tracks (``DesignTracks``)."""
     feats, labels, groups, seqs = [], [], [], []
     streams: list[tuple[StreamResult, pd.DataFrame, pd.DataFrame]] = []
     for i, (log_path, gt_path) in enumerate(zip(logs, groundtruths, strict=True)):
@@ -69,9 +84,20 @@ def design_profile(logs: Sequence[Path], groundtruths: Sequence[Path], config: T
         labels.append(np.where(keep, t["gt_label"].to_numpy(dtype=object), None))
         groups.append(np.full(len(f), i))
         streams.append((stream, obs_truth, ttruth))
-    features = pd.concat(feats) if feats else pd.DataFrame()
-    y = np.concatenate(labels) if labels else np.zeros(0, dtype=object)
-    g = np.concatenate(groups) if groups else np.zeros(0, dtype=np.int64)
+    return DesignTracks(features=pd.concat(feats) if feats else pd.DataFrame(),
+                        labels=np.concatenate(labels) if labels else np.zeros(0, dtype=object),
+                        groups=np.concatenate(groups) if groups else np.zeros(0, dtype=np.int64),
+                        sequences=seqs, streams=streams)
+
+
+def design_profile(logs: Sequence[Path], groundtruths: Sequence[Path], config: TrackstampConfig,
+                   bootstrap_transition_matrix: np.ndarray, *, progress: Callable[[float], None] | None = None,
+                   provenance: dict | None = None) -> DesignProfile:
+    """Learn a profile from annotated logs. The tracker runs with ``bootstrap_transition_matrix``
+    (the HMM's A before this profile exists); the A learned here replaces it."""
+    tracks = design_tracks(logs, groundtruths, config, bootstrap_transition_matrix, progress=progress)
+    features, y, g = tracks.features, tracks.labels, tracks.groups
+    seqs, streams = tracks.sequences, tracks.streams
     missing = [c for c in LABELS if not np.any(y == c)]
     n_lab = int(np.isin(y, LABELS).sum())
     if n_lab < 3 * len(LABELS) or missing:

@@ -22,8 +22,9 @@
    whose ICP fails is recorded with its reason and left out of the grid (counted, not hidden).
    ``alignment="motion"`` aligns every non-empty segment (also 1-2 returns) by the track's
    smoothed motion instead (``trackstamp.stamps.motion``); ``"sharpest"`` makes both alignments
-   and keeps the sharper one: the one whose aligned returns fall in fewer distinct
-   ``res0_m`` cells (ICP on ties). ICP wins on cars (a sharp outline); on far pedestrians
+   and keeps the sharper one: ICP when its aligned returns fall in fewer distinct ``res0_m``
+   cells than the motion alignment's returns of the same segments (``_icp_is_sharper``: ICP
+   leaves segments out, and fewer segments always hold fewer cells). ICP wins on cars (a sharp outline); on far pedestrians
    ICP slips a few centimetres per 2-3-return segment and the stamp becomes a trail, and most
    of their segments cannot be aligned by ICP at all, so the motion alignment wins. Measured
    on the design scenario (3 x 8 min): stamps for 5-8 % more moving tracks; unsupervised label
@@ -31,13 +32,22 @@
    alignment (cheap) is made first; the ICP alignment stops as soon as its aligned returns
    hold more distinct cells than the motion one's, since that count only grows and the
    motion stamp is then kept whatever the remaining segments do (the same choice and stamp
-   as making both to the end, at a fraction of the ICP calls on such tracks).
+   as making both to the end, at a fraction of the ICP calls on such tracks: the motion
+   alignment of a subset of the segments holds no more cells than that of all of them).
 2. Stamp frame. The principal axis of the accumulated aligned returns (PCA: eigenvector of the
    largest eigenvalue of their covariance) is the stamp's x axis; the origin is their centroid.
 3. Grids (§4.2.2, eq. 5). For each level l = 0..L-1 an ``size_cells / 2**l`` square grid of
    ``res0_m * 2**l`` cells (80x80 at 0.15 m, 40x40 at 0.3 m, 20x20 at 0.6 m: all 12 m wide),
    filled by ``trackstamp.geometry.grid.occupancy_grid`` with each used segment as one scan and
-   its laser origin moved by the same alignment, thresholded at ``threshold``.
+   its laser origin moved by the same alignment, thresholded at ``threshold``. Sensor model
+   ``p_occupied`` 0.7, ``p_free`` 0.3: a cell is occupied only when more scans put a return
+   in it than sent a beam through it. Where the information goes (two held-out campus logs,
+   522 moving tracks; ceiling = the true classes' Gaussians on the best subset of the 9
+   features): these stamps 90.4 %; with the off-object segments of impure tracks left out
+   92.0 %; built from the TRUE object poses 94.4 %. The alignment's residual error thickens
+   car outlines (12 level-0 cells more than the true-pose stamp at the median), and free
+   evidence from the other scans' beams carves such misplaced returns: p_free 0.4 -> 0.3 gives
+   car stamps closer to the true-pose ones and the ceiling 90.4 -> 91.0 (config.py: figures).
 """
 
 from __future__ import annotations
@@ -155,7 +165,7 @@ def build_stamp(
     size_cells: int = 80,
     threshold: float = 0.5,
     p_occupied: float = 0.7,
-    p_free: float = 0.4,
+    p_free: float = 0.3,
     icp_max_iterations: int = 50,
     icp_max_correspondence_m: float = 0.5,
     icp_tolerance: float = 1e-4,
@@ -171,8 +181,8 @@ def build_stamp(
     order, in a fixed frame (odom); ``sensor_origins_odom`` (K, 2) the laser position at each
     segment's scan in the same frame. ``max_speed_mps`` is stored on the stamp (9th feature).
     ``alignment`` (see the module doc): "icp", "motion" (``stamps.motion``, every non-empty
-    segment, smoothing window ``motion_window_s``) or "sharpest" (both; the stamp with fewer
-    occupied level-0 cells is kept).
+    segment, smoothing window ``motion_window_s``) or "sharpest" (both; ICP is kept when it is
+    the sharper on the segments it aligned, ``_icp_is_sharper``).
     Raises ValueError for malformed input (count mismatch, bad shapes, non-finite values,
     ``size_cells`` not divisible by ``2**(n_levels-1)``); a track with no usable segment gives a
     result with ``stamp=None`` and a reason.
@@ -216,7 +226,7 @@ def build_stamp(
                              icp_fallback_previous=icp_fallback_previous,
                              give_up_above_cells=give_up)
     if icp is not None and icp.used.any() and (mot is None or not mot.used.any()
-                                              or icp.n_cells <= mot.n_cells):  # ICP on ties
+                                              or _icp_is_sharper(icp, mot, res0_m)):
         best = icp
     elif mot is not None and mot.used.any():
         best = mot
@@ -467,6 +477,35 @@ def _motion_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, window
         aligned[k] = a
     return _Alignment([None] * k_seg, pose_arr, aligned, used, skipped, int(keep[0]), "",
                       _n_cells(out, res0_m))
+
+
+def _icp_is_sharper(icp: _Alignment, mot: _Alignment, res0_m: float) -> bool:
+    """Whether "sharpest" keeps the ICP alignment: its returns fall in fewer distinct cells
+    than the motion alignment's returns OF THE SAME SEGMENTS (on a tie: only when ICP used
+    every segment the motion alignment did).
+
+    Why the same segments: ICP leaves out the segments it cannot align (fewer than
+    ``min_points`` returns, no convergence), and fewer segments always hold fewer cells.
+    Compared with the motion alignment of all segments, an ICP alignment that kept the
+    reference segment alone won, and the stamp of a 1917-scan bike was one scan (3 cells, a
+    pedestrian's size); on two held-out campus logs 16 % of the pedestrian and 8 % of the bike
+    stamps had fewer than 10 segments of 30-1900 (with this rule 5 % and 2 %). Its effect on
+    the Fig. 6 figures of those logs is within noise (ceiling 90.4 either way; best-subset EM
+    / hierarchical / spectral 83.0 / 85.1 / 83.3 -> 82.0 / 84.9 / 84.1 at p_free 0.4, 84.1 /
+    85.6 / 82.2 -> 84.5 / 84.9 / 83.5 at p_free 0.3).
+    """
+    if icp.n_cells > mot.n_cells:  # ICP ended early or is blurrier than all of motion's
+        return False
+    n_icp, n_mot = int(icp.used.sum()), int(mot.used.sum())
+    if n_icp == 1 and n_mot > 1:  # ICP aligned nothing onto its reference segment
+        return False
+    common = np.flatnonzero(icp.used & mot.used).tolist()
+    if not common:
+        return True
+    m_common = _n_cells(np.concatenate([mot.aligned[k] for k in common]), res0_m)
+    if icp.n_cells != m_common:
+        return icp.n_cells < m_common
+    return n_icp >= n_mot
 
 
 def _n_cells(pts: np.ndarray, res0_m: float) -> int:

@@ -8,7 +8,11 @@ association and the HMM update run once per scan for every track together.
 Per scan (``step``):
 
 1. tracks unobserved for more than ``max_missed_s`` are dropped *before* anything else, so
-   after a time gap tracks coast and are dropped, never jump onto far-away segments;
+   after a time gap tracks coast and are dropped, never jump onto far-away segments; with
+   ``revive_s > 0`` an established (once persistent) one is *lost* instead, for ``revive_s``
+   more: it takes no part in association, deletion rules (b)-(e) or the initiator's
+   exclusions, and a segment that would start a new track within its revival gate revives it
+   (:meth:`Tracker._revive`: a walker back from behind an occluder keeps its id and verdict);
 2. every particle is predicted to the scan's stamp (a repeated stamp predicts nothing);
 3. neighbouring segments are merged into measurements (:func:`group_segments`); with
    ``split_margin_m > 0`` a measurement that two or more tracks claim is split among them
@@ -588,7 +592,8 @@ class Tracker:
                  split_min_scans: int = 5, redetect_vacated_m: float = 0.0, group_lag: int = 1,
                  group_lag_m: float = 0.8, init_rule_dynamic: bool = False, peel_m: float = 0.0,
                  peel_max_extent_m: float = 0.7, peel_max_speed_mps: float = 2.5,
-                 peel_min_points: int = 2) -> None:
+                 peel_min_points: int = 2, revive_s: float = 0.0, revive_gate_m: float = 1.0,
+                 revive_gate_mps: float = 0.5) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -613,6 +618,9 @@ class Tracker:
         self.peel_max_extent_m = peel_max_extent_m
         self.peel_max_speed_mps = peel_max_speed_mps
         self.peel_min_points = peel_min_points
+        self.revive_s = revive_s
+        self.revive_gate_m = revive_gate_m
+        self.revive_gate_mps = revive_gate_mps
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
         self._next_id = 0
@@ -629,6 +637,7 @@ class Tracker:
         self._p = np.zeros(0)
         self._p_max = np.zeros(0)
         self._low_since = np.zeros(0)
+        self._lost = np.zeros(0, dtype=bool)  # established tracks missed too long, kept to be revived
         self._max_speed = np.zeros(0)
         self._extent = np.zeros(0)
         # measured centroids (odom) at updates, one slot per window / (slots - 2) at most
@@ -663,7 +672,7 @@ class Tracker:
                    "redetect_kth", "redetect_kth_p_dynamic", "redetect_displacement_m", "redetect_window_s",
                    "redetect_max_radius_m", "split_margin_m", "split_min_scans", "redetect_vacated_m",
                    "group_lag", "group_lag_m", "init_rule_dynamic", "peel_m", "peel_max_extent_m",
-                   "peel_max_speed_mps", "peel_min_points")
+                   "peel_max_speed_mps", "peel_min_points", "revive_s", "revive_gate_m", "revive_gate_mps")
         return cls(motion, assoc, init, deleter, hmm, **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
@@ -715,7 +724,7 @@ class Tracker:
         keep = ~mask
         for name in ("_particles", "_weights", "_ids", "_t_start", "_t_last_update", "_t_last_step",
                      "_n_scans", "_n_steps", "_p", "_p_max", "_low_since", "_max_speed", "_extent",
-                     "_hist_xy", "_hist_t"):
+                     "_hist_xy", "_hist_t", "_lost"):
             setattr(self, name, getattr(self, name)[keep])
 
     # --- the scan step -----------------------------------------------------------------------
@@ -734,6 +743,11 @@ class Tracker:
         # 1. drop tracks unobserved too long (before they could jump after a gap)
         if self.n_tracks:
             missed = self.deleter.missed(stamp_s, self._t_last_update)
+            if self.revive_s > 0 and missed.any():
+                # an established track missed too long is lost, not ended, for revive_s more
+                established = self._p_max >= self.persistency.threshold
+                self._lost |= missed & established
+                missed &= ~established | (stamp_s - self._t_last_update > self.deleter.max_missed_s + self.revive_s)
             if missed.any():
                 self._remove(missed)
 
@@ -744,13 +758,13 @@ class Tracker:
         if self.n_tracks:  # 2. predict (before the split, which needs the predicted means)
             self._particles = self.motion_model.predict(self._particles, dt, self._rng)
             if self.peel_m > 0 and len(batch):
-                est = self._n_scans >= self.split_min_scans
+                est = (self._n_scans >= self.split_min_scans) & ~self._lost
                 pos, vel = self.state_estimates()
                 batch, peeled = peel_claimed(batch, odom_T_base.inverse().apply(pos[est]),
                                              self._small(vel)[est], self.peel_m, self.split_margin_m,
                                              self.peel_min_points)
             elif self.split_margin_m > 0 and len(batch):
-                est = self._n_scans >= self.split_min_scans
+                est = (self._n_scans >= self.split_min_scans) & ~self._lost
                 pos, _ = self.state_estimates()
                 batch = split_claimed(batch, odom_T_base.inverse().apply(pos[est]), self.split_margin_m)
         m = len(batch)
@@ -782,9 +796,7 @@ class Tracker:
         kept_updated = np.zeros(t, dtype=bool)
         if t:
             # 3. associate
-            res = self.associator.associate(self._particles, self._weights, centroids, self._rng)
-            self._particles, self._weights = res.particles, res.weights
-            beta = res.beta
+            beta = self._associate(centroids)
             beta_sum = beta.sum(axis=0)
             # 4. the most probable segment per track
             if m:
@@ -831,8 +843,12 @@ class Tracker:
             gone = self.deleter.unpersistent(stamp_s, self._t_start, self._p,
                                              self._p_max >= self.persistency.threshold, self._low_since,
                                              speed)
-            gone |= self.deleter.duplicates(pos, vel, self._t_start, np.minimum(self._extent, 3.0))
-            gone |= self.deleter.shadowed(pos, self._t_start, self._p_max >= self.persistency.threshold)
+            act = ~self._lost  # a lost track ends by rule (a) only, or is revived, and shadows none
+            gone &= act
+            est = self._p_max >= self.persistency.threshold
+            gone[act] |= self.deleter.duplicates(pos[act], vel[act], self._t_start[act],
+                                                 np.minimum(self._extent[act], 3.0))
+            gone[act] |= self.deleter.shadowed(pos[act], self._t_start[act], est[act])
             if gone.any():
                 self._remove(gone)
                 pos = pos[~gone]  # the kept tracks' means (rows are independent)
@@ -844,14 +860,78 @@ class Tracker:
             if not t:
                 pos, vel = np.zeros((0, 2)), np.zeros((0, 2))
             points_m = _Blocks(odom_T_base.apply(pts), batch.bounds)
-            new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos,
-                                        np.minimum(self._extent, 3.0), points_m,
-                                        dynamic if self.init_rule_dynamic else None, taken, kept_updated,
-                                        peeled, self._small(vel), self.peel_m)
+            act = ~self._lost  # lost tracks neither explain nor exclude segments
+            new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos[act],
+                                        np.minimum(self._extent[act], 3.0), points_m,
+                                        dynamic if self.init_rule_dynamic else None, taken, kept_updated[act],
+                                        peeled, self._small(vel)[act], self.peel_m)
+            if new.size and self._lost.any():
+                new, revived = self._revive(stamp_s, new, centroids, pos)
+                for i, j in revived:
+                    observations.append(TrackObservation(
+                        stamp_s=stamp_s, track_id=int(self._ids[i]), segment=batch.segment(int(j)),
+                        odom_T_base=odom_T_base, speed_mps=float(np.hypot(*vel[i])), redetected=True,
+                        persistency=float(self._p[i])))
             if new.size:
                 observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base))
                 self._extent[-new.size:] = radius[new]
         return observations
+
+    def _associate(self, centroids_m: np.ndarray) -> np.ndarray:
+        """(T, M) beta of every track (lost tracks: 0) after the associator's update of the
+        tracks that are not lost."""
+        act = ~self._lost
+        beta = np.zeros((self.n_tracks, centroids_m.shape[0]))
+        if act.all():
+            res = self.associator.associate(self._particles, self._weights, centroids_m, self._rng)
+            self._particles, self._weights = res.particles, res.weights
+            return res.beta
+        if act.any():
+            res = self.associator.associate(self._particles[act], self._weights[act], centroids_m, self._rng)
+            self._particles[act], self._weights[act] = res.particles, res.weights
+            beta[act] = res.beta
+        return beta
+
+    def _revive(self, stamp_s: float, new: np.ndarray, centroids_m: np.ndarray,
+                pos_m: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]]]:
+        """Give lost tracks the new-track segments that lie within their revival gate
+        (``revive_gate_m + revive_gate_mps`` x time since the last update, from the lost track's
+        predicted mean ``pos_m``), nearest pairs first, one segment per track: (the segments
+        that still start tracks, [(track row, segment)] revived).
+
+        Why: a walker lost behind an occluder (a tree, a parked car) comes back as a new track
+        whose HMM starts again from the prior; flagged in half the scans it does not confirm
+        before it is deleted, and its identity is lost either way. A revived track keeps its id,
+        its verdict (its P(Persistent) maximum) and its velocity particles; its positions move
+        to the segment, its P(Persistent) restarts no lower than a new track's."""
+        lost = np.flatnonzero(self._lost)
+        d = np.hypot(*(centroids_m[new][:, None, :] - pos_m[lost][None]).transpose(2, 0, 1))  # (K, L)
+        gate = self.revive_gate_m + self.revive_gate_mps * (stamp_s - self._t_last_update[lost])
+        d = np.where(d <= gate[None], d, np.inf)
+        pairs: list[tuple[int, int]] = []
+        while np.isfinite(d).any():  # a handful of lost tracks and new segments per scan
+            k, li = np.unravel_index(np.argmin(d), d.shape)
+            pairs.append((int(lost[li]), int(new[k])))
+            d[k, :] = np.inf
+            d[:, li] = np.inf
+        if not pairs:
+            return new, pairs
+        rows = np.array([i for i, _ in pairs])
+        segs = np.array([j for _, j in pairs])
+        parts = self._particles[rows]
+        jitter = self.initiator.position_sigma_m * self._rng.standard_normal(parts[..., :2].shape)
+        parts[..., :2] = centroids_m[segs][:, None, :] + jitter
+        self._particles[rows] = parts
+        self._weights[rows] = 1.0 / self._weights.shape[1]
+        self._lost[rows] = False
+        self._t_last_update[rows] = stamp_s
+        self._n_scans[rows] += 1
+        self._p[rows] = np.maximum(self._p[rows], self.persistency.initial(np.ones(rows.size, dtype=bool)))
+        self._low_since[rows] = np.nan
+        self._hist_t[rows] = np.nan
+        self._hist_t[rows, 0] = stamp_s
+        self._hist_xy[rows, 0] = centroids_m[segs]
+        return np.setdiff1d(new, segs), pairs
 
     def _small(self, vel_mps: np.ndarray) -> np.ndarray:
         """(T,) bool: pedestrian-sized tracks for :func:`peel_claimed`: extent at most
@@ -909,6 +989,7 @@ class Tracker:
         self._p = np.concatenate([self._p, p0])
         self._p_max = np.concatenate([self._p_max, np.zeros(n)])
         self._low_since = np.concatenate([self._low_since, np.full(n, np.nan)])
+        self._lost = np.concatenate([self._lost, np.zeros(n, dtype=bool)])
         self._max_speed = np.concatenate([self._max_speed, np.zeros(n)])
         self._extent = np.concatenate([self._extent, np.zeros(n)])
         hist_t = np.full((n, _HISTORY_SLOTS), np.nan)
