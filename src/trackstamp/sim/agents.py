@@ -18,12 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from trackstamp.sim.ego import REAR_AXLE_TO_CENTRE_M
 from trackstamp.sim.scene import Route, Scene, car_colour, car_outlines
 
 EGO, CAR, BIKE, PED = 0, 1, 2, 3
 LABEL_OF_KIND = {CAR: "car", BIKE: "bike", PED: "pedestrian"}
 STRIDE_M = 1.4  # one full gait cycle (two steps) of a walker
 CRANK_DEV_M = 4.5  # distance ridden per crank turn
+EGO_TURN_POINTS = 241  # samples of each of the ego's turns (~5 cm apart: its heading follows the curve)
 
 
 @dataclass(frozen=True)
@@ -41,7 +43,9 @@ class Population:
 @dataclass(frozen=True)
 class Snapshot:
     """Agent states at one instant (all (n,) arrays over the agents present, ego excluded
-    from ``ids`` only by ``kind``). Positions in the world frame."""
+    from ``ids`` only by ``kind``). Positions in the world frame: the body centre. The ego's
+    exact pose is ``Traffic.ego_base_pose(s_m)`` (an interpolated snapshot's ego row is a
+    chord, its ``s_m`` is exact)."""
 
     t_s: float
     ids: np.ndarray
@@ -125,11 +129,16 @@ class Traffic:
         i0 = int(np.clip(i0, 1, self.scene.nx - 2))
         j0 = int(np.clip(j0, 1, self.scene.ny - 2))
         d0 = 0 if d0 in (0, 2) else 1
-        route = self.scene.vehicle_route(rng, i0, j0, d0, 0.2, "lane", 14.0 * duration_s + 800.0)
+        # the route starts at the rear axle, REAR_AXLE_TO_CENTRE_M behind the car's centre at 0.2 of the edge
+        lane = self.scene.lane_start_xy
+        edge_m = float(np.linalg.norm(lane(i0, j0, d0, 1.0) - lane(i0, j0, d0, 0.0)))
+        route = self.scene.vehicle_route(rng, i0, j0, d0, 0.2 - REAR_AXLE_TO_CENTRE_M / edge_m, "lane",
+                                         14.0 * duration_s + 800.0, turn_points=EGO_TURN_POINTS)
         e = self._new_id()
         assert e == 0
         f = self.f
         f["kind"][e], f["sub"][e] = EGO, 0
+        f["s"][e] = REAR_AXLE_TO_CENTRE_M  # the ego's s is its centre's; its rear axle starts the route
         f["length"][e], f["width"][e], f["height"][e] = 4.6, 1.8, 1.5
         f["v0"][e], f["amax"][e], f["bcomf"][e], f["T"][e], f["s0"][e] = 10.0, 1.4, 2.2, 1.5, 2.5
         self.routes[e] = route
@@ -261,7 +270,7 @@ class Traffic:
         return False
 
     def _ego_start(self) -> np.ndarray:
-        return self.routes[0].points_m[0]
+        return _route_point(self.routes[0], REAR_AXLE_TO_CENTRE_M)  # the car's centre
 
     def _active_xy(self) -> np.ndarray:
         if not hasattr(self, "x"):
@@ -339,8 +348,24 @@ class Traffic:
         idx, frac = self._lookup(s)
         p = self._P[idx] + frac[:, None] * (self._P[idx + 1] - self._P[idx])
         h0, h1 = self._H[idx], self._H[idx + 1]
-        h = h0 + frac * _wrap(h1 - h0)
-        return p[:, 0], p[:, 1], _wrap(h)
+        h = _wrap(h0 + frac * _wrap(h1 - h0))
+        x, y = p[:, 0], p[:, 1]
+        if len(self._ids) and self._ids[0] == 0:  # the ego: a car, its rear axle on the path
+            x[0], y[0], h[0] = self._ego_centre(float(s[0]))
+        return x, y, h
+
+    def ego_base_pose(self, s_m: float) -> tuple[float, float, float]:
+        """World pose (x, y, yaw) of the ego's base_link (rear axle) when its centre is at arc
+        length ``s_m``: the rear axle is on the route ``REAR_AXLE_TO_CENTRE_M`` behind, heading
+        along the path (``car_pose_on_route``), so it moves along its heading as a car's rear
+        axle does (no sideways slip) and dead reckoning from speed and yaw rate is exact."""
+        return car_pose_on_route(self.routes[0], s_m - REAR_AXLE_TO_CENTRE_M)
+
+    def _ego_centre(self, s_m: float) -> tuple[float, float, float]:
+        """The ego's body centre: ``REAR_AXLE_TO_CENTRE_M`` ahead of its rear axle (in turns a
+        little outside the path, as a car's body)."""
+        x, y, h = self.ego_base_pose(s_m)
+        return x + REAR_AXLE_TO_CENTRE_M * np.cos(h), y + REAR_AXLE_TO_CENTRE_M * np.sin(h), h
 
     # ------------------------------------------------------------------------------ dynamics
     def step(self) -> None:
@@ -528,6 +553,37 @@ def interpolate(a: Snapshot, b: Snapshot, t_s: float) -> Snapshot:
 
 def _wrap(a):
     return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def car_pose_on_route(r: Route, s: float) -> tuple[float, float, float]:
+    """Pose (x, y, yaw) of a car's rear axle at arc length ``s`` (clipped) of route ``r`` with
+    its heading the direction of motion: each segment's direction, blended linearly across a
+    vertex over half the shorter neighbouring segment on either side. Blending, not the vertex
+    average of ``Route.heading_rad`` spread over a whole (maybe 100 m) segment, keeps the
+    sideways slip at most sin(turn at a vertex / 2) of the speed, and its integral returns to
+    zero past every vertex, so dead reckoning along the path is exact to second order."""
+    pts, sv = r.points_m, r.s_m
+    s = float(np.clip(s, 0.0, r.length_m))
+    k = int(np.clip(np.searchsorted(sv, s, side="right") - 1, 0, len(sv) - 2))
+    seg = sv[k + 1] - sv[k]
+    u = s - sv[k]
+    w = float(np.clip(u / seg, 0.0, 1.0)) if seg > 0 else 0.0
+    p = pts[k] + w * (pts[k + 1] - pts[k])
+
+    def direction(j: int) -> float:
+        d = pts[j + 1] - pts[j]
+        return float(np.arctan2(d[1], d[0]))
+
+    h = direction(k)
+    if k > 0:
+        half = 0.5 * min(seg, sv[k] - sv[k - 1])
+        if u < half:
+            h -= _wrap(h - direction(k - 1)) * (half - u) / (2.0 * half)
+    if k < len(sv) - 2:
+        half = 0.5 * min(seg, sv[k + 2] - sv[k + 1])
+        if seg - u < half:
+            h += _wrap(direction(k + 1) - h) * (half - (seg - u)) / (2.0 * half)
+    return float(p[0]), float(p[1]), float(_wrap(h))
 
 
 def _route_point(r: Route, s: float) -> np.ndarray:

@@ -1,9 +1,11 @@
 """The ego vehicle's sensor mounts and its wheel odometry (with drift and noise).
 
-The ego's true motion comes from the traffic model (agent 0, agents.py); here it is turned
-into what a real car reports: odometry integrated from measured speed and yaw rate, with a
-per-log scale error, a slowly wandering yaw-rate bias and white noise, so ``/odom`` drifts
-from the truth the way dead reckoning does. Ground truth always uses the true pose.
+The ego's true motion comes from the traffic model (agent 0, agents.py: its rear axle, base_link,
+follows the route with the route's tangent heading, so it never slips sideways); here it is
+turned into what a real car reports: odometry integrated from measured speed and yaw rate, with
+a per-log scale error, a slowly wandering yaw-rate bias and white noise, so ``/odom`` drifts
+from the truth the way dead reckoning does (and only that way: without noise it is exact).
+Ground truth always uses the true pose.
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ import numpy as np
 
 from trackstamp.records import Pose2D, Transform3D
 
-LASER_X_M = 3.55  # front bumper, from base_link at the rear axle of a 4.6 m car
+REAR_AXLE_TO_CENTRE_M = 1.4  # base_link (rear axle) is this far behind the centre of the 4.6 m car
+LASER_X_M = 3.55  # front bumper, from base_link at the rear axle
 CAMERA_X_M, CAMERA_Y_M, CAMERA_Z_M = 3.45, -0.25, 0.95
 CAMERA_PITCH_RAD = np.deg2rad(2.0)  # looking slightly down
 
@@ -35,6 +38,22 @@ def base_T_camera() -> Transform3D:
     m[:3, :3] = pitch @ r0
     m[:3, 3] = [CAMERA_X_M, CAMERA_Y_M, CAMERA_Z_M]
     return Transform3D(m)
+
+
+def wheel_motion(prev: Pose2D, cur: Pose2D, dt_s: float) -> tuple[float, float]:
+    """Forward speed and yaw rate that carry base_link from ``prev`` to ``cur`` in ``dt_s`` on
+    a circular arc (what wheel encoders and a yaw-rate gyro read); (0, 0) when ``dt_s <= 0``."""
+    if dt_s <= 0:
+        return 0.0, 0.0
+    rel = prev.inverse().compose(cur)
+    dyaw = rel.yaw_rad
+    chord = float(np.hypot(rel.x_m, rel.y_m))
+    return float(np.copysign(chord / _sinc_half(dyaw), rel.x_m)) / dt_s, dyaw / dt_s
+
+
+def _sinc_half(a: float) -> float:
+    """chord / arc length of a circular arc turning by ``a`` radians: sin(a/2) / (a/2)."""
+    return float(np.sinc(a / (2.0 * np.pi)))
 
 
 @dataclass
@@ -65,7 +84,8 @@ class Odometry:
             vm, wm = 0.0, 0.0
         x, y, th = self.pose
         mid = th + 0.5 * wm * dt_s
-        self.pose = np.array([x + vm * dt_s * np.cos(mid), y + vm * dt_s * np.sin(mid),
+        chord = vm * dt_s * _sinc_half(wm * dt_s)  # exact on a circular arc
+        self.pose = np.array([x + chord * np.cos(mid), y + chord * np.sin(mid),
                               (th + wm * dt_s + np.pi) % (2 * np.pi) - np.pi])
         self.var += np.array([(0.01 * vm * dt_s) ** 2, (0.01 * vm * dt_s) ** 2,
                               (self.yaw_rate_noise_radps * dt_s) ** 2 + (self.yaw_bias_sigma_radps * dt_s) ** 2])

@@ -146,10 +146,11 @@ class Scene:
 
     # --------------------------------------------------------------------------- vehicle routes
     def vehicle_route(self, rng: np.random.Generator, i: int, j: int, d: int, frac: float,
-                      lateral: str, length_m: float) -> Route:
+                      lateral: str, length_m: float, turn_points: int = 10) -> Route:
         """A route starting on the lane leaving node (i, j) in direction ``d`` at ``frac`` of the
         edge, following random turns. ``lateral``: "lane" (centre of the lane) or "curb" (a
-        bicycle's line near the curb)."""
+        bicycle's line near the curb). A turn is a quadratic Bezier sampled at ``turn_points``
+        (the ego's route is sampled densely so that its heading follows the path's tangent)."""
         pts: list[np.ndarray] = []
         vmax: list[float] = []
         stop_s: list[float] = []
@@ -205,7 +206,7 @@ class Scene:
                 else:
                     tt = np.linalg.solve(m, e_pt - a_pt)
                     ctrl = a_pt + d_in * tt[0]
-                u = np.linspace(0, 1, 10)[1:, None]
+                u = np.linspace(0, 1, turn_points)[1:, None]
                 conn = list((1 - u) ** 2 * a_pt + 2 * u * (1 - u) * ctrl + u ** 2 * e_pt)
                 radius = max(3.0, 0.5 * (np.linalg.norm(ctrl - a_pt) + np.linalg.norm(e_pt - ctrl)))
                 cv = [float(np.sqrt(2.2 * radius))] * len(conn)

@@ -51,7 +51,7 @@ T0_NS = 1_700_000_000 * 1_000_000_000
 STATIC_ID0 = 1_000_000
 """Ids of static primitives in hit arrays start here; agents have ids below."""
 SIM_DT_S = 0.2
-REAR_AXLE_TO_CENTRE_M = 1.4
+REAR_AXLE_TO_CENTRE_M = ego_mod.REAR_AXLE_TO_CENTRE_M
 
 
 @dataclass(frozen=True)
@@ -120,11 +120,11 @@ def make_world(scenario: str, duration_s: float, seed: int, cfg: SimConfig) -> t
 
 
 def ego_base_pose(snap: Snapshot, traffic: Traffic) -> Pose2D:
-    """World pose of base_link (rear axle) of the ego in a snapshot."""
+    """World pose of base_link (rear axle) of the ego in a snapshot (also an interpolated one):
+    from the ego's arc length along its route, so that it moves as a car does (along its
+    heading) between the traffic model's steps too."""
     k = int(np.flatnonzero(snap.ids == 0)[0])
-    h = float(snap.yaw_rad[k])
-    return Pose2D(float(snap.x_m[k] - REAR_AXLE_TO_CENTRE_M * np.cos(h)),
-                  float(snap.y_m[k] - REAR_AXLE_TO_CENTRE_M * np.sin(h)), h)
+    return Pose2D(*traffic.ego_base_pose(float(snap.s_m[k])))
 
 
 def to_local(pose: Pose2D, xy: np.ndarray) -> np.ndarray:
@@ -313,9 +313,7 @@ def _run(bag_dir: Path, scenario: str, duration_s: float, seed: int, cfg: SimCon
                     v_true, w_true, dt = 0.0, 0.0, 0.0
                 else:
                     dt = t - state["last_t"]
-                    rel = last_base.inverse().compose(base)
-                    v_true = rel.x_m / dt if dt > 0 else 0.0
-                    w_true = rel.yaw_rad / dt if dt > 0 else 0.0
+                    v_true, w_true = ego_mod.wheel_motion(last_base, base, dt)
                 pose, vm, wm = odom.update(dt, max(v_true, 0.0), w_true)
                 state["last_base"], state["last_t"] = base, t
                 bag.write_odom(t_ns, pose, vm, wm, tuple(odom.var), (cfg.odom_speed_noise_mps ** 2,
