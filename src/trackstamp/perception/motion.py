@@ -112,7 +112,7 @@ reaches 0.7 (``init_rule_dynamic``, the same test on segments instead of chains)
 identical with and without pooling; the pooled P still serves every other consumer of
 per-return P(dynamic) (scan odometry's static returns, the Redetected observation).
 
-Slow movers, occlusion, odometry error (session 5: ``margin_per_rad_m`` is on by default,
+Slow movers, occlusion, odometry error (``margin_per_rad_m`` is on by default,
 ``long_lags_s`` and ``max_parallax_rad`` are off because through the tracker they did not raise
 MOTA on held-out logs). Measured per return
 (``tests/perception/motion_returns.py``, 120 s simulated logs, returns within 30 m, P > 0.6):
@@ -127,25 +127,16 @@ MOTA on held-out logs). Measured per return
   their returns reaches the track-start threshold (0.6) in 14 % and 50 % of those scans (crowded
   seed 5). An earlier scan 0.9 s old often saw the spot before the occluder covered it: 22 % and
   56 %, and 61 -> 71 % over scans 40-100.
-- Odometry error while turning: the simulator moves the vehicle's centre along its path with the
-  heading tangent there, so its rear axle (base_link) slides sideways at yaw rate x 1.4 m while the
-  odometry integrates a unicycle; relative poses are then off by up to 0.2 m per 0.27 s, and the
-  scenery flagged is concentrated in turns (crowded seed 5: 10 % of the static returns seen while
-  the ego turned > 0.2 rad in 0.75 s, 0.07 % when it drove straight). ``margin_per_rad_m`` adds
-  that much free margin per radian the ego turned since the earlier scan. At 1.5 m/rad, per-return
-  precision / recall / scenery flagged on campus 12, 77, 31, crowded 12, 5, campus 44: 0.957 /
-  0.731 / 0.34 % -> 0.959 / 0.730 / 0.32 %, 0.927 / 0.740 / 0.35 % -> 0.936 / 0.736 / 0.28 %,
-  0.871 / 0.705 / 0.79 % -> 0.906 / 0.703 / 0.44 %, 0.796 / 0.637 / 0.76 % -> 0.840 / 0.635 /
-  0.34 %, 0.908 / 0.769 / 0.52 % -> 0.950 / 0.766 / 0.15 %, 0.917 / 0.628 / 0.45 % -> 0.940 /
-  0.626 / 0.26 %: recall kept, scenery flagged nearly halved. Through
-  the tracker (confirmed moving MOTA; campus 12, 77, 31, crowded 12, 5 and campus 44, a log made
-  for this check) 0 -> 1.5 m/rad: 0.703 -> 0.681, 0.713 -> 0.731, 0.712 -> 0.776, 0.612 -> 0.637,
-  0.564 -> 0.547, 0.745 -> 0.807 (mean 0.675 -> 0.697); static-clutter tracks ending persistent
-  0.043 -> 0.024, 0.073 -> 0.038, 0.097 -> 0.064, 0.077 -> 0.054, 0.073 -> 0.018, 0.111 -> 0.054;
-  moving ones 0.766 -> 0.745, 0.768 -> 0.800, 0.864 -> 0.889, 0.791 -> 0.783, 0.647 -> 0.613,
-  0.754 -> 0.797. On the datmo overtakes bag (real odometry) the red car's box RMS over tracker
-  seeds 0-3: 0.205 -> 0.188 m mean, coverage 60 -> 69 % (seed 0: 0.240 -> 0.248 m, 51 -> 67 %);
-  the other datmo bags unchanged (0.002, 0.005, 0.083, 0.007 -> 0.006 m). So it is on by default.
+- Odometry error while turning: until session 6 the simulator slid the ego's rear axle sideways
+  in turns (/odom off by up to 0.3 m per 0.27 s there), and ``margin_per_rad_m`` (free margin
+  added per radian the ego turned since the earlier scan) at 1.5 m/rad hid most of the scenery
+  it flagged. With the ego now moving as a car (sim/agents.py; /odom off by <= 1.1 cm per
+  0.27 s in turns, campus 12, 77, 31, crowded 5) scenery flagged per return fell from 0.50 % to
+  0.16 % (mean) at margin 0, and the margin no longer changes it (0.16 % at 1.5). Through the
+  tracker (confirmed moving MOTA, mean of those four logs) margin 0 / 0.5 / 1.5: 0.676 / 0.684 /
+  0.678, false positives 1485 / 1287 / 1332; on the datmo overtakes bag (real odometry, tracker
+  seed 0) the red car's box RMS 0.230 / 0.135 / 0.248 m. The lead of 0.5 is within the noise;
+  it is the default.
 - Every added earlier scan costs on vegetation: the simulator drops 25 % of a bush's leaves at
   random in every scan, so each earlier scan is one more independent chance that a beam passed
   through where a leaf now is. Four earlier scans (0.15, 0.3, 0.45, 0.9 s): bushes flagged
@@ -948,7 +939,7 @@ class MotionDetector:
                  max_object_speed_mps: float = 15.0, recede_tolerance_m: float = 0.1,
                  recede_tolerance_fraction: float = 0.05, min_receding_scans: int = 2,
                  mixed_pixel_jump_m: float = 0.3, pool_k: int = 3, pool_gap_m: float = 0.3,
-                 pool_min_p: float = 0.7, long_lags_s: tuple[float, ...] = (), margin_per_rad_m: float = 1.5,
+                 pool_min_p: float = 0.7, long_lags_s: tuple[float, ...] = (), margin_per_rad_m: float = 0.5,
                  max_parallax_rad: float = 0.0) -> None:
         if n_previous_scans < 1 or min_receding_scans < 1:
             raise ValueError("n_previous_scans and min_receding_scans must be >= 1")
