@@ -120,9 +120,12 @@ def test_min_posterior_leaves_unsure_tracks_unlabelled(profile, held_out) -> Non
     f = feats.copy()
     f.iloc[0] = (f.iloc[1] + f.iloc[-1]) / 2  # a track between two classes
     lab_all, p_all = label_tracks(f, profile)
-    lab_sure, p_sure = label_tracks(f, profile, min_posterior=0.99999)
+    top = np.unique(p_all.max(axis=1))
+    assert len(top) >= 2
+    threshold = float(top[len(top) // 2])  # some tracks below it, some at or above
+    lab_sure, p_sure = label_tracks(f, profile, min_posterior=threshold)
     np.testing.assert_allclose(p_all, p_sure)
-    unsure = p_all.max(axis=1) < 0.99999
+    unsure = p_all.max(axis=1) < threshold
     assert 0 < unsure.sum() < len(unsure)
     assert all(v is None for v in lab_sure[unsure])
     assert list(lab_sure[~unsure]) == list(lab_all[~unsure])
