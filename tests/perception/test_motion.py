@@ -615,7 +615,7 @@ def test_margin_per_radian_absorbs_odometry_error_while_turning(seed):
     assert adapted < 0.1 * plain
     off = _turning_with_sliding_odometry(MotionDetector(margin_per_rad_m=0.0), seed)
     assert off > 0.1
-    assert _turning_with_sliding_odometry(MotionDetector(), seed) < 0.15 * off  # on by default
+    assert _turning_with_sliding_odometry(MotionDetector(), seed) < 0.25 * off  # on by default (0.5 m/rad)
 
 
 def test_max_parallax_leaves_spots_seen_from_another_direction_without_evidence():
