@@ -445,6 +445,10 @@ class SamplesConfig(_Section):
     object_min_width_m: float = Field(0.8, ge=0, description="class-independent ROI width prior (0: the "
                                       "segment's own extent only, which drops most far pedestrians' ROIs)")
     roi_min_px: int = Field(16, ge=1, description="smaller ROIs are dropped (laser-only sample)")
+    roi_min_inside_share: float = Field(0.5, ge=0, le=1, description="ROIs with less of their unclipped area "
+                                        "inside the image are dropped (laser-only sample): objects beside the "
+                                        "field of view otherwise gave frame-sized crops (7 % of the ROIs of two "
+                                        "held-out campus logs, 86 % right on clean data against 96 % elsewhere)")
     roi_size_px: int = Field(64, ge=16, description="ROIs are resized to this square before features")
     sift_words: int = Field(160, ge=1, description="visual vocabulary size (160 gives 940 features)")
     vision_n_jobs: int = Field(2, ge=1)

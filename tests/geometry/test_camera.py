@@ -130,3 +130,21 @@ def test_width_prior_keeps_a_narrow_far_segment():
     a = segment_roi(wide, 0.8, forward_camera(), CAMERA, margin=0.0)
     b = segment_roi(wide, 0.8, forward_camera(), CAMERA, margin=0.0, min_width_m=0.8)
     assert a == b  # a segment wider than the prior keeps its own box
+
+
+def test_box_mostly_beside_the_image_is_dropped():
+    """A car beside the field of view, just in front of the camera, projects far to the left:
+    clipped, its box is a frame-high strip at the edge with the car mostly not in it."""
+    beside = np.column_stack([np.linspace(1.0, 5.0, 9), np.full(9, 2.5)])
+    clipped = segment_roi(beside, 0.8, forward_camera(), CAMERA)
+    assert clipped is not None and clipped.x0 == 0  # kept without the share test
+    assert segment_roi(beside, 0.8, forward_camera(), CAMERA, min_inside_share=0.5) is None
+    ahead = np.column_stack([np.full(5, 10.0), np.linspace(-0.3, 0.3, 5)])
+    full = segment_roi(ahead, 0.8, forward_camera(), CAMERA)
+    assert segment_roi(ahead, 0.8, forward_camera(), CAMERA, min_inside_share=0.999) == full
+    half = np.column_stack([np.full(5, 10.0), np.linspace(6.0, 7.2, 5)])  # its box straddles the left edge
+    box = segment_roi(half, 0.8, forward_camera(), CAMERA, margin=0.0)
+    assert box is not None and box.x0 == 0
+    # u from 320 - 50 * 7.2 = -40 to 320 - 50 * 6 = 20 px: a third of it inside the image
+    assert segment_roi(half, 0.8, forward_camera(), CAMERA, margin=0.0, min_inside_share=0.3) == box
+    assert segment_roi(half, 0.8, forward_camera(), CAMERA, margin=0.0, min_inside_share=0.36) is None

@@ -92,8 +92,10 @@ def project_base_points(points_base_m: np.ndarray, base_T_camera: Transform3D,
 
 def segment_roi(points_base_m: np.ndarray, laser_height_m: float, base_T_camera: Transform3D,
                 camera: CameraModel, *, height_prior_m: float = 1.8, ground_z_m: float = 0.0,
-                margin: float = 0.15, min_size_px: int = 16, min_width_m: float = 0.0) -> RoiBox | None:
-    """The ROI of a laser segment, or None when it is out of view or smaller than ``min_size_px``.
+                margin: float = 0.15, min_size_px: int = 16, min_width_m: float = 0.0,
+                min_inside_share: float = 0.0) -> RoiBox | None:
+    """The ROI of a laser segment, or None when it is out of view, smaller than ``min_size_px``
+    or mostly outside the image (less than ``min_inside_share`` of the unclipped box's area in it).
 
     ``points_base_m`` (N, 2) are the segment's returns in base_link, lying in the laser plane at
     height ``laser_height_m`` (z in base_link). Each return is lifted to three 3D points: at the
@@ -104,6 +106,10 @@ def segment_roi(points_base_m: np.ndarray, laser_height_m: float, base_T_camera:
     ``min_width_m``: a class-independent width prior: two more points ``min_width_m / 2`` either
     side of the segment's centroid, across the camera's line of sight, so a segment narrower
     than an object (a pedestrian's leg, one return) still gets a box the object fits in.
+    ``min_inside_share``: an object just beside the camera's field of view (in front of the
+    camera but far off its axis) projects to a huge box far outside the image; clipped, it is a
+    frame edge or the whole frame with the object mostly not in it, which teaches the vision
+    classifier nothing (0: such boxes are kept).
     """
     pts = np.asarray(points_base_m, dtype=np.float64).reshape(-1, 2)
     if pts.shape[0] == 0:
@@ -130,6 +136,11 @@ def segment_roi(points_base_m: np.ndarray, laser_height_m: float, base_T_camera:
     w, h = u1 - u0, v1 - v0
     u0, u1 = u0 - margin * w, u1 + margin * w
     v0, v1 = v0 - margin * h, v1 + margin * h
+    if min_inside_share > 0:
+        inside_w = max(0.0, min(u1, camera.width_px) - max(u0, 0.0))
+        inside_h = max(0.0, min(v1, camera.height_px) - max(v0, 0.0))
+        if inside_w * inside_h < min_inside_share * (u1 - u0) * (v1 - v0):
+            return None
     x0 = int(np.clip(np.floor(u0), 0, camera.width_px))
     x1 = int(np.clip(np.ceil(u1), 0, camera.width_px))
     y0 = int(np.clip(np.floor(v0), 0, camera.height_px))

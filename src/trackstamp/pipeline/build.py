@@ -26,7 +26,8 @@ def make_roi_cutter(calibration: Calibration, config: TrackstampConfig) -> Calla
     def cut(points_base_m: np.ndarray, image_rgb: np.ndarray):
         roi = segment_roi(points_base_m, laser_z, calibration.base_T_camera, calibration.camera,
                           height_prior_m=s.object_height_prior_m, margin=s.roi_margin,
-                          min_size_px=s.roi_min_px, min_width_m=s.object_min_width_m)
+                          min_size_px=s.roi_min_px, min_width_m=s.object_min_width_m,
+                          min_inside_share=s.roi_min_inside_share)
         if roi is None:
             return None
         return crop_roi(image_rgb, roi, out_size_px=s.roi_size_px), roi.as_tuple()
