@@ -5,12 +5,11 @@ from itertools import permutations
 import numpy as np
 import pytest
 
+from tests.tracking.numpy_reference import gate_clusters, systematic_resample, two_track_marginals
 from trackstamp.tracking.association import (
     SampleJPDA,
     cheap_jpda,
-    gate_clusters,
     joint_association_probabilities,
-    systematic_resample,
 )
 from trackstamp.tracking.motion_model import predict
 
@@ -219,7 +218,7 @@ def test_predict_in_place_equals_plain_formulas_bit_for_bit(dt):
 def test_two_track_closed_form_equals_enumeration():
     """Clusters of two tracks are solved in closed form; the marginals agree with the event
     enumeration (and the brute force) to rounding, inside joint_association_probabilities too."""
-    from trackstamp.tracking.association import _enumerate_cluster, two_track_marginals
+    from trackstamp.tracking.association import _enumerate_cluster
     rng = np.random.default_rng(41)
     for _ in range(200):
         m = int(rng.integers(1, 7))

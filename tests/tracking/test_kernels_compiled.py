@@ -8,18 +8,20 @@ same tracks with either; a kernel that reorders a sum or drops a term fails here
 import numpy as np
 import pytest
 
+from tests.tracking.numpy_reference import (
+    gate_clusters,
+    gate_segments,
+    particle_likelihoods,
+    systematic_resample,
+    two_track_marginals,
+)
 from trackstamp.tracking.association import (
     AssociationResult,
     SampleJPDA,
     _pairwise_sum,
     drop_underflow,
-    gate_clusters,
-    gate_segments,
     joint_association_probabilities,
-    particle_likelihoods,
     solve_cluster,
-    systematic_resample,
-    two_track_marginals,
 )
 from trackstamp.tracking.motion_model import (
     HEADING,
