@@ -72,6 +72,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 PAPER_FEATURE_NAMES: tuple[str, ...] = (
     "n_points",
@@ -210,7 +211,7 @@ def laser_features_batch(segments_points: Sequence[np.ndarray], sensor_xy_m: np.
     out[:, 9] = speeds
     out[:, 10] = max_speeds
 
-    ext = _heading_extents(pts, counts, headings_base)
+    ext = heading_extents_packed(pts, counts, headings_base)
     out[:, 11:13] = ext
     own = np.column_stack([ext, cf])  # this scan's values of HISTORY_NAMES
     out[:, 13:16] = np.maximum(history, own)
@@ -282,19 +283,21 @@ def heading_extents_batch(segments_points: Sequence[np.ndarray], headings_base: 
     """
     if len(segments_points) == 0:
         return np.zeros((0, 2))
-    return _heading_extents(*_pack(segments_points, "heading extents"), headings_base)
+    return heading_extents_packed(*_pack(segments_points, "heading extents"), headings_base)
 
 
-def _heading_extents(pts: np.ndarray, counts: np.ndarray, headings_base: np.ndarray) -> np.ndarray:
-    """``heading_extents_batch`` of segments already packed (``_pack``)."""
+def heading_extents_packed(pts: np.ndarray, counts: np.ndarray, headings_base: np.ndarray) -> np.ndarray:
+    """``heading_extents_batch`` of segments already packed: ``pts`` (sum N_i, 2) the returns
+    stacked, ``counts`` (n,) N_i >= 1 per segment (as ``_pack`` gives; the front end stacks
+    its observations' points once per scan)."""
     n = len(counts)
     out = np.zeros((n, 2))
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    seg = np.repeat(np.arange(n), counts)
     h = np.asarray(headings_base, dtype=np.float64).reshape(n, 2).copy()
     norm = np.hypot(h[:, 0], h[:, 1])
     bad = ~(np.isfinite(norm) & (norm > 0))
     if np.any(bad):
+        seg = np.repeat(np.arange(n), counts)
         c = np.add.reduceat(pts, starts, axis=0) / counts[:, None]
         d = pts - c[seg]
         theta = _major_angle(np.add.reduceat(d[:, 0] ** 2, starts), np.add.reduceat(d[:, 0] * d[:, 1], starts),
@@ -302,11 +305,40 @@ def _heading_extents(pts: np.ndarray, counts: np.ndarray, headings_base: np.ndar
         h[bad] = np.column_stack([np.cos(theta), np.sin(theta)])[bad]
         norm[bad] = 1.0
     h /= norm[:, None]
-    a = np.einsum("ij,ij->i", pts, h[seg])
-    b = pts[:, 1] * h[seg, 0] - pts[:, 0] * h[seg, 1]
-    out[:, 0] = np.maximum.reduceat(a, starts) - np.minimum.reduceat(a, starts)
-    out[:, 1] = np.maximum.reduceat(b, starts) - np.minimum.reduceat(b, starts)
+    _extents_kernel(np.ascontiguousarray(pts, dtype=np.float64), np.ascontiguousarray(starts, dtype=np.int64),
+                    h, out)
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def _extents_kernel(pts, starts, h, out):  # pragma: no cover - compiled
+    """Per segment k (rows ``starts[k]`` up to the next start): the spans of p·h_k and of
+    p·h_k⊥ into ``out[k]``. The products and sums of the numpy version before it
+    (``a = einsum("ij,ij->i", pts, h[seg])``, ``b = p_y h_x - p_x h_y``, spans by
+    ``np.maximum/minimum.reduceat``), so the same values bit for bit
+    (``tests/perception/test_speed_exact.py``); compiled for the front end, which
+    calls it every scan (~12 numpy calls on a few hundred returns cost ~0.1 ms)."""
+    n = starts.shape[0]
+    total = pts.shape[0]
+    for k in range(n):
+        i0 = starts[k]
+        i1 = starts[k + 1] if k + 1 < n else total
+        hx, hy = h[k, 0], h[k, 1]
+        a_lo = a_hi = pts[i0, 0] * hx + pts[i0, 1] * hy
+        b_lo = b_hi = pts[i0, 1] * hx - pts[i0, 0] * hy
+        for i in range(i0 + 1, i1):
+            a = pts[i, 0] * hx + pts[i, 1] * hy
+            b = pts[i, 1] * hx - pts[i, 0] * hy
+            if a != a or a > a_hi:  # a NaN stays, as in np.maximum / np.minimum
+                a_hi = a
+            if a != a or a < a_lo:
+                a_lo = a
+            if b != b or b > b_hi:
+                b_hi = b
+            if b != b or b < b_lo:
+                b_lo = b
+        out[k, 0] = a_hi - a_lo
+        out[k, 1] = b_hi - b_lo
 
 
 def running_max_speed(track_ids: np.ndarray, speeds_mps: np.ndarray) -> np.ndarray:

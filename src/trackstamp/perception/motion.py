@@ -178,6 +178,14 @@ held-out logs crowded seed 5 and campus seed 12, 120 s). On the bench's crowded 
 detector went from 1.1-1.4 to 0.6-0.7 ms per scan (CPU, a loaded machine: see the report of
 ``trackstamp bench --only frontend``). The numpy paths stay for scans of mixed beam geometry,
 ``max_parallax_rad`` and explicit ``prev_front_ok``.
+
+Fused (session 7): with the receding test on (the default), everything after the normal CDF
+(free-space sum, vacated gaps, receding test, mixed pixels, pooling) is one compiled call
+(``_evidence_kernel``, which calls the kernels above), so the per-scan Python between them
+(the receding subset's fancy indexing, a dozen conversions and dispatches) is gone. The same
+log-odds bit for bit (``tests/perception/test_speed_exact.py``; all observations and tracks of
+the held-out 60 s logs campus seed 12 and crowded seed 5 identical). Measured in one process,
+alternating, on the bench's crowded log (loaded machine): 0.41 -> 0.32 ms per scan.
 """
 
 from __future__ import annotations
@@ -824,6 +832,39 @@ def _receding_kernel(gaps, lags, seen, p_occl, p_same, lo_recede, v_max, margin,
 
 
 
+@njit(cache=True, error_model="numpy")
+def _evidence_kernel(seen, p, anr, lo_hit, lo_static, lo_no_return, prior, past_pts, past_bounds, inv_pose,
+                     a0, inc, nb, full, cur_window_min, margin, w, beams, ranges, lags, lo_recede, v_max,
+                     tol_m, tol_f, min_scans, mixed_beam, pool_k, pool_gap2, pool_min_lo,
+                     points):  # pragma: no cover - compiled
+    """``MotionDetector.update`` after the normal CDF, in one call: the free-space sum
+    (``_free_space_kernel``), the vacated gaps (``_vacated_kernel``), the receding test
+    (``_receding_kernel``) added to the returns with a vacated front in at least
+    ``min_scans`` earlier scans, mixed pixels back to the prior, chain pooling
+    (``_pool_kernel``). The same kernels on the same values (the receding test is per return,
+    so running it on every return and adding it to those only gives what the subset gave):
+    the log-odds bit for bit."""
+    p_same, total = _free_space_kernel(seen, p, anr, lo_hit, lo_static, lo_no_return, prior)
+    n_ref, n = seen.shape
+    if past_bounds[n_ref] > 0:
+        gaps = _vacated_kernel(past_pts, past_bounds, inv_pose, a0, inc, nb, full, cur_window_min, margin, w,
+                               beams, ranges)
+        rec = _receding_kernel(gaps, lags, seen, p[1], p_same, lo_recede, v_max, margin, tol_m, tol_f,
+                               min_scans)
+        for i in range(n):
+            n_fin = 0
+            for r in range(n_ref):
+                n_fin += math.isfinite(gaps[r, i])
+            if n_fin >= min_scans:
+                total[i] += rec[i]
+    for i in range(n):
+        if mixed_beam[beams[i]]:
+            total[i] = prior
+    if pool_k > 0 and n >= pool_k:
+        total = _pool_kernel(points, total, pool_k, pool_gap2, pool_min_lo)
+    return total
+
+
 def _mixed_beams(r: np.ndarray, ok: np.ndarray, jump_m: float) -> np.ndarray:
     """(n,) bool per beam: mixed-pixel candidates (see ``mixed_pixels``); ``ok`` = ``_returned(r)``."""
     flag = np.zeros(r.size, dtype=bool)
@@ -1033,6 +1074,13 @@ class MotionDetector:
             margins = self._margins(prev_T_curs)
             tables = [self._table(p) for p in refs]
             log_odds = (_logit(self.p_hit), _logit(self.p_static), _logit(self.p_no_return))
+            if (self.max_parallax_rad <= 0 and self.max_object_speed_mps > 0 and _one_geometry(prev_scans)
+                    and all(p.front_ok is None for p in refs)):
+                total = self._compiled_evidence(scan, beams, points, refs, prev_T_curs, margins, tables,
+                                                log_odds, prior, cur_window_min, mixed_beam)
+                self._remember(scan, odom_T_laser, points[~mixed_beam[beams]], (r_win, nr_win),
+                               _BeamTable(table_values, nr_win))
+                return expit(total)
             if self.max_parallax_rad <= 0 and _one_geometry(prev_scans):
                 test, total = _forward_evidence(points, prev_T_curs, prev_scans, margins, tables,
                                                 self.range_sigma_m, self.range_sigma_fraction, log_odds, prior)
@@ -1067,6 +1115,48 @@ class MotionDetector:
                                     min_log_odds=_logit(self.pool_min_p))
         self._remember(scan, odom_T_laser, points[~mixed], (r_win, nr_win), _BeamTable(table_values, nr_win))
         return expit(total)
+
+    def _compiled_evidence(self, scan: LaserScan, beams: np.ndarray, points: np.ndarray, refs: list[_Past],
+                           prev_T_curs: list, margins, tables: list[_BeamTable], log_odds, prior: float,
+                           cur_window_min: np.ndarray, mixed_beam: np.ndarray) -> np.ndarray:
+        """(N,) log-odds of the scan's returns (before ``expit``) with the receding test on and
+        one beam geometry: the forward test (``_forward_kernel``), scipy's ``ndtr``, then the
+        rest of ``update`` in one compiled call (``_evidence_kernel``). The same values, bit
+        for bit, as the step-by-step path (``tests/perception/test_speed_exact.py``)."""
+        n_ref = len(refs)
+        sc0 = refs[0].scan
+        c, sn, tx, ty = _pose_rows(prev_T_curs)
+        pose = np.empty((n_ref, 4))
+        pose[:, 0], pose[:, 1], pose[:, 2], pose[:, 3] = c, sn, tx, ty
+        margin = np.empty(n_ref)
+        margin[:] = np.asarray(margins, dtype=np.float64).reshape(-1)
+        if n_ref == 1:
+            values, nr_win = tables[0].values, tables[0].nr_win
+        else:
+            values = np.concatenate([t.values for t in tables], axis=1)
+            nr_win = np.concatenate([t.nr_win for t in tables])
+        r_min = np.array([p.scan.range_min_m for p in refs], dtype=np.float64)
+        seen, z, anr = _forward_kernel(points, pose, margin, values, nr_win, r_min,
+                                       float(sc0.angle_min_rad), float(sc0.angle_increment_rad), int(sc0.n_beams),
+                                       bool(_is_full(sc0.n_beams, sc0.angle_increment_rad)),
+                                       float(self.range_sigma_m), float(self.range_sigma_fraction))
+        p = ndtr(z)
+        past = [r.points_laser_m for r in refs]
+        sizes = [q.shape[0] for q in past]
+        c, sn, tx, ty = _pose_rows([_inverse_pose(t) for t in prev_T_curs])
+        inv = np.empty((n_ref, 4))
+        inv[:, 0], inv[:, 1], inv[:, 2], inv[:, 3] = c, sn, tx, ty
+        nb = scan.n_beams
+        lags = np.array([scan.stamp_s - r.scan.stamp_s for r in refs])
+        return _evidence_kernel(
+            seen, p, anr, float(log_odds[0]), float(log_odds[1]), float(log_odds[2]), float(prior),
+            np.concatenate(past) if n_ref > 1 else past[0], np.cumsum([0, *sizes]), inv,
+            float(scan.angle_min_rad), float(scan.angle_increment_rad), int(nb),
+            bool(_is_full(nb, scan.angle_increment_rad)), cur_window_min, float(self.free_margin_m),
+            int(self.neighbour_beams), beams, np.ascontiguousarray(scan.ranges_m, dtype=np.float64), lags,
+            float(_logit(self.p_recede)), float(self.max_object_speed_mps), float(self.recede_tolerance_m),
+            float(self.recede_tolerance_fraction), int(self.min_receding_scans), mixed_beam,
+            int(self.pool_k), float(self.pool_gap_m * self.pool_gap_m), float(_logit(self.pool_min_p)), points)
 
     def _margins(self, prev_T_curs) -> float | np.ndarray:
         """The free margin per earlier scan, (R, 1), or a float when it is the same for all:

@@ -17,13 +17,77 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
-from trackstamp.features.laser import HEADING_MIN_SPEED_MPS, N_HISTORY, heading_extents_batch
+from trackstamp.features.laser import (
+    HEADING_MIN_SPEED_MPS,
+    N_HISTORY,
+    heading_extents_batch,
+    heading_extents_packed,
+)
 from trackstamp.records import Calibration, Frame, Pose2D, TrackObservation
 from trackstamp.tracking.tracker import TrackSummary
 
 log = logging.getLogger(__name__)
 _STAMP_EPS_S = 1e-6
+
+
+_NO_HEADING = (np.nan, np.nan)
+
+
+@njit(cache=True, error_model="numpy")
+def _headings_kernel(held_odom, vel_base, speed, c, s, min_speed, headings, unit_odom, fresh):  # pragma: no cover
+    """``FrontEnd._history``'s per-track headings in one pass: a track at least ``min_speed``
+    fast takes its velocity (base_link) as heading and its direction in odom as the new held
+    one (``unit_odom``); a slower one (or NaN speed) takes its held odom heading rotated into
+    base_link (NaN when none). The numpy expressions' operations in their order (rotations
+    ``c * x + s * y``, ``-s * x + c * y``; ``(c * vx - s * vy) / speed``), so the same values
+    bit for bit (``tests/perception/test_speed_exact.py``)."""
+    for k in range(held_odom.shape[0]):
+        f = speed[k] >= min_speed
+        fresh[k] = f
+        vx, vy = vel_base[k, 0], vel_base[k, 1]
+        if f:
+            headings[k, 0], headings[k, 1] = vx, vy
+            unit_odom[k, 0] = (c * vx - s * vy) / speed[k]
+            unit_odom[k, 1] = (s * vx + c * vy) / speed[k]
+        else:
+            headings[k, 0] = c * held_odom[k, 0] + s * held_odom[k, 1]
+            headings[k, 1] = -s * held_odom[k, 0] + c * held_odom[k, 1]
+            unit_odom[k, 0] = 0.0
+            unit_odom[k, 1] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _velocities_kernel(ids, want, vel_odom, c, s, out):  # pragma: no cover - compiled
+    """``FrontEnd.velocities``: per wanted track id, the row of ``ids`` (unique) holding it and
+    its odom velocity rotated into base_link (``c * vx + s * vy``, ``-s * vx + c * vy``, as the
+    numpy version); rows of ``out`` for ids not held stay as they are (NaN)."""
+    for k in range(want.shape[0]):
+        for r in range(ids.shape[0]):
+            if ids[r] == want[k]:
+                vx, vy = vel_odom[r, 0], vel_odom[r, 1]
+                out[k, 0] = c * vx + s * vy
+                out[k, 1] = -s * vx + c * vy
+                break
+
+
+@njit(cache=True, error_model="numpy")
+def _maximum_kernel(a, b, out):  # pragma: no cover - compiled
+    """``np.maximum(a, b, out=out)`` for 2-D arrays (NaN propagates), without its dispatch."""
+    for k in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            x, y = a[k, j], b[k, j]
+            out[k, j] = x if (x >= y or x != x) else y
+
+
+def _pack_observations(observations: list[TrackObservation]) -> tuple[np.ndarray, np.ndarray]:
+    """(the observations' segment points stacked (N, 2) base_link, points per observation (n,)):
+    stacked once per scan for the buffers (mapped into odom) and the heading extents."""
+    if not observations:
+        return np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+    arrays = [o.segment.points_base_m for o in observations]
+    return np.concatenate(arrays), np.array([a.shape[0] for a in arrays], dtype=np.int64)
 
 
 @dataclass
@@ -144,8 +208,9 @@ class FrontEnd:
         segments = self.segmenter(points_base, beams, p_dynamic, scan.stamp_s)
         observations = self.tracker.step(scan.stamp_s, segments, odom_T_base)
         velocities = self.velocities(observations, odom_T_base)
-        self._buffer(observations, odom_T_laser)
-        headings, history = self._history(observations, velocities, odom_T_base)
+        packed = _pack_observations(observations)
+        self._buffer(observations, odom_T_laser, packed)
+        headings, history = self._history(observations, velocities, odom_T_base, packed)
         samples = self._samples(frame, observations, velocities, headings, history)
         self._flush_finished()
         return FrameResult(frame.index, scan.stamp_s, odom_T_base, observations, samples,
@@ -163,16 +228,13 @@ class FrontEnd:
             return out
         _, vel_odom = self.tracker.state_estimates()
         want = np.array([o.track_id for o in observations], dtype=np.int64)
-        order = np.argsort(ids)
-        pos = np.minimum(np.searchsorted(ids[order], want), ids.size - 1)
-        found = ids[order][pos] == want
         c, s = np.cos(odom_T_base.yaw_rad), np.sin(odom_T_base.yaw_rad)
-        v = vel_odom[order[pos[found]]]
-        out[found] = np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]])
+        _velocities_kernel(ids, want, np.ascontiguousarray(vel_odom, dtype=np.float64), float(c), float(s), out)
         return out
 
     def _history(self, observations: list[TrackObservation], velocities: np.ndarray,
-                 odom_T_base: Pose2D) -> tuple[np.ndarray, np.ndarray]:
+                 odom_T_base: Pose2D, packed: tuple[np.ndarray, np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """Per observation (after ``_buffer``): the heading of its laser extents (n, 2) base_link,
         and its track's running maxima (n, ``N_HISTORY``) with this scan included.
 
@@ -180,25 +242,26 @@ class FrontEnd:
         else the last such velocity's direction (held in odom, so the ego's turning does not turn
         it), else NaN (no heading yet: the extents use the segment's principal axis). Causal: only
         this and earlier scans of the track are used, so a sample's features are known online.
+        ``packed``: the observations' points stacked and their counts (``_pack_observations``).
         """
         n = len(observations)
         if n == 0:
             return np.zeros((0, 2)), np.zeros((0, N_HISTORY))
         c, s = np.cos(odom_T_base.yaw_rad), np.sin(odom_T_base.yaw_rad)
         bufs = [self.buffers[o.track_id] for o in observations]
-        held = np.array([b.heading_odom if b.heading_odom is not None else (np.nan, np.nan) for b in bufs])
-        held_base = np.column_stack([c * held[:, 0] + s * held[:, 1], -s * held[:, 0] + c * held[:, 1]])
+        held = np.array([b.heading_odom if b.heading_odom is not None else _NO_HEADING for b in bufs])
         speed = np.hypot(velocities[:, 0], velocities[:, 1])
-        fresh = speed >= self.heading_min_speed_mps  # NaN: False
-        headings = np.where(fresh[:, None], velocities, held_base)
-        pts = [o.segment.points_base_m for o in observations]
-        current = np.column_stack([heading_extents_batch(pts, headings),
-                                   np.array([p.shape[0] for p in pts], dtype=np.float64)])
-        v_odom = np.column_stack([c * velocities[:, 0] - s * velocities[:, 1],
-                                  s * velocities[:, 0] + c * velocities[:, 1]])
-        history = np.maximum(np.array([b.history for b in bufs]), current)
-        unit = np.zeros((n, 2))
-        unit[fresh] = v_odom[fresh] / speed[fresh, None]
+        headings, unit = np.empty((n, 2)), np.empty((n, 2))
+        fresh = np.empty(n, dtype=bool)
+        _headings_kernel(held, np.ascontiguousarray(velocities, dtype=np.float64), speed, float(c), float(s),
+                         float(self.heading_min_speed_mps), headings, unit, fresh)
+        pts, counts = _pack_observations(observations) if packed is None else packed
+        current = np.empty((n, N_HISTORY))
+        current[:, :2] = (heading_extents_packed(pts, counts, headings) if counts.min() > 0
+                          else heading_extents_batch([o.segment.points_base_m for o in observations], headings))
+        current[:, 2] = counts
+        history = np.empty((n, N_HISTORY))
+        _maximum_kernel(np.array([b.history for b in bufs]), current, history)
         for k, b in enumerate(bufs):  # each buffer keeps its row (never written in place)
             if fresh[k]:
                 b.heading_odom = unit[k]
@@ -217,19 +280,21 @@ class FrontEnd:
             return points, beams
         return scan.points_laser(), np.flatnonzero(valid)
 
-    def _buffer(self, observations: list[TrackObservation], odom_T_laser: Pose2D) -> None:
+    def _buffer(self, observations: list[TrackObservation], odom_T_laser: Pose2D,
+                packed: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         """Add the scan's observations to their tracks' buffers; their points are mapped into
         odom in one call when they share the scan's pose (they do: the tracker passes it on).
-        Each buffer gets its own copy of its points; the sensor origin (never written) is shared."""
+        Each buffer gets its own copy of its points; the sensor origin (never written) is shared.
+        ``packed``: the observations' points stacked and their counts (``_pack_observations``)."""
         if not observations:
             return
         pose = observations[0].odom_T_base
         shared = all(o.odom_T_base is pose for o in observations)
         if shared:
             sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
-            sizes = [o.segment.points_base_m.shape[0] for o in observations]
-            odom_pts = pose.apply(np.concatenate([o.segment.points_base_m for o in observations]))
-            ends = np.cumsum(sizes).tolist()
+            pts, counts = _pack_observations(observations) if packed is None else packed
+            odom_pts = pose.apply(pts)
+            ends = np.cumsum(counts).tolist()
         a = 0
         for k, obs in enumerate(observations):
             buf = self.buffers.get(obs.track_id)
