@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from joblib import Parallel, delayed
 
 from trackstamp.evaluation.metrics import evaluate_tracking
 from trackstamp.evaluation.truth import observation_truth, track_truth
@@ -54,9 +53,9 @@ def evaluate_run_tables(tracks: pd.DataFrame, observations: pd.DataFrame, sample
               moving_speed_mps=moving_speed_mps, tracks=tracks[["track_id", "persistent"]],
               base_T_sensor=base_T_sensor)
     hyp = observations[["t_s", "track_id", "x_m", "y_m"]]
-    # the two scorings are independent and pure-Python heavy (motmetrics): one process each
-    mot, mot_confirmed = Parallel(n_jobs=2)(delayed(evaluate_tracking)(hyp, groundtruth, persistent_only=p, **kw)
-                                            for p in (False, True))
+    # one after the other: ~5 s each on the demo's 22,500 scans; two worker processes cost more
+    # (start-up, copying the ground truth) than they saved (measured 23 s vs 15 s under load)
+    mot, mot_confirmed = (evaluate_tracking(hyp, groundtruth, persistent_only=p, **kw) for p in (False, True))
 
     labelled = tr["label_unsupervised"].notna() & tr["gt_label"].notna()
     moving_pers = labelled & tr["persistent"] & tr["gt_moving"]

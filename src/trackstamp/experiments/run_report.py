@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
 
 from trackstamp.records import LABELS  # noqa: E402
 
@@ -40,14 +41,25 @@ def plot_confusion(cm: np.ndarray, title: str, path: Path) -> Path:
 
 
 def plot_tracks(observations: pd.DataFrame, tracks: pd.DataFrame, path: Path) -> Path:
-    """Where the tracks went (segment centroids in odom), coloured by their label."""
+    """Where the tracks went (segment centroids in odom), coloured by their label.
+
+    One line collection for all tracks (in track-id order, each its own colour, width and
+    alpha), not one ``plot`` call per track: the demo's ~1,500 tracks took ~3.5 s that way.
+    """
     fig, ax = plt.subplots(figsize=(6, 4.5))
     lab = tracks.set_index("track_id")["label"]
     pers = tracks.set_index("track_id")["persistent"]
-    for tid, g in observations.groupby("track_id"):
-        c = COLOURS.get(lab.get(tid), "grey")
-        ax.plot(g["x_odom_m"], g["y_odom_m"], "-", color=c, lw=1.2 if pers.get(tid, False) else 0.4,
-                alpha=0.8 if pers.get(tid, False) else 0.3)
+    tid = observations["track_id"].to_numpy()
+    order = np.argsort(tid, kind="stable")  # each track's rows in table order, as groupby
+    ids, first = np.unique(tid[order], return_index=True)
+    xy = observations[["x_odom_m", "y_odom_m"]].to_numpy(dtype=np.float64)[order]
+    lines = np.split(xy, first[1:]) if ids.size else []
+    strong = np.array([bool(pers.get(t, False)) for t in ids], dtype=bool)
+    rgba = np.array([matplotlib.colors.to_rgba(COLOURS.get(lab.get(t), "grey")) for t in ids]).reshape(-1, 4)
+    rgba[:, 3] = np.where(strong, 0.8, 0.3)
+    ax.add_collection(LineCollection(lines, colors=rgba, linewidths=np.where(strong, 1.2, 0.4),
+                                     capstyle="projecting", joinstyle="round"))
+    ax.autoscale_view()
     for k, c in COLOURS.items():
         ax.plot([], [], color=c, label=k)
     ax.set_xlabel("x (odom) [m]")
