@@ -31,10 +31,13 @@ def _feature_dict(stamp_result: StampResult, features) -> dict[str, float]:
 
 
 def _draw_segments(ax, segments: Sequence[np.ndarray], title: str) -> None:
-    colours = plt.cm.viridis(np.linspace(0, 1, max(len(segments), 1)))
-    for seg, c in zip(segments, colours, strict=False):
-        if len(seg):
-            ax.plot(seg[:, 0], seg[:, 1], ".", ms=2.5, color=c)
+    # one scatter coloured by scan index: a plot call per segment took seconds for long tracks
+    kept = [np.asarray(seg, dtype=np.float64).reshape(-1, 2) for seg in segments]
+    if any(len(seg) for seg in kept):
+        xy = np.concatenate(kept)
+        order = np.concatenate([np.full(len(seg), i, dtype=np.float64) for i, seg in enumerate(kept)])
+        ax.scatter(xy[:, 0], xy[:, 1], c=order, cmap="viridis", vmin=0, vmax=max(len(kept) - 1, 1),
+                   s=2.5, marker=".", linewidths=0)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
