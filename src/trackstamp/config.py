@@ -326,12 +326,29 @@ class StampConfig(_Section):
     min_points: int = Field(3, ge=3, description="segments with fewer returns are skipped")
     icp_fallback_previous: bool = Field(True, description="a segment the accumulated reference "
                                         "cannot hold is aligned onto the last aligned segment")
+    icp_min_inlier_fraction: float = Field(0.8, ge=0, le=1, description="a segment ICP aligned with fewer of its "
+                                           "returns within icp_max_correspondence_m of the reference is left out "
+                                           "(another object merged into it; 0: every converged segment goes in). "
+                                           "Held-out campus 3101/3102 (555 moving persistent tracks; design-start "
+                                           "EM from the design seeds 0-4 rebuilt the same way), 0 -> 0.8: "
+                                           "true-class-Gaussian ceiling 90.8 -> 92.3 %, design-start EM best "
+                                           "subset 86.8 -> 88.6 %, unsupervised labels (shipped profile) 97.5 "
+                                           "either way; 0.6 / 0.9 / 1.0: EM 88.5 / 88.3 / 87.6. Campus 44/53 "
+                                           "(472 tracks), 0 -> 0.8: ceiling 90.0 -> 91.1, EM 87.5 -> 89.6, labels "
+                                           "94.9 either way")
     alignment: str = Field("sharpest", pattern="^(icp|motion|sharpest)$",
                            description="segments aligned by ICP, by the track's smoothed motion "
                            "(stamps/motion.py; every segment, also 1-2 returns), or both and "
                            "ICP kept when its returns hold fewer level-0 cells than the motion alignment of the same "
                            "segments (stamps/build.py _icp_is_sharper)")
     motion_window_s: float = Field(1.0, gt=0, description="motion alignment: smoothing window")
+    motion_max_residual_m: float = Field(0.5, ge=0, description="motion alignment: a segment whose centroid lies "
+                                         "farther than this from the smoothed track (stamps/motion.py) is left out "
+                                         "(another object's returns in the track; 0: none). With "
+                                         "icp_min_inlier_fraction 0.8, 0 -> 0.5: campus 3101/3102 ceiling 92.3 -> "
+                                         "92.6 %, design-start EM 88.6 -> 89.0 %; campus 44/53 91.1 -> 91.3 %, "
+                                         "89.6 -> 90.7 %; unsupervised labels unchanged (97.5, 94.9). 0.8: "
+                                         "3101/3102 92.6 / 88.8 %")
     max_speed_source: str = Field("robust", pattern="^(robust|tracker)$",
                                   description="9th feature: robust (stamps/speed.py) or the "
                                   "tracker's largest per-update speed")

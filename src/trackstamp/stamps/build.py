@@ -19,10 +19,23 @@
    With ``icp_fallback_previous``, a segment that does not fit the accumulated reference
    (fewer than ``min_points`` inliers: a face not yet in it) is aligned onto the last aligned
    segment instead. Times come from ``stamps_s`` (uniform spacing if not given). A segment
-   whose ICP fails is recorded with its reason and left out of the grid (counted, not hidden).
+   whose ICP fails is recorded with its reason and left out of the grid (counted, not hidden);
+   so is one ICP aligns with fewer than ``icp_min_inlier_fraction`` (0.8) of its returns
+   within the correspondence gate of the reference: part of it is another object (a walker
+   beside a car, clutter merged into the segment) or ICP settled on a partial fit, and its
+   other returns would otherwise go into the grid as a second outline. Held-out campus
+   3101/3102 (555 moving tracks): ceiling 90.8 -> 92.3 %, design-start EM best subset
+   86.8 -> 88.6 %; campus 44/53 (472): 90.0 -> 91.1 %, 87.5 -> 89.6 % (config.py: figures).
    ``alignment="motion"`` aligns every non-empty segment (also 1-2 returns) by the track's
-   smoothed motion instead (``trackstamp.stamps.motion``); ``"sharpest"`` makes both alignments
-   and keeps the sharper one: ICP when its aligned returns fall in fewer distinct ``res0_m``
+   smoothed motion instead (``trackstamp.stamps.motion``), but one whose centroid lies farther
+   than ``motion_max_residual_m`` (0.5 m) from the smoothed track: another object's returns
+   (an association swap, a neighbour merged in; held-out figures in config.py).
+   Tried on the same held-out logs and left out (design-start EM, with the 0.8 inlier test:
+   88.6 %): a rotation prior from the motion alignment's heading change (88.1; alone 86.8, as
+   without it), a second pass re-aligning every segment onto the finished reference without
+   its own returns (87.7 with the test at 0.9, which gives 88.3 without it; alone 86.8),
+   ``min_points`` 5 (87.2), ``p_free`` 0.35 (88.1).
+   ``"sharpest"`` makes both alignments and keeps the sharper one: ICP when its aligned returns fall in fewer distinct ``res0_m``
    cells than the motion alignment's returns of the same segments (``_icp_is_sharper``: ICP
    leaves segments out, and fewer segments always hold fewer cells). ICP wins on cars (a sharp outline); on far pedestrians
    ICP slips a few centimetres per 2-3-return segment and the stamp becomes a trail, and most
@@ -174,6 +187,8 @@ def build_stamp(
     stamps_s: np.ndarray | None = None,
     alignment: str = "icp",
     motion_window_s: float = 1.0,
+    icp_min_inlier_fraction: float = 0.8,
+    motion_max_residual_m: float = 0.5,
 ) -> StampResult:
     """Build the stamp of one track from its segments in a fixed frame.
 
@@ -181,8 +196,10 @@ def build_stamp(
     order, in a fixed frame (odom); ``sensor_origins_odom`` (K, 2) the laser position at each
     segment's scan in the same frame. ``max_speed_mps`` is stored on the stamp (9th feature).
     ``alignment`` (see the module doc): "icp", "motion" (``stamps.motion``, every non-empty
-    segment, smoothing window ``motion_window_s``) or "sharpest" (both; ICP is kept when it is
-    the sharper on the segments it aligned, ``_icp_is_sharper``).
+    segment within ``motion_max_residual_m`` of the smoothed track, smoothing window
+    ``motion_window_s``) or "sharpest" (both; ICP is kept when it is the sharper on the
+    segments it aligned, ``_icp_is_sharper``). ``icp_min_inlier_fraction``: an ICP-aligned
+    segment with a smaller share of its returns within the gate of the reference is left out.
     Raises ValueError for malformed input (count mismatch, bad shapes, non-finite values,
     ``size_cells`` not divisible by ``2**(n_levels-1)``); a track with no usable segment gives a
     result with ``stamp=None`` and a reason.
@@ -213,7 +230,7 @@ def build_stamp(
     mot = None
     if alignment in ("motion", "sharpest"):
         mot = _motion_alignment(segs, times, window_s=motion_window_s, res0_m=res0_m,
-                                centroids=(keep, cents_kept))
+                                centroids=(keep, cents_kept), max_residual_m=motion_max_residual_m)
     icp = None
     if alignment in ("icp", "sharpest"):
         # the ICP alignment's distinct cells only grow segment by segment: once they exceed the
@@ -224,7 +241,8 @@ def build_stamp(
                              icp_max_correspondence_m=icp_max_correspondence_m,
                              icp_tolerance=icp_tolerance, min_points=min_points,
                              icp_fallback_previous=icp_fallback_previous,
-                             give_up_above_cells=give_up)
+                             give_up_above_cells=give_up,
+                             min_inlier_fraction=icp_min_inlier_fraction)
     if icp is not None and icp.used.any() and (mot is None or not mot.used.any()
                                               or _icp_is_sharper(icp, mot, res0_m)):
         best = icp
@@ -297,7 +315,8 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, sizes: np.nd
                    cents: np.ndarray, *, res0_m: float,
                    size_cells: int, icp_max_iterations: int, icp_max_correspondence_m: float,
                    icp_tolerance: float, min_points: int, icp_fallback_previous: bool,
-                   give_up_above_cells: int | None = None) -> _Alignment | None:
+                   give_up_above_cells: int | None = None,
+                   min_inlier_fraction: float = 0.0) -> _Alignment | None:
     """Segments aligned by ICP onto the accumulated reference. None when the aligned returns
     come to hold more than ``give_up_above_cells`` distinct cells (another alignment is
     sharper whatever the remaining segments do)."""
@@ -399,6 +418,9 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, sizes: np.nd
         if not res.converged:
             skipped[k] = f"icp: {res.reason}"
             continue
+        if res.inlier_fraction < min_inlier_fraction:
+            skipped[k] = f"icp: inlier fraction {res.inlier_fraction:.2f} < {min_inlier_fraction}"
+            continue
         pose = res.target_T_source
         poses[k] = pose
         pose_arr[k] = (pose.x_m, pose.y_m, pose.yaw_rad)
@@ -450,13 +472,23 @@ def _icp_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, sizes: np.nd
 
 
 def _motion_alignment(segs: tuple[np.ndarray, ...], times: np.ndarray, *, window_s: float,
-                      res0_m: float, centroids: tuple[np.ndarray, np.ndarray]) -> _Alignment:
-    """Every non-empty segment aligned by the track's motion (``stamps.motion``), all at once."""
+                      res0_m: float, centroids: tuple[np.ndarray, np.ndarray],
+                      max_residual_m: float = 0.0) -> _Alignment:
+    """Every non-empty segment aligned by the track's motion (``stamps.motion``), all at once;
+    with ``max_residual_m`` > 0 only those whose centroid lies within it of the smoothed fit."""
     k_seg = len(segs)
     keep, pos, heading = motion_poses(segs, times, window_s=window_s, centroids=centroids)
+    far = np.empty(0, dtype=np.int64)
+    if max_residual_m > 0 and keep.size:
+        near = np.hypot(*(centroids[1] - pos).T) <= max_residual_m
+        if near.any():
+            far = keep[~near]
+            keep, pos, heading = keep[near], pos[near], heading[near]
     used = np.zeros(k_seg, dtype=bool)
     used[keep] = True
     skipped = ["" if u else "no returns" for u in used]
+    for k in far.tolist():
+        skipped[k] = f"motion: centroid more than {max_residual_m} m off the smoothed track"
     aligned: list[np.ndarray] = [np.empty((0, 2))] * k_seg
     pose_arr = np.zeros((k_seg, 3))
     if keep.size == 0:
