@@ -231,7 +231,10 @@ class TrackerConfig(_Section):
                                            "seeds, 0.5 with redetect_vacated_m 0.3, redetect_max_radius_m 1: "
                                            "misses -13 % but false positives x2.5, static tracks persistent "
                                            "0.043 -> 0.141, mean MOTA 0.698 -> 0.631 (logs with the simulator's "
-                                           "odometry bug in turns; worth re-measuring once it is fixed)")
+                                           "odometry bug in turns). Session 7, fixed simulator, tracker replay, "
+                                           "campus 12/77/31 + crowded 5/12 x 2 seeds, same settings: mean MOTA "
+                                           "0.679 -> 0.644, misses -13 %, false positives 359 -> 1001, static "
+                                           "tracks persistent 0.037 -> 0.096; with delete_min_age_s 4: 0.623")
     redetect_window_s: float = Field(1.0, gt=0, description="time span of that displacement")
     redetect_vacated_m: float = Field(0.0, ge=0, description="... and only when no return of the scan lies within "
                                       "this of the earlier centroid nor in front of it (0: not checked)")
@@ -239,20 +242,34 @@ class TrackerConfig(_Section):
                                          "radius (a wall's visible part slides as the ego moves)")
     max_missed_s: float = Field(1.0, gt=0)
     delete_p_persistent: float = Field(0.05, ge=0, le=1)
-    delete_min_age_s: float = Field(1.56, ge=0, description="a never-persistent track is deleted for low P only "
+    delete_min_age_s: float = Field(8.0, ge=0, description="a never-persistent track is deleted for low P only "
                                     "once this old, s since its first step (0: persistency.min_age_s, the "
-                                    "verdict's); a re-acquired pedestrian flagged in half the scans needs longer "
-                                    "than the verdict's age. 1.56 = 58.5 laser periods at 37.5 Hz: the 60th "
-                                    "HMM step, the simulated logs' tuned value; a duration, so the same on the "
-                                    "12.8 Hz datmo bags (the 21st step there)")
-    delete_min_age_static_s: float = Field(0.0, ge=0, description="... for tracks estimated slower than "
-                                           "static_speed_mps (clutter; 0: delete_min_age_s). Session 6, tracker "
-                                           "replay, 6 held-out logs x 2 seeds: delete_min_age_s 4 with this 1.56 "
-                                           "(moving-looking never-persistent tracks kept 4 s: most moving tracks "
-                                           "that end unpersistent are deleted by rule (b) at exactly 1.57 s) "
-                                           "mean MOTA 0.698 -> 0.704, IDF1 0.669 -> 0.675, moving persistent "
-                                           "0.774 -> 0.794, static 0.043 -> 0.047; campus77 -0.015, crowded12 "
-                                           "+0.031: within the noise, not a default")
+                                    "verdict's), when it moves (static_speed_mps) and is at most "
+                                    "delete_min_age_max_extent_m in extent; others at delete_min_age_static_s. "
+                                    "Why: a re-acquired walker flagged in a third of the scans needs seconds "
+                                    "before a run of Redetected lifts it, and a track that ends persistent "
+                                    "counts all its scans. Session 7, tracker replay (campus 12/77/31 + crowded "
+                                    "5/12 tuning / campus 53/44 + crowded 41 validation, tracker seeds 0/1), "
+                                    "1.56 -> 8 with the two below: mean confirmed moving MOTA 0.679 -> 0.690 / "
+                                    "0.756 -> 0.762, IDF1 0.697 -> 0.694 / 0.732 -> 0.725, moving tracks ending "
+                                    "persistent 0.728 -> 0.768 / 0.760 -> 0.784, static clutter 0.037 -> 0.034 "
+                                    "/ 0.022 -> 0.020. Without the extent cap tuning MOTA 0.697 (4 s: 0.689, 30 "
+                                    "s: 0.689) but datmo overtakes' coverage 70 -> 43 % (a car's kept "
+                                    "never-persistent track, buried at P ~ 0.003, keeps a fresh track from "
+                                    "starting on the car)")
+    delete_min_age_static_s: float = Field(1.56, ge=0, description="... for the other tracks: slower than "
+                                           "static_speed_mps (clutter) or larger (0: delete_min_age_s). 1.56 = 58.5 "
+                                           "laser periods at 37.5 Hz: the 60th HMM step, session 3's tuned value; a "
+                                           "duration, so the same on the 12.8 Hz datmo bags (the 21st step there)")
+    delete_min_age_max_extent_m: float = Field(1.0, gt=0, description="... delete_min_age_s only for tracks of "
+                                               "at most this extent (radius of their recent segments: walkers, "
+                                               "bikes, a car's end). Cap 0.7 / 1.0 / 1.2, same runs: tuning MOTA "
+                                               "0.684 / 0.690 / 0.702, validation 0.758 / 0.762 / 0.765; datmo "
+                                               "overtakes at tracker seed 0 within 1 m 96 / 91 / 84.8 % (bound 85: "
+                                               "1.2 fails the test), RMS 0.247 / 0.218 / 0.204 m (bound 0.30); "
+                                               "1.0 over seeds 0-3: RMS 0.218/0.260/0.140/0.207 (1.56 s: "
+                                               "0.135/0.194/0.213/0.162), coverage 76/55/64/67 % "
+                                               "(70/68/65/55); other bags within their bounds")
     max_unpersistent_s: float = Field(1.0, ge=0, description="an established track is deleted after this long below delete_p_persistent")
     static_speed_mps: float = Field(0.5, ge=0, description="established tracks at least this fast get max_unpersistent_moving_s (0: off)")
     max_unpersistent_moving_s: float = Field(5.0, ge=0)
@@ -283,9 +300,23 @@ class TrackerConfig(_Section):
                             "persistent 0.774 -> 0.765, static 0.043 -> 0.044; 3 logs better (crowded12 +0.033, "
                             "campus12 +0.016), 3 worse (campus31, crowded5 -0.010); validation (campus53, "
                             "crowded41, 2 seeds) 0.739 -> 0.750, IDF1 0.754 -> 0.759, static persistent 0.027 "
-                            "-> 0.038. Within ~2 sigma of the seed noise: not a default")
+                            "-> 0.038. Within ~2 sigma of the seed noise: not a default. Session 7 (5 tuning "
+                            "logs / campus 53/44 + crowded 41, 2 seeds): 0.679 -> 0.675 / 0.756 -> 0.748; on "
+                            "top of delete_min_age_s 4 (every size) 0.689 -> 0.692, 30 s 0.689 -> 0.695, 8 s "
+                            "with extent cap 0.7 0.684 -> 0.686 (validation 0.758 -> 0.759): still noise")
     revive_gate_m: float = Field(1.0, gt=0, description="... revival gate radius around the lost track's predicted mean")
     revive_gate_mps: float = Field(0.5, ge=0, description="... which grows by this per second since the last update")
+    redetect_start_m: float = Field(0.0, ge=0, description="Y = Redetected also when the updating segment's "
+                                    "centroid lies this far from the track's first centroid and that first place "
+                                    "is seen empty (redetect_vacated_m), for segments of at most "
+                                    "redetect_max_radius_m and of redetect_start_min_points returns (0: off; "
+                                    "ours, not the paper's). Session 7, tracker replay, campus 12/77/31 + crowded "
+                                    "5/12 x 2 seeds, 1.5 m, vacated 0.3, radius 1: mean MOTA 0.679 -> 0.640, "
+                                    "false positives 359 -> 944, static tracks persistent 0.037 -> 0.098 (any "
+                                    "segment size: tracks hopping over single noise returns); with 3 returns and "
+                                    "delete_min_age_s 4: 0.689 -> 0.634, false positives 413 -> 923, static 0.079; "
+                                    "92 % of its firings are on moving objects, the rest make clutter persistent")
+    redetect_start_min_points: int = Field(3, ge=1, description="... and of at least this many returns")
     random_state: int = 0
 
 

@@ -485,7 +485,8 @@ class PersistencyDeleter:
 
     A track is deleted when (a) no segment updated it for more than ``max_missed_s``; or (b) it
     is at least ``min_age_s`` old (s since its first step; ``min_age_static_s`` when its
-    estimated speed is below ``static_speed_mps``), never became persistent, and P(Persistent) fell below
+    estimated speed is below ``static_speed_mps`` or its extent above ``min_age_max_extent_m``:
+    the long age is for walkers), never became persistent, and P(Persistent) fell below
     ``p_delete`` (a false detection of a static thing: it keeps being seen, never redetected as
     dynamic); or (c) it was persistent once (established) and P(Persistent) has stayed below
     ``p_delete`` for more than ``max_unpersistent_s`` (a moving object that became static: a
@@ -501,7 +502,7 @@ class PersistencyDeleter:
                  max_unpersistent_s: float = 1.0, duplicate_m: float = 0.5,
                  duplicate_speed_mps: float = 1.0, static_speed_mps: float = 0.0,
                  max_unpersistent_moving_s: float = 5.0, shadow_m: float = 0.0,
-                 min_age_static_s: float | None = None) -> None:
+                 min_age_static_s: float | None = None, min_age_max_extent_m: float = np.inf) -> None:
         self.max_missed_s = max_missed_s
         self.p_delete = p_delete
         self.max_unpersistent_s = max_unpersistent_s
@@ -512,6 +513,7 @@ class PersistencyDeleter:
         self.min_age_s = min_age_s
         self.shadow_m = shadow_m
         self.min_age_static_s = min_age_s if min_age_static_s is None else min_age_static_s
+        self.min_age_max_extent_m = min_age_max_extent_m
 
     def shadowed(self, pos_m: np.ndarray, t_start_s: np.ndarray, established: np.ndarray) -> np.ndarray:
         """(T,) bool: rule (e), a never-persistent track whose mean lies within ``shadow_m`` of
@@ -553,17 +555,22 @@ class PersistencyDeleter:
 
     def unpersistent(self, stamp_s: float, t_start_s: np.ndarray, p_persistent: np.ndarray,
                      ever_persistent: np.ndarray, low_since_s: np.ndarray,
-                     speed_mps: np.ndarray | None = None) -> np.ndarray:
+                     speed_mps: np.ndarray | None = None, extent_m: np.ndarray | None = None) -> np.ndarray:
         """(T,) bool: rules (b) and (c). ``t_start_s`` (T,) the tracks' first stamps (rule (b)
         waits until a track is ``min_age_s`` old: time for the displacement evidence of Y_k to
         build up); ``low_since_s`` = stamp since which P has been below ``p_delete`` (NaN when
-        it is not); ``speed_mps`` (T,) the tracks' estimated speeds."""
+        it is not); ``speed_mps`` (T,) the tracks' estimated speeds; ``extent_m`` (T,) their extents:
+        only tracks of at most ``min_age_max_extent_m`` get ``min_age_s`` (pedestrian-sized; a
+        larger one goes at ``min_age_static_s``)."""
         low = p_persistent < self.p_delete
         need = self.min_age_s
         if speed_mps is not None and self.min_age_static_s != self.min_age_s:
             # a track that does not move (clutter) goes at min_age_static_s; a moving-looking one
             # (a re-acquired walker flagged in half the scans) gets min_age_s to be redetected
-            need = np.where(np.asarray(speed_mps) >= self.static_speed_mps, self.min_age_s, self.min_age_static_s)
+            long = np.asarray(speed_mps) >= self.static_speed_mps
+            if extent_m is not None and np.isfinite(self.min_age_max_extent_m):
+                long &= np.asarray(extent_m) <= self.min_age_max_extent_m
+            need = np.where(long, self.min_age_s, self.min_age_static_s)
         never = low & ~ever_persistent & ((stamp_s - np.asarray(t_start_s)) >= need)
         with np.errstate(invalid="ignore"):
             low_for = stamp_s - low_since_s
@@ -593,7 +600,8 @@ class Tracker:
                  group_lag_m: float = 0.8, init_rule_dynamic: bool = False, peel_m: float = 0.0,
                  peel_max_extent_m: float = 0.7, peel_max_speed_mps: float = 2.5,
                  peel_min_points: int = 2, revive_s: float = 0.0, revive_gate_m: float = 1.0,
-                 revive_gate_mps: float = 0.5) -> None:
+                 revive_gate_mps: float = 0.5, redetect_start_m: float = 0.0,
+                 redetect_start_min_points: int = 3) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -621,6 +629,8 @@ class Tracker:
         self.revive_s = revive_s
         self.revive_gate_m = revive_gate_m
         self.revive_gate_mps = revive_gate_mps
+        self.redetect_start_m = redetect_start_m
+        self.redetect_start_min_points = redetect_start_min_points
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
         self._next_id = 0
@@ -643,6 +653,7 @@ class Tracker:
         # measured centroids (odom) at updates, one slot per window / (slots - 2) at most
         self._hist_xy = np.zeros((0, _HISTORY_SLOTS, 2))
         self._hist_t = np.zeros((0, _HISTORY_SLOTS))
+        self._start_xy = np.zeros((0, 2))  # first measured centroid (odom), for redetect_start_m
         self._finished: list[TrackSummary] = []
         self._n_popped = 0
 
@@ -663,6 +674,7 @@ class Tracker:
             max_missed_s=cfg.max_missed_s, p_delete=cfg.delete_p_persistent,
             min_age_s=cfg.delete_min_age_s or persistency_cfg.min_age_s,
             min_age_static_s=cfg.delete_min_age_static_s or cfg.delete_min_age_s or persistency_cfg.min_age_s,
+            min_age_max_extent_m=cfg.delete_min_age_max_extent_m,
             max_unpersistent_s=cfg.max_unpersistent_s, duplicate_m=cfg.duplicate_m,
             duplicate_speed_mps=cfg.duplicate_speed_mps, static_speed_mps=cfg.static_speed_mps,
             max_unpersistent_moving_s=cfg.max_unpersistent_moving_s, shadow_m=cfg.shadow_m)
@@ -672,7 +684,8 @@ class Tracker:
                    "redetect_kth", "redetect_kth_p_dynamic", "redetect_displacement_m", "redetect_window_s",
                    "redetect_max_radius_m", "split_margin_m", "split_min_scans", "redetect_vacated_m",
                    "group_lag", "group_lag_m", "init_rule_dynamic", "peel_m", "peel_max_extent_m",
-                   "peel_max_speed_mps", "peel_min_points", "revive_s", "revive_gate_m", "revive_gate_mps")
+                   "peel_max_speed_mps", "peel_min_points", "revive_s", "revive_gate_m", "revive_gate_mps",
+                   "redetect_start_m", "redetect_start_min_points")
         return cls(motion, assoc, init, deleter, hmm, **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
@@ -724,7 +737,7 @@ class Tracker:
         keep = ~mask
         for name in ("_particles", "_weights", "_ids", "_t_start", "_t_last_update", "_t_last_step",
                      "_n_scans", "_n_steps", "_p", "_p_max", "_low_since", "_max_speed", "_extent",
-                     "_hist_xy", "_hist_t", "_lost"):
+                     "_hist_xy", "_hist_t", "_lost", "_start_xy"):
             setattr(self, name, getattr(self, name)[keep])
 
     # --- the scan step -----------------------------------------------------------------------
@@ -821,6 +834,9 @@ class Tracker:
                     moved[k] = vacated(odom_T_base.inverse().apply(ref[k]), pts, self.redetect_vacated_m)
                 redetected |= moved
                 self._record(stamp_s, z, updated)
+            if m and self.redetect_start_m > 0:
+                enough = updated & (counts[best] >= self.redetect_start_min_points)
+                redetected |= self._left_start(centroids[best], radius[best], enough, odom_T_base, pts)
             redetected &= speed >= self.redetect_min_speed_mps
             # 5. HMM, all tracks at once
             self._p = self.persistency.update(self._p, redetected)
@@ -842,7 +858,7 @@ class Tracker:
             # 6. delete
             gone = self.deleter.unpersistent(stamp_s, self._t_start, self._p,
                                              self._p_max >= self.persistency.threshold, self._low_since,
-                                             speed)
+                                             speed, self._extent)
             act = ~self._lost  # a lost track ends by rule (a) only, or is revived, and shadows none
             gone &= act
             est = self._p_max >= self.persistency.threshold
@@ -931,6 +947,7 @@ class Tracker:
         self._hist_t[rows] = np.nan
         self._hist_t[rows, 0] = stamp_s
         self._hist_xy[rows, 0] = centroids_m[segs]
+        self._start_xy[rows] = centroids_m[segs]
         return np.setdiff1d(new, segs), pairs
 
     def _small(self, vel_mps: np.ndarray) -> np.ndarray:
@@ -950,6 +967,30 @@ class Tracker:
         ref = self._hist_xy[np.arange(t.shape[0]), k]
         d = np.hypot(*(z_m - ref).T)
         return np.where(old.any(axis=1), d, np.nan), ref
+
+    def _left_start(self, z_m: np.ndarray, radius_m: np.ndarray, updated: np.ndarray, odom_T_base: Pose2D,
+                    points_base_m: np.ndarray) -> np.ndarray:
+        """(T,) bool: the displacement-from-start part of Y_k (``redetect_start_m > 0``): the
+        track was updated by a segment of radius at most ``redetect_max_radius_m`` whose centroid
+        ``z_m`` (T, 2, odom) lies at least ``redetect_start_m`` from the track's first centroid,
+        ``updated`` (T,) also says the segment has ``redetect_start_min_points`` returns (the
+        caller's test: a track hopping over single noise returns wanders far), and (with
+        ``redetect_vacated_m > 0``) that first place is seen empty now (:func:`vacated`).
+
+        Why: a walker the motion detector flags in a third of the scans walks away from where
+        its track started, whereas a static thing's centroid jitters around its first place (a
+        bush seen from a new side, range noise) by less than a metre; the window displacement
+        (``redetect_displacement_m``) fires on such jitter too. Ours, not the paper's: the
+        paper's Y_k is the dynamic-segment rule alone. Off by default: on the simulated logs the
+        tracks it fires on wrongly (a track sliding onto a parked car, over vegetation) make
+        static clutter persistent (config docstring)."""
+        far = updated & (np.hypot(*(z_m - self._start_xy).T) >= self.redetect_start_m)
+        far &= radius_m <= self.redetect_max_radius_m
+        if self.redetect_vacated_m > 0 and far.any():
+            k = np.flatnonzero(far)
+            far[k] = vacated(odom_T_base.inverse().apply(self._start_xy[k]), points_base_m,
+                             self.redetect_vacated_m)
+        return far
 
     def _record(self, stamp_s: float, z_m: np.ndarray, updated: np.ndarray) -> None:
         """Write the updated tracks' centroids into their oldest slot when their newest is at
@@ -998,6 +1039,7 @@ class Tracker:
         hist_xy[:, 0] = centroids[new]
         self._hist_t = np.concatenate([self._hist_t, hist_t])
         self._hist_xy = np.concatenate([self._hist_xy, hist_xy])
+        self._start_xy = np.concatenate([self._start_xy, centroids[new]])
         return [TrackObservation(stamp_s=stamp_s, track_id=int(i), segment=batch.segment(int(j)),
                                  odom_T_base=odom_T_base, speed_mps=0.0, redetected=True,
                                  persistency=float(pp)) for i, j, pp in zip(ids, new, p0, strict=True)]
