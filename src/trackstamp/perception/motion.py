@@ -186,6 +186,17 @@ Fused (session 7): with the receding test on (the default), everything after the
 log-odds bit for bit (``tests/perception/test_speed_exact.py``; all observations and tracks of
 the held-out 60 s logs campus seed 12 and crowded seed 5 identical). Measured in one process,
 alternating, on the bench's crowded log (loaded machine): 0.41 -> 0.32 ms per scan.
+
+Slow movers (session 7, measured, not kept): a car at 0.5 m/s moves 7-22 cm within the lags,
+less than ``free_margin_m``, so the newer earlier scans see its leading face where it is now
+(static evidence) and outvote the one older scan whose beam passed freely there; on campus
+seed 12 only 11-27 % of the scans of cars under 1 m/s reach the track-start rule. Discounting
+an earlier scan's static evidence by the older scans' largest ``p_pass`` raised per-return
+recall of moving objects by 2-4 points, but flagged scenery seen from another viewpoint
+(trunks, poles, parked cars: 0.31 -> 0.44 % on campus 12), and held-out MOTA fell (campus 53
+0.718 -> 0.698, crowded 41 0.739 -> 0.715; ``long_lags_s`` [0.9] alone: no gain there, static
+tracks persistent over 5 %). A fix wants one speed fitted across lags (as the receding test
+does) or the segment's history at track initiation, not a per-return discount.
 """
 
 from __future__ import annotations
