@@ -206,9 +206,11 @@ def fig6_markdown(f6: dict, paper_em: float = 92.81, paper_speed: float = 63.69)
         L += [f"EM stays below the paper's {paper_em:.2f} %. The three Gaussians fitted to these tracks' TRUE classes "
               f"themselves classify at best {pct(f6['class_gaussian_accuracy'])} of them (row above): that is where a "
               "mixture of three Gaussians lands when its EM finds the classes exactly, so on these features EM cannot "
-              "be expected to reach the paper's figure. Compactness and 8-connectivity are exactly "
-              "collinear here, and bikes and cars share speeds in the simulated campus, so bikes overlap cars and "
-              "pedestrians in every subset of the 9. Free EM is lower still: it keeps the mixture of highest "
+              "be expected to reach the paper's figure. Compactness and 8-connectivity add up to 8 on every level "
+              "(as in the paper's Table 1), so the 9 features hold 7 independent ones, and bikes and cars share "
+              "speeds in the simulated campus, so bikes overlap cars and pedestrians in every subset of the 9. "
+              "The paper scores its Fig. 6 on the annotated design set it chose the subset on (its footnote 2); "
+              "these are held-out tracks. Free EM is lower still: it keeps the mixture of highest "
               "likelihood, which splits the cars and lumps the bikes. The design start makes EM find the class "
               "partition; the features bound it." + ("" if em >= others else
               f" EM is below the best other method ({pct(others)})."), ""]
