@@ -377,16 +377,34 @@ class SegmentBatch:
     def __len__(self) -> int:
         return int(self.bounds.size - 1)
 
+    @classmethod
+    def trusted(cls, stamp_s: float, points_base_m: np.ndarray, beam_indices: np.ndarray,
+                p_dynamic: np.ndarray, bounds: np.ndarray) -> SegmentBatch:
+        """A batch without the checks, for arrays that passed them already (another batch's, with
+        new ``bounds`` (int64) that the caller derived from that batch's): the tracker's grouping,
+        every scan."""
+        batch = object.__new__(cls)
+        for name, value in (("stamp_s", stamp_s), ("points_base_m", points_base_m), ("beam_indices", beam_indices),
+                            ("p_dynamic", p_dynamic), ("bounds", bounds)):
+            object.__setattr__(batch, name, value)
+        return batch
+
     @property
     def counts(self) -> np.ndarray:
         """(M,) returns per segment."""
         return np.diff(self.bounds)
 
     def segment(self, j: int) -> Segment:
-        """Segment j as a record (views of the batch's arrays)."""
+        """Segment j as a record (views of the batch's arrays). Built without ``Segment``'s
+        checks: the batch's arrays passed them already (its own ``__post_init__``), and a scan
+        makes ~16 of these."""
         a, b = int(self.bounds[j]), int(self.bounds[j + 1])
-        return Segment(stamp_s=self.stamp_s, points_base_m=self.points_base_m[a:b],
-                       beam_indices=self.beam_indices[a:b], p_dynamic=self.p_dynamic[a:b])
+        seg = object.__new__(Segment)
+        object.__setattr__(seg, "stamp_s", self.stamp_s)
+        object.__setattr__(seg, "points_base_m", self.points_base_m[a:b])
+        object.__setattr__(seg, "beam_indices", self.beam_indices[a:b])
+        object.__setattr__(seg, "p_dynamic", self.p_dynamic[a:b])
+        return seg
 
     def to_list(self) -> list[Segment]:
         return [self.segment(j) for j in range(len(self))]

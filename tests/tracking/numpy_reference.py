@@ -1,6 +1,8 @@
 """The numpy versions of the sample-JPDA steps that ``tracking/association.py`` runs compiled
-(session 6): the references its kernels are tested against bit for bit
-(``test_kernels_compiled.py``), kept here, out of the package, because nothing there calls them."""
+(session 6), and of the tracker steps made faster in session 7 (``duplicates``, ``segment_stats``, ``group_consecutive``,
+``segment_record``): the references the package's versions are tested against bit for bit
+(``test_kernels_compiled.py``, ``test_speed2_exact.py``), kept here, out of the package,
+because nothing there calls them."""
 
 from __future__ import annotations
 
@@ -106,3 +108,54 @@ def systematic_resample(particles: np.ndarray, weights: np.ndarray, rng: np.rand
     particles[rows] = particles[rows[:, None], idx]
     weights[rows] = 1.0 / p
     return particles, weights, mask
+
+
+def duplicates(self, pos_m: np.ndarray, vel_mps: np.ndarray, t_start_s: np.ndarray,
+               extent_m: np.ndarray | None = None) -> np.ndarray:
+    """``PersistencyDeleter.duplicates`` (``self``) as numpy (T, T) arrays, before its kernel
+    (session 7)."""
+    t = pos_m.shape[0]
+    if t < 2:
+        return np.zeros(t, dtype=bool)
+    ext = np.zeros(t) if extent_m is None else np.asarray(extent_m)
+    radius = np.maximum(self.duplicate_m, np.minimum(ext[:, None], ext[None, :]))
+    close = (((pos_m[:, None] - pos_m[None]) ** 2).sum(-1) < radius ** 2)
+    close &= (((vel_mps[:, None] - vel_mps[None]) ** 2).sum(-1) < self.duplicate_speed_mps ** 2)
+    order = np.lexsort((np.arange(t), t_start_s))  # older first
+    rank = np.empty(t, dtype=np.int64)
+    rank[order] = np.arange(t)
+    younger = rank[:, None] > rank[None, :]
+    return np.any(close & younger, axis=1)
+
+
+def segment_record(self, j: int):
+    """``SegmentBatch.segment`` (``self``) through ``Segment``'s checks, before session 7."""
+    from trackstamp.records import Segment
+
+    a, b = int(self.bounds[j]), int(self.bounds[j + 1])
+    return Segment(stamp_s=self.stamp_s, points_base_m=self.points_base_m[a:b],
+                   beam_indices=self.beam_indices[a:b], p_dynamic=self.p_dynamic[a:b])
+
+
+def segment_stats(points_m: np.ndarray, p_dynamic: np.ndarray, bounds: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``tracker.segment_stats`` as the numpy reductions ``Tracker.step`` ran before session 7:
+    (centroids (M, 2), mean P(dynamic) (M,), radius (M,)) of non-empty segments."""
+    counts = np.diff(bounds)
+    starts = bounds[:-1]
+    centroids = np.add.reduceat(points_m, starts, axis=0) / counts[:, None]
+    mean_pdyn = np.add.reduceat(p_dynamic, starts) / counts
+    d = np.hypot(*(points_m - np.repeat(centroids, counts, axis=0)).T)
+    return centroids, mean_pdyn, np.maximum.reduceat(d, starts)
+
+
+
+def group_consecutive(batch, group_m: float):
+    """``tracker.group_batch`` with ``lag = 1`` before session 7's bounds kernel: its early return,
+    then always the array path (``tracker._group_numpy``, unchanged)."""
+    from trackstamp.tracking.tracker import _group_numpy
+
+    counts = batch.counts
+    if counts.size and np.all(counts > 0) and (group_m <= 0 or counts.size < 2):
+        return batch
+    return _group_numpy(batch, group_m)

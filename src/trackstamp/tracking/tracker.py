@@ -57,6 +57,7 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -94,6 +95,20 @@ def group_batch(batch: SegmentBatch, group_m: float, lag: int = 1, lag_m: float 
         return batch
     if lag >= 2 and group_m > 0:
         return _group_lagged(batch, group_m, lag, group_m if lag_m is None else lag_m)
+    out = np.empty(counts.size + 1, dtype=np.int64)
+    n_out = _group_bounds_kernel(batch.bounds, batch.beam_indices, batch.points_base_m, group_m > 0,
+                                 float(group_m) ** 2, out)
+    if n_out > 0:  # blocks already in first-beam order (the segmenter's): only the bounds change
+        return SegmentBatch.trusted(batch.stamp_s, batch.points_base_m, batch.beam_indices, batch.p_dynamic,
+                                    out[:n_out])
+    return _group_numpy(batch, group_m)
+
+
+def _group_numpy(batch: SegmentBatch, group_m: float) -> SegmentBatch:
+    """:func:`group_batch`'s consecutive rule as array work: the blocks sorted by first beam
+    (empty ones dropped), then joined (the path for blocks out of order, and the reference of
+    ``_group_bounds_kernel``)."""
+    counts = batch.counts
     first_row = batch.bounds[:-1]
     nonempty = counts > 0
     order = np.flatnonzero(nonempty)
@@ -112,6 +127,38 @@ def group_batch(batch: SegmentBatch, group_m: float, lag: int = 1, lag_m: float 
         link = ((first[1:] - last[:-1]) ** 2).sum(-1) < group_m ** 2
         bounds = np.concatenate([[0], bounds[1:-1][~link], [bounds[-1]]])
     return SegmentBatch(batch.stamp_s, pts, beams, pdyn, bounds)
+
+
+@njit(cache=True, error_model="numpy")
+def _group_bounds_kernel(bounds, beams, pts, link, group_m2, out):  # pragma: no cover - compiled
+    """:func:`group_batch`'s consecutive rule in one pass when the non-empty blocks are in
+    first-beam order already (then its reordering keeps every row where it is): writes the
+    merged bounds into ``out`` and returns their number, or 0 when the blocks are out of order
+    (the numpy path sorts them). Empty blocks are dropped; with ``link`` consecutive blocks join
+    when the first return of one lies closer than ``sqrt(group_m2)`` to the last of the one
+    before (``dx * dx + dy * dy``, as the numpy sum of squares)."""
+    out[0] = 0
+    k = 0
+    prev_last = -1
+    prev_beam = 0
+    for j in range(bounds.shape[0] - 1):
+        a, b = bounds[j], bounds[j + 1]
+        if a == b:
+            continue
+        if prev_last >= 0:
+            if beams[a] < prev_beam:
+                return 0
+            dx = pts[a, 0] - pts[prev_last, 0]
+            dy = pts[a, 1] - pts[prev_last, 1]
+            if not (link and dx * dx + dy * dy < group_m2):
+                k += 1
+                out[k] = a
+        prev_beam = beams[a]
+        prev_last = b - 1
+    if prev_last >= 0:
+        k += 1
+        out[k] = bounds[bounds.shape[0] - 1]
+    return k + 1
 
 
 def _group_lagged(batch: SegmentBatch, group_m: float, lag: int, lag_m: float) -> SegmentBatch:
@@ -277,6 +324,70 @@ def group_segments(segments: list[Segment], group_m: float, lag: int = 1) -> lis
         return list(segments)
     stamp = segments[0].stamp_s
     return group_batch(SegmentBatch.from_segments(segments, stamp), group_m, lag).to_list()
+
+
+@njit(cache=True, error_model="numpy")
+def _pairwise_sum(a, lo, n):  # pragma: no cover - compiled
+    """``a[lo:lo + n].sum()`` as numpy's add reduction sums (pairwise: 8 accumulators per block
+    of at most 128, halves above), so the same value bit for bit."""
+    if n < 8:
+        res = -0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+        r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+        full = n - n % 8
+        for i in range(lo + 8, lo + full, 8):
+            r0 += a[i]
+            r1 += a[i + 1]
+            r2 += a[i + 2]
+            r3 += a[i + 3]
+            r4 += a[i + 4]
+            r5 += a[i + 5]
+            r6 += a[i + 6]
+            r7 += a[i + 7]
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        for i in range(lo + full, lo + n):
+            res += a[i]
+        return res
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise_sum(a, lo, n2) + _pairwise_sum(a, lo + n2, n - n2)
+
+@njit(cache=True, error_model="numpy")
+def _segment_stats_kernel(x, y, pdyn, bounds, cent, mean_pdyn, radius):  # pragma: no cover - compiled
+    """:func:`segment_stats` per segment: first value plus the pairwise sum of the rest (as
+    ``np.add.reduceat``), divided by the count; the radius a running ``np.maximum``."""
+    for j in range(bounds.shape[0] - 1):
+        a, b = bounds[j], bounds[j + 1]
+        n = b - a
+        cx = (x[a] + _pairwise_sum(x, a + 1, n - 1)) / n
+        cy = (y[a] + _pairwise_sum(y, a + 1, n - 1)) / n
+        cent[j, 0] = cx
+        cent[j, 1] = cy
+        mean_pdyn[j] = (pdyn[a] + _pairwise_sum(pdyn, a + 1, n - 1)) / n
+        r = np.hypot(x[a] - cx, y[a] - cy)
+        for i in range(a + 1, b):
+            d = np.hypot(x[i] - cx, y[i] - cy)
+            r = r if (r >= d or r != r) else d
+        radius[j] = r
+
+
+def segment_stats(points_m: np.ndarray, p_dynamic: np.ndarray, bounds: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per non-empty segment j (rows ``bounds[j]:bounds[j + 1]``): its centroid (M, 2), its mean
+    P(dynamic) (M,) and its radius (M,), the distance of its farthest return from the centroid.
+    One compiled pass; the values are those of the numpy reductions (``np.add.reduceat``,
+    ``np.hypot``, ``np.maximum.reduceat``) bit for bit (``tests/tracking/test_speed2_exact.py``),
+    which cost ~10 array passes per scan."""
+    m = bounds.shape[0] - 1
+    cent, mean_pdyn, radius = np.empty((m, 2)), np.empty(m), np.empty(m)
+    pts = np.asarray(points_m, dtype=np.float64)
+    _segment_stats_kernel(pts[:, 0], pts[:, 1], np.asarray(p_dynamic, dtype=np.float64),
+                          np.asarray(bounds, dtype=np.int64), cent, mean_pdyn, radius)
+    return cent, mean_pdyn, radius
 
 
 def kth_largest_per_segment(values: np.ndarray, bounds: np.ndarray, k: int) -> np.ndarray:
@@ -480,6 +591,33 @@ class DynamicSegmentInitiator:
         return out
 
 
+@njit(cache=True, error_model="numpy")
+def _duplicates_kernel(pos, vel, ext, rank, duplicate_m, speed2, out):  # pragma: no cover - compiled
+    """:meth:`PersistencyDeleter.duplicates` over the (T, T) pairs without its (T, T) arrays:
+    track i is a duplicate when an older one (lower ``rank``) lies within
+    ``max(duplicate_m, min(ext_i, ext_j))`` and its velocity within ``sqrt(speed2)``; the numpy
+    version's operations in its order (NaN extents: never close), so the same verdicts
+    (``tests/tracking/test_speed2_exact.py``)."""
+    t = pos.shape[0]
+    for i in range(t):
+        for j in range(t):
+            if rank[i] <= rank[j]:
+                continue
+            ei, ej = ext[i], ext[j]
+            if ei != ei or ej != ej:
+                continue
+            r = ei if ei < ej else ej
+            if duplicate_m > r:
+                r = duplicate_m
+            dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
+            if not dx * dx + dy * dy < r * r:
+                continue
+            ux, uy = vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1]
+            if ux * ux + uy * uy < speed2:
+                out[i] = True
+                break
+
+
 class PersistencyDeleter:
     """Decides which tracks end.
 
@@ -539,15 +677,15 @@ class PersistencyDeleter:
         t = pos_m.shape[0]
         if t < 2:
             return np.zeros(t, dtype=bool)
-        ext = np.zeros(t) if extent_m is None else np.asarray(extent_m)
-        radius = np.maximum(self.duplicate_m, np.minimum(ext[:, None], ext[None, :]))
-        close = (((pos_m[:, None] - pos_m[None]) ** 2).sum(-1) < radius ** 2)
-        close &= (((vel_mps[:, None] - vel_mps[None]) ** 2).sum(-1) < self.duplicate_speed_mps ** 2)
+        ext = np.zeros(t) if extent_m is None else np.asarray(extent_m, dtype=np.float64)
         order = np.lexsort((np.arange(t), t_start_s))  # older first
         rank = np.empty(t, dtype=np.int64)
         rank[order] = np.arange(t)
-        younger = rank[:, None] > rank[None, :]
-        return np.any(close & younger, axis=1)
+        out = np.zeros(t, dtype=bool)
+        _duplicates_kernel(np.ascontiguousarray(pos_m, dtype=np.float64),
+                           np.ascontiguousarray(vel_mps, dtype=np.float64), np.ascontiguousarray(ext), rank,
+                           float(self.duplicate_m), float(self.duplicate_speed_mps) ** 2, out)
+        return out
 
     def missed(self, stamp_s: float, t_last_update_s: np.ndarray) -> np.ndarray:
         """(T,) bool: rule (a)."""
@@ -638,6 +776,9 @@ class Tracker:
         p = initiator.n_particles
         self._particles = np.zeros((0, p, STATE_DIM))
         self._weights = np.zeros((0, p))
+        self._means: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        """(particles, weights, pos, vel) the means ``step`` last computed, of those particle
+        arrays: ``state_estimates`` returns them while the arrays are the same objects."""
         self._ids = np.zeros(0, dtype=np.int64)
         self._t_start = np.zeros(0)
         self._t_last_update = np.zeros(0)
@@ -698,8 +839,30 @@ class Tracker:
         return self._ids.copy()
 
     def state_estimates(self) -> tuple[np.ndarray, np.ndarray]:
-        """(T, 2) mean positions and (T, 2) mean velocities of the live tracks, odom frame."""
+        """(T, 2) mean positions and (T, 2) mean velocities of the live tracks, odom frame
+        (read-only after a step: the means the step computed, kept so that the front end does not
+        compute them again)."""
+        m = self._means
+        if m is not None and m[0] is self._particles and m[1] is self._weights:
+            return m[2], m[3]
         return weighted_mean_state(self._particles, self._weights)
+
+    def _keep_means(self, pos: np.ndarray, vel: np.ndarray, revived_rows: np.ndarray) -> None:
+        """Keep the end-of-step means for ``state_estimates``: ``pos``, ``vel`` of the tracks'
+        first rows (computed after the association, deletions applied), with the revived rows and
+        the new tracks' rows computed here (per row, so the values are those of a full
+        ``weighted_mean_state`` bit for bit)."""
+        n = self.n_tracks
+        fresh = np.zeros(n, dtype=bool)
+        fresh[pos.shape[0]:] = True
+        fresh[revived_rows] = True
+        if fresh.any():
+            pos = np.concatenate([pos, np.empty((n - pos.shape[0], 2))])
+            vel = np.concatenate([vel, np.empty((n - vel.shape[0], 2))])
+            pos[fresh], vel[fresh] = weighted_mean_state(self._particles[fresh], self._weights[fresh])
+        pos.flags.writeable = False
+        vel.flags.writeable = False
+        self._means = (self._particles, self._weights, pos, vel)
 
     @property
     def tracks(self) -> list[TrackSummary]:
@@ -748,6 +911,7 @@ class Tracker:
         Neighbouring segments are first merged into measurements (:func:`group_segments`);
         an observation's ``segment`` is the measurement that updated the track."""
         stamp_s = float(stamp_s)
+        self._means = None
         if self._last_stamp_s is not None and stamp_s < self._last_stamp_s:
             logger.warning("stamp %.6f before previous %.6f: treated as repeated", stamp_s, self._last_stamp_s)
         dt = 0.0 if self._last_stamp_s is None else max(0.0, stamp_s - self._last_stamp_s)
@@ -783,19 +947,14 @@ class Tracker:
         m = len(batch)
         counts = batch.counts
         pts = batch.points_base_m
-        starts = batch.bounds[:-1]
         if m:
-            sums = np.add.reduceat(pts, starts, axis=0)
-            centroids_base = sums / counts[:, None]
+            # centroids, mean P(dynamic), radius (farthest return from the centroid) per segment
+            centroids_base, mean_pdyn, radius = segment_stats(pts, batch.p_dynamic, batch.bounds)
             centroids = odom_T_base.apply(centroids_base)
-            mean_pdyn = np.add.reduceat(batch.p_dynamic, starts) / counts
             dynamic = mean_pdyn >= self.redetect_p_dynamic
             if self.redetect_kth_p_dynamic < 1.0:
                 dynamic |= kth_largest_at_least(batch.p_dynamic, batch.bounds, self.redetect_kth,
                                                 self.redetect_kth_p_dynamic)
-            # radius of each segment: its farthest return from its centroid
-            d = np.hypot(*(pts - np.repeat(centroids_base, counts, axis=0)).T)
-            radius = np.maximum.reduceat(d, starts)
         else:
             centroids = np.zeros((0, 2))
             mean_pdyn = np.zeros(0)
@@ -803,6 +962,8 @@ class Tracker:
             radius = np.zeros(0)
 
         observations: list[TrackObservation] = []
+        means = None  # the tracks' means after the association (pos, vel), for _keep_means
+        revived_rows = np.zeros(0, dtype=np.int64)
         beta_sum = np.zeros(m)
         taken = np.zeros(m, dtype=bool)  # segments that updated a track
         t = self.n_tracks
@@ -870,11 +1031,13 @@ class Tracker:
                 pos = pos[~gone]  # the kept tracks' means (rows are independent)
                 vel = vel[~gone]
                 kept_updated = updated[~gone]
+            means = (pos, vel)
 
         # 7. initiate
         if m:
             if not t:
                 pos, vel = np.zeros((0, 2)), np.zeros((0, 2))
+                means = (pos, vel)
             points_m = _Blocks(odom_T_base.apply(pts), batch.bounds)
             act = ~self._lost  # lost tracks neither explain nor exclude segments
             new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos[act],
@@ -883,6 +1046,7 @@ class Tracker:
                                         peeled, self._small(vel)[act], self.peel_m)
             if new.size and self._lost.any():
                 new, revived = self._revive(stamp_s, new, centroids, pos)
+                revived_rows = np.array([i for i, _ in revived], dtype=np.int64)
                 for i, j in revived:
                     observations.append(TrackObservation(
                         stamp_s=stamp_s, track_id=int(self._ids[i]), segment=batch.segment(int(j)),
@@ -891,6 +1055,8 @@ class Tracker:
             if new.size:
                 observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base))
                 self._extent[-new.size:] = radius[new]
+        if means is not None:
+            self._keep_means(means[0], means[1], revived_rows)
         return observations
 
     def _associate(self, centroids_m: np.ndarray) -> np.ndarray:
