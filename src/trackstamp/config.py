@@ -234,7 +234,10 @@ class TrackerConfig(_Section):
                                            "odometry bug in turns). Session 7, fixed simulator, tracker replay, "
                                            "campus 12/77/31 + crowded 5/12 x 2 seeds, same settings: mean MOTA "
                                            "0.679 -> 0.644, misses -13 %, false positives 359 -> 1001, static "
-                                           "tracks persistent 0.037 -> 0.096; with delete_min_age_s 4: 0.623")
+                                           "tracks persistent 0.037 -> 0.096; with delete_min_age_s 4: 0.623. "
+                                           "Displacement from the track's first centroid instead (1.5 m, that "
+                                           "place seen empty, >= 3 returns): 0.689 -> 0.634, false positives "
+                                           "413 -> 923 (tracks sliding onto parked cars, over vegetation); removed")
     redetect_window_s: float = Field(1.0, gt=0, description="time span of that displacement")
     redetect_vacated_m: float = Field(0.0, ge=0, description="... and only when no return of the scan lies within "
                                       "this of the earlier centroid nor in front of it (0: not checked)")
@@ -306,17 +309,6 @@ class TrackerConfig(_Section):
                             "with extent cap 0.7 0.684 -> 0.686 (validation 0.758 -> 0.759): still noise")
     revive_gate_m: float = Field(1.0, gt=0, description="... revival gate radius around the lost track's predicted mean")
     revive_gate_mps: float = Field(0.5, ge=0, description="... which grows by this per second since the last update")
-    redetect_start_m: float = Field(0.0, ge=0, description="Y = Redetected also when the updating segment's "
-                                    "centroid lies this far from the track's first centroid and that first place "
-                                    "is seen empty (redetect_vacated_m), for segments of at most "
-                                    "redetect_max_radius_m and of redetect_start_min_points returns (0: off; "
-                                    "ours, not the paper's). Session 7, tracker replay, campus 12/77/31 + crowded "
-                                    "5/12 x 2 seeds, 1.5 m, vacated 0.3, radius 1: mean MOTA 0.679 -> 0.640, "
-                                    "false positives 359 -> 944, static tracks persistent 0.037 -> 0.098 (any "
-                                    "segment size: tracks hopping over single noise returns); with 3 returns and "
-                                    "delete_min_age_s 4: 0.689 -> 0.634, false positives 413 -> 923, static 0.079; "
-                                    "92 % of its firings are on moving objects, the rest make clutter persistent")
-    redetect_start_min_points: int = Field(3, ge=1, description="... and of at least this many returns")
     random_state: int = 0
 
 

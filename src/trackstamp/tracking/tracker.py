@@ -738,8 +738,7 @@ class Tracker:
                  group_lag_m: float = 0.8, init_rule_dynamic: bool = False, peel_m: float = 0.0,
                  peel_max_extent_m: float = 0.7, peel_max_speed_mps: float = 2.5,
                  peel_min_points: int = 2, revive_s: float = 0.0, revive_gate_m: float = 1.0,
-                 revive_gate_mps: float = 0.5, redetect_start_m: float = 0.0,
-                 redetect_start_min_points: int = 3) -> None:
+                 revive_gate_mps: float = 0.5) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -767,8 +766,6 @@ class Tracker:
         self.revive_s = revive_s
         self.revive_gate_m = revive_gate_m
         self.revive_gate_mps = revive_gate_mps
-        self.redetect_start_m = redetect_start_m
-        self.redetect_start_min_points = redetect_start_min_points
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
         self._next_id = 0
@@ -794,7 +791,6 @@ class Tracker:
         # measured centroids (odom) at updates, one slot per window / (slots - 2) at most
         self._hist_xy = np.zeros((0, _HISTORY_SLOTS, 2))
         self._hist_t = np.zeros((0, _HISTORY_SLOTS))
-        self._start_xy = np.zeros((0, 2))  # first measured centroid (odom), for redetect_start_m
         self._finished: list[TrackSummary] = []
         self._n_popped = 0
 
@@ -825,8 +821,7 @@ class Tracker:
                    "redetect_kth", "redetect_kth_p_dynamic", "redetect_displacement_m", "redetect_window_s",
                    "redetect_max_radius_m", "split_margin_m", "split_min_scans", "redetect_vacated_m",
                    "group_lag", "group_lag_m", "init_rule_dynamic", "peel_m", "peel_max_extent_m",
-                   "peel_max_speed_mps", "peel_min_points", "revive_s", "revive_gate_m", "revive_gate_mps",
-                   "redetect_start_m", "redetect_start_min_points")
+                   "peel_max_speed_mps", "peel_min_points", "revive_s", "revive_gate_m", "revive_gate_mps")
         return cls(motion, assoc, init, deleter, hmm, **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
@@ -900,7 +895,7 @@ class Tracker:
         keep = ~mask
         for name in ("_particles", "_weights", "_ids", "_t_start", "_t_last_update", "_t_last_step",
                      "_n_scans", "_n_steps", "_p", "_p_max", "_low_since", "_max_speed", "_extent",
-                     "_hist_xy", "_hist_t", "_lost", "_start_xy"):
+                     "_hist_xy", "_hist_t", "_lost"):
             setattr(self, name, getattr(self, name)[keep])
 
     # --- the scan step -----------------------------------------------------------------------
@@ -995,9 +990,6 @@ class Tracker:
                     moved[k] = vacated(odom_T_base.inverse().apply(ref[k]), pts, self.redetect_vacated_m)
                 redetected |= moved
                 self._record(stamp_s, z, updated)
-            if m and self.redetect_start_m > 0:
-                enough = updated & (counts[best] >= self.redetect_start_min_points)
-                redetected |= self._left_start(centroids[best], radius[best], enough, odom_T_base, pts)
             redetected &= speed >= self.redetect_min_speed_mps
             # 5. HMM, all tracks at once
             self._p = self.persistency.update(self._p, redetected)
@@ -1113,7 +1105,6 @@ class Tracker:
         self._hist_t[rows] = np.nan
         self._hist_t[rows, 0] = stamp_s
         self._hist_xy[rows, 0] = centroids_m[segs]
-        self._start_xy[rows] = centroids_m[segs]
         return np.setdiff1d(new, segs), pairs
 
     def _small(self, vel_mps: np.ndarray) -> np.ndarray:
@@ -1133,30 +1124,6 @@ class Tracker:
         ref = self._hist_xy[np.arange(t.shape[0]), k]
         d = np.hypot(*(z_m - ref).T)
         return np.where(old.any(axis=1), d, np.nan), ref
-
-    def _left_start(self, z_m: np.ndarray, radius_m: np.ndarray, updated: np.ndarray, odom_T_base: Pose2D,
-                    points_base_m: np.ndarray) -> np.ndarray:
-        """(T,) bool: the displacement-from-start part of Y_k (``redetect_start_m > 0``): the
-        track was updated by a segment of radius at most ``redetect_max_radius_m`` whose centroid
-        ``z_m`` (T, 2, odom) lies at least ``redetect_start_m`` from the track's first centroid,
-        ``updated`` (T,) also says the segment has ``redetect_start_min_points`` returns (the
-        caller's test: a track hopping over single noise returns wanders far), and (with
-        ``redetect_vacated_m > 0``) that first place is seen empty now (:func:`vacated`).
-
-        Why: a walker the motion detector flags in a third of the scans walks away from where
-        its track started, whereas a static thing's centroid jitters around its first place (a
-        bush seen from a new side, range noise) by less than a metre; the window displacement
-        (``redetect_displacement_m``) fires on such jitter too. Ours, not the paper's: the
-        paper's Y_k is the dynamic-segment rule alone. Off by default: on the simulated logs the
-        tracks it fires on wrongly (a track sliding onto a parked car, over vegetation) make
-        static clutter persistent (config docstring)."""
-        far = updated & (np.hypot(*(z_m - self._start_xy).T) >= self.redetect_start_m)
-        far &= radius_m <= self.redetect_max_radius_m
-        if self.redetect_vacated_m > 0 and far.any():
-            k = np.flatnonzero(far)
-            far[k] = vacated(odom_T_base.inverse().apply(self._start_xy[k]), points_base_m,
-                             self.redetect_vacated_m)
-        return far
 
     def _record(self, stamp_s: float, z_m: np.ndarray, updated: np.ndarray) -> None:
         """Write the updated tracks' centroids into their oldest slot when their newest is at
@@ -1205,7 +1172,6 @@ class Tracker:
         hist_xy[:, 0] = centroids[new]
         self._hist_t = np.concatenate([self._hist_t, hist_t])
         self._hist_xy = np.concatenate([self._hist_xy, hist_xy])
-        self._start_xy = np.concatenate([self._start_xy, centroids[new]])
         return [TrackObservation(stamp_s=stamp_s, track_id=int(i), segment=batch.segment(int(j)),
                                  odom_T_base=odom_T_base, speed_mps=0.0, redetected=True,
                                  persistency=float(pp)) for i, j, pp in zip(ids, new, p0, strict=True)]
