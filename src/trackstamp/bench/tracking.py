@@ -10,7 +10,10 @@ with a constant-velocity model, ``ParticleUpdater``, ``PDAHypothesiser`` + ``JPD
 particle posterior of each track mixed over its association hypotheses, ``ESSResampler``,
 ``GaussianParticleInitiator`` on unexplained dynamic detections, deletion after 1 s unobserved,
 200 particles per track like ours. Measured: wall time per scan of the tracker alone, and MOTA
-(CLEAR MOT, box distance, 1 m) of every observation each tracker emits, in the same run.
+(CLEAR MOT, box distance, 1 m) of every observation each tracker emits, in the same run. Ours is
+timed on its second pass over the scene (the same seeded tracks): in the first, loading the
+compiled kernels from numba's cache took ~1.5 ms of CPU per scan of 225 (session 8), start-up
+that ``frontend.first_scans`` measures, not the tracker's work per scan.
 """
 
 from __future__ import annotations
@@ -146,6 +149,7 @@ def compare(n_targets: int = 20, duration_s: float = 6.0, seed: int = 7, stoneso
     cfg = cfg or TrackerConfig()
     scene = make_scene(n_targets=n_targets, duration_s=duration_s, seed=seed)
     gt = scene.groundtruth[scene.groundtruth.moving]
+    _run_ours(scene, cfg)  # untimed: numba loads the kernels from its cache (start-up: frontend.first_scans)
     ours_t, ours_obs, persistent = _run_ours(scene, cfg)
     ss_t, ss_obs = _run_stonesoup(scene, cfg, stonesoup_scans)
     t_end = scene.scans[(stonesoup_scans or len(scene.scans)) - 1].stamp_s

@@ -48,6 +48,20 @@ for bit (``tests/tracking/test_kernels_compiled.py`` keeps that version and comp
 the tracks of the held-out logs crowded seed 5 and campus seed 12 are identical). Measured on
 the bench's crowded log (~23 tracks of 200 particles): association 1.2-1.4 -> 0.4-0.45 ms per
 scan.
+
+Session 8: the enumeration of the clusters of three or more tracks is compiled too
+(``_enumerate_kernel``: the same events in the same order, the lower bound of
+:func:`_surely_too_many_events` included; ``_marginals_kernel``: the sums of
+:func:`_enumerate_cluster` in its order), with the logarithms and exponentials left to numpy;
+``associate`` runs in five compiled calls and the two dot products (gate and likelihoods,
+underflow drop and closed forms, reweighting, resampling in one each). The numpy enumeration
+stays for clusters of more than 63 segments and as the reference
+(``tests/tracking/test_speed3_association_exact.py``: equal bit for bit, also the front end's
+tracks and observations on seeded logs); the resampling's searches walk on from the previous
+draw's answer where the offset cumulative weights ascend (the binary search's answers).
+Measured replaying every call of a front end run (old and new interleaved on the same inputs,
+fastest of 5, two busy cores): ``associate`` 0.14-0.19 -> 0.08-0.11 ms per scan on campus seed
+12 (6 tracks), 0.37-0.41 -> 0.21-0.22 ms on the bench's crowded log (25 tracks).
 """
 
 from __future__ import annotations
@@ -211,9 +225,34 @@ def joint_association_probabilities(
     g = np.where(gated, p_detection * mean_likelihood / clutter_density_per_m2, 0.0)
     beta, beta0, track_label, seg_label, rest = _closed_form_kernel(g, gated, b, max_events)
     exact = np.ones(t, dtype=bool)
-    for c in rest:  # the other multi-track clusters, by label
-        solve_cluster(g, track_label == c, seg_label == c, b, max_events, beta, beta0, exact)
+    solve_clusters(g, track_label, seg_label, rest, b, max_events, beta, beta0, exact)
     return beta, beta0, exact
+
+
+def solve_clusters(g: np.ndarray, track_label: np.ndarray, seg_label: np.ndarray, rest: np.ndarray, b: float,
+                   max_events: int, beta: np.ndarray, beta0: np.ndarray, exact: np.ndarray) -> None:
+    """The marginals of the clusters labelled ``rest`` written into ``beta``, ``beta0`` (and
+    ``exact`` False where cheap JPDA was used): :func:`solve_cluster`'s values bit for bit, the
+    enumeration compiled (``_enumerate_kernel``, ``_marginals_kernel``); the logarithms and
+    exponentials stay numpy calls (numpy's SIMD versions may differ from the compiled ones in
+    the last bit on some CPUs). Clusters of more than 63 segments go to :func:`solve_cluster`."""
+    if rest.size == 0:
+        return
+    logg = np.log(np.where(g > 0, g, 1.0))
+    logb = np.log(b) if b > 0 else -np.inf
+    for c in rest:  # the other multi-track clusters, by label
+        ti, sj = np.flatnonzero(track_label == c), np.flatnonzero(seg_label == c)
+        status, shifted, parents, options, sizes = _enumerate_kernel(g, logg, float(logb), ti, sj, max_events)
+        if status == 0:
+            _marginals_kernel(np.exp(shifted), parents, options, sizes, ti, sj, beta, beta0)
+        elif status == 1:
+            logger.debug("cluster of %d tracks, %d segments: cheap-JPDA fallback", ti.size, sj.size)
+            res = cheap_jpda(g[np.ix_(ti, sj)], b)
+            exact[ti] = False
+            beta[np.ix_(ti, sj)] = res[0]
+            beta0[ti] = res[1]
+        else:  # more segments than bits in a mask
+            solve_cluster(g, track_label == c, seg_label == c, b, max_events, beta, beta0, exact)
 
 
 def solve_cluster(g: np.ndarray, tracks: np.ndarray, segments: np.ndarray, b: float, max_events: int,
@@ -285,25 +324,23 @@ class SampleJPDA:
         t, p = weights.shape
         m = centroids_m.shape[0]
         pos, d2 = _mean_and_sq_dist_kernel(particles, weights)
-        spread = np.sqrt(np.einsum("tp,tp->t", weights, d2))
-        gated = _gate_kernel(pos, spread, centroids_m, self.gate_m, self.gate_spread_factor)
-        ti, sj = np.nonzero(gated)
-        mean_l = np.zeros((t, m))
-        lik = lbar = None
-        if ti.size:
-            sig2 = self.measurement_sigma_m ** 2
-            lik = _likelihoods_kernel(particles, centroids_m, ti, sj, sig2, 2.0 * np.pi * sig2)
-            ti, sj, lik, lbar = drop_underflow(gated, ti, sj, lik, np.einsum("kp,kp->k", weights[ti], lik))
-            mean_l[ti, sj] = lbar
-        beta, beta0, exact = joint_association_probabilities(
-            mean_l, gated, self.p_detection, self.clutter_density_per_m2, self.max_events)
-        if lik is None:
-            lik, lbar = np.zeros((0, p)), np.zeros(0)
+        sig2 = self.measurement_sigma_m ** 2
+        gated, ti, sj, lik, w_pairs = _gate_likelihoods_kernel(
+            particles, weights, pos, np.einsum("tp,tp->t", weights, d2), centroids_m, self.gate_m,
+            self.gate_spread_factor, sig2, 2.0 * np.pi * sig2)
+        lbar = np.einsum("kp,kp->k", w_pairs, lik)
+        if t and m:
+            b = 1.0 - self.p_detection
+            ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest = _factors_closed_form_kernel(
+                gated, ti, sj, lik, lbar, self.p_detection, self.clutter_density_per_m2, b, self.max_events)
+            exact = np.ones(t, dtype=bool)
+            solve_clusters(g, track_label, seg_label, rest, b, self.max_events, beta, beta0, exact)
+        else:
+            beta, beta0, exact = np.zeros((t, m)), np.ones(t), np.ones(t, dtype=bool)
         new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, self.ess_fraction * p)
-        if mask.any():
-            r = int(np.count_nonzero(mask))
+        r = int(np.count_nonzero(mask))
+        if r:
             particles = _resample_kernel(particles, new_w, mask, rng.random((r, 1)))
-            new_w[mask] = 1.0 / p
         return AssociationResult(beta, beta0, exact, gated, particles, new_w)
 
 
@@ -460,7 +497,10 @@ def _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, ess_min):  # pragm
 def _resample_kernel(particles, weights, mask, u0):  # pragma: no cover - compiled
     """Systematic resampling (numpy reference: ``systematic_resample``), copy for the tracks in ``mask`` (``u0`` (R, 1) their
     uniform draws): the rows' cumulative weights offset by the row number, searched as one
-    sorted array (side "right"), as the numpy version does."""
+    sorted array (side "right"), as the numpy version does; their ``weights`` rows are then
+    set to 1 / P (in place). When the offset cumulative weights ascend (always but for a
+    rounding above 1 or NaN), each search walks on from the previous particle's answer (the
+    draws ascend within a row): the same answers as the binary search, in O(P) a row."""
     t, p = weights.shape
     rows = np.flatnonzero(mask)
     r = rows.shape[0]
@@ -473,19 +513,33 @@ def _resample_kernel(particles, weights, mask, u0):  # pragma: no cover - compil
             cum[k * p + j] = (1.0 if j == p - 1 else acc) + off
     out = particles.copy()
     n = r * p
+    ascending = True  # then the search's answer is the number of entries <= v, found by any method
+    for i in range(1, n):
+        if not cum[i] >= cum[i - 1]:  # a rounding above 1 before a row's last entry, or NaN
+            ascending = False
+            break
     for k in range(r):
         off = float(k)
+        prev_v, prev_lo = 0.0, -1
         for j in range(p):
             v = (u0[k, 0] + float(j)) / p + off
-            lo, hi = 0, n
-            while lo < hi:
-                mid = (lo + hi) >> 1
-                if cum[mid] <= v:
-                    lo = mid + 1
-                else:
-                    hi = mid
+            if ascending and prev_lo >= 0 and v >= prev_v:  # walk on from the previous answer
+                lo = prev_lo
+                while lo < n and cum[lo] <= v:
+                    lo += 1
+            else:
+                lo, hi = 0, n
+                while lo < hi:
+                    mid = (lo + hi) >> 1
+                    if cum[mid] <= v:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+            prev_v, prev_lo = v, lo
             idx = min(max(lo - k * p, 0), p - 1)
             out[rows[k], j, :] = particles[rows[k], idx, :]
+    for k in range(r):  # the resampled tracks' weights become uniform
+        weights[rows[k], :] = 1.0 / p
     return out
 
 
@@ -576,3 +630,203 @@ def _closed_form_kernel(g, gated, b, max_events):  # pragma: no cover - compiled
             beta0[i2] = b * (b + s1) / w
             done[c] = True
     return beta, beta0, track_label.copy(), seg_label.copy(), np.flatnonzero(~done)
+
+
+@njit(cache=True, error_model="numpy")
+def _surely_too_many_kernel(gated, max_events):  # pragma: no cover - compiled
+    """:func:`_surely_too_many_events` (the same orders, the same bound; products of small
+    integers compared with ``max_events``, exact in any order)."""
+    n, m = gated.shape
+    deg = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        for j in range(m):
+            deg[i] += gated[i, j]
+    ub = 1.0
+    for i in range(n):
+        ub *= deg[i] + 1.0
+    if ub <= max_events:
+        return False
+    share = np.zeros((n, n), dtype=np.bool_)
+    for i in range(n):
+        for k in range(n):
+            for j in range(m):
+                if gated[i, j] and gated[k, j]:
+                    share[i, k] = True
+                    break
+    order = np.empty(n, dtype=np.int64)
+    for kind in range(3):  # stable argsorts of -deg and of deg, then the identity
+        sign = -1 if kind == 0 else 1
+        for i in range(n):
+            order[i] = i
+        if kind < 2:
+            for i in range(1, n):  # insertion sort (stable)
+                v = order[i]
+                k = i - 1
+                while k >= 0 and sign * deg[order[k]] > sign * deg[v]:
+                    order[k + 1] = order[k]
+                    k -= 1
+                order[k + 1] = v
+        lb = 1.0
+        for i in range(n):
+            c = 0
+            for k in range(i):
+                c += share[order[i], order[k]]
+            lb *= 1.0 + max(0, deg[order[i]] - c)
+        if lb > max_events:
+            return True
+    return False
+
+
+@njit(cache=True, error_model="numpy")
+def _enumerate_kernel(g, logg, logb, ti, sj, max_events):  # pragma: no cover - compiled
+    """:func:`_enumerate_cluster`'s joint events of the cluster (tracks ``ti``, segments ``sj``
+    of the (T, M) factors ``g``, ``logg`` = log(g) where g > 0), the same events in the same
+    order: (status, log weights minus their maximum (E,), parents, options (E - 1,), sizes
+    (n,)); status 0 enumerated, 1 too many events (cheap JPDA), 2 more than 63 segments."""
+    n, m = ti.shape[0], sj.shape[0]
+    empty_f, empty_i = np.zeros(0), np.zeros(0, dtype=np.int64)
+    if m > 63:
+        return 2, empty_f, empty_i, empty_i, empty_i
+    gated = np.empty((n, m), dtype=np.bool_)
+    lg = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            gated[i, j] = g[ti[i], sj[j]] > 0
+            lg[i, j] = logg[ti[i], sj[j]]
+    if _surely_too_many_kernel(gated, max_events):
+        return 1, empty_f, empty_i, empty_i, empty_i
+    ub = 1.0  # at most prod (1 + deg) events: the buffers
+    for i in range(n):
+        d = 0
+        for j in range(m):
+            d += gated[i, j]
+        ub *= d + 1.0
+    cap = int(min(ub, float(max_events))) + 1
+    used = np.zeros(cap, dtype=np.uint64)
+    logw = np.zeros(cap)
+    parents = np.empty(cap, dtype=np.int64)
+    options = np.empty(cap, dtype=np.int64)
+    sizes = np.empty(n, dtype=np.int64)
+    e = 1
+    one = np.uint64(1)
+    for t in range(n):
+        cnt = 0
+        for j in range(m):
+            if gated[t, j]:
+                bit = one << np.uint64(j)
+                for k in range(e):
+                    if used[k] & bit == 0:
+                        cnt += 1
+        if e + cnt > max_events:
+            return 1, empty_f, empty_i, empty_i, empty_i
+        sizes[t] = e
+        q = e  # the new events, option-major, from the old ones (before they take "no segment")
+        for j in range(m):
+            if gated[t, j]:
+                bit = one << np.uint64(j)
+                for k in range(e):
+                    if used[k] & bit == 0:
+                        used[q] = used[k] | bit
+                        logw[q] = logw[k] + lg[t, j]
+                        parents[q - 1] = k
+                        options[q - 1] = j
+                        q += 1
+        for k in range(e):
+            logw[k] = logw[k] + logb
+        e = q
+    top = logw[0]  # np.max: NaN propagates
+    for k in range(1, e):
+        if np.isnan(logw[k]):
+            top = logw[k]
+            break
+        if logw[k] > top:
+            top = logw[k]
+    shifted = np.empty(e)
+    for k in range(e):
+        shifted[k] = logw[k] - top
+    return 0, shifted, parents[:e - 1].copy(), options[:e - 1].copy(), sizes
+
+
+@njit(cache=True, error_model="numpy")
+def _marginals_kernel(w, parents, options, sizes, ti, sj, beta, beta0):  # pragma: no cover - compiled
+    """The marginals of :func:`_enumerate_kernel`'s events (``w`` their unnormalised weights,
+    normalised here in place) into ``beta``, ``beta0`` rows ``ti`` and columns ``sj``: per track
+    the events' weights summed in event order (as ``np.bincount``), each event's option at
+    track t read by following its parents back from the last track."""
+    n, m, e = ti.shape[0], sj.shape[0], w.shape[0]
+    s = _pairwise_sum(w, e)
+    for k in range(e):
+        w[k] /= s
+    acc = np.zeros((n, m + 1))
+    for k in range(e):
+        a = k
+        for t in range(n - 1, -1, -1):
+            d = a - sizes[t]
+            col = 0
+            if d >= 0:  # the event was made at step t: event a's option and parent sit at a - 1
+                col = options[a - 1] + 1
+                a = parents[a - 1]
+            acc[t, col] += w[k]
+    for t in range(n):
+        beta0[ti[t]] = acc[t, 0]
+        for j in range(m):
+            beta[ti[t], sj[j]] = acc[t, j + 1]
+
+
+@njit(cache=True, error_model="numpy")
+def _gate_likelihoods_kernel(particles, weights, pos, spread2, centroids, gate_m, factor, sig2,
+                             norm):  # pragma: no cover - compiled
+    """The gate (spread_t = sqrt(``spread2``), :func:`_gate_kernel`), its pairs in ``np.nonzero``
+    order, their (K, P) likelihoods (:func:`_likelihoods_kernel`) and the (K, P) weight rows of
+    their tracks (``weights[ti]``, for the numpy dot product): (gated, ti, sj, lik, w_pairs)."""
+    t, p = weights.shape
+    spread = np.empty(t)
+    for i in range(t):
+        spread[i] = math.sqrt(spread2[i])
+    gated = _gate_kernel(pos, spread, centroids, gate_m, factor)
+    k = 0
+    for i in range(t):
+        for j in range(centroids.shape[0]):
+            k += gated[i, j]
+    ti = np.empty(k, dtype=np.int64)
+    sj = np.empty(k, dtype=np.int64)
+    q = 0
+    for i in range(t):
+        for j in range(centroids.shape[0]):
+            if gated[i, j]:
+                ti[q] = i
+                sj[q] = j
+                q += 1
+    lik = _likelihoods_kernel(particles, centroids, ti, sj, sig2, norm)
+    w_pairs = np.empty((k, p))
+    for q in range(k):
+        w_pairs[q, :] = weights[ti[q], :]
+    return gated, ti, sj, lik, w_pairs
+
+
+@njit(cache=True, error_model="numpy")
+def _factors_closed_form_kernel(gated, ti, sj, lik, lbar, p_detection, clutter, b,
+                                max_events):  # pragma: no cover - compiled
+    """:func:`drop_underflow` (``gated`` changed in place), the event factors
+    ``G = P_D L / lambda`` on the kept pairs (0 elsewhere) and :func:`_closed_form_kernel`:
+    (ti, sj, lik, lbar of the kept pairs, g, beta, beta0, track_label, seg_label, rest)."""
+    t, m = gated.shape
+    n_ok = 0
+    for q in range(ti.shape[0]):
+        n_ok += lbar[q] > 1e-300
+    if n_ok < ti.shape[0]:
+        keep = np.empty(n_ok, dtype=np.int64)
+        c = 0
+        for q in range(ti.shape[0]):
+            if lbar[q] > 1e-300:
+                keep[c] = q
+                c += 1
+            else:
+                gated[ti[q], sj[q]] = False
+        ti, sj, lbar = ti[keep], sj[keep], lbar[keep]
+        lik = lik[keep]
+    g = np.zeros((t, m))
+    for q in range(ti.shape[0]):
+        g[ti[q], sj[q]] = p_detection * lbar[q] / clutter
+    beta, beta0, track_label, seg_label, rest = _closed_form_kernel(g, gated, b, max_events)
+    return ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest

@@ -18,7 +18,9 @@ Compiled (numba, ``cache=True``): :func:`predict` draws its noise with the gener
 loop over the particles; :func:`weighted_mean_state` likewise. Both do the numpy version's
 operations in its order and give its values bit for bit (``tests/tracking/test_kernels_compiled.py``).
 With ~23 tracks of 200 particles the prediction costs ~0.4 ms per scan, about 60 % of it the
-normal draws themselves (numba's generator draws the same numbers no faster).
+normal draws themselves (numba's generator draws the same numbers no faster). Session 8: the
+draws are already one call for all tracks (11 ns a number, numpy's and numba's generators
+alike: 57 of the 105 us of 6 tracks; the compiled pass 41 us, its sin and sincos per particle).
 """
 
 from __future__ import annotations
@@ -53,9 +55,9 @@ def predict(
         return p.copy()
     shape = p.shape[:-1]
     noise = rng.standard_normal((4, *shape))
-    n = int(np.prod(shape))
+    n = math.prod(shape)
     out = np.empty(p.shape)
-    sq = np.sqrt(dt_s)
+    sq = math.sqrt(dt_s)  # correctly rounded, as np.sqrt
     _predict_kernel(np.ascontiguousarray(p).reshape(n, STATE_DIM), noise.reshape(4, n), out.reshape(n, STATE_DIM),
                     float(dt_s), accel_sigma_mps2 * sq, turn_accel_sigma_radps2 * sq, position_sigma_mps * sq,
                     float(max_speed_mps), float(max_turn_rate_radps))
