@@ -47,6 +47,14 @@
    motion stamp is then kept whatever the remaining segments do (the same choice and stamp
    as making both to the end, at a fraction of the ICP calls on such tracks: the motion
    alignment of a subset of the segments holds no more cells than that of all of them).
+   Also tried in session 8 and left out (campus 3101/3102, then 44/53; design-start EM best
+   subset / true-class ceiling, shipped 89.0 / 92.6 and 90.7 / 91.3 %): a track cut once in
+   time where its segments' extents change most, the shorter side left out as "another
+   object" (ratio 2, smaller side a walker's <= 0.5 m: 89.0 / 93.0 and 89.6 / 92.8 %; without
+   the size bound 91.5 / 92.4 and 89.6 / 92.0 %, cutting 79 % of pure car tracks where a car
+   turns its side to the laser); "sharpest" judged on the finished level-0 grids, 89.2 / 93.2;
+   each level built only from segments whose beam spacing is at most 1x / 2x its cell,
+   88.7 / 92.6 and 87.8 / 91.7 %.
 2. Stamp frame. The principal axis of the accumulated aligned returns (PCA: eigenvector of the
    largest eigenvalue of their covariance) is the stamp's x axis; the origin is their centroid.
 3. Grids (§4.2.2, eq. 5). For each level l = 0..L-1 an ``size_cells / 2**l`` square grid of
