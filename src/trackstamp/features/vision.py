@@ -69,6 +69,33 @@ self-supervised LogitBoost at 100 % 85.2 → 82.9 %, SVM 86.2 → 85.3 %, true-l
 85.8 → 83.8 %; Table 2 unchanged. Smoothing takes away more than it gives:
 the corrupted features without it still carry ~89 % (which of their parts the blur removes is not measured).
 
+Which blocks carry the class under Fig. 8's noise (session 8; LogitBoost, true labels, 5-fold by track, 1,299 labelled
+ROIs of held-out campus seeds 3101 + 3102, 300 s each; block alone, clean / every ROI
+corrupted): pyramid_stats 88.1 / 80.3 %, pyramid_lowpass 94.2 / 84.5, haar 91.6 / 74.8,
+mser 63.1 / 71.8, hist_rgb 87.1 / 72.8, sift_bow 88.8 / 70.5, hist_hsv 94.2 / 68.0, phog
+92.1 / 66.7, canny_count 65.3 / 63.3, hough_lines 73.2 / 61.7, canny_grid 91.1 / 60.1 (63 % is
+the majority class); all 940: 97.9 / 87.3 %; of the 120 stumps trained on the corrupted ROIs
+82 are pyramid_stats or low-pass, 21 Haar. Most ROIs are smaller than the 64 px crop (median
+46 × 30 px), so their noise is enlarged, not averaged, and only the coarse picture survives,
+and (our reading, not measured) the grain of the enlarged noise, which tells the ROI's native
+size and aspect to the pyramid's band statistics. The clipped noise also shrinks every channel towards 0.5 by about one affine map
+(E[clip(x + N(0, 1))] runs from 0.32 to 0.68 over x in [0, 1]), so a clean-trained stump
+threshold means something else on a noisy ROI, which an additive stump model cannot undo when
+clean and noisy ROIs are mixed. A variant cancelling that map was measured and not kept: the low-pass block standardised
+per ROI (less the mean of its 192 coefficients, over their std) and the Haar differences
+divided by the std of the low-pass grey picture instead of the (noise-dominated) grey std.
+Measured on 3101 + 3102 (2,456 ROIs): with true labels
+(10 folds, paired) clean −0.2 ± 0.2, all corrupted +0.6 ± 0.5, 80 % corrupted +2.3 ± 0.7
+points; but the Fig. 8 curves of ``experiments.cv`` (5 folds, shares 0 / 60 / 80 / 100 %),
+off → on: self-supervised 97.2 / 88.9 / 86.0 / 86.9 → 96.4 / 88.1 / 86.8 / 87.3 % (paired
+−0.8 ± 0.4, −0.8 ± 0.8, +0.8 ± 0.5, +0.5 ± 0.1), vision LogitBoost UL (Table 2) 97.6 → 96.6 %,
+the true-label retraining 97.4 / 89.0 / 86.6 / 88.3 → 97.7 / 90.4 / 87.9 / 86.6 %; the
+low-pass standardisation alone 96.6 / 87.5 / 86.2 / 87.2 %, UL 96.7 %. Also tried there and
+no better: the existing ``denoise`` smoothing applied to every block but the pyramid's
+(all corrupted 87.2 %, 80 % 87.2 %, true labels) or together with the variant (88.6, 88.4 %);
+a fixed Gaussian blur of 1.5 px before those blocks (clean 96.0, all corrupted 88.0 %); colour
+histograms of the crop averaged in 4 × 4 blocks with the variant (clean −0.4, 80 % +1.7).
+
 Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
 image, Haar sums as one sparse product with the integral images, histograms by one
 ``bincount``). Two blocks are computed for the whole batch by hand rather than by a library
