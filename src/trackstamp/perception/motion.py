@@ -197,6 +197,46 @@ recall of moving objects by 2-4 points, but flagged scenery seen from another vi
 0.718 -> 0.698, crowded 41 0.739 -> 0.715; ``long_lags_s`` [0.9] alone: no gain there, static
 tracks persistent over 5 %). A fix wants one speed fitted across lags (as the receding test
 does) or the segment's history at track initiation, not a per-return discount.
+
+Slow movers, one speed fitted over the lags (session 8: measured and not
+kept, see below; the patch's option names). Per return, the earlier scans whose beam there returned and did not end
+well before the spot (the free-space test's ``p_occl <= 0.5``), plus the ``slow_lags_s`` scans
+used only here, must number ``slow_min_scans``; their range gaps ``d_r = r_prev - r_q`` must
+fit ``d_r = v * lag_r`` (least squares through the origin) within ``slow_tolerance_m +
+slow_tolerance_fraction * |d_r|`` each, ``0 < v <= slow_max_speed_mps``; and
+the oldest gap must exceed ``slow_min_gap_m`` (default ``free_margin_m``: that scan passed
+through the spot). Then the static evidence of the scans whose fitted displacement ``v * lag``
+is under the margin is taken back, a ``slow_lags_s`` scan adds its pass evidence, and a scan
+whose fitted displacement lies between ``slow_min_gap_m`` and the margin counts as passed.
+Scenery gets ``d ~ 0`` from every lag, the oldest included (no gap to fit), and a surface seen
+from another viewpoint gives a step (0 at the short lags, large at the old one), which fails
+the fit; that is what the session-7 discount let through. Measured (``motion_returns.py``, 120 s logs, returns within
+30 m, P > 0.6; mean over campus 12, 77, 31, crowded 5, 12: precision / recall / scenery share
+/ (scan, agent) start proxy): off 0.928 / 0.694 / 0.16 % / 0.750; the 3 regular lags only
+(the oldest, 0.45 s, must have passed: cars >= 0.67 m/s) 0.928 / 0.699 / 0.16 % / 0.755; with a
+0.9 s scan in the fit 0.924 / 0.706 / 0.22 % / 0.758. ``slow_min_gap_m`` 0.15 (cars from
+~0.17 m/s) on campus 12 / crowded 12: 0.926 / 0.763 / 0.81 %, 0.885 / 0.684 / 0.15 % (off
+0.958 / 0.728 / 0.31 %, 0.883 / 0.664 / 0.14 %); on campus 12 the returns it newly flags are
+6228 on moving agents, 5130 on cars crawling at 0.18-0.30 m/s (under the truth's 0.3 m/s, so
+counted as "stopped agents"), ~40 on scenery; a minimum fitted speed of 0.3 m/s as well
+(tried, removed): 0.944 / 0.750 / 0.53 %, 0.885 / 0.678 / 0.14 %. Slow cars at 0.5-1 m/s relative to the ego on campus
+12: recall 0.61 off, 0.69 with the 0.9 s scan, 0.70 with the 0.15 m gap. Walkers barely
+change (pedestrian recall 0.718 -> 0.721 on campus 12): their gaps do not grow as one speed
+(legs), and most are missed for other reasons (occlusion, crossing the beams).
+Through the tracker (``tests/tracking/eval_frontend.py``, confirmed moving MOTA, mean over the
+five tuning logs, tracker seeds 0 / 1): off 0.687 / 0.693; regular lags only (seed 0) 0.681;
+with the 0.9 s scan 0.683 / 0.694; and ``slow_min_gap_m`` 0.15 0.704 / 0.707 (campus 12, 77,
+31, crowded 12, 5 at seed 0: 0.745 -> 0.771, 0.698 -> 0.713, 0.708 -> 0.732, 0.667 -> 0.650,
+0.615 -> 0.655; IDF1 0.690 -> 0.704, 0.698 -> 0.711; static clutter ending persistent 2.6 ->
+3.5 %, 4.3 -> 4.1 %); with the 0.3 m/s minimum speed 0.689 / 0.692 (the crawling cars it drops
+are what the tracker gained on campus 12: misses 1648 -> 2060). On the validation logs
+(campus 53, 44, crowded 41; seeds 0 / 1) the 0.15 m version gave no gain: off 0.718 / 0.732,
+0.819 / 0.830, 0.739 / 0.735 (mean 0.762), on 0.714 / 0.743, 0.822 / 0.834, 0.728 / 0.729
+(0.762); static clutter persistent 2.0 -> 3.3 % (crowded 41 seed 0: 3.9 -> 6.9 %); IDF1 0.725
+-> 0.717; moving tracks ending persistent 0.784 -> 0.802. So it was not kept. The slow cars it
+adds show up in the per-return figures but are a small share of the tracker's misses. Cost when
+on (one more forward test, on the 0.9 s scan): motion detection 0.49 -> ~0.75 ms per scan in
+``eval_frontend.py`` on a loaded machine; off, ``P(dynamic)`` is unchanged bit for bit.
 """
 
 from __future__ import annotations
