@@ -429,6 +429,13 @@ class ClusteringConfig(_Section):
     fig6_design_start: bool = Field(True, description="Fig. 6: also run EM started from the design profile's "
                                     "class Gaussians (experiments/fig6.py) and report it as the figure's EM; the "
                                     "free EM stays a curve. Needs a profile with design_class_stats")
+    fig6_prior_strength: float | None = Field(
+        100.0, ge=0, description="Fig. 6: with the design start, also run MAP EM anchored to the design class "
+        "Gaussians restricted to each subset (the labeller's AnchoredGaussianMixture), the prior worth this many "
+        "tracks per component, and report it as the figure's EM; None: no such curve. Best subset, design-start "
+        "ML EM -> prior 25/50/100/200 on campus 3101+3102 (555 tracks; true-class Gaussians 92.6): 89.0 -> "
+        "88.3/89.9/91.5/91.5 %; 100 (the labeller's strength) on campus 44+53 (472): 90.7 -> 91.3 % (ceiling 91.3), "
+        "on the session-7 reproduce tracks (3001+3002, 500): 85.2 -> 87.8 % (ceiling 90.8)")
     fig6_log_features: bool = Field(True, description="Fig. 6: take the log_features among the 9 (cell counts, "
                                     "max speed) as log(1 + x) before the search's standardisation, for every method, "
                                     "as the labeller does (the paper does not say how it scaled). Chosen on the design "

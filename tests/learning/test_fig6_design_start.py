@@ -52,6 +52,7 @@ def test_fig6_options_follow_the_config() -> None:
     c = ClusteringConfig()
     # default: design start, the config's log features among the paper's 9
     assert fig6_options(c, prof) == {"profile": prof,
-                                     "log_features": ("min_num_cells", "max_num_cells", "max_speed")}
-    c2 = c.model_copy(update={"fig6_design_start": False, "fig6_log_features": False})
-    assert fig6_options(c2, prof) == {"profile": None, "log_features": ()}
+                                     "log_features": ("min_num_cells", "max_num_cells", "max_speed"),
+                                     "prior_strength": 100.0}
+    c2 = c.model_copy(update={"fig6_design_start": False, "fig6_log_features": False, "fig6_prior_strength": None})
+    assert fig6_options(c2, prof) == {"profile": None, "log_features": (), "prior_strength": None}

@@ -68,6 +68,8 @@ log = logging.getLogger(__name__)
 SEARCH_METHODS: tuple[str, ...] = ("em", "hierarchical", "spectral")
 #: EM started from the design set's class Gaussians (``subset_search`` ``design_gaussians``)
 DESIGN_EM = "em_design"
+#: MAP EM anchored to the design set's class Gaussians (``AnchoredGaussianMixture``, as the labeller)
+DESIGN_PRIOR_EM = "em_design_prior"
 #: Features taken as log(1 + x) before scaling when a profile uses log features.
 LOG_FEATURES: tuple[str, ...] = ("min_num_cells", "max_num_cells", "max_speed", "across_extent", "along_extent",
                                  "median_range")
@@ -99,16 +101,19 @@ def standardise(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _run_batch(z: np.ndarray, y: np.ndarray, tasks: list[tuple[tuple[int, ...], str]],
-               n_clusters: int, random_state: int, n_init: int, spectral_k: int, design=None
-               ) -> list[float]:
+               n_clusters: int, random_state: int, n_init: int, spectral_k: int, design=None,
+               prior_strength: float = 100.0) -> list[float]:
     out = []
     with threadpool_limits(1):
         for cols, method in tasks:
             c = list(cols)
-            if method == DESIGN_EM:
+            if method in (DESIGN_EM, DESIGN_PRIOR_EM):
                 mu, cov, w = design
                 zz = z[:, c]
-                labels = fit_em_from(zz, mu[:, c], cov[np.ix_(range(mu.shape[0]), c, c)], w).predict(zz)
+                mc, cc = mu[:, c], cov[np.ix_(range(mu.shape[0]), c, c)]
+                gm = (fit_em_from(zz, mc, cc, w) if method == DESIGN_EM else
+                      AnchoredGaussianMixture(mc, cc, np.clip(w, 1e-3, None), prior_strength=prior_strength).fit(zz))
+                labels = gm.predict(zz)
             else:
                 labels = cluster_unlimited(z[:, c], method, n_clusters, random_state,
                                            n_init=n_init, spectral_k=spectral_k)
@@ -119,7 +124,8 @@ def _run_batch(z: np.ndarray, y: np.ndarray, tasks: list[tuple[tuple[int, ...], 
 def subset_search(features: pd.DataFrame, true_labels, *,
                   methods: Sequence[str] = SEARCH_METHODS, n_clusters: int = 3,
                   random_state: int = 0, n_init: int = 3, spectral_k: int = 5, n_jobs: int = 2,
-                  names: Sequence[str] = FEATURE_NAMES, design_gaussians=None) -> pd.DataFrame:
+                  names: Sequence[str] = FEATURE_NAMES, design_gaussians=None,
+                  design_prior_strength: float = 100.0) -> pd.DataFrame:
     """Accuracy of every (subset, method): a DataFrame with columns ``subset`` (tuple of
     feature names), ``n_features``, ``method``, ``accuracy``, ``error`` (= 1 - accuracy),
     one row per pair, subsets in ``all_subsets`` order.
@@ -134,6 +140,10 @@ def subset_search(features: pd.DataFrame, true_labels, *,
     may be among ``methods``: on each subset, plain ML EM from ONE start, the design classes'
     Gaussians restricted to the subset and mapped through the same standardisation
     (``clustering.fit_em_from``); its clusters are matched to labels by Hungarian like the others.
+    Method "em_design_prior" (``DESIGN_PRIOR_EM``) takes the same restricted Gaussians as the
+    prior of MAP EM (``clustering.AnchoredGaussianMixture``, as the labeller's ``init="anchored"``),
+    worth ``design_prior_strength`` tracks per component: 0 is "em_design" with the
+    labeller's EM; large values keep the design classes.
     """
     missing = [c for c in names if c not in features.columns]
     if missing:
@@ -150,9 +160,12 @@ def subset_search(features: pd.DataFrame, true_labels, *,
         raise ValueError("subset_search: the annotated tracks hold a single class")
     z, zm, zs = standardise(x)
     design = None
-    if DESIGN_EM in methods:
+    if not design_prior_strength >= 0:
+        raise ValueError(f"subset_search: design_prior_strength must be >= 0, got {design_prior_strength}")
+    uses = [m for m in (DESIGN_EM, DESIGN_PRIOR_EM) if m in methods]
+    if uses:
         if design_gaussians is None:
-            raise ValueError(f"subset_search: method {DESIGN_EM!r} needs design_gaussians")
+            raise ValueError(f"subset_search: method {uses[0]!r} needs design_gaussians")
         mu, cov, w = (np.asarray(a, dtype=np.float64) for a in design_gaussians)
         k = len(names)
         if mu.ndim != 2 or mu.shape[1] != k or cov.shape != (mu.shape[0], k, k) or w.shape != (mu.shape[0],):
@@ -167,7 +180,7 @@ def subset_search(features: pd.DataFrame, true_labels, *,
     n_batches = max(1, int(n_jobs)) * 4
     batches = [tasks[i::n_batches] for i in range(n_batches)]
     results = Parallel(n_jobs=n_jobs)(
-        delayed(_run_batch)(z, y, b, n_clusters, random_state, n_init, spectral_k, design)
+        delayed(_run_batch)(z, y, b, n_clusters, random_state, n_init, spectral_k, design, design_prior_strength)
         for b in batches)
     acc = np.empty(len(tasks))
     for i, r in enumerate(results):
