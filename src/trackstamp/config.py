@@ -309,6 +309,45 @@ class TrackerConfig(_Section):
                             "with extent cap 0.7 0.684 -> 0.686 (validation 0.758 -> 0.759): still noise")
     revive_gate_m: float = Field(1.0, gt=0, description="... revival gate radius around the lost track's predicted mean")
     revive_gate_mps: float = Field(0.5, ge=0, description="... which grows by this per second since the last update")
+    chain_redetect_all: bool = Field(True, description="every track keeps a chain of the measurements that update "
+                                     "it, and Y = Redetected also when the chain moves (tracker.MotionChains: over "
+                                     "chain_window_s displaced >= chain_min_displacement_m along a line, every "
+                                     "sample within chain_line_tol_m of it, linked >= chain_min_fill of the scans, "
+                                     "old place seen empty) and the measurement's mean P(dynamic) is at least "
+                                     "chain_min_p_dynamic: a walker flagged in a third of the scans (heading away "
+                                     "from the laser) moves steadily, clutter does not. Unlike the removed "
+                                     "redetect_displacement_m (one displacement, MOTA 0.679 -> 0.644) the whole "
+                                     "path must be a line and the segment small. Session 8, tracker replay, seeds "
+                                     "0/1, tuning campus 12/77/31 + crowded 5/12 / validation campus 53/44 + crowded "
+                                     "41, with the four settings below: mean confirmed moving MOTA 0.690 -> 0.704 / "
+                                     "0.762 -> 0.773 (validation: every log up, 0.725/0.825/0.737 -> "
+                                     "0.729/0.839/0.749), IDF1 0.694 -> 0.712 / 0.725 -> 0.739, misses -7 % / -10 "
+                                     "%, false positives +17 % / +27 %, moving tracks ending persistent 0.768 -> "
+                                     "0.787 / 0.784 -> 0.836, static clutter persistent 0.034 -> 0.039 / 0.020 -> "
+                                     "0.037 (campus44 0.055). Tuning variants: default thresholds (0.5 m, 0.15 m, "
+                                     "any size, no P floor) 0.697; P floor 0.3 0.697; + 0.4 m, 0.25 m (any size) "
+                                     "0.700, static 0.045; + the ends test (chain_max_radius_m) at 0.15 m 0.700, static 0.046; "
+                                     "shipped but chain_min_p_dynamic 0.2 0.702, static 0.042; chain_window_s 1.5 "
+                                     "with 0.5 m 0.695. Tracker CPU "
+                                     "(replay, campus31 alone): 0.83 -> 0.99 ms per scan (a chain update per "
+                                     "track). Removed: starting tracks from unexplained measurements whose "
+                                     "chain moves (particles' velocity from the chain; campus12 + crowded12, seed "
+                                     "0, on this: MOTA 0.702 -> 0.659 / 0.694 with a P(dynamic) floor 0.3 / 0.15, "
+                                     "misses -11 % but false positives x1.8, the chain-born persistent tracks all "
+                                     "on sliding scenery), and the chain Redetected of those tracks alone")
+    chain_min_p_dynamic: float = Field(0.3, ge=0, le=1, description="a chain's measurement needs at least this "
+                                       "mean P(dynamic) to give Redetected (scenery: ~0)")
+    chain_window_s: float = Field(1.0, gt=0, description="time span of a chain's motion test")
+    chain_min_displacement_m: float = Field(0.4, ge=0, description="... displacement over that span")
+    chain_line_tol_m: float = Field(0.25, ge=0, description="... every sample within this of the line (a walker's "
+                                    "centroid swings with its legs)")
+    chain_min_fill: float = Field(0.6, ge=0, le=1, description="share of the span's scans a chain must be linked")
+    chain_vacated_m: float = Field(0.3, gt=0, description="radius around the chain's old place that must be seen "
+                                   "empty now")
+    chain_max_radius_m: float = Field(0.5, gt=0, description="larger measurements never move. Removed: letting "
+                                      "those up to 3.0 m move when both end returns moved as the centroid did "
+                                      "(within 0.3 m; cars): tuning MOTA 0.700 vs 0.704, static clutter persistent "
+                                      "0.045 vs 0.039")
     random_state: int = 0
 
 

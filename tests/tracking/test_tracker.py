@@ -320,7 +320,7 @@ def test_walker_flagged_at_a_third_of_scans_stays_persistent(seed):
     out = {}
     for disp in (0.0, 0.5):
         cfg = TrackerConfig(redetect_displacement_m=disp, redetect_window_s=1.0, redetect_vacated_m=0.3,
-                            delete_min_age_s=1.56)
+                            delete_min_age_s=1.56, chain_redetect_all=False)  # chains: test_init_chains.py
         tr = Tracker.from_config(cfg, PersistencyConfig())
         p_walker = []
         for t, segs, pose in _walkers(seed, 0.35):

@@ -34,7 +34,9 @@ def _occluded_walker(seed, n_scans=225):
 
 
 def _run(seed, revive_s):
-    tr = Tracker.from_config(TrackerConfig(revive_s=revive_s, random_state=seed), PersistencyConfig())
+    # chain Redetected off: with it the re-acquired walker confirms by its steady motion alone
+    tr = Tracker.from_config(TrackerConfig(revive_s=revive_s, random_state=seed, chain_redetect_all=False),
+                             PersistencyConfig())
     first, second = set(), set()
     for t, segs, pose in _occluded_walker(seed):
         for o in tr.step(t, segs, pose):

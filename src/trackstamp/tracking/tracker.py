@@ -40,7 +40,10 @@ Per scan (``step``):
    free-space test cannot see an object walking straight away from the laser, its returns fall
    where it stood a moment ago, and such a pedestrian is flagged in about half the scans, fewer
    than the > 61 % the paper's B needs. B and the HMM are unchanged, only the observation is
-   completed. The deleter's ``min_age_s`` keeps a never-persistent track that long before
+   completed. With ``chain_redetect_all`` (the shipped default) every track keeps a
+   :class:`MotionChains` chain of the measurements that update it, and an update is also
+   Redetected when that chain has moved steadily along a line over the chain window, its old
+   place seen empty (a walker heading away from the laser; clutter jitters in place). The deleter's ``min_age_s`` keeps a never-persistent track that long before
    rule (b) can drop it, so that this evidence has time to come. The forward filter advances all tracks at once;
 6. the deleter drops tracks (see :class:`PersistencyDeleter`);
 7. new tracks start from segments with mean P(dynamic) >= ``min_p_dynamic`` (with
@@ -720,6 +723,166 @@ class PersistencyDeleter:
         return never | stale
 
 
+class MotionChains:
+    """Each track's chain of the measurements that update it, and the chain's motion test: the
+    evidence of a moving object that the motion detector rarely flags.
+
+    Why: a walker heading away from the laser is flagged in about a third of the scans (its
+    returns fall where it stood a moment ago), fewer than the paper's B needs, but its centroid
+    moves steadily across many scans, which a static thing's does not: clutter jitters in place;
+    a wall's or a half-occluded car's visible part slides as the ego moves, but then its old
+    place still returns the laser.
+
+    A chain holds up to ``slots`` samples (stamp, centroid) at least ``window_s / (slots - 2)``
+    apart, the newest sample always overwritten by the latest update. A chain *moves*
+    (:meth:`moving`) when its sample at least ``window_s`` old (the newest such) lies at least
+    ``min_displacement_m`` from its newest, every sample between lies within ``line_tol_m`` of
+    the line joining them and between them along it, it was updated in at least ``min_fill``
+    of the scans of that span, its measurement's radius is at most ``max_radius_m`` and the old
+    place is seen empty now (:func:`vacated`, radius ``vacated_m``).
+    """
+
+    def __init__(self, window_s: float = 1.0, min_displacement_m: float = 0.5, line_tol_m: float = 0.15,
+                 min_fill: float = 0.6, vacated_m: float = 0.3, max_radius_m: float = 0.5,
+                 slots: int = 12) -> None:
+        if slots < 3:
+            raise ValueError(f"MotionChains: slots must be >= 3, got {slots}")
+        self.window_s = window_s
+        self.min_displacement_m = min_displacement_m
+        self.line_tol_m = line_tol_m
+        self.min_fill = min_fill
+        self.vacated_m = vacated_m
+        self.max_radius_m = max_radius_m
+        self.slots = slots
+        s = slots
+        self.owner = np.zeros(0, dtype=np.int64)  # track id
+        self.t = np.zeros((0, s))  # NaN: empty slot
+        self.xy = np.zeros((0, s, 2))
+        self.n_links = np.zeros((0, s), dtype=np.int64)  # links up to each sample (cumulative)
+        self.n_scans = np.zeros((0, s), dtype=np.int64)  # scans seen up to each sample
+        self.last_t = np.zeros(0)
+        self.radius = np.zeros(0)
+        self.links = np.zeros(0, dtype=np.int64)
+        self.scans = np.zeros(0, dtype=np.int64)
+
+    def __len__(self) -> int:
+        return int(self.owner.size)
+
+    def _keep(self, keep: np.ndarray) -> None:
+        for name in ("owner", "t", "xy", "n_links", "n_scans", "last_t", "radius", "links", "scans"):
+            setattr(self, name, getattr(self, name)[keep])
+
+    def _new(self, stamp_s: float, xy: np.ndarray, radius: np.ndarray, owner: np.ndarray) -> None:
+        n, s = xy.shape[0], self.slots
+        t = np.full((n, s), np.nan)
+        t[:, 0] = stamp_s
+        hxy = np.zeros((n, s, 2))
+        hxy[:, 0] = xy
+        ones = np.zeros((n, s), dtype=np.int64)
+        ones[:, 0] = 1
+        self.owner = np.concatenate([self.owner, owner.astype(np.int64)])
+        self.t = np.concatenate([self.t, t])
+        self.xy = np.concatenate([self.xy, hxy])
+        self.n_links = np.concatenate([self.n_links, ones])
+        self.n_scans = np.concatenate([self.n_scans, ones.copy()])
+        self.last_t = np.concatenate([self.last_t, np.full(n, stamp_s)])
+        self.radius = np.concatenate([self.radius, radius])
+        self.links = np.concatenate([self.links, np.ones(n, dtype=np.int64)])
+        self.scans = np.concatenate([self.scans, np.ones(n, dtype=np.int64)])
+
+    def _append(self, stamp_s: float, rows: np.ndarray, xy: np.ndarray, radius: np.ndarray) -> None:
+        """Chains ``rows`` updated by measurements (xy, radius) at ``stamp_s``."""
+        if rows.size == 0:
+            return
+        t = self.t[rows]
+        key = np.where(~np.isnan(t), t, -np.inf)
+        order = np.argsort(key, axis=1)
+        ar = np.arange(rows.size)
+        newest, second = order[:, -1], order[:, -2]
+        # the newest slot follows the chain; it is kept (the next link takes a fresh slot: an empty
+        # one or the oldest) once it lies a spacing after the one before it
+        fresh = (t[ar, newest] - key[ar, second]) >= self.window_s / (self.slots - 2)
+        oldest = np.argmin(key, axis=1)
+        k = np.where(fresh, oldest, newest)
+        self.links[rows] += 1
+        self.t[rows, k] = stamp_s
+        self.xy[rows, k] = xy
+        self.n_links[rows, k] = self.links[rows]
+        self.n_scans[rows, k] = self.scans[rows]
+        self.last_t[rows] = stamp_s
+        self.radius[rows] = radius
+
+    def tick(self, dt_s: float) -> None:
+        """A new scan (``dt_s`` after the last one): count it."""
+        if dt_s > 0:
+            self.scans += 1
+
+    def release(self, live_ids: np.ndarray) -> None:
+        """End the chains whose track is gone."""
+        gone = ~np.isin(self.owner, live_ids)
+        if gone.any():
+            self._keep(~gone)
+
+    def follow(self, stamp_s: float, track_ids: np.ndarray, updated: np.ndarray, xy: np.ndarray,
+               radius: np.ndarray) -> np.ndarray:
+        """Append each updated track's measurement (xy (T, 2), radius (T,)) to its chain (a new
+        chain for a track without one); returns the chain row of each track (T,), -1 for none."""
+        row = np.full(track_ids.size, -1, dtype=np.int64)
+        if len(self) and track_ids.size:
+            order = np.argsort(self.owner, kind="stable")
+            at = np.minimum(np.searchsorted(self.owner[order], track_ids), order.size - 1)
+            hit = self.owner[order[at]] == track_ids
+            row[hit] = order[at[hit]]
+        need = updated & (row < 0)
+        if need.any():
+            k = np.flatnonzero(need)
+            start = len(self)
+            self._new(stamp_s, xy[k], radius[k], track_ids[k])
+            row[k] = start + np.arange(k.size)
+            updated = updated & ~need
+        k = np.flatnonzero(updated & (row >= 0))
+        self._append(stamp_s, row[k], xy[k], radius[k])
+        return row
+
+    def moving(self, stamp_s: float, rows: np.ndarray, points_base_m: np.ndarray,
+               base_T_odom: Pose2D) -> np.ndarray:
+        """(R,) bool: chains ``rows`` pass the motion test (class docstring) at ``stamp_s``, their
+        newest sample being this scan's. ``points_base_m`` the scan's returns (base_link),
+        ``base_T_odom`` maps odom into it."""
+        r = rows.size
+        if r == 0:
+            return np.zeros(0, dtype=bool)
+        t = self.t[rows]
+        valid = ~np.isnan(t)
+        old = valid & (t <= stamp_s - self.window_s)
+        has = old.any(axis=1) & (self.last_t[rows] == stamp_s)
+        ref = np.argmax(np.where(old, t, -np.inf), axis=1)
+        newest = np.argmax(np.where(valid, t, -np.inf), axis=1)
+        ar = np.arange(r)
+        p0, p1 = self.xy[rows, ref], self.xy[rows, newest]
+        d = p1 - p0
+        disp = np.hypot(d[:, 0], d[:, 1])
+        ok = has & (disp >= self.min_displacement_m)
+        if not ok.any():
+            return ok
+        u = d / np.maximum(disp, 1e-9)[:, None]
+        rel = self.xy[rows] - p0[:, None]
+        along = rel[..., 0] * u[:, None, 0] + rel[..., 1] * u[:, None, 1]
+        perp = np.abs(rel[..., 0] * u[:, None, 1] - rel[..., 1] * u[:, None, 0])
+        inside = valid & (t >= t[ar, ref][:, None])
+        tol = self.line_tol_m
+        bad = inside & ((perp > tol) | (along < -tol) | (along > disp[:, None] + tol))
+        ok &= ~bad.any(axis=1)
+        links = self.n_links[rows, newest] - self.n_links[rows, ref]
+        scans = self.n_scans[rows, newest] - self.n_scans[rows, ref]
+        ok &= links >= self.min_fill * np.maximum(scans, 1)
+        ok &= self.radius[rows] <= self.max_radius_m
+        k = np.flatnonzero(ok)
+        if k.size:
+            ok[k] = vacated(base_T_odom.apply(p0[k]), points_base_m, self.vacated_m)
+        return ok
+
+
 class Tracker:
     """Sample-based JPDA multi-target tracker with HMM persistency; see the module docstring.
 
@@ -738,7 +901,8 @@ class Tracker:
                  group_lag_m: float = 0.8, init_rule_dynamic: bool = False, peel_m: float = 0.0,
                  peel_max_extent_m: float = 0.7, peel_max_speed_mps: float = 2.5,
                  peel_min_points: int = 2, revive_s: float = 0.0, revive_gate_m: float = 1.0,
-                 revive_gate_mps: float = 0.5) -> None:
+                 revive_gate_mps: float = 0.5, chains: MotionChains | None = None,
+                 chain_redetect_all: bool = False, chain_min_p_dynamic: float = 0.0) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -766,6 +930,9 @@ class Tracker:
         self.revive_s = revive_s
         self.revive_gate_m = revive_gate_m
         self.revive_gate_mps = revive_gate_mps
+        self.chains = chains if chains is not None else MotionChains()
+        self.chain_redetect_all = chain_redetect_all
+        self.chain_min_p_dynamic = chain_min_p_dynamic
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
         self._next_id = 0
@@ -816,13 +983,16 @@ class Tracker:
             duplicate_speed_mps=cfg.duplicate_speed_mps, static_speed_mps=cfg.static_speed_mps,
             max_unpersistent_moving_s=cfg.max_unpersistent_moving_s, shadow_m=cfg.shadow_m)
         hmm = HMMPersistency.from_config(persistency_cfg, transition_matrix)
+        chains = MotionChains(cfg.chain_window_s, cfg.chain_min_displacement_m, cfg.chain_line_tol_m,
+                              cfg.chain_min_fill, cfg.chain_vacated_m, cfg.chain_max_radius_m)
         # by keyword: the options are many and of the same types, a shifted one would go unnoticed
         options = ("assoc_min_beta", "redetect_p_dynamic", "group_m", "random_state", "redetect_min_speed_mps",
                    "redetect_kth", "redetect_kth_p_dynamic", "redetect_displacement_m", "redetect_window_s",
                    "redetect_max_radius_m", "split_margin_m", "split_min_scans", "redetect_vacated_m",
                    "group_lag", "group_lag_m", "init_rule_dynamic", "peel_m", "peel_max_extent_m",
-                   "peel_max_speed_mps", "peel_min_points", "revive_s", "revive_gate_m", "revive_gate_mps")
-        return cls(motion, assoc, init, deleter, hmm, **{k: getattr(cfg, k) for k in options})
+                   "peel_max_speed_mps", "peel_min_points", "revive_s", "revive_gate_m", "revive_gate_mps",
+                   "chain_redetect_all", "chain_min_p_dynamic")
+        return cls(motion, assoc, init, deleter, hmm, chains=chains, **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
     @property
@@ -897,6 +1067,8 @@ class Tracker:
                      "_n_scans", "_n_steps", "_p", "_p_max", "_low_since", "_max_speed", "_extent",
                      "_hist_xy", "_hist_t", "_lost"):
             setattr(self, name, getattr(self, name)[keep])
+        if self.chain_redetect_all:
+            self.chains.release(self._ids)
 
     # --- the scan step -----------------------------------------------------------------------
     def step(self, stamp_s: float, segments: list[Segment] | SegmentBatch,
@@ -912,6 +1084,8 @@ class Tracker:
         dt = 0.0 if self._last_stamp_s is None else max(0.0, stamp_s - self._last_stamp_s)
         self._last_stamp_s = max(stamp_s, self._last_stamp_s or stamp_s)
 
+        if self.chain_redetect_all:
+            self.chains.tick(dt)
         # 1. drop tracks unobserved too long (before they could jump after a gap)
         if self.n_tracks:
             missed = self.deleter.missed(stamp_s, self._t_last_update)
@@ -990,6 +1164,13 @@ class Tracker:
                     moved[k] = vacated(odom_T_base.inverse().apply(ref[k]), pts, self.redetect_vacated_m)
                 redetected |= moved
                 self._record(stamp_s, z, updated)
+            if m and self.chain_redetect_all:
+                rows = self.chains.follow(stamp_s, self._ids, updated, centroids[best], radius[best])
+                # the test only where it can change Y: not yet Redetected, fast enough
+                k = np.flatnonzero(updated & (rows >= 0) & ~redetected & (speed >= self.redetect_min_speed_mps)
+                                   & (mean_pdyn[best] >= self.chain_min_p_dynamic))
+                if k.size:
+                    redetected[k[self.chains.moving(stamp_s, rows[k], pts, odom_T_base.inverse())]] = True
             redetected &= speed >= self.redetect_min_speed_mps
             # 5. HMM, all tracks at once
             self._p = self.persistency.update(self._p, redetected)
