@@ -411,6 +411,11 @@ def kth_largest_at_least(values: np.ndarray, bounds: np.ndarray, k: int, thresho
     them); that value is a number >= threshold exactly when fewer than q_j values are NaN and
     at least q_j are NaN or >= threshold. Two counts per segment instead of a sort of the scan.
     """
+    if (isinstance(values, np.ndarray) and values.dtype == np.float64 and values.ndim == 1
+            and isinstance(bounds, np.ndarray) and bounds.dtype == np.int64):
+        out = np.empty(bounds.size - 1, dtype=bool)
+        if _kth_at_least_kernel(values, bounds, int(k), float(threshold), out):
+            return out
     counts = np.diff(bounds)
     starts = bounds[:-1]
     q = np.minimum(k, counts)
@@ -423,16 +428,194 @@ def kth_largest_at_least(values: np.ndarray, bounds: np.ndarray, k: int, thresho
     return ok
 
 
+@njit(cache=True, error_model="numpy")
+def _kth_at_least_kernel(values, bounds, k, threshold, out):  # pragma: no cover - compiled
+    """:func:`kth_largest_at_least`'s two counts per segment in one pass; False (the numpy path)
+    for an empty segment, whose ``np.add.reduceat`` count is its neighbour's value."""
+    for j in range(bounds.shape[0] - 1):
+        a, b = bounds[j], bounds[j + 1]
+        if b <= a:
+            return False
+        q = k if k < b - a else b - a
+        n_high = 0
+        n_nan = 0
+        for i in range(a, b):
+            v = values[i]
+            if v != v:
+                n_nan += 1
+                n_high += 1
+            elif v >= threshold:
+                n_high += 1
+        out[j] = n_high >= q and n_nan < q
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _unpersistent_kernel(stamp, t_start, p, ever, low_since, speed, extent, p_delete, need_long, need_short,
+                         split_need, use_extent, max_extent, max_unpersistent, static_speed, use_moving,
+                         max_unpersistent_moving, out):  # pragma: no cover - compiled
+    """:meth:`PersistencyDeleter.unpersistent` per track, its numpy expressions element by element."""
+    for i in range(p.shape[0]):
+        low = p[i] < p_delete
+        need = need_long
+        if split_need:
+            long = speed[i] >= static_speed
+            if use_extent:
+                long = long and extent[i] <= max_extent
+            need = need_long if long else need_short
+        never = low and not ever[i] and (stamp - t_start[i]) >= need
+        low_for = stamp - low_since[i]
+        stale = low and ever[i] and low_for > max_unpersistent
+        if use_moving:
+            stale = stale and (not speed[i] >= static_speed or low_for > max_unpersistent_moving)
+        out[i] = never or stale
+
+
+@njit(cache=True, error_model="numpy")
+def _after_update_kernel(stamp, min_age, p_delete, has_m, updated, radius_best, speed, p, t_start, n_steps,
+                         t_last_step, p_max, low_since, t_last_update, n_scans, extent,
+                         max_speed):  # pragma: no cover - compiled
+    """:meth:`Tracker.step`'s bookkeeping after the HMM update, per track in place: the step
+    count and stamps, the P maximum from ``min_age`` on, the stamp since which P is low, the
+    updated tracks' counts, extents and maximum speeds; ``np.maximum`` as ``a if a >= b or a is
+    NaN else b`` (NaN wins), so the values of the numpy expressions bit for bit."""
+    for i in range(p.shape[0]):
+        n_steps[i] += 1
+        t_last_step[i] = stamp
+        enough = (stamp - t_start[i]) >= min_age
+        if enough:
+            a, b = p_max[i], p[i]
+            p_max[i] = a if (a >= b or a != a) else b
+        if p[i] < p_delete:
+            if low_since[i] != low_since[i]:
+                low_since[i] = stamp
+        else:
+            low_since[i] = np.nan
+        if updated[i]:
+            t_last_update[i] = stamp
+            n_scans[i] += 1
+            if has_m:
+                a, b = 0.95 * extent[i], radius_best[i]
+                extent[i] = a if (a >= b or a != a) else b
+            if enough:
+                a, b = max_speed[i], speed[i]
+                max_speed[i] = a if (a >= b or a != a) else b
+
+
+@njit(cache=True, error_model="numpy")
+def _mapped_block(pts, a, b, c, s, x, y, out):  # pragma: no cover - compiled
+    """Rows ``a:b`` of ``pts`` mapped as :meth:`Pose2D.apply` maps them (``c * px - s * py + x``,
+    ``s * px + c * py + y``) into ``out[:b - a]``."""
+    for i in range(a, b):
+        px, py = pts[i, 0], pts[i, 1]
+        out[i - a, 0] = c * px - s * py + x
+        out[i - a, 1] = s * px + c * py + y
+
+
+@njit(cache=True, error_model="numpy")
+def _blocks_near_kernel(pts, bounds, idx, c, s, x, y, centres, r2, out):  # pragma: no cover - compiled
+    """``out[k]``: a return of block ``idx[k]`` (mapped) lies within ``sqrt(r2[t])`` of
+    ``centres[t]`` for some t (``dx * dx + dy * dy < r2``, numpy's squares and sum of two)."""
+    buf = np.empty((bounds[bounds.shape[0] - 1] - bounds[0] + 1, 2))
+    for k in range(idx.shape[0]):
+        a, b = bounds[idx[k]], bounds[idx[k] + 1]
+        _mapped_block(pts, a, b, c, s, x, y, buf)
+        hit = False
+        for i in range(b - a):
+            for t in range(centres.shape[0]):
+                dx = buf[i, 0] - centres[t, 0]
+                dy = buf[i, 1] - centres[t, 1]
+                if dx * dx + dy * dy < r2[t]:
+                    hit = True
+                    break
+            if hit:
+                break
+        out[k] = hit
+
+
+@njit(cache=True, error_model="numpy")
+def _accept_kernel(pts, bounds, idx, n_points, c, s, x, y, ex2, accepted, support):  # pragma: no cover
+    """:meth:`DynamicSegmentInitiator.select`'s greedy pass over candidates ``idx`` (most
+    points first): a candidate joins the first accepted one whose returns come closer than
+    ``sqrt(ex2)`` (the minimum pair distance, NaN when any is: then not closer, as ``np.min``),
+    adding its points to that one's support, or is accepted. Returns the number accepted."""
+    n_acc = 0
+    total = bounds[bounds.shape[0] - 1] - bounds[0] + 1
+    bj = np.empty((total, 2))
+    ba = np.empty((total, 2))
+    for q in range(idx.shape[0]):
+        j = idx[q]
+        a, b = bounds[j], bounds[j + 1]
+        _mapped_block(pts, a, b, c, s, x, y, bj)
+        joined = False
+        for ai in range(n_acc):
+            g = accepted[ai]
+            a2, b2 = bounds[g], bounds[g + 1]
+            _mapped_block(pts, a2, b2, c, s, x, y, ba)
+            close = False
+            nan = False
+            for u in range(b - a):
+                for v in range(b2 - a2):
+                    dx = bj[u, 0] - ba[v, 0]
+                    dy = bj[u, 1] - ba[v, 1]
+                    d2 = dx * dx + dy * dy
+                    if d2 != d2:
+                        nan = True
+                    elif d2 < ex2:
+                        close = True
+            if close and not nan:
+                support[ai] += n_points[j]
+                joined = True
+                break
+        if not joined:
+            accepted[n_acc] = j
+            support[n_acc] = n_points[j]
+            n_acc += 1
+    return n_acc
+
+
 class _Blocks:
     """``blocks[j]``: rows ``bounds[j]:bounds[j + 1]`` of ``array`` (segment j's returns), made
-    only when asked for (the initiator looks at a handful of candidates per scan)."""
+    only when asked for (the initiator looks at a handful of candidates per scan), mapped by
+    ``pose`` when given (row by row, so the values of mapping the whole array)."""
 
-    def __init__(self, array: np.ndarray, bounds: np.ndarray) -> None:
+    def __init__(self, array: np.ndarray, bounds: np.ndarray, pose: Pose2D | None = None) -> None:
         self.array = array
         self.bounds = bounds
+        self.pose = pose
+        self._done: dict[int, np.ndarray] = {}
+
+    def _pose(self) -> tuple[float, float, float, float]:
+        c, s = np.cos(self.pose.yaw_rad), np.sin(self.pose.yaw_rad)
+        return float(c), float(s), float(self.pose.x_m), float(self.pose.y_m)
+
+    def near(self, idx: np.ndarray, centres_m: np.ndarray, r2_m2: np.ndarray) -> np.ndarray:
+        """(K,) bool: a return of block ``idx[k]`` (mapped) lies closer than ``sqrt(r2_m2[t])``
+        to ``centres_m[t]`` (compiled; the values of the initiator's numpy test)."""
+        out = np.zeros(idx.size, dtype=bool)
+        if idx.size and centres_m.shape[0]:
+            _blocks_near_kernel(self.array, self.bounds, np.asarray(idx, dtype=np.int64), *self._pose(),
+                                np.ascontiguousarray(centres_m, dtype=np.float64),
+                                np.ascontiguousarray(r2_m2, dtype=np.float64), out)
+        return out
+
+    def accept(self, idx: np.ndarray, n_points: np.ndarray, ex2_m2: float) -> tuple[np.ndarray, np.ndarray]:
+        """The initiator's greedy merge of candidates ``idx`` (in their order): (accepted blocks,
+        their supports), compiled (``_accept_kernel``)."""
+        accepted = np.empty(idx.size, dtype=np.int64)
+        support = np.empty(idx.size, dtype=np.int64)
+        n = _accept_kernel(self.array, self.bounds, np.asarray(idx, dtype=np.int64),
+                           np.asarray(n_points, dtype=np.int64), *self._pose(), float(ex2_m2), accepted, support)
+        return accepted[:n], support[:n]
 
     def __getitem__(self, j) -> np.ndarray:
-        return self.array[self.bounds[j]:self.bounds[j + 1]]
+        if self.pose is None:
+            return self.array[self.bounds[j]:self.bounds[j + 1]]
+        j = int(j)
+        out = self._done.get(j)
+        if out is None:
+            out = self._done[j] = self.pose.apply(self.array[self.bounds[j]:self.bounds[j + 1]])
+        return out
 
     def __len__(self) -> int:
         return int(self.bounds.size - 1)
@@ -519,6 +702,9 @@ class DynamicSegmentInitiator:
         excluded when its centroid lies within ``peel_m`` of a track's mean, or one of its
         returns within ``exclusion_m + extent`` of a track that is not ``track_small`` (T,).
         """
+        # the tracker's lazily mapped blocks: the return tests compiled (same verdicts)
+        fast = (isinstance(points_m, _Blocks) and points_m.pose is not None and points_m.array.dtype == np.float64
+                and np.asarray(n_points).dtype.kind in "iu")
         cand = (mean_p_dynamic >= self.min_p_dynamic) & (beta_sum < self.explained_beta)
         is_dyn = mean_p_dynamic >= self.min_p_dynamic
         if dynamic is not None:  # the tracker's segment rule (mean or k-th largest P), if given
@@ -560,15 +746,21 @@ class DynamicSegmentInitiator:
             else:
                 by_centre = np.zeros(idx.size, dtype=bool)
                 by_returns = track_pos_m
-            keep = np.array([
-                not by_centre[k] and not np.any(((points_m[j][:, None, :] - by_returns[None]) ** 2).sum(-1)
-                                                < radius[None] ** 2)
-                for k, j in enumerate(idx)])  # a handful of candidates per scan
+            if fast:
+                keep = ~by_centre & ~points_m.near(idx, by_returns, radius ** 2)
+            else:
+                keep = np.array([
+                    not by_centre[k] and not np.any(((points_m[j][:, None, :] - by_returns[None]) ** 2).sum(-1)
+                                                    < radius[None] ** 2)
+                    for k, j in enumerate(idx)])  # a handful of candidates per scan
             idx = idx[keep]
         idx = np.concatenate([idx, peel_idx]).astype(np.int64)
         if idx.size == 0:
             return idx
         idx = idx[np.argsort(-n_points[idx], kind="stable")]
+        if fast:
+            accepted_a, support_a = points_m.accept(idx, n_points, self.exclusion_m ** 2)
+            return np.sort(accepted_a[support_a >= self.min_points])
         accepted: list[int] = []
         support: list[int] = []
         for j in idx:  # a handful of candidates per scan
@@ -703,6 +895,28 @@ class PersistencyDeleter:
         it is not); ``speed_mps`` (T,) the tracks' estimated speeds; ``extent_m`` (T,) their extents:
         only tracks of at most ``min_age_max_extent_m`` get ``min_age_s`` (pedestrian-sized; a
         larger one goes at ``min_age_static_s``)."""
+        arrays = [t_start_s, p_persistent, ever_persistent, low_since_s, speed_mps, extent_m]
+        t = np.shape(p_persistent)[0] if np.ndim(p_persistent) == 1 else -1
+        if t >= 0 and all(a is None or (isinstance(a, np.ndarray) and a.shape == (t,)) for a in arrays):
+            split = speed_mps is not None and self.min_age_static_s != self.min_age_s
+            f64 = [np.ascontiguousarray(a if a is not None else np.zeros(t), dtype=np.float64)
+                   for a in (t_start_s, p_persistent, low_since_s, speed_mps, extent_m)]
+            out = np.empty(t, dtype=bool)
+            _unpersistent_kernel(float(stamp_s), f64[0], f64[1], np.ascontiguousarray(ever_persistent, dtype=bool),
+                                 f64[2], f64[3], f64[4], float(self.p_delete), float(self.min_age_s),
+                                 float(self.min_age_static_s), split,
+                                 extent_m is not None and bool(np.isfinite(self.min_age_max_extent_m)),
+                                 float(self.min_age_max_extent_m), float(self.max_unpersistent_s),
+                                 float(self.static_speed_mps), speed_mps is not None and self.static_speed_mps > 0,
+                                 float(self.max_unpersistent_moving_s), out)
+            return out
+        return self._unpersistent_numpy(stamp_s, t_start_s, p_persistent, ever_persistent, low_since_s,
+                                        speed_mps, extent_m)
+
+    def _unpersistent_numpy(self, stamp_s, t_start_s, p_persistent, ever_persistent, low_since_s,
+                            speed_mps=None, extent_m=None) -> np.ndarray:
+        """:meth:`unpersistent` as array work (other inputs than (T,) arrays; the reference of
+        ``_unpersistent_kernel``)."""
         low = p_persistent < self.p_delete
         need = self.min_age_s
         if speed_mps is not None and self.min_age_static_s != self.min_age_s:
@@ -721,6 +935,169 @@ class PersistencyDeleter:
                 moving = np.asarray(speed_mps) >= self.static_speed_mps
                 stale &= ~moving | (low_for > self.max_unpersistent_moving_s)
         return never | stale
+
+
+@njit(cache=True, error_model="numpy")
+def _chain_rows_kernel(owner, track_ids, row):  # pragma: no cover - compiled
+    """:meth:`MotionChains.follow`'s look-up: ``row[i]`` = the chain whose owner is
+    ``track_ids[i]`` (owners are unique: one chain per track), left -1 when none."""
+    for i in range(track_ids.shape[0]):
+        for c in range(owner.shape[0]):
+            if owner[c] == track_ids[i]:
+                row[i] = c
+                break
+
+
+@njit(cache=True, error_model="numpy")
+def _chain_append_kernel(rows, xy_in, radius_in, stamp, spacing, t, xy, n_links, n_scans, last_t, radius,
+                         links, scans):  # pragma: no cover - compiled
+    """:meth:`MotionChains._append_numpy` in place, without its (R, slots) sort: the newest slot
+    is the largest key (NaN slots -inf), the one before it the next largest value, the oldest
+    the first smallest (``np.argmin``). Returns False, changing nothing, when a chain's largest
+    key is tied (a repeated stamp): which slot numpy's argsort puts last then decides, and the
+    caller takes the numpy path."""
+    s = t.shape[1]
+    ninf = -np.inf
+    for q in range(rows.shape[0]):
+        r = rows[q]
+        top = ninf
+        n_top = 0
+        for k in range(s):
+            v = t[r, k]
+            key = v if v == v else ninf
+            if key > top:
+                top = key
+                n_top = 1
+            elif key == top:
+                n_top += 1
+        if n_top != 1:
+            return False
+    for q in range(rows.shape[0]):
+        r = rows[q]
+        top = ninf
+        newest = 0
+        low = np.inf
+        oldest = 0
+        for k in range(s):
+            v = t[r, k]
+            key = v if v == v else ninf
+            if key > top or k == 0:
+                top = key
+                newest = k
+            if key < low or k == 0:
+                low = key
+                oldest = k
+        second = ninf
+        for k in range(s):
+            if k != newest:
+                v = t[r, k]
+                key = v if v == v else ninf
+                if key > second:
+                    second = key
+        fresh = (t[r, newest] - second) >= spacing
+        k = oldest if fresh else newest
+        links[r] += 1
+        t[r, k] = stamp
+        xy[r, k, 0] = xy_in[q, 0]
+        xy[r, k, 1] = xy_in[q, 1]
+        n_links[r, k] = links[r]
+        n_scans[r, k] = scans[r]
+        last_t[r] = stamp
+        radius[r] = radius_in[q]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _chain_follow_kernel(owner, track_ids, updated, xy_in, radius_in, stamp, spacing, t, xy, n_links, n_scans,
+                         last_t, radius, links, scans, row):  # pragma: no cover - compiled
+    """:meth:`MotionChains.follow` in one call when every updated track has a chain: the look-up
+    into ``row``, then ``_chain_append_kernel`` on the updated tracks' chains. Returns 0 when
+    done, 1 when an updated track has no chain and 2 on a tie (``row`` written, the chains
+    unchanged: the caller takes the general path)."""
+    _chain_rows_kernel(owner, track_ids, row)
+    n = 0
+    for i in range(track_ids.shape[0]):
+        if updated[i]:
+            if row[i] < 0:
+                return 1
+            n += 1
+    rows = np.empty(n, dtype=np.int64)
+    sel_xy = np.empty((n, 2))
+    sel_r = np.empty(n)
+    q = 0
+    for i in range(track_ids.shape[0]):
+        if updated[i]:
+            rows[q] = row[i]
+            sel_xy[q, 0] = xy_in[i, 0]
+            sel_xy[q, 1] = xy_in[i, 1]
+            sel_r[q] = radius_in[i]
+            q += 1
+    if _chain_append_kernel(rows, sel_xy, sel_r, stamp, spacing, t, xy, n_links, n_scans, last_t, radius,
+                            links, scans):
+        return 0
+    return 2
+
+
+@njit(cache=True, error_model="numpy")
+def _chain_moving_kernel(rows, stamp, old_before, min_disp, tol, min_fill, max_radius, t, xy, n_links, n_scans,
+                         last_t, radius, ok, p0):  # pragma: no cover - compiled
+    """:meth:`MotionChains.moving` before the vacated test, per chain in numpy's order of
+    operations (first index of a maximum, as ``np.argmax``; ``np.hypot``; no fused
+    multiply-adds), so the same verdicts and reference points ``p0`` (R, 2) bit for bit
+    (``tests/tracking/test_speed4_exact.py``)."""
+    s = t.shape[1]
+    ninf = -np.inf
+    for q in range(rows.shape[0]):
+        r = rows[q]
+        ref = 0
+        best_old = ninf
+        has_old = False
+        newest = 0
+        best = ninf
+        for k in range(s):
+            v = t[r, k]
+            if v == v:
+                if v > best:
+                    best = v
+                    newest = k
+                if v <= old_before:
+                    has_old = True
+                    if v > best_old:
+                        best_old = v
+                        ref = k
+        x0, y0 = xy[r, ref, 0], xy[r, ref, 1]
+        p0[q, 0] = x0
+        p0[q, 1] = y0
+        ok[q] = False
+        if not (has_old and last_t[r] == stamp):
+            continue
+        dx = xy[r, newest, 0] - x0
+        dy = xy[r, newest, 1] - y0
+        disp = np.hypot(dx, dy)
+        if not disp >= min_disp:
+            continue
+        den = disp if disp >= 1e-9 else 1e-9
+        ux, uy = dx / den, dy / den
+        t_ref = t[r, ref]
+        bad = False
+        for k in range(s):
+            v = t[r, k]
+            if not (v == v and v >= t_ref):
+                continue
+            rx = xy[r, k, 0] - x0
+            ry = xy[r, k, 1] - y0
+            along = rx * ux + ry * uy
+            perp = np.abs(rx * uy - ry * ux)
+            if perp > tol or along < -tol or along > disp + tol:
+                bad = True
+                break
+        if bad:
+            continue
+        n_l = n_links[r, newest] - n_links[r, ref]
+        n_s = n_scans[r, newest] - n_scans[r, ref]
+        if not n_l >= min_fill * (n_s if n_s > 1 else 1):
+            continue
+        ok[q] = radius[r] <= max_radius
 
 
 class MotionChains:
@@ -791,7 +1168,18 @@ class MotionChains:
         self.scans = np.concatenate([self.scans, np.ones(n, dtype=np.int64)])
 
     def _append(self, stamp_s: float, rows: np.ndarray, xy: np.ndarray, radius: np.ndarray) -> None:
-        """Chains ``rows`` updated by measurements (xy, radius) at ``stamp_s``."""
+        """Chains ``rows`` updated by measurements (xy, radius) at ``stamp_s`` (compiled; the numpy
+        path when a repeated stamp ties a chain's newest slot)."""
+        if rows.size == 0:
+            return
+        if not _chain_append_kernel(np.asarray(rows, dtype=np.int64), np.ascontiguousarray(xy, dtype=np.float64),
+                                    np.ascontiguousarray(radius, dtype=np.float64), float(stamp_s),
+                                    self.window_s / (self.slots - 2), self.t, self.xy, self.n_links, self.n_scans,
+                                    self.last_t, self.radius, self.links, self.scans):
+            self._append_numpy(stamp_s, rows, xy, radius)
+
+    def _append_numpy(self, stamp_s: float, rows: np.ndarray, xy: np.ndarray, radius: np.ndarray) -> None:
+        """:meth:`_append` as array work (the reference of ``_chain_append_kernel``)."""
         if rows.size == 0:
             return
         t = self.t[rows]
@@ -828,11 +1216,21 @@ class MotionChains:
         """Append each updated track's measurement (xy (T, 2), radius (T,)) to its chain (a new
         chain for a track without one); returns the chain row of each track (T,), -1 for none."""
         row = np.full(track_ids.size, -1, dtype=np.int64)
+        if track_ids.size and _chain_follow_kernel(
+                self.owner, np.asarray(track_ids, dtype=np.int64), np.asarray(updated, dtype=bool),
+                np.ascontiguousarray(xy, dtype=np.float64), np.ascontiguousarray(radius, dtype=np.float64),
+                float(stamp_s), self.window_s / (self.slots - 2), self.t, self.xy, self.n_links, self.n_scans,
+                self.last_t, self.radius, self.links, self.scans, row) == 0:
+            return row  # the common case: every updated track has its chain, no tie
+        return self._follow_general(stamp_s, track_ids, updated, xy, radius)
+
+    def _follow_general(self, stamp_s: float, track_ids: np.ndarray, updated: np.ndarray, xy: np.ndarray,
+                        radius: np.ndarray) -> np.ndarray:
+        """:meth:`follow` step by step: look-up, new chains, append (a track's first update, a
+        repeated stamp; the reference of ``_chain_follow_kernel``)."""
+        row = np.full(track_ids.size, -1, dtype=np.int64)
         if len(self) and track_ids.size:
-            order = np.argsort(self.owner, kind="stable")
-            at = np.minimum(np.searchsorted(self.owner[order], track_ids), order.size - 1)
-            hit = self.owner[order[at]] == track_ids
-            row[hit] = order[at[hit]]
+            _chain_rows_kernel(self.owner, np.asarray(track_ids, dtype=np.int64), row)
         need = updated & (row < 0)
         if need.any():
             k = np.flatnonzero(need)
@@ -848,35 +1246,17 @@ class MotionChains:
                base_T_odom: Pose2D) -> np.ndarray:
         """(R,) bool: chains ``rows`` pass the motion test (class docstring) at ``stamp_s``, their
         newest sample being this scan's. ``points_base_m`` the scan's returns (base_link),
-        ``base_T_odom`` maps odom into it."""
+        ``base_T_odom`` maps odom into it. The per-chain tests compiled
+        (``_chain_moving_kernel``), then :func:`vacated` for the chains that pass them."""
         r = rows.size
         if r == 0:
             return np.zeros(0, dtype=bool)
-        t = self.t[rows]
-        valid = ~np.isnan(t)
-        old = valid & (t <= stamp_s - self.window_s)
-        has = old.any(axis=1) & (self.last_t[rows] == stamp_s)
-        ref = np.argmax(np.where(old, t, -np.inf), axis=1)
-        newest = np.argmax(np.where(valid, t, -np.inf), axis=1)
-        ar = np.arange(r)
-        p0, p1 = self.xy[rows, ref], self.xy[rows, newest]
-        d = p1 - p0
-        disp = np.hypot(d[:, 0], d[:, 1])
-        ok = has & (disp >= self.min_displacement_m)
-        if not ok.any():
-            return ok
-        u = d / np.maximum(disp, 1e-9)[:, None]
-        rel = self.xy[rows] - p0[:, None]
-        along = rel[..., 0] * u[:, None, 0] + rel[..., 1] * u[:, None, 1]
-        perp = np.abs(rel[..., 0] * u[:, None, 1] - rel[..., 1] * u[:, None, 0])
-        inside = valid & (t >= t[ar, ref][:, None])
-        tol = self.line_tol_m
-        bad = inside & ((perp > tol) | (along < -tol) | (along > disp[:, None] + tol))
-        ok &= ~bad.any(axis=1)
-        links = self.n_links[rows, newest] - self.n_links[rows, ref]
-        scans = self.n_scans[rows, newest] - self.n_scans[rows, ref]
-        ok &= links >= self.min_fill * np.maximum(scans, 1)
-        ok &= self.radius[rows] <= self.max_radius_m
+        ok = np.empty(r, dtype=bool)
+        p0 = np.empty((r, 2))
+        _chain_moving_kernel(np.asarray(rows, dtype=np.int64), float(stamp_s), stamp_s - self.window_s,
+                             float(self.min_displacement_m), float(self.line_tol_m), float(self.min_fill),
+                             float(self.max_radius_m), self.t, self.xy, self.n_links, self.n_scans, self.last_t,
+                             self.radius, ok, p0)
         k = np.flatnonzero(ok)
         if k.size:
             ok[k] = vacated(base_T_odom.apply(p0[k]), points_base_m, self.vacated_m)
@@ -1174,31 +1554,30 @@ class Tracker:
             redetected &= speed >= self.redetect_min_speed_mps
             # 5. HMM, all tracks at once
             self._p = self.persistency.update(self._p, redetected)
-            self._n_steps += 1
-            self._t_last_step[:] = stamp_s
-            self._after_hmm(stamp_s)
-            self._t_last_update[updated] = stamp_s
-            self._n_scans[updated] += 1
-            if m:
-                self._extent = np.where(updated, np.maximum(0.95 * self._extent, radius[best]),
-                                        self._extent)
-            est = updated & ((stamp_s - self._t_start) >= self.persistency.min_age_s)
-            self._max_speed[est] = np.maximum(self._max_speed[est], speed[est])
-            for i in np.flatnonzero(updated):
+            _after_update_kernel(stamp_s, float(self.persistency.min_age_s), float(self.deleter.p_delete), m > 0,
+                                 updated, radius[best] if m else radius, speed, self._p, self._t_start,
+                                 self._n_steps, self._t_last_step, self._p_max, self._low_since,
+                                 self._t_last_update, self._n_scans, self._extent, self._max_speed)
+            u = np.flatnonzero(updated)  # Python scalars at once (tolist), as int() / float() / bool() each
+            for i, j, v, r, pp in zip(self._ids[u].tolist(), best[u].tolist(), speed[u].tolist(),
+                                      redetected[u].tolist(), self._p[u].tolist(), strict=True):
                 observations.append(TrackObservation(
-                    stamp_s=stamp_s, track_id=int(self._ids[i]), segment=batch.segment(int(best[i])),
-                    odom_T_base=odom_T_base, speed_mps=float(speed[i]),
-                    redetected=bool(redetected[i]), persistency=float(self._p[i])))
+                    stamp_s=stamp_s, track_id=i, segment=batch.segment(j), odom_T_base=odom_T_base,
+                    speed_mps=v, redetected=r, persistency=pp))
             # 6. delete
             gone = self.deleter.unpersistent(stamp_s, self._t_start, self._p,
                                              self._p_max >= self.persistency.threshold, self._low_since,
                                              speed, self._extent)
             act = ~self._lost  # a lost track ends by rule (a) only, or is revived, and shadows none
-            gone &= act
             est = self._p_max >= self.persistency.threshold
-            gone[act] |= self.deleter.duplicates(pos[act], vel[act], self._t_start[act],
-                                                 np.minimum(self._extent[act], 3.0))
-            gone[act] |= self.deleter.shadowed(pos[act], self._t_start[act], est[act])
+            if not self._lost.any():  # no lost track (always without revive_s): no row selection
+                gone |= self.deleter.duplicates(pos, vel, self._t_start, np.minimum(self._extent, 3.0))
+                gone |= self.deleter.shadowed(pos, self._t_start, est)
+            else:
+                gone &= act
+                gone[act] |= self.deleter.duplicates(pos[act], vel[act], self._t_start[act],
+                                                     np.minimum(self._extent[act], 3.0))
+                gone[act] |= self.deleter.shadowed(pos[act], self._t_start[act], est[act])
             if gone.any():
                 self._remove(gone)
                 pos = pos[~gone]  # the kept tracks' means (rows are independent)
@@ -1211,8 +1590,9 @@ class Tracker:
             if not t:
                 pos, vel = np.zeros((0, 2)), np.zeros((0, 2))
                 means = (pos, vel)
-            points_m = _Blocks(odom_T_base.apply(pts), batch.bounds)
-            act = ~self._lost  # lost tracks neither explain nor exclude segments
+            points_m = _Blocks(pts, batch.bounds, odom_T_base)
+            lost = self._lost.any()
+            act = ~self._lost if lost else slice(None)  # lost tracks neither explain nor exclude segments
             new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos[act],
                                         np.minimum(self._extent[act], 3.0), points_m,
                                         dynamic if self.init_rule_dynamic else None, taken, kept_updated[act],
@@ -1318,12 +1698,6 @@ class Tracker:
         k = np.argmin(np.where(np.isnan(t[rows]), -np.inf, t[rows]), axis=1)
         self._hist_t[rows, k] = stamp_s
         self._hist_xy[rows, k] = z_m[rows]
-
-    def _after_hmm(self, stamp_s: float) -> None:
-        enough = (stamp_s - self._t_start) >= self.persistency.min_age_s
-        self._p_max = np.where(enough, np.maximum(self._p_max, self._p), self._p_max)
-        low = self._p < self.deleter.p_delete
-        self._low_since = np.where(low, np.where(np.isnan(self._low_since), stamp_s, self._low_since), np.nan)
 
     def _initiate(self, stamp_s: float, new: np.ndarray, centroids: np.ndarray, batch: SegmentBatch,
                   odom_T_base: Pose2D) -> list[TrackObservation]:
