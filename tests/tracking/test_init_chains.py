@@ -6,7 +6,8 @@ import numpy as np
 
 from trackstamp.config import PersistencyConfig, TrackerConfig
 from trackstamp.records import Pose2D
-from trackstamp.tracking.tracker import MotionChains, Tracker
+from trackstamp.tracking.chains import MotionChains
+from trackstamp.tracking.tracker import Tracker
 
 RATE_HZ = 37.5
 IDENTITY = Pose2D(0.0, 0.0, 0.0)

@@ -11,11 +11,12 @@ import pytest
 from tests.tracking.test_speed2_exact import _bits
 from trackstamp.config import PersistencyConfig, TrackerConfig
 from trackstamp.records import Pose2D
+from trackstamp.tracking import chains as ch
 from trackstamp.tracking import tracker as trk
+from trackstamp.tracking.chains import MotionChains
 from trackstamp.tracking.synthetic import make_scene
 from trackstamp.tracking.tracker import (
     DynamicSegmentInitiator,
-    MotionChains,
     PersistencyDeleter,
     Tracker,
 )
@@ -32,12 +33,12 @@ def rows_numpy(owner, track_ids, row):
 
 def follow_numpy(self, *args):
     """:meth:`MotionChains.follow` step by step, its look-up and append as numpy."""
-    kernel, append = trk._chain_rows_kernel, MotionChains._append
-    trk._chain_rows_kernel, MotionChains._append = rows_numpy, MotionChains._append_numpy
+    kernel, append = ch._chain_rows_kernel, MotionChains._append
+    ch._chain_rows_kernel, MotionChains._append = rows_numpy, MotionChains._append_numpy
     try:
         return MotionChains._follow_general(self, *args)
     finally:
-        trk._chain_rows_kernel, MotionChains._append = kernel, append
+        ch._chain_rows_kernel, MotionChains._append = kernel, append
 
 
 
@@ -72,7 +73,7 @@ def moving_numpy(self, stamp_s, rows, points_base_m, base_T_odom):
     ok &= self.radius[rows] <= self.max_radius_m
     k = np.flatnonzero(ok)
     if k.size:
-        ok[k] = trk.vacated(base_T_odom.apply(p0[k]), points_base_m, self.vacated_m)
+        ok[k] = ch.vacated(base_T_odom.apply(p0[k]), points_base_m, self.vacated_m)
     return ok
 
 
@@ -185,7 +186,7 @@ def test_chain_append_kernel_refuses_a_tie():
     c._new(1.0, np.zeros((1, 2)), np.zeros(1), np.array([7]))
     c.t[0, 1] = 1.0
     before = c.t.copy()
-    assert not trk._chain_append_kernel(np.array([0]), np.ones((1, 2)), np.ones(1), 2.0, 0.05, c.t, c.xy,
+    assert not ch._chain_append_kernel(np.array([0]), np.ones((1, 2)), np.ones(1), 2.0, 0.05, c.t, c.xy,
                                         c.n_links, c.n_scans, c.last_t, c.radius, c.links, c.scans)
     assert _bits(c.t, before)
 

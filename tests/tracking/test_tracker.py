@@ -338,7 +338,7 @@ def test_walker_flagged_at_a_third_of_scans_stays_persistent(seed):
 
 
 def test_vacated_spots():
-    from trackstamp.tracking.tracker import vacated
+    from trackstamp.tracking.chains import vacated
 
     pts = np.array([[5.0, 0.0], [5.0, 0.1], [3.0, 2.0]])
     spots = np.array([[5.05, 0.05],   # a return within 0.3 m: occupied

@@ -1,0 +1,364 @@
+"""A track's chain of the measurements that update it, and the chain's motion test
+(``Tracker``'s ``chain_redetect_all``: a walker the motion detector rarely flags still moves
+steadily along a line); :func:`vacated`, whether a place is seen empty now, serves it and the
+tracker's own Redetected rule.
+
+Compiled (numba, ``cache=True``): the chains' follow and motion test, the numpy versions' operations
+in their order (``tests/tracking/test_speed4_exact.py`` keeps those and compares bit for bit).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from trackstamp.records import Pose2D
+
+
+def vacated(spots_base_m: np.ndarray, points_base_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """(K,) bool: no return of the scan lies within ``radius_m`` of spot k, and none lies in
+    front of it on its bearing (seen from base_link's origin: within
+    ``max(0.5 deg, radius_m / range)`` and nearer than its range minus ``radius_m``), i.e. the
+    place a track was is seen empty, not hidden. Why: a static thing's segment centroid can
+    slide (a wall's visible stretch as the ego moves, a bush seen from a new side), but its old
+    place still returns the laser; a walking pedestrian's old place is empty. No-return beams are
+    no returns, so they count as empty. ``spots_base_m`` (K, 2), ``points_base_m`` (N, 2)."""
+    k = spots_base_m.shape[0]
+    if k == 0 or points_base_m.shape[0] == 0:
+        return np.ones(k, dtype=bool)
+    diff = points_base_m[None] - spots_base_m[:, None]  # (K, N, 2)
+    near = ((diff ** 2).sum(-1) < radius_m ** 2).any(axis=1)
+    r_s = np.hypot(*spots_base_m.T)
+    a_s = np.arctan2(spots_base_m[:, 1], spots_base_m[:, 0])
+    r_p = np.hypot(*points_base_m.T)
+    a_p = np.arctan2(points_base_m[:, 1], points_base_m[:, 0])
+    da = np.abs((a_p[None] - a_s[:, None] + np.pi) % (2 * np.pi) - np.pi)
+    half = np.maximum(np.radians(0.5), radius_m / np.maximum(r_s, radius_m))
+    hidden = ((da < half[:, None]) & (r_p[None] < (r_s - radius_m)[:, None])).any(axis=1)
+    return ~near & ~hidden
+
+
+@njit(cache=True, error_model="numpy")
+def _chain_rows_kernel(owner, track_ids, row):  # pragma: no cover - compiled
+    """:meth:`MotionChains.follow`'s look-up: ``row[i]`` = the chain whose owner is
+    ``track_ids[i]`` (owners are unique: one chain per track), left -1 when none."""
+    for i in range(track_ids.shape[0]):
+        for c in range(owner.shape[0]):
+            if owner[c] == track_ids[i]:
+                row[i] = c
+                break
+
+
+@njit(cache=True, error_model="numpy")
+def _chain_append_kernel(rows, xy_in, radius_in, stamp, spacing, t, xy, n_links, n_scans, last_t, radius,
+                         links, scans):  # pragma: no cover - compiled
+    """:meth:`MotionChains._append_numpy` in place, without its (R, slots) sort: the newest slot
+    is the largest key (NaN slots -inf), the one before it the next largest value, the oldest
+    the first smallest (``np.argmin``). Returns False, changing nothing, when a chain's largest
+    key is tied (a repeated stamp): which slot numpy's argsort puts last then decides, and the
+    caller takes the numpy path."""
+    s = t.shape[1]
+    ninf = -np.inf
+    for q in range(rows.shape[0]):
+        r = rows[q]
+        top = ninf
+        n_top = 0
+        for k in range(s):
+            v = t[r, k]
+            key = v if v == v else ninf
+            if key > top:
+                top = key
+                n_top = 1
+            elif key == top:
+                n_top += 1
+        if n_top != 1:
+            return False
+    for q in range(rows.shape[0]):
+        r = rows[q]
+        top = ninf
+        newest = 0
+        low = np.inf
+        oldest = 0
+        for k in range(s):
+            v = t[r, k]
+            key = v if v == v else ninf
+            if key > top or k == 0:
+                top = key
+                newest = k
+            if key < low or k == 0:
+                low = key
+                oldest = k
+        second = ninf
+        for k in range(s):
+            if k != newest:
+                v = t[r, k]
+                key = v if v == v else ninf
+                if key > second:
+                    second = key
+        fresh = (t[r, newest] - second) >= spacing
+        k = oldest if fresh else newest
+        links[r] += 1
+        t[r, k] = stamp
+        xy[r, k, 0] = xy_in[q, 0]
+        xy[r, k, 1] = xy_in[q, 1]
+        n_links[r, k] = links[r]
+        n_scans[r, k] = scans[r]
+        last_t[r] = stamp
+        radius[r] = radius_in[q]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _chain_follow_kernel(owner, track_ids, updated, xy_in, radius_in, stamp, spacing, t, xy, n_links, n_scans,
+                         last_t, radius, links, scans, row):  # pragma: no cover - compiled
+    """:meth:`MotionChains.follow` in one call when every updated track has a chain: the look-up
+    into ``row``, then ``_chain_append_kernel`` on the updated tracks' chains. Returns 0 when
+    done, 1 when an updated track has no chain and 2 on a tie (``row`` written, the chains
+    unchanged: the caller takes the general path)."""
+    _chain_rows_kernel(owner, track_ids, row)
+    n = 0
+    for i in range(track_ids.shape[0]):
+        if updated[i]:
+            if row[i] < 0:
+                return 1
+            n += 1
+    rows = np.empty(n, dtype=np.int64)
+    sel_xy = np.empty((n, 2))
+    sel_r = np.empty(n)
+    q = 0
+    for i in range(track_ids.shape[0]):
+        if updated[i]:
+            rows[q] = row[i]
+            sel_xy[q, 0] = xy_in[i, 0]
+            sel_xy[q, 1] = xy_in[i, 1]
+            sel_r[q] = radius_in[i]
+            q += 1
+    if _chain_append_kernel(rows, sel_xy, sel_r, stamp, spacing, t, xy, n_links, n_scans, last_t, radius,
+                            links, scans):
+        return 0
+    return 2
+
+
+@njit(cache=True, error_model="numpy")
+def _chain_moving_kernel(rows, stamp, old_before, min_disp, tol, min_fill, max_radius, t, xy, n_links, n_scans,
+                         last_t, radius, ok, p0):  # pragma: no cover - compiled
+    """:meth:`MotionChains.moving` before the vacated test, per chain in numpy's order of
+    operations (first index of a maximum, as ``np.argmax``; ``np.hypot``; no fused
+    multiply-adds), so the same verdicts and reference points ``p0`` (R, 2) bit for bit
+    (``tests/tracking/test_speed4_exact.py``)."""
+    s = t.shape[1]
+    ninf = -np.inf
+    for q in range(rows.shape[0]):
+        r = rows[q]
+        ref = 0
+        best_old = ninf
+        has_old = False
+        newest = 0
+        best = ninf
+        for k in range(s):
+            v = t[r, k]
+            if v == v:
+                if v > best:
+                    best = v
+                    newest = k
+                if v <= old_before:
+                    has_old = True
+                    if v > best_old:
+                        best_old = v
+                        ref = k
+        x0, y0 = xy[r, ref, 0], xy[r, ref, 1]
+        p0[q, 0] = x0
+        p0[q, 1] = y0
+        ok[q] = False
+        if not (has_old and last_t[r] == stamp):
+            continue
+        dx = xy[r, newest, 0] - x0
+        dy = xy[r, newest, 1] - y0
+        disp = np.hypot(dx, dy)
+        if not disp >= min_disp:
+            continue
+        den = disp if disp >= 1e-9 else 1e-9
+        ux, uy = dx / den, dy / den
+        t_ref = t[r, ref]
+        bad = False
+        for k in range(s):
+            v = t[r, k]
+            if not (v == v and v >= t_ref):
+                continue
+            rx = xy[r, k, 0] - x0
+            ry = xy[r, k, 1] - y0
+            along = rx * ux + ry * uy
+            perp = np.abs(rx * uy - ry * ux)
+            if perp > tol or along < -tol or along > disp + tol:
+                bad = True
+                break
+        if bad:
+            continue
+        n_l = n_links[r, newest] - n_links[r, ref]
+        n_s = n_scans[r, newest] - n_scans[r, ref]
+        if not n_l >= min_fill * (n_s if n_s > 1 else 1):
+            continue
+        ok[q] = radius[r] <= max_radius
+
+
+class MotionChains:
+    """Each track's chain of the measurements that update it, and the chain's motion test: the
+    evidence of a moving object that the motion detector rarely flags.
+
+    Why: a walker heading away from the laser is flagged in about a third of the scans (its
+    returns fall where it stood a moment ago), fewer than the paper's B needs, but its centroid
+    moves steadily across many scans, which a static thing's does not: clutter jitters in place;
+    a wall's or a half-occluded car's visible part slides as the ego moves, but then its old
+    place still returns the laser.
+
+    A chain holds up to ``slots`` samples (stamp, centroid) at least ``window_s / (slots - 2)``
+    apart, the newest sample always overwritten by the latest update. A chain *moves*
+    (:meth:`moving`) when its sample at least ``window_s`` old (the newest such) lies at least
+    ``min_displacement_m`` from its newest, every sample between lies within ``line_tol_m`` of
+    the line joining them and between them along it, it was updated in at least ``min_fill``
+    of the scans of that span, its measurement's radius is at most ``max_radius_m`` and the old
+    place is seen empty now (:func:`vacated`, radius ``vacated_m``).
+    """
+
+    def __init__(self, window_s: float = 1.0, min_displacement_m: float = 0.5, line_tol_m: float = 0.15,
+                 min_fill: float = 0.6, vacated_m: float = 0.3, max_radius_m: float = 0.5,
+                 slots: int = 12) -> None:
+        if slots < 3:
+            raise ValueError(f"MotionChains: slots must be >= 3, got {slots}")
+        self.window_s = window_s
+        self.min_displacement_m = min_displacement_m
+        self.line_tol_m = line_tol_m
+        self.min_fill = min_fill
+        self.vacated_m = vacated_m
+        self.max_radius_m = max_radius_m
+        self.slots = slots
+        s = slots
+        self.owner = np.zeros(0, dtype=np.int64)  # track id
+        self.t = np.zeros((0, s))  # NaN: empty slot
+        self.xy = np.zeros((0, s, 2))
+        self.n_links = np.zeros((0, s), dtype=np.int64)  # links up to each sample (cumulative)
+        self.n_scans = np.zeros((0, s), dtype=np.int64)  # scans seen up to each sample
+        self.last_t = np.zeros(0)
+        self.radius = np.zeros(0)
+        self.links = np.zeros(0, dtype=np.int64)
+        self.scans = np.zeros(0, dtype=np.int64)
+
+    def __len__(self) -> int:
+        return int(self.owner.size)
+
+    def _keep(self, keep: np.ndarray) -> None:
+        for name in ("owner", "t", "xy", "n_links", "n_scans", "last_t", "radius", "links", "scans"):
+            setattr(self, name, getattr(self, name)[keep])
+
+    def _new(self, stamp_s: float, xy: np.ndarray, radius: np.ndarray, owner: np.ndarray) -> None:
+        n, s = xy.shape[0], self.slots
+        t = np.full((n, s), np.nan)
+        t[:, 0] = stamp_s
+        hxy = np.zeros((n, s, 2))
+        hxy[:, 0] = xy
+        ones = np.zeros((n, s), dtype=np.int64)
+        ones[:, 0] = 1
+        self.owner = np.concatenate([self.owner, owner.astype(np.int64)])
+        self.t = np.concatenate([self.t, t])
+        self.xy = np.concatenate([self.xy, hxy])
+        self.n_links = np.concatenate([self.n_links, ones])
+        self.n_scans = np.concatenate([self.n_scans, ones.copy()])
+        self.last_t = np.concatenate([self.last_t, np.full(n, stamp_s)])
+        self.radius = np.concatenate([self.radius, radius])
+        self.links = np.concatenate([self.links, np.ones(n, dtype=np.int64)])
+        self.scans = np.concatenate([self.scans, np.ones(n, dtype=np.int64)])
+
+    def _append(self, stamp_s: float, rows: np.ndarray, xy: np.ndarray, radius: np.ndarray) -> None:
+        """Chains ``rows`` updated by measurements (xy, radius) at ``stamp_s`` (compiled; the numpy
+        path when a repeated stamp ties a chain's newest slot)."""
+        if rows.size == 0:
+            return
+        if not _chain_append_kernel(np.asarray(rows, dtype=np.int64), np.ascontiguousarray(xy, dtype=np.float64),
+                                    np.ascontiguousarray(radius, dtype=np.float64), float(stamp_s),
+                                    self.window_s / (self.slots - 2), self.t, self.xy, self.n_links, self.n_scans,
+                                    self.last_t, self.radius, self.links, self.scans):
+            self._append_numpy(stamp_s, rows, xy, radius)
+
+    def _append_numpy(self, stamp_s: float, rows: np.ndarray, xy: np.ndarray, radius: np.ndarray) -> None:
+        """:meth:`_append` as array work (the reference of ``_chain_append_kernel``)."""
+        if rows.size == 0:
+            return
+        t = self.t[rows]
+        key = np.where(~np.isnan(t), t, -np.inf)
+        order = np.argsort(key, axis=1)
+        ar = np.arange(rows.size)
+        newest, second = order[:, -1], order[:, -2]
+        # the newest slot follows the chain; it is kept (the next link takes a fresh slot: an empty
+        # one or the oldest) once it lies a spacing after the one before it
+        fresh = (t[ar, newest] - key[ar, second]) >= self.window_s / (self.slots - 2)
+        oldest = np.argmin(key, axis=1)
+        k = np.where(fresh, oldest, newest)
+        self.links[rows] += 1
+        self.t[rows, k] = stamp_s
+        self.xy[rows, k] = xy
+        self.n_links[rows, k] = self.links[rows]
+        self.n_scans[rows, k] = self.scans[rows]
+        self.last_t[rows] = stamp_s
+        self.radius[rows] = radius
+
+    def tick(self, dt_s: float) -> None:
+        """A new scan (``dt_s`` after the last one): count it."""
+        if dt_s > 0:
+            self.scans += 1
+
+    def release(self, live_ids: np.ndarray) -> None:
+        """End the chains whose track is gone."""
+        gone = ~np.isin(self.owner, live_ids)
+        if gone.any():
+            self._keep(~gone)
+
+    def follow(self, stamp_s: float, track_ids: np.ndarray, updated: np.ndarray, xy: np.ndarray,
+               radius: np.ndarray) -> np.ndarray:
+        """Append each updated track's measurement (xy (T, 2), radius (T,)) to its chain (a new
+        chain for a track without one); returns the chain row of each track (T,), -1 for none."""
+        row = np.full(track_ids.size, -1, dtype=np.int64)
+        if track_ids.size and _chain_follow_kernel(
+                self.owner, np.asarray(track_ids, dtype=np.int64), np.asarray(updated, dtype=bool),
+                np.ascontiguousarray(xy, dtype=np.float64), np.ascontiguousarray(radius, dtype=np.float64),
+                float(stamp_s), self.window_s / (self.slots - 2), self.t, self.xy, self.n_links, self.n_scans,
+                self.last_t, self.radius, self.links, self.scans, row) == 0:
+            return row  # the common case: every updated track has its chain, no tie
+        return self._follow_general(stamp_s, track_ids, updated, xy, radius)
+
+    def _follow_general(self, stamp_s: float, track_ids: np.ndarray, updated: np.ndarray, xy: np.ndarray,
+                        radius: np.ndarray) -> np.ndarray:
+        """:meth:`follow` step by step: look-up, new chains, append (a track's first update, a
+        repeated stamp; the reference of ``_chain_follow_kernel``)."""
+        row = np.full(track_ids.size, -1, dtype=np.int64)
+        if len(self) and track_ids.size:
+            _chain_rows_kernel(self.owner, np.asarray(track_ids, dtype=np.int64), row)
+        need = updated & (row < 0)
+        if need.any():
+            k = np.flatnonzero(need)
+            start = len(self)
+            self._new(stamp_s, xy[k], radius[k], track_ids[k])
+            row[k] = start + np.arange(k.size)
+            updated = updated & ~need
+        k = np.flatnonzero(updated & (row >= 0))
+        self._append(stamp_s, row[k], xy[k], radius[k])
+        return row
+
+    def moving(self, stamp_s: float, rows: np.ndarray, points_base_m: np.ndarray,
+               base_T_odom: Pose2D) -> np.ndarray:
+        """(R,) bool: chains ``rows`` pass the motion test (class docstring) at ``stamp_s``, their
+        newest sample being this scan's. ``points_base_m`` the scan's returns (base_link),
+        ``base_T_odom`` maps odom into it. The per-chain tests compiled
+        (``_chain_moving_kernel``), then :func:`vacated` for the chains that pass them."""
+        r = rows.size
+        if r == 0:
+            return np.zeros(0, dtype=bool)
+        ok = np.empty(r, dtype=bool)
+        p0 = np.empty((r, 2))
+        _chain_moving_kernel(np.asarray(rows, dtype=np.int64), float(stamp_s), stamp_s - self.window_s,
+                             float(self.min_displacement_m), float(self.line_tol_m), float(self.min_fill),
+                             float(self.max_radius_m), self.t, self.xy, self.n_links, self.n_scans, self.last_t,
+                             self.radius, ok, p0)
+        k = np.flatnonzero(ok)
+        if k.size:
+            ok[k] = vacated(base_T_odom.apply(p0[k]), points_base_m, self.vacated_m)
+        return ok
