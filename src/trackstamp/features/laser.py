@@ -37,7 +37,11 @@ track), the laser SVM with the paper's 11 features had a bike recall of ~45 % ev
 labels. The heading h is the unit direction of the track's velocity in base_link when its speed
 is at least ``HEADING_MIN_SPEED_MPS``, else the last such direction (held in odom, so the
 ego's turning does not turn it), else none (the front end's ``FrontEnd._history``); without a
-heading the segment's major principal axis is used. With h⊥ = (−h_y, h_x):
+heading the segment's major principal axis is used. Measured and not kept (session 8): no velocity heading
+before a track is 0.5 s old (a newborn filter's velocity can be far off: on held-out campus
+3101 a motorbike pulling away got one 117 degrees off at its second scan, and its running
+``max_across_extent`` stayed a car's 1.39 m): on campus 3101/3102 laser SVM UL 93.1 -> 92.3 %,
+combined 95.5 -> 95.4 %, bike samples called car 17.0 -> 20.2 %. With h⊥ = (−h_y, h_x):
 
 11 ``along_extent``      max_i p_i·h − min_i p_i·h (m): the segment's length along the heading.
 12 ``across_extent``     max_i p_i·h⊥ − min_i p_i·h⊥ (m): its width across the heading.
