@@ -220,7 +220,7 @@ class MotionChains:
     place is seen empty now (:func:`vacated`, radius ``vacated_m``).
     """
 
-    def __init__(self, window_s: float = 1.0, min_displacement_m: float = 0.5, line_tol_m: float = 0.15,
+    def __init__(self, window_s: float = 1.0, min_displacement_m: float = 0.4, line_tol_m: float = 0.25,
                  min_fill: float = 0.6, vacated_m: float = 0.3, max_radius_m: float = 0.5,
                  slots: int = 12) -> None:
         if slots < 3:

@@ -1222,14 +1222,11 @@ class Tracker:
                                              speed, self._extent)
             act = ~self._lost  # a lost track ends by rule (a) only, or is revived, and shadows none
             est = self._p_max >= self.persistency.threshold
-            if not self._lost.any():  # no lost track (always without revive_s): no row selection
-                gone |= self.deleter.duplicates(pos, vel, self._t_start, np.minimum(self._extent, 3.0))
-                gone |= self.deleter.shadowed(pos, self._t_start, est)
-            else:
-                gone &= act
-                gone[act] |= self.deleter.duplicates(pos[act], vel[act], self._t_start[act],
-                                                     np.minimum(self._extent[act], 3.0))
-                gone[act] |= self.deleter.shadowed(pos[act], self._t_start[act], est[act])
+            gone &= act
+            sel = act if self._lost.any() else slice(None)  # no lost track (always without revive_s): no row copies
+            gone[sel] |= self.deleter.duplicates(pos[sel], vel[sel], self._t_start[sel],
+                                                 np.minimum(self._extent[sel], 3.0))
+            gone[sel] |= self.deleter.shadowed(pos[sel], self._t_start[sel], est[sel])
             if gone.any():
                 self._remove(gone)
                 pos = pos[~gone]  # the kept tracks' means (rows are independent)
