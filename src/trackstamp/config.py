@@ -348,6 +348,16 @@ class TrackerConfig(_Section):
                                       "those up to 3.0 m move when both end returns moved as the centroid did "
                                       "(within 0.3 m; cars): tuning MOTA 0.700 vs 0.704, static clutter persistent "
                                       "0.045 vs 0.039")
+    chain_large_max_radius_m: float = Field(0.0, ge=0, description="measurements larger than chain_max_radius_m "
+                                            "up to this move by their outline (MotionChains: the chain's line "
+                                            "test on the centroid, then chain_outline_min_vacated of the old "
+                                            "measurement's outline seen empty now; a car's centroid lies hidden "
+                                            "inside it, a wall's or parked car's old outline still returns the "
+                                            "laser). 0: off")
+    chain_outline_min_vacated: float = Field(0.25, ge=0, le=1, description="... share of the old outline's 8 kept "
+                                             "returns that must be seen empty now (at least 2)")
+    chain_large_min_p_dynamic: float = Field(0.3, ge=0, le=1, description="... mean P(dynamic) floor of those "
+                                             "measurements (in place of chain_min_p_dynamic: a slow car's is ~0)")
     random_state: int = 0
 
 

@@ -62,6 +62,13 @@ draw's answer where the offset cumulative weights ascend (the binary search's an
 Measured replaying every call of a front end run (old and new interleaved on the same inputs,
 fastest of 5, two busy cores): ``associate`` 0.14-0.19 -> 0.08-0.11 ms per scan on campus seed
 12 (6 tracks), 0.37-0.41 -> 0.21-0.22 ms on the bench's crowded log (25 tracks).
+
+Session 9: ``associate`` is one compiled call up to the resampling draws (``_associate_kernel``),
+the two dot products included: ``_einsum_rows`` sums as numpy's einsum loop does at the x86-64
+baseline numpy is built for (two lanes, no fused multiply-add), checked against ``np.einsum`` at
+import (:data:`EINSUM_DOT_EXACT`; where it differs, the session-8 calls run,
+:meth:`SampleJPDA._associate_reference`, also the reference of the tests). Clusters of three or
+more tracks are still enumerated between the two calls.
 """
 
 from __future__ import annotations
@@ -297,6 +304,9 @@ class AssociationResult:
 class SampleJPDA:
     """The tracker's associator collaborator: gate, cluster, JPDA marginals, particle update."""
 
+    _compiled = True
+    """:meth:`associate` as one compiled call (False: the session-8 calls, the reference)."""
+
     def __init__(self, p_detection: float = 0.9, clutter_density_per_m2: float = 0.01,
                  measurement_sigma_m: float = 0.2, gate_m: float = 1.5,
                  gate_spread_factor: float = 2.0, max_events: int = 20000,
@@ -322,6 +332,28 @@ class SampleJPDA:
         weights = np.ascontiguousarray(weights, dtype=np.float64)
         centroids_m = np.ascontiguousarray(centroids_m, dtype=np.float64).reshape(-1, 2)
         t, p = weights.shape
+        if self._compiled and EINSUM_DOT_EXACT:  # session 9: one compiled call up to the resampling draws
+            sig2 = self.measurement_sigma_m ** 2
+            b = 1.0 - self.p_detection
+            (gated, ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask,
+             r) = _associate_kernel(particles, weights, centroids_m, self.gate_m, self.gate_spread_factor, sig2,
+                                    2.0 * np.pi * sig2, self.p_detection, self.clutter_density_per_m2, b,
+                                    self.max_events, self.ess_fraction * p)
+            exact = np.ones(t, dtype=bool)
+            if rest.size:  # clusters of three or more tracks: enumerated, then the weights
+                solve_clusters(g, track_label, seg_label, rest, b, self.max_events, beta, beta0, exact)
+                new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, self.ess_fraction * p)
+                r = int(np.count_nonzero(mask))
+            if r:
+                particles = _resample_kernel(particles, new_w, mask, rng.random((r, 1)))
+            return AssociationResult(beta, beta0, exact, gated, particles, new_w)
+        return self._associate_reference(particles, weights, centroids_m, rng)
+
+    def _associate_reference(self, particles: np.ndarray, weights: np.ndarray, centroids_m: np.ndarray,
+                             rng: np.random.Generator) -> AssociationResult:
+        """:meth:`associate` as five compiled calls and the two dot products as ``np.einsum`` (the
+        session-8 code; the reference of ``_associate_kernel``)."""
+        t, p = weights.shape
         m = centroids_m.shape[0]
         pos, d2 = _mean_and_sq_dist_kernel(particles, weights)
         sig2 = self.measurement_sigma_m ** 2
@@ -331,14 +363,18 @@ class SampleJPDA:
         lbar = np.einsum("kp,kp->k", w_pairs, lik)
         if t and m:
             b = 1.0 - self.p_detection
-            ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest = _factors_closed_form_kernel(
-                gated, ti, sj, lik, lbar, self.p_detection, self.clutter_density_per_m2, b, self.max_events)
+            (ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask,
+             r) = _factors_reweight_kernel(gated, ti, sj, lik, lbar, self.p_detection, self.clutter_density_per_m2, b,
+                                           self.max_events, weights, self.ess_fraction * p)
             exact = np.ones(t, dtype=bool)
-            solve_clusters(g, track_label, seg_label, rest, b, self.max_events, beta, beta0, exact)
+            if rest.size:  # clusters of three or more tracks: enumerated, then the weights
+                solve_clusters(g, track_label, seg_label, rest, b, self.max_events, beta, beta0, exact)
+                new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, self.ess_fraction * p)
+                r = int(np.count_nonzero(mask))
         else:
             beta, beta0, exact = np.zeros((t, m)), np.ones(t), np.ones(t, dtype=bool)
-        new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, self.ess_fraction * p)
-        r = int(np.count_nonzero(mask))
+            new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, self.ess_fraction * p)
+            r = int(np.count_nonzero(mask))
         if r:
             particles = _resample_kernel(particles, new_w, mask, rng.random((r, 1)))
         return AssociationResult(beta, beta0, exact, gated, particles, new_w)
@@ -830,3 +866,103 @@ def _factors_closed_form_kernel(gated, ti, sj, lik, lbar, p_detection, clutter, 
         g[ti[q], sj[q]] = p_detection * lbar[q] / clutter
     beta, beta0, track_label, seg_label, rest = _closed_form_kernel(g, gated, b, max_events)
     return ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest
+
+
+@njit(cache=True, error_model="numpy")
+def _factors_reweight_kernel(gated, ti, sj, lik, lbar, p_detection, clutter, b, max_events, weights,
+                             ess_min):  # pragma: no cover - compiled
+    """``_factors_closed_form_kernel`` and, when it leaves no cluster to enumerate (most scans),
+    ``_reweight_kernel`` with the number of tracks to resample, in one call (session 9): (its ten
+    values, new weights, resample mask, count); with clusters left the last three are empty / 0."""
+    ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest = _factors_closed_form_kernel(
+        gated, ti, sj, lik, lbar, p_detection, clutter, b, max_events)
+    if rest.shape[0]:
+        return (ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, np.empty((0, 0)),
+                np.zeros(0, dtype=np.bool_), 0)
+    new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, ess_min)
+    r = 0
+    for i in range(mask.shape[0]):
+        r += mask[i]
+    return ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask, r
+
+
+@njit(cache=True, error_model="numpy")
+def _einsum_rows(x, y, out):  # pragma: no cover - compiled
+    """``out[r] = np.einsum("kp,kp->k", x, y)[r]`` in numpy's order (its loop for two contiguous
+    operands and a stride-0 output, ``sum_of_products_contig_contig_outstride0_two``, at the
+    x86-64 baseline numpy is built for: two lanes; blocks of eight taken as four pairs, the last
+    pair first, each product rounded then added to its lane (no fused multiply-add); the rest
+    pair by pair, a missing second element as 0; the lanes added, then added to 0).
+    :data:`EINSUM_DOT_EXACT` checks it against numpy at import."""
+    n = x.shape[1]
+    for r in range(x.shape[0]):
+        l0 = 0.0
+        l1 = 0.0
+        i = 0
+        c = n
+        while c >= 8:
+            l0 = x[r, i + 6] * y[r, i + 6] + l0
+            l1 = x[r, i + 7] * y[r, i + 7] + l1
+            l0 = x[r, i + 4] * y[r, i + 4] + l0
+            l1 = x[r, i + 5] * y[r, i + 5] + l1
+            l0 = x[r, i + 2] * y[r, i + 2] + l0
+            l1 = x[r, i + 3] * y[r, i + 3] + l1
+            l0 = x[r, i] * y[r, i] + l0
+            l1 = x[r, i + 1] * y[r, i + 1] + l1
+            i += 8
+            c -= 8
+        while c > 0:
+            l0 = x[r, i] * y[r, i] + l0
+            l1 = (x[r, i + 1] * y[r, i + 1] if c > 1 else 0.0) + l1
+            i += 2
+            c -= 2
+        out[r] = 0.0 + (l0 + l1)
+
+
+def _einsum_rows_exact() -> bool:
+    """Whether ``_einsum_rows`` gives ``np.einsum``'s values on this build and CPU (rows of 1 to
+    203 entries, magnitudes over ten decades, both signs): else :meth:`SampleJPDA.associate`
+    keeps the numpy calls."""
+    rng = np.random.default_rng(12345)
+    for n in (1, 2, 3, 7, 8, 9, 15, 16, 17, 63, 64, 65, 199, 200, 201, 203):
+        x = (rng.random((5, n)) - 0.3) * 10.0 ** rng.integers(-5, 6, size=(5, n))
+        y = rng.random((5, n)) ** 3
+        out = np.empty(5)
+        _einsum_rows(x, y, out)
+        if out.tobytes() != np.einsum("kp,kp->k", x, y).tobytes():
+            return False
+    return True
+
+
+EINSUM_DOT_EXACT = _einsum_rows_exact()
+"""``_einsum_rows`` equals ``np.einsum`` here (checked at import; the fused association needs it)."""
+
+
+@njit(cache=True, error_model="numpy")
+def _associate_kernel(particles, weights, centroids, gate_m, factor, sig2, norm, p_detection, clutter, b,
+                      max_events, ess_min):  # pragma: no cover - compiled
+    """:meth:`SampleJPDA._associate_reference` up to the resampling draws in one call (session 9):
+    means and spreads, gate and likelihoods, the two dot products (``_einsum_rows``), factors,
+    closed forms and, when no cluster is left to enumerate, the weights (``_factors_reweight_kernel``):
+    (gated, ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask, r)."""
+    t, p = weights.shape
+    m = centroids.shape[0]
+    pos, d2 = _mean_and_sq_dist_kernel(particles, weights)
+    spread2 = np.empty(t)
+    _einsum_rows(weights, d2, spread2)
+    gated, ti, sj, lik, w_pairs = _gate_likelihoods_kernel(particles, weights, pos, spread2, centroids, gate_m,
+                                                           factor, sig2, norm)
+    lbar = np.empty(ti.shape[0])
+    _einsum_rows(w_pairs, lik, lbar)
+    if t and m:
+        (ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask,
+         r) = _factors_reweight_kernel(gated, ti, sj, lik, lbar, p_detection, clutter, b, max_events, weights, ess_min)
+        return gated, ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask, r
+    beta = np.zeros((t, m))
+    beta0 = np.ones(t)
+    new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, ess_min)
+    r = 0
+    for i in range(t):
+        r += mask[i]
+    empty = np.zeros(0, dtype=np.int64)
+    return gated, ti, sj, lik, lbar, np.zeros((t, m)), beta, beta0, empty, empty, empty, new_w, mask, r

@@ -217,14 +217,26 @@ class MotionChains:
     ``min_displacement_m`` from its newest, every sample between lies within ``line_tol_m`` of
     the line joining them and between them along it, it was updated in at least ``min_fill``
     of the scans of that span, its measurement's radius is at most ``max_radius_m`` and the old
-    place is seen empty now (:func:`vacated`, radius ``vacated_m``).
+    place is seen empty now (:func:`vacated`, radius ``vacated_m``). With ``large_max_radius_m >
+    max_radius_m`` a larger measurement (a car) may move too: the same line test on its centroid,
+    then, instead of the old centroid's place (inside the car, hidden behind its near side), at
+    least ``outline_min_vacated`` (and ``outline_min_count``) of ``outline_points`` returns of the
+    old measurement, kept by :meth:`keep_outlines`, seen empty now.
     """
 
     def __init__(self, window_s: float = 1.0, min_displacement_m: float = 0.4, line_tol_m: float = 0.25,
                  min_fill: float = 0.6, vacated_m: float = 0.3, max_radius_m: float = 0.5,
-                 slots: int = 12) -> None:
+                 slots: int = 12, large_max_radius_m: float = 0.0, outline_points: int = 8,
+                 outline_min_vacated: float = 0.25, outline_min_count: int = 2) -> None:
         if slots < 3:
             raise ValueError(f"MotionChains: slots must be >= 3, got {slots}")
+        if outline_points < 1:
+            raise ValueError(f"MotionChains: outline_points must be >= 1, got {outline_points}")
+        self.large_max_radius_m = large_max_radius_m
+        self.outline_points = outline_points
+        self.outline_min_vacated = outline_min_vacated
+        self.outline_min_count = outline_min_count
+        self.outline = np.zeros((0, slots, outline_points, 2))  # odom; NaN: none kept (a small measurement)
         self.window_s = window_s
         self.min_displacement_m = min_displacement_m
         self.line_tol_m = line_tol_m
@@ -247,7 +259,7 @@ class MotionChains:
         return int(self.owner.size)
 
     def _keep(self, keep: np.ndarray) -> None:
-        for name in ("owner", "t", "xy", "n_links", "n_scans", "last_t", "radius", "links", "scans"):
+        for name in ("owner", "t", "xy", "n_links", "n_scans", "last_t", "radius", "links", "scans", "outline"):
             setattr(self, name, getattr(self, name)[keep])
 
     def _new(self, stamp_s: float, xy: np.ndarray, radius: np.ndarray, owner: np.ndarray) -> None:
@@ -267,6 +279,7 @@ class MotionChains:
         self.radius = np.concatenate([self.radius, radius])
         self.links = np.concatenate([self.links, np.ones(n, dtype=np.int64)])
         self.scans = np.concatenate([self.scans, np.ones(n, dtype=np.int64)])
+        self.outline = np.concatenate([self.outline, np.full((n, s, self.outline_points, 2), np.nan)])
 
     def _append(self, stamp_s: float, rows: np.ndarray, xy: np.ndarray, radius: np.ndarray) -> None:
         """Chains ``rows`` updated by measurements (xy, radius) at ``stamp_s`` (compiled; the numpy
@@ -343,6 +356,61 @@ class MotionChains:
         self._append(stamp_s, row[k], xy[k], radius[k])
         return row
 
+    @property
+    def large(self) -> bool:
+        """Whether measurements larger than ``max_radius_m`` (up to ``large_max_radius_m``) may move,
+        by their outline (:meth:`keep_outlines`, :meth:`moving`)."""
+        return self.large_max_radius_m > self.max_radius_m
+
+    def keep_outlines(self, stamp_s: float, rows: np.ndarray, points_odom_m: np.ndarray, bounds: np.ndarray,
+                      segments: np.ndarray) -> None:
+        """After :meth:`follow`: chains ``rows`` (-1: none) whose newest sample (``stamp_s``) is a
+        large measurement keep ``outline_points`` of its returns (evenly spaced along the segment,
+        ``points_odom_m`` (N, 2) with ``bounds``; ``segments`` the measurement of each row) in
+        that sample's slot; a small one's slot is cleared."""
+        ok = rows >= 0
+        if not ok.any():
+            return
+        r, seg = rows[ok], segments[ok]
+        k = np.argmax(np.where(self.t[r] == stamp_s, 1, 0), axis=1)  # the slot written at stamp_s
+        fresh = self.t[r, k] == stamp_s
+        r, seg, k = r[fresh], seg[fresh], k[fresh]
+        self.outline[r, k] = np.nan
+        big = (self.radius[r] > self.max_radius_m) & (self.radius[r] <= self.large_max_radius_m)
+        if not big.any():
+            return
+        lo, hi = bounds[seg[big]], bounds[seg[big] + 1]
+        q = np.linspace(0.0, 1.0, self.outline_points)
+        idx = lo[:, None] + np.round(q[None] * (hi - lo - 1)[:, None]).astype(np.int64)
+        self.outline[r[big], k[big]] = points_odom_m[idx]
+
+    def _large_moving(self, stamp_s: float, rows: np.ndarray, points_base_m: np.ndarray,
+                      base_T_odom: Pose2D) -> np.ndarray:
+        """(R,) bool for large measurements: the chain's line test (as for small ones, the
+        centroid) and, instead of the old centroid's place, the old outline: at least
+        ``outline_min_vacated`` of its kept returns (and ``outline_min_count``) seen empty now.
+        Why: a car's centroid lies inside it (hidden behind its near side), but the part of its
+        outline it has driven off is empty; a wall's or a parked car's old outline still returns
+        the laser (or is hidden) however its visible part slides."""
+        ok = np.empty(rows.size, dtype=bool)
+        p0 = np.empty((rows.size, 2))
+        _chain_moving_kernel(np.asarray(rows, dtype=np.int64), float(stamp_s), stamp_s - self.window_s,
+                             float(self.min_displacement_m), float(self.line_tol_m), float(self.min_fill),
+                             float(self.large_max_radius_m), self.t, self.xy, self.n_links, self.n_scans,
+                             self.last_t, self.radius, ok, p0)
+        for q in np.flatnonzero(ok):
+            r = rows[q]
+            t = self.t[r]
+            ref = int(np.argmax(np.where(t <= stamp_s - self.window_s, t, -np.inf)))
+            old = self.outline[r, ref]
+            old = old[~np.isnan(old[:, 0])]
+            if old.shape[0] == 0:
+                ok[q] = False
+                continue
+            n = int(vacated(base_T_odom.apply(old), points_base_m, self.vacated_m).sum())
+            ok[q] = n >= self.outline_min_count and n >= self.outline_min_vacated * old.shape[0]
+        return ok
+
     def moving(self, stamp_s: float, rows: np.ndarray, points_base_m: np.ndarray,
                base_T_odom: Pose2D) -> np.ndarray:
         """(R,) bool: chains ``rows`` pass the motion test (class docstring) at ``stamp_s``, their
@@ -361,4 +429,9 @@ class MotionChains:
         k = np.flatnonzero(ok)
         if k.size:
             ok[k] = vacated(base_T_odom.apply(p0[k]), points_base_m, self.vacated_m)
+        if self.large:
+            big = np.flatnonzero((self.radius[rows] > self.max_radius_m)
+                                 & (self.radius[rows] <= self.large_max_radius_m))
+            if big.size:
+                ok[big] = self._large_moving(stamp_s, rows[big], points_base_m, base_T_odom)
         return ok

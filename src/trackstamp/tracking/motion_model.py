@@ -55,12 +55,25 @@ def predict(
         return p.copy()
     shape = p.shape[:-1]
     noise = rng.standard_normal((4, *shape))
+    sq = math.sqrt(dt_s)  # correctly rounded, as np.sqrt
+    if p.ndim == 3 and p.flags.c_contiguous:  # the tracker's (T, P, 5): no reshapes (session 9)
+        return _predict3_kernel(p, noise, float(dt_s), accel_sigma_mps2 * sq, turn_accel_sigma_radps2 * sq,
+                                position_sigma_mps * sq, float(max_speed_mps), float(max_turn_rate_radps))
     n = math.prod(shape)
     out = np.empty(p.shape)
-    sq = math.sqrt(dt_s)  # correctly rounded, as np.sqrt
     _predict_kernel(np.ascontiguousarray(p).reshape(n, STATE_DIM), noise.reshape(4, n), out.reshape(n, STATE_DIM),
                     float(dt_s), accel_sigma_mps2 * sq, turn_accel_sigma_radps2 * sq, position_sigma_mps * sq,
                     float(max_speed_mps), float(max_turn_rate_radps))
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _predict3_kernel(p, noise, dt_s, accel_step, turn_step, jitter, max_speed, max_turn):  # pragma: no cover
+    """``_predict_kernel`` on (T, P, 5) particles and their (4, T, P) noise, into a new array."""
+    t, q = p.shape[0], p.shape[1]
+    out = np.empty(p.shape)
+    _predict_kernel(p.reshape(t * q, STATE_DIM), noise.reshape(4, t * q), out.reshape(t * q, STATE_DIM), dt_s,
+                    accel_step, turn_step, jitter, max_speed, max_turn)
     return out
 
 

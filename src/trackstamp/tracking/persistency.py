@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 import numpy as np
+from numba import njit
 
 PERSISTENT, UNPERSISTENT = 0, 1
 
@@ -164,6 +165,21 @@ def forward_update(p_persistent: np.ndarray, observations: np.ndarray,
     col = np.where(np.asarray(observations, dtype=bool), 0, 1)
     num = b[PERSISTENT, col] * pred_p
     return num / (num + b[UNPERSISTENT, col] * (1.0 - pred_p))
+
+
+@njit(cache=True, error_model="numpy")
+def forward_update_kernel(p_persistent, observations, transition_matrix, observation_model,
+                          out):  # pragma: no cover - compiled
+    """:func:`forward_update` per track into ``out`` (compiled, for the tracker's fused step): the
+    same operations in the same order, so the same values bit for bit
+    (``tests/tracking/test_speedt_exact.py``)."""
+    a, b = transition_matrix, observation_model
+    for i in range(p_persistent.shape[0]):
+        p = p_persistent[i]
+        pred_p = p * a[PERSISTENT, PERSISTENT] + (1.0 - p) * a[UNPERSISTENT, PERSISTENT]
+        col = 0 if observations[i] else 1
+        num = b[PERSISTENT, col] * pred_p
+        out[i] = num / (num + b[UNPERSISTENT, col] * (1.0 - pred_p))
 
 
 class HMMPersistency:

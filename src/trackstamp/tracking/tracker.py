@@ -52,6 +52,20 @@ Per scan (``step``):
    track mean within ``exclusion_m``, or with the initiator's ``centre_exclusion_m`` the
    centroid rule of :meth:`DynamicSegmentInitiator.select`); their first HMM observation is
    Redetected.
+
+Compiled (session 9): a step is a handful of compiled calls, one per phase: the measurements'
+values (``_scan_stats_kernel``), the association (``association._associate_kernel``), the best
+segments with the tracks' means (``_best_segments_kernel``), the HMM step with its bookkeeping
+(``_hmm_step_kernel``), the deleter's rules (``_rules_kernel``) and the initiator's shipped rules
+(``_select_kernel``); the random draws stay numpy calls in their order. Each phase's previous code
+is kept as a ``*_reference`` method (``Tracker._compiled = False``), equal bit for bit
+(``tests/tracking/test_speedt_exact.py``; the replays of campus 12/31 and crowded 5, tracker seeds
+0/1, give identical observation and track tables). Measured replaying the recorded tracker input
+(the session-8 step and this one interleaved scan by scan in one process, CPU time, best of 4,
+busy machine): campus 12 0.59 -> 0.39 ms per scan, crowded 5 0.70 -> 0.50. About half of what is
+left is arithmetic (sampled): the prediction's normal draws (~15 %, 4 per particle) and its sin
+and sincos per particle (~11 %), the association's likelihood exponentials (~10 %), the means'
+sincos per particle (~8 %); the rest is the calls themselves, the chains', the records made.
 """
 
 from __future__ import annotations
@@ -66,14 +80,39 @@ from scipy.sparse.csgraph import connected_components
 
 from trackstamp.records import Pose2D, Segment, SegmentBatch, TrackObservation
 from trackstamp.tracking.association import SampleJPDA
+from trackstamp.tracking.association import _pairwise_sum as _assoc_pairwise_sum
 from trackstamp.tracking.chains import MotionChains, vacated
-from trackstamp.tracking.motion_model import STATE_DIM, CoordinatedTurnModel, weighted_mean_state
-from trackstamp.tracking.persistency import HMMPersistency
+from trackstamp.tracking.motion_model import (
+    STATE_DIM,
+    CoordinatedTurnModel,
+    _weighted_mean_kernel,
+    weighted_mean_state,
+)
+from trackstamp.tracking.persistency import HMMPersistency, forward_update_kernel
 
 logger = logging.getLogger(__name__)
 
 _HISTORY_SLOTS = 6
 """Centroids kept per track for the displacement part of Y_k (see ``Tracker._record``)."""
+
+
+_NO_ROWS = np.zeros(0, dtype=np.int64)
+_NO_ROWS.flags.writeable = False
+
+_FAST_RECORDS = (not hasattr(TrackObservation, "__post_init__") and not hasattr(TrackObservation, "__slots__")
+                 and TrackObservation.__dataclass_params__.frozen)
+
+
+def _observation(stamp_s: float, track_id: int, segment: Segment, odom_T_base: Pose2D, speed_mps: float,
+                 redetected: bool, persistency: float) -> TrackObservation:
+    """A TrackObservation without the frozen dataclass's ``__init__`` (its fields set at once; it
+    checks nothing: ~0.5 instead of ~2.5 us, ~5 a scan); the constructor if the record changes."""
+    if not _FAST_RECORDS:
+        return TrackObservation(stamp_s, track_id, segment, odom_T_base, speed_mps, redetected, persistency)
+    obs = object.__new__(TrackObservation)
+    obs.__dict__.update(stamp_s=stamp_s, track_id=track_id, segment=segment, odom_T_base=odom_T_base,
+                        speed_mps=speed_mps, redetected=redetected, persistency=persistency)
+    return obs
 
 
 def group_batch(batch: SegmentBatch, group_m: float, lag: int = 1, lag_m: float | None = None) -> SegmentBatch:
@@ -94,17 +133,21 @@ def group_batch(batch: SegmentBatch, group_m: float, lag: int = 1, lag_m: float 
     segments are dropped. ``group_m <= 0`` only drops the empty ones. All array work: the
     segments are blocks of the batch's arrays, merging joins neighbouring blocks.
     """
-    counts = batch.counts
-    if counts.size and np.all(counts > 0) and (group_m <= 0 or counts.size < 2):
-        return batch
     if lag >= 2 and group_m > 0:
+        counts = batch.counts
+        if counts.size and np.all(counts > 0) and counts.size < 2:
+            return batch
         return _group_lagged(batch, group_m, lag, group_m if lag_m is None else lag_m)
-    out = np.empty(counts.size + 1, dtype=np.int64)
+    # the consecutive rule (also where the batch needs no merging: the kernel then keeps its bounds)
+    out = np.empty(batch.bounds.size, dtype=np.int64)
     n_out = _group_bounds_kernel(batch.bounds, batch.beam_indices, batch.points_base_m, group_m > 0,
                                  float(group_m) ** 2, out)
     if n_out > 0:  # blocks already in first-beam order (the segmenter's): only the bounds change
         return SegmentBatch.trusted(batch.stamp_s, batch.points_base_m, batch.beam_indices, batch.p_dynamic,
                                     out[:n_out])
+    counts = batch.counts
+    if counts.size and np.all(counts > 0) and (group_m <= 0 or counts.size < 2):
+        return batch
     return _group_numpy(batch, group_m)
 
 
@@ -414,18 +457,52 @@ def _kth_at_least_kernel(values, bounds, k, threshold, out):  # pragma: no cover
         a, b = bounds[j], bounds[j + 1]
         if b <= a:
             return False
-        q = k if k < b - a else b - a
-        n_high = 0
-        n_nan = 0
-        for i in range(a, b):
-            v = values[i]
-            if v != v:
-                n_nan += 1
-                n_high += 1
-            elif v >= threshold:
-                n_high += 1
-        out[j] = n_high >= q and n_nan < q
+        out[j] = _kth_at_least_one(values, a, b, k, threshold)
     return True
+
+
+@njit(cache=True, error_model="numpy")
+def _kth_at_least_one(values, a, b, k, threshold):  # pragma: no cover - compiled
+    """:func:`kth_largest_at_least` for the non-empty segment of rows ``a:b``: fewer than q =
+    min(k, b - a) NaN values and at least q that are NaN or >= ``threshold``."""
+    q = k if k < b - a else b - a
+    n_high = 0
+    n_nan = 0
+    for i in range(a, b):
+        v = values[i]
+        if v != v:
+            n_nan += 1
+            n_high += 1
+        elif v >= threshold:
+            n_high += 1
+    return n_high >= q and n_nan < q
+
+
+@njit(cache=True, error_model="numpy")
+def _scan_stats_kernel(pts, pdyn, bounds, c, s, x, y, p_dynamic, use_kth, kth, kth_p_dynamic):  # pragma: no cover
+    """:meth:`Tracker.step`'s per-segment values in one call (session 9): ``segment_stats``, the
+    centroids mapped into odom as :meth:`Pose2D.apply` maps them (``c * px - s * py + x``), the
+    dynamic rule (mean P(dynamic) >= ``p_dynamic``, or with ``use_kth`` the k-th largest rule of
+    ``_kth_at_least_kernel``, segments non-empty) and the counts: (centroids odom (M, 2), mean
+    P(dynamic) (M,), radius (M,), dynamic (M,) bool, counts (M,))."""
+    m = bounds.shape[0] - 1
+    base = np.empty((m, 2))
+    mean_pdyn = np.empty(m)
+    radius = np.empty(m)
+    _segment_stats_kernel(pts[:, 0], pts[:, 1], pdyn, bounds, base, mean_pdyn, radius)
+    cent = np.empty((m, 2))
+    dynamic = np.empty(m, dtype=np.bool_)
+    counts = np.empty(m, dtype=np.int64)
+    for j in range(m):
+        px, py = base[j, 0], base[j, 1]
+        cent[j, 0] = c * px - s * py + x
+        cent[j, 1] = s * px + c * py + y
+        counts[j] = bounds[j + 1] - bounds[j]
+        dyn = mean_pdyn[j] >= p_dynamic
+        if use_kth and not dyn:
+            dyn = _kth_at_least_one(pdyn, bounds[j], bounds[j + 1], kth, kth_p_dynamic)
+        dynamic[j] = dyn
+    return cent, mean_pdyn, radius, dynamic, counts
 
 
 @njit(cache=True, error_model="numpy")
@@ -478,6 +555,95 @@ def _after_update_kernel(stamp, min_age, p_delete, has_m, updated, radius_best, 
             if enough:
                 a, b = max_speed[i], speed[i]
                 max_speed[i] = a if (a >= b or a != a) else b
+
+
+@njit(cache=True, error_model="numpy")
+def _best_segments_kernel(beta, particles, weights, dynamic, mean_pdyn, centroids, radius, min_beta, min_speed,
+                          chain_min_p_dynamic):  # pragma: no cover - compiled
+    """:meth:`Tracker.step` from the betas to the chains' test (session 9), for T >= 1 tracks: the
+    column sums of ``beta`` (as ``beta.sum(axis=0)``: row after row, or for one column numpy's
+    pairwise sum of it), each track's most probable segment (``np.argmax``: the first maximum, a
+    NaN first), whether it updates the track, the segments taken, the tracks' means
+    (``_weighted_mean_kernel``) and speeds (``np.hypot``), Y's dynamic part, the best segments'
+    centroids and radii, and the tracks the chains' test may still make Redetected (before the
+    chain look-up): (beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best,
+    chain_test)."""
+    t, m = beta.shape
+    beta_sum = np.zeros(m)
+    if m == 1:
+        col = np.empty(t)
+        for i in range(t):
+            col[i] = beta[i, 0]
+        beta_sum[0] = _assoc_pairwise_sum(col, t)
+    elif m > 1:
+        for j in range(m):
+            beta_sum[j] = beta[0, j]
+        for i in range(1, t):
+            for j in range(m):
+                beta_sum[j] = beta_sum[j] + beta[i, j]
+    pos = np.empty((t, 2))
+    vel = np.empty((t, 2))
+    _weighted_mean_kernel(particles, weights, pos, vel)
+    best = np.zeros(t, dtype=np.int64)
+    updated = np.zeros(t, dtype=np.bool_)
+    taken = np.zeros(m, dtype=np.bool_)
+    speed = np.empty(t)
+    redetected = np.zeros(t, dtype=np.bool_)
+    chain_test = np.zeros(t, dtype=np.bool_)
+    z = np.zeros((t, 2))
+    radius_best = np.zeros(t)
+    for i in range(t):
+        speed[i] = np.hypot(vel[i, 0], vel[i, 1])
+        k = 0
+        top = 0.0
+        if m:
+            top = beta[i, 0]
+            if top == top:
+                for j in range(1, m):
+                    v = beta[i, j]
+                    if v != v:
+                        k, top = j, v
+                        break
+                    if v > top:
+                        k, top = j, v
+        best[i] = k
+        updated[i] = top >= min_beta
+        if m:
+            z[i, 0] = centroids[k, 0]
+            z[i, 1] = centroids[k, 1]
+            radius_best[i] = radius[k]
+            if updated[i]:
+                taken[k] = True
+                redetected[i] = dynamic[k]
+            chain_test[i] = (updated[i] and not redetected[i] and speed[i] >= min_speed
+                             and mean_pdyn[k] >= chain_min_p_dynamic)
+    return beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best, chain_test
+
+
+@njit(cache=True, error_model="numpy")
+def _hmm_step_kernel(stamp, min_speed, transition_matrix, observation_model, min_age, p_delete, threshold, has_m,
+                     updated, radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max, low_since,
+                     t_last_update, n_scans, extent, max_speed, small_extent, small_speed):  # pragma: no cover
+    """:meth:`Tracker.step` from Y to the deleter (session 9): Y's speed part (``redetected`` in
+    place), the HMM update (``forward_update_kernel``), ``_after_update_kernel``'s bookkeeping, and
+    per track what the deleter and the initiator read: (P(Persistent) (T,), established (T,),
+    extent capped at 3 m as ``np.minimum`` (T,), :meth:`Tracker._small` (T,))."""
+    t = p.shape[0]
+    for i in range(t):
+        redetected[i] = redetected[i] and speed[i] >= min_speed
+    p_new = np.empty(t)
+    forward_update_kernel(p, redetected, transition_matrix, observation_model, p_new)
+    _after_update_kernel(stamp, min_age, p_delete, has_m, updated, radius_best, speed, p_new, t_start, n_steps,
+                         t_last_step, p_max, low_since, t_last_update, n_scans, extent, max_speed)
+    established = np.empty(t, dtype=np.bool_)
+    extent3 = np.empty(t)
+    small = np.empty(t, dtype=np.bool_)
+    for i in range(t):
+        established[i] = p_max[i] >= threshold
+        e = extent[i]
+        extent3[i] = e if (e <= 3.0 or e != e) else 3.0
+        small[i] = e <= small_extent and speed[i] <= small_speed
+    return p_new, established, extent3, small
 
 
 @njit(cache=True, error_model="numpy")
@@ -550,6 +716,61 @@ def _accept_kernel(pts, bounds, idx, n_points, c, s, x, y, ex2, accepted, suppor
             support[n_acc] = n_points[j]
             n_acc += 1
     return n_acc
+
+
+@njit(cache=True, error_model="numpy")
+def _select_kernel(pts, bounds, c, s, x, y, mean_pdyn, dynamic, use_dynamic, beta_sum, n_points, track_pos,
+                   track_extent, min_p_dynamic, explained_beta, exclusion_m, ex2, min_points):  # pragma: no cover
+    """:meth:`DynamicSegmentInitiator.select` without the centre and peel rules, in one call
+    (session 9): the candidates, the return test (``_blocks_near_kernel``, radii squared as
+    numpy squares), most points first (a stable sort), the greedy merge (``_accept_kernel``),
+    the accepted ones with enough support in ascending order."""
+    m = mean_pdyn.shape[0]
+    idx = np.empty(m, dtype=np.int64)
+    k = 0
+    for j in range(m):
+        free = beta_sum[j] < explained_beta
+        cand = (mean_pdyn[j] >= min_p_dynamic and free) or (use_dynamic and dynamic[j] and free)
+        if cand and n_points[j] > 0:
+            idx[k] = j
+            k += 1
+    idx = idx[:k]
+    if k == 0:
+        return idx
+    t = track_pos.shape[0]
+    if t:
+        r2 = np.empty(t)
+        for i in range(t):
+            r = exclusion_m + track_extent[i]
+            r2[i] = r * r
+        near = np.zeros(k, dtype=np.bool_)
+        _blocks_near_kernel(pts, bounds, idx, c, s, x, y, track_pos, r2, near)
+        n = 0
+        for q in range(k):
+            if not near[q]:
+                idx[n] = idx[q]
+                n += 1
+        idx = idx[:n]
+        k = n
+        if k == 0:
+            return idx
+    for q in range(1, k):  # most points first, ties in index order (np.argsort(-n, kind="stable"))
+        v = idx[q]
+        r = q - 1
+        while r >= 0 and n_points[idx[r]] < n_points[v]:
+            idx[r + 1] = idx[r]
+            r -= 1
+        idx[r + 1] = v
+    accepted = np.empty(k, dtype=np.int64)
+    support = np.empty(k, dtype=np.int64)
+    n_acc = _accept_kernel(pts, bounds, idx, n_points, c, s, x, y, ex2, accepted, support)
+    out = np.empty(n_acc, dtype=np.int64)
+    n = 0
+    for q in range(n_acc):
+        if support[q] >= min_points:
+            out[n] = accepted[q]
+            n += 1
+    return np.sort(out[:n])
 
 
 class _Blocks:
@@ -629,6 +850,9 @@ class DynamicSegmentInitiator:
     ``speed_max_mps`` for the other half (cars); turn rate 0.
     """
 
+    _compiled = True
+    """:meth:`select`'s shipped rules as one compiled call (False: the array code, the reference)."""
+
     def __init__(self, n_particles: int = 200, min_p_dynamic: float = 0.6, min_points: int = 2,
                  exclusion_m: float = 0.8, explained_beta: float = 0.1, position_sigma_m: float = 0.1,
                  speed_slow_mps: float = 2.5, speed_max_mps: float = 12.0, centre_exclusion_m: float = 0.0,
@@ -683,6 +907,19 @@ class DynamicSegmentInitiator:
         # the tracker's lazily mapped blocks: the return tests compiled (same verdicts)
         fast = (isinstance(points_m, _Blocks) and points_m.pose is not None and points_m.array.dtype == np.float64
                 and np.asarray(n_points).dtype.kind in "iu")
+        if (fast and self._compiled and self.centre_exclusion_m <= 0 and (peeled is None or peel_m <= 0)
+                and isinstance(n_points, np.ndarray) and n_points.dtype == np.int64
+                and isinstance(beta_sum, np.ndarray) and beta_sum.dtype == np.float64):
+            # the shipped rules: all of the below in one compiled call; a change below must go into
+            # _select_kernel too (tests/tracking/test_speedt_exact.py compares the two)
+            return _select_kernel(points_m.array, points_m.bounds, *points_m._pose(),
+                                  np.ascontiguousarray(mean_p_dynamic, dtype=np.float64),
+                                  np.zeros(0, dtype=bool) if dynamic is None else np.asarray(dynamic, dtype=bool),
+                                  dynamic is not None, beta_sum, n_points,
+                                  np.ascontiguousarray(track_pos_m, dtype=np.float64),
+                                  np.ascontiguousarray(track_extent_m, dtype=np.float64), float(self.min_p_dynamic),
+                                  float(self.explained_beta), float(self.exclusion_m), float(self.exclusion_m) ** 2,
+                                  int(self.min_points))
         cand = (mean_p_dynamic >= self.min_p_dynamic) & (beta_sum < self.explained_beta)
         is_dyn = mean_p_dynamic >= self.min_p_dynamic
         if dynamic is not None:  # the tracker's segment rule (mean or k-th largest P), if given
@@ -774,21 +1011,70 @@ def _duplicates_kernel(pos, vel, ext, rank, duplicate_m, speed2, out):  # pragma
     t = pos.shape[0]
     for i in range(t):
         for j in range(t):
-            if rank[i] <= rank[j]:
-                continue
-            ei, ej = ext[i], ext[j]
-            if ei != ei or ej != ej:
-                continue
-            r = ei if ei < ej else ej
-            if duplicate_m > r:
-                r = duplicate_m
-            dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
-            if not dx * dx + dy * dy < r * r:
-                continue
-            ux, uy = vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1]
-            if ux * ux + uy * uy < speed2:
+            if rank[i] > rank[j] and _duplicate_pair(pos, vel, ext, i, j, duplicate_m, speed2):
                 out[i] = True
                 break
+
+
+@njit(cache=True, error_model="numpy")
+def _duplicate_pair(pos, vel, ext, i, j, duplicate_m, speed2):  # pragma: no cover - compiled
+    """Rule (d)'s test of track i against track j: means within ``max(duplicate_m, min(ext_i,
+    ext_j))`` (NaN extents: never) and velocities within ``sqrt(speed2)``."""
+    ei, ej = ext[i], ext[j]
+    if ei != ei or ej != ej:
+        return False
+    r = ei if ei < ej else ej
+    if duplicate_m > r:
+        r = duplicate_m
+    dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
+    if not dx * dx + dy * dy < r * r:
+        return False
+    ux, uy = vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1]
+    return ux * ux + uy * uy < speed2
+
+
+@njit(cache=True, error_model="numpy")
+def _older(t_start, j, i):  # pragma: no cover - compiled
+    """Track j sorts before track i in ``np.lexsort((np.arange(t), t_start))`` (NaN last)."""
+    a, b = t_start[j], t_start[i]
+    if a != a:
+        return b != b and j < i
+    if b != b or a < b:
+        return True
+    return a == b and j < i
+
+
+@njit(cache=True, error_model="numpy")
+def _rules_kernel(stamp, t_start, p, established, low_since, speed, extent, extent3, pos, vel, lost, p_delete,
+                  need_long, need_short, split_need, use_extent, max_extent, max_unpersistent, static_speed,
+                  use_moving, max_unpersistent_moving, duplicate_m, speed2, shadow2, out):  # pragma: no cover
+    """:meth:`PersistencyDeleter.rules` in one pass: rules (b)/(c) (``_unpersistent_kernel``), then
+    among the tracks that are not ``lost`` rule (d) (``_duplicates_kernel``'s tests, older by the
+    lexsort's order) and with ``shadow2 > 0`` rule (e) (:meth:`PersistencyDeleter.shadowed`'s)."""
+    t = p.shape[0]
+    _unpersistent_kernel(stamp, t_start, p, established, low_since, speed, extent, p_delete, need_long, need_short,
+                         split_need, use_extent, max_extent, max_unpersistent, static_speed, use_moving,
+                         max_unpersistent_moving, out)
+    for i in range(t):
+        if lost[i]:
+            out[i] = False
+            continue
+        dup = False
+        for j in range(t):
+            if not lost[j] and _older(t_start, j, i) and _duplicate_pair(pos, vel, extent3, i, j, duplicate_m,
+                                                                          speed2):
+                dup = True
+                break
+        if dup:
+            out[i] = True
+        elif shadow2 > 0 and not established[i]:
+            for j in range(t):
+                if lost[j] or not established[j] or not t_start[j] < t_start[i]:
+                    continue
+                dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
+                if dx * dx + dy * dy < shadow2:
+                    out[i] = True
+                    break
 
 
 class PersistencyDeleter:
@@ -860,6 +1146,39 @@ class PersistencyDeleter:
                            float(self.duplicate_m), float(self.duplicate_speed_mps) ** 2, out)
         return out
 
+    def rules(self, stamp_s: float, t_start_s: np.ndarray, p_persistent: np.ndarray, established: np.ndarray,
+              low_since_s: np.ndarray, speed_mps: np.ndarray, extent_m: np.ndarray, pos_m: np.ndarray,
+              vel_mps: np.ndarray, lost: np.ndarray) -> np.ndarray:
+        """(T,) bool: the tracks that end by rules (b)-(e) at a step, as the tracker asks for them:
+        :meth:`unpersistent` (``extent_m`` the tracks' extents), then among the tracks that are
+        not ``lost`` :meth:`duplicates` (extents capped at 3 m) and :meth:`shadowed`. One compiled
+        call (``_rules_kernel``; its reference :meth:`rules_reference`, the three methods: a change
+        to them must go into the kernel too, ``tests/tracking/test_speedt_exact.py`` compares)."""
+        t = p_persistent.shape[0]
+        out = np.empty(t, dtype=bool)
+        _rules_kernel(float(stamp_s), t_start_s, p_persistent, established, low_since_s, speed_mps, extent_m,
+                      np.minimum(extent_m, 3.0), pos_m, vel_mps, lost, float(self.p_delete), float(self.min_age_s),
+                      float(self.min_age_static_s), self.min_age_static_s != self.min_age_s,
+                      bool(np.isfinite(self.min_age_max_extent_m)), float(self.min_age_max_extent_m),
+                      float(self.max_unpersistent_s), float(self.static_speed_mps), self.static_speed_mps > 0,
+                      float(self.max_unpersistent_moving_s), float(self.duplicate_m),
+                      float(self.duplicate_speed_mps) ** 2, float(self.shadow_m) ** 2 if self.shadow_m > 0 else 0.0,
+                      out)
+        return out
+
+    def rules_reference(self, stamp_s: float, t_start_s: np.ndarray, p_persistent: np.ndarray,
+                        established: np.ndarray, low_since_s: np.ndarray, speed_mps: np.ndarray,
+                        extent_m: np.ndarray, pos_m: np.ndarray, vel_mps: np.ndarray,
+                        lost: np.ndarray) -> np.ndarray:
+        """:meth:`rules` by the three methods, as the tracker called them before session 9."""
+        gone = self.unpersistent(stamp_s, t_start_s, p_persistent, established, low_since_s, speed_mps, extent_m)
+        act = ~lost  # a lost track ends by rule (a) only, or is revived, and shadows none
+        gone &= act
+        sel = act if lost.any() else slice(None)  # no lost track (always without revive_s): no row copies
+        gone[sel] |= self.duplicates(pos_m[sel], vel_mps[sel], t_start_s[sel], np.minimum(extent_m[sel], 3.0))
+        gone[sel] |= self.shadowed(pos_m[sel], t_start_s[sel], established[sel])
+        return gone
+
     def missed(self, stamp_s: float, t_last_update_s: np.ndarray) -> np.ndarray:
         """(T,) bool: rule (a)."""
         return (stamp_s - t_last_update_s) > self.max_missed_s
@@ -921,6 +1240,9 @@ class Tracker:
     ``step(stamp_s, segments, odom_T_base)`` -> the TrackObservations of this scan.
     """
 
+    _compiled = True
+    """The step's phases as compiled calls (False: the numpy reference, for the exactness tests)."""
+
     def __init__(self, motion_model: CoordinatedTurnModel, associator: SampleJPDA,
                  initiator: DynamicSegmentInitiator, deleter: PersistencyDeleter,
                  persistency: HMMPersistency, assoc_min_beta: float = 0.3,
@@ -934,7 +1256,8 @@ class Tracker:
                  peel_max_extent_m: float = 0.7, peel_max_speed_mps: float = 2.5,
                  peel_min_points: int = 2, revive_s: float = 0.0, revive_gate_m: float = 1.0,
                  revive_gate_mps: float = 0.5, chains: MotionChains | None = None,
-                 chain_redetect_all: bool = False, chain_min_p_dynamic: float = 0.0) -> None:
+                 chain_redetect_all: bool = False, chain_min_p_dynamic: float = 0.0,
+                 chain_large_min_p_dynamic: float = 0.0) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -965,6 +1288,7 @@ class Tracker:
         self.chains = chains if chains is not None else MotionChains()
         self.chain_redetect_all = chain_redetect_all
         self.chain_min_p_dynamic = chain_min_p_dynamic
+        self.chain_large_min_p_dynamic = chain_large_min_p_dynamic
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
         self._next_id = 0
@@ -1016,14 +1340,16 @@ class Tracker:
             max_unpersistent_moving_s=cfg.max_unpersistent_moving_s, shadow_m=cfg.shadow_m)
         hmm = HMMPersistency.from_config(persistency_cfg, transition_matrix)
         chains = MotionChains(cfg.chain_window_s, cfg.chain_min_displacement_m, cfg.chain_line_tol_m,
-                              cfg.chain_min_fill, cfg.chain_vacated_m, cfg.chain_max_radius_m)
+                              cfg.chain_min_fill, cfg.chain_vacated_m, cfg.chain_max_radius_m,
+                              large_max_radius_m=cfg.chain_large_max_radius_m,
+                              outline_min_vacated=cfg.chain_outline_min_vacated)
         # by keyword: the options are many and of the same types, a shifted one would go unnoticed
         options = ("assoc_min_beta", "redetect_p_dynamic", "group_m", "random_state", "redetect_min_speed_mps",
                    "redetect_kth", "redetect_kth_p_dynamic", "redetect_displacement_m", "redetect_window_s",
                    "redetect_max_radius_m", "split_margin_m", "split_min_scans", "redetect_vacated_m",
                    "group_lag", "group_lag_m", "init_rule_dynamic", "peel_m", "peel_max_extent_m",
                    "peel_max_speed_mps", "peel_min_points", "revive_s", "revive_gate_m", "revive_gate_mps",
-                   "chain_redetect_all", "chain_min_p_dynamic")
+                   "chain_redetect_all", "chain_min_p_dynamic", "chain_large_min_p_dynamic")
         return cls(motion, assoc, init, deleter, hmm, chains=chains, **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
@@ -1050,10 +1376,13 @@ class Tracker:
         the new tracks' rows computed here (per row, so the values are those of a full
         ``weighted_mean_state`` bit for bit)."""
         n = self.n_tracks
-        fresh = np.zeros(n, dtype=bool)
-        fresh[pos.shape[0]:] = True
-        fresh[revived_rows] = True
-        if fresh.any():
+        if pos.shape[0] == n and revived_rows.size == 0:  # no new or revived track (most scans)
+            fresh = None
+        else:
+            fresh = np.zeros(n, dtype=bool)
+            fresh[pos.shape[0]:] = True
+            fresh[revived_rows] = True
+        if fresh is not None and fresh.any():
             pos = np.concatenate([pos, np.empty((n - pos.shape[0], 2))])
             vel = np.concatenate([vel, np.empty((n - vel.shape[0], 2))])
             pos[fresh], vel[fresh] = weighted_mean_state(self._particles[fresh], self._weights[fresh])
@@ -1119,7 +1448,8 @@ class Tracker:
         if self.chain_redetect_all:
             self.chains.tick(dt)
         # 1. drop tracks unobserved too long (before they could jump after a gap)
-        if self.n_tracks:
+        if self._ids.size and (type(self.deleter).missed is not PersistencyDeleter.missed  # else: rule (a) for
+                               or stamp_s - self._t_last_update.min() > self.deleter.max_missed_s):  # the oldest
             missed = self.deleter.missed(stamp_s, self._t_last_update)
             if self.revive_s > 0 and missed.any():
                 # an established track missed too long is lost, not ended, for revive_s more
@@ -1133,7 +1463,7 @@ class Tracker:
             segments = SegmentBatch.from_segments(list(segments), stamp_s)
         batch = group_batch(segments, self.group_m, self.group_lag, self.group_lag_m)  # non-empty segments only
         peeled = None
-        if self.n_tracks:  # 2. predict (before the split, which needs the predicted means)
+        if self._ids.size:  # 2. predict (before the split, which needs the predicted means)
             self._particles = self.motion_model.predict(self._particles, dt, self._rng)
             if self.peel_m > 0 and len(batch):
                 est = (self._n_scans >= self.split_min_scans) & ~self._lost
@@ -1146,92 +1476,67 @@ class Tracker:
                 pos, _ = self.state_estimates()
                 batch = split_claimed(batch, odom_T_base.inverse().apply(pos[est]), self.split_margin_m)
         m = len(batch)
-        counts = batch.counts
         pts = batch.points_base_m
-        if m:
-            # centroids, mean P(dynamic), radius (farthest return from the centroid) per segment
-            centroids_base, mean_pdyn, radius = segment_stats(pts, batch.p_dynamic, batch.bounds)
-            centroids = odom_T_base.apply(centroids_base)
-            dynamic = mean_pdyn >= self.redetect_p_dynamic
-            if self.redetect_kth_p_dynamic < 1.0:
-                dynamic |= kth_largest_at_least(batch.p_dynamic, batch.bounds, self.redetect_kth,
-                                                self.redetect_kth_p_dynamic)
-        else:
-            centroids = np.zeros((0, 2))
-            mean_pdyn = np.zeros(0)
-            dynamic = np.zeros(0, dtype=bool)
-            radius = np.zeros(0)
+        centroids, mean_pdyn, radius, dynamic, counts = (self._segment_values if self._compiled
+                                                         else self._segment_values_reference)(batch, odom_T_base)
 
         observations: list[TrackObservation] = []
         means = None  # the tracks' means after the association (pos, vel), for _keep_means
-        revived_rows = np.zeros(0, dtype=np.int64)
-        beta_sum = np.zeros(m)
-        taken = np.zeros(m, dtype=bool)  # segments that updated a track
-        t = self.n_tracks
-        kept_updated = np.zeros(t, dtype=bool)
-        if t:
+        revived_rows = _NO_ROWS
+        t = self._ids.size
+        if not t:
+            beta_sum = np.zeros(m)
+            taken = np.zeros(m, dtype=bool)  # segments that updated a track
+            kept_updated = np.zeros(0, dtype=bool)
+        else:
             # 3. associate
             beta = self._associate(centroids)
-            beta_sum = beta.sum(axis=0)
             # 4. the most probable segment per track
-            if m:
-                best = np.argmax(beta, axis=1)
-                best_beta = beta[np.arange(t), best]
-            else:
-                best = np.zeros(t, dtype=np.int64)
-                best_beta = np.zeros(t)
-            updated = best_beta >= self.assoc_min_beta
-            if m:
-                taken[best[updated]] = True
+            beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best, chain_test = (
+                self._best_segments if self._compiled else self._best_segments_reference)(
+                beta, dynamic, mean_pdyn, centroids, radius)
             kept_updated = updated
-            pos, vel = self.state_estimates()
-            speed = np.hypot(vel[:, 0], vel[:, 1])
-            redetected = updated & (dynamic[best] if m else False)
             if m and self.redetect_displacement_m > 0:
-                z = centroids[best]
                 disp, ref = self._displacement(stamp_s, z)
-                moved = updated & (disp >= self.redetect_displacement_m) & (radius[best] <= self.redetect_max_radius_m)
+                moved = updated & (disp >= self.redetect_displacement_m) & (radius_best <= self.redetect_max_radius_m)
                 if self.redetect_vacated_m > 0 and moved.any():
                     k = np.flatnonzero(moved)
                     moved[k] = vacated(odom_T_base.inverse().apply(ref[k]), pts, self.redetect_vacated_m)
                 redetected |= moved
+                chain_test &= ~moved
                 self._record(stamp_s, z, updated)
             if m and self.chain_redetect_all:
-                rows = self.chains.follow(stamp_s, self._ids, updated, centroids[best], radius[best])
+                rows = self.chains.follow(stamp_s, self._ids, updated, z, radius_best)
+                if self.chains.large:  # car-sized measurements move by their outline, with their own P floor
+                    self.chains.keep_outlines(stamp_s, np.where(updated, rows, -1), odom_T_base.apply(pts),
+                                              batch.bounds, best)
+                    chain_test = np.where(radius_best > self.chains.max_radius_m,
+                                          updated & ~redetected & (speed >= self.redetect_min_speed_mps)
+                                          & (mean_pdyn[best] >= self.chain_large_min_p_dynamic), chain_test)
                 # the test only where it can change Y: not yet Redetected, fast enough
-                k = np.flatnonzero(updated & (rows >= 0) & ~redetected & (speed >= self.redetect_min_speed_mps)
-                                   & (mean_pdyn[best] >= self.chain_min_p_dynamic))
+                k = np.flatnonzero(chain_test)
                 if k.size:
+                    k = k[rows[k] >= 0]
                     redetected[k[self.chains.moving(stamp_s, rows[k], pts, odom_T_base.inverse())]] = True
-            redetected &= speed >= self.redetect_min_speed_mps
-            # 5. HMM, all tracks at once
-            self._p = self.persistency.update(self._p, redetected)
-            _after_update_kernel(stamp_s, float(self.persistency.min_age_s), float(self.deleter.p_delete), m > 0,
-                                 updated, radius[best] if m else radius, speed, self._p, self._t_start,
-                                 self._n_steps, self._t_last_step, self._p_max, self._low_since,
-                                 self._t_last_update, self._n_scans, self._extent, self._max_speed)
-            u = np.flatnonzero(updated)  # Python scalars at once (tolist), as int() / float() / bool() each
-            for i, j, v, r, pp in zip(self._ids[u].tolist(), best[u].tolist(), speed[u].tolist(),
-                                      redetected[u].tolist(), self._p[u].tolist(), strict=True):
-                observations.append(TrackObservation(
-                    stamp_s=stamp_s, track_id=i, segment=batch.segment(j), odom_T_base=odom_T_base,
-                    speed_mps=v, redetected=r, persistency=pp))
+            # 5. HMM, all tracks at once (Y's speed part first)
+            est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
+                stamp_s, m > 0, updated, radius_best, speed, redetected)
+            ids_l, best_l, speed_l, red_l, p_l = (self._ids.tolist(), best.tolist(), speed.tolist(),
+                                                  redetected.tolist(), self._p.tolist())
+            for i in np.flatnonzero(updated).tolist():  # Python scalars (tolist), as int() / float() / bool() each
+                observations.append(_observation(stamp_s, ids_l[i], batch.segment(best_l[i]), odom_T_base,
+                                                 speed_l[i], red_l[i], p_l[i]))
             # 6. delete
-            gone = self.deleter.unpersistent(stamp_s, self._t_start, self._p,
-                                             self._p_max >= self.persistency.threshold, self._low_since,
-                                             speed, self._extent)
-            act = ~self._lost  # a lost track ends by rule (a) only, or is revived, and shadows none
-            est = self._p_max >= self.persistency.threshold
-            gone &= act
-            sel = act if self._lost.any() else slice(None)  # no lost track (always without revive_s): no row copies
-            gone[sel] |= self.deleter.duplicates(pos[sel], vel[sel], self._t_start[sel],
-                                                 np.minimum(self._extent[sel], 3.0))
-            gone[sel] |= self.deleter.shadowed(pos[sel], self._t_start[sel], est[sel])
+            gone = (self.deleter.rules if self._compiled else self.deleter.rules_reference)(
+                stamp_s, self._t_start, self._p, est, self._low_since, speed, self._extent, pos, vel, self._lost)
             if gone.any():
                 self._remove(gone)
-                pos = pos[~gone]  # the kept tracks' means (rows are independent)
-                vel = vel[~gone]
-                kept_updated = updated[~gone]
+                keep = ~gone
+                pos = pos[keep]  # the kept tracks' means (rows are independent)
+                vel = vel[keep]
+                kept_updated = updated[keep]
+                extent3 = extent3[keep]
+                small = small[keep]
             means = (pos, vel)
 
         # 7. initiate
@@ -1239,13 +1544,13 @@ class Tracker:
             if not t:
                 pos, vel = np.zeros((0, 2)), np.zeros((0, 2))
                 means = (pos, vel)
+                extent3, small = np.zeros(0), np.zeros(0, dtype=bool)
             points_m = _Blocks(pts, batch.bounds, odom_T_base)
             lost = self._lost.any()
             act = ~self._lost if lost else slice(None)  # lost tracks neither explain nor exclude segments
-            new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos[act],
-                                        np.minimum(self._extent[act], 3.0), points_m,
+            new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos[act], extent3[act], points_m,
                                         dynamic if self.init_rule_dynamic else None, taken, kept_updated[act],
-                                        peeled, self._small(vel)[act], self.peel_m)
+                                        peeled, small[act], self.peel_m)
             if new.size and self._lost.any():
                 new, revived = self._revive(stamp_s, new, centroids, pos)
                 revived_rows = np.array([i for i, _ in revived], dtype=np.int64)
@@ -1261,15 +1566,102 @@ class Tracker:
             self._keep_means(means[0], means[1], revived_rows)
         return observations
 
+    # --- the step's phases: compiled, and the numpy reference (``_compiled = False``) ------------
+    def _segment_values(self, batch: SegmentBatch, odom_T_base: Pose2D
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Per measurement: centroid (odom), mean P(dynamic), radius, the dynamic rule, the count
+        (one compiled call, ``_scan_stats_kernel``)."""
+        c, s = np.cos(odom_T_base.yaw_rad), np.sin(odom_T_base.yaw_rad)  # as Pose2D.apply
+        return _scan_stats_kernel(batch.points_base_m, batch.p_dynamic, batch.bounds, float(c), float(s),
+                                  float(odom_T_base.x_m), float(odom_T_base.y_m), float(self.redetect_p_dynamic),
+                                  self.redetect_kth_p_dynamic < 1.0, int(self.redetect_kth),
+                                  float(self.redetect_kth_p_dynamic))
+
+    def _segment_values_reference(self, batch: SegmentBatch, odom_T_base: Pose2D
+                                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_segment_values` as the step computed them before session 9."""
+        if len(batch):
+            # centroids, mean P(dynamic), radius (farthest return from the centroid) per segment
+            centroids_base, mean_pdyn, radius = segment_stats(batch.points_base_m, batch.p_dynamic, batch.bounds)
+            centroids = odom_T_base.apply(centroids_base)
+            dynamic = mean_pdyn >= self.redetect_p_dynamic
+            if self.redetect_kth_p_dynamic < 1.0:
+                dynamic |= kth_largest_at_least(batch.p_dynamic, batch.bounds, self.redetect_kth,
+                                                self.redetect_kth_p_dynamic)
+            return centroids, mean_pdyn, radius, dynamic, batch.counts
+        return np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool), batch.counts
+
+    def _best_segments(self, beta: np.ndarray, dynamic: np.ndarray, mean_pdyn: np.ndarray, centroids: np.ndarray,
+                       radius: np.ndarray) -> tuple:
+        """From the betas: (beta_sum (M,), best (T,), updated (T,), taken (M,), pos (T, 2), vel
+        (T, 2), speed (T,), Y's dynamic part (T,), the best segments' centroids (T, 2) and radii
+        (T,), the tracks the chains' test may make Redetected (T,)); one compiled call
+        (``_best_segments_kernel``)."""
+        return _best_segments_kernel(np.ascontiguousarray(beta), self._particles, self._weights, dynamic, mean_pdyn,
+                                     centroids, radius, float(self.assoc_min_beta),
+                                     float(self.redetect_min_speed_mps), float(self.chain_min_p_dynamic))
+
+    def _best_segments_reference(self, beta: np.ndarray, dynamic: np.ndarray, mean_pdyn: np.ndarray,
+                                 centroids: np.ndarray, radius: np.ndarray) -> tuple:
+        """:meth:`_best_segments` as the step computed them before session 9."""
+        t, m = beta.shape
+        beta_sum = beta.sum(axis=0)
+        taken = np.zeros(m, dtype=bool)
+        if m:
+            best = np.argmax(beta, axis=1)
+            best_beta = beta[np.arange(t), best]
+        else:
+            best = np.zeros(t, dtype=np.int64)
+            best_beta = np.zeros(t)
+        updated = best_beta >= self.assoc_min_beta
+        if m:
+            taken[best[updated]] = True
+        pos, vel = weighted_mean_state(self._particles, self._weights)
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        redetected = updated & (dynamic[best] if m else False)
+        z, radius_best = (centroids[best], radius[best]) if m else (np.zeros((t, 2)), np.zeros(t))
+        chain_test = (updated & ~redetected & (speed >= self.redetect_min_speed_mps)
+                      & ((mean_pdyn[best] >= self.chain_min_p_dynamic) if m else False))
+        return beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best, chain_test
+
+    def _hmm_step(self, stamp_s: float, has_m: bool, updated: np.ndarray, radius_best: np.ndarray,
+                  speed: np.ndarray, redetected: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Y's speed part (``redetected`` in place), the HMM update of every track (``self._p``),
+        the bookkeeping after it; returns (established (T,), extent capped at 3 m (T,), small
+        (T,), :meth:`_small`). One compiled call (``_hmm_step_kernel``) for the shipped
+        collaborators; others through their methods (:meth:`_hmm_step_reference`)."""
+        hmm = self.persistency
+        if type(hmm).update is not HMMPersistency.update:
+            return self._hmm_step_reference(stamp_s, has_m, updated, radius_best, speed, redetected)
+        self._p, est, extent3, small = _hmm_step_kernel(
+            stamp_s, float(self.redetect_min_speed_mps), hmm.transition_matrix, hmm.observation_model,
+            float(hmm.min_age_s), float(self.deleter.p_delete), float(hmm.threshold), has_m, updated, radius_best,
+            speed, redetected, self._p, self._t_start, self._n_steps, self._t_last_step, self._p_max,
+            self._low_since, self._t_last_update, self._n_scans, self._extent, self._max_speed,
+            float(self.peel_max_extent_m), float(self.peel_max_speed_mps))
+        return est, extent3, small
+
+    def _hmm_step_reference(self, stamp_s: float, has_m: bool, updated: np.ndarray, radius_best: np.ndarray,
+                            speed: np.ndarray, redetected: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_hmm_step` as the step computed it before session 9."""
+        redetected &= speed >= self.redetect_min_speed_mps
+        self._p = self.persistency.update(self._p, redetected)
+        _after_update_kernel(stamp_s, float(self.persistency.min_age_s), float(self.deleter.p_delete), has_m,
+                             updated, radius_best, speed, self._p, self._t_start,
+                             self._n_steps, self._t_last_step, self._p_max, self._low_since,
+                             self._t_last_update, self._n_scans, self._extent, self._max_speed)
+        small = (self._extent <= self.peel_max_extent_m) & (speed <= self.peel_max_speed_mps)
+        return self._p_max >= self.persistency.threshold, np.minimum(self._extent, 3.0), small
+
     def _associate(self, centroids_m: np.ndarray) -> np.ndarray:
         """(T, M) beta of every track (lost tracks: 0) after the associator's update of the
         tracks that are not lost."""
-        act = ~self._lost
-        beta = np.zeros((self.n_tracks, centroids_m.shape[0]))
-        if act.all():
+        if not self._lost.any():
             res = self.associator.associate(self._particles, self._weights, centroids_m, self._rng)
             self._particles, self._weights = res.particles, res.weights
             return res.beta
+        act = ~self._lost
+        beta = np.zeros((self.n_tracks, centroids_m.shape[0]))
         if act.any():
             res = self.associator.associate(self._particles[act], self._weights[act], centroids_m, self._rng)
             self._particles[act], self._weights[act] = res.particles, res.weights
@@ -1376,6 +1768,5 @@ class Tracker:
         hist_xy[:, 0] = centroids[new]
         self._hist_t = np.concatenate([self._hist_t, hist_t])
         self._hist_xy = np.concatenate([self._hist_xy, hist_xy])
-        return [TrackObservation(stamp_s=stamp_s, track_id=int(i), segment=batch.segment(int(j)),
-                                 odom_T_base=odom_T_base, speed_mps=0.0, redetected=True,
-                                 persistency=float(pp)) for i, j, pp in zip(ids, new, p0, strict=True)]
+        return [_observation(stamp_s, i, batch.segment(j), odom_T_base, 0.0, True, pp)
+                for i, j, pp in zip(ids.tolist(), new.tolist(), p0.tolist(), strict=True)]
