@@ -353,7 +353,17 @@ class TrackerConfig(_Section):
                                             "test on the centroid, then chain_outline_min_vacated of the old "
                                             "measurement's outline seen empty now; a car's centroid lies hidden "
                                             "inside it, a wall's or parked car's old outline still returns the "
-                                            "laser). 0: off")
+                                            "laser). Session 9, tracker replay (seeds 0/1; tuning campus 12/77/31 + "
+                                            "crowded 5/12, validation campus 53/44 + crowded 41), 3.0 m: with "
+                                            "chain_large_min_p_dynamic 0.3 tuning MOTA 0.704 -> 0.704; with 0 "
+                                            "0.704 -> 0.717 (seeds 0-3: 0.701 -> 0.707, misses -5 %, false "
+                                            "positives +10 %, moving tracks ending persistent 0.786 -> 0.808, "
+                                            "static 0.042 -> 0.042) but validation 0.773 -> 0.757 (every log "
+                                            "down, false positives +19 %, static clutter persistent 0.037 -> "
+                                            "0.046, crowded 41 0.059); with 0 and chain_outline_min_vacated 0.5 "
+                                            "tuning 0.704. On campus 12 / crowded 12 the outline test passed 35-55 "
+                                            "% of moving cars' and bikes' tries, 1-2 % of scenery's. datmo "
+                                            "overtakes unchanged (never fires there). 0: off")
     chain_outline_min_vacated: float = Field(0.25, ge=0, le=1, description="... share of the old outline's 8 kept "
                                              "returns that must be seen empty now (at least 2)")
     chain_large_min_p_dynamic: float = Field(0.3, ge=0, le=1, description="... mean P(dynamic) floor of those "

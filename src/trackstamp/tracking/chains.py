@@ -222,6 +222,23 @@ class MotionChains:
     then, instead of the old centroid's place (inside the car, hidden behind its near side), at
     least ``outline_min_vacated`` (and ``outline_min_count``) of ``outline_points`` returns of the
     old measurement, kept by :meth:`keep_outlines`, seen empty now.
+
+    Session 9 measurements. datmo overtakes, red car's box RMS over tracker seeds 0-3: chains on
+    (shipped) 0.288 / 0.240 / 0.262 / 0.287 m (mean 0.269, coverage 71 %), off 0.218 / 0.260 /
+    0.140 / 0.207 (0.206, 65 %). The chains do not give Redetected in the bad stretches: the RMS is
+    the tracks' tails, the last 12-16 observations of a red-car track after its measurement has
+    shrunk to 1-6 returns that drift 0.4 -> 1 m off the car (P falls in ~3 scans, then rule (c)
+    waits max_unpersistent_s, 1 s = 13 scans at 12.8 Hz); with the chains the car's tracks are more
+    and longer (more observations, more tails). max_unpersistent_s 0.5: overtakes 0.216 m mean
+    (coverage 64 %), tuning MOTA 0.704 -> 0.699 (false positives -28 %, misses +6 %). Ending an
+    established track of extent >= 0.8 m once P has been low 0.25 / 0.4 / 0.5 s and its
+    measurement's radius is under 0.4 / 0.25 / 0.4 of its extent (the tail's shrink): overtakes
+    0.212 / 0.266 / 0.254 m, tuning MOTA (campus 12 + crowded 12) 0.705 -> 0.694 / (all five)
+    0.704 -> 0.704 / 0.697: not landed. Slow cars
+    (< 1 m/s) on the tuning logs are missed mostly within 2 s after standing (no track: the stopped
+    car's track ended, a new one waits for the detector), not while creeping with a track; keeping
+    standing car-sized established tracks (deleter rule (c) held 4 / 10 s for extent >= 1 m)
+    measured 0.704 -> 0.697 / 0.692, static clutter persistent 3.9 -> 5.1 %: not landed.
     """
 
     def __init__(self, window_s: float = 1.0, min_displacement_m: float = 0.4, line_tol_m: float = 0.25,
