@@ -567,6 +567,13 @@ class SamplesConfig(_Section):
     vision_noise_target: float = Field(0.01, gt=0, description="grey noise level the smoothing aims at")
     min_interval_s: float = Field(0.5, ge=0, description="a track is sampled at most this often")
     laser_sample_interval_s: float = Field(0.2, gt=0, description="sample rate without a camera")
+    extent_statistic: str = Field("median", pattern="^(max|median)$",
+                                  description="laser features max_along_extent / max_across_extent: the track's "
+                                  "running median of its heading extents (segments of >= 2 returns) or running "
+                                  "maximum (features/laser.py RunningExtents). Measured (reproduce plan, CV by "
+                                  "track) max -> median: tuning pair campus 3201/3202 laser SVM UL 95.5 -> 97.0 %, "
+                                  "combined 98.4 -> 98.8 %; held-out 3101/3102 93.1 -> 93.5 %, 95.5 -> 95.7 %. "
+                                  "A saved laser model of the other statistic must be retrained")
 
 
 class OnlineConfig(_Section):
@@ -588,6 +595,14 @@ class EvaluationConfig(_Section):
     moving_speed_mps: float = Field(0.3, ge=0, description="an object is moving above this ground speed")
     n_folds: int = 5
     random_state: int = 0
+    fold_groups: str = Field("track", pattern="^(track|object)$",
+                             description="experiments' CV: folds keep each track whole (the paper's split) or "
+                             "each ground-truth object (experiments/cv.py fold_groups; stricter: 212 of 451 "
+                             "objects of campus 3101/3102 have several tracks). Measured, laser SVM UL / "
+                             "combined UL, track -> object: 3201/3202 95.5 -> 95.6 / 98.4 -> 98.3 %, 3101/3102 "
+                             "93.1 -> 93.2 / 95.5 -> 96.6 % with fold sd 2.3 -> 6.3 (the fold that holds all tracks "
+                             "of 3101's fast motorbike, object 73, drops to 82 %). Kept 'track': the paper's split "
+                             "and the comparable figure")
 
 
 class TrackstampConfig(_Section):

@@ -7,8 +7,8 @@ import pytest
 from trackstamp.features.laser import (
     FEATURE_NAMES,
     HISTORY_NAMES,
-    N_HISTORY,
     SPEED_FEATURES,
+    RunningExtents,
     heading_extents_batch,
     laser_features,
     laser_features_batch,
@@ -62,9 +62,9 @@ def test_features_carry_the_extents_and_running_maxima():
     # without history the maxima are this segment's own values
     assert f[F["max_along_extent"]] == pytest.approx(4.2) and f[F["max_across_extent"]] == pytest.approx(1.8)
     assert f[F["max_n_points"]] == pts.shape[0] == f[F["n_points"]]
-    # a larger history is kept, a smaller one is raised to this scan's values
+    # a history (the front end's running statistics, this scan included) is taken as given
     g = laser_features(pts, SENSOR, 3.0, 4.0, np.array([1.0, 0.0]), np.array([5.0, 1.0, 80.0]))
-    np.testing.assert_allclose(g[[F[n] for n in HISTORY_NAMES]], [5.0, 1.8, 80.0])
+    np.testing.assert_allclose(g[[F[n] for n in HISTORY_NAMES]], [5.0, 1.0, 80.0])
     # the paper's 11 features do not depend on heading or history
     np.testing.assert_array_equal(f[:11], laser_features(pts, SENSOR, 3.0, 4.0)[:11])
 
@@ -74,12 +74,12 @@ def test_running_maxima_over_a_track_seen_from_behind_then_from_the_side():
     rear = np.column_stack([np.zeros(15), np.linspace(1.8, 0.0, 15)]) + [10.0, 0.0]
     side = np.column_stack([np.linspace(0.0, 4.2, 40), np.zeros(40)]) + [0.0, 3.0]
     heading = np.array([[1.0, 0.0]])
-    hist = np.zeros((1, N_HISTORY))
+    state = RunningExtents("max")  # the front end's running state (extent_statistic="max")
     rows = []
     for seg in (rear, rear, side, rear):
-        f = laser_features_batch([seg], SENSOR, [5.0], [5.0], heading, hist)[0]
-        hist = f[[F[n] for n in HISTORY_NAMES]][None, :]  # the front end's running state
-        rows.append(f)
+        e = heading_extents_batch([seg], heading)[0]
+        hist = np.array(state.update(e[0], e[1], seg.shape[0]))[None, :]
+        rows.append(laser_features_batch([seg], SENSOR, [5.0], [5.0], heading, hist)[0])
     rows = np.array(rows)
     np.testing.assert_allclose(rows[:, F["along_extent"]], [0.0, 0.0, 4.2, 0.0], atol=1e-12)
     np.testing.assert_allclose(rows[:, F["max_along_extent"]], [0.0, 0.0, 4.2, 4.2], atol=1e-12)

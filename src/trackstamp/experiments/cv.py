@@ -33,6 +33,20 @@ sides. In each fold, as the paper does:
    (``FIG8_CURVES``): the retraining with the *true* labels, which separates what the
    unsupervised labels cost from what the corrupted ROIs still carry.
 
+By ground-truth object (``evaluation.fold_groups = "object"``, ``fold_groups``): a tracker that
+loses an object and starts again makes several tracks of it (on campus 3101/3102, 212 of the 451
+objects tracked have more than one track, 651 tracks), which the track folds may put on both sides,
+so a fold can be tested on an object it trained on, with the labels the unsupervised step gave its
+sibling tracks. Grouping by (log, object) forbids that. Measured (reproduce plan, 600 s campus,
+laser SVM UL / vision LogitBoost UL / combined UL / general / no speed, track -> object folds):
+3201/3202 95.5 / 96.5 / 98.4 / 97.9 / 96.8 -> 95.6 / 95.5 / 98.3 / 97.8 / 96.9 %; 3101/3102
+93.1 / 93.8 / 95.5 / 94.4 / 92.2 -> 93.2 / 93.3 / 96.6 / 95.2 / 91.4 %, the laser SVM's fold sd
+2.3 -> 6.3 (the fold holding all six tracks of 3101's fast motorbike, object 73, none of them
+in its training folds, drops to 82 %, the motorbike called pedestrian or car; bikes called car
+overall fall 18 -> 7 %, as no sibling track labelled car is learned from).
+The leak works both ways and is within the spread on these pairs; the default stays the paper's
+split by track, so the figures compare with the paper's.
+
 Folds run in parallel (joblib, ``n_jobs``) with BLAS limited to one thread per worker; each
 fold's Tables part and Fig. 8 part are separate tasks (``FOLD_PARTS``), so that five folds keep
 two workers busy. The features are computed once, before the CV (``dataset``); a fold only
@@ -62,7 +76,8 @@ DEFAULT_SHARES: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 
 def track_folds(track_uid: np.ndarray, strata: np.ndarray, n_folds: int = 5, random_state: int = 0
                 ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(train_rows, test_rows) per fold over the rows given: whole tracks on one side only.
+    """(train_rows, test_rows) per fold over the rows given: whole tracks on one side only
+    (``track_uid`` may be any group key per row, e.g. ``fold_groups``'s objects).
 
     ``strata``: a label per row (the track's true label, or anything for none), for class
     balance across folds. Uses ``StratifiedGroupKFold`` (shuffled, seeded).
@@ -80,6 +95,32 @@ def track_folds(track_uid: np.ndarray, strata: np.ndarray, n_folds: int = 5, ran
     else:  # a rare stratum cannot be spread over every fold
         splitter = GroupKFold(n_splits=n_folds, shuffle=True, random_state=random_state)
     return [(tr, te) for tr, te in splitter.split(np.zeros(len(track_uid)), strata, groups=track_uid)]
+
+
+FOLD_GROUPS: tuple[str, ...] = ("track", "object")
+"""What the folds keep on one side (``fold_groups``): each track, or each ground-truth object."""
+
+
+def fold_groups(samples: pd.DataFrame, tracks: pd.DataFrame, by: str = "track") -> np.ndarray:
+    """(n,) the group of each sample row that the folds keep whole.
+
+    ``"track"``: its ``track_uid``. ``"object"``: its track's majority ground-truth object within its
+    log (``tracks`` column ``gt_object_id``), so that the tracks of one object (the tracker lost it and
+    started again) land in one fold and no fold is tested on an object it was trained on; a track on
+    no object stays a group of its own. Only the evaluation's split uses the truth, as the strata do.
+    """
+    if by not in FOLD_GROUPS:
+        raise ValueError(f"fold_groups: by must be one of {FOLD_GROUPS}, got {by!r}")
+    uid = samples["track_uid"].to_numpy()
+    if by == "track":
+        return uid
+    if "gt_object_id" not in tracks:
+        raise ValueError("fold_groups: by='object' needs the tracks' gt_object_id (evaluation sets cached "
+                         "before dataset.CACHE_VERSION 6 lack it: build the set again)")
+    oid = tracks.set_index("track_uid")["gt_object_id"].reindex(uid).to_numpy(dtype=object)
+    logs = samples["log"].to_numpy()
+    return np.array([f"object {lg}/{o}" if o is not None and o == o else f"track {u}"
+                     for lg, o, u in zip(logs.tolist(), oid.tolist(), uid.tolist(), strict=True)], dtype=object)
 
 
 def profile_labeller(features: pd.DataFrame, *, profile, **label_kw) -> np.ndarray:
@@ -497,7 +538,8 @@ def run_cv(ds, *, config, profile=None, settings: CVSettings | None = None,
     s = ds.samples
     track_gt = ds.tracks.set_index("track_uid")["gt_label"]
     strata = s["track_gt_label"].fillna("none").to_numpy()
-    folds = track_folds(s["track_uid"].to_numpy(), strata, settings.n_folds, settings.random_state)
+    groups = fold_groups(s, ds.tracks, getattr(config.evaluation, "fold_groups", "track"))
+    folds = track_folds(groups, strata, settings.n_folds, settings.random_state)
     args = (s, ds.X_laser, ds.X_vision, ds.X_vision_corrupt, ds.stamp_features, track_gt, labeller,
             tuple(weights), config.classifier, settings)
     if settings.n_jobs == 1:

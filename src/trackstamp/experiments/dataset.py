@@ -56,7 +56,8 @@ log = logging.getLogger(__name__)
 
 UID_BASE = 1_000_000
 CORRUPTION_SEED = 8_000
-CACHE_VERSION = 5  # 3: tracks carry the motion extents; 4: and the median range; 5: vision low-pass block
+CACHE_VERSION = 6  # 3: tracks carry the motion extents; 4: and the median range; 5: vision low-pass block;
+# 6: tracks carry their majority ground-truth object (gt_object_id)
 
 
 @dataclass(frozen=True)
@@ -86,8 +87,10 @@ class EvalDataset:
     roi_w_px, roi_h_px (the ROI box in the full image, before the resize; 0 without ROI).
     ``X_laser`` (n, ``features.laser.N_FEATURES``); ``X_vision`` / ``X_vision_corrupt`` (n, 940) float32, NaN rows
     without ROI (``X_vision_corrupt`` None when not built). ``tracks`` columns: track_uid,
-    log, track_id, n_scans, persistent, has_stamp, gt_label, gt_purity, gt_moving, the 9
-    stamp features, the 2 motion extents and the median range (``ALL_FEATURE_NAMES``).
+    log, track_id, n_scans, persistent, has_stamp, gt_label, gt_purity, gt_moving, gt_object_id (the
+    track's majority ground-truth object as a string, None: on no object; several tracks of one
+    object share it, ``cv.fold_groups``), the 9 stamp features, the 2 motion extents and the
+    median range (``ALL_FEATURE_NAMES``).
     """
 
     samples: pd.DataFrame
@@ -125,8 +128,10 @@ class EvalDataset:
             X_corrupt = z["X_vision_corrupt"] if "X_vision_corrupt" in z.files else None
         samples = pd.read_parquet(folder / "samples.parquet")
         tracks = pd.read_parquet(folder / "tracks.parquet")
-        for df, col in ((samples, "gt_label"), (samples, "track_gt_label"), (tracks, "gt_label")):
-            df[col] = df[col].astype(object).where(df[col].notna(), None)
+        for df, col in ((samples, "gt_label"), (samples, "track_gt_label"), (tracks, "gt_label"),
+                        (tracks, "gt_object_id")):
+            if col in df:  # gt_object_id: not in sets cached before version 6
+                df[col] = df[col].astype(object).where(df[col].notna(), None)
         return cls(samples, X_laser, X_vision, X_corrupt, tracks, info)
 
 
@@ -220,6 +225,9 @@ def assemble_log(log_index: int, stream, groundtruth: pd.DataFrame) -> LogPart:
     tr["gt_label"] = pd.Series(glab, dtype=object).where(pd.notna(glab), None).to_numpy()
     tr["gt_purity"] = tt["gt_purity"].to_numpy(dtype=np.float64)
     tr["gt_moving"] = tt["gt_moving"].fillna(False).to_numpy(dtype=bool)
+    oid = tt["gt_object_id"].to_numpy(dtype=object)
+    tr["gt_object_id"] = pd.Series([None if o is None or (isinstance(o, float) and np.isnan(o)) else str(o)
+                                    for o in oid], dtype=object).to_numpy()
     f = feats.reindex(tr["track_id"].to_numpy())
     for name in ALL_FEATURE_NAMES:
         tr[name] = f[name].to_numpy(dtype=np.float64)

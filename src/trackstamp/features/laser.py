@@ -45,16 +45,44 @@ combined 95.5 -> 95.4 %, bike samples called car 17.0 -> 20.2 %. With h⊥ = (�
 
 11 ``along_extent``      max_i p_i·h − min_i p_i·h (m): the segment's length along the heading.
 12 ``across_extent``     max_i p_i·h⊥ − min_i p_i·h⊥ (m): its width across the heading.
-13 ``max_along_extent``  the track's running maximum of ``along_extent`` over its
+13 ``max_along_extent``  the track's running statistic of ``along_extent`` over its
                          observations so far, this scan included (every scan the tracker
-                         updated the track, not only the sampled ones).
+                         updated the track, not only the sampled ones): by default
+                         (``samples.extent_statistic = "median"``, ``RunningExtents``) the running
+                         median over the scans whose segment has at least ``MEDIAN_MIN_POINTS``
+                         returns (this scan's value before the first such scan); with ``"max"``
+                         the running maximum (the name is that variant's).
 14 ``max_across_extent`` likewise of ``across_extent``.
-15 ``max_n_points``      likewise of ``n_points``.
+15 ``max_n_points``      the running maximum of ``n_points``.
 
 All are causal (past and current scans of the track only), in the spirit of the paper's running
 max speed, so the classifier stays instantaneous and usable online. The front end keeps the
-running maxima per track (``pipeline.frontend.TrackBuffer.history``, order ``HISTORY_NAMES``)
+running statistics per track (``pipeline.frontend.TrackBuffer.history``, order ``HISTORY_NAMES``)
 and hands them to each sample; ``laser_features_batch`` takes them as ``history``.
+
+Why the running median (session 9, issue 7): a running maximum keeps the worst scan of a track
+for the rest of its life. A newborn filter's velocity can be far off (a motorbike pulling away
+on campus 3101 got a heading 117 degrees off at its second scan, and its ``max_across_extent``
+stayed a car's 1.39 m), and a segment merged for one scan with a neighbour or a parked car does
+the same; the median over the track's scans (as the stamps' ``motion_extents``) ignores such
+scans once the track has a few more. Measured with the reproduce plan (600 s campus, camera,
+5-fold CV by track, persistent samples; the front end's inputs recorded once and the extensions
+replayed, ``experiments/cv.py`` folds), tuning pair campus 3201/3202, running max -> median:
+laser SVM UL 95.5 +- 1.0 -> 97.0 +- 0.6 % (every fold up), combined UL 98.4 -> 98.8 %, general
+97.9 -> 98.2 %, laser SVM bike recall 80 -> 84 %, combined bikes called car 3 -> 3 %; no speed
+unchanged (96.8 %: it drops both extents). Tried on the same pair and not kept: the 0.75 / 0.9
+quantiles (laser SVM 96.5 / 96.3 %), median across with 0.9 quantile along (96.3 %), the
+running max restarted once the track is 0.5 s old or has moved 1 m / 2 m (95.7 / 95.7 / 95.9 %),
+the heading from the centroid's displacement over 1 s instead of the velocity (95.5 %; with the
+median 96.3 %; bikes called car 8 %). Checked once, at the end, on the held-out pair 3101/3102
+(same plan; the real front end, not the replay): laser SVM UL 93.1 +- 2.3 -> 93.5 +- 2.5 %,
+combined UL 95.5 -> 95.7 %, general 94.4 -> 94.6 %, no speed 92.2 -> 92.2 %; its bikes called car
+stay (laser SVM 18 -> 20 %, combined 17 -> 18 %): they are one motorbike (ground-truth object 73
+of 3101, 43 % of the pair's persistent bike samples, up to 11 m/s estimated), whose running
+``max_across_extent`` on the current front end is no longer a car's (0.64 m before, 0.43 m with
+the median); what makes it a car is its car-like speed and a sibling track (1054 scans) that the
+unsupervised labels call car (posterior 0.74, across 0.47 m, along 0.79 m: seen end-on), from
+which the classifiers learn that this motorbike is a car.
 
 Measured (laser SVM, 5-fold CV by track, UL / TL, paper's 11 -> all 16): evaluation seeds
 3001+3002 92.6 / 92.8 -> 94.7 / 95.1 % (bike recall UL 43 -> 68 %); held-out seeds 3101+3102
@@ -73,6 +101,7 @@ together: concatenated returns, per-segment sums by ``np.add.reduceat``, no Pyth
 
 from __future__ import annotations
 
+from bisect import insort
 from collections.abc import Sequence
 
 import numpy as np
@@ -111,10 +140,65 @@ SPEED_FEATURES: tuple[str, ...] = ("speed", "max_speed", "along_extent", "across
 """The features derived from the track's velocity estimate, dropped for the paper's "no speed"
 variant (Table 8): its two speed features and the four extents along and across the heading
 (the heading is the velocity's direction). ``max_n_points`` does not use the velocity and stays."""
-LAYOUT_VERSION = 2
+LAYOUT_VERSION = 3
 """The feature layout a saved laser model was trained on: 1 the paper's 11 features (models of
-earlier versions), 2 the 11 and the 5 extensions (``FEATURE_NAMES``). A model folder of another
-layout is refused at load (``pipeline.classify.SupervisedModels.load``)."""
+earlier versions), 2 the 11 and the 5 extensions (``FEATURE_NAMES``) with running maxima of the
+extents, 3 the same with the extents' running statistic of ``samples.extent_statistic`` (the
+median by default). A model folder of another layout is refused at load
+(``pipeline.classify.SupervisedModels.load``)."""
+EXTENT_STATISTICS: tuple[str, ...] = ("max", "median")
+"""The running statistics of the heading extents a track may keep (``RunningExtents``)."""
+MEDIAN_MIN_POINTS = 2
+"""The running median takes the extents of segments with at least this many returns (one return
+has no extent)."""
+
+
+class RunningExtents:
+    """One track's running statistics of ``HISTORY_NAMES`` (module docstring, columns 13-15).
+
+    ``update(along_m, across_m, n_points)`` adds one scan and returns the (``N_HISTORY``,) values
+    with it included: the running maximum or median (``statistic``, ``EXTENT_STATISTICS``) of the
+    two extents and the running maximum of the point count. The median keeps the extents of the
+    scans with at least ``min_points`` returns in sorted lists (the upper middle one of an even
+    count; this scan's values until the first such scan): O(log n) per scan plus the insert
+    (about 0.02 ms per scan on campus, 5.5 tracks observed per scan).
+    """
+
+    def __init__(self, statistic: str = "median", min_points: int = MEDIAN_MIN_POINTS) -> None:
+        if statistic not in EXTENT_STATISTICS:
+            raise ValueError(f"RunningExtents: statistic must be one of {EXTENT_STATISTICS}, got {statistic!r}")
+        if min_points < 1:
+            raise ValueError(f"RunningExtents: min_points must be >= 1, got {min_points}")
+        self.statistic = statistic
+        self.min_points = int(min_points)
+        self._along: list[float] = []
+        self._across: list[float] = []
+        self._last: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def update(self, along_m: float, across_m: float, n_points: float) -> tuple[float, float, float]:
+        """Add one scan; the (``N_HISTORY``,) values with it included (plain floats: the front end
+        calls this per track and scan, so no array is made here)."""
+        along_m, across_m, n_points = float(along_m), float(across_m), float(n_points)
+        a0, c0, n0 = self._last
+        n_max = n0 if n0 >= n_points else n_points
+        if self.statistic == "max":
+            value = (a0 if a0 >= along_m else along_m, c0 if c0 >= across_m else across_m, n_max)
+        else:
+            if n_points >= self.min_points:
+                insort(self._along, along_m)
+                insort(self._across, across_m)
+            if self._along:
+                mid = len(self._along) // 2
+                value = (self._along[mid], self._across[mid], n_max)
+            else:
+                value = (along_m, across_m, n_max)
+        self._last = value
+        return value
+
+    @property
+    def value(self) -> np.ndarray:
+        """(``N_HISTORY``,) the values after the last ``update`` (zeros before any)."""
+        return np.array(self._last)
 
 
 def _pack(segments_points: Sequence[np.ndarray], what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -140,9 +224,9 @@ def laser_features_batch(segments_points: Sequence[np.ndarray], sensor_xy_m: np.
     ``sensor_xy_m`` (2,) the laser's position in base_link; ``speeds``, ``max_speeds`` (n,);
     ``headings_base`` (n, 2) the tracks' headings in base_link (None or NaN rows: the principal
     axis, see ``heading_extents_batch``); ``history`` (n, ``N_HISTORY``) the tracks' running
-    maxima of ``HISTORY_NAMES`` before and at this scan (None: this segment is its track's
-    only observation so far). The extensions are the maxima of ``history`` and this segment's own
-    values, so a history that missed this scan still gives a running maximum.
+    statistics of ``HISTORY_NAMES`` with this scan included, as the front end keeps them
+    (``RunningExtents``), taken as given for columns 13-15 (None: this segment is its track's
+    only observation so far, and they are its own values).
     """
     n = len(segments_points)
     speeds = np.asarray(speeds, dtype=np.float64).reshape(-1)
@@ -154,11 +238,10 @@ def laser_features_batch(segments_points: Sequence[np.ndarray], sensor_xy_m: np.
     headings_base = np.asarray(headings_base, dtype=np.float64)
     if headings_base.shape != (n, 2):
         raise ValueError(f"headings_base needs shape ({n}, 2), got {headings_base.shape}")
-    if history is None:
-        history = np.zeros((n, N_HISTORY))
-    history = np.asarray(history, dtype=np.float64)
-    if history.shape != (n, N_HISTORY):
-        raise ValueError(f"history needs shape ({n}, {N_HISTORY}), got {history.shape}")
+    if history is not None:
+        history = np.asarray(history, dtype=np.float64)
+        if history.shape != (n, N_HISTORY):
+            raise ValueError(f"history needs shape ({n}, {N_HISTORY}), got {history.shape}")
     out = np.zeros((n, N_FEATURES))
     if n == 0:
         return out
@@ -217,8 +300,7 @@ def laser_features_batch(segments_points: Sequence[np.ndarray], sensor_xy_m: np.
 
     ext = heading_extents_packed(pts, counts, headings_base)
     out[:, 11:13] = ext
-    own = np.column_stack([ext, cf])  # this scan's values of HISTORY_NAMES
-    out[:, 13:16] = np.maximum(history, own)
+    out[:, 13:16] = np.column_stack([ext, cf]) if history is None else history  # own values: no history
     return out
 
 

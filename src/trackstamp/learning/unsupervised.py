@@ -56,6 +56,14 @@ held-out logs with the shipped profile, threshold 0.9: 5101-5105 96.8 % right of
 tracks labelled, 3001/3002 97.4 % of 95.6 %. It did not help the classifiers trained from the
 labels (reproduce CV, seeds 3001/3002, without -> with it: combined 95.2 -> 95.1 % with
 LogitBoost fused, 95.9 -> 95.7 % with the vision SVM), so the default is 0: every track labelled.
+
+Session 9 (issue 7: on campus 3101 one motorbike's 1054-scan track, seen end-on, across 0.47 m,
+along 0.79 m, is labelled car with posterior 0.74 and teaches the classifiers that it is a car).
+Measured on the tuning pair campus 3201/3202 (reproduce plan, CV by track; laser SVM UL /
+combined UL, %): defaults 95.5 / 98.4; min_posterior 0.7 95.4 / 98.3, 0.8 95.6 / 98.4, 0.9
+95.7 / 98.4; prior_strength 30 95.1 / 98.4, 300 95.5 / 98.4: nothing to keep. As a diagnostic
+only (not a choice), min_posterior 0.8 on 3101/3102 halves the combined bikes called car (18 -> 9 %)
+but sends them to pedestrian instead (bike recall 74 -> 70 %; laser SVM 93.5 -> 93.4 %).
 """
 
 from __future__ import annotations

@@ -57,6 +57,7 @@ def make_front_end(config: TrackstampConfig, calibration: Calibration, transitio
         roi_cutter=make_roi_cutter(calibration, config) if use_camera else None,
         laser_sample_interval_s=config.samples.laser_sample_interval_s,
         sample_min_interval_s=config.samples.min_interval_s,
+        extent_statistic=config.samples.extent_statistic,
         on_track_end=on_track_end,
     )
 

@@ -6,13 +6,14 @@ sample rate): a sample of every tracked segment, with its ROI cut from the image
 segment is in view. Finished tracks are handed to ``on_track_end`` at once, so their per-scan
 points are dropped and memory stays bounded by the number of live tracks. Every scan also
 updates, per observed track, what the laser feature extensions need (``features.laser``): the
-track's velocity in base_link, its heading (held while slow) and the running maxima of its
+track's velocity in base_link, its heading (held while slow) and the running statistics of its
 extents and point count (``TrackBuffer.history``), so a sample's features are causal.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -22,6 +23,7 @@ from numba import njit
 from trackstamp.features.laser import (
     HEADING_MIN_SPEED_MPS,
     N_HISTORY,
+    RunningExtents,
     heading_extents_batch,
     heading_extents_packed,
 )
@@ -81,6 +83,37 @@ def _maximum_kernel(a, b, out):  # pragma: no cover - compiled
             out[k, j] = x if (x >= y or x != x) else y
 
 
+@njit(cache=True, error_model="numpy")
+def _returns_kernel(ranges, beams, points, c, s, tx, ty):  # pragma: no cover - compiled
+    """(whether ``beams`` are exactly the scan's finite ranges, in order (``FrontEnd._returns``'
+    check); ``points`` mapped as ``Pose2D.apply`` does: ``c * x - s * y + tx``,
+    ``s * x + c * y + ty``)."""
+    n = ranges.shape[0]
+    m = beams.shape[0]
+    n_finite = 0
+    for b in range(n):
+        n_finite += math.isfinite(ranges[b])
+    if n_finite != m:
+        return False, np.empty((m, 2))
+    for i in range(m):
+        b = beams[i]
+        if b < 0 or b >= n or not math.isfinite(ranges[b]):
+            return False, np.empty((m, 2))
+    return True, _apply_kernel(points, c, s, tx, ty)
+
+
+@njit(cache=True, error_model="numpy")
+def _apply_kernel(points, c, s, tx, ty):  # pragma: no cover - compiled
+    """``Pose2D.apply`` of (M, 2) ``points`` with its cos / sin ``c``, ``s`` (numpy's) given:
+    ``c * x - s * y + tx``, ``s * x + c * y + ty``, the same values bit for bit."""
+    out = np.empty((points.shape[0], 2))
+    for i in range(points.shape[0]):
+        x, y = points[i, 0], points[i, 1]
+        out[i, 0] = c * x - s * y + tx
+        out[i, 1] = s * x + c * y + ty
+    return out
+
+
 def _pack_observations(observations: list[TrackObservation]) -> tuple[np.ndarray, np.ndarray]:
     """(the observations' segment points stacked (N, 2) base_link, points per observation (n,)):
     stacked once per scan for the buffers (mapped into odom) and the heading extents."""
@@ -103,8 +136,10 @@ class TrackBuffer:
     """(2,) unit direction of the track's last velocity estimate at or above the heading speed
     (odom), held while the track is slower; None before it first was."""
     history: np.ndarray = field(default_factory=lambda: np.zeros(N_HISTORY))
-    """(``N_HISTORY``,) the running maxima of ``features.laser.HISTORY_NAMES`` over the track's
+    """(``N_HISTORY``,) the running statistics of ``features.laser.HISTORY_NAMES`` over the track's
     observations so far, this scan's included (``FrontEnd._history``)."""
+    extents: RunningExtents | None = None
+    """Their state when the front end keeps a running median (``extent_statistic``); None: maxima."""
 
     def add(self, obs: TrackObservation, odom_T_laser: Pose2D, points_odom_m: np.ndarray | None = None,
             sensor_odom_m: np.ndarray | None = None) -> None:
@@ -135,7 +170,7 @@ class SampleCandidate:
     """(2,) the heading of the laser features' extents, base_link (``FrontEnd._history``; NaN:
     none yet, the features then use the segment's principal axis)."""
     history: np.ndarray = field(default_factory=lambda: np.zeros(N_HISTORY))
-    """(``N_HISTORY``,) the track's running maxima (``TrackBuffer.history``) at this scan."""
+    """(``N_HISTORY``,) the track's running statistics (``TrackBuffer.history``) at this scan."""
 
 
 @dataclass(frozen=True)
@@ -163,11 +198,13 @@ class FrontEnd:
     def __init__(self, calibration: Calibration, motion_detector, segmenter: Callable, tracker,
                  *, odometry=None, roi_cutter: Callable | None = None,
                  laser_sample_interval_s: float = 0.2, sample_min_interval_s: float = 0.0,
-                 heading_min_speed_mps: float = HEADING_MIN_SPEED_MPS,
+                 heading_min_speed_mps: float = HEADING_MIN_SPEED_MPS, extent_statistic: str = "max",
                  on_track_end: Callable[[TrackSummary, TrackBuffer | None], None] | None = None) -> None:
         self.calibration = calibration
         self.base_T_laser = calibration.base_T_laser.to_pose2d()
         self.laser_T_base = self.base_T_laser.inverse()
+        self._base_cs = (float(np.cos(self.base_T_laser.yaw_rad)), float(np.sin(self.base_T_laser.yaw_rad)))
+        """``Pose2D.apply``'s cos and sin of base_T_laser's yaw (numpy's), for ``_returns_base``."""
         self.motion_detector = motion_detector
         self.segmenter = segmenter
         self.tracker = tracker
@@ -176,6 +213,8 @@ class FrontEnd:
         self.laser_sample_interval_s = laser_sample_interval_s
         self.sample_min_interval_s = sample_min_interval_s
         self.heading_min_speed_mps = heading_min_speed_mps
+        RunningExtents(extent_statistic)  # validates the name
+        self.extent_statistic = extent_statistic
         self.on_track_end = on_track_end
         self.buffers: dict[int, TrackBuffer] = {}
         self._last_laser_sample_s = -np.inf
@@ -203,8 +242,7 @@ class FrontEnd:
             odom_T_laser = self.odometry.update(scan, p_dynamic)
             self.motion_detector.set_last_pose(odom_T_laser)
             odom_T_base = odom_T_laser.compose(self.laser_T_base)
-        points_laser, beams = self._returns(scan)
-        points_base = self.base_T_laser.apply(points_laser)
+        points_base, beams = self._returns_base(scan)
         segments = self.segmenter(points_base, beams, p_dynamic, scan.stamp_s)
         observations = self.tracker.step(scan.stamp_s, segments, odom_T_base)
         velocities = self.velocities(observations, odom_T_base)
@@ -236,7 +274,7 @@ class FrontEnd:
                  odom_T_base: Pose2D, packed: tuple[np.ndarray, np.ndarray] | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:
         """Per observation (after ``_buffer``): the heading of its laser extents (n, 2) base_link,
-        and its track's running maxima (n, ``N_HISTORY``) with this scan included.
+        and its track's running statistics (n, ``N_HISTORY``) with this scan included.
 
         The heading is the track's velocity when its speed is at least ``heading_min_speed_mps``,
         else the last such velocity's direction (held in odom, so the ego's turning does not turn
@@ -261,7 +299,15 @@ class FrontEnd:
                           else heading_extents_batch([o.segment.points_base_m for o in observations], headings))
         current[:, 2] = counts
         history = np.empty((n, N_HISTORY))
-        _maximum_kernel(np.array([b.history for b in bufs]), current, history)
+        if self.extent_statistic == "max":
+            _maximum_kernel(np.array([b.history for b in bufs]), current, history)
+        else:  # features.laser.RunningExtents: the running median of the extents
+            rows = []
+            for b, cur in zip(bufs, current.tolist(), strict=True):
+                if b.extents is None:
+                    b.extents = RunningExtents(self.extent_statistic)
+                rows.append(b.extents.update(*cur))
+            history[:] = rows
         for k, b in enumerate(bufs):  # each buffer keeps its row (never written in place)
             if fresh[k]:
                 b.heading_odom = unit[k]
@@ -280,6 +326,24 @@ class FrontEnd:
             return points, beams
         return scan.points_laser(), np.flatnonzero(valid)
 
+    def _returns_base(self, scan) -> tuple[np.ndarray, np.ndarray]:
+        """(points (M, 2) base_link, beam indices (M,)) of the scan's returns: ``_returns``
+        mapped by ``base_T_laser.apply``, in one compiled call when the motion detector has this
+        scan's returns (``_returns_kernel``: the same check and the same values bit for bit)."""
+        beams = getattr(self.motion_detector, "last_beam_indices", None)
+        points = getattr(self.motion_detector, "last_points_laser_m", None)
+        if (isinstance(beams, np.ndarray) and isinstance(points, np.ndarray) and beams.dtype == np.int64
+                and points.dtype == np.float64 and points.ndim == 2 and points.shape[1:] == (2,)
+                and beams.ndim == 1 and beams.shape[0] == points.shape[0] and scan.ranges_m.dtype == np.float64):
+            c, s = self._base_cs
+            ok, out = _returns_kernel(np.ascontiguousarray(scan.ranges_m), np.ascontiguousarray(beams),
+                                      np.ascontiguousarray(points), c, s, float(self.base_T_laser.x_m),
+                                      float(self.base_T_laser.y_m))
+            if ok:
+                return out, beams
+        points_laser, beams = self._returns(scan)
+        return self.base_T_laser.apply(points_laser), beams
+
     def _buffer(self, observations: list[TrackObservation], odom_T_laser: Pose2D,
                 packed: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         """Add the scan's observations to their tracks' buffers; their points are mapped into
@@ -293,16 +357,22 @@ class FrontEnd:
         if shared:
             sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
             pts, counts = _pack_observations(observations) if packed is None else packed
-            odom_pts = pose.apply(pts)
+            odom_pts = _apply_kernel(np.ascontiguousarray(pts, dtype=np.float64), float(np.cos(pose.yaw_rad)),
+                                     float(np.sin(pose.yaw_rad)), float(pose.x_m), float(pose.y_m))
             ends = np.cumsum(counts).tolist()
+        buffers = self.buffers
         a = 0
         for k, obs in enumerate(observations):
-            buf = self.buffers.get(obs.track_id)
+            buf = buffers.get(obs.track_id)
             if buf is None:
-                buf = self.buffers[obs.track_id] = TrackBuffer(obs.track_id)
-            if shared:
-                buf.add(obs, odom_T_laser, odom_pts[a:ends[k]].copy(), sensor)
-                a = ends[k]
+                buf = buffers[obs.track_id] = TrackBuffer(obs.track_id)
+            if shared:  # TrackBuffer.add with the points and sensor given, written out (~25 a scan)
+                e = ends[k]
+                buf.stamps_s.append(float(obs.stamp_s))
+                buf.points_odom_m.append(odom_pts[a:e].copy())
+                buf.sensor_odom_m.append(sensor)
+                buf.max_speed_mps = max(buf.max_speed_mps, float(obs.speed_mps))
+                a = e
             else:
                 buf.add(obs, odom_T_laser)
 
