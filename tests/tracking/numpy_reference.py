@@ -152,8 +152,8 @@ def segment_stats(points_m: np.ndarray, p_dynamic: np.ndarray, bounds: np.ndarra
 
 def group_consecutive(batch, group_m: float):
     """``tracker.group_batch`` with ``lag = 1`` before session 7's bounds kernel: its early return,
-    then always the array path (``tracker._group_numpy``, unchanged)."""
-    from trackstamp.tracking.tracker import _group_numpy
+    then always the array path (``measurements._group_numpy``, unchanged)."""
+    from trackstamp.tracking.measurements import _group_numpy
 
     counts = batch.counts
     if counts.size and np.all(counts > 0) and (group_m <= 0 or counts.size < 2):

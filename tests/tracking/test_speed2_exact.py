@@ -10,9 +10,11 @@ import tests.tracking.numpy_reference as ref
 from trackstamp.config import PersistencyConfig, TrackerConfig
 from trackstamp.records import Segment, SegmentBatch
 from trackstamp.tracking import tracker as trk
+from trackstamp.tracking.deleter import PersistencyDeleter
+from trackstamp.tracking.measurements import group_batch, segment_stats
 from trackstamp.tracking.motion_model import weighted_mean_state
 from trackstamp.tracking.synthetic import make_scene
-from trackstamp.tracking.tracker import PersistencyDeleter, Tracker, group_batch, segment_stats
+from trackstamp.tracking.tracker import Tracker
 
 
 def _bits(a, b) -> bool:

@@ -14,12 +14,10 @@ from trackstamp.records import Pose2D
 from trackstamp.tracking import chains as ch
 from trackstamp.tracking import tracker as trk
 from trackstamp.tracking.chains import MotionChains
+from trackstamp.tracking.deleter import PersistencyDeleter
+from trackstamp.tracking.initiator import DynamicSegmentInitiator
 from trackstamp.tracking.synthetic import make_scene
-from trackstamp.tracking.tracker import (
-    DynamicSegmentInitiator,
-    PersistencyDeleter,
-    Tracker,
-)
+from trackstamp.tracking.tracker import Tracker
 
 
 # --- the numpy versions (HEAD 382b0fc) ---------------------------------------------------------

@@ -12,11 +12,14 @@ from tests.tracking.test_speed2_exact import _bits
 from trackstamp.config import PersistencyConfig, TrackerConfig
 from trackstamp.records import Pose2D, SegmentBatch, TrackObservation
 from trackstamp.tracking import association as asc
+from trackstamp.tracking import measurements
 from trackstamp.tracking import motion_model as mm
 from trackstamp.tracking import tracker as trk
+from trackstamp.tracking.deleter import PersistencyDeleter
+from trackstamp.tracking.initiator import DynamicSegmentInitiator
 from trackstamp.tracking.persistency import HMMPersistency, forward_update, forward_update_kernel
 from trackstamp.tracking.synthetic import make_scene
-from trackstamp.tracking.tracker import DynamicSegmentInitiator, PersistencyDeleter, Tracker
+from trackstamp.tracking.tracker import Tracker
 
 
 def _batch(rng, m_max=30, empty=False):
@@ -55,7 +58,7 @@ def test_group_batch_new_order_equals_the_numpy_path():
         batch = _batch(rng, m_max=8, empty=bool(rng.random() < 0.5))
         g = float(rng.choice([0.0, 0.5, 3.0]))
         got = trk.group_batch(batch, g)
-        want = trk._group_numpy(batch, g)
+        want = measurements._group_numpy(batch, g)
         assert _bits(got.bounds, want.bounds)
         assert _bits(got.points_base_m, want.points_base_m)
 

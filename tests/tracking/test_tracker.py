@@ -6,8 +6,9 @@ import pytest
 
 from trackstamp.config import PersistencyConfig, TrackerConfig
 from trackstamp.records import Pose2D, Segment
+from trackstamp.tracking.measurements import group_segments
 from trackstamp.tracking.synthetic import clear_mot, make_scene
-from trackstamp.tracking.tracker import Tracker, group_segments
+from trackstamp.tracking.tracker import Tracker
 
 
 def _run(scene, **over):
@@ -160,7 +161,7 @@ def test_group_segments_merges_neighbours_only():
 
 
 def test_deleter_rules():
-    from trackstamp.tracking.tracker import PersistencyDeleter
+    from trackstamp.tracking.deleter import PersistencyDeleter
 
     d = PersistencyDeleter(max_missed_s=1.0, p_delete=0.05, min_age_s=0.3, max_unpersistent_s=1.0,
                            static_speed_mps=0.5, max_unpersistent_moving_s=5.0)
@@ -186,7 +187,7 @@ def test_deleter_rules():
 def test_deleter_min_age_static():
     """Rule (b) waits ``min_age_s`` for a moving-looking never-persistent track, only
     ``min_age_static_s`` for one slower than ``static_speed_mps``."""
-    from trackstamp.tracking.tracker import PersistencyDeleter
+    from trackstamp.tracking.deleter import PersistencyDeleter
 
     d = PersistencyDeleter(min_age_s=1.6, min_age_static_s=0.3, static_speed_mps=0.5)
     t_start = np.array([4.5, 4.5, 3.4])
@@ -350,7 +351,7 @@ def test_vacated_spots():
 
 def test_split_claimed_partitions_by_nearest_track():
     from trackstamp.records import SegmentBatch
-    from trackstamp.tracking.tracker import split_claimed
+    from trackstamp.tracking.measurements import split_claimed
 
     a = np.array([[5.0, -0.3], [5.0, -0.2], [5.0, 0.2], [5.0, 0.3]])  # two people, one segment
     far = np.array([[9.0, 4.0], [9.0, 4.1]])
@@ -405,7 +406,7 @@ def test_group_lag_joins_legs_around_a_background_return():
     """A beam between a pedestrian's legs hits the wall behind: in beam order leg, background,
     leg. Consecutive grouping keeps the legs apart; ``lag=2`` joins them (and only them)."""
     from trackstamp.records import SegmentBatch
-    from trackstamp.tracking.tracker import group_batch
+    from trackstamp.tracking.measurements import group_batch
 
     rng = np.random.default_rng(701)
     leg1 = np.array([[17.0, 0.0], [17.0, 0.15]]) + rng.normal(0, 0.01, (2, 2))
@@ -429,7 +430,7 @@ def test_group_lag_joins_legs_around_a_background_return():
 
 
 def test_shadowed_rule():
-    from trackstamp.tracking.tracker import PersistencyDeleter
+    from trackstamp.tracking.deleter import PersistencyDeleter
 
     d = PersistencyDeleter(shadow_m=1.0)
     pos = np.array([[0.0, 0.0], [0.6, 0.0], [5.0, 0.0], [5.5, 0.0]])
@@ -484,7 +485,7 @@ def test_striding_walker_with_legs_as_two_segments_gets_one_track(seed):
 def test_kth_largest_threshold_by_counts_equals_sorting():
     """The counting rule of the redetection test equals thresholding the sorted k-th largest
     (NaNs sorting above numbers), on random segments with ties at the threshold and NaNs."""
-    from trackstamp.tracking.tracker import kth_largest_at_least, kth_largest_per_segment
+    from trackstamp.tracking.measurements import kth_largest_at_least, kth_largest_per_segment
     rng = np.random.default_rng(21)
     for trial in range(500):
         counts = rng.integers(1, 8, int(rng.integers(1, 15)))
@@ -559,7 +560,7 @@ def test_centre_exclusion_keeps_a_walkers_second_leg_and_a_cars_far_side_out():
     """The centre rule still excludes a segment whose centroid lies within
     ``centre_exclusion_m`` of a small updated track (a walker's second leg), a segment that
     updated a track, and anything near a large track by the return rule (a car's far side)."""
-    from trackstamp.tracking.tracker import DynamicSegmentInitiator
+    from trackstamp.tracking.initiator import DynamicSegmentInitiator
 
     init = DynamicSegmentInitiator(centre_exclusion_m=0.4, centre_max_extent_m=0.4, explained_beta=0.5)
     pts = [np.array([[5.0, 0.0], [5.0, 0.1]]),    # 0: updated the walker's track
@@ -583,7 +584,7 @@ def test_peel_claimed_peels_the_part_a_small_track_cannot_explain():
     the returns farther than ``peel_m`` from its mean are peeled off as a block of their own;
     a large track (a car) keeps its whole measurement; two claiming tracks partition it."""
     from trackstamp.records import SegmentBatch
-    from trackstamp.tracking.tracker import peel_claimed
+    from trackstamp.tracking.measurements import peel_claimed
 
     two = np.array([[5.0, -0.1], [5.0, 0.0], [5.0, 0.1], [5.0, 0.45], [5.0, 0.55], [5.0, 0.65]])
     car = np.array([[10.0, 3.0], [10.5, 3.0], [11.0, 3.0], [11.5, 3.0], [12.0, 3.0]])

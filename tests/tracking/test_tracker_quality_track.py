@@ -4,7 +4,8 @@
 import numpy as np
 
 from trackstamp.config import TrackerConfig
-from trackstamp.tracking.tracker import PersistencyDeleter, Tracker
+from trackstamp.tracking.deleter import PersistencyDeleter
+from trackstamp.tracking.tracker import Tracker
 
 
 def test_deleter_long_age_only_for_pedestrian_sized_tracks():

@@ -27,8 +27,9 @@ import pandas as pd
 
 from trackstamp.bench.core import BenchResult, register
 from trackstamp.config import PersistencyConfig, TrackerConfig
+from trackstamp.tracking.measurements import group_segments
 from trackstamp.tracking.synthetic import SyntheticScene, clear_mot, make_scene
-from trackstamp.tracking.tracker import Tracker, group_segments
+from trackstamp.tracking.tracker import Tracker
 
 logger = logging.getLogger(__name__)
 

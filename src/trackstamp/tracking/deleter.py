@@ -1,0 +1,265 @@
+"""Track deletion (:meth:`trackstamp.tracking.tracker.Tracker.step`, steps 1 and 6).
+
+:class:`PersistencyDeleter` decides which tracks end: unobserved too long, never persistent, no
+longer persistent, duplicating or shadowed by an older track. Its rules (b)-(e) run as compiled
+kernels (``_rules_kernel``), the numpy code kept as the reference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, error_model="numpy")
+def _unpersistent_kernel(stamp, t_start, p, ever, low_since, speed, extent, p_delete, need_long, need_short,
+                         split_need, use_extent, max_extent, max_unpersistent, static_speed, use_moving,
+                         max_unpersistent_moving, out):  # pragma: no cover - compiled
+    """:meth:`PersistencyDeleter.unpersistent` per track, its numpy expressions element by element."""
+    for i in range(p.shape[0]):
+        low = p[i] < p_delete
+        need = need_long
+        if split_need:
+            long = speed[i] >= static_speed
+            if use_extent:
+                long = long and extent[i] <= max_extent
+            need = need_long if long else need_short
+        never = low and not ever[i] and (stamp - t_start[i]) >= need
+        low_for = stamp - low_since[i]
+        stale = low and ever[i] and low_for > max_unpersistent
+        if use_moving:
+            stale = stale and (not speed[i] >= static_speed or low_for > max_unpersistent_moving)
+        out[i] = never or stale
+
+
+@njit(cache=True, error_model="numpy")
+def _duplicates_kernel(pos, vel, ext, rank, duplicate_m, speed2, out):  # pragma: no cover - compiled
+    """:meth:`PersistencyDeleter.duplicates` over the (T, T) pairs without its (T, T) arrays:
+    track i is a duplicate when an older one (lower ``rank``) lies within
+    ``max(duplicate_m, min(ext_i, ext_j))`` and its velocity within ``sqrt(speed2)``; the numpy
+    version's operations in its order (NaN extents: never close), so the same verdicts
+    (``tests/tracking/test_speed2_exact.py``)."""
+    t = pos.shape[0]
+    for i in range(t):
+        for j in range(t):
+            if rank[i] > rank[j] and _duplicate_pair(pos, vel, ext, i, j, duplicate_m, speed2):
+                out[i] = True
+                break
+
+
+@njit(cache=True, error_model="numpy")
+def _duplicate_pair(pos, vel, ext, i, j, duplicate_m, speed2):  # pragma: no cover - compiled
+    """Rule (d)'s test of track i against track j: means within ``max(duplicate_m, min(ext_i,
+    ext_j))`` (NaN extents: never) and velocities within ``sqrt(speed2)``."""
+    ei, ej = ext[i], ext[j]
+    if ei != ei or ej != ej:
+        return False
+    r = ei if ei < ej else ej
+    if duplicate_m > r:
+        r = duplicate_m
+    dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
+    if not dx * dx + dy * dy < r * r:
+        return False
+    ux, uy = vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1]
+    return ux * ux + uy * uy < speed2
+
+
+@njit(cache=True, error_model="numpy")
+def _older(t_start, j, i):  # pragma: no cover - compiled
+    """Track j sorts before track i in ``np.lexsort((np.arange(t), t_start))`` (NaN last)."""
+    a, b = t_start[j], t_start[i]
+    if a != a:
+        return b != b and j < i
+    if b != b or a < b:
+        return True
+    return a == b and j < i
+
+
+@njit(cache=True, error_model="numpy")
+def _rules_kernel(stamp, t_start, p, established, low_since, speed, extent, extent3, pos, vel, lost, p_delete,
+                  need_long, need_short, split_need, use_extent, max_extent, max_unpersistent, static_speed,
+                  use_moving, max_unpersistent_moving, duplicate_m, speed2, shadow2, out):  # pragma: no cover
+    """:meth:`PersistencyDeleter.rules` in one pass: rules (b)/(c) (``_unpersistent_kernel``), then
+    among the tracks that are not ``lost`` rule (d) (``_duplicates_kernel``'s tests, older by the
+    lexsort's order) and with ``shadow2 > 0`` rule (e) (:meth:`PersistencyDeleter.shadowed`'s)."""
+    t = p.shape[0]
+    _unpersistent_kernel(stamp, t_start, p, established, low_since, speed, extent, p_delete, need_long, need_short,
+                         split_need, use_extent, max_extent, max_unpersistent, static_speed, use_moving,
+                         max_unpersistent_moving, out)
+    for i in range(t):
+        if lost[i]:
+            out[i] = False
+            continue
+        dup = False
+        for j in range(t):
+            if not lost[j] and _older(t_start, j, i) and _duplicate_pair(pos, vel, extent3, i, j, duplicate_m,
+                                                                          speed2):
+                dup = True
+                break
+        if dup:
+            out[i] = True
+        elif shadow2 > 0 and not established[i]:
+            for j in range(t):
+                if lost[j] or not established[j] or not t_start[j] < t_start[i]:
+                    continue
+                dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
+                if dx * dx + dy * dy < shadow2:
+                    out[i] = True
+                    break
+
+
+class PersistencyDeleter:
+    """Decides which tracks end.
+
+    A track is deleted when (a) no segment updated it for more than ``max_missed_s``; or (b) it
+    is at least ``min_age_s`` old (s since its first step; ``min_age_static_s`` when its
+    estimated speed is below ``static_speed_mps`` or its extent above ``min_age_max_extent_m``:
+    the long age is for walkers), never became persistent, and P(Persistent) fell below
+    ``p_delete`` (a false detection of a static thing: it keeps being seen, never redetected as
+    dynamic); or (c) it was persistent once (established) and P(Persistent) has stayed below
+    ``p_delete`` for more than ``max_unpersistent_s`` (a moving object that became static: a
+    short stop, e.g. a pedestrian waiting, keeps its track) -- with ``static_speed_mps > 0``
+    this applies to tracks estimated slower than that, and a faster one (a car driving along its
+    own length, whose returns the motion detector does not flag) gets
+    ``max_unpersistent_moving_s``; or (d) it duplicates an older
+    track (:meth:`duplicates`); or (e) with ``shadow_m > 0``, it was never persistent and lies
+    within ``shadow_m`` of an older established track, whatever its velocity (:meth:`shadowed`).
+    """
+
+    def __init__(self, max_missed_s: float = 1.0, p_delete: float = 0.05, min_age_s: float = 1.56,
+                 max_unpersistent_s: float = 1.0, duplicate_m: float = 0.5,
+                 duplicate_speed_mps: float = 1.0, static_speed_mps: float = 0.0,
+                 max_unpersistent_moving_s: float = 5.0, shadow_m: float = 0.0,
+                 min_age_static_s: float | None = None, min_age_max_extent_m: float = np.inf) -> None:
+        self.max_missed_s = max_missed_s
+        self.p_delete = p_delete
+        self.max_unpersistent_s = max_unpersistent_s
+        self.duplicate_m = duplicate_m
+        self.duplicate_speed_mps = duplicate_speed_mps
+        self.static_speed_mps = static_speed_mps
+        self.max_unpersistent_moving_s = max_unpersistent_moving_s
+        self.min_age_s = min_age_s
+        self.shadow_m = shadow_m
+        self.min_age_static_s = min_age_s if min_age_static_s is None else min_age_static_s
+        self.min_age_max_extent_m = min_age_max_extent_m
+
+    def shadowed(self, pos_m: np.ndarray, t_start_s: np.ndarray, established: np.ndarray) -> np.ndarray:
+        """(T,) bool: rule (e), a never-persistent track whose mean lies within ``shadow_m`` of
+        an older established (once persistent) track's mean. Why: a walker's second leg, a
+        car's far end, is a second dynamic segment next to the object's track; a track started
+        on it has particles of any velocity, so rule (d)'s velocity test does not see it as a
+        duplicate until it has converged, by which time it has often become persistent too.
+        ``shadow_m <= 0``: never."""
+        t = pos_m.shape[0]
+        if t < 2 or self.shadow_m <= 0:
+            return np.zeros(t, dtype=bool)
+        est = np.asarray(established, dtype=bool)
+        close = ((pos_m[:, None] - pos_m[None]) ** 2).sum(-1) < self.shadow_m ** 2
+        older = np.asarray(t_start_s)[None, :] < np.asarray(t_start_s)[:, None]
+        return ~est & np.any(close & older & est[None, :], axis=1)
+
+    def duplicates(self, pos_m: np.ndarray, vel_mps: np.ndarray, t_start_s: np.ndarray,
+                   extent_m: np.ndarray | None = None) -> np.ndarray:
+        """(T,) bool: rule (d), the younger of two tracks that have coalesced onto one object:
+        mean positions within ``max(duplicate_m, min(extent_i, extent_j))`` (two tracks on one
+        car's two sides are a car's half-length apart) and velocities within
+        ``duplicate_speed_mps``."""
+        t = pos_m.shape[0]
+        if t < 2:
+            return np.zeros(t, dtype=bool)
+        ext = np.zeros(t) if extent_m is None else np.asarray(extent_m, dtype=np.float64)
+        order = np.lexsort((np.arange(t), t_start_s))  # older first
+        rank = np.empty(t, dtype=np.int64)
+        rank[order] = np.arange(t)
+        out = np.zeros(t, dtype=bool)
+        _duplicates_kernel(np.ascontiguousarray(pos_m, dtype=np.float64),
+                           np.ascontiguousarray(vel_mps, dtype=np.float64), np.ascontiguousarray(ext), rank,
+                           float(self.duplicate_m), float(self.duplicate_speed_mps) ** 2, out)
+        return out
+
+    def rules(self, stamp_s: float, t_start_s: np.ndarray, p_persistent: np.ndarray, established: np.ndarray,
+              low_since_s: np.ndarray, speed_mps: np.ndarray, extent_m: np.ndarray, pos_m: np.ndarray,
+              vel_mps: np.ndarray, lost: np.ndarray) -> np.ndarray:
+        """(T,) bool: the tracks that end by rules (b)-(e) at a step, as the tracker asks for them:
+        :meth:`unpersistent` (``extent_m`` the tracks' extents), then among the tracks that are
+        not ``lost`` :meth:`duplicates` (extents capped at 3 m) and :meth:`shadowed`. One compiled
+        call (``_rules_kernel``; its reference :meth:`rules_reference`, the three methods: a change
+        to them must go into the kernel too, ``tests/tracking/test_speedt_exact.py`` compares)."""
+        t = p_persistent.shape[0]
+        out = np.empty(t, dtype=bool)
+        _rules_kernel(float(stamp_s), t_start_s, p_persistent, established, low_since_s, speed_mps, extent_m,
+                      np.minimum(extent_m, 3.0), pos_m, vel_mps, lost, float(self.p_delete), float(self.min_age_s),
+                      float(self.min_age_static_s), self.min_age_static_s != self.min_age_s,
+                      bool(np.isfinite(self.min_age_max_extent_m)), float(self.min_age_max_extent_m),
+                      float(self.max_unpersistent_s), float(self.static_speed_mps), self.static_speed_mps > 0,
+                      float(self.max_unpersistent_moving_s), float(self.duplicate_m),
+                      float(self.duplicate_speed_mps) ** 2, float(self.shadow_m) ** 2 if self.shadow_m > 0 else 0.0,
+                      out)
+        return out
+
+    def rules_reference(self, stamp_s: float, t_start_s: np.ndarray, p_persistent: np.ndarray,
+                        established: np.ndarray, low_since_s: np.ndarray, speed_mps: np.ndarray,
+                        extent_m: np.ndarray, pos_m: np.ndarray, vel_mps: np.ndarray,
+                        lost: np.ndarray) -> np.ndarray:
+        """:meth:`rules` by the three methods, as the tracker called them before session 9."""
+        gone = self.unpersistent(stamp_s, t_start_s, p_persistent, established, low_since_s, speed_mps, extent_m)
+        act = ~lost  # a lost track ends by rule (a) only, or is revived, and shadows none
+        gone &= act
+        sel = act if lost.any() else slice(None)  # no lost track (always without revive_s): no row copies
+        gone[sel] |= self.duplicates(pos_m[sel], vel_mps[sel], t_start_s[sel], np.minimum(extent_m[sel], 3.0))
+        gone[sel] |= self.shadowed(pos_m[sel], t_start_s[sel], established[sel])
+        return gone
+
+    def missed(self, stamp_s: float, t_last_update_s: np.ndarray) -> np.ndarray:
+        """(T,) bool: rule (a)."""
+        return (stamp_s - t_last_update_s) > self.max_missed_s
+
+    def unpersistent(self, stamp_s: float, t_start_s: np.ndarray, p_persistent: np.ndarray,
+                     ever_persistent: np.ndarray, low_since_s: np.ndarray,
+                     speed_mps: np.ndarray | None = None, extent_m: np.ndarray | None = None) -> np.ndarray:
+        """(T,) bool: rules (b) and (c). ``t_start_s`` (T,) the tracks' first stamps (rule (b)
+        waits until a track is ``min_age_s`` old: time for the displacement evidence of Y_k to
+        build up); ``low_since_s`` = stamp since which P has been below ``p_delete`` (NaN when
+        it is not); ``speed_mps`` (T,) the tracks' estimated speeds; ``extent_m`` (T,) their extents:
+        only tracks of at most ``min_age_max_extent_m`` get ``min_age_s`` (pedestrian-sized; a
+        larger one goes at ``min_age_static_s``)."""
+        arrays = [t_start_s, p_persistent, ever_persistent, low_since_s, speed_mps, extent_m]
+        t = np.shape(p_persistent)[0] if np.ndim(p_persistent) == 1 else -1
+        if t >= 0 and all(a is None or (isinstance(a, np.ndarray) and a.shape == (t,)) for a in arrays):
+            split = speed_mps is not None and self.min_age_static_s != self.min_age_s
+            f64 = [np.ascontiguousarray(a if a is not None else np.zeros(t), dtype=np.float64)
+                   for a in (t_start_s, p_persistent, low_since_s, speed_mps, extent_m)]
+            out = np.empty(t, dtype=bool)
+            _unpersistent_kernel(float(stamp_s), f64[0], f64[1], np.ascontiguousarray(ever_persistent, dtype=bool),
+                                 f64[2], f64[3], f64[4], float(self.p_delete), float(self.min_age_s),
+                                 float(self.min_age_static_s), split,
+                                 extent_m is not None and bool(np.isfinite(self.min_age_max_extent_m)),
+                                 float(self.min_age_max_extent_m), float(self.max_unpersistent_s),
+                                 float(self.static_speed_mps), speed_mps is not None and self.static_speed_mps > 0,
+                                 float(self.max_unpersistent_moving_s), out)
+            return out
+        return self._unpersistent_numpy(stamp_s, t_start_s, p_persistent, ever_persistent, low_since_s,
+                                        speed_mps, extent_m)
+
+    def _unpersistent_numpy(self, stamp_s, t_start_s, p_persistent, ever_persistent, low_since_s,
+                            speed_mps=None, extent_m=None) -> np.ndarray:
+        """:meth:`unpersistent` as array work (other inputs than (T,) arrays; the reference of
+        ``_unpersistent_kernel``)."""
+        low = p_persistent < self.p_delete
+        need = self.min_age_s
+        if speed_mps is not None and self.min_age_static_s != self.min_age_s:
+            # a track that does not move (clutter) goes at min_age_static_s; a moving-looking one
+            # (a re-acquired walker flagged in half the scans) gets min_age_s to be redetected
+            long = np.asarray(speed_mps) >= self.static_speed_mps
+            if extent_m is not None and np.isfinite(self.min_age_max_extent_m):
+                long &= np.asarray(extent_m) <= self.min_age_max_extent_m
+            need = np.where(long, self.min_age_s, self.min_age_static_s)
+        never = low & ~ever_persistent & ((stamp_s - np.asarray(t_start_s)) >= need)
+        with np.errstate(invalid="ignore"):
+            low_for = stamp_s - low_since_s
+            stale = low & ever_persistent & (low_for > self.max_unpersistent_s)
+            if speed_mps is not None and self.static_speed_mps > 0:
+                # a track still moving keeps going (longer) on static-looking segments
+                moving = np.asarray(speed_mps) >= self.static_speed_mps
+                stale &= ~moving | (low_for > self.max_unpersistent_moving_s)
+        return never | stale

@@ -1,0 +1,349 @@
+"""Track initiation (:meth:`trackstamp.tracking.tracker.Tracker.step`, step 7).
+
+:class:`DynamicSegmentInitiator` starts tracks from dynamic segments that no track explains;
+its shipped rules run as one compiled call (``_select_kernel``), the array code kept as the
+reference (``DynamicSegmentInitiator._compiled = False``; ``tests/tracking/test_speedt_exact.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from trackstamp.records import Pose2D
+from trackstamp.tracking.motion_model import (
+    STATE_DIM,
+)
+
+
+@njit(cache=True, error_model="numpy")
+def _mapped_block(pts, a, b, c, s, x, y, out):  # pragma: no cover - compiled
+    """Rows ``a:b`` of ``pts`` mapped as :meth:`Pose2D.apply` maps them (``c * px - s * py + x``,
+    ``s * px + c * py + y``) into ``out[:b - a]``."""
+    for i in range(a, b):
+        px, py = pts[i, 0], pts[i, 1]
+        out[i - a, 0] = c * px - s * py + x
+        out[i - a, 1] = s * px + c * py + y
+
+
+@njit(cache=True, error_model="numpy")
+def _blocks_near_kernel(pts, bounds, idx, c, s, x, y, centres, r2, out):  # pragma: no cover - compiled
+    """``out[k]``: a return of block ``idx[k]`` (mapped) lies within ``sqrt(r2[t])`` of
+    ``centres[t]`` for some t (``dx * dx + dy * dy < r2``, numpy's squares and sum of two)."""
+    buf = np.empty((bounds[bounds.shape[0] - 1] - bounds[0] + 1, 2))
+    for k in range(idx.shape[0]):
+        a, b = bounds[idx[k]], bounds[idx[k] + 1]
+        _mapped_block(pts, a, b, c, s, x, y, buf)
+        hit = False
+        for i in range(b - a):
+            for t in range(centres.shape[0]):
+                dx = buf[i, 0] - centres[t, 0]
+                dy = buf[i, 1] - centres[t, 1]
+                if dx * dx + dy * dy < r2[t]:
+                    hit = True
+                    break
+            if hit:
+                break
+        out[k] = hit
+
+
+@njit(cache=True, error_model="numpy")
+def _accept_kernel(pts, bounds, idx, n_points, c, s, x, y, ex2, accepted, support):  # pragma: no cover
+    """:meth:`DynamicSegmentInitiator.select`'s greedy pass over candidates ``idx`` (most
+    points first): a candidate joins the first accepted one whose returns come closer than
+    ``sqrt(ex2)`` (the minimum pair distance, NaN when any is: then not closer, as ``np.min``),
+    adding its points to that one's support, or is accepted. Returns the number accepted."""
+    n_acc = 0
+    total = bounds[bounds.shape[0] - 1] - bounds[0] + 1
+    bj = np.empty((total, 2))
+    ba = np.empty((total, 2))
+    for q in range(idx.shape[0]):
+        j = idx[q]
+        a, b = bounds[j], bounds[j + 1]
+        _mapped_block(pts, a, b, c, s, x, y, bj)
+        joined = False
+        for ai in range(n_acc):
+            g = accepted[ai]
+            a2, b2 = bounds[g], bounds[g + 1]
+            _mapped_block(pts, a2, b2, c, s, x, y, ba)
+            close = False
+            nan = False
+            for u in range(b - a):
+                for v in range(b2 - a2):
+                    dx = bj[u, 0] - ba[v, 0]
+                    dy = bj[u, 1] - ba[v, 1]
+                    d2 = dx * dx + dy * dy
+                    if d2 != d2:
+                        nan = True
+                    elif d2 < ex2:
+                        close = True
+            if close and not nan:
+                support[ai] += n_points[j]
+                joined = True
+                break
+        if not joined:
+            accepted[n_acc] = j
+            support[n_acc] = n_points[j]
+            n_acc += 1
+    return n_acc
+
+
+@njit(cache=True, error_model="numpy")
+def _select_kernel(pts, bounds, c, s, x, y, mean_pdyn, dynamic, use_dynamic, beta_sum, n_points, track_pos,
+                   track_extent, min_p_dynamic, explained_beta, exclusion_m, ex2, min_points):  # pragma: no cover
+    """:meth:`DynamicSegmentInitiator.select` without the centre and peel rules, in one call
+    (session 9): the candidates, the return test (``_blocks_near_kernel``, radii squared as
+    numpy squares), most points first (a stable sort), the greedy merge (``_accept_kernel``),
+    the accepted ones with enough support in ascending order."""
+    m = mean_pdyn.shape[0]
+    idx = np.empty(m, dtype=np.int64)
+    k = 0
+    for j in range(m):
+        free = beta_sum[j] < explained_beta
+        cand = (mean_pdyn[j] >= min_p_dynamic and free) or (use_dynamic and dynamic[j] and free)
+        if cand and n_points[j] > 0:
+            idx[k] = j
+            k += 1
+    idx = idx[:k]
+    if k == 0:
+        return idx
+    t = track_pos.shape[0]
+    if t:
+        r2 = np.empty(t)
+        for i in range(t):
+            r = exclusion_m + track_extent[i]
+            r2[i] = r * r
+        near = np.zeros(k, dtype=np.bool_)
+        _blocks_near_kernel(pts, bounds, idx, c, s, x, y, track_pos, r2, near)
+        n = 0
+        for q in range(k):
+            if not near[q]:
+                idx[n] = idx[q]
+                n += 1
+        idx = idx[:n]
+        k = n
+        if k == 0:
+            return idx
+    for q in range(1, k):  # most points first, ties in index order (np.argsort(-n, kind="stable"))
+        v = idx[q]
+        r = q - 1
+        while r >= 0 and n_points[idx[r]] < n_points[v]:
+            idx[r + 1] = idx[r]
+            r -= 1
+        idx[r + 1] = v
+    accepted = np.empty(k, dtype=np.int64)
+    support = np.empty(k, dtype=np.int64)
+    n_acc = _accept_kernel(pts, bounds, idx, n_points, c, s, x, y, ex2, accepted, support)
+    out = np.empty(n_acc, dtype=np.int64)
+    n = 0
+    for q in range(n_acc):
+        if support[q] >= min_points:
+            out[n] = accepted[q]
+            n += 1
+    return np.sort(out[:n])
+
+
+class _Blocks:
+    """``blocks[j]``: rows ``bounds[j]:bounds[j + 1]`` of ``array`` (segment j's returns), made
+    only when asked for (the initiator looks at a handful of candidates per scan), mapped by
+    ``pose`` when given (row by row, so the values of mapping the whole array)."""
+
+    def __init__(self, array: np.ndarray, bounds: np.ndarray, pose: Pose2D | None = None) -> None:
+        self.array = array
+        self.bounds = bounds
+        self.pose = pose
+        self._done: dict[int, np.ndarray] = {}
+
+    def _pose(self) -> tuple[float, float, float, float]:
+        c, s = np.cos(self.pose.yaw_rad), np.sin(self.pose.yaw_rad)
+        return float(c), float(s), float(self.pose.x_m), float(self.pose.y_m)
+
+    def near(self, idx: np.ndarray, centres_m: np.ndarray, r2_m2: np.ndarray) -> np.ndarray:
+        """(K,) bool: a return of block ``idx[k]`` (mapped) lies closer than ``sqrt(r2_m2[t])``
+        to ``centres_m[t]`` (compiled; the values of the initiator's numpy test)."""
+        out = np.zeros(idx.size, dtype=bool)
+        if idx.size and centres_m.shape[0]:
+            _blocks_near_kernel(self.array, self.bounds, np.asarray(idx, dtype=np.int64), *self._pose(),
+                                np.ascontiguousarray(centres_m, dtype=np.float64),
+                                np.ascontiguousarray(r2_m2, dtype=np.float64), out)
+        return out
+
+    def accept(self, idx: np.ndarray, n_points: np.ndarray, ex2_m2: float) -> tuple[np.ndarray, np.ndarray]:
+        """The initiator's greedy merge of candidates ``idx`` (in their order): (accepted blocks,
+        their supports), compiled (``_accept_kernel``)."""
+        accepted = np.empty(idx.size, dtype=np.int64)
+        support = np.empty(idx.size, dtype=np.int64)
+        n = _accept_kernel(self.array, self.bounds, np.asarray(idx, dtype=np.int64),
+                           np.asarray(n_points, dtype=np.int64), *self._pose(), float(ex2_m2), accepted, support)
+        return accepted[:n], support[:n]
+
+    def __getitem__(self, j) -> np.ndarray:
+        if self.pose is None:
+            return self.array[self.bounds[j]:self.bounds[j + 1]]
+        j = int(j)
+        out = self._done.get(j)
+        if out is None:
+            out = self._done[j] = self.pose.apply(self.array[self.bounds[j]:self.bounds[j + 1]])
+        return out
+
+    def __len__(self) -> int:
+        return int(self.bounds.size - 1)
+
+
+class DynamicSegmentInitiator:
+    """Starts tracks from dynamic segments that no track explains (see module docstring, 7).
+
+    Particles: position = centroid + N(0, position_sigma_m^2 I); velocity uniform over a disc
+    of radius ``speed_slow_mps`` for half the particles (pedestrians, bikes) and
+    ``speed_max_mps`` for the other half (cars); turn rate 0.
+    """
+
+    _compiled = True
+    """:meth:`select`'s shipped rules as one compiled call (False: the array code, the reference)."""
+
+    def __init__(self, n_particles: int = 200, min_p_dynamic: float = 0.6, min_points: int = 2,
+                 exclusion_m: float = 0.8, explained_beta: float = 0.1, position_sigma_m: float = 0.1,
+                 speed_slow_mps: float = 2.5, speed_max_mps: float = 12.0, centre_exclusion_m: float = 0.0,
+                 centre_max_extent_m: float = 0.4) -> None:
+        self.n_particles = n_particles
+        self.centre_exclusion_m = centre_exclusion_m
+        self.centre_max_extent_m = centre_max_extent_m
+        self.min_p_dynamic = min_p_dynamic
+        self.min_points = min_points
+        self.exclusion_m = exclusion_m
+        self.explained_beta = explained_beta
+        self.position_sigma_m = position_sigma_m
+        self.speed_slow_mps = speed_slow_mps
+        self.speed_max_mps = speed_max_mps
+
+    def select(self, centroids_m: np.ndarray, mean_p_dynamic: np.ndarray, n_points: np.ndarray,
+               beta_sum: np.ndarray, track_pos_m: np.ndarray, track_extent_m: np.ndarray,
+               points_m: list[np.ndarray], dynamic: np.ndarray | None = None,
+               taken: np.ndarray | None = None, track_updated: np.ndarray | None = None,
+               peeled: np.ndarray | None = None, track_small: np.ndarray | None = None,
+               peel_m: float = 0.0) -> np.ndarray:
+        """Indices of the segments that start tracks.
+
+        (M,) / (M, 2) per-segment arrays and ``points_m`` the M segments' (N_j, 2) returns, all
+        in odom; ``track_pos_m`` (T, 2) mean positions and ``track_extent_m`` (T,) extents
+        (radius of the track's recent segments) of the live tracks. A candidate is excluded
+        when any of its returns lies within ``exclusion_m + extent`` of a track's mean (a car
+        seen as two segments, a pedestrian's second leg); among candidates whose returns come
+        closer than ``exclusion_m`` to each other, the one with most points wins, and the
+        returns of the others count towards its ``min_points`` (two one-return legs of a
+        distant pedestrian make two points). ``dynamic`` (M,) bool: segments the tracker's
+        rule calls dynamic, also candidates.
+
+        With ``centre_exclusion_m > 0`` (and ``taken`` (M,) bool, the segments that updated a
+        track this scan, and ``track_updated`` (T,) bool, given), a small track (extent at most
+        ``centre_max_extent_m``: a pedestrian, not a car) that was updated this scan excludes
+        only candidates whose *centroid* lies within ``centre_exclusion_m`` of its mean, and a
+        segment that updated a track is never a candidate. Why: the returns of a second
+        pedestrian walking 0.55 m beside the first (its own segment: a beam passing between
+        them hits the background) lie within ``exclusion_m + extent`` of the first one's track,
+        so the return rule never lets it have a track, whereas its centroid is 0.55 m from the
+        first's mean and a walker's own second leg lies within ~0.25 m of it. Large or coasting
+        tracks keep the return rule (a car's far side, a track whose segment is not seen).
+
+        ``peeled`` (M,) bool marks remainders of :func:`peel_claimed` (returns of a measurement
+        too far from the small track that claims it: a second walker abreast). Such a block is a
+        candidate when it is dynamic (by either rule) and updated no track, whatever the betas
+        (it lies ``peel_m`` or more from its track, whose own part is its best segment); it is
+        excluded when its centroid lies within ``peel_m`` of a track's mean, or one of its
+        returns within ``exclusion_m + extent`` of a track that is not ``track_small`` (T,).
+        """
+        # the tracker's lazily mapped blocks: the return tests compiled (same verdicts)
+        fast = (isinstance(points_m, _Blocks) and points_m.pose is not None and points_m.array.dtype == np.float64
+                and np.asarray(n_points).dtype.kind in "iu")
+        if (fast and self._compiled and self.centre_exclusion_m <= 0 and (peeled is None or peel_m <= 0)
+                and isinstance(n_points, np.ndarray) and n_points.dtype == np.int64
+                and isinstance(beta_sum, np.ndarray) and beta_sum.dtype == np.float64):
+            # the shipped rules: all of the below in one compiled call; a change below must go into
+            # _select_kernel too (tests/tracking/test_speedt_exact.py compares the two)
+            return _select_kernel(points_m.array, points_m.bounds, *points_m._pose(),
+                                  np.ascontiguousarray(mean_p_dynamic, dtype=np.float64),
+                                  np.zeros(0, dtype=bool) if dynamic is None else np.asarray(dynamic, dtype=bool),
+                                  dynamic is not None, beta_sum, n_points,
+                                  np.ascontiguousarray(track_pos_m, dtype=np.float64),
+                                  np.ascontiguousarray(track_extent_m, dtype=np.float64), float(self.min_p_dynamic),
+                                  float(self.explained_beta), float(self.exclusion_m), float(self.exclusion_m) ** 2,
+                                  int(self.min_points))
+        cand = (mean_p_dynamic >= self.min_p_dynamic) & (beta_sum < self.explained_beta)
+        is_dyn = mean_p_dynamic >= self.min_p_dynamic
+        if dynamic is not None:  # the tracker's segment rule (mean or k-th largest P), if given
+            cand |= np.asarray(dynamic, dtype=bool) & (beta_sum < self.explained_beta)
+            is_dyn = is_dyn | np.asarray(dynamic, dtype=bool)
+        cand &= n_points > 0
+        peel_idx = np.zeros(0, dtype=np.int64)
+        if peeled is not None and peel_m > 0:
+            peeled = np.asarray(peeled, dtype=bool)
+            cand &= ~peeled
+            pc = peeled & is_dyn & (n_points > 0)
+            if taken is not None:
+                pc &= ~np.asarray(taken, dtype=bool)
+            peel_idx = np.flatnonzero(pc)
+            if peel_idx.size and track_pos_m.shape[0]:
+                d2c = ((centroids_m[peel_idx][:, None, :] - track_pos_m[None]) ** 2).sum(-1)  # (K, T)
+                ok = ~np.any(d2c < peel_m ** 2, axis=1)
+                big = ~np.asarray(track_small, dtype=bool) if track_small is not None else np.ones(
+                    track_pos_m.shape[0], dtype=bool)
+                if big.any():
+                    rb = (self.exclusion_m + track_extent_m[big]) ** 2
+                    ok &= np.array([not np.any(((points_m[j][:, None, :] - track_pos_m[big][None]) ** 2).sum(-1)
+                                               < rb[None]) for j in peel_idx])  # a handful per scan
+                peel_idx = peel_idx[ok]
+        centre = self.centre_exclusion_m > 0 and taken is not None and track_updated is not None
+        if centre:
+            cand &= ~np.asarray(taken, dtype=bool)
+        idx = np.flatnonzero(cand)
+        if idx.size == 0 and peel_idx.size == 0:
+            return idx
+        if track_pos_m.shape[0] and idx.size:
+            radius = self.exclusion_m + track_extent_m
+            if centre:
+                small = np.asarray(track_updated, dtype=bool) & (track_extent_m <= self.centre_max_extent_m)
+                d2c = ((centroids_m[idx][:, None, :] - track_pos_m[None]) ** 2).sum(-1)  # (K, T)
+                by_centre = np.any(small[None] & (d2c < self.centre_exclusion_m ** 2), axis=1)
+                by_returns = track_pos_m[~small]
+                radius = radius[~small]
+            else:
+                by_centre = np.zeros(idx.size, dtype=bool)
+                by_returns = track_pos_m
+            if fast:
+                keep = ~by_centre & ~points_m.near(idx, by_returns, radius ** 2)
+            else:
+                keep = np.array([
+                    not by_centre[k] and not np.any(((points_m[j][:, None, :] - by_returns[None]) ** 2).sum(-1)
+                                                    < radius[None] ** 2)
+                    for k, j in enumerate(idx)])  # a handful of candidates per scan
+            idx = idx[keep]
+        idx = np.concatenate([idx, peel_idx]).astype(np.int64)
+        if idx.size == 0:
+            return idx
+        idx = idx[np.argsort(-n_points[idx], kind="stable")]
+        if fast:
+            accepted_a, support_a = points_m.accept(idx, n_points, self.exclusion_m ** 2)
+            return np.sort(accepted_a[support_a >= self.min_points])
+        accepted: list[int] = []
+        support: list[int] = []
+        for j in idx:  # a handful of candidates per scan
+            pj = points_m[j]
+            for a_i, a in enumerate(accepted):
+                if ((pj[:, None, :] - points_m[a][None]) ** 2).sum(-1).min() < self.exclusion_m ** 2:
+                    support[a_i] += int(n_points[j])  # the second leg counts for the first
+                    break
+            else:
+                accepted.append(int(j))
+                support.append(int(n_points[j]))
+        ok = np.array(support) >= self.min_points
+        return np.sort(np.array(accepted, dtype=np.int64)[ok])
+
+    def particles(self, centroids_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """(N, P, 5) initial particles for N new tracks at (N, 2) centroids (odom)."""
+        n, p = centroids_m.shape[0], self.n_particles
+        out = np.zeros((n, p, STATE_DIM))
+        out[..., :2] = centroids_m[:, None, :] + self.position_sigma_m * rng.standard_normal((n, p, 2))
+        radius = np.where(np.arange(p) % 2 == 0, self.speed_slow_mps, self.speed_max_mps)
+        out[..., 3] = radius[None, :] * np.sqrt(rng.random((n, p)))
+        out[..., 2] = rng.uniform(-np.pi, np.pi, (n, p))
+        return out
