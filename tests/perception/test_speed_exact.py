@@ -75,7 +75,8 @@ def _scans(seed: int, n_scans: int = 60, n: int = 361) -> tuple[list[LaserScan],
 @pytest.mark.parametrize("kw", [{}, {"pool_k": 0}, {"n_previous_scans": 1, "min_receding_scans": 1},
                                 {"margin_per_rad_m": 0.0, "long_lags_s": (0.9,)}])
 def test_fused_evidence_matches_stepwise(monkeypatch, seed, kw):
-    scans, poses = _scans(seed)
+    monkeypatch.setattr(MotionDetector, "fused", False)  # _compiled_evidence's path (the one-call path:
+    scans, poses = _scans(seed)                           # test_speedp_exact.py)
 
     def run() -> list[np.ndarray]:
         det = MotionDetector(**kw)
@@ -161,6 +162,7 @@ def _frontend_outputs(tmp_path, monkeypatch, stepwise: bool):
         write_crowded_log(log, 4.0, seed=9, n_targets=20)
     with monkeypatch.context() as m:
         if stepwise:
+            m.setattr(MotionDetector, "fused", False)
             m.setattr(MotionDetector, "_compiled_evidence", _stepwise_evidence)
             m.setattr(laser, "_extents_kernel", None)  # must not be reached
             import trackstamp.pipeline.frontend as fem

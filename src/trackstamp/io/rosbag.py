@@ -12,7 +12,8 @@ rosbags' generic deserialiser builds a nested message object per message and too
 hand decoder reads only the fields used, in about 2 µs. Anything else (ROS 1, big-endian or
 XCDR encapsulation, a payload too short for its declared lengths) goes through rosbags, so
 corrupt messages still raise the same errors; the decoded values are the same either way
-(compared on the simulated logs and in the tests).
+(compared on the simulated logs and in the tests). The ranges are cleaned (non-positive, NaN,
+out of limits -> +inf) in one compiled pass (``_clean_ranges``) instead of six numpy calls.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from trackstamp.config import ReaderConfig
 from trackstamp.errors import InputError
@@ -430,14 +432,30 @@ def _make_scan(stamp: float, frame_id: str, angle_min, angle_increment, ranges_r
     if not (math.isfinite(stamp) and math.isfinite(ang_min) and math.isfinite(inc)) or inc == 0:
         raise InputError("scan has non-finite stamp or angles, or zero angle increment",
                          path=path, topic=topic, index=index)
-    ranges = np.array(ranges_raw, dtype=np.float64)  # always a copy: the message's buffer stays untouched
     rmin = float(range_min) if math.isfinite(range_min) else 0.0
     rmax = float(range_max) if math.isfinite(range_max) and range_max > 0 else math.inf
     # good: positive, within [rmin, rmax] (NaN compares False; +inf, kept only when rmax is
-    # infinite, is a no-return anyway)
-    good = (ranges > 0) & (ranges >= rmin) & (ranges <= rmax)
-    ranges[~good] = np.inf
+    # infinite, is a no-return anyway); the rest +inf. Always a copy: the message's buffer stays
+    # untouched. One compiled pass for the float32 arrays of both decoders (the same values as
+    # the numpy expression, which serves anything else).
+    if isinstance(ranges_raw, np.ndarray) and ranges_raw.dtype == np.float32 and ranges_raw.ndim == 1:
+        ranges = _clean_ranges(ranges_raw, rmin, rmax)
+    else:
+        ranges = np.array(ranges_raw, dtype=np.float64)
+        good = (ranges > 0) & (ranges >= rmin) & (ranges <= rmax)
+        ranges[~good] = np.inf
     return LaserScan(stamp, ang_min, inc, ranges, rmin, rmax, frame_name(frame_id) or "laser")
+
+
+@njit(cache=True, error_model="numpy")
+def _clean_ranges(raw, rmin, rmax):  # pragma: no cover - compiled
+    """``raw`` (float32) as float64 with +inf where a range is not positive or outside
+    [rmin, rmax] (NaN included): ``_make_scan``'s numpy expression in one pass."""
+    out = np.empty(raw.shape[0])
+    for i in range(raw.shape[0]):
+        v = np.float64(raw[i])
+        out[i] = v if (v > 0 and v >= rmin and v <= rmax) else np.inf
+    return out
 
 
 def _transform_from_msg(tr, path: Path, topic: str, index: int) -> Transform3D:

@@ -187,6 +187,24 @@ log-odds bit for bit (``tests/perception/test_speed_exact.py``; all observations
 the held-out 60 s logs campus seed 12 and crowded seed 5 identical). Measured in one process,
 alternating, on the bench's crowded log (loaded machine): 0.41 -> 0.32 ms per scan.
 
+One call per scan (session 9; ``fused``, on by default): what was left was the Python around
+the kernels (~0.15 ms a scan: the reference choice's ``min`` with a key, pose rows,
+concatenations, the normal CDF and the logistic as ufunc calls between kernels), so the whole
+update after the stamp check is one compiled call (``_update_kernel``), which calls scipy's own
+scalar ``ndtr`` and ``expit`` (``perception.special``; bit for bit the ufuncs' values) on the
+entries that are read. Where the scan's beams lie well inside the circle (``beam_edges``), the
+beam of a point is found by walking from the last point's beam with two cross products a step
+(``_walk_beam``) instead of an ``atan2`` (~1800 a scan), falling back to the ``atan2``
+arithmetic within 1e-9 rad of a wedge's edge, far above that arithmetic's rounding; the vacated
+test takes the exact ``hypot`` only where the cheap range does not already decide it. The step-
+by-step path (``fused = False``) stays as the reference and for the other options. The same
+P(dynamic), returns and remembered scans bit for bit (``tests/perception/test_speedp_exact.py``:
+synthetic scans with bad input, a simulated campus log, the datmo and leg_tracker bags; every
+scan of the 120 s held-out logs campus seed 12 and crowded seed 5; the observations, tracks and
+samples of ``trackstamp run`` on those two logs identical). Measured on the 4500 scans of campus
+seed 12 (recorded scans and poses, one process, alternating, best of 3, a loaded 2-core
+machine): 0.30-0.35 -> 0.18-0.20 ms per scan; the kernel alone 0.154 -> 0.101 ms with the walk.
+
 Slow movers (session 7, measured, not kept): a car at 0.5 m/s moves 7-22 cm within the lags,
 less than ``free_margin_m``, so the newer earlier scans see its leading face where it is now
 (static evidence) and outvote the one older scan whose beam passed freely there; on campus
@@ -251,6 +269,7 @@ import numpy as np
 from numba import njit
 from scipy.special import expit, logit, ndtr
 
+from trackstamp.perception import special as _special
 from trackstamp.records import LaserScan, Pose2D
 
 __all__ = ["MotionDetector", "free_space_log_odds", "receding_log_odds", "vacated_gaps", "beam_lookup",
@@ -558,9 +577,76 @@ def _range_and_beam(pose, r, x, y, centre_angle, inc, n_b):  # pragma: no cover 
     return math.hypot(qx, qy), np.int64(np.rint(0.5 * (n_b - 1) + (t - math.pi) / inc))
 
 
+_BEAM_MARGIN = 1e-9
+"""The beam walk's margin (radians, as a share of the point's range): far above the rounding of
+``_centre_beam``'s arithmetic (~1e-15 rad; beam units: < 1e-12), so a point found this far
+inside a beam's wedge is given that beam by ``_centre_beam`` too."""
+
+
+@functools.lru_cache(maxsize=16)
+def beam_edges(angle_min_rad: float, angle_increment_rad: float, n_beams: int) -> np.ndarray:
+    """(n_beams + 1, 2) unit vectors of the beam wedges' edges, edge k at ``angle_min_rad +
+    (k - 0.5) * angle_increment_rad`` (beam k lies between edges k and k + 1), read-only; for
+    ``_walk_beam``. Empty (0, 2) where the walk does not apply: a field not well inside the full
+    circle (``_centre_beam`` wraps there), a decreasing or too coarse increment."""
+    inc = angle_increment_rad
+    if not (n_beams > 0 and 0.0 < inc < 0.5 * math.pi and n_beams * inc < 2.0 * math.pi - 1e-5):
+        out = np.zeros((0, 2))
+    else:
+        a = angle_min_rad + (np.arange(n_beams + 1) - 0.5) * inc
+        out = np.column_stack([np.cos(a), np.sin(a)])
+    out.flags.writeable = False
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _walk_beam(qx, qy, edges, guess):  # pragma: no cover - compiled
+    """The beam whose wedge holds the direction (qx, qy) by more than ``_BEAM_MARGIN``, found by
+    walking from beam ``guess`` (consecutive returns fall on nearby beams) with two cross
+    products a step instead of an ``atan2``; -1 when there is none within a few steps (a point
+    off the field, behind the sensor, on a wedge's edge, a far jump; ``edges`` empty): the
+    caller then takes ``_centre_beam``'s arithmetic. Where it returns a beam, that beam is
+    ``_centre_beam``'s: the direction is inside its wedge, away from the edges by far more than
+    the rounding of that arithmetic (``tests/perception/test_speedp_exact.py``)."""
+    nb = edges.shape[0] - 1
+    a = abs(qx) + abs(qy)
+    if nb <= 0 or not (a > 0.0 and a < np.inf):
+        return -1
+    tol = _BEAM_MARGIN * a
+    g = min(max(guess, 0), nb - 1)
+    for _ in range(8):
+        if edges[g, 0] * qy - edges[g, 1] * qx <= tol:  # not inside edge g: lower
+            g -= 1
+            if g < 0:
+                return -1
+        elif edges[g + 1, 0] * qy - edges[g + 1, 1] * qx >= -tol:  # not inside edge g + 1: higher
+            g += 1
+            if g >= nb:
+                return -1
+        else:
+            return g
+    return -1
+
+
+@njit(cache=True, error_model="numpy")
+def _mapped(pose, r, x, y):  # pragma: no cover - compiled
+    """Point (x, y) mapped by pose row r ((cos, sin, tx, ty)), as ``_range_and_beam`` maps it."""
+    c, sn = pose[r, 0], pose[r, 1]
+    return c * x - sn * y + pose[r, 2], sn * x + c * y + pose[r, 3]
+
+
+@njit(cache=True, error_model="numpy")
+def _beam_of(qx, qy, centre_angle, inc, n_b):  # pragma: no cover - compiled
+    """``_range_and_beam``'s beam of the mapped point (qx, qy) (unwrapped, unclipped)."""
+    t = math.atan2(qy, qx) - centre_angle + math.pi
+    if t < 0.0 or t >= 2.0 * math.pi:
+        t = t % (2.0 * math.pi)
+    return np.int64(np.rint(0.5 * (n_b - 1) + (t - math.pi) / inc))
+
+
 @njit(cache=True, error_model="numpy")
 def _forward_kernel(points, pose, margin, values, nr_win, r_min, a0, inc, n_b, full,
-                    range_sigma_m, range_sigma_fraction):  # pragma: no cover - compiled
+                    range_sigma_m, range_sigma_fraction, edges):  # pragma: no cover - compiled
     """``_forward_test`` for R earlier scans of one beam geometry, up to the normal CDF:
     (seen (R, N), z (2, R, N) the arguments of p_pass and p_occl, all_no_return (R, N)).
     ``pose`` (R, 4) rows (cos yaw, sin yaw, x, y) of prev_T_cur, ``margin`` (R,) the free
@@ -572,8 +658,17 @@ def _forward_kernel(points, pose, margin, values, nr_win, r_min, a0, inc, n_b, f
     z = np.empty((2, n_ref, n))
     centre_angle = a0 + inc * 0.5 * (n_b - 1)
     for r in range(n_ref):
+        guess = n_b // 2
         for i in range(n):
-            rq, b = _range_and_beam(pose, r, points[i, 0], points[i, 1], centre_angle, inc, n_b)
+            if edges.shape[0]:  # the beam by the walk where it finds one (the same beam)
+                qx, qy = _mapped(pose, r, points[i, 0], points[i, 1])
+                b = _walk_beam(qx, qy, edges, guess)
+                if b < 0:
+                    b = _beam_of(qx, qy, centre_angle, inc, n_b)
+                rq = math.hypot(qx, qy)
+                guess = b
+            else:
+                rq, b = _range_and_beam(pose, r, points[i, 0], points[i, 1], centre_angle, inc, n_b)
             if full:
                 b = b % n_b
                 ok = True
@@ -645,7 +740,7 @@ def _forward_evidence(points_cur_laser_m: np.ndarray, prev_T_curs, prev_scans: l
                                    np.ascontiguousarray(values), np.ascontiguousarray(nr_win), r_min,
                                    float(sc0.angle_min_rad), float(sc0.angle_increment_rad), int(sc0.n_beams),
                                    bool(_is_full(sc0.n_beams, sc0.angle_increment_rad)),
-                                   float(range_sigma_m), float(range_sigma_fraction))
+                                   float(range_sigma_m), float(range_sigma_fraction), _NO_EDGES)
     p = ndtr(z)
     p_same, total = _free_space_kernel(seen, p, anr, float(log_odds[0]), float(log_odds[1]),
                                        float(log_odds[2]), float(prior))
@@ -690,7 +785,7 @@ def _current_window_min(scan: LaserScan, neighbour_beams: int, no_return_range_m
 
 @njit(cache=True, error_model="numpy")
 def _vacated_kernel(pts, bounds, pose, a0, inc, nb, full, window_min, margin, w, cur_beams,
-                    ranges):  # pragma: no cover - compiled
+                    ranges, edges):  # pragma: no cover - compiled
     """``vacated_gaps`` with every earlier return allowed to count (``prev_front_ok`` all
     None): ``pts`` the R scans' returns one after another, scan r's at ``bounds[r]:bounds[r+1]``,
     ``pose`` (R, 4) rows (cos yaw, sin yaw, x, y) of cur_T_prev. The operations of the numpy
@@ -699,12 +794,30 @@ def _vacated_kernel(pts, bounds, pose, a0, inc, nb, full, window_min, margin, w,
     front = np.full((n_ref, nb), -np.inf)
     centre_angle = a0 + inc * 0.5 * (nb - 1)
     for r in range(n_ref):
+        guess = nb // 2
         for k in range(bounds[r], bounds[r + 1]):
-            r_e, b = _range_and_beam(pose, r, pts[k, 0], pts[k, 1], centre_angle, inc, nb)
-            if full:
-                b = b % nb
-            elif b < 0 or b >= nb:
-                continue
+            if edges.shape[0]:  # the walk's beam (the same beam); the range only when it can count
+                qx, qy = _mapped(pose, r, pts[k, 0], pts[k, 1])
+                b = _walk_beam(qx, qy, edges, guess)
+                if b < 0:
+                    b = _beam_of(qx, qy, centre_angle, inc, nb)
+                guess = b
+                if full:
+                    b = b % nb
+                elif b < 0 or b >= nb:
+                    continue
+                # hypot and sqrt(x * x + y * y) differ by a few ulps: far from the test's edge,
+                # the cheap one decides it (not vacated) as the exact one would
+                s = math.sqrt(qx * qx + qy * qy)
+                if window_min[b] <= (s + margin) * (1.0 - 1e-12):
+                    continue
+                r_e = math.hypot(qx, qy)
+            else:
+                r_e, b = _range_and_beam(pose, r, pts[k, 0], pts[k, 1], centre_angle, inc, nb)
+                if full:
+                    b = b % nb
+                elif b < 0 or b >= nb:
+                    continue
             if window_min[b] > r_e + margin and r_e > front[r, b]:
                 front[r, b] = r_e
     out = np.empty((n_ref, n))
@@ -764,7 +877,7 @@ def vacated_gaps(cur_scan: LaserScan, cur_beams: np.ndarray, prev_T_curs: list,
                                bool(_is_full(nb, cur_scan.angle_increment_rad)),
                                np.ascontiguousarray(cur_window_min_m, dtype=np.float64), float(free_margin_m),
                                int(neighbour_beams), np.ascontiguousarray(cur_beams, dtype=np.int64),
-                               np.ascontiguousarray(cur_scan.ranges_m, dtype=np.float64))
+                               np.ascontiguousarray(cur_scan.ranges_m, dtype=np.float64), _NO_EDGES)
     ref_id = np.repeat(np.arange(n_ref), sizes)
     pts = np.concatenate(prev_points_laser_m)
     c, sn, tx, ty = (v[ref_id] for v in _pose_rows([_inverse_pose(p) for p in prev_T_curs]))
@@ -887,7 +1000,7 @@ def _receding_kernel(gaps, lags, seen, p_occl, p_same, lo_recede, v_max, margin,
 def _evidence_kernel(seen, p, anr, lo_hit, lo_static, lo_no_return, prior, past_pts, past_bounds, inv_pose,
                      a0, inc, nb, full, cur_window_min, margin, w, beams, ranges, lags, lo_recede, v_max,
                      tol_m, tol_f, min_scans, mixed_beam, pool_k, pool_gap2, pool_min_lo,
-                     points):  # pragma: no cover - compiled
+                     points, edges):  # pragma: no cover - compiled
     """``MotionDetector.update`` after the normal CDF, in one call: the free-space sum
     (``_free_space_kernel``), the vacated gaps (``_vacated_kernel``), the receding test
     (``_receding_kernel``) added to the returns with a vacated front in at least
@@ -899,7 +1012,7 @@ def _evidence_kernel(seen, p, anr, lo_hit, lo_static, lo_no_return, prior, past_
     n_ref, n = seen.shape
     if past_bounds[n_ref] > 0:
         gaps = _vacated_kernel(past_pts, past_bounds, inv_pose, a0, inc, nb, full, cur_window_min, margin, w,
-                               beams, ranges)
+                               beams, ranges, edges)
         rec = _receding_kernel(gaps, lags, seen, p[1], p_same, lo_recede, v_max, margin, tol_m, tol_f,
                                min_scans)
         for i in range(n):
@@ -914,6 +1027,115 @@ def _evidence_kernel(seen, p, anr, lo_hit, lo_static, lo_no_return, prior, past_
     if pool_k > 0 and n >= pool_k:
         total = _pool_kernel(points, total, pool_k, pool_gap2, pool_min_lo)
     return total
+
+
+@njit(cache=True, error_model="numpy")
+def _update_kernel(r, reach, full, a0, inc, trig_c, trig_s, meta, cos_a, sin_a, values, nr_win, past_pts,
+                   past_bounds, pa0, pinc, pnb, pfull, fp, ip, past_edges, cur_edges):  # pragma: no cover - compiled
+    """``MotionDetector.update`` of one scan in one call (the fused path, see the module
+    docstring): the per-scan tables (``_scan_kernel``), the returns' points (``_points_of``, from
+    the cached beam trig ``trig_c``, ``trig_s``), and with R > 0 earlier scans the forward test
+    (``_forward_kernel``), scipy's ``ndtr`` on the entries the earlier scan saw (the others are
+    never read) and the rest (``_evidence_kernel``); with none, the mixed-pixel reset and
+    pooling on the prior; then scipy's ``expit``. ``meta`` (R, 8) per earlier scan: prev_T_cur
+    (x, y, yaw), its inverse (x, y, yaw), the scan's minimum range and its age; ``cos_a``,
+    ``sin_a`` (2R,) numpy's cos / sin of the two yaws (R of prev_T_cur, then R of the
+    inverses); ``values``, ``nr_win``, ``past_pts``, ``past_bounds`` the earlier scans' beam
+    tables and returns side by side; ``fp``, ``ip`` the detector's parameters
+    (``MotionDetector._kernel_params``). The kernels and scipy functions of the step-by-step
+    path on the same values, so P(dynamic) is the same bit for bit. Returns (P (N,), points
+    (N, 2), beams (N,), window ranges, all-no-return windows, the beam table's values, the
+    returns that may count as vacated)."""
+    jump, sig_m, sig_f, lo_hit, lo_static, lo_nr, prior = fp[0], fp[1], fp[2], fp[3], fp[4], fp[5], fp[6]
+    lo_recede, v_max, tol_m, tol_f, pool_gap2, pool_min_lo = fp[7], fp[8], fp[9], fp[10], fp[11], fp[12]
+    free_margin, margin_per_rad = fp[13], fp[14]
+    w, min_scans, pool_k = ip[0], ip[1], ip[2]
+    ok, cur_window_min, r_win, nr_win_cur, table_values, mixed_beam = _scan_kernel(
+        r, reach, w, full, jump, sig_m, sig_f)
+    nb = r.shape[0]
+    n = 0
+    for b in range(nb):
+        n += ok[b]
+    beams = np.empty(n, np.int64)
+    points = np.empty((n, 2))
+    n_kept = 0
+    k = 0
+    for b in range(nb):
+        if ok[b]:
+            beams[k] = b
+            points[k, 0] = r[b] * trig_c[b]
+            points[k, 1] = r[b] * trig_s[b]
+            n_kept += not mixed_beam[b]
+            k += 1
+    kept = np.empty((n_kept, 2))
+    k = 0
+    for i in range(n):
+        if not mixed_beam[beams[i]]:
+            kept[k, 0], kept[k, 1] = points[i, 0], points[i, 1]
+            k += 1
+    n_ref = meta.shape[0]
+    if n_ref > 0 and n > 0:
+        pose = np.empty((n_ref, 4))
+        inv = np.empty((n_ref, 4))
+        margin = np.empty(n_ref)
+        for q in range(n_ref):
+            pose[q, 0], pose[q, 1], pose[q, 2], pose[q, 3] = cos_a[q], sin_a[q], meta[q, 0], meta[q, 1]
+            inv[q, 0], inv[q, 1] = cos_a[n_ref + q], sin_a[n_ref + q]
+            inv[q, 2], inv[q, 3] = meta[q, 3], meta[q, 4]
+            margin[q] = free_margin if margin_per_rad == 0 else free_margin + margin_per_rad * abs(meta[q, 2])
+        seen, z, anr = _forward_kernel(points, pose, margin, values, nr_win, meta[:, 6].copy(), pa0, pinc, pnb,
+                                       pfull, sig_m, sig_f, past_edges)
+        p = np.zeros((2, n_ref, n))
+        for q in range(n_ref):
+            for i in range(n):
+                if seen[q, i]:
+                    p[0, q, i] = _special.ndtr(z[0, q, i], 0)
+                    p[1, q, i] = _special.ndtr(z[1, q, i], 0)
+        total = _evidence_kernel(seen, p, anr, lo_hit, lo_static, lo_nr, prior, past_pts, past_bounds, inv, a0,
+                                 inc, nb, full, cur_window_min, free_margin, w, beams, r, meta[:, 7].copy(),
+                                 lo_recede, v_max, tol_m, tol_f, min_scans, mixed_beam, pool_k, pool_gap2,
+                                 pool_min_lo, points, cur_edges)
+    else:
+        total = np.full(n, prior)
+        if pool_k > 0 and n >= pool_k:
+            total = _pool_kernel(points, total, pool_k, pool_gap2, pool_min_lo)
+    prob = np.empty(n)
+    for i in range(n):
+        prob[i] = _special.expit(total[i], 0)
+    return prob, points, beams, r_win, nr_win_cur, table_values, kept
+
+
+@njit(cache=True, error_model="numpy")
+def _choose_references(stamps, stamp_s, half, max_age, targets):  # pragma: no cover - compiled
+    """``MotionDetector._references`` on the buffered scans' stamps: per target age in order,
+    the first buffered scan (the oldest among ties) of least ``|age - target|`` among those with
+    ``half <= age <= max_age`` and ``age > 0``; each chosen once, in the order first chosen."""
+    n = stamps.shape[0]
+    ages = np.empty(n)
+    cand = np.empty(n, np.int64)
+    m = 0
+    for j in range(n):
+        a = stamp_s - stamps[j]
+        ages[j] = a
+        if a >= half and a > 0 and a <= max_age:
+            cand[m] = j
+            m += 1
+    chosen = np.empty(targets.shape[0] if m else 0, np.int64)
+    n_chosen = 0
+    for t in range(chosen.shape[0]):
+        best_j = cand[0]
+        best = abs(ages[best_j] - targets[t])
+        for u in range(1, m):
+            d = abs(ages[cand[u]] - targets[t])
+            if d < best:
+                best_j, best = cand[u], d
+        new = True
+        for u in range(n_chosen):
+            new = new and chosen[u] != best_j
+        if new:
+            chosen[n_chosen] = best_j
+            n_chosen += 1
+    return chosen[:n_chosen]
 
 
 def _mixed_beams(r: np.ndarray, ok: np.ndarray, jump_m: float) -> np.ndarray:
@@ -1023,6 +1245,10 @@ class MotionDetector:
     returns (the front end reuses them instead of projecting the scan again).
     """
 
+    fused = True
+    """Whether ``update`` takes the one-call compiled path when it applies (``_fused_update``;
+    False: the step-by-step path, kept as the reference of the exactness tests)."""
+
     def __init__(self, n_previous_scans: int = 3, p_hit: float = 0.75, p_static: float = 0.4,
                  p_no_return: float = 0.6, prior: float = 0.5, free_margin_m: float = 0.3,
                  range_sigma_m: float = 0.03, range_sigma_fraction: float = 0.01,
@@ -1069,6 +1295,18 @@ class MotionDetector:
         self.margin_per_rad_m = margin_per_rad_m
         self.max_parallax_rad = max_parallax_rad
         self._buffer: deque[_Past] = deque()
+        self._stamps: deque[float] = deque()  # the buffered scans' stamps, for ``_references``
+        self._kernel_params = (
+            np.array([mixed_pixel_jump_m, range_sigma_m, range_sigma_fraction, _logit(p_hit), _logit(p_static),
+                      _logit(p_no_return), _logit(prior), _logit(p_recede), max_object_speed_mps, recede_tolerance_m,
+                      recede_tolerance_fraction, pool_gap_m * pool_gap_m, _logit(pool_min_p), free_margin_m,
+                      margin_per_rad_m], dtype=np.float64),
+            np.array([neighbour_beams, min_receding_scans, pool_k], dtype=np.int64))
+        """The parameters as ``_update_kernel`` reads them (``fp``, ``ip``), taken when the detector is made."""
+        self._horizon_s = min(max_age_s, max((n_previous_scans + 0.5) * scan_interval_s,
+                                             max(long_lags_s, default=0.0) + 0.5 * scan_interval_s))
+        self._targets_s = np.array([k * scan_interval_s for k in range(1, n_previous_scans + 1)] + list(long_lags_s),
+                                   dtype=np.float64)
         self.last_n_references = 0
         self.last_points_laser_m = np.zeros((0, 2))
         self.last_beam_indices = np.zeros(0, dtype=np.int64)
@@ -1081,30 +1319,29 @@ class MotionDetector:
 
     def reset(self) -> None:
         self._buffer.clear()
+        self._stamps.clear()
 
     def _references(self, stamp_s: float) -> list[_Past]:
         """Buffered scans nearest the target ages k * scan_interval_s, k = 1..n (ties: the older)."""
         buf = self._buffer
         if not buf:
             return []
-        half, max_age = 0.5 * self.scan_interval_s, self.max_age_s
-        ages = [stamp_s - p.scan.stamp_s for p in buf]
-        cand = [j for j, a in enumerate(ages) if a >= half and a > 0 and a <= max_age]
-        if not cand:
-            return []
-        chosen: list[int] = []
-        targets = [k * self.scan_interval_s for k in range(1, self.n_previous_scans + 1)] + list(self.long_lags_s)
-        for target in targets:
-            j = min(cand, key=lambda i: abs(ages[i] - target))
-            if j not in chosen:
-                chosen.append(j)
-        return [buf[j] for j in chosen]
+        if len(self._stamps) != len(buf):  # the buffer was changed by hand
+            self._stamps = deque(p.scan.stamp_s for p in buf)
+        stamps = np.fromiter(self._stamps, dtype=np.float64, count=len(buf))
+        chosen = _choose_references(stamps, float(stamp_s), 0.5 * self.scan_interval_s, float(self.max_age_s),
+                                    self._targets_s)
+        return [buf[j] for j in chosen.tolist()]
 
     def update(self, scan: LaserScan, odom_T_laser: Pose2D) -> np.ndarray:
         """(N,) P(dynamic) of the scan's valid returns, in beam order; then remember the scan."""
         if self._buffer and scan.stamp_s < self._buffer[-1].scan.stamp_s:
             log.warning("scan stamp %.6f s before the previous one: motion history reset", scan.stamp_s)
             self.reset()
+        if self.fused and _special.AVAILABLE and self.max_parallax_rad <= 0 and self.max_object_speed_mps > 0:
+            prob = self._fused_update(scan, odom_T_laser)
+            if prob is not None:
+                return prob
         r = scan.ranges_m
         full = bool(_is_full(r.shape[0], scan.angle_increment_rad)) if r.shape[0] else False
         w = self.neighbour_beams
@@ -1167,6 +1404,73 @@ class MotionDetector:
         self._remember(scan, odom_T_laser, points[~mixed], (r_win, nr_win), _BeamTable(table_values, nr_win))
         return expit(total)
 
+    def _fused_update(self, scan: LaserScan, odom_T_laser: Pose2D) -> np.ndarray | None:
+        """``update`` after the stamp check in one compiled call (``_update_kernel``): the same
+        P(dynamic), points, beams and remembered scan, bit for bit, as the step-by-step path
+        (``tests/perception/test_speedp_exact.py``). None (nothing changed) when an earlier scan
+        needs that path (mixed beam geometries among them, an explicit ``front_ok``)."""
+        refs = self._references(scan.stamp_s)
+        n_refs = len(refs)
+        stamp = scan.stamp_s
+        bx, by, byaw = odom_T_laser.x_m, odom_T_laser.y_m, odom_T_laser.yaw_rad
+        rows = []
+        tables, past = [], []
+        sc0 = None
+        for p in refs:
+            sc = p.scan
+            if sc.n_beams == 0:
+                continue
+            if sc0 is None:
+                sc0 = sc
+            elif (sc.n_beams != sc0.n_beams or sc.angle_min_rad != sc0.angle_min_rad
+                  or sc.angle_increment_rad != sc0.angle_increment_rad or p.front_ok is not None):
+                return None
+            if p.front_ok is not None:
+                return None
+            # _prev_T_cur and _inverse_pose of it, written out (the same arithmetic)
+            ix, iy, iyaw = p.laser_T_odom if p.laser_T_odom is not None else _inverse_pose(p.odom_T_laser)
+            c, sn = math.cos(iyaw), math.sin(iyaw)
+            x, y, yaw = ix + c * bx - sn * by, iy + sn * bx + c * by, (iyaw + byaw + math.pi) % _TWO_PI - math.pi
+            c, sn = math.cos(yaw), math.sin(yaw)
+            rows.append((x, y, yaw, -c * x - sn * y, sn * x - c * y, -yaw, sc.range_min_m, stamp - sc.stamp_s))
+            tables.append(self._table(p))
+            past.append(p.points_laser_m)
+        r = scan.ranges_m
+        nb = r.shape[0]
+        inc = float(scan.angle_increment_rad)
+        full = nb * abs(inc) >= 2.0 * math.pi - 0.5 * abs(inc) if nb else False  # _is_full of floats
+        trig_c, trig_s = beam_trig(float(scan.angle_min_rad), inc, nb)
+        if rows:
+            meta = np.array(rows, dtype=np.float64)
+            ang = np.concatenate((meta[:, 2], meta[:, 5]))
+            cos_a, sin_a = np.cos(ang), np.sin(ang)
+            if len(rows) == 1:
+                values, nr_win, pts = tables[0].values, tables[0].nr_win, past[0]
+            else:
+                values = np.concatenate([t.values for t in tables], axis=1)
+                nr_win = np.concatenate([t.nr_win for t in tables])
+                pts = np.concatenate(past)
+            ends = [0]
+            for q in past:
+                ends.append(ends[-1] + q.shape[0])
+            bounds = np.array(ends, dtype=np.int64)
+            pinc = float(sc0.angle_increment_rad)
+            geometry = (float(sc0.angle_min_rad), pinc, sc0.n_beams,
+                        sc0.n_beams * abs(pinc) >= 2.0 * math.pi - 0.5 * abs(pinc))
+            edges = (beam_edges(*geometry[:3]), beam_edges(float(scan.angle_min_rad), inc, nb))
+        else:
+            meta, cos_a, sin_a, values, nr_win, pts, bounds = _NO_REFS
+            geometry = (0.0, 1.0, 0, False)
+            edges = (_NO_EDGES, _NO_EDGES)
+        fp, ip = self._kernel_params
+        prob, points, beams, r_win, nr_win_cur, table_values, kept = _update_kernel(
+            r, float(_no_return_reach(scan, self.no_return_range_m)), full, float(scan.angle_min_rad), inc,
+            trig_c, trig_s, meta, cos_a, sin_a, values, nr_win, pts, bounds, *geometry, fp, ip, *edges)
+        self.last_n_references = n_refs
+        self.last_points_laser_m, self.last_beam_indices = points, beams
+        self._remember(scan, odom_T_laser, kept, (r_win, nr_win_cur), _BeamTable(table_values, nr_win_cur))
+        return prob
+
     def _compiled_evidence(self, scan: LaserScan, beams: np.ndarray, points: np.ndarray, refs: list[_Past],
                            prev_T_curs: list, margins, tables: list[_BeamTable], log_odds, prior: float,
                            cur_window_min: np.ndarray, mixed_beam: np.ndarray) -> np.ndarray:
@@ -1190,7 +1494,7 @@ class MotionDetector:
         seen, z, anr = _forward_kernel(points, pose, margin, values, nr_win, r_min,
                                        float(sc0.angle_min_rad), float(sc0.angle_increment_rad), int(sc0.n_beams),
                                        bool(_is_full(sc0.n_beams, sc0.angle_increment_rad)),
-                                       float(self.range_sigma_m), float(self.range_sigma_fraction))
+                                       float(self.range_sigma_m), float(self.range_sigma_fraction), _NO_EDGES)
         p = ndtr(z)
         past = [r.points_laser_m for r in refs]
         sizes = [q.shape[0] for q in past]
@@ -1207,7 +1511,8 @@ class MotionDetector:
             int(self.neighbour_beams), beams, np.ascontiguousarray(scan.ranges_m, dtype=np.float64), lags,
             float(_logit(self.p_recede)), float(self.max_object_speed_mps), float(self.recede_tolerance_m),
             float(self.recede_tolerance_fraction), int(self.min_receding_scans), mixed_beam,
-            int(self.pool_k), float(self.pool_gap_m * self.pool_gap_m), float(_logit(self.pool_min_p)), points)
+            int(self.pool_k), float(self.pool_gap_m * self.pool_gap_m), float(_logit(self.pool_min_p)), points,
+            _NO_EDGES)
 
     def _margins(self, prev_T_curs) -> float | np.ndarray:
         """The free margin per earlier scan, (R, 1), or a float when it is the same for all:
@@ -1240,11 +1545,19 @@ class MotionDetector:
             table = _beam_table(windows, self.range_sigma_m, self.range_sigma_fraction)
         self._buffer.append(_Past(scan, odom_T_laser, windows, points_laser_m, None, table,
                                   _inverse_pose(odom_T_laser)))
-        horizon = min(self.max_age_s, max((self.n_previous_scans + 0.5) * self.scan_interval_s,
-                                          max(self.long_lags_s, default=0.0) + 0.5 * self.scan_interval_s))
+        self._stamps.append(scan.stamp_s)
+        horizon = self._horizon_s
         while (len(self._buffer) > self.n_previous_scans + 1
                and scan.stamp_s - self._buffer[0].scan.stamp_s > horizon):
             self._buffer.popleft()
+            self._stamps.popleft()
+
+
+_NO_REFS = (np.zeros((0, 8)), np.zeros(0), np.zeros(0), np.zeros((2, 0)), np.zeros(0, dtype=np.bool_),
+            np.zeros((0, 2)), np.zeros(1, dtype=np.int64))
+"""``_update_kernel``'s earlier-scan arguments when there is none (never written)."""
+_NO_EDGES = np.zeros((0, 2))
+_NO_EDGES.flags.writeable = False
 
 
 @functools.lru_cache(maxsize=64)

@@ -8,7 +8,10 @@ scikit-learn's ``DBSCAN(eps=d, min_samples=1)`` (the same components) costs its 
 overhead; on the bench's 349-return scans 0.65 and 2.3 ms, this 0.03-0.05 ms. (The numpy
 version before, chains of consecutive beams joined through a ``cKDTree``, was limited by the
 overhead of its ~25 numpy calls: ``segment_batch`` on held-out logs 0.37 -> 0.12-0.15 ms a
-scan, the same segments on all 13,500 scans of crowded5 and campus77.)
+scan, the same segments on all 13,500 scans of crowded5 and campus77.) ``segment_batch`` checks
+the points' finiteness in the kernel and makes its batch without ``SegmentBatch``'s checks (the
+kernel's arrays satisfy them): on 1500 scans of campus seed 12, 76 -> 49 µs a scan (session 9,
+the same batches: ``tests/perception/test_speedp_exact.py``).
 
 The points are sorted into square cells of side just under ``d / sqrt(2)``, so all points of
 a cell are within ``d`` of each other and the cell is one node; two cells at most two cells
@@ -198,6 +201,16 @@ def _segments(p, bi, pd, d, min_points, max_range, ox, oy):  # pragma: no cover 
     return ps, bs, ds, out_bounds
 
 
+@njit(cache=True, error_model="numpy")
+def _segments_checked(p, bi, pd, d, min_points, max_range, ox, oy):  # pragma: no cover - compiled
+    """(whether every point is finite, then ``_segments``' four arrays; empty when not)."""
+    for i in range(p.shape[0]):
+        if not (math.isfinite(p[i, 0]) and math.isfinite(p[i, 1])):
+            return False, np.empty((0, 2)), np.empty(0, np.int64), np.empty(0), np.zeros(1, np.int64)
+    ps, bs, ds, bounds = _segments(p, bi, pd, d, min_points, max_range, ox, oy)
+    return True, ps, bs, ds, bounds
+
+
 def _checked(points_m: np.ndarray, distance_threshold_m: float) -> np.ndarray:
     p = np.ascontiguousarray(points_m, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 2:
@@ -248,16 +261,21 @@ def segment_batch(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.
     t = float(stamp_s)
     if n == 0:
         return SegmentBatch(t, np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0), np.zeros(1, np.int64))
-    if origin_base_m is None:
-        origin_base_m = (np.zeros(2) if base_T_laser is None
-                         else np.array([base_T_laser.x_m, base_T_laser.y_m]))
+    if not distance_threshold_m > 0 or not math.isfinite(distance_threshold_m):
+        raise ValueError("distance_threshold_m must be positive and finite")
     if base_T_laser is not None:
+        ox, oy = (base_T_laser.x_m, base_T_laser.y_m) if origin_base_m is None else origin_base_m
         p = base_T_laser.apply(p)
-    ps, bs, ds, bounds = _segments(_checked(p, distance_threshold_m), np.ascontiguousarray(bi),
-                                   np.ascontiguousarray(pd), float(distance_threshold_m),
-                                   int(min_points), float(max_range_m),
-                                   float(origin_base_m[0]), float(origin_base_m[1]))
-    return SegmentBatch(t, ps, bs, ds, bounds)
+    else:
+        ox, oy = (0.0, 0.0) if origin_base_m is None else origin_base_m
+    finite, ps, bs, ds, bounds = _segments_checked(np.ascontiguousarray(p), np.ascontiguousarray(bi),
+                                                   np.ascontiguousarray(pd), float(distance_threshold_m),
+                                                   int(min_points), float(max_range_m), float(ox), float(oy))
+    if not finite:
+        raise ValueError("points_m must be finite")
+    # the kernel's arrays are what SegmentBatch checks for (float64 (N', 2), int64 bounds from 0 to N'
+    # non-decreasing): made without the checks, every scan
+    return SegmentBatch.trusted(t, ps, bs, ds, bounds)
 
 
 def segment_scan(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.ndarray | None,
