@@ -101,11 +101,14 @@ together: concatenated returns, per-segment sums by ``np.add.reduceat``, no Pyth
 
 from __future__ import annotations
 
+import math
 from bisect import insort
 from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
+
+from trackstamp.tracking.measurements import _pairwise_sum
 
 PAPER_FEATURE_NAMES: tuple[str, ...] = (
     "n_points",
@@ -199,6 +202,104 @@ class RunningExtents:
     def value(self) -> np.ndarray:
         """(``N_HISTORY``,) the values after the last ``update`` (zeros before any)."""
         return np.array(self._last)
+
+
+class RunningExtentsPool:
+    """The running medians of ``RunningExtents`` (``"median"``) of many tracks, one compiled call
+    per scan (``update``): each track holds a slot (``acquire`` / ``release``), a row of sorted
+    along / across extents. The same values as one ``RunningExtents`` per track, bit for bit
+    (the same ``bisect.insort_right`` positions, the same comparisons;
+    ``tests/features/test_speedx_extents_exact.py``); the front end's default. Memory: slots x
+    the longest live track's scans (rounded up to a power of two) x 16 bytes."""
+
+    def __init__(self, min_points: int = MEDIAN_MIN_POINTS, slots: int = 16, capacity: int = 64) -> None:
+        if min_points < 1:
+            raise ValueError(f"RunningExtentsPool: min_points must be >= 1, got {min_points}")
+        self.min_points = int(min_points)
+        self._along = np.zeros((slots, capacity))
+        self._across = np.zeros((slots, capacity))
+        self._count = np.zeros(slots, dtype=np.int64)
+        self._last = np.zeros((slots, N_HISTORY))
+        self._free = list(range(slots - 1, -1, -1))
+
+    def acquire(self) -> int:
+        """A free slot, emptied (its track's first scan comes next)."""
+        if not self._free:
+            n = self._count.shape[0]
+            self._along = np.concatenate([self._along, np.zeros_like(self._along)])
+            self._across = np.concatenate([self._across, np.zeros_like(self._across)])
+            self._count = np.concatenate([self._count, np.zeros_like(self._count)])
+            self._last = np.concatenate([self._last, np.zeros_like(self._last)])
+            self._free = list(range(2 * n - 1, n - 1, -1))
+        slot = self._free.pop()
+        self._count[slot] = 0
+        self._last[slot] = 0.0
+        return slot
+
+    def release(self, slot: int) -> None:
+        """Give back a slot (its track ended)."""
+        self._free.append(int(slot))
+
+    def update(self, slots: np.ndarray, current: np.ndarray, out: np.ndarray) -> None:
+        """Add one scan of the tracks in ``slots`` (n,): ``current`` (n, 3) their (along, across,
+        n_points); ``out`` (n, ``N_HISTORY``) gets ``RunningExtents.update``'s values."""
+        if slots.shape[0] == 0:
+            return
+        self.reserve(slots)
+        _median_pool_kernel(self._along, self._across, self._count, self._last, slots,
+                            np.ascontiguousarray(current, dtype=np.float64), float(self.min_points), out)
+
+    def reserve(self, slots: np.ndarray) -> None:
+        """Room for one more scan of each track in ``slots`` (n,) (rows grown to a power of two)."""
+        need = int(self._count[slots].max()) + slots.shape[0]
+        cap = self._along.shape[1]
+        if need > cap:
+            while cap < need:
+                cap *= 2
+            for name in ("_along", "_across"):
+                old = getattr(self, name)
+                grown = np.zeros((old.shape[0], cap))
+                grown[:, :old.shape[1]] = old
+                setattr(self, name, grown)
+
+
+@njit(cache=True, error_model="numpy")
+def _insort_right(row, m, x):  # pragma: no cover - compiled
+    """``bisect.insort_right`` of ``x`` into ``row[:m]`` (sorted): its binary search, then shift."""
+    lo, hi = 0, m
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < row[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    for i in range(m, lo, -1):
+        row[i] = row[i - 1]
+    row[lo] = x
+
+
+@njit(cache=True, error_model="numpy")
+def _median_pool_kernel(along, across, count, last, slots, current, min_points, out):  # pragma: no cover
+    """``RunningExtents.update`` (median) per observation k, in order, for the track in slot
+    ``slots[k]``: the running maximum of the point count as ``n0 if n0 >= n else n``; the
+    extents inserted when the segment has at least ``min_points`` returns; the upper middle of
+    the sorted extents, or this scan's while none are kept."""
+    for k in range(slots.shape[0]):
+        s = slots[k]
+        a, c, n = current[k, 0], current[k, 1], current[k, 2]
+        n0 = last[s, 2]
+        n_max = n0 if n0 >= n else n
+        m = count[s]
+        if n >= min_points:
+            _insort_right(along[s], m, a)
+            _insort_right(across[s], m, c)
+            m += 1
+            count[s] = m
+        if m > 0:
+            a = along[s, m // 2]
+            c = across[s, m // 2]
+        last[s, 0], last[s, 1], last[s, 2] = a, c, n_max
+        out[k, 0], out[k, 1], out[k, 2] = a, c, n_max
 
 
 def _pack(segments_points: Sequence[np.ndarray], what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -375,7 +476,23 @@ def heading_extents_batch(segments_points: Sequence[np.ndarray], headings_base: 
 def heading_extents_packed(pts: np.ndarray, counts: np.ndarray, headings_base: np.ndarray) -> np.ndarray:
     """``heading_extents_batch`` of segments already packed: ``pts`` (sum N_i, 2) the returns
     stacked, ``counts`` (n,) N_i >= 1 per segment (as ``_pack`` gives; the front end stacks
-    its observations' points once per scan)."""
+    its observations' points once per scan). One compiled call (``_axis_extents_kernel``, the
+    principal axis included) where it gives ``heading_extents_reference``'s values on this
+    build (``AXIS_EXTENTS_EXACT``), else that numpy path."""
+    n = len(counts)
+    h = np.asarray(headings_base, dtype=np.float64).reshape(n, 2)
+    if n == 0 or not AXIS_EXTENTS_EXACT:
+        return heading_extents_reference(pts, counts, h)
+    out = np.empty((n, 2))
+    _axis_extents_kernel(np.ascontiguousarray(pts, dtype=np.float64), np.ascontiguousarray(counts, dtype=np.int64),
+                         np.ascontiguousarray(h), out)
+    return out
+
+
+def heading_extents_reference(pts: np.ndarray, counts: np.ndarray, headings_base: np.ndarray) -> np.ndarray:
+    """``heading_extents_packed`` as numpy calls (the principal axis by ``np.add.reduceat``),
+    the spans compiled (``_extents_kernel``): the reference the fused kernel is checked against
+    (``tests/features/test_speedx_extents_exact.py``)."""
     n = len(counts)
     out = np.zeros((n, 2))
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
@@ -397,6 +514,100 @@ def heading_extents_packed(pts: np.ndarray, counts: np.ndarray, headings_base: n
 
 
 @njit(cache=True, error_model="numpy")
+def _reduceat_sum(a, i0, i1):  # pragma: no cover - compiled
+    """``np.add.reduceat``'s sum of ``a[i0:i1]``: numpy copies the first element to the output,
+    then its add loop, seeing a reduction, adds the pairwise sum of the rest to it (numpy's
+    ``pairwise_sum``: from -0.0 below 8, eight lanes up to 128, halves at multiples of 8 above;
+    ``tracking.measurements._pairwise_sum``)."""
+    s = a[i0]
+    if i1 - i0 > 1:
+        s += _pairwise_sum(a, i0 + 1, i1 - i0 - 1)
+    return s
+
+
+@njit(cache=True, error_model="numpy")
+def _axis_extents_kernel(pts, counts, h, out):  # pragma: no cover - compiled
+    """``heading_extents_reference`` in one pass per segment: a heading whose ``hypot`` is zero
+    or not finite is replaced by the major principal axis, computed as the reference's numpy
+    calls do (centroid, then sums of dx², dx·dy, dy² in ``np.add.reduceat``'s order,
+    ``_reduceat_sum``; ``0.5 * atan2(2 sxy, sxx - syy)``, its cos and sin, libm's as numpy's),
+    the heading divided by its norm, then the spans as ``_extents_kernel``."""
+    n = counts.shape[0]
+    longest = 0
+    for k in range(n):
+        longest = max(longest, counts[k])
+    col = np.empty((3, longest))
+    i0 = 0
+    for k in range(n):
+        m = counts[k]
+        i1 = i0 + m
+        hx, hy = h[k, 0], h[k, 1]
+        norm = math.hypot(hx, hy)
+        if not (math.isfinite(norm) and norm > 0):
+            for i in range(m):
+                col[0, i] = pts[i0 + i, 0]
+                col[1, i] = pts[i0 + i, 1]
+            cx = _reduceat_sum(col[0], 0, m) / m
+            cy = _reduceat_sum(col[1], 0, m) / m
+            for i in range(m):
+                dx = pts[i0 + i, 0] - cx
+                dy = pts[i0 + i, 1] - cy
+                col[0, i] = dx * dx
+                col[1, i] = dx * dy
+                col[2, i] = dy * dy
+            sxx = _reduceat_sum(col[0], 0, m)
+            sxy = _reduceat_sum(col[1], 0, m)
+            syy = _reduceat_sum(col[2], 0, m)
+            theta = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+            hx, hy = math.cos(theta), math.sin(theta)
+            norm = 1.0
+        hx /= norm
+        hy /= norm
+        out[k, 0], out[k, 1] = _spans(pts, i0, i1, hx, hy)
+        i0 = i1
+
+
+def _axis_extents_exact() -> bool:
+    """Whether ``_axis_extents_kernel`` gives ``heading_extents_reference``'s values on this
+    build and CPU (segments of 1 to 300 returns, every heading missing or zero, magnitudes over
+    six decades): numpy's ``reduceat`` order, ``arctan2``, ``cos``, ``sin`` and ``hypot`` (libm's
+    here; numpy's own SIMD versions on other CPUs might differ), else the reference runs."""
+    rng = np.random.default_rng(2026)
+    counts = np.array([1, 2, 3, 7, 8, 9, 16, 17, 100, 128, 129, 130, 137, 255, 256, 300], dtype=np.int64)
+    for scale in (1e-3, 1.0, 1e3):
+        pts = rng.normal(0.0, scale, (int(counts.sum()), 2)) + rng.normal(0.0, 10.0 * scale, 2)
+        h = np.full((counts.size, 2), np.nan)
+        h[::3] = 0.0
+        h[1::4] = rng.normal(0.0, 1.0, (h[1::4].shape[0], 2))
+        out = np.empty((counts.size, 2))
+        _axis_extents_kernel(pts, counts, h, out)
+        if out.tobytes() != heading_extents_reference(pts, counts, h).tobytes():
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _spans(pts, i0, i1, hx, hy):  # pragma: no cover - compiled
+    """(span of p·h, span of p·h⊥) over rows ``i0:i1`` of ``pts``, h = (hx, hy): the products
+    ``p_x h_x + p_y h_y``, ``p_y h_x - p_x h_y`` and running max / min as ``np.maximum`` /
+    ``np.minimum`` (a NaN stays)."""
+    a_lo = a_hi = pts[i0, 0] * hx + pts[i0, 1] * hy
+    b_lo = b_hi = pts[i0, 1] * hx - pts[i0, 0] * hy
+    for i in range(i0 + 1, i1):
+        a = pts[i, 0] * hx + pts[i, 1] * hy
+        b = pts[i, 1] * hx - pts[i, 0] * hy
+        if a != a or a > a_hi:
+            a_hi = a
+        if a != a or a < a_lo:
+            a_lo = a
+        if b != b or b > b_hi:
+            b_hi = b
+        if b != b or b < b_lo:
+            b_lo = b
+    return a_hi - a_lo, b_hi - b_lo
+
+
+@njit(cache=True, error_model="numpy")
 def _extents_kernel(pts, starts, h, out):  # pragma: no cover - compiled
     """Per segment k (rows ``starts[k]`` up to the next start): the spans of p·h_k and of
     p·h_k⊥ into ``out[k]``. The products and sums of the numpy version before it
@@ -410,21 +621,7 @@ def _extents_kernel(pts, starts, h, out):  # pragma: no cover - compiled
         i0 = starts[k]
         i1 = starts[k + 1] if k + 1 < n else total
         hx, hy = h[k, 0], h[k, 1]
-        a_lo = a_hi = pts[i0, 0] * hx + pts[i0, 1] * hy
-        b_lo = b_hi = pts[i0, 1] * hx - pts[i0, 0] * hy
-        for i in range(i0 + 1, i1):
-            a = pts[i, 0] * hx + pts[i, 1] * hy
-            b = pts[i, 1] * hx - pts[i, 0] * hy
-            if a != a or a > a_hi:  # a NaN stays, as in np.maximum / np.minimum
-                a_hi = a
-            if a != a or a < a_lo:
-                a_lo = a
-            if b != b or b > b_hi:
-                b_hi = b
-            if b != b or b < b_lo:
-                b_lo = b
-        out[k, 0] = a_hi - a_lo
-        out[k, 1] = b_hi - b_lo
+        out[k, 0], out[k, 1] = _spans(pts, i0, i1, hx, hy)
 
 
 def running_max_speed(track_ids: np.ndarray, speeds_mps: np.ndarray) -> np.ndarray:
@@ -446,3 +643,7 @@ def running_max_speed(track_ids: np.ndarray, speeds_mps: np.ndarray) -> np.ndarr
     offset = np.repeat(np.arange(starts.size) * span, np.diff(np.r_[starts, sp.size]))
     out[order] = np.maximum.accumulate(grouped + offset) - offset
     return out
+
+
+AXIS_EXTENTS_EXACT = _axis_extents_exact()
+"""``_axis_extents_kernel`` equals ``heading_extents_reference`` here (checked at import)."""

@@ -20,10 +20,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+import trackstamp.features.laser as _laser
 from trackstamp.features.laser import (
     HEADING_MIN_SPEED_MPS,
     N_HISTORY,
     RunningExtents,
+    RunningExtentsPool,
     heading_extents_batch,
     heading_extents_packed,
 )
@@ -58,6 +60,29 @@ def _headings_kernel(held_odom, vel_base, speed, c, s, min_speed, headings, unit
             headings[k, 1] = -s * held_odom[k, 0] + c * held_odom[k, 1]
             unit_odom[k, 0] = 0.0
             unit_odom[k, 1] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _history_kernel(held, vel, c, s, min_speed, pts, counts, along, across, count, last, slots,
+                    min_points, headings, unit, fresh, history):  # pragma: no cover - compiled
+    """``FrontEnd._history`` with the running median in one call: the speeds (``hypot``, libm's
+    as numpy's), ``_headings_kernel``, the heading extents (``features.laser._axis_extents_kernel``)
+    and the point counts, then ``features.laser._median_pool_kernel`` on the tracks' slots: the
+    step-by-step path's kernels in its order, so the same values bit for bit
+    (``tests/features/test_speedx_extents_exact.py``)."""
+    n = held.shape[0]
+    speed = np.empty(n)
+    for k in range(n):
+        speed[k] = math.hypot(vel[k, 0], vel[k, 1])
+    _headings_kernel(held, vel, speed, c, s, min_speed, headings, unit, fresh)
+    ext = np.empty((n, 2))
+    _laser._axis_extents_kernel(pts, counts, headings, ext)
+    current = np.empty((n, 3))
+    for k in range(n):
+        current[k, 0] = ext[k, 0]
+        current[k, 1] = ext[k, 1]
+        current[k, 2] = counts[k]
+    _laser._median_pool_kernel(along, across, count, last, slots, current, min_points, history)
 
 
 @njit(cache=True, error_model="numpy")
@@ -139,7 +164,10 @@ class TrackBuffer:
     """(``N_HISTORY``,) the running statistics of ``features.laser.HISTORY_NAMES`` over the track's
     observations so far, this scan's included (``FrontEnd._history``)."""
     extents: RunningExtents | None = None
-    """Their state when the front end keeps a running median (``extent_statistic``); None: maxima."""
+    """Their state when the front end keeps a running median (``extent_statistic``) by the
+    reference path (``FrontEnd.pooled_extents`` False); else None."""
+    extents_slot: int = -1
+    """The track's slot in the front end's ``RunningExtentsPool`` (the median's default path); -1: none."""
 
     def add(self, obs: TrackObservation, odom_T_laser: Pose2D, points_odom_m: np.ndarray | None = None,
             sensor_odom_m: np.ndarray | None = None) -> None:
@@ -215,12 +243,31 @@ class FrontEnd:
         self.heading_min_speed_mps = heading_min_speed_mps
         RunningExtents(extent_statistic)  # validates the name
         self.extent_statistic = extent_statistic
+        self._extents_pool = RunningExtentsPool() if extent_statistic == "median" else None
         self.on_track_end = on_track_end
         self.buffers: dict[int, TrackBuffer] = {}
         self._last_laser_sample_s = -np.inf
         self._last_sample_s: dict[int, float] = {}
         self._last_odom_T_base = Pose2D.identity()
         self.n_pose_gaps = 0
+        self._last_cs = (np.nan, np.nan, np.nan)
+
+    fused_history = True
+    """``_history`` with the running median as one compiled call (``_history_kernel``; False: the
+    step-by-step calls, the same values)."""
+    pooled_extents = True
+    """The running median of the extents by one ``RunningExtentsPool`` call per scan (False: one
+    ``RunningExtents`` per track, updated one by one: the reference, the same values)."""
+
+    def _cos_sin(self, yaw_rad: float) -> tuple[float, float]:
+        """``(np.cos(yaw_rad), np.sin(yaw_rad))`` as floats, kept for the last yaw asked (a scan
+        asks three times for its pose's)."""
+        yaw = float(yaw_rad)
+        last = self._last_cs
+        if last[0] != yaw or (yaw == 0.0 and math.copysign(1.0, yaw) != math.copysign(1.0, last[0])):
+            # NaN: computed anew; -0.0 and 0.0 apart (their sines differ in sign)
+            last = self._last_cs = (yaw, float(np.cos(yaw)), float(np.sin(yaw)))
+        return last[1], last[2]
 
     def _pose(self, frame: Frame) -> tuple[Pose2D, bool]:
         """The log's pose; else the odometry's prediction; else (a gap in the log's poses) the
@@ -266,7 +313,7 @@ class FrontEnd:
             return out
         _, vel_odom = self.tracker.state_estimates()
         want = np.array([o.track_id for o in observations], dtype=np.int64)
-        c, s = np.cos(odom_T_base.yaw_rad), np.sin(odom_T_base.yaw_rad)
+        c, s = self._cos_sin(odom_T_base.yaw_rad)
         _velocities_kernel(ids, want, np.ascontiguousarray(vel_odom, dtype=np.float64), float(c), float(s), out)
         return out
 
@@ -285,15 +332,19 @@ class FrontEnd:
         n = len(observations)
         if n == 0:
             return np.zeros((0, 2)), np.zeros((0, N_HISTORY))
-        c, s = np.cos(odom_T_base.yaw_rad), np.sin(odom_T_base.yaw_rad)
+        c, s = self._cos_sin(odom_T_base.yaw_rad)
         bufs = [self.buffers[o.track_id] for o in observations]
         held = np.array([b.heading_odom if b.heading_odom is not None else _NO_HEADING for b in bufs])
+        pts, counts = _pack_observations(observations) if packed is None else packed
+        if (self.fused_history and self.pooled_extents and self._extents_pool is not None
+                and _laser.AXIS_EXTENTS_EXACT and counts.min() > 0
+                and heading_extents_packed is _laser.heading_extents_packed):  # not replaced (tests)
+            return self._history_fused(bufs, held, velocities, float(c), float(s), pts, counts)
         speed = np.hypot(velocities[:, 0], velocities[:, 1])
         headings, unit = np.empty((n, 2)), np.empty((n, 2))
         fresh = np.empty(n, dtype=bool)
         _headings_kernel(held, np.ascontiguousarray(velocities, dtype=np.float64), speed, float(c), float(s),
                          float(self.heading_min_speed_mps), headings, unit, fresh)
-        pts, counts = _pack_observations(observations) if packed is None else packed
         current = np.empty((n, N_HISTORY))
         current[:, :2] = (heading_extents_packed(pts, counts, headings) if counts.min() > 0
                           else heading_extents_batch([o.segment.points_base_m for o in observations], headings))
@@ -301,17 +352,47 @@ class FrontEnd:
         history = np.empty((n, N_HISTORY))
         if self.extent_statistic == "max":
             _maximum_kernel(np.array([b.history for b in bufs]), current, history)
-        else:  # features.laser.RunningExtents: the running median of the extents
+        elif self.pooled_extents:  # the running median of the extents, one compiled call
+            self._extents_pool.update(self._slots(bufs), current, history)
+        else:  # features.laser.RunningExtents per track: the reference
             rows = []
             for b, cur in zip(bufs, current.tolist(), strict=True):
                 if b.extents is None:
                     b.extents = RunningExtents(self.extent_statistic)
                 rows.append(b.extents.update(*cur))
             history[:] = rows
-        for k, b in enumerate(bufs):  # each buffer keeps its row (never written in place)
-            if fresh[k]:
-                b.heading_odom = unit[k]
-            b.history = history[k]
+        for b, row, f, u in zip(bufs, history, fresh.tolist(), unit, strict=True):
+            if f:  # each buffer keeps its rows (never written in place)
+                b.heading_odom = u
+            b.history = row
+        return headings, history
+
+    def _slots(self, bufs: list[TrackBuffer]) -> np.ndarray:
+        """(n,) int64 the buffers' slots in the running-median pool, a new track's taken now."""
+        slots = [b.extents_slot for b in bufs]
+        if min(slots) < 0:
+            for k, b in enumerate(bufs):
+                if b.extents_slot < 0:
+                    b.extents_slot = slots[k] = self._extents_pool.acquire()
+        return np.array(slots, dtype=np.int64)
+
+    def _history_fused(self, bufs: list[TrackBuffer], held: np.ndarray, velocities: np.ndarray, c: float,
+                       s: float, pts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``_history`` (running median) as one compiled call (``_history_kernel``)."""
+        n = len(bufs)
+        pool = self._extents_pool
+        slot_arr = self._slots(bufs)
+        pool.reserve(slot_arr)
+        headings, unit, history = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, N_HISTORY))
+        fresh = np.empty(n, dtype=bool)
+        _history_kernel(held, np.ascontiguousarray(velocities, dtype=np.float64), c, s,
+                        float(self.heading_min_speed_mps), np.ascontiguousarray(pts, dtype=np.float64),
+                        np.ascontiguousarray(counts, dtype=np.int64), pool._along, pool._across, pool._count,
+                        pool._last, slot_arr, float(pool.min_points), headings, unit, fresh, history)
+        for b, row, f, u in zip(bufs, history, fresh.tolist(), unit, strict=True):
+            if f:  # each buffer keeps its rows (never written in place)
+                b.heading_odom = u
+            b.history = row
         return headings, history
 
     def _returns(self, scan) -> tuple[np.ndarray, np.ndarray]:
@@ -357,8 +438,9 @@ class FrontEnd:
         if shared:
             sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
             pts, counts = _pack_observations(observations) if packed is None else packed
-            odom_pts = _apply_kernel(np.ascontiguousarray(pts, dtype=np.float64), float(np.cos(pose.yaw_rad)),
-                                     float(np.sin(pose.yaw_rad)), float(pose.x_m), float(pose.y_m))
+            c, s = self._cos_sin(pose.yaw_rad)
+            odom_pts = _apply_kernel(np.ascontiguousarray(pts, dtype=np.float64), c, s, float(pose.x_m),
+                                     float(pose.y_m))
             ends = np.cumsum(counts).tolist()
         buffers = self.buffers
         a = 0
@@ -424,6 +506,9 @@ class FrontEnd:
 
     def _end(self, summary: TrackSummary) -> None:
         buf = self.buffers.pop(summary.track_id, None)
+        if buf is not None and buf.extents_slot >= 0:
+            self._extents_pool.release(buf.extents_slot)
+            buf.extents_slot = -1
         self._last_sample_s.pop(summary.track_id, None)
         if self.on_track_end is not None:
             self.on_track_end(summary, buf)
