@@ -21,6 +21,12 @@ With ~23 tracks of 200 particles the prediction costs ~0.4 ms per scan, about 60
 normal draws themselves (numba's generator draws the same numbers no faster). Session 8: the
 draws are already one call for all tracks (11 ns a number, numpy's and numba's generators
 alike: 57 of the 105 us of 6 tracks; the compiled pass 41 us, its sin and sincos per particle).
+Session 9, measured and not landed: numpy's PCG64 step and ziggurat rewritten in numba, the
+generator's state read and written back (bit-equal draws and state over 10 million draws):
+the draws 23 -> 28 % cheaper at 9-23 tracks, ``predict`` 7 % on the crowded 5 replay, the whole
+scan within noise (0.519 vs 0.512 ms), at the price of numba's private ziggurat tables and an
+llvmlite 128-bit intrinsic; a preallocated ``standard_normal(out=...)`` buffer gives the same
+stream and saves nothing. Around the draws and the kernel, ``predict`` spends ~3 us in Python.
 """
 
 from __future__ import annotations
