@@ -167,6 +167,7 @@ def _frontend_outputs(tmp_path, monkeypatch, stepwise: bool):
             m.setattr(laser, "_extents_kernel", None)  # must not be reached
             import trackstamp.pipeline.frontend as fem
             m.setattr(fem, "heading_extents_packed", _extents_numpy)
+            m.setattr(fem.FrontEnd, "fused_history", False)  # the step-by-step calls patched here
             m.setattr(fem, "_headings_kernel", _headings_numpy)
             m.setattr(fem, "_velocities_kernel", _velocities_numpy)
             m.setattr(fem, "_maximum_kernel", lambda a, b, out: np.maximum(a, b, out=out))

@@ -337,8 +337,7 @@ class FrontEnd:
         held = np.array([b.heading_odom if b.heading_odom is not None else _NO_HEADING for b in bufs])
         pts, counts = _pack_observations(observations) if packed is None else packed
         if (self.fused_history and self.pooled_extents and self._extents_pool is not None
-                and _laser.AXIS_EXTENTS_EXACT and counts.min() > 0
-                and heading_extents_packed is _laser.heading_extents_packed):  # not replaced (tests)
+                and _laser.AXIS_EXTENTS_EXACT and counts.min() > 0):
             return self._history_fused(bufs, held, velocities, float(c), float(s), pts, counts)
         speed = np.hypot(velocities[:, 0], velocities[:, 1])
         headings, unit = np.empty((n, 2)), np.empty((n, 2))
