@@ -61,7 +61,7 @@ class _NoMotion:
         pass
 
 
-def _run(vel_odom, yaws, segs, gone=()):
+def _run(vel_odom, yaws, segs, gone=(), extent_statistic="median"):
     it = iter(segs)
 
     def segmenter(points, beams, p_dyn, stamp):
@@ -69,7 +69,7 @@ def _run(vel_odom, yaws, segs, gone=()):
         return [Segment(stamp, pts, np.arange(pts.shape[0]), np.zeros(pts.shape[0]))]
 
     fe = FrontEnd(Calibration(base_T_laser=Transform3D.identity()), _NoMotion(), segmenter,
-                  _OneTrack(vel_odom, gone), laser_sample_interval_s=0.01)
+                  _OneTrack(vel_odom, gone), laser_sample_interval_s=0.01, extent_statistic=extent_statistic)
     out = []
     for k, yaw in enumerate(yaws):
         scan = LaserScan(0.1 * k, -0.5, 0.05, np.full(20, 5.0))
@@ -116,7 +116,7 @@ def test_no_heading_before_the_track_first_moves():
 def test_running_maxima_are_causal():
     small, big = _rect(1.0, 0.5), _rect(4.0, 2.0)
     segs = [small, big, small]
-    fe, res = _run([[1.0, 0.0]] * 3, [0.0] * 3, segs)
+    fe, res = _run([[1.0, 0.0]] * 3, [0.0] * 3, segs, extent_statistic="max")
     hist = np.array([r.samples[0].history for r in res])
     np.testing.assert_allclose(hist[:, H["max_along_extent"]], [1.0, 4.0, 4.0], atol=1e-9)
     np.testing.assert_allclose(hist[:, H["max_across_extent"]], [0.5, 2.0, 2.0], atol=1e-9)

@@ -226,7 +226,7 @@ class FrontEnd:
     def __init__(self, calibration: Calibration, motion_detector, segmenter: Callable, tracker,
                  *, odometry=None, roi_cutter: Callable | None = None,
                  laser_sample_interval_s: float = 0.2, sample_min_interval_s: float = 0.0,
-                 heading_min_speed_mps: float = HEADING_MIN_SPEED_MPS, extent_statistic: str = "max",
+                 heading_min_speed_mps: float = HEADING_MIN_SPEED_MPS, extent_statistic: str = "median",
                  on_track_end: Callable[[TrackSummary, TrackBuffer | None], None] | None = None) -> None:
         self.calibration = calibration
         self.base_T_laser = calibration.base_T_laser.to_pose2d()
