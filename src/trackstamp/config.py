@@ -368,6 +368,35 @@ class TrackerConfig(_Section):
                                              "returns that must be seen empty now (at least 2)")
     chain_large_min_p_dynamic: float = Field(0.3, ge=0, le=1, description="... mean P(dynamic) floor of those "
                                              "measurements (in place of chain_min_p_dynamic: a slow car's is ~0)")
+    withhold_ratio: float = Field(0.5, ge=0, le=1, description="a track updated by measurements that are not "
+                                  "dynamic and smaller in radius than this times its extent (the extent when "
+                                  "that began), for withhold_after_s, emits no observation; it is updated all "
+                                  "the same (measurements.withheld_fragments: the few static returns a track "
+                                  "keeps after its car has gone; 0: off). Session 10, tracker replay, tracker "
+                                  "seeds 0/1 (the tracker's state is unchanged: per seed the difference is the "
+                                  "rule's alone), 0 -> 0.5 with 0.15 m and 0.2 s: tuning (campus 12/77/31, "
+                                  "crowded 5/12) mean confirmed moving MOTA 0.704 -> 0.712 (10 of 10 log-seeds "
+                                  "up), IDF1 0.712 -> 0.715, false positives -29 %, misses +2 %, moving tracks "
+                                  "ending persistent 0.787 -> 0.782, static clutter 0.039 -> 0.037; validation "
+                                  "(campus 53/44, crowded 41) 0.773 -> 0.775 (0.729/0.839/0.749 -> "
+                                  "0.737/0.837/0.753), IDF1 0.739 -> 0.739, false positives -33 %, moving "
+                                  "persistent 0.836 -> 0.831, static 0.037 -> 0.030; datmo overtakes box RMS "
+                                  "0.288 -> 0.135 m at tracker seed 0, seeds 0-3 0.269 -> 0.163 "
+                                  "(0.135/0.131/0.192/0.194), within 1 m >= 94 %, coverage 71 -> 60 %. Against "
+                                  "the decayed extent instead of the run's: tuning 0.710, validation 0.778, "
+                                  "datmo 0.211 (coverage 64 %); ratio 0.3 there: 0.710 / 0.777 / 0.223; after "
+                                  "0.3 s: 0.709-0.710, datmo 0.233; after 0 s: tuning 0.686 (walkers' standing "
+                                  "legs), datmo 0.181. Coasting instead (the track not updated by such "
+                                  "measurements): car-sized tracks only (extent >= 0.8 m) tuning 0.691 (static "
+                                  "measurements only 0.700), datmo unchanged (its cars are 0.2-0.5 m in extent); "
+                                  "from 0.15 m 0.685 (0.677 also requiring P(Persistent) < 0.95 before the scan; "
+                                  "with 0.3 s 0.703, validation 0.774 but moving persistent 0.836 -> 0.803: "
+                                  "standing walkers' tracks end by rule (a)), datmo 0.143 but coverage 56 %; "
+                                  "also requiring fewer than 0.25 x the track's recent most returns, or a track "
+                                  "speed >= 1.5 m/s: datmo 0.218 / 0.262")
+    withhold_min_extent_m: float = Field(0.15, ge=0, description="... tracks of at least this extent")
+    withhold_after_s: float = Field(0.2, ge=0, description="... for at least this long (a walker's standing leg "
+                                    "is such a fragment for a moment)")
     random_state: int = 0
 
 

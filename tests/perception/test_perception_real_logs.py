@@ -156,7 +156,7 @@ def _red_car_track(path):
 @pytest.mark.slow
 @pytest.mark.parametrize("bag, max_rms_m, min_matched, min_coverage", [
     ("overtake_ego", 0.05, 0.95, 0.4), ("overtake_red", 0.05, 0.95, 0.5), ("intersection", 0.15, 0.6, 0.9),
-    ("parallel", 0.15, 0.75, 0.6), ("overtakes", 0.30, 0.85, 0.5)])
+    ("parallel", 0.15, 0.75, 0.6), ("overtakes", 0.20, 0.85, 0.5)])
 def test_datmo_other_car_track_against_motion_capture(shared_data, bag, max_rms_m, min_matched, min_coverage):
     """Issue 4's target: the other car's track within 0.15 m RMS of its motion-capture pose,
     with the distance to its *box* (Contract 2's rule: a centroid sees only the near sides).
@@ -190,7 +190,11 @@ def test_datmo_other_car_track_against_motion_capture(shared_data, bag, max_rms_
     Overtakes' RMS moves 0.13-0.27 m between tracker seeds (0.20 mean over seeds 0-3).
     Session 5 (``motion.margin_per_rad_m`` 1.5: more free margin while the ego turns): RMS 0.002,
     0.005, 0.083, 0.006, 0.248 m; within 1 m 100, 100, 80, 100, 99 %; coverage 56, 65, 100, 79,
-    67 %; overtakes over tracker seeds 0-3: mean RMS 0.205 -> 0.188 m, coverage 60 -> 69 %."""
+    67 %; overtakes over tracker seeds 0-3: mean RMS 0.205 -> 0.188 m, coverage 60 -> 69 %.
+    Session 10 (``tracker.withhold_ratio`` 0.5: a track fed only small static fragments of itself
+    for 0.2 s stops reporting, the red car's tails): RMS 0.002, 0.005, 0.083, 0.008, 0.135 m;
+    within 1 m 100, 100, 72, 98, 99 %; coverage 56, 68, 100, 78, 57 %; overtakes over tracker seeds
+    0-3 0.269 -> 0.163 m (0.135 / 0.131 / 0.192 / 0.194), hence its bound 0.30 -> 0.20."""
     path = shared_data / "real" / "datmo" / f"{bag}.bag"
     if not path.is_file():
         pytest.skip(f"{path} missing")

@@ -3,6 +3,19 @@
 :class:`DynamicSegmentInitiator` starts tracks from dynamic segments that no track explains;
 its shipped rules run as one compiled call (``_select_kernel``), the array code kept as the
 reference (``DynamicSegmentInitiator._compiled = False``; ``tests/tracking/test_speedt_exact.py``).
+
+Not landed (session 10, patch kept outside the repo): a *parked memory* for cars that restart.
+Where an established car-sized track (extent >= 0.8 m, speed <= 1 m/s) ended, its last
+measurement's outline (16 returns, odom) was kept for 30 s, and an unexplained measurement with
+a return within 0.8 m of that outline started a track when >= 3 (and >= 20 %) of the outline's
+spots in view were seen empty (``chains.vacated``, 0.2 m; in 1-4 scans running) or, a variant,
+when one of its returns had P(dynamic) >= 0.5. Tracker replay (seeds 0/1): tuning MOTA 0.704 ->
+0.703 / 0.703; the restart rows (cars over 0.3 m/s within 2 s of standing, campus 12/77/31, in
+view) covered by a persistent track 55.6 -> 55.2 %, by any track 57.1 -> 58.4 %. Why it cannot
+help much: the shipped tracker already starts a track 0.2-1.0 s after a car moves off (campus 12:
+11 of 12 restarts; the 12th creeps at 0.3 m/s), when the car has moved 0.05-0.3 m, too little for
+its old outline to be seen empty; of its 10 firings on campus 12, 4 were on moving objects, 3 on
+cars still standing (0.03-0.2 m/s), 3 on nothing.
 """
 
 from __future__ import annotations

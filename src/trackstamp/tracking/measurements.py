@@ -406,3 +406,32 @@ def _scan_stats_kernel(pts, pdyn, bounds, c, s, x, y, p_dynamic, use_kth, kth, k
             dyn = _kth_at_least_one(pdyn, bounds[j], bounds[j + 1], kth, kth_p_dynamic)
         dynamic[j] = dyn
     return cent, mean_pdyn, radius, dynamic, counts
+
+
+def withheld_fragments(updated: np.ndarray, best: np.ndarray, dynamic: np.ndarray, radius_best_m: np.ndarray,
+                       extent_m: np.ndarray, small_since_s: np.ndarray, run_extent_m: np.ndarray, stamp_s: float,
+                       ratio: float, min_extent_m: float, after_s: float) -> np.ndarray:
+    """(T,) bool: the updated tracks whose observation is withheld this scan (the tracker's
+    ``withhold_ratio``): the track's best measurement is not dynamic (``dynamic[best]`` False)
+    and its radius is below ``ratio`` times the track's extent, the extent is at least
+    ``min_extent_m``, and its measurements have been so for at least ``after_s``. During such a
+    run the extent is the one it had when the run started (the tracker's extent decays towards
+    the fragments' radius: 5 % per update, so by scans, not by time). ``small_since_s`` (T,) the
+    stamp since which the run lasts (NaN: none) and ``run_extent_m`` (T,) that extent are updated
+    here in place. The track itself is updated as usual; only what it reports is withheld.
+
+    Why: a track whose object has left (a car driving out of view, behind an occluder) goes on
+    being updated by a few static returns near where it went (datmo overtakes: the last 12-16
+    observations of the red car's tracks, 1-6 returns, 0.4-1 m off the car, while rule (c) waits
+    for P to stay low), and such observations are false positives or off-box hits. A walker's
+    standing leg is such a fragment too, for a moment: hence ``after_s``."""
+    t = updated.shape[0]
+    if t == 0 or dynamic.shape[0] == 0:
+        return np.zeros(t, dtype=bool)
+    ref = np.where(np.isnan(small_since_s), extent_m, run_extent_m)
+    small = updated & ~dynamic[best] & (ref >= min_extent_m) & (radius_best_m < ratio * ref)
+    small_since_s[updated & ~small] = np.nan
+    start = small & np.isnan(small_since_s)
+    small_since_s[start] = stamp_s
+    run_extent_m[start] = extent_m[start]
+    return small & (stamp_s - small_since_s >= after_s)

@@ -24,7 +24,9 @@ Per scan (``step``):
    centroids (base_link) are mapped into odom with ``odom_T_base`` and associated
    (:class:`~trackstamp.tracking.association.SampleJPDA`);
 4. a track is *updated* by its most probable segment j* = argmax_j beta_tj when
-   beta_tj* >= ``assoc_min_beta``; it then emits a :class:`~trackstamp.records.TrackObservation`;
+   beta_tj* >= ``assoc_min_beta``; it then emits a :class:`~trackstamp.records.TrackObservation`
+   (with ``withhold_ratio > 0`` not while it has been updated by small static fragments of its
+   extent for ``withhold_after_s``: :func:`withheld_fragments`; the track is updated all the same);
 5. the HMM observation of every live track is Y_k = Redetected when it was updated by a
    *dynamic* segment (mean P(dynamic) >= ``redetect_p_dynamic``, or its ``redetect_kth``-th
    largest P(dynamic) >= ``redetect_kth_p_dynamic``: a car's long sides, moving along
@@ -68,6 +70,18 @@ busy machine): campus 12 0.59 -> 0.39 ms per scan, crowded 5 0.70 -> 0.50. About
 left is arithmetic (sampled): the prediction's normal draws (~15 %, 4 per particle) and its sin
 and sincos per particle (~11 %), the association's likelihood exponentials (~10 %), the means'
 sincos per particle (~8 %); the rest is the calls themselves, the chains', the records made.
+
+Not landed (session 10, patch kept outside the repo): adaptive particle counts, a settled track
+(>= 10 updates, one segment with beta >= 0.9) carrying fewer particles in the first slots of its
+row (the rest weighing 0). Tracker replay, tracker seeds 0/1 (seeds 2/3 move the mean by <= 0.005),
+MOTA / IDF1 tuning (campus 12/77/31, crowded 5/12) and validation (campus 53/44, crowded 41):
+default 200 particles 0.704 / 0.712 and 0.773 / 0.739; settled at 100 (moved at the next routine
+resampling) 0.690 / 0.699 and 0.754 / 0.702; with hysteresis (back to 200 below beta 0.3) 0.694 /
+0.705 and 0.754 / 0.721; resampled at once 0.685 / 0.676; settled at 50 0.677 / 0.642, at 150
+0.691 / 0.703; 100 for every track 0.687 / 0.687 and 0.757 / 0.708; 50 for every track 0.666 /
+0.631. Replay time (loaded machine) crowded 5 0.56 -> 0.54 ms per scan at 100 settled, campus 12
+0.51 -> 0.43: half of the track-scans never settle (newborn, coasting, ambiguous) and ~0.3 ms per
+scan does not depend on the count; the tracks that settle are the well-observed ones MOTA counts.
 """
 
 from __future__ import annotations
@@ -91,6 +105,7 @@ from trackstamp.tracking.measurements import (
     peel_claimed,
     segment_stats,
     split_claimed,
+    withheld_fragments,
 )
 from trackstamp.tracking.motion_model import (
     STATE_DIM,
@@ -290,7 +305,8 @@ class Tracker:
                  peel_min_points: int = 2, revive_s: float = 0.0, revive_gate_m: float = 1.0,
                  revive_gate_mps: float = 0.5, chains: MotionChains | None = None,
                  chain_redetect_all: bool = False, chain_min_p_dynamic: float = 0.0,
-                 chain_large_min_p_dynamic: float = 0.0) -> None:
+                 chain_large_min_p_dynamic: float = 0.0, withhold_ratio: float = 0.0,
+                 withhold_min_extent_m: float = 0.15, withhold_after_s: float = 0.2) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -322,6 +338,9 @@ class Tracker:
         self.chain_redetect_all = chain_redetect_all
         self.chain_min_p_dynamic = chain_min_p_dynamic
         self.chain_large_min_p_dynamic = chain_large_min_p_dynamic
+        self.withhold_ratio = withhold_ratio
+        self.withhold_min_extent_m = withhold_min_extent_m
+        self.withhold_after_s = withhold_after_s
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
         self._next_id = 0
@@ -344,6 +363,8 @@ class Tracker:
         self._lost = np.zeros(0, dtype=bool)  # established tracks missed too long, kept to be revived
         self._max_speed = np.zeros(0)
         self._extent = np.zeros(0)
+        self._small_since = np.zeros(0)  # stamp since which a track's measurements are fragments (withhold_ratio)
+        self._run_extent = np.zeros(0)  # ... and its extent then
         # measured centroids (odom) at updates, one slot per window / (slots - 2) at most
         self._hist_xy = np.zeros((0, _HISTORY_SLOTS, 2))
         self._hist_t = np.zeros((0, _HISTORY_SLOTS))
@@ -382,7 +403,8 @@ class Tracker:
                    "redetect_max_radius_m", "split_margin_m", "split_min_scans", "redetect_vacated_m",
                    "group_lag", "group_lag_m", "init_rule_dynamic", "peel_m", "peel_max_extent_m",
                    "peel_max_speed_mps", "peel_min_points", "revive_s", "revive_gate_m", "revive_gate_mps",
-                   "chain_redetect_all", "chain_min_p_dynamic", "chain_large_min_p_dynamic")
+                   "chain_redetect_all", "chain_min_p_dynamic", "chain_large_min_p_dynamic",
+                   "withhold_ratio", "withhold_min_extent_m", "withhold_after_s")
         return cls(motion, assoc, init, deleter, hmm, chains=chains, **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
@@ -459,7 +481,7 @@ class Tracker:
         keep = ~mask
         for name in ("_particles", "_weights", "_ids", "_t_start", "_t_last_update", "_t_last_step",
                      "_n_scans", "_n_steps", "_p", "_p_max", "_low_since", "_max_speed", "_extent",
-                     "_hist_xy", "_hist_t", "_lost"):
+                     "_hist_xy", "_hist_t", "_lost", "_small_since", "_run_extent"):
             setattr(self, name, getattr(self, name)[keep])
         if self.chain_redetect_all:
             self.chains.release(self._ids)
@@ -529,6 +551,12 @@ class Tracker:
                 self._best_segments if self._compiled else self._best_segments_reference)(
                 beta, dynamic, mean_pdyn, centroids, radius)
             kept_updated = updated
+            emit = updated  # the tracks that report this scan
+            if m and self.withhold_ratio > 0:
+                emit = updated & ~withheld_fragments(updated, best, dynamic, radius_best, self._extent,
+                                                     self._small_since, self._run_extent, stamp_s,
+                                                     self.withhold_ratio, self.withhold_min_extent_m,
+                                                     self.withhold_after_s)
             if m and self.redetect_displacement_m > 0:
                 disp, ref = self._displacement(stamp_s, z)
                 moved = updated & (disp >= self.redetect_displacement_m) & (radius_best <= self.redetect_max_radius_m)
@@ -556,7 +584,7 @@ class Tracker:
                 stamp_s, m > 0, updated, radius_best, speed, redetected)
             ids_l, best_l, speed_l, red_l, p_l = (self._ids.tolist(), best.tolist(), speed.tolist(),
                                                   redetected.tolist(), self._p.tolist())
-            for i in np.flatnonzero(updated).tolist():  # Python scalars (tolist), as int() / float() / bool() each
+            for i in np.flatnonzero(emit).tolist():  # Python scalars (tolist), as int() / float() / bool() each
                 observations.append(_observation(stamp_s, ids_l[i], batch.segment(best_l[i]), odom_T_base,
                                                  speed_l[i], red_l[i], p_l[i]))
             # 6. delete
@@ -737,6 +765,7 @@ class Tracker:
         self._n_scans[rows] += 1
         self._p[rows] = np.maximum(self._p[rows], self.persistency.initial(np.ones(rows.size, dtype=bool)))
         self._low_since[rows] = np.nan
+        self._small_since[rows] = np.nan
         self._hist_t[rows] = np.nan
         self._hist_t[rows, 0] = stamp_s
         self._hist_xy[rows, 0] = centroids_m[segs]
@@ -795,6 +824,8 @@ class Tracker:
         self._lost = np.concatenate([self._lost, np.zeros(n, dtype=bool)])
         self._max_speed = np.concatenate([self._max_speed, np.zeros(n)])
         self._extent = np.concatenate([self._extent, np.zeros(n)])
+        self._small_since = np.concatenate([self._small_since, np.full(n, np.nan)])
+        self._run_extent = np.concatenate([self._run_extent, np.zeros(n)])
         hist_t = np.full((n, _HISTORY_SLOTS), np.nan)
         hist_t[:, 0] = stamp_s
         hist_xy = np.zeros((n, _HISTORY_SLOTS, 2))
