@@ -75,7 +75,10 @@ corrupted): pyramid_stats 88.1 / 80.3 %, pyramid_lowpass 94.2 / 84.5, haar 91.6 
 mser 63.1 / 71.8, hist_rgb 87.1 / 72.8, sift_bow 88.8 / 70.5, hist_hsv 94.2 / 68.0, phog
 92.1 / 66.7, canny_count 65.3 / 63.3, hough_lines 73.2 / 61.7, canny_grid 91.1 / 60.1 (63 % is
 the majority class); all 940: 97.9 / 87.3 %; of the 120 stumps trained on the corrupted ROIs
-82 are pyramid_stats or low-pass, 21 Haar. Most ROIs are smaller than the 64 px crop (median
+82 are pyramid_stats or low-pass, 21 Haar (session 10: most of those pyramid_stats "stumps" are
+LogitBoost's constant steps, which it records as feature 0, ``pyramid_stats`` high-pass mean, a
+float round-off value of ~1e-10: 41 of 120 per fold on clean 3201 + 3202 ROIs, 31 on corrupted
+ones, true labels, 5 folds by track; see the session-10 paragraph below). Most ROIs are smaller than the 64 px crop (median
 46 × 30 px), so their noise is enlarged, not averaged, and only the coarse picture survives,
 and (our reading, not measured) the grain of the enlarged noise, which tells the ROI's native
 size and aspect to the pyramid's band statistics. The clipped noise also shrinks every channel towards 0.5 by about one affine map
@@ -95,6 +98,49 @@ no better: the existing ``denoise`` smoothing applied to every block but the pyr
 (all corrupted 87.2 %, 80 % 87.2 %, true labels) or together with the variant (88.6, 88.4 %);
 a fixed Gaussian blur of 1.5 px before those blocks (clean 96.0, all corrupted 88.0 %); colour
 histograms of the crop averaged in 4 × 4 blocks with the variant (clean −0.4, 80 % +1.7).
+
+De-biasing of the low-pass block (session 10; measured, not landed: the patch is kept outside the
+repo): an ROI the colour-noise detector of ``denoise`` flags (``noise_level`` above
+``noise_threshold``; on campus 3201 + 3202 the 6,163 clean ROIs measure ≤ 0.0073, their corrupted
+copies ≥ 0.0129) has its 192 low-pass coefficients mapped back through the inverse of
+E[clip(x + N(0, σ²), 0, 1)] (σ = 1), so that a noisy ROI's coarse
+picture estimates the clean one instead of a copy shrunk towards 0.5. Clean ROIs are not flagged
+and keep their features bit for bit, so Table 2/3 do not move. A stump model is unchanged by any
+increasing map of one feature, so the option can only act where clean and corrupted ROIs are
+mixed (Fig. 8 at 0 % and 100 % are identical with and without it); it aligns the two kinds for
+one stump threshold. Measured with ``experiments.cv``'s folds and ``_fig8`` (vision LogitBoost,
+shares 0/20/40/60/80/100 %), off → on, campus 3201 + 3202 (tuning): self-supervised
+95.3/93.2/91.4/89.7/89.3/89.1 → 95.3/93.9/91.6/90.7/89.5/89.1 % (paired over the 5 folds
++0.7 ± 0.2, +0.1 ± 0.3, +0.9 ± 0.4, +0.2 ± 0.5 at 20–80 %), retrained on true labels
+96.8/94.1/92.5/90.7/89.8/90.0 → 96.8/94.5/93.0/91.5/90.6/90.0 %; campus 3101 + 3102 (check):
+self-supervised 94.3/91.4/88.9/87.6/87.8/87.0 → 94.3/91.8/89.0/88.2/88.2/87.0 % (paired +0.4 ± 0.2,
++0.1 ± 0.4, +0.5 ± 0.5, +0.4 ± 0.4), true-label retraining 96.4/91.5/89.6/89.1/87.9/87.5 →
+96.4/92.3/90.5/88.9/88.5/87.5 %; the supervised curve (trained on clean ROIs) falls further,
+84.2/70.7/57.4/44.6/30.9 → 83.7/69.9/55.8/42.2/27.7 % at 20–100 % (3201 + 3202: −0.3 to −1.8), as
+the inverse map enlarges the noise by ~2.7 along with the signal. Not landed because the gain is small and the map is the inverse for Fig. 8's own noise (σ = 1):
+a real camera whose colour noise crosses the threshold would get its coarse picture's contrast
+stretched by ~2.7 for noise that does not shrink it. Cost 0.3 ms CPU per ROI for the detector.
+Also measured on 3201 + 3202 and not kept (shares as above, self-supervised): a 153-column coarse
+layout block (luma and opponent-colour means on 2 × 2 and 4 × 4 cells, row and column luma
+profiles of 8 bands, each raw and standardised by the spread of the 4 × 4 luma means) appended to
+the 940, 95.3/92.8/91.1/91.5/89.8/88.9 % (LogitBoost on all labelled ROIs, true labels, took 10
+of its 120 stumps from it on clean ROIs, 26 on corrupted ones); the same with the noisy ROIs' raw means de-biased, together with the
+low-pass de-biasing and the vocabulary cut to 64 words (997 columns),
+95.0/92.8/92.1/91.3/90.3/88.9 %, true-label retraining 97.1/94.5/93.4/91.6/91.1/90.8 %.
+Six directional-grain columns appended to the 940 (lag-1/2/4 autocorrelation of the grey residual
+less its 9 × 9 box mean, along x and along y): on corrupted ROIs lag 1 correlates 0.93 / 0.96 with
+1 / native width / height, so the enlarged noise's grain does tell the ROI's native size (the reading
+above), but self-supervised 95.2/92.9/91.1/90.7/89.7/89.1 %: the pyramid's band statistics carry it already.
+The 100 % point is bounded by what the corrupted crops carry (true-label retraining ~90 % here,
+~87.5 % on 3101 + 3102), not by the labels; no block measured here raised it by more than the
+folds' spread. LogitBoost (``learning.logitboost``, not this module) takes ~1/3 of its steps as
+constant steps on these features: float32 weight sums round a valid split's side to 0, its gain
+becomes inf or NaN and ``argmax`` picks it. Skipping non-finite gains (measured, not landed:
+another module) left no constant step and moved, on 3201 + 3202, vision LogitBoost TL 97.1 → 98.0 %,
+UL 95.9 → 95.3 %, Fig. 8 self-supervised 95.3/93.2/91.4/89.7/89.3/89.1 →
+94.8/92.7/91.4/89.6/89.1/88.7 %, true-label retraining 96.8/94.1/92.5/90.7/89.8/90.0 →
+97.8/94.2/92.3/90.7/89.9/89.9 %: the constant steps act as shrinkage under the noisy unsupervised labels.
+With that fix the de-biasing still moved self-supervised by +0.6/+0.8/+0.8/+0.3 points at 20–80 %.
 
 Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
 image, Haar sums as one sparse product with the integral images, histograms by one
