@@ -487,6 +487,14 @@ class ClusteringConfig(_Section):
                                      "class Gaussians (label_tracks init=)")
     prior_strength: float = Field(100.0, ge=0, description="anchored EM: the profile's class "
                                   "Gaussians count as this many tracks per component")
+    prior_share: float | None = Field(
+        0.45, ge=0, description="unsupervised labels, anchored EM: the prior counts as at least this share of the "
+        "tracks clustered (max(prior_strength, share * n) tracks per component; None: prior_strength only). 0.45: "
+        "what prior_strength 100 is on a design log (~225 tracks), so labelling more tracks at once does not "
+        "loosen the anchor (learning/unsupervised.py). Reproduce plan, CV by track, off -> 0.45: tuning pair campus "
+        "3201/3202 labels 94.5 -> 95.0, laser SVM UL 96.4 -> 96.8, combined 98.9 -> 99.0; held-out 3101/3102 "
+        "labels 96.9 -> 97.0, laser SVM 94.0 -> 94.4, combined 96.0 -> 97.3, bikes called car 13 -> 0 %; fresh "
+        "3401/3402 labels 94.3 -> 94.2, laser SVM 94.4 -> 94.4, combined 97.6 -> 97.6")
     min_posterior: float = Field(0.0, ge=0, le=1, description="unsupervised labels: a track whose "
                                  "largest class posterior is below this stays unlabelled (0: label all)")
     subset_selection: str = Field("transfer", pattern="^(insample|transfer)$",
@@ -536,7 +544,8 @@ class ClusteringConfig(_Section):
     def label_kwargs(self) -> dict:
         """Keyword arguments of ``trackstamp.learning.unsupervised.label_tracks``."""
         return {"n_components": self.n_classes, "random_state": self.random_state, "n_init": self.n_init,
-                "init": self.em_init, "prior_strength": self.prior_strength, "min_posterior": self.min_posterior}
+                "init": self.em_init, "prior_strength": self.prior_strength, "min_posterior": self.min_posterior,
+                "prior_share": self.prior_share}
 
 
 class ClassifierConfig(_Section):

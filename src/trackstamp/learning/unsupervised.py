@@ -64,6 +64,34 @@ combined UL, %): defaults 95.5 / 98.4; min_posterior 0.7 95.4 / 98.3, 0.8 95.6 /
 95.7 / 98.4; prior_strength 30 95.1 / 98.4, 300 95.5 / 98.4: nothing to keep. As a diagnostic
 only (not a choice), min_posterior 0.8 on 3101/3102 halves the combined bikes called car (18 -> 9 %)
 but sends them to pedestrian instead (bike recall 74 -> 70 %; laser SVM 93.5 -> 93.4 %).
+
+Session 10 (issue 7 again, current front end and profile {across, along} + median range). On
+3101/3102 the classifiers' bikes called car (13 %) are one track: the motorbike's 2001-scan track,
+called car in the test fold where its 1054-scan sibling (end-on: across 0.47 m, along 0.79 m, 18 m)
+is a training track and the labeller calls it car (posterior 0.50 car / 0.47 bike; bike in the
+other folds at 0.50-0.56). That track lies outside every design class: the design set's 74 bike
+tracks hold 15 motorbikes (across 0.33 +- 0.08 m, along 1.41 +- 0.39 m: seen passing, none end-on
+and long), 59 bicycles (across 0.17 m); the car class (across 1.5 +- 0.5 m) is the broadest, and
+EM on the log widens it further (the fitted car sd of log(1 + across) 0.24 -> 0.28) until it
+takes the outlier. The design preset was not changed: its motorbike share of bike frames
+(ground truth, 15 %) is campus's (3201/3202 13 %, 3102 15 %); 3101's 67 % is that one motorbike
+following the ego for minutes. The anchor was too loose instead: ``prior_strength`` 100 was
+measured on design logs of ~225 tracks, while the CV labels ~510 at once (two logs' training
+folds), where the same 100 tracks weigh half as much. ``prior_share`` (config default 0.45, what
+100 is on a design log; at least ``prior_strength``) keeps that balance. Labels pooled over the
+5 CV folds (tuning pair 3201/3202 / held-out 3101/3102, %): fixed strength 10 92.9 / 91.9, 30
+93.8 / 94.2, 50 94.0 / 94.9, 100 94.5 / 96.9, 200 94.9 / 96.9, 500 95.1 / 97.1, 1000 95.3 /
+96.9, 1e5 (the prior alone: the end-on motorbike goes to pedestrian, bike samples labelled bike
+64 %) 95.3 / 96.8; share 0.3 94.8 / 97.0, 0.45 95.0 / 97.0, 0.6 95.0 / 97.1, 1.0 95.1 / 97.0.
+Reproduce plan, CV by track, share off -> 0.45: 3201/3202 laser SVM UL 96.4 -> 96.8, vision
+LogitBoost UL 95.9 -> 95.2, combined 98.9 -> 99.0, general 98.3 -> 98.4, no speed 96.8 -> 96.9;
+3101/3102 laser SVM 94.0 -> 94.4, vision 94.4 -> 95.6, combined 96.0 -> 97.3, general 94.5 -> 95.7,
+no speed 92.3 -> 93.9, combined bikes called car 13 -> 0 % (recall 79 -> 92 %); fresh campus
+3401/3402 (600 s, motorbikes 25-30 % of bike frames) labels 94.3 -> 94.2, laser SVM 94.4 -> 94.4,
+combined 97.6 -> 97.6, general 97.1 -> 97.2, no speed 96.2 -> 96.2; 3301/3302 (300 s: ~220 tracks
+per fold, the floor of 100 holds) identical. Fig. 6 does not use these labels. The end-on track
+stays a marginal bike (posterior 0.44-0.49, the rest mostly car): a bike class of two Gaussians
+(bicycle, motorbike) would model it better; not tried here.
 """
 
 from __future__ import annotations
@@ -132,7 +160,8 @@ def seeded_em(z: np.ndarray, profile: DesignProfile, random_state: int = 0,
 
 def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components: int = 3,
                  random_state: int = 0, n_init: int = 3, init: str = "anchored",
-                 prior_strength: float = 100.0, min_posterior: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                 prior_strength: float = 100.0, min_posterior: float = 0.0,
+                 prior_share: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(labels (n,) object array of class names, posteriors (n, 3) in ``LABELS`` order).
 
     ``init``: "free" (the paper's EM: several k-means and random starts, the best
@@ -141,6 +170,8 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
     profile with class covariances and ``n_components`` equal to its classes, else it falls
     back to "free" with a warning).
     ``features``: one row per persistent track with (at least) the profile's subset columns.
+    ``prior_share``: with "anchored", the prior is worth ``max(prior_strength, prior_share * n)``
+    tracks per component, n the tracks clustered (None: ``prior_strength``; module doc).
     ``min_posterior``: a track whose largest class posterior is below it is left unlabelled
     (label None, its posteriors kept): too little evidence for a training label (0: label all,
     the paper's choice). Rows with a missing or non-finite value get label None and NaN
@@ -156,6 +187,8 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
                          f"{n_components} are needed to cluster them into {n_components} groups")
     if init not in ("prototypes", "free", "anchored"):
         raise ValueError(f"label_tracks: init must be 'free', 'prototypes' or 'anchored', got {init!r}")
+    if prior_share is not None and not prior_share >= 0.0:
+        raise ValueError(f"label_tracks: prior_share must be >= 0 or None, got {prior_share}")
     if not 0.0 <= min_posterior <= 1.0:
         raise ValueError(f"label_tracks: min_posterior must be in [0, 1], got {min_posterior}")
     if init == "anchored" and not (profile.has_class_covariances and len(profile.labels) == n_components):
@@ -167,8 +200,9 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
     with threadpool_limits(1):
         if init == "anchored":
             w = np.array([max(profile.class_fractions.get(c, 0.0), 0.02) for c in profile.labels])
+            tau = prior_strength if prior_share is None else max(prior_strength, float(prior_share) * n_ok)
             gm = AnchoredGaussianMixture(profile.prototype_matrix(), profile.covariance_array(), w,
-                                         prior_strength=prior_strength, covariates=cov).fit(z[ok])
+                                         prior_strength=tau, covariates=cov).fit(z[ok])
             resp = gm.predict_proba(z[ok])
         else:
             # a plain mixture cannot condition on covariates: it clusters the other features
