@@ -420,7 +420,7 @@ def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.n
     m_ul, ul = ctx.train_sets["UL"]
     m_ul = m_ul & has_roi
     t = time.perf_counter()
-    sup = _fit("logitboost", X_vision[m_tl], y_tl[m_tl], cfg)
+    sup = _fit("logitboost", X_vision[m_tl], y_tl[m_tl], cfg, "vision")
     res.timings_s["fig8_supervised_train_s"] = time.perf_counter() - t
     vm = getattr(cfg, "vision_model", "logitboost")
     t = time.perf_counter()
@@ -435,10 +435,10 @@ def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.n
     for share in settings.shares:
         Xmix = mix_features(X_vision, X_corrupt, corrupted_mask(n, share, order))
         t = time.perf_counter()
-        est = _fit("logitboost", Xmix[m_ul], ul[m_ul], cfg)
+        est = _fit("logitboost", Xmix[m_ul], ul[m_ul], cfg, "vision")
         res.timings_s[f"fig8_retrain_{share:.2f}_s"] = time.perf_counter() - t
         # the diagnostic: at share 0 the retrained-on-true-labels model is the supervised one
-        est_tl = sup if share == 0.0 else _fit("logitboost", Xmix[m_tl], y_tl[m_tl], cfg)
+        est_tl = sup if share == 0.0 else _fit("logitboost", Xmix[m_tl], y_tl[m_tl], cfg, "vision")
         p_sup = _proba(sup, Xmix[rows], priors["TL"])
         p_self = _proba(est, Xmix[rows], priors["UL"])
         out["supervised"].append(_accuracy(gt[rows], p_sup))

@@ -243,7 +243,7 @@ def svm_scaler(kind: str):
 
 def make_classifier(name: str, random_state: int | None = 0, *, svm_c: float = 1.0,
                     svm_gamma: float | str = 1.0, svm_scaling: str = "symlog_minmax", logitboost_iterations: int = 40,
-                    logitboost_max_z: float = 4.0):
+                    logitboost_max_z: float = 4.0, logitboost_learning_rate: float = 1.0):
     """A fresh, unfitted estimator by name: ``svm`` | ``ld`` | ``logitboost`` (see module doc)."""
     if name == "svm":
         return Pipeline([("scale", svm_scaler(svm_scaling)),
@@ -252,7 +252,7 @@ def make_classifier(name: str, random_state: int | None = 0, *, svm_c: float = 1
         return make_pipeline(StandardScaler(), LinearDiscriminantAnalysis())
     if name == "logitboost":
         return LogitBoostClassifier(n_estimators=logitboost_iterations, max_z=logitboost_max_z,
-                                    random_state=random_state)
+                                    learning_rate=logitboost_learning_rate, random_state=random_state)
     raise ValueError(f"unknown classifier {name!r}; choose one of {', '.join(CLASSIFIER_NAMES)}")
 
 
@@ -265,17 +265,20 @@ def classifier_from_config(name: str, cfg, sensor: str = "laser") -> object:
     scaled features the squared distance even between nearest neighbours is > 100, every
     kernel value is < 1e-40 (exactly 0 for z-scores, below exp(−745)) and the SVM predicts
     the majority class only: measured 72.0 / 72.1 % (UL / TL) on seeds 3001+3002, the share
-    of cars."""
+    of cars. It also picks LogitBoost's shrinkage: ``logitboost_learning_rate_vision`` on the
+    vision features, 1 (the paper's) on the laser ones."""
     if sensor not in ("laser", "vision"):
         raise ValueError(f"sensor must be laser or vision, got {sensor!r}")
     gamma = cfg.svm_gamma
     if sensor == "vision":
         gv = getattr(cfg, "svm_gamma_vision", None)
         gamma = "auto" if gv is None else gv
+    lr = getattr(cfg, "logitboost_learning_rate_vision", 1.0) if sensor == "vision" else 1.0
     return make_classifier(name, cfg.random_state, svm_c=cfg.svm_c, svm_gamma=gamma,
                            svm_scaling=getattr(cfg, "svm_scaling", "symlog_minmax"),
                            logitboost_iterations=cfg.logitboost_iterations,
-                           logitboost_max_z=cfg.logitboost_max_z)
+                           logitboost_max_z=cfg.logitboost_max_z,
+                           logitboost_learning_rate=lr)
 
 
 # -- persistence ---------------------------------------------------------------------------

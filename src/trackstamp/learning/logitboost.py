@@ -11,7 +11,10 @@ deviance gradient) update. The algorithm, for J classes and N samples:
             w_ij = p_ij (1 − p_ij)
             f_mj = weighted least-squares regression stump of z_·j on x with weights w_·j
         f_mj ← (J − 1)/J · (f_mj − (1/J) Σ_k f_mk)
-        F_j ← F_j + f_mj,  p_j = exp(F_j) / Σ_k exp(F_k)
+        F_j ← F_j + ν f_mj,  p_j = exp(F_j) / Σ_k exp(F_k)
+
+ν (``learning_rate``) is the shrinkage of Friedman, Hastie & Tibshirani (2000, §10; ESL §10.12);
+ν = 1 is the paper's plain LogitBoost.
 
 The stump search is vectorised over all features and thresholds: each feature is cut once at
 up to ``max_bins − 1`` candidate thresholds (the midpoints between sorted distinct values, or
@@ -20,7 +23,11 @@ matrix, and one sparse product per iteration gives, for all features, bins and c
 the per-bin sums of w, w·z and counts; cumulative sums over the bins then give the weighted
 least-squares gain Sl²/Wl + Sr²/Wr of every split. With at most ``max_bins`` distinct values
 per feature the search is exact. The search runs in single precision (it is memory-bound); the
-chosen stump's two values are then computed in double precision from the samples.
+chosen stump's two values are then computed in double precision from the samples. Each side's
+sums are accumulated over its own bins (the right side is not total − left: that cancellation
+rounded the right weight of valid splits to exactly 0 once samples were fitted, w ~ 1e-12, and the
+resulting inf/NaN gains won the argmax and fell back to a constant step, about a third of the
+stumps on the vision features of campus 3201/3202).
 """
 
 from __future__ import annotations
@@ -43,19 +50,22 @@ class LogitBoostClassifier(ClassifierMixin, BaseEstimator):
     n_estimators : boosting iterations M (the paper: 40).
     max_z : clip of the working response |z| (Friedman et al. recommend 2–4).
     max_bins : candidate thresholds per feature are at most ``max_bins − 1``.
+    learning_rate : shrinkage ν of every step, F ← F + ν f_m (1: the paper's LogitBoost).
     random_state : accepted for a uniform factory interface; the fit is deterministic
         (ties between equally good splits go to the lowest feature index).
 
     Learned: ``classes_``, ``n_features_in_``, ``stump_feature_`` (M, J) int,
     ``stump_threshold_`` (M, J), ``stump_left_`` / ``stump_right_`` (M, J) values for
-    x <= threshold / x > threshold (before centring), ``n_iter_``.
+    x <= threshold / x > threshold (before centring, times ``learning_rate``), ``n_iter_``.
+    A stump with threshold inf is a constant step (no feature could be split).
     """
 
     def __init__(self, n_estimators: int = 40, max_z: float = 4.0, max_bins: int = 256,
-                 random_state: int | None = None) -> None:
+                 learning_rate: float = 1.0, random_state: int | None = None) -> None:
         self.n_estimators = n_estimators
         self.max_z = max_z
         self.max_bins = max_bins
+        self.learning_rate = learning_rate
         self.random_state = random_state
 
     # -- fitting -----------------------------------------------------------------------
@@ -68,6 +78,9 @@ class LogitBoostClassifier(ClassifierMixin, BaseEstimator):
             raise ValueError(f"max_z must be > 0, got {self.max_z}")
         if int(self.max_bins) < 2:
             raise ValueError(f"max_bins must be >= 2, got {self.max_bins}")
+        nu = float(self.learning_rate)
+        if not (0 < nu <= 1):
+            raise ValueError(f"learning_rate must be in (0, 1], got {self.learning_rate}")
         enc = LabelEncoder().fit(y)
         self.classes_ = enc.classes_
         yi = enc.transform(y)
@@ -92,6 +105,7 @@ class LogitBoostClassifier(ClassifierMixin, BaseEstimator):
         counts = np.bincount(cols.ravel(), minlength=d * n_bins).reshape(d, n_bins).cumsum(axis=1)
         ok = (counts > 0) & (counts < n)
         ok &= np.arange(n_bins)[None, :] < np.array([t.size for t in thresholds])[:, None]
+        ok = ok[:, :-1]  # a split after the last bin leaves its right side empty
         thr_table = np.full((d, n_bins), np.inf)
         for f, t in enumerate(thresholds):
             thr_table[f, : t.size] = t
@@ -106,33 +120,38 @@ class LogitBoostClassifier(ClassifierMixin, BaseEstimator):
             # Split search in single precision (memory-bound); the chosen stump's values are
             # then recomputed exactly in double precision.
             rhs = np.column_stack([w, w * z]).astype(np.float32)
-            cum = np.cumsum((onehot_t @ rhs).reshape(d, n_bins, 2 * J), axis=1)
-            w_tot, s_tot = rhs[:, :J].sum(axis=0), rhs[:, J:].sum(axis=0)
-            W_l, S_l = cum[..., :J], cum[..., J:]
-            W_r, S_r = w_tot - W_l, s_tot - S_l
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            per_bin = (onehot_t @ rhs).reshape(d, n_bins, 2 * J)
+            # Each side is summed over its own bins: the right side as total − left would lose
+            # the weights of well-fitted samples (w ~ 1e-12) to float32 round-off and give a side
+            # weight of exactly 0 (an inf or NaN gain) next to a valid split.
+            # Split after bin b: bins 0..b left, b+1.. right (the last bin is never a split).
+            left_sums = np.cumsum(per_bin[:, :-1], axis=1)
+            right_sums = np.cumsum(per_bin[:, :0:-1], axis=1)[:, ::-1]
+            W_l, S_l = left_sums[..., :J], left_sums[..., J:]
+            W_r, S_r = right_sums[..., :J], right_sums[..., J:]
+            with np.errstate(divide="ignore", invalid="ignore"):
                 gain = S_l * S_l / W_l + S_r * S_r / W_r
             gain[~ok] = -np.inf
-            flat = gain.reshape(d * n_bins, J)
+            flat = gain.reshape(d * (n_bins - 1), J)
             best = np.argmax(flat, axis=0)  # (J,)
             const = (w * z).sum(axis=0) / w.sum(axis=0)
             fm = np.empty((n, J))
             for j in range(J):
                 b = best[j]
-                f_idx, b_idx = divmod(int(b), n_bins)
+                f_idx, b_idx = divmod(int(b), n_bins - 1)
                 if not np.isfinite(flat[b, j]):
                     # No feature can be split: the constant weighted mean of z.
                     self.stump_feature_[m, j] = 0
                     self.stump_threshold_[m, j] = np.inf
-                    self.stump_left_[m, j] = self.stump_right_[m, j] = const[j]
+                    self.stump_left_[m, j] = self.stump_right_[m, j] = nu * const[j]
                     left = np.ones(n, dtype=bool)
                 else:
                     self.stump_feature_[m, j] = f_idx
                     self.stump_threshold_[m, j] = thr_table[f_idx, b_idx]
                     left = X[:, f_idx] <= thr_table[f_idx, b_idx]
                     wj, wzj = w[:, j], w[:, j] * z[:, j]
-                    self.stump_left_[m, j] = wzj[left].sum() / wj[left].sum()
-                    self.stump_right_[m, j] = wzj[~left].sum() / wj[~left].sum()
+                    self.stump_left_[m, j] = nu * wzj[left].sum() / wj[left].sum()
+                    self.stump_right_[m, j] = nu * wzj[~left].sum() / wj[~left].sum()
                 fm[:, j] = np.where(left, self.stump_left_[m, j], self.stump_right_[m, j])
             fm = (J - 1.0) / J * (fm - fm.mean(axis=1, keepdims=True))
             F += fm
@@ -161,7 +180,7 @@ class LogitBoostClassifier(ClassifierMixin, BaseEstimator):
             else:
                 t = 0.5 * (u[:-1] + u[1:])
             thresholds.append(t)
-        n_bins = max(1, max(t.size for t in thresholds) + 1)
+        n_bins = max(2, max(t.size for t in thresholds) + 1)  # >= 1 split column
         bins = np.empty((n, d), dtype=np.int64)
         for f, t in enumerate(thresholds):
             bins[:, f] = np.searchsorted(t, X[:, f], side="left")
