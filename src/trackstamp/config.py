@@ -563,6 +563,15 @@ class ClassifierConfig(_Section):
                               "its own training samples (fused persistent 96.8 -> 95.9 %); training on 2,701 "
                               "real ROIs 2.4 s CPU (LogitBoost 2.0), inference 0.5 ms per ROI")
     logitboost_iterations: int = Field(40, ge=1)
+    logitboost_iterations_vision: int | None = Field(
+        80, ge=1, description="boosting iterations of a LogitBoost on the vision features (Table 2, Fig. 8; None: "
+        "logitboost_iterations, the paper's 40, which the laser LogitBoost keeps). With nu 0.5 the paper's 40 "
+        "stop early; chosen on campus 3201/3202 among 40 / 80 / 160 (5-fold CV by track, Fig. 8 self-supervised "
+        "at 60/80/100 % 90.3/89.8/89.8, 90.9/90.6/89.8, 91.2/90.7/90.0; true-label retraining 90.8/89.9/90.4, "
+        "92.2/90.9/90.8, 92.3/91.6/91.2), 80 for half the fitting time of 160. 40 -> 80, Fig. 8 self-supervised "
+        "0/20/40/60/80/100 %: tuning 3401/3402 95.9/93.3/91.9/90.0/88.8/88.9 -> 95.9/93.7/92.2/90.6/90.0/89.7, "
+        "held-out 3101/3102 95.6/92.8/90.8/88.9/88.3/87.5 -> 95.9/93.4/91.1/89.5/88.4/88.4 (paired +0.2 to +0.9);"
+        " vision LogitBoost UL / TL 96.4/97.3 -> 96.3/97.6 and 96.6/97.2 -> 96.6/97.4; twice the fitting time")
     logitboost_max_z: float = Field(4.0, gt=0, description="clip of the working response")
     logitboost_learning_rate_vision: float = Field(
         0.5, gt=0, le=1, description="shrinkage nu of a LogitBoost on the vision features, F += nu f_m (Friedman, "

@@ -141,6 +141,11 @@ UL 95.9 → 95.3 %, Fig. 8 self-supervised 95.3/93.2/91.4/89.7/89.3/89.1 →
 94.8/92.7/91.4/89.6/89.1/88.7 %, true-label retraining 96.8/94.1/92.5/90.7/89.8/90.0 →
 97.8/94.2/92.3/90.7/89.9/89.9 %: the constant steps act as shrinkage under the noisy unsupervised labels.
 With that fix the de-biasing still moved self-supervised by +0.6/+0.8/+0.8/+0.3 points at 20–80 %.
+Session 11 (FIG8B): the vision LogitBoost's iterations 40 → 80 (``classifier.logitboost_iterations_vision``;
+ν = 0.5 had left 40 short) raised the true-label retraining at 100 % by +0.4 to +0.7 and self-supervised by
++0.2 to +0.9 at every share on 3401 + 3402 and 3101 + 3102 (figures in config.py); 3101 + 3102 is still below
+90 % at 60–100 % (89.5/88.4/88.4) and so is its true-label bound at 80–100 % (89.4/89.5): the features, not
+the labels or the boosting, still bound those points.
 
 Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
 image, Haar sums as one sparse product with the integral images, histograms by one

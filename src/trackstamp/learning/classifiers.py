@@ -274,9 +274,10 @@ def classifier_from_config(name: str, cfg, sensor: str = "laser") -> object:
         gv = getattr(cfg, "svm_gamma_vision", None)
         gamma = "auto" if gv is None else gv
     lr = getattr(cfg, "logitboost_learning_rate_vision", 1.0) if sensor == "vision" else 1.0
+    iters = getattr(cfg, "logitboost_iterations_vision", None) if sensor == "vision" else None
     return make_classifier(name, cfg.random_state, svm_c=cfg.svm_c, svm_gamma=gamma,
                            svm_scaling=getattr(cfg, "svm_scaling", "symlog_minmax"),
-                           logitboost_iterations=cfg.logitboost_iterations,
+                           logitboost_iterations=cfg.logitboost_iterations if iters is None else iters,
                            logitboost_max_z=cfg.logitboost_max_z,
                            logitboost_learning_rate=lr)
 
