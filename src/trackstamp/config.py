@@ -109,7 +109,10 @@ class MotionConfig(_Section):
     pool_gap_m: float = Field(0.3, gt=0)
     pool_min_p: float = Field(0.7, gt=0, lt=1)
     long_lags_s: list[float] = Field(default_factory=list, description="extra earlier scans compared, by age "
-                                     "(s, <= max_age_s), beyond the k * scan_interval_s ones: slow movers")
+                                     "(s, <= max_age_s), beyond the k * scan_interval_s ones: slow movers. Session 11 "
+                                     "(after the withhold rule), tracker replay seeds 0-3, tuning MOTA 0.708 -> "
+                                     "0.698 at [0.9], 0.699 at [0.6], static clutter persistent 0.040 -> 0.052 / "
+                                     "0.057 (perception/motion.py docstring)")
     margin_per_rad_m: float = Field(0.5, ge=0, description="free margin added per radian the ego turned since "
                                     "the earlier scan (0: off). Session 5 set 1.5 against /odom error in turns, "
                                     "which was the simulator's ego slipping sideways (fixed in session 6: noiseless "
@@ -185,6 +188,14 @@ class TrackerConfig(_Section):
     position_sigma_mps: float = Field(0.1, ge=0, description="position jitter, m per sqrt(s)")
     max_speed_mps: float = Field(20.0, gt=0)
     max_turn_rate_radps: float = Field(2.0, gt=0)
+    fast_predict: bool = Field(True, description="the prediction draws its normals inline (SplitMix64 + 128-layer "
+                               "ziggurat, motion_model.predict_fast) instead of numpy's generator and carries each "
+                               "heading's cosine and sine: the same model, another random stream. Tracker replay, "
+                               "seeds 0-3, off -> on: MOTA tuning logs 0.708 -> 0.707, validation 0.774 -> 0.764 "
+                               "(campus53 seeds 4-11: 0.715 -> 0.717), IDF1 0.713 -> 0.716 / 0.738 -> 0.726, "
+                               "moving persistent 0.780 -> 0.795 / 0.825 -> 0.818; tracker 0.62 -> 0.49 ms per "
+                               "scan (busy machine); datmo overtakes RMS seeds 0-15 0.170 -> 0.184 m (seed 0 "
+                               "0.135 -> 0.166), seed sd ~0.035 (session 11)")
     # initiation
     init_p_dynamic: float = Field(0.6, ge=0, le=1, description="segment mean P(dynamic) to start a track")
     init_min_points: int = Field(2, ge=1, description="returns of a candidate and its close neighbours")
@@ -412,6 +423,12 @@ class PersistencyConfig(_Section):
                              "periods at 37.5 Hz: steps k >= 30 there, as tuned on the simulated logs (a static "
                              "thing's burst of false alarms in a new track's first ~10 scans decided the "
                              "verdict at k >= 10); k >= 11 on the 12.8 Hz datmo bags")
+    young_min_scans: int = Field(8, ge=0, description="a track last updated younger than min_age_s (only coasting "
+                                 "steps in the verdict's window) with at least this many updates is persistent when "
+                                 "P after its last update reaches threshold (0: off; HMMPersistency's docstring). "
+                                 "Session 11 offline, tracker seeds 0/1, tuning / validation: moving tracks ending "
+                                 "persistent 0.782 -> 0.797 / 0.829 -> 0.834, clutter 0.037 / 0.025 unchanged, "
+                                 "MOTA +0.002 / +0.001; 1: clutter 0.029 on validation")
 
 
 class StampConfig(_Section):

@@ -152,6 +152,17 @@ MOTA on held-out logs). Measured per return
   0.766, 0.768, 0.864, 0.791, 0.647 -> 0.750, 0.849, 0.848, 0.855, 0.686; static 0.043, 0.073,
   0.097, 0.077, 0.073 -> 0.078, 0.082, 0.091, 0.063, 0.073); lags 0.15/0.45/0.9 s: 0.733, 0.692,
   0.670, 0.625 (first four). The recall gained mostly shows as more tracks, false ones included.
+- Re-measured after the session-10 withhold rule (session 11, helper PERS; tracker input recorded
+  with the option, ``tests/tracking/pers_record.py``, then ``replay_seeds.py``, tracker seeds 0-3,
+  campus 12/77/31 + crowded 5/12): shipped MOTA 0.708, IDF1 0.713, misses 2505, false positives
+  316 per log, moving tracks ending persistent 0.780, static clutter 0.040; ``long_lags_s`` [0.9]
+  0.698, 0.711, 2350, 535, 0.783, 0.052 (crowded 12 0.676 -> 0.636, false positives 427 -> 836);
+  [0.6] 0.699, 0.713, 2339, 535, 0.790, 0.057; [0.9] with ``max_parallax_rad`` 0.35 0.700,
+  0.711, 2341, 524, 0.787, 0.055; later, with the persistency's young-track verdict and the
+  other helpers' tracker changes: shipped 0.709, 0.716, 2512, 291, 0.814, 0.034 against [0.9]
+  0.702, 0.717, 2316, 528, 0.799, 0.050. Still a loss: the withhold rule does not reach the new false
+  tracks (whole flagged bushes and just-stopped agents, not small fragments of a tracked object),
+  and static clutter goes over the 5 % target. Off.
 
 Speed (the front end's budget is 0.53 ms per scan for everything): what depends on one scan
 only is computed once, when it arrives, and kept with it (beam cos/sin per scan geometry,

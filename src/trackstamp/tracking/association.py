@@ -320,8 +320,10 @@ class SampleJPDA:
         self.ess_fraction = ess_fraction
 
     def associate(self, particles: np.ndarray, weights: np.ndarray, centroids_m: np.ndarray,
-                  rng: np.random.Generator) -> AssociationResult:
+                  rng: np.random.Generator, overwrite_particles: bool = False) -> AssociationResult:
         """``particles`` (T, P, 5) predicted, ``weights`` (T, P), ``centroids_m`` (M, 2) odom.
+        With ``overwrite_particles`` (the tracker's own predicted array) the resampled rows are
+        written into ``particles`` itself, not into a copy of the whole array (the same values).
 
         The per-particle work (means and spreads, gate, likelihoods, weight update, resampling)
         is compiled (``_kernels``); the two SIMD dot products (``np.einsum`` over contiguous
@@ -345,7 +347,9 @@ class SampleJPDA:
                 new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, self.ess_fraction * p)
                 r = int(np.count_nonzero(mask))
             if r:
-                particles = _resample_kernel(particles, new_w, mask, rng.random((r, 1)))
+                kernel = (_resample_inplace_kernel if overwrite_particles and particles.flags.writeable
+                          else _resample_kernel)
+                particles = kernel(particles, new_w, mask, rng.random((r, 1)))
             return AssociationResult(beta, beta0, exact, gated, particles, new_w)
         return self._associate_reference(particles, weights, centroids_m, rng)
 
@@ -531,6 +535,22 @@ def _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, ess_min):  # pragm
 
 @njit(cache=True, error_model="numpy")
 def _resample_kernel(particles, weights, mask, u0):  # pragma: no cover - compiled
+    """:func:`_resample_into` a copy of ``particles`` (returned)."""
+    out = particles.copy()
+    _resample_into(particles, weights, mask, u0, out)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _resample_inplace_kernel(particles, weights, mask, u0):  # pragma: no cover - compiled
+    """:func:`_resample_into` ``particles`` themselves (each resampled row read from its own copy:
+    the same rows as ``_resample_kernel``'s, without copying the unresampled ones; session 11)."""
+    _resample_into(particles, weights, mask, u0, particles)
+    return particles
+
+
+@njit(cache=True, error_model="numpy")
+def _resample_into(particles, weights, mask, u0, out):  # pragma: no cover - compiled
     """Systematic resampling (numpy reference: ``systematic_resample``), copy for the tracks in ``mask`` (``u0`` (R, 1) their
     uniform draws): the rows' cumulative weights offset by the row number, searched as one
     sorted array (side "right"), as the numpy version does; their ``weights`` rows are then
@@ -547,7 +567,6 @@ def _resample_kernel(particles, weights, mask, u0):  # pragma: no cover - compil
         for j in range(p):
             acc += weights[rows[k], j]
             cum[k * p + j] = (1.0 if j == p - 1 else acc) + off
-    out = particles.copy()
     n = r * p
     ascending = True  # then the search's answer is the number of entries <= v, found by any method
     for i in range(1, n):
@@ -557,6 +576,7 @@ def _resample_kernel(particles, weights, mask, u0):  # pragma: no cover - compil
     for k in range(r):
         off = float(k)
         prev_v, prev_lo = 0.0, -1
+        src = particles[rows[k]].copy()  # the row as it was (``out`` may be ``particles``)
         for j in range(p):
             v = (u0[k, 0] + float(j)) / p + off
             if ascending and prev_lo >= 0 and v >= prev_v:  # walk on from the previous answer
@@ -573,10 +593,9 @@ def _resample_kernel(particles, weights, mask, u0):  # pragma: no cover - compil
                         hi = mid
             prev_v, prev_lo = v, lo
             idx = min(max(lo - k * p, 0), p - 1)
-            out[rows[k], j, :] = particles[rows[k], idx, :]
+            out[rows[k], j, :] = src[idx, :]
     for k in range(r):  # the resampled tracks' weights become uniform
         weights[rows[k], :] = 1.0 / p
-    return out
 
 
 @njit(cache=True, error_model="numpy")

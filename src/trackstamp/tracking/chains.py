@@ -26,6 +26,21 @@ def vacated(spots_base_m: np.ndarray, points_base_m: np.ndarray, radius_m: float
     k = spots_base_m.shape[0]
     if k == 0 or points_base_m.shape[0] == 0:
         return np.ones(k, dtype=bool)
+    if (isinstance(spots_base_m, np.ndarray) and isinstance(points_base_m, np.ndarray)
+            and spots_base_m.dtype == np.float64 and points_base_m.dtype == np.float64
+            and spots_base_m.ndim == 2 and points_base_m.ndim == 2):  # session 11: one compiled pass
+        out = np.empty(k, dtype=bool)
+        _vacated_kernel(spots_base_m, points_base_m, float(radius_m), out)
+        return out
+    return vacated_reference(spots_base_m, points_base_m, radius_m)
+
+
+def vacated_reference(spots_base_m: np.ndarray, points_base_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """:func:`vacated` as array work ((K, N) distances and bearings): the reference of
+    ``_vacated_kernel`` (``tests/tracking/test_trkfast_exact.py``)."""
+    k = spots_base_m.shape[0]
+    if k == 0 or points_base_m.shape[0] == 0:
+        return np.ones(k, dtype=bool)
     diff = points_base_m[None] - spots_base_m[:, None]  # (K, N, 2)
     near = ((diff ** 2).sum(-1) < radius_m ** 2).any(axis=1)
     r_s = np.hypot(*spots_base_m.T)
@@ -36,6 +51,49 @@ def vacated(spots_base_m: np.ndarray, points_base_m: np.ndarray, radius_m: float
     half = np.maximum(np.radians(0.5), radius_m / np.maximum(r_s, radius_m))
     hidden = ((da < half[:, None]) & (r_p[None] < (r_s - radius_m)[:, None])).any(axis=1)
     return ~near & ~hidden
+
+
+_HALF_DEG_RAD = float(np.radians(0.5))
+
+
+@njit(cache=True, error_model="numpy")
+def _vacated_kernel(spots, pts, radius, out):  # pragma: no cover - compiled
+    """:func:`vacated_reference`'s tests per spot, stopping at the first return near it or in
+    front of it; a return's range and bearing computed when the tests need them (``np.hypot``,
+    ``np.arctan2``, the wrap as ``np.remainder``: the reference's values, so its booleans)."""
+    n = pts.shape[0]
+    r2 = radius * radius
+    two_pi = 2 * np.pi
+    r_p = np.empty(n)
+    a_p = np.empty(n)
+    have_r = np.zeros(n, dtype=np.bool_)
+    have_a = np.zeros(n, dtype=np.bool_)
+    for k in range(spots.shape[0]):
+        sx, sy = spots[k, 0], spots[k, 1]
+        r_s = np.hypot(sx, sy)
+        a_s = np.arctan2(sy, sx)
+        m = r_s if r_s >= radius or r_s != r_s else radius  # np.maximum (NaN wins)
+        h = radius / m
+        half = _HALF_DEG_RAD if _HALF_DEG_RAD >= h else h  # np.maximum (h NaN: NaN)
+        front = r_s - radius
+        free = True
+        for i in range(n):
+            dx = pts[i, 0] - sx
+            dy = pts[i, 1] - sy
+            if dx * dx + dy * dy < r2:
+                free = False
+                break
+            if not have_r[i]:
+                r_p[i] = np.hypot(pts[i, 0], pts[i, 1])
+                have_r[i] = True
+            if r_p[i] < front:
+                if not have_a[i]:
+                    a_p[i] = np.arctan2(pts[i, 1], pts[i, 0])
+                    have_a[i] = True
+                if abs((a_p[i] - a_s + np.pi) % two_pi - np.pi) < half:
+                    free = False
+                    break
+        out[k] = free
 
 
 @njit(cache=True, error_model="numpy")
@@ -380,11 +438,12 @@ class MotionChains:
         return self.large_max_radius_m > self.max_radius_m
 
     def keep_outlines(self, stamp_s: float, rows: np.ndarray, points_odom_m: np.ndarray, bounds: np.ndarray,
-                      segments: np.ndarray) -> None:
+                      segments: np.ndarray, odom_T_base: Pose2D | None = None) -> None:
         """After :meth:`follow`: chains ``rows`` (-1: none) whose newest sample (``stamp_s``) is a
         large measurement keep ``outline_points`` of its returns (evenly spaced along the segment,
         ``points_odom_m`` (N, 2) with ``bounds``; ``segments`` the measurement of each row) in
-        that sample's slot; a small one's slot is cleared."""
+        that sample's slot; a small one's slot is cleared. With ``odom_T_base`` the points are in
+        base_link and only the kept ones are mapped into odom (row by row: the same values)."""
         ok = rows >= 0
         if not ok.any():
             return
@@ -399,7 +458,10 @@ class MotionChains:
         lo, hi = bounds[seg[big]], bounds[seg[big] + 1]
         q = np.linspace(0.0, 1.0, self.outline_points)
         idx = lo[:, None] + np.round(q[None] * (hi - lo - 1)[:, None]).astype(np.int64)
-        self.outline[r[big], k[big]] = points_odom_m[idx]
+        if odom_T_base is None:
+            self.outline[r[big], k[big]] = points_odom_m[idx]
+        else:
+            self.outline[r[big], k[big]] = odom_T_base.apply(points_odom_m[idx.ravel()]).reshape(*idx.shape, 2)
 
     def _large_moving(self, stamp_s: float, rows: np.ndarray, points_base_m: np.ndarray,
                       base_T_odom: Pose2D) -> np.ndarray:

@@ -3,6 +3,15 @@
 :class:`PersistencyDeleter` decides which tracks end: unobserved too long, never persistent, no
 longer persistent, duplicating or shadowed by an older track. Its rules (b)-(e) run as compiled
 kernels (``_rules_kernel``), the numpy code kept as the reference.
+
+Session 11 (helper PERS, ``tests/tracking/pers_breakdown.py``, tracker seed 0, 8 held-out logs): of
+the 104 tracks of moving objects that did not end persistent, 71 had too few Redetected scans
+(median share 0.25 against 0.74-0.86 for those that did; segments of median 2 returns whose mean
+P(dynamic) reached 0.6 in 27 % of their scans, the speed gate failing in 6 %: the motion detector's
+misses, not the HMM); 55 of those ended by rule (b) at ``min_age_static_s`` (1.56 s), often
+restarting on the same walker. Not landed: ``delete_min_age_static_s`` 3 s, tracker replay seeds
+0-3, tuning logs: moving tracks ending persistent 0.814 -> 0.838 but static clutter 0.034 ->
+0.049 and MOTA 0.709 -> 0.701 (false positives 291 -> 433 per log).
 """
 
 from __future__ import annotations

@@ -428,6 +428,41 @@ def withheld_fragments(updated: np.ndarray, best: np.ndarray, dynamic: np.ndarra
     t = updated.shape[0]
     if t == 0 or dynamic.shape[0] == 0:
         return np.zeros(t, dtype=bool)
+    if (small_since_s.dtype == np.float64 and run_extent_m.dtype == np.float64 and extent_m.dtype == np.float64
+            and radius_best_m.dtype == np.float64 and updated.dtype == bool and dynamic.dtype == bool
+            and best.dtype == np.int64):  # session 11: one compiled pass (``_withheld_kernel``)
+        out = np.empty(t, dtype=bool)
+        _withheld_kernel(updated, best, dynamic, radius_best_m, extent_m, small_since_s, run_extent_m, float(stamp_s),
+                         float(ratio), float(min_extent_m), float(after_s), out)
+        return out
+    return withheld_fragments_reference(updated, best, dynamic, radius_best_m, extent_m, small_since_s,
+                                        run_extent_m, stamp_s, ratio, min_extent_m, after_s)
+
+
+@njit(cache=True, error_model="numpy")
+def _withheld_kernel(updated, best, dynamic, radius_best, extent, small_since, run_extent, stamp, ratio, min_extent,
+                     after_s, out):  # pragma: no cover - compiled
+    """:func:`withheld_fragments_reference` per track (its values: one product, one difference each)."""
+    for i in range(updated.shape[0]):
+        ss = small_since[i]
+        ref = extent[i] if ss != ss else run_extent[i]
+        small = updated[i] and not dynamic[best[i]] and ref >= min_extent and radius_best[i] < ratio * ref
+        if updated[i] and not small:
+            small_since[i] = np.nan
+        elif small and ss != ss:
+            small_since[i] = stamp
+            run_extent[i] = extent[i]
+        out[i] = small and stamp - small_since[i] >= after_s
+
+
+def withheld_fragments_reference(updated: np.ndarray, best: np.ndarray, dynamic: np.ndarray,
+                                 radius_best_m: np.ndarray, extent_m: np.ndarray, small_since_s: np.ndarray,
+                                 run_extent_m: np.ndarray, stamp_s: float, ratio: float, min_extent_m: float,
+                                 after_s: float) -> np.ndarray:
+    """:func:`withheld_fragments` as array work: the reference of ``_withheld_kernel``."""
+    t = updated.shape[0]
+    if t == 0 or dynamic.shape[0] == 0:
+        return np.zeros(t, dtype=bool)
     ref = np.where(np.isnan(small_since_s), extent_m, run_extent_m)
     small = updated & ~dynamic[best] & (ref >= min_extent_m) & (radius_best_m < ratio * ref)
     small_since_s[updated & ~small] = np.nan

@@ -27,6 +27,11 @@ the draws 23 -> 28 % cheaper at 9-23 tracks, ``predict`` 7 % on the crowded 5 re
 scan within noise (0.519 vs 0.512 ms), at the price of numba's private ziggurat tables and an
 llvmlite 128-bit intrinsic; a preallocated ``standard_normal(out=...)`` buffer gives the same
 stream and saves nothing. Around the draws and the kernel, ``predict`` spends ~3 us in Python.
+Session 11: :func:`predict_fast` (the tracker's ``fast_predict``, the default) draws its normals
+inside the compiled pass from its own seeded generator (SplitMix64, a 128-layer ziggurat whose
+sign comes with the abscissa: no branch on it) and, on the (..., 7) layout (:data:`TRIG_DIM`),
+carries each heading's cosine and sine, rotated by the turn: 24 tracks of 200 particles 0.40 ->
+0.12 ms (busy machine). Another random stream: a different tracker, checked on the replays.
 """
 
 from __future__ import annotations
@@ -38,6 +43,10 @@ from numba import njit
 
 X, Y, HEADING, SPEED, TURN_RATE = range(5)
 STATE_DIM = 5
+COS_HEADING, SIN_HEADING = 5, 6
+TRIG_DIM = 7
+"""The fused prediction's layout (the tracker's ``fast_predict``): the state and the heading's
+cosine and sine, carried from scan to scan (rotated by each turn) instead of computed from it."""
 
 
 def predict(
@@ -136,6 +145,13 @@ class CoordinatedTurnModel:
                        max_speed_mps=self.max_speed_mps,
                        max_turn_rate_radps=self.max_turn_rate_radps)
 
+    def predict_fast(self, particles: np.ndarray, dt_s: float, state: np.ndarray) -> np.ndarray:
+        """:func:`predict_fast`: the same model, the noise of the generator ``state`` (the tracker's ``fast_predict``)."""
+        return predict_fast(particles, dt_s, state, accel_sigma_mps2=self.accel_sigma_mps2,
+                            turn_accel_sigma_radps2=self.turn_accel_sigma_radps2,
+                            position_sigma_mps=self.position_sigma_mps, max_speed_mps=self.max_speed_mps,
+                            max_turn_rate_radps=self.max_turn_rate_radps)
+
 
 def weighted_mean_state(particles: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per track: (T, 2) weighted mean position and (T, 2) weighted mean velocity (m/s) from
@@ -147,7 +163,8 @@ def weighted_mean_state(particles: np.ndarray, weights: np.ndarray) -> tuple[np.
     """
     w = np.asarray(weights, dtype=np.float64)
     lead = w.shape[:-1]
-    p = np.ascontiguousarray(particles, dtype=np.float64).reshape(-1, w.shape[-1], STATE_DIM)
+    d = np.shape(particles)[-1]  # 7: the fused prediction's layout, its cosines and sines
+    p = np.ascontiguousarray(particles, dtype=np.float64).reshape(-1, w.shape[-1], d)
     pos = np.empty((p.shape[0], 2))
     vel = np.empty((p.shape[0], 2))
     _weighted_mean_kernel(p, np.ascontiguousarray(w).reshape(p.shape[:2]), pos, vel)
@@ -156,6 +173,8 @@ def weighted_mean_state(particles: np.ndarray, weights: np.ndarray) -> tuple[np.
 
 @njit(cache=True, error_model="numpy")
 def _weighted_mean_kernel(p, w, pos, vel):  # pragma: no cover - compiled
+    """Weighted mean positions and velocities; on the (T, P, 7) layout from its carried cosines and sines."""
+    trig = p.shape[2] == TRIG_DIM
     for t in range(p.shape[0]):
         ax = 0.0
         ay = 0.0
@@ -166,9 +185,220 @@ def _weighted_mean_kernel(p, w, pos, vel):  # pragma: no cover - compiled
             ax += wi * p[t, i, 0]
             ay += wi * p[t, i, 1]
             s = p[t, i, 3]
-            avx += wi * (s * math.cos(p[t, i, 2]))
-            avy += wi * (s * math.sin(p[t, i, 2]))
+            if trig:
+                c, sn = p[t, i, 5], p[t, i, 6]
+            else:
+                c, sn = math.cos(p[t, i, 2]), math.sin(p[t, i, 2])
+            avx += wi * (s * c)
+            avy += wi * (s * sn)
         pos[t, 0] = ax
         pos[t, 1] = ay
         vel[t, 0] = avx
         vel[t, 1] = avy
+
+
+# --- the fused prediction (session 11): its own generator, no noise array, cheaper sines -------
+# A new random stream and last-bit differences in the chord: a different tracker from
+# :func:`predict` (the tracker's ``fast_predict``), checked on the tracker replays instead of bit for bit.
+
+_ZIG_LAYERS = 128
+_ZIG_R = 3.442619855899  # the base layer's right edge for 128 layers of equal area (Marsaglia & Tsang 2000)
+_ZIG_V = 9.91256303526217e-3  # the area of every layer, f(x) = exp(-x^2 / 2)
+
+
+def _ziggurat_tables() -> tuple[np.ndarray, np.ndarray]:
+    """(edge (129,), height (129,)) of the ziggurat for the half-normal f(x) = exp(-x^2 / 2):
+    layer i spans x in [0, edge[i]) between heights height[i] and height[i + 1]; layer 0 is the
+    base strip (its width v / f(r), beyond r the tail), edge[128] = 0 at the top (height 1)."""
+    edge = np.zeros(_ZIG_LAYERS + 1)
+    edge[0] = _ZIG_V / math.exp(-0.5 * _ZIG_R * _ZIG_R)
+    edge[1] = _ZIG_R
+    for i in range(1, _ZIG_LAYERS - 1):
+        edge[i + 1] = math.sqrt(-2.0 * math.log(_ZIG_V / edge[i] + math.exp(-0.5 * edge[i] * edge[i])))
+    height = np.exp(-0.5 * edge * edge)
+    height[0] = math.exp(-0.5 * _ZIG_R * _ZIG_R)
+    return edge, height
+
+
+_ZIG_EDGE, _ZIG_HEIGHT = _ziggurat_tables()
+_ZIG_SCALE = _ZIG_EDGE * 2.0 ** -53  # x = 53-bit integer times this
+_U53 = 2.0 ** -53
+
+
+def generator_state(seed: int | None) -> np.ndarray:
+    """(1,) uint64 state of the fused prediction's generator (SplitMix64), from ``seed`` through
+    numpy's SeedSequence (None: fresh entropy), so that a seeded tracker is reproducible."""
+    return np.random.SeedSequence(seed, spawn_key=(7411,)).generate_state(1, np.uint64)
+
+
+@njit(inline="always")
+def _splitmix(s):  # pragma: no cover - compiled
+    """SplitMix64 (Steele, Lea & Flood 2014): (next state, 64 random bits)."""
+    s = s + np.uint64(0x9E3779B97F4A7C15)
+    z = s
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return s, z ^ (z >> np.uint64(31))
+
+
+@njit(inline="always")
+def _uniform(s):  # pragma: no cover - compiled
+    """(next state, a uniform in (0, 1]) from the top 53 bits."""
+    s, z = _splitmix(s)
+    return s, (float(z >> np.uint64(11)) + 1.0) * _U53
+
+
+@njit
+def _normal_slow(s, i, x):  # pragma: no cover - compiled
+    """The ziggurat's rare path (~1.2 % of draws) for a point ``x`` of layer ``i`` outside its
+    inner rectangle: the tail beyond r for the base layer, the wedge test for the others, else a
+    fresh draw; (next state, N(0, 1))."""
+    while True:
+        if i == 0:  # the tail (Marsaglia 1964): r + e, e exponential of rate r kept with prob. exp(-e^2 / 2)
+            while True:
+                s, u1 = _uniform(s)
+                s, u2 = _uniform(s)
+                e = -math.log(u1) / _ZIG_R
+                if -2.0 * math.log(u2) >= e * e:
+                    break
+            return s, -(_ZIG_R + e) if x < 0 else _ZIG_R + e
+        s, u = _uniform(s)
+        if _ZIG_HEIGHT[i] + u * (_ZIG_HEIGHT[i + 1] - _ZIG_HEIGHT[i]) < math.exp(-0.5 * x * x):
+            return s, x
+        s, z = _splitmix(s)
+        i, x = _layer_point(z)
+        if abs(x) < _ZIG_EDGE[i + 1]:
+            return s, x
+
+
+@njit(inline="always")
+def _layer_point(z):  # pragma: no cover - compiled
+    """64 random bits -> (layer: the low 7 bits, a signed abscissa from the top 54 bits: sign and
+    53 bits of magnitude, uniform on (-edge, edge) of the layer)."""
+    return np.int64(z & np.uint64(_ZIG_LAYERS - 1)), float(np.int64(z) >> 10) * _ZIG_SCALE[
+        np.int64(z & np.uint64(_ZIG_LAYERS - 1))]
+
+
+@njit(inline="always")
+def _normal(s):  # pragma: no cover - compiled
+    """(next state, N(0, 1)) by the ziggurat (128 layers): 7 bits pick the layer, 54 give a
+    signed point across it; inside the layer's inner rectangle (~98.8 %) that is the draw
+    (no branch on the sign: ~2.5 ns a draw against ~9 ns with one)."""
+    s, z = _splitmix(s)
+    i, x = _layer_point(z)
+    if abs(x) < _ZIG_EDGE[i + 1]:
+        return s, x
+    return _normal_slow(s, i, x)
+
+
+@njit(cache=True)
+def standard_normal_fast(state, n):  # pragma: no cover - compiled
+    """(n,) N(0, 1) draws of the fused prediction's generator, ``state`` (1,) uint64 advanced in
+    place (for its tests)."""
+    out = np.empty(n)
+    s = state[0]
+    for k in range(n):
+        s, out[k] = _normal(s)
+    state[0] = s
+    return out
+
+
+@njit(inline="always")
+def _sinc(y):  # pragma: no cover - compiled
+    """sin(y) / y: the series to y^8 for |y| < 0.1 (a scan's half turn; truncation < 3e-18), else the division."""
+    if abs(y) < 0.1:
+        y2 = y * y
+        return 1.0 + y2 * (-1.0 / 6 + y2 * (1.0 / 120 + y2 * (-1.0 / 5040 + y2 * (1.0 / 362880))))
+    return math.sin(y) / y
+
+
+def predict_fast(particles: np.ndarray, dt_s: float, state: np.ndarray, accel_sigma_mps2: float = 2.0,
+                 turn_accel_sigma_radps2: float = 1.0, position_sigma_mps: float = 0.1,
+                 max_speed_mps: float = 20.0, max_turn_rate_radps: float = 2.0) -> np.ndarray:
+    """:func:`predict`'s model in one compiled pass that draws its own noise (``state``: (1,)
+    uint64, :func:`generator_state`, advanced in place): (..., 5) or (..., 7) particles
+    (:data:`TRIG_DIM`: with their headings' cosines and sines, carried) -> a new array alike.
+
+    Why: numpy's normal draws (4 per particle) cost as much as the arithmetic, and their (4, T, P)
+    array another pass; SplitMix64 + a 128-layer ziggurat inline draw them for ~2.5 ns each.
+    The chord's sin(y) / y is its series (:func:`_sinc`: one libm sine fewer per particle)."""
+    p = np.ascontiguousarray(particles, dtype=np.float64)
+    d = p.shape[-1]
+    if d not in (STATE_DIM, TRIG_DIM):
+        raise ValueError(f"predict_fast: particles' last axis is {d}, not {STATE_DIM} or {TRIG_DIM}")
+    if not dt_s > 0:
+        return p.copy()
+    if d == STATE_DIM:  # the state alone: through the (..., 7) layout
+        return predict_fast(with_trig(p), dt_s, state, accel_sigma_mps2, turn_accel_sigma_radps2,
+                            position_sigma_mps, max_speed_mps, max_turn_rate_radps)[..., :STATE_DIM].copy()
+    sq = math.sqrt(dt_s)
+    out = np.empty(p.shape)
+    _predict_trig_kernel(p.reshape(-1, d), out.reshape(-1, d), state, float(dt_s), accel_sigma_mps2 * sq,
+                         turn_accel_sigma_radps2 * sq, position_sigma_mps * sq, float(max_speed_mps),
+                         float(max_turn_rate_radps))
+    return out
+
+
+def with_trig(particles: np.ndarray) -> np.ndarray:
+    """(..., 5) particles -> (..., 7): the state with its heading's cosine and sine (:data:`TRIG_DIM`)."""
+    h = particles[..., HEADING]
+    return np.concatenate([particles, np.cos(h)[..., None], np.sin(h)[..., None]], axis=-1)
+
+
+@njit(inline="always")
+def _small_cos_sin(x):  # pragma: no cover - compiled
+    """(cos x, sin x): their series to x^8 / x^9 for |x| < 0.1 (a scan's half turn; truncation
+    < 3e-17), else libm's."""
+    if abs(x) < 0.1:
+        x2 = x * x
+        c = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24 + x2 * (-1.0 / 720 + x2 * (1.0 / 40320))))
+        s = x * (1.0 + x2 * (-1.0 / 6 + x2 * (1.0 / 120 + x2 * (-1.0 / 5040 + x2 * (1.0 / 362880)))))
+        return c, s
+    return math.cos(x), math.sin(x)
+
+
+@njit(cache=True, error_model="numpy")
+def _predict_trig_kernel(p, out, state, dt_s, accel_step, turn_step, jitter, max_speed,
+                         max_turn):  # pragma: no cover - compiled
+    """:func:`_predict_kernel`'s model on the (N, 7) layout, its four normals drawn inline (speed,
+    turn rate, x, y): the heading's cosine and sine rotated by half the turn give the chord's
+    direction, by the other half the new heading's (no libm sine or cosine for a scan's turn); the
+    angle itself is advanced and wrapped as before."""
+    two_pi = 2.0 * np.pi
+    s = state[0]
+    for i in range(p.shape[0]):
+        s, n0 = _normal(s)
+        s, n1 = _normal(s)
+        s, n2 = _normal(s)
+        s, n3 = _normal(s)
+        h0 = p[i, 2]
+        v0 = p[i, 3]
+        w0 = p[i, 4]
+        c0 = p[i, 5]
+        s0 = p[i, 6]
+        v1 = n0 * accel_step + v0
+        w1 = n1 * turn_step + w0
+        w1 = min(max(w1, -max_turn), max_turn)
+        if v1 < 0:
+            h0 = h0 + np.pi
+            c0 = -c0
+            s0 = -s0
+        v1 = min(abs(v1), max_speed)
+        v = (abs(v0) + v1) * 0.5
+        dh = ((w0 + w1) * 0.5) * dt_s
+        half = 0.5 * dh
+        ch, sh = _small_cos_sin(half)
+        cm = c0 * ch - s0 * sh
+        sm = s0 * ch + c0 * sh
+        chord = _sinc(half) * (v * dt_s)
+        out[i, 0] = (cm * chord + p[i, 0]) + n2 * jitter
+        out[i, 1] = (sm * chord + p[i, 1]) + n3 * jitter
+        h1 = h0 + dh + np.pi
+        if h1 < 0.0 or h1 >= two_pi:
+            h1 = h1 % two_pi
+        out[i, 2] = h1 - np.pi
+        out[i, 3] = v1
+        out[i, 4] = w1
+        out[i, 5] = cm * ch - sm * sh
+        out[i, 6] = sm * ch + cm * sh
+    state[0] = s

@@ -191,23 +191,57 @@ class HMMPersistency:
     ``max_missed_s`` of NonRedetected scans, which drives it down however persistent the track
     was), and it is ``persistent`` when that reaches ``threshold``. An age rather than a step
     count: the same duration whatever the laser's rate (37.5 Hz simulated, 12.8 Hz datmo bags).
+
+    A track *observed* for less than ``min_age_s`` (its last update came younger) has only coasting
+    steps in that window: rule (a) ends it after ``max_missed_s`` of NonRedetected steps, so its
+    maximum there is the decayed value and it never ended persistent. With ``young_min_scans > 0``
+    such a track with at least that many updates is persistent when P(Persistent) after its last
+    update (eq. (1) given every observation it had, :meth:`verdict`'s ``p_seen``) reached
+    ``threshold``: its state when last seen, before the deletion timer, as the paper's X_k "given
+    observations until time k". Session 11 (helper PERS, ``tests/tracking/pers_breakdown.py``):
+    of the tracks of moving objects not ending persistent (tuning logs campus 12/77/31 + crowded
+    5/12, tracker seeds 0/1: 172), 44 were such young fragments (Redetected share 0.67, median 0.41 s
+    observed), 113 had too few Redetected observations (median share 0.20; deleted by rule (b)
+    at 1.56 s), 15 were second tracks of an object with a persistent one. Offline verdicts
+    (``pers_verdicts.py``, seeds 0/1), tuning / validation (campus 53/44 + crowded 41): moving
+    tracks ending persistent 0.782 -> 0.797 / 0.829 -> 0.834, static clutter 0.037 / 0.025
+    unchanged, MOTA 0.712 -> 0.714 / 0.771 -> 0.772 at 8 updates; at 1 update 0.805 / 0.834 but
+    clutter 0.025 -> 0.029 on validation (a one-scan track keeps its start's P = 0.67); P at the
+    last observation for every track (not only young ones): moving 0.339 / 0.311, MOTA 0.339 /
+    0.282 (most walkers are Redetected in a minority of scans, and their P sinks between runs).
     """
 
     def __init__(self, transition_matrix: np.ndarray = DEFAULT_TRANSITION_MATRIX, c1: float = 0.8,
                  c2: float = 0.6, prior_persistent: float = 0.5, threshold: float = 0.5,
-                 min_age_s: float = 0.76) -> None:
+                 min_age_s: float = 0.76, young_min_scans: int = 0) -> None:
         self.transition_matrix = _check_stochastic(transition_matrix, "transition_matrix", (2, 2))
         self.observation_model = observation_matrix(c1, c2)
         self.prior = np.array([prior_persistent, 1.0 - prior_persistent])
         self.threshold = float(threshold)
         self.min_age_s = float(min_age_s)
+        if young_min_scans < 0:
+            raise ValueError(f"young_min_scans must be >= 0, got {young_min_scans}")
+        self.young_min_scans = int(young_min_scans)
+
+    def verdict(self, age_s: float, observed_s: float, n_scans: int, p_max: float, p_now: float,
+                p_seen: float) -> tuple[float, bool]:
+        """A finished track's (persistency, persistent): ``age_s`` its last HMM step's stamp minus
+        its first, ``observed_s`` its last update's, ``n_scans`` its updates, ``p_max`` the maximum
+        of P from ``min_age_s`` on, ``p_now`` P at its last step, ``p_seen`` P after its last update."""
+        enough = age_s >= self.min_age_s
+        pers = float(p_max) if enough else float(p_now)
+        persistent = enough and pers >= self.threshold
+        if (self.young_min_scans and not persistent and observed_s < self.min_age_s
+                and n_scans >= self.young_min_scans and p_seen >= self.threshold):
+            return float(p_seen), True
+        return pers, bool(persistent)
 
     @classmethod
     def from_config(cls, cfg, transition_matrix: np.ndarray | None = None) -> HMMPersistency:
         """From a ``PersistencyConfig``; ``transition_matrix`` from the design profile."""
         a = DEFAULT_TRANSITION_MATRIX if transition_matrix is None else np.asarray(transition_matrix)
         return cls(a, c1=cfg.c1, c2=cfg.c2, prior_persistent=cfg.prior_persistent,
-                   threshold=cfg.threshold, min_age_s=cfg.min_age_s)
+                   threshold=cfg.threshold, min_age_s=cfg.min_age_s, young_min_scans=cfg.young_min_scans)
 
     def initial(self, observations: np.ndarray) -> np.ndarray:
         return initial_update(observations, self.observation_model, self.prior)

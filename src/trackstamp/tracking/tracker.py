@@ -71,6 +71,28 @@ left is arithmetic (sampled): the prediction's normal draws (~15 %, 4 per partic
 and sincos per particle (~11 %), the association's likelihood exponentials (~10 %), the means'
 sincos per particle (~8 %); the rest is the calls themselves, the chains', the records made.
 
+Session 11 (``fast_predict``, the default; helper TRKFAST): where the step's time went on the
+bench's crowded log (~24 tracks of 200 particles, busy machine, CPU per scan of 1.28 ms): the
+prediction 0.55 ms (numpy's normal draws ~60 % of it, the compiled pass ~40 %, its sines and
+cosines half of that), the association 0.35 (its kernel 0.15, resampling 0.05, the enumeration
+0.06, glue 0.05), the best segments and means 0.15 (a sine and cosine per particle), the chains'
+vacated test 0.11 (array work over the scan's returns), the observations' records 0.10, the
+rest ~0.1 ms of small calls. Now the prediction draws its normals inline (SplitMix64 and a
+128-layer ziggurat, ~2.5 ns a draw) and each particle carries its heading's cosine and sine
+(``(T, P, 7)`` particles, ``motion_model.TRIG_DIM``), rotated by each scan's turn (the half
+turn's cosine and sine by their series), so neither the prediction nor the means call libm's
+sine or cosine; this is another random stream, so another tracker, checked on the replays (see
+``config.TrackerConfig.fast_predict``). Bit for bit (``tests/tracking/test_trkfast_exact.py``):
+the chains' ``vacated`` and ``withheld_fragments`` compiled, the observations' segment records
+built with the bounds read once, large chains' outlines mapped into odom only for the returns
+kept, and the resampling written into the step's own predicted array instead of a copy of all
+of it. Paired (base and new trees alternating, same recorded input, CPU, busy machine): the
+bench's crowded log 1.26-1.36 -> 0.71-0.81 ms per scan; in one process, ``fast_predict`` off ->
+on: bench log 1.16 -> 0.80, crowded 5 0.66 -> 0.46, campus 12 0.46 -> 0.38 ms. Tried: a
+branch-free Taylor sine and cosine instead of libm's in the means (15 -> 12 ns a pair; dropped
+for the carried ones), the ziggurat with a branch on the sign bit (~9 ns a draw, a
+misprediction every other draw; the signed abscissa has none).
+
 Not landed (session 10, patch kept outside the repo): adaptive particle counts, a settled track
 (>= 10 updates, one segment with beta >= 0.9) carrying fewer particles in the first slots of its
 row (the rest weighing 0). Tracker replay, tracker seeds 0/1 (seeds 2/3 move the mean by <= 0.005),
@@ -109,9 +131,12 @@ from trackstamp.tracking.measurements import (
 )
 from trackstamp.tracking.motion_model import (
     STATE_DIM,
+    TRIG_DIM,
     CoordinatedTurnModel,
     _weighted_mean_kernel,
+    generator_state,
     weighted_mean_state,
+    with_trig,
 )
 from trackstamp.tracking.persistency import HMMPersistency, forward_update_kernel
 
@@ -138,6 +163,32 @@ def _observation(stamp_s: float, track_id: int, segment: Segment, odom_T_base: P
     obs.__dict__.update(stamp_s=stamp_s, track_id=track_id, segment=segment, odom_T_base=odom_T_base,
                         speed_mps=speed_mps, redetected=redetected, persistency=persistency)
     return obs
+
+
+_OVERWRITING_ASSOCIATE = SampleJPDA.associate
+"""The associator's method that may resample into the step's predicted array (``overwrite_particles``)."""
+
+_FAST_SEGMENTS = (not hasattr(Segment, "__slots__") and Segment.__dataclass_params__.frozen
+                  and tuple(Segment.__dataclass_fields__) == ("stamp_s", "points_base_m", "beam_indices", "p_dynamic"))
+
+
+def _segment_maker(batch: SegmentBatch):
+    """``batch.segment`` for the scan's observations: the bounds read once as Python ints and each
+    record's fields set at once (~1.1 instead of ~1.6 us, ~16 a scan); ``batch.segment`` itself if
+    the record changes."""
+    if not _FAST_SEGMENTS:
+        return batch.segment
+    bl = batch.bounds.tolist()
+    stamp, pts, beams, pdyn = batch.stamp_s, batch.points_base_m, batch.beam_indices, batch.p_dynamic
+    new = object.__new__
+
+    def segment(j: int) -> Segment:
+        a, b = bl[j], bl[j + 1]
+        seg = new(Segment)
+        seg.__dict__.update(stamp_s=stamp, points_base_m=pts[a:b], beam_indices=beams[a:b], p_dynamic=pdyn[a:b])
+        return seg
+
+    return segment
 
 
 @njit(cache=True, error_model="numpy")
@@ -268,7 +319,8 @@ class TrackSummary:
     ``persistency`` is the maximum of P(Persistent) over the HMM steps at which the track was at
     least the persistency's ``min_age_s`` old (stamp minus ``t_start_s``; the last value for a
     track whose last step came younger), ``persistent`` is ``persistency >= threshold`` for a
-    track that reached that age. ``max_speed_mps`` is the largest estimated speed at an update
+    track that reached that age (and :meth:`HMMPersistency.verdict`'s rule for one last updated
+    younger). ``max_speed_mps`` is the largest estimated speed at an update
     from that age on (0 before).
     """
 
@@ -306,7 +358,8 @@ class Tracker:
                  revive_gate_mps: float = 0.5, chains: MotionChains | None = None,
                  chain_redetect_all: bool = False, chain_min_p_dynamic: float = 0.0,
                  chain_large_min_p_dynamic: float = 0.0, withhold_ratio: float = 0.0,
-                 withhold_min_extent_m: float = 0.15, withhold_after_s: float = 0.2) -> None:
+                 withhold_min_extent_m: float = 0.15, withhold_after_s: float = 0.2,
+                 fast_predict: bool = False) -> None:
         self.motion_model = motion_model
         self.associator = associator
         self.initiator = initiator
@@ -341,12 +394,16 @@ class Tracker:
         self.withhold_ratio = withhold_ratio
         self.withhold_min_extent_m = withhold_min_extent_m
         self.withhold_after_s = withhold_after_s
+        self.fast_predict = fast_predict
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
+        self._noise_state = generator_state(random_state)  # the fused prediction's generator (fast_predict)
         self._next_id = 0
         self._last_stamp_s: float | None = None
         p = initiator.n_particles
-        self._particles = np.zeros((0, p, STATE_DIM))
+        # the fused prediction carries each heading's cosine and sine: (T, P, 7) particles
+        self._trig = fast_predict and type(motion_model).predict is CoordinatedTurnModel.predict
+        self._particles = np.zeros((0, p, TRIG_DIM if self._trig else STATE_DIM))
         self._weights = np.zeros((0, p))
         self._means: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         """(particles, weights, pos, vel) the means ``step`` last computed, of those particle
@@ -359,6 +416,7 @@ class Tracker:
         self._n_steps = np.zeros(0, dtype=np.int64)
         self._p = np.zeros(0)
         self._p_max = np.zeros(0)
+        self._p_seen = np.zeros(0)  # P after each track's last update (HMMPersistency.verdict)
         self._low_since = np.zeros(0)
         self._lost = np.zeros(0, dtype=bool)  # established tracks missed too long, kept to be revived
         self._max_speed = np.zeros(0)
@@ -404,7 +462,7 @@ class Tracker:
                    "group_lag", "group_lag_m", "init_rule_dynamic", "peel_m", "peel_max_extent_m",
                    "peel_max_speed_mps", "peel_min_points", "revive_s", "revive_gate_m", "revive_gate_mps",
                    "chain_redetect_all", "chain_min_p_dynamic", "chain_large_min_p_dynamic",
-                   "withhold_ratio", "withhold_min_extent_m", "withhold_after_s")
+                   "withhold_ratio", "withhold_min_extent_m", "withhold_after_s", "fast_predict")
         return cls(motion, assoc, init, deleter, hmm, chains=chains, **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
@@ -469,18 +527,18 @@ class Tracker:
 
     def _summary(self, i: int) -> TrackSummary:
         steps = int(self._n_steps[i])
-        enough = (self._t_last_step[i] - self._t_start[i]) >= self.persistency.min_age_s
-        pers = float(self._p_max[i]) if enough else float(self._p[i])
+        pers, persistent = self.persistency.verdict(  # PERS hook: HMMPersistency.verdict decides
+            self._t_last_step[i] - self._t_start[i], self._t_last_update[i] - self._t_start[i], self._n_scans[i],
+            self._p_max[i], self._p[i], self._p_seen[i])
         return TrackSummary(int(self._ids[i]), float(self._t_start[i]), float(self._t_last_update[i]),
-                            int(self._n_scans[i]), steps, pers,
-                            bool(enough and pers >= self.persistency.threshold), float(self._max_speed[i]))
+                            int(self._n_scans[i]), steps, pers, persistent, float(self._max_speed[i]))
 
     def _remove(self, mask: np.ndarray) -> None:
         for i in np.flatnonzero(mask):
             self._finished.append(self._summary(int(i)))
         keep = ~mask
         for name in ("_particles", "_weights", "_ids", "_t_start", "_t_last_update", "_t_last_step",
-                     "_n_scans", "_n_steps", "_p", "_p_max", "_low_since", "_max_speed", "_extent",
+                     "_n_scans", "_n_steps", "_p", "_p_max", "_p_seen", "_low_since", "_max_speed", "_extent",
                      "_hist_xy", "_hist_t", "_lost", "_small_since", "_run_extent"):
             setattr(self, name, getattr(self, name)[keep])
         if self.chain_redetect_all:
@@ -519,7 +577,10 @@ class Tracker:
         batch = group_batch(segments, self.group_m, self.group_lag, self.group_lag_m)  # non-empty segments only
         peeled = None
         if self._ids.size:  # 2. predict (before the split, which needs the predicted means)
-            self._particles = self.motion_model.predict(self._particles, dt, self._rng)
+            if self._trig:
+                self._particles = self.motion_model.predict_fast(self._particles, dt, self._noise_state)
+            else:
+                self._particles = self.motion_model.predict(self._particles, dt, self._rng)
             if self.peel_m > 0 and len(batch):
                 est = (self._n_scans >= self.split_min_scans) & ~self._lost
                 pos, vel = self.state_estimates()
@@ -569,8 +630,8 @@ class Tracker:
             if m and self.chain_redetect_all:
                 rows = self.chains.follow(stamp_s, self._ids, updated, z, radius_best)
                 if self.chains.large:  # car-sized measurements move by their outline, with their own P floor
-                    self.chains.keep_outlines(stamp_s, np.where(updated, rows, -1), odom_T_base.apply(pts),
-                                              batch.bounds, best)
+                    self.chains.keep_outlines(stamp_s, np.where(updated, rows, -1), pts, batch.bounds, best,
+                                              odom_T_base)
                     chain_test = np.where(radius_best > self.chains.max_radius_m,
                                           updated & ~redetected & (speed >= self.redetect_min_speed_mps)
                                           & (mean_pdyn[best] >= self.chain_large_min_p_dynamic), chain_test)
@@ -582,10 +643,12 @@ class Tracker:
             # 5. HMM, all tracks at once (Y's speed part first)
             est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
                 stamp_s, m > 0, updated, radius_best, speed, redetected)
+            self._p_seen[updated] = self._p[updated]
             ids_l, best_l, speed_l, red_l, p_l = (self._ids.tolist(), best.tolist(), speed.tolist(),
                                                   redetected.tolist(), self._p.tolist())
+            segment = _segment_maker(batch)
             for i in np.flatnonzero(emit).tolist():  # Python scalars (tolist), as int() / float() / bool() each
-                observations.append(_observation(stamp_s, ids_l[i], batch.segment(best_l[i]), odom_T_base,
+                observations.append(_observation(stamp_s, ids_l[i], segment(best_l[i]), odom_T_base,
                                                  speed_l[i], red_l[i], p_l[i]))
             # 6. delete
             gone = (self.deleter.rules if self._compiled else self.deleter.rules_reference)(
@@ -718,7 +781,11 @@ class Tracker:
         """(T, M) beta of every track (lost tracks: 0) after the associator's update of the
         tracks that are not lost."""
         if not self._lost.any():
-            res = self.associator.associate(self._particles, self._weights, centroids_m, self._rng)
+            if type(self.associator).associate is _OVERWRITING_ASSOCIATE:  # the predicted array is the step's own
+                res = self.associator.associate(self._particles, self._weights, centroids_m, self._rng,
+                                                overwrite_particles=True)
+            else:
+                res = self.associator.associate(self._particles, self._weights, centroids_m, self._rng)
             self._particles, self._weights = res.particles, res.weights
             return res.beta
         act = ~self._lost
@@ -806,6 +873,8 @@ class Tracker:
                   odom_T_base: Pose2D) -> list[TrackObservation]:
         n = new.size
         parts = self.initiator.particles(centroids[new], self._rng)
+        if self._trig:
+            parts = with_trig(parts)
         p = parts.shape[1]
         ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
         self._next_id += n
@@ -820,6 +889,7 @@ class Tracker:
         self._n_steps = np.concatenate([self._n_steps, np.ones(n, dtype=np.int64)])
         self._p = np.concatenate([self._p, p0])
         self._p_max = np.concatenate([self._p_max, np.zeros(n)])
+        self._p_seen = np.concatenate([self._p_seen, p0])
         self._low_since = np.concatenate([self._low_since, np.full(n, np.nan)])
         self._lost = np.concatenate([self._lost, np.zeros(n, dtype=bool)])
         self._max_speed = np.concatenate([self._max_speed, np.zeros(n)])
