@@ -7,9 +7,10 @@ so give at least two logs; the subsets searched are those of ``clustering.search
 (the paper's 9 and the two motion-frame extents; the median range is a covariate appended to
 every subset: 2047 subsets, ~3 min on 2 cores) and the one-standard-error rule on the balanced
 accuracy (the mean of the class recalls: bikes, ~10 % of the tracks, count as much as cars)
-picks among them (``clustering.subset_rule``). Five logs, not three: with three, near-tied
-subsets swapped between reruns as the front end changed (the rule's standard error shrinks with
-more tracks). The chosen subset's leave-one-log-out scores, per class, are in the profile's
+picks among them (``clustering.subset_rule``); ``clustering.forced_features`` (default none)
+would be in every subset searched (2**10 = 1024 subsets for one forced feature). Five logs,
+not three: with three, near-tied subsets swapped between reruns as the front end changed (the
+rule's standard error shrinks with more tracks). The chosen subset's leave-one-log-out scores, per class, are in the profile's
 ``selection["transfer_scores"]``, and printed. Every random choice is seeded (simulator seeds,
 ``clustering.random_state``, ``evaluation.random_state``).
 The profile stores the class covariances that anchor the EM of unsupervised labels, and
@@ -18,7 +19,9 @@ the log features), from which Fig. 6's design-start EM starts on any subset
 (``DesignProfile.design_class_gaussians``); a profile without them gives Fig. 6 free EM only.
 Usage:
 
-    python tools/make_default_profile.py [--minutes 8] [--logs 5] [--keep DIR]
+    python tools/make_default_profile.py [--minutes 8] [--logs 5] [--keep DIR] [--out PATH]
+
+``--out PATH`` writes the profile there instead of the package's (candidate profiles).
 
 ``--keep DIR`` simulates the design logs into DIR (or reuses them when DIR already holds them
 with the same scenario, seed and duration: the simulator is deterministic), so a rerun after a
@@ -43,7 +46,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--minutes", type=float, default=8.0)
     ap.add_argument("--logs", type=int, default=5)
-    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--out", type=Path, default=OUT, help="where to write the profile (default: the package's)")
     ap.add_argument("--keep", type=Path, default=None, help="folder to keep (and reuse) the simulated logs in")
     args = ap.parse_args()
     cfg = TrackstampConfig()

@@ -527,6 +527,14 @@ class ClusteringConfig(_Section):
                                        "paper's 9 and the motion-frame extents, stamps/features.py); a "
                                        "covariate among them (median_range) is appended to every subset, "
                                        "not searched (transfer selection)")
+    forced_features: list[str] = Field([], description="design: search_features put in every subset searched "
+                                       "(learning/selection.py transfer_search forced; []: none). Off: max_speed forced picks {max_speed, "
+                                       "across, along} (+ median range); against the speed-free rebuild, labels 94.9 -> 95.2 / "
+                                       "94.4 -> 94.9 % on tuning pairs 3201/3202 / 3401/3402 and 97.2 -> 98.0 on 3101/3102, "
+                                       "combined UL 98.8 -> 98.8 / 97.6 -> 97.7 / 97.5 -> 97.8, but combined bike recall 93 -> "
+                                       "93 / 85 -> 83 / 90 -> 89 % (bikes called car 2 -> 2 / 1 -> 2 / 0 -> 2), demo seed 2026 "
+                                       "labels 97.8 -> 96.3 % of its persistent tracks, its end-on bike (track 723) still "
+                                       "pedestrian (learning/selection.py)")
     subset_rule: str = Field("balanced_one_se", pattern="^(best|one_se|balanced_one_se)$",
                              description="design, transfer selection: the best subset, the smallest within "
                              "one standard error of the best (one_se), or the same on the balanced accuracy, "

@@ -371,6 +371,9 @@ def learn_profile(
     prior_strength: float = 100.0,
     feature_names: Sequence[str] = FEATURE_NAMES,
     subset_rule: str = "best",
+    forced_features: Sequence[str] = (),
+    covariate_names: Sequence[str] | None = None,
+    prefer_features: Sequence[str] = (),
 ) -> DesignProfile:
     """Learn a profile from annotated design tracks.
 
@@ -391,10 +394,14 @@ def learn_profile(
     the standard error from the number of labelled tracks) or, with "transfer" only,
     "balanced_one_se" (the same rule on the balanced accuracy, the mean of the class recalls,
     ``selection.best_balanced_subset_within_se``). The chosen subset's leave-one-log-out
-    scores are recorded in ``selection["transfer_scores"]``.
+    scores are recorded in ``selection["transfer_scores"]``. ``forced_features`` are in every
+    subset considered (``transfer_search`` ``forced``; "insample": the table is restricted to the
+    subsets holding them); ``prefer_features``, with "balanced_one_se", break the rule's choice
+    among the subsets within one standard error towards those holding them
+    (``best_balanced_subset_within_se`` ``prefer``).
 
-    Covariates among ``feature_names`` (``stamps.features.COVARIATE_NAMES``: the median range)
-    are not searched: with "transfer" they are appended to every subset (``transfer_search``)
+    Covariates among ``feature_names`` (``covariate_names``; None: ``stamps.features.COVARIATE_NAMES``,
+    the median range) are not searched: with "transfer" they are appended to every subset (``transfer_search``)
     and to the chosen one, and recorded in ``covariate_features``; "insample" leaves them out.
 
     ``log_features`` (those of the chosen subset are kept) are taken as log(1 + x) before the
@@ -417,11 +424,13 @@ def learn_profile(
             raise ValueError("learn_profile: selection='transfer' needs the log (group) of each track")
         table = search_table if search_table is not None else transfer_search(
             features.reset_index(drop=True), y_all, np.asarray(groups), prior_strength=prior_strength,
-            log_features=tuple(log_features), n_jobs=n_jobs, names=tuple(feature_names))
+            log_features=tuple(log_features), n_jobs=n_jobs, names=tuple(feature_names),
+            forced=tuple(forced_features), covariates=covariate_names)
         method = "anchored_em"
     elif selection == "insample":
         # the paper's search: no covariates (free EM cannot condition on them)
-        feature_names = tuple(n for n in feature_names if n not in COVARIATE_NAMES)
+        cov_names = COVARIATE_NAMES if covariate_names is None else tuple(covariate_names)
+        feature_names = tuple(n for n in feature_names if n not in cov_names)
         searched = feats.copy()
         cols = [n for n in feature_names if n in searched.columns]
         searched[cols] = log_columns(searched[cols].to_numpy(dtype=np.float64), cols, tuple(log_features))
@@ -430,6 +439,10 @@ def learn_profile(
             names=tuple(feature_names))
     else:
         raise ValueError(f"learn_profile: selection must be 'insample' or 'transfer', got {selection!r}")
+    if forced_features:
+        table = table[table["subset"].map(lambda sub: set(forced_features) <= set(sub))].reset_index(drop=True)
+        if table.empty:
+            raise ValueError(f"learn_profile: no searched subset holds the forced features {tuple(forced_features)}")
     if subset_rule == "best":
         subset, acc = best_subset(table, method)
     elif subset_rule == "one_se":
@@ -437,7 +450,7 @@ def learn_profile(
     elif subset_rule == "balanced_one_se":
         if selection != "transfer":
             raise ValueError("learn_profile: subset_rule 'balanced_one_se' needs selection='transfer'")
-        subset, _ = best_balanced_subset_within_se(table, method)
+        subset, _ = best_balanced_subset_within_se(table, method, prefer=tuple(prefer_features))
         acc = subset_accuracy(table, subset, method)
     else:
         raise ValueError("learn_profile: subset_rule must be 'best', 'one_se' or 'balanced_one_se', "
@@ -465,9 +478,13 @@ def learn_profile(
                                      "max_speed_only": r["max_speed_only"]}
                        for _, r in summ.iterrows()},
         "max_speed_only": (subset_accuracy(table, ("max_speed",), method)
-                           if "max_speed" in FEATURE_NAMES else None),
+                           if (table["subset"].map(set) == {"max_speed"}).any() else None),
         "n_subsets": int((table["method"] == method).sum()),
     }
+    if forced_features:
+        sel["forced_features"] = list(forced_features)
+    if prefer_features:
+        sel["prefer_features"] = list(prefer_features)
     if selection == "transfer":
         sel["prior_strength"] = float(prior_strength)
         sel["transfer_scores"] = _transfer_row(table, tuple(n for n in subset if n not in covf), method)

@@ -36,10 +36,34 @@ along_extent} (92.4 %, 94.2 %) at 0.1 point less pooled accuracy; over 100 class
 bootstrap resamples of the scored tracks the balanced rule repeats its pick in 44 %, the
 accuracy rule in 14 % (the most frequent pick of either rule: 44 % and 15 %).
 
-Viewing-condition features (``stamps.features.COVARIATE_NAMES``: the median range) among the
-``names`` of ``transfer_search`` are not searched: they are appended to every subset as
-covariates of the anchored mixture (``AnchoredGaussianMixture`` ``covariates``: the class
-Gaussians are conditioned on them) and recorded in the table's ``covariates`` column.
+Viewing-condition features (``stamps.features.COVARIATE_NAMES``: the median range; or the
+``covariates`` named) among the ``names`` of ``transfer_search`` are not searched: they are
+appended to every subset as covariates of the anchored mixture (``AnchoredGaussianMixture``
+``covariates``: the class Gaussians are conditioned on them) and recorded in the table's
+``covariates`` column. ``forced`` features are in every subset searched (config
+``clustering.forced_features``, default none); ``best_balanced_subset_within_se`` ``prefer``
+breaks the rule's choice within the standard error towards subsets holding given features.
+
+Session 11 (issue 7: the labelling subset {across, along} + median range has no speed, and a
+5 m/s bike seen end-on, demo seed 2026 track 723, across / along 0.18 / 0.28 m, is called
+pedestrian). Rebuilt on the five design logs (1044 labelled tracks, 74 bikes) with the current
+front end, the balanced rule still picks {across, along} (balanced 97.49 %, its standard error
+0.71); the best balanced subset is {min_asp_ratio, max_speed, across, along} (97.52), and
+{max_speed, across, along} (97.37) is within the error, so max_speed forced or preferred within
+the error both pick it. Measured against the rebuilt speed-free profile (labels of the CV
+folds' training tracks pooled; reproduce-plan fast CV by track, combined UL / no speed / combined
+bike recall and bikes called car, %): tuning 3201/3202 labels 94.9 -> 95.2, combined 98.8 ->
+98.8, no speed 96.8 -> 96.8, bikes 93/2 -> 93/2; tuning 3401/3402 labels 94.4 -> 94.9, combined
+97.6 -> 97.7, no speed 96.2 -> 96.1, bikes 85/1 -> 83/2 (laser SVM 72/4 -> 69/7); held-out
+3101/3102 labels 97.2 -> 98.0, combined 97.5 -> 97.8, no speed 94.4 -> 94.7, bikes 90/0 ->
+89/2; demo seed 2026 relabelled, persistent tracks 97.8 -> 96.3 % (two slow bikes, 1.2 m/s, to
+pedestrian, two pedestrians with tracker speed spikes of 6 and 13 m/s to bike) and track 723
+still pedestrian (posterior bike 0.39). The labels' bikes called pedestrian fall only 14 -> 11
+% on 3201/3202: most are short far tracks whose along extent (0.04-0.4 m) lies as far outside
+the design bike class (every design bike seen passing: along 0.7-1.6 m) as their speed lies
+outside the pedestrian class. Speed does not win on the tuning pairs: not forced by default.
+max_speed as a covariate instead (conditioning, so it never votes) lowered the design score to
+96.5 and the labels on all three pairs (3101/3102 bike samples labelled bike 94.9 -> 67.1 %).
 """
 
 from __future__ import annotations
@@ -271,11 +295,14 @@ def balanced_standard_error(row: pd.Series, classes: Sequence[str] = LABELS) -> 
 
 
 def best_balanced_subset_within_se(table: pd.DataFrame, method: str = "anchored_em",
-                                   classes: Sequence[str] = LABELS) -> tuple[tuple[str, ...], float]:
+                                   classes: Sequence[str] = LABELS, prefer: Sequence[str] = ()
+                                   ) -> tuple[tuple[str, ...], float]:
     """(subset, balanced accuracy) by the one-standard-error rule on the ``balanced_accuracy`` of
     a ``transfer_search`` table (module doc): among the subsets whose balanced accuracy is at
     least the best's minus its ``balanced_standard_error``, the one with the fewest features
-    (ties: higher balanced accuracy, then search order)."""
+    (ties: higher balanced accuracy, then search order). ``prefer``: when some of those subsets
+    hold all these features, the choice is made among them only (a tie-break within the
+    standard error, not a forced feature)."""
     need = ["balanced_accuracy"] + [f"{k}_{c}" for c in classes for k in ("recall", "n")]
     missing = [c for c in need if c not in table.columns]
     if missing:
@@ -287,6 +314,9 @@ def best_balanced_subset_within_se(table: pd.DataFrame, method: str = "anchored_
     top = g.sort_values(["balanced_accuracy", "n_features", "order"], ascending=[False, True, True]).iloc[0]
     floor = float(top["balanced_accuracy"]) - balanced_standard_error(top, classes)
     g = g[g["balanced_accuracy"] >= floor - 1e-12]
+    if prefer:
+        has = g["subset"].map(lambda sub: set(prefer) <= set(sub))
+        g = g[has] if has.any() else g
     row = g.sort_values(["n_features", "balanced_accuracy", "order"], ascending=[True, False, True]).iloc[0]
     return tuple(row["subset"]), float(row["balanced_accuracy"])
 
@@ -389,7 +419,8 @@ def transfer_scores(predictions: np.ndarray, y: np.ndarray, groups: np.ndarray,
 def transfer_search(features: pd.DataFrame, true_labels, groups, *, prior_strength: float = 100.0,
                     log_features: Sequence[str] = LOG_FEATURES, n_jobs: int = 2,
                     names: Sequence[str] = FEATURE_NAMES, classes: Sequence[str] = LABELS,
-                    return_predictions: bool = False):
+                    return_predictions: bool = False, forced: Sequence[str] = (),
+                    covariates: Sequence[str] | None = None):
     """Leave-one-group-out accuracy of every subset (module doc): same columns as
     ``subset_search`` with method "anchored_em", and ``covariates`` (the tuple of the
     ``COVARIATE_NAMES`` among ``names``, appended to every subset as covariates, not searched);
@@ -402,8 +433,11 @@ def transfer_search(features: pd.DataFrame, true_labels, groups, *, prior_streng
     ``features`` (n, names) one row per persistent track; ``true_labels`` (n,) a class of
     ``classes`` or anything else (None, "") for a track on no moving object: such tracks take
     part in the mixture fits, as on a new log, but are neither class statistics nor scored.
-    ``groups`` (n,) the log of each track (at least two logs). Raises ValueError when there are
-    fewer than two groups, a class has no track, or features are not finite.
+    ``groups`` (n,) the log of each track (at least two logs). ``forced``: features of ``names``
+    in every searched subset (the others are searched around them: 2**m subsets for m others,
+    the forced ones alone included; module doc). ``covariates``: the names treated as covariates
+    (None: ``COVARIATE_NAMES``). Raises ValueError when there are fewer than two groups, a class
+    has no track, features are not finite, or a forced feature is not searched.
     """
     missing = [c for c in names if c not in features.columns]
     if missing:
@@ -420,11 +454,18 @@ def transfer_search(features: pd.DataFrame, true_labels, groups, *, prior_streng
     absent = [c for c in classes if not np.any(y == c)]
     if absent:
         raise ValueError(f"transfer_search: no track of class {absent}")
-    covs = tuple(n for n in names if n in COVARIATE_NAMES)
-    searched = tuple(n for n in names if n not in COVARIATE_NAMES)
+    cov_names = COVARIATE_NAMES if covariates is None else tuple(covariates)
+    covs = tuple(n for n in names if n in cov_names)
+    forced = tuple(dict.fromkeys(forced))
+    bad = [n for n in forced if n not in names or n in covs]
+    if bad:
+        raise ValueError(f"transfer_search: forced features {bad} are not searched features of {tuple(names)}")
+    searched = tuple(n for n in names if n not in covs)
     if not searched:
         raise ValueError("transfer_search: no feature to search besides the covariates")
-    subsets = all_subsets(searched)
+    free = tuple(n for n in searched if n not in forced)
+    rest = ([()] if forced else []) + all_subsets(free)
+    subsets = [tuple(n for n in searched if n in forced or n in r) for r in rest]
     index = {n: i for i, n in enumerate(names)}
     cols = [tuple(index[n] for n in s) for s in subsets]
     cov_cols = tuple(index[n] for n in covs)

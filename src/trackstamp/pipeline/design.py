@@ -9,7 +9,8 @@ stamp features of the persistent ones. Then:
   paper's 9 and the two motion-frame extents, 2047 subsets; chosen by leave-one-log-out
   transfer of the anchored mixture, ``clustering.subset_selection``, with the one-standard-error
   rule on the balanced accuracy, ``clustering.subset_rule``; "insample": the paper's best EM
-  subset of EM / hierarchical / spectral), the scaler, the class prototypes and covariances;
+  subset of EM / hierarchical / spectral; ``clustering.forced_features`` in every subset
+  searched), the scaler, the class prototypes and covariances;
 - the fusion weights P(M_k | f) of eq. (10), from cross-validated laser and vision posteriors
   on the design samples with their true labels (folds split by track).
 """
@@ -118,7 +119,8 @@ def design_profile(logs: Sequence[Path], groundtruths: Sequence[Path], config: T
                          random_state=c.random_state, n_init=c.n_init, n_jobs=c.n_jobs, selection=selection,
                          groups=g, log_features=tuple(c.log_features), prior_strength=c.prior_strength,
                          feature_names=tuple(c.search_features),
-                         subset_rule=c.subset_rule if selection == "transfer" else "best")
+                         subset_rule=c.subset_rule if selection == "transfer" else "best",
+                         forced_features=tuple(c.forced_features))
 
 
 def fusion_weights(streams, config: TrackstampConfig) -> dict[str, float]:
