@@ -557,8 +557,17 @@ class ClusteringConfig(_Section):
         "ML EM -> prior 25/50/100/200 on campus 3101+3102 (555 tracks; true-class Gaussians 92.6): 89.0 -> "
         "88.3/89.9/91.5/91.5 %; 100 (the labeller's strength) on campus 44+53 (472): 90.7 -> 91.3 % (ceiling 91.3), "
         "on the session-7 reproduce tracks (3001+3002, 500): 85.2 -> 87.8 % (ceiling 90.8)")
-    fig6_log_features: bool = Field(True, description="Fig. 6: take the log_features among the 9 (cell counts, "
-                                    "max speed) as log(1 + x) before the search's standardisation, for every method, "
+    fig6_feature_set: str = Field(
+        "ours", pattern="^(ours|paper)$", description="Fig. 6 in reproduce (results.json fig6): 'ours' searches the "
+        "labeller's search_features (the paper's 9 + the two motion-frame extents: 2047 subsets), the covariates "
+        "among them (median_range) appended to every subset of the design EMs, and runs the paper's 9 beside it "
+        "(extras.json fig6_paper_features); 'paper': the paper's 9 only (511 subsets). Best subset, paper's 9 -> "
+        "ours, in sample (design-prior EM; true-class Gaussian ceiling): campus 3001/3002 90.5 -> 96.6 (90.5 -> 96.8), "
+        "3101/3102 91.9 -> 98.2 (92.5 -> 98.6); the labeller's design-chosen subset 95.7 / 97.4 with this EM. All "
+        "figures in experiments/fig6.py")
+    fig6_log_features: bool = Field(True, description="Fig. 6: take the log_features among the searched ones (cell "
+                                    "counts, max speed, extents, range) as log(1 + x) before the search's "
+                                    "standardisation, for every method, "
                                     "as the labeller does (the paper does not say how it scaled). Chosen on the design "
                                     "tracks (3 design logs, 564 tracks, best subset raw -> log): hierarchical 79.3 -> "
                                     "82.8, spectral 81.4 -> 83.0, design-start EM 83.7 -> 87.6, free EM 81.2 -> 79.3 %")

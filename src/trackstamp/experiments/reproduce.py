@@ -51,6 +51,11 @@ class ReproducePlan:
     fig6_n_init: int | None = None
     """EM starts of each kind in the Fig. 6 search; None: ``config.clustering.n_init``, the
     same EM as the unsupervised labeller's."""
+    fig6_max_subset_size: int | None = None
+    """Fig. 6 searches only the subsets of at most this many features (None: all). Quick: 4 (561
+    of our 2047 subsets, 255 of the paper's 511; they hold the labeller's subset and the paper's
+    Comb1/Comb2): all of them would cost ~165 CPU s on a 120 s log's ~55 tracks (ours ~130, the
+    paper's 9 ~35), most of the quick run's 3 min on 2 cores."""
 
 
 DEFAULT_PLAN = ReproducePlan(DatasetSpec(seeds=(3001, 3002), duration_s=600.0), (0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
@@ -58,7 +63,8 @@ DEFAULT_PLAN = ReproducePlan(DatasetSpec(seeds=(3001, 3002), duration_s=600.0), 
                              online_every_n_tracks=10, online_every_s=30.0, online_bin_s=20.0)
 QUICK_PLAN = ReproducePlan(DatasetSpec(seeds=(3001,), duration_s=120.0), (0.0, 0.5, 1.0),
                            online_duration_s=70.0, online_degrade_from_s=35.0, online_window_s=35.0,
-                           online_every_n_tracks=4, online_every_s=15.0, online_bin_s=15.0, fig6_n_init=2)
+                           online_every_n_tracks=4, online_every_s=15.0, online_bin_s=15.0, fig6_n_init=2,
+                           fig6_max_subset_size=4)
 
 
 def check_results_schema(results: dict) -> None:
@@ -178,10 +184,19 @@ def reproduce(out_dir: Path, *, quick: bool = False, config=None, progress: Call
 
     t = time.perf_counter()
     n_init = plan.fig6_n_init if plan.fig6_n_init is not None else config.clustering.n_init
-    fig6 = run_fig6(ds.tracks, n_jobs=2, n_init=n_init, random_state=config.clustering.random_state,
-                    spectral_k=config.clustering.spectral_k, **fig6_options(config.clustering, profile))
+    fig6_kw = {"n_jobs": 2, "n_init": n_init, "random_state": config.clustering.random_state,
+               "spectral_k": config.clustering.spectral_k, "max_subset_size": plan.fig6_max_subset_size}
+    feature_set = config.clustering.fig6_feature_set
+    fig6 = run_fig6(ds.tracks, **fig6_kw, **fig6_options(config.clustering, profile, feature_set))
     timings["fig6_s"] = time.perf_counter() - t
+    fig6["feature_set"] = feature_set
     fig6["shipped_labeller_accuracy"] = _shipped_labeller_accuracy(ds, config, profile)
+    fig6_paper = None
+    if feature_set != "paper":  # the paper's own search beside ours (extras, report)
+        t = time.perf_counter()
+        fig6_paper = run_fig6(ds.tracks, **fig6_kw, **fig6_options(config.clustering, profile, "paper"))
+        fig6_paper["feature_set"] = "paper"
+        timings["fig6_paper_features_s"] = time.perf_counter() - t
     step("fig6")
 
     t = time.perf_counter()
@@ -215,8 +230,8 @@ def reproduce(out_dir: Path, *, quick: bool = False, config=None, progress: Call
 
     timings["total_s"] = time.perf_counter() - t_start
     results = build_results(fig6, cv, timings)
-    extras = _extras(ds, fig6, cv, online_res, plan, quick)
-    write_report(out_dir, results, extras, ds, fig6, cv, online_res, examples, plan, quick, notes)
+    extras = _extras(ds, fig6, cv, online_res, plan, quick, fig6_paper)
+    write_report(out_dir, results, extras, ds, fig6, cv, online_res, examples, plan, quick, notes, fig6_paper)
     timings["total_s"] = time.perf_counter() - t_start
     write_json(results, out_dir / "results.json")
     write_json(extras, out_dir / "extras.json")
@@ -236,8 +251,8 @@ class _Progress:
 
 def _shipped_labeller_accuracy(ds, config, profile) -> float:
     """Percent of Fig. 6's tracks the pipeline's labeller gets right: EM anchored on the design
-    classes, on the profile's subset of all 11 stamp features (Fig. 6 searches the paper's 9
-    with free EM)."""
+    classes, on the profile's subset (chosen on the design scenario) of the 11 stamp features,
+    conditioned on the median range, with the labeller's prior (``label_kwargs``)."""
     from trackstamp.experiments.cv import profile_labeller
     from trackstamp.experiments.fig6 import fig6_tracks
     from trackstamp.stamps.features import ALL_FEATURE_NAMES
@@ -249,7 +264,8 @@ def _shipped_labeller_accuracy(ds, config, profile) -> float:
     return float(100.0 * np.mean(ul == y))
 
 
-def _extras(ds, fig6: dict, cv, online_res, plan: ReproducePlan, quick: bool) -> dict:
+def _extras(ds, fig6: dict, cv, online_res, plan: ReproducePlan, quick: bool, fig6_paper: dict | None = None
+            ) -> dict:
     from trackstamp.experiments import tables
 
     ex = {
@@ -257,6 +273,8 @@ def _extras(ds, fig6: dict, cv, online_res, plan: ReproducePlan, quick: bool) ->
         "quick": quick,
         "dataset": {k: v for k, v in ds.info.items() if k != "logs"} | {"logs": ds.info.get("logs", [])},
         "fig6": {k: v for k, v in fig6.items() if k not in ("table", "curves")},
+        "fig6_paper_features": ({k: v for k, v in fig6_paper.items() if k not in ("table", "curves")}
+                                if fig6_paper is not None else None),
         "clustering_in_cv": cv.mean_sd("clustering"),
         "clustering_in_cv_samples": cv.mean_sd("clustering_samples"),
         "clustering_in_cv_hungarian": cv.mean_sd("clustering_matched"),
@@ -290,9 +308,9 @@ def _extras(ds, fig6: dict, cv, online_res, plan: ReproducePlan, quick: bool) ->
 
 
 def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv, online_res, examples,
-                 plan: ReproducePlan, quick: bool, notes: list[str]) -> Path:
+                 plan: ReproducePlan, quick: bool, notes: list[str], fig6_paper: dict | None = None) -> Path:
     from trackstamp.experiments import tables
-    from trackstamp.experiments.fig6 import fig6_markdown, plot_fig6
+    from trackstamp.experiments.fig6 import feature_set_title, fig6_section, plot_fig6_panels
     from trackstamp.experiments.fig8 import plot_fig8
     from trackstamp.experiments.run_report import plot_confusion
 
@@ -315,27 +333,15 @@ def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv,
          "| samples by true class (bike / pedestrian / car) | "
          + " / ".join(str(info.get("class_counts_samples", {}).get(c, 0)) for c in LABELS) + " | bikes ≈ 6 % |", ""]
     if quick:
-        L += ["Quick run: one shorter log (fewer tracks and samples than the default run, so wider σ); all 511 "
-              "subsets are still searched, with fewer EM initialisations; fewer corruption levels in Fig. 8.", ""]
+        L += ["Quick run: one shorter log (fewer tracks and samples than the default run, so wider σ); Fig. 6 with "
+              "fewer EM initialisations" + (f", only subsets of at most {plan.fig6_max_subset_size} features"
+                                             if plan.fig6_max_subset_size else ", every subset")
+              + "; fewer corruption levels in Fig. 8.", ""]
     # Fig. 6
-    plot_fig6(fig6["curves"], fig_dir / "fig6.png", f"{fig6['n_tracks']} persistent moving tracks")
-    f6 = results["fig6"]
-    L += ["## Fig. 6: stamp-feature subset selection", "",
-          f"All {fig6['n_subsets']} subsets × EM / hierarchical / locally scaled spectral (K = 5), on the stamp "
-          f"features of the evaluation set's {fig6['n_tracks']} persistent tracks of moving labelled objects "
-          f"({fig6['class_counts']}); clusters matched to labels (Hungarian). Search time {fig6['search_s']:.1f} s.", "",
-          "![Fig. 6](figures/fig6.png)", "",
-          ]
-    L += fig6_markdown(fig6)
-    L += ["Best EM subsets (ours): " + "; ".join(
-              f"{{{', '.join(s)}}} {a:.2f} %" for s, a in zip(f6["best_subsets"], fig6["best_subset_accuracies"],
-                                                             strict=False)),
-          "", "Paper: Comb1 = {max AspRatio, max Compact, min NumCells, MaxSpeed}, Comb2 = {max AspRatio, min Connect, "
-          "min NumCells, MaxSpeed}.", ""]
-    L += ["The labels trackstamp uses are not Fig. 6's: EM anchored on the design classes' means and covariances, "
-          "on the shipped profile's subset of the 9 features plus two motion extents (the object's spread across and "
-          "along its direction of travel) and conditioned on the track's median range, gets "
-          f"{_pct(fig6.get('shipped_labeller_accuracy'))} of these same tracks right.", ""]
+    runs = [fig6] + ([fig6_paper] if fig6_paper is not None else [])
+    plot_fig6_panels([(r["curves"], f"{feature_set_title(r)}: {r['n_subsets']} subsets, {r['n_tracks']} tracks")
+                      for r in runs], fig_dir / "fig6.png")
+    L += fig6_section(fig6, fig6_paper, fig6.get("shipped_labeller_accuracy"))
     L += _table1_and_pictures(ds, examples, fig_dir)
     # Tables 2-8
     L += tables.tables_markdown(cv)

@@ -126,17 +126,24 @@ def standardise(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _run_batch(z: np.ndarray, y: np.ndarray, tasks: list[tuple[tuple[int, ...], str]],
                n_clusters: int, random_state: int, n_init: int, spectral_k: int, design=None,
-               prior_strength: float = 100.0) -> list[float]:
+               prior_strength: float = 100.0, cov_cols: tuple[int, ...] = ()) -> list[float]:
+    """Accuracy of each (subset columns, method) task; the design EMs also get the columns
+    ``cov_cols`` of ``z`` appended as covariates (``subset_search``)."""
     out = []
     with threadpool_limits(1):
         for cols, method in tasks:
             c = list(cols)
             if method in (DESIGN_EM, DESIGN_PRIOR_EM):
                 mu, cov, w = design
-                zz = z[:, c]
-                mc, cc = mu[:, c], cov[np.ix_(range(mu.shape[0]), c, c)]
-                gm = (fit_em_from(zz, mc, cc, w) if method == DESIGN_EM else
-                      AnchoredGaussianMixture(mc, cc, np.clip(w, 1e-3, None), prior_strength=prior_strength).fit(zz))
+                a = c + list(cov_cols)
+                zz = z[:, a]
+                mc, cc = mu[:, a], cov[np.ix_(range(mu.shape[0]), a, a)]
+                if method == DESIGN_EM and not cov_cols:
+                    gm = fit_em_from(zz, mc, cc, w)
+                else:  # ML EM with covariates is the anchored mixture with no prior
+                    gm = AnchoredGaussianMixture(mc, cc, np.clip(w, 1e-3, None),
+                                                 prior_strength=prior_strength if method == DESIGN_PRIOR_EM else 0.0,
+                                                 covariates=tuple(range(len(c), len(a)))).fit(zz)
                 labels = gm.predict(zz)
             else:
                 labels = cluster_unlimited(z[:, c], method, n_clusters, random_state,
@@ -149,10 +156,12 @@ def subset_search(features: pd.DataFrame, true_labels, *,
                   methods: Sequence[str] = SEARCH_METHODS, n_clusters: int = 3,
                   random_state: int = 0, n_init: int = 3, spectral_k: int = 5, n_jobs: int = 2,
                   names: Sequence[str] = FEATURE_NAMES, design_gaussians=None,
-                  design_prior_strength: float = 100.0) -> pd.DataFrame:
+                  design_prior_strength: float = 100.0, covariates: Sequence[str] = (),
+                  max_subset_size: int | None = None) -> pd.DataFrame:
     """Accuracy of every (subset, method): a DataFrame with columns ``subset`` (tuple of
     feature names), ``n_features``, ``method``, ``accuracy``, ``error`` (= 1 - accuracy),
-    one row per pair, subsets in ``all_subsets`` order.
+    one row per pair, subsets in ``all_subsets`` order (only those of at most
+    ``max_subset_size`` features when it is given: quick runs).
 
     ``features`` holds the ``names`` columns (one row per track, finite values);
     ``true_labels`` (n,) the class of each track. Raises ValueError when there are fewer
@@ -168,11 +177,23 @@ def subset_search(features: pd.DataFrame, true_labels, *,
     prior of MAP EM (``clustering.AnchoredGaussianMixture``, as the labeller's ``init="anchored"``),
     worth ``design_prior_strength`` tracks per component: 0 is "em_design" with the
     labeller's EM; large values keep the design classes.
+
+    ``covariates`` (columns of ``features`` not among ``names``, e.g. the median range) are
+    not searched: the two design EMs get them appended to every subset as covariates of an
+    ``AnchoredGaussianMixture`` (each class's features conditioned on them; "em_design" then
+    is that mixture with no prior, ML EM from the design start), and ``design_gaussians`` then
+    run over ``names`` + ``covariates``. The other methods have no way to condition on a
+    variable and cluster the subset alone (appending the range as a feature would make it
+    class evidence). With covariates the table has a ``covariates`` column (the tuple each
+    row's fit was conditioned on; empty for the other methods).
     """
-    missing = [c for c in names if c not in features.columns]
+    names, covariates = tuple(names), tuple(covariates)
+    missing = [c for c in names + covariates if c not in features.columns]
     if missing:
         raise ValueError(f"subset_search: missing feature columns {missing}")
-    x = features.loc[:, list(names)].to_numpy(dtype=np.float64)
+    if set(names) & set(covariates):
+        raise ValueError(f"subset_search: {sorted(set(names) & set(covariates))} both searched and covariates")
+    x = features.loc[:, list(names + covariates)].to_numpy(dtype=np.float64)
     y = np.asarray(true_labels)
     if y.shape != (x.shape[0],):
         raise ValueError(f"subset_search: {x.shape[0]} tracks but {y.shape} labels")
@@ -182,6 +203,8 @@ def subset_search(features: pd.DataFrame, true_labels, *,
         raise ValueError(f"subset_search: {x.shape[0]} tracks, fewer than {n_clusters} clusters")
     if np.unique(y).size < 2:
         raise ValueError("subset_search: the annotated tracks hold a single class")
+    if max_subset_size is not None and max_subset_size < 1:
+        raise ValueError(f"subset_search: max_subset_size must be >= 1, got {max_subset_size}")
     z, zm, zs = standardise(x)
     design = None
     if not design_prior_strength >= 0:
@@ -191,57 +214,73 @@ def subset_search(features: pd.DataFrame, true_labels, *,
         if design_gaussians is None:
             raise ValueError(f"subset_search: method {uses[0]!r} needs design_gaussians")
         mu, cov, w = (np.asarray(a, dtype=np.float64) for a in design_gaussians)
-        k = len(names)
+        k = x.shape[1]
         if mu.ndim != 2 or mu.shape[1] != k or cov.shape != (mu.shape[0], k, k) or w.shape != (mu.shape[0],):
-            raise ValueError(f"subset_search: design_gaussians must be ((C, {k}), (C, {k}, {k}), (C,)) arrays")
+            raise ValueError(f"subset_search: design_gaussians must be ((C, {k}), (C, {k}, {k}), (C,)) arrays "
+                             "over the names and covariates")
         if mu.shape[0] != n_clusters:
             raise ValueError(f"subset_search: {mu.shape[0]} design classes for {n_clusters} clusters")
         design = ((mu - zm) / zs, cov / np.outer(zs, zs)[None], w)
-    subsets = all_subsets(names)
+    subsets = [s for s in all_subsets(names) if max_subset_size is None or len(s) <= max_subset_size]
     index = {n: i for i, n in enumerate(names)}
+    cov_cols = tuple(range(len(names), len(names) + len(covariates)))
     tasks = [(tuple(index[n] for n in s), m) for s in subsets for m in methods]
     # interleave so every batch gets its share of the slow (spectral) fits
     n_batches = max(1, int(n_jobs)) * 4
     batches = [tasks[i::n_batches] for i in range(n_batches)]
     results = Parallel(n_jobs=n_jobs)(
-        delayed(_run_batch)(z, y, b, n_clusters, random_state, n_init, spectral_k, design, design_prior_strength)
+        delayed(_run_batch)(z, y, b, n_clusters, random_state, n_init, spectral_k, design, design_prior_strength,
+                            cov_cols)
         for b in batches)
     acc = np.empty(len(tasks))
     for i, r in enumerate(results):
         acc[i::n_batches] = r
     rows = [(s, len(s), m) for s in subsets for m in methods]
     table = pd.DataFrame(rows, columns=["subset", "n_features", "method"])
+    if covariates:
+        table["covariates"] = [covariates if m in (DESIGN_EM, DESIGN_PRIOR_EM) else () for _, _, m in rows]
     table["accuracy"] = acc
     table["error"] = 1.0 - acc
     return table
 
 
 def class_gaussian_accuracy(features: pd.DataFrame, true_labels, *, names: Sequence[str] = FEATURE_NAMES,
-                            reg: float = 1e-3) -> pd.DataFrame:
-    """In-sample accuracy, on every subset of ``names``, of the Bayes rule of the class
-    Gaussians fitted to the TRUE labels (quadratic discriminant: per class mean, full covariance
-    + ``reg`` I and share, on the standardised features). Columns ``subset``, ``n_features``,
-    ``accuracy``.
+                            reg: float = 1e-3, covariates: Sequence[str] = (),
+                            max_subset_size: int | None = None) -> pd.DataFrame:
+    """In-sample accuracy, on every subset of ``names`` (of at most ``max_subset_size``
+    features when given), of the Bayes rule of the class Gaussians fitted to the TRUE labels
+    (quadratic discriminant: per class mean, full covariance + ``reg`` I and share, on the
+    standardised features). Columns ``subset``, ``n_features``, ``accuracy``.
 
     It is what a mixture of one Gaussian per class gives when its EM converges on the true
     classes, so it tells how far a Gaussian mixture can go on these features; it is a
     supervised reference for Fig. 6, not a clustering (and not strictly an upper bound: it
-    maximises likelihood, not accuracy)."""
+    maximises likelihood, not accuracy). With ``covariates`` (columns not among ``names``) the
+    class Gaussians run over subset + covariates and the rule uses the class densities
+    conditioned on the covariates, as ``AnchoredGaussianMixture`` ``covariates`` does: the
+    reference of the covariate-conditioned EM of ``subset_search``."""
     from trackstamp.learning.clustering import _log_normal
 
-    x = features.loc[:, list(names)].to_numpy(dtype=np.float64)
+    names, covariates = tuple(names), tuple(covariates)
+    x = features.loc[:, list(names + covariates)].to_numpy(dtype=np.float64)
     y = np.asarray(true_labels)
     if y.shape != (x.shape[0],) or not np.all(np.isfinite(x)):
         raise ValueError("class_gaussian_accuracy: one finite row per label needed")
     z, _, _ = standardise(x)
     classes = np.unique(y)
     idx = {n: i for i, n in enumerate(names)}
+    cv = list(range(len(names), len(names) + len(covariates)))
     rows = []
     for s in all_subsets(names):
-        c = [idx[n] for n in s]
+        if max_subset_size is not None and len(s) > max_subset_size:
+            continue
+        c = [idx[n] for n in s] + cv
         zz = z[:, c]
         mu, cov, w = class_gaussians(zz, y, classes, reg=reg)
-        lj = np.column_stack([np.log(w[k]) + _log_normal(zz, mu[k], cov[k]) for k in range(len(classes))])
+        v = list(range(len(s), len(c)))
+        lj = np.column_stack([np.log(w[k]) + _log_normal(zz, mu[k], cov[k])
+                              - (_log_normal(zz[:, v], mu[k][v], cov[k][np.ix_(v, v)]) if v else 0.0)
+                              for k in range(len(classes))])
         rows.append((s, len(s), float(np.mean(classes[np.argmax(lj, axis=1)] == y))))
     return pd.DataFrame(rows, columns=["subset", "n_features", "accuracy"])
 
