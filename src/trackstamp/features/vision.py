@@ -146,6 +146,20 @@ Session 11 (FIG8B): the vision LogitBoost's iterations 40 → 80 (``classifier.l
 +0.2 to +0.9 at every share on 3401 + 3402 and 3101 + 3102 (figures in config.py); 3101 + 3102 is still below
 90 % at 60–100 % (89.5/88.4/88.4) and so is its true-label bound at 80–100 % (89.4/89.5): the features, not
 the labels or the boosting, still bound those points.
+Session 11 (FIG8C; measured, not landed, patch kept outside the repo): LogitBoost weak learners of depth 2
+(two-level regression trees, each side of the root split split again by the same weighted least-squares
+search; vision only, ν 0.5, 80 iterations), so that "this crop is corrupted" and "trust fine detail only
+when it is not" can meet in one weak learner. Fig. 8 self-supervised at 60/80/100 % (``experiments.cv``
+folds and ``_fig8``, 5 folds by track), stumps → depth 2: campus 3201 + 3202 90.9/90.6/89.8 →
+92.1/90.7/90.4 (paired +1.2/+0.1/+0.6); 3401 + 3402 90.6/90.0/89.7 → 90.9/89.3/88.8 (paired
++0.4/−0.7/−0.9, lower in 5 of 5 folds at 80 and at 100 %), while its true-label retraining rose
+(91.4/90.6/90.4 → 91.8/90.7/90.8): the deeper trees fit the unsupervised labels' errors as readily as the
+interaction; 40 depth-2 iterations on 3401 + 3402: 90.4/89.1/88.3. Not checked on 3101 + 3102 (it
+failed a tuning pair); fitting ~1.7x the stumps' time at 80 iterations.
+A per-crop noise-level feature (e.g. ``noise_level``) was not added: the 940 already tell a corrupted crop
+from a clean one by one threshold, ``pyramid_stats`` column 15 (finest-level oriented band 2, kurtosis)
+at 99.99 % and ``canny_count`` at 99.98 % of the 5,906 ROIs of 3401 + 3402 with both copies, so a stump can already split
+on "corrupted"; what a noise feature would add is only the interaction above.
 
 Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
 image, Haar sums as one sparse product with the integral images, histograms by one
