@@ -438,7 +438,7 @@ def reproduce(
     with input_errors(), progress_bar("reproducing the paper") as update:
         results = run_reproduce(out, quick=quick, config=cfg, progress=update)
     t = Table("figure", "trackstamp", "paper")
-    for row in summary_rows(results):
+    for row in summary_rows(results, cfg.clustering.fig6_feature_set):
         t.add_row(*row)
     out_console.print(t)
     typer.echo(f"report: {out / 'report.md'}")

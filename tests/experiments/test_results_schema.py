@@ -70,6 +70,8 @@ def test_summary_rows_and_tables_render(cv_result):
     rows = summary_rows(res)
     assert all(len(r) == 3 and all(isinstance(x, str) for x in r) for r in rows)
     assert any(r[0].startswith("Table 3") for r in rows)
+    fig6_row = {"ours": rows[0][0], "paper": summary_rows(res, "paper")[0][0]}
+    assert "11 features" in fig6_row["ours"] and "paper's 9" in fig6_row["paper"]
     md = "\n".join(tables_markdown(cv_result))
     for t in ("Table 2", "Table 3", "Table 5", "Table 6", "Table 7", "Table 8"):
         assert t in md

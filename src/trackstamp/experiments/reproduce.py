@@ -110,10 +110,12 @@ def _pct(v) -> str:
     return "–" if not np.isfinite(v) else f"{v:.2f} %"
 
 
-def summary_rows(results: dict) -> list[tuple[str, str, str]]:
-    """(figure, ours, paper) rows for the command line's summary table."""
+def summary_rows(results: dict, fig6_feature_set: str = "ours") -> list[tuple[str, str, str]]:
+    """(figure, ours, paper) rows for the command line's summary table; ``fig6_feature_set``
+    (config ``clustering.fig6_feature_set``) names the features Fig. 6 searched."""
     f6, t3 = results["fig6"], results["table3"]
-    rows = [("Fig. 6: EM best subset accuracy", _pct(f6["em_best_accuracy"]), "92.81 %"),
+    on = "the paper's 9 features" if fig6_feature_set == "paper" else "trackstamp's 11 features"
+    rows = [(f"Fig. 6: EM best subset accuracy ({on})", _pct(f6["em_best_accuracy"]), "92.81 %"),
             ("Fig. 6: EM on max speed only", _pct(f6["max_speed_only_accuracy"]), "63.69 %"),
             ("Fig. 6: hierarchical / spectral best", f"{_pct(f6['hierarchical_best_accuracy'])} / "
              f"{_pct(f6['spectral_best_accuracy'])}", "below EM (plot)")]
