@@ -151,17 +151,16 @@ def test_fast_tracker_carries_the_headings_and_repeats_itself():
     assert c[0] != a[0]
 
 
-def test_segment_maker_equals_batch_segment():
-    """The observations' records: the batch's own, field for field (views of the same rows)."""
+def test_batch_segments_equal_batch_segment():
+    """The observations' records (``SegmentBatch.segments``): ``segment``'s, field for field (views of the same rows)."""
     rng = np.random.default_rng(2)
     counts = rng.integers(1, 9, 12)
     bounds = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     n = int(bounds[-1])
     batch = trk.SegmentBatch(2.5, rng.normal(size=(n, 2)), np.arange(n, dtype=np.int64), rng.random(n), bounds)
-    make = trk._segment_maker(batch)
-    assert trk._FAST_SEGMENTS
-    for j in range(len(batch)):
-        got, want = make(j), batch.segment(j)
+    order = [5, 0, 11, 5, 3]
+    for j, got in zip(order, batch.segments(order), strict=True):
+        want = batch.segment(j)
         assert type(got) is type(want) and vars(got).keys() == vars(want).keys()
         for k in vars(want):
             g, w = getattr(got, k), getattr(want, k)

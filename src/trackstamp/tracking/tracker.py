@@ -168,29 +168,6 @@ def _observation(stamp_s: float, track_id: int, segment: Segment, odom_T_base: P
 _OVERWRITING_ASSOCIATE = SampleJPDA.associate
 """The associator's method that may resample into the step's predicted array (``overwrite_particles``)."""
 
-_FAST_SEGMENTS = (not hasattr(Segment, "__slots__") and Segment.__dataclass_params__.frozen
-                  and tuple(Segment.__dataclass_fields__) == ("stamp_s", "points_base_m", "beam_indices", "p_dynamic"))
-
-
-def _segment_maker(batch: SegmentBatch):
-    """``batch.segment`` for the scan's observations: the bounds read once as Python ints and each
-    record's fields set at once (~1.1 instead of ~1.6 us, ~16 a scan); ``batch.segment`` itself if
-    the record changes."""
-    if not _FAST_SEGMENTS:
-        return batch.segment
-    bl = batch.bounds.tolist()
-    stamp, pts, beams, pdyn = batch.stamp_s, batch.points_base_m, batch.beam_indices, batch.p_dynamic
-    new = object.__new__
-
-    def segment(j: int) -> Segment:
-        a, b = bl[j], bl[j + 1]
-        seg = new(Segment)
-        seg.__dict__.update(stamp_s=stamp, points_base_m=pts[a:b], beam_indices=beams[a:b], p_dynamic=pdyn[a:b])
-        return seg
-
-    return segment
-
-
 @njit(cache=True, error_model="numpy")
 def _after_update_kernel(stamp, min_age, p_delete, has_m, updated, radius_best, speed, p, t_start, n_steps,
                          t_last_step, p_max, low_since, t_last_update, n_scans, extent,
@@ -646,10 +623,9 @@ class Tracker:
             self._p_seen[updated] = self._p[updated]
             ids_l, best_l, speed_l, red_l, p_l = (self._ids.tolist(), best.tolist(), speed.tolist(),
                                                   redetected.tolist(), self._p.tolist())
-            segment = _segment_maker(batch)
-            for i in np.flatnonzero(emit).tolist():  # Python scalars (tolist), as int() / float() / bool() each
-                observations.append(_observation(stamp_s, ids_l[i], segment(best_l[i]), odom_T_base,
-                                                 speed_l[i], red_l[i], p_l[i]))
+            rows_e = np.flatnonzero(emit).tolist()  # Python scalars (tolist), as int() / float() / bool() each
+            for i, seg in zip(rows_e, batch.segments([best_l[i] for i in rows_e]), strict=True):
+                observations.append(_observation(stamp_s, ids_l[i], seg, odom_T_base, speed_l[i], red_l[i], p_l[i]))
             # 6. delete
             gone = (self.deleter.rules if self._compiled else self.deleter.rules_reference)(
                 stamp_s, self._t_start, self._p, est, self._low_since, speed, self._extent, pos, vel, self._lost)
