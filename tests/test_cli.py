@@ -117,3 +117,20 @@ def test_run_on_a_broken_log_writes_nothing(tmp_path, case):
     assert_one_line_error(res, str(log), *needles)
     assert not out.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["log"]
+
+
+@pytest.mark.parametrize("command", ["run", "reproduce", "bench"])
+def test_unwritable_output_exit_2_one_line(tmp_path, command):
+    """An output under a file (not a folder) is the user's mistake: one line naming it, no traceback."""
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    out = blocker / "out"
+    if command == "run":
+        log = write_ros2(tmp_path / "log", standard_messages(n_scans=3, images=None))
+        res = cli("--quiet", "run", str(log), "--out", str(out))
+    elif command == "reproduce":
+        res = cli("--quiet", "reproduce", "--quick", "--out", str(out))
+    else:
+        res = cli("--quiet", "bench", "--quick", "--only", "nothing-matches", "--json", str(out / "b.json"))
+    assert_one_line_error(res, "afile")
+    assert blocker.read_text() == "x"

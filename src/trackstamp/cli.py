@@ -75,11 +75,15 @@ def fail(message: str) -> typer.Exit:
 
 @contextmanager
 def input_errors():
-    """Turn InputError into one line on stderr and exit status 2."""
+    """Turn InputError, and an OSError on a path the user gave (an output folder that cannot be made,
+    no permission, a full disk), into one line on stderr and exit status 2."""
     try:
         yield
     except InputError as e:
         raise fail(str(e)) from None
+    except OSError as e:
+        where = f"{e.filename}: " if e.filename else ""
+        raise fail(f"{where}cannot read or write here ({e.strerror or e})") from None
 
 
 @contextmanager
@@ -457,6 +461,8 @@ def bench(
     from trackstamp.bench import run_all
     from trackstamp.io.atomic import write_text_atomic
 
+    if json_path is not None and not json_path.resolve().parent.is_dir():
+        raise fail(f"{json_path}: cannot write here (no folder {json_path.parent})")
     with input_errors(), progress_bar("benchmarks", total=None) as _update:
         results = run_all(quick, only, progress=lambda name: logging.getLogger("trackstamp.bench").info(name))
     def fmt(v: float | None) -> str:
@@ -468,7 +474,8 @@ def bench(
                   fmt(r.target), "-" if r.meets is None else ("yes" if r.meets else "no"))
     out_console.print(t)
     if json_path is not None:
-        write_text_atomic(json_path, json.dumps([r.to_json() for r in results], indent=2))
+        with input_errors():
+            write_text_atomic(json_path, json.dumps([r.to_json() for r in results], indent=2))
 
 
 def run() -> None:  # pragma: no cover - console entry point wrapper

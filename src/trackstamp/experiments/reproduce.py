@@ -159,12 +159,12 @@ def reproduce(out_dir: Path, *, quick: bool = False, config=None, progress: Call
     from trackstamp.experiments.cv import CVSettings, run_cv
     from trackstamp.experiments.dataset import build_dataset
     from trackstamp.experiments.fig6 import fig6_options, run_fig6
+    from trackstamp.io.atomic import ensure_dir
     from trackstamp.io.outputs import write_json
 
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
-    fig_dir = out_dir / "figures"
-    fig_dir.mkdir(parents=True, exist_ok=True)
+    ensure_dir(out_dir / "figures")
     work_dir = Path(work_dir) if work_dir is not None else out_dir / "work"
     config = config or TrackstampConfig()
     plan = plan or (QUICK_PLAN if quick else DEFAULT_PLAN)

@@ -9,6 +9,29 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from trackstamp.errors import InputError
+
+
+def ensure_dir(path: Path | str) -> Path:
+    """Make the folder ``path`` (and its parents) or say in one line why it cannot be written."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"cannot write here ({e.strerror})", path=path) from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise InputError("cannot write here (no permission)", path=path)
+    return path
+
+
+def check_output_dir(target: Path | str, *, overwrite: bool = False) -> Path:
+    """Fail before any work when ``target`` cannot become a fresh output folder (see atomic_dir)."""
+    target = Path(target)
+    if target.exists() and (not target.is_dir() or (any(target.iterdir()) and not overwrite)):
+        raise InputError("output folder exists and is not empty (use --overwrite)", path=target)
+    ensure_dir(target.parent)
+    return target
+
 
 @contextlib.contextmanager
 def atomic_path(target: Path | str) -> Iterator[Path]:

@@ -249,7 +249,7 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
     """
     from trackstamp.errors import InputError
     from trackstamp.features.laser import FEATURE_NAMES as LASER_FEATURES
-    from trackstamp.io.atomic import atomic_dir
+    from trackstamp.io.atomic import atomic_dir, check_output_dir
     from trackstamp.io.outputs import P_COLUMNS, write_json
     from trackstamp.pipeline.run import (
         finish_tables,
@@ -261,8 +261,7 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
     )
 
     log_path, out_dir = Path(log_path), Path(out_dir)
-    if out_dir.exists() and (not out_dir.is_dir() or (any(out_dir.iterdir()) and not overwrite)):
-        raise InputError("output folder exists and is not empty (use --overwrite)", path=out_dir)
+    check_output_dir(out_dir, overwrite=overwrite)
     oc = config.online
     window_s = window_s if window_s is not None else getattr(oc, "window_s", None)
     gt = None

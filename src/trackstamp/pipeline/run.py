@@ -28,7 +28,7 @@ from trackstamp.errors import InputError
 from trackstamp.features.laser import FEATURE_NAMES as LASER_FEATURES
 from trackstamp.features.laser import N_FEATURES as N_LASER_FEATURES
 from trackstamp.features.laser import laser_features_batch
-from trackstamp.io.atomic import atomic_dir
+from trackstamp.io.atomic import atomic_dir, check_output_dir
 from trackstamp.io.groundtruth import read_groundtruth
 from trackstamp.io.outputs import P_COLUMNS, write_json, write_table
 from trackstamp.io.rosbag import open_log
@@ -271,8 +271,7 @@ def run_log(log_path: Path | str, out_dir: Path | str, *, config: TrackstampConf
             overwrite: bool = False) -> RunSummary:
     """The whole pipeline on one log (see the module docstring)."""
     log_path, out_dir = Path(log_path), Path(out_dir)
-    if out_dir.exists() and (not out_dir.is_dir() or (any(out_dir.iterdir()) and not overwrite)):
-        raise InputError("output folder exists and is not empty (use --overwrite)", path=out_dir)
+    check_output_dir(out_dir, overwrite=overwrite)
     gt = read_groundtruth(groundtruth) if groundtruth is not None else None
     loaded = SupervisedModels.load(Path(model_dir)) if model_dir is not None else None
     timings: dict[str, float] = {}
