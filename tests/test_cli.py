@@ -134,3 +134,10 @@ def test_unwritable_output_exit_2_one_line(tmp_path, command):
         res = cli("--quiet", "bench", "--quick", "--only", "nothing-matches", "--json", str(out / "b.json"))
     assert_one_line_error(res, "afile")
     assert blocker.read_text() == "x"
+
+
+def test_bad_option_value_names_the_option(tmp_path):
+    """A value the config rejects, given on the command line, is one line naming the option."""
+    res = cli("--quiet", "evaluate", str(tmp_path), "--groundtruth", str(tmp_path / "gt.parquet"),
+              "--max-range-m", "-1")
+    assert_one_line_error(res, "evaluation.max_range_m")

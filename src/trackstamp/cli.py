@@ -302,12 +302,12 @@ def evaluate(
 
     cfg = _config(config)
     over = {k: v for k, v in (("max_range_m", max_range_m), ("fov_deg", fov_deg)) if v is not None}
-    if over:
-        cfg = cfg.updated({"evaluation": over})
     with input_errors():
+        if over:
+            cfg = cfg.updated({"evaluation": over})
         gt = read_groundtruth(groundtruth)
         metrics = evaluate_run_dir(run_dir, gt, cfg)
-    write_json(metrics, run_dir / "metrics.json")
+        write_json(metrics, run_dir / "metrics.json")
     t = Table("figure", "value")
     blocks = [(f"{obj}, {hyp}", metrics[key][sub]) for key, hyp in (("tracking", "all tracks"),
               ("tracking_confirmed", "persistent tracks")) for sub, obj in (("all", "all objects"),

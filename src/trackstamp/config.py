@@ -715,9 +715,15 @@ class TrackstampConfig(_Section):
         return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
 
     def updated(self, overrides: dict) -> TrackstampConfig:
-        """A copy with nested ``overrides`` applied and validated."""
+        """A copy with nested ``overrides`` applied and validated; a bad value raises InputError
+        naming the option (``section.option: what is wrong``)."""
         merged = _deep_merge(self.model_dump(mode="json"), overrides)
-        return TrackstampConfig.model_validate(merged)
+        try:
+            return TrackstampConfig.model_validate(merged)
+        except ValidationError as e:
+            err = e.errors()[0]
+            where = ".".join(str(x) for x in err["loc"])
+            raise InputError(f"{where}: {err['msg']}") from None
 
 
 def _deep_merge(base: dict, over: dict) -> dict:
@@ -745,7 +751,5 @@ def load_config(path: Path | str | None) -> TrackstampConfig:
         raise InputError(f"{p}: config must be a mapping of sections")
     try:
         return TrackstampConfig().updated(data)
-    except ValidationError as e:
-        err = e.errors()[0]
-        where = ".".join(str(x) for x in err["loc"])
-        raise InputError(f"{p}: {where}: {err['msg']}") from None
+    except InputError as e:
+        raise InputError(f"{p}: {e}") from None
