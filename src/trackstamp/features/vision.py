@@ -160,6 +160,29 @@ A per-crop noise-level feature (e.g. ``noise_level``) was not added: the 940 alr
 from a clean one by one threshold, ``pyramid_stats`` column 15 (finest-level oriented band 2, kurtosis)
 at 99.99 % and ``canny_count`` at 99.98 % of the 5,906 ROIs of 3401 + 3402 with both copies, so a stump can already split
 on "corrupted"; what a noise feature would add is only the interaction above.
+Session 12 (FIG8D; measured, none landed): columns appended to the 940, each computed the same way on every crop
+(clean or corrupted), Fig. 8 self-supervised at 0/60/80/100 % (``experiments.cv`` folds and ``_fig8``'s fits,
+5 folds by track, vision LogitBoost ν 0.5, 80 iterations), tuning pair 3401 + 3402 (base 95.9/90.6/90.0/89.7),
+paired differences over the folds: PCA of the low-pass block (32 components fitted on the clean ROIs)
+−0.1/+0.4/−0.5/−0.3 (3201 + 3202: +0.2/+0.3/−0.8/+1.1); the low-pass picture's 2-D DCT in luma/opponent
+channels, 4 × 4 lowest frequencies (48) +0.2/+0.2/−0.2/+0.3; PHOG of the grey crop blurred with σ = 2 px (168)
++0.1/−0.1/−0.7/−0.2; whole-ROI luma/opponent mean, std, 10/90 % quantiles, centre-minus-border contrast and 8-band
+row/column luma profiles (31) +0.1/+0.3/−0.4/−0.5; RGB/HSV histograms of the crop averaged in 4 × 4 blocks (91)
++0.6/−0.0/−0.5/−0.6; Haar differences not divided by the grey std (195) +0.2/−0.1/−0.6/+0.1; a native-resolution
+profile (grey crop resized to n = 12…56 px along x, resp. y, and back: mean error over the error at 12 px, 16
+columns; correlates 0.82 / 0.63 with log native width / height on clean crops, 0.95 / 0.90 on corrupted ones)
+−0.1/+0.5/−0.4/−0.4 (3201 + 3202: −0.3/+0.8/−0.1/+0.3). The only consistent gain: the ROI box's log width, log
+height and log aspect in camera pixels (3 columns from the samples, untouched by the noise) +0.0/+0.8/+0.5/+0.5,
+3201 + 3202 +0.5/+1.1/+0.2/+1.4; checked on 3101 + 3102 (base 95.9/89.5/88.4/88.4): 95.9/90.0/89.0/89.2
+(+0.0/+0.5/+0.6/+0.8), true-label retraining 96.7/90.1/89.4/89.5 → 97.2/91.4/89.4/90.3, still below 90 % at
+80–100 %; not landed because the transformer sees only the resized 64 px crops, so the box size would have to
+reach it from every caller (dataset, run, online, design). Classifier side on 3401 + 3402, same shares: ``max_z``
+2 +0.3/−0.0/−0.4/+0.2; ``max_bins`` 32 +0.1/+0.3/−0.5/−0.2; stochastic boosting (each iteration's stumps on a
+fresh random half of the samples) −0.1/−0.2/−1.0/−0.7; dropping the sift_bow, hist_hsv, canny_grid, phog and
+hough_lines blocks 93.7/–/89.0/89.3 at 0/80/100 %; depth-2 trees at ν 0.25 with 160 iterations (FIG8C's patch),
+fold 0 only (stopped: 200 s per fold), 97.3/89.3/88.4/87.5 against the stumps' 96.2/89.0/89.5/88.7. Most variants
+land 0.4–0.7 below the base at 80 % on 3401 + 3402: adding any block moves those points by about that much, so
+differences under ~0.5 are within what a changed stump sequence does by itself.
 
 Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
 image, Haar sums as one sparse product with the integral images, histograms by one
