@@ -423,6 +423,31 @@ class SegmentBatch:
     def to_list(self) -> list[Segment]:
         return [self.segment(j) for j in range(len(self))]
 
+    def observations(self, rows: list[int], segment_of: list[int], stamp_s: float, track_ids: list[int],
+                     odom_T_base: Pose2D, speeds_mps: list[float], redetected: list[bool],
+                     persistency: list[float]) -> list[TrackObservation]:
+        """The TrackObservations of tracks ``rows`` (the other lists are per track, Python scalars,
+        indexed by row; ``segment_of[i]`` the segment of track i), each with its segment's record:
+        equal field for field to ``TrackObservation(stamp_s, track_ids[i], self.segment(segment_of[i]),
+        odom_T_base, speeds_mps[i], redetected[i], persistency[i])``, built in one loop without the
+        records' ``__init__`` (neither checks anything; the batch's arrays passed its own checks):
+        the tracker's ~16 observations a scan (session 12: ~1 us a record fewer than
+        :meth:`segments` and a record made field by field after it)."""
+        bl = self.bounds.tolist()
+        seg_stamp, pts, beams, pdyn = self.stamp_s, self.points_base_m, self.beam_indices, self.p_dynamic
+        new = object.__new__
+        out = []
+        for i in rows:
+            j = segment_of[i]
+            a, b = bl[j], bl[j + 1]
+            seg = new(Segment)
+            seg.__dict__.update(stamp_s=seg_stamp, points_base_m=pts[a:b], beam_indices=beams[a:b], p_dynamic=pdyn[a:b])
+            obs = new(TrackObservation)
+            obs.__dict__.update(stamp_s=stamp_s, track_id=track_ids[i], segment=seg, odom_T_base=odom_T_base,
+                                speed_mps=speeds_mps[i], redetected=redetected[i], persistency=persistency[i])
+            out.append(obs)
+        return out
+
     @classmethod
     def from_segments(cls, segments: list[Segment], stamp_s: float) -> SegmentBatch:
         """The batch of a list of Segments (in the list's order)."""

@@ -294,8 +294,8 @@ class FrontEnd:
         observations = self.tracker.step(scan.stamp_s, segments, odom_T_base)
         velocities = self.velocities(observations, odom_T_base)
         packed = _pack_observations(observations)
-        self._buffer(observations, odom_T_laser, packed)
-        headings, history = self._history(observations, velocities, odom_T_base, packed)
+        bufs = self._buffer(observations, odom_T_laser, packed)
+        headings, history = self._history(observations, velocities, odom_T_base, packed, bufs)
         samples = self._samples(frame, observations, velocities, headings, history)
         self._flush_finished()
         return FrameResult(frame.index, scan.stamp_s, odom_T_base, observations, samples,
@@ -305,7 +305,8 @@ class FrontEnd:
         """(n, 2) the observed tracks' mean velocities after this scan's update (the tracker's
         ``state_estimates``, odom), rotated into base_link at this scan; NaN rows for a track the
         tracker no longer holds (deleted at this scan) or a tracker without state estimates."""
-        out = np.full((len(observations), 2), np.nan)
+        out = np.empty((len(observations), 2))
+        out.fill(np.nan)  # np.full without its Python-level wrapper
         if not observations or not hasattr(self.tracker, "state_estimates"):
             return out
         ids = np.asarray(self.tracker.track_ids, dtype=np.int64)
@@ -318,8 +319,8 @@ class FrontEnd:
         return out
 
     def _history(self, observations: list[TrackObservation], velocities: np.ndarray,
-                 odom_T_base: Pose2D, packed: tuple[np.ndarray, np.ndarray] | None = None
-                 ) -> tuple[np.ndarray, np.ndarray]:
+                 odom_T_base: Pose2D, packed: tuple[np.ndarray, np.ndarray] | None = None,
+                 bufs: list[TrackBuffer] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Per observation (after ``_buffer``): the heading of its laser extents (n, 2) base_link,
         and its track's running statistics (n, ``N_HISTORY``) with this scan included.
 
@@ -327,17 +328,19 @@ class FrontEnd:
         else the last such velocity's direction (held in odom, so the ego's turning does not turn
         it), else NaN (no heading yet: the extents use the segment's principal axis). Causal: only
         this and earlier scans of the track are used, so a sample's features are known online.
-        ``packed``: the observations' points stacked and their counts (``_pack_observations``).
+        ``packed``: the observations' points stacked and their counts (``_pack_observations``);
+        ``bufs``: the observations' buffers in their order (``_buffer``'s), else looked up here.
         """
         n = len(observations)
         if n == 0:
             return np.zeros((0, 2)), np.zeros((0, N_HISTORY))
         c, s = self._cos_sin(odom_T_base.yaw_rad)
-        bufs = [self.buffers[o.track_id] for o in observations]
+        if bufs is None:
+            bufs = [self.buffers[o.track_id] for o in observations]
         held = np.array([b.heading_odom if b.heading_odom is not None else _NO_HEADING for b in bufs])
         pts, counts = _pack_observations(observations) if packed is None else packed
         if (self.fused_history and self.pooled_extents and self._extents_pool is not None
-                and _laser.AXIS_EXTENTS_EXACT and counts.min() > 0):
+                and _laser.AXIS_EXTENTS_EXACT and np.count_nonzero(counts) == n):  # no empty segment
             return self._history_fused(bufs, held, velocities, float(c), float(s), pts, counts)
         speed = np.hypot(velocities[:, 0], velocities[:, 1])
         headings, unit = np.empty((n, 2)), np.empty((n, 2))
@@ -425,13 +428,14 @@ class FrontEnd:
         return self.base_T_laser.apply(points_laser), beams
 
     def _buffer(self, observations: list[TrackObservation], odom_T_laser: Pose2D,
-                packed: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+                packed: tuple[np.ndarray, np.ndarray] | None = None) -> list[TrackBuffer]:
         """Add the scan's observations to their tracks' buffers; their points are mapped into
         odom in one call when they share the scan's pose (they do: the tracker passes it on).
         Each buffer gets its own copy of its points; the sensor origin (never written) is shared.
-        ``packed``: the observations' points stacked and their counts (``_pack_observations``)."""
+        ``packed``: the observations' points stacked and their counts (``_pack_observations``).
+        Returns the observations' buffers, in their order (for ``_history``)."""
         if not observations:
-            return
+            return []
         pose = observations[0].odom_T_base
         shared = all(o.odom_T_base is pose for o in observations)
         if shared:
@@ -442,20 +446,25 @@ class FrontEnd:
                                      float(pose.y_m))
             ends = np.cumsum(counts).tolist()
         buffers = self.buffers
+        bufs = []
         a = 0
         for k, obs in enumerate(observations):
             buf = buffers.get(obs.track_id)
             if buf is None:
                 buf = buffers[obs.track_id] = TrackBuffer(obs.track_id)
+            bufs.append(buf)
             if shared:  # TrackBuffer.add with the points and sensor given, written out (~25 a scan)
                 e = ends[k]
                 buf.stamps_s.append(float(obs.stamp_s))
                 buf.points_odom_m.append(odom_pts[a:e].copy())
                 buf.sensor_odom_m.append(sensor)
-                buf.max_speed_mps = max(buf.max_speed_mps, float(obs.speed_mps))
+                speed = float(obs.speed_mps)
+                if speed > buf.max_speed_mps:  # max(buf.max_speed_mps, speed): the first unless the second is larger
+                    buf.max_speed_mps = speed
                 a = e
             else:
                 buf.add(obs, odom_T_laser)
+        return bufs
 
     def _samples(self, frame: Frame, observations: list[TrackObservation], velocities: np.ndarray,
                  headings: np.ndarray, history: np.ndarray) -> list[SampleCandidate]:

@@ -247,8 +247,8 @@ def solve_clusters(g: np.ndarray, track_label: np.ndarray, seg_label: np.ndarray
         return
     logg = np.log(np.where(g > 0, g, 1.0))
     logb = np.log(b) if b > 0 else -np.inf
-    for c in rest:  # the other multi-track clusters, by label
-        ti, sj = np.flatnonzero(track_label == c), np.flatnonzero(seg_label == c)
+    for c in rest:  # the other multi-track clusters, by label (1-D: ``nonzero`` is ``flatnonzero`` without its wrappers)
+        ti, sj = (track_label == c).nonzero()[0], (seg_label == c).nonzero()[0]
         status, shifted, parents, options, sizes = _enumerate_kernel(g, logg, float(logb), ti, sj, max_events)
         if status == 0:
             _marginals_kernel(np.exp(shifted), parents, options, sizes, ti, sj, beta, beta0)
@@ -301,6 +301,15 @@ class AssociationResult:
     weights: np.ndarray
 
 
+def _result(beta: np.ndarray, beta0: np.ndarray, exact: np.ndarray, gated: np.ndarray, particles: np.ndarray,
+            weights: np.ndarray) -> AssociationResult:
+    """``AssociationResult(beta, beta0, exact, gated, particles, weights)`` with its fields set at
+    once, not one ``object.__setattr__`` each (the frozen dataclass's ``__init__``; every scan)."""
+    res = object.__new__(AssociationResult)
+    res.__dict__.update(beta=beta, beta0=beta0, exact=exact, gated=gated, particles=particles, weights=weights)
+    return res
+
+
 class SampleJPDA:
     """The tracker's associator collaborator: gate, cluster, JPDA marginals, particle update."""
 
@@ -341,7 +350,8 @@ class SampleJPDA:
              r) = _associate_kernel(particles, weights, centroids_m, self.gate_m, self.gate_spread_factor, sig2,
                                     2.0 * np.pi * sig2, self.p_detection, self.clutter_density_per_m2, b,
                                     self.max_events, self.ess_fraction * p)
-            exact = np.ones(t, dtype=bool)
+            exact = np.empty(t, dtype=bool)
+            exact.fill(True)  # np.ones without its Python-level wrapper
             if rest.size:  # clusters of three or more tracks: enumerated, then the weights
                 solve_clusters(g, track_label, seg_label, rest, b, self.max_events, beta, beta0, exact)
                 new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, self.ess_fraction * p)
@@ -350,7 +360,7 @@ class SampleJPDA:
                 kernel = (_resample_inplace_kernel if overwrite_particles and particles.flags.writeable
                           else _resample_kernel)
                 particles = kernel(particles, new_w, mask, rng.random((r, 1)))
-            return AssociationResult(beta, beta0, exact, gated, particles, new_w)
+            return _result(beta, beta0, exact, gated, particles, new_w)
         return self._associate_reference(particles, weights, centroids_m, rng)
 
     def _associate_reference(self, particles: np.ndarray, weights: np.ndarray, centroids_m: np.ndarray,

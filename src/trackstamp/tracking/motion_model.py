@@ -145,12 +145,14 @@ class CoordinatedTurnModel:
                        max_speed_mps=self.max_speed_mps,
                        max_turn_rate_radps=self.max_turn_rate_radps)
 
-    def predict_fast(self, particles: np.ndarray, dt_s: float, state: np.ndarray) -> np.ndarray:
-        """:func:`predict_fast`: the same model, the noise of the generator ``state`` (the tracker's ``fast_predict``)."""
+    def predict_fast(self, particles: np.ndarray, dt_s: float, state: np.ndarray,
+                     out: np.ndarray | None = None) -> np.ndarray:
+        """:func:`predict_fast`: the same model, the noise of the generator ``state`` (the tracker's
+        ``fast_predict``); ``out``: where to write (may be ``particles`` itself)."""
         return predict_fast(particles, dt_s, state, accel_sigma_mps2=self.accel_sigma_mps2,
                             turn_accel_sigma_radps2=self.turn_accel_sigma_radps2,
                             position_sigma_mps=self.position_sigma_mps, max_speed_mps=self.max_speed_mps,
-                            max_turn_rate_radps=self.max_turn_rate_radps)
+                            max_turn_rate_radps=self.max_turn_rate_radps, out=out)
 
 
 def weighted_mean_state(particles: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -314,10 +316,14 @@ def _sinc(y):  # pragma: no cover - compiled
 
 def predict_fast(particles: np.ndarray, dt_s: float, state: np.ndarray, accel_sigma_mps2: float = 2.0,
                  turn_accel_sigma_radps2: float = 1.0, position_sigma_mps: float = 0.1,
-                 max_speed_mps: float = 20.0, max_turn_rate_radps: float = 2.0) -> np.ndarray:
+                 max_speed_mps: float = 20.0, max_turn_rate_radps: float = 2.0,
+                 out: np.ndarray | None = None) -> np.ndarray:
     """:func:`predict`'s model in one compiled pass that draws its own noise (``state``: (1,)
     uint64, :func:`generator_state`, advanced in place): (..., 5) or (..., 7) particles
-    (:data:`TRIG_DIM`: with their headings' cosines and sines, carried) -> a new array alike.
+    (:data:`TRIG_DIM`: with their headings' cosines and sines, carried) -> a new array alike, or
+    ``out`` (C-contiguous float64 of their shape; may be ``particles`` itself: the kernel reads
+    each particle before it writes it, so in place gives the same values; the tracker's own
+    array, session 12: no (T, P, 7) allocation per scan).
 
     Why: numpy's normal draws (4 per particle) cost as much as the arithmetic, and their (4, T, P)
     array another pass; SplitMix64 + a 128-layer ziggurat inline draw them for ~2.5 ns each.
@@ -326,13 +332,22 @@ def predict_fast(particles: np.ndarray, dt_s: float, state: np.ndarray, accel_si
     d = p.shape[-1]
     if d not in (STATE_DIM, TRIG_DIM):
         raise ValueError(f"predict_fast: particles' last axis is {d}, not {STATE_DIM} or {TRIG_DIM}")
-    if not dt_s > 0:
-        return p.copy()
-    if d == STATE_DIM:  # the state alone: through the (..., 7) layout
-        return predict_fast(with_trig(p), dt_s, state, accel_sigma_mps2, turn_accel_sigma_radps2,
-                            position_sigma_mps, max_speed_mps, max_turn_rate_radps)[..., :STATE_DIM].copy()
+    if out is not None and (out.shape != p.shape or out.dtype != np.float64 or not out.flags.c_contiguous
+                            or not out.flags.writeable):
+        raise ValueError(f"predict_fast: out must be a writeable C-contiguous float64 array of shape {p.shape}")
+    if not dt_s > 0 or d == STATE_DIM:
+        if not dt_s > 0:
+            res = p.copy()
+        else:  # the state alone: through the (..., 7) layout
+            res = predict_fast(with_trig(p), dt_s, state, accel_sigma_mps2, turn_accel_sigma_radps2,
+                               position_sigma_mps, max_speed_mps, max_turn_rate_radps)[..., :STATE_DIM].copy()
+        if out is None:
+            return res
+        out[...] = res
+        return out
     sq = math.sqrt(dt_s)
-    out = np.empty(p.shape)
+    if out is None:
+        out = np.empty(p.shape)
     _predict_trig_kernel(p.reshape(-1, d), out.reshape(-1, d), state, float(dt_s), accel_sigma_mps2 * sq,
                          turn_accel_sigma_radps2 * sq, position_sigma_mps * sq, float(max_speed_mps),
                          float(max_turn_rate_radps))

@@ -93,6 +93,34 @@ branch-free Taylor sine and cosine instead of libm's in the means (15 -> 12 ns a
 for the carried ones), the ziggurat with a branch on the sign bit (~9 ns a draw, a
 misprediction every other draw; the signed abscissa has none).
 
+Session 12 (helper TRKGLUE): the glue between the compiled steps, bit for bit
+(``tests/tracking/test_trkglue_exact.py``; the replays of campus 12, crowded 5 and the bench's
+crowded log, tracker seeds 0/1, give identical observations, track tables, particles and weights
+at every scan, and the front end identical frames, samples and ended buffers). The particles live
+in a buffer with spare rows (``_particles_view``): the prediction writes in place
+(``predict_fast(..., out=)``), new tracks are written after the rows, a deletion moves the kept
+rows up (``_compact_rows_kernel``), so no (T, P, 7) copy per scan, new track or deletion (~27 us
+each); the observations' records are made in one loop (``SegmentBatch.observations``); the
+car-sized chain test and the missed-track check are compiled; numpy's Python-level wrappers
+(``flatnonzero``, ``any``, ``full``, ``ones``) give way to the C methods where a scan calls them.
+Paired (base tree and this one alternating, recorded input, CPU, best of 3 x 3, busy machine):
+the bench's crowded log 0.606 -> 0.587 ms per scan, crowded 5 0.345 -> 0.320, campus 12 0.276 ->
+0.248; the bench (best of 3 alternations): tracking 0.668 -> 0.636 ms, the front end 1.175 ->
+1.142 ms per scan (23x real time; 50x needs 0.533); the bench's stream alone, 5 alternations (load
+~5 on 2 cores, runs vary by 40 %): per the unchanged motion stage's time, tracking 3.54 -> 3.32,
+"other" 0.97 -> 0.96 (the front end's glue barely moved). Where the step's ~0.6 ms goes now (bench log,
+collaborators timed one by one): the association 0.165 (its kernel ~0.10, the resampling ~0.03,
+the clusters of three or more tracks ~0.02), the prediction 0.134 (its kernel: per particle ~13
+ns of ziggurat draws, ~12 ns of arithmetic), the chains 0.078 (``moving`` 0.034, ``follow``
+0.028, ``release``'s ``np.isin`` 0.011), the records 0.033 (three numpy slices each), new tracks
+0.027 and deletions 0.019 (their small arrays still concatenated / indexed), the best segments
+0.022, the measurements' values 0.018, the initiator's rule 0.016, the deleter's 0.014, the means
+kept 0.012, the HMM step 0.011, the grouping 0.010, the step's own lines ~0.05; the kernels box
+~38 arrays a scan (~0.5 us each). Tried: the four normals of 64 particles drawn first, then their
+arithmetic (139 -> 144 us per 4800 particles: the arithmetic loop does not vectorise, its series
+branch to libm); moving the ``p_seen`` update into the HMM kernel (the exactness tests' trackers
+have no ``p_seen`` rows).
+
 Not landed (session 10, patch kept outside the repo): adaptive particle counts, a settled track
 (>= 10 updates, one segment with beta >= 0.9) carrying fewer particles in the first slots of its
 row (the rest weighing 0). Tracker replay, tracker seeds 0/1 (seeds 2/3 move the mean by <= 0.005),
@@ -165,6 +193,14 @@ def _observation(stamp_s: float, track_id: int, segment: Segment, odom_T_base: P
     return obs
 
 
+def _filled(shape, value, dtype=np.float64) -> np.ndarray:
+    """``np.full(shape, value, dtype)`` without its Python-level wrapper (``empty`` and ``fill``:
+    the same array; ~7 a new track)."""
+    a = np.empty(shape, dtype=dtype)
+    a.fill(value)
+    return a
+
+
 _OVERWRITING_ASSOCIATE = SampleJPDA.associate
 """The associator's method that may resample into the step's predicted array (``overwrite_particles``)."""
 
@@ -197,6 +233,45 @@ def _after_update_kernel(stamp, min_age, p_delete, has_m, updated, radius_best, 
             if enough:
                 a, b = max_speed[i], speed[i]
                 max_speed[i] = a if (a >= b or a != a) else b
+
+
+@njit(cache=True)
+def _oldest_missed_kernel(t_last_update, stamp, max_missed):  # pragma: no cover - compiled
+    """``stamp - t_last_update.min() > max_missed`` for T >= 1 tracks (``min``: NaN wins, as
+    numpy's), without the reduction's dispatch (every scan: whether rule (a) can drop a track)."""
+    lo = t_last_update[0]
+    for i in range(t_last_update.shape[0]):
+        x = t_last_update[i]
+        if x != x:
+            return False
+        if x < lo:
+            lo = x
+    return stamp - lo > max_missed
+
+
+@njit(cache=True)
+def _compact_rows_kernel(a, keep):  # pragma: no cover - compiled
+    """Move the rows of ``a`` (n, r) that ``keep`` (n,) marks to its first rows, in order, in place
+    (``a[keep]`` written into ``a``'s own first rows: the particles' buffer keeps its spare rows)."""
+    w = 0
+    for i in range(a.shape[0]):
+        if keep[i]:
+            if w != i:
+                for k in range(a.shape[1]):
+                    a[w, k] = a[i, k]
+            w += 1
+
+
+@njit(cache=True)
+def _large_chain_test_kernel(radius_best, updated, redetected, speed, mean_pdyn, best, max_radius, min_speed,
+                             min_p_dynamic, chain_test):  # pragma: no cover - compiled
+    """:meth:`Tracker.step`'s chain test for car-sized measurements, in place: where ``radius_best >
+    max_radius``, ``updated & ~redetected & (speed >= min_speed) & (mean_pdyn[best] >= min_p_dynamic)``
+    (the ``np.where`` of :meth:`Tracker._large_chain_test_reference`, the same comparisons)."""
+    for i in range(chain_test.shape[0]):
+        if radius_best[i] > max_radius:
+            chain_test[i] = (updated[i] and not redetected[i] and speed[i] >= min_speed
+                             and mean_pdyn[best[i]] >= min_p_dynamic)
 
 
 @njit(cache=True, error_model="numpy")
@@ -381,6 +456,11 @@ class Tracker:
         # the fused prediction carries each heading's cosine and sine: (T, P, 7) particles
         self._trig = fast_predict and type(motion_model).predict is CoordinatedTurnModel.predict
         self._particles = np.zeros((0, p, TRIG_DIM if self._trig else STATE_DIM))
+        self._particles_view: np.ndarray | None = None
+        """The first rows of a buffer with spare rows when ``_particles`` is that view (new tracks
+        are written after them, deletions move the kept rows up, the prediction writes in place:
+        no (T, P, 7) copy per scan, per new track or per deletion; session 12)."""
+        self._own_predict = type(motion_model).predict_fast is CoordinatedTurnModel.predict_fast
         self._weights = np.zeros((0, p))
         self._means: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         """(particles, weights, pos, vel) the means ``step`` last computed, of those particle
@@ -514,7 +594,15 @@ class Tracker:
         for i in np.flatnonzero(mask):
             self._finished.append(self._summary(int(i)))
         keep = ~mask
-        for name in ("_particles", "_weights", "_ids", "_t_start", "_t_last_update", "_t_last_step",
+        cur = self._particles
+        if cur is self._particles_view and cur.base is not None:  # the kept rows moved up in the buffer itself
+            n_keep = int(np.count_nonzero(keep))
+            if n_keep < cur.shape[0]:
+                _compact_rows_kernel(cur.reshape(cur.shape[0], -1), keep)
+                self._particles = self._particles_view = self._particles_view.base[:n_keep]
+        else:
+            self._particles = self._particles[keep]
+        for name in ("_weights", "_ids", "_t_start", "_t_last_update", "_t_last_step",
                      "_n_scans", "_n_steps", "_p", "_p_max", "_p_seen", "_low_since", "_max_speed", "_extent",
                      "_hist_xy", "_hist_t", "_lost", "_small_since", "_run_extent"):
             setattr(self, name, getattr(self, name)[keep])
@@ -539,7 +627,8 @@ class Tracker:
             self.chains.tick(dt)
         # 1. drop tracks unobserved too long (before they could jump after a gap)
         if self._ids.size and (type(self.deleter).missed is not PersistencyDeleter.missed  # else: rule (a) for
-                               or stamp_s - self._t_last_update.min() > self.deleter.max_missed_s):  # the oldest
+                               or _oldest_missed_kernel(self._t_last_update, stamp_s,  # the oldest
+                                                        float(self.deleter.max_missed_s))):
             missed = self.deleter.missed(stamp_s, self._t_last_update)
             if self.revive_s > 0 and missed.any():
                 # an established track missed too long is lost, not ended, for revive_s more
@@ -554,7 +643,9 @@ class Tracker:
         batch = group_batch(segments, self.group_m, self.group_lag, self.group_lag_m)  # non-empty segments only
         peeled = None
         if self._ids.size:  # 2. predict (before the split, which needs the predicted means)
-            if self._trig:
+            if self._trig and self._particles is self._particles_view and self._own_predict:
+                self.motion_model.predict_fast(self._particles, dt, self._noise_state, out=self._particles)
+            elif self._trig:
                 self._particles = self.motion_model.predict_fast(self._particles, dt, self._noise_state)
             else:
                 self._particles = self.motion_model.predict(self._particles, dt, self._rng)
@@ -609,11 +700,10 @@ class Tracker:
                 if self.chains.large:  # car-sized measurements move by their outline, with their own P floor
                     self.chains.keep_outlines(stamp_s, np.where(updated, rows, -1), pts, batch.bounds, best,
                                               odom_T_base)
-                    chain_test = np.where(radius_best > self.chains.max_radius_m,
-                                          updated & ~redetected & (speed >= self.redetect_min_speed_mps)
-                                          & (mean_pdyn[best] >= self.chain_large_min_p_dynamic), chain_test)
+                    chain_test = (self._large_chain_test if self._compiled else self._large_chain_test_reference)(
+                        radius_best, updated, redetected, speed, mean_pdyn, best, chain_test)
                 # the test only where it can change Y: not yet Redetected, fast enough
-                k = np.flatnonzero(chain_test)
+                k = chain_test.nonzero()[0]
                 if k.size:
                     k = k[rows[k] >= 0]
                     redetected[k[self.chains.moving(stamp_s, rows[k], pts, odom_T_base.inverse())]] = True
@@ -621,15 +711,14 @@ class Tracker:
             est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
                 stamp_s, m > 0, updated, radius_best, speed, redetected)
             self._p_seen[updated] = self._p[updated]
-            ids_l, best_l, speed_l, red_l, p_l = (self._ids.tolist(), best.tolist(), speed.tolist(),
-                                                  redetected.tolist(), self._p.tolist())
-            rows_e = np.flatnonzero(emit).tolist()  # Python scalars (tolist), as int() / float() / bool() each
-            for i, seg in zip(rows_e, batch.segments([best_l[i] for i in rows_e]), strict=True):
-                observations.append(_observation(stamp_s, ids_l[i], seg, odom_T_base, speed_l[i], red_l[i], p_l[i]))
+            rows_e = emit.nonzero()[0].tolist()
+            if rows_e:  # Python scalars (tolist), as int() / float() / bool() each
+                observations = batch.observations(rows_e, best.tolist(), stamp_s, self._ids.tolist(), odom_T_base,
+                                                  speed.tolist(), redetected.tolist(), self._p.tolist())
             # 6. delete
             gone = (self.deleter.rules if self._compiled else self.deleter.rules_reference)(
                 stamp_s, self._t_start, self._p, est, self._low_since, speed, self._extent, pos, vel, self._lost)
-            if gone.any():
+            if np.count_nonzero(gone):
                 self._remove(gone)
                 keep = ~gone
                 pos = pos[keep]  # the kept tracks' means (rows are independent)
@@ -646,12 +735,12 @@ class Tracker:
                 means = (pos, vel)
                 extent3, small = np.zeros(0), np.zeros(0, dtype=bool)
             points_m = _Blocks(pts, batch.bounds, odom_T_base)
-            lost = self._lost.any()
+            lost = np.count_nonzero(self._lost)
             act = ~self._lost if lost else slice(None)  # lost tracks neither explain nor exclude segments
             new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos[act], extent3[act], points_m,
                                         dynamic if self.init_rule_dynamic else None, taken, kept_updated[act],
                                         peeled, small[act], self.peel_m)
-            if new.size and self._lost.any():
+            if new.size and np.count_nonzero(self._lost):
                 new, revived = self._revive(stamp_s, new, centroids, pos)
                 revived_rows = np.array([i for i, _ in revived], dtype=np.int64)
                 for i, j in revived:
@@ -724,6 +813,25 @@ class Tracker:
                       & ((mean_pdyn[best] >= self.chain_min_p_dynamic) if m else False))
         return beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best, chain_test
 
+    def _large_chain_test(self, radius_best: np.ndarray, updated: np.ndarray, redetected: np.ndarray,
+                          speed: np.ndarray, mean_pdyn: np.ndarray, best: np.ndarray,
+                          chain_test: np.ndarray) -> np.ndarray:
+        """The chains' test of the tracks updated by car-sized measurements (radius above the
+        chains' ``max_radius_m``), with their own P floor: ``chain_test`` (T,) rewritten in place
+        there (one compiled call, ``_large_chain_test_kernel``; session 12)."""
+        _large_chain_test_kernel(radius_best, updated, redetected, speed, mean_pdyn, best,
+                                 float(self.chains.max_radius_m), float(self.redetect_min_speed_mps),
+                                 float(self.chain_large_min_p_dynamic), chain_test)
+        return chain_test
+
+    def _large_chain_test_reference(self, radius_best: np.ndarray, updated: np.ndarray, redetected: np.ndarray,
+                                    speed: np.ndarray, mean_pdyn: np.ndarray, best: np.ndarray,
+                                    chain_test: np.ndarray) -> np.ndarray:
+        """:meth:`_large_chain_test` as the step computed it before session 12 (a new array)."""
+        return np.where(radius_best > self.chains.max_radius_m,
+                        updated & ~redetected & (speed >= self.redetect_min_speed_mps)
+                        & (mean_pdyn[best] >= self.chain_large_min_p_dynamic), chain_test)
+
     def _hmm_step(self, stamp_s: float, has_m: bool, updated: np.ndarray, radius_best: np.ndarray,
                   speed: np.ndarray, redetected: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Y's speed part (``redetected`` in place), the HMM update of every track (``self._p``),
@@ -756,7 +864,7 @@ class Tracker:
     def _associate(self, centroids_m: np.ndarray) -> np.ndarray:
         """(T, M) beta of every track (lost tracks: 0) after the associator's update of the
         tracks that are not lost."""
-        if not self._lost.any():
+        if not np.count_nonzero(self._lost):
             if type(self.associator).associate is _OVERWRITING_ASSOCIATE:  # the predicted array is the step's own
                 res = self.associator.associate(self._particles, self._weights, centroids_m, self._rng,
                                                 overwrite_particles=True)
@@ -854,29 +962,46 @@ class Tracker:
         p = parts.shape[1]
         ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
         self._next_id += n
-        p0 = self.persistency.initial(np.ones(n, dtype=bool))
-        self._particles = np.concatenate([self._particles, parts])
-        self._weights = np.concatenate([self._weights, np.full((n, p), 1.0 / p)])
+        p0 = self.persistency.initial(_filled(n, True, bool))
+        self._append_particles(parts)
+        self._weights = np.concatenate([self._weights, _filled((n, p), 1.0 / p)])
         self._ids = np.concatenate([self._ids, ids])
-        self._t_start = np.concatenate([self._t_start, np.full(n, stamp_s)])
-        self._t_last_update = np.concatenate([self._t_last_update, np.full(n, stamp_s)])
-        self._t_last_step = np.concatenate([self._t_last_step, np.full(n, stamp_s)])
-        self._n_scans = np.concatenate([self._n_scans, np.ones(n, dtype=np.int64)])
-        self._n_steps = np.concatenate([self._n_steps, np.ones(n, dtype=np.int64)])
+        stamps = _filled(n, stamp_s)
+        self._t_start = np.concatenate([self._t_start, stamps])
+        self._t_last_update = np.concatenate([self._t_last_update, stamps])
+        self._t_last_step = np.concatenate([self._t_last_step, stamps])
+        ones = _filled(n, 1, np.int64)
+        self._n_scans = np.concatenate([self._n_scans, ones])
+        self._n_steps = np.concatenate([self._n_steps, ones])
         self._p = np.concatenate([self._p, p0])
-        self._p_max = np.concatenate([self._p_max, np.zeros(n)])
+        zeros = np.zeros(n)
+        nans = _filled(n, np.nan)
+        self._p_max = np.concatenate([self._p_max, zeros])
         self._p_seen = np.concatenate([self._p_seen, p0])
-        self._low_since = np.concatenate([self._low_since, np.full(n, np.nan)])
+        self._low_since = np.concatenate([self._low_since, nans])
         self._lost = np.concatenate([self._lost, np.zeros(n, dtype=bool)])
-        self._max_speed = np.concatenate([self._max_speed, np.zeros(n)])
-        self._extent = np.concatenate([self._extent, np.zeros(n)])
-        self._small_since = np.concatenate([self._small_since, np.full(n, np.nan)])
-        self._run_extent = np.concatenate([self._run_extent, np.zeros(n)])
-        hist_t = np.full((n, _HISTORY_SLOTS), np.nan)
+        self._max_speed = np.concatenate([self._max_speed, zeros])
+        self._extent = np.concatenate([self._extent, zeros])
+        self._small_since = np.concatenate([self._small_since, nans])
+        self._run_extent = np.concatenate([self._run_extent, zeros])
+        hist_t = _filled((n, _HISTORY_SLOTS), np.nan)
         hist_t[:, 0] = stamp_s
         hist_xy = np.zeros((n, _HISTORY_SLOTS, 2))
         hist_xy[:, 0] = centroids[new]
         self._hist_t = np.concatenate([self._hist_t, hist_t])
         self._hist_xy = np.concatenate([self._hist_xy, hist_xy])
-        return [_observation(stamp_s, i, batch.segment(j), odom_T_base, 0.0, True, pp)
-                for i, j, pp in zip(ids.tolist(), new.tolist(), p0.tolist(), strict=True)]
+        return batch.observations(list(range(n)), new.tolist(), stamp_s, ids.tolist(), odom_T_base, [0.0] * n,
+                                  [True] * n, p0.tolist())
+
+    def _append_particles(self, parts: np.ndarray) -> None:
+        """``_particles`` with the rows ``parts`` (K, P, D) after them: written into the buffer's
+        spare rows (a new buffer of twice the rows when there are too few, or when ``_particles``
+        is not the buffer's view)."""
+        cur, n, k = self._particles, self._particles.shape[0], parts.shape[0]
+        buf = None if self._particles_view is None else self._particles_view.base
+        if (cur is not self._particles_view or buf is None or buf.shape[0] < n + k or buf.shape[1:] != cur.shape[1:]
+                or buf.dtype != cur.dtype):
+            buf = np.empty((max(2 * (n + k), 16), *cur.shape[1:]), dtype=cur.dtype)
+            buf[:n] = cur
+        buf[n:n + k] = parts
+        self._particles = self._particles_view = buf[:n + k]
