@@ -26,6 +26,31 @@ Usage:
 ``--keep DIR`` simulates the design logs into DIR (or reuses them when DIR already holds them
 with the same scenario, seed and duration: the simulator is deterministic), so a rerun after a
 change of features or selection only streams them again.
+
+Session 12 (issue 5/7: the shipped profile calls the end-on bike of demo seed 2026, track 723,
+pedestrian; every design bike was seen passing: along extent 0.58-1.81 m). Tried, not landed: the
+design preset with ``Population.p_bike_ahead`` 0.25 (a quarter of the bike spawns on the ego's lane
+ahead of it, followed end-on; sim/simulate.py, off). Its five 8-min logs (seeds 0-4, camera 640x512):
+moving bike scans within 30 m seen end-on (|sin aspect| < 0.1) 16 -> 60 % (campus 3201/3202/3401/3402
+36 %, the demo 74 %), cars 41 -> 28 % (campus 29), walkers 9 -> 9 % (6); labelled tracks bikes 74 ->
+120 (28 with along < 0.5 m), pedestrians 471 -> 469, cars 499 -> 496. The rule then picks {max_speed,
+across, along} + median range (leave-one-log-out recall bike 90.0, pedestrian 93.4, car 92.5 %;
+{across, along}: bikes 75.8 %); this tool on the old design logs (session 11, LABSPD) picked
+{min_num_cells, across, along}. Against the shipped profile ({across, along} + range), same tracked
+data (session-10 datasets; labels of the CV folds' training tracks pooled; fast CV by track, laser SVM
+/ vision LogitBoost / combined / general / no speed, combined bike recall / bikes called car, %):
+tuning 3201/3202 labels 95.0 -> 94.1 (balanced 92.6 -> 93.0, bikes 86.0 -> 89.5, pedestrian -> bike
+2 -> 33 fold labels), CV 96.8 / 96.1 / 99.0 / 98.4 / 96.9, 94/1 -> 96.9 / 96.8 / 98.8 / 98.2 / 96.9,
+93/2; tuning 3401/3402 labels 94.2 -> 93.9 (balanced 90.9 -> 92.8, bikes 82.0 -> 90.0, pedestrian ->
+bike 8 -> 51), CV 94.4 / 96.3 / 97.6 / 97.2 / 96.2, 85/1 -> 94.6 / 96.7 / 98.1 / 97.5 / 96.8, 87/2;
+demo relabelled: track 723 pedestrian (P(bike) 0.006) -> bike (0.955), persistent tracks 97.8 -> 95.9
+% (pedestrians -> bike 1 -> 7), persistent samples 95.3 -> 97.8 %, bike tracks 91.9 -> 94.6 %. The new
+errors are pedestrians whose tracker max_speed spikes to 3.7-13 m/s (5-9 % of the tuning pairs'
+pedestrians, 6.6 % of the design set's) with along 0.1-0.4 m: in {max_speed, across, along} they are
+end-on bikes. A two-Gaussian bike class (design bikes split at along 0.5 m, label time only, scratch)
+gave labels 95.6 / 93.8 on the tuning pairs and the same demo figures: not built; a tighter anchor
+(``prior_share`` 1.0 / 2.0) 94.6 / 95.1 and 94.0 / 93.8. What would separate
+them: a speed less prone to spikes, or a viewing-aspect covariate (a stamp feature, not here).
 """
 
 from __future__ import annotations

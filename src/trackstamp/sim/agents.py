@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from trackstamp.sim.ego import REAR_AXLE_TO_CENTRE_M
-from trackstamp.sim.scene import Route, Scene, car_colour, car_outlines
+from trackstamp.sim.scene import DIRS, Route, Scene, car_colour, car_outlines
 
 EGO, CAR, BIKE, PED = 0, 1, 2, 3
 LABEL_OF_KIND = {CAR: "car", BIKE: "bike", PED: "pedestrian"}
@@ -38,6 +38,11 @@ class Population:
     p_group: float = 0.25
     p_ignore_light_ped: float = 0.15
     ped_pause_rate_hz: float = 1.0 / 80.0
+    p_bike_ahead: float = 0.0
+    """Share of the bike spawns put on the ego's own lane ahead of it (``Traffic._spawn_bike_ahead``):
+    a bike the ego catches up with and follows is seen end-on for as long as their routes agree.
+    0 (every preset; ``design`` measured at 0.25 and left off, sim/simulate.py): no such spawn and no
+    random draw for it."""
 
 
 @dataclass(frozen=True)
@@ -223,6 +228,33 @@ class Traffic:
             self.routes[i] = self.scene.vehicle_route(self.rng, i0, j0, d0, frac, lat, 1000.0)
             self.f["s"][i] = 0.0
             self.f["v"][i] = self.f["v0"][i] * self.rng.uniform(0.3, 0.9)
+            self.active[i] = True
+            self._dirty = True
+            return True
+        return False
+
+    def _spawn_bike_ahead(self) -> bool:
+        """A bike on the ego's lane 40-80 m ahead of it (along the ego's route), riding the ego's way
+        (a bicycle on the curb line, a motorbike in the lane, as ``_spawn_vehicle``): the ego catches up
+        and follows it (IDM leader) until their routes part, seeing it end-on meanwhile
+        (``Population.p_bike_ahead``); False when no straight stretch of lane with room was found (then
+        nothing was drawn from the agent's own parameters)."""
+        rng, sc = self.rng, self.scene
+        others = self._active_xy()
+        s_ego = float(self.f["s"][0])
+        for _ in range(5):
+            edge = _lane_edge_at(sc, self.routes[0], s_ego + float(rng.uniform(40.0, 80.0)))
+            if edge is None:
+                continue
+            xy = sc.lane_start_xy(*edge)
+            if len(others) and np.min(np.linalg.norm(others - xy, axis=1)) < 8.0:
+                continue
+            i = self._new_id()
+            self._vehicle_params(i, BIKE)
+            lat = "curb" if self.f["sub"][i] == 0 else "lane"
+            self.routes[i] = sc.vehicle_route(rng, *edge, lat, 1000.0)
+            self.f["s"][i] = 0.0
+            self.f["v"][i] = self.f["v0"][i] * rng.uniform(0.3, 0.9)
             self.active[i] = True
             self._dirty = True
             return True
@@ -523,7 +555,10 @@ class Traffic:
             if n_car < self.pop.n_cars:
                 self._spawn_vehicle(CAR, r_min)
             if n_bike < self.pop.n_bikes and self.rng.random() < 0.3 * every * self.dt / 0.3:
-                self._spawn_vehicle(BIKE, r_min)
+                if self.pop.p_bike_ahead > 0 and self.rng.random() < self.pop.p_bike_ahead:
+                    self._spawn_bike_ahead()
+                else:
+                    self._spawn_vehicle(BIKE, r_min)
             if n_ped < self.pop.n_peds:
                 self._spawn_pedestrians(r_min)
         if self._dirty:
@@ -584,6 +619,27 @@ def car_pose_on_route(r: Route, s: float) -> tuple[float, float, float]:
         if seg - u < half:
             h += _wrap(direction(k + 1) - h) * (half - (seg - u)) / (2.0 * half)
     return float(p[0]), float(p[1]), float(_wrap(h))
+
+
+def _lane_edge_at(scene: Scene, r: Route, s: float) -> tuple[int, int, int, float] | None:
+    """The directed street edge (i, j, d) and fraction along it (``Scene.lane_start_xy``'s arguments)
+    of the point at arc length ``s`` of the vehicle route ``r``; None inside a turn or an intersection
+    (the route's direction there is not a street's) or near an edge's ends."""
+    p, q = _route_point(r, s), _route_point(r, s + 1.0)
+    h = float(np.arctan2(q[1] - p[1], q[0] - p[0]))
+    d = int(np.round(h / (np.pi / 2))) % 4
+    if abs(_wrap(h - d * np.pi / 2)) > 0.05:
+        return None
+    axis = d % 2
+    coords = scene.xs_m if axis == 0 else scene.ys_m
+    k = int(np.searchsorted(coords, p[axis])) - (1 if DIRS[d][axis] > 0 else 0)
+    m = int(np.argmin(np.abs((scene.ys_m if axis == 0 else scene.xs_m) - p[1 - axis])))
+    i, j = (k, m) if axis == 0 else (m, k)
+    if not (scene.has_node(i, j) and scene.has_node(i + int(DIRS[d][0]), j + int(DIRS[d][1]))):
+        return None
+    a, b = scene.lane_start_xy(i, j, d, 0.0), scene.lane_start_xy(i, j, d, 1.0)
+    frac = float(np.dot(p - a, DIRS[d]) / max(np.linalg.norm(b - a), 1e-9))
+    return (i, j, d, frac) if 0.02 <= frac <= 0.9 else None
 
 
 def _route_point(r: Route, s: float) -> np.ndarray:

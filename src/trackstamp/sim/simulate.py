@@ -67,7 +67,12 @@ SCENARIOS: dict[str, Scenario] = {
     # target numbers inside the spawn ring; campus gives ~6-10 % bike samples (the paper: 6 %)
     "campus": Scenario(Population(n_cars=18, n_bikes=4, n_peds=26), 0),
     "crowded": Scenario(Population(n_cars=10, n_bikes=12, n_peds=75, p_group=0.35), 2_000_000),
-    "design": Scenario(Population(n_cars=18, n_bikes=4, n_peds=26), 1_000_000),
+    # campus's population. p_bike_ahead (agents.py Traffic._spawn_bike_ahead: bikes put on the ego's lane
+    # ahead of it, followed end-on) is off: measured at 0.25 (session 12, tools/make_default_profile.py
+    # docstring) it gives the design set end-on bikes (moving bike scans within 30 m seen end-on 16 -> 60 %;
+    # campus 3201/3202/3401/3402 36 %, demo seed 2026 74 %) and fixes demo track 723, but its profile labels
+    # the tuning pairs worse (pedestrians with tracker speed spikes become bikes); design logs stay as before
+    "design": Scenario(Population(n_cars=18, n_bikes=4, n_peds=26, p_bike_ahead=0.0), 1_000_000),
 }
 
 
