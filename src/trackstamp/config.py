@@ -174,6 +174,35 @@ class TrackerConfig(_Section):
     """Sample-based JPDA (Frank et al. 2003); see trackstamp.tracking for exact meanings."""
 
     n_particles: int = Field(200, ge=10)
+    centroid_noise: bool = Field(True, description="each track is associated with its own sigma (tracking/"
+                                 "centroid_noise.py): clip(max(centroid_noise_gain x the RMS residual of a line "
+                                 "fit to its centroids of the last centroid_noise_window_s, centroid_noise_extent_"
+                                 "gain x its extent), centroid_noise_floor_m, measurement_sigma_m). Why: a small "
+                                 "car seen up close (datmo) gives centroids within 0.02 m step to step; with 0.25 "
+                                 "m its velocity error is 1.1 m/s RMS and static fragments 0.5 m off take half "
+                                 "the association weight. Session 12 (helper DATMO), datmo overtakes over "
+                                 "tracker seeds 0-15: red car's box RMS 0.173 +- 0.040 -> 0.110 +- 0.040 m "
+                                 "(seed 0 0.180 -> 0.070), coverage 59 -> 68 %, other bags unchanged. Tracker "
+                                 "replay, seeds 0-3: MOTA tuning (campus 12/77/31, crowded 5/12) 0.709 -> 0.715, "
+                                 "validation (campus 53/44, crowded 41) 0.765 -> 0.763, IDF1 0.716 -> 0.723 / "
+                                 "0.725 -> 0.726, moving tracks ending persistent 0.814 -> 0.802 / 0.824 -> "
+                                 "0.827, static clutter persistent 0.034 -> 0.031 / 0.025 -> 0.026; tracker "
+                                 "CPU +~20 % (campus44 0.35 -> 0.42 ms per scan). Without the speed floor: "
+                                 "datmo 0.101, tuning 0.707, validation 0.771, static 0.040 / 0.028 (a bush's "
+                                 "track persistent in test_tracker); global measurement_sigma_m 0.15 / 0.1 "
+                                 "instead: datmo 0.122 / 0.089 but tuning 0.708 / 0.686, moving persistent "
+                                 "0.759 / 0.738 (cars and bikes lose their tracks); gain 5: datmo 0.116; floor "
+                                 "0.15: 0.119; extent gain 0.35: 0.126; a 10 % mixture with the 0.25 m "
+                                 "likelihood: datmo 0.123, tuning 0.704")
+    centroid_noise_window_s: float = Field(0.6, gt=0, description="... time span of that line fit")
+    centroid_noise_min_samples: int = Field(5, ge=3, description="... fewer centroids in it: measurement_sigma_m")
+    centroid_noise_gain: float = Field(3.0, gt=0, description="... sigma per metre of residual")
+    centroid_noise_floor_m: float = Field(0.1, gt=0, description="... the tightest sigma")
+    centroid_noise_extent_gain: float = Field(0.25, ge=0, description="... sigma at least this x the track's "
+                                              "extent (a bike's centroid jumps when its visible part changes)")
+    centroid_noise_min_speed_mps: float = Field(0.3, ge=0, description="... only for tracks whose line moves "
+                                                "at least this fast (clutter flickering in place keeps "
+                                                "measurement_sigma_m: else its track follows the flicker)")
     # association (tracking/association.py)
     gate_m: float = Field(1.5, gt=0, description="gate radius around a track's mean position")
     gate_spread_factor: float = Field(2.0, ge=0, description="gate grows by this times the particle RMS spread")

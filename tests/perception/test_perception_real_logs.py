@@ -156,7 +156,7 @@ def _red_car_track(path):
 @pytest.mark.slow
 @pytest.mark.parametrize("bag, max_rms_m, min_matched, min_coverage", [
     ("overtake_ego", 0.05, 0.95, 0.4), ("overtake_red", 0.05, 0.95, 0.5), ("intersection", 0.15, 0.6, 0.9),
-    ("parallel", 0.15, 0.75, 0.6), ("overtakes", 0.20, 0.85, 0.5)])
+    ("parallel", 0.15, 0.75, 0.6), ("overtakes", 0.15, 0.85, 0.5)])
 def test_datmo_other_car_track_against_motion_capture(shared_data, bag, max_rms_m, min_matched, min_coverage):
     """Issue 4's target: the other car's track within 0.15 m RMS of its motion-capture pose,
     with the distance to its *box* (Contract 2's rule: a centroid sees only the near sides).
@@ -194,7 +194,15 @@ def test_datmo_other_car_track_against_motion_capture(shared_data, bag, max_rms_
     Session 10 (``tracker.withhold_ratio`` 0.5: a track fed only small static fragments of itself
     for 0.2 s stops reporting, the red car's tails): RMS 0.002, 0.005, 0.083, 0.008, 0.135 m;
     within 1 m 100, 100, 72, 98, 99 %; coverage 56, 68, 100, 78, 57 %; overtakes over tracker seeds
-    0-3 0.269 -> 0.163 m (0.135 / 0.131 / 0.192 / 0.194), hence its bound 0.30 -> 0.20."""
+    0-3 0.269 -> 0.163 m (0.135 / 0.131 / 0.192 / 0.194), hence its bound 0.30 -> 0.20.
+    Session 12 (``tracker.centroid_noise``: each track associated with its own sigma, from its
+    centroids' jitter about a line; the red car's centroids are within 0.02 m step to step, the
+    0.25 m sigma left its track 0.14 m behind it with a velocity error of 1.1 m/s RMS, and static
+    fragments 0.5 m beside it took half the association weight): overtakes over tracker seeds
+    0-15 RMS 0.173 +- 0.040 -> 0.110 +- 0.040 m (seed 0 0.180 -> 0.070; 3 of 16 seeds above
+    0.15), within 1 m 96 -> 99 %, coverage 59 -> 68 %; the other bags' means unchanged (0.002,
+    0.005, 0.083-0.085, parallel 0.057 -> 0.060 +- 0.04), coverage not lower (51, 71, 100, 79 ->
+    80 %); hence its bound 0.20 -> 0.15, issue 4's target."""
     path = shared_data / "real" / "datmo" / f"{bag}.bag"
     if not path.is_file():
         pytest.skip(f"{path} missing")

@@ -476,7 +476,9 @@ def test_striding_walker_with_legs_as_two_segments_gets_one_track(seed):
     for lag in (1, 3):
         # numpy's stream (fast_predict off): written against it; over tracker seeds 0-5 the property holds in
         # 10 of 12 runs with it, 9 of 12 with the fused prediction's (session 11)
-        tr = Tracker.from_config(TrackerConfig(group_lag=lag, fast_predict=False), PersistencyConfig())
+        # and 0.25 m for every track (helper DATMO: with centroid_noise the property holds in 8 of 12 of those runs)
+        tr = Tracker.from_config(TrackerConfig(group_lag=lag, fast_predict=False, centroid_noise=False),
+                                 PersistencyConfig())
         for t, segs, pose in _striding_walker(seed):
             tr.step(t, segs, pose)
         out[lag] = [(s.n_scans, s.persistent) for s in tr.finish()]

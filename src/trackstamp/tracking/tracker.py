@@ -145,6 +145,7 @@ from numba import njit
 from trackstamp.records import Pose2D, Segment, SegmentBatch, TrackObservation
 from trackstamp.tracking.association import SampleJPDA
 from trackstamp.tracking.association import _pairwise_sum as _assoc_pairwise_sum
+from trackstamp.tracking.centroid_noise import CentroidJitter, TrackSigmaJPDA
 from trackstamp.tracking.chains import MotionChains, vacated
 from trackstamp.tracking.deleter import PersistencyDeleter
 from trackstamp.tracking.initiator import DynamicSegmentInitiator, _Blocks
@@ -201,7 +202,7 @@ def _filled(shape, value, dtype=np.float64) -> np.ndarray:
     return a
 
 
-_OVERWRITING_ASSOCIATE = SampleJPDA.associate
+_OVERWRITING_ASSOCIATE = (SampleJPDA.associate, TrackSigmaJPDA.associate)
 """The associator's method that may resample into the step's predicted array (``overwrite_particles``)."""
 
 @njit(cache=True, error_model="numpy")
@@ -411,8 +412,9 @@ class Tracker:
                  chain_redetect_all: bool = False, chain_min_p_dynamic: float = 0.0,
                  chain_large_min_p_dynamic: float = 0.0, withhold_ratio: float = 0.0,
                  withhold_min_extent_m: float = 0.15, withhold_after_s: float = 0.2,
-                 fast_predict: bool = False) -> None:
+                 fast_predict: bool = False, centroid_noise: CentroidJitter | None = None) -> None:
         self.motion_model = motion_model
+        self.centroid_noise = centroid_noise  # per-track association sigma (helper DATMO)
         self.associator = associator
         self.initiator = initiator
         self.deleter = deleter
@@ -492,8 +494,12 @@ class Tracker:
         (2, 2) from the design profile (the placeholder default when None)."""
         motion = CoordinatedTurnModel(cfg.accel_sigma_mps2, cfg.turn_accel_sigma_radps2,
                                       cfg.position_sigma_mps, cfg.max_speed_mps, cfg.max_turn_rate_radps)
-        assoc = SampleJPDA(cfg.p_detection, cfg.clutter_density_per_m2, cfg.measurement_sigma_m,
-                           cfg.gate_m, cfg.gate_spread_factor, cfg.max_events, cfg.ess_fraction)
+        assoc = (TrackSigmaJPDA if cfg.centroid_noise else SampleJPDA)(
+            cfg.p_detection, cfg.clutter_density_per_m2, cfg.measurement_sigma_m, cfg.gate_m, cfg.gate_spread_factor,
+            cfg.max_events, cfg.ess_fraction)
+        noise = CentroidJitter(cfg.centroid_noise_window_s, cfg.centroid_noise_min_samples, cfg.centroid_noise_gain,
+                               cfg.centroid_noise_floor_m, cfg.measurement_sigma_m,
+                               cfg.centroid_noise_extent_gain, cfg.centroid_noise_min_speed_mps) if cfg.centroid_noise else None
         init = DynamicSegmentInitiator(cfg.n_particles, cfg.init_p_dynamic, cfg.init_min_points,
                                        cfg.init_exclusion_m, cfg.init_explained_beta,
                                        cfg.init_position_sigma_m, cfg.init_speed_slow_mps,
@@ -520,7 +526,8 @@ class Tracker:
                    "peel_max_speed_mps", "peel_min_points", "revive_s", "revive_gate_m", "revive_gate_mps",
                    "chain_redetect_all", "chain_min_p_dynamic", "chain_large_min_p_dynamic",
                    "withhold_ratio", "withhold_min_extent_m", "withhold_after_s", "fast_predict")
-        return cls(motion, assoc, init, deleter, hmm, chains=chains, **{k: getattr(cfg, k) for k in options})
+        return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise,
+                   **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
     @property
@@ -674,6 +681,9 @@ class Tracker:
             kept_updated = np.zeros(0, dtype=bool)
         else:
             # 3. associate
+            if self.centroid_noise is not None:  # each track's own sigma (tracking/centroid_noise.py)
+                sig = self.centroid_noise.sigma(stamp_s, self._ids, self._extent)
+                self.associator.sigma_rows = sig[~self._lost] if self._lost.any() else sig
             beta = self._associate(centroids)
             # 4. the most probable segment per track
             beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best, chain_test = (
@@ -707,6 +717,8 @@ class Tracker:
                 if k.size:
                     k = k[rows[k] >= 0]
                     redetected[k[self.chains.moving(stamp_s, rows[k], pts, odom_T_base.inverse())]] = True
+            if self.centroid_noise is not None:  # the centroids the tracks report
+                self.centroid_noise.observe(stamp_s, self._ids, emit, z)
             # 5. HMM, all tracks at once (Y's speed part first)
             est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
                 stamp_s, m > 0, updated, radius_best, speed, redetected)
@@ -750,6 +762,8 @@ class Tracker:
                         persistency=float(self._p[i])))
             if new.size:
                 observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base))
+                if self.centroid_noise is not None:
+                    self.centroid_noise.observe(stamp_s, self._ids[-new.size:], np.ones(new.size, bool), centroids[new])
                 self._extent[-new.size:] = radius[new]
         if means is not None:
             self._keep_means(means[0], means[1], revived_rows)
@@ -865,7 +879,7 @@ class Tracker:
         """(T, M) beta of every track (lost tracks: 0) after the associator's update of the
         tracks that are not lost."""
         if not np.count_nonzero(self._lost):
-            if type(self.associator).associate is _OVERWRITING_ASSOCIATE:  # the predicted array is the step's own
+            if type(self.associator).associate in _OVERWRITING_ASSOCIATE:  # the predicted array is the step's own
                 res = self.associator.associate(self._particles, self._weights, centroids_m, self._rng,
                                                 overwrite_particles=True)
             else:
