@@ -88,9 +88,28 @@ class MotionConfig(_Section):
     p_static: float = Field(0.4, gt=0, lt=1)
     p_no_return: float = Field(0.6, gt=0, lt=1)
     prior: float = Field(0.5, gt=0, lt=1)
-    free_margin_m: float = Field(0.3, ge=0)
+    free_margin_m: float = Field(0.2, ge=0, description="an earlier beam counts as passing through a return's "
+                                 "spot when it reached this much beyond it (beyond the range noise). Session 12 "
+                                 "(helper WALK), with range_sigma_fraction 0.01 -> 0.003: 0.3 -> 0.2, see there")
     range_sigma_m: float = Field(0.03, gt=0)
-    range_sigma_fraction: float = Field(0.01, ge=0)
+    range_sigma_fraction: float = Field(0.003, ge=0, description="range noise model sigma(r) = range_sigma_m + this * "
+                                        "r. Session 12 (helper WALK): 0.01 gave sigma 0.30 m at 27 m (0.42 m for a "
+                                        "pair; the simulator's noise is 1.5 cm), so a far return got almost no "
+                                        "evidence either way (P ~ prior 0.5: far walkers' tracks never Redetected, "
+                                        "far clutter neither). 0.01 / 0.3 m -> 0.003 / 0.2 m, tracker replay on "
+                                        "re-recorded input, tracker seeds 0-3: tuning (campus 12/77/31, crowded "
+                                        "5/12) MOTA 0.709 -> 0.723 (every log up), IDF1 0.716 -> 0.723, misses "
+                                        "2512 -> 2357, false positives 291 -> 300, moving tracks ending persistent "
+                                        "0.814 -> 0.802, static clutter persistent 0.034 -> 0.027; validation (campus "
+                                        "53/44, crowded 41) 0.765 -> 0.777 (0.703/0.839/0.752 -> 0.734/0.854/0.744), "
+                                        "IDF1 0.725 -> 0.735, moving persistent 0.824 -> 0.829, clutter 0.025 -> "
+                                        "0.026 (crowded 41 0.030 -> 0.049); datmo overtakes box RMS seeds 0-3 "
+                                        "0.166/0.162/0.219/0.183 -> 0.180/0.185/0.100/0.163 m, coverage 57/49/59/52 -> "
+                                        "59/57/63/61 %. 0.002 / 0.15 m: tuning 0.727, IDF1 0.719, moving persistent "
+                                        "0.796 (crowded 5/12 0.662/0.696 against 0.670/0.705). With the 08:40 tree's "
+                                        "tracker (centroid_noise on): tuning 0.715 -> 0.720, validation 0.763 -> "
+                                        "0.779, moving persistent 0.802 -> 0.789 / 0.827 -> 0.820; "
+                                        "perception/motion.py")
     scan_interval_s: float = Field(0.15, ge=0, description="target age step of the earlier scans compared")
     max_age_s: float = Field(1.0, gt=0)
     neighbour_beams: int = Field(1, ge=0)

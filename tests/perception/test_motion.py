@@ -657,4 +657,5 @@ def test_lag_options_from_config_and_reference_choice():
     assert stamp - det._buffer[0].scan.stamp_s < 0.9 + 0.2
     with pytest.raises(ValueError):
         MotionDetector(long_lags_s=(1.5,))  # beyond max_age_s
-    np.testing.assert_allclose(det._margins([(1.0, 0.0, 0.2), (2.0, 0.0, -0.1)]).ravel(), [0.6, 0.45])
+    np.testing.assert_allclose(det._margins([(1.0, 0.0, 0.2), (2.0, 0.0, -0.1)]).ravel(),
+                               [det.free_margin_m + 0.3, det.free_margin_m + 0.15])

@@ -266,6 +266,54 @@ are what the tracker gained on campus 12: misses 1648 -> 2060). On the validatio
 adds show up in the per-return figures but are a small share of the tracker's misses. Cost when
 on (one more forward test, on the 0.9 s scan): motion detection 0.49 -> ~0.75 ms per scan in
 ``eval_frontend.py`` on a loaded machine; off, ``P(dynamic)`` is unchanged bit for bit.
+
+Far walkers and the range noise model (session 12, helper WALK; shipped: ``MotionConfig``
+``range_sigma_fraction`` 0.003, ``free_margin_m`` 0.2; the class keeps 0.01 / 0.3 for the unit
+tests' synthetic scenes). Of the tracks of moving objects that did not end persistent on the
+tuning logs (tracker seed 0), most were walkers at 25-32 m (median range 27 m against 17 m for
+those that did, segments of median 2 returns) whose segments sat at P(dynamic) 0.50 exactly in
+~40 % of their scans: no evidence at all, so NonRedetected. Per lag, on the returns of moving
+pedestrians within 30 m (crowded seed 5, first 1500 scans, the simulator's hits; ``/tmp/WALK/
+evid.py``): at 0.15 s 53 % "ended at the spot" (98 % of those on the walker's own earlier
+returns: it moved less than the margin), 29 % passed, 17 % occluded; beyond 15 m each lag was
+occluded in 25-48 % (the window's nearest return on other agents 53-60 %, scenery 16-25 %,
+mixed pixels 9-14 %), and 16 % of those returns were taken for mixed pixels (a nearer neighbour
+beam on another agent or the walker's other leg). What remained was soft: sigma(r) = 0.03 + 0.01
+r is 0.30 m at 27 m (0.42 m for the pair; the simulator's range noise is 1.5 cm plus 1 cm
+quantisation), so a beam that passed 0.6 m beyond a walker gave p_pass 0.76 and one that ended
+at a static spot log-odds +0.05: far walkers and far clutter alike stayed at the prior. With
+0.003 the pair's sigma at 27 m is 0.16 m; that alone made the short lags' "ended at it" on a
+walker's own returns firm static evidence (pedestrian recall beyond 15 m 0.52 -> 0.47), so the
+margin went from 0.3 to 0.2 m (a walker moves 0.2 m in 0.15 s). Per return, P > 0.6 (same
+returns), old -> shipped: moving pedestrians 0.731 -> 0.755 (beyond 15 m 0.521 -> 0.557), cars
+0.715 -> 0.729, bikes 0.902 -> 0.911; bushes 0.161 -> 0.153, poles 0.075 -> 0.057, parked cars
+0.0005 -> 0.0001, trunks 0.0027 -> 0.0027, stopped agents 0.0081 -> 0.0070. Other pairs there:
+0.003 / 0.3 m pedestrians 0.689, bushes 0.074; 0.003 / 0.15 m 0.782, bushes 0.201, stopped agents
+0.019; 0.002 / 0.15 m 0.780, 0.187; 0.003 / 0.25 m 0.721, 0.108; 0.005 / 0.2 m 0.765, 0.170. Through
+the tracker (input re-recorded with ``tests/tracking/pers_record.py``, ``replay_seeds.py`` tracker
+seeds 0-3), old -> shipped: tuning logs (campus 12/77/31, crowded 5/12) MOTA 0.709 -> 0.723
+(0.740/0.730/0.745/0.654/0.677 -> 0.747/0.736/0.759/0.670/0.705), IDF1 0.716 -> 0.723, misses
+2512 -> 2357, false positives 291 -> 300, moving tracks ending persistent 0.814 -> 0.802 (more
+tracks on far walkers, a smaller share of them confirmed), static clutter persistent 0.034 ->
+0.027; validation (campus 53/44, crowded 41) 0.765 -> 0.777 (0.703/0.839/0.752 -> 0.734/0.854/
+0.744), IDF1 0.725 -> 0.735, misses 2166 -> 2063, false positives 258 -> 288, moving persistent
+0.824 -> 0.829, clutter 0.025 -> 0.026 (crowded 41 0.030 -> 0.049). 0.002 / 0.15 m on the tuning
+logs: 0.727, IDF1 0.719, moving persistent 0.796 (the crowded logs 0.662 / 0.696 against 0.670 /
+0.705). datmo bags (real SICK), tracker seeds 0-3, overtakes' red-car box RMS 0.166 / 0.162 /
+0.219 / 0.183 -> 0.180 / 0.185 / 0.100 / 0.163 m (mean 0.183 -> 0.157), within 1 m 92-97 -> 96-99 %,
+coverage 49-59 -> 57-63 %; the other bags unchanged within a point or two (seed 0). The figures
+above are with the committed tracker (a8e0263); with the tracker of the 08:40 working tree (the
+association's per-track ``centroid_noise`` on, helper DATMO) the same inputs gave tuning 0.715 ->
+0.720 (campus 12 +0.015, crowded 12 +0.028, crowded 5 -0.010, campus 31 -0.007), IDF1 0.723 ->
+0.724, moving persistent 0.802 -> 0.789, clutter 0.031 -> 0.029; validation 0.763 -> 0.779 (0.708 /
+0.831 / 0.752 -> 0.728 / 0.860 / 0.749), IDF1 0.726 -> 0.731, moving persistent 0.827 -> 0.820,
+clutter 0.026 -> 0.027; datmo overtakes (seeds 0-3) 0.139 / 0.150 / 0.072 / 0.153 -> 0.070 / 0.143 /
+0.150 / 0.067 m (mean 0.129 -> 0.108), coverage 63-69 -> 63-71 %, intersection within 1 m 76 -> 91 %
+(seed 0).
+Not tried for want of time: keeping the free-space test's window from calling a spot occluded
+when only a neighbour beam ended well before it and the centre beam passed (for far walkers 33-59
+% of their "occluded" lags would pass, but trunks, mixed pixels and parked cars next to nearer
+things were flagged 3-10x as often per return, ~0.3 % of building and parked-car returns).
 """
 
 from __future__ import annotations

@@ -297,6 +297,21 @@ class MotionChains:
     car's track ended, a new one waits for the detector), not while creeping with a track; keeping
     standing car-sized established tracks (deleter rule (c) held 4 / 10 s for extent >= 1 m)
     measured 0.704 -> 0.697 / 0.692, static clutter persistent 3.9 -> 5.1 %: not landed.
+
+    Session 12 (helper WALK), not landed: a *walking* test of a chain, for the far walkers whose
+    1-2 returns sit at the prior (``perception/motion.py``: most of the moving tracks that did not
+    end persistent) and whose line test fails (the centroid of one leg swings by more than
+    ``line_tol_m``: it passed in 17 % of such tracks' tries on crowded 5, 15 % for clutter). Over
+    at least 0.8 s of samples, running means of three moving at 0.5-2.5 m/s net, net displacement
+    >= 0.4 of the means' path, >= 20 % of the span's updates dynamic. Over the first 1.56 s of the
+    tracks lasting that long (tracker seed 0, campus 12, crowded 5/12) it held for 14 of 34 moving
+    tracks that did not end persistent and 7 of 290 static ones. Tracker replay, seeds 0/1, tuning
+    logs, against 0.718 for the same seeds: as a reason for rule (b)'s long age (a walker-like track
+    kept 8 s whatever its speed estimate and extent) 0.711, static clutter persistent 0.040 (campus
+    12 0.759 -> 0.719, false positives 168 -> 259: slow cars kept); only for measurements of radius
+    <= 0.5 m 0.716, clutter 0.032, moving persistent 0.811 (kept tracks do not get Redetected); as
+    Y = Redetected (radius <= 0.5 m) 0.681, false positives 291 -> 666, clutter 0.066 (crowded 12
+    0.115), moving persistent 0.837. Removed (and its tracker hooks).
     """
 
     def __init__(self, window_s: float = 1.0, min_displacement_m: float = 0.4, line_tol_m: float = 0.25,

@@ -12,6 +12,12 @@ misses, not the HMM); 55 of those ended by rule (b) at ``min_age_static_s`` (1.5
 restarting on the same walker. Not landed: ``delete_min_age_static_s`` 3 s, tracker replay seeds
 0-3, tuning logs: moving tracks ending persistent 0.814 -> 0.838 but static clutter 0.034 ->
 0.049 and MOTA 0.709 -> 0.701 (false positives 291 -> 433 per log).
+
+Session 12 (helper WALK), on the session-12 motion detector's recorded input (``MotionConfig``
+range_sigma_fraction 0.003, free_margin_m 0.2) and the 08:50 working tree's tracker, seeds 0-3,
+tuning logs: ``delete_min_age_static_s`` 3 s MOTA 0.720 -> 0.721, IDF1 0.724 -> 0.715, moving
+tracks ending persistent 0.789 -> 0.832, static clutter 0.029 -> 0.031: not landed. A walker-like
+chain as a reason for the long age: ``chains.MotionChains``'s docstring (not landed).
 """
 
 from __future__ import annotations

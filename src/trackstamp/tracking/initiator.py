@@ -16,6 +16,11 @@ help much: the shipped tracker already starts a track 0.2-1.0 s after a car move
 11 of 12 restarts; the 12th creeps at 0.3 m/s), when the car has moved 0.05-0.3 m, too little for
 its old outline to be seen empty; of its 10 firings on campus 12, 4 were on moving objects, 3 on
 cars still standing (0.03-0.2 m/s), 3 on nothing.
+
+Session 12 (helper WALK), on the session-12 motion detector's recorded input and the 08:50 working
+tree's tracker, seeds 0-3, tuning logs: ``init_min_points`` 1 (a far walker's one return starts a
+track) MOTA 0.720 -> 0.720, IDF1 0.724 -> 0.718, misses 2430 -> 2205 but false positives 281 ->
+461, moving tracks ending persistent 0.789 -> 0.717 (many more short tracks): not landed.
 """
 
 from __future__ import annotations
