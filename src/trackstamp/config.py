@@ -530,14 +530,36 @@ class StampConfig(_Section):
                                   "tracker's largest per-update speed")
     speed_window_s: float = Field(2.0, gt=0, description="robust max speed: time span of a speed")
     speed_quantile: float = Field(0.9, ge=0, le=1, description="robust max speed: percentile")
+    speed_consistency_tol_m: float | None = Field(
+        0.3, ge=0, description="robust max speed: a 2 s span counts only if its segment centroids lie within this RMS "
+        "(plus speed_consistency_extent_share x the track's median segment size) of their least-squares line in time; "
+        "none does: the median span speed (stamps/speed.py; null: every span counts, as before). Spans over a hop (a "
+        "track coasting through a 0.3-1 s miss, picked up again 4-9 m away on clutter or another walker) are steps, "
+        "not lines. Session 12 (SPIKE), laser-only streams, true moving stamped tracks, null -> 0.3 (+0.5 x size): "
+        "pedestrians above 3 m/s campus 3201/3202 15 -> 9 of 285, 3401/3402 29 -> 13 of 262, design seeds 0-4 "
+        "(p_bike_ahead 0.25 logs) 27 -> 20 of 512; bikes above 3 m/s unchanged or up (83.9 -> 85.5, 80.0, 79.0 %); "
+        "bikes whose max speed drops by over 10 %: 2/62, 0/45, 3/124 (impure tracks, 43-66 % on the bike; one "
+        "3.76 -> 2.82 m/s, true 4.96), cars 1/271, 2/250, 2/499; median error to the true object's max speed "
+        "bikes 0.32 -> 0.29, 0.45 -> 0.38, 0.31 -> 0.31 m/s. Fig. 6 EM on max speed alone (design prior, shipped "
+        "profile): 79.8 -> 81.2 (3201/3202), 74.3 -> 78.5 % (3401/3402). A fixed 0.5 m without the size term: "
+        "the same pedestrians, 4-4.5 % of vehicles drop (a car's visible outline slides along its body). The rest "
+        "above 3 m/s: mostly tracks shorter than 2 s (whole-span mean; a minimum span of 1 s dropped 15 % of "
+        "the bikes, which are short-tracked too)")
+    speed_consistency_extent_share: float = Field(
+        0.5, ge=0, description="robust max speed: share of the track's median segment size (bounding-box diagonal) "
+        "added to speed_consistency_tol_m (0.25 with 0.4 m: the same pedestrians on 3201/3202, vehicles "
+        "dropping 1.2 instead of 0.9 %)")
 
     def build_kwargs(self) -> dict:
         """Keyword arguments of ``trackstamp.stamps.build.build_stamp``."""
-        return self.model_dump(exclude={"max_speed_source", "speed_window_s", "speed_quantile"})
+        return self.model_dump(exclude={"max_speed_source", "speed_window_s", "speed_quantile",
+                                        "speed_consistency_tol_m", "speed_consistency_extent_share"})
 
     def speed_kwargs(self) -> dict:
         """Keyword arguments of ``trackstamp.stamps.speed.robust_max_speed``."""
-        return {"window_s": self.speed_window_s, "quantile": self.speed_quantile}
+        return {"window_s": self.speed_window_s, "quantile": self.speed_quantile,
+                "consistency_tol_m": self.speed_consistency_tol_m,
+                "consistency_extent_share": self.speed_consistency_extent_share}
 
 
 class ClusteringConfig(_Section):
