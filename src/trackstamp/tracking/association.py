@@ -69,6 +69,11 @@ baseline numpy is built for (two lanes, no fused multiply-add), checked against 
 import (:data:`EINSUM_DOT_EXACT`; where it differs, the session-8 calls run,
 :meth:`SampleJPDA._associate_reference`, also the reference of the tests). Clusters of three or
 more tracks are still enumerated between the two calls.
+
+Session 12: ``_associate_rows_kernel`` is ``_associate_kernel`` with each track's own sigma^2
+and 2 pi sigma^2 as (T,) rows (tracking/centroid_noise.py's per-track sigma in the one call;
+``_associate_kernel`` calls it with equal rows: the same operations, bit for bit,
+tests/tracking/test_sigfuse_exact.py).
 """
 
 from __future__ import annotations
@@ -342,26 +347,34 @@ class SampleJPDA:
         particles = np.ascontiguousarray(particles, dtype=np.float64)
         weights = np.ascontiguousarray(weights, dtype=np.float64)
         centroids_m = np.ascontiguousarray(centroids_m, dtype=np.float64).reshape(-1, 2)
-        t, p = weights.shape
+        p = weights.shape[1]
         if self._compiled and EINSUM_DOT_EXACT:  # session 9: one compiled call up to the resampling draws
             sig2 = self.measurement_sigma_m ** 2
-            b = 1.0 - self.p_detection
-            (gated, ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask,
-             r) = _associate_kernel(particles, weights, centroids_m, self.gate_m, self.gate_spread_factor, sig2,
-                                    2.0 * np.pi * sig2, self.p_detection, self.clutter_density_per_m2, b,
-                                    self.max_events, self.ess_fraction * p)
-            exact = np.empty(t, dtype=bool)
-            exact.fill(True)  # np.ones without its Python-level wrapper
-            if rest.size:  # clusters of three or more tracks: enumerated, then the weights
-                solve_clusters(g, track_label, seg_label, rest, b, self.max_events, beta, beta0, exact)
-                new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, self.ess_fraction * p)
-                r = int(np.count_nonzero(mask))
-            if r:
-                kernel = (_resample_inplace_kernel if overwrite_particles and particles.flags.writeable
-                          else _resample_kernel)
-                particles = kernel(particles, new_w, mask, rng.random((r, 1)))
-            return _result(beta, beta0, exact, gated, particles, new_w)
+            return self._finish(_associate_kernel(
+                particles, weights, centroids_m, self.gate_m, self.gate_spread_factor, sig2, 2.0 * np.pi * sig2,
+                self.p_detection, self.clutter_density_per_m2, 1.0 - self.p_detection, self.max_events,
+                self.ess_fraction * p), particles, weights, rng, overwrite_particles)
         return self._associate_reference(particles, weights, centroids_m, rng)
+
+    def _finish(self, out: tuple, particles: np.ndarray, weights: np.ndarray, rng: np.random.Generator,
+                overwrite_particles: bool) -> AssociationResult:
+        """The association from ``_associate_kernel``'s (or ``_associate_rows_kernel``'s) values
+        ``out``: clusters of three or more tracks enumerated (then the weights), the resampling
+        draws (into ``particles`` themselves with ``overwrite_particles``)."""
+        gated, ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask, r = out
+        t, p = weights.shape
+        exact = np.empty(t, dtype=bool)
+        exact.fill(True)  # np.ones without its Python-level wrapper
+        if rest.size:  # clusters of three or more tracks: enumerated, then the weights
+            solve_clusters(g, track_label, seg_label, rest, 1.0 - self.p_detection, self.max_events, beta, beta0,
+                           exact)
+            new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, self.ess_fraction * p)
+            r = int(np.count_nonzero(mask))
+        if r:
+            kernel = (_resample_inplace_kernel if overwrite_particles and particles.flags.writeable
+                      else _resample_kernel)
+            particles = kernel(particles, new_w, mask, rng.random((r, 1)))
+        return _result(beta, beta0, exact, gated, particles, new_w)
 
     def _associate_reference(self, particles: np.ndarray, weights: np.ndarray, centroids_m: np.ndarray,
                              rng: np.random.Generator) -> AssociationResult:
@@ -502,16 +515,33 @@ def _gate_kernel(pos, spread, centroids, gate_m, factor):  # pragma: no cover - 
 @njit(cache=True, error_model="numpy")
 def _likelihoods_kernel(particles, centroids, ti, sj, sig2, norm):  # pragma: no cover - compiled
     """(K, P) l_tj(p) of the gated pairs (numpy reference: ``particle_likelihoods``; ``sig2`` = sigma^2, ``norm`` = 2 pi sigma^2)."""
+    return _likelihoods_rows_kernel(particles, centroids, ti, sj, _row(particles.shape[0], sig2),
+                                    _row(particles.shape[0], norm))
+
+
+@njit(cache=True, error_model="numpy")
+def _row(n, value):  # pragma: no cover - compiled
+    """(n,) filled with ``value``: a scalar sigma as every track's."""
+    out = np.empty(n)
+    out[:] = value
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _likelihoods_rows_kernel(particles, centroids, ti, sj, sig2, norm):  # pragma: no cover - compiled
+    """:func:`_likelihoods_kernel` with track t's own ``sig2[t]`` and ``norm[t]`` (the same operations
+    in the same order: equal rows give the scalar's values bit for bit; session 12)."""
     k, p = ti.shape[0], particles.shape[1]
     out = np.empty((k, p))
     for q in range(k):
         t, j = ti[q], sj[q]
         cx, cy = centroids[j, 0], centroids[j, 1]
+        s2, nm = sig2[t], norm[t]
         for i in range(p):
             dx = particles[t, i, 0] - cx
             dy = particles[t, i, 1] - cy
             d2 = (dx * dx + dy * dy) * -0.5
-            out[q, i] = math.exp(d2 / sig2) / norm
+            out[q, i] = math.exp(d2 / s2) / nm
     return out
 
 
@@ -845,6 +875,22 @@ def _gate_likelihoods_kernel(particles, weights, pos, spread2, centroids, gate_m
     order, their (K, P) likelihoods (:func:`_likelihoods_kernel`) and the (K, P) weight rows of
     their tracks (``weights[ti]``, for the numpy dot product): (gated, ti, sj, lik, w_pairs)."""
     t, p = weights.shape
+    gated, ti, sj, lik = _gate_likelihoods_rows_kernel(particles, pos, spread2, centroids, gate_m, factor,
+                                                       _row(t, sig2), _row(t, norm))
+    k = ti.shape[0]
+    w_pairs = np.empty((k, p))
+    for q in range(k):
+        w_pairs[q, :] = weights[ti[q], :]
+    return gated, ti, sj, lik, w_pairs
+
+
+@njit(cache=True, error_model="numpy")
+def _gate_likelihoods_rows_kernel(particles, pos, spread2, centroids, gate_m, factor, sig2,
+                                  norm):  # pragma: no cover - compiled
+    """The gate (spread_t = sqrt(``spread2``), :func:`_gate_kernel`), its pairs in ``np.nonzero``
+    order and their (K, P) likelihoods with track t's own ``sig2[t]``, ``norm[t]``
+    (:func:`_likelihoods_rows_kernel`): (gated, ti, sj, lik)."""
+    t = pos.shape[0]
     spread = np.empty(t)
     for i in range(t):
         spread[i] = math.sqrt(spread2[i])
@@ -862,11 +908,7 @@ def _gate_likelihoods_kernel(particles, weights, pos, spread2, centroids, gate_m
                 ti[q] = i
                 sj[q] = j
                 q += 1
-    lik = _likelihoods_kernel(particles, centroids, ti, sj, sig2, norm)
-    w_pairs = np.empty((k, p))
-    for q in range(k):
-        w_pairs[q, :] = weights[ti[q], :]
-    return gated, ti, sj, lik, w_pairs
+    return gated, ti, sj, _likelihoods_rows_kernel(particles, centroids, ti, sj, sig2, norm)
 
 
 @njit(cache=True, error_model="numpy")
@@ -973,16 +1015,49 @@ def _associate_kernel(particles, weights, centroids, gate_m, factor, sig2, norm,
     """:meth:`SampleJPDA._associate_reference` up to the resampling draws in one call (session 9):
     means and spreads, gate and likelihoods, the two dot products (``_einsum_rows``), factors,
     closed forms and, when no cluster is left to enumerate, the weights (``_factors_reweight_kernel``):
-    (gated, ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask, r)."""
+    (gated, ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask, r).
+    :func:`_associate_rows_kernel` with every track at ``sig2``, ``norm``."""
+    t = weights.shape[0]
+    return _associate_rows_kernel(particles, weights, centroids, gate_m, factor, _row(t, sig2), _row(t, norm),
+                                  p_detection, clutter, b, max_events, ess_min, False)
+
+
+@njit(cache=True, error_model="numpy")
+def _associate_rows_kernel(particles, weights, centroids, gate_m, factor, sig2, norm, p_detection, clutter, b,
+                           max_events, ess_min, sums_in_order):  # pragma: no cover - compiled
+    """:func:`_associate_kernel` with track t's own sigma^2 ``sig2[t]`` and 2 pi sigma^2 ``norm[t]``
+    (session 12: the per-track sigma of tracking/centroid_noise.py in the one call). The spreads
+    and the mean likelihoods are summed as ``np.einsum`` does (``_einsum_rows``) or, with
+    ``sums_in_order``, in particle order (the order :class:`~trackstamp.tracking.centroid_noise.
+    TrackSigmaJPDA` has summed them in since it came: its outputs unchanged)."""
     t, p = weights.shape
     m = centroids.shape[0]
     pos, d2 = _mean_and_sq_dist_kernel(particles, weights)
     spread2 = np.empty(t)
-    _einsum_rows(weights, d2, spread2)
-    gated, ti, sj, lik, w_pairs = _gate_likelihoods_kernel(particles, weights, pos, spread2, centroids, gate_m,
-                                                           factor, sig2, norm)
-    lbar = np.empty(ti.shape[0])
-    _einsum_rows(w_pairs, lik, lbar)
+    if sums_in_order:
+        for i in range(t):
+            acc = 0.0
+            for q in range(p):
+                acc += weights[i, q] * d2[i, q]
+            spread2[i] = acc
+    else:
+        _einsum_rows(weights, d2, spread2)
+    gated, ti, sj, lik = _gate_likelihoods_rows_kernel(particles, pos, spread2, centroids, gate_m, factor, sig2,
+                                                       norm)
+    k = ti.shape[0]
+    lbar = np.empty(k)
+    if sums_in_order:
+        for q in range(k):
+            i = ti[q]
+            acc = 0.0
+            for r in range(p):
+                acc += weights[i, r] * lik[q, r]
+            lbar[q] = acc
+    else:
+        w_pairs = np.empty((k, p))
+        for q in range(k):
+            w_pairs[q, :] = weights[ti[q], :]
+        _einsum_rows(w_pairs, lik, lbar)
     if t and m:
         (ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask,
          r) = _factors_reweight_kernel(gated, ti, sj, lik, lbar, p_detection, clutter, b, max_events, weights, ess_min)

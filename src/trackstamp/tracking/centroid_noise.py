@@ -15,6 +15,31 @@ last ``window_s``) says how tight its likelihood may be.
 :class:`TrackSigmaJPDA` is :class:`SampleJPDA` with per-track sigmas (the tracker sets
 ``sigma_rows`` before each association; where every sigma is the configured one it is
 ``SampleJPDA.associate`` itself, bit for bit).
+
+Speed (session 12, helper SIGFUSE; the outputs unchanged bit for bit: tests/tracking/
+test_sigfuse_exact.py, and tracker replays of campus 12 and crowded 5 on the WALK recordings,
+tracker seeds 0/1, give the same observations with their speeds and persistencies, tracks and
+every scan's particles and weights as 48383e0). A scan with a track tighter than
+``measurement_sigma_m`` ran the association as two compiled calls and Python between them; it
+is now the one fused call of the scalar path (``association._associate_rows_kernel``: each
+track's sigma^2 and 2 pi sigma^2 as rows, in-place resampling kept). ``CentroidJitter``'s
+``sigma`` / ``observe`` are one compiled call each (an id's row found by a merge walk), and the
+rows are rebuilt by a compiled kernel when tracks come or go (``np.isin`` / ``np.union1d`` and
+fancy indexing took 140-170 us, 0.09-0.13 times a scan).
+Measured (two busy cores, load 4-6): the same recorded association inputs (every 4th call of a
+replay, tracker seed 1, best of 7): campus 12 0.093-0.097 -> 0.092-0.094 ms a call, crowded 5
+0.129-0.137 -> 0.127-0.135, the scalar path (no per-track sigma) 0.076-0.078 / 0.112-0.118:
+of the remaining ~0.015 ms, 0.010 are the particle-order sums (a serial chain: numpy's einsum
+adds two lanes) kept for the unchanged outputs, the rest the dispatch and rows in Python.
+``TrackSigmaJPDA.sums_in_order = False`` sums as the scalar path does (0.081 / 0.117 ms a
+call): the replays above then give the same observations and tracks, their speeds within
+7e-15 m/s (not bit for bit); left on. ``sigma`` 8.3 -> 3.8 us, ``observe`` 12.0 -> 2.3 us a
+call (10 tracks), a track coming and going 303 -> 55 us. Tracker replays (tracker CPU per
+scan, seeds 0/1, best of 3, the two trees one after the other, load 6.5-7.3): campus 12 0.336
+-> 0.281-0.295, crowded 5 0.431-0.434 -> 0.374-0.376, campus 44 0.335-0.363 -> 0.297-0.305 ms
+(centroid_noise off, other tracks: 0.26 / 0.37-0.40 / 0.27). ``trackstamp bench --only frontend
+--only tracking``, best of 3 (base load 2.0-4.8, new 1.2-4.4): front end 1.248 -> 1.160 ms a
+scan, its tracking stage 0.749 -> 0.673, JPDA bench 0.871 -> 0.800 ms (MOTA unchanged).
 """
 
 from __future__ import annotations
@@ -24,16 +49,7 @@ import math
 import numpy as np
 from numba import njit
 
-from trackstamp.tracking.association import (
-    AssociationResult,
-    SampleJPDA,
-    _factors_reweight_kernel,
-    _mean_and_sq_dist_kernel,
-    _resample_inplace_kernel,
-    _resample_kernel,
-    _reweight_kernel,
-    solve_clusters,
-)
+from trackstamp.tracking.association import AssociationResult, SampleJPDA, _associate_rows_kernel
 
 _SAMPLE_ASSOCIATE = SampleJPDA.associate
 
@@ -66,73 +82,131 @@ class CentroidJitter:
 
     def _sync(self, ids: np.ndarray) -> None:
         """Rows for exactly ``ids`` (the tracker's live ids, ascending): ended tracks' rows
-        dropped, new ones empty."""
-        ids = np.asarray(ids, dtype=np.int64)
-        if ids.shape == self._ids.shape and np.array_equal(ids, self._ids):
-            return
-        keep = np.isin(self._ids, ids)
-        old_ids = self._ids[keep]
-        pos = np.searchsorted(old_ids, ids)
-        have = (pos < old_ids.size) & (old_ids[np.minimum(pos, max(old_ids.size - 1, 0))] == ids) if old_ids.size \
-            else np.zeros(ids.size, dtype=bool)
-        slots = self._t.shape[1]
-        t = np.full((ids.size, slots), np.nan)
-        xy = np.zeros((ids.size, slots, 2))
-        head = np.zeros(ids.size, dtype=np.int64)
-        t[have], xy[have], head[have] = self._t[keep][pos[have]], self._xy[keep][pos[have]], self._head[keep][pos[have]]
-        self._ids, self._t, self._xy, self._head = ids.copy(), t, xy, head
+        dropped, new ones empty (compiled: ``np.isin`` and the fancy indexing cost ~150 us)."""
+        self._t, self._xy, self._head = _synced_kernel(self._ids, self._t, self._xy, self._head, ids)
+        self._ids = ids.copy()
 
     def sigma(self, stamp_s: float, ids: np.ndarray, extent_m: np.ndarray) -> np.ndarray:
         """(T,) association sigma at ``stamp_s`` of the tracks ``ids`` (ascending, as the
         tracker keeps them) of extents ``extent_m`` (T,), from their last ``window_s`` of
-        centroids."""
-        self._sync(ids)
-        if self._t0 is None or not self._ids.size:
-            return np.full(self._ids.size, self.ceiling_m)
-        return _sigma_kernel(self._t, self._xy, self.window_s, self.min_samples, self.min_speed_mps, self.gain,
-                             np.ascontiguousarray(extent_m, dtype=np.float64), self.extent_gain, self.floor_m,
-                             self.ceiling_m)
+        centroids. One compiled call (each id's row found by a merge walk: ids without one get
+        ``ceiling_m``); the rows are synced to ``ids`` (ended tracks' dropped) only when they differ."""
+        ids = np.asarray(ids, dtype=np.int64)
+        out, same = _sigma_kernel(self._ids, self._t, self._xy, ids, self.window_s, self.min_samples,
+                                  self.min_speed_mps, self.gain, np.asarray(extent_m, dtype=np.float64),
+                                  self.extent_gain, self.floor_m, self.ceiling_m)
+        if not same:
+            self._sync(ids)
+        return out
 
     def observe(self, stamp_s: float, ids: np.ndarray, updated: np.ndarray, centroids_m: np.ndarray) -> None:
         """Record the measured centroids ``centroids_m`` (T, 2) odom of the ``updated`` (T,)
-        tracks ``ids`` (ascending; new ones get rows) at ``stamp_s``."""
+        tracks ``ids`` (ascending; new ones get rows) at ``stamp_s``. One compiled call while
+        every id has a row."""
         ids = np.asarray(ids, dtype=np.int64)
-        if ids.shape != self._ids.shape or not np.array_equal(ids, self._ids):
-            if not (self._ids.size and ids.size and ids[0] > self._ids[-1]):
-                self._sync(np.union1d(self._ids, ids))  # ids not yet seen, among known ones
-            else:  # new tracks (ids above every known one): rows appended
-                self._sync(np.concatenate([self._ids, ids]))
         if self._t0 is None:
             self._t0 = float(stamp_s)
-        upd = np.asarray(updated, dtype=bool)
-        rows = np.searchsorted(self._ids, ids[upd]) if ids.shape != self._ids.shape else np.flatnonzero(upd)
-        if rows.size:
-            _observe_kernel(self._t, self._xy, self._head, rows, float(stamp_s) - self._t0,
-                            np.ascontiguousarray(np.asarray(centroids_m, dtype=np.float64)[upd]))
+        upd = np.asarray(updated, dtype=np.bool_)
+        cents = np.asarray(centroids_m, dtype=np.float64)
+        if _observe_kernel(self._ids, self._t, self._xy, self._head, ids, upd, float(stamp_s) - self._t0, cents):
+            return
+        self._sync(_union_kernel(self._ids, ids))  # ids not yet seen (new tracks): rows added
+        _observe_kernel(self._ids, self._t, self._xy, self._head, ids, upd, float(stamp_s) - self._t0, cents)
 
 
 @njit(cache=True, error_model="numpy")
-def _observe_kernel(t, xy, head, rows, stamp, cents):  # pragma: no cover - compiled
-    """Write ``cents`` (K, 2) at ``stamp`` into the ring slot ``head`` of each of ``rows``."""
+def _rows_of(known, ids, rows):  # pragma: no cover - compiled
+    """``rows[i]`` = the index of ``ids[i]`` in ``known`` (both ascending), -1 where it has none
+    (a merge walk); returns whether ``ids`` and ``known`` are the same ids."""
+    k = 0
+    n = known.shape[0]
+    for i in range(ids.shape[0]):
+        v = ids[i]
+        while k < n and known[k] < v:
+            k += 1
+        rows[i] = k if k < n and known[k] == v else -1
+    same = ids.shape[0] == n
+    if same:
+        for i in range(n):
+            if rows[i] != i:
+                return False
+    return same
+
+
+@njit(cache=True, error_model="numpy")
+def _synced_kernel(known, t, xy, head, ids):  # pragma: no cover - compiled
+    """(t, xy, head) with the rows of exactly ``ids``: those of ``known`` copied, new ones empty."""
+    n, slots = ids.shape[0], t.shape[1]
+    rows = np.empty(n, dtype=np.int64)
+    _rows_of(known, ids, rows)
+    t2 = np.full((n, slots), np.nan)
+    xy2 = np.zeros((n, slots, 2))
+    head2 = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        r = rows[i]
+        if r >= 0:
+            t2[i, :] = t[r, :]
+            xy2[i, :, :] = xy[r, :, :]
+            head2[i] = head[r]
+    return t2, xy2, head2
+
+
+@njit(cache=True, error_model="numpy")
+def _union_kernel(a, b):  # pragma: no cover - compiled
+    """``np.union1d(a, b)`` of two ascending arrays of distinct ids (a merge)."""
+    out = np.empty(a.shape[0] + b.shape[0], dtype=np.int64)
+    i = k = n = 0
+    while i < a.shape[0] or k < b.shape[0]:
+        if k == b.shape[0] or (i < a.shape[0] and a[i] < b[k]):
+            v = a[i]
+            i += 1
+        elif i == a.shape[0] or b[k] < a[i]:
+            v = b[k]
+            k += 1
+        else:
+            v = a[i]
+            i += 1
+            k += 1
+        out[n] = v
+        n += 1
+    return out[:n].copy()
+
+
+@njit(cache=True, error_model="numpy")
+def _observe_kernel(known, t, xy, head, ids, updated, stamp, cents):  # pragma: no cover - compiled
+    """Write the ``updated`` rows of ``cents`` (T, 2) at ``stamp`` into the ring slot ``head`` of
+    the rows of their ``ids`` in ``known``; False (nothing written) when some id of ``ids`` has
+    no row (:meth:`CentroidJitter.observe` then adds rows and calls again)."""
+    rows = np.empty(ids.shape[0], dtype=np.int64)
+    _rows_of(known, ids, rows)
+    for q in range(ids.shape[0]):
+        if rows[q] < 0:
+            return False
     slots = t.shape[1]
-    for q in range(rows.shape[0]):
+    for q in range(ids.shape[0]):
+        if not updated[q]:
+            continue
         i = rows[q]
         k = head[i] % slots
         t[i, k] = stamp
         xy[i, k, 0] = cents[q, 0]
         xy[i, k, 1] = cents[q, 1]
         head[i] += 1
+    return True
 
 
 @njit(cache=True, error_model="numpy")
-def _sigma_kernel(t, xy, window, min_samples, min_speed, gain, extent, extent_gain, floor,
+def _sigma_kernel(known, t, xy, ids, window, min_samples, min_speed, gain, extent, extent_gain, floor,
                   ceiling):  # pragma: no cover - compiled
-    """:meth:`CentroidJitter.sigma` per row: clip(max(gain x jitter, extent_gain x extent),
-    floor, ceiling), ``ceiling`` where the jitter is NaN (too few samples, too slow)."""
+    """:meth:`CentroidJitter.sigma` of ``ids`` (rows found in ``known``): clip(max(gain x jitter,
+    extent_gain x extent), floor, ceiling), ``ceiling`` where the jitter is NaN (too few samples,
+    too slow) or the id has no row; and whether ``ids`` are ``known``."""
+    rows = np.empty(ids.shape[0], dtype=np.int64)
+    same = _rows_of(known, ids, rows)
     jit = _line_jitter(t, xy, window, min_samples, min_speed)
-    out = np.empty(jit.shape[0])
-    for i in range(jit.shape[0]):
-        j = jit[i]
+    out = np.empty(ids.shape[0])
+    for i in range(ids.shape[0]):
+        j = jit[rows[i]] if rows[i] >= 0 else np.nan
         if j != j:
             out[i] = ceiling
             continue
@@ -140,9 +214,7 @@ def _sigma_kernel(t, xy, window, min_samples, min_speed, gain, extent, extent_ga
         e = extent_gain * extent[i]
         v = v if v >= e else e
         out[i] = ceiling if v > ceiling else (floor if v < floor else v)
-    return out
-
-
+    return out, same
 @njit(cache=True, error_model="numpy")
 def _line_jitter(t, xy, window, min_samples, min_speed):  # pragma: no cover - compiled
     """(T,) per-axis RMS residual of a least-squares line x(t), y(t) through each row's samples
@@ -187,90 +259,32 @@ def _line_jitter(t, xy, window, min_samples, min_speed):  # pragma: no cover - c
     return out
 
 
-@njit(cache=True, error_model="numpy")
-def _gate_likelihoods_per_track_kernel(particles, weights, centroids, gate_m, factor, sig2):  # pragma: no cover
-    """The association's front in one pass, with track t's own sigma^2 ``sig2[t]``: the gate
-    (segment j within ``gate_m + factor x`` the particles' RMS spread of track t's mean), its
-    pairs in row order, their (K, P) likelihoods and (K,) weighted means: (gated, ti, sj, lik, lbar)."""
-    t, p = weights.shape
-    m = centroids.shape[0]
-    pos, d2 = _mean_and_sq_dist_kernel(particles, weights)
-    gated = np.zeros((t, m), dtype=np.bool_)
-    k = 0
-    for i in range(t):
-        s2 = 0.0
-        for q in range(p):
-            s2 += weights[i, q] * d2[i, q]
-        radius = gate_m + factor * math.sqrt(s2)
-        r2 = radius * radius
-        for j in range(m):
-            dx = pos[i, 0] - centroids[j, 0]
-            dy = pos[i, 1] - centroids[j, 1]
-            if dx * dx + dy * dy <= r2:
-                gated[i, j] = True
-                k += 1
-    ti = np.empty(k, dtype=np.int64)
-    sj = np.empty(k, dtype=np.int64)
-    lik = np.empty((k, p))
-    lbar = np.empty(k)
-    q = 0
-    for i in range(t):
-        s2 = sig2[i]
-        norm = 2.0 * np.pi * s2
-        for j in range(m):
-            if gated[i, j]:
-                ti[q], sj[q] = i, j
-                cx, cy = centroids[j, 0], centroids[j, 1]
-                acc = 0.0
-                for r in range(p):
-                    dx = particles[i, r, 0] - cx
-                    dy = particles[i, r, 1] - cy
-                    v = math.exp((dx * dx + dy * dy) * -0.5 / s2) / norm
-                    lik[q, r] = v
-                    acc += weights[i, r] * v
-                lbar[q] = acc
-                q += 1
-    return gated, ti, sj, lik, lbar
-
-
 class TrackSigmaJPDA(SampleJPDA):
     """:class:`SampleJPDA` whose likelihoods use each track's own sigma, ``sigma_rows`` (T,)
     set by the tracker before :meth:`associate` (None, or all at ``measurement_sigma_m`` or
-    above: the parent's association unchanged)."""
+    above: the parent's association unchanged). Otherwise one compiled call as the parent's
+    (``association._associate_rows_kernel`` with each track's sigma^2 and 2 pi sigma^2; the
+    spreads and mean likelihoods summed in particle order, as since this class came)."""
 
     sigma_rows: np.ndarray | None = None
+    sums_in_order: bool = True
+    """The spreads and mean likelihoods summed in particle order (the outputs since DATMO); False:
+    in numpy einsum's order, as the scalar path (~0.01 ms a scan faster, other outputs: docstring)."""
 
     def associate(self, particles: np.ndarray, weights: np.ndarray, centroids_m: np.ndarray,
                   rng: np.random.Generator, overwrite_particles: bool = False) -> AssociationResult:
         sig = self.sigma_rows
         t = np.shape(weights)[0]
-        if sig is None or sig.shape[0] != t or not np.any(sig < self.measurement_sigma_m):
+        if sig is None or sig.shape[0] != t or not (sig < self.measurement_sigma_m).any():
             if overwrite_particles and SampleJPDA.associate is _SAMPLE_ASSOCIATE:  # (not a test's stand-in)
                 return super().associate(particles, weights, centroids_m, rng, overwrite_particles=True)
             return super().associate(particles, weights, centroids_m, rng)
         particles = np.ascontiguousarray(particles, dtype=np.float64)
         weights = np.ascontiguousarray(weights, dtype=np.float64)
         centroids_m = np.ascontiguousarray(centroids_m, dtype=np.float64).reshape(-1, 2)
-        p, m = weights.shape[1], centroids_m.shape[0]
-        gated, ti, sj, lik, lbar = _gate_likelihoods_per_track_kernel(
-            particles, weights, centroids_m, self.gate_m, self.gate_spread_factor,
-            np.ascontiguousarray(sig, dtype=np.float64) ** 2)
-        # the JPDA marginals and the particle update as SampleJPDA's (its compiled pieces)
-        exact = np.ones(t, dtype=bool)
-        if not m:
-            beta, beta0 = np.zeros((t, 0)), np.ones(t)
-            new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, self.ess_fraction * p)
-        else:
-            miss = 1.0 - self.p_detection
-            out = _factors_reweight_kernel(gated, ti, sj, lik, lbar, self.p_detection, self.clutter_density_per_m2,
-                                           miss, self.max_events, weights, self.ess_fraction * p)
-            ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask = out[:12]
-            if rest.size:  # clusters of three or more tracks
-                solve_clusters(g, track_label, seg_label, rest, miss, self.max_events, beta, beta0, exact)
-                new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, self.ess_fraction * p)
-        n_resample = int(np.count_nonzero(mask))
-        if n_resample:
-            in_place = overwrite_particles and particles.flags.writeable
-            particles = (_resample_inplace_kernel if in_place else _resample_kernel)(
-                particles, new_w, mask, rng.random((n_resample, 1)))
-        return AssociationResult(beta, beta0, exact, gated, particles, new_w)
+        sig2 = np.ascontiguousarray(sig, dtype=np.float64) ** 2
+        return self._finish(_associate_rows_kernel(
+            particles, weights, centroids_m, self.gate_m, self.gate_spread_factor, sig2, 2.0 * np.pi * sig2,
+            self.p_detection, self.clutter_density_per_m2, 1.0 - self.p_detection, self.max_events,
+            self.ess_fraction * weights.shape[1], self.sums_in_order), particles, weights, rng,
+            overwrite_particles)
