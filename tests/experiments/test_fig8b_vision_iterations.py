@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from trackstamp.config import TrackstampConfig
+from trackstamp.errors import InputError
 from trackstamp.learning.classifiers import classifier_from_config
 
 
@@ -32,5 +33,5 @@ def test_fitted_vision_logitboost_runs_its_iterations():
 
 
 def test_rejects_zero_iterations():
-    with pytest.raises(ValueError):
+    with pytest.raises(InputError, match="classifier.logitboost_iterations_vision"):
         TrackstampConfig().updated({"classifier": {"logitboost_iterations_vision": 0}})
