@@ -26,6 +26,7 @@ import pandas as pd
 
 from trackstamp.config import SimConfig
 from trackstamp.errors import InputError
+from trackstamp.io.atomic import ensure_dir
 from trackstamp.records import Pose2D
 from trackstamp.sim import ego as ego_mod
 from trackstamp.sim.agents import (
@@ -254,8 +255,8 @@ def simulate_log(out: Path, *, scenario: str = "campus", duration_s: float = 600
         raise InputError(f"duration must be positive, got {duration_s}")
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError("output exists and is not empty (choose a new path)", path=out)
+    ensure_dir(out.parent)
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
     except OSError as e:
         raise InputError(f"cannot write here ({e.strerror})", path=out.parent) from None
