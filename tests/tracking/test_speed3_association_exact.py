@@ -195,7 +195,7 @@ def test_tracker_on_a_crowd_equals_the_previous_association(monkeypatch):
     those of the previous association path."""
     scene = make_scene(n_targets=20, duration_s=4.0, seed=808)
     n_clusters = [0]
-    compiled = asc._enumerate_kernel
+    compiled = asc._enumerate_kernel  # counted in the previous path (the new one enumerates inside one compiled call)
 
     def counted(*args):
         n_clusters[0] += 1
@@ -210,9 +210,10 @@ def test_tracker_on_a_crowd_equals_the_previous_association(monkeypatch):
                         for o in obs] + [tr._particles.tobytes(), tr._weights.tobytes()])
         return out, [(s.track_id, s.t_end_s, s.n_scans, s.persistency, s.max_speed_mps) for s in tr.finish()]
 
-    monkeypatch.setattr(asc, "_enumerate_kernel", counted)
     new = run()
     monkeypatch.setattr(SampleJPDA, "associate", associate_previous)
+    monkeypatch.setattr(SampleJPDA, "_solve_compiled", False)  # the per-track sigmas' path: clusters between calls
+    monkeypatch.setattr(asc, "_enumerate_kernel", counted)
     old = run()
     assert n_clusters[0] > 20
     assert sum(len(o) - 2 for o in new[0]) > 300

@@ -250,9 +250,11 @@ class RunningExtentsPool:
                             np.ascontiguousarray(current, dtype=np.float64), float(self.min_points), out)
 
     def reserve(self, slots: np.ndarray) -> None:
-        """Room for one more scan of each track in ``slots`` (n,) (rows grown to a power of two)."""
-        need = int(self._count[slots].max()) + slots.shape[0]
+        """Room for one more scan of each track in ``slots`` (n,) (rows grown to a power of two).
+        The common case (room enough) is one compiled call (``_reserve_need_kernel``: the fancy
+        index and ``max`` took ~4 us every scan; session 13)."""
         cap = self._along.shape[1]
+        need = _reserve_need_kernel(self._count, slots)
         if need > cap:
             while cap < need:
                 cap *= 2
@@ -261,6 +263,19 @@ class RunningExtentsPool:
                 grown = np.zeros((old.shape[0], cap))
                 grown[:, :old.shape[1]] = old
                 setattr(self, name, grown)
+
+
+@njit(cache=True)
+def _reserve_need_kernel(count, slots):  # pragma: no cover - compiled
+    """``int(count[slots].max()) + slots.shape[0]`` for slots within ``count`` (0 for none)."""
+    if slots.shape[0] == 0:
+        return 0
+    top = count[slots[0]]
+    for k in range(1, slots.shape[0]):
+        v = count[slots[k]]
+        if v > top:
+            top = v
+    return top + slots.shape[0]
 
 
 @njit(cache=True, error_model="numpy")

@@ -74,6 +74,20 @@ Session 12: ``_associate_rows_kernel`` is ``_associate_kernel`` with each track'
 and 2 pi sigma^2 as (T,) rows (tracking/centroid_noise.py's per-track sigma in the one call;
 ``_associate_kernel`` calls it with equal rows: the same operations, bit for bit,
 tests/tracking/test_sigfuse_exact.py).
+
+Session 13 (helper SPEEDF; bit for bit: tests/tracking/test_speedf_exact.py): on the bench's
+crowded log (25 tracks, 40 measurements a scan) half the scans have clusters of three or more
+tracks (288 of three, 114 of four, ... up to eleven in 746 scans), each enumerated between two
+compiled calls, the weights recomputed after them: ``_associate_solved_kernel`` solves them
+inside the one call (``_solve_clusters_kernel``: the same enumeration and marginals, the
+logarithms and exponentials compiled where they equal numpy's, :data:`EXP_LOG_EXACT`, checked
+at import), then the weights, and boxes five arrays instead of eleven; a cluster for cheap
+JPDA or of more than 63 segments sends the call back to the two-call path (the same values).
+The recorded associations of that log (``TrackSigmaJPDA``, in place, load 5-8 on two cores):
+278 -> 231 us a call (median of 6; its kernel ~100 us, of which the likelihoods' exponentials
+and divisions ~55, the means and squared distances ~23). The resampling copies element by
+element (no slice views per particle; ~15 % of it); with ``sums_in_order`` the spreads are summed
+as the squared distances come (no (T, P) array: ~2 us a call).
 """
 
 from __future__ import annotations
@@ -320,6 +334,9 @@ class SampleJPDA:
 
     _compiled = True
     """:meth:`associate` as one compiled call (False: the session-8 calls, the reference)."""
+    _solve_compiled = True
+    """The clusters of three or more tracks enumerated inside that call (``_associate_solved_kernel``,
+    session 13; False: between two calls, :func:`solve_clusters`, the reference: the same values)."""
 
     def __init__(self, p_detection: float = 0.9, clutter_density_per_m2: float = 0.01,
                  measurement_sigma_m: float = 0.2, gate_m: float = 1.5,
@@ -350,11 +367,36 @@ class SampleJPDA:
         p = weights.shape[1]
         if self._compiled and EINSUM_DOT_EXACT:  # session 9: one compiled call up to the resampling draws
             sig2 = self.measurement_sigma_m ** 2
+            if self._solve_compiled and EXP_LOG_EXACT:  # session 13: the clusters solved in that call too
+                t = weights.shape[0]
+                res = self._finish_solved(_associate_solved_kernel(
+                    particles, weights, centroids_m, self.gate_m, self.gate_spread_factor, _row(t, sig2),
+                    _row(t, 2.0 * np.pi * sig2), self.p_detection, self.clutter_density_per_m2,
+                    1.0 - self.p_detection, self.max_events, self.ess_fraction * p, False), particles, rng,
+                    overwrite_particles)
+                if res is not None:
+                    return res
             return self._finish(_associate_kernel(
                 particles, weights, centroids_m, self.gate_m, self.gate_spread_factor, sig2, 2.0 * np.pi * sig2,
                 self.p_detection, self.clutter_density_per_m2, 1.0 - self.p_detection, self.max_events,
                 self.ess_fraction * p), particles, weights, rng, overwrite_particles)
         return self._associate_reference(particles, weights, centroids_m, rng)
+
+    def _finish_solved(self, out: tuple, particles: np.ndarray, rng: np.random.Generator,
+                       overwrite_particles: bool) -> AssociationResult | None:
+        """The association from ``_associate_solved_kernel``'s values ``out`` (the resampling draws,
+        into ``particles`` themselves with ``overwrite_particles``); None when a cluster needs cheap
+        JPDA or holds more than 63 segments (rare: the caller runs :meth:`_finish`'s path instead)."""
+        ok, gated, beta, beta0, new_w, mask, r = out
+        if not ok:
+            return None
+        exact = np.empty(beta0.shape[0], dtype=bool)
+        exact.fill(True)
+        if r:
+            kernel = (_resample_inplace_kernel if overwrite_particles and particles.flags.writeable
+                      else _resample_kernel)
+            particles = kernel(particles, new_w, mask, rng.random((r, 1)))
+        return _result(beta, beta0, exact, gated, particles, new_w)
 
     def _finish(self, out: tuple, particles: np.ndarray, weights: np.ndarray, rng: np.random.Generator,
                 overwrite_particles: bool) -> AssociationResult:
@@ -475,6 +517,17 @@ def _pairwise_sum(a, n):  # pragma: no cover - compiled
     return 0.0 + res[0]
 
 
+@njit(inline="always", error_model="numpy")
+def _weighted_position(particles, weights, i):  # pragma: no cover - compiled
+    """Track ``i``'s weighted mean position (x, y), summed in particle order."""
+    ax = 0.0
+    ay = 0.0
+    for j in range(weights.shape[1]):
+        ax += weights[i, j] * particles[i, j, 0]
+        ay += weights[i, j] * particles[i, j, 1]
+    return ax, ay
+
+
 @njit(cache=True, error_model="numpy")
 def _mean_and_sq_dist_kernel(particles, weights):  # pragma: no cover - compiled
     """(T, 2) weighted mean positions, (T, P) squared distance of each particle to its mean."""
@@ -482,11 +535,7 @@ def _mean_and_sq_dist_kernel(particles, weights):  # pragma: no cover - compiled
     pos = np.empty((t, 2))
     d2 = np.empty((t, p))
     for i in range(t):
-        ax = 0.0
-        ay = 0.0
-        for j in range(p):
-            ax += weights[i, j] * particles[i, j, 0]
-            ay += weights[i, j] * particles[i, j, 1]
+        ax, ay = _weighted_position(particles, weights, i)
         pos[i, 0] = ax
         pos[i, 1] = ay
         for j in range(p):
@@ -494,6 +543,26 @@ def _mean_and_sq_dist_kernel(particles, weights):  # pragma: no cover - compiled
             dy = particles[i, j, 1] - ay
             d2[i, j] = dx * dx + dy * dy
     return pos, d2
+
+
+@njit(cache=True, error_model="numpy")
+def _mean_and_spread_in_order_kernel(particles, weights):  # pragma: no cover - compiled
+    """(T, 2) weighted mean positions (as :func:`_mean_and_sq_dist_kernel`) and (T,) the weighted
+    squared distances to them summed in particle order (each distance as that kernel's ``d2``)."""
+    t, p = weights.shape
+    pos = np.empty((t, 2))
+    spread2 = np.empty(t)
+    for i in range(t):
+        ax, ay = _weighted_position(particles, weights, i)
+        pos[i, 0] = ax
+        pos[i, 1] = ay
+        acc = 0.0
+        for j in range(p):
+            dx = particles[i, j, 0] - ax
+            dy = particles[i, j, 1] - ay
+            acc += weights[i, j] * (dx * dx + dy * dy)
+        spread2[i] = acc
+    return pos, spread2
 
 
 @njit(cache=True, error_model="numpy")
@@ -613,10 +682,15 @@ def _resample_into(particles, weights, mask, u0, out):  # pragma: no cover - com
         if not cum[i] >= cum[i - 1]:  # a rounding above 1 before a row's last entry, or NaN
             ascending = False
             break
+    d = particles.shape[2]
+    src = np.empty((p, d))
     for k in range(r):
         off = float(k)
         prev_v, prev_lo = 0.0, -1
-        src = particles[rows[k]].copy()  # the row as it was (``out`` may be ``particles``)
+        row = rows[k]
+        for j in range(p):  # the row as it was (``out`` may be ``particles``)
+            for c in range(d):
+                src[j, c] = particles[row, j, c]
         for j in range(p):
             v = (u0[k, 0] + float(j)) / p + off
             if ascending and prev_lo >= 0 and v >= prev_v:  # walk on from the previous answer
@@ -633,7 +707,8 @@ def _resample_into(particles, weights, mask, u0, out):  # pragma: no cover - com
                         hi = mid
             prev_v, prev_lo = v, lo
             idx = min(max(lo - k * p, 0), p - 1)
-            out[rows[k], j, :] = src[idx, :]
+            for c in range(d):  # element by element: no slice views per particle (session 13)
+                out[row, j, c] = src[idx, c]
     for k in range(r):  # the resampled tracks' weights become uniform
         weights[rows[k], :] = 1.0 / p
 
@@ -1032,15 +1107,11 @@ def _associate_rows_kernel(particles, weights, centroids, gate_m, factor, sig2, 
     TrackSigmaJPDA` has summed them in since it came: its outputs unchanged)."""
     t, p = weights.shape
     m = centroids.shape[0]
-    pos, d2 = _mean_and_sq_dist_kernel(particles, weights)
-    spread2 = np.empty(t)
-    if sums_in_order:
-        for i in range(t):
-            acc = 0.0
-            for q in range(p):
-                acc += weights[i, q] * d2[i, q]
-            spread2[i] = acc
+    if sums_in_order:  # the squared distances summed as they come: no (T, P) array (session 13)
+        pos, spread2 = _mean_and_spread_in_order_kernel(particles, weights)
     else:
+        pos, d2 = _mean_and_sq_dist_kernel(particles, weights)
+        spread2 = np.empty(t)
         _einsum_rows(weights, d2, spread2)
     gated, ti, sj, lik = _gate_likelihoods_rows_kernel(particles, pos, spread2, centroids, gate_m, factor, sig2,
                                                        norm)
@@ -1070,3 +1141,102 @@ def _associate_rows_kernel(particles, weights, centroids, gate_m, factor, sig2, 
         r += mask[i]
     empty = np.zeros(0, dtype=np.int64)
     return gated, ti, sj, lik, lbar, np.zeros((t, m)), beta, beta0, empty, empty, empty, new_w, mask, r
+
+
+def _exp_log_exact() -> bool:
+    """Whether compiled ``math.exp`` / ``math.log`` give ``np.exp`` / ``np.log``'s values here (the
+    enumeration's weights: numpy's SIMD loops may differ in the last bit on some CPUs; then
+    :func:`solve_clusters` keeps the numpy calls). Checked at import on 20,000 values each."""
+    rng = np.random.default_rng(4321)
+    x = np.concatenate([rng.uniform(-745.0, 0.0, 5000), -rng.exponential(3.0, 5000), [0.0, -0.0, -np.inf, np.nan]])
+    y = np.concatenate([10.0 ** rng.uniform(-300.0, 300.0, 5000), rng.uniform(0.0, 10.0, 5000), [1.0, 0.1]])
+    ex, lg = np.empty_like(x), np.empty_like(y)
+    _exp_log_rows(x, y, ex, lg)
+    return ex.tobytes() == np.exp(x).tobytes() and lg.tobytes() == np.log(y).tobytes()
+
+
+@njit(cache=True, error_model="numpy")
+def _exp_log_rows(x, y, ex, lg):  # pragma: no cover - compiled
+    """``ex = exp(x)``, ``lg = log(y)`` element by element (for :func:`_exp_log_exact`)."""
+    for i in range(x.shape[0]):
+        ex[i] = math.exp(x[i])
+    for i in range(y.shape[0]):
+        lg[i] = math.log(y[i])
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_clusters_kernel(g, track_label, seg_label, rest, b, max_events, beta, beta0):  # pragma: no cover
+    """:func:`solve_clusters` for clusters that enumerate (status 0 of ``_enumerate_kernel``), its
+    logarithms and exponentials compiled (equal to numpy's where :data:`EXP_LOG_EXACT`): the
+    marginals written into ``beta``, ``beta0``; False as soon as a cluster would need cheap JPDA
+    or holds more than 63 segments (the caller then runs :func:`solve_clusters` for all of them:
+    the same writes, so the clusters solved here are overwritten with the same values)."""
+    t, m = g.shape
+    logb = math.log(b) if b > 0 else -np.inf
+    logg = np.zeros((t, m))  # log g where g > 0 (np.log(np.where(g > 0, g, 1.0))); only the clusters' rows
+    n_rest = rest.shape[0]
+    for i in range(t):
+        c = track_label[i]
+        inrest = False
+        for q in range(n_rest):
+            if rest[q] == c:
+                inrest = True
+                break
+        if inrest:
+            for j in range(m):
+                if g[i, j] > 0:
+                    logg[i, j] = math.log(g[i, j])
+    for q in range(n_rest):
+        c = rest[q]
+        nt = 0
+        for i in range(t):
+            nt += track_label[i] == c
+        ns = 0
+        for j in range(m):
+            ns += seg_label[j] == c
+        ti = np.empty(nt, dtype=np.int64)
+        sj = np.empty(ns, dtype=np.int64)
+        k = 0
+        for i in range(t):
+            if track_label[i] == c:
+                ti[k] = i
+                k += 1
+        k = 0
+        for j in range(m):
+            if seg_label[j] == c:
+                sj[k] = j
+                k += 1
+        status, shifted, parents, options, sizes = _enumerate_kernel(g, logg, logb, ti, sj, max_events)
+        if status != 0:
+            return False
+        w = np.empty(shifted.shape[0])
+        for k in range(shifted.shape[0]):
+            w[k] = math.exp(shifted[k])
+        _marginals_kernel(w, parents, options, sizes, ti, sj, beta, beta0)
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _associate_solved_kernel(particles, weights, centroids, gate_m, factor, sig2, norm, p_detection, clutter, b,
+                             max_events, ess_min, sums_in_order):  # pragma: no cover - compiled
+    """:func:`_associate_rows_kernel` with the clusters of three or more tracks solved in the same
+    call (``_solve_clusters_kernel``) and then the weights (``_reweight_kernel``), as
+    :meth:`SampleJPDA._finish` does between calls (session 13): (ok, gated, beta, beta0, new_w,
+    mask, r); ok False (a cluster for cheap JPDA or of more than 63 segments): run the two-call
+    path instead. Five arrays boxed instead of eleven, no Python per cluster."""
+    (gated, ti, sj, lik, lbar, g, beta, beta0, track_label, seg_label, rest, new_w, mask,
+     r) = _associate_rows_kernel(particles, weights, centroids, gate_m, factor, sig2, norm, p_detection, clutter,
+                                 b, max_events, ess_min, sums_in_order)
+    if rest.shape[0]:
+        if not _solve_clusters_kernel(g, track_label, seg_label, rest, b, max_events, beta, beta0):
+            return False, gated, beta, beta0, new_w, mask, r
+        new_w, mask = _reweight_kernel(weights, beta, beta0, ti, sj, lik, lbar, ess_min)
+        r = 0
+        for i in range(mask.shape[0]):
+            r += mask[i]
+    return True, gated, beta, beta0, new_w, mask, r
+
+
+EXP_LOG_EXACT = _exp_log_exact()
+"""Compiled ``math.exp`` / ``math.log`` equal numpy's here (checked at import; the clusters solved in
+the one compiled call need it, ``SampleJPDA._solve_compiled``)."""

@@ -40,6 +40,9 @@ scan, seeds 0/1, best of 3, the two trees one after the other, load 6.5-7.3): ca
 (centroid_noise off, other tracks: 0.26 / 0.37-0.40 / 0.27). ``trackstamp bench --only frontend
 --only tracking``, best of 3 (base load 2.0-4.8, new 1.2-4.4): front end 1.248 -> 1.160 ms a
 scan, its tracking stage 0.749 -> 0.673, JPDA bench 0.871 -> 0.800 ms (MOTA unchanged).
+Session 13 (helper SPEEDF): with a track tighter than ``measurement_sigma_m`` the clusters of
+three or more tracks are solved inside that one call too (``association._associate_solved_kernel``;
+the same values bit for bit: tests/tracking/test_speedf_exact.py).
 """
 
 from __future__ import annotations
@@ -49,7 +52,13 @@ import math
 import numpy as np
 from numba import njit
 
-from trackstamp.tracking.association import AssociationResult, SampleJPDA, _associate_rows_kernel
+from trackstamp.tracking.association import (
+    EXP_LOG_EXACT,
+    AssociationResult,
+    SampleJPDA,
+    _associate_rows_kernel,
+    _associate_solved_kernel,
+)
 
 _SAMPLE_ASSOCIATE = SampleJPDA.associate
 
@@ -283,6 +292,13 @@ class TrackSigmaJPDA(SampleJPDA):
         weights = np.ascontiguousarray(weights, dtype=np.float64)
         centroids_m = np.ascontiguousarray(centroids_m, dtype=np.float64).reshape(-1, 2)
         sig2 = np.ascontiguousarray(sig, dtype=np.float64) ** 2
+        if self._solve_compiled and EXP_LOG_EXACT:  # the clusters solved in the one call (session 13)
+            res = self._finish_solved(_associate_solved_kernel(
+                particles, weights, centroids_m, self.gate_m, self.gate_spread_factor, sig2, 2.0 * np.pi * sig2,
+                self.p_detection, self.clutter_density_per_m2, 1.0 - self.p_detection, self.max_events,
+                self.ess_fraction * weights.shape[1], self.sums_in_order), particles, rng, overwrite_particles)
+            if res is not None:
+                return res
         return self._finish(_associate_rows_kernel(
             particles, weights, centroids_m, self.gate_m, self.gate_spread_factor, sig2, 2.0 * np.pi * sig2,
             self.p_detection, self.clutter_density_per_m2, 1.0 - self.p_detection, self.max_events,

@@ -32,6 +32,21 @@ inside the compiled pass from its own seeded generator (SplitMix64, a 128-layer 
 sign comes with the abscissa: no branch on it) and, on the (..., 7) layout (:data:`TRIG_DIM`),
 carries each heading's cosine and sine, rotated by the turn: 24 tracks of 200 particles 0.40 ->
 0.12 ms (busy machine). Another random stream: a different tracker, checked on the replays.
+Session 13 (helper SPEEDF; bit for bit: tests/tracking/test_speedf_exact.py): the fused pass was
+one scalar loop (~13 ns of draws and ~14 ns of arithmetic a particle, the bench's crowded log);
+:func:`_predict_split_kernel` draws a block's normals first (the same stream, in the same order),
+then runs its arithmetic with the branches as selects and the half turn's series unconditionally,
+which LLVM vectorises (~7 ns a particle). Its bound is checked first (every |turn rate| within
+the limit and ``max_turn * dt < 0.198``: the half turn below the series' 0.1; |heading| <= 3.5:
+one wrap at most, Python's modulo exactly a subtraction or an addition there); where it fails
+(a long gap, a NaN) the scalar pass runs. The recorded predictions of the bench's crowded log
+(~5000 particles a call, load ~8 on 2 cores): 150 -> 121-126 us a call. A block's loop must run
+from 0 over its own view: ``range(lo, hi)`` over the whole array is not vectorised. Tried, not
+landed (another stream): two normals from each 64-bit draw (7 layer bits and a signed 25-bit
+abscissa each): 143 -> 125 us a call with the scalar arithmetic (moments of 4e6 draws: mean
+-0.0002, variance 0.9998, kurtosis 2.996); the draws' SplitMix64 outputs computed per position (the
+state is a counter) in a loop for LLVM to vectorise, then walked with the rare path (the same
+stream): not vectorised on AVX2 (no 64-bit multiply, no int64 -> double), 3.1 -> 6.9 ns a draw.
 """
 
 from __future__ import annotations
@@ -346,11 +361,15 @@ def predict_fast(particles: np.ndarray, dt_s: float, state: np.ndarray, accel_si
         out[...] = res
         return out
     sq = math.sqrt(dt_s)
+    args = (state, float(dt_s), accel_sigma_mps2 * sq, turn_accel_sigma_radps2 * sq, position_sigma_mps * sq,
+            float(max_speed_mps), float(max_turn_rate_radps))
     if out is None:
-        out = np.empty(p.shape)
-    _predict_trig_kernel(p.reshape(-1, d), out.reshape(-1, d), state, float(dt_s), accel_sigma_mps2 * sq,
-                         turn_accel_sigma_radps2 * sq, position_sigma_mps * sq, float(max_speed_mps),
-                         float(max_turn_rate_radps))
+        out = p.copy()
+    elif out is not p:
+        np.copyto(out, p)
+    flat = out.reshape(-1, d)  # holds the input now: predicted in place (each particle read before written)
+    if not _predict_split_kernel(flat, *args):  # vectorised arithmetic (session 13), else the scalar pass
+        _predict_trig_kernel(flat, flat, *args)
     return out
 
 
@@ -417,3 +436,93 @@ def _predict_trig_kernel(p, out, state, dt_s, accel_step, turn_step, jitter, max
         out[i, 5] = cm * ch - sm * sh
         out[i, 6] = sm * ch + cm * sh
     state[0] = s
+
+
+# --- the split prediction (session 13): the draws of a block first, then its arithmetic vectorised ---
+# The same draws in the same order and the same operations per particle as ``_predict_trig_kernel``
+# (bit for bit: tests/tracking/test_speedf_exact.py), where a bound checked first guarantees that
+# its branches go one way: the half turn within the series' range, the heading within one wrap.
+
+_SPLIT_BLOCK = 256
+"""Particles per block of the split prediction: 1024 normals (8 KiB) drawn, then their arithmetic."""
+_SPLIT_MAX_HEADING = 3.5
+"""The split prediction's bound on |heading| (rad; the state keeps it in [-pi, pi))."""
+
+
+@njit(cache=True, error_model="numpy")
+def _predict_split_kernel(a, state, dt_s, accel_step, turn_step, jitter, max_speed,
+                          max_turn):  # pragma: no cover - compiled
+    """:func:`_predict_trig_kernel` in place on ``a`` (N, 7) C-contiguous, for every particle at
+    once when its branches are known to go one way: every |turn rate| <= ``max_turn`` (so after
+    the clip |half turn| <= max_turn dt / 2 < 0.099: the series, never libm) and every |heading|
+    <= 3.5 (so the new heading + pi lies in [-2 pi, 4 pi): Python's float modulo is the one
+    subtraction or addition, exactly: Sterbenz for the first, the same rounding for the second);
+    returns False, nothing drawn or written, when the bound fails (a long gap, a NaN, an odd
+    input: the caller runs ``_predict_trig_kernel``). Per block of ``_SPLIT_BLOCK`` particles the
+    normals are drawn first (the same stream, the same order: four per particle), then the
+    arithmetic runs without branches (selects), which LLVM vectorises (AVX2: 4 lanes):
+    ~14 -> ~7 ns a particle for the arithmetic, the draws unchanged (~13 ns)."""
+    n = a.shape[0]
+    if not (max_turn * dt_s < 0.198 and math.isfinite(turn_step)):
+        return False
+    flat = a.reshape(n * TRIG_DIM)
+    bad = 0
+    for i in range(n):
+        bad += (not abs(flat[TRIG_DIM * i + 4]) <= max_turn) | (not abs(flat[TRIG_DIM * i + 2]) <= _SPLIT_MAX_HEADING)
+    if bad:
+        return False
+    nz = np.empty(4 * _SPLIT_BLOCK)
+    s = state[0]
+    for lo in range(0, n, _SPLIT_BLOCK):
+        hi = min(n, lo + _SPLIT_BLOCK)
+        for k in range(4 * (hi - lo)):
+            s, nz[k] = _normal(s)
+        _split_arithmetic(flat[TRIG_DIM * lo:TRIG_DIM * hi], nz, hi - lo, dt_s, accel_step, turn_step, jitter,
+                          max_speed, max_turn)
+    state[0] = s
+    return True
+
+
+@njit(inline="always", error_model="numpy")
+def _split_arithmetic(a, nz, n, dt_s, accel_step, turn_step, jitter, max_speed,
+                      max_turn):  # pragma: no cover - compiled
+    """``n`` particles of the flat (n * 7,) ``a`` in place with their normals ``nz`` (4 per
+    particle): :func:`_predict_trig_kernel`'s operations, the branches as selects and the series
+    of :func:`_small_cos_sin` and :func:`_sinc` (the caller checked their range). A loop from 0
+    over a block's own view: from an offset (``range(lo, hi)``) LLVM does not vectorise it."""
+    two_pi = 2.0 * np.pi
+    for i in range(n):
+        b = TRIG_DIM * i
+        q = 4 * i
+        h0 = a[b + 2]
+        v0 = a[b + 3]
+        w0 = a[b + 4]
+        c0 = a[b + 5]
+        s0 = a[b + 6]
+        v1 = nz[q] * accel_step + v0
+        w1 = nz[q + 1] * turn_step + w0
+        w1 = min(max(w1, -max_turn), max_turn)
+        rev = v1 < 0
+        h0 = h0 + np.pi if rev else h0
+        c0 = -c0 if rev else c0
+        s0 = -s0 if rev else s0
+        v1 = min(abs(v1), max_speed)
+        v = (abs(v0) + v1) * 0.5
+        dh = ((w0 + w1) * 0.5) * dt_s
+        half = 0.5 * dh
+        x2 = half * half
+        ch = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24 + x2 * (-1.0 / 720 + x2 * (1.0 / 40320))))
+        sinc = 1.0 + x2 * (-1.0 / 6 + x2 * (1.0 / 120 + x2 * (-1.0 / 5040 + x2 * (1.0 / 362880))))
+        sh = half * sinc
+        cm = c0 * ch - s0 * sh
+        sm = s0 * ch + c0 * sh
+        chord = sinc * (v * dt_s)
+        a[b] = (cm * chord + a[b]) + nz[q + 2] * jitter
+        a[b + 1] = (sm * chord + a[b + 1]) + nz[q + 3] * jitter
+        h1 = h0 + dh + np.pi
+        h1 = h1 + two_pi if h1 < 0.0 else (h1 - two_pi if h1 >= two_pi else h1)
+        a[b + 2] = h1 - np.pi
+        a[b + 3] = v1
+        a[b + 4] = w1
+        a[b + 5] = cm * ch - sm * sh
+        a[b + 6] = sm * ch + cm * sh
