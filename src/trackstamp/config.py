@@ -457,6 +457,37 @@ class TrackerConfig(_Section):
     withhold_after_s: float = Field(0.2, ge=0, description="... for at least this long (a walker's standing leg "
                                     "is such a fragment for a moment)")
     random_state: int = 0
+    # session 13 (helper CROWD): walkers abreast (tracking/tracker.py split_pairs)
+    pair_span_m: float = Field(0.0, ge=0, description="a measurement whose end returns lie this far apart or more "
+                               "(up to pair_max_span_m), claimed only by pedestrian-sized tracks, is cut in two "
+                               "walker-sized runs; the run that updates no track may start one (0: off). Why: "
+                               "walkers of a group abreast (0.55 m) are one segment and one track sits between "
+                               "them: 48 % of the tuning logs' misses. Tracker replay seeds 0-3, 0.55 with the "
+                               "defaults below: MOTA tuning (campus 12/77/31, crowded 5/12) 0.720 -> 0.749, "
+                               "validation (campus 53/44, crowded 41) 0.779 -> 0.795 (every log up or equal), "
+                               "IDF1 0.724 -> 0.739 / 0.731 -> 0.737, false positives +26 %, static clutter "
+                               "persistent 0.029 -> 0.025 / 0.027 -> 0.019, but moving tracks ending persistent "
+                               "0.789 -> 0.776 / 0.820 -> 0.792: not a default (tracking/tracker.py, session 13)")
+    pair_max_span_m: float = Field(1.2, gt=0, description="... at most this far apart")
+    pair_min_sep_m: float = Field(0.4, ge=0, description="... the runs' centroids at least this far apart")
+    pair_part_max_span_m: float = Field(0.6, gt=0, description="... each run's end returns at most this far apart")
+    pair_claim_m: float = Field(0.5, gt=0, description="... a track claims it with a return this close to its mean")
+    pair_exclusion_m: float = Field(0.3, ge=0, description="... a run starts no track this close to a track's mean "
+                                    "(claimed tracks up to 0.7 m, seeds 0/1, campus 12 / crowded 5: 0.2 MOTA 0.754 / 0.695, false "
+                                    "positives 138 / 886; 0.3 0.755 / 0.697, 149 / 753)")
+    pair_grace_s: float = Field(0.76, ge=0, description="... a track started on a run is no duplicate (rule (d)) "
+                                "for this long: two walkers 0.55 m abreast lie within duplicate_m at times (0: "
+                                "crowded 5 moving tracks ending persistent 0.745 -> 0.574, the runs' tracks deleted "
+                                "within ~4 scans)")
+    pair_min_gap_m: float = Field(0.0, ge=0, description="... the two returns beside the cut at least this far "
+                                  "apart and twice the measurement's median spacing (two bodies, not a bike's "
+                                  "frame or a car's side; 0: not checked). 0.1: campus 77 0.726, crowded 5 0.678 "
+                                  "against 0.766 / 0.699 without (seeds 0/1): most pairs' inner legs are closer")
+    pair_max_extent_m: float = Field(0.5, gt=0, description="... claiming tracks of at most this extent (in place "
+                                     "of peel_max_extent_m, also for the initiator's rule on the runs: a car's "
+                                     "corner is 0.5-0.7 m in radius, a pair's measurement ~0.45). 0.7 and no "
+                                     "maximum-speed test, seeds 0-3: tuning 0.745, validation 0.791, false "
+                                     "positives 450 per log against 342 (second tracks on cars and bikes)")
 
 
 class PersistencyConfig(_Section):

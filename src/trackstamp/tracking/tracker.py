@@ -121,6 +121,49 @@ arithmetic (139 -> 144 us per 4800 particles: the arithmetic loop does not vecto
 branch to libm); moving the ``p_seen`` update into the HMM kernel (the exactness tests' trackers
 have no ``p_seen`` rows).
 
+Session 13 (helper CROWD): where MOTA is lost. Tracker replay of the session-12 recordings
+(/tmp/WALK/c_m02), tracker seed 0, tuning logs (campus 12/77/31, crowded 5/12), moving objects within
+30 m, persistent tracks: 11 902 misses, 1 297 false positives, 135 switches (misses are ~88 % of the
+loss). Misses by cause (first that applies, /tmp/CROWD/decomp.py): a persistent track's observation
+lies within 1 m of the missed object but the track is matched to another object 5 682 (48 %; all but
+27 pedestrians: walkers of a group abreast, 0.55 m apart, one segment, one track on its centroid
+between them; of those looked at on campus 12 / crowded 5/12, ~75 % one raw segment, ~8 % joined by
+the grouping, ~17 % a measurement of their own that the initiator's exclusion keeps from a track);
+a track that never ends persistent 1 824 (1 698 of them older than the verdict's age: the motion
+detector's weak evidence); no track yet 2 013 (before the object's first persistent match: static-
+looking segments 1 007, 655 of them cars starting or slow; 1-2 returns 877, far walkers); no track
+between two matches 836 (lost and re-initiated), after the last 186; never tracked 594; a
+persistent track alive but not updated (coasting) 579, unconfirmed coasting 188. False positives:
+scenery 545, a second persistent track on a moving object 514, 1-2.5 m off a moving object 238.
+Switches: the previous track ended (fragmentation / re-initiation) 65, previous track alive and
+on another object (crossings, pair swaps) 40, alive but unobserved 30.
+
+Hence ``pair_span_m`` (:func:`split_pairs`; off by default): a measurement whose end returns lie
+0.55-1.2 m apart, claimed only by pedestrian-sized tracks (extent <= ``pair_max_extent_m`` 0.5 m,
+estimated and maximum speed <= ``peel_max_speed_mps``, >= ``split_min_scans`` updates), is cut at
+its best two-run split when the runs' centroids lie >= 0.4 m apart and each run spans <= 0.6 m; the
+run that updates no track starts one through the initiator's peeled rule (centroid >= 0.3 m from
+every track's mean), and such a track is no duplicate (rule (d)) for ``pair_grace_s`` 0.76 s.
+Tracker replay seeds 0-3, base -> on: MOTA tuning 0.720 -> 0.749 (campus 12 0.755 -> 0.755, 77
+0.738 -> 0.760, 31 0.741 -> 0.772, crowded 5 0.653 -> 0.702, 12 0.714 -> 0.754), validation 0.779
+-> 0.795 (campus 53 0.728 -> 0.745, 44 0.860 -> 0.862, crowded 41 0.749 -> 0.778); IDF1 0.724 ->
+0.739 / 0.731 -> 0.737; misses per log 2294 -> 1942, false positives 271 -> 342, switches 29 ->
+44; static clutter persistent 0.029 -> 0.025 / 0.027 -> 0.019 (every log <= 0.035); but moving
+tracks ending persistent 0.789 -> 0.776 / 0.820 -> 0.792 (more tracks on walkers, more of them
+short or weakly flagged), so not a default. Variants (campus 12/77 + crowded 5, seeds 0/1 unless
+said): claimed tracks up to 0.7 m extent and no maximum-speed test, seeds 0-3 all logs: tuning
+0.745, validation 0.791, false positives 450 (second tracks on cars and bikes), moving persistent
+0.762 / 0.771; no grace (a run's track deleted as a duplicate of the pair's centroid track within
+~4 scans): crowded 5 moving persistent 0.745 -> 0.574; grace 1.56 s (campus 77 / crowded 5 /
+campus 31, seeds 0/1): 0.755 / 0.698 / 0.755 against 0.766 / 0.699 / 0.775, false positives +25 %; ``duplicate_m`` 0.35 instead of the grace:
+crowded 5 false positives 503 -> 886; run exclusion 0.2 m (claimed tracks up to 0.7 m): campus 12
+/ crowded 5 0.754 / 0.695 against 0.755 / 0.697 at 0.3 m, false positives 138 / 886 against 149 /
+753; ``pair_min_gap_m`` 0.1 (the cut between two bodies, not along one surface): campus 77 0.726,
+crowded 5 0.678 (most pairs' inner legs are closer than that). Cost (compiled tests,
+``_split_pairs_kernel``; the initiator keeps its compiled rules in scans with no cut; replay, one
+process, load ~5): crowded 5 0.52-0.54 -> 0.56-0.77 ms per scan, campus 12 0.33-0.36 -> 0.43-0.49
+(more tracks; the first, numpy, version cost 0.21 ms per scan on its own).
+
 Not landed (session 10, patch kept outside the repo): adaptive particle counts, a settled track
 (>= 10 updates, one segment with beta >= 0.9) carrying fewer particles in the first slots of its
 row (the rest weighing 0). Tracker replay, tracker seeds 0/1 (seeds 2/3 move the mean by <= 0.005),
@@ -200,6 +243,125 @@ def _filled(shape, value, dtype=np.float64) -> np.ndarray:
     a = np.empty(shape, dtype=dtype)
     a.fill(value)
     return a
+
+
+@njit(cache=True, error_model="numpy")
+def _split_pairs_kernel(pts, bounds, track_pos, splittable, claim_m, min_span_m, max_span_m, min_sep_m,
+                        part_max_span_m, min_points, min_gap_m, cuts):  # pragma: no cover - compiled
+    """:func:`split_pairs`'s tests per measurement: ``cuts[j]`` the return index where measurement j
+    is cut (0: not cut); returns how many are cut."""
+    m = bounds.size - 1
+    t = track_pos.shape[0]
+    n_cut = 0
+    for j in range(m):
+        s, e = bounds[j], bounds[j + 1]
+        n = e - s
+        if n < 2 * min_points:
+            continue
+        span = np.hypot(pts[e - 1, 0] - pts[s, 0], pts[e - 1, 1] - pts[s, 1])
+        if span < min_span_m or span > max_span_m:
+            continue
+        claimed = False
+        ok = True
+        for i in range(t):
+            for r in range(s, e):
+                dx, dy = pts[r, 0] - track_pos[i, 0], pts[r, 1] - track_pos[i, 1]
+                if dx * dx + dy * dy <= claim_m * claim_m:
+                    claimed = True
+                    if not splittable[i]:
+                        ok = False
+                    break
+        if not claimed or not ok:
+            continue
+        # the best cut in beam order: least summed squared distance of both runs to their centroids
+        sx = sy = sq = 0.0
+        tx = ty = tq = 0.0
+        for r in range(s, e):
+            tx += pts[r, 0]
+            ty += pts[r, 1]
+            tq += pts[r, 0] ** 2 + pts[r, 1] ** 2
+        best, kb = np.inf, 0
+        for k in range(1, n - min_points + 1):
+            x, y = pts[s + k - 1, 0], pts[s + k - 1, 1]
+            sx += x
+            sy += y
+            sq += x * x + y * y
+            if k < min_points:
+                continue
+            rx, ry, rq = tx - sx, ty - sy, tq - sq
+            cost = (sq - (sx * sx + sy * sy) / k) + (rq - (rx * rx + ry * ry) / (n - k))
+            if cost < best:
+                best, kb = cost, k
+        if kb == 0:
+            continue
+        c1x, c1y = 0.0, 0.0
+        for r in range(s, s + kb):
+            c1x += pts[r, 0]
+            c1y += pts[r, 1]
+        c1x /= kb
+        c1y /= kb
+        c2x, c2y = (tx - c1x * kb) / (n - kb), (ty - c1y * kb) / (n - kb)
+        if (np.hypot(c1x - c2x, c1y - c2y) < min_sep_m
+                or np.hypot(pts[s + kb - 1, 0] - pts[s, 0], pts[s + kb - 1, 1] - pts[s, 1]) > part_max_span_m
+                or np.hypot(pts[e - 1, 0] - pts[s + kb, 0], pts[e - 1, 1] - pts[s + kb, 1]) > part_max_span_m):
+            continue
+        if min_gap_m > 0:
+            steps = np.empty(n - 1)
+            for r in range(n - 1):
+                steps[r] = np.hypot(pts[s + r + 1, 0] - pts[s + r, 0], pts[s + r + 1, 1] - pts[s + r, 1])
+            gap = steps[kb - 1]
+            if gap < min_gap_m or gap < 2.0 * np.median(steps):
+                continue
+        cuts[j] = s + kb
+        n_cut += 1
+    return n_cut
+
+
+def split_pairs(batch: SegmentBatch, track_pos_base_m: np.ndarray, splittable: np.ndarray, claim_m: float,
+                min_span_m: float, max_span_m: float, min_sep_m: float, part_max_span_m: float,
+                min_points: int = 2, min_gap_m: float = 0.0) -> tuple[SegmentBatch, np.ndarray]:
+    """Cut measurements of two walkers abreast in two: (the new batch, (M',) bool: block is a
+    part of a cut measurement).
+
+    A measurement is cut when its end returns (beam order) lie ``min_span_m`` to ``max_span_m``
+    apart, at least one track claims it (a return within ``claim_m`` of the track's predicted
+    mean, ``track_pos_base_m`` (T, 2) base_link) and every claiming track is ``splittable`` (T,)
+    (pedestrian-sized, slow, updated a few times: a bike's or a car's end keeps its
+    measurement), and its best cut in beam order (two runs of at least ``min_points`` returns,
+    least summed squared distance to their centroids) gives centroids at least ``min_sep_m``
+    apart and runs whose end returns lie at most ``part_max_span_m`` apart (walker-sized); with
+    ``min_gap_m > 0`` the two returns beside the cut must also lie at least that far apart and
+    twice the measurement's median spacing of neighbouring returns (two bodies, not one surface:
+    a bike's frame, a car's side).
+
+    Why: simulated groups walk 0.55 m abreast; the two walkers' inner legs are closer than the
+    0.3 m segmentation, so they are one segment, and one track sits on its centroid between
+    them, matched to one walker while the other is missed (session 13, the largest part of the
+    misses: CROWD). A single walker's segment spans at most ~0.5 m in 95 % of scans, a pair's
+    0.5-1.0 m. The runs are blocks of their own; the initiator treats them as peeled blocks
+    (a second track may start on the run that updated no track).
+    """
+    m = len(batch)
+    flags = np.zeros(m, dtype=bool)
+    if track_pos_base_m.shape[0] == 0 or m == 0:
+        return batch, flags
+    pts, bounds = batch.points_base_m, batch.bounds
+    cuts = np.zeros(m, dtype=np.int64)  # per measurement: the cut's return index (0: not cut)
+    n_cut = _split_pairs_kernel(pts, bounds, np.ascontiguousarray(track_pos_base_m, dtype=np.float64),
+                                np.asarray(splittable, dtype=np.bool_), float(claim_m), float(min_span_m),
+                                float(max_span_m), float(min_sep_m), float(part_max_span_m), int(min_points),
+                                float(min_gap_m), cuts)
+    if n_cut == 0:
+        return batch, flags
+    cut_of = np.flatnonzero(cuts)
+    cuts = cuts[cut_of]
+    new_bounds = np.sort(np.concatenate([bounds, np.asarray(cuts, dtype=np.int64)]))
+    out = SegmentBatch.trusted(batch.stamp_s, pts, batch.beam_indices, batch.p_dynamic, new_bounds)
+    was_cut = np.zeros(m, dtype=bool)
+    was_cut[cut_of] = True
+    # block i of the new batch comes from old measurement searchsorted(bounds, start_i, 'right') - 1
+    src = np.searchsorted(bounds, new_bounds[:-1], side="right") - 1
+    return out, was_cut[src]
 
 
 _OVERWRITING_ASSOCIATE = (SampleJPDA.associate, TrackSigmaJPDA.associate)
@@ -412,7 +574,11 @@ class Tracker:
                  chain_redetect_all: bool = False, chain_min_p_dynamic: float = 0.0,
                  chain_large_min_p_dynamic: float = 0.0, withhold_ratio: float = 0.0,
                  withhold_min_extent_m: float = 0.15, withhold_after_s: float = 0.2,
-                 fast_predict: bool = False, centroid_noise: CentroidJitter | None = None) -> None:
+                 fast_predict: bool = False, centroid_noise: CentroidJitter | None = None,
+                 pair_span_m: float = 0.0, pair_max_span_m: float = 1.2, pair_min_sep_m: float = 0.4,
+                 pair_part_max_span_m: float = 0.6, pair_claim_m: float = 0.5,
+                 pair_exclusion_m: float = 0.3, pair_grace_s: float = 0.76, pair_min_gap_m: float = 0.0,
+                 pair_max_extent_m: float = 0.5) -> None:
         self.motion_model = motion_model
         self.centroid_noise = centroid_noise  # per-track association sigma (helper DATMO)
         self.associator = associator
@@ -449,6 +615,16 @@ class Tracker:
         self.withhold_min_extent_m = withhold_min_extent_m
         self.withhold_after_s = withhold_after_s
         self.fast_predict = fast_predict
+        self.pair_span_m = pair_span_m  # split_pairs (0: off)
+        self.pair_max_span_m = pair_max_span_m
+        self.pair_min_sep_m = pair_min_sep_m
+        self.pair_part_max_span_m = pair_part_max_span_m
+        self.pair_claim_m = pair_claim_m
+        self.pair_exclusion_m = pair_exclusion_m
+        self.pair_grace_s = pair_grace_s
+        self.pair_min_gap_m = pair_min_gap_m
+        self.pair_max_extent_m = pair_max_extent_m
+        self._pair_born: dict[int, float] = {}  # id -> stamp of tracks started on a cut run (pair_grace_s)
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
         self._noise_state = generator_state(random_state)  # the fused prediction's generator (fast_predict)
@@ -525,7 +701,9 @@ class Tracker:
                    "group_lag", "group_lag_m", "init_rule_dynamic", "peel_m", "peel_max_extent_m",
                    "peel_max_speed_mps", "peel_min_points", "revive_s", "revive_gate_m", "revive_gate_mps",
                    "chain_redetect_all", "chain_min_p_dynamic", "chain_large_min_p_dynamic",
-                   "withhold_ratio", "withhold_min_extent_m", "withhold_after_s", "fast_predict")
+                   "withhold_ratio", "withhold_min_extent_m", "withhold_after_s", "fast_predict",
+                   "pair_span_m", "pair_max_span_m", "pair_min_sep_m", "pair_part_max_span_m", "pair_claim_m",
+                   "pair_exclusion_m", "pair_grace_s", "pair_min_gap_m", "pair_max_extent_m")
         return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise,
                    **{k: getattr(cfg, k) for k in options})
 
@@ -666,6 +844,16 @@ class Tracker:
                 est = (self._n_scans >= self.split_min_scans) & ~self._lost
                 pos, _ = self.state_estimates()
                 batch = split_claimed(batch, odom_T_base.inverse().apply(pos[est]), self.split_margin_m)
+            if self.pair_span_m > 0 and self.peel_m <= 0 and len(batch):
+                pos, vel = self.state_estimates()
+                act = ~self._lost
+                ok = ((self._n_scans >= self.split_min_scans) & self._small(vel)
+                      & (self._max_speed <= self.peel_max_speed_mps))  # a bike's track was fast once
+                batch, peeled = split_pairs(batch, odom_T_base.inverse().apply(pos[act]), ok[act], self.pair_claim_m,
+                                            self.pair_span_m, self.pair_max_span_m, self.pair_min_sep_m,
+                                            self.pair_part_max_span_m, self.peel_min_points, self.pair_min_gap_m)
+                if not peeled.any():  # nothing cut (most scans): the initiator's compiled rules, same verdicts
+                    peeled = None
         m = len(batch)
         pts = batch.points_base_m
         centroids, mean_pdyn, radius, dynamic, counts = (self._segment_values if self._compiled
@@ -728,8 +916,13 @@ class Tracker:
                 observations = batch.observations(rows_e, best.tolist(), stamp_s, self._ids.tolist(), odom_T_base,
                                                   speed.tolist(), redetected.tolist(), self._p.tolist())
             # 6. delete
+            exempt = self._lost
+            if self._pair_born:  # tracks started on a cut run: not duplicates for pair_grace_s
+                self._pair_born = {k: v for k, v in self._pair_born.items() if stamp_s - v < self.pair_grace_s}
+                if self._pair_born:
+                    exempt = self._lost | np.isin(self._ids, np.fromiter(self._pair_born, dtype=np.int64))
             gone = (self.deleter.rules if self._compiled else self.deleter.rules_reference)(
-                stamp_s, self._t_start, self._p, est, self._low_since, speed, self._extent, pos, vel, self._lost)
+                stamp_s, self._t_start, self._p, est, self._low_since, speed, self._extent, pos, vel, exempt)
             if np.count_nonzero(gone):
                 self._remove(gone)
                 keep = ~gone
@@ -751,7 +944,7 @@ class Tracker:
             act = ~self._lost if lost else slice(None)  # lost tracks neither explain nor exclude segments
             new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos[act], extent3[act], points_m,
                                         dynamic if self.init_rule_dynamic else None, taken, kept_updated[act],
-                                        peeled, small[act], self.peel_m)
+                                        peeled, small[act], self.peel_m if self.peel_m > 0 else self.pair_exclusion_m)
             if new.size and np.count_nonzero(self._lost):
                 new, revived = self._revive(stamp_s, new, centroids, pos)
                 revived_rows = np.array([i for i, _ in revived], dtype=np.int64)
@@ -762,6 +955,9 @@ class Tracker:
                         persistency=float(self._p[i])))
             if new.size:
                 observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base))
+                if self.pair_grace_s > 0 and peeled is not None and self.pair_span_m > 0 and self.peel_m <= 0:
+                    for tid in self._ids[-new.size:][peeled[new]].tolist():
+                        self._pair_born[int(tid)] = stamp_s
                 if self.centroid_noise is not None:
                     self.centroid_noise.observe(stamp_s, self._ids[-new.size:], np.ones(new.size, bool), centroids[new])
                 self._extent[-new.size:] = radius[new]
@@ -860,7 +1056,7 @@ class Tracker:
             float(hmm.min_age_s), float(self.deleter.p_delete), float(hmm.threshold), has_m, updated, radius_best,
             speed, redetected, self._p, self._t_start, self._n_steps, self._t_last_step, self._p_max,
             self._low_since, self._t_last_update, self._n_scans, self._extent, self._max_speed,
-            float(self.peel_max_extent_m), float(self.peel_max_speed_mps))
+            float(self._small_extent_m), float(self.peel_max_speed_mps))
         return est, extent3, small
 
     def _hmm_step_reference(self, stamp_s: float, has_m: bool, updated: np.ndarray, radius_best: np.ndarray,
@@ -872,7 +1068,7 @@ class Tracker:
                              updated, radius_best, speed, self._p, self._t_start,
                              self._n_steps, self._t_last_step, self._p_max, self._low_since,
                              self._t_last_update, self._n_scans, self._extent, self._max_speed)
-        small = (self._extent <= self.peel_max_extent_m) & (speed <= self.peel_max_speed_mps)
+        small = (self._extent <= self._small_extent_m) & (speed <= self.peel_max_speed_mps)
         return self._p_max >= self.persistency.threshold, np.minimum(self._extent, 3.0), small
 
     def _associate(self, centroids_m: np.ndarray) -> np.ndarray:
@@ -941,7 +1137,13 @@ class Tracker:
         ``peel_max_extent_m`` and estimated speed at most ``peel_max_speed_mps`` (a bike seen
         from the side is as long as two walkers abreast, but faster)."""
         speed = np.hypot(vel_mps[:, 0], vel_mps[:, 1])
-        return (self._extent <= self.peel_max_extent_m) & (speed <= self.peel_max_speed_mps)
+        return (self._extent <= self._small_extent_m) & (speed <= self.peel_max_speed_mps)
+
+    @property
+    def _small_extent_m(self) -> float:
+        """Pedestrian-sized extent: ``pair_max_extent_m`` with :func:`split_pairs` on (a car's
+        corner is 0.5-0.7 m in radius, a pair's measurement ~0.45), else ``peel_max_extent_m``."""
+        return self.pair_max_extent_m if self.pair_span_m > 0 and self.peel_m <= 0 else self.peel_max_extent_m
 
     def _displacement(self, stamp_s: float, z_m: np.ndarray) -> np.ndarray:
         """(T,) distance from (T, 2) measured centroids ``z_m`` to each track's newest recorded
