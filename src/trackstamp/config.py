@@ -148,6 +148,26 @@ class MotionConfig(_Section):
     dynamic_threshold: float = Field(0.6, gt=0, lt=1, description="P(dynamic) above which a return is dynamic")
     segment_score_k: int = Field(3, ge=1, description="segment score = k-th largest P(dynamic) of its returns")
     segment_dynamic_threshold: float = Field(0.7, gt=0, lt=1, description="a segment is dynamic when its score exceeds it")
+    occlusion_fallback_lags_s: list[float] = Field(default_factory=list, description="occlusion fallback: a return "
+                                                   "that every regular earlier scan saw occluded (its beam ended "
+                                                   "well before the spot), and with no neighbour beam nearer by more "
+                                                   "than mixed_pixel_jump_m, gets the evidence of the youngest older "
+                                                   "scan, by these ages (s, <= max_age_s), that saw the spot "
+                                                   "(empty: off). Session 13 (helper OCCL), [0.6, 0.9], tracker "
+                                                   "replay seeds 0-3 on re-recorded input: tuning MOTA 0.720 -> "
+                                                   "0.724, IDF1 0.724 -> 0.725, false positives 281 -> 300 per log, "
+                                                   "moving tracks ending persistent 0.789 -> 0.811; validation "
+                                                   "0.779 -> 0.786, IDF1 0.731 -> 0.744, moving persistent 0.820 -> "
+                                                   "0.818; static clutter persistent <= 3.8 %; detector 0.186 -> "
+                                                   "0.242 ms per scan. Off: gains at the seeds' noise, crowded 12 and "
+                                                   "campus 44 lose (perception/motion.py)")
+    occlusion_bracket: bool = Field(False, description="occlusion fallback: a blind return is tried again on the "
+                                    "regular scans (then the older ones) with the two beams either side of the spot "
+                                    "instead of the 3-beam window. Session 13 (helper OCCL), with "
+                                    "occlusion_fallback_lags_s [0.6, 0.9]: tuning MOTA 0.720 -> 0.726, validation "
+                                    "0.779 -> 0.792, false positives 281 -> 319 / 254 -> 256 per log, moving "
+                                    "persistent 0.789 -> 0.813 / 0.820 -> 0.806, static clutter persistent up to 4.4 % "
+                                    "(campus 31); detector 0.186 -> 0.384 ms per scan. Off (perception/motion.py)")
 
 
 class SegmentationConfig(_Section):

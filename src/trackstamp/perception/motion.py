@@ -313,7 +313,60 @@ clutter 0.026 -> 0.027; datmo overtakes (seeds 0-3) 0.139 / 0.150 / 0.072 / 0.15
 Not tried for want of time: keeping the free-space test's window from calling a spot occluded
 when only a neighbour beam ended well before it and the centre beam passed (for far walkers 33-59
 % of their "occluded" lags would pass, but trunks, mixed pixels and parked cars next to nearer
-things were flagged 3-10x as often per return, ~0.3 % of building and parked-car returns).
+things were flagged 3-10x as often per return, ~0.3 % of building and parked-car returns). Tried in session 13 as ``occlusion_bracket``,
+below.
+
+Occlusion fallback (session 13, helper OCCL; ``occlusion_fallback_lags_s``, ``occlusion_bracket``,
+both off by default). A return that every regular earlier scan saw occluded (wherever it saw the
+spot, ``p_occl > 0.5``) has no evidence; with ``occlusion_fallback_lags_s`` (e.g. [0.6, 0.9]) the
+youngest older buffered scan at those ages whose beam there was not occluded gives its free-space
+evidence, as one regular scan would (passed: dynamic; ended at the spot: static, so scenery
+behind a passer-by gets static evidence too; ``_fallback_kernel``, only the blind returns are
+looked at; on the compiled paths only, i.e. one beam geometry, the receding test on and no
+``max_parallax_rad``: elsewhere the options are ignored). A return with a neighbour beam more than
+``mixed_pixel_jump_m`` nearer in the current scan (just behind an occlusion boundary,
+``_beside_nearer``) gets no fallback: without that guard 92 % of the scenery it newly flagged on
+crowded seed 5 were such returns (mixed pixels beside an edge, 524 of 637; moving returns 19 %).
+``occlusion_bracket`` first tries the blind returns again on the regular scans, then on the older
+ones, with the nearer of the two beams either side of the spot's fractional beam position (the
+beams whose footprints overlap the spot's) instead of the 3-beam window, which is conservative at
+occlusion boundaries. Why the gain is small: of the moving pedestrians' returns at 25-30 m
+(crowded seed 5, the simulator's truth), 15 % are mixed-pixel candidates and 24 % blind, but the
+scans 0.6 / 0.9 s old saw through only a quarter of the blind ones (5.7 % of the returns; on the
+first 2000 scans, older scans up to 2 s with ``max_age_s`` 2: 3.1 % against 2.9 % at 0.6 / 0.75 /
+0.9 s): the occluders stay (walkers of the same group, scenery beside the line of sight); they are
+not passers-by. Per return (``tests/perception/motion_returns.py``, 120 s logs, within 30 m,
+P > 0.6), crowded seed 5 / campus seed 12, off -> fallback [0.6, 0.9] unguarded -> guarded ->
+guarded with the bracket: precision 0.942 / 0.958 -> 0.937 / 0.956 -> 0.941 / 0.957 -> 0.938 /
+0.956, recall 0.784 / 0.774 -> 0.792 / 0.776 -> 0.790 / 0.776 -> 0.792 / 0.776; pedestrians 0.699
+/ 0.774 -> 0.727 / 0.798 -> 0.722 / 0.791 -> 0.731 / 0.795, at 25-30 m 0.467 / 0.594 -> 0.501 /
+0.604 -> 0.497 / 0.594 -> 0.513 / 0.594; (scan, moving agent) start proxy 0.815 / 0.777 -> 0.833 /
+0.790 -> 0.830 / 0.785 -> 0.835 / 0.787; flagged: mixed pixels 0.047 / 0.018 -> 0.059 / 0.023 ->
+0.048 / 0.019 -> 0.051 / 0.022, bushes 0.163 / 0.197 -> 0.168 / 0.201 -> 0.166 / 0.200 -> 0.173 /
+0.206, walls 0.0079 / 0.0019 -> unchanged -> unchanged -> 0.0095 / 0.0019, parked cars, trunks,
+buildings within 0.0001. The bracket unguarded (with the older scans): mixed pixels 0.077 / 0.036,
+parked cars 0.0003 / 0.0001 (it also flags parked cars at 2-3 m: 105 returns on crowded 5).
+Through the tracker (input recorded with ``tests/tracking/pers_record.py``, ``replay_seeds.py``
+tracker seeds 0-3, baseline the session-12 recordings /tmp/WALK/c_m02; mean per log), off ->
+fallback unguarded -> guarded -> guarded with the bracket (unguarded bracket: the last figure in
+brackets): tuning (campus 12/77/31, crowded 5/12) MOTA 0.720 (0.755/0.738/0.741/0.653/0.714) ->
+0.724 -> 0.724 (0.758/0.746/0.747/0.666/0.702) -> 0.726 (0.759/0.748/0.736/0.670/0.716) [0.728],
+IDF1 0.724 -> 0.714 -> 0.725 -> 0.726 [0.723], misses 2430 -> 2319 -> 2361 -> 2315 [2243], false
+positives 281 -> 347 -> 300 -> 319 [386], moving tracks ending persistent 0.789 -> 0.810 -> 0.811 ->
+0.813 [0.791], static clutter persistent 0.029 -> 0.026 -> 0.025 -> 0.027 [0.027] (largest log
+0.033 -> 0.032 -> 0.038 -> 0.044 [0.035]); validation (campus 53/44, crowded 41) MOTA 0.779
+(0.728/0.860/0.749) -> 0.784 -> 0.786 (0.740/0.852/0.767) -> 0.792 (0.754/0.859/0.762) [0.786],
+IDF1 0.731 -> 0.742 -> 0.744 -> 0.742 [0.738], misses 2067 -> 1992 -> 1954 -> 1940 [1889], false
+positives 254 -> 269 -> 265 -> 256 [340], moving persistent 0.820 -> 0.811 -> 0.818 -> 0.806
+[0.787], clutter 0.027 -> 0.022 -> 0.028 -> 0.019 [0.020]. Cost (the detector alone, crowded seed 5,
+2000 scans, one process, alternating, best of 3, loaded machine): 0.186 -> 0.242 (guarded
+fallback) -> 0.384 ms per scan (with the bracket). Left off: the MOTA gains (+0.004 / +0.007
+guarded, +0.006 / +0.013 with the bracket) are about the size of the tracker seeds' noise on a
+5-log mean, two of eight logs lose (crowded 12 and campus 44 guarded, campus 31 and campus 44
+with the bracket), the issue's metric (moving tracks ending persistent) rises on the tuning logs
+only, the detector costs 30 % (guarded) or 2x (bracket) more against a front end already over
+its budget, and the real-laser datmo bags were not measured. With the options off, P(dynamic) is
+unchanged bit for bit (the exactness tests pass with the defaults).
 """
 
 from __future__ import annotations
@@ -773,6 +826,93 @@ def _free_space_kernel(seen, p, anr, lo_hit, lo_static, lo_no_return, prior):  #
     return p_same, total
 
 
+@njit(cache=True, error_model="numpy")
+def _beside_nearer(r, beams, jump):  # pragma: no cover - compiled
+    """(N,) bool: the return on beam ``beams[i]`` of ranges ``r`` has a neighbour beam that
+    returned more than ``jump`` nearer (it lies just behind an occlusion boundary of this scan,
+    where mixed pixels are)."""
+    n, nb = beams.shape[0], r.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        b = beams[i]
+        lim = r[b] - jump
+        for c in (b - 1, b + 1):
+            if 0 <= c < nb and r[c] > 0 and r[c] < lim:
+                out[i] = True
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _fallback_kernel(points, seen, p_occl, pose, margin, values, nr_win, r_min, bracket, skip, a0, inc, n_b, full,
+                     range_sigma_m, range_sigma_fraction, lo_hit, lo_static, lo_no_return):  # pragma: no cover - compiled
+    """Occlusion fallback (``occlusion_fallback_lags_s``): (N,) log-odds that the older scans
+    give the returns every regular earlier scan saw occluded (``p_occl > 0.5`` wherever it saw
+    the spot; ``seen``, ``p_occl`` (R, N) of the regular scans), 0 elsewhere. Per such return,
+    the youngest older scan (``pose`` (F, 4) rows of prev_T_cur, youngest first; ``margin``,
+    ``values``, ``nr_win``, ``r_min`` as ``_forward_kernel``) whose beam there was not occluded
+    (it saw the spot, ``p_occl <= 0.5``) gives its free-space evidence, as one regular scan
+    would; the others nothing. ``bracket`` (F,) bool: that scan's range at the spot is the nearer
+    of the two beams whose footprints overlap the spot's (those either side of its fractional
+    beam position; ``values`` / ``nr_win`` then hold the scan's per-beam ranges and noise,
+    not the window tables). Returns with ``skip`` (``_beside_nearer``) get nothing. Normal CDF
+    from ``math.erfc`` (the same value on both paths)."""
+    n_ref, n = seen.shape
+    n_fb = pose.shape[0]
+    out = np.zeros(n)
+    centre_angle = a0 + inc * 0.5 * (n_b - 1)
+    rt2 = math.sqrt(2.0)
+    for i in range(n):
+        if skip[i]:
+            continue
+        blind = True
+        for r in range(n_ref):
+            if seen[r, i] and p_occl[r, i] <= 0.5:
+                blind = False
+                break
+        if not blind:
+            continue
+        for f in range(n_fb):
+            qx, qy = _mapped(pose, f, points[i, 0], points[i, 1])
+            rq = math.hypot(qx, qy)
+            t = math.atan2(qy, qx) - centre_angle + math.pi
+            if t < 0.0 or t >= 2.0 * math.pi:
+                t = t % (2.0 * math.pi)
+            u = 0.5 * (n_b - 1) + (t - math.pi) / inc
+            b = np.int64(np.rint(u))
+            if bracket[f]:  # the nearer of the two beams either side of u
+                b0 = np.int64(math.floor(u))
+                b1 = b0 + 1
+                if full:
+                    b0, b1 = b0 % n_b, b1 % n_b
+                elif b0 < 0 or b1 >= n_b:
+                    continue
+                b0 += n_b * f
+                b1 += n_b * f
+                b = b0 if values[0, b0] <= values[0, b1] else b1
+            else:
+                if full:
+                    b = b % n_b
+                elif b < 0 or b >= n_b:
+                    continue
+                b += n_b * f
+            r_prev = values[0, b]
+            if not (rq >= r_min[f] and math.isfinite(r_prev)):
+                continue
+            d = r_prev - rq
+            sig_q = range_sigma_m + range_sigma_fraction * rq
+            sigma = math.sqrt(sig_q * sig_q + values[1, b] * values[1, b])
+            po = 0.5 * math.erfc(-((-d - margin[f]) / sigma) / rt2)
+            if po > 0.5:
+                continue
+            pp = 0.5 * math.erfc(-((d - margin[f]) / sigma) / rt2)
+            if nr_win[b]:
+                out[i] = pp * lo_no_return
+            else:
+                out[i] = pp * lo_hit + min(max(1.0 - pp - po, 0.0), 1.0) * lo_static
+            break
+    return out
+
+
 def _one_geometry(scans: list[LaserScan]) -> bool:
     """Whether the scans share one beam geometry (count, first angle, increment)."""
     s0 = scans[0]
@@ -1059,16 +1199,20 @@ def _receding_kernel(gaps, lags, seen, p_occl, p_same, lo_recede, v_max, margin,
 def _evidence_kernel(seen, p, anr, lo_hit, lo_static, lo_no_return, prior, past_pts, past_bounds, inv_pose,
                      a0, inc, nb, full, cur_window_min, margin, w, beams, ranges, lags, lo_recede, v_max,
                      tol_m, tol_f, min_scans, mixed_beam, pool_k, pool_gap2, pool_min_lo,
-                     points, edges):  # pragma: no cover - compiled
+                     points, edges, extra):  # pragma: no cover - compiled
     """``MotionDetector.update`` after the normal CDF, in one call: the free-space sum
     (``_free_space_kernel``), the vacated gaps (``_vacated_kernel``), the receding test
     (``_receding_kernel``) added to the returns with a vacated front in at least
     ``min_scans`` earlier scans, mixed pixels back to the prior, chain pooling
     (``_pool_kernel``). The same kernels on the same values (the receding test is per return,
     so running it on every return and adding it to those only gives what the subset gave):
-    the log-odds bit for bit."""
+    the log-odds bit for bit. ``extra`` (N,) the occlusion fallback's log-odds, added after the
+    free-space sum (empty: none)."""
     p_same, total = _free_space_kernel(seen, p, anr, lo_hit, lo_static, lo_no_return, prior)
     n_ref, n = seen.shape
+    if extra.shape[0] == n:
+        for i in range(n):
+            total[i] += extra[i]
     if past_bounds[n_ref] > 0:
         gaps = _vacated_kernel(past_pts, past_bounds, inv_pose, a0, inc, nb, full, cur_window_min, margin, w,
                                beams, ranges, edges)
@@ -1090,7 +1234,8 @@ def _evidence_kernel(seen, p, anr, lo_hit, lo_static, lo_no_return, prior, past_
 
 @njit(cache=True, error_model="numpy")
 def _update_kernel(r, reach, full, a0, inc, trig_c, trig_s, meta, cos_a, sin_a, values, nr_win, past_pts,
-                   past_bounds, pa0, pinc, pnb, pfull, fp, ip, past_edges, cur_edges):  # pragma: no cover - compiled
+                   past_bounds, pa0, pinc, pnb, pfull, fp, ip, past_edges, cur_edges,
+                   fb_pose, fb_margin, fb_values, fb_nr_win, fb_rmin, fb_bracket):  # pragma: no cover - compiled
     """``MotionDetector.update`` of one scan in one call (the fused path, see the module
     docstring): the per-scan tables (``_scan_kernel``), the returns' points (``_points_of``, from
     the cached beam trig ``trig_c``, ``trig_s``), and with R > 0 earlier scans the forward test
@@ -1101,7 +1246,8 @@ def _update_kernel(r, reach, full, a0, inc, trig_c, trig_s, meta, cos_a, sin_a, 
     ``sin_a`` (2R,) numpy's cos / sin of the two yaws (R of prev_T_cur, then R of the
     inverses); ``values``, ``nr_win``, ``past_pts``, ``past_bounds`` the earlier scans' beam
     tables and returns side by side; ``fp``, ``ip`` the detector's parameters
-    (``MotionDetector._kernel_params``). The kernels and scipy functions of the step-by-step
+    (``MotionDetector._kernel_params``); ``fb_*`` the occlusion fallback's older scans
+    (``_fallback_kernel``; none: F = 0). The kernels and scipy functions of the step-by-step
     path on the same values, so P(dynamic) is the same bit for bit. Returns (P (N,), points
     (N, 2), beams (N,), window ranges, all-no-return windows, the beam table's values, the
     returns that may count as vacated)."""
@@ -1150,10 +1296,16 @@ def _update_kernel(r, reach, full, a0, inc, trig_c, trig_s, meta, cos_a, sin_a, 
                 if seen[q, i]:
                     p[0, q, i] = _special.ndtr(z[0, q, i], 0)
                     p[1, q, i] = _special.ndtr(z[1, q, i], 0)
+        if fb_pose.shape[0] > 0:
+            extra = _fallback_kernel(points, seen, p[1], fb_pose, fb_margin, fb_values, fb_nr_win, fb_rmin, fb_bracket,
+                                     _beside_nearer(r, beams, jump), pa0,
+                                     pinc, pnb, pfull, sig_m, sig_f, lo_hit, lo_static, lo_nr)
+        else:
+            extra = np.zeros(0)
         total = _evidence_kernel(seen, p, anr, lo_hit, lo_static, lo_nr, prior, past_pts, past_bounds, inv, a0,
                                  inc, nb, full, cur_window_min, free_margin, w, beams, r, meta[:, 7].copy(),
                                  lo_recede, v_max, tol_m, tol_f, min_scans, mixed_beam, pool_k, pool_gap2,
-                                 pool_min_lo, points, cur_edges)
+                                 pool_min_lo, points, cur_edges, extra)
     else:
         total = np.full(n, prior)
         if pool_k > 0 and n >= pool_k:
@@ -1317,7 +1469,8 @@ class MotionDetector:
                  recede_tolerance_fraction: float = 0.05, min_receding_scans: int = 2,
                  mixed_pixel_jump_m: float = 0.3, pool_k: int = 3, pool_gap_m: float = 0.3,
                  pool_min_p: float = 0.7, long_lags_s: tuple[float, ...] = (), margin_per_rad_m: float = 0.5,
-                 max_parallax_rad: float = 0.0) -> None:
+                 max_parallax_rad: float = 0.0, occlusion_fallback_lags_s: tuple[float, ...] = (),
+                 occlusion_bracket: bool = False) -> None:
         if n_previous_scans < 1 or min_receding_scans < 1:
             raise ValueError("n_previous_scans and min_receding_scans must be >= 1")
         for name, p in (("p_hit", p_hit), ("p_static", p_static), ("p_no_return", p_no_return),
@@ -1327,6 +1480,10 @@ class MotionDetector:
         long_lags_s = tuple(float(v) for v in long_lags_s)
         if any(not 0 < v <= max_age_s for v in long_lags_s) or margin_per_rad_m < 0 or max_parallax_rad < 0:
             raise ValueError("long_lags_s must lie in (0, max_age_s]; margin_per_rad_m, max_parallax_rad >= 0")
+        occlusion_fallback_lags_s = tuple(sorted(float(v) for v in occlusion_fallback_lags_s))
+        if any(not 0 < v <= max_age_s for v in occlusion_fallback_lags_s):
+            raise ValueError(f"occlusion_fallback_lags_s must lie in (0, max_age_s = {max_age_s}], "
+                             f"got {list(occlusion_fallback_lags_s)}")
         if free_margin_m < 0 or range_sigma_m <= 0 or range_sigma_fraction < 0 or scan_interval_s < 0:
             raise ValueError("free_margin_m, range_sigma_fraction, scan_interval_s >= 0 and range_sigma_m > 0")
         self.n_previous_scans = n_previous_scans
@@ -1353,6 +1510,9 @@ class MotionDetector:
         self.long_lags_s = long_lags_s
         self.margin_per_rad_m = margin_per_rad_m
         self.max_parallax_rad = max_parallax_rad
+        self.occlusion_fallback_lags_s = occlusion_fallback_lags_s
+        self.occlusion_bracket = bool(occlusion_bracket)
+        self._fallback_targets_s = np.array(occlusion_fallback_lags_s, dtype=np.float64)
         self._buffer: deque[_Past] = deque()
         self._stamps: deque[float] = deque()  # the buffered scans' stamps, for ``_references``
         self._kernel_params = (
@@ -1363,7 +1523,8 @@ class MotionDetector:
             np.array([neighbour_beams, min_receding_scans, pool_k], dtype=np.int64))
         """The parameters as ``_update_kernel`` reads them (``fp``, ``ip``), taken when the detector is made."""
         self._horizon_s = min(max_age_s, max((n_previous_scans + 0.5) * scan_interval_s,
-                                             max(long_lags_s, default=0.0) + 0.5 * scan_interval_s))
+                                             max(long_lags_s + occlusion_fallback_lags_s, default=0.0)
+                                             + 0.5 * scan_interval_s))
         self._targets_s = np.array([k * scan_interval_s for k in range(1, n_previous_scans + 1)] + list(long_lags_s),
                                    dtype=np.float64)
         self.last_n_references = 0
@@ -1391,6 +1552,70 @@ class MotionDetector:
         chosen = _choose_references(stamps, float(stamp_s), 0.5 * self.scan_interval_s, float(self.max_age_s),
                                     self._targets_s)
         return [buf[j] for j in chosen.tolist()]
+
+    def _fallback_refs(self, stamp_s: float, refs: list[_Past], sc0: LaserScan) -> list[_Past]:
+        """The occlusion fallback's older scans: buffered scans nearest ``occlusion_fallback_lags_s``
+        (youngest first), not among ``refs``, with the beam geometry of ``sc0``."""
+        if not self.occlusion_fallback_lags_s or not self._buffer:
+            return []
+        buf = self._buffer
+        stamps = np.fromiter(self._stamps, dtype=np.float64, count=len(buf))
+        chosen = _choose_references(stamps, float(stamp_s), 0.5 * self.scan_interval_s, float(self.max_age_s),
+                                    self._fallback_targets_s)
+        ids = {id(p) for p in refs}
+        out = []
+        for j in chosen.tolist():
+            sc = buf[j].scan
+            if (id(buf[j]) not in ids and sc.n_beams == sc0.n_beams and sc.angle_min_rad == sc0.angle_min_rad
+                    and sc.angle_increment_rad == sc0.angle_increment_rad):
+                out.append(buf[j])
+        return out
+
+    def _fallback_list(self, stamp_s: float, refs: list[_Past], sc0: LaserScan) -> list[tuple[_Past, bool]]:
+        """The occlusion fallback's scans in the order tried, with whether each is looked up by
+        the bracketing beams: with ``occlusion_bracket`` the regular ones (youngest first), then
+        the older ones (``occlusion_fallback_lags_s``) by the window, then by the bracket."""
+        older = self._fallback_refs(stamp_s, refs, sc0)
+        out = []
+        if self.occlusion_bracket:
+            out += [(p, True) for p in sorted(refs, key=lambda q: -q.scan.stamp_s)
+                    if p.scan.n_beams == sc0.n_beams and p.scan.angle_min_rad == sc0.angle_min_rad
+                    and p.scan.angle_increment_rad == sc0.angle_increment_rad]
+        out += [(p, False) for p in older]
+        if self.occlusion_bracket:
+            out += [(p, True) for p in older]
+        return out
+
+    def _raw_table(self, past: _Past) -> _BeamTable:
+        """Per beam of an earlier scan its own range (no-return: the reach) and range noise (0 for
+        a no-return), whether it is a no-return: the bracket lookup's table."""
+        r = past.scan.ranges_m
+        no_ret = ~_returned(r)
+        rr = np.where(no_ret, _no_return_reach(past.scan, self.no_return_range_m), r)
+        return _BeamTable(np.stack([rr, np.where(no_ret, 0.0, self.range_sigma_m + self.range_sigma_fraction * rr)]),
+                          no_ret)
+
+    def _fallback_args(self, fb: list[tuple[_Past, bool]], odom_T_laser: Pose2D) -> tuple:
+        """``_fallback_kernel``'s arguments (pose rows, margins, beam tables, minimum ranges,
+        bracket flags) of the scans ``fb`` (``_fallback_list``); ``_NO_FALLBACK`` when there is none."""
+        if not fb:
+            return _NO_FALLBACK
+        n_fb = len(fb)
+        pose = np.empty((n_fb, 4))
+        margin = np.empty(n_fb)
+        r_min = np.empty(n_fb)
+        bracket = np.empty(n_fb, dtype=np.bool_)
+        tables = []
+        for f, (p, br) in enumerate(fb):
+            x, y, yaw = self._prev_T_cur(p, odom_T_laser)
+            pose[f, 0], pose[f, 1], pose[f, 2], pose[f, 3] = math.cos(yaw), math.sin(yaw), x, y
+            margin[f] = self.free_margin_m + self.margin_per_rad_m * abs(yaw)
+            r_min[f] = p.scan.range_min_m
+            bracket[f] = br
+            tables.append(self._raw_table(p) if br else self._table(p))
+        values = np.concatenate([t.values for t in tables], axis=1)
+        nr_win = np.concatenate([t.nr_win for t in tables])
+        return pose, margin, values, nr_win, r_min, bracket
 
     def update(self, scan: LaserScan, odom_T_laser: Pose2D) -> np.ndarray:
         """(N,) P(dynamic) of the scan's valid returns, in beam order; then remember the scan."""
@@ -1423,8 +1648,10 @@ class MotionDetector:
             log_odds = (_logit(self.p_hit), _logit(self.p_static), _logit(self.p_no_return))
             if (self.max_parallax_rad <= 0 and self.max_object_speed_mps > 0 and _one_geometry(prev_scans)
                     and all(p.front_ok is None for p in refs)):
+                fb = self._fallback_list(scan.stamp_s, refs, prev_scans[0])
+                kw = {"fallback": self._fallback_args(fb, odom_T_laser)} if fb else {}
                 total = self._compiled_evidence(scan, beams, points, refs, prev_T_curs, margins, tables,
-                                                log_odds, prior, cur_window_min, mixed_beam)
+                                                log_odds, prior, cur_window_min, mixed_beam, **kw)
                 self._remember(scan, odom_T_laser, points[~mixed_beam[beams]], (r_win, nr_win),
                                _BeamTable(table_values, nr_win))
                 return expit(total)
@@ -1521,10 +1748,14 @@ class MotionDetector:
             meta, cos_a, sin_a, values, nr_win, pts, bounds = _NO_REFS
             geometry = (0.0, 1.0, 0, False)
             edges = (_NO_EDGES, _NO_EDGES)
+        fallback = _NO_FALLBACK
+        if rows and (self.occlusion_fallback_lags_s or self.occlusion_bracket):
+            fallback = self._fallback_args(self._fallback_list(stamp, [p for p in refs if p.scan.n_beams > 0], sc0),
+                                           odom_T_laser)
         fp, ip = self._kernel_params
         prob, points, beams, r_win, nr_win_cur, table_values, kept = _update_kernel(
             r, float(_no_return_reach(scan, self.no_return_range_m)), full, float(scan.angle_min_rad), inc,
-            trig_c, trig_s, meta, cos_a, sin_a, values, nr_win, pts, bounds, *geometry, fp, ip, *edges)
+            trig_c, trig_s, meta, cos_a, sin_a, values, nr_win, pts, bounds, *geometry, fp, ip, *edges, *fallback)
         self.last_n_references = n_refs
         self.last_points_laser_m, self.last_beam_indices = points, beams
         self._remember(scan, odom_T_laser, kept, (r_win, nr_win_cur), _BeamTable(table_values, nr_win_cur))
@@ -1532,11 +1763,12 @@ class MotionDetector:
 
     def _compiled_evidence(self, scan: LaserScan, beams: np.ndarray, points: np.ndarray, refs: list[_Past],
                            prev_T_curs: list, margins, tables: list[_BeamTable], log_odds, prior: float,
-                           cur_window_min: np.ndarray, mixed_beam: np.ndarray) -> np.ndarray:
+                           cur_window_min: np.ndarray, mixed_beam: np.ndarray, fallback=None) -> np.ndarray:
         """(N,) log-odds of the scan's returns (before ``expit``) with the receding test on and
         one beam geometry: the forward test (``_forward_kernel``), scipy's ``ndtr``, then the
         rest of ``update`` in one compiled call (``_evidence_kernel``). The same values, bit
-        for bit, as the step-by-step path (``tests/perception/test_speed_exact.py``)."""
+        for bit, as the step-by-step path (``tests/perception/test_speed_exact.py``). ``fallback``:
+        the occlusion fallback's arguments (``_fallback_args``), None: off."""
         n_ref = len(refs)
         sc0 = refs[0].scan
         c, sn, tx, ty = _pose_rows(prev_T_curs)
@@ -1555,6 +1787,15 @@ class MotionDetector:
                                        bool(_is_full(sc0.n_beams, sc0.angle_increment_rad)),
                                        float(self.range_sigma_m), float(self.range_sigma_fraction), _NO_EDGES)
         p = ndtr(z)
+        extra = _NO_EXTRA
+        if fallback is not None:
+            skip = _beside_nearer(np.ascontiguousarray(scan.ranges_m, dtype=np.float64), beams,
+                                  float(self.mixed_pixel_jump_m))
+            extra = _fallback_kernel(points, seen, p[1], *fallback, skip, float(sc0.angle_min_rad),
+                                     float(sc0.angle_increment_rad), int(sc0.n_beams),
+                                     bool(_is_full(sc0.n_beams, sc0.angle_increment_rad)), float(self.range_sigma_m),
+                                     float(self.range_sigma_fraction), float(log_odds[0]), float(log_odds[1]),
+                                     float(log_odds[2]))
         past = [r.points_laser_m for r in refs]
         sizes = [q.shape[0] for q in past]
         c, sn, tx, ty = _pose_rows([_inverse_pose(t) for t in prev_T_curs])
@@ -1571,7 +1812,7 @@ class MotionDetector:
             float(_logit(self.p_recede)), float(self.max_object_speed_mps), float(self.recede_tolerance_m),
             float(self.recede_tolerance_fraction), int(self.min_receding_scans), mixed_beam,
             int(self.pool_k), float(self.pool_gap_m * self.pool_gap_m), float(_logit(self.pool_min_p)), points,
-            _NO_EDGES)
+            _NO_EDGES, extra)
 
     def _margins(self, prev_T_curs) -> float | np.ndarray:
         """The free margin per earlier scan, (R, 1), or a float when it is the same for all:
@@ -1617,6 +1858,11 @@ _NO_REFS = (np.zeros((0, 8)), np.zeros(0), np.zeros(0), np.zeros((2, 0)), np.zer
 """``_update_kernel``'s earlier-scan arguments when there is none (never written)."""
 _NO_EDGES = np.zeros((0, 2))
 _NO_EDGES.flags.writeable = False
+_NO_EXTRA = np.zeros(0)
+_NO_EXTRA.flags.writeable = False
+_NO_FALLBACK = (np.zeros((0, 4)), np.zeros(0), np.zeros((2, 0)), np.zeros(0, dtype=np.bool_), np.zeros(0),
+                np.zeros(0, dtype=np.bool_))
+"""``_update_kernel``'s occlusion-fallback arguments when it is off (never read)."""
 
 
 @functools.lru_cache(maxsize=64)
