@@ -49,8 +49,24 @@ def _run_ours(scene: SyntheticScene, cfg: TrackerConfig) -> tuple[float, pd.Data
     return elapsed / len(scene.scans), pd.DataFrame(rows, columns=["t_s", "track_id", "x_m", "y_m"]), persistent
 
 
-def _run_stonesoup(scene: SyntheticScene, cfg: TrackerConfig, max_scans: int | None = None
+def _run_stonesoup(scene: SyntheticScene, cfg: TrackerConfig, max_scans: int | None = None, seed: int = 0
                    ) -> tuple[float, pd.DataFrame]:
+    """Stone Soup on the scene's detections: (wall s per scan, its observations).
+
+    Reproducible from ``seed``: Stone Soup draws from numpy's global generator (seeded here and
+    restored after), and every container it iterates is ordered (tracks by creation, detections
+    by segment, one initiation call per detection), since a ``set`` of its objects iterates in
+    memory order, which changes from run to run and so would the draws' assignment to tracks."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        return _stonesoup_pass(scene, cfg, max_scans)
+    finally:
+        np.random.set_state(state)
+
+
+def _stonesoup_pass(scene: SyntheticScene, cfg: TrackerConfig, max_scans: int | None
+                    ) -> tuple[float, pd.DataFrame]:
     from scipy.special import logsumexp
     from stonesoup.dataassociator.probability import JPDAwithEHM
     from stonesoup.hypothesiser.probability import PDAHypothesiser
@@ -82,7 +98,7 @@ def _run_stonesoup(scene: SyntheticScene, cfg: TrackerConfig, max_scans: int | N
     initiator = GaussianParticleInitiator(SimpleMeasurementInitiator(prior, mmodel),
                                           number_particles=cfg.n_particles)
     t_ref = datetime(2026, 1, 1)
-    tracks: set = set()
+    tracks: list = []
     last_obs: dict = {}
     ids: dict = {}
     rows = []
@@ -98,9 +114,10 @@ def _run_stonesoup(scene: SyntheticScene, cfg: TrackerConfig, max_scans: int | N
             dets.append(Detection(c.reshape(2, 1), timestamp=ts, measurement_model=mmodel,
                                   metadata={"j": j, "dyn": sg.mean_p_dynamic >= cfg.init_p_dynamic
                                             and sg.n_points >= cfg.init_min_points}))
-        hyps = assoc.associate(tracks, set(dets), ts) if tracks else {}
+        hyps = assoc.associate(tracks, dets, ts) if tracks else {}
         explained = set()
-        for track, mh in hyps.items():
+        for track in tracks:
+            mh = hyps[track]
             pred = mh[0].prediction
             parts, logp = [], []
             best_p, best_det = 0.0, None
@@ -128,18 +145,16 @@ def _run_stonesoup(scene: SyntheticScene, cfg: TrackerConfig, max_scans: int | N
                 sg = segs[best_det.metadata["j"]]
                 c = sg.centroid_base_m
                 rows.append((s.stamp_s, ids[track], c[0], c[1]))
-        gone = {t for t in tracks if s.stamp_s - last_obs[t] > cfg.max_missed_s}
-        tracks -= gone
-        new_dets = {d for d in dets if d.metadata["dyn"] and d not in explained}
-        for t in initiator.initiate(new_dets, ts):
-            ids[t] = len(ids)
-            last_obs[t] = s.stamp_s
-            tracks.add(t)
-            # the initiating detection is the one at the track's position
-            pos = np.asarray(t.state_vector, dtype=float).ravel()[[0, 2]]
-            j = min(new_dets, key=lambda d: float(np.hypot(*(np.asarray(d.state_vector, dtype=float).ravel() - pos)))).metadata["j"]
-            c = segs[j].centroid_base_m
-            rows.append((s.stamp_s, ids[t], c[0], c[1]))
+        tracks = [t for t in tracks if s.stamp_s - last_obs[t] <= cfg.max_missed_s]
+        for d in dets:
+            if not d.metadata["dyn"] or d in explained:
+                continue
+            for t in initiator.initiate({d}, ts):
+                ids[t] = len(ids)
+                last_obs[t] = s.stamp_s
+                tracks.append(t)
+                c = segs[d.metadata["j"]].centroid_base_m
+                rows.append((s.stamp_s, ids[t], c[0], c[1]))
         elapsed += time.perf_counter() - t0
     return elapsed / len(scans), pd.DataFrame(rows, columns=["t_s", "track_id", "x_m", "y_m"])
 
@@ -152,7 +167,7 @@ def compare(n_targets: int = 20, duration_s: float = 6.0, seed: int = 7, stoneso
     gt = scene.groundtruth[scene.groundtruth.moving]
     _run_ours(scene, cfg)  # untimed: numba loads the kernels from its cache (start-up: frontend.first_scans)
     ours_t, ours_obs, persistent = _run_ours(scene, cfg)
-    ss_t, ss_obs = _run_stonesoup(scene, cfg, stonesoup_scans)
+    ss_t, ss_obs = _run_stonesoup(scene, cfg, stonesoup_scans, seed=seed)
     t_end = scene.scans[(stonesoup_scans or len(scene.scans)) - 1].stamp_s
     gt_ss = gt[gt.t_s <= t_end]
     return {
