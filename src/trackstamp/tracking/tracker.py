@@ -844,7 +844,7 @@ class Tracker:
                 est = (self._n_scans >= self.split_min_scans) & ~self._lost
                 pos, _ = self.state_estimates()
                 batch = split_claimed(batch, odom_T_base.inverse().apply(pos[est]), self.split_margin_m)
-            if self.pair_span_m > 0 and self.peel_m <= 0 and len(batch):
+            if self._pairs_on and len(batch):
                 pos, vel = self.state_estimates()
                 act = ~self._lost
                 ok = ((self._n_scans >= self.split_min_scans) & self._small(vel)
@@ -955,7 +955,7 @@ class Tracker:
                         persistency=float(self._p[i])))
             if new.size:
                 observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base))
-                if self.pair_grace_s > 0 and peeled is not None and self.pair_span_m > 0 and self.peel_m <= 0:
+                if self.pair_grace_s > 0 and peeled is not None and self._pairs_on:
                     for tid in self._ids[-new.size:][peeled[new]].tolist():
                         self._pair_born[int(tid)] = stamp_s
                 if self.centroid_noise is not None:
@@ -1143,7 +1143,12 @@ class Tracker:
     def _small_extent_m(self) -> float:
         """Pedestrian-sized extent: ``pair_max_extent_m`` with :func:`split_pairs` on (a car's
         corner is 0.5-0.7 m in radius, a pair's measurement ~0.45), else ``peel_max_extent_m``."""
-        return self.pair_max_extent_m if self.pair_span_m > 0 and self.peel_m <= 0 else self.peel_max_extent_m
+        return self.pair_max_extent_m if self._pairs_on else self.peel_max_extent_m
+
+    @property
+    def _pairs_on(self) -> bool:
+        """Whether :func:`split_pairs` runs: ``pair_span_m`` set and the peeling rule (``peel_m``) off."""
+        return self.pair_span_m > 0 and self.peel_m <= 0
 
     def _displacement(self, stamp_s: float, z_m: np.ndarray) -> np.ndarray:
         """(T,) distance from (T, 2) measured centroids ``z_m`` to each track's newest recorded
