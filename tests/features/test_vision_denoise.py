@@ -8,6 +8,7 @@ from trackstamp.experiments.corruption import corrupt_roi
 from trackstamp.features.vision import (
     NOISE_TARGET,
     NOISE_THRESHOLD,
+    RoiCrops,
     VisionFeatures,
     block_columns,
     noise_level,
@@ -62,10 +63,10 @@ def test_clean_flat_scenes_are_left_alone():
     assert np.all(noise_level(batch)[1] < NOISE_THRESHOLD)
     out, sig = smooth_noisy(batch)
     assert np.all(sig == 0) and out is batch
-    fitted = VisionFeatures(random_state=0, denoise=True).fit(flat_scenes(2, 20))
-    plain = VisionFeatures(random_state=0, denoise=False).fit(flat_scenes(2, 20))
+    fitted = VisionFeatures(random_state=0, denoise=True).fit(RoiCrops.native(flat_scenes(2, 20)))
+    plain = VisionFeatures(random_state=0, denoise=False).fit(RoiCrops.native(flat_scenes(2, 20)))
     rois = flat_scenes(3, 6)
-    np.testing.assert_array_equal(fitted.transform(rois), plain.transform(rois))
+    np.testing.assert_array_equal(fitted.transform(RoiCrops.native(rois)), plain.transform(RoiCrops.native(rois)))
 
 
 def test_grey_texture_is_not_taken_for_noise():
@@ -106,8 +107,8 @@ def test_smoothing_brings_corrupted_features_back_towards_clean():
     train = flat_scenes(12, 20)
     dist = {}
     for denoise in (False, True):
-        vf = VisionFeatures(random_state=0, denoise=denoise).fit(train)
-        X = vf.transform([img] + noisy)
+        vf = VisionFeatures(random_state=0, denoise=denoise).fit(RoiCrops.native(train))
+        X = vf.transform(RoiCrops.native([img] + noisy))
         dist[denoise] = {name: np.abs(block_columns(X[1:], name) - block_columns(X[:1], name)).sum(axis=1).mean()
                          for name in ("canny_count", "phog")}
     assert all(dist[True][k] < dist[False][k] for k in dist[True]), dist
@@ -117,10 +118,10 @@ def test_denoise_option_survives_a_model_folder(tmp_path):
     """The option is a parameter of the fitted transformer, so a saved model computes the same features."""
     from trackstamp.pipeline.classify import load_vision_features, save_vision_features
 
-    vf = VisionFeatures(random_state=0, denoise=True, noise_threshold=0.02).fit(flat_scenes(40, 12))
+    vf = VisionFeatures(random_state=0, denoise=True, noise_threshold=0.02).fit(RoiCrops.native(flat_scenes(40, 12)))
     save_vision_features(vf, tmp_path / "vision_features.npz")
     back = load_vision_features(tmp_path / "vision_features.npz")
     assert back.denoise is True and back.noise_threshold == 0.02
     rng = np.random.default_rng(41)
     rois = [corrupt_roi(r, rng) for r in flat_scenes(42, 3)]
-    np.testing.assert_array_equal(back.transform(rois), vf.transform(rois))
+    np.testing.assert_array_equal(back.transform(RoiCrops.native(rois)), vf.transform(RoiCrops.native(rois)))

@@ -1,4 +1,4 @@
-"""Vision features: the 940 breakdown, each block on images with known content, no NaNs."""
+"""Vision features: the 943 breakdown, each block on images with known content, no NaNs."""
 
 import numpy as np
 import pyrtools as pt
@@ -7,6 +7,7 @@ from sklearn.exceptions import NotFittedError
 
 from trackstamp.features.vision import (
     DEFAULT_N_WORDS,
+    RoiCrops,
     VisionFeatures,
     _BatchSteerable,
     block_columns,
@@ -29,34 +30,34 @@ def textured_rois(seed: int, n: int) -> list[np.ndarray]:
 
 @pytest.fixture(scope="module")
 def fitted():
-    return VisionFeatures(random_state=0).fit(textured_rois(40, 40))
+    return VisionFeatures(random_state=0).fit(RoiCrops.native(textured_rois(40, 40)))
 
 
-def test_breakdown_sums_to_940():
+def test_breakdown_sums_to_943():
     sizes = dict(feature_blocks())
-    assert sum(sizes.values()) == 940
-    assert len(feature_names()) == 940 and len(set(feature_names())) == 940
+    assert sum(sizes.values()) == 943 and sizes["box_size"] == 3
+    assert len(feature_names()) == 943 and len(set(feature_names())) == 943
     assert sizes["sift_bow"] == DEFAULT_N_WORDS
-    assert VisionFeatures().n_features_out == 940
+    assert VisionFeatures().n_features_out == 943
 
 
 def test_transform_shape_and_finite(fitted):
-    X = fitted.transform(textured_rois(41, 7))
-    assert X.shape == (7, 940) and X.dtype == np.float64
+    X = fitted.transform(RoiCrops.native(textured_rois(41, 7)))
+    assert X.shape == (7, 943) and X.dtype == np.float64
     assert np.all(np.isfinite(X))
-    assert fitted.get_feature_names_out().shape == (940,)
+    assert fitted.get_feature_names_out().shape == (943,)
 
 
 def test_blank_and_tiny_rois_have_no_nan(fitted):
     rois = [np.zeros((30, 30, 3), np.uint8), np.full((5, 3, 3), 200, np.uint8),
             np.zeros((1, 1, 3), np.uint8), np.full((64, 64), 90, np.uint8)]
-    X = fitted.transform(rois)
+    X = fitted.transform(RoiCrops.native(rois))
     assert np.all(np.isfinite(X))
     np.testing.assert_allclose(block_columns(X[0], "hist_rgb")[0], 1.0)  # all pixels in the darkest bin
     assert block_columns(X[0], "canny_count")[0] == 0 and block_columns(X[0], "mser")[0] == 0
     assert np.all(block_columns(X[0], "haar") == 0)
     with pytest.raises(ValueError):
-        fitted.transform([np.zeros((0, 5, 3), np.uint8)])
+        fitted.transform(RoiCrops([np.zeros((0, 5, 3), np.uint8)], [(0, 0, 5, 5)]))
 
 
 def test_batched_pyramid_equals_pyrtools():
@@ -90,7 +91,7 @@ def test_batched_phog_equals_skimage_hog():
 def test_colour_histograms_of_pure_colours(fitted):
     red = np.zeros((64, 64, 3), np.uint8)
     red[..., 0] = 255
-    X = fitted.transform([red])
+    X = fitted.transform(RoiCrops.native([red]))
     rgb = block_columns(X[0], "hist_rgb")  # 3 bins per channel, R most significant
     assert rgb.shape == (27,) and rgb[2 * 9 + 0 * 3 + 0] == pytest.approx(1.0)
     hsv = block_columns(X[0], "hist_hsv")  # hue 0, full saturation and value
@@ -103,7 +104,7 @@ def test_lowpass_block_is_pyrtools_residual_of_each_channel(fitted):
     img = np.zeros((64, 64, 3), np.uint8)
     img[:, :32, 0] = 255
     img[:, 32:, 2] = 255
-    low = block_columns(fitted.transform([img])[0], "pyramid_lowpass").reshape(3, 8, 8)
+    low = block_columns(fitted.transform(RoiCrops.native([img]))[0], "pyramid_lowpass").reshape(3, 8, 8)
     for c in range(3):
         ref = pt.pyramids.SteerablePyramidFreq(img[..., c] / 255.0, height=3, order=3).pyr_coeffs["residual_lowpass"]
         np.testing.assert_allclose(low[c], ref, atol=1e-4 * max(1.0, np.abs(ref).max()))
@@ -119,7 +120,7 @@ def test_lowpass_survives_the_camera_corruption(fitted):
     img = np.full((64, 64, 3), 40, np.uint8)
     img[8:56, 24:40] = 220  # an upright bright body in the middle
     noisy = corrupt_roi(img, np.random.default_rng(7))
-    X = fitted.transform([img, noisy])
+    X = fitted.transform(RoiCrops.native([img, noisy]))
     for x in X:
         low = block_columns(x, "pyramid_lowpass").reshape(3, 8, 8).mean(axis=0)
         assert low[2:6, 3:5].min() > low[2:6, [0, 7]].max()  # middle columns brighter than the sides
@@ -128,7 +129,7 @@ def test_lowpass_survives_the_camera_corruption(fitted):
 def test_haar_left_right_edge(fitted):
     img = np.zeros((64, 64, 3), np.uint8)
     img[:, :32] = 255
-    haar = block_columns(fitted.transform([img])[0], "haar")
+    haar = block_columns(fitted.transform(RoiCrops.native([img]))[0], "haar")
     # First feature: whole-ROI left-minus-right mean difference (1) over the grey std (0.5).
     assert haar[0] == pytest.approx(2.0, rel=1e-3)
     assert haar[1] == pytest.approx(0.0, abs=1e-9)  # top-bottom: no difference
@@ -137,7 +138,7 @@ def test_haar_left_right_edge(fitted):
 def test_edges_lines_and_mser_on_a_square(fitted):
     img = np.zeros((64, 64, 3), np.uint8)
     img[12:52, 12:52] = 255
-    X = fitted.transform([img])[0]
+    X = fitted.transform(RoiCrops.native([img]))[0]
     assert block_columns(X, "canny_count")[0] == pytest.approx(4 * 40 / 64**2, rel=0.1)
     lines = block_columns(X, "hough_lines")
     assert lines[0] >= 2 and lines[1] >= 1 and lines[3] >= 1  # horizontal and vertical sides
@@ -151,43 +152,43 @@ def test_edges_lines_and_mser_on_a_square(fitted):
 
 def test_sift_words_and_determinism():
     rois = textured_rois(43, 30)
-    a = VisionFeatures(random_state=3).fit(rois)
-    b = VisionFeatures(random_state=3).fit(rois)
+    a = VisionFeatures(random_state=3).fit(RoiCrops.native(rois))
+    b = VisionFeatures(random_state=3).fit(RoiCrops.native(rois))
     np.testing.assert_array_equal(a.vocabulary_, b.vocabulary_)
     assert a.vocabulary_.shape == (DEFAULT_N_WORDS, 128)
-    bow = block_columns(a.transform(rois[:5]), "sift_bow")
+    bow = block_columns(a.transform(RoiCrops.native(rois[:5])), "sift_bow")
     np.testing.assert_allclose(bow.sum(axis=1), 1.0)
 
 
 def test_tiny_training_set_smaller_vocabulary():
-    vf = VisionFeatures().fit([np.full((40, 40, 3), 128, np.uint8), textured_rois(44, 1)[0]])
+    vf = VisionFeatures().fit(RoiCrops.native([np.full((40, 40, 3), 128, np.uint8), textured_rois(44, 1)[0]]))
     assert vf.vocabulary_.shape[0] <= 25
-    assert vf.transform(textured_rois(45, 2)).shape == (2, 940)
+    assert vf.transform(RoiCrops.native(textured_rois(45, 2))).shape == (2, 943)
 
 
 def test_parallel_equals_serial(fitted):
     rois = textured_rois(46, 12)
-    serial = fitted.transform(rois)
+    serial = fitted.transform(RoiCrops.native(rois))
     par = VisionFeatures(random_state=0, n_jobs=2, parallel_min_rois=2)
     par.vocabulary_ = fitted.vocabulary_
-    par.n_features_out_ = 940
-    np.testing.assert_allclose(par.transform(rois), serial)
+    par.n_features_out_ = 943
+    np.testing.assert_allclose(par.transform(RoiCrops.native(rois)), serial)
 
 
 def test_unfitted_raises():
     with pytest.raises(NotFittedError):
-        VisionFeatures().transform([np.zeros((8, 8, 3), np.uint8)])
+        VisionFeatures().transform(RoiCrops.native([np.zeros((8, 8, 3), np.uint8)]))
     with pytest.raises(ValueError):
-        VisionFeatures(roi_size_px=20).fit([np.zeros((8, 8, 3), np.uint8)])
+        VisionFeatures(roi_size_px=20).fit(RoiCrops.native([np.zeros((8, 8, 3), np.uint8)]))
 
 
 def test_pyrtools_fallback_gives_the_same_features(fitted, monkeypatch):
     import trackstamp.features.vision as vision
 
     rois = textured_rois(48, 4)
-    fast = fitted.transform(rois)
+    fast = fitted.transform(RoiCrops.native(rois))
     monkeypatch.setitem(vision._CACHE, ("pyr", 64), None)  # as if pyrtools' internals were gone
-    slow = fitted.transform(rois)
+    slow = fitted.transform(RoiCrops.native(rois))
     np.testing.assert_allclose(slow, fast, rtol=1e-4, atol=1e-5)
 
 
@@ -196,8 +197,8 @@ def test_older_layout_refuses_to_transform(fitted):
     from trackstamp.features.vision import LAYOUT_VERSION
 
     old = VisionFeatures(layout=LAYOUT_VERSION - 1)
-    old.vocabulary_, old.n_features_out_ = fitted.vocabulary_, 940
+    old.vocabulary_, old.n_features_out_ = fitted.vocabulary_, 943
     with pytest.raises(ValueError, match="layout"):
-        old.transform(textured_rois(49, 1))
+        old.transform(RoiCrops.native(textured_rois(49, 1)))
     with pytest.raises(ValueError, match="layout"):
-        VisionFeatures(layout=LAYOUT_VERSION - 1).fit(textured_rois(49, 3))
+        VisionFeatures(layout=LAYOUT_VERSION - 1).fit(RoiCrops.native(textured_rois(49, 3)))

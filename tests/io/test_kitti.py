@@ -11,7 +11,7 @@ from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 
 from trackstamp.errors import InputError
 from trackstamp.features.laser import laser_features_batch
-from trackstamp.features.vision import VisionFeatures
+from trackstamp.features.vision import RoiCrops, VisionFeatures
 from trackstamp.geometry.camera import RoiBox, crop_roi, project_base_points, segment_roi
 from trackstamp.io.kitti import KittiRaw, read_calib, read_velodyne, virtual_scan
 
@@ -104,9 +104,9 @@ def test_segments_rois_and_features_on_real_street(kitti):
             frame_of.append(frame.index)
     assert len(obj_rois) >= 20
     assert np.all(np.isfinite(np.vstack(laser_rows)))
-    vf = VisionFeatures(random_state=0).fit(obj_rois + bg_rois)
-    X = vf.transform(obj_rois + bg_rois)
-    assert X.shape == (2 * len(obj_rois), 940) and np.all(np.isfinite(X))
+    vf = VisionFeatures(random_state=0).fit(RoiCrops.native(obj_rois + bg_rois))
+    X = vf.transform(RoiCrops.native(obj_rois + bg_rois))
+    assert X.shape == (2 * len(obj_rois), 943) and np.all(np.isfinite(X))
     y = np.r_[np.ones(len(obj_rois)), np.zeros(len(bg_rois))]
     f = np.r_[frame_of, frame_of]
     # A shrinkage linear discriminant trained on the first frames tells them apart on the last.

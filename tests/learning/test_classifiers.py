@@ -173,13 +173,13 @@ def test_vision_gamma_default_is_not_degenerate():
 
 
 def test_vision_vocabulary_round_trip(tmp_path):
-    from trackstamp.features.vision import VisionFeatures
+    from trackstamp.features.vision import RoiCrops, VisionFeatures
 
     rng = np.random.default_rng(25)
     rois = [rng.integers(0, 255, (40, 30, 3), dtype=np.uint8) for _ in range(8)]
-    vf = VisionFeatures(n_words=20, random_state=0).fit(rois)
+    vf = VisionFeatures(n_words=20, random_state=0).fit(RoiCrops.native(rois))
     back = load_model(save_model(vf, tmp_path / "vision.skops"))
-    np.testing.assert_array_equal(back.transform(rois), vf.transform(rois))
+    np.testing.assert_array_equal(back.transform(RoiCrops.native(rois)), vf.transform(RoiCrops.native(rois)))
 
 
 def test_symlog_minmax_known_values():

@@ -169,10 +169,11 @@ def test_atomic_dir_replaces_only_when_complete(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
 
 
-@pytest.mark.parametrize("layout", [None, 1])
+@pytest.mark.parametrize("layout", [None, 1, 2])
 def test_vision_model_of_an_older_layout_is_refused_at_load(tmp_path, layout):
     """A model folder whose vision features were saved by an older layout (or before the layout
-    was recorded) gives an InputError naming the file, not silently different features."""
+    was recorded; 2: the 940 columns without ``box_size``) gives an InputError naming the file,
+    not silently different features."""
     import json
 
     from trackstamp.errors import InputError
@@ -190,5 +191,5 @@ def test_vision_model_of_an_older_layout_is_refused_at_load(tmp_path, layout):
     else:
         params["layout"] = layout
     np.savez(path, params=np.array(json.dumps(params)), vocabulary=vf.vocabulary_)
-    with pytest.raises(InputError, match="layout 1"):
+    with pytest.raises(InputError, match=f"layout {layout or 1}"):
         load_vision_features(path)

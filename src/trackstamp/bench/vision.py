@@ -1,4 +1,4 @@
-"""Vision-feature speed: milliseconds per ROI (and ROIs per second) for the 940 features.
+"""Vision-feature speed: milliseconds per ROI (and ROIs per second) for the 943 features.
 
 ROIs are cut from the real KITTI sample (``../shared/data/real/kitti_raw_2011_09_26``) around
 the compact segments of a virtual 2D scan, when it is present; otherwise synthetic textured
@@ -14,13 +14,14 @@ from pathlib import Path
 import numpy as np
 
 from trackstamp.bench.core import BenchResult, register, timed
-from trackstamp.features.vision import VisionFeatures
+from trackstamp.features.vision import RoiCrops, VisionFeatures
 
 _KITTI = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "real" / "kitti_raw_2011_09_26"
 TARGET_MS_PER_ROI = 10.0
 
 
 def _kitti_rois(max_rois: int) -> list[np.ndarray]:
+    """Crops at camera resolution (not resized: ``RoiCrops.native`` gives their boxes' size)."""
     from trackstamp.geometry.camera import crop_roi, segment_roi
     from trackstamp.io.kitti import KittiRaw
 
@@ -63,8 +64,9 @@ def bench_vision_features(quick: bool) -> list[BenchResult]:
         rois, source = _synthetic_rois(n), "synthetic"
     while len(rois) < n:  # the sample is 30 frames: repeat its ROIs up to n
         rois = rois + rois[: n - len(rois)]
+    rois = RoiCrops.native(rois)
     t_fit, vf = timed(lambda: VisionFeatures(n_jobs=1, random_state=0).fit(rois), repeat=1)
-    vf.transform(rois[:4])  # imports and caches outside the timing
+    vf.transform(rois.take(range(4)))  # imports and caches outside the timing
     c0 = time.process_time()
     t_serial, X = timed(lambda: vf.transform(rois), repeat=1)
     cpu_serial = time.process_time() - c0
@@ -81,7 +83,7 @@ def bench_vision_features(quick: bool) -> list[BenchResult]:
     if not quick:
         par = VisionFeatures(n_jobs=2, parallel_min_rois=1, random_state=0)
         par.vocabulary_, par.n_features_out_ = vf.vocabulary_, vf.n_features_out_
-        par.transform(rois[:8])  # start the worker processes outside the timing
+        par.transform(rois.take(range(8)))  # start the worker processes outside the timing
         t_par, Xp = timed(lambda: par.transform(rois), repeat=1)
         out.append(BenchResult(f"vision features, 2 processes ({source} ROIs)", "time per ROI", "ms",
                                t_par / len(rois) * 1e3, target=TARGET_MS_PER_ROI, lower_is_better=True))

@@ -12,7 +12,7 @@ sides. In each fold, as the paper does:
    labels (TL: each sample's own true label; samples on no labelled object are left out).
    Laser models train on all those samples, vision models on those with an ROI. The SVM's
    γ is the sensor's (``classifier_from_config(name, cfg, sensor)``: the paper's γ = 1 on the
-   16 laser features, 1 / n_features on the 940 vision features, where γ = 1 is degenerate).
+   16 laser features, 1 / n_features on the 943 vision features, where γ = 1 is degenerate).
 3. Accuracy always against the **true** labels of the test fold's samples:
    - *persistent* (Tables 2, 3, 5, 6): samples of persistent tracks with a stamp;
    - *general* (Tables 7, 8): samples of every track, persistent or not.
@@ -24,7 +24,9 @@ sides. In each fold, as the paper does:
    profile's constant model weights. "No speed" (Table 8) drops the laser features
    derived from speed (``features.laser.SPEED_FEATURES``: speed, max_speed and the four
    heading extents, whose heading is the velocity's direction) from the laser SVM.
-5. Fig. 8: a share of the ROIs (the same nested sets in train and test) is corrupted;
+5. Fig. 8: a share of the ROIs (the same nested sets in train and test) is corrupted (their
+   rows of ``X_vision_corrupt``: the noise changes the crop's 940 columns, not its box's
+   ``box_size`` columns, which the dataset computes from the same boxes for both);
    *supervised*: vision LogitBoost trained once on clean training data with true labels,
    tested on the corrupted test fold; *self-supervised*: retrained on the corrupted
    training fold with the fold's unsupervised labels, tested on the corrupted test fold.

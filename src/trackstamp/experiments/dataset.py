@@ -8,8 +8,9 @@ Every experiment (Fig. 6, Tables 2–8, Fig. 8) reads one ``EvalDataset``:
 - per sample: the log, the track (``track_uid`` = log index × 1 000 000 + track id, unique
   across logs), persistent flag, whether it has a camera ROI, its true label (the Contract 2
   rule: ``evaluation.truth.observation_truth`` at the sample's scan and track), its track's
-  true label and moving flag (``track_truth``), the laser features (``features.laser.FEATURE_NAMES``), and the 940 vision
-  features of its ROI, clean and corrupted (Fig. 8);
+  true label and moving flag (``track_truth``), the laser features (``features.laser.FEATURE_NAMES``), and the 943 vision
+  features of its ROI (``features.vision``: 940 of the crop, 3 of its box's size), clean and corrupted (Fig. 8; the
+  corruption changes the crop, not its box);
 - per track: persistent flag, true label, purity, moving flag, the 9 stamp features and the 2 motion extents
   (NaN without a stamp).
 
@@ -56,8 +57,8 @@ log = logging.getLogger(__name__)
 
 UID_BASE = 1_000_000
 CORRUPTION_SEED = 8_000
-CACHE_VERSION = 6  # 3: tracks carry the motion extents; 4: and the median range; 5: vision low-pass block;
-# 6: tracks carry their majority ground-truth object (gt_object_id)
+CACHE_VERSION = 7  # 3: tracks carry the motion extents; 4: and the median range; 5: vision low-pass block;
+# 6: tracks carry their majority ground-truth object (gt_object_id); 7: vision box_size block (943 columns)
 
 
 @dataclass(frozen=True)
@@ -85,7 +86,7 @@ class EvalDataset:
     ``samples`` columns: log, t_s, track_id, track_uid, persistent, has_roi, gt_label (None:
     the segment is on no labelled object), has_stamp, track_gt_label, track_gt_moving,
     roi_w_px, roi_h_px (the ROI box in the full image, before the resize; 0 without ROI).
-    ``X_laser`` (n, ``features.laser.N_FEATURES``); ``X_vision`` / ``X_vision_corrupt`` (n, 940) float32, NaN rows
+    ``X_laser`` (n, ``features.laser.N_FEATURES``); ``X_vision`` / ``X_vision_corrupt`` (n, 943) float32, NaN rows
     without ROI (``X_vision_corrupt`` None when not built). ``tracks`` columns: track_uid,
     log, track_id, n_scans, persistent, has_stamp, gt_label, gt_purity, gt_moving, gt_object_id (the
     track's majority ground-truth object as a string, None: on no object; several tracks of one
@@ -372,7 +373,7 @@ def build_dataset(work_dir: Path, spec: DatasetSpec, *, config: TrackstampConfig
 def combine_parts(parts: Sequence[LogPart], config: TrackstampConfig, *, corrupt: bool = True) -> EvalDataset:
     """Stack the logs' parts and add the vision features (see the module docstring)."""
     from trackstamp.experiments.corruption import corrupt_rois
-    from trackstamp.features.vision import VisionFeatures
+    from trackstamp.features.vision import RoiCrops, VisionFeatures
 
     samples = pd.concat([p.samples for p in parts], ignore_index=True)
     tracks = pd.concat([p.tracks for p in parts], ignore_index=True)
@@ -380,6 +381,10 @@ def combine_parts(parts: Sequence[LogPart], config: TrackstampConfig, *, corrupt
 
     X_laser = np.vstack([p.X_laser for p in parts]) if parts else np.zeros((0, N_LASER))
     rois = [r for p in parts for r in p.rois]
+    if any(p.roi_boxes is None or len(p.roi_boxes) != len(p.rois) for p in parts):
+        raise ValueError("combine_parts: every LogPart needs roi_boxes, one box per ROI (the box_size features)")
+    boxes = np.vstack([np.asarray(p.roi_boxes, dtype=np.int64).reshape(-1, 4) for p in parts]) if parts \
+        else np.zeros((0, 4), dtype=np.int64)
     has_roi = samples["has_roi"].to_numpy(dtype=bool)
     vf = VisionFeatures.from_config(config.samples, random_state=config.classifier.random_state)
     n_vis = vf.n_features_out
@@ -389,17 +394,18 @@ def combine_parts(parts: Sequence[LogPart], config: TrackstampConfig, *, corrupt
     native = False
     if rois:
         t = time.perf_counter()
-        vf.fit(rois)
+        clean = RoiCrops(rois, boxes)
+        vf.fit(clean)
         timings["vision_fit_s"] = time.perf_counter() - t
         t = time.perf_counter()
-        X_vision[has_roi] = vf.transform(rois)
+        X_vision[has_roi] = vf.transform(clean)
         timings["vision_transform_s"] = time.perf_counter() - t
         timings["vision_per_roi_s"] = timings["vision_transform_s"] / len(rois)
         if corrupt:
             t = time.perf_counter()
             native = all(p.rois_corrupt is not None for p in parts)
             noisy = [r for p in parts for r in p.rois_corrupt] if native else corrupt_rois(rois, CORRUPTION_SEED)
-            X_corrupt[has_roi] = vf.transform(noisy)
+            X_corrupt[has_roi] = vf.transform(RoiCrops(noisy, boxes))
             timings["vision_corrupt_s"] = time.perf_counter() - t
 
     info = {"logs": [p.info for p in parts], "timings_s": timings, "n_samples": int(len(samples)),

@@ -1,7 +1,8 @@
-"""The 940 generic vision features of a camera ROI (paper §5.1), as a scikit-learn transformer.
+"""The 940 generic vision features of a camera ROI (paper §5.1) and its box size, as a scikit-learn transformer.
 
-The paper lists the families but not their sizes; ours, for an ROI resized to 64 × 64 RGB
-(``roi_size_px``) and grey = ITU-R 601 luma in [0, 1]:
+Input: ``RoiCrops``, the crops with their boxes in the camera image (the box's size is lost when
+the crop is resized). The paper lists the families but not their sizes; ours, for an ROI resized
+to 64 × 64 RGB (``roi_size_px``) and grey = ITU-R 601 luma in [0, 1]:
 
 =====================  =====  ==============================================================
 block                  size   definition
@@ -38,9 +39,12 @@ block                  size   definition
 ``mser``                  7   MSER regions (``cv2.MSER``): count, area mean / std / min / max
                               (as fractions of the ROI), mean bounding-box aspect
                               (min side / max side), fraction of the ROI covered
+``box_size``              3   log width, log height, log width / height of the ROI's box in
+                              camera pixels (``RoiCrops.boxes_px``; not the paper's)
 =====================  =====  ==============================================================
 
-Total 84 + 192 + 27 + 64 + 195 + 36 + 1 + 6 + 160 + 168 + 7 = **940**.
+Total 84 + 192 + 27 + 64 + 195 + 36 + 1 + 6 + 160 + 168 + 7 = **940** from the crop, + 3 = **943**.
+Layout 3 (``LAYOUT_VERSION``); a model folder saved with layout 2 (940 columns) is refused.
 
 Why the low-pass coefficients (session 4; they replaced a block of oriented-band energies per
 quadrant, the 4 × 4 Haar grid, a 4-bin RGB histogram and an 8 × 8 Canny grid, which the
@@ -175,14 +179,34 @@ columns; correlates 0.82 / 0.63 with log native width / height on clean crops, 0
 height and log aspect in camera pixels (3 columns from the samples, untouched by the noise) +0.0/+0.8/+0.5/+0.5,
 3201 + 3202 +0.5/+1.1/+0.2/+1.4; checked on 3101 + 3102 (base 95.9/89.5/88.4/88.4): 95.9/90.0/89.0/89.2
 (+0.0/+0.5/+0.6/+0.8), true-label retraining 96.7/90.1/89.4/89.5 → 97.2/91.4/89.4/90.3, still below 90 % at
-80–100 %; not landed because the transformer sees only the resized 64 px crops, so the box size would have to
-reach it from every caller (dataset, run, online, design). Classifier side on 3401 + 3402, same shares: ``max_z``
+80–100 %; not landed then because the transformer saw only the resized 64 px crops (landed in session 14 as
+the ``box_size`` block, see below). Classifier side on 3401 + 3402, same shares: ``max_z``
 2 +0.3/−0.0/−0.4/+0.2; ``max_bins`` 32 +0.1/+0.3/−0.5/−0.2; stochastic boosting (each iteration's stumps on a
 fresh random half of the samples) −0.1/−0.2/−1.0/−0.7; dropping the sift_bow, hist_hsv, canny_grid, phog and
 hough_lines blocks 93.7/–/89.0/89.3 at 0/80/100 %; depth-2 trees at ν 0.25 with 160 iterations (FIG8C's patch),
 fold 0 only (stopped: 200 s per fold), 97.3/89.3/88.4/87.5 against the stumps' 96.2/89.0/89.5/88.7. Most variants
 land 0.4–0.7 below the base at 80 % on 3401 + 3402: adding any block moves those points by about that much, so
 differences under ~0.5 are within what a changed stump sequence does by itself.
+
+Session 14 (FIG8E): the ``box_size`` block landed (layout 3): ``RoiCrops`` carries each ROI's box in
+the camera image from every caller (``experiments.dataset``, ``pipeline.run``, ``pipeline.online``,
+``pipeline.design``, ``bench.vision``), and a model folder saved with layout 2 is refused at load.
+Checked once on 3101 + 3102 (the lead's session-13 set, ``experiments.cv`` folds, vision LogitBoost
+ν 0.5, 80 iterations; shares 0/20/40/60/80/100 %): self-supervised 96.5/93.5/92.4/90.6/90.5/88.8 →
+96.2/93.8/93.5/91.7/90.4/89.5 % (paired over the 5 folds −0.3 ± 0.2, +0.3 ± 0.4, +1.0 ± 0.4,
++1.0 ± 0.4, −0.1 ± 0.5, +0.7 ± 0.3), true-label retraining 97.2/94.3/93.0/91.4/90.8/89.2 →
+97.3/94.8/93.9/92.3/91.3/91.0 % (+0.1 … +1.8, higher in 4 or 5 of 5 folds from 20 % on): with the box
+the corrupted ROIs now carry more than 90 % at every share, but self-supervised stays below 90 % at
+100 % (there the unsupervised labels now cost 1.5 points). Also measured, on the tuning pairs, against
+the box_size features (shares 0/60/80/100 %, paired over the folds; not landed): the box's position
+(centre column, top and bottom rows over the image size) and its number of clipped sides, 3401 + 3402
++0.0/+0.5/+0.0/+0.5, 3201 + 3202 +0.0/−0.1/+0.4/+0.2 (within what a changed stump sequence moves;
+and the position tells the camera's mounting and the scene, not the object); the clipped-side flags
+alone (5 % of the boxes touch a side) +0.0/−0.2/−0.1/+0.1 and ±0.0 (no stump took them); the crop
+features computed at 32 px instead of 64 (the median ROI is ~46 × 30 px, so at 32 px its noise is
+no longer enlarged, only averaged; 796 columns) in place of the 64 px ones −0.3/+0.0/−0.2/+0.5 and
+−0.3/−0.3/+0.7/−0.3, beside them (1,739 columns, ~1.4× the extraction time) +0.1/+0.3/−0.1/+0.3 and
++0.4/+0.5/+0.6/−0.3: no consistent gain at 80–100 %.
 
 Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
 image, Haar sums as one sparse product with the integral images, histograms by one
@@ -199,6 +223,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -224,9 +249,11 @@ DEFAULT_N_WORDS = 160
 NOISE_THRESHOLD = 0.011
 NOISE_TARGET = 0.01
 MAX_SMOOTH_PX = 6.0
-LAYOUT_VERSION = 2
+LAYOUT_VERSION = 3
 """The feature layout computed here (1: session-3 blocks with ``pyramid_energy``; 2: with
-``pyramid_lowpass``). A fitted transformer of another layout refuses to transform."""
+``pyramid_lowpass``; 3: and the ``box_size`` block, 943 columns). A fitted transformer of another
+layout refuses to transform."""
+N_BOX = 3
 
 
 def feature_blocks(n_words: int = DEFAULT_N_WORDS, size_px: int = 64) -> tuple[tuple[str, int], ...]:
@@ -245,11 +272,12 @@ def feature_blocks(n_words: int = DEFAULT_N_WORDS, size_px: int = 64) -> tuple[t
         ("sift_bow", int(n_words)),
         ("phog", PHOG_ORIENTATIONS * sum(c * c for c in PHOG_CELLS)),
         ("mser", 7),
+        ("box_size", N_BOX),
     )
 
 
 def block_columns(features: np.ndarray, name: str) -> np.ndarray:
-    """The columns of block ``name`` (``feature_blocks``, default sizes) of (..., 940) features."""
+    """The columns of block ``name`` (``feature_blocks``, default sizes) of (..., 943) features."""
     start = 0
     for n, size in feature_blocks():
         if n == name:
@@ -269,6 +297,79 @@ def _lowpass_side(size_px: int, height: int = PYR_HEIGHT) -> int:
 
 def feature_names(n_words: int = DEFAULT_N_WORDS, size_px: int = 64) -> list[str]:
     return [f"{name}_{i}" for name, size in feature_blocks(n_words, size_px) for i in range(size)]
+
+
+# -- ROI crops with their boxes ------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class RoiCrops:
+    """What ``VisionFeatures`` reads: the ROI crops (each (h, w, 3) uint8 RGB, or (h, w) grey, at
+    any size; the transformer resizes them to ``roi_size_px``) and their boxes in the camera image,
+    ``boxes_px`` (n, 4) x0, y0, x1, y1 in pixels (``geometry.camera.RoiBox``), whose size the
+    resized crop no longer tells (the ``box_size`` block)."""
+
+    crops: tuple[np.ndarray, ...]
+    boxes_px: np.ndarray
+
+    def __post_init__(self) -> None:
+        crops = tuple(self.crops)
+        boxes = np.asarray(self.boxes_px, dtype=np.int64)
+        if boxes.size == 0:
+            boxes = boxes.reshape(0, 4)
+        if boxes.ndim != 2 or boxes.shape[1] != 4:
+            raise ValueError(f"RoiCrops: boxes_px must be (n, 4) x0, y0, x1, y1, got shape {boxes.shape}")
+        if boxes.shape[0] != len(crops):
+            raise ValueError(f"RoiCrops: {len(crops)} crops but {boxes.shape[0]} boxes")
+        bad = np.flatnonzero((boxes[:, 2] <= boxes[:, 0]) | (boxes[:, 3] <= boxes[:, 1]))
+        if bad.size:
+            raise ValueError(f"RoiCrops: box {bad[0]} {tuple(boxes[bad[0]].tolist())} is empty")
+        boxes = boxes.copy()
+        boxes.flags.writeable = False
+        object.__setattr__(self, "crops", crops)
+        object.__setattr__(self, "boxes_px", boxes)
+
+    @classmethod
+    def native(cls, crops: Sequence[np.ndarray]) -> RoiCrops:
+        """Crops cut at camera resolution and not resized: each box is the crop's own size."""
+        crops = tuple(crops)
+        boxes = np.array([(0, 0, np.shape(c)[1], np.shape(c)[0]) for c in crops], dtype=np.int64).reshape(-1, 4)
+        return cls(crops, boxes)
+
+    @classmethod
+    def from_samples(cls, sample_rows, index: np.ndarray) -> RoiCrops:
+        """The crops and boxes of rows ``index`` of a stream's sample store (``pipeline.tables.SampleRows``:
+        its ``rois(index)`` and ``roi_box``); every row must have an ROI."""
+        index = np.asarray(index, dtype=np.int64).reshape(-1)
+        boxes = [sample_rows.roi_box[i] for i in index.tolist()]
+        missing = [int(i) for i, b in zip(index.tolist(), boxes, strict=True) if b is None]
+        if missing:
+            raise ValueError(f"RoiCrops.from_samples: sample row {missing[0]} has no ROI")
+        return cls(tuple(sample_rows.rois(index)), np.array(boxes, dtype=np.int64).reshape(-1, 4))
+
+    def __len__(self) -> int:
+        return len(self.crops)
+
+    def take(self, index) -> RoiCrops:
+        """The crops and boxes at positions ``index``."""
+        index = np.asarray(index, dtype=np.int64).reshape(-1)
+        return RoiCrops(tuple(self.crops[i] for i in index.tolist()), self.boxes_px[index])
+
+
+def box_size_features(boxes_px: np.ndarray) -> np.ndarray:
+    """(n, 3) the ``box_size`` block of (n, 4) boxes x0, y0, x1, y1: log width, log height and log
+    width / height in camera pixels. The crop is resized to ``roi_size_px`` before every other block,
+    so only these columns carry the ROI's size (its box comes from projecting the laser segment with
+    a fixed metric height, so the size is ~1 / range and the aspect the segment's width), and the
+    camera noise of Fig. 8 cannot change them."""
+    b = np.asarray(boxes_px, dtype=np.float64).reshape(-1, 4)
+    w, h = b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]
+    return np.column_stack([np.log(w), np.log(h), np.log(w / h)])
+
+
+def _as_roi_crops(X, where: str) -> RoiCrops:
+    if isinstance(X, RoiCrops):
+        return X
+    raise TypeError(f"VisionFeatures.{where}: expected RoiCrops (the crops with their camera boxes, layout "
+                    f"{LAYOUT_VERSION}), got {type(X).__name__}")
 
 
 # -- ROI preparation -----------------------------------------------------------------------
@@ -649,7 +750,8 @@ def smooth_noisy(batch: np.ndarray, threshold: float = NOISE_THRESHOLD, target: 
 
 # -- the transformer -----------------------------------------------------------------------
 class VisionFeatures(TransformerMixin, BaseEstimator):
-    """ROIs (list of (h, w, 3) uint8 RGB) → (n, 940) float features (see module docstring).
+    """ROIs (``RoiCrops``: the crops and their boxes in the camera image) → (n, 943) float features
+    (see module docstring): 940 of the crop resized to ``roi_size_px``, then the box's size (3).
 
     ``fit`` learns the SIFT visual vocabulary (MiniBatchKMeans with ``n_words`` words on at most
     ``max_descriptors`` dense descriptors of the training ROIs; with fewer descriptors than
@@ -696,10 +798,11 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
             raise ValueError(f"vision features of layout {self.layout}; this version computes layout "
                              f"{LAYOUT_VERSION}: retrain the model")
 
-    def fit(self, rois: Sequence[np.ndarray], y=None):
+    def fit(self, rois: RoiCrops, y=None):
         from sklearn.cluster import MiniBatchKMeans
 
         self._check_layout()
+        rois = _as_roi_crops(rois, "fit").crops
         s = int(self.roi_size_px)
         if s < 32 or s % 8 != 0:  # 3 pyramid levels need 32 px; grids need multiples of 8
             raise ValueError(f"roi_size_px must be a multiple of 8 and >= 32, got {self.roi_size_px}")
@@ -725,10 +828,11 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
         self.n_features_out_ = self.n_features_out
         return self
 
-    def transform(self, rois: Sequence[np.ndarray]) -> np.ndarray:
+    def transform(self, rois: RoiCrops) -> np.ndarray:
         check_is_fitted(self, "vocabulary_")
         self._check_layout()
-        rois = list(rois)
+        X = _as_roi_crops(rois, "transform")
+        rois = list(X.crops)
         n = len(rois)
         if n == 0:
             return np.zeros((0, self.n_features_out_))
@@ -739,8 +843,10 @@ class VisionFeatures(TransformerMixin, BaseEstimator):
             parts = Parallel(n_jobs=int(self.n_jobs))(
                 delayed(_transform_worker)(self._params(), self.vocabulary_, [rois[i] for i in c])
                 for c in chunks if len(c))
-            return np.vstack(parts)
-        return _extract(self._params(), self.vocabulary_, rois)
+            image = np.vstack(parts)
+        else:
+            image = _extract(self._params(), self.vocabulary_, rois)
+        return np.hstack([image, box_size_features(X.boxes_px)])
 
     def _params(self) -> dict:
         return {"roi_size_px": int(self.roi_size_px), "n_words": int(self.n_words), "denoise": bool(self.denoise),

@@ -175,7 +175,8 @@ def load_vision_features(path: Path):
     params.setdefault("layout", 1)  # folders written before the layout was recorded
     if params["layout"] != LAYOUT_VERSION:
         raise InputError(f"vision feature model of layout {params['layout']}; this version computes "
-                         f"layout {LAYOUT_VERSION}: retrain (run without --model)", path=path)
+                         f"layout {LAYOUT_VERSION} (the 940 crop features and the ROI box's size): retrain "
+                         f"(run without --model)", path=path)
     vf = VisionFeatures(**params)
     vf.vocabulary_ = vocabulary
     vf.n_features_out_ = vf.n_features_out

@@ -126,7 +126,7 @@ def design_profile(logs: Sequence[Path], groundtruths: Sequence[Path], config: T
 def fusion_weights(streams, config: TrackstampConfig) -> dict[str, float]:
     """P(M_k | f) from out-of-fold posteriors of the laser SVM and vision LogitBoost trained on
     the design samples' true labels (3 folds by track)."""
-    from trackstamp.features.vision import VisionFeatures
+    from trackstamp.features.vision import RoiCrops, VisionFeatures
     from trackstamp.learning.classifiers import classifier_from_config
     from trackstamp.learning.fusion import learn_model_weights
     from trackstamp.pipeline.classify import expand_proba
@@ -142,14 +142,15 @@ def fusion_weights(streams, config: TrackstampConfig) -> dict[str, float]:
         groups.append(np.array([f"{i}:{t}" for t in samples["track_id"].to_numpy()[ok]], dtype=object))
         roi = samples["has_roi"].to_numpy()[ok]
         has_roi.append(roi)
-        rois.extend(stream.samples.rois(np.flatnonzero(ok)[roi]))
+        rois.append(RoiCrops.from_samples(stream.samples, np.flatnonzero(ok)[roi]))
     if not y:
         return {"laser": 0.5, "vision": 0.5}
     Xl_a, y_a, g_a, roi_a = np.concatenate(Xl), np.concatenate(y), np.concatenate(groups), np.concatenate(has_roi)
     if len(np.unique(y_a)) < 2 or roi_a.sum() < 10:
         return {"laser": 1.0, "vision": 0.0} if roi_a.sum() < 10 else {"laser": 0.5, "vision": 0.5}
     vf = VisionFeatures.from_config(config.samples, random_state=config.classifier.random_state)
-    Xv_roi = vf.fit(rois).transform(rois)
+    crops = RoiCrops(tuple(c for r in rois for c in r.crops), np.vstack([r.boxes_px for r in rois]))
+    Xv_roi = vf.fit(crops).transform(crops)
     Xv_a = np.full((len(y_a), Xv_roi.shape[1]), np.nan)
     Xv_a[roi_a] = Xv_roi
     uniq = np.unique(g_a)

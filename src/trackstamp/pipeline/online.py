@@ -198,7 +198,7 @@ class _Fitter:
         self.labels_: pd.Series | None = None
 
     def __call__(self, snap: _Snapshot):
-        from trackstamp.features.vision import VisionFeatures
+        from trackstamp.features.vision import RoiCrops, VisionFeatures
         from trackstamp.pipeline.classify import SupervisedModels
         from trackstamp.pipeline.run import laser_columns, unsupervised_track_labels
 
@@ -219,12 +219,12 @@ class _Fitter:
         vf = st.vf
         if vf is None and roi_rows.size:
             vf = VisionFeatures.from_config(cfg.samples, random_state=c.random_state).set_params(n_jobs=1)
-            vf.fit(self.samples.rois(roi_rows))
+            vf.fit(RoiCrops.from_samples(self.samples, roi_rows))
         Xv = yv = None
         if vf is not None and roi_rows.size:
             missing = [i for i in roi_rows.tolist() if i not in st.vision_rows]
             if missing:
-                X_new = vf.transform(self.samples.rois(np.asarray(missing)))
+                X_new = vf.transform(RoiCrops.from_samples(self.samples, np.asarray(missing)))
                 for i, row in zip(missing, X_new, strict=True):
                     st.vision_rows.setdefault(i, row)
             Xv = np.vstack([st.vision_rows[i] for i in roi_rows.tolist()])
@@ -380,7 +380,9 @@ def _classify_new(new_samples, first: int, sensor_xy_m: np.ndarray, samples, sta
         vf = getattr(models, "vision_features_", None)
         roi = [i for i, s in enumerate(new_samples) if s.roi_rgb is not None]
         if vf is not None and roi:
-            Xv = vf.transform([new_samples[i].roi_rgb for i in roi])
+            from trackstamp.features.vision import RoiCrops
+
+            Xv = vf.transform(RoiCrops([new_samples[i].roi_rgb for i in roi], [new_samples[i].roi_box for i in roi]))
             for i, row in zip(roi, Xv, strict=True):
                 state.vision_rows[first + i] = row
             pv = models.predict_vision(Xv)

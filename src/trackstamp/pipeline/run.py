@@ -206,7 +206,7 @@ def train_models(samples: pd.DataFrame, X_laser: np.ndarray, stream: StreamResul
                  profile: DesignProfile, config: TrackstampConfig) -> tuple[SupervisedModels, np.ndarray | None]:
     """Step 3: laser and vision classifiers on the self-labelled samples. Returns the models and
     the vision features of every sample with an ROI (rows of ``samples`` where has_roi)."""
-    from trackstamp.features.vision import VisionFeatures
+    from trackstamp.features.vision import RoiCrops, VisionFeatures
 
     y = ul.reindex(samples["track_id"]).to_numpy(dtype=object)
     train = samples["persistent"].to_numpy() & pd.notna(y)
@@ -221,8 +221,8 @@ def train_models(samples: pd.DataFrame, X_laser: np.ndarray, stream: StreamResul
     if roi_idx.size:
         fit_idx = np.flatnonzero(has_roi & train)
         vf = VisionFeatures.from_config(config.samples, random_state=c.random_state)
-        vf.fit(stream.samples.rois(fit_idx if fit_idx.size else roi_idx))
-        X_vision_all = vf.transform(stream.samples.rois(roi_idx))
+        vf.fit(RoiCrops.from_samples(stream.samples, fit_idx if fit_idx.size else roi_idx))
+        X_vision_all = vf.transform(RoiCrops.from_samples(stream.samples, roi_idx))
     Xv_train = yv_train = None
     if X_vision_all is not None:
         pos = np.searchsorted(roi_idx, np.flatnonzero(has_roi & train))
@@ -294,7 +294,9 @@ def run_log(log_path: Path | str, out_dir: Path | str, *, config: TrackstampConf
         X_vision = None
         roi_idx = np.flatnonzero(samples["has_roi"].to_numpy())
         if models.vision_features_ is not None and roi_idx.size:
-            X_vision = models.vision_features_.transform(stream.samples.rois(roi_idx))
+            from trackstamp.features.vision import RoiCrops
+
+            X_vision = models.vision_features_.transform(RoiCrops.from_samples(stream.samples, roi_idx))
     timings["train_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
