@@ -11,7 +11,17 @@ subset's covariates (viewing conditions the class Gaussians are conditioned on,
 covariance over ALL stamp features (not only the subset), in raw units and with the log
 features taken as log(1 + x), so that an EM on any other subset can start from the design
 classes (Fig. 6's "em_design", ``design_class_gaussians``). ``learn_profile`` builds one from annotated design tracks;
+``restrict_profile`` re-makes one for another labelling subset from its ``design_class_stats``;
 ``load_default_profile`` reads the one shipped in the package (``trackstamp/data``).
+
+The shipped profile (session 14): ``tools/make_default_profile.py`` at 225e453 (design seeds 0-4,
+8 min, 1045 labelled tracks; the rule picked {across_extent, along_extent} + median_range), then
+restricted to {max_speed, across_extent, along_extent} + median_range by
+``restrict_profile(load_default_profile(), ("max_speed", "across_extent", "along_extent"))`` from
+its own class statistics (its A, fusion weights and statistics unchanged; figures in
+``learning/unsupervised.py``). Rerunning the tool on the current front end picks {min_asp_ratio,
+max_asp_ratio, max_speed, across, along} + range, which was measured worse on campus 3101/3102
+(same module doc): do not ship such a rerun without measuring it.
 """
 
 from __future__ import annotations
@@ -307,6 +317,49 @@ def design_class_stats(features: pd.DataFrame, labels: np.ndarray, log_features:
             covs[c] = (0.5 * (cv + cv.T)).tolist()
         out[b] = {"log_features": logf if b == "log" else [], "means": means, "covariances": covs}
     return out
+
+
+def restrict_profile(profile: DesignProfile, subset: Sequence[str], *, reg: float = 1e-3,
+                     note: str = "") -> DesignProfile:
+    """The profile re-made for another labelling subset from its own ``design_class_stats``:
+    ``subset`` (searched features) plus the profile's covariates, the profile's log features among
+    them taken as log(1 + x); prototypes and class covariances as ``learn_profile`` makes them
+    (class means and covariances in the scaled space, ``reg`` on the covariance diagonal, as
+    ``class_gaussians``). Everything else (A, fusion weights, class shares, the statistics
+    themselves, provenance) is kept; ``selection`` records the subset it replaced and ``note``.
+
+    Why: the design tracks' class statistics of every feature are stored, so choosing another
+    subset for the labeller needs no re-streaming of the design logs. The scaler is the mean and
+    standard deviation of the class-share mixture of these statistics: ``learn_profile``'s (over
+    the labelled design tracks) but for the classes' ddof-1 covariances; the anchored EM is
+    unchanged by such a rescaling (but for ``reg`` and its own ``reg_covar``, both relative to
+    the scale), so the labels are those of ``learn_profile`` with the same subset forced (the
+    shipped profile re-made for its own subset this way: the same fold labels, 0 of 2560 / 2280
+    differing, campus 3201/3202 / 3401/3402). Raises KeyError when the profile has no statistics or lacks
+    a feature, ValueError for an empty or unknown subset."""
+    sub = tuple(str(n) for n in subset if n not in profile.covariate_features)
+    if not sub or any(n not in ALL_FEATURE_NAMES for n in sub) or len(set(sub)) != len(sub):
+        raise ValueError(f"restrict_profile: subset must be distinct names of {ALL_FEATURE_NAMES}, got {tuple(subset)}")
+    full = sub + tuple(profile.covariate_features)
+    st = profile.design_class_stats
+    logf = tuple(n for n in full if st and n in st["log"]["log_features"])
+    mu, cov, w = profile.design_class_gaussians(full, logf)
+    mean = (w[:, None] * mu).sum(axis=0)
+    spread = mu - mean
+    var = (w[:, None, None] * (cov + np.einsum("ci,cj->cij", spread, spread))).sum(axis=0)
+    scale = np.sqrt(np.clip(np.diag(var), 0.0, None))
+    scale = np.where(scale > 1e-12, scale, 1.0)
+    z = spread / scale
+    zc = cov / np.outer(scale, scale)[None] + reg * np.eye(len(full))[None]
+    sel = {"restricted_from": list(profile.feature_subset), "rule": "restrict_profile (design_class_stats)",
+           "previous_selection": profile.selection}
+    if note:
+        sel["note"] = note
+    return profile.with_updates(
+        feature_subset=full, scaler_mean=tuple(mean.tolist()), scaler_scale=tuple(scale.tolist()),
+        prototypes={c: tuple(z[i].tolist()) for i, c in enumerate(profile.labels)},
+        class_covariances={c: (0.5 * (zc[i] + zc[i].T)).tolist() for i, c in enumerate(profile.labels)},
+        log_features=logf, selection=_jsonable(sel))
 
 
 def _jsonable(v):

@@ -92,6 +92,36 @@ combined 97.6 -> 97.6, general 97.1 -> 97.2, no speed 96.2 -> 96.2; 3301/3302 (3
 per fold, the floor of 100 holds) identical. Fig. 6 does not use these labels. The end-on track
 stays a marginal bike (posterior 0.44-0.49, the rest mostly car): a bike class of two Gaussians
 (bicycle, motorbike) would model it better; not tried here.
+
+Session 14 (LABELS, issue 5/7: with session 12's motion detector and speed the labels of 3101/3102
+fell 96.7 -> 95.6 %). Diagnosis, CV folds' training labels pooled (each track labelled in 4 folds),
+session-11 -> session-13 tracks, same profile: labelled tracks 596 -> 617, wrong fold labels 79 ->
+108 (3.3 -> 4.4 %), tracks wrong 20 -> 28. The rise is impure tracks (purity < 0.8: 83 -> 105,
+wrong 5 -> 12; pure tracks wrong 15 -> 16): pedestrian tracks holding a second walker abreast
+(across 0.74-1.17 m: car) or background (along 1.2-3.2 m: bike or car), a bike and a car track
+merged with other returns; pedestrians' wrong fold labels 16 -> 34, all on impure tracks. The
+stable rest: far bikes (28-40 m, 2-9 cells, 4-5 m/s) called pedestrian, far or end-on cars called
+pedestrian, short car tracks (13-16 scans). The tuning pairs show the same kinds (3201/3202: 148
+wrong of 2560, half beyond 30 m; far bikes at 3.7-5.5 m/s called pedestrian the largest group).
+Tried: the anchored EM fitted only on tracks of true purity >= 0.8 (an oracle for any purity
+proxy; all tracks still labelled from the fit): 3201/3202 95.31 -> 95.20, 3401/3402 96.49 -> 96.40
+(profile with speed): impure tracks do not spoil the fit, they are mislabelled themselves; no proxy
+was built. ``prior_share`` 0.3 / 0.7 / 1.0 and ``prior_strength`` 200: within 0.1. The bike
+class's along-extent sd x 1.5 / 2 / 3 (for end-on bikes; shipped subset with speed): 95.3 -> 94.7 /
+93.7 / 93.4 and 96.6 -> 95.9 / 94.5 / 94.2 (bikes found, more cars and walkers called bike). The design
+tool rerun on the current front end (``tools/make_default_profile.py``, design seeds 0-4, 8 min;
+1104 labelled tracks) picks {min_asp_ratio, max_asp_ratio, max_speed, across, along} + range:
+labels 94.2 -> 94.7 / 95.5 -> 96.1 on the tuning pairs, but on 3101/3102 combined 97.4 -> 97.0
+(its bike class is narrower across, 0.07 vs 0.10 in log(1 + m), and the end-on motorbike's
+1083-scan track becomes car: bike samples labelled car 0.9 -> 12 %); not shipped. Its design
+pedestrians' max speed is also tighter (the consistent-span speed), so pedestrians with residual
+speed spikes become bikes. Shipped instead: the previous profile restricted to {max_speed, across,
+along} + range from its own design statistics (``profile.restrict_profile``). CV by track, labels /
+laser SVM UL / combined UL / general, %: 3201/3202 94.22 / 97.05 / 98.76 / 98.24 -> 95.31 / 97.13
+/ 98.90 / 98.30; 3401/3402 95.52 / 94.54 / 97.63 / 97.11 -> 96.58 / 94.68 / 97.59 / 97.14;
+3101/3102 95.62 / 94.20 / 97.38 / 96.11 -> 96.31 / 94.45 / 97.35 / 96.08 (combined and general
+within one test sample). The remaining errors: far bikes seen end-on (along 0.2-0.4 m at 30-40 m,
+design bikes 0.9 m there: the design scenario sees bikes passing) and the impure tracks.
 """
 
 from __future__ import annotations
