@@ -738,7 +738,7 @@ class ClassifierConfig(_Section):
         "93.9/95.7 -> 93.3/95.1, hence vision only")
     svm_c: float = Field(1.0, gt=0)
     svm_gamma: float = Field(1.0, gt=0)
-    svm_gamma_vision: float | None = Field(None, gt=0, description="RBF gamma of an SVM on the 940 vision "
+    svm_gamma_vision: float | None = Field(None, gt=0, description="RBF gamma of an SVM on the 943 vision "
                                            "features; None: 1 / n_features (LIBSVM's default). The paper's "
                                            "gamma = 1 there gives kernel values ~0 (majority class only)")
     svm_scaling: str = Field("symlog_minmax", pattern="^(symlog_minmax|minmax|standard)$",
@@ -766,7 +766,7 @@ class SamplesConfig(_Section):
                                         "field of view otherwise gave frame-sized crops (7 % of the ROIs of two "
                                         "held-out campus logs, 86 % right on clean data against 96 % elsewhere)")
     roi_size_px: int = Field(64, ge=16, description="ROIs are resized to this square before features")
-    sift_words: int = Field(160, ge=1, description="visual vocabulary size (160 gives 940 features)")
+    sift_words: int = Field(160, ge=1, description="visual vocabulary size (160 gives 943 features: 940 of the crop, 3 of its box)")
     vision_n_jobs: int = Field(2, ge=1)
     vision_denoise: bool = Field(False, description="blur ROIs whose colour noise is above vision_noise_threshold "
                                  "before the vision features (features/vision.py smooth_noisy). Off: it lowered "

@@ -361,7 +361,7 @@ def write_report(out_dir: Path, results: dict, extras: dict, ds, fig6: dict, cv,
           "0.44 / 0.03 | 0.02 / 0.01 |",
           f"| LogitBoost for vision (UL) | {_s(t4['logitboost_vision_train_s'])} | "
           f"{_ms(t4['logitboost_vision_infer_per_sample_s'])} | 21.65 / 0.62 | 0.41 / 0.02 |",
-          f"| vision features (940), per ROI | – | "
+          f"| vision features ({ds.X_vision.shape[1]}), per ROI | – | "
           f"{_ms([results['timings_s'].get('table4_vision_features_per_roi_s') or float('nan'), 0.0])} | – | – |",
           "", "The paper's times are Matlab's; its vision inference time includes the feature extraction.", ""]
     # Fig. 8
