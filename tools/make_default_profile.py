@@ -20,6 +20,18 @@ the log features), from which Fig. 6's design-start EM starts on any subset
 Usage:
 
     python tools/make_default_profile.py [--minutes 8] [--logs 5] [--keep DIR] [--out PATH]
+    python tools/make_default_profile.py --from PROFILE --restrict FEATURE,FEATURE,... [--out PATH]
+
+``--restrict`` re-makes the profile for that labelling subset (plus its covariates) from its own
+design class statistics (``learning.profile.restrict_profile``: no re-streaming); ``--from`` starts
+from a stored profile instead of simulating. The shipped profile (session 14) is the one this tool
+made at 225e453 (which picked {across, along} + range), restricted to {max_speed, across, along}:
+
+    git show 225e453:src/trackstamp/data/default_profile.json > /tmp/p225.json
+    python tools/make_default_profile.py --from /tmp/p225.json --restrict max_speed,across_extent,along_extent
+
+(measured better on the tuning pairs and on 3101/3102 than both the 225e453 profile and this tool
+rerun on the session-14 front end; figures in ``learning/unsupervised.py``'s module docstring).
 
 ``--out PATH`` writes the profile there instead of the package's (candidate profiles).
 
@@ -60,6 +72,7 @@ import tempfile
 from pathlib import Path
 
 from trackstamp.config import TrackstampConfig
+from trackstamp.learning.profile import DesignProfile, restrict_profile
 from trackstamp.pipeline.design import design_profile
 from trackstamp.sim import simulate_log
 from trackstamp.tracking.persistency import DEFAULT_TRANSITION_MATRIX
@@ -73,7 +86,20 @@ def main() -> None:
     ap.add_argument("--logs", type=int, default=5)
     ap.add_argument("--out", type=Path, default=OUT, help="where to write the profile (default: the package's)")
     ap.add_argument("--keep", type=Path, default=None, help="folder to keep (and reuse) the simulated logs in")
+    ap.add_argument("--from", dest="source", type=Path, default=None,
+                    help="start from this stored profile instead of simulating the design logs")
+    ap.add_argument("--restrict", default="",
+                    help="comma-separated labelling subset to re-make the profile for (restrict_profile)")
     args = ap.parse_args()
+    subset = tuple(n for n in args.restrict.split(",") if n)
+    if args.source is not None:
+        if not subset:
+            ap.error("--from needs --restrict")
+        prof = restrict_profile(DesignProfile.from_json(args.source), subset,
+                                note=f"from {args.source.name} by tools/make_default_profile.py --restrict")
+        prof.to_json(args.out)
+        print(f"wrote {args.out}: subset {prof.feature_subset} (restricted from {prof.selection['restricted_from']})")
+        return
     cfg = TrackstampConfig()
     sim_cfg = cfg.sim.model_copy(update={"camera_width_px": 640, "camera_height_px": 512})
     with tempfile.TemporaryDirectory() as tmp:
@@ -95,6 +121,8 @@ def main() -> None:
                                           "clustering_config": cfg.clustering.model_dump()})
     prov_logs = [f"design seed {s} ({args.minutes:g} min, simulated by this tool)" for s in range(args.logs)]
     prof = prof.with_updates(provenance={**prof.provenance, "logs": prov_logs})
+    if subset:
+        prof = restrict_profile(prof, subset, note="tools/make_default_profile.py --restrict")
     prof.to_json(args.out)
     ts = prof.selection.get("transfer_scores", {})
     rec = ", ".join(f"{c} {ts[f'recall_{c}']:.3f}" for c in ("bike", "pedestrian", "car") if f"recall_{c}" in ts)
