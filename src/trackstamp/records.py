@@ -184,6 +184,17 @@ class LaserScan:
             raise ValueError("LaserScan stamp and angles must be finite")
         object.__setattr__(self, "ranges_m", r)
 
+    @classmethod
+    def trusted(cls, stamp_s: float, angle_min_rad: float, angle_increment_rad: float, ranges_m: np.ndarray,
+                range_min_m: float, range_max_m: float, frame_id: str) -> LaserScan:
+        """A scan without ``__post_init__``'s checks, for a reader that made them already (finite
+        stamp and angles; ``ranges_m`` a 1-D float64 array, kept as given): equal field for field
+        to ``LaserScan(...)`` of the same values (``io.rosbag``, every scan: ~2 us fewer)."""
+        scan = object.__new__(cls)
+        scan.__dict__.update(stamp_s=stamp_s, angle_min_rad=angle_min_rad, angle_increment_rad=angle_increment_rad,
+                             ranges_m=ranges_m, range_min_m=range_min_m, range_max_m=range_max_m, frame_id=frame_id)
+        return scan
+
     @property
     def n_beams(self) -> int:
         return int(self.ranges_m.shape[0])
@@ -384,9 +395,8 @@ class SegmentBatch:
         new ``bounds`` (int64) that the caller derived from that batch's): the tracker's grouping,
         every scan."""
         batch = object.__new__(cls)
-        for name, value in (("stamp_s", stamp_s), ("points_base_m", points_base_m), ("beam_indices", beam_indices),
-                            ("p_dynamic", p_dynamic), ("bounds", bounds)):
-            object.__setattr__(batch, name, value)
+        batch.__dict__.update(stamp_s=stamp_s, points_base_m=points_base_m, beam_indices=beam_indices,
+                              p_dynamic=p_dynamic, bounds=bounds)
         return batch
 
     @property

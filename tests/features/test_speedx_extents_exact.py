@@ -94,9 +94,18 @@ def _frontend_outputs(log, monkeypatch, fused: bool, reference: bool):
 
     with monkeypatch.context() as m:
         calls = []
-        if fused:  # the one-call path is the one taken
+        if fused:  # the one-call path is the one taken (since session 14 mostly within FrontEnd._track_rows)
             inner = fem.FrontEnd._history_fused
             m.setattr(fem.FrontEnd, "_history_fused", lambda self, *a: calls.append(1) or inner(self, *a))
+            rows = fem.FrontEnd._track_rows
+
+            def counted_rows(self, *a):
+                out = rows(self, *a)
+                if out is not None:
+                    calls.append(1)
+                return out
+
+            m.setattr(fem.FrontEnd, "_track_rows", counted_rows)
         else:
             m.setattr(fem.FrontEnd, "fused_history", False)
             m.setattr(fem, "_history_kernel", None)  # must not be reached

@@ -5,9 +5,13 @@ moving objects in view, i.e. <= 1 / (37.5 * 50) s = 0.533 ms of CPU per scan).
 Measured: reading the log (``io.rosbag.open_log``: messages, deserialisation, pose
 interpolation), then the pipeline's own front end (``pipeline.build.make_front_end``, as
 ``trackstamp run`` builds it, laser only): motion detection, 0.3 m segmentation, SMC-JPDA
-tracking with the HMM persistency filter, and the front end's own per-scan work. Stamps (built
-when a track ends) belong to the back end and are left out (no ``on_track_end``). Times are
-CPU seconds (``process_time``, one BLAS thread), best of the repeats, divided by the scans.
+tracking with the HMM persistency filter, and the front end's own per-scan work ("other").
+Stamps (built when a track ends) belong to the back end and are left out (no ``on_track_end``).
+Times are CPU seconds (``process_time``, one BLAS thread), best of the repeats, divided by the
+scans. The end of the log (``FrontEnd.finish``: every live track ended) is its own stage,
+"finish" (until session 14 it was counted in "reading", ~0.002-0.007 ms a scan). The stage
+timers' own calls (~1 us each, eight a scan) are in "other" and "reading", and in the total; a
+second pass without them gives the total alone ("the stages not timed").
 
 The log: the trackstamp simulator's ``crowded`` scenario has only about 4 moving objects with
 returns per scan (measured on 120 s, seed 12), well below the issue's 15, so the scene comes
@@ -89,12 +93,22 @@ class _CpuTimer:
         return out
 
 
-def stream_front_end(path: Path, config: TrackstampConfig | None = None) -> dict[str, float]:
-    """Read ``path`` and run the front end over it: CPU ms per scan, total and per stage."""
+def stream_front_end(path: Path, config: TrackstampConfig | None = None, *, timed_stages: bool = True
+                     ) -> dict[str, float]:
+    """Read ``path`` and run the front end over it: CPU ms per scan, total and per stage
+    (``timed_stages`` False: the total only, without the stage timers' own cost)."""
     cfg = config or TrackstampConfig()
     a = load_default_profile().transition_array()
     with open_log(path, cfg.reader) as lg:
         fe = make_front_end(cfg, lg.calibration, a, has_pose=lg.has_pose, use_camera=False)
+        if not timed_stages:
+            n = 0
+            t0 = time.process_time()
+            for frame in lg.frames():
+                fe.process(frame)
+                n += 1
+            fe.finish()
+            return {"total": 1e3 * (time.process_time() - t0) / max(n, 1), "n_scans": float(n)}
         stages = {"motion": _CpuTimer(fe.motion_detector.update), "segmentation": _CpuTimer(fe.segmenter),
                   "tracking": _CpuTimer(fe.tracker.step), "process": _CpuTimer(fe.process)}
         fe.motion_detector.update = stages["motion"]
@@ -105,12 +119,13 @@ def stream_front_end(path: Path, config: TrackstampConfig | None = None) -> dict
         for frame in lg.frames():
             stages["process"](frame)
             n += 1
-        fe.finish()
+        stages["finish"] = _CpuTimer(fe.finish)
+        stages["finish"]()
     total = time.process_time() - t0
     n = max(n, 1)
     ms = {k: 1e3 * v.cpu_s / n for k, v in stages.items()}
     ms["total"] = 1e3 * total / n
-    ms["reading"] = ms["total"] - ms["process"]
+    ms["reading"] = ms["total"] - ms["process"] - ms["finish"]
     ms["other"] = ms["process"] - ms["motion"] - ms["segmentation"] - ms["tracking"]
     ms["n_scans"] = float(n)
     return ms
@@ -124,6 +139,7 @@ def bench_frontend(quick: bool) -> list[BenchResult]:
         n_moving = write_crowded_log(log_path, duration)
         with threadpool_limits(1):
             runs = [stream_front_end(log_path) for _ in range(repeats)]
+            untimed = min(stream_front_end(log_path, timed_stages=False)["total"] for _ in range(repeats))
     ms = min(runs, key=lambda r: r["total"])
     name = f"front end, {N_BEAMS}-beam scans, {n_moving:.1f} moving objects in view"
     out = [
@@ -131,8 +147,10 @@ def bench_frontend(quick: bool) -> list[BenchResult]:
                     target=TARGET_MS, lower_is_better=True),
         BenchResult(name, f"real-time factor at {RATE_HZ:g} Hz", "x real time", 1e3 / RATE_HZ / ms["total"],
                     target=TARGET_REALTIME_X),
+        BenchResult(name, "CPU per scan, the stages not timed (no timer calls)", "ms", untimed,
+                    target=TARGET_MS, lower_is_better=True),
     ]
-    for stage in ("reading", "motion", "segmentation", "tracking", "other"):
+    for stage in ("reading", "motion", "segmentation", "tracking", "other", "finish"):
         out.append(BenchResult(f"front end stage: {stage}", "CPU per scan", "ms", ms[stage]))
     return out
 

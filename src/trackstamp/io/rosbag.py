@@ -14,6 +14,11 @@ XCDR encapsulation, a payload too short for its declared lengths) goes through r
 corrupt messages still raise the same errors; the decoded values are the same either way
 (compared on the simulated logs and in the tests). The ranges are cleaned (non-positive, NaN,
 out of limits -> +inf) in one compiled pass (``_clean_ranges``) instead of six numpy calls.
+Session 14 (helper SPEEDO): the scan record is made without ``LaserScan``'s checks where the
+decoder made them already (``LaserScan.trusted``), frames without their frozen ``__init__``,
+pose samples as named tuples and ``PoseInterpolator.at`` in one pass: ``frames()`` alone on the
+bench's crowded log 31.5 -> 22 us a scan (loaded machine), the same frames
+(``tests/perception/test_speedo_exact.py``).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -87,8 +93,9 @@ def _wrap(angle_rad: float) -> float:
     return (float(angle_rad) + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@dataclass(frozen=True)
-class _PoseSample:
+class _PoseSample(NamedTuple):
+    """One pose sample (a named tuple: made twice a scan, ~0.4 us fewer than a frozen dataclass)."""
+
     stamp_s: float
     pose: Pose2D
 
@@ -122,12 +129,21 @@ class PoseInterpolator:
             s.popleft()
         if stamp_s <= s[0].stamp_s:
             return s[0].pose if s[0].stamp_s - stamp_s <= self.max_gap_s else None
-        after = next((b for b in s if b.stamp_s >= stamp_s), None)
+        # after: the first sample at or after stamp_s; before: the last one at or before it, in the
+        # run from the start up to the first sample after it (one pass for both)
+        after = None
         before = s[0]
+        scanning = True
         for b in s:
-            if b.stamp_s <= stamp_s:
-                before = b
-            else:
+            t = b.stamp_s
+            if after is None and t >= stamp_s:
+                after = b
+            if scanning:
+                if t <= stamp_s:
+                    before = b
+                else:
+                    scanning = False
+            if after is not None and not scanning:
                 break
         if after is None:
             # Past the last sample: extrapolate at constant velocity over a short gap.
@@ -286,12 +302,18 @@ class LogReader:
         t = self.config.topics
         cdr = bool(getattr(self.reader, "is2", False))  # ROS 2 payloads are CDR: hand decoding allowed
 
+        has_pose = self.has_pose
+        max_gap_s = self.config.pose_max_gap_s
+        new = object.__new__
+
         def emit(index: int, scan: LaserScan) -> Frame:
             image = None
             while images and images[0].stamp_s <= scan.stamp_s:
                 image = images.popleft()
-            pose = poses.at(scan.stamp_s) if self.has_pose else None
-            return Frame(index=index, scan=scan, odom_T_base=pose, image=image)
+            frame = new(Frame)  # Frame(...) without its frozen __init__ (it checks nothing)
+            frame.__dict__.update(index=index, scan=scan, odom_T_base=poses.at(scan.stamp_s) if has_pose else None,
+                                  image=image)
+            return frame
 
         messages = self.reader.messages(connections=conns)
         while True:
@@ -337,8 +359,7 @@ class LogReader:
             # Release scans the pose stream has caught up with (or given up on).
             while pending:
                 idx, scan, scan_log_s = pending[0]
-                if self.has_pose and not poses.covers(scan.stamp_s) and \
-                        log_s - scan_log_s <= self.config.pose_max_gap_s:
+                if has_pose and not poses.covers(scan.stamp_s) and log_s - scan_log_s <= max_gap_s:
                     break
                 pending.popleft()
                 yield emit(idx, scan)
@@ -439,11 +460,13 @@ def _make_scan(stamp: float, frame_id: str, angle_min, angle_increment, ranges_r
     # untouched. One compiled pass for the float32 arrays of both decoders (the same values as
     # the numpy expression, which serves anything else).
     if isinstance(ranges_raw, np.ndarray) and ranges_raw.dtype == np.float32 and ranges_raw.ndim == 1:
-        ranges = _clean_ranges(ranges_raw, rmin, rmax)
-    else:
-        ranges = np.array(ranges_raw, dtype=np.float64)
-        good = (ranges > 0) & (ranges >= rmin) & (ranges <= rmax)
-        ranges[~good] = np.inf
+        # the kernel's array is 1-D float64 and the stamp and angles were checked above: the
+        # record is made without LaserScan's checks (the same fields)
+        return LaserScan.trusted(stamp, ang_min, inc, _clean_ranges(ranges_raw, rmin, rmax), rmin, rmax,
+                                 frame_name(frame_id) or "laser")
+    ranges = np.array(ranges_raw, dtype=np.float64)
+    good = (ranges > 0) & (ranges >= rmin) & (ranges <= rmax)
+    ranges[~good] = np.inf
     return LaserScan(stamp, ang_min, inc, ranges, rmin, rmax, frame_name(frame_id) or "laser")
 
 
@@ -475,7 +498,8 @@ def _pose2d(position, orientation, path: Path, topic: str, index: int) -> Pose2D
 
 
 def _pose2d_values(x, y, qx, qy, qz, qw, path: Path, topic: str, index: int) -> Pose2D:
-    if not all(math.isfinite(v) for v in (x, y, qx, qy, qz, qw)):
+    isfinite = math.isfinite
+    if not (isfinite(x) and isfinite(y) and isfinite(qx) and isfinite(qy) and isfinite(qz) and isfinite(qw)):
         raise InputError("non-finite pose", path=path, topic=topic, index=index)
     return Pose2D(float(x), float(y), yaw_from_quaternion(qx, qy, qz, qw))
 

@@ -216,6 +216,20 @@ samples of ``trackstamp run`` on those two logs identical). Measured on the 4500
 seed 12 (recorded scans and poses, one process, alternating, best of 3, a loaded 2-core
 machine): 0.30-0.35 -> 0.18-0.20 ms per scan; the kernel alone 0.154 -> 0.101 ms with the walk.
 
+Session 14 (helper SPEEDO; the same P(dynamic), returns and remembered scans bit for bit,
+``tests/perception/test_speedo_exact.py`` and the earlier exactness tests): (1) scipy's ``ndtr`` is
+exactly 1.0 from z = 8.29 up and 0.0 from -37.68 down, so the kernel skips the call from 10 / down
+from -38.5 (``_ndtr_saturated``; ~40 % of the forward test's entries on the bench's crowded log);
+(2) with three earlier scans (the steady state) their tables and returns are put side by side in
+the kernel (``_update3_kernel``) instead of by three ``np.concatenate`` calls; (3) each remembered
+scan keeps its inverse pose's cos / sin and its beam geometry (looked up three times, by the
+three later scans it serves); the records are made without their frozen ``__init__``. Measured
+alone on the bench's crowded log (recorded scans and poses, one process each, alternating, best
+of 5, a loaded 2-core machine): the kernel 95-98 -> 90 us a scan, ``update`` 150 -> 131-134 us.
+Tried and dropped: skipping the exact ``hypot`` where the cheap range already puts both normal
+CDF arguments deep in saturation (~35 % of the entries) made the kernel slower (90 -> 104 us: the
+cheap range and the branches cost more than the ``hypot`` saved).
+
 Slow movers (session 7, measured, not kept): a car at 0.5 m/s moves 7-22 cm within the lags,
 less than ``free_margin_m``, so the newer earlier scans see its leading face where it is now
 (static evidence) and outvote the one older scan whose beam passed freely there; on campus
@@ -756,6 +770,25 @@ def _beam_of(qx, qy, centre_angle, inc, n_b):  # pragma: no cover - compiled
     return np.int64(np.rint(0.5 * (n_b - 1) + (t - math.pi) / inc))
 
 
+NDTR_ONE_FROM = 10.0
+"""scipy's ``ndtr`` is exactly 1.0 from here up (the complement 0.5 erfc(z / sqrt 2) < 2**-54 from
+z ~ 8.29; ``tests/perception/test_speedo_exact.py`` sweeps it)."""
+NDTR_ZERO_TO = -38.5
+"""... and exactly 0.0 from here down (erfc underflows to 0 from z ~ -37.68)."""
+
+
+@njit(cache=True, error_model="numpy")
+def _ndtr_saturated(z):  # pragma: no cover - compiled
+    """``_special.ndtr(z, 0)``, the same value, without the call where it is saturated (1.0 or
+    0.0: about 40 % of the forward test's entries, a beam that passed metres beyond or ended
+    metres before the spot; session 14)."""
+    if z >= NDTR_ONE_FROM:
+        return 1.0
+    if z <= NDTR_ZERO_TO:
+        return 0.0
+    return _special.ndtr(z, 0)
+
+
 @njit(cache=True, error_model="numpy")
 def _forward_kernel(points, pose, margin, values, nr_win, r_min, a0, inc, n_b, full,
                     range_sigma_m, range_sigma_fraction, edges):  # pragma: no cover - compiled
@@ -1294,8 +1327,8 @@ def _update_kernel(r, reach, full, a0, inc, trig_c, trig_s, meta, cos_a, sin_a, 
         for q in range(n_ref):
             for i in range(n):
                 if seen[q, i]:
-                    p[0, q, i] = _special.ndtr(z[0, q, i], 0)
-                    p[1, q, i] = _special.ndtr(z[1, q, i], 0)
+                    p[0, q, i] = _ndtr_saturated(z[0, q, i])
+                    p[1, q, i] = _ndtr_saturated(z[1, q, i])
         if fb_pose.shape[0] > 0:
             extra = _fallback_kernel(points, seen, p[1], fb_pose, fb_margin, fb_values, fb_nr_win, fb_rmin, fb_bracket,
                                      _beside_nearer(r, beams, jump), pa0,
@@ -1314,6 +1347,36 @@ def _update_kernel(r, reach, full, a0, inc, trig_c, trig_s, meta, cos_a, sin_a, 
     for i in range(n):
         prob[i] = _special.expit(total[i], 0)
     return prob, points, beams, r_win, nr_win_cur, table_values, kept
+
+
+@njit(cache=True, error_model="numpy")
+def _update3_kernel(r, reach, full, a0, inc, trig_c, trig_s, meta, cos_a, sin_a, v0, v1, v2, n0, n1, n2, q0, q1, q2,
+                    pa0, pinc, pnb, pfull, fp, ip, past_edges, cur_edges,
+                    fb_pose, fb_margin, fb_values, fb_nr_win, fb_rmin, fb_bracket):  # pragma: no cover - compiled
+    """``_update_kernel`` with three earlier scans, their beam tables (``v*``, ``n*``) and returns
+    (``q*``) given one by one: put side by side here (the values ``np.concatenate`` gives, and
+    the bounds), then ``_update_kernel``."""
+    nb0, nb1 = v0.shape[1], v1.shape[1]
+    values = np.empty((2, nb0 + nb1 + v2.shape[1]))
+    values[:, :nb0] = v0
+    values[:, nb0:nb0 + nb1] = v1
+    values[:, nb0 + nb1:] = v2
+    nr_win = np.empty(values.shape[1], dtype=np.bool_)
+    nr_win[:nb0] = n0
+    nr_win[nb0:nb0 + nb1] = n1
+    nr_win[nb0 + nb1:] = n2
+    bounds = np.empty(4, np.int64)
+    bounds[0] = 0
+    bounds[1] = q0.shape[0]
+    bounds[2] = bounds[1] + q1.shape[0]
+    bounds[3] = bounds[2] + q2.shape[0]
+    pts = np.empty((bounds[3], 2))
+    pts[:bounds[1]] = q0
+    pts[bounds[1]:bounds[2]] = q1
+    pts[bounds[2]:] = q2
+    return _update_kernel(r, reach, full, a0, inc, trig_c, trig_s, meta, cos_a, sin_a, values, nr_win, pts, bounds,
+                          pa0, pinc, pnb, pfull, fp, ip, past_edges, cur_edges, fb_pose, fb_margin, fb_values,
+                          fb_nr_win, fb_rmin, fb_bracket)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1442,6 +1505,8 @@ class _Past:
     front_ok: np.ndarray | None = None  # unused: points_laser_m holds only those (not mixed pixels)
     table: _BeamTable | None = None  # forward-test lookups per beam
     laser_T_odom: tuple[float, float, float] | None = None  # odom_T_laser inverted, (x, y, yaw)
+    inv_cs: tuple[float, float] | None = None  # math.cos, math.sin of laser_T_odom's yaw (None: not kept)
+    geometry: tuple[int, float, float] | None = None  # the scan's (n_beams, angle_min_rad, angle_increment_rad)
 
 
 class MotionDetector:
@@ -1528,6 +1593,7 @@ class MotionDetector:
         self._targets_s = np.array([k * scan_interval_s for k in range(1, n_previous_scans + 1)] + list(long_lags_s),
                                    dtype=np.float64)
         self.last_n_references = 0
+        self._last_edges = None
         self.last_points_laser_m = np.zeros((0, 2))
         self.last_beam_indices = np.zeros(0, dtype=np.int64)
 
@@ -1702,48 +1768,58 @@ class MotionDetector:
         rows = []
         tables, past = [], []
         sc0 = None
+        g0 = None
         for p in refs:
             sc = p.scan
-            if sc.n_beams == 0:
+            g = p.geometry or (sc.n_beams, sc.angle_min_rad, sc.angle_increment_rad)
+            if g[0] == 0:
                 continue
             if sc0 is None:
-                sc0 = sc
-            elif (sc.n_beams != sc0.n_beams or sc.angle_min_rad != sc0.angle_min_rad
-                  or sc.angle_increment_rad != sc0.angle_increment_rad or p.front_ok is not None):
+                sc0, g0 = sc, g
+            elif g != g0:  # (n_beams, angle_min_rad, angle_increment_rad): finite, so == per field
                 return None
             if p.front_ok is not None:
                 return None
-            # _prev_T_cur and _inverse_pose of it, written out (the same arithmetic)
-            ix, iy, iyaw = p.laser_T_odom if p.laser_T_odom is not None else _inverse_pose(p.odom_T_laser)
-            c, sn = math.cos(iyaw), math.sin(iyaw)
+            # _prev_T_cur and _inverse_pose of it, written out (the same arithmetic; the inverse's
+            # cos and sin kept with the scan, as it is compared with three later ones)
+            inv, cs = p.laser_T_odom, p.inv_cs
+            if inv is None:
+                inv, cs = _inverse_pose(p.odom_T_laser), None
+            ix, iy, iyaw = inv
+            c, sn = cs if cs is not None else (math.cos(iyaw), math.sin(iyaw))
             x, y, yaw = ix + c * bx - sn * by, iy + sn * bx + c * by, (iyaw + byaw + math.pi) % _TWO_PI - math.pi
             c, sn = math.cos(yaw), math.sin(yaw)
             rows.append((x, y, yaw, -c * x - sn * y, sn * x - c * y, -yaw, sc.range_min_m, stamp - sc.stamp_s))
-            tables.append(self._table(p))
+            tables.append(p.table if p.table is not None else self._table(p))
             past.append(p.points_laser_m)
         r = scan.ranges_m
         nb = r.shape[0]
         inc = float(scan.angle_increment_rad)
         full = nb * abs(inc) >= 2.0 * math.pi - 0.5 * abs(inc) if nb else False  # _is_full of floats
         trig_c, trig_s = beam_trig(float(scan.angle_min_rad), inc, nb)
+        three = False
         if rows:
             meta = np.array(rows, dtype=np.float64)
-            ang = np.concatenate((meta[:, 2], meta[:, 5]))
+            ang = np.array([q[2] for q in rows] + [q[5] for q in rows], dtype=np.float64)
             cos_a, sin_a = np.cos(ang), np.sin(ang)
-            if len(rows) == 1:
+            three = len(rows) == 3 and self.fused_three
+            if three:  # the steady state: the tables are put side by side in the kernel (_update3_kernel)
+                values = nr_win = pts = bounds = None
+            elif len(rows) == 1:
                 values, nr_win, pts = tables[0].values, tables[0].nr_win, past[0]
             else:
                 values = np.concatenate([t.values for t in tables], axis=1)
                 nr_win = np.concatenate([t.nr_win for t in tables])
                 pts = np.concatenate(past)
-            ends = [0]
-            for q in past:
-                ends.append(ends[-1] + q.shape[0])
-            bounds = np.array(ends, dtype=np.int64)
+            if not three:
+                ends = [0]
+                for q in past:
+                    ends.append(ends[-1] + q.shape[0])
+                bounds = np.array(ends, dtype=np.int64)
             pinc = float(sc0.angle_increment_rad)
             geometry = (float(sc0.angle_min_rad), pinc, sc0.n_beams,
                         sc0.n_beams * abs(pinc) >= 2.0 * math.pi - 0.5 * abs(pinc))
-            edges = (beam_edges(*geometry[:3]), beam_edges(float(scan.angle_min_rad), inc, nb))
+            edges = self._edges_of(geometry, (float(scan.angle_min_rad), inc, nb))
         else:
             meta, cos_a, sin_a, values, nr_win, pts, bounds = _NO_REFS
             geometry = (0.0, 1.0, 0, False)
@@ -1753,13 +1829,36 @@ class MotionDetector:
             fallback = self._fallback_args(self._fallback_list(stamp, [p for p in refs if p.scan.n_beams > 0], sc0),
                                            odom_T_laser)
         fp, ip = self._kernel_params
-        prob, points, beams, r_win, nr_win_cur, table_values, kept = _update_kernel(
-            r, float(_no_return_reach(scan, self.no_return_range_m)), full, float(scan.angle_min_rad), inc,
-            trig_c, trig_s, meta, cos_a, sin_a, values, nr_win, pts, bounds, *geometry, fp, ip, *edges, *fallback)
+        reach = float(_no_return_reach(scan, self.no_return_range_m))
+        if three:
+            t0, t1, t2 = tables
+            prob, points, beams, r_win, nr_win_cur, table_values, kept = _update3_kernel(
+                r, reach, full, float(scan.angle_min_rad), inc, trig_c, trig_s, meta, cos_a, sin_a, t0.values,
+                t1.values, t2.values, t0.nr_win, t1.nr_win, t2.nr_win, past[0], past[1], past[2], *geometry, fp, ip,
+                *edges, *fallback)
+        else:
+            prob, points, beams, r_win, nr_win_cur, table_values, kept = _update_kernel(
+                r, reach, full, float(scan.angle_min_rad), inc, trig_c, trig_s, meta, cos_a, sin_a, values, nr_win,
+                pts, bounds, *geometry, fp, ip, *edges, *fallback)
         self.last_n_references = n_refs
         self.last_points_laser_m, self.last_beam_indices = points, beams
-        self._remember(scan, odom_T_laser, kept, (r_win, nr_win_cur), _BeamTable(table_values, nr_win_cur))
+        table = object.__new__(_BeamTable)  # _BeamTable(table_values, nr_win_cur) without its frozen __init__
+        table.__dict__.update(values=table_values, nr_win=nr_win_cur)
+        self._remember(scan, odom_T_laser, kept, (r_win, nr_win_cur), table)
         return prob
+
+    fused_three = True
+    """With three earlier scans (the steady state), their tables are put side by side inside the
+    kernel (``_update3_kernel``) instead of by three ``np.concatenate`` calls (False: those)."""
+
+    def _edges_of(self, geometry: tuple, current: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """``(beam_edges(*geometry[:3]), beam_edges(*current))``, the last pair kept (a log has one
+        beam geometry: two cached look-ups a scan fewer)."""
+        key = (geometry[:3], current)
+        last = self._last_edges
+        if last is None or last[0] != key:
+            last = self._last_edges = (key, (beam_edges(*geometry[:3]), beam_edges(*current)))
+        return last[1]
 
     def _compiled_evidence(self, scan: LaserScan, beams: np.ndarray, points: np.ndarray, refs: list[_Past],
                            prev_T_curs: list, margins, tables: list[_BeamTable], log_odds, prior: float,
@@ -1843,8 +1942,12 @@ class MotionDetector:
                   windows: tuple[np.ndarray, np.ndarray], table: _BeamTable | None = None) -> None:
         if table is None:
             table = _beam_table(windows, self.range_sigma_m, self.range_sigma_fraction)
-        self._buffer.append(_Past(scan, odom_T_laser, windows, points_laser_m, None, table,
-                                  _inverse_pose(odom_T_laser)))
+        inv = _inverse_pose(odom_T_laser)
+        past = object.__new__(_Past)  # _Past(...) without its frozen __init__ (nothing to check)
+        past.__dict__.update(scan=scan, odom_T_laser=odom_T_laser, windows=windows, points_laser_m=points_laser_m,
+                             front_ok=None, table=table, laser_T_odom=inv, inv_cs=(math.cos(inv[2]), math.sin(inv[2])),
+                             geometry=(scan.n_beams, scan.angle_min_rad, scan.angle_increment_rad))
+        self._buffer.append(past)
         self._stamps.append(scan.stamp_s)
         horizon = self._horizon_s
         while (len(self._buffer) > self.n_previous_scans + 1

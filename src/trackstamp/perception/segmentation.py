@@ -11,7 +11,14 @@ overhead of its ~25 numpy calls: ``segment_batch`` on held-out logs 0.37 -> 0.12
 scan, the same segments on all 13,500 scans of crowded5 and campus77.) ``segment_batch`` checks
 the points' finiteness in the kernel and makes its batch without ``SegmentBatch``'s checks (the
 kernel's arrays satisfy them): on 1500 scans of campus seed 12, 76 -> 49 µs a scan (session 9,
-the same batches: ``tests/perception/test_speedp_exact.py``).
+the same batches: ``tests/perception/test_speedp_exact.py``). Session 14 (helper SPEEDO): the cell
+keys are ordered by two stable counting passes (rows, then columns: ``_cell_order``, numpy's
+stable argsort's permutation) instead of a merge sort, each cell's root is found once instead of
+once per point, and ``segment_batch`` skips its conversions when handed float64 / int64 arrays
+(the front end's): the kernel 32 -> 26-27 us a scan on the bench's crowded log (alone, loaded
+machine), the stage 0.058-0.061 -> 0.048-0.050 ms (``trackstamp bench``, alternating runs); the
+same clusters (scipy on both sides of the counting sort's size switch,
+``tests/perception/test_speedo_exact.py``).
 
 The points are sorted into square cells of side just under ``d / sqrt(2)``, so all points of
 a cell are within ``d`` of each other and the cell is one node; two cells at most two cells
@@ -42,6 +49,7 @@ from trackstamp.records import Pose2D, Segment, SegmentBatch
 __all__ = ["single_linkage_labels", "segment_scan", "segment_batch"]
 
 _EPS = float(np.finfo(np.float64).eps)
+_F8, _I8 = np.dtype(np.float64), np.dtype(np.int64)
 
 
 @njit(cache=True, error_model="numpy")
@@ -67,6 +75,34 @@ def _cells_linked(p, order, a0, a1, b0, b1, d):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy")
+def _counting_pass(key, order_in, n_keys, order_out):  # pragma: no cover - compiled
+    """``order_in`` stably sorted by ``key`` (values in [0, n_keys)) into ``order_out``."""
+    start = np.zeros(n_keys + 1, np.int64)
+    for u in range(order_in.shape[0]):
+        start[key[order_in[u]] + 1] += 1
+    for k in range(n_keys):
+        start[k + 1] += start[k]
+    for u in range(order_in.shape[0]):
+        i = order_in[u]
+        order_out[start[key[i]]] = i
+        start[key[i]] += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _cell_order(cx, cy, nx, ny):  # pragma: no cover - compiled
+    """The points' order by cell key ``cx * ny + cy`` (``cy`` < ``ny``), increasing index inside a
+    cell: ``np.argsort(keys, kind="mergesort")``'s permutation (a stable sort), by two stable
+    counting passes (least significant digit first) in O(n + nx + ny) instead of O(n log n)
+    (session 14; ``tests/perception/test_speedo_exact.py``)."""
+    n = cx.shape[0]
+    by_row = np.empty(n, np.int64)
+    _counting_pass(cy, np.arange(n), ny, by_row)
+    order = np.empty(n, np.int64)
+    _counting_pass(cx, by_row, nx, order)
+    return order
+
+
+@njit(cache=True, error_model="numpy")
 def _clusters(p, d):  # pragma: no cover - compiled
     """(labels (N,), order (N,), bounds (K + 1,)) of single linkage cut at ``d`` of the (N, 2)
     finite points ``p`` (N >= 1): clusters numbered 0.. in order of their first point; cluster
@@ -84,10 +120,18 @@ def _clusters(p, d):  # pragma: no cover - compiled
     margin = min(1e-9 + 16.0 * _EPS * (max(x1 - x0, y1 - y0) / h0 + 1.0), 0.25)
     h = h0 * (1.0 - margin)
     ny = int((y1 - y0) / h) + 3  # two spare rows: offsets -2..2 never alias into a filled cell
+    nx = int((x1 - x0) / h) + 1
     keys = np.empty(n, np.int64)
+    cx = np.empty(n, np.int64)
+    cy = np.empty(n, np.int64)
     for i in range(n):
-        keys[i] = int((p[i, 0] - x0) / h) * ny + int((p[i, 1] - y0) / h)
-    order = np.argsort(keys, kind="mergesort")  # stable: increasing index inside a cell
+        cx[i] = int((p[i, 0] - x0) / h)
+        cy[i] = int((p[i, 1] - y0) / h)
+        keys[i] = cx[i] * ny + cy[i]
+    if nx + ny <= 8 * n + 4096:  # the stable order of the keys by two counting passes (rows, then columns)
+        order = _cell_order(cx, cy, nx, ny)
+    else:  # a sparse, huge extent
+        order = np.argsort(keys, kind="mergesort")  # stable: increasing index inside a cell
     # the occupied cells in key order: key, first and end position in ``order``
     ck = np.empty(n, np.int64)
     c0 = np.empty(n + 1, np.int64)
@@ -135,22 +179,23 @@ def _clusters(p, d):  # pragma: no cover - compiled
                         parent[max(ra, rb)] = min(ra, rb)
                 b += 1
     # labels in order of each cluster's first point, then a counting sort by label
-    cell_of = np.empty(n, np.int64)
+    root_of = np.empty(n, np.int64)  # per point its cell's root (one find per cell)
     for a in range(m):
+        r = _find(parent, a)
         for u in range(c0[a], c0[a + 1]):
-            cell_of[order[u]] = a
+            root_of[order[u]] = r
     label_of_root = np.full(m, -1, np.int64)
     labels = np.empty(n, np.int64)
     n_labels = 0
+    bounds = np.zeros(m + 1, np.int64)  # at most m labels; the counts by label as they are given
     for i in range(n):
-        r = _find(parent, cell_of[i])
+        r = root_of[i]
         if label_of_root[r] < 0:
             label_of_root[r] = n_labels
             n_labels += 1
         labels[i] = label_of_root[r]
-    bounds = np.zeros(n_labels + 1, np.int64)
-    for i in range(n):
         bounds[labels[i] + 1] += 1
+    bounds = bounds[:n_labels + 1]
     for k in range(n_labels):
         bounds[k + 1] += bounds[k]
     fill = bounds[:-1].copy()
@@ -252,10 +297,16 @@ def segment_batch(points_m: np.ndarray, beam_indices: np.ndarray, p_dynamic: np.
     when ``base_T_laser`` is given, else base_link's origin). Segments are ordered by their
     first return, each in beam order (one compiled call: no per-segment Python work).
     """
-    p = np.asarray(points_m, dtype=np.float64).reshape(-1, 2)
-    n = p.shape[0]
-    bi = np.asarray(beam_indices, dtype=np.int64).reshape(-1)
-    pd = np.full(n, 0.5) if p_dynamic is None else np.asarray(p_dynamic, dtype=np.float64).reshape(-1)
+    if (type(points_m) is np.ndarray and points_m.ndim == 2 and points_m.shape[1] == 2 and points_m.dtype == _F8
+            and type(beam_indices) is np.ndarray and beam_indices.ndim == 1 and beam_indices.dtype == _I8
+            and type(p_dynamic) is np.ndarray and p_dynamic.ndim == 1 and p_dynamic.dtype == _F8):
+        p, bi, pd = points_m, beam_indices, p_dynamic  # what the conversions below would give (the front end's)
+        n = p.shape[0]
+    else:
+        p = np.asarray(points_m, dtype=np.float64).reshape(-1, 2)
+        n = p.shape[0]
+        bi = np.asarray(beam_indices, dtype=np.int64).reshape(-1)
+        pd = np.full(n, 0.5) if p_dynamic is None else np.asarray(p_dynamic, dtype=np.float64).reshape(-1)
     if bi.shape != (n,) or pd.shape != (n,):
         raise ValueError(f"segment_scan: {n} points but {bi.shape[0]} beam indices and {pd.shape[0]} p_dynamic")
     t = float(stamp_s)

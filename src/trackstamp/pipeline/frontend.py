@@ -8,6 +8,15 @@ points are dropped and memory stays bounded by the number of live tracks. Every 
 updates, per observed track, what the laser feature extensions need (``features.laser``): the
 track's velocity in base_link, its heading (held while slow) and the running statistics of its
 extents and point count (``TrackBuffer.history``), so a sample's features are causal.
+
+Speed (session 14, helper SPEEDO): the observed tracks' velocities, buffers and running
+statistics are one compiled call between two loops over the observations (``_track_rows``,
+``_tracks_kernel``; the held headings live in ``_heading_pool`` by extents slot, so no list of
+them is gathered), the laser pose reuses the scan's cos / sin (``_laser_pose``), and the frame
+result and samples are made without their frozen ``__init__``: the same outputs bit for bit
+(``tests/pipeline/test_speedo_exact.py``, against the step-by-step calls, also alternating with
+them). The four calls it replaces took ~112 us a scan on the bench's crowded log (17
+observations a scan, wall-clock median, loaded machine), ``_track_rows`` ~84 us.
 """
 
 from __future__ import annotations
@@ -37,6 +46,10 @@ _STAMP_EPS_S = 1e-6
 
 
 _NO_HEADING = (np.nan, np.nan)
+_TWO_PI = 2.0 * math.pi
+_F8, _I8 = np.dtype(np.float64), np.dtype(np.int64)
+_NO_IDS = np.zeros(0, dtype=np.int64)
+_NO_VEL = np.zeros((0, 2))
 
 
 @njit(cache=True, error_model="numpy")
@@ -137,6 +150,37 @@ def _apply_kernel(points, c, s, tx, ty):  # pragma: no cover - compiled
         out[i, 0] = c * x - s * y + tx
         out[i, 1] = s * x + c * y + ty
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def _tracks_kernel(ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, py, heading_pool, slots, min_speed,
+                   along, across, count, last, min_points):  # pragma: no cover - compiled
+    """``FrontEnd``'s per-scan track bookkeeping in one call (``FrontEnd._track_rows``): the
+    observed tracks' velocities (``_velocities_kernel``, NaN rows for ids not held), their
+    points mapped into odom (``_apply_kernel``), their held headings read from ``heading_pool``
+    (rows by extents slot, NaN: none yet), then ``_history_kernel``; the fresh headings are
+    written back to the pool. The same kernels on the same values as ``velocities``,
+    ``_buffer`` and ``_history_fused``, so the same values bit for bit
+    (``tests/pipeline/test_speedo_exact.py``). Returns (velocities, odom points, headings,
+    unit odom headings, fresh, history)."""
+    n = want.shape[0]
+    vel = np.empty((n, 2))
+    vel[:] = np.nan
+    _velocities_kernel(ids, want, vel_odom, cv, sv, vel)
+    odom = _apply_kernel(pts, cp, sp, px, py)
+    held = np.empty((n, 2))
+    for k in range(n):
+        held[k, 0] = heading_pool[slots[k], 0]
+        held[k, 1] = heading_pool[slots[k], 1]
+    headings, unit, history = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, last.shape[1]))
+    fresh = np.empty(n, dtype=np.bool_)
+    _history_kernel(held, vel, cv, sv, min_speed, pts, counts, along, across, count, last, slots, min_points,
+                    headings, unit, fresh, history)
+    for k in range(n):
+        if fresh[k]:
+            heading_pool[slots[k], 0] = unit[k, 0]
+            heading_pool[slots[k], 1] = unit[k, 1]
+    return vel, odom, headings, unit, fresh, history
 
 
 def _pack_observations(observations: list[TrackObservation]) -> tuple[np.ndarray, np.ndarray]:
@@ -244,6 +288,9 @@ class FrontEnd:
         RunningExtents(extent_statistic)  # validates the name
         self.extent_statistic = extent_statistic
         self._extents_pool = RunningExtentsPool() if extent_statistic == "median" else None
+        self._heading_pool = np.full((0, 2), np.nan)
+        """Per extents slot the held odom heading of its track (``TrackBuffer.heading_odom``; NaN:
+        none), for ``_tracks_kernel``; kept by every path that sets ``heading_odom``."""
         self.on_track_end = on_track_end
         self.buffers: dict[int, TrackBuffer] = {}
         self._last_laser_sample_s = -np.inf
@@ -280,10 +327,19 @@ class FrontEnd:
             return self._last_odom_T_base, False
         return self.odometry.predict(frame.scan.stamp_s).compose(self.laser_T_base), True
 
+    def _laser_pose(self, odom_T_base: Pose2D) -> Pose2D:
+        """``odom_T_base.compose(self.base_T_laser)``, the same values: its cos and sin (numpy's)
+        from ``_cos_sin`` (the scan asks again for them), the yaw's wrap with Python floats (whose
+        ``%`` is numpy's)."""
+        c, s = self._cos_sin(odom_T_base.yaw_rad)
+        b = self.base_T_laser
+        return Pose2D(odom_T_base.x_m + c * b.x_m - s * b.y_m, odom_T_base.y_m + s * b.x_m + c * b.y_m,
+                      (float(odom_T_base.yaw_rad) + b.yaw_rad + math.pi) % _TWO_PI - math.pi)
+
     def process(self, frame: Frame) -> FrameResult:
         scan = frame.scan
         odom_T_base, estimated = self._pose(frame)
-        odom_T_laser = odom_T_base.compose(self.base_T_laser)
+        odom_T_laser = self._laser_pose(odom_T_base)
         p_dynamic = self.motion_detector.update(scan, odom_T_laser)
         if estimated:
             odom_T_laser = self.odometry.update(scan, p_dynamic)
@@ -292,14 +348,83 @@ class FrontEnd:
         points_base, beams = self._returns_base(scan)
         segments = self.segmenter(points_base, beams, p_dynamic, scan.stamp_s)
         observations = self.tracker.step(scan.stamp_s, segments, odom_T_base)
-        velocities = self.velocities(observations, odom_T_base)
-        packed = _pack_observations(observations)
-        bufs = self._buffer(observations, odom_T_laser, packed)
-        headings, history = self._history(observations, velocities, odom_T_base, packed, bufs)
+        rows = self._track_rows(observations, odom_T_base, odom_T_laser) if observations else None
+        if rows is None:  # the step-by-step calls (the reference; also no observation, mixed poses, empty segments)
+            velocities = self.velocities(observations, odom_T_base)
+            packed = _pack_observations(observations)
+            bufs = self._buffer(observations, odom_T_laser, packed)
+            headings, history = self._history(observations, velocities, odom_T_base, packed, bufs)
+        else:
+            velocities, headings, history = rows
         samples = self._samples(frame, observations, velocities, headings, history)
         self._flush_finished()
-        return FrameResult(frame.index, scan.stamp_s, odom_T_base, observations, samples,
-                           frame.image is not None, estimated, velocities)
+        out = object.__new__(FrameResult)  # FrameResult(...) without its frozen __init__ (nothing to check)
+        out.__dict__.update(frame_index=frame.index, stamp_s=scan.stamp_s, odom_T_base=odom_T_base,
+                            observations=observations, samples=samples, has_image=frame.image is not None,
+                            pose_estimated=estimated, velocities_base_mps=velocities)
+        return out
+
+    def _track_rows(self, observations: list[TrackObservation], odom_T_base: Pose2D,
+                    odom_T_laser: Pose2D) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """``velocities``, ``_buffer`` and ``_history`` (running median) of one scan's
+        observations with one compiled call (``_tracks_kernel``) between two loops over them:
+        (velocities, headings, history), the same values and the same buffers bit for bit.
+        None (nothing changed) where the step-by-step calls are needed: ``fused_history`` off,
+        no extents pool, a non-exact extents build, observations of other poses, an empty segment."""
+        pool = self._extents_pool
+        if not (self.fused_history and self.pooled_extents and pool is not None and _laser.AXIS_EXTENTS_EXACT):
+            return None
+        pose = observations[0].odom_T_base
+        buffers = self.buffers
+        arrays, counts, ends, tids, bufs, slots = [], [], [], [], [], []
+        n_pts = 0
+        new = False
+        for o in observations:  # the observations' points, counts and buffers (made as _buffer makes them)
+            pts = o.segment.points_base_m
+            m = pts.shape[0]
+            if o.odom_T_base is not pose or m == 0:
+                return None
+            arrays.append(pts)
+            counts.append(m)
+            n_pts += m
+            ends.append(n_pts)
+            tid = o.track_id
+            tids.append(tid)
+            buf = buffers.get(tid)
+            if buf is None:
+                buf = buffers[tid] = TrackBuffer(tid)
+            bufs.append(buf)
+            slot = buf.extents_slot
+            slots.append(slot)
+            new = new or slot < 0
+        slots = self._slots(bufs) if new else np.array(slots, dtype=np.int64)
+        tracker = self.tracker
+        ids = np.asarray(tracker.track_ids, dtype=np.int64) if hasattr(tracker, "state_estimates") else _NO_IDS
+        vel_odom = _NO_VEL if ids.size == 0 else np.ascontiguousarray(tracker.state_estimates()[1], dtype=np.float64)
+        cv, sv = self._cos_sin(odom_T_base.yaw_rad)
+        cp, sp = self._cos_sin(pose.yaw_rad)
+        pool.reserve(slots)
+        want = np.array(tids, dtype=np.int64)
+        pts = np.ascontiguousarray(np.concatenate(arrays) if len(arrays) > 1 else arrays[0], dtype=np.float64)
+        vel, odom_pts, headings, unit, fresh, history = _tracks_kernel(
+            ids, want, vel_odom, cv, sv, pts, np.array(counts, dtype=np.int64), cp, sp, float(pose.x_m),
+            float(pose.y_m), self._heading_pool, slots, float(self.heading_min_speed_mps), pool._along,
+            pool._across, pool._count, pool._last, float(pool.min_points))
+        sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
+        a = 0
+        for obs, buf, e, f, u, row in zip(observations, bufs, ends, fresh.tolist(), unit, history, strict=True):
+            # _buffer's appends (TrackBuffer.add written out), then _history's heading and row
+            buf.stamps_s.append(float(obs.stamp_s))
+            buf.points_odom_m.append(odom_pts[a:e].copy())
+            buf.sensor_odom_m.append(sensor)
+            speed = float(obs.speed_mps)
+            if speed > buf.max_speed_mps:
+                buf.max_speed_mps = speed
+            if f:  # each buffer keeps its rows (never written in place)
+                buf.heading_odom = u
+            buf.history = row
+            a = e
+        return vel, headings, history
 
     def velocities(self, observations: list[TrackObservation], odom_T_base: Pose2D) -> np.ndarray:
         """(n, 2) the observed tracks' mean velocities after this scan's update (the tracker's
@@ -366,6 +491,8 @@ class FrontEnd:
         for b, row, f, u in zip(bufs, history, fresh.tolist(), unit, strict=True):
             if f:  # each buffer keeps its rows (never written in place)
                 b.heading_odom = u
+                if b.extents_slot >= 0:
+                    self._hold_heading(b.extents_slot, u)
             b.history = row
         return headings, history
 
@@ -375,8 +502,19 @@ class FrontEnd:
         if min(slots) < 0:
             for k, b in enumerate(bufs):
                 if b.extents_slot < 0:
-                    b.extents_slot = slots[k] = self._extents_pool.acquire()
+                    b.extents_slot = slots[k] = slot = self._extents_pool.acquire()
+                    self._hold_heading(slot, b.heading_odom)
         return np.array(slots, dtype=np.int64)
+
+    def _hold_heading(self, slot: int, heading_odom: np.ndarray | None) -> None:
+        """Row ``slot`` of ``_heading_pool`` := ``heading_odom`` (NaN for None), the pool grown
+        with the extents pool."""
+        pool = self._heading_pool
+        if slot >= pool.shape[0]:
+            grown = np.full((max(self._extents_pool._count.shape[0], slot + 1), 2), np.nan)
+            grown[:pool.shape[0]] = pool
+            self._heading_pool = pool = grown
+        pool[slot] = _NO_HEADING if heading_odom is None else heading_odom
 
     def _history_fused(self, bufs: list[TrackBuffer], held: np.ndarray, velocities: np.ndarray, c: float,
                        s: float, pts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -394,6 +532,8 @@ class FrontEnd:
         for b, row, f, u in zip(bufs, history, fresh.tolist(), unit, strict=True):
             if f:  # each buffer keeps its rows (never written in place)
                 b.heading_odom = u
+                if b.extents_slot >= 0:
+                    self._hold_heading(b.extents_slot, u)
             b.history = row
         return headings, history
 
@@ -415,9 +555,9 @@ class FrontEnd:
         scan's returns (``_returns_kernel``: the same check and the same values bit for bit)."""
         beams = getattr(self.motion_detector, "last_beam_indices", None)
         points = getattr(self.motion_detector, "last_points_laser_m", None)
-        if (isinstance(beams, np.ndarray) and isinstance(points, np.ndarray) and beams.dtype == np.int64
-                and points.dtype == np.float64 and points.ndim == 2 and points.shape[1:] == (2,)
-                and beams.ndim == 1 and beams.shape[0] == points.shape[0] and scan.ranges_m.dtype == np.float64):
+        if (isinstance(beams, np.ndarray) and isinstance(points, np.ndarray) and beams.dtype == _I8
+                and points.dtype == _F8 and points.ndim == 2 and points.shape[1] == 2
+                and beams.ndim == 1 and beams.shape[0] == points.shape[0] and scan.ranges_m.dtype == _F8):
             c, s = self._base_cs
             ok, out = _returns_kernel(np.ascontiguousarray(scan.ranges_m), np.ascontiguousarray(beams),
                                       np.ascontiguousarray(points), c, s, float(self.base_T_laser.x_m),
@@ -498,9 +638,12 @@ class FrontEnd:
                 cut = self.roi_cutter(o.segment.points_base_m, image_rgb)
                 if cut is not None:
                     crop, box = cut
-            out.append(SampleCandidate(t, o.track_id, o.segment.points_base_m, float(o.speed_mps),
-                                       self.buffers[o.track_id].max_speed_mps, crop, box,
-                                       velocities[k].copy(), headings[k].copy(), history[k].copy()))
+            sample = object.__new__(SampleCandidate)  # SampleCandidate(...) without its frozen __init__
+            sample.__dict__.update(stamp_s=t, track_id=o.track_id, points_base_m=o.segment.points_base_m,
+                                   speed_mps=float(o.speed_mps), max_speed_mps=self.buffers[o.track_id].max_speed_mps,
+                                   roi_rgb=crop, roi_box=box, velocity_base_mps=velocities[k].copy(),
+                                   heading_base=headings[k].copy(), history=history[k].copy())
+            out.append(sample)
         return out
 
     def _flush_finished(self) -> None:
