@@ -95,6 +95,13 @@ Speed-derived features (``SPEED_FEATURES``): ``speed``, ``max_speed`` and the fo
 extents 11–14 (the heading is the velocity's direction); Table 8's "without speed" variant
 drops all six. ``max_n_points`` uses no velocity and stays.
 
+Extra columns measured and not kept (session 14, laser SVM on the shipped labeller's UL labels,
+5-fold CV by track, tuning pairs campus 3201/3202 | 3401/3402, base 97.13 | 94.68 %), each one
+added to the 16: n_points·range 97.02 | 94.75, max_n_points·range 97.13 | 94.59, cross_section /
+range 97.10 | 94.71, max_along / max_across 96.95 | 94.82, speed / max_speed 97.09 | 94.54; a
+proxy of a causal running median of ``speed`` (over the track's 0.5 s samples, not its scans)
+97.15 | 94.87, running mean 97.02 | 94.91: all within ±0.2 of base (fold sd 1.3–2.2).
+
 A single return has all shape features 0 (no NaN). Segments of the batch are processed
 together: concatenated returns, per-segment sums by ``np.add.reduceat``, no Python loop.
 """

@@ -18,6 +18,26 @@ standard 83.7 / 90.6, minmax 88.6 / 92.5, symlog_minmax 90.5 / 93.8; seeds 3101+
 84.1 / 85.8, 81.7 / 86.2, 85.6 / 88.4.
 - ``logitboost``: ``LogitBoostClassifier`` (40 regression-stump iterations).
 
+The laser SVM's C = 1, γ = 1 and scaling, re-measured (session 14) on the shipped labeller's
+unsupervised labels (5-fold CV by track, persistent samples, laser SVM UL / TL, tuning pairs
+campus 3201/3202 | 3401/3402; base 97.13 / 97.17 | 94.68 / 94.60): the (C, γ) surface is flat
+around (1, 1) and nothing beat it on both pairs. C 0.3 / 3 / 10: 97.11 / 97.12 / 96.62 UL on
+3201/3202, 94.51 / 94.55 / 94.42 on 3401/3402; γ 0.3 / 3: 97.11 / 96.86, 94.43 / 93.64; (3, 0.3)
+97.16, 94.16; (10, 0.3) 97.01, 94.45. (C, γ) chosen per training fold by an inner 3-fold CV by
+track on the fold's own UL labels (grid C 0.3–30 × γ 0.3–3, no true labels): 96.94 / 94.49 UL
+(TL, chosen on true labels: 97.28 / 94.84); it picks C 3–10, γ 0.3, i.e. it fits the UL labels'
+errors more closely. ``class_weight="balanced"`` 97.25 / 94.25 UL (TL 96.96 / 93.49);
+``minmax`` scaling 96.60 / 93.80; the symlog scale's percentile 25 / 50 / 95 (75 kept):
+96.80 / 97.02 / 97.01, 94.49 / 94.79 / 94.41. Label cleaning before the fit (tracks whose
+inner-CV votes mostly disagree with their UL label dropped / relabelled): 96.97 / 94.38,
+96.51 / 93.70. On the tuning pairs the UL and TL SVMs are equally accurate (UL wrong & TL right
+0.6 / 0.8 % of the test samples, the reverse 0.5 / 0.9 %); their common error is far bikes of
+1–3 returns seen end-on called pedestrian (16 / 24 % of the bike samples UL, 12 / 20 % TL). On
+3101/3102 (UL 94.45, TL 95.11) the gap is mostly one car (log 3101, object 141) split into 16
+tracks, three of them seen end-on at 10–30 m (1–3 returns, 0.15–0.5 m wide, ~4 m/s) and
+labelled pedestrian: the UL SVM calls 30 samples of its other tracks pedestrian (car ->
+pedestrian 3.1 % UL, 1.8 % TL): the SVM follows its wrong labels.
+
 Models are stored with skops (``save_model`` / ``load_model``): loading accepts only the
 types in ``TRUSTED_TYPES``; anything else, a broken file or another format version raises
 ``InputError`` (a tampered or foreign model folder is refused, not executed).
