@@ -487,7 +487,18 @@ class TrackerConfig(_Section):
                                "validation (campus 53/44, crowded 41) 0.779 -> 0.795 (every log up or equal), "
                                "IDF1 0.724 -> 0.739 / 0.731 -> 0.737, false positives +26 %, static clutter "
                                "persistent 0.029 -> 0.025 / 0.027 -> 0.019, but moving tracks ending persistent "
-                               "0.789 -> 0.776 / 0.820 -> 0.792: not a default (tracking/tracker.py, session 13)")
+                               "0.789 -> 0.776 / 0.820 -> 0.792: not a default (tracking/tracker.py, session 13). "
+                               "With pair_inherit_persistency and pair_max_cos 0.7 (session 14, PAIR2), 0 -> "
+                               "0.55, seeds 0-3: MOTA 0.720 -> 0.744 / 0.779 -> 0.800 (every log up), IDF1 0.724 "
+                               "-> 0.728 / 0.731 -> 0.736, moving persistent 0.789 -> 0.816 / 0.820 -> 0.827, "
+                               "static clutter 0.029 -> 0.029 / 0.027 -> 0.028 (every log <= 0.041), false "
+                               "positives per log 281 -> 375 / 254 -> 299, misses 2430 -> 2100 / 2067 -> 1747; "
+                               "seeds 4-7 too (8 seeds): MOTA 0.722 -> 0.744 / 0.779 -> 0.800, moving persistent "
+                               "0.798 -> 0.807 / 0.814 -> 0.826; tracker replay CPU ~0.29 -> ~0.38 ms per scan "
+                               "(more tracks); campus 3201/3202 downstream (persistent tracks 656 -> 719): labels "
+                               "in CV 95.31 -> 95.14, laser SVM UL 97.13 -> 96.99, combined 98.90 -> 98.97, Fig. 8 "
+                               "at 100 % 92.3 -> 91.7, all within one fold sd. Recommended (0.55), not yet the "
+                               "default: the reproduce pairs have not been re-measured with it")
     pair_max_span_m: float = Field(1.2, gt=0, description="... at most this far apart")
     pair_min_sep_m: float = Field(0.4, ge=0, description="... the runs' centroids at least this far apart")
     pair_part_max_span_m: float = Field(0.6, gt=0, description="... each run's end returns at most this far apart")
@@ -508,6 +519,44 @@ class TrackerConfig(_Section):
                                      "corner is 0.5-0.7 m in radius, a pair's measurement ~0.45). 0.7 and no "
                                      "maximum-speed test, seeds 0-3: tuning 0.745, validation 0.791, false "
                                      "positives 450 per log against 342 (second tracks on cars and bikes)")
+    # session 14 (helper PAIR2): the cut run's new track takes after its parent (tracking/tracker.py)
+    pair_inherit_persistency: bool = Field(True, description="a track started on a cut run whose parent (the "
+                                           "nearest pedestrian-sized track within pair_parent_m: the pair's track) "
+                                           "is established takes the parent's P maximum once it has had "
+                                           "pair_inherit_min_redetected Redetected observations of its own within "
+                                           "persistency.min_age_s of its start: it was one moving object with its "
+                                           "parent, and had to earn persistency from scratch (False: it does). "
+                                           "Tracker replay seeds 0-3, pair_span_m 0.55, pair_max_cos 1, without -> "
+                                           "with (4): MOTA tuning 0.749 -> 0.746, validation 0.795 -> 0.796, moving "
+                                           "tracks ending persistent 0.776 -> 0.797 / 0.792 -> 0.823 (pairs off: "
+                                           "0.789 / 0.820), static clutter persistent 0.025 -> 0.029 / 0.019 -> "
+                                           "0.019. Tried: the parent's velocity particles and weights as well as "
+                                           "its P and P maximum, at the start: MOTA 0.733 / 0.789, moving 0.806 / "
+                                           "0.822, clutter campus 12 0.052; the velocity particles alone: MOTA 0.738 "
+                                           "/ 0.790, moving 0.760 / 0.795 (crowded 5 0.702 -> 0.676: a run's track "
+                                           "with a walker's velocity lives on where a spurious cut's died); a run's "
+                                           "track splittable while younger than split_min_scans (its pair cut "
+                                           "again at once): MOTA 0.744 / 0.796, moving 0.778 / 0.789 (no change)")
+    pair_inherit_min_redetected: int = Field(4, ge=1, description="... that many (the first, at its start, "
+                                             "counts), same runs: 2: moving persistent 0.799 / 0.827, static "
+                                             "clutter 0.041 / 0.026 (crowded 12 0.052), MOTA 0.740 / 0.795; P "
+                                             "maximum and P at its start, no count: 0.803 / 0.830, clutter 0.046 / "
+                                             "0.031 (crowded 12 0.061), MOTA 0.737 / 0.793; 4 but the P maximum "
+                                             "taken only at its first update from min_age_s on (a run's track "
+                                             "observed for less ends as it would): 0.792 / 0.814, MOTA 0.746 / 0.796")
+    pair_parent_m: float = Field(1.2, gt=0, description="... the parent lies this close to the run's centroid")
+    pair_max_cos: float = Field(0.7, gt=0, le=1, description="a measurement is cut only when its runs' "
+                                "centroids lie abreast of every claiming track at least pair_dir_min_speed_mps "
+                                "fast: |cos| of the angle between their offset and its velocity at most this (1: "
+                                "not checked). Why: a walker seen from the side, legs apart in mid-stride, spans "
+                                "0.5-0.65 m along its way (its cut run started a false track, and two passing "
+                                "walkers swapped identities in test_tracker). Seeds 0-3 with the two above, 1 / "
+                                "0.85 / 0.7 / 0.5: MOTA tuning 0.746 / 0.741 / 0.744 / 0.735, validation 0.796 / "
+                                "0.795 / 0.800 / 0.796, moving persistent 0.797 / 0.799 / 0.816 / 0.799 and 0.823 "
+                                "/ 0.828 / 0.827 / 0.816; seeds 4-7, 1 / 0.7: MOTA 0.743 / 0.744 and 0.793 / "
+                                "0.800, moving persistent 0.791 / 0.797 and 0.829 / 0.826, false positives per "
+                                "log 385 / 331 and 385 / 343")
+    pair_dir_min_speed_mps: float = Field(0.5, ge=0, description="... tracks at least this fast")
 
 
 class PersistencyConfig(_Section):

@@ -396,7 +396,8 @@ def test_two_pedestrians_walking_abreast_tracked_as_two_with_split(seed):
         cut = np.flatnonzero(np.diff(pts[:, 1]) > 0.3) + 1  # 0.3 m single linkage
         return list(zip(np.split(pts, cut), np.split(np.arange(6), cut), strict=True)), (0.0, y_b)
 
-    out = {margin: _track_counts_on_walkers(TrackerConfig(split_margin_m=margin, duplicate_m=0.3), seed, scene)
+    out = {margin: _track_counts_on_walkers(TrackerConfig(split_margin_m=margin, duplicate_m=0.3, pair_span_m=0.0),
+                                           seed, scene)
            for margin in (0.0, 0.3)}
     assert out[0.3] == [1, 1], out
     assert out[0.0] != [1, 1], out
@@ -477,7 +478,8 @@ def test_striding_walker_with_legs_as_two_segments_gets_one_track(seed):
         # numpy's stream (fast_predict off): written against it; over tracker seeds 0-5 the property holds in
         # 10 of 12 runs with it, 9 of 12 with the fused prediction's (session 11)
         # and 0.25 m for every track (helper DATMO: with centroid_noise the property holds in 8 of 12 of those runs)
-        tr = Tracker.from_config(TrackerConfig(group_lag=lag, fast_predict=False, centroid_noise=False),
+        tr = Tracker.from_config(TrackerConfig(group_lag=lag, fast_predict=False, centroid_noise=False,
+                                               pair_span_m=0.0),
                                  PersistencyConfig())
         for t, segs, pose in _striding_walker(seed):
             tr.step(t, segs, pose)
@@ -630,7 +632,7 @@ def test_second_walker_abreast_in_one_segment_gets_a_track_with_peel(seed):
             pts = np.concatenate([pts, b])
         return [(pts, np.arange(len(pts)))], (0.0, 0.55)
 
-    out = {peel: _track_counts_on_walkers(TrackerConfig(peel_m=peel, duplicate_m=0.35), seed, scene)
+    out = {peel: _track_counts_on_walkers(TrackerConfig(peel_m=peel, duplicate_m=0.35, pair_span_m=0.0), seed, scene)
            for peel in (0.0, 0.4)}
     assert out[0.4] == [1, 1], out
     assert out[0.0] != [1, 1], out

@@ -164,6 +164,35 @@ crowded 5 0.678 (most pairs' inner legs are closer than that). Cost (compiled te
 process, load ~5): crowded 5 0.52-0.54 -> 0.56-0.77 ms per scan, campus 12 0.33-0.36 -> 0.43-0.49
 (more tracks; the first, numpy, version cost 0.21 ms per scan on its own).
 
+Session 14 (helper PAIR2): why the cut walker's tracks ended persistent less often. Per track
+(/tmp/PAIR2/pb2.py, campus 53, seeds 0-3): the tracks that are not started on a cut run are the
+same with the cut as without (46 of 228 moving ones not persistent both ways); of the 38 moving
+tracks started on a run, 23 did not end persistent (Redetected in a median 38 % of their scans,
+deleted by rule (b), as duplicates, or missed): the far walkers' runs of 1-3 returns with mean
+P(dynamic) ~0.5 (the motion detector's weak evidence) and a new track's velocity still unknown.
+Two changes, both on when ``pair_span_m`` > 0 (session 14; ``pair_span_m`` itself stays 0 until the
+reproduce pairs are re-measured with it: PAIR2's downstream check on 3201/3202 moved every
+classification figure within one fold sd, and the tracking stage costs ~30 % more):
+
+- ``pair_inherit_persistency``: a run's track whose parent (the nearest pedestrian-sized track
+  within ``pair_parent_m``, the pair's own) is established takes the parent's P maximum once it
+  has had ``pair_inherit_min_redetected`` (4) Redetected observations of its own within the
+  persistency's ``min_age_s`` (:meth:`Tracker._settle_heirs`): the two were one moving object
+  until the cut; a run that does not move itself (a pole, a bag beside a walker) earns nothing.
+- ``pair_max_cos`` (0.7): the runs' offset must lie abreast of every claiming track moving at
+  0.5 m/s or more (|cos| to its velocity at most 0.7): a walker seen from the side in mid-stride
+  spans 0.5-0.65 m along its way, and cutting its legs started false tracks (and swapped the
+  identities of two passing walkers in ``test_tracker``).
+
+Tracker replay seeds 0-3, session-13 default (no cut) -> now: MOTA tuning 0.720 -> 0.744,
+validation 0.779 -> 0.800 (every log up), IDF1 0.724 -> 0.728 / 0.731 -> 0.736, moving tracks
+ending persistent 0.789 -> 0.816 / 0.820 -> 0.827, static clutter 0.029 -> 0.029 / 0.027 ->
+0.028; seeds 0-7: MOTA 0.722 -> 0.744 / 0.779 -> 0.800, moving persistent 0.798 -> 0.807 /
+0.814 -> 0.826 (crowded 5 0.756 -> 0.754, every other log up). Tried (config.py has the figures):
+the parent's velocity particles (MOTA down on crowded 5), its P and P maximum at the start
+(clutter 4.6 %), a run's track splittable while young, the P maximum taken only at an update
+from ``min_age_s`` on.
+
 Not landed (session 10, patch kept outside the repo): adaptive particle counts, a settled track
 (>= 10 updates, one segment with beta >= 0.9) carrying fewer particles in the first slots of its
 row (the rest weighing 0). Tracker replay, tracker seeds 0/1 (seeds 2/3 move the mean by <= 0.005),
@@ -247,7 +276,8 @@ def _filled(shape, value, dtype=np.float64) -> np.ndarray:
 
 @njit(cache=True, error_model="numpy")
 def _split_pairs_kernel(pts, bounds, track_pos, splittable, claim_m, min_span_m, max_span_m, min_sep_m,
-                        part_max_span_m, min_points, min_gap_m, cuts):  # pragma: no cover - compiled
+                        part_max_span_m, min_points, min_gap_m, cuts, track_vel, max_cos,
+                        dir_min_speed):  # pragma: no cover - compiled
     """:func:`split_pairs`'s tests per measurement: ``cuts[j]`` the return index where measurement j
     is cut (0: not cut); returns how many are cut."""
     m = bounds.size - 1
@@ -312,6 +342,22 @@ def _split_pairs_kernel(pts, bounds, track_pos, splittable, claim_m, min_span_m,
             gap = steps[kb - 1]
             if gap < min_gap_m or gap < 2.0 * np.median(steps):
                 continue
+        if max_cos < 1.0:  # abreast, not one walker's stride along its way
+            sep = np.hypot(c1x - c2x, c1y - c2y)
+            along = False
+            for i in range(t):
+                vx, vy = track_vel[i, 0], track_vel[i, 1]
+                sp = np.hypot(vx, vy)
+                if not sp >= dir_min_speed:
+                    continue
+                for r in range(s, e):
+                    dx, dy = pts[r, 0] - track_pos[i, 0], pts[r, 1] - track_pos[i, 1]
+                    if dx * dx + dy * dy <= claim_m * claim_m:
+                        if abs((c1x - c2x) * vx + (c1y - c2y) * vy) > max_cos * sep * sp:
+                            along = True
+                        break
+            if along:
+                continue
         cuts[j] = s + kb
         n_cut += 1
     return n_cut
@@ -319,7 +365,8 @@ def _split_pairs_kernel(pts, bounds, track_pos, splittable, claim_m, min_span_m,
 
 def split_pairs(batch: SegmentBatch, track_pos_base_m: np.ndarray, splittable: np.ndarray, claim_m: float,
                 min_span_m: float, max_span_m: float, min_sep_m: float, part_max_span_m: float,
-                min_points: int = 2, min_gap_m: float = 0.0) -> tuple[SegmentBatch, np.ndarray]:
+                min_points: int = 2, min_gap_m: float = 0.0, track_vel_base_mps: np.ndarray | None = None,
+                max_cos: float = 1.0, dir_min_speed_mps: float = 0.5) -> tuple[SegmentBatch, np.ndarray]:
     """Cut measurements of two walkers abreast in two: (the new batch, (M',) bool: block is a
     part of a cut measurement).
 
@@ -332,7 +379,10 @@ def split_pairs(batch: SegmentBatch, track_pos_base_m: np.ndarray, splittable: n
     apart and runs whose end returns lie at most ``part_max_span_m`` apart (walker-sized); with
     ``min_gap_m > 0`` the two returns beside the cut must also lie at least that far apart and
     twice the measurement's median spacing of neighbouring returns (two bodies, not one surface:
-    a bike's frame, a car's side).
+    a bike's frame, a car's side). With ``max_cos < 1`` and ``track_vel_base_mps`` (T, 2) the
+    runs' centroids must also lie abreast of every claiming track moving at ``dir_min_speed_mps``
+    or faster: |cos| of the angle between their offset and its velocity at most ``max_cos`` (a
+    walker seen from the side, legs apart in mid-stride, spans 0.5-0.65 m along its way).
 
     Why: simulated groups walk 0.55 m abreast; the two walkers' inner legs are closer than the
     0.3 m segmentation, so they are one segment, and one track sits on its centroid between
@@ -350,7 +400,10 @@ def split_pairs(batch: SegmentBatch, track_pos_base_m: np.ndarray, splittable: n
     n_cut = _split_pairs_kernel(pts, bounds, np.ascontiguousarray(track_pos_base_m, dtype=np.float64),
                                 np.asarray(splittable, dtype=np.bool_), float(claim_m), float(min_span_m),
                                 float(max_span_m), float(min_sep_m), float(part_max_span_m), int(min_points),
-                                float(min_gap_m), cuts)
+                                float(min_gap_m), cuts,
+                                np.zeros((0, 2)) if track_vel_base_mps is None else
+                                np.ascontiguousarray(track_vel_base_mps, dtype=np.float64),
+                                float(max_cos) if track_vel_base_mps is not None else 1.0, float(dir_min_speed_mps))
     if n_cut == 0:
         return batch, flags
     cut_of = np.flatnonzero(cuts)
@@ -578,7 +631,9 @@ class Tracker:
                  pair_span_m: float = 0.0, pair_max_span_m: float = 1.2, pair_min_sep_m: float = 0.4,
                  pair_part_max_span_m: float = 0.6, pair_claim_m: float = 0.5,
                  pair_exclusion_m: float = 0.3, pair_grace_s: float = 0.76, pair_min_gap_m: float = 0.0,
-                 pair_max_extent_m: float = 0.5) -> None:
+                 pair_max_extent_m: float = 0.5, pair_inherit_persistency: bool = False,
+                 pair_inherit_min_redetected: int = 4, pair_parent_m: float = 1.2, pair_max_cos: float = 1.0,
+                 pair_dir_min_speed_mps: float = 0.5) -> None:
         self.motion_model = motion_model
         self.centroid_noise = centroid_noise  # per-track association sigma (helper DATMO)
         self.associator = associator
@@ -624,6 +679,12 @@ class Tracker:
         self.pair_grace_s = pair_grace_s
         self.pair_min_gap_m = pair_min_gap_m
         self.pair_max_extent_m = pair_max_extent_m
+        self.pair_inherit_persistency = pair_inherit_persistency  # a run's track: its parent's P maximum ...
+        self.pair_inherit_min_redetected = pair_inherit_min_redetected  # ... after this many own Redetected
+        self.pair_parent_m = pair_parent_m  # ... the parent: the nearest pedestrian-sized track this close
+        self.pair_max_cos = pair_max_cos  # the runs abreast of a claiming track's velocity (1: not checked)
+        self.pair_dir_min_speed_mps = pair_dir_min_speed_mps  # ... of one at least this fast
+        self._pair_heirs: dict[int, list[float]] = {}  # id -> [parent's P maximum, own Redetected, birth stamp]
         self._pair_born: dict[int, float] = {}  # id -> stamp of tracks started on a cut run (pair_grace_s)
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
@@ -703,7 +764,9 @@ class Tracker:
                    "chain_redetect_all", "chain_min_p_dynamic", "chain_large_min_p_dynamic",
                    "withhold_ratio", "withhold_min_extent_m", "withhold_after_s", "fast_predict",
                    "pair_span_m", "pair_max_span_m", "pair_min_sep_m", "pair_part_max_span_m", "pair_claim_m",
-                   "pair_exclusion_m", "pair_grace_s", "pair_min_gap_m", "pair_max_extent_m")
+                   "pair_exclusion_m", "pair_grace_s", "pair_min_gap_m", "pair_max_extent_m",
+                   "pair_inherit_persistency", "pair_inherit_min_redetected", "pair_parent_m", "pair_max_cos",
+                   "pair_dir_min_speed_mps")
         return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise,
                    **{k: getattr(cfg, k) for k in options})
 
@@ -849,9 +912,16 @@ class Tracker:
                 act = ~self._lost
                 ok = ((self._n_scans >= self.split_min_scans) & self._small(vel)
                       & (self._max_speed <= self.peel_max_speed_mps))  # a bike's track was fast once
-                batch, peeled = split_pairs(batch, odom_T_base.inverse().apply(pos[act]), ok[act], self.pair_claim_m,
+                inv = odom_T_base.inverse()
+                vel_b = None
+                if self.pair_max_cos < 1.0:  # the velocities rotated into base_link
+                    c, s = np.cos(inv.yaw_rad), np.sin(inv.yaw_rad)
+                    v = vel[act]
+                    vel_b = np.column_stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]])
+                batch, peeled = split_pairs(batch, inv.apply(pos[act]), ok[act], self.pair_claim_m,
                                             self.pair_span_m, self.pair_max_span_m, self.pair_min_sep_m,
-                                            self.pair_part_max_span_m, self.peel_min_points, self.pair_min_gap_m)
+                                            self.pair_part_max_span_m, self.peel_min_points, self.pair_min_gap_m,
+                                            vel_b, self.pair_max_cos, self.pair_dir_min_speed_mps)
                 if not peeled.any():  # nothing cut (most scans): the initiator's compiled rules, same verdicts
                     peeled = None
         m = len(batch)
@@ -911,6 +981,8 @@ class Tracker:
             est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
                 stamp_s, m > 0, updated, radius_best, speed, redetected)
             self._p_seen[updated] = self._p[updated]
+            if self._pair_heirs:
+                self._settle_heirs(stamp_s, redetected, est)
             rows_e = emit.nonzero()[0].tolist()
             if rows_e:  # Python scalars (tolist), as int() / float() / bool() each
                 observations = batch.observations(rows_e, best.tolist(), stamp_s, self._ids.tolist(), odom_T_base,
@@ -954,7 +1026,10 @@ class Tracker:
                         odom_T_base=odom_T_base, speed_mps=float(np.hypot(*vel[i])), redetected=True,
                         persistency=float(self._p[i])))
             if new.size:
-                observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base))
+                parents = None
+                if peeled is not None and self._pairs_on and self.pair_inherit_persistency and pos.shape[0]:
+                    parents = self._pair_parents(new, peeled, centroids, pos, small)
+                observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base, parents))
                 if self.pair_grace_s > 0 and peeled is not None and self._pairs_on:
                     for tid in self._ids[-new.size:][peeled[new]].tolist():
                         self._pair_born[int(tid)] = stamp_s
@@ -1174,8 +1249,44 @@ class Tracker:
         self._hist_t[rows, k] = stamp_s
         self._hist_xy[rows, k] = z_m[rows]
 
+    def _settle_heirs(self, stamp_s: float, redetected: np.ndarray, est: np.ndarray) -> None:
+        """The tracks started on a cut run whose parent was established (``pair_inherit_persistency``):
+        count their Redetected observations (the first, at the start, counts); one with
+        ``pair_inherit_min_redetected`` of them within the persistency's ``min_age_s`` of its start
+        takes its parent's P maximum (``_p_max`` and ``est`` in place), one without earns its
+        verdict alone."""
+        for tid in list(self._pair_heirs):
+            rec = self._pair_heirs[tid]
+            k = int(np.searchsorted(self._ids, tid))
+            if k >= self._ids.size or self._ids[k] != tid or stamp_s - rec[2] > self.persistency.min_age_s:
+                del self._pair_heirs[tid]
+                continue
+            rec[1] += bool(redetected[k])
+            if rec[1] >= self.pair_inherit_min_redetected:
+                self._p_max[k] = max(self._p_max[k], rec[0])
+                est[k] = self._p_max[k] >= self.persistency.threshold
+                del self._pair_heirs[tid]
+
+    def _pair_parents(self, new: np.ndarray, peeled: np.ndarray, centroids: np.ndarray, pos: np.ndarray,
+                      small: np.ndarray) -> np.ndarray | None:
+        """(K,) per new segment of ``new``, the row of the track a cut run's new track takes after
+        (``pair_inherit_*``): the nearest live pedestrian-sized track (``small``, means ``pos``) within
+        ``pair_parent_m`` of the run's centroid, -1 for none or a segment that is no cut run; None
+        when no segment has one."""
+        parents = np.full(new.size, -1, dtype=np.int64)
+        cand = small & ~self._lost
+        if not cand.any():
+            return None
+        rows = np.flatnonzero(cand)
+        for k in np.flatnonzero(peeled[new]):
+            d = np.hypot(*(pos[rows] - centroids[new[k]]).T)
+            i = int(np.argmin(d))
+            if d[i] <= self.pair_parent_m:
+                parents[k] = rows[i]
+        return parents if (parents >= 0).any() else None
+
     def _initiate(self, stamp_s: float, new: np.ndarray, centroids: np.ndarray, batch: SegmentBatch,
-                  odom_T_base: Pose2D) -> list[TrackObservation]:
+                  odom_T_base: Pose2D, parents: np.ndarray | None = None) -> list[TrackObservation]:
         n = new.size
         parts = self.initiator.particles(centroids[new], self._rng)
         if self._trig:
@@ -1197,6 +1308,10 @@ class Tracker:
         self._p = np.concatenate([self._p, p0])
         zeros = np.zeros(n)
         nans = _filled(n, np.nan)
+        if parents is not None:  # a cut run's track whose parent is established: its P maximum once it moves
+            for k, i in enumerate(parents.tolist()):
+                if i >= 0 and self._p_max[i] >= self.persistency.threshold:
+                    self._pair_heirs[int(ids[k])] = [float(self._p_max[i]), 1.0, stamp_s]
         self._p_max = np.concatenate([self._p_max, zeros])
         self._p_seen = np.concatenate([self._p_seen, p0])
         self._low_since = np.concatenate([self._low_since, nans])
