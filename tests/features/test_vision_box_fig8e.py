@@ -68,6 +68,15 @@ def test_native_crops_are_their_own_boxes(fitted):
                                [np.log(16), np.log(17), np.log(16 / 17)])
 
 
+def test_concatenate_keeps_each_crop_with_its_box_in_order():
+    a = RoiCrops.native([np.zeros((30, 50, 3), np.uint8)])
+    b = RoiCrops([np.ones((8, 8, 3), np.uint8), np.full((9, 9, 3), 2, np.uint8)], [(1, 2, 11, 22), (3, 4, 5, 6)])
+    r = RoiCrops.concatenate([a, b])
+    np.testing.assert_array_equal(r.boxes_px, [[0, 0, 50, 30], [1, 2, 11, 22], [3, 4, 5, 6]])
+    assert [c.shape[0] for c in r.crops] == [30, 8, 9] and r.crops[2].max() == 2
+    assert len(RoiCrops.concatenate([])) == 0
+
+
 def test_from_samples_takes_each_rows_box_in_index_order():
     import cv2
 

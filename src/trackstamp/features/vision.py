@@ -345,6 +345,13 @@ class RoiCrops:
             raise ValueError(f"RoiCrops.from_samples: sample row {missing[0]} has no ROI")
         return cls(tuple(sample_rows.rois(index)), np.array(boxes, dtype=np.int64).reshape(-1, 4))
 
+    @classmethod
+    def concatenate(cls, parts: Sequence[RoiCrops]) -> RoiCrops:
+        """The crops and boxes of ``parts``, in order."""
+        parts = list(parts)
+        boxes = np.vstack([p.boxes_px for p in parts]) if parts else np.zeros((0, 4), dtype=np.int64)
+        return cls(tuple(c for p in parts for c in p.crops), boxes)
+
     def __len__(self) -> int:
         return len(self.crops)
 

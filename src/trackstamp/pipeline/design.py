@@ -149,7 +149,7 @@ def fusion_weights(streams, config: TrackstampConfig) -> dict[str, float]:
     if len(np.unique(y_a)) < 2 or roi_a.sum() < 10:
         return {"laser": 1.0, "vision": 0.0} if roi_a.sum() < 10 else {"laser": 0.5, "vision": 0.5}
     vf = VisionFeatures.from_config(config.samples, random_state=config.classifier.random_state)
-    crops = RoiCrops(tuple(c for r in rois for c in r.crops), np.vstack([r.boxes_px for r in rois]))
+    crops = RoiCrops.concatenate(rois)
     Xv_roi = vf.fit(crops).transform(crops)
     Xv_a = np.full((len(y_a), Xv_roi.shape[1]), np.nan)
     Xv_a[roi_a] = Xv_roi
