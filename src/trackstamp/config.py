@@ -497,8 +497,11 @@ class TrackerConfig(_Section):
                                "0.798 -> 0.807 / 0.814 -> 0.826; tracker replay CPU ~0.29 -> ~0.38 ms per scan "
                                "(more tracks); campus 3201/3202 downstream (persistent tracks 656 -> 719): labels "
                                "in CV 95.31 -> 95.14, laser SVM UL 97.13 -> 96.99, combined 98.90 -> 98.97, Fig. 8 "
-                               "at 100 % 92.3 -> 91.7, all within one fold sd. Recommended (0.55), not yet the "
-                               "default: the reproduce pairs have not been re-measured with it")
+                               "at 100 % 92.3 -> 91.7, all within one fold sd. Reproduce pair 3001/3002 (lead, "
+                               "measured once, not tuned on): persistent tracks 545 -> 600, labels in CV 96.66 -> "
+                               "95.75 (below the paper's 96.22), laser SVM UL 96.4 -> 96.8, combined 99.0 -> 98.9, "
+                               "Table 8 97.5 -> 98.1, Fig. 6 EM 96.9 -> 96.0, Fig. 8 lowest 93.4 -> 93.2: not the "
+                               "default until the labeller handles the extra walker tracks")
     pair_max_span_m: float = Field(1.2, gt=0, description="... at most this far apart")
     pair_min_sep_m: float = Field(0.4, ge=0, description="... the runs' centroids at least this far apart")
     pair_part_max_span_m: float = Field(0.6, gt=0, description="... each run's end returns at most this far apart")

@@ -170,9 +170,10 @@ same with the cut as without (46 of 228 moving ones not persistent both ways); o
 tracks started on a run, 23 did not end persistent (Redetected in a median 38 % of their scans,
 deleted by rule (b), as duplicates, or missed): the far walkers' runs of 1-3 returns with mean
 P(dynamic) ~0.5 (the motion detector's weak evidence) and a new track's velocity still unknown.
-Two changes, both on when ``pair_span_m`` > 0 (session 14; ``pair_span_m`` itself stays 0 until the
-reproduce pairs are re-measured with it: PAIR2's downstream check on 3201/3202 moved every
-classification figure within one fold sd, and the tracking stage costs ~30 % more):
+Two changes, both on when ``pair_span_m`` > 0 (session 14; ``pair_span_m`` itself stays 0: PAIR2's
+downstream check on 3201/3202 moved every classification figure within one fold sd, but on the
+reproduce pair the labels in CV fell 96.66 -> 95.75 % with 545 -> 600 persistent tracks, and the
+tracking stage costs ~30 % more):
 
 - ``pair_inherit_persistency``: a run's track whose parent (the nearest pedestrian-sized track
   within ``pair_parent_m``, the pair's own) is established takes the parent's P maximum once it
