@@ -603,6 +603,16 @@ class TrackSummary:
     max_speed_mps: float
 
 
+
+@dataclass
+class _Heir:
+    """A track started on a cut run (``pair_inherit_persistency``): its parent's P maximum, its own
+    Redetected observations so far (the first counts) and its start stamp (s)."""
+
+    parent_p_max: float
+    redetected: int
+    born_s: float
+
 class Tracker:
     """Sample-based JPDA multi-target tracker with HMM persistency; see the module docstring.
 
@@ -685,7 +695,7 @@ class Tracker:
         self.pair_parent_m = pair_parent_m  # ... the parent: the nearest pedestrian-sized track this close
         self.pair_max_cos = pair_max_cos  # the runs abreast of a claiming track's velocity (1: not checked)
         self.pair_dir_min_speed_mps = pair_dir_min_speed_mps  # ... of one at least this fast
-        self._pair_heirs: dict[int, list[float]] = {}  # id -> [parent's P maximum, own Redetected, birth stamp]
+        self._pair_heirs: dict[int, _Heir] = {}  # a cut run's track id -> what it may inherit
         self._pair_born: dict[int, float] = {}  # id -> stamp of tracks started on a cut run (pair_grace_s)
         self.random_state = random_state
         self._rng = np.random.default_rng(random_state)
@@ -1259,12 +1269,12 @@ class Tracker:
         for tid in list(self._pair_heirs):
             rec = self._pair_heirs[tid]
             k = int(np.searchsorted(self._ids, tid))
-            if k >= self._ids.size or self._ids[k] != tid or stamp_s - rec[2] > self.persistency.min_age_s:
+            if k >= self._ids.size or self._ids[k] != tid or stamp_s - rec.born_s > self.persistency.min_age_s:
                 del self._pair_heirs[tid]
                 continue
-            rec[1] += bool(redetected[k])
-            if rec[1] >= self.pair_inherit_min_redetected:
-                self._p_max[k] = max(self._p_max[k], rec[0])
+            rec.redetected += bool(redetected[k])
+            if rec.redetected >= self.pair_inherit_min_redetected:
+                self._p_max[k] = max(self._p_max[k], rec.parent_p_max)
                 est[k] = self._p_max[k] >= self.persistency.threshold
                 del self._pair_heirs[tid]
 
@@ -1312,7 +1322,7 @@ class Tracker:
         if parents is not None:  # a cut run's track whose parent is established: its P maximum once it moves
             for k, i in enumerate(parents.tolist()):
                 if i >= 0 and self._p_max[i] >= self.persistency.threshold:
-                    self._pair_heirs[int(ids[k])] = [float(self._p_max[i]), 1.0, stamp_s]
+                    self._pair_heirs[int(ids[k])] = _Heir(float(self._p_max[i]), 1, stamp_s)
         self._p_max = np.concatenate([self._p_max, zeros])
         self._p_seen = np.concatenate([self._p_seen, p0])
         self._low_since = np.concatenate([self._low_since, nans])
