@@ -214,6 +214,7 @@ def test_tracker_on_a_crowd_equals_the_previous_association(monkeypatch):
     monkeypatch.setattr(SampleJPDA, "associate", associate_previous)
     monkeypatch.setattr(SampleJPDA, "_solve_compiled", False)  # the per-track sigmas' path: clusters between calls
     monkeypatch.setattr(asc, "_enumerate_kernel", counted)
+    monkeypatch.setattr(asc, "solve_clusters", asc.solve_clusters_loop)  # one cluster at a time (session 15)
     old = run()
     assert n_clusters[0] > 20
     assert sum(len(o) - 2 for o in new[0]) > 300

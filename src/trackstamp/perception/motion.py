@@ -229,6 +229,10 @@ of 5, a loaded 2-core machine): the kernel 95-98 -> 90 us a scan, ``update`` 150
 Tried and dropped: skipping the exact ``hypot`` where the cheap range already puts both normal
 CDF arguments deep in saturation (~35 % of the entries) made the kernel slower (90 -> 104 us: the
 cheap range and the branches cost more than the ``hypot`` saved).
+Session 15 (helper SPEED), measured, not changed: the unsaturated ``ndtr`` calls (~1,100 a scan
+on the bench's crowded log) cost 12-15 ns each through scipy's exported C function, 13-17 us a
+scan (~2 % of the front end): a port of cephes' ``ndtr`` into the kernel could save at most about
+half of that, against the risk of a last-bit difference from scipy's build; not tried.
 
 Slow movers (session 7, measured, not kept): a car at 0.5 m/s moves 7-22 cm within the lags,
 less than ``free_margin_m``, so the newer earlier scans see its leading face where it is now

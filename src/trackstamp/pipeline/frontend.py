@@ -11,12 +11,22 @@ extents and point count (``TrackBuffer.history``), so a sample's features are ca
 
 Speed (session 14, helper SPEEDO): the observed tracks' velocities, buffers and running
 statistics are one compiled call between two loops over the observations (``_track_rows``,
-``_tracks_kernel``; the held headings live in ``_heading_pool`` by extents slot, so no list of
-them is gathered), the laser pose reuses the scan's cos / sin (``_laser_pose``), and the frame
+``_tracks_kernel``), the laser pose reuses the scan's cos / sin (``_laser_pose``), and the frame
 result and samples are made without their frozen ``__init__``: the same outputs bit for bit
 (``tests/pipeline/test_speedo_exact.py``, against the step-by-step calls, also alternating with
 them). The four calls it replaces took ~112 us a scan on the bench's crowded log (17
 observations a scan, wall-clock median, loaded machine), ``_track_rows`` ~84 us.
+
+Session 15 (helper SPEED): the held headings are one store, ``HeadingStore`` (a row per live
+track, ``TrackBuffer.heading_slot``), which the compiled call and the step-by-step path write
+and ``TrackBuffer.heading_odom`` reads (no second copy to keep in step). Where numpy's
+``hypot`` / ``arctan2`` differ from libm's (``features.laser.AXIS_EXTENTS_EXACT`` False: numpy's
+AVX-512 loops, this project's machine: ``arctan2``), ``_track_rows`` no longer declines: three
+compiled parts (``_tracks_head_kernel``, ``_tracks_mid_kernel``, ``_tracks_tail_kernel``) with
+the reference's numpy ``hypot`` (speeds, heading norms), ``arctan2``, ``cos``, ``sin`` calls
+between them, on arrays laid out as the reference's (the same strides and length), so the same
+values (``tests/pipeline/test_speed5_frontend_exact.py``). The bench's crowded log: "other"
+0.112-0.131 -> 0.076-0.087 ms a scan (alternating runs, session 14's tree against this).
 """
 
 from __future__ import annotations
@@ -153,12 +163,13 @@ def _apply_kernel(points, c, s, tx, ty):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy")
-def _tracks_kernel(ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, py, heading_pool, slots, min_speed,
-                   along, across, count, last, min_points):  # pragma: no cover - compiled
+def _tracks_kernel(ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, py, heading_pool, hslots, slots,
+                   min_speed, along, across, count, last, min_points):  # pragma: no cover - compiled
     """``FrontEnd``'s per-scan track bookkeeping in one call (``FrontEnd._track_rows``): the
     observed tracks' velocities (``_velocities_kernel``, NaN rows for ids not held), their
     points mapped into odom (``_apply_kernel``), their held headings read from ``heading_pool``
-    (rows by extents slot, NaN: none yet), then ``_history_kernel``; the fresh headings are
+    (rows by heading slot ``hslots``, NaN: none yet), then ``_history_kernel`` (running median by
+    extents slot ``slots``); the fresh headings are
     written back to the pool. The same kernels on the same values as ``velocities``,
     ``_buffer`` and ``_history_fused``, so the same values bit for bit
     (``tests/pipeline/test_speedo_exact.py``). Returns (velocities, odom points, headings,
@@ -170,17 +181,113 @@ def _tracks_kernel(ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, py, hea
     odom = _apply_kernel(pts, cp, sp, px, py)
     held = np.empty((n, 2))
     for k in range(n):
-        held[k, 0] = heading_pool[slots[k], 0]
-        held[k, 1] = heading_pool[slots[k], 1]
+        held[k, 0] = heading_pool[hslots[k], 0]
+        held[k, 1] = heading_pool[hslots[k], 1]
     headings, unit, history = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, last.shape[1]))
     fresh = np.empty(n, dtype=np.bool_)
     _history_kernel(held, vel, cv, sv, min_speed, pts, counts, along, across, count, last, slots, min_points,
                     headings, unit, fresh, history)
     for k in range(n):
         if fresh[k]:
-            heading_pool[slots[k], 0] = unit[k, 0]
-            heading_pool[slots[k], 1] = unit[k, 1]
+            heading_pool[hslots[k], 0] = unit[k, 0]
+            heading_pool[hslots[k], 1] = unit[k, 1]
     return vel, odom, headings, unit, fresh, history
+
+
+@njit(cache=True, error_model="numpy")
+def _moments_kernel(pts, counts, h, mom, done):  # pragma: no cover - compiled
+    """Per segment k whose heading ``h[k]`` has no finite non-zero ``hypot`` (libm's): the
+    principal axis' ``atan2`` arguments ``2 sxy`` and ``sxx - syy`` into ``mom[:, k]`` (``done[k]``
+    True), as ``features.laser._axis_extents_kernel`` computes them (``np.add.reduceat``'s sums,
+    ``_reduceat_sum``), ``mom`` (2, n): two contiguous rows for ``np.arctan2`` (numpy's SIMD
+    loops are for contiguous arrays, as the reference's); other rows are left as they are."""
+    n = counts.shape[0]
+    longest = 0
+    for k in range(n):
+        longest = max(longest, counts[k])
+    col = np.empty((3, longest))
+    i0 = 0
+    for k in range(n):
+        m = counts[k]
+        norm = math.hypot(h[k, 0], h[k, 1])
+        done[k] = not (math.isfinite(norm) and norm > 0)
+        if done[k]:
+            for i in range(m):
+                col[0, i] = pts[i0 + i, 0]
+                col[1, i] = pts[i0 + i, 1]
+            cx = _laser._reduceat_sum(col[0], 0, m) / m
+            cy = _laser._reduceat_sum(col[1], 0, m) / m
+            for i in range(m):
+                dx = pts[i0 + i, 0] - cx
+                dy = pts[i0 + i, 1] - cy
+                col[0, i] = dx * dx
+                col[1, i] = dx * dy
+                col[2, i] = dy * dy
+            sxx = _laser._reduceat_sum(col[0], 0, m)
+            sxy = _laser._reduceat_sum(col[1], 0, m)
+            syy = _laser._reduceat_sum(col[2], 0, m)
+            mom[0, k] = 2.0 * sxy
+            mom[1, k] = sxx - syy
+        i0 += m
+
+
+@njit(cache=True, error_model="numpy")
+def _tracks_head_kernel(ids, want, vel_odom, cv, sv, pts, cp, sp, px, py, heading_pool,
+                        hslots):  # pragma: no cover - compiled
+    """The first part of the split path (``FrontEnd._track_rows`` where
+    ``features.laser.AXIS_EXTENTS_EXACT`` is False): the velocities (``_velocities_kernel``, NaN
+    rows for ids not held), the points mapped into odom (``_apply_kernel``), the held headings
+    (read from ``heading_pool`` by ``hslots``). Returns (velocities, odom points, held)."""
+    n = want.shape[0]
+    vel = np.empty((n, 2))
+    vel[:] = np.nan
+    _velocities_kernel(ids, want, vel_odom, cv, sv, vel)
+    odom = _apply_kernel(pts, cp, sp, px, py)
+    held = np.empty((n, 2))
+    for k in range(n):
+        held[k, 0] = heading_pool[hslots[k], 0]
+        held[k, 1] = heading_pool[hslots[k], 1]
+    return vel, odom, held
+
+
+@njit(cache=True, error_model="numpy")
+def _tracks_mid_kernel(held, vel, speed, cv, sv, min_speed, pts, counts):  # pragma: no cover - compiled
+    """The second part of the split path, after numpy's ``hypot`` of the velocities (``speed``,
+    as ``FrontEnd._history``): the headings and fresh unit headings (``_headings_kernel``), the
+    principal axis' ``atan2`` arguments of the segments without a heading (``_moments_kernel``).
+    Returns (headings, unit odom headings, fresh, moments (2, n), moments done (n,))."""
+    n = held.shape[0]
+    headings, unit = np.empty((n, 2)), np.empty((n, 2))
+    fresh = np.empty(n, dtype=np.bool_)
+    _headings_kernel(held, vel, speed, cv, sv, min_speed, headings, unit, fresh)
+    mom = np.zeros((2, n))
+    done = np.empty(n, dtype=np.bool_)
+    _moments_kernel(pts, counts, headings, mom, done)
+    return headings, unit, fresh, mom, done
+
+
+@njit(cache=True, error_model="numpy")
+def _tracks_tail_kernel(pts, counts, h, norm, unit, fresh, heading_pool, hslots, along, across, count, last,
+                        slots, min_points):  # pragma: no cover - compiled
+    """The last part of the split path: ``h / norm`` per row (numpy's division: the same
+    rounding), the spans (``features.laser._spans``), the point counts, the running median
+    (``features.laser._median_pool_kernel``), the fresh headings written to ``heading_pool``.
+    Returns the (n, ``N_HISTORY``) running statistics."""
+    n = counts.shape[0]
+    current = np.empty((n, 3))
+    i0 = 0
+    for k in range(n):
+        i1 = i0 + counts[k]
+        current[k, 0], current[k, 1] = _laser._spans(pts, i0, i1, h[k, 0] / norm[k], h[k, 1] / norm[k])
+        current[k, 2] = counts[k]
+        i0 = i1
+    history = np.empty((n, last.shape[1]))
+    _laser._median_pool_kernel(along, across, count, last, slots, current, min_points, history)
+    for k in range(n):
+        if fresh[k]:
+            heading_pool[hslots[k], 0] = unit[k, 0]
+            heading_pool[hslots[k], 1] = unit[k, 1]
+    return history
 
 
 def _pack_observations(observations: list[TrackObservation]) -> tuple[np.ndarray, np.ndarray]:
@@ -192,6 +299,39 @@ def _pack_observations(observations: list[TrackObservation]) -> tuple[np.ndarray
     return np.concatenate(arrays), np.array([a.shape[0] for a in arrays], dtype=np.int64)
 
 
+class HeadingStore:
+    """Per live track (row by ``TrackBuffer.heading_slot``) its held odom heading, NaN: none yet:
+    the one copy of it, which the compiled per-scan call reads and writes in place
+    (``_tracks_kernel``) and ``TrackBuffer.heading_odom`` reads. Rows are reused after a
+    track ends (``release``); grown by doubling."""
+
+    def __init__(self, capacity: int = 16) -> None:
+        self.rows = np.full((capacity, 2), np.nan)
+        self._free = list(range(capacity - 1, -1, -1))
+
+    def acquire(self) -> int:
+        """A free row (NaN), the store grown when none is left."""
+        if not self._free:
+            n = self.rows.shape[0]
+            grown = np.full((2 * n, 2), np.nan)
+            grown[:n] = self.rows
+            self.rows = grown
+            self._free = list(range(2 * n - 1, n - 1, -1))
+        return self._free.pop()
+
+    def get(self, slot: int) -> np.ndarray | None:
+        """Row ``slot``'s heading (a copy), None when it holds none."""
+        row = self.rows[slot]
+        return None if row[0] != row[0] else row.copy()
+
+    def release(self, slot: int) -> np.ndarray | None:
+        """Free row ``slot`` (NaN again); returns the heading it held (``get``)."""
+        held = self.get(slot)
+        self.rows[slot] = _NO_HEADING
+        self._free.append(slot)
+        return held
+
+
 @dataclass
 class TrackBuffer:
     """What the back end needs of a live track: its segments in odom, sensor origins, speeds."""
@@ -201,9 +341,6 @@ class TrackBuffer:
     sensor_odom_m: list[np.ndarray] = field(default_factory=list)
     stamps_s: list[float] = field(default_factory=list)
     max_speed_mps: float = 0.0
-    heading_odom: np.ndarray | None = None
-    """(2,) unit direction of the track's last velocity estimate at or above the heading speed
-    (odom), held while the track is slower; None before it first was."""
     history: np.ndarray = field(default_factory=lambda: np.zeros(N_HISTORY))
     """(``N_HISTORY``,) the running statistics of ``features.laser.HISTORY_NAMES`` over the track's
     observations so far, this scan's included (``FrontEnd._history``)."""
@@ -212,6 +349,28 @@ class TrackBuffer:
     reference path (``FrontEnd.pooled_extents`` False); else None."""
     extents_slot: int = -1
     """The track's slot in the front end's ``RunningExtentsPool`` (the median's default path); -1: none."""
+    heading_slot: int = -1
+    """The track's row in its front end's ``HeadingStore`` (``heading_odom``); -1: none (ended, or
+    a buffer of no front end: ``heading_odom`` then is the value last held)."""
+    store: HeadingStore | None = field(default=None, repr=False, compare=False)
+    _held: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def heading_odom(self) -> np.ndarray | None:
+        """(2,) unit direction of the track's last velocity estimate at or above the heading speed
+        (odom), held while the track is slower; None before it first was. Read from the front
+        end's ``HeadingStore`` (the one store every path writes; a copy), or the value held when
+        the track ended."""
+        if self.store is None or self.heading_slot < 0:
+            return self._held
+        return self.store.get(self.heading_slot)
+
+    @heading_odom.setter
+    def heading_odom(self, value: np.ndarray | None) -> None:
+        if self.store is None or self.heading_slot < 0:
+            self._held = None if value is None else np.array(value, dtype=np.float64)
+        else:
+            self.store.rows[self.heading_slot] = _NO_HEADING if value is None else value
 
     def add(self, obs: TrackObservation, odom_T_laser: Pose2D, points_odom_m: np.ndarray | None = None,
             sensor_odom_m: np.ndarray | None = None) -> None:
@@ -288,9 +447,9 @@ class FrontEnd:
         RunningExtents(extent_statistic)  # validates the name
         self.extent_statistic = extent_statistic
         self._extents_pool = RunningExtentsPool() if extent_statistic == "median" else None
-        self._heading_pool = np.full((0, 2), np.nan)
-        """Per extents slot the held odom heading of its track (``TrackBuffer.heading_odom``; NaN:
-        none), for ``_tracks_kernel``; kept by every path that sets ``heading_odom``."""
+        self._headings = HeadingStore()
+        """The live tracks' held odom headings (``TrackBuffer.heading_odom`` reads them), one row
+        each: the one store that every path reads and writes."""
         self.on_track_end = on_track_end
         self.buffers: dict[int, TrackBuffer] = {}
         self._last_laser_sample_s = -np.inf
@@ -364,6 +523,13 @@ class FrontEnd:
                             pose_estimated=estimated, velocities_base_mps=velocities)
         return out
 
+    def _new_buffer(self, track_id: int) -> TrackBuffer:
+        """A new track's buffer (in ``buffers``), with its row of the heading store."""
+        buf = self.buffers[track_id] = TrackBuffer(track_id)
+        buf.store = self._headings
+        buf.heading_slot = self._headings.acquire()
+        return buf
+
     def _track_rows(self, observations: list[TrackObservation], odom_T_base: Pose2D,
                     odom_T_laser: Pose2D) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """``velocities``, ``_buffer`` and ``_history`` (running median) of one scan's
@@ -372,11 +538,11 @@ class FrontEnd:
         None (nothing changed) where the step-by-step calls are needed: ``fused_history`` off,
         no extents pool, a non-exact extents build, observations of other poses, an empty segment."""
         pool = self._extents_pool
-        if not (self.fused_history and self.pooled_extents and pool is not None and _laser.AXIS_EXTENTS_EXACT):
+        if not (self.fused_history and self.pooled_extents and pool is not None):
             return None
         pose = observations[0].odom_T_base
         buffers = self.buffers
-        arrays, counts, ends, tids, bufs, slots = [], [], [], [], [], []
+        arrays, counts, ends, tids, bufs, slots, hslots = [], [], [], [], [], [], []
         n_pts = 0
         new = False
         for o in observations:  # the observations' points, counts and buffers (made as _buffer makes them)
@@ -392,8 +558,9 @@ class FrontEnd:
             tids.append(tid)
             buf = buffers.get(tid)
             if buf is None:
-                buf = buffers[tid] = TrackBuffer(tid)
+                buf = self._new_buffer(tid)
             bufs.append(buf)
+            hslots.append(buf.heading_slot)
             slot = buf.extents_slot
             slots.append(slot)
             new = new or slot < 0
@@ -405,14 +572,35 @@ class FrontEnd:
         cp, sp = self._cos_sin(pose.yaw_rad)
         pool.reserve(slots)
         want = np.array(tids, dtype=np.int64)
+        hslots = np.array(hslots, dtype=np.int64)
+        counts = np.array(counts, dtype=np.int64)
         pts = np.ascontiguousarray(np.concatenate(arrays) if len(arrays) > 1 else arrays[0], dtype=np.float64)
-        vel, odom_pts, headings, unit, fresh, history = _tracks_kernel(
-            ids, want, vel_odom, cv, sv, pts, np.array(counts, dtype=np.int64), cp, sp, float(pose.x_m),
-            float(pose.y_m), self._heading_pool, slots, float(self.heading_min_speed_mps), pool._along,
-            pool._across, pool._count, pool._last, float(pool.min_points))
+        store = self._headings.rows
+        if _laser.AXIS_EXTENTS_EXACT:
+            vel, odom_pts, headings, unit, fresh, history = _tracks_kernel(
+                ids, want, vel_odom, cv, sv, pts, counts, cp, sp, float(pose.x_m), float(pose.y_m), store, hslots,
+                slots, float(self.heading_min_speed_mps), pool._along, pool._across, pool._count, pool._last,
+                float(pool.min_points))
+        else:  # numpy's hypot, arctan2, cos, sin may differ from libm's here: they stay numpy calls, between
+            vel, odom_pts, held = _tracks_head_kernel(  # compiled parts
+                ids, want, vel_odom, cv, sv, pts, cp, sp, float(pose.x_m), float(pose.y_m), store, hslots)
+            headings, unit, fresh, mom, done = _tracks_mid_kernel(
+                held, vel, np.hypot(vel[:, 0], vel[:, 1]), cv, sv, float(self.heading_min_speed_mps), pts, counts)
+            h = headings.copy()  # as laser.heading_extents_reference: its norms, its principal axes
+            norm = np.hypot(h[:, 0], h[:, 1])
+            bad = ~(np.isfinite(norm) & (norm > 0))
+            if bad.any():
+                if (bad & ~done).any():  # a row whose moments were not taken (never seen): the reference
+                    return None
+                theta = 0.5 * np.arctan2(mom[0], mom[1])
+                h[bad, 0] = np.cos(theta)[bad]
+                h[bad, 1] = np.sin(theta)[bad]
+                norm[bad] = 1.0
+            history = _tracks_tail_kernel(pts, counts, h, norm, unit, fresh, store, hslots, pool._along,
+                                          pool._across, pool._count, pool._last, slots, float(pool.min_points))
         sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
         a = 0
-        for obs, buf, e, f, u, row in zip(observations, bufs, ends, fresh.tolist(), unit, history, strict=True):
+        for obs, buf, e, row in zip(observations, bufs, ends, history, strict=True):
             # _buffer's appends (TrackBuffer.add written out), then _history's heading and row
             buf.stamps_s.append(float(obs.stamp_s))
             buf.points_odom_m.append(odom_pts[a:e].copy())
@@ -420,9 +608,7 @@ class FrontEnd:
             speed = float(obs.speed_mps)
             if speed > buf.max_speed_mps:
                 buf.max_speed_mps = speed
-            if f:  # each buffer keeps its rows (never written in place)
-                buf.heading_odom = u
-            buf.history = row
+            buf.history = row  # (the fresh headings are in the store already)
             a = e
         return vel, headings, history
 
@@ -462,11 +648,12 @@ class FrontEnd:
         c, s = self._cos_sin(odom_T_base.yaw_rad)
         if bufs is None:
             bufs = [self.buffers[o.track_id] for o in observations]
-        held = np.array([b.heading_odom if b.heading_odom is not None else _NO_HEADING for b in bufs])
+        hslots = np.array([b.heading_slot for b in bufs], dtype=np.int64)
+        held = self._headings.rows[hslots]  # NaN rows: none held
         pts, counts = _pack_observations(observations) if packed is None else packed
         if (self.fused_history and self.pooled_extents and self._extents_pool is not None
                 and _laser.AXIS_EXTENTS_EXACT and np.count_nonzero(counts) == n):  # no empty segment
-            return self._history_fused(bufs, held, velocities, float(c), float(s), pts, counts)
+            return self._history_fused(bufs, hslots, held, velocities, float(c), float(s), pts, counts)
         speed = np.hypot(velocities[:, 0], velocities[:, 1])
         headings, unit = np.empty((n, 2)), np.empty((n, 2))
         fresh = np.empty(n, dtype=bool)
@@ -488,11 +675,8 @@ class FrontEnd:
                     b.extents = RunningExtents(self.extent_statistic)
                 rows.append(b.extents.update(*cur))
             history[:] = rows
-        for b, row, f, u in zip(bufs, history, fresh.tolist(), unit, strict=True):
-            if f:  # each buffer keeps its rows (never written in place)
-                b.heading_odom = u
-                if b.extents_slot >= 0:
-                    self._hold_heading(b.extents_slot, u)
+        self._headings.rows[hslots[fresh]] = unit[fresh]
+        for b, row in zip(bufs, history, strict=True):
             b.history = row
         return headings, history
 
@@ -502,21 +686,10 @@ class FrontEnd:
         if min(slots) < 0:
             for k, b in enumerate(bufs):
                 if b.extents_slot < 0:
-                    b.extents_slot = slots[k] = slot = self._extents_pool.acquire()
-                    self._hold_heading(slot, b.heading_odom)
+                    b.extents_slot = slots[k] = self._extents_pool.acquire()
         return np.array(slots, dtype=np.int64)
 
-    def _hold_heading(self, slot: int, heading_odom: np.ndarray | None) -> None:
-        """Row ``slot`` of ``_heading_pool`` := ``heading_odom`` (NaN for None), the pool grown
-        with the extents pool."""
-        pool = self._heading_pool
-        if slot >= pool.shape[0]:
-            grown = np.full((max(self._extents_pool._count.shape[0], slot + 1), 2), np.nan)
-            grown[:pool.shape[0]] = pool
-            self._heading_pool = pool = grown
-        pool[slot] = _NO_HEADING if heading_odom is None else heading_odom
-
-    def _history_fused(self, bufs: list[TrackBuffer], held: np.ndarray, velocities: np.ndarray, c: float,
+    def _history_fused(self, bufs: list[TrackBuffer], hslots: np.ndarray, held: np.ndarray, velocities: np.ndarray, c: float,
                        s: float, pts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``_history`` (running median) as one compiled call (``_history_kernel``)."""
         n = len(bufs)
@@ -529,11 +702,8 @@ class FrontEnd:
                         float(self.heading_min_speed_mps), np.ascontiguousarray(pts, dtype=np.float64),
                         np.ascontiguousarray(counts, dtype=np.int64), pool._along, pool._across, pool._count,
                         pool._last, slot_arr, float(pool.min_points), headings, unit, fresh, history)
-        for b, row, f, u in zip(bufs, history, fresh.tolist(), unit, strict=True):
-            if f:  # each buffer keeps its rows (never written in place)
-                b.heading_odom = u
-                if b.extents_slot >= 0:
-                    self._hold_heading(b.extents_slot, u)
+        self._headings.rows[hslots[fresh]] = unit[fresh]
+        for b, row in zip(bufs, history, strict=True):
             b.history = row
         return headings, history
 
@@ -591,7 +761,7 @@ class FrontEnd:
         for k, obs in enumerate(observations):
             buf = buffers.get(obs.track_id)
             if buf is None:
-                buf = buffers[obs.track_id] = TrackBuffer(obs.track_id)
+                buf = self._new_buffer(obs.track_id)
             bufs.append(buf)
             if shared:  # TrackBuffer.add with the points and sensor given, written out (~25 a scan)
                 e = ends[k]
@@ -660,6 +830,10 @@ class FrontEnd:
         if buf is not None and buf.extents_slot >= 0:
             self._extents_pool.release(buf.extents_slot)
             buf.extents_slot = -1
+        if buf is not None and buf.heading_slot >= 0:  # the heading it held, kept by the buffer from now on
+            buf._held = self._headings.release(buf.heading_slot)
+            buf.heading_slot = -1
+            buf.store = None
         self._last_sample_s.pop(summary.track_id, None)
         if self.on_track_end is not None:
             self.on_track_end(summary, buf)

@@ -88,6 +88,15 @@ The recorded associations of that log (``TrackSigmaJPDA``, in place, load 5-8 on
 and divisions ~55, the means and squared distances ~23). The resampling copies element by
 element (no slice views per particle; ~15 % of it); with ``sums_in_order`` the spreads are summed
 as the squared distances come (no (T, P) array: ~2 us a call).
+
+Session 15 (helper SPEED; bit for bit: tests/tracking/test_speed5_clusters_exact.py): on AVX-512
+CPUs (this project's machine) numpy's SIMD ``exp`` / ``log`` differ from libm's (433 of 10,004
+test values for ``exp``, 1 for ``log``), so :data:`EXP_LOG_EXACT` is False there and the clusters
+of three or more tracks went by :func:`solve_clusters_loop`, five Python-level calls a cluster.
+:func:`solve_clusters` now enumerates them all in one compiled call
+(``_enumerate_clusters_kernel``), takes the exponentials of all their log weights in one numpy
+call (numpy's loops take each element alone: the same values as one call per cluster) and the
+marginals in one more (``_marginals_clusters_kernel``).
 """
 
 from __future__ import annotations
@@ -258,10 +267,42 @@ def joint_association_probabilities(
 def solve_clusters(g: np.ndarray, track_label: np.ndarray, seg_label: np.ndarray, rest: np.ndarray, b: float,
                    max_events: int, beta: np.ndarray, beta0: np.ndarray, exact: np.ndarray) -> None:
     """The marginals of the clusters labelled ``rest`` written into ``beta``, ``beta0`` (and
+    ``exact`` False where cheap JPDA was used): :func:`solve_clusters_loop`'s values bit for bit,
+    every cluster enumerated in one compiled call (``_enumerate_clusters_kernel``), their
+    weights' exponentials one numpy call on the clusters' log weights side by side (numpy's
+    loops take each element alone: the same values as one call per cluster), the marginals
+    one compiled call (``_marginals_clusters_kernel``); the clusters for cheap JPDA or of more
+    than 63 segments after them, as the loop does them (session 15: no Python per cluster)."""
+    if rest.size == 0:
+        return
+    logg = np.log(np.where(g > 0, g, 1.0))
+    logb = np.log(b) if b > 0 else -np.inf
+    status, shifted, w_end, parents, options, sizes, ti, sj, t_end, s_end = _enumerate_clusters_kernel(
+        g, logg, float(logb), track_label, seg_label, np.ascontiguousarray(rest, dtype=np.int64), max_events)
+    _marginals_clusters_kernel(np.exp(shifted), w_end, parents, options, sizes, ti, sj, t_end, s_end, status,
+                               beta, beta0)
+    if status.any():
+        for q in status.nonzero()[0].tolist():  # (rare) as solve_clusters_loop
+            c = rest[q]
+            if status[q] == 1:
+                tq, sq = ti[t_end[q]:t_end[q + 1]], sj[s_end[q]:s_end[q + 1]]
+                logger.debug("cluster of %d tracks, %d segments: cheap-JPDA fallback", tq.size, sq.size)
+                res = cheap_jpda(g[np.ix_(tq, sq)], b)
+                exact[tq] = False
+                beta[np.ix_(tq, sq)] = res[0]
+                beta0[tq] = res[1]
+            else:  # more segments than bits in a mask
+                solve_cluster(g, track_label == c, seg_label == c, b, max_events, beta, beta0, exact)
+
+
+def solve_clusters_loop(g: np.ndarray, track_label: np.ndarray, seg_label: np.ndarray, rest: np.ndarray, b: float,
+                   max_events: int, beta: np.ndarray, beta0: np.ndarray, exact: np.ndarray) -> None:
+    """The marginals of the clusters labelled ``rest`` written into ``beta``, ``beta0`` (and
     ``exact`` False where cheap JPDA was used): :func:`solve_cluster`'s values bit for bit, the
     enumeration compiled (``_enumerate_kernel``, ``_marginals_kernel``); the logarithms and
     exponentials stay numpy calls (numpy's SIMD versions may differ from the compiled ones in
-    the last bit on some CPUs). Clusters of more than 63 segments go to :func:`solve_cluster`."""
+    the last bit on some CPUs). Clusters of more than 63 segments go to :func:`solve_cluster`.
+    One cluster at a time (until session 15 :func:`solve_clusters` itself; its reference now)."""
     if rest.size == 0:
         return
     logg = np.log(np.where(g > 0, g, 1.0))
@@ -918,6 +959,79 @@ def _enumerate_kernel(g, logg, logb, ti, sj, max_events):  # pragma: no cover - 
 
 
 @njit(cache=True, error_model="numpy")
+def _enumerate_clusters_kernel(g, logg, logb, track_label, seg_label, rest, max_events):  # pragma: no cover
+    """``_enumerate_kernel`` of every cluster labelled in ``rest`` (its tracks and segments in
+    label order, as ``np.nonzero``), the results side by side: (status (C,), shifted log weights,
+    their ends (C + 1,), parents, options (ends: the weights' less one per cluster), sizes
+    (ends: the tracks'), tracks, segments, the tracks' and segments' ends (C + 1,)); a cluster of
+    status 1 or 2 has no events here (the caller solves it)."""
+    n_c = rest.shape[0]
+    t, m = track_label.shape[0], seg_label.shape[0]
+    status = np.zeros(n_c, dtype=np.int64)
+    t_end = np.zeros(n_c + 1, dtype=np.int64)
+    s_end = np.zeros(n_c + 1, dtype=np.int64)
+    ti_all = np.empty(t, dtype=np.int64)
+    sj_all = np.empty(m, dtype=np.int64)
+    for q in range(n_c):
+        c = rest[q]
+        k = t_end[q]
+        for i in range(t):
+            if track_label[i] == c:
+                ti_all[k] = i
+                k += 1
+        t_end[q + 1] = k
+        k = s_end[q]
+        for j in range(m):
+            if seg_label[j] == c:
+                sj_all[k] = j
+                k += 1
+        s_end[q + 1] = k
+    results = []
+    n_w = n_p = 0
+    for q in range(n_c):
+        res = _enumerate_kernel(g, logg, logb, ti_all[t_end[q]:t_end[q + 1]], sj_all[s_end[q]:s_end[q + 1]],
+                                max_events)
+        status[q] = res[0]
+        n_w += res[1].shape[0]
+        n_p += res[2].shape[0]
+        results.append(res)
+    w_end = np.zeros(n_c + 1, dtype=np.int64)
+    shifted = np.empty(n_w)
+    parents = np.empty(n_p, dtype=np.int64)
+    options = np.empty(n_p, dtype=np.int64)
+    sizes = np.empty(t_end[n_c], dtype=np.int64)
+    po = 0
+    for q in range(n_c):
+        _, sh, par, opt, sz = results[q]
+        a = w_end[q]
+        for k in range(sh.shape[0]):
+            shifted[a + k] = sh[k]
+        w_end[q + 1] = a + sh.shape[0]
+        for k in range(par.shape[0]):
+            parents[po + k] = par[k]
+            options[po + k] = opt[k]
+        po += par.shape[0]
+        for k in range(sz.shape[0]):
+            sizes[t_end[q] + k] = sz[k]
+    return status, shifted, w_end, parents, options, sizes, ti_all[:t_end[n_c]], sj_all[:s_end[n_c]], t_end, s_end
+
+
+@njit(cache=True, error_model="numpy")
+def _marginals_clusters_kernel(w, w_end, parents, options, sizes, ti, sj, t_end, s_end, status, beta,
+                               beta0):  # pragma: no cover - compiled
+    """``_marginals_kernel`` of each cluster of ``_enumerate_clusters_kernel``'s of status 0
+    (``w`` the exponentials of its shifted log weights, side by side as they are)."""
+    po = 0
+    for q in range(status.shape[0]):
+        a, e = w_end[q], w_end[q + 1]
+        if status[q] == 0:
+            _marginals_kernel(w[a:e], parents[po:po + e - a - 1], options[po:po + e - a - 1],
+                              sizes[t_end[q]:t_end[q + 1]], ti[t_end[q]:t_end[q + 1]], sj[s_end[q]:s_end[q + 1]],
+                              beta, beta0)
+            po += e - a - 1
+
+
+@njit(cache=True, error_model="numpy")
 def _marginals_kernel(w, parents, options, sizes, ti, sj, beta, beta0):  # pragma: no cover - compiled
     """The marginals of :func:`_enumerate_kernel`'s events (``w`` their unnormalised weights,
     normalised here in place) into ``beta``, ``beta0`` rows ``ti`` and columns ``sj``: per track
@@ -1239,4 +1353,5 @@ def _associate_solved_kernel(particles, weights, centroids, gate_m, factor, sig2
 
 EXP_LOG_EXACT = _exp_log_exact()
 """Compiled ``math.exp`` / ``math.log`` equal numpy's here (checked at import; the clusters solved in
-the one compiled call need it, ``SampleJPDA._solve_compiled``)."""
+the one compiled call need it, ``SampleJPDA._solve_compiled``). False on AVX-512 CPUs (numpy's SIMD
+loops): there the clusters go by :func:`solve_clusters`."""

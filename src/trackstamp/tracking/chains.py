@@ -5,6 +5,11 @@ tracker's own Redetected rule.
 
 Compiled (numba, ``cache=True``): the chains' follow and motion test, the numpy versions' operations
 in their order (``tests/tracking/test_speed4_exact.py`` keeps those and compares bit for bit).
+Session 15 (helper SPEED): the motion test of small measurements is one compiled call
+(``_moving_vacated_kernel``: per-chain tests, the reference points into base_link, ``vacated``;
+``MotionChains._moving_small`` the step-by-step reference) and ``release``'s membership test
+compiled (``_isin_kernel``): together ~3 % of the front end's samples on the bench's crowded log
+(py-spy) before; bit for bit, ``tests/tracking/test_speed5_chains_exact.py``.
 """
 
 from __future__ import annotations
@@ -259,6 +264,54 @@ def _chain_moving_kernel(rows, stamp, old_before, min_disp, tol, min_fill, max_r
         ok[q] = radius[r] <= max_radius
 
 
+@njit(cache=True, error_model="numpy")
+def _moving_vacated_kernel(rows, stamp, old_before, min_disp, tol, min_fill, max_radius, t, xy, n_links, n_scans,
+                           last_t, radius, c, s, tx, ty, pts, vacated_m):  # pragma: no cover - compiled
+    """:meth:`MotionChains.moving`'s small-measurement test in one call (session 15): the per-chain
+    tests (``_chain_moving_kernel``), the passing chains' reference points mapped into base_link
+    as ``Pose2D.apply`` does (its cos ``c`` and sin ``s`` given, numpy's; ``c x - s y + tx``,
+    ``s x + c y + ty``), then ``_vacated_kernel`` on them (every one vacated when the scan has no
+    return, as :func:`vacated`): the step-by-step calls' values, so the same verdicts. Why: three
+    calls, ``np.flatnonzero`` and ``Pose2D.apply``'s array work took ~2 % of the front end."""
+    n = rows.shape[0]
+    ok = np.empty(n, dtype=np.bool_)
+    p0 = np.empty((n, 2))
+    _chain_moving_kernel(rows, stamp, old_before, min_disp, tol, min_fill, max_radius, t, xy, n_links, n_scans,
+                         last_t, radius, ok, p0)
+    k = 0
+    for q in range(n):
+        k += ok[q]
+    if k == 0 or pts.shape[0] == 0:
+        return ok
+    spots = np.empty((k, 2))
+    idx = np.empty(k, dtype=np.int64)
+    j = 0
+    for q in range(n):
+        if ok[q]:
+            x, y = p0[q, 0], p0[q, 1]
+            spots[j, 0] = c * x - s * y + tx
+            spots[j, 1] = s * x + c * y + ty
+            idx[j] = q
+            j += 1
+    free = np.empty(k, dtype=np.bool_)
+    _vacated_kernel(spots, pts, vacated_m, free)
+    for j in range(k):
+        ok[idx[j]] = free[j]
+    return ok
+
+
+@njit(cache=True, error_model="numpy")
+def _isin_kernel(a, b):  # pragma: no cover - compiled
+    """``np.isin(a, b)`` of two 1-D int64 arrays (a few dozen chains and tracks: a loop, no sort)."""
+    out = np.zeros(a.shape[0], dtype=np.bool_)
+    for i in range(a.shape[0]):
+        for j in range(b.shape[0]):
+            if a[i] == b[j]:
+                out[i] = True
+                break
+    return out
+
+
 class MotionChains:
     """Each track's chain of the measurements that update it, and the chain's motion test: the
     evidence of a moving object that the motion detector rarely flags.
@@ -410,8 +463,13 @@ class MotionChains:
             self.scans += 1
 
     def release(self, live_ids: np.ndarray) -> None:
-        """End the chains whose track is gone."""
-        gone = ~np.isin(self.owner, live_ids)
+        """End the chains whose track is gone (membership by ``_isin_kernel``: ``np.isin`` took
+        ~10 us a call, the tracker calls this at every deletion)."""
+        live = np.asarray(live_ids)
+        if self.owner.dtype == np.int64 and live.dtype == np.int64 and live.ndim == 1:
+            gone = ~_isin_kernel(self.owner, live)
+        else:
+            gone = ~np.isin(self.owner, live_ids)
         if gone.any():
             self._keep(~gone)
 
@@ -514,6 +572,33 @@ class MotionChains:
         r = rows.size
         if r == 0:
             return np.zeros(0, dtype=bool)
+        if (self.fused_moving and isinstance(points_base_m, np.ndarray) and points_base_m.dtype == np.float64
+                and points_base_m.ndim == 2):  # one compiled call (the same values as below)
+            c, s = np.cos(base_T_odom.yaw_rad), np.sin(base_T_odom.yaw_rad)  # as Pose2D.apply
+            ok = _moving_vacated_kernel(
+                np.asarray(rows, dtype=np.int64), float(stamp_s), stamp_s - self.window_s,
+                float(self.min_displacement_m), float(self.line_tol_m), float(self.min_fill),
+                float(self.max_radius_m), self.t, self.xy, self.n_links, self.n_scans, self.last_t, self.radius,
+                float(c), float(s), float(base_T_odom.x_m), float(base_T_odom.y_m), points_base_m,
+                float(self.vacated_m))
+        else:
+            ok = self._moving_small(stamp_s, rows, points_base_m, base_T_odom)
+        if self.large:
+            big = np.flatnonzero((self.radius[rows] > self.max_radius_m)
+                                 & (self.radius[rows] <= self.large_max_radius_m))
+            if big.size:
+                ok[big] = self._large_moving(stamp_s, rows[big], points_base_m, base_T_odom)
+        return ok
+
+    fused_moving = True
+    """:meth:`moving`'s small-measurement test as one compiled call (``_moving_vacated_kernel``;
+    False: the step-by-step calls, :meth:`_moving_small`, the reference: the same verdicts)."""
+
+    def _moving_small(self, stamp_s: float, rows: np.ndarray, points_base_m: np.ndarray,
+                      base_T_odom: Pose2D) -> np.ndarray:
+        """:meth:`moving`'s test before the large measurements' (until session 15 inline there):
+        ``_chain_moving_kernel``, then :func:`vacated` of the passing chains' reference points."""
+        r = rows.size
         ok = np.empty(r, dtype=bool)
         p0 = np.empty((r, 2))
         _chain_moving_kernel(np.asarray(rows, dtype=np.int64), float(stamp_s), stamp_s - self.window_s,
@@ -523,9 +608,4 @@ class MotionChains:
         k = np.flatnonzero(ok)
         if k.size:
             ok[k] = vacated(base_T_odom.apply(p0[k]), points_base_m, self.vacated_m)
-        if self.large:
-            big = np.flatnonzero((self.radius[rows] > self.max_radius_m)
-                                 & (self.radius[rows] <= self.large_max_radius_m))
-            if big.size:
-                ok[big] = self._large_moving(stamp_s, rows[big], points_base_m, base_T_odom)
         return ok

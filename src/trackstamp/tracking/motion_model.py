@@ -342,7 +342,10 @@ def predict_fast(particles: np.ndarray, dt_s: float, state: np.ndarray, accel_si
 
     Why: numpy's normal draws (4 per particle) cost as much as the arithmetic, and their (4, T, P)
     array another pass; SplitMix64 + a 128-layer ziggurat inline draw them for ~2.5 ns each.
-    The chord's sin(y) / y is its series (:func:`_sinc`: one libm sine fewer per particle)."""
+    The chord's sin(y) / y is its series (:func:`_sinc`: one libm sine fewer per particle).
+    Measured, not kept (session 15): SplitMix64's outputs made in vectorised batches (its k-th
+    output depends on k alone; AVX-512), then the ziggurat's pass in order: the same draws, but
+    1.9 -> 3.7-4.0 ns a draw (the layer tables' gathers: 6.7 ns an output, 1.6 without them)."""
     p = np.ascontiguousarray(particles, dtype=np.float64)
     d = p.shape[-1]
     if d not in (STATE_DIM, TRIG_DIM):
