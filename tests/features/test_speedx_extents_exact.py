@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import trackstamp.features.laser as laser
 import trackstamp.pipeline.frontend as fem
@@ -38,8 +39,12 @@ def test_reduceat_sum_is_numpys_order():
     assert laser._reduceat_sum(x, 0, x.size) == np.add.reduceat(x, [0])[0] != sum(x.tolist())
 
 
+_NOT_EXACT = pytest.mark.skipif(not laser.AXIS_EXTENTS_EXACT, reason="compiled hypot/arctan2 differ from numpy's "
+                                "SIMD loops on this CPU: the front end runs the split path (test_speed5_frontend_exact)")
+
+
+@_NOT_EXACT
 def test_axis_extents_kernel_matches_reference():
-    assert laser.AXIS_EXTENTS_EXACT  # else the front end runs the reference (slower, same values)
     rng = np.random.default_rng(17)
     for trial in range(400):
         n = int(rng.integers(1, 25))
@@ -129,6 +134,7 @@ def _frontend_outputs(log, monkeypatch, fused: bool, reference: bool):
         return out
 
 
+@_NOT_EXACT
 def test_front_end_fused_extents_match_reference(tmp_path, monkeypatch):
     from trackstamp.bench.frontend import write_crowded_log
 

@@ -16,6 +16,7 @@ from tests.tracking.numpy_reference import (
     two_track_marginals,
 )
 from trackstamp.tracking.association import (
+    EXP_LOG_EXACT,
     AssociationResult,
     SampleJPDA,
     _pairwise_sum,
@@ -89,6 +90,15 @@ def test_pairwise_sum_is_numpys():
         assert _pairwise_sum(x, n) == x.sum()
 
 
+def _same(x: np.ndarray, y: np.ndarray, field: str) -> bool:
+    """Bit for bit where the compiled ``exp`` / ``log`` are numpy's (``EXP_LOG_EXACT``); on CPUs whose
+    numpy takes SIMD loops (AVX-512) they differ in the last bit, so the probabilities and weights
+    agree to 1e-12 there, and the discrete outputs (gates, exact flags, resampled particles) still exactly."""
+    if EXP_LOG_EXACT or field not in ("beta", "beta0", "weights"):
+        return bool(np.array_equal(x, y))
+    return bool(np.allclose(x, y, rtol=1e-12, atol=0.0))
+
+
 @pytest.mark.parametrize("p", [10, 37, 200])
 def test_associate_matches_numpy(p):
     """Gate, likelihoods, JPDA marginals, weight update and resampling: every output equal,
@@ -105,7 +115,7 @@ def test_associate_matches_numpy(p):
         b = associate_numpy(assoc, parts, w, cents, np.random.default_rng(trial))
         for f in ("beta", "beta0", "exact", "gated", "particles", "weights"):
             x, y = getattr(a, f), getattr(b, f)
-            assert x.shape == y.shape and np.array_equal(x, y), f
+            assert x.shape == y.shape and _same(x, y, f), f
         n_resampled += int(np.sum(np.all(a.weights == 1.0 / p, axis=1)))
     assert n_resampled > 0  # the resampling kernel was exercised
 
