@@ -687,6 +687,19 @@ class ClusteringConfig(_Section):
         "3401/3402 labels 94.3 -> 94.2, laser SVM 94.4 -> 94.4, combined 97.6 -> 97.6")
     min_posterior: float = Field(0.0, ge=0, le=1, description="unsupervised labels: a track whose "
                                  "largest class posterior is below this stays unlabelled (0: label all)")
+    hide_along_max_returns: float | None = Field(
+        2.5, ge=0, description="unsupervised labels, anchored EM: a track seen end-on (end_on_cos >= "
+        "hide_along_min_cos) with at most this median number of returns per segment is labelled without its "
+        "along_extent (one or two returns measure no length; learning/unsupervised.py hidden_cells; needs the "
+        "tracks' VIEW_FEATURE_NAMES columns, else nothing is hidden; None: off)")
+    hide_along_min_cos: float = Field(0.9, ge=0, le=1, description="unsupervised labels: the end_on_cos from which a "
+                                      "track counts as seen end-on (hide_along_*)")
+    hide_along_max_m: float | None = Field(
+        0.1, ge=0, description="unsupervised labels: a track seen end-on whose along_extent is at most this (m: the "
+        "depth of its rear, not its length) is labelled without it (None: off)")
+    hide_speed_max_span_s: float | None = Field(
+        1.0, ge=0, description="unsupervised labels: a track whose segments span less than this (s; under half the "
+        "speed window, its max speed is a whole-span mean) is labelled without its max_speed (None: off)")
     subset_selection: str = Field("transfer", pattern="^(insample|transfer)$",
                                   description="design: subset by in-sample accuracy (the paper) or "
                                   "by leave-one-log-out transfer of the anchored mixture")
@@ -752,7 +765,9 @@ class ClusteringConfig(_Section):
         """Keyword arguments of ``trackstamp.learning.unsupervised.label_tracks``."""
         return {"n_components": self.n_classes, "random_state": self.random_state, "n_init": self.n_init,
                 "init": self.em_init, "prior_strength": self.prior_strength, "min_posterior": self.min_posterior,
-                "prior_share": self.prior_share}
+                "prior_share": self.prior_share, "hide_along_max_returns": self.hide_along_max_returns,
+                "hide_along_min_cos": self.hide_along_min_cos, "hide_along_max_m": self.hide_along_max_m,
+                "hide_speed_max_span_s": self.hide_speed_max_span_s}
 
 
 class ClassifierConfig(_Section):

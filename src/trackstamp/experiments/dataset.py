@@ -57,8 +57,9 @@ log = logging.getLogger(__name__)
 
 UID_BASE = 1_000_000
 CORRUPTION_SEED = 8_000
-CACHE_VERSION = 7  # 3: tracks carry the motion extents; 4: and the median range; 5: vision low-pass block;
-# 6: tracks carry their majority ground-truth object (gt_object_id); 7: vision box_size block (943 columns)
+CACHE_VERSION = 8  # 3: tracks carry the motion extents; 4: and the median range; 5: vision low-pass block;
+# 6: tracks carry their majority ground-truth object (gt_object_id); 7: vision box_size block (943 columns);
+# 8: tracks carry the viewing-quality features (stamps.features.VIEW_FEATURE_NAMES)
 
 
 @dataclass(frozen=True)
@@ -103,11 +104,12 @@ class EvalDataset:
 
     @property
     def stamp_features(self) -> pd.DataFrame:
-        """(persistent tracks with a stamp, 12: the paper's 9, the 2 motion extents, the median range) by track_uid."""
-        from trackstamp.stamps.features import ALL_FEATURE_NAMES
+        """(persistent tracks with a stamp, 15: the paper's 9, the 2 motion extents, the median range, the 3
+        viewing-quality features; 12 in sets cached before version 8) by track_uid."""
+        from trackstamp.stamps.features import ALL_FEATURE_NAMES, VIEW_FEATURE_NAMES
 
         t = self.tracks[self.tracks["has_stamp"]]
-        return t.set_index("track_uid")[list(ALL_FEATURE_NAMES)]
+        return t.set_index("track_uid")[[n for n in ALL_FEATURE_NAMES + VIEW_FEATURE_NAMES if n in t.columns]]
 
     # -- cache ---------------------------------------------------------------------------
     def save(self, folder: Path) -> None:
@@ -188,7 +190,7 @@ def assemble_log(log_index: int, stream, groundtruth: pd.DataFrame) -> LogPart:
     """One streamed log (a ``pipeline.run.StreamResult``) and its ground truth → a LogPart."""
     from trackstamp.evaluation.truth import observation_truth, track_truth
     from trackstamp.pipeline.run import sample_table
-    from trackstamp.stamps.features import ALL_FEATURE_NAMES
+    from trackstamp.stamps.features import ALL_FEATURE_NAMES, VIEW_FEATURE_NAMES
 
     summary = stream.collector.summary_frame()
     feats = stream.collector.feature_frame()
@@ -230,7 +232,7 @@ def assemble_log(log_index: int, stream, groundtruth: pd.DataFrame) -> LogPart:
     tr["gt_object_id"] = pd.Series([None if o is None or (isinstance(o, float) and np.isnan(o)) else str(o)
                                     for o in oid], dtype=object).to_numpy()
     f = feats.reindex(tr["track_id"].to_numpy())
-    for name in ALL_FEATURE_NAMES:
+    for name in ALL_FEATURE_NAMES + VIEW_FEATURE_NAMES:
         tr[name] = f[name].to_numpy(dtype=np.float64)
     info = {"n_frames": int(stream.n_frames), "n_images": int(stream.n_images), "n_tracks": int(len(tr)),
             "n_persistent": int(tr["persistent"].sum()), "n_stamps": int(tr["has_stamp"].sum()),

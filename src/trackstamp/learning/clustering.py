@@ -257,6 +257,22 @@ class AnchoredGaussianMixture(BaseEstimator):
     so each class's features are modelled as a linear function of the covariates (how extents
     shrink with range) while the covariates' own distribution never votes for a class. The
     M-step is unchanged: the joint Gaussian's estimates also give the conditional's.
+
+    ``hidden`` (``fit`` and ``predict_proba``; (n, d) bool, True: that row does not show that
+    column) marks features a track cannot show (``learning.unsupervised.label_tracks``: a far
+    end-on bike has no length along its motion). The E-step then uses the row's marginal density
+    over its shown columns (conditional on the covariates, which are always shown), and such a row
+    counts in the mixing weights but not in the M-step's means and covariances: the class
+    Gaussians are learned from the rows that show every feature, and a row that shows fewer is only
+    classified by them. No hidden cell: the plain MAP EM above, bit for bit. Measured on the tuning
+    pairs campus 3201/3202 / 3401/3402 (fold labels, rules of ``hidden_cells`` at 2.5 returns, cos
+    0.9, 0.1 m, 1 s; on 3401/3402 also the camera-ROI samples on wrongly labelled tracks, each track
+    weighted by its share of the 4 folds that label it, of 2997; no rule: 96.58 %, 64): this M-step
+    96.21 / 97.37 %, 46 samples; the missing-data EM's M-step (hidden cells completed by each
+    component's conditional mean, its conditional covariance added to the scatter) 96.21 / 97.02 %,
+    64 samples (far end-on cars completed into the car class widen it to walkers' widths: an impure
+    walker track at 6.6 m/s with 15 ROI samples became car); the plain M-step on the hidden values as if
+    shown 95.90 / 97.06 %, 52 samples.
     """
 
     def __init__(self, means_prior, covariances_prior, weights_prior=None, prior_strength: float = 100.0,
@@ -287,9 +303,31 @@ class AnchoredGaussianMixture(BaseEstimator):
             raise ValueError("AnchoredGaussianMixture: prior strengths must be >= 0")
         return mu0, cov0 + self.reg_covar * np.eye(d), w0 / w0.sum()
 
-    def _log_joint(self, x: np.ndarray) -> np.ndarray:
+    def _hidden_patterns(self, hidden, shape: tuple[int, int]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """[(rows, shown columns, hidden columns)] per pattern of hidden columns that hides any
+        (class doc); [] without ``hidden``. Raises ValueError for a bad mask (wrong shape, a
+        hidden covariate, or every feature of a row hidden)."""
+        if hidden is None:
+            return []
+        h = np.asarray(hidden, dtype=bool)
+        n, d = shape
+        cv = [int(j) for j in self.covariates]
+        if h.shape != (n, d):
+            raise ValueError(f"AnchoredGaussianMixture: hidden must be ({n}, {d}) bool, got {h.shape}")
+        feat = np.setdiff1d(np.arange(d), cv)
+        if h[:, cv].any() or (h[:, feat].all(axis=1).any() if feat.size else False):
+            raise ValueError("AnchoredGaussianMixture: hidden may not hide a covariate or all of a row's features")
+        if not h.any():
+            return []
+        pats, inv = np.unique(h, axis=0, return_inverse=True)
+        inv = inv.reshape(-1)
+        return [(np.flatnonzero(inv == i), np.flatnonzero(~p), np.flatnonzero(p))
+                for i, p in enumerate(pats) if p.any()]
+
+    def _log_joint(self, x: np.ndarray, patterns=()) -> np.ndarray:
         """(n, C) log w_c + log N(x_i; mu_c, Sigma_c), less log N(v_i; mu_c[v], Sigma_c[v, v])
-        over the ``covariates`` v when there are any (class doc)."""
+        over the ``covariates`` v when there are any; over the shown columns only for the rows
+        of ``patterns`` (``_hidden_patterns``; class doc)."""
         n, d = x.shape
         cv = [int(j) for j in self.covariates]
         if any(not 0 <= j < d for j in cv) or len(set(cv)) != len(cv) or len(cv) >= d:
@@ -300,20 +338,30 @@ class AnchoredGaussianMixture(BaseEstimator):
             out[:, c] = np.log(self.weights_[c]) + _log_normal(x, self.means_[c], self.covariances_[c])
             if cv:
                 out[:, c] -= _log_normal(x[:, cv], self.means_[c][cv], self.covariances_[c][np.ix_(cv, cv)])
+            for rows, vis, _ in patterns:
+                xr = x[np.ix_(rows, vis)]
+                out[rows, c] = np.log(self.weights_[c]) + _log_normal(xr, self.means_[c][vis],
+                                                                      self.covariances_[c][np.ix_(vis, vis)])
+                if cv:
+                    out[rows, c] -= _log_normal(x[np.ix_(rows, cv)], self.means_[c][cv],
+                                                self.covariances_[c][np.ix_(cv, cv)])
         return out
 
-    def fit(self, X, y=None):
+    def fit(self, X, y=None, hidden=None):
+        """MAP EM on the rows of ``X`` (n, d); ``hidden`` (n, d) bool: cells the rows do not show
+        (class doc; None: all shown)."""
         x = np.asarray(X, dtype=np.float64)
         if x.ndim != 2 or x.shape[0] < 1 or not np.all(np.isfinite(x)):
             raise ValueError("AnchoredGaussianMixture: X must be a non-empty finite (n, d) array")
         mu0, cov0, w0 = self._priors(x.shape[1])
+        pats = self._hidden_patterns(hidden, x.shape)
         tau, tau_w = float(self.prior_strength), float(self.weight_prior_strength)
         self.means_, self.covariances_, self.weights_ = mu0.copy(), cov0.copy(), w0.copy()
         eye = np.eye(x.shape[1])
         prev = -np.inf
         self.converged_ = False
         for it in range(1, self.max_iter + 1):
-            lj = self._log_joint(x)
+            lj = self._log_joint(x, pats)
             norm = np.logaddexp.reduce(lj, axis=1)
             r = np.exp(lj - norm[:, None])
             bound = float(norm.mean())
@@ -322,7 +370,12 @@ class AnchoredGaussianMixture(BaseEstimator):
                 self.converged_ = True
                 break
             prev = bound
-            nk = r.sum(axis=0)
+            n_all = r.sum(axis=0)
+            if pats:  # rows hiding a cell leave the Gaussians' M-step (class doc)
+                r = r.copy()
+                for rows, _, _ in pats:
+                    r[rows] = 0.0
+            nk = r.sum(axis=0) if pats else n_all
             xbar = (r.T @ x) / np.maximum(nk, 1e-12)[:, None]
             for c in range(mu0.shape[0]):
                 dx = x - xbar[c]
@@ -334,17 +387,19 @@ class AnchoredGaussianMixture(BaseEstimator):
                 self.means_[c] = (nk[c] * xbar[c] + tau * mu0[c]) / denom
                 self.covariances_[c] = ((scatter + tau * cov0[c] + (nk[c] * tau / denom) * (dm @ dm.T))
                                         / denom + self.reg_covar * eye)
-            w = (nk + tau_w * w0) / (nk.sum() + tau_w)
+            w = (n_all + tau_w * w0) / (n_all.sum() + tau_w)
             self.weights_ = np.maximum(w, 1e-12) / np.maximum(w, 1e-12).sum()
         self.lower_bound_ = prev if not self.converged_ else bound
         return self
 
-    def predict_proba(self, X) -> np.ndarray:
-        lj = self._log_joint(np.asarray(X, dtype=np.float64))
+    def predict_proba(self, X, hidden=None) -> np.ndarray:
+        """(n, C) responsibilities; ``hidden`` as in ``fit``."""
+        x = np.asarray(X, dtype=np.float64)
+        lj = self._log_joint(x, self._hidden_patterns(hidden, x.shape))
         return np.exp(lj - np.logaddexp.reduce(lj, axis=1)[:, None])
 
-    def predict(self, X) -> np.ndarray:
-        return np.argmax(self.predict_proba(X), axis=1)
+    def predict(self, X, hidden=None) -> np.ndarray:
+        return np.argmax(self.predict_proba(X, hidden), axis=1)
 
 
 def _log_normal(x: np.ndarray, mean: np.ndarray, cov: np.ndarray) -> np.ndarray:

@@ -122,6 +122,32 @@ laser SVM UL / combined UL / general, %: 3201/3202 94.22 / 97.05 / 98.76 / 98.24
 3101/3102 95.62 / 94.20 / 97.38 / 96.11 -> 96.31 / 94.45 / 97.35 / 96.08 (combined and general
 within one test sample). The remaining errors: far bikes seen end-on (along 0.2-0.4 m at 30-40 m,
 design bikes 0.9 m there: the design scenario sees bikes passing) and the impure tracks.
+
+Session 15 (LABEL3, issue 7: on 3101/3102 the laser SVM on these labels was 94.4 %, below the paper,
+and Fig. 8 at 100 % corrupted 89.7 %, below 90). A far bike seen end-on gives one or two returns a
+scan: its along extent (0.2-0.3 m) is not its length, and the anchored EM called it pedestrian at
+4-5 m/s; a bike ahead of the ego shows only its rear (along 0.02-0.05 m). The tracks carry three
+viewing-quality features (``stamps.features.view_features``: median returns per segment, end-on
+cosine, time span), and the EM leaves out of a track's evidence what its view cannot show
+(``hidden_cells``, ``AnchoredGaussianMixture`` ``hidden``; config ``clustering.hide_*``): the along
+extent of a track seen end-on (cos >= 0.9) with at most 2 returns a scan or at most 0.1 m along its
+motion, and the max speed of a track spanning under 1 s (a whole-span mean over a few centroid
+jumps); such a track is classified on its other features, and the class Gaussians are learned from
+the tracks that show all. The design profile is unchanged. Fast CV by track (folds of
+``experiments.cv``, random_state 0), off -> on, labels / laser SVM UL / combined UL / Fig. 8
+self-supervised at 100 % (LogitBoost), %: 3201/3202 95.31 / 97.13 / 98.90 / 92.34 -> 96.21 / 97.21 /
+98.98 / 92.00 (bikes called pedestrian 40 -> 20 of 2560 fold labels); 3401/3402 96.58 / 94.68 /
+97.63 / 91.17 -> 97.37 / 94.75 / 97.77 / 90.69 (20 -> 8 of 2280; training ROI samples wrongly labelled
+2.5 -> 1.9 %); held out 3101/3102 96.31 / 94.45 / 97.35 / 89.70 -> 96.84 / 94.80 / 97.84 / 90.14 (laser
+SVM on true labels 95.11, Fig. 8 90.78). The laser SVM is at its true-label figure on the tuning pairs
+(97.17, 94.63) and Fig. 8 moves within one fold sd (1.1-1.8) on all three. Tried (fold labels
+3201/3202 / 3401/3402): along hidden for every end-on track 94.65 / 95.31, for one-return tracks
+whatever the view 95.90 / 95.61, both extents of one-return tracks 94.69 (3201); only the short
+tracks' speed 95.31 / 96.36; proxies of the returns from the 12 features (max_num_cells <= 5-10,
+min_num_cells <= 2-3) 94.26-95.47 (3201); the missing-data EM's M-step (hidden cells completed)
+96.21 / 97.02 and the plain M-step 95.90 / 97.06 (``AnchoredGaussianMixture``); the median or 0.75
+quantile of the span speeds instead of max_speed (``stamps.speed``; max_speed's design statistics)
+95.12 / 96.67 and 95.31 / 96.67.
 """
 
 from __future__ import annotations
@@ -140,6 +166,7 @@ from trackstamp.errors import InputError
 from trackstamp.learning.clustering import AnchoredGaussianMixture, fit_em
 from trackstamp.learning.profile import DesignProfile
 from trackstamp.records import LABELS
+from trackstamp.stamps.features import VIEW_FEATURE_NAMES
 
 log = logging.getLogger(__name__)
 
@@ -188,10 +215,49 @@ def seeded_em(z: np.ndarray, profile: DesignProfile, random_state: int = 0,
                                random_state=random_state).fit(z)
 
 
+def hidden_cells(features: pd.DataFrame, profile: DesignProfile, *, hide_along_max_returns: float | None = None,
+                 hide_along_min_cos: float = 0.9, hide_along_max_m: float | None = None,
+                 hide_speed_max_span_s: float | None = None) -> np.ndarray:
+    """(n, k) bool: the cells of ``profile.transform(features)`` a track cannot show, for the
+    anchored EM's ``hidden`` (module doc, session 15). ``along_extent`` is hidden for a track seen
+    end-on (``end_on_cos >= hide_along_min_cos``) with few returns (``median_returns <=
+    hide_along_max_returns``: one or two returns a scan measure no length) or with an extent along
+    its motion of at most ``hide_along_max_m`` (the depth of the rear in view, not the object's
+    length); ``max_speed`` for a track whose segments span less than ``hide_speed_max_span_s``
+    seconds (``span_s < hide_speed_max_span_s``: a whole-span mean, not a speed); None: that rule off.
+    Needs the viewing-quality columns (``stamps.features.VIEW_FEATURE_NAMES``); without them, or
+    when the profile's subset lacks the feature, nothing is hidden. A row keeps at least one
+    non-covariate feature (the rules never hide all of them)."""
+    k = len(profile.feature_subset)
+    hid = np.zeros((len(features), k), dtype=bool)
+    if not set(VIEW_FEATURE_NAMES) <= set(features.columns):
+        return hid
+    cols = {n: features[n].to_numpy(dtype=np.float64) for n in VIEW_FEATURE_NAMES}
+    with np.errstate(invalid="ignore"):  # NaN end_on_cos (never moving): not end-on
+        rules = []
+        end_on = cols["end_on_cos"] >= hide_along_min_cos
+        if hide_along_max_returns is not None:
+            rules.append(("along_extent", end_on & (cols["median_returns"] <= hide_along_max_returns)))
+        if hide_along_max_m is not None and "along_extent" in features.columns:
+            rules.append(("along_extent", end_on & (features["along_extent"].to_numpy(dtype=np.float64)
+                                                    <= hide_along_max_m)))
+        if hide_speed_max_span_s is not None:
+            rules.append(("max_speed", cols["span_s"] < hide_speed_max_span_s))
+    feat = [j for j in range(k) if j not in profile.covariate_indices]
+    for name, rows in rules:
+        if name in profile.feature_subset and profile.feature_subset.index(name) in feat:
+            hid[rows, profile.feature_subset.index(name)] = True
+    if feat:
+        hid[hid[:, feat].all(axis=1)] = False
+    return hid
+
+
 def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components: int = 3,
                  random_state: int = 0, n_init: int = 3, init: str = "anchored",
                  prior_strength: float = 100.0, min_posterior: float = 0.0,
-                 prior_share: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 prior_share: float | None = None, hide_along_max_returns: float | None = None,
+                 hide_along_min_cos: float = 0.9, hide_along_max_m: float | None = None,
+                 hide_speed_max_span_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(labels (n,) object array of class names, posteriors (n, 3) in ``LABELS`` order).
 
     ``init``: "free" (the paper's EM: several k-means and random starts, the best
@@ -204,7 +270,9 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
     tracks per component, n the tracks clustered (None: ``prior_strength``; module doc).
     ``min_posterior``: a track whose largest class posterior is below it is left unlabelled
     (label None, its posteriors kept): too little evidence for a training label (0: label all,
-    the paper's choice). Rows with a missing or non-finite value get label None and NaN
+    the paper's choice). ``hide_*``: with "anchored", features a track cannot show left out of its
+    evidence (``hidden_cells``; the features need the ``VIEW_FEATURE_NAMES`` columns; None: off).
+    Rows with a missing or non-finite value get label None and NaN
     posteriors. Raises
     InputError when fewer tracks than ``n_components`` have finite features (nothing to
     cluster into that many groups), naming how many there are.
@@ -231,9 +299,13 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
         if init == "anchored":
             w = np.array([max(profile.class_fractions.get(c, 0.0), 0.02) for c in profile.labels])
             tau = prior_strength if prior_share is None else max(prior_strength, float(prior_share) * n_ok)
+            hid = hidden_cells(features, profile, hide_along_max_returns=hide_along_max_returns,
+                               hide_along_min_cos=hide_along_min_cos, hide_along_max_m=hide_along_max_m,
+                               hide_speed_max_span_s=hide_speed_max_span_s)[ok]
+            hid = hid if hid.any() else None
             gm = AnchoredGaussianMixture(profile.prototype_matrix(), profile.covariance_array(), w,
-                                         prior_strength=tau, covariates=cov).fit(z[ok])
-            resp = gm.predict_proba(z[ok])
+                                         prior_strength=tau, covariates=cov).fit(z[ok], hidden=hid)
+            resp = gm.predict_proba(z[ok], hidden=hid)
         else:
             # a plain mixture cannot condition on covariates: it clusters the other features
             feat = [j for j in range(z.shape[1]) if j not in cov]

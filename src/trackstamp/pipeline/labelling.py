@@ -14,9 +14,11 @@ from trackstamp.pipeline.frontend import TrackBuffer
 from trackstamp.stamps.build import StampResult, build_stamp
 from trackstamp.stamps.features import (
     ALL_FEATURE_NAMES,
+    VIEW_FEATURE_NAMES,
     motion_extents,
     stamp_features,
     track_range,
+    view_features,
 )
 from trackstamp.stamps.speed import robust_max_speed
 from trackstamp.tracking.tracker import TrackSummary
@@ -27,7 +29,8 @@ log = logging.getLogger(__name__)
 class StampCollector:
     """Called when a track ends: keeps its summary and, if persistent, its stamp features
     (``ALL_FEATURE_NAMES``: the paper's 9, then the extents across and along the motion and the
-    median range).
+    median range; then the viewing-quality features ``VIEW_FEATURE_NAMES``, which the labeller
+    uses to hide features a track cannot show).
 
     The per-scan points of the track are dropped afterwards; only ``keep_examples`` full
     StampResults are kept (the longest tracks), for the report's pictures.
@@ -53,7 +56,9 @@ class StampCollector:
             return
         extents = motion_extents(buffer.points_odom_m, np.asarray(buffer.stamps_s), window_s=self.cfg.motion_window_s)
         rng = track_range(buffer.points_odom_m, np.asarray(buffer.sensor_odom_m))
-        self.features[summary.track_id] = np.concatenate([stamp_features(result.stamp), extents, [rng]])
+        view = view_features(buffer.points_odom_m, np.asarray(buffer.stamps_s), np.asarray(buffer.sensor_odom_m),
+                             window_s=self.cfg.motion_window_s)
+        self.features[summary.track_id] = np.concatenate([stamp_features(result.stamp), extents, [rng], view])
         self._keep(summary, result)
 
     def max_speed(self, summary: TrackSummary, buffer: TrackBuffer) -> float:
@@ -72,10 +77,11 @@ class StampCollector:
         del self.examples[self.keep_examples:]
 
     def feature_frame(self) -> pd.DataFrame:
-        """(n persistent tracks with a stamp, 12: ``ALL_FEATURE_NAMES``) indexed by track_id."""
+        """(n persistent tracks with a stamp, 15: ``ALL_FEATURE_NAMES``, ``VIEW_FEATURE_NAMES``) indexed by track_id."""
         ids = sorted(self.features)
-        return pd.DataFrame(np.array([self.features[i] for i in ids]).reshape(-1, len(ALL_FEATURE_NAMES)),
-                            columns=list(ALL_FEATURE_NAMES), index=pd.Index(ids, name="track_id"))
+        names = ALL_FEATURE_NAMES + VIEW_FEATURE_NAMES
+        return pd.DataFrame(np.array([self.features[i] for i in ids]).reshape(-1, len(names)),
+                            columns=list(names), index=pd.Index(ids, name="track_id"))
 
     def summary_frame(self) -> pd.DataFrame:
         s = sorted(self.summaries, key=lambda t: t.track_id)

@@ -40,6 +40,15 @@ far), but every shape feature depends on it: far away an object gives few return
 unsupervised labels therefore use it as a covariate only: each class Gaussian is conditioned
 on it (``learning.clustering.AnchoredGaussianMixture`` ``covariates``), so a small extent far
 away is less evidence against a car than the same extent near by.
+
+Three viewing-quality features (``VIEW_FEATURE_NAMES``, ``view_features``; session 15, not in
+``ALL_FEATURE_NAMES``, never class evidence): the track's median number of returns per segment,
+how end-on it is seen (the median |cos| between its direction of motion and the line of sight)
+and the time span of its segments. They say which of the other features the track can show at
+all: a far bike seen end-on (one return a scan at 30-40 m) has no measurable length along its
+motion, and a track shorter than the speed window has only a whole-span mean speed, a third of
+a second of centroid jumps for an impure track. The unsupervised labeller leaves those
+features out of such a track's evidence (``learning.unsupervised.label_tracks``: ``hide_*``).
 """
 
 from __future__ import annotations
@@ -49,7 +58,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from trackstamp.records import Stamp
-from trackstamp.stamps.motion import local_linear_fit
+from trackstamp.stamps.motion import local_linear_fit, segment_centroids
 
 FEATURE_NAMES: tuple[str, ...] = (
     "min_asp_ratio", "max_asp_ratio", "min_compact", "max_compact",
@@ -61,6 +70,10 @@ LEVEL_FEATURE_NAMES: tuple[str, ...] = ("asp_ratio", "compact", "connect", "num_
 
 EXTRA_FEATURE_NAMES: tuple[str, ...] = ("across_extent", "along_extent", "median_range")
 """Track features beyond the paper's 9 (``motion_extents``, ``track_range``; metres)."""
+
+VIEW_FEATURE_NAMES: tuple[str, ...] = ("median_returns", "end_on_cos", "span_s")
+"""Viewing-quality features of a track (``view_features``; module doc): not searched, not
+conditioned on, only used to hide features the track cannot show from the labeller's EM."""
 
 COVARIATE_NAMES: tuple[str, ...] = ("median_range",)
 """Features of the viewing conditions, not of the object: used only to condition the class
@@ -198,6 +211,50 @@ def track_range(segments_odom: Sequence[np.ndarray], sensor_odom_m: np.ndarray) 
         return float("nan")
     cents = np.array([segs[k].mean(axis=0) for k in keep])
     return float(np.median(np.hypot(*(cents - sensor[keep]).T)))
+
+
+def view_features(segments_odom: Sequence[np.ndarray], stamps_s: np.ndarray, sensor_odom_m: np.ndarray, *,
+                  window_s: float = 1.0, min_speed_mps: float = 0.3) -> tuple[float, float, float]:
+    """(median_returns, end_on_cos, span_s) of a track (``VIEW_FEATURE_NAMES``; module doc: why).
+
+    Exact definition, over the track's non-empty segments k (``segments_odom[k]`` (N_k, 2) returns
+    in a fixed frame at ``stamps_s[k]``, increasing; ``sensor_odom_m[k]`` (2,) the laser there):
+
+    * median_returns = the median of N_k;
+    * end_on_cos = the median, over the segments whose centroid velocity (the box-kernel local
+      linear fit over ``window_s`` of ``motion_extents``) is at least ``min_speed_mps``, of
+      |u_k . l_k|, u_k that velocity's direction and l_k the unit vector from the laser to the
+      segment's centroid: 1 for an object moving along the line of sight (seen end-on), 0 for one
+      crossing it; NaN when no segment is that fast (no direction of motion);
+    * span_s = the time from the first to the last of them (0 for one segment).
+
+    A track without a return gives (0, NaN, 0). Raises ValueError for a count mismatch or
+    ``window_s <= 0``.
+    """
+    t = np.asarray(stamps_s, dtype=np.float64).reshape(-1)
+    sensor = np.asarray(sensor_odom_m, dtype=np.float64).reshape(-1, 2)
+    if t.shape[0] != len(segments_odom) or sensor.shape[0] != len(segments_odom):
+        raise ValueError(f"view_features: {len(segments_odom)} segments, {t.shape[0]} stamps and "
+                         f"{sensor.shape[0]} sensor positions")
+    if not window_s > 0:
+        raise ValueError(f"view_features: window_s must be > 0, got {window_s}")
+    segs = [np.asarray(s, dtype=np.float64).reshape(-1, 2) for s in segments_odom]
+    keep, cents = segment_centroids(segs)
+    if keep.size == 0:
+        return 0.0, float("nan"), 0.0
+    sizes = np.array([segs[k].shape[0] for k in keep.tolist()], dtype=np.float64)
+    tk = t[keep]
+    _, vel = local_linear_fit(tk, cents, window_s)
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    los = cents - sensor[keep]
+    dist = np.hypot(los[:, 0], los[:, 1])
+    fast = (speed >= min_speed_mps) & (dist > 0)
+    if fast.any():
+        cos = np.abs((vel[fast] * los[fast]).sum(axis=1)) / (speed[fast] * dist[fast])
+        end_on = float(np.median(np.clip(cos, 0.0, 1.0)))
+    else:
+        end_on = float("nan")
+    return float(np.median(sizes)), end_on, float(tk[-1] - tk[0])
 
 
 def _major_axis(points: np.ndarray) -> np.ndarray:

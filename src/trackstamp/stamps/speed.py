@@ -37,6 +37,10 @@ between walkers of a group (3201 track 1365). Tried, not kept: splitting tracks 
 0.2-0.5 s (short runs' whole-run means add pedestrians), the minimum of a span's halves
 (vehicles' speeds drop by 30 %), the speed from only the segments the stamp used (8.7 % of the
 vehicles drop), the smallest span speed when no span passes (a half-clutter bike falls to 0.4 m/s).
+Session 15: the median or the 0.75 quantile of the counted span speeds instead of the 0.9 (labels in CV
+on 3201/3202 / 3401/3402, max_speed's design statistics, 95.31 / 96.58 -> 95.12 / 96.67 and 95.31 / 96.67):
+the far end-on bikes called pedestrian span 1-3 s, mostly under the window, so their speed is one
+whole-span mean either way (``learning.unsupervised``).
 """
 
 from __future__ import annotations
