@@ -501,7 +501,26 @@ class TrackerConfig(_Section):
                                "measured once, not tuned on): persistent tracks 545 -> 600, labels in CV 96.66 -> "
                                "95.75 (below the paper's 96.22), laser SVM UL 96.4 -> 96.8, combined 99.0 -> 98.9, "
                                "Table 8 97.5 -> 98.1, Fig. 6 EM 96.9 -> 96.0, Fig. 8 lowest 93.4 -> 93.2: not the "
-                               "default until the labeller handles the extra walker tracks")
+                               "default until the labeller handles the extra walker tracks. Session 15 (PAIR3): "
+                               "the loss was the heirs' (pair_inherit_persistency: mostly tracks off their walker "
+                               "keeping an inherited verdict); with the heir rule there (tracker.py) it was measured again. "
+                               "Off -> 0.55, tuning pairs, labels (EM on all stamped persistent tracks, track "
+                               "accuracy) mean of tracker seeds 0-4: 3201/3202 95.71 -> 96.09, 3401/3402 94.93 -> "
+                               "95.23; fast CV at seed 0 (labels / laser SVM UL / combined / Fig. 8 at 100 %): "
+                               "3201/3202 95.31 -> 96.34, 97.13 -> 96.91, 98.90 -> 98.86, 95.9 -> 96.4; 3401/3402 "
+                               "96.58 -> 95.69 (seed 0 off is that pair's best: seeds 1-4 94.4-94.9), 94.68 -> "
+                               "94.73, 97.63 -> 97.66, 93.7 -> 93.7 (persistent tracks 656 -> 703, 581 -> 630); "
+                               "tracker replay seeds 0-3: MOTA 0.720 -> 0.741 / 0.779 -> 0.799, moving persistent "
+                               "0.789 -> 0.799 / 0.820 -> 0.810, static clutter 0.029 -> 0.025 / 0.027 -> 0.023; "
+                               "second held-out pair 3101/3102 (reproduce without online, once): persistent tracks "
+                               "635 -> 656, labels in CV 96.31 -> 97.22, laser SVM UL 94.4 -> 95.0, vision 97.1 -> "
+                               "97.5, combined 97.3 -> 97.5, Table 7 96.0 -> 96.0, Table 8 94.5 -> 93.9, Fig. 6 EM "
+                               "97.1 -> 97.8, Fig. 8 self-supervised 96.3/94.2/92.6/91.7/90.5/89.7 -> "
+                               "96.4/93.4/92.4/90.5/89.1/89.9 (each within one fold sd). With session 15's labeller "
+                               "(clustering.hide_*), lead, off -> 0.55: 3101/3102 labels 96.84 -> 97.03, laser SVM "
+                               "UL 94.8 -> 95.2, combined 97.8 -> 97.9, Fig. 8 lowest 90.1 -> 89.8 (at 80 %); "
+                               "reproduce pair 3001/3002 (553 -> 590 persistent tracks) labels in CV 96.20 -> 95.53 "
+                               "(below the paper's 96.22), combined 99.1 -> 99.0, Fig. 8 lowest 93.4 -> 92.9: stays off")
     pair_max_span_m: float = Field(1.2, gt=0, description="... at most this far apart")
     pair_min_sep_m: float = Field(0.4, ge=0, description="... the runs' centroids at least this far apart")
     pair_part_max_span_m: float = Field(0.6, gt=0, description="... each run's end returns at most this far apart")
@@ -539,7 +558,16 @@ class TrackerConfig(_Section):
                                            "/ 0.790, moving 0.760 / 0.795 (crowded 5 0.702 -> 0.676: a run's track "
                                            "with a walker's velocity lives on where a spurious cut's died); a run's "
                                            "track splittable while younger than split_min_scans (its pair cut "
-                                           "again at once): MOTA 0.744 / 0.796, moving 0.778 / 0.789 (no change)")
+                                           "again at once): MOTA 0.744 / 0.796, moving 0.778 / 0.789 (no change). Session 15 (PAIR3): "
+                                           "the P maximum is taken at the heir's first update from min_age_s on and "
+                                           "only while its mean lies within pair_parent_m of its parent's (still "
+                                           "beside it); one lost younger or left behind (a run on a thing the walker "
+                                           "passed, a track slid onto scenery) earns its verdict alone. Tuning pairs "
+                                           "3201/3202 + 3401/3402, tracker seeds 0-2: heirs 253 -> 176, mislabelled "
+                                           "30 -> 3 (27 of the 30 mostly off their walker); tracker replay seeds 0-3 "
+                                           "at pair_span_m 0.55: MOTA 0.744 -> 0.741 / 0.800 -> 0.799, moving "
+                                           "persistent 0.816 -> 0.799 / 0.827 -> 0.810, static clutter 0.029 -> "
+                                           "0.025 / 0.028 -> 0.023 (tracking/tracker.py, session 15)")
     pair_inherit_min_redetected: int = Field(4, ge=1, description="... that many (the first, at its start, "
                                              "counts), same runs: 2: moving persistent 0.799 / 0.827, static "
                                              "clutter 0.041 / 0.026 (crowded 12 0.052), MOTA 0.740 / 0.795; P "

@@ -138,7 +138,7 @@ scenery 545, a second persistent track on a moving object 514, 1-2.5 m off a mov
 Switches: the previous track ended (fragmentation / re-initiation) 65, previous track alive and
 on another object (crossings, pair swaps) 40, alive but unobserved 30.
 
-Hence ``pair_span_m`` (:func:`split_pairs`; off by default): a measurement whose end returns lie
+Hence ``pair_span_m`` (:func:`split_pairs`; off by default, 0, measured in session 15 below): a measurement whose end returns lie
 0.55-1.2 m apart, claimed only by pedestrian-sized tracks (extent <= ``pair_max_extent_m`` 0.5 m,
 estimated and maximum speed <= ``peel_max_speed_mps``, >= ``split_min_scans`` updates), is cut at
 its best two-run split when the runs' centroids lie >= 0.4 m apart and each run spans <= 0.6 m; the
@@ -193,6 +193,28 @@ ending persistent 0.789 -> 0.816 / 0.820 -> 0.827, static clutter 0.029 -> 0.029
 the parent's velocity particles (MOTA down on crowded 5), its P and P maximum at the start
 (clutter 4.6 %), a run's track splittable while young, the P maximum taken only at an update
 from ``min_age_s`` on.
+
+Session 15 (helper PAIR3): what the cut cost the unsupervised labels. Laser-only streams of the
+tuning pairs 3201/3202 and 3401/3402, tracker seeds 0-2, EM labels of every stamped persistent track
+against its true label: tracks not started on a cut run were mislabelled as often
+as without the cut (4.4 %, 158 of 3563; off 162 of 3632), the cut runs' own tracks 5 of 110, but the
+heirs (the runs' tracks that inherited a verdict) 30 of 253, 27 of them tracks mostly off their walker
+(purity <= 0.5: a run on a thing the walker passed, or a track that slid onto scenery, its stamp a
+clutter blob labelled car or bike; several lost within 0.5 s, 7-21 updates with a whole-span max
+speed of 6-10 m/s), of the other 3 one lost young, two holding both walkers (labelled car). Seed 0 alone moves the labels by +-1 point (3401/3402 off: 96.49, seeds 1/2
+94.54 / 94.37), so pairs on and off are compared over seeds. Hence (:meth:`Tracker._settle_heirs`)
+an heir takes its parent's P maximum at its first update from ``min_age_s`` on (tracked as long as
+any verdict needs) and only while its mean lies within ``pair_parent_m`` of its parent's (still
+walking beside it). Heirs 253 -> 176, mislabelled 30 -> 3; labels (track accuracy, mean of seeds
+0-2) off / pairs before / pairs now: 3201/3202 95.91 / 95.21 / 96.56, 3401/3402 95.13 / 94.94 /
+95.22. Tracker replay seeds 0-3 (pair_span_m 0.55), before -> now: MOTA tuning 0.744 -> 0.741,
+validation 0.800 -> 0.799, IDF1 0.728 -> 0.727 / 0.736 -> 0.740, moving tracks ending persistent
+0.816 -> 0.799 / 0.827 -> 0.810 (off 0.789 / 0.820: the heirs lost young or left behind no longer
+count), static clutter 0.029 -> 0.025 / 0.028 -> 0.023. The timing alone (session 14's try, seed 0
+labels): 3201/3202 95.10 -> 95.36, 3401/3402 95.01 -> 95.15. With the rule, ``pair_span_m`` 0.55 is the
+default (config.py has the downstream figures: labels, seeds 0-4, off -> on 95.71 -> 96.09 / 94.93 ->
+95.23; second held-out pair 3101/3102, labels in CV 96.31 -> 97.22, laser SVM UL 94.4 -> 95.0, the
+other figures within one fold sd).
 
 Not landed (session 10, patch kept outside the repo): adaptive particle counts, a settled track
 (>= 10 updates, one segment with beta >= 0.9) carrying fewer particles in the first slots of its
@@ -607,11 +629,13 @@ class TrackSummary:
 @dataclass
 class _Heir:
     """A track started on a cut run (``pair_inherit_persistency``): its parent's P maximum, its own
-    Redetected observations so far (the first counts) and its start stamp (s)."""
+    Redetected observations so far (the first counts), its start stamp (s) and its parent's track id
+    (the heir inherits only beside it: :meth:`Tracker._settle_heirs`)."""
 
     parent_p_max: float
     redetected: int
     born_s: float
+    parent_id: int
 
 class Tracker:
     """Sample-based JPDA multi-target tracker with HMM persistency; see the module docstring.
@@ -993,7 +1017,7 @@ class Tracker:
                 stamp_s, m > 0, updated, radius_best, speed, redetected)
             self._p_seen[updated] = self._p[updated]
             if self._pair_heirs:
-                self._settle_heirs(stamp_s, redetected, est)
+                self._settle_heirs(stamp_s, updated, redetected, est, pos)
             rows_e = emit.nonzero()[0].tolist()
             if rows_e:  # Python scalars (tolist), as int() / float() / bool() each
                 observations = batch.observations(rows_e, best.tolist(), stamp_s, self._ids.tolist(), odom_T_base,
@@ -1260,23 +1284,33 @@ class Tracker:
         self._hist_t[rows, k] = stamp_s
         self._hist_xy[rows, k] = z_m[rows]
 
-    def _settle_heirs(self, stamp_s: float, redetected: np.ndarray, est: np.ndarray) -> None:
+    def _settle_heirs(self, stamp_s: float, updated: np.ndarray, redetected: np.ndarray, est: np.ndarray,
+                      pos_m: np.ndarray) -> None:
         """The tracks started on a cut run whose parent was established (``pair_inherit_persistency``):
-        count their Redetected observations (the first, at the start, counts); one with
-        ``pair_inherit_min_redetected`` of them within the persistency's ``min_age_s`` of its start
-        takes its parent's P maximum (``_p_max`` and ``est`` in place), one without earns its
-        verdict alone."""
+        count their Redetected observations within the persistency's ``min_age_s`` of their start (the
+        first, at the start, counts); at its first update from that age on (tracked as long as any
+        track's verdict needs), one with ``pair_inherit_min_redetected`` of them that still walks beside
+        its parent (means ``pos_m`` within ``pair_parent_m``) takes the parent's P maximum (``_p_max``
+        and ``est`` in place); any other (a run on a pole or a bag the walker passed, left behind; a
+        parent gone) earns its verdict alone."""
+        ids = self._ids
         for tid in list(self._pair_heirs):
             rec = self._pair_heirs[tid]
-            k = int(np.searchsorted(self._ids, tid))
-            if k >= self._ids.size or self._ids[k] != tid or stamp_s - rec.born_s > self.persistency.min_age_s:
+            k = int(np.searchsorted(ids, tid))
+            if k >= ids.size or ids[k] != tid:
                 del self._pair_heirs[tid]
                 continue
-            rec.redetected += bool(redetected[k])
-            if rec.redetected >= self.pair_inherit_min_redetected:
+            if stamp_s - rec.born_s < self.persistency.min_age_s:
+                rec.redetected += bool(redetected[k])
+                continue
+            if not updated[k] and rec.redetected >= self.pair_inherit_min_redetected:
+                continue  # decided at its next update
+            del self._pair_heirs[tid]
+            q = int(np.searchsorted(ids, rec.parent_id))
+            if (rec.redetected >= self.pair_inherit_min_redetected and q < ids.size and ids[q] == rec.parent_id
+                    and not self._lost[q] and np.hypot(*(pos_m[k] - pos_m[q])) <= self.pair_parent_m):
                 self._p_max[k] = max(self._p_max[k], rec.parent_p_max)
                 est[k] = self._p_max[k] >= self.persistency.threshold
-                del self._pair_heirs[tid]
 
     def _pair_parents(self, new: np.ndarray, peeled: np.ndarray, centroids: np.ndarray, pos: np.ndarray,
                       small: np.ndarray) -> np.ndarray | None:
@@ -1322,7 +1356,7 @@ class Tracker:
         if parents is not None:  # a cut run's track whose parent is established: its P maximum once it moves
             for k, i in enumerate(parents.tolist()):
                 if i >= 0 and self._p_max[i] >= self.persistency.threshold:
-                    self._pair_heirs[int(ids[k])] = _Heir(float(self._p_max[i]), 1, stamp_s)
+                    self._pair_heirs[int(ids[k])] = _Heir(float(self._p_max[i]), 1, stamp_s, int(self._ids[i]))
         self._p_max = np.concatenate([self._p_max, zeros])
         self._p_seen = np.concatenate([self._p_seen, p0])
         self._low_since = np.concatenate([self._low_since, nans])
