@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.tracking.front_end_dump import front_end_dump
 from trackstamp.records import Pose2D
 from trackstamp.tracking.chains import MotionChains, _isin_kernel
 
@@ -69,26 +70,6 @@ def crowded_log(tmp_path_factory):
     return log
 
 
-def _stream(log, pair_span_m: float) -> list:
-    from trackstamp.config import TrackstampConfig
-    from trackstamp.io.rosbag import open_log
-    from trackstamp.learning.profile import load_default_profile
-    from trackstamp.pipeline.build import make_front_end
-
-    cfg = TrackstampConfig().updated({"tracker": {"pair_span_m": pair_span_m}})
-    out = []
-    with open_log(log, cfg.reader) as lg:
-        fe = make_front_end(cfg, lg.calibration, load_default_profile().transition_array(), has_pose=lg.has_pose,
-                            use_camera=False)
-        for fr in lg.frames():
-            r = fe.process(fr)
-            out.append([(o.track_id, o.segment.points_base_m.tobytes(), o.speed_mps, o.redetected, o.persistency)
-                        for o in r.observations] + [fe.tracker._particles.tobytes(), fe.tracker._weights.tobytes()])
-        fe.finish()
-        out.append([repr(s) for s in fe.tracker.finished_tracks()])
-    return out
-
-
 @pytest.mark.parametrize("pair_span_m", [0.0, 0.55])
 def test_front_end_equals_the_steps(crowded_log, monkeypatch, pair_span_m):
     fused = MotionChains.moving
@@ -101,8 +82,8 @@ def test_front_end_equals_the_steps(crowded_log, monkeypatch, pair_span_m):
         return ok
 
     monkeypatch.setattr(MotionChains, "moving", counted)
-    new = _stream(crowded_log, pair_span_m)
+    new = front_end_dump(crowded_log, pair_span_m)
     monkeypatch.setattr(MotionChains, "fused_moving", False)
-    old = _stream(crowded_log, pair_span_m)
+    old = front_end_dump(crowded_log, pair_span_m)
     assert n["calls"] > 50 and n["moving"] > 20  # the chains' test ran, and passed, by the new path
     assert new == old

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import trackstamp.tracking.association as asc
+from tests.tracking.front_end_dump import front_end_dump
 from trackstamp.tracking.association import SampleJPDA
 
 
@@ -73,27 +74,6 @@ def crowded_log(tmp_path_factory):
     return log
 
 
-def _stream(log, pair_span_m: float) -> list:
-    from trackstamp.config import TrackstampConfig
-    from trackstamp.io.rosbag import open_log
-    from trackstamp.learning.profile import load_default_profile
-    from trackstamp.pipeline.build import make_front_end
-
-    cfg = TrackstampConfig().updated({"tracker": {"pair_span_m": pair_span_m}})
-    out = []
-    with open_log(log, cfg.reader) as lg:
-        fe = make_front_end(cfg, lg.calibration, load_default_profile().transition_array(), has_pose=lg.has_pose,
-                            use_camera=False)
-        for fr in lg.frames():
-            r = fe.process(fr)
-            out.append([(o.track_id, o.segment.points_base_m.tobytes(), o.speed_mps, o.redetected, o.persistency)
-                        for o in r.observations] + [r.velocities_base_mps.tobytes(), fe.tracker._particles.tobytes(),
-                                                    fe.tracker._weights.tobytes()])
-        fe.finish()
-        out.append([repr(s) for s in fe.tracker.finished_tracks()])
-    return out
-
-
 @pytest.mark.parametrize("pair_span_m", [0.0, 0.55])
 def test_front_end_equals_the_loop(crowded_log, monkeypatch, pair_span_m):
     monkeypatch.setattr(SampleJPDA, "_solve_compiled", False)
@@ -105,9 +85,9 @@ def test_front_end_equals_the_loop(crowded_log, monkeypatch, pair_span_m):
         return batched(g, track_label, seg_label, rest, *a)
 
     monkeypatch.setattr(asc, "solve_clusters", counted)
-    new = _stream(crowded_log, pair_span_m)
+    new = front_end_dump(crowded_log, pair_span_m)
     monkeypatch.setattr(asc, "solve_clusters", asc.solve_clusters_loop)
-    old = _stream(crowded_log, pair_span_m)
+    old = front_end_dump(crowded_log, pair_span_m)
     assert n["clusters"] > 50  # clusters of three or more tracks were solved by the new path
     assert sum(len(f) - 3 for f in new[:-1]) > 1000
     assert new == old
