@@ -168,21 +168,15 @@ def _tracks_kernel(ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, py, hea
     """``FrontEnd``'s per-scan track bookkeeping in one call (``FrontEnd._track_rows``): the
     observed tracks' velocities (``_velocities_kernel``, NaN rows for ids not held), their
     points mapped into odom (``_apply_kernel``), their held headings read from ``heading_pool``
-    (rows by heading slot ``hslots``, NaN: none yet), then ``_history_kernel`` (running median by
+    (rows by heading slot ``hslots``, NaN: none yet; these three as the split path's
+    ``_tracks_head_kernel``), then ``_history_kernel`` (running median by
     extents slot ``slots``); the fresh headings are
     written back to the pool. The same kernels on the same values as ``velocities``,
     ``_buffer`` and ``_history_fused``, so the same values bit for bit
     (``tests/pipeline/test_speedo_exact.py``). Returns (velocities, odom points, headings,
     unit odom headings, fresh, history)."""
     n = want.shape[0]
-    vel = np.empty((n, 2))
-    vel[:] = np.nan
-    _velocities_kernel(ids, want, vel_odom, cv, sv, vel)
-    odom = _apply_kernel(pts, cp, sp, px, py)
-    held = np.empty((n, 2))
-    for k in range(n):
-        held[k, 0] = heading_pool[hslots[k], 0]
-        held[k, 1] = heading_pool[hslots[k], 1]
+    vel, odom, held = _tracks_head_kernel(ids, want, vel_odom, cv, sv, pts, cp, sp, px, py, heading_pool, hslots)
     headings, unit, history = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, last.shape[1]))
     fresh = np.empty(n, dtype=np.bool_)
     _history_kernel(held, vel, cv, sv, min_speed, pts, counts, along, across, count, last, slots, min_points,
