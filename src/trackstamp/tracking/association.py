@@ -285,18 +285,24 @@ def solve_clusters(g: np.ndarray, track_label: np.ndarray, seg_label: np.ndarray
         for q in status.nonzero()[0].tolist():  # (rare) as solve_clusters_loop
             c = rest[q]
             if status[q] == 1:
-                tq, sq = ti[t_end[q]:t_end[q + 1]], sj[s_end[q]:s_end[q + 1]]
-                logger.debug("cluster of %d tracks, %d segments: cheap-JPDA fallback", tq.size, sq.size)
-                res = cheap_jpda(g[np.ix_(tq, sq)], b)
-                exact[tq] = False
-                beta[np.ix_(tq, sq)] = res[0]
-                beta0[tq] = res[1]
+                _cheap_fallback(g, ti[t_end[q]:t_end[q + 1]], sj[s_end[q]:s_end[q + 1]], b, beta, beta0, exact)
             else:  # more segments than bits in a mask
                 solve_cluster(g, track_label == c, seg_label == c, b, max_events, beta, beta0, exact)
 
 
+def _cheap_fallback(g: np.ndarray, ti: np.ndarray, sj: np.ndarray, b: float, beta: np.ndarray, beta0: np.ndarray,
+                    exact: np.ndarray) -> None:
+    """A cluster (tracks ``ti``, segments ``sj``) past the enumeration's event limit: cheap JPDA's
+    marginals into ``beta``, ``beta0``, its tracks marked not ``exact``."""
+    logger.debug("cluster of %d tracks, %d segments: cheap-JPDA fallback", ti.size, sj.size)
+    res = cheap_jpda(g[np.ix_(ti, sj)], b)
+    exact[ti] = False
+    beta[np.ix_(ti, sj)] = res[0]
+    beta0[ti] = res[1]
+
+
 def solve_clusters_loop(g: np.ndarray, track_label: np.ndarray, seg_label: np.ndarray, rest: np.ndarray, b: float,
-                   max_events: int, beta: np.ndarray, beta0: np.ndarray, exact: np.ndarray) -> None:
+                        max_events: int, beta: np.ndarray, beta0: np.ndarray, exact: np.ndarray) -> None:
     """The marginals of the clusters labelled ``rest`` written into ``beta``, ``beta0`` (and
     ``exact`` False where cheap JPDA was used): :func:`solve_cluster`'s values bit for bit, the
     enumeration compiled (``_enumerate_kernel``, ``_marginals_kernel``); the logarithms and
@@ -313,11 +319,7 @@ def solve_clusters_loop(g: np.ndarray, track_label: np.ndarray, seg_label: np.nd
         if status == 0:
             _marginals_kernel(np.exp(shifted), parents, options, sizes, ti, sj, beta, beta0)
         elif status == 1:
-            logger.debug("cluster of %d tracks, %d segments: cheap-JPDA fallback", ti.size, sj.size)
-            res = cheap_jpda(g[np.ix_(ti, sj)], b)
-            exact[ti] = False
-            beta[np.ix_(ti, sj)] = res[0]
-            beta0[ti] = res[1]
+            _cheap_fallback(g, ti, sj, b, beta, beta0, exact)
         else:  # more segments than bits in a mask
             solve_cluster(g, track_label == c, seg_label == c, b, max_events, beta, beta0, exact)
 
