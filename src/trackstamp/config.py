@@ -840,6 +840,13 @@ class ClassifierConfig(_Section):
                              description="SVM feature scaling before the RBF kernel (learning/classifiers.py): "
                              "symlog_minmax (ours: tails compressed, then LIBSVM's [-1, 1]), minmax (LIBSVM "
                              "svm-scale), standard (z-scores, the previous default)")
+    ld_transform_laser: str = Field("symlog", pattern="^(symlog|standard)$",
+                                    description="transform of the laser features before a linear discriminant "
+                                    "(learning/classifiers.py): symlog (each feature log-compressed, "
+                                    "SymLogTransformer, then z-scores) or standard (z-scores only, before "
+                                    "session 16). 5-fold CV by track, laser LD UL / TL, tuning pairs 3201/3202 | "
+                                    "3401/3402: 90.55 / 91.52 | 88.57 / 90.72 -> 94.07 / 94.60 | 91.87 / 92.40. "
+                                    "The vision LD keeps z-scores")
     fusion_weights: str = Field("accuracy", pattern="^(accuracy|likelihood)$",
                                 description="how P(M_k) is learned on the design set")
     use_speed_features: bool = Field(True, description="False: drop the laser features derived from the "

@@ -102,6 +102,14 @@ range 97.10 | 94.71, max_along / max_across 96.95 | 94.82, speed / max_speed 97.
 proxy of a causal running median of ``speed`` (over the track's 0.5 s samples, not its scans)
 97.15 | 94.87, running mean 97.02 | 94.91: all within ±0.2 of base (fold sd 1.3–2.2).
 
+Measured for issue 7 (session 16, laser LogitBoost / SVM on true labels, same CV, tuning pairs
+3201/3202 | 3401/3402, base LogitBoost TL 97.18 | 95.38, SVM TL 97.17 | 94.63; details in
+``learning/classifiers.py``): a 17th column of the object's *true* aspect (|cos| of its heading
+to the line of sight, from the ground truth, an upper bound of an aspect feature from the
+track's heading) 97.24 | 95.96, SVM 97.37 | 94.34: not worth a layout change. The *true* speed
+as a 17th column 98.59 | 96.84 (its running max 98.40 | 98.08): the tracker's speed and its
+running max (walkers over 2.5 m/s at 16-22 % of their samples) are what limits these features.
+
 A single return has all shape features 0 (no NaN). Segments of the batch are processed
 together: concatenated returns, per-segment sums by ``np.add.reduceat``, no Python loop.
 """

@@ -5,7 +5,9 @@
   Platt-scaled one-against-one decision values, as LIBSVM does. Written out here
   (``PairwiseCoupledSVC``) because scikit-learn 1.9 deprecated ``SVC(probability=True)`` and
   its replacement (``CalibratedClassifierCV``) calibrates one-vs-rest, not pairwise.
-- ``ld``: linear discriminant (``LinearDiscriminantAnalysis``) on standardised features.
+- ``ld``: linear discriminant (``LinearDiscriminantAnalysis``) on standardised features; on the
+  laser features (``ld_transform = "symlog"``, the laser default of ``classifier_from_config``)
+  each feature is first log-compressed (``SymLogTransformer``), see below.
 
 The SVM's feature scaling (``svm_scaling``). γ = 1 only means something for a given scale of
 the features; the paper used LIBSVM, whose guide scales every feature linearly to [−1, 1]
@@ -38,6 +40,53 @@ tracks, three of them seen end-on at 10–30 m (1–3 returns, 0.15–0.5 m wide
 labelled pedestrian: the UL SVM calls 30 samples of its other tracks pedestrian (car ->
 pedestrian 3.1 % UL, 1.8 % TL): the SVM follows its wrong labels.
 
+The laser LD's log compression (session 16, issue 7: laser LD TL was 91.3 % on 3101/3102
+against the paper's 92.04). LD assumes Gaussian classes with one shared covariance; the laser
+features are positive and skewed over 2-4 orders of magnitude (n_points 1-300, range 2-60 m,
+fit errors and extents 0-2 m), so a class's cloud is far from Gaussian and the raw-feature LD
+called 54 / 47 % of the bike samples pedestrian on the tuning pairs (TL). ``SymLogTransformer``
+maps each feature to sign(x) ln(1 + |x| / s_j), s_j the 5th percentile of its nonzero |x| (so
+each feature is close to a plain log above its smallest values; LD is affine invariant, so only
+s_j matters). Measured (5-fold CV by track, persistent samples, laser LD UL / TL, tuning pairs
+campus 3201/3202 | 3401/3402): raw 90.55 / 91.52 | 88.57 / 90.72 -> 94.07 / 94.60 | 91.87 / 92.40.
+Other transforms measured, all within ~0.5 of it: s_j the 10 / 25 / 50th percentile 94.10 / 94.54,
+94.17 / 94.33, 93.60 / 94.40 | 91.43 / 92.22, 91.22 / 92.31, 91.17 / 92.23; one s for every
+feature (0.001 / 0.01 / 0.1) 93.34 / 93.61, 93.75 / 93.75, 94.44 / 94.48 | 90.71 / 91.44,
+91.70 / 92.33, 92.37 / 92.50; the SVM's ``SymLogMinMaxScaler`` (75th percentile of |x| with
+zeros) 92.99 / 94.05 | 90.42 / 91.84; Yeo-Johnson (``PowerTransformer``) 94.21 / 94.66 |
+92.18 / 92.50; normal quantile transform 94.16 / 94.02 | 91.39 / 91.85. The vision LD keeps
+plain z-scores (its figures are above the paper's; the change is the laser's only). Checked once
+on the second held-out pair 3101/3102: laser LD UL 90.95 -> 93.32 (paper 82.41), TL 91.34 ->
+93.01 (paper 92.04); every other Table 2, 3, 7 and 8 figure bit for bit the same.
+
+Laser LogitBoost and SVM on true labels (session 16, issue 7): on these features they are at
+the ceiling of what the 16 columns carry, not held back by their settings. Same CV, laser
+LogitBoost TL / UL on 3201/3202 | 3401/3402, base (40 plain stumps) 97.18 / 96.66 | 95.38 /
+94.57: 80 / 160 rounds 97.07 / 96.65, 96.94 / 96.51 | 95.12 / 94.76, 94.67 / 94.54; ν 0.5 at 80
+/ 160 rounds 97.15 / 96.83, 97.11 / 96.76 | 94.91 / 94.47, 95.02 / 94.63; depth-2 / 3 trees
+instead of stumps (40 rounds, ν 1 / 0.5) 96.75 / 96.93, 97.41 / 97.04 | 95.16 / 94.46, 95.06 /
+94.80; and as a ceiling, scikit-learn's HistGradientBoosting (200 depth-3 trees) 97.66 / 97.12 |
+95.54 / 94.90, a 300-tree random forest 97.32 / 97.09 | 95.21 / 94.79. Laser SVM TL / UL, base
+97.17 / 97.21 | 94.63 / 94.75: the 5th / 50th-percentile symlog + [-1, 1] 96.92 / 97.19, 97.05 /
+97.13 | 94.61 / 94.52, 94.68 / 94.82; a uniform quantile transform 97.09 / 97.16 | 94.82 /
+94.81; symlog + robust (median / IQR) scaling at γ 0.3 97.07 / 97.29 | 94.64 / 94.62; without
+max_speed or max_n_points all within ±0.3. Where the TL errors are (LogitBoost; SVM alike):
+bikes called pedestrian are 39 / 47 % of them (3201/3202 | 3401/3402); 23 of 37 / 48 of 69 bike
+errors are bikes seen end-on (heading within 30° of the line of sight) with 1-3 returns, whose
+cross-section at scan height (the rider's two legs beside a 0.1 m frame) is a walker's two legs,
+and bikes going under 2 m/s (the simulator's walkers reach 1.9) are 67 / 52 % wrong (12 of 18 /
+38 of 73 samples). What would separate them is speed, and the tracker's is noisy: on pure tracks
+of walkers (true speed <= 1.9 m/s) the running ``max_speed`` exceeds 2.5 m/s at 22 / 16 % of the
+samples, the per-scan speed is off by more than 0.7 m/s at 10 %. With the *true* speed as a 17th
+column LogitBoost TL reaches 98.59 | 96.84, with the true running max 98.40 | 98.08 (SVM 98.36 |
+96.62): a steadier speed estimate (the front end's, e.g. from the centroids' displacement over
+a second) is where the laser TL figures would gain, not the classifiers. On 3101/3102 (after
+the one check, diagnosis only) laser LogitBoost TL is 95.28 (paper 97.37): of its 136 wrong
+samples 57 are cars, 31 of them cars seen end-on as 1-3 returns (a corner beside an occluder:
+3101's object 141 alone gives 21, 0.13-0.23 m wide at 8-32 m), 19 are bikes under 2 m/s (19 of
+30 such samples wrong), 27 other bikes, 33 walkers; its walkers' running ``max_speed`` exceeds
+2.5 m/s at 19 % of their samples.
+
 Models are stored with skops (``save_model`` / ``load_model``): loading accepts only the
 types in ``TRUSTED_TYPES``; anything else, a broken file or another format version raises
 ``InputError`` (a tampered or foreign model folder is refused, not executed).
@@ -69,6 +118,7 @@ log = logging.getLogger(__name__)
 
 CLASSIFIER_NAMES: tuple[str, ...] = ("svm", "ld", "logitboost")
 SVM_SCALINGS: tuple[str, ...] = ("symlog_minmax", "minmax", "standard")
+LD_TRANSFORMS: tuple[str, ...] = ("symlog", "standard")
 MODEL_FORMAT_VERSION = 1
 
 
@@ -250,6 +300,34 @@ class SymLogMinMaxScaler(TransformerMixin, BaseEstimator):
         return np.where(span > 0, 2.0 * (z - self.min_) / np.where(span > 0, span, 1.0) - 1.0, 0.0)
 
 
+class SymLogTransformer(TransformerMixin, BaseEstimator):
+    """Per feature j, fitted on the training data: z_j = sign(x_j) · ln(1 + |x_j| / s_j), with s_j
+    the ``quantile``-th percentile of the feature's nonzero |x_j| (1 when it is all 0). Near a
+    plain log above the feature's smallest values, linear below them, 0 stays 0; monotone per
+    feature. The laser LD's compression of skewed positive features (module docstring)."""
+
+    def __init__(self, quantile: float = 5.0) -> None:
+        self.quantile = quantile
+
+    def fit(self, X, y=None):
+        X = validate_data(self, X, dtype=np.float64)
+        if not (0.0 <= float(self.quantile) <= 100.0):
+            raise ValueError(f"quantile must be in [0, 100], got {self.quantile}")
+        a = np.abs(X)
+        nz = np.where(a > 0, a, np.nan)
+        has = (a > 0).any(axis=0)
+        s = np.ones(X.shape[1])
+        if has.any():
+            s[has] = np.nanpercentile(nz[:, has], float(self.quantile), axis=0)
+        self.scale_ = s
+        return self
+
+    def transform(self, X):
+        check_is_fitted(self, "scale_")
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        return np.sign(X) * np.log1p(np.abs(X) / self.scale_)
+
+
 def svm_scaler(kind: str):
     """The SVM's feature scaling by name (see the module docstring)."""
     if kind == "symlog_minmax":
@@ -263,13 +341,18 @@ def svm_scaler(kind: str):
 
 def make_classifier(name: str, random_state: int | None = 0, *, svm_c: float = 1.0,
                     svm_gamma: float | str = 1.0, svm_scaling: str = "symlog_minmax", logitboost_iterations: int = 40,
-                    logitboost_max_z: float = 4.0, logitboost_learning_rate: float = 1.0):
-    """A fresh, unfitted estimator by name: ``svm`` | ``ld`` | ``logitboost`` (see module doc)."""
+                    logitboost_max_z: float = 4.0, logitboost_learning_rate: float = 1.0,
+                    ld_transform: str = "standard"):
+    """A fresh, unfitted estimator by name: ``svm`` | ``ld`` | ``logitboost`` (see module doc).
+    ``ld_transform``: ``standard`` (z-scores only) or ``symlog`` (``SymLogTransformer`` first)."""
     if name == "svm":
         return Pipeline([("scale", svm_scaler(svm_scaling)),
                          ("svm", PairwiseCoupledSVC(C=svm_c, gamma=svm_gamma, random_state=random_state))])
     if name == "ld":
-        return make_pipeline(StandardScaler(), LinearDiscriminantAnalysis())
+        if ld_transform not in LD_TRANSFORMS:
+            raise ValueError(f"unknown ld transform {ld_transform!r}; choose one of {', '.join(LD_TRANSFORMS)}")
+        steps = [SymLogTransformer()] if ld_transform == "symlog" else []
+        return make_pipeline(*steps, StandardScaler(), LinearDiscriminantAnalysis())
     if name == "logitboost":
         return LogitBoostClassifier(n_estimators=logitboost_iterations, max_z=logitboost_max_z,
                                     learning_rate=logitboost_learning_rate, random_state=random_state)
@@ -286,7 +369,8 @@ def classifier_from_config(name: str, cfg, sensor: str = "laser") -> object:
     kernel value is < 1e-40 (exactly 0 for z-scores, below exp(−745)) and the SVM predicts
     the majority class only: measured 72.0 / 72.1 % (UL / TL) on seeds 3001+3002, the share
     of cars. It also picks LogitBoost's shrinkage: ``logitboost_learning_rate_vision`` on the
-    vision features, 1 (the paper's) on the laser ones."""
+    vision features, 1 (the paper's) on the laser ones; and the LD's transform:
+    ``ld_transform_laser`` on the laser features, z-scores only on the vision ones."""
     if sensor not in ("laser", "vision"):
         raise ValueError(f"sensor must be laser or vision, got {sensor!r}")
     gamma = cfg.svm_gamma
@@ -299,13 +383,16 @@ def classifier_from_config(name: str, cfg, sensor: str = "laser") -> object:
                            svm_scaling=getattr(cfg, "svm_scaling", "symlog_minmax"),
                            logitboost_iterations=cfg.logitboost_iterations if iters is None else iters,
                            logitboost_max_z=cfg.logitboost_max_z,
-                           logitboost_learning_rate=lr)
+                           logitboost_learning_rate=lr,
+                           ld_transform=getattr(cfg, "ld_transform_laser", "standard") if sensor == "laser"
+                           else "standard")
 
 
 # -- persistence ---------------------------------------------------------------------------
 TRUSTED_TYPES: tuple[str, ...] = (
     "trackstamp.learning.classifiers.PairwiseCoupledSVC",
     "trackstamp.learning.classifiers.SymLogMinMaxScaler",
+    "trackstamp.learning.classifiers.SymLogTransformer",
     "trackstamp.learning.logitboost.LogitBoostClassifier",
     "trackstamp.features.vision.VisionFeatures",
     "sklearn.pipeline.Pipeline",

@@ -14,7 +14,9 @@ deviance gradient) update. The algorithm, for J classes and N samples:
         F_j ← F_j + ν f_mj,  p_j = exp(F_j) / Σ_k exp(F_k)
 
 ν (``learning_rate``) is the shrinkage of Friedman, Hastie & Tibshirani (2000, §10; ESL §10.12);
-ν = 1 is the paper's plain LogitBoost.
+ν = 1 is the paper's plain LogitBoost. On the laser features more rounds, ν < 1 or deeper trees
+did not help (session 16, measured in ``learning/classifiers.py``'s docstring): the laser
+LogitBoost keeps the paper's 40 plain stumps.
 
 The stump search is vectorised over all features and thresholds: each feature is cut once at
 up to ``max_bins − 1`` candidate thresholds (the midpoints between sorted distinct values, or
