@@ -728,6 +728,12 @@ class ClusteringConfig(_Section):
     hide_speed_max_span_s: float | None = Field(
         1.0, ge=0, description="unsupervised labels: a track whose segments span less than this (s; under half the "
         "speed window, its max speed is a whole-span mean) is labelled without its max_speed (None: off)")
+    censor_extents_min_occluded: float | None = Field(
+        0.9, ge=0, le=1, description="unsupervised labels, anchored EM: a track with at least this share of its "
+        "segments edge-occluded (occluded_frac: the beam beside an end hits something nearer, or the end is the "
+        "field of view's) has its across / along extents taken as lower bounds (censored; learning/unsupervised.py "
+        "censored_cells). Needs the front end's per-observation flags (TrackBuffer.edge_occluded), else nothing is "
+        "censored; None: off")
     subset_selection: str = Field("transfer", pattern="^(insample|transfer)$",
                                   description="design: subset by in-sample accuracy (the paper) or "
                                   "by leave-one-log-out transfer of the anchored mixture")
@@ -795,7 +801,8 @@ class ClusteringConfig(_Section):
                 "init": self.em_init, "prior_strength": self.prior_strength, "min_posterior": self.min_posterior,
                 "prior_share": self.prior_share, "hide_along_max_returns": self.hide_along_max_returns,
                 "hide_along_min_cos": self.hide_along_min_cos, "hide_along_max_m": self.hide_along_max_m,
-                "hide_speed_max_span_s": self.hide_speed_max_span_s}
+                "hide_speed_max_span_s": self.hide_speed_max_span_s,
+                "censor_extents_min_occluded": self.censor_extents_min_occluded}
 
 
 class ClassifierConfig(_Section):

@@ -19,6 +19,7 @@ import warnings
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import cdist
+from scipy.special import log_ndtr
 from sklearn.base import BaseEstimator, ClusterMixin
 from sklearn.cluster import AgglomerativeClustering, SpectralClustering
 from sklearn.exceptions import ConvergenceWarning
@@ -273,6 +274,15 @@ class AnchoredGaussianMixture(BaseEstimator):
     64 samples (far end-on cars completed into the car class widen it to walkers' widths: an impure
     walker track at 6.6 m/s with 15 ROI samples became car); the plain M-step on the hidden values as if
     shown 95.90 / 97.06 %, 52 samples.
+
+    ``censored`` (``fit`` and ``predict_proba``; (n, d) bool, session 16) marks cells whose value is
+    a lower bound: the object is at least that large (an extent of a track whose segments' edges are
+    occluded, ``stamps.features.occluded_edges``). The E-step then uses the row's density over its
+    shown columns times, for each censored column j, P(x_j' >= x_j | shown columns) under the
+    component's conditional Gaussian (the product over censored columns, their correlation given
+    the shown ones ignored); such a row, like a hiding one, leaves the M-step's means and
+    covariances. A cell both hidden and censored is hidden. No censored cell: as without
+    ``censored``, bit for bit. Measured in ``learning/unsupervised.py`` (module doc, session 16).
     """
 
     def __init__(self, means_prior, covariances_prior, weights_prior=None, prior_strength: float = 100.0,
@@ -303,31 +313,46 @@ class AnchoredGaussianMixture(BaseEstimator):
             raise ValueError("AnchoredGaussianMixture: prior strengths must be >= 0")
         return mu0, cov0 + self.reg_covar * np.eye(d), w0 / w0.sum()
 
-    def _hidden_patterns(self, hidden, shape: tuple[int, int]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """[(rows, shown columns, hidden columns)] per pattern of hidden columns that hides any
-        (class doc); [] without ``hidden``. Raises ValueError for a bad mask (wrong shape, a
-        hidden covariate, or every feature of a row hidden)."""
-        if hidden is None:
+    def _hidden_patterns(self, hidden, shape: tuple[int, int], censored=None
+                         ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """[(rows, shown columns, hidden columns, censored columns)] per pattern of hidden and
+        censored columns that hides or censors any (class doc); [] without either. Raises ValueError
+        for a bad mask (wrong shape, a hidden or censored covariate, or every feature of a row hidden)."""
+        if hidden is None and censored is None:
             return []
-        h = np.asarray(hidden, dtype=bool)
         n, d = shape
         cv = [int(j) for j in self.covariates]
-        if h.shape != (n, d):
-            raise ValueError(f"AnchoredGaussianMixture: hidden must be ({n}, {d}) bool, got {h.shape}")
         feat = np.setdiff1d(np.arange(d), cv)
-        if h[:, cv].any() or (h[:, feat].all(axis=1).any() if feat.size else False):
+        masks = []
+        for name, m in (("hidden", hidden), ("censored", censored)):
+            m = np.zeros((n, d), dtype=bool) if m is None else np.asarray(m, dtype=bool)
+            if m.shape != (n, d):
+                raise ValueError(f"AnchoredGaussianMixture: {name} must be ({n}, {d}) bool, got {m.shape}")
+            if m[:, cv].any():
+                raise ValueError(f"AnchoredGaussianMixture: {name} may not mark a covariate")
+            masks.append(m)
+        h, c = masks
+        if feat.size and h[:, feat].all(axis=1).any():
             raise ValueError("AnchoredGaussianMixture: hidden may not hide a covariate or all of a row's features")
-        if not h.any():
-            return []
-        pats, inv = np.unique(h, axis=0, return_inverse=True)
+        c = c & ~h
+        if not c.any():
+            if not h.any():
+                return []
+            pats, inv = np.unique(h, axis=0, return_inverse=True)
+            inv = inv.reshape(-1)
+            return [(np.flatnonzero(inv == i), np.flatnonzero(~p), np.flatnonzero(p), _NO_COLUMNS)
+                    for i, p in enumerate(pats) if p.any()]
+        code = h.astype(np.int8) + 2 * c.astype(np.int8)  # 0 shown, 1 hidden, 2 censored
+        pats, inv = np.unique(code, axis=0, return_inverse=True)
         inv = inv.reshape(-1)
-        return [(np.flatnonzero(inv == i), np.flatnonzero(~p), np.flatnonzero(p))
+        return [(np.flatnonzero(inv == i), np.flatnonzero(p == 0), np.flatnonzero(p == 1), np.flatnonzero(p == 2))
                 for i, p in enumerate(pats) if p.any()]
 
     def _log_joint(self, x: np.ndarray, patterns=()) -> np.ndarray:
         """(n, C) log w_c + log N(x_i; mu_c, Sigma_c), less log N(v_i; mu_c[v], Sigma_c[v, v])
         over the ``covariates`` v when there are any; over the shown columns only for the rows
-        of ``patterns`` (``_hidden_patterns``; class doc)."""
+        of ``patterns`` (``_hidden_patterns``; class doc), with the censored columns' log
+        survival given the shown ones added."""
         n, d = x.shape
         cv = [int(j) for j in self.covariates]
         if any(not 0 <= j < d for j in cv) or len(set(cv)) != len(cv) or len(cv) >= d:
@@ -335,26 +360,28 @@ class AnchoredGaussianMixture(BaseEstimator):
                              f"the {d} and leave at least one feature")
         out = np.empty((n, self.means_.shape[0]))
         for c in range(self.means_.shape[0]):
-            out[:, c] = np.log(self.weights_[c]) + _log_normal(x, self.means_[c], self.covariances_[c])
+            mean, cov = self.means_[c], self.covariances_[c]
+            out[:, c] = np.log(self.weights_[c]) + _log_normal(x, mean, cov)
             if cv:
-                out[:, c] -= _log_normal(x[:, cv], self.means_[c][cv], self.covariances_[c][np.ix_(cv, cv)])
-            for rows, vis, _ in patterns:
+                out[:, c] -= _log_normal(x[:, cv], mean[cv], cov[np.ix_(cv, cv)])
+            for rows, vis, _, cen in patterns:
                 xr = x[np.ix_(rows, vis)]
-                out[rows, c] = np.log(self.weights_[c]) + _log_normal(xr, self.means_[c][vis],
-                                                                      self.covariances_[c][np.ix_(vis, vis)])
+                out[rows, c] = np.log(self.weights_[c]) + (_log_normal(xr, mean[vis], cov[np.ix_(vis, vis)])
+                                                           if vis.size else 0.0)
                 if cv:
-                    out[rows, c] -= _log_normal(x[np.ix_(rows, cv)], self.means_[c][cv],
-                                                self.covariances_[c][np.ix_(cv, cv)])
+                    out[rows, c] -= _log_normal(x[np.ix_(rows, cv)], mean[cv], cov[np.ix_(cv, cv)])
+                if cen.size:
+                    out[rows, c] += _log_survival(x[np.ix_(rows, cen)], xr, mean, cov, vis, cen)
         return out
 
-    def fit(self, X, y=None, hidden=None):
-        """MAP EM on the rows of ``X`` (n, d); ``hidden`` (n, d) bool: cells the rows do not show
-        (class doc; None: all shown)."""
+    def fit(self, X, y=None, hidden=None, censored=None):
+        """MAP EM on the rows of ``X`` (n, d); ``hidden`` (n, d) bool: cells the rows do not show,
+        ``censored`` (n, d) bool: cells that are lower bounds (class doc; None: none)."""
         x = np.asarray(X, dtype=np.float64)
         if x.ndim != 2 or x.shape[0] < 1 or not np.all(np.isfinite(x)):
             raise ValueError("AnchoredGaussianMixture: X must be a non-empty finite (n, d) array")
         mu0, cov0, w0 = self._priors(x.shape[1])
-        pats = self._hidden_patterns(hidden, x.shape)
+        pats = self._hidden_patterns(hidden, x.shape, censored)
         tau, tau_w = float(self.prior_strength), float(self.weight_prior_strength)
         self.means_, self.covariances_, self.weights_ = mu0.copy(), cov0.copy(), w0.copy()
         eye = np.eye(x.shape[1])
@@ -373,7 +400,7 @@ class AnchoredGaussianMixture(BaseEstimator):
             n_all = r.sum(axis=0)
             if pats:  # rows hiding a cell leave the Gaussians' M-step (class doc)
                 r = r.copy()
-                for rows, _, _ in pats:
+                for rows, *_ in pats:
                     r[rows] = 0.0
             nk = r.sum(axis=0) if pats else n_all
             xbar = (r.T @ x) / np.maximum(nk, 1e-12)[:, None]
@@ -392,14 +419,35 @@ class AnchoredGaussianMixture(BaseEstimator):
         self.lower_bound_ = prev if not self.converged_ else bound
         return self
 
-    def predict_proba(self, X, hidden=None) -> np.ndarray:
-        """(n, C) responsibilities; ``hidden`` as in ``fit``."""
+    def predict_proba(self, X, hidden=None, censored=None) -> np.ndarray:
+        """(n, C) responsibilities; ``hidden`` and ``censored`` as in ``fit``."""
         x = np.asarray(X, dtype=np.float64)
-        lj = self._log_joint(x, self._hidden_patterns(hidden, x.shape))
+        lj = self._log_joint(x, self._hidden_patterns(hidden, x.shape, censored))
         return np.exp(lj - np.logaddexp.reduce(lj, axis=1)[:, None])
 
-    def predict(self, X, hidden=None) -> np.ndarray:
-        return np.argmax(self.predict_proba(X, hidden), axis=1)
+    def predict(self, X, hidden=None, censored=None) -> np.ndarray:
+        return np.argmax(self.predict_proba(X, hidden, censored), axis=1)
+
+
+_NO_COLUMNS = np.zeros(0, dtype=np.int64)
+
+
+def _log_survival(xc: np.ndarray, xv: np.ndarray, mean: np.ndarray, cov: np.ndarray, vis: np.ndarray,
+                  cen: np.ndarray) -> np.ndarray:
+    """(n,) sum over the censored columns ``cen`` of log P(X_j >= xc[:, j] | X_vis = xv) under
+    N(mean, cov): each column's conditional Gaussian given the shown columns ``vis`` (its marginal
+    when none is shown); ``xc`` (n, |cen|), ``xv`` (n, |vis|)."""
+    out = np.zeros(xc.shape[0])
+    for k, j in enumerate(cen.tolist()):
+        if vis.size:
+            s_vj = cov[vis, j]
+            w = np.linalg.solve(cov[np.ix_(vis, vis)], s_vj)
+            mu = mean[j] + (xv - mean[vis]) @ w
+            var = float(cov[j, j] - s_vj @ w)
+        else:
+            mu, var = np.full(xc.shape[0], mean[j]), float(cov[j, j])
+        out += log_ndtr((mu - xc[:, k]) / np.sqrt(max(var, 1e-12)))
+    return out
 
 
 def _log_normal(x: np.ndarray, mean: np.ndarray, cov: np.ndarray) -> np.ndarray:

@@ -148,6 +148,31 @@ min_num_cells <= 2-3) 94.26-95.47 (3201); the missing-data EM's M-step (hidden c
 96.21 / 97.02 and the plain M-step 95.90 / 97.06 (``AnchoredGaussianMixture``); the median or 0.75
 quantile of the span speeds instead of max_speed (``stamps.speed``; max_speed's design statistics)
 95.12 / 96.67 and 95.31 / 96.67.
+
+Session 16 (LABEL4, issue 7: the remaining errors). Fold labels of the tuning pairs 3201/3202 /
+3401/3402 (97 of 2560 / 60 of 2280 wrong), grouped: cars called pedestrian 20 / 24 (far, 25-43 m,
+end-on, 2-3 returns, across 0.2-0.55 m: a car's rear half hidden behind a parked car), cars called bike
+24 / 12 (a car's side 0.7-2.2 m long seen between obstacles at 23-40 m, or near and crossing), bikes
+called pedestrian 20 / 8 (far bikes, 1 return a scan, really slow in the ground truth: 0.1-1.4 m/s;
+two near bikes ahead at 2.2 m/s), walkers called car or bike 33 / 16 (impure tracks: purity
+0.1-0.56). The first two are one cause: the object is seen only in part, and its extents are lower
+bounds. Of those 20 cars (11 / 9 tracks) 17 have ``occluded_frac`` >= 0.9 (median 1.0;
+``stamps.features.occluded_edges``: the beam beside a segment's end hits something nearer, or the end
+is the field of view's); far (> 20 m) end-on walkers have 0.15-0.17 in the median, 0.5-0.55 at the 90th
+percentile, and 0.7 % of all walker tracks and 2-3 % of bike tracks reach 0.9 (cars 12-17 %). ``censored_cells`` takes both extents of a track with ``occluded_frac`` >= 0.9 as
+lower bounds (``AnchoredGaussianMixture`` ``censored``: the class's conditional survival P(x' >= x)
+instead of its density). Fast CV (``experiments.cv``, 5 folds by track, random_state 0), off -> on,
+labels / laser SVM UL / combined UL / Fig. 8 self-supervised at 100 %: 3201/3202 96.21 / 97.21 / 98.98
+/ 92.00 -> 97.27 / 97.05 / 98.69 / 92.59 (cars called pedestrian 20 -> 6, called bike 24 -> 4; 2 far
+bikes, 16 and 21 scans, become car); 3401/3402 97.37 / 94.75 / 97.77 / 90.69 -> 98.64 / 94.62 / 97.90 /
+91.00 (cars called pedestrian 24 -> 8, bike 12 -> 0). The labels gain on every fold of both pairs
+(0.8-1.5 points, fold sd 0.2-0.6); the other figures move within one fold sd. Tried on the fold labels
+(3201 / 3401): the beam two or three beside the edge as well, 96.91 / 98.46 and 96.64 / 97.76; the
+threshold 0.8 / 0.99 97.38 / 98.29 and 96.99 / 98.29; the across extent alone censored 97.19 / 98.46;
+margins 0.1-1.0 m for "nearer" the same; threshold 0.5 (two beams) 95.47 / 94.30; hiding the extents
+instead of censoring them (at 0.9) 95.94 / 94.96, the across extent alone 95.51 / 96.01. Adding one
+of the paper's 9 features to the subset (``restrict_profile``): 95.31-96.72 / 96.40-97.19. Left: the slow far bikes (nothing in a 1-return track tells a bike at 0.6 m/s from a
+walker) and the impure tracks.
 """
 
 from __future__ import annotations
@@ -225,14 +250,14 @@ def hidden_cells(features: pd.DataFrame, profile: DesignProfile, *, hide_along_m
     its motion of at most ``hide_along_max_m`` (the depth of the rear in view, not the object's
     length); ``max_speed`` for a track whose segments span less than ``hide_speed_max_span_s``
     seconds (``span_s < hide_speed_max_span_s``: a whole-span mean, not a speed); None: that rule off.
-    Needs the viewing-quality columns (``stamps.features.VIEW_FEATURE_NAMES``); without them, or
+    Needs the viewing-quality columns ``median_returns``, ``end_on_cos``, ``span_s``; without them, or
     when the profile's subset lacks the feature, nothing is hidden. A row keeps at least one
     non-covariate feature (the rules never hide all of them)."""
     k = len(profile.feature_subset)
     hid = np.zeros((len(features), k), dtype=bool)
-    if not set(VIEW_FEATURE_NAMES) <= set(features.columns):
+    if not set(_HIDE_COLUMNS) <= set(features.columns):
         return hid
-    cols = {n: features[n].to_numpy(dtype=np.float64) for n in VIEW_FEATURE_NAMES}
+    cols = {n: features[n].to_numpy(dtype=np.float64) for n in _HIDE_COLUMNS}
     with np.errstate(invalid="ignore"):  # NaN end_on_cos (never moving): not end-on
         rules = []
         end_on = cols["end_on_cos"] >= hide_along_min_cos
@@ -252,12 +277,42 @@ def hidden_cells(features: pd.DataFrame, profile: DesignProfile, *, hide_along_m
     return hid
 
 
+_HIDE_COLUMNS: tuple[str, ...] = VIEW_FEATURE_NAMES[:3]
+"""The viewing-quality columns ``hidden_cells`` reads (``median_returns``, ``end_on_cos``, ``span_s``)."""
+
+CENSORED_FEATURES: tuple[str, ...] = ("across_extent", "along_extent")
+"""The features ``censored_cells`` may take as lower bounds: the visible extents."""
+
+
+def censored_cells(features: pd.DataFrame, profile: DesignProfile, *,
+                   censor_extents_min_occluded: float | None = None) -> np.ndarray:
+    """(n, k) bool: the cells of ``profile.transform(features)`` that are lower bounds, for the
+    anchored EM's ``censored`` (module doc, session 16): both visible extents (``CENSORED_FEATURES``
+    in the profile's subset) of a track with ``occluded_frac >= censor_extents_min_occluded`` (that
+    share of its segments or more have an occluded edge, ``stamps.features.occluded_edges``: the
+    object is at least as wide and long as it looked). None, no ``occluded_frac`` column, or NaN in
+    it (a front end that records no flags): nothing censored."""
+    k = len(profile.feature_subset)
+    cen = np.zeros((len(features), k), dtype=bool)
+    if censor_extents_min_occluded is None or "occluded_frac" not in features.columns:
+        return cen
+    occ = features["occluded_frac"].to_numpy(dtype=np.float64)
+    with np.errstate(invalid="ignore"):  # NaN: no flags recorded, nothing censored
+        rows = occ >= censor_extents_min_occluded
+    for name in CENSORED_FEATURES:
+        j = profile.feature_subset.index(name) if name in profile.feature_subset else -1
+        if j >= 0 and j not in profile.covariate_indices:
+            cen[rows, j] = True
+    return cen
+
+
 def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components: int = 3,
                  random_state: int = 0, n_init: int = 3, init: str = "anchored",
                  prior_strength: float = 100.0, min_posterior: float = 0.0,
                  prior_share: float | None = None, hide_along_max_returns: float | None = None,
                  hide_along_min_cos: float = 0.9, hide_along_max_m: float | None = None,
-                 hide_speed_max_span_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 hide_speed_max_span_s: float | None = None,
+                 censor_extents_min_occluded: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(labels (n,) object array of class names, posteriors (n, 3) in ``LABELS`` order).
 
     ``init``: "free" (the paper's EM: several k-means and random starts, the best
@@ -272,6 +327,8 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
     (label None, its posteriors kept): too little evidence for a training label (0: label all,
     the paper's choice). ``hide_*``: with "anchored", features a track cannot show left out of its
     evidence (``hidden_cells``; the features need the ``VIEW_FEATURE_NAMES`` columns; None: off).
+    ``censor_extents_min_occluded``: with "anchored", the extents of a track with at least this
+    ``occluded_frac`` are taken as lower bounds (``censored_cells``; None: off).
     Rows with a missing or non-finite value get label None and NaN
     posteriors. Raises
     InputError when fewer tracks than ``n_components`` have finite features (nothing to
@@ -302,10 +359,12 @@ def label_tracks(features: pd.DataFrame, profile: DesignProfile, *, n_components
             hid = hidden_cells(features, profile, hide_along_max_returns=hide_along_max_returns,
                                hide_along_min_cos=hide_along_min_cos, hide_along_max_m=hide_along_max_m,
                                hide_speed_max_span_s=hide_speed_max_span_s)[ok]
+            cen = censored_cells(features, profile, censor_extents_min_occluded=censor_extents_min_occluded)[ok] & ~hid
             hid = hid if hid.any() else None
+            cen = cen if cen.any() else None
             gm = AnchoredGaussianMixture(profile.prototype_matrix(), profile.covariance_array(), w,
-                                         prior_strength=tau, covariates=cov).fit(z[ok], hidden=hid)
-            resp = gm.predict_proba(z[ok], hidden=hid)
+                                         prior_strength=tau, covariates=cov).fit(z[ok], hidden=hid, censored=cen)
+            resp = gm.predict_proba(z[ok], hidden=hid, censored=cen)
         else:
             # a plain mixture cannot condition on covariates: it clusters the other features
             feat = [j for j in range(z.shape[1]) if j not in cov]

@@ -16,6 +16,7 @@ from trackstamp.stamps.features import (
     ALL_FEATURE_NAMES,
     VIEW_FEATURE_NAMES,
     motion_extents,
+    occluded_fraction,
     stamp_features,
     track_range,
     view_features,
@@ -30,7 +31,9 @@ class StampCollector:
     """Called when a track ends: keeps its summary and, if persistent, its stamp features
     (``ALL_FEATURE_NAMES``: the paper's 9, then the extents across and along the motion and the
     median range; then the viewing-quality features ``VIEW_FEATURE_NAMES``, which the labeller
-    uses to hide features a track cannot show).
+    uses to hide features a track cannot show or to take its extents as lower bounds;
+    ``occluded_frac`` from the buffer's per-observation ``edge_occluded`` flags, NaN when the front
+    end keeps none).
 
     The per-scan points of the track are dropped afterwards; only ``keep_examples`` full
     StampResults are kept (the longest tracks), for the report's pictures.
@@ -58,7 +61,8 @@ class StampCollector:
         rng = track_range(buffer.points_odom_m, np.asarray(buffer.sensor_odom_m))
         view = view_features(buffer.points_odom_m, np.asarray(buffer.stamps_s), np.asarray(buffer.sensor_odom_m),
                              window_s=self.cfg.motion_window_s)
-        self.features[summary.track_id] = np.concatenate([stamp_features(result.stamp), extents, [rng], view])
+        occ = occluded_fraction(buffer.points_odom_m, getattr(buffer, "edge_occluded", None))
+        self.features[summary.track_id] = np.concatenate([stamp_features(result.stamp), extents, [rng], view, [occ]])
         self._keep(summary, result)
 
     def max_speed(self, summary: TrackSummary, buffer: TrackBuffer) -> float:
@@ -77,7 +81,7 @@ class StampCollector:
         del self.examples[self.keep_examples:]
 
     def feature_frame(self) -> pd.DataFrame:
-        """(n persistent tracks with a stamp, 15: ``ALL_FEATURE_NAMES``, ``VIEW_FEATURE_NAMES``) indexed by track_id."""
+        """(n persistent tracks with a stamp, 16: ``ALL_FEATURE_NAMES``, ``VIEW_FEATURE_NAMES``) indexed by track_id."""
         ids = sorted(self.features)
         names = ALL_FEATURE_NAMES + VIEW_FEATURE_NAMES
         return pd.DataFrame(np.array([self.features[i] for i in ids]).reshape(-1, len(names)),

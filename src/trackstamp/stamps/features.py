@@ -49,6 +49,16 @@ all: a far bike seen end-on (one return a scan at 30-40 m) has no measurable len
 motion, and a track shorter than the speed window has only a whole-span mean speed, a third of
 a second of centroid jumps for an impure track. The unsupervised labeller leaves those
 features out of such a track's evidence (``learning.unsupervised.label_tracks``: ``hide_*``).
+
+A fourth viewing-quality feature (session 16, ``occluded_frac``): the share of the track's segments
+with an occluded edge (``occluded_edges``: the beam just outside the segment's first or last return
+hits something nearer, or that return is at the edge of the field of view). Such a segment shows
+only part of its object, so its extents are lower bounds: a car 25-40 m ahead, half hidden by
+something nearer, shows 2-3 returns, 0.2-0.5 m of its 1.8 m rear, a walker's width, and a car
+passing behind obstacles 0.7-1.5 m of its side, a bike's length. The labeller then takes such a
+track's extents as censored (the object is at least that wide and long;
+``learning.clustering.AnchoredGaussianMixture`` ``censored``) instead of as measured. It needs the front end to record each observation's flag
+(``TrackBuffer.edge_occluded``); without it the feature is NaN and nothing is censored.
 """
 
 from __future__ import annotations
@@ -56,6 +66,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from trackstamp.records import Stamp
 from trackstamp.stamps.motion import local_linear_fit, segment_centroids
@@ -71,9 +82,10 @@ LEVEL_FEATURE_NAMES: tuple[str, ...] = ("asp_ratio", "compact", "connect", "num_
 EXTRA_FEATURE_NAMES: tuple[str, ...] = ("across_extent", "along_extent", "median_range")
 """Track features beyond the paper's 9 (``motion_extents``, ``track_range``; metres)."""
 
-VIEW_FEATURE_NAMES: tuple[str, ...] = ("median_returns", "end_on_cos", "span_s")
+VIEW_FEATURE_NAMES: tuple[str, ...] = ("median_returns", "end_on_cos", "span_s", "occluded_frac")
 """Viewing-quality features of a track (``view_features``; module doc): not searched, not
-conditioned on, only used to hide features the track cannot show from the labeller's EM."""
+conditioned on, only used to hide features the track cannot show from the labeller's EM, or to take
+its extents as lower bounds (``occluded_frac``)."""
 
 COVARIATE_NAMES: tuple[str, ...] = ("median_range",)
 """Features of the viewing conditions, not of the object: used only to condition the class
@@ -255,6 +267,87 @@ def view_features(segments_odom: Sequence[np.ndarray], stamps_s: np.ndarray, sen
     else:
         end_on = float("nan")
     return float(np.median(sizes)), end_on, float(tk[-1] - tk[0])
+
+
+def occluded_edges(ranges_m: np.ndarray, first_beam: np.ndarray, last_beam: np.ndarray, *,
+                   margin_m: float = 0.3) -> np.ndarray:
+    """(n,) bool: which of a scan's n segments have an occluded edge (module doc: why).
+
+    ``ranges_m`` (B,) the scan's ranges; segment j's returns lie on beams ``first_beam[j]`` ..
+    ``last_beam[j]`` (inclusive, ``first <= last``). Its first edge is occluded when beam
+    ``first - 1`` has a finite positive range below ``ranges_m[first] - margin_m`` (something nearer
+    hides what lies beyond the edge) or does not exist (the edge of the field of view); the last edge
+    likewise with beam ``last + 1``. A beam without a return (inf, NaN, 0) hides nothing. Raises
+    ValueError for beams outside the scan or ``first > last``."""
+    r = np.asarray(ranges_m, dtype=np.float64).reshape(-1)
+    b0 = np.asarray(first_beam, dtype=np.int64).reshape(-1)
+    b1 = np.asarray(last_beam, dtype=np.int64).reshape(-1)
+    n = r.shape[0]
+    if b0.shape != b1.shape or (b0.size and (b0.min() < 0 or b1.max() >= n or np.any(b0 > b1))):
+        raise ValueError(f"occluded_edges: segments' beams must satisfy 0 <= first <= last < {n}")
+    out = (b0 == 0) | (b1 == n - 1)
+    for edge, nb in ((b0, b0 - 1), (b1, b1 + 1)):
+        inside = (nb >= 0) & (nb < n)
+        q = r[np.clip(nb, 0, n - 1)]
+        with np.errstate(invalid="ignore"):
+            nearer = np.isfinite(q) & (q > 0) & (q < r[edge] - margin_m)
+        out |= inside & nearer
+    return out
+
+
+def occluded_edges_packed(ranges_m: np.ndarray, beams: np.ndarray, counts: np.ndarray, *,
+                          margin_m: float = 0.3) -> np.ndarray:
+    """``occluded_edges`` of n segments given as their returns' beam indices stacked (``beams``,
+    segment j the next ``counts[j]`` of them, any order inside) instead of first / last beams, in one
+    compiled call (the front end's per-scan use: ~18 segments a scan). A segment with no return: False.
+    The same flags as ``occluded_edges`` (tests/stamps/test_label4_occlusion.py)."""
+    r = np.ascontiguousarray(ranges_m, dtype=np.float64).reshape(-1)
+    b = np.ascontiguousarray(beams, dtype=np.int64).reshape(-1)
+    c = np.ascontiguousarray(counts, dtype=np.int64).reshape(-1)
+    if c.sum() != b.shape[0] or (b.size and (b.min() < 0 or b.max() >= r.shape[0])) or (c.size and c.min() < 0):
+        raise ValueError(f"occluded_edges_packed: counts must sum to the beams given, beams in [0, {r.shape[0]})")
+    return _occluded_kernel(r, b, c, float(margin_m))
+
+
+@njit(cache=True)
+def _occluded_kernel(r, beams, counts, margin):
+    n = r.shape[0]
+    out = np.zeros(counts.shape[0], dtype=np.bool_)
+    a = 0
+    for j in range(counts.shape[0]):
+        c = counts[j]
+        if c == 0:
+            continue
+        lo = beams[a]
+        hi = beams[a]
+        for k in range(a + 1, a + c):
+            lo = min(lo, beams[k])
+            hi = max(hi, beams[k])
+        a += c
+        if lo == 0 or hi == n - 1:
+            out[j] = True
+            continue
+        q = r[lo - 1]
+        if np.isfinite(q) and q > 0 and q < r[lo] - margin:
+            out[j] = True
+            continue
+        q = r[hi + 1]
+        if np.isfinite(q) and q > 0 and q < r[hi] - margin:
+            out[j] = True
+    return out
+
+
+def occluded_fraction(segments_odom: Sequence[np.ndarray], edge_occluded: Sequence[bool] | None) -> float:
+    """``occluded_frac`` of a track (``VIEW_FEATURE_NAMES``): the share of its non-empty segments
+    (``segments_odom[k]`` (N_k, 2)) whose ``edge_occluded[k]`` (``occluded_edges`` at that scan) is
+    True. NaN without flags, with one per segment missing, or without a return."""
+    if edge_occluded is None or len(edge_occluded) != len(segments_odom):
+        return float("nan")
+    sizes = np.array([np.asarray(s).reshape(-1, 2).shape[0] for s in segments_odom], dtype=np.int64)
+    keep = sizes > 0
+    if not keep.any():
+        return float("nan")
+    return float(np.mean(np.asarray(edge_occluded, dtype=bool)[keep]))
 
 
 def _major_axis(points: np.ndarray) -> np.ndarray:
