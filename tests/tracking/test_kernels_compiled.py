@@ -16,7 +16,7 @@ from tests.tracking.numpy_reference import (
     two_track_marginals,
 )
 from trackstamp.tracking.association import (
-    EXP_LOG_EXACT,
+    NUMPY_EXP_LOG_EXACT,
     AssociationResult,
     SampleJPDA,
     _pairwise_sum,
@@ -91,10 +91,11 @@ def test_pairwise_sum_is_numpys():
 
 
 def _same(x: np.ndarray, y: np.ndarray, field: str) -> bool:
-    """Bit for bit where the compiled ``exp`` / ``log`` are numpy's (``EXP_LOG_EXACT``); on CPUs whose
+    """Bit for bit where the compiled ``exp`` / ``log`` are numpy's (``NUMPY_EXP_LOG_EXACT``; the numpy
+    versions here take numpy's ``exp`` for the likelihoods); on CPUs whose
     numpy takes SIMD loops (AVX-512) they differ in the last bit, so the probabilities and weights
     agree to 1e-12 there, and the discrete outputs (gates, exact flags, resampled particles) still exactly."""
-    if EXP_LOG_EXACT or field not in ("beta", "beta0", "weights"):
+    if NUMPY_EXP_LOG_EXACT or field not in ("beta", "beta0", "weights"):
         return bool(np.array_equal(x, y))
     return bool(np.allclose(x, y, rtol=1e-12, atol=0.0))
 

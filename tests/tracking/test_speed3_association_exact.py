@@ -79,14 +79,14 @@ def associate_previous(self: SampleJPDA, particles, weights, centroids_m, rng) -
 def _compiled_cluster(g, b, max_events):
     """The compiled enumeration of the whole (n, m) ``g`` as one cluster: None when it gives up."""
     n, m = g.shape
-    logg = np.log(np.where(g > 0, g, 1.0))
+    logg = asc.log_libm(np.where(g > 0, g, 1.0))  # (session 16: libm's, as _enumerate_cluster takes them)
     status, shifted, parents, options, sizes = _enumerate_kernel(
-        g, logg, float(np.log(b)) if b > 0 else -np.inf, np.arange(n), np.arange(m), max_events)
+        g, logg, asc._log_b(b), np.arange(n), np.arange(m), max_events)
     if status == 1:
         return None
     assert status == 0
     beta, beta0 = np.full((n, m), -1.0), np.full(n, -1.0)  # every entry must be written
-    _marginals_kernel(np.exp(shifted), parents, options, sizes, np.arange(n), np.arange(m), beta, beta0)
+    _marginals_kernel(asc.exp_libm(shifted), parents, options, sizes, np.arange(n), np.arange(m), beta, beta0)
     return beta, beta0
 
 

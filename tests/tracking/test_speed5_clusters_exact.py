@@ -4,9 +4,9 @@ exponentials of all their log weights one numpy call, the marginals one compiled
 ``solve_clusters_loop`` (one cluster at a time: the path it replaces, kept as the reference), on
 random clusters (cheap-JPDA fallbacks and clusters of more than 63 segments included) and in the
 front end over a crowded log with ``tracker.pair_span_m`` 0 and 0.55. The path runs wherever the
-clusters are not solved inside the one association call (``association.EXP_LOG_EXACT`` False,
-as on AVX-512 CPUs, or a cheap-JPDA cluster); ``SampleJPDA._solve_compiled`` is turned off here so
-that it runs on every CPU."""
+clusters are not solved inside the one association call (a cheap-JPDA cluster; until session 16
+also every AVX-512 CPU, ``association.EXP_LOG_EXACT`` False); ``SampleJPDA._solve_compiled`` is
+turned off here so that it runs."""
 
 from __future__ import annotations
 
@@ -55,14 +55,16 @@ def test_solve_clusters_equals_the_loop():
 
 
 def test_exp_of_pieces_side_by_side():
-    """The assumption the batched exponentials rest on: numpy's ``exp`` of arrays side by side is
-    the ``exp`` of each piece, bit for bit (its SIMD loops take each element alone)."""
+    """The assumption the batched exponentials rest on: the ``exp`` of arrays side by side is the
+    ``exp`` of each piece, bit for bit (numpy's SIMD loops and, since session 16, ``exp_libm``, the
+    one solve_clusters takes)."""
     rng = np.random.default_rng(16)
     for _ in range(500):
         pieces = [rng.uniform(-700.0, 0.0, int(rng.integers(1, 200))) for _ in range(int(rng.integers(1, 6)))]
-        whole = np.exp(np.concatenate(pieces))
         ends = np.cumsum([0] + [q.size for q in pieces])
-        assert all(_bits(whole[a:b], np.exp(q)) for q, a, b in zip(pieces, ends[:-1], ends[1:], strict=True))
+        for exp in (np.exp, asc.exp_libm):
+            whole = exp(np.concatenate(pieces))
+            assert all(_bits(whole[a:b], exp(q)) for q, a, b in zip(pieces, ends[:-1], ends[1:], strict=True))
 
 
 @pytest.fixture(scope="module")

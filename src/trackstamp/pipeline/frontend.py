@@ -27,6 +27,17 @@ the reference's numpy ``hypot`` (speeds, heading norms), ``arctan2``, ``cos``, `
 between them, on arrays laid out as the reference's (the same strides and length), so the same
 values (``tests/pipeline/test_speed5_frontend_exact.py``). The bench's crowded log: "other"
 0.112-0.131 -> 0.076-0.087 ms a scan (alternating runs, session 14's tree against this).
+
+Session 16 (helper SPEED2): on this machine only numpy's ``arctan2`` differs from libm's (7.7 % of
+random pairs; ``hypot``, ``cos``, ``sin`` equal), and ``arctan2`` is needed only for a segment
+without a heading (its principal axis: 24 % of the bench's scans have one). Where the compiled
+``np.hypot`` is numpy's (:data:`_HYPOT_EXACT`, checked at import), the split path is one call
+(``_tracks_split_kernel``) in the other scans, and two with numpy's ``arctan2`` between them in
+those (``tests/pipeline/test_speed6_frontend_exact.py``: the same values as the three calls and
+the step-by-step calls). The bench's crowded log, in one process, the paths interleaved (24 runs
+each, load 3-4): "other" 0.092 -> 0.085 ms a scan (min; medians 0.098 -> 0.089); forcing
+``AXIS_EXTENTS_EXACT`` True (the one-kernel path, other values here) saved ~0.018 against the
+three calls, so about half of what the split costs is left.
 """
 
 from __future__ import annotations
@@ -284,6 +295,68 @@ def _tracks_tail_kernel(pts, counts, h, norm, unit, fresh, heading_pool, hslots,
     return history
 
 
+@njit(cache=True, error_model="numpy")
+def _tracks_split_kernel(ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, py, heading_pool, hslots,
+                         min_speed, slots, along, across, count, last, min_points):  # pragma: no cover - compiled
+    """The split path (``_tracks_head_kernel``, ``_tracks_mid_kernel``, ``_tracks_tail_kernel``) in
+    one call where only numpy's ``arctan2`` differs from libm's (:data:`_HYPOT_EXACT`: the
+    compiled ``np.hypot`` is numpy's, as on this project's AVX-512 machine): the speeds and the
+    headings' norms by the compiled ``hypot``, and, when every heading has a finite non-zero norm
+    (no principal axis, so no ``arctan2``), the tail too. Returns (done, velocities, odom points,
+    headings, unit odom headings, fresh, moments, moments done, norms, history); ``done`` False:
+    some row needs the principal axis, nothing written yet (the caller takes numpy's ``arctan2``
+    of the moments, then ``_tracks_tail_kernel``). Why: three calls, two ``hypot`` and the norm
+    tests were ~0.018 ms a scan on the bench's crowded log (session 16, helper SPEED2)."""
+    vel, odom, held = _tracks_head_kernel(ids, want, vel_odom, cv, sv, pts, cp, sp, px, py, heading_pool, hslots)
+    n = want.shape[0]
+    speed = np.empty(n)
+    for k in range(n):
+        speed[k] = np.hypot(vel[k, 0], vel[k, 1])
+    headings, unit, fresh, mom, done = _tracks_mid_kernel(held, vel, speed, cv, sv, min_speed, pts, counts)
+    norm = np.empty(n)
+    ok = True
+    for k in range(n):
+        v = np.hypot(headings[k, 0], headings[k, 1])
+        norm[k] = v
+        if not (math.isfinite(v) and v > 0):
+            ok = False
+    if not ok:
+        return False, vel, odom, headings, unit, fresh, mom, done, norm, np.empty((0, last.shape[1]))
+    history = _tracks_tail_kernel(pts, counts, headings, norm, unit, fresh, heading_pool, hslots, along, across,
+                                  count, last, slots, min_points)
+    return True, vel, odom, headings, unit, fresh, mom, done, norm, history
+
+
+@njit(cache=True, error_model="numpy")
+def _hypot_rows(x, y, out):  # pragma: no cover - compiled
+    """``out[i] = np.hypot(x[i], y[i])`` compiled (for :func:`_hypot_exact`)."""
+    for i in range(x.shape[0]):
+        out[i] = np.hypot(x[i], y[i])
+
+
+def _hypot_exact() -> bool:
+    """Whether the compiled ``np.hypot`` gives numpy's values here (checked at import on pairs over
+    twelve decades, zeros, infinities, NaN and subnormals, contiguous and strided as the front
+    end's velocity columns): numpy's ``hypot`` is libm's on this project's machine, its
+    ``arctan2`` is not (``features.laser.AXIS_EXTENTS_EXACT`` False)."""
+    rng = np.random.default_rng(2016)
+    xy = np.concatenate([rng.normal(0.0, 1.0, (4000, 2)) * 10.0 ** rng.integers(-6, 7, (4000, 1)),
+                         rng.uniform(-30.0, 30.0, (4000, 2)),
+                         np.array([[0.0, 0.0], [-0.0, 0.0], [np.inf, 1.0], [1.0, -np.inf], [np.nan, 1.0],
+                                   [np.nan, np.inf], [5e-324, 0.0], [2.2e-308, 2.2e-308], [1e308, 1e308]])])
+    for x, y in ((xy[:, 0], xy[:, 1]), (np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]))):
+        out = np.empty(x.shape[0])
+        _hypot_rows(x, y, out)
+        if out.tobytes() != np.hypot(x, y).tobytes():
+            return False
+    return True
+
+
+_HYPOT_EXACT = _hypot_exact()
+"""The compiled ``np.hypot`` equals numpy's here (checked at import): ``FrontEnd._track_rows``'s
+split path then runs as one call in most scans (``_tracks_split_kernel``)."""
+
+
 def _pack_observations(observations: list[TrackObservation]) -> tuple[np.ndarray, np.ndarray]:
     """(the observations' segment points stacked (N, 2) base_link, points per observation (n,)):
     stacked once per scan for the buffers (mapped into odom) and the heading extents."""
@@ -458,6 +531,10 @@ class FrontEnd:
     pooled_extents = True
     """The running median of the extents by one ``RunningExtentsPool`` call per scan (False: one
     ``RunningExtents`` per track, updated one by one: the reference, the same values)."""
+    split_one_call = True
+    """Where only numpy's ``arctan2`` differs from libm's (:data:`_HYPOT_EXACT`), ``_track_rows``'s
+    split path as one compiled call unless a row needs the principal axis (``_tracks_split_kernel``;
+    False: three calls with numpy's ``hypot`` between them, the same values)."""
 
     def _cos_sin(self, yaw_rad: float) -> tuple[float, float]:
         """``(np.cos(yaw_rad), np.sin(yaw_rad))`` as floats, kept for the last yaw asked (a scan
@@ -576,22 +653,31 @@ class FrontEnd:
                 slots, float(self.heading_min_speed_mps), pool._along, pool._across, pool._count, pool._last,
                 float(pool.min_points))
         else:  # numpy's hypot, arctan2, cos, sin may differ from libm's here: they stay numpy calls, between
-            vel, odom_pts, held = _tracks_head_kernel(  # compiled parts
-                ids, want, vel_odom, cv, sv, pts, cp, sp, float(pose.x_m), float(pose.y_m), store, hslots)
-            headings, unit, fresh, mom, done = _tracks_mid_kernel(
-                held, vel, np.hypot(vel[:, 0], vel[:, 1]), cv, sv, float(self.heading_min_speed_mps), pts, counts)
-            h = headings.copy()  # as laser.heading_extents_reference: its norms, its principal axes
-            norm = np.hypot(h[:, 0], h[:, 1])
-            bad = ~(np.isfinite(norm) & (norm > 0))
-            if bad.any():
-                if (bad & ~done).any():  # a row whose moments were not taken (never seen): the reference
-                    return None
-                theta = 0.5 * np.arctan2(mom[0], mom[1])
-                h[bad, 0] = np.cos(theta)[bad]
-                h[bad, 1] = np.sin(theta)[bad]
-                norm[bad] = 1.0
-            history = _tracks_tail_kernel(pts, counts, h, norm, unit, fresh, store, hslots, pool._along,
-                                          pool._across, pool._count, pool._last, slots, float(pool.min_points))
+            ok = False  # compiled parts
+            if self.split_one_call and _HYPOT_EXACT:  # session 16: one call unless a row needs numpy's arctan2
+                ok, vel, odom_pts, headings, unit, fresh, mom, done, norm, history = _tracks_split_kernel(
+                    ids, want, vel_odom, cv, sv, pts, counts, cp, sp, float(pose.x_m), float(pose.y_m), store,
+                    hslots, float(self.heading_min_speed_mps), slots, pool._along, pool._across, pool._count,
+                    pool._last, float(pool.min_points))
+            else:
+                vel, odom_pts, held = _tracks_head_kernel(
+                    ids, want, vel_odom, cv, sv, pts, cp, sp, float(pose.x_m), float(pose.y_m), store, hslots)
+                headings, unit, fresh, mom, done = _tracks_mid_kernel(
+                    held, vel, np.hypot(vel[:, 0], vel[:, 1]), cv, sv, float(self.heading_min_speed_mps), pts,
+                    counts)
+                norm = np.hypot(headings[:, 0], headings[:, 1])
+            if not ok:
+                h = headings.copy()  # as laser.heading_extents_reference: its norms, its principal axes
+                bad = ~(np.isfinite(norm) & (norm > 0))
+                if bad.any():
+                    if (bad & ~done).any():  # a row whose moments were not taken (never seen): the reference
+                        return None
+                    theta = 0.5 * np.arctan2(mom[0], mom[1])
+                    h[bad, 0] = np.cos(theta)[bad]
+                    h[bad, 1] = np.sin(theta)[bad]
+                    norm[bad] = 1.0
+                history = _tracks_tail_kernel(pts, counts, h, norm, unit, fresh, store, hslots, pool._along,
+                                              pool._across, pool._count, pool._last, slots, float(pool.min_points))
         sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
         a = 0
         for obs, buf, e, row in zip(observations, bufs, ends, history, strict=True):

@@ -97,6 +97,19 @@ of three or more tracks went by :func:`solve_clusters_loop`, five Python-level c
 (``_enumerate_clusters_kernel``), takes the exponentials of all their log weights in one numpy
 call (numpy's loops take each element alone: the same values as one call per cluster) and the
 marginals in one more (``_marginals_clusters_kernel``).
+
+Session 16 (helper SPEED2; design change, not bit for bit on AVX-512 CPUs): the enumeration's
+references take libm's ``exp`` / ``log`` (:func:`exp_libm`, :func:`log_libm`: the compiled kernels'
+``math.exp`` / ``math.log``, element by element) instead of numpy's, so the compiled solution inside
+the one call is the reference's on every CPU (:data:`EXP_LOG_EXACT` True) and the results no longer
+depend on the CPU's SIMD loops. Where numpy's functions are libm's nothing changes; here some
+clusters' marginals change in the last bits: on the tracker replays (tuning campus 12/77/31,
+crowded 5/12, validation campus 53/44, crowded 41, seeds 0-3) every MOTA, IDF1, miss, false
+positive, switch and persistency figure is the same to its printed digits
+(``tests/tracking/test_speed6_association_exact.py``: old against new on a crowded stream, and
+the one call against the two-call path and the loop, bit for bit). Measured in one process on the
+bench's crowded log (old and new paths interleaved, 24 runs each, load 3-4 on two cores): tracking
+0.423 -> 0.397 ms a scan (min; medians 0.435 -> 0.419).
 """
 
 from __future__ import annotations
@@ -152,8 +165,8 @@ def _enumerate_cluster(g: np.ndarray, b: float, max_events: int) -> tuple[np.nda
     gated = g > 0
     if _surely_too_many_events(gated, max_events):
         return None
-    logg = np.log(np.where(gated, g, 1.0))
-    logb = np.log(b) if b > 0 else -np.inf
+    logg = log_libm(np.where(gated, g, 1.0))
+    logb = _log_b(b)
     bit = np.left_shift(np.uint64(1), np.arange(m, dtype=np.uint64))
     used = np.zeros(1, dtype=np.uint64)  # (E,) segments taken by each event
     logw = np.zeros(1)
@@ -173,7 +186,7 @@ def _enumerate_cluster(g: np.ndarray, b: float, max_events: int) -> tuple[np.nda
         options.append(op)
         used = np.concatenate([used, used[ev] | opbit])
         logw = np.concatenate([logw + logb, logw[ev] + logg[t, op]])
-    w = np.exp(logw - logw.max())
+    w = exp_libm(logw - logw.max())
     w /= w.sum()
     beta = np.empty((n, m))
     beta0 = np.empty(n)
@@ -199,8 +212,8 @@ def _enumerate_cluster_matrix(g: np.ndarray, b: float, max_events: int) -> tuple
     assign = np.zeros((1, 0), dtype=np.int64)  # (E, t) segment index per track, -1 = none
     used = np.zeros((1, m), dtype=bool)
     logw = np.zeros(1)
-    logg = np.log(np.where(gated, g, 1.0))
-    logb = np.log(b) if b > 0 else -np.inf
+    logg = log_libm(np.where(gated, g, 1.0))
+    logb = _log_b(b)
     for t in range(n):
         # events extended by "no segment" (all kept), then by each gated option j on the
         # events where j is still free; option-major order, as arrays
@@ -217,7 +230,7 @@ def _enumerate_cluster_matrix(g: np.ndarray, b: float, max_events: int) -> tuple
         logw = logw[src] + np.concatenate([np.full(e, logb), logg[t, op]])
         if len(assign) > max_events:
             return None
-    w = np.exp(logw - logw.max())
+    w = exp_libm(logw - logw.max())
     w /= w.sum()
     beta = np.zeros((n, m))
     rows = np.broadcast_to(np.arange(n), assign.shape)
@@ -269,17 +282,17 @@ def solve_clusters(g: np.ndarray, track_label: np.ndarray, seg_label: np.ndarray
     """The marginals of the clusters labelled ``rest`` written into ``beta``, ``beta0`` (and
     ``exact`` False where cheap JPDA was used): :func:`solve_clusters_loop`'s values bit for bit,
     every cluster enumerated in one compiled call (``_enumerate_clusters_kernel``), their
-    weights' exponentials one numpy call on the clusters' log weights side by side (numpy's
-    loops take each element alone: the same values as one call per cluster), the marginals
+    weights' exponentials one :func:`exp_libm` call on the clusters' log weights side by side
+    (element by element: the same values as one call per cluster), the marginals
     one compiled call (``_marginals_clusters_kernel``); the clusters for cheap JPDA or of more
     than 63 segments after them, as the loop does them (session 15: no Python per cluster)."""
     if rest.size == 0:
         return
-    logg = np.log(np.where(g > 0, g, 1.0))
-    logb = np.log(b) if b > 0 else -np.inf
+    logg = log_libm(np.where(g > 0, g, 1.0))
+    logb = _log_b(b)
     status, shifted, w_end, parents, options, sizes, ti, sj, t_end, s_end = _enumerate_clusters_kernel(
         g, logg, float(logb), track_label, seg_label, np.ascontiguousarray(rest, dtype=np.int64), max_events)
-    _marginals_clusters_kernel(np.exp(shifted), w_end, parents, options, sizes, ti, sj, t_end, s_end, status,
+    _marginals_clusters_kernel(exp_libm(shifted), w_end, parents, options, sizes, ti, sj, t_end, s_end, status,
                                beta, beta0)
     if status.any():
         for q in status.nonzero()[0].tolist():  # (rare) as solve_clusters_loop
@@ -306,18 +319,19 @@ def solve_clusters_loop(g: np.ndarray, track_label: np.ndarray, seg_label: np.nd
     """The marginals of the clusters labelled ``rest`` written into ``beta``, ``beta0`` (and
     ``exact`` False where cheap JPDA was used): :func:`solve_cluster`'s values bit for bit, the
     enumeration compiled (``_enumerate_kernel``, ``_marginals_kernel``); the logarithms and
-    exponentials stay numpy calls (numpy's SIMD versions may differ from the compiled ones in
-    the last bit on some CPUs). Clusters of more than 63 segments go to :func:`solve_cluster`.
+    exponentials by :func:`log_libm` / :func:`exp_libm` (numpy's until session 16; its SIMD
+    versions differ from libm's in the last bit on AVX-512 CPUs). Clusters of more than 63
+    segments go to :func:`solve_cluster`.
     One cluster at a time (until session 15 :func:`solve_clusters` itself; its reference now)."""
     if rest.size == 0:
         return
-    logg = np.log(np.where(g > 0, g, 1.0))
-    logb = np.log(b) if b > 0 else -np.inf
+    logg = log_libm(np.where(g > 0, g, 1.0))
+    logb = _log_b(b)
     for c in rest:  # the other multi-track clusters, by label (1-D: ``nonzero`` is ``flatnonzero`` without its wrappers)
         ti, sj = (track_label == c).nonzero()[0], (seg_label == c).nonzero()[0]
         status, shifted, parents, options, sizes = _enumerate_kernel(g, logg, float(logb), ti, sj, max_events)
         if status == 0:
-            _marginals_kernel(np.exp(shifted), parents, options, sizes, ti, sj, beta, beta0)
+            _marginals_kernel(exp_libm(shifted), parents, options, sizes, ti, sj, beta, beta0)
         elif status == 1:
             _cheap_fallback(g, ti, sj, b, beta, beta0, exact)
         else:  # more segments than bits in a mask
@@ -1259,10 +1273,51 @@ def _associate_rows_kernel(particles, weights, centroids, gate_m, factor, sig2, 
     return gated, ti, sj, lik, lbar, np.zeros((t, m)), beta, beta0, empty, empty, empty, new_w, mask, r
 
 
+@njit(cache=True, error_model="numpy")
+def _exp_rows(x, out):  # pragma: no cover - compiled
+    """``out[i] = exp(x[i])`` (libm's, as every compiled kernel takes it)."""
+    for i in range(x.shape[0]):
+        out[i] = math.exp(x[i])
+
+
+@njit(cache=True, error_model="numpy")
+def _log_rows(x, out):  # pragma: no cover - compiled
+    """``out[i] = log(x[i])`` (libm's, as every compiled kernel takes it)."""
+    for i in range(x.shape[0]):
+        out[i] = math.log(x[i])
+
+
+def exp_libm(x: np.ndarray) -> np.ndarray:
+    """``np.exp(x)`` (float64, any shape) as the compiled kernels take it, element by element with
+    libm's ``exp``: the one exponential of the cluster enumeration on every CPU (session 16).
+    Why not ``np.exp``: on AVX-512 CPUs its SIMD loops differ from libm's in the last bit (433 of
+    10,004 test values), so the enumeration solved inside the one compiled association call
+    (``_solve_clusters_kernel``) could not be the reference's there and never ran."""
+    a = np.ascontiguousarray(x, dtype=np.float64)
+    out = np.empty_like(a)
+    _exp_rows(a.reshape(-1), out.reshape(-1))
+    return out
+
+
+def log_libm(x: np.ndarray) -> np.ndarray:
+    """``np.log(x)`` (float64, any shape) as the compiled kernels take it (libm's ``log``, element by
+    element): the cluster enumeration's logarithms on every CPU (:func:`exp_libm`'s reason)."""
+    a = np.ascontiguousarray(x, dtype=np.float64)
+    out = np.empty_like(a)
+    _log_rows(a.reshape(-1), out.reshape(-1))
+    return out
+
+
+def _log_b(b: float) -> float:
+    """log(b) of the missed-detection factor b = 1 - P_D by :func:`log_libm` (-inf for b = 0)."""
+    return float(log_libm(np.array([b]))[0]) if b > 0 else -np.inf
+
+
 def _exp_log_exact() -> bool:
-    """Whether compiled ``math.exp`` / ``math.log`` give ``np.exp`` / ``np.log``'s values here (the
-    enumeration's weights: numpy's SIMD loops may differ in the last bit on some CPUs; then
-    :func:`solve_clusters` keeps the numpy calls). Checked at import on 20,000 values each."""
+    """Whether numpy's ``np.exp`` / ``np.log`` give the compiled (libm) values here (False on AVX-512
+    CPUs: numpy's SIMD loops differ in the last bit). Checked at import on 20,000 values each;
+    until session 16 the enumeration took numpy's, and the clusters were solved inside the one
+    compiled call only where this held."""
     rng = np.random.default_rng(4321)
     x = np.concatenate([rng.uniform(-745.0, 0.0, 5000), -rng.exponential(3.0, 5000), [0.0, -0.0, -np.inf, np.nan]])
     y = np.concatenate([10.0 ** rng.uniform(-300.0, 300.0, 5000), rng.uniform(0.0, 10.0, 5000), [1.0, 0.1]])
@@ -1283,7 +1338,7 @@ def _exp_log_rows(x, y, ex, lg):  # pragma: no cover - compiled
 @njit(cache=True, error_model="numpy")
 def _solve_clusters_kernel(g, track_label, seg_label, rest, b, max_events, beta, beta0):  # pragma: no cover
     """:func:`solve_clusters` for clusters that enumerate (status 0 of ``_enumerate_kernel``), its
-    logarithms and exponentials compiled (equal to numpy's where :data:`EXP_LOG_EXACT`): the
+    logarithms and exponentials compiled (libm's, as its references take them: :func:`log_libm`): the
     marginals written into ``beta``, ``beta0``; False as soon as a cluster would need cheap JPDA
     or holds more than 63 segments (the caller then runs :func:`solve_clusters` for all of them:
     the same writes, so the clusters solved here are overwritten with the same values)."""
@@ -1353,7 +1408,12 @@ def _associate_solved_kernel(particles, weights, centroids, gate_m, factor, sig2
     return True, gated, beta, beta0, new_w, mask, r
 
 
-EXP_LOG_EXACT = _exp_log_exact()
-"""Compiled ``math.exp`` / ``math.log`` equal numpy's here (checked at import; the clusters solved in
-the one compiled call need it, ``SampleJPDA._solve_compiled``). False on AVX-512 CPUs (numpy's SIMD
-loops): there the clusters go by :func:`solve_clusters`."""
+NUMPY_EXP_LOG_EXACT = _exp_log_exact()
+"""numpy's ``exp`` / ``log`` equal libm's here (checked at import; False on AVX-512 CPUs). Nothing in
+the package depends on it since session 16; the tests comparing against numpy-only references do."""
+
+EXP_LOG_EXACT = True
+"""The compiled ``math.exp`` / ``math.log`` are the references' on every CPU (session 16: the
+enumeration's references take libm's too, :func:`exp_libm`, :func:`log_libm`), so the clusters are
+solved inside the one compiled call everywhere (``SampleJPDA._solve_compiled``); until session 16
+this was ``_exp_log_exact()``, False on AVX-512 CPUs."""

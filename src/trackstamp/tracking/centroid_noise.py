@@ -284,7 +284,7 @@ class TrackSigmaJPDA(SampleJPDA):
                   rng: np.random.Generator, overwrite_particles: bool = False) -> AssociationResult:
         sig = self.sigma_rows
         t = np.shape(weights)[0]
-        if sig is None or sig.shape[0] != t or not (sig < self.measurement_sigma_m).any():
+        if sig is None or sig.shape[0] != t or not np.count_nonzero(sig < self.measurement_sigma_m):
             if overwrite_particles and SampleJPDA.associate is _SAMPLE_ASSOCIATE:  # (not a test's stand-in)
                 return super().associate(particles, weights, centroids_m, rng, overwrite_particles=True)
             return super().associate(particles, weights, centroids_m, rng)

@@ -835,7 +835,7 @@ class Tracker:
             fresh = np.zeros(n, dtype=bool)
             fresh[pos.shape[0]:] = True
             fresh[revived_rows] = True
-        if fresh is not None and fresh.any():
+        if fresh is not None and np.count_nonzero(fresh):
             pos = np.concatenate([pos, np.empty((n - pos.shape[0], 2))])
             vel = np.concatenate([vel, np.empty((n - vel.shape[0], 2))])
             pos[fresh], vel[fresh] = weighted_mean_state(self._particles[fresh], self._weights[fresh])
@@ -976,7 +976,8 @@ class Tracker:
             # 3. associate
             if self.centroid_noise is not None:  # each track's own sigma (tracking/centroid_noise.py)
                 sig = self.centroid_noise.sigma(stamp_s, self._ids, self._extent)
-                self.associator.sigma_rows = sig[~self._lost] if self._lost.any() else sig
+                # count_nonzero, not .any(): its Python-level wrapper costs ~1 us a call, every scan
+                self.associator.sigma_rows = sig[~self._lost] if np.count_nonzero(self._lost) else sig
             beta = self._associate(centroids)
             # 4. the most probable segment per track
             beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best, chain_test = (
