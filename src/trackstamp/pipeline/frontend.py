@@ -60,6 +60,7 @@ from trackstamp.features.laser import (
     heading_extents_packed,
 )
 from trackstamp.records import Calibration, Frame, Pose2D, TrackObservation
+from trackstamp.stamps.features import occluded_edges_packed
 from trackstamp.tracking.tracker import TrackSummary
 
 log = logging.getLogger(__name__)
@@ -421,6 +422,9 @@ class TrackBuffer:
     a buffer of no front end: ``heading_odom`` then is the value last held)."""
     store: HeadingStore | None = field(default=None, repr=False, compare=False)
     _held: np.ndarray | None = field(default=None, repr=False, compare=False)
+    edge_occluded: list[bool] = field(default_factory=list, repr=False, compare=False)
+    """Per observation (as ``points_odom_m``): whether its segment has an occluded edge
+    (``stamps.features.occluded_edges``; the labeller's ``occluded_frac``)."""
 
     @property
     def heading_odom(self) -> np.ndarray | None:
@@ -586,6 +590,8 @@ class FrontEnd:
             headings, history = self._history(observations, velocities, odom_T_base, packed, bufs)
         else:
             velocities, headings, history = rows
+        if observations:
+            self._record_occlusion(scan, observations)
         samples = self._samples(frame, observations, velocities, headings, history)
         self._flush_finished()
         out = object.__new__(FrameResult)  # FrameResult(...) without its frozen __init__ (nothing to check)
@@ -593,6 +599,19 @@ class FrontEnd:
                             observations=observations, samples=samples, has_image=frame.image is not None,
                             pose_estimated=estimated, velocities_base_mps=velocities)
         return out
+
+    def _record_occlusion(self, scan, observations: list[TrackObservation]) -> None:
+        """Append each observation's edge-occlusion flag (``stamps.features.occluded_edges_packed``
+        on this scan's ranges, one compiled call) to its track's buffer: a segment seen only in part
+        shows extents that are lower bounds (the labeller's ``occluded_frac``)."""
+        beams = [o.segment.beam_indices for o in observations]
+        counts = np.fromiter(map(len, beams), dtype=np.int64, count=len(beams))
+        flags = occluded_edges_packed(scan.ranges_m, np.concatenate(beams), counts).tolist()
+        buffers = self.buffers
+        for o, f in zip(observations, flags, strict=True):
+            buf = buffers.get(o.track_id)
+            if buf is not None:
+                buf.edge_occluded.append(f)
 
     def _new_buffer(self, track_id: int) -> TrackBuffer:
         """A new track's buffer (in ``buffers``), with its row of the heading store."""

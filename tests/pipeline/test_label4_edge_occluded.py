@@ -1,0 +1,69 @@
+"""The front end records, per observation, whether its segment has an occluded edge
+(``TrackBuffer.edge_occluded``, ``stamps.features.occluded_edges``), one flag per buffered segment,
+so the labeller's ``occluded_frac`` is known for every stamped track; recording them changes no
+other output of the front end."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import trackstamp.pipeline.frontend as fem
+
+
+@pytest.fixture(scope="module")
+def crowded_log(tmp_path_factory):
+    from trackstamp.bench.frontend import write_crowded_log
+
+    log = tmp_path_factory.mktemp("label4") / "crowded"
+    write_crowded_log(log, 4.0, seed=11, n_targets=24)
+    return log
+
+
+def _ended(log, record: bool):
+    from trackstamp.config import TrackstampConfig
+    from trackstamp.io.rosbag import open_log
+    from trackstamp.learning.profile import load_default_profile
+    from trackstamp.pipeline.build import make_front_end
+
+    out = []
+
+    def on_end(summary, buf):
+        out.append((summary, None if buf is None else ([p.copy() for p in buf.points_odom_m], list(buf.stamps_s),
+                                                        list(buf.edge_occluded))))
+
+    cfg = TrackstampConfig()
+    with open_log(log, cfg.reader) as lg:
+        fe = make_front_end(cfg, lg.calibration, load_default_profile().transition_array(), has_pose=lg.has_pose,
+                            use_camera=False, on_track_end=on_end)
+        if not record:
+            fe._record_occlusion = lambda scan, observations: None
+        for frame in lg.frames():
+            fe.process(frame)
+        fe.finish()
+    return out
+
+
+def test_one_flag_per_segment_and_nothing_else_changes(crowded_log) -> None:
+    on = _ended(crowded_log, True)
+    off = _ended(crowded_log, False)
+    assert len(on) == len(off) > 0
+    flags = []
+    for (s1, b1), (s2, b2) in zip(on, off, strict=True):
+        assert s1 == s2
+        if b1 is None:
+            assert b2 is None
+            continue
+        pts1, t1, f1 = b1
+        pts2, t2, f2 = b2
+        assert t1 == t2 and all(np.array_equal(p, q) for p, q in zip(pts1, pts2, strict=True))
+        assert len(f1) == len(pts1) and f2 == []
+        flags += f1
+    assert 0 < np.mean(flags) < 1  # a crowd hides some edges, not all
+
+
+def test_the_flags_are_occluded_edges_of_the_scan() -> None:
+    r = np.full(20, 10.0)
+    r[5:8] = 6.0
+    r[4] = 3.0
+    assert fem.occluded_edges_packed(r, np.array([7, 5, 6]), np.array([3])).tolist() == [True]
