@@ -5,11 +5,10 @@ extent of end-on tracks with few returns or no length in view, and the speed of 
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 import pytest
 
+from tests.learning.profile_tracks import profile_tracks
 from trackstamp.learning.clustering import AnchoredGaussianMixture
-from trackstamp.learning.profile import load_default_profile
 from trackstamp.learning.unsupervised import hidden_cells, label_tracks
 
 MEANS = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 3.0], [0.0, 3.0, -3.0]])
@@ -97,15 +96,7 @@ def test_bad_masks_raise() -> None:
 # -- the labeller's rules, on tracks drawn from the shipped profile's class Gaussians --------------
 @pytest.fixture(scope="module")
 def tracks():
-    prof = load_default_profile()
-    rng = np.random.default_rng(7)
-    counts = {"bike": 40, "pedestrian": 200, "car": 200}
-    z = np.vstack([rng.multivariate_normal(prof.prototypes[c], prof.class_covariances[c], size=n)
-                   for c, n in counts.items()])
-    x = np.expm1(z * np.array(prof.scaler_scale) + np.array(prof.scaler_mean))  # all four are log features
-    f = pd.DataFrame(x, columns=list(prof.feature_subset))
-    truth = np.repeat(list(counts), list(counts.values()))
-    return prof, f, truth
+    return profile_tracks(7)
 
 
 def test_far_end_on_bikes_with_a_walkers_length_are_found_when_their_length_is_hidden(tracks) -> None:

@@ -6,12 +6,11 @@ segments' edges are mostly occluded (``occluded_frac``)."""
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 import pytest
 from scipy.stats import norm
 
+from tests.learning.profile_tracks import profile_tracks
 from trackstamp.learning.clustering import AnchoredGaussianMixture
-from trackstamp.learning.profile import load_default_profile
 from trackstamp.learning.unsupervised import censored_cells, label_tracks
 
 MEANS = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 3.0], [0.0, 3.0, -3.0]])
@@ -116,15 +115,7 @@ def test_a_cell_both_hidden_and_censored_is_hidden() -> None:
 # -- the labeller's rule, on tracks drawn from the shipped profile's class Gaussians --------------
 @pytest.fixture(scope="module")
 def tracks():
-    prof = load_default_profile()
-    rng = np.random.default_rng(17)
-    counts = {"bike": 40, "pedestrian": 200, "car": 200}
-    z = np.vstack([rng.multivariate_normal(prof.prototypes[c], prof.class_covariances[c], size=n)
-                   for c, n in counts.items()])
-    x = np.expm1(z * np.array(prof.scaler_scale) + np.array(prof.scaler_mean))  # all four are log features
-    f = pd.DataFrame(x, columns=list(prof.feature_subset))
-    truth = np.repeat(list(counts), list(counts.values()))
-    return prof, f, truth
+    return profile_tracks(17)
 
 
 def test_cars_seen_in_part_are_found_when_their_extents_are_censored(tracks) -> None:

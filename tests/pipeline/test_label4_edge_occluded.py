@@ -12,12 +12,8 @@ import trackstamp.pipeline.frontend as fem
 
 
 @pytest.fixture(scope="module")
-def crowded_log(tmp_path_factory):
-    from trackstamp.bench.frontend import write_crowded_log
-
-    log = tmp_path_factory.mktemp("label4") / "crowded"
-    write_crowded_log(log, 4.0, seed=11, n_targets=24)
-    return log
+def crowded_log(crowded_log_at):
+    return crowded_log_at(11, 24)
 
 
 def _ended(log, record: bool):

@@ -21,12 +21,8 @@ pytestmark = pytest.mark.skipif(not fem._HYPOT_EXACT, reason="the compiled hypot
 
 
 @pytest.fixture(scope="module")
-def crowded_log(tmp_path_factory):
-    from trackstamp.bench.frontend import write_crowded_log
-
-    log = tmp_path_factory.mktemp("speed6") / "crowded"
-    write_crowded_log(log, 4.0, seed=31, n_targets=26)
-    return log
+def crowded_log(crowded_log_at):
+    return crowded_log_at(31, 26)
 
 
 def _counted(monkeypatch) -> dict:

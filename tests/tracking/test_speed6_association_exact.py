@@ -44,12 +44,8 @@ def test_libm_helpers_are_the_compiled_functions():
 
 
 @pytest.fixture(scope="module")
-def crowded_log(tmp_path_factory):
-    from trackstamp.bench.frontend import write_crowded_log
-
-    log = tmp_path_factory.mktemp("speed6a") / "crowded"
-    write_crowded_log(log, 4.0, seed=47, n_targets=28)
-    return log
+def crowded_log(crowded_log_at):
+    return crowded_log_at(47, 28)
 
 
 def _solved_in_call(monkeypatch) -> dict:
