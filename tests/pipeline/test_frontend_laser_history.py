@@ -70,9 +70,10 @@ def _run(vel_odom, yaws, segs, gone=(), extent_statistic="median"):
 
     fe = FrontEnd(Calibration(base_T_laser=Transform3D.identity()), _NoMotion(), segmenter,
                   _OneTrack(vel_odom, gone), laser_sample_interval_s=0.01, extent_statistic=extent_statistic)
+    n_beams = max([20] + [len(p) for p in segs])  # every segment's beam indices lie in the scan
     out = []
     for k, yaw in enumerate(yaws):
-        scan = LaserScan(0.1 * k, -0.5, 0.05, np.full(20, 5.0))
+        scan = LaserScan(0.1 * k, -0.5, 0.05, np.full(n_beams, 5.0))
         out.append(fe.process(Frame(k, scan, Pose2D(1.0, 2.0, yaw), None)))
     return fe, out
 
