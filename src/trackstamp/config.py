@@ -893,6 +893,19 @@ class SamplesConfig(_Section):
                                   "track) max -> median: tuning pair campus 3201/3202 laser SVM UL 95.5 -> 97.0 %, "
                                   "combined 98.4 -> 98.8 %; held-out 3101/3102 93.1 -> 93.5 %, 95.5 -> 95.7 %. "
                                   "A saved laser model of the other statistic must be retrained")
+    speed_estimator: str = Field("tracker", pattern="^(tracker|centroid|centroid_max)$",
+                                 description="laser features speed / max_speed: the tracker's velocity norm and "
+                                 "its running max (the paper's); or (centroid) the least-squares slope of the "
+                                 "track's segment centroids over the last speed_window_s and its running max; or "
+                                 "(centroid_max) the tracker's speed with that running max (features/laser_speed.py). "
+                                 "Measured (session 16, fast CV by track) tracker -> centroid_max: tuning pairs "
+                                 "3201/3202 ; 3401/3402 laser keys within noise (-0.1..+0.35), combined UL 98.98 -> "
+                                 "98.75 ; 97.77 -> 97.88; held-out 3101/3102 laser SVM TL 95.11 -> 96.38, combined "
+                                 "97.84 -> 97.76: kept off. centroid lowers the laser SVM on both tuning pairs")
+    speed_window_s: float = Field(2.0, gt=0, description="the centroid speed's window (s)")
+    speed_consistency_tol_m: float | None = Field(0.15, ge=0, description="the centroid running max counts only "
+                                                  "windows whose centroids fit one straight motion within this "
+                                                  "RMS (m; None: every window)")
 
 
 class OnlineConfig(_Section):

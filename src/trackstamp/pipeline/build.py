@@ -58,6 +58,9 @@ def make_front_end(config: TrackstampConfig, calibration: Calibration, transitio
         laser_sample_interval_s=config.samples.laser_sample_interval_s,
         sample_min_interval_s=config.samples.min_interval_s,
         extent_statistic=config.samples.extent_statistic,
+        speed_estimator=config.samples.speed_estimator,
+        speed_window_s=config.samples.speed_window_s,
+        speed_consistency_tol_m=config.samples.speed_consistency_tol_m,
         on_track_end=on_track_end,
     )
 

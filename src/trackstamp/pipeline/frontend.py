@@ -59,6 +59,7 @@ from trackstamp.features.laser import (
     heading_extents_batch,
     heading_extents_packed,
 )
+from trackstamp.features.laser_speed import SPEED_ESTIMATORS, CentroidSpeeds
 from trackstamp.records import Calibration, Frame, Pose2D, TrackObservation
 from trackstamp.stamps.features import occluded_edges_packed
 from trackstamp.tracking.tracker import TrackSummary
@@ -501,7 +502,16 @@ class FrontEnd:
                  *, odometry=None, roi_cutter: Callable | None = None,
                  laser_sample_interval_s: float = 0.2, sample_min_interval_s: float = 0.0,
                  heading_min_speed_mps: float = HEADING_MIN_SPEED_MPS, extent_statistic: str = "median",
-                 on_track_end: Callable[[TrackSummary, TrackBuffer | None], None] | None = None) -> None:
+                 on_track_end: Callable[[TrackSummary, TrackBuffer | None], None] | None = None,
+                 speed_estimator: str = "tracker", speed_window_s: float = 2.0,
+                 speed_consistency_tol_m: float | None = 0.15) -> None:
+        if speed_estimator not in SPEED_ESTIMATORS:
+            raise ValueError(f"speed_estimator must be one of {SPEED_ESTIMATORS}, got {speed_estimator!r}")
+        self.speed_estimator = speed_estimator
+        self._centroid_speeds = None if speed_estimator == "tracker" else \
+            CentroidSpeeds(speed_window_s, consistency_tol_m=speed_consistency_tol_m)
+        """The samples' speed / max_speed from the segments' centroids (features/laser_speed.py);
+        None: the tracker's speed and its running max (``TrackBuffer.max_speed_mps``)."""
         self.calibration = calibration
         self.base_T_laser = calibration.base_T_laser.to_pose2d()
         self.laser_T_base = self.base_T_laser.inverse()
@@ -907,9 +917,16 @@ class FrontEnd:
                 cut = self.roi_cutter(o.segment.points_base_m, image_rgb)
                 if cut is not None:
                     crop, box = cut
+            buf = self.buffers[o.track_id]
+            if self._centroid_speeds is None:
+                speed, max_speed = float(o.speed_mps), buf.max_speed_mps
+            else:
+                speed, max_speed = self._centroid_speeds.update(o.track_id, buf.stamps_s, buf.points_odom_m)
+                if self.speed_estimator == "centroid_max":
+                    speed = float(o.speed_mps)
             sample = object.__new__(SampleCandidate)  # SampleCandidate(...) without its frozen __init__
             sample.__dict__.update(stamp_s=t, track_id=o.track_id, points_base_m=o.segment.points_base_m,
-                                   speed_mps=float(o.speed_mps), max_speed_mps=self.buffers[o.track_id].max_speed_mps,
+                                   speed_mps=speed, max_speed_mps=max_speed,
                                    roi_rgb=crop, roi_box=box, velocity_base_mps=velocities[k].copy(),
                                    heading_base=headings[k].copy(), history=history[k].copy())
             out.append(sample)
@@ -934,5 +951,7 @@ class FrontEnd:
             buf.heading_slot = -1
             buf.store = None
         self._last_sample_s.pop(summary.track_id, None)
+        if self._centroid_speeds is not None:
+            self._centroid_speeds.release(summary.track_id)
         if self.on_track_end is not None:
             self.on_track_end(summary, buf)
