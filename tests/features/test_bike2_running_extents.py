@@ -60,9 +60,10 @@ def _front_end_history(statistic: str, segs) -> np.ndarray:
 
     fe = FrontEnd(Calibration(base_T_laser=Transform3D.identity()), _NoMotion(), segmenter,
                   _OneTrack([[2.0, 0.0]] * len(segs)), laser_sample_interval_s=0.01, extent_statistic=statistic)
+    n_beams = max([20] + [len(p) for p in segs])  # every segment's beam indices lie in the scan
     out = []
     for k in range(len(segs)):
-        res = fe.process(Frame(k, LaserScan(0.1 * k, -0.5, 0.05, np.full(20, 5.0)), Pose2D(0.0, 0.0, 0.0), None))
+        res = fe.process(Frame(k, LaserScan(0.1 * k, -0.5, 0.05, np.full(n_beams, 5.0)), Pose2D(0.0, 0.0, 0.0), None))
         out.append(res.samples[0].history)
     return np.array(out)
 
