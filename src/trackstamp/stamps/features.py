@@ -304,18 +304,24 @@ def occluded_edges_packed(ranges_m: np.ndarray, beams: np.ndarray, counts: np.nd
     r = np.ascontiguousarray(ranges_m, dtype=np.float64).reshape(-1)
     b = np.ascontiguousarray(beams, dtype=np.int64).reshape(-1)
     c = np.ascontiguousarray(counts, dtype=np.int64).reshape(-1)
-    if c.sum() != b.shape[0] or (b.size and (b.min() < 0 or b.max() >= r.shape[0])) or (c.size and c.min() < 0):
-        raise ValueError(f"occluded_edges_packed: counts must sum to the beams given, beams in [0, {r.shape[0]})")
-    return _occluded_kernel(r, b, c, float(margin_m))
+    out, ok = _occluded_kernel(r, b, c, float(margin_m))  # checks its input in the same pass (per scan)
+    if not ok:
+        raise ValueError(f"occluded_edges_packed: counts must be >= 0 and sum to the {b.shape[0]} beams given, "
+                         f"beams in [0, {r.shape[0]})")
+    return out
 
 
 @njit(cache=True)
-def _occluded_kernel(r, beams, counts, margin):
+def _occluded_kernel(r, beams, counts, margin):  # pragma: no cover - compiled
+    """(flags, ok): ``occluded_edges_packed``'s flags; ok False (flags unfinished) when the counts are
+    negative, do not sum to the beams, or a beam lies outside the scan."""
     n = r.shape[0]
     out = np.zeros(counts.shape[0], dtype=np.bool_)
     a = 0
     for j in range(counts.shape[0]):
         c = counts[j]
+        if c < 0 or a + c > beams.shape[0]:
+            return out, False
         if c == 0:
             continue
         lo = beams[a]
@@ -324,6 +330,8 @@ def _occluded_kernel(r, beams, counts, margin):
             lo = min(lo, beams[k])
             hi = max(hi, beams[k])
         a += c
+        if lo < 0 or hi >= n:
+            return out, False
         if lo == 0 or hi == n - 1:
             out[j] = True
             continue
@@ -334,7 +342,7 @@ def _occluded_kernel(r, beams, counts, margin):
         q = r[hi + 1]
         if np.isfinite(q) and q > 0 and q < r[hi] - margin:
             out[j] = True
-    return out
+    return out, a == beams.shape[0]
 
 
 def occluded_fraction(segments_odom: Sequence[np.ndarray], edge_occluded: Sequence[bool] | None) -> float:
