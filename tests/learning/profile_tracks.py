@@ -1,14 +1,30 @@
-"""Test helper (not a test module): per-track stamp features drawn from the shipped profile's class
-Gaussians, for the labeller's rule tests (hidden and censored cells)."""
+"""Test helper (not a test module) for the labeller's rule tests (hidden and censored cells): a known
+three-class mixture and its anchored EM, and per-track stamp features drawn from the shipped profile's
+class Gaussians."""
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
 
+from trackstamp.learning.clustering import AnchoredGaussianMixture
 from trackstamp.learning.profile import load_default_profile
 
 COUNTS = {"bike": 40, "pedestrian": 200, "car": 200}
+MEANS = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 3.0], [0.0, 3.0, -3.0]])
+COVS = np.array([np.eye(3) * 0.5] * 3)
+
+
+def _mixture(n=300, seed=0):
+    """(n, 3) samples of the known mixture (``MEANS``, ``COVS``) and their classes."""
+    rng = np.random.default_rng(seed)
+    y = rng.integers(0, 3, size=n)
+    return MEANS[y] + rng.normal(scale=np.sqrt(0.5), size=(n, 3)), y
+
+
+def _agm(**kw):
+    """The anchored EM on the known mixture's classes."""
+    return AnchoredGaussianMixture(MEANS, COVS, prior_strength=20.0, **kw)
 
 
 def profile_tracks(seed: int):

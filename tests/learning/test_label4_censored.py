@@ -9,22 +9,9 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
-from tests.learning.profile_tracks import profile_tracks
+from tests.learning.profile_tracks import COVS, MEANS, _agm, _mixture, profile_tracks
 from trackstamp.learning.clustering import AnchoredGaussianMixture
 from trackstamp.learning.unsupervised import censored_cells, label_tracks
-
-MEANS = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 3.0], [0.0, 3.0, -3.0]])
-COVS = np.array([np.eye(3) * 0.5] * 3)
-
-
-def _mixture(n=300, seed=0):
-    rng = np.random.default_rng(seed)
-    y = rng.integers(0, 3, size=n)
-    return MEANS[y] + rng.normal(scale=np.sqrt(0.5), size=(n, 3)), y
-
-
-def _agm(**kw):
-    return AnchoredGaussianMixture(MEANS, COVS, prior_strength=20.0, **kw)
 
 
 def test_no_censored_cell_is_the_em_without_censoring_bit_for_bit() -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.pipeline.test_frontend_laser_history import _NoMotion
 from trackstamp.features.laser_speed import CentroidSpeeds
 from trackstamp.pipeline.frontend import FrontEnd
 from trackstamp.records import (
@@ -41,14 +42,6 @@ class _Walker:
         return []
 
     def finish(self):
-        pass
-
-
-class _NoMotion:
-    def update(self, scan, odom_T_laser):
-        return np.zeros(int(scan.valid.sum()))
-
-    def set_last_pose(self, pose):
         pass
 
 
