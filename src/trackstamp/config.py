@@ -520,7 +520,10 @@ class TrackerConfig(_Section):
                                "(clustering.hide_*), lead, off -> 0.55: 3101/3102 labels 96.84 -> 97.03, laser SVM "
                                "UL 94.8 -> 95.2, combined 97.8 -> 97.9, Fig. 8 lowest 90.1 -> 89.8 (at 80 %); "
                                "reproduce pair 3001/3002 (553 -> 590 persistent tracks) labels in CV 96.20 -> 95.53 "
-                               "(below the paper's 96.22), combined 99.1 -> 99.0, Fig. 8 lowest 93.4 -> 92.9: stays off")
+                               "(below the paper's 96.22), combined 99.1 -> 99.0, Fig. 8 lowest 93.4 -> 92.9: stays off. "
+                               "Session 16's labeller (censored extents), tuning pairs only, fast CV, off -> 0.55: "
+                               "labels 97.27 -> 97.26 (3201/3202) and 98.64 -> 97.24 (3401/3402), combined 98.69 -> "
+                               "98.86 and 97.90 -> 98.09: stays off")
     pair_max_span_m: float = Field(1.2, gt=0, description="... at most this far apart")
     pair_min_sep_m: float = Field(0.4, ge=0, description="... the runs' centroids at least this far apart")
     pair_part_max_span_m: float = Field(0.6, gt=0, description="... each run's end returns at most this far apart")
