@@ -5,7 +5,7 @@ exponentials of all their log weights one numpy call, the marginals one compiled
 random clusters (cheap-JPDA fallbacks and clusters of more than 63 segments included) and in the
 front end over a crowded log with ``tracker.pair_span_m`` 0 and 0.55. The path runs wherever the
 clusters are not solved inside the one association call (a cheap-JPDA cluster; until session 16
-also every AVX-512 CPU, ``association.EXP_LOG_EXACT`` False); ``SampleJPDA._solve_compiled`` is
+also every AVX-512 CPU, ``association.NUMPY_EXP_LOG_EXACT`` False); ``SampleJPDA._solve_compiled`` is
 turned off here so that it runs."""
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Session 16 (helper SPEED2): the cluster enumeration's references take libm's ``exp`` / ``log``
 (``association.exp_libm``, ``log_libm``) instead of numpy's, whose SIMD loops differ in the last bit
 on AVX-512 CPUs; so the compiled cluster solution inside the one association call is the
-reference's on every CPU (``EXP_LOG_EXACT`` True) and runs everywhere.
+reference's on every CPU and runs everywhere.
 
 - bit for bit: ``exp_libm`` / ``log_libm`` are the compiled kernels' ``math.exp`` / ``math.log``;
   the front end over a crowded log with the clusters solved inside the call equals the two-call
@@ -40,7 +40,6 @@ def test_libm_helpers_are_the_compiled_functions():
     assert asc._log_b(0.1) == float(lg[-1]) and asc._log_b(0.0) == -np.inf
     if not asc.NUMPY_EXP_LOG_EXACT:  # this CPU: numpy's exponentials are other values
         assert not _bits(np.exp(x), ex)
-    assert asc.EXP_LOG_EXACT
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +79,7 @@ def test_clusters_solved_in_the_call_equal_the_two_calls_on_a_stream(crowded_log
 
 def _numpy_exp_log(mp) -> None:
     """The path until session 16: numpy's ``exp`` / ``log`` in the enumeration, the clusters between
-    two compiled calls (``EXP_LOG_EXACT`` was False on AVX-512 CPUs)."""
+    two compiled calls (on AVX-512 CPUs, where ``NUMPY_EXP_LOG_EXACT`` is False)."""
     mp.setattr(asc, "exp_libm", np.exp)
     mp.setattr(asc, "log_libm", np.log)
     mp.setattr(asc, "_log_b", lambda b: float(np.log(b)) if b > 0 else -np.inf)

@@ -43,8 +43,6 @@ def _crowd(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray
 def test_clusters_solved_in_the_call_equal_the_two_calls(per_track_sigma):
     """Random crowds (cheap-JPDA fallbacks included, by a small ``max_events`` in some): every field
     of the association, bit for bit, in place and into a copy; the fused path is taken in most."""
-    if not asc.EXP_LOG_EXACT:
-        pytest.skip("compiled exp/log differ from numpy's SIMD loops on this CPU: the fused path is never taken")
     rng = np.random.default_rng(1313)
     seen = {"fused clusters": 0, "fallback": 0, "resampled": 0}
     for k in range(160):

@@ -80,8 +80,8 @@ crowded log (25 tracks, 40 measurements a scan) half the scans have clusters of 
 tracks (288 of three, 114 of four, ... up to eleven in 746 scans), each enumerated between two
 compiled calls, the weights recomputed after them: ``_associate_solved_kernel`` solves them
 inside the one call (``_solve_clusters_kernel``: the same enumeration and marginals, the
-logarithms and exponentials compiled where they equal numpy's, :data:`EXP_LOG_EXACT`, checked
-at import), then the weights, and boxes five arrays instead of eleven; a cluster for cheap
+logarithms and exponentials compiled where they equal numpy's, checked at import until
+session 16, :data:`NUMPY_EXP_LOG_EXACT`), then the weights, and boxes five arrays instead of eleven; a cluster for cheap
 JPDA or of more than 63 segments sends the call back to the two-call path (the same values).
 The recorded associations of that log (``TrackSigmaJPDA``, in place, load 5-8 on two cores):
 278 -> 231 us a call (median of 6; its kernel ~100 us, of which the likelihoods' exponentials
@@ -91,7 +91,7 @@ as the squared distances come (no (T, P) array: ~2 us a call).
 
 Session 15 (helper SPEED; bit for bit: tests/tracking/test_speed5_clusters_exact.py): on AVX-512
 CPUs (this project's machine) numpy's SIMD ``exp`` / ``log`` differ from libm's (433 of 10,004
-test values for ``exp``, 1 for ``log``), so :data:`EXP_LOG_EXACT` is False there and the clusters
+test values for ``exp``, 1 for ``log``), so :data:`NUMPY_EXP_LOG_EXACT` is False there and the clusters
 of three or more tracks went by :func:`solve_clusters_loop`, five Python-level calls a cluster.
 :func:`solve_clusters` now enumerates them all in one compiled call
 (``_enumerate_clusters_kernel``), takes the exponentials of all their log weights in one numpy
@@ -101,7 +101,8 @@ marginals in one more (``_marginals_clusters_kernel``).
 Session 16 (helper SPEED2; design change, not bit for bit on AVX-512 CPUs): the enumeration's
 references take libm's ``exp`` / ``log`` (:func:`exp_libm`, :func:`log_libm`: the compiled kernels'
 ``math.exp`` / ``math.log``, element by element) instead of numpy's, so the compiled solution inside
-the one call is the reference's on every CPU (:data:`EXP_LOG_EXACT` True) and the results no longer
+the one call is the reference's on every CPU (until then an import-time check, now
+:data:`NUMPY_EXP_LOG_EXACT`, kept it off on AVX-512 CPUs) and the results no longer
 depend on the CPU's SIMD loops. Where numpy's functions are libm's nothing changes; here some
 clusters' marginals change in the last bits: on the tracker replays (tuning campus 12/77/31,
 crowded 5/12, validation campus 53/44, crowded 41, seeds 0-3) every MOTA, IDF1, miss, false
@@ -424,7 +425,7 @@ class SampleJPDA:
         p = weights.shape[1]
         if self._compiled and EINSUM_DOT_EXACT:  # session 9: one compiled call up to the resampling draws
             sig2 = self.measurement_sigma_m ** 2
-            if self._solve_compiled and EXP_LOG_EXACT:  # session 13: the clusters solved in that call too
+            if self._solve_compiled:  # session 13: the clusters solved in that call too
                 t = weights.shape[0]
                 res = self._finish_solved(_associate_solved_kernel(
                     particles, weights, centroids_m, self.gate_m, self.gate_spread_factor, _row(t, sig2),
@@ -1412,8 +1413,3 @@ NUMPY_EXP_LOG_EXACT = _exp_log_exact()
 """numpy's ``exp`` / ``log`` equal libm's here (checked at import; False on AVX-512 CPUs). Nothing in
 the package depends on it since session 16; the tests comparing against numpy-only references do."""
 
-EXP_LOG_EXACT = True
-"""The compiled ``math.exp`` / ``math.log`` are the references' on every CPU (session 16: the
-enumeration's references take libm's too, :func:`exp_libm`, :func:`log_libm`), so the clusters are
-solved inside the one compiled call everywhere (``SampleJPDA._solve_compiled``); until session 16
-this was ``_exp_log_exact()``, False on AVX-512 CPUs."""

@@ -53,7 +53,6 @@ import numpy as np
 from numba import njit
 
 from trackstamp.tracking.association import (
-    EXP_LOG_EXACT,
     AssociationResult,
     SampleJPDA,
     _associate_rows_kernel,
@@ -292,7 +291,7 @@ class TrackSigmaJPDA(SampleJPDA):
         weights = np.ascontiguousarray(weights, dtype=np.float64)
         centroids_m = np.ascontiguousarray(centroids_m, dtype=np.float64).reshape(-1, 2)
         sig2 = np.ascontiguousarray(sig, dtype=np.float64) ** 2
-        if self._solve_compiled and EXP_LOG_EXACT:  # the clusters solved in the one call (session 13)
+        if self._solve_compiled:  # the clusters solved in the one call (session 13)
             res = self._finish_solved(_associate_solved_kernel(
                 particles, weights, centroids_m, self.gate_m, self.gate_spread_factor, sig2, 2.0 * np.pi * sig2,
                 self.p_detection, self.clutter_density_per_m2, 1.0 - self.p_detection, self.max_events,
