@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import trackstamp.pipeline.frontend as fem
+from trackstamp.stamps.features import occluded_edges
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +23,7 @@ def _ended(log, record: bool):
     from trackstamp.learning.profile import load_default_profile
     from trackstamp.pipeline.build import make_front_end
 
-    out = []
+    out, expected = [], {}
 
     def on_end(summary, buf):
         out.append((summary, None if buf is None else ([p.copy() for p in buf.points_odom_m], list(buf.stamps_s),
@@ -35,14 +36,18 @@ def _ended(log, record: bool):
         if not record:
             fe._record_occlusion = lambda scan, observations: None
         for frame in lg.frames():
-            fe.process(frame)
+            res = fe.process(frame)
+            for o in res.observations:  # the numpy reference on this scan's ranges and the segment's beams
+                b = o.segment.beam_indices
+                expected.setdefault(o.track_id, []).append(
+                    bool(occluded_edges(frame.scan.ranges_m, [b.min()], [b.max()])[0]) if b.size else False)
         fe.finish()
-    return out
+    return out, expected
 
 
 def test_one_flag_per_segment_and_nothing_else_changes(crowded_log) -> None:
-    on = _ended(crowded_log, True)
-    off = _ended(crowded_log, False)
+    on, expected = _ended(crowded_log, True)
+    off, _ = _ended(crowded_log, False)
     assert len(on) == len(off) > 0
     flags = []
     for (s1, b1), (s2, b2) in zip(on, off, strict=True):
@@ -54,6 +59,7 @@ def test_one_flag_per_segment_and_nothing_else_changes(crowded_log) -> None:
         pts2, t2, f2 = b2
         assert t1 == t2 and all(np.array_equal(p, q) for p, q in zip(pts1, pts2, strict=True))
         assert len(f1) == len(pts1) and f2 == []
+        assert f1 == expected[s1.track_id]  # each flag is its own scan's, in order
         flags += f1
     assert 0 < np.mean(flags) < 1  # a crowd hides some edges, not all
 
