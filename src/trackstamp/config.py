@@ -416,7 +416,18 @@ class TrackerConfig(_Section):
                                      "on sliding scenery), and the chain Redetected of those tracks alone")
     chain_min_p_dynamic: float = Field(0.3, ge=0, le=1, description="a chain's measurement needs at least this "
                                        "mean P(dynamic) to give Redetected (scenery: ~0)")
-    chain_window_s: float = Field(1.0, gt=0, description="time span of a chain's motion test")
+    chain_window_s: float = Field(0.75, gt=0, description="time span of a chain's motion test: 0.75 s, just under "
+                                  "persistency.min_age_s, so a chain's evidence is there when the verdict's window "
+                                  "opens (with 1.0 s the far walkers' tracks that the motion detector rarely flags, "
+                                  "median 1.6 s long, had none until 1 s old and were often deleted by rule (b) at "
+                                  "1.56 s before it lifted them). Session 17 (helper PERS), tracker replay seeds 0-3, "
+                                  "1.0 -> 0.75: tuning (campus 12/77/31, crowded 5/12) moving tracks ending "
+                                  "persistent 0.789 -> 0.816, static clutter 0.029 -> 0.029, MOTA 0.720 -> 0.728, "
+                                  "IDF1 0.724 -> 0.723; validation (campus 53/44, crowded 41) 0.820 -> 0.824 (noise), "
+                                  "clutter 0.027 -> 0.032 (crowded 41 0.040), MOTA 0.779 -> 0.779, IDF1 0.731 -> "
+                                  "0.737. Tuning 0.6 s (displacement 0.3 m): 0.816, clutter 0.031, MOTA 0.723; 0.5 s "
+                                  "(0.3 m): 0.806; 0.9 s: 0.806, clutter 0.032, MOTA 0.721; 0.75 s with "
+                                  "displacement 0.35 m or fill 0.5 or vacated 0.25 m: the same figures")
     chain_min_displacement_m: float = Field(0.4, ge=0, description="... displacement over that span")
     chain_line_tol_m: float = Field(0.25, ge=0, description="... every sample within this of the line (a walker's "
                                     "centroid swings with its legs)")

@@ -36,8 +36,9 @@ from trackstamp.records import Pose2D, SegmentBatch
 from trackstamp.tracking.tracker import Tracker
 
 
-def instrumented_replay(data: dict, cfg: TrackstampConfig, a: np.ndarray):
-    """Observations (with P and Redetected), summaries and each track's end reason."""
+def instrumented_replay(data: dict, cfg: TrackstampConfig, a: np.ndarray, seg_p: list | None = None):
+    """Observations (with P and Redetected), summaries and each track's end reason (``seg_p``: a list
+    that gets each observation's segment P(dynamic), in the observations' order)."""
     tracker = Tracker.from_config(cfg.tracker, cfg.persistency, a)
     ctx = {"reason": None, "rows": None}
     reasons: dict[int, str] = {}
@@ -71,6 +72,8 @@ def instrumented_replay(data: dict, cfg: TrackstampConfig, a: np.ndarray):
         for o in tracker.step(stamp, SegmentBatch(stamp, pts, beams, pdyn, bounds), Pose2D(*pose)):
             c = o.segment.points_base_m.mean(axis=0)
             pdyn = o.segment.p_dynamic
+            if seg_p is not None:
+                seg_p.append(np.asarray(pdyn, dtype=np.float64))
             rows.append((o.stamp_s, o.track_id, float(c[0]), float(c[1]), bool(o.redetected),
                          float(o.persistency), float(o.speed_mps), float(pdyn.mean()), int(pdyn.size)))
     ctx["reason"] = None
