@@ -425,7 +425,10 @@ class TrackerConfig(_Section):
                                   "persistent 0.789 -> 0.816, static clutter 0.029 -> 0.029, MOTA 0.720 -> 0.728, "
                                   "IDF1 0.724 -> 0.723; validation (campus 53/44, crowded 41) 0.820 -> 0.824 (noise), "
                                   "clutter 0.027 -> 0.032 (crowded 41 0.040), MOTA 0.779 -> 0.779, IDF1 0.731 -> "
-                                  "0.737. Tuning 0.6 s (displacement 0.3 m): 0.816, clutter 0.031, MOTA 0.723; 0.5 s "
+                                  "0.737; tuning seeds 0-7: 0.798 -> 0.812 (every log up), clutter 0.028 -> 0.027, MOTA 0.722 -> "
+                                  "0.729 (crowded 12 0.715 -> 0.700); re-streamed 3201/3202, fast CV: labels 97.27 "
+                                  "-> 97.57, combined 98.69 -> 98.69, laser SVM UL / TL 97.05 / 97.17 -> 96.89 / "
+                                  "96.88 (within one fold sd). Tuning 0.6 s (displacement 0.3 m): 0.816, clutter 0.031, MOTA 0.723; 0.5 s "
                                   "(0.3 m): 0.806; 0.9 s: 0.806, clutter 0.032, MOTA 0.721; 0.75 s with "
                                   "displacement 0.35 m or fill 0.5 or vacated 0.25 m: the same figures")
     chain_min_displacement_m: float = Field(0.4, ge=0, description="... displacement over that span")
