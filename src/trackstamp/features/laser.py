@@ -28,7 +28,11 @@ returns, N their number:
                      matrix); k = N (one straight line) is a candidate, so the L never fits
                      worse than the line in the squared sense.
  9 ``speed``         ‖v‖ (m/s), the track's speed at this scan (given).
-10 ``max_speed``     the track's running maximum of ``speed`` up to this scan (given).
+10 ``max_speed``     the track's running maximum speed up to this scan (given): by default
+                     (``samples.max_speed_hold_s`` 0.5) the *held* maximum, the running max over
+                     its scans of the lowest ``speed`` over the last 0.5 s (the highest speed it
+                     kept that long, ``features.laser_speed.HeldSpeedMax``); with 0 the running max
+                     of the per-scan ``speed`` (the paper's).
 
 Extensions (ours, not the paper's). Why: the paper's 11 cannot tell a bike from a car or a
 pedestrian by its size once the view hides it (a bike from behind is as narrow as a walker, a
@@ -54,6 +58,14 @@ combined 95.5 -> 95.4 %, bike samples called car 17.0 -> 20.2 %. With h⊥ = (�
                          the running maximum (the name is that variant's).
 14 ``max_across_extent`` likewise of ``across_extent``.
 15 ``max_n_points``      the running maximum of ``n_points``.
+16 ``occluded_frac``     the share of the track's observations so far, this one included, whose
+                         segment has an occluded edge (the beam beside an end hits something more
+                         than 0.3 m nearer, or the end is the field of view's:
+                         ``stamps.features.occluded_edges``, the front end's
+                         ``TrackBuffer.edge_occluded``); the labeller's per-track ``occluded_frac``,
+                         causal. Why: a segment seen in part (a car's corner beside a parked car, a
+                         bike's wheel behind a walker) has the size of a smaller class; the share
+                         tells the classifier that the shape features are lower bounds.
 
 All are causal (past and current scans of the track only), in the spirit of the paper's running
 max speed, so the classifier stays instantaneous and usable online. The front end keeps the
@@ -110,6 +122,38 @@ track's heading) 97.24 | 95.96, SVM 97.37 | 94.34: not worth a layout change. Th
 as a 17th column 98.59 | 96.84 (its running max 98.40 | 98.08): the tracker's speed and its
 running max (walkers over 2.5 m/s at 16-22 % of their samples) are what limits these features.
 
+Session 17 (issue 7, laser classifiers on true labels below Table 2): the held max speed (10)
+and ``occluded_frac`` (16). Measured first offline (the front end's per-scan speeds and
+occlusion flags dumped once per log, the columns replaced / added; same folds and labels as the
+fast CV, laser LogitBoost / SVM, UL then TL), tuning pairs 3201/3202 | 3401/3402, base LB 96.98 /
+97.18, SVM 97.05 / 97.17 | LB 94.44 / 95.38, SVM 94.62 / 94.63 (fold sd 1.1-2.5):
+
+* max_speed as a running quantile of the per-scan speed (walkers above 2.5 m/s: running max 23 /
+  17 % of their samples, q75 2 / 1 %, q90 6 / 3 %): q75 LB 97.35 / 97.43, SVM 97.21 / 97.24 | LB
+  95.01 / 95.44, SVM 95.04 / 94.75 (q60 / q70 / q80 / q90 alike or lower); the running max of a
+  rolling median of 19 scans 97.05 / 97.13, 97.16 / 97.29 | 95.00 / 95.10, 95.08 / 94.91; the
+  held max (rolling minimum of 9 / 19 scans, then the running max) alone: in the combinations
+  below; the per-scan ``speed`` replaced by a rolling median of 5 / 9 scans: lower (LB UL 96.61 |
+  94.53);
+* ``occluded_frac`` as a 17th column: 97.58 / 97.40, 97.92 / 97.60 | 95.05 / 95.84, 95.28 /
+  95.32; this scan's flag instead: (with q75) 97.49 / 97.41, 97.56 / 97.81 | 95.34 / 95.77, 95.36
+  / 95.56; both: no better than the share; the track's age as a column: SVM 95.46 (one fold 89);
+* kept, held max 0.5 s (19 scans) + ``occluded_frac``: 97.79 / 97.55, 98.03 / 97.96 | 96.28 /
+  96.54, 95.75 / 95.60 (q75 + share: 97.51 / 97.58, 98.03 / 98.11 | 95.37 / 96.25, 95.41 /
+  95.39; held 9 scans + share 97.61 / 97.71, 97.88 / 97.81 | 96.09 / 96.47, 95.62 / 95.32; q75 +
+  share + held 19 as an 18th column 97.90 / 97.79, 98.14 / 98.15 | 96.11 / 96.50, 95.58 / 95.72:
+  not worth a second new column); holds of 13 / 27 / 37 scans + share 97.91 / 97.66, 97.84 / 97.92,
+  97.51 / 98.03, 97.81 / 98.07, 97.77 / 97.88, 97.89 / 97.99 | 96.21 / 96.80, 95.62 / 95.46, 95.97 /
+  96.72, 95.62 / 95.86, 96.47 / 96.82, 96.02 / 96.10: 1 s a little higher on 3401/3402 only, 0.5 s
+  kept.
+
+The kept pair through the whole fast CV (the same offline sets; the lead's base of session 16),
+3201/3202 | 3401/3402: laser LD UL / TL 94.07 / 94.60 -> 94.75 / 95.18 | 91.87 / 92.40 -> 92.29 /
+92.69; laser SVM UL general 96.08 -> 97.34 | 93.80 -> 94.99; combined UL 98.69 -> 99.00 | 97.90 ->
+98.17; general (Table 7) 98.14 -> 98.73 | 97.43 -> 97.77; general of every track 95.48 -> 96.93 |
+95.54 -> 96.91; no speed (Table 8, ``occluded_frac`` stays in it) 96.63 -> 97.32 | 96.19 -> 96.65;
+labels and vision unchanged.
+
 A single return has all shape features 0 (no NaN). Segments of the batch are processed
 together: concatenated returns, per-segment sums by ``np.add.reduceat``, no Python loop.
 """
@@ -144,6 +188,7 @@ EXTENSION_FEATURE_NAMES: tuple[str, ...] = (
     "max_along_extent",
     "max_across_extent",
     "max_n_points",
+    "occluded_frac",
 )
 FEATURE_NAMES: tuple[str, ...] = PAPER_FEATURE_NAMES + EXTENSION_FEATURE_NAMES
 N_FEATURES = len(FEATURE_NAMES)
@@ -157,12 +202,14 @@ SPEED_FEATURES: tuple[str, ...] = ("speed", "max_speed", "along_extent", "across
                                    "max_across_extent")
 """The features derived from the track's velocity estimate, dropped for the paper's "no speed"
 variant (Table 8): its two speed features and the four extents along and across the heading
-(the heading is the velocity's direction). ``max_n_points`` does not use the velocity and stays."""
-LAYOUT_VERSION = 3
+(the heading is the velocity's direction). ``max_n_points`` and ``occluded_frac`` do not use the
+velocity and stay."""
+LAYOUT_VERSION = 4
 """The feature layout a saved laser model was trained on: 1 the paper's 11 features (models of
 earlier versions), 2 the 11 and the 5 extensions (``FEATURE_NAMES``) with running maxima of the
 extents, 3 the same with the extents' running statistic of ``samples.extent_statistic`` (the
-median by default). A model folder of another layout is refused at load
+median by default), 4 the 17 of ``FEATURE_NAMES`` (``occluded_frac`` added; ``max_speed`` the
+running quantile of ``samples.max_speed_quantile``). A model folder of another layout is refused at load
 (``pipeline.classify.SupervisedModels.load``)."""
 EXTENT_STATISTICS: tuple[str, ...] = ("max", "median")
 """The running statistics of the heading extents a track may keep (``RunningExtents``)."""
@@ -348,7 +395,7 @@ def _major_angle(a: np.ndarray, b: np.ndarray, d: np.ndarray) -> np.ndarray:
 
 def laser_features_batch(segments_points: Sequence[np.ndarray], sensor_xy_m: np.ndarray,
                          speeds: np.ndarray, max_speeds: np.ndarray, headings_base: np.ndarray | None = None,
-                         history: np.ndarray | None = None) -> np.ndarray:
+                         history: np.ndarray | None = None, occluded_frac: np.ndarray | None = None) -> np.ndarray:
     """(n, ``N_FEATURES``) features (order ``FEATURE_NAMES``) of n segments.
 
     ``segments_points``: n arrays (N_i, 2), N_i ≥ 1, returns in base_link in beam order;
@@ -357,7 +404,8 @@ def laser_features_batch(segments_points: Sequence[np.ndarray], sensor_xy_m: np.
     axis, see ``heading_extents_batch``); ``history`` (n, ``N_HISTORY``) the tracks' running
     statistics of ``HISTORY_NAMES`` with this scan included, as the front end keeps them
     (``RunningExtents``), taken as given for columns 13-15 (None: this segment is its track's
-    only observation so far, and they are its own values).
+    only observation so far, and they are its own values); ``occluded_frac`` (n,) column 16 as
+    given (``FrontEnd`` keeps it per track; None: 0, no occluded edge known).
     """
     n = len(segments_points)
     speeds = np.asarray(speeds, dtype=np.float64).reshape(-1)
@@ -373,6 +421,10 @@ def laser_features_batch(segments_points: Sequence[np.ndarray], sensor_xy_m: np.
         history = np.asarray(history, dtype=np.float64)
         if history.shape != (n, N_HISTORY):
             raise ValueError(f"history needs shape ({n}, {N_HISTORY}), got {history.shape}")
+    if occluded_frac is not None:
+        occluded_frac = np.asarray(occluded_frac, dtype=np.float64).reshape(-1)
+        if occluded_frac.shape != (n,):
+            raise ValueError(f"occluded_frac needs shape ({n},), got {occluded_frac.shape}")
     out = np.zeros((n, N_FEATURES))
     if n == 0:
         return out
@@ -432,6 +484,8 @@ def laser_features_batch(segments_points: Sequence[np.ndarray], sensor_xy_m: np.
     ext = heading_extents_packed(pts, counts, headings_base)
     out[:, 11:13] = ext
     out[:, 13:16] = np.column_stack([ext, cf]) if history is None else history  # own values: no history
+    if occluded_frac is not None:
+        out[:, 16] = occluded_frac
     return out
 
 
@@ -482,11 +536,12 @@ def _l_shape_error(d: np.ndarray, seg: np.ndarray, starts: np.ndarray, counts: n
 
 def laser_features(points_base_m: np.ndarray, sensor_xy_m: np.ndarray, speed_mps: float,
                    max_speed_mps: float, heading_base: np.ndarray | None = None,
-                   history: np.ndarray | None = None) -> np.ndarray:
+                   history: np.ndarray | None = None, occluded_frac: float = 0.0) -> np.ndarray:
     """(``N_FEATURES``,) features of one segment (see ``laser_features_batch``)."""
     return laser_features_batch([points_base_m], sensor_xy_m, np.array([speed_mps]), np.array([max_speed_mps]),
                                 None if heading_base is None else np.reshape(heading_base, (1, 2)),
-                                None if history is None else np.reshape(history, (1, N_HISTORY)))[0]
+                                None if history is None else np.reshape(history, (1, N_HISTORY)),
+                                np.array([occluded_frac]))[0]
 
 
 def heading_extents_batch(segments_points: Sequence[np.ndarray], headings_base: np.ndarray) -> np.ndarray:

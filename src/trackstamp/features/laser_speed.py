@@ -1,5 +1,9 @@
 """A steadier speed for the instantaneous laser features 9 and 10 (``speed``, ``max_speed``).
 
+The default since session 17 is the tracker's speed with its *held* max (``HeldSpeedMax``, end of
+this module; ``samples.max_speed_hold_s``); the centroid speeds below stay selectable
+(``samples.speed_estimator``).
+
 The tracker's per-scan velocity is a poor speed feature: on pure walker tracks of the tuning
 pairs its running maximum is above 2.5 m/s in 16-22 % of the samples although no walker
 exceeds 1.9 m/s (a leg or a neighbour joining the segment moves the centroid by a body width
@@ -46,6 +50,8 @@ laser classifiers gain, the fusion does not: ``config.SamplesConfig.speed_estima
 
 from __future__ import annotations
 
+import math
+from bisect import bisect_left
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -163,3 +169,49 @@ class CentroidSpeeds:
 
     def __len__(self) -> int:
         return len(self._tracks)
+
+
+
+class HeldSpeedMax:
+    """The causal "held" maximum speed of one track: the running maximum, over the track's scans
+    so far, of the lowest per-scan speed of the last ``hold_s`` seconds (the highest speed the track
+    has kept for ``hold_s``): the laser feature ``max_speed`` with ``samples.max_speed_hold_s`` > 0
+    (``features/laser.py``'s module docstring has what was measured).
+
+    Why: the tracker's per-scan speed jumps for a few scans when a leg or a neighbour joins the
+    segment; its running max keeps the worst jump for the rest of the track (walkers above 2.5 m/s
+    at 16-22 % of their samples although none exceeds 1.9), while a jump shorter than ``hold_s``
+    never lowers the window's minimum below a real speed, so it never sets the held max.
+
+    The front end appends each scan's speed to the track's buffer (``TrackBuffer.speeds_mps``, as
+    ``stamps_s``); ``update(stamps_s, speeds_mps, hold_s)`` at a sample reads the scans not seen
+    yet (~7 a sample at 37.5 scans/s and 5 samples/s), each a window of ~19 values: a loop over
+    scans, not points. Windows at the start of a track hold its scans so far.
+    """
+
+    __slots__ = ("_n_seen", "_max")
+
+    def __init__(self) -> None:
+        self._n_seen = 0
+        self._max = -math.inf
+
+    def update(self, stamps_s: Sequence[float], speeds_mps: Sequence[float], hold_s: float) -> float:
+        """The held max (m/s) after the last of ``speeds_mps`` (all of the track's so far, in
+        scan order with their ``stamps_s``; only the unseen tail is read); 0.0 with none."""
+        n = len(speeds_mps)
+        if len(stamps_s) != n or n < self._n_seen:
+            raise ValueError(f"HeldSpeedMax: {n} speeds, {len(stamps_s)} stamps, {self._n_seen} seen already")
+        if not hold_s >= 0:
+            raise ValueError(f"HeldSpeedMax: hold_s must be >= 0, got {hold_s}")
+        best = self._max
+        for e in range(self._n_seen, n):
+            lo = bisect_left(stamps_s, stamps_s[e] - hold_s, 0, e)
+            low = min(speeds_mps[lo:e + 1])
+            if low > best:
+                best = low
+        self._n_seen = n
+        self._max = best
+        return best if n else 0.0
+
+    def __len__(self) -> int:
+        return self._n_seen

@@ -61,6 +61,7 @@ def make_front_end(config: TrackstampConfig, calibration: Calibration, transitio
         speed_estimator=config.samples.speed_estimator,
         speed_window_s=config.samples.speed_window_s,
         speed_consistency_tol_m=config.samples.speed_consistency_tol_m,
+        max_speed_hold_s=config.samples.max_speed_hold_s,
         on_track_end=on_track_end,
     )
 

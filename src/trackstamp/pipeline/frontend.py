@@ -59,7 +59,7 @@ from trackstamp.features.laser import (
     heading_extents_batch,
     heading_extents_packed,
 )
-from trackstamp.features.laser_speed import SPEED_ESTIMATORS, CentroidSpeeds
+from trackstamp.features.laser_speed import SPEED_ESTIMATORS, CentroidSpeeds, HeldSpeedMax
 from trackstamp.records import Calibration, Frame, Pose2D, TrackObservation
 from trackstamp.stamps.features import occluded_edges_packed
 from trackstamp.tracking.tracker import TrackSummary
@@ -410,6 +410,10 @@ class TrackBuffer:
     sensor_odom_m: list[np.ndarray] = field(default_factory=list)
     stamps_s: list[float] = field(default_factory=list)
     max_speed_mps: float = 0.0
+    speeds_mps: list[float] = field(default_factory=list)
+    """The tracker's speed at each observation (as ``stamps_s``): ``FrontEnd.max_speed_hold_s``'s input."""
+    held_speed: HeldSpeedMax = field(default_factory=HeldSpeedMax, repr=False, compare=False)
+    """The held max of ``speeds_mps`` (``FrontEnd.max_speed_hold_s`` > 0)."""
     history: np.ndarray = field(default_factory=lambda: np.zeros(N_HISTORY))
     """(``N_HISTORY``,) the running statistics of ``features.laser.HISTORY_NAMES`` over the track's
     observations so far, this scan's included (``FrontEnd._history``)."""
@@ -426,6 +430,18 @@ class TrackBuffer:
     edge_occluded: list[bool] = field(default_factory=list, repr=False, compare=False)
     """Per observation (as ``points_odom_m``): whether its segment has an occluded edge
     (``stamps.features.occluded_edges``; the labeller's ``occluded_frac``)."""
+    _occluded_count: tuple[int, int] = field(default=(0, 0), repr=False, compare=False)
+
+    def occluded_share(self) -> float:
+        """The share of ``edge_occluded`` that is True (0 before any): the laser feature
+        ``occluded_frac`` at a sample, counted over the flags not seen at the last call only."""
+        seen, count = self._occluded_count
+        flags = self.edge_occluded
+        n = len(flags)
+        if n > seen:
+            count += sum(flags[seen:])
+            self._occluded_count = (n, count)
+        return count / n if n else 0.0
 
     @property
     def heading_odom(self) -> np.ndarray | None:
@@ -453,6 +469,7 @@ class TrackBuffer:
                                   else points_odom_m)
         self.sensor_odom_m.append(np.array([odom_T_laser.x_m, odom_T_laser.y_m]) if sensor_odom_m is None
                                   else sensor_odom_m)
+        self.speeds_mps.append(float(obs.speed_mps))
         self.max_speed_mps = max(self.max_speed_mps, float(obs.speed_mps))
 
 
@@ -474,6 +491,9 @@ class SampleCandidate:
     none yet, the features then use the segment's principal axis)."""
     history: np.ndarray = field(default_factory=lambda: np.zeros(N_HISTORY))
     """(``N_HISTORY``,) the track's running statistics (``TrackBuffer.history``) at this scan."""
+    occluded_frac: float = 0.0
+    """The share of the track's observations so far, this one included, whose segment has an
+    occluded edge (``TrackBuffer.occluded_share``; laser feature 16)."""
 
 
 @dataclass(frozen=True)
@@ -504,9 +524,15 @@ class FrontEnd:
                  heading_min_speed_mps: float = HEADING_MIN_SPEED_MPS, extent_statistic: str = "median",
                  on_track_end: Callable[[TrackSummary, TrackBuffer | None], None] | None = None,
                  speed_estimator: str = "tracker", speed_window_s: float = 2.0,
-                 speed_consistency_tol_m: float | None = 0.15) -> None:
+                 speed_consistency_tol_m: float | None = 0.15, max_speed_hold_s: float = 0.0) -> None:
         if speed_estimator not in SPEED_ESTIMATORS:
             raise ValueError(f"speed_estimator must be one of {SPEED_ESTIMATORS}, got {speed_estimator!r}")
+        if not max_speed_hold_s >= 0.0:
+            raise ValueError(f"max_speed_hold_s must be >= 0, got {max_speed_hold_s}")
+        self.max_speed_hold_s = float(max_speed_hold_s)
+        """The samples' max_speed with the tracker's speed: the running max of the lowest speed
+        of the last ``max_speed_hold_s`` (``HeldSpeedMax`` over ``TrackBuffer.speeds_mps``); 0 the
+        running max of the per-scan speed (the paper's)."""
         self.speed_estimator = speed_estimator
         self._centroid_speeds = None if speed_estimator == "tracker" else \
             CentroidSpeeds(speed_window_s, consistency_tol_m=speed_consistency_tol_m)
@@ -715,6 +741,7 @@ class FrontEnd:
             buf.points_odom_m.append(odom_pts[a:e].copy())
             buf.sensor_odom_m.append(sensor)
             speed = float(obs.speed_mps)
+            buf.speeds_mps.append(speed)
             if speed > buf.max_speed_mps:
                 buf.max_speed_mps = speed
             buf.history = row  # (the fresh headings are in the store already)
@@ -878,6 +905,7 @@ class FrontEnd:
                 buf.points_odom_m.append(odom_pts[a:e].copy())
                 buf.sensor_odom_m.append(sensor)
                 speed = float(obs.speed_mps)
+                buf.speeds_mps.append(speed)
                 if speed > buf.max_speed_mps:  # max(buf.max_speed_mps, speed): the first unless the second is larger
                     buf.max_speed_mps = speed
                 a = e
@@ -919,7 +947,9 @@ class FrontEnd:
                     crop, box = cut
             buf = self.buffers[o.track_id]
             if self._centroid_speeds is None:
-                speed, max_speed = float(o.speed_mps), buf.max_speed_mps
+                speed = float(o.speed_mps)
+                hold = self.max_speed_hold_s
+                max_speed = buf.max_speed_mps if hold <= 0.0 else buf.held_speed.update(buf.stamps_s, buf.speeds_mps, hold)
             else:
                 speed, max_speed = self._centroid_speeds.update(o.track_id, buf.stamps_s, buf.points_odom_m)
                 if self.speed_estimator == "centroid_max":
@@ -928,7 +958,8 @@ class FrontEnd:
             sample.__dict__.update(stamp_s=t, track_id=o.track_id, points_base_m=o.segment.points_base_m,
                                    speed_mps=speed, max_speed_mps=max_speed,
                                    roi_rgb=crop, roi_box=box, velocity_base_mps=velocities[k].copy(),
-                                   heading_base=headings[k].copy(), history=history[k].copy())
+                                   heading_base=headings[k].copy(), history=history[k].copy(),
+                                   occluded_frac=buf.occluded_share())
             out.append(sample)
         return out
 

@@ -168,17 +168,18 @@ def sample_rows_features(rows: SampleRows | Sequence, sensor_xy_m: np.ndarray) -
     """(n, ``N_FEATURES``) laser features of sample rows (a ``SampleRows``) or of a frame's
     ``SampleCandidate`` list: the one call of the batch pipeline and of online retraining."""
     if isinstance(rows, SampleRows):
-        pts, speed, max_speed, head, hist = (rows.points_base_m, rows.speed_mps, rows.max_speed_mps,
-                                             rows.heading_base, rows.history)
+        pts, speed, max_speed, head, hist, occ = (rows.points_base_m, rows.speed_mps, rows.max_speed_mps,
+                                                  rows.heading_base, rows.history, rows.occluded_frac)
     else:
         pts = [r.points_base_m for r in rows]
         speed, max_speed = [r.speed_mps for r in rows], [r.max_speed_mps for r in rows]
         head, hist = [r.heading_base for r in rows], [r.history for r in rows]
+        occ = [r.occluded_frac for r in rows]
     if not len(pts):
         return np.zeros((0, N_LASER_FEATURES))
     return laser_features_batch(pts, sensor_xy_m, np.asarray(speed, dtype=np.float64),
                                 np.asarray(max_speed, dtype=np.float64), np.asarray(head, dtype=np.float64),
-                                np.asarray(hist, dtype=np.float64))
+                                np.asarray(hist, dtype=np.float64), np.asarray(occ, dtype=np.float64))
 
 
 def sample_table(stream: StreamResult, tracks: pd.DataFrame) -> tuple[pd.DataFrame, np.ndarray]:

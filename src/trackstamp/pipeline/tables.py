@@ -84,6 +84,7 @@ class SampleRows:
     velocity_base_mps: list[np.ndarray] = field(default_factory=list)
     heading_base: list[np.ndarray] = field(default_factory=list)
     history: list[np.ndarray] = field(default_factory=list)
+    occluded_frac: list[float] = field(default_factory=list)
     roi_jpeg: list[bytes | None] = field(default_factory=list)
     roi_box: list[tuple[int, int, int, int] | None] = field(default_factory=list)
 
@@ -97,6 +98,7 @@ class SampleRows:
             self.velocity_base_mps.append(s.velocity_base_mps)
             self.heading_base.append(s.heading_base)
             self.history.append(s.history)
+            self.occluded_frac.append(s.occluded_frac)
             if s.roi_rgb is not None:
                 ok, buf = cv2.imencode(".jpg", cv2.cvtColor(s.roi_rgb, cv2.COLOR_RGB2BGR),
                                        [cv2.IMWRITE_JPEG_QUALITY, 95])
