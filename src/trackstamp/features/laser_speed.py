@@ -187,8 +187,8 @@ class HeldSpeedMax:
     The front end appends each scan's speed to the track's buffer (``TrackBuffer.speeds_mps``, as
     ``stamps_s``); ``update(stamps_s, speeds_mps, hold_s)`` at a sample reads the scans not seen
     yet (~7 a sample at 37.5 scans/s and 5 samples/s), each a window of ~19 values, in one
-    compiled call (``_held_kernel``; ~9 us a sample on this machine under load, 29 us as a Python loop). Windows at the start of a track hold its
-    scans so far.
+    compiled call (``_held_kernel``; ~9 us a sample on this machine under load, 29 us as a Python
+    loop). Windows at the start of a track hold its scans so far.
     """
 
     __slots__ = ("_n_seen", "_max")
