@@ -949,7 +949,8 @@ class FrontEnd:
             if self._centroid_speeds is None:
                 speed = float(o.speed_mps)
                 hold = self.max_speed_hold_s
-                max_speed = buf.max_speed_mps if hold <= 0.0 else buf.held_speed.update(buf.stamps_s, buf.speeds_mps, hold)
+                max_speed = buf.max_speed_mps if hold <= 0.0 else \
+                    buf.held_speed.update(buf.stamps_s, buf.speeds_mps, hold)
             else:
                 speed, max_speed = self._centroid_speeds.update(o.track_id, buf.stamps_s, buf.points_odom_m)
                 if self.speed_estimator == "centroid_max":
