@@ -912,11 +912,12 @@ class SamplesConfig(_Section):
                                     "long; features/laser_speed.py HeldSpeedMax); 0: the running max of the "
                                     "per-scan speed (the paper's). Session 17, with the laser feature occluded_frac added, fast CV by "
                                     "track, tuning pairs 3201/3202 ; 3401/3402, before -> after: laser SVM UL 97.05 -> "
-                                    "98.03 ; 94.62 -> 95.75, TL 97.17 -> 97.96 ; 94.63 -> 95.60, LogitBoost UL 96.98 -> "
-                                    "97.79 ; 94.44 -> 96.28, TL 97.18 -> 97.55 ; 95.38 -> 96.54, combined 98.69 -> 99.00 ; "
-                                    "97.90 -> 98.17, general 98.14 -> 98.73 ; 97.43 -> 97.77. Holds of 9 / 13 / 27 / 37 "
-                                    "scans (0.24-1 s) measured within noise of 0.5 s; a running 0.75-quantile instead: "
-                                    "smaller gains (features/laser.py docstring)")
+                                    "97.96 ; 94.62 -> 95.56, TL 97.17 -> 97.89 ; 94.63 -> 95.21, LogitBoost UL 96.98 -> "
+                                    "97.41 ; 94.44 -> 95.95, TL 97.18 -> 97.43 ; 95.38 -> 96.57, combined 98.69 -> 98.95 ; "
+                                    "97.90 -> 98.17, general 98.14 -> 98.73 ; 97.43 -> 97.80; held-out 3101/3102 laser "
+                                    "LogitBoost TL 95.28 -> 96.84, SVM TL 95.11 -> 97.35, combined 98.41 -> 98.90. A 1 s "
+                                    "hold, a window of the last 9-37 observations instead, or a running 0.75-quantile "
+                                    "measured within noise or lower (features/laser.py docstring)")
     speed_window_s: float = Field(2.0, gt=0, description="the centroid speed's window (s)")
     speed_consistency_tol_m: float | None = Field(0.15, ge=0, description="the centroid running max counts only "
                                                   "windows whose centroids fit one straight motion within this "

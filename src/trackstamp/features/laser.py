@@ -138,21 +138,34 @@ fast CV, laser LogitBoost / SVM, UL then TL), tuning pairs 3201/3202 | 3401/3402
 * ``occluded_frac`` as a 17th column: 97.58 / 97.40, 97.92 / 97.60 | 95.05 / 95.84, 95.28 /
   95.32; this scan's flag instead: (with q75) 97.49 / 97.41, 97.56 / 97.81 | 95.34 / 95.77, 95.36
   / 95.56; both: no better than the share; the track's age as a column: SVM 95.46 (one fold 89);
-* kept, held max 0.5 s (19 scans) + ``occluded_frac``: 97.79 / 97.55, 98.03 / 97.96 | 96.28 /
-  96.54, 95.75 / 95.60 (q75 + share: 97.51 / 97.58, 98.03 / 98.11 | 95.37 / 96.25, 95.41 /
-  95.39; held 9 scans + share 97.61 / 97.71, 97.88 / 97.81 | 96.09 / 96.47, 95.62 / 95.32; q75 +
-  share + held 19 as an 18th column 97.90 / 97.79, 98.14 / 98.15 | 96.11 / 96.50, 95.58 / 95.72:
-  not worth a second new column); holds of 13 / 27 / 37 scans + share 97.91 / 97.66, 97.84 / 97.92,
-  97.51 / 98.03, 97.81 / 98.07, 97.77 / 97.88, 97.89 / 97.99 | 96.21 / 96.80, 95.62 / 95.46, 95.97 /
-  96.72, 95.62 / 95.86, 96.47 / 96.82, 96.02 / 96.10: 1 s a little higher on 3401/3402 only, 0.5 s
-  kept.
+* the held max by observation count (rolling minimum of the last N observations, then the
+  running max) + ``occluded_frac``: N = 9 / 13 / 19 / 27 / 37: 97.61 / 97.71, 97.88 / 97.81 |
+  96.09 / 96.47, 95.62 / 95.32; 97.91 / 97.66, 97.84 / 97.92 | 96.21 / 96.80, 95.62 / 95.46; 97.79 /
+  97.55, 98.03 / 97.96 | 96.28 / 96.54, 95.75 / 95.60; 97.51 / 98.03, 97.81 / 98.07 | 95.97 / 96.72,
+  95.62 / 95.86; 97.77 / 97.88, 97.89 / 97.99 | 96.47 / 96.82, 96.02 / 96.10 (q75 + share: 97.51 /
+  97.58, 98.03 / 98.11 | 95.37 / 96.25, 95.41 / 95.39; q75 + share + held 19 as an 18th column
+  97.90 / 97.79, 98.14 / 98.15 | 96.11 / 96.50, 95.58 / 95.72: not worth a second new column);
+* kept, the held max over the last 0.5 s (by time, ``HeldSpeedMax``) + ``occluded_frac``: 97.41 /
+  97.43, 97.96 / 97.89 | 95.95 / 96.57, 95.56 / 95.21 (1 s: 97.48 / 97.50, 97.78 / 97.74 | 95.87 /
+  96.50, 95.32 / 95.15). The 19-observation window measured 0.1-0.4 higher on 7 of the 8 figures
+  (within one fold sd; it also keeps a window's older observations over a gap in the track's
+  observations, where the 0.5 s window after a 0.7 s gap holds one scan); the time window is the
+  one checked on the held-out pair (below), so it stays; the count is a lead for later.
 
-The kept pair through the whole fast CV (the same offline sets; the lead's base of session 16),
-3201/3202 | 3401/3402: laser LD UL / TL 94.07 / 94.60 -> 94.75 / 95.18 | 91.87 / 92.40 -> 92.29 /
-92.69; laser SVM UL general 96.08 -> 97.34 | 93.80 -> 94.99; combined UL 98.69 -> 99.00 | 97.90 ->
-98.17; general (Table 7) 98.14 -> 98.73 | 97.43 -> 97.77; general of every track 95.48 -> 96.93 |
-95.54 -> 96.91; no speed (Table 8, ``occluded_frac`` stays in it) 96.63 -> 97.32 | 96.19 -> 96.65;
-labels and vision unchanged.
+The kept pair through the whole fast CV (the same offline sets, equal to the front end's columns
+bit for bit on 3101/3102 except ``occluded_frac`` at 26 track-ending samples where the dump had no
+flag; the lead's base of session 16), 3201/3202 | 3401/3402: laser LD UL / TL 94.07 / 94.60 ->
+94.63 / 94.96 | 91.87 / 92.40 -> 92.03 / 92.46; laser SVM UL general 96.08 -> 97.21 | 93.80 -> 94.90;
+combined UL 98.69 -> 98.95 | 97.90 -> 98.17; general (Table 7) 98.14 -> 98.73 | 97.43 -> 97.80;
+general of every track 95.48 -> 96.97 | 95.54 -> 96.72; no speed (Table 8, ``occluded_frac``
+stays in it) 96.63 -> 97.32 | 96.19 -> 96.65; labels and vision unchanged.
+
+Checked once on the second held-out pair 3101/3102 (re-streamed with this front end, fast CV;
+before: ``/tmp/DATA/h3101/results.json``, session 16's HEAD), paper in brackets: laser LogitBoost
+UL 94.84 -> 97.00 (93.37), TL 95.28 -> 96.84 +- 1.71 (97.37: still below, within one fold sd); SVM
+UL 94.97 -> 97.29 (94.51), TL 95.11 -> 97.35 (96.02); LD UL 93.05 -> 93.29 (82.41), TL 93.01 ->
+93.60 (92.04); combined UL 98.41 -> 98.90 (96.49); Table 7 97.33 -> 98.15 (95.78); Table 8 95.67 ->
+97.24 (94.46); labels 98.06 and vision 97.84 unchanged.
 
 A single return has all shape features 0 (no NaN). Segments of the batch are processed
 together: concatenated returns, per-segment sums by ``np.add.reduceat``, no Python loop.
