@@ -268,15 +268,39 @@ class TrackerConfig(_Section):
     init_p_dynamic: float = Field(0.6, ge=0, le=1, description="segment mean P(dynamic) to start a track")
     init_min_points: int = Field(2, ge=1, description="returns of a candidate and its close neighbours")
     init_exclusion_m: float = Field(0.8, ge=0, description="no new track this close to a track or another new one")
-    init_explained_beta: float = Field(0.1, ge=0, le=1, description="a segment with sum_t beta_tj above this is explained")
-    init_centre_exclusion_m: float = Field(0.0, ge=0, description="a small track updated this scan excludes new "
+    init_explained_beta: float = Field(0.3, ge=0, le=1, description="a segment with sum_t beta_tj above this is "
+                                       "explained (0.1 before session 17: see centre_inherit)")
+    init_centre_exclusion_m: float = Field(0.4, ge=0, description="a small track updated this scan excludes new "
                                            "tracks only from segments whose centroid lies this close to its mean, "
                                            "and a segment that updated a track starts none (0: off, the return "
                                            "rule init_exclusion_m + extent for every track). 0.4 with "
                                            "init_explained_beta 0.5: second walkers of a group get tracks, mean "
                                            "MOTA +0.012 over init_rule_dynamic alone but crowded5 -0.01 (duplicate "
-                                           "tracks on one walker) and moving tracks ending persistent 0.77 -> 0.69")
+                                           "tracks on one walker) and moving tracks ending persistent 0.77 -> 0.69 (an earlier tracker). "
+                                           "On since session 17 with centre_inherit (there the figures)")
     init_centre_max_extent_m: float = Field(0.4, ge=0, description="... small: extent at most this (pedestrians)")
+    centre_inherit: bool = Field(True, description="a track the centre rule starts within pair_parent_m of a small "
+                                 "track updated this scan (a second walker abreast) is an heir of it, as a cut "
+                                 "run's track (pair_inherit_persistency's rule, pair_grace_s): it takes the "
+                                 "walker's P maximum once it has pair_inherit_min_redetected Redetected of its own "
+                                 "and still walks beside it (False: it earns its verdict alone). Why: 46 % of the tuning "
+                                 "replays' confirmed moving misses were a walker of a pair whose companion's track "
+                                 "reported for both (tests/tracking/trkq7_budget.py, hyp_taken; its own measurement "
+                                 "in ~60 % of them). Session 17, tracker replay seeds 0-3, tuning logs (campus "
+                                 "12/77/31, crowded 5/12), MOTA / IDF1 / moving persistent / static persistent: "
+                                 "base (centre rule off, explained 0.1) 0.720 / 0.724 / 0.789 / 0.029; centre 0.4 "
+                                 "alone 0.734 / 0.721 / 0.787 / 0.025; + explained 0.3 0.741 / 0.729 / 0.734 / "
+                                 "0.024; + explained 0.5 0.741 / 0.724 / 0.710 / 0.025; centre 0.4 + this 0.740 / "
+                                 "0.724 / 0.805 / 0.029; + explained 0.3 (shipped) 0.749 / 0.721 / 0.798 / 0.026, "
+                                 "false positives per log 281 -> 383, switches 29 -> 52, tracker CPU 0.29 -> 0.38 "
+                                 "ms per scan; + explained 0.5 0.749 / 0.718 / 0.791 / 0.026; explained 0.3 with "
+                                 "init_centre_max_extent_m 0.5 0.750 / 0.729 / 0.775 / 0.024; without pair_grace_s for the "
+                                 "heirs 0.744 / 0.731 / 0.734 / 0.025 (most heirs deleted as duplicates before they "
+                                 "settle); heirs settling only >= 0.3 m from their walker 0.748 / 0.721 / 0.798. "
+                                 "Validation (campus 53/44, crowded 41), once: MOTA 0.779 -> 0.787 (campus 53 0.728 "
+                                 "-> 0.757, 44 0.860 -> 0.837, crowded 41 0.749 -> 0.769), IDF1 0.731 -> 0.725, "
+                                 "moving persistent 0.820 -> 0.796, static 0.027 -> 0.026, false positives per log "
+                                 "~254 -> 484")
     init_rule_dynamic: bool = Field(True, description="segments dynamic by the Redetected rule (mean or k-th "
                                     "largest P(dynamic), see redetect_kth) also start tracks, not only those of "
                                     "mean P >= init_p_dynamic: a slow car's or a car's along-itself returns drag "

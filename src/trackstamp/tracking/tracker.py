@@ -55,7 +55,10 @@ Per scan (``step``):
    ``min_points`` returns that no track explains (sum_t beta_tj < ``explained_beta`` and no
    track mean within ``exclusion_m``, or with the initiator's ``centre_exclusion_m`` the
    centroid rule of :meth:`DynamicSegmentInitiator.select`); their first HMM observation is
-   Redetected.
+   Redetected. With ``centre_inherit`` (shipped since session 17, with the centre rule at 0.4 m and
+   ``explained_beta`` 0.3) a track the centre rule starts beside a small track updated that scan (a
+   second walker abreast, on its own measurement) is that walker's heir, as a cut run's track is
+   (:meth:`Tracker._settle_heirs`, ``pair_grace_s``); the figures are in the config's description.
 
 Compiled (session 9): a step is a handful of compiled calls, one per phase: the measurements'
 values (``_scan_stats_kernel``), the association (``association._associate_kernel``), the best
@@ -668,7 +671,7 @@ class Tracker:
                  pair_exclusion_m: float = 0.3, pair_grace_s: float = 0.76, pair_min_gap_m: float = 0.0,
                  pair_max_extent_m: float = 0.5, pair_inherit_persistency: bool = False,
                  pair_inherit_min_redetected: int = 4, pair_parent_m: float = 1.2, pair_max_cos: float = 1.0,
-                 pair_dir_min_speed_mps: float = 0.5) -> None:
+                 pair_dir_min_speed_mps: float = 0.5, centre_inherit: bool = False) -> None:
         self.motion_model = motion_model
         self.centroid_noise = centroid_noise  # per-track association sigma (helper DATMO)
         self.associator = associator
@@ -719,6 +722,7 @@ class Tracker:
         self.pair_parent_m = pair_parent_m  # ... the parent: the nearest pedestrian-sized track this close
         self.pair_max_cos = pair_max_cos  # the runs abreast of a claiming track's velocity (1: not checked)
         self.pair_dir_min_speed_mps = pair_dir_min_speed_mps  # ... of one at least this fast
+        self.centre_inherit = centre_inherit  # a centre-rule track beside a walker: an heir, as a cut run's
         self._pair_heirs: dict[int, _Heir] = {}  # a cut run's track id -> what it may inherit
         self._pair_born: dict[int, float] = {}  # id -> stamp of tracks started on a cut run (pair_grace_s)
         self.random_state = random_state
@@ -801,7 +805,7 @@ class Tracker:
                    "pair_span_m", "pair_max_span_m", "pair_min_sep_m", "pair_part_max_span_m", "pair_claim_m",
                    "pair_exclusion_m", "pair_grace_s", "pair_min_gap_m", "pair_max_extent_m",
                    "pair_inherit_persistency", "pair_inherit_min_redetected", "pair_parent_m", "pair_max_cos",
-                   "pair_dir_min_speed_mps")
+                   "pair_dir_min_speed_mps", "centre_inherit")
         return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise,
                    **{k: getattr(cfg, k) for k in options})
 
@@ -1065,9 +1069,14 @@ class Tracker:
                 parents = None
                 if peeled is not None and self._pairs_on and self.pair_inherit_persistency and pos.shape[0]:
                     parents = self._pair_parents(new, peeled, centroids, pos, small)
+                elif self._centre_heirs_on and pos.shape[0]:
+                    parents = self._centre_parents(new, centroids, pos, kept_updated)
                 observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base, parents))
                 if self.pair_grace_s > 0 and peeled is not None and self._pairs_on:
                     for tid in self._ids[-new.size:][peeled[new]].tolist():
+                        self._pair_born[int(tid)] = stamp_s
+                elif self.pair_grace_s > 0 and parents is not None and self._centre_heirs_on:
+                    for tid in self._ids[-new.size:][parents >= 0].tolist():
                         self._pair_born[int(tid)] = stamp_s
                 if self.centroid_noise is not None:
                     self.centroid_noise.observe(stamp_s, self._ids[-new.size:], np.ones(new.size, bool), centroids[new])
@@ -1330,6 +1339,25 @@ class Tracker:
             if d[i] <= self.pair_parent_m:
                 parents[k] = rows[i]
         return parents if (parents >= 0).any() else None
+
+    @property
+    def _centre_heirs_on(self) -> bool:
+        """Whether tracks started by the initiator's centre rule beside a walker are heirs
+        (``centre_inherit`` with ``centre_exclusion_m`` set and :func:`split_pairs` off)."""
+        return self.centre_inherit and getattr(self.initiator, "centre_exclusion_m", 0.0) > 0 and not self._pairs_on
+
+    def _centre_parents(self, new: np.ndarray, centroids: np.ndarray, pos: np.ndarray,
+                        updated: np.ndarray) -> np.ndarray | None:
+        """(K,) per new segment of ``new``, the row of the track it takes after (``centre_inherit``):
+        the nearest live track updated this scan and small by the initiator's centre rule (extent at
+        most ``centre_max_extent_m``: the walker whose companion the segment is, which the return rule
+        would have let no track start beside) within ``pair_parent_m`` of its centroid, -1 for none;
+        None when no segment has one. The heir then earns the parent's P maximum by
+        :meth:`_settle_heirs`' rule, as a cut run's track does."""
+        small = updated & (self._extent <= self.initiator.centre_max_extent_m) & ~self._lost
+        if not small.any():
+            return None
+        return self._pair_parents(new, np.ones(centroids.shape[0], dtype=bool), centroids, pos, small)
 
     def _initiate(self, stamp_s: float, new: np.ndarray, centroids: np.ndarray, batch: SegmentBatch,
                   odom_T_base: Pose2D, parents: np.ndarray | None = None) -> list[TrackObservation]:
