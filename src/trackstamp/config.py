@@ -268,18 +268,18 @@ class TrackerConfig(_Section):
     init_p_dynamic: float = Field(0.6, ge=0, le=1, description="segment mean P(dynamic) to start a track")
     init_min_points: int = Field(2, ge=1, description="returns of a candidate and its close neighbours")
     init_exclusion_m: float = Field(0.8, ge=0, description="no new track this close to a track or another new one")
-    init_explained_beta: float = Field(0.3, ge=0, le=1, description="a segment with sum_t beta_tj above this is "
-                                       "explained (0.1 before session 17: see centre_inherit)")
-    init_centre_exclusion_m: float = Field(0.4, ge=0, description="a small track updated this scan excludes new "
+    init_explained_beta: float = Field(0.1, ge=0, le=1, description="a segment with sum_t beta_tj above this is "
+                                       "explained (0.3 with centre_inherit: see there)")
+    init_centre_exclusion_m: float = Field(0.0, ge=0, description="a small track updated this scan excludes new "
                                            "tracks only from segments whose centroid lies this close to its mean, "
                                            "and a segment that updated a track starts none (0: off, the return "
                                            "rule init_exclusion_m + extent for every track). 0.4 with "
                                            "init_explained_beta 0.5: second walkers of a group get tracks, mean "
                                            "MOTA +0.012 over init_rule_dynamic alone but crowded5 -0.01 (duplicate "
                                            "tracks on one walker) and moving tracks ending persistent 0.77 -> 0.69 (an earlier tracker). "
-                                           "On since session 17 with centre_inherit (there the figures)")
+                                           "Session 17 with centre_inherit: see there")
     init_centre_max_extent_m: float = Field(0.4, ge=0, description="... small: extent at most this (pedestrians)")
-    centre_inherit: bool = Field(True, description="a track the centre rule starts within pair_parent_m of a small "
+    centre_inherit: bool = Field(False, description="a track the centre rule starts within pair_parent_m of a small "
                                  "track updated this scan (a second walker abreast) is an heir of it, as a cut "
                                  "run's track (pair_inherit_persistency's rule, pair_grace_s): it takes the "
                                  "walker's P maximum once it has pair_inherit_min_redetected Redetected of its own "
@@ -300,7 +300,12 @@ class TrackerConfig(_Section):
                                  "Validation (campus 53/44, crowded 41), once: MOTA 0.779 -> 0.787 (campus 53 0.728 "
                                  "-> 0.757, 44 0.860 -> 0.837, crowded 41 0.749 -> 0.769), IDF1 0.731 -> 0.725, "
                                  "moving persistent 0.820 -> 0.796, static 0.027 -> 0.026, false positives per log "
-                                 "~254 -> 484")
+                                 "~254 -> 484. Downstream (campus 3401/3402 re-streamed, fast CV, base -> on): "
+                                 "persistent "
+                                 "stamped tracks 581 -> 691 (pedestrian 272 -> 356), labels 98.64 +- 0.29 -> 96.57 +- "
+                                 "0.36, combined 97.90 +- 0.95 -> 97.18 +- 1.16, laser SVM UL 94.62 -> 92.53: off "
+                                 "(with init_centre_exclusion_m 0.4, init_explained_beta 0.3) until the labeller "
+                                 "handles the extra walker tracks, as pair_span_m")
     init_rule_dynamic: bool = Field(True, description="segments dynamic by the Redetected rule (mean or k-th "
                                     "largest P(dynamic), see redetect_kth) also start tracks, not only those of "
                                     "mean P >= init_p_dynamic: a slow car's or a car's along-itself returns drag "

@@ -55,7 +55,7 @@ Per scan (``step``):
    ``min_points`` returns that no track explains (sum_t beta_tj < ``explained_beta`` and no
    track mean within ``exclusion_m``, or with the initiator's ``centre_exclusion_m`` the
    centroid rule of :meth:`DynamicSegmentInitiator.select`); their first HMM observation is
-   Redetected. With ``centre_inherit`` (shipped since session 17, with the centre rule at 0.4 m and
+   Redetected. With ``centre_inherit`` (off by default; measured with the centre rule at 0.4 m and
    ``explained_beta`` 0.3) a track the centre rule starts beside a small track updated that scan (a
    second walker abreast, on its own measurement) is that walker's heir, as a cut run's track is
    (:meth:`Tracker._settle_heirs`, ``pair_grace_s``); the figures are in the config's description.
