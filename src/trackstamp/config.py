@@ -305,7 +305,10 @@ class TrackerConfig(_Section):
                                  "stamped tracks 581 -> 691 (pedestrian 272 -> 356), labels 98.64 +- 0.29 -> 96.57 +- "
                                  "0.36, combined 97.90 +- 0.95 -> 97.18 +- 1.16, laser SVM UL 94.62 -> 92.53: off "
                                  "(with init_centre_exclusion_m 0.4, init_explained_beta 0.3) until the labeller "
-                                 "handles the extra walker tracks, as pair_span_m")
+                                 "handles the extra walker tracks, as pair_span_m. Centre rule 0.4 alone: 617 tracks, labels 96.69 "
+                                 "+- 0.26, combined 97.67. But HEAD with only tracker.random_state 1 reads labels 97.05 "
+                                 "+- 0.20 (583 tracks): one tracker seed moves this pair's labels by 1.6, so the "
+                                 "downstream effect needs several tracker seeds to tell")
     init_rule_dynamic: bool = Field(True, description="segments dynamic by the Redetected rule (mean or k-th "
                                     "largest P(dynamic), see redetect_kth) also start tracks, not only those of "
                                     "mean P >= init_p_dynamic: a slow car's or a car's along-itself returns drag "
