@@ -38,6 +38,7 @@ from replay_tracker import load  # sibling script
 
 from trackstamp.config import TrackstampConfig
 from trackstamp.evaluation.metrics import _in_view
+from trackstamp.geometry.boxes import distance_points_to_boxes
 from trackstamp.io.groundtruth import read_groundtruth
 from trackstamp.learning.profile import load_default_profile
 from trackstamp.records import Pose2D
@@ -56,11 +57,8 @@ def nearest_rows(obs: pd.DataFrame, gt: pd.DataFrame) -> tuple[np.ndarray, np.nd
         gi = gidx.get(key)
         if gi is None:
             continue
-        c, s = np.cos(gyaw[gi]), np.sin(gyaw[gi])
-        dx, dy = ox[oi][:, None] - gx[gi][None], oy[oi][:, None] - gy[gi][None]
-        lx = np.maximum(np.abs(c * dx + s * dy) - gl[gi] / 2, 0)
-        ly = np.maximum(np.abs(-s * dx + c * dy) - gw[gi] / 2, 0)
-        d = np.hypot(lx, ly)
+        d = distance_points_to_boxes(np.column_stack([ox[oi], oy[oi]]), np.column_stack([gx[gi], gy[gi]]),
+                                     gyaw[gi], gl[gi], gw[gi])
         # nearest moving box first within 1 m (as the metric's truth), else the nearest box
         mov = gt["speed_mps"].to_numpy(float)[gi] > 0.3
         dm = np.where(mov[None], d, np.inf)

@@ -30,6 +30,7 @@ from replay_tracker import load, score  # sibling script
 
 from trackstamp.config import TrackstampConfig
 from trackstamp.evaluation.metrics import _in_view
+from trackstamp.geometry.boxes import distance_points_to_boxes
 from trackstamp.io.groundtruth import read_groundtruth
 from trackstamp.learning.profile import load_default_profile
 from trackstamp.records import Pose2D, SegmentBatch
@@ -100,11 +101,8 @@ def nearest_objects(obs: pd.DataFrame, gt: pd.DataFrame) -> tuple[np.ndarray, np
         gi = gidx.get(key)
         if gi is None:
             continue
-        c, s = np.cos(gyaw[gi]), np.sin(gyaw[gi])
-        dx, dy = ox[oi][:, None] - gx[gi][None], oy[oi][:, None] - gy[gi][None]
-        lx = np.maximum(np.abs(c * dx + s * dy) - gl[gi] / 2, 0)
-        ly = np.maximum(np.abs(-s * dx + c * dy) - gw[gi] / 2, 0)
-        d = np.hypot(lx, ly)
+        d = distance_points_to_boxes(np.column_stack([ox[oi], oy[oi]]), np.column_stack([gx[gi], gy[gi]]),
+                                     gyaw[gi], gl[gi], gw[gi])
         j = np.argmin(d, axis=1)
         ok = d[np.arange(len(oi)), j] <= 1.0
         obj[oi] = np.where(ok, gid[gi][j], -1)

@@ -4,19 +4,12 @@ track may start the second walker's track (``tracker.split_pairs``)."""
 
 import numpy as np
 
+from tests.tracking.segment_blocks import block_batch as _batch
 from trackstamp.config import PersistencyConfig, TrackerConfig
-from trackstamp.records import Pose2D, SegmentBatch
+from trackstamp.records import Pose2D
 from trackstamp.tracking.tracker import Tracker, split_pairs
 
 _CUT = dict(claim_m=0.5, min_span_m=0.55, max_span_m=1.2, min_sep_m=0.4, part_max_span_m=0.6)
-
-
-def _batch(blocks, stamp=0.0):
-    """A SegmentBatch of (points (N, 2), P(dynamic)) blocks, beams in order."""
-    pts = np.concatenate([b[0] for b in blocks])
-    pdyn = np.concatenate([np.full(len(b[0]), b[1]) for b in blocks])
-    bounds = np.concatenate([[0], np.cumsum([len(b[0]) for b in blocks])])
-    return SegmentBatch(stamp, pts, np.arange(len(pts)), pdyn, bounds)
 
 
 def _pair(x, lateral_m=0.55, n=6):

@@ -6,15 +6,7 @@ its parent, no longer before that age (this file's two tests of that timing were
 
 import numpy as np
 
-from trackstamp.records import SegmentBatch
-
-
-def _batch(blocks, stamp):
-    """A SegmentBatch of (points (N, 2), P(dynamic)) blocks, beams in order."""
-    pts = np.concatenate([b[0] for b in blocks])
-    pdyn = np.concatenate([np.full(len(b[0]), b[1]) for b in blocks])
-    bounds = np.concatenate([[0], np.cumsum([len(b[0]) for b in blocks])])
-    return SegmentBatch(stamp, pts, np.arange(len(pts)), pdyn, bounds)
+from tests.tracking.segment_blocks import block_batch as _batch
 
 
 def test_split_pairs_cuts_only_runs_abreast_of_a_moving_claiming_track():

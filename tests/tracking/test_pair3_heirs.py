@@ -5,25 +5,13 @@ persistency's ``min_age_s`` on, and only while it still walks beside that parent
 wrongly labelled heirs were tracks mostly off their walker (purity <= 0.5: a run on a thing the walker
 passed, or a track that slid onto scenery) that kept the inherited verdict."""
 
-import numpy as np
 
+from tests.tracking.segment_blocks import SCAN_DT_S as _DT
+from tests.tracking.segment_blocks import block_batch as _batch
+from tests.tracking.segment_blocks import body_returns as _body
 from trackstamp.config import PersistencyConfig, TrackerConfig
-from trackstamp.records import Pose2D, SegmentBatch
+from trackstamp.records import Pose2D
 from trackstamp.tracking.tracker import Tracker
-
-_DT = 1 / 37.5
-
-
-def _batch(blocks, stamp):
-    """A SegmentBatch of (points (N, 2), P(dynamic)) blocks, beams in order."""
-    pts = np.concatenate([b[0] for b in blocks])
-    pdyn = np.concatenate([np.full(len(b[0]), b[1]) for b in blocks])
-    bounds = np.concatenate([[0], np.cumsum([len(b[0]) for b in blocks])])
-    return SegmentBatch(stamp, pts, np.arange(len(pts)), pdyn, bounds)
-
-
-def _body(x, y, n=6):
-    return np.column_stack([np.full(n, x), np.linspace(-0.15, 0.15, n) + y])
 
 
 def _tracker(seed=3, **over):

@@ -6,25 +6,13 @@ of a pair whose companion's track reported for both (``tests/tracking/trkq7_budg
 ``hyp_taken``), and the centre rule alone gave the second walkers tracks that mostly ended not
 persistent."""
 
-import numpy as np
 
+from tests.tracking.segment_blocks import SCAN_DT_S as _DT
+from tests.tracking.segment_blocks import block_batch as _batch
+from tests.tracking.segment_blocks import body_returns as _body
 from trackstamp.config import PersistencyConfig, TrackerConfig
-from trackstamp.records import Pose2D, SegmentBatch
+from trackstamp.records import Pose2D
 from trackstamp.tracking.tracker import Tracker
-
-_DT = 1 / 37.5
-
-
-def _batch(blocks, stamp):
-    """A SegmentBatch of (points (N, 2), P(dynamic)) blocks, beams in that order."""
-    pts = np.concatenate([b[0] for b in blocks])
-    pdyn = np.concatenate([np.full(len(b[0]), b[1]) for b in blocks])
-    bounds = np.concatenate([[0], np.cumsum([len(b[0]) for b in blocks])])
-    return SegmentBatch(stamp, pts, np.arange(len(pts)), pdyn, bounds)
-
-
-def _body(x, y, n=6):
-    return np.column_stack([np.full(n, x), np.linspace(-0.15, 0.15, n) + y])
 
 
 def _run(inherit, seed, second_every=1, n_scans=260, speed_mps=1.2, offset_m=0.6):
