@@ -60,7 +60,7 @@ CORRUPTION_SEED = 8_000
 CACHE_VERSION = 10  # 3: tracks carry the motion extents; 4: and the median range; 5: vision low-pass block;
 # 6: tracks carry their majority ground-truth object (gt_object_id); 7: vision box_size block (943 columns);
 # 8: tracks carry the viewing-quality features (stamps.features.VIEW_FEATURE_NAMES); 9: and occluded_frac;
-# 10: the laser features gain occluded_frac (17 columns) and max_speed is the running quantile
+# 10: the laser features gain occluded_frac (17 columns) and max_speed is the held max
 
 
 @dataclass(frozen=True)

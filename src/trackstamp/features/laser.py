@@ -222,7 +222,7 @@ LAYOUT_VERSION = 4
 earlier versions), 2 the 11 and the 5 extensions (``FEATURE_NAMES``) with running maxima of the
 extents, 3 the same with the extents' running statistic of ``samples.extent_statistic`` (the
 median by default), 4 the 17 of ``FEATURE_NAMES`` (``occluded_frac`` added; ``max_speed`` the
-running quantile of ``samples.max_speed_quantile``). A model folder of another layout is refused at load
+held max of ``samples.max_speed_hold_s``). A model folder of another layout is refused at load
 (``pipeline.classify.SupervisedModels.load``)."""
 EXTENT_STATISTICS: tuple[str, ...] = ("max", "median")
 """The running statistics of the heading extents a track may keep (``RunningExtents``)."""
