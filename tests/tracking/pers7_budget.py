@@ -33,12 +33,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from pers_breakdown import instrumented_replay  # sibling script
+from pers_breakdown import instrumented_replay, scan_box_distances  # sibling script
 from replay_tracker import load  # sibling script
 
 from trackstamp.config import TrackstampConfig
 from trackstamp.evaluation.metrics import _in_view
-from trackstamp.geometry.boxes import distance_points_to_boxes
 from trackstamp.io.groundtruth import read_groundtruth
 from trackstamp.learning.profile import load_default_profile
 from trackstamp.records import Pose2D
@@ -46,19 +45,9 @@ from trackstamp.records import Pose2D
 
 def nearest_rows(obs: pd.DataFrame, gt: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     """Per observation: the ground-truth row of the nearest box (-1: no box that scan) and its distance."""
-    okey = np.round(obs["t_s"].to_numpy() * 1e6).astype(np.int64)
-    gkey = np.round(gt["t_s"].to_numpy() * 1e6).astype(np.int64)
-    gidx = pd.Series(np.arange(len(gt))).groupby(gkey).indices
     row = np.full(len(obs), -1, dtype=np.int64)
     dist = np.full(len(obs), np.inf)
-    gx, gy, gyaw, gl, gw = (gt[c].to_numpy(float) for c in ("x_m", "y_m", "yaw_rad", "length_m", "width_m"))
-    ox, oy = obs["x_m"].to_numpy(float), obs["y_m"].to_numpy(float)
-    for key, oi in pd.Series(np.arange(len(obs))).groupby(okey).indices.items():
-        gi = gidx.get(key)
-        if gi is None:
-            continue
-        d = distance_points_to_boxes(np.column_stack([ox[oi], oy[oi]]), np.column_stack([gx[gi], gy[gi]]),
-                                     gyaw[gi], gl[gi], gw[gi])
+    for oi, gi, d in scan_box_distances(obs, gt):
         # nearest moving box first within 1 m (as the metric's truth), else the nearest box
         mov = gt["speed_mps"].to_numpy(float)[gi] > 0.3
         dm = np.where(mov[None], d, np.inf)

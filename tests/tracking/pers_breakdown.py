@@ -86,23 +86,27 @@ def instrumented_replay(data: dict, cfg: TrackstampConfig, a: np.ndarray, seg_p:
     return obs, tracks
 
 
-def nearest_objects(obs: pd.DataFrame, gt: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    """Per observation: the nearest box's object id (-1: none within 1 m) and whether it moves."""
+def scan_box_distances(obs: pd.DataFrame, gt: pd.DataFrame):
+    """Per scan with both observations and boxes: (observation rows, box rows, (n, m) box distances)."""
     okey = np.round(obs["t_s"].to_numpy() * 1e6).astype(np.int64)
     gkey = np.round(gt["t_s"].to_numpy() * 1e6).astype(np.int64)
     gidx = pd.Series(np.arange(len(gt))).groupby(gkey).indices
-    obj = np.full(len(obs), -1, dtype=np.int64)
-    mov = np.zeros(len(obs), dtype=bool)
-    gid = pd.factorize(gt["object_id"])[0]
     gx, gy, gyaw, gl, gw = (gt[c].to_numpy(float) for c in ("x_m", "y_m", "yaw_rad", "length_m", "width_m"))
-    gm = gt["speed_mps"].to_numpy(float) > 0.3
     ox, oy = obs["x_m"].to_numpy(float), obs["y_m"].to_numpy(float)
     for key, oi in pd.Series(np.arange(len(obs))).groupby(okey).indices.items():
         gi = gidx.get(key)
-        if gi is None:
-            continue
-        d = distance_points_to_boxes(np.column_stack([ox[oi], oy[oi]]), np.column_stack([gx[gi], gy[gi]]),
-                                     gyaw[gi], gl[gi], gw[gi])
+        if gi is not None:
+            yield oi, gi, distance_points_to_boxes(np.column_stack([ox[oi], oy[oi]]),
+                                                   np.column_stack([gx[gi], gy[gi]]), gyaw[gi], gl[gi], gw[gi])
+
+
+def nearest_objects(obs: pd.DataFrame, gt: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Per observation: the nearest box's object id (-1: none within 1 m) and whether it moves."""
+    obj = np.full(len(obs), -1, dtype=np.int64)
+    mov = np.zeros(len(obs), dtype=bool)
+    gid = pd.factorize(gt["object_id"])[0]
+    gm = gt["speed_mps"].to_numpy(float) > 0.3
+    for oi, gi, d in scan_box_distances(obs, gt):
         j = np.argmin(d, axis=1)
         ok = d[np.arange(len(oi)), j] <= 1.0
         obj[oi] = np.where(ok, gid[gi][j], -1)
