@@ -464,7 +464,12 @@ def _predict_split_kernel(a, state, dt_s, accel_step, turn_step, jitter, max_spe
     input: the caller runs ``_predict_trig_kernel``). Per block of ``_SPLIT_BLOCK`` particles the
     normals are drawn first (the same stream, the same order: four per particle), then the
     arithmetic runs without branches (selects), which LLVM vectorises (AVX2: 4 lanes):
-    ~14 -> ~7 ns a particle for the arithmetic, the draws unchanged (~13 ns)."""
+    ~14 -> ~7 ns a particle for the arithmetic, the draws unchanged (~13 ns). The draws are
+    stored by kind (speed, turn, x, y: four rows of the block) rather than particle by particle,
+    so the vectorised arithmetic reads them contiguously instead of gathering them at stride 4
+    (session 18; the same draws in the same order, the same operations: on the bench's crowded
+    log's recorded calls (~4,900 particles) 81.5 -> 71.2 us a call, in-process, warm inputs,
+    alternating order, fastest of 6)."""
     n = a.shape[0]
     if not (max_turn * dt_s < 0.198 and math.isfinite(turn_step)):
         return False
@@ -475,35 +480,39 @@ def _predict_split_kernel(a, state, dt_s, accel_step, turn_step, jitter, max_spe
     if bad:
         return False
     nz = np.empty(4 * _SPLIT_BLOCK)
+    n0, n1, n2, n3 = (nz[:_SPLIT_BLOCK], nz[_SPLIT_BLOCK:2 * _SPLIT_BLOCK], nz[2 * _SPLIT_BLOCK:3 * _SPLIT_BLOCK],
+                      nz[3 * _SPLIT_BLOCK:])
     s = state[0]
     for lo in range(0, n, _SPLIT_BLOCK):
         hi = min(n, lo + _SPLIT_BLOCK)
-        for k in range(4 * (hi - lo)):
-            s, nz[k] = _normal(s)
-        _split_arithmetic(flat[TRIG_DIM * lo:TRIG_DIM * hi], nz, hi - lo, dt_s, accel_step, turn_step, jitter,
-                          max_speed, max_turn)
+        for i in range(hi - lo):  # the same draws in the same order, stored by kind (session 18)
+            s, n0[i] = _normal(s)
+            s, n1[i] = _normal(s)
+            s, n2[i] = _normal(s)
+            s, n3[i] = _normal(s)
+        _split_arithmetic(flat[TRIG_DIM * lo:TRIG_DIM * hi], n0, n1, n2, n3, hi - lo, dt_s, accel_step, turn_step,
+                          jitter, max_speed, max_turn)
     state[0] = s
     return True
 
 
 @njit(inline="always", error_model="numpy")
-def _split_arithmetic(a, nz, n, dt_s, accel_step, turn_step, jitter, max_speed,
+def _split_arithmetic(a, n0, n1, n2, n3, n, dt_s, accel_step, turn_step, jitter, max_speed,
                       max_turn):  # pragma: no cover - compiled
-    """``n`` particles of the flat (n * 7,) ``a`` in place with their normals ``nz`` (4 per
-    particle): :func:`_predict_trig_kernel`'s operations, the branches as selects and the series
+    """``n`` particles of the flat (n * 7,) ``a`` in place with their normals ``n0`` .. ``n3`` (speed,
+    turn rate, x, y; one row each): :func:`_predict_trig_kernel`'s operations, the branches as selects and the series
     of :func:`_small_cos_sin` and :func:`_sinc` (the caller checked their range). A loop from 0
     over a block's own view: from an offset (``range(lo, hi)``) LLVM does not vectorise it."""
     two_pi = 2.0 * np.pi
     for i in range(n):
         b = TRIG_DIM * i
-        q = 4 * i
         h0 = a[b + 2]
         v0 = a[b + 3]
         w0 = a[b + 4]
         c0 = a[b + 5]
         s0 = a[b + 6]
-        v1 = nz[q] * accel_step + v0
-        w1 = nz[q + 1] * turn_step + w0
+        v1 = n0[i] * accel_step + v0
+        w1 = n1[i] * turn_step + w0
         w1 = min(max(w1, -max_turn), max_turn)
         rev = v1 < 0
         h0 = h0 + np.pi if rev else h0
@@ -520,8 +529,8 @@ def _split_arithmetic(a, nz, n, dt_s, accel_step, turn_step, jitter, max_speed,
         cm = c0 * ch - s0 * sh
         sm = s0 * ch + c0 * sh
         chord = sinc * (v * dt_s)
-        a[b] = (cm * chord + a[b]) + nz[q + 2] * jitter
-        a[b + 1] = (sm * chord + a[b + 1]) + nz[q + 3] * jitter
+        a[b] = (cm * chord + a[b]) + n2[i] * jitter
+        a[b + 1] = (sm * chord + a[b + 1]) + n3[i] * jitter
         h1 = h0 + dh + np.pi
         h1 = h1 + two_pi if h1 < 0.0 else (h1 - two_pi if h1 >= two_pi else h1)
         a[b + 2] = h1 - np.pi
