@@ -467,9 +467,10 @@ def _predict_split_kernel(a, state, dt_s, accel_step, turn_step, jitter, max_spe
     ~14 -> ~7 ns a particle for the arithmetic, the draws unchanged (~13 ns). The draws are
     stored by kind (speed, turn, x, y: four rows of the block) rather than particle by particle,
     so the vectorised arithmetic reads them contiguously instead of gathering them at stride 4
-    (session 18; the same draws in the same order, the same operations: on the bench's crowded
-    log's recorded calls (~4,900 particles) 81.5 -> 71.2 us a call, in-process, warm inputs,
-    alternating order, fastest of 6)."""
+    (session 18; the same draws in the same order, the same operations: on the 746 recorded calls
+    of the bench's crowded log, ~4,900 particles each, 86-87 -> 74-76 us a call against the
+    session-17 kernel in the same process, warm inputs, order alternated, fastest of 6, three rounds).
+    Of what is left, ~52 us are the 4 normals a particle (~2.6 ns a draw)."""
     n = a.shape[0]
     if not (max_turn * dt_s < 0.198 and math.isfinite(turn_step)):
         return False
