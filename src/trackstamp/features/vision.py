@@ -208,6 +208,28 @@ no longer enlarged, only averaged; 796 columns) in place of the 64 px ones −0.
 −0.3/−0.3/+0.7/−0.3, beside them (1,739 columns, ~1.4× the extraction time) +0.1/+0.3/−0.1/+0.3 and
 +0.4/+0.5/+0.6/−0.3: no consistent gain at 80–100 %.
 
+Session 18 (FIG8; measured, none landed; the features and the corruption unchanged). Where the
+errors at 100 % corrupted are, tuning pairs campus 3201/3202 | 3401/3402 (cache v10, ``experiments.cv``'s
+folds, labels and ``_fit``, general samples with an ROI; self-supervised / true-label retraining at 0 and
+100 %: 97.4 / 98.1, 92.1 / 92.3 | 97.7 / 98.0, 92.0 / 91.5): half the errors are bikes (bike recall 55 | 64 %
+against 81 | 88 % clean; bike → pedestrian 100 | 93, bike → car 33 | 32 of 236 | 257 errors; then
+car → pedestrian 44 | 62, pedestrian → bike 35 | 46), the most with a box 32–48 px high (27 | 25 % of
+the samples, 45 | 33 % of the errors). Boxes ≤ 32 px high are 9 % of the samples and 11 | 8 % of the errors
+(accuracy 90.3 | 92.7 %): not over-represented, so weighting or skipping them in training was not run. The
+labels cost nothing on these pairs (the folds' unsupervised labels of the training ROIs are 99.1 | 98.6 % right;
+self-supervised minus true-label retraining at 100 % −0.3 | +0.5): the classifier on the corrupted crops
+is the bound. Classifier variants, paired over the 5 folds, self-supervised at 0 / 100 %: class-balanced
+sample weights (LogitBoost's Newton weights × n / (J n_class)) −0.1 / +0.15 | −0.0 / −0.3; iterations (one
+240-iteration fit read at 20…240) 40 / 80 / 160 / 240: 97.1/97.4/97.8/97.7 and 91.6/92.1/92.4/92.3 |
+97.6/97.7/97.9/97.7 and 91.5/92.0/91.2/91.2 (more iterations help one pair and cost the other 0.7 at
+100 %); ν 0.25 at 80 / 160 / 240 / 320 iterations (3401/3402 only) 97.8/97.5/97.8/97.9 and
+91.7/91.9/91.3/91.2; a random half of the columns searched per iteration +0.2 / −0.1 (3201/3202 only); the
+vision LD alone 95.8 / 87.9 (3201/3202); a shrinkage LDA's (Ledoit-Wolf, z-scores) three class scores,
+out-of-fold over 5 track folds on the training rows, appended as columns for the LogitBoost
++0.50 ± 0.15 / +0.37 ± 0.27 (5 and 4 of 5 folds up) | +0.29 ± 0.57 / −0.24 ± 0.24 (1 of 5 up at 100 %), and
+with the LDA on the pyramid_stats, low-pass and box columns only −0.24 / −0.45 on 3401/3402 (not run on
+3201/3202). None holds on both pairs; 3101/3102 was not checked.
+
 Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
 image, Haar sums as one sparse product with the integral images, histograms by one
 ``bincount``). Two blocks are computed for the whole batch by hand rather than by a library
