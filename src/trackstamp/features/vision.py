@@ -215,7 +215,8 @@ folds, labels and ``_fit``, general samples with an ROI; self-supervised / true-
 against 81 | 88 % clean; bike → pedestrian 100 | 93, bike → car 33 | 32 of 236 | 257 errors; then
 car → pedestrian 44 | 62, pedestrian → bike 35 | 46), the most with a box 32–48 px high (27 | 25 % of
 the samples, 45 | 33 % of the errors). Boxes ≤ 32 px high are 9 % of the samples and 11 | 8 % of the errors
-(accuracy 90.3 | 92.7 %): not over-represented, so weighting or skipping them in training was not run. The
+(accuracy 90.3 | 92.7 %): not over-represented; their corrupted training ROIs weighted 0.3 moved 100 % by
+−0.18 ± 0.35 on 3201/3202 (the only pair run). The
 labels cost nothing on these pairs (the folds' unsupervised labels of the training ROIs are 99.1 | 98.6 % right;
 self-supervised minus true-label retraining at 100 % −0.3 | +0.5): the classifier on the corrupted crops
 is the bound. Classifier variants, paired over the 5 folds, self-supervised at 0 / 100 %: class-balanced
