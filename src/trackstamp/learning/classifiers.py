@@ -87,6 +87,29 @@ samples 57 are cars, 31 of them cars seen end-on as 1-3 returns (a corner beside
 30 such samples wrong), 27 other bikes, 33 walkers; its walkers' running ``max_speed`` exceeds
 2.5 m/s at 19 % of their samples.
 
+The laser ``max_speed`` for LogitBoost (session 18, issue 7: laser LogitBoost TL 97.35 on 3101/3102
+against the paper's 97.37), nothing kept (here, not in ``features/laser.py``, so that the stream's
+source hash stays).
+The tracker's speed at a track's first observation is always 0 (the new filter), so the held max
+is 0 for every track's first 0.5 s (99.7 % of the tracks' first samples; none after 0.5 s); 37 of
+the 80 laser LogitBoost TL errors on 3201/3202 are such first samples (12.5 % of them wrong, 1.4 %
+after 1 s). Measured offline (the front end's per-observation speeds dumped once per log; the held
+max rebuilt from them equals column 10 bit for bit on all four logs), the same folds and labels as
+the fast CV, laser LogitBoost UL / TL then SVM UL / TL, tuning pairs 3201/3202 | 3401/3402, base
+97.02 / 97.09, 97.74 / 97.58 | 96.07 / 96.77, 96.16 / 96.13 (fold sd 0.4-1.9):
+
+* the birth's 0 left out of the held max: 96.94 / 97.23, 97.37 / 97.47 | 95.53 / 96.16, 95.93 /
+  95.93 (the 0 is a "young track" flag the classifiers use);
+* before the track is 0.5 s old, the running max / the current speed instead of the held max:
+  96.92 / 97.41, 97.65 / 97.57 | 95.86 / 96.41, 96.12 / 95.83; 96.84 / 97.06, 97.58 / 97.64 | 96.19 /
+  96.55, 96.20 / 95.94;
+* the window of the last 0.5 s or the last N observations, whichever holds more (a far track's
+  sparse observations): N = 7 / 10 / 13 / 19: LogitBoost TL 97.25 / 97.46 / 97.09 / 97.39 | 96.80 /
+  97.01 / 96.64 / 96.71, SVM TL within 0.16 of base: no plateau (N = 10's +0.37 / +0.24 sits between
+  7's +0.16 / +0.03 and 13's 0.00 / -0.13), noise; the last 19 observations alone equal N = 19;
+* an 18th column, LogitBoost only: n_points·range 97.02 / 97.05 | 96.12 / 96.79; max_n_points·
+  range 97.06 / 97.24 | 95.94 / 96.94; max_speed·max_across_extent 96.88 / 97.12 | 96.25 / 96.44.
+
 Models are stored with skops (``save_model`` / ``load_model``): loading accepts only the
 types in ``TRUSTED_TYPES``; anything else, a broken file or another format version raises
 ``InputError`` (a tampered or foreign model folder is refused, not executed).

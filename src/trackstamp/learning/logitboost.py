@@ -16,7 +16,12 @@ deviance gradient) update. The algorithm, for J classes and N samples:
 ν (``learning_rate``) is the shrinkage of Friedman, Hastie & Tibshirani (2000, §10; ESL §10.12);
 ν = 1 is the paper's plain LogitBoost. On the laser features more rounds, ν < 1 or deeper trees
 did not help (session 16, measured in ``learning/classifiers.py``'s docstring): the laser
-LogitBoost keeps the paper's 40 plain stumps.
+LogitBoost keeps the paper's 40 plain stumps. Nor did (session 18, fast CV folds, laser UL / TL,
+tuning pairs 3201/3202 | 3401/3402, base 97.02 / 97.09 | 96.07 / 96.77): fewer or a few more rounds
+(20 / 30 / 50: 97.08 / 97.03, 96.81 / 97.27, 96.84 / 97.24 | 95.80 / 96.32, 95.81 / 96.57, 96.04 /
+96.73), ``max_z`` 2 / 3 (96.79 / 97.31, 96.77 / 97.16 | 95.83 / 96.42, 95.96 / 96.94), ``max_bins``
+64 / 1024 (96.98 / 97.12, 96.88 / 97.22 | 95.94 / 96.57, 96.04 / 96.91): all within 0.35 of base
+(fold sd 0.7-1.6), none up on both pairs in both UL and TL.
 
 The stump search is vectorised over all features and thresholds: each feature is cut once at
 up to ``max_bins − 1`` candidate thresholds (the midpoints between sorted distinct values, or
