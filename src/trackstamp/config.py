@@ -463,6 +463,28 @@ class TrackerConfig(_Section):
                                   "96.88 (within one fold sd). Tuning 0.6 s (displacement 0.3 m): 0.816, clutter 0.031, MOTA 0.723; 0.5 s "
                                   "(0.3 m): 0.806; 0.9 s: 0.806, clutter 0.032, MOTA 0.721; 0.75 s with "
                                   "displacement 0.35 m or fill 0.5 or vacated 0.25 m: the same figures")
+    chain_speed_min_span_s: float = Field(0.4, ge=0, description="> 0: Y's speed part (redetect_min_speed_mps), "
+                                          "the chains' test and the deleter's rules (b)/(c) read the larger of "
+                                          "the particles' speed and the speed of a least-squares line through "
+                                          "the track's chain (its measured centroids over ~chain_window_s, "
+                                          "MotionChains.line_speed), once the chain's samples span at least "
+                                          "this (0: the particles' speed). Why: a far walker's particle speed "
+                                          "dips under static_speed_mps for a scan or two (median 1.0-1.4 m/s, "
+                                          "at deletion 0.1-0.5) and rule (b) ends it at min_age_static_s at "
+                                          "once; under redetect_min_speed_mps its dynamic segments are "
+                                          "NonRedetected. Session 18 (helper PERS8), tracker replay, tuning "
+                                          "logs (campus 12/77/31, crowded 5/12), seeds 0-3 / 4-7, off -> 0.4: "
+                                          "moving tracks ending persistent 0.816 -> 0.827 / 0.808 -> 0.830 "
+                                          "(seeds 4-7: every log up), static clutter 0.029 -> 0.031 / 0.025 -> "
+                                          "0.034, MOTA 0.728 -> 0.725 / 0.730 -> 0.725, IDF1 0.723 -> 0.729 / "
+                                          "0.724 -> 0.725, false positives per log 288 -> 350 / 263 -> 352 "
+                                          "(scenery clutter); validation (campus 53/44, crowded 41, seeds 0-3, "
+                                          "once) 0.824 -> 0.848, clutter 0.032 -> 0.028, MOTA 0.779 -> 0.782, "
+                                          "IDF1 0.737 -> 0.735. Span 0.7: tuning 0.824 / 0.031 / 0.726. The line "
+                                          "speed only where a chain moves (the motion detector's Redetected "
+                                          "keeps the particles' speed): seeds 0-3 / 4-7 0.820 / 0.822, clutter "
+                                          "0.027 / 0.031, MOTA 0.731 / 0.727, false positives 287 / 317. The "
+                                          "deleter alone: 0.821, 0.028, MOTA 0.726 (seeds 0-3)")
     chain_min_displacement_m: float = Field(0.4, ge=0, description="... displacement over that span")
     chain_line_tol_m: float = Field(0.25, ge=0, description="... every sample within this of the line (a walker's "
                                     "centroid swings with its legs)")

@@ -301,6 +301,45 @@ def _moving_vacated_kernel(rows, stamp, old_before, min_disp, tol, min_fill, max
 
 
 @njit(cache=True, error_model="numpy")
+def _line_speed_kernel(rows, min_span, t, xy, out):  # pragma: no cover - compiled
+    """Per track (``rows`` its chain row, -1: none) the speed of a least-squares line x(t), y(t)
+    through its chain's samples, into ``out``: 0 where it has no chain or its samples span less
+    than ``min_span`` s (``MotionChains.line_speed``)."""
+    s = t.shape[1]
+    for q in range(rows.shape[0]):
+        out[q] = 0.0
+        r = rows[q]
+        if r < 0:
+            continue
+        n = 0
+        lo = np.inf
+        hi = -np.inf
+        st = sx = sy = 0.0
+        for k in range(s):
+            v = t[r, k]
+            if v == v:
+                n += 1
+                lo = v if v < lo else lo
+                hi = v if v > hi else hi
+                st += v
+                sx += xy[r, k, 0]
+                sy += xy[r, k, 1]
+        if n < 3 or not hi - lo >= min_span:
+            continue
+        tm, xm, ym = st / n, sx / n, sy / n
+        stt = stx = sty = 0.0
+        for k in range(s):
+            v = t[r, k]
+            if v == v:
+                dt = v - tm
+                stt += dt * dt
+                stx += dt * (xy[r, k, 0] - xm)
+                sty += dt * (xy[r, k, 1] - ym)
+        if stt > 0:
+            out[q] = np.sqrt(stx * stx + sty * sty) / stt
+
+
+@njit(cache=True, error_model="numpy")
 def _isin_kernel(a, b):  # pragma: no cover - compiled
     """``np.isin(a, b)`` of two 1-D int64 arrays (a few dozen chains and tracks: a loop, no sort)."""
     out = np.zeros(a.shape[0], dtype=np.bool_)
@@ -589,6 +628,20 @@ class MotionChains:
             if big.size:
                 ok[big] = self._large_moving(stamp_s, rows[big], points_base_m, base_T_odom)
         return ok
+
+    def line_speed(self, rows: np.ndarray, min_span_s: float) -> np.ndarray:
+        """(T,) speed of a least-squares line through each chain's samples (the track's measured
+        centroids of its last ~``window_s`` of updates, a coasting track's too; ``rows`` from
+        :meth:`follow`): 0 for a track without a chain or whose samples span under ``min_span_s``.
+        Why: the particle filter's speed of a far walker seen by 1-2 returns dips under the
+        deleter's ``static_speed_mps`` for a scan or two while it walks 1.0-1.5 m/s, and rule (b)
+        ends it at once; the line through its centroids keeps its pace. The tracker's
+        ``chain_speed_min_span_s`` (config) gates Y and the deleter's rules (b)/(c) with the
+        larger of the two speeds."""
+        out = np.empty(rows.size)
+        if rows.size:
+            _line_speed_kernel(np.asarray(rows, dtype=np.int64), float(min_span_s), self.t, self.xy, out)
+        return out
 
     fused_moving = True
     """:meth:`moving`'s small-measurement test as one compiled call (``_moving_vacated_kernel``;

@@ -48,8 +48,11 @@ Per scan (``step``):
    :class:`MotionChains` chain of the measurements that update it, and an update is also
    Redetected when that chain has moved steadily along a line over the chain window, its old
    place seen empty (a walker heading away from the laser; clutter jitters in place). The deleter's ``min_age_s`` keeps a never-persistent track that long before
-   rule (b) can drop it, so that this evidence has time to come. The forward filter advances all tracks at once;
-6. the deleter drops tracks (see :class:`PersistencyDeleter`);
+   rule (b) can drop it, so that this evidence has time to come. With ``chain_speed_min_span_s > 0``
+   the speed this step and the deleter read is the larger of the particles' and the chain's line
+   speed (:meth:`MotionChains.line_speed`: a sparse far walker's particle speed dips under the
+   gates while its centroids walk on). The forward filter advances all tracks at once;
+6. the deleter drops tracks (see :class:`PersistencyDeleter`; speeds as in step 5);
 7. new tracks start from segments with mean P(dynamic) >= ``min_p_dynamic`` (with
    ``init_rule_dynamic`` also those step 5's rule calls dynamic) and at least
    ``min_points`` returns that no track explains (sum_t beta_tj < ``explained_beta`` and no
@@ -671,7 +674,8 @@ class Tracker:
                  pair_exclusion_m: float = 0.3, pair_grace_s: float = 0.76, pair_min_gap_m: float = 0.0,
                  pair_max_extent_m: float = 0.5, pair_inherit_persistency: bool = False,
                  pair_inherit_min_redetected: int = 4, pair_parent_m: float = 1.2, pair_max_cos: float = 1.0,
-                 pair_dir_min_speed_mps: float = 0.5, centre_inherit: bool = False) -> None:
+                 pair_dir_min_speed_mps: float = 0.5, centre_inherit: bool = False,
+                 chain_speed_min_span_s: float = 0.0) -> None:
         self.motion_model = motion_model
         self.centroid_noise = centroid_noise  # per-track association sigma (helper DATMO)
         self.associator = associator
@@ -704,6 +708,7 @@ class Tracker:
         self.chain_redetect_all = chain_redetect_all
         self.chain_min_p_dynamic = chain_min_p_dynamic
         self.chain_large_min_p_dynamic = chain_large_min_p_dynamic
+        self.chain_speed_min_span_s = chain_speed_min_span_s  # > 0: Y's and the deleter's speed (see step)
         self.withhold_ratio = withhold_ratio
         self.withhold_min_extent_m = withhold_min_extent_m
         self.withhold_after_s = withhold_after_s
@@ -805,7 +810,7 @@ class Tracker:
                    "pair_span_m", "pair_max_span_m", "pair_min_sep_m", "pair_part_max_span_m", "pair_claim_m",
                    "pair_exclusion_m", "pair_grace_s", "pair_min_gap_m", "pair_max_extent_m",
                    "pair_inherit_persistency", "pair_inherit_min_redetected", "pair_parent_m", "pair_max_cos",
-                   "pair_dir_min_speed_mps", "centre_inherit")
+                   "pair_dir_min_speed_mps", "centre_inherit", "chain_speed_min_span_s")
         return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise,
                    **{k: getattr(cfg, k) for k in options})
 
@@ -1003,8 +1008,14 @@ class Tracker:
                 redetected |= moved
                 chain_test &= ~moved
                 self._record(stamp_s, z, updated)
+            gate_speed = speed  # the speed Y's speed part and the deleter read
             if m and self.chain_redetect_all:
                 rows = self.chains.follow(stamp_s, self._ids, updated, z, radius_best)
+                if self.chain_speed_min_span_s > 0:  # the larger of the particles' and the chain's line speed
+                    gate_speed = np.maximum(speed, self.chains.line_speed(rows, self.chain_speed_min_span_s))
+                    chain_test |= ((radius_best <= self.chains.max_radius_m) & updated & ~redetected
+                                   & (gate_speed >= self.redetect_min_speed_mps)
+                                   & (mean_pdyn[best] >= self.chain_min_p_dynamic))
                 if self.chains.large:  # car-sized measurements move by their outline, with their own P floor
                     self.chains.keep_outlines(stamp_s, np.where(updated, rows, -1), pts, batch.bounds, best,
                                               odom_T_base)
@@ -1019,7 +1030,8 @@ class Tracker:
                 self.centroid_noise.observe(stamp_s, self._ids, emit, z)
             # 5. HMM, all tracks at once (Y's speed part first)
             est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
-                stamp_s, m > 0, updated, radius_best, speed, redetected)
+                stamp_s, m > 0, updated, radius_best, speed, redetected,
+                None if gate_speed is speed else gate_speed)
             self._p_seen[updated] = self._p[updated]
             if self._pair_heirs:
                 self._settle_heirs(stamp_s, updated, redetected, est, pos)
@@ -1034,7 +1046,7 @@ class Tracker:
                 if self._pair_born:
                     exempt = self._lost | np.isin(self._ids, np.fromiter(self._pair_born, dtype=np.int64))
             gone = (self.deleter.rules if self._compiled else self.deleter.rules_reference)(
-                stamp_s, self._t_start, self._p, est, self._low_since, speed, self._extent, pos, vel, exempt)
+                stamp_s, self._t_start, self._p, est, self._low_since, gate_speed, self._extent, pos, vel, exempt)
             if np.count_nonzero(gone):
                 self._remove(gone)
                 keep = ~gone
@@ -1163,16 +1175,22 @@ class Tracker:
                         & (mean_pdyn[best] >= self.chain_large_min_p_dynamic), chain_test)
 
     def _hmm_step(self, stamp_s: float, has_m: bool, updated: np.ndarray, radius_best: np.ndarray,
-                  speed: np.ndarray, redetected: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                  speed: np.ndarray, redetected: np.ndarray,
+                  y_speed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Y's speed part (``redetected`` in place), the HMM update of every track (``self._p``),
         the bookkeeping after it; returns (established (T,), extent capped at 3 m (T,), small
         (T,), :meth:`_small`). One compiled call (``_hmm_step_kernel``) for the shipped
-        collaborators; others through their methods (:meth:`_hmm_step_reference`)."""
+        collaborators; others through their methods (:meth:`_hmm_step_reference`). ``y_speed``:
+        the speed Y's speed part reads when not ``speed`` (``chain_speed_min_span_s``)."""
         hmm = self.persistency
         if type(hmm).update is not HMMPersistency.update:
-            return self._hmm_step_reference(stamp_s, has_m, updated, radius_best, speed, redetected)
+            return self._hmm_step_reference(stamp_s, has_m, updated, radius_best, speed, redetected, y_speed)
+        min_speed = float(self.redetect_min_speed_mps)
+        if y_speed is not None:  # Y's speed part here, the kernel's passes every track
+            redetected &= y_speed >= min_speed
+            min_speed = -np.inf
         self._p, est, extent3, small = _hmm_step_kernel(
-            stamp_s, float(self.redetect_min_speed_mps), hmm.transition_matrix, hmm.observation_model,
+            stamp_s, min_speed, hmm.transition_matrix, hmm.observation_model,
             float(hmm.min_age_s), float(self.deleter.p_delete), float(hmm.threshold), has_m, updated, radius_best,
             speed, redetected, self._p, self._t_start, self._n_steps, self._t_last_step, self._p_max,
             self._low_since, self._t_last_update, self._n_scans, self._extent, self._max_speed,
@@ -1180,9 +1198,10 @@ class Tracker:
         return est, extent3, small
 
     def _hmm_step_reference(self, stamp_s: float, has_m: bool, updated: np.ndarray, radius_best: np.ndarray,
-                            speed: np.ndarray, redetected: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                            speed: np.ndarray, redetected: np.ndarray,
+                            y_speed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`_hmm_step` as the step computed it before session 9."""
-        redetected &= speed >= self.redetect_min_speed_mps
+        redetected &= (speed if y_speed is None else y_speed) >= self.redetect_min_speed_mps
         self._p = self.persistency.update(self._p, redetected)
         _after_update_kernel(stamp_s, float(self.persistency.min_age_s), float(self.deleter.p_delete), has_m,
                              updated, radius_best, speed, self._p, self._t_start,
