@@ -95,3 +95,39 @@ def test_deleter_reads_the_line_speed_of_a_walker_with_a_slow_estimate():
         on = _walker_tracks(0.4, seed)
         assert len(off) == 1 and off[0].t_end_s - off[0].t_start_s < min_static + 0.05, off
         assert len(on) == 1 and on[0].t_end_s - on[0].t_start_s > 2.9, on
+
+
+def test_speed_gate_kernel_equals_the_array_work():
+    """``MotionChains.speed_gate`` (the tracker's compiled path) against the numpy expressions of
+    ``Tracker._compiled = False``, on chains of random walks and random track inputs."""
+    rng = np.random.default_rng(7)
+    cfg = TrackerConfig()
+    for trial in range(20):
+        chains = MotionChains(cfg.chain_window_s, cfg.chain_min_displacement_m, cfg.chain_line_tol_m,
+                              cfg.chain_min_fill, cfg.chain_vacated_m, cfg.chain_max_radius_m)
+        n = int(rng.integers(1, 9))
+        ids = np.arange(n, dtype=np.int64)
+        xy = rng.normal(0, 5, (n, 2))
+        v = rng.normal(0, 1.0, (n, 2))
+        for k in range(int(rng.integers(1, 50))):
+            upd = rng.random(n) < 0.8
+            rows = chains.follow(k / RATE_HZ, ids, upd, xy + v * k / RATE_HZ + rng.normal(0, 0.1, (n, 2)),
+                                 rng.uniform(0.05, 1.0, n))
+            chains.tick(1.0 / RATE_HZ)
+        rows = np.where(rng.random(n) < 0.9, rows, -1)
+        speed = rng.uniform(0, 1.0, n)
+        speed[rng.random(n) < 0.1] = np.nan
+        radius = rng.uniform(0.05, 1.0, n)
+        updated, redetected = rng.random(n) < 0.7, rng.random(n) < 0.3
+        m = int(rng.integers(1, 6))
+        mean_pdyn, best = rng.uniform(0, 1, m), rng.integers(0, m, n)
+        ct = rng.random(n) < 0.2
+        want_ct = ct | ((radius <= chains.max_radius_m) & updated & ~redetected
+                        & (np.maximum(speed, chains.line_speed(rows, 0.4)) >= cfg.redetect_min_speed_mps)
+                        & (mean_pdyn[best] >= cfg.chain_min_p_dynamic))
+        want = np.maximum(speed, chains.line_speed(rows, 0.4))
+        got_ct = ct.copy()
+        got = chains.speed_gate(rows, 0.4, speed, radius, updated, redetected, mean_pdyn, best,
+                                cfg.redetect_min_speed_mps, cfg.chain_min_p_dynamic, got_ct)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(got_ct, want_ct)

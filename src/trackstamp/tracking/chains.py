@@ -340,6 +340,25 @@ def _line_speed_kernel(rows, min_span, t, xy, out):  # pragma: no cover - compil
 
 
 @njit(cache=True, error_model="numpy")
+def _speed_gate_kernel(rows, min_span, t, xy, speed, radius_best, max_radius, updated, redetected, mean_pdyn, best,
+                       min_speed, min_p_dynamic, chain_test):  # pragma: no cover - compiled
+    """:meth:`MotionChains.speed_gate` in one call: (T,) ``max(speed, line speed)`` and, in place,
+    ``chain_test`` also True for the updated, not Redetected small measurements (radius at most
+    ``max_radius``) fast enough by it whose mean P(dynamic) reaches ``min_p_dynamic``."""
+    n = rows.shape[0]
+    line = np.empty(n)
+    _line_speed_kernel(rows, min_span, t, xy, line)
+    gate = np.empty(n)
+    for i in range(n):
+        v = speed[i]
+        gate[i] = v if v != v or v >= line[i] else line[i]  # np.maximum (line speeds are never NaN)
+        if (mean_pdyn.shape[0] and radius_best[i] <= max_radius and updated[i] and not redetected[i]
+                and gate[i] >= min_speed and mean_pdyn[best[i]] >= min_p_dynamic):
+            chain_test[i] = True
+    return gate
+
+
+@njit(cache=True, error_model="numpy")
 def _isin_kernel(a, b):  # pragma: no cover - compiled
     """``np.isin(a, b)`` of two 1-D int64 arrays (a few dozen chains and tracks: a loop, no sort)."""
     out = np.zeros(a.shape[0], dtype=np.bool_)
@@ -642,6 +661,19 @@ class MotionChains:
         if rows.size:
             _line_speed_kernel(np.asarray(rows, dtype=np.int64), float(min_span_s), self.t, self.xy, out)
         return out
+
+    def speed_gate(self, rows: np.ndarray, min_span_s: float, speed: np.ndarray, radius_best: np.ndarray,
+                   updated: np.ndarray, redetected: np.ndarray, mean_pdyn: np.ndarray, best: np.ndarray,
+                   min_speed: float, min_p_dynamic: float, chain_test: np.ndarray) -> np.ndarray:
+        """The tracker's step with ``chain_speed_min_span_s``: (T,) ``np.maximum(speed,``
+        :meth:`line_speed` ``)`` and ``chain_test`` (T,) widened in place to the tracks that speed
+        makes fast enough (updated, not Redetected, measurement radius at most ``max_radius_m``,
+        its mean P(dynamic) at least ``min_p_dynamic``). One compiled call (``_speed_gate_kernel``):
+        as array work it cost ~0.02 ms a scan (campus 31)."""
+        return _speed_gate_kernel(np.asarray(rows, dtype=np.int64), float(min_span_s), self.t, self.xy, speed,
+                                  radius_best, float(self.max_radius_m), updated, redetected, mean_pdyn,
+                                  np.asarray(best, dtype=np.int64), float(min_speed), float(min_p_dynamic),
+                                  chain_test)
 
     fused_moving = True
     """:meth:`moving`'s small-measurement test as one compiled call (``_moving_vacated_kernel``;

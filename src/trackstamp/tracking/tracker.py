@@ -1011,7 +1011,11 @@ class Tracker:
             gate_speed = speed  # the speed Y's speed part and the deleter read
             if m and self.chain_redetect_all:
                 rows = self.chains.follow(stamp_s, self._ids, updated, z, radius_best)
-                if self.chain_speed_min_span_s > 0:  # the larger of the particles' and the chain's line speed
+                if self.chain_speed_min_span_s > 0 and self._compiled:  # one call, the same values as below
+                    gate_speed = self.chains.speed_gate(rows, self.chain_speed_min_span_s, speed, radius_best, updated,
+                                                        redetected, mean_pdyn, best, self.redetect_min_speed_mps,
+                                                        self.chain_min_p_dynamic, chain_test)
+                elif self.chain_speed_min_span_s > 0:  # the larger of the particles' and the chain's line speed
                     gate_speed = np.maximum(speed, self.chains.line_speed(rows, self.chain_speed_min_span_s))
                     chain_test |= ((radius_best <= self.chains.max_radius_m) & updated & ~redetected
                                    & (gate_speed >= self.redetect_min_speed_mps)
