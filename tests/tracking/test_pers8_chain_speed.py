@@ -102,7 +102,7 @@ def test_speed_gate_kernel_equals_the_array_work():
     ``Tracker._compiled = False``, on chains of random walks and random track inputs."""
     rng = np.random.default_rng(7)
     cfg = TrackerConfig()
-    for trial in range(20):
+    for _ in range(20):
         chains = MotionChains(cfg.chain_window_s, cfg.chain_min_displacement_m, cfg.chain_line_tol_m,
                               cfg.chain_min_fill, cfg.chain_vacated_m, cfg.chain_max_radius_m)
         n = int(rng.integers(1, 9))
