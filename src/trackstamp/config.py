@@ -279,6 +279,12 @@ class TrackerConfig(_Section):
                                            "tracks on one walker) and moving tracks ending persistent 0.77 -> 0.69 (an earlier tracker). "
                                            "Session 17 with centre_inherit: see there")
     init_centre_max_extent_m: float = Field(0.4, ge=0, description="... small: extent at most this (pedestrians)")
+    init_centre_max_cos: float = Field(1.0, ge=0, le=1, description="... and a small track moving at "
+                                       "init_centre_dir_min_speed_mps or faster relaxes the return rule only for "
+                                       "candidates abreast of it: |cos| of the angle between the offset from its mean "
+                                       "and its velocity at most this (1: anywhere). Why: a bike seen end-on is a "
+                                       "small track too, and its fragments lie along its way")
+    init_centre_dir_min_speed_mps: float = Field(0.5, ge=0, description="... of a track at least this fast")
     centre_inherit: bool = Field(False, description="a track the centre rule starts within pair_parent_m of a small "
                                  "track updated this scan (a second walker abreast) is an heir of it, as a cut "
                                  "run's track (pair_inherit_persistency's rule, pair_grace_s): it takes the "
@@ -309,6 +315,11 @@ class TrackerConfig(_Section):
                                  "+- 0.26, combined 97.67. But HEAD with only tracker.random_state 1 reads labels 97.05 "
                                  "+- 0.20 (583 tracks): one tracker seed moves this pair's labels by 1.6, so the "
                                  "downstream effect needs several tracker seeds to tell")
+    centre_heir_min_age_s: float = Field(0.0, ge=0, description="centre_inherit's heir takes its parent's P "
+                                         "maximum at its first update from this age on (0: persistency.min_age_s)")
+    centre_heir_walkers: bool = Field(False, description="centre_inherit's heir inherits only when neither it nor "
+                                      "its parent was ever faster than peel_max_speed_mps (two walkers; not a "
+                                      "bike's fragment, not an heir that jumped onto another object)")
     init_rule_dynamic: bool = Field(True, description="segments dynamic by the Redetected rule (mean or k-th "
                                     "largest P(dynamic), see redetect_kth) also start tracks, not only those of "
                                     "mean P >= init_p_dynamic: a slow car's or a car's along-itself returns drag "

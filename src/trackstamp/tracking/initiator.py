@@ -222,10 +222,13 @@ class DynamicSegmentInitiator:
     def __init__(self, n_particles: int = 200, min_p_dynamic: float = 0.6, min_points: int = 2,
                  exclusion_m: float = 0.8, explained_beta: float = 0.1, position_sigma_m: float = 0.1,
                  speed_slow_mps: float = 2.5, speed_max_mps: float = 12.0, centre_exclusion_m: float = 0.0,
-                 centre_max_extent_m: float = 0.4) -> None:
+                 centre_max_extent_m: float = 0.4, centre_max_cos: float = 1.0,
+                 centre_dir_min_speed_mps: float = 0.5) -> None:
         self.n_particles = n_particles
         self.centre_exclusion_m = centre_exclusion_m
         self.centre_max_extent_m = centre_max_extent_m
+        self.centre_max_cos = centre_max_cos  # the centre rule only abreast of a moving small track (1: anywhere)
+        self.centre_dir_min_speed_mps = centre_dir_min_speed_mps  # ... one moving at least this fast
         self.min_p_dynamic = min_p_dynamic
         self.min_points = min_points
         self.exclusion_m = exclusion_m
@@ -239,7 +242,7 @@ class DynamicSegmentInitiator:
                points_m: list[np.ndarray], dynamic: np.ndarray | None = None,
                taken: np.ndarray | None = None, track_updated: np.ndarray | None = None,
                peeled: np.ndarray | None = None, track_small: np.ndarray | None = None,
-               peel_m: float = 0.0) -> np.ndarray:
+               peel_m: float = 0.0, track_vel_mps: np.ndarray | None = None) -> np.ndarray:
         """Indices of the segments that start tracks.
 
         (M,) / (M, 2) per-segment arrays and ``points_m`` the M segments' (N_j, 2) returns, all
@@ -261,7 +264,12 @@ class DynamicSegmentInitiator:
         them hits the background) lie within ``exclusion_m + extent`` of the first one's track,
         so the return rule never lets it have a track, whereas its centroid is 0.55 m from the
         first's mean and a walker's own second leg lies within ~0.25 m of it. Large or coasting
-        tracks keep the return rule (a car's far side, a track whose segment is not seen).
+        tracks keep the return rule (a car's far side, a track whose segment is not seen). With
+        ``centre_max_cos`` < 1 (and ``track_vel_mps`` (T, 2) given) a small track moving at
+        ``centre_dir_min_speed_mps`` or faster relaxes the return rule only for candidates abreast
+        of it (|cos| of the angle between the offset from its mean and its velocity at most
+        ``centre_max_cos``): a companion walks beside a walker, whereas the fragments of a bike
+        seen end-on (a small track too) lie ahead of or behind its mean, along its way.
 
         ``peeled`` (M,) bool marks remainders of :func:`peel_claimed` (returns of a measurement
         too far from the small track that claims it: a second walker abreast). Such a block is a
@@ -322,6 +330,9 @@ class DynamicSegmentInitiator:
                 small = np.asarray(track_updated, dtype=bool) & (track_extent_m <= self.centre_max_extent_m)
                 d2c = ((centroids_m[idx][:, None, :] - track_pos_m[None]) ** 2).sum(-1)  # (K, T)
                 by_centre = np.any(small[None] & (d2c < self.centre_exclusion_m ** 2), axis=1)
+                if self.centre_max_cos < 1.0 and track_vel_mps is not None and small.any():
+                    by_centre |= self._along(centroids_m[idx], track_pos_m, track_vel_mps, radius, small,
+                                             idx, points_m)
                 by_returns = track_pos_m[~small]
                 radius = radius[~small]
             else:
@@ -355,6 +366,25 @@ class DynamicSegmentInitiator:
                 support.append(int(n_points[j]))
         ok = np.array(support) >= self.min_points
         return np.sort(np.array(accepted, dtype=np.int64)[ok])
+
+    def _along(self, cand_m: np.ndarray, track_pos_m: np.ndarray, track_vel_mps: np.ndarray, radius_m: np.ndarray,
+               small: np.ndarray, idx: np.ndarray, points_m) -> np.ndarray:
+        """(K,) the candidates ``idx`` (centroids ``cand_m``) that the return rule of a small moving
+        track excludes because they lie along its way (``centre_max_cos``): one of their returns
+        within ``radius_m`` of the mean of such a track whose velocity makes |cos| above
+        ``centre_max_cos`` with the offset to the candidate's centroid."""
+        v = np.asarray(track_vel_mps, dtype=np.float64)
+        sp = np.hypot(v[:, 0], v[:, 1])
+        off = cand_m[:, None, :] - track_pos_m[None]  # (K, T, 2)
+        dist = np.hypot(off[..., 0], off[..., 1])
+        dot = np.abs(off[..., 0] * v[None, :, 0] + off[..., 1] * v[None, :, 1])
+        along = (small & (sp >= self.centre_dir_min_speed_mps))[None] & (dot > self.centre_max_cos * dist * sp[None])
+        out = np.zeros(idx.size, dtype=bool)
+        for k in np.flatnonzero(along.any(axis=1)):  # a handful of candidates per scan
+            t = np.flatnonzero(along[k])
+            d2 = ((points_m[int(idx[k])][:, None, :] - track_pos_m[t][None]) ** 2).sum(-1)
+            out[k] = bool(np.any(d2 < radius_m[t][None] ** 2))
+        return out
 
     def particles(self, centroids_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """(N, P, 5) initial particles for N new tracks at (N, 2) centroids (odom)."""

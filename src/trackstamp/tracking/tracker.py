@@ -671,7 +671,8 @@ class Tracker:
                  pair_exclusion_m: float = 0.3, pair_grace_s: float = 0.76, pair_min_gap_m: float = 0.0,
                  pair_max_extent_m: float = 0.5, pair_inherit_persistency: bool = False,
                  pair_inherit_min_redetected: int = 4, pair_parent_m: float = 1.2, pair_max_cos: float = 1.0,
-                 pair_dir_min_speed_mps: float = 0.5, centre_inherit: bool = False) -> None:
+                 pair_dir_min_speed_mps: float = 0.5, centre_inherit: bool = False,
+                 centre_heir_min_age_s: float = 0.0, centre_heir_walkers: bool = False) -> None:
         self.motion_model = motion_model
         self.centroid_noise = centroid_noise  # per-track association sigma (helper DATMO)
         self.associator = associator
@@ -723,6 +724,8 @@ class Tracker:
         self.pair_max_cos = pair_max_cos  # the runs abreast of a claiming track's velocity (1: not checked)
         self.pair_dir_min_speed_mps = pair_dir_min_speed_mps  # ... of one at least this fast
         self.centre_inherit = centre_inherit  # a centre-rule track beside a walker: an heir, as a cut run's
+        self.centre_heir_min_age_s = centre_heir_min_age_s  # ... settled at this age (0: persistency.min_age_s)
+        self.centre_heir_walkers = centre_heir_walkers  # ... only when it and its parent walk (never fast)
         self._pair_heirs: dict[int, _Heir] = {}  # a cut run's track id -> what it may inherit
         self._pair_born: dict[int, float] = {}  # id -> stamp of tracks started on a cut run (pair_grace_s)
         self.random_state = random_state
@@ -780,7 +783,8 @@ class Tracker:
                                        cfg.init_exclusion_m, cfg.init_explained_beta,
                                        cfg.init_position_sigma_m, cfg.init_speed_slow_mps,
                                        cfg.init_speed_max_mps, cfg.init_centre_exclusion_m,
-                                       cfg.init_centre_max_extent_m)
+                                       cfg.init_centre_max_extent_m, cfg.init_centre_max_cos,
+                                       cfg.init_centre_dir_min_speed_mps)
         deleter = PersistencyDeleter(
             max_missed_s=cfg.max_missed_s, p_delete=cfg.delete_p_persistent,
             min_age_s=cfg.delete_min_age_s or persistency_cfg.min_age_s,
@@ -805,7 +809,7 @@ class Tracker:
                    "pair_span_m", "pair_max_span_m", "pair_min_sep_m", "pair_part_max_span_m", "pair_claim_m",
                    "pair_exclusion_m", "pair_grace_s", "pair_min_gap_m", "pair_max_extent_m",
                    "pair_inherit_persistency", "pair_inherit_min_redetected", "pair_parent_m", "pair_max_cos",
-                   "pair_dir_min_speed_mps", "centre_inherit")
+                   "pair_dir_min_speed_mps", "centre_inherit", "centre_heir_min_age_s", "centre_heir_walkers")
         return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise,
                    **{k: getattr(cfg, k) for k in options})
 
@@ -1056,7 +1060,8 @@ class Tracker:
             act = ~self._lost if lost else slice(None)  # lost tracks neither explain nor exclude segments
             new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos[act], extent3[act], points_m,
                                         dynamic if self.init_rule_dynamic else None, taken, kept_updated[act],
-                                        peeled, small[act], self.peel_m if self.peel_m > 0 else self.pair_exclusion_m)
+                                        peeled, small[act], self.peel_m if self.peel_m > 0 else self.pair_exclusion_m,
+                                        vel[act] if getattr(self.initiator, "centre_max_cos", 1.0) < 1.0 else None)
             if new.size and np.count_nonzero(self._lost):
                 new, revived = self._revive(stamp_s, new, centroids, pos)
                 revived_rows = np.array([i for i, _ in revived], dtype=np.int64)
@@ -1304,13 +1309,15 @@ class Tracker:
         and ``est`` in place); any other (a run on a pole or a bag the walker passed, left behind; a
         parent gone) earns its verdict alone."""
         ids = self._ids
+        centre = self._centre_heirs_on
+        age_s = self.centre_heir_min_age_s if centre and self.centre_heir_min_age_s > 0 else self.persistency.min_age_s
         for tid in list(self._pair_heirs):
             rec = self._pair_heirs[tid]
             k = int(np.searchsorted(ids, tid))
             if k >= ids.size or ids[k] != tid:
                 del self._pair_heirs[tid]
                 continue
-            if stamp_s - rec.born_s < self.persistency.min_age_s:
+            if stamp_s - rec.born_s < age_s:
                 rec.redetected += bool(redetected[k])
                 continue
             if not updated[k] and rec.redetected >= self.pair_inherit_min_redetected:
@@ -1318,7 +1325,9 @@ class Tracker:
             del self._pair_heirs[tid]
             q = int(np.searchsorted(ids, rec.parent_id))
             if (rec.redetected >= self.pair_inherit_min_redetected and q < ids.size and ids[q] == rec.parent_id
-                    and not self._lost[q] and np.hypot(*(pos_m[k] - pos_m[q])) <= self.pair_parent_m):
+                    and not self._lost[q] and np.hypot(*(pos_m[k] - pos_m[q])) <= self.pair_parent_m
+                    and not (centre and self.centre_heir_walkers
+                             and max(self._max_speed[k], self._max_speed[q]) > self.peel_max_speed_mps)):
                 self._p_max[k] = max(self._p_max[k], rec.parent_p_max)
                 est[k] = self._p_max[k] >= self.persistency.threshold
 
