@@ -283,7 +283,10 @@ class TrackerConfig(_Section):
                                        "init_centre_dir_min_speed_mps or faster relaxes the return rule only for "
                                        "candidates abreast of it: |cos| of the angle between the offset from its mean "
                                        "and its velocity at most this (1: anywhere). Why: a bike seen end-on is a "
-                                       "small track too, and its fragments lie along its way")
+                                       "small track too, and its fragments lie along its way (session 17's "
+                                       "re-streamed 3401/3402 with centre_inherit: 10 stamped tracks on one such "
+                                       "bike, 8 of them labelled pedestrian or car; base 4, 2). 0.7 measured with "
+                                       "centre_inherit and centre_heir_walkers: see centre_heir_min_age_s")
     init_centre_dir_min_speed_mps: float = Field(0.5, ge=0, description="... of a track at least this fast")
     centre_inherit: bool = Field(False, description="a track the centre rule starts within pair_parent_m of a small "
                                  "track updated this scan (a second walker abreast) is an heir of it, as a cut "
@@ -314,12 +317,37 @@ class TrackerConfig(_Section):
                                  "handles the extra walker tracks, as pair_span_m. Centre rule 0.4 alone: 617 tracks, labels 96.69 "
                                  "+- 0.26, combined 97.67. But HEAD with only tracker.random_state 1 reads labels 97.05 "
                                  "+- 0.20 (583 tracks): one tracker seed moves this pair's labels by 1.6, so the "
-                                 "downstream effect needs several tracker seeds to tell")
+                                 "downstream effect needs several tracker seeds to tell. Session 18: the heirs' "
+                                 "rules init_centre_max_cos, centre_heir_walkers, centre_heir_min_age_s (see there)")
     centre_heir_min_age_s: float = Field(0.0, ge=0, description="centre_inherit's heir takes its parent's P "
-                                         "maximum at its first update from this age on (0: persistency.min_age_s)")
+                                         "maximum at its first update from this age on (0: persistency.min_age_s). "
+                                         "Session 18 (helper TRKQ8), all with centre_inherit, centre 0.4, explained "
+                                         "0.3; tracker replay seeds 0-3, tuning logs, MOTA / IDF1 / moving persistent "
+                                         "/ static persistent, false positives and switches per log: HEAD (all off) "
+                                         "0.728 / 0.723 / 0.816 / 0.029; centre_inherit alone 0.746 / 0.718 / 0.802 / "
+                                         "0.027, fp 410, sw 52; + init_centre_max_cos 0.7 + centre_heir_walkers "
+                                         "0.748 / 0.730 / 0.808 / 0.028, fp 358, sw 50; + this 1.5 s 0.746 / 0.728 / "
+                                         "0.802 / 0.027, fp 363, sw 54 (validation once: 0.794 / 0.733 / 0.785 / "
+                                         "0.024 against HEAD 0.779 / 0.737 / 0.824 / 0.032). The extra false "
+                                         "positives of centre_inherit alone are second tracks on a matched walker "
+                                         "(trkq7_budget, seed 0: campus 77 dup 161 -> 304, crowded 5 232 -> 300; "
+                                         "both rules: 148 / 242), its extra switches hand-overs while the old "
+                                         "track lives (crowded 5 overlap 45 -> 62, swapped back 21 -> 37). "
+                                         "Downstream (3401/3402 streamed laser-only, EM labels of every stamped "
+                                         "track against the truth; HEAD's equals the full set's), tracker seeds 0 / "
+                                         "1: HEAD 98.05 / 97.67 (577 / 574 stamped); centre_inherit alone 96.10 / "
+                                         "96.15 (683 / 662; inherited heirs stamped 70 / 72, 5 / 5 wrong); both "
+                                         "rules 97.10 / 97.82 (635 / 661; heirs 50 / 67, 2 / 0 wrong); + this 1.5 s "
+                                         "97.08 / 97.81 (632 / 657; heirs 31 / 37, 0 / 0 wrong). The heirs are "
+                                         "clean now; what is left of the gap (seed 0) is mostly impure tracks (gt "
+                                         "purity < 0.65) that HEAD's stream has too, elsewhere (the random stream "
+                                         "differs from the first extra track on), and the fragments of one bike. So "
+                                         "all stay off: moving persistent is lower (more, shorter walker tracks) "
+                                         "and seed 0's labels fall ~1 point")
     centre_heir_walkers: bool = Field(False, description="centre_inherit's heir inherits only when neither it nor "
                                       "its parent was ever faster than peel_max_speed_mps (two walkers; not a "
-                                      "bike's fragment, not an heir that jumped onto another object)")
+"bike's fragment, not an heir that jumped onto another object); measured with "
+                                      "init_centre_max_cos: see centre_heir_min_age_s")
     init_rule_dynamic: bool = Field(True, description="segments dynamic by the Redetected rule (mean or k-th "
                                     "largest P(dynamic), see redetect_kth) also start tracks, not only those of "
                                     "mean P >= init_p_dynamic: a slow car's or a car's along-itself returns drag "

@@ -59,6 +59,11 @@ Per scan (``step``):
    ``explained_beta`` 0.3) a track the centre rule starts beside a small track updated that scan (a
    second walker abreast, on its own measurement) is that walker's heir, as a cut run's track is
    (:meth:`Tracker._settle_heirs`, ``pair_grace_s``); the figures are in the config's description.
+   Session 18 (all off, measured in ``centre_heir_min_age_s``'s description): the centre rule
+   only abreast of a moving small track (the initiator's ``centre_max_cos``: a bike seen end-on
+   is small, its fragments lie along its way), no verdict for an heir when it or its parent was
+   ever faster than ``peel_max_speed_mps`` (``centre_heir_walkers``), and a later settling age
+   (``centre_heir_min_age_s``).
 
 Compiled (session 9): a step is a handful of compiled calls, one per phase: the measurements'
 values (``_scan_stats_kernel``), the association (``association._associate_kernel``), the best
