@@ -343,7 +343,12 @@ class TrackerConfig(_Section):
                                          "purity < 0.65) that HEAD's stream has too, elsewhere (the random stream "
                                          "differs from the first extra track on), and the fragments of one bike. So "
                                          "all stay off: moving persistent is lower (more, shorter walker tracks) "
-                                         "and seed 0's labels fall ~1 point")
+                                         "and seed 0's labels fall ~1 point. Full re-streams + fast CV (with "
+                                         "camera), HEAD -> all three rules (this 1.5 s), labels / combined UL: seed "
+                                         "0 98.01 +- 0.45 -> 97.12 +- 0.47 / 98.44 +- 1.33 -> 98.26 +- 1.24, seed 1 "
+                                         "97.67 +- 0.26 -> 97.73 +- 0.44 / 98.36 +- 0.90 -> 98.24 +- 0.89. Tried: an "
+                                         "heir reporting nothing until settled (moving persistent back to 0.815, MOTA "
+                                         "0.748 -> 0.734; with 1.5 s 0.726; labels seed 0 96.60 / 96.82)")
     centre_heir_walkers: bool = Field(False, description="centre_inherit's heir inherits only when neither it nor "
                                       "its parent was ever faster than peel_max_speed_mps (two walkers; not a "
 "bike's fragment, not an heir that jumped onto another object); measured with "
