@@ -10,6 +10,7 @@ persistent."""
 from tests.tracking.segment_blocks import SCAN_DT_S as _DT
 from tests.tracking.segment_blocks import block_batch as _batch
 from tests.tracking.segment_blocks import body_returns as _body
+from tests.tracking.segment_blocks import walker_with_companion
 from trackstamp.config import PersistencyConfig, TrackerConfig
 from trackstamp.records import Pose2D
 from trackstamp.tracking.tracker import Tracker
@@ -19,22 +20,12 @@ def _run(inherit, seed, second_every=1, n_scans=260, speed_mps=1.2, offset_m=0.6
     """A walker at ``speed_mps`` along x 8 m ahead at y = 0, alone for 2 s (its track established);
     from scan 75 a second walker ``offset_m`` beside it, its own measurement (a background return
     between them in beam order, as a beam passing between two walkers makes), flagged dynamic
-    (P 0.9) in one scan of ``second_every``, else P 0.2. Returns the
-    summaries, per track its first observation's centroid, and the first walker's track id."""
+    (P 0.9) in one scan of ``second_every``, else P 0.2. Returns the summaries and, per track, its
+    first observation's centroid."""
     cfg = TrackerConfig(init_centre_exclusion_m=0.4, init_explained_beta=0.3, centre_inherit=inherit,
                         random_state=seed)
-    tr = Tracker.from_config(cfg, PersistencyConfig())
-    pose, first = Pose2D(0.0, 0.0, 0.0), {}
-    for k in range(n_scans):
-        t = k * _DT
-        x = 8.0 + speed_mps * t
-        blocks = [(_body(x, 0.0), 0.9)]
-        if k >= 75:
-            p2 = 0.9 if k % second_every == 0 else 0.2
-            blocks += [(_body(x + 6.0, 0.3, n=2), 0.0), (_body(x, offset_m), p2)]
-        for o in tr.step(t, _batch(blocks, t), pose):
-            first.setdefault(o.track_id, o.segment.points_base_m.mean(axis=0))
-    return tr.finish(), first
+    summaries, first = walker_with_companion(cfg, lambda x: _body(x, offset_m), n_scans, speed_mps, second_every)
+    return summaries, {tid: c for tid, (_, c) in first.items()}
 
 
 def _second(first, summaries, offset_m=0.6):

@@ -7,33 +7,20 @@ Hence ``init_centre_max_cos`` (the centre rule only abreast of a moving small tr
 ``centre_heir_min_age_s`` (the heir settles later)."""
 
 from tests.tracking.segment_blocks import SCAN_DT_S as _DT
-from tests.tracking.segment_blocks import block_batch as _batch
 from tests.tracking.segment_blocks import body_returns as _body
+from tests.tracking.segment_blocks import walker_with_companion
 from trackstamp.config import PersistencyConfig, TrackerConfig
-from trackstamp.records import Pose2D
-from trackstamp.tracking.tracker import Tracker
 
 
 def _run(seed, along, max_cos=1.0, speed_mps=1.2, second_every=1, n_scans=200, **kw):
     """A small body moving along x at ``speed_mps`` 8 m ahead, alone for 2 s; from scan 75 a second
     body 0.6 m from it, ahead along its way (``along``) or beside it, its own measurement (a
     background return between them in beam order), flagged dynamic in one scan of ``second_every``.
-    Returns the summaries and, per track, its first observation's centroid."""
+    Returns the summaries and, per track, (stamp, centroid) of its first observation."""
     cfg = TrackerConfig(init_centre_exclusion_m=0.4, init_explained_beta=0.3, centre_inherit=True,
                         init_centre_max_cos=max_cos, random_state=seed, **kw)
-    tr = Tracker.from_config(cfg, PersistencyConfig())
-    first = {}
-    for k in range(n_scans):
-        t = k * _DT
-        x = 8.0 + speed_mps * t
-        blocks = [(_body(x, 0.0), 0.9)]
-        if k >= 75:
-            p2 = 0.9 if k % second_every == 0 else 0.2
-            second = _body(x + 0.6, 0.0, n=3) if along else _body(x, 0.6)
-            blocks += [(_body(x + 6.0, 0.3, n=2), 0.0), (second, p2)]
-        for o in tr.step(t, _batch(blocks, t), Pose2D(0.0, 0.0, 0.0)):
-            first.setdefault(o.track_id, (t, o.segment.points_base_m.mean(axis=0)))
-    return tr.finish(), first
+    second = (lambda x: _body(x + 0.6, 0.0, n=3)) if along else (lambda x: _body(x, 0.6))
+    return walker_with_companion(cfg, second, n_scans, speed_mps, second_every)
 
 
 def _second_tracks(first, along):
