@@ -303,8 +303,8 @@ def _moving_vacated_kernel(rows, stamp, old_before, min_disp, tol, min_fill, max
 @njit(cache=True, error_model="numpy")
 def _line_speed_kernel(rows, min_span, t, xy, out):  # pragma: no cover - compiled
     """Per track (``rows`` its chain row, -1: none) the speed of a least-squares line x(t), y(t)
-    through its chain's samples, into ``out``: 0 where it has no chain or its samples span less
-    than ``min_span`` s (``MotionChains.line_speed``)."""
+    through its chain's samples, into ``out``: 0 where it has no chain, fewer than 3 samples or
+    samples spanning less than ``min_span`` s (``MotionChains.line_speed``)."""
     s = t.shape[1]
     for q in range(rows.shape[0]):
         out[q] = 0.0
@@ -651,7 +651,8 @@ class MotionChains:
     def line_speed(self, rows: np.ndarray, min_span_s: float) -> np.ndarray:
         """(T,) speed of a least-squares line through each chain's samples (the track's measured
         centroids of its last ~``window_s`` of updates, a coasting track's too; ``rows`` from
-        :meth:`follow`): 0 for a track without a chain or whose samples span under ``min_span_s``.
+        :meth:`follow`): 0 for a track without a chain, with fewer than 3 samples or whose samples
+        span under ``min_span_s``.
         Why: the particle filter's speed of a far walker seen by 1-2 returns dips under the
         deleter's ``static_speed_mps`` for a scan or two while it walks 1.0-1.5 m/s, and rule (b)
         ends it at once; the line through its centroids keeps its pace. The tracker's

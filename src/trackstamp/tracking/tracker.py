@@ -1018,7 +1018,7 @@ class Tracker:
                 redetected |= moved
                 chain_test &= ~moved
                 self._record(stamp_s, z, updated)
-            gate_speed = speed  # the speed Y's speed part and the deleter read
+            gate_speed = speed  # the speed Y's speed part and the deleter read (the particles' in a scan without segments)
             if m and self.chain_redetect_all:
                 rows = self.chains.follow(stamp_s, self._ids, updated, z, radius_best)
                 if self.chain_speed_min_span_s > 0 and self._compiled:  # one call, the same values as below
