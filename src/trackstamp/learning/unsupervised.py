@@ -173,6 +173,30 @@ margins 0.1-1.0 m for "nearer" the same; threshold 0.5 (two beams) 95.47 / 94.30
 instead of censoring them (at 0.9) 95.94 / 94.96, the across extent alone 95.51 / 96.01. Adding one
 of the paper's 9 features to the subset (``restrict_profile``): 95.31-96.72 / 96.40-97.19. Left: the slow far bikes (nothing in a 1-return track tells a bike at 0.6 m/s from a
 walker) and the impure tracks.
+
+Session 19 (LABW, issue 4: can the labeller absorb ``tracker.centre_inherit``'s label cost by weighing
+short or impure tracks down?). TRKQ8's laser-only screen (each log streamed without the camera, EM
+labels of all stamped tracks of the pair against the truth, as this function makes them), session 18's
+code (74ae27a) -> centre_inherit with the session-18 heir rules (centre 0.4, explained 0.3, max_cos 0.7,
+walkers, 1.5 s), % (stamped tracks, wrong): 3201/3202 tracker seed 0 97.55 (683, 16) -> 97.20 (742,
+20), seed 1 97.07 (679, 19) -> 96.92 (743, 22); 3401/3402 seed 0 96.42 (614, 21) -> 96.04 (655, 25),
+seed 1 97.38 (595, 15) -> 97.10 (647, 18), seed 2 97.92 (602, 12) -> 96.99 (654, 19): lower at all 5
+pair-seeds, mean -0.42 (TRKQ8's tree before the session-18 merge: 98.05 -> 97.08, 97.67 -> 97.81). The
+heir candidates and inherited heirs are labelled right (0-2 wrong of 50-80) and do not move the fit:
+labelling the other tracks alone flips 0-2 of them. The extra errors are other tracks, mostly impure:
+of the tracks sharing their true object with a centre- or pair-born track within 2 s, 7.6 % are wrong
+(24 of 315; the 5 pair-seeds above with centre_inherit), of the rest 2.5 % (without centre_inherit 2.7 % of all). Duration
+is no impurity proxy here (AUC of span_s, n_scans for purity < 0.65: 0.48, 0.44); occluded_frac a weak
+one (0.78 among walkers). Tried, each a per-track evidence weight e in (0, 1] (the anchored EM's class
+densities raised to e, the M-step weighted by e): e = min(1, span_s / 1 or 2 s), min(1, median_returns
+/ 3), both, 1 - 0.5 or 0.8 occluded_frac (also in the E-step or the M-step alone): the wrong tracks
+moved by -2 to +5 (of 11-20 a set; mean over 8 sets 97.53 -> 97.47-97.57); e = 0.5 or 0.2 for a track
+that is the parent of an heir candidate (its record's parent_id): no change (22, 25 wrong); the parent
+taking its longest child's label: -1 / -1 / +2. Not kept: what the labeller sees (max speed and
+extents) cannot tell these impure walker tracks (a walker merged with scenery or a neighbour, 0.6-1 m
+across or 1-5 m along at walking speed) from the slow cars beside them (of the tracks wider than 0.55 m
+or longer than 1 m and slower than 1.6 m/s, 61 are cars, 13 walkers). The cost is the tracker's: its
+centre births leave the track that shared the walker impure.
 """
 
 from __future__ import annotations
