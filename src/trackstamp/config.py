@@ -892,6 +892,16 @@ class ClusteringConfig(_Section):
         "ML EM -> prior 25/50/100/200 on campus 3101+3102 (555 tracks; true-class Gaussians 92.6): 89.0 -> "
         "88.3/89.9/91.5/91.5 %; 100 (the labeller's strength) on campus 44+53 (472): 90.7 -> 91.3 % (ceiling 91.3), "
         "on the session-7 reproduce tracks (3001+3002, 500): 85.2 -> 87.8 % (ceiling 90.8)")
+    fig6_weight_prior_strength: float = Field(
+        100.0, ge=0, description="Fig. 6: the design-prior EM's mixing weights get a Dirichlet prior on the design "
+        "classes' shares worth this many tracks (0: free weights, as the labeller's). Why: on max speed alone bikes "
+        "and cars are equally fast, the likelihood is flat along how the fast tracks are shared between those two "
+        "components, and free weights wander along that ridge (tuning pairs campus 3201/3202 / 3401/3402: car "
+        "weight 0.08 / 0.11 for a 0.43 / 0.44 share; the reproduce pair's figure moved 75.7 -> 62.6 when its "
+        "tracker change took 4 of 542 tracks out). 0 -> 100 (session 19), tuning pairs, design-prior EM over "
+        "the 2047 subsets: best 96.34 / 95.89 both, median 88.71 / 90.52 both, max speed alone 80.13 -> 80.76 / "
+        "78.35 -> 79.07; refits without a random 1 % of the tracks (10 each), max speed alone: 79.8-80.3 -> "
+        "80.4-80.9 / 78.0-78.7 -> 78.9-79.2")
     fig6_feature_set: str = Field(
         "ours", pattern="^(ours|paper)$", description="Fig. 6 in reproduce (results.json fig6): 'ours' searches the "
         "labeller's search_features (the paper's 9 + the two motion-frame extents: 2047 subsets), the covariates "

@@ -53,6 +53,8 @@ def test_fig6_options_follow_the_config() -> None:
     # default: design start, the config's log features among the paper's 9
     assert fig6_options(c, prof) == {"profile": prof,
                                      "log_features": ("min_num_cells", "max_num_cells", "max_speed"),
-                                     "prior_strength": 100.0}
-    c2 = c.model_copy(update={"fig6_design_start": False, "fig6_log_features": False, "fig6_prior_strength": None})
-    assert fig6_options(c2, prof) == {"profile": None, "log_features": (), "prior_strength": None}
+                                     "prior_strength": 100.0, "weight_prior_strength": 100.0}
+    c2 = c.model_copy(update={"fig6_design_start": False, "fig6_log_features": False, "fig6_prior_strength": None,
+                              "fig6_weight_prior_strength": 0.0})
+    assert fig6_options(c2, prof) == {"profile": None, "log_features": (), "prior_strength": None,
+                                      "weight_prior_strength": 0.0}

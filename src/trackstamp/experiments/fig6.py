@@ -121,7 +121,7 @@ CURVE_DESCRIPTIONS = {
                  "subset; every parameter then re-estimated from these tracks alone",
     "em_design_prior": "EM (design prior): the unsupervised labeller's EM, maximum a posteriori EM from the same start "
                        "whose component c keeps a Normal-inverse-Wishart prior at design class c's Gaussian restricted "
-                       "to the subset, worth {tau:g} tracks (mixing weights free)",
+                       "to the subset, worth {tau:g} tracks; {weights}",
     "hierarchical": "Hierarchical: agglomerative clustering into 3, Ward linkage",
     "spectral": "Spectral (LS): locally scaled affinity (sigma_i = distance to the K = {k}th neighbour), "
                 "scikit-learn spectral clustering into 3",
@@ -131,8 +131,8 @@ CURVE_DESCRIPTIONS = {
 def fig6_options(clustering, profile, feature_set: str = "paper") -> dict:
     """``run_fig6`` keyword arguments from a ``ClusteringConfig`` and the run's profile:
     ``profile`` when ``fig6_design_start`` (else None: free EM only), the config's
-    ``log_features`` among the searched features when ``fig6_log_features``, and
-    ``fig6_prior_strength``. ``feature_set`` "paper": the paper's 9 (``names`` left at its
+    ``log_features`` among the searched features when ``fig6_log_features``,
+    ``fig6_prior_strength`` and ``fig6_weight_prior_strength``. ``feature_set`` "paper": the paper's 9 (``names`` left at its
     default); "ours": the config's ``search_features`` (the labeller's), its covariates
     (``COVARIATE_NAMES``) as ``covariates``, not searched (reproduce passes the config's
     ``fig6_feature_set``)."""
@@ -148,13 +148,15 @@ def fig6_options(clustering, profile, feature_set: str = "paper") -> dict:
         extra = {"names": names, "covariates": covs}
     logf = tuple(n for n in clustering.log_features if n in names + covs) if clustering.fig6_log_features else ()
     return {"profile": profile if clustering.fig6_design_start else None, "log_features": logf,
-            "prior_strength": clustering.fig6_prior_strength} | extra
+            "prior_strength": clustering.fig6_prior_strength,
+            "weight_prior_strength": clustering.fig6_weight_prior_strength} | extra
 
 
 def run_fig6(tracks: pd.DataFrame, *, n_jobs: int = 2, n_init: int = 5, spectral_k: int = 5,
              random_state: int = 0, max_subset_size: int | None = None,
              names: tuple[str, ...] | None = None, log_features: tuple[str, ...] = (),
-             profile=None, prior_strength: float | None = None, covariates: tuple[str, ...] = ()) -> dict:
+             profile=None, prior_strength: float | None = None, covariates: tuple[str, ...] = (),
+             weight_prior_strength: float = 0.0) -> dict:
     """The search and its figures: best accuracy per method (percent), max-speed-only (EM),
     the best EM subsets, the sorted error curves, the full table and the time taken.
 
@@ -165,7 +167,8 @@ def run_fig6(tracks: pd.DataFrame, *, n_jobs: int = 2, n_init: int = 5, spectral
     (``subset_search``), and the class-Gaussian reference conditioned on them.
     ``profile``: a ``DesignProfile``; when it holds ``design_class_stats`` the design-start EM
     runs too, and with ``prior_strength`` (tracks per component; None: not run) the design-prior
-    EM; the last of these that ran is the "EM" of ``em_best_accuracy`` / ``max_speed_only_accuracy`` /
+    EM, its mixing weights with a Dirichlet prior on the design shares worth ``weight_prior_strength``
+    tracks (0: none); the last of these that ran is the "EM" of ``em_best_accuracy`` / ``max_speed_only_accuracy`` /
     ``best_subsets`` (``em_method`` says which EM they are; ``em_free_*``, ``em_design_*`` and
     ``em_design_prior_*`` give each). ``design_subset`` / ``design_subset_accuracy``: the
     profile's own subset (chosen on the design scenario) and that EM's accuracy on it, when
@@ -204,7 +207,8 @@ def run_fig6(tracks: pd.DataFrame, *, n_jobs: int = 2, n_init: int = 5, spectral
     table = subset_search(feats, y, methods=methods, n_jobs=n_jobs, n_init=n_init, spectral_k=spectral_k,
                           random_state=random_state, names=names, design_gaussians=design, covariates=covariates,
                           max_subset_size=max_subset_size,
-                          **({"design_prior_strength": float(prior_strength)} if prior else {}))
+                          **({"design_prior_strength": float(prior_strength),
+                              "design_weight_prior_strength": float(weight_prior_strength)} if prior else {}))
     elapsed = time.perf_counter() - t
     summ = sel_summary(table).set_index("method")
     em = DESIGN_PRIOR_EM if prior else DESIGN_EM if design is not None else "em"
@@ -219,7 +223,10 @@ def run_fig6(tracks: pd.DataFrame, *, n_jobs: int = 2, n_init: int = 5, spectral
     def best_of(m: str) -> float | None:
         return 100.0 * float(summ.loc[m, "best_accuracy"]) if m in summ.index else None
 
-    desc = {m: CURVE_DESCRIPTIONS[m].format(n_init=n_init, k=spectral_k, tau=prior_strength or 0.0) for m in methods}
+    weights = (f"mixing weights with a Dirichlet prior at the design shares worth {weight_prior_strength:g} tracks"
+               if weight_prior_strength > 0 else "mixing weights free")
+    desc = {m: CURVE_DESCRIPTIONS[m].format(n_init=n_init, k=spectral_k, tau=prior_strength or 0.0, weights=weights)
+            for m in methods}
     if covariates:
         cv = ", ".join(covariates)
         desc = {m: d + (f"; {cv} appended to every subset as a covariate (each class's features conditioned on it)"
@@ -248,6 +255,7 @@ def run_fig6(tracks: pd.DataFrame, *, n_jobs: int = 2, n_init: int = 5, spectral
         "em_design_best_subset": list(summ.loc[DESIGN_EM, "best_subset"]) if design is not None else None,
         "em_design_max_speed_only_accuracy": speed_only(DESIGN_EM) if design is not None else None,
         "em_design_prior_strength": float(prior_strength) if prior else None,
+        "em_design_prior_weight_strength": float(weight_prior_strength) if prior else None,
         "em_design_prior_best_accuracy": best_of(DESIGN_PRIOR_EM),
         "em_design_prior_best_subset": list(summ.loc[DESIGN_PRIOR_EM, "best_subset"]) if prior else None,
         "em_design_prior_max_speed_only_accuracy": speed_only(DESIGN_PRIOR_EM) if prior else None,

@@ -126,7 +126,8 @@ def standardise(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _run_batch(z: np.ndarray, y: np.ndarray, tasks: list[tuple[tuple[int, ...], str]],
                n_clusters: int, random_state: int, n_init: int, spectral_k: int, design=None,
-               prior_strength: float = 100.0, cov_cols: tuple[int, ...] = ()) -> list[float]:
+               prior_strength: float = 100.0, cov_cols: tuple[int, ...] = (),
+               weight_prior_strength: float = 0.0) -> list[float]:
     """Accuracy of each (subset columns, method) task; the design EMs also get the columns
     ``cov_cols`` of ``z`` appended as covariates (``subset_search``)."""
     out = []
@@ -143,6 +144,8 @@ def _run_batch(z: np.ndarray, y: np.ndarray, tasks: list[tuple[tuple[int, ...], 
                 else:  # ML EM with covariates is the anchored mixture with no prior
                     gm = AnchoredGaussianMixture(mc, cc, np.clip(w, 1e-3, None),
                                                  prior_strength=prior_strength if method == DESIGN_PRIOR_EM else 0.0,
+                                                 weight_prior_strength=(weight_prior_strength
+                                                                        if method == DESIGN_PRIOR_EM else 0.0),
                                                  covariates=tuple(range(len(c), len(a)))).fit(zz)
                 labels = gm.predict(zz)
             else:
@@ -157,7 +160,7 @@ def subset_search(features: pd.DataFrame, true_labels, *,
                   random_state: int = 0, n_init: int = 3, spectral_k: int = 5, n_jobs: int = 2,
                   names: Sequence[str] = FEATURE_NAMES, design_gaussians=None,
                   design_prior_strength: float = 100.0, covariates: Sequence[str] = (),
-                  max_subset_size: int | None = None) -> pd.DataFrame:
+                  max_subset_size: int | None = None, design_weight_prior_strength: float = 0.0) -> pd.DataFrame:
     """Accuracy of every (subset, method): a DataFrame with columns ``subset`` (tuple of
     feature names), ``n_features``, ``method``, ``accuracy``, ``error`` (= 1 - accuracy),
     one row per pair, subsets in ``all_subsets`` order (only those of at most
@@ -176,7 +179,9 @@ def subset_search(features: pd.DataFrame, true_labels, *,
     Method "em_design_prior" (``DESIGN_PRIOR_EM``) takes the same restricted Gaussians as the
     prior of MAP EM (``clustering.AnchoredGaussianMixture``, as the labeller's ``init="anchored"``),
     worth ``design_prior_strength`` tracks per component: 0 is "em_design" with the
-    labeller's EM; large values keep the design classes.
+    labeller's EM; large values keep the design classes. ``design_weight_prior_strength``
+    (tracks; 0: none) adds a Dirichlet prior on its mixing weights centred on the design
+    classes' shares (``weight_prior_strength`` of the mixture).
 
     ``covariates`` (columns of ``features`` not among ``names``, e.g. the median range) are
     not searched: the two design EMs get them appended to every subset as covariates of an
@@ -209,6 +214,9 @@ def subset_search(features: pd.DataFrame, true_labels, *,
     design = None
     if not design_prior_strength >= 0:
         raise ValueError(f"subset_search: design_prior_strength must be >= 0, got {design_prior_strength}")
+    if not design_weight_prior_strength >= 0:
+        raise ValueError("subset_search: design_weight_prior_strength must be >= 0, got "
+                         f"{design_weight_prior_strength}")
     uses = [m for m in (DESIGN_EM, DESIGN_PRIOR_EM) if m in methods]
     if uses:
         if design_gaussians is None:
@@ -230,7 +238,7 @@ def subset_search(features: pd.DataFrame, true_labels, *,
     batches = [tasks[i::n_batches] for i in range(n_batches)]
     results = Parallel(n_jobs=n_jobs)(
         delayed(_run_batch)(z, y, b, n_clusters, random_state, n_init, spectral_k, design, design_prior_strength,
-                            cov_cols)
+                            cov_cols, design_weight_prior_strength)
         for b in batches)
     acc = np.empty(len(tasks))
     for i, r in enumerate(results):
