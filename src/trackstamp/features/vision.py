@@ -231,6 +231,29 @@ out-of-fold over 5 track folds on the training rows, appended as columns for the
 with the LDA on the pyramid_stats, low-pass and box columns only −0.24 / −0.45 on 3401/3402 (not run on
 3201/3202). None holds on both pairs; 3101/3102 was not checked.
 
+Session 19 (FIG9; measured, none landed; the features and the corruption unchanged). The crops of campus
+3201/3202 kept by streaming its logs again at the session's code (HEAD 74ae27a; their 5,376 ROIs give the
+set's features back to float32 round-off), candidate blocks computed offline and Fig. 8 run with
+``experiments.cv``'s folds, labels and ``_fit`` (vision LogitBoost ν 0.5, 80 iterations); self-supervised
+at 80 / 100 % corrupted, base 92.37 / 91.99 (true-label retraining 92.55 / 92.99, as the lead's fast CV),
+paired differences over the 5 folds (self-supervised; true-label retraining): the low-pass block replaced
+by a 16 × 16 colour grid, the 64 px crop area-averaged in 4 × 4 blocks (768 columns), −0.22 / −0.45;
+−0.13 / −0.89; that grid appended to the 943 −0.02 / +0.17; −0.01 / −0.38; the low-pass block replaced by
+a 12 × 12 grid area-averaged from the ROI at its native resolution (noise added there, not enlarged; 432)
+−0.23 / −0.33; −0.30 / −0.99; ``hist_rgb`` and ``hist_hsv`` of the 16 × 16 grid instead of the crop's
+pixels −0.07 / +0.11; +0.05 / −0.42; Haar on the 16 × 16 grid's grey in place of the crop's −0.09 / +0.11;
++0.21 / −0.49; PHOG on the ROI area-averaged to 32 px, from the native ROI +0.18 / +0.24; +0.15 / +0.09,
+from the 64 px crop −0.17 / +0.06; −0.03 / +0.09; those histograms, Haar and native PHOG together
+−0.09 / +0.21; −0.48 / −0.24; cell medians (the median commutes with the noise's clip, so a cell's median
+is not shrunk towards 0.5 as its mean is) of the crop's 8 × 8 blocks in place of the low-pass block
+−0.32 / −0.14; −0.13 / −0.77, appended −0.04 / +0.19; +0.19 / −0.02, of its 4 × 4 blocks (16 × 16,
+768) appended −0.13 / −0.24; −0.11 / −0.78 (standard errors of the paired means 0.1–0.6). No variant
+moved a point by more than the ~0.5 a changed stump sequence moves by itself (session 12), so none was
+run on 3401/3402 or 3101/3102. The coarse picture in any of these forms (area grids from the crop or
+the native ROI, their histograms, gradient and Haar blocks on it, cell medians) carries what the
+pyramid's low-pass block and ``box_size`` carry already; with the PCA, DCT, LDA and coarse-layout
+blocks of sessions 10–18 that leaves the per-crop features at their bound under Fig. 8's noise.
+
 Speed: per-pixel work is batched over ROIs (colour conversions of ROIs stacked into one
 image, Haar sums as one sparse product with the integral images, histograms by one
 ``bincount``). Two blocks are computed for the whole batch by hand rather than by a library
