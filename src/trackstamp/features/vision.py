@@ -248,8 +248,13 @@ from the 64 px crop −0.17 / +0.06; −0.03 / +0.09; those histograms, Haar and
 is not shrunk towards 0.5 as its mean is) of the crop's 8 × 8 blocks in place of the low-pass block
 −0.32 / −0.14; −0.13 / −0.77, appended −0.04 / +0.19; +0.19 / −0.02, of its 4 × 4 blocks (16 × 16,
 768) appended −0.13 / −0.24; −0.11 / −0.78 (standard errors of the paired means 0.1–0.6). No variant
-moved a point by more than the ~0.5 a changed stump sequence moves by itself (session 12), so none was
-run on 3401/3402 or 3101/3102. The coarse picture in any of these forms (area grids from the crop or
+moved a point by more than the ~0.5 a changed stump sequence moves by itself (session 12). The two
+best run on 3401/3402 (base 92.34 / 91.61, true-label retraining 92.46 / 92.01): native PHOG at 32 px
+−0.25 / +0.28 ± 0.07 (5 of 5 folds up at 100 %); +0.05 / +0.50, the 8 × 8 medians appended −0.17 / −0.25;
+−0.14 / −0.17. Native PHOG is the only one up at 100 % on both pairs (+0.24 / +0.28), not landed: a
+quarter of a point would not lift 3101/3102's 89.1 % to 90, it is down at 80 % on 3401/3402, and it
+needs the ROI at camera resolution, which the pipeline does not keep (it stores the 64 px crop; the
+same PHOG from that crop is −0.17 / +0.06 on 3201/3202). 3101/3102 was not run. The coarse picture in any of these forms (area grids from the crop or
 the native ROI, their histograms, gradient and Haar blocks on it, cell medians) carries what the
 pyramid's low-pass block and ``box_size`` carry already; with the PCA, DCT, LDA and coarse-layout
 blocks of sessions 10–18 that leaves the per-crop features at their bound under Fig. 8's noise.
