@@ -111,6 +111,15 @@ positive, switch and persistency figure is the same to its printed digits
 the one call against the two-call path and the loop, bit for bit). Measured in one process on the
 bench's crowded log (old and new paths interleaved, 24 runs each, load 3-4 on two cores): tracking
 0.423 -> 0.397 ms a scan (min; medians 0.435 -> 0.419).
+
+Session 19 (helper SPEED6; design change, not bit for bit): the particle likelihoods' exponential is
+:func:`exp_nonpositive` (within 1.5 ulp of libm's, 84 % of values the same double) instead of libm's
+``math.exp``, and ``_likelihoods_rows_kernel`` writes a pair's exponents into its row before taking
+them, so that loop runs on contiguous values and vectorises: the kernel 33 -> 14 us a call (30 pairs
+of 200 particles, interleaved, load ~9). Tracker replays, tuning logs (campus 12/77/31, crowded
+5/12), seeds 0-7, libm -> this: MOTA 0.725 -> 0.725, IDF1 0.727 -> 0.727, moving persistent 0.829 ->
+0.828, static clutter 0.033 -> 0.032, false positives a log 351 -> 351 (a new random path: within
+seed noise on every figure).
 """
 
 from __future__ import annotations
@@ -120,7 +129,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 logger = logging.getLogger(__name__)
 
@@ -654,21 +665,66 @@ def _row(n, value):  # pragma: no cover - compiled
     return out
 
 
+@intrinsic
+def _f64_from_bits(typingctx, bits):  # pragma: no cover - compiled
+    """The float64 whose IEEE-754 bits are the int64 ``bits`` (a bit cast: no conversion)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+    return types.float64(types.int64), codegen
+
+
+_LOG2E = 1.4426950408889634  # 1 / ln 2
+_LN2_HI = 6.93147180369123816490e-01  # ln 2 split in two: kf * _LN2_HI is exact for |kf| < 2^21
+_LN2_LO = 1.90821492927058770002e-10
+_ROUND = 6755399441055744.0  # 1.5 * 2^52: (v + _ROUND) - _ROUND rounds v to an integer (|v| < 2^51)
+
+
+@njit(inline="always", error_model="numpy")
+def exp_nonpositive(x):  # pragma: no cover - compiled
+    """``exp(x)`` for ``x <= 0`` within ~1.5 ulp of libm's (0 below -708, where libm's is under
+    3.3e-308), in straight-line arithmetic that LLVM vectorises: x = k ln 2 + r, |r| <= ln 2 / 2,
+    exp(r) by its Taylor series to degree 12 (truncation < 2e-16 relative), times 2^k built from its
+    exponent bits. Why: the particle likelihoods' ``math.exp`` is a libm call per particle (~23 us
+    of the ~80 us association call a scan, session 18's profile); this runs 8 to a vector."""
+    kf = (x * _LOG2E + _ROUND) - _ROUND
+    r = (x - kf * _LN2_HI) - kf * _LN2_LO
+    e = 1.0 / 479001600.0
+    e = e * r + 1.0 / 39916800.0
+    e = e * r + 1.0 / 3628800.0
+    e = e * r + 1.0 / 362880.0
+    e = e * r + 1.0 / 40320.0
+    e = e * r + 1.0 / 5040.0
+    e = e * r + 1.0 / 720.0
+    e = e * r + 1.0 / 120.0
+    e = e * r + 1.0 / 24.0
+    e = e * r + 1.0 / 6.0
+    e = e * r + 0.5
+    e = e * r + 1.0
+    e = e * r + 1.0
+    k = max(kf, -1022.0)  # below -708 the bits would wrap: the result is 0 there
+    v = e * _f64_from_bits((np.int64(k) + 1023) << 52)
+    return v if x >= -708.0 else 0.0
+
+
 @njit(cache=True, error_model="numpy")
 def _likelihoods_rows_kernel(particles, centroids, ti, sj, sig2, norm):  # pragma: no cover - compiled
     """:func:`_likelihoods_kernel` with track t's own ``sig2[t]`` and ``norm[t]`` (the same operations
-    in the same order: equal rows give the scalar's values bit for bit; session 12)."""
+    in the same order: equal rows give the scalar's values bit for bit; session 12). The
+    exponential is :func:`exp_nonpositive` (libm's ``math.exp`` until session 19)."""
     k, p = ti.shape[0], particles.shape[1]
     out = np.empty((k, p))
     for q in range(k):
         t, j = ti[q], sj[q]
         cx, cy = centroids[j, 0], centroids[j, 1]
         s2, nm = sig2[t], norm[t]
-        for i in range(p):
-            dx = particles[t, i, 0] - cx
+        row = out[q]
+        for i in range(p):  # the exponents first, then the exponentials over the contiguous row: strided
+            dx = particles[t, i, 0] - cx  # reads in the vectorised loop cost more than its exp saves
             dy = particles[t, i, 1] - cy
             d2 = (dx * dx + dy * dy) * -0.5
-            out[q, i] = math.exp(d2 / s2) / nm
+            row[i] = d2 / s2
+        for i in range(p):
+            row[i] = exp_nonpositive(row[i]) / nm
     return out
 
 
