@@ -212,7 +212,14 @@ class EgomotionConfig(_Section):
 class TrackerConfig(_Section):
     """Sample-based JPDA (Frank et al. 2003); see trackstamp.tracking for exact meanings."""
 
-    n_particles: int = Field(200, ge=10)
+    n_particles: int = Field(200, ge=10, description="particles a track. Fewer, measured (session 19, helper "
+                             "SPEED6; tracker replays, tuning logs, MOTA / IDF1 / moving persistent / static "
+                             "clutter; 200: 0.725 / 0.727 / 0.828 / 0.032 over seeds 0-7): 150 0.724 / 0.717 / "
+                             "0.827 / 0.032 (seeds 0-7), 128 0.722 / 0.715 / 0.827 / 0.034 (seeds 0-7), 100 "
+                             "0.710 / 0.697 / 0.810 / 0.034 (seeds 0-3). IDF1 falls by 0.010-0.012 already at "
+                             "150 (campus12 0.626 -> 0.598), so 200 stays; "
+                             "the tracker stage costs ~1.8 us a scan per particle on the bench's crowded log "
+                             "(in process, load ~8)")
     centroid_noise: bool = Field(True, description="each track is associated with its own sigma (tracking/"
                                  "centroid_noise.py): clip(max(centroid_noise_gain x the RMS residual of a line "
                                  "fit to its centroids of the last centroid_noise_window_s, centroid_noise_extent_"
