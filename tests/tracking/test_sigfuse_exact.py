@@ -26,7 +26,8 @@ _FIELDS = ("beta", "beta0", "exact", "gated", "particles", "weights")
 @njit(cache=True, error_model="numpy")
 def _gate_likelihoods_per_track_reference(particles, weights, centroids, gate_m, factor, sig2):  # pragma: no cover
     """The previous path's front (centroid_noise.py before session 12's fusion): gate, pairs,
-    likelihoods and mean likelihoods with track t's own sigma^2, sums in particle order."""
+    likelihoods and mean likelihoods with track t's own sigma^2, sums in particle order (the
+    exponential the kernel's since session 19, ``association.exp_nonpositive``)."""
     t, p = weights.shape
     m = centroids.shape[0]
     pos, d2 = asc._mean_and_sq_dist_kernel(particles, weights)
@@ -60,7 +61,7 @@ def _gate_likelihoods_per_track_reference(particles, weights, centroids, gate_m,
                 for r in range(p):
                     dx = particles[i, r, 0] - cx
                     dy = particles[i, r, 1] - cy
-                    v = math.exp((dx * dx + dy * dy) * -0.5 / s2) / norm
+                    v = asc.exp_nonpositive((dx * dx + dy * dy) * -0.5 / s2) / norm  # libm's until s19
                     lik[q, r] = v
                     acc += weights[i, r] * v
                 lbar[q] = acc
