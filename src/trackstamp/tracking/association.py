@@ -118,8 +118,13 @@ Session 19 (helper SPEED6; design change, not bit for bit): the particle likelih
 them, so that loop runs on contiguous values and vectorises: the kernel 33 -> 14 us a call (30 pairs
 of 200 particles, interleaved, load ~9). Tracker replays, tuning logs (campus 12/77/31, crowded
 5/12), seeds 0-7, libm -> this: MOTA 0.725 -> 0.725, IDF1 0.727 -> 0.727, moving persistent 0.829 ->
-0.828, static clutter 0.033 -> 0.032, false positives a log 351 -> 351 (a new random path: within
-seed noise on every figure).
+0.828, static clutter 0.033 -> 0.032, false positives a log 351 -> 351; validation (campus 53/44,
+crowded 41, seeds 0-3) 0.782 / 0.735 / 0.848 / 0.028 before and after. The differences stay in the
+last bits: on the bench's crowded stream every observation (track, segment, Redetected,
+persistency) is the same, speeds within 1.7e-15 relative, and the datmo overtakes RMS is the same
+at tracker seeds 0-7 (a resampling draw would have to fall within an ulp of a weight boundary).
+``_associate_solved_kernel`` on 248 recorded calls of that stream (HEAD's and this module loaded
+side by side, interleaved, 5 runs): 103-118 -> 78-87 us a call.
 """
 
 from __future__ import annotations
