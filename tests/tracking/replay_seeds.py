@@ -43,9 +43,10 @@ def main() -> None:
     ap.add_argument("logs", nargs="+", type=Path)
     ap.add_argument("--set", default="{}")
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--seed-start", type=int, default=0, help="first tracker seed (seeds seed_start..+seeds-1)")
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
-    jobs = [(str(lg), s, args.set) for lg in args.logs for s in range(args.seeds)]
+    jobs = [(str(lg), s, args.set) for lg in args.logs for s in range(args.seed_start, args.seed_start + args.seeds)]
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     with ProcessPoolExecutor(args.workers) as ex:
         res = list(ex.map(_one, jobs))

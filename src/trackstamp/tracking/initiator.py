@@ -21,6 +21,25 @@ Session 12 (helper WALK), on the session-12 motion detector's recorded input and
 tree's tracker, seeds 0-3, tuning logs: ``init_min_points`` 1 (a far walker's one return starts a
 track) MOTA 0.720 -> 0.720, IDF1 0.724 -> 0.718, misses 2430 -> 2205 but false positives 281 ->
 461, moving tracks ending persistent 0.789 -> 0.717 (many more short tracks): not landed.
+
+Not landed (session 19, helper BIRTH; code on branch ``s19-birth``): a new track's velocity at
+birth. The centroids no track took over the 0.5 s before a birth were linked back scan by scan
+(nearest first, within the largest speed x the gap + 0.3 m) and a least-squares line fitted; with
+>= 4 points over >= 0.2 s and a residual <= 0.12 m, 25 % of the track's particles were drawn
+around that velocity (0.5 m/s per axis), the rest from the discs. The estimate exists for 33 % of
+births on moving objects (median vector error 0.58 against 1.29 m/s for 0) and 18 % of the
+others (a fifth of those above 3.4 m/s): most walkers' pre-birth chains jump between the object
+and nearby blobs (median residual 0.29 m). Tracker replays, tuning logs, off -> on, seeds 0-3 /
+4-7: MOTA 0.725 -> 0.727 / 0.725 -> 0.723, IDF1 0.729 -> 0.722 / 0.725 -> 0.725, moving
+persistent 0.827 -> 0.834 / 0.830 -> 0.824, clutter 0.031 -> 0.029 / 0.034 -> 0.031; validation
+once MOTA 0.782 -> 0.785, clutter 0.028 -> 0.036. Re-streamed 3201/3202 / 3401/3402: labels
+97.63 -> 97.01 / 96.42 -> 96.54, laser LogitBoost on true labels 97.85 -> 97.96 / 97.01 -> 96.53,
+combined 98.89 -> 99.13 / 98.17 -> 98.32. Reporting the estimate as the birth observation's
+speed alone (same tracks): the held max speed of a first sample stays 0 in 2404 of 2951 (was
+2887), laser figures within a fold sd. Also tried: half the particles seeded (MOTA 0.724,
+clutter 0.036); links predicted by the chain's own velocity (estimates for 42 % of moving births
+but 32 % of the others); the chain's oldest place required seen empty (12 % of moving births
+keep one: a walker coming towards the laser hides its old place).
 """
 
 from __future__ import annotations
