@@ -528,7 +528,23 @@ class TrackerConfig(_Section):
                                           "speed only where a chain moves (the motion detector's Redetected "
                                           "keeps the particles' speed): seeds 0-3 / 4-7 0.820 / 0.822, clutter "
                                           "0.027 / 0.031, MOTA 0.731 / 0.727, false positives 287 / 317. The "
-                                          "deleter alone: 0.821, 0.028, MOTA 0.726 (seeds 0-3)")
+                                          "deleter alone: 0.821, 0.028, MOTA 0.726 (seeds 0-3). Session 19 "
+                                          "(helper FP9), not kept: an R^2 floor on the line (its speed counts "
+                                          "only where x(t), y(t) explains that share of the chain's centroid "
+                                          "spread). Seed 0, crowded 5 / campus 77 / crowded 12: in the scans "
+                                          "where the line speed decides (it >= 0.5 m/s > the particles'), "
+                                          "persistent tracks on clutter have median R^2 0.27-0.37 (45-71 % of those "
+                                          "scans on single-return measurements), persistent moving tracks 0.61-0.81. "
+                                          "Tuning seeds 0-3 (HEAD 0.827 / clutter 0.031 / MOTA 0.725 / IDF1 "
+                                          "0.729 / false positives 350 a log): floor 0.25 0.831 / 0.030 / 0.726 "
+                                          "/ 0.720 / 346; 0.35 0.828 / 0.029 / 0.726 / 0.726 / 323 (seeds 4-7, "
+                                          "HEAD 0.830 / 0.034 / 0.725 / 0.725 / 352: 0.823 / 0.029 / 0.725 / "
+                                          "0.723 / 328); 0.5 0.814 / 0.027 / 0.725 / 0.726 / 299; 0.5 on "
+                                          "single-return chains only 0.827 / 0.030 / 0.725 / 0.718 / 319. Each "
+                                          "false positive cut comes back as a miss (MOTA flat). The line's "
+                                          "direction against the particles' velocity does not separate them "
+                                          "(cos > 0 in 51-80 % of the clutter tracks' deciding scans, 76-82 % "
+                                          "of the walkers')")
     chain_min_displacement_m: float = Field(0.4, ge=0, description="... displacement over that span")
     chain_line_tol_m: float = Field(0.25, ge=0, description="... every sample within this of the line (a walker's "
                                     "centroid swings with its legs)")
