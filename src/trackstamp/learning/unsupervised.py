@@ -197,6 +197,13 @@ extents) cannot tell these impure walker tracks (a walker merged with scenery or
 across or 1-5 m along at walking speed) from the slow cars beside them (of the tracks wider than 0.55 m
 or longer than 1 m and slower than 1.6 m/s, 61 are cars, 13 walkers). The cost is the tracker's: its
 centre births leave the track that shared the walker impure.
+
+Session 19 (lead), ``min_posterior`` 0.9 for Fig. 8 (at 100 % corrupted the self-supervised vision
+LogitBoost reads 1.0 / 0.4 points under its retraining on true labels on the tuning pairs, so the
+labels might matter there): fast CV by track, 5 folds, 3201/3202 | 3401/3402, 0 -> 0.9: Fig. 8
+self-supervised at 100 % 91.99 -> 91.53 | 91.61 -> 90.34, clean 97.39 -> 97.66 | 96.88 -> 96.89,
+combined UL 98.89 -> 98.96 | 98.17 -> 98.11: dropping the unsure tracks' samples costs more than
+their labels' errors where the features are weak. Not kept.
 """
 
 from __future__ import annotations
