@@ -223,8 +223,8 @@ def run_fig6(tracks: pd.DataFrame, *, n_jobs: int = 2, n_init: int = 5, spectral
     def best_of(m: str) -> float | None:
         return 100.0 * float(summ.loc[m, "best_accuracy"]) if m in summ.index else None
 
-    weights = (f"mixing weights with a Dirichlet prior at the design shares worth {weight_prior_strength:g} tracks"
-               if weight_prior_strength > 0 else "mixing weights free")
+    weights = (f"mixing weights with a Dirichlet prior at the design shares worth {weight_prior_strength:g} tracks "
+               "(the labeller's are free)" if weight_prior_strength > 0 else "mixing weights free")
     desc = {m: CURVE_DESCRIPTIONS[m].format(n_init=n_init, k=spectral_k, tau=prior_strength or 0.0, weights=weights)
             for m in methods}
     if covariates:
