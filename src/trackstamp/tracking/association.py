@@ -690,7 +690,8 @@ def exp_nonpositive(x):  # pragma: no cover - compiled
     3.3e-308), in straight-line arithmetic that LLVM vectorises: x = k ln 2 + r, |r| <= ln 2 / 2,
     exp(r) by its Taylor series to degree 12 (truncation < 2e-16 relative), times 2^k built from its
     exponent bits. Why: the particle likelihoods' ``math.exp`` is a libm call per particle (~23 us
-    of the ~80 us association call a scan, session 18's profile); this runs 8 to a vector."""
+    of the ~80 us association call a scan, session 18's profile); this runs 8 to a vector. A NaN
+    gives 0 (libm's: NaN); the likelihoods' exponents are finite wherever the particles are."""
     kf = (x * _LOG2E + _ROUND) - _ROUND
     r = (x - kf * _LN2_HI) - kf * _LN2_LO
     e = 1.0 / 479001600.0
