@@ -34,7 +34,7 @@ def _ended(log, record: bool):
         fe = make_front_end(cfg, lg.calibration, load_default_profile().transition_array(), has_pose=lg.has_pose,
                             use_camera=False, on_track_end=on_end)
         if not record:
-            fe._record_occlusion = lambda scan, observations: None
+            fe._record_occlusion = lambda scan, observations, packed=None: None
         for frame in lg.frames():
             res = fe.process(frame)
             for o in res.observations:  # the numpy reference on this scan's ranges and the segment's beams

@@ -624,10 +624,11 @@ class FrontEnd:
             packed = _pack_observations(observations)
             bufs = self._buffer(observations, odom_T_laser, packed)
             headings, history = self._history(observations, velocities, odom_T_base, packed, bufs)
+            packed = None
         else:
-            velocities, headings, history = rows
+            velocities, headings, history, packed = rows
         if observations:
-            self._record_occlusion(scan, observations)
+            self._record_occlusion(scan, observations, packed)
         samples = self._samples(frame, observations, velocities, headings, history)
         self._flush_finished()
         out = object.__new__(FrameResult)  # FrameResult(...) without its frozen __init__ (nothing to check)
@@ -636,10 +637,20 @@ class FrontEnd:
                             pose_estimated=estimated, velocities_base_mps=velocities)
         return out
 
-    def _record_occlusion(self, scan, observations: list[TrackObservation]) -> None:
+    def _record_occlusion(self, scan, observations: list[TrackObservation],
+                          packed: tuple[list, list, np.ndarray] | None = None) -> None:
         """Append each observation's edge-occlusion flag (``stamps.features.occluded_edges_packed``
         on this scan's ranges, one compiled call) to its track's buffer: a segment seen only in part
-        shows extents that are lower bounds (the labeller's ``occluded_frac``)."""
+        shows extents that are lower bounds (the labeller's ``occluded_frac``). ``packed``: the
+        observations' buffers, beam indices and counts as ``_track_rows`` gathered them (session 20:
+        not gathered again, no buffer looked up again; ~3 us a scan)."""
+        if packed is not None:
+            bufs, beams, counts = packed
+            flags = occluded_edges_packed(scan.ranges_m, np.concatenate(beams) if len(beams) > 1 else beams[0],
+                                          counts).tolist()
+            for buf, f in zip(bufs, flags, strict=True):
+                buf.edge_occluded.append(f)
+            return
         beams = [o.segment.beam_indices for o in observations]
         counts = np.fromiter(map(len, beams), dtype=np.int64, count=len(beams))
         flags = occluded_edges_packed(scan.ranges_m, np.concatenate(beams), counts).tolist()
@@ -657,10 +668,11 @@ class FrontEnd:
         return buf
 
     def _track_rows(self, observations: list[TrackObservation], odom_T_base: Pose2D,
-                    odom_T_laser: Pose2D) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+                    odom_T_laser: Pose2D) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple] | None:
         """``velocities``, ``_buffer`` and ``_history`` (running median) of one scan's
         observations with one compiled call (``_tracks_kernel``) between two loops over them:
-        (velocities, headings, history), the same values and the same buffers bit for bit.
+        (velocities, headings, history, (buffers, beam indices, counts) of the observations for
+        ``_record_occlusion``), the same values and the same buffers bit for bit.
         None (nothing changed) where the step-by-step calls are needed: ``fused_history`` off,
         no extents pool, a non-exact extents build, observations of other poses, an empty segment."""
         pool = self._extents_pool
@@ -668,15 +680,17 @@ class FrontEnd:
             return None
         pose = observations[0].odom_T_base
         buffers = self.buffers
-        arrays, counts, ends, tids, bufs, slots, hslots = [], [], [], [], [], [], []
+        arrays, counts, ends, tids, bufs, slots, hslots, beams = [], [], [], [], [], [], [], []
         n_pts = 0
         new = False
         for o in observations:  # the observations' points, counts and buffers (made as _buffer makes them)
-            pts = o.segment.points_base_m
+            seg = o.segment
+            pts = seg.points_base_m
             m = pts.shape[0]
             if o.odom_T_base is not pose or m == 0:
                 return None
             arrays.append(pts)
+            beams.append(seg.beam_indices)
             counts.append(m)
             n_pts += m
             ends.append(n_pts)
@@ -746,7 +760,7 @@ class FrontEnd:
                 buf.max_speed_mps = speed
             buf.history = row  # (the fresh headings are in the store already)
             a = e
-        return vel, headings, history
+        return vel, headings, history, (bufs, beams, counts)
 
     def velocities(self, observations: list[TrackObservation], odom_T_base: Pose2D) -> np.ndarray:
         """(n, 2) the observed tracks' mean velocities after this scan's update (the tracker's
