@@ -743,6 +743,7 @@ class Tracker:
         self._noise_state = generator_state(random_state)  # the fused prediction's generator (fast_predict)
         self._next_id = 0
         self._last_stamp_s: float | None = None
+        self._last_pose_cs: tuple | None = None  # (pose, cos, sin, inverse or None): _pose_cs, _inverse_of
         p = initiator.n_particles
         # the fused prediction carries each heading's cosine and sine: (T, P, 7) particles
         self._trig = fast_predict and type(motion_model).predict is CoordinatedTurnModel.predict
@@ -954,19 +955,19 @@ class Tracker:
             if self.peel_m > 0 and len(batch):
                 est = (self._n_scans >= self.split_min_scans) & ~self._lost
                 pos, vel = self.state_estimates()
-                batch, peeled = peel_claimed(batch, odom_T_base.inverse().apply(pos[est]),
+                batch, peeled = peel_claimed(batch, self._inverse_of(odom_T_base).apply(pos[est]),
                                              self._small(vel)[est], self.peel_m, self.split_margin_m,
                                              self.peel_min_points)
             elif self.split_margin_m > 0 and len(batch):
                 est = (self._n_scans >= self.split_min_scans) & ~self._lost
                 pos, _ = self.state_estimates()
-                batch = split_claimed(batch, odom_T_base.inverse().apply(pos[est]), self.split_margin_m)
+                batch = split_claimed(batch, self._inverse_of(odom_T_base).apply(pos[est]), self.split_margin_m)
             if self._pairs_on and len(batch):
                 pos, vel = self.state_estimates()
                 act = ~self._lost
                 ok = ((self._n_scans >= self.split_min_scans) & self._small(vel)
                       & (self._max_speed <= self.peel_max_speed_mps))  # a bike's track was fast once
-                inv = odom_T_base.inverse()
+                inv = self._inverse_of(odom_T_base)
                 vel_b = None
                 if self.pair_max_cos < 1.0:  # the velocities rotated into base_link
                     c, s = np.cos(inv.yaw_rad), np.sin(inv.yaw_rad)
@@ -1014,7 +1015,7 @@ class Tracker:
                 moved = updated & (disp >= self.redetect_displacement_m) & (radius_best <= self.redetect_max_radius_m)
                 if self.redetect_vacated_m > 0 and moved.any():
                     k = np.flatnonzero(moved)
-                    moved[k] = vacated(odom_T_base.inverse().apply(ref[k]), pts, self.redetect_vacated_m)
+                    moved[k] = vacated(self._inverse_of(odom_T_base).apply(ref[k]), pts, self.redetect_vacated_m)
                 redetected |= moved
                 chain_test &= ~moved
                 self._record(stamp_s, z, updated)
@@ -1039,14 +1040,14 @@ class Tracker:
                 k = chain_test.nonzero()[0]
                 if k.size:
                     k = k[rows[k] >= 0]
-                    redetected[k[self.chains.moving(stamp_s, rows[k], pts, odom_T_base.inverse())]] = True
+                    redetected[k[self.chains.moving(stamp_s, rows[k], pts, self._inverse_of(odom_T_base))]] = True
             if self.centroid_noise is not None:  # the centroids the tracks report
                 self.centroid_noise.observe(stamp_s, self._ids, emit, z)
             # 5. HMM, all tracks at once (Y's speed part first)
             est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
                 stamp_s, m > 0, updated, radius_best, speed, redetected,
                 None if gate_speed is speed else gate_speed)
-            self._p_seen[updated] = self._p[updated]
+            np.copyto(self._p_seen, self._p, where=updated)  # self._p_seen[updated] = self._p[updated], one call
             if self._pair_heirs:
                 self._settle_heirs(stamp_s, updated, redetected, est, pos)
             rows_e = emit.nonzero()[0].tolist()
@@ -1112,12 +1113,31 @@ class Tracker:
             self._keep_means(means[0], means[1], revived_rows)
         return observations
 
+    def _pose_cs(self, pose: Pose2D) -> tuple:
+        """``(np.cos(pose.yaw_rad), np.sin(pose.yaw_rad))``, kept for the last pose asked (a frozen
+        record: the same object, the same values): the measurements' values and the pose's inverse
+        of a scan take them once (session 20)."""
+        last = self._last_pose_cs
+        if last is None or last[0] is not pose:
+            last = self._last_pose_cs = (pose, np.cos(pose.yaw_rad), np.sin(pose.yaw_rad), None)
+        return last[1], last[2]
+
+    def _inverse_of(self, pose: Pose2D) -> Pose2D:
+        """``pose.inverse()``, the same values (its arithmetic on :meth:`_pose_cs`' cosine and sine),
+        made once per pose (the chains' test asks for it every scan)."""
+        c, s = self._pose_cs(pose)
+        last = self._last_pose_cs
+        if last[3] is None:
+            last = self._last_pose_cs = (pose, c, s, Pose2D(-c * pose.x_m - s * pose.y_m, s * pose.x_m - c * pose.y_m,
+                                                           -pose.yaw_rad))
+        return last[3]
+
     # --- the step's phases: compiled, and the numpy reference (``_compiled = False``) ------------
     def _segment_values(self, batch: SegmentBatch, odom_T_base: Pose2D
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Per measurement: centroid (odom), mean P(dynamic), radius, the dynamic rule, the count
         (one compiled call, ``_scan_stats_kernel``)."""
-        c, s = np.cos(odom_T_base.yaw_rad), np.sin(odom_T_base.yaw_rad)  # as Pose2D.apply
+        c, s = self._pose_cs(odom_T_base)  # as Pose2D.apply
         return _scan_stats_kernel(batch.points_base_m, batch.p_dynamic, batch.bounds, float(c), float(s),
                                   float(odom_T_base.x_m), float(odom_T_base.y_m), float(self.redetect_p_dynamic),
                                   self.redetect_kth_p_dynamic < 1.0, int(self.redetect_kth),
