@@ -111,3 +111,36 @@ def test_pose_trig_and_inverse_are_numpys_and_pose_inverse():
 
 def test_stream_with_the_reference_pose_calls(crowded_log):
     assert _stream(crowded_log, reference_pose=True) == _stream(crowded_log)
+
+
+def _garbage(shape, dtype, rng):
+    """An output array full of values the kernel must overwrite (NaN-heavy floats, random ints and bools)."""
+    if dtype == np.bool_:
+        return rng.random(shape) < 0.5
+    if dtype == np.int64:
+        return rng.integers(-9, 9, shape)
+    a = rng.normal(0, 1e3, shape)
+    a[rng.random(shape) < 0.5] = np.nan
+    return a
+
+
+@pytest.mark.parametrize("m", [0, 1, 2, 7])
+def test_best_segments_into_the_callers_arrays_is_the_kernel(m):
+    from trackstamp.tracking.tracker import _best_segments_into, _best_segments_kernel
+
+    rng = np.random.default_rng(200 + m)
+    for t in (1, 3, 24):
+        beta = rng.random((t, m)) * (rng.random((t, m)) < 0.6)
+        if m > 1 and t > 2:
+            beta[1, 1] = np.nan  # a NaN first maximum
+            beta[2, :] = 0.5  # ties: the first
+        parts = rng.normal(0, 3, (t, 50, 7))
+        w = rng.random((t, 50))
+        w /= w.sum(axis=1, keepdims=True)
+        args = (beta, parts, w, rng.random(m) < 0.5, rng.random(m), rng.normal(0, 5, (m, 2)), rng.random(m),
+                0.3, 0.25, 0.35)
+        want = _best_segments_kernel(*args)
+        got = tuple(_garbage(a.shape, a.dtype.type, rng) for a in want)
+        _best_segments_into(*args, *got)
+        for a, b in zip(want, got, strict=True):
+            assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()

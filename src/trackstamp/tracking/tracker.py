@@ -534,9 +534,31 @@ def _best_segments_kernel(beta, particles, weights, dynamic, mean_pdyn, centroid
     (``_weighted_mean_kernel``) and speeds (``np.hypot``), Y's dynamic part, the best segments'
     centroids and radii, and the tracks the chains' test may still make Redetected (before the
     chain look-up): (beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best,
-    chain_test)."""
+    chain_test). Its arrays made here and boxed on return: the reference of
+    :func:`_best_segments_into`, which ``Tracker._best_segments`` calls with arrays of its own."""
     t, m = beta.shape
-    beta_sum = np.zeros(m)
+    beta_sum, taken = np.empty(m), np.empty(m, dtype=np.bool_)
+    best, updated = np.empty(t, dtype=np.int64), np.empty(t, dtype=np.bool_)
+    pos, vel, z = np.empty((t, 2)), np.empty((t, 2)), np.empty((t, 2))
+    speed, radius_best = np.empty(t), np.empty(t)
+    redetected, chain_test = np.empty(t, dtype=np.bool_), np.empty(t, dtype=np.bool_)
+    _best_segments_into(beta, particles, weights, dynamic, mean_pdyn, centroids, radius, min_beta, min_speed,
+                        chain_min_p_dynamic, beta_sum, best, updated, taken, pos, vel, speed, redetected, z,
+                        radius_best, chain_test)
+    return beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best, chain_test
+
+
+@njit(cache=True, error_model="numpy")
+def _best_segments_into(beta, particles, weights, dynamic, mean_pdyn, centroids, radius, min_beta, min_speed,
+                        chain_min_p_dynamic, beta_sum, best, updated, taken, pos, vel, speed, redetected, z,
+                        radius_best, chain_test):  # pragma: no cover - compiled
+    """:func:`_best_segments_kernel`'s values written into the caller's arrays (any content: every
+    element is written; session 20): eleven arrays a scan not boxed by numba on return (~0.35 us
+    each, a ``numba_unpickle`` call among it, against ~0.1 us for an ``np.empty``)."""
+    t, m = beta.shape
+    for j in range(m):
+        beta_sum[j] = 0.0
+        taken[j] = False
     if m == 1:
         col = np.empty(t)
         for i in range(t):
@@ -548,17 +570,7 @@ def _best_segments_kernel(beta, particles, weights, dynamic, mean_pdyn, centroid
         for i in range(1, t):
             for j in range(m):
                 beta_sum[j] = beta_sum[j] + beta[i, j]
-    pos = np.empty((t, 2))
-    vel = np.empty((t, 2))
     _weighted_mean_kernel(particles, weights, pos, vel)
-    best = np.zeros(t, dtype=np.int64)
-    updated = np.zeros(t, dtype=np.bool_)
-    taken = np.zeros(m, dtype=np.bool_)
-    speed = np.empty(t)
-    redetected = np.zeros(t, dtype=np.bool_)
-    chain_test = np.zeros(t, dtype=np.bool_)
-    z = np.zeros((t, 2))
-    radius_best = np.zeros(t)
     for i in range(t):
         speed[i] = np.hypot(vel[i, 0], vel[i, 1])
         k = 0
@@ -575,6 +587,11 @@ def _best_segments_kernel(beta, particles, weights, dynamic, mean_pdyn, centroid
                         k, top = j, v
         best[i] = k
         updated[i] = top >= min_beta
+        redetected[i] = False
+        chain_test[i] = False
+        z[i, 0] = 0.0
+        z[i, 1] = 0.0
+        radius_best[i] = 0.0
         if m:
             z[i, 0] = centroids[k, 0]
             z[i, 1] = centroids[k, 1]
@@ -584,7 +601,6 @@ def _best_segments_kernel(beta, particles, weights, dynamic, mean_pdyn, centroid
                 redetected[i] = dynamic[k]
             chain_test[i] = (updated[i] and not redetected[i] and speed[i] >= min_speed
                              and mean_pdyn[k] >= chain_min_p_dynamic)
-    return beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best, chain_test
 
 
 @njit(cache=True, error_model="numpy")
@@ -1162,10 +1178,15 @@ class Tracker:
         """From the betas: (beta_sum (M,), best (T,), updated (T,), taken (M,), pos (T, 2), vel
         (T, 2), speed (T,), Y's dynamic part (T,), the best segments' centroids (T, 2) and radii
         (T,), the tracks the chains' test may make Redetected (T,)); one compiled call
-        (``_best_segments_kernel``)."""
-        return _best_segments_kernel(np.ascontiguousarray(beta), self._particles, self._weights, dynamic, mean_pdyn,
-                                     centroids, radius, float(self.assoc_min_beta),
-                                     float(self.redetect_min_speed_mps), float(self.chain_min_p_dynamic))
+        (``_best_segments_kernel``'s values, into arrays made here: ``_best_segments_into``)."""
+        t, m = beta.shape
+        e = np.empty
+        out = (e(m), e(t, dtype=np.int64), e(t, dtype=np.bool_), e(m, dtype=np.bool_), e((t, 2)), e((t, 2)), e(t),
+               e(t, dtype=np.bool_), e((t, 2)), e(t), e(t, dtype=np.bool_))
+        _best_segments_into(np.ascontiguousarray(beta), self._particles, self._weights, dynamic, mean_pdyn, centroids,
+                            radius, float(self.assoc_min_beta), float(self.redetect_min_speed_mps),
+                            float(self.chain_min_p_dynamic), *out)
+        return out
 
     def _best_segments_reference(self, beta: np.ndarray, dynamic: np.ndarray, mean_pdyn: np.ndarray,
                                  centroids: np.ndarray, radius: np.ndarray) -> tuple:
