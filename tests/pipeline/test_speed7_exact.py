@@ -144,3 +144,26 @@ def test_best_segments_into_the_callers_arrays_is_the_kernel(m):
         _best_segments_into(*args, *got)
         for a, b in zip(want, got, strict=True):
             assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def test_hmm_step_into_the_callers_arrays_is_the_kernel():
+    from trackstamp.tracking.persistency import DEFAULT_TRANSITION_MATRIX, observation_matrix
+    from trackstamp.tracking.tracker import _hmm_step_into, _hmm_step_kernel
+
+    rng = np.random.default_rng(201)
+    for t in (1, 5, 30):
+        for has_m in (False, True):
+            state = [rng.random(t), rng.uniform(0, 5, t), rng.integers(1, 40, t), rng.uniform(0, 9, t),
+                     rng.random(t), np.where(rng.random(t) < 0.5, np.nan, rng.uniform(0, 9, t)), rng.uniform(0, 9, t),
+                     rng.integers(1, 40, t), rng.uniform(0, 4, t), rng.uniform(0, 3, t)]
+            state[8][0] = np.nan  # a NaN extent
+            flags = [rng.random(t) < 0.6, rng.uniform(0, 1, t), rng.uniform(0, 2, t), rng.random(t) < 0.5]
+            head = (9.5, 0.25, DEFAULT_TRANSITION_MATRIX, observation_matrix(0.8, 0.6), 0.76, 0.1, 0.5, has_m)
+            a_state, b_state = [x.copy() for x in state], [x.copy() for x in state]
+            a_flags, b_flags = [x.copy() for x in flags], [x.copy() for x in flags]
+            want = _hmm_step_kernel(*head, *a_flags, *a_state, 0.5, 1.8)
+            got = (_garbage(t, np.float64, rng), _garbage(t, np.bool_, rng), _garbage(t, np.float64, rng),
+                   _garbage(t, np.bool_, rng))
+            _hmm_step_into(*head, *b_flags, *b_state, 0.5, 1.8, *got)
+            for a, b in zip([*want, *a_state, *a_flags], [*got, *b_state, *b_flags], strict=True):
+                assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()

@@ -610,23 +610,37 @@ def _hmm_step_kernel(stamp, min_speed, transition_matrix, observation_model, min
     """:meth:`Tracker.step` from Y to the deleter (session 9): Y's speed part (``redetected`` in
     place), the HMM update (``forward_update_kernel``), ``_after_update_kernel``'s bookkeeping, and
     per track what the deleter and the initiator read: (P(Persistent) (T,), established (T,),
-    extent capped at 3 m as ``np.minimum`` (T,), :meth:`Tracker._small` (T,))."""
+    extent capped at 3 m as ``np.minimum`` (T,), :meth:`Tracker._small` (T,)). Its arrays made
+    here and boxed on return: the reference of :func:`_hmm_step_into` (``Tracker._hmm_step``'s)."""
+    t = p.shape[0]
+    p_new, extent3 = np.empty(t), np.empty(t)
+    established, small = np.empty(t, dtype=np.bool_), np.empty(t, dtype=np.bool_)
+    _hmm_step_into(stamp, min_speed, transition_matrix, observation_model, min_age, p_delete, threshold, has_m,
+                   updated, radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max, low_since,
+                   t_last_update, n_scans, extent, max_speed, small_extent, small_speed, p_new, established, extent3,
+                   small)
+    return p_new, established, extent3, small
+
+
+@njit(cache=True, error_model="numpy")
+def _hmm_step_into(stamp, min_speed, transition_matrix, observation_model, min_age, p_delete, threshold, has_m,
+                   updated, radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max, low_since,
+                   t_last_update, n_scans, extent, max_speed, small_extent, small_speed, p_new, established, extent3,
+                   small):  # pragma: no cover - compiled
+    """:func:`_hmm_step_kernel`'s values written into the caller's (T,) arrays ``p_new``,
+    ``established``, ``extent3``, ``small`` (any content: every element is written; session 20,
+    as :func:`_best_segments_into`: four arrays a scan not boxed on return)."""
     t = p.shape[0]
     for i in range(t):
         redetected[i] = redetected[i] and speed[i] >= min_speed
-    p_new = np.empty(t)
     forward_update_kernel(p, redetected, transition_matrix, observation_model, p_new)
     _after_update_kernel(stamp, min_age, p_delete, has_m, updated, radius_best, speed, p_new, t_start, n_steps,
                          t_last_step, p_max, low_since, t_last_update, n_scans, extent, max_speed)
-    established = np.empty(t, dtype=np.bool_)
-    extent3 = np.empty(t)
-    small = np.empty(t, dtype=np.bool_)
     for i in range(t):
         established[i] = p_max[i] >= threshold
         e = extent[i]
         extent3[i] = e if (e <= 3.0 or e != e) else 3.0
         small[i] = e <= small_extent and speed[i] <= small_speed
-    return p_new, established, extent3, small
 
 
 @dataclass(frozen=True)
@@ -1245,12 +1259,16 @@ class Tracker:
         if y_speed is not None:  # Y's speed part here, the kernel's passes every track
             redetected &= y_speed >= min_speed
             min_speed = -np.inf
-        self._p, est, extent3, small = _hmm_step_kernel(
+        t = self._p.shape[0]
+        e = np.empty
+        p_new, est, extent3, small = e(t), e(t, dtype=np.bool_), e(t), e(t, dtype=np.bool_)
+        _hmm_step_into(
             stamp_s, min_speed, hmm.transition_matrix, hmm.observation_model,
             float(hmm.min_age_s), float(self.deleter.p_delete), float(hmm.threshold), has_m, updated, radius_best,
             speed, redetected, self._p, self._t_start, self._n_steps, self._t_last_step, self._p_max,
             self._low_since, self._t_last_update, self._n_scans, self._extent, self._max_speed,
-            float(self._small_extent_m), float(self.peel_max_speed_mps))
+            float(self._small_extent_m), float(self.peel_max_speed_mps), p_new, est, extent3, small)
+        self._p = p_new
         return est, extent3, small
 
     def _hmm_step_reference(self, stamp_s: float, has_m: bool, updated: np.ndarray, radius_best: np.ndarray,
