@@ -26,17 +26,18 @@ def crowded_log(crowded_log_at):
 
 
 def _counted(monkeypatch) -> dict:
-    """Counts of ``_tracks_split_kernel``'s calls and of those that needed numpy's ``arctan2``."""
+    """Counts of ``_tracks_split_kernel``'s calls (since session 20 through ``_tracks_split_into``) and of
+    those that needed numpy's ``arctan2``."""
     calls = {"one": 0, "axis": 0}
-    kernel = fem._tracks_split_kernel
+    kernel = fem._tracks_split_into
 
     def counted(*a):
         out = kernel(*a)
         calls["one"] += 1
-        calls["axis"] += not out[0]
+        calls["axis"] += not out
         return out
 
-    monkeypatch.setattr(fem, "_tracks_split_kernel", counted)
+    monkeypatch.setattr(fem, "_tracks_split_into", counted)
     return calls
 
 

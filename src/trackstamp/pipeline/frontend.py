@@ -330,6 +330,29 @@ def _tracks_split_kernel(ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, p
 
 
 @njit(cache=True, error_model="numpy")
+def _tracks_split_into(ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, py, heading_pool, hslots, min_speed,
+                       slots, along, across, count, last, min_points, vel, odom, headings, unit, fresh, mom, done,
+                       norm, history):  # pragma: no cover - compiled
+    """:func:`_tracks_split_kernel`'s values copied into the caller's arrays (``history`` only when
+    done); returns ``done``. Why (session 20): its nine arrays are then not boxed on return
+    (~0.35 us each, a ``numba_unpickle`` call among it, against ~0.1 us for an ``np.empty``)."""
+    ok, v, o, h, u, f, mo, dn, nr, hist = _tracks_split_kernel(
+        ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, py, heading_pool, hslots, min_speed, slots, along,
+        across, count, last, min_points)
+    vel[:] = v
+    odom[:] = o
+    headings[:] = h
+    unit[:] = u
+    fresh[:] = f
+    mom[:] = mo
+    done[:] = dn
+    norm[:] = nr
+    if ok:
+        history[:] = hist
+    return ok
+
+
+@njit(cache=True, error_model="numpy")
 def _hypot_rows(x, y, out):  # pragma: no cover - compiled
     """``out[i] = np.hypot(x[i], y[i])`` compiled (for :func:`_hypot_exact`)."""
     for i in range(x.shape[0]):
@@ -724,10 +747,14 @@ class FrontEnd:
         else:  # numpy's hypot, arctan2, cos, sin may differ from libm's here: they stay numpy calls, between
             ok = False  # compiled parts
             if self.split_one_call and _HYPOT_EXACT:  # session 16: one call unless a row needs numpy's arctan2
-                ok, vel, odom_pts, headings, unit, fresh, mom, done, norm, history = _tracks_split_kernel(
+                n, e = want.shape[0], np.empty  # the kernel's arrays, written into (_tracks_split_into)
+                vel, odom_pts, headings, unit, fresh, mom, done, norm, history = (
+                    e((n, 2)), e((pts.shape[0], 2)), e((n, 2)), e((n, 2)), e(n, dtype=np.bool_), e((2, n)),
+                    e(n, dtype=np.bool_), e(n), e((n, pool._last.shape[1])))
+                ok = _tracks_split_into(
                     ids, want, vel_odom, cv, sv, pts, counts, cp, sp, float(pose.x_m), float(pose.y_m), store,
                     hslots, float(self.heading_min_speed_mps), slots, pool._along, pool._across, pool._count,
-                    pool._last, float(pool.min_points))
+                    pool._last, float(pool.min_points), vel, odom_pts, headings, unit, fresh, mom, done, norm, history)
             else:
                 vel, odom_pts, held = _tracks_head_kernel(
                     ids, want, vel_odom, cv, sv, pts, cp, sp, float(pose.x_m), float(pose.y_m), store, hslots)
