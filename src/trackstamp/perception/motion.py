@@ -233,6 +233,13 @@ Session 15 (helper SPEED), measured, not changed: the unsaturated ``ndtr`` calls
 on the bench's crowded log) cost 12-15 ns each through scipy's exported C function, 13-17 us a
 scan (~2 % of the front end): a port of cephes' ``ndtr`` into the kernel could save at most about
 half of that, against the risk of a last-bit difference from scipy's build; not tried.
+Session 20 (helper SPEED7), measured, not kept: that port (cephes' ``ndtr`` / ``erf`` / ``erfc``
+with libm's ``exp``, inlined, without the recursion between ``erf`` and ``erfc``) gives scipy's
+values bit for bit on 3.1 M arguments (normal, uniform over [-40, 12], a fine grid over [-2, 2]),
+but costs 20.1-20.7 against 21.9-23.2 ns a call through scipy's export (a numba loop over 1,100
+normal arguments, loaded machine): ~2 us a scan; the time is the arithmetic (an ``exp``, two
+rational polynomials, a division), not the call. A vectorised one would need its own ``exp``,
+so P(dynamic) would move in the last bit.
 
 Slow movers (session 7, measured, not kept): a car at 0.5 m/s moves 7-22 cm within the lags,
 less than ``free_margin_m``, so the newer earlier scans see its leading face where it is now

@@ -38,6 +38,16 @@ the step-by-step calls). The bench's crowded log, in one process, the paths inte
 each, load 3-4): "other" 0.092 -> 0.085 ms a scan (min; medians 0.098 -> 0.089); forcing
 ``AXIS_EXTENTS_EXACT`` True (the one-kernel path, other values here) saved ~0.018 against the
 three calls, so about half of what the split costs is left.
+
+Session 20 (helper SPEED7; bit for bit, ``tests/pipeline/test_speed7_exact.py``, the bench stream's
+digests identical): ``_record_occlusion`` takes the buffers, beam indices and counts ``_track_rows``
+gathered (no second list of beams, no ``np.fromiter``, no buffer looked up again), and the one-call
+split path writes its nine arrays into arrays made here (``_tracks_split_into``: not boxed by numba
+on return, ~0.35 us an array). Measured with the tracker's part (its module docstring): "other"
+-0.005 ms a scan, interleaved in one process (loaded machine). What is left of "other" is per
+observation (~17 a scan): ``_track_rows``' two loops (~0.5 and ~1 us an observation: the buffers'
+look-ups and appends, a copy of its points), the records' reading, the samples (a held-speed call
+each, ~9 us).
 """
 
 from __future__ import annotations

@@ -238,6 +238,22 @@ resampling) 0.690 / 0.699 and 0.754 / 0.702; with hysteresis (back to 200 below 
 0.631. Replay time (loaded machine) crowded 5 0.56 -> 0.54 ms per scan at 100 settled, campus 12
 0.51 -> 0.43: half of the track-scans never settle (newborn, coasting, ambiguous) and ~0.3 ms per
 scan does not depend on the count; the tracks that settle are the well-observed ones MOTA counts.
+
+Session 20 (helper SPEED7; bit for bit: ``tests/pipeline/test_speed7_exact.py`` and the earlier
+exactness tests; the bench's front-end stream (observations, segments, samples, frames, ended
+buffers: sha1 digests) and the replays of the eight tracker logs, seeds 0-3, identical to
+session 19's): each array a compiled call returns is boxed by numba at ~0.35 us (a call into
+numba's ``_numba_unpickle`` memo among it; ~55 a scan on the bench's crowded log), against ~0.1 us
+for an ``np.empty``, so the best segments' and the HMM step's kernels write into arrays the step
+makes (``_best_segments_into``: eleven, ``_hmm_step_into``: four; the returning kernels stay as
+their references); the pose's cos / sin and its inverse are taken once per pose (``_pose_cs``,
+``_inverse_of``: ``Pose2D.inverse`` ~2.7 us); ``p_seen`` is one ``np.copyto``. With the front end's
+part (``pipeline/frontend.py``), HEAD and this tree in one process, interleaved scan by scan, eight
+rounds (order alternating; load 5-7 on 2 cores, ~1.09 ms a scan): the front end -0.015 ms a scan,
+tracking -0.007 (the unchanged motion stage moved -0.004: the noise). Left in the step (timed
+wrappers, same load): the association 0.15 ms, the prediction 0.10, the chains 0.07 (``follow``,
+``moving``, ``speed_gate``, ``tick``), the records (``SegmentBatch.observations``, ~1.1 us each), new
+tracks 0.04 and deletions 0.02 a scan, ~0.1 ms of the step's own lines and small numpy calls.
 """
 
 from __future__ import annotations
