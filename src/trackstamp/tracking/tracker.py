@@ -238,6 +238,22 @@ resampling) 0.690 / 0.699 and 0.754 / 0.702; with hysteresis (back to 200 below 
 0.631. Replay time (loaded machine) crowded 5 0.56 -> 0.54 ms per scan at 100 settled, campus 12
 0.51 -> 0.43: half of the track-scans never settle (newborn, coasting, ambiguous) and ~0.3 ms per
 scan does not depend on the count; the tracks that settle are the well-observed ones MOTA counts.
+
+Session 20 (helper SPEED7; bit for bit: ``tests/pipeline/test_speed7_exact.py`` and the earlier
+exactness tests; the bench's front-end stream (observations, segments, samples, frames, ended
+buffers: sha1 digests) and the replays of the eight tracker logs, seeds 0-3, identical to
+session 19's): each array a compiled call returns is boxed by numba at ~0.35 us (a call into
+numba's ``_numba_unpickle`` memo among it; ~55 a scan on the bench's crowded log), against ~0.1 us
+for an ``np.empty``, so the best segments' and the HMM step's kernels write into arrays the step
+makes (``_best_segments_into``: eleven, ``_hmm_step_into``: four; the returning kernels stay as
+their references); the pose's cos / sin and its inverse are taken once per pose (``_pose_cs``,
+``_inverse_of``: ``Pose2D.inverse`` ~2.7 us); ``p_seen`` is one ``np.copyto``. With the front end's
+part (``pipeline/frontend.py``), HEAD and this tree in one process, interleaved scan by scan, eight
+rounds (order alternating; load 5-7 on 2 cores, ~1.09 ms a scan): the front end -0.015 ms a scan,
+tracking -0.007 (the unchanged motion stage moved -0.004: the noise). Left in the step (timed
+wrappers, same load): the association 0.15 ms, the prediction 0.10, the chains 0.07 (``follow``,
+``moving``, ``speed_gate``, ``tick``), the records (``SegmentBatch.observations``, ~1.1 us each), new
+tracks 0.04 and deletions 0.02 a scan, ~0.1 ms of the step's own lines and small numpy calls.
 """
 
 from __future__ import annotations
@@ -534,9 +550,31 @@ def _best_segments_kernel(beta, particles, weights, dynamic, mean_pdyn, centroid
     (``_weighted_mean_kernel``) and speeds (``np.hypot``), Y's dynamic part, the best segments'
     centroids and radii, and the tracks the chains' test may still make Redetected (before the
     chain look-up): (beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best,
-    chain_test)."""
+    chain_test). Its arrays made here and boxed on return: the reference of
+    :func:`_best_segments_into`, which ``Tracker._best_segments`` calls with arrays of its own."""
     t, m = beta.shape
-    beta_sum = np.zeros(m)
+    beta_sum, taken = np.empty(m), np.empty(m, dtype=np.bool_)
+    best, updated = np.empty(t, dtype=np.int64), np.empty(t, dtype=np.bool_)
+    pos, vel, z = np.empty((t, 2)), np.empty((t, 2)), np.empty((t, 2))
+    speed, radius_best = np.empty(t), np.empty(t)
+    redetected, chain_test = np.empty(t, dtype=np.bool_), np.empty(t, dtype=np.bool_)
+    _best_segments_into(beta, particles, weights, dynamic, mean_pdyn, centroids, radius, min_beta, min_speed,
+                        chain_min_p_dynamic, beta_sum, best, updated, taken, pos, vel, speed, redetected, z,
+                        radius_best, chain_test)
+    return beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best, chain_test
+
+
+@njit(cache=True, error_model="numpy")
+def _best_segments_into(beta, particles, weights, dynamic, mean_pdyn, centroids, radius, min_beta, min_speed,
+                        chain_min_p_dynamic, beta_sum, best, updated, taken, pos, vel, speed, redetected, z,
+                        radius_best, chain_test):  # pragma: no cover - compiled
+    """:func:`_best_segments_kernel`'s values written into the caller's arrays (any content: every
+    element is written; session 20): eleven arrays a scan not boxed by numba on return (~0.35 us
+    each, a ``numba_unpickle`` call among it, against ~0.1 us for an ``np.empty``)."""
+    t, m = beta.shape
+    for j in range(m):
+        beta_sum[j] = 0.0
+        taken[j] = False
     if m == 1:
         col = np.empty(t)
         for i in range(t):
@@ -548,17 +586,7 @@ def _best_segments_kernel(beta, particles, weights, dynamic, mean_pdyn, centroid
         for i in range(1, t):
             for j in range(m):
                 beta_sum[j] = beta_sum[j] + beta[i, j]
-    pos = np.empty((t, 2))
-    vel = np.empty((t, 2))
     _weighted_mean_kernel(particles, weights, pos, vel)
-    best = np.zeros(t, dtype=np.int64)
-    updated = np.zeros(t, dtype=np.bool_)
-    taken = np.zeros(m, dtype=np.bool_)
-    speed = np.empty(t)
-    redetected = np.zeros(t, dtype=np.bool_)
-    chain_test = np.zeros(t, dtype=np.bool_)
-    z = np.zeros((t, 2))
-    radius_best = np.zeros(t)
     for i in range(t):
         speed[i] = np.hypot(vel[i, 0], vel[i, 1])
         k = 0
@@ -575,6 +603,11 @@ def _best_segments_kernel(beta, particles, weights, dynamic, mean_pdyn, centroid
                         k, top = j, v
         best[i] = k
         updated[i] = top >= min_beta
+        redetected[i] = False
+        chain_test[i] = False
+        z[i, 0] = 0.0
+        z[i, 1] = 0.0
+        radius_best[i] = 0.0
         if m:
             z[i, 0] = centroids[k, 0]
             z[i, 1] = centroids[k, 1]
@@ -584,7 +617,6 @@ def _best_segments_kernel(beta, particles, weights, dynamic, mean_pdyn, centroid
                 redetected[i] = dynamic[k]
             chain_test[i] = (updated[i] and not redetected[i] and speed[i] >= min_speed
                              and mean_pdyn[k] >= chain_min_p_dynamic)
-    return beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best, chain_test
 
 
 @njit(cache=True, error_model="numpy")
@@ -594,23 +626,37 @@ def _hmm_step_kernel(stamp, min_speed, transition_matrix, observation_model, min
     """:meth:`Tracker.step` from Y to the deleter (session 9): Y's speed part (``redetected`` in
     place), the HMM update (``forward_update_kernel``), ``_after_update_kernel``'s bookkeeping, and
     per track what the deleter and the initiator read: (P(Persistent) (T,), established (T,),
-    extent capped at 3 m as ``np.minimum`` (T,), :meth:`Tracker._small` (T,))."""
+    extent capped at 3 m as ``np.minimum`` (T,), :meth:`Tracker._small` (T,)). Its arrays made
+    here and boxed on return: the reference of :func:`_hmm_step_into` (``Tracker._hmm_step``'s)."""
+    t = p.shape[0]
+    p_new, extent3 = np.empty(t), np.empty(t)
+    established, small = np.empty(t, dtype=np.bool_), np.empty(t, dtype=np.bool_)
+    _hmm_step_into(stamp, min_speed, transition_matrix, observation_model, min_age, p_delete, threshold, has_m,
+                   updated, radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max, low_since,
+                   t_last_update, n_scans, extent, max_speed, small_extent, small_speed, p_new, established, extent3,
+                   small)
+    return p_new, established, extent3, small
+
+
+@njit(cache=True, error_model="numpy")
+def _hmm_step_into(stamp, min_speed, transition_matrix, observation_model, min_age, p_delete, threshold, has_m,
+                   updated, radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max, low_since,
+                   t_last_update, n_scans, extent, max_speed, small_extent, small_speed, p_new, established, extent3,
+                   small):  # pragma: no cover - compiled
+    """:func:`_hmm_step_kernel`'s values written into the caller's (T,) arrays ``p_new``,
+    ``established``, ``extent3``, ``small`` (any content: every element is written; session 20,
+    as :func:`_best_segments_into`: four arrays a scan not boxed on return)."""
     t = p.shape[0]
     for i in range(t):
         redetected[i] = redetected[i] and speed[i] >= min_speed
-    p_new = np.empty(t)
     forward_update_kernel(p, redetected, transition_matrix, observation_model, p_new)
     _after_update_kernel(stamp, min_age, p_delete, has_m, updated, radius_best, speed, p_new, t_start, n_steps,
                          t_last_step, p_max, low_since, t_last_update, n_scans, extent, max_speed)
-    established = np.empty(t, dtype=np.bool_)
-    extent3 = np.empty(t)
-    small = np.empty(t, dtype=np.bool_)
     for i in range(t):
         established[i] = p_max[i] >= threshold
         e = extent[i]
         extent3[i] = e if (e <= 3.0 or e != e) else 3.0
         small[i] = e <= small_extent and speed[i] <= small_speed
-    return p_new, established, extent3, small
 
 
 @dataclass(frozen=True)
@@ -743,6 +789,7 @@ class Tracker:
         self._noise_state = generator_state(random_state)  # the fused prediction's generator (fast_predict)
         self._next_id = 0
         self._last_stamp_s: float | None = None
+        self._last_pose_cs: tuple | None = None  # (pose, cos, sin, inverse or None): _pose_cs, _inverse_of
         p = initiator.n_particles
         # the fused prediction carries each heading's cosine and sine: (T, P, 7) particles
         self._trig = fast_predict and type(motion_model).predict is CoordinatedTurnModel.predict
@@ -954,19 +1001,19 @@ class Tracker:
             if self.peel_m > 0 and len(batch):
                 est = (self._n_scans >= self.split_min_scans) & ~self._lost
                 pos, vel = self.state_estimates()
-                batch, peeled = peel_claimed(batch, odom_T_base.inverse().apply(pos[est]),
+                batch, peeled = peel_claimed(batch, self._inverse_of(odom_T_base).apply(pos[est]),
                                              self._small(vel)[est], self.peel_m, self.split_margin_m,
                                              self.peel_min_points)
             elif self.split_margin_m > 0 and len(batch):
                 est = (self._n_scans >= self.split_min_scans) & ~self._lost
                 pos, _ = self.state_estimates()
-                batch = split_claimed(batch, odom_T_base.inverse().apply(pos[est]), self.split_margin_m)
+                batch = split_claimed(batch, self._inverse_of(odom_T_base).apply(pos[est]), self.split_margin_m)
             if self._pairs_on and len(batch):
                 pos, vel = self.state_estimates()
                 act = ~self._lost
                 ok = ((self._n_scans >= self.split_min_scans) & self._small(vel)
                       & (self._max_speed <= self.peel_max_speed_mps))  # a bike's track was fast once
-                inv = odom_T_base.inverse()
+                inv = self._inverse_of(odom_T_base)
                 vel_b = None
                 if self.pair_max_cos < 1.0:  # the velocities rotated into base_link
                     c, s = np.cos(inv.yaw_rad), np.sin(inv.yaw_rad)
@@ -1014,7 +1061,7 @@ class Tracker:
                 moved = updated & (disp >= self.redetect_displacement_m) & (radius_best <= self.redetect_max_radius_m)
                 if self.redetect_vacated_m > 0 and moved.any():
                     k = np.flatnonzero(moved)
-                    moved[k] = vacated(odom_T_base.inverse().apply(ref[k]), pts, self.redetect_vacated_m)
+                    moved[k] = vacated(self._inverse_of(odom_T_base).apply(ref[k]), pts, self.redetect_vacated_m)
                 redetected |= moved
                 chain_test &= ~moved
                 self._record(stamp_s, z, updated)
@@ -1039,14 +1086,14 @@ class Tracker:
                 k = chain_test.nonzero()[0]
                 if k.size:
                     k = k[rows[k] >= 0]
-                    redetected[k[self.chains.moving(stamp_s, rows[k], pts, odom_T_base.inverse())]] = True
+                    redetected[k[self.chains.moving(stamp_s, rows[k], pts, self._inverse_of(odom_T_base))]] = True
             if self.centroid_noise is not None:  # the centroids the tracks report
                 self.centroid_noise.observe(stamp_s, self._ids, emit, z)
             # 5. HMM, all tracks at once (Y's speed part first)
             est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
                 stamp_s, m > 0, updated, radius_best, speed, redetected,
                 None if gate_speed is speed else gate_speed)
-            self._p_seen[updated] = self._p[updated]
+            np.copyto(self._p_seen, self._p, where=updated)  # self._p_seen[updated] = self._p[updated], one call
             if self._pair_heirs:
                 self._settle_heirs(stamp_s, updated, redetected, est, pos)
             rows_e = emit.nonzero()[0].tolist()
@@ -1112,12 +1159,31 @@ class Tracker:
             self._keep_means(means[0], means[1], revived_rows)
         return observations
 
+    def _pose_cs(self, pose: Pose2D) -> tuple:
+        """``(np.cos(pose.yaw_rad), np.sin(pose.yaw_rad))``, kept for the last pose asked (a frozen
+        record: the same object, the same values): the measurements' values and the pose's inverse
+        of a scan take them once (session 20)."""
+        last = self._last_pose_cs
+        if last is None or last[0] is not pose:
+            last = self._last_pose_cs = (pose, np.cos(pose.yaw_rad), np.sin(pose.yaw_rad), None)
+        return last[1], last[2]
+
+    def _inverse_of(self, pose: Pose2D) -> Pose2D:
+        """``pose.inverse()``, the same values (its arithmetic on :meth:`_pose_cs`' cosine and sine),
+        made once per pose (the chains' test asks for it every scan)."""
+        c, s = self._pose_cs(pose)
+        last = self._last_pose_cs
+        if last[3] is None:
+            last = self._last_pose_cs = (pose, c, s, Pose2D(-c * pose.x_m - s * pose.y_m, s * pose.x_m - c * pose.y_m,
+                                                           -pose.yaw_rad))
+        return last[3]
+
     # --- the step's phases: compiled, and the numpy reference (``_compiled = False``) ------------
     def _segment_values(self, batch: SegmentBatch, odom_T_base: Pose2D
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Per measurement: centroid (odom), mean P(dynamic), radius, the dynamic rule, the count
         (one compiled call, ``_scan_stats_kernel``)."""
-        c, s = np.cos(odom_T_base.yaw_rad), np.sin(odom_T_base.yaw_rad)  # as Pose2D.apply
+        c, s = self._pose_cs(odom_T_base)  # as Pose2D.apply
         return _scan_stats_kernel(batch.points_base_m, batch.p_dynamic, batch.bounds, float(c), float(s),
                                   float(odom_T_base.x_m), float(odom_T_base.y_m), float(self.redetect_p_dynamic),
                                   self.redetect_kth_p_dynamic < 1.0, int(self.redetect_kth),
@@ -1142,10 +1208,15 @@ class Tracker:
         """From the betas: (beta_sum (M,), best (T,), updated (T,), taken (M,), pos (T, 2), vel
         (T, 2), speed (T,), Y's dynamic part (T,), the best segments' centroids (T, 2) and radii
         (T,), the tracks the chains' test may make Redetected (T,)); one compiled call
-        (``_best_segments_kernel``)."""
-        return _best_segments_kernel(np.ascontiguousarray(beta), self._particles, self._weights, dynamic, mean_pdyn,
-                                     centroids, radius, float(self.assoc_min_beta),
-                                     float(self.redetect_min_speed_mps), float(self.chain_min_p_dynamic))
+        (``_best_segments_kernel``'s values, into arrays made here: ``_best_segments_into``)."""
+        t, m = beta.shape
+        e = np.empty
+        out = (e(m), e(t, dtype=np.int64), e(t, dtype=np.bool_), e(m, dtype=np.bool_), e((t, 2)), e((t, 2)), e(t),
+               e(t, dtype=np.bool_), e((t, 2)), e(t), e(t, dtype=np.bool_))
+        _best_segments_into(np.ascontiguousarray(beta), self._particles, self._weights, dynamic, mean_pdyn, centroids,
+                            radius, float(self.assoc_min_beta), float(self.redetect_min_speed_mps),
+                            float(self.chain_min_p_dynamic), *out)
+        return out
 
     def _best_segments_reference(self, beta: np.ndarray, dynamic: np.ndarray, mean_pdyn: np.ndarray,
                                  centroids: np.ndarray, radius: np.ndarray) -> tuple:
@@ -1204,12 +1275,16 @@ class Tracker:
         if y_speed is not None:  # Y's speed part here, the kernel's passes every track
             redetected &= y_speed >= min_speed
             min_speed = -np.inf
-        self._p, est, extent3, small = _hmm_step_kernel(
+        t = self._p.shape[0]
+        e = np.empty
+        p_new, est, extent3, small = e(t), e(t, dtype=np.bool_), e(t), e(t, dtype=np.bool_)
+        _hmm_step_into(
             stamp_s, min_speed, hmm.transition_matrix, hmm.observation_model,
             float(hmm.min_age_s), float(self.deleter.p_delete), float(hmm.threshold), has_m, updated, radius_best,
             speed, redetected, self._p, self._t_start, self._n_steps, self._t_last_step, self._p_max,
             self._low_since, self._t_last_update, self._n_scans, self._extent, self._max_speed,
-            float(self._small_extent_m), float(self.peel_max_speed_mps))
+            float(self._small_extent_m), float(self.peel_max_speed_mps), p_new, est, extent3, small)
+        self._p = p_new
         return est, extent3, small
 
     def _hmm_step_reference(self, stamp_s: float, has_m: bool, updated: np.ndarray, radius_best: np.ndarray,
