@@ -554,7 +554,11 @@ class TrackerConfig(_Section):
                                           "of the walkers')")
     chain_min_displacement_m: float = Field(0.4, ge=0, description="... displacement over that span")
     chain_line_tol_m: float = Field(0.25, ge=0, description="... every sample within this of the line (a walker's "
-                                    "centroid swings with its legs)")
+                                    "centroid swings with its legs). Session 20 (helper TRK10): the far walkers' "
+                                    "tracks that never end persistent fail the chain test at 70 % of their "
+                                    "updates, by youth (no sample 0.75 s old) at 33 %, this line test at 27 %; "
+                                    "tuning seeds 0-3, 0.35 / 0.45: MOTA 0.725 -> 0.727 / 0.720, moving "
+                                    "persistent 0.827 -> 0.831 / 0.827, clutter 0.031 -> 0.032 / 0.036")
     chain_min_fill: float = Field(0.6, ge=0, le=1, description="share of the span's scans a chain must be linked")
     chain_vacated_m: float = Field(0.3, gt=0, description="radius around the chain's old place that must be seen "
                                    "empty now")
@@ -577,7 +581,14 @@ class TrackerConfig(_Section):
                                             "0.046, crowded 41 0.059); with 0 and chain_outline_min_vacated 0.5 "
                                             "tuning 0.704. On campus 12 / crowded 12 the outline test passed 35-55 "
                                             "% of moving cars' and bikes' tries, 1-2 % of scenery's. datmo "
-                                            "overtakes unchanged (never fires there). 0: off")
+                                            "overtakes unchanged (never fires there). Session 20 (helper TRK10; "
+                                            "21 of the 80 moving tracks not ending persistent at seed 0 are cars at "
+                                            "~28 m with ~5 returns), 3.0 m on HEAD, tuning seeds 0-3 / 4-7: MOTA "
+                                            "0.725 -> 0.729 / 0.725 -> 0.725, IDF1 0.729 -> 0.728 / 0.725 -> 0.722, "
+                                            "moving persistent 0.827 -> 0.836 / 0.830 -> 0.836, clutter 0.031 -> "
+                                            "0.032 / 0.034 -> 0.033, false positives 350 -> 357 / 352 -> 381 (with "
+                                            "chain_large_min_p_dynamic 0, seeds 0-3: 0.725, 0.841, clutter 0.037, "
+                                            "390): within seed noise. 0: off")
     chain_outline_min_vacated: float = Field(0.25, ge=0, le=1, description="... share of the old outline's 8 kept "
                                              "returns that must be seen empty now (at least 2)")
     chain_large_min_p_dynamic: float = Field(0.3, ge=0, le=1, description="... mean P(dynamic) floor of those "

@@ -385,6 +385,21 @@ with the bracket), the issue's metric (moving tracks ending persistent) rises on
 only, the detector costs 30 % (guarded) or 2x (bracket) more against a front end already over
 its budget, and the real-laser datmo bags were not measured. With the options off, P(dynamic) is
 unchanged bit for bit (the exactness tests pass with the defaults).
+
+Far walkers' legs and the mixed-pixel rule (session 20, helper TRK10, issue 4; measured, not kept).
+Of the tuning logs' ``no_track_static`` misses of single-return segments (campus 12 / crowded 5,
+tracker seed 0: 971 rows, P(dynamic) 0.50 in most), 81 % / 52 % are mixed-pixel candidates: one
+neighbour beam 0.3-0.8 m nearer (the walker's other leg), the other farther (the background), 4 %
+/ 33 % have both neighbours farther. Exempting a candidate whose nearer neighbour is itself a lone
+return (that neighbour's far side farther by more than ``mixed_pixel_jump_m`` too): per return
+(``motion_returns.py``, within 30 m, P > 0.6), campus 12 / crowded 5 precision 0.958 / 0.942 ->
+0.953 / 0.927, recall 0.774 / 0.784 -> 0.774 / 0.787, at 20-30 m 0.491 / 0.784 -> 0.493 / 0.793,
+mixed pixels flagged 0.018 / 0.047 -> 0.036 / 0.082: the exempted far legs mostly get no dynamic
+evidence either (the 3-beam window at 28 m is 0.7 m wide, more than a walker moves in 0.45 s, and
+the window's nearest return is the walker's other leg), while real mixed pixels beside poles and
+trunks get flagged. For the record, on the same returns: ``neighbour_beams`` 0 lifts 20-30 m recall
+0.491 / 0.784 -> 0.583 / 0.842 but precision falls to 0.832 / 0.810 (bushes 0.20 -> 0.44, trunks
+0.008 -> 0.17); ``mixed_pixel_jump_m`` 0 gives 0.536 / 0.833, precision 0.898 / 0.845.
 """
 
 from __future__ import annotations

@@ -13,6 +13,22 @@ as the paper does after Torralba et al. (2003).
 
 Written by hand: a two-state forward filter is a few lines of arithmetic, and the tracker needs
 it incremental and vectorised over all tracks at once, which HMM libraries (hmmlearn) do not do.
+
+Session 20 (helper TRK10, issue 4), measured and not kept: a third observation, *unknown*, at an
+update by a measurement whose every return sits at the motion detector's prior (P(dynamic) = 0.5:
+no earlier beam saw the spot free or occupied, or a mixed pixel), for a track fast enough for Y's
+speed part: the step is A's prediction alone, or B's NonRedetected column to a power w. Why: the
+far walkers' tracks that never end persistent (41 of the 80 moving ones at tracker seed 0 on the
+tuning logs, 1-2 returns, median 28 m) sit at the prior in ~40-75 % of their scans, and NonRedetected
+there counts "no evidence" as evidence against them. Tracker replays, tuning logs (campus 12/77/31,
+crowded 5/12), seeds 0-1 (HEAD MOTA 0.729, IDF1 0.733, false positives 335 a log, moving persistent
+0.840, static clutter 0.032): w = 0: 0.712 / 0.719 / 512 / 0.865 / **0.064** (campus 77's static
+persistent tracks 3 -> 12, with Redetected shares 0.01-0.06: a new track's first observation is
+Redetected, P = 0.67, and the unknown steps carry it past ``min_age_s``); w = 0.5: 0.727 / 0.725 /
+347 / 0.838 / 0.031; w = 0.75: 0.731 / 0.731 / 348 / 0.840 / 0.032; w = 0 only while P < 0.5 / 0.3:
+0.725 / 0.726 / 396 / 0.843 / 0.044, 0.723 / 0.718 / 387 / 0.837 / 0.039. Among their informative
+observations the far walkers are Redetected in ~half, still under the 61 % B needs: the gain of
+w = 0 was the carried birth P, which static clutter gets as much.
 """
 
 from __future__ import annotations
