@@ -273,7 +273,9 @@ class TrackerConfig(_Section):
                                "0.135 -> 0.166), seed sd ~0.035 (session 11)")
     # initiation
     init_p_dynamic: float = Field(0.6, ge=0, le=1, description="segment mean P(dynamic) to start a track")
-    init_min_points: int = Field(2, ge=1, description="returns of a candidate and its close neighbours")
+    init_min_points: int = Field(2, ge=1, description="returns of a candidate and its close neighbours. Session "
+                                 "20 (helper TRK10), tuning replays seeds 0-1 (HEAD MOTA 0.729, false positives 335, "
+                                 "moving persistent 0.840): 1: 0.702, 693, 0.740; 3: 0.660, 182, 0.867")
     init_exclusion_m: float = Field(0.8, ge=0, description="no new track this close to a track or another new one")
     init_explained_beta: float = Field(0.1, ge=0, le=1, description="a segment with sum_t beta_tj above this is "
                                        "explained (0.3 with centre_inherit: see there)")

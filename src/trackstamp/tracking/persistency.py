@@ -28,7 +28,13 @@ Redetected, P = 0.67, and the unknown steps carry it past ``min_age_s``); w = 0.
 347 / 0.838 / 0.031; w = 0.75: 0.731 / 0.731 / 348 / 0.840 / 0.032; w = 0 only while P < 0.5 / 0.3:
 0.725 / 0.726 / 396 / 0.843 / 0.044, 0.723 / 0.718 / 387 / 0.837 / 0.039. Among their informative
 observations the far walkers are Redetected in ~half, still under the 61 % B needs: the gain of
-w = 0 was the carried birth P, which static clutter gets as much.
+w = 0 was the carried birth P, which static clutter gets as much. With w = 0 and, after the replay,
+a final verdict that also needs k Redetected observations (k = 4 / 6 / 10): MOTA 0.719 / 0.721 /
+0.722, false positives 455 / 443 / 434, moving persistent 0.863 / 0.860 / 0.854, clutter 0.053 /
+0.050 / 0.046 (the clutter it lifts is Redetected at 25-50 % of its updates, far mixed pixels at
+30-40 m); unknown only at a track speed of 0.8 m/s: 0.715, 432, 0.849, 0.041 (k = 6: 0.723, 378,
+0.843, 0.032); only within 25 m: 0.725, 349, 0.833, 0.033 (both effects are beyond 25 m). MOTA
+stays under HEAD's 0.729 in every variant.
 """
 
 from __future__ import annotations
