@@ -400,6 +400,17 @@ the window's nearest return is the walker's other leg), while real mixed pixels 
 trunks get flagged. For the record, on the same returns: ``neighbour_beams`` 0 lifts 20-30 m recall
 0.491 / 0.784 -> 0.583 / 0.842 but precision falls to 0.832 / 0.810 (bushes 0.20 -> 0.44, trunks
 0.008 -> 0.17); ``mixed_pixel_jump_m`` 0 gives 0.536 / 0.833, precision 0.898 / 0.845.
+Static evidence from the centre beam only (an experiment's monkeypatch, ``/tmp/TRK10/mr_centre.py``,
+not code here): an earlier scan's "ended at the spot" counts only as far as its centre beam ended
+there too; a neighbour beam of the 3-beam window ending there (a lateral walker's own earlier
+return, 30 % of the never-persistent far walkers' updates carry static evidence) gives no evidence
+instead. Per return, campus 12 / crowded 5: precision 0.958 / 0.942 -> 0.950 / 0.936, recall 0.774
+/ 0.784 -> 0.792 / 0.792 (10-20 m 0.689 / 0.762 -> 0.733 / 0.774, 20-30 m 0.491 / 0.784 -> 0.504 /
+0.791), (scan, agent) start proxy 0.777 / 0.815 -> 0.798 / 0.843, bushes 0.197 / 0.163 -> 0.221 /
+0.187, stopped agents 0.019 / 0.025 -> 0.025 / 0.027. Through the tracker (tracker input recorded
+with it, tuning logs, seeds 0-3): MOTA 0.725 -> 0.718, IDF1 0.729 -> 0.712, false positives 350 ->
+461 a log, moving persistent 0.827 -> 0.839, static clutter 0.031 -> 0.042 (crowded 12 0.065):
+the bushes' new flags become tracks. Not kept.
 """
 
 from __future__ import annotations
