@@ -13,6 +13,30 @@ as the paper does after Torralba et al. (2003).
 
 Written by hand: a two-state forward filter is a few lines of arithmetic, and the tracker needs
 it incremental and vectorised over all tracks at once, which HMM libraries (hmmlearn) do not do.
+
+Session 20 (helper TRK10, issue 4), measured and not kept: a third observation, *unknown*, at an
+update by a measurement whose every return sits at the motion detector's prior (P(dynamic) = 0.5:
+no earlier beam saw the spot free or occupied, or a mixed pixel), for a track fast enough for Y's
+speed part: the step is A's prediction alone, or B's NonRedetected column to a power w. Why: the
+far walkers' tracks that never end persistent (41 of the 80 moving ones at tracker seed 0 on the
+tuning logs, 1-2 returns, median 28 m) sit at the prior in ~40-75 % of their scans, and NonRedetected
+there counts "no evidence" as evidence against them. Tracker replays, tuning logs (campus 12/77/31,
+crowded 5/12), seeds 0-1 (HEAD MOTA 0.729, IDF1 0.733, false positives 335 a log, moving persistent
+0.840, static clutter 0.032): w = 0: 0.712 / 0.719 / 512 / 0.865 / **0.064** (campus 77's static
+persistent tracks 3 -> 12, with Redetected shares 0.01-0.06: a new track's first observation is
+Redetected, P = 0.67, and the unknown steps carry it past ``min_age_s``); w = 0.5: 0.727 / 0.725 /
+347 / 0.838 / 0.031; w = 0.75: 0.731 / 0.731 / 348 / 0.840 / 0.032; w = 0 only while P < 0.5 / 0.3:
+0.725 / 0.726 / 396 / 0.843 / 0.044, 0.723 / 0.718 / 387 / 0.837 / 0.039. Among their informative
+observations the far walkers are Redetected in ~half, still under the 61 % B needs: the gain of
+w = 0 was the carried birth P, which static clutter gets as much. With w = 0 and, after the replay,
+a final verdict that also needs k Redetected observations (k = 4 / 6 / 10): MOTA 0.719 / 0.721 /
+0.722, false positives 455 / 443 / 434, moving persistent 0.863 / 0.860 / 0.854, clutter 0.053 /
+0.050 / 0.046 (the clutter it lifts is Redetected at 25-50 % of its updates, far mixed pixels at
+30-40 m); unknown only at a track speed of 0.8 m/s: 0.715, 432, 0.849, 0.041 (k = 6: 0.723, 378,
+0.843, 0.032); only within 25 m: 0.725, 349, 0.833, 0.033 (both effects are beyond 25 m); only
+where the track's chain passes the motion test without its line test / with a 0.5 m line: 0.726,
+344, 0.828, 0.027 / 0.730, 336, 0.834, 0.031 (the chain is too young or too short at most of those
+updates). MOTA stays at or under HEAD's 0.729 in every variant.
 """
 
 from __future__ import annotations
