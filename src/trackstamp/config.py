@@ -360,6 +360,12 @@ class TrackerConfig(_Section):
                                       "its parent was ever faster than peel_max_speed_mps (two walkers; not a "
 "bike's fragment, not an heir that jumped onto another object); measured with "
                                       "init_centre_max_cos: see centre_heir_min_age_s")
+    travel_min_m: float = Field(0.0, ge=0, description="> 0: a track whose updating centroids never lay this far "
+                                "from its first one, though it was updated over at least travel_min_age_s, is "
+                                "not persistent whatever its P (Tracker._summary). Why: the persistent tracks on "
+                                "scenery (a bush's or a far wall's single-return hops the chains' line speed "
+                                "takes for a far walker) jitter in place for seconds, a walker or car leaves")
+    travel_min_age_s: float = Field(2.0, ge=0, description="... the updates' span a track needs for that test")
     init_rule_dynamic: bool = Field(True, description="segments dynamic by the Redetected rule (mean or k-th "
                                     "largest P(dynamic), see redetect_kth) also start tracks, not only those of "
                                     "mean P >= init_p_dynamic: a slow car's or a car's along-itself returns drag "

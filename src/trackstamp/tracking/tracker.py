@@ -681,7 +681,8 @@ class Tracker:
                  pair_inherit_min_redetected: int = 4, pair_parent_m: float = 1.2, pair_max_cos: float = 1.0,
                  pair_dir_min_speed_mps: float = 0.5, centre_inherit: bool = False,
                  chain_speed_min_span_s: float = 0.0, centre_heir_min_age_s: float = 0.0,
-                 centre_heir_walkers: bool = False) -> None:
+                 centre_heir_walkers: bool = False, travel_min_m: float = 0.0,
+                 travel_min_age_s: float = 2.0) -> None:
         self.motion_model = motion_model
         self.centroid_noise = centroid_noise  # per-track association sigma (helper DATMO)
         self.associator = associator
@@ -736,6 +737,8 @@ class Tracker:
         self.centre_inherit = centre_inherit  # a centre-rule track beside a walker: an heir, as a cut run's
         self.centre_heir_min_age_s = centre_heir_min_age_s  # ... settled at this age (0: persistency.min_age_s)
         self.centre_heir_walkers = centre_heir_walkers  # ... only when it and its parent walk (never fast)
+        self.travel_min_m = travel_min_m  # > 0: a track that stayed this close to its birth is not persistent ...
+        self.travel_min_age_s = travel_min_age_s  # ... though updated over at least this long (_summary)
         self._pair_heirs: dict[int, _Heir] = {}  # a cut run's track id -> what it may inherit
         self._pair_born: dict[int, float] = {}  # id -> stamp of tracks started on a cut run (pair_grace_s)
         self.random_state = random_state
@@ -774,6 +777,8 @@ class Tracker:
         # measured centroids (odom) at updates, one slot per window / (slots - 2) at most
         self._hist_xy = np.zeros((0, _HISTORY_SLOTS, 2))
         self._hist_t = np.zeros((0, _HISTORY_SLOTS))
+        self._first_xy = np.zeros((0, 2))  # the first measured centroid (odom) of each track
+        self._travel = np.zeros(0)  # the farthest an updating centroid lay from it (travel_min_m)
         self._finished: list[TrackSummary] = []
         self._n_popped = 0
 
@@ -820,7 +825,7 @@ class Tracker:
                    "pair_exclusion_m", "pair_grace_s", "pair_min_gap_m", "pair_max_extent_m",
                    "pair_inherit_persistency", "pair_inherit_min_redetected", "pair_parent_m", "pair_max_cos",
                    "pair_dir_min_speed_mps", "centre_inherit", "chain_speed_min_span_s", "centre_heir_min_age_s",
-                   "centre_heir_walkers")
+                   "centre_heir_walkers", "travel_min_m", "travel_min_age_s")
         return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise,
                    **{k: getattr(cfg, k) for k in options})
 
@@ -889,6 +894,9 @@ class Tracker:
         pers, persistent = self.persistency.verdict(  # PERS hook: HMMPersistency.verdict decides
             self._t_last_step[i] - self._t_start[i], self._t_last_update[i] - self._t_start[i], self._n_scans[i],
             self._p_max[i], self._p[i], self._p_seen[i])
+        if (persistent and self.travel_min_m > 0 and self._travel[i] < self.travel_min_m
+                and self._t_last_update[i] - self._t_start[i] >= self.travel_min_age_s):
+            persistent = False  # it never left its birth place: scenery (TrackerConfig.travel_min_m)
         return TrackSummary(int(self._ids[i]), float(self._t_start[i]), float(self._t_last_update[i]),
                             int(self._n_scans[i]), steps, pers, persistent, float(self._max_speed[i]))
 
@@ -906,7 +914,7 @@ class Tracker:
             self._particles = self._particles[keep]
         for name in ("_weights", "_ids", "_t_start", "_t_last_update", "_t_last_step",
                      "_n_scans", "_n_steps", "_p", "_p_max", "_p_seen", "_low_since", "_max_speed", "_extent",
-                     "_hist_xy", "_hist_t", "_lost", "_small_since", "_run_extent"):
+                     "_hist_xy", "_hist_t", "_lost", "_small_since", "_run_extent", "_first_xy", "_travel"):
             setattr(self, name, getattr(self, name)[keep])
         if self.chain_redetect_all:
             self.chains.release(self._ids)
@@ -1003,6 +1011,9 @@ class Tracker:
                 self._best_segments if self._compiled else self._best_segments_reference)(
                 beta, dynamic, mean_pdyn, centroids, radius)
             kept_updated = updated
+            if self.travel_min_m > 0 and m:
+                k = updated.nonzero()[0]
+                self._travel[k] = np.maximum(self._travel[k], np.hypot(*(z[k] - self._first_xy[k]).T))
             emit = updated  # the tracks that report this scan
             if m and self.withhold_ratio > 0:
                 emit = updated & ~withheld_fragments(updated, best, dynamic, radius_best, self._extent,
@@ -1438,6 +1449,8 @@ class Tracker:
         hist_xy[:, 0] = centroids[new]
         self._hist_t = np.concatenate([self._hist_t, hist_t])
         self._hist_xy = np.concatenate([self._hist_xy, hist_xy])
+        self._first_xy = np.concatenate([self._first_xy, centroids[new]])
+        self._travel = np.concatenate([self._travel, zeros])
         return batch.observations(list(range(n)), new.tolist(), stamp_s, ids.tolist(), odom_T_base, [0.0] * n,
                                   [True] * n, p0.tolist())
 
