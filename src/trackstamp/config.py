@@ -360,11 +360,23 @@ class TrackerConfig(_Section):
                                       "its parent was ever faster than peel_max_speed_mps (two walkers; not a "
 "bike's fragment, not an heir that jumped onto another object); measured with "
                                       "init_centre_max_cos: see centre_heir_min_age_s")
-    travel_min_m: float = Field(0.0, ge=0, description="> 0: a track whose updating centroids never lay this far "
+    travel_min_m: float = Field(1.5, ge=0, description="> 0: a track whose updating centroids never lay this far "
                                 "from its first one, though it was updated over at least travel_min_age_s, is "
-                                "not persistent whatever its P (Tracker._summary). Why: the persistent tracks on "
-                                "scenery (a bush's or a far wall's single-return hops the chains' line speed "
-                                "takes for a far walker) jitter in place for seconds, a walker or car leaves")
+                                "not persistent whatever its P (Tracker._summary; 0: off). Why: the persistent "
+                                "tracks on scenery (a bush's or a far wall's hops the chains' line speed takes "
+                                "for a far walker) jitter in place for seconds (seed 0, tuning logs: those in "
+                                "view moved 0.2-1.5 m from their start over 2.1-4.6 s, net 0.06-0.5 m/s), a "
+                                "walker or car leaves. Session 20 (helper FP10), tracker replay, tuning logs "
+                                "(campus 12/77/31, crowded 5/12), seeds 0-3 / 4-7, off -> 1.5 m over 2 s: MOTA "
+                                "0.725 -> 0.732 / 0.725 -> 0.731, IDF1 0.729 -> 0.732 / 0.725 -> 0.728, false "
+                                "positives a log 350 -> 288 / 352 -> 300 (misses 2297 -> 2302 / 2299 -> 2301), "
+                                "static clutter persistent 0.031 -> 0.021 / 0.034 -> 0.024, moving persistent "
+                                "0.827 -> 0.825 / 0.830 -> 0.829 (the flipped 'moving' tracks sat on a static "
+                                "spot a walker passed within 1 m). What-if on the same replays (verdicts "
+                                "flipped after the run, seeds 0-3): 1.0 m 0.731, 1.25 m 0.732, 2.0 m 0.728 "
+                                "(moving persistent 0.827 -> 0.816: slow walkers, far-side cars); age 1.5 s "
+                                "as 2 s, 3 s 0.727 (the clutter tracks are short). The test's cost: one "
+                                "hypot per updated track a scan")
     travel_min_age_s: float = Field(2.0, ge=0, description="... the updates' span a track needs for that test")
     init_rule_dynamic: bool = Field(True, description="segments dynamic by the Redetected rule (mean or k-th "
                                     "largest P(dynamic), see redetect_kth) also start tracks, not only those of "

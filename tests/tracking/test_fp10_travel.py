@@ -27,8 +27,8 @@ def _stream(kind: str, seed: int, duration_s: float = 4.0):
         yield t, [Segment(t, pts, np.arange(3) + 200, np.full(3, 0.95))]
 
 
-def _verdicts(kind: str, seed: int, duration_s: float = 4.0, **over) -> list[bool]:
-    cfg = TrackerConfig(redetect_min_speed_mps=0.0, random_state=seed, **over)
+def _verdicts(kind: str, seed: int, duration_s: float = 4.0, travel_min_m: float = 0.0) -> list[bool]:
+    cfg = TrackerConfig(redetect_min_speed_mps=0.0, random_state=seed, travel_min_m=travel_min_m)
     tr = Tracker.from_config(cfg, PersistencyConfig())
     for t, segs in _stream(kind, seed, duration_s):
         tr.step(t, segs, Pose2D(0.0, 0.0, 0.0))
@@ -42,3 +42,7 @@ def test_travel_takes_the_verdict_from_a_track_that_stays(seed):
     # younger than travel_min_age_s when it ends: the test does not apply
     assert any(_verdicts("bush", seed, duration_s=1.6, travel_min_m=1.5))
     assert any(_verdicts("walker", seed)) and any(_verdicts("walker", seed, travel_min_m=1.5))
+
+
+def test_travel_is_on_by_default():
+    assert TrackerConfig().travel_min_m == 1.5 and TrackerConfig().travel_min_age_s == 2.0
