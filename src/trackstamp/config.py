@@ -458,12 +458,6 @@ class TrackerConfig(_Section):
     max_unpersistent_moving_s: float = Field(5.0, ge=0)
     duplicate_m: float = Field(0.5, ge=0, description="of two tracks this close with similar velocity, the younger is deleted")
     duplicate_speed_mps: float = Field(1.0, ge=0)
-    convoy_m: float = Field(0.0, ge=0, description="> 0: deleter rule (f), of two tracks this close on one fast "
-                            "vehicle (offset along the older one's velocity, both at least convoy_min_speed_mps, "
-                            "velocities within duplicate_speed_mps) the younger is deleted: a far car's front and "
-                            "rear corners, two small fragments 1.5-4 m apart, each with its track (0: off)")
-    convoy_min_speed_mps: float = Field(2.5, ge=0, description="... both tracks at least this fast (not walkers)")
-    convoy_min_cos: float = Field(0.8, ge=0, le=1, description="... |cos| of the offset to the older track's velocity")
     shadow_m: float = Field(0.0, ge=0, description="a never-persistent track this close to an older once-persistent "
                             "track is deleted, whatever its velocity (0: off)")
     peel_m: float = Field(0.0, ge=0, description="returns of a measurement farther than this from the nearest "

@@ -11,7 +11,6 @@ import pytest
 
 from trackstamp.config import PersistencyConfig, TrackerConfig
 from trackstamp.records import Pose2D, Segment
-from trackstamp.tracking.deleter import PersistencyDeleter
 from trackstamp.tracking.tracker import Tracker
 
 
@@ -47,44 +46,3 @@ def test_travel_takes_the_verdict_from_a_track_that_stays(seed):
 
 def test_travel_is_on_by_default():
     assert TrackerConfig().travel_min_m == 1.5 and TrackerConfig().travel_min_age_s == 2.0
-
-
-def test_convoy_rule_kernel_equals_reference():
-    """Rule (f) in the compiled rules against :meth:`PersistencyDeleter.convoys` (random fast tracks on a
-    small patch: many close pairs along and across their headings), and it fires only with convoy_m > 0."""
-    rng = np.random.default_rng(11)
-    n_convoy = 0
-    for _ in range(500):
-        d = PersistencyDeleter(convoy_m=float(rng.choice([0.0, 2.5, 4.5])), duplicate_speed_mps=1.0,
-                               convoy_min_speed_mps=float(rng.choice([0.0, 2.5])), convoy_min_cos=0.8,
-                               shadow_m=float(rng.choice([0.0, 1.5])))
-        t = int(rng.integers(0, 12))
-        stamp = 10.0
-        t_start = stamp - rng.choice([0.5, 1.56, 3.0], t)
-        p = rng.choice([0.01, 0.5], t)
-        est = rng.random(t) < 0.5
-        low = np.full(t, np.nan)
-        heading = rng.uniform(0, 2 * np.pi)
-        vel = np.column_stack([np.cos(heading), np.sin(heading)]) * 3.0 + rng.normal(0, 0.4, (t, 2))
-        pos = rng.uniform(0, 5, (t, 2))
-        ext = rng.choice([0.1, 0.3], t)
-        lost = rng.random(t) < 0.1
-        args = (stamp, t_start, p, est, low, np.hypot(*vel.T), ext, pos, vel, lost)
-        got, want = d.rules(*args), d.rules_reference(*args)
-        assert np.array_equal(got, want)
-        conv = d.convoys(pos[~lost], vel[~lost], t_start[~lost])
-        n_convoy += int(conv.sum())
-        if d.convoy_m == 0:
-            assert not conv.any()
-    assert n_convoy > 100
-
-
-def test_convoy_keeps_two_walkers_and_cars_abreast():
-    """Two walkers one behind the other, and two cars in adjacent lanes: not one vehicle."""
-    d = PersistencyDeleter(convoy_m=4.5)
-    t0 = np.array([0.0, 1.0])
-    walkers = d.convoys(np.array([[0.0, 0.0], [1.5, 0.0]]), np.array([[1.4, 0.0], [1.4, 0.1]]), t0)
-    abreast = d.convoys(np.array([[0.0, 0.0], [0.5, 3.2]]), np.array([[8.0, 0.0], [8.2, 0.0]]), t0)
-    ends = d.convoys(np.array([[0.0, 0.0], [3.5, 0.3]]), np.array([[8.0, 0.0], [8.3, 0.2]]), t0)
-    assert not walkers.any() and not abreast.any()
-    assert ends.tolist() == [False, True]  # the younger of a car's two ends

@@ -80,26 +80,6 @@ def _duplicate_pair(pos, vel, ext, i, j, duplicate_m, speed2):  # pragma: no cov
 
 
 @njit(cache=True, error_model="numpy")
-def _convoy_pair(pos, vel, i, j, convoy2, speed2, min_speed2, cos2):  # pragma: no cover - compiled
-    """Rule (f)'s test of track i against track j (:meth:`PersistencyDeleter.convoys`): means within
-    ``sqrt(convoy2)``, both at least ``sqrt(min_speed2)`` fast, velocities within ``sqrt(speed2)``,
-    the offset along j's velocity (squared cosine at least ``cos2``)."""
-    dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
-    d2 = dx * dx + dy * dy
-    if not d2 < convoy2:
-        return False
-    vjx, vjy = vel[j, 0], vel[j, 1]
-    vj2 = vjx * vjx + vjy * vjy
-    if not (vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1] >= min_speed2 and vj2 >= min_speed2):
-        return False
-    ux, uy = vel[i, 0] - vjx, vel[i, 1] - vjy
-    if not ux * ux + uy * uy < speed2:
-        return False
-    along = dx * vjx + dy * vjy
-    return along * along >= cos2 * d2 * vj2
-
-
-@njit(cache=True, error_model="numpy")
 def _older(t_start, j, i):  # pragma: no cover - compiled
     """Track j sorts before track i in ``np.lexsort((np.arange(t), t_start))`` (NaN last)."""
     a, b = t_start[j], t_start[i]
@@ -113,12 +93,10 @@ def _older(t_start, j, i):  # pragma: no cover - compiled
 @njit(cache=True, error_model="numpy")
 def _rules_kernel(stamp, t_start, p, established, low_since, speed, extent, extent3, pos, vel, lost, p_delete,
                   need_long, need_short, split_need, use_extent, max_extent, max_unpersistent, static_speed,
-                  use_moving, max_unpersistent_moving, duplicate_m, speed2, shadow2, convoy2, min_speed2, cos2,
-                  out):  # pragma: no cover
+                  use_moving, max_unpersistent_moving, duplicate_m, speed2, shadow2, out):  # pragma: no cover
     """:meth:`PersistencyDeleter.rules` in one pass: rules (b)/(c) (``_unpersistent_kernel``), then
     among the tracks that are not ``lost`` rule (d) (``_duplicates_kernel``'s tests, older by the
-    lexsort's order), with ``convoy2 > 0`` rule (f) (``_convoy_pair``, the same older tracks) and
-    with ``shadow2 > 0`` rule (e) (:meth:`PersistencyDeleter.shadowed`'s)."""
+    lexsort's order) and with ``shadow2 > 0`` rule (e) (:meth:`PersistencyDeleter.shadowed`'s)."""
     t = p.shape[0]
     _unpersistent_kernel(stamp, t_start, p, established, low_since, speed, extent, p_delete, need_long, need_short,
                          split_need, use_extent, max_extent, max_unpersistent, static_speed, use_moving,
@@ -129,9 +107,8 @@ def _rules_kernel(stamp, t_start, p, established, low_since, speed, extent, exte
             continue
         dup = False
         for j in range(t):
-            if not lost[j] and _older(t_start, j, i) and (
-                    _duplicate_pair(pos, vel, extent3, i, j, duplicate_m, speed2)
-                    or (convoy2 > 0 and _convoy_pair(pos, vel, i, j, convoy2, speed2, min_speed2, cos2))):
+            if not lost[j] and _older(t_start, j, i) and _duplicate_pair(pos, vel, extent3, i, j, duplicate_m,
+                                                                          speed2):
                 dup = True
                 break
         if dup:
@@ -144,16 +121,6 @@ def _rules_kernel(stamp, t_start, p, established, low_since, speed, extent, exte
                 if dx * dx + dy * dy < shadow2:
                     out[i] = True
                     break
-
-
-def _older_matrix(t_start: np.ndarray) -> np.ndarray:
-    """(T, T) bool: track j sorts before track i in ``np.lexsort((np.arange(t), t_start))`` (NaN
-    last), as ``_older`` tests it pair by pair: entry (i, j)."""
-    t = t_start.shape[0]
-    order = np.lexsort((np.arange(t), t_start))
-    rank = np.empty(t, dtype=np.int64)
-    rank[order] = np.arange(t)
-    return rank[None, :] < rank[:, None]
 
 
 class PersistencyDeleter:
@@ -171,16 +138,14 @@ class PersistencyDeleter:
     own length, whose returns the motion detector does not flag) gets
     ``max_unpersistent_moving_s``; or (d) it duplicates an older
     track (:meth:`duplicates`); or (e) with ``shadow_m > 0``, it was never persistent and lies
-    within ``shadow_m`` of an older established track, whatever its velocity (:meth:`shadowed`);
-    or (f) with ``convoy_m > 0``, it rides with an older track on one fast vehicle (:meth:`convoys`).
+    within ``shadow_m`` of an older established track, whatever its velocity (:meth:`shadowed`).
     """
 
     def __init__(self, max_missed_s: float = 1.0, p_delete: float = 0.05, min_age_s: float = 1.56,
                  max_unpersistent_s: float = 1.0, duplicate_m: float = 0.5,
                  duplicate_speed_mps: float = 1.0, static_speed_mps: float = 0.0,
                  max_unpersistent_moving_s: float = 5.0, shadow_m: float = 0.0,
-                 min_age_static_s: float | None = None, min_age_max_extent_m: float = np.inf,
-                 convoy_m: float = 0.0, convoy_min_speed_mps: float = 2.5, convoy_min_cos: float = 0.8) -> None:
+                 min_age_static_s: float | None = None, min_age_max_extent_m: float = np.inf) -> None:
         self.max_missed_s = max_missed_s
         self.p_delete = p_delete
         self.max_unpersistent_s = max_unpersistent_s
@@ -192,30 +157,6 @@ class PersistencyDeleter:
         self.shadow_m = shadow_m
         self.min_age_static_s = min_age_s if min_age_static_s is None else min_age_static_s
         self.min_age_max_extent_m = min_age_max_extent_m
-        self.convoy_m = convoy_m
-        self.convoy_min_speed_mps = convoy_min_speed_mps
-        self.convoy_min_cos = convoy_min_cos
-
-    def convoys(self, pos_m: np.ndarray, vel_mps: np.ndarray, t_start_s: np.ndarray) -> np.ndarray:
-        """(T,) bool: rule (f), with ``convoy_m > 0``: the younger of two tracks on one vehicle's
-        two ends, means within ``convoy_m``, the offset along the older one's velocity (|cos| at
-        least ``convoy_min_cos``), both at least ``convoy_min_speed_mps`` fast (faster than
-        walkers: two walkers abreast are two objects) and velocities within
-        ``duplicate_speed_mps``. Why: a far car gives two small fragments, its front and rear
-        corners, 1.5-4 m apart; rule (d)'s radius is their tiny extents."""
-        t = pos_m.shape[0]
-        if t < 2 or self.convoy_m <= 0:
-            return np.zeros(t, dtype=bool)
-        d = pos_m[:, None] - pos_m[None]  # (i, j): i's offset from j
-        d2 = (d ** 2).sum(-1)
-        v2 = (vel_mps ** 2).sum(-1)
-        fast = v2 >= self.convoy_min_speed_mps ** 2
-        dv2 = ((vel_mps[:, None] - vel_mps[None]) ** 2).sum(-1)
-        along = (d * vel_mps[None]).sum(-1)
-        older = _older_matrix(np.asarray(t_start_s, dtype=np.float64))
-        pair = ((d2 < self.convoy_m ** 2) & fast[:, None] & fast[None] & (dv2 < self.duplicate_speed_mps ** 2)
-                & (along * along >= self.convoy_min_cos ** 2 * d2 * v2[None]))
-        return np.any(pair & older, axis=1)
 
     def shadowed(self, pos_m: np.ndarray, t_start_s: np.ndarray, established: np.ndarray) -> np.ndarray:
         """(T,) bool: rule (e), a never-persistent track whose mean lies within ``shadow_m`` of
@@ -268,8 +209,7 @@ class PersistencyDeleter:
                       float(self.max_unpersistent_s), float(self.static_speed_mps), self.static_speed_mps > 0,
                       float(self.max_unpersistent_moving_s), float(self.duplicate_m),
                       float(self.duplicate_speed_mps) ** 2, float(self.shadow_m) ** 2 if self.shadow_m > 0 else 0.0,
-                      float(self.convoy_m) ** 2 if self.convoy_m > 0 else 0.0, float(self.convoy_min_speed_mps) ** 2,
-                      float(self.convoy_min_cos) ** 2, out)
+                      out)
         return out
 
     def rules_reference(self, stamp_s: float, t_start_s: np.ndarray, p_persistent: np.ndarray,
@@ -282,7 +222,6 @@ class PersistencyDeleter:
         gone &= act
         sel = act if lost.any() else slice(None)  # no lost track (always without revive_s): no row copies
         gone[sel] |= self.duplicates(pos_m[sel], vel_mps[sel], t_start_s[sel], np.minimum(extent_m[sel], 3.0))
-        gone[sel] |= self.convoys(pos_m[sel], vel_mps[sel], t_start_s[sel])
         gone[sel] |= self.shadowed(pos_m[sel], t_start_s[sel], established[sel])
         return gone
 
