@@ -622,7 +622,9 @@ class TrackSummary:
     least the persistency's ``min_age_s`` old (stamp minus ``t_start_s``; the last value for a
     track whose last step came younger), ``persistent`` is ``persistency >= threshold`` for a
     track that reached that age (and :meth:`HMMPersistency.verdict`'s rule for one last updated
-    younger). ``max_speed_mps`` is the largest estimated speed at an update
+    younger), except for a track that never got ``travel_min_m`` from its first centroid over at
+    least ``travel_min_age_s`` of updates (not persistent: scenery jittering in place; session 20,
+    ``TrackerConfig.travel_min_m``). ``max_speed_mps`` is the largest estimated speed at an update
     from that age on (0 before).
     """
 
