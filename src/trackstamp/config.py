@@ -375,8 +375,17 @@ class TrackerConfig(_Section):
                                 "spot a walker passed within 1 m). What-if on the same replays (verdicts "
                                 "flipped after the run, seeds 0-3): 1.0 m 0.731, 1.25 m 0.732, 2.0 m 0.728 "
                                 "(moving persistent 0.827 -> 0.816: slow walkers, far-side cars); age 1.5 s "
-                                "as 2 s, 3 s 0.727 (the clutter tracks are short). The test's cost: one "
-                                "hypot per updated track a scan")
+                                "as 2 s, 3 s 0.727 (the clutter tracks are short). Validation (campus 53/44, "
+                                "crowded 41, seeds 0-3, once): MOTA 0.782 -> 0.783, IDF1 0.735 -> 0.736, false "
+                                "positives 303 -> 285, clutter 0.028 -> 0.022, moving persistent 0.848 -> 0.842 "
+                                "(crowded 41 0.803 -> 0.786: slow walkers and a bike starting, under 0.75 m/s "
+                                "over their first 2 s). Downstream (tuning pairs re-streamed, fast CV): "
+                                "3201/3202 labels 97.63 -> 97.79, SVM TL 97.63 -> 97.58, LogitBoost TL 97.85 -> "
+                                "97.70, combined 98.89 -> 98.88, Table 7 98.64 -> 98.71; 3401/3402 96.42 -> "
+                                "96.19, 96.49 -> 96.51, 97.01 -> 96.74, 98.17 -> 98.13, 97.88 -> 97.85 (all "
+                                "within a fold sd; persistent tracks 683 -> 661 / 614 -> 595, of the 19 lost on "
+                                "3401/3402 10 unlabelled clutter, 8 cars creeping). The test's cost: one hypot "
+                                "per updated track a scan")
     travel_min_age_s: float = Field(2.0, ge=0, description="... the updates' span a track needs for that test")
     init_rule_dynamic: bool = Field(True, description="segments dynamic by the Redetected rule (mean or k-th "
                                     "largest P(dynamic), see redetect_kth) also start tracks, not only those of "
