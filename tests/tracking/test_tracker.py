@@ -262,7 +262,8 @@ def test_static_spot_flagged_at_random_scans_never_becomes_persistent():
     out = {}
     for v_min in (0.0, 0.3):
         rng = np.random.default_rng(seed)
-        tr = Tracker.from_config(TrackerConfig(redetect_min_speed_mps=v_min), PersistencyConfig())
+        # the speed condition alone: the travel test (travel_min_m) would also end the spot's verdict
+        tr = Tracker.from_config(TrackerConfig(redetect_min_speed_mps=v_min, travel_min_m=0.0), PersistencyConfig())
         pose = Pose2D.identity()
         for k in range(150):
             t = k / 37.5
