@@ -29,7 +29,14 @@ sides. In each fold, as the paper does:
    ``box_size`` columns, which the dataset computes from the same boxes for both);
    *supervised*: vision LogitBoost trained once on clean training data with true labels,
    tested on the corrupted test fold; *self-supervised*: retrained on the corrupted
-   training fold with the fold's unsupervised labels, tested on the corrupted test fold.
+   training fold with the fold's unsupervised labels, tested on the corrupted test fold. The
+   retrainings learn from every camera frame of the training fold's persistent tracks: the samples'
+   ROIs and, when the set keeps them (``dataset.ExtraRois``, ``CVSettings.fig8_every_frame``), the
+   ROIs of the frames between the samples (the stream samples a track at most every 0.5 s, the
+   camera runs at 5 Hz), each with its track's label, their corrupted share a prefix of an order of
+   their own; the test rows are the samples as before. Measured (``_fig8``'s folds, self-supervised
+   at 0 / 60 / 80 / 100 %, samples only → every frame, paired over the 5 folds): campus 3201/3202
+   FIG8_3201; 3401/3402 FIG8_3401. The supervised curve keeps the samples only (Table 2's TL model).
    As in the paper's Fig. 8 the figure is the vision classifier on general samples; the
    combined classifier's curve is also computed, and a diagnostic that is not the paper's
    (``FIG8_CURVES``): the retraining with the *true* labels, which separates what the
@@ -143,6 +150,8 @@ class CVSettings:
     classifiers: tuple[str, ...] = CLASSIFIERS
     n_jobs: int = 2
     corruption_seed: int = 9_000
+    fig8_every_frame: bool = True
+    """Fig. 8's retrainings also learn from the set's ROIs between the samples (``EvalDataset.extra``), if any."""
 
 
 @dataclass
@@ -219,6 +228,8 @@ class _Fold:
     test_gen: np.ndarray
     test_all: np.ndarray
     priors: dict[str, np.ndarray]
+    ul_tracks: pd.Series | None = None
+    """The fold's unsupervised label by track_uid (the training fold's persistent tracks)."""
 
 
 def _fold_context(fold: int, train_rows: np.ndarray, test_rows: np.ndarray, samples: pd.DataFrame,
@@ -279,15 +290,17 @@ def _fold_context(fold: int, train_rows: np.ndarray, test_rows: np.ndarray, samp
     res.counts.update(test_persistent=int(test_pers.sum()), test_general=int(test_gen.sum()),
                       test_all=int(test_all.sum()), train_ul=int(train_sets["UL"][0].sum()))
     priors = {k: _prior(v[1][v[0]]) for k, v in train_sets.items()}
-    return _Fold(res, gt, has_roi, ul, train_sets, test_pers, test_gen, test_all, priors)
+    return _Fold(res, gt, has_roi, ul, train_sets, test_pers, test_gen, test_all, priors, ul_tracks)
 
 
 def run_fold(fold: int, train_rows: np.ndarray, test_rows: np.ndarray, samples: pd.DataFrame,
              X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.ndarray | None,
              stamp_features: pd.DataFrame, track_gt: pd.Series, labeller: Callable[[pd.DataFrame], np.ndarray],
-             weights: Sequence[float], cfg, settings: CVSettings, parts: Sequence[str] = FOLD_PARTS) -> FoldResult:
+             weights: Sequence[float], cfg, settings: CVSettings, parts: Sequence[str] = FOLD_PARTS,
+             extra=None) -> FoldResult:
     """Everything one fold contributes (see the module docstring), or only some ``parts``
-    (``"tables"``: Tables 2–8; ``"fig8"``: Fig. 8); ``merge_parts`` joins the pieces."""
+    (``"tables"``: Tables 2–8; ``"fig8"``: Fig. 8); ``merge_parts`` joins the pieces. ``extra``: the
+    set's ROIs between the samples (``dataset.ExtraRois``) for Fig. 8's retrainings, or None."""
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
@@ -296,7 +309,7 @@ def run_fold(fold: int, train_rows: np.ndarray, test_rows: np.ndarray, samples: 
         if "tables" in parts:
             _tables(ctx, X_laser, X_vision, w, cfg, settings)
         if "fig8" in parts and X_corrupt is not None:
-            _fig8(ctx, X_laser, X_vision, X_corrupt, w, cfg, settings)
+            _fig8(ctx, X_laser, X_vision, X_corrupt, w, cfg, settings, extra)
         return ctx.res
 
 
@@ -407,10 +420,34 @@ paper's with the fusion's vision classifier (``classifier.vision_model``, the SV
 equal to the LogitBoost curves when that is LogitBoost)."""
 
 
+def _fig8_extra_rows(ctx: _Fold, extra, settings: CVSettings):
+    """The set's ROIs between the samples that the fold's retrainings learn from: (rows with an
+    unsupervised label, their labels, rows with a true label, their labels, corruption order), or None."""
+    if extra is None or not settings.fig8_every_frame or extra.X_vision_corrupt is None or len(extra.samples) == 0:
+        return None
+    es = extra.samples
+    uid = es["track_uid"].to_numpy()
+    train = np.isin(uid, ctx.res.train_tracks) & es["has_stamp"].to_numpy(dtype=bool)
+    ul = (ctx.ul_tracks.reindex(uid).to_numpy(dtype=object) if ctx.ul_tracks is not None
+          else np.full(len(uid), None, dtype=object))
+    gt = es["gt_label"].to_numpy(dtype=object)
+    m_ul, m_tl = train & pd.notna(ul), train & pd.notna(gt)
+    return m_ul, ul, m_tl, gt, corruption_order_extra(len(uid), settings.corruption_seed)
+
+
+def corruption_order_extra(n: int, seed: int) -> np.ndarray:
+    """The corruption order of a set's extra ROIs: a permutation of their own (seed + 1), so that
+    the samples' order, and with it every test row's corruption, is the same with or without them."""
+    from trackstamp.experiments.corruption import corruption_order
+
+    return corruption_order(n, seed + 1)
+
+
 def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.ndarray, w: np.ndarray, cfg,
-          settings: CVSettings) -> None:
+          settings: CVSettings, extra=None) -> None:
     """Step 5 of the module docstring (and the diagnostic and fusion-vision-model curves of
-    ``FIG8_CURVES``; the latter's training time is ``fig8_vision_model_train_s``)."""
+    ``FIG8_CURVES``; the latter's training time is ``fig8_vision_model_train_s``); ``extra``: the
+    set's ROIs between the samples (``dataset.ExtraRois``), added to the retrainings' rows."""
     from trackstamp.experiments.corruption import corrupted_mask, corruption_order, mix_features
     from trackstamp.learning.fusion import bayesian_average
 
@@ -433,14 +470,25 @@ def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.n
     rows = ctx.test_gen
     pl_ul = _proba(laser_ul, X_laser[rows], priors["UL"])
     pl_tl = _proba(laser_tl, X_laser[rows], priors["TL"])
+    ex = _fig8_extra_rows(ctx, extra, settings)
+    res.counts["fig8_train_ul"] = int(m_ul.sum()) + (0 if ex is None else int(ex[0].sum()))
+    res.counts["fig8_train_ul_extra"] = 0 if ex is None else int(ex[0].sum())
     out: dict[str, list[float]] = {k: [] for k in FIG8_CURVES}
     for share in settings.shares:
         Xmix = mix_features(X_vision, X_corrupt, corrupted_mask(n, share, order))
+        if ex is None:
+            X_ul, l_ul, X_tl, l_tl = Xmix[m_ul], ul[m_ul], Xmix[m_tl], y_tl[m_tl]
+        else:
+            em_ul, e_ul, em_tl, e_gt, e_order = ex
+            Xe = mix_features(extra.X_vision, extra.X_vision_corrupt, corrupted_mask(len(e_ul), share, e_order))
+            X_ul, l_ul = np.vstack([Xmix[m_ul], Xe[em_ul]]), np.concatenate([ul[m_ul], e_ul[em_ul]])
+            X_tl, l_tl = np.vstack([Xmix[m_tl], Xe[em_tl]]), np.concatenate([y_tl[m_tl], e_gt[em_tl]])
+            del Xe
         t = time.perf_counter()
-        est = _fit("logitboost", Xmix[m_ul], ul[m_ul], cfg, "vision")
+        est = _fit("logitboost", X_ul, l_ul, cfg, "vision")
         res.timings_s[f"fig8_retrain_{share:.2f}_s"] = time.perf_counter() - t
-        # the diagnostic: at share 0 the retrained-on-true-labels model is the supervised one
-        est_tl = sup if share == 0.0 else _fit("logitboost", Xmix[m_tl], y_tl[m_tl], cfg, "vision")
+        # the diagnostic: at share 0 on the samples alone the retrained-on-true-labels model is the supervised one
+        est_tl = sup if share == 0.0 and ex is None else _fit("logitboost", X_tl, l_tl, cfg, "vision")
         p_sup = _proba(sup, Xmix[rows], priors["TL"])
         p_self = _proba(est, Xmix[rows], priors["UL"])
         out["supervised"].append(_accuracy(gt[rows], p_sup))
@@ -449,7 +497,8 @@ def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.n
         out["combined_self_supervised"].append(_accuracy(gt[rows], bayesian_average([pl_ul, p_self], w)))
         out["retrained_true_labels_diagnostic"].append(_accuracy(gt[rows], _proba(est_tl, Xmix[rows], priors["TL"])))
         t = time.perf_counter()
-        est_vm = est if vm == "logitboost" else _fit(vm, Xmix[m_ul], ul[m_ul], cfg, "vision")
+        est_vm = est if vm == "logitboost" else _fit(vm, X_ul, l_ul, cfg, "vision")
+        del X_ul, X_tl
         res.timings_s["fig8_vision_model_train_s"] += time.perf_counter() - t
         out["supervised_vision_model"].append(_accuracy(gt[rows], _proba(sup_vm, Xmix[rows], priors["TL"])))
         out["self_supervised_vision_model"].append(_accuracy(gt[rows], _proba(est_vm, Xmix[rows], priors["UL"])))
@@ -544,12 +593,14 @@ def run_cv(ds, *, config, profile=None, settings: CVSettings | None = None,
     folds = track_folds(groups, strata, settings.n_folds, settings.random_state)
     args = (s, ds.X_laser, ds.X_vision, ds.X_vision_corrupt, ds.stamp_features, track_gt, labeller,
             tuple(weights), config.classifier, settings)
+    extra = getattr(ds, "extra", None) if settings.fig8_every_frame else None
     if settings.n_jobs == 1:
-        results = [run_fold(k, tr, te, *args) for k, (tr, te) in enumerate(folds)]
+        results = [run_fold(k, tr, te, *args, extra=extra) for k, (tr, te) in enumerate(folds)]
     else:  # each fold's parts as separate tasks, the longer Fig. 8 parts first
         parts = ("fig8", "tables") if ds.X_vision_corrupt is not None else ("tables",)
         tasks = [(k, p) for p in parts for k in range(len(folds))]
-        pieces = Parallel(n_jobs=settings.n_jobs)(delayed(run_fold)(k, *folds[k], *args, parts=(p,))
+        pieces = Parallel(n_jobs=settings.n_jobs)(delayed(run_fold)(k, *folds[k], *args, parts=(p,),
+                                                                    extra=extra if p == "fig8" else None)
                                                   for k, p in tasks)
         results = [merge_parts([r for (k2, _), r in zip(tasks, pieces, strict=True) if k2 == k])
                    for k in range(len(folds))]

@@ -23,6 +23,16 @@ every ROI corrupted once, at camera resolution before the pipeline's resize and 
 (``corruption.corrupt_native_roi``: a second pass over the log's images, decoding only the
 frames that have an ROI); each corruption level then mixes clean and corrupted rows.
 
+The camera frames between the samples (``DatasetSpec.fig8_every_frame``, on by default; ``EvalDataset.extra``):
+the stream samples a track at most every ``samples.min_interval_s`` (0.5 s) while the camera runs at 5 Hz, so it
+drops about 3 of every 5 ROIs of a track. Fig. 8's retraining learns from those too (``experiments.cv``): the log
+is streamed once with every camera frame sampled and split by the sampling rule (``sampled_rows``) into the
+samples (the rows every table and test set uses, as a stream at ``min_interval_s`` gives them: same rows, ROIs,
+vision features and corrupted features bit for bit, the vocabulary fitted on their ROIs only and their noise drawn
+as before; the laser features agree within 1e-9, the summation order of one feature's sums moving with the
+sampling) and the extra ROI rows, whose noise comes from a seed of their own. Campus 3201/3202 | 3401/3402:
+11,082 | 10,440 samples (5,376 | 5,223 with an ROI), 8,719 | 8,526 extra ROIs (5,540 | 5,855 on persistent tracks).
+
 The cache is ``samples.parquet``, ``tracks.parquet``, ``arrays.npz`` and ``dataset.json`` in
 the work folder; ``build_dataset`` reuses it when the recorded key matches: the spec, the
 configuration sections the stream reads (``STREAM_SECTIONS``; a classifier or clustering option
@@ -57,10 +67,11 @@ log = logging.getLogger(__name__)
 
 UID_BASE = 1_000_000
 CORRUPTION_SEED = 8_000
-CACHE_VERSION = 10  # 3: tracks carry the motion extents; 4: and the median range; 5: vision low-pass block;
+CACHE_VERSION = 11  # 3: tracks carry the motion extents; 4: and the median range; 5: vision low-pass block;
 # 6: tracks carry their majority ground-truth object (gt_object_id); 7: vision box_size block (943 columns);
 # 8: tracks carry the viewing-quality features (stamps.features.VIEW_FEATURE_NAMES); 9: and occluded_frac;
-# 10: the laser features gain occluded_frac (17 columns) and max_speed is the held max
+# 10: the laser features gain occluded_frac (17 columns) and max_speed is the held max; 11: the extra camera
+# frames of Fig. 8's retraining (EvalDataset.extra)
 
 
 @dataclass(frozen=True)
@@ -74,11 +85,28 @@ class DatasetSpec:
     camera_height_px: int = 512
     corrupt: bool = True
     camera: bool = True
+    fig8_every_frame: bool = True
+    """Keep the camera frames between the samples (``EvalDataset.extra``) for Fig. 8's retraining."""
 
     def as_dict(self) -> dict:
         return {"seeds": list(self.seeds), "duration_s": float(self.duration_s), "scenario": self.scenario,
                 "camera_width_px": int(self.camera_width_px), "camera_height_px": int(self.camera_height_px),
-                "corrupt": bool(self.corrupt), "camera": bool(self.camera), "version": CACHE_VERSION}
+                "corrupt": bool(self.corrupt), "camera": bool(self.camera),
+                "fig8_every_frame": bool(self.fig8_every_frame), "version": CACHE_VERSION}
+
+
+EXTRA_COLUMNS: tuple[str, ...] = ("log", "t_s", "track_id", "track_uid", "has_stamp", "gt_label")
+
+
+@dataclass
+class ExtraRois:
+    """The ROIs of the camera frames between a set's samples (module docstring), one row each:
+    ``samples`` columns ``EXTRA_COLUMNS`` (as ``EvalDataset.samples``'), ``X_vision`` / ``X_vision_corrupt``
+    (m, 943) float32 (the latter None when the set has no corrupted features)."""
+
+    samples: pd.DataFrame
+    X_vision: np.ndarray
+    X_vision_corrupt: np.ndarray | None
 
 
 @dataclass
@@ -102,6 +130,8 @@ class EvalDataset:
     X_vision_corrupt: np.ndarray | None
     tracks: pd.DataFrame
     info: dict = field(default_factory=dict)
+    extra: ExtraRois | None = None
+    """The ROIs between the samples, for Fig. 8's retraining (None: not kept)."""
 
     @property
     def stamp_features(self) -> pd.DataFrame:
@@ -120,6 +150,11 @@ class EvalDataset:
         arrays = {"X_laser": self.X_laser, "X_vision": self.X_vision.astype(np.float32)}
         if self.X_vision_corrupt is not None:
             arrays["X_vision_corrupt"] = self.X_vision_corrupt.astype(np.float32)
+        if self.extra is not None:
+            self.extra.samples.to_parquet(folder / "extra.parquet", index=False)
+            arrays["extra_X_vision"] = self.extra.X_vision.astype(np.float32)
+            if self.extra.X_vision_corrupt is not None:
+                arrays["extra_X_vision_corrupt"] = self.extra.X_vision_corrupt.astype(np.float32)
         np.savez(folder / "arrays.npz", **arrays)
         (folder / "dataset.json").write_text(json.dumps(self.info, indent=2, default=float))
 
@@ -130,13 +165,19 @@ class EvalDataset:
             X_laser = z["X_laser"]
             X_vision = z["X_vision"]
             X_corrupt = z["X_vision_corrupt"] if "X_vision_corrupt" in z.files else None
+            extra = None
+            if "extra_X_vision" in z.files and (folder / "extra.parquet").is_file():
+                es = pd.read_parquet(folder / "extra.parquet")
+                es["gt_label"] = es["gt_label"].astype(object).where(es["gt_label"].notna(), None)
+                extra = ExtraRois(es, z["extra_X_vision"], z["extra_X_vision_corrupt"]
+                                  if "extra_X_vision_corrupt" in z.files else None)
         samples = pd.read_parquet(folder / "samples.parquet")
         tracks = pd.read_parquet(folder / "tracks.parquet")
         for df, col in ((samples, "gt_label"), (samples, "track_gt_label"), (tracks, "gt_label"),
                         (tracks, "gt_object_id")):
             if col in df:  # gt_object_id: not in sets cached before version 6
                 df[col] = df[col].astype(object).where(df[col].notna(), None)
-        return cls(samples, X_laser, X_vision, X_corrupt, tracks, info)
+        return cls(samples, X_laser, X_vision, X_corrupt, tracks, info, extra)
 
 
 @dataclass
@@ -155,6 +196,47 @@ class LogPart:
     """(n_roi, 4) their boxes in the camera image, x0, y0, x1, y1 in pixels."""
     rois_corrupt: list[np.ndarray] | None = None
     """The same ROIs corrupted at camera resolution (``native_corrupted_rois``), or None."""
+    extra_samples: pd.DataFrame | None = None
+    """The ROI rows between the samples (``EXTRA_COLUMNS``), or None (``split_every_frame``)."""
+    extra_rois: list[np.ndarray] | None = None
+    extra_boxes: np.ndarray | None = None
+    extra_rois_corrupt: list[np.ndarray] | None = None
+
+
+def sampled_rows(track_uid: np.ndarray, t_s: np.ndarray, min_interval_s: float, eps_s: float = 1e-6) -> np.ndarray:
+    """(n,) bool: the rows a stream sampling each track at most every ``min_interval_s`` keeps, from the rows
+    of one sampling every camera frame: per track, the first row, then the first at least
+    ``min_interval_s − eps_s`` after the last kept one (``pipeline.frontend``'s rule, same ε)."""
+    track_uid, t_s = np.asarray(track_uid), np.asarray(t_s, dtype=np.float64)
+    keep = np.zeros(len(t_s), dtype=bool)
+    order = np.lexsort((t_s, track_uid))
+    u, t = track_uid[order], t_s[order]
+    starts = np.flatnonzero(np.r_[True, u[1:] != u[:-1]])
+    ends = np.r_[starts[1:], len(u)]
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):  # one step per kept row (a greedy rule)
+        i = a
+        while i < b:
+            keep[order[i]] = True
+            i = max(i + 1, a + int(np.searchsorted(t[a:b], t[i] + min_interval_s - eps_s, side="left")))
+    return keep
+
+
+def split_every_frame(part: LogPart, min_interval_s: float) -> LogPart:
+    """A part streamed with every camera frame sampled → the part the sampling rule keeps
+    (``sampled_rows``), with the other rows' ROIs as ``extra_*``."""
+    s = part.samples
+    keep = sampled_rows(s["track_uid"].to_numpy(), s["t_s"].to_numpy(), min_interval_s)
+    roi = s["has_roi"].to_numpy(dtype=bool)
+    k_roi = keep[roi]  # over the part's ROIs, which are in row order
+    rois = part.rois
+    extra = s[~keep & roi]
+    out = LogPart(s[keep].reset_index(drop=True), part.X_laser[keep], [r for r, k in zip(rois, k_roi, strict=True) if k],
+                  part.tracks, dict(part.info), part.stamp_examples,
+                  roi_t_s=part.roi_t_s[k_roi], roi_boxes=part.roi_boxes[k_roi],
+                  extra_samples=extra[list(EXTRA_COLUMNS)].reset_index(drop=True),
+                  extra_rois=[r for r, k in zip(rois, k_roi, strict=True) if not k], extra_boxes=part.roi_boxes[~k_roi])
+    out.info.update(n_samples=int(keep.sum()), n_samples_roi=int(k_roi.sum()), n_extra_rois=int((~k_roi).sum()))
+    return out
 
 
 def native_corrupted_rois(log_dir: Path, t_s: np.ndarray, boxes: np.ndarray, config: TrackstampConfig,
@@ -321,14 +403,22 @@ def _simulate_and_stream(log_index: int, seed: int, spec: DatasetSpec, work: Pat
                                 sim_cfg=config.sim.model_copy(update=upd), camera=spec.camera)
         timings["simulate_s"] = time.perf_counter() - t0
         t = time.perf_counter()
-        stream = stream_log(log_dir, config, profile.transition_array())
+        every = spec.fig8_every_frame and spec.camera
+        scfg = config.updated({"samples": {"min_interval_s": 0.0}}) if every else config
+        stream = stream_log(log_dir, scfg, profile.transition_array())
         timings["stream_s"] = time.perf_counter() - t
         part = assemble_log(log_index, stream, read_groundtruth(log_dir / "groundtruth.parquet"))
+        del stream
+        if every:
+            part = split_every_frame(part, config.samples.min_interval_s)
         if spec.corrupt and spec.camera:
             t = time.perf_counter()
             part.rois_corrupt = native_corrupted_rois(log_dir, part.roi_t_s, part.roi_boxes, config,
-
                                                       seed=CORRUPTION_SEED + 1000 * log_index)
+            if every:  # the extra ROIs' noise from a seed of their own: the samples' noise stays as it was
+                part.extra_rois_corrupt = native_corrupted_rois(
+                    log_dir, part.extra_samples["t_s"].to_numpy(), part.extra_boxes, config,
+                    seed=CORRUPTION_SEED + 1000 * log_index + 500)
             timings["corrupt_rois_s"] = time.perf_counter() - t
         part.info.update(timings, seed=int(seed), log=str(log_dir))
         return part
@@ -410,10 +500,24 @@ def combine_parts(parts: Sequence[LogPart], config: TrackstampConfig, *, corrupt
             noisy = [r for p in parts for r in p.rois_corrupt] if native else corrupt_rois(rois, CORRUPTION_SEED)
             X_corrupt[has_roi] = vf.transform(RoiCrops(noisy, boxes))
             timings["vision_corrupt_s"] = time.perf_counter() - t
+    extra = None
+    if parts and all(p.extra_samples is not None for p in parts):
+        t = time.perf_counter()
+        es = pd.concat([p.extra_samples for p in parts], ignore_index=True)
+        er = [r for p in parts for r in p.extra_rois]
+        eb = np.vstack([np.asarray(p.extra_boxes, dtype=np.int64).reshape(-1, 4) for p in parts])
+        Xe = vf.transform(RoiCrops(er, eb)).astype(np.float32) if er else np.zeros((0, n_vis), np.float32)
+        Xec = None
+        if corrupt and all(p.extra_rois_corrupt is not None for p in parts):
+            ec = [r for p in parts for r in p.extra_rois_corrupt]
+            Xec = vf.transform(RoiCrops(ec, eb)).astype(np.float32) if ec else np.zeros((0, n_vis), np.float32)
+        extra = ExtraRois(es, Xe, Xec)
+        timings["vision_extra_s"] = time.perf_counter() - t
 
     info = {"logs": [p.info for p in parts], "timings_s": timings, "n_samples": int(len(samples)),
             "fig8_corruption": None if not corrupt else ("camera_resolution" if rois and native else "crop"),
             "n_samples_roi": int(has_roi.sum()), "n_tracks": int(len(tracks)),
             "n_persistent": int(tracks["persistent"].sum()), "n_stamps": int(tracks["has_stamp"].sum()),
-            "class_counts_samples": {c: int((samples["gt_label"] == c).sum()) for c in LABELS}}
-    return EvalDataset(samples, X_laser, X_vision, X_corrupt, tracks, info)
+            "class_counts_samples": {c: int((samples["gt_label"] == c).sum()) for c in LABELS},
+            "n_extra_rois": 0 if extra is None else int(len(extra.samples))}
+    return EvalDataset(samples, X_laser, X_vision, X_corrupt, tracks, info, extra)
