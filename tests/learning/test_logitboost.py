@@ -9,10 +9,7 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 from trackstamp.learning.logitboost import LogitBoostClassifier
 
 
-@parametrize_with_checks([LogitBoostClassifier(n_estimators=10)], expected_failed_checks=lambda est: {
-    "check_sample_weight_equivalence_on_dense_data": "15 rows x 30 features: many features split the rows "
-    "alike, and the float32 split search breaks those exact ties by round-off, which differs between weight k and "
-    "k repeated rows (weight 2 = a repeated row is tested below on rows without such ties)"})
+@parametrize_with_checks([LogitBoostClassifier(n_estimators=10)])
 def test_sklearn_compatible(estimator, check):
     check(estimator)
 
@@ -79,24 +76,3 @@ def test_high_dimensional_binned_accuracy():
     # Stumps on this data reach ~0.65 (chance is 0.33); ours must match the library's boosting.
     assert clf.score(X[1000:], y[1000:]) > 0.55
     assert clf.score(X[1000:], y[1000:]) > ref.score(X[1000:], y[1000:]) - 0.05
-
-
-def test_sample_weight_two_equals_a_duplicated_row_and_ones_equal_none():
-    """Newton weights scaled by the sample weight: weight 2 is the row twice (same stumps), all 1
-    is the unweighted fit; a weighted class shifts the scores towards it."""
-    X, y = make_classification(n_samples=240, n_features=6, n_informative=4, n_classes=3, random_state=5)
-    dup = np.arange(0, 240, 3)
-    w = np.ones(240)
-    w[dup] = 2.0
-    a = LogitBoostClassifier(n_estimators=15).fit(X, y, sample_weight=w)
-    b = LogitBoostClassifier(n_estimators=15).fit(np.vstack([X, X[dup]]), np.concatenate([y, y[dup]]))
-    np.testing.assert_array_equal(a.stump_feature_, b.stump_feature_)
-    np.testing.assert_allclose(a.decision_function(X), b.decision_function(X), rtol=1e-6, atol=1e-9)
-    c = LogitBoostClassifier(n_estimators=15).fit(X, y, sample_weight=np.ones(240))
-    d = LogitBoostClassifier(n_estimators=15).fit(X, y)
-    np.testing.assert_array_equal(c.decision_function(X), d.decision_function(X))
-    heavy = np.where(y == 2, 20.0, 1.0)
-    e = LogitBoostClassifier(n_estimators=15).fit(X, y, sample_weight=heavy)
-    assert (e.predict(X) == 2).sum() > (d.predict(X) == 2).sum()
-    with pytest.raises(ValueError, match="sample_weight"):
-        LogitBoostClassifier(n_estimators=2).fit(X, y, sample_weight=-w)

@@ -44,7 +44,7 @@ import scipy.sparse as sp
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.preprocessing import LabelEncoder
 from sklearn.utils.multiclass import check_classification_targets
-from sklearn.utils.validation import _check_sample_weight, check_is_fitted, validate_data
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 _W_FLOOR = 1e-12
 
@@ -76,19 +76,9 @@ class LogitBoostClassifier(ClassifierMixin, BaseEstimator):
         self.random_state = random_state
 
     # -- fitting -----------------------------------------------------------------------
-    def fit(self, X, y, sample_weight=None):
-        """Boost on (X, y); ``sample_weight`` (n,) >= 0 scales each sample's Newton weights
-        (None: all 1, the paper's LogitBoost)."""
+    def fit(self, X, y):
         X, y = validate_data(self, X, y, dtype=np.float64, ensure_min_samples=2)
         check_classification_targets(y)
-        sw = None
-        if sample_weight is not None:
-            sw = _check_sample_weight(sample_weight, X, dtype=np.float64, ensure_non_negative=True)
-            if not sw.sum() > 0:
-                raise ValueError("sample_weight: every weight is zero")
-            keep = sw > 0  # a zero-weight row is no row (nor a candidate threshold)
-            X, y, sw = X[keep], y[keep], sw[keep]
-            sw = (sw * (sw.size / sw.sum()))[:, None]
         if int(self.n_estimators) < 1:
             raise ValueError(f"n_estimators must be >= 1, got {self.n_estimators}")
         if not (float(self.max_z) > 0):
@@ -134,8 +124,6 @@ class LogitBoostClassifier(ClassifierMixin, BaseEstimator):
         for m in range(M):
             w = np.maximum(p * (1.0 - p), _W_FLOOR)
             z = np.clip((ystar - p) / w, -self.max_z, self.max_z)
-            if sw is not None:
-                w = np.maximum(w * sw, _W_FLOOR)
             # Split search in single precision (memory-bound); the chosen stump's values are
             # then recomputed exactly in double precision.
             rhs = np.column_stack([w, w * z]).astype(np.float32)
