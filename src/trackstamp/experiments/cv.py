@@ -35,8 +35,22 @@ sides. In each fold, as the paper does:
    ROIs of the frames between the samples (the stream samples a track at most every 0.5 s, the
    camera runs at 5 Hz), each with its track's label, their corrupted share a prefix of an order of
    their own; the test rows are the samples as before. Measured (``_fig8``'s folds, self-supervised
-   at 0 / 60 / 80 / 100 %, samples only → every frame, paired over the 5 folds): campus 3201/3202
-   FIG8_3201; 3401/3402 FIG8_3401. The supervised curve keeps the samples only (Table 2's TL model).
+   at 0 / 60 / 80 / 100 %, samples only → every frame, paired over the 5 folds, session 20): campus
+   3201/3202 97.39/93.21/92.37/91.99 → 97.46/93.48/93.11/93.04 (+0.06 ± 0.25, +0.27 ± 0.49,
+   +0.74 ± 0.29, +1.05 ± 0.46; 3, 3, 4, 4 of 5 folds up), 3401/3402 96.88/92.70/92.34/91.61 →
+   97.07/93.60/92.90/92.47 (+0.18 ± 0.23, +0.90 ± 0.22, +0.56 ± 0.30, +0.86 ± 0.51; 3, 5, 4, 4 up);
+   the true-label retraining at 100 % 92.99 → 93.13 and 92.01 → 92.75. The extra rows are ~1.8x
+   the samples' ROIs of the training tracks (3201/3202: 4,300-4,500 beside ~2,450 per fold) and
+   the retrainings take ~1.7x the time. The supervised curve keeps the samples only (Table 2's TL
+   model). Measured there and not kept (LogitBoost sample weights, self-supervised at 0 / 100 %,
+   paired): each sample weighted by its track's EM posterior +0.03 / +0.09 (3201/3202); per-track
+   caps (weight min(1, 8 / the track's ROIs)) +0.02 / +0.45 on 3201/3202 but +0.18 / −0.48 on
+   3401/3402; every frame with caps of 20 +0.39 / +0.34 (3401/3402, below every frame alone); the
+   SVM as the retrained classifier (the fusion's ``vision_model``) +0.08 / −1.56 (3401/3402), so no
+   inner choice of estimator was built. The labels' errors there: 0.3-0.9 % | 1.3-2.3 % of the
+   training ROIs with a true label per fold (3201/3202 | 3401/3402; mostly bike ↔ pedestrian and
+   bike → car, 5-15 tracks a fold), their tracks' EM posterior 0.91-0.99 against ~1.0 for the right
+   ones, so a posterior threshold or weight cannot single them out.
    As in the paper's Fig. 8 the figure is the vision classifier on general samples; the
    combined classifier's curve is also computed, and a diagnostic that is not the paper's
    (``FIG8_CURVES``): the retraining with the *true* labels, which separates what the
