@@ -39,7 +39,11 @@ sides. In each fold, as the paper does:
    3201/3202 97.39/93.21/92.37/91.99 → 97.46/93.48/93.11/93.04 (+0.06 ± 0.25, +0.27 ± 0.49,
    +0.74 ± 0.29, +1.05 ± 0.46; 3, 3, 4, 4 of 5 folds up), 3401/3402 96.88/92.70/92.34/91.61 →
    97.07/93.60/92.90/92.47 (+0.18 ± 0.23, +0.90 ± 0.22, +0.56 ± 0.30, +0.86 ± 0.51; 3, 5, 4, 4 up);
-   the true-label retraining at 100 % 92.99 → 93.13 and 92.01 → 92.75. The extra rows are ~1.8x
+   the true-label retraining at 100 % 92.99 → 93.13 and 92.01 → 92.75. Through the package (the set
+   built again at cache version 11, the extra ROIs' own noise; ``run_cv``): 3201/3202 self-supervised
+   97.46/93.65/93.11/93.22, true-label retraining 97.98/94.42/93.45/93.03, the SVM's curve
+   (``self_supervised_vision_model``) 98.13/93.64/92.42/92.33; Tables unchanged but for the laser LD
+   (TL / UL 95.20/95.09 → 95.10/95.10, the laser features' round-off, ``dataset``). The extra rows are ~1.8x
    the samples' ROIs of the training tracks (3201/3202: 4,300-4,500 beside ~2,450 per fold) and
    the retrainings take ~1.7x the time. The supervised curve keeps the samples only (Table 2's TL
    model). Measured there and not kept (LogitBoost sample weights, self-supervised at 0 / 100 %,

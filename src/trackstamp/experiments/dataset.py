@@ -29,8 +29,9 @@ drops about 3 of every 5 ROIs of a track. Fig. 8's retraining learns from those 
 is streamed once with every camera frame sampled and split by the sampling rule (``sampled_rows``) into the
 samples (the rows every table and test set uses, as a stream at ``min_interval_s`` gives them: same rows, ROIs,
 vision features and corrupted features bit for bit, the vocabulary fitted on their ROIs only and their noise drawn
-as before; the laser features agree within 1e-9, the summation order of one feature's sums moving with the
-sampling) and the extra ROI rows, whose noise comes from a seed of their own. Campus 3201/3202 | 3401/3402:
+as before; the laser features agree within 1e-9, not bit for bit: one feature's sums run in another order
+with the sampling, which moved Table 2's laser LD on campus 3201/3202 from 95.20/95.09 to 95.10/95.10 TL/UL, every
+other figure of the fast CV unchanged) and the extra ROI rows, whose noise comes from a seed of their own. Campus 3201/3202 | 3401/3402:
 11,082 | 10,440 samples (5,376 | 5,223 with an ROI), 8,719 | 8,526 extra ROIs (5,540 | 5,855 on persistent tracks).
 
 The cache is ``samples.parquet``, ``tracks.parquet``, ``arrays.npz`` and ``dataset.json`` in
