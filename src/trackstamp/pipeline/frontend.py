@@ -38,6 +38,16 @@ the step-by-step calls). The bench's crowded log, in one process, the paths inte
 each, load 3-4): "other" 0.092 -> 0.085 ms a scan (min; medians 0.098 -> 0.089); forcing
 ``AXIS_EXTENTS_EXACT`` True (the one-kernel path, other values here) saved ~0.018 against the
 three calls, so about half of what the split costs is left.
+
+Session 20 (helper SPEED7; bit for bit, ``tests/pipeline/test_speed7_exact.py``, the bench stream's
+digests identical): ``_record_occlusion`` takes the buffers, beam indices and counts ``_track_rows``
+gathered (no second list of beams, no ``np.fromiter``, no buffer looked up again), and the one-call
+split path writes its nine arrays into arrays made here (``_tracks_split_into``: not boxed by numba
+on return, ~0.35 us an array). Measured with the tracker's part (its module docstring): "other"
+-0.005 ms a scan, interleaved in one process (loaded machine). What is left of "other" is per
+observation (~17 a scan): ``_track_rows``' two loops (~0.5 and ~1 us an observation: the buffers'
+look-ups and appends, a copy of its points), the records' reading, the samples (a held-speed call
+each, ~9 us).
 """
 
 from __future__ import annotations
@@ -327,6 +337,29 @@ def _tracks_split_kernel(ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, p
     history = _tracks_tail_kernel(pts, counts, headings, norm, unit, fresh, heading_pool, hslots, along, across,
                                   count, last, slots, min_points)
     return True, vel, odom, headings, unit, fresh, mom, done, norm, history
+
+
+@njit(cache=True, error_model="numpy")
+def _tracks_split_into(ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, py, heading_pool, hslots, min_speed,
+                       slots, along, across, count, last, min_points, vel, odom, headings, unit, fresh, mom, done,
+                       norm, history):  # pragma: no cover - compiled
+    """:func:`_tracks_split_kernel`'s values copied into the caller's arrays (``history`` only when
+    done); returns ``done``. Why (session 20): its nine arrays are then not boxed on return
+    (~0.35 us each, a ``numba_unpickle`` call among it, against ~0.1 us for an ``np.empty``)."""
+    ok, v, o, h, u, f, mo, dn, nr, hist = _tracks_split_kernel(
+        ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, py, heading_pool, hslots, min_speed, slots, along,
+        across, count, last, min_points)
+    vel[:] = v
+    odom[:] = o
+    headings[:] = h
+    unit[:] = u
+    fresh[:] = f
+    mom[:] = mo
+    done[:] = dn
+    norm[:] = nr
+    if ok:
+        history[:] = hist
+    return ok
 
 
 @njit(cache=True, error_model="numpy")
@@ -624,10 +657,11 @@ class FrontEnd:
             packed = _pack_observations(observations)
             bufs = self._buffer(observations, odom_T_laser, packed)
             headings, history = self._history(observations, velocities, odom_T_base, packed, bufs)
+            packed = None
         else:
-            velocities, headings, history = rows
+            velocities, headings, history, packed = rows
         if observations:
-            self._record_occlusion(scan, observations)
+            self._record_occlusion(scan, observations, packed)
         samples = self._samples(frame, observations, velocities, headings, history)
         self._flush_finished()
         out = object.__new__(FrameResult)  # FrameResult(...) without its frozen __init__ (nothing to check)
@@ -636,10 +670,20 @@ class FrontEnd:
                             pose_estimated=estimated, velocities_base_mps=velocities)
         return out
 
-    def _record_occlusion(self, scan, observations: list[TrackObservation]) -> None:
+    def _record_occlusion(self, scan, observations: list[TrackObservation],
+                          packed: tuple[list, list, np.ndarray] | None = None) -> None:
         """Append each observation's edge-occlusion flag (``stamps.features.occluded_edges_packed``
         on this scan's ranges, one compiled call) to its track's buffer: a segment seen only in part
-        shows extents that are lower bounds (the labeller's ``occluded_frac``)."""
+        shows extents that are lower bounds (the labeller's ``occluded_frac``). ``packed``: the
+        observations' buffers, beam indices and counts as ``_track_rows`` gathered them (session 20:
+        not gathered again, no buffer looked up again; ~3 us a scan)."""
+        if packed is not None:
+            bufs, beams, counts = packed
+            flags = occluded_edges_packed(scan.ranges_m, np.concatenate(beams) if len(beams) > 1 else beams[0],
+                                          counts).tolist()
+            for buf, f in zip(bufs, flags, strict=True):
+                buf.edge_occluded.append(f)
+            return
         beams = [o.segment.beam_indices for o in observations]
         counts = np.fromiter(map(len, beams), dtype=np.int64, count=len(beams))
         flags = occluded_edges_packed(scan.ranges_m, np.concatenate(beams), counts).tolist()
@@ -657,10 +701,11 @@ class FrontEnd:
         return buf
 
     def _track_rows(self, observations: list[TrackObservation], odom_T_base: Pose2D,
-                    odom_T_laser: Pose2D) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+                    odom_T_laser: Pose2D) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple] | None:
         """``velocities``, ``_buffer`` and ``_history`` (running median) of one scan's
         observations with one compiled call (``_tracks_kernel``) between two loops over them:
-        (velocities, headings, history), the same values and the same buffers bit for bit.
+        (velocities, headings, history, (buffers, beam indices, counts) of the observations for
+        ``_record_occlusion``), the same values and the same buffers bit for bit.
         None (nothing changed) where the step-by-step calls are needed: ``fused_history`` off,
         no extents pool, a non-exact extents build, observations of other poses, an empty segment."""
         pool = self._extents_pool
@@ -668,15 +713,17 @@ class FrontEnd:
             return None
         pose = observations[0].odom_T_base
         buffers = self.buffers
-        arrays, counts, ends, tids, bufs, slots, hslots = [], [], [], [], [], [], []
+        arrays, counts, ends, tids, bufs, slots, hslots, beams = [], [], [], [], [], [], [], []
         n_pts = 0
         new = False
         for o in observations:  # the observations' points, counts and buffers (made as _buffer makes them)
-            pts = o.segment.points_base_m
+            seg = o.segment
+            pts = seg.points_base_m
             m = pts.shape[0]
             if o.odom_T_base is not pose or m == 0:
                 return None
             arrays.append(pts)
+            beams.append(seg.beam_indices)
             counts.append(m)
             n_pts += m
             ends.append(n_pts)
@@ -710,10 +757,14 @@ class FrontEnd:
         else:  # numpy's hypot, arctan2, cos, sin may differ from libm's here: they stay numpy calls, between
             ok = False  # compiled parts
             if self.split_one_call and _HYPOT_EXACT:  # session 16: one call unless a row needs numpy's arctan2
-                ok, vel, odom_pts, headings, unit, fresh, mom, done, norm, history = _tracks_split_kernel(
+                n, e = want.shape[0], np.empty  # the kernel's arrays, written into (_tracks_split_into)
+                vel, odom_pts, headings, unit, fresh, mom, done, norm, history = (
+                    e((n, 2)), e((pts.shape[0], 2)), e((n, 2)), e((n, 2)), e(n, dtype=np.bool_), e((2, n)),
+                    e(n, dtype=np.bool_), e(n), e((n, pool._last.shape[1])))
+                ok = _tracks_split_into(
                     ids, want, vel_odom, cv, sv, pts, counts, cp, sp, float(pose.x_m), float(pose.y_m), store,
                     hslots, float(self.heading_min_speed_mps), slots, pool._along, pool._across, pool._count,
-                    pool._last, float(pool.min_points))
+                    pool._last, float(pool.min_points), vel, odom_pts, headings, unit, fresh, mom, done, norm, history)
             else:
                 vel, odom_pts, held = _tracks_head_kernel(
                     ids, want, vel_odom, cv, sv, pts, cp, sp, float(pose.x_m), float(pose.y_m), store, hslots)
@@ -746,7 +797,7 @@ class FrontEnd:
                 buf.max_speed_mps = speed
             buf.history = row  # (the fresh headings are in the store already)
             a = e
-        return vel, headings, history
+        return vel, headings, history, (bufs, beams, counts)
 
     def velocities(self, observations: list[TrackObservation], odom_T_base: Pose2D) -> np.ndarray:
         """(n, 2) the observed tracks' mean velocities after this scan's update (the tracker's
