@@ -389,11 +389,6 @@ class TrackerConfig(_Section):
                                 "3401/3402 10 unlabelled clutter, 8 cars creeping). The test's cost: one hypot "
                                 "per updated track a scan")
     travel_min_age_s: float = Field(2.0, ge=0, description="... the updates' span a track needs for that test")
-    leave_exempt_m: float = Field(0.0, ge=0, description="> 0: a never-persistent track whose updating centroids "
-                                  "got this far from its first one is deleted by rule (b) at delete_min_age_s "
-                                  "(the moving tracks' age), not delete_min_age_static_s, whatever its speed "
-                                  "(Tracker._deleter_speed; 0: off). Why: far walkers ended at 1.56 s while "
-                                  "still updated (session 20, TRK10)")
     init_rule_dynamic: bool = Field(True, description="segments dynamic by the Redetected rule (mean or k-th "
                                     "largest P(dynamic), see redetect_kth) also start tracks, not only those of "
                                     "mean P >= init_p_dynamic: a slow car's or a car's along-itself returns drag "

@@ -18,6 +18,29 @@ range_sigma_fraction 0.003, free_margin_m 0.2) and the 08:50 working tree's trac
 tuning logs: ``delete_min_age_static_s`` 3 s MOTA 0.720 -> 0.721, IDF1 0.724 -> 0.715, moving
 tracks ending persistent 0.789 -> 0.832, static clutter 0.029 -> 0.031: not landed. A walker-like
 chain as a reason for the long age: ``chains.MotionChains``'s docstring (not landed).
+
+Session 20 (helper FAR11, issue 4: far walkers ended by rule (b) at 1.56 s, TRK10), tracker replay
+``replay_seeds.py``, tuning logs (campus 12/77/31, crowded 5/12), with ``travel_min_m`` 1.5 m; the
+baseline seeds 0-3 / 4-7: MOTA 0.732 / 0.731, IDF1 0.732 / 0.728, false positives a log 288 / 300,
+moving persistent 0.825 / 0.829, static clutter 0.021 / 0.024. Tried, not landed (commit ``tracker.
+leave_exempt_m`` on branch s20-far11, then reverted):
+- Rule (b) exemption: a never-persistent track whose updating centroids got ``leave_exempt_m`` from
+  its first one gets ``min_age_s`` (8 s) instead of ``min_age_static_s`` (the deleter's speed lifted
+  to ``static_speed_mps``). 1.5 m, seeds 0-3: MOTA 0.732, IDF1 0.730, false positives 310, moving
+  persistent 0.838, clutter 0.022; seeds 4-7: 0.728, 0.721, 275, 0.829, 0.026 (no gain: kept alive,
+  the walker is still Redetected in ~29 % of its updates and the HMM does not lift it); 1.0 m /
+  2.0 m seeds 0-3: MOTA 0.733 / 0.732, moving persistent 0.846 / 0.831, clutter 0.026 / 0.027.
+- With it, track-level Redetected evidence (a young never-persistent track updated by a small
+  segment at least ``leave_exempt_m`` from its first centroid, at a net speed over its age of at
+  least v): 1.5 m, 0.6 m/s, any age: MOTA 0.566, clutter 0.240, false positives 1840, moving
+  persistent 0.885; + age <= 3 s, never established, 0.8 m/s: 0.605 / 0.219; + the first place seen
+  empty (``chains.vacated``) and still leaving (distance >= 0.8 of the farthest): 0.696 / 0.079
+  (false positives 629, moving persistent 0.849); 2.0 m at 1.0 m/s: 0.696 / 0.082; + no
+  established track within 1.5 m: 0.700 / 0.072; + a return seen beyond the first place on its
+  bearing (observed free, not unobserved: most of the leak was first places out of view): 0.721 /
+  0.041, false positives 409, moving persistent 0.835 (seeds 0-3). The evidence that lifts far
+  walkers lifts as much scenery, as session 7's displacement from the first centroid did
+  (``TrackerConfig.redetect_displacement_m``).
 """
 
 from __future__ import annotations

@@ -730,7 +730,7 @@ class Tracker:
                  pair_dir_min_speed_mps: float = 0.5, centre_inherit: bool = False,
                  chain_speed_min_span_s: float = 0.0, centre_heir_min_age_s: float = 0.0,
                  centre_heir_walkers: bool = False, travel_min_m: float = 0.0,
-                 travel_min_age_s: float = 2.0, leave_exempt_m: float = 0.0) -> None:
+                 travel_min_age_s: float = 2.0) -> None:
         self.motion_model = motion_model
         self.centroid_noise = centroid_noise  # per-track association sigma (helper DATMO)
         self.associator = associator
@@ -787,8 +787,6 @@ class Tracker:
         self.centre_heir_walkers = centre_heir_walkers  # ... only when it and its parent walk (never fast)
         self.travel_min_m = travel_min_m  # > 0: a track that stayed this close to its birth is not persistent ...
         self.travel_min_age_s = travel_min_age_s  # ... though updated over at least this long (_summary)
-        self.leave_exempt_m = leave_exempt_m  # > 0: a never-persistent track that got this far from its birth ...
-        # ... is deleted by rule (b) at the moving tracks' age, whatever its speed (_deleter_speed)
         self._pair_heirs: dict[int, _Heir] = {}  # a cut run's track id -> what it may inherit
         self._pair_born: dict[int, float] = {}  # id -> stamp of tracks started on a cut run (pair_grace_s)
         self.random_state = random_state
@@ -876,7 +874,7 @@ class Tracker:
                    "pair_exclusion_m", "pair_grace_s", "pair_min_gap_m", "pair_max_extent_m",
                    "pair_inherit_persistency", "pair_inherit_min_redetected", "pair_parent_m", "pair_max_cos",
                    "pair_dir_min_speed_mps", "centre_inherit", "chain_speed_min_span_s", "centre_heir_min_age_s",
-                   "centre_heir_walkers", "travel_min_m", "travel_min_age_s", "leave_exempt_m")
+                   "centre_heir_walkers", "travel_min_m", "travel_min_age_s")
         return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise,
                    **{k: getattr(cfg, k) for k in options})
 
@@ -1062,7 +1060,7 @@ class Tracker:
                 self._best_segments if self._compiled else self._best_segments_reference)(
                 beta, dynamic, mean_pdyn, centroids, radius)
             kept_updated = updated
-            if (self.travel_min_m > 0 or self.leave_exempt_m > 0) and m:
+            if self.travel_min_m > 0 and m:
                 k = updated.nonzero()[0]
                 self._travel[k] = np.maximum(self._travel[k], np.hypot(*(z[k] - self._first_xy[k]).T))
             emit = updated  # the tracks that report this scan
@@ -1121,8 +1119,6 @@ class Tracker:
                 self._pair_born = {k: v for k, v in self._pair_born.items() if stamp_s - v < self.pair_grace_s}
                 if self._pair_born:
                     exempt = self._lost | np.isin(self._ids, np.fromiter(self._pair_born, dtype=np.int64))
-            if self.leave_exempt_m > 0:
-                gate_speed = self._deleter_speed(gate_speed, est)
             gone = (self.deleter.rules if self._compiled else self.deleter.rules_reference)(
                 stamp_s, self._t_start, self._p, est, self._low_since, gate_speed, self._extent, pos, vel, exempt)
             if np.count_nonzero(gone):
@@ -1175,20 +1171,6 @@ class Tracker:
         if means is not None:
             self._keep_means(means[0], means[1], revived_rows)
         return observations
-
-    def _deleter_speed(self, speed: np.ndarray, established: np.ndarray) -> np.ndarray:
-        """(T,) the speed the deleter reads with ``leave_exempt_m``: at least its
-        ``static_speed_mps`` for a never-persistent track whose updating centroids got
-        ``leave_exempt_m`` from its first one, so that rule (b) gives it the moving tracks' age
-        (``min_age_s``) instead of ``min_age_static_s`` (1.56 s). Why: a far walker seen by 1-2 leg
-        returns is Redetected in ~29 % of its updates and its speed dips under ``static_speed_mps``;
-        rule (b) ended it at 1.56 s while still updated, before the HMM could lift it (TRK10); scenery
-        hops jitter within 0.2-1.5 m of their start (FP10). Rule (c) reads the speed of established
-        tracks only, so those keep theirs."""
-        lift = ~established & (self._travel >= self.leave_exempt_m)
-        if not lift.any():
-            return speed
-        return np.where(lift, np.maximum(speed, self.deleter.static_speed_mps), speed)
 
     def _pose_cs(self, pose: Pose2D) -> tuple:
         """``(np.cos(pose.yaw_rad), np.sin(pose.yaw_rad))``, kept for the last pose asked (a frozen
