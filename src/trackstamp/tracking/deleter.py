@@ -30,6 +30,16 @@ leave_exempt_m`` on branch s20-far11, then reverted):
   persistent 0.838, clutter 0.022; seeds 4-7: 0.728, 0.721, 275, 0.829, 0.026 (no gain: kept alive,
   the walker is still Redetected in ~29 % of its updates and the HMM does not lift it); 1.0 m /
   2.0 m seeds 0-3: MOTA 0.733 / 0.732, moving persistent 0.846 / 0.831, clutter 0.026 / 0.027.
+  Why it lifted so few (crowded 5, seed 0, the 53 tracks deleted at 1.5-1.7 s): their travel
+  median 1.25 m (10 % under 0.36 m, 25 % over 4.85 m: jumps, not walks), 25 of them with an
+  extent over ``min_age_max_extent_m`` (the extent cap, not the speed, gave them 1.56 s), one
+  lifted. Lifting the extent cap too (rule (b)'s extent 0 for those tracks, rule (d)'s kept),
+  seeds 0-3: MOTA 0.725, IDF1 0.721, false positives 346, moving persistent 0.858, clutter 0.027;
+  and only for tracks whose travel is at most 2.5 m/s over their updates' span (no jumpers):
+  seeds 0-3 MOTA 0.729, IDF1 0.725, false positives 296, moving persistent 0.851, clutter 0.021;
+  seeds 4-7 0.725, 0.723, 380, 0.849, 0.030. Moving persistent +0.02-0.03 for MOTA -0.003 /
+  -0.006 and clutter +0.000 / +0.006: the trade again; not landed (the patch on d5585aa:
+  /tmp/FAR11/exempt_extent_vmax_on_d5585aa.diff, session 20).
 - With it, track-level Redetected evidence (a young never-persistent track updated by a small
   segment at least ``leave_exempt_m`` from its first centroid, at a net speed over its age of at
   least v): 1.5 m, 0.6 m/s, any age: MOTA 0.566, clutter 0.240, false positives 1840, moving
