@@ -38,7 +38,8 @@ leave_exempt_m`` on branch s20-far11, then reverted):
   and only for tracks whose travel is at most 2.5 m/s over their updates' span (no jumpers):
   seeds 0-3 MOTA 0.729, IDF1 0.725, false positives 296, moving persistent 0.851, clutter 0.021;
   seeds 4-7 0.725, 0.723, 380, 0.849, 0.030. Moving persistent +0.02-0.03 for MOTA -0.003 /
-  -0.006 and clutter +0.000 / +0.006: the trade again; not landed (the patch on d5585aa:
+  -0.006 and clutter +0.000 / +0.006: the trade again (the lift only up to an age of 3 s, seeds
+  0-3: MOTA 0.727, IDF1 0.722, false positives 323, moving persistent 0.836, clutter 0.025); not landed (the patch on d5585aa:
   /tmp/FAR11/exempt_extent_vmax_on_d5585aa.diff, session 20).
 - With it, track-level Redetected evidence (a young never-persistent track updated by a small
   segment at least ``leave_exempt_m`` from its first centroid, at a net speed over its age of at
