@@ -49,9 +49,8 @@ def _run(log, mode: str, pair_span_m: float, monkeypatch, exact: bool | None = F
     (it always declines) or "mixed" (it declines every third scan); ``exact``: the value of
     ``AXIS_EXTENTS_EXACT`` the front end sees (False: the split path; None: this CPU's)."""
     from trackstamp.config import TrackstampConfig
-    from trackstamp.io.rosbag import open_log
-    from trackstamp.learning.profile import load_default_profile
-    from trackstamp.pipeline.build import make_front_end
+
+    from .rows_modes import front_end_in_mode
 
     if exact is not None:
         monkeypatch.setattr(fem._laser, "AXIS_EXTENTS_EXACT", exact)
@@ -64,22 +63,7 @@ def _run(log, mode: str, pair_span_m: float, monkeypatch, exact: bool | None = F
 
     cfg = TrackstampConfig().updated({"tracker": {"pair_span_m": pair_span_m}})
     out = []
-    with open_log(log, cfg.reader) as lg:
-        fe = make_front_end(cfg, lg.calibration, load_default_profile().transition_array(), has_pose=lg.has_pose,
-                            use_camera=False, on_track_end=on_end)
-        fast = fe._track_rows
-        k = [0]
-
-        def track_rows(*a):
-            k[0] += 1
-            if mode == "stepwise" or (mode == "mixed" and k[0] % 3 == 0):
-                return None
-            rows = fast(*a)
-            if calls is not None:
-                calls["fast"] = calls.get("fast", 0) + (rows is not None)
-            return rows
-
-        fe._track_rows = track_rows
+    with front_end_in_mode(log, cfg, mode, on_end, calls) as (lg, fe):
         for fr in lg.frames():
             r = fe.process(fr)
             out.append((r.frame_index, r.stamp_s, [(o.track_id, o.segment.points_base_m.copy(), o.speed_mps,

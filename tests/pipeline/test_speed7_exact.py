@@ -34,9 +34,8 @@ def _stream(log, *, rows_mode: str = "fast", reference_pose: bool = False) -> li
     (it declines every third scan); ``reference_pose``: the tracker's pose trig and inverse by
     numpy and ``Pose2D.inverse`` at every call."""
     from trackstamp.config import TrackstampConfig
-    from trackstamp.io.rosbag import open_log
-    from trackstamp.learning.profile import load_default_profile
-    from trackstamp.pipeline.build import make_front_end
+
+    from .rows_modes import front_end_in_mode
 
     ended = []
 
@@ -47,22 +46,8 @@ def _stream(log, *, rows_mode: str = "fast", reference_pose: bool = False) -> li
 
     cfg = TrackstampConfig()
     out = []
-    with open_log(log, cfg.reader) as lg:
-        fe = make_front_end(cfg, lg.calibration, load_default_profile().transition_array(), has_pose=lg.has_pose,
-                            use_camera=False, on_track_end=on_end)
-        fast = fe._track_rows
-        k = [0]
-        n_packed = [0]
-
-        def track_rows(*a):
-            k[0] += 1
-            if rows_mode == "stepwise" or (rows_mode == "mixed" and k[0] % 3 == 0):
-                return None
-            rows = fast(*a)
-            n_packed[0] += rows is not None
-            return rows
-
-        fe._track_rows = track_rows
+    calls = {"fast": 0}
+    with front_end_in_mode(log, cfg, rows_mode, on_end, calls) as (lg, fe):
         if reference_pose:
             tr = fe.tracker
             tr._inverse_of = lambda pose: pose.inverse()
@@ -74,7 +59,7 @@ def _stream(log, *, rows_mode: str = "fast", reference_pose: bool = False) -> li
                         for o in r.observations])
             out.append([(s.track_id, s.occluded_frac, s.history.tobytes(), s.max_speed_mps) for s in r.samples])
         fe.finish()
-    assert rows_mode == "stepwise" or n_packed[0] > 50
+    assert rows_mode == "stepwise" or calls["fast"] > 50
     return out + ended
 
 

@@ -47,9 +47,8 @@ def _run(log, mode: str, calls: dict | None = None) -> list:
     """Every output of the front end over ``log``: ``mode`` "fast" (``_track_rows``), "stepwise"
     (it always declines) or "mixed" (it declines every third scan)."""
     from trackstamp.config import TrackstampConfig
-    from trackstamp.io.rosbag import open_log
-    from trackstamp.learning.profile import load_default_profile
-    from trackstamp.pipeline.build import make_front_end
+
+    from .rows_modes import front_end_in_mode
 
     ended = []
 
@@ -60,22 +59,7 @@ def _run(log, mode: str, calls: dict | None = None) -> list:
 
     cfg = TrackstampConfig()
     out = []
-    with open_log(log, cfg.reader) as lg:
-        fe = make_front_end(cfg, lg.calibration, load_default_profile().transition_array(), has_pose=lg.has_pose,
-                            use_camera=False, on_track_end=on_end)
-        fast = fe._track_rows
-        k = [0]
-
-        def track_rows(*a):
-            k[0] += 1
-            if mode == "stepwise" or (mode == "mixed" and k[0] % 3 == 0):
-                return None
-            rows = fast(*a)
-            if calls is not None:
-                calls["fast"] = calls.get("fast", 0) + (rows is not None)
-            return rows
-
-        fe._track_rows = track_rows
+    with front_end_in_mode(log, cfg, mode, on_end, calls) as (lg, fe):
         for fr in lg.frames():
             r = fe.process(fr)
             out.append((r.frame_index, r.stamp_s, repr(r.odom_T_base), r.has_image, r.pose_estimated,
