@@ -515,7 +515,9 @@ def _fig8(ctx: _Fold, X_laser: np.ndarray, X_vision: np.ndarray, X_corrupt: np.n
         out["combined_self_supervised"].append(_accuracy(gt[rows], bayesian_average([pl_ul, p_self], w)))
         out["retrained_true_labels_diagnostic"].append(_accuracy(gt[rows], _proba(est_tl, Xmix[rows], priors["TL"])))
         t = time.perf_counter()
-        est_vm = est if vm == "logitboost" else _fit(vm, X_ul, l_ul, cfg, "vision")
+        # another fusion vision model learns from the samples alone: with an SVM (Platt scaling) on every
+        # frame, ~2.8x the rows, the reproduce run had not finished its folds after 25 minutes (session 20)
+        est_vm = est if vm == "logitboost" else _fit(vm, Xmix[m_ul], ul[m_ul], cfg, "vision")
         del X_ul, X_tl
         res.timings_s["fig8_vision_model_train_s"] += time.perf_counter() - t
         out["supervised_vision_model"].append(_accuracy(gt[rows], _proba(sup_vm, Xmix[rows], priors["TL"])))
