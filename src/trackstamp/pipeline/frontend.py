@@ -363,6 +363,51 @@ def _tracks_split_into(ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, py,
 
 
 @njit(cache=True, error_model="numpy")
+def _gather_kernel(points, beams, bounds, seg):  # pragma: no cover - compiled
+    """The observations' segments gathered from their batch (segment ``seg[k]`` spans rows
+    ``bounds[seg[k]]:bounds[seg[k] + 1]`` of ``points`` (N, 2) and ``beams`` (N,)), in order:
+    (points stacked, beam indices stacked, counts (n,), ends (n,): the cumulated counts), the
+    values ``_pack_observations`` and the beams' concatenation give (copies of the same rows),
+    and whether a segment is empty."""
+    n = seg.shape[0]
+    counts, ends = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    total = 0
+    empty = False
+    for k in range(n):
+        counts[k] = bounds[seg[k] + 1] - bounds[seg[k]]
+        empty = empty or counts[k] == 0
+        total += counts[k]
+        ends[k] = total
+    pts, bm = np.empty((total, 2)), np.empty(total, dtype=np.int64)
+    w = 0
+    for k in range(n):
+        for r in range(bounds[seg[k]], bounds[seg[k] + 1]):
+            pts[w, 0] = points[r, 0]
+            pts[w, 1] = points[r, 1]
+            bm[w] = beams[r]
+            w += 1
+    return pts, bm, counts, ends, empty
+
+
+@njit(cache=True)
+def _slots_of_kernel(by_id, want, hslots, slots):  # pragma: no cover - compiled
+    """Per wanted track id its heading-store row and extents-pool slot (``by_id`` (K, 2), -1:
+    none) into ``hslots``, ``slots``; returns how many ids have no buffer or no slot yet (ids
+    beyond ``by_id``'s rows too)."""
+    n_missing = 0
+    for k in range(want.shape[0]):
+        t = want[k]
+        if t < 0 or t >= by_id.shape[0] or by_id[t, 0] < 0 or by_id[t, 1] < 0:
+            hslots[k] = -1
+            slots[k] = -1
+            n_missing += 1
+        else:
+            hslots[k] = by_id[t, 0]
+            slots[k] = by_id[t, 1]
+    return n_missing
+
+
+@njit(cache=True, error_model="numpy")
 def _hypot_rows(x, y, out):  # pragma: no cover - compiled
     """``out[i] = np.hypot(x[i], y[i])`` compiled (for :func:`_hypot_exact`)."""
     for i in range(x.shape[0]):
@@ -592,6 +637,9 @@ class FrontEnd:
         each: the one store that every path reads and writes."""
         self.on_track_end = on_track_end
         self.buffers: dict[int, TrackBuffer] = {}
+        self._slots_by_id = np.full((64, 2), -1, dtype=np.int64)
+        """Per track id (row) its buffer's heading row and extents slot, -1: no buffer / none yet
+        (``_track_arrays`` reads them for the whole scan in one call)."""
         self._last_laser_sample_s = -np.inf
         self._last_sample_s: dict[int, float] = {}
         self._last_odom_T_base = Pose2D.identity()
@@ -604,6 +652,9 @@ class FrontEnd:
     pooled_extents = True
     """The running median of the extents by one ``RunningExtentsPool`` call per scan (False: one
     ``RunningExtents`` per track, updated one by one: the reference, the same values)."""
+    arrays_from_tracker = True
+    """``_track_rows`` from the tracker's arrays of the scan's observations where it has them
+    (``Tracker.last_observed``, ``_track_arrays``; False: read from the records, the same values)."""
     split_one_call = True
     """Where only numpy's ``arctan2`` differs from libm's (:data:`_HYPOT_EXACT`), ``_track_rows``'s
     split path as one compiled call unless a row needs the principal axis (``_tracks_split_kernel``;
@@ -698,6 +749,7 @@ class FrontEnd:
         buf = self.buffers[track_id] = TrackBuffer(track_id)
         buf.store = self._headings
         buf.heading_slot = self._headings.acquire()
+        self._note_slots(buf)
         return buf
 
     def _track_rows(self, observations: list[TrackObservation], odom_T_base: Pose2D,
@@ -712,6 +764,9 @@ class FrontEnd:
         if not (self.fused_history and self.pooled_extents and pool is not None):
             return None
         pose = observations[0].odom_T_base
+        last = getattr(self.tracker, "last_observed", None)
+        if self.arrays_from_tracker and last is not None and last[0] is observations and last[4] is pose:
+            return self._track_arrays(observations, odom_T_base, odom_T_laser, pool, last)
         buffers = self.buffers
         arrays, counts, ends, tids, bufs, slots, hslots, beams = [], [], [], [], [], [], [], []
         n_pts = 0
@@ -738,16 +793,28 @@ class FrontEnd:
             slots.append(slot)
             new = new or slot < 0
         slots = self._slots(bufs) if new else np.array(slots, dtype=np.int64)
+        want = np.array(tids, dtype=np.int64)
+        hslots = np.array(hslots, dtype=np.int64)
+        counts = np.array(counts, dtype=np.int64)
+        pts = np.ascontiguousarray(np.concatenate(arrays) if len(arrays) > 1 else arrays[0], dtype=np.float64)
+        out = self._rows_kernels(odom_T_base, pose, pool, want, hslots, slots, pts, counts)
+        if out is None:
+            return None
+        vel, odom_pts, headings, history = out
+        return self._buffer_rows(observations, odom_T_laser, bufs, ends, odom_pts, vel, headings, history,
+                                 (bufs, beams, counts))
+
+    def _rows_kernels(self, odom_T_base: Pose2D, pose: Pose2D, pool: RunningExtentsPool, want: np.ndarray,
+                      hslots: np.ndarray, slots: np.ndarray, pts: np.ndarray, counts: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """``_track_rows``' compiled part: (velocities, odom points, headings, history), or None
+        where a row needs the step-by-step calls (a principal axis of a segment never seen)."""
         tracker = self.tracker
         ids = np.asarray(tracker.track_ids, dtype=np.int64) if hasattr(tracker, "state_estimates") else _NO_IDS
         vel_odom = _NO_VEL if ids.size == 0 else np.ascontiguousarray(tracker.state_estimates()[1], dtype=np.float64)
         cv, sv = self._cos_sin(odom_T_base.yaw_rad)
         cp, sp = self._cos_sin(pose.yaw_rad)
         pool.reserve(slots)
-        want = np.array(tids, dtype=np.int64)
-        hslots = np.array(hslots, dtype=np.int64)
-        counts = np.array(counts, dtype=np.int64)
-        pts = np.ascontiguousarray(np.concatenate(arrays) if len(arrays) > 1 else arrays[0], dtype=np.float64)
         store = self._headings.rows
         if _laser.AXIS_EXTENTS_EXACT:
             vel, odom_pts, headings, unit, fresh, history = _tracks_kernel(
@@ -784,6 +851,14 @@ class FrontEnd:
                     norm[bad] = 1.0
                 history = _tracks_tail_kernel(pts, counts, h, norm, unit, fresh, store, hslots, pool._along,
                                               pool._across, pool._count, pool._last, slots, float(pool.min_points))
+        return vel, odom_pts, headings, history
+
+    @staticmethod
+    def _buffer_rows(observations: list[TrackObservation], odom_T_laser: Pose2D, bufs: list[TrackBuffer], ends: list,
+                     odom_pts: np.ndarray, vel: np.ndarray, headings: np.ndarray, history: np.ndarray, packed: tuple
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
+        """``_track_rows``' appends to the observations' buffers (``bufs``, in their order; ``ends``
+        the cumulated point counts); returns ``_track_rows``' result."""
         sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
         a = 0
         for obs, buf, e, row in zip(observations, bufs, ends, history, strict=True):
@@ -797,7 +872,51 @@ class FrontEnd:
                 buf.max_speed_mps = speed
             buf.history = row  # (the fresh headings are in the store already)
             a = e
-        return vel, headings, history, (bufs, beams, counts)
+        return vel, headings, history, packed
+
+    def _track_arrays(self, observations: list[TrackObservation], odom_T_base: Pose2D, odom_T_laser: Pose2D,
+                      pool: RunningExtentsPool, last: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple] | None:
+        """``_track_rows`` from the tracker's arrays of the scan's observations
+        (``Tracker.last_observed``: track ids, segment indices, batch, pose), not from the records:
+        the points, beams and counts gathered from the batch in one call (``_gather_kernel``), the
+        buffers' heading rows and extents slots read by track id (``_slots_of_kernel`` on
+        ``_slots_by_id``), so the one loop over the observations left is the buffers' appends; the
+        same values and buffers bit for bit (``tests/pipeline/test_speed8_exact.py``)."""
+        _, want, seg, batch, pose = last
+        pts, beams, counts, ends, empty = _gather_kernel(batch.points_base_m, batch.beam_indices, batch.bounds, seg)
+        if empty:
+            return None
+        n = want.shape[0]
+        hslots, slots = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        buffers = self.buffers
+        if _slots_of_kernel(self._slots_by_id, want, hslots, slots):  # a new track (or one without slots yet)
+            for k in (hslots < 0).nonzero()[0].tolist():  # in the observations' order, as _track_rows / _slots
+                tid = int(want[k])
+                buf = buffers.get(tid)
+                if buf is None:
+                    buf = self._new_buffer(tid)
+                if buf.extents_slot < 0:
+                    buf.extents_slot = pool.acquire()
+                    self._note_slots(buf)
+                hslots[k], slots[k] = buf.heading_slot, buf.extents_slot
+        out = self._rows_kernels(odom_T_base, pose, pool, want, hslots, slots, pts, counts)
+        if out is None:
+            return None
+        vel, odom_pts, headings, history = out
+        bufs = [buffers[t] for t in want.tolist()]
+        return self._buffer_rows(observations, odom_T_laser, bufs, ends.tolist(), odom_pts, vel, headings, history,
+                                 (bufs, [beams], counts))
+
+    def _note_slots(self, buf: TrackBuffer) -> None:
+        """Keep ``buf``'s heading row and extents slot in ``_slots_by_id`` (grown by doubling)."""
+        tid = buf.track_id
+        by_id = self._slots_by_id
+        if tid >= by_id.shape[0]:
+            grown = np.full((max(2 * by_id.shape[0], tid + 1), 2), -1, dtype=np.int64)
+            grown[:by_id.shape[0]] = by_id
+            by_id = self._slots_by_id = grown
+        if tid >= 0:
+            by_id[tid, 0], by_id[tid, 1] = buf.heading_slot, buf.extents_slot
 
     def velocities(self, observations: list[TrackObservation], odom_T_base: Pose2D) -> np.ndarray:
         """(n, 2) the observed tracks' mean velocities after this scan's update (the tracker's
@@ -874,6 +993,7 @@ class FrontEnd:
             for k, b in enumerate(bufs):
                 if b.extents_slot < 0:
                     b.extents_slot = slots[k] = self._extents_pool.acquire()
+                    self._note_slots(b)
         return np.array(slots, dtype=np.int64)
 
     def _history_fused(self, bufs: list[TrackBuffer], hslots: np.ndarray, held: np.ndarray, velocities: np.ndarray, c: float,
@@ -1026,6 +1146,8 @@ class FrontEnd:
 
     def _end(self, summary: TrackSummary) -> None:
         buf = self.buffers.pop(summary.track_id, None)
+        if 0 <= summary.track_id < self._slots_by_id.shape[0]:
+            self._slots_by_id[summary.track_id] = -1
         if buf is not None and buf.extents_slot >= 0:
             self._extents_pool.release(buf.extents_slot)
             buf.extents_slot = -1

@@ -830,6 +830,11 @@ class Tracker:
         self._travel = np.zeros(0)  # the farthest an updating centroid lay from it (travel_min_m)
         self._finished: list[TrackSummary] = []
         self._n_popped = 0
+        self.last_observed: tuple | None = None
+        """The last step's observations as arrays, for the front end (``FrontEnd._track_rows``):
+        (the list ``step`` returned, their track ids (n,) int64, their segments' indices (n,) into
+        the batch, the batch of measurements (``SegmentBatch``), the pose every one carries); so
+        no observation is read back field by field (session 21)."""
 
     @classmethod
     def from_config(cls, cfg, persistency_cfg, transition_matrix: np.ndarray | None = None) -> Tracker:
@@ -1041,6 +1046,7 @@ class Tracker:
                                                          else self._segment_values_reference)(batch, odom_T_base)
 
         observations: list[TrackObservation] = []
+        parts = []  # (track ids, segment indices into batch) of the observations, in their order
         means = None  # the tracks' means after the association (pos, vel), for _keep_means
         revived_rows = _NO_ROWS
         t = self._ids.size
@@ -1109,10 +1115,12 @@ class Tracker:
             np.copyto(self._p_seen, self._p, where=updated)  # self._p_seen[updated] = self._p[updated], one call
             if self._pair_heirs:
                 self._settle_heirs(stamp_s, updated, redetected, est, pos)
-            rows_e = emit.nonzero()[0].tolist()
+            k_e = emit.nonzero()[0]
+            rows_e = k_e.tolist()
             if rows_e:  # Python scalars (tolist), as int() / float() / bool() each
                 observations = batch.observations(rows_e, best.tolist(), stamp_s, self._ids.tolist(), odom_T_base,
                                                   speed.tolist(), redetected.tolist(), self._p.tolist())
+                parts.append((self._ids[k_e], best[k_e]))
             # 6. delete
             exempt = self._lost
             if self._pair_born:  # tracks started on a cut run: not duplicates for pair_grace_s
@@ -1147,6 +1155,8 @@ class Tracker:
             if new.size and np.count_nonzero(self._lost):
                 new, revived = self._revive(stamp_s, new, centroids, pos)
                 revived_rows = np.array([i for i, _ in revived], dtype=np.int64)
+                if revived:
+                    parts.append((self._ids[revived_rows], np.array([j for _, j in revived], dtype=np.int64)))
                 for i, j in revived:
                     observations.append(TrackObservation(
                         stamp_s=stamp_s, track_id=int(self._ids[i]), segment=batch.segment(int(j)),
@@ -1159,6 +1169,7 @@ class Tracker:
                 elif self._centre_heirs_on and pos.shape[0]:
                     parents = self._centre_parents(new, centroids, pos, kept_updated)
                 observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base, parents))
+                parts.append((self._ids[-new.size:], new))
                 if self.pair_grace_s > 0 and peeled is not None and self._pairs_on:
                     for tid in self._ids[-new.size:][peeled[new]].tolist():
                         self._pair_born[int(tid)] = stamp_s
@@ -1170,6 +1181,14 @@ class Tracker:
                 self._extent[-new.size:] = radius[new]
         if means is not None:
             self._keep_means(means[0], means[1], revived_rows)
+        if len(parts) == 1:
+            ids_o, seg_o = parts[0]
+        elif parts:
+            ids_o = np.concatenate([q[0] for q in parts])
+            seg_o = np.concatenate([q[1] for q in parts])
+        else:
+            ids_o = seg_o = _NO_ROWS
+        self.last_observed = (observations, ids_o, seg_o, batch, odom_T_base)
         return observations
 
     def _pose_cs(self, pose: Pose2D) -> tuple:
