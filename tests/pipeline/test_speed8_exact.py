@@ -124,3 +124,40 @@ def test_slots_by_id_follow_the_buffers(crowded_log):
             for tid in seen - set(fe.buffers):
                 assert by_id[tid].tolist() == [-1, -1]
         assert len(seen) > 20
+
+
+def test_travel_kernel_is_the_numpy_expression():
+    from trackstamp.tracking.tracker import _travel_kernel
+
+    rng = np.random.default_rng(2121)
+    for t in (1, 5, 40):
+        updated = rng.random(t) < 0.6
+        z = rng.normal(0, 20, (t, 2))
+        first = rng.normal(0, 20, (t, 2))
+        travel = rng.random(t) * 30
+        travel[rng.random(t) < 0.2] = np.nan  # NaN wins, as np.maximum's
+        z[rng.random(t) < 0.1, 0] = np.nan
+        want = travel.copy()
+        k = updated.nonzero()[0]
+        want[k] = np.maximum(want[k], np.hypot(*(z[k] - first[k]).T))
+        _travel_kernel(updated, z, first, travel)
+        assert travel.tobytes() == want.tobytes()
+
+
+def test_tracker_step_travel_compiled_is_the_reference(crowded_log):
+    """The whole stream with the tracker's phases as their numpy references (``_compiled`` False)
+    gives every track summary (``travel_min_m``'s verdicts) as the compiled step."""
+    from trackstamp.config import TrackstampConfig
+
+    from .rows_modes import front_end_in_mode
+
+    got = {}
+    for compiled in (True, False):
+        ended = got[compiled] = []
+        with front_end_in_mode(crowded_log, TrackstampConfig(), "fast", lambda s, b, e=ended: e.append(repr(s))) as (
+                lg, fe):
+            fe.tracker._compiled = compiled
+            for fr in lg.frames():
+                fe.process(fr)
+            fe.finish()
+    assert len(got[True]) > 20 and got[True] == got[False]

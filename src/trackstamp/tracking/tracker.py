@@ -501,6 +501,19 @@ def _after_update_kernel(stamp, min_age, p_delete, has_m, updated, radius_best, 
                 max_speed[i] = a if (a >= b or a != a) else b
 
 
+@njit(cache=True, error_model="numpy")
+def _travel_kernel(updated, z, first_xy, travel):  # pragma: no cover - compiled
+    """``travel[k] = np.maximum(travel[k], np.hypot(*(z[k] - first_xy[k]).T))`` for the updated
+    tracks k, in place: the same subtraction, ``np.hypot`` (the compiled one is numpy's: the best
+    segments' speeds take it too) and ``np.maximum``'s NaN rule (``a if a >= b or a is NaN else
+    b``). One call instead of nine numpy calls (~10 us a scan on the bench's crowded log)."""
+    for i in range(updated.shape[0]):
+        if updated[i]:
+            h = np.hypot(z[i, 0] - first_xy[i, 0], z[i, 1] - first_xy[i, 1])
+            a = travel[i]
+            travel[i] = a if (a >= h or a != a) else h
+
+
 @njit(cache=True)
 def _oldest_missed_kernel(t_last_update, stamp, max_missed):  # pragma: no cover - compiled
     """``stamp - t_last_update.min() > max_missed`` for T >= 1 tracks (``min``: NaN wins, as
@@ -1067,8 +1080,11 @@ class Tracker:
                 beta, dynamic, mean_pdyn, centroids, radius)
             kept_updated = updated
             if self.travel_min_m > 0 and m:
-                k = updated.nonzero()[0]
-                self._travel[k] = np.maximum(self._travel[k], np.hypot(*(z[k] - self._first_xy[k]).T))
+                if self._compiled:  # one call: the same values (session 21)
+                    _travel_kernel(updated, z, self._first_xy, self._travel)
+                else:
+                    k = updated.nonzero()[0]
+                    self._travel[k] = np.maximum(self._travel[k], np.hypot(*(z[k] - self._first_xy[k]).T))
             emit = updated  # the tracks that report this scan
             if m and self.withhold_ratio > 0:
                 emit = updated & ~withheld_fragments(updated, best, dynamic, radius_best, self._extent,
