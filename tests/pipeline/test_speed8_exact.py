@@ -1,7 +1,8 @@
 """Session-21 speed work (helper SPEED8) that must not change a value, bit for bit: the tracker hands
 the scan's observations over as arrays too (``Tracker.last_observed``: track ids, segment indices, the
 batch, the pose) and ``FrontEnd._track_rows`` takes its points, beams, counts and buffer slots from
-them (``FrontEnd._track_arrays``) instead of reading every record; against the records' path
+them (``FrontEnd._track_arrays``, which also records the edge-occlusion flags in its one loop) instead
+of reading every record; against the records' path
 (``arrays_from_tracker`` False) and the step-by-step calls, also alternating scan by scan, over a
 crowded log (every observation, sample, frame and ended buffer), with and without track revival.
 """
@@ -35,7 +36,8 @@ def _stream(log, mode: str = "arrays", revive_s: float = 0.0) -> tuple[list, int
         ended.append((repr(summary), None if buf is None else (
             buf.track_id, list(buf.stamps_s), [p.tobytes() for p in buf.points_odom_m],
             [p.tobytes() for p in buf.sensor_odom_m], list(buf.speeds_mps), buf.max_speed_mps,
-            list(buf.edge_occluded), buf.history.tobytes(), None if buf.heading_odom is None else
+            list(buf.edge_occluded), buf.history.tobytes(), {type(x) for x in buf.stamps_s + buf.speeds_mps},
+            {type(x) for x in buf.edge_occluded}, None if buf.heading_odom is None else
             buf.heading_odom.tobytes(), buf.occluded_share())))
 
     cfg = TrackstampConfig().updated({"tracker": {"revive_s": revive_s}})

@@ -83,6 +83,8 @@ _TWO_PI = 2.0 * math.pi
 _F8, _I8 = np.dtype(np.float64), np.dtype(np.int64)
 _NO_IDS = np.zeros(0, dtype=np.int64)
 _NO_VEL = np.zeros((0, 2))
+_OCCLUSION_DONE = ("edge occlusion recorded",)
+"""``FrontEnd._track_rows``' last item when it recorded the scan's edge-occlusion flags itself."""
 
 
 @njit(cache=True, error_model="numpy")
@@ -702,7 +704,7 @@ class FrontEnd:
         points_base, beams = self._returns_base(scan)
         segments = self.segmenter(points_base, beams, p_dynamic, scan.stamp_s)
         observations = self.tracker.step(scan.stamp_s, segments, odom_T_base)
-        rows = self._track_rows(observations, odom_T_base, odom_T_laser) if observations else None
+        rows = self._track_rows(observations, odom_T_base, odom_T_laser, scan) if observations else None
         if rows is None:  # the step-by-step calls (the reference; also no observation, mixed poses, empty segments)
             velocities = self.velocities(observations, odom_T_base)
             packed = _pack_observations(observations)
@@ -711,7 +713,7 @@ class FrontEnd:
             packed = None
         else:
             velocities, headings, history, packed = rows
-        if observations:
+        if observations and packed is not _OCCLUSION_DONE:
             self._record_occlusion(scan, observations, packed)
         samples = self._samples(frame, observations, velocities, headings, history)
         self._flush_finished()
@@ -753,7 +755,7 @@ class FrontEnd:
         return buf
 
     def _track_rows(self, observations: list[TrackObservation], odom_T_base: Pose2D,
-                    odom_T_laser: Pose2D) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple] | None:
+                    odom_T_laser: Pose2D, scan=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple] | None:
         """``velocities``, ``_buffer`` and ``_history`` (running median) of one scan's
         observations with one compiled call (``_tracks_kernel``) between two loops over them:
         (velocities, headings, history, (buffers, beam indices, counts) of the observations for
@@ -766,7 +768,7 @@ class FrontEnd:
         pose = observations[0].odom_T_base
         last = getattr(self.tracker, "last_observed", None)
         if self.arrays_from_tracker and last is not None and last[0] is observations and last[4] is pose:
-            return self._track_arrays(observations, odom_T_base, odom_T_laser, pool, last)
+            return self._track_arrays(observations, odom_T_base, odom_T_laser, pool, last, scan)
         buffers = self.buffers
         arrays, counts, ends, tids, bufs, slots, hslots, beams = [], [], [], [], [], [], [], []
         n_pts = 0
@@ -875,13 +877,16 @@ class FrontEnd:
         return vel, headings, history, packed
 
     def _track_arrays(self, observations: list[TrackObservation], odom_T_base: Pose2D, odom_T_laser: Pose2D,
-                      pool: RunningExtentsPool, last: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple] | None:
+                      pool: RunningExtentsPool, last: tuple, scan=None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple] | None:
         """``_track_rows`` from the tracker's arrays of the scan's observations
         (``Tracker.last_observed``: track ids, segment indices, batch, pose), not from the records:
         the points, beams and counts gathered from the batch in one call (``_gather_kernel``), the
         buffers' heading rows and extents slots read by track id (``_slots_of_kernel`` on
-        ``_slots_by_id``), so the one loop over the observations left is the buffers' appends; the
-        same values and buffers bit for bit (``tests/pipeline/test_speed8_exact.py``)."""
+        ``_slots_by_id``), so the one loop over the observations left is the buffers' appends,
+        the edge-occlusion flags of ``scan`` (``_record_occlusion``'s) among them (the result's last
+        item is then ``_OCCLUSION_DONE``); the same values and buffers bit for bit
+        (``tests/pipeline/test_speed8_exact.py``)."""
         _, want, seg, batch, pose = last
         pts, beams, counts, ends, empty = _gather_kernel(batch.points_base_m, batch.beam_indices, batch.bounds, seg)
         if empty:
@@ -903,9 +908,28 @@ class FrontEnd:
         if out is None:
             return None
         vel, odom_pts, headings, history = out
-        bufs = [buffers[t] for t in want.tolist()]
-        return self._buffer_rows(observations, odom_T_laser, bufs, ends.tolist(), odom_pts, vel, headings, history,
-                                 (bufs, [beams], counts))
+        if scan is None or "_record_occlusion" in self.__dict__:  # (a caller's own occlusion record: it runs)
+            bufs = [buffers[t] for t in want.tolist()]
+            return self._buffer_rows(observations, odom_T_laser, bufs, ends.tolist(), odom_pts, vel, headings,
+                                     history, (bufs, [beams], counts))
+        flags = occluded_edges_packed(scan.ranges_m, beams, counts).tolist()
+        sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
+        stamp = float(observations[0].stamp_s)  # the tracker's stamp of the scan, a float, on every record
+        a = 0
+        for obs, tid, e, row, f in zip(observations, want.tolist(), ends.tolist(), history, flags, strict=True):
+            # _buffer_rows' appends (the records' speeds are Python floats), then _record_occlusion's
+            buf = buffers[tid]
+            buf.stamps_s.append(stamp)
+            buf.points_odom_m.append(odom_pts[a:e].copy())
+            buf.sensor_odom_m.append(sensor)
+            speed = obs.speed_mps
+            buf.speeds_mps.append(speed)
+            if speed > buf.max_speed_mps:
+                buf.max_speed_mps = speed
+            buf.history = row
+            buf.edge_occluded.append(f)
+            a = e
+        return vel, headings, history, _OCCLUSION_DONE
 
     def _note_slots(self, buf: TrackBuffer) -> None:
         """Keep ``buf``'s heading row and extents slot in ``_slots_by_id`` (grown by doubling)."""
