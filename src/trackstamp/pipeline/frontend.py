@@ -48,6 +48,21 @@ on return, ~0.35 us an array). Measured with the tracker's part (its module docs
 observation (~17 a scan): ``_track_rows``' two loops (~0.5 and ~1 us an observation: the buffers'
 look-ups and appends, a copy of its points), the records' reading, the samples (a held-speed call
 each, ~9 us).
+
+Session 21 (helper SPEED8; bit for bit, ``tests/pipeline/test_speed8_exact.py``, the bench stream's
+digests and the eight tracker logs' replays, seeds 0-3, identical): the tracker hands the scan's
+observations over as arrays too (``Tracker.last_observed``: track ids, segment indices into its
+batch, the batch, the pose), so ``_track_rows`` reads no record to gather them
+(``_track_arrays``): the points, beams and counts are one compiled gather from the batch
+(``_gather_kernel``), the buffers' heading rows and extents slots one look-up by track id
+(``_slots_by_id``, ``_slots_of_kernel``), and the edge-occlusion flags are appended in the one loop
+left (the buffers' appends). HEAD and this tree in one process, interleaved scan by scan (the
+bench's crowded log, 6 rounds, order alternating, load ~1.5-5 on 2 cores): "other" -0.014 ms a
+scan, the front end -0.017. What is left of "other" per observation is that loop (~0.6 us an
+observation: five appends, a copy of its points), the records themselves (the tracker's
+``SegmentBatch.observations``, ~0.9 us each: three slices, two objects, two dict updates), the
+samples; a new buffer costs ~10 us (its dataclass' fields) and an ended one ~25 us (its arrays
+freed), ~9 us a scan together.
 """
 
 from __future__ import annotations
