@@ -782,7 +782,8 @@ class FrontEnd:
             return None
         pose = observations[0].odom_T_base
         last = getattr(self.tracker, "last_observed", None)
-        if self.arrays_from_tracker and last is not None and last[0] is observations and last[4] is pose:
+        if (self.arrays_from_tracker and last is not None and last[0] is observations and last[4] is pose
+                and last[1].shape[0] == len(observations)):  # the list the tracker returned, as it returned it
             return self._track_arrays(observations, odom_T_base, odom_T_laser, pool, last, scan)
         buffers = self.buffers
         arrays, counts, ends, tids, bufs, slots, hslots, beams = [], [], [], [], [], [], [], []
