@@ -163,3 +163,64 @@ def test_tracker_step_travel_compiled_is_the_reference(crowded_log):
                 fe.process(fr)
             fe.finish()
     assert len(got[True]) > 20 and got[True] == got[False]
+
+
+def _chain_states(log, reference: bool) -> list:
+    """Per scan every chain array's bytes (``MotionChains``), with the chains' new rows and deletions
+    written into their buffers (as shipped) or, ``reference``, concatenated and indexed."""
+    from trackstamp.config import TrackstampConfig
+    from trackstamp.tracking.chains import _CHAIN_ARRAYS
+
+    from .rows_modes import front_end_in_mode
+
+    out = []
+    with front_end_in_mode(log, TrackstampConfig(), "fast", lambda s, b: None) as (lg, fe):
+        ch = fe.tracker.chains
+        if reference:
+            ch._new = ch._new_reference
+
+            def keep(k, ch=ch):
+                for name in _CHAIN_ARRAYS:
+                    setattr(ch, name, getattr(ch, name)[k])
+
+            ch._keep = keep
+        for fr in lg.frames():
+            r = fe.process(fr)
+            out.append([(o.track_id, o.redetected, o.persistency) for o in r.observations])
+            out.append([(name, getattr(ch, name).dtype.str, getattr(ch, name).shape, getattr(ch, name).tobytes())
+                        for name in _CHAIN_ARRAYS])
+        fe.finish()
+        out.append([repr(s) for s in fe.tracker.finished_tracks()])
+    return out
+
+
+def test_chains_in_their_buffers_are_the_concatenated_ones(crowded_log):
+    got, want = _chain_states(crowded_log, False), _chain_states(crowded_log, True)
+    assert max(st[0][2][0] for st in got[1:-1:2]) > 10  # chains were made (the owners' rows)
+    assert got == want
+
+
+def test_chains_keep_and_new_by_turns():
+    """Random new chains and deletions: the buffered arrays equal the concatenated and indexed ones."""
+    from trackstamp.tracking.chains import _CHAIN_ARRAYS, MotionChains
+
+    rng = np.random.default_rng(212)
+    a, b = MotionChains(), MotionChains()
+    next_id = 0
+    for step in range(200):
+        if rng.random() < 0.6:
+            n = int(rng.integers(1, 4))
+            xy, rad = rng.normal(0, 5, (n, 2)), rng.random(n)
+            ids = np.arange(next_id, next_id + n, dtype=np.int64)
+            next_id += n
+            a._new(float(step), xy, rad, ids)
+            b._new_reference(float(step), xy, rad, ids)
+        if len(a) and rng.random() < 0.4:
+            keep = rng.random(len(a)) < 0.7
+            a._keep(keep)
+            for name in _CHAIN_ARRAYS:
+                setattr(b, name, getattr(b, name)[keep])
+        a.t[:, -1] += 0.0  # written in place through the views, as the kernels do
+        for name in _CHAIN_ARRAYS:
+            x, y = getattr(a, name), getattr(b, name)
+            assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), name

@@ -61,6 +61,24 @@ def vacated_reference(spots_base_m: np.ndarray, points_base_m: np.ndarray, radiu
 _HALF_DEG_RAD = float(np.radians(0.5))
 
 
+_CHAIN_ARRAYS = ("owner", "t", "xy", "n_links", "n_scans", "last_t", "radius", "links", "scans", "outline")
+"""The per-chain arrays of :class:`MotionChains` (one row per chain)."""
+
+
+@njit(cache=True)
+def _compact_kernel(a, keep):  # pragma: no cover - compiled
+    """Move the rows of ``a`` (n, r) that ``keep`` (n,) marks to its first rows, in order, in place
+    (``a[keep]`` written into ``a``'s own first rows); returns how many were kept."""
+    w = 0
+    for i in range(a.shape[0]):
+        if keep[i]:
+            if w != i:
+                for k in range(a.shape[1]):
+                    a[w, k] = a[i, k]
+            w += 1
+    return w
+
+
 @njit(cache=True, error_model="numpy")
 def _vacated_kernel(spots, pts, radius, out):  # pragma: no cover - compiled
     """:func:`vacated_reference`'s tests per spot, stopping at the first return near it or in
@@ -455,15 +473,66 @@ class MotionChains:
         self.radius = np.zeros(0)
         self.links = np.zeros(0, dtype=np.int64)
         self.scans = np.zeros(0, dtype=np.int64)
+        self._bases: dict[str, np.ndarray] = {}
+        """Per array of ``_CHAIN_ARRAYS`` the buffer with spare rows whose first rows it is a view of
+        (``_new``, ``_keep``)."""
 
     def __len__(self) -> int:
         return int(self.owner.size)
 
     def _keep(self, keep: np.ndarray) -> None:
-        for name in ("owner", "t", "xy", "n_links", "n_scans", "last_t", "radius", "links", "scans", "outline"):
-            setattr(self, name, getattr(self, name)[keep])
+        """Keep the chains ``keep`` (bool, one per chain), in order: the kept rows moved up in place
+        in each array's buffer (``_compact_kernel``; the arrays stay views of their buffers' first
+        rows), or indexed (``a[keep]``) for an array that is not such a view. The same values."""
+        bases = self._bases
+        m = -1
+        for name in _CHAIN_ARRAYS:
+            cur = getattr(self, name)
+            base = bases.get(name)
+            if base is not None and cur.base is base and cur.shape[0] <= base.shape[0]:
+                n = cur.shape[0]
+                m = _compact_kernel(base.reshape(base.shape[0], -1)[:n], keep)
+                setattr(self, name, base[:m])
+            else:
+                setattr(self, name, cur[keep])
 
     def _new(self, stamp_s: float, xy: np.ndarray, radius: np.ndarray, owner: np.ndarray) -> None:
+        """New chains, one per measurement (``xy`` (n, 2), ``radius`` (n,)) of tracks ``owner``
+        (n,), their first sample at ``stamp_s``: written in the spare rows of each array's buffer
+        (a buffer of twice the rows when too few are left), the arrays views of its first rows;
+        the same values as the arrays concatenated with the new rows (session 21: ten
+        concatenations copied every chain's rows, ~30 us a new track's first link)."""
+        n0, n = len(self), xy.shape[0]
+        n1 = n0 + n
+        rows = {}
+        for name in _CHAIN_ARRAYS:
+            cur = getattr(self, name)
+            base = self._bases.get(name)
+            if base is None or cur.base is not base or base.shape[0] < n1 or cur.shape[0] != n0:
+                base = np.empty((max(2 * n1, 16), *cur.shape[1:]), dtype=cur.dtype)
+                base[:n0] = cur
+                self._bases[name] = base
+            setattr(self, name, base[:n1])
+            rows[name] = base[n0:n1]
+        rows["owner"][:] = owner
+        r = rows["t"]
+        r.fill(np.nan)
+        r[:, 0] = stamp_s
+        r = rows["xy"]
+        r.fill(0.0)
+        r[:, 0] = xy
+        for name in ("n_links", "n_scans"):
+            r = rows[name]
+            r.fill(0)
+            r[:, 0] = 1
+        rows["last_t"].fill(stamp_s)
+        rows["radius"][:] = radius
+        rows["links"].fill(1)
+        rows["scans"].fill(1)
+        rows["outline"].fill(np.nan)
+
+    def _new_reference(self, stamp_s: float, xy: np.ndarray, radius: np.ndarray, owner: np.ndarray) -> None:
+        """:meth:`_new` as the arrays concatenated with the new rows (the reference, before session 21)."""
         n, s = xy.shape[0], self.slots
         t = np.full((n, s), np.nan)
         t[:, 0] = stamp_s
