@@ -260,12 +260,14 @@ eight tracker logs, seeds 0-3, and the bench's front-end stream identical): ``st
 observations as arrays (``last_observed``: their track ids, their measurements' indices into the
 scan's batch, the batch, the pose; the front end gathers from them instead of reading the records)
 and ``travel_min_m``'s farthest travel is one compiled call (``_travel_kernel``, nine numpy calls
-before). Timed wrappers on the bench's crowded log (load ~1.5-3): the association 0.105 ms a scan
-(its kernel ~0.08, the resampling 0.02), the prediction 0.078, the records 0.023, new tracks 0.020,
-the chains' ``follow`` 0.018 (its general path, a new track's first link: ~75 us each, ~15 % of the
-scans, the chains' arrays concatenated), ``moving`` 0.010, the deletions 0.010, the measurements'
-values 0.012, the best segments 0.012; numba's dispatch is ~0.05 us an argument and boxing ~0.35 us
-a returned array, so the per-call glue is ~1-3 us a kernel.
+before); the chains' arrays keep spare rows (``MotionChains._new`` writes a new chain there,
+``_keep`` compacts in place: ~40 -> ~18 and ~26 -> ~20 us a call, loaded). Timed wrappers on the
+bench's crowded log (load ~1.5-3): the association 0.105 ms a scan (its kernel ~0.08, the
+resampling 0.02), the prediction 0.078, the records 0.023, new tracks 0.020, the chains' ``follow``
+0.018 (its general path, a new track's first link, ~15 % of the scans: ~55 us each), ``moving``
+0.010, the deletions 0.010, the measurements' values 0.012, the best segments 0.012; numba's
+dispatch is ~0.05 us an argument and boxing ~0.35 us a returned array, so the per-call glue is
+~1-3 us a kernel.
 """
 
 from __future__ import annotations
