@@ -57,12 +57,15 @@ batch, the batch, the pose), so ``_track_rows`` reads no record to gather them
 (``_gather_kernel``), the buffers' heading rows and extents slots one look-up by track id
 (``_slots_by_id``, ``_slots_of_kernel``), and the edge-occlusion flags are appended in the one loop
 left (the buffers' appends). HEAD and this tree in one process, interleaved scan by scan (the
-bench's crowded log, 6 rounds, order alternating, load ~1.5-5 on 2 cores): "other" -0.014 ms a
-scan, the front end -0.017. What is left of "other" per observation is that loop (~0.6 us an
-observation: five appends, a copy of its points), the records themselves (the tracker's
-``SegmentBatch.observations``, ~0.9 us each: three slices, two objects, two dict updates), the
-samples; a new buffer costs ~10 us (its dataclass' fields) and an ended one ~25 us (its arrays
-freed), ~9 us a scan together.
+bench's crowded log, 8 rounds, order alternating, load ~1.5-2.5 on 2 cores; with the tracker's
+part): the front end 0.704 -> 0.691 ms a scan (-0.013; -0.017 in an earlier 8 rounds), "other"
+0.117 -> 0.107, tracking 0.423 -> 0.419; the bench, 5 alternating runs of each tree (loaded, +-25 %
+a run): "other" per the unchanged motion stage 0.95 -> 0.83. What is left of "other" per
+observation is that loop (~0.6 us an observation: five appends, a copy of its points), the records
+themselves (the tracker's ``SegmentBatch.observations``, ~0.9 us each: three slices, two objects,
+two dict updates), the samples (``HeldSpeedMax.update`` each); a new buffer costs ~8-18 us in the
+stream (0.7 us alone: cold code) and an ended one ~25-45 us (its arrays freed), ~10 us a scan
+together.
 """
 
 from __future__ import annotations

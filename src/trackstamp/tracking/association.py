@@ -785,7 +785,10 @@ def _resample_into(particles, weights, mask, u0, out):  # pragma: no cover - com
     sorted array (side "right"), as the numpy version does; their ``weights`` rows are then
     set to 1 / P (in place). When the offset cumulative weights ascend (always but for a
     rounding above 1 or NaN), each search walks on from the previous particle's answer (the
-    draws ascend within a row): the same answers as the binary search, in O(P) a row."""
+    draws ascend within a row): the same answers as the binary search, in O(P) a row. Session 21
+    (helper SPEED8), measured, not kept: the rows' answers first, then the copies unrolled for 7
+    columns: 20.3 -> 23.4 us a call (300 calls of the bench's crowded log, ~5 of ~27 rows each; the
+    search alone takes ~21 us: the cumulative sums and the walk, not the copies)."""
     t, p = weights.shape
     rows = np.flatnonzero(mask)
     r = rows.shape[0]
