@@ -22,10 +22,11 @@ def crowded_log(tmp_path_factory):
     return log
 
 
-def _stream(log, mode: str = "arrays", revive_s: float = 0.0) -> tuple[list, int]:
+def _stream(log, mode: str = "arrays", revive_s: float = 0.0, first_id: int = 0) -> tuple[list, int]:
     """Every output of the front end over ``log`` and the number of scans the arrays path handled:
     ``mode`` "arrays" (as shipped), "records" (``arrays_from_tracker`` False), "alternate" (the two
-    by turns, scan by scan) or "stepwise" (``_track_rows`` declines: the step-by-step calls)."""
+    by turns, scan by scan) or "stepwise" (``_track_rows`` declines: the step-by-step calls);
+    ``first_id``: the tracker's first track id."""
     from trackstamp.config import TrackstampConfig
 
     from .rows_modes import front_end_in_mode
@@ -53,6 +54,7 @@ def _stream(log, mode: str = "arrays", revive_s: float = 0.0) -> tuple[list, int
 
         fe._track_arrays = track_arrays
         fe.arrays_from_tracker = mode != "records"
+        fe.tracker._next_id = first_id
         for k, fr in enumerate(lg.frames()):
             if mode == "alternate":
                 fe.arrays_from_tracker = k % 2 == 0
@@ -224,3 +226,12 @@ def test_chains_keep_and_new_by_turns():
         for name in _CHAIN_ARRAYS:
             x, y = getattr(a, name), getattr(b, name)
             assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), name
+
+
+def test_arrays_path_with_ids_beyond_the_slot_rows(crowded_log):
+    """Track ids too large for ``_slots_by_id`` (not kept there): the arrays path finds the buffers by id."""
+    from trackstamp.pipeline.frontend import _MAX_SLOT_IDS
+
+    arrays, n = _stream(crowded_log, "arrays", first_id=_MAX_SLOT_IDS - 5)
+    assert n > 50
+    assert arrays == _stream(crowded_log, "records", first_id=_MAX_SLOT_IDS - 5)[0]

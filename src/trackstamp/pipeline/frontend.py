@@ -103,6 +103,9 @@ _NO_IDS = np.zeros(0, dtype=np.int64)
 _NO_VEL = np.zeros((0, 2))
 _OCCLUSION_DONE = ("edge occlusion recorded",)
 """``FrontEnd._track_rows``' last item when it recorded the scan's edge-occlusion flags itself."""
+_MAX_SLOT_IDS = 1 << 22
+"""Track ids below this have a row in ``FrontEnd._slots_by_id`` (at most 64 MB; the tracker's ids
+count up from 0, ~6 new tracks a second on the bench's crowded log)."""
 
 
 @njit(cache=True, error_model="numpy")
@@ -951,15 +954,18 @@ class FrontEnd:
         return vel, headings, history, _OCCLUSION_DONE
 
     def _note_slots(self, buf: TrackBuffer) -> None:
-        """Keep ``buf``'s heading row and extents slot in ``_slots_by_id`` (grown by doubling)."""
+        """Keep ``buf``'s heading row and extents slot in ``_slots_by_id`` (grown by doubling; an id
+        of ``_MAX_SLOT_IDS`` or more, or below 0, is not kept: ``_track_arrays`` then finds its
+        buffer by its id, the same slots)."""
         tid = buf.track_id
+        if not 0 <= tid < _MAX_SLOT_IDS:
+            return
         by_id = self._slots_by_id
         if tid >= by_id.shape[0]:
-            grown = np.full((max(2 * by_id.shape[0], tid + 1), 2), -1, dtype=np.int64)
+            grown = np.full((min(max(2 * by_id.shape[0], tid + 1), _MAX_SLOT_IDS), 2), -1, dtype=np.int64)
             grown[:by_id.shape[0]] = by_id
             by_id = self._slots_by_id = grown
-        if tid >= 0:
-            by_id[tid, 0], by_id[tid, 1] = buf.heading_slot, buf.extents_slot
+        by_id[tid, 0], by_id[tid, 1] = buf.heading_slot, buf.extents_slot
 
     def velocities(self, observations: list[TrackObservation], odom_T_base: Pose2D) -> np.ndarray:
         """(n, 2) the observed tracks' mean velocities after this scan's update (the tracker's
