@@ -48,6 +48,24 @@ on return, ~0.35 us an array). Measured with the tracker's part (its module docs
 observation (~17 a scan): ``_track_rows``' two loops (~0.5 and ~1 us an observation: the buffers'
 look-ups and appends, a copy of its points), the records' reading, the samples (a held-speed call
 each, ~9 us).
+
+Session 21 (helper SPEED8; bit for bit, ``tests/pipeline/test_speed8_exact.py``, the bench stream's
+digests and the eight tracker logs' replays, seeds 0-3, identical): the tracker hands the scan's
+observations over as arrays too (``Tracker.last_observed``: track ids, segment indices into its
+batch, the batch, the pose), so ``_track_rows`` reads no record to gather them
+(``_track_arrays``): the points, beams and counts are one compiled gather from the batch
+(``_gather_kernel``), the buffers' heading rows and extents slots one look-up by track id
+(``_slots_by_id``, ``_slots_of_kernel``), and the edge-occlusion flags are appended in the one loop
+left (the buffers' appends). HEAD and this tree in one process, interleaved scan by scan (the
+bench's crowded log, 8 rounds, order alternating, load ~1.5-2.5 on 2 cores; with the tracker's
+part): the front end 0.704 -> 0.691 ms a scan (-0.013; -0.017 in an earlier 8 rounds), "other"
+0.117 -> 0.107, tracking 0.423 -> 0.419; the bench, 5 alternating runs of each tree (loaded, +-25 %
+a run): "other" per the unchanged motion stage 0.95 -> 0.83. What is left of "other" per
+observation is that loop (~0.6 us an observation: five appends, a copy of its points), the records
+themselves (the tracker's ``SegmentBatch.observations``, ~0.9 us each: three slices, two objects,
+two dict updates), the samples (``HeldSpeedMax.update`` each); a new buffer costs ~8-18 us in the
+stream (0.7 us alone: cold code) and an ended one ~25-45 us (its arrays freed), ~10 us a scan
+together.
 """
 
 from __future__ import annotations
@@ -83,6 +101,11 @@ _TWO_PI = 2.0 * math.pi
 _F8, _I8 = np.dtype(np.float64), np.dtype(np.int64)
 _NO_IDS = np.zeros(0, dtype=np.int64)
 _NO_VEL = np.zeros((0, 2))
+_OCCLUSION_DONE = ("edge occlusion recorded",)
+"""``FrontEnd._track_rows``' last item when it recorded the scan's edge-occlusion flags itself."""
+_MAX_SLOT_IDS = 1 << 22
+"""Track ids below this have a row in ``FrontEnd._slots_by_id`` (at most 64 MB; the tracker's ids
+count up from 0, ~6 new tracks a second on the bench's crowded log)."""
 
 
 @njit(cache=True, error_model="numpy")
@@ -363,6 +386,51 @@ def _tracks_split_into(ids, want, vel_odom, cv, sv, pts, counts, cp, sp, px, py,
 
 
 @njit(cache=True, error_model="numpy")
+def _gather_kernel(points, beams, bounds, seg):  # pragma: no cover - compiled
+    """The observations' segments gathered from their batch (segment ``seg[k]`` spans rows
+    ``bounds[seg[k]]:bounds[seg[k] + 1]`` of ``points`` (N, 2) and ``beams`` (N,)), in order:
+    (points stacked, beam indices stacked, counts (n,), ends (n,): the cumulated counts), the
+    values ``_pack_observations`` and the beams' concatenation give (copies of the same rows),
+    and whether a segment is empty."""
+    n = seg.shape[0]
+    counts, ends = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    total = 0
+    empty = False
+    for k in range(n):
+        counts[k] = bounds[seg[k] + 1] - bounds[seg[k]]
+        empty = empty or counts[k] == 0
+        total += counts[k]
+        ends[k] = total
+    pts, bm = np.empty((total, 2)), np.empty(total, dtype=np.int64)
+    w = 0
+    for k in range(n):
+        for r in range(bounds[seg[k]], bounds[seg[k] + 1]):
+            pts[w, 0] = points[r, 0]
+            pts[w, 1] = points[r, 1]
+            bm[w] = beams[r]
+            w += 1
+    return pts, bm, counts, ends, empty
+
+
+@njit(cache=True)
+def _slots_of_kernel(by_id, want, hslots, slots):  # pragma: no cover - compiled
+    """Per wanted track id its heading-store row and extents-pool slot (``by_id`` (K, 2), -1:
+    none) into ``hslots``, ``slots``; returns how many ids have no buffer or no slot yet (ids
+    beyond ``by_id``'s rows too)."""
+    n_missing = 0
+    for k in range(want.shape[0]):
+        t = want[k]
+        if t < 0 or t >= by_id.shape[0] or by_id[t, 0] < 0 or by_id[t, 1] < 0:
+            hslots[k] = -1
+            slots[k] = -1
+            n_missing += 1
+        else:
+            hslots[k] = by_id[t, 0]
+            slots[k] = by_id[t, 1]
+    return n_missing
+
+
+@njit(cache=True, error_model="numpy")
 def _hypot_rows(x, y, out):  # pragma: no cover - compiled
     """``out[i] = np.hypot(x[i], y[i])`` compiled (for :func:`_hypot_exact`)."""
     for i in range(x.shape[0]):
@@ -592,6 +660,9 @@ class FrontEnd:
         each: the one store that every path reads and writes."""
         self.on_track_end = on_track_end
         self.buffers: dict[int, TrackBuffer] = {}
+        self._slots_by_id = np.full((64, 2), -1, dtype=np.int64)
+        """Per track id (row) its buffer's heading row and extents slot, -1: no buffer / none yet
+        (``_track_arrays`` reads them for the whole scan in one call)."""
         self._last_laser_sample_s = -np.inf
         self._last_sample_s: dict[int, float] = {}
         self._last_odom_T_base = Pose2D.identity()
@@ -604,6 +675,9 @@ class FrontEnd:
     pooled_extents = True
     """The running median of the extents by one ``RunningExtentsPool`` call per scan (False: one
     ``RunningExtents`` per track, updated one by one: the reference, the same values)."""
+    arrays_from_tracker = True
+    """``_track_rows`` from the tracker's arrays of the scan's observations where it has them
+    (``Tracker.last_observed``, ``_track_arrays``; False: read from the records, the same values)."""
     split_one_call = True
     """Where only numpy's ``arctan2`` differs from libm's (:data:`_HYPOT_EXACT`), ``_track_rows``'s
     split path as one compiled call unless a row needs the principal axis (``_tracks_split_kernel``;
@@ -651,7 +725,7 @@ class FrontEnd:
         points_base, beams = self._returns_base(scan)
         segments = self.segmenter(points_base, beams, p_dynamic, scan.stamp_s)
         observations = self.tracker.step(scan.stamp_s, segments, odom_T_base)
-        rows = self._track_rows(observations, odom_T_base, odom_T_laser) if observations else None
+        rows = self._track_rows(observations, odom_T_base, odom_T_laser, scan) if observations else None
         if rows is None:  # the step-by-step calls (the reference; also no observation, mixed poses, empty segments)
             velocities = self.velocities(observations, odom_T_base)
             packed = _pack_observations(observations)
@@ -660,7 +734,7 @@ class FrontEnd:
             packed = None
         else:
             velocities, headings, history, packed = rows
-        if observations:
+        if observations and packed is not _OCCLUSION_DONE:
             self._record_occlusion(scan, observations, packed)
         samples = self._samples(frame, observations, velocities, headings, history)
         self._flush_finished()
@@ -698,10 +772,11 @@ class FrontEnd:
         buf = self.buffers[track_id] = TrackBuffer(track_id)
         buf.store = self._headings
         buf.heading_slot = self._headings.acquire()
+        self._note_slots(buf)
         return buf
 
     def _track_rows(self, observations: list[TrackObservation], odom_T_base: Pose2D,
-                    odom_T_laser: Pose2D) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple] | None:
+                    odom_T_laser: Pose2D, scan=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple] | None:
         """``velocities``, ``_buffer`` and ``_history`` (running median) of one scan's
         observations with one compiled call (``_tracks_kernel``) between two loops over them:
         (velocities, headings, history, (buffers, beam indices, counts) of the observations for
@@ -712,6 +787,10 @@ class FrontEnd:
         if not (self.fused_history and self.pooled_extents and pool is not None):
             return None
         pose = observations[0].odom_T_base
+        last = getattr(self.tracker, "last_observed", None)
+        if (self.arrays_from_tracker and last is not None and last[0] is observations and last[4] is pose
+                and last[1].shape[0] == len(observations)):  # the list the tracker returned, as it returned it
+            return self._track_arrays(observations, odom_T_base, odom_T_laser, pool, last, scan)
         buffers = self.buffers
         arrays, counts, ends, tids, bufs, slots, hslots, beams = [], [], [], [], [], [], [], []
         n_pts = 0
@@ -738,16 +817,28 @@ class FrontEnd:
             slots.append(slot)
             new = new or slot < 0
         slots = self._slots(bufs) if new else np.array(slots, dtype=np.int64)
+        want = np.array(tids, dtype=np.int64)
+        hslots = np.array(hslots, dtype=np.int64)
+        counts = np.array(counts, dtype=np.int64)
+        pts = np.ascontiguousarray(np.concatenate(arrays) if len(arrays) > 1 else arrays[0], dtype=np.float64)
+        out = self._rows_kernels(odom_T_base, pose, pool, want, hslots, slots, pts, counts)
+        if out is None:
+            return None
+        vel, odom_pts, headings, history = out
+        return self._buffer_rows(observations, odom_T_laser, bufs, ends, odom_pts, vel, headings, history,
+                                 (bufs, beams, counts))
+
+    def _rows_kernels(self, odom_T_base: Pose2D, pose: Pose2D, pool: RunningExtentsPool, want: np.ndarray,
+                      hslots: np.ndarray, slots: np.ndarray, pts: np.ndarray, counts: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """``_track_rows``' compiled part: (velocities, odom points, headings, history), or None
+        where a row needs the step-by-step calls (a principal axis of a segment never seen)."""
         tracker = self.tracker
         ids = np.asarray(tracker.track_ids, dtype=np.int64) if hasattr(tracker, "state_estimates") else _NO_IDS
         vel_odom = _NO_VEL if ids.size == 0 else np.ascontiguousarray(tracker.state_estimates()[1], dtype=np.float64)
         cv, sv = self._cos_sin(odom_T_base.yaw_rad)
         cp, sp = self._cos_sin(pose.yaw_rad)
         pool.reserve(slots)
-        want = np.array(tids, dtype=np.int64)
-        hslots = np.array(hslots, dtype=np.int64)
-        counts = np.array(counts, dtype=np.int64)
-        pts = np.ascontiguousarray(np.concatenate(arrays) if len(arrays) > 1 else arrays[0], dtype=np.float64)
         store = self._headings.rows
         if _laser.AXIS_EXTENTS_EXACT:
             vel, odom_pts, headings, unit, fresh, history = _tracks_kernel(
@@ -784,6 +875,14 @@ class FrontEnd:
                     norm[bad] = 1.0
                 history = _tracks_tail_kernel(pts, counts, h, norm, unit, fresh, store, hslots, pool._along,
                                               pool._across, pool._count, pool._last, slots, float(pool.min_points))
+        return vel, odom_pts, headings, history
+
+    @staticmethod
+    def _buffer_rows(observations: list[TrackObservation], odom_T_laser: Pose2D, bufs: list[TrackBuffer], ends: list,
+                     odom_pts: np.ndarray, vel: np.ndarray, headings: np.ndarray, history: np.ndarray, packed: tuple
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
+        """``_track_rows``' appends to the observations' buffers (``bufs``, in their order; ``ends``
+        the cumulated point counts); returns ``_track_rows``' result."""
         sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
         a = 0
         for obs, buf, e, row in zip(observations, bufs, ends, history, strict=True):
@@ -797,7 +896,76 @@ class FrontEnd:
                 buf.max_speed_mps = speed
             buf.history = row  # (the fresh headings are in the store already)
             a = e
-        return vel, headings, history, (bufs, beams, counts)
+        return vel, headings, history, packed
+
+    def _track_arrays(self, observations: list[TrackObservation], odom_T_base: Pose2D, odom_T_laser: Pose2D,
+                      pool: RunningExtentsPool, last: tuple, scan=None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple] | None:
+        """``_track_rows`` from the tracker's arrays of the scan's observations
+        (``Tracker.last_observed``: track ids, segment indices, batch, pose), not from the records:
+        the points, beams and counts gathered from the batch in one call (``_gather_kernel``), the
+        buffers' heading rows and extents slots read by track id (``_slots_of_kernel`` on
+        ``_slots_by_id``), so the one loop over the observations left is the buffers' appends,
+        the edge-occlusion flags of ``scan`` (``_record_occlusion``'s) among them (the result's last
+        item is then ``_OCCLUSION_DONE``); the same values and buffers bit for bit
+        (``tests/pipeline/test_speed8_exact.py``)."""
+        _, want, seg, batch, pose = last
+        pts, beams, counts, ends, empty = _gather_kernel(batch.points_base_m, batch.beam_indices, batch.bounds, seg)
+        if empty:
+            return None
+        n = want.shape[0]
+        hslots, slots = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        buffers = self.buffers
+        if _slots_of_kernel(self._slots_by_id, want, hslots, slots):  # a new track (or one without slots yet)
+            for k in (hslots < 0).nonzero()[0].tolist():  # in the observations' order, as _track_rows / _slots
+                tid = int(want[k])
+                buf = buffers.get(tid)
+                if buf is None:
+                    buf = self._new_buffer(tid)
+                if buf.extents_slot < 0:
+                    buf.extents_slot = pool.acquire()
+                    self._note_slots(buf)
+                hslots[k], slots[k] = buf.heading_slot, buf.extents_slot
+        out = self._rows_kernels(odom_T_base, pose, pool, want, hslots, slots, pts, counts)
+        if out is None:
+            return None
+        vel, odom_pts, headings, history = out
+        if scan is None or "_record_occlusion" in self.__dict__:  # (a caller's own occlusion record: it runs)
+            bufs = [buffers[t] for t in want.tolist()]
+            return self._buffer_rows(observations, odom_T_laser, bufs, ends.tolist(), odom_pts, vel, headings,
+                                     history, (bufs, [beams], counts))
+        flags = occluded_edges_packed(scan.ranges_m, beams, counts).tolist()
+        sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
+        stamp = float(observations[0].stamp_s)  # the tracker's stamp of the scan, a float, on every record
+        a = 0
+        for obs, tid, e, row, f in zip(observations, want.tolist(), ends.tolist(), history, flags, strict=True):
+            # _buffer_rows' appends (the records' speeds are Python floats), then _record_occlusion's
+            buf = buffers[tid]
+            buf.stamps_s.append(stamp)
+            buf.points_odom_m.append(odom_pts[a:e].copy())
+            buf.sensor_odom_m.append(sensor)
+            speed = obs.speed_mps
+            buf.speeds_mps.append(speed)
+            if speed > buf.max_speed_mps:
+                buf.max_speed_mps = speed
+            buf.history = row
+            buf.edge_occluded.append(f)
+            a = e
+        return vel, headings, history, _OCCLUSION_DONE
+
+    def _note_slots(self, buf: TrackBuffer) -> None:
+        """Keep ``buf``'s heading row and extents slot in ``_slots_by_id`` (grown by doubling; an id
+        of ``_MAX_SLOT_IDS`` or more, or below 0, is not kept: ``_track_arrays`` then finds its
+        buffer by its id, the same slots)."""
+        tid = buf.track_id
+        if not 0 <= tid < _MAX_SLOT_IDS:
+            return
+        by_id = self._slots_by_id
+        if tid >= by_id.shape[0]:
+            grown = np.full((min(max(2 * by_id.shape[0], tid + 1), _MAX_SLOT_IDS), 2), -1, dtype=np.int64)
+            grown[:by_id.shape[0]] = by_id
+            by_id = self._slots_by_id = grown
+        by_id[tid, 0], by_id[tid, 1] = buf.heading_slot, buf.extents_slot
 
     def velocities(self, observations: list[TrackObservation], odom_T_base: Pose2D) -> np.ndarray:
         """(n, 2) the observed tracks' mean velocities after this scan's update (the tracker's
@@ -874,6 +1042,7 @@ class FrontEnd:
             for k, b in enumerate(bufs):
                 if b.extents_slot < 0:
                     b.extents_slot = slots[k] = self._extents_pool.acquire()
+                    self._note_slots(b)
         return np.array(slots, dtype=np.int64)
 
     def _history_fused(self, bufs: list[TrackBuffer], hslots: np.ndarray, held: np.ndarray, velocities: np.ndarray, c: float,
@@ -1026,6 +1195,8 @@ class FrontEnd:
 
     def _end(self, summary: TrackSummary) -> None:
         buf = self.buffers.pop(summary.track_id, None)
+        if 0 <= summary.track_id < self._slots_by_id.shape[0]:
+            self._slots_by_id[summary.track_id] = -1
         if buf is not None and buf.extents_slot >= 0:
             self._extents_pool.release(buf.extents_slot)
             buf.extents_slot = -1

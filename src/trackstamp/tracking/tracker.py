@@ -254,6 +254,20 @@ tracking -0.007 (the unchanged motion stage moved -0.004: the noise). Left in th
 wrappers, same load): the association 0.15 ms, the prediction 0.10, the chains 0.07 (``follow``,
 ``moving``, ``speed_gate``, ``tick``), the records (``SegmentBatch.observations``, ~1.1 us each), new
 tracks 0.04 and deletions 0.02 a scan, ~0.1 ms of the step's own lines and small numpy calls.
+
+Session 21 (helper SPEED8; bit for bit, ``tests/pipeline/test_speed8_exact.py``; the replays of the
+eight tracker logs, seeds 0-3, and the bench's front-end stream identical): ``step`` also keeps its
+observations as arrays (``last_observed``: their track ids, their measurements' indices into the
+scan's batch, the batch, the pose; the front end gathers from them instead of reading the records)
+and ``travel_min_m``'s farthest travel is one compiled call (``_travel_kernel``, nine numpy calls
+before); the chains' arrays keep spare rows (``MotionChains._new`` writes a new chain there,
+``_keep`` compacts in place: ~40 -> ~18 and ~26 -> ~20 us a call, loaded). Timed wrappers on the
+bench's crowded log (load ~1.5-3): the association 0.105 ms a scan (its kernel ~0.08, the
+resampling 0.02), the prediction 0.078, the records 0.023, new tracks 0.020, the chains' ``follow``
+0.018 (its general path, a new track's first link, ~15 % of the scans: ~55 us each), ``moving``
+0.010, the deletions 0.010, the measurements' values 0.012, the best segments 0.012; numba's
+dispatch is ~0.05 us an argument and boxing ~0.35 us a returned array, so the per-call glue is
+~1-3 us a kernel.
 """
 
 from __future__ import annotations
@@ -499,6 +513,19 @@ def _after_update_kernel(stamp, min_age, p_delete, has_m, updated, radius_best, 
             if enough:
                 a, b = max_speed[i], speed[i]
                 max_speed[i] = a if (a >= b or a != a) else b
+
+
+@njit(cache=True, error_model="numpy")
+def _travel_kernel(updated, z, first_xy, travel):  # pragma: no cover - compiled
+    """``travel[k] = np.maximum(travel[k], np.hypot(*(z[k] - first_xy[k]).T))`` for the updated
+    tracks k, in place: the same subtraction, ``np.hypot`` (the compiled one is numpy's: the best
+    segments' speeds take it too) and ``np.maximum``'s NaN rule (``a if a >= b or a is NaN else
+    b``). One call instead of nine numpy calls (~10 us a scan on the bench's crowded log)."""
+    for i in range(updated.shape[0]):
+        if updated[i]:
+            h = np.hypot(z[i, 0] - first_xy[i, 0], z[i, 1] - first_xy[i, 1])
+            a = travel[i]
+            travel[i] = a if (a >= h or a != a) else h
 
 
 @njit(cache=True)
@@ -830,6 +857,11 @@ class Tracker:
         self._travel = np.zeros(0)  # the farthest an updating centroid lay from it (travel_min_m)
         self._finished: list[TrackSummary] = []
         self._n_popped = 0
+        self.last_observed: tuple | None = None
+        """The last step's observations as arrays, for the front end (``FrontEnd._track_rows``):
+        (the list ``step`` returned, their track ids (n,) int64, their segments' indices (n,) into
+        the batch, the batch of measurements (``SegmentBatch``), the pose every one carries); so
+        no observation is read back field by field (session 21)."""
 
     @classmethod
     def from_config(cls, cfg, persistency_cfg, transition_matrix: np.ndarray | None = None) -> Tracker:
@@ -1041,6 +1073,7 @@ class Tracker:
                                                          else self._segment_values_reference)(batch, odom_T_base)
 
         observations: list[TrackObservation] = []
+        parts = []  # (track ids, segment indices into batch) of the observations, in their order
         means = None  # the tracks' means after the association (pos, vel), for _keep_means
         revived_rows = _NO_ROWS
         t = self._ids.size
@@ -1061,8 +1094,11 @@ class Tracker:
                 beta, dynamic, mean_pdyn, centroids, radius)
             kept_updated = updated
             if self.travel_min_m > 0 and m:
-                k = updated.nonzero()[0]
-                self._travel[k] = np.maximum(self._travel[k], np.hypot(*(z[k] - self._first_xy[k]).T))
+                if self._compiled:  # one call: the same values (session 21)
+                    _travel_kernel(updated, z, self._first_xy, self._travel)
+                else:
+                    k = updated.nonzero()[0]
+                    self._travel[k] = np.maximum(self._travel[k], np.hypot(*(z[k] - self._first_xy[k]).T))
             emit = updated  # the tracks that report this scan
             if m and self.withhold_ratio > 0:
                 emit = updated & ~withheld_fragments(updated, best, dynamic, radius_best, self._extent,
@@ -1109,10 +1145,12 @@ class Tracker:
             np.copyto(self._p_seen, self._p, where=updated)  # self._p_seen[updated] = self._p[updated], one call
             if self._pair_heirs:
                 self._settle_heirs(stamp_s, updated, redetected, est, pos)
-            rows_e = emit.nonzero()[0].tolist()
+            k_e = emit.nonzero()[0]
+            rows_e = k_e.tolist()
             if rows_e:  # Python scalars (tolist), as int() / float() / bool() each
                 observations = batch.observations(rows_e, best.tolist(), stamp_s, self._ids.tolist(), odom_T_base,
                                                   speed.tolist(), redetected.tolist(), self._p.tolist())
+                parts.append((self._ids[k_e], best[k_e]))
             # 6. delete
             exempt = self._lost
             if self._pair_born:  # tracks started on a cut run: not duplicates for pair_grace_s
@@ -1147,6 +1185,8 @@ class Tracker:
             if new.size and np.count_nonzero(self._lost):
                 new, revived = self._revive(stamp_s, new, centroids, pos)
                 revived_rows = np.array([i for i, _ in revived], dtype=np.int64)
+                if revived:
+                    parts.append((self._ids[revived_rows], np.array([j for _, j in revived], dtype=np.int64)))
                 for i, j in revived:
                     observations.append(TrackObservation(
                         stamp_s=stamp_s, track_id=int(self._ids[i]), segment=batch.segment(int(j)),
@@ -1159,6 +1199,7 @@ class Tracker:
                 elif self._centre_heirs_on and pos.shape[0]:
                     parents = self._centre_parents(new, centroids, pos, kept_updated)
                 observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base, parents))
+                parts.append((self._ids[-new.size:], new))
                 if self.pair_grace_s > 0 and peeled is not None and self._pairs_on:
                     for tid in self._ids[-new.size:][peeled[new]].tolist():
                         self._pair_born[int(tid)] = stamp_s
@@ -1170,6 +1211,14 @@ class Tracker:
                 self._extent[-new.size:] = radius[new]
         if means is not None:
             self._keep_means(means[0], means[1], revived_rows)
+        if len(parts) == 1:
+            ids_o, seg_o = parts[0]
+        elif parts:
+            ids_o = np.concatenate([q[0] for q in parts])
+            seg_o = np.concatenate([q[1] for q in parts])
+        else:
+            ids_o = seg_o = _NO_ROWS
+        self.last_observed = (observations, ids_o, seg_o, batch, odom_T_base)
         return observations
 
     def _pose_cs(self, pose: Pose2D) -> tuple:
