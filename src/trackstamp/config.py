@@ -766,6 +766,11 @@ class TrackerConfig(_Section):
                                 "0.800, moving persistent 0.791 / 0.797 and 0.829 / 0.826, false positives per "
                                 "log 385 / 331 and 385 / 343")
     pair_dir_min_speed_mps: float = Field(0.5, ge=0, description="... tracks at least this fast")
+    centre_inherit_with_pairs: bool = Field(False, description="centre_inherit also with pair_span_m on (False: "
+                                            "with the pairs' cut on, only the cut runs' tracks are heirs): a "
+                                            "second walker whose returns are a measurement of their own (a beam "
+                                            "between the two hits the background) gets its track from the centre "
+                                            "rule, not from a cut")
 
 
 class PersistencyConfig(_Section):

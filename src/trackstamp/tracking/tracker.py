@@ -730,7 +730,7 @@ class Tracker:
                  pair_dir_min_speed_mps: float = 0.5, centre_inherit: bool = False,
                  chain_speed_min_span_s: float = 0.0, centre_heir_min_age_s: float = 0.0,
                  centre_heir_walkers: bool = False, travel_min_m: float = 0.0,
-                 travel_min_age_s: float = 2.0) -> None:
+                 travel_min_age_s: float = 2.0, centre_inherit_with_pairs: bool = False) -> None:
         self.motion_model = motion_model
         self.centroid_noise = centroid_noise  # per-track association sigma (helper DATMO)
         self.associator = associator
@@ -783,6 +783,7 @@ class Tracker:
         self.pair_max_cos = pair_max_cos  # the runs abreast of a claiming track's velocity (1: not checked)
         self.pair_dir_min_speed_mps = pair_dir_min_speed_mps  # ... of one at least this fast
         self.centre_inherit = centre_inherit  # a centre-rule track beside a walker: an heir, as a cut run's
+        self.centre_inherit_with_pairs = centre_inherit_with_pairs  # ... also with split_pairs on
         self.centre_heir_min_age_s = centre_heir_min_age_s  # ... settled at this age (0: persistency.min_age_s)
         self.centre_heir_walkers = centre_heir_walkers  # ... only when it and its parent walk (never fast)
         self.travel_min_m = travel_min_m  # > 0: a track that stayed this close to its birth is not persistent ...
@@ -874,7 +875,7 @@ class Tracker:
                    "pair_exclusion_m", "pair_grace_s", "pair_min_gap_m", "pair_max_extent_m",
                    "pair_inherit_persistency", "pair_inherit_min_redetected", "pair_parent_m", "pair_max_cos",
                    "pair_dir_min_speed_mps", "centre_inherit", "chain_speed_min_span_s", "centre_heir_min_age_s",
-                   "centre_heir_walkers", "travel_min_m", "travel_min_age_s")
+                   "centre_heir_walkers", "travel_min_m", "travel_min_age_s", "centre_inherit_with_pairs")
         return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise,
                    **{k: getattr(cfg, k) for k in options})
 
@@ -1156,14 +1157,22 @@ class Tracker:
                 parents = None
                 if peeled is not None and self._pairs_on and self.pair_inherit_persistency and pos.shape[0]:
                     parents = self._pair_parents(new, peeled, centroids, pos, small)
-                elif self._centre_heirs_on and pos.shape[0]:
-                    parents = self._centre_parents(new, centroids, pos, kept_updated)
+                centre_parents = None
+                if self._centre_heirs_on and pos.shape[0]:
+                    centre_parents = self._centre_parents(new, centroids, pos, kept_updated)
+                if centre_parents is not None and peeled is not None:  # pairs on too: cut runs keep theirs
+                    centre_parents[peeled[new]] = -1
+                    if parents is not None:
+                        centre_parents = np.where(peeled[new], parents, centre_parents)
+                    parents = centre_parents if (centre_parents >= 0).any() else None
+                elif centre_parents is not None:
+                    parents = centre_parents
                 observations.extend(self._initiate(stamp_s, new, centroids, batch, odom_T_base, parents))
                 if self.pair_grace_s > 0 and peeled is not None and self._pairs_on:
                     for tid in self._ids[-new.size:][peeled[new]].tolist():
                         self._pair_born[int(tid)] = stamp_s
-                elif self.pair_grace_s > 0 and parents is not None and self._centre_heirs_on:
-                    for tid in self._ids[-new.size:][parents >= 0].tolist():
+                if self.pair_grace_s > 0 and centre_parents is not None:
+                    for tid in self._ids[-new.size:][centre_parents >= 0].tolist():
                         self._pair_born[int(tid)] = stamp_s
                 if self.centroid_noise is not None:
                     self.centroid_noise.observe(stamp_s, self._ids[-new.size:], np.ones(new.size, bool), centroids[new])
@@ -1469,8 +1478,10 @@ class Tracker:
     @property
     def _centre_heirs_on(self) -> bool:
         """Whether tracks started by the initiator's centre rule beside a walker are heirs
-        (``centre_inherit`` with ``centre_exclusion_m`` set and :func:`split_pairs` off)."""
-        return self.centre_inherit and getattr(self.initiator, "centre_exclusion_m", 0.0) > 0 and not self._pairs_on
+        (``centre_inherit`` with ``centre_exclusion_m`` set, and :func:`split_pairs` off or
+        ``centre_inherit_with_pairs``: then a cut run's track keeps its cut-run parent)."""
+        return (self.centre_inherit and getattr(self.initiator, "centre_exclusion_m", 0.0) > 0
+                and (not self._pairs_on or self.centre_inherit_with_pairs))
 
     def _centre_parents(self, new: np.ndarray, centroids: np.ndarray, pos: np.ndarray,
                         updated: np.ndarray) -> np.ndarray | None:
