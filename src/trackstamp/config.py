@@ -770,7 +770,25 @@ class TrackerConfig(_Section):
                                             "with the pairs' cut on, only the cut runs' tracks are heirs): a "
                                             "second walker whose returns are a measurement of their own (a beam "
                                             "between the two hits the background) gets its track from the centre "
-                                            "rule, not from a cut")
+                                            "rule, not from a cut. Session 21 (helper PAIR11), tracker replay, "
+                                            "tuning logs, seeds 0-3 / 4-7, all with the pair switches (centre "
+                                            "0.4, explained 0.3, centre_inherit, pair_span_m 0.55; HEAD without "
+                                            "them: MOTA 0.732 / 0.731, IDF1 0.732 / 0.728, false positives a log "
+                                            "288 / 300, moving persistent 0.825 / 0.829, clutter 0.021 / 0.024): "
+                                            "switches alone 0.758 / 0.758, 0.724 / 0.729, 397 / 404, 0.767 / "
+                                            "0.759, 0.022 / 0.021; + this 0.759 / 0.754, 0.720 / 0.719, 445 / 483, "
+                                            "0.816 / 0.799, 0.021 / 0.023; + this + centre_heir_walkers + "
+                                            "init_centre_max_cos 0.7: 0.758 / 0.761, 0.733 / 0.733, 369 / 387, "
+                                            "0.811 / 0.802, 0.022 / 0.021. Validation once (campus 53/44, crowded "
+                                            "41, seeds 0-3; HEAD 0.783, moving persistent 0.842, clutter 0.022): "
+                                            "switches alone 0.789, 0.700, 0.029; + the three 0.785, 0.795, 0.034. "
+                                            "Downstream, the three + switches re-streamed (tracker seed 0, fast CV, "
+                                            "HEAD -> on): 3401/3402 persistent stamped tracks 595 -> 671 "
+                                            "(pedestrians 273 -> 341), labels 96.19 +- 0.82 -> 96.39 +- 0.03, "
+                                            "combined UL 98.13 -> 98.25, laser SVM UL 96.30 -> 96.17; 3201/3202 "
+                                            "661 -> 743 (302 -> 391), labels 97.79 +- 0.40 -> 97.37 +- 0.24, "
+                                            "combined UL 98.88 -> 99.06, laser SVM UL 97.63 -> 97.47. Off: no "
+                                            "MOTA gain beyond the switches' own, moving persistent below HEAD's")
 
 
 class PersistencyConfig(_Section):
