@@ -1160,7 +1160,7 @@ class Tracker:
                 centre_parents = None
                 if self._centre_heirs_on and pos.shape[0]:
                     centre_parents = self._centre_parents(new, centroids, pos, kept_updated)
-                if centre_parents is not None and peeled is not None:  # pairs on too: cut runs keep theirs
+                if centre_parents is not None and peeled is not None and self._pairs_on:  # cut runs keep theirs
                     centre_parents[peeled[new]] = -1
                     if parents is not None:
                         centre_parents = np.where(peeled[new], parents, centre_parents)
