@@ -17,35 +17,27 @@ Run: ``/work/venv/bin/python tests/tracking/fp_decompose.py LOG [LOG ...] [--see
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import motmetrics as mm
 import numpy as np
 import pandas as pd
-from replay_tracker import load, replay, score  # sibling script
-from threadpoolctl import threadpool_limits
+from replay_tracker import (  # sibling script
+    moving_events,
+    over_seeds,
+    replay_job,
+    score,
+    seeded_parser,
+)
 
-from trackstamp.config import TrackstampConfig
 from trackstamp.evaluation import metrics as M
-from trackstamp.io.groundtruth import read_groundtruth
-from trackstamp.learning.profile import load_default_profile
-from trackstamp.records import Pose2D
 
 CATS = ("dup", "near", "static_obj", "on_true_track", "false_track")
 
 
 def decompose(log: Path, data: dict, obs: pd.DataFrame, tracks: pd.DataFrame) -> dict:
-    gt = read_groundtruth(log / "groundtruth.parquet")
-    inp = M._inputs(obs, gt, max_range_m=30.0, fov_deg=180.5, moving_speed_mps=0.3,
-                    tracks=tracks[["track_id", "persistent"]], base_T_sensor=Pose2D(*data["base_T_laser"]),
-                    min_returns=1, persistent_only=True)
-    pairs = M._all_pairs(inp)
-    ev = M._subset_events(inp.masks["moving"], inp.hyp_ok["moving"][pairs.obs], True, pairs, 1.0)
-    row = mm.metrics.create().compute(ev, metrics=["mota", "idf1", "num_objects", "num_misses", "num_false_positives",
+    _gt, inp, pairs, e = moving_events(log, data, obs, tracks)
+    row = mm.metrics.create().compute(e.set_index(["FrameId", "Event"]), metrics=["mota", "idf1", "num_objects", "num_misses", "num_false_positives",
                                                    "num_switches", "idtp", "idfp", "idfn", "num_fragmentations"],
                                       return_dataframe=False)
     # per observation (pairs.obs order): nearest moving-in-subset distance, nearest static-object distance
@@ -62,7 +54,6 @@ def decompose(log: Path, data: dict, obs: pd.DataFrame, tracks: pd.DataFrame) ->
         k = k[order]
         first = np.r_[True, pairs.obs_pos[k][1:] != pairs.obs_pos[k][:-1]]
         near_obj[pairs.obs_pos[k[first]]] = pairs.gt_id[pairs.gt[k[first]]]
-    e = ev.reset_index()
     fp = e[e["Type"] == "FP"][["FrameId", "HId"]].to_numpy(np.int64)
     matched = e[e["Type"].isin(["MATCH", "SWITCH"])][["FrameId", "HId", "OId"]].to_numpy(np.int64)
     # map (frame, hyp) -> position in pairs.obs order
@@ -102,32 +93,17 @@ def decompose(log: Path, data: dict, obs: pd.DataFrame, tracks: pd.DataFrame) ->
 
 
 def _one(job: tuple[str, int, str]) -> tuple[str, int, dict]:
-    log, seed, overrides = job
-    with threadpool_limits(1):
-        a = load_default_profile().transition_array()
-        cfg = TrackstampConfig().updated(json.loads(overrides)).updated({"tracker": {"random_state": seed}})
-        data = load(Path(log), TrackstampConfig(), a)
-        obs, tracks, _ = replay(data, cfg, a)
-        out = decompose(Path(log), data, obs, tracks)
-        p = score(Path(log), data, obs, tracks)["persistency"] or {}
-        out["pers_mov"] = p.get("fraction_moving_persistent", np.nan)
-        out["pers_stat"] = p.get("fraction_static_persistent", np.nan)
-        return Path(log).name, seed, out
+    log, data, obs, tracks = replay_job(job)
+    out = decompose(log, data, obs, tracks)
+    p = score(log, data, obs, tracks)["persistency"] or {}
+    out["pers_mov"] = p.get("fraction_moving_persistent", np.nan)
+    out["pers_stat"] = p.get("fraction_static_persistent", np.nan)
+    return log.name, job[1], out
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("logs", nargs="+", type=Path)
-    ap.add_argument("--set", default="{}")
-    ap.add_argument("--seeds", type=int, default=4)
-    ap.add_argument("--seed-start", type=int, default=0)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--out", type=Path, default=None, help="parquet of every (log, seed) row")
-    args = ap.parse_args()
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    jobs = [(str(lg), s, args.set) for lg in args.logs for s in range(args.seed_start, args.seed_start + args.seeds)]
-    with ProcessPoolExecutor(args.workers) as ex:
-        res = list(ex.map(_one, jobs))
+    args = seeded_parser(4, "parquet of every (log, seed) row").parse_args()
+    res = over_seeds(_one, args)
     df = pd.DataFrame([{"log": n, "seed": s, **d} for n, s, d in res])
     if args.out is not None:
         df.to_parquet(args.out)

@@ -16,21 +16,12 @@ Run: ``python tests/tracking/miss_decompose.py LOG [LOG ...] [--seeds N] [--set 
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from replay_tracker import load, replay  # sibling script
-from threadpoolctl import threadpool_limits
+from replay_tracker import moving_events, over_seeds, replay_job, seeded_parser  # sibling script
 
-from trackstamp.config import TrackstampConfig
-from trackstamp.evaluation import metrics as M
-from trackstamp.io.groundtruth import read_groundtruth
-from trackstamp.learning.profile import load_default_profile
 from trackstamp.records import Pose2D
 
 CATS = ("pers_taken", "pers_off_box", "nonpers", "before_first", "gap_coast", "gap_refrag", "after_last", "never")
@@ -38,13 +29,8 @@ CATS = ("pers_taken", "pers_off_box", "nonpers", "before_first", "gap_coast", "g
 
 def decompose(log: Path, data: dict, obs: pd.DataFrame, tracks: pd.DataFrame) -> pd.DataFrame:
     """One row per missed ground-truth row: its category, class, range, returns."""
-    gt = read_groundtruth(log / "groundtruth.parquet")
-    inp = M._inputs(obs, gt, max_range_m=30.0, fov_deg=180.5, moving_speed_mps=0.3,
-                    tracks=tracks[["track_id", "persistent"]], base_T_sensor=Pose2D(*data["base_T_laser"]),
-                    min_returns=1, persistent_only=True)
-    pairs = M._all_pairs(inp)
+    gt, inp, pairs, ev = moving_events(log, data, obs, tracks)
     mask = inp.masks["moving"]
-    ev = M._subset_events(mask, inp.hyp_ok["moving"][pairs.obs], True, pairs, 1.0).reset_index()
     hyp = inp.hyp_ok["moving"][pairs.obs][pairs.obs_pos]  # per pair
     n = len(gt)
     d_pers, d_non = np.full(n, np.inf), np.full(n, np.inf)
@@ -87,28 +73,13 @@ def decompose(log: Path, data: dict, obs: pd.DataFrame, tracks: pd.DataFrame) ->
 
 
 def _one(job: tuple[str, int, str]) -> tuple[str, int, pd.DataFrame]:
-    log, seed, overrides = job
-    with threadpool_limits(1):
-        a = load_default_profile().transition_array()
-        cfg = TrackstampConfig().updated(json.loads(overrides)).updated({"tracker": {"random_state": seed}})
-        data = load(Path(log), TrackstampConfig(), a)
-        obs, tracks, _ = replay(data, cfg, a)
-        return Path(log).name, seed, decompose(Path(log), data, obs, tracks)
+    log, data, obs, tracks = replay_job(job)
+    return log.name, job[1], decompose(log, data, obs, tracks)
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("logs", nargs="+", type=Path)
-    ap.add_argument("--set", default="{}")
-    ap.add_argument("--seeds", type=int, default=2)
-    ap.add_argument("--seed-start", type=int, default=0)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--out", type=Path, default=None, help="parquet of every missed row")
-    args = ap.parse_args()
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    jobs = [(str(lg), s, args.set) for lg in args.logs for s in range(args.seed_start, args.seed_start + args.seeds)]
-    with ProcessPoolExecutor(args.workers) as ex:
-        res = list(ex.map(_one, jobs))
+    args = seeded_parser(2, "parquet of every missed row").parse_args()
+    res = over_seeds(_one, args)
     df = pd.concat([d.assign(log=n, seed=s) for n, s, d in res], ignore_index=True)
     if args.out is not None:
         df.to_parquet(args.out)

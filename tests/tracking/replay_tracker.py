@@ -103,6 +103,61 @@ def score(log: Path, data: dict, obs: pd.DataFrame, tracks: pd.DataFrame) -> dic
     return conf
 
 
+def moving_events(log: Path, data: dict, obs: pd.DataFrame, tracks: pd.DataFrame) -> tuple:
+    """(ground truth, the evaluation's inputs, its pairs, the moving subset's CLEAR MOT events as a
+    flat table), scored as :func:`score` scores: the experiment scripts' common start."""
+    from trackstamp.evaluation import metrics as M
+
+    gt = read_groundtruth(log / "groundtruth.parquet")
+    inp = M._inputs(obs, gt, max_range_m=30.0, fov_deg=180.5, moving_speed_mps=0.3,
+                    tracks=tracks[["track_id", "persistent"]], base_T_sensor=Pose2D(*data["base_T_laser"]),
+                    min_returns=1, persistent_only=True)
+    pairs = M._all_pairs(inp)
+    ev = M._subset_events(inp.masks["moving"], inp.hyp_ok["moving"][pairs.obs], True, pairs, 1.0)
+    return gt, inp, pairs, ev.reset_index()
+
+
+def replay_job(job: tuple[str, int, str]) -> tuple[Path, dict, pd.DataFrame, pd.DataFrame]:
+    """One (log, tracker seed, JSON overrides) job of :func:`over_seeds`: (log, recorded input,
+    observations, tracks), one thread."""
+    import json
+
+    from threadpoolctl import threadpool_limits
+
+    from trackstamp.learning.profile import load_default_profile
+
+    log, seed, overrides = job
+    with threadpool_limits(1):
+        a = load_default_profile().transition_array()
+        cfg = TrackstampConfig().updated(json.loads(overrides)).updated({"tracker": {"random_state": seed}})
+        data = load(Path(log), TrackstampConfig(), a)
+        obs, tracks, _ = replay(data, cfg, a)
+    return Path(log), data, obs, tracks
+
+
+def seeded_parser(seeds: int, out_help: str) -> argparse.ArgumentParser:
+    """The experiment scripts' arguments: logs, ``--set JSON``, ``--seeds``, ``--seed-start``,
+    ``--workers``, ``--out PARQUET``."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("logs", nargs="+", type=Path)
+    ap.add_argument("--set", default="{}")
+    ap.add_argument("--seeds", type=int, default=seeds)
+    ap.add_argument("--seed-start", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=None, help=out_help)
+    return ap
+
+
+def over_seeds(one, args: argparse.Namespace) -> list:
+    """``one((log, seed, overrides))`` for every log and tracker seed, in ``args.workers`` processes."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    jobs = [(str(lg), s, args.set) for lg in args.logs for s in range(args.seed_start, args.seed_start + args.seeds)]
+    with ProcessPoolExecutor(args.workers) as ex:
+        return list(ex.map(one, jobs))
+
+
 def main() -> None:
     global CACHE
     ap = argparse.ArgumentParser()

@@ -283,6 +283,7 @@ from trackstamp.tracking.association import SampleJPDA
 from trackstamp.tracking.association import _pairwise_sum as _assoc_pairwise_sum
 from trackstamp.tracking.centroid_noise import CentroidJitter, TrackSigmaJPDA
 from trackstamp.tracking.chains import MotionChains, vacated
+from trackstamp.tracking.chains import _compact_kernel as _compact_rows_kernel
 from trackstamp.tracking.deleter import PersistencyDeleter
 from trackstamp.tracking.initiator import DynamicSegmentInitiator, _Blocks
 from trackstamp.tracking.measurements import (
@@ -540,19 +541,6 @@ def _oldest_missed_kernel(t_last_update, stamp, max_missed):  # pragma: no cover
         if x < lo:
             lo = x
     return stamp - lo > max_missed
-
-
-@njit(cache=True)
-def _compact_rows_kernel(a, keep):  # pragma: no cover - compiled
-    """Move the rows of ``a`` (n, r) that ``keep`` (n,) marks to its first rows, in order, in place
-    (``a[keep]`` written into ``a``'s own first rows: the particles' buffer keeps its spare rows)."""
-    w = 0
-    for i in range(a.shape[0]):
-        if keep[i]:
-            if w != i:
-                for k in range(a.shape[1]):
-                    a[w, k] = a[i, k]
-            w += 1
 
 
 @njit(cache=True)
