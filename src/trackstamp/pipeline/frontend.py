@@ -879,13 +879,14 @@ class FrontEnd:
 
     @staticmethod
     def _buffer_rows(observations: list[TrackObservation], odom_T_laser: Pose2D, bufs: list[TrackBuffer], ends: list,
-                     odom_pts: np.ndarray, vel: np.ndarray, headings: np.ndarray, history: np.ndarray, packed: tuple
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
+                     odom_pts: np.ndarray, vel: np.ndarray, headings: np.ndarray, history: np.ndarray, packed: tuple,
+                     flags: list | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
         """``_track_rows``' appends to the observations' buffers (``bufs``, in their order; ``ends``
-        the cumulated point counts); returns ``_track_rows``' result."""
+        the cumulated point counts; ``flags``: their edge-occlusion flags, appended too when given);
+        returns ``_track_rows``' result."""
         sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
         a = 0
-        for obs, buf, e, row in zip(observations, bufs, ends, history, strict=True):
+        for k, (obs, buf, e, row) in enumerate(zip(observations, bufs, ends, history, strict=True)):
             # _buffer's appends (TrackBuffer.add written out), then _history's heading and row
             buf.stamps_s.append(float(obs.stamp_s))
             buf.points_odom_m.append(odom_pts[a:e].copy())
@@ -895,6 +896,8 @@ class FrontEnd:
             if speed > buf.max_speed_mps:
                 buf.max_speed_mps = speed
             buf.history = row  # (the fresh headings are in the store already)
+            if flags is not None:
+                buf.edge_occluded.append(flags[k])
             a = e
         return vel, headings, history, packed
 
@@ -930,28 +933,13 @@ class FrontEnd:
         if out is None:
             return None
         vel, odom_pts, headings, history = out
+        bufs = [buffers[t] for t in want.tolist()]
         if scan is None or "_record_occlusion" in self.__dict__:  # (a caller's own occlusion record: it runs)
-            bufs = [buffers[t] for t in want.tolist()]
             return self._buffer_rows(observations, odom_T_laser, bufs, ends.tolist(), odom_pts, vel, headings,
                                      history, (bufs, [beams], counts))
         flags = occluded_edges_packed(scan.ranges_m, beams, counts).tolist()
-        sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
-        stamp = float(observations[0].stamp_s)  # the tracker's stamp of the scan, a float, on every record
-        a = 0
-        for obs, tid, e, row, f in zip(observations, want.tolist(), ends.tolist(), history, flags, strict=True):
-            # _buffer_rows' appends (the records' speeds are Python floats), then _record_occlusion's
-            buf = buffers[tid]
-            buf.stamps_s.append(stamp)
-            buf.points_odom_m.append(odom_pts[a:e].copy())
-            buf.sensor_odom_m.append(sensor)
-            speed = obs.speed_mps
-            buf.speeds_mps.append(speed)
-            if speed > buf.max_speed_mps:
-                buf.max_speed_mps = speed
-            buf.history = row
-            buf.edge_occluded.append(f)
-            a = e
-        return vel, headings, history, _OCCLUSION_DONE
+        return self._buffer_rows(observations, odom_T_laser, bufs, ends.tolist(), odom_pts, vel, headings, history,
+                                 _OCCLUSION_DONE, flags)
 
     def _note_slots(self, buf: TrackBuffer) -> None:
         """Keep ``buf``'s heading row and extents slot in ``_slots_by_id`` (grown by doubling; an id

@@ -485,7 +485,6 @@ class MotionChains:
         in each array's buffer (``_compact_kernel``; the arrays stay views of their buffers' first
         rows), or indexed (``a[keep]``) for an array that is not such a view. The same values."""
         bases = self._bases
-        m = -1
         for name in _CHAIN_ARRAYS:
             cur = getattr(self, name)
             base = bases.get(name)
