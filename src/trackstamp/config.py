@@ -789,6 +789,18 @@ class TrackerConfig(_Section):
                                             "661 -> 743 (302 -> 391), labels 97.79 +- 0.40 -> 97.37 +- 0.24, "
                                             "combined UL 98.88 -> 99.06, laser SVM UL 97.63 -> 97.47. Off: no "
                                             "MOTA gain beyond the switches' own, moving persistent below HEAD's")
+    # session 22 (lead): a new track's measurements from before its birth (tracking/backfill.py)
+    backfill_s: float = Field(2.0, ge=0, description="once a track is backfill_fit_s old, the scans up to this long "
+                              "before its birth are walked back along the line of its first updates, and the "
+                              "measurement no track took nearest that line (within backfill_gate_m) in each is "
+                              "reported as the track's (observations.parquet's backfilled rows; the filter, HMM "
+                              "and verdicts are unchanged; 0: off). Tracker replays, tuning logs, seed 0 / seeds "
+                              "1-3: MOTA 0.737 -> 0.782 / 0.730 -> 0.774; validation seeds 0-1 0.783 -> 0.815 "
+                              "(tracking/backfill.py has the figures)")
+    backfill_fit_s: float = Field(0.6, gt=0, description="... the span of first updates the line is fitted to (at "
+                                  "least 4 updates over 0.3 s)")
+    backfill_gate_m: float = Field(0.5, gt=0, description="... how far from the line a measurement may lie")
+    backfill_max_missed: int = Field(8, ge=1, description="... the walk ends after this many scans in a row without one")
 
 
 class PersistencyConfig(_Section):

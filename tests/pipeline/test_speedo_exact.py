@@ -118,7 +118,7 @@ def test_frame_result_without_init_equals_the_constructor(crowded_log):
         for k, fr in enumerate(lg.frames()):
             r = fe.process(fr)
             ref = FrameResult(r.frame_index, r.stamp_s, r.odom_T_base, r.observations, r.samples, r.has_image,
-                              r.pose_estimated, r.velocities_base_mps)
+                              r.pose_estimated, r.velocities_base_mps, r.backfilled)
             assert type(r) is FrameResult and vars(r).keys() == vars(ref).keys()
             assert all(getattr(r, n) is getattr(ref, n) for n in vars(ref))
             if k > 20:

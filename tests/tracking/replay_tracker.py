@@ -66,10 +66,11 @@ def load(log: Path, config: TrackstampConfig, a: np.ndarray, force: bool = False
 
 
 def replay(data: dict, config: TrackstampConfig, a: np.ndarray) -> tuple[pd.DataFrame, pd.DataFrame, float]:
-    """(observations t_s, track_id, x_m, y_m (base_link centroid), redetected; tracks table;
-    tracker CPU ms per scan)."""
+    """(observations t_s, track_id, x_m, y_m (base_link centroid), redetected, backfilled (the
+    tracker's ``last_backfilled`` rows, after the others); tracks table; tracker CPU ms per scan)."""
     tracker = Tracker.from_config(config.tracker, config.persistency, a)
     rows_t, rows_id, rows_x, rows_y, rows_r = [], [], [], [], []
+    rows_b: list[tuple] = []
     cpu = 0.0
     for stamp, pts, beams, pdyn, bounds, pose in data["scans"]:
         batch = SegmentBatch(stamp, pts, beams, pdyn, bounds)
@@ -83,9 +84,21 @@ def replay(data: dict, config: TrackstampConfig, a: np.ndarray) -> tuple[pd.Data
             rows_x.append(float(c[0]))
             rows_y.append(float(c[1]))
             rows_r.append(bool(o.redetected))
+        for o in tracker.last_backfilled:  # observations from before their tracks' births
+            c = o.segment.points_base_m.mean(axis=0)
+            rows_b.append((o.stamp_s, o.track_id, float(c[0]), float(c[1])))
     summaries = tracker.finish()
+    n = len(rows_t)
+    if rows_b:
+        b = np.array(rows_b)
+        rows_t.extend(b[:, 0].tolist())
+        rows_id.extend(b[:, 1].astype(np.int64).tolist())
+        rows_x.extend(b[:, 2].tolist())
+        rows_y.extend(b[:, 3].tolist())
+        rows_r.extend([False] * len(rows_b))
     obs_df = pd.DataFrame({"t_s": np.asarray(rows_t, dtype=np.float64), "track_id": np.asarray(rows_id, np.int64),
-                           "x_m": rows_x, "y_m": rows_y, "redetected": rows_r})
+                           "x_m": rows_x, "y_m": rows_y, "redetected": rows_r,
+                           "backfilled": np.arange(len(rows_t)) >= n})
     tracks = pd.DataFrame({"track_id": [s.track_id for s in summaries],
                            "persistent": np.array([s.persistent for s in summaries], dtype=bool),
                            "n_scans": [s.n_scans for s in summaries],

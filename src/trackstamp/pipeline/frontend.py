@@ -72,7 +72,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -608,6 +608,9 @@ class FrameResult:
     pose_estimated: bool
     velocities_base_mps: np.ndarray | None = None
     """(len(observations), 2) each observed track's velocity in base_link (``FrontEnd.velocities``)."""
+    backfilled: Sequence[TrackObservation] = ()
+    """Observations found this scan for young tracks at stamps before their births (the tracker's
+    ``last_backfilled``, ``tracking/backfill.py``); each carries its own stamp and pose."""
 
 
 class FrontEnd:
@@ -741,7 +744,8 @@ class FrontEnd:
         out = object.__new__(FrameResult)  # FrameResult(...) without its frozen __init__ (nothing to check)
         out.__dict__.update(frame_index=frame.index, stamp_s=scan.stamp_s, odom_T_base=odom_T_base,
                             observations=observations, samples=samples, has_image=frame.image is not None,
-                            pose_estimated=estimated, velocities_base_mps=velocities)
+                            pose_estimated=estimated, velocities_base_mps=velocities,
+                            backfilled=getattr(self.tracker, "last_backfilled", ()))
         return out
 
     def _record_occlusion(self, scan, observations: list[TrackObservation],

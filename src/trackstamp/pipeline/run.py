@@ -58,6 +58,9 @@ class StreamResult:
     n_frames: int
     n_images: int
     pose_source: str
+    backfilled: pd.DataFrame | None = None
+    """Observations found later at stamps before their tracks' births (the tracker's backfill;
+    the columns of ``observations``): ``finish_tables`` adds them to the written table."""
 
 
 @dataclass
@@ -83,6 +86,7 @@ class LiveStream:
     observations: ObservationRows
     samples: SampleRows
     sensor_xy_base_m: np.ndarray
+    backfilled: ObservationRows = field(default_factory=ObservationRows)
 
 
 def stream_log(log_path: Path, config: TrackstampConfig, transition_matrix: np.ndarray, *,
@@ -118,6 +122,7 @@ def stream_log(log_path: Path, config: TrackstampConfig, transition_matrix: np.n
             result = fe.process(frame)
             first = len(live.samples)
             live.observations.add(result)
+            live.backfilled.extend(result.backfilled, False)
             live.samples.add(result)
             if on_frame is not None:
                 on_frame(result, live, first)
@@ -131,7 +136,7 @@ def stream_log(log_path: Path, config: TrackstampConfig, transition_matrix: np.n
         mount = tuple(float(v) for v in lg.calibration.base_T_laser.to_pose2d().as_array())
         pose_source = lg.roles.pose_kind if lg.has_pose else "scan registration"
     return StreamResult(live.observations.frame(), live.samples, live.collector, sensor, mount, fov_deg, n_frames,
-                        n_images, pose_source)
+                        n_images, pose_source, live.backfilled.frame())
 
 
 def finish_tables(stream: StreamResult, tracks: pd.DataFrame, features: pd.DataFrame, ul: pd.Series,
@@ -146,11 +151,22 @@ def finish_tables(stream: StreamResult, tracks: pd.DataFrame, features: pd.DataF
     for j, col in enumerate(P_COLUMNS):
         tracks[col] = p_tracks[:, j]
     tracks["label"] = np.array(LABELS, dtype=object)[np.argmax(p_tracks, axis=1)] if len(tracks) else []
-    obs = stream.observations
+    obs = with_backfilled(stream)
     by_track = tracks.set_index("track_id")
     for col in ("label", *P_COLUMNS):
         obs[col] = by_track[col].reindex(obs["track_id"]).to_numpy()
     return tracks, obs
+
+
+def with_backfilled(stream: StreamResult) -> pd.DataFrame:
+    """The stream's observations and its backfilled ones in one table by time (column
+    ``backfilled``); the tracker's own rows keep their order."""
+    obs = stream.observations.assign(backfilled=False)
+    extra = stream.backfilled
+    if extra is None or not len(extra):
+        return obs
+    both = pd.concat([obs, extra.assign(backfilled=True)], ignore_index=True)
+    return both.sort_values("t_s", kind="stable", ignore_index=True)
 
 
 def unsupervised_track_labels(features: pd.DataFrame, profile: DesignProfile,

@@ -6,6 +6,7 @@ crops are kept JPEG-encoded (a few kB each), so a long log costs its tables, not
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -13,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from trackstamp.pipeline.frontend import FrameResult
+from trackstamp.records import TrackObservation
 
 
 @dataclass
@@ -32,7 +34,11 @@ class ObservationRows:
     points_y_m: list[np.ndarray] = field(default_factory=list)
 
     def add(self, result: FrameResult) -> None:
-        obs = result.observations
+        """The frame's observations."""
+        self.extend(result.observations, result.has_image)
+
+    def extend(self, obs: Sequence[TrackObservation], has_image: bool) -> None:
+        """Observations, each at its own stamp and pose (a frame's, or backfilled ones)."""
         if not obs:
             return
         c = np.array([o.segment.points_base_m.mean(axis=0) for o in obs])
@@ -53,7 +59,7 @@ class ObservationRows:
             self.speed_mps.append(float(o.speed_mps))
             self.persistency.append(float(o.persistency))
             self.redetected.append(bool(o.redetected))
-            self.has_image.append(result.has_image)
+            self.has_image.append(has_image)
             self.points_x_m.append(p[:, 0].astype(np.float32))
             self.points_y_m.append(p[:, 1].astype(np.float32))
 

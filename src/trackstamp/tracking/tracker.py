@@ -281,6 +281,7 @@ from numba import njit
 from trackstamp.records import Pose2D, Segment, SegmentBatch, TrackObservation
 from trackstamp.tracking.association import SampleJPDA
 from trackstamp.tracking.association import _pairwise_sum as _assoc_pairwise_sum
+from trackstamp.tracking.backfill import PreBirthBackfill
 from trackstamp.tracking.centroid_noise import CentroidJitter, TrackSigmaJPDA
 from trackstamp.tracking.chains import MotionChains, vacated
 from trackstamp.tracking.chains import _compact_kernel as _compact_rows_kernel
@@ -745,8 +746,15 @@ class Tracker:
                  pair_dir_min_speed_mps: float = 0.5, centre_inherit: bool = False,
                  chain_speed_min_span_s: float = 0.0, centre_heir_min_age_s: float = 0.0,
                  centre_heir_walkers: bool = False, travel_min_m: float = 0.0,
-                 travel_min_age_s: float = 2.0, centre_inherit_with_pairs: bool = False) -> None:
+                 travel_min_age_s: float = 2.0, centre_inherit_with_pairs: bool = False,
+                 backfill: PreBirthBackfill | None = None) -> None:
         self.motion_model = motion_model
+        self.backfill = backfill
+        """Each new track's measurements from before its birth, found once it is a little older
+        (``tracking/backfill.py``; None: off)."""
+        self.last_backfilled: list[TrackObservation] = []
+        """The last step's backfilled observations (stamps before their tracks' births; oldest
+        first per track)."""
         self.centroid_noise = centroid_noise  # per-track association sigma (helper DATMO)
         self.associator = associator
         self.initiator = initiator
@@ -896,7 +904,9 @@ class Tracker:
                    "pair_inherit_persistency", "pair_inherit_min_redetected", "pair_parent_m", "pair_max_cos",
                    "pair_dir_min_speed_mps", "centre_inherit", "chain_speed_min_span_s", "centre_heir_min_age_s",
                    "centre_heir_walkers", "travel_min_m", "travel_min_age_s", "centre_inherit_with_pairs")
-        return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise,
+        backfill = PreBirthBackfill(cfg.backfill_s, cfg.backfill_fit_s, cfg.backfill_gate_m,
+                                    cfg.backfill_max_missed) if cfg.backfill_s > 0 else None
+        return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise, backfill=backfill,
                    **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
@@ -1216,6 +1226,8 @@ class Tracker:
         else:
             ids_o = seg_o = _NO_ROWS
         self.last_observed = (observations, ids_o, seg_o, batch, odom_T_base)
+        if self.backfill is not None:
+            self.last_backfilled = self.backfill.push(stamp_s, batch, odom_T_base, centroids, ids_o, seg_o)
         return observations
 
     def _pose_cs(self, pose: Pose2D) -> tuple:
