@@ -78,3 +78,17 @@ def test_owners_equal_the_per_scan_rule():
         want = key.loc[pd.MultiIndex.from_arrays([near[have], got["gt_object_id"][have]]), "label"].to_numpy()
         assert (got["gt_label"][have].to_numpy() == want).all()
     assert n_owned > 50 and n_none > 20  # both outcomes exercised
+
+
+def test_owners_do_not_depend_on_the_index():
+    """A filtered table (observations without their backfilled rows) keeps gaps in its index:
+    each row keeps the owner it has in a fresh index (session 22: the owners were aligned on
+    the index, so a filtered table got other rows' owners)."""
+    obs, gt = _scene(SEED)
+    plain = observation_truth(obs, gt)
+    rng = np.random.default_rng(SEED)
+    gapped = obs.set_axis(np.sort(rng.choice(10 * len(obs), len(obs), replace=False)))
+    got = observation_truth(gapped, gt)
+    assert got.index.equals(gapped.index)
+    assert got["gt_object_id"].tolist() == plain["gt_object_id"].tolist()
+    assert got["gt_label"].tolist() == plain["gt_label"].tolist()

@@ -79,6 +79,19 @@ def test_contract_3_outputs(run_dir):
         np.testing.assert_allclose(samples[list(P_COLUMNS)].to_numpy(), laser, atol=1e-9)
 
 
+def test_backfilled_observations(run_dir):
+    """The rows found for tracks before their births: only of tracks that end persistent, each
+    before its track's first update, at most one per track and stamp, the table in time order."""
+    tracks = pd.read_parquet(run_dir / "tracks.parquet").set_index("track_id")
+    obs = pd.read_parquet(run_dir / "observations.parquet")
+    back = obs[obs["backfilled"]]
+    assert len(back) and obs["t_s"].is_monotonic_increasing
+    assert tracks.loc[back["track_id"].unique(), "persistent"].all()
+    assert (back["t_s"].to_numpy() < tracks.loc[back["track_id"], "t_start_s"].to_numpy()).all()
+    assert not obs.duplicated(["t_s", "track_id"]).any()
+    assert back["speed_mps"].isna().all() and not back["redetected"].any() and not back["has_image"].any()
+
+
 def test_model_reuse_gives_same_sample_posteriors(run_dir, sim_log):
     log, cfg = sim_log
     out2 = run_dir.parent / "run_again"

@@ -111,7 +111,7 @@ def score(log: Path, data: dict, obs: pd.DataFrame, tracks: pd.DataFrame) -> dic
     gt = read_groundtruth(log / "groundtruth.parquet")
     kw = dict(max_range_m=30.0, fov_deg=180.5, base_T_sensor=Pose2D(*data["base_T_laser"]),
               tracks=tracks[["track_id", "persistent"]])
-    hyp = obs[["t_s", "track_id", "x_m", "y_m"]]
+    hyp = obs[[c for c in ("t_s", "track_id", "x_m", "y_m", "backfilled") if c in obs.columns]]
     conf = evaluate_tracking(hyp, gt, persistent_only=True, **kw)
     return conf
 

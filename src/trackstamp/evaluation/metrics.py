@@ -288,6 +288,8 @@ def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
     with fewer than ``min_returns`` are don't-care: fully occluded objects are not misses.
     ``persistent_only``: the hypotheses are the observations of tracks that end persistent
     (the tracks the rest of the pipeline uses); persistency figures still use every track.
+    Rows flagged in an optional ``backfilled`` column (found for a track before its birth) count
+    for CLEAR MOT but not for whether the track follows a moving object.
     """
     inp = _inputs(observations, groundtruth, max_range_m=max_range_m, fov_deg=fov_deg,
                   moving_speed_mps=moving_speed_mps, tracks=tracks, base_T_sensor=base_T_sensor,
@@ -319,9 +321,16 @@ def evaluate_tracking(observations: pd.DataFrame, groundtruth: pd.DataFrame, *,
         "per_class": {lab: blocks[f"class:{lab}"] for lab in LABELS},
         "moving_per_class": {lab: blocks.get(f"moving:{lab}") for lab in LABELS},
         "persistent_only": bool(persistent_only),
-        "persistency": _persistency(observations, inp.o_view, obs_near_moving, tracks),
+        "persistency": _persistency(observations, inp.o_view & ~_backfilled(observations), obs_near_moving, tracks),
     }
     return result
+
+
+def _backfilled(obs: pd.DataFrame) -> np.ndarray:
+    """(n,) the rows a ``backfilled`` column flags (none without one)."""
+    if "backfilled" not in obs.columns:
+        return np.zeros(len(obs), dtype=bool)
+    return obs["backfilled"].to_numpy(dtype=bool)
 
 
 def _final_persistent(obs: pd.DataFrame, tracks: pd.DataFrame | None) -> pd.Series | None:

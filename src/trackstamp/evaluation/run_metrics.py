@@ -44,15 +44,19 @@ def evaluate_run_tables(tracks: pd.DataFrame, observations: pd.DataFrame, sample
     """All figures of a run. Tracking is scored twice: every track (``tracking``) and only the
     tracks confirmed persistent (``tracking_confirmed``, the tracker's output as a user sees it).
     The field of view and range are measured from ``base_T_sensor`` (the laser); ground-truth
-    rows with ``n_returns`` 0 (fully occluded) are don't-care."""
-    obs_truth = observation_truth(observations, groundtruth)
-    ttruth = track_truth(observations, obs_truth, moving_speed_mps=moving_speed_mps)
+    rows with ``n_returns`` 0 (fully occluded) are don't-care. A track's truth (its class, moving
+    or not) comes from the segments that updated it, not from its ``backfilled`` rows; tracking
+    scores every row."""
+    own = observations[~observations["backfilled"].to_numpy(dtype=bool)] if "backfilled" in observations.columns \
+        else observations
+    obs_truth = observation_truth(own, groundtruth)
+    ttruth = track_truth(own, obs_truth, moving_speed_mps=moving_speed_mps)
     tr = tracks.merge(ttruth, on="track_id", how="left")
 
     kw = dict(match_threshold_m=match_threshold_m, max_range_m=max_range_m, fov_deg=fov_deg,
               moving_speed_mps=moving_speed_mps, tracks=tracks[["track_id", "persistent"]],
               base_T_sensor=base_T_sensor)
-    hyp = observations[["t_s", "track_id", "x_m", "y_m"]]
+    hyp = observations[[c for c in ("t_s", "track_id", "x_m", "y_m", "backfilled") if c in observations.columns]]
     # one after the other: ~5 s each on the demo's 22,500 scans; two worker processes cost more
     # (start-up, copying the ground truth) than they saved (measured 23 s vs 15 s under load)
     mot, mot_confirmed = (evaluate_tracking(hyp, groundtruth, persistent_only=p, **kw) for p in (False, True))
@@ -74,8 +78,7 @@ def evaluate_run_tables(tracks: pd.DataFrame, observations: pd.DataFrame, sample
                                             tr.loc[have & tr["persistent"], "label"]),
     }
 
-    key = pd.DataFrame({"t_s": observations["t_s"], "track_id": observations["track_id"],
-                        "gt_label": obs_truth["gt_label"]})
+    key = pd.DataFrame({"t_s": own["t_s"], "track_id": own["track_id"], "gt_label": obs_truth["gt_label"]})
     s = samples.merge(key, on=["t_s", "track_id"], how="left")
     ok = s["gt_label"].notna()
     sample_cls = {}

@@ -65,7 +65,8 @@ def observation_truth(observations: pd.DataFrame, groundtruth: pd.DataFrame,
         sub = key.loc[idx]
         labels[have] = sub["label"].to_numpy()
         speeds[have] = sub["speed_mps"].to_numpy(dtype=np.float64)
-    return pd.DataFrame({"gt_object_id": pd.Series(ids, dtype=object), "gt_label": labels,
+    # the ids on obs' own index: a Series on a fresh one would be aligned on it (other rows' ids)
+    return pd.DataFrame({"gt_object_id": pd.Series(ids, dtype=object, index=obs.index), "gt_label": labels,
                          "gt_speed_mps": speeds}, index=obs.index)
 
 

@@ -151,18 +151,22 @@ def finish_tables(stream: StreamResult, tracks: pd.DataFrame, features: pd.DataF
     for j, col in enumerate(P_COLUMNS):
         tracks[col] = p_tracks[:, j]
     tracks["label"] = np.array(LABELS, dtype=object)[np.argmax(p_tracks, axis=1)] if len(tracks) else []
-    obs = with_backfilled(stream)
+    obs = with_backfilled(stream, tracks.loc[tracks["persistent"].astype(bool), "track_id"].to_numpy())
     by_track = tracks.set_index("track_id")
     for col in ("label", *P_COLUMNS):
         obs[col] = by_track[col].reindex(obs["track_id"]).to_numpy()
     return tracks, obs
 
 
-def with_backfilled(stream: StreamResult) -> pd.DataFrame:
-    """The stream's observations and its backfilled ones in one table by time (column
-    ``backfilled``); the tracker's own rows keep their order."""
+def with_backfilled(stream: StreamResult, persistent_ids: np.ndarray) -> pd.DataFrame:
+    """The stream's observations and the backfilled ones of the tracks that ended persistent
+    (``persistent_ids``) in one table by time (column ``backfilled``); the tracker's own rows keep
+    their order. Why only those: a track's history before its birth is worth reporting once the
+    track is confirmed; the others are mostly scenery (walls whose visible stretch slides)."""
     obs = stream.observations.assign(backfilled=False)
     extra = stream.backfilled
+    if extra is not None and len(extra):
+        extra = extra[extra["track_id"].isin(persistent_ids)]
     if extra is None or not len(extra):
         return obs
     both = pd.concat([obs, extra.assign(backfilled=True)], ignore_index=True)
