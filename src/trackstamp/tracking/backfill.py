@@ -39,6 +39,8 @@ from numba import njit
 
 from trackstamp.records import Pose2D, SegmentBatch, TrackObservation
 
+_ROW0, _NAN1, _FALSE1 = [0], [math.nan], [False]  # SegmentBatch.observations' per-track lists for one row
+
 
 @njit(cache=True)
 def _walk_kernel(stamps, cent, count, owner, newest, tid, t0, fit_s, back_s, gate_m, max_missed, min_updates,
@@ -119,6 +121,33 @@ def _walk_kernel(stamps, cent, count, owner, newest, tid, t0, fit_s, back_s, gat
     return k
 
 
+@njit(cache=True)
+def _push_kernel(stamps, cent, count, owner, s, stamp, centroids, ids, seg, max_id, new_ids):  # pragma: no cover
+    """Slot ``s`` := this scan (its stamp, centroids, owners); the ids above ``max_id`` (new
+    tracks), ascending and once each, into ``new_ids``; returns how many."""
+    m = centroids.shape[0]
+    stamps[s] = stamp
+    count[s] = m
+    for j in range(m):
+        cent[s, j, 0] = centroids[j, 0]
+        cent[s, j, 1] = centroids[j, 1]
+    for j in range(m):
+        owner[s, j] = -1
+    n_new = 0
+    for i in range(ids.shape[0]):
+        owner[s, seg[i]] = ids[i]
+        if ids[i] > max_id:
+            new_ids[n_new] = ids[i]
+            n_new += 1
+    new_ids[:n_new].sort()
+    k = 0
+    for i in range(n_new):  # once each (a track has one observation a scan, but be safe)
+        if k == 0 or new_ids[i] != new_ids[k - 1]:
+            new_ids[k] = new_ids[i]
+            k += 1
+    return k
+
+
 class PreBirthBackfill:
     """The tracker's recent measurements (a ring of scans) and its young tracks, walked back once
     each is ``fit_s`` old (see the module docstring). ``push`` once per tracker step."""
@@ -139,6 +168,7 @@ class PreBirthBackfill:
         self._pending: list[tuple[int, float]] = []  # (track id, first stamp), in birth order
         self._out_slot = np.zeros(n_slots, dtype=np.int64)
         self._out_j = np.zeros(n_slots, dtype=np.int64)
+        self._new_ids = np.zeros(16, dtype=np.int64)
 
     def push(self, stamp_s: float, batch: SegmentBatch, odom_T_base: Pose2D, centroids_odom_m: np.ndarray,
              ids: np.ndarray, seg: np.ndarray) -> list[TrackObservation]:
@@ -148,18 +178,14 @@ class PreBirthBackfill:
         m = int(centroids_odom_m.shape[0])
         self._make_room(stamp_s, m)
         s = self._newest = (self._newest + 1) % self._stamps.size
-        self._stamps[s] = stamp_s
-        self._count[s] = m
-        self._cent[s, :m] = centroids_odom_m
-        own = self._owner[s]
-        own[:] = -1
-        if ids.size:
-            own[seg] = ids
-            top = int(ids.max())
-            if top > self._max_id:  # track ids rise: the ones above the largest seen are new
-                for tid in np.unique(ids[ids > self._max_id]).tolist():
-                    self._pending.append((int(tid), float(stamp_s)))
-                self._max_id = top
+        if self._new_ids.size < ids.size:
+            self._new_ids = np.zeros(2 * ids.size, dtype=np.int64)
+        n_new = _push_kernel(self._stamps, self._cent, self._count, self._owner, s, float(stamp_s),
+                             centroids_odom_m, ids, seg, self._max_id, self._new_ids)
+        if n_new:
+            new = self._new_ids[:n_new].tolist()
+            self._pending.extend((tid, float(stamp_s)) for tid in new)
+            self._max_id = new[-1]  # track ids rise: the ones above the largest seen are new
         self._scans[s] = (batch, odom_T_base)
         if not self._pending or stamp_s < self._pending[0][1] + self.fit_s:
             return []
@@ -175,12 +201,11 @@ class PreBirthBackfill:
                          self._out_slot, self._out_j)
         if not k:
             return []
-        rows = []
-        for s, j in zip(self._out_slot[:k].tolist(), self._out_j[:k].tolist(), strict=True):
+        rows: list[TrackObservation] = []
+        stamps = self._stamps[self._out_slot[:k]].tolist()
+        for s, j, t in zip(self._out_slot[:k].tolist(), self._out_j[:k].tolist(), stamps, strict=True):
             batch, pose = self._scans[s]
-            rows.append(TrackObservation(stamp_s=float(self._stamps[s]), track_id=tid, segment=batch.segment(j),
-                                         odom_T_base=pose, speed_mps=math.nan, redetected=False,
-                                         persistency=math.nan))
+            rows.extend(batch.observations(_ROW0, [j], t, [tid], pose, _NAN1, _FALSE1, _NAN1))
         rows.reverse()  # oldest first
         return rows
 
@@ -196,7 +221,7 @@ class PreBirthBackfill:
             return
         order = [(self._newest + 1 + q) % n_slots for q in range(n_slots)]  # oldest first
         new_s = 2 * n_slots if grow_s else n_slots
-        new_w = max(width, 2 * m) if grow_w else width
+        new_w = max(width, m + 32) if grow_w else width
         stamps = np.full(new_s, np.nan)
         cent = np.zeros((new_s, new_w, 2))
         count = np.zeros(new_s, dtype=np.int64)
