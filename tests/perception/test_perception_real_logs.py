@@ -123,7 +123,7 @@ def _red_car_track(path):
     red = _pose_track(path, "/red_pose")
     unwrapped = np.unwrap(red[:, 3])
     cfg = TrackstampConfig()
-    rows, visible = [], []
+    rows, visible, at = [], [], {}
     with open_log(path, ReaderConfig(topics=TopicsConfig(pose="/ego_pose"))) as log:
         fe = make_front_end(cfg, log.calibration, load_default_profile().transition_array(), has_pose=True,
                             use_camera=False)
@@ -136,9 +136,11 @@ def _red_car_track(path):
             pose = np.array([[rb.x_m, rb.y_m, rb.yaw_rad]])
             pts, _ = valid_returns(frame.scan)
             visible.append(int((_box_distance(pts, np.repeat(pose, len(pts), axis=0)) < 0.05).sum()) >= 3)
-            for o in res.observations:
+            at[round(t * 1e6)] = (k, rb.x_m, rb.y_m, rb.yaw_rad)
+            # the backfilled rows (before their tracks' births) against the car where it was then
+            for o in [*res.observations, *res.backfilled]:
                 c = o.segment.points_base_m.mean(axis=0)
-                rows.append((k, o.track_id, c[0], c[1], rb.x_m, rb.y_m, rb.yaw_rad))
+                rows.append((*at[round(o.stamp_s * 1e6)][:1], o.track_id, c[0], c[1], *at[round(o.stamp_s * 1e6)][1:]))
     r = np.array(rows)
     d_box = _box_distance(r[:, 2:4], r[:, 4:7])
     half = 0.5 * (RED_BOX_M[0] + RED_BOX_M[1])
@@ -202,7 +204,11 @@ def test_datmo_other_car_track_against_motion_capture(shared_data, bag, max_rms_
     0-15 RMS 0.173 +- 0.040 -> 0.110 +- 0.040 m (seed 0 0.180 -> 0.070; 3 of 16 seeds above
     0.15), within 1 m 96 -> 99 %, coverage 59 -> 68 %; the other bags' means unchanged (0.002,
     0.005, 0.083-0.085, parallel 0.057 -> 0.060 +- 0.04), coverage not lower (51, 71, 100, 79 ->
-    80 %); hence its bound 0.20 -> 0.15, issue 4's target."""
+    80 %); hence its bound 0.20 -> 0.15, issue 4's target.
+    Session 22 (``tracker.backfill_s``: rows found for a track before its birth, scored at their own
+    stamps): 22 / 25 / 2 / 24 / 61 more rows on the car, all within 1 m; RMS 0.002 / 0.005 / 0.083
+    / 0.007 / 0.067 -> 0.002 / 0.004 / 0.081 / 0.007 / 0.064 m, coverage 57 / 72 / 100 / 86 / 72 -> 73 / 91
+    / 100 / 97 / 91 %."""
     path = shared_data / "real" / "datmo" / f"{bag}.bag"
     if not path.is_file():
         pytest.skip(f"{path} missing")
