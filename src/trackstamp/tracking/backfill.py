@@ -28,6 +28,23 @@ seeds 0-1: 0.783 -> 0.815, IDF1 0.744 -> 0.757. Around those settings (seed 0): 
 ``fit_s`` 1.0 0.783; walking back only the tracks that end persistent: the same MOTA. The line
 moved to each measurement taken / kept where it was fitted / moved halfway: 0.782 / 0.776 / 0.782,
 false positives 306 / 287 / 296 (halfway kept: a bush beside the path held the moved line).
+
+Shipped (the tracker's own rows unchanged, ``tests/tracking/test_backfill.py``), tracker replays
+(``replay_seeds.py``, the persistent tracks' rows, moving objects within 30 m), tuning logs seeds
+0-3 / 4-7: MOTA 0.732 -> 0.775 / 0.731 -> 0.775, IDF1 0.732 -> 0.752 / 0.728 -> 0.746, false
+positives 288 -> 318 / 300 -> 341 a log (a second track's rows on an object, `fp_decompose.py`:
+"dup" 98 -> 120), moving persistent and clutter unchanged; validation once, seeds 0-3: MOTA
+0.783 -> 0.815 (campus 53 0.768, campus 44 0.884, crowded 41 0.791). MOTA's misses before an
+object's first match (``miss_decompose.py``) 4.9 -> 1.6 points a log; most of what is left is cars.
+The datmo bags (real, motion capture): 22-61 more rows a bag on the other car, all within 1 m of
+it, RMS unchanged (``tests/perception/test_perception_real_logs.py``). Cost: ~10-25 us a scan on
+the bench's crowded log (loaded machine; ~130 walks of ~9 rows in 750 scans).
+
+Not kept (prototype, seed 0, against 0.782): a gate growing with the fitted speed (+0.05 / +0.1 m
+per m/s) 0.783 / 0.781 with more false positives; a second gate about the fitted line (0.5 / 0.8
+m) 0.775 / 0.778 (targets turn); ending or skipping the walk where another track's measurement
+lies within 0.3-0.5 m of the line 0.780-0.782; filling a track's own gaps (coasting scans) the same
+way 0.785 but false positives 296 -> 331.
 """
 
 from __future__ import annotations
