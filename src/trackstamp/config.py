@@ -468,6 +468,29 @@ class TrackerConfig(_Section):
     static_speed_mps: float = Field(0.5, ge=0, description="established tracks at least this fast get max_unpersistent_moving_s (0: off)")
     max_unpersistent_moving_s: float = Field(5.0, ge=0)
     duplicate_m: float = Field(0.5, ge=0, description="of two tracks this close with similar velocity, the younger is deleted")
+    duplicate_abreast_m: float = Field(0.0, ge=0, description="... but not two whose means lie this far apart "
+                                       "(up to duplicate_m) abreast of their mean velocity (two walkers of a group; 0: "
+                                       "off). Why: with the walkers' switches a group's second walker gets a track, "
+                                       "which rule (d) deleted once pair_grace_s ran out (two walkers 0.55 m abreast, "
+                                       "their means jittering within 0.5 m) and the initiator started again: "
+                                       "fragments of ~30 scans (tests/tracking/test_group12_abreast.py). Session 22 "
+                                       "(helper GROUP12), tracker replay, tuning logs, seeds 0-3 / 4-7, the switches "
+                                       "(pair_span_m 0.55, init_centre_exclusion_m 0.4, init_explained_beta 0.3, "
+                                       "centre_inherit, centre_inherit_with_pairs, centre_heir_walkers, "
+                                       "init_centre_max_cos 0.7) without -> with 0.3: MOTA 0.757 -> 0.764 / 0.761 -> "
+                                       "0.763 (paired per seed +0.011 +0.010 -0.000 +0.003 / -0.005 +0.008 +0.009 "
+                                       "-0.002), IDF1 0.732 -> 0.742 / 0.733 -> 0.733, false positives a log 368 -> "
+                                       "376 / 387 -> 376, switches 51 -> 51 / 58 -> 55, moving persistent 0.811 -> "
+                                       "0.810 / 0.802 -> 0.805, clutter 0.021 -> 0.019 / 0.021 -> 0.019 (0.25: 0.764, "
+                                       "0.743, 369, 0.809, 0.018 at seeds 0-3); validation once (campus 53/44, crowded "
+                                       "41, seeds 0-3): 0.785 -> 0.793 (every log up), IDF1 0.726 -> 0.731, moving "
+                                       "persistent 0.795 -> 0.810, clutter 0.034 -> 0.030. HEAD's defaults with 0.3: "
+                                       "MOTA 0.732 -> 0.732, false positives 288 -> 279, moving persistent 0.825 -> "
+                                       "0.830 (no second walker's track to keep). Off: it serves the switches, which "
+                                       "stay off (HEAD: MOTA 0.732 / 0.731, moving persistent 0.825 / 0.829)")
+    duplicate_abreast_max_cos: float = Field(0.7, ge=0, le=1, description="... abreast: |cos| of the angle between "
+                                             "their offset and their mean velocity at most this")
+    duplicate_abreast_min_speed_mps: float = Field(0.5, ge=0, description="... their mean velocity at least this fast")
     duplicate_speed_mps: float = Field(1.0, ge=0)
     shadow_m: float = Field(0.0, ge=0, description="a never-persistent track this close to an older once-persistent "
                             "track is deleted, whatever its velocity (0: off)")
@@ -789,7 +812,6 @@ class TrackerConfig(_Section):
                                             "661 -> 743 (302 -> 391), labels 97.79 +- 0.40 -> 97.37 +- 0.24, "
                                             "combined UL 98.88 -> 99.06, laser SVM UL 97.63 -> 97.47. Off: no "
                                             "MOTA gain beyond the switches' own, moving persistent below HEAD's")
-
 
 class PersistencyConfig(_Section):
     """2-state HMM of eq. (1); A comes from the design profile."""

@@ -82,7 +82,8 @@ def _unpersistent_kernel(stamp, t_start, p, ever, low_since, speed, extent, p_de
 
 
 @njit(cache=True, error_model="numpy")
-def _duplicates_kernel(pos, vel, ext, rank, duplicate_m, speed2, out):  # pragma: no cover - compiled
+def _duplicates_kernel(pos, vel, ext, rank, duplicate_m, speed2, out, abreast_m=0.0, abreast_cos=1.0,
+                       abreast_speed=0.0):  # pragma: no cover - compiled
     """:meth:`PersistencyDeleter.duplicates` over the (T, T) pairs without its (T, T) arrays:
     track i is a duplicate when an older one (lower ``rank``) lies within
     ``max(duplicate_m, min(ext_i, ext_j))`` and its velocity within ``sqrt(speed2)``; the numpy
@@ -91,15 +92,19 @@ def _duplicates_kernel(pos, vel, ext, rank, duplicate_m, speed2, out):  # pragma
     t = pos.shape[0]
     for i in range(t):
         for j in range(t):
-            if rank[i] > rank[j] and _duplicate_pair(pos, vel, ext, i, j, duplicate_m, speed2):
+            if rank[i] > rank[j] and _duplicate_pair(pos, vel, ext, i, j, duplicate_m, speed2, abreast_m, abreast_cos,
+                                                     abreast_speed):
                 out[i] = True
                 break
 
 
 @njit(cache=True, error_model="numpy")
-def _duplicate_pair(pos, vel, ext, i, j, duplicate_m, speed2):  # pragma: no cover - compiled
+def _duplicate_pair(pos, vel, ext, i, j, duplicate_m, speed2, abreast_m, abreast_cos,
+                    abreast_speed):  # pragma: no cover - compiled
     """Rule (d)'s test of track i against track j: means within ``max(duplicate_m, min(ext_i,
-    ext_j))`` (NaN extents: never) and velocities within ``sqrt(speed2)``."""
+    ext_j))`` (NaN extents: never) and velocities within ``sqrt(speed2)``; with ``abreast_m > 0``
+    not when their means lie ``abreast_m`` to ``duplicate_m`` apart abreast of their mean velocity
+    (|cos| at most ``abreast_cos``, at least ``abreast_speed`` fast: two walkers of a group)."""
     ei, ej = ext[i], ext[j]
     if ei != ei or ej != ej:
         return False
@@ -110,7 +115,15 @@ def _duplicate_pair(pos, vel, ext, i, j, duplicate_m, speed2):  # pragma: no cov
     if not dx * dx + dy * dy < r * r:
         return False
     ux, uy = vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1]
-    return ux * ux + uy * uy < speed2
+    if not ux * ux + uy * uy < speed2:
+        return False
+    d2 = dx * dx + dy * dy
+    if abreast_m > 0 and abreast_m * abreast_m <= d2 < duplicate_m * duplicate_m:  # (a car's sides stay)
+        mx, my = 0.5 * (vel[i, 0] + vel[j, 0]), 0.5 * (vel[i, 1] + vel[j, 1])
+        sp = np.hypot(mx, my)
+        if sp >= abreast_speed and abs(dx * mx + dy * my) <= abreast_cos * np.hypot(dx, dy) * sp:
+            return False
+    return True
 
 
 @njit(cache=True, error_model="numpy")
@@ -127,7 +140,8 @@ def _older(t_start, j, i):  # pragma: no cover - compiled
 @njit(cache=True, error_model="numpy")
 def _rules_kernel(stamp, t_start, p, established, low_since, speed, extent, extent3, pos, vel, lost, p_delete,
                   need_long, need_short, split_need, use_extent, max_extent, max_unpersistent, static_speed,
-                  use_moving, max_unpersistent_moving, duplicate_m, speed2, shadow2, out):  # pragma: no cover
+                  use_moving, max_unpersistent_moving, duplicate_m, speed2, shadow2, out, abreast_m=0.0,
+                  abreast_cos=1.0, abreast_speed=0.0):  # pragma: no cover
     """:meth:`PersistencyDeleter.rules` in one pass: rules (b)/(c) (``_unpersistent_kernel``), then
     among the tracks that are not ``lost`` rule (d) (``_duplicates_kernel``'s tests, older by the
     lexsort's order) and with ``shadow2 > 0`` rule (e) (:meth:`PersistencyDeleter.shadowed`'s)."""
@@ -142,7 +156,8 @@ def _rules_kernel(stamp, t_start, p, established, low_since, speed, extent, exte
         dup = False
         for j in range(t):
             if not lost[j] and _older(t_start, j, i) and _duplicate_pair(pos, vel, extent3, i, j, duplicate_m,
-                                                                          speed2):
+                                                                          speed2, abreast_m, abreast_cos,
+                                                                          abreast_speed):
                 dup = True
                 break
         if dup:
@@ -179,12 +194,17 @@ class PersistencyDeleter:
                  max_unpersistent_s: float = 1.0, duplicate_m: float = 0.5,
                  duplicate_speed_mps: float = 1.0, static_speed_mps: float = 0.0,
                  max_unpersistent_moving_s: float = 5.0, shadow_m: float = 0.0,
-                 min_age_static_s: float | None = None, min_age_max_extent_m: float = np.inf) -> None:
+                 min_age_static_s: float | None = None, min_age_max_extent_m: float = np.inf,
+                 duplicate_abreast_m: float = 0.0, duplicate_abreast_max_cos: float = 0.7,
+                 duplicate_abreast_min_speed_mps: float = 0.5) -> None:
         self.max_missed_s = max_missed_s
         self.p_delete = p_delete
         self.max_unpersistent_s = max_unpersistent_s
         self.duplicate_m = duplicate_m
         self.duplicate_speed_mps = duplicate_speed_mps
+        self.duplicate_abreast_m = duplicate_abreast_m  # > 0: walkers abreast this far apart are no duplicates
+        self.duplicate_abreast_max_cos = duplicate_abreast_max_cos
+        self.duplicate_abreast_min_speed_mps = duplicate_abreast_min_speed_mps
         self.static_speed_mps = static_speed_mps
         self.max_unpersistent_moving_s = max_unpersistent_moving_s
         self.min_age_s = min_age_s
@@ -212,7 +232,10 @@ class PersistencyDeleter:
         """(T,) bool: rule (d), the younger of two tracks that have coalesced onto one object:
         mean positions within ``max(duplicate_m, min(extent_i, extent_j))`` (two tracks on one
         car's two sides are a car's half-length apart) and velocities within
-        ``duplicate_speed_mps``."""
+        ``duplicate_speed_mps``; with ``duplicate_abreast_m > 0`` not two whose means lie
+        ``duplicate_abreast_m`` to ``duplicate_m`` apart abreast of their mean velocity (|cos| at most
+        ``duplicate_abreast_max_cos``, at least ``duplicate_abreast_min_speed_mps`` fast): two walkers
+        of a group 0.55 m abreast, not one walker tracked twice (session 22, config.py's figures)."""
         t = pos_m.shape[0]
         if t < 2:
             return np.zeros(t, dtype=bool)
@@ -223,7 +246,9 @@ class PersistencyDeleter:
         out = np.zeros(t, dtype=bool)
         _duplicates_kernel(np.ascontiguousarray(pos_m, dtype=np.float64),
                            np.ascontiguousarray(vel_mps, dtype=np.float64), np.ascontiguousarray(ext), rank,
-                           float(self.duplicate_m), float(self.duplicate_speed_mps) ** 2, out)
+                           float(self.duplicate_m), float(self.duplicate_speed_mps) ** 2, out,
+                           float(self.duplicate_abreast_m), float(self.duplicate_abreast_max_cos),
+                           float(self.duplicate_abreast_min_speed_mps))
         return out
 
     def rules(self, stamp_s: float, t_start_s: np.ndarray, p_persistent: np.ndarray, established: np.ndarray,
@@ -243,7 +268,8 @@ class PersistencyDeleter:
                       float(self.max_unpersistent_s), float(self.static_speed_mps), self.static_speed_mps > 0,
                       float(self.max_unpersistent_moving_s), float(self.duplicate_m),
                       float(self.duplicate_speed_mps) ** 2, float(self.shadow_m) ** 2 if self.shadow_m > 0 else 0.0,
-                      out)
+                      out, float(self.duplicate_abreast_m), float(self.duplicate_abreast_max_cos),
+                      float(self.duplicate_abreast_min_speed_mps))
         return out
 
     def rules_reference(self, stamp_s: float, t_start_s: np.ndarray, p_persistent: np.ndarray,

@@ -877,7 +877,9 @@ class Tracker:
             min_age_max_extent_m=cfg.delete_min_age_max_extent_m,
             max_unpersistent_s=cfg.max_unpersistent_s, duplicate_m=cfg.duplicate_m,
             duplicate_speed_mps=cfg.duplicate_speed_mps, static_speed_mps=cfg.static_speed_mps,
-            max_unpersistent_moving_s=cfg.max_unpersistent_moving_s, shadow_m=cfg.shadow_m)
+            max_unpersistent_moving_s=cfg.max_unpersistent_moving_s, shadow_m=cfg.shadow_m,
+            duplicate_abreast_m=cfg.duplicate_abreast_m, duplicate_abreast_max_cos=cfg.duplicate_abreast_max_cos,
+            duplicate_abreast_min_speed_mps=cfg.duplicate_abreast_min_speed_mps)
         hmm = HMMPersistency.from_config(persistency_cfg, transition_matrix)
         chains = MotionChains(cfg.chain_window_s, cfg.chain_min_displacement_m, cfg.chain_line_tol_m,
                               cfg.chain_min_fill, cfg.chain_vacated_m, cfg.chain_max_radius_m,
