@@ -816,6 +816,7 @@ class TrackerConfig(_Section):
                                             "combined UL 98.88 -> 99.06, laser SVM UL 97.63 -> 97.47. Off: no "
                                             "MOTA gain beyond the switches' own, moving persistent below HEAD's")
 
+
 class PersistencyConfig(_Section):
     """2-state HMM of eq. (1); A comes from the design profile."""
 
