@@ -30,25 +30,15 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from replay_tracker import load  # sibling script
+from replay_tracker import seeded_tracker  # sibling script
 
-from trackstamp.config import TrackstampConfig
 from trackstamp.geometry.boxes import points_in_boxes
-from trackstamp.io.groundtruth import read_groundtruth
-from trackstamp.learning.profile import load_default_profile
 from trackstamp.records import Pose2D, SegmentBatch
-from trackstamp.tracking.tracker import Tracker
 
 
 def shape_rows(log: Path, seed: int, overrides: dict) -> pd.DataFrame:
     """One row per observation of the replay; see the module docstring."""
-    a = load_default_profile().transition_array()
-    cfg = TrackstampConfig().updated(overrides).updated({"tracker": {"random_state": seed}})
-    data = load(log, TrackstampConfig(), a)
-    tr = Tracker.from_config(cfg.tracker, cfg.persistency, a)
-    gt = read_groundtruth(log / "groundtruth.parquet")
-    gt["key"] = np.round(gt["t_s"] * 1e6).astype(np.int64)
-    gtk = dict(tuple(gt.groupby("key")))
+    data, cfg, tr, gtk = seeded_tracker(log, seed, overrides)
     threshold = cfg.persistency.threshold
     rows = []
     for stamp, pts, beams, pdyn, bounds, pose in data["scans"]:

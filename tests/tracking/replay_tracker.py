@@ -148,6 +148,19 @@ def replay_job(job: tuple[str, int, str]) -> tuple[Path, dict, pd.DataFrame, pd.
     return Path(log), data, obs, tracks
 
 
+def seeded_tracker(log: Path, seed: int, overrides: dict) -> tuple[dict, TrackstampConfig, Tracker, dict]:
+    """(recorded input, config, a fresh tracker of that seed and those overrides, the ground truth's
+    rows by stamp key ``round(t_s * 1e6)``): the step-by-step experiment scripts' common start."""
+    from trackstamp.learning.profile import load_default_profile
+
+    a = load_default_profile().transition_array()
+    cfg = TrackstampConfig().updated(overrides).updated({"tracker": {"random_state": seed}})
+    data = load(log, TrackstampConfig(), a)
+    gt = read_groundtruth(log / "groundtruth.parquet")
+    gt["key"] = np.round(gt["t_s"] * 1e6).astype(np.int64)
+    return data, cfg, Tracker.from_config(cfg.tracker, cfg.persistency, a), dict(tuple(gt.groupby("key")))
+
+
 def seeded_parser(seeds: int, out_help: str) -> argparse.ArgumentParser:
     """The experiment scripts' arguments: logs, ``--set JSON``, ``--seeds``, ``--seed-start``,
     ``--workers``, ``--out PARQUET``."""
