@@ -820,9 +820,9 @@ class TrackerConfig(_Section):
                               "before its birth are walked back along the line of its first updates, and the "
                               "measurement no track took nearest that line (within backfill_gate_m) in each is "
                               "reported as the track's (observations.parquet's backfilled rows; the filter, HMM "
-                              "and verdicts are unchanged; 0: off). Tracker replays, tuning logs, seed 0 / seeds "
-                              "1-3: MOTA 0.737 -> 0.782 / 0.730 -> 0.774; validation seeds 0-1 0.783 -> 0.815 "
-                              "(tracking/backfill.py has the figures)")
+                              "and verdicts are unchanged; 0: off). Tracker replays, tuning logs, seeds 0-3 / 4-7: "
+                              "MOTA 0.732 -> 0.775 / 0.731 -> 0.775, IDF1 0.732 -> 0.752 / 0.728 -> 0.746; "
+                              "validation seeds 0-3 0.783 -> 0.815 (tracking/backfill.py has the figures)")
     backfill_fit_s: float = Field(0.6, gt=0, description="... the span of first updates the line is fitted to (at "
                                   "least 4 updates over 0.3 s)")
     backfill_gate_m: float = Field(0.5, gt=0, description="... how far from the line a measurement may lie")
