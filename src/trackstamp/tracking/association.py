@@ -1314,12 +1314,7 @@ def _associate_rows_kernel(particles, weights, centroids, gate_m, factor, sig2, 
     k = ti.shape[0]
     lbar = np.empty(k)
     if sums_in_order:
-        for q in range(k):
-            i = ti[q]
-            acc = 0.0
-            for r in range(p):
-                acc += weights[i, r] * lik[q, r]
-            lbar[q] = acc
+        _lbar_in_order(weights, ti, lik, lbar)
     else:
         w_pairs = np.empty((k, p))
         for q in range(k):
@@ -1337,6 +1332,48 @@ def _associate_rows_kernel(particles, weights, centroids, gate_m, factor, sig2, 
         r += mask[i]
     empty = np.zeros(0, dtype=np.int64)
     return gated, ti, sj, lik, lbar, np.zeros((t, m)), beta, beta0, empty, empty, empty, new_w, mask, r
+
+
+@njit(cache=True, error_model="numpy")
+def _lbar_in_order(weights, ti, lik, lbar):  # pragma: no cover - compiled
+    """``lbar[q]`` = sum over particles r of ``weights[ti[q], r] * lik[q, r]``, added in particle
+    order, four pairs at a time (session 22): each pair's sum is still one chain of additions in
+    particle order (:func:`_lbar_in_order_reference`'s values bit for bit,
+    ``tests/tracking/test_speed9_exact.py``), but four chains interleave, so the CPU overlaps their
+    ~4-cycle additions. 100 recorded calls of the bench's crowded log (~30 pairs of 200 particles),
+    warm, two runs: 3.06 -> 2.41 and 2.63 -> 2.07 us a call. Measured, not kept: the same for the
+    means and spreads (``_mean_and_spread_in_order_kernel``, 7.4 -> 7.2 us) and the tracker's weighted
+    means (``motion_model._weighted_mean_kernel``, 7.7 -> 7.7-8.2 us): those passes are bound by
+    reading the (T, P, 7) particles, not by their additions."""
+    k, p = ti.shape[0], weights.shape[1]
+    q = 0
+    while q + 4 <= k:
+        i0, i1, i2, i3 = ti[q], ti[q + 1], ti[q + 2], ti[q + 3]
+        a0 = a1 = a2 = a3 = 0.0
+        for r in range(p):
+            a0 += weights[i0, r] * lik[q, r]
+            a1 += weights[i1, r] * lik[q + 1, r]
+            a2 += weights[i2, r] * lik[q + 2, r]
+            a3 += weights[i3, r] * lik[q + 3, r]
+        lbar[q], lbar[q + 1], lbar[q + 2], lbar[q + 3] = a0, a1, a2, a3
+        q += 4
+    for q2 in range(q, k):
+        i = ti[q2]
+        acc = 0.0
+        for r in range(p):
+            acc += weights[i, r] * lik[q2, r]
+        lbar[q2] = acc
+
+
+@njit(cache=True, error_model="numpy")
+def _lbar_in_order_reference(weights, ti, lik, lbar):  # pragma: no cover - compiled
+    """:func:`_lbar_in_order` one pair after the other (until session 22)."""
+    for q in range(ti.shape[0]):
+        i = ti[q]
+        acc = 0.0
+        for r in range(weights.shape[1]):
+            acc += weights[i, r] * lik[q, r]
+        lbar[q] = acc
 
 
 @njit(cache=True, error_model="numpy")
