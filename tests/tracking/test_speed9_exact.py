@@ -20,6 +20,7 @@ import pytest
 import trackstamp.tracking.association as asc
 import trackstamp.tracking.centroid_noise as cnz
 import trackstamp.tracking.chains as chains
+from trackstamp.tracking.tracker import Tracker
 
 
 @pytest.fixture(scope="module")
@@ -79,9 +80,10 @@ def test_vacated_kernel_decides_both_ways():
     assert 0 < got.sum() < got.size
 
 
-def _stream(log, reference: bool) -> list:
+def _stream(log, reference: bool, one_call: bool = True, calls: list | None = None) -> list:
     """Every observation and ended track of the front end over ``log``; ``reference``: the chains'
-    motion test step by step (``fused_moving`` False) with the reference vacated kernel."""
+    motion test step by step (``fused_moving`` False) with the reference vacated kernel;
+    ``one_call``: the tracker's ``_chain_tests_one_call`` (``calls`` counts the scans it served)."""
     from trackstamp.config import TrackstampConfig
     from trackstamp.io.rosbag import open_log
     from trackstamp.learning.profile import load_default_profile
@@ -95,6 +97,16 @@ def _stream(log, reference: bool) -> list:
         if reference:
             mp.setattr(fe.tracker.chains, "fused_moving", False)
             mp.setattr(chains, "_vacated_kernel", chains._vacated_kernel_reference)
+        mp.setattr(fe.tracker, "_chain_tests_one_call", one_call)
+        if calls is not None:
+            one = fe.tracker.chains.speed_gate_moving
+
+            def counted(*a):
+                out = one(*a)
+                calls.append(out is not None)
+                return out
+
+            mp.setattr(fe.tracker.chains, "speed_gate_moving", counted)
         for fr in lg.frames():
             r = fe.process(fr)
             out.append([(o.track_id, o.segment.points_base_m.tobytes(), o.speed_mps, o.redetected, o.persistency)
@@ -104,9 +116,27 @@ def _stream(log, reference: bool) -> list:
 
 
 def test_stream_with_the_reference_vacated_kernel(crowded_log):
-    got, want = _stream(crowded_log, False), _stream(crowded_log, True)
+    calls = []
+    got, want = _stream(crowded_log, False, calls=calls), _stream(crowded_log, True)
     assert sum(len(x) for x in got if isinstance(x, list)) > 500  # observations were made
+    assert sum(calls) > 100  # the one-call chain tests served the scans
     assert got == want
+    assert got == _stream(crowded_log, False, one_call=False)
+
+
+def test_speed_gate_moving_declines_where_it_must():
+    """Car-sized chains, the step-by-step motion test or points not a float64 (N, 2) array: None,
+    nothing written."""
+    from trackstamp.records import Pose2D
+
+    ch = chains.MotionChains(large_max_radius_m=2.0)
+    args = (np.zeros(2, np.int64) - 1, 0.4, np.zeros(2), np.zeros(2), np.ones(2, bool), np.zeros(2, bool),
+            np.zeros(1), np.zeros(2, np.int64), 0.5, 0.5, np.zeros(2, bool), 1.0)
+    assert ch.large and ch.speed_gate_moving(*args, np.zeros((3, 2)), Pose2D.identity()) is None
+    ch = chains.MotionChains()
+    assert ch.speed_gate_moving(*args, np.zeros((3, 2), np.float32), Pose2D.identity()) is None
+    ch.fused_moving = False
+    assert ch.speed_gate_moving(*args, np.zeros((3, 2)), Pose2D.identity()) is None
 
 
 def test_stream_moving_verdicts_and_lbar(crowded_log):
@@ -152,6 +182,7 @@ def test_stream_moving_verdicts_and_lbar(crowded_log):
 
     cfg = TrackstampConfig()
     with open_log(crowded_log, cfg.reader) as lg, pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Tracker, "_chain_tests_one_call", False)  # the motion test through the module's kernel
         mp.setattr(chains, "_moving_vacated_kernel", moving_checked)
         mp.setattr(cnz, "_associate_solved_kernel", solved_checked)
         fe = make_front_end(cfg, lg.calibration, load_default_profile().transition_array(), has_pose=lg.has_pose,

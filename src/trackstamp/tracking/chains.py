@@ -448,6 +448,39 @@ def _speed_gate_kernel(rows, min_span, t, xy, speed, radius_best, max_radius, up
 
 
 @njit(cache=True, error_model="numpy")
+def _speed_gate_moving_kernel(rows, min_span, t, xy, speed, radius_best, max_radius, updated, redetected, mean_pdyn,
+                              best, min_speed, min_p_dynamic, chain_test, stamp, old_before, min_disp, tol, min_fill,
+                              n_links, n_scans, last_t, radius, c, s, tx, ty, pts, vacated_m):  # pragma: no cover
+    """:meth:`MotionChains.speed_gate_moving`: ``_speed_gate_kernel`` (the gate speeds returned,
+    ``chain_test`` widened in place), then the motion test (``_moving_vacated_kernel``) of the
+    tracks ``chain_test`` marks that have a chain (``rows`` >= 0), in track order, their
+    ``redetected`` set True in place where their chain moves: the tracker's calls and indexing
+    between them (``chain_test.nonzero()``, ``rows[k] >= 0``, ``redetected[k[ok]] = True``) on the
+    same values."""
+    gate = _speed_gate_kernel(rows, min_span, t, xy, speed, radius_best, max_radius, updated, redetected,
+                              mean_pdyn, best, min_speed, min_p_dynamic, chain_test)
+    n = rows.shape[0]
+    k = 0
+    for i in range(n):
+        k += chain_test[i] and rows[i] >= 0
+    if k:
+        sel = np.empty(k, dtype=np.int64)
+        rk = np.empty(k, dtype=np.int64)
+        j = 0
+        for i in range(n):
+            if chain_test[i] and rows[i] >= 0:
+                sel[j] = i
+                rk[j] = rows[i]
+                j += 1
+        ok = _moving_vacated_kernel(rk, stamp, old_before, min_disp, tol, min_fill, max_radius, t, xy, n_links,
+                                    n_scans, last_t, radius, c, s, tx, ty, pts, vacated_m)
+        for j in range(k):
+            if ok[j]:
+                redetected[sel[j]] = True
+    return gate
+
+
+@njit(cache=True, error_model="numpy")
 def _isin_kernel(a, b):  # pragma: no cover - compiled
     """``np.isin(a, b)`` of two 1-D int64 arrays (a few dozen chains and tracks: a loop, no sort)."""
     out = np.zeros(a.shape[0], dtype=np.bool_)
@@ -814,6 +847,28 @@ class MotionChains:
                                   radius_best, float(self.max_radius_m), updated, redetected, mean_pdyn,
                                   np.asarray(best, dtype=np.int64), float(min_speed), float(min_p_dynamic),
                                   chain_test)
+
+    def speed_gate_moving(self, rows: np.ndarray, min_span_s: float, speed: np.ndarray, radius_best: np.ndarray,
+                          updated: np.ndarray, redetected: np.ndarray, mean_pdyn: np.ndarray, best: np.ndarray,
+                          min_speed: float, min_p_dynamic: float, chain_test: np.ndarray, stamp_s: float,
+                          points_base_m: np.ndarray, base_T_odom: Pose2D) -> np.ndarray | None:
+        """:meth:`speed_gate`, then :meth:`moving` of the tracks ``chain_test`` marks that have a chain,
+        whose ``redetected`` (T,) it sets True in place where the chain moves: the tracker's step
+        with ``chain_speed_min_span_s`` in one compiled call (``_speed_gate_moving_kernel``; session
+        22: one dispatch and the indexing between the two calls fewer). Returns the gate speeds, or
+        None (nothing done) where the calls must run one by one: car-sized chains (``large``), the
+        step-by-step motion test (``fused_moving`` False), points not a float64 (N, 2) array."""
+        if (self.large or not self.fused_moving or not isinstance(points_base_m, np.ndarray)
+                or points_base_m.dtype != np.float64 or points_base_m.ndim != 2):
+            return None
+        c, s = np.cos(base_T_odom.yaw_rad), np.sin(base_T_odom.yaw_rad)  # as Pose2D.apply (and moving)
+        return _speed_gate_moving_kernel(
+            np.asarray(rows, dtype=np.int64), float(min_span_s), self.t, self.xy, speed, radius_best,
+            float(self.max_radius_m), updated, redetected, mean_pdyn, np.asarray(best, dtype=np.int64),
+            float(min_speed), float(min_p_dynamic), chain_test, float(stamp_s), stamp_s - self.window_s,
+            float(self.min_displacement_m), float(self.line_tol_m), float(self.min_fill), self.n_links, self.n_scans,
+            self.last_t, self.radius, float(c), float(s), float(base_T_odom.x_m), float(base_T_odom.y_m),
+            points_base_m, float(self.vacated_m))
 
     fused_moving = True
     """:meth:`moving`'s small-measurement test as one compiled call (``_moving_vacated_kernel``;

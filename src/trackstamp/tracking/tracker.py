@@ -719,6 +719,10 @@ class Tracker:
 
     _compiled = True
     """The step's phases as compiled calls (False: the numpy reference, for the exactness tests)."""
+    _chain_tests_one_call = True
+    """With ``chain_speed_min_span_s``, the chains' speed gate and motion test as one compiled call
+    (``MotionChains.speed_gate_moving``, session 22; False: the two calls with the indexing between
+    them, the same values: ``tests/tracking/test_speed9_exact.py``)."""
 
     def __init__(self, motion_model: CoordinatedTurnModel, associator: SampleJPDA,
                  initiator: DynamicSegmentInitiator, deleter: PersistencyDeleter,
@@ -1106,7 +1110,15 @@ class Tracker:
             gate_speed = speed  # the speed Y's speed part and the deleter read (the particles' in a scan without segments)
             if m and self.chain_redetect_all:
                 rows = self.chains.follow(stamp_s, self._ids, updated, z, radius_best)
-                if self.chain_speed_min_span_s > 0 and self._compiled:  # one call, the same values as below
+                fused = None
+                if self.chain_speed_min_span_s > 0 and self._compiled and self._chain_tests_one_call:
+                    fused = self.chains.speed_gate_moving(  # the gate and the motion test in one call (session 22)
+                        rows, self.chain_speed_min_span_s, speed, radius_best, updated, redetected, mean_pdyn, best,
+                        self.redetect_min_speed_mps, self.chain_min_p_dynamic, chain_test, stamp_s, pts,
+                        self._inverse_of(odom_T_base))
+                if fused is not None:  # the same values as below
+                    gate_speed = fused
+                elif self.chain_speed_min_span_s > 0 and self._compiled:  # one call, the same values as below
                     gate_speed = self.chains.speed_gate(rows, self.chain_speed_min_span_s, speed, radius_best, updated,
                                                         redetected, mean_pdyn, best, self.redetect_min_speed_mps,
                                                         self.chain_min_p_dynamic, chain_test)
@@ -1115,13 +1127,13 @@ class Tracker:
                     chain_test |= ((radius_best <= self.chains.max_radius_m) & updated & ~redetected
                                    & (gate_speed >= self.redetect_min_speed_mps)
                                    & (mean_pdyn[best] >= self.chain_min_p_dynamic))
-                if self.chains.large:  # car-sized measurements move by their outline, with their own P floor
+                if fused is None and self.chains.large:  # car-sized measurements move by their outline, own P floor
                     self.chains.keep_outlines(stamp_s, np.where(updated, rows, -1), pts, batch.bounds, best,
                                               odom_T_base)
                     chain_test = (self._large_chain_test if self._compiled else self._large_chain_test_reference)(
                         radius_best, updated, redetected, speed, mean_pdyn, best, chain_test)
                 # the test only where it can change Y: not yet Redetected, fast enough
-                k = chain_test.nonzero()[0]
+                k = chain_test.nonzero()[0] if fused is None else _NO_ROWS
                 if k.size:
                     k = k[rows[k] >= 0]
                     redetected[k[self.chains.moving(stamp_s, rows[k], pts, self._inverse_of(odom_T_base))]] = True
