@@ -98,15 +98,22 @@ def _stream(log, reference: bool, one_call: bool = True, calls: list | None = No
             mp.setattr(fe.tracker.chains, "fused_moving", False)
             mp.setattr(chains, "_vacated_kernel", chains._vacated_kernel_reference)
         mp.setattr(fe.tracker, "_chain_tests_one_call", one_call)
-        if calls is not None:
-            one = fe.tracker.chains.speed_gate_moving
+        if calls is not None:  # (the one call, the two calls after the follow's general path) per scan
+            ch = fe.tracker.chains
+            one, two = ch.follow_gate_moving, ch.speed_gate_moving
 
-            def counted(*a):
+            def counted_one(*a):
                 out = one(*a)
-                calls.append(out is not None)
+                calls.append(("one", out is not None))
                 return out
 
-            mp.setattr(fe.tracker.chains, "speed_gate_moving", counted)
+            def counted_two(*a):
+                out = two(*a)
+                calls.append(("two", out is not None))
+                return out
+
+            mp.setattr(ch, "follow_gate_moving", counted_one)
+            mp.setattr(ch, "speed_gate_moving", counted_two)
         for fr in lg.frames():
             r = fe.process(fr)
             out.append([(o.track_id, o.segment.points_base_m.tobytes(), o.speed_mps, o.redetected, o.persistency)
@@ -119,7 +126,8 @@ def test_stream_with_the_reference_vacated_kernel(crowded_log):
     calls = []
     got, want = _stream(crowded_log, False, calls=calls), _stream(crowded_log, True)
     assert sum(len(x) for x in got if isinstance(x, list)) > 500  # observations were made
-    assert sum(calls) > 100  # the one-call chain tests served the scans
+    assert calls.count(("one", True)) > 100  # the one-call chain tests served most scans
+    assert calls.count(("two", True)) > 5  # and the two after the follow's general path (new chains)
     assert got == want
     assert got == _stream(crowded_log, False, one_call=False)
 
@@ -135,8 +143,28 @@ def test_speed_gate_moving_declines_where_it_must():
     assert ch.large and ch.speed_gate_moving(*args, np.zeros((3, 2)), Pose2D.identity()) is None
     ch = chains.MotionChains()
     assert ch.speed_gate_moving(*args, np.zeros((3, 2), np.float32), Pose2D.identity()) is None
+    ids, xy = np.arange(2, dtype=np.int64), np.zeros((2, 2))
+    follow = (0.0, ids, np.ones(2, bool), xy, np.zeros(2), 0.4, np.zeros(2), np.zeros(2, bool), np.zeros(1),
+              np.zeros(2, np.int64), 0.5, 0.5, np.zeros(2, bool))
+    assert ch.follow_gate_moving(*follow, np.zeros((3, 2)), Pose2D.identity()) is None  # no chains yet
+    assert len(ch) == 0  # unchanged
+    twin = chains.MotionChains()
+    for c in (ch, twin):
+        c.follow(0.0, ids, np.ones(2, bool), xy, np.zeros(2))
+    speed, pdyn, best = np.array([0.7, 0.1]), np.array([0.9]), np.zeros(2, np.int64)
+    flags = [(np.zeros(2, bool), np.zeros(2, bool)) for _ in range(2)]  # (redetected, chain_test) each
+    got = ch.follow_gate_moving(0.1, ids, np.ones(2, bool), xy + 0.3, np.zeros(2), 0.05, speed, flags[0][0], pdyn,
+                                best, 0.5, 0.5, flags[0][1], np.zeros((3, 2)), Pose2D.identity())
+    rows = twin.follow(0.1, ids, np.ones(2, bool), xy + 0.3, np.zeros(2))  # every track has its chain now
+    want = twin.speed_gate_moving(rows, 0.05, speed, np.zeros(2), np.ones(2, bool), flags[1][0], pdyn, best, 0.5,
+                                  0.5, flags[1][1], 0.1, np.zeros((3, 2)), Pose2D.identity())
+    assert got is not None and got[0].tolist() == rows.tolist() and got[1].tobytes() == want.tobytes()
+    assert [f.tolist() for f in flags[0]] == [f.tolist() for f in flags[1]]
+    for name in chains._CHAIN_ARRAYS:
+        assert getattr(ch, name).tobytes() == getattr(twin, name).tobytes(), name
     ch.fused_moving = False
     assert ch.speed_gate_moving(*args, np.zeros((3, 2)), Pose2D.identity()) is None
+    assert ch.follow_gate_moving(*follow, np.zeros((3, 2)), Pose2D.identity()) is None
 
 
 def test_stream_moving_verdicts_and_lbar(crowded_log):

@@ -481,6 +481,26 @@ def _speed_gate_moving_kernel(rows, min_span, t, xy, speed, radius_best, max_rad
 
 
 @njit(cache=True, error_model="numpy")
+def _follow_gate_moving_kernel(owner, track_ids, updated, xy_in, radius_in, stamp, spacing, t, xy, n_links, n_scans,
+                               last_t, radius, links, scans, row, min_span, speed, max_radius, redetected, mean_pdyn,
+                               best, min_speed, min_p_dynamic, chain_test, old_before, min_disp, tol, min_fill, c, s,
+                               tx, ty, pts, vacated_m, gate):  # pragma: no cover - compiled
+    """:meth:`MotionChains.follow_gate_moving`: ``_chain_follow_kernel`` (``row`` written), and when it
+    is done (0: every updated track has its chain, no tie) ``_speed_gate_moving_kernel`` (the gate
+    speeds into ``gate``); returns the follow kernel's status (1, 2: the chains unchanged, nothing
+    else done, as :meth:`MotionChains.follow` then takes its general path)."""
+    status = _chain_follow_kernel(owner, track_ids, updated, xy_in, radius_in, stamp, spacing, t, xy, n_links,
+                                  n_scans, last_t, radius, links, scans, row)
+    if status != 0:
+        return status
+    g = _speed_gate_moving_kernel(row, min_span, t, xy, speed, radius_in, max_radius, updated, redetected, mean_pdyn,
+                                  best, min_speed, min_p_dynamic, chain_test, stamp, old_before, min_disp, tol,
+                                  min_fill, n_links, n_scans, last_t, radius, c, s, tx, ty, pts, vacated_m)
+    gate[:] = g
+    return 0
+
+
+@njit(cache=True, error_model="numpy")
 def _isin_kernel(a, b):  # pragma: no cover - compiled
     """``np.isin(a, b)`` of two 1-D int64 arrays (a few dozen chains and tracks: a loop, no sort)."""
     out = np.zeros(a.shape[0], dtype=np.bool_)
@@ -847,6 +867,36 @@ class MotionChains:
                                   radius_best, float(self.max_radius_m), updated, redetected, mean_pdyn,
                                   np.asarray(best, dtype=np.int64), float(min_speed), float(min_p_dynamic),
                                   chain_test)
+
+    def follow_gate_moving(self, stamp_s: float, track_ids: np.ndarray, updated: np.ndarray, xy: np.ndarray,
+                           radius: np.ndarray, min_span_s: float, speed: np.ndarray, redetected: np.ndarray,
+                           mean_pdyn: np.ndarray, best: np.ndarray, min_speed: float, min_p_dynamic: float,
+                           chain_test: np.ndarray, points_base_m: np.ndarray,
+                           base_T_odom: Pose2D) -> tuple[np.ndarray, np.ndarray] | None:
+        """:meth:`follow` (``radius`` the tracks' measurement radii, also the gate's ``radius_best``),
+        then :meth:`speed_gate_moving`, in one compiled call (``_follow_gate_moving_kernel``; session
+        22): (chain rows (T,), gate speeds (T,)); None, the chains unchanged, where :meth:`follow`
+        needs its general path (a track's first update, a repeated stamp) or
+        :meth:`speed_gate_moving` would decline."""
+        n = track_ids.size
+        if (not n or self.large or not self.fused_moving or not isinstance(points_base_m, np.ndarray)
+                or points_base_m.dtype != np.float64 or points_base_m.ndim != 2):
+            return None
+        row = np.empty(n, dtype=np.int64)
+        row.fill(-1)  # np.full, as follow's
+        gate = np.empty(n)
+        c, s = np.cos(base_T_odom.yaw_rad), np.sin(base_T_odom.yaw_rad)  # as Pose2D.apply (and moving)
+        if _follow_gate_moving_kernel(
+                self.owner, np.asarray(track_ids, dtype=np.int64), np.asarray(updated, dtype=bool),
+                np.ascontiguousarray(xy, dtype=np.float64), np.ascontiguousarray(radius, dtype=np.float64),
+                float(stamp_s), self.window_s / (self.slots - 2), self.t, self.xy, self.n_links, self.n_scans,
+                self.last_t, self.radius, self.links, self.scans, row, float(min_span_s), speed,
+                float(self.max_radius_m), redetected, mean_pdyn, np.asarray(best, dtype=np.int64), float(min_speed),
+                float(min_p_dynamic), chain_test, stamp_s - self.window_s, float(self.min_displacement_m),
+                float(self.line_tol_m), float(self.min_fill), float(c), float(s), float(base_T_odom.x_m),
+                float(base_T_odom.y_m), points_base_m, float(self.vacated_m), gate) != 0:
+            return None
+        return row, gate
 
     def speed_gate_moving(self, rows: np.ndarray, min_span_s: float, speed: np.ndarray, radius_best: np.ndarray,
                           updated: np.ndarray, redetected: np.ndarray, mean_pdyn: np.ndarray, best: np.ndarray,

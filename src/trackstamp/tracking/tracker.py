@@ -720,9 +720,10 @@ class Tracker:
     _compiled = True
     """The step's phases as compiled calls (False: the numpy reference, for the exactness tests)."""
     _chain_tests_one_call = True
-    """With ``chain_speed_min_span_s``, the chains' speed gate and motion test as one compiled call
-    (``MotionChains.speed_gate_moving``, session 22; False: the two calls with the indexing between
-    them, the same values: ``tests/tracking/test_speed9_exact.py``)."""
+    """With ``chain_speed_min_span_s``, the chains' follow, speed gate and motion test as one compiled
+    call (``MotionChains.follow_gate_moving``; after the follow's general path the last two as one,
+    ``speed_gate_moving``; session 22; False: the three calls with the indexing between them, the
+    same values: ``tests/tracking/test_speed9_exact.py``)."""
 
     def __init__(self, motion_model: CoordinatedTurnModel, associator: SampleJPDA,
                  initiator: DynamicSegmentInitiator, deleter: PersistencyDeleter,
@@ -1109,13 +1110,22 @@ class Tracker:
                 self._record(stamp_s, z, updated)
             gate_speed = speed  # the speed Y's speed part and the deleter read (the particles' in a scan without segments)
             if m and self.chain_redetect_all:
-                rows = self.chains.follow(stamp_s, self._ids, updated, z, radius_best)
+                one_call = self.chain_speed_min_span_s > 0 and self._compiled and self._chain_tests_one_call
                 fused = None
-                if self.chain_speed_min_span_s > 0 and self._compiled and self._chain_tests_one_call:
-                    fused = self.chains.speed_gate_moving(  # the gate and the motion test in one call (session 22)
-                        rows, self.chain_speed_min_span_s, speed, radius_best, updated, redetected, mean_pdyn, best,
-                        self.redetect_min_speed_mps, self.chain_min_p_dynamic, chain_test, stamp_s, pts,
+                if one_call:  # the chains' follow, speed gate and motion test in one call (session 22)
+                    fused = self.chains.follow_gate_moving(
+                        stamp_s, self._ids, updated, z, radius_best, self.chain_speed_min_span_s, speed, redetected,
+                        mean_pdyn, best, self.redetect_min_speed_mps, self.chain_min_p_dynamic, chain_test, pts,
                         self._inverse_of(odom_T_base))
+                if fused is not None:
+                    rows, fused = fused
+                else:
+                    rows = self.chains.follow(stamp_s, self._ids, updated, z, radius_best)
+                    if one_call:  # (the follow's general path taken) the gate and the motion test in one call
+                        fused = self.chains.speed_gate_moving(
+                            rows, self.chain_speed_min_span_s, speed, radius_best, updated, redetected, mean_pdyn,
+                            best, self.redetect_min_speed_mps, self.chain_min_p_dynamic, chain_test, stamp_s, pts,
+                            self._inverse_of(odom_T_base))
                 if fused is not None:  # the same values as below
                     gate_speed = fused
                 elif self.chain_speed_min_span_s > 0 and self._compiled:  # one call, the same values as below
