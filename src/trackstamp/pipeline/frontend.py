@@ -431,6 +431,14 @@ def _slots_of_kernel(by_id, want, hslots, slots):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy")
+def _gather_slots_kernel(points, beams, bounds, seg, by_id, want, hslots, slots):  # pragma: no cover - compiled
+    """``_gather_kernel``'s five values and ``_slots_of_kernel``'s count (its slots written into
+    ``hslots``, ``slots``) in one call (session 22: a dispatch fewer a scan; the same values)."""
+    pts, bm, counts, ends, empty = _gather_kernel(points, beams, bounds, seg)
+    return pts, bm, counts, ends, empty, _slots_of_kernel(by_id, want, hslots, slots)
+
+
+@njit(cache=True, error_model="numpy")
 def _hypot_rows(x, y, out):  # pragma: no cover - compiled
     """``out[i] = np.hypot(x[i], y[i])`` compiled (for :func:`_hypot_exact`)."""
     for i in range(x.shape[0]):
@@ -913,13 +921,14 @@ class FrontEnd:
         item is then ``_OCCLUSION_DONE``); the same values and buffers bit for bit
         (``tests/pipeline/test_speed8_exact.py``)."""
         _, want, seg, batch, pose = last
-        pts, beams, counts, ends, empty = _gather_kernel(batch.points_base_m, batch.beam_indices, batch.bounds, seg)
-        if empty:
-            return None
         n = want.shape[0]
         hslots, slots = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        pts, beams, counts, ends, empty, missing = _gather_slots_kernel(  # one call (session 22)
+            batch.points_base_m, batch.beam_indices, batch.bounds, seg, self._slots_by_id, want, hslots, slots)
+        if empty:
+            return None
         buffers = self.buffers
-        if _slots_of_kernel(self._slots_by_id, want, hslots, slots):  # a new track (or one without slots yet)
+        if missing:  # a new track (or one without slots yet)
             for k in (hslots < 0).nonzero()[0].tolist():  # in the observations' order, as _track_rows / _slots
                 tid = int(want[k])
                 buf = buffers.get(tid)

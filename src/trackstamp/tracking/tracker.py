@@ -529,6 +529,18 @@ def _travel_kernel(updated, z, first_xy, travel):  # pragma: no cover - compiled
             travel[i] = a if (a >= h or a != a) else h
 
 
+@njit(cache=True, error_model="numpy")
+def _best_segments_travel_into(beta, particles, weights, dynamic, mean_pdyn, centroids, radius, min_beta, min_speed,
+                               chain_min_p_dynamic, beta_sum, best, updated, taken, pos, vel, speed, redetected, z,
+                               radius_best, chain_test, first_xy, travel):  # pragma: no cover - compiled
+    """:func:`_best_segments_into`, then ``travel_min_m``'s :func:`_travel_kernel` on its ``updated``
+    and ``z``, in one call (session 22: a dispatch fewer a scan; the same values)."""
+    _best_segments_into(beta, particles, weights, dynamic, mean_pdyn, centroids, radius, min_beta, min_speed,
+                        chain_min_p_dynamic, beta_sum, best, updated, taken, pos, vel, speed, redetected, z,
+                        radius_best, chain_test)
+    _travel_kernel(updated, z, first_xy, travel)
+
+
 @njit(cache=True)
 def _oldest_missed_kernel(t_last_update, stamp, max_missed):  # pragma: no cover - compiled
     """``stamp - t_last_update.min() > max_missed`` for T >= 1 tracks (``min``: NaN wins, as
@@ -1083,11 +1095,12 @@ class Tracker:
                 self.associator.sigma_rows = sig[~self._lost] if np.count_nonzero(self._lost) else sig
             beta = self._associate(centroids)
             # 4. the most probable segment per track
+            travel_done = self._compiled and self.travel_min_m > 0 and m > 0  # with the best segments (session 22)
             beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best, chain_test = (
-                self._best_segments if self._compiled else self._best_segments_reference)(
-                beta, dynamic, mean_pdyn, centroids, radius)
+                self._best_segments(beta, dynamic, mean_pdyn, centroids, radius, travel_done) if self._compiled
+                else self._best_segments_reference(beta, dynamic, mean_pdyn, centroids, radius))
             kept_updated = updated
-            if self.travel_min_m > 0 and m:
+            if self.travel_min_m > 0 and m and not travel_done:
                 if self._compiled:  # one call: the same values (session 21)
                     _travel_kernel(updated, z, self._first_xy, self._travel)
                 else:
@@ -1285,18 +1298,23 @@ class Tracker:
         return np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool), batch.counts
 
     def _best_segments(self, beta: np.ndarray, dynamic: np.ndarray, mean_pdyn: np.ndarray, centroids: np.ndarray,
-                       radius: np.ndarray) -> tuple:
+                       radius: np.ndarray, travel: bool = False) -> tuple:
         """From the betas: (beta_sum (M,), best (T,), updated (T,), taken (M,), pos (T, 2), vel
         (T, 2), speed (T,), Y's dynamic part (T,), the best segments' centroids (T, 2) and radii
         (T,), the tracks the chains' test may make Redetected (T,)); one compiled call
-        (``_best_segments_kernel``'s values, into arrays made here: ``_best_segments_into``)."""
+        (``_best_segments_kernel``'s values, into arrays made here: ``_best_segments_into``).
+        ``travel``: the updated tracks' travel (``travel_min_m``) in the same call
+        (``_best_segments_travel_into``, session 22)."""
         t, m = beta.shape
         e = np.empty
         out = (e(m), e(t, dtype=np.int64), e(t, dtype=np.bool_), e(m, dtype=np.bool_), e((t, 2)), e((t, 2)), e(t),
                e(t, dtype=np.bool_), e((t, 2)), e(t), e(t, dtype=np.bool_))
-        _best_segments_into(np.ascontiguousarray(beta), self._particles, self._weights, dynamic, mean_pdyn, centroids,
-                            radius, float(self.assoc_min_beta), float(self.redetect_min_speed_mps),
-                            float(self.chain_min_p_dynamic), *out)
+        args = (np.ascontiguousarray(beta), self._particles, self._weights, dynamic, mean_pdyn, centroids, radius,
+                float(self.assoc_min_beta), float(self.redetect_min_speed_mps), float(self.chain_min_p_dynamic), *out)
+        if travel:
+            _best_segments_travel_into(*args, self._first_xy, self._travel)
+        else:
+            _best_segments_into(*args)
         return out
 
     def _best_segments_reference(self, beta: np.ndarray, dynamic: np.ndarray, mean_pdyn: np.ndarray,
