@@ -235,3 +235,28 @@ def test_lbar_in_order_is_the_reference(seed):
         asc._lbar_in_order(weights, ti, lik, got)
         asc._lbar_in_order_reference(weights, ti, lik, want)
         assert got.tobytes() == want.tobytes()
+
+
+def test_stream_compiled_step_is_the_reference(crowded_log):
+    """The tracker's phases compiled (the best segments with the travel, the chains' one call, the HMM
+    step with Y's speed part and P seen: session 22) against their numpy references
+    (``_compiled`` False): every observation and ended track of the stream."""
+    from trackstamp.config import TrackstampConfig
+    from trackstamp.io.rosbag import open_log
+    from trackstamp.learning.profile import load_default_profile
+    from trackstamp.pipeline.build import make_front_end
+
+    got = {}
+    for compiled in (True, False):
+        out = got[compiled] = []
+        cfg = TrackstampConfig()
+        with open_log(crowded_log, cfg.reader) as lg:
+            fe = make_front_end(cfg, lg.calibration, load_default_profile().transition_array(),
+                                has_pose=lg.has_pose, use_camera=False, on_track_end=lambda s, b, o=out: o.append(repr(s)))
+            fe.tracker._compiled = compiled
+            for fr in lg.frames():
+                r = fe.process(fr)
+                out.append([(o.track_id, o.speed_mps, o.redetected, o.persistency) for o in r.observations])
+            fe.finish()
+    assert sum(len(x) for x in got[True] if isinstance(x, list)) > 500
+    assert got[True] == got[False]

@@ -313,6 +313,7 @@ _HISTORY_SLOTS = 6
 
 
 _NO_ROWS = np.zeros(0, dtype=np.int64)
+_NO_F8 = np.zeros(0)
 _NO_ROWS.flags.writeable = False
 
 _FAST_RECORDS = (not hasattr(TrackObservation, "__post_init__") and not hasattr(TrackObservation, "__slots__")
@@ -684,6 +685,28 @@ def _hmm_step_into(stamp, min_speed, transition_matrix, observation_model, min_a
         e = extent[i]
         extent3[i] = e if (e <= 3.0 or e != e) else 3.0
         small[i] = e <= small_extent and speed[i] <= small_speed
+
+
+@njit(cache=True, error_model="numpy")
+def _hmm_step_seen_into(stamp, min_speed, y_speed, transition_matrix, observation_model, min_age, p_delete, threshold,
+                        has_m, updated, radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max,
+                        low_since, t_last_update, n_scans, extent, max_speed, small_extent, small_speed, p_new,
+                        established, extent3, small, p_seen):  # pragma: no cover - compiled
+    """``Tracker._hmm_step``'s work with the step's numpy calls around it in the same call (session
+    22): with ``y_speed`` (T,) (empty: none) Y's speed part on it first (``redetected &= y_speed >=
+    min_speed``; the HMM kernel then passes every track with a speed: ``-inf``), then
+    :func:`_hmm_step_into`, then ``np.copyto(p_seen, p_new, where=updated)``: the same values."""
+    if y_speed.shape[0]:
+        for i in range(redetected.shape[0]):
+            redetected[i] = redetected[i] and y_speed[i] >= min_speed
+        min_speed = -np.inf
+    _hmm_step_into(stamp, min_speed, transition_matrix, observation_model, min_age, p_delete, threshold, has_m,
+                   updated, radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max, low_since,
+                   t_last_update, n_scans, extent, max_speed, small_extent, small_speed, p_new, established, extent3,
+                   small)
+    for i in range(updated.shape[0]):
+        if updated[i]:
+            p_seen[i] = p_new[i]
 
 
 @dataclass(frozen=True)
@@ -1163,10 +1186,14 @@ class Tracker:
             if self.centroid_noise is not None:  # the centroids the tracks report
                 self.centroid_noise.observe(stamp_s, self._ids, emit, z)
             # 5. HMM, all tracks at once (Y's speed part first)
-            est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
-                stamp_s, m > 0, updated, radius_best, speed, redetected,
-                None if gate_speed is speed else gate_speed)
-            np.copyto(self._p_seen, self._p, where=updated)  # self._p_seen[updated] = self._p[updated], one call
+            if self._compiled and type(self.persistency).update is HMMPersistency.update:  # p_seen in the call
+                est, extent3, small = self._hmm_step(stamp_s, m > 0, updated, radius_best, speed, redetected,
+                                                     None if gate_speed is speed else gate_speed, self._p_seen)
+            else:
+                est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
+                    stamp_s, m > 0, updated, radius_best, speed, redetected,
+                    None if gate_speed is speed else gate_speed)
+                np.copyto(self._p_seen, self._p, where=updated)  # self._p_seen[updated] = self._p[updated], one call
             if self._pair_heirs:
                 self._settle_heirs(stamp_s, updated, redetected, est, pos)
             k_e = emit.nonzero()[0]
@@ -1360,16 +1387,33 @@ class Tracker:
                         & (mean_pdyn[best] >= self.chain_large_min_p_dynamic), chain_test)
 
     def _hmm_step(self, stamp_s: float, has_m: bool, updated: np.ndarray, radius_best: np.ndarray,
-                  speed: np.ndarray, redetected: np.ndarray,
-                  y_speed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                  speed: np.ndarray, redetected: np.ndarray, y_speed: np.ndarray | None = None,
+                  p_seen: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Y's speed part (``redetected`` in place), the HMM update of every track (``self._p``),
         the bookkeeping after it; returns (established (T,), extent capped at 3 m (T,), small
         (T,), :meth:`_small`). One compiled call (``_hmm_step_kernel``) for the shipped
         collaborators; others through their methods (:meth:`_hmm_step_reference`). ``y_speed``:
-        the speed Y's speed part reads when not ``speed`` (``chain_speed_min_span_s``)."""
+        the speed Y's speed part reads when not ``speed`` (``chain_speed_min_span_s``). ``p_seen``
+        (shipped collaborators only): the updated tracks' new P copied into it, and Y's speed part
+        on ``y_speed``, in the same call (``_hmm_step_seen_into``, session 22)."""
         hmm = self.persistency
         if type(hmm).update is not HMMPersistency.update:
+            if p_seen is not None:
+                raise ValueError("Tracker._hmm_step: p_seen needs the shipped HMMPersistency")
             return self._hmm_step_reference(stamp_s, has_m, updated, radius_best, speed, redetected, y_speed)
+        if p_seen is not None:
+            t = self._p.shape[0]
+            e = np.empty
+            p_new, est, extent3, small = e(t), e(t, dtype=np.bool_), e(t), e(t, dtype=np.bool_)
+            _hmm_step_seen_into(
+                stamp_s, float(self.redetect_min_speed_mps), _NO_F8 if y_speed is None else y_speed,
+                hmm.transition_matrix, hmm.observation_model, float(hmm.min_age_s), float(self.deleter.p_delete),
+                float(hmm.threshold), has_m, updated, radius_best, speed, redetected, self._p, self._t_start,
+                self._n_steps, self._t_last_step, self._p_max, self._low_since, self._t_last_update, self._n_scans,
+                self._extent, self._max_speed, float(self._small_extent_m), float(self.peel_max_speed_mps), p_new,
+                est, extent3, small, p_seen)
+            self._p = p_new
+            return est, extent3, small
         min_speed = float(self.redetect_min_speed_mps)
         if y_speed is not None:  # Y's speed part here, the kernel's passes every track
             redetected &= y_speed >= min_speed
