@@ -70,6 +70,7 @@ together.
 
 from __future__ import annotations
 
+import inspect
 import logging
 import math
 from collections.abc import Callable
@@ -79,6 +80,7 @@ import numpy as np
 from numba import njit
 
 import trackstamp.features.laser as _laser
+import trackstamp.stamps.features as _stamp_features
 from trackstamp.features.laser import (
     HEADING_MIN_SPEED_MPS,
     N_HISTORY,
@@ -103,6 +105,10 @@ _NO_IDS = np.zeros(0, dtype=np.int64)
 _NO_VEL = np.zeros((0, 2))
 _OCCLUSION_DONE = ("edge occlusion recorded",)
 """``FrontEnd._track_rows``' last item when it recorded the scan's edge-occlusion flags itself."""
+_NO_RANGES = np.zeros(0)
+"""``_gather_slots_kernel``'s ranges when the edge-occlusion flags are not wanted there."""
+_OCCLUSION_MARGIN_M = float(inspect.signature(occluded_edges_packed).parameters["margin_m"].default)
+"""``occluded_edges_packed``'s default margin, which the front end's flags take (``_track_arrays``)."""
 _MAX_SLOT_IDS = 1 << 22
 """Track ids below this have a row in ``FrontEnd._slots_by_id`` (at most 64 MB; the tracker's ids
 count up from 0, ~6 new tracks a second on the bench's crowded log)."""
@@ -431,11 +437,21 @@ def _slots_of_kernel(by_id, want, hslots, slots):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy")
-def _gather_slots_kernel(points, beams, bounds, seg, by_id, want, hslots, slots):  # pragma: no cover - compiled
-    """``_gather_kernel``'s five values and ``_slots_of_kernel``'s count (its slots written into
-    ``hslots``, ``slots``) in one call (session 22: a dispatch fewer a scan; the same values)."""
+def _gather_slots_kernel(points, beams, bounds, seg, by_id, want, hslots, slots, ranges, margin,
+                         flags):  # pragma: no cover - compiled
+    """``_gather_kernel``'s five values, ``_slots_of_kernel``'s count (its slots written into
+    ``hslots``, ``slots``) and, with ``ranges`` (the scan's; empty: not wanted), the segments'
+    edge-occlusion flags into ``flags`` (``stamps.features._occluded_kernel``, as
+    ``occluded_edges_packed`` with ``margin``: its values) and whether its input checks passed
+    (else the caller calls ``occluded_edges_packed`` for its error), in one call (session 22: two
+    dispatches fewer a scan; the same values)."""
     pts, bm, counts, ends, empty = _gather_kernel(points, beams, bounds, seg)
-    return pts, bm, counts, ends, empty, _slots_of_kernel(by_id, want, hslots, slots)
+    missing = _slots_of_kernel(by_id, want, hslots, slots)
+    ok = True
+    if ranges.shape[0]:
+        occ, ok = _stamp_features._occluded_kernel(ranges, bm, counts, margin)
+        flags[:] = occ
+    return pts, bm, counts, ends, empty, missing, ok
 
 
 @njit(cache=True, error_model="numpy")
@@ -923,8 +939,15 @@ class FrontEnd:
         _, want, seg, batch, pose = last
         n = want.shape[0]
         hslots, slots = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-        pts, beams, counts, ends, empty, missing = _gather_slots_kernel(  # one call (session 22)
-            batch.points_base_m, batch.beam_indices, batch.bounds, seg, self._slots_by_id, want, hslots, slots)
+        flags = np.empty(n, dtype=np.bool_)
+        ranges = _NO_RANGES  # the edge-occlusion flags in the same call where they are recorded here
+        if scan is not None and "_record_occlusion" not in self.__dict__:
+            r = scan.ranges_m
+            if type(r) is np.ndarray and r.dtype == _F8 and r.ndim == 1 and r.shape[0] and r.flags.c_contiguous:
+                ranges = r
+        pts, beams, counts, ends, empty, missing, occ_ok = _gather_slots_kernel(  # one call (session 22)
+            batch.points_base_m, batch.beam_indices, batch.bounds, seg, self._slots_by_id, want, hslots, slots,
+            ranges, _OCCLUSION_MARGIN_M, flags)
         if empty:
             return None
         buffers = self.buffers
@@ -946,9 +969,10 @@ class FrontEnd:
         if scan is None or "_record_occlusion" in self.__dict__:  # (a caller's own occlusion record: it runs)
             return self._buffer_rows(observations, odom_T_laser, bufs, ends.tolist(), odom_pts, vel, headings,
                                      history, (bufs, [beams], counts))
-        flags = occluded_edges_packed(scan.ranges_m, beams, counts).tolist()
+        if ranges is _NO_RANGES or not occ_ok:  # (not a float64 row of ranges; bad input: its error)
+            flags = occluded_edges_packed(scan.ranges_m, beams, counts)
         return self._buffer_rows(observations, odom_T_laser, bufs, ends.tolist(), odom_pts, vel, headings, history,
-                                 _OCCLUSION_DONE, flags)
+                                 _OCCLUSION_DONE, flags.tolist())
 
     def _note_slots(self, buf: TrackBuffer) -> None:
         """Keep ``buf``'s heading row and extents slot in ``_slots_by_id`` (grown by doubling; an id
