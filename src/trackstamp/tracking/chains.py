@@ -10,6 +10,10 @@ Session 15 (helper SPEED): the motion test of small measurements is one compiled
 ``MotionChains._moving_small`` the step-by-step reference) and ``release``'s membership test
 compiled (``_isin_kernel``): together ~3 % of the front end's samples on the bench's crowded log
 (py-spy) before; bit for bit, ``tests/tracking/test_speed5_chains_exact.py``.
+Session 22 (helper SPEED9): the tracker's follow, speed gate and motion test in one compiled call
+(``follow_gate_moving``, ``speed_gate_moving`` after the follow's general path), and
+``_vacated_kernel``'s cheap sure bounds (its docstring); bit for bit,
+``tests/tracking/test_speed9_exact.py``.
 """
 
 from __future__ import annotations

@@ -268,6 +268,33 @@ resampling 0.02), the prediction 0.078, the records 0.023, new tracks 0.020, the
 0.010, the deletions 0.010, the measurements' values 0.012, the best segments 0.012; numba's
 dispatch is ~0.05 us an argument and boxing ~0.35 us a returned array, so the per-call glue is
 ~1-3 us a kernel.
+
+Session 22 (helper SPEED9; bit for bit, ``tests/tracking/test_speed9_exact.py``; the bench stream's
+digests and the eight tracker logs' replays, seeds 0-3, identical): fewer compiled calls a scan,
+their dispatch and the Python between them gone. The chains' follow, speed gate and motion test
+are one call (``MotionChains.follow_gate_moving``; ``_chain_tests_one_call``), the best segments
+take ``travel_min_m``'s travel (``_best_segments_travel_into``), the HMM step Y's speed part on the
+gate speed and the updated tracks' P seen (``_hmm_step_seen_into``); ``chains._vacated_kernel``
+skips ``hypot`` / ``arctan2`` / the wrap where cheap bounds decide (with the front end's gather,
+slot look-up and edge-occlusion flags in one call). Measured on the bench's crowded log (load 2-4.6
+on 2 cores), HEAD and this tree in one process, interleaved scan by scan, 12 rounds: the front end
+0.737 -> 0.708 ms a scan (median; 10 of 12 rounds faster, two even), tracking 0.449 -> 0.427, the
+other stages unchanged; the tracking stage alone, 24 interleaved passes: median 375 -> 353 us (min
+328 -> 315); the bench, five alternating runs of each tree: the front end's median 0.806 -> 0.747
+ms (min 0.679 -> 0.645), tracking over the unchanged stages (reading + motion + segmentation)
+2.118 -> 2.024 (median), the bench's MOTA 0.6694 against Stone Soup's 0.3888 unchanged. Why
+calls: in the stream a small kernel costs ~2-3 us beyond its work (CPU time of ``_travel_kernel``,
+``_oldest_missed_kernel``: dispatch ~0.3 us plus ~0.08 us an array argument and ~0.5 us a
+returned array, microbenchmark, and its code and data cold), and the step's Python and numpy
+glue, timed as the step minus its 18.8 kernels a scan (the timers' own calls included), was about
+as large as the kernels (~0.3 of 0.66 ms, loaded). The kernels
+themselves run ~2x their warm time in the stream (the association 45 -> 86-100 us, the motion
+detector 65 -> 110-145, the resampling 13.5 -> 28: the particles and the interpreter's working set
+do not stay in the 1 MB L2 over a scan on a loaded machine). Measured, not kept: the motion
+detector's seven returned arrays written into the caller's instead (``np.empty`` and the slices
+cost what the boxing saved: 2.9 -> 2.4-2.7 us in a microbenchmark, the stage +3 us, noise);
+four tracks' in-order sums side by side for the association's means and spreads (7.4 -> 7.2 us)
+and the weighted means (7.7 -> 7.7-8.2): those passes are bound by reading the particles.
 """
 
 from __future__ import annotations
