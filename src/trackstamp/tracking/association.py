@@ -467,9 +467,10 @@ class SampleJPDA:
         exact = np.empty(beta0.shape[0], dtype=bool)
         exact.fill(True)
         if r:
-            kernel = (_resample_inplace_kernel if overwrite_particles and particles.flags.writeable
-                      else _resample_kernel)
-            particles = kernel(particles, new_w, mask, rng.random((r, 1)))
+            if overwrite_particles and particles.flags.writeable:  # _resample_inplace_kernel's work, its
+                _resample_into(particles, new_w, mask, rng.random((r, 1)), particles)  # return not boxed
+            else:
+                particles = _resample_kernel(particles, new_w, mask, rng.random((r, 1)))
         return _result(beta, beta0, exact, gated, particles, new_w)
 
     def _finish(self, out: tuple, particles: np.ndarray, weights: np.ndarray, rng: np.random.Generator,
