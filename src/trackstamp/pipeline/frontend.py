@@ -437,21 +437,24 @@ def _slots_of_kernel(by_id, want, hslots, slots):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy")
-def _gather_slots_kernel(points, beams, bounds, seg, by_id, want, hslots, slots, ranges, margin,
-                         flags):  # pragma: no cover - compiled
+def _gather_slots_kernel(points, beams, bounds, seg, by_id, want, hslots, slots, ranges, margin, flags, count,
+                         cap):  # pragma: no cover - compiled
     """``_gather_kernel``'s five values, ``_slots_of_kernel``'s count (its slots written into
-    ``hslots``, ``slots``) and, with ``ranges`` (the scan's; empty: not wanted), the segments'
+    ``hslots``, ``slots``), with ``ranges`` (the scan's; empty: not wanted) the segments'
     edge-occlusion flags into ``flags`` (``stamps.features._occluded_kernel``, as
     ``occluded_edges_packed`` with ``margin``: its values) and whether its input checks passed
-    (else the caller calls ``occluded_edges_packed`` for its error), in one call (session 22: two
-    dispatches fewer a scan; the same values)."""
+    (else the caller calls ``occluded_edges_packed`` for its error), and whether every slot is
+    known and the extents pool (its ``count``, ``cap`` columns) has room for this scan
+    (``RunningExtentsPool.reserve`` would change nothing: ``features.laser._reserve_need_kernel``),
+    in one call (session 22: three dispatches fewer a scan; the same values)."""
     pts, bm, counts, ends, empty = _gather_kernel(points, beams, bounds, seg)
     missing = _slots_of_kernel(by_id, want, hslots, slots)
     ok = True
     if ranges.shape[0]:
         occ, ok = _stamp_features._occluded_kernel(ranges, bm, counts, margin)
         flags[:] = occ
-    return pts, bm, counts, ends, empty, missing, ok
+    room = missing == 0 and _laser._reserve_need_kernel(count, slots) <= cap
+    return pts, bm, counts, ends, empty, missing, ok, room
 
 
 @njit(cache=True, error_model="numpy")
@@ -853,16 +856,18 @@ class FrontEnd:
                                  (bufs, beams, counts))
 
     def _rows_kernels(self, odom_T_base: Pose2D, pose: Pose2D, pool: RunningExtentsPool, want: np.ndarray,
-                      hslots: np.ndarray, slots: np.ndarray, pts: np.ndarray, counts: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+                      hslots: np.ndarray, slots: np.ndarray, pts: np.ndarray, counts: np.ndarray,
+                      reserved: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
         """``_track_rows``' compiled part: (velocities, odom points, headings, history), or None
-        where a row needs the step-by-step calls (a principal axis of a segment never seen)."""
+        where a row needs the step-by-step calls (a principal axis of a segment never seen).
+        ``reserved``: the pool is known to have room for ``slots`` (``pool.reserve`` is skipped)."""
         tracker = self.tracker
         ids = np.asarray(tracker.track_ids, dtype=np.int64) if hasattr(tracker, "state_estimates") else _NO_IDS
         vel_odom = _NO_VEL if ids.size == 0 else np.ascontiguousarray(tracker.state_estimates()[1], dtype=np.float64)
         cv, sv = self._cos_sin(odom_T_base.yaw_rad)
         cp, sp = self._cos_sin(pose.yaw_rad)
-        pool.reserve(slots)
+        if not reserved:
+            pool.reserve(slots)
         store = self._headings.rows
         if _laser.AXIS_EXTENTS_EXACT:
             vel, odom_pts, headings, unit, fresh, history = _tracks_kernel(
@@ -945,9 +950,9 @@ class FrontEnd:
             r = scan.ranges_m
             if type(r) is np.ndarray and r.dtype == _F8 and r.ndim == 1 and r.shape[0] and r.flags.c_contiguous:
                 ranges = r
-        pts, beams, counts, ends, empty, missing, occ_ok = _gather_slots_kernel(  # one call (session 22)
+        pts, beams, counts, ends, empty, missing, occ_ok, room = _gather_slots_kernel(  # one call (session 22)
             batch.points_base_m, batch.beam_indices, batch.bounds, seg, self._slots_by_id, want, hslots, slots,
-            ranges, _OCCLUSION_MARGIN_M, flags)
+            ranges, _OCCLUSION_MARGIN_M, flags, pool._count, pool._along.shape[1])
         if empty:
             return None
         buffers = self.buffers
@@ -961,7 +966,7 @@ class FrontEnd:
                     buf.extents_slot = pool.acquire()
                     self._note_slots(buf)
                 hslots[k], slots[k] = buf.heading_slot, buf.extents_slot
-        out = self._rows_kernels(odom_T_base, pose, pool, want, hslots, slots, pts, counts)
+        out = self._rows_kernels(odom_T_base, pose, pool, want, hslots, slots, pts, counts, room)
         if out is None:
             return None
         vel, odom_pts, headings, history = out
