@@ -260,3 +260,48 @@ def test_stream_compiled_step_is_the_reference(crowded_log):
             fe.finish()
     assert sum(len(x) for x in got[True] if isinstance(x, list)) > 500
     assert got[True] == got[False]
+
+
+def test_stream_centroid_rows_dropped_by_hand(crowded_log):
+    """A live track without a centroid-noise row (dropped by hand every 40th scan): the HMM step's
+    call records nothing and ``CentroidJitter.observe`` runs after it, as the reference does."""
+    from trackstamp.config import TrackstampConfig
+    from trackstamp.io.rosbag import open_log
+    from trackstamp.learning.profile import load_default_profile
+    from trackstamp.pipeline.build import make_front_end
+
+    got = {}
+    fallbacks = []
+    for compiled in (True, False):
+        out = got[compiled] = []
+        cfg = TrackstampConfig()
+        with open_log(crowded_log, cfg.reader) as lg, pytest.MonkeyPatch.context() as mp:
+            fe = make_front_end(cfg, lg.calibration, load_default_profile().transition_array(),
+                                has_pose=lg.has_pose, use_camera=False)
+            tr = fe.tracker
+            tr._compiled = compiled
+            cn = tr.centroid_noise
+            observe = cn.observe
+
+            def counted(*a, observe=observe, compiled=compiled, tr=tr):
+                fallbacks.append((compiled, a[1] is tr._ids))  # (the whole step's record, not a new track's)
+                return observe(*a)
+
+            sigma = cn.sigma
+            scan = [0]
+
+            def sigma_then_drop(stamp_s, ids, extent, sigma=sigma, cn=cn, scan=scan):
+                out = sigma(stamp_s, ids, extent)  # (which syncs the rows to the live tracks)
+                if scan[0] % 40 == 39 and ids.size > 2:
+                    cn._sync(ids[1:].copy())  # the first live track's row gone before the step records
+                return out
+
+            mp.setattr(cn, "observe", counted)
+            mp.setattr(cn, "sigma", sigma_then_drop)
+            for k, fr in enumerate(lg.frames()):
+                scan[0] = k
+                r = fe.process(fr)
+                out.append([(o.track_id, o.speed_mps, o.redetected, o.persistency) for o in r.observations])
+                out.append((cn._ids.tobytes(), cn._t.tobytes(), cn._xy.tobytes(), cn._head.tobytes()))
+    assert got[True] == got[False]
+    assert fallbacks.count((True, True)) >= 2  # the fused call declined where the row was missing

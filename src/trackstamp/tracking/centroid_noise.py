@@ -107,6 +107,15 @@ class CentroidJitter:
             self._sync(ids)
         return out
 
+    def observe_state(self, stamp_s: float) -> tuple:
+        """:meth:`observe`'s arrays for a compiled caller (the tracker's HMM step, session 22): (known
+        ids, stamps, centroids, ring heads, ``stamp_s`` relative to the first stamp, taken as
+        :meth:`observe` takes it); the caller runs ``_observe_kernel`` on them and, where it returns
+        False (nothing written), :meth:`observe`."""
+        if self._t0 is None:
+            self._t0 = float(stamp_s)
+        return self._ids, self._t, self._xy, self._head, float(stamp_s) - self._t0
+
     def observe(self, stamp_s: float, ids: np.ndarray, updated: np.ndarray, centroids_m: np.ndarray) -> None:
         """Record the measured centroids ``centroids_m`` (T, 2) odom of the ``updated`` (T,)
         tracks ``ids`` (ascending; new ones get rows) at ``stamp_s``. One compiled call while

@@ -309,6 +309,7 @@ from trackstamp.records import Pose2D, Segment, SegmentBatch, TrackObservation
 from trackstamp.tracking.association import SampleJPDA
 from trackstamp.tracking.association import _pairwise_sum as _assoc_pairwise_sum
 from trackstamp.tracking.centroid_noise import CentroidJitter, TrackSigmaJPDA
+from trackstamp.tracking.centroid_noise import _observe_kernel as _centroid_observe_kernel
 from trackstamp.tracking.chains import MotionChains, vacated
 from trackstamp.tracking.chains import _compact_kernel as _compact_rows_kernel
 from trackstamp.tracking.deleter import PersistencyDeleter
@@ -734,6 +735,24 @@ def _hmm_step_seen_into(stamp, min_speed, y_speed, transition_matrix, observatio
     for i in range(updated.shape[0]):
         if updated[i]:
             p_seen[i] = p_new[i]
+
+
+@njit(cache=True, error_model="numpy")
+def _observe_hmm_step_into(known, c_t, c_xy, c_head, ids, emit, c_stamp, z, stamp, min_speed, y_speed,
+                           transition_matrix, observation_model, min_age, p_delete, threshold, has_m, updated,
+                           radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max, low_since,
+                           t_last_update, n_scans, extent, max_speed, small_extent, small_speed, p_new, established,
+                           extent3, small, p_seen):  # pragma: no cover - compiled
+    """The centroid noise's record of the reporting tracks' centroids (``centroid_noise._observe_kernel``
+    on ``CentroidJitter.observe_state``'s arrays: ``ids``, ``emit``, ``z``), then
+    :func:`_hmm_step_seen_into`, in one call (session 22); returns the first's verdict (False:
+    nothing recorded, the caller runs ``CentroidJitter.observe``; the two touch disjoint state)."""
+    ok = _centroid_observe_kernel(known, c_t, c_xy, c_head, ids, emit, c_stamp, z)
+    _hmm_step_seen_into(stamp, min_speed, y_speed, transition_matrix, observation_model, min_age, p_delete, threshold,
+                        has_m, updated, radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max,
+                        low_since, t_last_update, n_scans, extent, max_speed, small_extent, small_speed, p_new,
+                        established, extent3, small, p_seen)
+    return ok
 
 
 @dataclass(frozen=True)
@@ -1210,12 +1229,18 @@ class Tracker:
                 if k.size:
                     k = k[rows[k] >= 0]
                     redetected[k[self.chains.moving(stamp_s, rows[k], pts, self._inverse_of(odom_T_base))]] = True
-            if self.centroid_noise is not None:  # the centroids the tracks report
-                self.centroid_noise.observe(stamp_s, self._ids, emit, z)
+            one_call = self._compiled and type(self.persistency).update is HMMPersistency.update
+            cn = self.centroid_noise
+            observe = None  # the centroids the tracks report: recorded in the HMM step's call (session 22)
+            if cn is not None and one_call and type(cn).observe is CentroidJitter.observe and emit.dtype == np.bool_:
+                observe = (emit, z)
+            elif cn is not None:
+                cn.observe(stamp_s, self._ids, emit, z)
             # 5. HMM, all tracks at once (Y's speed part first)
-            if self._compiled and type(self.persistency).update is HMMPersistency.update:  # p_seen in the call
+            if one_call:  # p_seen in the call
                 est, extent3, small = self._hmm_step(stamp_s, m > 0, updated, radius_best, speed, redetected,
-                                                     None if gate_speed is speed else gate_speed, self._p_seen)
+                                                     None if gate_speed is speed else gate_speed, self._p_seen,
+                                                     observe)
             else:
                 est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
                     stamp_s, m > 0, updated, radius_best, speed, redetected,
@@ -1415,14 +1440,17 @@ class Tracker:
 
     def _hmm_step(self, stamp_s: float, has_m: bool, updated: np.ndarray, radius_best: np.ndarray,
                   speed: np.ndarray, redetected: np.ndarray, y_speed: np.ndarray | None = None,
-                  p_seen: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                  p_seen: np.ndarray | None = None,
+                  observe: tuple | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Y's speed part (``redetected`` in place), the HMM update of every track (``self._p``),
         the bookkeeping after it; returns (established (T,), extent capped at 3 m (T,), small
         (T,), :meth:`_small`). One compiled call (``_hmm_step_kernel``) for the shipped
         collaborators; others through their methods (:meth:`_hmm_step_reference`). ``y_speed``:
         the speed Y's speed part reads when not ``speed`` (``chain_speed_min_span_s``). ``p_seen``
         (shipped collaborators only): the updated tracks' new P copied into it, and Y's speed part
-        on ``y_speed``, in the same call (``_hmm_step_seen_into``, session 22)."""
+        on ``y_speed``, in the same call (``_hmm_step_seen_into``, session 22); ``observe`` (with
+        ``p_seen``): (emit (T,) bool, the reported centroids (T, 2)) for ``CentroidJitter.observe``,
+        recorded first in that call too (``_observe_hmm_step_into``)."""
         hmm = self.persistency
         if type(hmm).update is not HMMPersistency.update:
             if p_seen is not None:
@@ -1432,13 +1460,21 @@ class Tracker:
             t = self._p.shape[0]
             e = np.empty
             p_new, est, extent3, small = e(t), e(t, dtype=np.bool_), e(t), e(t, dtype=np.bool_)
-            _hmm_step_seen_into(
-                stamp_s, float(self.redetect_min_speed_mps), _NO_F8 if y_speed is None else y_speed,
-                hmm.transition_matrix, hmm.observation_model, float(hmm.min_age_s), float(self.deleter.p_delete),
-                float(hmm.threshold), has_m, updated, radius_best, speed, redetected, self._p, self._t_start,
-                self._n_steps, self._t_last_step, self._p_max, self._low_since, self._t_last_update, self._n_scans,
-                self._extent, self._max_speed, float(self._small_extent_m), float(self.peel_max_speed_mps), p_new,
-                est, extent3, small, p_seen)
+            args = (stamp_s, float(self.redetect_min_speed_mps), _NO_F8 if y_speed is None else y_speed,
+                    hmm.transition_matrix, hmm.observation_model, float(hmm.min_age_s), float(self.deleter.p_delete),
+                    float(hmm.threshold), has_m, updated, radius_best, speed, redetected, self._p, self._t_start,
+                    self._n_steps, self._t_last_step, self._p_max, self._low_since, self._t_last_update,
+                    self._n_scans, self._extent, self._max_speed, float(self._small_extent_m),
+                    float(self.peel_max_speed_mps), p_new, est, extent3, small, p_seen)
+            if observe is None:
+                _hmm_step_seen_into(*args)
+            else:
+                emit, z = observe
+                cn = self.centroid_noise
+                known, c_t, c_xy, c_head, c_stamp = cn.observe_state(stamp_s)
+                if not _observe_hmm_step_into(known, c_t, c_xy, c_head, self._ids, emit, c_stamp,
+                                              np.ascontiguousarray(z, dtype=np.float64), *args):
+                    cn.observe(stamp_s, self._ids, emit, z)  # (nothing recorded: an id without a row yet)
             self._p = p_new
             return est, extent3, small
         min_speed = float(self.redetect_min_speed_mps)
