@@ -275,14 +275,19 @@ their dispatch and the Python between them gone. The chains' follow, speed gate 
 are one call (``MotionChains.follow_gate_moving``; ``_chain_tests_one_call``), the best segments
 take ``travel_min_m``'s travel (``_best_segments_travel_into``), the HMM step Y's speed part on the
 gate speed and the updated tracks' P seen (``_hmm_step_seen_into``); ``chains._vacated_kernel``
-skips ``hypot`` / ``arctan2`` / the wrap where cheap bounds decide (with the front end's gather,
-slot look-up and edge-occlusion flags in one call). Measured on the bench's crowded log (load 2-4.6
-on 2 cores), HEAD and this tree in one process, interleaved scan by scan, 12 rounds: the front end
-0.737 -> 0.708 ms a scan (median; 10 of 12 rounds faster, two even), tracking 0.449 -> 0.427, the
-other stages unchanged; the tracking stage alone, 24 interleaved passes: median 375 -> 353 us (min
-328 -> 315); the bench, five alternating runs of each tree: the front end's median 0.806 -> 0.747
-ms (min 0.679 -> 0.645), tracking over the unchanged stages (reading + motion + segmentation)
-2.118 -> 2.024 (median), the bench's MOTA 0.6694 against Stone Soup's 0.3888 unchanged. Why
+skips ``hypot`` / ``arctan2`` / the wrap where cheap bounds decide, and the centroid noise's record
+runs in the HMM step's call (``_observe_hmm_step_into``; with the front end's gather, slot look-up,
+pool room and edge-occlusion flags in one call). Measured on the bench's crowded log, HEAD and this
+tree in one process, interleaved scan by scan, 12 rounds (load ~1): the front end 1.022 -> 0.992
+ms a scan (median; every round faster, by 0.0004-0.048 and one 0.21), tracking 0.613 -> 0.591,
+the other stages unchanged (the same at load 2-4.6 before the last two calls were folded: 0.737
+-> 0.708). Alone, the tracking stage gains most when its caches are cold: 24 passes of each tree
+alternating at load 3-4.6, median 375 -> 353 us a scan (min 328 -> 315); 40 passes at load ~0.6,
+median 394 -> 371, but the fastest passes equal (min 344 -> 345). The bench, five alternating runs
+of each tree (load 1.0-1.3): front end median 0.918 -> 0.802, min 0.682 -> 0.635 ms; tracking over
+the unchanged stages (reading + motion + segmentation) 2.077 -> 2.072 (at load 2-4.6 before:
+2.118 -> 2.024): within the runs' noise; the bench's MOTA 0.6694 against Stone Soup's 0.3888
+unchanged. Why
 calls: in the stream a small kernel costs ~2-3 us beyond its work (CPU time of ``_travel_kernel``,
 ``_oldest_missed_kernel``: dispatch ~0.3 us plus ~0.08 us an array argument and ~0.5 us a
 returned array, microbenchmark, and its code and data cold), and the step's Python and numpy
