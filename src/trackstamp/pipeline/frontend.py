@@ -70,6 +70,7 @@ together.
 
 from __future__ import annotations
 
+import inspect
 import logging
 import math
 from collections.abc import Callable, Sequence
@@ -79,6 +80,7 @@ import numpy as np
 from numba import njit
 
 import trackstamp.features.laser as _laser
+import trackstamp.stamps.features as _stamp_features
 from trackstamp.features.laser import (
     HEADING_MIN_SPEED_MPS,
     N_HISTORY,
@@ -103,6 +105,10 @@ _NO_IDS = np.zeros(0, dtype=np.int64)
 _NO_VEL = np.zeros((0, 2))
 _OCCLUSION_DONE = ("edge occlusion recorded",)
 """``FrontEnd._track_rows``' last item when it recorded the scan's edge-occlusion flags itself."""
+_NO_RANGES = np.zeros(0)
+"""``_gather_slots_kernel``'s ranges when the edge-occlusion flags are not wanted there."""
+_OCCLUSION_MARGIN_M = float(inspect.signature(occluded_edges_packed).parameters["margin_m"].default)
+"""``occluded_edges_packed``'s default margin, which the front end's flags take (``_track_arrays``)."""
 _MAX_SLOT_IDS = 1 << 22
 """Track ids below this have a row in ``FrontEnd._slots_by_id`` (at most 64 MB; the tracker's ids
 count up from 0, ~6 new tracks a second on the bench's crowded log)."""
@@ -428,6 +434,27 @@ def _slots_of_kernel(by_id, want, hslots, slots):  # pragma: no cover - compiled
             hslots[k] = by_id[t, 0]
             slots[k] = by_id[t, 1]
     return n_missing
+
+
+@njit(cache=True, error_model="numpy")
+def _gather_slots_kernel(points, beams, bounds, seg, by_id, want, hslots, slots, ranges, margin, flags, count,
+                         cap):  # pragma: no cover - compiled
+    """``_gather_kernel``'s five values, ``_slots_of_kernel``'s count (its slots written into
+    ``hslots``, ``slots``), with ``ranges`` (the scan's; empty: not wanted) the segments'
+    edge-occlusion flags into ``flags`` (``stamps.features._occluded_kernel``, as
+    ``occluded_edges_packed`` with ``margin``: its values) and whether its input checks passed
+    (else the caller calls ``occluded_edges_packed`` for its error), and whether every slot is
+    known and the extents pool (its ``count``, ``cap`` columns) has room for this scan
+    (``RunningExtentsPool.reserve`` would change nothing: ``features.laser._reserve_need_kernel``),
+    in one call (session 22: three dispatches fewer a scan; the same values)."""
+    pts, bm, counts, ends, empty = _gather_kernel(points, beams, bounds, seg)
+    missing = _slots_of_kernel(by_id, want, hslots, slots)
+    ok = True
+    if ranges.shape[0]:
+        occ, ok = _stamp_features._occluded_kernel(ranges, bm, counts, margin)
+        flags[:] = occ
+    room = missing == 0 and _laser._reserve_need_kernel(count, slots) <= cap
+    return pts, bm, counts, ends, empty, missing, ok, room
 
 
 @njit(cache=True, error_model="numpy")
@@ -833,16 +860,18 @@ class FrontEnd:
                                  (bufs, beams, counts))
 
     def _rows_kernels(self, odom_T_base: Pose2D, pose: Pose2D, pool: RunningExtentsPool, want: np.ndarray,
-                      hslots: np.ndarray, slots: np.ndarray, pts: np.ndarray, counts: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+                      hslots: np.ndarray, slots: np.ndarray, pts: np.ndarray, counts: np.ndarray,
+                      reserved: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
         """``_track_rows``' compiled part: (velocities, odom points, headings, history), or None
-        where a row needs the step-by-step calls (a principal axis of a segment never seen)."""
+        where a row needs the step-by-step calls (a principal axis of a segment never seen).
+        ``reserved``: the pool is known to have room for ``slots`` (``pool.reserve`` is skipped)."""
         tracker = self.tracker
         ids = np.asarray(tracker.track_ids, dtype=np.int64) if hasattr(tracker, "state_estimates") else _NO_IDS
         vel_odom = _NO_VEL if ids.size == 0 else np.ascontiguousarray(tracker.state_estimates()[1], dtype=np.float64)
         cv, sv = self._cos_sin(odom_T_base.yaw_rad)
         cp, sp = self._cos_sin(pose.yaw_rad)
-        pool.reserve(slots)
+        if not reserved:
+            pool.reserve(slots)
         store = self._headings.rows
         if _laser.AXIS_EXTENTS_EXACT:
             vel, odom_pts, headings, unit, fresh, history = _tracks_kernel(
@@ -917,13 +946,21 @@ class FrontEnd:
         item is then ``_OCCLUSION_DONE``); the same values and buffers bit for bit
         (``tests/pipeline/test_speed8_exact.py``)."""
         _, want, seg, batch, pose = last
-        pts, beams, counts, ends, empty = _gather_kernel(batch.points_base_m, batch.beam_indices, batch.bounds, seg)
-        if empty:
-            return None
         n = want.shape[0]
         hslots, slots = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        flags = np.empty(n, dtype=np.bool_)
+        ranges = _NO_RANGES  # the edge-occlusion flags in the same call where they are recorded here
+        if scan is not None and "_record_occlusion" not in self.__dict__:
+            r = scan.ranges_m
+            if type(r) is np.ndarray and r.dtype == _F8 and r.ndim == 1 and r.shape[0] and r.flags.c_contiguous:
+                ranges = r
+        pts, beams, counts, ends, empty, missing, occ_ok, room = _gather_slots_kernel(  # one call (session 22)
+            batch.points_base_m, batch.beam_indices, batch.bounds, seg, self._slots_by_id, want, hslots, slots,
+            ranges, _OCCLUSION_MARGIN_M, flags, pool._count, pool._along.shape[1])
+        if empty:
+            return None
         buffers = self.buffers
-        if _slots_of_kernel(self._slots_by_id, want, hslots, slots):  # a new track (or one without slots yet)
+        if missing:  # a new track (or one without slots yet)
             for k in (hslots < 0).nonzero()[0].tolist():  # in the observations' order, as _track_rows / _slots
                 tid = int(want[k])
                 buf = buffers.get(tid)
@@ -933,7 +970,7 @@ class FrontEnd:
                     buf.extents_slot = pool.acquire()
                     self._note_slots(buf)
                 hslots[k], slots[k] = buf.heading_slot, buf.extents_slot
-        out = self._rows_kernels(odom_T_base, pose, pool, want, hslots, slots, pts, counts)
+        out = self._rows_kernels(odom_T_base, pose, pool, want, hslots, slots, pts, counts, room)
         if out is None:
             return None
         vel, odom_pts, headings, history = out
@@ -941,9 +978,10 @@ class FrontEnd:
         if scan is None or "_record_occlusion" in self.__dict__:  # (a caller's own occlusion record: it runs)
             return self._buffer_rows(observations, odom_T_laser, bufs, ends.tolist(), odom_pts, vel, headings,
                                      history, (bufs, [beams], counts))
-        flags = occluded_edges_packed(scan.ranges_m, beams, counts).tolist()
+        if ranges is _NO_RANGES or not occ_ok:  # (not a float64 row of ranges; bad input: its error)
+            flags = occluded_edges_packed(scan.ranges_m, beams, counts)
         return self._buffer_rows(observations, odom_T_laser, bufs, ends.tolist(), odom_pts, vel, headings, history,
-                                 _OCCLUSION_DONE, flags)
+                                 _OCCLUSION_DONE, flags.tolist())
 
     def _note_slots(self, buf: TrackBuffer) -> None:
         """Keep ``buf``'s heading row and extents slot in ``_slots_by_id`` (grown by doubling; an id

@@ -10,9 +10,15 @@ Session 15 (helper SPEED): the motion test of small measurements is one compiled
 ``MotionChains._moving_small`` the step-by-step reference) and ``release``'s membership test
 compiled (``_isin_kernel``): together ~3 % of the front end's samples on the bench's crowded log
 (py-spy) before; bit for bit, ``tests/tracking/test_speed5_chains_exact.py``.
+Session 22 (helper SPEED9): the tracker's follow, speed gate and motion test in one compiled call
+(``follow_gate_moving``, ``speed_gate_moving`` after the follow's general path), and
+``_vacated_kernel``'s cheap sure bounds (its docstring); bit for bit,
+``tests/tracking/test_speed9_exact.py``.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -59,6 +65,10 @@ def vacated_reference(spots_base_m: np.ndarray, points_base_m: np.ndarray, radiu
 
 
 _HALF_DEG_RAD = float(np.radians(0.5))
+_SURE_REL = 1e-12
+"""``_vacated_kernel``'s relative margin on squared ranges: beyond it a return is surely not nearer (session 22)."""
+_SURE_RAD = 1e-6
+"""``_vacated_kernel``'s margin on bearings (rad): beyond it a return is surely off the spot's cone (session 22)."""
 
 
 _CHAIN_ARRAYS = ("owner", "t", "xy", "n_links", "n_scans", "last_t", "radius", "links", "scans", "outline")
@@ -82,6 +92,71 @@ def _compact_kernel(a, keep):  # pragma: no cover - compiled
 @njit(cache=True, error_model="numpy")
 def _vacated_kernel(spots, pts, radius, out):  # pragma: no cover - compiled
     """:func:`vacated_reference`'s tests per spot, stopping at the first return near it or in
+    front of it; a return's range and bearing computed when the tests need them (``np.hypot``,
+    ``np.arctan2``, the wrap as ``np.remainder``: the reference's values, so its booleans).
+
+    Session 22: where cheap bounds decide a return's two "in front" tests for sure, neither its
+    ``hypot`` nor its ``arctan2`` nor the wrap runs: its squared range beyond ``front^2 (1 +
+    _SURE_REL)`` (then its range is not below ``front``: the rounding of either side is ~1e-16
+    relative), or, nearer, its angle to the spot's bearing (from their dot and cross products)
+    wider than ``half + _SURE_RAD`` (then the wrapped bearing difference is not below ``half``:
+    its rounding is ~1e-15 rad). Elsewhere (and for NaN, a return or spot at the origin, a
+    half-width of 1.5 rad or more) the exact expressions run, so the booleans are
+    :func:`_vacated_kernel_reference`'s (``tests/tracking/test_speed9_exact.py``). Most returns lie
+    far off a spot's bearing and each took an ``arctan2`` and a float modulo: on the 688 recorded
+    ``_moving_vacated_kernel`` calls of the bench's crowded log, against HEAD's in one process,
+    warm, two runs: 5.1 -> 3.1 and 7.6 -> 4.0 us a call (~0.9 calls a scan)."""
+    n = pts.shape[0]
+    r2 = radius * radius
+    two_pi = 2 * np.pi
+    r_p = np.empty(n)
+    a_p = np.empty(n)
+    q2 = np.empty(n)
+    have_r = np.zeros(n, dtype=np.bool_)
+    have_a = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        q2[i] = pts[i, 0] * pts[i, 0] + pts[i, 1] * pts[i, 1]
+    for k in range(spots.shape[0]):
+        sx, sy = spots[k, 0], spots[k, 1]
+        r_s = np.hypot(sx, sy)
+        a_s = np.arctan2(sy, sx)
+        m = r_s if r_s >= radius or r_s != r_s else radius  # np.maximum (NaN wins)
+        h = radius / m
+        half = _HALF_DEG_RAD if _HALF_DEG_RAD >= h else h  # np.maximum (h NaN: NaN)
+        front = r_s - radius
+        far2 = front * front * (1.0 + _SURE_REL) if front > 0.0 else -1.0  # front <= 0 or NaN: never in front
+        cone = half + _SURE_RAD < 1.5 and r_s > 0.0  # (NaN: False)
+        tan_h = math.tan(half + _SURE_RAD) if cone else 0.0
+        free = True
+        for i in range(n):
+            dx = pts[i, 0] - sx
+            dy = pts[i, 1] - sy
+            if dx * dx + dy * dy < r2:
+                free = False
+                break
+            if q2[i] > far2:  # surely not nearer than front
+                continue
+            if not have_r[i]:
+                r_p[i] = np.hypot(pts[i, 0], pts[i, 1])
+                have_r[i] = True
+            if r_p[i] < front:
+                if cone and q2[i] > 0.0:
+                    dot = pts[i, 0] * sx + pts[i, 1] * sy
+                    cross = abs(pts[i, 0] * sy - pts[i, 1] * sx)
+                    if dot <= 0.0 or cross > dot * tan_h:  # surely wider than half off the spot's bearing
+                        continue
+                if not have_a[i]:
+                    a_p[i] = np.arctan2(pts[i, 1], pts[i, 0])
+                    have_a[i] = True
+                if abs((a_p[i] - a_s + np.pi) % two_pi - np.pi) < half:
+                    free = False
+                    break
+        out[k] = free
+
+
+@njit(cache=True, error_model="numpy")
+def _vacated_kernel_reference(spots, pts, radius, out):  # pragma: no cover - compiled
+    """:func:`_vacated_kernel` until session 22: :func:`vacated_reference`'s tests per spot, stopping at the first return near it or in
     front of it; a return's range and bearing computed when the tests need them (``np.hypot``,
     ``np.arctan2``, the wrap as ``np.remainder``: the reference's values, so its booleans)."""
     n = pts.shape[0]
@@ -374,6 +449,59 @@ def _speed_gate_kernel(rows, min_span, t, xy, speed, radius_best, max_radius, up
                 and gate[i] >= min_speed and mean_pdyn[best[i]] >= min_p_dynamic):
             chain_test[i] = True
     return gate
+
+
+@njit(cache=True, error_model="numpy")
+def _speed_gate_moving_kernel(rows, min_span, t, xy, speed, radius_best, max_radius, updated, redetected, mean_pdyn,
+                              best, min_speed, min_p_dynamic, chain_test, stamp, old_before, min_disp, tol, min_fill,
+                              n_links, n_scans, last_t, radius, c, s, tx, ty, pts, vacated_m):  # pragma: no cover
+    """:meth:`MotionChains.speed_gate_moving`: ``_speed_gate_kernel`` (the gate speeds returned,
+    ``chain_test`` widened in place), then the motion test (``_moving_vacated_kernel``) of the
+    tracks ``chain_test`` marks that have a chain (``rows`` >= 0), in track order, their
+    ``redetected`` set True in place where their chain moves: the tracker's calls and indexing
+    between them (``chain_test.nonzero()``, ``rows[k] >= 0``, ``redetected[k[ok]] = True``) on the
+    same values."""
+    gate = _speed_gate_kernel(rows, min_span, t, xy, speed, radius_best, max_radius, updated, redetected,
+                              mean_pdyn, best, min_speed, min_p_dynamic, chain_test)
+    n = rows.shape[0]
+    k = 0
+    for i in range(n):
+        k += chain_test[i] and rows[i] >= 0
+    if k:
+        sel = np.empty(k, dtype=np.int64)
+        rk = np.empty(k, dtype=np.int64)
+        j = 0
+        for i in range(n):
+            if chain_test[i] and rows[i] >= 0:
+                sel[j] = i
+                rk[j] = rows[i]
+                j += 1
+        ok = _moving_vacated_kernel(rk, stamp, old_before, min_disp, tol, min_fill, max_radius, t, xy, n_links,
+                                    n_scans, last_t, radius, c, s, tx, ty, pts, vacated_m)
+        for j in range(k):
+            if ok[j]:
+                redetected[sel[j]] = True
+    return gate
+
+
+@njit(cache=True, error_model="numpy")
+def _follow_gate_moving_kernel(owner, track_ids, updated, xy_in, radius_in, stamp, spacing, t, xy, n_links, n_scans,
+                               last_t, radius, links, scans, row, min_span, speed, max_radius, redetected, mean_pdyn,
+                               best, min_speed, min_p_dynamic, chain_test, old_before, min_disp, tol, min_fill, c, s,
+                               tx, ty, pts, vacated_m, gate):  # pragma: no cover - compiled
+    """:meth:`MotionChains.follow_gate_moving`: ``_chain_follow_kernel`` (``row`` written), and when it
+    is done (0: every updated track has its chain, no tie) ``_speed_gate_moving_kernel`` (the gate
+    speeds into ``gate``); returns the follow kernel's status (1, 2: the chains unchanged, nothing
+    else done, as :meth:`MotionChains.follow` then takes its general path)."""
+    status = _chain_follow_kernel(owner, track_ids, updated, xy_in, radius_in, stamp, spacing, t, xy, n_links,
+                                  n_scans, last_t, radius, links, scans, row)
+    if status != 0:
+        return status
+    g = _speed_gate_moving_kernel(row, min_span, t, xy, speed, radius_in, max_radius, updated, redetected, mean_pdyn,
+                                  best, min_speed, min_p_dynamic, chain_test, stamp, old_before, min_disp, tol,
+                                  min_fill, n_links, n_scans, last_t, radius, c, s, tx, ty, pts, vacated_m)
+    gate[:] = g
+    return 0
 
 
 @njit(cache=True, error_model="numpy")
@@ -743,6 +871,58 @@ class MotionChains:
                                   radius_best, float(self.max_radius_m), updated, redetected, mean_pdyn,
                                   np.asarray(best, dtype=np.int64), float(min_speed), float(min_p_dynamic),
                                   chain_test)
+
+    def follow_gate_moving(self, stamp_s: float, track_ids: np.ndarray, updated: np.ndarray, xy: np.ndarray,
+                           radius: np.ndarray, min_span_s: float, speed: np.ndarray, redetected: np.ndarray,
+                           mean_pdyn: np.ndarray, best: np.ndarray, min_speed: float, min_p_dynamic: float,
+                           chain_test: np.ndarray, points_base_m: np.ndarray,
+                           base_T_odom: Pose2D) -> tuple[np.ndarray, np.ndarray] | None:
+        """:meth:`follow` (``radius`` the tracks' measurement radii, also the gate's ``radius_best``),
+        then :meth:`speed_gate_moving`, in one compiled call (``_follow_gate_moving_kernel``; session
+        22): (chain rows (T,), gate speeds (T,)); None, the chains unchanged, where :meth:`follow`
+        needs its general path (a track's first update, a repeated stamp) or
+        :meth:`speed_gate_moving` would decline."""
+        n = track_ids.size
+        if (not n or self.large or not self.fused_moving or not isinstance(points_base_m, np.ndarray)
+                or points_base_m.dtype != np.float64 or points_base_m.ndim != 2):
+            return None
+        row = np.empty(n, dtype=np.int64)
+        row.fill(-1)  # np.full, as follow's
+        gate = np.empty(n)
+        c, s = np.cos(base_T_odom.yaw_rad), np.sin(base_T_odom.yaw_rad)  # as Pose2D.apply (and moving)
+        if _follow_gate_moving_kernel(
+                self.owner, np.asarray(track_ids, dtype=np.int64), np.asarray(updated, dtype=bool),
+                np.ascontiguousarray(xy, dtype=np.float64), np.ascontiguousarray(radius, dtype=np.float64),
+                float(stamp_s), self.window_s / (self.slots - 2), self.t, self.xy, self.n_links, self.n_scans,
+                self.last_t, self.radius, self.links, self.scans, row, float(min_span_s), speed,
+                float(self.max_radius_m), redetected, mean_pdyn, np.asarray(best, dtype=np.int64), float(min_speed),
+                float(min_p_dynamic), chain_test, stamp_s - self.window_s, float(self.min_displacement_m),
+                float(self.line_tol_m), float(self.min_fill), float(c), float(s), float(base_T_odom.x_m),
+                float(base_T_odom.y_m), points_base_m, float(self.vacated_m), gate) != 0:
+            return None
+        return row, gate
+
+    def speed_gate_moving(self, rows: np.ndarray, min_span_s: float, speed: np.ndarray, radius_best: np.ndarray,
+                          updated: np.ndarray, redetected: np.ndarray, mean_pdyn: np.ndarray, best: np.ndarray,
+                          min_speed: float, min_p_dynamic: float, chain_test: np.ndarray, stamp_s: float,
+                          points_base_m: np.ndarray, base_T_odom: Pose2D) -> np.ndarray | None:
+        """:meth:`speed_gate`, then :meth:`moving` of the tracks ``chain_test`` marks that have a chain,
+        whose ``redetected`` (T,) it sets True in place where the chain moves: the tracker's step
+        with ``chain_speed_min_span_s`` in one compiled call (``_speed_gate_moving_kernel``; session
+        22: one dispatch and the indexing between the two calls fewer). Returns the gate speeds, or
+        None (nothing done) where the calls must run one by one: car-sized chains (``large``), the
+        step-by-step motion test (``fused_moving`` False), points not a float64 (N, 2) array."""
+        if (self.large or not self.fused_moving or not isinstance(points_base_m, np.ndarray)
+                or points_base_m.dtype != np.float64 or points_base_m.ndim != 2):
+            return None
+        c, s = np.cos(base_T_odom.yaw_rad), np.sin(base_T_odom.yaw_rad)  # as Pose2D.apply (and moving)
+        return _speed_gate_moving_kernel(
+            np.asarray(rows, dtype=np.int64), float(min_span_s), self.t, self.xy, speed, radius_best,
+            float(self.max_radius_m), updated, redetected, mean_pdyn, np.asarray(best, dtype=np.int64),
+            float(min_speed), float(min_p_dynamic), chain_test, float(stamp_s), stamp_s - self.window_s,
+            float(self.min_displacement_m), float(self.line_tol_m), float(self.min_fill), self.n_links, self.n_scans,
+            self.last_t, self.radius, float(c), float(s), float(base_T_odom.x_m), float(base_T_odom.y_m),
+            points_base_m, float(self.vacated_m))
 
     fused_moving = True
     """:meth:`moving`'s small-measurement test as one compiled call (``_moving_vacated_kernel``;

@@ -268,6 +268,38 @@ resampling 0.02), the prediction 0.078, the records 0.023, new tracks 0.020, the
 0.010, the deletions 0.010, the measurements' values 0.012, the best segments 0.012; numba's
 dispatch is ~0.05 us an argument and boxing ~0.35 us a returned array, so the per-call glue is
 ~1-3 us a kernel.
+
+Session 22 (helper SPEED9; bit for bit, ``tests/tracking/test_speed9_exact.py``; the bench stream's
+digests and the eight tracker logs' replays, seeds 0-3, identical): fewer compiled calls a scan,
+their dispatch and the Python between them gone. The chains' follow, speed gate and motion test
+are one call (``MotionChains.follow_gate_moving``; ``_chain_tests_one_call``), the best segments
+take ``travel_min_m``'s travel (``_best_segments_travel_into``), the HMM step Y's speed part on the
+gate speed and the updated tracks' P seen (``_hmm_step_seen_into``); ``chains._vacated_kernel``
+skips ``hypot`` / ``arctan2`` / the wrap where cheap bounds decide, and the centroid noise's record
+runs in the HMM step's call (``_observe_hmm_step_into``; with the front end's gather, slot look-up,
+pool room and edge-occlusion flags in one call). Measured on the bench's crowded log, HEAD and this
+tree in one process, interleaved scan by scan, 12 rounds (load ~1): the front end 1.022 -> 0.992
+ms a scan (median; every round faster, by 0.0004-0.048 and one 0.21), tracking 0.613 -> 0.591,
+the other stages unchanged (the same at load 2-4.6 before the last two calls were folded: 0.737
+-> 0.708). Alone, the tracking stage gains most when its caches are cold: 24 passes of each tree
+alternating at load 3-4.6, median 375 -> 353 us a scan (min 328 -> 315); 40 passes at load ~0.6,
+median 394 -> 371, but the fastest passes equal (min 344 -> 345). The bench, five alternating runs
+of each tree (load 1.0-1.3): front end median 0.918 -> 0.802, min 0.682 -> 0.635 ms; tracking over
+the unchanged stages (reading + motion + segmentation) 2.077 -> 2.072 (at load 2-4.6 before:
+2.118 -> 2.024): within the runs' noise; the bench's MOTA 0.6694 against Stone Soup's 0.3888
+unchanged. Why
+calls: in the stream a small kernel costs ~2-3 us beyond its work (CPU time of ``_travel_kernel``,
+``_oldest_missed_kernel``: dispatch ~0.3 us plus ~0.08 us an array argument and ~0.5 us a
+returned array, microbenchmark, and its code and data cold), and the step's Python and numpy
+glue, timed as the step minus its 18.8 kernels a scan (the timers' own calls included), was about
+as large as the kernels (~0.3 of 0.66 ms, loaded). The kernels
+themselves run ~2x their warm time in the stream (the association 45 -> 86-100 us, the motion
+detector 65 -> 110-145, the resampling 13.5 -> 28: the particles and the interpreter's working set
+do not stay in the 1 MB L2 over a scan on a loaded machine). Measured, not kept: the motion
+detector's seven returned arrays written into the caller's instead (``np.empty`` and the slices
+cost what the boxing saved: 2.9 -> 2.4-2.7 us in a microbenchmark, the stage +3 us, noise);
+four tracks' in-order sums side by side for the association's means and spreads (7.4 -> 7.2 us)
+and the weighted means (7.7 -> 7.7-8.2): those passes are bound by reading the particles.
 """
 
 from __future__ import annotations
@@ -283,6 +315,7 @@ from trackstamp.tracking.association import SampleJPDA
 from trackstamp.tracking.association import _pairwise_sum as _assoc_pairwise_sum
 from trackstamp.tracking.backfill import PreBirthBackfill
 from trackstamp.tracking.centroid_noise import CentroidJitter, TrackSigmaJPDA
+from trackstamp.tracking.centroid_noise import _observe_kernel as _centroid_observe_kernel
 from trackstamp.tracking.chains import MotionChains, vacated
 from trackstamp.tracking.chains import _compact_kernel as _compact_rows_kernel
 from trackstamp.tracking.deleter import PersistencyDeleter
@@ -314,6 +347,7 @@ _HISTORY_SLOTS = 6
 
 
 _NO_ROWS = np.zeros(0, dtype=np.int64)
+_NO_F8 = np.zeros(0)
 _NO_ROWS.flags.writeable = False
 
 _FAST_RECORDS = (not hasattr(TrackObservation, "__post_init__") and not hasattr(TrackObservation, "__slots__")
@@ -530,6 +564,18 @@ def _travel_kernel(updated, z, first_xy, travel):  # pragma: no cover - compiled
             travel[i] = a if (a >= h or a != a) else h
 
 
+@njit(cache=True, error_model="numpy")
+def _best_segments_travel_into(beta, particles, weights, dynamic, mean_pdyn, centroids, radius, min_beta, min_speed,
+                               chain_min_p_dynamic, beta_sum, best, updated, taken, pos, vel, speed, redetected, z,
+                               radius_best, chain_test, first_xy, travel):  # pragma: no cover - compiled
+    """:func:`_best_segments_into`, then ``travel_min_m``'s :func:`_travel_kernel` on its ``updated``
+    and ``z``, in one call (session 22: a dispatch fewer a scan; the same values)."""
+    _best_segments_into(beta, particles, weights, dynamic, mean_pdyn, centroids, radius, min_beta, min_speed,
+                        chain_min_p_dynamic, beta_sum, best, updated, taken, pos, vel, speed, redetected, z,
+                        radius_best, chain_test)
+    _travel_kernel(updated, z, first_xy, travel)
+
+
 @njit(cache=True)
 def _oldest_missed_kernel(t_last_update, stamp, max_missed):  # pragma: no cover - compiled
     """``stamp - t_last_update.min() > max_missed`` for T >= 1 tracks (``min``: NaN wins, as
@@ -675,6 +721,46 @@ def _hmm_step_into(stamp, min_speed, transition_matrix, observation_model, min_a
         small[i] = e <= small_extent and speed[i] <= small_speed
 
 
+@njit(cache=True, error_model="numpy")
+def _hmm_step_seen_into(stamp, min_speed, y_speed, transition_matrix, observation_model, min_age, p_delete, threshold,
+                        has_m, updated, radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max,
+                        low_since, t_last_update, n_scans, extent, max_speed, small_extent, small_speed, p_new,
+                        established, extent3, small, p_seen):  # pragma: no cover - compiled
+    """``Tracker._hmm_step``'s work with the step's numpy calls around it in the same call (session
+    22): with ``y_speed`` (T,) (empty: none) Y's speed part on it first (``redetected &= y_speed >=
+    min_speed``; the HMM kernel then passes every track with a speed: ``-inf``), then
+    :func:`_hmm_step_into`, then ``np.copyto(p_seen, p_new, where=updated)``: the same values."""
+    if y_speed.shape[0]:
+        for i in range(redetected.shape[0]):
+            redetected[i] = redetected[i] and y_speed[i] >= min_speed
+        min_speed = -np.inf
+    _hmm_step_into(stamp, min_speed, transition_matrix, observation_model, min_age, p_delete, threshold, has_m,
+                   updated, radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max, low_since,
+                   t_last_update, n_scans, extent, max_speed, small_extent, small_speed, p_new, established, extent3,
+                   small)
+    for i in range(updated.shape[0]):
+        if updated[i]:
+            p_seen[i] = p_new[i]
+
+
+@njit(cache=True, error_model="numpy")
+def _observe_hmm_step_into(known, c_t, c_xy, c_head, ids, emit, c_stamp, z, stamp, min_speed, y_speed,
+                           transition_matrix, observation_model, min_age, p_delete, threshold, has_m, updated,
+                           radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max, low_since,
+                           t_last_update, n_scans, extent, max_speed, small_extent, small_speed, p_new, established,
+                           extent3, small, p_seen):  # pragma: no cover - compiled
+    """The centroid noise's record of the reporting tracks' centroids (``centroid_noise._observe_kernel``
+    on ``CentroidJitter.observe_state``'s arrays: ``ids``, ``emit``, ``z``), then
+    :func:`_hmm_step_seen_into`, in one call (session 22); returns the first's verdict (False:
+    nothing recorded, the caller runs ``CentroidJitter.observe``; the two touch disjoint state)."""
+    ok = _centroid_observe_kernel(known, c_t, c_xy, c_head, ids, emit, c_stamp, z)
+    _hmm_step_seen_into(stamp, min_speed, y_speed, transition_matrix, observation_model, min_age, p_delete, threshold,
+                        has_m, updated, radius_best, speed, redetected, p, t_start, n_steps, t_last_step, p_max,
+                        low_since, t_last_update, n_scans, extent, max_speed, small_extent, small_speed, p_new,
+                        established, extent3, small, p_seen)
+    return ok
+
+
 @dataclass(frozen=True)
 class TrackSummary:
     """One track, for ``tracks.parquet``.
@@ -720,6 +806,11 @@ class Tracker:
 
     _compiled = True
     """The step's phases as compiled calls (False: the numpy reference, for the exactness tests)."""
+    _chain_tests_one_call = True
+    """With ``chain_speed_min_span_s``, the chains' follow, speed gate and motion test as one compiled
+    call (``MotionChains.follow_gate_moving``; after the follow's general path the last two as one,
+    ``speed_gate_moving``; session 22; False: the three calls with the indexing between them, the
+    same values: ``tests/tracking/test_speed9_exact.py``)."""
 
     def __init__(self, motion_model: CoordinatedTurnModel, associator: SampleJPDA,
                  initiator: DynamicSegmentInitiator, deleter: PersistencyDeleter,
@@ -1090,11 +1181,12 @@ class Tracker:
                 self.associator.sigma_rows = sig[~self._lost] if np.count_nonzero(self._lost) else sig
             beta = self._associate(centroids)
             # 4. the most probable segment per track
+            travel_done = self._compiled and self.travel_min_m > 0 and m > 0  # with the best segments (session 22)
             beta_sum, best, updated, taken, pos, vel, speed, redetected, z, radius_best, chain_test = (
-                self._best_segments if self._compiled else self._best_segments_reference)(
-                beta, dynamic, mean_pdyn, centroids, radius)
+                self._best_segments(beta, dynamic, mean_pdyn, centroids, radius, travel_done) if self._compiled
+                else self._best_segments_reference(beta, dynamic, mean_pdyn, centroids, radius))
             kept_updated = updated
-            if self.travel_min_m > 0 and m:
+            if self.travel_min_m > 0 and m and not travel_done:
                 if self._compiled:  # one call: the same values (session 21)
                     _travel_kernel(updated, z, self._first_xy, self._travel)
                 else:
@@ -1117,8 +1209,25 @@ class Tracker:
                 self._record(stamp_s, z, updated)
             gate_speed = speed  # the speed Y's speed part and the deleter read (the particles' in a scan without segments)
             if m and self.chain_redetect_all:
-                rows = self.chains.follow(stamp_s, self._ids, updated, z, radius_best)
-                if self.chain_speed_min_span_s > 0 and self._compiled:  # one call, the same values as below
+                one_call = self.chain_speed_min_span_s > 0 and self._compiled and self._chain_tests_one_call
+                fused = None
+                if one_call:  # the chains' follow, speed gate and motion test in one call (session 22)
+                    fused = self.chains.follow_gate_moving(
+                        stamp_s, self._ids, updated, z, radius_best, self.chain_speed_min_span_s, speed, redetected,
+                        mean_pdyn, best, self.redetect_min_speed_mps, self.chain_min_p_dynamic, chain_test, pts,
+                        self._inverse_of(odom_T_base))
+                if fused is not None:
+                    rows, fused = fused
+                else:
+                    rows = self.chains.follow(stamp_s, self._ids, updated, z, radius_best)
+                    if one_call:  # (the follow's general path taken) the gate and the motion test in one call
+                        fused = self.chains.speed_gate_moving(
+                            rows, self.chain_speed_min_span_s, speed, radius_best, updated, redetected, mean_pdyn,
+                            best, self.redetect_min_speed_mps, self.chain_min_p_dynamic, chain_test, stamp_s, pts,
+                            self._inverse_of(odom_T_base))
+                if fused is not None:  # the same values as below
+                    gate_speed = fused
+                elif self.chain_speed_min_span_s > 0 and self._compiled:  # one call, the same values as below
                     gate_speed = self.chains.speed_gate(rows, self.chain_speed_min_span_s, speed, radius_best, updated,
                                                         redetected, mean_pdyn, best, self.redetect_min_speed_mps,
                                                         self.chain_min_p_dynamic, chain_test)
@@ -1127,23 +1236,33 @@ class Tracker:
                     chain_test |= ((radius_best <= self.chains.max_radius_m) & updated & ~redetected
                                    & (gate_speed >= self.redetect_min_speed_mps)
                                    & (mean_pdyn[best] >= self.chain_min_p_dynamic))
-                if self.chains.large:  # car-sized measurements move by their outline, with their own P floor
+                if fused is None and self.chains.large:  # car-sized measurements move by their outline, own P floor
                     self.chains.keep_outlines(stamp_s, np.where(updated, rows, -1), pts, batch.bounds, best,
                                               odom_T_base)
                     chain_test = (self._large_chain_test if self._compiled else self._large_chain_test_reference)(
                         radius_best, updated, redetected, speed, mean_pdyn, best, chain_test)
                 # the test only where it can change Y: not yet Redetected, fast enough
-                k = chain_test.nonzero()[0]
+                k = chain_test.nonzero()[0] if fused is None else _NO_ROWS
                 if k.size:
                     k = k[rows[k] >= 0]
                     redetected[k[self.chains.moving(stamp_s, rows[k], pts, self._inverse_of(odom_T_base))]] = True
-            if self.centroid_noise is not None:  # the centroids the tracks report
-                self.centroid_noise.observe(stamp_s, self._ids, emit, z)
+            one_call = self._compiled and type(self.persistency).update is HMMPersistency.update
+            cn = self.centroid_noise
+            observe = None  # the centroids the tracks report: recorded in the HMM step's call (session 22)
+            if cn is not None and one_call and type(cn).observe is CentroidJitter.observe and emit.dtype == np.bool_:
+                observe = (emit, z)
+            elif cn is not None:
+                cn.observe(stamp_s, self._ids, emit, z)
             # 5. HMM, all tracks at once (Y's speed part first)
-            est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
-                stamp_s, m > 0, updated, radius_best, speed, redetected,
-                None if gate_speed is speed else gate_speed)
-            np.copyto(self._p_seen, self._p, where=updated)  # self._p_seen[updated] = self._p[updated], one call
+            if one_call:  # p_seen in the call
+                est, extent3, small = self._hmm_step(stamp_s, m > 0, updated, radius_best, speed, redetected,
+                                                     None if gate_speed is speed else gate_speed, self._p_seen,
+                                                     observe)
+            else:
+                est, extent3, small = (self._hmm_step if self._compiled else self._hmm_step_reference)(
+                    stamp_s, m > 0, updated, radius_best, speed, redetected,
+                    None if gate_speed is speed else gate_speed)
+                np.copyto(self._p_seen, self._p, where=updated)  # self._p_seen[updated] = self._p[updated], one call
             if self._pair_heirs:
                 self._settle_heirs(stamp_s, updated, redetected, est, pos)
             k_e = emit.nonzero()[0]
@@ -1277,18 +1396,23 @@ class Tracker:
         return np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool), batch.counts
 
     def _best_segments(self, beta: np.ndarray, dynamic: np.ndarray, mean_pdyn: np.ndarray, centroids: np.ndarray,
-                       radius: np.ndarray) -> tuple:
+                       radius: np.ndarray, travel: bool = False) -> tuple:
         """From the betas: (beta_sum (M,), best (T,), updated (T,), taken (M,), pos (T, 2), vel
         (T, 2), speed (T,), Y's dynamic part (T,), the best segments' centroids (T, 2) and radii
         (T,), the tracks the chains' test may make Redetected (T,)); one compiled call
-        (``_best_segments_kernel``'s values, into arrays made here: ``_best_segments_into``)."""
+        (``_best_segments_kernel``'s values, into arrays made here: ``_best_segments_into``).
+        ``travel``: the updated tracks' travel (``travel_min_m``) in the same call
+        (``_best_segments_travel_into``, session 22)."""
         t, m = beta.shape
         e = np.empty
         out = (e(m), e(t, dtype=np.int64), e(t, dtype=np.bool_), e(m, dtype=np.bool_), e((t, 2)), e((t, 2)), e(t),
                e(t, dtype=np.bool_), e((t, 2)), e(t), e(t, dtype=np.bool_))
-        _best_segments_into(np.ascontiguousarray(beta), self._particles, self._weights, dynamic, mean_pdyn, centroids,
-                            radius, float(self.assoc_min_beta), float(self.redetect_min_speed_mps),
-                            float(self.chain_min_p_dynamic), *out)
+        args = (np.ascontiguousarray(beta), self._particles, self._weights, dynamic, mean_pdyn, centroids, radius,
+                float(self.assoc_min_beta), float(self.redetect_min_speed_mps), float(self.chain_min_p_dynamic), *out)
+        if travel:
+            _best_segments_travel_into(*args, self._first_xy, self._travel)
+        else:
+            _best_segments_into(*args)
         return out
 
     def _best_segments_reference(self, beta: np.ndarray, dynamic: np.ndarray, mean_pdyn: np.ndarray,
@@ -1334,16 +1458,44 @@ class Tracker:
                         & (mean_pdyn[best] >= self.chain_large_min_p_dynamic), chain_test)
 
     def _hmm_step(self, stamp_s: float, has_m: bool, updated: np.ndarray, radius_best: np.ndarray,
-                  speed: np.ndarray, redetected: np.ndarray,
-                  y_speed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                  speed: np.ndarray, redetected: np.ndarray, y_speed: np.ndarray | None = None,
+                  p_seen: np.ndarray | None = None,
+                  observe: tuple | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Y's speed part (``redetected`` in place), the HMM update of every track (``self._p``),
         the bookkeeping after it; returns (established (T,), extent capped at 3 m (T,), small
         (T,), :meth:`_small`). One compiled call (``_hmm_step_kernel``) for the shipped
         collaborators; others through their methods (:meth:`_hmm_step_reference`). ``y_speed``:
-        the speed Y's speed part reads when not ``speed`` (``chain_speed_min_span_s``)."""
+        the speed Y's speed part reads when not ``speed`` (``chain_speed_min_span_s``). ``p_seen``
+        (shipped collaborators only): the updated tracks' new P copied into it, and Y's speed part
+        on ``y_speed``, in the same call (``_hmm_step_seen_into``, session 22); ``observe`` (with
+        ``p_seen``): (emit (T,) bool, the reported centroids (T, 2)) for ``CentroidJitter.observe``,
+        recorded first in that call too (``_observe_hmm_step_into``)."""
         hmm = self.persistency
         if type(hmm).update is not HMMPersistency.update:
+            if p_seen is not None:
+                raise ValueError("Tracker._hmm_step: p_seen needs the shipped HMMPersistency")
             return self._hmm_step_reference(stamp_s, has_m, updated, radius_best, speed, redetected, y_speed)
+        if p_seen is not None:
+            t = self._p.shape[0]
+            e = np.empty
+            p_new, est, extent3, small = e(t), e(t, dtype=np.bool_), e(t), e(t, dtype=np.bool_)
+            args = (stamp_s, float(self.redetect_min_speed_mps), _NO_F8 if y_speed is None else y_speed,
+                    hmm.transition_matrix, hmm.observation_model, float(hmm.min_age_s), float(self.deleter.p_delete),
+                    float(hmm.threshold), has_m, updated, radius_best, speed, redetected, self._p, self._t_start,
+                    self._n_steps, self._t_last_step, self._p_max, self._low_since, self._t_last_update,
+                    self._n_scans, self._extent, self._max_speed, float(self._small_extent_m),
+                    float(self.peel_max_speed_mps), p_new, est, extent3, small, p_seen)
+            if observe is None:
+                _hmm_step_seen_into(*args)
+            else:
+                emit, z = observe
+                cn = self.centroid_noise
+                known, c_t, c_xy, c_head, c_stamp = cn.observe_state(stamp_s)
+                if not _observe_hmm_step_into(known, c_t, c_xy, c_head, self._ids, emit, c_stamp,
+                                              np.ascontiguousarray(z, dtype=np.float64), *args):
+                    cn.observe(stamp_s, self._ids, emit, z)  # (nothing recorded: an id without a row yet)
+            self._p = p_new
+            return est, extent3, small
         min_speed = float(self.redetect_min_speed_mps)
         if y_speed is not None:  # Y's speed part here, the kernel's passes every track
             redetected &= y_speed >= min_speed
