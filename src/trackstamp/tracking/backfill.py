@@ -37,8 +37,9 @@ positives 288 -> 318 / 300 -> 341 a log (a second track's rows on an object, `fp
 0.783 -> 0.815 (campus 53 0.768, campus 44 0.884, crowded 41 0.791). MOTA's misses before an
 object's first match (``miss_decompose.py``) 4.9 -> 1.6 points a log; most of what is left is cars.
 The datmo bags (real, motion capture): 22-61 more rows a bag on the other car, all within 1 m of
-it, RMS unchanged (``tests/perception/test_perception_real_logs.py``). Cost: ~10-25 us a scan on
-the bench's crowded log (loaded machine; ~130 walks of ~9 rows in 750 scans).
+it, RMS unchanged (``tests/perception/test_perception_real_logs.py``). Cost on the bench's crowded
+log: ~17 us a scan in the stream (``push`` without walks 8.7, walks 8.5: ~50 us a walk of ~9 rows,
+130 walks in 750 scans; a row's records ~5 us of it).
 
 Not kept (prototype, seed 0, against 0.782): a gate growing with the fitted speed (+0.05 / +0.1 m
 per m/s) 0.783 / 0.781 with more false positives; a second gate about the fitted line (0.5 / 0.8
