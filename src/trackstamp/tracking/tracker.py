@@ -67,6 +67,10 @@ Per scan (``step``):
    is small, its fragments lie along its way), no verdict for an heir when it or its parent was
    ever faster than ``peel_max_speed_mps`` (``centre_heir_walkers``), and a later settling age
    (``centre_heir_min_age_s``).
+8. with a ``backfill`` (``tracking/backfill.py``, ``TrackerConfig.backfill_s``) the step's
+   measurements and their owners are kept for a while, and a track 0.6 s old gets the ones no track
+   took along the line of its first updates in the 2 s before its birth (``last_backfilled``); the
+   filter, the HMM and the verdicts never see them.
 
 Compiled (session 9): a step is a handful of compiled calls, one per phase: the measurements'
 values (``_scan_stats_kernel``), the association (``association._associate_kernel``), the best
