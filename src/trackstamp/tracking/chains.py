@@ -91,18 +91,30 @@ def _compact_kernel(a, keep):  # pragma: no cover - compiled
 
 @njit(cache=True, error_model="numpy")
 def _vacated_kernel(spots, pts, radius, out):  # pragma: no cover - compiled
+    """:func:`_vacated_core` with its cheap sure bounds (session 22)."""
+    _vacated_core(spots, pts, radius, out, True)
+
+
+@njit(cache=True, error_model="numpy")
+def _vacated_kernel_reference(spots, pts, radius, out):  # pragma: no cover - compiled
+    """:func:`_vacated_core` without the sure bounds: the kernel until session 22, its reference."""
+    _vacated_core(spots, pts, radius, out, False)
+
+
+@njit(cache=True, error_model="numpy")
+def _vacated_core(spots, pts, radius, out, sure):  # pragma: no cover - compiled
     """:func:`vacated_reference`'s tests per spot, stopping at the first return near it or in
     front of it; a return's range and bearing computed when the tests need them (``np.hypot``,
     ``np.arctan2``, the wrap as ``np.remainder``: the reference's values, so its booleans).
 
-    Session 22: where cheap bounds decide a return's two "in front" tests for sure, neither its
+    Session 22 (``sure``): where cheap bounds decide a return's two "in front" tests for sure, neither its
     ``hypot`` nor its ``arctan2`` nor the wrap runs: its squared range beyond ``front^2 (1 +
     _SURE_REL)`` (then its range is not below ``front``: the rounding of either side is ~1e-16
     relative), or, nearer, its angle to the spot's bearing (from their dot and cross products)
     wider than ``half + _SURE_RAD`` (then the wrapped bearing difference is not below ``half``:
     its rounding is ~1e-15 rad). Elsewhere (and for NaN, a return or spot at the origin, a
-    half-width of 1.5 rad or more) the exact expressions run, so the booleans are
-    :func:`_vacated_kernel_reference`'s (``tests/tracking/test_speed9_exact.py``). Most returns lie
+    half-width of 1.5 rad or more, and without ``sure``) the exact expressions run, so the booleans
+    are the same either way (``tests/tracking/test_speed9_exact.py``). Most returns lie
     far off a spot's bearing and each took an ``arctan2`` and a float modulo: on the 688 recorded
     ``_moving_vacated_kernel`` calls of the bench's crowded log, against HEAD's in one process,
     warm, two runs: 5.1 -> 3.1 and 7.6 -> 4.0 us a call (~0.9 calls a scan)."""
@@ -125,7 +137,9 @@ def _vacated_kernel(spots, pts, radius, out):  # pragma: no cover - compiled
         half = _HALF_DEG_RAD if _HALF_DEG_RAD >= h else h  # np.maximum (h NaN: NaN)
         front = r_s - radius
         far2 = front * front * (1.0 + _SURE_REL) if front > 0.0 else -1.0  # front <= 0 or NaN: never in front
-        cone = half + _SURE_RAD < 1.5 and r_s > 0.0  # (NaN: False)
+        if not sure:
+            far2 = np.inf  # no return is skipped by its range
+        cone = sure and half + _SURE_RAD < 1.5 and r_s > 0.0  # (NaN: False)
         tan_h = math.tan(half + _SURE_RAD) if cone else 0.0
         free = True
         for i in range(n):
@@ -145,46 +159,6 @@ def _vacated_kernel(spots, pts, radius, out):  # pragma: no cover - compiled
                     cross = abs(pts[i, 0] * sy - pts[i, 1] * sx)
                     if dot <= 0.0 or cross > dot * tan_h:  # surely wider than half off the spot's bearing
                         continue
-                if not have_a[i]:
-                    a_p[i] = np.arctan2(pts[i, 1], pts[i, 0])
-                    have_a[i] = True
-                if abs((a_p[i] - a_s + np.pi) % two_pi - np.pi) < half:
-                    free = False
-                    break
-        out[k] = free
-
-
-@njit(cache=True, error_model="numpy")
-def _vacated_kernel_reference(spots, pts, radius, out):  # pragma: no cover - compiled
-    """:func:`_vacated_kernel` until session 22: :func:`vacated_reference`'s tests per spot, stopping at the first return near it or in
-    front of it; a return's range and bearing computed when the tests need them (``np.hypot``,
-    ``np.arctan2``, the wrap as ``np.remainder``: the reference's values, so its booleans)."""
-    n = pts.shape[0]
-    r2 = radius * radius
-    two_pi = 2 * np.pi
-    r_p = np.empty(n)
-    a_p = np.empty(n)
-    have_r = np.zeros(n, dtype=np.bool_)
-    have_a = np.zeros(n, dtype=np.bool_)
-    for k in range(spots.shape[0]):
-        sx, sy = spots[k, 0], spots[k, 1]
-        r_s = np.hypot(sx, sy)
-        a_s = np.arctan2(sy, sx)
-        m = r_s if r_s >= radius or r_s != r_s else radius  # np.maximum (NaN wins)
-        h = radius / m
-        half = _HALF_DEG_RAD if _HALF_DEG_RAD >= h else h  # np.maximum (h NaN: NaN)
-        front = r_s - radius
-        free = True
-        for i in range(n):
-            dx = pts[i, 0] - sx
-            dy = pts[i, 1] - sy
-            if dx * dx + dy * dy < r2:
-                free = False
-                break
-            if not have_r[i]:
-                r_p[i] = np.hypot(pts[i, 0], pts[i, 1])
-                have_r[i] = True
-            if r_p[i] < front:
                 if not have_a[i]:
                     a_p[i] = np.arctan2(pts[i, 1], pts[i, 0])
                     have_a[i] = True
