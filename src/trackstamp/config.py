@@ -183,6 +183,24 @@ class SegmentationConfig(_Section):
                     "leaves 15 m for a track to start before an object enters the evaluated range")
 
 
+class SelfReturnsConfig(_Section):
+    """Returns on the vehicle itself (``perception/self_returns.py``): left out of segmentation and
+    scan odometry."""
+
+    enabled: bool = Field(True, description="find them (the simulator's vehicle never sees itself: no effect there)")
+    max_range_m: float = Field(1.0, gt=0, description="a return on the vehicle is at most this far from the laser "
+                               "(negative_2.bag's robot: 0.12-0.88 m)")
+    bin_m: float = Field(0.05, gt=0, description="range bins of a beam's returns")
+    min_share: float = Field(0.4, gt=0, le=1, description="a return is the vehicle's when its bin and the two "
+                             "beside it hold this share of its beam's returns")
+    memory_m: float = Field(4.0, gt=0, description="the laser's motion (m, + rad x 1 m) those shares remember: with "
+                            "2 m the datmo scale car driving beside the laser from the start of parallel.bag was "
+                            "taken for the ego's own for 8 scans (coverage 97 -> 89 %)")
+    startup_s: float = Field(1.0, gt=0, description="only bins hit in the log's first seconds can be the vehicle's: "
+                             "the body is there from the start, a car pacing the vehicle comes later (the datmo "
+                             "scale car beside the laser on overtakes and parallel)")
+
+
 class EgomotionConfig(_Section):
     """Scan-to-local-map ICP odometry, used when the log has no pose."""
 
@@ -1206,6 +1224,7 @@ class TrackstampConfig(_Section):
     sim: SimConfig = SimConfig()
     motion: MotionConfig = MotionConfig()
     segmentation: SegmentationConfig = SegmentationConfig()
+    self_returns: SelfReturnsConfig = SelfReturnsConfig()
     egomotion: EgomotionConfig = EgomotionConfig()
     tracker: TrackerConfig = TrackerConfig()
     persistency: PersistencyConfig = PersistencyConfig()

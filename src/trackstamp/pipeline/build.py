@@ -11,6 +11,7 @@ from trackstamp.config import TrackstampConfig
 from trackstamp.geometry.camera import crop_roi, segment_roi
 from trackstamp.perception.motion import MotionDetector
 from trackstamp.perception.segmentation import segment_batch
+from trackstamp.perception.self_returns import SelfReturnMask
 from trackstamp.pipeline.frontend import FrontEnd
 from trackstamp.records import Calibration
 from trackstamp.tracking.tracker import Tracker
@@ -63,6 +64,7 @@ def make_front_end(config: TrackstampConfig, calibration: Calibration, transitio
         speed_consistency_tol_m=config.samples.speed_consistency_tol_m,
         max_speed_hold_s=config.samples.max_speed_hold_s,
         on_track_end=on_track_end,
+        self_returns=SelfReturnMask.from_config(config.self_returns),
     )
 
 

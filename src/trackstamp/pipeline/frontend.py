@@ -655,7 +655,8 @@ class FrontEnd:
                  heading_min_speed_mps: float = HEADING_MIN_SPEED_MPS, extent_statistic: str = "median",
                  on_track_end: Callable[[TrackSummary, TrackBuffer | None], None] | None = None,
                  speed_estimator: str = "tracker", speed_window_s: float = 2.0,
-                 speed_consistency_tol_m: float | None = 0.15, max_speed_hold_s: float = 0.0) -> None:
+                 speed_consistency_tol_m: float | None = 0.15, max_speed_hold_s: float = 0.0,
+                 self_returns=None) -> None:
         if speed_estimator not in SPEED_ESTIMATORS:
             raise ValueError(f"speed_estimator must be one of {SPEED_ESTIMATORS}, got {speed_estimator!r}")
         if not max_speed_hold_s >= 0.0:
@@ -678,6 +679,9 @@ class FrontEnd:
         self.segmenter = segmenter
         self.tracker = tracker
         self.odometry = odometry
+        self.self_returns = self_returns
+        """``update(scan, odom_T_laser) -> (N,) bool | None``: the beams on the vehicle itself
+        (``perception/self_returns.py``), left out of segmentation and scan odometry; None: none."""
         self.roi_cutter = roi_cutter
         self.laser_sample_interval_s = laser_sample_interval_s
         self.sample_min_interval_s = sample_min_interval_s
@@ -748,11 +752,18 @@ class FrontEnd:
         odom_T_base, estimated = self._pose(frame)
         odom_T_laser = self._laser_pose(odom_T_base)
         p_dynamic = self.motion_detector.update(scan, odom_T_laser)
+        own = None if self.self_returns is None else self.self_returns.update(scan, odom_T_laser)
         if estimated:
-            odom_T_laser = self.odometry.update(scan, p_dynamic)
+            if own is not None:  # the vehicle's own returns: left out of the registration as dynamic ones are
+                r = scan.ranges_m
+                p_dynamic_odom = np.where(own[np.flatnonzero(np.isfinite(r) & (r > 0))], 1.0, p_dynamic)
+            odom_T_laser = self.odometry.update(scan, p_dynamic if own is None else p_dynamic_odom)
             self.motion_detector.set_last_pose(odom_T_laser)
             odom_T_base = odom_T_laser.compose(self.laser_T_base)
         points_base, beams = self._returns_base(scan)
+        if own is not None:  # the vehicle's own returns: no segment, never a track
+            keep = ~own[beams]
+            points_base, beams, p_dynamic = points_base[keep], beams[keep], p_dynamic[keep]
         segments = self.segmenter(points_base, beams, p_dynamic, scan.stamp_s)
         observations = self.tracker.step(scan.stamp_s, segments, odom_T_base)
         rows = self._track_rows(observations, odom_T_base, odom_T_laser, scan) if observations else None
