@@ -155,7 +155,7 @@ def test_datmo_car_beside_the_laser_is_not_the_ego(shared_data, bag):
 def test_negative_2_front_end_tracks_no_robot_part(shared_data):
     """The front end on negative_2's left laser (no pose: scan odometry): no persistent track on the
     robot's own parts (median range under 0.5 m; without the mask two, 0.1 m away, 121 and 244
-    updates long, and 27 persistent tracks in all against 26 with it, session 23)."""
+    updates long, and 27 persistent tracks in all against 23 with it, session 23)."""
     from trackstamp.learning.profile import load_default_profile
     from trackstamp.pipeline.run import stream_log
 

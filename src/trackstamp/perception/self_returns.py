@@ -5,8 +5,10 @@ returns sit at one range on the same beams while the vehicle drives, so in the o
 move with it: the motion detector calls them dynamic, the tracker follows them and its HMM
 makes them persistent "objects" travelling with the ego. On the leg_tracker bag
 ``negative_2.bag`` (a robot driving among no people, three 270 deg lasers at 7.5 Hz) the edge
-beams return 0.12-0.71 m in 97-100 % of the scans, and 8-12 % of all tracks ended persistent,
-the nearest of them 0.1-0.7 m from the laser (session 23).
+beams return 0.12-0.88 m in 97-100 % of the scans, and 8-12 % of all tracks ended persistent,
+15 of them within 1 m of the laser. With this mask (session 23): persistent tracks 27 / 25 / 36 ->
+23 / 25 / 21 (left / rear / right laser), within 1 m 6 / 2 / 7 -> 1 / 0 / 2; it never fires on
+the simulator's logs nor on the datmo bags (``tests/perception/test_self_returns.py``).
 
 Each beam keeps, per ``bin_m`` of range up to ``max_range_m``, the share of its returns that
 fell there, remembered over the last ``memory_m`` of the laser's motion (metres travelled plus
