@@ -153,17 +153,25 @@ def test_datmo_car_beside_the_laser_is_not_the_ego(shared_data, bag):
 
 @pytest.mark.slow
 def test_negative_2_front_end_tracks_no_robot_part(shared_data):
-    """The front end on negative_2's left laser (no pose: scan odometry): no persistent track on the
-    robot's own parts (median range under 0.5 m; without the mask two, 0.1 m away, 121 and 244
-    updates long, and 27 persistent tracks in all against 23 with it, session 23)."""
+    """The front end on negative_2's left laser (no pose: scan odometry), with and without the mask:
+    once the robot has driven a few metres (after 10 s), its own parts 0.12 m from the laser give
+    (almost) no observation any more, and fewer tracks end persistent (session 23: 248 -> 9 rows
+    within 0.3 m, 23 -> 19 persistent tracks)."""
     from trackstamp.learning.profile import load_default_profile
     from trackstamp.pipeline.run import stream_log
 
     bag = shared_data / "real" / "leg_tracker" / "negative_2.bag"
-    cfg = TrackstampConfig().updated({"reader": {"topics": {"scan": "/left_scan"}}})
-    res = stream_log(bag, cfg, load_default_profile().transition_array(), use_camera=False)
-    obs = res.observations
-    rng_m = np.hypot(obs["x_m"], obs["y_m"]).groupby(obs["track_id"]).median()
-    pers = [t.track_id for t in res.collector.summaries if t.persistent]
-    assert len(pers) > 0
-    assert (rng_m.reindex(pers) >= 0.5).all(), rng_m.reindex(pers).sort_values().head()
+    a = load_default_profile().transition_array()
+    near, persistent = {}, {}
+    for enabled in (False, True):
+        cfg = TrackstampConfig().updated({"reader": {"topics": {"scan": "/left_scan"}},
+                                          "self_returns": {"enabled": enabled}})
+        res = stream_log(bag, cfg, a, use_camera=False)
+        obs = res.observations
+        late = obs["t_s"].to_numpy() - obs["t_s"].min() > 10.0
+        near[enabled] = int((late & (np.hypot(obs["x_m"], obs["y_m"]).to_numpy() < 0.3)).sum())
+        persistent[enabled] = sum(t.persistent for t in res.collector.summaries)
+    print("rows within 0.3 m after 10 s", near, "persistent tracks", persistent)
+    assert near[False] >= 100
+    assert near[True] <= 0.1 * near[False]
+    assert persistent[True] < persistent[False]

@@ -1968,6 +1968,14 @@ class MotionDetector:
         inv = past.laser_T_odom if past.laser_T_odom is not None else _inverse_pose(past.odom_T_laser)
         return _compose_pose(inv, odom_T_laser)
 
+    def forget_last(self) -> None:
+        """Forget the last scan ``update`` remembered, so that it can be given again with a better
+        pose (the front end's scan odometry: P(dynamic) of a scan from its registered pose)."""
+        if self._buffer:
+            self._buffer.pop()
+            if len(self._stamps) > len(self._buffer):
+                self._stamps.pop()
+
     def set_last_pose(self, odom_T_laser: Pose2D) -> None:
         """Replace the pose of the last scan (when ego-motion refines its predicted pose)."""
         if self._buffer:

@@ -703,6 +703,10 @@ class FrontEnd:
         self.n_pose_gaps = 0
         self._last_cs = (np.nan, np.nan, np.nan)
 
+    redetect_registered = True
+    """With scan odometry (a log without pose), P(dynamic) from the scan's registered pose: the
+    detector runs again after the registration (False: from the constant-velocity prediction, as
+    the registration's own exclusion of dynamic returns uses)."""
     fused_history = True
     """``_history`` with the running median as one compiled call (``_history_kernel``; False: the
     step-by-step calls, the same values)."""
@@ -758,7 +762,11 @@ class FrontEnd:
                 r = scan.ranges_m
                 p_dynamic_odom = np.where(own[np.flatnonzero(np.isfinite(r) & (r > 0))], 1.0, p_dynamic)
             odom_T_laser = self.odometry.update(scan, p_dynamic if own is None else p_dynamic_odom)
-            self.motion_detector.set_last_pose(odom_T_laser)
+            if self.redetect_registered:  # the scan's evidence again, from where it was registered
+                self.motion_detector.forget_last()
+                p_dynamic = self.motion_detector.update(scan, odom_T_laser)
+            else:
+                self.motion_detector.set_last_pose(odom_T_laser)
             odom_T_base = odom_T_laser.compose(self.laser_T_base)
         points_base, beams = self._returns_base(scan)
         if own is not None:  # the vehicle's own returns: no segment, never a track
