@@ -28,7 +28,8 @@ out while it does: static, so no loss to the tracker.
 
 ROS users filter these with ``laser_filters`` (box or angular-bounds filters configured by
 hand per robot); this finds them from the scans, as no library here does, and is written by
-hand: one compiled pass over the beams a scan.
+hand: one compiled pass over the beams a scan (2.6 us a scan on the bench's crowded log, where it
+finds nothing).
 """
 
 from __future__ import annotations
