@@ -910,27 +910,38 @@ class FrontEnd:
                                               pool._across, pool._count, pool._last, slots, float(pool.min_points))
         return vel, odom_pts, headings, history
 
-    @staticmethod
-    def _buffer_rows(observations: list[TrackObservation], odom_T_laser: Pose2D, bufs: list[TrackBuffer], ends: list,
-                     odom_pts: np.ndarray, vel: np.ndarray, headings: np.ndarray, history: np.ndarray, packed: tuple,
-                     flags: list | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
+    point_views = True
+    """``_buffer_rows`` appends each observation's points as a view of the scan's one array of them
+    (the rows kernel's, which nothing else holds), not as a copy of its rows (False: copies, the
+    same values). Why: ~16 observations a scan on the bench's crowded log, a slice and a copy
+    each (~0.5 us of the loop's ~1.3 us an observation, 21.5 us a scan in the stream). What it
+    costs: a scan's array of points lives until the last track observed in it ends (at most a
+    few KB a scan of a live track's lifetime, ~45 MB for a track over a 600 s log in the worst
+    case; measured and kept in session 23, ``tests/pipeline/test_speed10_exact.py``)."""
+
+    def _buffer_rows(self, observations: list[TrackObservation], odom_T_laser: Pose2D, bufs: list[TrackBuffer],
+                     ends: list, odom_pts: np.ndarray, vel: np.ndarray, headings: np.ndarray, history: np.ndarray,
+                     packed: tuple, flags: list | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
         """``_track_rows``' appends to the observations' buffers (``bufs``, in their order; ``ends``
         the cumulated point counts; ``flags``: their edge-occlusion flags, appended too when given);
-        returns ``_track_rows``' result."""
+        returns ``_track_rows``' result. ``odom_pts`` is the scan's own array (its rows are handed
+        out as views, :attr:`point_views`)."""
         sensor = np.array([odom_T_laser.x_m, odom_T_laser.y_m])
+        views = self.point_views
         a = 0
-        for k, (obs, buf, e, row) in enumerate(zip(observations, bufs, ends, history, strict=True)):
+        for obs, buf, e, row, f in zip(observations, bufs, ends, history,
+                                       (None,) * len(observations) if flags is None else flags, strict=True):
             # _buffer's appends (TrackBuffer.add written out), then _history's heading and row
             buf.stamps_s.append(float(obs.stamp_s))
-            buf.points_odom_m.append(odom_pts[a:e].copy())
+            buf.points_odom_m.append(odom_pts[a:e] if views else odom_pts[a:e].copy())
             buf.sensor_odom_m.append(sensor)
             speed = float(obs.speed_mps)
             buf.speeds_mps.append(speed)
             if speed > buf.max_speed_mps:
                 buf.max_speed_mps = speed
             buf.history = row  # (the fresh headings are in the store already)
-            if flags is not None:
-                buf.edge_occluded.append(flags[k])
+            if f is not None:
+                buf.edge_occluded.append(f)
             a = e
         return vel, headings, history, packed
 
