@@ -47,6 +47,17 @@ abscissa each): 143 -> 125 us a call with the scalar arithmetic (moments of 4e6 
 -0.0002, variance 0.9998, kurtosis 2.996); the draws' SplitMix64 outputs computed per position (the
 state is a counter) in a loop for LLVM to vectorise, then walked with the rare path (the same
 stream): not vectorised on AVX2 (no 64-bit multiply, no int64 -> double), 3.1 -> 6.9 ns a draw.
+Session 23 (helper SPEED10), measured on this AVX-512 machine (Zen 5), none kept: the counter-based
+SplitMix64 outputs and their ziggurat layers in an 8-lane loop (``vpmullq``, ``vcvtqq2pd``, two
+gathers: LLVM vectorises it now), then the ordered walk with the rare path: the same draws and
+state bit for bit (2 million draws), but 1.4-2.7 ns a draw for the vectorised pass alone and
+3.1-4.9 for both against 2.6-3.5 for the scalar draw; two normals from each 64-bit output (as
+above; moments of 4e6 draws 0.9999 / 3.000): 3.07-3.12 -> 2.81-2.97 ns a draw (-7 %, ~4 us a
+scan: not worth another stream); the split kernel's bound checked block by block just before
+each block's draws (no pass of its own over the ~270 KB of particles; the same values): +3.4 to
++4.0 us a call (the median of the differences, 746 recorded calls of the bench's crowded log,
+six rounds, order alternated per call): the separate sequential pass is cheaper than the check
+inside the block loop.
 """
 
 from __future__ import annotations
