@@ -913,11 +913,14 @@ class FrontEnd:
     point_views = True
     """``_buffer_rows`` appends each observation's points as a view of the scan's one array of them
     (the rows kernel's, which nothing else holds), not as a copy of its rows (False: copies, the
-    same values). Why: ~16 observations a scan on the bench's crowded log, a slice and a copy
-    each (~0.5 us of the loop's ~1.3 us an observation, 21.5 us a scan in the stream). What it
-    costs: a scan's array of points lives until the last track observed in it ends (at most a
-    few KB a scan of a live track's lifetime, ~45 MB for a track over a 600 s log in the worst
-    case; measured and kept in session 23, ``tests/pipeline/test_speed10_exact.py``)."""
+    same values; ``tests/pipeline/test_speed10_exact.py``). Why: ~16 observations a scan on the
+    bench's crowded log, a slice and a copy each (~0.5 us of the loop's ~1.3 us an observation).
+    Session 23, in the stream (``tests/pipeline/frontend_probe.py``, load ~4): ``_buffer_rows``
+    25.0 / 25.5 / 29.7 / 21.3 -> 21.2 / 20.3 / 21.0 / 18.5 us a scan (front ends by turns); two
+    front ends in one process scan by scan (10-12 rounds, three runs, load 2.7-5.5): "other"
+    -0.018 / -0.019 / -0.014 ms a scan, the whole scan -0.034 / -0.005 / +0.008 (within its noise).
+    What it costs: a scan's array of points lives until the last track observed in it ends (a
+    few KB a scan of a live track's lifetime: ~45 MB for a track over a 600 s log at worst)."""
 
     def _buffer_rows(self, observations: list[TrackObservation], odom_T_laser: Pose2D, bufs: list[TrackBuffer],
                      ends: list, odom_pts: np.ndarray, vel: np.ndarray, headings: np.ndarray, history: np.ndarray,
