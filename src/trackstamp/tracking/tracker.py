@@ -71,6 +71,10 @@ Per scan (``step``):
    measurements and their owners are kept for a while, and a track 0.6 s old gets the ones no track
    took along the line of its first updates in the 2 s before its birth (``last_backfilled``); the
    filter, the HMM and the verdicts never see them.
+9. with a ``handover`` (``tracking/handover.py``, ``TrackerConfig.handover_s``) a persistent track that
+   ends is kept for a while, and a track that becomes established later and was born where that one's
+   fitted velocity puts it is its continuation (``handovers``: new id -> old id; nothing else
+   changes, the observations and verdicts are the same: the front end does not use it yet).
 
 Compiled (session 9): a step is a handful of compiled calls, one per phase: the measurements'
 values (``_scan_stats_kernel``), the association (``association._associate_kernel``), the best
@@ -323,6 +327,7 @@ from trackstamp.tracking.centroid_noise import _observe_kernel as _centroid_obse
 from trackstamp.tracking.chains import MotionChains, vacated
 from trackstamp.tracking.chains import _compact_kernel as _compact_rows_kernel
 from trackstamp.tracking.deleter import PersistencyDeleter
+from trackstamp.tracking.handover import IdentityHandover
 from trackstamp.tracking.initiator import DynamicSegmentInitiator, _Blocks
 from trackstamp.tracking.measurements import (
     _scan_stats_kernel,
@@ -842,8 +847,12 @@ class Tracker:
                  chain_speed_min_span_s: float = 0.0, centre_heir_min_age_s: float = 0.0,
                  centre_heir_walkers: bool = False, travel_min_m: float = 0.0,
                  travel_min_age_s: float = 2.0, centre_inherit_with_pairs: bool = False,
-                 backfill: PreBirthBackfill | None = None) -> None:
+                 backfill: PreBirthBackfill | None = None, handover: IdentityHandover | None = None) -> None:
         self.motion_model = motion_model
+        self.handover = handover
+        """Which new track continues which ended established one (``tracking/handover.py``; None: off);
+        :attr:`handovers` reads its decisions."""
+        self._finishing = False
         self.backfill = backfill
         """Each new track's measurements from before its birth, found once it is a little older
         (``tracking/backfill.py``; None: off)."""
@@ -1003,8 +1012,10 @@ class Tracker:
                    "centre_heir_walkers", "travel_min_m", "travel_min_age_s", "centre_inherit_with_pairs")
         backfill = PreBirthBackfill(cfg.backfill_s, cfg.backfill_fit_s, cfg.backfill_gate_m,
                                     cfg.backfill_max_missed) if cfg.backfill_s > 0 else None
+        handover = IdentityHandover(cfg.handover_s, cfg.handover_gate_m, cfg.handover_gate_mps,
+                                    cfg.handover_fit_skip_s) if cfg.handover_s > 0 else None
         return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise, backfill=backfill,
-                   **{k: getattr(cfg, k) for k in options})
+                   handover=handover, **{k: getattr(cfg, k) for k in options})
 
     # --- state views -------------------------------------------------------------------------
     @property
@@ -1063,8 +1074,38 @@ class Tracker:
 
     def finish(self) -> list[TrackSummary]:
         """End every live track (end of log); returns all summaries by id."""
+        self._finishing = True  # the end of the log: nothing continues these
         self._remove(np.ones(self.n_tracks, dtype=bool))
+        self._finishing = False
         return self.finished_tracks()
+
+    @property
+    def handovers(self) -> dict[int, int]:
+        """New track id -> the id of the ended track it continues (its first piece's), decided when
+        the new track became established (``TrackerConfig.handover_s``; empty when off)."""
+        return {} if self.handover is None else dict(self.handover.continued)
+
+    def _note_departed(self, mask: np.ndarray) -> None:
+        """Tell the hand-over the persistent tracks that end (``mask``): their last measured
+        centroid and the velocity fitted to their chain's samples (odom); without chains the mean
+        and no velocity."""
+        rows = np.flatnonzero(mask & (self._p_max >= self.persistency.threshold))
+        rows = rows[[self._summary(int(i)).persistent for i in rows.tolist()]] if rows.size else rows
+        if not rows.size:  # (a persistent verdict only: the id's rows all count once it is continued)
+            return
+        xy, v = np.empty((rows.size, 2)), np.zeros((rows.size, 2))
+        pos, _ = self.state_estimates()
+        ch = self.chains
+        for k, i in enumerate(rows.tolist()):
+            c = np.flatnonzero(ch.owner == self._ids[i]) if self.chain_redetect_all else _NO_ROWS
+            if c.size:
+                t, cxy = ch.t[c[-1]], ch.xy[c[-1]]
+                j = int(np.nanargmax(t)) if np.isfinite(t).any() else -1
+                xy[k] = cxy[j] if j >= 0 else pos[i]
+                v[k] = self.handover.velocity(t, cxy, float(self._t_last_update[i]))
+            else:
+                xy[k] = pos[i]
+        self.handover.departed(float(self._last_stamp_s), self._ids[rows], self._t_last_update[rows], xy, v)
 
     def _summary(self, i: int) -> TrackSummary:
         steps = int(self._n_steps[i])
@@ -1078,6 +1119,8 @@ class Tracker:
                             int(self._n_scans[i]), steps, pers, persistent, float(self._max_speed[i]))
 
     def _remove(self, mask: np.ndarray) -> None:
+        if self.handover is not None and not self._finishing:
+            self._note_departed(mask)
         for i in np.flatnonzero(mask):
             self._finished.append(self._summary(int(i)))
         keep = ~mask
@@ -1269,6 +1312,8 @@ class Tracker:
                 np.copyto(self._p_seen, self._p, where=updated)  # self._p_seen[updated] = self._p[updated], one call
             if self._pair_heirs:
                 self._settle_heirs(stamp_s, updated, redetected, est, pos)
+            if self.handover is not None:
+                self.handover.settle(self._ids, est, self._t_start, self._first_xy)
             k_e = emit.nonzero()[0]
             rows_e = k_e.tolist()
             if rows_e:  # Python scalars (tolist), as int() / float() / bool() each
