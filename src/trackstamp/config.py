@@ -832,11 +832,15 @@ class TrackerConfig(_Section):
                               "after an established track's last update, its first centroid within handover_gate_m "
                               "+ handover_gate_mps x the gap of that track's last centroid + its fitted velocity x "
                               "the gap, continues it (Tracker.handovers; 0: off: the front end does not use it yet). 10 s, "
-                              "relabelled replays: IDF1 tuning seeds 0-3 0.752 -> 0.791, validation 0.748 -> 0.806, "
-                              "MOTA unchanged (tracking/handover.py has the figures)")
+                              "relabelled replays (handover_moving_s 4): IDF1 tuning seeds 0-3 0.752 -> 0.789, validation "
+                              "0.748 -> 0.806, MOTA unchanged (tracking/handover.py has the figures)")
     handover_gate_m: float = Field(1.0, gt=0, description="... the gate's radius at no gap (0.7: IDF1 0.793 against "
                                    "0.796, tuning seeds 0-1)")
     handover_gate_mps: float = Field(0.3, ge=0, description="... which grows by this per second of gap")
+    handover_moving_s: float = Field(4.0, ge=0, description="... an ended track fitted at least 0.5 m/s fast only "
+                                     "this long (0: handover_s). 4 against 10: IDF1 tuning seeds 0-3 0.789 / 0.791, "
+                                     "4-7 0.785 / 0.785, validation 0.806 / 0.806, hand-overs joining two objects "
+                                     "1.10 / 1.45, 1.35 / 1.60, 0.67 / 0.83 a log")
     handover_fit_skip_s: float = Field(0.3, ge=0, description="... the velocity is fitted to the ended track's chain "
                                        "samples up to this long before its last update (an object going behind an "
                                        "occluder: its visible part's centroid slides along the edge)")

@@ -100,6 +100,20 @@ def test_velocity_skips_the_last_samples_and_the_gate_grows_with_the_gap():
     assert h.continued == {9: 4}
 
 
+def test_a_moving_track_is_continued_only_within_the_moving_window():
+    """A stopped object (a car at a crossing) may be continued up to ``window_s`` later; a moving
+    one only up to ``moving_window_s`` (its prediction's error grows with the gap)."""
+    h = IdentityHandover(window_s=10.0, gate_m=1.0, gate_mps=0.3, moving_window_s=4.0)
+    h.departed(0.0, np.array([1, 2]), np.zeros(2), np.array([[0.0, 0.0], [20.0, 0.0]]),
+               np.array([[1.0, 0.0], [0.0, 0.0]]))
+    h.settle(np.array([7, 8]), np.array([True, True]), np.full(2, 6.0), np.array([[6.0, 0.0], [20.5, 0.0]]))
+    assert h.continued == {8: 2}, h.continued
+    h2 = IdentityHandover(window_s=10.0, gate_m=1.0, gate_mps=0.3)
+    h2.departed(0.0, np.array([1]), np.zeros(1), np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]))
+    h2.settle(np.array([7]), np.array([True]), np.full(1, 6.0), np.array([[6.0, 0.0]]))
+    assert h2.continued == {7: 1}, h2.continued
+
+
 def test_handover_off_by_default():
     assert TrackerConfig().handover_s == 0.0
     assert Tracker.from_config(TrackerConfig(), PersistencyConfig()).handovers == {}

@@ -13,9 +13,10 @@ track's particles, predicted) revives few and wrong ones (revive_s 3, seeds 0-3:
 0.746); the velocity fitted to its measured centroids from before the last ``fit_skip_s`` (the
 chain's samples) predicts the re-appearance within ~1 m.
 
-Rule: when an established track ends (any deletion rule, not the end of the log), its last
+Rule: when a persistent track ends (any deletion rule, not the end of the log), its last
 measured centroid, stamp and that velocity are kept for ``window_s``; a track that becomes
-established later and was born ``gap`` s after such a track's last update, 0 < gap <= ``window_s``,
+established later and was born ``gap`` s after such a track's last update, 0 < gap <= ``window_s``
+(``moving_window_s`` for an ended track fitted at least ``moving_mps`` fast),
 with its first measured centroid within ``gate_m + gate_mps * gap`` of the ended track's centroid
 + velocity * gap, is its continuation (nearest such one; each ended track continued once). The
 decision waits for the new track's verdict, so a new track that never becomes persistent takes
@@ -35,8 +36,14 @@ IDF1 0.752 -> 0.791, MOTA 0.775 -> 0.776, false positives 318 -> 319 a log, movi
 0.746 -> 0.785, 0.775 -> 0.775, 341 -> 342, 0.829 -> 0.817, 0.024 -> 0.023; validation (campus
 53/44, crowded 41) seeds 0-3 0.748 -> 0.806 (campus 44 0.736 -> 0.893, campus 53 +0.007, crowded
 41 +0.010), MOTA 0.815 -> 0.815, false positives 317 -> 313, clutter 0.022 -> 0.022. 4.7 hand-overs
-a tuning log, of which ~1.5 join tracks whose majority objects differ (crowded logs mostly;
-IDF1 rose on every log all the same).
+a tuning log, of which ~1.5 join tracks whose majority objects differ (crowded logs mostly,
+gaps of 2-9 s with errors of 1-3 m: neighbours of a group; IDF1 rose on every log all the same).
+Hence ``moving_window_s`` (``TrackerConfig.handover_moving_s`` 4 s): an ended track fitted at least
+0.5 m/s fast is continued only 4 s (stopped ones 10 s): tuning seeds 0-3 IDF1 0.789 (0.791
+without), MOTA 0.776, false positives 319, moving persistent 0.814, clutter 0.020; seeds 4-7 0.785
+(0.785), 0.775, 342, 0.817, 0.023; validation seeds 0-3 0.806 (0.806), 0.815, 313, 0.837, 0.022;
+hand-overs 3.9 / 4.3 / 2.1 a log (4.7 / 4.9 / 2.6 without), joining two objects 1.10 / 1.35 / 0.67
+(1.45 / 1.60 / 0.83).
 """
 
 from __future__ import annotations
@@ -52,8 +59,13 @@ class IdentityHandover:
     continues (the first of a chain of hand-overs)."""
 
     def __init__(self, window_s: float = 10.0, gate_m: float = 1.0, gate_mps: float = 0.3,
-                 fit_skip_s: float = 0.3, fit_min_span_s: float = 0.2, fit_min_samples: int = 4) -> None:
+                 fit_skip_s: float = 0.3, fit_min_span_s: float = 0.2, fit_min_samples: int = 4,
+                 moving_window_s: float | None = None, moving_mps: float = 0.5) -> None:
         self.window_s = window_s
+        self.moving_window_s = window_s if moving_window_s is None else min(moving_window_s, window_s)
+        """An ended track fitted at least ``moving_mps`` fast is continued only this long (its
+        prediction's error grows with the gap; the long gaps that pay are stopped objects)."""
+        self.moving_mps = moving_mps
         self.gate_m = gate_m
         self.gate_mps = gate_mps
         self.fit_skip_s = fit_skip_s
@@ -106,7 +118,8 @@ class IdentityHandover:
             gap = t_start_s[r] - self._ended_t
             pred = self._ended_xy + self._ended_v * gap[:, None]
             e = np.hypot(*(first_xy_m[r] - pred).T)
-            ok = (gap > 0) & (gap <= self.window_s) & (e <= self.gate_m + self.gate_mps * gap)
+            win = np.where(np.hypot(*self._ended_v.T) >= self.moving_mps, self.moving_window_s, self.window_s)
+            ok = (gap > 0) & (gap <= win) & (e <= self.gate_m + self.gate_mps * gap)
             if not ok.any():
                 continue
             k = int(np.argmin(np.where(ok, e, np.inf)))

@@ -1012,8 +1012,8 @@ class Tracker:
                    "centre_heir_walkers", "travel_min_m", "travel_min_age_s", "centre_inherit_with_pairs")
         backfill = PreBirthBackfill(cfg.backfill_s, cfg.backfill_fit_s, cfg.backfill_gate_m,
                                     cfg.backfill_max_missed) if cfg.backfill_s > 0 else None
-        handover = IdentityHandover(cfg.handover_s, cfg.handover_gate_m, cfg.handover_gate_mps,
-                                    cfg.handover_fit_skip_s) if cfg.handover_s > 0 else None
+        handover = IdentityHandover(cfg.handover_s, cfg.handover_gate_m, cfg.handover_gate_mps, cfg.handover_fit_skip_s,
+                                    moving_window_s=cfg.handover_moving_s or None) if cfg.handover_s > 0 else None
         return cls(motion, assoc, init, deleter, hmm, chains=chains, centroid_noise=noise, backfill=backfill,
                    handover=handover, **{k: getattr(cfg, k) for k in options})
 
