@@ -1093,18 +1093,17 @@ class Tracker:
         rows = rows[[self._summary(int(i)).persistent for i in rows.tolist()]] if rows.size else rows
         if not rows.size:  # (a persistent verdict only: the id's rows all count once it is continued)
             return
-        xy, v = np.empty((rows.size, 2)), np.zeros((rows.size, 2))
-        pos, _ = self.state_estimates()
+        xy, v = np.full((rows.size, 2), np.nan), np.zeros((rows.size, 2))
         ch = self.chains
         for k, i in enumerate(rows.tolist()):
             c = np.flatnonzero(ch.owner == self._ids[i]) if self.chain_redetect_all else _NO_ROWS
-            if c.size:
+            if c.size and np.isfinite(ch.t[c[-1]]).any():
                 t, cxy = ch.t[c[-1]], ch.xy[c[-1]]
-                j = int(np.nanargmax(t)) if np.isfinite(t).any() else -1
-                xy[k] = cxy[j] if j >= 0 else pos[i]
+                xy[k] = cxy[int(np.nanargmax(t))]
                 v[k] = self.handover.velocity(t, cxy, float(self._t_last_update[i]))
-            else:
-                xy[k] = pos[i]
+        lack = np.isnan(xy[:, 0])
+        if lack.any():  # no chain: the track's mean (computed only then)
+            xy[lack] = weighted_mean_state(self._particles[rows[lack]], self._weights[rows[lack]])[0]
         self.handover.departed(float(self._last_stamp_s), self._ids[rows], self._t_last_update[rows], xy, v)
 
     def _summary(self, i: int) -> TrackSummary:
