@@ -846,10 +846,11 @@ class TrackerConfig(_Section):
     backfill_gate_m: float = Field(0.5, gt=0, description="... how far from the line a measurement may lie")
     backfill_max_missed: int = Field(8, ge=1, description="... the walk ends after this many scans in a row without one")
     # session 23 (helper IDENT13): one moving object, one id (tracking/handover.py has the figures)
-    handover_s: float = Field(0.0, ge=0, description="a track that becomes established and was born up to this long "
+    handover_s: float = Field(10.0, ge=0, description="a track that becomes established and was born up to this long "
                               "after an established track's last update, its first centroid within handover_gate_m "
                               "+ handover_gate_mps x the gap of that track's last centroid + its fitted velocity x "
-                              "the gap, continues it (Tracker.handovers; 0: off: the front end does not use it yet). 10 s, "
+                              "the gap, continues it (Tracker.handovers; the written tables show each object once: "
+                              "pipeline/identity.py; 0: off). 10 s, "
                               "relabelled replays (handover_moving_s 4): IDF1 tuning seeds 0-3 0.752 -> 0.789, validation "
                               "0.748 -> 0.806, MOTA unchanged (tracking/handover.py has the figures)")
     handover_gate_m: float = Field(1.0, gt=0, description="... the gate's radius at no gap (0.7: IDF1 0.793 against "

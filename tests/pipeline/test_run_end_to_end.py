@@ -81,13 +81,22 @@ def test_contract_3_outputs(run_dir):
 
 def test_backfilled_observations(run_dir):
     """The rows found for tracks before their births: only of tracks that end persistent, each
-    before its track's first update, at most one per track and stamp, the table in time order."""
+    at most ``backfill_s`` before an update of its track (its piece's birth: an id that continues
+    an ended track, ``pipeline/identity.py``, has its later pieces' rows between its pieces), at
+    most one per track and stamp, the table in time order."""
     tracks = pd.read_parquet(run_dir / "tracks.parquet").set_index("track_id")
     obs = pd.read_parquet(run_dir / "observations.parquet")
     back = obs[obs["backfilled"]]
     assert len(back) and obs["t_s"].is_monotonic_increasing
     assert tracks.loc[back["track_id"].unique(), "persistent"].all()
-    assert (back["t_s"].to_numpy() < tracks.loc[back["track_id"], "t_start_s"].to_numpy()).all()
+    window_s = TrackstampConfig().tracker.backfill_s
+    own = obs[~obs["backfilled"]]
+    for tid, rows in back.groupby("track_id"):
+        t_own = np.sort(own.loc[own["track_id"] == tid, "t_s"].to_numpy())
+        nxt = np.searchsorted(t_own, rows["t_s"].to_numpy())
+        assert (nxt < t_own.size).all(), f"track {tid}: a backfilled row after its last update"
+        assert (t_own[nxt] - rows["t_s"].to_numpy() <= window_s + 1e-6).all(), f"track {tid}"
+    assert (back["t_s"].to_numpy() < tracks.loc[back["track_id"], "t_end_s"].to_numpy()).all()
     assert not obs.duplicated(["t_s", "track_id"]).any()
     assert back["speed_mps"].isna().all() and not back["redetected"].any() and not back["has_image"].any()
 

@@ -114,9 +114,10 @@ def test_a_moving_track_is_continued_only_within_the_moving_window():
     assert h2.continued == {7: 1}, h2.continued
 
 
-def test_handover_off_by_default():
-    assert TrackerConfig().handover_s == 0.0
-    assert Tracker.from_config(TrackerConfig(), PersistencyConfig()).handovers == {}
+def test_handover_on_by_default_and_off_by_config():
+    assert TrackerConfig().handover_s == 10.0
+    assert Tracker.from_config(TrackerConfig(), PersistencyConfig()).handover is not None
+    assert Tracker.from_config(TrackerConfig(handover_s=0.0), PersistencyConfig()).handovers == {}
 
 
 @pytest.mark.parametrize("back", [True, False])

@@ -335,7 +335,7 @@ def run_online(log_path: Path | str, out_dir: Path | str, *, config: TrackstampC
         table[name] = X_laser[:, j]
     version, models = trainer.current
     prior = models.prior_ if models is not None else uniform
-    tracks, observations = finish_tables(stream, summaries, features, ul, table, prior)
+    tracks, observations, table = finish_tables(stream, summaries, features, ul, table, prior)
 
     def stats(v: list[float]) -> dict:
         a = np.asarray(v, dtype=np.float64)

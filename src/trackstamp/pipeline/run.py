@@ -37,6 +37,7 @@ from trackstamp.learning.unsupervised import label_tracks
 from trackstamp.pipeline.build import make_front_end
 from trackstamp.pipeline.classify import SupervisedModels, combine_track_posteriors
 from trackstamp.pipeline.frontend import FrameResult
+from trackstamp.pipeline.identity import continued_ids, merge_tracks, relabel_rows
 from trackstamp.pipeline.labelling import StampCollector
 from trackstamp.pipeline.tables import ObservationRows, SampleRows
 from trackstamp.records import LABELS
@@ -61,6 +62,9 @@ class StreamResult:
     backfilled: pd.DataFrame | None = None
     """Observations found later at stamps before their tracks' births (the tracker's backfill;
     the columns of ``observations``): ``finish_tables`` adds them to the written table."""
+    continued: dict[int, int] = field(default_factory=dict)
+    """The tracker's hand-overs (``Tracker.handovers``): a piece's id -> the id of its object's first
+    piece; ``finish_tables`` writes each object once (``pipeline/identity.py``)."""
 
 
 @dataclass
@@ -136,26 +140,34 @@ def stream_log(log_path: Path, config: TrackstampConfig, transition_matrix: np.n
         mount = tuple(float(v) for v in lg.calibration.base_T_laser.to_pose2d().as_array())
         pose_source = lg.roles.pose_kind if lg.has_pose else "scan registration"
     return StreamResult(live.observations.frame(), live.samples, live.collector, sensor, mount, fov_deg, n_frames,
-                        n_images, pose_source, live.backfilled.frame())
+                        n_images, pose_source, live.backfilled.frame(), dict(getattr(fe.tracker, "handovers", {})))
 
 
 def finish_tables(stream: StreamResult, tracks: pd.DataFrame, features: pd.DataFrame, ul: pd.Series,
-                  samples: pd.DataFrame, prior: np.ndarray) -> tuple[pd.DataFrame, pd.DataFrame]:
+                  samples: pd.DataFrame, prior: np.ndarray) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Step 4's end: the tracks table (``tracks``, the collector's summaries, joined with the
-    stamp features, UL and the label combined from the samples' fused ``p_*``) and the
-    observations carrying their track's label."""
-    p_tracks = combine_track_posteriors(samples["track_id"].to_numpy(), samples[list(P_COLUMNS)].to_numpy(),
-                                        tracks["track_id"].to_numpy(), prior)
+    stamp features, UL and the label combined from the samples' fused ``p_*``), the observations
+    carrying their track's label, and the samples; each object once under one id
+    (``stream.continued``, ``pipeline/identity.py``)."""
+    obs = with_backfilled(stream, tracks.loc[tracks["persistent"].astype(bool), "track_id"].to_numpy())
     tracks = tracks.merge(features.reset_index(), on="track_id", how="left")
     tracks["label_unsupervised"] = ul.reindex(tracks["track_id"]).to_numpy(dtype=object)
+    if stream.continued:
+        tracks = merge_tracks(tracks, stream.continued, [*features.columns, "label_unsupervised"])
+        obs = relabel_rows(obs, stream.continued)
+        samples = samples.assign(track_id=continued_ids(samples["track_id"].to_numpy(), stream.continued))
+        if "persistent" in samples.columns:
+            pers = tracks.set_index("track_id")["persistent"]
+            samples["persistent"] = pers.reindex(samples["track_id"]).fillna(False).to_numpy(dtype=bool)
+    p_tracks = combine_track_posteriors(samples["track_id"].to_numpy(), samples[list(P_COLUMNS)].to_numpy(),
+                                        tracks["track_id"].to_numpy(), prior)
     for j, col in enumerate(P_COLUMNS):
         tracks[col] = p_tracks[:, j]
     tracks["label"] = np.array(LABELS, dtype=object)[np.argmax(p_tracks, axis=1)] if len(tracks) else []
-    obs = with_backfilled(stream, tracks.loc[tracks["persistent"].astype(bool), "track_id"].to_numpy())
     by_track = tracks.set_index("track_id")
     for col in ("label", *P_COLUMNS):
         obs[col] = by_track[col].reindex(obs["track_id"]).to_numpy()
-    return tracks, obs
+    return tracks, obs, samples
 
 
 def with_backfilled(stream: StreamResult, persistent_ids: np.ndarray) -> pd.DataFrame:
@@ -324,7 +336,7 @@ def run_log(log_path: Path | str, out_dir: Path | str, *, config: TrackstampConf
     samples = classify_samples(samples, X_laser, X_vision, models)
     for j, name in enumerate(LASER_FEATURES):
         samples[name] = X_laser[:, j]
-    tracks, obs = finish_tables(stream, tracks, features, ul, samples, models.prior_)
+    tracks, obs, samples = finish_tables(stream, tracks, features, ul, samples, models.prior_)
     timings["classify_s"] = time.perf_counter() - t
 
     summary = RunSummary(
