@@ -227,6 +227,40 @@ class _Blocks:
         return int(self.bounds.size - 1)
 
 
+def _block_rows(points_m, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(returns of blocks ``idx`` one after the other (N, 2), (K + 1,) their bounds): the
+    tracker's ``_Blocks`` unmapped (base_link; distances are the same in every frame), a list's
+    arrays as they are."""
+    if isinstance(points_m, _Blocks):
+        b = points_m.bounds
+        cnt = b[idx + 1] - b[idx]
+        rows = np.repeat(b[idx] - np.concatenate([[0], np.cumsum(cnt)[:-1]]), cnt) + np.arange(cnt.sum())
+        return points_m.array[rows], np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
+    blocks = [np.asarray(points_m[int(j)], dtype=np.float64).reshape(-1, 2) for j in idx]
+    cnt = np.array([a.shape[0] for a in blocks], dtype=np.int64)
+    return np.concatenate(blocks) if blocks else np.zeros((0, 2)), np.concatenate([[0], np.cumsum(cnt)])
+
+
+def near_siblings(points_m, cand: np.ndarray, siblings: np.ndarray, sibling_m: float) -> np.ndarray:
+    """(K,) bool: a return of candidate block ``cand[k]`` lies closer than ``sibling_m`` to a
+    return of one of the ``siblings`` blocks (``points_m[j]``: block j's (N_j, 2) returns, all
+    in one frame; the tracker's ``_Blocks`` or a list). One (N_cand, N_sib) distance array: the
+    candidates are a few returns a scan, the siblings' returns a few hundred."""
+    cand = np.asarray(cand, dtype=np.int64)
+    out = np.zeros(cand.size, dtype=bool)
+    siblings = np.asarray(siblings, dtype=np.int64)
+    if cand.size == 0 or siblings.size == 0:
+        return out
+    pc, bc = _block_rows(points_m, cand)
+    ps, _ = _block_rows(points_m, siblings)
+    if pc.shape[0] == 0 or ps.shape[0] == 0:
+        return out
+    d2 = ((pc[:, None, :] - ps[None, :, :]) ** 2).sum(-1).min(axis=1)  # (N_cand,)
+    nonempty = bc[1:] > bc[:-1]
+    out[nonempty] = np.minimum.reduceat(d2, bc[:-1][nonempty]) < sibling_m ** 2
+    return out
+
+
 class DynamicSegmentInitiator:
     """Starts tracks from dynamic segments that no track explains (see module docstring, 7).
 
@@ -242,8 +276,12 @@ class DynamicSegmentInitiator:
                  exclusion_m: float = 0.8, explained_beta: float = 0.1, position_sigma_m: float = 0.1,
                  speed_slow_mps: float = 2.5, speed_max_mps: float = 12.0, centre_exclusion_m: float = 0.0,
                  centre_max_extent_m: float = 0.4, centre_max_cos: float = 1.0,
-                 centre_dir_min_speed_mps: float = 0.5) -> None:
+                 centre_dir_min_speed_mps: float = 0.5, sibling_m: float = 0.0,
+                 sibling_min_radius_m: float = 0.8, sibling_min_speed_mps: float = 0.0) -> None:
         self.n_particles = n_particles
+        self.sibling_m = sibling_m  # no track from returns this close to a large measurement that updated one
+        self.sibling_min_radius_m = sibling_min_radius_m  # ... large: radius at least this (a car's)
+        self.sibling_min_speed_mps = sibling_min_speed_mps  # ... and the track it updated at least this fast
         self.centre_exclusion_m = centre_exclusion_m
         self.centre_max_extent_m = centre_max_extent_m
         self.centre_max_cos = centre_max_cos  # the centre rule only abreast of a moving small track (1: anywhere)
@@ -261,8 +299,43 @@ class DynamicSegmentInitiator:
                points_m: list[np.ndarray], dynamic: np.ndarray | None = None,
                taken: np.ndarray | None = None, track_updated: np.ndarray | None = None,
                peeled: np.ndarray | None = None, track_small: np.ndarray | None = None,
-               peel_m: float = 0.0, track_vel_mps: np.ndarray | None = None) -> np.ndarray:
-        """Indices of the segments that start tracks.
+               peel_m: float = 0.0, track_vel_mps: np.ndarray | None = None,
+               radius_m: np.ndarray | None = None, taken_speed_mps: np.ndarray | None = None) -> np.ndarray:
+        """Indices of the segments that start tracks: :meth:`_select`'s rules, then, with
+        ``sibling_m > 0`` (and ``taken`` and ``radius_m`` (M,), the segments' radii, given), none
+        of those with a return within ``sibling_m`` of a return of a segment that updated a track
+        this scan and whose radius is at least ``sibling_min_radius_m`` (:func:`near_siblings`);
+        with ``sibling_min_speed_mps > 0`` only segments whose track was that fast
+        (``taken_speed_mps`` (M,): the largest speed of the tracks a segment updated).
+
+        Why (session 23, helper FAR13, issue 4): a car seen at range breaks into a large
+        measurement and a fragment of 1-2 returns just beyond the grouping's ``group_m`` (0.8 m)
+        that its track does not take; the fragment's returns lie farther than ``exclusion_m +
+        extent`` from the car track's mean (its extent is the visible part's radius), so it
+        started a second track on the car, which the motion detector's weak evidence on 1-2
+        returns never lifts: a moving track that never ends persistent (tuning logs, tracker
+        seed 0: 4 of 16 such car tracks born 0.8-1.0 m from the returns of the car's measurement).
+        The returns of the measurement that updated a track are where that object is now, so
+        the test needs no prediction. Figures in ``TrackerConfig.init_sibling_m``'s description.
+        """
+        new = self._select(centroids_m, mean_p_dynamic, n_points, beta_sum, track_pos_m, track_extent_m, points_m,
+                           dynamic, taken, track_updated, peeled, track_small, peel_m, track_vel_mps)
+        if self.sibling_m > 0 and new.size and taken is not None and radius_m is not None:
+            big = np.asarray(taken, dtype=bool) & (np.asarray(radius_m) >= self.sibling_min_radius_m)
+            if self.sibling_min_speed_mps > 0 and taken_speed_mps is not None:
+                big &= np.asarray(taken_speed_mps) >= self.sibling_min_speed_mps
+            big = np.flatnonzero(big)
+            if big.size:
+                new = new[~near_siblings(points_m, new, big, self.sibling_m)]
+        return new
+
+    def _select(self, centroids_m: np.ndarray, mean_p_dynamic: np.ndarray, n_points: np.ndarray,
+                beta_sum: np.ndarray, track_pos_m: np.ndarray, track_extent_m: np.ndarray,
+                points_m: list[np.ndarray], dynamic: np.ndarray | None = None,
+                taken: np.ndarray | None = None, track_updated: np.ndarray | None = None,
+                peeled: np.ndarray | None = None, track_small: np.ndarray | None = None,
+                peel_m: float = 0.0, track_vel_mps: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`select`'s exclusion and merge rules.
 
         (M,) / (M, 2) per-segment arrays and ``points_m`` the M segments' (N_j, 2) returns, all
         in odom; ``track_pos_m`` (T, 2) mean positions and ``track_extent_m`` (T,) extents
