@@ -297,23 +297,6 @@ class TrackerConfig(_Section):
                                        "bike, 8 of them labelled pedestrian or car; base 4, 2). 0.7 measured with "
                                        "centre_inherit and centre_heir_walkers: see centre_heir_min_age_s")
     init_centre_dir_min_speed_mps: float = Field(0.5, ge=0, description="... of a track at least this fast")
-    init_sibling_m: float = Field(0.0, ge=0, description="no new track from a segment with a return this close to "
-                                  "a return of a large segment (radius >= init_sibling_min_radius_m) that updated a "
-                                  "track this scan (0: off): a car's fragment just beyond group_m, which started "
-                                  "a second track on the car that never ended persistent (initiator.select). "
-                                  "Session 23 (helper FAR13), tracker replay, tuning logs, off -> 1.0 (radius 0.8), "
-                                  "seeds 0-3 / 4-7: MOTA 0.775 -> 0.779 / 0.775 -> 0.775, IDF1 0.752 -> 0.745 / "
-                                  "0.746 -> 0.749, false positives a log 318 -> 327 / 341 -> 344, moving "
-                                  "persistent 0.825 -> 0.836 / 0.829 -> 0.835, clutter 0.021 -> 0.021 / 0.024 -> "
-                                  "0.022; paired per seed (0-7) moving persistent +0.009 (sd 0.021), MOTA +0.002 "
-                                  "(sd 0.004); validation once (campus 53/44, crowded 41, seeds 0-3): MOTA 0.815 "
-                                  "-> 0.816, IDF1 0.748 -> 0.749, moving persistent 0.842 -> 0.837, clutter 0.022 "
-                                  "-> 0.026. 1.5 m: 0.780 / 0.773, moving persistent 0.836 / 0.832; radius 1.2: "
-                                  "0.781 / 0.774, 0.833 / 0.832; only tracks >= 0.5 m/s: 0.780 / 0.775, 0.835 / "
-                                  "0.829. Within seed noise: off")
-    init_sibling_min_radius_m: float = Field(0.8, ge=0, description="... large: radius at least this (a car)")
-    init_sibling_min_speed_mps: float = Field(0.0, ge=0, description="... and the track it updated at least this "
-                                              "fast (0: any track)")
     centre_inherit: bool = Field(False, description="a track the centre rule starts within pair_parent_m of a small "
                                  "track updated this scan (a second walker abreast) is an heir of it, as a cut "
                                  "run's track (pair_inherit_persistency's rule, pair_grace_s): it takes the "

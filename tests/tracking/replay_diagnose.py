@@ -6,8 +6,9 @@ Uses the recorded tracker input of ``replay_tracker.py`` (so it runs the tracker
    ``confirmed``, ``unconfirmed``, ``no_track_dynamic`` / ``no_track_static`` (a segment
    centroid within 1 m, flagged dynamic by the tracker's rule or not), ``merged`` (returns of
    the object in a segment whose centroid lies farther), ``no_segment``.
-2. Tracks: each track's truth is "moving" when most of its observations lie within 1 m of a
-   moving box; per truth and outcome (persistent or not) the count, median scans, median
+2. Tracks: each track's truth is "moving" when most of its observations in the evaluation's
+   view (30 m, the laser's 180 deg, not backfilled) lie within 1 m of a moving box ("unseen":
+   none in view; the persistency figures do not count those); per truth and outcome (persistent or not) the count, median scans, median
    share of Redetected observations, and the share of tracks shorter than 15 updates.
 
 Run: ``/work/venv/bin/python tests/tracking/replay_diagnose.py LOG [LOG ...] [--set JSON]``
@@ -25,9 +26,11 @@ from frontend_harness import log_arguments  # sibling script
 from replay_tracker import load, replay  # sibling script
 
 from trackstamp.config import TrackstampConfig
+from trackstamp.evaluation.metrics import _in_view
 from trackstamp.evaluation.truth import MOVING_SPEED_MPS
 from trackstamp.geometry.boxes import distance_points_to_boxes
 from trackstamp.io.groundtruth import read_groundtruth
+from trackstamp.records import Pose2D
 
 
 def _key(t: pd.Series) -> np.ndarray:
@@ -98,9 +101,20 @@ def diagnose(log: Path, cfg: TrackstampConfig, a: np.ndarray) -> tuple[pd.DataFr
             rows.append((key, g["object_id"].iloc[i], g["label"].iloc[i], cat))
     cats = pd.DataFrame(rows, columns=["key", "object_id", "label", "category"])
     obs["truth_moving"] = pd.Series(obs_truth).reindex(obs.index).fillna(False).to_numpy(bool)
-    per = obs.groupby("track_id").agg(n=("t_s", "size"), moving_share=("truth_moving", "mean"),
-                                      redet=("redetected", "mean"), pers=("pers", "first"))
-    per["truth"] = np.where(per["moving_share"] > 0.5, "moving", "static")
+    # the evaluation's view (evaluation.metrics: 30 m, 180.5 deg from the laser, no backfilled rows): a
+    # track's truth is that of its rows in view, as the persistency figures count it; a track with none
+    # is "unseen" (the figures do not count it; session 23, FAR13: with the view, tuning logs, tracker
+    # seed 0, trk10_fates.py's non-persistent moving tracks 84 -> 55, far_1_2_returns 46 -> 28, other
+    # 29 -> 18, its cars 21 -> 10: cars 38-47 m away, approaching, among the ones dropped)
+    view = _in_view(obs["x_m"].to_numpy(), obs["y_m"].to_numpy(), 30.0, 180.5, Pose2D(*data["base_T_laser"]))
+    if "backfilled" in obs.columns:
+        view &= ~obs["backfilled"].to_numpy(bool)
+    obs["in_view"] = view
+    per = obs.groupby("track_id").agg(n=("t_s", "size"), redet=("redetected", "mean"), pers=("pers", "first"))
+    seen = obs[view].groupby("track_id")["truth_moving"].mean()
+    per["moving_share"] = seen.reindex(per.index)
+    per["truth"] = np.where(per["moving_share"].isna(), "unseen",
+                            np.where(per["moving_share"] > 0.5, "moving", "static"))
     return cats, per, obs
 
 

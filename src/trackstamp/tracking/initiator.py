@@ -40,6 +40,30 @@ speed alone (same tracks): the held max speed of a first sample stays 0 in 2404 
 clutter 0.036); links predicted by the chain's own velocity (estimates for 42 % of moving births
 but 32 % of the others); the chain's oldest place required seen empty (12 % of moving births
 keep one: a walker coming towards the laser hides its old place).
+
+Not landed (session 23, helper FAR13, issue 4; code in commit 7f843ce on branch ``s23-far13``, then
+reverted): a *sibling* rule, no new track from a candidate with a return within 1.0 m of a return of
+a measurement of radius >= 0.8 m that updated a track this scan. Why it was tried: of the moving
+tracks that never end persistent and that the evaluation counts (tuning logs, tracker seed 0: 54 of
+332; ``replay_diagnose.py``'s older table also counted 30 tracks with no row in the evaluation's
+30 m view, most of the "cars at 29.9 m"), 16 are cars: 6 slow cars (median 0.3-1.1 m/s, Redetected
+in 6-27 % of updates; 4 ended by rule (b) at ~1.57 s, the short age of slow or car-sized tracks), 7
+1-2-return fragments born while a persistent track held the car, 3 of them 0.8-1.0 m from the
+returns of the car's measurement (just beyond ``group_m``), the others 2-6 m from it (a long
+vehicle's far end; the initiator's extent is capped at 3 m). Tracker replays, tuning logs, off -> on, seeds 0-3 / 4-7:
+MOTA 0.775 -> 0.779 / 0.775 -> 0.775, IDF1 0.752 -> 0.745 / 0.746 -> 0.749, false positives a log
+318 -> 327 / 341 -> 344, moving persistent 0.825 -> 0.836 / 0.829 -> 0.835, clutter 0.021 -> 0.021 /
+0.024 -> 0.022; paired per seed (0-7) moving persistent +0.009 (sd 0.021), MOTA +0.002 (sd 0.004),
+IDF1 -0.002 (sd 0.006); validation once (campus 53/44, crowded 41, seeds 0-3): MOTA 0.815 -> 0.816,
+IDF1 0.748 -> 0.749, moving persistent 0.842 -> 0.837 (campus 53 0.830 -> 0.810), clutter 0.022 ->
+0.026 (crowded 41 0.023 -> 0.034): within seed noise. Variants, seeds 0-3 / 4-7: 1.5 m MOTA 0.780 /
+0.773, moving persistent 0.836 / 0.832; radius 1.2 m 0.781 / 0.774, 0.833 / 0.832; only
+measurements of tracks at >= 0.5 m/s 0.780 / 0.775, 0.835 / 0.829. Offline (seed 0 births), an
+exclusion along a fast large track's way (|along| <= extent + 2-4 m, |across| <= extent + 0.5-0.8
+m, >= 1 m/s, established) would drop 2-3 such births against 6-17 that end persistent (cars'
+handovers, walkers behind a car): not run. A birth next to a coasting established track (a lost
+walker re-born) is rare: within 1.5 m of one not updated that scan, 5 births of 955, 3 of them
+ending persistent anyway.
 """
 
 from __future__ import annotations
@@ -227,40 +251,6 @@ class _Blocks:
         return int(self.bounds.size - 1)
 
 
-def _block_rows(points_m, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(returns of blocks ``idx`` one after the other (N, 2), (K + 1,) their bounds): the
-    tracker's ``_Blocks`` unmapped (base_link; distances are the same in every frame), a list's
-    arrays as they are."""
-    if isinstance(points_m, _Blocks):
-        b = points_m.bounds
-        cnt = b[idx + 1] - b[idx]
-        rows = np.repeat(b[idx] - np.concatenate([[0], np.cumsum(cnt)[:-1]]), cnt) + np.arange(cnt.sum())
-        return points_m.array[rows], np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
-    blocks = [np.asarray(points_m[int(j)], dtype=np.float64).reshape(-1, 2) for j in idx]
-    cnt = np.array([a.shape[0] for a in blocks], dtype=np.int64)
-    return np.concatenate(blocks) if blocks else np.zeros((0, 2)), np.concatenate([[0], np.cumsum(cnt)])
-
-
-def near_siblings(points_m, cand: np.ndarray, siblings: np.ndarray, sibling_m: float) -> np.ndarray:
-    """(K,) bool: a return of candidate block ``cand[k]`` lies closer than ``sibling_m`` to a
-    return of one of the ``siblings`` blocks (``points_m[j]``: block j's (N_j, 2) returns, all
-    in one frame; the tracker's ``_Blocks`` or a list). One (N_cand, N_sib) distance array: the
-    candidates are a few returns a scan, the siblings' returns a few hundred."""
-    cand = np.asarray(cand, dtype=np.int64)
-    out = np.zeros(cand.size, dtype=bool)
-    siblings = np.asarray(siblings, dtype=np.int64)
-    if cand.size == 0 or siblings.size == 0:
-        return out
-    pc, bc = _block_rows(points_m, cand)
-    ps, _ = _block_rows(points_m, siblings)
-    if pc.shape[0] == 0 or ps.shape[0] == 0:
-        return out
-    d2 = ((pc[:, None, :] - ps[None, :, :]) ** 2).sum(-1).min(axis=1)  # (N_cand,)
-    nonempty = bc[1:] > bc[:-1]
-    out[nonempty] = np.minimum.reduceat(d2, bc[:-1][nonempty]) < sibling_m ** 2
-    return out
-
-
 class DynamicSegmentInitiator:
     """Starts tracks from dynamic segments that no track explains (see module docstring, 7).
 
@@ -276,12 +266,8 @@ class DynamicSegmentInitiator:
                  exclusion_m: float = 0.8, explained_beta: float = 0.1, position_sigma_m: float = 0.1,
                  speed_slow_mps: float = 2.5, speed_max_mps: float = 12.0, centre_exclusion_m: float = 0.0,
                  centre_max_extent_m: float = 0.4, centre_max_cos: float = 1.0,
-                 centre_dir_min_speed_mps: float = 0.5, sibling_m: float = 0.0,
-                 sibling_min_radius_m: float = 0.8, sibling_min_speed_mps: float = 0.0) -> None:
+                 centre_dir_min_speed_mps: float = 0.5) -> None:
         self.n_particles = n_particles
-        self.sibling_m = sibling_m  # no track from returns this close to a large measurement that updated one
-        self.sibling_min_radius_m = sibling_min_radius_m  # ... large: radius at least this (a car's)
-        self.sibling_min_speed_mps = sibling_min_speed_mps  # ... and the track it updated at least this fast
         self.centre_exclusion_m = centre_exclusion_m
         self.centre_max_extent_m = centre_max_extent_m
         self.centre_max_cos = centre_max_cos  # the centre rule only abreast of a moving small track (1: anywhere)
@@ -299,43 +285,8 @@ class DynamicSegmentInitiator:
                points_m: list[np.ndarray], dynamic: np.ndarray | None = None,
                taken: np.ndarray | None = None, track_updated: np.ndarray | None = None,
                peeled: np.ndarray | None = None, track_small: np.ndarray | None = None,
-               peel_m: float = 0.0, track_vel_mps: np.ndarray | None = None,
-               radius_m: np.ndarray | None = None, taken_speed_mps: np.ndarray | None = None) -> np.ndarray:
-        """Indices of the segments that start tracks: :meth:`_select`'s rules, then, with
-        ``sibling_m > 0`` (and ``taken`` and ``radius_m`` (M,), the segments' radii, given), none
-        of those with a return within ``sibling_m`` of a return of a segment that updated a track
-        this scan and whose radius is at least ``sibling_min_radius_m`` (:func:`near_siblings`);
-        with ``sibling_min_speed_mps > 0`` only segments whose track was that fast
-        (``taken_speed_mps`` (M,): the largest speed of the tracks a segment updated).
-
-        Why (session 23, helper FAR13, issue 4): a car seen at range breaks into a large
-        measurement and a fragment of 1-2 returns just beyond the grouping's ``group_m`` (0.8 m)
-        that its track does not take; the fragment's returns lie farther than ``exclusion_m +
-        extent`` from the car track's mean (its extent is the visible part's radius), so it
-        started a second track on the car, which the motion detector's weak evidence on 1-2
-        returns never lifts: a moving track that never ends persistent (tuning logs, tracker
-        seed 0: 4 of 16 such car tracks born 0.8-1.0 m from the returns of the car's measurement).
-        The returns of the measurement that updated a track are where that object is now, so
-        the test needs no prediction. Figures in ``TrackerConfig.init_sibling_m``'s description.
-        """
-        new = self._select(centroids_m, mean_p_dynamic, n_points, beta_sum, track_pos_m, track_extent_m, points_m,
-                           dynamic, taken, track_updated, peeled, track_small, peel_m, track_vel_mps)
-        if self.sibling_m > 0 and new.size and taken is not None and radius_m is not None:
-            big = np.asarray(taken, dtype=bool) & (np.asarray(radius_m) >= self.sibling_min_radius_m)
-            if self.sibling_min_speed_mps > 0 and taken_speed_mps is not None:
-                big &= np.asarray(taken_speed_mps) >= self.sibling_min_speed_mps
-            big = np.flatnonzero(big)
-            if big.size:
-                new = new[~near_siblings(points_m, new, big, self.sibling_m)]
-        return new
-
-    def _select(self, centroids_m: np.ndarray, mean_p_dynamic: np.ndarray, n_points: np.ndarray,
-                beta_sum: np.ndarray, track_pos_m: np.ndarray, track_extent_m: np.ndarray,
-                points_m: list[np.ndarray], dynamic: np.ndarray | None = None,
-                taken: np.ndarray | None = None, track_updated: np.ndarray | None = None,
-                peeled: np.ndarray | None = None, track_small: np.ndarray | None = None,
-                peel_m: float = 0.0, track_vel_mps: np.ndarray | None = None) -> np.ndarray:
-        """:meth:`select`'s exclusion and merge rules.
+               peel_m: float = 0.0, track_vel_mps: np.ndarray | None = None) -> np.ndarray:
+        """Indices of the segments that start tracks.
 
         (M,) / (M, 2) per-segment arrays and ``points_m`` the M segments' (N_j, 2) returns, all
         in odom; ``track_pos_m`` (T, 2) mean positions and ``track_extent_m`` (T,) extents

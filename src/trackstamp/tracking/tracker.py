@@ -972,8 +972,7 @@ class Tracker:
                                        cfg.init_position_sigma_m, cfg.init_speed_slow_mps,
                                        cfg.init_speed_max_mps, cfg.init_centre_exclusion_m,
                                        cfg.init_centre_max_extent_m, cfg.init_centre_max_cos,
-                                       cfg.init_centre_dir_min_speed_mps, cfg.init_sibling_m,
-                                       cfg.init_sibling_min_radius_m, cfg.init_sibling_min_speed_mps)
+                                       cfg.init_centre_dir_min_speed_mps)
         deleter = PersistencyDeleter(
             max_missed_s=cfg.max_missed_s, p_delete=cfg.delete_p_persistent,
             min_age_s=cfg.delete_min_age_s or persistency_cfg.min_age_s,
@@ -1306,9 +1305,7 @@ class Tracker:
             new = self.initiator.select(centroids, mean_pdyn, counts, beta_sum, pos[act], extent3[act], points_m,
                                         dynamic if self.init_rule_dynamic else None, taken, kept_updated[act],
                                         peeled, small[act], self.peel_m if self.peel_m > 0 else self.pair_exclusion_m,
-                                        vel[act] if getattr(self.initiator, "centre_max_cos", 1.0) < 1.0 else None,
-                                        **(self._sibling_inputs(m, radius, t and (updated, best, gate_speed))
-                                           if getattr(self.initiator, "sibling_m", 0) > 0 else {}))
+                                        vel[act] if getattr(self.initiator, "centre_max_cos", 1.0) < 1.0 else None)
             if new.size and np.count_nonzero(self._lost):
                 new, revived = self._revive(stamp_s, new, centroids, pos)
                 revived_rows = np.array([i for i, _ in revived], dtype=np.int64)
@@ -1357,16 +1354,6 @@ class Tracker:
         if self.backfill is not None:
             self.last_backfilled = self.backfill.push(stamp_s, batch, odom_T_base, centroids, ids_o, seg_o)
         return observations
-
-    @staticmethod
-    def _sibling_inputs(m: int, radius: np.ndarray, upd) -> dict:
-        """The initiator's sibling rule's inputs: the measurements' radii and, per measurement, the
-        largest speed of the tracks it updated (0: none; ``upd`` the step's (updated, best, speed))."""
-        speed = np.zeros(m)
-        if upd:
-            updated, best, gate_speed = upd
-            np.maximum.at(speed, best[updated], gate_speed[updated])
-        return {"radius_m": radius, "taken_speed_mps": speed}
 
     def _pose_cs(self, pose: Pose2D) -> tuple:
         """``(np.cos(pose.yaw_rad), np.sin(pose.yaw_rad))``, kept for the last pose asked (a frozen
