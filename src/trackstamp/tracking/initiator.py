@@ -58,7 +58,12 @@ IDF1 -0.002 (sd 0.006); validation once (campus 53/44, crowded 41, seeds 0-3): M
 IDF1 0.748 -> 0.749, moving persistent 0.842 -> 0.837 (campus 53 0.830 -> 0.810), clutter 0.022 ->
 0.026 (crowded 41 0.023 -> 0.034): within seed noise. Variants, seeds 0-3 / 4-7: 1.5 m MOTA 0.780 /
 0.773, moving persistent 0.836 / 0.832; radius 1.2 m 0.781 / 0.774, 0.833 / 0.832; only
-measurements of tracks at >= 0.5 m/s 0.780 / 0.775, 0.835 / 0.829. Offline (seed 0 births), an
+measurements of tracks at >= 0.5 m/s 0.780 / 0.775, 0.835 / 0.829. With ``chain_large_max_radius_m`` 3
+(alone: seeds 0-3 / 4-7 MOTA 0.778 / 0.774, moving persistent 0.834 / 0.832, clutter 0.023 / 0.022),
+paired per seed 0-7: MOTA +0.004 (sd 0.005), moving persistent +0.011 (sd 0.021), clutter +0.001,
+false positives -1 a log; but validation (seeds 0-3, paired) MOTA -0.007 (every seed down), false
+positives +117 a log, moving persistent -0.001, clutter +0.006 (session 9's finding for the outline
+test). Offline (seed 0 births), an
 exclusion along a fast large track's way (|along| <= extent + 2-4 m, |across| <= extent + 0.5-0.8
 m, >= 1 m/s, established) would drop 2-3 such births against 6-17 that end persistent (cars'
 handovers, walkers behind a car): not run. A birth next to a coasting established track (a lost
