@@ -68,7 +68,12 @@ exclusion along a fast large track's way (|along| <= extent + 2-4 m, |across| <=
 m, >= 1 m/s, established) would drop 2-3 such births against 6-17 that end persistent (cars'
 handovers, walkers behind a car): not run. A birth next to a coasting established track (a lost
 walker re-born) is rare: within 1.5 m of one not updated that scan, 5 births of 955, 3 of them
-ending persistent anyway.
+ending persistent anyway. The far walkers' fragments (17 of the 54, 13 walkers, median 1.1 s in view,
+Redetected 23 %) are not lost walkers either: 12 end by rule (b) while being updated (6 slower than
+``static_speed_mps`` by their particles, 6 with an extent of 1.1-2.8 m from measurements that join
+the walkers of a far group, so the short age of car-sized tracks; crowded 5's group of four at 20-38
+m: tracks of 1.57 s, each re-born 0.03-0.35 s after the last ended), 5 by rule (a) or the log's end;
+keeping them alive is the deleter's rule (b) (session 20, FAR11, in ``deleter.py``).
 """
 
 from __future__ import annotations

@@ -6,6 +6,14 @@ peeled off (:func:`peel_claimed`), and the values the association and the HMM ob
 centroids, mean P(dynamic), radii (:func:`segment_stats`) and the k-th largest P(dynamic) per
 segment (:func:`kth_largest_at_least`). The hot paths are numba kernels, each equal bit for bit
 to the numpy code kept beside it as its reference (``tests/tracking/test_speed*_exact.py``).
+
+Not landed (session 23, helper FAR13): a smaller reach for one-return segments in the consecutive
+rule (facing ends closer than 0.45 m instead of ``group_m`` when either segment has one return), so
+that the walkers of a far group (one return each, ~0.55 m apart) stay apart and their tracks keep a
+walker's extent (``initiator.py``'s note: such merged measurements give a far walker's track a
+car-sized extent, hence the deleter's short age). Tracker replays, tuning logs, paired per seed 0-7:
+MOTA -0.000 (sd 0.009), IDF1 -0.003, false positives +34 a log, moving persistent -0.023 (sd 0.028),
+clutter -0.001 (a walker's two legs 0.45-0.8 m apart start two tracks).
 """
 
 from __future__ import annotations
