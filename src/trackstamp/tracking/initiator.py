@@ -40,6 +40,40 @@ speed alone (same tracks): the held max speed of a first sample stays 0 in 2404 
 clutter 0.036); links predicted by the chain's own velocity (estimates for 42 % of moving births
 but 32 % of the others); the chain's oldest place required seen empty (12 % of moving births
 keep one: a walker coming towards the laser hides its old place).
+
+Not landed (session 23, helper FAR13, issue 4; code in commit 7f843ce on branch ``s23-far13``, then
+reverted): a *sibling* rule, no new track from a candidate with a return within 1.0 m of a return of
+a measurement of radius >= 0.8 m that updated a track this scan. Why it was tried: of the moving
+tracks that never end persistent and that the evaluation counts (tuning logs, tracker seed 0: 54 of
+332; ``replay_diagnose.py``'s older table also counted 30 tracks with no row in the evaluation's
+30 m view, most of the "cars at 29.9 m"), 16 are cars: 6 slow cars (median 0.3-1.1 m/s, Redetected
+in 6-27 % of updates; 4 ended by rule (b) at ~1.57 s, the short age of slow or car-sized tracks), 7
+1-2-return fragments born while a persistent track held the car, 3 of them 0.8-1.0 m from the
+returns of the car's measurement (just beyond ``group_m``), the others 2-6 m from it (a long
+vehicle's far end; the initiator's extent is capped at 3 m). Tracker replays, tuning logs, off -> on, seeds 0-3 / 4-7:
+MOTA 0.775 -> 0.779 / 0.775 -> 0.775, IDF1 0.752 -> 0.745 / 0.746 -> 0.749, false positives a log
+318 -> 327 / 341 -> 344, moving persistent 0.825 -> 0.836 / 0.829 -> 0.835, clutter 0.021 -> 0.021 /
+0.024 -> 0.022; paired per seed (0-7) moving persistent +0.009 (sd 0.021), MOTA +0.002 (sd 0.004),
+IDF1 -0.002 (sd 0.006); validation once (campus 53/44, crowded 41, seeds 0-3): MOTA 0.815 -> 0.816,
+IDF1 0.748 -> 0.749, moving persistent 0.842 -> 0.837 (campus 53 0.830 -> 0.810), clutter 0.022 ->
+0.026 (crowded 41 0.023 -> 0.034): within seed noise. Variants, seeds 0-3 / 4-7: 1.5 m MOTA 0.780 /
+0.773, moving persistent 0.836 / 0.832; radius 1.2 m 0.781 / 0.774, 0.833 / 0.832; only
+measurements of tracks at >= 0.5 m/s 0.780 / 0.775, 0.835 / 0.829. With ``chain_large_max_radius_m`` 3
+(alone: seeds 0-3 / 4-7 MOTA 0.778 / 0.774, moving persistent 0.834 / 0.832, clutter 0.023 / 0.022),
+paired per seed 0-7: MOTA +0.004 (sd 0.005), moving persistent +0.011 (sd 0.021), clutter +0.001,
+false positives -1 a log; but validation (seeds 0-3, paired) MOTA -0.007 (every seed down), false
+positives +117 a log, moving persistent -0.001, clutter +0.006 (session 9's finding for the outline
+test). Offline (seed 0 births), an
+exclusion along a fast large track's way (|along| <= extent + 2-4 m, |across| <= extent + 0.5-0.8
+m, >= 1 m/s, established) would drop 2-3 such births against 6-17 that end persistent (cars'
+handovers, walkers behind a car): not run. A birth next to a coasting established track (a lost
+walker re-born) is rare: within 1.5 m of one not updated that scan, 5 births of 955, 3 of them
+ending persistent anyway. The far walkers' fragments (17 of the 54, 13 walkers, median 1.1 s in view,
+Redetected 23 %) are not lost walkers either: 12 end by rule (b) while being updated (6 slower than
+``static_speed_mps`` by their particles, 6 with an extent of 1.1-2.8 m from measurements that join
+the walkers of a far group, so the short age of car-sized tracks; crowded 5's group of four at 20-38
+m: tracks of 1.57 s, each re-born 0.03-0.35 s after the last ended), 5 by rule (a) or the log's end;
+keeping them alive is the deleter's rule (b) (session 20, FAR11, in ``deleter.py``).
 """
 
 from __future__ import annotations
