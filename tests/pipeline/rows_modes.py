@@ -36,3 +36,9 @@ def front_end_in_mode(log: Path, cfg, mode: str, on_track_end: Callable, calls: 
 
         fe._track_rows = track_rows
         yield lg, fe
+
+
+def samples_digest(samples) -> list[tuple]:
+    """A frame's samples as comparable values (bytes of every array they carry), for the exactness tests."""
+    return [(s.track_id, s.points_base_m.tobytes(), s.speed_mps, s.max_speed_mps, s.occluded_frac,
+             s.history.tobytes(), s.heading_base.tobytes(), s.velocity_base_mps.tobytes()) for s in samples]

@@ -24,7 +24,7 @@ def _stream(log, views: bool, mode: str = "fast", revive_s: float = 0.0) -> tupl
     """(every output of the front end over ``log``, the ended buffers' point arrays themselves)."""
     from trackstamp.config import TrackstampConfig
 
-    from .rows_modes import front_end_in_mode
+    from .rows_modes import front_end_in_mode, samples_digest
 
     ended, arrays = [], []
 
@@ -47,9 +47,7 @@ def _stream(log, views: bool, mode: str = "fast", revive_s: float = 0.0) -> tupl
             out.append([(o.track_id, o.segment.points_base_m.tobytes(), o.speed_mps, o.redetected, o.persistency)
                         for o in r.observations])
             out.append(None if r.velocities_base_mps is None else r.velocities_base_mps.tobytes())
-            out.append([(s.track_id, s.points_base_m.tobytes(), s.speed_mps, s.max_speed_mps, s.occluded_frac,
-                         s.history.tobytes(), s.heading_base.tobytes(), s.velocity_base_mps.tobytes())
-                        for s in r.samples])
+            out.append(samples_digest(r.samples))
         fe.finish()
     return out + ended, arrays
 

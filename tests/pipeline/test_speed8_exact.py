@@ -29,7 +29,7 @@ def _stream(log, mode: str = "arrays", revive_s: float = 0.0, first_id: int = 0)
     ``first_id``: the tracker's first track id."""
     from trackstamp.config import TrackstampConfig
 
-    from .rows_modes import front_end_in_mode
+    from .rows_modes import front_end_in_mode, samples_digest
 
     ended = []
 
@@ -69,9 +69,7 @@ def _stream(log, mode: str = "arrays", revive_s: float = 0.0, first_id: int = 0)
                          o.segment.p_dynamic.tobytes(), o.speed_mps, o.redetected, o.persistency)
                         for o in r.observations])
             out.append(None if r.velocities_base_mps is None else r.velocities_base_mps.tobytes())
-            out.append([(s.track_id, s.points_base_m.tobytes(), s.speed_mps, s.max_speed_mps, s.occluded_frac,
-                         s.history.tobytes(), s.heading_base.tobytes(), s.velocity_base_mps.tobytes())
-                        for s in r.samples])
+            out.append(samples_digest(r.samples))
         fe.finish()
     return out + ended, n_arrays[0]
 
