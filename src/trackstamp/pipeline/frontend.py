@@ -758,10 +758,11 @@ class FrontEnd:
         p_dynamic = self.motion_detector.update(scan, odom_T_laser)
         own = None if self.self_returns is None else self.self_returns.update(scan, odom_T_laser)
         if estimated:
-            if own is not None:  # the vehicle's own returns: left out of the registration as dynamic ones are
+            p_odom = p_dynamic
+            if own is not None:  # the vehicle's own returns: left out of the registration, as dynamic ones are
                 r = scan.ranges_m
-                p_dynamic_odom = np.where(own[np.flatnonzero(np.isfinite(r) & (r > 0))], 1.0, p_dynamic)
-            odom_T_laser = self.odometry.update(scan, p_dynamic if own is None else p_dynamic_odom)
+                p_odom = np.where(own[np.flatnonzero(np.isfinite(r) & (r > 0))], 1.0, p_dynamic)
+            odom_T_laser = self.odometry.update(scan, p_odom)
             if self.redetect_registered:  # the scan's evidence again, from where it was registered
                 self.motion_detector.forget_last()
                 p_dynamic = self.motion_detector.update(scan, odom_T_laser)
