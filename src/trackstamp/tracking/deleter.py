@@ -52,6 +52,30 @@ leave_exempt_m`` on branch s20-far11, then reverted):
   0.041, false positives 409, moving persistent 0.835 (seeds 0-3). The evidence that lifts far
   walkers lifts as much scenery, as session 7's displacement from the first centroid did
   (``TrackerConfig.redetect_displacement_m``).
+
+Session 23 (helper EXT14, issue 4; FAR13's finding: far walkers' tracks updated by a measurement
+that joins the walkers of a far group get an extent of 1.1-2.8 m, so the short age). The extent rule
+(b) reads is the tracker's ``_extent``, ``max(0.95 * extent, radius of the updating measurement)``
+(``_after_update_kernel``): one large measurement keeps it over ``min_age_max_extent_m`` for ~7-17
+updates, and a never-persistent track older than ``min_age_static_s`` with low P is cut at the
+first such scan. Tried, not landed (patch on c1bf1f3: /tmp/EXT14/small_share_on_c1bf1f3.diff): a
+count of each track's updates by measurements of radius <= ``min_age_max_extent_m`` (birth
+included), rule (b) reading ``min(extent, cap)`` for tracks with at least a share q of such updates
+(q 0.5: the median radius; q 0.01: ~the running minimum). Tracker replays (``replay_seeds.py``
+jobs, 5 tuning logs), baseline seeds 0-3 / 4-7 MOTA 0.775 / 0.775, IDF1 0.752 / 0.746, false
+positives 318 / 341, moving persistent 0.825 / 0.829, clutter 0.021 / 0.024; paired per-seed
+differences: q 0.5 seeds 0-3 MOTA +0.001 (sd 0.008), IDF1 -0.008 (sd 0.006), false positives +10,
+moving persistent +0.017 (sd 0.019), clutter +0.001; seeds 4-7 MOTA -0.005, IDF1 -0.009, false
+positives -21, moving persistent -0.001, clutter 0.000. q 0.3 / 0.8 / 0.01 (seeds 0-3): MOTA -0.004
+/ -0.007 / -0.007, IDF1 -0.006 / -0.006 / -0.009, moving persistent +0.013 / +0.009 / +0.012. q 0.5
+with the duplicate rule (d) also reading the capped extent: as q 0.5 (false positives +1). q 0.5
+only for tracks of at most 2.5 m/s (cars excluded: the IDF1 loss came from them), seeds 0-7: MOTA
+-0.000, IDF1 -0.001, moving persistent -0.003 (sd 0.021). Why nothing moves (seed 0, q 0.5, the 5
+logs): the rule kept 148 tracks past a step where the current extent would have cut them, 4 of
+them ending persistent; of the 65 at walker speeds (median 1.4 m/s, extent 1.2 m, age 1.60 s), 2:
+P was 0.0046 (median) when they were kept, its maximum over the track's life median 0.03, and they
+ended a median 0.37 s later all the same (``/tmp/EXT14/lift.py``). The cut does not keep those walkers from persistency; the floor of P does (a re-born track
+starts again at the birth P): the evidence (Redetected), not the age.
 """
 
 from __future__ import annotations
