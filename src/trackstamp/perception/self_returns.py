@@ -17,7 +17,10 @@ a thing standing still beside it is never taken for it). A return is the vehicle
 bin and the two beside it hold at least ``min_share`` of its beam's returns: the body returns
 to the same few centimetres scan after scan, while a static surface slides along the beam as
 the vehicle moves, and a car pacing the vehicle drifts through the bins (the datmo scale car
-overtaking 0.3-0.7 m beside the laser). Bins, not one mean range, because real bodies are not
+overtaking 0.3-0.7 m beside the laser). And only bins hit in the log's first ``startup_s`` can be
+the vehicle's: the body is there from the start, a car pacing the vehicle comes later (without
+this rule, or with 1-2 m of memory, the datmo car beside the laser was taken for the ego: overtakes'
+RMS 0.13 -> 0.19 m, parallel's coverage 97 -> 89 %). Bins, not one mean range, because real bodies are not
 rigid points: on negative_2 one part swings between 0.61 and 0.88 m and one beam alternates
 between two parts 0.31 and 0.44 m away; its thin edge parts let a beam past to 3-10 m in ~10 %
 of the scans. A nearer return than the body's (something stepping into the beam) falls in
