@@ -110,7 +110,10 @@ class IdentityHandover:
         rows = np.flatnonzero(established)
         if not rows.size:
             return
-        new = [int(r) for r in rows if int(ids[r]) not in self._checked]
+        est_ids = ids[rows].tolist()
+        if self._checked.issuperset(est_ids):  # most scans: nothing newly established (no loop)
+            return
+        new = [r for r, t in zip(rows.tolist(), est_ids, strict=True) if t not in self._checked]
         for r in new:
             self._checked.add(int(ids[r]))
             if not self._ended_id.size:

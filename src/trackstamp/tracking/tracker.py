@@ -1085,12 +1085,11 @@ class Tracker:
         the new track became established (``TrackerConfig.handover_s``; empty when off)."""
         return {} if self.handover is None else dict(self.handover.continued)
 
-    def _note_departed(self, mask: np.ndarray) -> None:
-        """Tell the hand-over the persistent tracks that end (``mask``): their last measured
-        centroid and the velocity fitted to their chain's samples (odom); without chains the mean
-        and no velocity."""
-        rows = np.flatnonzero(mask & (self._p_max >= self.persistency.threshold))
-        rows = rows[[self._summary(int(i)).persistent for i in rows.tolist()]] if rows.size else rows
+    def _note_departed(self, rows: np.ndarray, summaries: list[TrackSummary]) -> None:
+        """Tell the hand-over the persistent tracks that end (``rows``, their ``summaries``): their
+        last measured centroid and the velocity fitted to their chain's samples (odom); without
+        chains the mean and no velocity."""
+        rows = rows[[s.persistent for s in summaries]] if rows.size else rows
         if not rows.size:  # (a persistent verdict only: the id's rows all count once it is continued)
             return
         xy, v = np.full((rows.size, 2), np.nan), np.zeros((rows.size, 2))
@@ -1118,10 +1117,11 @@ class Tracker:
                             int(self._n_scans[i]), steps, pers, persistent, float(self._max_speed[i]))
 
     def _remove(self, mask: np.ndarray) -> None:
+        rows = np.flatnonzero(mask)
+        summaries = [self._summary(i) for i in rows.tolist()]
         if self.handover is not None and not self._finishing:
-            self._note_departed(mask)
-        for i in np.flatnonzero(mask):
-            self._finished.append(self._summary(int(i)))
+            self._note_departed(rows, summaries)
+        self._finished.extend(summaries)
         keep = ~mask
         cur = self._particles
         if cur is self._particles_view and cur.base is not None:  # the kept rows moved up in the buffer itself
