@@ -43,7 +43,7 @@ Hence ``moving_window_s`` (``TrackerConfig.handover_moving_s`` 4 s): an ended tr
 without), MOTA 0.776, false positives 319, moving persistent 0.814, clutter 0.020; seeds 4-7 0.785
 (0.785), 0.775, 342, 0.817, 0.023; validation seeds 0-3 0.806 (0.806), 0.815, 313, 0.837, 0.022;
 hand-overs 3.9 / 4.3 / 2.1 a log (4.7 / 4.9 / 2.6 without), joining two objects 1.10 / 1.35 / 0.67
-(1.45 / 1.60 / 0.83).
+(1.45 / 1.60 / 0.83). Cost (crowded 5's replay, on and off interleaved, 4 rounds): ~0.007 ms a scan.
 """
 
 from __future__ import annotations
