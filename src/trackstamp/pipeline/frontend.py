@@ -757,21 +757,17 @@ class FrontEnd:
         odom_T_laser = self._laser_pose(odom_T_base)
         p_dynamic = self.motion_detector.update(scan, odom_T_laser)
         own = None if self.self_returns is None else self.self_returns.update(scan, odom_T_laser)
+        points_base, beams = self._returns_base(scan)  # (the scan's returns: the same whatever its pose)
+        keep = None if own is None else ~own[beams]  # the vehicle's own returns: no segment, no registration
         if estimated:
-            p_odom = p_dynamic
-            if own is not None:  # the vehicle's own returns: left out of the registration, as dynamic ones are
-                r = scan.ranges_m
-                p_odom = np.where(own[np.flatnonzero(np.isfinite(r) & (r > 0))], 1.0, p_dynamic)
-            odom_T_laser = self.odometry.update(scan, p_odom)
+            odom_T_laser = self.odometry.update(scan, p_dynamic if keep is None else np.where(keep, p_dynamic, 1.0))
             if self.redetect_registered:  # the scan's evidence again, from where it was registered
                 self.motion_detector.forget_last()
                 p_dynamic = self.motion_detector.update(scan, odom_T_laser)
             else:
                 self.motion_detector.set_last_pose(odom_T_laser)
             odom_T_base = odom_T_laser.compose(self.laser_T_base)
-        points_base, beams = self._returns_base(scan)
-        if own is not None:  # the vehicle's own returns: no segment, never a track
-            keep = ~own[beams]
+        if keep is not None:
             points_base, beams, p_dynamic = points_base[keep], beams[keep], p_dynamic[keep]
         segments = self.segmenter(points_base, beams, p_dynamic, scan.stamp_s)
         observations = self.tracker.step(scan.stamp_s, segments, odom_T_base)
