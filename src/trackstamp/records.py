@@ -162,10 +162,14 @@ class Transform3D:
 
 @dataclass(frozen=True)
 class LaserScan:
-    """One 2D laser scan in the laser frame. ``ranges_m`` (N,) float64; +inf means no return.
+    """One 2D laser scan in the laser frame. ``ranges_m`` (N,) float64; +inf means no return,
+    NaN no measurement.
 
-    NaN, non-positive and out-of-limits readings are normalised to +inf when the scan is read,
-    so every stage can treat ``np.isfinite(ranges_m)`` as "this beam hit something".
+    The reader keeps readings in [range_min, range_max]; beyond range_max and exactly 0 (the
+    no-return of drivers predating REP 117, e.g. hokuyo_node) become +inf (the beam saw nothing:
+    free space as far as it reaches); the rest (NaN, -inf, below range_min: a driver's error
+    codes) NaN, which the motion detector takes as no evidence either way. Every stage can
+    treat ``np.isfinite(ranges_m)`` as "this beam hit something".
     """
 
     stamp_s: float

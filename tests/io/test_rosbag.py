@@ -71,7 +71,9 @@ def test_images_are_not_read_when_not_asked(tmp_path):
         assert all(f.image is None for f in lg.frames())
 
 
-def test_non_finite_ranges_are_no_returns(tmp_path):
+def test_no_returns_and_no_measurements(tmp_path):
+    """+inf, beyond range_max and exactly 0 (pre-REP 117 drivers' no-return) read as +inf;
+    NaN, -inf, negative and below range_min (a driver's error codes) as NaN: no measurement."""
     def breaks(k, r):
         r = r.copy()
         r[:3] = [np.nan, np.inf, -np.inf]
@@ -85,10 +87,25 @@ def test_non_finite_ranges_are_no_returns(tmp_path):
 
     _, frames = _frames(write_ros2(tmp_path / "log", standard_messages(n_scans=3, ranges_fn=breaks)))
     r = frames[0].scan.ranges_m
-    assert np.all(np.isinf(r[:7])) and np.all(r[:7] > 0)
+    assert np.isposinf(r[[1, 3, 4]]).all()
+    assert np.isnan(r[[0, 2, 5, 6]]).all()
     assert np.isfinite(r[7:]).all()
     np.testing.assert_allclose(r[7:9], [0.05, 80.0], rtol=1e-6)
     assert frames[0].scan.points_laser().shape == (r.size - 7, 2)
+
+
+def test_range_cleaning_paths_agree():
+    """The compiled pass (float32 messages) and the numpy expression (anything else) give the same ranges."""
+    from trackstamp.io.rosbag import _make_scan
+    raw = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 500.0, 0.02, -1.0, 0.05, 80.0, 3.0, 0.006], dtype=np.float32)
+    out = []
+    for rmin, rmax in ((0.05, 80.0), (0.0, np.inf), (0.05, np.inf)):
+        a = _make_scan(1.0, "l", -1.0, 0.1, raw, rmin, rmax, Path("x"), "/scan", 0).ranges_m
+        b = _make_scan(1.0, "l", -1.0, 0.1, raw.tolist(), rmin, rmax, Path("x"), "/scan", 0).ranges_m
+        np.testing.assert_array_equal(a, b)
+        out.append(a)
+    assert np.isposinf(out[0][[1, 3, 4, 5]]).all() and np.isnan(out[0][[0, 2, 6, 7, 11]]).all()
+    assert np.isfinite(out[1][[5, 6, 11]]).all() and np.isnan(out[1][[0, 2, 7]]).all()  # no range_min
 
 
 def test_scans_without_pose_source_have_no_pose(tmp_path):

@@ -110,6 +110,67 @@ def test_no_return_background_is_weaker_evidence():
     assert expected < expit(3 * logit(0.75))
 
 
+def _flickering_wall(dropout: float, seed: int, n: int = 40, walker: bool = False):
+    """A robot driving at 0.7 m/s past a wall 4 m away (7.5 Hz, 270 deg, 11 m reach, as leg_tracker's
+    negative_2.bag) whose stretch x in [-1, 2] m returns only part of the time: per scan, each run
+    of 4 beams on it reads ``dropout`` (NaN: a driver's error code, or +inf: a no-return) with
+    probability 0.45. With ``walker``, a walker crosses at 1.2 m/s in front of that stretch.
+    Per scan: (P(dynamic), the returns in odom, on the stretch, on the walker)."""
+    rng = np.random.default_rng(seed)
+    hz = 7.5
+    det = MotionDetector.from_config(TrackstampConfig().motion)
+    wall = np.array([[-20.0, 4.0, 20.0, 4.0]])
+    out = []
+    for k in range(n):
+        pose = Pose2D(-3.0 + 0.7 * k / hz, 0.0, 0.0)
+        walker_x = -2.0 + 1.2 * k / hz
+        discs = np.array([[walker_x, 2.5, 0.2]]) if walker else np.zeros((0, 3))
+        scan = cast(pose, wall, discs, stamp_s=k / hz, n_beams=541, fov_rad=np.deg2rad(270), range_max_m=11.0,
+                    noise_m=0.01, rng=rng)
+        r = scan.ranges_m.copy()
+        a = scan.angle_min_rad + scan.angle_increment_rad * np.arange(r.size)
+        with np.errstate(invalid="ignore"):
+            on_wall = np.isfinite(r) & (np.abs(r * np.sin(a) - 4.0) < 0.05)
+        stretch = on_wall & (np.abs(pose.x_m + r * np.cos(a) - 0.5) < 1.5)
+        run = np.arange(r.size) // 4
+        r[stretch & (rng.random(run[-1] + 1) < 0.45)[run]] = dropout
+        scan = LaserScan(scan.stamp_s, scan.angle_min_rad, scan.angle_increment_rad, r, 0.05, 11.0)
+        p = det.update(scan, pose)
+        pts, beams = valid_returns(scan)
+        po = pose.apply(pts)
+        out.append((p, po, stretch[beams], np.hypot(po[:, 0] - walker_x, po[:, 1] - 2.5) < 0.3))
+    return out
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_surface_returning_part_of_the_time_is_not_motion(seed):
+    """Session 24 (issue 4, negative_2.bag): a beam reading an error code measured nothing, so an
+    earlier scan whose beam there did so gives no evidence (NaN); read as a no-return (+inf, as
+    the reader did before) the returns of the flickering stretch look like something appearing
+    in free space, and chain pooling spreads them over the wall."""
+    flagged = {}
+    for name, dropout in (("no-return", np.inf), ("no measurement", np.nan)):
+        out = _flickering_wall(dropout, seed)[5:]
+        on = np.concatenate([p[s] for p, _, s, _ in out])
+        rest = np.concatenate([p[~s] for p, _, s, _ in out])
+        assert on.size > 500
+        flagged[name] = (np.mean(on > 0.6), np.mean(rest > 0.6))
+    assert flagged["no-return"][0] > 0.15 and flagged["no-return"][1] > 0.01
+    assert flagged["no measurement"] == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_walker_in_front_of_a_flickering_surface_is_still_motion(seed):
+    """The walker crossing in front of the flickering stretch stays dynamic (mean P of its returns
+    > 0.6) in at least 90 % of the scans: the earlier scans in which the wall behind it returned
+    saw it free. Those whose earlier beams there all read error codes give it nothing (2 of 35
+    scans here; with +inf there, none)."""
+    out = _flickering_wall(np.nan, seed, walker=True)[5:]
+    means = np.array([p[w].mean() for p, _, _, w in out if w.sum() >= 3])
+    assert means.size >= 30
+    assert np.mean(means > 0.6) >= 0.9 and np.median(means) > 0.85
+
+
 def test_off_field_points_stay_at_prior():
     """After a quarter turn, returns outside every earlier 90-degree field get no evidence."""
     n = 25

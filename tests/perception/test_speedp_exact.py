@@ -296,7 +296,10 @@ def test_clean_ranges_matches_numpy():
     raw[:4] = [0.05, 80.0, np.float32(0.05), np.nextafter(np.float32(80.0), np.float32(0))]
     for rmin, rmax in ((0.05, 80.0), (0.0, np.inf), (2.0, 30.0)):
         want = np.array(raw, dtype=np.float64)
-        want[~((want > 0) & (want >= rmin) & (want <= rmax))] = np.inf
+        good = (want > 0) & (want >= rmin) & (want <= rmax)
+        no_return = ~good & ((want > rmax) | (want == 0))  # +inf (beyond range_max) and 0: no return
+        want[~good & ~no_return] = np.nan  # NaN, -inf, negative, below range_min: no measurement
+        want[no_return] = np.inf
         got = rosbag._clean_ranges(raw, rmin, rmax)
         assert _same(got, want)
 

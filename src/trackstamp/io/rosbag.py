@@ -12,8 +12,13 @@ rosbags' generic deserialiser builds a nested message object per message and too
 hand decoder reads only the fields used, in about 2 µs. Anything else (ROS 1, big-endian or
 XCDR encapsulation, a payload too short for its declared lengths) goes through rosbags, so
 corrupt messages still raise the same errors; the decoded values are the same either way
-(compared on the simulated logs and in the tests). The ranges are cleaned (non-positive, NaN,
-out of limits -> +inf) in one compiled pass (``_clean_ranges``) instead of six numpy calls.
+(compared on the simulated logs and in the tests). The ranges are cleaned (beyond range_max or
+exactly 0 -> +inf, a no-return; NaN, -inf, negative or below range_min -> NaN, no measurement:
+``LaserScan``) in one compiled pass (``_clean_ranges``) instead of six numpy calls. Session 24
+(helper NEG14): those below range_min were +inf too, but a Hokuyo's error codes (6-15 mm on
+leg_tracker's ``negative_2.bag``, 5-6 % of its beams, against 13-21 % at 0, its no-return) mark
+a beam that measured nothing, so the motion detector took a surface that returned only part of
+the time for one that moved (see ``perception/motion.py``).
 Session 14 (helper SPEEDO): the scan record is made without ``LaserScan``'s checks where the
 decoder made them already (``LaserScan.trusted``), frames without their frozen ``__init__``,
 pose samples as named tuples and ``PoseInterpolator.at`` in one pass: ``frames()`` alone on the
@@ -466,18 +471,26 @@ def _make_scan(stamp: float, frame_id: str, angle_min, angle_increment, ranges_r
                                  frame_name(frame_id) or "laser")
     ranges = np.array(ranges_raw, dtype=np.float64)
     good = (ranges > 0) & (ranges >= rmin) & (ranges <= rmax)
-    ranges[~good] = np.inf
+    no_return = (ranges > rmax) | (ranges == 0)
+    ranges[~good & ~no_return] = np.nan
+    ranges[no_return & ~good] = np.inf
     return LaserScan(stamp, ang_min, inc, ranges, rmin, rmax, frame_name(frame_id) or "laser")
 
 
 @njit(cache=True, error_model="numpy")
 def _clean_ranges(raw, rmin, rmax):  # pragma: no cover - compiled
-    """``raw`` (float32) as float64 with +inf where a range is not positive or outside
-    [rmin, rmax] (NaN included): ``_make_scan``'s numpy expression in one pass."""
+    """``raw`` (float32) as float64: a range in (0, rmax] and >= rmin kept; beyond rmax (+inf
+    included) or exactly 0 +inf (no return); the rest NaN (no measurement: NaN, -inf, below
+    ``rmin``, negative): ``_make_scan``'s numpy expression in one pass."""
     out = np.empty(raw.shape[0])
     for i in range(raw.shape[0]):
         v = np.float64(raw[i])
-        out[i] = v if (v > 0 and v >= rmin and v <= rmax) else np.inf
+        if v > 0 and v >= rmin and v <= rmax:
+            out[i] = v
+        elif v > rmax or v == 0:
+            out[i] = np.inf
+        else:
+            out[i] = np.nan
     return out
 
 

@@ -544,13 +544,19 @@ def _scan_kernel(r, reach, w, full, jump, range_sigma_m, range_sigma_fraction): 
     minimum of the ranges, no-returns at ``reach``, beams off the field at 0 (the current
     scan's, for ``vacated_gaps``); the same with no padding (``window_ranges``); all-no-return
     windows; the beam table's (2, n) values (``_beam_table``); mixed-pixel beams
-    (``_mixed_beams``))."""
+    (``_mixed_beams``)). A beam without a measurement (NaN) counts as 0 in the first minimum
+    (the spot cannot be said free now) and makes its windows' range NaN in the others (an
+    earlier scan there gives no evidence), never a no-return."""
     n = r.shape[0]
     ok = np.empty(n, dtype=np.bool_)
     rr = np.empty(n)
+    unknown = False
     for b in range(n):
         ok[b] = math.isfinite(r[b]) and r[b] > 0
         rr[b] = r[b] if ok[b] else reach
+        if math.isnan(r[b]):
+            rr[b] = 0.0
+            unknown = True
     cur_min = np.empty(n)
     r_win = np.empty(n)
     nr_win = np.empty(n, dtype=np.bool_)
@@ -559,6 +565,7 @@ def _scan_kernel(r, reach, w, full, jump, range_sigma_m, range_sigma_fraction): 
         lo = rr[b]
         lo0 = rr[b]
         none = not ok[b]
+        blind = False
         for o in range(-w, w + 1):
             q = b + o
             if full:
@@ -569,6 +576,10 @@ def _scan_kernel(r, reach, w, full, jump, range_sigma_m, range_sigma_fraction): 
             lo = min(lo, rr[q])
             lo0 = min(lo0, rr[q])
             none = none and not ok[q]
+            blind = blind or (unknown and math.isnan(r[q]))
+        if blind:
+            lo = np.nan
+            none = False
         cur_min[b] = lo0
         r_win[b] = lo
         nr_win[b] = none
@@ -593,14 +604,19 @@ def window_ranges(scan: LaserScan, neighbour_beams: int, no_return_range_m: floa
     on each side (n,), whether all of those are no-returns (n,)).
 
     No-returns count as the scan's ``range_max_m`` (``no_return_range_m`` if it is not
-    finite). A full-circle scan wraps around; elsewhere neighbours off the field are left out.
-    Computed once per scan and reused for every later scan it is compared with.
+    finite); a window with a beam without a measurement (NaN) has range NaN (no evidence) and
+    is not all no-return. A full-circle scan wraps around; elsewhere neighbours off the field
+    are left out. Computed once per scan and reused for every later scan it is compared with.
     """
     r = scan.ranges_m
     if r.shape[0] == 0:
         return np.zeros(0), np.zeros(0, dtype=bool)
     no_ret = ~_returned(r)
     rr = np.where(no_ret, _no_return_reach(scan, no_return_range_m), r)
+    unknown = np.isnan(r)
+    if unknown.any():  # np.minimum carries the NaN over the window
+        rr[unknown] = np.nan
+        no_ret &= ~unknown
     full = bool(_is_full(r.shape[0], scan.angle_increment_rad))
     return (_sliding(rr, neighbour_beams, full, np.inf, np.minimum),
             _sliding(no_ret, neighbour_beams, full, True, np.logical_and))
@@ -1046,9 +1062,10 @@ def free_space_log_odds(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev
 
 def _current_window_min(scan: LaserScan, neighbour_beams: int, no_return_range_m: float) -> np.ndarray:
     """(n,) per beam of the current scan: the minimum range over it and its neighbours, no-returns
-    counted at their reach and beams off the field at 0 (there the spot cannot be said free)."""
+    counted at their reach, beams off the field and without a measurement (NaN) at 0 (there the
+    spot cannot be said free)."""
     r = scan.ranges_m
-    rr = np.where(_returned(r), r, _no_return_reach(scan, no_return_range_m))
+    rr = np.where(_returned(r), r, np.where(np.isnan(r), 0.0, _no_return_reach(scan, no_return_range_m)))
     return _sliding(rr, neighbour_beams, bool(_is_full(r.shape[0], scan.angle_increment_rad)), 0.0, np.minimum)
 
 
@@ -1693,7 +1710,7 @@ class MotionDetector:
         """Per beam of an earlier scan its own range (no-return: the reach) and range noise (0 for
         a no-return), whether it is a no-return: the bracket lookup's table."""
         r = past.scan.ranges_m
-        no_ret = ~_returned(r)
+        no_ret = ~_returned(r) & ~np.isnan(r)  # no measurement (NaN): kept NaN, no evidence
         rr = np.where(no_ret, _no_return_reach(past.scan, self.no_return_range_m), r)
         return _BeamTable(np.stack([rr, np.where(no_ret, 0.0, self.range_sigma_m + self.range_sigma_fraction * rr)]),
                           no_ret)
