@@ -223,3 +223,27 @@ def test_datmo_other_car_track_against_motion_capture(shared_data, bag, max_rms_
     assert matched.mean() >= min_matched
     assert rms_box <= max_rms_m
     assert coverage >= min_coverage
+
+
+@pytest.mark.slow
+def test_negative_2_static_clutter_rarely_ends_persistent(shared_data):
+    """leg_tracker's negative_2.bag: a robot driving among no people (three 270 deg Hokuyos, 7.5 Hz,
+    no pose), so every persistent track is false; issue 4's bound is 5 % of the tracks. Its lasers
+    read error codes (6-15 mm, below range_min; 5-6 % of the beams) on surfaces that return only
+    part of the time: read as no-returns they made whole wall lines look dynamic (session 24,
+    left / rear / right, the tracker's tracks: 19 / 19 / 18 persistent of 325 / 285 / 283; 8 / 5 / 9
+    of 250 / 239 / 225 with them read as no measurement)."""
+    from trackstamp.config import TrackstampConfig
+    from trackstamp.learning.profile import load_default_profile
+    from trackstamp.pipeline.run import stream_log
+
+    a = load_default_profile().transition_array()
+    bag = shared_data / "real" / "leg_tracker" / "negative_2.bag"
+    shares = {}
+    for topic in ("/left_scan", "/rear_scan", "/right_scan"):
+        cfg = TrackstampConfig().updated({"reader": {"topics": {"scan": topic}}})
+        summaries = stream_log(bag, cfg, a, use_camera=False).collector.summaries
+        shares[topic] = (sum(t.persistent for t in summaries), len(summaries))
+    print("persistent / tracks", shares)
+    assert all(n >= 150 for _, n in shares.values())
+    assert all(p <= 0.05 * n for p, n in shares.values()), shares
