@@ -550,13 +550,11 @@ def _scan_kernel(r, reach, w, full, jump, range_sigma_m, range_sigma_fraction): 
     n = r.shape[0]
     ok = np.empty(n, dtype=np.bool_)
     rr = np.empty(n)
-    unknown = False
+    n_ok = 0
     for b in range(n):
         ok[b] = math.isfinite(r[b]) and r[b] > 0
         rr[b] = r[b] if ok[b] else reach
-        if math.isnan(r[b]):
-            rr[b] = 0.0
-            unknown = True
+        n_ok += ok[b]
     cur_min = np.empty(n)
     r_win = np.empty(n)
     nr_win = np.empty(n, dtype=np.bool_)
@@ -565,7 +563,6 @@ def _scan_kernel(r, reach, w, full, jump, range_sigma_m, range_sigma_fraction): 
         lo = rr[b]
         lo0 = rr[b]
         none = not ok[b]
-        blind = False
         for o in range(-w, w + 1):
             q = b + o
             if full:
@@ -576,15 +573,26 @@ def _scan_kernel(r, reach, w, full, jump, range_sigma_m, range_sigma_fraction): 
             lo = min(lo, rr[q])
             lo0 = min(lo0, rr[q])
             none = none and not ok[q]
-            blind = blind or (unknown and math.isnan(r[q]))
-        if blind:
-            lo = np.nan
-            none = False
         cur_min[b] = lo0
         r_win[b] = lo
         nr_win[b] = none
         values[0, b] = lo
         values[1, b] = 0.0 if none else range_sigma_m + range_sigma_fraction * lo
+    if n_ok < n:  # the windows holding a beam without a measurement (NaN): the spot cannot be said
+        for q in range(n):  # free now (0), an earlier scan there gives no evidence (NaN, not all no-return)
+            if r[q] == r[q]:
+                continue
+            for o in range(-w, w + 1):
+                b = q + o
+                if full:
+                    b = b % n
+                elif b < 0 or b >= n:
+                    continue
+                cur_min[b] = 0.0
+                r_win[b] = np.nan
+                nr_win[b] = False
+                values[0, b] = np.nan
+                values[1, b] = np.nan
     mixed = np.zeros(n, dtype=np.bool_)
     if jump > 0 and n >= 3:
         for b in range(1, n - 1):
