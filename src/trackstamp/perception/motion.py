@@ -418,6 +418,31 @@ instead. Per return, campus 12 / crowded 5: precision 0.958 / 0.942 -> 0.950 / 0
 with it, tuning logs, seeds 0-3): MOTA 0.725 -> 0.718, IDF1 0.729 -> 0.712, false positives 350 ->
 461 a log, moving persistent 0.827 -> 0.839, static clutter 0.031 -> 0.042 (crowded 12 0.065):
 the bushes' new flags become tracks. Not kept.
+
+Beams without a measurement (session 24, helper NEG14, issue 4). A driver's error codes
+(values below ``range_min``, NaN, -inf) are read as NaN (``records.LaserScan``), not as
+no-returns: an earlier scan whose window at a spot holds such a beam gives that spot no
+evidence (as if unseen), and in the current scan such a beam counts as not free for the
+vacated test. On leg_tracker's ``negative_2.bag`` (a robot driving among no people, three
+270 deg Hokuyos at 7.5 Hz, no pose) 5-6 % of the beams read codes of 6-15 mm, in runs of 1-6
+beams at edges and on surfaces that return only part of the time (13-21 % read 0, the
+driver's no-return, kept +inf: 93 % of those lie in open gaps, not inside a surface); read as +inf, a spot hit now where earlier scans read a code looked like
+something appearing in free space (``p_no_return``), and chain pooling spread it over the
+wall: a part of the "whole wall lines flagged in bursts" of session 23. Returns at
+P > 0.6 (per scan, mean; the robot's own returns included) left / rear / right 16.0 / 12.2 /
+15.7 -> 12.6 / 8.5 / 12.5 %; tracks (the tracker's, ``stream_log``) persistent 19 / 19 / 18 of
+325 / 285 / 283 -> 8 / 5 / 9 of 250 / 239 / 225 (``trackstamp run``'s tables 17 / 18 / 14 ->
+8 / 5 / 8), issue 4's <= 5 % met on each laser. Also measured: the references are always the
+three previous scans there (ages 0.133 / 0.267 / 0.4 s for targets 0.15 / 0.3 / 0.45 s, stamps
+0.128-0.139 s apart), and the flagged share has no period (autocorrelation 0.41 / 0.21 / 0.11
+at lags 1-3 scans). Reading 0 as no measurement too (a first version, without the scan odometry's part): 4 / 3 / 8 of 145 / 126 / 129 (the right
+laser over 5 %, and movers in front of open space would lose their no-return evidence); only
+``pool_k`` 0 (codes as +inf): 10 / 12 / 10 of 320 / 281 / 285. On the still robot's
+``demo_stationary_simple_environment.bag`` (0.7 % NaN beams) ``trackstamp run`` gives 92 -> 85
+tracks, 10 -> 9 persistent, scans with a persistent track 93.6 -> 93.2 %. The simulator writes
+none (its logs' P(dynamic) unchanged bit for bit), nor do datmo's bags but two_robots (33
+readings below range_min). Cost: the scan kernel's extra pass over the beams when one did not
+return, ~0.5 us a scan.
 """
 
 from __future__ import annotations
