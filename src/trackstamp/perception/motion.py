@@ -432,7 +432,9 @@ wall: a part of the "whole wall lines flagged in bursts" of session 23. Returns 
 P > 0.6 (per scan, mean; the robot's own returns included) left / rear / right 16.0 / 12.2 /
 15.7 -> 12.6 / 8.5 / 12.5 %; tracks (the tracker's, ``stream_log``) persistent 19 / 19 / 18 of
 325 / 285 / 283 -> 8 / 5 / 9 of 250 / 239 / 225 (``trackstamp run``'s tables 17 / 18 / 14 ->
-8 / 5 / 8), issue 4's <= 5 % met on each laser. Also measured: the references are always the
+8 / 5 / 8; tracker ``random_state`` 1 / 2: 16 / 18 / 19 -> 10 / 7 / 8, 17 / 14 / 17 -> 8 / 6 / 11,
+i.e. 5.0-6.9 -> 2.1-4.8 % over seeds 0-2, the right laser's 4.8 % the closest), issue 4's <= 5 %
+met on each laser. Also measured: the references are always the
 three previous scans there (ages 0.133 / 0.267 / 0.4 s for targets 0.15 / 0.3 / 0.45 s, stamps
 0.128-0.139 s apart), and the flagged share has no period (autocorrelation 0.41 / 0.21 / 0.11
 at lags 1-3 scans). Reading 0 as no measurement too (a first version, without the scan odometry's part): 4 / 3 / 8 of 145 / 126 / 129 (the right
