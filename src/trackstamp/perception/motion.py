@@ -418,6 +418,33 @@ instead. Per return, campus 12 / crowded 5: precision 0.958 / 0.942 -> 0.950 / 0
 with it, tuning logs, seeds 0-3): MOTA 0.725 -> 0.718, IDF1 0.729 -> 0.712, false positives 350 ->
 461 a log, moving persistent 0.827 -> 0.839, static clutter 0.031 -> 0.042 (crowded 12 0.065):
 the bushes' new flags become tracks. Not kept.
+
+Beams without a measurement (session 24, helper NEG14, issue 4). A driver's error codes
+(values below ``range_min``, NaN, -inf) are read as NaN (``records.LaserScan``), not as
+no-returns: an earlier scan whose window at a spot holds such a beam gives that spot no
+evidence (as if unseen), and in the current scan such a beam counts as not free for the
+vacated test. On leg_tracker's ``negative_2.bag`` (a robot driving among no people, three
+270 deg Hokuyos at 7.5 Hz, no pose) 5-6 % of the beams read codes of 6-15 mm, in runs of 1-6
+beams at edges and on surfaces that return only part of the time (13-21 % read 0, the
+driver's no-return, kept +inf: 93 % of those lie in open gaps, not inside a surface); read as +inf, a spot hit now where earlier scans read a code looked like
+something appearing in free space (``p_no_return``), and chain pooling spread it over the
+wall: a part of the "whole wall lines flagged in bursts" of session 23. Returns at
+P > 0.6 (per scan, mean; the robot's own returns included) left / rear / right 16.0 / 12.2 /
+15.7 -> 12.6 / 8.5 / 12.5 %; tracks (the tracker's, ``stream_log``) persistent 19 / 19 / 18 of
+325 / 285 / 283 -> 8 / 5 / 9 of 250 / 239 / 225 (``trackstamp run``'s tables 17 / 18 / 14 ->
+8 / 5 / 8; tracker ``random_state`` 1 / 2: 16 / 18 / 19 -> 10 / 7 / 8, 17 / 14 / 17 -> 8 / 6 / 11,
+i.e. 5.0-6.9 -> 2.1-4.8 % over seeds 0-2, the right laser's 4.8 % the closest), issue 4's <= 5 %
+met on each laser. Also measured: the references are always the
+three previous scans there (ages 0.133 / 0.267 / 0.4 s for targets 0.15 / 0.3 / 0.45 s, stamps
+0.128-0.139 s apart), and the flagged share has no period (autocorrelation 0.41 / 0.21 / 0.11
+at lags 1-3 scans). Reading 0 as no measurement too (a first version, without the scan odometry's part): 4 / 3 / 8 of 145 / 126 / 129 (the right
+laser over 5 %, and movers in front of open space would lose their no-return evidence); only
+``pool_k`` 0 (codes as +inf): 10 / 12 / 10 of 320 / 281 / 285. On the still robot's
+``demo_stationary_simple_environment.bag`` (0.7 % NaN beams) ``trackstamp run`` gives 92 -> 85
+tracks, 10 -> 9 persistent, scans with a persistent track 93.6 -> 93.2 %. The simulator writes
+none (its logs' P(dynamic) unchanged bit for bit), nor do datmo's bags but two_robots (33
+readings below range_min). Cost: the scan kernel's extra pass over the beams when one did not
+return, ~0.5 us a scan.
 """
 
 from __future__ import annotations
@@ -544,13 +571,17 @@ def _scan_kernel(r, reach, w, full, jump, range_sigma_m, range_sigma_fraction): 
     minimum of the ranges, no-returns at ``reach``, beams off the field at 0 (the current
     scan's, for ``vacated_gaps``); the same with no padding (``window_ranges``); all-no-return
     windows; the beam table's (2, n) values (``_beam_table``); mixed-pixel beams
-    (``_mixed_beams``))."""
+    (``_mixed_beams``)). A beam without a measurement (NaN) counts as 0 in the first minimum
+    (the spot cannot be said free now) and makes its windows' range NaN in the others (an
+    earlier scan there gives no evidence), never a no-return."""
     n = r.shape[0]
     ok = np.empty(n, dtype=np.bool_)
     rr = np.empty(n)
+    n_ok = 0
     for b in range(n):
         ok[b] = math.isfinite(r[b]) and r[b] > 0
         rr[b] = r[b] if ok[b] else reach
+        n_ok += ok[b]
     cur_min = np.empty(n)
     r_win = np.empty(n)
     nr_win = np.empty(n, dtype=np.bool_)
@@ -574,6 +605,21 @@ def _scan_kernel(r, reach, w, full, jump, range_sigma_m, range_sigma_fraction): 
         nr_win[b] = none
         values[0, b] = lo
         values[1, b] = 0.0 if none else range_sigma_m + range_sigma_fraction * lo
+    if n_ok < n:  # the windows holding a beam without a measurement (NaN): the spot cannot be said
+        for q in range(n):  # free now (0), an earlier scan there gives no evidence (NaN, not all no-return)
+            if r[q] == r[q]:
+                continue
+            for o in range(-w, w + 1):
+                b = q + o
+                if full:
+                    b = b % n
+                elif b < 0 or b >= n:
+                    continue
+                cur_min[b] = 0.0
+                r_win[b] = np.nan
+                nr_win[b] = False
+                values[0, b] = np.nan
+                values[1, b] = np.nan
     mixed = np.zeros(n, dtype=np.bool_)
     if jump > 0 and n >= 3:
         for b in range(1, n - 1):
@@ -593,14 +639,19 @@ def window_ranges(scan: LaserScan, neighbour_beams: int, no_return_range_m: floa
     on each side (n,), whether all of those are no-returns (n,)).
 
     No-returns count as the scan's ``range_max_m`` (``no_return_range_m`` if it is not
-    finite). A full-circle scan wraps around; elsewhere neighbours off the field are left out.
-    Computed once per scan and reused for every later scan it is compared with.
+    finite); a window with a beam without a measurement (NaN) has range NaN (no evidence) and
+    is not all no-return. A full-circle scan wraps around; elsewhere neighbours off the field
+    are left out. Computed once per scan and reused for every later scan it is compared with.
     """
     r = scan.ranges_m
     if r.shape[0] == 0:
         return np.zeros(0), np.zeros(0, dtype=bool)
     no_ret = ~_returned(r)
     rr = np.where(no_ret, _no_return_reach(scan, no_return_range_m), r)
+    unknown = np.isnan(r)
+    if unknown.any():  # np.minimum carries the NaN over the window
+        rr[unknown] = np.nan
+        no_ret &= ~unknown
     full = bool(_is_full(r.shape[0], scan.angle_increment_rad))
     return (_sliding(rr, neighbour_beams, full, np.inf, np.minimum),
             _sliding(no_ret, neighbour_beams, full, True, np.logical_and))
@@ -1046,9 +1097,10 @@ def free_space_log_odds(points_cur_laser_m: np.ndarray, prev_T_cur: Pose2D, prev
 
 def _current_window_min(scan: LaserScan, neighbour_beams: int, no_return_range_m: float) -> np.ndarray:
     """(n,) per beam of the current scan: the minimum range over it and its neighbours, no-returns
-    counted at their reach and beams off the field at 0 (there the spot cannot be said free)."""
+    counted at their reach, beams off the field and without a measurement (NaN) at 0 (there the
+    spot cannot be said free)."""
     r = scan.ranges_m
-    rr = np.where(_returned(r), r, _no_return_reach(scan, no_return_range_m))
+    rr = np.where(_returned(r), r, np.where(np.isnan(r), 0.0, _no_return_reach(scan, no_return_range_m)))
     return _sliding(rr, neighbour_beams, bool(_is_full(r.shape[0], scan.angle_increment_rad)), 0.0, np.minimum)
 
 
@@ -1693,7 +1745,7 @@ class MotionDetector:
         """Per beam of an earlier scan its own range (no-return: the reach) and range noise (0 for
         a no-return), whether it is a no-return: the bracket lookup's table."""
         r = past.scan.ranges_m
-        no_ret = ~_returned(r)
+        no_ret = ~_returned(r) & ~np.isnan(r)  # no measurement (NaN): kept NaN, no evidence
         rr = np.where(no_ret, _no_return_reach(past.scan, self.no_return_range_m), r)
         return _BeamTable(np.stack([rr, np.where(no_ret, 0.0, self.range_sigma_m + self.range_sigma_fraction * rr)]),
                           no_ret)
