@@ -36,8 +36,15 @@ measurements of their own); both: 0.813 / 428 / 0.783; heirs of a parent establi
 settling (``pair_inherit_late``): 0.813 / 412 / 0.792; ``init_centre_exclusion_m`` 0.45 / 0.5: 0.810 /
 418 / 0.795, 0.804 / 444 / 0.807; subsets: ``init_explained_beta`` 0.1 0.805 / 439 / 0.781, no
 ``duplicate_abreast_m`` 0.802 / 424 / 0.789, no ``pair_span_m`` 0.802 / 439 / 0.808, ``pair_span_m`` +
-``duplicate_abreast_m`` only 0.804 / 400 / 0.813. A trap: holding a graced track's rows until its grace
-ends and reporting them then as backfilled rows gave 0.812 / 411 / 0.816 with the very same rows
+``duplicate_abreast_m`` only 0.804 / 400 / 0.813. Over more seeds (the same script, paired per seed
+against HEAD, seeds 0-3 / 4-7): the switches MOTA +0.032 / +0.034,
+false positives +120 / +100 a log, moving persistent -0.018 / -0.028 (per-seed sd of the paired
+difference 0.028 / 0.013: seeds 0-1 alone read -0.041); the centre rule also off behind a small track as
+the laser sees it (the offset from its mean pointing away from the laser by more than its part across the
+line of sight; seed 0: non-persistent tracks with a parent 29 -> 18, same-walker ones 15 -> 3, but plain
+ones 58 -> 64) +0.033 / +0.031, +129 / +125, -0.015 / -0.015: within the seeds' spread of the switches'
+figures, not kept (/tmp/GROUP13/centre_behind_on_abdd05c.diff). A trap: holding a graced track's
+rows until its grace ends and reporting them then as backfilled rows gave 0.812 / 411 / 0.816 with the very same rows
 matched: the persistency figures read a track's truth from its rows that are not backfilled, so the
 heirs whose own rows all fell in their first 0.76 s left the count; it measures nothing about tracking.
 """
