@@ -24,7 +24,10 @@ estimated velocity's |cos| is 0.45 / 0.42: the centre rule cannot tell them at b
 ``dup`` (120 -> 221 rows a log, seeds 0-1): seed 0, 442 of the ~550 more rows are heirs' and
 parent-not-established tracks' rows within 1 m of the object their parent matched, 213 of them with no
 other object within 1 m (a second track on one walker); ``same_obj`` tracks had a measurement of their
-own in a median 43 % of their first 0.8 s, companions 83 %.
+own in a median 43 % of their first 0.8 s, companions 83 %. Rows two persistent tracks report from one
+measurement (the same centroid in one scan; seed 0, HEAD -> the switches): matched 161 -> 701 of 37 208
+-> 39 155 (28 % of the extra matches: a group's one measurement, its centroid within 1 m of two walkers,
+scored once per track), false positives 46 -> 218 of 1 481 -> 1 971.
 
 Tried on it (``handover_replay.py``, seeds 0-1, "1" columns; HEAD 0.780 / fp 310 / moving persistent
 0.830, the switches 0.812 / 411 / 0.789), none kept (patches in /tmp/GROUP13): ending a graced track
