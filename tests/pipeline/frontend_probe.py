@@ -67,10 +67,12 @@ def main() -> None:
         frames = list(lg.frames())
         calib, has_pose = lg.calibration, lg.has_pose
     kernels = {}
-    for mod, names in ((motion, ("_update3_kernel", "_update_kernel", "_choose_references")),
+    # only kernels called from Python: one another compiled kernel calls (motion's _update_kernel,
+    # the front end's _tracks_tail_kernel) cannot be replaced by a Python timer (numba TypingError)
+    for mod, names in ((motion, ("_update3_kernel", "_choose_references")),
                        (segmentation, ("_segments_checked",)),
                        (motion_model, ("_predict_split_kernel",)),
-                       (frontend, ("_gather_slots_kernel", "_tracks_split_into", "_tracks_tail_kernel"))):
+                       (frontend, ("_gather_slots_kernel", "_tracks_split_into"))):
         for n in names:
             if hasattr(mod, n):
                 _wrap(mod, n, kernels)
