@@ -76,6 +76,29 @@ them ending persistent; of the 65 at walker speeds (median 1.4 m/s, extent 1.2 m
 P was 0.0046 (median) when they were kept, its maximum over the track's life median 0.03, and they
 ended a median 0.37 s later all the same (``/tmp/EXT14/lift.py``). The cut does not keep those walkers from persistency; the floor of P does (a re-born track
 starts again at the birth P): the evidence (Redetected), not the age.
+
+Session 24 (helper DUP14, issue 4: ``fp_decompose.py``'s ``dup`` rows, a second persistent track on
+one object). Why rule (d) does not remove them: at tracker seed 0 on the 5 tuning logs it ends 16
+tracks in all, 5 of them beyond ``duplicate_m`` by the extents' radius (2 of those on another
+walker: the inflated extents FAR13 noticed matter little); the long-lived same-object pairs are cars
+seen as two segments whose tracks move together (campus 77: a 4.1 m car's rear corners, means 1.5 m
+apart, velocities 0.4 m/s apart, extents 0.08 / 0.13 m, 81 dup rows; crowded 5: a 4.7 m car's front
+3.4 m from its track's mean, 89 rows; buses' two halves 6.9-8.1 m apart, velocities 3.6-5.5 m/s
+apart), so the radius stays 0.5 m. Tried, not landed (patch on d0f3416:
+/tmp/DUP14/all_options_on_d0f3416.diff), tracker replays (``handover_replay.py``), tuning logs,
+baseline seeds 0-3 MOTA 0.776, IDF1 0.789, false positives 318.5, moving persistent 0.814, clutter
+0.020: a radius ``duplicate_fast_m`` 3 m for two tracks both at least 2 m/s fast: MOTA 0.777, IDF1
+0.785, false positives 285, moving persistent 0.792 (the car's other end, still unexplained, starts a
+track again: campus 77 seed 0, four tracks on one car each ended young); with the older partner
+excluding births within 3 m for 2 s after such an end: MOTA 0.772, moving persistent 0.803 (crowded 5:
+established walkers' tracks estimated at 2-4.8 m/s ended as other walkers' duplicates); + one of the
+two at least 0.8 m in extent: MOTA 0.770, IDF1 0.779, moving persistent 0.802. Each changes the
+tracker's path (paired per-seed sd 0.005-0.010 in MOTA). Also tried (branch s24-dup14): keeping the
+second track but withholding its reports (within 4 m of an older established reporting track, both
+>= 2 m/s, velocities within ``duplicate_speed_mps``): seeds 0-3 / 4-7 MOTA +0.0010 / +0.0010 (sd
+0.0005), false positives 318 -> 302 / 342 -> 325, IDF1 and persistency unchanged, validation 0.8148 ->
+0.8147, labels in CV on 3201/3202 97.79 -> 97.67 (sd 0.35). Not landed: a hidden track beside a
+shown one is a special case on top; the fix is joining a car's segments (shape evidence at birth).
 """
 
 from __future__ import annotations

@@ -74,6 +74,20 @@ Redetected 23 %) are not lost walkers either: 12 end by rule (b) while being upd
 the walkers of a far group, so the short age of car-sized tracks; crowded 5's group of four at 20-38
 m: tracks of 1.57 s, each re-born 0.03-0.35 s after the last ended), 5 by rule (a) or the log's end;
 keeping them alive is the deleter's rule (b) (session 20, FAR11, in ``deleter.py``).
+
+Not landed (session 24, helper DUP14; patch on d0f3416: /tmp/DUP14/all_options_on_d0f3416.diff):
+where the second tracks on a car start. Of 1268 births at tracker seed 0 on the tuning logs, 50 are
+on the same car as the nearest live track (23 of them end persistent), 1.3-11.7 m from its mean
+(median ~3 m, beyond ``exclusion_m`` + the track's extent, 0.1-3 m), most next to a track itself
+young and not yet established (a car entering the view as 2-3 segments, each starting a track one
+scan after the other). An exclusion around established tracks at least 2 m/s fast (a return within
+3 m of the mean: the initiator's extent raised to 3 m - ``exclusion_m`` for them) would have blocked
+12 births at seed 0 (5 on the car, 2 persistent tracks of other objects); replays, tuning logs, seeds
+0-3: MOTA 0.776 -> 0.774, IDF1 0.789 -> 0.783, false positives 318 -> 321, moving persistent 0.814 ->
+0.827 (sd 0.026), clutter 0.020 -> 0.024; with rule (d)'s 3 m radius for such pairs
+(``deleter.py``'s session-24 note) seeds 0-3 / 4-7 MOTA 0.776 -> 0.775 / 0.775 -> 0.772, false
+positives 318 -> 282 / 342 -> 290, moving persistent 0.814 -> 0.826 / 0.817 -> 0.805; at 2.5 m/s
+(seeds 0-3) MOTA 0.774, moving persistent 0.818. Within seed noise or worse.
 """
 
 from __future__ import annotations
