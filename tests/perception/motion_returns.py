@@ -11,7 +11,8 @@ the flagged share by truth category; recall of moving agents split by class, by 
 relative to the beam (radial share of their speed), by their speed relative to the ego, by
 range; and per (scan, moving agent with >= 2 returns) the share whose returns' mean P reaches
 the track-start threshold (``tracker.init_p_dynamic``), a tracker-free proxy for "a track
-can start". ``--save`` keeps the per-return table as parquet for further digging.
+can start". ``--save`` keeps the per-return table (with each return's odometry-frame position) as
+parquet for further digging (``flicker_runs.py``).
 
 Run: ``/work/venv/bin/python tests/perception/motion_returns.py LOG [LOG ...] [--set JSON] [--save]``
 (the scenario and seed come from the folder name, e.g. ``campus12``). The replay is cached in
@@ -66,7 +67,7 @@ def per_return_table(log: Path, scenario: str, seed: int, config: TrackstampConf
     gt_keys = np.array(sorted(gt_by))
     det = MotionDetector.from_config(config.motion)
     cols: dict[str, list] = {c: [] for c in ("k", "beam", "range_m", "p", "cat", "label", "aid", "speed",
-                                             "radial", "rel_speed", "n_refs", "ego_speed")}
+                                             "radial", "rel_speed", "n_refs", "ego_speed", "x_odom_m", "y_odom_m")}
     cpu = 0.0
     with open_log(log) as lg:
         laser = lg.calibration.base_T_laser.to_pose2d()
@@ -83,6 +84,8 @@ def per_return_table(log: Path, scenario: str, seed: int, config: TrackstampConf
             r = scan.ranges_m[beams]
             keep = r <= max_range_m
             beams, r, p = beams[keep], r[keep], p[keep]
+            ang = scan.angle_min_rad + scan.angle_increment_rad * beams
+            xy = pose.apply(np.stack([r * np.cos(ang), r * np.sin(ang)], axis=1))
             h = hits[k][beams]
             cat = _scenery_kind(hits[k], world_scene)[beams]
             key = int(round(scan.stamp_s * 1e6))
@@ -131,6 +134,8 @@ def per_return_table(log: Path, scenario: str, seed: int, config: TrackstampConf
             cols["rel_speed"].append(rel)
             cols["n_refs"].append(np.full(n, det.last_n_references))
             cols["ego_speed"].append(np.full(n, float(np.hypot(*ego_v))))
+            cols["x_odom_m"].append(xy[:, 0])
+            cols["y_odom_m"].append(xy[:, 1])
     df = pd.DataFrame({c: np.concatenate(v) for c, v in cols.items()})
     return df, 1e3 * cpu / (k + 1)
 
