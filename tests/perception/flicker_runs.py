@@ -30,11 +30,16 @@ import pandas as pd
 CACHE = Path("/tmp/motion_returns_cache")
 
 
+def cell_keys(x_m: np.ndarray, y_m: np.ndarray, cell_m: float) -> np.ndarray:
+    """(N,) int64 key of each position's ``cell_m`` square cell (positions within 25 km)."""
+    return ((np.floor(x_m / cell_m).astype(np.int64) + 100_000) * 200_000
+            + np.floor(y_m / cell_m).astype(np.int64) + 100_000)
+
+
 def cell_runs(k: np.ndarray, x_m: np.ndarray, y_m: np.ndarray, window: int, cell_m: float) -> np.ndarray:
     """(N,) per return (scan index ``k``, odometry position): the separate runs of consecutive
     scans in which its cell held a return among the ``window`` scans before its own."""
-    cid = ((np.floor(x_m / cell_m).astype(np.int64) + 100_000) * 200_000
-           + np.floor(y_m / cell_m).astype(np.int64) + 100_000)
+    cid = cell_keys(x_m, y_m, cell_m)
     key = cid * 100_000 + k
     u = np.unique(key)  # (cell, scan) pairs with a return, sorted by cell then scan
     uc, uk = u // 100_000, u % 100_000

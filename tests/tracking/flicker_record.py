@@ -3,7 +3,7 @@
 Session 24's lead (``tests/perception/flicker_runs.py``): a return whose 0.25 m odometry-frame cell
 held returns in at least ``RUNS`` separate runs of scans over the 40 scans before (a bush whose
 leaves drop out at random, a surface that returns part of the time) gets P(dynamic) capped at the
-prior. Done here by wrapping ``MotionDetector.update`` (numpy, ~40 ``isin`` a scan: too slow for
+prior (every return counts, where ``flicker_runs.py``'s tables hold those within 30 m). Done here by wrapping ``MotionDetector.update`` (numpy, ~40 ``isin`` a scan: too slow for
 the front end, fine for a measurement); score the recordings with ``handover_replay.py``
 (``TRK_CACHE=OUT``).
 
@@ -30,9 +30,12 @@ from pathlib import Path
 import numpy as np
 import replay_tracker as R  # sibling script
 
-from trackstamp.config import TrackstampConfig
-from trackstamp.learning.profile import load_default_profile
-from trackstamp.perception import motion as M
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perception"))
+from flicker_runs import cell_keys  # noqa: E402  (dev script beside motion_returns.py)
+
+from trackstamp.config import TrackstampConfig  # noqa: E402
+from trackstamp.learning.profile import load_default_profile  # noqa: E402
+from trackstamp.perception import motion as M  # noqa: E402
 
 WINDOW_SCANS, CELL_M = 40, 0.25
 
@@ -48,8 +51,7 @@ def capped_update(runs_min: int):
         r = scan.ranges_m[beams]
         ang = scan.angle_min_rad + scan.angle_increment_rad * beams
         xy = pose.apply(np.stack([r * np.cos(ang), r * np.sin(ang)], axis=1))
-        keys = ((np.floor(xy[:, 0] / CELL_M).astype(np.int64) + 100_000) * 200_000
-                + np.floor(xy[:, 1] / CELL_M).astype(np.int64) + 100_000)
+        keys = cell_keys(xy[:, 0], xy[:, 1], CELL_M)
         if hist and keys.size:
             seen = np.stack([np.isin(keys, h) for h in hist])  # oldest scan first
             runs = seen[0].astype(int) + (seen[1:] & ~seen[:-1]).sum(axis=0)

@@ -471,9 +471,9 @@ def _make_scan(stamp: float, frame_id: str, angle_min, angle_increment, ranges_r
                                  frame_name(frame_id) or "laser")
     ranges = np.array(ranges_raw, dtype=np.float64)
     good = (ranges > 0) & (ranges >= rmin) & (ranges <= rmax)
-    no_return = (ranges > rmax) | (ranges == 0)
+    no_return = (ranges > rmax) | (ranges == 0)  # never good
     ranges[~good & ~no_return] = np.nan
-    ranges[no_return & ~good] = np.inf
+    ranges[no_return] = np.inf
     return LaserScan(stamp, ang_min, inc, ranges, rmin, rmax, frame_name(frame_id) or "laser")
 
 
